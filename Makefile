@@ -14,8 +14,8 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 demo: $(STAMP)
-	$(BIN)/usblkit reproduce --out $(OUT)
-	@echo "Report: $(OUT)/report.html (and $(OUT)/report.md)"
+	$(BIN)/usblkit link-budget --out $(OUT)
+	@echo "Outputs: $(OUT)/link_budget.json, $(OUT)/link_budget.png"
 
 check: $(STAMP)
 	$(BIN)/ruff check src tests benchmarks

@@ -40,7 +40,11 @@ def write_section(topic: str, markdown: str) -> None:
     block = f"{begin}\n{markdown.strip()}\n\n_Measured on {machine()}._\n{end}"
     text = PERF.read_text() if PERF.exists() else HEADER
     pattern = re.compile(re.escape(begin) + r".*?" + re.escape(end), re.DOTALL)
-    text = pattern.sub(lambda _m: block, text) if pattern.search(text) else text.rstrip() + "\n\n" + block + "\n"
+    text = (
+        pattern.sub(lambda _m: block, text)
+        if pattern.search(text)
+        else text.rstrip() + "\n\n" + block + "\n"
+    )
     PERF.parent.mkdir(parents=True, exist_ok=True)
     PERF.write_text(text)
     print(markdown)

@@ -23,7 +23,6 @@ References
 from __future__ import annotations
 
 import math
-from typing import TypedDict
 
 import numpy as np
 from scipy.special import lambertw
@@ -71,13 +70,9 @@ def thorp_absorption(frequency: ArrayLike) -> FloatArray:
     return 0.003 + 2.75e-4 * f2 + 44.0 * f2 / (4100.0 + f2) + 0.11 * f2 / (1.0 + f2)
 
 
-class NoiseComponents(TypedDict):
-    """The four Stojanovic noise spectral levels [dB re 1 uPa^2/Hz]."""
-
-    turbulence: FloatArray
-    shipping: FloatArray
-    waves: FloatArray
-    thermal: FloatArray
+NoiseComponents = dict[str, FloatArray]
+"""The four Stojanovic noise spectral levels [dB re 1 uPa^2/Hz], keyed ``turbulence``,
+``shipping``, ``waves`` and ``thermal``."""
 
 
 def noise_components(
@@ -120,12 +115,12 @@ def noise_components(
     waves = 50.0 + 7.5 * np.sqrt(w) + 20.0 * lf - 40.0 * np.log10(f + 0.4)
     thermal = -15.0 + 20.0 * lf
     shape = np.broadcast_shapes(f.shape, w.shape, s.shape)
-    return NoiseComponents(
-        turbulence=np.broadcast_to(turbulence, shape).astype(float),
-        shipping=np.broadcast_to(ships, shape).astype(float),
-        waves=np.broadcast_to(waves, shape).astype(float),
-        thermal=np.broadcast_to(thermal, shape).astype(float),
-    )
+    return {
+        "turbulence": np.broadcast_to(turbulence, shape).astype(float),
+        "shipping": np.broadcast_to(ships, shape).astype(float),
+        "waves": np.broadcast_to(waves, shape).astype(float),
+        "thermal": np.broadcast_to(thermal, shape).astype(float),
+    }
 
 
 def noise_spectrum_level(
@@ -157,7 +152,9 @@ def noise_spectrum_level(
     return top + 10.0 * np.log10(np.sum(10.0 ** ((levels - top) / 10.0), axis=0))
 
 
-def transmission_loss(distance: ArrayLike, *, frequency: ArrayLike, spreading: float = 2.0) -> FloatArray:
+def transmission_loss(
+    distance: ArrayLike, *, frequency: ArrayLike, spreading: float = 2.0
+) -> FloatArray:
     r"""One-way transmission loss, Eq. (2) of [1] (corrected).
 
     .. math:: TL(l) = 10\,k\log_{10} l + \alpha(f)\,\frac{l}{1000}
@@ -397,8 +394,10 @@ def signal_to_noise_ratio(
 def phase_noise_from_snr(snr_db: ArrayLike, *, n_samples: ArrayLike) -> FloatArray:
     r"""Standard deviation of a measured phase difference between two elements [rad].
 
-    The CRLB of the phase of a tone in white Gaussian noise from N samples at per-sample SNR
-    rho is 1/(N rho); the difference of two elements with independent noise doubles it:
+    For N real samples of a tone of known frequency in white Gaussian noise at per-sample SNR
+    rho = A^2 / (2 s^2), the CRLB of the phase is 1/(N rho) (Kay, Fundamentals of Statistical
+    Signal Processing I, Example 3.14); the difference of two elements with independent noise
+    doubles the variance:
 
     .. math:: \sigma_{\Delta\varphi} = \sqrt{\frac{2}{N\,10^{SNR/10}}}
 

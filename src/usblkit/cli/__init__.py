@@ -1,0 +1,13 @@
+"""Command-line interface: the Typer app ``usblkit`` (the top layer; models never import it)."""
+
+from __future__ import annotations
+
+from usblkit.cli import link_budget, scenario_cmd  # noqa: F401  (register commands)
+from usblkit.cli._app import app
+
+__all__ = ["app", "main"]
+
+
+def main() -> None:
+    """Console-script entry point."""
+    app()

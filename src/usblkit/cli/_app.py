@@ -1,0 +1,72 @@
+"""The Typer application object; command modules register themselves on it."""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Sequence
+from typing import Any
+
+import typer
+from typer.core import TyperGroup
+
+try:  # Typer >= 0.20 vendors its own copy of click
+    from typer._click import exceptions as _cx
+except ImportError:  # pragma: no cover - older Typer on real click
+    from click import exceptions as _cx  # type: ignore[no-redef]
+
+
+class _OneLineErrors(TyperGroup):
+    """A group whose usage errors are one line on stderr (exit 2), as are the model errors."""
+
+    def main(  # type: ignore[override]
+        self,
+        args: Sequence[str] | None = None,
+        prog_name: str | None = None,
+        complete_var: str | None = None,
+        standalone_mode: bool = True,
+        **extra: Any,
+    ) -> Any:
+        try:
+            rv = super().main(
+                args=args,
+                prog_name=prog_name,
+                complete_var=complete_var,
+                standalone_mode=False,
+                **extra,
+            )
+        except _cx.NoArgsIsHelpError as exc:
+            exc.show()
+            sys.exit(exc.exit_code)
+        except _cx.ClickException as exc:
+            hint = ""
+            ctx = getattr(exc, "ctx", None)
+            if ctx is not None:
+                hint = f" (see '{ctx.command_path} --help')"
+            message = " ".join(exc.format_message().split())
+            sys.stderr.write(f"usblkit: error: {message}{hint}\n")
+            sys.exit(exc.exit_code)
+        except typer.Abort:
+            sys.stderr.write("usblkit: error: aborted\n")
+            sys.exit(2)
+        if not standalone_mode:
+            return rv
+        sys.exit(rv if isinstance(rv, int) else 0)  # Exit(code) comes back as its code
+
+
+app = typer.Typer(
+    name="usblkit",
+    cls=_OneLineErrors,
+    help=(
+        "Cooperative USBL positioning of AUV formations by a surface vehicle: link budget, "
+        "Fisher information, optimal formations, Dubins route planning, Monte Carlo."
+    ),
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+    rich_markup_mode=None,
+)
+
+scenario_app = typer.Typer(
+    help="List, show and validate scenario files.", no_args_is_help=True, rich_markup_mode=None
+)
+app.add_typer(scenario_app, name="scenario")

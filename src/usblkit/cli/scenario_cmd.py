@@ -1,0 +1,53 @@
+"""``usblkit scenario list | show NAME | validate FILE``."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from usblkit.cli._app import scenario_app
+from usblkit.cli._common import FormatOpt, OutputFormat, dumps, guarded, stdout
+from usblkit.scenario import list_presets, load_scenario, preset_text
+
+
+@scenario_app.command("list")
+@guarded
+def scenario_list(fmt: FormatOpt = OutputFormat.table) -> None:
+    """List the scenario presets shipped with usblkit."""
+    names = list_presets()
+    if fmt is OutputFormat.json:
+        typer.echo(dumps([{"name": n, "description": load_scenario(n).description} for n in names]))
+        return
+    for n in names:
+        stdout.print(f"[bold]{n}[/bold]  {load_scenario(n).description}")
+
+
+@scenario_app.command("show")
+@guarded
+def scenario_show(
+    name: Annotated[str, typer.Argument(help="Preset name or TOML file.")],
+    fmt: FormatOpt = OutputFormat.table,
+) -> None:
+    """Print a scenario: the preset's TOML with its comments, or the validated content as JSON."""
+    sc = load_scenario(name)
+    if fmt is OutputFormat.json:
+        typer.echo(dumps(sc.to_dict()))
+    elif name in list_presets() and not Path(name).exists():
+        typer.echo(preset_text(name), nl=False)
+    else:
+        typer.echo(Path(name).read_text(encoding="utf-8"), nl=False)
+
+
+@scenario_app.command("validate")
+@guarded
+def scenario_validate(
+    file: Annotated[Path, typer.Argument(help="Scenario TOML file to check.")],
+) -> None:
+    """Check a scenario file; exit 0 when valid, 2 with the first problem otherwise."""
+    sc = load_scenario(file if file.suffix == ".toml" or file.exists() else str(file))
+    stdout.print(
+        f"{file}: valid ({len(sc.auvs)} AUVs, SL = {sc.sonar.source_level:g} dB, "
+        f"f = {sc.sonar.frequency / 1e3:g} kHz)"
+    )

@@ -1,0 +1,48 @@
+"""Helpers shared by the figure modules: figure creation and atomic saving."""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from collections.abc import Iterable
+from pathlib import Path
+
+from matplotlib.figure import Figure
+
+__all__ = ["new_figure", "save_figure"]
+
+
+def new_figure(*, width: float = 7.0, height: float = 4.5, **subplots_kw: object) -> Figure:
+    """A pyplot-free Figure with a constrained layout."""
+    fig = Figure(figsize=(width, height), layout="constrained")
+    fig.set_dpi(110)
+    return fig
+
+
+def save_figure(
+    fig: Figure, path: str | os.PathLike[str], *, formats: Iterable[str] | None = None
+) -> list[Path]:
+    """Save ``fig`` atomically (temporary file + rename).
+
+    ``path`` with a suffix is written in that format; without one, once per entry of
+    ``formats`` (default PNG and SVG) with that suffix. Returns the paths written.
+    """
+    target = Path(path)
+    if target.suffix and formats is None:
+        targets = [target]
+    else:
+        stem = target.with_suffix("") if target.suffix else target
+        targets = [stem.with_suffix("." + f.lstrip(".")) for f in (formats or ("png", "svg"))]
+    written = []
+    for t in targets:
+        t.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=f".{t.name}.", suffix=t.suffix, dir=t.parent)
+        os.close(fd)
+        try:
+            fig.savefig(tmp, format=t.suffix.lstrip("."), dpi=150 if t.suffix == ".png" else None)
+            os.replace(tmp, t)
+        except BaseException:
+            Path(tmp).unlink(missing_ok=True)
+            raise
+        written.append(t)
+    return written
