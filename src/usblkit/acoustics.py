@@ -157,7 +157,9 @@ def noise_spectrum_level(
     return top + 10.0 * np.log10(np.sum(10.0 ** ((levels - top) / 10.0), axis=0))
 
 
-def transmission_loss(distance: ArrayLike, *, frequency: ArrayLike, spreading: float = 2.0) -> FloatArray:
+def transmission_loss(
+    distance: ArrayLike, *, frequency: ArrayLike, spreading: float = 2.0
+) -> FloatArray:
     r"""One-way transmission loss, Eq. (2) of [1] (corrected).
 
     .. math:: TL(l) = 10\,k\log_{10} l + \alpha(f)\,\frac{l}{1000}
