@@ -12,13 +12,11 @@ import functools
 import json
 import math
 import os
-import platform
 import shutil
 import sys
 import tempfile
 from collections.abc import Callable, Iterator, Mapping
 from contextlib import contextmanager
-from datetime import UTC, datetime
 from enum import StrEnum
 from pathlib import Path
 from typing import Annotated, Any, ParamSpec, TypeVar
@@ -28,7 +26,7 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
-from usblkit import __version__
+from usblkit.report import provenance as provenance  # re-export for command modules
 from usblkit.scenario import Scenario, load_scenario
 
 P = ParamSpec("P")
@@ -109,23 +107,6 @@ def to_jsonable(value: Any) -> Any:
 def dumps(data: Any) -> str:
     """JSON text of ``data`` (NumPy-aware, indented)."""
     return json.dumps(to_jsonable(data), indent=2, ensure_ascii=False)
-
-
-def provenance(scenario: Scenario | None, *, seed: int | None, command: str) -> dict[str, Any]:
-    """What made an output: package version, scenario content, seed, time, platform."""
-    return {
-        "package": "usblkit",
-        "version": __version__,
-        "command": command,
-        "argv": sys.argv[1:],
-        "seed": seed,
-        "scenario_name": scenario.name if scenario else None,
-        "scenario_source": scenario.source if scenario else None,
-        "scenario": scenario.to_dict() if scenario else None,
-        "created_utc": datetime.now(UTC).isoformat(timespec="seconds"),
-        "python": platform.python_version(),
-        "numpy": np.__version__,
-    }
 
 
 def atomic_write_text(path: Path, text: str) -> Path:

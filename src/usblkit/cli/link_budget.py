@@ -21,9 +21,9 @@ from usblkit.cli._common import (
     emit,
     guarded,
     print_table,
-    provenance,
     scenario_with,
 )
+from usblkit.report import provenance
 from usblkit.scenario import Scenario
 
 
