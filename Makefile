@@ -14,8 +14,8 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 demo: $(STAMP)
-	$(BIN)/usblkit link-budget --out $(OUT)
-	@echo "Outputs: $(OUT)/link_budget.json, $(OUT)/link_budget.png"
+	$(BIN)/usblkit reproduce --out $(OUT)
+	@echo "Report: $(OUT)/report.html (also $(OUT)/report.md, results.json, provenance.json)"
 
 check: $(STAMP)
 	$(BIN)/ruff check src tests benchmarks
@@ -24,6 +24,7 @@ check: $(STAMP)
 	$(BIN)/lint-imports
 
 test: check
+	@tools/ensure-chromium
 	$(BIN)/python -m pytest
 
 test-slow: $(STAMP)

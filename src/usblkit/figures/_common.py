@@ -9,7 +9,17 @@ from pathlib import Path
 
 from matplotlib.figure import Figure
 
-__all__ = ["new_figure", "save_figure"]
+__all__ = ["new_figure", "public_mode", "save_figure"]
+
+
+def public_mode(directory: bool = False) -> int:
+    """The permission bits a normal ``open``/``mkdir`` would give under the current umask.
+
+    ``tempfile`` creates private files (0600) and folders (0700); outputs are meant to be shared.
+    """
+    mask = os.umask(0)
+    os.umask(mask)
+    return (0o777 if directory else 0o666) & ~mask
 
 
 def new_figure(*, width: float = 7.0, height: float = 4.5, **subplots_kw: object) -> Figure:
@@ -40,6 +50,7 @@ def save_figure(
         os.close(fd)
         try:
             fig.savefig(tmp, format=t.suffix.lstrip("."), dpi=150 if t.suffix == ".png" else None)
+            os.chmod(tmp, public_mode())
             os.replace(tmp, t)
         except BaseException:
             Path(tmp).unlink(missing_ok=True)

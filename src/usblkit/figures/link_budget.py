@@ -28,7 +28,7 @@ def plot_link_budget(link: dict[str, Any], *, title: str = "") -> Figure:
     fig = new_figure(width=11.0, height=4.4)
     ax_em, ax_nl = fig.subplots(1, 2)
 
-    distance = np.geomspace(1.0, max(10.0 * rc, 10.0), 600)
+    distance = np.geomspace(1.0, max(3.0 * rc, 10.0), 600)
     em = acoustics.echo_margin(distance, **link)
     ax_em.semilogx(distance, em, color="C0", lw=2, label="echo margin EM(l)")
     ax_em.axhline(0.0, color="0.3", lw=0.8)
@@ -37,7 +37,7 @@ def plot_link_budget(link: dict[str, Any], *, title: str = "") -> Figure:
     ax_em.annotate(
         f"$r_c$ = {rc / 1000:.3g} km" if rc >= 1000 else f"$r_c$ = {rc:.3g} m",
         xy=(rc, 0.0),
-        xytext=(0.55, 0.8),
+        xytext=(0.45, 0.25),
         textcoords="axes fraction",
         arrowprops={"arrowstyle": "->", "color": "C3"},
         color="C3",
@@ -45,6 +45,8 @@ def plot_link_budget(link: dict[str, Any], *, title: str = "") -> Figure:
     ax_em.fill_between(
         distance, em, 0.0, where=em >= 0, color="C0", alpha=0.12, label="link closes"
     )
+    top = float(em.max())
+    ax_em.set_ylim(-0.6 * top, 1.08 * top)
     ax_em.set_xlabel("one-way range $l$ [m]")
     ax_em.set_ylabel("echo margin EM [dB]")
     ax_em.set_title(

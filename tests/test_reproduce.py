@@ -1,0 +1,122 @@
+"""The main job: `usblkit reproduce --quick` writes every file, consistent with the library."""
+
+from __future__ import annotations
+
+import json
+import re
+import shutil
+import subprocess
+import tempfile
+from pathlib import Path
+
+import matplotlib.image as mpimg
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose
+from typer.testing import CliRunner
+
+from usblkit import acoustics
+from usblkit.cli import app
+from usblkit.reproduce import stages
+from usblkit.scenario import load_scenario
+
+runner = CliRunner()
+
+
+@pytest.fixture(scope="module")
+def report_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    out = tmp_path_factory.mktemp("rep") / "out"
+    result = runner.invoke(app, ["reproduce", "--quick", "--out", str(out), "--seed", "7"])
+    assert result.exit_code == 0, result.output
+    return out
+
+
+def test_every_file_is_written(report_dir: Path) -> None:
+    for name in ("results.json", "provenance.json", "report.md", "report.html"):
+        assert (report_dir / name).stat().st_size > 100
+    pngs = sorted(report_dir.glob("*.png"))
+    assert len(pngs) >= len(stages())
+    for png in pngs:
+        assert png.with_suffix(".svg").exists()
+        img = mpimg.imread(png)
+        assert img.shape[0] > 200
+        assert img.shape[1] > 200
+        assert float(np.std(img[..., :3])) > 0.02, f"{png.name} looks blank"
+    assert not list(report_dir.parent.glob(".out.tmp-*")), "temporary folder left behind"
+
+
+def test_results_agree_with_library(report_dir: Path) -> None:
+    results = json.loads((report_dir / "results.json").read_text())
+    kw = load_scenario("paper").link_budget_kwargs()
+    lb = results["link_budget"]
+    assert_allclose(lb["detection_range_m"], acoustics.detection_range(**kw), rtol=1e-12)
+    assert_allclose(lb["noise_level_db"], 32.689453, atol=5e-7)
+    assert_allclose(lb["absorption_db_per_km"], 1.187030, atol=5e-7)
+    prov = json.loads((report_dir / "provenance.json").read_text())
+    assert prov["seed"] == 7
+    assert prov["scenario"]["sonar"]["source_level_db"] == 500.0
+
+
+def test_html_references_only_existing_files(report_dir: Path) -> None:
+    page = (report_dir / "report.html").read_text()
+    refs = re.findall(r'(?:href|src)="([^"#][^"]*)"', page)
+    local = [r for r in refs if not r.startswith("data:")]
+    assert local, "the report links its SVG files"
+    for ref in local:
+        assert (report_dir / ref).is_file(), ref
+    md = (report_dir / "report.md").read_text()
+    for ref in re.findall(r"\]\(([^)]+)\)", md):
+        assert (report_dir / ref).is_file(), ref
+    assert "Errata" in page
+    assert "500 dB" in page
+
+
+def test_rerun_replaces_outputs_atomically(report_dir: Path, tmp_path: Path) -> None:
+    out = tmp_path / "o"
+    out.mkdir()
+    (out / "stale.txt").write_text("old run")
+    result = runner.invoke(app, ["reproduce", "--quick", "--out", str(out)])
+    assert result.exit_code == 0
+    assert not (out / "stale.txt").exists()
+    assert (out / "report.html").exists()
+
+
+def test_bad_scenario_leaves_nothing(tmp_path: Path) -> None:
+    out = tmp_path / "never"
+    result = runner.invoke(app, ["reproduce", "--quick", "--scenario", "nope", "--out", str(out)])
+    assert result.exit_code == 2
+    assert "unknown scenario" in result.stderr
+    assert not out.exists()
+
+
+def test_html_renders_in_headless_chromium(report_dir: Path) -> None:
+    chromium = shutil.which("chromium") or shutil.which("chromium-browser")
+    if chromium is None:
+        pytest.skip("Debian chromium is not installed (tools/ensure-chromium installs it as root)")
+    shot = report_dir.parent / "shot.png"
+    with tempfile.TemporaryDirectory() as profile:
+        subprocess.run(
+            [
+                chromium,
+                "--headless",
+                "--no-sandbox",
+                "--disable-gpu",
+                "--disable-quic",
+                "--no-first-run",
+                "--disable-background-networking",
+                "--disable-component-update",
+                "--disable-sync",
+                f"--user-data-dir={profile}",
+                f"--screenshot={shot}",
+                "--window-size=1200,1600",
+                (report_dir / "report.html").as_uri(),
+            ],
+            check=True,
+            capture_output=True,
+            timeout=120,
+        )
+    img = mpimg.imread(shot)[..., :3]
+    assert img.shape[:2] == (1600, 1200)
+    # a blank page is one colour; the report has text, tables and figures
+    assert float(np.std(img)) > 0.05
+    assert float(np.mean(img < 0.5)) > 0.01
