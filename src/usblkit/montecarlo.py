@@ -1,0 +1,890 @@
+r"""Monte Carlo of the USBL position fix against its Cramér–Rao bound: §4.2 and Fig. 7 of [1].
+
+The paper estimates the point error :math:`\epsilon_p^2 = \epsilon_x^2 + \epsilon_y^2` "via
+repeated independent sampling of the AUV's positions" (500 repetitions) and compares it with the
+Fisher information of §3. This module does that for three estimators, each next to the bound it
+should meet:
+
+``"known-depth"``
+    Per AUV, the ML estimator of the paper's phases-only model with the depth z known:
+    :math:`(x, y) = z(a, b)/\sqrt{1 - a^2 - b^2}`, :math:`a = \Delta\varphi_x/K`,
+    :math:`b = \Delta\varphi_y/K` (SPEC §2). Bound: the per-AUV CRLB :math:`J_k^{-1}` (SPEC §3),
+    the paper's Fisher information of one AUV.
+``"range"``
+    Per AUV, Eqs. (10)-(11) with the measured slant range :math:`\hat S = S + e_S`,
+    :math:`e_S \sim N(0, \sigma_S^2)`, :math:`\sigma_S = c\sigma_t/2`: :math:`x = \hat S a`,
+    :math:`y = \hat S b`. It does not use the depth, so its bound is the horizontal block of the
+    CRLB of the model (phases + range, unknown depth):
+    :math:`(\sigma S/K)^2 I + \sigma_S^2 qq^T/S^2`, trace :math:`2(\sigma S/K)^2 +
+    \sigma_S^2\cos^2\gamma`. It beats the paper's :math:`\operatorname{tr} J_k^{-1} =
+    (\sigma S/K)^2 (1 + \sin^{-4}\gamma)` for p > 0 because it uses a measurement (the range)
+    that the paper's model does not have. That is not a bug.
+``"shared-offset"``
+    The ML estimate of the one 2-D unknown common to all m AUVs (the USV position, or equally
+    the offset of a rigid formation of known shape) by Gauss-Newton on the stacked phases.
+    Bound: :math:`J_m^{-1}`, :math:`J_m = \sum_k J_k`: the quantity of the paper's Figs 5-9.
+
+Errors are those of the estimated AUV horizontal position (for ``"shared-offset"``: of the
+formation, i.e. minus the error of the USV position). For the per-AUV estimators with m > 1,
+the point error of a point is the **mean over its m AUVs** of the per-AUV point errors, the
+bound the mean of their CRLB traces (with AUVs at one p and z, e.g. a ring, all the traces are
+equal; every per-AUV number stays available in :class:`TrialResult`).
+
+Why hand-written: the estimator kernels are a few fused, in-place array operations that keep
+the run within a small factor of the cost of drawing the normal variates (see
+benchmarks/bench_montecarlo.py); SciPy's generic least-squares solvers work one problem at a
+time, whereas the Gauss-Newton step here is one closed-form 2x2 solve vectorized over millions
+of samples. The kernels are tested against :mod:`usblkit.usbl`'s inverses.
+
+Random streams (reproducible for any chunking or thread count)
+--------------------------------------------------------------
+The P points x n samples of a run are laid out point-major in one flat index. It is cut into
+blocks of ``block_size`` consecutive samples; block j draws from
+``Generator(PCG64(SeedSequence(seed).spawn(n_blocks)[j]))``: first the phase noise (b, m, 2),
+then (``"range"`` only, if sigma_S > 0) the range noise (b, m). The same seed therefore gives
+the same phase noise to every estimator (common random numbers). A chunk (the unit of work of
+a thread and of the ``progress`` callback) is a run of whole blocks; each block's statistics
+are computed by the same code whatever chunk it falls in, and are merged in block order, so
+the result is bitwise identical for every ``chunk_size`` and ``n_jobs``. It depends on
+``seed``, ``block_size`` and the layout (points, n_samples, m).
+
+Streaming statistics
+--------------------
+Each (block, point) cell contributes power sums of the error e = estimate - truth about the
+true value: count, sum e, sum e e^T, sum |e|^2 e, sum |e|^4. Sums merge by addition in a fixed
+order (bitwise reproducible). Shifting by the truth removes what makes naive sums fragile
+(a mean far from zero): the bias is orders of magnitude below the spread, so the central
+moments below lose no significant digits.
+
+References
+----------
+[1] Fisher-Information-Matrix-Based USBL Cooperative Location in USV-AUV Networks (shared/seed).
+"""
+
+from __future__ import annotations
+
+import math
+import operator
+from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass, field
+from typing import Any, Literal
+
+import numpy as np
+
+from usblkit._types import ArrayLike, FloatArray
+from usblkit._validation import as_float_array, check_last_axis, check_nonnegative, check_positive
+
+__all__ = [
+    "ESTIMATORS",
+    "TrialResult",
+    "bound_covariance",
+    "ring_geometry",
+    "run_trials",
+]
+
+Estimator = Literal["known-depth", "range", "shared-offset"]
+ESTIMATORS: tuple[str, ...] = ("known-depth", "range", "shared-offset")
+
+# Column layout of the per-cell power sums (last axis of the sums arrays).
+_N, _EX, _EY, _XX, _XY, _YY, _REX, _REY, _RR = range(9)
+_NCOL = 9
+
+
+# ---------------------------------------------------------------------------------------------
+# Geometry and bounds
+# ---------------------------------------------------------------------------------------------
+def _wavenumber_spacing(*, frequency: float, spacing: float, sound_speed: float) -> float:
+    """K = 2 pi f d / c [rad], validating d < lambda/2 (no phase ambiguity)."""
+    f = float(check_positive("frequency", frequency, unit="Hz"))
+    d = float(check_positive("spacing", spacing, unit="m"))
+    c = float(check_positive("sound_speed", sound_speed, unit="m/s"))
+    half_wavelength = c / (2.0 * f)
+    if d >= half_wavelength:
+        raise ValueError(
+            f"spacing must be in (0, {half_wavelength:g}) m (half a wavelength c/(2f)) to avoid "
+            f"phase ambiguity; got {d:g}"
+        )
+    return 2.0 * math.pi * f * d / c
+
+
+def _optimal_azimuths(m: int) -> FloatArray:
+    """Azimuths maximising F = sum sin^2(phi_i - phi_j): equally spaced over pi (SPEC §4)."""
+    try:
+        from usblkit.formation import optimal_azimuths
+    except ImportError:  # pragma: no cover - until usblkit.formation lands
+        return np.arange(m) * math.pi / m
+    return np.asarray(optimal_azimuths(m), dtype=float)
+
+
+def ring_geometry(
+    horizontal_distance: ArrayLike,
+    depth: ArrayLike,
+    *,
+    n_auv: int = 1,
+    azimuths: ArrayLike | None = None,
+) -> FloatArray:
+    """AUV positions of a run's points: m AUVs at distance p and depth z around the USV.
+
+    Parameters
+    ----------
+    horizontal_distance : array_like, shape (P,) or scalar
+        p [m], >= 0: every AUV's horizontal distance from the USV (at the origin).
+    depth : array_like, shape (P,) or scalar
+        z [m], > 0, broadcast against ``horizontal_distance``.
+    n_auv : int
+        m >= 1, used when ``azimuths`` is None.
+    azimuths : array_like, shape (m,), optional
+        AUV azimuths [rad] (CCW from +x); default ``formation.optimal_azimuths(m)``.
+
+    Returns
+    -------
+    ndarray, shape (P, m, 3)
+        (p cos phi_k, p sin phi_k, z) [m].
+    """
+    p = check_nonnegative("horizontal_distance", horizontal_distance, unit="m")
+    z = check_positive("depth", depth, unit="m")
+    if azimuths is None:
+        m = operator.index(n_auv)
+        if m < 1:
+            raise ValueError(f"n_auv must be in [1, inf); got {m}")
+        phi = _optimal_azimuths(m)
+    else:
+        phi = as_float_array("azimuths", azimuths).reshape(-1)
+        if phi.size < 1:
+            raise ValueError("azimuths must hold at least one angle; got an empty array")
+    p, z = np.broadcast_arrays(np.atleast_1d(p), np.atleast_1d(z))
+    if p.ndim != 1:
+        raise ValueError(
+            f"horizontal_distance and depth must be scalars or 1-D; got shape {p.shape}"
+        )
+    xyz = np.empty((p.size, phi.size, 3))
+    xyz[..., 0] = p[:, None] * np.cos(phi)
+    xyz[..., 1] = p[:, None] * np.sin(phi)
+    xyz[..., 2] = z[:, None]
+    return xyz
+
+
+def _inv2(a: FloatArray, b: FloatArray, d: FloatArray) -> tuple[FloatArray, ...]:
+    """Inverse of the symmetric 2x2 [[a, b], [b, d]] (closed form) as (a', b', d')."""
+    det = a * d - b * b
+    return d / det, -b / det, a / det
+
+
+def bound_covariance(
+    auv_xyz: ArrayLike,
+    *,
+    estimator: Estimator,
+    frequency: float,
+    spacing: float,
+    sound_speed: float,
+    phase_noise: float,
+    timing_noise: float = 0.0,
+    usv_xy: ArrayLike | None = None,
+) -> FloatArray:
+    r"""The CRLB covariance each estimator should meet [m²].
+
+    ``"known-depth"`` (per AUV, SPEC §3):
+
+    .. math:: J_k^{-1} = \frac{\sigma^2 S^2}{K^2}\Big[I + \frac{S^2 + z^2}{z^4}\,q q^T\Big]
+
+    (the inverse of :math:`J_k = (K^2/\sigma^2 S^2)[I - (1 - \sin^4\gamma)\hat u\hat u^T]`,
+    written without :math:`\hat u` so that it holds at p = 0). ``"range"`` (per AUV; phases and
+    slant range, depth unknown):
+
+    .. math:: C = \frac{\sigma^2 S^2}{K^2} I + \sigma_S^2 \frac{q q^T}{S^2},
+              \quad \sigma_S = c\,\sigma_t/2,
+
+    the horizontal block of :math:`G\,\mathrm{diag}(\sigma^2, \sigma^2, \sigma_S^2)\,G^T`,
+    G the Jacobian of the (one-to-one) map (Delta phi_x, Delta phi_y, S) -> (x, y, z).
+    ``"shared-offset"``: :math:`J_m^{-1}`, :math:`J_m = \sum_k J_k` (Eq. (27) of [1], corrected
+    off-diagonal, SPEC §3).
+
+    Parameters
+    ----------
+    auv_xyz : array_like, shape (..., m, 3)
+        AUV positions [m], z > 0.
+    estimator : {"known-depth", "range", "shared-offset"}
+    frequency, spacing, sound_speed : float
+        f [Hz], d [m], c [m/s].
+    phase_noise : float
+        sigma [rad], > 0.
+    timing_noise : float
+        sigma_t of the round-trip time [s], >= 0 (``"range"`` only).
+    usv_xy : array_like, shape (..., 2), optional
+        USV position [m]; default the origin.
+
+    Returns
+    -------
+    ndarray
+        (..., m, 2, 2) for the per-AUV estimators, (..., 1, 2, 2) for ``"shared-offset"``.
+    """
+    _check_estimator(estimator)
+    K = _wavenumber_spacing(frequency=frequency, spacing=spacing, sound_speed=sound_speed)
+    sigma = float(check_positive("phase_noise", phase_noise, unit="rad"))
+    sigma_S = sound_speed * float(check_nonnegative("timing_noise", timing_noise, unit="s")) / 2
+    q, z = _relative(auv_xyz, usv_xy)
+    u, v = q[..., 0], q[..., 1]
+    S2 = u * u + v * v + z * z
+    c0 = sigma * sigma * S2 / (K * K)
+    if estimator == "range":
+        w = sigma_S * sigma_S / S2
+        cxx, cxy, cyy = c0 + w * u * u, w * u * v, c0 + w * v * v
+    else:
+        g = (S2 + z * z) / z**4
+        cxx, cxy, cyy = c0 * (1 + g * u * u), c0 * g * u * v, c0 * (1 + g * v * v)
+        if estimator == "shared-offset":
+            # J_k = inverse of the per-AUV CRLB; J_m = sum over AUVs; bound = J_m^-1.
+            jxx, jxy, jyy = _inv2(cxx, cxy, cyy)
+            cxx, cxy, cyy = _inv2(jxx.sum(-1), jxy.sum(-1), jyy.sum(-1))
+            cxx, cxy, cyy = cxx[..., None], cxy[..., None], cyy[..., None]
+    out = np.empty((*cxx.shape, 2, 2))
+    out[..., 0, 0], out[..., 0, 1], out[..., 1, 0], out[..., 1, 1] = cxx, cxy, cxy, cyy
+    return out
+
+
+def _relative(auv_xyz: ArrayLike, usv_xy: ArrayLike | None) -> tuple[FloatArray, FloatArray]:
+    xyz = check_last_axis("auv_xyz", as_float_array("auv_xyz", auv_xyz), 3)
+    if xyz.ndim < 2:
+        raise ValueError(f"auv_xyz must have shape (..., m, 3); got shape {xyz.shape}")
+    z = xyz[..., 2]
+    if np.any(z <= 0):
+        raise ValueError(f"auv_xyz depth (z) must be in (0, inf) m; got {z[z <= 0].flat[0]:g}")
+    q = xyz[..., :2]
+    if usv_xy is not None:
+        usv = check_last_axis("usv_xy", as_float_array("usv_xy", usv_xy), 2)
+        q = q - usv[..., None, :]
+    return q, np.broadcast_to(z, q.shape[:-1])
+
+
+def _check_estimator(estimator: str) -> None:
+    if estimator not in ESTIMATORS:
+        raise ValueError(f"estimator must be one of {', '.join(ESTIMATORS)}; got {estimator!r}")
+
+
+# ---------------------------------------------------------------------------------------------
+# Result
+# ---------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class TrialResult:
+    """Monte Carlo statistics of one estimator over a batch of P geometries ("points").
+
+    E is the number of estimates per sample: m for the per-AUV estimators (one per AUV), 1 for
+    ``"shared-offset"``. Errors are estimate - truth of the AUV horizontal position [m].
+
+    Attributes
+    ----------
+    estimator : str
+    n_samples : int
+        Monte Carlo samples per point (before dropping failures, see ``n_failed``).
+    seed, block_size : int
+        Define the random streams (with the layout); see the module docstring.
+    usv_xy : ndarray, shape (P, 2)
+        USV positions [m].
+    auv_xyz : ndarray, shape (P, m, 3)
+        AUV positions [m].
+    frequency, spacing, sound_speed, phase_noise, timing_noise : float
+        The run's parameters [Hz], [m], [m/s], [rad], [s].
+    n_valid : ndarray of int, shape (P, E)
+        Samples that entered the statistics of each estimate.
+    bias : ndarray, shape (P, E, 2)
+        Sample mean error [m].
+    covariance : ndarray, shape (P, E, 2, 2)
+        Sample covariance of the error (ddof = 1) [m²].
+    bound_covariance : ndarray, shape (P, E, 2, 2)
+        The CRLB the estimator should meet [m²] (:func:`bound_covariance`).
+    point_error_sq : ndarray, shape (P,)
+        epsilon_p² = var x + var y, averaged over the E estimates [m²].
+    bound : ndarray, shape (P,)
+        trace of ``bound_covariance``, averaged over the E estimates [m²].
+    ratio : ndarray, shape (P,)
+        ``point_error_sq / bound``; 1 for an efficient estimator.
+    ratio_std_error : ndarray, shape (P,)
+        Standard error of ``ratio`` estimated from the sample (see :func:`run_trials`).
+    n_failed : ndarray of int, shape (P,)
+        Samples dropped, summed over the E estimates: ``"known-depth"`` where noise puts the
+        direction at or above the horizon (a² + b² >= 1), ``"shared-offset"`` where Gauss-Newton
+        did not converge in ``max_iter`` steps. ``"range"`` never fails.
+    """
+
+    estimator: str
+    n_samples: int
+    seed: int
+    block_size: int
+    usv_xy: FloatArray
+    auv_xyz: FloatArray
+    frequency: float
+    spacing: float
+    sound_speed: float
+    phase_noise: float
+    timing_noise: float
+    n_valid: np.ndarray
+    bias: FloatArray
+    covariance: FloatArray
+    bound_covariance: FloatArray
+    point_error_sq: FloatArray
+    bound: FloatArray
+    ratio: FloatArray
+    ratio_std_error: FloatArray
+    n_failed: np.ndarray
+    fourth_central_moment: FloatArray = field(repr=False)
+
+    @property
+    def n_points(self) -> int:
+        """P, the number of geometries."""
+        return int(self.auv_xyz.shape[0])
+
+    @property
+    def n_auv(self) -> int:
+        """m, AUVs per geometry."""
+        return int(self.auv_xyz.shape[1])
+
+    @property
+    def horizontal_distance(self) -> FloatArray:
+        """Mean over the AUVs of their horizontal distance from the USV, shape (P,) [m]."""
+        q = self.auv_xyz[..., :2] - self.usv_xy[:, None, :]
+        return np.hypot(q[..., 0], q[..., 1]).mean(axis=-1)
+
+    @property
+    def depth(self) -> FloatArray:
+        """Mean AUV depth, shape (P,) [m]."""
+        return self.auv_xyz[..., 2].mean(axis=-1)
+
+    @property
+    def bias_norm(self) -> FloatArray:
+        """Largest |bias| over the E estimates, shape (P,) [m]."""
+        return np.hypot(self.bias[..., 0], self.bias[..., 1]).max(axis=-1)
+
+    @property
+    def point_error(self) -> FloatArray:
+        """epsilon_p = sqrt(point_error_sq), shape (P,) [m]."""
+        return np.sqrt(self.point_error_sq)
+
+    @property
+    def point_error_std_error(self) -> FloatArray:
+        """Standard error of ``point_error`` (delta method: SE(eps²) / (2 eps)) [m]."""
+        return self.ratio_std_error * self.bound / (2.0 * self.point_error)
+
+    @property
+    def bound_point_error(self) -> FloatArray:
+        """sqrt(bound), the bound on epsilon_p, shape (P,) [m]."""
+        return np.sqrt(self.bound)
+
+    @property
+    def log10_det_information(self) -> FloatArray:
+        """Empirical lg det of the information, -log10 det(covariance), shape (P, E)."""
+        c = self.covariance
+        return -np.log10(c[..., 0, 0] * c[..., 1, 1] - c[..., 0, 1] ** 2)
+
+    @property
+    def log10_det_information_std_error(self) -> FloatArray:
+        """Standard error of ``log10_det_information`` for Gaussian errors: sqrt(4/n)/ln 10."""
+        return np.sqrt(4.0 / self.n_valid) / math.log(10.0)
+
+    @property
+    def bound_log10_det_information(self) -> FloatArray:
+        """lg det of the bound's information, -log10 det(bound_covariance), shape (P, E)."""
+        c = self.bound_covariance
+        return -np.log10(c[..., 0, 0] * c[..., 1, 1] - c[..., 0, 1] ** 2)
+
+    def to_records(self) -> list[dict[str, Any]]:
+        """One JSON-ready dict per point.
+
+        Keys: ``horizontal_distance_m``, ``depth_m``, ``n_auv``, ``point_error_sq_m2``,
+        ``bound_m2``, ``ratio``, ``ratio_std_error``, ``bias_m`` (largest |bias| over the
+        estimates), ``n_failed``.
+        """
+        p, z, b = self.horizontal_distance, self.depth, self.bias_norm
+        return [
+            {
+                "horizontal_distance_m": float(p[i]),
+                "depth_m": float(z[i]),
+                "n_auv": self.n_auv,
+                "point_error_sq_m2": float(self.point_error_sq[i]),
+                "bound_m2": float(self.bound[i]),
+                "ratio": float(self.ratio[i]),
+                "ratio_std_error": float(self.ratio_std_error[i]),
+                "bias_m": float(b[i]),
+                "n_failed": int(self.n_failed[i]),
+            }
+            for i in range(self.n_points)
+        ]
+
+
+# ---------------------------------------------------------------------------------------------
+# Kernels: one block of k points x s samples, component-major arrays (component, AUV, point,
+# sample) so that every operation runs over contiguous memory, the per-point truth broadcasts
+# as (m, k, 1) without gathers and each (point, block) cell reduces with one sum over the last
+# axis.
+# ---------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class _Setup:
+    estimator: str
+    n_samples: int
+    m: int
+    E: int  # estimates per sample
+    sigma_a: float  # phase noise in direction-cosine units, sigma / K
+    sigma_S: float  # slant-range noise [m]
+    qx: FloatArray  # (m, P, 1) true horizontal offsets AUV - USV [m]
+    qy: FloatArray
+    z: FloatArray  # (m, P, 1) depths [m]
+    S: FloatArray  # (m, P, 1) slant ranges [m]
+    gx: FloatArray  # (m, P, 1) true direction cosines q / S (= dphi / K)
+    gy: FloatArray
+    max_iter: int
+    tol: float
+
+
+def _kernel_known_depth(st: _Setup, pts: slice, Q: FloatArray) -> FloatArray | None:
+    """Errors of (x, y) = z (a, b)/sqrt(1 - a² - b²), in place in Q[_EX], Q[_EY].
+
+    On entry Q[_EX], Q[_EY] (m, k, s) hold standard normal draws. Returns None if every
+    sample is valid (a² + b² < 1), else the validity mask.
+    """
+    ax, ay = Q[_EX], Q[_EY]
+    ax *= st.sigma_a
+    ax += st.gx[:, pts]  # measured direction cosine a = dphi_x / K
+    ay *= st.sigma_a
+    ay += st.gy[:, pts]
+    t, tmp = Q[_XX], Q[_YY]  # scratch
+    np.multiply(ax, ax, out=t)
+    np.multiply(ay, ay, out=tmp)
+    t += tmp
+    valid = None
+    if t.max() >= 1.0:
+        valid = t < 1.0
+        t[~valid] = 0.0  # finite nonsense, zeroed in _cell_sums
+    np.subtract(1.0, t, out=t)
+    np.sqrt(t, out=t)
+    np.divide(st.z[:, pts], t, out=t)  # z / sqrt(1 - a² - b²)
+    ax *= t
+    ax -= st.qx[:, pts]
+    ay *= t
+    ay -= st.qy[:, pts]
+    return valid
+
+
+def _kernel_range(
+    st: _Setup, pts: slice, Q: FloatArray, wS: FloatArray | None
+) -> FloatArray | None:
+    """Errors of x = S_hat a, y = S_hat b (Eqs 10-11), in place; never invalid."""
+    ax, ay = Q[_EX], Q[_EY]
+    if wS is None:
+        S_hat = st.S[:, pts]
+    else:
+        wS *= st.sigma_S
+        wS += st.S[:, pts]
+        S_hat = wS
+    ax *= st.sigma_a
+    ax += st.gx[:, pts]
+    ax *= S_hat
+    ax -= st.qx[:, pts]
+    ay *= st.sigma_a
+    ay += st.gy[:, pts]
+    ay *= S_hat
+    ay -= st.qy[:, pts]
+    return None
+
+
+def _kernel_shared_offset(st: _Setup, pts: slice, Q: FloatArray) -> FloatArray | None:
+    """Gauss-Newton ML of the common offset delta of all m AUVs.
+
+    Model: dphi_k = K (q_k + delta)/|(q_k + delta, z_k)| + noise. Work in direction-cosine
+    units (dphi / K), which scales the cost by 1/K² and leaves the minimiser unchanged. Start
+    at the mean over AUVs of the per-AUV known-depth estimates of delta. Writes delta (the
+    error: the true offset is 0) to Q[_EX, 0], Q[_EY, 0] (k, s); returns the mask of
+    converged samples, or None if all converged.
+    """
+    qx, qy, z = st.qx[:, pts], st.qy[:, pts], st.z[:, pts]  # (m, k, 1)
+    Zx = Q[_EX] * st.sigma_a + st.gx[:, pts]  # measured direction cosines (m, k, s)
+    Zy = Q[_EY] * st.sigma_a + st.gy[:, pts]
+    t = 1.0 - Zx * Zx - Zy * Zy
+    ok = t > 0.0
+    scale = z / np.sqrt(np.where(ok, t, 1.0))
+    n_ok = ok.sum(axis=0)
+    denom = np.maximum(n_ok, 1)
+    dx = np.where(ok, Zx * scale - qx, 0.0).sum(axis=0) / denom  # (k, s)
+    dy = np.where(ok, Zy * scale - qy, 0.0).sum(axis=0) / denom
+    z2 = z * z
+    converged = np.zeros(dx.shape, dtype=bool)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        for _ in range(st.max_iter):
+            ux = qx + dx
+            uy = qy + dy
+            S2 = ux * ux + uy * uy + z2
+            inv_S = 1.0 / np.sqrt(S2)
+            inv_S3 = inv_S / S2
+            rx = Zx - ux * inv_S  # residuals
+            ry = Zy - uy * inv_S
+            # H = d(u/S)/d delta = (S² I - u u^T)/S³ (symmetric), normal matrix A = sum H²
+            hxx = (uy * uy + z2) * inv_S3
+            hxy = -ux * uy * inv_S3
+            hyy = (ux * ux + z2) * inv_S3
+            axx = (hxx * hxx + hxy * hxy).sum(axis=0)
+            axy = (hxy * (hxx + hyy)).sum(axis=0)
+            ayy = (hxy * hxy + hyy * hyy).sum(axis=0)
+            gx = (hxx * rx + hxy * ry).sum(axis=0)
+            gy = (hxy * rx + hyy * ry).sum(axis=0)
+            det = axx * ayy - axy * axy
+            sx = (ayy * gx - axy * gy) / det
+            sy = (axx * gy - axy * gx) / det
+            dx += sx
+            dy += sy
+            step = np.hypot(sx, sy)
+            converged = step <= st.tol
+            if np.all(converged | ~np.isfinite(step)):
+                break
+    valid = converged & np.isfinite(dx) & np.isfinite(dy) & (n_ok > 0)
+    Q[_EX, 0] = dx
+    Q[_EY, 0] = dy
+    if valid.all():
+        return None
+    Q[_EX, 0][~valid] = 0.0
+    Q[_EY, 0][~valid] = 0.0
+    return valid[None]
+
+
+def _cell_sums(Q: FloatArray, valid: FloatArray | None) -> FloatArray:
+    """Power sums (9, E, k) of the errors in Q[_EX], Q[_EY] (E, k, s) over the samples."""
+    ex, ey = Q[_EX], Q[_EY]
+    if valid is None:
+        Q[_N] = 1.0
+    else:
+        ex[~valid] = 0.0
+        ey[~valid] = 0.0
+        Q[_N] = valid
+    np.multiply(ex, ex, out=Q[_XX])
+    np.multiply(ex, ey, out=Q[_XY])
+    np.multiply(ey, ey, out=Q[_YY])
+    r = Q[_RR]
+    np.add(Q[_XX], Q[_YY], out=r)
+    np.multiply(r, ex, out=Q[_REX])
+    np.multiply(r, ey, out=Q[_REY])
+    r *= r
+    return Q.sum(axis=-1)
+
+
+def _run_block(
+    st: _Setup, blk: tuple[int, int, int], seed_seq: np.random.SeedSequence, buf: FloatArray
+) -> FloatArray:
+    """Draw, estimate and reduce one block (points [p0, p1), s samples each): (9, E, k)."""
+    p0, p1, s = blk
+    k = p1 - p0
+    E = st.E
+    rng = np.random.Generator(np.random.PCG64(seed_seq))
+    Q = buf[: _NCOL * st.m * k * s].reshape(_NCOL, st.m, k, s)
+    rng.standard_normal(out=Q[_EX : _EY + 1])  # phase noise, (2, m, k, s)
+    pts = slice(p0, p1)
+    if st.estimator == "known-depth":
+        valid = _kernel_known_depth(st, pts, Q)
+    elif st.estimator == "range":
+        wS = None
+        if st.sigma_S > 0.0:
+            wS = np.empty((st.m, k, s))
+            rng.standard_normal(out=wS)
+        valid = _kernel_range(st, pts, Q, wS)
+    else:
+        valid = _kernel_shared_offset(st, pts, Q)
+    return _cell_sums(Q[:, :E], valid)
+
+
+def _layout(P: int, n: int, block: int) -> list[tuple[int, int, int]]:
+    """The blocks (p0, p1, s) of a run: whole points when n <= block, else parts of one point."""
+    if n <= block:
+        kp = block // n
+        return [(p, min(p + kp, P), n) for p in range(0, P, kp)]
+    sizes = [min(block, n - s0) for s0 in range(0, n, block)]
+    return [(p, p + 1, s) for p in range(P) for s in sizes]
+
+
+# ---------------------------------------------------------------------------------------------
+# Driver
+# ---------------------------------------------------------------------------------------------
+def _as_int(name: str, value: Any, lo: int) -> int:
+    try:
+        i = operator.index(value)
+    except TypeError as exc:
+        raise ValueError(f"{name} must be an integer in [{lo}, inf); got {value!r}") from exc
+    if i < lo:
+        raise ValueError(f"{name} must be an integer in [{lo}, inf); got {i}")
+    return i
+
+
+def run_trials(
+    horizontal_distance: ArrayLike | None = None,
+    depth: ArrayLike | None = None,
+    *,
+    frequency: float,
+    spacing: float,
+    sound_speed: float,
+    phase_noise: float,
+    estimator: Estimator = "known-depth",
+    n_auv: int = 1,
+    azimuths: ArrayLike | None = None,
+    auv_xyz: ArrayLike | None = None,
+    usv_xy: ArrayLike | None = None,
+    timing_noise: float = 0.0,
+    n_samples: int = 500,
+    seed: int = 0,
+    chunk_size: int = 1_000_000,
+    block_size: int = 16_384,
+    n_jobs: int = 1,
+    max_iter: int = 50,
+    tol: float = 1e-9,
+    progress: Callable[[int, int], None] | None = None,
+) -> TrialResult:
+    r"""Monte Carlo of a USBL estimator over a batch of geometries, next to its CRLB.
+
+    Geometry: either rings (``horizontal_distance``, ``depth``, ``n_auv`` or ``azimuths``:
+    :func:`ring_geometry`, USV at the origin, as in §4.2 of [1]) or explicit ``auv_xyz``
+    (with optional ``usv_xy``). Each sample draws independent phase noise N(0, sigma²) on
+    both phase differences of every AUV (and, for ``"range"``, slant-range noise
+    N(0, (c sigma_t/2)²)), applies the estimator and accumulates the error statistics.
+
+    Parameters
+    ----------
+    horizontal_distance : array_like, shape (P,) or scalar, optional
+        p [m], >= 0 (ring geometry).
+    depth : array_like, shape (P,) or scalar, optional
+        z [m], > 0 (ring geometry).
+    frequency, spacing, sound_speed : float
+        f [Hz], d [m] (< c/(2f)), c [m/s]. Paper: 10e3, 0.04, 1500.
+    phase_noise : float
+        sigma of each phase difference [rad], > 0 (SPEC default 0.01).
+    estimator : {"known-depth", "range", "shared-offset"}
+        See the module docstring.
+    n_auv : int
+        m >= 1 AUVs per ring at ``formation.optimal_azimuths(m)``.
+    azimuths : array_like, shape (m,), optional
+        Ring azimuths [rad] instead of the optimal ones.
+    auv_xyz : array_like, shape (m, 3) or (P, m, 3), optional
+        Explicit AUV positions [m] (z > 0); excludes the ring arguments.
+    usv_xy : array_like, shape (2,) or (P, 2), optional
+        USV positions for ``auv_xyz`` [m]; default the origin.
+    timing_noise : float
+        sigma_t of the round-trip time [s], >= 0; used by ``"range"`` (sigma_S = c sigma_t/2).
+    n_samples : int
+        Samples per point, >= 2 (the paper: 500).
+    seed : int
+        >= 0, root of ``numpy.random.SeedSequence``.
+    chunk_size : int
+        Target samples (point x sample pairs) per chunk of work, >= 1; rounded to whole
+        blocks. Does not change the result.
+    block_size : int
+        Samples per random stream, >= 1. Part of the stream definition (changes the draws).
+    n_jobs : int
+        Worker threads over chunks, >= 1. Does not change the result.
+    max_iter : int
+        Gauss-Newton iterations (``"shared-offset"``), >= 1.
+    tol : float
+        Gauss-Newton convergence: a sample has converged when its offset step is <= ``tol``
+        [m], > 0. Samples not converged after ``max_iter`` steps are counted in ``n_failed``.
+    progress : callable, optional
+        ``progress(done, total)`` in samples, called in the calling thread after each chunk.
+
+    Returns
+    -------
+    TrialResult
+
+    Notes
+    -----
+    Point error and its standard error. For one estimate with errors e_i (i = 1..n), mean
+    :math:`\bar e` and :math:`d_i = |e_i - \bar e|^2`,
+    :math:`\hat\epsilon_p^2 = \sum_i d_i/(n - 1)` (the sum of the two sample variances) and,
+    to leading order in 1/n,
+
+    .. math:: \operatorname{Var}\hat\epsilon_p^2 \approx \frac{\mu_4 - \epsilon_p^4}{n},
+              \quad \mu_4 = E|e - \mu|^4,
+
+    estimated with the sample :math:`\mu_4` and :math:`\epsilon_p^2`. For Gaussian errors with
+    covariance eigenvalues :math:`\lambda_{1,2}` this is
+    :math:`2(\lambda_1^2 + \lambda_2^2)/n`: a relative error between :math:`\sqrt{1/n}`
+    (isotropic) and :math:`\sqrt{2/n}` (one dominant axis), so SPEC's :math:`\sqrt{2/n}` is the
+    upper end. For E > 1 estimates (independent AUVs) the variances add:
+    :math:`\operatorname{SE}^2 = \sum_e \operatorname{Var}_e / E^2`. The ratio's SE is
+    SE / bound.
+    """
+    _check_estimator(estimator)
+    K = _wavenumber_spacing(frequency=frequency, spacing=spacing, sound_speed=sound_speed)
+    sigma = float(check_positive("phase_noise", phase_noise, unit="rad"))
+    sigma_t = float(check_nonnegative("timing_noise", timing_noise, unit="s"))
+    n = _as_int("n_samples", n_samples, 2)
+    seed_i = _as_int("seed", seed, 0)
+    chunk = _as_int("chunk_size", chunk_size, 1)
+    block = _as_int("block_size", block_size, 1)
+    jobs = _as_int("n_jobs", n_jobs, 1)
+    iters = _as_int("max_iter", max_iter, 1)
+    tol_f = float(check_positive("tol", tol, unit="m"))
+
+    if auv_xyz is not None:
+        if horizontal_distance is not None or depth is not None or azimuths is not None:
+            raise ValueError(
+                "auv_xyz excludes horizontal_distance, depth and azimuths; pass one geometry"
+            )
+        xyz = check_last_axis("auv_xyz", as_float_array("auv_xyz", auv_xyz), 3)
+        if xyz.ndim == 2:
+            xyz = xyz[None]
+        if xyz.ndim != 3:
+            raise ValueError(f"auv_xyz must have shape (m, 3) or (P, m, 3); got {xyz.shape}")
+        usv = np.zeros((xyz.shape[0], 2))
+        if usv_xy is not None:
+            usv = check_last_axis("usv_xy", as_float_array("usv_xy", usv_xy), 2)
+            usv = np.broadcast_to(usv, (xyz.shape[0], 2)).copy()
+    else:
+        if horizontal_distance is None or depth is None:
+            raise ValueError("pass horizontal_distance and depth (ring geometry) or auv_xyz")
+        if usv_xy is not None:
+            raise ValueError("usv_xy is only for explicit auv_xyz (rings have the USV at 0)")
+        xyz = ring_geometry(horizontal_distance, depth, n_auv=n_auv, azimuths=azimuths)
+        usv = np.zeros((xyz.shape[0], 2))
+    if xyz.shape[0] < 1 or xyz.shape[1] < 1:
+        raise ValueError(f"the batch must hold at least one point and one AUV; got {xyz.shape}")
+    q, z = _relative(xyz, usv)
+    q, z = np.ascontiguousarray(q), np.ascontiguousarray(z)
+    S = np.sqrt((q * q).sum(-1) + z * z)
+    P, m = z.shape
+    g = q / S[..., None]
+
+    def per_point(a: FloatArray) -> FloatArray:  # (P, m) -> (m, P, 1), contiguous
+        return np.ascontiguousarray(a.T)[..., None]
+
+    st = _Setup(
+        estimator=estimator,
+        n_samples=n,
+        m=m,
+        E=1 if estimator == "shared-offset" else m,
+        sigma_a=sigma / K,
+        sigma_S=sound_speed * sigma_t / 2.0,
+        qx=per_point(q[..., 0]),
+        qy=per_point(q[..., 1]),
+        z=per_point(z),
+        S=per_point(S),
+        gx=per_point(g[..., 0]),
+        gy=per_point(g[..., 1]),
+        max_iter=iters,
+        tol=tol_f,
+    )
+
+    layout = _layout(P, n, block)
+    children = np.random.SeedSequence(seed_i).spawn(len(layout))
+    per_block = (layout[0][1] - layout[0][0]) * layout[0][2]
+    per_chunk = max(1, chunk // per_block)
+    chunks = [range(j, min(j + per_chunk, len(layout))) for j in range(0, len(layout), per_chunk)]
+    total = P * n
+
+    def work(blocks: range) -> list[FloatArray]:
+        buf = np.empty(_NCOL * m * per_block)  # workspace reused by the chunk's blocks
+        return [_run_block(st, layout[j], children[j], buf) for j in blocks]
+
+    results: list[list[FloatArray]] = []
+    done = 0
+
+    def collect(blocks: range, res: list[FloatArray]) -> None:
+        nonlocal done
+        results.append(res)
+        done += sum((layout[j][1] - layout[j][0]) * layout[j][2] for j in blocks)
+        if progress is not None:
+            progress(done, total)
+
+    if jobs == 1 or len(chunks) == 1:
+        for c in chunks:
+            collect(c, work(c))
+    else:
+        with ThreadPoolExecutor(max_workers=jobs) as pool:
+            for c, res in zip(chunks, pool.map(work, chunks), strict=True):
+                collect(c, res)
+
+    cells = np.concatenate([r for res in results for r in res], axis=-1)  # (9, E, n_cells)
+    # cells are in block order, i.e. point-major; each point's cells are consecutive
+    cell_point = np.concatenate([np.arange(p0, p1) for p0, p1, _ in layout])
+    point_starts = np.searchsorted(cell_point, np.arange(P)).astype(np.intp)
+    sums = cells if cells.shape[-1] == P else np.add.reduceat(cells, point_starts, axis=-1)
+    return _finalise(
+        st,
+        np.moveaxis(sums, (0, 2), (2, 0)),  # (P, E, 9)
+        xyz,
+        usv,
+        seed_i,
+        block,
+        frequency,
+        spacing,
+        sound_speed,
+        sigma,
+        sigma_t,
+    )
+
+
+def _finalise(
+    st: _Setup,
+    sums: FloatArray,
+    xyz: FloatArray,
+    usv: FloatArray,
+    seed: int,
+    block: int,
+    frequency: float,
+    spacing: float,
+    sound_speed: float,
+    sigma: float,
+    sigma_t: float,
+) -> TrialResult:
+    cnt = sums[..., _N]
+    n_valid = np.rint(cnt).astype(np.int64)
+    nn = np.where(cnt > 0, cnt, np.nan)
+    mx, my = sums[..., _EX] / nn, sums[..., _EY] / nn
+    cxx = sums[..., _XX] / nn - mx * mx  # biased (1/n) central moments
+    cxy = sums[..., _XY] / nn - mx * my
+    cyy = sums[..., _YY] / nn - my * my
+    w = mx * mx + my * my
+    R = (sums[..., _XX] + sums[..., _YY]) / nn
+    mu4 = (
+        sums[..., _RR] / nn
+        - 4.0 * (mx * sums[..., _REX] + my * sums[..., _REY]) / nn
+        + 2.0 * w * R
+        + 4.0 * (mx * mx * sums[..., _XX] + 2 * mx * my * sums[..., _XY] + my * my * sums[..., _YY])
+        / nn
+        - 3.0 * w * w
+    )
+    tr_biased = cxx + cyy
+    var_eps2 = np.maximum(mu4 - tr_biased**2, 0.0) / nn  # Var of one estimate's eps_p²
+    corr = nn / (nn - 1.0)
+    cov = np.empty((*cxx.shape, 2, 2))
+    cov[..., 0, 0], cov[..., 0, 1] = cxx * corr, cxy * corr
+    cov[..., 1, 0], cov[..., 1, 1] = cxy * corr, cyy * corr
+    bcov = bound_covariance(
+        xyz,
+        estimator=st.estimator,  # type: ignore[arg-type]
+        frequency=frequency,
+        spacing=spacing,
+        sound_speed=sound_speed,
+        phase_noise=sigma,
+        timing_noise=sigma_t,
+        usv_xy=usv,
+    )
+    E = cov.shape[1]
+    eps2 = (cov[..., 0, 0] + cov[..., 1, 1]).mean(axis=-1)
+    bnd = (bcov[..., 0, 0] + bcov[..., 1, 1]).mean(axis=-1)
+    se = np.sqrt(var_eps2.sum(axis=-1)) / E
+    total_per_point = st.n_samples * E
+    return TrialResult(
+        estimator=st.estimator,
+        n_samples=st.n_samples,
+        seed=seed,
+        block_size=block,
+        usv_xy=usv,
+        auv_xyz=xyz,
+        frequency=float(frequency),
+        spacing=float(spacing),
+        sound_speed=float(sound_speed),
+        phase_noise=sigma,
+        timing_noise=sigma_t,
+        n_valid=n_valid,
+        bias=np.stack([mx, my], axis=-1),
+        covariance=cov,
+        bound_covariance=bcov,
+        point_error_sq=eps2,
+        bound=bnd,
+        ratio=eps2 / bnd,
+        ratio_std_error=se / bnd,
+        n_failed=total_per_point - n_valid.sum(axis=-1),
+        fourth_central_moment=mu4,
+    )
