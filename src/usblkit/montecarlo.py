@@ -71,9 +71,13 @@ from dataclasses import dataclass, field
 from typing import Any, Literal
 
 import numpy as np
+import numpy.typing as npt
 
+from usblkit import fisher
 from usblkit._types import ArrayLike, FloatArray
 from usblkit._validation import as_float_array, check_last_axis, check_nonnegative, check_positive
+from usblkit.formation import optimal_azimuths, ring
+from usblkit.usbl import UsblArray
 
 __all__ = [
     "ESTIMATORS",
@@ -83,6 +87,7 @@ __all__ = [
     "run_trials",
 ]
 
+BoolArray = npt.NDArray[np.bool_]
 Estimator = Literal["known-depth", "range", "shared-offset"]
 ESTIMATORS: tuple[str, ...] = ("known-depth", "range", "shared-offset")
 
@@ -94,27 +99,19 @@ _NCOL = 9
 # ---------------------------------------------------------------------------------------------
 # Geometry and bounds
 # ---------------------------------------------------------------------------------------------
+def _as_int(name: str, value: Any, lo: int) -> int:
+    try:
+        i = operator.index(value)
+    except TypeError as exc:
+        raise ValueError(f"{name} must be an integer in [{lo}, inf); got {value!r}") from exc
+    if i < lo:
+        raise ValueError(f"{name} must be an integer in [{lo}, inf); got {i}")
+    return i
+
+
 def _wavenumber_spacing(*, frequency: float, spacing: float, sound_speed: float) -> float:
     """K = 2 pi f d / c [rad], validating d < lambda/2 (no phase ambiguity)."""
-    f = float(check_positive("frequency", frequency, unit="Hz"))
-    d = float(check_positive("spacing", spacing, unit="m"))
-    c = float(check_positive("sound_speed", sound_speed, unit="m/s"))
-    half_wavelength = c / (2.0 * f)
-    if d >= half_wavelength:
-        raise ValueError(
-            f"spacing must be in (0, {half_wavelength:g}) m (half a wavelength c/(2f)) to avoid "
-            f"phase ambiguity; got {d:g}"
-        )
-    return 2.0 * math.pi * f * d / c
-
-
-def _optimal_azimuths(m: int) -> FloatArray:
-    """Azimuths maximising F = sum sin^2(phi_i - phi_j): equally spaced over pi (SPEC §4)."""
-    try:
-        from usblkit.formation import optimal_azimuths
-    except ImportError:  # pragma: no cover - until usblkit.formation lands
-        return np.arange(m) * math.pi / m
-    return np.asarray(optimal_azimuths(m), dtype=float)
+    return UsblArray(frequency, spacing, sound_speed).wavenumber_spacing
 
 
 def ring_geometry(
@@ -145,10 +142,8 @@ def ring_geometry(
     p = check_nonnegative("horizontal_distance", horizontal_distance, unit="m")
     z = check_positive("depth", depth, unit="m")
     if azimuths is None:
-        m = operator.index(n_auv)
-        if m < 1:
-            raise ValueError(f"n_auv must be in [1, inf); got {m}")
-        phi = _optimal_azimuths(m)
+        m = _as_int("n_auv", n_auv, 1)
+        phi = optimal_azimuths(m)
     else:
         phi = as_float_array("azimuths", azimuths).reshape(-1)
         if phi.size < 1:
@@ -158,17 +153,7 @@ def ring_geometry(
         raise ValueError(
             f"horizontal_distance and depth must be scalars or 1-D; got shape {p.shape}"
         )
-    xyz = np.empty((p.size, phi.size, 3))
-    xyz[..., 0] = p[:, None] * np.cos(phi)
-    xyz[..., 1] = p[:, None] * np.sin(phi)
-    xyz[..., 2] = z[:, None]
-    return xyz
-
-
-def _inv2(a: FloatArray, b: FloatArray, d: FloatArray) -> tuple[FloatArray, ...]:
-    """Inverse of the symmetric 2x2 [[a, b], [b, d]] (closed form) as (a', b', d')."""
-    det = a * d - b * b
-    return d / det, -b / det, a / det
+    return ring(azimuths=phi, horizontal_distance=p[:, None], depth=z[:, None])
 
 
 def bound_covariance(
@@ -224,23 +209,36 @@ def bound_covariance(
     sigma = float(check_positive("phase_noise", phase_noise, unit="rad"))
     sigma_S = sound_speed * float(check_nonnegative("timing_noise", timing_noise, unit="s")) / 2
     q, z = _relative(auv_xyz, usv_xy)
-    u, v = q[..., 0], q[..., 1]
-    S2 = u * u + v * v + z * z
-    c0 = sigma * sigma * S2 / (K * K)
     if estimator == "range":
+        u, v = q[..., 0], q[..., 1]
+        S2 = u * u + v * v + z * z
+        c0 = sigma * sigma * S2 / (K * K)
         w = sigma_S * sigma_S / S2
-        cxx, cxy, cyy = c0 + w * u * u, w * u * v, c0 + w * v * v
-    else:
-        g = (S2 + z * z) / z**4
-        cxx, cxy, cyy = c0 * (1 + g * u * u), c0 * g * u * v, c0 * (1 + g * v * v)
-        if estimator == "shared-offset":
-            # J_k = inverse of the per-AUV CRLB; J_m = sum over AUVs; bound = J_m^-1.
-            jxx, jxy, jyy = _inv2(cxx, cxy, cyy)
-            cxx, cxy, cyy = _inv2(jxx.sum(-1), jxy.sum(-1), jyy.sum(-1))
-            cxx, cxy, cyy = cxx[..., None], cxy[..., None], cyy[..., None]
-    out = np.empty((*cxx.shape, 2, 2))
-    out[..., 0, 0], out[..., 0, 1], out[..., 1, 0], out[..., 1, 1] = cxx, cxy, cxy, cyy
-    return out
+        out = np.empty((*u.shape, 2, 2))
+        out[..., 0, 0], out[..., 1, 1] = c0 + w * u * u, c0 + w * v * v
+        out[..., 0, 1] = out[..., 1, 0] = w * u * v
+        return out
+    xyz = np.concatenate([q, z[..., None]], axis=-1)
+    origin = np.zeros((*q.shape[:-2], 2))
+    if estimator == "known-depth":
+        J_k = fisher.per_auv_fisher_information(
+            origin,
+            xyz,
+            frequency=frequency,
+            spacing=spacing,
+            sound_speed=sound_speed,
+            phase_noise=sigma,
+        )
+        return fisher.per_auv_crlb(J_k)
+    J_m = fisher.fisher_information(
+        origin,
+        xyz,
+        frequency=frequency,
+        spacing=spacing,
+        sound_speed=sound_speed,
+        phase_noise=sigma,
+    )
+    return fisher.crlb(J_m)[..., None, :, :]
 
 
 def _relative(auv_xyz: ArrayLike, usv_xy: ArrayLike | None) -> tuple[FloatArray, FloatArray]:
@@ -431,11 +429,14 @@ class _Setup:
     S: FloatArray  # (m, P, 1) slant ranges [m]
     gx: FloatArray  # (m, P, 1) true direction cosines q / S (= dphi / K)
     gy: FloatArray
+    jxx: FloatArray  # (m, P, 1) per-AUV Fisher information, in units of K²/sigma²
+    jxy: FloatArray
+    jyy: FloatArray
     max_iter: int
-    tol: float
+    tol: FloatArray  # (P, 1) Gauss-Newton step tolerance [m]
 
 
-def _kernel_known_depth(st: _Setup, pts: slice, Q: FloatArray) -> FloatArray | None:
+def _kernel_known_depth(st: _Setup, pts: slice, Q: FloatArray) -> BoolArray | None:
     """Errors of (x, y) = z (a, b)/sqrt(1 - a² - b²), in place in Q[_EX], Q[_EY].
 
     On entry Q[_EX], Q[_EY] (m, k, s) hold standard normal draws. Returns None if every
@@ -464,9 +465,7 @@ def _kernel_known_depth(st: _Setup, pts: slice, Q: FloatArray) -> FloatArray | N
     return valid
 
 
-def _kernel_range(
-    st: _Setup, pts: slice, Q: FloatArray, wS: FloatArray | None
-) -> FloatArray | None:
+def _kernel_range(st: _Setup, pts: slice, Q: FloatArray, wS: BoolArray | None) -> BoolArray | None:
     """Errors of x = S_hat a, y = S_hat b (Eqs 10-11), in place; never invalid."""
     ax, ay = Q[_EX], Q[_EY]
     if wS is None:
@@ -486,7 +485,7 @@ def _kernel_range(
     return None
 
 
-def _kernel_shared_offset(st: _Setup, pts: slice, Q: FloatArray) -> FloatArray | None:
+def _kernel_shared_offset(st: _Setup, pts: slice, Q: FloatArray) -> BoolArray | None:
     """Gauss-Newton ML of the common offset delta of all m AUVs.
 
     Model: dphi_k = K (q_k + delta)/|(q_k + delta, z_k)| + noise. Work in direction-cosine
@@ -500,12 +499,27 @@ def _kernel_shared_offset(st: _Setup, pts: slice, Q: FloatArray) -> FloatArray |
     Zy = Q[_EY] * st.sigma_a + st.gy[:, pts]
     t = 1.0 - Zx * Zx - Zy * Zy
     ok = t > 0.0
-    scale = z / np.sqrt(np.where(ok, t, 1.0))
+    all_ok = bool(ok.all())
+    scale = z / np.sqrt(t if all_ok else np.where(ok, t, 1.0))
+    ex = Zx * scale - qx  # per-AUV known-depth estimates of delta
+    ey = Zy * scale - qy
+    # start: information-weighted mean sum(J_k)^-1 sum(J_k delta_k), J_k at the nominal
+    # geometry: first-order efficient, so Gauss-Newton starts within O(sigma²) of the ML
+    jxx, jxy, jyy = st.jxx[:, pts], st.jxy[:, pts], st.jyy[:, pts]  # (m, k, 1)
+    if not all_ok:
+        jxx, jxy, jyy = jxx * ok, jxy * ok, jyy * ok
+        ex[~ok] = 0.0
+        ey[~ok] = 0.0
+    axx, axy, ayy = jxx.sum(axis=0), jxy.sum(axis=0), jyy.sum(axis=0)
+    bx = (jxx * ex + jxy * ey).sum(axis=0)
+    by = (jxy * ex + jyy * ey).sum(axis=0)
     n_ok = ok.sum(axis=0)
-    denom = np.maximum(n_ok, 1)
-    dx = np.where(ok, Zx * scale - qx, 0.0).sum(axis=0) / denom  # (k, s)
-    dy = np.where(ok, Zy * scale - qy, 0.0).sum(axis=0) / denom
+    with np.errstate(divide="ignore", invalid="ignore"):
+        det = axx * ayy - axy * axy
+        dx = (ayy * bx - axy * by) / det  # (k, s)
+        dy = (axx * by - axy * bx) / det
     z2 = z * z
+    tol = st.tol[pts]  # (k, 1) [m]
     converged = np.zeros(dx.shape, dtype=bool)
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         for _ in range(st.max_iter):
@@ -531,7 +545,7 @@ def _kernel_shared_offset(st: _Setup, pts: slice, Q: FloatArray) -> FloatArray |
             dx += sx
             dy += sy
             step = np.hypot(sx, sy)
-            converged = step <= st.tol
+            converged = step <= tol
             if np.all(converged | ~np.isfinite(step)):
                 break
     valid = converged & np.isfinite(dx) & np.isfinite(dy) & (n_ok > 0)
@@ -544,7 +558,7 @@ def _kernel_shared_offset(st: _Setup, pts: slice, Q: FloatArray) -> FloatArray |
     return valid[None]
 
 
-def _cell_sums(Q: FloatArray, valid: FloatArray | None) -> FloatArray:
+def _cell_sums(Q: FloatArray, valid: BoolArray | None) -> FloatArray:
     """Power sums (9, E, k) of the errors in Q[_EX], Q[_EY] (E, k, s) over the samples."""
     ex, ey = Q[_EX], Q[_EY]
     if valid is None:
@@ -600,16 +614,6 @@ def _layout(P: int, n: int, block: int) -> list[tuple[int, int, int]]:
 # ---------------------------------------------------------------------------------------------
 # Driver
 # ---------------------------------------------------------------------------------------------
-def _as_int(name: str, value: Any, lo: int) -> int:
-    try:
-        i = operator.index(value)
-    except TypeError as exc:
-        raise ValueError(f"{name} must be an integer in [{lo}, inf); got {value!r}") from exc
-    if i < lo:
-        raise ValueError(f"{name} must be an integer in [{lo}, inf); got {i}")
-    return i
-
-
 def run_trials(
     horizontal_distance: ArrayLike | None = None,
     depth: ArrayLike | None = None,
@@ -630,7 +634,7 @@ def run_trials(
     block_size: int = 16_384,
     n_jobs: int = 1,
     max_iter: int = 50,
-    tol: float = 1e-9,
+    tol: float = 1e-6,
     progress: Callable[[int, int], None] | None = None,
 ) -> TrialResult:
     r"""Monte Carlo of a USBL estimator over a batch of geometries, next to its CRLB.
@@ -677,8 +681,9 @@ def run_trials(
     max_iter : int
         Gauss-Newton iterations (``"shared-offset"``), >= 1.
     tol : float
-        Gauss-Newton convergence: a sample has converged when its offset step is <= ``tol``
-        [m], > 0. Samples not converged after ``max_iter`` steps are counted in ``n_failed``.
+        Gauss-Newton convergence, > 0, relative to the bound: a sample has converged when its
+        offset step is <= ``tol * sqrt(trace J_m^-1)``. Samples not converged after
+        ``max_iter`` steps are counted in ``n_failed``.
     progress : callable, optional
         ``progress(done, total)`` in samples, called in the calling thread after each chunk.
 
@@ -714,7 +719,7 @@ def run_trials(
     block = _as_int("block_size", block_size, 1)
     jobs = _as_int("n_jobs", n_jobs, 1)
     iters = _as_int("max_iter", max_iter, 1)
-    tol_f = float(check_positive("tol", tol, unit="m"))
+    tol_f = float(check_positive("tol", tol))
 
     if auv_xyz is not None:
         if horizontal_distance is not None or depth is not None or azimuths is not None:
@@ -748,6 +753,16 @@ def run_trials(
     def per_point(a: FloatArray) -> FloatArray:  # (P, m) -> (m, P, 1), contiguous
         return np.ascontiguousarray(a.T)[..., None]
 
+    # J_k / (K²/sigma²) = [I - (S² + z²)/S⁴ q q^T] / S² (SPEC §3, written without u_hat)
+    c = (S * S + z * z) / S**4
+    S2 = S * S
+    jxx = (1.0 - c * q[..., 0] ** 2) / S2
+    jxy = -c * q[..., 0] * q[..., 1] / S2
+    jyy = (1.0 - c * q[..., 1] ** 2) / S2
+    bound_scale = np.ones(P)
+    if estimator == "shared-offset":
+        Jxx, Jxy, Jyy = jxx.sum(-1), jxy.sum(-1), jyy.sum(-1)
+        bound_scale = np.sqrt((Jxx + Jyy) / (Jxx * Jyy - Jxy**2)) * sigma / K
     st = _Setup(
         estimator=estimator,
         n_samples=n,
@@ -761,8 +776,11 @@ def run_trials(
         S=per_point(S),
         gx=per_point(g[..., 0]),
         gy=per_point(g[..., 1]),
+        jxx=per_point(jxx),
+        jxy=per_point(jxy),
+        jyy=per_point(jyy),
         max_iter=iters,
-        tol=tol_f,
+        tol=(tol_f * bound_scale)[:, None],
     )
 
     layout = _layout(P, n, block)
@@ -829,7 +847,7 @@ def _finalise(
 ) -> TrialResult:
     cnt = sums[..., _N]
     n_valid = np.rint(cnt).astype(np.int64)
-    nn = np.where(cnt > 0, cnt, np.nan)
+    nn = np.where(cnt > 1, cnt, np.nan)  # statistics need two samples; NaN otherwise
     mx, my = sums[..., _EX] / nn, sums[..., _EY] / nn
     cxx = sums[..., _XX] / nn - mx * mx  # biased (1/n) central moments
     cxy = sums[..., _XY] / nn - mx * my
@@ -840,7 +858,8 @@ def _finalise(
         sums[..., _RR] / nn
         - 4.0 * (mx * sums[..., _REX] + my * sums[..., _REY]) / nn
         + 2.0 * w * R
-        + 4.0 * (mx * mx * sums[..., _XX] + 2 * mx * my * sums[..., _XY] + my * my * sums[..., _YY])
+        + 4.0
+        * (mx * mx * sums[..., _XX] + 2 * mx * my * sums[..., _XY] + my * my * sums[..., _YY])
         / nn
         - 3.0 * w * w
     )
