@@ -465,7 +465,7 @@ def _kernel_known_depth(st: _Setup, pts: slice, Q: FloatArray) -> BoolArray | No
     return valid
 
 
-def _kernel_range(st: _Setup, pts: slice, Q: FloatArray, wS: BoolArray | None) -> BoolArray | None:
+def _kernel_range(st: _Setup, pts: slice, Q: FloatArray, wS: FloatArray | None) -> BoolArray | None:
     """Errors of x = S_hat a, y = S_hat b (Eqs 10-11), in place; never invalid."""
     ax, ay = Q[_EX], Q[_EY]
     if wS is None:
