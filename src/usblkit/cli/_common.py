@@ -12,13 +12,11 @@ import functools
 import json
 import math
 import os
-import platform
 import shutil
 import sys
 import tempfile
 from collections.abc import Callable, Iterator, Mapping
 from contextlib import contextmanager
-from datetime import UTC, datetime
 from enum import StrEnum
 from pathlib import Path
 from typing import Annotated, Any, ParamSpec, TypeVar
@@ -28,7 +26,8 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
-from usblkit import __version__
+from usblkit.figures._common import public_mode
+from usblkit.report import provenance as provenance  # re-export for command modules
 from usblkit.scenario import Scenario, load_scenario
 
 P = ParamSpec("P")
@@ -111,23 +110,6 @@ def dumps(data: Any) -> str:
     return json.dumps(to_jsonable(data), indent=2, ensure_ascii=False)
 
 
-def provenance(scenario: Scenario | None, *, seed: int | None, command: str) -> dict[str, Any]:
-    """What made an output: package version, scenario content, seed, time, platform."""
-    return {
-        "package": "usblkit",
-        "version": __version__,
-        "command": command,
-        "argv": sys.argv[1:],
-        "seed": seed,
-        "scenario_name": scenario.name if scenario else None,
-        "scenario_source": scenario.source if scenario else None,
-        "scenario": scenario.to_dict() if scenario else None,
-        "created_utc": datetime.now(UTC).isoformat(timespec="seconds"),
-        "python": platform.python_version(),
-        "numpy": np.__version__,
-    }
-
-
 def atomic_write_text(path: Path, text: str) -> Path:
     """Write ``text`` to ``path`` via a temporary file in the same folder and a rename."""
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -135,6 +117,7 @@ def atomic_write_text(path: Path, text: str) -> Path:
     try:
         with os.fdopen(fd, "w", encoding="utf-8") as fh:
             fh.write(text)
+        os.chmod(tmp, public_mode())
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
@@ -152,6 +135,7 @@ def atomic_directory(target: Path) -> Iterator[Path]:
     target = target.resolve()
     target.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{target.name}.tmp-", dir=target.parent))
+    os.chmod(tmp, public_mode(directory=True))
     try:
         yield tmp
     except BaseException:
