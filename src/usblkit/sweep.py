@@ -710,6 +710,13 @@ def _run_task(
 _MANIFEST = "manifest.json"
 
 
+def _public_mode() -> int:
+    """0o666 less the umask (``tempfile`` makes private 0600 files; outputs are shared)."""
+    mask = os.umask(0)
+    os.umask(mask)
+    return 0o666 & ~mask
+
+
 def _task_path(tasks_dir: Path, task_id: int) -> Path:
     return tasks_dir / f"task-{task_id:06d}.npz"
 
@@ -723,6 +730,7 @@ def _write_task(tasks_dir: Path, task_id: int, result: Mapping[str, np.ndarray])
     try:
         with os.fdopen(fd, "wb") as fh:
             fh.write(buf.getvalue())
+        os.chmod(tmp, _public_mode())
         os.replace(tmp, target)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
@@ -763,6 +771,7 @@ def _prepare_tasks_dir(spec: SweepSpec, out_dir: Path, resume: bool) -> tuple[Pa
     fd, tmp = tempfile.mkstemp(prefix=f".{_MANIFEST}.", dir=tasks_dir)
     with os.fdopen(fd, "w", encoding="utf-8") as fh:
         fh.write(text + "\n")
+    os.chmod(tmp, _public_mode())
     os.replace(tmp, manifest)
     return tasks_dir, done
 

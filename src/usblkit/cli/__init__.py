@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import usblkit.cli.sweep_cmd  # noqa: F401  (register the sweep command)
 from usblkit.cli import link_budget, reproduce, scenario_cmd  # noqa: F401  (register commands)
 from usblkit.cli._app import app
 
