@@ -103,7 +103,8 @@ def write_outputs(result: SweepResult, out: Path, prov: dict[str, Any]) -> list[
     from usblkit.figures.sweep import sweep_figures
 
     for stem, fig in sweep_figures(result).items():
-        written += save_figure(fig, out / "figures" / stem)
+        # PNG only: an SVG of a large pcolormesh grid is megabytes of paths
+        written += save_figure(fig, out / "figures" / stem, formats=("png",))
     return written
 
 
