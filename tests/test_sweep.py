@@ -624,7 +624,19 @@ def test_killed_worker_loses_and_duplicates_no_cell(cluster: Any, tmp_path: Path
         res = run_sweep(spec, client=client, out_dir=tmp_path, progress=progress)
         client.wait_for_workers(2, timeout=60)  # the nanny restarts the killed worker
         after = client.run(os.getpid)
+        prefix = f"usblkit-sweep-{spec.fingerprint()[:12]}-"
+
+        def processing_counts(dask_scheduler: Any) -> dict[str, int]:
+            counts: dict[str, int] = {}
+            for key, _start, finish, *_ in dask_scheduler.transition_log:
+                if finish == "processing" and str(key).startswith(prefix):
+                    counts[str(key)] = counts.get(str(key), 0) + 1
+            return counts
+
+        counts = client.run_on_scheduler(processing_counts)
     assert killed == [2]
     assert before[victim] not in after.values()  # the process really died
+    assert len(counts) == 24
+    assert max(counts.values()) >= 2  # tasks lost with the worker were run again elsewhere
     assert (res.n_tasks, res.tasks_computed) == (24, 24)
     assert_same_results(res, reference)
