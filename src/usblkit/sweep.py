@@ -533,8 +533,6 @@ def loads_sweep(text: str, *, source: str = "<string>", base_dir: Path | None = 
         cpt = auto_cells_per_task(
             n_cells, monte_carlo=mc, max_samples=int(max_samples), max_m=int(max_m)
         )
-    if mc and "estimator" not in names and "timing_noise_s" in names:
-        pass  # timing noise only matters to the range estimator; harmless otherwise
     data = {
         "scenario": sc_name,
         "name": raw.get("name", Path(source).stem if source != "<string>" else "sweep"),
@@ -1026,7 +1024,12 @@ def _run_distributed(
     trials: Callable[..., Any] | None,
 ) -> str:
     """dask.distributed: submit every task, collect them with ``as_completed``."""
-    from distributed import Client, as_completed
+    try:
+        from distributed import Client, as_completed
+    except ImportError:
+        raise ValueError(
+            f"scheduler {address!r} needs dask.distributed: pip install 'usblkit[dask]'"
+        ) from None
 
     own = client is None
     if own:
