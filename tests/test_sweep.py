@@ -475,7 +475,8 @@ def test_figures_one_per_swept_pair(serial: sweep.SweepResult) -> None:
         "sweep_m__horizontal_distance_m",
     ]
     fig = figs["sweep_m__horizontal_distance_m"]
-    ax_b, _, ax_r, _ = fig.axes  # two panels and their colour bars
+    ax_b = fig.axes[0]  # the bound panel (then the ratio panel and the two colour bars)
+    assert len(fig.axes) == 4
     assert ax_b.get_xlabel() == "horizontal distance p [m]"
     assert ax_b.get_ylabel() == "number of AUVs m"
     mesh = ax_b.collections[0]
