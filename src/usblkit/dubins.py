@@ -72,8 +72,15 @@ Degenerate cases
 * Tolerance-aware wrap: an arc that should be 0 but comes out as :math:`2\pi - \epsilon` from
   rounding is snapped to 0 when :math:`\epsilon < 10^{-10}` rad (the end pose then moves by at
   most :math:`10^{-10}\rho`).
-* Tangent circles (:math:`|v| = 2` for LSR/RSL, :math:`|v| = 4` for CCC) are accepted within
-  :math:`10^{-10}`, so a goal at the touching point is not lost to rounding.
+* Tangent circles, :math:`\bigl||v| - 2\bigr| \le 10^{-10}` for LSR/RSL: the straight is set to
+  :math:`p = 0`. From :math:`|v| = 2 + \eta` the computed :math:`p = 2\sqrt{\eta}` turns a
+  rounding residue :math:`\eta \sim 10^{-16}` into :math:`p \sim 10^{-8}` and the arcs by as
+  much, enough to defeat the wrap tolerance above. The end pose moves by at most
+  :math:`10^{-10}\rho`, the length only by :math:`O(p^3)` (to first order the arcs absorb the
+  missing straight: :math:`t + p + q = \text{const} + \pi - p + p + O(p^3)`).
+* CCC words are accepted up to :math:`|v| \le 4 + 10^{-10}` (the middle circle then touches
+  both). Near :math:`|v| = 4` the middle arc :math:`2\pi - 2\arcsin(|v|/4)` is inherently
+  ill-conditioned (:math:`\sim\sqrt{\epsilon}`), as it is in every implementation.
 
 References
 ----------
@@ -348,7 +355,7 @@ def _solve(d: float, alpha: float, beta: float) -> list[_Triple | None]:
     ux, uy = d + sa + sb, -ca - cb  # LSR: C1^R - C0^L
     D = hypot(ux, uy)
     if D >= 2.0 - _TANGENT_TOL:
-        p = math.sqrt(max((D - 2.0) * (D + 2.0), 0.0))
+        p = math.sqrt((D - 2.0) * (D + 2.0)) if D > 2.0 + _TANGENT_TOL else 0.0
         psi = atan2(uy * p + 2.0 * ux, ux * p - 2.0 * uy)
         t = (psi - alpha) % TAU
         q = (psi - beta) % TAU
@@ -356,7 +363,7 @@ def _solve(d: float, alpha: float, beta: float) -> list[_Triple | None]:
     ux, uy = d - sa - sb, ca + cb  # RSL: C1^L - C0^R
     D = hypot(ux, uy)
     if D >= 2.0 - _TANGENT_TOL:
-        p = math.sqrt(max((D - 2.0) * (D + 2.0), 0.0))
+        p = math.sqrt((D - 2.0) * (D + 2.0)) if D > 2.0 + _TANGENT_TOL else 0.0
         psi = atan2(uy * p - 2.0 * ux, ux * p + 2.0 * uy)
         t = (alpha - psi) % TAU
         q = (beta - psi) % TAU
@@ -430,7 +437,7 @@ def _shortest(
     exhaustive. The math functions are bound as default arguments (local lookups) for speed.
     """
     TAU, TOP = _TAU, _TAU - _WRAP_TOL
-    LO, HI = 2.0 - _TANGENT_TOL, 4.0 + _TANGENT_TOL
+    LO, HI2, HI = 2.0 - _TANGENT_TOL, 2.0 + _TANGENT_TOL, 4.0 + _TANGENT_TOL
     sa, ca, sb, cb = sin(alpha), cos(alpha), sin(beta), cos(beta)
 
     lx, ly = d - sb + sa, cb - ca
@@ -453,8 +460,7 @@ def _shortest(
     ux, uy = d + sa + sb, -ca - cb
     D = hypot(ux, uy)
     if D >= LO:
-        p = (D - 2.0) * (D + 2.0)
-        p = sqrt(p) if p > 0.0 else 0.0
+        p = sqrt((D - 2.0) * (D + 2.0)) if D > HI2 else 0.0
         if p < best:
             psi = atan2(uy * p + 2.0 * ux, ux * p - 2.0 * uy)
             t = (psi - alpha) % TAU
@@ -469,8 +475,7 @@ def _shortest(
     ux, uy = d - sa - sb, ca + cb
     D = hypot(ux, uy)
     if D >= LO:
-        p = (D - 2.0) * (D + 2.0)
-        p = sqrt(p) if p > 0.0 else 0.0
+        p = sqrt((D - 2.0) * (D + 2.0)) if D > HI2 else 0.0
         if p < best:
             psi = atan2(uy * p - 2.0 * ux, ux * p + 2.0 * uy)
             t = (alpha - psi) % TAU
@@ -717,7 +722,7 @@ def _all_words_normalised(d: FloatArray, alpha: FloatArray, beta: FloatArray) ->
         uy = sign * (-ca - cb)
         D = np.hypot(ux, uy)
         ok = D >= 2.0 - _TANGENT_TOL
-        p = np.sqrt(np.maximum((D - 2.0) * (D + 2.0), 0.0))
+        p = np.where(D > 2.0 + _TANGENT_TOL, np.sqrt(np.maximum((D - 2.0) * (D + 2.0), 0.0)), 0.0)
         # arg v +- atan2(2, p) as one atan2 of v * (p +- 2i): no cancellation near +-pi/2
         psi = np.arctan2(uy * p + sign * 2.0 * ux, ux * p - sign * 2.0 * uy)
         seg[..., k, 0] = np.where(ok, _wrap_array(sign * (psi - alpha)), inf)
