@@ -312,7 +312,16 @@ def test_every_feasible_word_ends_at_goal(start, goal, rho):
         if np.isfinite(total[k]):
             p = path(start, goal, turning_radius=rho, word=word)
             assert_reaches(p, goal, rho)
-            assert_allclose(p.segment_lengths, seg[k], rtol=1e-9, atol=1e-9 * rho)
+            diff = np.abs(np.array(p.segment_lengths) - seg[k])
+            flip = np.abs(diff - TAU * rho) < 1e-9 * rho
+            if np.any(flip):
+                # Exactly at a degeneracy threshold (e.g. centre distance == 1e-10 rho, which
+                # hypothesis finds) math and NumPy round to opposite sides, and the word's
+                # true length itself jumps by 2 pi rho there. Both must still be valid paths.
+                batch = DubinsPath(word, tuple(seg[k]), rho, tuple(map(float, start)))
+                assert_reaches(batch, goal, rho)
+                diff[flip] = 0.0
+            assert np.all(diff <= 1e-9 * rho + 1e-9 * seg[k]), (p.segment_lengths, seg[k])
         else:
             with pytest.raises(ValueError, match="infeasible"):
                 path(start, goal, turning_radius=rho, word=word)

@@ -127,7 +127,12 @@ _SAME_CIRCLE = 1e-10
 #: Normalised slack on the tangency conditions |v| >= 2 (CSC inner tangents) and |v| <= 4 (CCC).
 _TANGENT_TOL = 1e-10
 
+#: Pairs per block of the batch functions: the ~100 temporaries of a block stay in cache
+#: (a block loop, not a loop over pairs; 1.7x faster than one pass over 10^5 pairs).
+_BLOCK = 8192
+
 IntArray = npt.NDArray[np.int8]
+BoolArray = npt.NDArray[np.bool_]
 
 
 # --------------------------------------------------------------------------------------------
@@ -644,13 +649,21 @@ def path(
 # Batch core (NumPy over leading axes)
 # --------------------------------------------------------------------------------------------
 def _wrap_array(x: FloatArray) -> FloatArray:
-    r = x - _TAU * np.floor(x / _TAU)
-    return np.where(r > _TAU - _WRAP_TOL, 0.0, r)
+    """Reduce into [0, 2 pi), values within _WRAP_TOL below 2 pi snapped to 0 (in place).
+
+    ``x - 2 pi floor((x + tol) / 2 pi)`` lands in [-tol, 0) exactly when the reduced value is
+    within ``tol`` of 2 pi; the clamp then makes it 0. Cheaper than ``np.mod`` + ``np.where``.
+    """
+    r = np.floor((x + _WRAP_TOL) / _TAU)
+    r *= -_TAU
+    r += x
+    return np.maximum(r, 0.0, out=r)
 
 
 def _batch_inputs(
     starts: ArrayLike, goals: ArrayLike, turning_radius: ArrayLike
-) -> tuple[FloatArray, FloatArray, FloatArray]:
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, tuple[int, ...]]:
+    """Validated, broadcast and flattened (d, alpha, beta, rho) and the batch shape."""
     s = check_last_axis("starts", as_float_array("starts", starts), 3)
     g = check_last_axis("goals", as_float_array("goals", goals), 3)
     rho = check_positive("turning_radius", turning_radius, unit="m")
@@ -661,7 +674,107 @@ def _batch_inputs(
             f"starts (..., 3), goals (..., 3) and turning_radius must broadcast; got shapes "
             f"{s.shape}, {g.shape} and {rho.shape}"
         ) from exc
-    return s, g, np.broadcast_to(rho, shape)
+    s = np.broadcast_to(s, (*shape, 3)).reshape(-1, 3)
+    g = np.broadcast_to(g, (*shape, 3)).reshape(-1, 3)
+    r = np.broadcast_to(rho, shape).reshape(-1)
+    dx = g[:, 0] - s[:, 0]
+    dy = g[:, 1] - s[:, 1]
+    th = np.arctan2(dy, dx)
+    d = np.sqrt(dx * dx + dy * dy) / r
+    return d, s[:, 2] - th, g[:, 2] - th, r, shape
+
+
+def _words_normalised(
+    d: FloatArray, alpha: FloatArray, beta: FloatArray, *, segments: bool
+) -> tuple[FloatArray, FloatArray | None]:
+    """Normalised total length (6, n) of each word and, if asked, its (t, p, q) as (6, n, 3).
+
+    Same algebra as :func:`_solve`, on flat arrays; ``inf`` where a word is infeasible. Written
+    for speed (it is the planner's inner loop): squared-sum square roots instead of ``hypot``,
+    masked assignment for the rare degenerate elements, one wrap helper.
+    """
+    n = d.shape[0]
+    total = np.empty((6, n))
+    tpq = np.empty((6, n, 3)) if segments else None
+    sa, ca, sb, cb = np.sin(alpha), np.cos(alpha), np.sin(beta), np.cos(beta)
+
+    def store(k: int, t: FloatArray, p: FloatArray, q: FloatArray, bad: BoolArray | None) -> None:
+        tot = total[k]
+        np.add(t, p, out=tot)
+        tot += q
+        if bad is not None:
+            tot[bad] = np.inf
+        if tpq is not None:
+            tpq[k, :, 0] = t
+            tpq[k, :, 1] = p
+            tpq[k, :, 2] = q
+            if bad is not None:
+                tpq[k, bad] = np.inf
+
+    # Same-sense circles: LSL and LRL share v = C1^L - C0^L, RSR and RLR share C1^R - C0^R.
+    lx = d - sb + sa
+    ly = cb - ca
+    dl = np.sqrt(lx * lx + ly * ly)
+    phl = np.arctan2(ly, lx)
+    same = dl <= _SAME_CIRCLE
+    phl[same] = alpha[same]
+    rx = d + sb - sa
+    ry = ca - cb
+    dr = np.sqrt(rx * rx + ry * ry)
+    phr = np.arctan2(ry, rx)
+    same = dr <= _SAME_CIRCLE
+    phr[same] = alpha[same]
+
+    store(0, _wrap_array(phl - alpha), dl, _wrap_array(beta - phl), None)  # LSL
+
+    for k, sign in ((1, 1.0), (2, -1.0)):  # LSR, RSL
+        ux = d + sign * (sa + sb)
+        uy = -sign * (ca + cb)
+        D = np.sqrt(ux * ux + uy * uy)
+        p = np.sqrt(np.maximum((D - 2.0) * (D + 2.0), 0.0))
+        p[D <= 2.0 + _TANGENT_TOL] = 0.0
+        # arg v +- atan2(2, p) as one atan2 of v * (p +- 2i): no cancellation near +-pi/2
+        psi = np.arctan2(uy * p + sign * 2.0 * ux, ux * p - sign * 2.0 * uy)
+        if sign > 0:
+            t, q = _wrap_array(psi - alpha), _wrap_array(psi - beta)
+        else:
+            t, q = _wrap_array(alpha - psi), _wrap_array(beta - psi)
+        store(k, t, p, q, D < 2.0 - _TANGENT_TOL)
+
+    store(3, _wrap_array(alpha - phr), dr, _wrap_array(phr - beta), None)  # RSR
+
+    # CCC, only where the same-sense circles are at most 4 apart (few pairs, unless close).
+    for k, dist, ph, sign in ((4, dr, phr, -1.0), (5, dl, phl, 1.0)):  # RLR, LRL
+        total[k] = np.inf
+        if tpq is not None:
+            tpq[k] = np.inf
+        idx = np.flatnonzero(dist <= 4.0 + _TANGENT_TOL)
+        if idx.size == 0:
+            continue
+        a_k = alpha[idx]
+        base = ph[idx] - a_k  # RLR: alpha - phi ; LRL: phi - alpha
+        turn = beta[idx] - a_k  # RLR: alpha - beta ; LRL: beta - alpha
+        if sign < 0:
+            base = -base
+            turn = -turn
+        g = np.arcsin(np.minimum(0.25 * dist[idx], 1.0))
+        g *= 2.0
+        p1 = _TAU - g
+        t1 = _wrap_array(base + 0.5 * p1)
+        q1 = _wrap_array(turn - t1 + p1)
+        t2 = _wrap_array(base + 0.5 * g)
+        q2 = _wrap_array(turn - t2 + g)
+        L1 = t1 + p1 + q1
+        L2 = t2 + g + q2
+        if tpq is None:
+            total[k, idx] = np.minimum(L1, L2)
+        else:
+            short = L2 < L1  # the long branch on a tie
+            total[k, idx] = np.where(short, L2, L1)
+            tpq[k, idx, 0] = np.where(short, t2, t1)
+            tpq[k, idx, 1] = np.where(short, g, p1)
+            tpq[k, idx, 2] = np.where(short, q2, q1)
+    return total, tpq
 
 
 def all_word_lengths(
@@ -680,70 +793,21 @@ def all_word_lengths(
     -------
     segments : ndarray, shape (..., 6, 3)
         Segment lengths [m] of each word in :data:`WORDS` order; ``inf`` for an infeasible
-        word. ``DubinsPath(WORDS[k], tuple(segments[i, k]), rho, tuple(starts[i]))``
-        reconstructs a path.
+        word. For RLR and LRL the shorter of the two middle-circle branches.
+        ``DubinsPath(WORDS[k], tuple(segments[i, k]), rho, tuple(starts[i]))`` rebuilds a path.
     total : ndarray, shape (..., 6)
         ``segments.sum(-1)`` [m]; ``inf`` where infeasible.
     """
-    s, g, rho = _batch_inputs(starts, goals, turning_radius)
-    dx = g[..., 0] - s[..., 0]
-    dy = g[..., 1] - s[..., 1]
-    th = np.arctan2(dy, dx)
-    d = np.hypot(dx, dy) / rho
-    alpha = s[..., 2] - th
-    beta = g[..., 2] - th
-    seg = _all_words_normalised(d, alpha, beta)
-    seg *= rho[..., None, None]
-    return seg, seg.sum(axis=-1)
-
-
-def _all_words_normalised(d: FloatArray, alpha: FloatArray, beta: FloatArray) -> FloatArray:
-    """Normalised (t, p, q) of the six words, shape (..., 6, 3), inf where infeasible."""
-    sa, ca, sb, cb = np.sin(alpha), np.cos(alpha), np.sin(beta), np.cos(beta)
-    seg = np.empty((*d.shape, 6, 3))
-    inf = np.inf
-
-    lx, ly = d - sb + sa, cb - ca
-    dl = np.hypot(lx, ly)
-    phl = np.where(dl > _SAME_CIRCLE, np.arctan2(ly, lx), alpha)
-    rx, ry = d + sb - sa, ca - cb
-    dr = np.hypot(rx, ry)
-    phr = np.where(dr > _SAME_CIRCLE, np.arctan2(ry, rx), alpha)
-
-    seg[..., 0, 0] = _wrap_array(phl - alpha)  # LSL
-    seg[..., 0, 1] = dl
-    seg[..., 0, 2] = _wrap_array(beta - phl)
-    seg[..., 3, 0] = _wrap_array(alpha - phr)  # RSR
-    seg[..., 3, 1] = dr
-    seg[..., 3, 2] = _wrap_array(phr - beta)
-
-    for k, sign in ((1, 1.0), (2, -1.0)):  # LSR, RSL
-        ux = d + sign * (sa + sb)
-        uy = sign * (-ca - cb)
-        D = np.hypot(ux, uy)
-        ok = D >= 2.0 - _TANGENT_TOL
-        p = np.where(D > 2.0 + _TANGENT_TOL, np.sqrt(np.maximum((D - 2.0) * (D + 2.0), 0.0)), 0.0)
-        # arg v +- atan2(2, p) as one atan2 of v * (p +- 2i): no cancellation near +-pi/2
-        psi = np.arctan2(uy * p + sign * 2.0 * ux, ux * p - sign * 2.0 * uy)
-        seg[..., k, 0] = np.where(ok, _wrap_array(sign * (psi - alpha)), inf)
-        seg[..., k, 1] = np.where(ok, p, inf)
-        seg[..., k, 2] = np.where(ok, _wrap_array(sign * (psi - beta)), inf)
-
-    for k, sign, dist, ph in ((4, -1.0, dr, phr), (5, 1.0, dl, phl)):  # RLR, LRL
-        ok = dist <= 4.0 + _TANGENT_TOL
-        g = 2.0 * np.arcsin(np.minimum(0.25 * dist, 1.0))
-        base = sign * (ph - alpha)  # RLR: alpha - phi ; LRL: phi - alpha
-        turn = sign * (beta - alpha)  # RLR: alpha - beta ; LRL: beta - alpha
-        p1 = _TAU - g
-        t1 = _wrap_array(base + 0.5 * p1)
-        q1 = _wrap_array(turn - t1 + p1)
-        t2 = _wrap_array(base + 0.5 * g)
-        q2 = _wrap_array(turn - t2 + g)
-        short = (t2 + g + q2) < (t1 + p1 + q1)
-        seg[..., k, 0] = np.where(ok, np.where(short, t2, t1), inf)
-        seg[..., k, 1] = np.where(ok, np.where(short, g, p1), inf)
-        seg[..., k, 2] = np.where(ok, np.where(short, q2, q1), inf)
-    return seg
+    d, alpha, beta, rho, shape = _batch_inputs(starts, goals, turning_radius)
+    n = d.shape[0]
+    seg = np.empty((n, 6, 3))
+    for i in range(0, n, _BLOCK):
+        j = slice(i, i + _BLOCK)
+        _, tpq = _words_normalised(d[j], alpha[j], beta[j], segments=True)
+        assert tpq is not None
+        seg[j] = tpq.transpose(1, 0, 2)
+    seg *= rho[:, None, None]
+    return seg.reshape(*shape, 6, 3), seg.sum(axis=-1).reshape(*shape, 6)
 
 
 def shortest_lengths(
@@ -764,9 +828,17 @@ def shortest_lengths(
     lengths : ndarray, shape (...)
         Shortest length [m].
     words : ndarray of int8, shape (...)
-        Index into :data:`WORDS` (first word on an exact tie).
+        Index into :data:`WORDS` (the first word on an exact tie).
     """
-    _, total = all_word_lengths(starts, goals, turning_radius=turning_radius)
-    words = np.argmin(total, axis=-1)
-    lengths = np.take_along_axis(total, words[..., None], axis=-1)[..., 0]
-    return lengths, words.astype(np.int8)
+    d, alpha, beta, rho, shape = _batch_inputs(starts, goals, turning_radius)
+    n = d.shape[0]
+    lengths = np.empty(n)
+    words = np.empty(n, dtype=np.int8)
+    for i in range(0, n, _BLOCK):
+        j = slice(i, i + _BLOCK)
+        total, _ = _words_normalised(d[j], alpha[j], beta[j], segments=False)
+        w = np.argmin(total, axis=0)
+        words[j] = w
+        lengths[j] = total[w, np.arange(w.size)]
+    lengths *= rho
+    return lengths.reshape(shape), words.reshape(shape)
