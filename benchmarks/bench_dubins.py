@@ -15,6 +15,7 @@ Targets (issue 5): batch >= 2x faster per pair than the OMPL loop; scalar within
 from __future__ import annotations
 
 import math
+import time
 import timeit
 
 import numpy as np
@@ -40,8 +41,8 @@ def pairs(rng: np.random.Generator, n: int, close: bool) -> tuple[np.ndarray, np
 
 
 def best_of(fn, number: int, repeat: int) -> float:
-    """Best time per call [s]."""
-    return min(timeit.repeat(fn, number=number, repeat=repeat)) / number
+    """Best CPU time of this process per call [s] (the machine is shared: wall clock is not)."""
+    return min(timeit.repeat(fn, number=number, repeat=repeat, timer=time.process_time)) / number
 
 
 def bench_scalar() -> tuple[float, float]:
@@ -104,7 +105,8 @@ def main() -> None:
     rows = {name: bench_batch(close) for name, close in (("spread", False), ("close", True))}
     lines = [
         "Dubins lengths, turning radius 1.5 m. OMPL is `ompl.base.DubinsStateSpace` (PyPI "
-        "`ompl`), the test oracle. Timings: best of interleaved repeats.",
+        "`ompl`), the test oracle. Timings: best of interleaved repeats, CPU time of the "
+        "benchmark process (`time.process_time`; wall clock is unreliable on a shared machine).",
         "",
         "| single pair | time per call | ratio to OMPL | target |",
         "|---|---|---|---|",

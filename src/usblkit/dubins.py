@@ -55,13 +55,15 @@ A segment triple :math:`(t, p, q)` (arc angles and straight length, all in units
   :math:`q = \operatorname{wrap}(\beta - \alpha - t + p)`.
 
 The length is :math:`L = \rho (t + p + q)`. These are the formulas of Shkel & Lumelsky [2]
-(Eqs. 5-10 there) rewritten with the centre vector :math:`v`: :math:`p = |v|` via ``hypot``
-keeps full precision when two circles (nearly) coincide, where the printed
-:math:`p = \sqrt{2 + d^2 - 2\cos(\alpha - \beta) + 2d(s_a - s_b)}` loses half the digits, and
-:math:`\gamma = 2\arcsin(|v|/4)` replaces :math:`\arccos(1 - |v|^2/8)` for the same reason. Both
-CCC branches are evaluated (the short one is never optimal, by Dubins' theorem that the middle
-arc of an optimal CCC path exceeds :math:`\pi`, but it is the shortest of its word in some
-configurations, which :func:`path` and :func:`all_word_lengths` report).
+rewritten with the centre vector :math:`v`: :math:`p = |v|` from its components keeps full
+precision when two circles (nearly) coincide, where the usual
+:math:`p = \sqrt{2 + d^2 - 2\cos(\alpha - \beta) + 2d(s_a - s_b)}` (OMPL, pydubins) loses half
+the digits (an error ~1e-8 rho on a pure arc), and :math:`\gamma = 2\arcsin(|v|/4)` replaces
+:math:`\arccos(1 - |v|^2/8)` for the same reason. Both CCC branches are evaluated per word:
+the short one is the shorter of its word in some configurations, which :func:`path` and
+:func:`all_word_lengths` report. The shortest-path functions search the long branch only,
+which is exact by Dubins' theorem [1] that the middle arc of an optimal CCC path exceeds
+:math:`\pi`; all six words are still evaluated for every pair.
 
 Degenerate cases
 ----------------
@@ -437,9 +439,10 @@ def _shortest(
     """Word code and normalised (t, p, q) of the shortest word; same algebra as :func:`_solve`.
 
     Words are visited in :data:`WORDS` order with a strict ``<``, so an exact tie goes to the
-    first word, as in :func:`numpy.argmin`. A CCC branch is skipped only when a lower bound of
-    its length (its middle arc) is already no shorter than the best so far: the search stays
-    exhaustive. The math functions are bound as default arguments (local lookups) for speed.
+    first word, as in :func:`numpy.argmin`. A word's remaining work is skipped only when a lower
+    bound of its length (its straight, or its middle arc) is already no shorter than the best so
+    far, so the search stays exhaustive. The math functions are bound as default arguments
+    (local lookups) for speed.
     """
     TAU, TOP = _TAU, _TAU - _WRAP_TOL
     LO, HI2, HI = 2.0 - _TANGENT_TOL, 2.0 + _TANGENT_TOL, 4.0 + _TANGENT_TOL
@@ -501,7 +504,8 @@ def _shortest(
             q = 0.0
         if t + dr + q < best:
             code, bt, bp, bq, best = 3, t, dr, q, t + dr + q
-    # RLR, LRL: long branch p = 2 pi - g, short branch p = g (unrolled: hot path).
+    # RLR, LRL: the long branch p = 2 pi - g only (Dubins: the middle arc of an optimal CCC
+    # path exceeds pi; the short branch p = g is never the optimum). Unrolled: hot path.
     if dr <= HI:
         g = 2.0 * asin(0.25 * dr) if dr < 4.0 else math.pi
         base, turn = alpha - phr, alpha - beta
@@ -515,15 +519,6 @@ def _shortest(
                 q = 0.0
             if t + p + q < best:
                 code, bt, bp, bq, best = 4, t, p, q, t + p + q
-        if g < best:
-            t = (base + 0.5 * g) % TAU
-            if t > TOP:
-                t = 0.0
-            q = (turn - t + g) % TAU
-            if q > TOP:
-                q = 0.0
-            if t + g + q < best:
-                code, bt, bp, bq, best = 4, t, g, q, t + g + q
     if dl <= HI:
         g = 2.0 * asin(0.25 * dl) if dl < 4.0 else math.pi
         base, turn = phl - alpha, beta - alpha
@@ -536,16 +531,7 @@ def _shortest(
             if q > TOP:
                 q = 0.0
             if t + p + q < best:
-                code, bt, bp, bq, best = 5, t, p, q, t + p + q
-        if g < best:
-            t = (base + 0.5 * g) % TAU
-            if t > TOP:
-                t = 0.0
-            q = (turn - t + g) % TAU
-            if q > TOP:
-                q = 0.0
-            if t + g + q < best:
-                code, bt, bp, bq = 5, t, g, q
+                code, bt, bp, bq = 5, t, p, q
     return code, bt, bp, bq
 
 
@@ -588,7 +574,13 @@ def shortest_path(
             raise ValueError(f"goal - start must be finite; got ({dx}, {dy})")
     th = math.atan2(dy, dx)
     code, t, p, q = _shortest(math.hypot(dx, dy) / rho, s[2] - th, float(h1) - th)
-    return DubinsPath._trusted(WORDS[code], (rho * t, rho * p, rho * q), rho, s)
+    out = object.__new__(DubinsPath)  # DubinsPath._trusted, inlined: this is the hot path
+    attrs = out.__dict__
+    attrs["word"] = WORDS[code]
+    attrs["segment_lengths"] = (rho * t, rho * p, rho * q)
+    attrs["turning_radius"] = rho
+    attrs["start"] = s
+    return out
 
 
 _INFEASIBLE_REASON = {
@@ -762,13 +754,13 @@ def _words_normalised(
         p1 = _TAU - g
         t1 = _wrap_array(base + 0.5 * p1)
         q1 = _wrap_array(turn - t1 + p1)
-        t2 = _wrap_array(base + 0.5 * g)
-        q2 = _wrap_array(turn - t2 + g)
         L1 = t1 + p1 + q1
-        L2 = t2 + g + q2
-        if tpq is None:
-            total[k, idx] = np.minimum(L1, L2)
+        if tpq is None:  # shortest only: the long branch suffices (Dubins, see _shortest)
+            total[k, idx] = L1
         else:
+            t2 = _wrap_array(base + 0.5 * g)
+            q2 = _wrap_array(turn - t2 + g)
+            L2 = t2 + g + q2
             short = L2 < L1  # the long branch on a tie
             total[k, idx] = np.where(short, L2, L1)
             tpq[k, idx, 0] = np.where(short, t2, t1)
