@@ -556,13 +556,15 @@ def log10_det(J: ArrayLike) -> FloatArray:
     """
     A = _check_square(J)
     det = determinant(A)
-    n = A.shape[-1]
-    scale = np.abs(np.trace(A, axis1=-2, axis2=-1)) ** n
-    tiny = 64.0 * np.finfo(float).eps * scale
-    if np.any(det < -tiny):
-        raise ValueError("J must be positive semi-definite; got a negative determinant")
+    neg = det < 0.0
+    if np.any(neg):  # rounding of a (near-)singular J, or not PSD at all?
+        n = A.shape[-1]
+        scale = np.abs(np.trace(A, axis1=-2, axis2=-1)) ** n
+        if np.any(det[neg] < -64.0 * np.finfo(float).eps * np.broadcast_to(scale, det.shape)[neg]):
+            raise ValueError("J must be positive semi-definite; got a negative determinant")
+        det = np.where(neg, 0.0, det)
     with np.errstate(divide="ignore"):
-        return np.log10(np.where(det > tiny, det, 0.0))
+        return np.log10(det)
 
 
 def per_auv_crlb(J_k: ArrayLike) -> FloatArray:

@@ -1,0 +1,52 @@
+"""The Fisher-information figures build under Agg and contain what they claim."""
+
+from __future__ import annotations
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+from matplotlib.patches import Arc  # noqa: E402
+
+from usblkit import fisher, formation  # noqa: E402
+from usblkit.figures.fim import plot_fim_map, plot_formations  # noqa: E402
+
+PAPER = {"frequency": 10e3, "spacing": 0.04, "sound_speed": 1500.0, "phase_noise": 0.01}
+
+
+def test_fim_map_axes_and_content() -> None:
+    p = np.linspace(0.0, 3000.0, 31)
+    z = np.linspace(5.0, 1000.0, 21)
+    phi = formation.optimal_azimuths(3)
+    lg = fisher.log10_det(fisher.fisher_information_ring(p[:, None], z[None, :], phi, **PAPER))
+    ax = plot_fim_map(p, z, lg, title="m = 3")
+    lo, hi = ax.get_ylim()
+    assert lo > hi  # depth axis inverted: USV at the top-left
+    assert ax.get_xlim() == (0.0, 3000.0)
+    assert ax.get_title() == "m = 3"
+    assert len(ax.figure.axes) == 2  # map + colour bar
+    assert any(t.get_text() for t in ax.texts)  # contour labels
+    with pytest.raises(ValueError, match="lg_det must have shape"):
+        plot_fim_map(p, z, lg.T, title="bad")
+    with pytest.raises(ValueError, match="finite"):
+        plot_fim_map(p, z, np.full(lg.shape, -np.inf), title="bad")
+
+
+def test_formations_panels() -> None:
+    fig = plot_formations()
+    axes = fig.axes
+    assert len(axes) == 4
+    n_auv = [sum(1 for line in ax.lines if line.get_marker() == "o") for ax in axes]
+    assert n_auv == [2, 3, 3, 4]
+    labels = [[t.get_text() for t in ax.texts if t.get_text().endswith("°")] for ax in axes]
+    assert labels[0] == ["90°"]
+    assert sorted(labels[1]) == ["60°", "60°"]
+    assert sorted(labels[2]) == ["120°", "120°", "120°"]
+    assert sorted(labels[3]) == ["90°"] * 4
+    assert all(any(isinstance(a, Arc) for a in ax.patches) for ax in axes)
+    one = plot_formations([("m = 5", formation.optimal_azimuths(5))])
+    assert "F = 6.25" in one.axes[0].get_title()
+    with pytest.raises(ValueError, match="panels"):
+        plot_formations([])
