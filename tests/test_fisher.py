@@ -12,7 +12,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from numpy.testing import assert_allclose
 
@@ -441,6 +441,32 @@ def test_known_depth_ml_estimator_meets_the_per_auv_crlb() -> None:
     assert_allclose(np.diag(cov), np.diag(C), rtol=tol)
 
 
+def test_shared_unknown_gauss_newton_meets_j_m() -> None:
+    """ML (Gauss-Newton) of the shared 2-D unknown from m AUVs vs J_m⁻¹ (the paper's metric)."""
+    rng = np.random.default_rng(10)
+    n = 20000
+    usv_true = np.array([50.0, -30.0])
+    auv = formation.ring(
+        azimuths=np.array([0.2, 1.1, 2.5]),
+        horizontal_distance=[900.0, 1400.0, 600.0],
+        depth=[800.0, 700.0, 900.0],
+    )
+    noise = usbl.MeasurementNoise(phase=SIGMA)
+    Z = usbl.simulate_measurements(usv_true, auv, noise=noise, rng=rng, size=n, **ARRAY)
+    X = np.broadcast_to(usv_true, (n, 2)).copy()
+    for _ in range(5):
+        H = fisher.measurement_jacobian(X, auv, **ARRAY)  # (n, m, 2, 2)
+        r = Z.phase_differences - usbl.phase_differences(X, auv, **ARRAY)  # (n, m, 2)
+        A = np.einsum("nkij,nkil->njl", H, H)
+        g = np.einsum("nkij,nki->nj", H, r)
+        X = X + np.linalg.solve(A, g[..., None])[..., 0]
+    cov = np.cov((X - usv_true).T)
+    C = fisher.crlb(fisher.fisher_information(usv_true, auv, phase_noise=SIGMA, **ARRAY))
+    tol = 4 * math.sqrt(2 / n)
+    assert_allclose(np.trace(cov), np.trace(C), rtol=tol)
+    assert_allclose(np.linalg.det(cov), np.linalg.det(C), rtol=2 * tol)
+
+
 # ----------------------------------------------------------------------------- properties
 
 
@@ -483,8 +509,7 @@ def test_fim_symmetric_psd_and_rotation_invariant(auvs, usv, rot) -> None:
     st.floats(1400.0, 1600.0),
 )
 def test_fim_scales_as_fd_over_sigma_c_squared(f, d, sigma, c) -> None:
-    if d >= c / (2 * f):
-        return
+    assume(d < c / (2 * f))  # no phase ambiguity
     auv = np.array([[300.0, 400.0, 800.0], [-900.0, 50.0, 500.0]])
     J = fisher.fisher_information(
         np.zeros(2), auv, frequency=f, spacing=d, sound_speed=c, phase_noise=sigma
@@ -511,6 +536,24 @@ def test_inverse_round_trip(entries) -> None:
 
 
 # ----------------------------------------------------------------------------- validation
+
+
+def test_snr_phase_noise_validation() -> None:
+    base = {
+        "source_level": 190.0,
+        "target_strength": 3.0,
+        "n_transducers": 5,
+        "wind_speed": 0.2,
+        "shipping": 0.5,
+        "n_samples": 100,
+    }
+    for name, bad in (("shipping", 1.5), ("n_samples", 0.5), ("wind_speed", -1.0)):
+        with pytest.raises(ValueError, match=name):
+            fisher.SnrPhaseNoise(**{**base, name: bad})
+    # the paper's SL = 500 dB gives SNR > 300 dB: refused, as documented
+    paper = fisher.SnrPhaseNoise(**{**base, "source_level": 500.0})
+    with pytest.raises(ValueError, match="snr_db"):
+        paper.sigma(800.0, frequency=10e3)
 
 
 def test_validation_errors() -> None:

@@ -158,6 +158,7 @@ def test_optimize_formation_unequal_ranges_vs_brute_force() -> None:
     phi = np.stack([np.zeros_like(P2), P2, P3], axis=-1)
     det = fisher.det_closed_form(horizontal_distances=p, depths=z, azimuths=phi, **PAPER)
     assert res.determinant >= det.max() * (1 - 1e-12)
+    assert_allclose(np.degrees(res.azimuths), [0.0, 90.0, 0.0], atol=1e-6)  # b_2 dominates
     assert_allclose(res.determinant, det.max(), rtol=1e-5)  # grid step 0.25°
     # independent evaluation of the optimum's det through the Cartesian FIM
     auv = formation.ring(azimuths=res.azimuths, horizontal_distance=p, depth=z)

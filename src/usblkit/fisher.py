@@ -109,6 +109,21 @@ class SnrPhaseNoise:
     bandwidth: float = 1.0
     spreading: float = 2.0
 
+    def __post_init__(self) -> None:
+        checks = {
+            "source_level": {"lo": -100.0, "hi": 1000.0, "unit": "dB"},
+            "target_strength": {"lo": -200.0, "hi": 200.0, "unit": "dB"},
+            "n_transducers": {"lo": 1.0},
+            "wind_speed": {"lo": 0.0, "unit": "m/s"},
+            "shipping": {"lo": 0.0, "hi": 1.0},
+            "n_samples": {"lo": 1.0},
+            "bandwidth": {"lo": 0.0, "lo_open": True, "unit": "Hz"},
+            "spreading": {"lo": 0.0, "hi": 4.0, "lo_open": True},
+        }
+        for name, kw in checks.items():
+            val = float(check_range(name, getattr(self, name), **kw))  # type: ignore[arg-type]
+            object.__setattr__(self, name, val)
+
     def sigma(self, slant_range: ArrayLike, *, frequency: float) -> FloatArray:
         """Phase-difference standard deviation at slant range S [m] and frequency [Hz] -> [rad]."""
         snr = acoustics.signal_to_noise_ratio(

@@ -246,6 +246,7 @@ def optimize_formation(
             if res.fun < best_val:
                 best_val, best = float(res.fun), np.concatenate([[0.0], res.x])
         best = np.mod(best, math.pi)
+        best[np.isclose(best, math.pi, rtol=0.0, atol=1e-12)] = 0.0  # -0 wraps to pi: same
     det = float(
         fisher.det_closed_form(
             horizontal_distances=p,
