@@ -181,6 +181,10 @@ def test_optimize_formation_dominant_auv() -> None:
         formation.optimize_formation(horizontal_distances=p, depths=z, n_starts=0, **PAPER)
     with pytest.raises(ValueError, match="both be 0"):
         formation.optimize_formation(horizontal_distances=[0.0], depths=[0.0], **PAPER)
+    with pytest.raises(ValueError, match=r"horizontal_distances must have shape \(m,\)"):
+        formation.optimize_formation(horizontal_distances=np.ones((2, 2)), depths=1.0, **PAPER)
+    with pytest.raises(ValueError, match="depths"):
+        formation.optimize_formation(horizontal_distances=[1.0], depths=[-1.0], **PAPER)
 
 
 def test_optimal_azimuths_validation() -> None:

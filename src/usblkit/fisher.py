@@ -359,7 +359,8 @@ def per_auv_fisher_information(
     Returns
     -------
     ndarray, shape (..., m, n, n)
-        J_k [1/m²], n = 2 (depth known) or 3.
+        J_k [1/m²], n = 2 (depth known) or 3. For large grids where only the sum is needed
+        use :func:`fisher_information`, which never forms this (..., m, n, n) array.
     """
     K = _array_K(frequency, spacing, sound_speed)
     sigma_z = _check_options(depth, depth_noise, timing_noise)
