@@ -206,7 +206,7 @@ def test_each_noise_source_on_its_own(source: str) -> None:
     n = 4000
     levels = {"phase": 0.01, "timing": 1e-4, "depth": 0.5, "gps": 2.0, "heading": 0.02}
     noise = usbl.MeasurementNoise(**{source: levels[source]})
-    m = simulate(noise, n, seed=hash(source) % 1000)
+    m = simulate(noise, n, seed=list(levels).index(source) + 100)
     ref = simulate(usbl.MeasurementNoise(), 1)
     fields = {
         "phase": "phase_differences",
