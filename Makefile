@@ -15,7 +15,7 @@ $(STAMP): pyproject.toml
 
 demo: $(STAMP)
 	$(BIN)/usblkit reproduce --out $(OUT)
-	@echo "Report: $(OUT)/report.html (and $(OUT)/report.md)"
+	@echo "Report: $(OUT)/report.html (also $(OUT)/report.md, results.json, provenance.json)"
 
 check: $(STAMP)
 	$(BIN)/ruff check src tests benchmarks
@@ -24,6 +24,7 @@ check: $(STAMP)
 	$(BIN)/lint-imports
 
 test: check
+	@tools/ensure-chromium
 	$(BIN)/python -m pytest
 
 test-slow: $(STAMP)
