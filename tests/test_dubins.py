@@ -453,6 +453,8 @@ def test_dubins_path_validation():
         DubinsPath("LSL", (1.0, 1.0, 1.0), 0.0, (0.0, 0.0, 0.0))
     with pytest.raises(ValueError, match="segment_lengths"):
         DubinsPath("LSL", (1.0, -1.0, 1.0), 1.0, (0.0, 0.0, 0.0))
+    with pytest.raises(ValueError, match="start must be a finite pose"):
+        DubinsPath("LSL", (1.0, 1.0, 1.0), 1.0, (0.0, math.nan, 0.0))
     p = DubinsPath("LSL", (1.0, 1.0, 1.0), 1.0, (0.0, 0.0, 0.0))
     with pytest.raises(ValueError, match="segment index"):
         p.segment(3)

@@ -207,11 +207,14 @@ class DubinsPath:
             raise ValueError(f"word must be one of {WORDS}; got {self.word!r}")
         if not (self.turning_radius > 0.0 and math.isfinite(self.turning_radius)):
             raise ValueError(f"turning_radius must be in (0, inf) m; got {self.turning_radius!r}")
-        for s in self.segment_lengths:
-            if not (0.0 <= s < math.inf):
-                raise ValueError(
-                    f"segment_lengths must be finite and >= 0 m; got {self.segment_lengths!r}"
-                )
+        if len(self.segment_lengths) != 3 or not all(
+            0.0 <= s < math.inf for s in self.segment_lengths
+        ):
+            raise ValueError(
+                f"segment_lengths must be 3 finite values >= 0 m; got {self.segment_lengths!r}"
+            )
+        if len(self.start) != 3 or not all(math.isfinite(v) for v in self.start):
+            raise ValueError(f"start must be a finite pose (x, y, yaw); got {self.start!r}")
 
     @classmethod
     def _trusted(
@@ -335,8 +338,8 @@ _Triple = tuple[float, float, float]
 def _solve(d: float, alpha: float, beta: float) -> list[_Triple | None]:
     """Normalised (t, p, q) of the six words in :data:`WORDS` order, None where infeasible.
 
-    The wraps are written inline (``x % TAU``, snapped to 0 above ``TOP``): this function is the
-    hot path of :func:`shortest_path` and a call per wrap would cost a third of its time.
+    Used by :func:`path`; :func:`_shortest` is the same algebra specialised to the minimum.
+    The wraps are written inline (``x % TAU``, snapped to 0 above ``TOP``).
     """
     TAU, TOP = _TAU, _TAU - _WRAP_TOL
     sin, cos, atan2, hypot, asin = math.sin, math.cos, math.atan2, math.hypot, math.asin
