@@ -133,6 +133,12 @@ def main() -> None:
         )
     lines += [
         "",
+        f"`shortest_lengths` is {sp['scalar'] / sp['batch']:.1f}x (spread) / "
+        f"{cl['scalar'] / cl['batch']:.1f}x (close) faster per pair than a loop of our scalar "
+        "`shortest_path`. Targets met: "
+        f"batch {'yes' if min(sp['ompl'] / sp['batch'], cl['ompl'] / cl['batch']) >= 2 else 'NO'}"
+        f", scalar {'yes' if ours_s / ompl_s <= 10 else 'NO'}.",
+        "",
         f"Agreement on the benchmark pairs: max relative difference to OMPL "
         f"{max(sp['maxrel'], cl['maxrel']):.1e} over {2 * N:,} pairs.",
     ]
