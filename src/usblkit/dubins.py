@@ -5,15 +5,16 @@ pose :math:`(x_1, y_1, \psi_1)` from a start pose :math:`(x_0, y_0, \psi_0)` alo
 path made of three segments, each a left arc (L), a straight line (S) or a right arc (R), and the
 word is one of LSL, LSR, RSL, RSR, RLR, LRL (Dubins 1957 [1]). This module evaluates all six
 words for every pose pair and keeps the shortest: an exhaustive search, with no use of the
-Shkel & Lumelsky classification [2] of the (alpha, beta) plane, whose switching functions are
-where other implementations have gone wrong.
+classification of the (alpha, beta) plane by Shkel & Lumelsky [2] (revised by Lim et al. in
+2023), so correctness rests on the six closed forms alone.
 
 Why hand-written
 ----------------
 pydubins no longer builds on Python >= 3.11 and grows a spurious :math:`2\pi\rho` loop when the
 goal lies on the start turning circle; PythonRobotics is not a package; OMPL is a heavy compiled
-dependency, exposes only the length from Python and, since 1.6, selects the word with a
-classification evaluated partly in single precision. The planner needs tens of thousands of
+dependency, exposes only the length from Python, and its current ``DubinsStateSpace.cpp``
+picks the word of long paths with that classification, its switching functions evaluated with
+``sqrtf``/``atan2f`` (single precision). The planner needs tens of thousands of
 lengths per route, per word and in batch, so the batch form here is pure NumPy over leading axes
 and the scalar form is plain :mod:`math`. OMPL's ``DubinsStateSpace`` is the test oracle.
 
