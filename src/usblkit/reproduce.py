@@ -11,12 +11,15 @@ folder swap and a progress bar.
 from __future__ import annotations
 
 import json
+import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
-from usblkit import acoustics
+import numpy as np
+
+from usblkit import acoustics, analysis, formation
 from usblkit.figures._common import save_figure
 from usblkit.report import FigureEntry, Report, provenance, write_html, write_markdown
 from usblkit.scenario import Scenario
@@ -100,10 +103,219 @@ def stage_link_budget(ctx: Context) -> StageResult:
     return StageResult((entry,), {"link_budget": numbers})
 
 
+def _fim_kwargs(sc: Scenario) -> dict[str, float]:
+    return {**sc.array_kwargs(), "phase_noise": sc.usbl.phase_noise}
+
+
+def stage_fig3(ctx: Context) -> StageResult:
+    """Fig. 3: optimal formations for m = 2, 3 (two optima), 4 from ``optimal_azimuths``."""
+    from usblkit.figures.fim import plot_formations
+
+    sc, f = ctx.scenario, ctx.scenario.formation
+    panels = [
+        ("(a) m = 2", formation.optimal_azimuths(2)),
+        ("(b) m = 3, first optimum", formation.azimuths_m3(math.radians(60.0))),
+        ("(c) m = 3, second optimum", formation.azimuths_m3(math.radians(120.0))),
+        ("(d) m = 4", formation.optimal_azimuths(4)),
+    ]
+    fig = plot_formations(panels, title="Fig. 3: optimal formations (horizontal projection)")
+    files = _save(ctx, fig, "fig3_formations")
+    table = {}
+    for m in (1, 2, 3, 4):
+        s = analysis.formation_summary(
+            m, horizontal_distance=f.horizontal_distance, depth=f.depth, **_fim_kwargs(sc)
+        )
+        table[f"m{m}"] = {
+            "azimuths_deg": [round(float(a), 9) for a in np.degrees(s.azimuths)],
+            "spread_F": s.spread,
+            "lg_det_J": s.lg_det,
+            "point_error_bound_m": s.point_error_bound,
+        }
+    f90 = float(formation.spread(formation.azimuths_m3(math.radians(90.0))))
+    numbers = {
+        "horizontal_distance_m": f.horizontal_distance,
+        "depth_m": f.depth,
+        **table,
+        "m3_spread_at_90_deg": f90,
+    }
+    entry = FigureEntry(
+        key="fig3",
+        title="Fig. 3: optimal formations",
+        caption=(
+            "Bearings of the AUVs seen from the USV that maximise det J_m when all AUVs share "
+            "range and depth: F = Σ sin²α_ij reaches m²/4 exactly when Σ e^{2iφ_k} = 0. Numbers "
+            f"at p = {f.horizontal_distance:g} m, z = {f.depth:g} m, "
+            f"σ = {sc.usbl.phase_noise:g} rad."
+        ),
+        files=files,
+        numbers=numbers,
+        paper_claim="m = 2: 90°; m = 3: two optima (60° and 120°); m = 4: 90°.",
+        finding=(
+            f"Confirmed: F = 1, 2.25, 2.25, 4 = m²/4 (F(90°) = {f90:g} for m = 3). The optima are "
+            "not unique: any bearings with Σ e^{2iφ} = 0 (φ and φ + 180° are equivalent)."
+        ),
+    )
+    return StageResult((entry,), {"formations": numbers})
+
+
+def stage_fig5(ctx: Context) -> StageResult:
+    """Fig. 5: lg det J_m over (p, z) for four formations."""
+    from usblkit.figures._common import new_figure
+    from usblkit.figures.fim import plot_fim_map
+
+    sc, f = ctx.scenario, ctx.scenario.formation
+    n = 61 if ctx.quick else f.map_points
+    panels = [
+        ("(a) m = 3, α = 60°", formation.azimuths_m3(math.radians(60.0))),
+        ("(b) m = 3, α = 90°", formation.azimuths_m3(math.radians(90.0))),
+        ("(c) m = 4, α = 45°", formation.azimuths_m4(math.radians(45.0))),
+        ("(d) m = 4, α = 90°", formation.azimuths_m4(math.radians(90.0))),
+    ]
+    maps = [
+        analysis.fim_map(
+            phi,
+            max_distance=f.map_max_distance,
+            max_depth=f.map_max_depth,
+            n_points=n,
+            **_fim_kwargs(sc),
+        )
+        for _, phi in panels
+    ]
+    finite = np.concatenate([m.lg_det[np.isfinite(m.lg_det)] for m in maps])
+    lo, hi = np.percentile(finite, [1.0, 99.0])
+    levels = np.arange(math.floor(lo * 2) / 2, math.ceil(hi * 2) / 2 + 0.01, 0.5)
+    fig = new_figure(width=12.0, height=9.0)
+    for ax, (title, _), mp in zip(fig.subplots(2, 2).flat, panels, maps, strict=True):
+        plot_fim_map(
+            mp.horizontal_distance,
+            mp.depth,
+            mp.lg_det,
+            title=f"{title}  (F = {mp.spread:.3g})",
+            ax=ax,
+            levels=levels,
+        )
+    fig.suptitle(
+        r"Fig. 5: $\lg\det J_m$ over horizontal distance and depth "
+        f"(σ = {sc.usbl.phase_noise:g} rad, f = {sc.sonar.frequency / 1e3:g} kHz, "
+        f"d = {sc.usbl.spacing * 100:g} cm)"
+    )
+    files = _save(ctx, fig, "fig5_fim_maps")
+    diff_cd = float(np.nanmax(np.abs(maps[2].lg_det - maps[3].lg_det)))
+    diff_ab = float(np.nanmax(np.abs(maps[0].lg_det - maps[1].lg_det)))
+    numbers = {
+        "grid_points": n,
+        "spread_F": [m.spread for m in maps],
+        "lg_det_at_p0_z800": [float(np.interp(800.0, m.depth, m.lg_det[0])) for m in maps],
+        "lg_det_at_p3000_z1000": [float(m.lg_det[-1, -1]) for m in maps],
+        "max_abs_diff_a_b": diff_ab,
+        "max_abs_diff_c_d": diff_cd,
+    }
+    entry = FigureEntry(
+        key="fig5",
+        title="Fig. 5: lg det J_m over horizontal distance and depth",
+        caption=(
+            "Contours of lg det J_m of the shared 2-D unknown for ring formations at horizontal "
+            "distance p and depth z, the USV at the top-left corner (corrected Eqs. 27-32). "
+            "Information falls monotonically with p at every depth, fastest near the surface."
+        ),
+        files=files,
+        numbers=numbers,
+        paper_claim=(
+            "Four different maps; formation matters more as p/z grows; (c) m = 4, α = 45° and "
+            "(d) α = 90° differ."
+        ),
+        finding=(
+            f"(a) and (b) differ by up to {diff_ab:.3f} in lg det (F = 2.25 vs 2). (c) and (d) "
+            f"are identical (max difference {diff_cd:.1e}): with α12 = α34 = 90°, F ≡ 4 for any "
+            "α13, so det J_4 cannot depend on it. The paper's m = 4 claim is refuted."
+        ),
+    )
+    return StageResult((entry,), {"fig5": numbers})
+
+
+def _theta_stage(ctx: Context, family: Literal["m3", "m4"], fig_no: int) -> StageResult:
+    from usblkit.figures.theta import plot_theta_sweeps
+
+    sc = ctx.scenario
+    z = sc.montecarlo.depth
+    n_th, n_p = (31, 41) if ctx.quick else (91, 121)
+    theta = np.radians(np.linspace(0.0, 180.0, n_th))  # includes 60, 90 and 120 deg
+    close = analysis.theta_sweep(
+        family,
+        theta=theta,
+        horizontal_distance=np.linspace(0.0, z, n_p),
+        depth=z,
+        **_fim_kwargs(sc),
+    )
+    far = analysis.theta_sweep(
+        family,
+        theta=theta,
+        horizontal_distance=np.linspace(0.0, 3000.0, n_p),
+        depth=z,
+        **_fim_kwargs(sc),
+    )
+    m = 3 if family == "m3" else 4
+    desc = "α12 = α23 = θ" if family == "m3" else "α12 = α34 = 90°, α13 = θ"
+    fig = plot_theta_sweeps(close, far, title=f"Fig. {fig_no}: lg det J_{m} vs p and θ ({desc})")
+    files = _save(ctx, fig, f"fig{fig_no}_theta_m{m}")
+    # the formation effect: spread of lg det over theta at the far end of each range
+    effect_close = float(np.ptp(close.lg_det[:, -1]))
+    effect_far = float(np.ptp(far.lg_det[:, -1]))
+    best = sorted(float(b) for b in np.degrees(theta[np.argsort(far.lg_det[:, -1])[-2:]]))
+    numbers: dict[str, Any] = {
+        "depth_m": z,
+        "lg_det_range_over_theta_at_p_eq_z": effect_close,
+        "lg_det_range_over_theta_at_p3000": effect_far,
+        "spread_F_min": float(far.spread.min()),
+        "spread_F_max": float(far.spread.max()),
+    }
+    if family == "m3":
+        numbers["best_theta_deg_at_p3000"] = best
+        claim = "Best at θ = 60° and 120°; formation matters more as p/z grows."
+        finding = (
+            f"Confirmed: F peaks at 2.25 for θ = 60° and 120° (grid best "
+            f"{best[0]:.0f}°/{best[1]:.0f}°); the spread of lg det over θ grows "
+            f"from {effect_close:.3f} at p = z to {effect_far:.3f} at p = 3000 m."
+        )
+    else:
+        claim = "Optimum at θ = 90°; the formation benefit is smaller than for m = 3."
+        finding = (
+            f"Refuted: F = {numbers['spread_F_min']:g} for every θ, so lg det does not depend on "
+            f"θ at all (spread over θ {effect_far:.1e}); every member of this family is optimal."
+        )
+    entry = FigureEntry(
+        key=f"fig{fig_no}",
+        title=f"Fig. {fig_no}: lg det J_{m} vs horizontal distance and θ (z = {z:g} m)",
+        caption=(
+            f"m = {m} AUVs at depth {z:g} m with {desc}; (a, b) p up to the depth, (c, d) p up "
+            "to 3000 m, as 3-D surfaces and contour maps."
+        ),
+        files=files,
+        numbers=numbers,
+        paper_claim=claim,
+        finding=finding,
+    )
+    return StageResult((entry,), {f"fig{fig_no}": numbers})
+
+
+def stage_fig8(ctx: Context) -> StageResult:
+    """Fig. 8: m = 3, alpha_12 = alpha_23 = theta."""
+    return _theta_stage(ctx, "m3", 8)
+
+
+def stage_fig9(ctx: Context) -> StageResult:
+    """Fig. 9: m = 4, alpha_12 = alpha_34 = 90 deg, alpha_13 = theta."""
+    return _theta_stage(ctx, "m4", 9)
+
+
 def stages() -> list[Stage]:
     """The stages of the reproduction, in order: (key, progress label, function)."""
     return [
         ("link_budget", "link budget (Eqs 1-9)", stage_link_budget),
+        ("fig3", "Fig 3: optimal formations", stage_fig3),
+        ("fig5", "Fig 5: lg det maps", stage_fig5),
+        ("fig8", "Fig 8: m = 3 vs theta", stage_fig8),
+        ("fig9", "Fig 9: m = 4 vs theta", stage_fig9),
     ]
 
 

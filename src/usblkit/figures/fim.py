@@ -14,6 +14,7 @@ import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 from matplotlib.patches import Arc, Circle
+from matplotlib.ticker import MaxNLocator
 
 from usblkit import formation
 from usblkit._types import ArrayLike
@@ -29,7 +30,7 @@ def plot_fim_map(
     *,
     title: str,
     ax: Axes | None = None,
-    levels: int | Sequence[float] = 12,
+    levels: int | Sequence[float] | np.ndarray = 12,
     colorbar: bool = True,
 ) -> Axes:
     """Contour map of lg det J_m over horizontal distance p and depth z (Fig. 5 of [1]).
@@ -76,7 +77,7 @@ def plot_fim_map(
     if isinstance(levels, int):
         # the map spans many decades near the USV: spread the levels over the 2-98 % range
         lo, hi = np.percentile(finite, [2.0, 98.0])
-        lv = np.linspace(float(lo), float(hi), levels)
+        lv = np.asarray(MaxNLocator(levels).tick_values(float(lo), float(hi)), dtype=float)
     else:
         lv = np.asarray(levels, dtype=float)
     filled = ax.contourf(P, Z, val, levels=lv, cmap="viridis", extend="both")

@@ -1,0 +1,229 @@
+"""The paper's derived datasets, computed once for the CLI and the report (Figs. 3, 5, 8, 9).
+
+Thin compositions of :mod:`usblkit.fisher` and :mod:`usblkit.formation`: the lg det J_m map of a
+ring formation over horizontal distance and depth (Fig. 5 of [1]), lg det J_m over distance and
+formation angle theta (Figs. 8, 9) and the summary of an optimal formation (Fig. 3, §3.3). NumPy
+only; no plotting.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+
+from usblkit import fisher, formation
+from usblkit._types import ArrayLike, FloatArray
+from usblkit._validation import as_float_array, check_positive, check_range
+
+__all__ = [
+    "FimMap",
+    "FormationSummary",
+    "ThetaSweep",
+    "azimuths_from_step",
+    "fim_map",
+    "formation_summary",
+    "theta_sweep",
+]
+
+
+def azimuths_from_step(m: int, step: float | None) -> FloatArray:
+    """Bearings k·step, k = 0..m-1 [rad]; ``step=None`` gives :func:`formation.optimal_azimuths`."""
+    if not isinstance(m, int | np.integer) or m < 1:
+        raise ValueError(f"m must be an integer >= 1; got {m!r}")
+    if step is None:
+        return formation.optimal_azimuths(int(m))
+    s = float(check_range("azimuth step", step, lo=0.0, hi=2 * math.pi, lo_open=True, unit="rad"))
+    return s * np.arange(int(m), dtype=float)
+
+
+@dataclass(frozen=True)
+class FimMap:
+    """lg det J_m of a ring formation on a (p, z) grid (Fig. 5 of [1]).
+
+    ``lg_det[i, j]`` is at ``horizontal_distance[i]``, ``depth[j]``; the point p = z = 0 (the
+    array itself, S = 0) is NaN.
+    """
+
+    azimuths: FloatArray
+    horizontal_distance: FloatArray
+    depth: FloatArray
+    lg_det: FloatArray
+    spread: float
+
+
+def fim_map(
+    azimuths: ArrayLike,
+    *,
+    max_distance: float,
+    max_depth: float,
+    n_points: int,
+    frequency: float,
+    spacing: float,
+    sound_speed: float,
+    phase_noise: float,
+) -> FimMap:
+    """lg det J_m over p in [0, max_distance] x z in [0, max_depth], ``n_points`` each.
+
+    Parameters
+    ----------
+    azimuths : array_like, shape (m,)
+        AUV bearings [rad].
+    max_distance, max_depth : float
+        Grid extent [m].
+    n_points : int
+        Grid points per axis, >= 2.
+    frequency, spacing, sound_speed : float
+        [Hz], [m], [m/s].
+    phase_noise : float
+        sigma [rad].
+    """
+    phi = as_float_array("azimuths", azimuths).reshape(-1)
+    if int(n_points) < 2:
+        raise ValueError(f"n_points must be >= 2; got {n_points}")
+    p = np.linspace(0.0, float(check_positive("max_distance", max_distance, unit="m")), n_points)
+    z = np.linspace(0.0, float(check_positive("max_depth", max_depth, unit="m")), n_points)
+    P, Z = np.meshgrid(p, z, indexing="ij")
+    origin = (P == 0.0) & (Z == 0.0)
+    J = fisher.fisher_information_ring(
+        np.where(origin, 1.0, P),
+        Z,
+        phi,
+        frequency=frequency,
+        spacing=spacing,
+        sound_speed=sound_speed,
+        phase_noise=phase_noise,
+    )
+    lg = np.where(origin, np.nan, fisher.log10_det(J))
+    return FimMap(phi, p, z, lg, float(formation.spread(phi)))
+
+
+@dataclass(frozen=True)
+class ThetaSweep:
+    """lg det J_m over horizontal distance and formation angle theta (Figs. 8, 9 of [1]).
+
+    ``lg_det[i, j]`` is at ``theta[i]``, ``horizontal_distance[j]``.
+    """
+
+    family: str
+    theta: FloatArray
+    horizontal_distance: FloatArray
+    depth: float
+    lg_det: FloatArray
+    spread: FloatArray
+
+
+def theta_sweep(
+    family: Literal["m3", "m4"],
+    *,
+    theta: ArrayLike,
+    horizontal_distance: ArrayLike,
+    depth: float,
+    frequency: float,
+    spacing: float,
+    sound_speed: float,
+    phase_noise: float,
+) -> ThetaSweep:
+    """lg det J_m for the paper's theta families at one depth.
+
+    ``"m3"``: alpha_12 = alpha_23 = theta (§4.3); ``"m4"``: alpha_12 = alpha_34 = 90 deg,
+    alpha_13 = theta (§4.3). theta [rad], horizontal distance [m], depth [m] > 0.
+    """
+    th = as_float_array("theta", theta).reshape(-1)
+    p = check_range("horizontal_distance", horizontal_distance, lo=0.0, unit="m").reshape(-1)
+    z = float(check_positive("depth", depth, unit="m"))
+    if family == "m3":
+        phis = formation.azimuths_m3(th)
+    elif family == "m4":
+        phis = formation.azimuths_m4(th)
+    else:
+        raise ValueError(f"family must be 'm3' or 'm4'; got {family!r}")
+    lg = np.empty((th.size, p.size))
+    for i in range(th.size):  # a short loop over formations; each row is vectorized over p
+        J = fisher.fisher_information_ring(
+            p,
+            z,
+            phis[i],
+            frequency=frequency,
+            spacing=spacing,
+            sound_speed=sound_speed,
+            phase_noise=phase_noise,
+        )
+        lg[i] = fisher.log10_det(J)
+    return ThetaSweep(family, th, p, z, lg, np.asarray(formation.spread(phis), dtype=float))
+
+
+@dataclass(frozen=True)
+class FormationSummary:
+    """An optimal ring formation at one distance and depth (§3.3 of [1]).
+
+    azimuths [rad]; spread F (max m²/4); det J_m [1/m⁴]; eps_p = sqrt(trace J_m⁻¹) [m].
+    """
+
+    m: int
+    azimuths: FloatArray
+    spread: float
+    spread_max: float
+    horizontal_distance: float
+    depth: float
+    determinant: float
+    lg_det: float
+    point_error_bound: float
+
+    def to_dict(self) -> dict[str, object]:
+        """JSON-ready dict with degrees for people next to radians."""
+        return {
+            "m": self.m,
+            "azimuths_rad": self.azimuths.tolist(),
+            "azimuths_deg": np.degrees(self.azimuths).tolist(),
+            "spread_F": self.spread,
+            "spread_max": self.spread_max,
+            "horizontal_distance_m": self.horizontal_distance,
+            "depth_m": self.depth,
+            "det_J": self.determinant,
+            "lg_det_J": self.lg_det,
+            "point_error_bound_m": self.point_error_bound,
+        }
+
+
+def formation_summary(
+    m: int,
+    *,
+    horizontal_distance: float,
+    depth: float,
+    frequency: float,
+    spacing: float,
+    sound_speed: float,
+    phase_noise: float,
+    azimuths: ArrayLike | None = None,
+) -> FormationSummary:
+    """F, det J_m and eps_p of the optimal (or given) formation of m AUVs."""
+    phi = (
+        formation.optimal_azimuths(int(m))
+        if azimuths is None
+        else as_float_array("azimuths", azimuths).reshape(-1)
+    )
+    if phi.size != m:
+        raise ValueError(f"azimuths must have m = {m} entries; got {phi.size}")
+    auvs = formation.ring(azimuths=phi, horizontal_distance=horizontal_distance, depth=depth)
+    J = fisher.fisher_information(
+        np.zeros(2),
+        auvs,
+        frequency=frequency,
+        spacing=spacing,
+        sound_speed=sound_speed,
+        phase_noise=phase_noise,
+    )
+    return FormationSummary(
+        m=int(m),
+        azimuths=phi,
+        spread=float(formation.spread(phi)),
+        spread_max=m * m / 4.0,
+        horizontal_distance=float(horizontal_distance),
+        depth=float(depth),
+        determinant=float(fisher.determinant(J)),
+        lg_det=float(fisher.log10_det(J)),
+        point_error_bound=float(fisher.point_error_bound(J)),
+    )
