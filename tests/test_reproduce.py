@@ -17,6 +17,7 @@ from typer.testing import CliRunner
 
 from usblkit import acoustics
 from usblkit.cli import app
+from usblkit.cli._common import atomic_directory
 from usblkit.reproduce import stages
 from usblkit.scenario import load_scenario
 
@@ -71,14 +72,46 @@ def test_html_references_only_existing_files(report_dir: Path) -> None:
     assert "500 dB" in page
 
 
-def test_rerun_replaces_outputs_atomically(report_dir: Path, tmp_path: Path) -> None:
+def test_atomic_directory_replaces_or_keeps(tmp_path: Path) -> None:
     out = tmp_path / "o"
     out.mkdir()
     (out / "stale.txt").write_text("old run")
-    result = runner.invoke(app, ["reproduce", "--quick", "--out", str(out)])
-    assert result.exit_code == 0
+    with atomic_directory(out) as tmp:
+        (tmp / "new.txt").write_text("new run")
+        assert (out / "stale.txt").exists()  # untouched until the block succeeds
     assert not (out / "stale.txt").exists()
-    assert (out / "report.html").exists()
+    assert (out / "new.txt").read_text() == "new run"
+
+    def interrupted() -> None:
+        with atomic_directory(out) as tmp:
+            (tmp / "half.txt").write_text("half")
+            raise RuntimeError("interrupted")
+
+    with pytest.raises(RuntimeError, match="interrupted"):
+        interrupted()
+    assert sorted(p.name for p in out.iterdir()) == ["new.txt"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["o"]  # no temporary folder left
+
+
+def test_interrupted_reproduce_keeps_previous_report(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    out = tmp_path / "o"
+    out.mkdir()
+    (out / "report.html").write_text("previous report")
+
+    def broken(_ctx: object) -> None:
+        raise KeyboardInterrupt
+
+    first = stages()[0]
+    monkeypatch.setattr("usblkit.cli.reproduce.stages", lambda: [first, ("boom", "boom", broken)])
+    monkeypatch.setattr("usblkit.reproduce.stages", lambda: [first, ("boom", "boom", broken)])
+    result = runner.invoke(app, ["reproduce", "--quick", "--out", str(out)])
+    assert result.exit_code == 2
+    assert "interrupted" in result.stderr
+    assert (out / "report.html").read_text() == "previous report"
+    assert sorted(p.name for p in out.iterdir()) == ["report.html"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["o"]
 
 
 def test_bad_scenario_leaves_nothing(tmp_path: Path) -> None:
