@@ -346,24 +346,32 @@ def test_unknown_depth_extension_matches_fd(ranges: bool, depth_noise: float | N
     assert_allclose(C @ J, np.eye(3), atol=1e-9)
 
 
-def test_phases_only_unknown_depth_is_singular_per_auv() -> None:
+def test_phases_only_unknown_depth_singular_per_auv_observable_shared() -> None:
     rng = np.random.default_rng(8)
     usv, auv = random_geometry(rng, 3)
     with pytest.raises(ValueError, match="singular"):
-        fisher.fisher_information(usv, auv, phase_noise=SIGMA, depth="unknown", **ARRAY)
-    with pytest.raises(ValueError, match="singular"):
         fisher.per_auv_fisher_information(usv, auv, phase_noise=SIGMA, depth="unknown", **ARRAY)
+    with pytest.raises(ValueError, match="singular here"):  # m = 1: one line of sight
+        fisher.fisher_information(usv, auv[:1], phase_noise=SIGMA, depth="unknown", **ARRAY)
     h = forward_3d(auv, ranges=False, depths=False)
     H = fd_jacobian(h, np.append(usv, 0.0), h=1e-2)  # (m, 2, 3)
-    Jk = np.einsum("kri,krj->kij", H, H)
+    Jk = np.einsum("kri,krj->kij", H, H) / SIGMA**2
     # each AUV: rank 2, null vector along its line of sight
     for k in range(3):
         los = auv[k] - np.append(usv, 0.0)
         assert_allclose(Jk[k] @ los, 0.0, atol=1e-9 * np.abs(Jk[k]).max() * np.linalg.norm(los))
     # SPEC §3 says "singular"; true per AUV, but the SHARED 3-D offset is observable from
-    # m >= 2 non-collinear lines of sight (triangulation): the summed FIM is non-singular.
+    # m >= 2 non-collinear lines of sight (triangulation): the summed FIM is non-singular,
+    # and fisher_information returns it (see docs/errata.md).
     ev = np.linalg.eigvalsh(Jk.sum(0))
     assert ev[0] > 1e-6 * ev[-1]
+    J = fisher.fisher_information(usv, auv, phase_noise=SIGMA, depth="unknown", **ARRAY)
+    assert_allclose(J, Jk.sum(0), rtol=1e-6, atol=1e-9 * np.abs(J).max())
+    # two AUVs on one line of sight from the USV (same bearing and elevation): singular
+    d = auv[0] - np.append(usv, 0.0)
+    collinear = np.stack([auv[0], np.append(usv, 0.0) + 2.0 * d])
+    with pytest.raises(ValueError, match="non-collinear"):
+        fisher.fisher_information(usv, collinear, phase_noise=SIGMA, depth="unknown", **ARRAY)
 
 
 def test_snr_phase_noise_model() -> None:

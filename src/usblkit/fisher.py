@@ -175,7 +175,7 @@ def _range_sigma(timing_noise: float | None, sound_speed: float) -> float | None
 
 
 def _check_options(
-    depth: str, depth_noise: float | None, timing_noise: float | None
+    depth: str, depth_noise: float | None, timing_noise: float | None, *, shared: bool = False
 ) -> float | None:
     if depth not in ("known", "unknown"):
         raise ValueError(f"depth must be one of 'known', 'unknown'; got {depth!r}")
@@ -186,13 +186,24 @@ def _check_options(
                 f"is exact); got depth_noise={depth_noise!r}"
             )
         return None
-    if timing_noise is None and depth_noise is None:
+    if timing_noise is None and depth_noise is None and not shared:
         raise ValueError(
             "depth='unknown' with phases only is singular: each AUV's phases fix only its "
             "direction, so its information has a null vector along the line of sight; pass "
             "timing_noise (measured slant range) and/or depth_noise (depth sensor)"
         )
     return None if depth_noise is None else float(check_positive("depth_noise", depth_noise))
+
+
+def _require_observable(J: FloatArray) -> None:
+    """Raise if a phases-only 3-D J_m is singular (m = 1 or collinear lines of sight)."""
+    scale = np.trace(J, axis1=-2, axis2=-1) / 3.0
+    if np.any(determinant(J) <= 1e-9 * scale**3):
+        raise ValueError(
+            "depth='unknown' with phases only is singular here: the shared 3-D offset needs "
+            "at least 2 AUVs with non-collinear lines of sight (each AUV's phases fix only its "
+            "direction); add AUVs, or pass timing_noise (slant range) or depth_noise"
+        )
 
 
 # --------------------------------------------------------------------------------------------
@@ -397,7 +408,7 @@ def fisher_information(
         J_m [1/m²], n = 2 (depth known) or 3 (``depth="unknown"``).
     """
     K = _array_K(frequency, spacing, sound_speed)
-    sigma_z = _check_options(depth, depth_noise, timing_noise)
+    sigma_z = _check_options(depth, depth_noise, timing_noise, shared=True)
     sigma_S = _range_sigma(timing_noise, sound_speed)
     usv = check_last_axis("usv_xy", as_float_array("usv_xy", usv_xy), 2)
     auv = check_last_axis("auv_xyz", as_float_array("auv_xyz", auv_xyz), 3)
@@ -423,7 +434,10 @@ def fisher_information(
                 acc[key] += val  # in place: no new grid-sized array
             else:
                 acc[key] = acc[key] + val
-    return _assemble(acc, 2 if depth == "known" else 3)
+    J = _assemble(acc, 2 if depth == "known" else 3)
+    if depth == "unknown" and timing_noise is None and depth_noise is None:
+        _require_observable(J)
+    return J
 
 
 _CHUNK = 1 << 13  # grid points per block: the ~12 work arrays stay in the L2 cache
