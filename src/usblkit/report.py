@@ -98,10 +98,22 @@ ERRATA: tuple[Erratum, ...] = (
         "finite differences, sympy",
     ),
     Erratum(
-        "Eq. (32) line 2, Eq. (33)",
+        "Eq. (28)",
+        "line 1: diagonal without the (1 ± cos 2φ)/2 factor; both lines: off-diagonal sign",
+        "J_m = Σ K²/(σ²S²)[I − (1 − s_k) û ûᵀ] (line 2's diagonal is right)",
+        "finite differences; the sign does not change det J",
+    ),
+    Erratum(
+        "Eq. (32) line 2",
+        "(Σ s_k/S_k²) + Σ_{i<j}(…)sin²α + (…)cos²α outside the sum",
+        "Σ s_k/S_k⁴ with the cos²α bracket inside Σ_{i<j} (two typos; line 1 is right)",
+        "both lines evaluated against the det of the finite-difference FIM",
+    ),
+    Erratum(
+        "Eq. (33)",
         "3m sin⁴γ/S⁴ + (sin⁴γ + 1)² F/S⁴",
         "det J_m = (K²/σ²)²/S₀⁴ [m² s + (1 − s)² F], s = sin⁴γ",
-        "numerical det of the summed FIM",
+        "numerical det of the summed FIM (3m = m² only for m = 3)",
     ),
     Erratum(
         "§3.3, Fig. 5(c)/(d), Fig. 9",
