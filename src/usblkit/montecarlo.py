@@ -623,7 +623,7 @@ def run_trials(
     sound_speed: float,
     phase_noise: float,
     estimator: Estimator = "known-depth",
-    n_auv: int = 1,
+    n_auv: int | None = None,
     azimuths: ArrayLike | None = None,
     auv_xyz: ArrayLike | None = None,
     usv_xy: ArrayLike | None = None,
@@ -657,8 +657,9 @@ def run_trials(
         sigma of each phase difference [rad], > 0 (SPEC default 0.01).
     estimator : {"known-depth", "range", "shared-offset"}
         See the module docstring.
-    n_auv : int
-        m >= 1 AUVs per ring at ``formation.optimal_azimuths(m)``.
+    n_auv : int, optional
+        m >= 1 AUVs per ring at ``formation.optimal_azimuths(m)`` (default 1, or the number
+        of ``azimuths``).
     azimuths : array_like, shape (m,), optional
         Ring azimuths [rad] instead of the optimal ones.
     auv_xyz : array_like, shape (m, 3) or (P, m, 3), optional
@@ -740,7 +741,16 @@ def run_trials(
             raise ValueError("pass horizontal_distance and depth (ring geometry) or auv_xyz")
         if usv_xy is not None:
             raise ValueError("usv_xy is only for explicit auv_xyz (rings have the USV at 0)")
-        xyz = ring_geometry(horizontal_distance, depth, n_auv=n_auv, azimuths=azimuths)
+        if n_auv is not None:
+            m_req = _as_int("n_auv", n_auv, 1)
+            if azimuths is not None and np.size(azimuths) != m_req:
+                raise ValueError(
+                    f"n_auv must match the number of azimuths; got n_auv={m_req} with "
+                    f"{np.size(azimuths)} azimuths"
+                )
+        xyz = ring_geometry(
+            horizontal_distance, depth, n_auv=1 if n_auv is None else n_auv, azimuths=azimuths
+        )
         usv = np.zeros((xyz.shape[0], 2))
     if xyz.shape[0] < 1 or xyz.shape[1] < 1:
         raise ValueError(f"the batch must hold at least one point and one AUV; got {xyz.shape}")
