@@ -30,6 +30,18 @@ the point error of a point is the **mean over its m AUVs** of the per-AUV point 
 bound the mean of their CRLB traces (with AUVs at one p and z, e.g. a ring, all the traces are
 equal; every per-AUV number stays available in :class:`TrialResult`).
 
+Finite noise. The CRLB is met only asymptotically (sigma -> 0). ``"range"`` is linear in each
+noise and exactly unbiased, with variance exceeding its bound by 2 sigma² sigma_S²/K² (nothing
+when sigma_t = 0). ``"known-depth"`` is nonlinear, and strongly so near the horizon: to second
+order its radial bias is f' sc²/(2c) + f'' sc²/2 and its radial variance is larger by the
+factor 1 + sc²[(3 + 16.5c²)/D² + 3/D + 1/(2c²)], with c = cos(gamma), D = sin²(gamma),
+sc = sigma/K and f(c) = z c/sqrt(1 - c²). At the paper's settings (z = 800 m) that is +1.4 %
+at p = 1600 m, +3 % at 2000 m and ~+15-20 % at 3000 m. With m >= 2 ``"shared-offset"`` is
+much closer to its bound, because the other AUVs' tangential information pins the weak radial
+direction. Samples where an estimator fails are dropped and counted; dropping them biases
+the statistics (survivors are the well-behaved samples), so a nonzero ``n_failed`` is a
+warning.
+
 Why hand-written: the estimator kernels are a few fused, in-place array operations that keep
 the run within a small factor of the cost of drawing the normal variates (see
 benchmarks/bench_montecarlo.py); SciPy's generic least-squares solvers work one problem at a
@@ -38,23 +50,25 @@ of samples. The kernels are tested against :mod:`usblkit.usbl`'s inverses.
 
 Random streams (reproducible for any chunking or thread count)
 --------------------------------------------------------------
-The P points x n samples of a run are laid out point-major in one flat index. It is cut into
-blocks of ``block_size`` consecutive samples; block j draws from
-``Generator(PCG64(SeedSequence(seed).spawn(n_blocks)[j]))``: first the phase noise (b, m, 2),
-then (``"range"`` only, if sigma_S > 0) the range noise (b, m). The same seed therefore gives
-the same phase noise to every estimator (common random numbers). A chunk (the unit of work of
-a thread and of the ``progress`` callback) is a run of whole blocks; each block's statistics
-are computed by the same code whatever chunk it falls in, and are merged in block order, so
-the result is bitwise identical for every ``chunk_size`` and ``n_jobs``. It depends on
-``seed``, ``block_size`` and the layout (points, n_samples, m).
+The P points x n samples of a run are cut into blocks, fixed by (P, n, ``block_size``) alone:
+``block_size // n`` whole consecutive points per block when n <= ``block_size``, else each
+point split into runs of ``block_size`` samples (the last one shorter). Block j draws from
+``Generator(PCG64(SeedSequence(seed).spawn(n_blocks)[j]))``: first the phase noise as an array
+(2, m, k, s) in C order (component x/y, AUV, point, sample), then (``"range"`` only, if
+sigma_S > 0) the range noise (m, k, s). The same seed therefore gives the same phase noise to
+every estimator (common random numbers). A chunk (the unit of work of a thread and of the
+``progress`` callback) is a run of whole blocks; each block's statistics are computed by the
+same code whatever chunk or thread it falls in, and merged in block order, so the result is
+bitwise identical for every ``chunk_size`` and ``n_jobs``.
 
 Streaming statistics
 --------------------
-Each (block, point) cell contributes power sums of the error e = estimate - truth about the
-true value: count, sum e, sum e e^T, sum |e|^2 e, sum |e|^4. Sums merge by addition in a fixed
-order (bitwise reproducible). Shifting by the truth removes what makes naive sums fragile
-(a mean far from zero): the bias is orders of magnitude below the spread, so the central
-moments below lose no significant digits.
+Each (block, point) cell contributes power sums of the error e = estimate - truth, i.e. moments
+shifted by the true value: count, sum e, sum e e^T, sum |e|^2 e, sum |e|^4. Sums merge by
+addition in a fixed order (bitwise reproducible), which a Welford update would not make any more
+exact: what makes naive power sums fragile is a mean far from zero, and the shift by the truth
+leaves a mean (the bias) far below the spread, so the central moments lose no significant
+digits.
 
 References
 ----------
@@ -83,6 +97,7 @@ __all__ = [
     "ESTIMATORS",
     "TrialResult",
     "bound_covariance",
+    "fig7_trials",
     "ring_geometry",
     "run_trials",
 ]
@@ -917,3 +932,59 @@ def _finalise(
         n_failed=total_per_point - n_valid.sum(axis=-1),
         fourth_central_moment=mu4,
     )
+
+
+def fig7_trials(
+    *,
+    frequency: float,
+    spacing: float,
+    sound_speed: float,
+    phase_noise: float,
+    depth: float = 800.0,
+    horizontal_distance: ArrayLike = (0.0, 250.0, 500.0, 1000.0, 1500.0, 2000.0, 2500.0, 3000.0),
+    n_auv: tuple[int, ...] = (1, 2, 3, 4),
+    estimator: Estimator = "shared-offset",
+    n_samples: int = 500,
+    seed: int = 0,
+    n_jobs: int = 1,
+    progress: Callable[[int, int], None] | None = None,
+) -> dict[int, TrialResult]:
+    """The Monte Carlo runs of Fig. 7 of [1]: one :func:`run_trials` per formation size m.
+
+    Rings at ``formation.optimal_azimuths(m)``, depth z, USV at the origin; by default the
+    ``"shared-offset"`` estimator, whose bound is the paper's J_m^-1. Each m uses the same
+    ``seed`` (so the m curves share their random streams where their layouts coincide).
+    ``progress(done, total)`` counts samples over all the runs.
+
+    Returns
+    -------
+    dict
+        m -> :class:`TrialResult`.
+    """
+    p = check_nonnegative("horizontal_distance", horizontal_distance, unit="m")
+    sizes = [_as_int("n_auv", m, 1) for m in n_auv]
+    total = len(sizes) * p.size * _as_int("n_samples", n_samples, 2)
+    offset = 0
+    out: dict[int, TrialResult] = {}
+    for m in sizes:
+
+        def relay(done: int, _total: int, base: int = offset) -> None:
+            if progress is not None:
+                progress(base + done, total)
+
+        out[m] = run_trials(
+            p,
+            depth,
+            frequency=frequency,
+            spacing=spacing,
+            sound_speed=sound_speed,
+            phase_noise=phase_noise,
+            estimator=estimator,
+            n_auv=m,
+            n_samples=n_samples,
+            seed=seed,
+            n_jobs=n_jobs,
+            progress=relay,
+        )
+        offset += p.size * n_samples
+    return out

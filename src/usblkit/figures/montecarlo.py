@@ -1,0 +1,139 @@
+"""Fig. 7 of [1]: point error and Fisher information against horizontal distance.
+
+The paper plots, for the optimal formations of m AUVs at depth z = 800 m, the point error
+epsilon_p and lg det J_m against the horizontal distance p between the AUVs and the USV, with
+Monte Carlo points (500 samples). Here panel (a) shows epsilon_p: the bound sqrt(trace J^-1)
+as curves and the Monte Carlo epsilon_p with error bars of +-2 standard errors; panel (b)
+shows lg det J: the bound's as curves and the empirical -lg det(sample covariance) as points.
+
+References
+----------
+[1] Fisher-Information-Matrix-Based USBL Cooperative Location in USV-AUV Networks (shared/seed).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import numpy as np  # noqa: E402
+from matplotlib.figure import Figure  # noqa: E402
+
+from usblkit.montecarlo import TrialResult, bound_covariance  # noqa: E402
+
+__all__ = ["plot_fig7"]
+
+_LABELS = {
+    "shared-offset": "shared-offset ML vs $J_m^{-1}$",
+    "known-depth": "known-depth ML vs $J_k^{-1}$",
+    "range": "phases + range vs its CRLB",
+}
+
+
+def _curve(result: TrialResult, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Bound eps_p [m] and lg det of the bound information on a dense p grid."""
+    q = result.auv_xyz[-1, :, :2] - result.usv_xy[-1]
+    az = np.arctan2(q[:, 1], q[:, 0])
+    if np.allclose(q, 0.0):  # the last point is directly below: fall back to the first
+        q = result.auv_xyz[0, :, :2] - result.usv_xy[0]
+        az = np.arctan2(q[:, 1], q[:, 0])
+    z = result.depth.mean()
+    xyz = np.empty((p.size, az.size, 3))
+    xyz[..., 0] = p[:, None] * np.cos(az)
+    xyz[..., 1] = p[:, None] * np.sin(az)
+    xyz[..., 2] = z
+    C = bound_covariance(
+        xyz,
+        estimator=result.estimator,  # type: ignore[arg-type]
+        frequency=result.frequency,
+        spacing=result.spacing,
+        sound_speed=result.sound_speed,
+        phase_noise=result.phase_noise,
+        timing_noise=result.timing_noise,
+    )
+    eps = np.sqrt((C[..., 0, 0] + C[..., 1, 1]).mean(axis=-1))
+    det = C[..., 0, 0] * C[..., 1, 1] - C[..., 0, 1] ** 2
+    return eps, -np.log10(det).mean(axis=-1)
+
+
+def plot_fig7(
+    results: Mapping[int, TrialResult],
+    *,
+    distance_max: float | None = None,
+    title: str | None = None,
+) -> Figure:
+    """Fig. 7 of [1]: epsilon_p and lg det J against p for formations of m AUVs.
+
+    Parameters
+    ----------
+    results : mapping m -> TrialResult
+        Monte Carlo runs over horizontal distance (e.g. :func:`usblkit.montecarlo.fig7_trials`),
+        one per formation size, all with the same estimator.
+    distance_max : float, optional
+        Right end of the p axis [m]; default the largest p of the runs.
+    title : str, optional
+        Figure title; default names the estimator, depth, sigma and n.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        Two panels: (a) epsilon_p [m] (log scale), (b) lg det J [lg(1/m^4)].
+    """
+    if not results:
+        raise ValueError("results must hold at least one TrialResult; got an empty mapping")
+    first = next(iter(results.values()))
+    pmax = distance_max or max(float(r.horizontal_distance.max()) for r in results.values())
+    p = np.linspace(0.0, pmax, 301)
+    fig = Figure(figsize=(11.0, 4.6), layout="constrained")
+    ax_e, ax_d = fig.subplots(1, 2)
+    cmap = matplotlib.colormaps["viridis"]
+    for i, (m, res) in enumerate(sorted(results.items())):
+        color = cmap(i / max(1, len(results) - 1) * 0.9)
+        eps, lgdet = _curve(res, p)
+        x = res.horizontal_distance
+        ax_e.plot(p, eps, color=color, lw=1.6, label=f"m = {m}: bound")
+        ax_e.errorbar(
+            x,
+            res.point_error,
+            yerr=2 * res.point_error_std_error,
+            fmt="o",
+            ms=4.5,
+            mfc="white",
+            color=color,
+            capsize=2.5,
+            label=f"m = {m}: Monte Carlo",
+        )
+        ax_d.plot(p, lgdet, color=color, lw=1.6, label=f"m = {m}: lg det $J$")
+        ax_d.errorbar(
+            x,
+            res.log10_det_information.mean(axis=-1),
+            yerr=2 * res.log10_det_information_std_error.mean(axis=-1),
+            fmt="o",
+            ms=4.5,
+            mfc="white",
+            color=color,
+            capsize=2.5,
+            label=f"m = {m}: $-$lg det $\\hat C$",
+        )
+    ax_e.set_yscale("log")
+    ax_e.set_xlabel("horizontal distance $p$ [m]")
+    ax_e.set_ylabel(r"point error $\epsilon_p$ [m]")
+    ax_e.set_title(r"(a) point error $\epsilon_p$", loc="left")
+    ax_d.set_xlabel("horizontal distance $p$ [m]")
+    ax_d.set_ylabel(r"lg det $J$  [lg m$^{-4}$]")
+    ax_d.set_title("(b) Fisher information", loc="left")
+    for ax in (ax_e, ax_d):
+        ax.set_xlim(0.0, pmax)
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(fontsize=7, ncol=2)
+    if title is None:
+        title = (
+            f"Fig. 7: {_LABELS.get(first.estimator, first.estimator)}; z = "
+            f"{first.depth.mean():g} m, $\\sigma$ = {first.phase_noise:g} rad, "
+            f"n = {first.n_samples} per point (error bars $\\pm$2 SE)"
+        )
+    fig.suptitle(title, fontsize=10)
+    return fig
