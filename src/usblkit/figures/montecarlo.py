@@ -16,13 +16,11 @@ from __future__ import annotations
 from collections.abc import Mapping
 
 import matplotlib
+import numpy as np
+from matplotlib.figure import Figure
 
-matplotlib.use("Agg")
-
-import numpy as np  # noqa: E402
-from matplotlib.figure import Figure  # noqa: E402
-
-from usblkit.montecarlo import TrialResult, bound_covariance  # noqa: E402
+from usblkit.figures._common import new_figure
+from usblkit.montecarlo import TrialResult, bound_covariance
 
 __all__ = ["plot_fig7"]
 
@@ -87,11 +85,11 @@ def plot_fig7(
     first = next(iter(results.values()))
     pmax = distance_max or max(float(r.horizontal_distance.max()) for r in results.values())
     p = np.linspace(0.0, pmax, 301)
-    fig = Figure(figsize=(11.0, 4.6), layout="constrained")
+    fig = new_figure(width=11.0, height=4.6)
     ax_e, ax_d = fig.subplots(1, 2)
     cmap = matplotlib.colormaps["viridis"]
     for i, (m, res) in enumerate(sorted(results.items())):
-        color = cmap(i / max(1, len(results) - 1) * 0.9)
+        color = cmap(i / max(1, len(results) - 1) * 0.85)
         eps, lgdet = _curve(res, p)
         x = res.horizontal_distance
         ax_e.plot(p, eps, color=color, lw=1.6, label=f"m = {m}: bound")
