@@ -21,8 +21,10 @@ should meet:
     that the paper's model does not have. That is not a bug.
 ``"shared-offset"``
     The ML estimate of the one 2-D unknown common to all m AUVs (the USV position, or equally
-    the offset of a rigid formation of known shape) by Gauss-Newton on the stacked phases.
-    Bound: :math:`J_m^{-1}`, :math:`J_m = \sum_k J_k`: the quantity of the paper's Figs 5-9.
+    the offset of a rigid formation of known shape) from the stacked phases of all m AUVs:
+    Gauss-Newton in its chord form (Fisher scoring with the information fixed at the nominal
+    geometry), started at the information-weighted mean of the per-AUV known-depth estimates
+    and iterated to convergence (or reported as failed). Bound: :math:`J_m^{-1}`, :math:`J_m = \sum_k J_k`: the quantity of the paper's Figs 5-9.
 
 Errors are those of the estimated AUV horizontal position (for ``"shared-offset"``: of the
 formation, i.e. minus the error of the USV position). For the per-AUV estimators with m > 1,
@@ -447,6 +449,9 @@ class _Setup:
     jxx: FloatArray  # (m, P, 1) per-AUV Fisher information, in units of K²/sigma²
     jxy: FloatArray
     jyy: FloatArray
+    ixx: FloatArray  # (P, 1) inverse of sum_k J_k, in units of sigma²/K²
+    ixy: FloatArray
+    iyy: FloatArray
     max_iter: int
     tol: FloatArray  # (P, 1) Gauss-Newton step tolerance [m]
 
@@ -501,7 +506,7 @@ def _kernel_range(st: _Setup, pts: slice, Q: FloatArray, wS: FloatArray | None) 
 
 
 def _kernel_shared_offset(st: _Setup, pts: slice, Q: FloatArray) -> BoolArray | None:
-    """Gauss-Newton ML of the common offset delta of all m AUVs.
+    """ML of the common offset delta of all m AUVs (chord Gauss-Newton / Fisher scoring).
 
     Model: dphi_k = K (q_k + delta)/|(q_k + delta, z_k)| + noise. Work in direction-cosine
     units (dphi / K), which scales the cost by 1/K² and leaves the minimiser unchanged. Start
@@ -533,35 +538,49 @@ def _kernel_shared_offset(st: _Setup, pts: slice, Q: FloatArray) -> BoolArray | 
         det = axx * ayy - axy * axy
         dx = (ayy * bx - axy * by) / det  # (k, s)
         dy = (axx * by - axy * bx) / det
+    # Fisher scoring with the information fixed at the nominal geometry (a chord variant of
+    # Gauss-Newton): delta += A0^-1 sum_k H_k(delta)^T r_k(delta). Its fixed points are exactly
+    # the stationary points of the likelihood, sum H^T r = 0 (the ML); A0 = J_m sigma²/K² is
+    # within O(|delta|/S) of the Gauss-Newton matrix, so it converges about as fast as
+    # Gauss-Newton at half the work per step.
+    ixx, ixy, iyy = st.ixx[pts], st.ixy[pts], st.iyy[pts]  # (k, 1): A0^-1
     z2 = z * z
-    tol = st.tol[pts]  # (k, 1) [m]
+    tol2 = st.tol[pts] ** 2  # (k, 1) [m²]
     converged = np.zeros(dx.shape, dtype=bool)
+    gx, gy, inv_S, rx, ry, c = (np.empty(Zx.shape) for _ in range(6))
+    tmp = t  # scratch of the same shape
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         for _ in range(st.max_iter):
-            ux = qx + dx
-            uy = qy + dy
-            S2 = ux * ux + uy * uy + z2
-            inv_S = 1.0 / np.sqrt(S2)
-            inv_S3 = inv_S / S2
-            rx = Zx - ux * inv_S  # residuals
-            ry = Zy - uy * inv_S
-            # H = d(u/S)/d delta = (S² I - u u^T)/S³ (symmetric), normal matrix A = sum H²
-            hxx = (uy * uy + z2) * inv_S3
-            hxy = -ux * uy * inv_S3
-            hyy = (ux * ux + z2) * inv_S3
-            axx = (hxx * hxx + hxy * hxy).sum(axis=0)
-            axy = (hxy * (hxx + hyy)).sum(axis=0)
-            ayy = (hxy * hxy + hyy * hyy).sum(axis=0)
-            gx = (hxx * rx + hxy * ry).sum(axis=0)
-            gy = (hxy * rx + hyy * ry).sum(axis=0)
-            det = axx * ayy - axy * axy
-            sx = (ayy * gx - axy * gy) / det
-            sy = (axx * gy - axy * gx) / det
+            np.add(qx, dx, out=gx)  # u = q + delta
+            np.add(qy, dy, out=gy)
+            np.multiply(gx, gx, out=inv_S)
+            np.multiply(gy, gy, out=tmp)
+            inv_S += tmp
+            inv_S += z2
+            np.sqrt(inv_S, out=inv_S)
+            np.divide(1.0, inv_S, out=inv_S)  # 1/S
+            gx *= inv_S  # g = u/S, the predicted direction cosines
+            gy *= inv_S
+            np.subtract(Zx, gx, out=rx)  # residuals r = Z - g
+            np.subtract(Zy, gy, out=ry)
+            np.multiply(gx, rx, out=c)
+            np.multiply(gy, ry, out=tmp)
+            c += tmp  # g^T r
+            # H^T r with H = d(u/S)/d delta = (I - g g^T)/S (symmetric)
+            np.multiply(gx, c, out=tmp)
+            rx -= tmp
+            rx *= inv_S
+            np.multiply(gy, c, out=tmp)
+            ry -= tmp
+            ry *= inv_S
+            bx, by = rx.sum(axis=0), ry.sum(axis=0)  # (k, s)
+            sx = ixx * bx + ixy * by
+            sy = ixy * bx + iyy * by
             dx += sx
             dy += sy
-            step = np.hypot(sx, sy)
-            converged = step <= tol
-            if np.all(converged | ~np.isfinite(step)):
+            step2 = sx * sx + sy * sy
+            converged = step2 <= tol2
+            if np.all(converged | ~np.isfinite(step2)):
                 break
     valid = converged & np.isfinite(dx) & np.isfinite(dy) & (n_ok > 0)
     Q[_EX, 0] = dx
@@ -784,10 +803,9 @@ def run_trials(
     jxx = (1.0 - c * q[..., 0] ** 2) / S2
     jxy = -c * q[..., 0] * q[..., 1] / S2
     jyy = (1.0 - c * q[..., 1] ** 2) / S2
-    bound_scale = np.ones(P)
-    if estimator == "shared-offset":
-        Jxx, Jxy, Jyy = jxx.sum(-1), jxy.sum(-1), jyy.sum(-1)
-        bound_scale = np.sqrt((Jxx + Jyy) / (Jxx * Jyy - Jxy**2)) * sigma / K
+    Jxx, Jxy, Jyy = jxx.sum(-1), jxy.sum(-1), jyy.sum(-1)
+    detJ = Jxx * Jyy - Jxy**2
+    bound_scale = np.sqrt((Jxx + Jyy) / detJ) * sigma / K  # sqrt(trace J_m^-1) [m]
     st = _Setup(
         estimator=estimator,
         n_samples=n,
@@ -804,6 +822,9 @@ def run_trials(
         jxx=per_point(jxx),
         jxy=per_point(jxy),
         jyy=per_point(jyy),
+        ixx=(Jyy / detJ)[:, None],
+        ixy=(-Jxy / detJ)[:, None],
+        iyy=(Jxx / detJ)[:, None],
         max_iter=iters,
         tol=(tol_f * bound_scale)[:, None],
     )
