@@ -109,6 +109,21 @@ class SnrPhaseNoise:
     bandwidth: float = 1.0
     spreading: float = 2.0
 
+    def __post_init__(self) -> None:
+        checks = {
+            "source_level": {"lo": -100.0, "hi": 1000.0, "unit": "dB"},
+            "target_strength": {"lo": -200.0, "hi": 200.0, "unit": "dB"},
+            "n_transducers": {"lo": 1.0},
+            "wind_speed": {"lo": 0.0, "unit": "m/s"},
+            "shipping": {"lo": 0.0, "hi": 1.0},
+            "n_samples": {"lo": 1.0},
+            "bandwidth": {"lo": 0.0, "lo_open": True, "unit": "Hz"},
+            "spreading": {"lo": 0.0, "hi": 4.0, "lo_open": True},
+        }
+        for name, kw in checks.items():
+            val = float(check_range(name, getattr(self, name), **kw))  # type: ignore[arg-type]
+            object.__setattr__(self, name, val)
+
     def sigma(self, slant_range: ArrayLike, *, frequency: float) -> FloatArray:
         """Phase-difference standard deviation at slant range S [m] and frequency [Hz] -> [rad]."""
         snr = acoustics.signal_to_noise_ratio(
@@ -344,7 +359,8 @@ def per_auv_fisher_information(
     Returns
     -------
     ndarray, shape (..., m, n, n)
-        J_k [1/m²], n = 2 (depth known) or 3.
+        J_k [1/m²], n = 2 (depth known) or 3. For large grids where only the sum is needed
+        use :func:`fisher_information`, which never forms this (..., m, n, n) array.
     """
     K = _array_K(frequency, spacing, sound_speed)
     sigma_z = _check_options(depth, depth_noise, timing_noise)
@@ -556,13 +572,15 @@ def log10_det(J: ArrayLike) -> FloatArray:
     """
     A = _check_square(J)
     det = determinant(A)
-    n = A.shape[-1]
-    scale = np.abs(np.trace(A, axis1=-2, axis2=-1)) ** n
-    tiny = 64.0 * np.finfo(float).eps * scale
-    if np.any(det < -tiny):
-        raise ValueError("J must be positive semi-definite; got a negative determinant")
+    neg = det < 0.0
+    if np.any(neg):  # rounding of a (near-)singular J, or not PSD at all?
+        n = A.shape[-1]
+        scale = np.abs(np.trace(A, axis1=-2, axis2=-1)) ** n
+        if np.any(det[neg] < -64.0 * np.finfo(float).eps * np.broadcast_to(scale, det.shape)[neg]):
+            raise ValueError("J must be positive semi-definite; got a negative determinant")
+        det = np.where(neg, 0.0, det)
     with np.errstate(divide="ignore"):
-        return np.log10(np.where(det > tiny, det, 0.0))
+        return np.log10(det)
 
 
 def per_auv_crlb(J_k: ArrayLike) -> FloatArray:
