@@ -362,7 +362,7 @@ def test_result_records_and_frozen():
     assert keys <= set(rec[0])
     assert_allclose([r["horizontal_distance_m"] for r in rec], [0.0, 1000.0], atol=1e-9)
     assert rec[1]["ratio"] == res.ratio[1]
-    json.dumps(rec)
+    json.dumps(rec, allow_nan=False)
     with pytest.raises(dataclasses.FrozenInstanceError):
         res.seed = 3  # type: ignore[misc]
     assert res.n_points == 2
@@ -395,6 +395,8 @@ def test_failures_are_counted_not_hidden():
     )
     assert gn.n_failed[0] == 100
     assert np.isnan(gn.ratio[0])
+    assert gn.to_records()[0]["ratio"] is None
+    json.dumps(gn.to_records(), allow_nan=False)
 
 
 @pytest.mark.parametrize(

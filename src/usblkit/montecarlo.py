@@ -24,7 +24,8 @@ should meet:
     the offset of a rigid formation of known shape) from the stacked phases of all m AUVs:
     Gauss-Newton in its chord form (Fisher scoring with the information fixed at the nominal
     geometry), started at the information-weighted mean of the per-AUV known-depth estimates
-    and iterated to convergence (or reported as failed). Bound: :math:`J_m^{-1}`, :math:`J_m = \sum_k J_k`: the quantity of the paper's Figs 5-9.
+    and iterated to convergence (or reported as failed). Bound: :math:`J_m^{-1}`,
+    :math:`J_m = \sum_k J_k`: the quantity of the paper's Figs 5-9.
 
 Errors are those of the estimated AUV horizontal position (for ``"shared-offset"``: of the
 formation, i.e. minus the error of the USV position). For the per-AUV estimators with m > 1,
@@ -407,19 +408,23 @@ class TrialResult:
 
         Keys: ``horizontal_distance_m``, ``depth_m``, ``n_auv``, ``point_error_sq_m2``,
         ``bound_m2``, ``ratio``, ``ratio_std_error``, ``bias_m`` (largest |bias| over the
-        estimates), ``n_failed``.
+        estimates), ``n_failed``. Statistics without valid samples are None.
         """
         p, z, b = self.horizontal_distance, self.depth, self.bias_norm
+
+        def num(x: float) -> float | None:  # NaN (no valid samples) -> None, valid JSON
+            return float(x) if math.isfinite(x) else None
+
         return [
             {
                 "horizontal_distance_m": float(p[i]),
                 "depth_m": float(z[i]),
                 "n_auv": self.n_auv,
-                "point_error_sq_m2": float(self.point_error_sq[i]),
+                "point_error_sq_m2": num(self.point_error_sq[i]),
                 "bound_m2": float(self.bound[i]),
-                "ratio": float(self.ratio[i]),
-                "ratio_std_error": float(self.ratio_std_error[i]),
-                "bias_m": float(b[i]),
+                "ratio": num(self.ratio[i]),
+                "ratio_std_error": num(self.ratio_std_error[i]),
+                "bias_m": num(b[i]),
                 "n_failed": int(self.n_failed[i]),
             }
             for i in range(self.n_points)
@@ -830,7 +835,11 @@ def run_trials(
     )
 
     layout = _layout(P, n, block)
-    children = np.random.SeedSequence(seed_i).spawn(len(layout))
+
+    # child j of SeedSequence(seed).spawn(len(layout)), built on demand (no list of children)
+    def child(j: int) -> np.random.SeedSequence:
+        return np.random.SeedSequence(seed_i, spawn_key=(j,))
+
     per_block = (layout[0][1] - layout[0][0]) * layout[0][2]
     per_chunk = max(1, chunk // per_block)
     chunks = [range(j, min(j + per_chunk, len(layout))) for j in range(0, len(layout), per_chunk)]
@@ -838,7 +847,7 @@ def run_trials(
 
     def work(blocks: range) -> list[FloatArray]:
         buf = np.empty(_NCOL * m * per_block)  # workspace reused by the chunk's blocks
-        return [_run_block(st, layout[j], children[j], buf) for j in blocks]
+        return [_run_block(st, layout[j], child(j), buf) for j in blocks]
 
     results: list[list[FloatArray]] = []
     done = 0
