@@ -205,6 +205,24 @@ def test_range_beats_the_papers_bound_for_p_positive():
     assert np.all(np.abs(rg.ratio - 1.0) < 4 * rg.ratio_std_error)
 
 
+def test_range_estimator_ignores_the_depth_so_misses_the_known_depth_plus_range_bound():
+    # SPEC §7 calls Eqs 10-11 "efficient for the phases + range bound 2(sigma S/K)²": true for
+    # the model whose depth is unknown (above). With the depth known as well (SPEC §3
+    # extension, J_k + cos²gamma u u^T/sigma_S²) the bound is lower, down to (sigma S/K)²
+    # (tangential only) as sigma_S -> 0, and x = S_hat a does not reach it for p > 0.
+    sigma_t = 1e-4
+    p = np.array([500.0, 1500.0, 3000.0])
+    rg = trials(p, 800.0, n_samples=20_000, seed=6, estimator="range", timing_noise=sigma_t)
+    J = fisher.per_auv_fisher_information(
+        np.zeros(2), ring_geometry(p, 800.0), **PAPER, phase_noise=SIGMA, timing_noise=sigma_t
+    )
+    known_both = np.trace(np.linalg.inv(J), axis1=-2, axis2=-1)[:, 0]
+    se = rg.ratio_std_error * rg.bound
+    assert np.all(rg.point_error_sq > known_both + 4 * se)
+    S2 = p**2 + 800.0**2
+    assert_allclose(known_both, S2 * SIG_C**2, rtol=0.02)  # ~ the tangential term alone
+
+
 def test_range_variance_with_timing_noise_matches_the_exact_formula():
     # x = S_hat a with independent S_hat ~ N(S, sS²), a ~ N(u/S, sc²):
     # var x = S² sc² + (u/S)² sS² + sS² sc² (exact), likewise y
