@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import cProfile
 import math
+import os
 import pstats
 import time
 
@@ -59,10 +60,10 @@ def run(estimator: str, m: int, n_jobs: int = 1) -> mc.TrialResult:
     )
 
 
-def floor(m: int) -> float:
-    """Time to draw 2 m TOTAL normals from one Generator, one block-sized buffer at a time."""
+def floor_fn(m: int):
+    """Drawing 2 m TOTAL normals from one Generator, one block-sized buffer at a time."""
     block = (16_384 // N_SAMPLES) * N_SAMPLES
-    buf = np.empty((2, m, block))
+    buf = np.zeros((2, m, block))
     rng = np.random.default_rng(0)
     n_blocks = -(-TOTAL // block)
 
@@ -70,7 +71,17 @@ def floor(m: int) -> float:
         for _ in range(n_blocks):
             rng.standard_normal(out=buf)
 
-    return best(draw, 5)
+    return draw
+
+
+def interleaved(estimator: str, m: int, repeat: int = 5) -> tuple[float, float]:
+    """Best-of-``repeat`` times of the run and of its floor, measured alternately."""
+    draw = floor_fn(m)
+    t_run, t_floor = [], []
+    for _ in range(repeat):
+        t_floor.append(best(draw, 1))
+        t_run.append(best(lambda: run(estimator, m), 1))
+    return min(t_run), min(t_floor)
 
 
 def loop_per_auv(estimator: str, n_points: int) -> float:
@@ -135,11 +146,11 @@ def split(estimator: str, m: int) -> tuple[float, float, float]:
 
 
 def main() -> None:
+    load0 = os.getloadavg()[0]
     rows = []
     for estimator, m in CASES:
         run(estimator, m)  # warm up
-        t = best(lambda estimator=estimator, m=m: run(estimator, m))
-        fl = floor(m)
+        t, fl = interleaved(estimator, m)
         draw, kern, stats = split(estimator, m)
         t2 = best(lambda estimator=estimator, m=m: run(estimator, m, n_jobs=2))
         rows.append((estimator, m, t, fl, draw, kern, stats, t2))
@@ -158,7 +169,9 @@ def main() -> None:
         f"`run_trials`: {N_SAMPLES} samples x {N_POINTS} points = {TOTAL / 1e6:g} M samples "
         f"(p in [0, 3000] m, z = {DEPTH:g} m, paper settings, sigma = {SIGMA} rad), one "
         "core unless noted, best of 3. Floor: drawing the same 2m normals per sample alone "
-        "(one Generator, block-sized reused buffer). Split: cProfile of the per-block work.",
+        "(one Generator, block-sized reused buffer), timed alternately with the run. Split: "
+        "cProfile of the per-block work. Load average during the run (a shared 2-core "
+        f"machine): {load0:.1f} at the start, {os.getloadavg()[0]:.1f} at the end.",
         "",
         "| estimator | m | time | M samples/s | floor | time / floor "
         "| draw + overhead / kernel / stats | 2 threads |",

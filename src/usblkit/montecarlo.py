@@ -581,10 +581,12 @@ def _kernel_shared_offset(st: _Setup, pts: slice, Q: FloatArray) -> BoolArray | 
             bx, by = rx.sum(axis=0), ry.sum(axis=0)  # (k, s)
             sx = ixx * bx + ixy * by
             sy = ixy * bx + iyy * by
+            sx[converged] = 0.0  # a converged sample keeps its iterate: each sample's result
+            sy[converged] = 0.0  # depends on its own draws only, not on its neighbours'
             dx += sx
             dy += sy
             step2 = sx * sx + sy * sy
-            converged = step2 <= tol2
+            converged |= step2 <= tol2
             if np.all(converged | ~np.isfinite(step2)):
                 break
     valid = converged & np.isfinite(dx) & np.isfinite(dy) & (n_ok > 0)
@@ -637,8 +639,27 @@ def _run_block(
             rng.standard_normal(out=wS)
         valid = _kernel_range(st, pts, Q, wS)
     else:
-        valid = _kernel_shared_offset(st, pts, Q)
+        valid = _shared_offset_in_groups(st, p0, Q)
     return _cell_sums(Q[:, :E], valid)
+
+
+_GROUP = 4096  # AUV-samples per Gauss-Newton group: its ~10 work arrays stay in the L2 cache
+
+
+def _shared_offset_in_groups(st: _Setup, p0: int, Q: FloatArray) -> BoolArray | None:
+    """Run the shared-offset kernel over cache-sized groups of a block (per-sample results)."""
+    _, m, k, s = Q.shape
+    valid = np.ones((1, k, s), dtype=bool)
+    g_pts = max(1, _GROUP // (m * s))  # whole points per group, or
+    g_smp = s if g_pts > 1 or m * s <= _GROUP else max(1, _GROUP // m)  # samples per group
+    for i0 in range(0, k, g_pts):
+        i1 = min(i0 + g_pts, k)
+        for j0 in range(0, s, g_smp):
+            j1 = min(j0 + g_smp, s)
+            v = _kernel_shared_offset(st, slice(p0 + i0, p0 + i1), Q[:, :, i0:i1, j0:j1])
+            if v is not None:
+                valid[:, i0:i1, j0:j1] = v
+    return None if valid.all() else valid
 
 
 def _layout(P: int, n: int, block: int) -> list[tuple[int, int, int]]:
