@@ -602,9 +602,7 @@ def _kernel_shared_offset(st: _Setup, pts: slice, Q: FloatArray) -> BoolArray | 
 def _cell_sums(Q: FloatArray, valid: BoolArray | None) -> FloatArray:
     """Power sums (9, E, k) of the errors in Q[_EX], Q[_EY] (E, k, s) over the samples."""
     ex, ey = Q[_EX], Q[_EY]
-    if valid is None:
-        Q[_N] = 1.0
-    else:
+    if valid is not None:
         ex[~valid] = 0.0
         ey[~valid] = 0.0
         Q[_N] = valid
@@ -616,7 +614,12 @@ def _cell_sums(Q: FloatArray, valid: BoolArray | None) -> FloatArray:
     np.multiply(r, ex, out=Q[_REX])
     np.multiply(r, ey, out=Q[_REY])
     r *= r
-    return Q.sum(axis=-1)
+    if valid is not None:
+        return Q.sum(axis=-1)
+    out = np.empty(Q.shape[:-1])
+    out[_N] = Q.shape[-1]  # every sample counts
+    out[_EX:] = Q[_EX:].sum(axis=-1)
+    return out
 
 
 def _run_block(
