@@ -21,14 +21,29 @@ should meet:
     that the paper's model does not have. That is not a bug.
 ``"shared-offset"``
     The ML estimate of the one 2-D unknown common to all m AUVs (the USV position, or equally
-    the offset of a rigid formation of known shape) by Gauss-Newton on the stacked phases.
-    Bound: :math:`J_m^{-1}`, :math:`J_m = \sum_k J_k`: the quantity of the paper's Figs 5-9.
+    the offset of a rigid formation of known shape) from the stacked phases of all m AUVs:
+    Gauss-Newton in its chord form (Fisher scoring with the information fixed at the nominal
+    geometry), started at the information-weighted mean of the per-AUV known-depth estimates
+    and iterated to convergence (or reported as failed). Bound: :math:`J_m^{-1}`,
+    :math:`J_m = \sum_k J_k`: the quantity of the paper's Figs 5-9.
 
 Errors are those of the estimated AUV horizontal position (for ``"shared-offset"``: of the
 formation, i.e. minus the error of the USV position). For the per-AUV estimators with m > 1,
 the point error of a point is the **mean over its m AUVs** of the per-AUV point errors, the
 bound the mean of their CRLB traces (with AUVs at one p and z, e.g. a ring, all the traces are
 equal; every per-AUV number stays available in :class:`TrialResult`).
+
+Finite noise. The CRLB is met only asymptotically (sigma -> 0). ``"range"`` is linear in each
+noise and exactly unbiased, with variance exceeding its bound by 2 sigma² sigma_S²/K² (nothing
+when sigma_t = 0). ``"known-depth"`` is nonlinear, and strongly so near the horizon: to second
+order its radial bias is f' sc²/(2c) + f'' sc²/2 and its radial variance is larger by the
+factor 1 + sc²[(3 + 16.5c²)/D² + 3/D + 1/(2c²)], with c = cos(gamma), D = sin²(gamma),
+sc = sigma/K and f(c) = z c/sqrt(1 - c²). At the paper's settings (z = 800 m) that is +1.4 %
+at p = 1600 m, +3 % at 2000 m and ~+15-20 % at 3000 m. With m >= 2 ``"shared-offset"`` is
+much closer to its bound, because the other AUVs' tangential information pins the weak radial
+direction. Samples where an estimator fails are dropped and counted; dropping them biases
+the statistics (survivors are the well-behaved samples), so a nonzero ``n_failed`` is a
+warning.
 
 Why hand-written: the estimator kernels are a few fused, in-place array operations that keep
 the run within a small factor of the cost of drawing the normal variates (see
@@ -38,23 +53,25 @@ of samples. The kernels are tested against :mod:`usblkit.usbl`'s inverses.
 
 Random streams (reproducible for any chunking or thread count)
 --------------------------------------------------------------
-The P points x n samples of a run are laid out point-major in one flat index. It is cut into
-blocks of ``block_size`` consecutive samples; block j draws from
-``Generator(PCG64(SeedSequence(seed).spawn(n_blocks)[j]))``: first the phase noise (b, m, 2),
-then (``"range"`` only, if sigma_S > 0) the range noise (b, m). The same seed therefore gives
-the same phase noise to every estimator (common random numbers). A chunk (the unit of work of
-a thread and of the ``progress`` callback) is a run of whole blocks; each block's statistics
-are computed by the same code whatever chunk it falls in, and are merged in block order, so
-the result is bitwise identical for every ``chunk_size`` and ``n_jobs``. It depends on
-``seed``, ``block_size`` and the layout (points, n_samples, m).
+The P points x n samples of a run are cut into blocks, fixed by (P, n, ``block_size``) alone:
+``block_size // n`` whole consecutive points per block when n <= ``block_size``, else each
+point split into runs of ``block_size`` samples (the last one shorter). Block j draws from
+``Generator(PCG64(SeedSequence(seed).spawn(n_blocks)[j]))``: first the phase noise as an array
+(2, m, k, s) in C order (component x/y, AUV, point, sample), then (``"range"`` only, if
+sigma_S > 0) the range noise (m, k, s). The same seed therefore gives the same phase noise to
+every estimator (common random numbers). A chunk (the unit of work of a thread and of the
+``progress`` callback) is a run of whole blocks; each block's statistics are computed by the
+same code whatever chunk or thread it falls in, and merged in block order, so the result is
+bitwise identical for every ``chunk_size`` and ``n_jobs``.
 
 Streaming statistics
 --------------------
-Each (block, point) cell contributes power sums of the error e = estimate - truth about the
-true value: count, sum e, sum e e^T, sum |e|^2 e, sum |e|^4. Sums merge by addition in a fixed
-order (bitwise reproducible). Shifting by the truth removes what makes naive sums fragile
-(a mean far from zero): the bias is orders of magnitude below the spread, so the central
-moments below lose no significant digits.
+Each (block, point) cell contributes power sums of the error e = estimate - truth, i.e. moments
+shifted by the true value: count, sum e, sum e e^T, sum |e|^2 e, sum |e|^4. Sums merge by
+addition in a fixed order (bitwise reproducible), which a Welford update would not make any more
+exact: what makes naive power sums fragile is a mean far from zero, and the shift by the truth
+leaves a mean (the bias) far below the spread, so the central moments lose no significant
+digits.
 
 References
 ----------
@@ -83,6 +100,7 @@ __all__ = [
     "ESTIMATORS",
     "TrialResult",
     "bound_covariance",
+    "fig7_trials",
     "ring_geometry",
     "run_trials",
 ]
@@ -390,19 +408,23 @@ class TrialResult:
 
         Keys: ``horizontal_distance_m``, ``depth_m``, ``n_auv``, ``point_error_sq_m2``,
         ``bound_m2``, ``ratio``, ``ratio_std_error``, ``bias_m`` (largest |bias| over the
-        estimates), ``n_failed``.
+        estimates), ``n_failed``. Statistics without valid samples are None.
         """
         p, z, b = self.horizontal_distance, self.depth, self.bias_norm
+
+        def num(x: float) -> float | None:  # NaN (no valid samples) -> None, valid JSON
+            return float(x) if math.isfinite(x) else None
+
         return [
             {
                 "horizontal_distance_m": float(p[i]),
                 "depth_m": float(z[i]),
                 "n_auv": self.n_auv,
-                "point_error_sq_m2": float(self.point_error_sq[i]),
+                "point_error_sq_m2": num(self.point_error_sq[i]),
                 "bound_m2": float(self.bound[i]),
-                "ratio": float(self.ratio[i]),
-                "ratio_std_error": float(self.ratio_std_error[i]),
-                "bias_m": float(b[i]),
+                "ratio": num(self.ratio[i]),
+                "ratio_std_error": num(self.ratio_std_error[i]),
+                "bias_m": num(b[i]),
                 "n_failed": int(self.n_failed[i]),
             }
             for i in range(self.n_points)
@@ -432,6 +454,9 @@ class _Setup:
     jxx: FloatArray  # (m, P, 1) per-AUV Fisher information, in units of K²/sigma²
     jxy: FloatArray
     jyy: FloatArray
+    ixx: FloatArray  # (P, 1) inverse of sum_k J_k, in units of sigma²/K²
+    ixy: FloatArray
+    iyy: FloatArray
     max_iter: int
     tol: FloatArray  # (P, 1) Gauss-Newton step tolerance [m]
 
@@ -486,7 +511,7 @@ def _kernel_range(st: _Setup, pts: slice, Q: FloatArray, wS: FloatArray | None) 
 
 
 def _kernel_shared_offset(st: _Setup, pts: slice, Q: FloatArray) -> BoolArray | None:
-    """Gauss-Newton ML of the common offset delta of all m AUVs.
+    """ML of the common offset delta of all m AUVs (chord Gauss-Newton / Fisher scoring).
 
     Model: dphi_k = K (q_k + delta)/|(q_k + delta, z_k)| + noise. Work in direction-cosine
     units (dphi / K), which scales the cost by 1/K² and leaves the minimiser unchanged. Start
@@ -518,35 +543,51 @@ def _kernel_shared_offset(st: _Setup, pts: slice, Q: FloatArray) -> BoolArray | 
         det = axx * ayy - axy * axy
         dx = (ayy * bx - axy * by) / det  # (k, s)
         dy = (axx * by - axy * bx) / det
+    # Fisher scoring with the information fixed at the nominal geometry (a chord variant of
+    # Gauss-Newton): delta += A0^-1 sum_k H_k(delta)^T r_k(delta). Its fixed points are exactly
+    # the stationary points of the likelihood, sum H^T r = 0 (the ML); A0 = J_m sigma²/K² is
+    # within O(|delta|/S) of the Gauss-Newton matrix, so it converges about as fast as
+    # Gauss-Newton at half the work per step.
+    ixx, ixy, iyy = st.ixx[pts], st.ixy[pts], st.iyy[pts]  # (k, 1): A0^-1
     z2 = z * z
-    tol = st.tol[pts]  # (k, 1) [m]
+    tol2 = st.tol[pts] ** 2  # (k, 1) [m²]
     converged = np.zeros(dx.shape, dtype=bool)
+    gx, gy, inv_S, rx, ry, c = (np.empty(Zx.shape) for _ in range(6))
+    tmp = t  # scratch of the same shape
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         for _ in range(st.max_iter):
-            ux = qx + dx
-            uy = qy + dy
-            S2 = ux * ux + uy * uy + z2
-            inv_S = 1.0 / np.sqrt(S2)
-            inv_S3 = inv_S / S2
-            rx = Zx - ux * inv_S  # residuals
-            ry = Zy - uy * inv_S
-            # H = d(u/S)/d delta = (S² I - u u^T)/S³ (symmetric), normal matrix A = sum H²
-            hxx = (uy * uy + z2) * inv_S3
-            hxy = -ux * uy * inv_S3
-            hyy = (ux * ux + z2) * inv_S3
-            axx = (hxx * hxx + hxy * hxy).sum(axis=0)
-            axy = (hxy * (hxx + hyy)).sum(axis=0)
-            ayy = (hxy * hxy + hyy * hyy).sum(axis=0)
-            gx = (hxx * rx + hxy * ry).sum(axis=0)
-            gy = (hxy * rx + hyy * ry).sum(axis=0)
-            det = axx * ayy - axy * axy
-            sx = (ayy * gx - axy * gy) / det
-            sy = (axx * gy - axy * gx) / det
+            np.add(qx, dx, out=gx)  # u = q + delta
+            np.add(qy, dy, out=gy)
+            np.multiply(gx, gx, out=inv_S)
+            np.multiply(gy, gy, out=tmp)
+            inv_S += tmp
+            inv_S += z2
+            np.sqrt(inv_S, out=inv_S)
+            np.divide(1.0, inv_S, out=inv_S)  # 1/S
+            gx *= inv_S  # g = u/S, the predicted direction cosines
+            gy *= inv_S
+            np.subtract(Zx, gx, out=rx)  # residuals r = Z - g
+            np.subtract(Zy, gy, out=ry)
+            np.multiply(gx, rx, out=c)
+            np.multiply(gy, ry, out=tmp)
+            c += tmp  # g^T r
+            # H^T r with H = d(u/S)/d delta = (I - g g^T)/S (symmetric)
+            np.multiply(gx, c, out=tmp)
+            rx -= tmp
+            rx *= inv_S
+            np.multiply(gy, c, out=tmp)
+            ry -= tmp
+            ry *= inv_S
+            bx, by = rx.sum(axis=0), ry.sum(axis=0)  # (k, s)
+            sx = ixx * bx + ixy * by
+            sy = ixy * bx + iyy * by
+            sx[converged] = 0.0  # a converged sample keeps its iterate: each sample's result
+            sy[converged] = 0.0  # depends on its own draws only, not on its neighbours'
             dx += sx
             dy += sy
-            step = np.hypot(sx, sy)
-            converged = step <= tol
-            if np.all(converged | ~np.isfinite(step)):
+            step2 = sx * sx + sy * sy
+            converged |= step2 <= tol2
+            if np.all(converged | ~np.isfinite(step2)):
                 break
     valid = converged & np.isfinite(dx) & np.isfinite(dy) & (n_ok > 0)
     Q[_EX, 0] = dx
@@ -561,9 +602,7 @@ def _kernel_shared_offset(st: _Setup, pts: slice, Q: FloatArray) -> BoolArray | 
 def _cell_sums(Q: FloatArray, valid: BoolArray | None) -> FloatArray:
     """Power sums (9, E, k) of the errors in Q[_EX], Q[_EY] (E, k, s) over the samples."""
     ex, ey = Q[_EX], Q[_EY]
-    if valid is None:
-        Q[_N] = 1.0
-    else:
+    if valid is not None:
         ex[~valid] = 0.0
         ey[~valid] = 0.0
         Q[_N] = valid
@@ -575,7 +614,12 @@ def _cell_sums(Q: FloatArray, valid: BoolArray | None) -> FloatArray:
     np.multiply(r, ex, out=Q[_REX])
     np.multiply(r, ey, out=Q[_REY])
     r *= r
-    return Q.sum(axis=-1)
+    if valid is not None:
+        return Q.sum(axis=-1)
+    out = np.empty(Q.shape[:-1])
+    out[_N] = Q.shape[-1]  # every sample counts
+    out[_EX:] = Q[_EX:].sum(axis=-1)
+    return out
 
 
 def _run_block(
@@ -598,8 +642,27 @@ def _run_block(
             rng.standard_normal(out=wS)
         valid = _kernel_range(st, pts, Q, wS)
     else:
-        valid = _kernel_shared_offset(st, pts, Q)
+        valid = _shared_offset_in_groups(st, p0, Q)
     return _cell_sums(Q[:, :E], valid)
+
+
+_GROUP = 4096  # AUV-samples per Gauss-Newton group: its ~10 work arrays stay in the L2 cache
+
+
+def _shared_offset_in_groups(st: _Setup, p0: int, Q: FloatArray) -> BoolArray | None:
+    """Run the shared-offset kernel over cache-sized groups of a block (per-sample results)."""
+    _, m, k, s = Q.shape
+    valid = np.ones((1, k, s), dtype=bool)
+    g_pts = max(1, _GROUP // (m * s))  # whole points per group, or
+    g_smp = s if g_pts > 1 or m * s <= _GROUP else max(1, _GROUP // m)  # samples per group
+    for i0 in range(0, k, g_pts):
+        i1 = min(i0 + g_pts, k)
+        for j0 in range(0, s, g_smp):
+            j1 = min(j0 + g_smp, s)
+            v = _kernel_shared_offset(st, slice(p0 + i0, p0 + i1), Q[:, :, i0:i1, j0:j1])
+            if v is not None:
+                valid[:, i0:i1, j0:j1] = v
+    return None if valid.all() else valid
 
 
 def _layout(P: int, n: int, block: int) -> list[tuple[int, int, int]]:
@@ -623,7 +686,7 @@ def run_trials(
     sound_speed: float,
     phase_noise: float,
     estimator: Estimator = "known-depth",
-    n_auv: int = 1,
+    n_auv: int | None = None,
     azimuths: ArrayLike | None = None,
     auv_xyz: ArrayLike | None = None,
     usv_xy: ArrayLike | None = None,
@@ -657,8 +720,9 @@ def run_trials(
         sigma of each phase difference [rad], > 0 (SPEC default 0.01).
     estimator : {"known-depth", "range", "shared-offset"}
         See the module docstring.
-    n_auv : int
-        m >= 1 AUVs per ring at ``formation.optimal_azimuths(m)``.
+    n_auv : int, optional
+        m >= 1 AUVs per ring at ``formation.optimal_azimuths(m)`` (default 1, or the number
+        of ``azimuths``).
     azimuths : array_like, shape (m,), optional
         Ring azimuths [rad] instead of the optimal ones.
     auv_xyz : array_like, shape (m, 3) or (P, m, 3), optional
@@ -740,7 +804,16 @@ def run_trials(
             raise ValueError("pass horizontal_distance and depth (ring geometry) or auv_xyz")
         if usv_xy is not None:
             raise ValueError("usv_xy is only for explicit auv_xyz (rings have the USV at 0)")
-        xyz = ring_geometry(horizontal_distance, depth, n_auv=n_auv, azimuths=azimuths)
+        if n_auv is not None:
+            m_req = _as_int("n_auv", n_auv, 1)
+            if azimuths is not None and np.size(azimuths) != m_req:
+                raise ValueError(
+                    f"n_auv must match the number of azimuths; got n_auv={m_req} with "
+                    f"{np.size(azimuths)} azimuths"
+                )
+        xyz = ring_geometry(
+            horizontal_distance, depth, n_auv=1 if n_auv is None else n_auv, azimuths=azimuths
+        )
         usv = np.zeros((xyz.shape[0], 2))
     if xyz.shape[0] < 1 or xyz.shape[1] < 1:
         raise ValueError(f"the batch must hold at least one point and one AUV; got {xyz.shape}")
@@ -759,10 +832,9 @@ def run_trials(
     jxx = (1.0 - c * q[..., 0] ** 2) / S2
     jxy = -c * q[..., 0] * q[..., 1] / S2
     jyy = (1.0 - c * q[..., 1] ** 2) / S2
-    bound_scale = np.ones(P)
-    if estimator == "shared-offset":
-        Jxx, Jxy, Jyy = jxx.sum(-1), jxy.sum(-1), jyy.sum(-1)
-        bound_scale = np.sqrt((Jxx + Jyy) / (Jxx * Jyy - Jxy**2)) * sigma / K
+    Jxx, Jxy, Jyy = jxx.sum(-1), jxy.sum(-1), jyy.sum(-1)
+    detJ = Jxx * Jyy - Jxy**2
+    bound_scale = np.sqrt((Jxx + Jyy) / detJ) * sigma / K  # sqrt(trace J_m^-1) [m]
     st = _Setup(
         estimator=estimator,
         n_samples=n,
@@ -779,12 +851,19 @@ def run_trials(
         jxx=per_point(jxx),
         jxy=per_point(jxy),
         jyy=per_point(jyy),
+        ixx=(Jyy / detJ)[:, None],
+        ixy=(-Jxy / detJ)[:, None],
+        iyy=(Jxx / detJ)[:, None],
         max_iter=iters,
         tol=(tol_f * bound_scale)[:, None],
     )
 
     layout = _layout(P, n, block)
-    children = np.random.SeedSequence(seed_i).spawn(len(layout))
+
+    # child j of SeedSequence(seed).spawn(len(layout)), built on demand (no list of children)
+    def child(j: int) -> np.random.SeedSequence:
+        return np.random.SeedSequence(seed_i, spawn_key=(j,))
+
     per_block = (layout[0][1] - layout[0][0]) * layout[0][2]
     per_chunk = max(1, chunk // per_block)
     chunks = [range(j, min(j + per_chunk, len(layout))) for j in range(0, len(layout), per_chunk)]
@@ -792,7 +871,7 @@ def run_trials(
 
     def work(blocks: range) -> list[FloatArray]:
         buf = np.empty(_NCOL * m * per_block)  # workspace reused by the chunk's blocks
-        return [_run_block(st, layout[j], children[j], buf) for j in blocks]
+        return [_run_block(st, layout[j], child(j), buf) for j in blocks]
 
     results: list[list[FloatArray]] = []
     done = 0
@@ -907,3 +986,59 @@ def _finalise(
         n_failed=total_per_point - n_valid.sum(axis=-1),
         fourth_central_moment=mu4,
     )
+
+
+def fig7_trials(
+    *,
+    frequency: float,
+    spacing: float,
+    sound_speed: float,
+    phase_noise: float,
+    depth: float = 800.0,
+    horizontal_distance: ArrayLike = (0.0, 250.0, 500.0, 1000.0, 1500.0, 2000.0, 2500.0, 3000.0),
+    n_auv: tuple[int, ...] = (1, 2, 3, 4),
+    estimator: Estimator = "shared-offset",
+    n_samples: int = 500,
+    seed: int = 0,
+    n_jobs: int = 1,
+    progress: Callable[[int, int], None] | None = None,
+) -> dict[int, TrialResult]:
+    """The Monte Carlo runs of Fig. 7 of [1]: one :func:`run_trials` per formation size m.
+
+    Rings at ``formation.optimal_azimuths(m)``, depth z, USV at the origin; by default the
+    ``"shared-offset"`` estimator, whose bound is the paper's J_m^-1. Each m uses the same
+    ``seed`` (so the m curves share their random streams where their layouts coincide).
+    ``progress(done, total)`` counts samples over all the runs.
+
+    Returns
+    -------
+    dict
+        m -> :class:`TrialResult`.
+    """
+    p = check_nonnegative("horizontal_distance", horizontal_distance, unit="m")
+    sizes = [_as_int("n_auv", m, 1) for m in n_auv]
+    total = len(sizes) * p.size * _as_int("n_samples", n_samples, 2)
+    offset = 0
+    out: dict[int, TrialResult] = {}
+    for m in sizes:
+
+        def relay(done: int, _total: int, base: int = offset) -> None:
+            if progress is not None:
+                progress(base + done, total)
+
+        out[m] = run_trials(
+            p,
+            depth,
+            frequency=frequency,
+            spacing=spacing,
+            sound_speed=sound_speed,
+            phase_noise=phase_noise,
+            estimator=estimator,
+            n_auv=m,
+            n_samples=n_samples,
+            seed=seed,
+            n_jobs=n_jobs,
+            progress=relay,
+        )
+        offset += p.size * n_samples
+    return out
