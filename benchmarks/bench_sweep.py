@@ -212,9 +212,9 @@ cells computed in a plain loop, {base * 1e3 / len(tasks):.2f} ms per cell):
         + """
 
 Worker memory allocator: distributed's nannies export `MALLOC_TRIM_THRESHOLD_=65536`, which
-also disables glibc's dynamic mmap threshold, so every NumPy temporary of ≥ 128 KiB in the
-Monte Carlo kernels is a fresh `mmap` (page faults and zeroing). One 4-cell task (m = 3,
-4·10⁵ samples), best of 3:
+also disables glibc's dynamic mmap threshold, so in a worker every NumPy temporary of ≥ 128 KiB
+is a fresh `mmap` (page faults and zeroing). The Monte Carlo kernels work in cache-sized
+groups, so their temporaries stay small; one 4-cell task (m = 3, 4·10⁵ samples), best of 3:
 
 | where | time |
 |---|---:|
@@ -222,8 +222,8 @@ Monte Carlo kernels is a fresh `mmap` (page faults and zeroing). One 4-cell task
         + "\n".join(f"| {k} | {v * 1e3:.0f} ms |" for k, v in malloc.items())
         + f"""
 
-The LocalCluster above runs with `{MMAP_KEY} = {MMAP_VALUE}`; on your own cluster, start the
-workers with `MALLOC_MMAP_THRESHOLD_=33554432` in their environment (docs/sweeps.md).
+The LocalCluster above runs with `{MMAP_KEY} = {MMAP_VALUE}` anyway (harmless); see
+docs/sweeps.md for when it matters.
 
 With the automatic batch of ~4·10⁶ AUV-samples per task (~{t_serial / len(spec.tasks()):.1f} s of
 work per task here) the overhead is well below 1 % on every scheduler.

@@ -44,7 +44,6 @@ checkpoint tasks or seed Monte Carlo cells reproducibly).
 from __future__ import annotations
 
 import hashlib
-import importlib
 import io
 import json
 import math
@@ -60,10 +59,12 @@ import numpy as np
 
 from usblkit import __version__
 from usblkit._types import FloatArray
+from usblkit.montecarlo import ESTIMATORS
 from usblkit.scenario import Scenario, load_scenario
 
 __all__ = [
     "AXES",
+    "ESTIMATORS",
     "LOCAL_SCHEDULERS",
     "RESULTS",
     "Axis",
@@ -72,6 +73,7 @@ __all__ = [
     "SweepResult",
     "SweepSpec",
     "SweepSpecError",
+    "auto_cells_per_task",
     "cell_seed",
     "compute_cells",
     "load_sweep",
@@ -80,7 +82,6 @@ __all__ = [
 ]
 
 LOCAL_SCHEDULERS: tuple[str, ...] = ("threads", "processes", "synchronous")
-ESTIMATORS: tuple[str, ...] = ("known-depth", "range", "shared-offset")
 
 
 class SweepSpecError(ValueError):
@@ -92,7 +93,7 @@ class SweepSpecError(ValueError):
 # ---------------------------------------------------------------------------------------------
 @dataclass(frozen=True)
 class AxisRule:
-    """What values an axis takes. ``kind``: "float", "int" or "str"; SI ``scale`` applied."""
+    """What values an axis takes (edge units): ``kind`` "float", "int" or "str", and a range."""
 
     kind: str
     lo: float = -math.inf
@@ -634,16 +635,16 @@ def _monte_carlo_columns(
     trials: Callable[..., Any] | None,
 ) -> dict[str, FloatArray]:
     """One :func:`usblkit.montecarlo.run_trials` per cell, seeded by :func:`cell_seed`."""
-    if trials is None:
-        # imported by name: the model module is optional at type-check time of this layer
-        trials = importlib.import_module("usblkit.montecarlo").run_trials
+    from usblkit.montecarlo import run_trials
+
+    call: Callable[..., Any] = run_trials if trials is None else trials
     n = cells.size
     names = [r.csv for r in RESULTS if r.monte_carlo]
     out = {k: np.empty(n) for k in names}
     kw = spec.scenario.array_kwargs()
     for j, i in enumerate(cells):
         m, step = int(par["m"][j]), float(par["azimuth_step"][j])
-        res = trials(
+        res = call(
             horizontal_distance=float(par["horizontal_distance"][j]),
             depth=float(par["depth"][j]),
             **kw,
