@@ -66,45 +66,7 @@ def cpu_timed(fn, pids=()):  # type: ignore[no-untyped-def]
     return time.perf_counter() - t0, cpu() - c0, out
 
 
-# distributed's nannies set MALLOC_TRIM_THRESHOLD_=65536 in every worker, which also switches
-# off glibc's dynamic mmap threshold: each NumPy temporary >= 128 KiB becomes a fresh mmap
-# (page faults, zeroing). Raising the mmap threshold restores heap reuse.
-MMAP_KEY = "distributed.nanny.pre-spawn-environ.MALLOC_MMAP_THRESHOLD_"
-MMAP_VALUE = 1 << 25  # 32 MiB
-
-
-def _one_task(spec):  # type: ignore[no-untyped-def]
-    t0 = time.perf_counter()
-    compute_cells(spec, range(spec.n_cells))
-    return time.perf_counter() - t0
-
-
-def malloc_experiment() -> dict[str, float]:
-    """Best-of-3 time of one 4-cell task: here, on a default worker, on a tuned worker."""
-    import dask
-    from distributed import Client, LocalCluster
-
-    spec = loads_sweep(BIG.replace("num = 125", "num = 4").replace("[1, 2, 3, 4]", "[3]"))
-    _one_task(spec)
-    out = {"driver process": min(_one_task(spec) for _ in range(3))}
-    for name, cfg in (
-        ("worker, distributed defaults", {}),
-        ("worker, MALLOC_MMAP_THRESHOLD_=32 MiB", {MMAP_KEY: MMAP_VALUE}),
-    ):
-        with (
-            dask.config.set(cfg),
-            LocalCluster(
-                n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None
-            ) as cluster,
-            Client(cluster) as client,
-        ):
-            client.submit(_one_task, spec, pure=False).result()
-            out[name] = min(client.submit(_one_task, spec, pure=False).result() for _ in range(3))
-    return out
-
-
 def main() -> None:
-    import dask
     from distributed import Client, LocalCluster
 
     cores = os.cpu_count() or 1
@@ -120,11 +82,8 @@ def main() -> None:
         lambda: run_sweep(spec, scheduler="threads", num_workers=cores)
     )
     print(f"threads {t_threads:.1f} s, {cpu_threads:.1f} CPU s")
-    malloc = malloc_experiment()
-    print("malloc", malloc)
     t0 = time.perf_counter()
     with (
-        dask.config.set({MMAP_KEY: MMAP_VALUE}),
         LocalCluster(
             n_workers=cores, threads_per_worker=1, processes=True, dashboard_address=None
         ) as cluster,
@@ -211,20 +170,6 @@ cells computed in a plain loop, {base * 1e3 / len(tasks):.2f} ms per cell):
         + "\n".join(f"| {k} | {v[0] * 1e3:.0f} ms | {v[1] * 1e3:.2f} ms |" for k, v in over.items())
         + """
 
-Worker memory allocator: distributed's nannies export `MALLOC_TRIM_THRESHOLD_=65536`, which
-also disables glibc's dynamic mmap threshold, so in a worker every NumPy temporary of ≥ 128 KiB
-is a fresh `mmap` (page faults and zeroing). The Monte Carlo kernels work in cache-sized
-groups, so their temporaries stay small; one 4-cell task (m = 3, 4·10⁵ samples), best of 3:
-
-| where | time |
-|---|---:|
-"""
-        + "\n".join(f"| {k} | {v * 1e3:.0f} ms |" for k, v in malloc.items())
-        + f"""
-
-The LocalCluster above runs with `{MMAP_KEY} = {MMAP_VALUE}` anyway (harmless); see
-docs/sweeps.md for when it matters.
-
 With the automatic batch of ~4·10⁶ AUV-samples per task (~{t_serial / len(spec.tasks()):.1f} s of
 work per task here) the overhead is well below 1 % on every scheduler.
 
@@ -243,7 +188,7 @@ measured {c_sample * 1e9:.0f} ns per sample, the measured {eff:.0%} work efficie
 Assumptions: cores like this machine's and not shared, one worker process per core, the work
 efficiency measured on {cores} local workers holds on a cluster (results per task are a few
 hundred bytes, so the network is not a limit), and a scheduler throughput of ~10³ tasks/s is
-far above what these task sizes need.
+far above what these task sizes need; cluster start-up and worker imports (seconds) come on top.
 """.replace("{cores}", str(cores))
     )
     write_section("sweep", md)
