@@ -160,16 +160,18 @@ def sweep(
                 progress=progress,
                 num_workers=workers,
             )
+        elapsed = time.perf_counter() - t0
+        if result.note:
+            stderr.print(f"usblkit: note: {result.note}")
+        info = summary(result, elapsed)
+        if out is not None:
+            prov = sweep_provenance(spec, result)
+            info["outputs"] = [str(p) for p in write_outputs(result, out, prov)]
     except KeyboardInterrupt:
-        where = f"; re-run with --resume --out {out} to finish" if out is not None else ""
+        where = ""
+        if out is not None:
+            where = f"; finished tasks are kept in {out / 'tasks'}: re-run with --resume"
         raise fail(f"interrupted after {state['done']} of {state['total']} tasks{where}") from None
-    elapsed = time.perf_counter() - t0
-    if result.note:
-        stderr.print(f"usblkit: note: {result.note}")
-    info = summary(result, elapsed)
-    if out is not None:
-        prov = sweep_provenance(spec, result)
-        info["outputs"] = [str(p) for p in write_outputs(result, out, prov)]
 
     def table() -> None:
         rows = [
