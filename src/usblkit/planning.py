@@ -59,6 +59,7 @@ from dataclasses import dataclass, field
 from typing import Any, Literal
 
 import numpy as np
+import numpy.typing as npt
 
 from usblkit import dubins
 from usblkit._types import ArrayLike, FloatArray
@@ -78,6 +79,7 @@ __all__ = [
     "plan_route",
 ]
 
+IntArray = npt.NDArray[np.int8]
 TWO_PI = 2.0 * math.pi
 _SIGN = {"L": 1, "S": 0, "R": -1}
 # (6, 3) turn sign of each segment of each word: +1 left (CCW), 0 straight, -1 right (CW).
@@ -262,7 +264,6 @@ def contact_poses(
     return np.stack([x, y, h], axis=-1)
 
 
-
 def _min_distance(
     s: FloatArray, turns: Any, seg: FloatArray, rho: float, qx: FloatArray, qy: FloatArray
 ) -> FloatArray:
@@ -366,6 +367,10 @@ def leg_clearance(
     return clear
 
 
+def _shaped(cost: FloatArray, word: Any, shape: tuple[int, ...]) -> tuple[FloatArray, IntArray]:
+    return np.asarray(cost.reshape(shape), dtype=float), np.asarray(word.reshape(shape), np.int8)
+
+
 def leg_lengths(
     starts: ArrayLike,
     goals: ArrayLike,
@@ -375,7 +380,7 @@ def leg_lengths(
     radii: ArrayLike | None = None,
     tolerance: float = 0.0,
     max_length: ArrayLike | None = None,
-) -> tuple[FloatArray, FloatArray]:
+) -> tuple[FloatArray, IntArray]:
     """Shortest (collision-free) Dubins leg lengths between batches of poses.
 
     One vectorized :func:`usblkit.dubins.all_word_lengths` call; when circles are given, the
@@ -420,9 +425,9 @@ def leg_lengths(
         chord = _dist(b2[:, 0] - a2[:, 0], b2[:, 1] - a2[:, 1])
         live = np.flatnonzero(chord <= cap)
     if live.size == 0:
-        return cost.reshape(shape), word.reshape(shape)
+        return _shaped(cost, word, shape)
     A, B, capl = a2[live], b2[live], cap[live]
-    segs, totals = dubins.all_word_lengths(A, B, turning_radius)
+    segs, totals = dubins.all_word_lengths(A, B, turning_radius=turning_radius)
     totals = np.where(np.isfinite(totals) & (totals <= capl[:, None]), totals, np.inf)
     nl = live.size
     if centres is None or radii is None or np.size(radii) == 0:
@@ -430,7 +435,7 @@ def leg_lengths(
         c = totals[np.arange(nl), w]
         cost[live] = c
         word[live] = np.where(np.isfinite(c), w, -1)
-        return cost.reshape(shape), word.reshape(shape)
+        return _shaped(cost, word, shape)
     ctr = np.asarray(centres, dtype=float).reshape(-1, 2)
     rad = np.asarray(radii, dtype=float).reshape(-1)
     rho = float(turning_radius)
@@ -464,7 +469,7 @@ def leg_lengths(
         cost[live[pending[ok]]] = L[ok]
         word[live[pending[ok]]] = w[ok]
         pending = pending[bad]
-    return cost.reshape(shape), word.reshape(shape)
+    return _shaped(cost, word, shape)
 
 
 # --------------------------------------------------------------------------------------------
@@ -715,10 +720,10 @@ def _heuristic_orders(g: _Graph, m: int) -> list[tuple[float, tuple[int, ...], l
                 for j in range(i + 1, m):
                     moves.append(current[:i] + current[i : j + 1][::-1] + current[j + 1 :])
             for i in range(m):
-                rest = current[:i] + current[i + 1 :]
+                others = current[:i] + current[i + 1 :]
                 for j in range(m):
                     if j != i:
-                        moves.append(rest[:j] + (current[i],) + rest[j:])
+                        moves.append(others[:j] + (current[i],) + others[j:])
             for cand in dict.fromkeys(moves):
                 length, nodes = score(cand)
                 if length < cur_len * (1.0 - 1e-12):
@@ -744,7 +749,7 @@ def _refine(
     tol: float,
     half_width: float,
     points: int = 17,
-    min_width: float = 1e-10,
+    min_width: float = 1e-8,
     max_iter: int = 60,
 ) -> tuple[float, FloatArray]:
     """Shrinking-window DP over the contact angles of one order (directions kept)."""
@@ -762,12 +767,25 @@ def _refine(
     for _ in range(max_iter):
         grid = theta[:, None] + w * offsets[None, :]  # (m, q)
         poses = contact_poses(ctr[:, None, :], rad[:, None], grid, dirs[:, None])  # (m, q, 3)
-        s0, _ = leg_lengths(start[None, :], poses[0], **kw)
-        gl, _ = leg_lengths(poses[-1], goal[None, :], **kw)
-        if m > 1:
-            mats, _ = leg_lengths(poses[:-1, :, None, :], poses[1:, None, :, :], **kw)
-        else:
-            mats = np.zeros((0, points, points))
+        q = points
+        # one batched call: start -> layer 0, layer i -> layer i+1 (all q*q pairs), last -> goal
+        a = np.concatenate(
+            [
+                np.broadcast_to(start, (q, 3)),
+                np.broadcast_to(poses[:-1, :, None, :], (m - 1, q, q, 3)).reshape(-1, 3),
+                poses[-1],
+            ]
+        )
+        b = np.concatenate(
+            [
+                poses[0],
+                np.broadcast_to(poses[1:, None, :, :], (m - 1, q, q, 3)).reshape(-1, 3),
+                np.broadcast_to(goal, (q, 3)),
+            ]
+        )
+        costs, _ = leg_lengths(a, b, **kw)
+        s0, gl = costs[:q], costs[-q:]
+        mats = costs[q:-q].reshape(m - 1, q, q)
         S0 = [s0] + [np.empty(0)] * (m - 1)
         G = [np.empty(0)] * (m - 1) + [gl]
         M = {(i, i + 1): mats[i] for i in range(m - 1)}
@@ -900,16 +918,18 @@ def plan_route(
         avoid=avoid,
         tol=tol,
         fixed_order=order_fixed if fixed_order is not None else None,
-        exact=fixed_order is None and (search == "exact" or (search == "auto" and m <= exact_limit)),
+        exact=fixed_order is None
+        and (search == "exact" or (search == "auto" and m <= exact_limit)),
     )
-    coarse = min(angle_samples, _COARSE_SAMPLES)
-    # Pass 1 (coarse grid): a feasible route whose length bounds the optimum.
-    # The coarse grid is a subset of the full one when coarse divides angle_samples, so the
-    # full-grid optimum is never longer than this bound.
-    results = _solve(problem, coarse, math.inf, refine and coarse == angle_samples, 0.0)
-    if results and angle_samples > coarse:
-        # Pass 2 (full grid): only legs that can lie on a route shorter than the bound.
-        results += _solve(problem, angle_samples, results[0][0], refine, candidate_margin)
+    stride = max(1, angle_samples // _COARSE_SAMPLES)
+    # Pass 1 (every stride-th angle of the grid): a feasible route whose length bounds the
+    # optimum; its grid is a subset of the full grid, so the full-grid optimum is never longer.
+    results = _solve(problem, angle_samples, stride, math.inf, refine and stride == 1, 0.0)
+    if stride > 1:
+        # Pass 2 (full grid): only legs that can lie on a route shorter than the bound (no
+        # pruning when the coarse grid found no feasible route).
+        bound = results[0][0] if results else math.inf
+        results = _solve(problem, angle_samples, 1, bound, refine, candidate_margin)
     if not results:
         raise ValueError(
             "no route touches every circle without entering one (avoid mode): the circles block "
@@ -926,7 +946,7 @@ def plan_route(
     )
 
 
-_COARSE_SAMPLES = 24
+_COARSE_SAMPLES = 12
 
 
 @dataclass(frozen=True)
@@ -955,7 +975,7 @@ class _Problem:
 
 
 def _solve(
-    pb: _Problem, samples: int, bound: float, refine: bool, margin: float
+    pb: _Problem, samples: int, stride: int, bound: float, refine: bool, margin: float
 ) -> list[tuple[float, tuple[int, ...], FloatArray, FloatArray, dict[str, Any]]]:
     """Discrete search on a grid of ``samples`` angles, then refinement of the candidates.
 
@@ -966,17 +986,20 @@ def _solve(
     m = pb.centres.shape[0]
     centres, radii, tol = pb.centres, pb.radii, pb.tol
     kw = pb.kw()
-    base = TWO_PI * np.arange(samples) / samples
+    base = TWO_PI * np.arange(0, samples, stride) / samples
     g = _Graph(angles=[], dirs=[], poses=[], S0=[], G=[], M={})
     lb_in, lb_out = [], []
     for k in range(m):
         th = np.concatenate([base, base])
-        dr = np.concatenate([np.ones(samples), -np.ones(samples)])
+        dr = np.concatenate([np.ones(base.size), -np.ones(base.size)])
         poses = contact_poses(centres[k], radii[k], th, dr)
         if pb.avoid:
-            gap = np.hypot(
-                poses[:, None, 0] - centres[None, :, 0], poses[:, None, 1] - centres[None, :, 1]
-            ) - radii[None, :]
+            gap = (
+                np.hypot(
+                    poses[:, None, 0] - centres[None, :, 0], poses[:, None, 1] - centres[None, :, 1]
+                )
+                - radii[None, :]
+            )
             gap[:, k] = 0.0
             keep = np.all(gap >= -tol, axis=1)
             if not keep.any():
@@ -1006,9 +1029,7 @@ def _solve(
     slack = 1e-9 * bound if math.isfinite(bound) else 0.0
     for i, j in needed:
         cap = (
-            bound + slack - lb_in[i][:, None] - lb_out[j][None, :]
-            if math.isfinite(bound)
-            else None
+            bound + slack - lb_in[i][:, None] - lb_out[j][None, :] if math.isfinite(bound) else None
         )
         g.M[(i, j)] = leg_lengths(
             g.poses[i][:, None, :], g.poses[j][None, :, :], max_length=cap, **kw
@@ -1021,6 +1042,19 @@ def _solve(
     else:
         candidates = _heuristic_orders(g, m)
     if not candidates:
+        if pb.avoid and all(not np.isfinite(v).any() for v in g.G):
+            raise ValueError(
+                f"goal ({pb.goal[0]:g}, {pb.goal[1]:g}, {pb.goal[2]:g} rad) cannot be reached by a "
+                "Dubins leg from any contact pose without entering a circle (avoid mode): it is "
+                "too close to a circle for its heading; move it away or use mode='touch'"
+            )
+        if pb.avoid and all(not np.isfinite(v).any() for v in g.S0):
+            raise ValueError(
+                f"start ({pb.start[0]:g}, {pb.start[1]:g}, {pb.start[2]:g} rad) cannot leave "
+                "towards any contact pose by a Dubins leg without entering a circle (avoid "
+                "mode): it is too close to a circle for its heading; move it away or use "
+                "mode='touch'"
+            )
         return []
     best_disc = candidates[0][0]
     candidates = [c for c in candidates if c[0] <= best_disc * (1.0 + margin)]
@@ -1040,9 +1074,9 @@ def _solve(
                 rho=pb.rho,
                 avoid=pb.avoid,
                 tol=tol,
-                half_width=TWO_PI / samples,
+                half_width=TWO_PI * stride / samples,
             )
-        info = {"grid_samples": samples, "discrete_length_m": best_disc}
+        info = {"discrete_length_m": best_disc}
         out.append((length, order, th, dr, info))
     return out
 
@@ -1076,7 +1110,9 @@ def _build_route(
     if np.any(words < 0):
         raise ValueError("no route avoids every circle (a refined leg became infeasible)")
     legs = tuple(
-        dubins.path(waypoints[i], waypoints[i + 1], rho, dubins.WORDS[int(words[i])])
+        dubins.path(
+            waypoints[i], waypoints[i + 1], turning_radius=rho, word=dubins.WORDS[int(words[i])]
+        )
         for i in range(len(waypoints) - 1)
     )
     # --- verification: endpoints, contacts on circles, no entry in avoid mode ---
@@ -1122,9 +1158,10 @@ def _build_route(
     )
     if avoid and len(radii):
         pts = route.sample(min(rho, float(np.min(radii))) / 20.0)
-        gap = np.hypot(
-            pts[:, None, 0] - centres[None, :, 0], pts[:, None, 1] - centres[None, :, 1]
-        ) - radii[None, :]
+        gap = (
+            np.hypot(pts[:, None, 0] - centres[None, :, 0], pts[:, None, 1] - centres[None, :, 1])
+            - radii[None, :]
+        )
         if np.any(gap < -10 * tol):
             k = int(np.argmin(gap.min(axis=0)))
             raise RuntimeError(
