@@ -1,0 +1,122 @@
+"""Route figure (Fig. 6 of [1]): AUV circles, the planned USV route, poses and contacts."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from matplotlib.axes import Axes
+from matplotlib.figure import Figure
+from matplotlib.patches import Circle
+
+from usblkit._types import ArrayLike
+from usblkit.figures._common import new_figure
+from usblkit.planning import Route
+
+__all__ = ["plot_route"]
+
+
+def _arrow(ax: Axes, pose: np.ndarray, length: float, color: str, label: str) -> None:
+    x, y, h = (float(v) for v in pose[:3])
+    ax.annotate(
+        "",
+        xy=(x + length * math.cos(h), y + length * math.sin(h)),
+        xytext=(x, y),
+        arrowprops={"arrowstyle": "-|>", "color": color, "lw": 2.0, "mutation_scale": 16},
+        zorder=6,
+    )
+    ax.plot([x], [y], "o", color=color, ms=6, zorder=6, label=label)
+
+
+def plot_route(
+    route: Route,
+    circles: ArrayLike,
+    start: ArrayLike,
+    goal: ArrayLike,
+    ax: Axes | None = None,
+    *,
+    title: str | None = None,
+    step: float | None = None,
+) -> Figure:
+    """Plot a planned route like Fig. 6 of [1].
+
+    Parameters
+    ----------
+    route : Route
+        Result of :func:`usblkit.planning.plan_route`.
+    circles : array_like, (k, 3)
+        The planner's input (x, y, r̂) [m]; r̂_k is drawn dotted when smaller than the planning
+        radius r_k (``route.radii``), which is drawn solid.
+    start, goal : array_like, (3,)
+        Poses (x [m], y [m], heading [rad]); drawn as arrows.
+    ax : matplotlib Axes, optional
+        Draw into this axes; a new pyplot-free Figure otherwise.
+    title : str, optional
+        Axes title (default: length, order and mode).
+    step : float, optional
+        Sampling step of the route [m] (default r_s / 20).
+
+    Returns
+    -------
+    Figure
+    """
+    circ = np.asarray(circles, dtype=float).reshape(-1, 3)
+    s = np.asarray(start, dtype=float)
+    g = np.asarray(goal, dtype=float)
+    if ax is None:
+        fig = new_figure(width=6.4, height=6.4)
+        ax = fig.add_subplot(1, 1, 1)
+    else:
+        fig = ax.get_figure()  # type: ignore[assignment]
+    pts = route.sample(step or route.turning_radius / 20.0)
+    span = float(np.ptp(np.vstack([pts[:, :2], circ[:, :2]]), axis=0).max()) if len(circ) else 1.0
+    arrow = 0.08 * max(span, 1.0)
+    for k, (x, y, rh) in enumerate(circ):
+        rk = float(route.radii[k])
+        ax.add_patch(Circle((x, y), rk, fill=True, fc="C0", alpha=0.10, ec="none"))
+        ax.add_patch(Circle((x, y), rk, fill=False, ec="C0", lw=1.4))
+        if rh < rk - 1e-9:
+            ax.add_patch(Circle((x, y), rh, fill=False, ec="C0", lw=0.8, ls=":"))
+        ax.plot([x], [y], marker="x", color="C0", ms=8, mew=2, zorder=5)
+        ax.annotate(
+            f"AUV {k + 1}\n$r_{{{k + 1}}}$ = {rk:g} m",
+            xy=(x, y),
+            xytext=(4, -4),
+            textcoords="offset points",
+            fontsize=8,
+            color="C0",
+            va="top",
+        )
+    ax.plot(pts[:, 0], pts[:, 1], color="C3", lw=2.0, label=f"route, {route.length:.2f} m")
+    # leg boundaries (contacts), numbered in visiting order
+    for n, (k, p) in enumerate(zip(route.order, route.contacts, strict=True), start=1):
+        ax.plot([p[0]], [p[1]], "o", mfc="white", mec="C3", mew=1.8, ms=7, zorder=7)
+        cx, cy = circ[k, 0], circ[k, 1]
+        d = math.hypot(p[0] - cx, p[1] - cy) or 1.0
+        ax.annotate(
+            str(n),
+            xy=(p[0], p[1]),
+            xytext=(p[0] + 0.05 * span * (p[0] - cx) / d, p[1] + 0.05 * span * (p[1] - cy) / d),
+            fontsize=11,
+            fontweight="bold",
+            color="C3",
+            ha="center",
+            va="center",
+            zorder=8,
+        )
+    _arrow(ax, s, arrow, "C2", "start")
+    _arrow(ax, g, arrow, "C1", "goal")
+    ax.plot([], [], "o", mfc="white", mec="C3", mew=1.8, label="contacts (visit order)")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_xlabel("x (east) [m]")
+    ax.set_ylabel("y (north) [m]")
+    order = " → ".join(f"AUV {k + 1}" for k in route.order)
+    ax.set_title(
+        title
+        if title is not None
+        else f"{route.mode} mode, $r_s$ = {route.turning_radius:g} m: {order}",
+        fontsize=10,
+    )
+    ax.grid(True, alpha=0.3)
+    ax.legend(loc="best", fontsize=8)
+    return fig
