@@ -77,7 +77,13 @@ def brute_force(start, goal, circles, *, rs=RS, mode="touch", samples=360):
 
     S0 = [L(np.asarray(start)[None], poses[k]) for k in range(m)]
     G = [L(poses[k], np.asarray(goal)[None]) for k in range(m)]
-    M = {(i, j): L(poses[i][:, None], poses[j][None]) for i in range(m) for j in range(m) if i != j}
+    rows = range(0, 2 * samples, 96)  # chunks of rows keep the memory small
+    M = {
+        (i, j): np.concatenate([L(poses[i][r : r + 96, None], poses[j][None]) for r in rows])
+        for i in range(m)
+        for j in range(m)
+        if i != j
+    }
     best = (math.inf, None)
     for order in itertools.permutations(range(m)):
         cost = S0[order[0]]

@@ -1,0 +1,198 @@
+"""Benchmark of the route planner (issue 6): the §4.1 example and random instances.
+
+Measures, in one run, for ``plan_route`` with its defaults (72 contact angles × 2 directions per
+circle, exact Held–Karp search over orders for m ≤ 7, windowed-DP refinement):
+
+* the paper example of §4.1 (avoid and touch mode): wall-clock time (best of 5) and length;
+* random instances with m = 3, 5, 7 AUVs: time and length against a brute-force reference — a
+  uniform grid of ``REF_SAMPLES[m]`` contact angles × 2 directions on every circle, every leg
+  evaluated (no pruning), no refinement, every visiting order (itertools for m ≤ 5; for m = 7
+  the exact Held–Karp DP over the same unpruned matrices, which the tests show equal to the
+  per-order DP);
+* the order heuristic (nearest neighbour + 2-opt/or-opt) against the exact search, m = 5…7.
+
+Targets (issue 6): §4.1 in under 100 ms, m = 7 in under 5 s, length within 0.1 % of the
+brute-force optimum. Run: ``.venv/bin/python benchmarks/bench_planning.py``.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+import time
+
+import numpy as np
+
+from _report import write_section
+from usblkit import planning as P
+
+RS = 3.0
+REF_SAMPLES = {3: 720, 5: 360, 7: 180}
+N_INSTANCES = {3: 4, 5: 3, 7: 2}
+HEUR_M = (5, 6, 7)
+HEUR_INSTANCES = 6
+
+
+def random_instance(rng: np.random.Generator, m: int) -> tuple[np.ndarray, ...]:
+    """m separated AUV circles (r̂ ∈ [2, 5] m) in a box; start/goal ≥ 2.5 r_s outside them."""
+    box = 20.0 * math.sqrt(m) + 20.0
+    while True:
+        c: list[tuple[float, float, float]] = []
+        while len(c) < m:
+            x, y, r = rng.uniform(0, box), rng.uniform(0, box), rng.uniform(2.0, 5.0)
+            if all(math.hypot(x - a, y - b) > max(r, RS) + max(q, RS) + 1.0 for a, b, q in c):
+                c.append((x, y, r))
+        circ = np.array(c)
+        s = np.r_[rng.uniform(0, box, 2), rng.uniform(-np.pi, np.pi)]
+        g = np.r_[rng.uniform(0, box, 2), rng.uniform(-np.pi, np.pi)]
+        R = np.maximum(circ[:, 2], RS)
+        if all(np.all(np.hypot(*(p[:2] - circ[:, :2]).T) > R + 2.5 * RS) for p in (s, g)):
+            return s, g, circ
+
+
+def reference(s, g, circ, mode: str, samples: int) -> tuple[float, tuple[int, ...]]:
+    """Brute-force grid optimum (see module docstring)."""
+    m = len(circ)
+    R = np.maximum(circ[:, 2], RS)
+    kw: dict = {"turning_radius": RS}
+    if mode == "avoid":
+        kw.update(centres=circ[:, :2], radii=R, tolerance=1e-9 * max(R.max(), RS))
+    th = 2 * np.pi * np.arange(samples) / samples
+    TH, D = np.r_[th, th], np.r_[np.ones(samples), -np.ones(samples)]
+    poses = [P.contact_poses(circ[k, :2], R[k], TH, D) for k in range(m)]
+    S0 = [P.leg_lengths(s[None], poses[k], **kw)[0] for k in range(m)]
+    G = [P.leg_lengths(poses[k], g[None], **kw)[0] for k in range(m)]
+    rows = range(0, 2 * samples, 120)
+    M = {
+        (i, j): np.concatenate(
+            [P.leg_lengths(poses[i][r : r + 120, None], poses[j][None], **kw)[0] for r in rows]
+        )
+        for i in range(m)
+        for j in range(m)
+        if i != j
+    }
+    if m <= 5:
+        best = (math.inf, ())
+        for order in itertools.permutations(range(m)):
+            cost = S0[order[0]]
+            for a, b in itertools.pairwise(order):
+                cost = np.min(cost[:, None] + M[a, b], axis=0)
+            total = float(np.min(cost + G[order[-1]]))
+            if total < best[0]:
+                best = (total, order)
+        return best
+    graph = P._Graph(angles=[], dirs=[], poses=poses, S0=S0, G=G, M=M)
+    total, order, _ = P._held_karp(graph, m)[0]
+    return total, order
+
+
+def timed(fn, repeat: int = 1):
+    best = math.inf
+    out = None
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        out = fn()
+        best = min(best, time.perf_counter() - t0)
+    return best, out
+
+
+def main() -> None:
+    lines = ["## Route planning (issue 6, `usblkit.planning.plan_route`)", ""]
+    pb = P.paper_example()
+    lines += [
+        "### Paper example (§4.1)",
+        "",
+        "| mode | length [m] | order | contacts (circle: x, y, dir) | time (best of 5) | "
+        "grid-only length | 720-sample brute force |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for mode in ("avoid", "touch"):
+        t, route = timed(lambda mode=mode: pb.plan(mode=mode), repeat=5)
+        ref, ref_order = reference(
+            np.array(pb.start), np.array(pb.goal), np.array(pb.circles), mode, 720
+        )
+        contacts = "; ".join(
+            f"{k + 1}: ({p[0]:.2f}, {p[1]:.2f}, {'ccw' if d > 0 else 'cw'})"
+            for k, p, d in zip(route.order, route.contacts, route.directions, strict=True)
+        )
+        order = "→".join(str(k + 1) for k in route.order)
+        lines.append(
+            f"| {mode} | {route.length:.4f} | {order} | {contacts} | {t * 1e3:.0f} ms | "
+            f"{route.info['discrete_length_m']:.4f} | {ref:.4f} "
+            f"({(route.length / ref - 1) * 100:+.4f} %) |"
+        )
+    lines += [
+        "",
+        "### Random instances vs the brute-force grid optimum",
+        "",
+        "Circles r̂ ∈ [2, 5] m, r_s = 3 m, box 20√m + 20 m, seeds 0, 1, …; gap = planner / "
+        "reference − 1 (negative: the refined planner is shorter than the grid optimum).",
+        "",
+        "| m | mode | instances | reference grid | planner time mean / max | "
+        "reference time mean | gap mean | gap worst | same order |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for m in (3, 5, 7):
+        for mode in ("avoid", "touch"):
+            rng = np.random.default_rng(1000 + m)
+            times, rtimes, gaps, same = [], [], [], 0
+            for _ in range(N_INSTANCES[m]):
+                s, g, c = random_instance(rng, m)
+                t, route = timed(
+                    lambda s=s, g=g, c=c, mode=mode: P.plan_route(
+                        s, g, c, turning_radius=RS, mode=mode
+                    )
+                )
+                tr, (ref, ref_order) = timed(
+                    lambda s=s, g=g, c=c, mode=mode, m=m: reference(s, g, c, mode, REF_SAMPLES[m])
+                )
+                times.append(t)
+                rtimes.append(tr)
+                gaps.append(route.length / ref - 1)
+                same += route.order == tuple(ref_order)
+            lines.append(
+                f"| {m} | {mode} | {len(gaps)} | {REF_SAMPLES[m]} × 2 | "
+                f"{np.mean(times):.2f} / {np.max(times):.2f} s | {np.mean(rtimes):.1f} s | "
+                f"{np.mean(gaps) * 100:+.4f} % | {np.max(gaps) * 100:+.4f} % | "
+                f"{same}/{len(gaps)} |"
+            )
+    lines += [
+        "",
+        "### Order heuristic vs exact search (avoid mode)",
+        "",
+        '`search="heuristic"` (nearest neighbour from every first circle, then 2-opt and or-opt'
+        ' over orders, each order scored by the exact chain DP) against `search="exact"` '
+        "(Held–Karp), both refined.",
+        "",
+        "| m | instances | heuristic = exact order | gap mean | gap worst | time heuristic / "
+        "exact (mean) |",
+        "|---|---|---|---|---|---|",
+    ]
+    for m in HEUR_M:
+        rng = np.random.default_rng(2000 + m)
+        gaps, eq, th, te = [], 0, [], []
+        for _ in range(HEUR_INSTANCES):
+            s, g, c = random_instance(rng, m)
+            t1, ex = timed(
+                lambda s=s, g=g, c=c: P.plan_route(s, g, c, turning_radius=RS, search="exact")
+            )
+            t2, he = timed(
+                lambda s=s, g=g, c=c: P.plan_route(s, g, c, turning_radius=RS, search="heuristic")
+            )
+            gaps.append(he.length / ex.length - 1)
+            eq += he.order == ex.order
+            te.append(t1)
+            th.append(t2)
+        lines.append(
+            f"| {m} | {HEUR_INSTANCES} | {eq}/{HEUR_INSTANCES} | {np.mean(gaps) * 100:+.4f} % | "
+            f"{np.max(gaps) * 100:+.4f} % | {np.mean(th):.2f} / {np.mean(te):.2f} s |"
+        )
+    lines += [
+        "",
+        "Timings are wall clock on a shared 2-core machine (other jobs were running).",
+    ]
+    write_section("planning", "\n".join(lines))
+
+
+if __name__ == "__main__":
+    main()
