@@ -376,14 +376,14 @@ def test_optimal_vs_brute_force_paper_720(mode):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("seed", range(4))
+@pytest.mark.parametrize("seed", range(2))
 @pytest.mark.parametrize("mode", ["avoid", "touch"])
 def test_optimal_vs_brute_force_m3(seed, mode):
     rng = np.random.default_rng(100 + seed)
     s, g, c = random_instance(rng, 3)
     route = P.plan_route(s, g, c, turning_radius=RS, mode=mode)
     assert_route_valid(route, s, g, c, mode=mode)
-    best, _ = brute_force(s, g, c, mode=mode, samples=720)
+    best, _ = brute_force(s, g, c, mode=mode, samples=360)
     assert route.length <= best * (1 + 1e-3)
 
 

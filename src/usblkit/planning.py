@@ -16,7 +16,13 @@ Method (SPEC §6)
    :func:`usblkit.dubins.all_word_lengths`; in avoid mode each candidate word is collision-checked
    exactly against every circle (closed-form distance from a circle centre to a line segment and
    to an arc), the shortest collision-free word is kept, and a pair with none is infeasible.
-   Each pair matrix is computed once and reused by every visiting order.
+   Each pair matrix is computed once and reused by every visiting order. Two passes keep
+   this cheap: a coarse pass on every ``angle_samples // 12``-th angle gives a feasible route
+   of length U, then the full grid skips every leg a → b with
+   (Dubins s → a) + (leg a → b) + (Dubins b → g) > U (the Euclidean chord first), which cannot
+   lie on a route shorter than U (the Dubins curve is the shortest bounded-curvature path), so
+   the pruned search is exact; the exact distance is only evaluated for (leg, circle) pairs that
+   pass the ellipse test |c − a| + |c − b| − 2r ≤ L.
 3. *Exact search over orders* (m ≤ ``exact_limit`` = 7 by default): Held–Karp dynamic programming
    over (visited set, last circle, contact pose). It is exact over all visiting orders and all
    sampled contact poses, i.e. equal to a separate DP per order (the tests check this), at a
@@ -25,10 +31,12 @@ Method (SPEC §6)
    circle, then 2-opt and or-opt moves over orders, each order scored by the same exact chain DP.
    Its gap to the exact search is measured in ``benchmarks/bench_planning.py``.
 4. *Refinement.* The contact angles of the best candidates (the best route ending at each circle
-   within ``candidate_margin`` of the best) are refined by a shrinking-window DP: a fine local grid
-   around every angle, the exact chain DP over it, window recentred and shrunk 4× while the optimum
-   stays inside — a vectorized multi-dimensional golden-section analogue that keeps the
-   constraints (an infeasible leg costs +∞) and never increases the length.
+   within ``candidate_margin`` of the best) are refined by a shrinking-window DP: a local grid of
+   17 angles around every contact angle, the exact chain DP over all of them jointly (one
+   batched Dubins call), each window recentred and shrunk 4× once its optimum is inside, down to
+   1e-8 rad — a vectorized, multi-dimensional analogue of golden-section search that keeps the
+   constraints (an infeasible leg costs +∞) and never increases the length (the current angles
+   are always on the grid). Directions (CW/CCW) and the order stay fixed.
 5. *Verification.* Before a :class:`Route` is returned it is checked: every leg ends on its
    contact pose, every contact lies on its circle, and in avoid mode the densely sampled route
    never enters a circle. A violation raises instead of returning.
@@ -38,9 +46,14 @@ ordered tangent contacts on circles (a Dubins travelling-salesman variant); OMPL
 configuration space without "touch this circle" goals. The building blocks are NumPy (batched
 geometry) and :mod:`usblkit.dubins`.
 
-The avoid mode searches the paper's family of routes: Dubins legs between tangent contact poses.
-A route that *follows* the boundary of a circle larger than r_s for a while is not in that family
-(it is when r_k = r_s, where a turn of radius r_s runs along the boundary).
+Limits of the search space. The avoid mode searches the paper's family of routes: one Dubins leg
+(of any of the six words; for CCC the shorter middle-arc branch that :mod:`usblkit.dubins`
+reports) between consecutive tangent contacts. A route that *follows* the boundary of a circle
+larger than r_s is not in that family (it is when r_k = r_s, where a turn of radius r_s runs along
+the boundary), nor is a leg that needs an extra intermediate pose to get round a circle; when no
+route of the family exists (e.g. a goal close to a circle and heading away from it) a
+``ValueError`` says which end is blocked. In touch mode the family is complete: the shortest
+path through given contact poses is a chain of shortest Dubins legs.
 
 References
 ----------
@@ -55,7 +68,9 @@ from __future__ import annotations
 
 import itertools
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field
+from types import MappingProxyType
 from typing import Any, Literal
 
 import numpy as np
@@ -505,7 +520,12 @@ class Route:
         The k + 1 legs.
     min_clearance : ndarray, (k,)
         Per circle (indexed by circle, not by order): min over the route of the distance to the
-        centre minus r_k [m]; ≈ 0 (the touch) and ≥ −tolerance in avoid mode.
+        centre minus r_k [m]; ≈ 0 (the touch) and ≥ −tolerance in avoid mode, where the
+        tolerance is 1e-9 · max(r_k, r_s).
+    info : mapping
+        Read-only search details: ``method`` (exact / heuristic / fixed order),
+        ``discrete_length_m`` (best length on the angle grid, before refinement),
+        ``angle_samples``.
     """
 
     start: FloatArray
@@ -520,7 +540,7 @@ class Route:
     contacts: FloatArray
     legs: tuple[dubins.DubinsPath, ...]
     min_clearance: FloatArray
-    info: dict[str, Any] = field(default_factory=dict, compare=False)
+    info: Mapping[str, Any] = field(default_factory=dict, compare=False)
 
     @property
     def length(self) -> float:
@@ -762,10 +782,10 @@ def _refine(
     kw: dict[str, Any] = {"turning_radius": rho}
     if avoid:
         kw.update(centres=centres, radii=radii, tolerance=tol)
-    w = half_width
+    w = np.full(m, float(half_width))  # per-angle half-width of the window [rad]
     best = math.inf
     for _ in range(max_iter):
-        grid = theta[:, None] + w * offsets[None, :]  # (m, q)
+        grid = theta[:, None] + w[:, None] * offsets[None, :]  # (m, q)
         poses = contact_poses(ctr[:, None, :], rad[:, None], grid, dirs[:, None])  # (m, q, 3)
         q = points
         # one batched call: start -> layer 0, layer i -> layer i+1 (all q*q pairs), last -> goal
@@ -794,9 +814,11 @@ def _refine(
             break
         theta = grid[np.arange(m), nodes]
         best = length
-        if all(0 < n < points - 1 for n in nodes):
-            w /= 4.0
-        if w < min_width:
+        # shrink the window of every angle whose optimum is inside it; keep (recentred) the
+        # others, which are still moving
+        inner = np.array([0 < n < points - 1 for n in nodes])
+        w = np.where(inner, w / 4.0, w)
+        if np.all(w < min_width):
             break
     return best, np.mod(theta, TWO_PI)
 
@@ -1154,7 +1176,7 @@ def _build_route(
         contacts=contacts,
         legs=legs,
         min_clearance=min_clear,
-        info=info,
+        info=MappingProxyType(dict(info)),
     )
     if avoid and len(radii):
         pts = route.sample(min(rho, float(np.min(radii))) / 20.0)
