@@ -283,56 +283,55 @@ def _min_distance(
     s: FloatArray, turns: Any, seg: FloatArray, rho: float, qx: FloatArray, qy: FloatArray
 ) -> FloatArray:
     """Minimum distance from points (qx, qy), (N or 1, K), to each of N Dubins legs; (N, K)."""
-    turns = turns.astype(float)
-    x, y, h = s[:, 0], s[:, 1], s[:, 2]
+    straight_mid = turns[:, 1] == 0  # CSC words; CCC otherwise (first and last are arcs)
+    if straight_mid.all() or not straight_mid.any():
+        return _min_distance_uniform(s, turns, seg, rho, qx, qy)
+    out = np.empty((s.shape[0], qx.shape[1]))
     per_row = qx.shape[0] > 1
+    for sel in (straight_mid, ~straight_mid):
+        px, py = (qx[sel], qy[sel]) if per_row else (qx, qy)
+        out[sel] = _min_distance_uniform(s[sel], turns[sel], seg[sel], rho, px, py)
+    return out
+
+
+def _min_distance_uniform(
+    s: FloatArray, turns: Any, seg: FloatArray, rho: float, qx: FloatArray, qy: FloatArray
+) -> FloatArray:
+    """:func:`_min_distance` for legs whose middle segments are all straight or all arcs."""
+    x, y, h = s[:, 0], s[:, 1], s[:, 2]
+    cos_h, sin_h = np.cos(h), np.sin(h)
     # The minimum over a segment is either interior (the radial foot on an arc, the
     # perpendicular foot on a line) or at an end; the ends are shared between consecutive
     # segments, so they are counted once: the leg start here and every segment end below.
-    dist = _dist(qx - x[:, None], qy - y[:, None])  # (N, m)
+    dist = _dist(qx - x[:, None], qy - y[:, None])  # (N, K)
     for j in range(3):
-        k, ell = turns[:, j], seg[:, j]
-        cos_h, sin_h = np.cos(h), np.sin(h)
-        h1 = h + k * ell / rho
-        straight = k == 0
-        x1 = np.empty_like(x)
-        y1 = np.empty_like(y)
-        for sel, is_line in ((straight, True), (~straight, False)):
-            if not sel.any():
-                continue
-            if sel.all():
-                sl: Any = slice(None)
-            else:
-                sl = sel
-            xs, ys, cs, ss, ls = x[sl], y[sl], cos_h[sl], sin_h[sl], ell[sl]
-            px, py = (qx[sl], qy[sl]) if per_row else (qx, qy)
-            if is_line:
-                x1[sl] = xs + ls * cs
-                y1[sl] = ys + ls * ss
-                ux, uy = px - xs[:, None], py - ys[:, None]
-                t = ux * cs[:, None] + uy * ss[:, None]
-                d = np.abs(uy * cs[:, None] - ux * ss[:, None])  # distance to the line
-                d[(t <= 0.0) | (t >= ls[:, None])] = np.inf
-            else:
-                ks = k[sl]
-                ox, oy = xs - ks * rho * ss, ys + ks * rho * cs  # turning centre
-                x1[sl] = ox + ks * rho * np.sin(h1[sl])
-                y1[sl] = oy - ks * rho * np.cos(h1[sl])
-                vx, vy = px - ox[:, None], py - oy[:, None]
-                # polar angle of v = q - o from the arc start direction e0 = (k sin h, -k cos h),
-                # counted in the turning sense: atan2(k cross(e0, v), e0 . v) in (-pi, pi]
-                ex, ey = (ks * ss)[:, None], (-ks * cs)[:, None]
-                rel = np.arctan2(ks[:, None] * (ex * vy - ey * vx), ex * vx + ey * vy)
-                sweep = (ls / rho)[:, None]
-                interior = rel <= sweep - TWO_PI * (rel < 0.0)
-                d = np.abs(np.sqrt(vx * vx + vy * vy) - rho)
-                d[~interior] = np.inf
-            if sel.all():
-                dist = np.minimum(dist, d)
-            else:
-                dist[sl] = np.minimum(dist[sl], d)
+        ell = seg[:, j]
+        if turns.shape[0] and turns[0, j] == 0:  # straight segment
+            x1, y1, h1, c1, s1 = x + ell * cos_h, y + ell * sin_h, h, cos_h, sin_h
+            ux, uy = qx - x[:, None], qy - y[:, None]
+            t = ux * cos_h[:, None] + uy * sin_h[:, None]
+            d = np.abs(uy * cos_h[:, None] - ux * sin_h[:, None])  # distance to the line
+            d[(t <= 0.0) | (t >= ell[:, None])] = np.inf
+        else:
+            k = turns[:, j].astype(float)
+            h1 = h + k * ell / rho
+            c1, s1 = np.cos(h1), np.sin(h1)
+            ox, oy = x - k * rho * sin_h, y + k * rho * cos_h  # turning centre
+            x1, y1 = ox + k * rho * s1, oy - k * rho * c1
+            vx, vy = qx - ox[:, None], qy - oy[:, None]
+            # polar angle of v = q - o from the arc start direction e0 = k (sin h, -cos h),
+            # counted in the turning sense: atan2(k e0 x v, e0 . v) in (-pi, pi]
+            rel = np.arctan2(
+                cos_h[:, None] * vx + sin_h[:, None] * vy,
+                k[:, None] * (sin_h[:, None] * vx - cos_h[:, None] * vy),
+            )
+            sweep = (ell / rho)[:, None]
+            interior = rel <= sweep - TWO_PI * (rel < 0.0)
+            d = np.abs(np.sqrt(vx * vx + vy * vy) - rho)
+            d[~interior] = np.inf
+        dist = np.minimum(dist, d)
         dist = np.minimum(dist, _dist(qx - x1[:, None], qy - y1[:, None]))
-        x, y, h = x1, y1, h1
+        x, y, h, cos_h, sin_h = x1, y1, h1, c1, s1
     return dist
 
 
