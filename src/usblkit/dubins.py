@@ -55,13 +55,15 @@ A segment triple :math:`(t, p, q)` (arc angles and straight length, all in units
   :math:`q = \operatorname{wrap}(\beta - \alpha - t + p)`.
 
 The length is :math:`L = \rho (t + p + q)`. These are the formulas of Shkel & Lumelsky [2]
-(Eqs. 5-10 there) rewritten with the centre vector :math:`v`: :math:`p = |v|` via ``hypot``
-keeps full precision when two circles (nearly) coincide, where the printed
-:math:`p = \sqrt{2 + d^2 - 2\cos(\alpha - \beta) + 2d(s_a - s_b)}` loses half the digits, and
-:math:`\gamma = 2\arcsin(|v|/4)` replaces :math:`\arccos(1 - |v|^2/8)` for the same reason. Both
-CCC branches are evaluated (the short one is never optimal, by Dubins' theorem that the middle
-arc of an optimal CCC path exceeds :math:`\pi`, but it is the shortest of its word in some
-configurations, which :func:`path` and :func:`all_word_lengths` report).
+rewritten with the centre vector :math:`v`: :math:`p = |v|` from its components keeps full
+precision when two circles (nearly) coincide, where the usual
+:math:`p = \sqrt{2 + d^2 - 2\cos(\alpha - \beta) + 2d(s_a - s_b)}` (OMPL, pydubins) loses half
+the digits (an error ~1e-8 rho on a pure arc), and :math:`\gamma = 2\arcsin(|v|/4)` replaces
+:math:`\arccos(1 - |v|^2/8)` for the same reason. Both CCC branches are evaluated per word:
+the short one is the shorter of its word in some configurations, which :func:`path` and
+:func:`all_word_lengths` report. The shortest-path functions search the long branch only,
+which is exact by Dubins' theorem [1] that the middle arc of an optimal CCC path exceeds
+:math:`\pi`; all six words are still evaluated for every pair.
 
 Degenerate cases
 ----------------
@@ -72,8 +74,15 @@ Degenerate cases
 * Tolerance-aware wrap: an arc that should be 0 but comes out as :math:`2\pi - \epsilon` from
   rounding is snapped to 0 when :math:`\epsilon < 10^{-10}` rad (the end pose then moves by at
   most :math:`10^{-10}\rho`).
-* Tangent circles (:math:`|v| = 2` for LSR/RSL, :math:`|v| = 4` for CCC) are accepted within
-  :math:`10^{-10}`, so a goal at the touching point is not lost to rounding.
+* Tangent circles, :math:`\bigl||v| - 2\bigr| \le 10^{-10}` for LSR/RSL: the straight is set to
+  :math:`p = 0`. From :math:`|v| = 2 + \eta` the computed :math:`p = 2\sqrt{\eta}` turns a
+  rounding residue :math:`\eta \sim 10^{-16}` into :math:`p \sim 10^{-8}` and the arcs by as
+  much, enough to defeat the wrap tolerance above. The end pose moves by at most
+  :math:`10^{-10}\rho`, the length only by :math:`O(p^3)` (to first order the arcs absorb the
+  missing straight: :math:`t + p + q = \text{const} + \pi - p + p + O(p^3)`).
+* CCC words are accepted up to :math:`|v| \le 4 + 10^{-10}` (the middle circle then touches
+  both). Near :math:`|v| = 4` the middle arc :math:`2\pi - 2\arcsin(|v|/4)` is inherently
+  ill-conditioned (:math:`\sim\sqrt{\epsilon}`), as it is in every implementation.
 
 References
 ----------
@@ -120,7 +129,12 @@ _SAME_CIRCLE = 1e-10
 #: Normalised slack on the tangency conditions |v| >= 2 (CSC inner tangents) and |v| <= 4 (CCC).
 _TANGENT_TOL = 1e-10
 
+#: Pairs per block of the batch functions: the ~100 temporaries of a block stay in cache
+#: (a block loop, not a loop over pairs; 1.7x faster than one pass over 10^5 pairs).
+_BLOCK = 8192
+
 IntArray = npt.NDArray[np.int8]
+BoolArray = npt.NDArray[np.bool_]
 
 
 # --------------------------------------------------------------------------------------------
@@ -193,11 +207,14 @@ class DubinsPath:
             raise ValueError(f"word must be one of {WORDS}; got {self.word!r}")
         if not (self.turning_radius > 0.0 and math.isfinite(self.turning_radius)):
             raise ValueError(f"turning_radius must be in (0, inf) m; got {self.turning_radius!r}")
-        for s in self.segment_lengths:
-            if not (0.0 <= s < math.inf):
-                raise ValueError(
-                    f"segment_lengths must be finite and >= 0 m; got {self.segment_lengths!r}"
-                )
+        if len(self.segment_lengths) != 3 or not all(
+            0.0 <= s < math.inf for s in self.segment_lengths
+        ):
+            raise ValueError(
+                f"segment_lengths must be 3 finite values >= 0 m; got {self.segment_lengths!r}"
+            )
+        if len(self.start) != 3 or not all(math.isfinite(v) for v in self.start):
+            raise ValueError(f"start must be a finite pose (x, y, yaw); got {self.start!r}")
 
     @classmethod
     def _trusted(
@@ -321,8 +338,8 @@ _Triple = tuple[float, float, float]
 def _solve(d: float, alpha: float, beta: float) -> list[_Triple | None]:
     """Normalised (t, p, q) of the six words in :data:`WORDS` order, None where infeasible.
 
-    The wraps are written inline (``x % TAU``, snapped to 0 above ``TOP``): this function is the
-    hot path of :func:`shortest_path` and a call per wrap would cost a third of its time.
+    Used by :func:`path`; :func:`_shortest` is the same algebra specialised to the minimum.
+    The wraps are written inline (``x % TAU``, snapped to 0 above ``TOP``).
     """
     TAU, TOP = _TAU, _TAU - _WRAP_TOL
     sin, cos, atan2, hypot, asin = math.sin, math.cos, math.atan2, math.hypot, math.asin
@@ -348,7 +365,7 @@ def _solve(d: float, alpha: float, beta: float) -> list[_Triple | None]:
     ux, uy = d + sa + sb, -ca - cb  # LSR: C1^R - C0^L
     D = hypot(ux, uy)
     if D >= 2.0 - _TANGENT_TOL:
-        p = math.sqrt(max((D - 2.0) * (D + 2.0), 0.0))
+        p = math.sqrt((D - 2.0) * (D + 2.0)) if D > 2.0 + _TANGENT_TOL else 0.0
         psi = atan2(uy * p + 2.0 * ux, ux * p - 2.0 * uy)
         t = (psi - alpha) % TAU
         q = (psi - beta) % TAU
@@ -356,7 +373,7 @@ def _solve(d: float, alpha: float, beta: float) -> list[_Triple | None]:
     ux, uy = d - sa - sb, ca + cb  # RSL: C1^L - C0^R
     D = hypot(ux, uy)
     if D >= 2.0 - _TANGENT_TOL:
-        p = math.sqrt(max((D - 2.0) * (D + 2.0), 0.0))
+        p = math.sqrt((D - 2.0) * (D + 2.0)) if D > 2.0 + _TANGENT_TOL else 0.0
         psi = atan2(uy * p - 2.0 * ux, ux * p + 2.0 * uy)
         t = (alpha - psi) % TAU
         q = (beta - psi) % TAU
@@ -425,12 +442,13 @@ def _shortest(
     """Word code and normalised (t, p, q) of the shortest word; same algebra as :func:`_solve`.
 
     Words are visited in :data:`WORDS` order with a strict ``<``, so an exact tie goes to the
-    first word, as in :func:`numpy.argmin`. A CCC branch is skipped only when a lower bound of
-    its length (its middle arc) is already no shorter than the best so far: the search stays
-    exhaustive. The math functions are bound as default arguments (local lookups) for speed.
+    first word, as in :func:`numpy.argmin`. A word's remaining work is skipped only when a lower
+    bound of its length (its straight, or its middle arc) is already no shorter than the best so
+    far, so the search stays exhaustive. The math functions are bound as default arguments
+    (local lookups) for speed.
     """
     TAU, TOP = _TAU, _TAU - _WRAP_TOL
-    LO, HI = 2.0 - _TANGENT_TOL, 4.0 + _TANGENT_TOL
+    LO, HI2, HI = 2.0 - _TANGENT_TOL, 2.0 + _TANGENT_TOL, 4.0 + _TANGENT_TOL
     sa, ca, sb, cb = sin(alpha), cos(alpha), sin(beta), cos(beta)
 
     lx, ly = d - sb + sa, cb - ca
@@ -453,8 +471,7 @@ def _shortest(
     ux, uy = d + sa + sb, -ca - cb
     D = hypot(ux, uy)
     if D >= LO:
-        p = (D - 2.0) * (D + 2.0)
-        p = sqrt(p) if p > 0.0 else 0.0
+        p = sqrt((D - 2.0) * (D + 2.0)) if D > HI2 else 0.0
         if p < best:
             psi = atan2(uy * p + 2.0 * ux, ux * p - 2.0 * uy)
             t = (psi - alpha) % TAU
@@ -469,8 +486,7 @@ def _shortest(
     ux, uy = d - sa - sb, ca + cb
     D = hypot(ux, uy)
     if D >= LO:
-        p = (D - 2.0) * (D + 2.0)
-        p = sqrt(p) if p > 0.0 else 0.0
+        p = sqrt((D - 2.0) * (D + 2.0)) if D > HI2 else 0.0
         if p < best:
             psi = atan2(uy * p - 2.0 * ux, ux * p + 2.0 * uy)
             t = (alpha - psi) % TAU
@@ -491,7 +507,8 @@ def _shortest(
             q = 0.0
         if t + dr + q < best:
             code, bt, bp, bq, best = 3, t, dr, q, t + dr + q
-    # RLR, LRL: long branch p = 2 pi - g, short branch p = g (unrolled: hot path).
+    # RLR, LRL: the long branch p = 2 pi - g only (Dubins: the middle arc of an optimal CCC
+    # path exceeds pi; the short branch p = g is never the optimum). Unrolled: hot path.
     if dr <= HI:
         g = 2.0 * asin(0.25 * dr) if dr < 4.0 else math.pi
         base, turn = alpha - phr, alpha - beta
@@ -505,15 +522,6 @@ def _shortest(
                 q = 0.0
             if t + p + q < best:
                 code, bt, bp, bq, best = 4, t, p, q, t + p + q
-        if g < best:
-            t = (base + 0.5 * g) % TAU
-            if t > TOP:
-                t = 0.0
-            q = (turn - t + g) % TAU
-            if q > TOP:
-                q = 0.0
-            if t + g + q < best:
-                code, bt, bp, bq, best = 4, t, g, q, t + g + q
     if dl <= HI:
         g = 2.0 * asin(0.25 * dl) if dl < 4.0 else math.pi
         base, turn = phl - alpha, beta - alpha
@@ -526,16 +534,7 @@ def _shortest(
             if q > TOP:
                 q = 0.0
             if t + p + q < best:
-                code, bt, bp, bq, best = 5, t, p, q, t + p + q
-        if g < best:
-            t = (base + 0.5 * g) % TAU
-            if t > TOP:
-                t = 0.0
-            q = (turn - t + g) % TAU
-            if q > TOP:
-                q = 0.0
-            if t + g + q < best:
-                code, bt, bp, bq = 5, t, g, q
+                code, bt, bp, bq = 5, t, p, q
     return code, bt, bp, bq
 
 
@@ -578,7 +577,13 @@ def shortest_path(
             raise ValueError(f"goal - start must be finite; got ({dx}, {dy})")
     th = math.atan2(dy, dx)
     code, t, p, q = _shortest(math.hypot(dx, dy) / rho, s[2] - th, float(h1) - th)
-    return DubinsPath._trusted(WORDS[code], (rho * t, rho * p, rho * q), rho, s)
+    out = object.__new__(DubinsPath)  # DubinsPath._trusted, inlined: this is the hot path
+    attrs = out.__dict__
+    attrs["word"] = WORDS[code]
+    attrs["segment_lengths"] = (rho * t, rho * p, rho * q)
+    attrs["turning_radius"] = rho
+    attrs["start"] = s
+    return out
 
 
 _INFEASIBLE_REASON = {
@@ -639,13 +644,21 @@ def path(
 # Batch core (NumPy over leading axes)
 # --------------------------------------------------------------------------------------------
 def _wrap_array(x: FloatArray) -> FloatArray:
-    r = x - _TAU * np.floor(x / _TAU)
-    return np.where(r > _TAU - _WRAP_TOL, 0.0, r)
+    """Reduce into [0, 2 pi), values within _WRAP_TOL below 2 pi snapped to 0 (in place).
+
+    ``x - 2 pi floor((x + tol) / 2 pi)`` lands in [-tol, 0) exactly when the reduced value is
+    within ``tol`` of 2 pi; the clamp then makes it 0. Cheaper than ``np.mod`` + ``np.where``.
+    """
+    r = np.floor((x + _WRAP_TOL) / _TAU)
+    r *= -_TAU
+    r += x
+    return np.maximum(r, 0.0, out=r)
 
 
 def _batch_inputs(
     starts: ArrayLike, goals: ArrayLike, turning_radius: ArrayLike
-) -> tuple[FloatArray, FloatArray, FloatArray]:
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, tuple[int, ...]]:
+    """Validated, broadcast and flattened (d, alpha, beta, rho) and the batch shape."""
     s = check_last_axis("starts", as_float_array("starts", starts), 3)
     g = check_last_axis("goals", as_float_array("goals", goals), 3)
     rho = check_positive("turning_radius", turning_radius, unit="m")
@@ -656,7 +669,107 @@ def _batch_inputs(
             f"starts (..., 3), goals (..., 3) and turning_radius must broadcast; got shapes "
             f"{s.shape}, {g.shape} and {rho.shape}"
         ) from exc
-    return s, g, np.broadcast_to(rho, shape)
+    s = np.broadcast_to(s, (*shape, 3)).reshape(-1, 3)
+    g = np.broadcast_to(g, (*shape, 3)).reshape(-1, 3)
+    r = np.broadcast_to(rho, shape).reshape(-1)
+    dx = g[:, 0] - s[:, 0]
+    dy = g[:, 1] - s[:, 1]
+    th = np.arctan2(dy, dx)
+    d = np.sqrt(dx * dx + dy * dy) / r
+    return d, s[:, 2] - th, g[:, 2] - th, r, shape
+
+
+def _words_normalised(
+    d: FloatArray, alpha: FloatArray, beta: FloatArray, *, segments: bool
+) -> tuple[FloatArray, FloatArray | None]:
+    """Normalised total length (6, n) of each word and, if asked, its (t, p, q) as (6, n, 3).
+
+    Same algebra as :func:`_solve`, on flat arrays; ``inf`` where a word is infeasible. Written
+    for speed (it is the planner's inner loop): squared-sum square roots instead of ``hypot``,
+    masked assignment for the rare degenerate elements, one wrap helper.
+    """
+    n = d.shape[0]
+    total = np.empty((6, n))
+    tpq = np.empty((6, n, 3)) if segments else None
+    sa, ca, sb, cb = np.sin(alpha), np.cos(alpha), np.sin(beta), np.cos(beta)
+
+    def store(k: int, t: FloatArray, p: FloatArray, q: FloatArray, bad: BoolArray | None) -> None:
+        tot = total[k]
+        np.add(t, p, out=tot)
+        tot += q
+        if bad is not None:
+            tot[bad] = np.inf
+        if tpq is not None:
+            tpq[k, :, 0] = t
+            tpq[k, :, 1] = p
+            tpq[k, :, 2] = q
+            if bad is not None:
+                tpq[k, bad] = np.inf
+
+    # Same-sense circles: LSL and LRL share v = C1^L - C0^L, RSR and RLR share C1^R - C0^R.
+    lx = d - sb + sa
+    ly = cb - ca
+    dl = np.sqrt(lx * lx + ly * ly)
+    phl = np.arctan2(ly, lx)
+    same = dl <= _SAME_CIRCLE
+    phl[same] = alpha[same]
+    rx = d + sb - sa
+    ry = ca - cb
+    dr = np.sqrt(rx * rx + ry * ry)
+    phr = np.arctan2(ry, rx)
+    same = dr <= _SAME_CIRCLE
+    phr[same] = alpha[same]
+
+    store(0, _wrap_array(phl - alpha), dl, _wrap_array(beta - phl), None)  # LSL
+
+    for k, sign in ((1, 1.0), (2, -1.0)):  # LSR, RSL
+        ux = d + sign * (sa + sb)
+        uy = -sign * (ca + cb)
+        D = np.sqrt(ux * ux + uy * uy)
+        p = np.sqrt(np.maximum((D - 2.0) * (D + 2.0), 0.0))
+        p[D <= 2.0 + _TANGENT_TOL] = 0.0
+        # arg v +- atan2(2, p) as one atan2 of v * (p +- 2i): no cancellation near +-pi/2
+        psi = np.arctan2(uy * p + sign * 2.0 * ux, ux * p - sign * 2.0 * uy)
+        if sign > 0:
+            t, q = _wrap_array(psi - alpha), _wrap_array(psi - beta)
+        else:
+            t, q = _wrap_array(alpha - psi), _wrap_array(beta - psi)
+        store(k, t, p, q, D < 2.0 - _TANGENT_TOL)
+
+    store(3, _wrap_array(alpha - phr), dr, _wrap_array(phr - beta), None)  # RSR
+
+    # CCC, only where the same-sense circles are at most 4 apart (few pairs, unless close).
+    for k, dist, ph, sign in ((4, dr, phr, -1.0), (5, dl, phl, 1.0)):  # RLR, LRL
+        total[k] = np.inf
+        if tpq is not None:
+            tpq[k] = np.inf
+        idx = np.flatnonzero(dist <= 4.0 + _TANGENT_TOL)
+        if idx.size == 0:
+            continue
+        a_k = alpha[idx]
+        base = ph[idx] - a_k  # RLR: alpha - phi ; LRL: phi - alpha
+        turn = beta[idx] - a_k  # RLR: alpha - beta ; LRL: beta - alpha
+        if sign < 0:
+            base = -base
+            turn = -turn
+        g = np.arcsin(np.minimum(0.25 * dist[idx], 1.0))
+        g *= 2.0
+        p1 = _TAU - g
+        t1 = _wrap_array(base + 0.5 * p1)
+        q1 = _wrap_array(turn - t1 + p1)
+        L1 = t1 + p1 + q1
+        if tpq is None:  # shortest only: the long branch suffices (Dubins, see _shortest)
+            total[k, idx] = L1
+        else:
+            t2 = _wrap_array(base + 0.5 * g)
+            q2 = _wrap_array(turn - t2 + g)
+            L2 = t2 + g + q2
+            short = L2 < L1  # the long branch on a tie
+            total[k, idx] = np.where(short, L2, L1)
+            tpq[k, idx, 0] = np.where(short, t2, t1)
+            tpq[k, idx, 1] = np.where(short, g, p1)
+            tpq[k, idx, 2] = np.where(short, q2, q1)
+    return total, tpq
 
 
 def all_word_lengths(
@@ -675,70 +788,21 @@ def all_word_lengths(
     -------
     segments : ndarray, shape (..., 6, 3)
         Segment lengths [m] of each word in :data:`WORDS` order; ``inf`` for an infeasible
-        word. ``DubinsPath(WORDS[k], tuple(segments[i, k]), rho, tuple(starts[i]))``
-        reconstructs a path.
+        word. For RLR and LRL the shorter of the two middle-circle branches.
+        ``DubinsPath(WORDS[k], tuple(segments[i, k]), rho, tuple(starts[i]))`` rebuilds a path.
     total : ndarray, shape (..., 6)
         ``segments.sum(-1)`` [m]; ``inf`` where infeasible.
     """
-    s, g, rho = _batch_inputs(starts, goals, turning_radius)
-    dx = g[..., 0] - s[..., 0]
-    dy = g[..., 1] - s[..., 1]
-    th = np.arctan2(dy, dx)
-    d = np.hypot(dx, dy) / rho
-    alpha = s[..., 2] - th
-    beta = g[..., 2] - th
-    seg = _all_words_normalised(d, alpha, beta)
-    seg *= rho[..., None, None]
-    return seg, seg.sum(axis=-1)
-
-
-def _all_words_normalised(d: FloatArray, alpha: FloatArray, beta: FloatArray) -> FloatArray:
-    """Normalised (t, p, q) of the six words, shape (..., 6, 3), inf where infeasible."""
-    sa, ca, sb, cb = np.sin(alpha), np.cos(alpha), np.sin(beta), np.cos(beta)
-    seg = np.empty((*d.shape, 6, 3))
-    inf = np.inf
-
-    lx, ly = d - sb + sa, cb - ca
-    dl = np.hypot(lx, ly)
-    phl = np.where(dl > _SAME_CIRCLE, np.arctan2(ly, lx), alpha)
-    rx, ry = d + sb - sa, ca - cb
-    dr = np.hypot(rx, ry)
-    phr = np.where(dr > _SAME_CIRCLE, np.arctan2(ry, rx), alpha)
-
-    seg[..., 0, 0] = _wrap_array(phl - alpha)  # LSL
-    seg[..., 0, 1] = dl
-    seg[..., 0, 2] = _wrap_array(beta - phl)
-    seg[..., 3, 0] = _wrap_array(alpha - phr)  # RSR
-    seg[..., 3, 1] = dr
-    seg[..., 3, 2] = _wrap_array(phr - beta)
-
-    for k, sign in ((1, 1.0), (2, -1.0)):  # LSR, RSL
-        ux = d + sign * (sa + sb)
-        uy = sign * (-ca - cb)
-        D = np.hypot(ux, uy)
-        ok = D >= 2.0 - _TANGENT_TOL
-        p = np.sqrt(np.maximum((D - 2.0) * (D + 2.0), 0.0))
-        # arg v +- atan2(2, p) as one atan2 of v * (p +- 2i): no cancellation near +-pi/2
-        psi = np.arctan2(uy * p + sign * 2.0 * ux, ux * p - sign * 2.0 * uy)
-        seg[..., k, 0] = np.where(ok, _wrap_array(sign * (psi - alpha)), inf)
-        seg[..., k, 1] = np.where(ok, p, inf)
-        seg[..., k, 2] = np.where(ok, _wrap_array(sign * (psi - beta)), inf)
-
-    for k, sign, dist, ph in ((4, -1.0, dr, phr), (5, 1.0, dl, phl)):  # RLR, LRL
-        ok = dist <= 4.0 + _TANGENT_TOL
-        g = 2.0 * np.arcsin(np.minimum(0.25 * dist, 1.0))
-        base = sign * (ph - alpha)  # RLR: alpha - phi ; LRL: phi - alpha
-        turn = sign * (beta - alpha)  # RLR: alpha - beta ; LRL: beta - alpha
-        p1 = _TAU - g
-        t1 = _wrap_array(base + 0.5 * p1)
-        q1 = _wrap_array(turn - t1 + p1)
-        t2 = _wrap_array(base + 0.5 * g)
-        q2 = _wrap_array(turn - t2 + g)
-        short = (t2 + g + q2) < (t1 + p1 + q1)
-        seg[..., k, 0] = np.where(ok, np.where(short, t2, t1), inf)
-        seg[..., k, 1] = np.where(ok, np.where(short, g, p1), inf)
-        seg[..., k, 2] = np.where(ok, np.where(short, q2, q1), inf)
-    return seg
+    d, alpha, beta, rho, shape = _batch_inputs(starts, goals, turning_radius)
+    n = d.shape[0]
+    seg = np.empty((n, 6, 3))
+    for i in range(0, n, _BLOCK):
+        j = slice(i, i + _BLOCK)
+        _, tpq = _words_normalised(d[j], alpha[j], beta[j], segments=True)
+        assert tpq is not None
+        seg[j] = tpq.transpose(1, 0, 2)
+    seg *= rho[:, None, None]
+    return seg.reshape(*shape, 6, 3), seg.sum(axis=-1).reshape(*shape, 6)
 
 
 def shortest_lengths(
@@ -759,9 +823,17 @@ def shortest_lengths(
     lengths : ndarray, shape (...)
         Shortest length [m].
     words : ndarray of int8, shape (...)
-        Index into :data:`WORDS` (first word on an exact tie).
+        Index into :data:`WORDS` (the first word on an exact tie).
     """
-    _, total = all_word_lengths(starts, goals, turning_radius=turning_radius)
-    words = np.argmin(total, axis=-1)
-    lengths = np.take_along_axis(total, words[..., None], axis=-1)[..., 0]
-    return lengths, words.astype(np.int8)
+    d, alpha, beta, rho, shape = _batch_inputs(starts, goals, turning_radius)
+    n = d.shape[0]
+    lengths = np.empty(n)
+    words = np.empty(n, dtype=np.int8)
+    for i in range(0, n, _BLOCK):
+        j = slice(i, i + _BLOCK)
+        total, _ = _words_normalised(d[j], alpha[j], beta[j], segments=False)
+        w = np.argmin(total, axis=0)
+        words[j] = w
+        lengths[j] = total[w, np.arange(w.size)]
+    lengths *= rho
+    return lengths.reshape(shape), words.reshape(shape)
