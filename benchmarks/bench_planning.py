@@ -28,7 +28,7 @@ from usblkit import planning as P
 
 RS = 3.0
 REF_SAMPLES = {3: 720, 5: 360, 7: 180}
-N_INSTANCES = {3: 4, 5: 3, 7: 2}
+N_INSTANCES = {3: 3, 5: 2, 7: 2}
 HEUR_M = (5, 6, 7)
 HEUR_INSTANCES = 6
 
