@@ -538,3 +538,14 @@ def test_bad_arrays():
         P.plan_route(pb.start, pb.goal, [(1.0, 2.0, float("inf"))], turning_radius=RS)
     with pytest.raises(ValueError, match="radii_hat"):
         P.plan_route(pb.start, pb.goal, [(1.0, 2.0, -1.0)], turning_radius=RS)
+
+
+def test_auto_search_switches_to_heuristic_beyond_exact_limit():
+    rng = np.random.default_rng(13)
+    s, g, c = random_instance(rng, 4)
+    auto = P.plan_route(s, g, c, turning_radius=RS, mode="touch", exact_limit=3)
+    assert auto.info["method"].startswith("heuristic")
+    exact = P.plan_route(s, g, c, turning_radius=RS, mode="touch")
+    assert exact.info["method"].startswith("exact")
+    assert auto.length >= exact.length * (1 - 1e-6)
+    assert_route_valid(auto, s, g, c, mode="touch")
