@@ -549,3 +549,16 @@ def test_auto_search_switches_to_heuristic_beyond_exact_limit():
     assert exact.info["method"].startswith("exact")
     assert auto.length >= exact.length * (1 - 1e-6)
     assert_route_valid(auto, s, g, c, mode="touch")
+
+
+@pytest.mark.parametrize(
+    ("seed", "mode", "m"), [(21, "avoid", 4), (22, "touch", 4), (23, "avoid", 3)]
+)
+def test_pruned_search_equals_brute_force_on_the_same_grid(seed, mode, m):
+    """Coarse bound + leg pruning + Held–Karp give exactly the unpruned grid optimum."""
+    rng = np.random.default_rng(seed)
+    s, g, c = random_instance(rng, m)
+    route = P.plan_route(s, g, c, turning_radius=RS, mode=mode, refine=False, angle_samples=72)
+    best, order = brute_force(s, g, c, mode=mode, samples=72)
+    assert_allclose(route.length, best, rtol=1e-12)
+    assert route.order == order

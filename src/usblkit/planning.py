@@ -69,7 +69,7 @@ from __future__ import annotations
 import itertools
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from types import MappingProxyType
 from typing import Any, Literal
 
@@ -650,6 +650,82 @@ def _chain_dp(
     return best, nodes[::-1]
 
 
+def _subset_tables(
+    S0: list[FloatArray], M: dict[tuple[int, int], FloatArray], m: int
+) -> dict[tuple[int, int], FloatArray]:
+    """Held–Karp values T[(mask, k)]: shortest chain from the start through exactly the circles
+    of ``mask``, ending at each node of circle k (k in mask)."""
+    full = (1 << m) - 1
+    best: dict[tuple[int, int], FloatArray] = {(1 << k, k): S0[k] for k in range(m)}
+    for mask in range(1, full):
+        for k in range(m):
+            ck = best.get((mask, k))
+            if ck is None or not np.isfinite(ck).any():
+                continue
+            for j in range(m):
+                if mask & (1 << j):
+                    continue
+                v = np.min(ck[:, None] + M[(k, j)], axis=0)
+                key = (mask | (1 << j), j)
+                cur = best.get(key)
+                best[key] = v if cur is None else np.minimum(cur, v)
+    return best
+
+
+def _pruned_avoid_matrices(
+    g: _Graph,
+    pb: _Problem,
+    m: int,
+    bound: float,
+    lb_in: list[FloatArray],
+    lb_out: list[FloatArray],
+) -> dict[tuple[int, int], FloatArray]:
+    """Avoid-mode leg matrices, collision-checked only where a route shorter than ``bound``
+    could use the leg; +inf elsewhere (exact pruning).
+
+    With ℓ the leg lengths ignoring the circles (never more than the avoid-mode lengths), a
+    route that visits the circle set S (i last) before the leg a → b and the rest (j first)
+    after it is at least F[S, i](a) + ℓ(a, b) + B[rest, j](b), with F and B the Held–Karp values
+    over ℓ forward from the start and backward from the goal (the first and last legs with
+    their avoid-mode lengths, which a route's first and last legs are); the minimum over S is
+    the bound.
+    """
+    rho = pb.rho
+    Mt: dict[tuple[int, int], FloatArray] = {}
+    for i in range(m):
+        for j in range(m):
+            if i != j:
+                cap = bound - lb_in[i][:, None] - lb_out[j][None, :]
+                Mt[(i, j)] = leg_lengths(
+                    g.poses[i][:, None, :],
+                    g.poses[j][None, :, :],
+                    turning_radius=rho,
+                    max_length=cap,
+                )[0]
+    F = _subset_tables(g.S0, Mt, m)
+    Mr = {(j, i): v.T for (i, j), v in Mt.items()}
+    B = _subset_tables(g.G, Mr, m)  # B[(mask, k)]: from k through mask (k first) to the goal
+    full = (1 << m) - 1
+    out: dict[tuple[int, int], FloatArray] = {}
+    kw = pb.kw()
+    for (i, j), lt in Mt.items():
+        lb = np.full(lt.shape, np.inf)
+        for before in range(1, full + 1):
+            if not before & (1 << i) or before & (1 << j):
+                continue
+            f = F.get((before, i))
+            b = B.get((full ^ before, j))
+            if f is not None and b is not None:
+                np.minimum(lb, f[:, None] + b[None, :], out=lb)
+        need = np.isfinite(lt) & (lb + lt <= bound)
+        mat = np.full(lt.shape, np.inf)
+        ia, ib = np.nonzero(need)
+        if ia.size:
+            mat[ia, ib] = leg_lengths(g.poses[i][ia], g.poses[j][ib], **kw)[0]
+        out[(i, j)] = mat
+    return out
+
+
 def _held_karp(g: _Graph, m: int) -> list[tuple[float, tuple[int, ...], list[int]]]:
     """Exact DP over (visited set, last circle, node); best route ending at each circle."""
     best: dict[tuple[int, int], tuple[FloatArray, FloatArray, FloatArray]] = {}
@@ -701,8 +777,11 @@ def _held_karp(g: _Graph, m: int) -> list[tuple[float, tuple[int, ...], list[int
     return sorted(out, key=lambda t: t[0])
 
 
-def _heuristic_orders(g: _Graph, m: int) -> list[tuple[float, tuple[int, ...], list[int]]]:
-    """Nearest-neighbour starts + 2-opt / or-opt over orders, each scored by the chain DP."""
+def _heuristic_orders(
+    g: _Graph, m: int, extra_seeds: tuple[tuple[int, ...], ...] = ()
+) -> list[tuple[float, tuple[int, ...], list[int]]]:
+    """Nearest-neighbour starts (and ``extra_seeds``) + 2-opt / or-opt over orders, each order
+    scored by the exact chain DP."""
 
     def fmin(a: FloatArray) -> float:
         return float(np.min(a)) if a.size else math.inf
@@ -727,6 +806,7 @@ def _heuristic_orders(g: _Graph, m: int) -> list[tuple[float, tuple[int, ...], l
         rest = [j for j in range(m) if j not in nn]
         nn.append(min(rest, key=lambda j: D[nn[-1], j]))
     seeds.append(tuple(nn))
+    seeds.extend(extra_seeds)
     results: dict[tuple[int, ...], tuple[float, list[int]]] = {}
     for seed in dict.fromkeys(seeds):
         current = seed
@@ -947,9 +1027,21 @@ def plan_route(
     # optimum; its grid is a subset of the full grid, so the full-grid optimum is never longer.
     results = _solve(problem, angle_samples, stride, math.inf, refine and stride == 1, 0.0)
     if stride > 1:
+        bound = math.inf
+        if results and problem.fixed_order is None:
+            # Pass 1b: the full grid along the coarse pass's best order, a tighter bound (still
+            # the length of a feasible full-grid route, so the pruning below stays exact).
+            along = replace(problem, fixed_order=results[0][1], exact=False)
+            tight = _solve(along, angle_samples, 1, results[0][0], False, 0.0)
+            bound = tight[0][0] if tight else results[0][0]
+        elif results:
+            bound = results[0][0]
         # Pass 2 (full grid): only legs that can lie on a route shorter than the bound (no
-        # pruning when the coarse grid found no feasible route).
-        bound = results[0][0] if results else math.inf
+        # pruning when the coarse grid found no feasible route). The heuristic also starts its
+        # local search from the coarse pass's order (pruned legs cost +inf, so every improving
+        # move stays finite).
+        if results:
+            problem = replace(problem, seed_orders=(results[0][1],))
         results = _solve(problem, angle_samples, 1, bound, refine, candidate_margin)
     if not results:
         raise ValueError(
@@ -981,6 +1073,7 @@ class _Problem:
     tol: float
     fixed_order: tuple[int, ...] | None
     exact: bool
+    seed_orders: tuple[tuple[int, ...], ...] = ()
 
     @property
     def method(self) -> str:
@@ -1048,20 +1141,26 @@ def _solve(
         else [(i, j) for i in range(m) for j in range(m) if i != j]
     )
     slack = 1e-9 * bound if math.isfinite(bound) else 0.0
-    for i, j in needed:
-        cap = (
-            bound + slack - lb_in[i][:, None] - lb_out[j][None, :] if math.isfinite(bound) else None
-        )
-        g.M[(i, j)] = leg_lengths(
-            g.poses[i][:, None, :], g.poses[j][None, :, :], max_length=cap, **kw
-        )[0]
+    if pb.avoid and pb.exact and math.isfinite(bound) and m >= 3:
+        # collision checks only for legs that can still lie on a route shorter than the bound
+        g.M = _pruned_avoid_matrices(g, pb, m, bound + slack, lb_in, lb_out)
+    else:
+        for i, j in needed:
+            cap = (
+                bound + slack - lb_in[i][:, None] - lb_out[j][None, :]
+                if math.isfinite(bound)
+                else None
+            )
+            g.M[(i, j)] = leg_lengths(
+                g.poses[i][:, None, :], g.poses[j][None, :, :], max_length=cap, **kw
+            )[0]
     if pb.fixed_order is not None:
         length, nodes = _chain_dp(pb.fixed_order, g.S0, g.M, g.G)
         candidates = [(length, pb.fixed_order, nodes)] if math.isfinite(length) else []
     elif pb.exact:
         candidates = _held_karp(g, m)
     else:
-        candidates = _heuristic_orders(g, m)
+        candidates = _heuristic_orders(g, m, pb.seed_orders)
     if not candidates:
         if pb.avoid and all(not np.isfinite(v).any() for v in g.G):
             raise ValueError(
