@@ -16,19 +16,24 @@ Method (SPEC §6)
    :func:`usblkit.dubins.all_word_lengths`; in avoid mode each candidate word is collision-checked
    exactly against every circle (closed-form distance from a circle centre to a line segment and
    to an arc), the shortest collision-free word is kept, and a pair with none is infeasible.
-   Each pair matrix is computed once and reused by every visiting order. Two passes keep
-   this cheap: a coarse pass on every ``angle_samples // 12``-th angle gives a feasible route
-   of length U, then the full grid skips every leg a → b with
-   (Dubins s → a) + (leg a → b) + (Dubins b → g) > U (the Euclidean chord first), which cannot
-   lie on a route shorter than U (the Dubins curve is the shortest bounded-curvature path), so
-   the pruned search is exact; the exact distance is only evaluated for (leg, circle) pairs that
-   pass the ellipse test |c − a| + |c − b| − 2r ≤ L.
+   Each pair matrix is computed once and reused by every visiting order. Pruning keeps this
+   cheap and exact: a coarse pass (every ``angle_samples // 12``-th angle, all orders) and the
+   full grid along its best order give a feasible full-grid route of length U; the full grid
+   then skips every leg that cannot lie on a route shorter than U — first by
+   (Dubins s → a) + |ab| + (Dubins b → g) > U (the Dubins curve is the shortest
+   bounded-curvature path), and in avoid mode by the exact Held–Karp bound over the leg lengths
+   that ignore the circles (best route through the leg, forward from the start over the circles
+   before it and backward from the goal over the rest), so the collision checks are only run
+   where they can matter. The exact distance is only evaluated for (leg, circle) pairs that
+   pass the ellipse test |c − a| + |c − b| − 2r ≤ L. ``tests/test_planning.py`` checks that the
+   pruned search returns exactly the unpruned grid optimum.
 3. *Exact search over orders* (m ≤ ``exact_limit`` = 7 by default): Held–Karp dynamic programming
    over (visited set, last circle, contact pose). It is exact over all visiting orders and all
    sampled contact poses, i.e. equal to a separate DP per order (the tests check this), at a
    fraction of the cost because orders share their prefixes.
    *Heuristic* beyond (or ``search="heuristic"``): nearest-neighbour orders from every first
-   circle, then 2-opt and or-opt moves over orders, each order scored by the same exact chain DP.
+   circle and the coarse pass's best order as seeds, then 2-opt and or-opt moves over orders
+   (first improvement, until none improves), each order scored by the same exact chain DP.
    Its gap to the exact search is measured in ``benchmarks/bench_planning.py``.
 4. *Refinement.* The contact angles of the best candidates (the best route ending at each circle
    within ``candidate_margin`` of the best) are refined by a shrinking-window DP: a local grid of
