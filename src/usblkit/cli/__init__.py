@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from usblkit.cli import fim, link_budget, reproduce, scenario_cmd  # noqa: F401  (register)
+from usblkit.cli import fim, link_budget, plan, reproduce, scenario_cmd  # noqa: F401  (register)
 from usblkit.cli._app import app
 
 __all__ = ["app", "main"]

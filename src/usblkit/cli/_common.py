@@ -24,6 +24,7 @@ from typing import Annotated, Any, ParamSpec, TypeVar
 import numpy as np
 import typer
 from rich.console import Console
+from rich.markup import escape
 from rich.table import Table
 
 from usblkit.figures._common import public_mode
@@ -154,11 +155,11 @@ def print_table(
     title: str, rows: list[tuple[str, str]], *, headers: tuple[str, str] = ("quantity", "value")
 ) -> None:
     """Print a two-column Rich table."""
-    table = Table(title=title, title_justify="left")
-    table.add_column(headers[0], style="bold")
-    table.add_column(headers[1], justify="right")
+    table = Table(title=escape(title), title_justify="left")
+    table.add_column(escape(headers[0]), style="bold")
+    table.add_column(escape(headers[1]), justify="right")
     for key, value in rows:
-        table.add_row(key, value)
+        table.add_row(escape(key), escape(value))
     stdout.print(table)
 
 

@@ -1,0 +1,149 @@
+"""``usblkit plan``: the USV route through the AUV circles (§3.4, §4.1, Fig. 6)."""
+
+from __future__ import annotations
+
+import io
+import math
+from typing import Annotated, Any
+
+import numpy as np
+import typer
+from rich.markup import escape
+from rich.table import Table
+
+from usblkit import formation, planning
+from usblkit.cli._app import app
+from usblkit.cli._common import (
+    FormatOpt,
+    OutOpt,
+    OutputFormat,
+    ScenarioOpt,
+    SeedOpt,
+    atomic_write_text,
+    dumps,
+    emit,
+    guarded,
+    print_table,
+    scenario_with,
+    stdout,
+)
+from usblkit.report import provenance
+from usblkit.scenario import Scenario
+
+
+def scenario_r_m(sc: Scenario) -> float:
+    """r_m of the scenario's planner policy for its AUVs (optimal ring at their mean depth)."""
+    p = sc.planner
+    if p.r_m_policy == "argmax" or not sc.auvs:
+        return 0.0  # det J_m decreases strictly with p: the argmax is p = 0 (SPEC §4)
+    depth = float(np.mean([a.depth for a in sc.auvs]))
+    if depth <= 0.0:
+        raise ValueError(
+            f"r_m_policy = {p.r_m_policy!r} needs AUVs below the surface; their mean depth is 0"
+        )
+    return formation.r_m(
+        azimuths=formation.optimal_azimuths(len(sc.auvs)),
+        depth=depth,
+        **sc.array_kwargs(),
+        phase_noise=sc.usbl.phase_noise,
+        policy=p.r_m_policy,  # type: ignore[arg-type]
+        fraction=p.det_fraction,
+        error_limit=p.crlb_limit,
+    )
+
+
+def plan_scenario(sc: Scenario) -> tuple[planning.Route, float]:
+    """Plan the scenario's route (start, goal, AUV circles, planner settings) -> (route, r_m)."""
+    if sc.usv.start is None or sc.usv.goal is None:
+        raise ValueError("the scenario needs [usv.start] and [usv.goal] poses to plan a route")
+    if not sc.auvs:
+        raise ValueError("the scenario has no [[auv]] entries to plan a route through")
+    r_m = scenario_r_m(sc)
+    route = planning.plan_route(
+        sc.usv.start.as_array(),
+        sc.usv.goal.as_array(),
+        sc.circles(),
+        turning_radius=sc.usv.turning_radius,
+        mode=sc.planner.mode,  # type: ignore[arg-type]
+        r_m=r_m,
+        angle_samples=sc.planner.angle_samples,
+    )
+    return route, r_m
+
+
+@app.command("plan")
+@guarded
+def plan(
+    scenario: ScenarioOpt = "paper",
+    mode: Annotated[
+        str | None, typer.Option("--mode", help="avoid (never enter a circle) or touch.")
+    ] = None,
+    angle_samples: Annotated[
+        int | None, typer.Option("--angle-samples", help="Contact angles per circle.")
+    ] = None,
+    r_m_policy: Annotated[
+        str | None,
+        typer.Option("--r-m-policy", help="argmax (r_m = 0), det_fraction or crlb_limit."),
+    ] = None,
+    fmt: FormatOpt = OutputFormat.table,
+    out: OutOpt = None,
+    seed: SeedOpt = None,
+) -> None:
+    """Shortest Dubins route from start to goal passing every AUV at its circle (Fig. 6)."""
+    sc = scenario_with(
+        scenario,
+        {
+            "planner.mode": mode,
+            "planner.angle_samples": angle_samples,
+            "planner.r_m_policy": r_m_policy,
+        },
+    )
+    route, r_m = plan_scenario(sc)
+    summary: dict[str, Any] = {
+        **route.to_dict(),
+        "r_m_m": r_m,
+        "r_m_policy": sc.planner.r_m_policy,
+        "method": route.info.get("method"),
+        "provenance": provenance(sc, seed=seed, command="plan"),
+    }
+    if out is not None:
+        from usblkit.figures._common import save_figure
+        from usblkit.figures.planning import plot_route
+
+        poses = route.sample(sc.planner.sample_step)
+        buf = io.StringIO()
+        buf.write("x_m,y_m,heading_rad\n")
+        np.savetxt(buf, poses, delimiter=",", fmt="%.12g")
+        fig = plot_route(route, sc.circles(), route.start, route.goal)
+        save_figure(fig, out / "route")
+        atomic_write_text(out / "route.csv", buf.getvalue())
+        atomic_write_text(out / "plan.json", dumps(summary) + "\n")
+
+    def table() -> None:
+        names = [a.name or f"AUV {i + 1}" for i, a in enumerate(sc.auvs)]
+        print_table(
+            f"USV route ({sc.planner.mode} mode, r_s = {sc.usv.turning_radius:g} m)",
+            [
+                ("length", f"{route.length:.4f} m"),
+                ("visiting order", " → ".join(names[k] for k in route.order)),
+                ("r_m", f"{r_m:.4g} m ({sc.planner.r_m_policy})"),
+                ("search", str(route.info.get("method"))),
+            ],
+        )
+        table = Table(title="Contacts", title_justify="left")
+        for col in ("circle", "r_k [m]", "contact x, y [m]", "heading", "turn", "clearance [m]"):
+            table.add_column(escape(col), justify="left" if col == "circle" else "right")
+        for k, pose, d in zip(route.order, route.contacts, route.directions, strict=True):
+            table.add_row(
+                names[k],
+                f"{route.radii[k]:.4g}",
+                f"{pose[0]:.3f}, {pose[1]:.3f}",
+                f"{math.degrees(pose[2]):.1f}°",
+                "ccw" if d > 0 else "cw",
+                f"{route.min_clearance[k]:+.1e}",
+            )
+        stdout.print(table)
+        if out is not None:
+            stdout.print(f"Wrote {out}/route.png, route.svg, route.csv, plan.json")
+
+    emit(summary, fmt, table)
