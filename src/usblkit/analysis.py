@@ -1,9 +1,9 @@
-"""The paper's derived datasets, computed once for the CLI and the report (Figs. 3, 5, 8, 9).
+"""The paper's derived datasets, computed once for the CLI and the report (Figs. 3, 5, 6, 8, 9).
 
 Thin compositions of :mod:`usblkit.fisher` and :mod:`usblkit.formation`: the lg det J_m map of a
 ring formation over horizontal distance and depth (Fig. 5 of [1]), lg det J_m over distance and
-formation angle theta (Figs. 8, 9) and the summary of an optimal formation (Fig. 3, §3.3). NumPy
-only; no plotting.
+formation angle theta (Figs. 8, 9), the summary of an optimal formation (Fig. 3, §3.3) and the
+scenario's planned route with its r_m policy (Fig. 6, §3.4). NumPy only; no plotting.
 """
 
 from __future__ import annotations
@@ -14,9 +14,10 @@ from typing import Literal
 
 import numpy as np
 
-from usblkit import fisher, formation
+from usblkit import fisher, formation, planning
 from usblkit._types import ArrayLike, FloatArray
 from usblkit._validation import as_float_array, check_positive, check_range
+from usblkit.scenario import Scenario
 
 __all__ = [
     "FimMap",
@@ -25,6 +26,8 @@ __all__ = [
     "azimuths_from_step",
     "fim_map",
     "formation_summary",
+    "plan_scenario",
+    "scenario_r_m",
     "theta_sweep",
 ]
 
@@ -227,3 +230,43 @@ def formation_summary(
         lg_det=float(fisher.log10_det(J)),
         point_error_bound=float(fisher.point_error_bound(J)),
     )
+
+
+def scenario_r_m(sc: Scenario) -> float:
+    """r_m of the scenario's planner policy for its AUVs (optimal ring at their mean depth)."""
+    p = sc.planner
+    if p.r_m_policy == "argmax" or not sc.auvs:
+        return 0.0  # det J_m decreases strictly with p: the argmax is p = 0 (SPEC §4)
+    depth = float(np.mean([a.depth for a in sc.auvs]))
+    if depth <= 0.0:
+        raise ValueError(
+            f"r_m_policy = {p.r_m_policy!r} needs AUVs below the surface; their mean depth is 0"
+        )
+    return formation.r_m(
+        azimuths=formation.optimal_azimuths(len(sc.auvs)),
+        depth=depth,
+        **sc.array_kwargs(),
+        phase_noise=sc.usbl.phase_noise,
+        policy=p.r_m_policy,  # type: ignore[arg-type]
+        fraction=p.det_fraction,
+        error_limit=p.crlb_limit,
+    )
+
+
+def plan_scenario(sc: Scenario) -> tuple[planning.Route, float]:
+    """Plan the scenario's route (start, goal, AUV circles, planner settings) -> (route, r_m)."""
+    if sc.usv.start is None or sc.usv.goal is None:
+        raise ValueError("the scenario needs [usv.start] and [usv.goal] poses to plan a route")
+    if not sc.auvs:
+        raise ValueError("the scenario has no [[auv]] entries to plan a route through")
+    r_m = scenario_r_m(sc)
+    route = planning.plan_route(
+        sc.usv.start.as_array(),
+        sc.usv.goal.as_array(),
+        sc.circles(),
+        turning_radius=sc.usv.turning_radius,
+        mode=sc.planner.mode,  # type: ignore[arg-type]
+        r_m=r_m,
+        angle_samples=sc.planner.angle_samples,
+    )
+    return route, r_m

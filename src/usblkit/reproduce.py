@@ -308,12 +308,65 @@ def stage_fig9(ctx: Context) -> StageResult:
     return _theta_stage(ctx, "m4", 9)
 
 
+def stage_fig6(ctx: Context) -> StageResult:
+    """Fig. 6: the planned USV route through the AUV circles (§4.1)."""
+    from usblkit.figures.planning import plot_route
+
+    sc = ctx.scenario
+    route, r_m = analysis.plan_scenario(sc)
+    names = [a.name or f"AUV {i + 1}" for i, a in enumerate(sc.auvs)]
+    fig = plot_route(
+        route,
+        sc.circles(),
+        route.start,
+        route.goal,
+        title=f"Fig. 6: USV route, {route.length:.2f} m, "
+        + " → ".join(names[k] for k in route.order),
+    )
+    files = _save(ctx, fig, "fig6_route")
+    d = route.to_dict()
+    numbers = {
+        "length_m": d["length_m"],
+        "order": d["order"],
+        "radii_m": d["radii_m"],
+        "r_m_m": r_m,
+        "r_m_policy": sc.planner.r_m_policy,
+        "min_clearance_m": d["min_clearance_m"],
+        "legs": [leg["word"] for leg in d["legs"]],
+        "method": route.info.get("method"),
+    }
+    entry = FigureEntry(
+        key="fig6",
+        title="Fig. 6: USV route planning",
+        caption=(
+            f"Shortest curvature-bounded route (r_s = {sc.usv.turning_radius:g} m) from the start "
+            "pose to the goal pose that touches every AUV circle r_k = max(r̂_k, r_m, r_s) "
+            f"tangentially ({sc.planner.mode} mode: no circle is ever entered). Legs are Dubins "
+            "paths over all six words; visiting order and contact angles by exact dynamic "
+            "programming over sampled contacts, then continuous refinement."
+        ),
+        files=files,
+        numbers=numbers,
+        paper_claim=(
+            "A CLC Dubins path with intermediate tangent poses; one case derived (Eqs. 34-37); "
+            "no length reported."
+        ),
+        finding=(
+            f"Route of {route.length:.3f} m visiting {' → '.join(names[k] for k in route.order)}; "
+            "every circle touched within 1e-6 r and none entered. Eqs. (36)-(37) need "
+            "sin(β − δ) as in Eq. (35); with r_m = argmax det J_m = 0 the circles are r̂_k or r_s."
+        ),
+    )
+    return StageResult((entry,), {"route": numbers})
+
+
 def stages() -> list[Stage]:
     """The stages of the reproduction, in order: (key, progress label, function)."""
     return [
         ("link_budget", "link budget (Eqs 1-9)", stage_link_budget),
         ("fig3", "Fig 3: optimal formations", stage_fig3),
         ("fig5", "Fig 5: lg det maps", stage_fig5),
+        ("fig6", "Fig 6: USV route", stage_fig6),
         ("fig8", "Fig 8: m = 3 vs theta", stage_fig8),
         ("fig9", "Fig 9: m = 4 vs theta", stage_fig9),
     ]

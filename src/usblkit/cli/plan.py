@@ -11,7 +11,7 @@ import typer
 from rich.markup import escape
 from rich.table import Table
 
-from usblkit import formation, planning
+from usblkit.analysis import plan_scenario
 from usblkit.cli._app import app
 from usblkit.cli._common import (
     FormatOpt,
@@ -28,47 +28,6 @@ from usblkit.cli._common import (
     stdout,
 )
 from usblkit.report import provenance
-from usblkit.scenario import Scenario
-
-
-def scenario_r_m(sc: Scenario) -> float:
-    """r_m of the scenario's planner policy for its AUVs (optimal ring at their mean depth)."""
-    p = sc.planner
-    if p.r_m_policy == "argmax" or not sc.auvs:
-        return 0.0  # det J_m decreases strictly with p: the argmax is p = 0 (SPEC §4)
-    depth = float(np.mean([a.depth for a in sc.auvs]))
-    if depth <= 0.0:
-        raise ValueError(
-            f"r_m_policy = {p.r_m_policy!r} needs AUVs below the surface; their mean depth is 0"
-        )
-    return formation.r_m(
-        azimuths=formation.optimal_azimuths(len(sc.auvs)),
-        depth=depth,
-        **sc.array_kwargs(),
-        phase_noise=sc.usbl.phase_noise,
-        policy=p.r_m_policy,  # type: ignore[arg-type]
-        fraction=p.det_fraction,
-        error_limit=p.crlb_limit,
-    )
-
-
-def plan_scenario(sc: Scenario) -> tuple[planning.Route, float]:
-    """Plan the scenario's route (start, goal, AUV circles, planner settings) -> (route, r_m)."""
-    if sc.usv.start is None or sc.usv.goal is None:
-        raise ValueError("the scenario needs [usv.start] and [usv.goal] poses to plan a route")
-    if not sc.auvs:
-        raise ValueError("the scenario has no [[auv]] entries to plan a route through")
-    r_m = scenario_r_m(sc)
-    route = planning.plan_route(
-        sc.usv.start.as_array(),
-        sc.usv.goal.as_array(),
-        sc.circles(),
-        turning_radius=sc.usv.turning_radius,
-        mode=sc.planner.mode,  # type: ignore[arg-type]
-        r_m=r_m,
-        angle_samples=sc.planner.angle_samples,
-    )
-    return route, r_m
 
 
 @app.command("plan")
