@@ -15,7 +15,7 @@ import pytest
 from numpy.testing import assert_allclose
 from typer.testing import CliRunner
 
-from usblkit import acoustics
+from usblkit import acoustics, analysis
 from usblkit.cli import app
 from usblkit.cli._common import atomic_directory
 from usblkit.reproduce import stages
@@ -53,6 +53,17 @@ def test_results_agree_with_library(report_dir: Path) -> None:
     assert_allclose(lb["detection_range_m"], acoustics.detection_range(**kw), rtol=1e-12)
     assert_allclose(lb["noise_level_db"], 32.689453, atol=5e-7)
     assert_allclose(lb["absorption_db_per_km"], 1.187030, atol=5e-7)
+    sc = load_scenario("paper")
+    route, _ = analysis.plan_scenario(sc)
+    assert_allclose(results["route"]["length_m"], route.length, rtol=1e-12)
+    assert results["route"]["order"] == list(route.order)
+    for m in (2, 3, 4):
+        assert_allclose(results["formations"][f"m{m}"]["spread_F"], m * m / 4, rtol=1e-12)
+    assert_allclose(results["formations"]["m3_spread_at_90_deg"], 2.0, rtol=1e-12)
+    assert results["fig5"]["max_abs_diff_c_d"] < 1e-12  # refuted m = 4 claim: identical maps
+    assert results["fig5"]["max_abs_diff_a_b"] > 0.05
+    assert results["fig9"]["lg_det_range_over_theta_at_p3000"] < 1e-12
+    assert_allclose(results["fig8"]["best_theta_deg_at_p3000"], [60.0, 120.0], rtol=1e-12)
     prov = json.loads((report_dir / "provenance.json").read_text())
     assert prov["seed"] == 7
     assert prov["scenario"]["sonar"]["source_level_db"] == 500.0
