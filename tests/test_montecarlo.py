@@ -111,6 +111,14 @@ def test_shared_offset_matches_scipy_least_squares_per_sample():
     assert_allclose(res.covariance[0, 0], cov, rtol=1e-7)  # least_squares stops at ~1e-8
 
 
+def test_shared_offset_default_tolerance_is_converged_enough():
+    p = np.linspace(0.0, 3000.0, 7)
+    a = trials(p, 800.0, n_auv=3, n_samples=2000, seed=1, estimator="shared-offset")
+    b = trials(p, 800.0, n_auv=3, n_samples=2000, seed=1, estimator="shared-offset", tol=1e-12)
+    assert_allclose(a.point_error_sq, b.point_error_sq, rtol=1e-5)
+    assert_allclose(a.bias, b.bias, atol=1e-5 * np.sqrt(b.bound.min()))
+
+
 def test_shared_offset_with_one_auv_is_the_known_depth_estimator():
     p = np.array([0.0, 900.0, 2400.0])
     a = trials(p, 800.0, n_samples=3000, seed=2, estimator="known-depth")

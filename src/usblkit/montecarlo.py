@@ -697,7 +697,7 @@ def run_trials(
     block_size: int = 16_384,
     n_jobs: int = 1,
     max_iter: int = 50,
-    tol: float = 1e-6,
+    tol: float = 1e-4,
     progress: Callable[[int, int], None] | None = None,
 ) -> TrialResult:
     r"""Monte Carlo of a USBL estimator over a batch of geometries, next to its CRLB.
@@ -747,7 +747,10 @@ def run_trials(
     tol : float
         Gauss-Newton convergence, > 0, relative to the bound: a sample has converged when its
         offset step is <= ``tol * sqrt(trace J_m^-1)``. Samples not converged after
-        ``max_iter`` steps are counted in ``n_failed``.
+        ``max_iter`` steps are counted in ``n_failed``. The default 1e-4 leaves each estimate
+        within ~1e-5 bound-widths of the exact ML (the iteration contracts ~10x per step): at
+        the paper's settings epsilon_p² moves by < 1e-6 relative against ``tol=1e-12``, far
+        below any Monte Carlo standard error.
     progress : callable, optional
         ``progress(done, total)`` in samples, called in the calling thread after each chunk.
 
