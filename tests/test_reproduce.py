@@ -15,7 +15,7 @@ import pytest
 from numpy.testing import assert_allclose
 from typer.testing import CliRunner
 
-from usblkit import acoustics, analysis
+from usblkit import acoustics, analysis, montecarlo
 from usblkit.cli import app
 from usblkit.cli._common import atomic_directory
 from usblkit.reproduce import stages
@@ -64,6 +64,20 @@ def test_results_agree_with_library(report_dir: Path) -> None:
     assert results["fig5"]["max_abs_diff_a_b"] > 0.05
     assert results["fig9"]["lg_det_range_over_theta_at_p3000"] < 1e-12
     assert_allclose(results["fig8"]["best_theta_deg_at_p3000"], [60.0, 120.0], rtol=1e-12)
+    mc = results["montecarlo"]
+    assert mc["seed"] == 7
+    ref = montecarlo.run_trials(
+        mc["m2"]["horizontal_distance_m"],
+        800.0,
+        n_auv=2,
+        estimator="shared-offset",
+        n_samples=mc["samples"],
+        seed=7,
+        **sc.array_kwargs(),
+        phase_noise=sc.usbl.phase_noise,
+    )
+    assert_allclose(mc["m2"]["ratio"], ref.ratio, rtol=1e-12)
+    assert mc["max_abs_ratio_deviation_in_std_errors"] < 4.0
     prov = json.loads((report_dir / "provenance.json").read_text())
     assert prov["seed"] == 7
     assert prov["scenario"]["sonar"]["source_level_db"] == 500.0

@@ -9,12 +9,13 @@ scenario's planned route with its r_m policy (Fig. 6, §3.4). NumPy only; no plo
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
 
-from usblkit import fisher, formation, planning
+from usblkit import fisher, formation, montecarlo, planning
 from usblkit._types import ArrayLike, FloatArray
 from usblkit._validation import as_float_array, check_positive, check_range
 from usblkit.scenario import Scenario
@@ -27,6 +28,7 @@ __all__ = [
     "fim_map",
     "formation_summary",
     "plan_scenario",
+    "run_scenario_trials",
     "scenario_r_m",
     "theta_sweep",
 ]
@@ -270,3 +272,22 @@ def plan_scenario(sc: Scenario) -> tuple[planning.Route, float]:
         angle_samples=sc.planner.angle_samples,
     )
     return route, r_m
+
+
+def run_scenario_trials(
+    sc: Scenario, *, seed: int, n_jobs: int = 1, progress: Callable[[int, int], None] | None = None
+) -> dict[int, montecarlo.TrialResult]:
+    """One :func:`montecarlo.run_trials` per formation size of the scenario's [montecarlo]."""
+    mc = sc.montecarlo
+    return montecarlo.fig7_trials(
+        **sc.array_kwargs(),
+        phase_noise=sc.usbl.phase_noise,
+        depth=mc.depth,
+        horizontal_distance=mc.horizontal_distances,
+        n_auv=mc.m_values,
+        estimator=mc.estimator,  # type: ignore[arg-type]
+        n_samples=mc.samples,
+        seed=seed,
+        n_jobs=n_jobs,
+        progress=progress,
+    )

@@ -360,6 +360,70 @@ def stage_fig6(ctx: Context) -> StageResult:
     return StageResult((entry,), {"route": numbers})
 
 
+def stage_fig7(ctx: Context) -> StageResult:
+    """Fig. 7: eps_p and lg det J vs p for m = 1..4 at z = 800 m, bound and Monte Carlo."""
+    from usblkit.figures.montecarlo import plot_fig7
+
+    sc = ctx.scenario
+    if ctx.quick:
+        sc = sc.with_overrides(
+            {
+                "montecarlo.samples": 200,
+                "montecarlo.horizontal_distances_m": [0.0, 1000.0, 2000.0, 3000.0],
+            }
+        )
+    mc = sc.montecarlo
+    results = analysis.run_scenario_trials(sc, seed=ctx.seed)
+    fig = plot_fig7(results)
+    files = _save(ctx, fig, "fig7_montecarlo")
+    per_m: dict[str, Any] = {}
+    worst = 0.0
+    for m, res in results.items():
+        z = (res.ratio - 1.0) / res.ratio_std_error
+        worst = max(worst, float(np.max(np.abs(z))))
+        per_m[f"m{m}"] = {
+            "horizontal_distance_m": res.horizontal_distance.tolist(),
+            "point_error_m": res.point_error.tolist(),
+            "bound_point_error_m": res.bound_point_error.tolist(),
+            "ratio": res.ratio.tolist(),
+            "ratio_std_error": res.ratio_std_error.tolist(),
+            "n_failed": int(res.n_failed.sum()),
+        }
+    numbers = {
+        "estimator": mc.estimator,
+        "samples": mc.samples,
+        "depth_m": mc.depth,
+        "seed": ctx.seed,
+        "max_abs_ratio_deviation_in_std_errors": worst,
+        **per_m,
+    }
+    eps = {m: r.bound_point_error for m, r in results.items()}
+    m_lo, m_hi = min(eps), max(eps)
+    entry = FigureEntry(
+        key="fig7",
+        title="Fig. 7: point error and Fisher information vs horizontal distance",
+        caption=(
+            f"ε_p of the {mc.estimator} estimator ({mc.samples} Monte Carlo samples per point, "
+            f"error bars ±2 standard errors) against its Cramér-Rao bound √trace J_m⁻¹, and "
+            f"lg det J_m, for m = {', '.join(str(m) for m in results)} AUVs in the optimal "
+            f"formation at z = {mc.depth:g} m, σ = {sc.usbl.phase_noise:g} rad."
+        ),
+        files=files,
+        numbers=numbers,
+        paper_claim=(
+            "Point error grows and Fisher information falls with horizontal distance; "
+            "closer is better (no numbers)."
+        ),
+        finding=(
+            f"Confirmed, and the simulation meets the bound: every ratio ε_p²/bound is 1 within "
+            f"{worst:.1f} standard errors. At p = 0 ε_p = {eps[m_lo][0]:.2f} m (m = {m_lo}) to "
+            f"{eps[m_hi][0]:.2f} m (m = {m_hi}); at p = {results[m_lo].horizontal_distance[-1]:g}"
+            f" m, {eps[m_lo][-1]:.1f} m to {eps[m_hi][-1]:.1f} m."
+        ),
+    )
+    return StageResult((entry,), {"montecarlo": numbers})
+
+
 def stages() -> list[Stage]:
     """The stages of the reproduction, in order: (key, progress label, function)."""
     return [
@@ -367,6 +431,7 @@ def stages() -> list[Stage]:
         ("fig3", "Fig 3: optimal formations", stage_fig3),
         ("fig5", "Fig 5: lg det maps", stage_fig5),
         ("fig6", "Fig 6: USV route", stage_fig6),
+        ("fig7", "Fig 7: Monte Carlo vs CRLB", stage_fig7),
         ("fig8", "Fig 8: m = 3 vs theta", stage_fig8),
         ("fig9", "Fig 9: m = 4 vs theta", stage_fig9),
     ]

@@ -2,7 +2,14 @@
 
 from __future__ import annotations
 
-from usblkit.cli import fim, link_budget, plan, reproduce, scenario_cmd  # noqa: F401  (register)
+from usblkit.cli import (  # noqa: F401  (register the commands)
+    fim,
+    link_budget,
+    montecarlo_cmd,
+    plan,
+    reproduce,
+    scenario_cmd,
+)
 from usblkit.cli._app import app
 
 __all__ = ["app", "main"]

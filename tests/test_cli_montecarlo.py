@@ -1,0 +1,102 @@
+"""`usblkit montecarlo` through Typer's CliRunner."""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+from pathlib import Path
+
+import pytest
+from numpy.testing import assert_allclose
+from typer.testing import CliRunner
+
+from usblkit import montecarlo
+from usblkit.cli import app
+
+runner = CliRunner()
+ARRAY = {"frequency": 10e3, "spacing": 0.04, "sound_speed": 1500.0, "phase_noise": 0.01}
+
+
+def test_montecarlo_json_matches_library_and_is_seeded(tmp_path: Path) -> None:
+    args = [
+        "montecarlo",
+        "--m",
+        "2",
+        "--m",
+        "3",
+        "--depth",
+        "800",
+        "--horizontal-distance",
+        "0",
+        "--horizontal-distance",
+        "1500",
+        "--samples",
+        "400",
+        "--seed",
+        "11",
+        "--format",
+        "json",
+    ]
+    res = runner.invoke(app, [*args, "--out", str(tmp_path)])
+    assert res.exit_code == 0, res.output
+    data = json.loads(res.stdout)
+    assert data["estimator"] == "shared-offset"
+    assert data["seed"] == 11
+    pts = data["points"]
+    assert [(p["m"], p["horizontal_distance_m"]) for p in pts] == [
+        (2, 0.0),
+        (2, 1500.0),
+        (3, 0.0),
+        (3, 1500.0),
+    ]
+    ref = montecarlo.run_trials(
+        [0.0, 1500.0], 800.0, n_auv=3, estimator="shared-offset", n_samples=400, seed=11, **ARRAY
+    )
+    assert_allclose([p["point_error_sq_m2"] for p in pts[2:]], ref.point_error_sq, rtol=1e-12)
+    assert_allclose([p["bound_m2"] for p in pts[2:]], ref.bound, rtol=1e-12)
+    for p in pts:  # efficient: ratio 1 within 4 of its standard errors
+        assert abs(p["ratio"] - 1) < 4 * p["ratio_std_error"]
+    again = json.loads(runner.invoke(app, args).stdout)
+    assert [p["ratio"] for p in again["points"]] == [p["ratio"] for p in pts]
+    rows = list(csv.DictReader(io.StringIO((tmp_path / "montecarlo.csv").read_text())))
+    assert len(rows) == 4
+    assert (tmp_path / "montecarlo.png").stat().st_size > 20_000
+
+
+def test_montecarlo_table_range_estimator() -> None:
+    res = runner.invoke(
+        app,
+        [
+            "montecarlo",
+            "--estimator",
+            "range",
+            "--m",
+            "1",
+            "--samples",
+            "200",
+            "--horizontal-distance",
+            "1000",
+        ],
+    )
+    assert res.exit_code == 0, res.output
+    assert "range" in res.stdout
+    assert "1000" in res.stdout
+
+
+@pytest.mark.parametrize(
+    ("args", "match"),
+    [
+        (["--estimator", "magic"], "estimator = 'magic'"),
+        (["--depth", "-5"], "depth_m = -5"),
+        (["--horizontal-distance", "nan"], "horizontal_distances_m[0] = nan"),
+        (["--samples", "1"], "samples = 1"),
+        (["--m", "0"], "m_values[0] = 0"),
+    ],
+)
+def test_montecarlo_bad_input(tmp_path: Path, args: list[str], match: str) -> None:
+    res = runner.invoke(app, ["montecarlo", *args, "--out", str(tmp_path / "o")])
+    assert res.exit_code == 2
+    assert match in res.stderr
+    assert len(res.stderr.strip().splitlines()) == 1
+    assert not (tmp_path / "o").exists()
