@@ -66,6 +66,25 @@ def cpu_timed(fn, pids=()):  # type: ignore[no-untyped-def]
     return time.perf_counter() - t0, cpu() - c0, out
 
 
+def _burn(n: int) -> float:
+    """A pure NumPy loop (no Dask, no usblkit): the machine's own parallel capacity."""
+    x = np.random.default_rng(0).standard_normal(2_000_000)
+    for _ in range(n):
+        x = np.sqrt(x * x + 1.0)
+    return float(x[0])
+
+
+def machine_capacity(cores: int) -> float:
+    """Throughput of ``cores`` processes running :func:`_burn` relative to one process."""
+    from concurrent.futures import ProcessPoolExecutor
+
+    with ProcessPoolExecutor(cores) as ex:
+        list(ex.map(_burn, [1] * cores))  # start the processes
+        one = min(timed(lambda: _burn(60))[0] for _ in range(3))
+        many = min(timed(lambda: list(ex.map(_burn, [60] * cores)))[0] for _ in range(3))
+    return cores * one / many
+
+
 def main() -> None:
     from distributed import Client, LocalCluster
 
@@ -76,6 +95,8 @@ def main() -> None:
     print(f"{spec.n_cells} cells, {len(spec.tasks())} tasks of {spec.cells_per_task} cells")
 
     load0 = os.getloadavg()[0]
+    capacity = machine_capacity(cores)
+    print(f"capacity {capacity:.2f}x")
     t_serial, cpu_serial, ref = cpu_timed(lambda: run_sweep(spec, scheduler="synchronous"))
     print(f"serial {t_serial:.1f} s, {cpu_serial:.1f} CPU s")
     t_threads, cpu_threads, res_t = cpu_timed(
@@ -153,8 +174,10 @@ scheduler's assembled result is **bitwise identical** to the serial one (checked
 
 **Caveat:** the machine was shared with other jobs during the run (1-min load average
 {load0:.1f} at the start, {load1:.1f} at the end, on {cores} cores), so wall times and speed-ups
-are pessimistic and noisy; the CPU times (this process plus the worker processes) are not
-affected and are what the estimate below uses.
+are pessimistic and noisy; the CPU times (this process plus the worker processes) are less
+affected and are what the estimate below uses. Calibration without Dask or usblkit: {cores}
+processes running a pure NumPy loop deliver **{capacity:.2f}×** the throughput of one on this
+machine at this time (ideal {cores}×), which bounds any speed-up above.
 
 Cost per sample (serial CPU time, this mix): **{c_sample * 1e9:.0f} ns** per sample of a
 cell, i.e. {c_auv * 1e9:.0f} ns per AUV-sample (Gauss-Newton over m AUVs; see the montecarlo
