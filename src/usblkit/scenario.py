@@ -31,6 +31,7 @@ __all__ = [
     "Auv",
     "Environment",
     "Formation",
+    "Mission",
     "MonteCarlo",
     "Planner",
     "Pose",
@@ -156,10 +157,41 @@ _SECTIONS: dict[str, dict[str, _Field]] = {
         "seed": _Field("int", 0, 0, 2**63 - 1),
         "chunk_samples": _Field("int", 1_000_000, 1000, 10**9),
     },
+    "mission": {  # usblkit.mission: time-stepped USV-AUV mission (docs/mission.md)
+        "duration_s": _Field("float", 7200.0, 0.0, 1e7, lo_open=True, unit="s"),
+        "time_step_s": _Field("float", 1.0, 0.0, 3600.0, lo_open=True, unit="s"),
+        "formation_speed_m_s": _Field("float", 0.5, 0.0, 20.0, unit="m/s"),
+        "waypoints_east_m": _Field("float_list", [0.0], -1e6, 1e6, unit="m"),
+        "waypoints_north_m": _Field("float_list", [0.0], -1e6, 1e6, unit="m"),
+        "circle_radius_m": _Field("float", 5.0, 0.0, 1e4, unit="m"),
+        "circle_speed_m_s": _Field("float", 1.0, 0.0, 20.0, unit="m/s"),
+        "dr_random_walk_m_per_sqrt_s": _Field("float", 0.02, 0.0, 10.0, unit="m/sqrt(s)"),
+        "dvl_bias_m_s": _Field("float", 0.01, 0.0, 10.0, unit="m/s"),
+        "dvl_bias_walk_m_s_per_sqrt_s": _Field("float", 1e-4, 0.0, 1.0, unit="m/s/sqrt(s)"),
+        "initial_position_sigma_m": _Field("float", 5.0, 0.0, 1e5, lo_open=True, unit="m"),
+        "guard_time_s": _Field("float", 0.2, 0.0, 3600.0, lo_open=True, unit="s"),
+        "fading_db": _Field("float", 3.0, 0.0, 100.0, unit="dB"),
+        "communication_range_m": _Field(
+            "float", None, 0.0, 1e8, lo_open=True, unit="m", optional=True
+        ),
+        "replan_distance_m": _Field("float", 50.0, 0.0, 1e6, lo_open=True, unit="m"),
+        "plan_angle_samples": _Field("int", 12, 4, 7200),
+        "standoff_m": _Field("float", 0.0, 0.0, 1e5, unit="m"),
+        "seed": _Field("int", 0, 0, 2**63 - 1),
+    },
 }
 
 _TOP_LEVEL = {"name": "str", "description": "str"}
-_TABLE_SECTIONS = ("environment", "sonar", "usbl", "usv", "formation", "planner", "montecarlo")
+_TABLE_SECTIONS = (
+    "environment",
+    "sonar",
+    "usbl",
+    "usv",
+    "formation",
+    "planner",
+    "montecarlo",
+    "mission",
+)
 
 
 def _fail(where: str, value: Any, rule: _Field | str) -> ScenarioError:
@@ -338,6 +370,38 @@ class MonteCarlo:
 
 
 @dataclass(frozen=True)
+class Mission:
+    """Time-stepped mission of :mod:`usblkit.mission` (SI units; see docs/mission.md).
+
+    ``waypoints`` (n, 2) [m] are offsets (east, north) of the formation from the scenario's AUV
+    positions, followed at ``formation_speed`` [m/s]; each AUV circles its moving task point at
+    ``circle_radius`` [m] with ``circle_speed`` [m/s]. Dead reckoning: position random walk
+    ``dr_random_walk`` [m/√s], DVL velocity bias of initial σ ``dvl_bias`` [m/s] drifting as a
+    random walk ``dvl_bias_walk`` [m/s/√s]. TDMA: ``guard_time`` [s] after each reply or
+    timeout; per-reply log-normal fading σ ``fading`` [dB]; ``communication_range`` [m] (None:
+    the link budget's r_c). The USV re-plans when the formation moved ``replan_distance`` [m].
+    """
+
+    duration: float
+    time_step: float
+    formation_speed: float
+    waypoints: tuple[tuple[float, float], ...]
+    circle_radius: float
+    circle_speed: float
+    dr_random_walk: float
+    dvl_bias: float
+    dvl_bias_walk: float
+    initial_position_sigma: float
+    guard_time: float
+    fading: float
+    communication_range: float | None
+    replan_distance: float
+    plan_angle_samples: int
+    standoff: float
+    seed: int
+
+
+@dataclass(frozen=True)
 class Scenario:
     """A validated scenario in SI units. ``data`` is the validated TOML content (edge units)."""
 
@@ -351,6 +415,7 @@ class Scenario:
     formation: Formation
     planner: Planner
     montecarlo: MonteCarlo
+    mission: Mission
     source: str
     data: Mapping[str, Any] = field(repr=False, compare=False)
 
@@ -456,6 +521,8 @@ def _build(raw: Mapping[str, Any], *, source: str) -> Scenario:
             data[section].pop("azimuth_step_deg")
         if section == "usv":
             v[section]["_poses"] = poses
+        if section == "mission" and v[section]["communication_range_m"] is None:
+            data[section].pop("communication_range_m")
 
     auv_tables = raw.get("auv", [])
     if not isinstance(auv_tables, list):
@@ -478,6 +545,12 @@ def _build(raw: Mapping[str, Any], *, source: str) -> Scenario:
             f"{s['frequency_khz']:g} kHz, or the phase differences are ambiguous"
         )
     step = f["azimuth_step_deg"]
+    ms = v["mission"]
+    if len(ms["waypoints_east_m"]) != len(ms["waypoints_north_m"]):
+        raise ScenarioError(
+            f"[mission].waypoints_north_m has {len(ms['waypoints_north_m'])} entries but "
+            f"waypoints_east_m has {len(ms['waypoints_east_m'])}: expected lists of equal length"
+        )
     return Scenario(
         name=data["name"],
         description=data["description"],
@@ -535,6 +608,25 @@ def _build(raw: Mapping[str, Any], *, source: str) -> Scenario:
             tuple(mc["horizontal_distances_m"]),
             mc["seed"],
             mc["chunk_samples"],
+        ),
+        mission=Mission(
+            ms["duration_s"],
+            ms["time_step_s"],
+            ms["formation_speed_m_s"],
+            tuple(zip(ms["waypoints_east_m"], ms["waypoints_north_m"], strict=True)),
+            ms["circle_radius_m"],
+            ms["circle_speed_m_s"],
+            ms["dr_random_walk_m_per_sqrt_s"],
+            ms["dvl_bias_m_s"],
+            ms["dvl_bias_walk_m_s_per_sqrt_s"],
+            ms["initial_position_sigma_m"],
+            ms["guard_time_s"],
+            ms["fading_db"],
+            ms["communication_range_m"],
+            ms["replan_distance_m"],
+            ms["plan_angle_samples"],
+            ms["standoff_m"],
+            ms["seed"],
         ),
         source=source,
         data=data,
