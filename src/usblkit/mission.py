@@ -325,6 +325,16 @@ def ekf_predict(
     return xn, Pn
 
 
+def _kf_update(
+    x: FloatArray, P: FloatArray, y: FloatArray, H: FloatArray, R: FloatArray
+) -> tuple[FloatArray, FloatArray]:
+    PHt = P @ H.T
+    K = np.linalg.solve(H @ PHt + R, PHt.T).T
+    A = np.eye(P.shape[0]) - K @ H
+    Pn = A @ P @ A.T + K @ R @ K.T
+    return x + K @ y, 0.5 * (Pn + Pn.T)
+
+
 def ekf_update(
     x: ArrayLike, P: ArrayLike, residual: ArrayLike, H: ArrayLike, R: ArrayLike
 ) -> tuple[FloatArray, FloatArray]:
@@ -353,30 +363,25 @@ def ekf_update(
         Posterior state and covariance.
     """
     x, P, y, H, R = (np.asarray(a, dtype=float) for a in (x, P, residual, H, R))
-    PHt = P @ H.T
-    S = H @ PHt + R
-    K = np.linalg.solve(S, PHt.T).T
-    A = np.eye(P.shape[0]) - K @ H
-    Pn = A @ P @ A.T + K @ R @ K.T
-    return x + K @ y, 0.5 * (Pn + Pn.T)
+    return _kf_update(x, P, y, H, R)
 
 
 def usbl_measurement_model(
     auv_xy: ArrayLike,
     *,
     usv_xy: ArrayLike,
-    heading: float,
-    depth: float,
+    heading: ArrayLike,
+    depth: ArrayLike,
     frequency: float,
     spacing: float,
     sound_speed: float,
-    phase_noise: float,
+    phase_noise: ArrayLike,
     range_noise: float | None = None,
     gps_noise: float = 0.0,
     heading_noise: float = 0.0,
     depth_noise: float = 0.0,
 ) -> tuple[FloatArray, FloatArray, FloatArray]:
-    r"""Predicted USBL measurement of one AUV, its Jacobian and effective noise covariance.
+    r"""Predicted USBL measurement of an AUV, its Jacobian and effective noise covariance.
 
     The measurement is the array-frame phase pair (and the slant range when ``range_noise`` is
     given), Eqs. (13)-(15) of [1] with the array rotated by the USV heading ψ:
@@ -390,21 +395,22 @@ def usbl_measurement_model(
     .. math:: R = \mathrm{diag}(\sigma^2, \sigma^2[, \sigma_S^2]) + \sigma_g^2 G G^\mathsf{T}
               + \sigma_\psi^2 g_\psi g_\psi^\mathsf{T} + \sigma_z^2 g_z g_z^\mathsf{T},
 
-    G = ∂h/∂g = -H, g_ψ = ∂h/∂ψ = (h_y, -h_x), g_z = ∂h/∂z.
+    G = ∂h/∂g = -H, g_ψ = ∂h/∂ψ = (h_y, -h_x), g_z = ∂h/∂z (checked by finite differences in
+    the tests). All inputs broadcast over a leading batch shape B.
 
     Parameters
     ----------
-    auv_xy : array_like, shape (2,)
+    auv_xy : array_like, shape (*B, 2)
         AUV horizontal position where the model is evaluated [m].
-    usv_xy : array_like, shape (2,)
+    usv_xy : array_like, shape (*B, 2)
         USV position [m].
-    heading : float
+    heading : array_like, shape B
         USV heading ψ [rad], CCW from +x.
-    depth : float
+    depth : array_like, shape B
         AUV depth z [m], > 0.
     frequency, spacing, sound_speed : float
         Array parameters [Hz], [m], [m/s].
-    phase_noise : float
+    phase_noise : array_like, shape B
         σ of each phase difference [rad], >= 0.
     range_noise : float, optional
         σ_S of the slant range [m]; None: phases only.
@@ -413,43 +419,102 @@ def usbl_measurement_model(
 
     Returns
     -------
-    h : ndarray, shape (p,)
+    h : ndarray, shape (*B, p)
         Predicted measurement ([rad, rad] or [rad, rad, m]), p = 2 or 3.
-    H : ndarray, shape (p, 2)
+    H : ndarray, shape (*B, p, 2)
         ∂h/∂(x, y) of the AUV [rad/m; -].
-    R : ndarray, shape (p, p)
+    R : ndarray, shape (*B, p, p)
         Effective measurement covariance.
     """
-    p = np.asarray(auv_xy, dtype=float).reshape(2)
-    g = np.asarray(usv_xy, dtype=float).reshape(2)
-    z = float(depth)
+    p = np.asarray(auv_xy, dtype=float)
+    g = np.asarray(usv_xy, dtype=float)
+    psi = np.asarray(heading, dtype=float)
+    z = np.asarray(depth, dtype=float)
+    sig = np.asarray(phase_noise, dtype=float)
+    B = np.broadcast_shapes(p.shape[:-1], g.shape[:-1], psi.shape, z.shape, sig.shape)
+    p, g = np.broadcast_to(p, (*B, 2)), np.broadcast_to(g, (*B, 2))
+    psi, z, sig = (np.broadcast_to(a, B) for a in (psi, z, sig))
     arr = {"frequency": frequency, "spacing": spacing, "sound_speed": sound_speed}
-    auv = np.array([[p[0], p[1], z]])
-    c, s = math.cos(heading), math.sin(heading)
-    Rot = np.array([[c, s], [-s, c]])  # R(-psi): world -> array frame
-    h_world = usbl.phase_differences(g, auv, **arr)[0]
-    H_usv = measurement_jacobian(g, auv, **arr)[0]
-    h = Rot @ h_world
+    auv = np.concatenate([p, z[..., None]], axis=-1)[..., None, :]
+    h_world = usbl.phase_differences(g, auv, **arr)[..., 0, :]
+    H_usv = measurement_jacobian(g, auv, **arr)[..., 0, :, :]
+    c, s = np.cos(psi), np.sin(psi)
+    Rot = np.stack([np.stack([c, s], -1), np.stack([-s, c], -1)], -2)  # R(-psi)
+    h = np.einsum("...ij,...j->...i", Rot, h_world)
     Hp = -(Rot @ H_usv)
     q = p - g
-    S = math.sqrt(float(q @ q) + z * z)
+    S = np.sqrt(np.sum(q * q, axis=-1) + z * z)
     K = 2.0 * math.pi * frequency * spacing / sound_speed
-    gz = Rot @ (-K * q * z / S**3)
-    gpsi = np.array([h[1], -h[0]])
+    gz = np.einsum("...ij,...j->...i", Rot, -K * q * (z / S**3)[..., None])
+    gpsi = np.stack([h[..., 1], -h[..., 0]], axis=-1)
+    diag = [sig**2, sig**2]
     if range_noise is not None:
-        h = np.append(h, S)
-        Hp = np.vstack([Hp, q / S])
-        gz = np.append(gz, z / S)
-        gpsi = np.append(gpsi, 0.0)
-        R = np.diag([phase_noise**2, phase_noise**2, float(range_noise) ** 2])
-    else:
-        R = np.diag([phase_noise**2, phase_noise**2])
+        h = np.concatenate([h, S[..., None]], axis=-1)
+        Hp = np.concatenate([Hp, (q / S[..., None])[..., None, :]], axis=-2)
+        gz = np.concatenate([gz, (z / S)[..., None]], axis=-1)
+        gpsi = np.concatenate([gpsi, np.zeros((*B, 1))], axis=-1)
+        diag.append(np.full(B, float(range_noise) ** 2))
+    n = h.shape[-1]
+    R = np.zeros((*B, n, n))
+    idx = np.arange(n)
+    R[..., idx, idx] = np.stack(diag, axis=-1)
     R = (
         R
-        + gps_noise**2 * (Hp @ Hp.T)
-        + heading_noise**2 * np.outer(gpsi, gpsi)
-        + depth_noise**2 * np.outer(gz, gz)
+        + gps_noise**2 * (Hp @ np.swapaxes(Hp, -1, -2))
+        + heading_noise**2 * gpsi[..., :, None] * gpsi[..., None, :]
+        + depth_noise**2 * gz[..., :, None] * gz[..., None, :]
     )
+    return h, Hp, R
+
+
+def _model_scalar(
+    px: float,
+    py: float,
+    gx: float,
+    gy: float,
+    psi: float,
+    z: float,
+    K: float,
+    sigma: float,
+    range_noise: float | None,
+    gps_noise: float,
+    heading_noise: float,
+    depth_noise: float,
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """:func:`usbl_measurement_model` for one AUV in plain floats (the per-fix fast path).
+
+    Identical to the public function to rounding (tests/test_mission.py checks it).
+    """
+    u, v = px - gx, py - gy
+    S2 = u * u + v * v + z * z
+    S = math.sqrt(S2)
+    c, s = math.cos(psi), math.sin(psi)
+    ua, va = c * u + s * v, -s * u + c * v  # array-frame offset
+    h0, h1 = K * ua / S, K * va / S
+    g = K / (S2 * S)
+    # world Jacobian d(K q/S)/dp = (K/S^3)(S^2 I - q q^T), then rotated by R(-psi)
+    a00, a01, a11 = g * (S2 - u * u), -g * u * v, g * (S2 - v * v)
+    H00, H01 = c * a00 + s * a01, c * a01 + s * a11
+    H10, H11 = -s * a00 + c * a01, -s * a01 + c * a11
+    gz0, gz1 = -K * ua * z / (S2 * S), -K * va * z / (S2 * S)
+    if range_noise is None:
+        h = np.array([h0, h1])
+        Hp = np.array([[H00, H01], [H10, H11]])
+        gpsi = np.array([h1, -h0])
+        gz = np.array([gz0, gz1])
+        R = np.diag([sigma * sigma, sigma * sigma])
+    else:
+        h = np.array([h0, h1, S])
+        Hp = np.array([[H00, H01], [H10, H11], [u / S, v / S]])
+        gpsi = np.array([h1, -h0, 0.0])
+        gz = np.array([gz0, gz1, z / S])
+        R = np.diag([sigma * sigma, sigma * sigma, range_noise * range_noise])
+    if gps_noise:
+        R += gps_noise * gps_noise * (Hp @ Hp.T)
+    if heading_noise:
+        R += heading_noise * heading_noise * np.outer(gpsi, gpsi)
+    if depth_noise:
+        R += depth_noise * depth_noise * np.outer(gz, gz)
     return h, Hp, R
 
 
@@ -736,7 +801,8 @@ def simulate_mission(
     planner_mode : {"avoid", "touch"}
         Mode of :func:`usblkit.planning.plan_route`.
     rng : numpy.random.Generator
-        Source of randomness; two independent child streams are spawned (dead reckoning, link).
+        Source of randomness; three independent child streams are spawned (dead reckoning,
+        measurement grid, link and phase noise).
     names : sequence of str, optional
         AUV names.
     duration : float, optional
@@ -780,7 +846,7 @@ def simulate_mission(
         else float(mission.communication_range)
     )
     dt_threshold = float(link["detection_threshold"])
-    rng_dr, rng_link = rng.spawn(2)
+    rng_dr, rng_meas, rng_link = rng.spawn(3)
 
     # ---- truth and dead reckoning: vectorized over all steps ---------------------------
     pos, task = formation_trajectory(
@@ -801,31 +867,16 @@ def simulate_mission(
         rng=rng_dr,
     )
 
-    # ---- filter set-up ------------------------------------------------------------------
-    F = _transition(dt)
-    Q = _process_noise(dt, mission.dr_random_walk, mission.dvl_bias_walk)
-    x = np.zeros((m, 4))
-    x[:, :2] = dr.positions[0]
-    P0 = np.diag([mission.initial_position_sigma**2] * 2 + [mission.dvl_bias**2] * 2)
-    P = np.broadcast_to(P0, (m, 4, 4)).copy()
-    Pc = P.copy()  # PCRLB recursion (covariance form)
-    est = np.empty((n_steps + 1, m, 4))
-    cov = np.empty((n_steps + 1, m, 4, 4))
-    crlb = np.empty((n_steps + 1, m, 4, 4))
-    status = np.full((n_steps + 1, m), SLOT_BUSY, dtype=np.int8)
+    # ---- pass 1: the USV, a Dubins car on closed tours (deterministic) -------------------
     usv_pose = np.empty((n_steps + 1, 3))
-    range_noise = 0.5 * c * noise.timing if noise.timing > 0.0 else None
-    nuis = {"gps_noise": noise.gps, "heading_noise": noise.heading, "depth_noise": noise.depth}
-    slots: list[tuple[int, int, float, float, float, int, float, float, float]] = []
     replan_t: list[float] = []
     replan_k: list[str] = []
-
     sample_step = min(0.5, rho / 8.0, 0.5 * v_usv * dt)
 
     def replan(pose: FloatArray, n: int) -> _Track:
         track = _plan_tour(
             pose,
-            task[n, :, :2],
+            task[n],
             r_hat,
             turning_radius=rho,
             mode=planner_mode,
@@ -840,114 +891,146 @@ def simulate_mission(
     track = replan(start, 0)
     plan_offset = task[0, 0].copy()
     s_usv = 0.0
+    usv_pose[0] = track.pose(0.0)
+    for n in range(1, n_steps + 1):
+        s_usv += v_usv * dt
+        moved = math.dist(task[n, 0], plan_offset) > mission.replan_distance
+        if moved or (s_usv >= track.length and track.kind == "loiter"):
+            pose_now = track.pose(s_usv)
+            left = max(s_usv - track.length, 0.0)
+            track = replan(pose_now, n)
+            plan_offset = task[n, 0].copy()
+            s_usv = left
+        elif s_usv >= track.length:  # a closed tour ends where it began: repeat it
+            s_usv = s_usv - track.length if track.length > 0.0 else 0.0
+        usv_pose[n] = track.pose(s_usv)
+
+    # ---- pass 2: geometry and link budget of every (step, AUV), vectorized ---------------
+    d_xy = pos[..., :2] - usv_pose[:, None, :2]
+    S_all = np.sqrt(np.sum(d_xy * d_xy, axis=-1) + pos[..., 2] ** 2)  # (T, m)
+    em_all = acoustics.echo_margin(S_all, **link)
+    sigma_all = (
+        acoustics.phase_noise_from_snr(
+            np.clip(em_all + dt_threshold, -300.0, 300.0), n_samples=snr_samples
+        )
+        if sigma_model == "snr"
+        else np.full(S_all.shape, noise.phase)
+    )
+    range_noise = 0.5 * c * noise.timing if noise.timing > 0.0 else None
+    nuis = {"gps_noise": noise.gps, "heading_noise": noise.heading, "depth_noise": noise.depth}
+    # measurement information at the TRUE state for the PCRLB (the phase term added per fix)
+    _, H_true, R_true = usbl_measurement_model(
+        pos[..., :2],
+        usv_xy=usv_pose[:, None, :2],
+        heading=usv_pose[:, None, 2],
+        depth=pos[..., 2],
+        phase_noise=0.0,
+        range_noise=range_noise,
+        **nuis,
+        **arr,
+    )
+    n_meas = H_true.shape[-2]
+    # every measurement noise of the model except the phase (whose sigma varies per fix),
+    # for the whole (step, AUV) grid in one vectorized call
+    meas_grid = usbl.simulate_measurements(
+        usv_pose[:, :2],
+        pos,
+        noise=usbl.MeasurementNoise(
+            phase=0.0,
+            timing=noise.timing,
+            depth=noise.depth,
+            gps=noise.gps,
+            heading=noise.heading,
+            sound_speed_error=noise.sound_speed_error,
+        ),
+        rng=rng_meas,
+        heading=usv_pose[:, 2],
+        turnaround_delay=tau,
+        **arr,
+    )
+    dphi_grid = meas_grid.phase_differences
+    K_arr = usbl.UsblArray(frequency, spacing, c).wavenumber_spacing
+    phase_block = np.zeros((n_meas, n_meas))
+    phase_block[0, 0] = phase_block[1, 1] = 1.0
+
+    # ---- pass 3: TDMA, EKF and PCRLB (sequential) ----------------------------------------
+    F = _transition(dt)
+    Q = _process_noise(dt, mission.dr_random_walk, mission.dvl_bias_walk)
+    x = np.zeros((m, 4))
+    x[:, :2] = dr.positions[0]
+    P0 = np.diag([mission.initial_position_sigma**2] * 2 + [mission.dvl_bias**2] * 2)
+    P = np.broadcast_to(P0, (m, 4, 4)).copy()
+    Pc = P.copy()  # PCRLB recursion (covariance form)
+    est = np.empty((n_steps + 1, m, 4))
+    cov = np.empty((n_steps + 1, m, 4, 4))
+    crlb = np.empty((n_steps + 1, m, 4, 4))
+    status = np.full((n_steps + 1, m), SLOT_BUSY, dtype=np.int8)
+    slots: list[tuple[int, int, float, float, float, int, float, float, float]] = []
+    H = np.zeros((n_meas, 4))
+    zeros4 = np.zeros(4)
+    zeros_meas = np.zeros(n_meas)
     t_free = 0.0
     turn = 0
 
     for n in range(n_steps + 1):
         t_n = float(times[n])
-        # ---- USV: Dubins car along the tour ------------------------------------------------
-        if n > 0:
-            s_usv += v_usv * dt
-            moved = math.dist(task[n, 0], plan_offset) > mission.replan_distance
-            if s_usv >= track.length or moved:
-                if moved or track.kind == "loiter":
-                    pose_now = track.pose(s_usv)
-                    left = max(s_usv - track.length, 0.0)
-                    track = replan(pose_now, n)
-                    plan_offset = task[n, 0].copy()
-                    s_usv = left
-                else:  # closed tour: repeat it
-                    s_usv -= track.length
-                    if track.length <= 0.0:
-                        s_usv = 0.0
-            # ---- EKF and PCRLB prediction (batched over AUVs) ------------------------------
+        if n > 0:  # prediction, batched over AUVs
             x = x @ F.T
             x[:, :2] += dr.increments[n - 1]
             P = F @ P @ F.T + Q
             Pc = F @ Pc @ F.T + Q
-        pose = track.pose(s_usv)
-        usv_pose[n] = pose
-        usv_xy = pose[:2]
-
-        # ---- TDMA: every slot that starts by this step uses this step's geometry ----------
+        usv_xy = usv_pose[n, :2]
+        # every slot that starts by this step uses this step's geometry
         while t_free <= t_n + 1e-9:
             k = turn
             turn = (turn + 1) % m
-            p_true = pos[n, k]
-            S_true = math.sqrt(
-                (p_true[0] - usv_xy[0]) ** 2 + (p_true[1] - usv_xy[1]) ** 2 + p_true[2] ** 2
-            )
+            S_true = float(S_all[n, k])
             fade = mission.fading * float(rng_link.standard_normal())
-            em = float(acoustics.echo_margin(S_true, **link)) + fade
-            if S_true > r_comm:
-                outcome = OUT_OF_RANGE
-            elif em < 0.0:
-                outcome = NEGATIVE_MARGIN
-            else:
-                outcome = FIX
+            em = float(em_all[n, k]) + fade
+            outcome = OUT_OF_RANGE if S_true > r_comm else NEGATIVE_MARGIN if em < 0.0 else FIX
             t0 = t_free
             if outcome == FIX:
-                sigma = (
-                    float(acoustics.phase_noise_from_snr(em + dt_threshold, n_samples=snr_samples))
-                    if sigma_model == "snr"
-                    else noise.phase
+                # phase_noise_from_snr scales as 10^(-SNR/20): the fade multiplies sigma
+                sigma = float(sigma_all[n, k]) * (
+                    10.0 ** (-fade / 20.0) if sigma_model == "snr" else 1.0
                 )
                 t_reply = t0 + 2.0 * S_true / c + tau
                 t_end = t_reply + mission.guard_time
-                nz = usbl.MeasurementNoise(
-                    phase=sigma,
-                    timing=noise.timing,
-                    depth=noise.depth,
-                    gps=noise.gps,
-                    heading=noise.heading,
-                    sound_speed_error=noise.sound_speed_error,
-                )
-                meas = usbl.simulate_measurements(
-                    usv_xy,
-                    p_true[None, :],
-                    noise=nz,
-                    rng=rng_link,
-                    heading=pose[2],
-                    turnaround_delay=tau,
-                    **arr,
-                )
-                z = meas.phase_differences[0]
+                # the measurement: noise of the model drawn for the whole grid in pass 2, the
+                # phase noise of this fix's sigma added here
+                z = dphi_grid[n, k] + sigma * rng_link.standard_normal(2)
                 if range_noise is not None:
-                    z = np.append(z, meas.slant_range[0])
-                # EKF: model at the estimate, the GPS fix, the reported heading and depth
-                h, Hp, R = usbl_measurement_model(
-                    x[k, :2],
-                    usv_xy=meas.usv_position,
-                    heading=float(meas.usv_heading),
-                    depth=float(meas.depth[0]),
-                    phase_noise=sigma,
-                    range_noise=range_noise,
-                    **nuis,
-                    **arr,
+                    z = np.append(z, meas_grid.slant_range[n, k])
+                # EKF: the model at the estimate, the GPS fix, the reported heading and depth
+                gps = meas_grid.usv_position[n]
+                h, Hp, R = _model_scalar(
+                    float(x[k, 0]),
+                    float(x[k, 1]),
+                    float(gps[0]),
+                    float(gps[1]),
+                    float(meas_grid.usv_heading[n]),
+                    float(meas_grid.depth[n, k]),
+                    K_arr,
+                    sigma,
+                    range_noise,
+                    noise.gps,
+                    noise.heading,
+                    noise.depth,
                 )
-                H = np.zeros((h.size, 4))
                 H[:, :2] = Hp
-                x[k], P[k] = ekf_update(x[k], P[k], z - h, H, R)
-                # PCRLB: the same information evaluated at the truth
-                _, Hp_t, R_t = usbl_measurement_model(
-                    p_true[:2],
-                    usv_xy=usv_xy,
-                    heading=float(pose[2]),
-                    depth=float(p_true[2]),
-                    phase_noise=sigma,
-                    range_noise=range_noise,
-                    **nuis,
-                    **arr,
+                x[k], P[k] = _kf_update(x[k], P[k], z - h, H, R)
+                # PCRLB: the same information at the truth
+                H[:, :2] = H_true[n, k]
+                _, Pc[k] = _kf_update(
+                    zeros4, Pc[k], zeros_meas, H, R_true[n, k] + sigma**2 * phase_block
                 )
-                H[:, :2] = Hp_t
-                _, Pc[k] = ekf_update(np.zeros(4), Pc[k], np.zeros(h.size), H, R_t)
                 status[n, k] = FIX
             else:
                 sigma = math.nan
                 t_reply = math.nan
                 # the USV listens for the two-way time of the predicted range, then gives up
                 S_hat = math.sqrt(
-                    (x[k, 0] - usv_xy[0]) ** 2 + (x[k, 1] - usv_xy[1]) ** 2 + p_true[2] ** 2
+                    (x[k, 0] - usv_xy[0]) ** 2 + (x[k, 1] - usv_xy[1]) ** 2 + pos[n, k, 2] ** 2
                 )
                 t_end = t0 + 2.0 * min(S_hat, r_comm) / c + tau + mission.guard_time
                 if status[n, k] != FIX:
@@ -1031,8 +1114,10 @@ def simulate_scenario(
     else:
         cx, cy = auv[:, :2].mean(axis=0)
         start_pose = np.array([cx, cy - 50.0, 0.0])
-    ss = seed if isinstance(seed, np.random.SeedSequence) else np.random.SeedSequence(
-        scenario.mission.seed if seed is None else int(seed)
+    ss = (
+        seed
+        if isinstance(seed, np.random.SeedSequence)
+        else np.random.SeedSequence(scenario.mission.seed if seed is None else int(seed))
     )
     return simulate_mission(
         auv,

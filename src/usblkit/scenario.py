@@ -174,7 +174,7 @@ _SECTIONS: dict[str, dict[str, _Field]] = {
         "communication_range_m": _Field(
             "float", None, 0.0, 1e8, lo_open=True, unit="m", optional=True
         ),
-        "replan_distance_m": _Field("float", 50.0, 0.0, 1e6, lo_open=True, unit="m"),
+        "replan_distance_m": _Field("float", 100.0, 0.0, 1e6, lo_open=True, unit="m"),
         "plan_angle_samples": _Field("int", 12, 4, 7200),
         "standoff_m": _Field("float", 0.0, 0.0, 1e5, unit="m"),
         "seed": _Field("int", 0, 0, 2**63 - 1),
