@@ -329,7 +329,10 @@ def _kf_update(
     x: FloatArray, P: FloatArray, y: FloatArray, H: FloatArray, R: FloatArray
 ) -> tuple[FloatArray, FloatArray]:
     PHt = P @ H.T
-    K = np.linalg.solve(H @ PHt + R, PHt.T).T
+    try:
+        K = np.linalg.solve(H @ PHt + R, PHt.T).T
+    except np.linalg.LinAlgError:  # H P Hᵀ + R exactly singular: zero noise and zero prior
+        return x, P  # uncertainty: the measurement carries no new information
     A = np.eye(P.shape[0]) - K @ H
     Pn = A @ P @ A.T + K @ R @ K.T
     return x + K @ y, 0.5 * (Pn + Pn.T)
@@ -709,7 +712,9 @@ class MissionResult:
                     "missed_negative_margin": int(
                         np.sum(self.slot_outcome[mine] == NEGATIVE_MARGIN)
                     ),
-                    "mean_nees": float(np.nanmean(nees[:, k])),
+                    "mean_nees": (
+                        float(np.nanmean(nees[:, k])) if np.isfinite(nees[:, k]).any() else math.nan
+                    ),
                 }
             )
         valid = nees[np.isfinite(nees)]
@@ -835,7 +840,7 @@ def simulate_mission(
     check_positive("duration", T_total, unit="s")
     dt = mission.time_step
     n_steps = max(1, int(round(T_total / dt)))
-    times = dt * np.arange(n_steps + 1)
+    times: FloatArray = np.arange(n_steps + 1, dtype=float) * dt
     arr = {"frequency": frequency, "spacing": spacing, "sound_speed": c}
     usbl.UsblArray(frequency, spacing, c)  # validates d < lambda/2
     names_t = tuple(names) if names is not None else tuple(f"AUV {k + 1}" for k in range(m))
@@ -944,9 +949,11 @@ def simulate_mission(
             sound_speed_error=noise.sound_speed_error,
         ),
         rng=rng_meas,
+        frequency=frequency,
+        spacing=spacing,
+        sound_speed=c,
         heading=usv_pose[:, 2],
         turnaround_delay=tau,
-        **arr,
     )
     dphi_grid = meas_grid.phase_differences
     K_arr = usbl.UsblArray(frequency, spacing, c).wavenumber_spacing

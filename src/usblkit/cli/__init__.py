@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from usblkit.cli import link_budget, reproduce, scenario_cmd  # noqa: F401  (register commands)
+from usblkit.cli import link_budget, reproduce, scenario_cmd, simulate  # noqa: F401  (commands)
 from usblkit.cli._app import app
 
 __all__ = ["app", "main"]

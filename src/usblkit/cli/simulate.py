@@ -1,0 +1,164 @@
+"""``usblkit simulate``: a whole mission in time (usblkit.mission): CSV, figure and GIF."""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+from typing import Annotated, Any
+
+import typer
+
+from usblkit import mission
+from usblkit.cli._app import app
+from usblkit.cli._common import (
+    FormatOpt,
+    OutOpt,
+    OutputFormat,
+    ScenarioOpt,
+    SeedOpt,
+    atomic_directory,
+    atomic_write_text,
+    dumps,
+    emit,
+    guarded,
+    print_table,
+    provenance,
+    scenario_with,
+)
+
+
+def _csv(header: list[str], rows: Any) -> str:
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(header)
+    w.writerows(rows)
+    return buf.getvalue()
+
+
+def _g(v: float) -> str:
+    return "" if not math.isfinite(v) else f"{v:.9g}"
+
+
+def tracks_csv(r: mission.MissionResult) -> str:
+    """One row per step and AUV: truth, estimate, covariance, PCRLB, dead reckoning, status."""
+    header = [
+        "time_s", "auv", "name", "true_x_m", "true_y_m", "depth_m", "est_x_m", "est_y_m",
+        "est_drift_x_m_s", "est_drift_y_m_s", "sigma_x_m", "sigma_y_m", "cov_xy_m2",
+        "pcrlb_sigma_x_m", "pcrlb_sigma_y_m", "dr_x_m", "dr_y_m", "nees", "status",
+    ]  # fmt: skip
+    nees = r.nees()
+    rows = []
+    for n, t in enumerate(r.times):
+        for k, name in enumerate(r.names):
+            P, B = r.covariance[n, k], r.pcrlb[n, k]
+            rows.append(
+                [
+                    _g(t), k, name, *(_g(v) for v in r.true_position[n, k]),
+                    *(_g(v) for v in r.estimate[n, k]),
+                    _g(math.sqrt(P[0, 0])), _g(math.sqrt(P[1, 1])), _g(P[0, 1]),
+                    _g(math.sqrt(B[0, 0])), _g(math.sqrt(B[1, 1])),
+                    *(_g(v) for v in r.dr_position[n, k]), _g(nees[n, k]),
+                    mission.STATUS_NAMES[int(r.status[n, k])],
+                ]
+            )  # fmt: skip
+    return _csv(header, rows)
+
+
+def slots_csv(r: mission.MissionResult) -> str:
+    """One row per TDMA slot."""
+    header = [
+        "auv", "name", "step", "start_s", "reply_s", "end_s", "outcome", "slant_range_m",
+        "echo_margin_db", "phase_sigma_rad",
+    ]  # fmt: skip
+    rows = [
+        [
+            int(k), r.names[int(k)], int(n), _g(a), _g(b), _g(e), mission.STATUS_NAMES[int(o)],
+            _g(s), _g(em), _g(sg),
+        ]
+        for k, n, a, b, e, o, s, em, sg in zip(
+            r.slot_auv, r.slot_step, r.slot_start, r.slot_reply, r.slot_end, r.slot_outcome,
+            r.slot_range, r.slot_echo_margin, r.slot_sigma, strict=True,
+        )
+    ]  # fmt: skip
+    return _csv(header, rows)
+
+
+def usv_csv(r: mission.MissionResult) -> str:
+    """The USV's pose per step."""
+    rows = [[_g(t), _g(x), _g(y), _g(h)] for t, (x, y, h) in zip(r.times, r.usv_pose, strict=True)]
+    return _csv(["time_s", "x_m", "y_m", "heading_rad"], rows)
+
+
+@app.command("simulate")
+@guarded
+def simulate(
+    scenario: ScenarioOpt = "paper",
+    duration: Annotated[
+        float | None,
+        typer.Option("--duration", help="Mission length [s] (default: [mission].duration_s)."),
+    ] = None,
+    seed: SeedOpt = None,
+    out: OutOpt = None,
+    fmt: FormatOpt = OutputFormat.table,
+    frames: Annotated[
+        int, typer.Option("--frames", min=2, max=2000, help="Frames of the GIF animation.")
+    ] = 60,
+) -> None:
+    """Simulate a mission in time: moving formation, USV tours, TDMA USBL fixes, EKF, PCRLB."""
+    sc = scenario_with(scenario, {"mission.duration_s": duration})
+    used_seed = sc.mission.seed if seed is None else seed
+    result = mission.simulate_scenario(sc, seed=used_seed)
+    summary = result.summary()
+    data: dict[str, Any] = {
+        "scenario": sc.name,
+        "summary": summary,
+        "provenance": provenance(sc, seed=used_seed, command="simulate"),
+    }
+    if out is not None:
+        from usblkit.figures._common import save_figure
+        from usblkit.figures.mission import animate_mission, plot_mission
+
+        files = [
+            "mission_tracks.csv", "mission_slots.csv", "mission_usv.csv", "mission.png",
+            "mission.svg", "mission.gif", "mission.json",
+        ]  # fmt: skip
+        data["files"] = [str(out / f) for f in files]
+        with atomic_directory(out) as tmp:
+            atomic_write_text(tmp / "mission_tracks.csv", tracks_csv(result))
+            atomic_write_text(tmp / "mission_slots.csv", slots_csv(result))
+            atomic_write_text(tmp / "mission_usv.csv", usv_csv(result))
+            fig = plot_mission(result, title=f"Mission: {sc.name}, seed {used_seed}")
+            save_figure(fig, tmp / "mission")
+            animate_mission(result, tmp / "mission.gif", frames=frames)
+            atomic_write_text(tmp / "mission.json", dumps(data) + "\n")
+
+    def table() -> None:
+        s = summary
+        rows = [
+            ("scenario", sc.name),
+            ("duration", f"{s['duration_s']:g} s at {s['time_step_s']:g} s steps"),
+            ("AUVs / interrogations / fixes", f"{s['auvs']} / {s['slots']} / {s['fixes']}"),
+            ("fix rate", f"{100.0 * s['fix_rate']:.1f} %"),
+            ("route plans", str(s["replans"])),
+            ("RMS error (all AUVs)", f"{s['rms_error_m']:.3f} m"),
+            ("95th percentile error", f"{s['p95_error_m']:.3f} m"),
+            ("PCRLB RMS", f"{s['pcrlb_rms_m']:.3f} m"),
+            ("dead reckoning RMS error", f"{s['dead_reckoning_rms_error_m']:.2f} m"),
+            ("mean NEES (2 dof)", f"{s['mean_nees']:.3f}"),
+        ]
+        for a in s["per_auv"]:
+            rows.append(
+                (
+                    f"{a['name']}: RMS error / p95 / PCRLB",
+                    f"{a['rms_error_m']:.3f} / {a['p95_error_m']:.3f} / {a['pcrlb_rms_m']:.3f} m",
+                )
+            )
+        if out is not None:
+            rows.append(("outputs", str(out)))
+        print_table("Mission simulation", rows)
+
+    emit(data, fmt, table)
+
+
+__all__ = ["simulate", "slots_csv", "tracks_csv", "usv_csv"]

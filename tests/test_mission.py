@@ -1,0 +1,576 @@
+"""Tests of usblkit.mission: each part against an independent derivation.
+
+- formation motion: closed-form positions and speeds;
+- dead reckoning: Monte Carlo variance vs the closed-form variance of the drift;
+- measurement model: central finite differences for H and every nuisance term of R, the
+  noise-free phases of usblkit.usbl.simulate_measurements, and the scalar fast path;
+- EKF update vs the information form; EKF prediction vs Monte Carlo of the drift;
+- the whole mission: zero noise -> truth, out-of-range -> no fixes, TDMA timing, determinism,
+  NEES within its chi-square interval over independent runs, EKF vs PCRLB;
+- [mission] validation and the CLI.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose, assert_array_equal
+from scipy.stats import chi2
+from typer.testing import CliRunner
+
+from usblkit import acoustics, mission, usbl
+from usblkit.cli import app
+from usblkit.scenario import ScenarioError, loads, preset_text
+
+ARRAY = {"frequency": 10e3, "spacing": 0.04, "sound_speed": 1500.0}
+
+FOURTH_AUV = """
+[[auv]]
+name = "AUV 4"
+x_m = 10.0
+y_m = 30.0
+depth_m = 800.0
+min_spacing_m = 3.0
+"""
+
+
+def _scenario(preset="paper-realistic-sl", extra="", **overrides):
+    sc = loads(preset_text(preset) + FOURTH_AUV + extra)
+    return sc.with_overrides(overrides) if overrides else sc
+
+
+def _noisy(**kw):
+    """A scenario with every noise source on (the consistency tests)."""
+    base = {
+        "usbl.sigma_model": "snr",
+        "usbl.gps_noise_m": 1.0,
+        "usbl.heading_noise_deg": 0.5,
+        "usbl.depth_noise_m": 0.5,
+        "usbl.timing_noise_s": 1e-4,
+        "mission.replan_distance_m": 1e5,  # one plan per run (speed)
+    }
+    base.update(kw)
+    return _scenario(**base)
+
+
+# --------------------------------------------------------------------------------------------
+# formation motion and dead reckoning
+# --------------------------------------------------------------------------------------------
+
+
+def test_formation_trajectory_closed_form():
+    auv = np.array([[0.0, 0.0, 100.0], [10.0, 0.0, 200.0]])
+    t = np.array([0.0, 50.0, 150.0, 400.0])
+    pos, task = mission.formation_trajectory(
+        auv,
+        t,
+        waypoints=[(0.0, 0.0), (100.0, 0.0), (100.0, 100.0)],
+        formation_speed=1.0,
+        circle_radius=4.0,
+        circle_speed=2.0,
+    )
+    # offset after 50 m: (50, 0); after 150 m: (100, 50); after 400 m: held at (100, 100)
+    offsets = np.array([[0.0, 0.0], [50.0, 0.0], [100.0, 50.0], [100.0, 100.0]])
+    assert_allclose(task, auv[None, :, :2] + offsets[:, None, :], atol=1e-12)
+    theta = np.array([0.0, math.pi])[None, :] + 0.5 * t[:, None]  # omega = v/r = 0.5 rad/s
+    expect = task + 4.0 * np.stack([np.cos(theta), np.sin(theta)], axis=-1)
+    assert_allclose(pos[..., :2], expect, atol=1e-12)
+    assert_allclose(pos[..., 2], np.broadcast_to(auv[:, 2], (4, 2)))
+
+
+def test_formation_speed_by_finite_differences():
+    t = np.linspace(0.0, 20.0, 20001)
+    pos, task = mission.formation_trajectory(
+        [[0.0, 0.0, 50.0]],
+        t,
+        waypoints=[(0.0, 0.0), (0.0, 1000.0)],
+        formation_speed=0.5,
+        circle_radius=5.0,
+        circle_speed=1.0,
+    )
+    rel = pos[:, 0, :2] - task[:, 0]
+    v_rel = np.diff(rel, axis=0) / np.diff(t)[:, None]
+    assert_allclose(np.hypot(*v_rel.T), 1.0, rtol=1e-6)  # speed along the circle
+    v_task = np.diff(task[:, 0], axis=0) / np.diff(t)[:, None]
+    assert_allclose(v_task, np.broadcast_to([0.0, 0.5], v_task.shape), atol=1e-9)
+
+
+def test_dead_reckoning_variance_matches_closed_form():
+    # stationary truth, N independent AUVs: e_n = e_0 + sum_i (dt b_i + q sqrt(dt) xi_i)
+    n_auv, T, dt = 20000, 41, 0.5
+    q, sb, qb, s0 = 0.3, 0.2, 0.05, 1.5
+    dr = mission.dead_reckoning(
+        np.zeros((T, n_auv, 2)),
+        time_step=dt,
+        random_walk=q,
+        bias=sb,
+        bias_walk=qb,
+        initial_sigma=s0,
+        rng=np.random.default_rng(1),
+    )
+    n = np.arange(T)
+    # Var = s0^2 + q^2 dt n + dt^2 n^2 sb^2 + dt^3 qb^2 sum_{i,i'<n} min(i, i')
+    var = (
+        s0**2 + q**2 * dt * n + dt**2 * n**2 * sb**2 + dt**3 * qb**2 * (n - 1) * n * (2 * n - 1) / 6
+    )
+    sample = dr.positions.var(axis=1).mean(axis=-1)  # average of the two axes: 2N samples
+    tol = 4.0 * math.sqrt(2.0 / (2 * n_auv))
+    assert_allclose(sample, var, rtol=tol)
+    assert_allclose(dr.bias.var(axis=1).mean(axis=-1), sb**2 + qb**2 * dt * n, rtol=tol)
+
+
+def test_ekf_prediction_matches_monte_carlo_drift():
+    n_auv, T, dt, q, sb, qb, s0 = 20000, 30, 1.0, 0.1, 0.05, 0.01, 2.0
+    truth = np.zeros((T, n_auv, 2))
+    dr = mission.dead_reckoning(
+        truth,
+        time_step=dt,
+        random_walk=q,
+        bias=sb,
+        bias_walk=qb,
+        initial_sigma=s0,
+        rng=np.random.default_rng(7),
+    )
+    x = np.zeros((n_auv, 4))
+    x[:, :2] = dr.positions[0]
+    P = np.diag([s0**2, s0**2, sb**2, sb**2])
+    for k in range(T - 1):
+        x, P = mission.ekf_predict(
+            x, P, dr.increments[k], time_step=dt, random_walk=q, bias_walk=qb
+        )
+    err = np.concatenate([truth[-1] - x[:, :2], dr.bias[-1] - x[:, 2:]], axis=-1)
+    C = np.cov(err.T)
+    # each entry of a sample covariance has SE <= sqrt((P_ii P_jj + P_ij^2)/n)
+    se = np.sqrt((np.outer(np.diag(P), np.diag(P)) + P**2) / n_auv)
+    assert np.all(np.abs(C - P) <= 4.0 * se)
+
+
+# --------------------------------------------------------------------------------------------
+# measurement model and EKF update
+# --------------------------------------------------------------------------------------------
+
+MODEL_POINT = {
+    "auv": np.array([130.0, -70.0]),
+    "usv": np.array([20.0, 15.0]),
+    "psi": 0.7,
+    "z": 600.0,
+}
+
+
+def _h(auv, usv, psi, z, with_range):
+    h, _, _ = mission.usbl_measurement_model(
+        auv,
+        usv_xy=usv,
+        heading=psi,
+        depth=z,
+        phase_noise=0.0,
+        range_noise=1.0 if with_range else None,
+        **ARRAY,
+    )
+    return h
+
+
+@pytest.mark.parametrize("with_range", [False, True])
+def test_measurement_model_against_finite_differences(with_range):
+    a, g, psi, z = MODEL_POINT["auv"], MODEL_POINT["usv"], MODEL_POINT["psi"], MODEL_POINT["z"]
+    sig, sg, spsi, sz, sS = 0.01, 0.7, 0.02, 0.4, 0.3
+    h, H, R = mission.usbl_measurement_model(
+        a,
+        usv_xy=g,
+        heading=psi,
+        depth=z,
+        phase_noise=sig,
+        range_noise=sS if with_range else None,
+        gps_noise=sg,
+        heading_noise=spsi,
+        depth_noise=sz,
+        **ARRAY,
+    )
+    eps = 1e-4
+
+    def fd(fun):
+        cols = []
+        for i in range(2):
+            e = np.zeros(2)
+            e[i] = eps
+            cols.append((fun(e) - fun(-e)) / (2 * eps))
+        return np.stack(cols, axis=-1)
+
+    H_fd = fd(lambda e: _h(a + e, g, psi, z, with_range))
+    G_fd = fd(lambda e: _h(a, g + e, psi, z, with_range))
+    gpsi = (_h(a, g, psi + eps, z, with_range) - _h(a, g, psi - eps, z, with_range)) / (2 * eps)
+    gz = (_h(a, g, psi, z + eps, with_range) - _h(a, g, psi, z - eps, with_range)) / (2 * eps)
+    assert_allclose(H, H_fd, rtol=1e-6, atol=1e-12)
+    diag = [sig**2, sig**2] + ([sS**2] if with_range else [])
+    R_expect = (
+        np.diag(diag)
+        + sg**2 * G_fd @ G_fd.T
+        + spsi**2 * np.outer(gpsi, gpsi)
+        + sz**2 * np.outer(gz, gz)
+    )
+    assert_allclose(R, R_expect, rtol=1e-6, atol=1e-14)
+    # h equals the noise-free array-frame phases (and range) of usbl.simulate_measurements
+    meas = usbl.simulate_measurements(
+        g,
+        np.array([[a[0], a[1], z]]),
+        noise=usbl.MeasurementNoise(),
+        rng=np.random.default_rng(0),
+        heading=psi,
+        **ARRAY,
+    )
+    expect = meas.phase_differences[0]
+    if with_range:
+        expect = np.append(expect, meas.slant_range[0])
+    assert_allclose(h, expect, rtol=1e-12)
+    # the scalar fast path is the same model
+    K = 2 * math.pi * ARRAY["frequency"] * ARRAY["spacing"] / ARRAY["sound_speed"]
+    h2, H2, R2 = mission._model_scalar(
+        a[0], a[1], g[0], g[1], psi, z, K, sig, sS if with_range else None, sg, spsi, sz
+    )
+    assert_allclose(h2, h, rtol=1e-12)
+    assert_allclose(H2, H, rtol=1e-10, atol=1e-16)
+    assert_allclose(R2, R, rtol=1e-10, atol=1e-18)
+
+
+def test_measurement_model_batched_equals_loop():
+    rng = np.random.default_rng(3)
+    auv = rng.uniform(-300, 300, (5, 2))
+    usv = rng.uniform(-50, 50, (5, 2))
+    psi = rng.uniform(-3, 3, 5)
+    z = rng.uniform(100, 900, 5)
+    kw = {
+        "phase_noise": 0.01,
+        "range_noise": 0.2,
+        "gps_noise": 0.5,
+        "heading_noise": 0.01,
+        "depth_noise": 0.3,
+        **ARRAY,
+    }
+    hb, Hb, Rb = mission.usbl_measurement_model(auv, usv_xy=usv, heading=psi, depth=z, **kw)
+    for i in range(5):
+        h, H, R = mission.usbl_measurement_model(
+            auv[i], usv_xy=usv[i], heading=psi[i], depth=z[i], **kw
+        )
+        assert_allclose(hb[i], h, rtol=1e-13)
+        assert_allclose(Hb[i], H, rtol=1e-13)
+        assert_allclose(Rb[i], R, rtol=1e-13)
+
+
+def test_ekf_update_equals_information_form():
+    rng = np.random.default_rng(5)
+    A = rng.standard_normal((4, 4))
+    P = A @ A.T + np.eye(4)
+    x = rng.standard_normal(4)
+    H = rng.standard_normal((3, 4))
+    B = rng.standard_normal((3, 3))
+    R = B @ B.T + 0.1 * np.eye(3)
+    y = rng.standard_normal(3)
+    xn, Pn = mission.ekf_update(x, P, y, H, R)
+    info = np.linalg.inv(P) + H.T @ np.linalg.inv(R) @ H
+    P_info = np.linalg.inv(info)
+    assert_allclose(Pn, P_info, rtol=1e-10, atol=1e-12)
+    # x+ = x + P+ Hᵀ R⁻¹ y  (the information-form gain)
+    assert_allclose(xn, x + P_info @ H.T @ np.linalg.solve(R, y), rtol=1e-10, atol=1e-12)
+
+
+# --------------------------------------------------------------------------------------------
+# whole missions
+# --------------------------------------------------------------------------------------------
+
+
+def test_zero_noise_estimates_equal_truth():
+    sc = _scenario(**{"mission.fading_db": 0.0, "mission.replan_distance_m": 1e5})
+    quiet = dataclasses.replace(
+        sc.mission,
+        dr_random_walk=0.0,
+        dvl_bias=0.0,
+        dvl_bias_walk=0.0,
+        initial_position_sigma=0.0,
+    )
+    sc = dataclasses.replace(sc, mission=quiet)
+    sc = dataclasses.replace(sc, usbl=dataclasses.replace(sc.usbl, phase_noise=0.0))
+    r = mission.simulate_scenario(sc, duration=300.0, seed=3)
+    assert r.summary()["fixes"] > 100
+    assert_allclose(r.estimate[..., :2], r.true_position[..., :2], atol=1e-9)
+    assert_allclose(r.estimate[..., 2:], 0.0, atol=1e-12)
+
+
+def test_fixes_converge_to_truth_without_measurement_noise():
+    # 5 m initial error, no dead-reckoning noise, phase noise 1e-12 rad: Gauss-Newton steps
+    sc = _scenario(
+        **{
+            "mission.fading_db": 0.0,
+            "mission.replan_distance_m": 1e5,
+            "mission.initial_position_sigma_m": 5.0,
+        }
+    )
+    quiet = dataclasses.replace(sc.mission, dr_random_walk=0.0, dvl_bias=0.0, dvl_bias_walk=0.0)
+    sc = dataclasses.replace(sc, mission=quiet)
+    sc = dataclasses.replace(sc, usbl=dataclasses.replace(sc.usbl, phase_noise=1e-12))
+    r = mission.simulate_scenario(sc, duration=200.0, seed=4)
+    err = np.hypot(*np.moveaxis(r.position_error, -1, 0))
+    assert np.all(np.hypot(*(r.dr_position[0] - r.true_position[0, :, :2]).T) > 0.1)  # off
+    # the first fix leaves the second-order linearisation error ~|e0|^2/(2S) ~ 1e-2 m with a
+    # near-zero P; later exact fixes average it down ~1/n (n ~ 50 fixes here)
+    assert np.all(err[-50:] < 1e-3)
+    assert np.all(err[-1] < err[20])
+
+
+def test_out_of_range_auvs_get_no_fixes():
+    deep = """
+[[auv]]
+name = "deep"
+x_m = 40.0
+y_m = 10.0
+depth_m = 2000.0
+min_spacing_m = 3.0
+"""
+    sc = _scenario(
+        extra=deep, **{"mission.communication_range_m": 1200.0, "mission.replan_distance_m": 1e5}
+    )
+    r = mission.simulate_scenario(sc, duration=240.0, seed=1)
+    far = r.slot_range > 1200.0
+    assert far.any()
+    assert (~far).any()
+    assert_array_equal(r.slot_outcome[far], mission.OUT_OF_RANGE)
+    assert np.all(r.slot_outcome[~far] != mission.OUT_OF_RANGE)
+    k = r.names.index("deep")
+    assert np.all(r.slot_auv[far] == k)
+    assert not np.any(r.status[:, k] == mission.FIX)
+    # without fixes the EKF is the AUV's own dead reckoning
+    assert_allclose(r.estimate[:, k, :2], r.dr_position[:, k], atol=1e-9)
+    # nobody in range at all
+    r0 = mission.simulate_scenario(
+        _scenario(**{"mission.communication_range_m": 700.0, "mission.replan_distance_m": 1e5}),
+        duration=120.0,
+        seed=1,
+    )
+    assert r0.summary()["fixes"] == 0
+    assert np.all(r0.status != mission.FIX)
+
+
+def test_negative_echo_margin_misses():
+    # SL chosen so that r_c is near the slant range: fading decides
+    sc = _scenario(
+        **{
+            "sonar.source_level_db": 152.0,
+            "mission.fading_db": 3.0,
+            "mission.communication_range_m": 1e6,
+            "mission.replan_distance_m": 1e5,
+        }
+    )
+    r = mission.simulate_scenario(sc, duration=600.0, seed=2)
+    neg = r.slot_outcome == mission.NEGATIVE_MARGIN
+    assert neg.any()
+    assert (r.slot_outcome == mission.FIX).any()
+    assert np.all(r.slot_echo_margin[neg] < 0.0)
+    assert np.all(r.slot_echo_margin[r.slot_outcome == mission.FIX] >= 0.0)
+    # EM of a slot = the link budget at its range + the fading draw
+    em = acoustics.echo_margin(r.slot_range, **sc.link_budget_kwargs())
+    fade = r.slot_echo_margin - em
+    assert abs(np.std(fade) - 3.0) < 4 * 3.0 / math.sqrt(2 * fade.size)
+
+
+def test_tdma_slots_never_overlap():
+    sc = _noisy(
+        **{
+            "usbl.turnaround_delay_s": 0.05,
+            "mission.guard_time_s": 0.3,
+            "sonar.source_level_db": 152.0,
+        }
+    )
+    r = mission.simulate_scenario(sc, duration=900.0, seed=11)
+    c, tau, guard = 1500.0, 0.05, 0.3
+    assert r.slot_start[0] == 0.0
+    # consecutive: each slot starts exactly when the previous one ended
+    assert_allclose(r.slot_start[1:], r.slot_end[:-1], rtol=0, atol=1e-9)
+    assert np.all(r.slot_end > r.slot_start)
+    # round robin over the AUVs
+    m = len(r.names)
+    assert_array_equal(r.slot_auv, np.arange(r.slot_auv.size) % m)
+    fix = r.slot_outcome == mission.FIX
+    assert fix.any()
+    assert (~fix).any()
+    # a reply arrives 2S/c + tau after its interrogation, inside its own slot, guard after it
+    assert_allclose(
+        r.slot_reply[fix] - r.slot_start[fix], 2 * r.slot_range[fix] / c + tau, rtol=1e-12
+    )
+    assert_allclose(r.slot_end[fix] - r.slot_reply[fix], guard, atol=1e-9)
+    assert np.all(np.isnan(r.slot_reply[~fix]))
+    # replies (arrival .. arrival + guard) never overlap one another
+    arr = np.sort(r.slot_reply[fix])
+    assert np.all(np.diff(arr) >= guard - 1e-9)
+    # a slot is processed at the first step at or after its start
+    t = r.times[r.slot_step]
+    assert np.all(t >= r.slot_start - 1e-9)
+    assert np.all(t - r.slot_start < sc.mission.time_step + 1e-9)
+    # per-step status agrees with the slot log
+    for k in range(m):
+        steps = r.slot_step[(r.slot_auv == k) & fix]
+        assert np.all(r.status[steps, k] == mission.FIX)
+    assert np.sum(r.status == mission.FIX) == len(
+        set(zip(r.slot_step[fix], r.slot_auv[fix], strict=True))
+    )
+
+
+def test_sigma_follows_the_link_budget():
+    sc = _noisy()
+    r = mission.simulate_scenario(sc, duration=120.0, seed=5)
+    fix = r.slot_outcome == mission.FIX
+    snr = r.slot_echo_margin[fix] + sc.sonar.detection_threshold
+    assert_allclose(
+        r.slot_sigma[fix],
+        acoustics.phase_noise_from_snr(snr, n_samples=sc.usbl.snr_samples),
+        rtol=1e-12,
+    )
+
+
+def test_determinism_with_a_seed():
+    sc = _noisy()
+    a = mission.simulate_scenario(sc, duration=200.0, seed=9)
+    b = mission.simulate_scenario(sc, duration=200.0, seed=9)
+    c = mission.simulate_scenario(sc, duration=200.0, seed=10)
+    for f in ("estimate", "covariance", "pcrlb", "status", "slot_start", "dr_position"):
+        assert_array_equal(getattr(a, f), getattr(b, f))
+    assert not np.array_equal(a.estimate, c.estimate)
+    assert a.summary() == b.summary()
+
+
+def _final_nees(runs, duration, seed0):
+    nees2, nees4, err2, bound, sig = [], [], [], [], []
+    sc = _noisy()
+    for i in range(runs):
+        r = mission.simulate_scenario(sc, duration=duration, seed=seed0 + i)
+        nees2.append(r.nees()[-1])
+        nees4.append(r.nees(full_state=True)[-1])
+        err2.append(np.sum(r.position_error[-1] ** 2, axis=-1))
+        bound.append(np.trace(r.pcrlb[-1, :, :2, :2], axis1=-2, axis2=-1))
+        sig.append(np.trace(r.covariance[-1, :, :2, :2], axis1=-2, axis2=-1))
+    return tuple(np.concatenate(v) for v in (nees2, nees4, err2, bound, sig))
+
+
+def test_ekf_is_consistent_over_independent_runs():
+    # NEES at the final step of independent runs: exactly chi2-distributed if consistent
+    nees2, nees4, err2, bound, sig = _final_nees(runs=40, duration=240.0, seed0=100)
+    n = nees2.size
+    for values, dof in ((nees2, 2), (nees4, 4)):
+        lo, hi = chi2.ppf([0.005, 0.995], n * dof) / n
+        assert lo <= values.mean() <= hi, (values.mean(), lo, hi)
+    # the EKF's covariance is the PCRLB to first order (linearised at the estimate)
+    assert_allclose(sig, bound, rtol=0.02)
+    # and the mean squared error meets the bound: |e|^2 / tr(B) has mean 1, SE ~ 1/sqrt(n)
+    assert abs(np.mean(err2 / bound) - 1.0) < 4.0 / math.sqrt(n)
+
+
+@pytest.mark.slow
+def test_ekf_is_consistent_over_long_runs():
+    nees2, nees4, err2, bound, _ = _final_nees(runs=60, duration=3600.0, seed0=1000)
+    n = nees2.size
+    for values, dof in ((nees2, 2), (nees4, 4)):
+        lo, hi = chi2.ppf([0.005, 0.995], n * dof) / n
+        assert lo <= values.mean() <= hi
+    assert abs(np.mean(err2 / bound) - 1.0) < 4.0 / math.sqrt(n)
+
+
+@pytest.mark.slow
+def test_two_hour_mission_time_average_nees():
+    # one 2 h run, samples thinned to 10 min apart (much longer than the filter's memory)
+    r = mission.simulate_scenario(_noisy(**{"mission.replan_distance_m": 100.0}), seed=77)
+    nees = r.nees()[600::600].ravel()
+    n = nees.size
+    lo, hi = chi2.ppf([0.005, 0.995], 2 * n) / n
+    assert lo <= nees.mean() <= hi
+    s = r.summary()
+    assert s["replans"] > 5
+    assert s["per_auv"][0]["rms_error_m"] < s["per_auv"][0]["dead_reckoning_rms_error_m"]
+
+
+# --------------------------------------------------------------------------------------------
+# scenario validation and CLI
+# --------------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    ("key", "value", "needle"),
+    [
+        ("duration_s", -1.0, "[mission].duration_s = -1.0 is invalid"),
+        ("time_step_s", 0.0, "(0, 3600]"),
+        ("guard_time_s", 0.0, "guard_time_s"),
+        ("fading_db", -2.0, "fading_db"),
+        ("communication_range_m", -5.0, "communication_range_m"),
+        ("plan_angle_samples", 2, "plan_angle_samples"),
+        ("circle_radius_m", "big", "circle_radius_m"),
+    ],
+)
+def test_mission_keys_are_validated(key, value, needle):
+    with pytest.raises(ScenarioError) as info:
+        _scenario(**{f"mission.{key}": value})
+    assert needle in str(info.value)
+
+
+def test_mission_section_rules():
+    sc = _scenario()
+    assert sc.mission.duration == 7200.0
+    assert sc.mission.communication_range is None
+    assert sc.mission.waypoints[1] == (1000.0, 0.0)
+    with pytest.raises(ScenarioError, match="equal length"):
+        _scenario(**{"mission.waypoints_east_m": [0.0, 1.0], "mission.waypoints_north_m": [0.0]})
+    text = preset_text("paper").split("[mission]")[0] + "[mission]\nwind = 3\n"
+    with pytest.raises(ScenarioError, match=r"\[mission\]: unknown key 'wind'"):
+        loads(text)
+    # defaults apply when the section is absent
+    bare = loads(preset_text("paper").split("[mission]")[0])
+    assert bare.mission.replan_distance == 100.0
+
+
+def test_cli_simulate(tmp_path):
+    out = tmp_path / "sim"
+    result = CliRunner().invoke(
+        app,
+        [
+            "simulate",
+            "--scenario",
+            "paper-realistic-sl",
+            "--duration",
+            "90",
+            "--seed",
+            "3",
+            "--out",
+            str(out),
+            "--format",
+            "json",
+            "--frames",
+            "6",
+        ],
+    )
+    assert result.exit_code == 0, result.output
+    data = json.loads(result.stdout)
+    assert data["summary"]["duration_s"] == 90.0
+    assert data["provenance"]["seed"] == 3
+    for name in (
+        "mission_tracks.csv",
+        "mission_slots.csv",
+        "mission_usv.csv",
+        "mission.png",
+        "mission.gif",
+        "mission.json",
+    ):
+        assert (out / name).is_file(), name
+    head = (out / "mission_tracks.csv").read_text().splitlines()
+    assert head[0].startswith("time_s,auv,")
+    assert len(head) == 1 + 91 * 3
+    assert (out / "mission.gif").read_bytes()[:6] in (b"GIF89a", b"GIF87a")
+
+
+def test_cli_simulate_table_and_errors(tmp_path):
+    runner = CliRunner()
+    ok = runner.invoke(app, ["simulate", "--duration", "30", "--format", "table"])
+    assert ok.exit_code == 0, ok.output
+    assert "RMS error" in ok.stdout
+    bad = runner.invoke(app, ["simulate", "--duration", "-3"])
+    assert bad.exit_code == 2
+    assert "duration" in bad.stderr
