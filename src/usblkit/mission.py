@@ -9,9 +9,10 @@ simulation of a whole mission (beyond the paper; docs/mission.md):
 * **Dead reckoning** (:func:`dead_reckoning`): each AUV integrates DVL/INS displacements with a
   white position random walk and a velocity bias that itself drifts as a random walk.
 * **USV** as a Dubins car: it follows a closed tour from :func:`usblkit.planning.plan_route`
-  through every AUV circle, repeats it, and re-plans when the formation has moved more than a
-  threshold (fall-backs: ``touch`` mode, then a half-turn loiter from
-  :func:`usblkit.dubins.shortest_path`).
+  through every AUV circle; at the end of a tour it repeats the tour translated with the
+  formation, joined by a connector from :func:`usblkit.dubins.shortest_path`, and it re-plans
+  from where it is when the formation has moved more than a threshold since the last plan
+  (fall-backs: ``touch`` mode, then a half-turn loiter).
 * **TDMA USBL cycle**: AUVs are interrogated round-robin, one slot at a time; a slot lasts the
   two-way travel time 2S/c plus the transponder turnaround delay and a guard time (for a silent
   AUV, the two-way time of its predicted range). An AUV answers only within the communication
@@ -894,6 +895,7 @@ def simulate_mission(
         return track
 
     track = replan(start, 0)
+    tour = track  # the closed tour as planned, in the frame of the formation at plan time
     plan_offset = task[0, 0].copy()
     s_usv = 0.0
     usv_pose[0] = track.pose(0.0)
@@ -903,11 +905,22 @@ def simulate_mission(
         if moved or (s_usv >= track.length and track.kind == "loiter"):
             pose_now = track.pose(s_usv)
             left = max(s_usv - track.length, 0.0)
-            track = replan(pose_now, n)
+            track = tour = replan(pose_now, n)
             plan_offset = task[n, 0].copy()
             s_usv = left
-        elif s_usv >= track.length:  # a closed tour ends where it began: repeat it
-            s_usv = s_usv - track.length if track.length > 0.0 else 0.0
+        elif s_usv >= track.length:
+            # the tour is done: repeat it translated with the formation (the circles moved
+            # rigidly), joined by a Dubins connector from where the USV is
+            left = s_usv - track.length
+            pose_now = track.pose(track.length)
+            shift = np.append(task[n, 0] - plan_offset, 0.0)
+            target = tour.poses[0] + shift
+            link_path = dubins.shortest_path(pose_now, target, turning_radius=rho)
+            parts = [tour.poses + shift]
+            if link_path.length > 1e-9:
+                parts.insert(0, np.asarray(link_path.sample(sample_step))[:-1])
+            track = _Track.from_poses(np.concatenate(parts, axis=0), tour.kind)
+            s_usv = min(left, track.length)
         usv_pose[n] = track.pose(s_usv)
 
     # ---- pass 2: geometry and link budget of every (step, AUV), vectorized ---------------

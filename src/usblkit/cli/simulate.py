@@ -121,7 +121,7 @@ def simulate(
 
         files = [
             "mission_tracks.csv", "mission_slots.csv", "mission_usv.csv", "mission.png",
-            "mission.svg", "mission.gif", "mission.json",
+            "mission.gif", "mission.json",
         ]  # fmt: skip
         data["files"] = [str(out / f) for f in files]
         with atomic_directory(out) as tmp:
@@ -129,7 +129,7 @@ def simulate(
             atomic_write_text(tmp / "mission_slots.csv", slots_csv(result))
             atomic_write_text(tmp / "mission_usv.csv", usv_csv(result))
             fig = plot_mission(result, title=f"Mission: {sc.name}, seed {used_seed}")
-            save_figure(fig, tmp / "mission")
+            save_figure(fig, tmp / "mission.png")
             animate_mission(result, tmp / "mission.gif", frames=frames)
             atomic_write_text(tmp / "mission.json", dumps(data) + "\n")
 

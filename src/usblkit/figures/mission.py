@@ -140,8 +140,8 @@ def animate_mission(
     centre = r.task_point.mean(axis=1)  # (T, 2)
     if window is None:
         spread = np.max(np.abs(r.true_position[..., :2] - centre[:, None, :]))
-        usv_gap = np.max(np.abs(r.usv_pose[:, :2] - centre))
-        window = 1.1 * float(max(spread, usv_gap, 10.0))
+        usv_gap = np.percentile(np.abs(r.usv_pose[:, :2] - centre), 95)
+        window = 1.15 * float(max(spread, usv_gap, 10.0))
     err = np.hypot(*np.moveaxis(r.position_error, -1, 0))
     sig2 = 2.0 * np.sqrt(np.trace(r.covariance[..., :2, :2], axis1=-2, axis2=-1))
     t_min = r.times / 60.0
