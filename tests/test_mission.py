@@ -477,16 +477,24 @@ def test_ekf_is_consistent_over_long_runs():
 
 
 @pytest.mark.slow
-def test_two_hour_mission_time_average_nees():
-    # one 2 h run, samples thinned to 10 min apart (much longer than the filter's memory)
-    r = mission.simulate_scenario(_noisy(**{"mission.replan_distance_m": 100.0}), seed=77)
-    nees = r.nees()[600::600].ravel()
-    n = nees.size
+def test_two_hour_missions_with_replanning_are_consistent():
+    # 2-hour missions with the default re-planning: the final-step NEES of independent runs.
+    # (Samples of one run are correlated over the filter's memory, which the drift states make
+    # long, so a time average of one run has no simple chi-square interval.)
+    sc = _noisy(**{"mission.replan_distance_m": 100.0})
+    nees, rms, dr_rms = [], [], []
+    for seed in range(12):
+        r = mission.simulate_scenario(sc, seed=500 + seed)
+        nees.append(r.nees()[-1])
+        s = r.summary()
+        assert s["replans"] > 5
+        rms.append(s["rms_error_m"])
+        dr_rms.append(s["dead_reckoning_rms_error_m"])
+    values = np.concatenate(nees)
+    n = values.size
     lo, hi = chi2.ppf([0.005, 0.995], 2 * n) / n
-    assert lo <= nees.mean() <= hi
-    s = r.summary()
-    assert s["replans"] > 5
-    assert s["per_auv"][0]["rms_error_m"] < s["per_auv"][0]["dead_reckoning_rms_error_m"]
+    assert lo <= values.mean() <= hi
+    assert max(rms) < 0.1 * min(dr_rms)
 
 
 # --------------------------------------------------------------------------------------------
