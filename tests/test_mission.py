@@ -417,6 +417,45 @@ def test_tdma_slots_never_overlap():
     )
 
 
+def test_usv_moves_as_a_dubins_car():
+    sc = _scenario(**{"mission.replan_distance_m": 30.0})
+    r = mission.simulate_scenario(sc, duration=900.0, seed=2)
+    assert len(r.replan_kind) > 3
+    v, rho, dt = sc.usv.speed, sc.usv.turning_radius, sc.mission.time_step
+    step = np.hypot(*np.diff(r.usv_pose[:, :2], axis=0).T)
+    # arclength v dt per step: on a turn the chord is shorter by (v dt / rho)^2 / 24 relative,
+    # and the route is interpolated between samples 0.375 m apart, whose chords lie inside
+    # the arc by at most the sagitta 0.375^2 / (8 rho) (twice: both ends)
+    sagitta = 0.375**2 / (8 * rho)
+    assert np.all(step <= v * dt + 1e-9)
+    assert np.all(step >= v * dt * (1.0 - (v * dt / rho) ** 2 / 24) - 2 * sagitta)
+    turn = np.abs(np.angle(np.exp(1j * np.diff(r.usv_pose[:, 2]))))
+    assert np.all(turn <= v * dt / rho * (1.0 + 1e-3) + 1e-9)
+
+
+def test_planner_fallbacks(monkeypatch):
+    # the USV starts inside AUV 1's circle: avoid mode fails, the tour is planned in touch mode
+    text = preset_text("paper-realistic-sl").replace(
+        "x_m = 20.0\ny_m = 0.0\nheading_deg = 60.0", "x_m = 25.0\ny_m = 8.0\nheading_deg = 60.0", 1
+    )
+    r = mission.simulate_scenario(loads(text + FOURTH_AUV), duration=60.0, seed=1)
+    assert r.replan_kind[0] == "tour-touch"
+
+    # no route at all: the USV loiters on half turns of radius r_s and keeps trying
+    def fail(*args, **kwargs):
+        raise ValueError("no route")
+
+    monkeypatch.setattr(mission.planning, "plan_route", fail)
+    r = mission.simulate_scenario(_scenario(), duration=60.0, seed=1)
+    assert set(r.replan_kind) == {"loiter"}
+    assert len(r.replan_kind) >= 60 * 2.0 / (math.pi * 3.0) - 1
+    rho = 3.0
+    centre = r.usv_pose[0, :2] + rho * np.array(
+        [-math.sin(r.usv_pose[0, 2]), math.cos(r.usv_pose[0, 2])]
+    )
+    assert_allclose(np.hypot(*(r.usv_pose[:, :2] - centre).T), rho, rtol=2e-3)
+
+
 def test_sigma_follows_the_link_budget():
     sc = _noisy()
     r = mission.simulate_scenario(sc, duration=120.0, seed=5)
