@@ -12,7 +12,8 @@ simulation of a whole mission (beyond the paper; docs/mission.md):
   through every AUV circle; at the end of a tour it repeats the tour translated with the
   formation, joined by a connector from :func:`usblkit.dubins.shortest_path`, and it re-plans
   from where it is when the formation has moved more than a threshold since the last plan
-  (fall-backs: ``touch`` mode, then a half-turn loiter).
+  (fall-backs: ``touch`` mode, then a half-turn loiter). Tours are planned and translated for
+  the formation half a tour ahead (its motion is the known mission plan).
 * **TDMA USBL cycle**: AUVs are interrogated round-robin, one slot at a time; a slot lasts the
   two-way travel time 2S/c plus the transponder turnaround delay and a guard time (for a silent
   AUV, the two-way time of its predicted range). An AUV answers only within the communication
@@ -879,10 +880,15 @@ def simulate_mission(
     replan_k: list[str] = []
     sample_step = min(0.5, rho / 8.0, 0.5 * v_usv * dt)
 
+    lead = 0  # steps ahead at which the formation is anticipated: half a tour
+
+    def ahead(n: int) -> int:
+        return min(n + lead, n_steps)
+
     def replan(pose: FloatArray, n: int) -> _Track:
         track = _plan_tour(
             pose,
-            task[n],
+            task[ahead(n)],
             r_hat,
             turning_radius=rho,
             mode=planner_mode,
@@ -895,25 +901,27 @@ def simulate_mission(
         return track
 
     track = replan(start, 0)
-    tour = track  # the closed tour as planned, in the frame of the formation at plan time
+    tour = track  # the closed tour as planned, in the frame of the formation it was planned for
+    lead = int(round(0.5 * tour.length / v_usv / dt)) if tour.kind != "loiter" else 0
     plan_offset = task[0, 0].copy()
     s_usv = 0.0
     usv_pose[0] = track.pose(0.0)
     for n in range(1, n_steps + 1):
         s_usv += v_usv * dt
-        moved = math.dist(task[n, 0], plan_offset) > mission.replan_distance
+        moved = math.dist(task[ahead(n), 0], plan_offset) > mission.replan_distance
         if moved or (s_usv >= track.length and track.kind == "loiter"):
             pose_now = track.pose(s_usv)
             left = max(s_usv - track.length, 0.0)
             track = tour = replan(pose_now, n)
-            plan_offset = task[n, 0].copy()
+            plan_offset = task[ahead(n), 0].copy()
+            lead = int(round(0.5 * tour.length / v_usv / dt)) if tour.kind != "loiter" else 0
             s_usv = left
         elif s_usv >= track.length:
-            # the tour is done: repeat it translated with the formation (the circles moved
-            # rigidly), joined by a Dubins connector from where the USV is
+            # the tour is done: repeat it translated with the formation (the circles move
+            # rigidly) as it will be half a tour ahead, joined by a Dubins connector
             left = s_usv - track.length
             pose_now = track.pose(track.length)
-            shift = np.append(task[n, 0] - plan_offset, 0.0)
+            shift = np.append(task[ahead(n), 0] - plan_offset, 0.0)
             target = tour.poses[0] + shift
             link_path = dubins.shortest_path(pose_now, target, turning_radius=rho)
             parts = [tour.poses + shift]
