@@ -448,12 +448,12 @@ def test_planner_fallbacks(monkeypatch):
     monkeypatch.setattr(mission.planning, "plan_route", fail)
     r = mission.simulate_scenario(_scenario(), duration=60.0, seed=1)
     assert set(r.replan_kind) == {"loiter"}
-    assert len(r.replan_kind) >= 60 * 2.0 / (math.pi * 3.0) - 1
-    rho = 3.0
-    centre = r.usv_pose[0, :2] + rho * np.array(
-        [-math.sin(r.usv_pose[0, 2]), math.cos(r.usv_pose[0, 2])]
-    )
-    assert_allclose(np.hypot(*(r.usv_pose[:, :2] - centre).T), rho, rtol=2e-3)
+    assert len(r.replan_kind) >= 3  # a half turn (3 pi m at 2 m/s) then another try
+    # still a Dubins car: speed v, turn rate <= v / r_s
+    step = np.hypot(*np.diff(r.usv_pose[:, :2], axis=0).T)
+    assert np.all(step <= 2.0 + 1e-9)
+    turn = np.abs(np.angle(np.exp(1j * np.diff(r.usv_pose[:, 2]))))
+    assert np.all(turn <= 2.0 / 3.0 * (1.0 + 1e-3))
 
 
 def test_sigma_follows_the_link_budget():

@@ -9,7 +9,7 @@ simulation of a whole mission (beyond the paper; docs/mission.md):
 * **Dead reckoning** (:func:`dead_reckoning`): each AUV integrates DVL/INS displacements with a
   white position random walk and a velocity bias that itself drifts as a random walk.
 * **USV** as a Dubins car: it follows a closed tour from :func:`usblkit.planning.plan_route`
-  through every AUV circle; at the end of a tour it repeats the tour translated with the
+  through every AUV circle, from and back to its start pose relative to the formation; at the end of a tour it repeats the tour translated with the
   formation, joined by a connector from :func:`usblkit.dubins.shortest_path`, and it re-plans
   from where it is when the formation has moved more than a threshold since the last plan
   (fall-backs: ``touch`` mode, then a half-turn loiter). Tours are planned and translated for
@@ -900,9 +900,25 @@ def simulate_mission(
         replan_k.append(track.kind)
         return track
 
-    track = replan(start, 0)
-    tour = track  # the closed tour as planned, in the frame of the formation it was planned for
-    lead = int(round(0.5 * tour.length / v_usv / dt)) if tour.kind != "loiter" else 0
+    # tours start and end at the USV's start pose relative to the formation (its centroid)
+    anchor_rel = start[:2] - task[0].mean(axis=0)
+
+    def anchor(n: int) -> FloatArray:
+        return np.append(task[ahead(n)].mean(axis=0) + anchor_rel, start[2])
+
+    def connect(pose: FloatArray, path_poses: FloatArray, kind: str) -> _Track:
+        link_path = dubins.shortest_path(pose, path_poses[0], turning_radius=rho)
+        parts = [path_poses]
+        if link_path.length > 1e-9:
+            parts.insert(0, np.asarray(link_path.sample(sample_step))[:-1])
+        return _Track.from_poses(np.concatenate(parts, axis=0), kind)
+
+    def half_tour(tour: _Track) -> int:
+        return int(round(0.5 * tour.length / v_usv / dt)) if tour.kind != "loiter" else 0
+
+    tour = replan(start, 0)  # the closed tour as planned, for the formation at ahead(n)
+    track = tour
+    lead = half_tour(tour)
     plan_offset = task[0, 0].copy()
     s_usv = 0.0
     usv_pose[0] = track.pose(0.0)
@@ -912,22 +928,17 @@ def simulate_mission(
         if moved or (s_usv >= track.length and track.kind == "loiter"):
             pose_now = track.pose(s_usv)
             left = max(s_usv - track.length, 0.0)
-            track = tour = replan(pose_now, n)
+            tour = replan(anchor(n), n)
             plan_offset = task[ahead(n), 0].copy()
-            lead = int(round(0.5 * tour.length / v_usv / dt)) if tour.kind != "loiter" else 0
-            s_usv = left
+            lead = half_tour(tour)
+            track = connect(pose_now, tour.poses, tour.kind)
+            s_usv = min(left, track.length)
         elif s_usv >= track.length:
             # the tour is done: repeat it translated with the formation (the circles move
             # rigidly) as it will be half a tour ahead, joined by a Dubins connector
             left = s_usv - track.length
-            pose_now = track.pose(track.length)
             shift = np.append(task[ahead(n), 0] - plan_offset, 0.0)
-            target = tour.poses[0] + shift
-            link_path = dubins.shortest_path(pose_now, target, turning_radius=rho)
-            parts = [tour.poses + shift]
-            if link_path.length > 1e-9:
-                parts.insert(0, np.asarray(link_path.sample(sample_step))[:-1])
-            track = _Track.from_poses(np.concatenate(parts, axis=0), tour.kind)
+            track = connect(track.pose(track.length), tour.poses + shift, tour.kind)
             s_usv = min(left, track.length)
         usv_pose[n] = track.pose(s_usv)
 
