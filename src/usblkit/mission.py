@@ -9,9 +9,10 @@ simulation of a whole mission (beyond the paper; docs/mission.md):
 * **Dead reckoning** (:func:`dead_reckoning`): each AUV integrates DVL/INS displacements with a
   white position random walk and a velocity bias that itself drifts as a random walk.
 * **USV** as a Dubins car: it follows a closed tour from :func:`usblkit.planning.plan_route`
-  through every AUV circle, from and back to its start pose relative to the formation; at the end of a tour it repeats the tour translated with the
-  formation, joined by a connector from :func:`usblkit.dubins.shortest_path`, and it re-plans
-  from where it is when the formation has moved more than a threshold since the last plan
+  through every AUV circle, from and back to its start pose relative to the formation; at the
+  end of a tour it repeats the tour translated with the formation, joined by a connector from
+  :func:`usblkit.dubins.shortest_path`, and it re-plans (reaching the new tour's anchor by a
+  connector) when the formation has moved more than a threshold since the last plan
   (fall-backs: ``touch`` mode, then a half-turn loiter). Tours are planned and translated for
   the formation half a tour ahead (its motion is the known mission plan).
 * **TDMA USBL cycle**: AUVs are interrogated round-robin, one slot at a time; a slot lasts the
