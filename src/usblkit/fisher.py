@@ -109,6 +109,21 @@ class SnrPhaseNoise:
     bandwidth: float = 1.0
     spreading: float = 2.0
 
+    def __post_init__(self) -> None:
+        checks = {
+            "source_level": {"lo": -100.0, "hi": 1000.0, "unit": "dB"},
+            "target_strength": {"lo": -200.0, "hi": 200.0, "unit": "dB"},
+            "n_transducers": {"lo": 1.0},
+            "wind_speed": {"lo": 0.0, "unit": "m/s"},
+            "shipping": {"lo": 0.0, "hi": 1.0},
+            "n_samples": {"lo": 1.0},
+            "bandwidth": {"lo": 0.0, "lo_open": True, "unit": "Hz"},
+            "spreading": {"lo": 0.0, "hi": 4.0, "lo_open": True},
+        }
+        for name, kw in checks.items():
+            val = float(check_range(name, getattr(self, name), **kw))  # type: ignore[arg-type]
+            object.__setattr__(self, name, val)
+
     def sigma(self, slant_range: ArrayLike, *, frequency: float) -> FloatArray:
         """Phase-difference standard deviation at slant range S [m] and frequency [Hz] -> [rad]."""
         snr = acoustics.signal_to_noise_ratio(
@@ -160,7 +175,7 @@ def _range_sigma(timing_noise: float | None, sound_speed: float) -> float | None
 
 
 def _check_options(
-    depth: str, depth_noise: float | None, timing_noise: float | None
+    depth: str, depth_noise: float | None, timing_noise: float | None, *, shared: bool = False
 ) -> float | None:
     if depth not in ("known", "unknown"):
         raise ValueError(f"depth must be one of 'known', 'unknown'; got {depth!r}")
@@ -171,13 +186,24 @@ def _check_options(
                 f"is exact); got depth_noise={depth_noise!r}"
             )
         return None
-    if timing_noise is None and depth_noise is None:
+    if timing_noise is None and depth_noise is None and not shared:
         raise ValueError(
             "depth='unknown' with phases only is singular: each AUV's phases fix only its "
             "direction, so its information has a null vector along the line of sight; pass "
             "timing_noise (measured slant range) and/or depth_noise (depth sensor)"
         )
     return None if depth_noise is None else float(check_positive("depth_noise", depth_noise))
+
+
+def _require_observable(J: FloatArray) -> None:
+    """Raise if a phases-only 3-D J_m is singular (m = 1 or collinear lines of sight)."""
+    scale = np.trace(J, axis1=-2, axis2=-1) / 3.0
+    if np.any(determinant(J) <= 1e-9 * scale**3):
+        raise ValueError(
+            "depth='unknown' with phases only is singular here: the shared 3-D offset needs "
+            "at least 2 AUVs with non-collinear lines of sight (each AUV's phases fix only its "
+            "direction); add AUVs, or pass timing_noise (slant range) or depth_noise"
+        )
 
 
 # --------------------------------------------------------------------------------------------
@@ -344,7 +370,8 @@ def per_auv_fisher_information(
     Returns
     -------
     ndarray, shape (..., m, n, n)
-        J_k [1/m²], n = 2 (depth known) or 3.
+        J_k [1/m²], n = 2 (depth known) or 3. For large grids where only the sum is needed
+        use :func:`fisher_information`, which never forms this (..., m, n, n) array.
     """
     K = _array_K(frequency, spacing, sound_speed)
     sigma_z = _check_options(depth, depth_noise, timing_noise)
@@ -381,7 +408,7 @@ def fisher_information(
         J_m [1/m²], n = 2 (depth known) or 3 (``depth="unknown"``).
     """
     K = _array_K(frequency, spacing, sound_speed)
-    sigma_z = _check_options(depth, depth_noise, timing_noise)
+    sigma_z = _check_options(depth, depth_noise, timing_noise, shared=True)
     sigma_S = _range_sigma(timing_noise, sound_speed)
     usv = check_last_axis("usv_xy", as_float_array("usv_xy", usv_xy), 2)
     auv = check_last_axis("auv_xyz", as_float_array("auv_xyz", auv_xyz), 3)
@@ -407,7 +434,10 @@ def fisher_information(
                 acc[key] += val  # in place: no new grid-sized array
             else:
                 acc[key] = acc[key] + val
-    return _assemble(acc, 2 if depth == "known" else 3)
+    J = _assemble(acc, 2 if depth == "known" else 3)
+    if depth == "unknown" and timing_noise is None and depth_noise is None:
+        _require_observable(J)
+    return J
 
 
 _CHUNK = 1 << 13  # grid points per block: the ~12 work arrays stay in the L2 cache
@@ -556,13 +586,15 @@ def log10_det(J: ArrayLike) -> FloatArray:
     """
     A = _check_square(J)
     det = determinant(A)
-    n = A.shape[-1]
-    scale = np.abs(np.trace(A, axis1=-2, axis2=-1)) ** n
-    tiny = 64.0 * np.finfo(float).eps * scale
-    if np.any(det < -tiny):
-        raise ValueError("J must be positive semi-definite; got a negative determinant")
+    neg = det < 0.0
+    if np.any(neg):  # rounding of a (near-)singular J, or not PSD at all?
+        n = A.shape[-1]
+        scale = np.abs(np.trace(A, axis1=-2, axis2=-1)) ** n
+        if np.any(det[neg] < -64.0 * np.finfo(float).eps * np.broadcast_to(scale, det.shape)[neg]):
+            raise ValueError("J must be positive semi-definite; got a negative determinant")
+        det = np.where(neg, 0.0, det)
     with np.errstate(divide="ignore"):
-        return np.log10(np.where(det > tiny, det, 0.0))
+        return np.log10(det)
 
 
 def per_auv_crlb(J_k: ArrayLike) -> FloatArray:
