@@ -16,7 +16,13 @@ Method (SPEC §6)
    :func:`usblkit.dubins.all_word_lengths`; in avoid mode each candidate word is collision-checked
    exactly against every circle (closed-form distance from a circle centre to a line segment and
    to an arc), the shortest collision-free word is kept, and a pair with none is infeasible.
-   Each pair matrix is computed once and reused by every visiting order.
+   Each pair matrix is computed once and reused by every visiting order. Two passes keep
+   this cheap: a coarse pass on every ``angle_samples // 12``-th angle gives a feasible route
+   of length U, then the full grid skips every leg a → b with
+   (Dubins s → a) + (leg a → b) + (Dubins b → g) > U (the Euclidean chord first), which cannot
+   lie on a route shorter than U (the Dubins curve is the shortest bounded-curvature path), so
+   the pruned search is exact; the exact distance is only evaluated for (leg, circle) pairs that
+   pass the ellipse test |c − a| + |c − b| − 2r ≤ L.
 3. *Exact search over orders* (m ≤ ``exact_limit`` = 7 by default): Held–Karp dynamic programming
    over (visited set, last circle, contact pose). It is exact over all visiting orders and all
    sampled contact poses, i.e. equal to a separate DP per order (the tests check this), at a
@@ -25,10 +31,12 @@ Method (SPEC §6)
    circle, then 2-opt and or-opt moves over orders, each order scored by the same exact chain DP.
    Its gap to the exact search is measured in ``benchmarks/bench_planning.py``.
 4. *Refinement.* The contact angles of the best candidates (the best route ending at each circle
-   within ``candidate_margin`` of the best) are refined by a shrinking-window DP: a fine local grid
-   around every angle, the exact chain DP over it, window recentred and shrunk 4× while the optimum
-   stays inside — a vectorized multi-dimensional golden-section analogue that keeps the
-   constraints (an infeasible leg costs +∞) and never increases the length.
+   within ``candidate_margin`` of the best) are refined by a shrinking-window DP: a local grid of
+   17 angles around every contact angle, the exact chain DP over all of them jointly (one
+   batched Dubins call), each window recentred and shrunk 4× once its optimum is inside, down to
+   1e-8 rad — a vectorized, multi-dimensional analogue of golden-section search that keeps the
+   constraints (an infeasible leg costs +∞) and never increases the length (the current angles
+   are always on the grid). Directions (CW/CCW) and the order stay fixed.
 5. *Verification.* Before a :class:`Route` is returned it is checked: every leg ends on its
    contact pose, every contact lies on its circle, and in avoid mode the densely sampled route
    never enters a circle. A violation raises instead of returning.
@@ -38,9 +46,14 @@ ordered tangent contacts on circles (a Dubins travelling-salesman variant); OMPL
 configuration space without "touch this circle" goals. The building blocks are NumPy (batched
 geometry) and :mod:`usblkit.dubins`.
 
-The avoid mode searches the paper's family of routes: Dubins legs between tangent contact poses.
-A route that *follows* the boundary of a circle larger than r_s for a while is not in that family
-(it is when r_k = r_s, where a turn of radius r_s runs along the boundary).
+Limits of the search space. The avoid mode searches the paper's family of routes: one Dubins leg
+(of any of the six words; for CCC the shorter middle-arc branch that :mod:`usblkit.dubins`
+reports) between consecutive tangent contacts. A route that *follows* the boundary of a circle
+larger than r_s is not in that family (it is when r_k = r_s, where a turn of radius r_s runs along
+the boundary), nor is a leg that needs an extra intermediate pose to get round a circle; when no
+route of the family exists (e.g. a goal close to a circle and heading away from it) a
+``ValueError`` says which end is blocked. In touch mode the family is complete: the shortest
+path through given contact poses is a chain of shortest Dubins legs.
 
 References
 ----------
@@ -55,7 +68,9 @@ from __future__ import annotations
 
 import itertools
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field
+from types import MappingProxyType
 from typing import Any, Literal
 
 import numpy as np
@@ -268,56 +283,55 @@ def _min_distance(
     s: FloatArray, turns: Any, seg: FloatArray, rho: float, qx: FloatArray, qy: FloatArray
 ) -> FloatArray:
     """Minimum distance from points (qx, qy), (N or 1, K), to each of N Dubins legs; (N, K)."""
-    turns = turns.astype(float)
-    x, y, h = s[:, 0], s[:, 1], s[:, 2]
+    straight_mid = turns[:, 1] == 0  # CSC words; CCC otherwise (first and last are arcs)
+    if straight_mid.all() or not straight_mid.any():
+        return _min_distance_uniform(s, turns, seg, rho, qx, qy)
+    out = np.empty((s.shape[0], qx.shape[1]))
     per_row = qx.shape[0] > 1
+    for sel in (straight_mid, ~straight_mid):
+        px, py = (qx[sel], qy[sel]) if per_row else (qx, qy)
+        out[sel] = _min_distance_uniform(s[sel], turns[sel], seg[sel], rho, px, py)
+    return out
+
+
+def _min_distance_uniform(
+    s: FloatArray, turns: Any, seg: FloatArray, rho: float, qx: FloatArray, qy: FloatArray
+) -> FloatArray:
+    """:func:`_min_distance` for legs whose middle segments are all straight or all arcs."""
+    x, y, h = s[:, 0], s[:, 1], s[:, 2]
+    cos_h, sin_h = np.cos(h), np.sin(h)
     # The minimum over a segment is either interior (the radial foot on an arc, the
     # perpendicular foot on a line) or at an end; the ends are shared between consecutive
     # segments, so they are counted once: the leg start here and every segment end below.
-    dist = _dist(qx - x[:, None], qy - y[:, None])  # (N, m)
+    dist = _dist(qx - x[:, None], qy - y[:, None])  # (N, K)
     for j in range(3):
-        k, ell = turns[:, j], seg[:, j]
-        cos_h, sin_h = np.cos(h), np.sin(h)
-        h1 = h + k * ell / rho
-        straight = k == 0
-        x1 = np.empty_like(x)
-        y1 = np.empty_like(y)
-        for sel, is_line in ((straight, True), (~straight, False)):
-            if not sel.any():
-                continue
-            if sel.all():
-                sl: Any = slice(None)
-            else:
-                sl = sel
-            xs, ys, cs, ss, ls = x[sl], y[sl], cos_h[sl], sin_h[sl], ell[sl]
-            px, py = (qx[sl], qy[sl]) if per_row else (qx, qy)
-            if is_line:
-                x1[sl] = xs + ls * cs
-                y1[sl] = ys + ls * ss
-                ux, uy = px - xs[:, None], py - ys[:, None]
-                t = ux * cs[:, None] + uy * ss[:, None]
-                d = np.abs(uy * cs[:, None] - ux * ss[:, None])  # distance to the line
-                d[(t <= 0.0) | (t >= ls[:, None])] = np.inf
-            else:
-                ks = k[sl]
-                ox, oy = xs - ks * rho * ss, ys + ks * rho * cs  # turning centre
-                x1[sl] = ox + ks * rho * np.sin(h1[sl])
-                y1[sl] = oy - ks * rho * np.cos(h1[sl])
-                vx, vy = px - ox[:, None], py - oy[:, None]
-                # polar angle of v = q - o from the arc start direction e0 = (k sin h, -k cos h),
-                # counted in the turning sense: atan2(k cross(e0, v), e0 . v) in (-pi, pi]
-                ex, ey = (ks * ss)[:, None], (-ks * cs)[:, None]
-                rel = np.arctan2(ks[:, None] * (ex * vy - ey * vx), ex * vx + ey * vy)
-                sweep = (ls / rho)[:, None]
-                interior = rel <= sweep - TWO_PI * (rel < 0.0)
-                d = np.abs(np.sqrt(vx * vx + vy * vy) - rho)
-                d[~interior] = np.inf
-            if sel.all():
-                dist = np.minimum(dist, d)
-            else:
-                dist[sl] = np.minimum(dist[sl], d)
+        ell = seg[:, j]
+        if turns.shape[0] and turns[0, j] == 0:  # straight segment
+            x1, y1, h1, c1, s1 = x + ell * cos_h, y + ell * sin_h, h, cos_h, sin_h
+            ux, uy = qx - x[:, None], qy - y[:, None]
+            t = ux * cos_h[:, None] + uy * sin_h[:, None]
+            d = np.abs(uy * cos_h[:, None] - ux * sin_h[:, None])  # distance to the line
+            d[(t <= 0.0) | (t >= ell[:, None])] = np.inf
+        else:
+            k = turns[:, j].astype(float)
+            h1 = h + k * ell / rho
+            c1, s1 = np.cos(h1), np.sin(h1)
+            ox, oy = x - k * rho * sin_h, y + k * rho * cos_h  # turning centre
+            x1, y1 = ox + k * rho * s1, oy - k * rho * c1
+            vx, vy = qx - ox[:, None], qy - oy[:, None]
+            # polar angle of v = q - o from the arc start direction e0 = k (sin h, -cos h),
+            # counted in the turning sense: atan2(k e0 x v, e0 . v) in (-pi, pi]
+            rel = np.arctan2(
+                cos_h[:, None] * vx + sin_h[:, None] * vy,
+                k[:, None] * (sin_h[:, None] * vx - cos_h[:, None] * vy),
+            )
+            sweep = (ell / rho)[:, None]
+            interior = rel <= sweep - TWO_PI * (rel < 0.0)
+            d = np.abs(np.sqrt(vx * vx + vy * vy) - rho)
+            d[~interior] = np.inf
+        dist = np.minimum(dist, d)
         dist = np.minimum(dist, _dist(qx - x1[:, None], qy - y1[:, None]))
-        x, y, h = x1, y1, h1
+        x, y, h, cos_h, sin_h = x1, y1, h1, c1, s1
     return dist
 
 
@@ -505,7 +519,12 @@ class Route:
         The k + 1 legs.
     min_clearance : ndarray, (k,)
         Per circle (indexed by circle, not by order): min over the route of the distance to the
-        centre minus r_k [m]; ≈ 0 (the touch) and ≥ −tolerance in avoid mode.
+        centre minus r_k [m]; ≈ 0 (the touch) and ≥ −tolerance in avoid mode, where the
+        tolerance is 1e-9 · max(r_k, r_s).
+    info : mapping
+        Read-only search details: ``method`` (exact / heuristic / fixed order),
+        ``discrete_length_m`` (best length on the angle grid, before refinement),
+        ``angle_samples``.
     """
 
     start: FloatArray
@@ -520,7 +539,7 @@ class Route:
     contacts: FloatArray
     legs: tuple[dubins.DubinsPath, ...]
     min_clearance: FloatArray
-    info: dict[str, Any] = field(default_factory=dict, compare=False)
+    info: Mapping[str, Any] = field(default_factory=dict, compare=False)
 
     @property
     def length(self) -> float:
@@ -762,10 +781,10 @@ def _refine(
     kw: dict[str, Any] = {"turning_radius": rho}
     if avoid:
         kw.update(centres=centres, radii=radii, tolerance=tol)
-    w = half_width
+    w = np.full(m, float(half_width))  # per-angle half-width of the window [rad]
     best = math.inf
     for _ in range(max_iter):
-        grid = theta[:, None] + w * offsets[None, :]  # (m, q)
+        grid = theta[:, None] + w[:, None] * offsets[None, :]  # (m, q)
         poses = contact_poses(ctr[:, None, :], rad[:, None], grid, dirs[:, None])  # (m, q, 3)
         q = points
         # one batched call: start -> layer 0, layer i -> layer i+1 (all q*q pairs), last -> goal
@@ -794,9 +813,11 @@ def _refine(
             break
         theta = grid[np.arange(m), nodes]
         best = length
-        if all(0 < n < points - 1 for n in nodes):
-            w /= 4.0
-        if w < min_width:
+        # shrink the window of every angle whose optimum is inside it; keep (recentred) the
+        # others, which are still moving
+        inner = np.array([0 < n < points - 1 for n in nodes])
+        w = np.where(inner, w / 4.0, w)
+        if np.all(w < min_width):
             break
     return best, np.mod(theta, TWO_PI)
 
@@ -1154,7 +1175,7 @@ def _build_route(
         contacts=contacts,
         legs=legs,
         min_clearance=min_clear,
-        info=info,
+        info=MappingProxyType(dict(info)),
     )
     if avoid and len(radii):
         pts = route.sample(min(rho, float(np.min(radii))) / 20.0)
