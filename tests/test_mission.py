@@ -505,6 +505,34 @@ def test_ekf_is_consistent_over_independent_runs():
     assert abs(np.mean(err2 / bound) - 1.0) < 4.0 / math.sqrt(n)
 
 
+def test_consistent_with_several_fixes_per_step():
+    # a shallow AUV (slot 2*50/1500 + 0.2 s) and 5 s steps: ~18 fixes of the same AUV per step.
+    # Regression: fixes sharing a step must not share their GPS/heading/depth/timing errors.
+    base = preset_text("paper-realistic-sl")
+    text = (
+        base.split("[[auv]]")[0]
+        + "[[auv]]\nx_m = 100.0\ny_m = 50.0\ndepth_m = 50.0\nmin_spacing_m = 3.0\n\n"
+        + base[base.index("[formation]") :]
+    )
+    sc = loads(text).with_overrides(
+        {
+            "mission.time_step_s": 5.0,
+            "usbl.timing_noise_s": 1e-4,
+            "usbl.gps_noise_m": 1.0,
+            "usbl.heading_noise_deg": 0.5,
+            "usbl.depth_noise_m": 0.5,
+        }
+    )
+    values = []
+    for seed in range(40):
+        r = mission.simulate_scenario(sc, duration=100.0, seed=seed)
+        assert np.max(np.bincount(r.slot_step)) > 10
+        values.append(r.nees()[-1, 0])
+    n = len(values)
+    lo, hi = chi2.ppf([0.005, 0.995], 2 * n) / n
+    assert lo <= np.mean(values) <= hi
+
+
 @pytest.mark.slow
 def test_ekf_is_consistent_over_long_runs():
     nees2, nees4, err2, bound, _ = _final_nees(runs=60, duration=3600.0, seed0=1000)

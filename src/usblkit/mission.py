@@ -809,8 +809,8 @@ def simulate_mission(
     planner_mode : {"avoid", "touch"}
         Mode of :func:`usblkit.planning.plan_route`.
     rng : numpy.random.Generator
-        Source of randomness; three independent child streams are spawned (dead reckoning,
-        measurement grid, link and phase noise).
+        Source of randomness; two independent child streams are spawned (dead reckoning;
+        fading and measurement noise).
     names : sequence of str, optional
         AUV names.
     duration : float, optional
@@ -854,7 +854,7 @@ def simulate_mission(
         else float(mission.communication_range)
     )
     dt_threshold = float(link["detection_threshold"])
-    rng_dr, rng_meas, rng_link = rng.spawn(3)
+    rng_dr, rng_link = rng.spawn(2)
 
     # ---- truth and dead reckoning: vectorized over all steps ---------------------------
     pos, task = formation_trajectory(
@@ -968,27 +968,6 @@ def simulate_mission(
         **arr,
     )
     n_meas = H_true.shape[-2]
-    # every measurement noise of the model except the phase (whose sigma varies per fix),
-    # for the whole (step, AUV) grid in one vectorized call
-    meas_grid = usbl.simulate_measurements(
-        usv_pose[:, :2],
-        pos,
-        noise=usbl.MeasurementNoise(
-            phase=0.0,
-            timing=noise.timing,
-            depth=noise.depth,
-            gps=noise.gps,
-            heading=noise.heading,
-            sound_speed_error=noise.sound_speed_error,
-        ),
-        rng=rng_meas,
-        frequency=frequency,
-        spacing=spacing,
-        sound_speed=c,
-        heading=usv_pose[:, 2],
-        turnaround_delay=tau,
-    )
-    dphi_grid = meas_grid.phase_differences
     K_arr = usbl.UsblArray(frequency, spacing, c).wavenumber_spacing
     phase_block = np.zeros((n_meas, n_meas))
     phase_block[0, 0] = phase_block[1, 1] = 1.0
@@ -1036,20 +1015,38 @@ def simulate_mission(
                 )
                 t_reply = t0 + 2.0 * S_true / c + tau
                 t_end = t_reply + mission.guard_time
-                # the measurement: noise of the model drawn for the whole grid in pass 2, the
-                # phase noise of this fix's sigma added here
-                z = dphi_grid[n, k] + sigma * rng_link.standard_normal(2)
+                # the fix, with every noise of the measurement model (fresh draws per fix:
+                # fixes that share a step must not share GPS, heading, depth or timing errors)
+                meas = usbl.simulate_measurements(
+                    usv_xy,
+                    pos[n, k][None, :],
+                    noise=usbl.MeasurementNoise(
+                        phase=sigma,
+                        timing=noise.timing,
+                        depth=noise.depth,
+                        gps=noise.gps,
+                        heading=noise.heading,
+                        sound_speed_error=noise.sound_speed_error,
+                    ),
+                    rng=rng_link,
+                    frequency=frequency,
+                    spacing=spacing,
+                    sound_speed=c,
+                    heading=usv_pose[n, 2],
+                    turnaround_delay=tau,
+                )
+                z = meas.phase_differences[0]
                 if range_noise is not None:
-                    z = np.append(z, meas_grid.slant_range[n, k])
+                    z = np.append(z, meas.slant_range[0])
                 # EKF: the model at the estimate, the GPS fix, the reported heading and depth
-                gps = meas_grid.usv_position[n]
+                gps = meas.usv_position
                 h, Hp, R = _model_scalar(
                     float(x[k, 0]),
                     float(x[k, 1]),
                     float(gps[0]),
                     float(gps[1]),
-                    float(meas_grid.usv_heading[n]),
-                    float(meas_grid.depth[n, k]),
+                    float(meas.usv_heading),
+                    float(meas.depth[0]),
                     K_arr,
                     sigma,
                     range_noise,
