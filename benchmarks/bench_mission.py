@@ -102,9 +102,10 @@ a 2-hour mission at 1 s steps (7201 steps), GPS 0.5 m, heading 0.1°, depth 0.2 
 {header}
 {table}
 
-The per-step work is the batched EKF/PCRLB prediction and ~0.8 TDMA slots; the geometry, link
-budget and all measurement noise except the per-fix phase term are computed for the whole
-(step, AUV) grid in single vectorized calls. The re-plans (`plan_route` in avoid mode, 12
+The per-step work is the batched EKF/PCRLB prediction and ~0.8 TDMA slots (one
+`usbl.simulate_measurements` call and two Kalman updates per fix); the geometry, link budget and
+the PCRLB's measurement Jacobians are computed for the whole (step, AUV) grid in single
+vectorized calls. The re-plans (`plan_route` in avoid mode, 12
 contact angles, no refinement, one every `replan_distance_m` = 100 m of formation motion) are
 the largest single cost.
 """
