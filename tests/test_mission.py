@@ -314,10 +314,9 @@ def test_fixes_converge_to_truth_without_measurement_noise():
     r = mission.simulate_scenario(sc, duration=200.0, seed=4)
     err = np.hypot(*np.moveaxis(r.position_error, -1, 0))
     assert np.all(np.hypot(*(r.dr_position[0] - r.true_position[0, :, :2]).T) > 0.1)  # off
-    # the first fix leaves the second-order linearisation error ~|e0|^2/(2S) ~ 1e-2 m with a
-    # near-zero P; later exact fixes average it down ~1/n (n ~ 50 fixes here)
-    assert np.all(err[-50:] < 1e-3)
-    assert np.all(err[-1] < err[20])
+    # the iterated update removes the second-order linearisation error ~|e0|^2/(2S) ~ 1e-2 m
+    # that one EKF step would leave behind with a collapsed covariance
+    assert np.all(err[-50:] < 1e-6)
 
 
 def test_out_of_range_auvs_get_no_fixes():

@@ -26,7 +26,9 @@ simulation of a whole mission (beyond the paper; docs/mission.md):
   state is the horizontal position and the dead-reckoning drift velocity (the DVL bias),
   X = [x, y, b_x, b_y]; the drift follows the constant-velocity (Wiener-velocity) model and the
   dead-reckoning displacement drives the prediction; the USBL phases (and the range when the
-  timing noise is on) update it through the nonlinear model of Eqs. (13)-(15).
+  timing noise is on) update it through the nonlinear model of Eqs. (13)-(15), re-linearised
+  at the updated estimate (iterated EKF [4]) so that a precise fix after a large prior error
+  does not leave its second-order linearisation error behind with a collapsed covariance.
 * **Posterior CRLB** (Tichavský et al. [2]): for linear-Gaussian dynamics and additive Gaussian
   measurement noise the information recursion J⁺ = (Q + F J⁻¹ Fᵀ)⁻¹ + Hᵀ R⁻¹ H equals a
   Kalman covariance recursion with the Jacobians evaluated at the TRUE state; it is run on the
@@ -52,6 +54,8 @@ References
     doi:10.1109/78.668800
 [3] Y. Bar-Shalom, X. R. Li, T. Kirubarajan, Estimation with Applications to Tracking and
     Navigation, Wiley, 2001, §5.4 (NEES), §6.2 (Joseph form).
+[4] B. M. Bell, F. W. Cathey, "The iterated Kalman filter update as a Gauss-Newton method",
+    IEEE Trans. Autom. Control 38(2), 294-297, 1993. doi:10.1109/9.250476
 """
 
 from __future__ import annotations
@@ -94,6 +98,8 @@ __all__ = [
 #: Per-AUV, per-step status codes of :attr:`MissionResult.status`.
 FIX, OUT_OF_RANGE, NEGATIVE_MARGIN, SLOT_BUSY = 0, 1, 2, 3
 STATUS_NAMES = ("fix", "out_of_range", "negative_echo_margin", "slot_busy")
+_IEKF_MAX_ITER = 6  # iterated-EKF re-linearisations per fix (rarely more than 2 needed)
+_IEKF_TOL = 1e-3  # [m]: stop when the estimate moved less than this
 
 
 # --------------------------------------------------------------------------------------------
@@ -947,6 +953,8 @@ def simulate_mission(
     d_xy = pos[..., :2] - usv_pose[:, None, :2]
     S_all = np.sqrt(np.sum(d_xy * d_xy, axis=-1) + pos[..., 2] ** 2)  # (T, m)
     em_all = acoustics.echo_margin(S_all, **link)
+    # phase_noise_from_snr accepts SNR in [-300, 300] dB; the paper's SL = 500 dB gives ~360 dB
+    # at 800 m, where sigma ~ 1e-18 rad either way, and a silent AUV needs no sigma
     sigma_all = (
         acoustics.phase_noise_from_snr(
             np.clip(em_all + dt_threshold, -300.0, 300.0), n_samples=snr_samples
@@ -1038,24 +1046,34 @@ def simulate_mission(
                 z = meas.phase_differences[0]
                 if range_noise is not None:
                     z = np.append(z, meas.slant_range[0])
-                # EKF: the model at the estimate, the GPS fix, the reported heading and depth
+                # iterated EKF: the model at the estimate, the GPS fix, the reported heading
+                # and depth, re-linearised at the updated estimate while it moves (>1 mm)
                 gps = meas.usv_position
-                h, Hp, R = _model_scalar(
-                    float(x[k, 0]),
-                    float(x[k, 1]),
-                    float(gps[0]),
-                    float(gps[1]),
-                    float(meas.usv_heading),
-                    float(meas.depth[0]),
-                    K_arr,
-                    sigma,
-                    range_noise,
-                    noise.gps,
-                    noise.heading,
-                    noise.depth,
-                )
-                H[:, :2] = Hp
-                x[k], P[k] = _kf_update(x[k], P[k], z - h, H, R)
+                prior = x[k].copy()
+                xi = prior
+                for _ in range(_IEKF_MAX_ITER):
+                    h, Hp, R = _model_scalar(
+                        float(xi[0]),
+                        float(xi[1]),
+                        float(gps[0]),
+                        float(gps[1]),
+                        float(meas.usv_heading),
+                        float(meas.depth[0]),
+                        K_arr,
+                        sigma,
+                        range_noise,
+                        noise.gps,
+                        noise.heading,
+                        noise.depth,
+                    )
+                    H[:, :2] = Hp
+                    # x_{i+1} = x⁻ + K_i (z - h(x_i) - H_i (x⁻ - x_i))   (Bell & Cathey 1993)
+                    x_new, P_new = _kf_update(prior, P[k], z - h - H @ (prior - xi), H, R)
+                    step_len = math.hypot(x_new[0] - xi[0], x_new[1] - xi[1])
+                    xi = x_new
+                    if step_len < _IEKF_TOL:
+                        break
+                x[k], P[k] = xi, P_new
                 # PCRLB: the same information at the truth
                 H[:, :2] = H_true[n, k]
                 _, Pc[k] = _kf_update(
