@@ -27,8 +27,9 @@ simulation of a whole mission (beyond the paper; docs/mission.md):
   X = [x, y, b_x, b_y]; the drift follows the constant-velocity (Wiener-velocity) model and the
   dead-reckoning displacement drives the prediction; the USBL phases (and the range when the
   timing noise is on) update it through the nonlinear model of Eqs. (13)-(15), re-linearised
-  at the updated estimate (iterated EKF [4]) so that a precise fix after a large prior error
-  does not leave its second-order linearisation error behind with a collapsed covariance.
+  at the updated estimate when the step is large enough to matter (iterated EKF [4]), so
+  that a precise fix after a large prior error does not leave its second-order linearisation
+  error behind with a collapsed covariance.
 * **Posterior CRLB** (Tichavský et al. [2]): for linear-Gaussian dynamics and additive Gaussian
   measurement noise the information recursion J⁺ = (Q + F J⁻¹ Fᵀ)⁻¹ + Hᵀ R⁻¹ H equals a
   Kalman covariance recursion with the Jacobians evaluated at the TRUE state; it is run on the
@@ -99,7 +100,7 @@ __all__ = [
 FIX, OUT_OF_RANGE, NEGATIVE_MARGIN, SLOT_BUSY = 0, 1, 2, 3
 STATUS_NAMES = ("fix", "out_of_range", "negative_echo_margin", "slot_busy")
 _IEKF_MAX_ITER = 6  # iterated-EKF re-linearisations per fix (rarely more than 2 needed)
-_IEKF_TOL = 1e-3  # [m]: stop when the estimate moved less than this
+_IEKF_TOL = 1e-3  # [m]: stop when the estimate moved less than this (or see the loop)
 
 
 # --------------------------------------------------------------------------------------------
@@ -1071,7 +1072,10 @@ def simulate_mission(
                     x_new, P_new = _kf_update(prior, P[k], z - h - H @ (prior - xi), H, R)
                     step_len = math.hypot(x_new[0] - xi[0], x_new[1] - xi[1])
                     xi = x_new
-                    if step_len < _IEKF_TOL:
+                    # the neglected second-order term of h is ~ K |step|² / S²: stop when it
+                    # is < 1 % of the phase noise, or when the step is below 1 mm
+                    second = K_arr * step_len**2 / (S_true * S_true)
+                    if step_len < _IEKF_TOL or second < 0.01 * math.sqrt(R[0, 0]):
                         break
                 x[k], P[k] = xi, P_new
                 # PCRLB: the same information at the truth
