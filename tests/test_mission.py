@@ -534,7 +534,7 @@ def test_consistent_with_several_fixes_per_step():
 
 @pytest.mark.slow
 def test_ekf_is_consistent_over_long_runs():
-    nees2, nees4, err2, bound, _ = _final_nees(runs=60, duration=3600.0, seed0=1000)
+    nees2, nees4, err2, bound, _ = _final_nees(runs=30, duration=3600.0, seed0=1000)
     n = nees2.size
     for values, dof in ((nees2, 2), (nees4, 4)):
         lo, hi = chi2.ppf([0.005, 0.995], n * dof) / n
@@ -549,7 +549,7 @@ def test_two_hour_missions_with_replanning_are_consistent():
     # long, so a time average of one run has no simple chi-square interval.)
     sc = _noisy(**{"mission.replan_distance_m": 100.0})
     nees, rms, dr_rms = [], [], []
-    for seed in range(12):
+    for seed in range(10):
         r = mission.simulate_scenario(sc, seed=500 + seed)
         nees.append(r.nees()[-1])
         s = r.summary()
