@@ -9,6 +9,7 @@ from usblkit.cli import (  # noqa: F401  (register the commands)
     plan,
     reproduce,
     scenario_cmd,
+    simulate,
 )
 from usblkit.cli._app import app
 
