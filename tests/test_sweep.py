@@ -641,3 +641,24 @@ def test_killed_worker_loses_and_duplicates_no_cell(cluster: Any, tmp_path: Path
     assert max(counts.values()) >= 2  # tasks lost with the worker were run again elsewhere
     assert (res.n_tasks, res.tasks_computed) == (24, 24)
     assert_same_results(res, reference)
+
+
+def test_cli_without_dask_notes_the_serial_fallback(
+    monkeypatch: pytest.MonkeyPatch, spec_file: Path, serial: sweep.SweepResult, tmp_path: Path
+) -> None:
+    monkeypatch.setitem(sys.modules, "dask", None)  # `import dask` now raises ImportError
+    out = tmp_path / "o"
+    result = CliRunner().invoke(app, ["sweep", str(spec_file), "--out", str(out), "-f", "json"])
+    assert result.exit_code == 0, result.output
+    assert "usblkit: note: dask is not installed" in result.stderr
+    assert json.loads(result.stdout)["scheduler"] == "serial"
+    assert (out / "results.csv").read_text() == serial.to_csv_text()
+
+
+def test_cli_workers_option(spec_file: Path, serial: sweep.SweepResult, tmp_path: Path) -> None:
+    out = tmp_path / "w"
+    result = CliRunner().invoke(
+        app, ["sweep", str(spec_file), "--workers", "1", "--out", str(out), "-f", "json"]
+    )
+    assert result.exit_code == 0, result.output
+    assert (out / "results.csv").read_text() == serial.to_csv_text()
