@@ -662,3 +662,52 @@ def test_cli_workers_option(spec_file: Path, serial: sweep.SweepResult, tmp_path
     )
     assert result.exit_code == 0, result.output
     assert (out / "results.csv").read_text() == serial.to_csv_text()
+
+
+@pytest.mark.cluster
+def test_resume_on_the_cluster_recomputes_only_missing_tasks(
+    cluster: Any, mc_spec: sweep.SweepSpec, serial: sweep.SweepResult, tmp_path: Path
+) -> None:
+    run_sweep(mc_spec, scheduler="synchronous", out_dir=tmp_path)
+    for name in ("task-000002.npz", "task-000005.npz"):
+        (tmp_path / "tasks" / name).unlink()
+    res = run_sweep(mc_spec, scheduler=cluster.scheduler_address, out_dir=tmp_path, resume=True)
+    assert (res.tasks_computed, res.tasks_reused) == (2, 4)
+    assert_same_results(res, serial)
+
+
+@pytest.mark.slow
+@pytest.mark.cluster
+def test_two_killed_workers_on_a_larger_sweep(cluster: Any, tmp_path: Path) -> None:
+    from distributed import Client
+
+    spec = loads_sweep(
+        """
+        [axes]
+        m = [1, 2, 3, 4]
+        depth_m = [300.0, 800.0]
+        horizontal_distance_m = {start = 0.0, stop = 2000.0, num = 9}
+        estimator = ["known-depth", "range", "shared-offset"]
+        [run]
+        monte_carlo = true
+        samples = 20000
+        seed = 8
+        cells_per_task = 3
+        """
+    )
+    reference = run_sweep(spec, scheduler="synchronous")
+    with Client(cluster) as client:
+        killed: list[int] = []
+
+        def progress(done: int, total: int) -> None:
+            # kill one worker after 10 tasks and the other (or its replacement) after 40
+            if (done >= 10 and not killed) or (done >= 40 and len(killed) == 1):
+                pids = sorted(client.run(os.getpid).values())
+                os.kill(pids[len(killed) % len(pids)], signal.SIGKILL)
+                killed.append(done)
+
+        res = run_sweep(spec, client=client, out_dir=tmp_path, progress=progress)
+        client.wait_for_workers(2, timeout=60)
+    assert len(killed) == 2
+    assert res.tasks_computed == res.n_tasks == 72
+    assert_same_results(res, reference)

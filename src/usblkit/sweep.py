@@ -1036,11 +1036,12 @@ def _run_distributed(
     if own:
         client = Client(address, timeout="30s")
     try:
-        [spec_f] = client.scatter([spec], broadcast=False, hash=False)
         fp = spec.fingerprint()[:12]
+        # the spec (~5 kB pickled) travels inside every task rather than scattered once: data
+        # scattered to a worker that dies is lost for good, and its dependents are cancelled
         futures = [
             client.submit(
-                _run_task, spec_f, t, tasks[t], trials, key=f"usblkit-sweep-{fp}-{t}", pure=False
+                _run_task, spec, t, tasks[t], trials, key=f"usblkit-sweep-{fp}-{t}", pure=False
             )
             for t in todo
         ]
