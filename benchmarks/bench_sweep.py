@@ -143,6 +143,7 @@ def main() -> None:
 
     # core-seconds per Monte Carlo sample (this mix), from CPU time: other jobs on the machine
     # inflate wall times but not the CPU time a run consumes
+    per_task = t_serial / len(spec.tasks())
     c_sample = cpu_serial / n_samples
     c_auv = cpu_serial / n_auv_samples
     eff = cpu_serial / cpu_cluster  # work efficiency: serial CPU / CPU spent on the cluster
@@ -191,10 +192,12 @@ cells computed in a plain loop, {base * 1e3 / len(tasks):.2f} ms per cell):
 |---|---:|---:|
 """
         + "\n".join(f"| {k} | {v[0] * 1e3:.0f} ms | {v[1] * 1e3:.2f} ms |" for k, v in over.items())
-        + """
+        + f"""
 
-With the automatic batch of ~4·10⁶ AUV-samples per task (~{t_serial / len(spec.tasks()):.1f} s of
-work per task here) the overhead is well below 1 % on every scheduler.
+With the automatic batch of ~4·10⁶ AUV-samples per task (~{t_serial / len(spec.tasks()):.2f} s of
+work per task here) the overhead is {100 * over["LocalCluster"][1] / per_task:.1f} % of the work on
+the LocalCluster, {100 * over["processes"][1] / per_task:.1f} % with Dask processes and
+{100 * over["threads"][1] / per_task:.2f} % with threads.
 
 **Paper estimate for a 10¹⁰-sample sweep** (10⁵ cells of 10⁵ samples, the same mix), from the
 measured {c_sample * 1e9:.0f} ns per sample, the measured {eff:.0%} work efficiency and
