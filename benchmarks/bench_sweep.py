@@ -178,7 +178,8 @@ scheduler's assembled result is **bitwise identical** to the serial one (checked
 are pessimistic and noisy; the CPU times (this process plus the worker processes) are less
 affected and are what the estimate below uses. Calibration without Dask or usblkit: {cores}
 processes running a pure NumPy loop deliver **{capacity:.2f}×** the throughput of one on this
-machine at this time (ideal {cores}×), which bounds any speed-up above.
+machine at the start of the run (ideal {cores}×): the scale for the speed-ups above, as the
+load changes during the run.
 
 Cost per sample (serial CPU time, this mix): **{c_sample * 1e9:.0f} ns** per sample of a
 cell, i.e. {c_auv * 1e9:.0f} ns per AUV-sample (Gauss-Newton over m AUVs; see the montecarlo
