@@ -1033,7 +1033,8 @@ def plan_route(
     results = _solve(problem, angle_samples, stride, math.inf, refine and stride == 1, 0.0)
     if stride > 1:
         bound = math.inf
-        if results and problem.fixed_order is None:
+        subset_bound = problem.avoid and problem.exact and m >= 3  # see _pruned_avoid_matrices
+        if results and problem.fixed_order is None and not subset_bound:
             # Pass 1b: the full grid along the coarse pass's best order, a tighter bound (still
             # the length of a feasible full-grid route, so the pruning below stays exact).
             along = replace(problem, fixed_order=results[0][1], exact=False)
@@ -1146,7 +1147,7 @@ def _solve(
         else [(i, j) for i in range(m) for j in range(m) if i != j]
     )
     slack = 1e-9 * bound if math.isfinite(bound) else 0.0
-    if pb.avoid and pb.exact and math.isfinite(bound) and m >= 3:
+    if pb.avoid and pb.exact and math.isfinite(bound) and m >= 3:  # as in plan_route
         # collision checks only for legs that can still lie on a route shorter than the bound
         g.M = _pruned_avoid_matrices(g, pb, m, bound + slack, lb_in, lb_out)
     else:
