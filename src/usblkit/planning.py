@@ -496,7 +496,7 @@ def leg_lengths(
 # --------------------------------------------------------------------------------------------
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)  # array fields: compare routes with to_dict()
 class Route:
     """A planned USV route: start → contact on each circle (in ``order``) → goal.
 
