@@ -123,7 +123,7 @@ def _wrap(angle: FloatArray) -> FloatArray:
 # --------------------------------------------------------------------------------------------
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class TangentPath:
     """The right-turn / tangent / left-turn path of Fig. 4 of [1] (local frame).
 
