@@ -15,8 +15,9 @@ import pytest
 from numpy.testing import assert_allclose
 from typer.testing import CliRunner
 
-from usblkit import acoustics
+from usblkit import acoustics, analysis, montecarlo
 from usblkit.cli import app
+from usblkit.cli._common import atomic_directory
 from usblkit.reproduce import stages
 from usblkit.scenario import load_scenario
 
@@ -52,6 +53,31 @@ def test_results_agree_with_library(report_dir: Path) -> None:
     assert_allclose(lb["detection_range_m"], acoustics.detection_range(**kw), rtol=1e-12)
     assert_allclose(lb["noise_level_db"], 32.689453, atol=5e-7)
     assert_allclose(lb["absorption_db_per_km"], 1.187030, atol=5e-7)
+    sc = load_scenario("paper")
+    route, _ = analysis.plan_scenario(sc)
+    assert_allclose(results["route"]["length_m"], route.length, rtol=1e-12)
+    assert results["route"]["order"] == list(route.order)
+    for m in (2, 3, 4):
+        assert_allclose(results["formations"][f"m{m}"]["spread_F"], m * m / 4, rtol=1e-12)
+    assert_allclose(results["formations"]["m3_spread_at_90_deg"], 2.0, rtol=1e-12)
+    assert results["fig5"]["max_abs_diff_c_d"] < 1e-12  # refuted m = 4 claim: identical maps
+    assert results["fig5"]["max_abs_diff_a_b"] > 0.05
+    assert results["fig9"]["lg_det_range_over_theta_at_p3000"] < 1e-12
+    assert_allclose(results["fig8"]["best_theta_deg_at_p3000"], [60.0, 120.0], rtol=1e-12)
+    mc = results["montecarlo"]
+    assert mc["seed"] == 7
+    ref = montecarlo.run_trials(
+        mc["m2"]["horizontal_distance_m"],
+        800.0,
+        n_auv=2,
+        estimator="shared-offset",
+        n_samples=mc["samples"],
+        seed=7,
+        **sc.array_kwargs(),
+        phase_noise=sc.usbl.phase_noise,
+    )
+    assert_allclose(mc["m2"]["ratio"], ref.ratio, rtol=1e-12)
+    assert mc["max_abs_ratio_deviation_in_std_errors"] < 4.0
     prov = json.loads((report_dir / "provenance.json").read_text())
     assert prov["seed"] == 7
     assert prov["scenario"]["sonar"]["source_level_db"] == 500.0
@@ -71,14 +97,46 @@ def test_html_references_only_existing_files(report_dir: Path) -> None:
     assert "500 dB" in page
 
 
-def test_rerun_replaces_outputs_atomically(report_dir: Path, tmp_path: Path) -> None:
+def test_atomic_directory_replaces_or_keeps(tmp_path: Path) -> None:
     out = tmp_path / "o"
     out.mkdir()
     (out / "stale.txt").write_text("old run")
-    result = runner.invoke(app, ["reproduce", "--quick", "--out", str(out)])
-    assert result.exit_code == 0
+    with atomic_directory(out) as tmp:
+        (tmp / "new.txt").write_text("new run")
+        assert (out / "stale.txt").exists()  # untouched until the block succeeds
     assert not (out / "stale.txt").exists()
-    assert (out / "report.html").exists()
+    assert (out / "new.txt").read_text() == "new run"
+
+    def interrupted() -> None:
+        with atomic_directory(out) as tmp:
+            (tmp / "half.txt").write_text("half")
+            raise RuntimeError("interrupted")
+
+    with pytest.raises(RuntimeError, match="interrupted"):
+        interrupted()
+    assert sorted(p.name for p in out.iterdir()) == ["new.txt"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["o"]  # no temporary folder left
+
+
+def test_interrupted_reproduce_keeps_previous_report(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    out = tmp_path / "o"
+    out.mkdir()
+    (out / "report.html").write_text("previous report")
+
+    def broken(_ctx: object) -> None:
+        raise KeyboardInterrupt
+
+    first = stages()[0]
+    monkeypatch.setattr("usblkit.cli.reproduce.stages", lambda: [first, ("boom", "boom", broken)])
+    monkeypatch.setattr("usblkit.reproduce.stages", lambda: [first, ("boom", "boom", broken)])
+    result = runner.invoke(app, ["reproduce", "--quick", "--out", str(out)])
+    assert result.exit_code == 2
+    assert "interrupted" in result.stderr
+    assert (out / "report.html").read_text() == "previous report"
+    assert sorted(p.name for p in out.iterdir()) == ["report.html"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["o"]
 
 
 def test_bad_scenario_leaves_nothing(tmp_path: Path) -> None:
