@@ -57,6 +57,8 @@ def test_results_agree_with_library(report_dir: Path) -> None:
     route, _ = analysis.plan_scenario(sc)
     assert_allclose(results["route"]["length_m"], route.length, rtol=1e-12)
     assert results["route"]["order"] == list(route.order)
+    assert results["route"]["r_m_under_each_policy_m"]["argmax"] == 0.0
+    assert_allclose(results["route"]["r_m_under_each_policy_m"]["det_fraction"], 356.86, atol=0.01)
     for m in (2, 3, 4):
         assert_allclose(results["formations"][f"m{m}"]["spread_F"], m * m / 4, rtol=1e-12)
     assert_allclose(results["formations"]["m3_spread_at_90_deg"], 2.0, rtol=1e-12)
@@ -178,3 +180,35 @@ def test_html_renders_in_headless_chromium(report_dir: Path) -> None:
     # a blank page is one colour; the report has text, tables and figures
     assert float(np.std(img)) > 0.05
     assert float(np.mean(img < 0.5)) > 0.01
+
+
+def test_figures_contain_expected_artists() -> None:
+    from matplotlib.collections import PolyCollection
+    from matplotlib.contour import ContourSet
+    from mpl_toolkits.mplot3d.art3d import Poly3DCollection
+
+    from usblkit.figures.link_budget import plot_link_budget
+    from usblkit.figures.theta import plot_theta_sweeps
+
+    sc = load_scenario("paper")
+    fig = plot_link_budget(sc.link_budget_kwargs())
+    em_ax, nl_ax = fig.axes
+    assert len(em_ax.get_lines()) >= 3  # EM curve, zero line, r_c marker
+    assert len(nl_ax.get_lines()) == 6  # four components, the total, the operating point
+    assert any(isinstance(c, PolyCollection) for c in em_ax.collections)
+    kw = {**sc.array_kwargs(), "phase_noise": 0.01}
+    theta = np.radians(np.linspace(0, 180, 7))
+    sweeps = [
+        analysis.theta_sweep(
+            "m3", theta=theta, horizontal_distance=np.linspace(0, pmax, 5), depth=800.0, **kw
+        )
+        for pmax in (800.0, 3000.0)
+    ]
+    fig = plot_theta_sweeps(*sweeps, title="t")
+    kinds = [ax.name for ax in fig.axes]
+    assert kinds.count("3d") == 2
+    surfaces = [c for ax in fig.axes if ax.name == "3d" for c in ax.collections]
+    assert all(isinstance(c, Poly3DCollection) for c in surfaces)
+    assert len(surfaces) == 2
+    contours = [a for ax in fig.axes for a in ax.get_children() if isinstance(a, ContourSet)]
+    assert len(contours) == 4  # filled + lines in each 2-D panel

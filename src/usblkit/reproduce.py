@@ -325,12 +325,23 @@ def stage_fig6(ctx: Context) -> StageResult:
     )
     files = _save(ctx, fig, "fig6_route")
     d = route.to_dict()
+    policies = {}
+    for policy in ("argmax", "det_fraction", "crlb_limit"):
+        policies[policy] = formation.r_m(
+            azimuths=formation.optimal_azimuths(len(sc.auvs)),
+            depth=float(np.mean([a.depth for a in sc.auvs])),
+            **_fim_kwargs(sc),
+            policy=policy,
+            fraction=sc.planner.det_fraction,
+            error_limit=sc.planner.crlb_limit,
+        )
     numbers = {
         "length_m": d["length_m"],
         "order": d["order"],
         "radii_m": d["radii_m"],
         "r_m_m": r_m,
         "r_m_policy": sc.planner.r_m_policy,
+        "r_m_under_each_policy_m": policies,
         "min_clearance_m": d["min_clearance_m"],
         "legs": [leg["word"] for leg in d["legs"]],
         "method": route.info.get("method"),
