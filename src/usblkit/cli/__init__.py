@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import usblkit.cli.sweep_cmd  # noqa: F401  (register the sweep command)
 from usblkit.cli import (  # noqa: F401  (register the commands)
     fim,
     link_budget,
@@ -11,6 +10,7 @@ from usblkit.cli import (  # noqa: F401  (register the commands)
     reproduce,
     scenario_cmd,
     simulate,
+    sweep_cmd,
 )
 from usblkit.cli._app import app
 
