@@ -58,7 +58,15 @@ def plot_mission(result: MissionResult, *, title: str = "") -> Figure:
             _circle(tp, max(radius, 1.0), color=cols[k])  # the AUV's task circle at the end
         )
     ax_map.plot(*r.usv_pose[0, :2], marker="^", color="k", ms=7, ls="none")
-    ax_map.set_aspect("equal", adjustable="datalim")
+    span = np.ptp(
+        np.concatenate([r.usv_pose[:, :2], r.true_position[:, :, :2].reshape(-1, 2)]), axis=0
+    )
+    if max(span) <= 3.0 * max(min(span), 1e-9):
+        ax_map.set_aspect("equal", adjustable="datalim")
+    else:  # a long, thin survey: equal axes would leave the panel empty
+        ax_map.text(
+            0.01, 0.01, "axes not to scale", transform=ax_map.transAxes, fontsize=8, color="0.4"
+        )
     ax_map.set_xlabel("east x [m]")
     ax_map.set_ylabel("north y [m]")
     ax_map.set_title("tracks: true (solid), EKF (dashed), dead reckoning (dotted)")
