@@ -114,3 +114,10 @@ def test_load_from_file(tmp_path: Path) -> None:
     assert sc.name == "mine"
     assert sc.sonar.source_level == 185.0
     assert sc.source == str(f)
+
+
+def test_estimator_choices_match_the_montecarlo_engine() -> None:
+    from usblkit.montecarlo import ESTIMATORS
+    from usblkit.scenario import field_rule
+
+    assert set(field_rule("montecarlo", "estimator").choices) == set(ESTIMATORS)

@@ -46,7 +46,7 @@ import numpy as np
 from usblkit import acoustics
 from usblkit._types import ArrayLike, FloatArray
 from usblkit._validation import as_float_array, check_last_axis, check_positive, check_range
-from usblkit.usbl import UsblArray, relative_geometry
+from usblkit.usbl import relative_geometry, wavenumber_spacing
 
 __all__ = [
     "SnrPhaseNoise",
@@ -141,10 +141,6 @@ class SnrPhaseNoise:
 
 
 PhaseNoise = float | ArrayLike | SnrPhaseNoise
-
-
-def _array_K(frequency: float, spacing: float, sound_speed: float) -> float:
-    return UsblArray(frequency, spacing, sound_speed).wavenumber_spacing
 
 
 def _sigma(phase_noise: PhaseNoise, S: FloatArray, frequency: float) -> FloatArray:
@@ -242,7 +238,7 @@ def measurement_jacobian(
     ndarray, shape (..., m, 2, 2)
         H[..., k, i, j] = ∂(Δφ_i of AUV k)/∂X_j [rad/m], i over (x, y) phases, j over (x, y).
     """
-    K = _array_K(frequency, spacing, sound_speed)
+    K = wavenumber_spacing(frequency=frequency, spacing=spacing, sound_speed=sound_speed)
     u, v, z, S = relative_geometry(usv_xy, auv_xyz)
     g = -K / S**3
     S2 = S * S
@@ -373,7 +369,7 @@ def per_auv_fisher_information(
         J_k [1/m²], n = 2 (depth known) or 3. For large grids where only the sum is needed
         use :func:`fisher_information`, which never forms this (..., m, n, n) array.
     """
-    K = _array_K(frequency, spacing, sound_speed)
+    K = wavenumber_spacing(frequency=frequency, spacing=spacing, sound_speed=sound_speed)
     sigma_z = _check_options(depth, depth_noise, timing_noise)
     sigma_S = _range_sigma(timing_noise, sound_speed)
     u, v, z, S = relative_geometry(usv_xy, auv_xyz)
@@ -407,7 +403,7 @@ def fisher_information(
     ndarray, shape (..., n, n)
         J_m [1/m²], n = 2 (depth known) or 3 (``depth="unknown"``).
     """
-    K = _array_K(frequency, spacing, sound_speed)
+    K = wavenumber_spacing(frequency=frequency, spacing=spacing, sound_speed=sound_speed)
     sigma_z = _check_options(depth, depth_noise, timing_noise, shared=True)
     sigma_S = _range_sigma(timing_noise, sound_speed)
     usv = check_last_axis("usv_xy", as_float_array("usv_xy", usv_xy), 2)
@@ -662,7 +658,7 @@ def per_auv_fisher_polar(
     ndarray, shape (..., 2, 2)
         [1/m²].
     """
-    K = _array_K(frequency, spacing, sound_speed)
+    K = wavenumber_spacing(frequency=frequency, spacing=spacing, sound_speed=sound_speed)
     p = check_range("horizontal_distance", horizontal_distance, lo=0.0, unit="m")
     z = check_range("depth", depth, lo=0.0, unit="m")
     phi = as_float_array("azimuth", azimuth)
@@ -711,7 +707,7 @@ def det_closed_form(
     ndarray, shape (...)
         det J_m [1/m⁴].
     """
-    K = _array_K(frequency, spacing, sound_speed)
+    K = wavenumber_spacing(frequency=frequency, spacing=spacing, sound_speed=sound_speed)
     sig = float(check_positive("phase_noise", phase_noise, unit="rad"))
     p = check_range("horizontal_distances", horizontal_distances, lo=0.0, unit="m")
     z = check_range("depths", depths, lo=0.0, unit="m")
@@ -762,7 +758,7 @@ def det_equal_range(
     ndarray
         det J_m [1/m⁴].
     """
-    K = _array_K(frequency, spacing, sound_speed)
+    K = wavenumber_spacing(frequency=frequency, spacing=spacing, sound_speed=sound_speed)
     sig = float(check_positive("phase_noise", phase_noise, unit="rad"))
     m = int(check_range("n_auvs", n_auvs, lo=1.0))
     p = check_range("horizontal_distance", horizontal_distance, lo=0.0, unit="m")
@@ -811,7 +807,7 @@ def fisher_information_ring(
     ndarray, shape (..., 2, 2)
         J_m [1/m²].
     """
-    K = _array_K(frequency, spacing, sound_speed)
+    K = wavenumber_spacing(frequency=frequency, spacing=spacing, sound_speed=sound_speed)
     p = check_range("horizontal_distance", horizontal_distance, lo=0.0, unit="m")
     z = check_range("depth", depth, lo=0.0, unit="m")
     phi = as_float_array("azimuths", azimuths)

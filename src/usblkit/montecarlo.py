@@ -94,7 +94,7 @@ from usblkit import fisher
 from usblkit._types import ArrayLike, FloatArray
 from usblkit._validation import as_float_array, check_last_axis, check_nonnegative, check_positive
 from usblkit.formation import optimal_azimuths, ring
-from usblkit.usbl import UsblArray
+from usblkit.usbl import wavenumber_spacing
 
 __all__ = [
     "ESTIMATORS",
@@ -125,11 +125,6 @@ def _as_int(name: str, value: Any, lo: int) -> int:
     if i < lo:
         raise ValueError(f"{name} must be an integer in [{lo}, inf); got {i}")
     return i
-
-
-def _wavenumber_spacing(*, frequency: float, spacing: float, sound_speed: float) -> float:
-    """K = 2 pi f d / c [rad], validating d < lambda/2 (no phase ambiguity)."""
-    return UsblArray(frequency, spacing, sound_speed).wavenumber_spacing
 
 
 def ring_geometry(
@@ -223,7 +218,7 @@ def bound_covariance(
         (..., m, 2, 2) for the per-AUV estimators, (..., 1, 2, 2) for ``"shared-offset"``.
     """
     _check_estimator(estimator)
-    K = _wavenumber_spacing(frequency=frequency, spacing=spacing, sound_speed=sound_speed)
+    K = wavenumber_spacing(frequency=frequency, spacing=spacing, sound_speed=sound_speed)
     sigma = float(check_positive("phase_noise", phase_noise, unit="rad"))
     sigma_S = sound_speed * float(check_nonnegative("timing_noise", timing_noise, unit="s")) / 2
     q, z = _relative(auv_xyz, usv_xy)
@@ -777,7 +772,7 @@ def run_trials(
     SE / bound.
     """
     _check_estimator(estimator)
-    K = _wavenumber_spacing(frequency=frequency, spacing=spacing, sound_speed=sound_speed)
+    K = wavenumber_spacing(frequency=frequency, spacing=spacing, sound_speed=sound_speed)
     sigma = float(check_positive("phase_noise", phase_noise, unit="rad"))
     sigma_t = float(check_nonnegative("timing_noise", timing_noise, unit="s"))
     n = _as_int("n_samples", n_samples, 2)

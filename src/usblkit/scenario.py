@@ -30,6 +30,7 @@ from usblkit._types import FloatArray
 __all__ = [
     "Auv",
     "Environment",
+    "FieldRule",
     "Formation",
     "Mission",
     "MonteCarlo",
@@ -40,6 +41,7 @@ __all__ = [
     "Sonar",
     "Usbl",
     "Usv",
+    "field_rule",
     "list_presets",
     "load_scenario",
     "loads",
@@ -78,6 +80,13 @@ class _Field:
         unit = f" {self.unit}" if self.unit else ""
         return f"{what} in {left}{self.lo:g}, {self.hi:g}{right}{unit}"
 
+    def check(self, where: str, value: Any) -> Any:
+        """Validate ``value`` (reported as ``where``); return it as int, float, str or list."""
+        return _check_value(where, value, self)
+
+
+FieldRule = _Field
+"""The validation rule of one scenario key (public name, for other spec files to reuse)."""
 
 _REQUIRED = object()
 
@@ -192,6 +201,14 @@ _TABLE_SECTIONS = (
     "montecarlo",
     "mission",
 )
+
+
+def field_rule(section: str, key: str) -> FieldRule:
+    """The rule of ``[section].key`` (edge units), e.g. ``field_rule("formation", "m")``."""
+    try:
+        return _SECTIONS[section][key]
+    except KeyError:
+        raise KeyError(f"no scenario key [{section}].{key}") from None
 
 
 def _fail(where: str, value: Any, rule: _Field | str) -> ScenarioError:

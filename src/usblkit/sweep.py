@@ -60,7 +60,7 @@ import numpy as np
 from usblkit import __version__
 from usblkit._types import FloatArray
 from usblkit.montecarlo import ESTIMATORS
-from usblkit.scenario import Scenario, load_scenario
+from usblkit.scenario import FieldRule, Scenario, ScenarioError, field_rule, load_scenario
 
 __all__ = [
     "AXES",
@@ -93,69 +93,61 @@ class SweepSpecError(ValueError):
 # ---------------------------------------------------------------------------------------------
 @dataclass(frozen=True)
 class AxisRule:
-    """What values an axis takes (edge units): ``kind`` "float", "int" or "str", and a range."""
+    """What values an axis takes: the scenario key whose rule it reuses, and a description.
 
-    kind: str
-    lo: float = -math.inf
-    hi: float = math.inf
-    lo_open: bool = False
-    hi_open: bool = False
-    choices: tuple[str, ...] = ()
-    unit: str = ""
+    The ranges live once, in :mod:`usblkit.scenario`'s field tables; a sweep axis is the same
+    physical parameter as that key, so it accepts exactly what a scenario file accepts there.
+    """
+
+    section: str
+    key: str
     description: str = ""
+
+    @property
+    def field(self) -> FieldRule:
+        """The scenario rule (type, range, unit) of this axis."""
+        return field_rule(self.section, self.key)
+
+    @property
+    def kind(self) -> str:
+        """ "float", "int" or "str"."""
+        return self.field.kind
+
+    @property
+    def unit(self) -> str:
+        """Unit of the values (edge units, as in scenario files)."""
+        return self.field.unit
 
     def describe(self) -> str:
         """The allowed values, for error messages."""
-        if self.kind == "str":
-            return "one of " + ", ".join(repr(c) for c in self.choices)
-        left = "(" if self.lo_open or math.isinf(self.lo) else "["
-        right = ")" if self.hi_open or math.isinf(self.hi) else "]"
-        what = "an integer" if self.kind == "int" else "a number"
-        unit = f" {self.unit}" if self.unit else ""
-        return f"{what} in {left}{self.lo:g}, {self.hi:g}{right}{unit}"
+        return self.field.describe()
 
     def check(self, where: str, value: Any) -> Any:
         """Validate one value; return it as int, float or str."""
-        if self.kind == "str":
-            if not isinstance(value, str) or value not in self.choices:
-                raise _fail(where, value, self.describe())
-            return value
-        if isinstance(value, bool) or not isinstance(value, int | float):
-            raise _fail(where, value, self.describe())
-        if self.kind == "int" and not (isinstance(value, int) or float(value).is_integer()):
-            raise _fail(where, value, self.describe())
-        if not math.isfinite(value):
-            raise _fail(where, value, self.describe())
-        lo_bad = value <= self.lo if self.lo_open else value < self.lo
-        hi_bad = value >= self.hi if self.hi_open else value > self.hi
-        if lo_bad or hi_bad:
-            raise _fail(where, value, self.describe())
-        return int(value) if self.kind == "int" else float(value)
+        try:
+            return self.field.check(where, value)
+        except ScenarioError as exc:
+            raise SweepSpecError(str(exc)) from None
 
 
 #: The axes a sweep may vary, with their allowed values (edge units, as in scenario files).
 AXES: dict[str, AxisRule] = {
-    "m": AxisRule("int", 1, 64, description="number of AUVs on the ring"),
+    "m": AxisRule("formation", "m", "number of AUVs on the ring"),
     "alpha_deg": AxisRule(
-        "float",
-        0.0,
-        360.0,
-        lo_open=True,
-        unit="deg",
-        description="azimuth step between neighbouring AUVs (default: optimal formation)",
+        "formation",
+        "azimuth_step_deg",
+        "azimuth step between neighbouring AUVs (default: optimal formation)",
     ),
-    "depth_m": AxisRule("float", 0.0, 12000.0, lo_open=True, unit="m", description="AUV depth"),
+    "depth_m": AxisRule("montecarlo", "depth_m", "AUV depth"),
     "horizontal_distance_m": AxisRule(
-        "float", 0.0, 1e6, unit="m", description="horizontal distance p of every AUV from the USV"
+        "formation", "horizontal_distance_m", "horizontal distance p of every AUV from the USV"
     ),
-    "phase_noise_rad": AxisRule(
-        "float", 0.0, math.pi, lo_open=True, unit="rad", description="phase-difference sigma"
-    ),
+    "phase_noise_rad": AxisRule("usbl", "phase_noise_rad", "phase-difference sigma"),
     "timing_noise_s": AxisRule(
-        "float", 0.0, 1.0, unit="s", description="round-trip timing sigma (range estimator)"
+        "usbl", "timing_noise_s", "round-trip timing sigma (range estimator)"
     ),
-    "estimator": AxisRule("str", choices=ESTIMATORS, description="Monte Carlo estimator"),
-    "samples": AxisRule("int", 2, 1e10, description="Monte Carlo samples per cell"),
+    "estimator": AxisRule("montecarlo", "estimator", "Monte Carlo estimator"),
+    "samples": AxisRule("montecarlo", "samples", "Monte Carlo samples per cell"),
 }
 
 

@@ -54,6 +54,7 @@ __all__ = [
     "round_trip_time",
     "simulate_measurements",
     "slant_range",
+    "wavenumber_spacing",
 ]
 
 InvalidPolicy = Literal["raise", "nan", "clip"]
@@ -119,7 +120,14 @@ class UsblArray:
         )
 
 
-def _wavenumber_spacing(*, frequency: float, spacing: float, sound_speed: float) -> float:
+def wavenumber_spacing(*, frequency: float, spacing: float, sound_speed: float) -> float:
+    """K = 2 pi f d / c [rad] of the array, validating d < lambda/2 (no phase ambiguity).
+
+    Parameters
+    ----------
+    frequency : float
+        f [Hz]. spacing : float, d [m]. sound_speed : float, c [m/s].
+    """
     return UsblArray(frequency, spacing, sound_speed).wavenumber_spacing
 
 
@@ -208,7 +216,7 @@ def phase_differences(
     ndarray, shape (..., m, 2)
         (Delta phi_x, Delta phi_y) [rad], each in [-K, K].
     """
-    K = _wavenumber_spacing(frequency=frequency, spacing=spacing, sound_speed=sound_speed)
+    K = wavenumber_spacing(frequency=frequency, spacing=spacing, sound_speed=sound_speed)
     u, v, _, S = relative_geometry(usv_xy, auv_xyz)
     return np.stack([K * u / S, K * v / S], axis=-1)
 
@@ -314,7 +322,7 @@ def position_from_phases_and_range(
     ndarray, shape (..., 3)
         (x, y, z) of the AUV relative to the USV array [m], z positive down.
     """
-    K = _wavenumber_spacing(frequency=frequency, spacing=spacing, sound_speed=sound_speed)
+    K = wavenumber_spacing(frequency=frequency, spacing=spacing, sound_speed=sound_speed)
     S = check_nonnegative("slant_range", slant_range, unit="m")
     a, b, r2 = _direction_cosines(dphi, K)
     bad = r2 > 1.0
@@ -365,7 +373,7 @@ def position_from_phases_and_depth(
     ndarray, shape (..., 2)
         (x, y) of the AUV relative to the USV [m].
     """
-    K = _wavenumber_spacing(frequency=frequency, spacing=spacing, sound_speed=sound_speed)
+    K = wavenumber_spacing(frequency=frequency, spacing=spacing, sound_speed=sound_speed)
     z = check_nonnegative("depth", depth, unit="m")
     a, b, r2 = _direction_cosines(dphi, K)
     bad = r2 >= 1.0
