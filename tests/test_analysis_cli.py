@@ -151,3 +151,11 @@ def test_cli_bad_input(tmp_path: Path, args: list[str], match: str) -> None:
     assert match in res.stderr
     assert len(res.stderr.strip().splitlines()) == 1
     assert not (tmp_path / "o").exists()
+
+
+def test_cli_fim_map_table_with_out(tmp_path: Path) -> None:
+    res = runner.invoke(app, ["fim-map", "--points", "5", "--out", str(tmp_path)])
+    assert res.exit_code == 0, res.output
+    assert "lg det J range" in res.stdout
+    first = (tmp_path / "fim_map.csv").read_text().splitlines()[:2]
+    assert first == ["horizontal_distance_m,depth_m,lg_det_J", "0,0,nan"]

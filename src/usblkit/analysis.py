@@ -11,11 +11,11 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 
-from usblkit import fisher, formation, montecarlo, planning
+from usblkit import acoustics, fisher, formation, montecarlo, planning
 from usblkit._types import ArrayLike, FloatArray
 from usblkit._validation import as_float_array, check_positive, check_range
 from usblkit.scenario import Scenario
@@ -27,6 +27,7 @@ __all__ = [
     "azimuths_from_step",
     "fim_map",
     "formation_summary",
+    "link_budget_summary",
     "plan_scenario",
     "run_scenario_trials",
     "scenario_r_m",
@@ -234,25 +235,60 @@ def formation_summary(
     )
 
 
-def scenario_r_m(sc: Scenario) -> float:
-    """r_m of the scenario's planner policy for its AUVs (optimal ring at their mean depth)."""
+def scenario_r_m(sc: Scenario, policy: str | None = None) -> float:
+    """r_m of the scenario's AUVs (optimal ring at their mean depth) under ``policy`` [m].
+
+    ``policy`` defaults to the scenario's ``[planner].r_m_policy``; ``"argmax"`` is 0 exactly
+    (SPEC §4), the others use ``[planner].det_fraction`` / ``crlb_limit_m``.
+    """
     p = sc.planner
-    if p.r_m_policy == "argmax" or not sc.auvs:
-        return 0.0  # det J_m decreases strictly with p: the argmax is p = 0 (SPEC §4)
+    policy = p.r_m_policy if policy is None else policy
+    if not sc.auvs:
+        raise ValueError("the scenario has no [[auv]] entries to compute r_m for")
     depth = float(np.mean([a.depth for a in sc.auvs]))
-    if depth <= 0.0:
+    if depth <= 0.0 and policy != "argmax":
         raise ValueError(
-            f"r_m_policy = {p.r_m_policy!r} needs AUVs below the surface; their mean depth is 0"
+            f"r_m_policy = {policy!r} needs AUVs below the surface; their mean depth is 0"
         )
     return formation.r_m(
         azimuths=formation.optimal_azimuths(len(sc.auvs)),
-        depth=depth,
+        depth=max(depth, 1.0),  # argmax ignores it (r_m = 0 for every depth)
         **sc.array_kwargs(),
         phase_noise=sc.usbl.phase_noise,
-        policy=p.r_m_policy,  # type: ignore[arg-type]
+        policy=policy,  # type: ignore[arg-type]
         fraction=p.det_fraction,
         error_limit=p.crlb_limit,
     )
+
+
+def link_budget_summary(sc: Scenario) -> dict[str, Any]:
+    """Headline numbers of the scenario's link budget, Eqs. (1)-(9) (SI units, levels in dB)."""
+    kw = sc.link_budget_kwargs()
+    env = {"wind_speed": kw["wind_speed"], "shipping": kw["shipping"]}
+    rc = float(acoustics.detection_range(**kw))
+    nl = float(acoustics.noise_spectrum_level(kw["frequency"], **env))
+    comps = acoustics.noise_components(kw["frequency"], **env)
+    out: dict[str, Any] = {
+        "scenario": sc.name,
+        "source_level_db": kw["source_level"],
+        "frequency_hz": kw["frequency"],
+        "bandwidth_hz": kw["bandwidth"],
+        "spreading": kw["spreading"],
+        "detection_range_m": rc,
+        "noise_level_db": nl,
+        "noise_level_in_band_db": nl + 10.0 * math.log10(kw["bandwidth"]),
+        "noise_components_db": {k: float(v) for k, v in comps.items()},
+        "absorption_db_per_km": float(acoustics.thorp_absorption(kw["frequency"])),
+        "directivity_index_db": float(acoustics.directivity_index(kw["n_transducers"])),
+        "max_transmission_loss_db": float(
+            acoustics.max_transmission_loss(**{k: v for k, v in kw.items() if k != "spreading"})
+        ),
+        "transmission_loss_at_detection_range_db": float(
+            acoustics.transmission_loss(rc, frequency=kw["frequency"], spreading=kw["spreading"])
+        ),
+        "echo_margin_at_detection_range_db": float(acoustics.echo_margin(rc, **kw)),
+    }
+    return out
 
 
 def plan_scenario(sc: Scenario) -> tuple[planning.Route, float]:

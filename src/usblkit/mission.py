@@ -63,7 +63,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -1029,14 +1029,7 @@ def simulate_mission(
                 meas = usbl.simulate_measurements(
                     usv_xy,
                     pos[n, k][None, :],
-                    noise=usbl.MeasurementNoise(
-                        phase=sigma,
-                        timing=noise.timing,
-                        depth=noise.depth,
-                        gps=noise.gps,
-                        heading=noise.heading,
-                        sound_speed_error=noise.sound_speed_error,
-                    ),
+                    noise=replace(noise, phase=sigma),
                     rng=rng_link,
                     frequency=frequency,
                     spacing=spacing,

@@ -64,21 +64,21 @@ def stage_link_budget(ctx: Context) -> StageResult:
 
     sc = ctx.scenario
     kw = sc.link_budget_kwargs()
-    env = {"wind_speed": kw["wind_speed"], "shipping": kw["shipping"]}
-    rc = float(acoustics.detection_range(**kw))
-    realistic = {**kw, "source_level": 190.0}
-    rc_190 = float(acoustics.detection_range(**realistic))
+    summary = analysis.link_budget_summary(sc)
+    rc = float(summary["detection_range_m"])
+    rc_190 = float(acoustics.detection_range(**{**kw, "source_level": 190.0}))
     numbers = {
-        "source_level_db": kw["source_level"],
-        "detection_range_m": rc,
-        "detection_range_at_190_db_m": rc_190,
-        "noise_level_db": float(acoustics.noise_spectrum_level(kw["frequency"], **env)),
-        "absorption_db_per_km": float(acoustics.thorp_absorption(kw["frequency"])),
-        "directivity_index_db": float(acoustics.directivity_index(kw["n_transducers"])),
-        "max_transmission_loss_db": float(
-            acoustics.max_transmission_loss(**{k: v for k, v in kw.items() if k != "spreading"})
-        ),
+        key: summary[key]
+        for key in (
+            "source_level_db",
+            "detection_range_m",
+            "noise_level_db",
+            "absorption_db_per_km",
+            "directivity_index_db",
+            "max_transmission_loss_db",
+        )
     }
+    numbers["detection_range_at_190_db_m"] = rc_190
     fig = plot_link_budget(kw, title=f"Link budget ({sc.name})")
     files = _save(ctx, fig, "link_budget")
     entry = FigureEntry(
@@ -325,16 +325,10 @@ def stage_fig6(ctx: Context) -> StageResult:
     )
     files = _save(ctx, fig, "fig6_route")
     d = route.to_dict()
-    policies = {}
-    for policy in ("argmax", "det_fraction", "crlb_limit"):
-        policies[policy] = formation.r_m(
-            azimuths=formation.optimal_azimuths(len(sc.auvs)),
-            depth=float(np.mean([a.depth for a in sc.auvs])),
-            **_fim_kwargs(sc),
-            policy=policy,
-            fraction=sc.planner.det_fraction,
-            error_limit=sc.planner.crlb_limit,
-        )
+    policies = {
+        policy: analysis.scenario_r_m(sc, policy)
+        for policy in ("argmax", "det_fraction", "crlb_limit")
+    }
     numbers = {
         "length_m": d["length_m"],
         "order": d["order"],

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import csv
 import io
 import math
 from typing import Annotated, Any
@@ -100,13 +99,17 @@ def fim_map(
         from usblkit.figures.fim import plot_fim_map
 
         buf = io.StringIO()
-        w = csv.writer(buf)
-        w.writerow(["horizontal_distance_m", "depth_m", "lg_det_J"])
         P, Z = np.meshgrid(result.horizontal_distance, result.depth, indexing="ij")
-        for row in zip(P.ravel(), Z.ravel(), result.lg_det.ravel(), strict=True):
-            w.writerow(
-                [f"{row[0]:.6g}", f"{row[1]:.6g}", "" if math.isnan(row[2]) else f"{row[2]:.10g}"]
-            )
+        grid = np.column_stack([P.ravel(), Z.ravel(), result.lg_det.ravel()])
+        # p = z = 0 (the array itself) is written as nan
+        np.savetxt(
+            buf,
+            grid,
+            fmt=("%.6g", "%.6g", "%.10g"),
+            delimiter=",",
+            header="horizontal_distance_m,depth_m,lg_det_J",
+            comments="",
+        )
         fig = new_figure(width=7.0, height=5.2)
         steps = "optimal" if f.azimuth_step is None else f"α = {math.degrees(f.azimuth_step):g}°"
         plot_fim_map(

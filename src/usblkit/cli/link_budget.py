@@ -2,13 +2,12 @@
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
-from typing import Annotated, Any
+from typing import Annotated
 
 import typer
 
-from usblkit import acoustics
+from usblkit.analysis import link_budget_summary
 from usblkit.cli._app import app
 from usblkit.cli._common import (
     FormatOpt,
@@ -24,36 +23,6 @@ from usblkit.cli._common import (
     scenario_with,
 )
 from usblkit.report import provenance
-from usblkit.scenario import Scenario
-
-
-def link_budget_summary(sc: Scenario) -> dict[str, Any]:
-    """Every headline number of the link budget of ``sc`` (SI units, levels in dB)."""
-    kw = sc.link_budget_kwargs()
-    env = {"wind_speed": kw["wind_speed"], "shipping": kw["shipping"]}
-    rc = float(acoustics.detection_range(**kw))
-    nl = float(acoustics.noise_spectrum_level(kw["frequency"], **env))
-    comps = acoustics.noise_components(kw["frequency"], **env)
-    return {
-        "scenario": sc.name,
-        "source_level_db": kw["source_level"],
-        "frequency_hz": kw["frequency"],
-        "bandwidth_hz": kw["bandwidth"],
-        "spreading": kw["spreading"],
-        "detection_range_m": rc,
-        "noise_level_db": nl,
-        "noise_level_in_band_db": nl + 10.0 * math.log10(kw["bandwidth"]),
-        "noise_components_db": {k: float(v) for k, v in comps.items()},
-        "absorption_db_per_km": float(acoustics.thorp_absorption(kw["frequency"])),
-        "directivity_index_db": float(acoustics.directivity_index(kw["n_transducers"])),
-        "max_transmission_loss_db": float(
-            acoustics.max_transmission_loss(**{k: v for k, v in kw.items() if k != "spreading"})
-        ),
-        "transmission_loss_at_detection_range_db": float(
-            acoustics.transmission_loss(rc, frequency=kw["frequency"], spreading=kw["spreading"])
-        ),
-        "echo_margin_at_detection_range_db": float(acoustics.echo_margin(rc, **kw)),
-    }
 
 
 @app.command("link-budget")
