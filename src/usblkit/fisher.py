@@ -39,7 +39,6 @@ References
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Literal
 
 import numpy as np
 
@@ -47,6 +46,7 @@ from usblkit import acoustics
 from usblkit._types import ArrayLike, FloatArray
 from usblkit._validation import as_float_array, check_last_axis, check_positive, check_range
 from usblkit.usbl import relative_geometry, wavenumber_spacing
+from usblkit.vocab import DepthMode
 
 __all__ = [
     "SnrPhaseNoise",
@@ -64,8 +64,6 @@ __all__ = [
     "per_auv_fisher_polar",
     "point_error_bound",
 ]
-
-DepthMode = Literal["known", "unknown"]
 
 
 @dataclass(frozen=True)

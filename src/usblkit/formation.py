@@ -24,7 +24,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Literal
 
 import numpy as np
 from scipy.optimize import brentq, minimize
@@ -33,6 +32,7 @@ from scipy.stats import qmc
 from usblkit import fisher
 from usblkit._types import ArrayLike, FloatArray
 from usblkit._validation import as_float_array, check_positive, check_range
+from usblkit.vocab import RmPolicy
 
 __all__ = [
     "FormationResult",
@@ -44,8 +44,6 @@ __all__ = [
     "ring",
     "spread",
 ]
-
-RmPolicy = Literal["argmax", "det_fraction", "crlb_limit"]
 
 
 def ring(

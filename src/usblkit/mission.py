@@ -78,6 +78,7 @@ from usblkit._validation import (
 )
 from usblkit.fisher import measurement_jacobian
 from usblkit.scenario import Mission, Scenario
+from usblkit.vocab import SIGMA_MODELS, check_choice
 
 __all__ = [
     "FIX",
@@ -831,8 +832,7 @@ def simulate_mission(
         raise ValueError(f"rng must be a numpy.random.Generator; got {type(rng).__name__}")
     if not isinstance(mission, Mission):
         raise ValueError(f"mission must be a usblkit.scenario.Mission; got {type(mission)}")
-    if sigma_model not in ("constant", "snr"):
-        raise ValueError(f"sigma_model must be 'constant' or 'snr'; got {sigma_model!r}")
+    check_choice("sigma_model", sigma_model, SIGMA_MODELS)
     auv = check_last_axis("auv_xyz", as_float_array("auv_xyz", auv_xyz), 3)
     if auv.ndim != 2 or auv.shape[0] < 1:
         raise ValueError(f"auv_xyz must have shape (m, 3) with m >= 1; got {auv.shape}")

@@ -85,7 +85,7 @@ import operator
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
-from typing import Any, Literal
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -95,6 +95,7 @@ from usblkit._types import ArrayLike, FloatArray
 from usblkit._validation import as_float_array, check_last_axis, check_nonnegative, check_positive
 from usblkit.formation import optimal_azimuths, ring
 from usblkit.usbl import wavenumber_spacing
+from usblkit.vocab import ESTIMATORS, Estimator
 
 __all__ = [
     "ESTIMATORS",
@@ -106,8 +107,6 @@ __all__ = [
 ]
 
 BoolArray = npt.NDArray[np.bool_]
-Estimator = Literal["known-depth", "range", "shared-offset"]
-ESTIMATORS: tuple[str, ...] = ("known-depth", "range", "shared-offset")
 
 # Column layout of the per-cell power sums (last axis of the sums arrays).
 _N, _EX, _EY, _XX, _XY, _YY, _REX, _REY, _RR = range(9)

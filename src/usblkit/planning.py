@@ -84,6 +84,7 @@ import numpy.typing as npt
 from usblkit import dubins
 from usblkit._types import ArrayLike, FloatArray
 from usblkit._validation import as_float_array, check_last_axis, check_nonnegative, check_positive
+from usblkit.vocab import PLANNER_MODES, PLANNER_SEARCHES
 
 __all__ = [
     "PAPER_EXAMPLE",
@@ -104,8 +105,8 @@ TWO_PI = 2.0 * math.pi
 _SIGN = {"L": 1, "S": 0, "R": -1}
 # (6, 3) turn sign of each segment of each word: +1 left (CCW), 0 straight, -1 right (CW).
 _WORD_TURNS = np.array([[_SIGN[c] for c in w] for w in dubins.WORDS], dtype=np.int8)
-_MODES = ("avoid", "touch")
-_SEARCHES = ("auto", "exact", "heuristic")
+_MODES = PLANNER_MODES
+_SEARCHES = PLANNER_SEARCHES
 
 
 def _dist(dx: FloatArray, dy: FloatArray) -> FloatArray:

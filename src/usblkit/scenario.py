@@ -26,6 +26,7 @@ from typing import Any
 import numpy as np
 
 from usblkit._types import FloatArray
+from usblkit.vocab import ESTIMATORS, PLANNER_MODES, RM_POLICIES, SIGMA_MODELS
 
 __all__ = [
     "Auv",
@@ -108,7 +109,7 @@ _SECTIONS: dict[str, dict[str, _Field]] = {
     "usbl": {
         "spacing_m": _Field("float", 0.04, 0.0, 10.0, lo_open=True, unit="m"),
         "phase_noise_rad": _Field("float", 0.01, 0.0, math.pi, lo_open=True, unit="rad"),
-        "sigma_model": _Field("str", "constant", choices=("constant", "snr")),
+        "sigma_model": _Field("str", "constant", choices=SIGMA_MODELS),
         "snr_samples": _Field("int", 100, 1, 10**9),
         "timing_noise_s": _Field("float", 0.0, 0.0, 1.0, unit="s"),
         "depth_noise_m": _Field("float", 0.0, 0.0, 1000.0, unit="m"),
@@ -146,18 +147,16 @@ _SECTIONS: dict[str, dict[str, _Field]] = {
         "map_points": _Field("int", 301, 3, 10001),
     },
     "planner": {
-        "mode": _Field("str", "avoid", choices=("avoid", "touch")),
+        "mode": _Field("str", "avoid", choices=PLANNER_MODES),
         "angle_samples": _Field("int", 72, 4, 7200),
-        "r_m_policy": _Field("str", "argmax", choices=("argmax", "det_fraction", "crlb_limit")),
+        "r_m_policy": _Field("str", "argmax", choices=RM_POLICIES),
         "det_fraction": _Field("float", 0.5, 0.0, 1.0, lo_open=True, hi_open=True),
         "crlb_limit_m": _Field("float", 10.0, 0.0, 1e6, lo_open=True, unit="m"),
         "sample_step_m": _Field("float", 0.1, 0.0, 1e4, lo_open=True, unit="m"),
     },
     "montecarlo": {
         "samples": _Field("int", 500, 2, 10**10),
-        "estimator": _Field(
-            "str", "known-depth", choices=("known-depth", "range", "shared-offset")
-        ),
+        "estimator": _Field("str", "known-depth", choices=ESTIMATORS),
         "m_values": _Field("int_list", [1, 2, 3, 4], 1, 64),
         "depth_m": _Field("float", 800.0, 0.0, 12000.0, lo_open=True, unit="m"),
         "horizontal_distances_m": _Field(

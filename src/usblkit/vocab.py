@@ -1,0 +1,59 @@
+"""The package's vocabulary: every enumerated choice, defined once.
+
+Scenario rules, CLI options (``click.Choice``) and the models import these instead of keeping
+their own copies of the lists. Each ``Literal`` type has its tuple of values next to it, in the
+order shown to users; :func:`check_choice` gives the one error message all layers use.
+
+Imports only the standard library (import-linter: models, scenario and CLI all depend on it).
+"""
+
+from __future__ import annotations
+
+from typing import Any, Literal, get_args
+
+__all__ = [
+    "DEPTH_MODES",
+    "ESTIMATORS",
+    "PLANNER_MODES",
+    "PLANNER_SEARCHES",
+    "RM_POLICIES",
+    "SIGMA_MODELS",
+    "DepthMode",
+    "Estimator",
+    "PlannerMode",
+    "PlannerSearch",
+    "RmPolicy",
+    "SigmaModel",
+    "check_choice",
+]
+
+#: Position estimators of the Monte Carlo (§4.2): horizontal fix with known depth, the
+#: range/phase estimator, and the Gauss–Newton ML fix of a shared 3-D offset.
+Estimator = Literal["known-depth", "range", "shared-offset"]
+ESTIMATORS: tuple[Estimator, ...] = get_args(Estimator)
+
+#: Route planner (§3.4): never enter an AUV circle, or only touch each tangentially.
+PlannerMode = Literal["avoid", "touch"]
+PLANNER_MODES: tuple[PlannerMode, ...] = get_args(PlannerMode)
+
+#: Order search of the planner: exact (Held–Karp), heuristic, or exact up to a size limit.
+PlannerSearch = Literal["auto", "exact", "heuristic"]
+PLANNER_SEARCHES: tuple[PlannerSearch, ...] = get_args(PlannerSearch)
+
+#: Phase noise σ of a fix: a constant, or from the link budget's SNR.
+SigmaModel = Literal["constant", "snr"]
+SIGMA_MODELS: tuple[SigmaModel, ...] = get_args(SigmaModel)
+
+#: Choice of the optimal horizontal distance r_m (usblkit.formation.r_m).
+RmPolicy = Literal["argmax", "det_fraction", "crlb_limit"]
+RM_POLICIES: tuple[RmPolicy, ...] = get_args(RmPolicy)
+
+#: AUV depth in the Fisher information: known (depth sensor) or estimated.
+DepthMode = Literal["known", "unknown"]
+DEPTH_MODES: tuple[DepthMode, ...] = get_args(DepthMode)
+
+
+def check_choice(name: str, value: Any, choices: tuple[str, ...]) -> None:
+    """Raise ``ValueError`` naming ``name``, ``value`` and the allowed ``choices``."""
+    if value not in choices:
+        raise ValueError(f"{name} must be one of {', '.join(map(repr, choices))}; got {value!r}")
