@@ -1,0 +1,200 @@
+"""Loading a scenario: TOML -> validate every table -> cross-checks -> SI dataclasses.
+
+The three stages read the field table off the dataclasses of :mod:`usblkit.scenario.model`
+(:func:`usblkit.scenario.fields.specs`), so none of them names a section or a key, except the
+cross-checks between keys (:data:`CHECKS`), which are plain functions of the validated data.
+"""
+
+from __future__ import annotations
+
+import tomllib
+from collections.abc import Callable, Mapping
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+from usblkit.scenario.fields import Alternative, Spec, specs
+from usblkit.scenario.model import Scenario
+from usblkit.scenario.rules import FieldRule, ScenarioError, check_value, validate_keys
+
+__all__ = ["CHECKS", "build", "list_presets", "load_scenario", "loads", "preset_text"]
+
+
+# -- stage 1: validate (edge units) ------------------------------------------------------------
+def _key_rules(cls: type) -> dict[str, FieldRule]:
+    return {k: rule for _, spec in specs(cls) for k, rule in spec.rules}
+
+
+def _given(alt: Alternative, values: Mapping[str, Any]) -> bool:
+    return any(values[k] is not None for k, _ in alt.keys)
+
+
+def _check_one_of(where: str, spec: Spec, values: Mapping[str, Any]) -> None:
+    """Exactly one alternative of an either/or field is given, and all of its keys."""
+    given = [alt for alt in spec.alternatives if _given(alt, values)]
+    if len(given) != 1:
+        forms = " or ".join(
+            ", ".join(k for k, _ in alt.keys) + (f" ({alt.meaning})" if alt.meaning else "")
+            for alt in spec.alternatives
+        )
+        raise ScenarioError(f"{where} needs exactly one of {forms}")
+    missing = [k for k, _ in given[0].keys if values[k] is None]
+    if missing:
+        names = ", ".join(k for k, _ in given[0].keys)
+        raise ScenarioError(f"{where}.{missing[0]} is required with {names}")
+
+
+def validate_table(cls: type, table: Any, where: str) -> dict[str, Any]:
+    """Validated content (edge units) of a table that builds ``cls``; unset optionals left out."""
+    if not isinstance(table, dict):
+        raise ScenarioError(f"{where} must be a table; got {table!r}")
+    own = dict(table)
+    nested = {
+        spec.name: (spec, own.pop(spec.name))
+        for _, spec in specs(cls)
+        if spec.kind == "table" and spec.name in own
+    }
+    rules = _key_rules(cls)
+    values = validate_keys(where, own, rules)
+    for _, spec in specs(cls):
+        if spec.kind == "one_of":
+            _check_one_of(where, spec, values)
+    out = {k: v for k, v in values.items() if not (rules[k].optional and v in (None, ""))}
+    for name, (spec, sub) in nested.items():
+        assert spec.cls is not None
+        out[name] = validate_table(spec.cls, sub, f"{where[:-1]}.{name}]")
+    return out
+
+
+def _validate_tables(spec: Spec, items: Any) -> list[dict[str, Any]]:
+    if not isinstance(items, list):
+        raise ScenarioError(
+            f"[[{spec.name}]] must be an array of tables (write each {spec.label} as "
+            f"[[{spec.name}]])"
+        )
+    assert spec.cls is not None
+    return [validate_table(spec.cls, t, f"[[{spec.name}]] #{i + 1}") for i, t in enumerate(items)]
+
+
+def validate(raw: Mapping[str, Any]) -> dict[str, Any]:
+    """Validate a whole scenario file's content; return it in edge units with defaults filled."""
+    root = list(specs(Scenario))
+    allowed = {k for _, s in root for k, _ in s.rules} | {s.name for _, s in root if s.name}
+    unknown = sorted(set(raw) - allowed)
+    if unknown:
+        raise ScenarioError(
+            f"unknown section or key {unknown[0]!r}; allowed: {', '.join(sorted(allowed))}"
+        )
+    data: dict[str, Any] = {}
+    for _, spec in root:
+        if spec.kind == "keys":
+            for k, rule in spec.keys:
+                data[k] = check_value(k, raw.get(k, rule.default), rule)
+        elif spec.kind == "section":
+            assert spec.cls is not None
+            data[spec.name] = validate_table(spec.cls, raw.get(spec.name, {}), f"[{spec.name}]")
+        elif spec.kind == "tables":
+            data[spec.name] = _validate_tables(spec, raw.get(spec.name, []))
+    return data
+
+
+# -- stage 2: checks between keys --------------------------------------------------------------
+def _spacing_below_half_wavelength(data: Mapping[str, Any]) -> None:
+    e, s, u = data["environment"], data["sonar"], data["usbl"]
+    wavelength = e["sound_speed_m_s"] / (s["frequency_khz"] * 1e3)
+    if u["spacing_m"] >= wavelength / 2.0:
+        raise ScenarioError(
+            f"[usbl].spacing_m = {u['spacing_m']!r} is invalid: expected a number in "
+            f"(0, {wavelength / 2.0:g}) m, i.e. below half a wavelength c/(2f) at "
+            f"{s['frequency_khz']:g} kHz, or the phase differences are ambiguous"
+        )
+
+
+def _waypoint_lists_of_equal_length(data: Mapping[str, Any]) -> None:
+    ms = data["mission"]
+    if len(ms["waypoints_east_m"]) != len(ms["waypoints_north_m"]):
+        raise ScenarioError(
+            f"[mission].waypoints_north_m has {len(ms['waypoints_north_m'])} entries but "
+            f"waypoints_east_m has {len(ms['waypoints_east_m'])}: expected lists of equal length"
+        )
+
+
+#: Checks between keys, run in order on the validated data (edge units) before conversion.
+CHECKS: tuple[Callable[[Mapping[str, Any]], None], ...] = (
+    _spacing_below_half_wavelength,
+    _waypoint_lists_of_equal_length,
+)
+
+
+# -- stage 3: convert to the SI dataclasses ----------------------------------------------------
+def _convert_field(spec: Spec, data: Mapping[str, Any]) -> Any:
+    if spec.kind == "keys":
+        return spec.si(*(data.get(k, rule.default) for k, rule in spec.keys))
+    if spec.kind == "one_of":
+        alt = next(a for a in spec.alternatives if _given(a, {**_nones(spec), **data}))
+        return alt.si(*(data[k] for k, _ in alt.keys))
+    assert spec.cls is not None
+    if spec.kind == "table":
+        return convert(spec.cls, data[spec.name]) if spec.name in data else None
+    if spec.kind == "tables":
+        return tuple(convert(spec.cls, d) for d in data[spec.name])
+    return convert(spec.cls, data[spec.name])  # section
+
+
+def _nones(spec: Spec) -> dict[str, Any]:
+    return dict.fromkeys((k for k, _ in spec.rules), None)
+
+
+def convert(cls: type, table: Mapping[str, Any], **extra: Any) -> Any:
+    """Build ``cls`` from its validated table (edge units), converting each field to SI."""
+    return cls(**{attr: _convert_field(spec, table) for attr, spec in specs(cls)}, **extra)
+
+
+# -- the pipeline ------------------------------------------------------------------------------
+def build(raw: Mapping[str, Any], *, source: str) -> Scenario:
+    """Validate ``raw`` (parsed TOML), run :data:`CHECKS`, convert to a :class:`Scenario`."""
+    data = validate(raw)
+    for check in CHECKS:
+        check(data)
+    scenario: Scenario = convert(Scenario, data, source=source, data=data)
+    return scenario
+
+
+def loads(text: str, *, source: str = "<string>") -> Scenario:
+    """Parse and validate a scenario from TOML text."""
+    try:
+        raw = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(f"{source} is not valid TOML: {exc}") from None
+    return build(raw, source=source)
+
+
+def list_presets() -> list[str]:
+    """Names of the scenario presets shipped with the package."""
+    root = resources.files("usblkit") / "presets"
+    return sorted(p.name[: -len(".toml")] for p in root.iterdir() if p.name.endswith(".toml"))
+
+
+def preset_text(name: str) -> str:
+    """The TOML text of a preset (with its comments)."""
+    if name not in list_presets():
+        raise ScenarioError(
+            f"unknown scenario {name!r}: not a file and not a preset; presets: "
+            + ", ".join(list_presets())
+        )
+    return (resources.files("usblkit") / "presets" / f"{name}.toml").read_text(encoding="utf-8")
+
+
+def load_scenario(name_or_path: str | Path = "paper") -> Scenario:
+    """Load a preset by name, or a TOML file by path, and validate it."""
+    path = Path(name_or_path)
+    if path.suffix == ".toml" or path.exists():
+        if not path.is_file():
+            raise ScenarioError(f"scenario file {str(path)!r} does not exist")
+        try:
+            text = path.read_text(encoding="utf-8")
+        except (OSError, UnicodeDecodeError) as exc:
+            raise ScenarioError(f"cannot read scenario file {str(path)!r}: {exc}") from None
+        return loads(text, source=str(path))
+    name = str(name_or_path)
+    return loads(preset_text(name), source=f"preset:{name}")
