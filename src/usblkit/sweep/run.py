@@ -1,0 +1,258 @@
+"""Scheduling: run the tasks of a sweep on Dask (or serially), checkpoint, assemble.
+
+``"threads"`` (default), ``"processes"`` and ``"synchronous"`` are Dask's local schedulers;
+``"tcp://HOST:PORT"`` (or ``tls://``) connects a :class:`distributed.Client` to a running
+cluster. Without Dask the local schedulers fall back to a serial loop. Every finished task goes
+through one :class:`TaskSink` in the driver process: it drops a retried task's second delivery,
+writes the checkpoint and reports progress.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from usblkit.sweep.cells import run_task
+from usblkit.sweep.result import SweepResult, assemble
+from usblkit.sweep.spec import SweepSpec
+from usblkit.sweep.store import TaskStore, open_store
+
+__all__ = ["LOCAL_SCHEDULERS", "TaskSink", "run_sweep"]
+
+LOCAL_SCHEDULERS: tuple[str, ...] = ("threads", "processes", "synchronous")
+
+_Sink = Callable[[int, Mapping[str, np.ndarray]], None]
+
+
+@dataclass
+class TaskSink:
+    """Receives finished tasks in the driver: keeps the first delivery, checkpoints, reports.
+
+    ``done`` counts the tasks finished so far (reused ones included); ``progress(done,
+    n_tasks)`` is called after each new task.
+    """
+
+    n_tasks: int
+    done: int
+    store: TaskStore | None = None
+    progress: Callable[[int, int], None] | None = None
+    results: dict[int, Mapping[str, np.ndarray]] = field(default_factory=dict)
+
+    def report(self) -> None:
+        """Call ``progress`` with the current count."""
+        if self.progress is not None:
+            self.progress(self.done, self.n_tasks)
+
+    def __call__(self, task_id: int, res: Mapping[str, np.ndarray]) -> None:
+        if task_id in self.results:  # a retried task delivered twice: keep the first
+            return
+        if self.store is not None:
+            self.store.write(task_id, res)
+        self.results[task_id] = res
+        self.done += 1
+        self.report()
+
+
+def _dask_available() -> bool:
+    try:
+        import dask  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+def _check_scheduler(scheduler: str, client: Any) -> bool:
+    """Whether this is a cluster run; raises for an unknown local scheduler."""
+    is_cluster = client is not None or "://" in scheduler
+    if not is_cluster and scheduler not in LOCAL_SCHEDULERS:
+        raise ValueError(
+            f"scheduler must be one of {', '.join(LOCAL_SCHEDULERS)} or a cluster address "
+            f"'tcp://HOST:PORT'; got {scheduler!r}"
+        )
+    return is_cluster
+
+
+def _open(
+    spec: SweepSpec, out_dir: str | os.PathLike[str] | None, resume: bool
+) -> tuple[TaskStore | None, set[int]]:
+    if out_dir is not None:
+        return open_store(spec, Path(out_dir), resume)
+    if resume:
+        raise ValueError("resume needs out_dir (the folder holding the tasks of the first run)")
+    return None, set()
+
+
+def _execute(
+    spec: SweepSpec,
+    todo: list[int],
+    sink: _Sink,
+    *,
+    scheduler: str,
+    is_cluster: bool,
+    client: Any,
+    trials: Callable[..., Any] | None,
+    num_workers: int | None,
+) -> tuple[str, str]:
+    """Run the tasks ``todo``, handing each to ``sink``; return (what ran it, a note)."""
+    tasks = spec.tasks()
+    if not todo:
+        return scheduler, ""
+    if is_cluster:
+        return _run_distributed(spec, tasks, todo, sink, scheduler, client, trials), ""
+    if _dask_available():
+        _run_local_dask(spec, tasks, todo, sink, scheduler, trials, num_workers)
+        return scheduler, ""
+    for t in todo:
+        sink(*run_task(spec, t, tasks[t], trials))
+    return "serial", "dask is not installed (pip install 'usblkit[dask]'): running serially"
+
+
+def run_sweep(
+    spec: SweepSpec,
+    *,
+    scheduler: str = "threads",
+    out_dir: str | os.PathLike[str] | None = None,
+    resume: bool = False,
+    progress: Callable[[int, int], None] | None = None,
+    client: Any = None,
+    trials: Callable[..., Any] | None = None,
+    num_workers: int | None = None,
+) -> SweepResult:
+    """Run a sweep on Dask (or serially) and assemble its results.
+
+    Parameters
+    ----------
+    spec : SweepSpec
+    scheduler : str
+        ``"threads"`` (default), ``"processes"``, ``"synchronous"`` (Dask's local schedulers),
+        or a cluster address ``"tcp://HOST:PORT"`` / ``"tls://..."`` (dask.distributed).
+    out_dir : path, optional
+        With it, each finished task is written atomically to ``out_dir/tasks/`` by this
+        process, and ``resume`` reuses those files.
+    resume : bool
+        Recompute only the tasks missing from ``out_dir/tasks`` (same spec, checked by a
+        fingerprint); without it, old task files are removed first.
+    progress : callable, optional
+        ``progress(done, total)`` in tasks, called in this thread after each task (including
+        once at the start with the reused ones).
+    client : distributed.Client, optional
+        An existing client to use instead of ``scheduler``.
+    trials : callable, optional
+        Stand-in for :func:`usblkit.montecarlo.run_trials` (see
+        :func:`~usblkit.sweep.cells.compute_cells`).
+    num_workers : int, optional
+        Threads or processes of the local Dask schedulers (default: Dask's, the CPU count).
+
+    Returns
+    -------
+    SweepResult
+    """
+    is_cluster = _check_scheduler(scheduler, client)
+    n_tasks = len(spec.tasks())
+    store, reused = _open(spec, out_dir, resume)
+    todo = [t for t in range(n_tasks) if t not in reused]
+    sink = TaskSink(n_tasks, len(reused), store, progress)
+    sink.report()
+    used, note = _execute(
+        spec,
+        todo,
+        sink,
+        scheduler=scheduler,
+        is_cluster=is_cluster,
+        client=client,
+        trials=trials,
+        num_workers=num_workers,
+    )
+    parts = [sink.results[t] if t in sink.results else _read(store, t) for t in range(n_tasks)]
+    return SweepResult(
+        spec=spec,
+        columns=assemble(spec, parts),
+        scheduler=used,
+        n_tasks=n_tasks,
+        tasks_computed=len(todo),
+        tasks_reused=len(reused),
+        note=note,
+    )
+
+
+def _read(store: TaskStore | None, task_id: int) -> dict[str, np.ndarray]:
+    assert store is not None  # a task not computed in this run was reused from the store
+    return store.read(task_id)
+
+
+def _run_local_dask(
+    spec: SweepSpec,
+    tasks: list[range],
+    todo: list[int],
+    sink: _Sink,
+    scheduler: str,
+    trials: Callable[..., Any] | None,
+    num_workers: int | None,
+) -> None:
+    """Dask's local schedulers; a callback hands each finished task to ``sink`` in this thread."""
+    import dask
+    from dask.callbacks import Callback
+
+    spec_d = dask.delayed(spec, traverse=False)
+    keys = {f"usblkit-sweep-task-{t}": t for t in todo}
+    graph = [
+        dask.delayed(run_task, pure=True)(
+            spec_d, t, tasks[t], trials, dask_key_name=f"usblkit-sweep-task-{t}"
+        )
+        for t in todo
+    ]
+
+    class _Sink(Callback):
+        def _posttask(self, key: Any, result: Any, dsk: Any, state: Any, worker_id: Any) -> None:
+            if key in keys:
+                sink(*result)
+
+    kw: dict[str, Any] = {"scheduler": scheduler}
+    if num_workers is not None and scheduler != "synchronous":
+        kw["num_workers"] = num_workers
+    with _Sink():
+        dask.compute(*graph, **kw)
+
+
+def _run_distributed(
+    spec: SweepSpec,
+    tasks: list[range],
+    todo: list[int],
+    sink: _Sink,
+    address: str,
+    client: Any,
+    trials: Callable[..., Any] | None,
+) -> str:
+    """dask.distributed: submit every task, collect them with ``as_completed``."""
+    try:
+        from distributed import Client, as_completed
+    except ImportError:
+        raise ValueError(
+            f"scheduler {address!r} needs dask.distributed: pip install 'usblkit[dask]'"
+        ) from None
+
+    own = client is None
+    if own:
+        client = Client(address, timeout="30s")
+    try:
+        fp = spec.fingerprint()[:12]
+        # the spec (~5 kB pickled) travels inside every task rather than scattered once: data
+        # scattered to a worker that dies is lost for good, and its dependents are cancelled
+        futures = [
+            client.submit(
+                run_task, spec, t, tasks[t], trials, key=f"usblkit-sweep-{fp}-{t}", pure=False
+            )
+            for t in todo
+        ]
+        for fut in as_completed(futures):
+            sink(*fut.result())
+            fut.release()
+        return str(client.scheduler.address)
+    finally:
+        if own:
+            client.close()
