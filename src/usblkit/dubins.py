@@ -447,6 +447,11 @@ def _shortest(
     bound of its length (its straight, or its middle arc) is already no shorter than the best so
     far, so the search stays exhaustive. The math functions are bound as default arguments
     (local lookups) for speed.
+
+    Why one long function (issue 14 allows it with a reason): it is the scalar hot path of the
+    exact planner (millions of calls per plan); per-word helpers would add six Python calls
+    and tuple packings per call and defeat the pruning, which reads ``best`` between words.
+    The six word blocks are marked by comments in :data:`WORDS` order.
     """
     TAU, TOP = _TAU, _TAU - _WRAP_TOL
     LO, HI2, HI = 2.0 - _TANGENT_TOL, 2.0 + _TANGENT_TOL, 4.0 + _TANGENT_TOL
@@ -680,34 +685,35 @@ def _batch_inputs(
     return d, s[:, 2] - th, g[:, 2] - th, r, shape
 
 
-def _words_normalised(
-    d: FloatArray, alpha: FloatArray, beta: FloatArray, *, segments: bool
-) -> tuple[FloatArray, FloatArray | None]:
-    """Normalised total length (6, n) of each word and, if asked, its (t, p, q) as (6, n, 3).
+class _WordTable:
+    """The output of :func:`_words_normalised`: totals (6, n) and optionally (t, p, q) (6, n, 3)."""
 
-    Same algebra as :func:`_solve`, on flat arrays; ``inf`` where a word is infeasible. Written
-    for speed (it is the planner's inner loop): squared-sum square roots instead of ``hypot``,
-    masked assignment for the rare degenerate elements, one wrap helper.
-    """
-    n = d.shape[0]
-    total = np.empty((6, n))
-    tpq = np.empty((6, n, 3)) if segments else None
-    sa, ca, sb, cb = np.sin(alpha), np.cos(alpha), np.sin(beta), np.cos(beta)
+    def __init__(self, n: int, segments: bool) -> None:
+        self.total = np.empty((6, n))
+        self.tpq = np.empty((6, n, 3)) if segments else None
 
-    def store(k: int, t: FloatArray, p: FloatArray, q: FloatArray, bad: BoolArray | None) -> None:
-        tot = total[k]
+    def store(
+        self, k: int, t: FloatArray, p: FloatArray, q: FloatArray, bad: BoolArray | None
+    ) -> None:
+        """Word ``k`` has segments (t, p, q); ``inf`` where ``bad``."""
+        tot = self.total[k]
         np.add(t, p, out=tot)
         tot += q
         if bad is not None:
             tot[bad] = np.inf
-        if tpq is not None:
-            tpq[k, :, 0] = t
-            tpq[k, :, 1] = p
-            tpq[k, :, 2] = q
+        if self.tpq is not None:
+            self.tpq[k, :, 0] = t
+            self.tpq[k, :, 1] = p
+            self.tpq[k, :, 2] = q
             if bad is not None:
-                tpq[k, bad] = np.inf
+                self.tpq[k, bad] = np.inf
 
-    # Same-sense circles: LSL and LRL share v = C1^L - C0^L, RSR and RLR share C1^R - C0^R.
+
+def _same_sense_circles(
+    d: FloatArray, alpha: FloatArray, trig: tuple[FloatArray, FloatArray, FloatArray, FloatArray]
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """Distance and direction of C1^L - C0^L (LSL, LRL) and C1^R - C0^R (RSR, RLR)."""
+    sa, ca, sb, cb = trig
     lx = d - sb + sa
     ly = cb - ca
     dl = np.sqrt(lx * lx + ly * ly)
@@ -720,9 +726,18 @@ def _words_normalised(
     phr = np.arctan2(ry, rx)
     same = dr <= _SAME_CIRCLE
     phr[same] = alpha[same]
+    return dl, phl, dr, phr
 
-    store(0, _wrap_array(phl - alpha), dl, _wrap_array(beta - phl), None)  # LSL
 
+def _store_mixed_csc(
+    table: _WordTable,
+    d: FloatArray,
+    alpha: FloatArray,
+    beta: FloatArray,
+    trig: tuple[FloatArray, FloatArray, FloatArray, FloatArray],
+) -> None:
+    """LSR (k = 1) and RSL (k = 2): the inner tangents of opposite-sense circles."""
+    sa, ca, sb, cb = trig
     for k, sign in ((1, 1.0), (2, -1.0)):  # LSR, RSL
         ux = d + sign * (sa + sb)
         uy = -sign * (ca + cb)
@@ -735,11 +750,18 @@ def _words_normalised(
             t, q = _wrap_array(psi - alpha), _wrap_array(psi - beta)
         else:
             t, q = _wrap_array(alpha - psi), _wrap_array(beta - psi)
-        store(k, t, p, q, D < 2.0 - _TANGENT_TOL)
+        table.store(k, t, p, q, D < 2.0 - _TANGENT_TOL)
 
-    store(3, _wrap_array(alpha - phr), dr, _wrap_array(phr - beta), None)  # RSR
 
-    # CCC, only where the same-sense circles are at most 4 apart (few pairs, unless close).
+def _store_ccc(
+    table: _WordTable,
+    alpha: FloatArray,
+    beta: FloatArray,
+    circles: tuple[FloatArray, FloatArray, FloatArray, FloatArray],
+) -> None:
+    """RLR (k = 4) and LRL (k = 5), only where the same-sense circles are at most 4 apart."""
+    dl, phl, dr, phr = circles
+    total, tpq = table.total, table.tpq
     for k, dist, ph, sign in ((4, dr, phr, -1.0), (5, dl, phl, 1.0)):  # RLR, LRL
         total[k] = np.inf
         if tpq is not None:
@@ -770,7 +792,26 @@ def _words_normalised(
             tpq[k, idx, 0] = np.where(short, t2, t1)
             tpq[k, idx, 1] = np.where(short, g, p1)
             tpq[k, idx, 2] = np.where(short, q2, q1)
-    return total, tpq
+
+
+def _words_normalised(
+    d: FloatArray, alpha: FloatArray, beta: FloatArray, *, segments: bool
+) -> tuple[FloatArray, FloatArray | None]:
+    """Normalised total length (6, n) of each word and, if asked, its (t, p, q) as (6, n, 3).
+
+    Same algebra as :func:`_solve`, on flat arrays; ``inf`` where a word is infeasible. Written
+    for speed (it is the planner's inner loop): squared-sum square roots instead of ``hypot``,
+    masked assignment for the rare degenerate elements, one wrap helper.
+    """
+    table = _WordTable(d.shape[0], segments)
+    trig = (np.sin(alpha), np.cos(alpha), np.sin(beta), np.cos(beta))
+    circles = _same_sense_circles(d, alpha, trig)
+    dl, phl, dr, phr = circles
+    table.store(0, _wrap_array(phl - alpha), dl, _wrap_array(beta - phl), None)  # LSL
+    _store_mixed_csc(table, d, alpha, beta, trig)  # LSR, RSL
+    table.store(3, _wrap_array(alpha - phr), dr, _wrap_array(phr - beta), None)  # RSR
+    _store_ccc(table, alpha, beta, circles)  # RLR, LRL
+    return table.total, table.tpq
 
 
 def all_word_lengths(
