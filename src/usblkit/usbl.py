@@ -524,33 +524,14 @@ def simulate_measurements(
     -------
     Measurements
     """
-    if not isinstance(noise, MeasurementNoise):
-        raise ValueError(f"noise must be a MeasurementNoise; got {type(noise).__name__}")
-    if not isinstance(rng, np.random.Generator):
-        raise ValueError(f"rng must be a numpy.random.Generator; got {type(rng).__name__}")
+    _check_noise_and_rng(noise, rng)
     array = UsblArray(frequency, spacing, sound_speed)
-    c_true = sound_speed + noise.sound_speed_error
-    if c_true <= 0.0:
-        raise ValueError(
-            f"noise.sound_speed_error must be in ({-sound_speed:g}, inf) m/s; "
-            f"got {noise.sound_speed_error:g}"
-        )
+    c_true = _true_sound_speed(noise, sound_speed)
     K_true = 2.0 * math.pi * array.frequency * array.spacing / c_true
     tau = float(check_nonnegative("turnaround_delay", turnaround_delay, unit="s"))
     psi = as_float_array("heading", heading)
-
-    usv = check_last_axis("usv_xy", as_float_array("usv_xy", usv_xy), 2)
-    u, v, z, S = relative_geometry(usv, auv_xyz)
-    batch = np.broadcast_shapes(u.shape[:-1], usv.shape[:-1], psi.shape)
-    m = u.shape[-1]
-    u, v, z, S = (np.broadcast_to(a, (*batch, m)) for a in (u, v, z, S))
-    psi_b = np.broadcast_to(psi, batch)
-    usv_b = np.broadcast_to(usv, (*batch, 2))
-
-    sample: tuple[int, ...] = () if size is None else (size,) if isinstance(size, int) else size
-    sample = tuple(int(n) for n in sample)
-    if any(n < 0 for n in sample):
-        raise ValueError(f"size must be non-negative; got {size!r}")
+    u, v, z, S, psi_b, usv_b = _batched_geometry(usv_xy, auv_xyz, psi)
+    sample = _sample_shape(size)
 
     # true direction in the array frame: rotate the world offset by -psi
     cos_psi, sin_psi = np.cos(psi_b)[..., None], np.sin(psi_b)[..., None]
@@ -559,19 +540,62 @@ def simulate_measurements(
     dphi = np.stack([K_true * ua / S, K_true * va / S], axis=-1)
     t = 2.0 * S / c_true + tau
 
-    def noisy(mean: FloatArray, sigma: float) -> FloatArray:
-        shape = (*sample, *mean.shape)
-        if sigma == 0.0:
-            return np.broadcast_to(mean, shape).copy()
-        return mean + sigma * rng.standard_normal(shape)
-
-    dphi_m = noisy(dphi, noise.phase)
-    t_m = noisy(t, noise.timing)
+    # draws in a fixed order (phases, times, depth, GPS, heading): results depend on it
+    dphi_m = _noisy(dphi, noise.phase, sample, rng)
+    t_m = _noisy(t, noise.timing, sample, rng)
     return Measurements(
         phase_differences=dphi_m,
         round_trip_time=t_m,
         slant_range=0.5 * array.sound_speed * (t_m - tau),
-        depth=noisy(z, noise.depth),
-        usv_position=noisy(usv_b, noise.gps),
-        usv_heading=noisy(psi_b, noise.heading),
+        depth=_noisy(z, noise.depth, sample, rng),
+        usv_position=_noisy(usv_b, noise.gps, sample, rng),
+        usv_heading=_noisy(psi_b, noise.heading, sample, rng),
     )
+
+
+def _check_noise_and_rng(noise: MeasurementNoise, rng: np.random.Generator) -> None:
+    if not isinstance(noise, MeasurementNoise):
+        raise ValueError(f"noise must be a MeasurementNoise; got {type(noise).__name__}")
+    if not isinstance(rng, np.random.Generator):
+        raise ValueError(f"rng must be a numpy.random.Generator; got {type(rng).__name__}")
+
+
+def _true_sound_speed(noise: MeasurementNoise, sound_speed: float) -> float:
+    """c_true = c + delta c [m/s], which must stay positive."""
+    c_true = sound_speed + noise.sound_speed_error
+    if c_true <= 0.0:
+        raise ValueError(
+            f"noise.sound_speed_error must be in ({-sound_speed:g}, inf) m/s; "
+            f"got {noise.sound_speed_error:g}"
+        )
+    return c_true
+
+
+def _batched_geometry(
+    usv_xy: ArrayLike, auv_xyz: ArrayLike, psi: FloatArray
+) -> tuple[FloatArray, ...]:
+    """u, v, z, S (..., m), heading (...) and USV (..., 2), broadcast to one batch shape."""
+    usv = check_last_axis("usv_xy", as_float_array("usv_xy", usv_xy), 2)
+    u, v, z, S = relative_geometry(usv, auv_xyz)
+    batch = np.broadcast_shapes(u.shape[:-1], usv.shape[:-1], psi.shape)
+    m = u.shape[-1]
+    u, v, z, S = (np.broadcast_to(a, (*batch, m)) for a in (u, v, z, S))
+    return u, v, z, S, np.broadcast_to(psi, batch), np.broadcast_to(usv, (*batch, 2))
+
+
+def _sample_shape(size: int | tuple[int, ...] | None) -> tuple[int, ...]:
+    sample: tuple[int, ...] = () if size is None else (size,) if isinstance(size, int) else size
+    sample = tuple(int(n) for n in sample)
+    if any(n < 0 for n in sample):
+        raise ValueError(f"size must be non-negative; got {size!r}")
+    return sample
+
+
+def _noisy(
+    mean: FloatArray, sigma: float, sample: tuple[int, ...], rng: np.random.Generator
+) -> FloatArray:
+    """``mean`` + N(0, sigma²) noise with the leading ``sample`` shape (no draw if sigma = 0)."""
+    shape = (*sample, *mean.shape)
+    if sigma == 0.0:
+        return np.broadcast_to(mean, shape).copy()
+    return mean + sigma * rng.standard_normal(shape)
