@@ -219,32 +219,8 @@ def optimize_formation(
         raise ValueError(f"horizontal_distances must have shape (m,); got shape {p.shape}")
     n_starts = int(check_range("n_starts", n_starts, lo=1.0))
     m = p.size
-    S2 = p**2 + z**2
-    if np.any(S2 <= 0.0):
-        raise ValueError("horizontal_distances and depths must not both be 0 (slant range 0)")
-    b = (1.0 - (z**2 / S2) ** 2) / S2
-    bsum = float(np.sum(b))
-    scale = bsum * bsum / 4.0 if bsum > 0.0 else 1.0
-
-    def negative_pair(x: FloatArray) -> tuple[float, FloatArray]:
-        phi = np.concatenate([[0.0], x])
-        e = np.sum(b * np.exp(2j * phi))
-        pair = (bsum * bsum - abs(e) ** 2) / 4.0
-        # ∂|e|²/∂phi_k = 2 Re(conj(e) * 2i b_k e^{2i phi_k}) -> dP/dphi_k = -that / 4
-        grad = -np.real(np.conj(e) * 2j * b * np.exp(2j * phi)) / 2.0
-        return -pair / scale, -grad[1:] / scale
-
-    if m == 1:
-        best = np.zeros(1)
-    else:
-        starts = qmc.Halton(d=m - 1, scramble=False).random(n_starts + 1)[1:] * math.pi
-        best_val, best = math.inf, np.zeros(m)
-        for x0 in starts:
-            res = minimize(negative_pair, x0, jac=True, method="BFGS", options={"gtol": 1e-12})
-            if res.fun < best_val:
-                best_val, best = float(res.fun), np.concatenate([[0.0], res.x])
-        best = np.mod(best, math.pi)
-        best[np.isclose(best, math.pi, rtol=0.0, atol=1e-12)] = 0.0  # -0 wraps to pi: same
+    b, bsum, scale = _angular_weights(p, z)
+    best = _best_bearings(b, bsum, scale, n_starts) if m > 1 else np.zeros(1)
     det = float(
         fisher.det_closed_form(
             horizontal_distances=p,
@@ -265,6 +241,50 @@ def optimize_formation(
         pair_fraction=float(frac),
         n_starts=n_starts,
     )
+
+
+def _angular_weights(p: FloatArray, z: FloatArray) -> tuple[FloatArray, float, float]:
+    """b_k = (1 - s_k)/S_k² [1/m²], their sum, and the scale (sum b)²/4 of P (1 if sum b = 0)."""
+    S2 = p**2 + z**2
+    if np.any(S2 <= 0.0):
+        raise ValueError("horizontal_distances and depths must not both be 0 (slant range 0)")
+    b = (1.0 - (z**2 / S2) ** 2) / S2
+    bsum = float(np.sum(b))
+    scale = bsum * bsum / 4.0 if bsum > 0.0 else 1.0
+    return b, bsum, scale
+
+
+def _negative_pair(
+    x: FloatArray, b: FloatArray, bsum: float, scale: float
+) -> tuple[float, FloatArray]:
+    """-P(phi)/scale and its gradient in phi_2..phi_m (phi_1 = 0)."""
+    phi = np.concatenate([[0.0], x])
+    e = np.sum(b * np.exp(2j * phi))
+    pair = (bsum * bsum - abs(e) ** 2) / 4.0
+    # ∂|e|²/∂phi_k = 2 Re(conj(e) * 2i b_k e^{2i phi_k}) -> dP/dphi_k = -that / 4
+    grad = -np.real(np.conj(e) * 2j * b * np.exp(2j * phi)) / 2.0
+    return -pair / scale, -grad[1:] / scale
+
+
+def _best_bearings(b: FloatArray, bsum: float, scale: float, n_starts: int) -> FloatArray:
+    """BFGS from ``n_starts`` Halton starts; the best bearings wrapped to [0, pi) (m >= 2)."""
+    m = b.size
+    starts = qmc.Halton(d=m - 1, scramble=False).random(n_starts + 1)[1:] * math.pi
+    best_val, best = math.inf, np.zeros(m)
+    for x0 in starts:
+        res = minimize(
+            _negative_pair,
+            x0,
+            args=(b, bsum, scale),
+            jac=True,
+            method="BFGS",
+            options={"gtol": 1e-12},
+        )
+        if res.fun < best_val:
+            best_val, best = float(res.fun), np.concatenate([[0.0], res.x])
+    best = np.mod(best, math.pi)
+    best[np.isclose(best, math.pi, rtol=0.0, atol=1e-12)] = 0.0  # -0 wraps to pi: same
+    return best
 
 
 def _bracket(fun: object, p0: float) -> float:
@@ -346,32 +366,44 @@ def r_m(
         fisher.fisher_information_ring(0.0, z, phi, **kw)  # validate the inputs
         return 0.0
     if policy == "det_fraction":
-        eta = float(check_range("fraction", fraction, lo=0.0, hi=1.0, lo_open=True, hi_open=True))
-        det0 = float(fisher.determinant(fisher.fisher_information_ring(0.0, z, phi, **kw)))
-
-        def below(p: float) -> float:
-            J = fisher.fisher_information_ring(p, z, phi, **kw)
-            return eta - float(fisher.determinant(J)) / det0
-
-        hi = _bracket(below, z)
-        return float(brentq(below, 0.0, hi, xtol=1e-12 * z, rtol=1e-14))
+        return _r_m_det_fraction(phi, z, kw, fraction)
     if policy == "crlb_limit":
-        if error_limit is None:
-            raise ValueError("policy='crlb_limit' needs error_limit [m]; got None")
-        lim = float(check_positive("error_limit", error_limit, unit="m"))
-        eps0 = float(fisher.point_error_bound(fisher.fisher_information_ring(0.0, z, phi, **kw)))
-        if lim <= eps0:
-            raise ValueError(
-                f"error_limit must be in ({eps0:g}, inf) m: the point error bound directly above "
-                f"the formation (p = 0) is already {eps0:g} m; got {lim:g}"
-            )
-
-        def over(p: float) -> float:
-            J = fisher.fisher_information_ring(p, z, phi, **kw)
-            return float(fisher.point_error_bound(J)) - lim
-
-        hi = _bracket(over, z)
-        return float(brentq(over, 0.0, hi, xtol=1e-12 * z, rtol=1e-14))
+        return _r_m_crlb_limit(phi, z, kw, error_limit)
     raise ValueError(
         f"policy must be one of 'argmax', 'det_fraction', 'crlb_limit'; got {policy!r}"
     )
+
+
+def _r_m_det_fraction(phi: FloatArray, z: float, kw: dict[str, float], fraction: float) -> float:
+    """The p where det J_m falls to ``fraction`` of its p = 0 value (policy "det_fraction")."""
+    eta = float(check_range("fraction", fraction, lo=0.0, hi=1.0, lo_open=True, hi_open=True))
+    det0 = float(fisher.determinant(fisher.fisher_information_ring(0.0, z, phi, **kw)))
+
+    def below(p: float) -> float:
+        J = fisher.fisher_information_ring(p, z, phi, **kw)
+        return eta - float(fisher.determinant(J)) / det0
+
+    hi = _bracket(below, z)
+    return float(brentq(below, 0.0, hi, xtol=1e-12 * z, rtol=1e-14))
+
+
+def _r_m_crlb_limit(
+    phi: FloatArray, z: float, kw: dict[str, float], error_limit: float | None
+) -> float:
+    """The p where eps_p reaches ``error_limit`` (policy "crlb_limit")."""
+    if error_limit is None:
+        raise ValueError("policy='crlb_limit' needs error_limit [m]; got None")
+    lim = float(check_positive("error_limit", error_limit, unit="m"))
+    eps0 = float(fisher.point_error_bound(fisher.fisher_information_ring(0.0, z, phi, **kw)))
+    if lim <= eps0:
+        raise ValueError(
+            f"error_limit must be in ({eps0:g}, inf) m: the point error bound directly above "
+            f"the formation (p = 0) is already {eps0:g} m; got {lim:g}"
+        )
+
+    def over(p: float) -> float:
+        J = fisher.fisher_information_ring(p, z, phi, **kw)
+        return float(fisher.point_error_bound(J)) - lim
+
+    hi = _bracket(over, z)
+    return float(brentq(over, 0.0, hi, xtol=1e-12 * z, rtol=1e-14))
