@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+
 import matplotlib
 
 matplotlib.use("Agg")
@@ -13,14 +15,14 @@ from matplotlib.patches import Arc  # noqa: E402
 from usblkit import fisher, formation  # noqa: E402
 from usblkit.figures.fim import plot_fim_map, plot_formations  # noqa: E402
 
-PAPER = {"frequency": 10e3, "spacing": 0.04, "sound_speed": 1500.0, "phase_noise": 0.01}
 
-
-def test_fim_map_axes_and_content() -> None:
+def test_fim_map_axes_and_content(paper_array_sigma: Mapping[str, float]) -> None:
     p = np.linspace(0.0, 3000.0, 31)
     z = np.linspace(5.0, 1000.0, 21)
     phi = formation.optimal_azimuths(3)
-    lg = fisher.log10_det(fisher.fisher_information_ring(p[:, None], z[None, :], phi, **PAPER))
+    lg = fisher.log10_det(
+        fisher.fisher_information_ring(p[:, None], z[None, :], phi, **paper_array_sigma)
+    )
     ax = plot_fim_map(p, z, lg, title="m = 3")
     lo, hi = ax.get_ylim()
     assert lo > hi  # depth axis inverted: USV at the top-left

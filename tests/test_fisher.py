@@ -9,6 +9,7 @@ literally and shown to disagree with finite differences (the errata of SPEC §3)
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 
 import numpy as np
 import pytest
@@ -18,7 +19,6 @@ from numpy.testing import assert_allclose
 
 from usblkit import acoustics, fisher, formation, usbl
 
-ARRAY = {"frequency": 10e3, "spacing": 0.04, "sound_speed": 1500.0}
 SIGMA = 0.01
 K = 2 * math.pi * 10e3 * 0.04 / 1500.0
 
@@ -52,19 +52,27 @@ def fd_jacobian(fun, x: np.ndarray, h: float) -> np.ndarray:
     return np.stack(cols, axis=-1)
 
 
-def phases_of_usv(auv: np.ndarray):
-    return lambda x: usbl.phase_differences(x, auv, **ARRAY)
+@pytest.fixture
+def phases_of_usv(paper_array: Mapping[str, float]):
+    """phases_of_usv(auv)(x): the phase differences as a function of the USV position x."""
+
+    def phases(auv: np.ndarray):
+        return lambda x: usbl.phase_differences(x, auv, **paper_array)
+
+    return phases
 
 
 # ----------------------------------------------------------------------------- Jacobian
 
 
-def test_jacobian_matches_central_differences() -> None:
+def test_jacobian_matches_central_differences(
+    paper_array: Mapping[str, float], phases_of_usv
+) -> None:
     rng = np.random.default_rng(1)
     worst = 0.0
     for _ in range(20):
         usv, auv = random_geometry(rng, 5)
-        H = fisher.measurement_jacobian(usv, auv, **ARRAY)
+        H = fisher.measurement_jacobian(usv, auv, **paper_array)
         H_fd = fd_jacobian(phases_of_usv(auv), usv, h=1e-2)
         scale = np.abs(H_fd).max(axis=(-2, -1), keepdims=True)
         worst = max(worst, float(np.max(np.abs(H - H_fd) / scale)))
@@ -89,7 +97,7 @@ def test_jacobian_matches_sympy() -> None:
     assert sp.simplify(H[1, 0] - Ks * u * v / S**3) == 0
 
 
-def test_printed_eqs_25_26_disagree_with_fd() -> None:
+def test_printed_eqs_25_26_disagree_with_fd(phases_of_usv) -> None:
     rng = np.random.default_rng(2)
     usv, auv = np.zeros(2), np.array([[400.0, 700.0, 800.0]])
     u, v, z = auv[0]
@@ -108,47 +116,49 @@ def test_printed_eqs_25_26_disagree_with_fd() -> None:
 # ----------------------------------------------------------------------------- FIM
 
 
-def fd_fim(usv: np.ndarray, auv: np.ndarray, sigma: float) -> np.ndarray:
+def fd_fim(phases_of_usv, usv: np.ndarray, auv: np.ndarray, sigma: float) -> np.ndarray:
     H = fd_jacobian(phases_of_usv(auv), usv, h=1e-2)  # (m, 2, 2)
     return np.einsum("kij,kil->jl", H, H) / sigma**2
 
 
-def test_fim_matches_finite_differences_and_per_auv_sum() -> None:
+def test_fim_matches_finite_differences_and_per_auv_sum(
+    phases_of_usv, paper_array: Mapping[str, float]
+) -> None:
     rng = np.random.default_rng(3)
     for m in (1, 2, 4, 7):
         usv, auv = random_geometry(rng, m)
-        J = fisher.fisher_information(usv, auv, phase_noise=SIGMA, **ARRAY)
-        Jk = fisher.per_auv_fisher_information(usv, auv, phase_noise=SIGMA, **ARRAY)
-        J_fd = fd_fim(usv, auv, SIGMA)
+        J = fisher.fisher_information(usv, auv, phase_noise=SIGMA, **paper_array)
+        Jk = fisher.per_auv_fisher_information(usv, auv, phase_noise=SIGMA, **paper_array)
+        J_fd = fd_fim(phases_of_usv, usv, auv, SIGMA)
         assert_allclose(J, J_fd, rtol=1e-6, atol=1e-8 * np.abs(J_fd).max())
         assert_allclose(Jk.sum(axis=-3), J, rtol=1e-12)
         # the generic (batched-formation) path agrees with the blocked grid path
-        J_generic = fisher.fisher_information(usv, auv[None], phase_noise=SIGMA, **ARRAY)[0]
+        J_generic = fisher.fisher_information(usv, auv[None], phase_noise=SIGMA, **paper_array)[0]
         assert_allclose(J_generic, J, rtol=1e-12)
 
 
-def test_grid_path_blocks_and_broadcasting() -> None:
+def test_grid_path_blocks_and_broadcasting(paper_array: Mapping[str, float]) -> None:
     rng = np.random.default_rng(4)
     _, auv = random_geometry(rng, 4)
     usv = rng.uniform(-3000, 3000, size=(3, 7000, 2))  # > one block of 8192 points
-    J = fisher.fisher_information(usv, auv, phase_noise=SIGMA, **ARRAY)
+    J = fisher.fisher_information(usv, auv, phase_noise=SIGMA, **paper_array)
     assert J.shape == (3, 7000, 2, 2)
-    J_ref = fisher.per_auv_fisher_information(usv, auv, phase_noise=SIGMA, **ARRAY).sum(-3)
+    J_ref = fisher.per_auv_fisher_information(usv, auv, phase_noise=SIGMA, **paper_array).sum(-3)
     assert_matrices_close(J, J_ref, rtol=1e-13)
     # per-AUV sigma on the grid path
     sig = np.array([0.01, 0.02, 0.005, 0.03])
-    J = fisher.fisher_information(usv[0, :5], auv, phase_noise=sig, **ARRAY)
-    Jk = fisher.per_auv_fisher_information(usv[0, :5], auv, phase_noise=1.0, **ARRAY)
+    J = fisher.fisher_information(usv[0, :5], auv, phase_noise=sig, **paper_array)
+    Jk = fisher.per_auv_fisher_information(usv[0, :5], auv, phase_noise=1.0, **paper_array)
     assert_allclose(J, np.sum(Jk / sig[:, None, None] ** 2, axis=-3), rtol=1e-12)
 
 
-def test_polar_form_matches_cartesian() -> None:
+def test_polar_form_matches_cartesian(paper_array: Mapping[str, float]) -> None:
     p, z, phi = 1234.0, 567.0, 0.7
     J_polar = fisher.per_auv_fisher_polar(
-        horizontal_distance=p, depth=z, azimuth=phi, phase_noise=SIGMA, **ARRAY
+        horizontal_distance=p, depth=z, azimuth=phi, phase_noise=SIGMA, **paper_array
     )
     auv = np.array([[p * math.cos(phi), p * math.sin(phi), z]])
-    J = fisher.fisher_information(np.zeros(2), auv, phase_noise=SIGMA, **ARRAY)
+    J = fisher.fisher_information(np.zeros(2), auv, phase_noise=SIGMA, **paper_array)
     assert_allclose(J_polar, J, rtol=1e-12)
     # eigenvalues: radial K² s/(σ²S²), tangential K²/(σ²S²)
     S2 = p * p + z * z
@@ -157,9 +167,9 @@ def test_polar_form_matches_cartesian() -> None:
     assert_allclose(ev, np.array([s, 1.0]) * K**2 / (SIGMA**2 * S2), rtol=1e-12)
 
 
-def test_printed_eq27_28_off_diagonals_disagree_with_fd() -> None:
+def test_printed_eq27_28_off_diagonals_disagree_with_fd(phases_of_usv) -> None:
     auv = np.array([[400.0, 700.0, 800.0], [-900.0, 300.0, 600.0]])
-    J_fd = fd_fim(np.zeros(2), auv, SIGMA)
+    J_fd = fd_fim(phases_of_usv, np.zeros(2), auv, SIGMA)
     x, y, z = auv.T
     S2 = x * x + y * y + z * z
     c = K**2 / SIGMA**2
@@ -196,17 +206,19 @@ def det_printed_eq32_line2(S2, s, phi, literal: bool) -> float:
     return (K**2 / SIGMA**2) ** 2 * (first + pair + extra)
 
 
-def test_det_closed_form_matches_fd_and_printed_eq32() -> None:
+def test_det_closed_form_matches_fd_and_printed_eq32(
+    phases_of_usv, paper_array: Mapping[str, float]
+) -> None:
     rng = np.random.default_rng(5)
     for m in (1, 2, 3, 5):
         p = rng.uniform(0.0, 3000.0, m)
         z = rng.uniform(100.0, 1000.0, m)
         phi = rng.uniform(0.0, 2 * math.pi, m)
         auv = np.column_stack([p * np.cos(phi), p * np.sin(phi), z])
-        J_fd = fd_fim(np.zeros(2), auv, SIGMA)
+        J_fd = fd_fim(phases_of_usv, np.zeros(2), auv, SIGMA)
         det_fd = float(np.linalg.det(J_fd))
         det = fisher.det_closed_form(
-            horizontal_distances=p, depths=z, azimuths=phi, phase_noise=SIGMA, **ARRAY
+            horizontal_distances=p, depths=z, azimuths=phi, phase_noise=SIGMA, **paper_array
         )
         assert_allclose(det, det_fd, rtol=1e-6)
         assert_allclose(fisher.determinant(J_fd), det_fd, rtol=1e-12)
@@ -217,7 +229,7 @@ def test_det_closed_form_matches_fd_and_printed_eq32() -> None:
         assert_allclose(det_printed_eq32_line2(S2, s, phi, literal=False), det_fd, rtol=1e-6)
 
 
-def test_det_equal_range_and_printed_eq33() -> None:
+def test_det_equal_range_and_printed_eq33(phases_of_usv, paper_array: Mapping[str, float]) -> None:
     p, z = 600.0, 800.0
     S2 = p * p + z * z
     s = (z * z / S2) ** 2
@@ -225,9 +237,9 @@ def test_det_equal_range_and_printed_eq33() -> None:
         for phi in (formation.optimal_azimuths(m), np.linspace(0.0, 1.0, m)):
             F = float(formation.spread(phi))
             auv = formation.ring(azimuths=phi, horizontal_distance=p, depth=z)
-            det_fd = float(np.linalg.det(fd_fim(np.zeros(2), auv, SIGMA)))
+            det_fd = float(np.linalg.det(fd_fim(phases_of_usv, np.zeros(2), auv, SIGMA)))
             det = fisher.det_equal_range(
-                horizontal_distance=p, depth=z, spread=F, n_auvs=m, phase_noise=SIGMA, **ARRAY
+                horizontal_distance=p, depth=z, spread=F, n_auvs=m, phase_noise=SIGMA, **paper_array
             )
             assert_allclose(det, det_fd, rtol=1e-6)
             printed = (K**2 / SIGMA**2) ** 2 * (3 * m * s + (s + 1) ** 2 * F) / S2**2
@@ -236,31 +248,36 @@ def test_det_equal_range_and_printed_eq33() -> None:
     # optimum det* = (K²/σ²)² m²(1 + s)²/(4 S⁴) (SPEC §4)
     for m in range(2, 7):
         det = fisher.det_equal_range(
-            horizontal_distance=p, depth=z, spread=m * m / 4, n_auvs=m, phase_noise=SIGMA, **ARRAY
+            horizontal_distance=p,
+            depth=z,
+            spread=m * m / 4,
+            n_auvs=m,
+            phase_noise=SIGMA,
+            **paper_array,
         )
         assert_allclose(
             det, (K**2 / SIGMA**2) ** 2 * m * m * (1 + s) ** 2 / (4 * S2**2), rtol=1e-12
         )
 
 
-def test_ring_fim_matches_general_fim_on_a_grid() -> None:
+def test_ring_fim_matches_general_fim_on_a_grid(paper_array: Mapping[str, float]) -> None:
     p = np.linspace(0.0, 3000.0, 13)[:, None]
     z = np.linspace(10.0, 1000.0, 11)[None, :]
     for phi in (formation.optimal_azimuths(3), np.array([0.1, 0.5, 2.0, 2.1])):
-        J_ring = fisher.fisher_information_ring(p, z, phi, phase_noise=SIGMA, **ARRAY)
+        J_ring = fisher.fisher_information_ring(p, z, phi, phase_noise=SIGMA, **paper_array)
         auv = formation.ring(azimuths=phi, horizontal_distance=p[..., None], depth=z[..., None])
-        J = fisher.fisher_information(np.zeros(2), auv, phase_noise=SIGMA, **ARRAY)
+        J = fisher.fisher_information(np.zeros(2), auv, phase_noise=SIGMA, **paper_array)
         assert J_ring.shape == J.shape == (13, 11, 2, 2)
         assert_matrices_close(J_ring, J, rtol=1e-13)
 
 
-def test_point_error_bound_at_the_optimum() -> None:
+def test_point_error_bound_at_the_optimum(paper_array: Mapping[str, float]) -> None:
     p, z = 700.0, 800.0
     S2 = p * p + z * z
     s = (z * z / S2) ** 2
     for m in range(2, 7):
         J = fisher.fisher_information_ring(
-            p, z, formation.optimal_azimuths(m), phase_noise=SIGMA, **ARRAY
+            p, z, formation.optimal_azimuths(m), phase_noise=SIGMA, **paper_array
         )
         eps2 = 4 * SIGMA**2 * S2 / (K**2 * m * (1 + s))  # SPEC §4
         assert_allclose(fisher.point_error_bound(J) ** 2, eps2, rtol=1e-12)
@@ -291,7 +308,7 @@ def fd_fim_weighted(h, X: np.ndarray, weights: np.ndarray) -> np.ndarray:
     return np.einsum("kri,r,krj->ij", H, weights, H)
 
 
-def test_measured_range_extension_matches_fd() -> None:
+def test_measured_range_extension_matches_fd(paper_array: Mapping[str, float]) -> None:
     rng = np.random.default_rng(6)
     sigma_t = 2e-5
     sigma_S = 1500.0 * sigma_t / 2
@@ -301,14 +318,14 @@ def test_measured_range_extension_matches_fd() -> None:
         return forward_3d(auv, ranges=True, depths=False)(np.array([X[0], X[1], 0.0]))
 
     J_fd = fd_fim_weighted(h, usv, np.array([SIGMA**-2, SIGMA**-2, sigma_S**-2]))
-    J = fisher.fisher_information(usv, auv, phase_noise=SIGMA, timing_noise=sigma_t, **ARRAY)
+    J = fisher.fisher_information(usv, auv, phase_noise=SIGMA, timing_noise=sigma_t, **paper_array)
     assert_allclose(J, J_fd, rtol=1e-6)
     Jk = fisher.per_auv_fisher_information(
-        usv, auv, phase_noise=SIGMA, timing_noise=sigma_t, **ARRAY
+        usv, auv, phase_noise=SIGMA, timing_noise=sigma_t, **paper_array
     )
     assert_allclose(Jk.sum(-3), J, rtol=1e-12)
     # SPEC form: adds cos²γ ûûᵀ/σ_S² per AUV
-    J0 = fisher.per_auv_fisher_information(usv, auv, phase_noise=SIGMA, **ARRAY)
+    J0 = fisher.per_auv_fisher_information(usv, auv, phase_noise=SIGMA, **paper_array)
     q = auv[:, :2] - usv
     S = np.linalg.norm(auv - np.append(usv, 0.0), axis=1)
     added = np.einsum("ki,kj->kij", q, q) / (S**2 * sigma_S**2)[:, None, None]
@@ -316,7 +333,9 @@ def test_measured_range_extension_matches_fd() -> None:
 
 
 @pytest.mark.parametrize(("ranges", "depth_noise"), [(True, None), (True, 0.3), (False, 0.3)])
-def test_unknown_depth_extension_matches_fd(ranges: bool, depth_noise: float | None) -> None:
+def test_unknown_depth_extension_matches_fd(
+    paper_array: Mapping[str, float], ranges: bool, depth_noise: float | None
+) -> None:
     rng = np.random.default_rng(7)
     sigma_t = 1e-4
     usv, auv = random_geometry(rng, 4)
@@ -332,27 +351,33 @@ def test_unknown_depth_extension_matches_fd(ranges: bool, depth_noise: float | N
         "depth": "unknown",
         "depth_noise": depth_noise,
     }
-    J = fisher.fisher_information(usv, auv, phase_noise=SIGMA, **kw, **ARRAY)
-    Jk = fisher.per_auv_fisher_information(usv, auv, phase_noise=SIGMA, **kw, **ARRAY)
+    J = fisher.fisher_information(usv, auv, phase_noise=SIGMA, **kw, **paper_array)
+    Jk = fisher.per_auv_fisher_information(usv, auv, phase_noise=SIGMA, **kw, **paper_array)
     assert J.shape == (3, 3)
     assert Jk.shape == (4, 3, 3)
     assert_allclose(J, J_fd, rtol=1e-6, atol=1e-9 * np.abs(J_fd).max())
     assert_allclose(Jk.sum(-3), J, rtol=1e-12)
     # the 2-D (depth known) FIM is the xy block of the 3-D phases(+range) FIM
     if depth_noise is None:
-        J2 = fisher.fisher_information(usv, auv, phase_noise=SIGMA, timing_noise=sigma_t, **ARRAY)
+        J2 = fisher.fisher_information(
+            usv, auv, phase_noise=SIGMA, timing_noise=sigma_t, **paper_array
+        )
         assert_allclose(J[:2, :2], J2, rtol=1e-12)
     C = fisher.crlb(J)
     assert_allclose(C @ J, np.eye(3), atol=1e-9)
 
 
-def test_phases_only_unknown_depth_singular_per_auv_observable_shared() -> None:
+def test_phases_only_unknown_depth_singular_per_auv_observable_shared(
+    paper_array: Mapping[str, float],
+) -> None:
     rng = np.random.default_rng(8)
     usv, auv = random_geometry(rng, 3)
     with pytest.raises(ValueError, match="singular"):
-        fisher.per_auv_fisher_information(usv, auv, phase_noise=SIGMA, depth="unknown", **ARRAY)
+        fisher.per_auv_fisher_information(
+            usv, auv, phase_noise=SIGMA, depth="unknown", **paper_array
+        )
     with pytest.raises(ValueError, match="singular here"):  # m = 1: one line of sight
-        fisher.fisher_information(usv, auv[:1], phase_noise=SIGMA, depth="unknown", **ARRAY)
+        fisher.fisher_information(usv, auv[:1], phase_noise=SIGMA, depth="unknown", **paper_array)
     h = forward_3d(auv, ranges=False, depths=False)
     H = fd_jacobian(h, np.append(usv, 0.0), h=1e-2)  # (m, 2, 3)
     Jk = np.einsum("kri,krj->kij", H, H) / SIGMA**2
@@ -365,16 +390,16 @@ def test_phases_only_unknown_depth_singular_per_auv_observable_shared() -> None:
     # and fisher_information returns it (see docs/errata.md).
     ev = np.linalg.eigvalsh(Jk.sum(0))
     assert ev[0] > 1e-6 * ev[-1]
-    J = fisher.fisher_information(usv, auv, phase_noise=SIGMA, depth="unknown", **ARRAY)
+    J = fisher.fisher_information(usv, auv, phase_noise=SIGMA, depth="unknown", **paper_array)
     assert_allclose(J, Jk.sum(0), rtol=1e-6, atol=1e-9 * np.abs(J).max())
     # two AUVs on one line of sight from the USV (same bearing and elevation): singular
     d = auv[0] - np.append(usv, 0.0)
     collinear = np.stack([auv[0], np.append(usv, 0.0) + 2.0 * d])
     with pytest.raises(ValueError, match="non-collinear"):
-        fisher.fisher_information(usv, collinear, phase_noise=SIGMA, depth="unknown", **ARRAY)
+        fisher.fisher_information(usv, collinear, phase_noise=SIGMA, depth="unknown", **paper_array)
 
 
-def test_snr_phase_noise_model() -> None:
+def test_snr_phase_noise_model(paper_array: Mapping[str, float]) -> None:
     model = fisher.SnrPhaseNoise(
         source_level=190.0,
         target_strength=3.0,
@@ -392,35 +417,35 @@ def test_snr_phase_noise_model() -> None:
     snr = 190 + 3 + 10 * math.log10(5) - nl - 2 * tl
     sigma = np.sqrt(2 / (100 * 10 ** (snr / 10)))
     assert_allclose(model.sigma(S, frequency=10e3), sigma, rtol=1e-12)
-    Jk = fisher.per_auv_fisher_information(usv, auv, phase_noise=model, **ARRAY)
-    J1 = fisher.per_auv_fisher_information(usv, auv, phase_noise=1.0, **ARRAY)
+    Jk = fisher.per_auv_fisher_information(usv, auv, phase_noise=model, **paper_array)
+    J1 = fisher.per_auv_fisher_information(usv, auv, phase_noise=1.0, **paper_array)
     assert_allclose(Jk, J1 / sigma[..., None, None] ** 2, rtol=1e-12)
-    J = fisher.fisher_information(usv, auv, phase_noise=model, **ARRAY)
+    J = fisher.fisher_information(usv, auv, phase_noise=model, **paper_array)
     assert_allclose(J, Jk.sum(-3), rtol=1e-12)
     Jr = fisher.fisher_information_ring(
-        1000.0, 800.0, formation.optimal_azimuths(3), phase_noise=model, **ARRAY
+        1000.0, 800.0, formation.optimal_azimuths(3), phase_noise=model, **paper_array
     )
     auvr = formation.ring(
         azimuths=formation.optimal_azimuths(3), horizontal_distance=1000.0, depth=800.0
     )
-    J_gen = fisher.fisher_information(np.zeros(2), auvr, phase_noise=model, **ARRAY)
+    J_gen = fisher.fisher_information(np.zeros(2), auvr, phase_noise=model, **paper_array)
     assert_matrices_close(Jr, J_gen, rtol=1e-13)
 
 
 # ----------------------------------------------------------------------------- per-AUV view
 
 
-def test_per_auv_view_does_not_depend_on_formation_angles() -> None:
+def test_per_auv_view_does_not_depend_on_formation_angles(paper_array: Mapping[str, float]) -> None:
     p, z = 1500.0, 800.0
     traces, dets = [], []
     for phi in (formation.optimal_azimuths(3), np.array([0.0, 0.1, 0.2]), np.zeros(3)):
         auv = formation.ring(azimuths=phi, horizontal_distance=p, depth=z)
-        Jk = fisher.per_auv_fisher_information(np.zeros(2), auv, phase_noise=SIGMA, **ARRAY)
+        Jk = fisher.per_auv_fisher_information(np.zeros(2), auv, phase_noise=SIGMA, **paper_array)
         C = fisher.per_auv_crlb(Jk)
         traces.append(np.trace(C, axis1=-2, axis2=-1))
         dets.append(
             fisher.determinant(
-                fisher.fisher_information(np.zeros(2), auv, phase_noise=SIGMA, **ARRAY)
+                fisher.fisher_information(np.zeros(2), auv, phase_noise=SIGMA, **paper_array)
             )
         )
         B = fisher.block_diagonal(Jk)
@@ -434,22 +459,22 @@ def test_per_auv_view_does_not_depend_on_formation_angles() -> None:
 # ----------------------------------------------------------------------------- Monte Carlo
 
 
-def test_known_depth_ml_estimator_meets_the_per_auv_crlb() -> None:
+def test_known_depth_ml_estimator_meets_the_per_auv_crlb(paper_array: Mapping[str, float]) -> None:
     """The ML estimator (x, y) = z (a, b)/sqrt(1 - a² - b²) vs J_k⁻¹ (asymptotically efficient)."""
     rng = np.random.default_rng(9)
     n = 20000
     auv = np.array([[1200.0, -700.0, 800.0]])
     noise = usbl.MeasurementNoise(phase=SIGMA)
-    meas = usbl.simulate_measurements(np.zeros(2), auv, noise=noise, rng=rng, size=n, **ARRAY)
-    est = usbl.position_from_phases_and_depth(meas.phase_differences, auv[:, 2], **ARRAY)
+    meas = usbl.simulate_measurements(np.zeros(2), auv, noise=noise, rng=rng, size=n, **paper_array)
+    est = usbl.position_from_phases_and_depth(meas.phase_differences, auv[:, 2], **paper_array)
     cov = np.cov(est[:, 0, :].T)
-    C = fisher.crlb(fisher.fisher_information(np.zeros(2), auv, phase_noise=SIGMA, **ARRAY))
+    C = fisher.crlb(fisher.fisher_information(np.zeros(2), auv, phase_noise=SIGMA, **paper_array))
     tol = 4 * math.sqrt(2 / n)
     assert_allclose(np.trace(cov), np.trace(C), rtol=tol)
     assert_allclose(np.diag(cov), np.diag(C), rtol=tol)
 
 
-def test_shared_unknown_gauss_newton_meets_j_m() -> None:
+def test_shared_unknown_gauss_newton_meets_j_m(paper_array: Mapping[str, float]) -> None:
     """ML (Gauss-Newton) of the shared 2-D unknown from m AUVs vs J_m⁻¹ (the paper's metric)."""
     rng = np.random.default_rng(10)
     n = 20000
@@ -460,16 +485,16 @@ def test_shared_unknown_gauss_newton_meets_j_m() -> None:
         depth=[800.0, 700.0, 900.0],
     )
     noise = usbl.MeasurementNoise(phase=SIGMA)
-    Z = usbl.simulate_measurements(usv_true, auv, noise=noise, rng=rng, size=n, **ARRAY)
+    Z = usbl.simulate_measurements(usv_true, auv, noise=noise, rng=rng, size=n, **paper_array)
     X = np.broadcast_to(usv_true, (n, 2)).copy()
     for _ in range(5):
-        H = fisher.measurement_jacobian(X, auv, **ARRAY)  # (n, m, 2, 2)
-        r = Z.phase_differences - usbl.phase_differences(X, auv, **ARRAY)  # (n, m, 2)
+        H = fisher.measurement_jacobian(X, auv, **paper_array)  # (n, m, 2, 2)
+        r = Z.phase_differences - usbl.phase_differences(X, auv, **paper_array)  # (n, m, 2)
         A = np.einsum("nkij,nkil->njl", H, H)
         g = np.einsum("nkij,nki->nj", H, r)
         X = X + np.linalg.solve(A, g[..., None])[..., 0]
     cov = np.cov((X - usv_true).T)
-    C = fisher.crlb(fisher.fisher_information(usv_true, auv, phase_noise=SIGMA, **ARRAY))
+    C = fisher.crlb(fisher.fisher_information(usv_true, auv, phase_noise=SIGMA, **paper_array))
     tol = 4 * math.sqrt(2 / n)
     assert_allclose(np.trace(cov), np.trace(C), rtol=tol)
     assert_allclose(np.linalg.det(cov), np.linalg.det(C), rtol=2 * tol)
@@ -489,10 +514,12 @@ depths = st.floats(1.0, 1000.0, allow_nan=False)
     st.tuples(coords, coords),
     angles,
 )
-def test_fim_symmetric_psd_and_rotation_invariant(auvs, usv, rot) -> None:
+def test_fim_symmetric_psd_and_rotation_invariant(
+    paper_array: Mapping[str, float], auvs, usv, rot
+) -> None:
     auv = np.array(auvs)
     usv = np.array(usv)
-    J = fisher.fisher_information(usv, auv, phase_noise=SIGMA, **ARRAY)
+    J = fisher.fisher_information(usv, auv, phase_noise=SIGMA, **paper_array)
     assert_allclose(J, np.swapaxes(J, -1, -2), rtol=0, atol=0)
     ev = np.linalg.eigvalsh(J)
     assert ev[0] >= -1e-12 * ev[-1]
@@ -501,7 +528,7 @@ def test_fim_symmetric_psd_and_rotation_invariant(auvs, usv, rot) -> None:
     R = np.array([[c, -s], [s, c]])
     rel = (auv[:, :2] - usv) @ R.T
     auv_rot = np.column_stack([usv + rel, auv[:, 2]])
-    J_rot = fisher.fisher_information(usv, auv_rot, phase_noise=SIGMA, **ARRAY)
+    J_rot = fisher.fisher_information(usv, auv_rot, phase_noise=SIGMA, **paper_array)
     # the explicit det of a near-singular J (shallow AUV, s = sin⁴γ ≈ 0) carries an absolute
     # rounding error ~ eps * trace²: allow that, not a looser relative tolerance
     tr2 = np.trace(J) ** 2
@@ -564,34 +591,36 @@ def test_snr_phase_noise_validation() -> None:
         paper.sigma(800.0, frequency=10e3)
 
 
-def test_validation_errors() -> None:
+def test_validation_errors(paper_array: Mapping[str, float]) -> None:
     usv, auv = np.zeros(2), np.array([[100.0, 0.0, 800.0]])
     with pytest.raises(ValueError, match="phase_noise"):
-        fisher.fisher_information(usv, auv, phase_noise=0.0, **ARRAY)
+        fisher.fisher_information(usv, auv, phase_noise=0.0, **paper_array)
     with pytest.raises(ValueError, match="phase_noise"):
-        fisher.fisher_information(usv, auv, phase_noise=-1.0, **ARRAY)
+        fisher.fisher_information(usv, auv, phase_noise=-1.0, **paper_array)
     with pytest.raises(ValueError, match="phase_noise must broadcast"):
-        fisher.fisher_information(usv, auv[None], phase_noise=[0.1, 0.2], **ARRAY)
+        fisher.fisher_information(usv, auv[None], phase_noise=[0.1, 0.2], **paper_array)
     with pytest.raises(ValueError, match="timing_noise"):
-        fisher.fisher_information(usv, auv, phase_noise=0.1, timing_noise=0.0, **ARRAY)
+        fisher.fisher_information(usv, auv, phase_noise=0.1, timing_noise=0.0, **paper_array)
     with pytest.raises(ValueError, match="depth must be one of"):
-        fisher.fisher_information(usv, auv, phase_noise=0.1, depth="maybe", **ARRAY)
+        fisher.fisher_information(usv, auv, phase_noise=0.1, depth="maybe", **paper_array)
     with pytest.raises(ValueError, match="depth_noise applies only"):
-        fisher.fisher_information(usv, auv, phase_noise=0.1, depth_noise=0.1, **ARRAY)
+        fisher.fisher_information(usv, auv, phase_noise=0.1, depth_noise=0.1, **paper_array)
     with pytest.raises(ValueError, match="spacing must be in"):
         fisher.fisher_information(
             usv, auv, phase_noise=0.1, frequency=10e3, spacing=0.08, sound_speed=1500.0
         )
     with pytest.raises(ValueError, match="auv_xyz must have shape"):
-        fisher.fisher_information(usv, auv[0], phase_noise=0.1, **ARRAY)
+        fisher.fisher_information(usv, auv[0], phase_noise=0.1, **paper_array)
     with pytest.raises(ValueError, match="usv_xy must have shape"):
-        fisher.measurement_jacobian(np.zeros(3), auv, **ARRAY)
+        fisher.measurement_jacobian(np.zeros(3), auv, **paper_array)
     with pytest.raises(ValueError, match="slant range 0"):
-        fisher.fisher_information(usv, np.array([[0.0, 0.0, 0.0]]), phase_noise=0.1, **ARRAY)
+        fisher.fisher_information(usv, np.array([[0.0, 0.0, 0.0]]), phase_noise=0.1, **paper_array)
     with pytest.raises(ValueError, match="slant range 0"):
-        fisher.fisher_information(usv, np.array([[0.0, 0.0, 0.0]])[None], phase_noise=0.1, **ARRAY)
+        fisher.fisher_information(
+            usv, np.array([[0.0, 0.0, 0.0]])[None], phase_noise=0.1, **paper_array
+        )
     with pytest.raises(ValueError, match="depth"):
-        fisher.fisher_information(usv, np.array([[0.0, 0.0, -5.0]]), phase_noise=0.1, **ARRAY)
+        fisher.fisher_information(usv, np.array([[0.0, 0.0, -5.0]]), phase_noise=0.1, **paper_array)
     with pytest.raises(ValueError, match="positive definite"):
         fisher.crlb(np.zeros((2, 2)))
     with pytest.raises(ValueError, match="semi-definite"):
@@ -602,16 +631,16 @@ def test_validation_errors() -> None:
     with pytest.raises(ValueError, match="J_k must have shape"):
         fisher.block_diagonal(np.zeros((2, 2)))
     with pytest.raises(ValueError, match="azimuths must have shape"):
-        fisher.fisher_information_ring(1.0, 1.0, [[0.0]], phase_noise=0.1, **ARRAY)
+        fisher.fisher_information_ring(1.0, 1.0, [[0.0]], phase_noise=0.1, **paper_array)
     with pytest.raises(ValueError, match="both be 0"):
-        fisher.fisher_information_ring(0.0, 0.0, [0.0], phase_noise=0.1, **ARRAY)
+        fisher.fisher_information_ring(0.0, 0.0, [0.0], phase_noise=0.1, **paper_array)
     with pytest.raises(ValueError, match="horizontal_distance"):
-        fisher.fisher_information_ring(-1.0, 1.0, [0.0], phase_noise=0.1, **ARRAY)
+        fisher.fisher_information_ring(-1.0, 1.0, [0.0], phase_noise=0.1, **paper_array)
     with pytest.raises(ValueError, match="spread"):
         fisher.det_equal_range(
-            horizontal_distance=1.0, depth=1.0, spread=3.0, n_auvs=2, phase_noise=0.1, **ARRAY
+            horizontal_distance=1.0, depth=1.0, spread=3.0, n_auvs=2, phase_noise=0.1, **paper_array
         )
     with pytest.raises(ValueError, match="n_auvs"):
         fisher.det_equal_range(
-            horizontal_distance=1.0, depth=1.0, spread=0.0, n_auvs=0, phase_noise=0.1, **ARRAY
+            horizontal_distance=1.0, depth=1.0, spread=0.0, n_auvs=0, phase_noise=0.1, **paper_array
         )

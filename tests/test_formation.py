@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import itertools
 import math
+from collections.abc import Mapping
 
 import numpy as np
 import pytest
@@ -14,8 +15,6 @@ from numpy.testing import assert_allclose
 
 from usblkit import fisher, formation
 
-ARRAY = {"frequency": 10e3, "spacing": 0.04, "sound_speed": 1500.0}
-PAPER = {**ARRAY, "phase_noise": 0.01}
 K = 2 * math.pi * 10e3 * 0.04 / 1500.0
 
 
@@ -68,7 +67,7 @@ def test_spread_vectorized() -> None:
 
 
 @pytest.mark.parametrize("m", [1, 2, 3, 4, 5, 6])
-def test_optimal_azimuths_reach_the_maximum(m: int) -> None:
+def test_optimal_azimuths_reach_the_maximum(paper_array_sigma: Mapping[str, float], m: int) -> None:
     phi = formation.optimal_azimuths(m)
     assert phi.shape == (m,)
     F = brute_spread(phi)
@@ -85,7 +84,7 @@ def test_optimal_azimuths_reach_the_maximum(m: int) -> None:
         # scipy multi-start at equal ranges finds the same det* = (K²/σ²)² m²(1 + s)²/(4 S⁴)
         p, z = 900.0, 800.0
         res = formation.optimize_formation(
-            horizontal_distances=np.full(m, p), depths=np.full(m, z), **PAPER
+            horizontal_distances=np.full(m, p), depths=np.full(m, z), **paper_array_sigma
         )
         S2 = p * p + z * z
         s = (z * z / S2) ** 2
@@ -95,10 +94,10 @@ def test_optimal_azimuths_reach_the_maximum(m: int) -> None:
         assert_allclose(res.pair_fraction, 1.0, rtol=1e-10)
 
 
-def test_m1_best_directly_below() -> None:
+def test_m1_best_directly_below(paper_array_sigma: Mapping[str, float]) -> None:
     z = 800.0
     p = np.linspace(0.0, 3000.0, 301)
-    J = fisher.fisher_information_ring(p, z, [0.0], **PAPER)
+    J = fisher.fisher_information_ring(p, z, [0.0], **paper_array_sigma)
     det = fisher.determinant(J)
     assert int(np.argmax(det)) == 0
     # det J_1 = (K²/σ²)² sin⁴γ / S⁴ (§3.3 of [1], correct as printed)
@@ -106,7 +105,7 @@ def test_m1_best_directly_below() -> None:
     assert_allclose(det, (K**2 / 0.01**2) ** 2 * (z * z / S2) ** 2 / S2**2, rtol=1e-12)
 
 
-def test_m3_theta_optima_60_and_120() -> None:
+def test_m3_theta_optima_60_and_120(paper_array_sigma: Mapping[str, float]) -> None:
     theta = np.deg2rad(np.arange(1, 180, 0.5))
     F = formation.spread(formation.azimuths_m3(theta))
     assert_allclose(formation.spread(formation.azimuths_m3(np.deg2rad([60.0, 120.0]))), 2.25)
@@ -117,7 +116,7 @@ def test_m3_theta_optima_60_and_120() -> None:
     p = np.linspace(100.0, 3000.0, 30)
     dets = np.array(
         [
-            fisher.determinant(fisher.fisher_information_ring(p, 800.0, phi, **PAPER))
+            fisher.determinant(fisher.fisher_information_ring(p, 800.0, phi, **paper_array_sigma))
             for phi in formation.azimuths_m3(theta)
         ]
     )
@@ -136,55 +135,67 @@ def test_refuted_m4_claim_spread_is_4_for_every_theta(theta: float) -> None:
     assert_allclose(brute_spread(phi), 4.0, atol=1e-12)
 
 
-def test_refuted_m4_claim_maps_identical() -> None:
+def test_refuted_m4_claim_maps_identical(paper_array_sigma: Mapping[str, float]) -> None:
     p = np.linspace(0.0, 3000.0, 31)[:, None]
     z = np.linspace(10.0, 1000.0, 21)[None, :]
     maps = [
-        fisher.log10_det(fisher.fisher_information_ring(p, z, formation.azimuths_m4(t), **PAPER))
+        fisher.log10_det(
+            fisher.fisher_information_ring(p, z, formation.azimuths_m4(t), **paper_array_sigma)
+        )
         for t in np.deg2rad([45.0, 90.0, 10.0])
     ]
     assert_allclose(maps[0], maps[1], rtol=1e-13)
     assert_allclose(maps[0], maps[2], rtol=1e-13)
 
 
-def test_optimize_formation_unequal_ranges_vs_brute_force() -> None:
+def test_optimize_formation_unequal_ranges_vs_brute_force(
+    paper_array_sigma: Mapping[str, float],
+) -> None:
     p = np.array([200.0, 900.0, 1700.0])
     z = np.array([800.0, 600.0, 900.0])
-    res = formation.optimize_formation(horizontal_distances=p, depths=z, **PAPER)
+    res = formation.optimize_formation(horizontal_distances=p, depths=z, **paper_array_sigma)
     assert res.azimuths[0] == 0.0
     assert np.all((res.azimuths >= 0) & (res.azimuths < math.pi))
     g = np.linspace(0.0, math.pi, 721)
     P2, P3 = np.meshgrid(g, g, indexing="ij")
     phi = np.stack([np.zeros_like(P2), P2, P3], axis=-1)
-    det = fisher.det_closed_form(horizontal_distances=p, depths=z, azimuths=phi, **PAPER)
+    det = fisher.det_closed_form(
+        horizontal_distances=p, depths=z, azimuths=phi, **paper_array_sigma
+    )
     assert res.determinant >= det.max() * (1 - 1e-12)
     assert_allclose(np.degrees(res.azimuths), [0.0, 90.0, 0.0], atol=1e-6)  # b_2 dominates
     assert_allclose(res.determinant, det.max(), rtol=1e-5)  # grid step 0.25°
     # independent evaluation of the optimum's det through the Cartesian FIM
     auv = formation.ring(azimuths=res.azimuths, horizontal_distance=p, depth=z)
-    J = fisher.fisher_information(np.zeros(2), auv, **PAPER)
+    J = fisher.fisher_information(np.zeros(2), auv, **paper_array_sigma)
     assert_allclose(fisher.determinant(J), res.determinant, rtol=1e-12)
     assert_allclose(res.log10_det, math.log10(res.determinant), rtol=1e-15)
 
 
-def test_optimize_formation_dominant_auv() -> None:
+def test_optimize_formation_dominant_auv(paper_array_sigma: Mapping[str, float]) -> None:
     """When one b_k exceeds the sum of the others, sum b e^{2i phi} = 0 is unreachable:
     the optimum puts the others at 90° to it (hand-derived) and pair_fraction < 1."""
     p = np.array([300.0, 300.0, 250.0])
     z = np.array([100.0, 900.0, 900.0])  # b = (1 - s)/S²: 9.9e-6 vs 2.1e-7 and 2.0e-7
-    res = formation.optimize_formation(horizontal_distances=p, depths=z, **PAPER)
+    res = formation.optimize_formation(horizontal_distances=p, depths=z, **paper_array_sigma)
     assert res.pair_fraction < 1.0
     assert_allclose(np.mod(res.azimuths[1:] - res.azimuths[0], math.pi), math.pi / 2, atol=1e-6)
-    single = formation.optimize_formation(horizontal_distances=[500.0], depths=[800.0], **PAPER)
+    single = formation.optimize_formation(
+        horizontal_distances=[500.0], depths=[800.0], **paper_array_sigma
+    )
     assert_allclose(single.azimuths, [0.0])
     with pytest.raises(ValueError, match="n_starts"):
-        formation.optimize_formation(horizontal_distances=p, depths=z, n_starts=0, **PAPER)
+        formation.optimize_formation(
+            horizontal_distances=p, depths=z, n_starts=0, **paper_array_sigma
+        )
     with pytest.raises(ValueError, match="both be 0"):
-        formation.optimize_formation(horizontal_distances=[0.0], depths=[0.0], **PAPER)
+        formation.optimize_formation(horizontal_distances=[0.0], depths=[0.0], **paper_array_sigma)
     with pytest.raises(ValueError, match=r"horizontal_distances must have shape \(m,\)"):
-        formation.optimize_formation(horizontal_distances=np.ones((2, 2)), depths=1.0, **PAPER)
+        formation.optimize_formation(
+            horizontal_distances=np.ones((2, 2)), depths=1.0, **paper_array_sigma
+        )
     with pytest.raises(ValueError, match="depths"):
-        formation.optimize_formation(horizontal_distances=[1.0], depths=[-1.0], **PAPER)
+        formation.optimize_formation(horizontal_distances=[1.0], depths=[-1.0], **paper_array_sigma)
 
 
 def test_optimal_azimuths_validation() -> None:
@@ -198,24 +209,28 @@ def test_optimal_azimuths_validation() -> None:
 
 @pytest.mark.parametrize("m", [1, 2, 3, 4, 5, 6])
 @pytest.mark.parametrize("z", [50.0, 800.0])
-def test_r_m_argmax_is_zero_and_det_strictly_decreasing(m: int, z: float) -> None:
-    assert formation.r_m(azimuths=formation.optimal_azimuths(m), depth=z, **PAPER) == 0.0
+def test_r_m_argmax_is_zero_and_det_strictly_decreasing(
+    paper_array_sigma: Mapping[str, float], m: int, z: float
+) -> None:
+    assert (
+        formation.r_m(azimuths=formation.optimal_azimuths(m), depth=z, **paper_array_sigma) == 0.0
+    )
     p = np.linspace(0.0, 20 * z, 4001)
     rng = np.random.default_rng(m)
     for phi in (formation.optimal_azimuths(m), rng.uniform(0, math.pi, m), np.zeros(m)):
-        det = fisher.determinant(fisher.fisher_information_ring(p, z, phi, **PAPER))
+        det = fisher.determinant(fisher.fisher_information_ring(p, z, phi, **paper_array_sigma))
         assert np.all(np.diff(det) < 0)
 
 
 @pytest.mark.parametrize("m", [1, 2, 3, 4])
-def test_r_m_det_fraction_closed_form(m: int) -> None:
+def test_r_m_det_fraction_closed_form(paper_array_sigma: Mapping[str, float], m: int) -> None:
     z, eta = 800.0, 0.5
     r = formation.r_m(
         azimuths=formation.optimal_azimuths(m),
         depth=z,
         policy="det_fraction",
         fraction=eta,
-        **PAPER,
+        **paper_array_sigma,
     )
     # t = z²/S²: det ratio = t⁴ for m = 1 (F = 0) and t²(1 + t²)²/4 at F = m²/4 (m >= 2)
     if m == 1:
@@ -227,11 +242,13 @@ def test_r_m_det_fraction_closed_form(m: int) -> None:
 
 
 @pytest.mark.parametrize("m", [1, 2, 3, 4])
-def test_r_m_crlb_limit(m: int) -> None:
+def test_r_m_crlb_limit(paper_array_sigma: Mapping[str, float], m: int) -> None:
     z, limit = 800.0, 10.0
     phi = formation.optimal_azimuths(m)
-    r = formation.r_m(azimuths=phi, depth=z, policy="crlb_limit", error_limit=limit, **PAPER)
-    eps = fisher.point_error_bound(fisher.fisher_information_ring(r, z, phi, **PAPER))
+    r = formation.r_m(
+        azimuths=phi, depth=z, policy="crlb_limit", error_limit=limit, **paper_array_sigma
+    )
+    eps = fisher.point_error_bound(fisher.fisher_information_ring(r, z, phi, **paper_array_sigma))
     assert_allclose(eps, limit, rtol=1e-10)
     if m >= 2:  # eps² = 4σ²S²/(K² m (1 + s)) at the optimum: solve for S² by hand (bisection)
         lo, hi = z * z, 1e9
@@ -245,19 +262,23 @@ def test_r_m_crlb_limit(m: int) -> None:
         assert_allclose(r, math.sqrt(S2 - z * z), rtol=1e-9)
     # unreachable: the bound directly above already exceeds the limit
     with pytest.raises(ValueError, match="error_limit must be in"):
-        formation.r_m(azimuths=phi, depth=z, policy="crlb_limit", error_limit=1.0, **PAPER)
+        formation.r_m(
+            azimuths=phi, depth=z, policy="crlb_limit", error_limit=1.0, **paper_array_sigma
+        )
 
 
-def test_r_m_validation() -> None:
+def test_r_m_validation(paper_array_sigma: Mapping[str, float]) -> None:
     phi = formation.optimal_azimuths(3)
     with pytest.raises(ValueError, match="policy must be one of"):
-        formation.r_m(azimuths=phi, depth=800.0, policy="best", **PAPER)  # type: ignore[arg-type]
+        formation.r_m(azimuths=phi, depth=800.0, policy="best", **paper_array_sigma)  # type: ignore[arg-type]
     with pytest.raises(ValueError, match="needs error_limit"):
-        formation.r_m(azimuths=phi, depth=800.0, policy="crlb_limit", **PAPER)
+        formation.r_m(azimuths=phi, depth=800.0, policy="crlb_limit", **paper_array_sigma)
     with pytest.raises(ValueError, match="fraction"):
-        formation.r_m(azimuths=phi, depth=800.0, policy="det_fraction", fraction=1.0, **PAPER)
+        formation.r_m(
+            azimuths=phi, depth=800.0, policy="det_fraction", fraction=1.0, **paper_array_sigma
+        )
     with pytest.raises(ValueError, match="depth"):
-        formation.r_m(azimuths=phi, depth=0.0, **PAPER)
+        formation.r_m(azimuths=phi, depth=0.0, **paper_array_sigma)
     with pytest.raises(ValueError, match="phase_noise"):
         formation.r_m(
             azimuths=phi,

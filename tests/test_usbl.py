@@ -5,6 +5,7 @@ errors, seeded generators)."""
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 
 import numpy as np
 import pytest
@@ -14,11 +15,10 @@ from numpy.testing import assert_allclose
 
 from usblkit import usbl
 
-ARRAY = {"frequency": 10e3, "spacing": 0.04, "sound_speed": 1500.0}
 K = 2 * math.pi * 10e3 * 0.04 / 1500.0
 
 
-def test_array_constants_and_ambiguity_check() -> None:
+def test_array_constants_and_ambiguity_check(paper_array: Mapping[str, float]) -> None:
     arr = usbl.UsblArray(10e3, 0.04, 1500.0)
     assert_allclose(arr.wavenumber_spacing, 1.6755160819, rtol=1e-10)
     assert_allclose(arr.wavelength, 0.15, rtol=1e-15)
@@ -35,38 +35,38 @@ def test_array_constants_and_ambiguity_check() -> None:
             np.zeros(2), [[1.0, 0.0, 1.0]], frequency=10e3, spacing=0.1, sound_speed=1500.0
         )
     for bad in ({"frequency": 0.0}, {"spacing": -1.0}, {"sound_speed": float("nan")}):
-        kw = {**ARRAY, **bad}
+        kw = {**paper_array, **bad}
         with pytest.raises(ValueError, match=next(iter(bad))):
             usbl.UsblArray(kw["frequency"], kw["spacing"], kw["sound_speed"])
     with pytest.raises(AttributeError):
         arr.spacing = 1.0  # type: ignore[misc]
 
 
-def test_slant_range_and_phases_hand_values() -> None:
+def test_slant_range_and_phases_hand_values(paper_array: Mapping[str, float]) -> None:
     usv = np.array([1.0, 2.0])
     auv = np.array([[4.0, 6.0, 12.0]])  # offsets 3, 4, 12 -> S = 13
     assert_allclose(usbl.slant_range(usv, auv), [13.0], rtol=1e-15)
     assert_allclose(
-        usbl.phase_differences(usv, auv, **ARRAY), [[3 * K / 13, 4 * K / 13]], rtol=1e-15
+        usbl.phase_differences(usv, auv, **paper_array), [[3 * K / 13, 4 * K / 13]], rtol=1e-15
     )
     # directly below: zero phase; on the horizon along x: +K
-    below = usbl.phase_differences(usv, [[1.0, 2.0, 50.0]], **ARRAY)
+    below = usbl.phase_differences(usv, [[1.0, 2.0, 50.0]], **paper_array)
     assert_allclose(below, 0.0, atol=0)
-    horizon = usbl.phase_differences(np.zeros(2), [[100.0, 0.0, 0.0]], **ARRAY)
+    horizon = usbl.phase_differences(np.zeros(2), [[100.0, 0.0, 0.0]], **paper_array)
     assert_allclose(horizon, [[K, 0.0]], rtol=1e-15)
 
 
-def test_phases_match_exact_element_geometry() -> None:
+def test_phases_match_exact_element_geometry(paper_array: Mapping[str, float]) -> None:
     """Far-field model vs the exact path difference between the pair elements (O(d³/S²))."""
     rng = np.random.default_rng(11)
-    arr = usbl.UsblArray(**ARRAY)
+    arr = usbl.UsblArray(**paper_array)
     k = 2 * math.pi * arr.frequency / arr.sound_speed
     el = arr.element_positions
     for _ in range(50):
         P = np.array([rng.uniform(-30, 30), rng.uniform(-30, 30), rng.uniform(3, 30)])
         dist = np.linalg.norm(P - el, axis=1)
         exact = k * np.array([dist[2] - dist[1], dist[4] - dist[3]])  # phase lead of Xa, Ya
-        model = usbl.phase_differences(np.zeros(2), P[None], **ARRAY)[0]
+        model = usbl.phase_differences(np.zeros(2), P[None], **paper_array)[0]
         # |P - s e| expanded in s: the pair difference is d mu - d³ mu (1 - mu²)/(8 S²) + O(d⁵/S⁴)
         S = np.linalg.norm(P)
         mu = P[:2] / S
@@ -76,12 +76,12 @@ def test_phases_match_exact_element_geometry() -> None:
         assert np.all(np.abs(model - exact) <= k * arr.spacing**3 / (20 * S**2))
 
 
-def test_broadcasting_shapes() -> None:
+def test_broadcasting_shapes(paper_array: Mapping[str, float]) -> None:
     usv = np.zeros((5, 1, 2))
     auv = np.ones((7, 4, 3))
-    assert usbl.phase_differences(usv, auv, **ARRAY).shape == (5, 7, 4, 2)
+    assert usbl.phase_differences(usv, auv, **paper_array).shape == (5, 7, 4, 2)
     assert usbl.slant_range(usv, auv).shape == (5, 7, 4)
-    assert usbl.phase_differences(np.zeros(2), np.ones((4, 3)), **ARRAY).shape == (4, 2)
+    assert usbl.phase_differences(np.zeros(2), np.ones((4, 3)), **paper_array).shape == (4, 2)
 
 
 def test_round_trip_time_and_range() -> None:
@@ -108,45 +108,45 @@ coords = st.floats(-3000.0, 3000.0, allow_nan=False)
 
 @settings(max_examples=60, deadline=None)
 @given(coords, coords, st.floats(1.0, 1000.0), coords, coords)
-def test_inverses_round_trip(x, y, z, ux, uy) -> None:
+def test_inverses_round_trip(paper_array: Mapping[str, float], x, y, z, ux, uy) -> None:
     usv = np.array([ux, uy])
     auv = np.array([[ux + x, uy + y, z]])
-    dphi = usbl.phase_differences(usv, auv, **ARRAY)
+    dphi = usbl.phase_differences(usv, auv, **paper_array)
     S = usbl.slant_range(usv, auv)
-    rel = usbl.position_from_phases_and_range(dphi, S, **ARRAY)
+    rel = usbl.position_from_phases_and_range(dphi, S, **paper_array)
     # 1e-9 m, except where the problem itself is ill-conditioned near the horizon:
     # z = S sqrt(1 - r²) turns a rounding of r² (~eps) into eps S²/z, and the depth
     # inverse x = z a / sqrt(1 - r²) into eps S³/z²
     eps, S0 = np.finfo(float).eps, float(S[0])
     assert_allclose(rel[0, :2], [x, y], rtol=0, atol=1e-9)
     assert_allclose(rel[0, 2], z, rtol=0, atol=max(1e-9, 4 * eps * S0**2 / z))
-    xy = usbl.position_from_phases_and_depth(dphi, auv[:, 2], **ARRAY)
+    xy = usbl.position_from_phases_and_depth(dphi, auv[:, 2], **paper_array)
     assert_allclose(xy, [[x, y]], rtol=0, atol=max(1e-9, 4 * eps * S0**3 / z**2))
 
 
-def test_inverse_invalid_direction_policies() -> None:
+def test_inverse_invalid_direction_policies(paper_array: Mapping[str, float]) -> None:
     dphi = np.array([[0.9 * K, 0.5 * K], [0.1 * K, 0.0]])  # first: a² + b² = 1.06 > 1
     with pytest.raises(ValueError, match="sqrt"):
-        usbl.position_from_phases_and_range(dphi, [100.0, 100.0], **ARRAY)
-    nan = usbl.position_from_phases_and_range(dphi, [100.0, 100.0], invalid="nan", **ARRAY)
+        usbl.position_from_phases_and_range(dphi, [100.0, 100.0], **paper_array)
+    nan = usbl.position_from_phases_and_range(dphi, [100.0, 100.0], invalid="nan", **paper_array)
     assert np.isnan(nan[0, 2])
     assert_allclose(nan[0, :2], [90.0, 50.0])
-    clip = usbl.position_from_phases_and_range(dphi, [100.0, 100.0], invalid="clip", **ARRAY)
+    clip = usbl.position_from_phases_and_range(dphi, [100.0, 100.0], invalid="clip", **paper_array)
     assert_allclose(clip[0], [90.0, 50.0, 0.0])
     assert_allclose(clip[1], [10.0, 0.0, 100 * math.sqrt(0.99)])
     with pytest.raises(ValueError, match="sqrt"):
-        usbl.position_from_phases_and_depth(dphi, [100.0, 100.0], **ARRAY)
-    xy = usbl.position_from_phases_and_depth(dphi, [100.0, 100.0], invalid="nan", **ARRAY)
+        usbl.position_from_phases_and_depth(dphi, [100.0, 100.0], **paper_array)
+    xy = usbl.position_from_phases_and_depth(dphi, [100.0, 100.0], invalid="nan", **paper_array)
     assert np.all(np.isnan(xy[0]))
     assert_allclose(xy[1], [100 * 0.1 / math.sqrt(0.99), 0.0])
     with pytest.raises(ValueError, match="invalid must be one of"):
-        usbl.position_from_phases_and_depth(dphi, [100.0, 100.0], invalid="clip", **ARRAY)
+        usbl.position_from_phases_and_depth(dphi, [100.0, 100.0], invalid="clip", **paper_array)
     with pytest.raises(ValueError, match="invalid must be one of"):
-        usbl.position_from_phases_and_range(dphi, [100.0, 100.0], invalid="zero", **ARRAY)
+        usbl.position_from_phases_and_range(dphi, [100.0, 100.0], invalid="zero", **paper_array)
     with pytest.raises(ValueError, match="dphi must have shape"):
-        usbl.position_from_phases_and_range(np.zeros(3), 1.0, **ARRAY)
+        usbl.position_from_phases_and_range(np.zeros(3), 1.0, **paper_array)
     with pytest.raises(ValueError, match="depth"):
-        usbl.position_from_phases_and_depth(np.zeros(2), -1.0, **ARRAY)
+        usbl.position_from_phases_and_depth(np.zeros(2), -1.0, **paper_array)
 
 
 def test_geometry_validation() -> None:
@@ -168,13 +168,19 @@ USV = np.array([[10.0, -20.0], [0.0, 0.0]])
 AUV = np.array([[300.0, 400.0, 800.0], [-500.0, 100.0, 700.0], [0.0, 1500.0, 400.0]])
 
 
-def simulate(noise: usbl.MeasurementNoise, n: int, seed: int = 0, **kw) -> usbl.Measurements:
-    return usbl.simulate_measurements(
-        USV, AUV, noise=noise, rng=np.random.default_rng(seed), size=n, **ARRAY, **kw
-    )
+@pytest.fixture
+def simulate(paper_array: Mapping[str, float]):
+    """simulate(noise, n, seed=0, **kw): n draws of the USV/AUV geometry above."""
+
+    def run(noise: usbl.MeasurementNoise, n: int, seed: int = 0, **kw) -> usbl.Measurements:
+        return usbl.simulate_measurements(
+            USV, AUV, noise=noise, rng=np.random.default_rng(seed), size=n, **paper_array, **kw
+        )
+
+    return run
 
 
-def test_noise_free_simulation_is_the_model() -> None:
+def test_noise_free_simulation_is_the_model(paper_array: Mapping[str, float], simulate) -> None:
     m = simulate(usbl.MeasurementNoise(), 3)
     assert m.phase_differences.shape == (3, 2, 3, 2)
     assert m.round_trip_time.shape == m.slant_range.shape == m.depth.shape == (3, 2, 3)
@@ -182,7 +188,7 @@ def test_noise_free_simulation_is_the_model() -> None:
     assert m.usv_heading.shape == (3, 2)
     assert_allclose(
         m.phase_differences,
-        np.broadcast_to(usbl.phase_differences(USV, AUV, **ARRAY), (3, 2, 3, 2)),
+        np.broadcast_to(usbl.phase_differences(USV, AUV, **paper_array), (3, 2, 3, 2)),
         rtol=1e-15,
     )
     assert_allclose(m.slant_range[0], usbl.slant_range(USV, AUV), rtol=1e-14)
@@ -190,7 +196,7 @@ def test_noise_free_simulation_is_the_model() -> None:
     assert_allclose(m.usv_position[2], USV)
     assert_allclose(m.usv_heading, 0.0)
     one = usbl.simulate_measurements(
-        USV, AUV, noise=usbl.MeasurementNoise(), rng=np.random.default_rng(0), **ARRAY
+        USV, AUV, noise=usbl.MeasurementNoise(), rng=np.random.default_rng(0), **paper_array
     )
     assert one.phase_differences.shape == (2, 3, 2)
 
@@ -202,7 +208,7 @@ def sample_std_ok(samples: np.ndarray, sigma: float, n: int) -> None:
 
 
 @pytest.mark.parametrize("source", ["phase", "timing", "depth", "gps", "heading"])
-def test_each_noise_source_on_its_own(source: str) -> None:
+def test_each_noise_source_on_its_own(simulate, source: str) -> None:
     n = 4000
     levels = {"phase": 0.01, "timing": 1e-4, "depth": 0.5, "gps": 2.0, "heading": 0.02}
     noise = usbl.MeasurementNoise(**{source: levels[source]})
@@ -226,7 +232,7 @@ def test_each_noise_source_on_its_own(source: str) -> None:
         sample_std_ok(m.slant_range - ref.slant_range[0], 1500.0 * 1e-4 / 2, n)
 
 
-def test_seeded_reproducibility() -> None:
+def test_seeded_reproducibility(simulate) -> None:
     noise = usbl.MeasurementNoise(phase=0.01, timing=1e-4)
     a, b = simulate(noise, 10, seed=5), simulate(noise, 10, seed=5)
     assert_allclose(a.phase_differences, b.phase_differences, rtol=0)
@@ -234,11 +240,16 @@ def test_seeded_reproducibility() -> None:
     assert not np.allclose(a.phase_differences, c.phase_differences)
 
 
-def test_heading_rotates_the_measured_bearing() -> None:
-    true = usbl.phase_differences(USV, AUV, **ARRAY)
+def test_heading_rotates_the_measured_bearing(paper_array: Mapping[str, float], simulate) -> None:
+    true = usbl.phase_differences(USV, AUV, **paper_array)
     # a true heading, reported exactly: world-frame phases are the model's
     m = usbl.simulate_measurements(
-        USV, AUV, noise=usbl.MeasurementNoise(), heading=0.7, rng=np.random.default_rng(0), **ARRAY
+        USV,
+        AUV,
+        noise=usbl.MeasurementNoise(),
+        heading=0.7,
+        rng=np.random.default_rng(0),
+        **paper_array,
     )
     assert not np.allclose(m.phase_differences, true)
     assert_allclose(m.world_phase_differences(), true, rtol=1e-12, atol=1e-15)
@@ -261,12 +272,14 @@ def test_heading_rotates_the_measured_bearing() -> None:
     )
 
 
-def test_sound_speed_error_scales_phases_and_range() -> None:
+def test_sound_speed_error_scales_phases_and_range(
+    paper_array: Mapping[str, float], simulate
+) -> None:
     dc = 15.0
     m = simulate(usbl.MeasurementNoise(sound_speed_error=dc), 1)
     ratio = 1500.0 / (1500.0 + dc)
     assert_allclose(
-        m.phase_differences[0], ratio * usbl.phase_differences(USV, AUV, **ARRAY), rtol=1e-14
+        m.phase_differences[0], ratio * usbl.phase_differences(USV, AUV, **paper_array), rtol=1e-14
     )
     assert_allclose(m.slant_range[0], ratio * usbl.slant_range(USV, AUV), rtol=1e-14)
     assert_allclose(m.round_trip_time[0], 2 * usbl.slant_range(USV, AUV) / 1515.0, rtol=1e-14)
@@ -274,13 +287,13 @@ def test_sound_speed_error_scales_phases_and_range() -> None:
         simulate(usbl.MeasurementNoise(sound_speed_error=-1500.0), 1)
 
 
-def test_turnaround_delay_in_simulation() -> None:
+def test_turnaround_delay_in_simulation(simulate) -> None:
     m = simulate(usbl.MeasurementNoise(), 1, turnaround_delay=0.25)
     assert_allclose(m.round_trip_time[0], 2 * usbl.slant_range(USV, AUV) / 1500.0 + 0.25)
     assert_allclose(m.slant_range[0], usbl.slant_range(USV, AUV), rtol=1e-13)
 
 
-def test_simulation_validation() -> None:
+def test_simulation_validation(paper_array: Mapping[str, float], simulate) -> None:
     with pytest.raises(ValueError, match="noise.phase"):
         usbl.MeasurementNoise(phase=-0.1)
     with pytest.raises(ValueError, match="noise.gps"):
@@ -291,7 +304,7 @@ def test_simulation_validation() -> None:
             AUV,
             noise=0.1,
             rng=np.random.default_rng(0),  # type: ignore[arg-type]
-            **ARRAY,
+            **paper_array,
         )
     with pytest.raises(ValueError, match="rng must be a numpy.random.Generator"):
         usbl.simulate_measurements(
@@ -299,7 +312,7 @@ def test_simulation_validation() -> None:
             AUV,
             noise=usbl.MeasurementNoise(),
             rng=0,  # type: ignore[arg-type]
-            **ARRAY,
+            **paper_array,
         )
     with pytest.raises(ValueError, match="size"):
         simulate(usbl.MeasurementNoise(), -1)

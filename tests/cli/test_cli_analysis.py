@@ -6,38 +6,39 @@ import csv
 import io
 import json
 import math
+from collections.abc import Mapping
 from pathlib import Path
 
 import numpy as np
 import pytest
 from numpy.testing import assert_allclose
-from typer.testing import CliRunner
 
 from usblkit import analysis, fisher, formation
-from usblkit.cli import app
 
-KW = {"frequency": 10e3, "spacing": 0.04, "sound_speed": 1500.0, "phase_noise": 0.01}
 K = 2 * math.pi * 10e3 * 0.04 / 1500.0
-runner = CliRunner()
 
 
-def test_fim_map_matches_direct_fisher_information() -> None:
+def test_fim_map_matches_direct_fisher_information(paper_array_sigma: Mapping[str, float]) -> None:
     phi = formation.azimuths_m3(math.radians(60.0))
-    mp = analysis.fim_map(phi, max_distance=3000.0, max_depth=1000.0, n_points=7, **KW)
+    mp = analysis.fim_map(
+        phi, max_distance=3000.0, max_depth=1000.0, n_points=7, **paper_array_sigma
+    )
     assert np.isnan(mp.lg_det[0, 0])
     for i in (1, 3, 6):
         for j in (0, 2, 6):
             auvs = formation.ring(
                 azimuths=phi, horizontal_distance=mp.horizontal_distance[i], depth=mp.depth[j]
             )
-            J = fisher.fisher_information(np.zeros(2), auvs, **KW)
+            J = fisher.fisher_information(np.zeros(2), auvs, **paper_array_sigma)
             assert_allclose(mp.lg_det[i, j], np.log10(np.linalg.det(J)), rtol=1e-10)
 
 
-def test_fim_map_equal_range_closed_form() -> None:
+def test_fim_map_equal_range_closed_form(paper_array_sigma: Mapping[str, float]) -> None:
     # det J_m = (K²/σ²)² / S⁴ [m² s + (1 - s)² F] (SPEC §3), s = (z/S)^4
     phi = formation.optimal_azimuths(4)
-    mp = analysis.fim_map(phi, max_distance=2000.0, max_depth=900.0, n_points=5, **KW)
+    mp = analysis.fim_map(
+        phi, max_distance=2000.0, max_depth=900.0, n_points=5, **paper_array_sigma
+    )
     P, Z = np.meshgrid(mp.horizontal_distance, mp.depth, indexing="ij")
     S2 = P**2 + Z**2
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -48,22 +49,32 @@ def test_fim_map_equal_range_closed_form() -> None:
     assert_allclose(mp.lg_det[ok], expected[ok], rtol=1e-11)
 
 
-def test_theta_sweep_m4_is_flat_and_m3_peaks_at_60_and_120() -> None:
+def test_theta_sweep_m4_is_flat_and_m3_peaks_at_60_and_120(
+    paper_array_sigma: Mapping[str, float],
+) -> None:
     theta = np.radians(np.arange(0.0, 181.0, 5.0))
     p = np.array([0.0, 800.0, 3000.0])
-    m4 = analysis.theta_sweep("m4", theta=theta, horizontal_distance=p, depth=800.0, **KW)
+    m4 = analysis.theta_sweep(
+        "m4", theta=theta, horizontal_distance=p, depth=800.0, **paper_array_sigma
+    )
     assert_allclose(m4.spread, 4.0, rtol=1e-12)
     assert_allclose(np.ptp(m4.lg_det, axis=0), 0.0, atol=1e-12)  # refuted paper claim (§4.3)
-    m3 = analysis.theta_sweep("m3", theta=theta, horizontal_distance=p, depth=800.0, **KW)
+    m3 = analysis.theta_sweep(
+        "m3", theta=theta, horizontal_distance=p, depth=800.0, **paper_array_sigma
+    )
     best = np.sort(np.degrees(theta[np.argsort(m3.lg_det[:, -1])[-2:]]))
     assert_allclose(best, [60.0, 120.0])
     with pytest.raises(ValueError, match="family"):
-        analysis.theta_sweep("m5", theta=theta, horizontal_distance=p, depth=800.0, **KW)  # type: ignore[arg-type]
+        analysis.theta_sweep(
+            "m5", theta=theta, horizontal_distance=p, depth=800.0, **paper_array_sigma
+        )  # type: ignore[arg-type]
 
 
-def test_formation_summary_optimum_closed_form() -> None:
+def test_formation_summary_optimum_closed_form(paper_array_sigma: Mapping[str, float]) -> None:
     for m in (1, 2, 3, 4, 5):
-        s = analysis.formation_summary(m, horizontal_distance=900.0, depth=800.0, **KW)
+        s = analysis.formation_summary(
+            m, horizontal_distance=900.0, depth=800.0, **paper_array_sigma
+        )
         S2 = 900.0**2 + 800.0**2
         sk = (800.0**2 / S2) ** 2
         if m >= 2:
@@ -82,9 +93,8 @@ def test_azimuths_from_step() -> None:
         analysis.azimuths_from_step(0, None)
 
 
-def test_cli_fim_map_json_csv_and_figure(tmp_path: Path) -> None:
-    res = runner.invoke(
-        app,
+def test_cli_fim_map_json_csv_and_figure(run_cli, tmp_path: Path) -> None:
+    res = run_cli(
         [
             "fim-map",
             "--m",
@@ -110,9 +120,8 @@ def test_cli_fim_map_json_csv_and_figure(tmp_path: Path) -> None:
     assert (tmp_path / "fim_map.png").stat().st_size > 20_000
 
 
-def test_cli_formation(tmp_path: Path) -> None:
-    res = runner.invoke(
-        app,
+def test_cli_formation(run_cli, tmp_path: Path) -> None:
+    res = run_cli(
         [
             "formation",
             "--m",
@@ -145,16 +154,16 @@ def test_cli_formation(tmp_path: Path) -> None:
         (["formation", "--phase-noise-rad", "0"], "phase_noise_rad = 0"),
     ],
 )
-def test_cli_bad_input(tmp_path: Path, args: list[str], match: str) -> None:
-    res = runner.invoke(app, [*args, "--out", str(tmp_path / "o")])
+def test_cli_bad_input(run_cli, tmp_path: Path, args: list[str], match: str) -> None:
+    res = run_cli([*args, "--out", str(tmp_path / "o")])
     assert res.exit_code == 2
     assert match in res.stderr
     assert len(res.stderr.strip().splitlines()) == 1
     assert not (tmp_path / "o").exists()
 
 
-def test_cli_fim_map_table_with_out(tmp_path: Path) -> None:
-    res = runner.invoke(app, ["fim-map", "--points", "5", "--out", str(tmp_path)])
+def test_cli_fim_map_table_with_out(run_cli, tmp_path: Path) -> None:
+    res = run_cli(["fim-map", "--points", "5", "--out", str(tmp_path)])
     assert res.exit_code == 0, res.output
     assert "lg det J range" in res.stdout
     first = (tmp_path / "fim_map.csv").read_text().splitlines()[:2]

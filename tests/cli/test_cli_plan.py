@@ -10,19 +10,16 @@ from pathlib import Path
 import numpy as np
 import pytest
 from numpy.testing import assert_allclose
-from typer.testing import CliRunner
 
 from usblkit import planning
-from usblkit.cli import app
 
-runner = CliRunner()
 START = np.array([20.0, 0.0, math.radians(60.0)])
 GOAL = np.array([45.0, 20.0, math.radians(60.0)])
 CIRCLES = np.array([[25.0, 10.0, 3.0], [25.0, 23.0, 4.0], [36.0, 40.0, 3.0]])
 
 
-def test_plan_json_matches_library(tmp_path: Path) -> None:
-    res = runner.invoke(app, ["plan", "--format", "json", "--out", str(tmp_path)])
+def test_plan_json_matches_library(run_cli, tmp_path: Path) -> None:
+    res = run_cli(["plan", "--format", "json", "--out", str(tmp_path)])
     assert res.exit_code == 0, res.output
     data = json.loads(res.stdout)
     ref = planning.plan_route(START, GOAL, CIRCLES, turning_radius=3.0)
@@ -43,8 +40,8 @@ def test_plan_json_matches_library(tmp_path: Path) -> None:
     assert (tmp_path / "route.png").stat().st_size > 20_000
 
 
-def test_plan_table_and_touch_mode() -> None:
-    res = runner.invoke(app, ["plan", "--mode", "touch"])
+def test_plan_table_and_touch_mode(run_cli) -> None:
+    res = run_cli(["plan", "--mode", "touch"])
     assert res.exit_code == 0, res.output
     assert "touch mode" in res.stdout
     assert "AUV 1" in res.stdout
@@ -58,17 +55,17 @@ def test_plan_table_and_touch_mode() -> None:
         (["plan", "--r-m-policy", "det_fraction"], "lies inside circle 0"),
     ],
 )
-def test_plan_bad_input(tmp_path: Path, args: list[str], match: str) -> None:
-    res = runner.invoke(app, [*args, "--out", str(tmp_path / "o")])
+def test_plan_bad_input(run_cli, tmp_path: Path, args: list[str], match: str) -> None:
+    res = run_cli([*args, "--out", str(tmp_path / "o")])
     assert res.exit_code == 2
     assert match in res.stderr
     assert len(res.stderr.strip().splitlines()) == 1
     assert not (tmp_path / "o").exists()
 
 
-def test_plan_needs_poses(tmp_path: Path) -> None:
+def test_plan_needs_poses(run_cli, tmp_path: Path) -> None:
     f = tmp_path / "s.toml"
     f.write_text("[[auv]]\nx_m = 1\ny_m = 1\ndepth_m = 10\n")
-    res = runner.invoke(app, ["plan", "--scenario", str(f)])
+    res = run_cli(["plan", "--scenario", str(f)])
     assert res.exit_code == 2
     assert "[usv.start]" in res.stderr

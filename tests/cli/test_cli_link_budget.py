@@ -3,27 +3,25 @@
 from __future__ import annotations
 
 import json
+from collections.abc import Callable
 from pathlib import Path
 
 import pytest
+from click.testing import Result
 from numpy.testing import assert_allclose
-from typer.testing import CliRunner
 
 from usblkit import __version__, acoustics
-from usblkit.cli import app
 from usblkit.scenario import load_scenario
 
-runner = CliRunner()
 
-
-def _json(args: list[str]) -> dict:  # type: ignore[type-arg]
-    result = runner.invoke(app, args)
+def _json(run_cli: Callable[..., Result], args: list[str]) -> dict:  # type: ignore[type-arg]
+    result = run_cli(args)
     assert result.exit_code == 0, result.output
     return json.loads(result.stdout)
 
 
-def test_link_budget_json_matches_library() -> None:
-    data = _json(["link-budget", "--format", "json"])
+def test_link_budget_json_matches_library(run_cli) -> None:
+    data = _json(run_cli, ["link-budget", "--format", "json"])
     kw = load_scenario("paper").link_budget_kwargs()
     assert_allclose(data["detection_range_m"], acoustics.detection_range(**kw), rtol=1e-12)
     assert_allclose(data["noise_level_db"], 32.689453, atol=5e-7)
@@ -37,8 +35,9 @@ def test_link_budget_json_matches_library() -> None:
     assert prov["scenario"]["sonar"]["source_level_db"] == 500
 
 
-def test_link_budget_flags_override_scenario() -> None:
+def test_link_budget_flags_override_scenario(run_cli) -> None:
     data = _json(
+        run_cli,
         [
             "link-budget",
             "--source-level",
@@ -55,7 +54,7 @@ def test_link_budget_flags_override_scenario() -> None:
             "0.2",
             "--format",
             "json",
-        ]
+        ],
     )
     kw = {
         "source_level": 190.0,
@@ -71,16 +70,16 @@ def test_link_budget_flags_override_scenario() -> None:
     assert_allclose(data["detection_range_m"], acoustics.detection_range(**kw), rtol=1e-12)
 
 
-def test_link_budget_table_output() -> None:
-    result = runner.invoke(app, ["link-budget", "--scenario", "paper-realistic-sl"])
+def test_link_budget_table_output(run_cli) -> None:
+    result = run_cli(["link-budget", "--scenario", "paper-realistic-sl"])
     assert result.exit_code == 0
     assert "detection range r_c" in result.stdout
     assert "4578.8 m" in result.stdout
 
 
-def test_link_budget_plot_and_out(tmp_path: Path) -> None:
+def test_link_budget_plot_and_out(run_cli, tmp_path: Path) -> None:
     plot = tmp_path / "lb.png"
-    result = runner.invoke(app, ["link-budget", "--plot", str(plot), "--out", str(tmp_path / "o")])
+    result = run_cli(["link-budget", "--plot", str(plot), "--out", str(tmp_path / "o")])
     assert result.exit_code == 0, result.output
     assert plot.stat().st_size > 10_000
     assert (tmp_path / "o" / "link_budget.svg").exists()
@@ -99,10 +98,11 @@ def test_link_budget_plot_and_out(tmp_path: Path) -> None:
         (["scenario", "show", "nope"], "unknown scenario"),
     ],
 )
-def test_bad_input_one_line_exit_2_no_output(tmp_path: Path, args: list[str], match: str) -> None:
+def test_bad_input_one_line_exit_2_no_output(
+    run_cli, tmp_path: Path, args: list[str], match: str
+) -> None:
     plot = tmp_path / "never.png"
-    result = runner.invoke(
-        app,
+    result = run_cli(
         [*args, "--plot", str(plot)]
         if args[0] == "link-budget" and "--bogus" not in args
         else args,
@@ -114,31 +114,29 @@ def test_bad_input_one_line_exit_2_no_output(tmp_path: Path, args: list[str], ma
     assert not plot.exists()
 
 
-def test_malformed_scenario_file(tmp_path: Path) -> None:
+def test_malformed_scenario_file(run_cli, tmp_path: Path) -> None:
     bad = tmp_path / "bad.toml"
     bad.write_text("[sonar\nfrequency_khz = 10\n")
-    result = runner.invoke(
-        app, ["link-budget", "--scenario", str(bad), "--plot", str(tmp_path / "x.png")]
-    )
+    result = run_cli(["link-budget", "--scenario", str(bad), "--plot", str(tmp_path / "x.png")])
     assert result.exit_code == 2
     assert "not valid TOML" in result.stderr
     assert not (tmp_path / "x.png").exists()
 
 
-def test_scenario_commands(tmp_path: Path) -> None:
-    listed = _json(["scenario", "list", "--format", "json"])
+def test_scenario_commands(run_cli, tmp_path: Path) -> None:
+    listed = _json(run_cli, ["scenario", "list", "--format", "json"])
     assert {d["name"] for d in listed} >= {"paper", "paper-realistic-sl"}
-    shown = runner.invoke(app, ["scenario", "show", "paper"])
+    shown = run_cli(["scenario", "show", "paper"])
     assert shown.exit_code == 0
     assert "source_level_db = 500.0" in shown.stdout
     assert "physically absurd" in shown.stdout
     good = tmp_path / "good.toml"
     good.write_text(load_scenario("paper").source and "[sonar]\nsource_level_db = 190\n")
-    ok = runner.invoke(app, ["scenario", "validate", str(good)])
+    ok = run_cli(["scenario", "validate", str(good)])
     assert ok.exit_code == 0
     assert "valid" in ok.stdout
     bad = tmp_path / "bad.toml"
     bad.write_text("[usbl]\nspacing_m = 1.0\n")
-    res = runner.invoke(app, ["scenario", "validate", str(bad)])
+    res = run_cli(["scenario", "validate", str(bad)])
     assert res.exit_code == 2
     assert "spacing_m = 1.0" in res.stderr

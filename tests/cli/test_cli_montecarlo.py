@@ -5,20 +5,18 @@ from __future__ import annotations
 import csv
 import io
 import json
+from collections.abc import Mapping
 from pathlib import Path
 
 import pytest
 from numpy.testing import assert_allclose
-from typer.testing import CliRunner
 
 from usblkit import montecarlo
-from usblkit.cli import app
-
-runner = CliRunner()
-ARRAY = {"frequency": 10e3, "spacing": 0.04, "sound_speed": 1500.0, "phase_noise": 0.01}
 
 
-def test_montecarlo_json_matches_library_and_is_seeded(tmp_path: Path) -> None:
+def test_montecarlo_json_matches_library_and_is_seeded(
+    run_cli, paper_array_sigma: Mapping[str, float], tmp_path: Path
+) -> None:
     args = [
         "montecarlo",
         "--m",
@@ -38,7 +36,7 @@ def test_montecarlo_json_matches_library_and_is_seeded(tmp_path: Path) -> None:
         "--format",
         "json",
     ]
-    res = runner.invoke(app, [*args, "--out", str(tmp_path)])
+    res = run_cli([*args, "--out", str(tmp_path)])
     assert res.exit_code == 0, res.output
     data = json.loads(res.stdout)
     assert data["estimator"] == "shared-offset"
@@ -51,22 +49,27 @@ def test_montecarlo_json_matches_library_and_is_seeded(tmp_path: Path) -> None:
         (3, 1500.0),
     ]
     ref = montecarlo.run_trials(
-        [0.0, 1500.0], 800.0, n_auv=3, estimator="shared-offset", n_samples=400, seed=11, **ARRAY
+        [0.0, 1500.0],
+        800.0,
+        n_auv=3,
+        estimator="shared-offset",
+        n_samples=400,
+        seed=11,
+        **paper_array_sigma,
     )
     assert_allclose([p["point_error_sq_m2"] for p in pts[2:]], ref.point_error_sq, rtol=1e-12)
     assert_allclose([p["bound_m2"] for p in pts[2:]], ref.bound, rtol=1e-12)
     for p in pts:  # efficient: ratio 1 within 4 of its standard errors
         assert abs(p["ratio"] - 1) < 4 * p["ratio_std_error"]
-    again = json.loads(runner.invoke(app, args).stdout)
+    again = json.loads(run_cli(args).stdout)
     assert [p["ratio"] for p in again["points"]] == [p["ratio"] for p in pts]
     rows = list(csv.DictReader(io.StringIO((tmp_path / "montecarlo.csv").read_text())))
     assert len(rows) == 4
     assert (tmp_path / "montecarlo.png").stat().st_size > 20_000
 
 
-def test_montecarlo_table_range_estimator() -> None:
-    res = runner.invoke(
-        app,
+def test_montecarlo_table_range_estimator(run_cli) -> None:
+    res = run_cli(
         [
             "montecarlo",
             "--estimator",
@@ -94,8 +97,8 @@ def test_montecarlo_table_range_estimator() -> None:
         (["--m", "0"], "m_values[0] = 0"),
     ],
 )
-def test_montecarlo_bad_input(tmp_path: Path, args: list[str], match: str) -> None:
-    res = runner.invoke(app, ["montecarlo", *args, "--out", str(tmp_path / "o")])
+def test_montecarlo_bad_input(run_cli, tmp_path: Path, args: list[str], match: str) -> None:
+    res = run_cli(["montecarlo", *args, "--out", str(tmp_path / "o")])
     assert res.exit_code == 2
     assert match in res.stderr
     assert len(res.stderr.strip().splitlines()) == 1

@@ -1,0 +1,52 @@
+"""Shared fixtures: the paper's array constants, the paper scenario, and a CLI runner.
+
+The constants are SPEC §2 / §4.1 of the paper: f = 10 kHz, d = 0.04 m, c = 1500 m/s and a
+phase-difference sigma of 0.01 rad. They are session-scoped (hypothesis tests may use them)
+and read-only mappings, so no test can change another's.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping, Sequence
+from types import MappingProxyType
+from typing import Any
+
+import pytest
+from click.testing import Result
+from typer.testing import CliRunner
+
+from usblkit.scenario import Scenario, load_scenario
+
+_ARRAY = {"frequency": 10e3, "spacing": 0.04, "sound_speed": 1500.0}
+_PHASE_NOISE = 0.01
+
+
+@pytest.fixture(scope="session")
+def paper_array() -> Mapping[str, float]:
+    """``frequency`` [Hz], ``spacing`` [m], ``sound_speed`` [m/s] of the paper's array."""
+    return MappingProxyType(_ARRAY)
+
+
+@pytest.fixture(scope="session")
+def paper_array_sigma(paper_array: Mapping[str, float]) -> Mapping[str, float]:
+    """:func:`paper_array` plus ``phase_noise`` = 0.01 rad."""
+    return MappingProxyType({**paper_array, "phase_noise": _PHASE_NOISE})
+
+
+@pytest.fixture(scope="session")
+def paper_scenario() -> Scenario:
+    """The ``paper`` preset (frozen, so shared by the session)."""
+    return load_scenario("paper")
+
+
+@pytest.fixture
+def run_cli() -> Callable[..., Result]:
+    """``run_cli(args, **kw)``: invoke the ``usblkit`` Typer app in-process (``CliRunner``)."""
+    from usblkit.cli import app
+
+    runner = CliRunner()
+
+    def run(args: Sequence[str], **kw: Any) -> Result:
+        return runner.invoke(app, [str(a) for a in args], **kw)
+
+    return run
