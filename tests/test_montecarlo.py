@@ -12,6 +12,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+from collections.abc import Mapping
 
 import numpy as np
 import pytest
@@ -22,15 +23,20 @@ from usblkit import fisher, usbl
 from usblkit.formation import optimal_azimuths, ring
 from usblkit.montecarlo import TrialResult, bound_covariance, ring_geometry, run_trials
 
-PAPER = {"frequency": 10e3, "spacing": 0.04, "sound_speed": 1500.0}
 SIGMA = 0.01  # rad, SPEC default
 K = 2 * math.pi * 10e3 * 0.04 / 1500.0
 SIG_C = SIGMA / K  # phase noise in direction-cosine units
 
 
-def trials(*args, **kw) -> TrialResult:
-    kw.setdefault("phase_noise", SIGMA)
-    return run_trials(*args, **PAPER, **kw)
+@pytest.fixture
+def trials(paper_array: Mapping[str, float]):
+    """run_trials on the paper's array, phase_noise = SIGMA unless given."""
+
+    def run(*args, **kw) -> TrialResult:
+        kw.setdefault("phase_noise", SIGMA)
+        return run_trials(*args, **paper_array, **kw)
+
+    return run
 
 
 def stream(seed: int, n_blocks: int, j: int) -> np.random.Generator:
@@ -47,15 +53,17 @@ def sample_stats(err: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 # The engine against per-sample oracles on the documented random streams
 
 
-def test_known_depth_matches_usbl_inverse_on_the_documented_stream():
+def test_known_depth_matches_usbl_inverse_on_the_documented_stream(
+    paper_array: Mapping[str, float], trials
+):
     p, z, m, n, seed = np.array([0.0, 700.0, 2500.0]), 800.0, 3, 400, 11
     res = trials(p, z, n_auv=m, n_samples=n, seed=seed, estimator="known-depth")
     xyz = ring(azimuths=optimal_azimuths(m), horizontal_distance=p[:, None], depth=z)
     # one block holds all three points (3 * 400 <= 16384): draws (2, m, P, n)
     w = stream(seed, 1, 0).standard_normal((2, m, 3, n))
-    dphi = usbl.phase_differences(np.zeros((3, 2)), xyz, **PAPER)  # (P, m, 2)
+    dphi = usbl.phase_differences(np.zeros((3, 2)), xyz, **paper_array)  # (P, m, 2)
     noisy = dphi[None] + SIGMA * np.moveaxis(w, (0, 1, 2, 3), (3, 2, 1, 0))  # (n, P, m, 2)
-    est = usbl.position_from_phases_and_depth(noisy, xyz[None, ..., 2], **PAPER)
+    est = usbl.position_from_phases_and_depth(noisy, xyz[None, ..., 2], **paper_array)
     err = est - xyz[None, ..., :2]
     for i in range(3):
         for k in range(m):
@@ -67,17 +75,17 @@ def test_known_depth_matches_usbl_inverse_on_the_documented_stream():
     assert_array_equal(res.n_valid, n)
 
 
-def test_range_matches_usbl_inverse_with_timing_noise():
+def test_range_matches_usbl_inverse_with_timing_noise(paper_array: Mapping[str, float], trials):
     p, z, n, seed, sigma_t = np.array([300.0, 1900.0]), 600.0, 500, 3, 2e-4
     res = trials(p, z, n_auv=2, n_samples=n, seed=seed, estimator="range", timing_noise=sigma_t)
     xyz = ring(azimuths=optimal_azimuths(2), horizontal_distance=p[:, None], depth=z)
     rng = stream(seed, 1, 0)
     w = rng.standard_normal((2, 2, 2, n))
     wS = rng.standard_normal((2, 2, n))  # drawn after the phases (AUV, point, sample)
-    dphi = usbl.phase_differences(np.zeros((2, 2)), xyz, **PAPER)
+    dphi = usbl.phase_differences(np.zeros((2, 2)), xyz, **paper_array)
     noisy = dphi[None] + SIGMA * np.moveaxis(w, (0, 1, 2, 3), (3, 2, 1, 0))
     S = usbl.slant_range(np.zeros((2, 2)), xyz)[None] + 1500.0 * sigma_t / 2 * wS.T
-    est = usbl.position_from_phases_and_range(noisy, S, **PAPER)[..., :2]
+    est = usbl.position_from_phases_and_range(noisy, S, **paper_array)[..., :2]
     err = est - xyz[None, ..., :2]
     for i in range(2):
         for k in range(2):
@@ -86,23 +94,25 @@ def test_range_matches_usbl_inverse_with_timing_noise():
             assert_allclose(res.covariance[i, k], cov, rtol=1e-9, atol=1e-9)
 
 
-def test_shared_offset_matches_scipy_least_squares_per_sample():
+def test_shared_offset_matches_scipy_least_squares_per_sample(
+    paper_array: Mapping[str, float], trials
+):
     p, z, m, n, seed = 1200.0, 800.0, 3, 40, 5
     res = trials(p, z, n_auv=m, n_samples=n, seed=seed, estimator="shared-offset", tol=1e-12)
     xyz = ring(azimuths=optimal_azimuths(m), horizontal_distance=p, depth=z)
     w = stream(seed, 1, 0).standard_normal((2, m, 1, n))[:, :, 0, :]  # (2, m, n)
-    dphi = usbl.phase_differences(np.zeros(2), xyz, **PAPER)  # (m, 2)
+    dphi = usbl.phase_differences(np.zeros(2), xyz, **paper_array)  # (m, 2)
     err = np.empty((n, 2))
     for i in range(n):
         Z = dphi + SIGMA * w[:, :, i].T
 
         def resid(delta, Z=Z):
             moved = xyz + np.array([delta[0], delta[1], 0.0])
-            return (usbl.phase_differences(np.zeros(2), moved, **PAPER) - Z).ravel()
+            return (usbl.phase_differences(np.zeros(2), moved, **paper_array) - Z).ravel()
 
         def jac(delta):  # moving the formation by delta = moving the USV by -delta
             moved = xyz + np.array([delta[0], delta[1], 0.0])
-            return -fisher.measurement_jacobian(np.zeros(2), moved, **PAPER).reshape(-1, 2)
+            return -fisher.measurement_jacobian(np.zeros(2), moved, **paper_array).reshape(-1, 2)
 
         fit = least_squares(resid, np.zeros(2), jac=jac, method="lm", xtol=1e-15, ftol=1e-15)
         err[i] = fit.x
@@ -111,7 +121,7 @@ def test_shared_offset_matches_scipy_least_squares_per_sample():
     assert_allclose(res.covariance[0, 0], cov, rtol=1e-7)  # least_squares stops at ~1e-8
 
 
-def test_shared_offset_default_tolerance_is_converged_enough():
+def test_shared_offset_default_tolerance_is_converged_enough(trials):
     p = np.linspace(0.0, 3000.0, 7)
     a = trials(p, 800.0, n_auv=3, n_samples=2000, seed=1, estimator="shared-offset")
     b = trials(p, 800.0, n_auv=3, n_samples=2000, seed=1, estimator="shared-offset", tol=1e-12)
@@ -119,7 +129,7 @@ def test_shared_offset_default_tolerance_is_converged_enough():
     assert_allclose(a.bias, b.bias, atol=1e-5 * np.sqrt(b.bound.min()))
 
 
-def test_shared_offset_with_one_auv_is_the_known_depth_estimator():
+def test_shared_offset_with_one_auv_is_the_known_depth_estimator(trials):
     p = np.array([0.0, 900.0, 2400.0])
     a = trials(p, 800.0, n_samples=3000, seed=2, estimator="known-depth")
     b = trials(p, 800.0, n_samples=3000, seed=2, estimator="shared-offset", tol=1e-10)
@@ -131,9 +141,9 @@ def test_shared_offset_with_one_auv_is_the_known_depth_estimator():
 # Bounds
 
 
-def test_bounds_against_fisher_and_closed_forms():
+def test_bounds_against_fisher_and_closed_forms(paper_array: Mapping[str, float]):
     xyz = ring_geometry([0.0, 500.0, 2000.0], 800.0, n_auv=3)
-    kw = dict(**PAPER, phase_noise=SIGMA)
+    kw = dict(**paper_array, phase_noise=SIGMA)
     kd = bound_covariance(xyz, estimator="known-depth", **kw)
     # per-AUV trace (sigma S / K)² (1 + 1/sin⁴ gamma), SPEC §3 eigenvalues
     S = np.sqrt((xyz**2).sum(-1))
@@ -147,12 +157,16 @@ def test_bounds_against_fisher_and_closed_forms():
     assert_allclose(np.trace(rg, axis1=-2, axis2=-1), 2 * (SIGMA * S / K) ** 2, rtol=1e-12)
 
 
-def test_range_bound_is_the_horizontal_block_of_the_unknown_depth_crlb():
+def test_range_bound_is_the_horizontal_block_of_the_unknown_depth_crlb(
+    paper_array: Mapping[str, float],
+):
     sigma_t = 1e-4
     xyz = ring_geometry([0.0, 400.0, 3000.0], 700.0, n_auv=2)
-    rg = bound_covariance(xyz, estimator="range", **PAPER, phase_noise=SIGMA, timing_noise=sigma_t)
+    rg = bound_covariance(
+        xyz, estimator="range", **paper_array, phase_noise=SIGMA, timing_noise=sigma_t
+    )
     J3 = fisher.per_auv_fisher_information(
-        np.zeros(2), xyz, **PAPER, phase_noise=SIGMA, timing_noise=sigma_t, depth="unknown"
+        np.zeros(2), xyz, **paper_array, phase_noise=SIGMA, timing_noise=sigma_t, depth="unknown"
     )
     assert_allclose(rg, np.linalg.inv(J3)[..., :2, :2], rtol=1e-9, atol=1e-12 * rg.max())
 
@@ -173,7 +187,7 @@ def test_range_bound_is_the_horizontal_block_of_the_unknown_depth_crlb():
         ("shared-offset", 4),
     ],
 )
-def test_ratio_is_one_within_four_standard_errors(estimator, m):
+def test_ratio_is_one_within_four_standard_errors(trials, estimator, m):
     # p/z <= 1.25 for known-depth: its second-order excess (see below) stays < 0.1 SE
     p = np.array([0.0, 250.0, 800.0, 1000.0])
     z = np.array([800.0, 200.0, 800.0, 800.0]) if estimator == "known-depth" else 800.0
@@ -186,25 +200,27 @@ def test_ratio_is_one_within_four_standard_errors(estimator, m):
     assert np.all(res.ratio_std_error > 0.8 * math.sqrt(1 / (20_000 * E)))
 
 
-def test_shared_offset_meets_its_bound_for_a_poor_formation():
+def test_shared_offset_meets_its_bound_for_a_poor_formation(
+    paper_array: Mapping[str, float], trials
+):
     # all AUVs on one bearing: the radial information is weak, J_m^-1 is much larger
     az = np.zeros(3)
     res = trials(1500.0, 800.0, azimuths=az, n_samples=20_000, seed=9, estimator="shared-offset")
     best = bound_covariance(
         ring_geometry(1500.0, 800.0, n_auv=3),
         estimator="shared-offset",
-        **PAPER,
+        **paper_array,
         phase_noise=SIGMA,
     )
     assert res.bound[0] > 2 * np.trace(best[0, 0])
     assert abs(res.ratio[0] - 1.0) < 4 * res.ratio_std_error[0]
 
 
-def test_range_beats_the_papers_bound_for_p_positive():
+def test_range_beats_the_papers_bound_for_p_positive(paper_array: Mapping[str, float], trials):
     p = np.array([0.0, 500.0, 1500.0, 3000.0])
     rg = trials(p, 800.0, n_auv=2, n_samples=20_000, seed=4, estimator="range")
     paper = bound_covariance(
-        ring_geometry(p, 800.0, n_auv=2), estimator="known-depth", **PAPER, phase_noise=SIGMA
+        ring_geometry(p, 800.0, n_auv=2), estimator="known-depth", **paper_array, phase_noise=SIGMA
     )
     paper_trace = np.trace(paper, axis1=-2, axis2=-1).mean(axis=-1)
     assert_allclose(rg.bound[0], paper_trace[0], rtol=1e-12)  # equal directly below
@@ -213,7 +229,9 @@ def test_range_beats_the_papers_bound_for_p_positive():
     assert np.all(np.abs(rg.ratio - 1.0) < 4 * rg.ratio_std_error)
 
 
-def test_range_estimator_ignores_the_depth_so_misses_the_known_depth_plus_range_bound():
+def test_range_estimator_ignores_the_depth_so_misses_the_known_depth_plus_range_bound(
+    paper_array: Mapping[str, float], trials
+):
     # SPEC §7 calls Eqs 10-11 "efficient for the phases + range bound 2(sigma S/K)²": true for
     # the model whose depth is unknown (above). With the depth known as well (SPEC §3
     # extension, J_k + cos²gamma u u^T/sigma_S²) the bound is lower, down to (sigma S/K)²
@@ -222,7 +240,7 @@ def test_range_estimator_ignores_the_depth_so_misses_the_known_depth_plus_range_
     p = np.array([500.0, 1500.0, 3000.0])
     rg = trials(p, 800.0, n_samples=20_000, seed=6, estimator="range", timing_noise=sigma_t)
     J = fisher.per_auv_fisher_information(
-        np.zeros(2), ring_geometry(p, 800.0), **PAPER, phase_noise=SIGMA, timing_noise=sigma_t
+        np.zeros(2), ring_geometry(p, 800.0), **paper_array, phase_noise=SIGMA, timing_noise=sigma_t
     )
     known_both = np.trace(np.linalg.inv(J), axis1=-2, axis2=-1)[:, 0]
     se = rg.ratio_std_error * rg.bound
@@ -231,7 +249,7 @@ def test_range_estimator_ignores_the_depth_so_misses_the_known_depth_plus_range_
     assert_allclose(known_both, S2 * SIG_C**2, rtol=0.02)  # ~ the tangential term alone
 
 
-def test_range_variance_with_timing_noise_matches_the_exact_formula():
+def test_range_variance_with_timing_noise_matches_the_exact_formula(trials):
     # x = S_hat a with independent S_hat ~ N(S, sS²), a ~ N(u/S, sc²):
     # var x = S² sc² + (u/S)² sS² + sS² sc² (exact), likewise y
     sigma_t = 2e-3  # sS = 1.5 m, large so the range term shows
@@ -266,7 +284,7 @@ def _known_depth_second_order(p: float, z: float) -> tuple[float, float]:
     return bias, excess
 
 
-def test_known_depth_bias_at_grazing_angle_matches_second_order():
+def test_known_depth_bias_at_grazing_angle_matches_second_order(trials):
     p, z = 2000.0, 800.0
     res = trials(p, z, n_samples=20_000, seed=12, estimator="known-depth")
     bias, _ = _known_depth_second_order(p, z)  # 5.9 m, radial (+x for azimuth 0)
@@ -277,7 +295,7 @@ def test_known_depth_bias_at_grazing_angle_matches_second_order():
     assert abs(res.bias[0, 0, 1]) < 4 * se_y
 
 
-def test_bias_vanishes_as_sigma_goes_to_zero():
+def test_bias_vanishes_as_sigma_goes_to_zero(trials):
     p = np.array([0.0, 800.0, 2000.0])
     prev = None
     for sigma in (1e-2, 1e-3, 1e-4):
@@ -301,7 +319,7 @@ def test_bias_vanishes_as_sigma_goes_to_zero():
 # The standard error is calibrated
 
 
-def test_ratio_standard_error_is_calibrated_by_replication():
+def test_ratio_standard_error_is_calibrated_by_replication(trials):
     # 400 identical points = 400 independent replications of an n = 500 run
     for est, p in (("known-depth", 1500.0), ("shared-offset", 1500.0), ("range", 0.0)):
         res = trials(np.full(400, p), 800.0, n_auv=2, n_samples=500, seed=3, estimator=est)
@@ -320,7 +338,7 @@ def test_ratio_standard_error_is_calibrated_by_replication():
 
 @pytest.mark.parametrize(("P", "n", "block"), [(50, 300, 1000), (7, 2500, 1000)])
 @pytest.mark.parametrize("estimator", ["known-depth", "range", "shared-offset"])
-def test_bitwise_identical_for_any_chunk_size_and_thread_count(P, n, block, estimator):
+def test_bitwise_identical_for_any_chunk_size_and_thread_count(trials, P, n, block, estimator):
     p = np.linspace(0.0, 3000.0, P)
     kw = dict(
         n_auv=3, n_samples=n, seed=42, estimator=estimator, block_size=block, timing_noise=1e-4
@@ -347,7 +365,7 @@ def test_bitwise_identical_for_any_chunk_size_and_thread_count(P, n, block, esti
     assert done[-1] == P * n
 
 
-def test_seed_and_block_size_define_the_draws():
+def test_seed_and_block_size_define_the_draws(trials):
     kw = dict(n_samples=1000, estimator="known-depth")
     a = trials([100.0, 900.0], 800.0, seed=1, **kw)
     b = trials([100.0, 900.0], 800.0, seed=2, **kw)
@@ -356,7 +374,7 @@ def test_seed_and_block_size_define_the_draws():
     assert not np.array_equal(a.covariance, c.covariance)
 
 
-def test_progress_reports_every_chunk():
+def test_progress_reports_every_chunk(trials):
     calls = []
     trials(
         np.zeros(10),
@@ -373,7 +391,7 @@ def test_progress_reports_every_chunk():
 # Results and failures
 
 
-def test_result_records_and_frozen():
+def test_result_records_and_frozen(trials):
     res = trials([0.0, 1000.0], 800.0, n_auv=2, n_samples=200, estimator="range")
     rec = res.to_records()
     assert len(rec) == 2
@@ -398,7 +416,7 @@ def test_result_records_and_frozen():
     )
 
 
-def test_explicit_geometry_and_usv_position():
+def test_explicit_geometry_and_usv_position(trials):
     xyz = np.array([[[300.0, 0.0, 500.0], [0.0, -200.0, 700.0]]])
     a = trials(auv_xyz=xyz, n_samples=300, seed=5, estimator="shared-offset")
     shifted = xyz + np.array([1000.0, -50.0, 0.0])
@@ -409,7 +427,7 @@ def test_explicit_geometry_and_usv_position():
     assert_allclose(a.horizontal_distance, [250.0])
 
 
-def test_failures_are_counted_not_hidden():
+def test_failures_are_counted_not_hidden(trials):
     # a near-horizontal direction with large noise: a² + b² >= 1 happens
     res = trials(3000.0, 100.0, n_samples=2000, seed=1, estimator="known-depth", phase_noise=0.05)
     assert 0 < res.n_failed[0] < 2000
@@ -446,13 +464,13 @@ def test_failures_are_counted_not_hidden():
         ),
     ],
 )
-def test_bad_input_names_the_argument_and_range(kwargs, match):
+def test_bad_input_names_the_argument_and_range(paper_array: Mapping[str, float], kwargs, match):
     kw = {"phase_noise": SIGMA, **kwargs}
     with pytest.raises(ValueError, match=match):
-        run_trials(500.0, 800.0, **PAPER, **kw)
+        run_trials(500.0, 800.0, **paper_array, **kw)
 
 
-def test_bad_geometry_and_array():
+def test_bad_geometry_and_array(trials):
     with pytest.raises(ValueError, match=r"depth must be in \(0, inf\) m; got 0"):
         trials(500.0, 0.0)
     with pytest.raises(ValueError, match=r"horizontal_distance must be in \[0, inf\) m; got -1"):
@@ -475,7 +493,7 @@ def test_bad_geometry_and_array():
 
 @pytest.mark.slow
 @pytest.mark.parametrize("estimator", ["range", "shared-offset"])
-def test_slow_efficiency_at_paper_depth(estimator):
+def test_slow_efficiency_at_paper_depth(trials, estimator):
     p = np.array([0.0, 1000.0, 2000.0, 3000.0])
     for m in (1, 2, 3, 4):
         res = trials(p, 800.0, n_auv=m, n_samples=10**6, seed=100 + m, estimator=estimator)
@@ -487,7 +505,7 @@ def test_slow_efficiency_at_paper_depth(estimator):
 
 
 @pytest.mark.slow
-def test_slow_known_depth_variance_excess_matches_second_order():
+def test_slow_known_depth_variance_excess_matches_second_order(trials):
     p, z = 1600.0, 800.0
     res = trials(p, z, n_samples=10**6, seed=21, estimator="known-depth")
     _, excess = _known_depth_second_order(p, z)
