@@ -19,7 +19,6 @@ from usblkit import acoustics, analysis, montecarlo
 from usblkit.cli import app
 from usblkit.cli._common import atomic_directory
 from usblkit.reproduce import stages
-from usblkit.scenario import load_scenario
 
 runner = CliRunner()
 
@@ -46,14 +45,14 @@ def test_every_file_is_written(report_dir: Path) -> None:
     assert not list(report_dir.parent.glob(".out.tmp-*")), "temporary folder left behind"
 
 
-def test_results_agree_with_library(report_dir: Path) -> None:
+def test_results_agree_with_library(paper_scenario, report_dir: Path) -> None:
     results = json.loads((report_dir / "results.json").read_text())
-    kw = load_scenario("paper").link_budget_kwargs()
+    kw = paper_scenario.link_budget_kwargs()
     lb = results["link_budget"]
     assert_allclose(lb["detection_range_m"], acoustics.detection_range(**kw), rtol=1e-12)
     assert_allclose(lb["noise_level_db"], 32.689453, atol=5e-7)
     assert_allclose(lb["absorption_db_per_km"], 1.187030, atol=5e-7)
-    sc = load_scenario("paper")
+    sc = paper_scenario
     route, _ = analysis.plan_scenario(sc)
     assert_allclose(results["route"]["length_m"], route.length, rtol=1e-12)
     assert results["route"]["order"] == list(route.order)
@@ -182,7 +181,7 @@ def test_html_renders_in_headless_chromium(report_dir: Path) -> None:
     assert float(np.mean(img < 0.5)) > 0.01
 
 
-def test_figures_contain_expected_artists() -> None:
+def test_figures_contain_expected_artists(paper_scenario) -> None:
     from matplotlib.collections import PolyCollection
     from matplotlib.contour import ContourSet
     from mpl_toolkits.mplot3d.art3d import Poly3DCollection
@@ -190,7 +189,7 @@ def test_figures_contain_expected_artists() -> None:
     from usblkit.figures.link_budget import plot_link_budget
     from usblkit.figures.theta import plot_theta_sweeps
 
-    sc = load_scenario("paper")
+    sc = paper_scenario
     fig = plot_link_budget(sc.link_budget_kwargs())
     em_ax, nl_ax = fig.axes
     assert len(em_ax.get_lines()) >= 3  # EM curve, zero line, r_c marker

@@ -11,7 +11,6 @@ from click.testing import Result
 from numpy.testing import assert_allclose
 
 from usblkit import __version__, acoustics
-from usblkit.scenario import load_scenario
 
 
 def _json(run_cli: Callable[..., Result], args: list[str]) -> dict:  # type: ignore[type-arg]
@@ -20,9 +19,9 @@ def _json(run_cli: Callable[..., Result], args: list[str]) -> dict:  # type: ign
     return json.loads(result.stdout)
 
 
-def test_link_budget_json_matches_library(run_cli) -> None:
+def test_link_budget_json_matches_library(paper_scenario, run_cli) -> None:
     data = _json(run_cli, ["link-budget", "--format", "json"])
-    kw = load_scenario("paper").link_budget_kwargs()
+    kw = paper_scenario.link_budget_kwargs()
     assert_allclose(data["detection_range_m"], acoustics.detection_range(**kw), rtol=1e-12)
     assert_allclose(data["noise_level_db"], 32.689453, atol=5e-7)
     assert_allclose(data["absorption_db_per_km"], 1.187030, atol=5e-7)
@@ -123,7 +122,7 @@ def test_malformed_scenario_file(run_cli, tmp_path: Path) -> None:
     assert not (tmp_path / "x.png").exists()
 
 
-def test_scenario_commands(run_cli, tmp_path: Path) -> None:
+def test_scenario_commands(paper_scenario, run_cli, tmp_path: Path) -> None:
     listed = _json(run_cli, ["scenario", "list", "--format", "json"])
     assert {d["name"] for d in listed} >= {"paper", "paper-realistic-sl"}
     shown = run_cli(["scenario", "show", "paper"])
@@ -131,7 +130,7 @@ def test_scenario_commands(run_cli, tmp_path: Path) -> None:
     assert "source_level_db = 500.0" in shown.stdout
     assert "physically absurd" in shown.stdout
     good = tmp_path / "good.toml"
-    good.write_text(load_scenario("paper").source and "[sonar]\nsource_level_db = 190\n")
+    good.write_text(paper_scenario.source and "[sonar]\nsource_level_db = 190\n")
     ok = run_cli(["scenario", "validate", str(good)])
     assert ok.exit_code == 0
     assert "valid" in ok.stdout
