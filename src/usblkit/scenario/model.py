@@ -329,7 +329,8 @@ class Scenario:
             if value is None:
                 continue
             section_name, _, key_name = dotted.partition(".")
-            if section_name not in SECTIONS or not key_name:
+            if section_name not in SECTIONS or not key_name or section_name == "auv":
+                # [[auv]] is an array of tables: no "auv.key" names one value
                 raise ScenarioError(f"unknown override {dotted!r}")
             data.setdefault(section_name, {})[key_name] = value
         return build(data, source=self.source)
