@@ -9,7 +9,7 @@ import pytest
 from numpy.testing import assert_allclose
 
 from usblkit.figures.montecarlo import plot_fig7
-from usblkit.montecarlo import fig7_trials
+from usblkit.reproduce import fig7_trials
 
 PAPER = {"frequency": 10e3, "spacing": 0.04, "sound_speed": 1500.0, "phase_noise": 0.01}
 

@@ -315,7 +315,7 @@ def run_scenario_trials(
 ) -> dict[int, montecarlo.TrialResult]:
     """One :func:`montecarlo.run_trials` per formation size of the scenario's [montecarlo]."""
     mc = sc.montecarlo
-    return montecarlo.fig7_trials(
+    return montecarlo.trials_by_formation_size(
         **sc.array_kwargs(),
         phase_noise=sc.usbl.phase_noise,
         depth=mc.depth,

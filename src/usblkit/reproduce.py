@@ -19,12 +19,82 @@ from typing import Any, Literal
 
 import numpy as np
 
-from usblkit import acoustics, analysis, formation
+from usblkit import acoustics, analysis, formation, montecarlo, planning
+from usblkit._types import ArrayLike
 from usblkit.figures._common import save_figure
 from usblkit.report import FigureEntry, Report, provenance, write_html, write_markdown
 from usblkit.scenario import Scenario
+from usblkit.vocab import Estimator
 
-__all__ = ["Context", "StageResult", "reproduce", "stages"]
+__all__ = [
+    "PAPER_EXAMPLE",
+    "Context",
+    "StageResult",
+    "fig4_tangent_path",
+    "fig7_trials",
+    "paper_example",
+    "reproduce",
+    "stages",
+]
+
+
+# ------------------------------------------------------------------------------------------
+# The paper's inputs and figure-named entry points (the models carry model names only)
+# ------------------------------------------------------------------------------------------
+
+#: The example of §4.1 of [1]: start (20, 0, 60°), goal (45, 20, 60°), three AUVs, r_s = 3 m.
+#: Headings read as counter-clockwise from +x (SPEC §0).
+PAPER_EXAMPLE = planning.PlanningProblem(
+    start=(20.0, 0.0, math.radians(60.0)),
+    goal=(45.0, 20.0, math.radians(60.0)),
+    circles=((25.0, 10.0, 3.0), (25.0, 23.0, 4.0), (36.0, 40.0, 3.0)),
+    turning_radius=3.0,
+)
+
+
+def paper_example() -> planning.PlanningProblem:
+    """The planning example of §4.1 of [1] (:data:`PAPER_EXAMPLE`)."""
+    return PAPER_EXAMPLE
+
+
+#: Fig. 4 of [1]: the closed-form right-turn / tangent / left-turn path
+#: (:func:`usblkit.planning.tangent_path`).
+fig4_tangent_path = planning.tangent_path
+
+
+def fig7_trials(
+    *,
+    frequency: float,
+    spacing: float,
+    sound_speed: float,
+    phase_noise: float,
+    depth: float = 800.0,
+    horizontal_distance: ArrayLike = (0.0, 250.0, 500.0, 1000.0, 1500.0, 2000.0, 2500.0, 3000.0),
+    n_auv: tuple[int, ...] = (1, 2, 3, 4),
+    estimator: Estimator = "shared-offset",
+    n_samples: int = 500,
+    seed: int = 0,
+    n_jobs: int = 1,
+    progress: Callable[[int, int], None] | None = None,
+) -> dict[int, montecarlo.TrialResult]:
+    """The Monte Carlo runs of Fig. 7 of [1] (§4.2: z = 800 m, p = 0..3000 m, m = 1..4).
+
+    :func:`usblkit.montecarlo.trials_by_formation_size` with the figure's settings as defaults.
+    """
+    return montecarlo.trials_by_formation_size(
+        frequency=frequency,
+        spacing=spacing,
+        sound_speed=sound_speed,
+        phase_noise=phase_noise,
+        depth=depth,
+        horizontal_distance=horizontal_distance,
+        n_auv=n_auv,
+        estimator=estimator,
+        n_samples=n_samples,
+        seed=seed,
+        n_jobs=n_jobs,
+        progress=progress,
+    )
 
 
 @dataclass(frozen=True)

@@ -68,7 +68,7 @@ def plot_fig7(
     Parameters
     ----------
     results : mapping m -> TrialResult
-        Monte Carlo runs over horizontal distance (e.g. :func:`usblkit.montecarlo.fig7_trials`),
+        Monte Carlo runs over horizontal distance (e.g. :func:`usblkit.reproduce.fig7_trials`),
         one per formation size, all with the same estimator.
     distance_max : float, optional
         Right end of the p axis [m]; default the largest p of the runs.

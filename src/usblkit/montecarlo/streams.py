@@ -1,0 +1,79 @@
+"""Random streams of a Monte Carlo run: block layout, one seeded stream per block, the draws.
+
+The P points x n samples of a run are cut into blocks fixed by (P, n, ``block_size``) alone
+(:func:`block_layout`); block j draws from
+``Generator(PCG64(SeedSequence(seed).spawn(n_blocks)[j]))`` (:func:`block_generator`, built on
+demand as ``SeedSequence(seed, spawn_key=(j,))``, the same child), first the phase noise
+(2, m, k, s) in C order, then, if asked for, the range noise (m, k, s) (:func:`draw`). A chunk
+of work is a run of whole blocks (:func:`chunk_blocks`), so a block's draws never depend on the
+chunking or on the thread that runs it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from usblkit._types import FloatArray
+
+__all__ = ["Block", "Draws", "block_generator", "block_layout", "chunk_blocks", "draw"]
+
+
+@dataclass(frozen=True)
+class Block:
+    """Points [p0, p1) with ``samples`` samples each, drawn from one stream."""
+
+    p0: int
+    p1: int
+    samples: int
+
+    @property
+    def n_points(self) -> int:
+        """k = p1 - p0."""
+        return self.p1 - self.p0
+
+    @property
+    def size(self) -> int:
+        """Point x sample pairs, k s."""
+        return self.n_points * self.samples
+
+
+@dataclass(frozen=True)
+class Draws:
+    """Standard normal draws of one block."""
+
+    phase: FloatArray  #: (2, m, k, s): component (x, y), AUV, point, sample
+    range: FloatArray | None  #: (m, k, s), or None when the estimator has no range noise
+
+
+def block_layout(n_points: int, n_samples: int, block_size: int) -> tuple[Block, ...]:
+    """The blocks of a run: whole points when n <= block, else parts of one point.
+
+    ``block_size // n`` whole consecutive points per block when n <= ``block_size``; else each
+    point split into runs of ``block_size`` samples (the last one shorter).
+    """
+    P, n, block = n_points, n_samples, block_size
+    if n <= block:
+        kp = block // n
+        return tuple(Block(p, min(p + kp, P), n) for p in range(0, P, kp))
+    sizes = [min(block, n - s0) for s0 in range(0, n, block)]
+    return tuple(Block(p, p + 1, s) for p in range(P) for s in sizes)
+
+
+def block_generator(seed: int, j: int) -> np.random.Generator:
+    """The generator of block j: child j of ``SeedSequence(seed).spawn(n_blocks)``."""
+    return np.random.Generator(np.random.PCG64(np.random.SeedSequence(seed, spawn_key=(j,))))
+
+
+def draw(rng: np.random.Generator, n_auv: int, block: Block, *, range_noise: bool) -> Draws:
+    """Draw a block's phase noise, then (if ``range_noise``) its range noise."""
+    shape = (n_auv, block.n_points, block.samples)
+    phase = rng.standard_normal((2, *shape))
+    return Draws(phase=phase, range=rng.standard_normal(shape) if range_noise else None)
+
+
+def chunk_blocks(layout: tuple[Block, ...], chunk_size: int) -> list[range]:
+    """Consecutive runs of whole blocks of about ``chunk_size`` samples (>= one block)."""
+    per_chunk = max(1, chunk_size // layout[0].size)
+    return [range(j, min(j + per_chunk, len(layout))) for j in range(0, len(layout), per_chunk)]
