@@ -25,6 +25,9 @@ import numpy as np
 
 from _report import write_section
 from usblkit import planning as P
+from usblkit.planning.graph import Graph
+from usblkit.planning.search import held_karp
+from usblkit.reproduce import paper_example
 
 RS = 3.0
 REF_SAMPLES = {3: 720, 5: 360, 7: 180}
@@ -81,8 +84,8 @@ def reference(s, g, circ, mode: str, samples: int) -> tuple[float, tuple[int, ..
             if total < best[0]:
                 best = (total, order)
         return best
-    graph = P._Graph(angles=[], dirs=[], poses=poses, S0=S0, G=G, M=M)
-    total, order, _ = P._held_karp(graph, m)[0]
+    graph = Graph(angles=(), dirs=(), poses=tuple(poses), S0=tuple(S0), G=tuple(G), M=M)
+    total, order, _ = held_karp(graph, m)[0]
     return total, order
 
 
@@ -98,7 +101,7 @@ def timed(fn, repeat: int = 1):
 
 def main() -> None:
     lines = ["## Route planning (issue 6, `usblkit.planning.plan_route`)", ""]
-    pb = P.paper_example()
+    pb = paper_example()
     lines += [
         "### Paper example (§4.1)",
         "",

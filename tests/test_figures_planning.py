@@ -12,7 +12,7 @@ from matplotlib.patches import Circle
 from numpy.testing import assert_allclose
 
 from usblkit.figures.planning import plot_route
-from usblkit.planning import paper_example
+from usblkit.reproduce import paper_example
 
 
 def test_plot_route_content(tmp_path):

@@ -20,6 +20,7 @@ from numpy.testing import assert_allclose
 
 from usblkit import dubins
 from usblkit import planning as P
+from usblkit.reproduce import paper_example
 
 RS = 3.0
 
@@ -152,7 +153,7 @@ def test_fig4_closed_form_equals_dubins_rsl():
     for _ in range(300):
         xy, r3, dh = fig4_case(rng)
         rho = rng.uniform(0.5, 6.0)
-        sol = P.fig4_tangent_path(
+        sol = P.tangent_path(
             xy, auv_radius=r3, start_radius=rho, end_radius=rho, heading_change=dh
         )
         if not np.isfinite(sol.length):
@@ -180,7 +181,7 @@ def test_fig4_unequal_radii_is_tangent_path():
     for _ in range(200):
         xy, r3, dh = fig4_case(rng)
         r1, r2 = rng.uniform(0.5, 6.0, 2)
-        sol = P.fig4_tangent_path(
+        sol = P.tangent_path(
             xy, auv_radius=r3, start_radius=r1, end_radius=r2, heading_change=dh
         )
         if not np.isfinite(sol.length):
@@ -214,7 +215,7 @@ def test_fig4_unequal_radii_is_tangent_path():
 def test_fig4_printed_equations_are_wrong():
     """The printed sin(delta - beta) in Eq. (36) and the '+' in the length do not hold."""
     xy, r3, r1, r2, dh = np.array([12.0, 25.0]), 3.0, 3.0, 3.0, 0.7
-    sol = P.fig4_tangent_path(xy, auv_radius=r3, start_radius=r1, end_radius=r2, heading_change=dh)
+    sol = P.tangent_path(xy, auv_radius=r3, start_radius=r1, end_radius=r2, heading_change=dh)
     phi1, phi2 = float(sol.phi1), float(sol.phi2)
     # printed Eq. (36): y_B with sin(delta - beta)
     yb_printed = xy[1] - (r3 + r2) * np.sin(-dh) - r2 * np.sin(phi2 - dh)
@@ -230,7 +231,7 @@ def test_fig4_printed_equations_are_wrong():
 
 
 def test_fig4_no_inner_tangent_is_nan():
-    sol = P.fig4_tangent_path(
+    sol = P.tangent_path(
         [4.0, 0.5], auv_radius=0.0, start_radius=3.0, end_radius=3.0, heading_change=0.0
     )
     assert np.isnan(sol.length)
@@ -305,12 +306,12 @@ def test_leg_lengths_avoids_and_prefers_shortest():
 # ------------------------------------------------------------------ the paper example
 @pytest.fixture(scope="module")
 def paper_routes():
-    pb = P.paper_example()
+    pb = paper_example()
     return pb, {mode: pb.plan(mode=mode) for mode in ("avoid", "touch")}
 
 
 def test_paper_example_constants():
-    pb = P.paper_example()
+    pb = paper_example()
     assert pb.start == (20.0, 0.0, math.radians(60))
     assert pb.goal == (45.0, 20.0, math.radians(60))
     assert pb.circles == ((25.0, 10.0, 3.0), (25.0, 23.0, 4.0), (36.0, 40.0, 3.0))
@@ -346,7 +347,7 @@ def test_route_to_dict_is_json(paper_routes):
 
 
 def test_deterministic():
-    pb = P.paper_example()
+    pb = paper_example()
     a, b = pb.plan(), pb.plan()
     assert a.to_dict() == b.to_dict()
 
@@ -365,7 +366,7 @@ def test_optimal_vs_brute_force_small(seed, mode):
 @pytest.mark.slow
 @pytest.mark.parametrize("mode", ["avoid", "touch"])
 def test_optimal_vs_brute_force_paper_720(mode):
-    pb = P.paper_example()
+    pb = paper_example()
     route = pb.plan(mode=mode)
     best, order = brute_force(
         np.array(pb.start), np.array(pb.goal), pb.circles, mode=mode, samples=720
@@ -414,7 +415,7 @@ def test_heuristic_matches_exact_small():
 
 
 def test_fixed_order():
-    pb = P.paper_example()
+    pb = paper_example()
     best = pb.plan(mode="touch")
     r = pb.plan(mode="touch", fixed_order=(2, 0, 1))
     assert r.order == (2, 0, 1)
@@ -424,7 +425,7 @@ def test_fixed_order():
 
 
 def test_refinement_never_worse_than_grid():
-    pb = P.paper_example()
+    pb = paper_example()
     coarse = pb.plan(refine=False)
     fine = pb.plan()
     assert fine.length <= coarse.length + 1e-12
@@ -432,7 +433,7 @@ def test_refinement_never_worse_than_grid():
 
 
 def test_r_m_enlarges_circles():
-    pb = P.paper_example()
+    pb = paper_example()
     r = pb.plan(r_m=5.0, mode="touch")
     assert_allclose(r.radii, [5.0, 5.0, 5.0])
     assert_route_valid(r, np.array(pb.start), np.array(pb.goal), pb.circles, mode="touch", r_m=5.0)
@@ -450,7 +451,7 @@ def test_no_circles_is_one_dubins_leg():
 @given(scale=st.floats(0.2, 5.0), quarter=st.integers(0, 3))
 def test_scaling_and_rotation_invariance(scale, quarter):
     """L(k·problem) = k·L(problem); a rotation by a multiple of 90° (grid-aligned) keeps L."""
-    pb = P.paper_example()
+    pb = paper_example()
     base = pb.plan(mode="touch", angle_samples=24).length
     a = quarter * np.pi / 2
     rot = np.array([[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]])
@@ -473,7 +474,7 @@ def test_scaling_and_rotation_invariance(scale, quarter):
 
 # ------------------------------------------------------------------ infeasible and bad input
 def test_start_or_goal_inside_circle_raises():
-    pb = P.paper_example()
+    pb = paper_example()
     with pytest.raises(ValueError, match="start .* inside circle 0"):
         P.plan_route((25.0, 11.0, 0.0), pb.goal, pb.circles, turning_radius=RS)
     with pytest.raises(ValueError, match="goal .* inside circle 2"):
@@ -521,13 +522,13 @@ def test_circle_covered_by_others_raises():
     ],
 )
 def test_bad_arguments(kwargs, match):
-    pb = P.paper_example()
+    pb = paper_example()
     with pytest.raises(ValueError, match=match):
         P.plan_route(pb.start, pb.goal, pb.circles, **kwargs)
 
 
 def test_bad_arrays():
-    pb = P.paper_example()
+    pb = paper_example()
     with pytest.raises(ValueError, match="start"):
         P.plan_route((0.0, float("nan"), 0.0), pb.goal, pb.circles, turning_radius=RS)
     with pytest.raises(ValueError, match="goal"):

@@ -10,7 +10,7 @@ from pathlib import Path
 
 from usblkit.figures._common import new_figure, save_figure
 from usblkit.figures.planning import plot_route
-from usblkit.planning import paper_example
+from usblkit.reproduce import paper_example
 
 OUT = Path(__file__).resolve().parent / "route_paper.png"
 

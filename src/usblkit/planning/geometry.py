@@ -1,0 +1,325 @@
+"""Geometry of the planner: circle radii, contact poses, exact leg clearance, batched leg costs.
+
+Every function is vectorized over legs and circles; :func:`leg_lengths` is the one place where a
+Dubins leg is costed (and, in avoid mode, collision-checked) for the whole planner.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from usblkit import dubins
+from usblkit._types import ArrayLike, FloatArray
+from usblkit._validation import check_nonnegative, check_positive
+
+__all__ = [
+    "TWO_PI",
+    "circle_radii",
+    "contact_poses",
+    "distance",
+    "leg_clearance",
+    "leg_lengths",
+    "wrap_angle",
+]
+
+IntArray = npt.NDArray[np.int8]
+TWO_PI = 2.0 * math.pi
+_SIGN = {"L": 1, "S": 0, "R": -1}
+# (6, 3) turn sign of each segment of each word: +1 left (CCW), 0 straight, -1 right (CW).
+_WORD_TURNS = np.array([[_SIGN[c] for c in w] for w in dubins.WORDS], dtype=np.int8)
+
+
+def distance(dx: FloatArray, dy: FloatArray) -> FloatArray:
+    """Euclidean norm (sqrt of squares: faster than np.hypot, no overflow at these scales)."""
+    return np.sqrt(dx * dx + dy * dy)
+
+
+def wrap_angle(angle: FloatArray) -> FloatArray:
+    """Wrap angles to [-π, π)."""
+    return np.mod(np.asarray(angle) + math.pi, TWO_PI) - math.pi
+
+
+def circle_radii(radii_hat: ArrayLike, *, r_m: float, turning_radius: float) -> FloatArray:
+    """Circle radii r_k = max(r̂_k, r_m, r_s) of §3.4 of [1] [m].
+
+    Parameters
+    ----------
+    radii_hat : array_like, (k,)
+        Mission minimum horizontal spacings r̂_k [m], ≥ 0.
+    r_m : float
+        Horizontal distance that maximises the positioning information [m], ≥ 0.
+    turning_radius : float
+        USV minimum turning radius r_s [m], > 0.
+    """
+    rh = check_nonnegative("radii_hat", radii_hat, unit="m")
+    rm = float(check_nonnegative("r_m", r_m, unit="m"))
+    rs = float(check_positive("turning_radius", turning_radius, unit="m"))
+    return np.maximum(rh, max(rm, rs))
+
+
+def contact_poses(
+    centres: ArrayLike, radii: ArrayLike, angles: ArrayLike, directions: ArrayLike
+) -> FloatArray:
+    """Tangent contact poses on circles.
+
+    Parameters
+    ----------
+    centres : array_like, (..., 2)
+        Circle centres [m].
+    radii : array_like, (...)
+        Circle radii [m].
+    angles : array_like, (...)
+        Contact angle θ, polar angle of the contact point seen from the centre [rad].
+    directions : array_like, (...)
+        +1: the USV circles the centre counter-clockwise (heading θ + π/2); −1: clockwise
+        (heading θ − π/2).
+
+    Returns
+    -------
+    ndarray, (..., 3)
+        Poses (x, y, heading) [m, m, rad], heading in [−π, π).
+    """
+    c = np.asarray(centres, dtype=float)
+    r = np.asarray(radii, dtype=float)
+    th = np.asarray(angles, dtype=float)
+    d = np.asarray(directions, dtype=float)
+    x = c[..., 0] + r * np.cos(th)
+    y = c[..., 1] + r * np.sin(th)
+    h = wrap_angle(th + d * (math.pi / 2))
+    x, y, h = np.broadcast_arrays(x, y, h)
+    return np.stack([x, y, h], axis=-1)
+
+
+def _min_distance(
+    s: FloatArray, turns: Any, seg: FloatArray, rho: float, qx: FloatArray, qy: FloatArray
+) -> FloatArray:
+    """Minimum distance from points (qx, qy), (N or 1, K), to each of N Dubins legs; (N, K)."""
+    straight_mid = turns[:, 1] == 0  # CSC words; CCC otherwise (first and last are arcs)
+    if straight_mid.all() or not straight_mid.any():
+        return _min_distance_uniform(s, turns, seg, rho, qx, qy)
+    out = np.empty((s.shape[0], qx.shape[1]))
+    per_row = qx.shape[0] > 1
+    for sel in (straight_mid, ~straight_mid):
+        px, py = (qx[sel], qy[sel]) if per_row else (qx, qy)
+        out[sel] = _min_distance_uniform(s[sel], turns[sel], seg[sel], rho, px, py)
+    return out
+
+
+def _min_distance_uniform(
+    s: FloatArray, turns: Any, seg: FloatArray, rho: float, qx: FloatArray, qy: FloatArray
+) -> FloatArray:
+    """:func:`_min_distance` for legs whose middle segments are all straight or all arcs."""
+    x, y, h = s[:, 0], s[:, 1], s[:, 2]
+    cos_h, sin_h = np.cos(h), np.sin(h)
+    # The minimum over a segment is either interior (the radial foot on an arc, the
+    # perpendicular foot on a line) or at an end; the ends are shared between consecutive
+    # segments, so they are counted once: the leg start here and every segment end below.
+    dist = distance(qx - x[:, None], qy - y[:, None])  # (N, K)
+    for j in range(3):
+        ell = seg[:, j]
+        if turns.shape[0] and turns[0, j] == 0:  # straight segment
+            x1, y1, h1, c1, s1 = x + ell * cos_h, y + ell * sin_h, h, cos_h, sin_h
+            ux, uy = qx - x[:, None], qy - y[:, None]
+            t = ux * cos_h[:, None] + uy * sin_h[:, None]
+            d = np.abs(uy * cos_h[:, None] - ux * sin_h[:, None])  # distance to the line
+            d[(t <= 0.0) | (t >= ell[:, None])] = np.inf
+        else:
+            k = turns[:, j].astype(float)
+            h1 = h + k * ell / rho
+            c1, s1 = np.cos(h1), np.sin(h1)
+            ox, oy = x - k * rho * sin_h, y + k * rho * cos_h  # turning centre
+            x1, y1 = ox + k * rho * s1, oy - k * rho * c1
+            vx, vy = qx - ox[:, None], qy - oy[:, None]
+            # polar angle of v = q - o from the arc start direction e0 = k (sin h, -cos h),
+            # counted in the turning sense: atan2(k e0 x v, e0 . v) in (-pi, pi]
+            rel = np.arctan2(
+                cos_h[:, None] * vx + sin_h[:, None] * vy,
+                k[:, None] * (sin_h[:, None] * vx - cos_h[:, None] * vy),
+            )
+            sweep = (ell / rho)[:, None]
+            interior = rel <= sweep - TWO_PI * (rel < 0.0)
+            d = np.abs(np.sqrt(vx * vx + vy * vy) - rho)
+            d[~interior] = np.inf
+        dist = np.minimum(dist, d)
+        dist = np.minimum(dist, distance(qx - x1[:, None], qy - y1[:, None]))
+        x, y, h, cos_h, sin_h = x1, y1, h1, c1, s1
+    return dist
+
+
+def leg_clearance(
+    starts: ArrayLike,
+    words: ArrayLike,
+    segment_lengths: ArrayLike,
+    *,
+    turning_radius: float,
+    centres: ArrayLike,
+    radii: ArrayLike,
+) -> FloatArray:
+    """Exact clearance of Dubins legs from circles: min over the leg of |p − c_k| − r_k.
+
+    Each leg is three segments (arc, line or arc, arc); the minimum distance from a point q to a
+    line segment is the distance to its clamped projection, and to an arc of centre o and radius
+    ρ it is | |q − o| − ρ | when the polar angle of q seen from o lies inside the arc's sweep,
+    else the distance to the nearer arc end.
+
+    Parameters
+    ----------
+    starts : array_like, (N, 3)
+        Leg start poses [m, m, rad].
+    words : array_like of int, (N,)
+        Index into :data:`usblkit.dubins.WORDS`.
+    segment_lengths : array_like, (N, 3)
+        Segment lengths [m] (finite).
+    turning_radius : float
+        Dubins radius ρ [m].
+    centres : array_like, (m, 2)
+        Circle centres [m].
+    radii : array_like, (m,)
+        Circle radii [m].
+
+    Returns
+    -------
+    ndarray, (N, m)
+        Clearance [m]: negative where the leg enters the circle.
+    """
+    s = np.asarray(starts, dtype=float).reshape(-1, 3)
+    turns = _WORD_TURNS[np.asarray(words, dtype=np.intp).reshape(-1)]
+    seg = np.asarray(segment_lengths, dtype=float).reshape(-1, 3)
+    c = np.asarray(centres, dtype=float).reshape(-1, 2)
+    r = np.asarray(radii, dtype=float).reshape(-1)
+    dist = _min_distance(s, turns, seg, float(turning_radius), c[None, :, 0], c[None, :, 1])
+    clear = dist - r[None, :]
+    return clear
+
+
+def _shaped(cost: FloatArray, word: Any, shape: tuple[int, ...]) -> tuple[FloatArray, IntArray]:
+    return np.asarray(cost.reshape(shape), dtype=float), np.asarray(word.reshape(shape), np.int8)
+
+
+def leg_lengths(
+    starts: ArrayLike,
+    goals: ArrayLike,
+    *,
+    turning_radius: float,
+    centres: ArrayLike | None = None,
+    radii: ArrayLike | None = None,
+    tolerance: float = 0.0,
+    max_length: ArrayLike | None = None,
+) -> tuple[FloatArray, IntArray]:
+    """Shortest (collision-free) Dubins leg lengths between batches of poses.
+
+    One vectorized :func:`usblkit.dubins.all_word_lengths` call; when circles are given, the
+    words are collision-checked shortest first and the shortest word that keeps a clearance
+    ≥ −``tolerance`` from every circle is kept. A circle k can only be hit by a leg of length L
+    from a to b if |c_k − a| + |c_k − b| − 2 r_k ≤ L (every point q of the leg has
+    |q − a| + |q − b| ≤ L), so the exact distance (:func:`leg_clearance`) is only evaluated for
+    the (leg, circle) pairs that pass this test.
+
+    Parameters
+    ----------
+    starts, goals : array_like, (..., 3)
+        Poses [m, m, rad]; broadcast against each other.
+    turning_radius : float
+        Dubins radius [m].
+    centres, radii : array_like, (m, 2) and (m,), optional
+        Circles to avoid; ``None`` (default) for no collision check.
+    tolerance : float
+        Allowed penetration [m].
+    max_length : array_like, optional
+        Legs longer than this (broadcast to the batch shape) [m] are not needed: they are
+        reported as +inf without being evaluated (pruning; Euclidean distance first).
+
+    Returns
+    -------
+    lengths : ndarray, (...)
+        Leg lengths [m]; +inf where every word collides (or longer than ``max_length``).
+    words : ndarray of int8, (...)
+        Index into :data:`usblkit.dubins.WORDS`; −1 where infeasible.
+    """
+    a, b = np.broadcast_arrays(np.asarray(starts, dtype=float), np.asarray(goals, dtype=float))
+    shape = a.shape[:-1]
+    a2, b2 = a.reshape(-1, 3), b.reshape(-1, 3)
+    n = a2.shape[0]
+    cost = np.full(n, np.inf)
+    word = np.full(n, -1, dtype=np.int8)
+    if max_length is None:
+        live = np.arange(n)
+        cap = np.full(n, np.inf)
+    else:
+        cap = np.broadcast_to(np.asarray(max_length, dtype=float), shape).reshape(-1)
+        chord = distance(b2[:, 0] - a2[:, 0], b2[:, 1] - a2[:, 1])
+        live = np.flatnonzero(chord <= cap)
+    if live.size == 0:
+        return _shaped(cost, word, shape)
+    A, B, capl = a2[live], b2[live], cap[live]
+    segs, totals = dubins.all_word_lengths(A, B, turning_radius=turning_radius)
+    totals = np.where(np.isfinite(totals) & (totals <= capl[:, None]), totals, np.inf)
+    nl = live.size
+    if centres is None or radii is None or np.size(radii) == 0:
+        w = np.argmin(totals, axis=1)
+        c = totals[np.arange(nl), w]
+        cost[live] = c
+        word[live] = np.where(np.isfinite(c), w, -1)
+        return _shaped(cost, word, shape)
+    cost[live], word[live] = _shortest_clear_words(
+        A, B, segs, totals, centres, radii, rho=float(turning_radius), tolerance=tolerance
+    )
+    return _shaped(cost, word, shape)
+
+
+def _shortest_clear_words(
+    A: FloatArray,
+    B: FloatArray,
+    segs: FloatArray,
+    totals: FloatArray,
+    centres: ArrayLike,
+    radii: ArrayLike,
+    *,
+    rho: float,
+    tolerance: float,
+) -> tuple[FloatArray, IntArray]:
+    """Per leg A -> B, the shortest word (of ``totals``, (n, 6)) clear of every circle.
+
+    Words are tried shortest first; a circle is checked exactly (:func:`_min_distance`) only
+    when the leg passes its ellipse test. Returns (length, word), +inf and -1 where none is.
+    """
+    nl = A.shape[0]
+    cost = np.full(nl, np.inf)
+    word = np.full(nl, -1, dtype=np.int8)
+    ctr = np.asarray(centres, dtype=float).reshape(-1, 2)
+    rad = np.asarray(radii, dtype=float).reshape(-1)
+    # ellipse test: sum of distances from each circle centre to the leg's two ends
+    focal = (
+        distance(ctr[None, :, 0] - A[:, None, 0], ctr[None, :, 1] - A[:, None, 1])
+        + distance(ctr[None, :, 0] - B[:, None, 0], ctr[None, :, 1] - B[:, None, 1])
+        - 2.0 * rad[None, :]
+    )  # (nl, m)
+    rank = np.argsort(totals, axis=1, kind="stable")
+    pending = np.arange(nl)
+    for r in range(totals.shape[1]):
+        w = rank[pending, r]
+        L = totals[pending, w]
+        fin = np.isfinite(L)
+        pending, w, L = pending[fin], w[fin], L[fin]
+        if pending.size == 0:
+            break
+        near = focal[pending] <= L[:, None] + tolerance  # (np, m)
+        li, ci = np.nonzero(near)
+        dmin = _min_distance(
+            A[pending[li]],
+            _WORD_TURNS[w[li]],
+            segs[pending[li], w[li]],
+            rho,
+            ctr[ci, 0][:, None],
+            ctr[ci, 1][:, None],
+        )[:, 0]
+        bad = np.bincount(li[dmin - rad[ci] < -tolerance], minlength=pending.size) > 0
+        ok = ~bad
+        cost[pending[ok]] = L[ok]
+        word[pending[ok]] = w[ok]
+        pending = pending[bad]
+    return cost, word
