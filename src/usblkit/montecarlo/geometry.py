@@ -170,9 +170,9 @@ class NominalGeometry:
     def points(self, p0: int, p1: int) -> NominalGeometry:
         """The geometry of points [p0, p1) (views, no copy)."""
         sl = slice(p0, p1)
-        per_auv = ("offset_x", "offset_y", "depth", "slant_range", "cos_x", "cos_y")
-        per_auv += ("info_xx", "info_xy", "info_yy")
-        fields = {k: getattr(self, k)[:, sl] for k in per_auv}
+        per_auv: tuple[str, ...] = ("offset_x", "offset_y", "depth", "slant_range", "cos_x")
+        per_auv += ("cos_y", "info_xx", "info_xy", "info_yy")
+        fields: dict[str, FloatArray] = {k: getattr(self, k)[:, sl] for k in per_auv}
         fields.update({k: getattr(self, k)[sl] for k in ("inv_xx", "inv_xy", "inv_yy")})
         return NominalGeometry(**fields)
 

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import itertools
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -19,9 +19,8 @@ import numpy as np
 
 from usblkit._types import FloatArray
 from usblkit.planning.geometry import TWO_PI, contact_poses, leg_lengths
-from usblkit.planning.search import subset_tables
 
-__all__ = ["Graph", "SearchProblem", "build_graph"]
+__all__ = ["Graph", "SearchProblem", "build_graph", "subset_tables"]
 
 LegMatrices = dict[tuple[int, int], FloatArray]
 
@@ -144,12 +143,12 @@ def build_graph(pb: SearchProblem, samples: int, stride: int, bound: float) -> G
     poses = tuple(ly.poses for ly in layers)
     S0 = tuple(ly.from_start for ly in layers)
     G = tuple(ly.to_goal for ly in layers)
-    lb_in = [ly.lb_in for ly in layers]
-    lb_out = [ly.lb_out for ly in layers]
+    lb_in = [ly.lb_in for ly in layers if ly.lb_in is not None]  # all, or none (no bound)
+    lb_out = [ly.lb_out for ly in layers if ly.lb_out is not None]
     slack = 1e-9 * bound if finite else 0.0
     if finite and pb.prunes_by_subset_bound:
         # collision checks only for legs that can still lie on a route shorter than the bound
-        M = _pruned_avoid_matrices(pb, poses, S0, G, bound + slack, lb_in, lb_out)  # type: ignore[arg-type]
+        M = _pruned_avoid_matrices(pb, poses, S0, G, bound + slack, lb_in, lb_out)
     else:
         M = _leg_matrices(pb, poses, bound + slack if finite else None, lb_in, lb_out)
     return Graph(
@@ -166,8 +165,8 @@ def _leg_matrices(
     pb: SearchProblem,
     poses: tuple[FloatArray, ...],
     cap_total: float | None,
-    lb_in: list[Any],
-    lb_out: list[Any],
+    lb_in: list[FloatArray],
+    lb_out: list[FloatArray],
 ) -> LegMatrices:
     """Leg matrices of the needed circle pairs, capped by ``cap_total`` minus the end bounds."""
     m = pb.n_circles
@@ -182,6 +181,28 @@ def _leg_matrices(
         cap = cap_total - lb_in[i][:, None] - lb_out[j][None, :] if cap_total is not None else None
         M[(i, j)] = leg_lengths(poses[i][:, None, :], poses[j][None, :, :], max_length=cap, **kw)[0]
     return M
+
+
+def subset_tables(
+    S0: Sequence[FloatArray], M: Mapping[tuple[int, int], FloatArray], m: int
+) -> dict[tuple[int, int], FloatArray]:
+    """Held–Karp values T[(mask, k)]: shortest chain from the start through exactly the circles
+    of ``mask``, ending at each node of circle k (k in mask)."""
+    full = (1 << m) - 1
+    best: dict[tuple[int, int], FloatArray] = {(1 << k, k): S0[k] for k in range(m)}
+    for mask in range(1, full):
+        for k in range(m):
+            ck = best.get((mask, k))
+            if ck is None or not np.isfinite(ck).any():
+                continue
+            for j in range(m):
+                if mask & (1 << j):
+                    continue
+                v = np.min(ck[:, None] + M[(k, j)], axis=0)
+                key = (mask | (1 << j), j)
+                cur = best.get(key)
+                best[key] = v if cur is None else np.minimum(cur, v)
+    return best
 
 
 def _pruned_avoid_matrices(

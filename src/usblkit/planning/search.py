@@ -13,17 +13,15 @@ from __future__ import annotations
 
 import itertools
 import math
-from collections.abc import Mapping, Sequence
-from typing import TYPE_CHECKING, Any
+from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 
 from usblkit._types import FloatArray
+from usblkit.planning.graph import Graph
 
-if TYPE_CHECKING:
-    from usblkit.planning.graph import Graph
-
-__all__ = ["chain_dp", "held_karp", "heuristic_orders", "subset_tables"]
+__all__ = ["chain_dp", "held_karp", "heuristic_orders"]
 
 
 def chain_dp(
@@ -45,28 +43,6 @@ def chain_dp(
         node = int(idx[node])
         nodes.append(node)
     return best, nodes[::-1]
-
-
-def subset_tables(
-    S0: Sequence[FloatArray], M: Mapping[tuple[int, int], FloatArray], m: int
-) -> dict[tuple[int, int], FloatArray]:
-    """Held–Karp values T[(mask, k)]: shortest chain from the start through exactly the circles
-    of ``mask``, ending at each node of circle k (k in mask)."""
-    full = (1 << m) - 1
-    best: dict[tuple[int, int], FloatArray] = {(1 << k, k): S0[k] for k in range(m)}
-    for mask in range(1, full):
-        for k in range(m):
-            ck = best.get((mask, k))
-            if ck is None or not np.isfinite(ck).any():
-                continue
-            for j in range(m):
-                if mask & (1 << j):
-                    continue
-                v = np.min(ck[:, None] + M[(k, j)], axis=0)
-                key = (mask | (1 << j), j)
-                cur = best.get(key)
-                best[key] = v if cur is None else np.minimum(cur, v)
-    return best
 
 
 def held_karp(g: Graph, m: int) -> list[tuple[float, tuple[int, ...], list[int]]]:

@@ -43,6 +43,7 @@ def tangent_path(
     end_radius: ArrayLike,
     heading_change: ArrayLike,
 ) -> TangentPath:
+    # Over 80 lines by its docstring (Eqs. 34-37 and their erratum); the body is 30 lines.
     r"""Closed-form CLC path of Fig. 4 of [1], Eqs. (34)-(37), corrected.
 
     In the paper's local frame (USV at the origin heading +y, δ the USV heading, β the heading
