@@ -96,58 +96,65 @@ def held_karp(g: Graph, m: int) -> list[tuple[float, tuple[int, ...], list[int]]
     return sorted(out, key=lambda t: t[0])
 
 
+def _fmin(a: FloatArray) -> float:
+    return float(np.min(a)) if a.size else math.inf
+
+
+def _greedy(first: int, D: FloatArray, m: int) -> tuple[int, ...]:
+    """Nearest-neighbour order from circle ``first`` by the shortest leg between circles."""
+    order = [first]
+    while len(order) < m:
+        rest = [j for j in range(m) if j not in order]
+        order.append(min(rest, key=lambda j: D[order[-1], j]))
+    return tuple(order)
+
+
+def _moves(current: tuple[int, ...]) -> list[tuple[int, ...]]:
+    """Every 2-opt (segment reversal) and or-opt (move one circle) neighbour, in a fixed order."""
+    m = len(current)
+    moves: list[tuple[int, ...]] = []
+    for i in range(m - 1):
+        for j in range(i + 1, m):
+            moves.append(current[:i] + current[i : j + 1][::-1] + current[j + 1 :])
+    for i in range(m):
+        others = current[:i] + current[i + 1 :]
+        for j in range(m):
+            if j != i:
+                moves.append(others[:j] + (current[i],) + others[j:])
+    return list(dict.fromkeys(moves))
+
+
+def _local_search(g: Graph, seed: tuple[int, ...]) -> tuple[tuple[int, ...], float, list[int]]:
+    """First-improvement descent over :func:`_moves` from ``seed``, until none improves."""
+    current = seed
+    cur_len, cur_nodes = chain_dp(current, g.S0, g.M, g.G)
+    improved = True
+    while improved:
+        improved = False
+        for cand in _moves(current):
+            length, nodes = chain_dp(cand, g.S0, g.M, g.G)
+            if length < cur_len * (1.0 - 1e-12):
+                current, cur_len, cur_nodes = cand, length, nodes
+                improved = True
+                break
+    return current, cur_len, cur_nodes
+
+
 def heuristic_orders(
     g: Graph, m: int, extra_seeds: tuple[tuple[int, ...], ...] = ()
 ) -> list[tuple[float, tuple[int, ...], list[int]]]:
     """Nearest-neighbour starts (and ``extra_seeds``) + 2-opt / or-opt over orders, each order
     scored by the exact chain DP."""
-
-    def fmin(a: FloatArray) -> float:
-        return float(np.min(a)) if a.size else math.inf
-
-    D0 = np.array([fmin(g.S0[k]) for k in range(m)])
+    D0 = np.array([_fmin(g.S0[k]) for k in range(m)])
     D = np.full((m, m), np.inf)
     for (i, j), mat in g.M.items():
-        D[i, j] = fmin(mat)
-
-    def score(order: tuple[int, ...]) -> tuple[float, list[int]]:
-        return chain_dp(order, g.S0, g.M, g.G)
-
-    seeds: list[tuple[int, ...]] = []
-    for first in range(m):
-        order = [first]
-        while len(order) < m:
-            rest = [j for j in range(m) if j not in order]
-            order.append(min(rest, key=lambda j: D[order[-1], j]))
-        seeds.append(tuple(order))
-    nn = [int(np.argmin(D0))]
-    while len(nn) < m:
-        rest = [j for j in range(m) if j not in nn]
-        nn.append(min(rest, key=lambda j: D[nn[-1], j]))
-    seeds.append(tuple(nn))
+        D[i, j] = _fmin(mat)
+    seeds = [_greedy(first, D, m) for first in range(m)]
+    seeds.append(_greedy(int(np.argmin(D0)), D, m))
     seeds.extend(extra_seeds)
     results: dict[tuple[int, ...], tuple[float, list[int]]] = {}
     for seed in dict.fromkeys(seeds):
-        current = seed
-        cur_len, cur_nodes = score(current)
-        improved = True
-        while improved:
-            improved = False
-            moves: list[tuple[int, ...]] = []
-            for i in range(m - 1):
-                for j in range(i + 1, m):
-                    moves.append(current[:i] + current[i : j + 1][::-1] + current[j + 1 :])
-            for i in range(m):
-                others = current[:i] + current[i + 1 :]
-                for j in range(m):
-                    if j != i:
-                        moves.append(others[:j] + (current[i],) + others[j:])
-            for cand in dict.fromkeys(moves):
-                length, nodes = score(cand)
-                if length < cur_len * (1.0 - 1e-12):
-                    current, cur_len, cur_nodes = cand, length, nodes
-                    improved = True
-                    break
+        current, cur_len, cur_nodes = _local_search(g, seed)
         results[current] = (cur_len, cur_nodes)
     out = [(v[0], k, v[1]) for k, v in results.items() if math.isfinite(v[0])]
     return sorted(out, key=lambda t: t[0])
