@@ -579,7 +579,9 @@ def cluster() -> Any:
         n_workers=2,
         threads_per_worker=1,
         processes=True,
-        dashboard_address=None,
+        host="127.0.0.1",
+        # dashboard_address=None means "the default port 8787", which another process may hold
+        dashboard_address="127.0.0.1:0",
         worker_dashboard_address=None,
     ) as cl:
         yield cl
