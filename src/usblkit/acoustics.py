@@ -23,6 +23,8 @@ References
 from __future__ import annotations
 
 import math
+from dataclasses import asdict, dataclass
+from typing import Any
 
 import numpy as np
 from scipy.special import lambertw
@@ -31,6 +33,7 @@ from usblkit._types import ArrayLike, FloatArray
 from usblkit._validation import check_positive, check_range
 
 __all__ = [
+    "LinkBudget",
     "NoiseComponents",
     "detection_range",
     "directivity_index",
@@ -418,3 +421,62 @@ def phase_noise_from_snr(snr_db: ArrayLike, *, n_samples: ArrayLike) -> FloatArr
     snr = check_range("snr_db", snr_db, lo=-300.0, hi=300.0, unit="dB")
     n = check_range("n_samples", n_samples, lo=1.0)
     return np.sqrt(2.0 / (n * 10.0 ** (snr / 10.0)))
+
+
+@dataclass(frozen=True)
+class LinkBudget:
+    """The inputs of the active sonar equation, Eq. (1) of [1], as one frozen value (SI, dB).
+
+    A thin wrapper over :func:`echo_margin`, :func:`max_transmission_loss` and
+    :func:`detection_range` (pvlib's "small classes that only wrap the functions"): the mission
+    simulation carries one of these instead of a keyword mapping.
+
+    Attributes
+    ----------
+    source_level : float
+        SL [dB re 1 uPa at 1 m].
+    target_strength : float
+        TS [dB].
+    n_transducers : float
+        n_tr [-], >= 1.
+    detection_threshold : float
+        DT [dB].
+    frequency : float
+        Centre frequency [Hz].
+    wind_speed : float
+        [m/s].
+    shipping : float
+        Shipping activity [-], in [0, 1].
+    bandwidth : float
+        Receiver noise bandwidth B [Hz] (default 1 Hz, the paper's implicit choice).
+    spreading : float
+        Spreading factor k of :func:`transmission_loss`.
+    """
+
+    source_level: float
+    target_strength: float
+    n_transducers: float
+    detection_threshold: float
+    frequency: float
+    wind_speed: float
+    shipping: float
+    bandwidth: float = 1.0
+    spreading: float = 2.0
+
+    def kwargs(self) -> dict[str, Any]:
+        """The keyword arguments of :func:`echo_margin` and :func:`detection_range`."""
+        return asdict(self)
+
+    def echo_margin(self, distance: ArrayLike) -> FloatArray:
+        """EM at one-way range ``distance`` [m], :func:`echo_margin` [dB]."""
+        return echo_margin(distance, **self.kwargs())
+
+    def max_transmission_loss(self) -> FloatArray:
+        """TL_max [dB], :func:`max_transmission_loss`."""
+        kw = self.kwargs()
+        del kw["spreading"]
+        return max_transmission_loss(**kw)
+
+    def detection_range(self) -> float:
+        """r_c [m], :func:`detection_range` (Eq. 9)."""
+        return float(detection_range(**self.kwargs()))

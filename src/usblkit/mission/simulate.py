@@ -1,0 +1,366 @@
+"""The mission pipeline: truth -> guidance -> link budget -> TDMA cycle with the filter bank.
+
+:func:`run_mission` names the stages (like pvlib's ``ModelChain.run_model``); each stage is a
+component of its own module, unit-tested alone, and the guidance policy is injectable.
+:func:`simulate_mission` (keyword inputs) and :func:`simulate_scenario` (a validated scenario)
+build the :class:`~usblkit.mission.config.MissionSetup` and run it.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from usblkit import usbl
+from usblkit._types import ArrayLike, FloatArray
+from usblkit.acoustics import LinkBudget
+from usblkit.mission.config import MissionSetup
+from usblkit.mission.estimation import FilterBank
+from usblkit.mission.guidance import FormationPlan, Guidance, TourPlanner, UsvTrack, fly
+from usblkit.mission.measurement import FixSensor, LinkGeometry, link_geometry
+from usblkit.mission.result import MissionResult
+from usblkit.mission.tdma import FIX, SLOT_BUSY, Channel, Slot, SlotTable, Tdma
+from usblkit.mission.truth import Truth, simulate_truth
+
+__all__ = ["InterrogationCycle", "run_mission", "simulate_mission", "simulate_scenario"]
+
+
+def run_mission(
+    setup: MissionSetup, rng: np.random.Generator, *, guidance: Guidance | None = None
+) -> MissionResult:
+    """Run the stages of a mission simulation on a validated setup.
+
+    ``rng`` spawns two independent streams: dead reckoning; fading and measurement noise.
+    ``guidance`` defaults to the :class:`~usblkit.mission.guidance.TourPlanner` of the setup.
+    """
+    rng_truth, rng_link = rng.spawn(2)
+    times = setup.times
+    truth = simulate_truth(setup, times, rng_truth)
+    policy = tour_planner(setup) if guidance is None else guidance
+    formation = FormationPlan(truth.task_point, setup.min_spacing, setup.usv_start)
+    step_length = setup.usv_speed * setup.config.time_step
+    usv = fly(policy, formation, n_steps=times.size - 1, step_length=step_length)
+    r_c = setup.communication_range
+    link = link_geometry(
+        truth.position,
+        usv.poses,
+        link=setup.link,
+        noise=setup.noise,
+        sigma_model=setup.sigma_model,
+        snr_samples=setup.snr_samples,
+        range_noise=setup.range_noise,
+        **setup.array,
+    )
+    cycle = InterrogationCycle(times, truth, usv.poses, link, tdma(setup, r_c), setup.sigma_model)
+    bank = filter_bank(setup, truth)
+    estimate, covariance, pcrlb, status, slots = cycle.run(bank, rng_link)
+    return _result(setup, times, truth, usv, estimate, covariance, pcrlb, status, slots, r_c)
+
+
+def tour_planner(setup: MissionSetup) -> TourPlanner:
+    """The default guidance of a setup: closed tours in the setup's planner mode."""
+    cfg = setup.config
+    return TourPlanner(
+        turning_radius=setup.turning_radius,
+        usv_speed=setup.usv_speed,
+        time_step=cfg.time_step,
+        mode=setup.planner_mode,
+        standoff=cfg.standoff,
+        angle_samples=cfg.plan_angle_samples,
+        replan_distance=cfg.replan_distance,
+    )
+
+
+def tdma(setup: MissionSetup, communication_range: float) -> Tdma:
+    """The TDMA timing and link decision of a setup."""
+    return Tdma(
+        n_auv=setup.auv_xyz.shape[0],
+        sound_speed=setup.sound_speed,
+        turnaround_delay=setup.turnaround_delay,
+        guard_time=setup.config.guard_time,
+        communication_range=communication_range,
+        fading=setup.config.fading,
+    )
+
+
+def filter_bank(setup: MissionSetup, truth: Truth) -> FilterBank:
+    """One filter per AUV, started at the AUVs' own dead-reckoned positions."""
+    cfg = setup.config
+    sensor = FixSensor(setup.noise, setup.range_noise, setup.turnaround_delay, **setup.array)
+    return FilterBank(
+        truth.dead_reckoning.positions[0],
+        initial_position_sigma=cfg.initial_position_sigma,
+        initial_bias_sigma=cfg.dvl_bias,
+        time_step=cfg.time_step,
+        random_walk=cfg.dr_random_walk,
+        bias_walk=cfg.dvl_bias_walk,
+        sensor=sensor,
+        wavenumber_spacing=usbl.wavenumber_spacing(**setup.array),
+    )
+
+
+@dataclass(frozen=True)
+class InterrogationCycle:
+    """The sequential pass: TDMA slots in time order, each fix updating the filter bank.
+
+    Every slot that starts by a step uses that step's geometry; the bank is predicted once per
+    step, before the step's slots. One standard normal (fading) is drawn per slot, then the
+    fix's noises (:meth:`usblkit.mission.measurement.FixSensor.measure`) when it replies.
+    """
+
+    times: FloatArray
+    truth: Truth
+    usv_pose: FloatArray
+    link: LinkGeometry
+    tdma: Tdma
+    sigma_model: str
+
+    def run(
+        self, bank: FilterBank, rng: np.random.Generator
+    ) -> tuple[FloatArray, FloatArray, FloatArray, np.ndarray, list[Slot]]:
+        """(estimate, covariance, pcrlb, status, slots) over all steps."""
+        T, m = self.truth.position.shape[:2]
+        est, cov, bound = np.empty((T, m, 4)), np.empty((T, m, 4, 4)), np.empty((T, m, 4, 4))
+        status = np.full((T, m), SLOT_BUSY, dtype=np.int8)
+        slots: list[Slot] = []
+        channel = Channel()
+        for n in range(T):
+            if n > 0:
+                bank.predict(self.truth.dead_reckoning.increments[n - 1])
+            while channel.is_free(float(self.times[n])):
+                slot = self.serve(n, channel.turn, channel.free_at, bank, rng)
+                if slot.outcome == FIX or status[n, slot.auv] != FIX:
+                    status[n, slot.auv] = slot.outcome
+                slots.append(slot)
+                channel = channel.after(slot.end, m)
+            est[n], cov[n], bound[n] = bank.x, bank.P, bank.bound
+        return est, cov, bound, status, slots
+
+    def serve(
+        self, n: int, k: int, start: float, bank: FilterBank, rng: np.random.Generator
+    ) -> Slot:
+        """Interrogate AUV k at ``start`` [s] in step n; a reply updates its filter."""
+        S = float(self.link.slant_range[n, k])
+        rx = self.tdma.receive(S, float(self.link.echo_margin[n, k]), rng)
+        if rx.outcome != FIX:
+            # the USV listens for the two-way time of the predicted range, then gives up
+            z = float(self.truth.position[n, k, 2])
+            end = self.tdma.timeout_end(start, bank.predicted_range(k, self.usv_pose[n, :2], z))
+            return Slot(k, n, start, math.nan, end, rx.outcome, S, rx.echo_margin, math.nan)
+        # phase_noise_from_snr scales as 10^(-SNR/20): the fade multiplies sigma
+        fading = 10.0 ** (-rx.fade / 20.0) if self.sigma_model == "snr" else 1.0
+        sigma = float(self.link.sigma[n, k]) * fading
+        reply = self.tdma.reply_time(start, S)
+        fix = bank.sensor.measure(self.usv_pose[n], self.truth.position[n, k], sigma, rng)
+        bank.update(k, fix, slant_range=S, true_information=self.link.fix_information(n, k, sigma))
+        return Slot(k, n, start, reply, self.tdma.reply_end(reply), FIX, S, rx.echo_margin, sigma)
+
+
+def _result(
+    setup: MissionSetup,
+    times: FloatArray,
+    truth: Truth,
+    usv: UsvTrack,
+    estimate: FloatArray,
+    covariance: FloatArray,
+    pcrlb: FloatArray,
+    status: np.ndarray,
+    slots: Sequence[Slot],
+    communication_range: float,
+) -> MissionResult:
+    table = SlotTable.from_slots(slots)
+    params = setup.parameters(float(times[-1]), communication_range)
+    return MissionResult(
+        times=times,
+        true_position=truth.position,
+        task_point=truth.task_point,
+        dr_position=truth.dead_reckoning.positions,
+        true_bias=truth.dead_reckoning.bias,
+        estimate=estimate,
+        covariance=covariance,
+        pcrlb=pcrlb,
+        status=status,
+        usv_pose=usv.poses,
+        slot_auv=table.auv,
+        slot_step=table.step,
+        slot_start=table.start,
+        slot_reply=table.reply,
+        slot_end=table.end,
+        slot_outcome=table.outcome,
+        slot_range=table.slant_range,
+        slot_echo_margin=table.echo_margin,
+        slot_sigma=table.sigma,
+        replan_times=times[list(usv.replan_steps)].astype(float),
+        replan_kind=usv.replan_kinds,
+        names=setup.names,
+        parameters=params,
+    )
+
+
+def simulate_mission(
+    auv_xyz: ArrayLike,
+    *,
+    min_spacing: ArrayLike,
+    usv_start: ArrayLike,
+    mission: Any,
+    link: LinkBudget | Mapping[str, Any],
+    frequency: float,
+    spacing: float,
+    sound_speed: float,
+    noise: usbl.MeasurementNoise,
+    sigma_model: str = "constant",
+    snr_samples: int = 100,
+    turnaround_delay: float = 0.0,
+    turning_radius: float,
+    usv_speed: float,
+    planner_mode: str = "avoid",
+    rng: np.random.Generator,
+    names: Sequence[str] | None = None,
+    duration: float | None = None,
+    guidance: Guidance | None = None,
+) -> MissionResult:
+    """Simulate a USV tracking an AUV formation with TDMA USBL fixes and per-AUV EKFs.
+
+    See the package docstring and docs/mission.md for the models.
+
+    Parameters
+    ----------
+    auv_xyz : array_like, shape (m, 3)
+        Task-point centres and depths of the AUVs at the start [m] (depth > 0).
+    min_spacing : array_like, shape (m,)
+        Mission minimum horizontal spacing r̂_k [m] (planner circles, SPEC §6).
+    usv_start : array_like, shape (3,)
+        Start pose of the USV (x [m], y [m], heading [rad]).
+    mission : MissionConfig
+        Mission parameters (SI); any object with its attributes (``scenario.mission``).
+    link : usblkit.acoustics.LinkBudget or mapping
+        The sonar equation's inputs (a mapping: keyword arguments of
+        :func:`usblkit.acoustics.echo_margin`, ``Scenario.link_budget_kwargs()``).
+    frequency, spacing, sound_speed : float
+        USBL array [Hz], [m], [m/s].
+    noise : usblkit.usbl.MeasurementNoise
+        Measurement noise; ``noise.phase`` is the constant σ of ``sigma_model="constant"``.
+    sigma_model : {"constant", "snr"}
+        Phase σ: constant, or :func:`usblkit.acoustics.phase_noise_from_snr` of the received
+        SNR (EM + DT, with the fading draw) and ``snr_samples``.
+    snr_samples : int
+        N of :func:`usblkit.acoustics.phase_noise_from_snr`.
+    turnaround_delay : float
+        Transponder turnaround delay τ [s].
+    turning_radius, usv_speed : float
+        USV Dubins radius r_s [m] and speed [m/s].
+    planner_mode : {"avoid", "touch"}
+        Mode of :func:`usblkit.planning.plan_route`.
+    rng : numpy.random.Generator
+        Source of randomness; two independent child streams are spawned (dead reckoning;
+        fading and measurement noise).
+    names : sequence of str, optional
+        AUV names.
+    duration : float, optional
+        Override ``mission.duration`` [s].
+    guidance : Guidance, optional
+        USV guidance policy (default: :class:`~usblkit.mission.guidance.TourPlanner`).
+
+    Returns
+    -------
+    MissionResult
+    """
+    if not isinstance(rng, np.random.Generator):
+        raise ValueError(f"rng must be a numpy.random.Generator; got {type(rng).__name__}")
+    setup = MissionSetup.validated(
+        auv_xyz,
+        min_spacing=min_spacing,
+        usv_start=usv_start,
+        mission=mission,
+        link=link,
+        frequency=frequency,
+        spacing=spacing,
+        sound_speed=sound_speed,
+        noise=noise,
+        sigma_model=sigma_model,
+        snr_samples=snr_samples,
+        turnaround_delay=turnaround_delay,
+        turning_radius=turning_radius,
+        usv_speed=usv_speed,
+        planner_mode=planner_mode,
+        names=names,
+        duration=duration,
+    )
+    return run_mission(setup, rng, guidance=guidance)
+
+
+def simulate_scenario(
+    scenario: Any,
+    *,
+    seed: int | np.random.SeedSequence | None = None,
+    duration: float | None = None,
+    guidance: Guidance | None = None,
+) -> MissionResult:
+    """:func:`simulate_mission` with every input taken from a validated scenario.
+
+    The scenario is read by attribute (duck typing): this package never imports
+    :mod:`usblkit.scenario` (the import-linter contract "models never import config").
+
+    Parameters
+    ----------
+    scenario : usblkit.scenario.Scenario
+        Needs at least one ``[[auv]]`` with depth > 0; the USV starts at ``[usv.start]`` (or,
+        without one, 50 m south of the formation's centroid heading east).
+    seed : int or numpy.random.SeedSequence, optional
+        Seed of the run (default ``[mission].seed``).
+    duration : float, optional
+        Override ``[mission].duration_s`` [s].
+    guidance : Guidance, optional
+        USV guidance policy (default: closed tours in ``[planner].mode``).
+
+    Returns
+    -------
+    MissionResult
+    """
+    if not scenario.auvs:
+        raise ValueError("the scenario has no [[auv]]: a mission needs at least one AUV")
+    auv = np.array([[a.x, a.y, a.depth] for a in scenario.auvs])
+    if np.any(auv[:, 2] <= 0.0):
+        raise ValueError("every [[auv]].depth_m must be > 0 for a USBL mission")
+    u = scenario.usbl
+    start = scenario.usv.start
+    if start is not None:
+        start_pose = start.as_array()
+    else:
+        cx, cy = auv[:, :2].mean(axis=0)
+        start_pose = np.array([cx, cy - 50.0, 0.0])
+    ss = (
+        seed
+        if isinstance(seed, np.random.SeedSequence)
+        else np.random.SeedSequence(scenario.mission.seed if seed is None else int(seed))
+    )
+    return simulate_mission(
+        auv,
+        min_spacing=[a.min_spacing for a in scenario.auvs],
+        usv_start=start_pose,
+        mission=scenario.mission,
+        link=LinkBudget(**scenario.link_budget_kwargs()),
+        noise=usbl.MeasurementNoise(
+            phase=u.phase_noise,
+            timing=u.timing_noise,
+            depth=u.depth_noise,
+            gps=u.gps_noise,
+            heading=u.heading_noise,
+            sound_speed_error=u.sound_speed_error,
+        ),
+        sigma_model=u.sigma_model,
+        snr_samples=u.snr_samples,
+        turnaround_delay=u.turnaround_delay,
+        turning_radius=scenario.usv.turning_radius,
+        usv_speed=scenario.usv.speed,
+        planner_mode=scenario.planner.mode,
+        rng=np.random.default_rng(ss),
+        names=[a.name or f"AUV {k + 1}" for k, a in enumerate(scenario.auvs)],
+        duration=duration,
+        guidance=guidance,
+        **scenario.array_kwargs(),
+    )
