@@ -1,12 +1,8 @@
-"""Tests of usblkit.mission: each part against an independent derivation.
+"""Tests of whole missions (usblkit.mission.simulate) against independent properties.
 
-- formation motion: closed-form positions and speeds;
-- dead reckoning: Monte Carlo variance vs the closed-form variance of the drift;
-- measurement model: central finite differences for H and every nuisance term of R, the
-  noise-free phases of usblkit.usbl.simulate_measurements, and the scalar fast path;
-- EKF update vs the information form; EKF prediction vs Monte Carlo of the drift;
-- the whole mission: zero noise -> truth, out-of-range -> no fixes, TDMA timing, determinism,
-  NEES within its chi-square interval over independent runs, EKF vs PCRLB;
+- zero noise -> truth; out of range -> no fixes; TDMA timing; the USV is a Dubins car;
+  planner fall-backs; σ from the link budget; determinism;
+- NEES within its chi-square interval over independent runs, EKF vs PCRLB;
 - [mission] validation and the CLI.
 """
 
@@ -22,11 +18,9 @@ from numpy.testing import assert_allclose, assert_array_equal
 from scipy.stats import chi2
 from typer.testing import CliRunner
 
-from usblkit import acoustics, mission, usbl
+from usblkit import acoustics, mission
 from usblkit.cli import app
 from usblkit.scenario import ScenarioError, loads, preset_text
-
-ARRAY = {"frequency": 10e3, "spacing": 0.04, "sound_speed": 1500.0}
 
 FOURTH_AUV = """
 [[auv]]
@@ -55,231 +49,6 @@ def _noisy(**kw):
     }
     base.update(kw)
     return _scenario(**base)
-
-
-# --------------------------------------------------------------------------------------------
-# formation motion and dead reckoning
-# --------------------------------------------------------------------------------------------
-
-
-def test_formation_trajectory_closed_form():
-    auv = np.array([[0.0, 0.0, 100.0], [10.0, 0.0, 200.0]])
-    t = np.array([0.0, 50.0, 150.0, 400.0])
-    pos, task = mission.formation_trajectory(
-        auv,
-        t,
-        waypoints=[(0.0, 0.0), (100.0, 0.0), (100.0, 100.0)],
-        formation_speed=1.0,
-        circle_radius=4.0,
-        circle_speed=2.0,
-    )
-    # offset after 50 m: (50, 0); after 150 m: (100, 50); after 400 m: held at (100, 100)
-    offsets = np.array([[0.0, 0.0], [50.0, 0.0], [100.0, 50.0], [100.0, 100.0]])
-    assert_allclose(task, auv[None, :, :2] + offsets[:, None, :], atol=1e-12)
-    theta = np.array([0.0, math.pi])[None, :] + 0.5 * t[:, None]  # omega = v/r = 0.5 rad/s
-    expect = task + 4.0 * np.stack([np.cos(theta), np.sin(theta)], axis=-1)
-    assert_allclose(pos[..., :2], expect, atol=1e-12)
-    assert_allclose(pos[..., 2], np.broadcast_to(auv[:, 2], (4, 2)))
-
-
-def test_formation_speed_by_finite_differences():
-    t = np.linspace(0.0, 20.0, 20001)
-    pos, task = mission.formation_trajectory(
-        [[0.0, 0.0, 50.0]],
-        t,
-        waypoints=[(0.0, 0.0), (0.0, 1000.0)],
-        formation_speed=0.5,
-        circle_radius=5.0,
-        circle_speed=1.0,
-    )
-    rel = pos[:, 0, :2] - task[:, 0]
-    v_rel = np.diff(rel, axis=0) / np.diff(t)[:, None]
-    assert_allclose(np.hypot(*v_rel.T), 1.0, rtol=1e-6)  # speed along the circle
-    v_task = np.diff(task[:, 0], axis=0) / np.diff(t)[:, None]
-    assert_allclose(v_task, np.broadcast_to([0.0, 0.5], v_task.shape), atol=1e-9)
-
-
-def test_dead_reckoning_variance_matches_closed_form():
-    # stationary truth, N independent AUVs: e_n = e_0 + sum_i (dt b_i + q sqrt(dt) xi_i)
-    n_auv, T, dt = 20000, 41, 0.5
-    q, sb, qb, s0 = 0.3, 0.2, 0.05, 1.5
-    dr = mission.dead_reckoning(
-        np.zeros((T, n_auv, 2)),
-        time_step=dt,
-        random_walk=q,
-        bias=sb,
-        bias_walk=qb,
-        initial_sigma=s0,
-        rng=np.random.default_rng(1),
-    )
-    n = np.arange(T)
-    # Var = s0^2 + q^2 dt n + dt^2 n^2 sb^2 + dt^3 qb^2 sum_{i,i'<n} min(i, i')
-    var = (
-        s0**2 + q**2 * dt * n + dt**2 * n**2 * sb**2 + dt**3 * qb**2 * (n - 1) * n * (2 * n - 1) / 6
-    )
-    sample = dr.positions.var(axis=1).mean(axis=-1)  # average of the two axes: 2N samples
-    tol = 4.0 * math.sqrt(2.0 / (2 * n_auv))
-    assert_allclose(sample, var, rtol=tol)
-    assert_allclose(dr.bias.var(axis=1).mean(axis=-1), sb**2 + qb**2 * dt * n, rtol=tol)
-
-
-def test_ekf_prediction_matches_monte_carlo_drift():
-    n_auv, T, dt, q, sb, qb, s0 = 20000, 30, 1.0, 0.1, 0.05, 0.01, 2.0
-    truth = np.zeros((T, n_auv, 2))
-    dr = mission.dead_reckoning(
-        truth,
-        time_step=dt,
-        random_walk=q,
-        bias=sb,
-        bias_walk=qb,
-        initial_sigma=s0,
-        rng=np.random.default_rng(7),
-    )
-    x = np.zeros((n_auv, 4))
-    x[:, :2] = dr.positions[0]
-    P = np.diag([s0**2, s0**2, sb**2, sb**2])
-    for k in range(T - 1):
-        x, P = mission.ekf_predict(
-            x, P, dr.increments[k], time_step=dt, random_walk=q, bias_walk=qb
-        )
-    err = np.concatenate([truth[-1] - x[:, :2], dr.bias[-1] - x[:, 2:]], axis=-1)
-    C = np.cov(err.T)
-    # each entry of a sample covariance has SE <= sqrt((P_ii P_jj + P_ij^2)/n)
-    se = np.sqrt((np.outer(np.diag(P), np.diag(P)) + P**2) / n_auv)
-    assert np.all(np.abs(C - P) <= 4.0 * se)
-
-
-# --------------------------------------------------------------------------------------------
-# measurement model and EKF update
-# --------------------------------------------------------------------------------------------
-
-MODEL_POINT = {
-    "auv": np.array([130.0, -70.0]),
-    "usv": np.array([20.0, 15.0]),
-    "psi": 0.7,
-    "z": 600.0,
-}
-
-
-def _h(auv, usv, psi, z, with_range):
-    h, _, _ = mission.usbl_measurement_model(
-        auv,
-        usv_xy=usv,
-        heading=psi,
-        depth=z,
-        phase_noise=0.0,
-        range_noise=1.0 if with_range else None,
-        **ARRAY,
-    )
-    return h
-
-
-@pytest.mark.parametrize("with_range", [False, True])
-def test_measurement_model_against_finite_differences(with_range):
-    a, g, psi, z = MODEL_POINT["auv"], MODEL_POINT["usv"], MODEL_POINT["psi"], MODEL_POINT["z"]
-    sig, sg, spsi, sz, sS = 0.01, 0.7, 0.02, 0.4, 0.3
-    h, H, R = mission.usbl_measurement_model(
-        a,
-        usv_xy=g,
-        heading=psi,
-        depth=z,
-        phase_noise=sig,
-        range_noise=sS if with_range else None,
-        gps_noise=sg,
-        heading_noise=spsi,
-        depth_noise=sz,
-        **ARRAY,
-    )
-    eps = 1e-4
-
-    def fd(fun):
-        cols = []
-        for i in range(2):
-            e = np.zeros(2)
-            e[i] = eps
-            cols.append((fun(e) - fun(-e)) / (2 * eps))
-        return np.stack(cols, axis=-1)
-
-    H_fd = fd(lambda e: _h(a + e, g, psi, z, with_range))
-    G_fd = fd(lambda e: _h(a, g + e, psi, z, with_range))
-    gpsi = (_h(a, g, psi + eps, z, with_range) - _h(a, g, psi - eps, z, with_range)) / (2 * eps)
-    gz = (_h(a, g, psi, z + eps, with_range) - _h(a, g, psi, z - eps, with_range)) / (2 * eps)
-    assert_allclose(H, H_fd, rtol=1e-6, atol=1e-12)
-    diag = [sig**2, sig**2] + ([sS**2] if with_range else [])
-    R_expect = (
-        np.diag(diag)
-        + sg**2 * G_fd @ G_fd.T
-        + spsi**2 * np.outer(gpsi, gpsi)
-        + sz**2 * np.outer(gz, gz)
-    )
-    assert_allclose(R, R_expect, rtol=1e-6, atol=1e-14)
-    # h equals the noise-free array-frame phases (and range) of usbl.simulate_measurements
-    meas = usbl.simulate_measurements(
-        g,
-        np.array([[a[0], a[1], z]]),
-        noise=usbl.MeasurementNoise(),
-        rng=np.random.default_rng(0),
-        heading=psi,
-        **ARRAY,
-    )
-    expect = meas.phase_differences[0]
-    if with_range:
-        expect = np.append(expect, meas.slant_range[0])
-    assert_allclose(h, expect, rtol=1e-12)
-    # the scalar fast path is the same model
-    K = 2 * math.pi * ARRAY["frequency"] * ARRAY["spacing"] / ARRAY["sound_speed"]
-    h2, H2, R2 = mission._model_scalar(
-        a[0], a[1], g[0], g[1], psi, z, K, sig, sS if with_range else None, sg, spsi, sz
-    )
-    assert_allclose(h2, h, rtol=1e-12)
-    assert_allclose(H2, H, rtol=1e-10, atol=1e-16)
-    assert_allclose(R2, R, rtol=1e-10, atol=1e-18)
-
-
-def test_measurement_model_batched_equals_loop():
-    rng = np.random.default_rng(3)
-    auv = rng.uniform(-300, 300, (5, 2))
-    usv = rng.uniform(-50, 50, (5, 2))
-    psi = rng.uniform(-3, 3, 5)
-    z = rng.uniform(100, 900, 5)
-    kw = {
-        "phase_noise": 0.01,
-        "range_noise": 0.2,
-        "gps_noise": 0.5,
-        "heading_noise": 0.01,
-        "depth_noise": 0.3,
-        **ARRAY,
-    }
-    hb, Hb, Rb = mission.usbl_measurement_model(auv, usv_xy=usv, heading=psi, depth=z, **kw)
-    for i in range(5):
-        h, H, R = mission.usbl_measurement_model(
-            auv[i], usv_xy=usv[i], heading=psi[i], depth=z[i], **kw
-        )
-        assert_allclose(hb[i], h, rtol=1e-13)
-        assert_allclose(Hb[i], H, rtol=1e-13)
-        assert_allclose(Rb[i], R, rtol=1e-13)
-
-
-def test_ekf_update_equals_information_form():
-    rng = np.random.default_rng(5)
-    A = rng.standard_normal((4, 4))
-    P = A @ A.T + np.eye(4)
-    x = rng.standard_normal(4)
-    H = rng.standard_normal((3, 4))
-    B = rng.standard_normal((3, 3))
-    R = B @ B.T + 0.1 * np.eye(3)
-    y = rng.standard_normal(3)
-    xn, Pn = mission.ekf_update(x, P, y, H, R)
-    info = np.linalg.inv(P) + H.T @ np.linalg.inv(R) @ H
-    P_info = np.linalg.inv(info)
-    assert_allclose(Pn, P_info, rtol=1e-10, atol=1e-12)
-    # x+ = x + P+ Hᵀ R⁻¹ y  (the information-form gain)
-    assert_allclose(xn, x + P_info @ H.T @ np.linalg.solve(R, y), rtol=1e-10, atol=1e-12)
-
-
-# --------------------------------------------------------------------------------------------
-# whole missions
-# --------------------------------------------------------------------------------------------
 
 
 def test_zero_noise_estimates_equal_truth():
@@ -561,11 +330,6 @@ def test_two_hour_missions_with_replanning_are_consistent():
     lo, hi = chi2.ppf([0.005, 0.995], 2 * n) / n
     assert lo <= values.mean() <= hi
     assert max(rms) < 0.1 * min(dr_rms)
-
-
-# --------------------------------------------------------------------------------------------
-# scenario validation and CLI
-# --------------------------------------------------------------------------------------------
 
 
 @pytest.mark.parametrize(
