@@ -18,7 +18,7 @@ from numpy.testing import assert_allclose, assert_array_equal
 from scipy.stats import chi2
 from typer.testing import CliRunner
 
-from usblkit import acoustics, mission
+from usblkit import acoustics, mission, usbl
 from usblkit.cli import app
 from usblkit.scenario import ScenarioError, loads, preset_text
 
@@ -412,3 +412,55 @@ def test_cli_simulate_table_and_errors(tmp_path):
     bad = runner.invoke(app, ["simulate", "--duration", "-3"])
     assert bad.exit_code == 2
     assert "duration" in bad.stderr
+
+
+def test_injected_guidance_and_config_types():
+    # the loiter fall-back through an injected route planner (no monkeypatching)
+    sc = _scenario()
+
+    def fail(*args, **kwargs):
+        raise ValueError("no route")
+
+    m = sc.mission
+    policy = mission.TourPlanner(
+        turning_radius=sc.usv.turning_radius,
+        usv_speed=sc.usv.speed,
+        time_step=m.time_step,
+        replan_distance=m.replan_distance,
+        route_planner=fail,
+    )
+    r = mission.simulate_scenario(sc, duration=60.0, seed=1, guidance=policy)
+    assert set(r.replan_kind) == {"loiter"}
+    assert len(r.replan_kind) >= 3
+    # a MissionConfig and a LinkBudget give the same run as the scenario's own types
+    kw = {
+        "min_spacing": [a.min_spacing for a in sc.auvs],
+        "usv_start": sc.usv.start.as_array(),
+        "noise": usbl.MeasurementNoise(phase=sc.usbl.phase_noise),
+        "turning_radius": sc.usv.turning_radius,
+        "usv_speed": sc.usv.speed,
+        "duration": 40.0,
+        **sc.array_kwargs(),
+    }
+    auv = np.array([[a.x, a.y, a.depth] for a in sc.auvs])
+    a = mission.simulate_mission(
+        auv, mission=m, link=sc.link_budget_kwargs(), rng=np.random.default_rng(3), **kw
+    )
+    b = mission.simulate_mission(
+        auv,
+        mission=mission.MissionConfig.from_attributes(m),
+        link=acoustics.LinkBudget(**sc.link_budget_kwargs()),
+        rng=np.random.default_rng(3),
+        **kw,
+    )
+    assert_array_equal(a.estimate, b.estimate)
+    assert_array_equal(a.slot_start, b.slot_start)
+    with pytest.raises(ValueError, match="lacks"):
+        mission.simulate_mission(
+            auv, mission=object(), link=sc.link_budget_kwargs(), rng=np.random.default_rng(3), **kw
+        )
+    with pytest.raises(ValueError, match="planner_mode"):
+        mission.simulate_mission(
+            auv, mission=m, link=sc.link_budget_kwargs(), rng=np.random.default_rng(3),
+            planner_mode="bogus", **kw,
+        )  # fmt: skip

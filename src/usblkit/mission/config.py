@@ -21,7 +21,7 @@ from usblkit import usbl
 from usblkit._types import ArrayLike, FloatArray
 from usblkit._validation import as_float_array, check_last_axis, check_nonnegative, check_positive
 from usblkit.acoustics import LinkBudget
-from usblkit.vocab import PLANNER_MODES, SIGMA_MODELS, check_choice
+from usblkit.vocab import PLANNER_MODES, SIGMA_MODELS, PlannerMode, check_choice
 
 __all__ = ["MissionConfig", "MissionSetup"]
 
@@ -96,7 +96,7 @@ class MissionSetup:
     turnaround_delay: float
     turning_radius: float
     usv_speed: float
-    planner_mode: str
+    planner_mode: PlannerMode
     names: tuple[str, ...]
     duration: float
 
@@ -118,7 +118,7 @@ class MissionSetup:
         turnaround_delay: float = 0.0,
         turning_radius: float,
         usv_speed: float,
-        planner_mode: str = "avoid",
+        planner_mode: PlannerMode = "avoid",
         names: Sequence[str] | None = None,
         duration: float | None = None,
     ) -> MissionSetup:
@@ -176,7 +176,11 @@ class MissionSetup:
     @property
     def array(self) -> dict[str, float]:
         """``frequency``, ``spacing``, ``sound_speed`` for the USBL functions."""
-        return {"frequency": self.frequency, "spacing": self.spacing, "sound_speed": self.sound_speed}
+        return {
+            "frequency": self.frequency,
+            "spacing": self.spacing,
+            "sound_speed": self.sound_speed,
+        }
 
     @property
     def range_noise(self) -> float | None:

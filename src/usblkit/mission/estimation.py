@@ -181,9 +181,14 @@ class FilterBank:
         self.bound = filtering.pcrlb_predict(self.bound, self.F, self.Q)
 
     def update(
-        self, k: int, fix: Fix, *, slant_range: float, true_information: tuple[FloatArray, FloatArray]
+        self,
+        k: int,
+        fix: Fix,
+        *,
+        slant_range: float,
+        true_information: tuple[FloatArray, FloatArray],
     ) -> None:
-        """AUV k's filter by ``fix`` (iterated EKF) and its bound by the information at the truth."""
+        """Update AUV k's filter by ``fix`` (iterated EKF) and its bound (information at truth)."""
 
         def model(x: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
             return self.sensor.model(x, fix)

@@ -27,6 +27,7 @@ import numpy as np
 
 from usblkit import dubins, planning
 from usblkit._types import FloatArray
+from usblkit.vocab import PlannerMode
 
 __all__ = ["Epoch", "FormationPlan", "Guidance", "Leg", "TourPlanner", "Track", "UsvTrack", "fly"]
 
@@ -222,7 +223,7 @@ class TourPlanner:
     turning_radius: float
     usv_speed: float
     time_step: float
-    mode: str = "avoid"
+    mode: PlannerMode = "avoid"
     standoff: float = 0.0
     angle_samples: int = 12
     replan_distance: float = 100.0
@@ -237,7 +238,8 @@ class TourPlanner:
         """A closed tour from ``pose`` through every AUV circle and back (fall-backs on failure)."""
         circles = np.column_stack([task_xy, min_spacing])
         route_planner = self.route_planner or planning.plan_route
-        for md in [self.mode] + (["touch"] if self.mode != "touch" else []):
+        modes: list[PlannerMode] = [self.mode] + (["touch"] if self.mode != "touch" else [])
+        for md in modes:
             try:
                 route = route_planner(
                     pose,
@@ -284,7 +286,9 @@ class TourPlanner:
 
     def repeat(self, leg: Leg, n: int, formation: FormationPlan) -> Leg:
         """The tour again, translated with the formation (the circles move rigidly)."""
-        shift = np.append(formation.task_point[formation.ahead(n, leg.lead), 0] - leg.plan_offset, 0.0)
+        shift = np.append(
+            formation.task_point[formation.ahead(n, leg.lead), 0] - leg.plan_offset, 0.0
+        )
         end = leg.track.pose(leg.track.length)
         track = self.connect(end, leg.tour.poses + shift, leg.tour.kind)
         return Leg(track, leg.tour, leg.plan_offset, leg.lead, False)
@@ -292,14 +296,18 @@ class TourPlanner:
     def replan(self, leg: Leg, n: int, pose: FloatArray, formation: FormationPlan) -> Leg:
         """A new tour from the start anchor for the formation ahead, reached by a connector."""
         ahead = formation.ahead(n, leg.lead)
-        tour = self.plan(formation.anchor(n, leg.lead), formation.task_point[ahead], formation.min_spacing)
+        tour = self.plan(
+            formation.anchor(n, leg.lead), formation.task_point[ahead], formation.min_spacing
+        )
         track = self.connect(pose, tour.poses, tour.kind)
         return Leg(track, tour, formation.task_point[ahead, 0].copy(), self.lead(tour), True)
 
     def decide(self, epoch: Epoch) -> Leg | None:
         """Re-plan if the formation moved (or a loiter ended), repeat a finished tour, or None."""
         leg, n, s, f = epoch.leg, epoch.step, epoch.arclength, epoch.formation
-        moved = math.dist(f.task_point[f.ahead(n, leg.lead), 0], leg.plan_offset) > self.replan_distance
+        moved = (
+            math.dist(f.task_point[f.ahead(n, leg.lead), 0], leg.plan_offset) > self.replan_distance
+        )
         done = s >= leg.track.length
         if moved or (done and leg.track.kind == "loiter"):
             return self.replan(leg, n, leg.track.pose(s), f)

@@ -25,6 +25,7 @@ from usblkit.mission.measurement import FixSensor, LinkGeometry, link_geometry
 from usblkit.mission.result import MissionResult
 from usblkit.mission.tdma import FIX, SLOT_BUSY, Channel, Slot, SlotTable, Tdma
 from usblkit.mission.truth import Truth, simulate_truth
+from usblkit.vocab import PlannerMode
 
 __all__ = ["InterrogationCycle", "run_mission", "simulate_mission", "simulate_scenario"]
 
@@ -217,7 +218,7 @@ def simulate_mission(
     turnaround_delay: float = 0.0,
     turning_radius: float,
     usv_speed: float,
-    planner_mode: str = "avoid",
+    planner_mode: PlannerMode = "avoid",
     rng: np.random.Generator,
     names: Sequence[str] | None = None,
     duration: float | None = None,
