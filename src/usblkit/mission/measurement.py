@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import functools
 from dataclasses import dataclass, replace
+from typing import Any
 
 import numpy as np
 
@@ -109,25 +110,43 @@ def usbl_measurement_model(
     a00, a01, a11 = w * (S2 - u * u), -w * u * v, w * (S2 - v * v)
     n = 2 if range_noise is None else 3
     h, gpsi, gz = np.zeros((*B, n)), np.zeros((*B, n)), np.zeros((*B, n))
-    Hp, R = np.empty((*B, n, 2)), np.zeros((*B, n, n))
+    Hp = np.empty((*B, n, 2))
     h[..., 0], h[..., 1] = h0, h1
     Hp[..., 0, 0], Hp[..., 0, 1] = c * a00 + s * a01, c * a01 + s * a11
     Hp[..., 1, 0], Hp[..., 1, 1] = -s * a00 + c * a01, -s * a01 + c * a11
     gpsi[..., 0], gpsi[..., 1] = h1, -h0
     gz[..., 0], gz[..., 1] = -K * ua * z / (S2 * S), -K * va * z / (S2 * S)
-    R[..., 0, 0] = R[..., 1, 1] = sig * sig
+    diag = [sig * sig, sig * sig]
     if range_noise is not None:
         h[..., 2] = S
         Hp[..., 2, 0], Hp[..., 2, 1] = u / S, v / S
         gz[..., 2] = z / S
-        R[..., 2, 2] = float(range_noise) * float(range_noise)
+        diag.append(float(range_noise) * float(range_noise))
+    R = _effective_noise(diag, Hp, gpsi, gz, gps_noise, heading_noise, depth_noise)
+    return h, Hp, R
+
+
+def _effective_noise(
+    diag: list[Any],
+    G: FloatArray,
+    gpsi: FloatArray,
+    gz: FloatArray,
+    gps_noise: float,
+    heading_noise: float,
+    depth_noise: float,
+) -> FloatArray:
+    """R = diag + σ_g² G Gᵀ + σ_ψ² g_ψ g_ψᵀ + σ_z² g_z g_zᵀ (terms with σ = 0 skipped)."""
+    n = G.shape[-2]
+    R = np.zeros((*G.shape[:-2], n, n))
+    for i, d in enumerate(diag):
+        R[..., i, i] = d
     if gps_noise:
-        R += gps_noise * gps_noise * (Hp @ np.swapaxes(Hp, -1, -2))
+        R += gps_noise * gps_noise * (G @ np.swapaxes(G, -1, -2))
     if heading_noise:
         R += heading_noise * heading_noise * (gpsi[..., :, None] * gpsi[..., None, :])
     if depth_noise:
         R += depth_noise * depth_noise * (gz[..., :, None] * gz[..., None, :])
-    return h, Hp, R
+    return R
 
 
 @dataclass(frozen=True)

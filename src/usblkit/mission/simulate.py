@@ -202,6 +202,8 @@ def _result(
     )
 
 
+# simulate_mission is over 80 lines only by its signature and docstring: 18 documented keyword
+# parameters (the public API of before the split) forwarded to MissionSetup.validated; no logic.
 def simulate_mission(
     auv_xyz: ArrayLike,
     *,
