@@ -32,6 +32,8 @@ __all__ = ["Fix", "FixSensor", "LinkGeometry", "link_geometry", "usbl_measuremen
 _wavenumber_spacing = functools.lru_cache(maxsize=32)(usbl.wavenumber_spacing)
 
 
+# over 80 lines by its docstring only (the model, its nuisance terms and 12 documented
+# parameters); the body is ~35 lines of elementwise arithmetic.
 def usbl_measurement_model(
     auv_xy: ArrayLike,
     *,
