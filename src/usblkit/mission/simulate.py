@@ -27,7 +27,13 @@ from usblkit.mission.tdma import FIX, SLOT_BUSY, Channel, Slot, SlotTable, Tdma
 from usblkit.mission.truth import Truth, simulate_truth
 from usblkit.vocab import PlannerMode
 
-__all__ = ["InterrogationCycle", "run_mission", "simulate_mission", "simulate_scenario"]
+__all__ = [
+    "InterrogationCycle",
+    "Tracking",
+    "run_mission",
+    "simulate_mission",
+    "simulate_scenario",
+]
 
 
 def run_mission(
@@ -40,13 +46,26 @@ def run_mission(
     """
     rng_truth, rng_link = rng.spawn(2)
     times = setup.times
+    # 1. truth: formation motion and the AUVs' dead reckoning (all steps at once)
     truth = simulate_truth(setup, times, rng_truth)
+    # 2. guidance: the USV flies the legs its policy chooses (the formation plan is known)
     policy = tour_planner(setup) if guidance is None else guidance
     formation = FormationPlan(truth.task_point, setup.min_spacing, setup.usv_start)
     step_length = setup.usv_speed * setup.config.time_step
     usv = fly(policy, formation, n_steps=times.size - 1, step_length=step_length)
+    # 3. link budget and true-state measurement model of every (step, AUV)
+    link = link_budget(setup, truth, usv)
+    # 4. TDMA cycle: slots in time order, each reply updating the filter bank
     r_c = setup.communication_range
-    link = link_geometry(
+    cycle = InterrogationCycle(times, truth, usv.poses, link, tdma(setup, r_c), setup.sigma_model)
+    tracking = cycle.run(filter_bank(setup, truth), rng_link)
+    # 5. result
+    return _result(setup, times, truth, usv, tracking, r_c)
+
+
+def link_budget(setup: MissionSetup, truth: Truth, usv: UsvTrack) -> LinkGeometry:
+    """:func:`~usblkit.mission.measurement.link_geometry` of the setup along the tracks."""
+    return link_geometry(
         truth.position,
         usv.poses,
         link=setup.link,
@@ -56,10 +75,6 @@ def run_mission(
         range_noise=setup.range_noise,
         **setup.array,
     )
-    cycle = InterrogationCycle(times, truth, usv.poses, link, tdma(setup, r_c), setup.sigma_model)
-    bank = filter_bank(setup, truth)
-    estimate, covariance, pcrlb, status, slots = cycle.run(bank, rng_link)
-    return _result(setup, times, truth, usv, estimate, covariance, pcrlb, status, slots, r_c)
 
 
 def tour_planner(setup: MissionSetup) -> TourPlanner:
@@ -105,6 +120,29 @@ def filter_bank(setup: MissionSetup, truth: Truth) -> FilterBank:
 
 
 @dataclass(frozen=True)
+class Tracking:
+    """What the interrogation cycle produced: the filters over time and the slot log.
+
+    Attributes
+    ----------
+    estimate : ndarray, shape (T, m, 4)
+        EKF states after each step's fixes.
+    covariance, pcrlb : ndarray, shape (T, m, 4, 4)
+        EKF covariances and posterior CRLBs.
+    status : ndarray, shape (T, m), int8
+        FIX / OUT_OF_RANGE / NEGATIVE_MARGIN / SLOT_BUSY per step and AUV.
+    slots : SlotTable
+        Every slot in time order.
+    """
+
+    estimate: FloatArray
+    covariance: FloatArray
+    pcrlb: FloatArray
+    status: np.ndarray
+    slots: SlotTable
+
+
+@dataclass(frozen=True)
 class InterrogationCycle:
     """The sequential pass: TDMA slots in time order, each fix updating the filter bank.
 
@@ -120,10 +158,8 @@ class InterrogationCycle:
     tdma: Tdma
     sigma_model: str
 
-    def run(
-        self, bank: FilterBank, rng: np.random.Generator
-    ) -> tuple[FloatArray, FloatArray, FloatArray, np.ndarray, list[Slot]]:
-        """(estimate, covariance, pcrlb, status, slots) over all steps."""
+    def run(self, bank: FilterBank, rng: np.random.Generator) -> Tracking:
+        """Every step: predict the bank, then serve the slots that start by the step's time."""
         T, m = self.truth.position.shape[:2]
         est, cov, bound = np.empty((T, m, 4)), np.empty((T, m, 4, 4)), np.empty((T, m, 4, 4))
         status = np.full((T, m), SLOT_BUSY, dtype=np.int8)
@@ -139,7 +175,7 @@ class InterrogationCycle:
                 slots.append(slot)
                 channel = channel.after(slot.end, m)
             est[n], cov[n], bound[n] = bank.x, bank.P, bank.bound
-        return est, cov, bound, status, slots
+        return Tracking(est, cov, bound, status, SlotTable.from_slots(slots))
 
     def serve(
         self, n: int, k: int, start: float, bank: FilterBank, rng: np.random.Generator
@@ -166,25 +202,20 @@ def _result(
     times: FloatArray,
     truth: Truth,
     usv: UsvTrack,
-    estimate: FloatArray,
-    covariance: FloatArray,
-    pcrlb: FloatArray,
-    status: np.ndarray,
-    slots: Sequence[Slot],
+    tracking: Tracking,
     communication_range: float,
 ) -> MissionResult:
-    table = SlotTable.from_slots(slots)
-    params = setup.parameters(float(times[-1]), communication_range)
+    table = tracking.slots
     return MissionResult(
         times=times,
         true_position=truth.position,
         task_point=truth.task_point,
         dr_position=truth.dead_reckoning.positions,
         true_bias=truth.dead_reckoning.bias,
-        estimate=estimate,
-        covariance=covariance,
-        pcrlb=pcrlb,
-        status=status,
+        estimate=tracking.estimate,
+        covariance=tracking.covariance,
+        pcrlb=tracking.pcrlb,
+        status=tracking.status,
         usv_pose=usv.poses,
         slot_auv=table.auv,
         slot_step=table.step,
@@ -198,7 +229,7 @@ def _result(
         replan_times=times[list(usv.replan_steps)].astype(float),
         replan_kind=usv.replan_kinds,
         names=setup.names,
-        parameters=params,
+        parameters=setup.parameters(float(times[-1]), communication_range),
     )
 
 
