@@ -6,6 +6,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pytest
 from numpy.testing import assert_allclose
 
 from usblkit import filtering, mission, usbl
@@ -117,3 +118,10 @@ def test_bank_update_moves_to_the_truth_and_only_that_auv():
         bank.predicted_range(1, pose[:2], 300.0),
         math.sqrt((bank.x[1, 0] - 20.0) ** 2 + (bank.x[1, 1] - 15.0) ** 2 + 300.0**2),
     )
+
+
+def test_ekf_predict_validates_the_time_step():
+    for bad in (0.0, -1.0, math.inf, math.nan):
+        with pytest.raises(ValueError, match="time_step must be in"):
+            mission.ekf_predict(np.zeros(4), np.eye(4), np.zeros(2), time_step=bad,
+                                random_walk=0.1, bias_walk=0.01)  # fmt: skip

@@ -32,7 +32,6 @@ import numpy as np
 
 from usblkit import filtering
 from usblkit._types import ArrayLike, FloatArray
-from usblkit._validation import check_positive
 from usblkit.mission.measurement import Fix, FixSensor
 
 __all__ = [
@@ -98,7 +97,9 @@ def ekf_predict(
     x, P : ndarray
         Predicted state and covariance (new arrays).
     """
-    dt = float(check_positive("time_step", time_step, unit="s"))
+    dt = float(time_step)  # a scalar: checked without the array machinery (called every step)
+    if not (math.isfinite(dt) and dt > 0.0):
+        raise ValueError(f"time_step must be in (0, inf) s; got {dt:g}")
     F = transition_matrix(dt)
     xn, Pn = filtering.kf_predict(x, P, F, process_noise(dt, float(random_walk), float(bias_walk)))
     xn[..., :2] += np.asarray(increment, dtype=float)
