@@ -14,12 +14,16 @@ from typing import Any, Literal, get_args
 __all__ = [
     "DEPTH_MODES",
     "ESTIMATORS",
+    "FORMATION_POLICIES",
+    "GUIDANCES",
     "PLANNER_MODES",
     "PLANNER_SEARCHES",
     "RM_POLICIES",
     "SIGMA_MODELS",
     "DepthMode",
     "Estimator",
+    "FormationPolicy",
+    "GuidanceName",
     "PlannerMode",
     "PlannerSearch",
     "RmPolicy",
@@ -47,6 +51,16 @@ SIGMA_MODELS: tuple[SigmaModel, ...] = get_args(SigmaModel)
 #: Choice of the optimal horizontal distance r_m (usblkit.formation.r_m).
 RmPolicy = Literal["argmax", "det_fraction", "crlb_limit"]
 RM_POLICIES: tuple[RmPolicy, ...] = get_args(RmPolicy)
+
+#: USV guidance of a mission (docs/guidance.md): the paper's tours, station keeping at the
+#: summed-FIM optimum, receding-horizon information seeking.
+GuidanceName = Literal["tour", "station", "info"]
+GUIDANCES: tuple[GuidanceName, ...] = get_args(GuidanceName)
+
+#: The formation's side of the loop: fixed task-point bearings, or rotated toward the optimal
+#: formation for the USV's position.
+FormationPolicy = Literal["fixed", "adaptive"]
+FORMATION_POLICIES: tuple[FormationPolicy, ...] = get_args(FormationPolicy)
 
 #: AUV depth in the Fisher information: known (depth sensor) or estimated.
 DepthMode = Literal["known", "unknown"]

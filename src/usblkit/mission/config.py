@@ -11,6 +11,7 @@ The scenario edge converts a :class:`usblkit.scenario.Scenario` into these
 from __future__ import annotations
 
 import dataclasses
+import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -39,6 +40,11 @@ class MissionConfig:
     ``fading`` [dB]; ``communication_range`` [m] (None: the link budget's r_c). The USV
     re-plans when the formation moved ``replan_distance`` [m]; the planner uses
     ``plan_angle_samples`` contact angles and the standoff ``standoff`` [m].
+
+    Guidance (docs/guidance.md): ``guidance`` is "tour", "station" or "info"; the station and
+    info policies decide every ``decision_interval`` [s], info over a ``horizon`` [s];
+    ``formation_policy`` "adaptive" rotates the formation about its centre toward the optimal
+    formation for the USV's position at most ``rearrangement_rate`` [rad/s].
     """
 
     duration: float
@@ -57,20 +63,28 @@ class MissionConfig:
     replan_distance: float
     plan_angle_samples: int
     standoff: float
+    # -- guidance beyond the paper (issue 18; docs/guidance.md) --
+    guidance: str = "tour"
+    formation_policy: str = "fixed"
+    decision_interval: float = 10.0
+    horizon: float = 60.0
+    rearrangement_rate: float = math.radians(0.5)
 
     @classmethod
     def from_attributes(cls, obj: Any) -> MissionConfig:
         """The config read by attribute name from ``obj`` (e.g. a scenario's ``mission``)."""
         if isinstance(obj, cls):
             return obj
-        names = [f.name for f in dataclasses.fields(cls)]
-        missing = [n for n in names if not hasattr(obj, n)]
+        fields = dataclasses.fields(cls)
+        names = [f.name for f in fields]
+        optional = {f.name for f in fields if f.default is not dataclasses.MISSING}
+        missing = [n for n in names if not hasattr(obj, n) and n not in optional]
         if missing:
             raise ValueError(
                 f"mission must be a MissionConfig (or have its attributes); "
                 f"{type(obj).__name__} lacks {', '.join(missing)}"
             )
-        return cls(**{n: getattr(obj, n) for n in names})
+        return cls(**{n: getattr(obj, n) for n in names if hasattr(obj, n)})
 
 
 @dataclass(frozen=True)

@@ -29,7 +29,18 @@ from usblkit import dubins, planning
 from usblkit._types import FloatArray
 from usblkit.vocab import PlannerMode
 
-__all__ = ["Epoch", "FormationPlan", "Guidance", "Leg", "TourPlanner", "Track", "UsvTrack", "fly"]
+__all__ = [
+    "Belief",
+    "Epoch",
+    "FormationPlan",
+    "Guidance",
+    "Leg",
+    "Pilot",
+    "TourPlanner",
+    "Track",
+    "UsvTrack",
+    "fly",
+]
 
 
 @dataclass(frozen=True)
@@ -87,11 +98,14 @@ class FormationPlan:
         Planner circle radii r̂_k [m].
     usv_start : ndarray, shape (3,)
         USV start pose (x [m], y [m], heading [rad]).
+    depth : ndarray, shape (m,), optional
+        AUV depths [m] (the AUVs report them; the information-based policies need them).
     """
 
     task_point: FloatArray
     min_spacing: FloatArray
     usv_start: FloatArray
+    depth: FloatArray | None = None
 
     def ahead(self, n: int, lead: int) -> int:
         """The step ``lead`` steps after n (held at the last step)."""
@@ -129,17 +143,42 @@ class Leg:
 
 
 @dataclass(frozen=True)
+class Belief:
+    """The filter bank's current estimate, as a closed-loop policy sees it (copies).
+
+    Attributes
+    ----------
+    x : ndarray, shape (m, 4)
+        EKF states [x, y, b_x, b_y] after the previous step's fixes [m, m/s].
+    P : ndarray, shape (m, 4, 4)
+        Their covariances.
+    """
+
+    x: FloatArray
+    P: FloatArray
+
+
+@dataclass(frozen=True)
 class Epoch:
-    """The state at a decision epoch: step n, the leg being flown and the arclength along it."""
+    """The state at a decision epoch: step n, the leg being flown and the arclength along it.
+
+    ``belief`` is the filter bank's estimate (None for policies that do not read it: their
+    track is flown before the filter pass, see :func:`usblkit.mission.run_mission`).
+    """
 
     step: int
     arclength: float
     leg: Leg
     formation: FormationPlan
+    belief: Belief | None = None
 
 
 class Guidance(Protocol):
-    """A guidance policy: the first leg, then at each step a new leg or None (keep flying)."""
+    """A guidance policy: the first leg, then at each step a new leg or None (keep flying).
+
+    A policy whose ``reads_estimate`` attribute is True is run in closed loop: its epochs carry
+    the filter bank's :class:`Belief` (the step-wise path of :func:`usblkit.mission.run_mission`).
+    """
 
     def start(self, formation: FormationPlan) -> Leg:
         """The leg flown from the start pose at step 0."""
@@ -169,30 +208,53 @@ class UsvTrack:
     replan_kinds: tuple[str, ...]
 
 
+class Pilot:
+    """Flies a policy one step at a time (what :func:`fly` loops over; the closed loop too).
+
+    At every step the USV advances v Δt along its leg; when the policy returns a new leg, the
+    USV continues on it by the distance it overshot the old leg's end (0 if it left early).
+    """
+
+    def __init__(self, guidance: Guidance, formation: FormationPlan, step_length: float) -> None:
+        self.guidance, self.formation, self.step_length = guidance, formation, step_length
+        self.leg = guidance.start(formation)
+        self.steps, self.kinds = [0], [self.leg.tour.kind]
+        self.s = 0.0
+
+    def pose(self) -> FloatArray:
+        """The USV pose now (x [m], y [m], heading [rad])."""
+        return self.leg.track.pose(self.s)
+
+    def advance(self, n: int, belief: Belief | None = None) -> FloatArray:
+        """Move to step n (one step of v Δt, the policy deciding at the epoch); the new pose."""
+        self.s += self.step_length
+        epoch = Epoch(step=n, arclength=self.s, leg=self.leg, formation=self.formation)
+        if belief is not None:
+            epoch = Epoch(n, self.s, self.leg, self.formation, belief)
+        new = self.guidance.decide(epoch)
+        if new is not None:
+            self.s = min(max(self.s - self.leg.track.length, 0.0), new.track.length)
+            self.leg = new
+            if new.replanned:
+                self.steps.append(n)
+                self.kinds.append(new.tour.kind)
+        return self.leg.track.pose(self.s)
+
+
 def fly(
     guidance: Guidance, formation: FormationPlan, *, n_steps: int, step_length: float
 ) -> UsvTrack:
     """Fly the USV at constant speed for ``n_steps`` steps of ``step_length`` = v Δt [m].
 
-    At every step the USV advances v Δt along its leg; when the policy returns a new leg, the
-    USV continues on it by the distance it overshot the old leg's end (0 if it left early).
+    At every step the USV advances v Δt along its leg (:class:`Pilot`); when the policy returns
+    a new leg, the USV continues on it by the distance it overshot the old leg's end.
     """
     poses = np.empty((n_steps + 1, 3))
-    leg = guidance.start(formation)
-    steps, kinds = [0], [leg.tour.kind]
-    s = 0.0
-    poses[0] = leg.track.pose(0.0)
+    pilot = Pilot(guidance, formation, step_length)
+    poses[0] = pilot.pose()
     for n in range(1, n_steps + 1):
-        s += step_length
-        new = guidance.decide(Epoch(step=n, arclength=s, leg=leg, formation=formation))
-        if new is not None:
-            s = min(max(s - leg.track.length, 0.0), new.track.length)
-            leg = new
-            if leg.replanned:
-                steps.append(n)
-                kinds.append(leg.tour.kind)
-        poses[n] = leg.track.pose(s)
-    return UsvTrack(poses=poses, replan_steps=tuple(steps), replan_kinds=tuple(kinds))
+        poses[n] = pilot.advance(n)
+    return UsvTrack(poses=poses, replan_steps=tuple(pilot.steps), replan_kinds=tuple(pilot.kinds))
 
 
 @dataclass(frozen=True)

@@ -9,7 +9,7 @@ build the :class:`~usblkit.mission.config.MissionSetup` and run it.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -18,14 +18,16 @@ import numpy as np
 from usblkit import usbl
 from usblkit._types import ArrayLike, FloatArray
 from usblkit.acoustics import LinkBudget
+from usblkit.mission.closed_loop import AdaptiveFormation, ClosedLoop, needs_closed_loop
 from usblkit.mission.config import MissionSetup
 from usblkit.mission.estimation import FilterBank
 from usblkit.mission.guidance import FormationPlan, Guidance, TourPlanner, UsvTrack, fly
 from usblkit.mission.measurement import FixSensor, LinkGeometry, link_geometry
+from usblkit.mission.policies import FixPredictor, InfoSeeker, StationKeeper
 from usblkit.mission.result import MissionResult
 from usblkit.mission.tdma import FIX, SLOT_BUSY, Channel, Slot, SlotTable, Tdma
 from usblkit.mission.truth import Truth, simulate_truth
-from usblkit.vocab import PlannerMode
+from usblkit.vocab import FORMATION_POLICIES, GUIDANCES, PlannerMode, check_choice
 
 __all__ = [
     "InterrogationCycle",
@@ -42,25 +44,101 @@ def run_mission(
     """Run the stages of a mission simulation on a validated setup.
 
     ``rng`` spawns two independent streams: dead reckoning; fading and measurement noise.
-    ``guidance`` defaults to the :class:`~usblkit.mission.guidance.TourPlanner` of the setup.
+    ``guidance`` defaults to the policy of ``[mission] guidance`` (:func:`guidance_for`; the
+    :class:`~usblkit.mission.guidance.TourPlanner` by default). A policy that reads the filter
+    (``reads_estimate``) or an adaptive formation runs step-wise (:mod:`.closed_loop`); the
+    others fly the whole mission before the filter pass.
     """
     rng_truth, rng_link = rng.spawn(2)
     times = setup.times
     # 1. truth: formation motion and the AUVs' dead reckoning (all steps at once)
     truth = simulate_truth(setup, times, rng_truth)
     # 2. guidance: the USV flies the legs its policy chooses (the formation plan is known)
-    policy = tour_planner(setup) if guidance is None else guidance
-    formation = FormationPlan(truth.task_point, setup.min_spacing, setup.usv_start)
-    step_length = setup.usv_speed * setup.config.time_step
-    usv = fly(policy, formation, n_steps=times.size - 1, step_length=step_length)
-    # 3. link budget and true-state measurement model of every (step, AUV)
-    link = link_budget(setup, truth, usv)
-    # 4. TDMA cycle: slots in time order, each reply updating the filter bank
+    policy = guidance_for(setup) if guidance is None else guidance
+    formation = FormationPlan(
+        truth.task_point, setup.min_spacing, setup.usv_start, setup.auv_xyz[:, 2].copy()
+    )
     r_c = setup.communication_range
-    cycle = InterrogationCycle(times, truth, usv.poses, link, tdma(setup, r_c), setup.sigma_model)
-    tracking = cycle.run(filter_bank(setup, truth), rng_link)
+    if needs_closed_loop(policy, setup):
+        # 2'-3'. step-wise: guidance reads the filter / the formation adapts (closed_loop.py)
+        loop = closed_loop(setup, truth, policy, formation)
+        truth, poses, link, hook = loop.truth, loop.poses, loop.link, loop.before_step
+    else:
+        step_length = setup.usv_speed * setup.config.time_step
+        usv = fly(policy, formation, n_steps=times.size - 1, step_length=step_length)
+        # 3. link budget and true-state measurement model of every (step, AUV)
+        loop, poses, link, hook = None, usv.poses, link_budget(setup, truth, usv), None
+    # 4. TDMA cycle: slots in time order, each reply updating the filter bank
+    cycle = InterrogationCycle(times, truth, poses, link, tdma(setup, r_c), setup.sigma_model)
+    tracking = cycle.run(filter_bank(setup, truth), rng_link, before_step=hook)
+    if loop is not None:
+        usv = loop.track()
     # 5. result
     return _result(setup, times, truth, usv, tracking, r_c)
+
+
+# -- guidance beyond the paper (issue 18): the policy of [mission] guidance, the closed loop --
+def fix_predictor(setup: MissionSetup) -> FixPredictor:
+    """The link budget's expected fix information of a setup (the station and info policies)."""
+    cfg = setup.config
+    return FixPredictor(
+        link=setup.link,
+        noise=setup.noise,
+        sigma_model=setup.sigma_model,
+        snr_samples=setup.snr_samples,
+        range_noise=setup.range_noise,
+        communication_range=setup.communication_range,
+        fading=cfg.fading,
+        **setup.array,
+    )
+
+
+def cycle_time(setup: MissionSetup) -> float:
+    """One TDMA cycle [s], m (2 S̄/c + τ + guard) with S̄ = 1.25 × the mean AUV depth."""
+    S = 1.25 * float(np.mean(setup.auv_xyz[:, 2]))
+    m = setup.auv_xyz.shape[0]
+    return m * (2.0 * S / setup.sound_speed + setup.turnaround_delay + setup.config.guard_time)
+
+
+def guidance_for(setup: MissionSetup) -> Guidance:
+    """The policy named by ``[mission] guidance``: "tour", "station" or "info"."""
+    cfg = setup.config
+    check_choice("guidance", cfg.guidance, GUIDANCES)
+    if cfg.guidance == "tour":
+        return tour_planner(setup)
+    common = {
+        "predictor": fix_predictor(setup),
+        "turning_radius": setup.turning_radius,
+        "usv_speed": setup.usv_speed,
+        "time_step": cfg.time_step,
+        "decision_interval": cfg.decision_interval,
+    }
+    if cfg.guidance == "station":
+        return StationKeeper(**common)
+    return InfoSeeker(
+        **common,
+        cycle_time=cycle_time(setup),
+        random_walk=cfg.dr_random_walk,
+        bias_walk=cfg.dvl_bias_walk,
+        horizon=cfg.horizon,
+    )
+
+
+def closed_loop(
+    setup: MissionSetup, truth: Truth, policy: Guidance, formation: FormationPlan
+) -> ClosedLoop:
+    """The step-wise path, with the formation policy of ``[mission] formation_policy``."""
+    cfg = setup.config
+    check_choice("formation_policy", cfg.formation_policy, FORMATION_POLICIES)
+    adaptive = (
+        AdaptiveFormation(fix_predictor(setup), cfg.rearrangement_rate, cfg.time_step)
+        if cfg.formation_policy == "adaptive"
+        else None
+    )
+    return ClosedLoop(setup, truth, policy, formation, adaptive, cfg.decision_interval)
+
+
+# -- end of the issue-18 block --
 
 
 def link_budget(setup: MissionSetup, truth: Truth, usv: UsvTrack) -> LinkGeometry:
@@ -158,14 +236,25 @@ class InterrogationCycle:
     tdma: Tdma
     sigma_model: str
 
-    def run(self, bank: FilterBank, rng: np.random.Generator) -> Tracking:
-        """Every step: predict the bank, then serve the slots that start by the step's time."""
+    def run(
+        self,
+        bank: FilterBank,
+        rng: np.random.Generator,
+        before_step: Callable[[int, FilterBank], None] | None = None,
+    ) -> Tracking:
+        """Every step: predict the bank, then serve the slots that start by the step's time.
+
+        ``before_step(n, bank)``, when given, runs first at each step (the closed loop fills
+        the USV pose and link budget of step n there, reading the bank after step n - 1).
+        """
         T, m = self.truth.position.shape[:2]
         est, cov, bound = np.empty((T, m, 4)), np.empty((T, m, 4, 4)), np.empty((T, m, 4, 4))
         status = np.full((T, m), SLOT_BUSY, dtype=np.int8)
         slots: list[Slot] = []
         channel = Channel()
         for n in range(T):
+            if before_step is not None:
+                before_step(n, bank)
             if n > 0:
                 bank.predict(self.truth.dead_reckoning.increments[n - 1])
             while channel.is_free(float(self.times[n])):

@@ -29,7 +29,14 @@ from usblkit.scenario.fields import (
     tables,
 )
 from usblkit.scenario.rules import REQUIRED, FieldRule, ScenarioError
-from usblkit.vocab import ESTIMATORS, PLANNER_MODES, RM_POLICIES, SIGMA_MODELS
+from usblkit.vocab import (
+    ESTIMATORS,
+    FORMATION_POLICIES,
+    GUIDANCES,
+    PLANNER_MODES,
+    RM_POLICIES,
+    SIGMA_MODELS,
+)
 
 __all__ = [
     "SECTIONS",
@@ -265,6 +272,18 @@ class Mission:
     plan_angle_samples: int = key("plan_angle_samples", _F("int", 12, 4, 7200))
     standoff: float = key("standoff_m", _F("float", 0.0, 0.0, 1e5, unit="m"))
     seed: int = key("seed", _F("int", 0, 0, 2**63 - 1))
+    # -- guidance beyond the paper (issue 18; docs/guidance.md) --
+    guidance: str = key("guidance", _F("str", "tour", choices=GUIDANCES))
+    formation_policy: str = key("formation_policy", _F("str", "fixed", choices=FORMATION_POLICIES))
+    decision_interval: float = key(
+        "decision_interval_s", _F("float", 10.0, 0.0, 3600.0, lo_open=True, unit="s")
+    )
+    horizon: float = key("horizon_s", _F("float", 60.0, 0.0, 3600.0, lo_open=True, unit="s"))
+    rearrangement_rate: float = key(
+        "rearrangement_rate_deg_s",
+        _F("float", 0.5, 0.0, 360.0, unit="deg/s"),
+        si=math.radians,
+    )
 
 
 @dataclass(frozen=True, kw_only=True)

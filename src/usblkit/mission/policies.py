@@ -1,0 +1,377 @@
+r"""Guidance policies beyond the paper's tours: station keeping and information seeking.
+
+Both implement :class:`usblkit.mission.guidance.Guidance` and fly the USV as a Dubins car of
+radius r_s (every leg is a :class:`usblkit.dubins.DubinsPath`, sampled into a
+:class:`~usblkit.mission.guidance.Track`); both score USV positions with the *expected*
+Fisher information of a fix (:class:`FixPredictor`):
+
+.. math:: \bar J_k(u) = P_{fix,k}(u)\, H_k^\mathsf{T} R_k^{-1} H_k, \qquad
+          P_{fix,k}(u) = \mathbb 1[S_k \le r_c]\; \Phi\!\big(EM(S_k) / \sigma_f\big),
+
+H_k, R_k the measurement Jacobian and effective noise of Eqs. (13)-(15) of [1]
+(:func:`usblkit.mission.usbl_measurement_model`, phase σ from the link budget's SNR when
+``sigma_model = "snr"``), EM the echo margin (Eq. 1) and σ_f the log-normal fading [dB] of the
+TDMA link (:class:`usblkit.mission.tdma.Tdma`), Φ the standard normal CDF.
+
+* :class:`StationKeeper` (``guidance = "station"``): holds the formation-relative point u*
+  maximising log det Σ_k J̄_k(u) (the paper's §3.3 criterion, the summed FIM, weighted by the
+  fix probability so that a point beyond r_c is worth nothing); u* is found once per formation
+  shape by a grid search refined by Nelder-Mead (:meth:`StationKeeper.optimum`). Each epoch the
+  USV flies the shortest Dubins path to the point carried with the formation, then circles.
+* :class:`InfoSeeker` (``guidance = "info"``): receding horizon. At each decision epoch
+  (every ``decision_interval`` [s]) the candidates are the Dubins primitives "turn by θ at r_s,
+  then straight" of length v·H (θ on ``n_headings`` values in [-π, π]); each is scored by the
+  predicted trace of the AUVs' position covariances after the fixes of the next TDMA cycles
+  along it,
+
+  .. math:: c(\gamma) = \sum_k \operatorname{tr}\Big[\big((P^-_{k})^{-1}
+            + \sum_j \bar J_k(\gamma(t_j))\big)^{-1}\Big]
+
+  with P⁻_k the EKF's position covariance predicted over the horizon (the filter's current
+  state, read through :class:`~usblkit.mission.guidance.Belief`) and t_j one fix per AUV per
+  TDMA cycle. Ties (no candidate brings information: every AUV out of reach) are broken by
+  the distance from the primitive's end to the estimate of the AUV whose covariance is the
+  largest. The best primitive is flown until the next epoch. Cost per decision: one vectorized
+  measurement model over (candidates × fix times × AUVs), ~25 × 8 × 4 evaluations (~1 ms).
+
+Why hand-written: no library plans for a USBL surface node; the objective is the textbook
+expected-information criterion (Fallon, Papadopoulos, Leonard, IJRR 2010; Bahr, Leonard,
+Martinoli, IROS 2012) on this package's own models.
+
+References
+----------
+[1] Fisher-Information-Matrix-Based USBL Cooperative Location in USV-AUV Networks (shared/seed).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import ClassVar
+
+import numpy as np
+from scipy import optimize, special
+
+from usblkit import acoustics, dubins, usbl
+from usblkit._types import FloatArray
+from usblkit.acoustics import LinkBudget
+from usblkit.mission.estimation import process_noise, transition_matrix
+from usblkit.mission.guidance import Belief, Epoch, FormationPlan, Leg, Track
+from usblkit.mission.measurement import usbl_measurement_model
+
+__all__ = ["FixPredictor", "InfoSeeker", "StationKeeper", "dubins_primitives"]
+
+
+@dataclass(frozen=True)
+class FixPredictor:
+    """Expected information of a USBL fix from a USV position (the link budget's view).
+
+    Attributes
+    ----------
+    link : LinkBudget
+        Sonar equation inputs (Eq. 1).
+    noise : usblkit.usbl.MeasurementNoise
+        Measurement noise (``phase`` is σ with ``sigma_model="constant"``).
+    sigma_model : {"constant", "snr"}
+        Phase σ model.
+    snr_samples : int
+        N of :func:`usblkit.acoustics.phase_noise_from_snr`.
+    range_noise : float or None
+        σ_S [m] (None: phases only).
+    communication_range : float
+        r_c [m].
+    fading : float
+        σ_f of the echo-margin fading [dB] (0: a hard threshold EM ≥ 0).
+    frequency, spacing, sound_speed : float
+        USBL array [Hz], [m], [m/s].
+    """
+
+    link: LinkBudget
+    noise: usbl.MeasurementNoise
+    sigma_model: str
+    snr_samples: int
+    range_noise: float | None
+    communication_range: float
+    fading: float
+    frequency: float
+    spacing: float
+    sound_speed: float
+
+    def fix_probability(self, slant_range: FloatArray) -> FloatArray:
+        """P_fix = 1[S ≤ r_c] Φ(EM(S)/σ_f) of :class:`usblkit.mission.tdma.Tdma` [-]."""
+        em = self.link.echo_margin(slant_range)
+        if self.fading > 0.0:
+            p = special.ndtr(em / self.fading)
+        else:
+            p = (em >= 0.0).astype(float)
+        return np.where(slant_range <= self.communication_range, p, 0.0)
+
+    def information(
+        self, usv_xy: FloatArray, heading: FloatArray, auv_xy: FloatArray, depth: FloatArray
+    ) -> FloatArray:
+        """Expected position information P_fix Hᵀ R⁻¹ H (..., 2, 2) [1/m²] (broadcast inputs).
+
+        ``usv_xy`` (..., 2), ``heading`` (...), ``auv_xy`` (..., 2), ``depth`` (...).
+        """
+        d = np.asarray(auv_xy) - np.asarray(usv_xy)
+        S = np.sqrt(np.sum(d * d, axis=-1) + np.asarray(depth) ** 2)
+        if self.sigma_model == "snr":
+            em = self.link.echo_margin(S) + float(self.link.detection_threshold)
+            sigma = acoustics.phase_noise_from_snr(
+                np.clip(em, -300.0, 300.0), n_samples=self.snr_samples
+            )
+        else:
+            sigma = np.full(S.shape, self.noise.phase)
+        _, H, R = usbl_measurement_model(
+            auv_xy,
+            usv_xy=usv_xy,
+            heading=heading,
+            depth=depth,
+            phase_noise=sigma,
+            range_noise=self.range_noise,
+            gps_noise=self.noise.gps,
+            heading_noise=self.noise.heading,
+            depth_noise=self.noise.depth,
+            frequency=self.frequency,
+            spacing=self.spacing,
+            sound_speed=self.sound_speed,
+        )
+        J = np.swapaxes(H, -1, -2) @ np.linalg.solve(R, H)
+        return self.fix_probability(S)[..., None, None] * J
+
+
+def _loitered(path_poses: FloatArray, turning_radius: float, length: float, step: float) -> Track:
+    """``path_poses`` followed by left circles of radius r_s until the track is ``length`` long.
+
+    A Dubins car cannot stop: after reaching its goal the USV circles it (pure L arcs).
+    """
+    track = Track.from_poses(path_poses, "station")
+    missing = length - track.length
+    if missing <= 0.0:
+        return track
+    end = tuple(float(v) for v in path_poses[-1])
+    circle = dubins.DubinsPath("LSL", (missing + step, 0.0, 0.0), turning_radius, end)  # type: ignore[arg-type]
+    poses = np.concatenate([path_poses, np.asarray(circle.sample(step))[1:]], axis=0)
+    return Track.from_poses(poses, "station")
+
+
+def dubins_primitives(
+    pose: FloatArray, *, turning_radius: float, length: float, n_headings: int
+) -> list[dubins.DubinsPath]:
+    """Primitives "turn by θ at r_s, then straight", each ``length`` [m] long (L-S or R-S).
+
+    θ takes ``n_headings`` values evenly in [-π, π] (an odd count includes θ = 0, straight on);
+    an arc longer than ``length`` is cut there. Every primitive is a Dubins path of radius r_s,
+    so the USV never turns tighter than its turning radius.
+    """
+    rho = float(turning_radius)
+    start = (float(pose[0]), float(pose[1]), float(pose[2]))
+    out = []
+    for theta in np.linspace(-math.pi, math.pi, int(n_headings)):
+        arc = min(abs(float(theta)) * rho, length)
+        word = "LSL" if theta >= 0.0 else "RSR"
+        out.append(dubins.DubinsPath(word, (arc, length - arc, 0.0), rho, start))
+    return out
+
+
+@dataclass(frozen=True)
+class StationKeeper:
+    """Hold the formation-relative point of maximal expected summed Fisher information.
+
+    Attributes
+    ----------
+    predictor : FixPredictor
+        Expected information of a fix.
+    turning_radius, usv_speed, time_step : float
+        r_s [m], v [m/s], Δt [s].
+    decision_interval : float
+        Time between re-plans [s].
+    grid_points : int
+        Points per axis of the grid search of :meth:`optimum`.
+    """
+
+    predictor: FixPredictor
+    turning_radius: float
+    usv_speed: float
+    time_step: float
+    decision_interval: float = 20.0
+    grid_points: int = 41
+    reads_estimate: ClassVar[bool] = False
+    _cache: dict[bytes, FloatArray] = field(default_factory=dict, compare=False, repr=False)
+
+    @property
+    def sample_step(self) -> float:
+        """Spacing of the track samples [m]: min(0.5, r_s / 8, v Δt / 2)."""
+        return min(0.5, self.turning_radius / 8.0, 0.5 * self.usv_speed * self.time_step)
+
+    def log_det(self, offsets: FloatArray, shape: FloatArray, depth: FloatArray) -> FloatArray:
+        """log det Σ_k J̄_k at USV offsets (..., 2) from the formation centroid [m] (heading 0).
+
+        ``shape`` (m, 2): AUV offsets from the centroid [m]; ``depth`` (m,) [m].
+        """
+        u = np.asarray(offsets, dtype=float)[..., None, :]
+        J = self.predictor.information(u, np.zeros(u.shape[:-1]), shape, depth).sum(axis=-3)
+        sign, logdet = np.linalg.slogdet(J)
+        return np.where(sign > 0.0, logdet, -np.inf)
+
+    def optimum(self, shape: FloatArray, depth: FloatArray) -> FloatArray:
+        """The offset u* (2,) [m] from the centroid maximising :meth:`log_det`.
+
+        Grid search over the square of half-side max|shape| + max depth, then Nelder-Mead
+        from the best grid point (memoised per formation shape).
+        """
+        key = np.round(np.concatenate([shape.ravel(), depth]), 6).tobytes()
+        if key in self._cache:
+            return self._cache[key]
+        half = float(np.max(np.hypot(*shape.T)) + np.max(depth))
+        g = np.linspace(-half, half, self.grid_points)
+        grid = np.stack(np.meshgrid(g, g, indexing="ij"), axis=-1)
+        ld = self.log_det(grid, shape, depth)
+        best = grid.reshape(-1, 2)[int(np.argmax(ld))]
+        if np.isfinite(ld.max()):
+            res = optimize.minimize(
+                lambda v: -float(self.log_det(v, shape, depth)),
+                best,
+                method="Nelder-Mead",
+                options={"xatol": 0.01, "fatol": 1e-9, "maxiter": 2000},
+            )
+            best = res.x if res.fun <= -ld.max() else best
+        self._cache[key] = np.asarray(best, dtype=float)
+        return self._cache[key]
+
+    def target(self, formation: FormationPlan, n: int) -> FloatArray:
+        """The station pose at step n: centroid + u*, heading along the formation's motion."""
+        depth = formation.depth if formation.depth is not None else np.ones(len(formation.min_spacing))
+        lead = int(round(self.decision_interval / self.time_step))
+        now, ahead = formation.task_point[n], formation.task_point[formation.ahead(n, lead)]
+        centre = now.mean(axis=0)
+        u = self.optimum(now - centre, np.asarray(depth, dtype=float))
+        velocity = ahead.mean(axis=0) - centre
+        heading = math.atan2(velocity[1], velocity[0]) if np.hypot(*velocity) > 1e-9 else 0.0
+        return np.array([*(ahead.mean(axis=0) + u), heading])
+
+    def leg(self, pose: FloatArray, formation: FormationPlan, n: int) -> Leg:
+        """The shortest Dubins path to the station pose, then circles, for one interval."""
+        goal = self.target(formation, n)
+        path = dubins.shortest_path(pose, goal, turning_radius=self.turning_radius)
+        length = 2.0 * self.usv_speed * self.decision_interval
+        track = _loitered(np.asarray(path.sample(self.sample_step)), self.turning_radius, length, self.sample_step)
+        return Leg(track, track, goal[:2].copy(), 0, True)
+
+    def start(self, formation: FormationPlan) -> Leg:
+        """The first leg, from the start pose."""
+        return self.leg(formation.usv_start, formation, 0)
+
+    def decide(self, epoch: Epoch) -> Leg | None:
+        """A new leg every ``decision_interval`` [s], else None."""
+        every = max(1, int(round(self.decision_interval / self.time_step)))
+        if epoch.step % every:
+            return None
+        return self.leg(epoch.leg.track.pose(epoch.arclength), epoch.formation, epoch.step)
+
+
+@dataclass(frozen=True)
+class InfoSeeker:
+    """Receding-horizon information seeking over Dubins primitives (module docstring).
+
+    Attributes
+    ----------
+    predictor : FixPredictor
+        Expected information of a fix.
+    turning_radius, usv_speed, time_step : float
+        r_s [m], v [m/s], Δt [s].
+    cycle_time : float
+        Duration of one TDMA cycle (a fix per AUV) [s].
+    random_walk, bias_walk : float
+        q [m/√s], q_b [m/s/√s] of the filters (to predict P⁻ over the horizon).
+    horizon : float
+        H [s], the length of each primitive in time.
+    decision_interval : float
+        Time between decisions [s] (the best primitive is flown that long).
+    n_headings : int
+        Candidate turn angles θ in [-π, π].
+    """
+
+    predictor: FixPredictor
+    turning_radius: float
+    usv_speed: float
+    time_step: float
+    cycle_time: float
+    random_walk: float
+    bias_walk: float
+    horizon: float = 60.0
+    decision_interval: float = 10.0
+    n_headings: int = 25
+    reads_estimate: ClassVar[bool] = True
+
+    @property
+    def sample_step(self) -> float:
+        """Spacing of the track samples [m]: min(0.5, r_s / 8, v Δt / 2)."""
+        return min(0.5, self.turning_radius / 8.0, 0.5 * self.usv_speed * self.time_step)
+
+    def predicted_covariance(self, P: FloatArray) -> FloatArray:
+        """P⁻ (m, 2, 2): the position block of F_H P F_Hᵀ + Q_H over the horizon H.
+
+        Q_H of the continuous Wiener-velocity model over H: the position random walk q² H plus
+        the integrated drift q_b² H³/3, drift q_b² H, cross term -q_b² H²/2 (the sign of F).
+        """
+        H = self.horizon
+        F = transition_matrix(H)
+        q, qb = self.random_walk, self.bias_walk
+        Q = process_noise(H, q, qb)
+        # the drift integrated over H adds q_b² H³/3 to the position and -q_b² H²/2 cross terms
+        Q[0, 0] += qb * qb * H**3 / 3.0
+        Q[1, 1] += qb * qb * H**3 / 3.0
+        Q[0, 2] = Q[2, 0] = Q[1, 3] = Q[3, 1] = -qb * qb * H * H / 2.0
+        Pn = F @ P @ F.T + Q
+        return Pn[..., :2, :2]
+
+    def fix_times(self) -> FloatArray:
+        """Arclengths [m] of the fixes along a primitive: one per TDMA cycle within H."""
+        n = max(1, int(self.horizon // self.cycle_time))
+        return self.usv_speed * self.cycle_time * (np.arange(n) + 0.5)
+
+    def scores(self, pose: FloatArray, belief: Belief, formation: FormationPlan, n: int) -> tuple[list[dubins.DubinsPath], FloatArray]:
+        """The candidate primitives and their cost c(γ) [m²] (lower is better), tie-broken."""
+        L = self.usv_speed * self.horizon
+        cands = dubins_primitives(pose, turning_radius=self.turning_radius, length=L, n_headings=self.n_headings)
+        s = self.fix_times()
+        poses = np.stack([np.asarray(c.pose_at(s)) for c in cands])  # (C, J, 3)
+        depth = formation.depth if formation.depth is not None else np.ones(belief.x.shape[0])
+        # the AUVs' estimates carried with the formation's known plan to the middle of H
+        lead = int(round(0.5 * self.horizon / self.time_step))
+        drift = formation.task_point[formation.ahead(n, lead)] - formation.task_point[n]
+        auv = belief.x[:, :2] + drift  # (m, 2)
+        J = self.predictor.information(
+            poses[:, :, None, :2], poses[:, :, None, 2], auv[None, None], np.asarray(depth)[None, None]
+        ).sum(axis=1)  # (C, m, 2, 2)
+        prior = self.predicted_covariance(belief.P)  # (m, 2, 2)
+        post = np.linalg.inv(np.linalg.inv(prior)[None] + J)
+        cost = np.trace(post, axis1=-2, axis2=-1).sum(axis=-1)  # (C,)
+        # tie-break: go toward the AUV that needs a fix most (it matters only when c is flat)
+        worst = int(np.argmax(np.trace(prior, axis1=-2, axis2=-1)))
+        ends = np.stack([np.asarray(c.endpoint())[:2] for c in cands])
+        cost = cost + 1e-9 * float(np.trace(prior[worst])) * np.hypot(*(ends - auv[worst]).T) / L
+        return cands, cost
+
+    def leg(self, pose: FloatArray, belief: Belief | None, formation: FormationPlan, n: int) -> Leg:
+        """The best primitive from ``pose`` (straight on without a belief)."""
+        if belief is None:
+            L = self.usv_speed * self.horizon
+            best = dubins_primitives(pose, turning_radius=self.turning_radius, length=L, n_headings=1 + 2)[1]
+        else:
+            cands, cost = self.scores(pose, belief, formation, n)
+            best = cands[int(np.argmin(cost))]
+        track = Track.from_poses(np.asarray(best.sample(self.sample_step)), "info")
+        return Leg(track, track, np.asarray(best.endpoint())[:2].copy(), 0, True)
+
+    def start(self, formation: FormationPlan) -> Leg:
+        """The first leg: straight on from the start pose (no fix yet to weigh)."""
+        return self.leg(formation.usv_start, None, formation, 0)
+
+    def decide(self, epoch: Epoch) -> Leg | None:
+        """The best primitive every ``decision_interval`` [s], else None."""
+        every = max(1, int(round(self.decision_interval / self.time_step)))
+        if epoch.step % every:
+            return None
+        return self.leg(epoch.leg.track.pose(epoch.arclength), epoch.belief, epoch.formation, epoch.step)
