@@ -36,7 +36,7 @@ from usblkit.mission.config import MissionSetup
 from usblkit.mission.estimation import FilterBank
 from usblkit.mission.guidance import Belief, FormationPlan, Guidance, Pilot, UsvTrack
 from usblkit.mission.measurement import LinkGeometry, link_geometry
-from usblkit.mission.policies import FixPredictor
+from usblkit.mission.policies import CachedLink, FixPredictor
 from usblkit.mission.truth import Truth
 
 __all__ = ["AdaptiveFormation", "ClosedLoop", "needs_closed_loop"]
@@ -82,9 +82,9 @@ class AdaptiveFormation:
         phi = np.linspace(-math.pi, math.pi, self.n_angles, endpoint=False)
         c, s = np.cos(phi)[:, None], np.sin(phi)[:, None]
         rot = np.stack([c * shape[:, 0] - s * shape[:, 1], s * shape[:, 0] + c * shape[:, 1]], -1)
-        J = self.predictor.information(
-            usv_xy, np.zeros(rot.shape[:-1]), centre + rot, depth
-        ).sum(axis=-3)
+        J = self.predictor.information(usv_xy, np.zeros(rot.shape[:-1]), centre + rot, depth).sum(
+            axis=-3
+        )
         sign, logdet = np.linalg.slogdet(J)
         score = np.where(sign > 0.0, logdet, -np.inf)
         # no information anywhere: keep the current arrangement (phi = 0 relative)
@@ -137,6 +137,7 @@ class ClosedLoop:
         )
         self.formation = replace(formation, task_point=self.truth.task_point)
         self.setup, self.adaptive = setup, adaptive
+        self.link_budget = CachedLink.of(setup.link)
         self.every = max(1, int(round(decision_interval / setup.config.time_step)))
         self.pilot = Pilot(guidance, self.formation, setup.usv_speed * setup.config.time_step)
         self.reads = bool(getattr(guidance, "reads_estimate", False))
@@ -168,7 +169,7 @@ class ClosedLoop:
         row = link_geometry(
             self.truth.position[n : n + 1],
             self.poses[n : n + 1],
-            link=s.link,
+            link=self.link_budget,
             noise=s.noise,
             sigma_model=s.sigma_model,
             snr_samples=s.snr_samples,

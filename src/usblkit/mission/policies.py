@@ -45,6 +45,7 @@ References
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 from typing import ClassVar
@@ -53,13 +54,49 @@ import numpy as np
 from scipy import optimize, special
 
 from usblkit import acoustics, dubins, usbl
-from usblkit._types import FloatArray
+from usblkit._types import ArrayLike, FloatArray
 from usblkit.acoustics import LinkBudget
 from usblkit.mission.estimation import process_noise, transition_matrix
 from usblkit.mission.guidance import Belief, Epoch, FormationPlan, Leg, Track
 from usblkit.mission.measurement import usbl_measurement_model
 
-__all__ = ["FixPredictor", "InfoSeeker", "StationKeeper", "dubins_primitives"]
+__all__ = [
+    "CachedLink",
+    "FixPredictor",
+    "InfoSeeker",
+    "StationKeeper",
+    "dubins_primitives",
+    "primitive_poses",
+]
+
+
+@dataclass(frozen=True)
+class CachedLink(LinkBudget):
+    """A :class:`~usblkit.acoustics.LinkBudget` whose range-independent terms are evaluated once.
+
+    EM(S) = (SL + TS + DI - NL_B - DT) - 2 (10 k log10 S + α S / 1000) (Eq. 1 with Eq. 2):
+    the bracket and α = :func:`usblkit.acoustics.thorp_absorption` are computed at
+    construction (the step-wise mission path evaluates one row of ranges per step, where the
+    argument checks of :func:`usblkit.acoustics.echo_margin` would dominate). Equal to
+    ``LinkBudget.echo_margin`` to rounding (tests/test_guidance.py).
+    """
+
+    @classmethod
+    def of(cls, link: LinkBudget) -> CachedLink:
+        """The cached form of ``link``."""
+        return link if isinstance(link, CachedLink) else cls(**link.kwargs())
+
+    @functools.cached_property
+    def _terms(self) -> tuple[float, float]:
+        alpha = float(acoustics.thorp_absorption(self.frequency))
+        one = float(LinkBudget.echo_margin(self, 1.0))
+        return one + 2.0 * alpha / 1000.0, alpha
+
+    def echo_margin(self, distance: ArrayLike) -> FloatArray:
+        """EM at one-way range ``distance`` [m] (> 0, not checked) [dB]."""
+        budget, alpha = self._terms
+        S = np.asarray(distance, dtype=float)
+        return budget - 2.0 * (10.0 * self.spreading * np.log10(S) + alpha * S / 1000.0)
 
 
 @dataclass(frozen=True)
@@ -174,6 +211,32 @@ def dubins_primitives(
     return out
 
 
+def primitive_poses(
+    pose: FloatArray, theta: FloatArray, arclength: FloatArray, *, turning_radius: float
+) -> FloatArray:
+    """Poses (C, J, 3) at ``arclength`` (J,) [m] along the primitives of turn angles θ (C,).
+
+    The same curves as :func:`dubins_primitives` in closed form (vectorized over candidates):
+    on the arc (s ≤ |θ| r_s) h = h0 + σ s/r_s, x = x0 + σ r_s (sin h - sin h0),
+    y = y0 - σ r_s (cos h - cos h0), σ = sign θ; then straight on at the final heading.
+    """
+    rho = float(turning_radius)
+    x0, y0, h0 = (float(v) for v in pose)
+    th = np.asarray(theta, dtype=float)[:, None]
+    s = np.asarray(arclength, dtype=float)[None, :]
+    sig = np.where(th >= 0.0, 1.0, -1.0)
+    arc = np.minimum(np.abs(th) * rho, s)
+    h = h0 + sig * arc / rho
+    x = x0 + sig * rho * (np.sin(h) - math.sin(h0))
+    y = y0 - sig * rho * (np.cos(h) - math.cos(h0))
+    straight = s - arc
+    out = np.empty((th.shape[0], s.shape[1], 3))
+    out[..., 0] = x + straight * np.cos(h)
+    out[..., 1] = y + straight * np.sin(h)
+    out[..., 2] = h
+    return out
+
+
 @dataclass(frozen=True)
 class StationKeeper:
     """Hold the formation-relative point of maximal expected summed Fisher information.
@@ -241,7 +304,9 @@ class StationKeeper:
 
     def target(self, formation: FormationPlan, n: int) -> FloatArray:
         """The station pose at step n: centroid + u*, heading along the formation's motion."""
-        depth = formation.depth if formation.depth is not None else np.ones(len(formation.min_spacing))
+        depth = (
+            formation.depth if formation.depth is not None else np.ones(len(formation.min_spacing))
+        )
         lead = int(round(self.decision_interval / self.time_step))
         now, ahead = formation.task_point[n], formation.task_point[formation.ahead(n, lead)]
         centre = now.mean(axis=0)
@@ -255,7 +320,9 @@ class StationKeeper:
         goal = self.target(formation, n)
         path = dubins.shortest_path(pose, goal, turning_radius=self.turning_radius)
         length = 2.0 * self.usv_speed * self.decision_interval
-        track = _loitered(np.asarray(path.sample(self.sample_step)), self.turning_radius, length, self.sample_step)
+        track = _loitered(
+            np.asarray(path.sample(self.sample_step)), self.turning_radius, length, self.sample_step
+        )
         return Leg(track, track, goal[:2].copy(), 0, True)
 
     def start(self, formation: FormationPlan) -> Leg:
@@ -331,26 +398,34 @@ class InfoSeeker:
         n = max(1, int(self.horizon // self.cycle_time))
         return self.usv_speed * self.cycle_time * (np.arange(n) + 0.5)
 
-    def scores(self, pose: FloatArray, belief: Belief, formation: FormationPlan, n: int) -> tuple[list[dubins.DubinsPath], FloatArray]:
+    def scores(
+        self, pose: FloatArray, belief: Belief, formation: FormationPlan, n: int
+    ) -> tuple[list[dubins.DubinsPath], FloatArray]:
         """The candidate primitives and their cost c(γ) [m²] (lower is better), tie-broken."""
         L = self.usv_speed * self.horizon
-        cands = dubins_primitives(pose, turning_radius=self.turning_radius, length=L, n_headings=self.n_headings)
-        s = self.fix_times()
-        poses = np.stack([np.asarray(c.pose_at(s)) for c in cands])  # (C, J, 3)
+        cands = dubins_primitives(
+            pose, turning_radius=self.turning_radius, length=L, n_headings=self.n_headings
+        )
+        theta = np.linspace(-math.pi, math.pi, self.n_headings)
+        s = np.append(self.fix_times(), L)
+        poses = primitive_poses(pose, theta, s, turning_radius=self.turning_radius)  # (C, J+1, 3)
+        ends, poses = poses[:, -1, :2], poses[:, :-1]
         depth = formation.depth if formation.depth is not None else np.ones(belief.x.shape[0])
         # the AUVs' estimates carried with the formation's known plan to the middle of H
         lead = int(round(0.5 * self.horizon / self.time_step))
         drift = formation.task_point[formation.ahead(n, lead)] - formation.task_point[n]
         auv = belief.x[:, :2] + drift  # (m, 2)
         J = self.predictor.information(
-            poses[:, :, None, :2], poses[:, :, None, 2], auv[None, None], np.asarray(depth)[None, None]
+            poses[:, :, None, :2],
+            poses[:, :, None, 2],
+            auv[None, None],
+            np.asarray(depth)[None, None],
         ).sum(axis=1)  # (C, m, 2, 2)
         prior = self.predicted_covariance(belief.P)  # (m, 2, 2)
         post = np.linalg.inv(np.linalg.inv(prior)[None] + J)
         cost = np.trace(post, axis1=-2, axis2=-1).sum(axis=-1)  # (C,)
         # tie-break: go toward the AUV that needs a fix most (it matters only when c is flat)
         worst = int(np.argmax(np.trace(prior, axis1=-2, axis2=-1)))
-        ends = np.stack([np.asarray(c.endpoint())[:2] for c in cands])
         cost = cost + 1e-9 * float(np.trace(prior[worst])) * np.hypot(*(ends - auv[worst]).T) / L
         return cands, cost
 
@@ -358,7 +433,9 @@ class InfoSeeker:
         """The best primitive from ``pose`` (straight on without a belief)."""
         if belief is None:
             L = self.usv_speed * self.horizon
-            best = dubins_primitives(pose, turning_radius=self.turning_radius, length=L, n_headings=1 + 2)[1]
+            best = dubins_primitives(
+                pose, turning_radius=self.turning_radius, length=L, n_headings=1 + 2
+            )[1]
         else:
             cands, cost = self.scores(pose, belief, formation, n)
             best = cands[int(np.argmin(cost))]
@@ -374,4 +451,6 @@ class InfoSeeker:
         every = max(1, int(round(self.decision_interval / self.time_step)))
         if epoch.step % every:
             return None
-        return self.leg(epoch.leg.track.pose(epoch.arclength), epoch.belief, epoch.formation, epoch.step)
+        return self.leg(
+            epoch.leg.track.pose(epoch.arclength), epoch.belief, epoch.formation, epoch.step
+        )

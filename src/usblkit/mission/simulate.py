@@ -23,7 +23,7 @@ from usblkit.mission.config import MissionSetup
 from usblkit.mission.estimation import FilterBank
 from usblkit.mission.guidance import FormationPlan, Guidance, TourPlanner, UsvTrack, fly
 from usblkit.mission.measurement import FixSensor, LinkGeometry, link_geometry
-from usblkit.mission.policies import FixPredictor, InfoSeeker, StationKeeper
+from usblkit.mission.policies import CachedLink, FixPredictor, InfoSeeker, StationKeeper
 from usblkit.mission.result import MissionResult
 from usblkit.mission.tdma import FIX, SLOT_BUSY, Channel, Slot, SlotTable, Tdma
 from usblkit.mission.truth import Truth, simulate_truth
@@ -82,7 +82,7 @@ def fix_predictor(setup: MissionSetup) -> FixPredictor:
     """The link budget's expected fix information of a setup (the station and info policies)."""
     cfg = setup.config
     return FixPredictor(
-        link=setup.link,
+        link=CachedLink.of(setup.link),
         noise=setup.noise,
         sigma_model=setup.sigma_model,
         snr_samples=setup.snr_samples,

@@ -22,7 +22,7 @@ from usblkit.sweep.result import SweepResult, assemble
 from usblkit.sweep.spec import SweepSpec
 from usblkit.sweep.store import TaskStore, open_store
 
-__all__ = ["LOCAL_SCHEDULERS", "TaskSink", "run_sweep"]
+__all__ = ["LOCAL_SCHEDULERS", "TaskSink", "map_tasks", "run_sweep"]
 
 LOCAL_SCHEDULERS: tuple[str, ...] = ("threads", "processes", "synchronous")
 
@@ -195,17 +195,52 @@ def _run_local_dask(
     num_workers: int | None,
 ) -> None:
     """Dask's local schedulers; a callback hands each finished task to ``sink`` in this thread."""
+    argsets = {t: (spec, t, tasks[t], trials) for t in todo}
+    _compute_local(run_task, argsets, "usblkit-sweep-task-{}", sink, scheduler, num_workers)
+
+
+def _run_distributed(
+    spec: SweepSpec,
+    tasks: list[range],
+    todo: list[int],
+    sink: _Sink,
+    address: str,
+    client: Any,
+    trials: Callable[..., Any] | None,
+) -> str:
+    """dask.distributed: submit every task, collect them with ``as_completed``."""
+    fp = spec.fingerprint()[:12]
+    # the spec (~5 kB pickled) travels inside every task rather than scattered once: data
+    # scattered to a worker that dies is lost for good, and its dependents are cancelled
+    argsets = {t: (spec, t, tasks[t], trials) for t in todo}
+    return _compute_distributed(
+        run_task, argsets, f"usblkit-sweep-{fp}-{{}}", sink, address, client
+    )
+
+
+# -- generic task map (the mission sweeps of usblkit.sweep.missions use it too) -------------
+_TaskFn = Callable[..., tuple[int, Mapping[str, np.ndarray]]]
+
+
+def _compute_local(
+    func: _TaskFn,
+    argsets: Mapping[int, tuple[Any, ...]],
+    key: str,
+    sink: _Sink,
+    scheduler: str,
+    num_workers: int | None,
+) -> None:
+    """``func(*argsets[t])`` on a local Dask scheduler; each result goes to ``sink`` here."""
     import dask
     from dask.callbacks import Callback
 
-    spec_d = dask.delayed(spec, traverse=False)
-    keys = {f"usblkit-sweep-task-{t}": t for t in todo}
-    graph = [
-        dask.delayed(run_task, pure=True)(
-            spec_d, t, tasks[t], trials, dask_key_name=f"usblkit-sweep-task-{t}"
-        )
-        for t in todo
-    ]
+    keys = {key.format(t): t for t in argsets}
+    graph = []
+    for t, args in argsets.items():
+        delayed_args = [
+            dask.delayed(a, traverse=False) if i == 0 else a for i, a in enumerate(args)
+        ]
+        graph.append(dask.delayed(func, pure=True)(*delayed_args, dask_key_name=key.format(t)))
 
     class _Sink(Callback):
         def _posttask(self, key: Any, result: Any, dsk: Any, state: Any, worker_id: Any) -> None:
@@ -219,16 +254,15 @@ def _run_local_dask(
         dask.compute(*graph, **kw)
 
 
-def _run_distributed(
-    spec: SweepSpec,
-    tasks: list[range],
-    todo: list[int],
+def _compute_distributed(
+    func: _TaskFn,
+    argsets: Mapping[int, tuple[Any, ...]],
+    key: str,
     sink: _Sink,
     address: str,
     client: Any,
-    trials: Callable[..., Any] | None,
 ) -> str:
-    """dask.distributed: submit every task, collect them with ``as_completed``."""
+    """``func(*argsets[t])`` on dask.distributed, collected with ``as_completed``."""
     try:
         from distributed import Client, as_completed
     except ImportError:
@@ -240,14 +274,8 @@ def _run_distributed(
     if own:
         client = Client(address, timeout="30s")
     try:
-        fp = spec.fingerprint()[:12]
-        # the spec (~5 kB pickled) travels inside every task rather than scattered once: data
-        # scattered to a worker that dies is lost for good, and its dependents are cancelled
         futures = [
-            client.submit(
-                run_task, spec, t, tasks[t], trials, key=f"usblkit-sweep-{fp}-{t}", pure=False
-            )
-            for t in todo
+            client.submit(func, *args, key=key.format(t), pure=False) for t, args in argsets.items()
         ]
         for fut in as_completed(futures):
             sink(*fut.result())
@@ -256,3 +284,30 @@ def _run_distributed(
     finally:
         if own:
             client.close()
+
+
+def map_tasks(
+    func: _TaskFn,
+    argsets: Mapping[int, tuple[Any, ...]],
+    sink: _Sink,
+    *,
+    scheduler: str = "threads",
+    client: Any = None,
+    num_workers: int | None = None,
+    key: str = "usblkit-task-{}",
+) -> str:
+    """Run ``func(*argsets[t])`` (returning ``(t, columns)``) for every task t on Dask.
+
+    The schedulers of :func:`run_sweep` (local, a cluster address, or ``client``; serial
+    without Dask); every result is handed to ``sink(t, columns)`` in this thread as it
+    arrives. ``key`` names each task (``key.format(t)``). Returns what ran the tasks.
+    """
+    is_cluster = _check_scheduler(scheduler, client)
+    if is_cluster:
+        return _compute_distributed(func, argsets, key, sink, scheduler, client)
+    if _dask_available():
+        _compute_local(func, argsets, key, sink, scheduler, num_workers)
+        return scheduler
+    for args in argsets.values():
+        sink(*func(*args))
+    return "serial"

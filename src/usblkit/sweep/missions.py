@@ -1,0 +1,234 @@
+r"""Mission sweeps: many independent missions per guidance policy, on the sweep's Dask machinery.
+
+A :class:`MissionSweep` is a scenario, the guidance policies and formation policies to compare
+and a number of missions; its cells are the product (guidance × formation policy × mission), C
+order, mission fastest. Mission i of every policy uses the same random stream,
+``SeedSequence(seed, spawn_key=(i,))``, so the policies are compared on the same dead
+reckoning, fading and noise draws (common random numbers: the paired differences have a
+smaller standard error than independent runs would). Cells are batched into tasks of
+``cells_per_task``; tasks run through :func:`usblkit.sweep.run.map_tasks` (threads, processes,
+a cluster address), and the results do not depend on the scheduler.
+
+:func:`mission_metrics` reduces one :class:`usblkit.mission.MissionResult` to the comparison's
+metrics; :func:`summarize` gives mean ± standard error across missions per policy and
+:func:`paired_ratio` the ratio of two policies' means with its delta-method standard error.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from usblkit import mission
+from usblkit.mission import FIX, MissionResult
+from usblkit.sweep.run import TaskSink, map_tasks
+from usblkit.vocab import FORMATION_POLICIES, GUIDANCES, check_choice
+
+__all__ = [
+    "METRICS",
+    "MissionSweep",
+    "MissionSweepResult",
+    "mission_metrics",
+    "paired_ratio",
+    "run_mission_sweep",
+    "summarize",
+]
+
+#: Per-mission metrics (means over the AUVs of per-AUV values, except where stated).
+METRICS: dict[str, str] = {
+    "error_mean_m": "time-mean horizontal position error, mean over AUVs [m]",
+    "error_p95_m": "95th percentile over time of the position error, mean over AUVs [m]",
+    "pcrlb_mean_m": "time-mean √trace of the PCRLB position block, mean over AUVs [m]",
+    "fix_rate": "fraction of TDMA slots that gave a fix [-]",
+    "longest_gap_s": "longest time without a fix of any one AUV [s]",
+    "usv_distance_m": "distance run by the USV [m]",
+}
+
+
+def _longest_gap(result: MissionResult) -> np.ndarray:
+    """(m,) longest interval without a fix per AUV [s], from the start to the end."""
+    m = len(result.names)
+    t_end = float(result.times[-1])
+    out = np.empty(m)
+    for k in range(m):
+        fixes = result.slot_reply[(result.slot_auv == k) & (result.slot_outcome == FIX)]
+        edges = np.concatenate([[0.0], np.sort(fixes), [t_end]])
+        out[k] = float(np.max(np.diff(edges)))
+    return out
+
+
+def mission_metrics(result: MissionResult) -> dict[str, np.ndarray]:
+    """The metrics of one mission: per AUV (m,) and the headline scalars of :data:`METRICS`."""
+    err = np.hypot(*np.moveaxis(result.position_error, -1, 0))  # (T, m)
+    bound = np.sqrt(np.trace(result.pcrlb[..., :2, :2], axis1=-2, axis2=-1))  # (T, m)
+    per_auv = {
+        "error_mean_m": err.mean(axis=0),
+        "error_p95_m": np.percentile(err, 95.0, axis=0),
+        "pcrlb_mean_m": bound.mean(axis=0),
+        "fix_rate": np.array(
+            [
+                float(np.mean(result.slot_outcome[result.slot_auv == k] == FIX))
+                for k in range(err.shape[1])
+            ]
+        ),
+        "longest_gap_s": _longest_gap(result),
+    }
+    out = {f"{name}_auv": v for name, v in per_auv.items()}
+    for name, v in per_auv.items():
+        out[name] = np.asarray(float(np.max(v) if name == "longest_gap_s" else np.mean(v)))
+    out["fix_rate"] = np.asarray(float(np.mean(result.slot_outcome == FIX)))
+    steps = np.diff(result.usv_pose[:, :2], axis=0)
+    out["usv_distance_m"] = np.asarray(float(np.sum(np.hypot(steps[:, 0], steps[:, 1]))))
+    out["error_time_m"] = err.mean(axis=1)
+    return out
+
+
+@dataclass(frozen=True)
+class MissionSweep:
+    """The cells of a mission comparison (see the module docstring).
+
+    Attributes
+    ----------
+    scenario : usblkit.scenario.Scenario
+        The base scenario; ``[mission] guidance`` and ``formation_policy`` are overridden.
+    guidances, formation_policies : tuple of str
+        The policies compared.
+    n_missions : int
+        Independent missions per (guidance, formation policy).
+    seed : int
+        Root seed.
+    duration : float or None
+        Mission length [s] (None: the scenario's).
+    cells_per_task : int
+        Cells per Dask task.
+    """
+
+    scenario: Any
+    guidances: tuple[str, ...] = GUIDANCES
+    formation_policies: tuple[str, ...] = ("fixed",)
+    n_missions: int = 20
+    seed: int = 0
+    duration: float | None = None
+    cells_per_task: int = 1
+
+    def __post_init__(self) -> None:
+        for g in self.guidances:
+            check_choice("guidance", g, GUIDANCES)
+        for f in self.formation_policies:
+            check_choice("formation_policy", f, FORMATION_POLICIES)
+        if self.n_missions < 1:
+            raise ValueError(f"n_missions must be >= 1; got {self.n_missions}")
+        if self.cells_per_task < 1:
+            raise ValueError(f"cells_per_task must be >= 1; got {self.cells_per_task}")
+
+    @property
+    def n_cells(self) -> int:
+        """Number of missions in the sweep."""
+        return len(self.guidances) * len(self.formation_policies) * self.n_missions
+
+    def cell(self, i: int) -> tuple[str, str, int]:
+        """(guidance, formation policy, mission index) of cell i (mission fastest)."""
+        g, rest = divmod(int(i), len(self.formation_policies) * self.n_missions)
+        f, k = divmod(rest, self.n_missions)
+        return self.guidances[g], self.formation_policies[f], k
+
+    def tasks(self) -> list[range]:
+        """Consecutive cell ranges of ``cells_per_task``."""
+        n, c = self.n_cells, self.cells_per_task
+        return [range(a, min(a + c, n)) for a in range(0, n, c)]
+
+    def run_cell(self, i: int) -> MissionResult:
+        """The mission of cell i."""
+        g, f, k = self.cell(i)
+        sc = self.scenario.with_overrides({"mission.guidance": g, "mission.formation_policy": f})
+        ss = np.random.SeedSequence(self.seed, spawn_key=(k,))
+        return mission.simulate_scenario(sc, seed=ss, duration=self.duration)
+
+
+def run_mission_task(
+    spec: MissionSweep, task_id: int, cells: range
+) -> tuple[int, dict[str, np.ndarray]]:
+    """One task: the metrics of its cells, stacked (what a Dask worker runs)."""
+    rows = [mission_metrics(spec.run_cell(i)) for i in cells]
+    out = {name: np.stack([r[name] for r in rows]) for name in rows[0]}
+    out["cell_index"] = np.arange(cells.start, cells.stop)
+    return task_id, out
+
+
+@dataclass(frozen=True)
+class MissionSweepResult:
+    """The metrics of every cell of a :class:`MissionSweep`, in cell order.
+
+    ``columns[name]`` has the cell axis first: scalars (n,), per AUV (n, m), ``error_time_m``
+    (n, T) (the error vs time, mean over AUVs).
+    """
+
+    spec: MissionSweep
+    columns: Mapping[str, np.ndarray]
+    scheduler: str
+
+    def select(self, guidance: str, formation_policy: str = "fixed") -> dict[str, np.ndarray]:
+        """The columns of one policy pair, (n_missions, ...) each, mission order."""
+        g = self.spec.guidances.index(guidance)
+        f = self.spec.formation_policies.index(formation_policy)
+        n = self.spec.n_missions
+        a = (g * len(self.spec.formation_policies) + f) * n
+        return {k: v[a : a + n] for k, v in self.columns.items()}
+
+
+def run_mission_sweep(
+    spec: MissionSweep,
+    *,
+    scheduler: str = "threads",
+    client: Any = None,
+    num_workers: int | None = None,
+    progress: Callable[[int, int], None] | None = None,
+) -> MissionSweepResult:
+    """Run every mission of ``spec`` on Dask (:func:`usblkit.sweep.run.map_tasks`)."""
+    tasks = spec.tasks()
+    sink = TaskSink(len(tasks), 0, None, progress)
+    sink.report()
+    argsets = {t: (spec, t, cells) for t, cells in enumerate(tasks)}
+    used = map_tasks(
+        run_mission_task,
+        argsets,
+        sink,
+        scheduler=scheduler,
+        client=client,
+        num_workers=num_workers,
+        key="usblkit-mission-sweep-task-{}",
+    )
+    parts = [sink.results[t] for t in range(len(tasks))]
+    columns = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
+    if not np.array_equal(columns["cell_index"], np.arange(spec.n_cells)):
+        raise RuntimeError("mission sweep: the tasks did not return every cell exactly once")
+    return MissionSweepResult(spec, columns, used)
+
+
+def summarize(values: Sequence[float] | np.ndarray) -> tuple[float, float]:
+    """(mean, standard error) across missions: SE = s / √n (0 for one mission)."""
+    v = np.asarray(values, dtype=float)
+    se = float(np.std(v, ddof=1) / math.sqrt(v.size)) if v.size > 1 else 0.0
+    return float(np.mean(v)), se
+
+
+def paired_ratio(
+    a: Sequence[float] | np.ndarray, b: Sequence[float] | np.ndarray
+) -> tuple[float, float]:
+    r"""r = mean(a) / mean(b) of paired samples and its delta-method standard error.
+
+    .. math:: \mathrm{SE}(r)^2 \approx \frac{s_a^2 - 2 r\, s_{ab} + r^2 s_b^2}{n\,\bar b^2}
+
+    (first-order Taylor expansion of the ratio of means; s the sample (co)variances).
+    """
+    x, y = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    r = float(np.mean(x) / np.mean(y))
+    if x.size < 2:
+        return r, 0.0
+    C = np.cov(x, y, ddof=1)
+    var = (C[0, 0] - 2.0 * r * C[0, 1] + r * r * C[1, 1]) / (x.size * float(np.mean(y)) ** 2)
+    return r, float(math.sqrt(max(var, 0.0)))
