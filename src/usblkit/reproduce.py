@@ -29,11 +29,13 @@ from usblkit.vocab import Estimator
 __all__ = [
     "PAPER_EXAMPLE",
     "Context",
+    "Stage",
     "StageResult",
     "fig4_tangent_path",
     "fig7_trials",
     "paper_example",
     "reproduce",
+    "all_stages",
     "stages",
 ]
 
@@ -512,6 +514,13 @@ def stages() -> list[Stage]:
     ]
 
 
+def all_stages() -> list[Stage]:
+    """The paper's stages, then those beyond the paper (:func:`usblkit.beyond.stages`)."""
+    from usblkit import beyond  # beyond builds on this module's Context and StageResult
+
+    return stages() + beyond.stages()
+
+
 def reproduce(
     scenario: Scenario,
     out: Path,
@@ -543,7 +552,7 @@ def reproduce(
     ctx = Context(scenario=scenario, out=out, seed=seed, quick=quick)
     figures: list[FigureEntry] = []
     results: dict[str, Any] = {"scenario": scenario.name, "seed": seed, "quick": quick}
-    for _key, label, fn in stages():
+    for _key, label, fn in all_stages():
         if progress is not None:
             progress(label)
         res = fn(ctx)

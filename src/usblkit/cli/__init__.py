@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from usblkit.cli import (  # noqa: F401  (register the commands)
     fim,
+    guidance_cmd,
     link_budget,
     montecarlo_cmd,
     plan,

@@ -22,8 +22,8 @@ from usblkit.cli._common import (
     stderr,
     stdout,
 )
+from usblkit.reproduce import all_stages
 from usblkit.reproduce import reproduce as run_reproduce
-from usblkit.reproduce import stages
 
 
 @app.command("reproduce")
@@ -42,7 +42,7 @@ def reproduce(
     """Recompute every figure of the paper into DIR with results.json and report.html."""
     sc = scenario_with(scenario)
     seed_value = sc.montecarlo.seed if seed is None else seed
-    n = len(stages())
+    n = len(all_stages())
     t0 = time.perf_counter()
     with (
         Progress(

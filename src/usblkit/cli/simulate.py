@@ -8,6 +8,7 @@ import math
 from typing import Annotated, Any
 
 import typer
+from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
 from usblkit import mission
 from usblkit.cli._app import app
@@ -25,6 +26,7 @@ from usblkit.cli._common import (
     print_table,
     provenance,
     scenario_with,
+    stderr,
 )
 
 
@@ -104,11 +106,45 @@ def simulate(
     frames: Annotated[
         int, typer.Option("--frames", min=2, max=2000, help="Frames of the GIF animation.")
     ] = 60,
+    guidance: Annotated[
+        str | None,
+        typer.Option(
+            "--guidance",
+            help="USV guidance: tour, station or info (default: [mission].guidance).",
+        ),
+    ] = None,
+    formation_policy: Annotated[
+        str | None,
+        typer.Option(
+            "--formation-policy",
+            help="fixed or adaptive formation (default: [mission].formation_policy).",
+        ),
+    ] = None,
 ) -> None:
-    """Simulate a mission in time: moving formation, USV tours, TDMA USBL fixes, EKF, PCRLB."""
-    sc = scenario_with(scenario, {"mission.duration_s": duration})
+    """Simulate a mission in time: moving formation, USV guidance, TDMA USBL fixes, EKF, PCRLB."""
+    sc = scenario_with(
+        scenario,
+        {
+            "mission.duration_s": duration,
+            "mission.guidance": guidance,
+            "mission.formation_policy": formation_policy,
+        },
+    )
     used_seed = sc.mission.seed if seed is None else seed
-    result = mission.simulate_scenario(sc, seed=used_seed)
+    with Progress(
+        TextColumn("[bold]simulate"),
+        BarColumn(),
+        TextColumn("{task.completed}/{task.total} steps"),
+        TimeElapsedColumn(),
+        console=stderr,
+        transient=True,
+    ) as bar:
+        task = bar.add_task("simulate", total=None)
+
+        def step(done: int, total: int) -> None:
+            bar.update(task, completed=done, total=total)
+
+        result = mission.simulate_scenario(sc, seed=used_seed, progress=step)
     summary = result.summary()
     data: dict[str, Any] = {
         "scenario": sc.name,
@@ -137,6 +173,7 @@ def simulate(
         s = summary
         rows = [
             ("scenario", sc.name),
+            ("guidance / formation", f"{sc.mission.guidance} / {sc.mission.formation_policy}"),
             ("duration", f"{s['duration_s']:g} s at {s['time_step_s']:g} s steps"),
             ("AUVs / interrogations / fixes", f"{s['auvs']} / {s['slots']} / {s['fixes']}"),
             ("fix rate", f"{100.0 * s['fix_rate']:.1f} %"),

@@ -39,7 +39,11 @@ __all__ = [
 
 
 def run_mission(
-    setup: MissionSetup, rng: np.random.Generator, *, guidance: Guidance | None = None
+    setup: MissionSetup,
+    rng: np.random.Generator,
+    *,
+    guidance: Guidance | None = None,
+    progress: Callable[[int, int], None] | None = None,
 ) -> MissionResult:
     """Run the stages of a mission simulation on a validated setup.
 
@@ -47,7 +51,8 @@ def run_mission(
     ``guidance`` defaults to the policy of ``[mission] guidance`` (:func:`guidance_for`; the
     :class:`~usblkit.mission.guidance.TourPlanner` by default). A policy that reads the filter
     (``reads_estimate``) or an adaptive formation runs step-wise (:mod:`.closed_loop`); the
-    others fly the whole mission before the filter pass.
+    others fly the whole mission before the filter pass. ``progress(done, total)`` is called
+    with the steps served (about a hundred times per mission).
     """
     rng_truth, rng_link = rng.spawn(2)
     times = setup.times
@@ -70,7 +75,9 @@ def run_mission(
         loop, poses, link, hook = None, usv.poses, link_budget(setup, truth, usv), None
     # 4. TDMA cycle: slots in time order, each reply updating the filter bank
     cycle = InterrogationCycle(times, truth, poses, link, tdma(setup, r_c), setup.sigma_model)
-    tracking = cycle.run(filter_bank(setup, truth), rng_link, before_step=hook)
+    tracking = cycle.run(
+        filter_bank(setup, truth), rng_link, before_step=_with_progress(hook, times.size, progress)
+    )
     if loop is not None:
         usv = loop.track()
     # 5. result
@@ -136,6 +143,25 @@ def closed_loop(
         else None
     )
     return ClosedLoop(setup, truth, policy, formation, adaptive, cfg.decision_interval)
+
+
+def _with_progress(
+    hook: Callable[[int, FilterBank], None] | None,
+    total: int,
+    progress: Callable[[int, int], None] | None,
+) -> Callable[[int, FilterBank], None] | None:
+    """``hook`` that also reports ``progress(n, total)`` every ~1 % of the steps."""
+    if progress is None:
+        return hook
+    every = max(1, total // 100)
+
+    def step(n: int, bank: FilterBank) -> None:
+        if hook is not None:
+            hook(n, bank)
+        if n % every == 0 or n == total - 1:
+            progress(n + 1, total)
+
+    return step
 
 
 # -- end of the issue-18 block --
@@ -345,6 +371,7 @@ def simulate_mission(
     names: Sequence[str] | None = None,
     duration: float | None = None,
     guidance: Guidance | None = None,
+    progress: Callable[[int, int], None] | None = None,
 ) -> MissionResult:
     """Simulate a USV tracking an AUV formation with TDMA USBL fixes and per-AUV EKFs.
 
@@ -386,7 +413,9 @@ def simulate_mission(
     duration : float, optional
         Override ``mission.duration`` [s].
     guidance : Guidance, optional
-        USV guidance policy (default: :class:`~usblkit.mission.guidance.TourPlanner`).
+        USV guidance policy (default: the policy of ``mission.guidance``, :func:`guidance_for`).
+    progress : callable, optional
+        ``progress(done, total)`` in steps (:func:`run_mission`).
 
     Returns
     -------
@@ -413,7 +442,7 @@ def simulate_mission(
         names=names,
         duration=duration,
     )
-    return run_mission(setup, rng, guidance=guidance)
+    return run_mission(setup, rng, guidance=guidance, progress=progress)
 
 
 def simulate_scenario(
@@ -422,6 +451,7 @@ def simulate_scenario(
     seed: int | np.random.SeedSequence | None = None,
     duration: float | None = None,
     guidance: Guidance | None = None,
+    progress: Callable[[int, int], None] | None = None,
 ) -> MissionResult:
     """:func:`simulate_mission` with every input taken from a validated scenario.
 
@@ -438,7 +468,10 @@ def simulate_scenario(
     duration : float, optional
         Override ``[mission].duration_s`` [s].
     guidance : Guidance, optional
-        USV guidance policy (default: closed tours in ``[planner].mode``).
+        USV guidance policy (default: ``[mission].guidance``; "tour": closed tours in
+        ``[planner].mode``).
+    progress : callable, optional
+        ``progress(done, total)`` in steps.
 
     Returns
     -------
@@ -485,5 +518,6 @@ def simulate_scenario(
         names=[a.name or f"AUV {k + 1}" for k, a in enumerate(scenario.auvs)],
         duration=duration,
         guidance=guidance,
+        progress=progress,
         **scenario.array_kwargs(),
     )
