@@ -251,6 +251,11 @@ class StationKeeper:
         Time between re-plans [s].
     grid_points : int
         Points per axis of the grid search of :meth:`optimum`.
+    starts : int
+        Nelder-Mead starts of :meth:`optimum` (the best grid points).
+    goal_headings : int
+        Arrival headings tried at the station point (the shortest path is flown; once there,
+        continuing the circle through the point is the shortest, so the USV keeps circling).
     """
 
     predictor: FixPredictor
@@ -259,6 +264,8 @@ class StationKeeper:
     time_step: float
     decision_interval: float = 20.0
     grid_points: int = 41
+    starts: int = 8
+    goal_headings: int = 16
     reads_estimate: ClassVar[bool] = False
     _cache: dict[bytes, FloatArray] = field(default_factory=dict, compare=False, repr=False)
 
@@ -281,24 +288,27 @@ class StationKeeper:
         """The offset u* (2,) [m] from the centroid maximising :meth:`log_det`.
 
         Grid search over the square of half-side max|shape| + max depth, then Nelder-Mead
-        from the best grid point (memoised per formation shape).
+        from the ``starts`` best grid points (memoised per formation shape).
         """
         key = np.round(np.concatenate([shape.ravel(), depth]), 6).tobytes()
         if key in self._cache:
             return self._cache[key]
         half = float(np.max(np.hypot(*shape.T)) + np.max(depth))
         g = np.linspace(-half, half, self.grid_points)
-        grid = np.stack(np.meshgrid(g, g, indexing="ij"), axis=-1)
+        grid = np.stack(np.meshgrid(g, g, indexing="ij"), axis=-1).reshape(-1, 2)
         ld = self.log_det(grid, shape, depth)
-        best = grid.reshape(-1, 2)[int(np.argmax(ld))]
-        if np.isfinite(ld.max()):
-            res = optimize.minimize(
-                lambda v: -float(self.log_det(v, shape, depth)),
-                best,
-                method="Nelder-Mead",
-                options={"xatol": 0.01, "fatol": 1e-9, "maxiter": 2000},
-            )
-            best = res.x if res.fun <= -ld.max() else best
+        best, best_ld = grid[int(np.argmax(ld))], float(np.max(ld))
+        if np.isfinite(best_ld):
+            # Nelder-Mead from the best few grid points (det J may have several local maxima)
+            for i in np.argsort(ld)[::-1][: self.starts]:
+                res = optimize.minimize(
+                    lambda v: -float(self.log_det(v, shape, depth)),
+                    grid[i],
+                    method="Nelder-Mead",
+                    options={"xatol": 0.01, "fatol": 1e-12, "maxiter": 4000},
+                )
+                if -res.fun > best_ld:
+                    best, best_ld = res.x, -float(res.fun)
         self._cache[key] = np.asarray(best, dtype=float)
         return self._cache[key]
 
@@ -316,13 +326,18 @@ class StationKeeper:
         return np.array([*(ahead.mean(axis=0) + u), heading])
 
     def leg(self, pose: FloatArray, formation: FormationPlan, n: int) -> Leg:
-        """The shortest Dubins path to the station pose, then circles, for one interval."""
+        """The shortest Dubins path to the station point (over ``goal_headings`` arrival
+        headings), then circles through it, for one interval."""
         goal = self.target(formation, n)
-        path = dubins.shortest_path(pose, goal, turning_radius=self.turning_radius)
+        headings = goal[2] + np.linspace(0.0, 2.0 * math.pi, self.goal_headings, endpoint=False)
+        paths = [
+            dubins.shortest_path(pose, (goal[0], goal[1], h), turning_radius=self.turning_radius)
+            for h in headings
+        ]
+        path = min(paths, key=lambda p: p.length)
         length = 2.0 * self.usv_speed * self.decision_interval
-        track = _loitered(
-            np.asarray(path.sample(self.sample_step)), self.turning_radius, length, self.sample_step
-        )
+        poses = np.asarray(path.sample(self.sample_step))
+        track = _loitered(poses, self.turning_radius, length, self.sample_step)
         return Leg(track, track, goal[:2].copy(), 0, True)
 
     def start(self, formation: FormationPlan) -> Leg:
