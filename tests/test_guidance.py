@@ -203,7 +203,8 @@ def test_info_never_turns_tighter_than_the_turning_radius():
     bound = (1.0 / 15.0) * (0.5 * a) / math.sin(0.5 * a) + 1e-12
     assert _max_turn_rate(r.usv_pose, step) <= bound
     assert _max_turn_rate(r.usv_pose, step) > 0.5 / 15.0
-    assert len(r.replan_kind) > 10 and set(r.replan_kind) == {"info"}
+    assert len(r.replan_kind) > 10
+    assert set(r.replan_kind) == {"info"}
     # chord of each step: a Dubins car at speed v moves v dt (<= along an arc)
     chord = np.hypot(*np.diff(r.usv_pose[:, :2], axis=0).T)
     assert np.all(chord <= step + 1e-9)
@@ -221,7 +222,8 @@ class _BlindTour:
         return self.inner.start(formation)
 
     def decide(self, epoch):
-        assert epoch.belief is not None and epoch.belief.P.shape[-2:] == (4, 4)
+        assert epoch.belief is not None
+        assert epoch.belief.P.shape[-2:] == (4, 4)
         return self.inner.decide(dataclasses.replace(epoch, belief=None))
 
 
@@ -304,7 +306,8 @@ def test_metrics_by_hand():
 def test_paired_ratio_delta_method():
     b = np.array([1.0, 2.0, 3.0, 4.0])
     r, se = paired_ratio(0.5 * b, b)
-    assert r == 0.5 and se == pytest.approx(0.0, abs=1e-15)
+    assert r == 0.5
+    assert se == pytest.approx(0.0, abs=1e-15)
     rng = np.random.default_rng(0)
     x, y = rng.normal(2.0, 0.3, 50), rng.normal(4.0, 0.5, 50)
     r, se = paired_ratio(x, y)
@@ -312,7 +315,8 @@ def test_paired_ratio_delta_method():
     # delta method for independent x and y: SE² = (s_x² + r² s_y²) / (n ȳ²), plus the covariance
     C = np.cov(x, y)
     expected = math.sqrt((C[0, 0] - 2 * rb * C[0, 1] + rb**2 * C[1, 1]) / (50 * y.mean() ** 2))
-    assert r == pytest.approx(rb) and se == pytest.approx(expected)
+    assert r == pytest.approx(rb)
+    assert se == pytest.approx(expected)
 
 
 @pytest.fixture(scope="module")
@@ -364,10 +368,12 @@ def test_mission_sweep_on_a_loopback_cluster(small_sweep, serial_result):
 def test_survey_preset_values():
     sc = _survey()
     assert LinkBudget(**sc.link_budget_kwargs()).detection_range() == pytest.approx(1155.0, abs=1.0)
-    assert sc.sonar.bandwidth >= 1000.0 and sc.sonar.source_level == 190.0
+    assert sc.sonar.bandwidth >= 1000.0
+    assert sc.sonar.source_level == 190.0
     xy = np.array([[a.x, a.y] for a in sc.auvs])
     d = np.hypot(*(xy[:, None] - xy[None]).transpose(2, 0, 1))[np.triu_indices(4, 1)]
-    assert 300.0 <= d.min() and d.max() <= 800.0
+    assert 300.0 <= d.min()
+    assert d.max() <= 800.0
     assert all(500.0 <= a.depth <= 1000.0 for a in sc.auvs)
     setup = _setup(sc, 100.0)
     assert fix_predictor(setup).communication_range == pytest.approx(1155.0, abs=1.0)
@@ -391,4 +397,5 @@ def test_cli_simulate_guidance_info_and_a_bad_name():
 def test_dubins_primitive_is_a_dubins_path():
     (p,) = dubins_primitives(np.zeros(3), turning_radius=10.0, length=50.0, n_headings=1)
     assert isinstance(p, dubins.DubinsPath)
-    assert p.word == "RSR" and p.segment_lengths == (10.0 * math.pi, 50.0 - 10.0 * math.pi, 0.0)
+    assert p.word == "RSR"
+    assert p.segment_lengths == (10.0 * math.pi, 50.0 - 10.0 * math.pi, 0.0)
