@@ -53,10 +53,10 @@ class GuidanceStudy:
     sweep: MissionSweepResult
     tracks: Mapping[str, mission.MissionResult]
 
-    def stats(self) -> dict[str, dict[str, dict[str, list[float]]]]:
+    def stats(self) -> dict[str, dict[str, list[float]]]:
         """{"guidance/formation": {metric: [mean, SE]}} across missions."""
         spec = self.sweep.spec
-        out: dict[str, dict[str, dict[str, list[float]]]] = {}
+        out: dict[str, dict[str, list[float]]] = {}
         for g in spec.guidances:
             for f in spec.formation_policies:
                 cols = self.sweep.select(g, f)

@@ -411,7 +411,7 @@ class InfoSeeker:
     def fix_times(self) -> FloatArray:
         """Arclengths [m] of the fixes along a primitive: one per TDMA cycle within H."""
         n = max(1, int(self.horizon // self.cycle_time))
-        return self.usv_speed * self.cycle_time * (np.arange(n) + 0.5)
+        return np.asarray(self.usv_speed * self.cycle_time * (np.arange(n) + 0.5), dtype=float)
 
     def scores(
         self, pose: FloatArray, belief: Belief, formation: FormationPlan, n: int

@@ -113,21 +113,25 @@ def guidance_for(setup: MissionSetup) -> Guidance:
     check_choice("guidance", cfg.guidance, GUIDANCES)
     if cfg.guidance == "tour":
         return tour_planner(setup)
-    common = {
-        "predictor": fix_predictor(setup),
-        "turning_radius": setup.turning_radius,
-        "usv_speed": setup.usv_speed,
-        "time_step": cfg.time_step,
-        "decision_interval": cfg.decision_interval,
-    }
+    predictor = fix_predictor(setup)
     if cfg.guidance == "station":
-        return StationKeeper(**common)
+        return StationKeeper(
+            predictor,
+            turning_radius=setup.turning_radius,
+            usv_speed=setup.usv_speed,
+            time_step=cfg.time_step,
+            decision_interval=cfg.decision_interval,
+        )
     return InfoSeeker(
-        **common,
+        predictor,
+        turning_radius=setup.turning_radius,
+        usv_speed=setup.usv_speed,
+        time_step=cfg.time_step,
         cycle_time=cycle_time(setup),
         random_walk=cfg.dr_random_walk,
         bias_walk=cfg.dvl_bias_walk,
         horizon=cfg.horizon,
+        decision_interval=cfg.decision_interval,
     )
 
 
