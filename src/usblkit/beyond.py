@@ -41,9 +41,10 @@ __all__ = [
     "stages",
 ]
 
-#: The comparison's scenarios and mission lengths [s] (None: the preset's): the paper's
-#: mission is shortened to 30 min (its AUVs are 13 m apart: every policy serves all of them).
-STUDY_SCENARIOS: dict[str, float | None] = {"survey": None, "paper": 1800.0}
+#: The comparison's scenarios and mission lengths [s] (None: the preset's), sized for a 2-core
+#: machine: 30 min of the survey (the first 2 km leg and the turn), 10 min of the paper's
+#: mission (its AUVs are 13 m apart: every policy serves all of them).
+STUDY_SCENARIOS: dict[str, float | None] = {"survey": 1800.0, "paper": 600.0}
 
 
 @dataclass(frozen=True)
@@ -149,7 +150,7 @@ def stage_guidance(ctx: Context) -> StageResult:
             continue
         sc = load_scenario(name)
         length = 600.0 if ctx.quick else duration
-        policies = ("fixed",) if ctx.quick else FORMATION_POLICIES
+        policies = ("fixed",) if ctx.quick or name != "survey" else FORMATION_POLICIES
         study = guidance_study(
             sc,
             n_missions=n_missions,

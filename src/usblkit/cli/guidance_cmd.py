@@ -19,6 +19,7 @@ from usblkit.cli._common import (
     stderr,
     stdout,
 )
+from usblkit.vocab import FORMATION_POLICIES
 
 
 @app.command("compare-guidance")
@@ -41,6 +42,14 @@ def compare_guidance(
         typer.Option("--duration", min=1.0, help="Mission length [s] (default: per scenario)."),
     ] = None,
     seed: Annotated[int, typer.Option("--seed", min=0, help="Root seed of the missions.")] = 0,
+    formation_policies: Annotated[
+        list[str] | None,
+        typer.Option(
+            "--formation-policy",
+            help="fixed and/or adaptive (repeatable; default both on the first scenario, "
+            "fixed on the others).",
+        ),
+    ] = None,
     scheduler: Annotated[
         str,
         typer.Option(
@@ -77,8 +86,14 @@ def compare_guidance(
             def step(done: int, total: int, task: Any = task) -> None:
                 bar.update(task, completed=done, total=total)
 
+            policies = (
+                tuple(formation_policies)
+                if formation_policies
+                else (FORMATION_POLICIES if name == names[0] else ("fixed",))
+            )
             study = guidance_study(
                 sc,
+                formation_policies=policies,
                 n_missions=missions,
                 seed=seed,
                 duration=length,
