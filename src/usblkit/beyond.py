@@ -125,7 +125,7 @@ def guidance_table(study: GuidanceStudy) -> str:
     rows = []
     for key, s in stats.items():
         m = margin.get(key)
-        vs = "—" if m is None else f"{100 * m[0]:+.1f} % ± {100 * m[1]:.1f} % lower"
+        vs = "—" if m is None else f"{100 * m[0]:.1f} % ± {100 * m[1]:.1f} % lower"
         if m is not None and m[0] < 0:
             vs = f"{-100 * m[0]:.1f} % ± {100 * m[1]:.1f} % higher"
         rows.append(

@@ -22,7 +22,7 @@ from usblkit.cli._common import (
     stderr,
     stdout,
 )
-from usblkit.reproduce import all_stages
+from usblkit.reproduce import all_stages, stages  # noqa: F401  (stages: patched by tests)
 from usblkit.reproduce import reproduce as run_reproduce
 
 
