@@ -213,4 +213,6 @@ class MissionSetup:
             "usv_speed_m_s": self.usv_speed,
             "planner_mode": self.planner_mode,
             "duration_s": duration,
+            "guidance": self.config.guidance,
+            "formation_policy": self.config.formation_policy,
         }
