@@ -87,7 +87,7 @@ def test_montecarlo_table_range_estimator() -> None:
 @pytest.mark.parametrize(
     ("args", "match"),
     [
-        (["--estimator", "magic"], "estimator = 'magic'"),
+        (["--estimator", "magic"], "'magic' is not one of"),
         (["--depth", "-5"], "depth_m = -5"),
         (["--horizontal-distance", "nan"], "horizontal_distances_m[0] = nan"),
         (["--samples", "1"], "samples = 1"),

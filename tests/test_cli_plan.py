@@ -53,7 +53,7 @@ def test_plan_table_and_touch_mode() -> None:
 @pytest.mark.parametrize(
     ("args", "match"),
     [
-        (["plan", "--mode", "fly"], "mode = 'fly'"),
+        (["plan", "--mode", "fly"], "'fly' is not one of"),
         (["plan", "--angle-samples", "2"], "angle_samples = 2"),
         (["plan", "--r-m-policy", "det_fraction"], "lies inside circle 0"),
     ],

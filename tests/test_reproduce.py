@@ -17,7 +17,7 @@ from typer.testing import CliRunner
 
 from usblkit import acoustics, analysis, montecarlo
 from usblkit.cli import app
-from usblkit.cli._common import atomic_directory
+from usblkit.cli._common import prepare_output
 from usblkit.reproduce import stages
 from usblkit.scenario import load_scenario
 
@@ -99,33 +99,39 @@ def test_html_references_only_existing_files(report_dir: Path) -> None:
     assert "500 dB" in page
 
 
-def test_atomic_directory_replaces_or_keeps(tmp_path: Path) -> None:
+def test_output_target_replaces_its_own_files_or_keeps_them(tmp_path: Path) -> None:
     out = tmp_path / "o"
-    out.mkdir()
-    (out / "stale.txt").write_text("old run")
-    with atomic_directory(out) as tmp:
-        (tmp / "new.txt").write_text("new run")
-        assert (out / "stale.txt").exists()  # untouched until the block succeeds
-    assert not (out / "stale.txt").exists()
-    assert (out / "new.txt").read_text() == "new run"
+    target = prepare_output(out, command="t")
+    assert target is not None
+    with target.staging() as tmp:
+        (tmp / "new.txt").write_text("first run")
+        assert not out.exists()  # nothing appears until the block succeeds
+    assert (out / "new.txt").read_text() == "first run"
+    again = prepare_output(out, command="t")
+    assert again is not None
+    with again.staging() as tmp:
+        (tmp / "new.txt").write_text("second run")
+    assert (out / "new.txt").read_text() == "second run"
 
     def interrupted() -> None:
-        with atomic_directory(out) as tmp:
-            (tmp / "half.txt").write_text("half")
+        with again.staging() as tmp:
+            (tmp / "new.txt").write_text("half")
             raise RuntimeError("interrupted")
 
     with pytest.raises(RuntimeError, match="interrupted"):
         interrupted()
-    assert sorted(p.name for p in out.iterdir()) == ["new.txt"]
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["o"]  # no temporary folder left
+    assert (out / "new.txt").read_text() == "second run"
+    assert sorted(p.name for p in out.iterdir()) == [".usblkit-manifest.json", "new.txt"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["o"]  # no staging folder left
 
 
 def test_interrupted_reproduce_keeps_previous_report(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     out = tmp_path / "o"
-    out.mkdir()
-    (out / "report.html").write_text("previous report")
+    first_run = runner.invoke(app, ["reproduce", "--quick", "--out", str(out)])
+    assert first_run.exit_code == 0, first_run.stderr
+    before = {p: p.read_bytes() for p in out.rglob("*") if p.is_file()}
 
     def broken(_ctx: object) -> None:
         raise KeyboardInterrupt
@@ -134,10 +140,10 @@ def test_interrupted_reproduce_keeps_previous_report(
     monkeypatch.setattr("usblkit.cli.reproduce.stages", lambda: [first, ("boom", "boom", broken)])
     monkeypatch.setattr("usblkit.reproduce.stages", lambda: [first, ("boom", "boom", broken)])
     result = runner.invoke(app, ["reproduce", "--quick", "--out", str(out)])
-    assert result.exit_code == 2
+    assert result.exit_code == 130
+    assert result.stderr.count("\n") == 1
     assert "interrupted" in result.stderr
-    assert (out / "report.html").read_text() == "previous report"
-    assert sorted(p.name for p in out.iterdir()) == ["report.html"]
+    assert {p: p.read_bytes() for p in out.rglob("*") if p.is_file()} == before
     assert sorted(p.name for p in tmp_path.iterdir()) == ["o"]
 
 

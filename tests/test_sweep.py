@@ -548,7 +548,7 @@ def test_cli_table_and_seed(tmp_path: Path, spec_file: Path) -> None:
     ("args", "message"),
     [
         (["--resume"], "--resume needs --out DIR"),
-        (["--scheduler", "gpu"], "scheduler must be one of threads"),
+        (["--scheduler", "gpu"], "--scheduler 'gpu': expected one of threads"),
     ],
 )
 def test_cli_errors_are_one_line(spec_file: Path, args: list[str], message: str) -> None:

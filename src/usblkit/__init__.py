@@ -5,11 +5,22 @@ Reference [1]: "Fisher-Information-Matrix-Based USBL Cooperative Location in USV
 departs from a printed equation the docstring carries a ``.. note:: Erratum``.
 """
 
-from importlib.metadata import PackageNotFoundError, version
+from __future__ import annotations
 
-try:
-    __version__ = version("usblkit")
-except PackageNotFoundError:  # pragma: no cover - running from a source tree without install
-    __version__ = "0.0.0+unknown"
+from typing import Any
 
 __all__ = ["__version__"]
+
+
+def __getattr__(name: str) -> Any:
+    # the version is looked up on first use: importlib.metadata costs ~50 ms of CLI start-up
+    if name == "__version__":
+        from importlib.metadata import PackageNotFoundError, version
+
+        try:
+            value = version("usblkit")
+        except PackageNotFoundError:  # pragma: no cover - a source tree without install
+            value = "0.0.0+unknown"
+        globals()["__version__"] = value
+        return value
+    raise AttributeError(f"module 'usblkit' has no attribute {name!r}")

@@ -1,4 +1,9 @@
-"""Command-line interface: the Typer app ``usblkit`` (the top layer; models never import it)."""
+"""Command-line interface: the Typer app ``usblkit`` (the top layer; models never import it).
+
+The command modules import only Typer and the standard library at module level (the models,
+NumPy, Matplotlib, Rich and Dask are imported inside the commands), so that ``usblkit --help``
+starts fast; :func:`main` installs the Ctrl-C handler before anything else is imported.
+"""
 
 from __future__ import annotations
 
@@ -13,10 +18,6 @@ from usblkit.cli import (  # noqa: F401  (register the commands)
     sweep_cmd,
 )
 from usblkit.cli._app import app
+from usblkit._entry import main
 
 __all__ = ["app", "main"]
-
-
-def main() -> None:
-    """Console-script entry point."""
-    app()

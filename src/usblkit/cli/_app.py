@@ -15,8 +15,22 @@ except ImportError:  # pragma: no cover - older Typer on real click
     from click import exceptions as _cx  # type: ignore[no-redef]
 
 
+EXIT_INTERRUPTED = 130
+
+
 class _OneLineErrors(TyperGroup):
-    """A group whose usage errors are one line on stderr (exit 2), as are the model errors."""
+    """A group whose usage errors are one line on stderr (exit 2), as are the model errors.
+
+    Ctrl-C anywhere (parsing, a command, printing) is one line and exit 130: the commands say
+    what happened to their output (``guarded``); elsewhere this group says "interrupted".
+    """
+
+    def invoke(self, ctx: Any) -> Any:
+        try:
+            return super().invoke(ctx)
+        except KeyboardInterrupt:
+            sys.stderr.write("usblkit: interrupted\n")
+            raise _cx.Exit(EXIT_INTERRUPTED) from None
 
     def main(  # type: ignore[override]
         self,
@@ -42,15 +56,28 @@ class _OneLineErrors(TyperGroup):
             ctx = getattr(exc, "ctx", None)
             if ctx is not None:
                 hint = f" (see '{ctx.command_path} --help')"
-            message = " ".join(exc.format_message().split())
+            message = " ".join(exc.format_message().split()).replace("Value error, ", "")
             sys.stderr.write(f"usblkit: error: {message}{hint}\n")
             sys.exit(exc.exit_code)
         except typer.Abort:
-            sys.stderr.write("usblkit: error: aborted\n")
-            sys.exit(2)
+            sys.stderr.write("usblkit: interrupted\n")
+            sys.exit(EXIT_INTERRUPTED)
+        except KeyboardInterrupt:
+            sys.stderr.write("usblkit: interrupted\n")
+            sys.exit(EXIT_INTERRUPTED)
         if not standalone_mode:
             return rv
         sys.exit(rv if isinstance(rv, int) else 0)  # Exit(code) comes back as its code
+
+
+def run_app(application: typer.Typer, args: Sequence[str] | None = None) -> int:
+    """Run the app; return its exit status (0, 2 for bad input, 130 after Ctrl-C)."""
+    try:
+        application(args=args)
+    except SystemExit as exc:
+        code = exc.code
+        return code if isinstance(code, int) else (0 if code is None else 1)
+    return 0
 
 
 app = typer.Typer(

@@ -2,8 +2,13 @@
 
 Every command body runs inside :func:`guarded`: a :class:`ValueError` (which includes
 :class:`usblkit.scenario.ScenarioError`) or :class:`OSError` becomes one line on stderr and exit
-status 2, never a traceback. Output files are written atomically (temporary name, then rename),
-and only after all inputs have been validated.
+status 2, never a traceback; Ctrl-C becomes one line and exit status 130. Output folders follow
+the one rule of :mod:`usblkit.cli._output` (only usblkit's own files, atomically, never over a
+file it did not write), checked by :func:`prepare_output` before any work.
+
+Start-up time: this module and the command modules import only the standard library, Typer and
+:mod:`usblkit.vocab` at module level; NumPy, SciPy, Matplotlib, Rich and Dask are imported inside
+the commands that use them, so ``usblkit --help`` starts in a fraction of a second.
 """
 
 from __future__ import annotations
@@ -12,27 +17,53 @@ import functools
 import json
 import math
 import os
-import shutil
 import sys
 import tempfile
-from collections.abc import Callable, Iterator, Mapping
-from contextlib import contextmanager
+from collections.abc import Callable, Mapping
 from enum import StrEnum
 from pathlib import Path
-from typing import Annotated, Any, ParamSpec, TypeVar
+from typing import TYPE_CHECKING, Annotated, Any, ParamSpec, TypeVar
 
-import numpy as np
 import typer
-from rich.console import Console
-from rich.markup import escape
-from rich.table import Table
 
-from usblkit.figures._common import public_mode
-from usblkit.report import provenance as provenance  # re-export for command modules
-from usblkit.scenario import Scenario, load_scenario
+from usblkit.cli._output import (
+    InterruptedAfterWrite,
+    OutputTarget,
+    PlotTarget,
+    prepare_output,
+    prepare_plot,
+    public_mode,
+)
+
+if TYPE_CHECKING:
+    from usblkit.scenario import Scenario
+
+__all__ = [
+    "FormatOpt",
+    "OutOpt",
+    "OutputFormat",
+    "OutputTarget",
+    "PlotTarget",
+    "ScenarioOpt",
+    "SeedOpt",
+    "atomic_write_text",
+    "dumps",
+    "emit",
+    "fail",
+    "guarded",
+    "prepare_output",
+    "prepare_plot",
+    "print_table",
+    "provenance",
+    "scenario_with",
+    "stderr",
+    "stdout",
+]
 
 P = ParamSpec("P")
 R = TypeVar("R")
+
+EXIT_INTERRUPTED = 130
 
 
 class OutputFormat(StrEnum):
@@ -49,27 +80,73 @@ ScenarioOpt = Annotated[
     ),
 ]
 OutOpt = Annotated[
-    Path | None, typer.Option("--out", "-o", help="Directory for output files (created).")
+    Path | None,
+    typer.Option(
+        "--out",
+        "-o",
+        help="Folder for the output files: new, empty or made by usblkit (see --force).",
+    ),
+]
+ForceOpt = Annotated[
+    bool,
+    typer.Option(
+        "--force",
+        help="Go on past a cost limit, and write into a non-empty folder usblkit did not "
+        "create (your files there are never replaced or deleted).",
+    ),
 ]
 SeedOpt = Annotated[
     int | None,
-    typer.Option("--seed", min=0, help="Seed of numpy's SeedSequence (default: the scenario's)."),
+    typer.Option(
+        "--seed",
+        min=0,
+        max=2**63 - 1,
+        help="Seed of numpy's SeedSequence, 0..2^63-1 (default: the scenario's).",
+    ),
 ]
 FormatOpt = Annotated[OutputFormat, typer.Option("--format", "-f", help="Print a table or JSON.")]
 
-stdout = Console(soft_wrap=True)
-stderr = Console(stderr=True, soft_wrap=True)
+
+class _LazyConsole:
+    """A Rich console created on first use (Rich is not imported at start-up)."""
+
+    def __init__(self, *, stderr: bool) -> None:
+        self._stderr = stderr
+        self._console: Any = None
+
+    def get(self) -> Any:
+        """The :class:`rich.console.Console` itself (for Rich objects that need the real one)."""
+        if self._console is None:
+            from rich.console import Console
+
+            self._console = Console(stderr=self._stderr, soft_wrap=True)
+        return self._console
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self.get(), name)
 
 
-def fail(message: str) -> typer.Exit:
-    """Print ``message`` as a single error line on stderr; return the Exit(2) to raise."""
+stdout: Any = _LazyConsole(stderr=False)
+stderr: Any = _LazyConsole(stderr=True)
+
+
+def fail(message: str, code: int = 2) -> typer.Exit:
+    """Print ``message`` as a single error line on stderr; return the Exit(code) to raise."""
     text = " ".join(str(message).split())
     sys.stderr.write(f"usblkit: error: {text}\n")
-    return typer.Exit(code=2)
+    sys.stderr.flush()
+    return typer.Exit(code=code)
+
+
+def interrupted(message: str = "interrupted; the previous output is unchanged") -> typer.Exit:
+    """One line for Ctrl-C; return the Exit(130) to raise."""
+    sys.stderr.write(f"usblkit: {' '.join(message.split())}\n")
+    sys.stderr.flush()
+    return typer.Exit(code=EXIT_INTERRUPTED)
 
 
 def guarded(func: Callable[P, R]) -> Callable[P, R]:
-    """Turn model and I/O errors into one line on stderr and exit status 2."""
+    """Turn model and I/O errors into one line on stderr and exit 2; Ctrl-C into exit 130."""
 
     @functools.wraps(func)
     def wrapper(*args: P.args, **kwargs: P.kwargs) -> R:
@@ -77,16 +154,51 @@ def guarded(func: Callable[P, R]) -> Callable[P, R]:
             return func(*args, **kwargs)
         except (ValueError, OSError) as exc:
             raise fail(str(exc)) from None
+        except MemoryError:
+            raise fail("out of memory; reduce the problem size") from None
+        except InterruptedAfterWrite:
+            raise interrupted("interrupted after the output was complete and in place") from None
         except KeyboardInterrupt:
-            raise fail("interrupted; no output was written") from None
+            raise interrupted() from None
+        except typer.Exit:
+            raise
+        except Exception as exc:
+            if os.environ.get("USBLKIT_DEBUG"):
+                raise
+            raise fail(
+                f"internal error ({type(exc).__name__}: {exc}); please report it "
+                "(USBLKIT_DEBUG=1 shows the traceback)"
+            ) from None
 
     return wrapper
 
 
 def scenario_with(name: str, overrides: Mapping[str, Any] | None = None) -> Scenario:
     """Load a scenario and apply CLI overrides (re-validated by the scenario rules)."""
+    from usblkit.scenario import load_scenario
+
     sc = load_scenario(name)
-    return sc.with_overrides(overrides) if overrides else sc
+    if not overrides:
+        return sc
+    try:
+        return sc.with_overrides(overrides)
+    except ValueError as exc:
+        from usblkit.cli._options import flag_for_key
+
+        message = str(exc)
+        for key in overrides:
+            section, _, field = key.partition(".")
+            flag = flag_for_key(key)
+            if flag is not None and f"[{section}].{field}" in message:
+                raise ValueError(f"{flag}: {message}") from None
+        raise
+
+
+def provenance(scenario: Scenario | None, *, seed: int | None, command: str) -> dict[str, Any]:
+    """Package version, scenario, seed and time of an output (:func:`usblkit.report.provenance`)."""
+    from usblkit.report import provenance as _provenance
+
+    return _provenance(scenario, seed=seed, command=command)
 
 
 def to_jsonable(value: Any) -> Any:
@@ -95,10 +207,12 @@ def to_jsonable(value: Any) -> Any:
         return {str(k): to_jsonable(v) for k, v in value.items()}
     if isinstance(value, list | tuple):
         return [to_jsonable(v) for v in value]
-    if isinstance(value, np.ndarray):
-        return to_jsonable(value.tolist())
-    if isinstance(value, np.generic):
-        return to_jsonable(value.item())
+    np = sys.modules.get("numpy")
+    if np is not None:
+        if isinstance(value, np.ndarray):
+            return to_jsonable(value.tolist())
+        if isinstance(value, np.generic):
+            return to_jsonable(value.item())
     if isinstance(value, float) and not math.isfinite(value):
         return None if math.isnan(value) else ("inf" if value > 0 else "-inf")
     if isinstance(value, Path):
@@ -126,35 +240,13 @@ def atomic_write_text(path: Path, text: str) -> Path:
     return path
 
 
-@contextmanager
-def atomic_directory(target: Path) -> Iterator[Path]:
-    """Yield a fresh temporary folder that replaces ``target`` only if the block succeeds.
-
-    An existing ``target`` is swapped out and removed after the new one is in place, so an
-    interrupted run leaves either the old outputs or the new ones, never a mixture.
-    """
-    target = target.resolve()
-    target.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{target.name}.tmp-", dir=target.parent))
-    os.chmod(tmp, public_mode(directory=True))
-    try:
-        yield tmp
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
-    old = None
-    if target.exists():
-        old = Path(tempfile.mkdtemp(prefix=f".{target.name}.old-", dir=target.parent))
-        os.replace(target, old / "x")
-    os.replace(tmp, target)
-    if old is not None:
-        shutil.rmtree(old, ignore_errors=True)
-
-
 def print_table(
     title: str, rows: list[tuple[str, str]], *, headers: tuple[str, str] = ("quantity", "value")
 ) -> None:
     """Print a two-column Rich table."""
+    from rich.markup import escape
+    from rich.table import Table
+
     table = Table(title=escape(title), title_justify="left")
     table.add_column(escape(headers[0]), style="bold")
     table.add_column(escape(headers[1]), justify="right")

@@ -4,14 +4,12 @@ from __future__ import annotations
 
 import io
 import math
-from typing import Annotated, Any
+from pathlib import Path
+from typing import TYPE_CHECKING, Annotated, Any
 
-import numpy as np
-import typer
-
-from usblkit import analysis, formation
 from usblkit.cli._app import app
 from usblkit.cli._common import (
+    ForceOpt,
     FormatOpt,
     OutOpt,
     OutputFormat,
@@ -21,68 +19,31 @@ from usblkit.cli._common import (
     dumps,
     emit,
     guarded,
+    prepare_output,
     print_table,
+    provenance,
     scenario_with,
 )
-from usblkit.report import provenance
-from usblkit.scenario import Scenario
+from usblkit.cli._options import AliasCommand, MOpt, PhaseNoiseOpt, opt, overrides
+from usblkit.cli._progress import working
 
-MOpt = Annotated[int | None, typer.Option("--m", min=1, max=64, help="Number of AUVs m.")]
+if TYPE_CHECKING:
+    from usblkit.analysis import FimMap
+    from usblkit.scenario import Scenario
 
 
 def _array(sc: Scenario) -> dict[str, float]:
     return {**sc.array_kwargs(), "phase_noise": sc.usbl.phase_noise}
 
 
-@app.command("fim-map")
-@guarded
-def fim_map(
-    scenario: ScenarioOpt = "paper",
-    m: MOpt = None,
-    alpha_deg: Annotated[
-        float | None,
-        typer.Option("--alpha-deg", help="Bearing step α: AUV k at k·α [deg] (default optimal)."),
-    ] = None,
-    max_distance_m: Annotated[
-        float | None, typer.Option("--max-distance-m", help="Largest horizontal distance p [m].")
-    ] = None,
-    max_depth_m: Annotated[
-        float | None, typer.Option("--max-depth-m", help="Largest depth z [m].")
-    ] = None,
-    points: Annotated[int | None, typer.Option("--points", help="Grid points per axis.")] = None,
-    phase_noise_rad: Annotated[
-        float | None, typer.Option("--phase-noise-rad", help="Phase noise σ [rad].")
-    ] = None,
-    fmt: FormatOpt = OutputFormat.table,
-    out: OutOpt = None,
-    seed: SeedOpt = None,
-) -> None:
-    """lg det J_m of a ring formation over horizontal distance p and depth z (Fig. 5)."""
-    sc = scenario_with(
-        scenario,
-        {
-            "formation.m": m,
-            "formation.azimuth_step_deg": alpha_deg,
-            "formation.map_max_distance_m": max_distance_m,
-            "formation.map_max_depth_m": max_depth_m,
-            "formation.map_points": points,
-            "usbl.phase_noise_rad": phase_noise_rad,
-        },
-    )
+def _fim_summary(sc: Scenario, result: FimMap, seed: int | None) -> dict[str, Any]:
+    import numpy as np
+
     f = sc.formation
-    phi = analysis.azimuths_from_step(f.m, f.azimuth_step)
-    result = analysis.fim_map(
-        phi,
-        max_distance=f.map_max_distance,
-        max_depth=f.map_max_depth,
-        n_points=f.map_points,
-        **_array(sc),
-    )
     finite = result.lg_det[np.isfinite(result.lg_det)]
-    i_far = result.horizontal_distance.size - 1
-    summary: dict[str, Any] = {
+    return {
         "m": f.m,
-        "azimuths_deg": np.degrees(phi).tolist(),
+        "azimuths_deg": np.degrees(result.azimuths).tolist(),
         "spread_F": result.spread,
         "spread_max": f.m * f.m / 4.0,
         "grid_points": [result.horizontal_distance.size, result.depth.size],
@@ -90,82 +51,146 @@ def fim_map(
         "max_depth_m": f.map_max_depth,
         "lg_det_min": float(finite.min()),
         "lg_det_max": float(finite.max()),
-        "lg_det_at_far_corner": float(result.lg_det[i_far, -1]),
+        "lg_det_at_far_corner": float(result.lg_det[-1, -1]),
         "phase_noise_rad": sc.usbl.phase_noise,
         "provenance": provenance(sc, seed=seed, command="fim-map"),
     }
-    if out is not None:
-        from usblkit.figures._common import new_figure, save_figure
-        from usblkit.figures.fim import plot_fim_map
-
-        buf = io.StringIO()
-        P, Z = np.meshgrid(result.horizontal_distance, result.depth, indexing="ij")
-        grid = np.column_stack([P.ravel(), Z.ravel(), result.lg_det.ravel()])
-        # p = z = 0 (the array itself) is written as nan
-        np.savetxt(
-            buf,
-            grid,
-            fmt=("%.6g", "%.6g", "%.10g"),
-            delimiter=",",
-            header="horizontal_distance_m,depth_m,lg_det_J",
-            comments="",
-        )
-        fig = new_figure(width=7.0, height=5.2)
-        steps = "optimal" if f.azimuth_step is None else f"α = {math.degrees(f.azimuth_step):g}°"
-        plot_fim_map(
-            result.horizontal_distance,
-            result.depth,
-            result.lg_det,
-            title=f"lg det $J_m$, m = {f.m} ({steps}, F = {result.spread:.3g}), "
-            f"σ = {sc.usbl.phase_noise:g} rad",
-            ax=fig.subplots(),
-        )
-        save_figure(fig, out / "fim_map")
-        atomic_write_text(out / "fim_map.csv", buf.getvalue())
-        atomic_write_text(out / "fim_map.json", dumps(summary) + "\n")
-
-    def table() -> None:
-        print_table(
-            f"lg det J_m over p ≤ {f.map_max_distance:g} m, z ≤ {f.map_max_depth:g} m",
-            [
-                ("m", str(f.m)),
-                ("bearings", ", ".join(f"{d:.1f}°" for d in np.degrees(phi))),
-                ("spread F (max m²/4)", f"{result.spread:.4f} ({f.m * f.m / 4:g})"),
-                ("lg det J range", f"{summary['lg_det_min']:.3f} … {summary['lg_det_max']:.3f}"),
-                ("lg det J at far corner", f"{summary['lg_det_at_far_corner']:.3f}"),
-            ],
-        )
-
-    emit(summary, fmt, table)
 
 
-@app.command("formation")
+def _write_fim(folder: Path, sc: Scenario, result: FimMap, summary: dict[str, Any]) -> None:
+    """fim_map.png/.svg (the figure), fim_map.csv (p, z, lg det J) and fim_map.json."""
+    import numpy as np
+
+    from usblkit.figures._common import new_figure, save_figure
+    from usblkit.figures.fim import plot_fim_map
+
+    f = sc.formation
+    buf = io.StringIO()
+    P, Z = np.meshgrid(result.horizontal_distance, result.depth, indexing="ij")
+    grid = np.column_stack([P.ravel(), Z.ravel(), result.lg_det.ravel()])
+    header = "horizontal_distance_m,depth_m,lg_det_J"  # p = z = 0 (the array itself) is nan
+    np.savetxt(buf, grid, fmt=("%.6g", "%.6g", "%.10g"), delimiter=",", header=header, comments="")
+    fig = new_figure(width=7.0, height=5.2)
+    steps = "optimal" if f.azimuth_step is None else f"α = {math.degrees(f.azimuth_step):g}°"
+    plot_fim_map(
+        result.horizontal_distance,
+        result.depth,
+        result.lg_det,
+        title=f"lg det $J_m$, m = {f.m} ({steps}, F = {result.spread:.3g}), "
+        f"σ = {sc.usbl.phase_noise:g} rad",
+        ax=fig.subplots(),
+    )
+    save_figure(fig, folder / "fim_map")
+    atomic_write_text(folder / "fim_map.csv", buf.getvalue())
+    atomic_write_text(folder / "fim_map.json", dumps(summary) + "\n")
+
+
+def _fim_table(sc: Scenario, summary: dict[str, Any]) -> None:
+    f, s = sc.formation, summary
+    print_table(
+        f"lg det J_m over p ≤ {f.map_max_distance:g} m, z ≤ {f.map_max_depth:g} m",
+        [
+            ("m", str(f.m)),
+            ("bearings", ", ".join(f"{d:.1f}°" for d in s["azimuths_deg"])),
+            ("spread F (max m²/4)", f"{s['spread_F']:.4f} ({s['spread_max']:g})"),
+            ("lg det J range", f"{s['lg_det_min']:.3f} … {s['lg_det_max']:.3f}"),
+            ("lg det J at far corner", f"{s['lg_det_at_far_corner']:.3f}"),
+        ],
+    )
+
+
+FIM_FILES = ("fim_map.png", "fim_map.svg", "fim_map.csv", "fim_map.json")
+
+
+@app.command("fim-map", cls=AliasCommand)
+@guarded
+def fim_map(
+    scenario: ScenarioOpt = "paper",
+    m: MOpt = None,
+    alpha_deg: Annotated[float | None, opt("--alpha-deg", "formation.azimuth_step_deg")] = None,
+    max_distance_m: Annotated[
+        float | None, opt("--max-distance-m", "formation.map_max_distance_m")
+    ] = None,
+    max_depth_m: Annotated[float | None, opt("--max-depth-m", "formation.map_max_depth_m")] = None,
+    points: Annotated[int | None, opt("--points", "formation.map_points")] = None,
+    phase_noise_rad: PhaseNoiseOpt = None,
+    fmt: FormatOpt = OutputFormat.table,
+    out: OutOpt = None,
+    force: ForceOpt = False,
+    seed: SeedOpt = None,
+) -> None:
+    """lg det J_m of a ring formation over horizontal distance p and depth z (Fig. 5)."""
+    from usblkit import analysis, budget
+
+    values = {
+        "formation.m": m,
+        "formation.azimuth_step_deg": alpha_deg,
+        "formation.map_max_distance_m": max_distance_m,
+        "formation.map_max_depth_m": max_depth_m,
+        "formation.map_points": points,
+        "usbl.phase_noise_rad": phase_noise_rad,
+    }
+    sc = scenario_with(scenario, overrides(values))
+    f = sc.formation
+    cost = budget.fim_map_cost(points=f.map_points, m=f.m, rows_written=out is not None)
+    budget.check(cost, force=force)
+    target = prepare_output(out, command="fim-map", force=force, expected=FIM_FILES)
+    phi = analysis.azimuths_from_step(f.m, f.azimuth_step)
+    with working("lg det map"):
+        kw = {"max_distance": f.map_max_distance, "max_depth": f.map_max_depth}
+        result = analysis.fim_map(phi, **kw, n_points=f.map_points, **_array(sc))
+    summary = _fim_summary(sc, result, seed)
+    if target is not None:
+        with working("writing"), target.staging() as tmp:
+            _write_fim(tmp, sc, result, summary)
+    emit(summary, fmt, lambda: _fim_table(sc, summary))
+
+
+def _write_formation(folder: Path, m: int, azimuths: Any, summary: dict[str, Any]) -> None:
+    from usblkit import formation
+    from usblkit.figures._common import save_figure
+    from usblkit.figures.fim import plot_formations
+
+    panels: list[tuple[str, Any]] = [(f"m = {m}", azimuths)]
+    if m == 3:
+        panels = [
+            ("m = 3, first optimum", formation.azimuths_m3(math.radians(60.0))),
+            ("m = 3, second optimum", formation.azimuths_m3(math.radians(120.0))),
+        ]
+    fig = plot_formations(panels, title=f"Optimal formation, m = {m}")
+    save_figure(fig, folder / "formation")
+    atomic_write_text(folder / "formation.json", dumps(summary) + "\n")
+
+
+@app.command("formation", cls=AliasCommand)
 @guarded
 def formation_cmd(
     scenario: ScenarioOpt = "paper",
     m: MOpt = None,
-    depth_m: Annotated[float | None, typer.Option("--depth-m", help="AUV depth z [m].")] = None,
+    depth_m: Annotated[float | None, opt("--depth-m", "formation.depth_m")] = None,
     horizontal_distance_m: Annotated[
-        float | None,
-        typer.Option("--horizontal-distance-m", help="USV-AUV horizontal distance p [m]."),
+        float | None, opt("--horizontal-distance-m", "formation.horizontal_distance_m")
     ] = None,
-    phase_noise_rad: Annotated[
-        float | None, typer.Option("--phase-noise-rad", help="Phase noise σ [rad].")
-    ] = None,
+    phase_noise_rad: PhaseNoiseOpt = None,
     fmt: FormatOpt = OutputFormat.table,
     out: OutOpt = None,
+    force: ForceOpt = False,
     seed: SeedOpt = None,
 ) -> None:
     """Optimal formation of m AUVs: bearings, spread F, det J_m and ε_p (§3.3, Fig. 3)."""
-    sc = scenario_with(
-        scenario,
-        {
-            "formation.m": m,
-            "formation.depth_m": depth_m,
-            "formation.horizontal_distance_m": horizontal_distance_m,
-            "usbl.phase_noise_rad": phase_noise_rad,
-        },
-    )
+    import numpy as np
+
+    from usblkit import analysis, formation
+
+    values = {
+        "formation.m": m,
+        "formation.depth_m": depth_m,
+        "formation.horizontal_distance_m": horizontal_distance_m,
+        "usbl.phase_noise_rad": phase_noise_rad,
+    }
+    sc = scenario_with(scenario, overrides(values))
+    files = ("formation.png", "formation.svg", "formation.json")
+    target = prepare_output(out, command="formation", force=force, expected=files)
     f = sc.formation
     s = analysis.formation_summary(
         f.m, horizontal_distance=f.horizontal_distance, depth=f.depth, **_array(sc)
@@ -174,19 +199,9 @@ def formation_cmd(
     if f.m == 3:
         alt = formation.azimuths_m3(math.radians(120.0))
         summary["alternative_optimum_deg"] = np.degrees(alt).tolist()
-    if out is not None:
-        from usblkit.figures._common import save_figure
-        from usblkit.figures.fim import plot_formations
-
-        panels: list[tuple[str, Any]] = [(f"m = {f.m}", s.azimuths)]
-        if f.m == 3:
-            panels = [
-                ("m = 3, first optimum", formation.azimuths_m3(math.radians(60.0))),
-                ("m = 3, second optimum", formation.azimuths_m3(math.radians(120.0))),
-            ]
-        fig = plot_formations(panels, title=f"Optimal formation, m = {f.m}")
-        save_figure(fig, out / "formation")
-        atomic_write_text(out / "formation.json", dumps(summary) + "\n")
+    if target is not None:
+        with target.staging() as tmp:
+            _write_formation(tmp, f.m, s.azimuths, summary)
 
     def table() -> None:
         print_table(

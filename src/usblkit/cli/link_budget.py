@@ -2,14 +2,16 @@
 
 from __future__ import annotations
 
+import os
+import tempfile
 from pathlib import Path
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
 
-from usblkit.analysis import link_budget_summary
 from usblkit.cli._app import app
 from usblkit.cli._common import (
+    ForceOpt,
     FormatOpt,
     OutOpt,
     OutputFormat,
@@ -19,81 +21,117 @@ from usblkit.cli._common import (
     dumps,
     emit,
     guarded,
+    prepare_output,
+    prepare_plot,
     print_table,
+    provenance,
     scenario_with,
 )
-from usblkit.report import provenance
+from usblkit.cli._options import AliasCommand, SpacingOpt, opt, overrides
+
+if TYPE_CHECKING:
+    from usblkit.scenario import Scenario
+
+PLOT_SUFFIXES = (".png", ".svg", ".pdf")
 
 
-@app.command("link-budget")
+def link_scenario(name: str, values: dict[str, Any], spacing_m: float | None) -> Scenario:
+    """The scenario with link-budget overrides.
+
+    The link budget does not use the array spacing d. When only the frequency changes, d is
+    scaled with the wavelength (d/λ kept) so that the scenario's rule d < λ/2 still holds;
+    ``--spacing-m`` sets it explicitly.
+    """
+    sc = scenario_with(name)
+    new = overrides(values)
+    if spacing_m is not None:
+        new["usbl.spacing_m"] = spacing_m
+    elif "sonar.frequency_khz" in new and 0.0 < new["sonar.frequency_khz"] < float("inf"):
+        ratio = sc.sonar.frequency / (1e3 * float(new["sonar.frequency_khz"]))
+        new["usbl.spacing_m"] = sc.usbl.spacing * ratio
+    return scenario_with(name, new)
+
+
+def _table(summary: dict[str, Any]) -> None:
+    s = summary
+    rows = [
+        ("scenario", s["scenario"]),
+        ("source level SL", f"{s['source_level_db']:.1f} dB"),
+        ("frequency", f"{s['frequency_hz'] / 1e3:g} kHz"),
+        ("Thorp absorption α", f"{s['absorption_db_per_km']:.6f} dB/km"),
+        ("noise spectral level NL", f"{s['noise_level_db']:.6f} dB re 1 µPa²/Hz"),
+        (
+            "in-band noise (B = " + f"{s['bandwidth_hz']:g} Hz)",
+            f"{s['noise_level_in_band_db']:.3f} dB",
+        ),
+        ("directivity index DI", f"{s['directivity_index_db']:.3f} dB"),
+        ("max one-way TL", f"{s['max_transmission_loss_db']:.3f} dB"),
+        ("detection range r_c", f"{s['detection_range_m']:.1f} m"),
+        ("TL at r_c", f"{s['transmission_loss_at_detection_range_db']:.3f} dB"),
+    ]
+    print_table("USBL link budget (Eqs. 1-9)", rows)
+
+
+@app.command("link-budget", cls=AliasCommand)
 @guarded
 def link_budget(
     scenario: ScenarioOpt = "paper",
-    source_level: Annotated[
-        float | None, typer.Option("--source-level", help="SL [dB re 1 µPa at 1 m].")
+    source_level_db: Annotated[
+        float | None, opt("--source-level-db", "sonar.source_level_db")
     ] = None,
-    frequency_khz: Annotated[
-        float | None, typer.Option("--frequency-khz", help="Centre frequency [kHz].")
+    frequency_khz: Annotated[float | None, opt("--frequency-khz", "sonar.frequency_khz")] = None,
+    bandwidth_hz: Annotated[float | None, opt("--bandwidth-hz", "sonar.bandwidth_hz")] = None,
+    spreading: Annotated[float | None, opt("--spreading", "sonar.spreading")] = None,
+    wind_speed_m_s: Annotated[
+        float | None, opt("--wind-speed-m-s", "environment.wind_speed_m_s")
     ] = None,
-    bandwidth_hz: Annotated[
-        float | None, typer.Option("--bandwidth-hz", help="Noise bandwidth B [Hz].")
-    ] = None,
-    spreading: Annotated[
-        float | None, typer.Option("--spreading", help="Spreading factor k (2 spherical).")
-    ] = None,
-    wind_speed: Annotated[float | None, typer.Option("--wind-speed", help="Wind [m/s].")] = None,
-    shipping: Annotated[float | None, typer.Option("--shipping", help="Shipping, 0..1.")] = None,
+    shipping: Annotated[float | None, opt("--shipping", "environment.shipping")] = None,
+    spacing_m: SpacingOpt = None,
     fmt: FormatOpt = OutputFormat.table,
     plot: Annotated[
-        Path | None, typer.Option("--plot", help="Write the link-budget figure (PNG/SVG/PDF).")
+        Path | None,
+        typer.Option("--plot", help="Also write the figure to this file (.png, .svg or .pdf)."),
     ] = None,
     out: OutOpt = None,
+    force: ForceOpt = False,
     seed: SeedOpt = None,
 ) -> None:
     """Detection range, noise level and losses of the USBL link (paper Eqs. 1-9)."""
-    sc = scenario_with(
-        scenario,
-        {
-            "sonar.source_level_db": source_level,
-            "sonar.frequency_khz": frequency_khz,
-            "sonar.bandwidth_hz": bandwidth_hz,
-            "sonar.spreading": spreading,
-            "environment.wind_speed_m_s": wind_speed,
-            "environment.shipping": shipping,
-        },
-    )
-    if plot is not None and plot.suffix.lower() not in (".png", ".svg", ".pdf"):
+    values = {
+        "sonar.source_level_db": source_level_db,
+        "sonar.frequency_khz": frequency_khz,
+        "sonar.bandwidth_hz": bandwidth_hz,
+        "sonar.spreading": spreading,
+        "environment.wind_speed_m_s": wind_speed_m_s,
+        "environment.shipping": shipping,
+    }
+    sc = link_scenario(scenario, values, spacing_m)
+    if plot is not None and plot.suffix.lower() not in PLOT_SUFFIXES:
         raise ValueError(f"--plot {str(plot)!r}: the file must end in .png, .svg or .pdf")
+    plot_target = prepare_plot(plot)
+    files = ("link_budget.png", "link_budget.svg", "link_budget.json")
+    target = prepare_output(out, command="link-budget", force=force, expected=files)
+
+    from usblkit.analysis import link_budget_summary
+
     summary = link_budget_summary(sc)
     summary["provenance"] = provenance(sc, seed=seed, command="link-budget")
-
-    if plot is not None or out is not None:
+    if plot_target is not None or target is not None:
         from usblkit.figures._common import save_figure
         from usblkit.figures.link_budget import plot_link_budget
 
         fig = plot_link_budget(sc.link_budget_kwargs(), title=f"Link budget: {sc.name}")
-        if plot is not None:
-            save_figure(fig, plot)
-        if out is not None:
-            save_figure(fig, out / "link_budget")
-            atomic_write_text(out / "link_budget.json", dumps(summary) + "\n")
-
-    def table() -> None:
-        rows = [
-            ("scenario", sc.name),
-            ("source level SL", f"{summary['source_level_db']:.1f} dB"),
-            ("frequency", f"{summary['frequency_hz'] / 1e3:g} kHz"),
-            ("Thorp absorption α", f"{summary['absorption_db_per_km']:.6f} dB/km"),
-            ("noise spectral level NL", f"{summary['noise_level_db']:.6f} dB re 1 µPa²/Hz"),
-            (
-                "in-band noise (B = " + f"{summary['bandwidth_hz']:g} Hz)",
-                f"{summary['noise_level_in_band_db']:.3f} dB",
-            ),
-            ("directivity index DI", f"{summary['directivity_index_db']:.3f} dB"),
-            ("max one-way TL", f"{summary['max_transmission_loss_db']:.3f} dB"),
-            ("detection range r_c", f"{summary['detection_range_m']:.1f} m"),
-            ("TL at r_c", f"{summary['transmission_loss_at_detection_range_db']:.3f} dB"),
-        ]
-        print_table("USBL link budget (Eqs. 1-9)", rows)
-
-    emit(summary, fmt, table)
+        if target is not None:
+            with target.staging() as tmp:
+                save_figure(fig, tmp / "link_budget")
+                atomic_write_text(tmp / "link_budget.json", dumps(summary) + "\n")
+        if plot_target is not None:
+            p = plot_target.path
+            fd, staged = tempfile.mkstemp(prefix=".usblkit-staging-", suffix=p.suffix, dir=p.parent)
+            os.close(fd)
+            try:
+                save_figure(fig, staged)
+                plot_target.commit(Path(staged))
+            finally:
+                Path(staged).unlink(missing_ok=True)
+    emit(summary, fmt, lambda: _table(summary))

@@ -5,15 +5,14 @@ from __future__ import annotations
 import csv
 import io
 import time
-from typing import Annotated, Any
+from pathlib import Path
+from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
-from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
-from rich.table import Table
 
-from usblkit.analysis import run_scenario_trials
 from usblkit.cli._app import app
 from usblkit.cli._common import (
+    ForceOpt,
     FormatOpt,
     OutOpt,
     OutputFormat,
@@ -23,88 +22,116 @@ from usblkit.cli._common import (
     dumps,
     emit,
     guarded,
+    prepare_output,
+    provenance,
     scenario_with,
     stderr,
     stdout,
 )
-from usblkit.report import provenance
+from usblkit.cli._options import AliasCommand, EstimatorOpt, opt, overrides
+from usblkit.cli._progress import working
+
+if TYPE_CHECKING:
+    from usblkit.scenario import Scenario
+
+MC_FILES = ("montecarlo.png", "montecarlo.svg", "montecarlo.csv", "montecarlo.json")
 
 
-class _LazyProgress:
-    """A Rich progress bar that appears only once a run has lasted more than a second."""
-
-    def __init__(self) -> None:
-        self.t0 = time.perf_counter()
-        self.bar: Progress | None = None
-        self.task: Any = None
-
-    def __call__(self, done: int, total: int) -> None:
-        if self.bar is None:
-            if time.perf_counter() - self.t0 < 1.0:
-                return
-            self.bar = Progress(
-                TextColumn("[bold]Monte Carlo"),
-                BarColumn(),
-                TextColumn("{task.completed:,}/{task.total:,} samples"),
-                TimeRemainingColumn(),
-                console=stderr,
-                transient=True,
-            )
-            self.bar.start()
-            self.task = self.bar.add_task("mc", total=total)
-        self.bar.update(self.task, completed=done, total=total)
-
-    def close(self) -> None:
-        if self.bar is not None:
-            self.bar.stop()
+def _records(results: dict[int, Any]) -> list[dict[str, Any]]:
+    return [{"m": mm, **rec} for mm, res in results.items() for rec in res.to_records()]
 
 
-@app.command("montecarlo")
+def _write(folder: Path, results: dict[int, Any], summary: dict[str, Any]) -> None:
+    from usblkit.figures._common import save_figure
+    from usblkit.figures.montecarlo import plot_fig7
+
+    records = summary["points"]
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=list(records[0].keys()))
+    w.writeheader()
+    w.writerows(records)
+    save_figure(plot_fig7(results), folder / "montecarlo")
+    atomic_write_text(folder / "montecarlo.csv", buf.getvalue())
+    atomic_write_text(folder / "montecarlo.json", dumps(summary) + "\n")
+
+
+def _table(sc: Scenario, summary: dict[str, Any]) -> None:
+    from rich.table import Table
+
+    s = summary
+    t = Table(
+        title=f"Monte Carlo: {s['estimator']}, z = {s['depth_m']:g} m, n = {s['samples']}, "
+        f"σ = {sc.usbl.phase_noise:g} rad, seed {s['seed']} ({s['elapsed_s']:.1f} s)",
+        title_justify="left",
+    )
+    for col in ("m", "p [m]", "ε_p² [m²]", "bound [m²]", "ratio", "± s.e.", "|bias| [m]"):
+        t.add_column(col.replace("[", "\\["), justify="right")
+    for r in s["points"]:
+        t.add_row(
+            str(r["m"]),
+            f"{r['horizontal_distance_m']:g}",
+            f"{r['point_error_sq_m2']:.4g}",
+            f"{r['bound_m2']:.4g}",
+            f"{r['ratio']:.3f}",
+            f"{r['ratio_std_error']:.3f}",
+            f"{r['bias_m']:.3g}",
+        )
+    stdout.print(t)
+
+
+def check_cost(sc: Scenario, *, force: bool, knob: str = "--samples") -> None:
+    """Refuse a Monte Carlo whose estimated time is above the budget (usblkit.budget)."""
+    from usblkit import budget
+
+    mc = sc.montecarlo
+    cost = budget.montecarlo_cost(
+        samples=mc.samples,
+        m_values=mc.m_values,
+        n_distances=len(mc.horizontal_distances),
+        estimator=mc.estimator,
+        knob=knob,
+    )
+    budget.check(cost, force=force)
+
+
+@app.command("montecarlo", cls=AliasCommand)
 @guarded
 def montecarlo_cmd(
     scenario: ScenarioOpt = "paper",
-    estimator: Annotated[
-        str | None,
-        typer.Option("--estimator", help="known-depth, range or shared-offset (the J_m bound)."),
+    estimator: EstimatorOpt = None,
+    m: Annotated[list[int] | None, opt("--m", "montecarlo.m_values")] = None,
+    depth_m: Annotated[float | None, opt("--depth-m", "montecarlo.depth_m")] = None,
+    horizontal_distance_m: Annotated[
+        list[float] | None, opt("--horizontal-distance-m", "montecarlo.horizontal_distances_m")
     ] = None,
-    m: Annotated[
-        list[int] | None, typer.Option("--m", help="Formation size m (repeat for several).")
-    ] = None,
-    depth: Annotated[float | None, typer.Option("--depth", help="AUV depth z [m].")] = None,
-    horizontal_distance: Annotated[
-        list[float] | None,
-        typer.Option("--horizontal-distance", help="USV-AUV distance p [m] (repeat)."),
-    ] = None,
-    samples: Annotated[int | None, typer.Option("--samples", help="Samples per point.")] = None,
-    n_jobs: Annotated[int, typer.Option("--n-jobs", min=1, help="Worker threads.")] = 1,
+    samples: Annotated[int | None, opt("--samples", "montecarlo.samples")] = None,
+    n_jobs: Annotated[
+        int, typer.Option("--n-jobs", min=1, max=256, help="Worker threads, 1..256.")
+    ] = 1,
     fmt: FormatOpt = OutputFormat.table,
     out: OutOpt = None,
+    force: ForceOpt = False,
     seed: SeedOpt = None,
 ) -> None:
     """Point error ε_p² of a USBL estimator next to the bound it should meet (Fig. 7)."""
-    sc = scenario_with(
-        scenario,
-        {
-            "montecarlo.estimator": estimator,
-            "montecarlo.m_values": m or None,
-            "montecarlo.depth_m": depth,
-            "montecarlo.horizontal_distances_m": horizontal_distance or None,
-            "montecarlo.samples": samples,
-        },
-    )
+    values = {
+        "montecarlo.estimator": estimator,
+        "montecarlo.m_values": m,
+        "montecarlo.depth_m": depth_m,
+        "montecarlo.horizontal_distances_m": horizontal_distance_m,
+        "montecarlo.samples": samples,
+    }
+    sc = scenario_with(scenario, overrides(values))
+    check_cost(sc, force=force)
+    target = prepare_output(out, command="montecarlo", force=force, expected=MC_FILES)
     seed_value = sc.montecarlo.seed if seed is None else seed
-    bar = _LazyProgress()
+
+    from usblkit.analysis import run_scenario_trials
+
     t0 = time.perf_counter()
-    try:
+    with working("Monte Carlo", unit="samples") as bar:
         results = run_scenario_trials(sc, seed=seed_value, n_jobs=n_jobs, progress=bar)
-    finally:
-        bar.close()
-    elapsed = time.perf_counter() - t0
     mc = sc.montecarlo
-    records: list[dict[str, Any]] = []
-    for mm, res in results.items():
-        for rec in res.to_records():
-            records.append({"m": mm, **rec})
     failed = sum(int(r.n_failed.sum()) for r in results.values())
     summary = {
         "estimator": mc.estimator,
@@ -112,9 +139,9 @@ def montecarlo_cmd(
         "samples": mc.samples,
         "seed": seed_value,
         "phase_noise_rad": sc.usbl.phase_noise,
-        "elapsed_s": elapsed,
+        "elapsed_s": time.perf_counter() - t0,
         "n_failed": failed,
-        "points": records,
+        "points": _records(results),
         "provenance": provenance(sc, seed=seed_value, command="montecarlo"),
     }
     if failed:
@@ -122,37 +149,7 @@ def montecarlo_cmd(
             f"[yellow]warning:[/yellow] {failed} samples failed (direction at/above the horizon, "
             "or Gauss-Newton not converged) and were dropped from the statistics"
         )
-    if out is not None:
-        from usblkit.figures._common import save_figure
-        from usblkit.figures.montecarlo import plot_fig7
-
-        buf = io.StringIO()
-        keys = list(records[0].keys())
-        w = csv.DictWriter(buf, fieldnames=keys)
-        w.writeheader()
-        w.writerows(records)
-        save_figure(plot_fig7(results), out / "montecarlo")
-        atomic_write_text(out / "montecarlo.csv", buf.getvalue())
-        atomic_write_text(out / "montecarlo.json", dumps(summary) + "\n")
-
-    def table() -> None:
-        t = Table(
-            title=f"Monte Carlo: {mc.estimator}, z = {mc.depth:g} m, n = {mc.samples}, "
-            f"σ = {sc.usbl.phase_noise:g} rad, seed {seed_value} ({elapsed:.1f} s)",
-            title_justify="left",
-        )
-        for col in ("m", "p [m]", "ε_p² [m²]", "bound [m²]", "ratio", "± s.e.", "|bias| [m]"):
-            t.add_column(col.replace("[", "\\["), justify="right")
-        for r in records:
-            t.add_row(
-                str(r["m"]),
-                f"{r['horizontal_distance_m']:g}",
-                f"{r['point_error_sq_m2']:.4g}",
-                f"{r['bound_m2']:.4g}",
-                f"{r['ratio']:.3f}",
-                f"{r['ratio_std_error']:.3f}",
-                f"{r['bias_m']:.3g}",
-            )
-        stdout.print(t)
-
-    emit(summary, fmt, table)
+    if target is not None:
+        with target.staging() as tmp:
+            _write(tmp, results, summary)
+    emit(summary, fmt, lambda: _table(sc, summary))

@@ -4,16 +4,12 @@ from __future__ import annotations
 
 import io
 import math
-from typing import Annotated, Any
+from pathlib import Path
+from typing import TYPE_CHECKING, Annotated, Any
 
-import numpy as np
-import typer
-from rich.markup import escape
-from rich.table import Table
-
-from usblkit.analysis import plan_scenario
 from usblkit.cli._app import app
 from usblkit.cli._common import (
+    ForceOpt,
     FormatOpt,
     OutOpt,
     OutputFormat,
@@ -23,41 +19,105 @@ from usblkit.cli._common import (
     dumps,
     emit,
     guarded,
+    prepare_output,
     print_table,
+    provenance,
     scenario_with,
     stdout,
 )
-from usblkit.report import provenance
+from usblkit.cli._options import AliasCommand, ModeOpt, RmPolicyOpt, opt, overrides
+from usblkit.cli._progress import working
+
+if TYPE_CHECKING:
+    from usblkit.planning import Route
+    from usblkit.scenario import Scenario
+
+PLAN_FILES = ("route.png", "route.svg", "route.csv", "plan.json")
+EXACT_LIMIT = 7  # planning.plan_route(search="auto") searches orders exactly up to 7 circles
 
 
-@app.command("plan")
+def check_cost(sc: Scenario, *, force: bool) -> None:
+    """Refuse a route search whose estimated time is above the budget (usblkit.budget)."""
+    from usblkit import budget
+
+    n = len(sc.auvs)
+    cost = budget.plan_cost(
+        n_circles=n, angle_samples=sc.planner.angle_samples, exact=n <= EXACT_LIMIT
+    )
+    budget.check(cost, force=force)
+
+
+def _write(folder: Path, sc: Scenario, route: Route, summary: dict[str, Any]) -> None:
+    import numpy as np
+
+    from usblkit.figures._common import save_figure
+    from usblkit.figures.planning import plot_route
+
+    poses = route.sample(sc.planner.sample_step)
+    buf = io.StringIO()
+    buf.write("x_m,y_m,heading_rad\n")
+    np.savetxt(buf, poses, delimiter=",", fmt="%.12g")
+    fig = plot_route(route, sc.circles(), route.start, route.goal)
+    save_figure(fig, folder / "route")
+    atomic_write_text(folder / "route.csv", buf.getvalue())
+    atomic_write_text(folder / "plan.json", dumps(summary) + "\n")
+
+
+def _table(sc: Scenario, route: Route, r_m: float) -> None:
+    from rich.markup import escape
+    from rich.table import Table
+
+    names = [a.name or f"AUV {i + 1}" for i, a in enumerate(sc.auvs)]
+    print_table(
+        f"USV route ({sc.planner.mode} mode, r_s = {sc.usv.turning_radius:g} m)",
+        [
+            ("length", f"{route.length:.4f} m"),
+            ("visiting order", " → ".join(names[k] for k in route.order)),
+            ("r_m", f"{r_m:.4g} m ({sc.planner.r_m_policy})"),
+            ("search", str(route.info.get("method"))),
+        ],
+    )
+    table = Table(title="Contacts", title_justify="left")
+    for col in ("circle", "r_k [m]", "contact x, y [m]", "heading", "turn", "clearance [m]"):
+        table.add_column(escape(col), justify="left" if col == "circle" else "right")
+    for k, pose, d in zip(route.order, route.contacts, route.directions, strict=True):
+        table.add_row(
+            names[k],
+            f"{route.radii[k]:.4g}",
+            f"{pose[0]:.3f}, {pose[1]:.3f}",
+            f"{math.degrees(pose[2]):.1f}°",
+            "ccw" if d > 0 else "cw",
+            f"{route.min_clearance[k]:+.1e}",
+        )
+    stdout.print(table)
+
+
+@app.command("plan", cls=AliasCommand)
 @guarded
 def plan(
     scenario: ScenarioOpt = "paper",
-    mode: Annotated[
-        str | None, typer.Option("--mode", help="avoid (never enter a circle) or touch.")
-    ] = None,
-    angle_samples: Annotated[
-        int | None, typer.Option("--angle-samples", help="Contact angles per circle.")
-    ] = None,
-    r_m_policy: Annotated[
-        str | None,
-        typer.Option("--r-m-policy", help="argmax (r_m = 0), det_fraction or crlb_limit."),
-    ] = None,
+    mode: ModeOpt = None,
+    angle_samples: Annotated[int | None, opt("--angle-samples", "planner.angle_samples")] = None,
+    r_m_policy: RmPolicyOpt = None,
     fmt: FormatOpt = OutputFormat.table,
     out: OutOpt = None,
+    force: ForceOpt = False,
     seed: SeedOpt = None,
 ) -> None:
     """Shortest Dubins route from start to goal passing every AUV at its circle (Fig. 6)."""
-    sc = scenario_with(
-        scenario,
-        {
-            "planner.mode": mode,
-            "planner.angle_samples": angle_samples,
-            "planner.r_m_policy": r_m_policy,
-        },
-    )
-    route, r_m = plan_scenario(sc)
+    values = {
+        "planner.mode": mode,
+        "planner.angle_samples": angle_samples,
+        "planner.r_m_policy": r_m_policy,
+    }
+    sc = scenario_with(scenario, overrides(values))
+    check_cost(sc, force=force)
+    target = prepare_output(out, command="plan", force=force, expected=PLAN_FILES)
+
+    from usblkit.analysis import plan_scenario
+
+    with working("planning the route"):
+        route, r_m = plan_scenario(sc)
     summary: dict[str, Any] = {
         **route.to_dict(),
         "r_m_m": r_m,
@@ -65,44 +125,9 @@ def plan(
         "method": route.info.get("method"),
         "provenance": provenance(sc, seed=seed, command="plan"),
     }
-    if out is not None:
-        from usblkit.figures._common import save_figure
-        from usblkit.figures.planning import plot_route
-
-        poses = route.sample(sc.planner.sample_step)
-        buf = io.StringIO()
-        buf.write("x_m,y_m,heading_rad\n")
-        np.savetxt(buf, poses, delimiter=",", fmt="%.12g")
-        fig = plot_route(route, sc.circles(), route.start, route.goal)
-        save_figure(fig, out / "route")
-        atomic_write_text(out / "route.csv", buf.getvalue())
-        atomic_write_text(out / "plan.json", dumps(summary) + "\n")
-
-    def table() -> None:
-        names = [a.name or f"AUV {i + 1}" for i, a in enumerate(sc.auvs)]
-        print_table(
-            f"USV route ({sc.planner.mode} mode, r_s = {sc.usv.turning_radius:g} m)",
-            [
-                ("length", f"{route.length:.4f} m"),
-                ("visiting order", " → ".join(names[k] for k in route.order)),
-                ("r_m", f"{r_m:.4g} m ({sc.planner.r_m_policy})"),
-                ("search", str(route.info.get("method"))),
-            ],
-        )
-        table = Table(title="Contacts", title_justify="left")
-        for col in ("circle", "r_k [m]", "contact x, y [m]", "heading", "turn", "clearance [m]"):
-            table.add_column(escape(col), justify="left" if col == "circle" else "right")
-        for k, pose, d in zip(route.order, route.contacts, route.directions, strict=True):
-            table.add_row(
-                names[k],
-                f"{route.radii[k]:.4g}",
-                f"{pose[0]:.3f}, {pose[1]:.3f}",
-                f"{math.degrees(pose[2]):.1f}°",
-                "ccw" if d > 0 else "cw",
-                f"{route.min_clearance[k]:+.1e}",
-            )
-        stdout.print(table)
-        if out is not None:
-            stdout.print(f"Wrote {out}/route.png, route.svg, route.csv, plan.json")
-
-    emit(summary, fmt, table)
+    if target is not None:
+        with target.staging() as tmp:
+            _write(tmp, sc, route, summary)
+    emit(summary, fmt, lambda: _table(sc, route, r_m))
+    if target is not None and fmt is OutputFormat.table:
+        stdout.print(f"Wrote {out}/route.png, route.svg, route.csv, plan.json")

@@ -4,26 +4,31 @@ from __future__ import annotations
 
 import time
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any
 
 import typer
-from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
 from usblkit.cli._app import app
 from usblkit.cli._common import (
+    ForceOpt,
     FormatOpt,
     OutputFormat,
     ScenarioOpt,
     SeedOpt,
-    atomic_directory,
     dumps,
     guarded,
+    prepare_output,
     scenario_with,
     stderr,
     stdout,
 )
-from usblkit.reproduce import reproduce as run_reproduce
-from usblkit.reproduce import stages
+
+
+def stages() -> list[Any]:
+    """The reproduction's stages (:func:`usblkit.reproduce.stages`, imported when needed)."""
+    from usblkit.reproduce import stages as _stages
+
+    return _stages()
 
 
 @app.command("reproduce")
@@ -31,8 +36,15 @@ from usblkit.reproduce import stages
 def reproduce(
     scenario: ScenarioOpt = "paper",
     out: Annotated[
-        Path, typer.Option("--out", "-o", help="Output folder (replaced atomically).")
+        Path,
+        typer.Option(
+            "--out",
+            "-o",
+            help="Output folder: new, empty or made by usblkit (see --force). [default: out]",
+            show_default=False,
+        ),
     ] = Path("out"),
+    force: ForceOpt = False,
     seed: SeedOpt = None,
     quick: Annotated[
         bool, typer.Option("--quick", help="Coarse grids and few samples (seconds, for tests).")
@@ -40,21 +52,36 @@ def reproduce(
     fmt: FormatOpt = OutputFormat.table,
 ) -> None:
     """Recompute every figure of the paper into DIR with results.json and report.html."""
+    from usblkit.cli import montecarlo_cmd, plan
+
     sc = scenario_with(scenario)
+    if not sc.auvs:
+        raise ValueError(
+            f"scenario {sc.name!r} has no [[auv]] entries; reproduce needs them for the route "
+            "of Fig. 6 (see `usblkit scenario show paper`)"
+        )
+    if not quick:
+        montecarlo_cmd.check_cost(sc, force=force, knob="[montecarlo].samples")
+        plan.check_cost(sc, force=force)
+    target = prepare_output(
+        out, command="reproduce", force=force, expected=("report.html", "results.json")
+    )
+    assert target is not None
     seed_value = sc.montecarlo.seed if seed is None else seed
+
+    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
+    from usblkit.reproduce import reproduce as run_reproduce
+
     n = len(stages())
     t0 = time.perf_counter()
+    columns = (TextColumn("[bold]{task.description}"), BarColumn())
+    console = stderr.get()
     with (
-        Progress(
-            TextColumn("[bold]{task.description}"),
-            BarColumn(),
-            TextColumn("{task.completed}/{task.total}"),
-            TimeElapsedColumn(),
-            console=stderr,
-            transient=False,
-        ) as bar,
-        atomic_directory(out) as tmp,
-    ):
+        Progress(*columns, TextColumn("{task.completed}/{task.total}"), TimeElapsedColumn(),
+                 console=console, transient=True, disable=not console.is_terminal) as bar,
+        target.staging() as tmp,
+    ):  # fmt: skip
         task = bar.add_task("reproduce", total=n)
         done = {"n": 0}
 

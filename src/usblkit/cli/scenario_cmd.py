@@ -9,13 +9,14 @@ import typer
 
 from usblkit.cli._app import scenario_app
 from usblkit.cli._common import FormatOpt, OutputFormat, dumps, guarded, stdout
-from usblkit.scenario import list_presets, load_scenario, preset_text
 
 
 @scenario_app.command("list")
 @guarded
 def scenario_list(fmt: FormatOpt = OutputFormat.table) -> None:
     """List the scenario presets shipped with usblkit."""
+    from usblkit.scenario import list_presets, load_scenario
+
     names = list_presets()
     if fmt is OutputFormat.json:
         typer.echo(dumps([{"name": n, "description": load_scenario(n).description} for n in names]))
@@ -31,6 +32,8 @@ def scenario_show(
     fmt: FormatOpt = OutputFormat.table,
 ) -> None:
     """Print a scenario: the preset's TOML with its comments, or the validated content as JSON."""
+    from usblkit.scenario import list_presets, load_scenario, preset_text
+
     sc = load_scenario(name)
     if fmt is OutputFormat.json:
         typer.echo(dumps(sc.to_dict()))
@@ -46,6 +49,8 @@ def scenario_validate(
     file: Annotated[Path, typer.Argument(help="Scenario TOML file to check.")],
 ) -> None:
     """Check a scenario file; exit 0 when valid, 2 with the first problem otherwise."""
+    from usblkit.scenario import load_scenario
+
     sc = load_scenario(file if file.suffix == ".toml" or file.exists() else str(file))
     stdout.print(
         f"{file}: valid ({len(sc.auvs)} AUVs, SL = {sc.sonar.source_level:g} dB, "

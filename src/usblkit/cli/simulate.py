@@ -5,27 +5,34 @@ from __future__ import annotations
 import csv
 import io
 import math
-from typing import Annotated, Any
+
+from pathlib import Path
+from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
 
-from usblkit import mission
 from usblkit.cli._app import app
 from usblkit.cli._common import (
+    ForceOpt,
     FormatOpt,
     OutOpt,
     OutputFormat,
     ScenarioOpt,
     SeedOpt,
-    atomic_directory,
     atomic_write_text,
     dumps,
     emit,
     guarded,
+    prepare_output,
     print_table,
     provenance,
     scenario_with,
 )
+from usblkit.cli._options import AliasCommand, opt, overrides
+from usblkit.cli._progress import working
+
+if TYPE_CHECKING:
+    from usblkit import mission
 
 
 def _csv(header: list[str], rows: Any) -> str:
@@ -42,6 +49,8 @@ def _g(v: float) -> str:
 
 def tracks_csv(r: mission.MissionResult) -> str:
     """One row per step and AUV: truth, estimate, covariance, PCRLB, dead reckoning, status."""
+    from usblkit import mission
+
     header = [
         "time_s", "auv", "name", "true_x_m", "true_y_m", "depth_m", "est_x_m", "est_y_m",
         "est_drift_x_m_s", "est_drift_y_m_s", "sigma_x_m", "sigma_y_m", "cov_xy_m2",
@@ -67,6 +76,8 @@ def tracks_csv(r: mission.MissionResult) -> str:
 
 def slots_csv(r: mission.MissionResult) -> str:
     """One row per TDMA slot."""
+    from usblkit import mission
+
     header = [
         "auv", "name", "step", "start_s", "reply_s", "end_s", "outcome", "slant_range_m",
         "echo_margin_db", "phase_sigma_rad",
@@ -90,48 +101,66 @@ def usv_csv(r: mission.MissionResult) -> str:
     return _csv(["time_s", "x_m", "y_m", "heading_rad"], rows)
 
 
-@app.command("simulate")
+SIM_FILES = (
+    "mission_tracks.csv", "mission_slots.csv", "mission_usv.csv", "mission.png", "mission.gif",
+    "mission.json",
+)  # fmt: skip
+
+
+def _write(
+    folder: Path, result: mission.MissionResult, data: dict[str, Any], *, frames: int, title: str
+) -> None:
+    from usblkit.figures._common import save_figure
+    from usblkit.figures.mission import animate_mission, plot_mission
+
+    atomic_write_text(folder / "mission_tracks.csv", tracks_csv(result))
+    atomic_write_text(folder / "mission_slots.csv", slots_csv(result))
+    atomic_write_text(folder / "mission_usv.csv", usv_csv(result))
+    fig = plot_mission(result, title=title)
+    save_figure(fig, folder / "mission.png")
+    animate_mission(result, folder / "mission.gif", frames=frames)
+    atomic_write_text(folder / "mission.json", dumps(data) + "\n")
+
+
+@app.command("simulate", cls=AliasCommand)
 @guarded
 def simulate(
     scenario: ScenarioOpt = "paper",
-    duration: Annotated[
-        float | None,
-        typer.Option("--duration", help="Mission length [s] (default: [mission].duration_s)."),
-    ] = None,
+    duration_s: Annotated[float | None, opt("--duration-s", "mission.duration_s")] = None,
     seed: SeedOpt = None,
     out: OutOpt = None,
+    force: ForceOpt = False,
     fmt: FormatOpt = OutputFormat.table,
     frames: Annotated[
-        int, typer.Option("--frames", min=2, max=2000, help="Frames of the GIF animation.")
+        int, typer.Option("--frames", min=2, max=2000, help="Frames of the GIF animation, 2..2000.")
     ] = 60,
 ) -> None:
     """Simulate a mission in time: moving formation, USV tours, TDMA USBL fixes, EKF, PCRLB."""
-    sc = scenario_with(scenario, {"mission.duration_s": duration})
+    from usblkit import budget
+
+    sc = scenario_with(scenario, overrides({"mission.duration_s": duration_s}))
+    if not sc.auvs:
+        raise ValueError(f"scenario {sc.name!r} has no [[auv]] entries; a mission needs them")
+    m = sc.mission
+    cost = budget.mission_cost(duration=m.duration, time_step=m.time_step, n_auvs=len(sc.auvs))
+    budget.check(cost, force=force)
+    target = prepare_output(out, command="simulate", force=force, expected=SIM_FILES)
     used_seed = sc.mission.seed if seed is None else seed
-    result = mission.simulate_scenario(sc, seed=used_seed)
+
+    from usblkit import mission
+
+    with working("simulating the mission"):
+        result = mission.simulate_scenario(sc, seed=used_seed)
     summary = result.summary()
     data: dict[str, Any] = {
         "scenario": sc.name,
         "summary": summary,
         "provenance": provenance(sc, seed=used_seed, command="simulate"),
     }
-    if out is not None:
-        from usblkit.figures._common import save_figure
-        from usblkit.figures.mission import animate_mission, plot_mission
-
-        files = [
-            "mission_tracks.csv", "mission_slots.csv", "mission_usv.csv", "mission.png",
-            "mission.gif", "mission.json",
-        ]  # fmt: skip
-        data["files"] = [str(out / f) for f in files]
-        with atomic_directory(out) as tmp:
-            atomic_write_text(tmp / "mission_tracks.csv", tracks_csv(result))
-            atomic_write_text(tmp / "mission_slots.csv", slots_csv(result))
-            atomic_write_text(tmp / "mission_usv.csv", usv_csv(result))
-            fig = plot_mission(result, title=f"Mission: {sc.name}, seed {used_seed}")
-            save_figure(fig, tmp / "mission.png")
-            animate_mission(result, tmp / "mission.gif", frames=frames)
-            atomic_write_text(tmp / "mission.json", dumps(data) + "\n")
+    if target is not None:
+        data["files"] = [str(out / f) for f in SIM_FILES] if out is not None else []
+        with working("writing the outputs"), target.staging() as tmp:
+            _write(tmp, result, data, frames=frames, title=f"Mission: {sc.name}, seed {used_seed}")
 
     def table() -> None:
         s = summary

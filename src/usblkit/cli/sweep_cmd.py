@@ -2,18 +2,19 @@
 
 from __future__ import annotations
 
+import contextlib
 import importlib.util
 import math
+import socket
 import time
 from pathlib import Path
-from typing import Annotated, Any
+from typing import TYPE_CHECKING, Annotated, Any
 
-import numpy as np
 import typer
-from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
 from usblkit.cli._app import app
 from usblkit.cli._common import (
+    ForceOpt,
     FormatOpt,
     OutOpt,
     OutputFormat,
@@ -21,14 +22,20 @@ from usblkit.cli._common import (
     atomic_write_text,
     dumps,
     emit,
-    fail,
     guarded,
+    interrupted,
+    prepare_output,
     print_table,
     provenance,
+    public_mode,
     stderr,
 )
-from usblkit.figures._common import public_mode, save_figure
-from usblkit.sweep import SweepResult, SweepSpec, load_sweep, run_sweep
+from usblkit.cli._progress import Working
+
+if TYPE_CHECKING:
+    from usblkit.sweep import SweepResult, SweepSpec
+
+SWEEP_FILES = ("results.csv", "results.nc", "provenance.json")
 
 
 def sweep_provenance(spec: SweepSpec, result: SweepResult) -> dict[str, Any]:
@@ -52,6 +59,8 @@ def sweep_provenance(spec: SweepSpec, result: SweepResult) -> dict[str, Any]:
 
 def summary(result: SweepResult, elapsed: float) -> dict[str, Any]:
     """Headline numbers of a sweep: sizes, task counts and the range of every result."""
+    import numpy as np
+
     spec = result.spec
     ranges = {}
     for r in spec.results:
@@ -100,12 +109,84 @@ def write_outputs(result: SweepResult, out: Path, prov: dict[str, Any]) -> list[
         stderr.print("usblkit: note: xarray/h5netcdf not installed: no results.nc")
     written.append(atomic_write_text(out / "provenance.json", dumps(prov) + "\n"))
 
+    from usblkit.figures._common import save_figure
     from usblkit.figures.sweep import sweep_figures
 
     for stem, fig in sweep_figures(result).items():
         # PNG only: an SVG of a large pcolormesh grid is megabytes of paths
         written += save_figure(fig, out / "figures" / stem, formats=("png",))
     return written
+
+
+def check_cost(spec: SweepSpec, *, force: bool) -> None:
+    """Refuse a sweep whose Monte Carlo cells would take longer than the budget."""
+    from usblkit import budget
+
+    lengths = {a.name: a.values for a in spec.axes}
+    samples = sum(lengths["samples"]) if "samples" in lengths else spec.samples
+    m = sum(lengths["m"]) if "m" in lengths else spec.scenario.formation.m
+    others = math.prod(len(v) for k, v in lengths.items() if k not in ("samples", "m"))
+    mc_work = float(samples) * float(m) * float(others) if spec.monte_carlo else 0.0
+    worst = "shared-offset" if "estimator" in lengths else spec.scenario.montecarlo.estimator
+    cost = budget.sweep_cost(bound_cells=spec.n_cells, mc_auv_samples=mc_work, estimator=worst)
+    budget.check(cost, force=force)
+
+
+def check_scheduler(scheduler: str, timeout: float = 5.0) -> None:
+    """Refuse an unknown scheduler, and a cluster address where nothing answers (in seconds)."""
+    from usblkit.sweep import LOCAL_SCHEDULERS
+
+    if scheduler in LOCAL_SCHEDULERS:
+        return
+    scheme, sep, rest = scheduler.partition("://")
+    if not sep or scheme not in ("tcp", "tls"):
+        raise ValueError(
+            f"--scheduler {scheduler!r}: expected one of {', '.join(LOCAL_SCHEDULERS)} or a "
+            "cluster address tcp://HOST:PORT"
+        )
+    host, _, port = rest.rpartition(":")
+    if not host or not port.isdigit():
+        raise ValueError(f"--scheduler {scheduler!r}: expected tcp://HOST:PORT")
+    try:
+        socket.create_connection((host.strip("[]"), int(port)), timeout=timeout).close()
+    except OSError as exc:
+        reason = exc.strerror or type(exc).__name__
+        raise ValueError(f"--scheduler {scheduler!r}: no Dask scheduler answers ({reason})") from None
+
+
+def _run(spec: SweepSpec, scheduler: str, target: Any, resume: bool, workers: int | None,
+         bar: Any) -> SweepResult:  # fmt: skip
+    from usblkit.sweep import run_sweep
+
+    out_dir = target.folder if target is not None else None
+    if target is not None:
+        target.claim_tree("tasks")
+    limit: Any = contextlib.nullcontext()
+    if "://" in scheduler:  # a cluster that stops answering fails within seconds, not 30 s
+        import dask
+
+        limit = dask.config.set({"distributed.comm.timeouts.connect": "8s"})
+    with limit:
+        return run_sweep(spec, scheduler=scheduler, out_dir=out_dir, resume=resume,
+                         progress=bar, num_workers=workers)  # fmt: skip
+
+
+def _table(spec: SweepSpec, result: SweepResult, info: dict[str, Any], out: Path | None) -> None:
+    rows = [
+        ("sweep", f"{spec.name} ({spec.source})"),
+        ("axes", ", ".join(f"{k} ({v})" for k, v in info["axes"].items())),
+        ("cells", str(spec.n_cells)),
+        ("tasks", f"{result.n_tasks} × ≤{spec.cells_per_task} cells"),
+        ("computed / reused", f"{result.tasks_computed} / {result.tasks_reused}"),
+        ("scheduler", result.scheduler),
+        ("seed", str(spec.seed)),
+        ("elapsed", f"{info['elapsed_s']:.2f} s"),
+    ]
+    for name, r in info["results"].items():
+        rows.append((name, f"{r['min']:.4g} … {r['max']:.4g}"))
+    if out is not None:
+        rows.append(("outputs", str(out)))
+    print_table("Parameter sweep", rows)
 
 
 @app.command("sweep")
@@ -116,78 +197,48 @@ def sweep(
         str,
         typer.Option(
             "--scheduler",
-            help="threads (default), processes, synchronous, or tcp://HOST:PORT of a cluster.",
+            help="threads, processes, synchronous, or tcp://HOST:PORT of a running cluster.",
         ),
     ] = "threads",
     out: OutOpt = None,
+    force: ForceOpt = False,
     resume: Annotated[
         bool, typer.Option("--resume", help="Recompute only the tasks missing from DIR/tasks.")
     ] = False,
     seed: SeedOpt = None,
     workers: Annotated[
         int | None,
-        typer.Option("--workers", min=1, help="Threads/processes of the local schedulers."),
+        typer.Option("--workers", min=1, max=1024, help="Threads/processes of the local "
+                     "schedulers, 1..1024 (default: the CPU count)."),
     ] = None,
     fmt: FormatOpt = OutputFormat.table,
-) -> None:
+) -> None:  # fmt: skip
     """Sweep the bound (and Monte Carlo) over the axes of SPEC_FILE on Dask."""
+    from usblkit.sweep import load_sweep
+
     spec = load_sweep(spec_file).with_seed(seed)
     if resume and out is None:
         raise ValueError("--resume needs --out DIR (the folder of the interrupted run)")
+    check_cost(spec, force=force)
+    check_scheduler(scheduler)
+    target = prepare_output(out, command="sweep", force=force, expected=SWEEP_FILES)
     t0 = time.perf_counter()
-    state = {"done": 0, "total": len(spec.tasks())}
+    bar = Working("sweep", unit="tasks")
     try:
-        with Progress(
-            TextColumn("[bold]sweep"),
-            BarColumn(),
-            MofNCompleteColumn(),
-            TextColumn("tasks"),
-            TimeElapsedColumn(),
-            console=stderr,
-            transient=False,
-        ) as bar:
-            task = bar.add_task("sweep", total=state["total"])
-
-            def progress(done: int, total: int) -> None:
-                state["done"] = done
-                bar.update(task, completed=done, total=total)
-
-            result = run_sweep(
-                spec,
-                scheduler=scheduler,
-                out_dir=out,
-                resume=resume,
-                progress=progress,
-                num_workers=workers,
-            )
-        elapsed = time.perf_counter() - t0
+        bar.start()
+        result = _run(spec, scheduler, target, resume, workers, bar)
+        bar.close()
         if result.note:
             stderr.print(f"usblkit: note: {result.note}")
-        info = summary(result, elapsed)
-        if out is not None:
+        info = summary(result, time.perf_counter() - t0)
+        if target is not None:
             prov = sweep_provenance(spec, result)
-            info["outputs"] = [str(p) for p in write_outputs(result, out, prov)]
+            with target.staging() as tmp:
+                written = write_outputs(result, tmp, prov)
+            info["outputs"] = [str(target.folder / p.relative_to(tmp)) for p in written]
     except KeyboardInterrupt:
-        where = ""
-        if out is not None:
-            where = f"; finished tasks are kept in {out / 'tasks'}: re-run with --resume"
-        raise fail(f"interrupted after {state['done']} of {state['total']} tasks{where}") from None
-
-    def table() -> None:
-        rows = [
-            ("sweep", f"{spec.name} ({spec.source})"),
-            ("axes", ", ".join(f"{k} ({v})" for k, v in info["axes"].items())),
-            ("cells", str(spec.n_cells)),
-            ("tasks", f"{result.n_tasks} × ≤{spec.cells_per_task} cells"),
-            ("computed / reused", f"{result.tasks_computed} / {result.tasks_reused}"),
-            ("scheduler", result.scheduler),
-            ("seed", str(spec.seed)),
-            ("elapsed", f"{elapsed:.2f} s"),
-        ]
-        for name, r in info["results"].items():
-            rows.append((name, f"{r['min']:.4g} … {r['max']:.4g}"))
-        if out is not None:
-            rows.append(("outputs", str(out)))
-        print_table("Parameter sweep", rows)
-
-    emit(info, fmt, table)
+        where = f"; finished tasks are kept in {out / 'tasks'}: re-run with --resume" if out else ""
+        raise interrupted(f"interrupted after {bar.done} of {bar.total} tasks{where}") from None
+    finally:
+        bar.close()
+    emit(info, fmt, lambda: _table(spec, result, info, out))

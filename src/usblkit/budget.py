@@ -1,0 +1,165 @@
+"""Cost estimates of the long computations, checked before they start.
+
+Every knob that multiplies work (Monte Carlo samples × AUVs × distances, mission duration / time
+step × AUVs, planner contact angles and circles, map grid points × AUVs, sweep cells) has an
+estimate here of the wall time it takes on a 2-core laptop. :func:`check` refuses an estimate
+above the limit (default :data:`DEFAULT_LIMIT_S`, two minutes) with one line that names the
+knob, the estimate and the limit; ``force=True`` (the CLI's ``--force``) goes on anyway.
+
+The rates are measured (``benchmarks/bench_budget.py``, numbers in docs/performance.md): each
+function's docstring gives its work unit and the rate. They are deliberately simple models
+(a power law fitted to a handful of runs, within a factor of about 1.5), meant to tell minutes
+from hours, not to predict seconds.
+
+Standard library only, and independent of the model modules, so that the CLI can check a cost
+at start-up and the models (``planning.plan_route(search="exact")``) can bound their own work.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+__all__ = [
+    "DEFAULT_LIMIT_S",
+    "BudgetError",
+    "Cost",
+    "check",
+    "fim_map_cost",
+    "mission_cost",
+    "montecarlo_cost",
+    "plan_cost",
+    "sweep_cost",
+]
+
+#: Largest estimated wall time [s] a command starts without ``--force``.
+DEFAULT_LIMIT_S = 120.0
+#: Largest estimated peak memory [bytes] a command starts without ``--force``.
+DEFAULT_MEMORY_LIMIT = 4e9
+
+#: Measured rates on the reference machine (2 cores, idle), in work units per second.
+RATE_MC = {"known-depth": 1.5e7, "range": 2.0e7, "shared-offset": 8.0e6}  # AUV-samples/s
+RATE_MISSION = 9.0e3  # AUV-steps/s, fixes, EKF, PCRLB and re-plans included
+RATE_FIM = 2.0e7  # grid point × AUV per second
+RATE_CSV = 1.0e6  # CSV rows per second (np.savetxt)
+RATE_PLAN_EXACT = 3.5e7  # 2^n n² A² per second (Held–Karp over orders and contact angles)
+RATE_PLAN_HEURISTIC = 8.0e6  # n⁴ A² per second (nearest neighbour + 2-opt, exact chain DP)
+
+
+class BudgetError(ValueError):
+    """An estimated cost above its limit; the message names the knob, estimate and limit."""
+
+
+@dataclass(frozen=True)
+class Cost:
+    """The estimated cost of one run.
+
+    Attributes
+    ----------
+    knob : str
+        What the user can lower (flag or scenario key), e.g. ``"--samples"``.
+    work : float
+        Work units (see ``unit``).
+    unit : str
+        e.g. ``"AUV-samples"``.
+    seconds : float
+        Estimated wall time [s] on the reference machine.
+    memory : float
+        Estimated peak memory [bytes] (0 when it is small whatever the knob).
+    """
+
+    knob: str
+    work: float
+    unit: str
+    seconds: float
+    memory: float = 0.0
+
+
+def _duration(seconds: float) -> str:
+    if not math.isfinite(seconds):
+        return "forever"
+    if seconds < 120:
+        return f"{seconds:.0f} s"
+    if seconds < 7200:
+        return f"{seconds / 60:.0f} min"
+    if seconds < 2 * 86400:
+        return f"{seconds / 3600:.1f} h"
+    return f"{seconds / 86400:.3g} days"
+
+
+def check(
+    cost: Cost,
+    *,
+    force: bool = False,
+    limit: float = DEFAULT_LIMIT_S,
+    memory_limit: float = DEFAULT_MEMORY_LIMIT,
+) -> Cost:
+    """Raise :class:`BudgetError` when the time or memory is above its limit, unless ``force``."""
+    if force:
+        return cost
+    if cost.memory > memory_limit:
+        raise BudgetError(
+            f"{cost.knob}: about {cost.work:.3g} {cost.unit} need about "
+            f"{cost.memory / 1e9:.3g} GB of memory, above the limit of {memory_limit / 1e9:g} GB; "
+            f"lower {cost.knob} or add --force"
+        )
+    if cost.seconds <= limit:
+        return cost
+    raise BudgetError(
+        f"{cost.knob}: about {cost.work:.3g} {cost.unit} ≈ {_duration(cost.seconds)} on a "
+        f"2-core laptop, above the limit of {_duration(limit)}; lower {cost.knob} or add --force"
+    )
+
+
+def montecarlo_cost(
+    *, samples: int, m_values: list[int] | tuple[int, ...], n_distances: int, estimator: str,
+    knob: str = "--samples",
+) -> Cost:  # fmt: skip
+    """Monte Carlo of Fig. 7: samples × Σm × distances AUV-samples at :data:`RATE_MC`."""
+    work = float(samples) * float(sum(m_values)) * float(n_distances)
+    rate = RATE_MC.get(estimator, min(RATE_MC.values()))
+    return Cost(knob, work, "AUV-samples", work / rate)
+
+
+def mission_cost(
+    *, duration: float, time_step: float, n_auvs: int, knob: str = "--duration-s"
+) -> Cost:
+    """Mission simulation: (duration / time_step) × AUVs AUV-steps at :data:`RATE_MISSION`."""
+    steps = math.ceil(duration / time_step) if time_step > 0 else math.inf
+    work = float(steps) * max(int(n_auvs), 1)
+    return Cost(knob, work, "AUV-steps", work / RATE_MISSION)
+
+
+def fim_map_cost(*, points: int, m: int, rows_written: bool, knob: str = "--points") -> Cost:
+    """lg det map: points² × m point-AUVs at :data:`RATE_FIM` (+ points² CSV rows if written)."""
+    n = float(points) ** 2
+    seconds = n * m / RATE_FIM + (n / RATE_CSV if rows_written else 0.0)
+    # the map itself, its (p, z) grids and (when written) the CSV text of ~40 bytes per row
+    memory = n * 8.0 * 4.0 + (n * 40.0 if rows_written else 0.0)
+    return Cost(knob, n * m, "grid point × AUV evaluations", seconds, memory)
+
+
+def plan_cost(
+    *, n_circles: int, angle_samples: int, exact: bool, knob: str = "--angle-samples"
+) -> Cost:
+    """Route planner: 2ⁿ n² A² (exact) or n⁴ A² (heuristic) units, A contact angles per circle.
+
+    Fitted to runs of n = 5…20 circles and A = 36…144 angles (benchmarks/bench_budget.py).
+    Memory: the leg-cost matrices between the 2A contact poses of every pair of circles,
+    n² (2A)² float64, about four times over with the intermediates.
+    """
+    n, a = float(n_circles), float(angle_samples)
+    memory = 4.0 * 8.0 * (n + 1.0) ** 2 * (2.0 * a) ** 2
+    if exact:
+        work = 2.0**n * n * n * a * a
+        unit = "Held–Karp states × contact angles²"
+        return Cost(knob, work, unit, work / RATE_PLAN_EXACT, memory)
+    work = n**4 * a * a
+    return Cost(knob, work, "heuristic search units", work / RATE_PLAN_HEURISTIC, memory)
+
+
+def sweep_cost(*, bound_cells: int, mc_auv_samples: float, estimator: str) -> Cost:
+    """Sweep: the Monte Carlo AUV-samples of all cells (the bound cells are ~1e6/s)."""
+    seconds = bound_cells / 1e6 + mc_auv_samples / RATE_MC.get(estimator, min(RATE_MC.values()))
+    return Cost("the sweep's axes or samples", mc_auv_samples + bound_cells, "cell AUV-samples",
+                seconds)  # fmt: skip

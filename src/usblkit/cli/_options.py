@@ -1,0 +1,157 @@
+"""One grammar for the CLI: every scenario knob has one flag, one help text, one range.
+
+The same quantity has the same flag in every command (``--depth-m``, ``--horizontal-distance-m``,
+``--phase-noise-rad`` ...): the flag is the scenario key with its unit suffix. Each help text
+shows the unit, the allowed range and the default (the scenario's value; the ``paper`` preset's
+is quoted). The ranges are the scenario's own rules (:func:`usblkit.scenario.field_rule`),
+which validate the value; ``tests/test_cli_grammar.py`` checks that the two agree. Older
+spellings are accepted as hidden aliases for one release (:data:`ALIASES`).
+
+Enumerations are the ``Literal`` types of :mod:`usblkit.vocab`, which Typer turns into choices.
+
+Standard library and Typer only: imported at start-up.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import Annotated, Any
+
+import typer
+from typer.core import TyperCommand
+
+from usblkit.vocab import Estimator, PlannerMode, RmPolicy
+
+__all__ = [
+    "ALIASES",
+    "KNOBS",
+    "AliasCommand",
+    "Knob",
+    "flag_for_key",
+    "overrides",
+]
+
+
+@dataclass(frozen=True)
+class Knob:
+    """A CLI flag that overrides one scenario key."""
+
+    flag: str
+    key: str  # "section.key" of the scenario
+    text: str
+    unit: str = ""
+    range: str = ""  # as the scenario rule prints it, e.g. "(0, 1000]"
+    paper: str = ""  # the paper preset's value, for the help text
+
+    def help(self) -> str:
+        unit = f" [{self.unit}]" if self.unit else ""
+        rng = f", in {self.range}" if self.range else ""
+        return f"{self.text}{unit}{rng}. Default: the scenario's [{self.key}] (paper: {self.paper})."
+
+
+KNOBS: dict[str, Knob] = {
+    k.flag + "@" + k.key: k
+    for k in (
+        Knob("--m", "formation.m", "Number of AUVs m", "", "[1, 64]", "3"),
+        Knob("--alpha-deg", "formation.azimuth_step_deg", "Bearing step α: AUV k at k·α", "deg",
+             "(0, 360]", "optimal bearings"),
+        Knob("--max-distance-m", "formation.map_max_distance_m", "Largest horizontal distance p",
+             "m", "(0, 1e+06]", "3000"),
+        Knob("--max-depth-m", "formation.map_max_depth_m", "Largest depth z", "m", "(0, 12000]",
+             "1000"),
+        Knob("--points", "formation.map_points", "Grid points per axis", "", "[3, 10001]", "301"),
+        Knob("--depth-m", "formation.depth_m", "AUV depth z", "m", "[0, 12000]", "800"),
+        Knob("--horizontal-distance-m", "formation.horizontal_distance_m",
+             "USV-AUV horizontal distance p", "m", "[0, 1e+06]", "500"),
+        Knob("--phase-noise-rad", "usbl.phase_noise_rad", "Phase noise σ", "rad",
+             "(0, 3.14159]", "0.01"),
+        Knob("--spacing-m", "usbl.spacing_m", "Array spacing d (below half a wavelength)", "m",
+             "(0, 10]", "0.04"),
+        Knob("--m", "montecarlo.m_values", "Formation size m (repeat for several)", "",
+             "[1, 64]", "1 2 3 4"),
+        Knob("--depth-m", "montecarlo.depth_m", "AUV depth z", "m", "(0, 12000]", "800"),
+        Knob("--horizontal-distance-m", "montecarlo.horizontal_distances_m",
+             "USV-AUV horizontal distance p (repeat for several)", "m", "[0, 1e+06]",
+             "0, 250, ..., 3000"),
+        Knob("--samples", "montecarlo.samples", "Monte Carlo samples per point", "",
+             "[2, 1e+10]", "500"),
+        Knob("--estimator", "montecarlo.estimator", "Position estimator (its bound)", "", "",
+             "shared-offset"),
+        Knob("--mode", "planner.mode", "avoid: never enter a circle; touch: touch each", "", "",
+             "avoid"),
+        Knob("--angle-samples", "planner.angle_samples", "Contact angles per circle", "",
+             "[4, 7200]", "72"),
+        Knob("--r-m-policy", "planner.r_m_policy", "Choice of r_m (argmax gives r_m = 0)", "",
+             "", "argmax"),
+        Knob("--duration-s", "mission.duration_s", "Mission length", "s", "(0, 1e+07]", "7200"),
+        Knob("--source-level-db", "sonar.source_level_db", "Source level SL",
+             "dB re 1 µPa at 1 m", "[0, 1000]", "500"),
+        Knob("--frequency-khz", "sonar.frequency_khz", "Centre frequency f", "kHz",
+             "(0, 1000]", "10"),
+        Knob("--bandwidth-hz", "sonar.bandwidth_hz", "Noise bandwidth B", "Hz", "(0, 1e+07]",
+             "1"),
+        Knob("--spreading", "sonar.spreading", "Spreading factor k (2: spherical)", "",
+             "(0, 4]", "2"),
+        Knob("--wind-speed-m-s", "environment.wind_speed_m_s", "Wind speed w", "m/s",
+             "[0, 60]", "0.2"),
+        Knob("--shipping", "environment.shipping", "Shipping activity ζ", "", "[0, 1]", "0.5"),
+    )
+}  # fmt: skip
+
+
+def _knob(flag: str, key: str) -> Knob:
+    return KNOBS[flag + "@" + key]
+
+
+def opt(flag: str, key: str, **kw: Any) -> Any:
+    """The ``typer.Option`` of a knob (its flag, help text with unit, range and default)."""
+    return typer.Option(flag, help=_knob(flag, key).help(), show_default=False, **kw)
+
+
+def flag_for_key(key: str) -> str | None:
+    """The flag that sets scenario key ``section.key`` (``None`` if no flag does)."""
+    for k in KNOBS.values():
+        if k.key == key:
+            return k.flag
+    return None
+
+
+def overrides(values: Mapping[str, Any]) -> dict[str, Any]:
+    """Drop the knobs the user did not give (``None`` or empty lists)."""
+    return {k: v for k, v in values.items() if v is not None and v != []}
+
+
+# Annotated option types shared by the commands --------------------------------------------
+MOpt = Annotated[int | None, opt("--m", "formation.m")]
+PhaseNoiseOpt = Annotated[float | None, opt("--phase-noise-rad", "usbl.phase_noise_rad")]
+SpacingOpt = Annotated[float | None, opt("--spacing-m", "usbl.spacing_m")]
+EstimatorOpt = Annotated[Estimator | None, opt("--estimator", "montecarlo.estimator")]
+ModeOpt = Annotated[PlannerMode | None, opt("--mode", "planner.mode")]
+RmPolicyOpt = Annotated[RmPolicy | None, opt("--r-m-policy", "planner.r_m_policy")]
+
+#: Old spellings, per command, accepted for one release (hidden from --help).
+ALIASES: dict[str, dict[str, str]] = {
+    "montecarlo": {"--depth": "--depth-m", "--horizontal-distance": "--horizontal-distance-m"},
+    "simulate": {"--duration": "--duration-s"},
+    "link-budget": {"--source-level": "--source-level-db", "--wind-speed": "--wind-speed-m-s"},
+}
+
+
+def _rewrite(args: Sequence[str], table: Mapping[str, str]) -> list[str]:
+    out: list[str] = []
+    for a in args:
+        name, eq, value = a.partition("=")
+        if a == "--":
+            out.extend(args[len(out) :])
+            break
+        out.append(table[name] + eq + value if name in table else a)
+    return out
+
+
+class AliasCommand(TyperCommand):
+    """A command that maps the old spellings of :data:`ALIASES` onto the current flags."""
+
+    def parse_args(self, ctx: Any, args: list[str]) -> list[str]:
+        table = ALIASES.get(ctx.info_name or "", {})
+        return super().parse_args(ctx, _rewrite(args, table) if table else args)

@@ -1,0 +1,416 @@
+"""Safe output folders: every writing command writes only its own files, atomically.
+
+The rule (issue 12), in one place:
+
+* A command writes into ``--out DIR`` only the files it produces. They are first written into a
+  hidden staging folder (``DIR/.usblkit-staging-*``, or a sibling of ``DIR`` when ``DIR`` does
+  not exist yet) and moved into place only when the whole run has succeeded: a folder that did
+  not exist appears in one ``rename``; into an existing folder each file is renamed over its
+  old version (each file is always either the old or the new one, never half written).
+* ``DIR/.usblkit-manifest.json`` lists what usblkit wrote (path, size, SHA-256, command). A file
+  may be replaced or removed only when that manifest lists it and its content is still what
+  usblkit wrote; anything else in the folder is the user's and is never touched.
+* ``--out`` must not be an existing file (or lie under one), and must be a new folder, an empty
+  folder or a folder usblkit created. A non-empty folder that usblkit did not create is refused
+  unless ``--force``, which lets usblkit add its files next to the user's but still never
+  replaces or deletes a file usblkit did not write.
+* An interrupted or failed run removes its staging folder and leaves the previous output as it
+  was. Ctrl-C during the final renames (milliseconds) is held back until they are done.
+* :func:`prepare_output` checks all of this before any computation (the commands call it after
+  validating their other inputs), so a refused ``--out`` costs nothing and writes nothing.
+
+Standard library only: this module is imported at CLI start-up.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import hashlib
+import json
+import os
+import shutil
+import signal
+import tempfile
+import threading
+from collections.abc import Iterable, Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+__all__ = [
+    "MANIFEST",
+    "InterruptedAfterWrite",
+    "OutputTarget",
+    "PlotTarget",
+    "defer_sigint",
+    "prepare_output",
+    "prepare_plot",
+    "public_mode",
+]
+
+MANIFEST = ".usblkit-manifest.json"
+_STAGING = ".usblkit-staging-"
+_FORMAT = 1
+
+
+class InterruptedAfterWrite(KeyboardInterrupt):
+    """Ctrl-C arrived while the outputs were being renamed into place; they are complete."""
+
+
+def public_mode(directory: bool = False) -> int:
+    """The permission bits a plain ``open``/``mkdir`` would give under the current umask."""
+    mask = os.umask(0)
+    os.umask(mask)
+    return (0o777 if directory else 0o666) & ~mask
+
+
+def _sha256(path: Path) -> str:
+    h = hashlib.sha256()
+    with path.open("rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+@contextlib.contextmanager
+def defer_sigint() -> Iterator[list[int]]:
+    """Hold back SIGINT inside the block; yield a list that records whether one arrived."""
+    got: list[int] = []
+    if threading.current_thread() is not threading.main_thread():
+        yield got
+        return
+    previous = signal.signal(signal.SIGINT, lambda signum, frame: got.append(signum))
+    try:
+        yield got
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
+def _read_manifest(folder: Path) -> dict[str, Any] | None:
+    path = folder / MANIFEST
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+    if not isinstance(data, dict) or data.get("tool") != "usblkit":
+        return None
+    if not isinstance(data.get("files"), dict):
+        data["files"] = {}
+    return data
+
+
+def _write_manifest(folder: Path, data: dict[str, Any]) -> None:
+    fd, tmp = tempfile.mkstemp(prefix=f"{MANIFEST}.", dir=folder)
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as fh:
+            fh.write(json.dumps(data, indent=2, sort_keys=True) + "\n")
+        os.chmod(tmp, public_mode())
+        os.replace(tmp, folder / MANIFEST)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def _new_manifest(created: bool) -> dict[str, Any]:
+    from usblkit import __version__
+
+    return {
+        "tool": "usblkit",
+        "format": _FORMAT,
+        "version": __version__,
+        "created_folder": created,
+        "files": {},
+        "trees": [],
+    }
+
+
+def _owned(manifest: dict[str, Any] | None, folder: Path, rel: str) -> bool:
+    """True when ``folder/rel`` is listed in the manifest and still holds what usblkit wrote."""
+    if manifest is None:
+        return False
+    if any(rel == t or rel.startswith(t + "/") for t in manifest.get("trees", [])):
+        return True
+    entry = manifest["files"].get(rel)
+    if not isinstance(entry, dict):
+        return False
+    path = folder / rel
+    try:
+        return path.is_file() and path.stat().st_size == entry.get("bytes") and (
+            _sha256(path) == entry.get("sha256")
+        )
+    except OSError:
+        return False
+
+
+def _first_file_ancestor(path: Path) -> Path | None:
+    """The first existing non-folder among ``path``'s ancestors (``--out afile/sub``)."""
+    for parent in [path, *path.parents]:
+        if parent.exists() or parent.is_symlink():
+            return None if parent.is_dir() else parent
+    return None
+
+
+def _nearest_existing(path: Path) -> Path:
+    for parent in [path, *path.parents]:
+        if parent.exists():
+            return parent
+    return Path(path.anchor or ".")
+
+
+def _probe_writable(folder: Path, flag: str, shown: str) -> None:
+    """Create and remove an empty temporary folder in ``folder`` to prove it is writable."""
+    try:
+        probe = tempfile.mkdtemp(prefix=_STAGING + "probe-", dir=folder)
+        os.rmdir(probe)
+    except OSError as exc:
+        reason = exc.strerror or type(exc).__name__
+        raise ValueError(f"{flag} {shown}: cannot write in {str(folder)!r} ({reason})") from None
+
+
+def _user_entries(folder: Path, manifest: dict[str, Any] | None) -> list[str]:
+    """Entries of ``folder`` that usblkit did not write (names relative to the folder)."""
+    listed = set(manifest["files"]) if manifest else set()
+    trees = set(manifest.get("trees", [])) if manifest else set()
+    found: list[str] = []
+    for root, dirs, files in os.walk(folder):
+        rel_root = os.path.relpath(root, folder)
+        rel_root = "" if rel_root == "." else rel_root.replace(os.sep, "/") + "/"
+        dirs[:] = sorted(
+            d for d in dirs if not (rel_root == "" and (d.startswith(_STAGING) or d in trees))
+        )
+        for name in sorted(files):
+            rel = rel_root + name
+            if rel == MANIFEST or (rel_root == "" and name.startswith(MANIFEST + ".")):
+                continue
+            if rel not in listed:
+                found.append(rel)
+        if not files and not dirs and rel_root:
+            found.append(rel_root.rstrip("/"))
+    return found
+
+
+@dataclass
+class OutputTarget:
+    """The ``--out`` folder of one command run (made by :func:`prepare_output`)."""
+
+    folder: Path
+    command: str
+    force: bool = False
+    flag: str = "--out"
+    expected: tuple[str, ...] = ()
+    _created_dirs: list[Path] = field(default_factory=list)
+
+    @property
+    def shown(self) -> str:
+        return repr(str(self.folder))
+
+    def check(self) -> None:
+        """Refuse an unsafe folder with a one-line :class:`ValueError` (nothing is written)."""
+        folder = self.folder
+        blocker = _first_file_ancestor(folder)
+        if blocker is not None:
+            if blocker == folder:
+                raise ValueError(
+                    f"{self.flag} {self.shown} is an existing file; give a folder "
+                    "(usblkit writes several files into it)"
+                )
+            raise ValueError(f"{self.flag} {self.shown}: {str(blocker)!r} is a file, not a folder")
+        if not folder.exists():
+            _probe_writable(_nearest_existing(folder), self.flag, self.shown)
+            return
+        manifest = _read_manifest(folder)
+        user = _user_entries(folder, manifest)
+        ours = manifest is not None and bool(manifest.get("created_folder"))
+        if user and not ours and not self.force:
+            raise ValueError(
+                f"{self.flag} {self.shown} is a non-empty folder that usblkit did not create "
+                f"(it holds {user[0]!r}); choose a new or empty folder, or add --force to write "
+                "usblkit's files next to yours (none of yours is replaced or deleted)"
+            )
+        self._check_collisions(self.expected, manifest)
+        _probe_writable(folder, self.flag, self.shown)
+
+    def _check_collisions(self, names: Iterable[str], manifest: dict[str, Any] | None) -> None:
+        for rel in names:
+            dest = self.folder / rel
+            if dest.is_dir() and not dest.is_symlink():
+                raise ValueError(
+                    f"{self.flag} {self.shown}: {rel!r} is a folder where usblkit writes a file; "
+                    "move it away or choose another folder"
+                )
+            if (dest.exists() or dest.is_symlink()) and not _owned(manifest, self.folder, rel):
+                raise ValueError(
+                    f"{self.flag} {self.shown}: {rel!r} exists and was not written by usblkit "
+                    "(or was changed since); move it away or choose another folder"
+                )
+
+    def claim_tree(self, rel: str) -> Path:
+        """Create ``folder/rel`` as a sub-folder owned whole by usblkit (sweep checkpoints)."""
+        created = not self.folder.exists()
+        self._makedirs(self.folder)
+        manifest = _read_manifest(self.folder) or _new_manifest(created)
+        if rel not in manifest["trees"]:
+            manifest["trees"] = sorted({*manifest["trees"], rel})
+            _write_manifest(self.folder, manifest)
+        path = self.folder / rel
+        path.mkdir(exist_ok=True)
+        return path
+
+    def _makedirs(self, path: Path) -> None:
+        missing = [p for p in [path, *path.parents] if not p.exists()]
+        for p in reversed(missing):
+            p.mkdir()
+            os.chmod(p, public_mode(directory=True))
+            self._created_dirs.append(p)
+
+    def _remove_created_dirs(self) -> None:
+        for p in reversed(self._created_dirs):
+            with contextlib.suppress(OSError):
+                p.rmdir()
+        self._created_dirs.clear()
+
+    @contextlib.contextmanager
+    def staging(self) -> Iterator[Path]:
+        """Yield an empty staging folder; on success move its files into place.
+
+        On any exception (Ctrl-C included) the staging folder is removed and the previous
+        output is left exactly as it was.
+        """
+        self.check()
+        existed = self.folder.is_dir()
+        parent = self.folder if existed else self.folder.parent
+        if not existed:
+            self._makedirs(parent)
+        tmp = Path(tempfile.mkdtemp(prefix=_STAGING, dir=parent))
+        os.chmod(tmp, public_mode(directory=True))
+        try:
+            yield tmp
+            self._commit(tmp, existed)
+        except BaseException:
+            with defer_sigint():
+                shutil.rmtree(tmp, ignore_errors=True)
+                if not self.folder.exists() or not any(self.folder.iterdir()):
+                    self._remove_created_dirs()
+            raise
+
+    def _staged_files(self, tmp: Path) -> list[str]:
+        names = []
+        for root, _dirs, files in os.walk(tmp):
+            rel_root = os.path.relpath(root, tmp)
+            for name in files:
+                rel = name if rel_root == "." else f"{rel_root}/{name}"
+                names.append(rel.replace(os.sep, "/"))
+        return sorted(names)
+
+    def _commit(self, tmp: Path, existed: bool) -> None:
+        names = self._staged_files(tmp)
+        entries = {
+            rel: {
+                "bytes": (tmp / rel).stat().st_size,
+                "sha256": _sha256(tmp / rel),
+                "command": self.command,
+            }
+            for rel in names
+        }
+        if not existed:
+            if self.folder.exists():  # someone made it meanwhile: merge file by file instead
+                existed = True
+            else:
+                manifest = _new_manifest(created=True)
+                manifest["files"] = entries
+                _write_manifest(tmp, manifest)
+                with defer_sigint() as got:
+                    os.replace(tmp, self.folder)
+                self._created_dirs.clear()
+                if got:
+                    raise InterruptedAfterWrite
+                return
+        manifest = _read_manifest(self.folder) or _new_manifest(created=False)
+        self._check_collisions(names, manifest)
+        old = manifest["files"]
+        stale = [
+            rel
+            for rel, e in old.items()
+            if rel not in entries
+            and isinstance(e, dict)
+            and e.get("command") == self.command
+            and _owned(manifest, self.folder, rel)
+        ]
+        with defer_sigint() as got:
+            for rel in names:
+                dest = self.folder / rel
+                dest.parent.mkdir(parents=True, exist_ok=True)
+                os.replace(tmp / rel, dest)
+            for rel in stale:
+                (self.folder / rel).unlink(missing_ok=True)
+                old.pop(rel, None)
+            old.update(entries)
+            manifest["version"] = _new_manifest(False)["version"]
+            _write_manifest(self.folder, manifest)
+            shutil.rmtree(tmp, ignore_errors=True)
+        if got:
+            raise InterruptedAfterWrite
+
+
+@dataclass
+class PlotTarget:
+    """A single named output file (``link-budget --plot FILE``)."""
+
+    path: Path
+    flag: str = "--plot"
+
+    def check(self) -> None:
+        """Refuse an existing file usblkit did not write, or an unwritable folder."""
+        folder = self.path.parent
+        blocker = _first_file_ancestor(folder)
+        shown = repr(str(self.path))
+        if blocker is not None:
+            raise ValueError(f"{self.flag} {shown}: {str(blocker)!r} is a file, not a folder")
+        if self.path.is_dir():
+            raise ValueError(f"{self.flag} {shown} is a folder; give a file name")
+        if self.path.exists() or self.path.is_symlink():
+            if not _owned(_read_manifest(folder), folder, self.path.name):
+                raise ValueError(
+                    f"{self.flag} {shown} exists and was not written by usblkit (or was changed "
+                    "since); remove it or choose another name"
+                )
+        _probe_writable(_nearest_existing(folder), self.flag, shown)
+
+    def commit(self, staged: Path) -> None:
+        """Move the finished file ``staged`` (in the same folder) into place, update manifest."""
+        folder = self.path.parent
+        entry = {"bytes": staged.stat().st_size, "sha256": _sha256(staged), "command": "plot"}
+        with defer_sigint() as got:
+            os.replace(staged, self.path)
+            manifest = _read_manifest(folder) or _new_manifest(created=False)
+            manifest["files"][self.path.name] = entry
+            _write_manifest(folder, manifest)
+        if got:
+            raise InterruptedAfterWrite
+
+
+def prepare_output(
+    out: Path | None,
+    *,
+    command: str,
+    force: bool = False,
+    expected: Iterable[str] = (),
+    flag: str = "--out",
+) -> OutputTarget | None:
+    """Check ``--out`` before any work; ``None`` when the command writes no files."""
+    if out is None:
+        return None
+    target = OutputTarget(
+        Path(os.path.abspath(out)), command, force=force, flag=flag, expected=tuple(expected)
+    )
+    target.check()
+    return target
+
+
+def prepare_plot(path: Path | None) -> PlotTarget | None:
+    """Check ``--plot FILE`` before any work."""
+    if path is None:
+        return None
+    target = PlotTarget(Path(os.path.abspath(path)))
+    target.check()
+    return target
