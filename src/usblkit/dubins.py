@@ -108,6 +108,7 @@ from usblkit._types import ArrayLike, FloatArray
 from usblkit._validation import as_float_array, check_last_axis, check_positive
 
 __all__ = [
+    "MAX_SAMPLES",
     "WORDS",
     "DubinsPath",
     "DubinsSegment",
@@ -133,6 +134,9 @@ _TANGENT_TOL = 1e-10
 #: Pairs per block of the batch functions: the ~100 temporaries of a block stay in cache
 #: (a block loop, not a loop over pairs; 1.7x faster than one pass over 10^5 pairs).
 _BLOCK = 8192
+
+#: Most poses :meth:`DubinsPath.sample` returns (10⁷ rows of 3 float64 = 240 MB).
+MAX_SAMPLES = 10_000_000
 
 IntArray = npt.NDArray[np.int8]
 BoolArray = npt.NDArray[np.bool_]
@@ -314,7 +318,8 @@ class DubinsPath:
         Parameters
         ----------
         step : float
-            Spacing along the path [m], > 0.
+            Spacing along the path [m], > 0, and at least ``length / MAX_SAMPLES``
+            (:data:`MAX_SAMPLES` = 10⁷ poses, 240 MB) so that a tiny step cannot exhaust memory.
 
         Returns
         -------
@@ -324,6 +329,12 @@ class DubinsPath:
         """
         step = float(check_positive("step", step, unit="m"))
         total = self.length
+        n = total / step
+        if n > MAX_SAMPLES:
+            raise ValueError(
+                f"step = {step:g} m would give {n:.3g} poses along this {total:g} m path; at "
+                f"most {MAX_SAMPLES:.0e} (step >= {total / MAX_SAMPLES:.3g} m)"
+            )
         s = np.arange(0.0, total, step)
         if s.size and total - s[-1] < 1e-9 * step:
             s = s[:-1]  # would duplicate the end pose

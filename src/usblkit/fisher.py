@@ -200,6 +200,19 @@ def _require_observable(J: FloatArray) -> None:
         )
 
 
+def _check_geometry(usv_xy: ArrayLike, auv_xyz: ArrayLike) -> tuple[FloatArray, FloatArray]:
+    """API entry check: finite (..., 2) USV and (..., m, 3) AUV arrays with m >= 1, non-empty."""
+    usv = check_last_axis("usv_xy", as_float_array("usv_xy", usv_xy), 2)
+    auv = check_last_axis("auv_xyz", as_float_array("auv_xyz", auv_xyz), 3)
+    if auv.ndim < 2 or auv.shape[-2] == 0:
+        raise ValueError(f"auv_xyz must have shape (..., m, 3) with m >= 1; got shape {auv.shape}")
+    if usv.size == 0 or auv.size == 0:
+        raise ValueError(
+            f"usv_xy and auv_xyz must not be empty; got shapes {usv.shape} and {auv.shape}"
+        )
+    return usv, auv
+
+
 # --------------------------------------------------------------------------------------------
 # Jacobian
 
@@ -236,6 +249,7 @@ def measurement_jacobian(
     ndarray, shape (..., m, 2, 2)
         H[..., k, i, j] = ∂(Δφ_i of AUV k)/∂X_j [rad/m], i over (x, y) phases, j over (x, y).
     """
+    usv_xy, auv_xyz = _check_geometry(usv_xy, auv_xyz)
     K = wavenumber_spacing(frequency=frequency, spacing=spacing, sound_speed=sound_speed)
     u, v, z, S = relative_geometry(usv_xy, auv_xyz)
     g = -K / S**3
@@ -367,6 +381,7 @@ def per_auv_fisher_information(
         J_k [1/m²], n = 2 (depth known) or 3. For large grids where only the sum is needed
         use :func:`fisher_information`, which never forms this (..., m, n, n) array.
     """
+    usv_xy, auv_xyz = _check_geometry(usv_xy, auv_xyz)
     K = wavenumber_spacing(frequency=frequency, spacing=spacing, sound_speed=sound_speed)
     sigma_z = _check_options(depth, depth_noise, timing_noise)
     sigma_S = _range_sigma(timing_noise, sound_speed)
@@ -404,10 +419,7 @@ def fisher_information(
     K = wavenumber_spacing(frequency=frequency, spacing=spacing, sound_speed=sound_speed)
     sigma_z = _check_options(depth, depth_noise, timing_noise, shared=True)
     sigma_S = _range_sigma(timing_noise, sound_speed)
-    usv = check_last_axis("usv_xy", as_float_array("usv_xy", usv_xy), 2)
-    auv = check_last_axis("auv_xyz", as_float_array("auv_xyz", auv_xyz), 3)
-    if auv.ndim < 2:
-        raise ValueError(f"auv_xyz must have shape (..., m, 3); got shape {auv.shape}")
+    usv, auv = _check_geometry(usv_xy, auv_xyz)
     m = auv.shape[-2]
     if auv.ndim == 2 and depth == "known" and not isinstance(phase_noise, SnrPhaseNoise):
         sig = check_positive("phase_noise", phase_noise, unit="rad")
@@ -710,6 +722,8 @@ def det_closed_form(
     p = check_range("horizontal_distances", horizontal_distances, lo=0.0, unit="m")
     z = check_range("depths", depths, lo=0.0, unit="m")
     phi = as_float_array("azimuths", azimuths)
+    if phi.ndim == 0 or phi.shape[-1] == 0:
+        raise ValueError(f"azimuths must have shape (..., m) with m >= 1; got shape {phi.shape}")
     p, z, phi = np.broadcast_arrays(p, z, phi)
     S2, s = _sin4(p, z)
     w = 1.0 / S2

@@ -1,0 +1,60 @@
+"""API entry checks (issue 12): empty arrays, non-finite values and unbounded sampling steps
+raise a ValueError that names the argument, instead of a silent zero or a huge allocation."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from usblkit import dubins, fisher
+
+ARRAY = {"frequency": 10e3, "spacing": 0.04, "sound_speed": 1500.0}
+
+
+@pytest.mark.parametrize(
+    ("usv", "auv", "match"),
+    [
+        (np.zeros(2), np.zeros((0, 3)), "auv_xyz must have shape"),
+        (np.zeros(2), np.zeros(3), "auv_xyz must have shape"),
+        (np.zeros((0, 2)), np.ones((1, 3)), "must not be empty"),
+        (np.zeros(2), [[1.0, np.nan, 5.0]], "auv_xyz must be finite"),
+        (np.zeros(2), [[1.0, 2.0, np.inf]], "auv_xyz must be finite"),
+        ([np.nan, 0.0], [[1.0, 2.0, 5.0]], "usv_xy must be finite"),
+        (np.zeros(3), [[1.0, 2.0, 5.0]], "usv_xy must have shape"),
+    ],
+)
+def test_fisher_information_rejects_bad_geometry(usv: object, auv: object, match: str) -> None:
+    for fn in (fisher.fisher_information, fisher.per_auv_fisher_information):
+        with pytest.raises(ValueError, match=match):
+            fn(usv, auv, **ARRAY, phase_noise=0.01)
+    with pytest.raises(ValueError, match=match):
+        fisher.measurement_jacobian(usv, auv, **ARRAY)
+
+
+def test_closed_form_determinant_rejects_no_auvs() -> None:
+    with pytest.raises(ValueError, match="azimuths must have shape"):
+        fisher.det_closed_form(
+            horizontal_distances=np.zeros(0), depths=np.zeros(0), azimuths=np.zeros(0),
+            **ARRAY, phase_noise=0.01,
+        )  # fmt: skip
+
+
+def test_fisher_information_still_sums_one_auv() -> None:
+    # the check must not change a valid call: one AUV's J equals the per-AUV J
+    usv, auv = np.zeros(2), np.array([[100.0, 50.0, 80.0]])
+    J = fisher.fisher_information(usv, auv, **ARRAY, phase_noise=0.01)
+    Jk = fisher.per_auv_fisher_information(usv, auv, **ARRAY, phase_noise=0.01)
+    np.testing.assert_allclose(J, Jk[0], rtol=1e-12)
+
+
+def test_dubins_sample_step_is_bounded() -> None:
+    p = dubins.shortest_path([0.0, 0.0, 0.0], [10.0, 3.0, 1.0], turning_radius=2.0)
+    with pytest.raises(ValueError, match=r"step = 1e-12 m would give .* poses"):
+        p.sample(1e-12)
+    smallest = p.length / dubins.MAX_SAMPLES * 1.01
+    assert p.sample(max(smallest, 1e-3)).shape[1] == 3
+    for bad in (0.0, -1.0, math.nan, math.inf * 0):
+        with pytest.raises(ValueError, match="step"):
+            p.sample(bad)
