@@ -142,7 +142,10 @@ def simulate(
     if not sc.auvs:
         raise ValueError(f"scenario {sc.name!r} has no [[auv]] entries; a mission needs them")
     m = sc.mission
-    cost = budget.mission_cost(duration=m.duration, time_step=m.time_step, n_auvs=len(sc.auvs))
+    cost = budget.mission_cost(
+        duration=m.duration, time_step=m.time_step, n_auvs=len(sc.auvs),
+        knob="--duration-s (or [mission].time_step_s)",
+    )  # fmt: skip
     budget.check(cost, force=force)
     target = prepare_output(out, command="simulate", force=force, expected=SIM_FILES)
     used_seed = sc.mission.seed if seed is None else seed

@@ -1,0 +1,376 @@
+"""Table-driven fuzz suite of the CLI (issue 12): bad input never costs the user anything.
+
+Every case is a command line that must be refused. Each one asserts: exit status 2, exactly one
+line on stderr (``usblkit: error: ...``), no traceback, nothing on stdout, and an unchanged work
+folder: the SHA-256 of every file under it (a user's notes, a previous usblkit output, a plain
+file) is the same before and after, and no file or folder appeared.
+
+The cases are generated from the scenario rules (every numeric flag of every command gets NaN,
+±inf, a non-number, and a value just outside each finite end of its range), plus the hand-made
+cases of the issue (``--out .``, ``--out FILE``, ``--out FILE/sub``, a user's folder, cost limits,
+dead schedulers, bad choices), plus hypothesis-generated scenario TOML files with one bad field.
+Everything runs in-process through Typer's CliRunner (fast); only the Ctrl-C tests of
+tests/test_cli_safety.py need a subprocess.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import os
+from pathlib import Path
+from typing import Any
+
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+from typer.testing import CliRunner
+
+from usblkit.cli import app
+from usblkit.cli._options import KNOBS
+from usblkit.scenario import field_rule, load_scenario
+
+runner = CliRunner()
+
+# flag -> the commands that take it (a knob may exist under several scenario keys)
+COMMANDS_OF_KEY: dict[str, tuple[str, ...]] = {
+    "formation.m": ("fim-map", "formation"),
+    "formation.azimuth_step_deg": ("fim-map",),
+    "formation.map_max_distance_m": ("fim-map",),
+    "formation.map_max_depth_m": ("fim-map",),
+    "formation.map_points": ("fim-map",),
+    "formation.depth_m": ("formation",),
+    "formation.horizontal_distance_m": ("formation",),
+    "usbl.phase_noise_rad": ("fim-map", "formation"),
+    "usbl.spacing_m": ("link-budget",),
+    "montecarlo.m_values": ("montecarlo",),
+    "montecarlo.depth_m": ("montecarlo",),
+    "montecarlo.horizontal_distances_m": ("montecarlo",),
+    "montecarlo.samples": ("montecarlo",),
+    "planner.angle_samples": ("plan",),
+    "mission.duration_s": ("simulate",),
+    "sonar.source_level_db": ("link-budget",),
+    "sonar.frequency_khz": ("link-budget",),
+    "sonar.bandwidth_hz": ("link-budget",),
+    "sonar.spreading": ("link-budget",),
+    "environment.wind_speed_m_s": ("link-budget",),
+    "environment.shipping": ("link-budget",),
+}
+
+
+def _outside(key: str) -> list[str]:
+    """Values just outside each finite end of the scenario rule of ``key``."""
+    section, _, name = key.partition(".")
+    rule = field_rule(section, name)
+    integer = rule.kind in ("int", "int_list")
+    vals: list[str] = []
+    if math.isfinite(rule.lo):
+        lo = rule.lo if rule.lo_open else rule.lo - (1 if integer else max(1e-6, abs(rule.lo)))
+        vals.append(str(int(lo)) if integer else repr(float(lo)))
+    if math.isfinite(rule.hi):
+        hi = rule.hi if rule.hi_open else rule.hi + (1 if integer else max(1.0, abs(rule.hi)))
+        vals.append(str(int(hi)) if integer else repr(float(hi)))
+    if not integer:
+        vals += ["nan", "inf", "-inf"]
+    vals += ["abc", ""]
+    return vals
+
+
+def _knob_cases() -> list[tuple[str, list[str]]]:
+    cases = []
+    for knob in KNOBS.values():
+        if not knob.range:
+            continue
+        for cmd in COMMANDS_OF_KEY[knob.key]:
+            for v in _outside(knob.key):
+                cases.append((f"{cmd} {knob.flag} {v!r}", [cmd, knob.flag, v, "--out", "{new}"]))
+    return cases
+
+
+WRITERS: dict[str, list[str]] = {
+    "reproduce": ["reproduce", "--quick"],
+    "simulate": ["simulate", "--duration-s", "10"],
+    "plan": ["plan"],
+    "montecarlo": ["montecarlo", "--samples", "10", "--m", "1", "--horizontal-distance-m", "100"],
+    "fim-map": ["fim-map", "--points", "5"],
+    "formation": ["formation"],
+    "link-budget": ["link-budget"],
+    "sweep": ["sweep", "{spec}"],
+}
+
+
+def _out_cases() -> list[tuple[str, list[str]]]:
+    cases = []
+    for name, base in WRITERS.items():
+        cases += [
+            (f"{name} --out .", [*base, "--out", "."]),
+            (f"{name} --out FILE", [*base, "--out", "{file}"]),
+            (f"{name} --out FILE/sub", [*base, "--out", "{file}/sub"]),
+            (f"{name} --out user folder", [*base, "--out", "{user}"]),
+            (f"{name} --out user folder/..", [*base, "--out", "{user}/.."]),
+            (f"{name} --seed -1", [*base, "--seed", "-1", "--out", "{new}"]),
+            (f"{name} --seed 2^64", [*base, "--seed", str(2**64), "--out", "{new}"]),
+            (f"{name} --format xml", [*base, "--format", "xml", "--out", "{new}"]),
+            (f"{name} unknown option", [*base, "--frobnicate", "--out", "{new}"]),
+        ]
+        if name != "sweep":
+            cases += [
+                (f"{name} unknown scenario", [*base, "--scenario", "nope", "--out", "{new}"]),
+                (f"{name} bad TOML", [*base, "--scenario", "{bad_toml}", "--out", "{new}"]),
+                (f"{name} no such TOML", [*base, "--scenario", "{new}.toml", "--out", "{new}"]),
+            ]
+    return cases
+
+
+ISSUE_CASES: list[tuple[str, list[str]]] = [
+    ("montecarlo --samples 1e10", ["montecarlo", "--samples", "10000000000", "--out", "{new}"]),
+    ("montecarlo --n-jobs 0", ["montecarlo", "--n-jobs", "0"]),
+    ("montecarlo --estimator magic", ["montecarlo", "--estimator", "magic"]),
+    ("montecarlo --m 65", ["montecarlo", "--m", "65"]),
+    ("montecarlo old --depth -5", ["montecarlo", "--depth", "-5"]),
+    ("sweep samples = [1e10]", ["sweep", "{spec_huge}", "--out", "{new}"]),
+    ("simulate --duration-s 1e7", ["simulate", "--duration-s", "1e7", "--out", "{new}"]),
+    ("simulate 0.001 s steps", ["simulate", "--scenario", "{fine_steps}", "--out", "{new}"]),
+    ("simulate --frames 1", ["simulate", "--frames", "1"]),
+    ("plan --angle-samples 7200", ["plan", "--angle-samples", "7200", "--out", "{new}"]),
+    ("plan 20 AUVs at 720 angles", ["plan", "--scenario", "{many_auvs}", "--angle-samples",
+                                    "720"]),
+    ("plan --mode fly", ["plan", "--mode", "fly"]),
+    ("plan --r-m-policy best", ["plan", "--r-m-policy", "best"]),
+    ("fim-map --points 10001 --m 64", ["fim-map", "--points", "10001", "--m", "64", "--out",
+                                       "{new}"]),
+    ("link-budget --plot then bad --out", ["link-budget", "--plot", "{new}.png", "--out",
+                                           "{file}/sub"]),
+    ("link-budget --plot user file", ["link-budget", "--plot", "{user_png}"]),
+    ("link-budget --plot .txt", ["link-budget", "--plot", "{new}.txt"]),
+    ("link-budget --plot into FILE", ["link-budget", "--plot", "{file}/x.png"]),
+    ("link-budget --plot a folder", ["link-budget", "--plot", "{user}"]),
+    ("sweep --scheduler gpu", ["sweep", "{spec}", "--scheduler", "gpu"]),
+    ("sweep --scheduler tcp dead", ["sweep", "{spec}", "--scheduler", "tcp://127.0.0.1:1"]),
+    ("sweep --scheduler tcp no port", ["sweep", "{spec}", "--scheduler", "tcp://localhost"]),
+    ("sweep --out /proc/foo", ["sweep", "{spec}", "--out", "/proc/foo"]),
+    ("sweep --resume without --out", ["sweep", "{spec}", "--resume"]),
+    ("sweep missing spec", ["sweep", "{new}.toml"]),
+    ("sweep --workers 0", ["sweep", "{spec}", "--workers", "0"]),
+    ("reproduce no [[auv]]", ["reproduce", "--scenario", "{no_auv}", "--out", "{new}"]),
+    ("plan no [[auv]]", ["plan", "--scenario", "{no_auv}", "--out", "{new}"]),
+    ("simulate no [[auv]]", ["simulate", "--scenario", "{no_auv}", "--out", "{new}"]),
+    ("scenario show nope", ["scenario", "show", "nope"]),
+    ("scenario validate bad", ["scenario", "validate", "{bad_toml}"]),
+    ("scenario validate missing", ["scenario", "validate", "{new}.toml"]),
+    ("scenario list --format xml", ["scenario", "list", "--format", "xml"]),
+    ("unknown command", ["fly"]),
+]  # fmt: skip
+
+CASES = _knob_cases() + _out_cases() + ISSUE_CASES
+
+
+def test_the_suite_is_big_enough() -> None:
+    assert len(CASES) >= 150, len(CASES)
+    assert len({c[0] for c in CASES}) == len(CASES), "case names must be unique"
+
+
+def _snapshot(root: Path) -> dict[str, str]:
+    snap: dict[str, str] = {}
+    for dirpath, dirnames, filenames in os.walk(root):
+        rel = os.path.relpath(dirpath, root)
+        snap[rel + "/"] = ""
+        for name in filenames:
+            p = Path(dirpath) / name
+            snap[os.path.join(rel, name)] = hashlib.sha256(p.read_bytes()).hexdigest()
+    return snap
+
+
+def _toml(value: Any) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, float):
+        return "nan" if math.isnan(value) else ("inf" if value > 0 else "-inf") if math.isinf(
+            value
+        ) else repr(value)
+    if isinstance(value, int):
+        return str(value)
+    if isinstance(value, str):
+        return json.dumps(value)
+    if isinstance(value, list):
+        return "[" + ", ".join(_toml(v) for v in value) + "]"
+    raise TypeError(type(value))
+
+
+def dump_toml(data: dict[str, Any]) -> str:
+    """A TOML writer for scenario dicts (scalars, lists, tables, arrays of tables)."""
+    lines = [f"{k} = {_toml(v)}" for k, v in data.items() if not isinstance(v, dict | list)
+             or (isinstance(v, list) and not (v and isinstance(v[0], dict)))]  # fmt: skip
+
+    def table(prefix: str, tab: dict[str, Any]) -> None:
+        lines.append(f"[{prefix}]")
+        subs = []
+        for k, v in tab.items():
+            if isinstance(v, dict):
+                subs.append((k, v))
+            else:
+                lines.append(f"{k} = {_toml(v)}")
+        for k, v in subs:
+            table(f"{prefix}.{k}", v)
+
+    for k, v in data.items():
+        if isinstance(v, dict):
+            table(k, v)
+        elif isinstance(v, list) and v and isinstance(v[0], dict):
+            for item in v:
+                lines.append(f"[[{k}]]")
+                lines += [f"{kk} = {_toml(vv)}" for kk, vv in item.items()]
+    return "\n".join(lines) + "\n"
+
+
+def paper_dict() -> dict[str, Any]:
+    import tomllib
+
+    from usblkit.scenario import preset_text
+
+    return tomllib.loads(preset_text("paper"))
+
+
+@pytest.fixture(scope="module")
+def work(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A folder as a user has it: notes, a plain file, a previous usblkit output, specs."""
+    root = tmp_path_factory.mktemp("work")
+    (root / "notes.txt").write_text("my notes\n")
+    (root / "afile").write_text("a plain file\n")
+    user = root / "mine"
+    user.mkdir()
+    (user / "data.csv").write_text("1,2,3\n")
+    (user / "plot.png").write_bytes(b"\x89PNG not really")
+    (root / "bad.toml").write_text("this is = = not toml [\n")
+    (root / "spec.toml").write_text('[axes]\nm = [1, 2]\nphase_noise_rad = [0.01]\n')
+    (root / "spec_huge.toml").write_text(
+        '[axes]\nm = [4]\nhorizontal_distance_m = [100.0, 200.0]\n'
+        "[run]\nmonte_carlo = true\nsamples = 10000000000\n"
+    )
+    base = paper_dict()
+    no_auv = {k: v for k, v in base.items() if k != "auv"}
+    (root / "no_auv.toml").write_text(dump_toml(no_auv))
+    fine = dict(base, mission={**base["mission"], "duration_s": 1e5, "time_step_s": 0.001})
+    (root / "fine_steps.toml").write_text(dump_toml(fine))
+    auvs = [dict(name=f"A{i}", x_m=30.0 * (i % 5), y_m=30.0 * (i // 5) + 60.0, depth_m=800.0,
+                 min_spacing_m=3.0) for i in range(20)]  # fmt: skip
+    (root / "many_auvs.toml").write_text(dump_toml(dict(base, auv=auvs)))
+    out = runner.invoke(app, ["formation", "--out", str(root / "previous"), "-f", "json"])
+    assert out.exit_code == 0, out.stderr
+    return root
+
+
+def _fill(arg: str, root: Path) -> str:
+    return arg.format(
+        new=str(root / "never"),
+        file=str(root / "afile"),
+        user=str(root / "mine"),
+        user_png=str(root / "mine" / "plot.png"),
+        spec=str(root / "spec.toml"),
+        spec_huge=str(root / "spec_huge.toml"),
+        bad_toml=str(root / "bad.toml"),
+        no_auv=str(root / "no_auv.toml"),
+        fine_steps=str(root / "fine_steps.toml"),
+        many_auvs=str(root / "many_auvs.toml"),
+    )
+
+
+def assert_refused(args: list[str], root: Path) -> None:
+    """Exit 2, one stderr line, no traceback, empty stdout, the work folder unchanged."""
+    before = _snapshot(root)
+    cwd = os.getcwd()
+    os.chdir(root)
+    try:
+        res = runner.invoke(app, args)
+    finally:
+        os.chdir(cwd)
+    lines = res.stderr.splitlines()
+    assert res.exit_code == 2, (args, res.exit_code, res.stdout, res.stderr, res.exception)
+    assert len(lines) == 1, (args, res.stderr)
+    assert lines[0].startswith("usblkit: error: "), lines[0]
+    assert "Traceback" not in res.stderr and "internal error" not in res.stderr, res.stderr
+    assert res.stdout == "", (args, res.stdout)
+    assert _snapshot(root) == before, f"{args} changed the work folder"
+
+
+@pytest.mark.parametrize("args", [c[1] for c in CASES], ids=[c[0] for c in CASES])
+def test_bad_input_is_refused_and_harmless(work: Path, args: list[str]) -> None:
+    assert_refused([_fill(a, work) for a in args], work)
+
+
+# --------------------------------------------------------------------------------------------
+# Hypothesis: scenario files with one bad field
+# --------------------------------------------------------------------------------------------
+NUMERIC_FIELDS = [
+    ("environment", "sound_speed_m_s"), ("environment", "wind_speed_m_s"),
+    ("environment", "shipping"), ("sonar", "source_level_db"), ("sonar", "frequency_khz"),
+    ("sonar", "n_transducers"), ("sonar", "bandwidth_hz"), ("sonar", "spreading"),
+    ("usbl", "spacing_m"), ("usbl", "phase_noise_rad"), ("usv", "turning_radius_m"),
+    ("usv", "speed_m_s"), ("formation", "m"), ("formation", "depth_m"),
+    ("formation", "map_points"), ("planner", "angle_samples"), ("montecarlo", "samples"),
+    ("montecarlo", "depth_m"), ("mission", "duration_s"), ("mission", "time_step_s"),
+]  # fmt: skip
+
+
+def _bad_value(section: str, key: str) -> st.SearchStrategy[Any]:
+    rule = field_rule(section, key)
+    bad: list[st.SearchStrategy[Any]] = [
+        st.sampled_from([math.nan, math.inf, -math.inf]),
+        st.text(max_size=5),
+        st.booleans(),
+        st.lists(st.floats(0, 1), max_size=2),
+    ]
+    if math.isfinite(rule.hi):
+        bad.append(st.floats(min_value=rule.hi, exclude_min=not rule.hi_open, max_value=1e300))
+    if math.isfinite(rule.lo):
+        bad.append(st.floats(max_value=rule.lo, exclude_max=not rule.lo_open, min_value=-1e300))
+    if rule.kind == "int":
+        bad.append(st.floats(0.5, 0.9))  # a non-integer
+    return st.one_of(bad)
+
+
+@st.composite
+def bad_scenarios(draw: st.DrawFn) -> tuple[str, str, Any]:
+    section, key = draw(st.sampled_from(NUMERIC_FIELDS))
+    return section, key, draw(_bad_value(section, key))
+
+
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(case=bad_scenarios(), command=st.sampled_from(["scenario validate", "link-budget",
+                                                      "formation"]))
+def test_generated_bad_scenario_files(work: Path, case: tuple[str, str, Any], command: str) -> None:
+    section, key, value = case
+    data = paper_dict()
+    data[section] = {**data[section], key: value}
+    path = work / "generated.toml"
+    path.write_text(dump_toml(data))
+    try:
+        args = [*command.split(), str(path)] if command.startswith("scenario") else [
+            command, "--scenario", str(path), "--out", str(work / "never")]  # fmt: skip
+        assert_refused(args, work)
+    finally:
+        path.unlink()
+
+
+@settings(max_examples=20, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(key=st.text(alphabet="abcdefghijklmnopqrstuvwxyz_", min_size=1, max_size=12),
+       section=st.sampled_from(["sonar", "usbl", "formation", "planner", "montecarlo", "mission"]))
+def test_generated_unknown_keys(work: Path, key: str, section: str) -> None:
+    data = paper_dict()
+    if key in data[section]:
+        return
+    data[section] = {**data[section], key: 1.0}
+    path = work / "generated.toml"
+    path.write_text(dump_toml(data))
+    try:
+        assert_refused(["scenario", "validate", str(path)], work)
+    finally:
+        path.unlink()
+
+
+def test_paper_round_trips_through_the_toml_writer(tmp_path: Path) -> None:
+    # the writer used above is itself checked: the paper preset survives it unchanged
+    path = tmp_path / "p.toml"
+    path.write_text(dump_toml(paper_dict()))
+    assert load_scenario(path).to_dict() == load_scenario("paper").to_dict()
