@@ -16,6 +16,15 @@ except ImportError:  # pragma: no cover - older Typer on real click
 
 
 EXIT_INTERRUPTED = 130
+_reported: list[str] = []
+
+
+def say_interrupted(message: str = "interrupted") -> None:
+    """Print the one line of a Ctrl-C (once per run, however many layers see it)."""
+    if not _reported:
+        _reported.append(message)
+        sys.stderr.write(f"usblkit: {' '.join(message.split())}\n")
+        sys.stderr.flush()
 
 
 class _OneLineErrors(TyperGroup):
@@ -29,7 +38,7 @@ class _OneLineErrors(TyperGroup):
         try:
             return super().invoke(ctx)
         except KeyboardInterrupt:
-            sys.stderr.write("usblkit: interrupted\n")
+            say_interrupted()
             raise _cx.Exit(EXIT_INTERRUPTED) from None
 
     def main(  # type: ignore[override]
@@ -59,12 +68,15 @@ class _OneLineErrors(TyperGroup):
             message = " ".join(exc.format_message().split()).replace("Value error, ", "")
             sys.stderr.write(f"usblkit: error: {message}{hint}\n")
             sys.exit(exc.exit_code)
-        except typer.Abort:
-            sys.stderr.write("usblkit: interrupted\n")
+        except (typer.Abort, KeyboardInterrupt):
+            say_interrupted()
             sys.exit(EXIT_INTERRUPTED)
-        except KeyboardInterrupt:
-            sys.stderr.write("usblkit: interrupted\n")
-            sys.exit(EXIT_INTERRUPTED)
+        finally:
+            reported = bool(_reported)
+            _reported.clear()
+        if rv == EXIT_INTERRUPTED and not reported:
+            say_interrupted()  # Typer turned a Ctrl-C while parsing into a silent Exit(130)
+            _reported.clear()
         if not standalone_mode:
             return rv
         sys.exit(rv if isinstance(rv, int) else 0)  # Exit(code) comes back as its code

@@ -40,6 +40,7 @@ if TYPE_CHECKING:
 
 __all__ = [
     "FormatOpt",
+    "InterruptedAfterWrite",
     "OutOpt",
     "OutputFormat",
     "OutputTarget",
@@ -140,8 +141,9 @@ def fail(message: str, code: int = 2) -> typer.Exit:
 
 def interrupted(message: str = "interrupted; the previous output is unchanged") -> typer.Exit:
     """One line for Ctrl-C; return the Exit(130) to raise."""
-    sys.stderr.write(f"usblkit: {' '.join(message.split())}\n")
-    sys.stderr.flush()
+    from usblkit.cli._app import say_interrupted
+
+    say_interrupted(message)
     return typer.Exit(code=EXIT_INTERRUPTED)
 
 

@@ -16,6 +16,7 @@ from usblkit.cli._app import app
 from usblkit.cli._common import (
     ForceOpt,
     FormatOpt,
+    InterruptedAfterWrite,
     OutOpt,
     OutputFormat,
     SeedOpt,
@@ -236,9 +237,12 @@ def sweep(
             with target.staging() as tmp:
                 written = write_outputs(result, tmp, prov)
             info["outputs"] = [str(target.folder / p.relative_to(tmp)) for p in written]
+    except InterruptedAfterWrite:
+        raise  # the outputs are complete: guarded says so
     except KeyboardInterrupt:
         where = f"; finished tasks are kept in {out / 'tasks'}: re-run with --resume" if out else ""
-        raise interrupted(f"interrupted after {bar.done} of {bar.total} tasks{where}") from None
+        total = bar.total or len(spec.tasks())
+        raise interrupted(f"interrupted after {bar.done} of {total} tasks{where}") from None
     finally:
         bar.close()
     emit(info, fmt, lambda: _table(spec, result, info, out))

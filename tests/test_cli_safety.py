@@ -1,0 +1,306 @@
+"""Data safety of every writing command (issue 12): nothing of the user's is ever lost.
+
+For each of ``reproduce``, ``simulate``, ``plan``, ``montecarlo``, ``fim-map``, ``formation``,
+``link-budget`` and ``sweep`` (cheap settings):
+
+* a new ``--out`` folder gets the outputs and a manifest; a re-run replaces them in place, and a
+  file the user put into that folder meanwhile survives;
+* ``--out .``, ``--out`` a user's folder, ``--out FILE`` are refused (exit 2, one line) and change
+  nothing (tests/test_cli_fuzz.py); with ``--force`` the user's folder gets usblkit's files next
+  to the user's, whose bytes are unchanged, and a name clash is still refused;
+* Ctrl-C mid-run (in-process: the computation raises KeyboardInterrupt) and at 0.1 s (a real
+  SIGINT to a subprocess) exit 130 with one line and leave the previous output byte for byte;
+* Ctrl-C during the final renames is held back until they are done: exit 130, and the folder
+  holds the complete new output that its manifest describes.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import pytest
+from typer.testing import CliRunner
+
+from usblkit.cli import app
+from usblkit.cli._output import MANIFEST
+
+runner = CliRunner()
+
+SPEC = "[axes]\nm = [1, 2]\nphase_noise_rad = [0.01, 0.02]\n"
+
+WRITERS: dict[str, list[str]] = {
+    "reproduce": ["reproduce", "--quick"],
+    "simulate": ["simulate", "--duration-s", "20", "--frames", "2"],
+    "plan": ["plan", "--angle-samples", "12"],
+    "montecarlo": ["montecarlo", "--samples", "20", "--m", "1", "--horizontal-distance-m", "100"],
+    "fim-map": ["fim-map", "--points", "9"],
+    "formation": ["formation"],
+    "link-budget": ["link-budget"],
+    "sweep": ["sweep", "{spec}", "--scheduler", "synchronous"],
+}
+
+# where each command does its work (patched to raise KeyboardInterrupt "mid-run")
+COMPUTE: dict[str, str] = {
+    "reproduce": "usblkit.reproduce.reproduce",
+    "simulate": "usblkit.mission.simulate_scenario",
+    "plan": "usblkit.analysis.plan_scenario",
+    "montecarlo": "usblkit.analysis.run_scenario_trials",
+    "fim-map": "usblkit.analysis.fim_map",
+    "formation": "usblkit.analysis.formation_summary",
+    "link-budget": "usblkit.analysis.link_budget_summary",
+    "sweep": "usblkit.sweep.run_sweep",
+}
+
+
+@pytest.fixture(autouse=True)
+def _one_stage_reproduce(monkeypatch: pytest.MonkeyPatch) -> None:
+    """reproduce with its first stage only: the output rules are the same, in a second."""
+    from usblkit import reproduce
+
+    first = reproduce.stages()[0]
+    monkeypatch.setattr("usblkit.reproduce.stages", lambda: [first])
+
+
+def snapshot(root: Path) -> dict[str, str]:
+    """SHA-256 of every file under ``root`` (and every folder, as an empty entry)."""
+    snap = {}
+    for dirpath, _dirs, files in os.walk(root):
+        snap[os.path.relpath(dirpath, root) + "/"] = ""
+        for f in files:
+            p = Path(dirpath) / f
+            snap[os.path.relpath(p, root)] = hashlib.sha256(p.read_bytes()).hexdigest()
+    return snap
+
+
+def run(name: str, out: Path, *extra: str, spec: Path | None = None) -> Any:
+    args = [a.format(spec=spec) for a in WRITERS[name]]
+    return runner.invoke(app, [*args, "--out", str(out), *extra])
+
+
+@pytest.fixture
+def spec(tmp_path: Path) -> Path:
+    path = tmp_path / "spec.toml"
+    path.write_text(SPEC)
+    return path
+
+
+def manifest_files(out: Path) -> dict[str, Any]:
+    data = json.loads((out / MANIFEST).read_text())
+    assert data["tool"] == "usblkit"
+    return data["files"]
+
+
+def assert_manifest_describes(out: Path) -> None:
+    """Every file the manifest lists is there with the size and SHA-256 it records."""
+    files = manifest_files(out)
+    assert files
+    for rel, entry in files.items():
+        p = out / rel
+        assert p.is_file(), rel
+        assert p.stat().st_size == entry["bytes"], rel
+        assert hashlib.sha256(p.read_bytes()).hexdigest() == entry["sha256"], rel
+
+
+@pytest.mark.parametrize("name", list(WRITERS))
+def test_new_folder_rerun_and_user_file_kept(name: str, tmp_path: Path, spec: Path) -> None:
+    out = tmp_path / "out"
+    first = run(name, out, spec=spec)
+    assert first.exit_code == 0, first.stderr
+    assert_manifest_describes(out)
+    (out / "my-notes.txt").write_text("mine")  # the user adds a file to usblkit's folder
+    again = run(name, out, spec=spec)
+    assert again.exit_code == 0, again.stderr
+    assert_manifest_describes(out)
+    assert (out / "my-notes.txt").read_text() == "mine"
+    assert "my-notes.txt" not in manifest_files(out)
+    assert not [p for p in tmp_path.rglob(".usblkit-staging-*")], "staging left behind"
+
+
+@pytest.mark.parametrize("name", list(WRITERS))
+def test_force_writes_next_to_user_files_never_over_them(
+    name: str, tmp_path: Path, spec: Path
+) -> None:
+    user = tmp_path / "mine"
+    user.mkdir()
+    (user / "data.csv").write_text("1,2,3\n")
+    (user / "sub").mkdir()
+    (user / "sub" / "x.bin").write_bytes(b"\x00\x01")
+    before = snapshot(user)
+    refused = run(name, user, spec=spec)
+    assert refused.exit_code == 2
+    assert snapshot(user) == before
+    forced = run(name, user, "--force", spec=spec)
+    assert forced.exit_code == 0, forced.stderr
+    after = snapshot(user)
+    assert {k: after[k] for k in before} == before, "a user's file changed"
+    assert_manifest_describes(user)
+    # a name clash with a user's file is refused even with --force
+    clash = next(iter(manifest_files(user)))
+    (user / MANIFEST).unlink()
+    (user / clash).write_text("the user's own file with usblkit's name")
+    before = snapshot(user)
+    res = run(name, user, "--force", spec=spec)
+    assert res.exit_code == 2, res.stderr
+    assert "was not written by usblkit" in res.stderr
+    assert res.stderr.count("\n") == 1
+    assert snapshot(user) == before
+
+
+def _patch_raise(monkeypatch: pytest.MonkeyPatch, target: str) -> None:
+    def interrupted(*args: Any, **kwargs: Any) -> Any:
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(target, interrupted)
+
+
+@pytest.mark.parametrize("name", list(WRITERS))
+def test_ctrl_c_mid_run_keeps_previous_output(
+    name: str, tmp_path: Path, spec: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    out = tmp_path / "out"
+    assert run(name, out, spec=spec).exit_code == 0
+    before = snapshot(tmp_path)
+    _patch_raise(monkeypatch, COMPUTE[name])
+    res = run(name, out, spec=spec)
+    assert res.exit_code == 130, (res.stdout, res.stderr)
+    assert res.stderr.count("\n") == 1 and "interrupted" in res.stderr, res.stderr
+    assert "Traceback" not in res.stderr
+    assert snapshot(tmp_path) == before
+
+
+@pytest.mark.parametrize("name", list(WRITERS))
+def test_ctrl_c_while_staging_keeps_previous_output(
+    name: str, tmp_path: Path, spec: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    out = tmp_path / "out"
+    assert run(name, out, spec=spec).exit_code == 0
+    before = snapshot(tmp_path)
+    import usblkit.cli._output as output
+
+    real_commit = output.OutputTarget._commit
+
+    def interrupted_commit(self: Any, tmp: Path, existed: bool) -> None:
+        assert any(tmp.iterdir()), "the outputs were staged"
+        raise KeyboardInterrupt  # Ctrl-C just before the first rename
+
+    monkeypatch.setattr(output.OutputTarget, "_commit", interrupted_commit)
+    res = run(name, out, spec=spec)
+    monkeypatch.setattr(output.OutputTarget, "_commit", real_commit)
+    assert res.exit_code == 130, res.stderr
+    assert res.stderr.count("\n") == 1
+    assert snapshot(tmp_path) == before
+
+
+@pytest.mark.parametrize("name", list(WRITERS))
+def test_ctrl_c_during_the_final_renames_completes_them(
+    name: str, tmp_path: Path, spec: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    out = tmp_path / "out"
+    assert run(name, out, spec=spec).exit_code == 0
+    (out / "my-notes.txt").write_text("mine")
+    real_replace = os.replace
+    sent: list[int] = []
+
+    def replace_with_sigint(src: Any, dst: Any) -> None:
+        into_place = ".usblkit-staging-" in str(src) and ".usblkit-staging-" not in str(dst)
+        if into_place and not sent:  # a real SIGINT arrives during the first rename into place
+            sent.append(1)
+            os.kill(os.getpid(), signal.SIGINT)
+        real_replace(src, dst)
+
+    monkeypatch.setattr(os, "replace", replace_with_sigint)
+    res = run(name, out, spec=spec)
+    monkeypatch.setattr(os, "replace", real_replace)
+    assert sent
+    assert res.exit_code == 130, res.stderr
+    assert res.stderr.count("\n") == 1
+    assert "output was complete" in res.stderr
+    assert_manifest_describes(out)
+    assert (out / "my-notes.txt").read_text() == "mine"
+    assert not list(out.glob(".usblkit-staging-*"))
+
+
+def test_link_budget_plot_replaces_only_its_own_file(tmp_path: Path) -> None:
+    plot = tmp_path / "lb.png"
+    assert runner.invoke(app, ["link-budget", "--plot", str(plot)]).exit_code == 0
+    first = plot.read_bytes()
+    assert first[:4] == b"\x89PNG"
+    again = runner.invoke(app, ["link-budget", "--plot", str(plot), "--source-level-db", "190"])
+    assert again.exit_code == 0, again.stderr
+    assert plot.read_bytes() != first  # a different figure replaced usblkit's own file
+    plot.write_bytes(b"edited by the user")
+    res = runner.invoke(app, ["link-budget", "--plot", str(plot)])
+    assert res.exit_code == 2
+    assert plot.read_bytes() == b"edited by the user"
+
+
+# --------------------------------------------------------------------------------------------
+# Real SIGINT to a subprocess
+# --------------------------------------------------------------------------------------------
+def _usblkit() -> list[str]:
+    script = Path(sys.executable).with_name("usblkit")
+    return [str(script)] if script.exists() else [sys.executable, "-m", "usblkit"]
+
+
+def _bare_start() -> float:
+    t0 = time.perf_counter()
+    subprocess.run([sys.executable, "-c", "pass"], check=True)
+    return time.perf_counter() - t0
+
+
+def _interrupt_after(args: list[str], delay: float, cwd: Path) -> subprocess.CompletedProcess[str]:
+    env = dict(os.environ, COLUMNS="120")
+    proc = subprocess.Popen(
+        [*_usblkit(), *args], cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+        text=True, env=env,
+    )  # fmt: skip
+    time.sleep(delay)
+    proc.send_signal(signal.SIGINT)
+    try:
+        out, err = proc.communicate(timeout=30)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        raise
+    return subprocess.CompletedProcess(proc.args, proc.returncode, out, err)
+
+
+@pytest.mark.parametrize("name", list(WRITERS))
+def test_real_ctrl_c_at_a_tenth_of_a_second(name: str, tmp_path: Path, spec: Path) -> None:
+    out = tmp_path / "out"
+    assert run(name, out, spec=spec).exit_code == 0
+    before = snapshot(tmp_path)
+    # 0.1 s on an idle machine; on a loaded one no earlier than 3x a bare interpreter start
+    # (before that, Python itself has not yet run a line of usblkit)
+    delay = max(0.1, 3.0 * _bare_start())
+    args = [a.format(spec=spec) for a in WRITERS[name]] + ["--out", str(out)]
+    res = _interrupt_after(args, delay, tmp_path)
+    if res.returncode == 0:
+        pytest.skip("the command finished before the signal")  # pragma: no cover
+    assert res.returncode == 130, res.stderr
+    assert "Traceback" not in res.stderr
+    assert len(res.stderr.splitlines()) == 1, res.stderr
+    assert snapshot(tmp_path) == before
+
+
+def test_real_ctrl_c_mid_run(tmp_path: Path) -> None:
+    # a Monte Carlo of ~15 s: SIGINT after 2 s ends it within seconds, no output written
+    out = tmp_path / "out"
+    args = ["montecarlo", "--samples", "1000000", "--force", "--out", str(out)]
+    t0 = time.perf_counter()
+    res = _interrupt_after(args, 2.0, tmp_path)
+    assert res.returncode == 130, res.stderr
+    assert time.perf_counter() - t0 < 15.0
+    assert len(res.stderr.splitlines()) == 1, res.stderr
+    assert "interrupted" in res.stderr
+    assert not out.exists()
+    assert list(tmp_path.iterdir()) == []
+
+
