@@ -8,6 +8,7 @@ OUT     ?= out
 .PHONY: demo test test-fast test-slow check lint format bench clean
 
 $(STAMP): pyproject.toml
+	@echo "usblkit: setting up $(VENV)/ and installing usblkit with its dependencies (quiet; about 2 min on a fresh machine)..."
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install --quiet -e ".[dev,dask,xarray]"
@@ -16,6 +17,7 @@ $(STAMP): pyproject.toml
 demo: $(STAMP)
 	$(BIN)/usblkit reproduce --out $(OUT)
 	@echo "Report: $(OUT)/report.html (also $(OUT)/report.md, results.json, provenance.json)"
+	@echo "Run usblkit yourself: $(BIN)/usblkit --help (or: source $(BIN)/activate, then usblkit --help)"
 
 check: $(STAMP)
 	$(BIN)/ruff check src tests benchmarks

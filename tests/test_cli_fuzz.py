@@ -173,7 +173,7 @@ def test_the_suite_is_big_enough() -> None:
 
 def _snapshot(root: Path) -> dict[str, str]:
     snap: dict[str, str] = {}
-    for dirpath, dirnames, filenames in os.walk(root):
+    for dirpath, _dirnames, filenames in os.walk(root):
         rel = os.path.relpath(dirpath, root)
         snap[rel + "/"] = ""
         for name in filenames:
@@ -186,9 +186,13 @@ def _toml(value: Any) -> str:
     if isinstance(value, bool):
         return "true" if value else "false"
     if isinstance(value, float):
-        return "nan" if math.isnan(value) else ("inf" if value > 0 else "-inf") if math.isinf(
-            value
-        ) else repr(value)
+        return (
+            "nan"
+            if math.isnan(value)
+            else ("inf" if value > 0 else "-inf")
+            if math.isinf(value)
+            else repr(value)
+        )
     if isinstance(value, int):
         return str(value)
     if isinstance(value, str):
@@ -243,9 +247,9 @@ def work(tmp_path_factory: pytest.TempPathFactory) -> Path:
     (user / "data.csv").write_text("1,2,3\n")
     (user / "plot.png").write_bytes(b"\x89PNG not really")
     (root / "bad.toml").write_text("this is = = not toml [\n")
-    (root / "spec.toml").write_text('[axes]\nm = [1, 2]\nphase_noise_rad = [0.01]\n')
+    (root / "spec.toml").write_text("[axes]\nm = [1, 2]\nphase_noise_rad = [0.01]\n")
     (root / "spec_huge.toml").write_text(
-        '[axes]\nm = [4]\nhorizontal_distance_m = [100.0, 200.0]\n'
+        "[axes]\nm = [4]\nhorizontal_distance_m = [100.0, 200.0]\n"
         "[run]\nmonte_carlo = true\nsamples = 10000000000\n"
     )
     base = paper_dict()
@@ -289,7 +293,8 @@ def assert_refused(args: list[str], root: Path) -> None:
     assert res.exit_code == 2, (args, res.exit_code, res.stdout, res.stderr, res.exception)
     assert len(lines) == 1, (args, res.stderr)
     assert lines[0].startswith("usblkit: error: "), lines[0]
-    assert "Traceback" not in res.stderr and "internal error" not in res.stderr, res.stderr
+    assert "Traceback" not in res.stderr, res.stderr
+    assert "internal error" not in res.stderr, res.stderr
     assert res.stdout == "", (args, res.stdout)
     assert _snapshot(root) == before, f"{args} changed the work folder"
 
@@ -336,9 +341,12 @@ def bad_scenarios(draw: st.DrawFn) -> tuple[str, str, Any]:
     return section, key, draw(_bad_value(section, key))
 
 
-@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
-@given(case=bad_scenarios(), command=st.sampled_from(["scenario validate", "link-budget",
-                                                      "formation"]))
+@settings(
+    max_examples=40, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
+)
+@given(
+    case=bad_scenarios(), command=st.sampled_from(["scenario validate", "link-budget", "formation"])
+)
 def test_generated_bad_scenario_files(work: Path, case: tuple[str, str, Any], command: str) -> None:
     section, key, value = case
     data = paper_dict()
@@ -353,9 +361,13 @@ def test_generated_bad_scenario_files(work: Path, case: tuple[str, str, Any], co
         path.unlink()
 
 
-@settings(max_examples=20, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
-@given(key=st.text(alphabet="abcdefghijklmnopqrstuvwxyz_", min_size=1, max_size=12),
-       section=st.sampled_from(["sonar", "usbl", "formation", "planner", "montecarlo", "mission"]))
+@settings(
+    max_examples=20, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
+)
+@given(
+    key=st.text(alphabet="abcdefghijklmnopqrstuvwxyz_", min_size=1, max_size=12),
+    section=st.sampled_from(["sonar", "usbl", "formation", "planner", "montecarlo", "mission"]),
+)
 def test_generated_unknown_keys(work: Path, key: str, section: str) -> None:
     data = paper_dict()
     if key in data[section]:

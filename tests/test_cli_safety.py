@@ -171,7 +171,8 @@ def test_ctrl_c_mid_run_keeps_previous_output(
     _patch_raise(monkeypatch, COMPUTE[name])
     res = run(name, out, spec=spec)
     assert res.exit_code == 130, (res.stdout, res.stderr)
-    assert res.stderr.count("\n") == 1 and "interrupted" in res.stderr, res.stderr
+    assert res.stderr.count("\n") == 1, res.stderr
+    assert "interrupted" in res.stderr
     assert "Traceback" not in res.stderr
     assert snapshot(tmp_path) == before
 
@@ -302,5 +303,3 @@ def test_real_ctrl_c_mid_run(tmp_path: Path) -> None:
     assert "interrupted" in res.stderr
     assert not out.exists()
     assert list(tmp_path.iterdir()) == []
-
-

@@ -6,7 +6,7 @@ estimate here of the wall time it takes on a 2-core laptop. :func:`check` refuse
 above the limit (default :data:`DEFAULT_LIMIT_S`, two minutes) with one line that names the
 knob, the estimate and the limit; ``force=True`` (the CLI's ``--force``) goes on anyway.
 
-The rates are measured (``benchmarks/bench_budget.py``, numbers in docs/performance.md): each
+The rates are measured (``benchmarks/bench_cli.py``, numbers in docs/performance.md): each
 function's docstring gives its work unit and the rate. They are deliberately simple models
 (a power law fitted to a handful of runs, within a factor of about 1.5), meant to tell minutes
 from hours, not to predict seconds.
@@ -144,7 +144,7 @@ def plan_cost(
 ) -> Cost:
     """Route planner: 2ⁿ n² A² (exact) or n⁴ A² (heuristic) units, A contact angles per circle.
 
-    Fitted to runs of n = 5…20 circles and A = 36…144 angles (benchmarks/bench_budget.py).
+    Fitted to runs of n = 5…20 circles and A = 36…144 angles (benchmarks/bench_cli.py).
     Memory: the leg-cost matrices between the 2A contact poses of every pair of circles,
     n² (2A)² float64, about four times over with the intermediates.
     """

@@ -7,6 +7,7 @@ starts fast; :func:`main` installs the Ctrl-C handler before anything else is im
 
 from __future__ import annotations
 
+from usblkit._entry import main
 from usblkit.cli import (  # noqa: F401  (register the commands)
     fim,
     link_budget,
@@ -18,6 +19,5 @@ from usblkit.cli import (  # noqa: F401  (register the commands)
     sweep_cmd,
 )
 from usblkit.cli._app import app
-from usblkit._entry import main
 
 __all__ = ["app", "main"]

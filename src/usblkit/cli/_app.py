@@ -39,7 +39,7 @@ class _OneLineErrors(TyperGroup):
             return super().invoke(ctx)
         except KeyboardInterrupt:
             say_interrupted()
-            raise _cx.Exit(EXIT_INTERRUPTED) from None
+            raise typer.Exit(EXIT_INTERRUPTED) from None
 
     def main(  # type: ignore[override]
         self,

@@ -47,7 +47,9 @@ class Knob:
     def help(self) -> str:
         unit = f" [{self.unit}]" if self.unit else ""
         rng = f", in {self.range}" if self.range else ""
-        return f"{self.text}{unit}{rng}. Default: the scenario's [{self.key}] (paper: {self.paper})."
+        return (
+            f"{self.text}{unit}{rng}. Default: the scenario's [{self.key}] (paper: {self.paper})."
+        )
 
 
 KNOBS: dict[str, Knob] = {

@@ -135,8 +135,10 @@ def _owned(manifest: dict[str, Any] | None, folder: Path, rel: str) -> bool:
         return False
     path = folder / rel
     try:
-        return path.is_file() and path.stat().st_size == entry.get("bytes") and (
-            _sha256(path) == entry.get("sha256")
+        return (
+            path.is_file()
+            and path.stat().st_size == entry.get("bytes")
+            and (_sha256(path) == entry.get("sha256"))
         )
     except OSError:
         return False

@@ -5,7 +5,6 @@ from __future__ import annotations
 import csv
 import io
 import math
-
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated, Any
 

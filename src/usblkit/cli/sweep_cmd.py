@@ -152,7 +152,9 @@ def check_scheduler(scheduler: str, timeout: float = 5.0) -> None:
         socket.create_connection((host.strip("[]"), int(port)), timeout=timeout).close()
     except OSError as exc:
         reason = exc.strerror or type(exc).__name__
-        raise ValueError(f"--scheduler {scheduler!r}: no Dask scheduler answers ({reason})") from None
+        raise ValueError(
+            f"--scheduler {scheduler!r}: no Dask scheduler answers ({reason})"
+        ) from None
 
 
 def _run(spec: SweepSpec, scheduler: str, target: Any, resume: bool, workers: int | None,

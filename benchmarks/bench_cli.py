@@ -1,0 +1,96 @@
+"""Benchmark: CLI start-up (issue 12) and the rates behind the cost estimates of usblkit.budget.
+
+Start-up: wall time of ``usblkit --help`` and ``usblkit scenario list`` as a fresh process,
+best of several runs (target < 0.5 s), next to a bare ``python -c pass``. Rates: a short run of
+each computation whose cost usblkit.budget estimates, measured work units per second next to the
+rate the budget assumes (an estimate within a factor ~2 is what the budget needs).
+"""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from _report import write_section
+from usblkit import analysis, budget, mission, planning
+from usblkit.scenario import load_scenario
+
+SCRIPT = Path(sys.executable).with_name("usblkit")
+
+
+def best_wall(cmd: list[str], repeats: int = 7) -> float:
+    best = float("inf")
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL)
+        best = min(best, time.perf_counter() - t0)
+    return best
+
+
+def timed(fn: object, *args: object, **kw: object) -> float:
+    t0 = time.perf_counter()
+    fn(*args, **kw)  # type: ignore[operator]
+    return time.perf_counter() - t0
+
+
+def rates() -> list[tuple[str, float, float]]:
+    sc = load_scenario("paper")
+    rows = []
+    for est in ("known-depth", "shared-offset"):
+        s = sc.with_overrides({"montecarlo.samples": 20000, "montecarlo.estimator": est})
+        work = 20000 * sum(s.montecarlo.m_values) * len(s.montecarlo.horizontal_distances)
+        dt = timed(analysis.run_scenario_trials, s, seed=0)
+        rows.append((f"Monte Carlo, {est} [AUV-samples/s]", work / dt, budget.RATE_MC[est]))
+    s = sc.with_overrides({"mission.duration_s": 1200.0})
+    dt = timed(mission.simulate_scenario, s, seed=0)
+    rows.append(("mission [AUV-steps/s]", 1200 * len(s.auvs) / dt, budget.RATE_MISSION))
+    phi = analysis.azimuths_from_step(8, None)
+    dt = timed(analysis.fim_map, phi, max_distance=3000.0, max_depth=1000.0, n_points=1001,
+               **sc.array_kwargs(), phase_noise=0.01)  # fmt: skip
+    rows.append(("lg det map [point × AUV/s]", 1001**2 * 8 / dt, budget.RATE_FIM))
+    rng = np.random.default_rng(1)
+    for n, exact in ((6, True), (10, False)):
+        c = np.column_stack([rng.uniform(0, 200, n), rng.uniform(0, 200, n), np.full(n, 3.0)])
+        dt = timed(planning.plan_route, [-20.0, -20.0, 0.0], [250.0, 250.0, 0.0], c,
+                   turning_radius=3.0, angle_samples=72)  # fmt: skip
+        cost = budget.plan_cost(n_circles=n, angle_samples=72, exact=exact)
+        rate = budget.RATE_PLAN_EXACT if exact else budget.RATE_PLAN_HEURISTIC
+        rows.append((f"planner, {n} circles, {'exact' if exact else 'heuristic'} [units/s]",
+                     cost.work / dt, rate))  # fmt: skip
+    return rows
+
+
+def main() -> None:
+    usblkit = [str(SCRIPT)] if SCRIPT.exists() else [sys.executable, "-m", "usblkit"]
+    bare = best_wall([sys.executable, "-c", "pass"])
+    helps = best_wall([*usblkit, "--help"])
+    lists = best_wall([*usblkit, "scenario", "list"])
+    lines = [
+        "## CLI start-up and cost estimates (issue 12)",
+        "",
+        "Fresh process, wall clock, best of 7 (target: < 0.5 s). Models, NumPy, SciPy,",
+        "Matplotlib, Rich and Dask are imported only inside the commands that need them.",
+        "",
+        "| command | wall time |",
+        "|---|---|",
+        f"| `python -c pass` (interpreter alone) | {bare * 1e3:.0f} ms |",
+        f"| `usblkit --help` | {helps * 1e3:.0f} ms |",
+        f"| `usblkit scenario list` (loads both presets: NumPy) | {lists * 1e3:.0f} ms |",
+        "",
+        "Rates behind `usblkit.budget` (one short run each; the budget refuses an estimate above",
+        "2 min or 4 GB without `--force`, so a factor of ~2 either way is harmless):",
+        "",
+        "| computation | measured rate | rate assumed |",
+        "|---|---|---|",
+    ]
+    for name, measured, assumed in rates():
+        lines.append(f"| {name} | {measured:.3g} | {assumed:.3g} |")
+    write_section("cli", "\n".join(lines))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,165 @@
+"""One CLI grammar, honest help, fast start (issue 12).
+
+* every scenario flag's range and quoted default agree with the scenario rules and the paper
+  preset (one source of truth, checked here);
+* every numeric option's ``--help`` shows a range and a default, enumerations are choices;
+* the old spellings still work and are hidden;
+* the README's table of options is the app's;
+* ``usblkit --help`` does not import NumPy, SciPy, Matplotlib, Rich or Dask, and starts far
+  inside any budget (the real figure is in docs/performance.md, benchmarks/bench_cli.py).
+"""
+
+from __future__ import annotations
+
+import json
+import re
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from typer.main import get_command
+from typer.testing import CliRunner
+
+from usblkit.cli import app
+from usblkit.cli._options import ALIASES, KNOBS
+from usblkit.scenario import field_rule, load_scenario
+
+runner = CliRunner()
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _commands() -> dict[str, object]:
+    out = {}
+    group = get_command(app)
+    for name, cmd in group.commands.items():  # type: ignore[attr-defined]
+        if hasattr(cmd, "commands"):
+            for sub, c in cmd.commands.items():
+                out[f"{name} {sub}"] = c
+        else:
+            out[name] = cmd
+    return out
+
+
+@pytest.mark.parametrize("knob", list(KNOBS.values()), ids=list(KNOBS))
+def test_knob_range_is_the_scenario_rule(knob: object) -> None:
+    section, _, key = knob.key.partition(".")  # type: ignore[attr-defined]
+    rule = field_rule(section, key)
+    if knob.range:  # type: ignore[attr-defined]
+        assert f"in {knob.range}" in rule.describe()  # type: ignore[attr-defined]
+    else:
+        assert rule.choices, "a knob without a range must be a choice"
+
+
+@pytest.mark.parametrize("knob", list(KNOBS.values()), ids=list(KNOBS))
+def test_knob_default_is_the_paper_preset(knob: object) -> None:
+    section, _, key = knob.key.partition(".")  # type: ignore[attr-defined]
+    import tomllib
+
+    from usblkit.scenario import preset_text
+
+    value = tomllib.loads(preset_text("paper"))[section].get(key)
+    paper = knob.paper  # type: ignore[attr-defined]
+    if value is None:
+        assert paper == "optimal bearings"
+    elif isinstance(value, list):
+        assert paper.split()[0].rstrip(",") == f"{value[0]:g}"
+    elif isinstance(value, str):
+        assert paper == value
+    else:
+        assert float(paper) == float(value)
+
+
+def test_every_numeric_option_shows_range_and_default() -> None:
+    for name, cmd in _commands().items():
+        for p in cmd.params:  # type: ignore[attr-defined]
+            if p.param_type_name != "option" or p.is_flag or p.name in ("scenario", "fmt"):
+                continue
+            text = p.help or ""
+            if p.name in ("out", "plot", "scheduler"):
+                continue
+            if "Default: the scenario's" in text:
+                choice = p.name in ("estimator", "mode", "r_m_policy")  # ranges are the choices
+                assert re.search(r"in [\[(]", text) or choice, (name, p.name, text)
+                continue
+            assert re.search(r"\d\.\.\d", text), (name, p.name, text)
+            assert p.show_default or "default" in text, (name, p.name, text)
+
+
+def test_enumerations_are_choices() -> None:
+    for cmd, flag in (("montecarlo", "--estimator"), ("plan", "--mode"),
+                      ("plan", "--r-m-policy")):  # fmt: skip
+        res = runner.invoke(app, [cmd, flag, "nope"])
+        assert res.exit_code == 2
+        assert "is not one of" in res.stderr
+
+
+@pytest.mark.parametrize(
+    ("command", "old", "new", "value", "extra"),
+    [(cmd, old, new, v, x) for cmd, table in ALIASES.items() for old, new in table.items()
+     for v, x in [({"--depth": "900", "--horizontal-distance": "700", "--duration": "15",
+                    "--source-level": "180", "--wind-speed": "3"}[old],
+                   {"montecarlo": ["--samples", "10", "--m", "1"]}.get(cmd, []))]],
+)  # fmt: skip
+def test_old_spellings_are_hidden_aliases(
+    command: str, old: str, new: str, value: str, extra: list[str]
+) -> None:
+    if command == "montecarlo" and old == "--depth":
+        extra = [*extra, "--horizontal-distance-m", "100"]
+    a = runner.invoke(app, [command, old, value, *extra, "-f", "json"])
+    b = runner.invoke(app, [command, new, value, *extra, "-f", "json"])
+    assert a.exit_code == 0, a.stderr
+    assert b.exit_code == 0, b.stderr
+    strip = re.compile(r'"(created_utc|argv|elapsed_s)": [^\n]*')
+    assert strip.sub("", a.stdout) == strip.sub("", b.stdout)
+    shown = runner.invoke(app, [command, "--help"]).stdout
+    assert re.search(re.escape(old) + r"(?![-\w])", shown) is None
+
+
+def test_link_budget_does_not_depend_on_the_array_spacing() -> None:
+    res = runner.invoke(app, ["link-budget", "--frequency-khz", "20", "-f", "json"])
+    assert res.exit_code == 0, res.stderr
+    ref = runner.invoke(
+        app, ["link-budget", "--frequency-khz", "20", "--spacing-m", "0.01", "-f", "json"]
+    )
+    r_c = json.loads(res.stdout)["detection_range_m"]
+    assert r_c == json.loads(ref.stdout)["detection_range_m"]
+    sc = load_scenario("paper")
+    scaled = json.loads(res.stdout)["provenance"]["scenario"]["usbl"]["spacing_m"]
+    assert scaled == pytest.approx(sc.usbl.spacing / 2, rel=1e-12)  # d/λ kept
+
+
+def test_readme_lists_exactly_the_options_of_each_command() -> None:
+    readme = (ROOT / "README.md").read_text()
+    rows = dict(re.findall(r"^\| `([a-z -]+)` \| (.+) \|$", readme, re.MULTILINE))
+    for name, cmd in _commands().items():
+        shown = []
+        for p in cmd.params:  # type: ignore[attr-defined]
+            if p.hidden or p.name == "help":
+                continue
+            shown.append(p.name.upper() if p.param_type_name == "argument" else p.opts[0])
+        assert name in rows, f"README has no row for {name}"
+        assert re.findall(r"`([^`]+)`", rows[name]) == shown, name
+
+
+def test_help_imports_nothing_heavy() -> None:
+    code = (
+        "import sys; import usblkit.cli; "
+        "print(sorted(m for m in ('numpy', 'scipy', 'matplotlib', 'rich', 'dask', 'xarray') "
+        "if m in sys.modules))"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]", out.stdout
+
+
+def test_start_up_is_far_inside_the_budget() -> None:
+    # the budget is 0.5 s (docs/performance.md); this fails only far beyond it (a loaded machine)
+    script = Path(sys.executable).with_name("usblkit")
+    cmd = [str(script)] if script.exists() else [sys.executable, "-m", "usblkit"]
+    best = float("inf")
+    for _ in range(3):
+        t0 = time.perf_counter()
+        subprocess.run([*cmd, "--help"], check=True, capture_output=True)
+        best = min(best, time.perf_counter() - t0)
+    assert best < 3.0, f"usblkit --help took {best:.2f} s"
