@@ -58,3 +58,35 @@ def test_dubins_sample_step_is_bounded() -> None:
     for bad in (0.0, -1.0, math.nan, math.inf * 0):
         with pytest.raises(ValueError, match="step"):
             p.sample(bad)
+
+
+def test_exact_search_over_many_circles_is_refused_quickly() -> None:
+    import time
+
+    from usblkit import planning
+
+    rng = np.random.default_rng(3)
+    circles = np.column_stack([rng.uniform(0, 300, 16), rng.uniform(0, 300, 16), np.full(16, 3.0)])
+    t0 = time.perf_counter()
+    with pytest.raises(ValueError, match=r"search='exact' over 16 circles"):
+        planning.plan_route(
+            [-50.0, -50.0, 0.0], [400.0, 400.0, 0.0], circles, turning_radius=3.0, search="exact"
+        )
+    assert time.perf_counter() - t0 < 1.0
+    # within the bound the exact search still runs (and agrees with auto, which is exact here)
+    few = circles[:4]
+    exact = planning.plan_route([-50.0, -50.0, 0.0], [400.0, 400.0, 0.0], few,
+                                turning_radius=3.0, search="exact", angle_samples=12)  # fmt: skip
+    auto = planning.plan_route([-50.0, -50.0, 0.0], [400.0, 400.0, 0.0], few,
+                               turning_radius=3.0, angle_samples=12)  # fmt: skip
+    assert exact.length == pytest.approx(auto.length, rel=1e-12)
+
+
+def test_long_route_clearance_check_is_bounded() -> None:
+    # a 2000 km route: the avoid-mode clearance check samples it block by block (no MemoryError)
+    from usblkit import planning
+
+    circles = np.array([[1e6, 0.0, 3.0]])
+    route = planning.plan_route([0.0, 0.0, 0.0], [0.0, 10.0, math.pi], circles,
+                                turning_radius=3.0, angle_samples=8)  # fmt: skip
+    assert route.length > 1.99e6

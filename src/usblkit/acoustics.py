@@ -27,7 +27,6 @@ from dataclasses import asdict, dataclass
 from typing import Any
 
 import numpy as np
-from scipy.special import lambertw
 
 from usblkit._types import ArrayLike, FloatArray
 from usblkit._validation import check_positive, check_range
@@ -300,6 +299,8 @@ def _w_of_exp(x: FloatArray) -> FloatArray:
     Solves w + ln w = x: directly with :func:`scipy.special.lambertw` where exp(x) is
     representable, by Newton's method from w = x - ln x beyond.
     """
+    from scipy.special import lambertw  # here, not at import: scenario loading stays light
+
     x = np.asarray(x, dtype=float)
     small = x < 600.0
     out = np.empty_like(x)

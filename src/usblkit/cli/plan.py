@@ -36,8 +36,16 @@ PLAN_FILES = ("route.png", "route.svg", "route.csv", "plan.json")
 EXACT_LIMIT = 7  # planning.plan_route(search="auto") searches orders exactly up to 7 circles
 
 
-def check_cost(sc: Scenario, *, force: bool) -> None:
-    """Refuse a route search whose estimated time is above the budget (usblkit.budget)."""
+MAX_ROUTE_ROWS = 1_000_000  # route.csv rows (~40 MB) written without --force
+FIGURE_POSES = 200_000  # poses drawn in route.png/svg at most
+
+
+def check_cost(sc: Scenario, *, force: bool, length: float | None = None) -> None:
+    """Refuse a route search, or a route.csv, above the budget (usblkit.budget).
+
+    Before planning ``length`` is a lower bound of the route length (start → farthest circle
+    → goal); after planning, the route's length.
+    """
     from usblkit import budget
 
     n = len(sc.auvs)
@@ -45,6 +53,25 @@ def check_cost(sc: Scenario, *, force: bool) -> None:
         n_circles=n, angle_samples=sc.planner.angle_samples, exact=n <= EXACT_LIMIT
     )
     budget.check(cost, force=force)
+    rows = (_length_lower_bound(sc) if length is None else length) / sc.planner.sample_step
+    if rows > MAX_ROUTE_ROWS and not force:
+        raise budget.BudgetError(
+            f"[planner].sample_step_m = {sc.planner.sample_step:g} m: route.csv would hold "
+            f"about {rows:.3g} poses, above the limit of {MAX_ROUTE_ROWS:.0e}; raise "
+            "[planner].sample_step_m or add --force"
+        )
+
+
+def _length_lower_bound(sc: Scenario) -> float:
+    """A lower bound of any route's length: through the circle farthest from start and goal."""
+    if sc.usv.start is None or sc.usv.goal is None:
+        return 0.0
+    (sx, sy), (gx, gy) = (sc.usv.start.x, sc.usv.start.y), (sc.usv.goal.x, sc.usv.goal.y)
+    best = math.hypot(gx - sx, gy - sy)
+    for a in sc.auvs:
+        r = max(a.min_spacing, sc.usv.turning_radius)
+        best = max(best, math.hypot(a.x - sx, a.y - sy) + math.hypot(gx - a.x, gy - a.y) - 2 * r)
+    return best
 
 
 def _write(folder: Path, sc: Scenario, route: Route, summary: dict[str, Any]) -> None:
@@ -57,7 +84,8 @@ def _write(folder: Path, sc: Scenario, route: Route, summary: dict[str, Any]) ->
     buf = io.StringIO()
     buf.write("x_m,y_m,heading_rad\n")
     np.savetxt(buf, poses, delimiter=",", fmt="%.12g")
-    fig = plot_route(route, sc.circles(), route.start, route.goal)
+    step = max(route.turning_radius / 20.0, route.length / FIGURE_POSES)
+    fig = plot_route(route, sc.circles(), route.start, route.goal, step=step)
     save_figure(fig, folder / "route")
     atomic_write_text(folder / "route.csv", buf.getvalue())
     atomic_write_text(folder / "plan.json", dumps(summary) + "\n")
@@ -111,13 +139,15 @@ def plan(
         "planner.r_m_policy": r_m_policy,
     }
     sc = scenario_with(scenario, overrides(values))
-    check_cost(sc, force=force)
+    check_cost(sc, force=force, length=None if out is not None else 0.0)
     target = prepare_output(out, command="plan", force=force, expected=PLAN_FILES)
 
     from usblkit.analysis import plan_scenario
 
     with working("planning the route"):
         route, r_m = plan_scenario(sc)
+    if target is not None:
+        check_cost(sc, force=force, length=route.length)
     summary: dict[str, Any] = {
         **route.to_dict(),
         "r_m_m": r_m,

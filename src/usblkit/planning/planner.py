@@ -14,6 +14,7 @@ from typing import Any, Literal
 
 import numpy as np
 
+from usblkit import budget
 from usblkit._types import ArrayLike, FloatArray
 from usblkit._validation import as_float_array, check_last_axis, check_positive
 from usblkit.planning.geometry import TWO_PI, circle_radii, wrap_angle
@@ -204,7 +205,26 @@ def _validate(
         fixed_order=order,
         exact=order is None and (search == "exact" or (search == "auto" and m <= exact_limit)),
     )
+    if pb.exact and fixed_order is None:
+        _check_exact_cost(m, int(angle_samples))
     return pb, GridSettings(int(angle_samples), bool(refine), float(candidate_margin))
+
+
+def _check_exact_cost(n_circles: int, angle_samples: int) -> None:
+    """``ValueError`` when the exact order search would run far beyond minutes.
+
+    Held–Karp over orders costs ~2ⁿ n² A² leg evaluations (:func:`usblkit.budget.plan_cost`);
+    above :data:`usblkit.budget.DEFAULT_LIMIT_S` of estimated time the call is refused instead
+    of running for hours (16 circles at 72 angles: about 40 min).
+    """
+    cost = budget.plan_cost(n_circles=n_circles, angle_samples=angle_samples, exact=True)
+    if cost.seconds > budget.DEFAULT_LIMIT_S:
+        raise ValueError(
+            f"search='exact' over {n_circles} circles at {angle_samples} angle_samples: about "
+            f"{cost.work:.3g} Held–Karp evaluations, estimated {cost.seconds:.3g} s, above the "
+            f"bound of {budget.DEFAULT_LIMIT_S:g} s; use search='auto' or 'heuristic', or fewer "
+            "angle_samples"
+        )
 
 
 def _check_outside(

@@ -195,14 +195,31 @@ def verify_route(route: Route, tol: float) -> Route:
         if np.any(np.abs(on - radii[idx]) > 1e-6 * radii[idx]):
             raise RuntimeError("internal error: a contact point is off its circle")
     if route.mode == "avoid" and len(radii):
-        pts = route.sample(min(rho, float(np.min(radii))) / 20.0)
-        gap = (
-            np.hypot(pts[:, None, 0] - centres[None, :, 0], pts[:, None, 1] - centres[None, :, 1])
-            - radii[None, :]
-        )
-        if np.any(gap < -10 * tol):
-            k = int(np.argmin(gap.min(axis=0)))
-            raise RuntimeError(
-                f"internal error: sampled route enters circle {k} by {-gap.min():g} m"
-            )
+        _check_sampled_clearance(route, min(rho, float(np.min(radii))) / 20.0, tol)
     return route
+
+
+#: Poses per block of the sampled clearance check (bounded memory on routes of any length).
+_CLEARANCE_BLOCK = 1 << 18
+
+
+def _check_sampled_clearance(route: Route, step: float, tol: float) -> None:
+    """Sample each leg every ``step`` metres, block by block, and check no circle is entered."""
+    centres, radii = route.centres, route.radii
+    worst, worst_k = math.inf, -1
+    for leg in route.legs:
+        n = int(math.ceil(leg.length / step)) + 1
+        for first in range(0, n, _CLEARANCE_BLOCK):
+            s = np.minimum(np.arange(first, min(n, first + _CLEARANCE_BLOCK)) * step, leg.length)
+            pts = np.asarray(leg.pose_at(s), dtype=float).reshape(-1, 3)
+            gap = (
+                np.hypot(
+                    pts[:, None, 0] - centres[None, :, 0], pts[:, None, 1] - centres[None, :, 1]
+                )
+                - radii[None, :]
+            )
+            g = gap.min(axis=0)
+            if float(g.min()) < worst:
+                worst, worst_k = float(g.min()), int(np.argmin(g))
+    if worst < -10 * tol:
+        raise RuntimeError(f"internal error: sampled route enters circle {worst_k} by {-worst:g} m")

@@ -7,6 +7,7 @@ cross-checks between keys (:data:`CHECKS`), which are plain functions of the val
 
 from __future__ import annotations
 
+import math
 import tomllib
 from collections.abc import Callable, Mapping
 from importlib import resources
@@ -150,13 +151,49 @@ def convert(cls: type, table: Mapping[str, Any], **extra: Any) -> Any:
     return cls(**{attr: _convert_field(spec, table) for attr, spec in specs(cls)}, **extra)
 
 
+# -- stage 4: checks of the converted scenario (SI) -------------------------------------------
+def _auvs_within_detection_range(sc: Scenario) -> None:
+    """Every AUV must be within the link's detection range r_c from its own circle.
+
+    The USV fixes AUV k from its circle of horizontal radius r_k >= max(r̂_k, r_s), i.e. at a
+    slant range of at least sqrt(r_k² + z_k²); beyond r_c (Eq. 9: echo margin < 0) no fix
+    can ever succeed, so such a scenario is an input error, not a long silent run.
+    """
+    if not sc.auvs:
+        return
+    from usblkit import acoustics
+
+    kw = sc.link_budget_kwargs()
+    for i, a in enumerate(sc.auvs):
+        r = max(a.min_spacing, sc.usv.turning_radius)
+        slant = math.hypot(r, a.depth)
+        if float(acoustics.echo_margin(slant, **kw)) >= 0.0:
+            continue
+        r_c = float(acoustics.detection_range(**kw))
+        deepest = math.sqrt(max(r_c * r_c - r * r, 0.0))
+        raise ScenarioError(
+            f"[[auv]] #{i + 1}.depth_m = {a.depth!r} is invalid: expected a number in "
+            f"[0, {deepest:.6g}] m, i.e. a slant range from its circle (r = {r:g} m) within "
+            f"the detection range r_c = {r_c:.6g} m of [sonar] and [environment]"
+        )
+
+
+#: Checks of the converted scenario, run in order after conversion.
+SCENARIO_CHECKS: tuple[Callable[[Scenario], None], ...] = (_auvs_within_detection_range,)
+
+
 # -- the pipeline ------------------------------------------------------------------------------
-def build(raw: Mapping[str, Any], *, source: str) -> Scenario:
-    """Validate ``raw`` (parsed TOML), run :data:`CHECKS`, convert to a :class:`Scenario`."""
+def build(raw: Mapping[str, Any], *, source: str, whole_file_checks: bool = True) -> Scenario:
+    """Validate ``raw`` (parsed TOML), run :data:`CHECKS`, convert, run :data:`SCENARIO_CHECKS`.
+
+    ``whole_file_checks=False`` (overrides of a loaded scenario) skips the last stage.
+    """
     data = validate(raw)
     for check in CHECKS:
         check(data)
     scenario: Scenario = convert(Scenario, data, source=source, data=data)
+    for final_check in SCENARIO_CHECKS if whole_file_checks else ():
+        final_check(scenario)
     return scenario
 
 

@@ -117,13 +117,17 @@ class Usbl:
 
 _ANGLE_DEG = _F("float", None, -360.0, 360.0, unit="deg", optional=True)
 
+#: Largest |x|, |y| of a pose or an AUV [m]: 1000 km, far beyond any acoustic link (the mission
+#: waypoints have the same bound); larger values only overflow the planner's geometry.
+MAX_COORDINATE = 1e6
+
 
 @dataclass(frozen=True, kw_only=True)
 class Pose:
     """A planar pose: x, y [m], heading [rad] counter-clockwise from +x (math yaw)."""
 
-    x: float = key("x_m", _F("float", REQUIRED, unit="m"))
-    y: float = key("y_m", _F("float", REQUIRED, unit="m"))
+    x: float = key("x_m", _F("float", REQUIRED, -MAX_COORDINATE, MAX_COORDINATE, unit="m"))
+    y: float = key("y_m", _F("float", REQUIRED, -MAX_COORDINATE, MAX_COORDINATE, unit="m"))
     heading: float = one_of(
         Alternative((("heading_deg", _ANGLE_DEG),), math.radians, "counter-clockwise from +x"),
         Alternative(
@@ -153,8 +157,8 @@ class Auv:
     """One AUV: position x, y [m], depth [m] (positive down), mission minimum spacing r̂ [m]."""
 
     name: str = key("name", _F("str", "", optional=True), si=lambda v: v or "")
-    x: float = key("x_m", _F("float", REQUIRED, unit="m"))
-    y: float = key("y_m", _F("float", REQUIRED, unit="m"))
+    x: float = key("x_m", _F("float", REQUIRED, -MAX_COORDINATE, MAX_COORDINATE, unit="m"))
+    y: float = key("y_m", _F("float", REQUIRED, -MAX_COORDINATE, MAX_COORDINATE, unit="m"))
     depth: float = key("depth_m", _F("float", REQUIRED, 0.0, 12000.0, unit="m"))
     min_spacing: float = key("min_spacing_m", _F("float", 0.0, 0.0, 1e5, unit="m"))
 
@@ -321,6 +325,9 @@ class Scenario:
         """A new scenario with ``{"section.key": value}`` overrides applied and re-validated.
 
         ``None`` values are ignored, so CLI options that were not given can be passed as is.
+        Every key is re-validated; the checks of the whole file (AUVs within the detection
+        range, :data:`usblkit.scenario.load.SCENARIO_CHECKS`) are not repeated, so that
+        ``link-budget`` can explore a weaker link than the file's AUVs need.
         """
         from usblkit.scenario.load import build
 
@@ -333,7 +340,7 @@ class Scenario:
                 # [[auv]] is an array of tables: no "auv.key" names one value
                 raise ScenarioError(f"unknown override {dotted!r}")
             data.setdefault(section_name, {})[key_name] = value
-        return build(data, source=self.source)
+        return build(data, source=self.source, whole_file_checks=False)
 
 
 def _rules_of(cls: type) -> dict[str, FieldRule]:
