@@ -51,7 +51,7 @@ def rates() -> list[tuple[str, float, float]]:
     phi = analysis.azimuths_from_step(8, None)
     dt = timed(analysis.fim_map, phi, max_distance=3000.0, max_depth=1000.0, n_points=1001,
                **sc.array_kwargs(), phase_noise=0.01)  # fmt: skip
-    rows.append(("lg det map [point × AUV/s]", 1001**2 * 8 / dt, budget.RATE_FIM))
+    rows.append(("lg det map, m = 8 [grid points/s]", 1001**2 / dt, budget.RATE_FIM))
     rng = np.random.default_rng(1)
     for n, exact in ((6, True), (10, False)):
         c = np.column_stack([rng.uniform(0, 200, n), rng.uniform(0, 200, n), np.full(n, 3.0)])

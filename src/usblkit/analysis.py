@@ -70,8 +70,12 @@ def fim_map(
     spacing: float,
     sound_speed: float,
     phase_noise: float,
+    progress: Callable[[int, int], None] | None = None,
 ) -> FimMap:
     """lg det J_m over p in [0, max_distance] x z in [0, max_depth], ``n_points`` each.
+
+    Computed in blocks of rows of about :data:`FIM_MAP_BLOCK` points, so the temporaries stay
+    bounded (~100 MB) whatever the grid; only the (n_points, n_points) result is kept.
 
     Parameters
     ----------
@@ -85,25 +89,39 @@ def fim_map(
         [Hz], [m], [m/s].
     phase_noise : float
         sigma [rad].
+    progress : callable, optional
+        ``progress(rows_done, rows_total)`` after each block.
     """
     phi = as_float_array("azimuths", azimuths).reshape(-1)
+    if phi.size == 0:
+        raise ValueError("azimuths must hold at least one AUV bearing; got none")
     if int(n_points) < 2:
         raise ValueError(f"n_points must be >= 2; got {n_points}")
-    p = np.linspace(0.0, float(check_positive("max_distance", max_distance, unit="m")), n_points)
-    z = np.linspace(0.0, float(check_positive("max_depth", max_depth, unit="m")), n_points)
-    P, Z = np.meshgrid(p, z, indexing="ij")
-    origin = (P == 0.0) & (Z == 0.0)
-    J = fisher.fisher_information_ring(
-        np.where(origin, 1.0, P),
-        Z,
-        phi,
-        frequency=frequency,
-        spacing=spacing,
-        sound_speed=sound_speed,
-        phase_noise=phase_noise,
-    )
-    lg = np.where(origin, np.nan, fisher.log10_det(J))
+    n = int(n_points)
+    p = np.linspace(0.0, float(check_positive("max_distance", max_distance, unit="m")), n)
+    z = np.linspace(0.0, float(check_positive("max_depth", max_depth, unit="m")), n)
+    lg = np.empty((n, n))
+    rows = max(1, FIM_MAP_BLOCK // n)
+    for i in range(0, n, rows):  # a loop over blocks of rows, each block vectorized
+        P, Z = np.meshgrid(p[i : i + rows], z, indexing="ij")
+        origin = (P == 0.0) & (Z == 0.0)
+        J = fisher.fisher_information_ring(
+            np.where(origin, 1.0, P),
+            Z,
+            phi,
+            frequency=frequency,
+            spacing=spacing,
+            sound_speed=sound_speed,
+            phase_noise=phase_noise,
+        )
+        lg[i : i + rows] = np.where(origin, np.nan, fisher.log10_det(J))
+        if progress is not None:
+            progress(min(i + rows, n), n)
     return FimMap(phi, p, z, lg, float(formation.spread(phi)))
+
+
+#: Grid points per block of :func:`fim_map` (temporaries of ~100 bytes per point).
+FIM_MAP_BLOCK = 1 << 20
 
 
 @dataclass(frozen=True)

@@ -40,7 +40,7 @@ DEFAULT_MEMORY_LIMIT = 4e9
 #: Measured rates on the reference machine (2 cores, idle), in work units per second.
 RATE_MC = {"known-depth": 1.5e7, "range": 2.0e7, "shared-offset": 8.0e6}  # AUV-samples/s
 RATE_MISSION = 9.0e3  # AUV-steps/s, fixes, EKF, PCRLB and re-plans included
-RATE_FIM = 2.0e7  # grid point × AUV per second
+RATE_FIM = 4.0e6  # grid points per second (independent of m: the ring's sums over AUVs)
 RATE_CSV = 1.0e6  # CSV rows per second (np.savetxt)
 RATE_PLAN_EXACT = 3.5e7  # 2^n n² A² per second (Held–Karp over orders and contact angles)
 RATE_PLAN_HEURISTIC = 8.0e6  # n⁴ A² per second (nearest neighbour + 2-opt, exact chain DP)
@@ -131,12 +131,17 @@ def mission_cost(
 
 
 def fim_map_cost(*, points: int, m: int, rows_written: bool, knob: str = "--points") -> Cost:
-    """lg det map: points² × m point-AUVs at :data:`RATE_FIM` (+ points² CSV rows if written)."""
+    """lg det map: points² grid points at :data:`RATE_FIM` (+ points² CSV rows if written).
+
+    The ring formula sums over the AUVs once (C = Σ cos 2φ, D = Σ sin 2φ), so the time does not
+    grow with m. Memory: the map (8 bytes per point, twice with the summary's reductions) plus
+    one block of temporaries (~100 MB);
+    the CSV is written block by block.
+    """
     n = float(points) ** 2
-    seconds = n * m / RATE_FIM + (n / RATE_CSV if rows_written else 0.0)
-    # the map itself, its (p, z) grids and (when written) the CSV text of ~40 bytes per row
-    memory = n * 8.0 * 4.0 + (n * 40.0 if rows_written else 0.0)
-    return Cost(knob, n * m, "grid point × AUV evaluations", seconds, memory)
+    seconds = n / RATE_FIM + (n / RATE_CSV if rows_written else 0.0)
+    memory = n * 8.0 * 2.0 + 1e8
+    return Cost(knob, n, "grid points", seconds, memory)
 
 
 def plan_cost(

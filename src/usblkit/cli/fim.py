@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import io
 import math
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated, Any
@@ -40,7 +39,7 @@ def _fim_summary(sc: Scenario, result: FimMap, seed: int | None) -> dict[str, An
     import numpy as np
 
     f = sc.formation
-    finite = result.lg_det[np.isfinite(result.lg_det)]
+    flat = result.lg_det.reshape(-1)  # NaN-skipping reductions without a copy of the map
     return {
         "m": f.m,
         "azimuths_deg": np.degrees(result.azimuths).tolist(),
@@ -49,8 +48,8 @@ def _fim_summary(sc: Scenario, result: FimMap, seed: int | None) -> dict[str, An
         "grid_points": [result.horizontal_distance.size, result.depth.size],
         "max_distance_m": f.map_max_distance,
         "max_depth_m": f.map_max_depth,
-        "lg_det_min": float(finite.min()),
-        "lg_det_max": float(finite.max()),
+        "lg_det_min": float(np.fmin.reduce(flat)),
+        "lg_det_max": float(np.fmax.reduce(flat)),
         "lg_det_at_far_corner": float(result.lg_det[-1, -1]),
         "phase_noise_rad": sc.usbl.phase_noise,
         "provenance": provenance(sc, seed=seed, command="fim-map"),
@@ -59,30 +58,42 @@ def _fim_summary(sc: Scenario, result: FimMap, seed: int | None) -> dict[str, An
 
 def _write_fim(folder: Path, sc: Scenario, result: FimMap, summary: dict[str, Any]) -> None:
     """fim_map.png/.svg (the figure), fim_map.csv (p, z, lg det J) and fim_map.json."""
-    import numpy as np
 
     from usblkit.figures._common import new_figure, save_figure
     from usblkit.figures.fim import plot_fim_map
 
     f = sc.formation
-    buf = io.StringIO()
-    P, Z = np.meshgrid(result.horizontal_distance, result.depth, indexing="ij")
-    grid = np.column_stack([P.ravel(), Z.ravel(), result.lg_det.ravel()])
-    header = "horizontal_distance_m,depth_m,lg_det_J"  # p = z = 0 (the array itself) is nan
-    np.savetxt(buf, grid, fmt=("%.6g", "%.6g", "%.10g"), delimiter=",", header=header, comments="")
+    _write_fim_csv(folder / "fim_map.csv", result)
     fig = new_figure(width=7.0, height=5.2)
     steps = "optimal" if f.azimuth_step is None else f"α = {math.degrees(f.azimuth_step):g}°"
+    k = max(1, -(-result.depth.size // FIGURE_POINTS))  # a big grid is drawn every k-th point
     plot_fim_map(
-        result.horizontal_distance,
-        result.depth,
-        result.lg_det,
+        result.horizontal_distance[::k],
+        result.depth[::k],
+        result.lg_det[::k, ::k],
         title=f"lg det $J_m$, m = {f.m} ({steps}, F = {result.spread:.3g}), "
         f"σ = {sc.usbl.phase_noise:g} rad",
         ax=fig.subplots(),
     )
     save_figure(fig, folder / "fim_map")
-    atomic_write_text(folder / "fim_map.csv", buf.getvalue())
     atomic_write_text(folder / "fim_map.json", dumps(summary) + "\n")
+
+
+FIGURE_POINTS = 1001  # grid points per axis drawn at most
+
+
+def _write_fim_csv(path: Path, result: FimMap, rows_per_block: int = 1 << 18) -> None:
+    """p, z, lg det J per grid point, written block by block (p = z = 0 is nan)."""
+    import numpy as np
+
+    p, z = result.horizontal_distance, result.depth
+    lg = result.lg_det.reshape(-1)
+    with path.open("w", encoding="utf-8") as fh:
+        fh.write("horizontal_distance_m,depth_m,lg_det_J\n")
+        for first in range(0, lg.size, rows_per_block):
+            idx = np.arange(first, min(first + rows_per_block, lg.size))
+            block = np.column_stack([p[idx // z.size], z[idx % z.size], lg[idx]])
+            np.savetxt(fh, block, fmt=("%.6g", "%.6g", "%.10g"), delimiter=",")
 
 
 def _fim_table(sc: Scenario, summary: dict[str, Any]) -> None:
@@ -136,9 +147,9 @@ def fim_map(
     budget.check(cost, force=force)
     target = prepare_output(out, command="fim-map", force=force, expected=FIM_FILES)
     phi = analysis.azimuths_from_step(f.m, f.azimuth_step)
-    with working("lg det map"):
+    with working("lg det map", unit="rows") as bar:
         kw = {"max_distance": f.map_max_distance, "max_depth": f.map_max_depth}
-        result = analysis.fim_map(phi, **kw, n_points=f.map_points, **_array(sc))
+        result = analysis.fim_map(phi, **kw, n_points=f.map_points, **_array(sc), progress=bar)
     summary = _fim_summary(sc, result, seed)
     if target is not None:
         with working("writing"), target.staging() as tmp:
