@@ -173,7 +173,7 @@ def stage_link_budget(ctx: Context) -> StageResult:
     return StageResult((entry,), {"link_budget": numbers})
 
 
-def _fim_kwargs(sc: Scenario) -> dict[str, float]:
+def _fim_kwargs(sc: Scenario) -> dict[str, Any]:
     return {**sc.array_kwargs(), "phase_noise": sc.usbl.phase_noise}
 
 
