@@ -154,6 +154,18 @@ ISSUE_CASES: list[tuple[str, list[str]]] = [
     ("sweep missing spec", ["sweep", "{new}.toml"]),
     ("sweep --workers 0", ["sweep", "{spec}", "--workers", "0"]),
     ("reproduce no [[auv]]", ["reproduce", "--scenario", "{no_auv}", "--out", "{new}"]),
+    ("plan x_m = 1e15", ["plan", "--scenario", "{far15}", "--out", "{new}"]),
+    ("plan x_m = 1e308", ["plan", "--scenario", "{far308}", "--out", "{new}"]),
+    ("simulate x_m = 1e15", ["simulate", "--scenario", "{far15}", "--out", "{new}"]),
+    ("reproduce x_m = 1e15", ["reproduce", "--scenario", "{far15}", "--out", "{new}"]),
+    ("plan start x_m = -2e6", ["plan", "--scenario", "{far_start}"]),
+    ("plan AUV beyond r_c", ["plan", "--scenario", "{deep}", "--out", "{new}"]),
+    ("simulate AUV beyond r_c", ["simulate", "--scenario", "{deep}", "--out", "{new}"]),
+    ("scenario validate AUV beyond r_c", ["scenario", "validate", "{deep}"]),
+    ("plan route.csv of 2e7 rows", ["plan", "--scenario", "{far6}", "--out", "{new}"]),
+    ("link-budget --frequency-khz 1e-9", ["link-budget", "--frequency-khz", "1e-9"]),
+    ("link-budget --frequency-khz 20 --spacing-m 0.05",
+     ["link-budget", "--frequency-khz", "20", "--spacing-m", "0.05"]),
     ("plan no [[auv]]", ["plan", "--scenario", "{no_auv}", "--out", "{new}"]),
     ("simulate no [[auv]]", ["simulate", "--scenario", "{no_auv}", "--out", "{new}"]),
     ("scenario show nope", ["scenario", "show", "nope"]),
@@ -260,6 +272,17 @@ def work(tmp_path_factory: pytest.TempPathFactory) -> Path:
     auvs = [dict(name=f"A{i}", x_m=30.0 * (i % 5), y_m=30.0 * (i // 5) + 60.0, depth_m=800.0,
                  min_spacing_m=3.0) for i in range(20)]  # fmt: skip
     (root / "many_auvs.toml").write_text(dump_toml(dict(base, auv=auvs)))
+    for name, x in (("far15", 1e15), ("far308", 1e308), ("far6", 1e6)):
+        far = paper_dict()
+        far["auv"][1]["x_m"] = x
+        (root / f"{name}.toml").write_text(dump_toml(far))
+    far = paper_dict()
+    far["usv"]["start"]["x_m"] = -2e6
+    (root / "far_start.toml").write_text(dump_toml(far))
+    deep = paper_dict()
+    deep["sonar"]["source_level_db"] = 190.0  # r_c = 4.6 km
+    deep["auv"][0]["depth_m"] = 9000.0
+    (root / "deep.toml").write_text(dump_toml(deep))
     out = runner.invoke(app, ["formation", "--out", str(root / "previous"), "-f", "json"])
     assert out.exit_code == 0, out.stderr
     return root
@@ -277,6 +300,11 @@ def _fill(arg: str, root: Path) -> str:
         no_auv=str(root / "no_auv.toml"),
         fine_steps=str(root / "fine_steps.toml"),
         many_auvs=str(root / "many_auvs.toml"),
+        far15=str(root / "far15.toml"),
+        far308=str(root / "far308.toml"),
+        far6=str(root / "far6.toml"),
+        far_start=str(root / "far_start.toml"),
+        deep=str(root / "deep.toml"),
     )
 
 

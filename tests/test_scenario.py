@@ -76,7 +76,7 @@ def test_overrides_are_validated() -> None:
     [
         ("[sonar]\nfoo = 1\n", r"\[sonar\]: unknown key 'foo'; allowed keys: .*frequency_khz"),
         ("[sonnar]\n", "unknown section or key 'sonnar'"),
-        ("[sonar]\nfrequency_khz = -1\n", r"frequency_khz = -1 .*\(0, 1000\] kHz"),
+        ("[sonar]\nfrequency_khz = -1\n", r"frequency_khz = -1 .*\[0.1, 1000\] kHz"),
         ("[sonar]\nfrequency_khz = nan\n", "frequency_khz = nan"),
         ("[sonar]\nfrequency_khz = 'ten'\n", "frequency_khz = 'ten'"),
         ("[sonar]\nn_transducers = 2.5\n", "n_transducers = 2.5 .*integer"),

@@ -90,7 +90,7 @@ KNOBS: dict[str, Knob] = {
         Knob("--source-level-db", "sonar.source_level_db", "Source level SL",
              "dB re 1 µPa at 1 m", "[0, 1000]", "500"),
         Knob("--frequency-khz", "sonar.frequency_khz", "Centre frequency f", "kHz",
-             "(0, 1000]", "10"),
+             "[0.1, 1000]", "10"),
         Knob("--bandwidth-hz", "sonar.bandwidth_hz", "Noise bandwidth B", "Hz", "(0, 1e+07]",
              "1"),
         Knob("--spreading", "sonar.spreading", "Spreading factor k (2: spherical)", "",

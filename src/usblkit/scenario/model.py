@@ -83,9 +83,11 @@ class Sonar:
     detection_threshold: float = key(
         "detection_threshold_db", _F("float", 10.0, -100.0, 100.0, unit="dB")
     )
+    # from 100 Hz: below it Thorp's absorption and the Wenz noise terms are outside the ranges
+    # they were fitted to, and no USBL works there (a wavelength of more than 15 m)
     frequency: float = key(
         "frequency_khz",
-        _F("float", 10.0, 0.0, 1000.0, lo_open=True, unit="kHz"),
+        _F("float", 10.0, 0.1, 1000.0, unit="kHz"),
         si=_khz_to_hz,
     )
     n_transducers: int = key("n_transducers", _F("int", 5, 1, 10000))
