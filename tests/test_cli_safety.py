@@ -19,6 +19,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -60,13 +61,39 @@ COMPUTE: dict[str, str] = {
 }
 
 
-@pytest.fixture(autouse=True)
-def _one_stage_reproduce(monkeypatch: pytest.MonkeyPatch) -> None:
+def _patch_one_stage(mp: pytest.MonkeyPatch) -> None:
     """reproduce with its first stage only: the output rules are the same, in a second."""
     from usblkit import reproduce
 
     first = reproduce.stages()[0]
-    monkeypatch.setattr("usblkit.reproduce.stages", lambda: [first])
+    mp.setattr("usblkit.reproduce.stages", lambda: [first])
+
+
+@pytest.fixture(autouse=True)
+def _one_stage_reproduce(monkeypatch: pytest.MonkeyPatch) -> None:
+    _patch_one_stage(monkeypatch)
+
+
+@pytest.fixture(scope="module")
+def previous(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
+    """One finished output folder per command, made once; tests copy it as 'the previous run'."""
+    root = tmp_path_factory.mktemp("previous")
+    spec_file = root / "spec.toml"
+    spec_file.write_text(SPEC)
+    made = {}
+    with pytest.MonkeyPatch.context() as mp:
+        _patch_one_stage(mp)
+        for name in WRITERS:
+            res = run(name, root / name, spec=spec_file)
+            assert res.exit_code == 0, res.stderr
+            made[name] = root / name
+    return made
+
+
+def copy_previous(previous: dict[str, Path], name: str, tmp_path: Path) -> Path:
+    out = tmp_path / "out"
+    shutil.copytree(previous[name], out)
+    return out
 
 
 def snapshot(root: Path) -> dict[str, str]:
@@ -163,10 +190,9 @@ def _patch_raise(monkeypatch: pytest.MonkeyPatch, target: str) -> None:
 
 @pytest.mark.parametrize("name", list(WRITERS))
 def test_ctrl_c_mid_run_keeps_previous_output(
-    name: str, tmp_path: Path, spec: Path, monkeypatch: pytest.MonkeyPatch
+    name: str, tmp_path: Path, spec: Path, monkeypatch: pytest.MonkeyPatch, previous: dict
 ) -> None:
-    out = tmp_path / "out"
-    assert run(name, out, spec=spec).exit_code == 0
+    out = copy_previous(previous, name, tmp_path)
     before = snapshot(tmp_path)
     _patch_raise(monkeypatch, COMPUTE[name])
     res = run(name, out, spec=spec)
@@ -179,10 +205,9 @@ def test_ctrl_c_mid_run_keeps_previous_output(
 
 @pytest.mark.parametrize("name", list(WRITERS))
 def test_ctrl_c_while_staging_keeps_previous_output(
-    name: str, tmp_path: Path, spec: Path, monkeypatch: pytest.MonkeyPatch
+    name: str, tmp_path: Path, spec: Path, monkeypatch: pytest.MonkeyPatch, previous: dict
 ) -> None:
-    out = tmp_path / "out"
-    assert run(name, out, spec=spec).exit_code == 0
+    out = copy_previous(previous, name, tmp_path)
     before = snapshot(tmp_path)
     import usblkit.cli._output as output
 
@@ -202,10 +227,9 @@ def test_ctrl_c_while_staging_keeps_previous_output(
 
 @pytest.mark.parametrize("name", list(WRITERS))
 def test_ctrl_c_during_the_final_renames_completes_them(
-    name: str, tmp_path: Path, spec: Path, monkeypatch: pytest.MonkeyPatch
+    name: str, tmp_path: Path, spec: Path, monkeypatch: pytest.MonkeyPatch, previous: dict
 ) -> None:
-    out = tmp_path / "out"
-    assert run(name, out, spec=spec).exit_code == 0
+    out = copy_previous(previous, name, tmp_path)
     (out / "my-notes.txt").write_text("mine")
     real_replace = os.replace
     sent: list[int] = []
@@ -274,9 +298,10 @@ def _interrupt_after(args: list[str], delay: float, cwd: Path) -> subprocess.Com
 
 
 @pytest.mark.parametrize("name", list(WRITERS))
-def test_real_ctrl_c_at_a_tenth_of_a_second(name: str, tmp_path: Path, spec: Path) -> None:
-    out = tmp_path / "out"
-    assert run(name, out, spec=spec).exit_code == 0
+def test_real_ctrl_c_at_a_tenth_of_a_second(
+    name: str, tmp_path: Path, spec: Path, previous: dict
+) -> None:
+    out = copy_previous(previous, name, tmp_path)
     before = snapshot(tmp_path)
     # 0.1 s on an idle machine; on a loaded one no earlier than 3x a bare interpreter start
     # (before that, Python itself has not yet run a line of usblkit)
@@ -303,3 +328,22 @@ def test_real_ctrl_c_mid_run(tmp_path: Path) -> None:
     assert "interrupted" in res.stderr
     assert not out.exists()
     assert list(tmp_path.iterdir()) == []
+
+
+def test_sweep_never_adopts_a_users_tasks_folder(tmp_path: Path, spec: Path) -> None:
+    user = tmp_path / "mine"
+    (user / "tasks").mkdir(parents=True)
+    (user / "tasks" / "task-0.npz").write_bytes(b"the user's own file")
+    before = snapshot(user)
+    res = run("sweep", user, "--force", spec=spec)
+    assert res.exit_code == 2
+    assert "'tasks' exists and was not made by usblkit" in res.stderr
+    assert snapshot(user) == before
+
+
+def test_plot_into_a_new_subfolder(tmp_path: Path) -> None:
+    plot = tmp_path / "new" / "sub" / "lb.svg"
+    res = runner.invoke(app, ["link-budget", "--plot", str(plot)])
+    assert res.exit_code == 0, res.stderr
+    assert plot.read_text().lstrip().startswith("<?xml")
+    assert sorted(p.name for p in plot.parent.iterdir()) == [MANIFEST, "lb.svg"]

@@ -169,11 +169,10 @@ def _probe_writable(folder: Path, flag: str, shown: str) -> None:
         raise ValueError(f"{flag} {shown}: cannot write in {str(folder)!r} ({reason})") from None
 
 
-def _user_entries(folder: Path, manifest: dict[str, Any] | None) -> list[str]:
-    """Entries of ``folder`` that usblkit did not write (names relative to the folder)."""
+def _first_user_entry(folder: Path, manifest: dict[str, Any] | None) -> str | None:
+    """The first entry of ``folder`` that usblkit did not write, or None (stops at the first)."""
     listed = set(manifest["files"]) if manifest else set()
     trees = set(manifest.get("trees", [])) if manifest else set()
-    found: list[str] = []
     for root, dirs, files in os.walk(folder):
         rel_root = os.path.relpath(root, folder)
         rel_root = "" if rel_root == "." else rel_root.replace(os.sep, "/") + "/"
@@ -185,10 +184,10 @@ def _user_entries(folder: Path, manifest: dict[str, Any] | None) -> list[str]:
             if rel == MANIFEST or (rel_root == "" and name.startswith(MANIFEST + ".")):
                 continue
             if rel not in listed:
-                found.append(rel)
+                return rel
         if not files and not dirs and rel_root:
-            found.append(rel_root.rstrip("/"))
-    return found
+            return rel_root.rstrip("/")
+    return None
 
 
 @dataclass
@@ -221,12 +220,12 @@ class OutputTarget:
             _probe_writable(_nearest_existing(folder), self.flag, self.shown)
             return
         manifest = _read_manifest(folder)
-        user = _user_entries(folder, manifest)
         ours = manifest is not None and bool(manifest.get("created_folder"))
-        if user and not ours and not self.force:
+        user = None if ours or self.force else _first_user_entry(folder, manifest)
+        if user is not None:
             raise ValueError(
                 f"{self.flag} {self.shown} is a non-empty folder that usblkit did not create "
-                f"(it holds {user[0]!r}); choose a new or empty folder, or add --force to write "
+                f"(it holds {user!r}); choose a new or empty folder, or add --force to write "
                 "usblkit's files next to yours (none of yours is replaced or deleted)"
             )
         self._check_collisions(self.expected, manifest)
@@ -249,12 +248,19 @@ class OutputTarget:
     def claim_tree(self, rel: str) -> Path:
         """Create ``folder/rel`` as a sub-folder owned whole by usblkit (sweep checkpoints)."""
         created = not self.folder.exists()
+        manifest = None if created else _read_manifest(self.folder)
+        path = self.folder / rel
+        owned = manifest is not None and rel in manifest.get("trees", [])
+        if (path.exists() or path.is_symlink()) and not owned:
+            raise ValueError(
+                f"{self.flag} {self.shown}: {rel!r} exists and was not made by usblkit; move it "
+                "away or choose another folder"
+            )
         self._makedirs(self.folder)
-        manifest = _read_manifest(self.folder) or _new_manifest(created)
+        manifest = manifest or _new_manifest(created)
         if rel not in manifest["trees"]:
             manifest["trees"] = sorted({*manifest["trees"], rel})
             _write_manifest(self.folder, manifest)
-        path = self.folder / rel
         path.mkdir(exist_ok=True)
         return path
 

@@ -127,6 +127,7 @@ def link_budget(
                 atomic_write_text(tmp / "link_budget.json", dumps(summary) + "\n")
         if plot_target is not None:
             p = plot_target.path
+            p.parent.mkdir(parents=True, exist_ok=True)
             fd, staged = tempfile.mkstemp(prefix=".usblkit-staging-", suffix=p.suffix, dir=p.parent)
             os.close(fd)
             try:
