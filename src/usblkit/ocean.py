@@ -48,8 +48,10 @@ References
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from dataclasses import dataclass
 from enum import IntEnum
+from typing import Any
 
 import numpy as np
 
@@ -69,6 +71,9 @@ __all__ = [
 ]
 
 #: Munk's canonical parameters [1]: axis depth and scale depth [m], epsilon, axis speed [m/s].
+#: a depth argument of the internal layer sums: one float for all rays, or an array per ray
+_Depth = Any
+
 MUNK_AXIS_DEPTH = 1300.0
 MUNK_SCALE_DEPTH = 1300.0
 MUNK_EPSILON = 0.00737
@@ -181,7 +186,9 @@ class SoundSpeedProfile:
         """Constant sound speed ``speed`` [m/s] from 0 to ``max_depth`` [m]: the paper's water."""
         c = float(check_range("speed", speed, lo=0.0, hi=1e4, lo_open=True, unit="m/s"))
         zmax = float(check_range("max_depth", max_depth, lo=0.0, lo_open=True, unit="m"))
-        return cls(depth=[0.0, zmax], speed=[c, c], name=f"isovelocity {c:g} m/s")
+        return cls(
+            depth=np.array([0.0, zmax]), speed=np.array([c, c]), name=f"isovelocity {c:g} m/s"
+        )
 
     @classmethod
     def from_ctd(
@@ -234,7 +241,13 @@ class SoundSpeedProfile:
             p = check_range("pressure", pressure, lo=0.0, hi=12000.0, unit="dbar").reshape(-1)
             z = -np.asarray(gsw.z_from_p(p, lat), dtype=float)
         else:
-            z = check_range("depth", depth, lo=0.0, hi=12000.0, unit="m").reshape(-1)
+            z = check_range(
+                "depth",
+                depth,  # type: ignore[arg-type]
+                lo=0.0,
+                hi=12000.0,
+                unit="m",
+            ).reshape(-1)
             p = np.asarray(gsw.p_from_z(-z, lat), dtype=float)
         if not (t.size == sp.size == p.size):
             raise ValueError(
@@ -301,7 +314,7 @@ def munk_speed(
 # ------------------------------------------------------------------------------------------
 
 
-def _log1p_ratio(u: FloatArray) -> FloatArray:
+def _log1p_ratio(u: Any) -> Any:
     """L(u) = ln(1 + u)/u with L(0) = 1 (log1p is accurate to the last bit for any u)."""
     if np.ndim(u) == 0:
         return np.float64(1.0) if u == 0.0 else np.log1p(u) / u
@@ -309,7 +322,9 @@ def _log1p_ratio(u: FloatArray) -> FloatArray:
     return np.where(u == 0.0, 1.0, np.log1p(safe) / safe)
 
 
-def _layers(profile: SoundSpeedProfile, z_lo: FloatArray, z_hi: FloatArray):  # type: ignore[no-untyped-def]
+def _layers(
+    profile: SoundSpeedProfile, z_lo: _Depth, z_hi: _Depth
+) -> Iterator[tuple[Any, Any, Any]]:
     """Yield (dz, c_a, c_b) of every layer's overlap with [z_lo, z_hi] that is non-empty."""
     z, c, g = profile.depth, profile.speed, profile.gradient
     for i in range(profile.n_layers):
@@ -321,86 +336,115 @@ def _layers(profile: SoundSpeedProfile, z_lo: FloatArray, z_hi: FloatArray):  # 
         yield dz, c[i] + g[i] * (a - z[i]), c[i] + g[i] * (b - z[i])
 
 
-def _sin_grazing(xi: FloatArray, c: FloatArray) -> FloatArray:
-    """s = sqrt(1 - xi² c²) = |sin theta| (0 where the ray would be past its turning point)."""
-    q = xi * c
-    return np.sqrt(np.clip((1.0 - q) * (1.0 + q), 0.0, None))
+@dataclass(frozen=True)
+class _Param:
+    """A ray's Snell invariant given as (c0, cos theta0, sin theta0) at a reference speed c0.
+
+    s(c) = |sin theta| where the speed is c is sqrt((c0 - c)(c0 + c) + c² sin² theta0) / c0:
+    the same as sqrt(1 - xi² c²) with xi = cos(theta0)/c0, without its cancellation for
+    near-horizontal rays (1 - xi c loses all digits as xi c -> 1).
+    """
+
+    c0: FloatArray
+    cos0: FloatArray
+    sin0: FloatArray
+
+    @classmethod
+    def from_xi(cls, xi: FloatArray, c0: FloatArray) -> _Param:
+        q = xi * c0
+        return cls(c0, q, np.sqrt(np.clip((1.0 - q) * (1.0 + q), 0.0, None)))
+
+    @property
+    def xi(self) -> FloatArray:
+        return self.cos0 / self.c0
+
+    def s(self, c: FloatArray) -> FloatArray:
+        c0 = self.c0
+        return np.sqrt(np.clip((c0 - c) * (c0 + c) + (c * self.sin0) ** 2, 0.0, None)) / c0
 
 
 def _distance_and_slope(
-    profile: SoundSpeedProfile, xi: FloatArray, z_lo: FloatArray, z_hi: FloatArray
+    profile: SoundSpeedProfile, ray: _Param, z_lo: _Depth, z_hi: _Depth
 ) -> tuple[FloatArray, FloatArray]:
     """Horizontal distance x(xi) [m] of the direct ray over [z_lo, z_hi] and dx/dxi [m²/s]."""
     if np.ndim(z_lo) == 0 and np.ndim(z_hi) == 0:
-        return _distance_and_slope_fixed_depths(profile, xi, float(z_lo), float(z_hi))
+        return _distance_and_slope_fixed_depths(profile, ray, float(z_lo), float(z_hi))
+    xi = ray.xi
     x = np.zeros(np.broadcast_shapes(np.shape(xi), np.shape(z_lo), np.shape(z_hi)))
     dx = np.zeros_like(x)
     with np.errstate(divide="ignore", invalid="ignore"):
         for dz, ca, cb in _layers(profile, z_lo, z_hi):
-            sa, sb = _sin_grazing(xi, ca), _sin_grazing(xi, cb)
-            xl = np.where(dz > 0.0, xi * (ca + cb) * dz / (sa + sb), 0.0)
-            x += xl
+            sa, sb = ray.s(ca), ray.s(cb)
+            x += np.where(dz > 0.0, xi * (ca + cb) * dz / (sa + sb), 0.0)
             dx += np.where(dz > 0.0, (ca + cb) * dz / ((sa + sb) * sa * sb), 0.0)
     return x, dx
 
 
+def _nodes(profile: SoundSpeedProfile, z_lo: float, z_hi: float) -> tuple[FloatArray, FloatArray]:
+    """Depths and speeds of the layer ends over [z_lo, z_hi] (z_lo, the nodes inside, z_hi)."""
+    z = profile.depth
+    nodes = np.concatenate([[z_lo], z[(z > z_lo) & (z < z_hi)], [z_hi]])
+    return nodes, np.interp(nodes, z, profile.speed)
+
+
 def _distance_and_slope_fixed_depths(
-    profile: SoundSpeedProfile, xi: FloatArray, z_lo: float, z_hi: float
+    profile: SoundSpeedProfile, ray: _Param, z_lo: float, z_hi: float
 ) -> tuple[FloatArray, FloatArray]:
     """:func:`_distance_and_slope` for one depth pair: consecutive layers share s at a node."""
-    z, c = profile.depth, profile.speed
-    nodes = np.concatenate([[z_lo], z[(z > z_lo) & (z < z_hi)], [z_hi]])
-    speeds = np.interp(nodes, z, c)
+    shape = np.broadcast_shapes(np.shape(ray.cos0), np.shape(ray.c0))
+    if z_hi <= z_lo:
+        return np.zeros(shape), np.zeros(shape)
+    nodes, speeds = _nodes(profile, z_lo, z_hi)
     weights = (speeds[:-1] + speeds[1:]) * np.diff(nodes)  # (c_a + c_b) dz per layer
-    x = np.zeros(np.shape(xi))
-    dx = np.zeros(np.shape(xi))
-    xi2 = xi * xi
+    x, dx = np.zeros(shape), np.zeros(shape)
+    c0, sin2 = ray.c0, ray.sin0**2
     with np.errstate(divide="ignore", invalid="ignore"):
-        sa = np.sqrt(np.clip(1.0 - xi2 * speeds[0] ** 2, 0.0, None))
+        sa = ray.s(speeds[0])
         for w, cb in zip(weights, speeds[1:], strict=True):
-            sb = np.sqrt(np.clip(1.0 - xi2 * cb**2, 0.0, None))
+            sb = np.sqrt(np.clip((c0 - cb) * (c0 + cb) + cb * cb * sin2, 0.0, None)) / c0
             q = w / (sa + sb)
             x += q
             dx += q / (sa * sb)
             sa = sb
-    return xi * x, dx
+    return ray.xi * x, dx
 
 
-def _travel_time(
-    profile: SoundSpeedProfile, xi: FloatArray, z_lo: FloatArray, z_hi: FloatArray
-) -> FloatArray:
+def _travel_time(profile: SoundSpeedProfile, ray: _Param, z_lo: _Depth, z_hi: _Depth) -> FloatArray:
     """Travel time t(xi) [s] of the direct ray over [z_lo, z_hi] (layer closed form)."""
     if np.ndim(z_lo) == 0 and np.ndim(z_hi) == 0:
-        return _travel_time_fixed_depths(profile, xi, float(z_lo), float(z_hi))
+        return _travel_time_fixed_depths(profile, ray, float(z_lo), float(z_hi))
+    xi = ray.xi
     t = np.zeros(np.broadcast_shapes(np.shape(xi), np.shape(z_lo), np.shape(z_hi)))
     xi2 = xi * xi
     with np.errstate(divide="ignore", invalid="ignore"):
         for dz, ca, cb in _layers(profile, z_lo, z_hi):
-            sa, sb = _sin_grazing(xi, ca), _sin_grazing(xi, cb)
+            sa, sb = ray.s(ca), ray.s(cb)
             g = (cb - ca) / np.where(dz > 0.0, dz, 1.0)
             k = xi2 * (ca + cb) * dz / ((sa + sb) * (1.0 + sb))
             tl = dz / ca * _log1p_ratio(g * dz / ca) + k * _log1p_ratio(k * g)
-            t += tl if np.ndim(dz) == 0 else np.where(dz > 0.0, tl, 0.0)
+            t += np.where(dz > 0.0, tl, 0.0)
     return t
 
 
 def _travel_time_fixed_depths(
-    profile: SoundSpeedProfile, xi: FloatArray, z_lo: float, z_hi: float
+    profile: SoundSpeedProfile, ray: _Param, z_lo: float, z_hi: float
 ) -> FloatArray:
     """:func:`_travel_time` for one depth pair (s shared at nodes, scalar parts hoisted)."""
-    z, c = profile.depth, profile.speed
-    nodes = np.concatenate([[z_lo], z[(z > z_lo) & (z < z_hi)], [z_hi]])
-    speeds = np.interp(nodes, z, c)
+    xi = ray.xi
+    if z_hi <= z_lo:
+        return np.zeros(np.shape(xi))
+    nodes, speeds = _nodes(profile, z_lo, z_hi)
     dz = np.diff(nodes)
     ca, cb = speeds[:-1], speeds[1:]
     g = (cb - ca) / dz
     vertical = float(np.sum(dz / ca * _log1p_ratio(g * dz / ca)))  # the xi-free part
     xi2 = xi * xi
     t = np.full(np.shape(xi), vertical)
+    c0, sin2 = ray.c0, ray.sin0**2
     with np.errstate(divide="ignore", invalid="ignore"):
-        sa = np.sqrt(np.clip(1.0 - xi2 * ca[0] ** 2, 0.0, None))
+        sa = ray.s(ca[0])
         for w, gl, cbl in zip((ca + cb) * dz, g, cb, strict=True):
-            sb = np.sqrt(np.clip(1.0 - xi2 * cbl**2, 0.0, None))
+            sb = np.sqrt(np.clip((c0 - cbl) * (c0 + cbl) + cbl * cbl * sin2, 0.0, None)) / c0
             k = xi2 * (w / ((sa + sb) * (1.0 + sb)))
             t += k if gl == 0.0 else np.log1p(k * gl) / gl
             sa = sb
@@ -408,7 +452,7 @@ def _travel_time_fixed_depths(
 
 
 def _offset_sensitivity(
-    profile: SoundSpeedProfile, xi: FloatArray, z_lo: FloatArray, z_hi: FloatArray
+    profile: SoundSpeedProfile, ray: _Param, z_lo: _Depth, z_hi: _Depth
 ) -> tuple[FloatArray, FloatArray]:
     """dx/dc0 [s] and dt/dc0 [s²/m] at fixed xi for a uniform offset c0 of the profile.
 
@@ -416,11 +460,12 @@ def _offset_sensitivity(
     dt/dc0 = -(c_a + c_b) dz (1 - xi²(c_a² + c_b²)) / ((c_a s_a + c_b s_b) c_a s_a c_b s_b),
     the integrals of d/dc [xi c / s] and d/dc [1/(c s)] over the layer.
     """
+    xi = ray.xi
     shape = np.broadcast_shapes(np.shape(xi), np.shape(z_lo), np.shape(z_hi))
     dxc, dtc = np.zeros(shape), np.zeros(shape)
     with np.errstate(divide="ignore", invalid="ignore"):
         for dz, ca, cb in _layers(profile, z_lo, z_hi):
-            sa, sb = _sin_grazing(xi, ca), _sin_grazing(xi, cb)
+            sa, sb = ray.s(ca), ray.s(cb)
             w = (ca + cb) * dz
             dxc += np.where(dz > 0.0, xi * w / (sa * sb * (cb * sa + ca * sb)), 0.0)
             num = -w * (1.0 - xi * xi * (ca * ca + cb * cb))
@@ -428,7 +473,7 @@ def _offset_sensitivity(
     return dxc, dtc
 
 
-def _max_speed(profile: SoundSpeedProfile, z_lo: FloatArray, z_hi: FloatArray) -> FloatArray:
+def _max_speed(profile: SoundSpeedProfile, z_lo: _Depth, z_hi: _Depth) -> FloatArray:
     """max c(z) over [z_lo, z_hi] [m/s] (at an end or at an interior node)."""
     cmax = np.maximum(
         np.interp(z_lo, profile.depth, profile.speed), np.interp(z_hi, profile.depth, profile.speed)
@@ -440,7 +485,7 @@ def _max_speed(profile: SoundSpeedProfile, z_lo: FloatArray, z_hi: FloatArray) -
 
 
 def _first_turning_depth(
-    profile: SoundSpeedProfile, xi: FloatArray, z_lo: FloatArray, z_hi: FloatArray, down: FloatArray
+    profile: SoundSpeedProfile, xi: FloatArray, z_lo: _Depth, z_hi: _Depth, down: np.ndarray
 ) -> FloatArray:
     """Depth where xi c(z) = 1 first met going from the source; NaN if the ray never turns.
 
@@ -506,9 +551,9 @@ class Ray:
     status: np.ndarray
 
 
-def _angle(xi: FloatArray, c: FloatArray, sign: FloatArray) -> FloatArray:
-    """Grazing angle with cos = xi c and the sign of the vertical direction [rad]."""
-    return sign * np.arctan2(_sin_grazing(xi, c), xi * c)
+def _angle(ray: _Param, c: FloatArray, sign: FloatArray) -> FloatArray:
+    """Grazing angle where the speed is c, with the sign of the vertical direction [rad]."""
+    return sign * np.arctan2(ray.s(c), ray.xi * c)
 
 
 def trace_ray(
@@ -547,18 +592,18 @@ def trace_ray(
             "receiver is deeper, < 0 when shallower)"
         )
     cs = np.interp(zs, profile.depth, profile.speed)
-    xi = np.cos(th) / cs
+    ray = _Param(cs, np.cos(th), np.abs(np.sin(th)))
     z_lo, z_hi = np.minimum(zs, zr), np.maximum(zs, zr)
-    z_turn = _first_turning_depth(profile, xi, z_lo, z_hi, down)
+    z_turn = _first_turning_depth(profile, ray.xi, z_lo, z_hi, down)
     # a ray that becomes horizontal exactly at the receiver depth still reaches it (grazing)
     turned = np.isfinite(z_turn) & (z_turn != zr)
     z_end = np.where(turned, z_turn, zr)
     lo, hi = np.where(down, zs, z_end), np.where(down, z_end, zs)
-    x, _ = _distance_and_slope(profile, xi, lo, hi)
-    t = _travel_time(profile, xi, lo, hi)
+    x, _ = _distance_and_slope(profile, ray, lo, hi)
+    t = _travel_time(profile, ray, lo, hi)
     sign = np.where(down, 1.0, -1.0)
     cr = np.interp(z_end, profile.depth, profile.speed)
-    arrival = np.where(turned, np.nan, _angle(xi, cr, sign))
+    arrival = np.where(turned, np.nan, _angle(ray, cr, sign))
     return Ray(
         launch_angle=np.broadcast_to(th, x.shape).copy(),
         horizontal_distance=x,
@@ -585,6 +630,9 @@ class Eigenray:
         Grazing angles at the source and at the receiver [rad], positive downward.
     distance_slope : ndarray
         dx/dxi at fixed depths [m²/s] (for derivatives, :func:`eigenray_derivatives`).
+    reference_speed, reference_sine : ndarray
+        The largest speed on the path c_ref [m/s] and |sin theta| there [-]: xi = cos/c_ref
+        kept in a form without cancellation for near-horizontal rays.
     status : ndarray of int
         :class:`RayStatus`: OK, or SHADOW where no direct ray reaches the distance.
     """
@@ -597,6 +645,8 @@ class Eigenray:
     launch_angle: FloatArray
     arrival_angle: FloatArray
     distance_slope: FloatArray
+    reference_speed: FloatArray
+    reference_sine: FloatArray
     status: np.ndarray
 
 
@@ -641,6 +691,8 @@ def eigenray(
     if np.any(zs == zr):
         raise ValueError("receiver_depth must differ from source_depth (no direct ray at dz = 0)")
     shape = np.broadcast_shapes(zs.shape, zr.shape, X.shape)
+    z_lo: _Depth
+    z_hi: _Depth
     if zs.ndim == 0 and zr.ndim == 0:  # one depth pair: layer sums on scalars (fast path)
         z_lo, z_hi = min(float(zs), float(zr)), max(float(zs), float(zr))
     else:
@@ -649,15 +701,15 @@ def eigenray(
     X = np.broadcast_to(X, shape)
     dz = z_hi - z_lo
     c_ref = _max_speed(profile, z_lo, z_hi)
-    x_max, _ = _distance_and_slope(profile, 1.0 / c_ref, z_lo, z_hi)
+    x_max, _ = _distance_and_slope(profile, _Param(c_ref, np.ones(()), np.zeros(())), z_lo, z_hi)
     shadow = X >= x_max
     Xa = np.where(shadow, 0.0, X)
     u = _initial_cotangent(profile, Xa, z_lo, z_hi, c_ref, x_max)
     scale = np.maximum(Xa, dz)
     for _ in range(max_iter):
         root = np.sqrt(1.0 + u * u)
-        xi = u / (c_ref * root)
-        x, dxdxi = _distance_and_slope(profile, xi, z_lo, z_hi)
+        ray = _Param(c_ref, u / root, 1.0 / root)
+        x, dxdxi = _distance_and_slope(profile, ray, z_lo, z_hi)
         resid = x - Xa
         if np.all(np.abs(resid) <= rtol * scale):
             break
@@ -668,8 +720,8 @@ def eigenray(
     else:
         raise RuntimeError("eigenray: Newton's method did not converge (please report)")
 
-    xi = np.where(shadow, np.nan, xi)
-    t = _travel_time(profile, xi, z_lo, z_hi)
+    ray = _Param(c_ref, np.where(shadow, np.nan, ray.cos0), np.where(shadow, np.nan, ray.sin0))
+    t = _travel_time(profile, ray, z_lo, z_hi)
     zs, zr = np.broadcast_to(zs, shape), np.broadcast_to(zr, shape)
     sign = np.where(zr > zs, 1.0, -1.0)
     cs = np.interp(zs, profile.depth, profile.speed)
@@ -679,11 +731,13 @@ def eigenray(
         source_depth=zs,
         receiver_depth=zr,
         horizontal_distance=X,
-        ray_parameter=xi,
+        ray_parameter=ray.xi,
         travel_time=np.where(shadow, np.nan, t),
-        launch_angle=np.where(shadow, np.nan, _angle(xi, cs, sign)),
-        arrival_angle=np.where(shadow, np.nan, _angle(xi, cr, sign)),
+        launch_angle=np.where(shadow, np.nan, _angle(ray, cs, sign)),
+        arrival_angle=np.where(shadow, np.nan, _angle(ray, cr, sign)),
         distance_slope=np.where(shadow, np.nan, dxdxi),
+        reference_speed=np.broadcast_to(c_ref, shape).copy(),
+        reference_sine=ray.sin0,
         status=status,
     )
 
@@ -691,8 +745,8 @@ def eigenray(
 def _initial_cotangent(
     profile: SoundSpeedProfile,
     X: FloatArray,
-    z_lo: FloatArray | float,
-    z_hi: FloatArray | float,
+    z_lo: _Depth,
+    z_hi: _Depth,
     c_ref: FloatArray,
     x_max: FloatArray,
 ) -> FloatArray:
@@ -700,9 +754,9 @@ def _initial_cotangent(
     distances, x(u) tabulated on 64 rays and inverted by interpolation (a closer start)."""
     if np.ndim(z_lo) > 0 or X.size < 256:
         return X / (np.asarray(z_hi) - np.asarray(z_lo))
-    cr = float(c_ref)
     u_tab = np.tan(np.linspace(0.0, 0.5 * np.pi, 66)[:-1])  # covers x in [0, x_max)
-    x_tab, _ = _distance_and_slope(profile, u_tab / (cr * np.sqrt(1.0 + u_tab**2)), z_lo, z_hi)
+    root = np.sqrt(1.0 + u_tab**2)
+    x_tab, _ = _distance_and_slope(profile, _Param(c_ref, u_tab / root, 1.0 / root), z_lo, z_hi)
     return np.interp(np.minimum(X, float(x_max)), x_tab, u_tab)
 
 
@@ -759,9 +813,10 @@ def eigenray_derivatives(profile: SoundSpeedProfile, ray: Eigenray) -> EigenrayD
     z_lo, z_hi = np.minimum(zs, zr), np.maximum(zs, zr)
     cs = np.interp(zs, profile.depth, profile.speed)
     cr = np.interp(zr, profile.depth, profile.speed)
-    ss, sr = _sin_grazing(xi, cs), _sin_grazing(xi, cr)
+    param = _Param(ray.reference_speed, xi * ray.reference_speed, ray.reference_sine)
+    ss, sr = param.s(cs), param.s(cr)
     x_xi = ray.distance_slope
-    dx_dc, dt_dc = _offset_sensitivity(profile, xi, z_lo, z_hi)
+    dx_dc, dt_dc = _offset_sensitivity(profile, param, z_lo, z_hi)
     with np.errstate(divide="ignore", invalid="ignore"):
         dxi_dX = 1.0 / x_xi
         # moving a deeper receiver down lengthens x by cot(theta_r); a shallower one, the reverse
@@ -831,7 +886,8 @@ def ray_endpoint_at_time(
     zs, th, T = np.broadcast_arrays(zs, th, T)
     down = th > 0.0
     cs = np.interp(zs, profile.depth, profile.speed)
-    xi = np.cos(th) / cs
+    ray = _Param(cs, np.cos(th), np.abs(np.sin(th)))
+    xi = ray.xi
     z_far = np.where(down, profile.depth[-1], profile.depth[0])
     z_turn = _first_turning_depth(
         profile, xi, np.where(down, zs, z_far), np.where(down, z_far, zs), down
@@ -839,14 +895,14 @@ def ray_endpoint_at_time(
     z_end = np.where(np.isfinite(z_turn), z_turn, z_far)
 
     def time_to(z: FloatArray) -> FloatArray:
-        return _travel_time(profile, xi, np.minimum(zs, z), np.maximum(zs, z))
+        return _travel_time(profile, ray, np.minimum(zs, z), np.maximum(zs, z))
 
     t_end = time_to(z_end)
     status = np.where(T > t_end, np.where(np.isfinite(z_turn), 1, 3), 0).astype(np.int8)
     Tg = np.where(status == 0, T, 0.0)
     lo, hi = zs.copy(), z_end.copy()  # bracket in depth along the ray
     sgn = np.where(down, 1.0, -1.0)
-    z = np.clip(zs + sgn * Tg * cs * _sin_grazing(xi, cs), np.minimum(lo, hi), np.maximum(lo, hi))
+    z = np.clip(zs + sgn * Tg * cs * ray.s(cs), np.minimum(lo, hi), np.maximum(lo, hi))
     for _ in range(max_iter):
         f = time_to(z) - Tg
         done = np.abs(f) <= rtol * np.maximum(Tg, 1e-300)
@@ -857,11 +913,11 @@ def ray_endpoint_at_time(
         hi = np.where(before, hi, z)
         c = np.interp(z, profile.depth, profile.speed)
         with np.errstate(divide="ignore", invalid="ignore"):
-            znew = z - sgn * f * c * _sin_grazing(xi, c)
+            znew = z - sgn * f * c * ray.s(c)
         inside = (znew - lo) * (znew - hi) < 0.0
         z = np.where(done, z, np.where(inside, znew, 0.5 * (lo + hi)))
     ok = status == 0
-    x, _ = _distance_and_slope(profile, xi, np.minimum(zs, z), np.maximum(zs, z))
+    x, _ = _distance_and_slope(profile, ray, np.minimum(zs, z), np.maximum(zs, z))
     return RayEndpoint(
         depth=np.where(ok, z, np.nan), horizontal_distance=np.where(ok, x, np.nan), status=status
     )

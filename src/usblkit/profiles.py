@@ -1,0 +1,175 @@
+"""Reading sound-speed profiles: CSV tables, CTD casts and the named profiles shipped as data.
+
+The edge between files and :class:`usblkit.ocean.SoundSpeedProfile` (the model stays free of
+I/O). Two CSV layouts, both with one header row of column names and optional ``#`` comment
+lines before it:
+
+- a (depth, speed) table: columns ``depth_m`` and ``speed_m_s``;
+- a CTD cast: ``pressure_dbar`` or ``depth_m``, ``temperature_degC`` (in-situ, ITS-90) and
+  ``practical_salinity`` (PSS-78), with the cast position in comment lines
+  ``# latitude_deg: 59.0`` and ``# longitude_deg: 20.0`` (or passed as arguments).
+
+Named profiles (:func:`load_profile`): ``munk`` (canonical, 0-5000 m every 10 m),
+``baltic-ctd`` (a shallow-water cast shipped in ``usblkit/data``, its source in the file) and
+``isovelocity-<c>`` (e.g. ``isovelocity-1500``).
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+
+from usblkit.ocean import SoundSpeedProfile
+
+__all__ = [
+    "PROFILE_NAMES",
+    "load_profile",
+    "parse_ctd_csv",
+    "parse_profile_csv",
+    "read_ctd_csv",
+    "read_profile_csv",
+]
+
+PROFILE_NAMES = ("munk", "baltic-ctd", "isovelocity-<speed m/s>")
+_DATA = {"baltic-ctd": "baltic-ctd.csv"}
+
+
+def _table(text: str, source: str) -> tuple[dict[str, str], dict[str, np.ndarray]]:
+    meta: dict[str, str] = {}
+    body: list[str] = []
+    for line in text.splitlines():
+        stripped = line.strip()
+        if not stripped:
+            continue
+        if stripped.startswith("#"):
+            key, sep, value = stripped[1:].partition(":")
+            if sep:
+                meta[key.strip()] = value.strip()
+            continue
+        body.append(stripped)
+    rows = list(csv.reader(io.StringIO("\n".join(body))))
+    if len(rows) < 3:
+        raise ValueError(f"{source}: needs a header row and at least 2 data rows")
+    header = [h.strip() for h in rows[0]]
+    columns: dict[str, list[float]] = {h: [] for h in header}
+    for n, row in enumerate(rows[1:], start=2):
+        if len(row) != len(header):
+            raise ValueError(
+                f"{source}: data row {n - 1} has {len(row)} fields, expected {len(header)}"
+            )
+        for h, v in zip(header, row, strict=True):
+            try:
+                columns[h].append(float(v))
+            except ValueError:
+                raise ValueError(
+                    f"{source}: column {h!r}, data row {n - 1}: {v!r} is not a number"
+                ) from None
+    return meta, {h: np.array(v) for h, v in columns.items()}
+
+
+def _need(columns: dict[str, np.ndarray], name: str, source: str) -> np.ndarray:
+    if name not in columns:
+        raise ValueError(f"{source}: missing column {name!r} (have {', '.join(columns)})")
+    return columns[name]
+
+
+def parse_profile_csv(text: str, *, source: str = "profile", name: str = "") -> SoundSpeedProfile:
+    """A (depth_m, speed_m_s) CSV table as text -> :class:`SoundSpeedProfile`."""
+    _, cols = _table(text, source)
+    depth, speed = _need(cols, "depth_m", source), _need(cols, "speed_m_s", source)
+    try:
+        return SoundSpeedProfile(depth=depth, speed=speed, name=name or source)
+    except ValueError as exc:
+        raise ValueError(f"{source}: {exc}") from None
+
+
+def parse_ctd_csv(
+    text: str,
+    *,
+    source: str = "ctd",
+    latitude: float | None = None,
+    longitude: float | None = None,
+    name: str = "",
+) -> SoundSpeedProfile:
+    """A CTD cast CSV as text -> :class:`SoundSpeedProfile` through TEOS-10 (``from_ctd``)."""
+    meta, cols = _table(text, source)
+    pos = {}
+    for key, given in (("latitude_deg", latitude), ("longitude_deg", longitude)):
+        if given is not None:
+            pos[key] = float(given)
+        elif key in meta:
+            try:
+                pos[key] = float(meta[key])
+            except ValueError:
+                raise ValueError(
+                    f"{source}: comment {key}: {meta[key]!r} is not a number"
+                ) from None
+        else:
+            raise ValueError(f"{source}: the cast position is needed: a '# {key}: ...' line")
+    has_p, has_z = "pressure_dbar" in cols, "depth_m" in cols
+    if has_p == has_z:
+        raise ValueError(f"{source}: needs exactly one of the columns 'pressure_dbar', 'depth_m'")
+    try:
+        return SoundSpeedProfile.from_ctd(
+            pressure=cols["pressure_dbar"] if has_p else None,
+            depth=cols["depth_m"] if has_z else None,
+            temperature=_need(cols, "temperature_degC", source),
+            practical_salinity=_need(cols, "practical_salinity", source),
+            latitude=pos["latitude_deg"],
+            longitude=pos["longitude_deg"],
+            name=name or source,
+        )
+    except ValueError as exc:
+        raise ValueError(f"{source}: {exc}") from None
+
+
+def read_profile_csv(path: str | Path) -> SoundSpeedProfile:
+    """Read a (depth_m, speed_m_s) CSV file."""
+    p = Path(path)
+    return parse_profile_csv(p.read_text(encoding="utf-8"), source=str(p), name=p.stem)
+
+
+def read_ctd_csv(
+    path: str | Path, *, latitude: float | None = None, longitude: float | None = None
+) -> SoundSpeedProfile:
+    """Read a CTD cast CSV file (columns and position as in the module docstring)."""
+    p = Path(path)
+    return parse_ctd_csv(
+        p.read_text(encoding="utf-8"),
+        source=str(p),
+        latitude=latitude,
+        longitude=longitude,
+        name=p.stem,
+    )
+
+
+def load_profile(spec: str) -> SoundSpeedProfile:
+    """A named profile (``munk``, ``baltic-ctd``, ``isovelocity-1500``) or a CSV file path.
+
+    A file is read as a CTD cast if it has a ``temperature_degC`` column, else as a table.
+    """
+    key = spec.strip()
+    if key == "munk":
+        return SoundSpeedProfile.munk()
+    if key.startswith("isovelocity-"):
+        try:
+            c = float(key.removeprefix("isovelocity-"))
+        except ValueError:
+            raise ValueError(f"profile {spec!r}: expected isovelocity-<speed in m/s>") from None
+        return SoundSpeedProfile.isovelocity(c)
+    if key in _DATA:
+        text = resources.files("usblkit").joinpath("data", _DATA[key]).read_text(encoding="utf-8")
+        return parse_ctd_csv(text, source=key, name=key)
+    path = Path(key)
+    if not path.is_file():
+        raise ValueError(
+            f"profile {spec!r}: not a named profile ({', '.join(PROFILE_NAMES)}) nor a CSV file"
+        )
+    text = path.read_text(encoding="utf-8")
+    if "temperature_degC" in text:
+        return parse_ctd_csv(text, source=str(path), name=path.stem)
+    return parse_profile_csv(text, source=str(path), name=path.stem)
