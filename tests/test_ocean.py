@@ -340,9 +340,9 @@ def test_eigenray_derivatives_by_finite_differences() -> None:
     d = ocean.eigenray_derivatives(MUNK50, r)
 
     def ray(
-        profile: SoundSpeedProfile = MUNK50, X: np.ndarray = X, zr: float = zr
+        profile: SoundSpeedProfile = MUNK50, X: np.ndarray = X, zr: float = zr, zs: float = 5.0
     ) -> ocean.Eigenray:
-        return ocean.eigenray(profile, source_depth=5.0, receiver_depth=zr, horizontal_distance=X)
+        return ocean.eigenray(profile, source_depth=zs, receiver_depth=zr, horizontal_distance=X)
 
     hX, hz, hc = 1e-3, 1e-3, 1e-3
     up, dn = MUNK50.shifted(hc), MUNK50.shifted(-hc)
@@ -359,6 +359,33 @@ def test_eigenray_derivatives_by_finite_differences() -> None:
     assert_allclose(d.launch_angle_receiver_depth, fd["z"][0], rtol=1e-6)
     assert_allclose(d.travel_time_receiver_depth, fd["z"][1], rtol=1e-6)
     assert_allclose(d.launch_angle_speed_offset, fd["c"][0], rtol=1e-6)
+    hs = 1e-3  # the source at 5 m is inside the first 30 m layer
+    fd_s = (ray(zs=5.0 + hs).launch_angle - ray(zs=5.0 - hs).launch_angle) / (2 * hs)
+    assert_allclose(d.launch_angle_source_depth, fd_s, rtol=1e-6)
+    fd_st = (ray(zs=5.0 + hs).travel_time - ray(zs=5.0 - hs).travel_time) / (2 * hs)
+    assert_allclose(d.travel_time_source_depth, fd_st, rtol=1e-6)
+    # up-going (receiver above the source): the same identities with the signs flipped
+    up = ocean.eigenray(MUNK50, source_depth=800.0, receiver_depth=5.0, horizontal_distance=X)
+    du = ocean.eigenray_derivatives(MUNK50, up)
+
+    def upray(zs: float = 800.0, zr: float = 5.0) -> ocean.Eigenray:
+        return ocean.eigenray(MUNK50, source_depth=zs, receiver_depth=zr, horizontal_distance=X)
+
+    assert_allclose(
+        du.launch_angle_source_depth,
+        (upray(zs=800.0 + hs).launch_angle - upray(zs=800.0 - hs).launch_angle) / (2 * hs),
+        rtol=1e-6,
+    )
+    assert_allclose(
+        du.launch_angle_receiver_depth,
+        (upray(zr=5.0 + hs).launch_angle - upray(zr=5.0 - hs).launch_angle) / (2 * hs),
+        rtol=1e-6,
+    )
+    assert_allclose(
+        du.travel_time_receiver_depth,
+        (upray(zr=5.0 + hs).travel_time - upray(zr=5.0 - hs).travel_time) / (2 * hs),
+        rtol=1e-6,
+    )
     assert_allclose(d.travel_time_speed_offset, fd["c"][1], rtol=1e-6)
 
 

@@ -66,6 +66,7 @@ __all__ = [
     "SoundSpeedProfile",
     "eigenray",
     "eigenray_derivatives",
+    "source_side_gradient",
     "ray_endpoint_at_time",
     "trace_ray",
 ]
@@ -778,6 +779,10 @@ class EigenrayDerivatives:
         dT/dz_r = sin(theta_r)/c_r [s/m] (the vertical slowness at the receiver).
     travel_time_speed_offset : ndarray
         dT/dc0 [s²/m].
+    launch_angle_source_depth : ndarray
+        d theta_0 / dz_s [rad/m] (c(z_s) changes too: the gradient on the side the ray leaves).
+    travel_time_source_depth : ndarray
+        dT/dz_s = -sin(theta_0)/c_s [s/m].
     """
 
     launch_angle_distance: FloatArray
@@ -786,6 +791,8 @@ class EigenrayDerivatives:
     travel_time_distance: FloatArray
     travel_time_receiver_depth: FloatArray
     travel_time_speed_offset: FloatArray
+    launch_angle_source_depth: FloatArray
+    travel_time_source_depth: FloatArray
 
 
 def eigenray_derivatives(profile: SoundSpeedProfile, ray: Eigenray) -> EigenrayDerivatives:
@@ -793,7 +800,8 @@ def eigenray_derivatives(profile: SoundSpeedProfile, ray: Eigenray) -> EigenrayD
 
     With x_xi = dx/dxi, dxi/dX = 1/x_xi; dx/dz_r = cot(theta_r) so dxi/dz_r = -cot(theta_r)/x_xi;
     dxi/dc0 = -(dx/dc0)/x_xi. The launch angle obeys cos(theta_0) = xi (c_s + c0), hence
-    d theta_0 = -(c_s dxi + xi dc0)/sin(theta_0); the time obeys dt/dxi = xi dx/dxi, hence
+    d theta_0 = -(c_s dxi + xi dc0)/sin(theta_0); moving the source changes x by -cot(theta_0)
+    dz_s and c_s by g_s dz_s. The time obeys dt/dxi = xi dx/dxi, hence
     dT/dX = xi, dT/dz_r = sin(theta_r)/c_r and dT/dc0 = dt/dc0 - xi dx/dc0 (at fixed xi).
     Signs: derivatives are those of the signed angles (positive downward) of a ray from the
     source toward the receiver; ``receiver_depth`` derivatives move the receiver.
@@ -822,6 +830,8 @@ def eigenray_derivatives(profile: SoundSpeedProfile, ray: Eigenray) -> EigenrayD
         # moving a deeper receiver down lengthens x by cot(theta_r); a shallower one, the reverse
         dxi_dzr = -sign * (xi * cr / sr) / x_xi
         dxi_dc = -dx_dc / x_xi
+        dxi_dzs = sign * (xi * cs / ss) / x_xi
+        gs = source_side_gradient(profile, zs, down=sign > 0)
         k = -sign / ss
         return EigenrayDerivatives(
             launch_angle_distance=k * cs * dxi_dX,
@@ -830,7 +840,23 @@ def eigenray_derivatives(profile: SoundSpeedProfile, ray: Eigenray) -> EigenrayD
             travel_time_distance=xi,
             travel_time_receiver_depth=sign * sr / cr,
             travel_time_speed_offset=dt_dc - xi * dx_dc,
+            launch_angle_source_depth=k * (cs * dxi_dzs + xi * gs),
+            travel_time_source_depth=-sign * ss / cs,
         )
+
+
+def source_side_gradient(
+    profile: SoundSpeedProfile, depth: ArrayLike, *, down: ArrayLike
+) -> FloatArray:
+    """dc/dz [1/s] of the layer a ray leaves ``depth`` through (below if ``down``, else above).
+
+    At a node the profile has two gradients; a ray going down samples the one below.
+    """
+    z = np.asarray(depth, dtype=float)
+    below = np.searchsorted(profile.depth, z, side="right") - 1
+    above = np.searchsorted(profile.depth, z, side="left") - 1
+    i = np.clip(np.where(down, below, above), 0, profile.n_layers - 1)
+    return profile.gradient[i]
 
 
 @dataclass(frozen=True)
