@@ -32,6 +32,7 @@ from typing import Literal
 
 import numpy as np
 
+from usblkit import ocean
 from usblkit._types import ArrayLike, FloatArray
 from usblkit._validation import (
     as_float_array,
@@ -42,7 +43,16 @@ from usblkit._validation import (
 )
 
 __all__ = [
+    "ArrayPose",
+    "Installation",
     "Measurements",
+    "SeaJacobian",
+    "SeaMeasurement",
+    "array_pose",
+    "position_from_phases_and_time_at_sea",
+    "rotation_matrix",
+    "sea_jacobian",
+    "sea_measurements",
     "MeasurementNoise",
     "UsblArray",
     "phase_differences",
@@ -575,3 +585,508 @@ def simulate_measurements(
         usv_position=noisy(usv_b, noise.gps),
         usv_heading=noisy(psi_b, noise.heading),
     )
+
+
+# ==========================================================================================
+# At sea: attitude, installation and refraction (beyond the paper; issue 15)
+# ==========================================================================================
+#
+# Frames (all right-handed where rotations act; see docs/equations.md §"At sea")
+# -----------------------------------------------------------------------------
+# * World, as everywhere in usblkit: x east, y north, z depth (positive DOWN), "END". A vector
+#   in END is turned into the right-handed level frame ENU by F = diag(1, 1, -1).
+# * Body (vessel) frame FLU: x forward, y to PORT, z up. With zero attitude it is ENU rotated
+#   by the heading psi about the vertical (psi CCW from east = the project's heading).
+# * Array frame: FLU-like axes of the transducer head. The X pair measures the direction
+#   cosine along its x axis, the Y pair along its y axis (so with zero attitude and
+#   misalignment the array's x axis is the vessel's bow, y its port side, as in
+#   :func:`simulate_measurements`).
+# Attitude (roll phi, pitch theta, heading psi) and the mounting misalignment (roll, pitch,
+# yaw) use the marine sign conventions -- roll positive starboard side DOWN, pitch positive
+# bow UP, heading/yaw positive turning the bow to port (CCW seen from above) -- and the
+# Tait-Bryan z-y'-x'' order (yaw first, then pitch, then roll, about the moving axes):
+#
+#     R(phi, theta, psi) = Rz(psi) @ Ry(-theta) @ Rx(phi)      (body FLU -> level ENU)
+#
+# Ry(-theta) because the FLU y axis points to port: a positive rotation about it would put
+# the bow down. The array's orientation is R_wa = R(attitude) @ R(misalignment), and a world
+# direction n (END) is seen in the array frame as n_a = R_waᵀ F n. The array sits at
+# antenna + F R(attitude) l, l the lever arm in the body frame (forward, port, up) [m].
+
+
+def rotation_matrix(*, roll: ArrayLike, pitch: ArrayLike, yaw: ArrayLike) -> FloatArray:
+    """Rotation Rz(yaw) Ry(-pitch) Rx(roll) from FLU body axes to ENU level axes, (..., 3, 3).
+
+    Parameters
+    ----------
+    roll : array_like
+        phi [rad], positive starboard side down.
+    pitch : array_like
+        theta [rad], positive bow up.
+    yaw : array_like
+        psi [rad], positive bow to port (CCW from +x seen from above; the project's heading).
+
+    Returns
+    -------
+    ndarray, shape (..., 3, 3)
+        R with columns the body axes (forward, port, up) in ENU coordinates.
+    """
+    r = as_float_array("roll", roll)
+    p = as_float_array("pitch", pitch)
+    y = as_float_array("yaw", yaw)
+    r, p, y = np.broadcast_arrays(r, p, y)
+    cr, sr = np.cos(r), np.sin(r)
+    cp, sp = np.cos(p), np.sin(p)
+    cy, sy = np.cos(y), np.sin(y)
+    # Rz(y) Ry(-p) Rx(r), multiplied out
+    R = np.empty((*r.shape, 3, 3))
+    R[..., 0, 0] = cy * cp
+    R[..., 0, 1] = -sy * cr - cy * sp * sr
+    R[..., 0, 2] = sy * sr - cy * sp * cr
+    R[..., 1, 0] = sy * cp
+    R[..., 1, 1] = cy * cr - sy * sp * sr
+    R[..., 1, 2] = -cy * sr - sy * sp * cr
+    R[..., 2, 0] = sp
+    R[..., 2, 1] = cp * sr
+    R[..., 2, 2] = cp * cr
+    return R
+
+
+_GENERATORS = {  # so(3) generators: d/da Rx(a) = Rx(a) Gx, etc.
+    "x": np.array([[0.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]]),
+    "y": np.array([[0.0, 0.0, 1.0], [0.0, 0.0, 0.0], [-1.0, 0.0, 0.0]]),
+    "z": np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 0.0]]),
+}
+_FLIP = np.array([1.0, 1.0, -1.0])  # END <-> ENU
+
+
+def _rotation_derivatives(roll: FloatArray, pitch: FloatArray, yaw: FloatArray) -> FloatArray:
+    """dR/d(roll, pitch, yaw) of :func:`rotation_matrix`, shape (..., 3, 3, 3) (last = angle)."""
+    zero = np.zeros_like(roll)
+    Rz = rotation_matrix(roll=zero, pitch=zero, yaw=yaw)
+    Ry = rotation_matrix(roll=zero, pitch=pitch, yaw=zero)
+    Rx = rotation_matrix(roll=roll, pitch=zero, yaw=zero)
+    G = _GENERATORS
+    d_roll = Rz @ Ry @ Rx @ G["x"]
+    d_pitch = Rz @ Ry @ (-G["y"]) @ Rx  # d/dp Ry(-p) = -Ry(-p) Gy (Gy commutes with Ry)
+    d_yaw = G["z"] @ Rz @ Ry @ Rx
+    return np.stack([d_roll, d_pitch, d_yaw], axis=-1)
+
+
+@dataclass(frozen=True)
+class Installation:
+    """How the array is mounted on the vessel (fixed in time).
+
+    Attributes
+    ----------
+    misalignment : tuple of float
+        (roll, pitch, yaw) of the array frame relative to the body frame [rad], same
+        conventions as the attitude; R_ba = rotation_matrix(roll, pitch, yaw).
+    lever_arm : tuple of float
+        Array position relative to the GNSS antenna in the body frame (forward, port, up) [m].
+    """
+
+    misalignment: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    lever_arm: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+    def __post_init__(self) -> None:
+        for name in ("misalignment", "lever_arm"):
+            v = as_float_array(name, getattr(self, name))
+            if v.shape != (3,):
+                raise ValueError(f"{name} must have 3 components; got shape {v.shape}")
+            object.__setattr__(self, name, tuple(float(x) for x in v))
+        if max(abs(a) for a in self.misalignment) > math.pi / 4:
+            raise ValueError(
+                f"misalignment must be in [-0.785398, 0.785398] rad per axis; got "
+                f"{self.misalignment}"
+            )
+
+
+@dataclass(frozen=True)
+class ArrayPose:
+    """Where the array is and how it is oriented at one ping (batch shapes broadcast).
+
+    Attributes
+    ----------
+    position : ndarray, shape (..., 3)
+        Array centre in the world frame (east, north, depth) [m].
+    rotation : ndarray, shape (..., 3, 3)
+        R_wa: array axes (FLU) -> level ENU.
+    """
+
+    position: FloatArray
+    rotation: FloatArray
+
+
+def array_pose(
+    antenna_xyz: ArrayLike,
+    *,
+    roll: ArrayLike = 0.0,
+    pitch: ArrayLike = 0.0,
+    heading: ArrayLike = 0.0,
+    installation: Installation | None = None,
+) -> ArrayPose:
+    """Array position antenna + F R(att) l and orientation R(att) R(misalignment).
+
+    Parameters
+    ----------
+    antenna_xyz : array_like, shape (..., 3)
+        GNSS antenna position (east, north, depth) [m]; its depth is negative above water.
+    roll, pitch, heading : array_like, shape (...)
+        Vessel attitude [rad] (conventions in the section comment of this module).
+    installation : Installation, optional
+        Misalignment and lever arm (default: none).
+    """
+    inst = installation or Installation()
+    ant = check_last_axis("antenna_xyz", as_float_array("antenna_xyz", antenna_xyz), 3)
+    R_wb = rotation_matrix(roll=roll, pitch=pitch, yaw=heading)
+    R_ba = rotation_matrix(
+        roll=inst.misalignment[0], pitch=inst.misalignment[1], yaw=inst.misalignment[2]
+    )
+    offset = _FLIP * (R_wb @ np.asarray(inst.lever_arm))
+    return ArrayPose(position=ant + offset, rotation=R_wb @ R_ba)
+
+
+def _sea_geometry(
+    pose: ArrayPose, auv_xyz: ArrayLike, profile: ocean.SoundSpeedProfile
+) -> tuple[ocean.Eigenray, FloatArray, FloatArray, FloatArray, FloatArray]:
+    """Offsets, eigenrays and world launch directions from the array to each AUV."""
+    auv = check_last_axis("auv_xyz", as_float_array("auv_xyz", auv_xyz), 3)
+    if auv.ndim < 2:
+        raise ValueError(f"auv_xyz must have shape (..., m, 3); got shape {auv.shape}")
+    d = auv - pose.position[..., None, :]
+    u, v = d[..., 0], d[..., 1]
+    za = np.broadcast_to(pose.position[..., None, 2], u.shape)
+    zr = np.broadcast_to(auv[..., 2], u.shape)
+    if np.any(zr <= za):
+        raise ValueError("auv_xyz depth must be below the array (z_auv > z_array)")
+    p = np.hypot(u, v)
+    ray = ocean.eigenray(profile, source_depth=za, receiver_depth=zr, horizontal_distance=p)
+    if np.any(ray.status != ocean.RayStatus.OK):
+        raise ValueError(
+            "an AUV is in a shadow zone of the array (no direct ray reaches it); "
+            f"first at horizontal distance {float(p[ray.status != 0].flat[0]):g} m"
+        )
+    safe = np.where(p > 0.0, p, 1.0)
+    cb, sb = np.where(p > 0.0, u / safe, 1.0), np.where(p > 0.0, v / safe, 0.0)
+    th = ray.launch_angle
+    n = np.stack([np.cos(th) * cb, np.cos(th) * sb, np.sin(th)], axis=-1)  # END
+    return ray, p, cb, sb, n
+
+
+@dataclass(frozen=True)
+class SeaMeasurement:
+    """Noise-free measurements at sea (:func:`sea_measurements`).
+
+    Attributes
+    ----------
+    phase_differences : ndarray, shape (..., m, 2)
+        (Delta phi_x, Delta phi_y) in the array frame [rad], with K = 2 pi f d / c(z_array).
+    travel_time : ndarray, shape (..., m)
+        One-way travel time of the eigenray [s] (the round trip is 2 T + tau).
+    direction : ndarray, shape (..., m, 3)
+        Unit launch direction of the eigenray from the array, world END.
+    array_frame_direction : ndarray, shape (..., m, 3)
+        The same direction in the array frame (FLU).
+    wavenumber_spacing : ndarray, shape (...)
+        K at the array [rad].
+    pose : ArrayPose
+    """
+
+    phase_differences: FloatArray
+    travel_time: FloatArray
+    direction: FloatArray
+    array_frame_direction: FloatArray
+    wavenumber_spacing: FloatArray
+    pose: ArrayPose
+
+
+def _wavenumber_at(
+    profile: ocean.SoundSpeedProfile,
+    depth: FloatArray,
+    frequency: float,
+    spacing: float,
+    offset: float = 0.0,
+) -> FloatArray:
+    c = profile.speed_at(depth) + offset
+    f = float(check_positive("frequency", frequency, unit="Hz"))
+    d = float(check_positive("spacing", spacing, unit="m"))
+    if np.any(d >= c / (2.0 * f)):
+        raise ValueError(
+            f"spacing must be in (0, {float(np.min(c)) / (2 * f):g}) m (half a wavelength at "
+            f"the array) to avoid phase ambiguity; got {d:g}"
+        )
+    return 2.0 * math.pi * f * d / c
+
+
+def sea_measurements(
+    antenna_xyz: ArrayLike,
+    auv_xyz: ArrayLike,
+    *,
+    frequency: float,
+    spacing: float,
+    profile: ocean.SoundSpeedProfile,
+    roll: ArrayLike = 0.0,
+    pitch: ArrayLike = 0.0,
+    heading: ArrayLike = 0.0,
+    installation: Installation | None = None,
+) -> SeaMeasurement:
+    r"""Noise-free phases and travel times with attitude, installation and refraction.
+
+    .. math:: \Delta\varphi = K_a\,[e_x, e_y]^\mathsf{T} R_{wa}^\mathsf{T} F\, n(\theta_0, \beta),
+              \quad K_a = \frac{2\pi f d}{c(z_a)}, \quad
+              n = (\cos\theta_0\cos\beta, \cos\theta_0\sin\beta, \sin\theta_0)
+
+    with theta_0 the eigenray's launch angle from the array depth z_a to the AUV depth at the
+    horizontal distance p, beta the AUV's azimuth from the array, and T the eigenray's travel
+    time. The paper's Eqs. (13)-(14) are the special case of zero attitude and misalignment,
+    no lever arm and isovelocity water (tested to 1e-13).
+
+    Parameters
+    ----------
+    antenna_xyz : array_like, shape (..., 3)
+        GNSS antenna (east, north, depth) [m].
+    auv_xyz : array_like, shape (..., m, 3)
+        AUV positions [m], deeper than the array.
+    frequency, spacing : float
+        f [Hz], d [m] (d < lambda/2 at the array).
+    profile : SoundSpeedProfile
+        The water the sound travels through (also sets c at the array).
+    roll, pitch, heading : array_like, shape (...)
+        Vessel attitude [rad].
+    installation : Installation, optional
+
+    Returns
+    -------
+    SeaMeasurement
+    """
+    pose = array_pose(
+        antenna_xyz, roll=roll, pitch=pitch, heading=heading, installation=installation
+    )
+    ray, _, _, _, n = _sea_geometry(pose, auv_xyz, profile)
+    K = _wavenumber_at(profile, pose.position[..., 2], frequency, spacing)
+    n_a = np.einsum("...ji,...kj->...ki", pose.rotation, _FLIP * n)
+    dphi = K[..., None, None] * n_a[..., :2]
+    return SeaMeasurement(
+        phase_differences=dphi,
+        travel_time=ray.travel_time,
+        direction=n,
+        array_frame_direction=n_a,
+        wavenumber_spacing=K,
+        pose=pose,
+    )
+
+
+@dataclass(frozen=True)
+class SeaJacobian:
+    """Derivatives of h = (Delta phi_x, Delta phi_y, T) per AUV (:func:`sea_jacobian`).
+
+    Every array has shape (..., m, 3, n): rows (Delta phi_x [rad], Delta phi_y [rad], T [s]),
+    columns the parameters below.
+
+    Attributes
+    ----------
+    auv_position : ndarray, (..., m, 3, 3)
+        w.r.t. the AUV's (east, north, depth) [per m].
+    antenna_position : ndarray, (..., m, 3, 3)
+        w.r.t. the GNSS antenna's (east, north, depth) [per m] (the USV as the unknown).
+    attitude : ndarray, (..., m, 3, 3)
+        w.r.t. (roll, pitch, heading) [per rad] (rotation and lever arm).
+    misalignment : ndarray, (..., m, 3, 3)
+        w.r.t. the misalignment (roll, pitch, yaw) [per rad].
+    speed_offset : ndarray, (..., m, 3, 1)
+        w.r.t. a uniform offset c0 added to the whole profile [per m/s] (rays and K).
+    """
+
+    auv_position: FloatArray
+    antenna_position: FloatArray
+    attitude: FloatArray
+    misalignment: FloatArray
+    speed_offset: FloatArray
+
+
+def sea_jacobian(
+    antenna_xyz: ArrayLike,
+    auv_xyz: ArrayLike,
+    *,
+    frequency: float,
+    spacing: float,
+    profile: ocean.SoundSpeedProfile,
+    roll: ArrayLike = 0.0,
+    pitch: ArrayLike = 0.0,
+    heading: ArrayLike = 0.0,
+    installation: Installation | None = None,
+) -> SeaJacobian:
+    r"""Exact Jacobian of :func:`sea_measurements` (chain rule through the eigenray).
+
+    With n(theta_0, beta) the launch direction, p the horizontal distance and r, t the radial
+    and tangential horizontal unit vectors,
+
+    .. math:: \frac{\partial n_h}{\partial (u, v)} = -\sin\theta_0\,\theta_p\, r r^\mathsf{T}
+              + \frac{\cos\theta_0}{p}\, t t^\mathsf{T}, \quad
+              \frac{\partial n_z}{\partial (u, v)} = \cos\theta_0\,\theta_p\, r^\mathsf{T},
+              \quad \frac{\partial n}{\partial z} = \theta_z (-\sin\theta_0\, r, \cos\theta_0)
+
+    with theta_p, theta_z and the time derivatives T_p = xi, T_z = sin(theta_r)/c_r from
+    :func:`usblkit.ocean.eigenray_derivatives`; at p = 0, cos(theta_0)/p -> -theta_p. The
+    attitude enters through dR_wa (so(3) generators) and through the lever arm (the array
+    moves, which changes u, v and the source depth, hence the ray and K); the speed offset
+    through the ray and K = 2 pi f d/(c_a + c0). Finite-difference tested.
+
+    Parameters
+    ----------
+    Same as :func:`sea_measurements`.
+
+    Returns
+    -------
+    SeaJacobian
+    """
+    inst = installation or Installation()
+    pose = array_pose(antenna_xyz, roll=roll, pitch=pitch, heading=heading, installation=inst)
+    ray, p, cb, sb, n = _sea_geometry(pose, auv_xyz, profile)
+    der = ocean.eigenray_derivatives(profile, ray)
+    za = pose.position[..., 2]
+    K = _wavenumber_at(profile, za, frequency, spacing)[..., None]  # (..., 1) against m
+    ca = profile.speed_at(za)[..., None]
+    ga = ocean.source_side_gradient(profile, za, down=True)[..., None]
+    th = ray.launch_angle
+    ct, st = np.cos(th), np.sin(th)
+    th_p, th_z = der.launch_angle_distance, der.launch_angle_receiver_depth
+    q = np.where(p > 0.0, ct / np.where(p > 0.0, p, 1.0), -th_p)  # cos(theta)/p
+    A = -st * th_p
+    # dn/d(u, v, z_auv), END rows, shape (..., m, 3, 3)
+    dn = np.empty((*n.shape, 3))
+    dn[..., 0, 0] = A * cb * cb + q * sb * sb
+    dn[..., 0, 1] = (A - q) * cb * sb
+    dn[..., 1, 0] = dn[..., 0, 1]
+    dn[..., 1, 1] = A * sb * sb + q * cb * cb
+    dn[..., 2, 0] = ct * th_p * cb
+    dn[..., 2, 1] = ct * th_p * sb
+    dn[..., 0, 2] = -st * th_z * cb
+    dn[..., 1, 2] = -st * th_z * sb
+    dn[..., 2, 2] = ct * th_z
+    Rt = np.swapaxes(pose.rotation, -1, -2)[..., None, :2, :]  # (..., 1, 2, 3): rows e_x, e_y
+    n_enu = _FLIP * n
+    dphi = K[..., None, None] * (Rt @ (_FLIP[:, None] * dn))  # (..., m, 2, 3)
+    dT = np.stack([der.travel_time_distance * cb, der.travel_time_distance * sb,
+                   der.travel_time_receiver_depth], axis=-1)[..., None, :]  # fmt: skip
+    H_auv = np.concatenate([dphi, dT], axis=-2)
+
+    # the array's own depth: ray from a moved source, and K through c(z_a)
+    dn_dzs = np.stack([-st * cb, -st * sb, ct], axis=-1) * der.launch_angle_source_depth[..., None]
+    phases = K[..., None] * np.einsum("...ij,...kj->...ki", Rt[..., 0, :, :], n_enu)
+    dphi_zs = K[..., None] * np.einsum("...ij,...kj->...ki", Rt[..., 0, :, :], _FLIP * dn_dzs)
+    dphi_zs = dphi_zs - phases * (ga / ca)[..., None]
+    dH_dzs = np.concatenate([dphi_zs, der.travel_time_source_depth[..., None]], axis=-1)
+    H_ant = -H_auv.copy()  # moving the array horizontally = moving the AUV the other way
+    H_ant[..., 2] = dH_dzs  # vertical: a deeper array (not a shallower AUV: c(z) differs)
+
+    # attitude: rotation of the array frame and the lever arm's motion of the array
+    r = as_float_array("roll", roll)
+    pt = as_float_array("pitch", pitch)
+    hd = as_float_array("heading", heading)
+    dR_wb = _rotation_derivatives(*np.broadcast_arrays(r, pt, hd))  # (..., 3, 3, 3)
+    R_ba = rotation_matrix(
+        roll=inst.misalignment[0], pitch=inst.misalignment[1], yaw=inst.misalignment[2]
+    )
+    lever = np.asarray(inst.lever_arm)
+    H_att = np.empty(H_auv.shape)
+    for k in range(3):
+        dRwa = dR_wb[..., k] @ R_ba
+        rot = K[..., None] * np.einsum("...ji,...mj->...mi", dRwa, n_enu)[..., :2]
+        d_pos = _FLIP * (dR_wb[..., k] @ lever)  # (..., 3) motion of the array
+        move = np.einsum("...mij,...j->...mi", H_ant, d_pos)
+        H_att[..., k] = move + np.concatenate([rot, np.zeros((*rot.shape[:-1], 1))], axis=-1)
+    R_wb = rotation_matrix(roll=r, pitch=pt, yaw=hd)
+    dR_ba = _rotation_derivatives(*(np.asarray(a) for a in inst.misalignment))
+    H_mis = np.zeros(H_auv.shape)
+    for k in range(3):
+        dRwa = R_wb @ dR_ba[..., k]
+        H_mis[..., :2, k] = K[..., None] * np.einsum("...ji,...mj->...mi", dRwa, n_enu)[..., :2]
+
+    # uniform speed offset: the ray (theta_0, T) and K = 2 pi f d / (c_a + c0)
+    dn_dc = np.stack([-st * cb, -st * sb, ct], axis=-1) * der.launch_angle_speed_offset[..., None]
+    dphi_c = K[..., None] * np.einsum("...ij,...kj->...ki", Rt[..., 0, :, :], _FLIP * dn_dc)
+    dphi_c = dphi_c - phases / ca[..., None]
+    H_c = np.concatenate([dphi_c, der.travel_time_speed_offset[..., None]], axis=-1)[..., None]
+    return SeaJacobian(
+        auv_position=H_auv,
+        antenna_position=H_ant,
+        attitude=H_att,
+        misalignment=H_mis,
+        speed_offset=H_c,
+    )
+
+
+def position_from_phases_and_time_at_sea(
+    dphi: ArrayLike,
+    travel_time: ArrayLike,
+    *,
+    antenna_xyz: ArrayLike,
+    frequency: float,
+    spacing: float,
+    profile: ocean.SoundSpeedProfile,
+    roll: ArrayLike = 0.0,
+    pitch: ArrayLike = 0.0,
+    heading: ArrayLike = 0.0,
+    installation: Installation | None = None,
+    straight_rays: bool = False,
+) -> FloatArray:
+    """AUV position from array-frame phases and the one-way travel time (the fix at sea).
+
+    The phases give the array-frame direction (a, b, -sqrt(1 - a² - b²)) (the AUV below the
+    array plane), rotated to the world by R_wa; with ``straight_rays=False`` the ray with that
+    launch direction is followed for the travel time in ``profile``
+    (:func:`usblkit.ocean.ray_endpoint_at_time`); with ``straight_rays=True`` (the paper's
+    processor) the AUV is put at c(z_a) T along the launch direction.
+
+    Parameters
+    ----------
+    dphi : array_like, shape (..., m, 2)
+        Measured phases [rad].
+    travel_time : array_like, shape (..., m)
+        One-way time T [s] (the round trip minus the turnaround, halved).
+    antenna_xyz, frequency, spacing, profile, roll, pitch, heading, installation
+        As :func:`sea_measurements`: what the processor believes.
+    straight_rays : bool
+        Ignore refraction (the paper's model) instead of tracing the ray.
+
+    Returns
+    -------
+    ndarray, shape (..., m, 3)
+        AUV (east, north, depth) [m]; NaN where the direction is not below the horizon or the
+        ray turns before the travel time is used up.
+    """
+    pose = array_pose(
+        antenna_xyz, roll=roll, pitch=pitch, heading=heading, installation=installation
+    )
+    za = pose.position[..., 2]
+    K = _wavenumber_at(profile, za, frequency, spacing)[..., None]
+    d = check_last_axis("dphi", as_float_array("dphi", dphi), 2)
+    T = check_nonnegative("travel_time", travel_time, unit="s")
+    a, b = d[..., 0] / K, d[..., 1] / K
+    c_a = np.sqrt(np.clip(1.0 - a * a - b * b, 0.0, None))
+    n_a = np.stack([a, b, -c_a], axis=-1)
+    n_enu = np.einsum("...ij,...kj->...ki", pose.rotation, n_a)
+    n = _FLIP * n_enu  # END
+    horiz = np.hypot(n[..., 0], n[..., 1])
+    down = n[..., 2] > 0.0
+    az = np.arctan2(n[..., 1], n[..., 0])
+    theta = np.arctan2(n[..., 2], horiz)
+    origin = pose.position[..., None, :]
+    if straight_rays:
+        S = profile.speed_at(za)[..., None] * T
+        out = origin + S[..., None] * n
+        return np.where(down[..., None], out, np.nan)
+    zs = np.broadcast_to(za[..., None], theta.shape)
+    end = ocean.ray_endpoint_at_time(
+        profile,
+        source_depth=zs,
+        launch_angle=np.where(down, theta, 0.5 * math.pi),
+        travel_time=np.broadcast_to(T, theta.shape),
+    )
+    x = end.horizontal_distance
+    out = np.stack(
+        [origin[..., 0] + x * np.cos(az), origin[..., 1] + x * np.sin(az), end.depth], axis=-1
+    )
+    return np.where(down[..., None], out, np.nan)

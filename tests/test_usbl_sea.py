@@ -1,0 +1,150 @@
+"""Tests of the at-sea measurement model of usblkit.usbl (attitude, installation, refraction).
+
+Oracles: scipy's Rotation (intrinsic ZYX Euler angles) for the rotation convention, the
+paper's model as the special case (zero attitude and misalignment, no lever arm, isovelocity),
+central finite differences of the forward model for every Jacobian block, and the forward ->
+inverse round trip of the fix.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose
+from scipy.spatial.transform import Rotation
+
+from usblkit import fisher, ocean, usbl
+
+ARRAY = {"frequency": 10e3, "spacing": 0.04}
+MUNK = ocean.SoundSpeedProfile.munk(max_depth=2000.0, spacing=25.0)
+ISO = ocean.SoundSpeedProfile.isovelocity(1500.0)
+INST = usbl.Installation(misalignment=(0.01, -0.02, 0.03), lever_arm=(1.5, -0.7, -3.0))
+ATT = {"roll": 0.05, "pitch": -0.03, "heading": 0.7}
+ANT = np.array([10.0, -20.0, -2.0])
+AUVS = np.array([[800.0, 400.0, 800.0], [-300.0, 1200.0, 650.0], [40.0, -30.0, 300.0]])
+
+
+def test_rotation_convention() -> None:
+    rng = np.random.default_rng(5)
+    r, p, y = rng.uniform(-0.5, 0.5, (3, 20))
+    R = usbl.rotation_matrix(roll=r, pitch=p, yaw=y)
+    # intrinsic z-y'-x'' (yaw, then pitch about the new y, then roll); pitch about FLU y is -p
+    ref = Rotation.from_euler("ZYX", np.stack([y, -p, r], axis=-1)).as_matrix()
+    assert_allclose(R, ref, atol=1e-15)
+    assert_allclose(R @ np.swapaxes(R, -1, -2), np.broadcast_to(np.eye(3), R.shape), atol=1e-15)
+    half = math.pi / 2
+    # roll +90 deg: the port axis points up (starboard down)
+    assert_allclose(usbl.rotation_matrix(roll=half, pitch=0, yaw=0)[:, 1], [0, 0, 1], atol=1e-15)
+    # pitch +90 deg: the bow points up
+    assert_allclose(usbl.rotation_matrix(roll=0, pitch=half, yaw=0)[:, 0], [0, 0, 1], atol=1e-15)
+    # heading +90 deg (CCW from east): the bow points north
+    assert_allclose(usbl.rotation_matrix(roll=0, pitch=0, yaw=half)[:, 0], [0, 1, 0], atol=1e-15)
+
+
+def test_installation_validation() -> None:
+    with pytest.raises(ValueError, match="misalignment must have 3 components"):
+        usbl.Installation(misalignment=(0.0, 0.0))  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match="misalignment must be in"):
+        usbl.Installation(misalignment=(1.0, 0.0, 0.0))
+    with pytest.raises(ValueError, match="lever_arm must be finite"):
+        usbl.Installation(lever_arm=(0.0, math.nan, 0.0))
+    with pytest.raises(ValueError, match="below the array"):
+        usbl.sea_measurements(ANT, [[0.0, 0.0, -5.0]], profile=MUNK, **ARRAY)
+    with pytest.raises(ValueError, match="shadow zone"):
+        usbl.sea_measurements([0.0, 0.0, 0.0], [[9000.0, 0.0, 100.0]], profile=MUNK, **ARRAY)
+
+
+def test_paper_model_is_the_special_case() -> None:
+    usv = np.array([3.0, -4.0])
+    ant = np.array([3.0, -4.0, 0.0])
+    sea = usbl.sea_measurements(ant, AUVS, profile=ISO, **ARRAY)
+    paper = usbl.phase_differences(usv, AUVS, sound_speed=1500.0, **ARRAY)
+    assert_allclose(sea.phase_differences, paper, rtol=1e-13, atol=1e-15)
+    S = usbl.slant_range(usv, AUVS)
+    assert_allclose(2 * sea.travel_time, usbl.round_trip_time(S, sound_speed=1500.0), rtol=1e-13)
+    # with a heading: the noise-free phases of simulate_measurements
+    sim = usbl.simulate_measurements(
+        usv, AUVS, noise=usbl.MeasurementNoise(), rng=np.random.default_rng(0),
+        sound_speed=1500.0, heading=0.7, **ARRAY,
+    )  # fmt: skip
+    sea_h = usbl.sea_measurements(ant, AUVS, profile=ISO, heading=0.7, **ARRAY)
+    assert_allclose(sea_h.phase_differences, sim.phase_differences, rtol=1e-13, atol=1e-15)
+    # the Jacobian w.r.t. the AUV's horizontal position is minus the paper's (w.r.t. the USV)
+    jac = usbl.sea_jacobian(ant, AUVS, profile=ISO, **ARRAY)
+    H = fisher.measurement_jacobian(usv, AUVS, sound_speed=1500.0, **ARRAY)
+    assert_allclose(jac.auv_position[..., :2, :2], -H, rtol=1e-12, atol=1e-18)
+
+
+def _forward(**kw: object) -> np.ndarray:
+    args = {"profile": MUNK, "installation": INST, **ARRAY, **ATT, **kw}
+    ant = args.pop("antenna_xyz", ANT)
+    auv = args.pop("auv_xyz", AUVS)
+    m = usbl.sea_measurements(ant, auv, **args)  # type: ignore[arg-type]
+    return np.concatenate([m.phase_differences, m.travel_time[..., None]], axis=-1)
+
+
+def test_sea_jacobian_by_finite_differences() -> None:
+    jac = usbl.sea_jacobian(ANT, AUVS, profile=MUNK, installation=INST, **ARRAY, **ATT)
+    h = 1e-4
+    for j in range(3):
+        e = np.zeros(3)
+        e[j] = h
+        fd = (_forward(auv_xyz=AUVS + e) - _forward(auv_xyz=AUVS - e)) / (2 * h)
+        assert_allclose(jac.auv_position[..., j], fd, rtol=1e-6, atol=1e-12)
+        fd = (_forward(antenna_xyz=ANT + e) - _forward(antenna_xyz=ANT - e)) / (2 * h)
+        assert_allclose(jac.antenna_position[..., j], fd, rtol=1e-6, atol=1e-12)
+    ha = 1e-5
+    for j, name in enumerate(("roll", "pitch", "heading")):
+        fd = (_forward(**{name: ATT[name] + ha}) - _forward(**{name: ATT[name] - ha})) / (2 * ha)
+        assert_allclose(jac.attitude[..., j], fd, rtol=1e-6, atol=1e-11)
+    for j in range(3):
+        mis_p, mis_m = list(INST.misalignment), list(INST.misalignment)
+        mis_p[j] += ha
+        mis_m[j] -= ha
+        ip = usbl.Installation(misalignment=tuple(mis_p), lever_arm=INST.lever_arm)  # type: ignore[arg-type]
+        im = usbl.Installation(misalignment=tuple(mis_m), lever_arm=INST.lever_arm)  # type: ignore[arg-type]
+        fd = (_forward(installation=ip) - _forward(installation=im)) / (2 * ha)
+        assert_allclose(jac.misalignment[..., j], fd, rtol=1e-6, atol=1e-11)
+    hc = 1e-3
+    fd = (_forward(profile=MUNK.shifted(hc)) - _forward(profile=MUNK.shifted(-hc))) / (2 * hc)
+    assert_allclose(jac.speed_offset[..., 0], fd, rtol=1e-6, atol=1e-12)
+
+
+def test_sea_jacobian_directly_below() -> None:
+    """p = 0: the tangential term cos(theta)/p takes its limit -theta_p."""
+    ant = np.array([0.0, 0.0, 0.0])
+    below = np.array([[0.0, 0.0, 700.0]])
+    jac = usbl.sea_jacobian(ant, below, profile=MUNK, **ARRAY)
+    h = 1e-4
+    for j in range(2):
+        e = np.zeros(3)
+        e[j] = h
+        fd = (
+            _forward(
+                antenna_xyz=ant, auv_xyz=below + e, installation=None, roll=0, pitch=0, heading=0
+            )
+            - _forward(
+                antenna_xyz=ant, auv_xyz=below - e, installation=None, roll=0, pitch=0, heading=0
+            )
+        ) / (2 * h)
+        assert_allclose(jac.auv_position[..., j], fd, rtol=1e-6, atol=1e-12)
+
+
+@pytest.mark.parametrize("profile", [MUNK, ISO], ids=["munk", "iso"])
+def test_fix_round_trip(profile: ocean.SoundSpeedProfile) -> None:
+    m = usbl.sea_measurements(ANT, AUVS, profile=profile, installation=INST, **ARRAY, **ATT)
+    fix = usbl.position_from_phases_and_time_at_sea(
+        m.phase_differences, m.travel_time, antenna_xyz=ANT, profile=profile,
+        installation=INST, **ARRAY, **ATT,
+    )  # fmt: skip
+    assert_allclose(fix, AUVS, atol=1e-6, rtol=0)
+    straight = usbl.position_from_phases_and_time_at_sea(
+        m.phase_differences, m.travel_time, antenna_xyz=ANT, profile=profile,
+        installation=INST, straight_rays=True, **ARRAY, **ATT,
+    )  # fmt: skip
+    if profile is ISO:
+        assert_allclose(straight, AUVS, atol=1e-6, rtol=0)
+    else:  # refraction ignored: metres off at these ranges
+        assert np.max(np.linalg.norm(straight - AUVS, axis=-1)) > 1.0
