@@ -42,13 +42,20 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from usblkit import acoustics
+from usblkit import acoustics, ocean
 from usblkit._types import ArrayLike, FloatArray
 from usblkit._validation import as_float_array, check_last_axis, check_positive, check_range
-from usblkit.usbl import relative_geometry, wavenumber_spacing
+from usblkit.usbl import (
+    Installation,
+    SeaJacobian,
+    relative_geometry,
+    sea_jacobian,
+    wavenumber_spacing,
+)
 from usblkit.vocab import DepthMode
 
 __all__ = [
+    "SeaNoise",
     "SnrPhaseNoise",
     "block_diagonal",
     "crlb",
@@ -57,12 +64,15 @@ __all__ = [
     "determinant",
     "fisher_information",
     "fisher_information_ring",
+    "fisher_information_with_nuisance",
     "log10_det",
     "measurement_jacobian",
     "per_auv_crlb",
     "per_auv_fisher_information",
     "per_auv_fisher_polar",
     "point_error_bound",
+    "sea_nuisance_jacobian",
+    "sea_per_auv_fisher_information",
 ]
 
 
@@ -819,3 +829,163 @@ def fisher_information_ring(
     h = 0.5 * a * (1.0 - s)
     am = a * m
     return _assemble({"xx": am - h * (m + C), "xy": -h * D, "yy": am - h * (m - C)}, 2)
+
+
+# --------------------------------------------------------------------------------------------
+# At sea: nuisance parameters (attitude, installation, sound speed) as Gaussian terms
+# (beyond the paper; issue 15). Built on usblkit.usbl.sea_jacobian.
+
+
+def fisher_information_with_nuisance(
+    jacobian: ArrayLike,
+    noise_covariance: ArrayLike,
+    nuisance_jacobian: ArrayLike | None = None,
+    nuisance_covariance: ArrayLike | None = None,
+) -> FloatArray:
+    r"""Fisher information of a linearised Gaussian model with random nuisance parameters.
+
+    The measurement is h(X, nu) + n with n ~ N(0, R) and nu ~ N(0, Sigma) independent of n and
+    redrawn at every ping (attitude noise) or unknown but random (a misalignment residual, a
+    sound-speed error). To first order h = H X + G nu + n, so the measurement covariance is
+    R + G Sigma Gᵀ and [2, §3.9]
+
+    .. math:: J = H^\mathsf{T} \left(R + G \Sigma G^\mathsf{T}\right)^{-1} H
+
+    Parameters
+    ----------
+    jacobian : array_like, shape (..., n_meas, n_state)
+        H = dh/dX.
+    noise_covariance : array_like, shape (..., n_meas, n_meas)
+        R, symmetric positive definite.
+    nuisance_jacobian : array_like, shape (..., n_meas, n_nu), optional
+        G = dh/dnu.
+    nuisance_covariance : array_like, shape (..., n_nu, n_nu), optional
+        Sigma (both or neither of the nuisance arguments).
+
+    Returns
+    -------
+    ndarray, shape (..., n_state, n_state)
+    """
+    H = as_float_array("jacobian", jacobian)
+    R = as_float_array("noise_covariance", noise_covariance)
+    if (nuisance_jacobian is None) != (nuisance_covariance is None):
+        raise ValueError("pass both nuisance_jacobian and nuisance_covariance, or neither")
+    if nuisance_jacobian is not None and nuisance_covariance is not None:
+        G = as_float_array("nuisance_jacobian", nuisance_jacobian)
+        Sig = as_float_array("nuisance_covariance", nuisance_covariance)
+        R = R + G @ Sig @ np.swapaxes(G, -1, -2)
+    return np.swapaxes(H, -1, -2) @ np.linalg.solve(R, H)
+
+
+@dataclass(frozen=True)
+class SeaNoise:
+    """Standard deviations of the at-sea error sources (each 0 = absent).
+
+    Attributes
+    ----------
+    phase : float
+        Each phase difference [rad] (the paper's sigma).
+    timing : float
+        Round-trip time [s] (one-way time sigma is timing / 2).
+    roll_pitch : float
+        Roll and pitch from the AHRS, each [rad], redrawn every ping.
+    heading : float
+        Heading [rad], redrawn every ping.
+    misalignment : float
+        Residual of the mounting misalignment after calibration, per axis [rad].
+    sound_speed : float
+        Uniform offset of the whole profile [m/s].
+    """
+
+    phase: float = 0.0
+    timing: float = 0.0
+    roll_pitch: float = 0.0
+    heading: float = 0.0
+    misalignment: float = 0.0
+    sound_speed: float = 0.0
+
+    def __post_init__(self) -> None:
+        units = {"phase": "rad", "timing": "s", "roll_pitch": "rad", "heading": "rad",
+                 "misalignment": "rad", "sound_speed": "m/s"}  # fmt: skip
+        for name, unit in units.items():
+            val = float(check_range(f"noise.{name}", getattr(self, name), lo=0.0, unit=unit))
+            object.__setattr__(self, name, val)
+
+    def measurement_covariance(self, *, with_time: bool) -> FloatArray:
+        """R of one AUV's (Delta phi_x, Delta phi_y[, T]) [rad², s²]."""
+        d = [self.phase**2, self.phase**2] + ([(0.5 * self.timing) ** 2] if with_time else [])
+        return np.diag(d)
+
+    def nuisance_covariance(self) -> FloatArray:
+        """Sigma of (roll, pitch, heading, mis roll, mis pitch, mis yaw, speed offset)."""
+        return np.diag(
+            [self.roll_pitch**2, self.roll_pitch**2, self.heading**2]
+            + [self.misalignment**2] * 3
+            + [self.sound_speed**2]
+        )
+
+
+def sea_nuisance_jacobian(jac: SeaJacobian) -> FloatArray:
+    """G = dh/d(roll, pitch, heading, mis roll, mis pitch, mis yaw, c0), (..., m, 3, 7)."""
+    return np.concatenate([jac.attitude, jac.misalignment, jac.speed_offset], axis=-1)
+
+
+def sea_per_auv_fisher_information(
+    antenna_xyz: ArrayLike,
+    auv_xyz: ArrayLike,
+    *,
+    frequency: float,
+    spacing: float,
+    profile: ocean.SoundSpeedProfile,
+    noise: SeaNoise,
+    depth: DepthMode = "unknown",
+    roll: ArrayLike = 0.0,
+    pitch: ArrayLike = 0.0,
+    heading: ArrayLike = 0.0,
+    installation: Installation | None = None,
+) -> FloatArray:
+    """Per-AUV Fisher information of its position at sea, with the nuisance terms.
+
+    Measurements per AUV: (Delta phi_x, Delta phi_y) and, if ``noise.timing > 0``, the
+    one-way travel time; the model and its exact Jacobian are :func:`usblkit.usbl.sea_jacobian`
+    (refraction through ``profile``, attitude, misalignment); the attitude, misalignment and
+    sound-speed terms enter as R + G Sigma Gᵀ (:func:`fisher_information_with_nuisance`).
+    With zero nuisance, isovelocity water and ``depth="known"`` this is the paper's J_k
+    (:func:`per_auv_fisher_information`; tested).
+
+    Parameters
+    ----------
+    antenna_xyz : array_like, shape (..., 3)
+        USV GNSS antenna (east, north, depth) [m].
+    auv_xyz : array_like, shape (..., m, 3)
+        AUVs [m].
+    frequency, spacing : float
+        [Hz], [m].
+    profile : usblkit.ocean.SoundSpeedProfile
+    noise : SeaNoise
+        phase > 0 required.
+    depth : {"unknown", "known"}
+        Unknown: 3-D AUV position (east, north, depth); known: the horizontal position only.
+    roll, pitch, heading, installation
+        As :func:`usblkit.usbl.sea_measurements`.
+
+    Returns
+    -------
+    ndarray, shape (..., m, n, n)
+        n = 3 (depth unknown) or 2 (known) [1/m²].
+    """
+    if depth not in ("known", "unknown"):
+        raise ValueError(f"depth must be one of 'known', 'unknown'; got {depth!r}")
+    if noise.phase <= 0.0:
+        raise ValueError(f"noise.phase must be in (0, inf) rad; got {noise.phase:g}")
+    jac = sea_jacobian(
+        antenna_xyz, auv_xyz, frequency=frequency, spacing=spacing, profile=profile,
+        roll=roll, pitch=pitch, heading=heading, installation=installation,
+    )  # fmt: skip
+    with_time = noise.timing > 0.0
+    rows = slice(0, 3 if with_time else 2)
+    cols = slice(0, 3 if depth == "unknown" else 2)
+    H = jac.auv_position[..., rows, cols]
+    G = sea_nuisance_jacobian(jac)[..., rows, :]
+    R = noise.measurement_covariance(with_time=with_time)
+    return fisher_information_with_nuisance(H, R, G, noise.nuisance_covariance())
