@@ -67,7 +67,14 @@ def test_nuisance_only_adds_uncertainty() -> None:
     J1 = fisher.sea_per_auv_fisher_information([0, 0, 5.0], auv, noise=att, **kw)
     P0, P1 = np.linalg.inv(J0[0]), np.linalg.inv(J1[0])
     assert np.all(np.linalg.eigvalsh(P1 - P0) > -1e-9 * np.trace(P0))
-    assert np.trace(P1) > 2 * np.trace(P0)
+    # a square H (3 measurements, 3 unknowns): J⁻¹ = H⁻¹ (R + G Σ Gᵀ) H⁻ᵀ, so the nuisance adds
+    # exactly H⁻¹ G Σ Gᵀ H⁻ᵀ; and the heading term alone is ~ (σ_ψ p)² across the line of sight
+    jac = usbl.sea_jacobian([0, 0, 5.0], auv, profile=MUNK, **ARRAY)
+    Hi = np.linalg.inv(jac.auv_position[0])
+    G = fisher.sea_nuisance_jacobian(jac)[0]
+    assert_allclose(P1 - P0, Hi @ G @ att.nuisance_covariance() @ G.T @ Hi.T, rtol=1e-8)
+    g_h = Hi @ G[:, 2]
+    assert_allclose(np.linalg.norm(g_h), np.hypot(1500.0, 500.0), rtol=1e-3)
 
 
 def test_monte_carlo_of_the_sea_fix_meets_the_bound() -> None:
