@@ -24,7 +24,7 @@ from usblkit.figures._common import save_figure
 from usblkit.report import FigureEntry, Report, provenance, write_html, write_markdown
 from usblkit.scenario import Scenario
 
-__all__ = ["Context", "StageResult", "reproduce", "stages"]
+__all__ = ["Context", "Stage", "StageResult", "reproduce", "save_stage_figure", "stages"]
 
 
 @dataclass(frozen=True)
@@ -48,9 +48,13 @@ class StageResult:
 Stage = tuple[str, str, Callable[[Context], StageResult]]
 
 
-def _save(ctx: Context, fig: Any, stem: str) -> tuple[str, ...]:
+def save_stage_figure(ctx: Context, fig: Any, stem: str) -> tuple[str, ...]:
+    """Save a stage's figure as PNG and SVG in the output folder; return the file names."""
     paths = save_figure(fig, ctx.out / stem, formats=("png", "svg"))
     return tuple(p.name for p in paths)
+
+
+_save = save_stage_figure
 
 
 # ------------------------------------------------------------------------------------------
@@ -473,7 +477,9 @@ def reproduce(
     ctx = Context(scenario=scenario, out=out, seed=seed, quick=quick)
     figures: list[FigureEntry] = []
     results: dict[str, Any] = {"scenario": scenario.name, "seed": seed, "quick": quick}
-    for _key, label, fn in stages():
+    from usblkit import beyond  # after the paper's stages; beyond imports this module
+
+    for _key, label, fn in [*stages(), *beyond.stages()]:
         if progress is not None:
             progress(label)
         res = fn(ctx)

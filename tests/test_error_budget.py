@@ -1,0 +1,147 @@
+"""Tests of usblkit.error_budget, the ``error-budget`` command and the beyond-the-paper stage.
+
+Oracles: the root sum of squares equals sqrt(trace J⁻¹) of the at-sea Fisher information;
+hand-derived closed forms in isovelocity water (phase term (S σ/K) sqrt(2 + cot² e), heading
+term σ_ψ p); the exact non-linear fix with a perturbed truth for the linearised sound-speed
+term; an independent CSV reader for the written table.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose
+from typer.testing import CliRunner
+
+from usblkit import fisher, ocean, usbl
+from usblkit.cli import app
+from usblkit.error_budget import SOURCES, error_budget
+
+ARRAY = {"frequency": 10e3, "spacing": 0.04}
+K = 2 * math.pi * 10e3 * 0.04 / 1500.0
+ISO = ocean.SoundSpeedProfile.isovelocity(1500.0)
+MUNK = ocean.SoundSpeedProfile.munk(max_depth=3000.0, spacing=20.0)
+NOISE = fisher.SeaNoise(
+    phase=0.01, timing=1e-4, roll_pitch=1e-3, heading=2e-3, misalignment=1.5e-3, sound_speed=1.0
+)
+S = np.array([100.0, 700.0, 2500.0])
+E = np.radians([10.0, 40.0, 85.0])
+runner = CliRunner()
+
+
+def test_isovelocity_closed_forms() -> None:
+    b = error_budget(slant_range=S, elevation=E, profile=ISO, noise=NOISE, **ARRAY)
+    Eg, Sg = np.meshgrid(E, S, indexing="ij")
+    k = SOURCES.index
+    assert_allclose(
+        b.sigma[k("phase noise")], Sg * 0.01 / K * np.sqrt(2 + 1 / np.tan(Eg) ** 2), rtol=1e-9
+    )
+    assert_allclose(b.sigma[k("heading")], 2e-3 * Sg * np.cos(Eg), rtol=1e-9)
+    assert_allclose(b.sigma[k("timing noise")], 1500.0 * 0.5e-4, rtol=1e-9)
+    assert_allclose(b.bias[k("refraction ignored")], 0.0, atol=1e-8)
+    assert_allclose(b.percent_sigma, 100 * b.sigma / S, rtol=1e-15)
+
+
+def test_total_is_the_at_sea_bound_and_bias_is_the_straight_ray_fix() -> None:
+    b = error_budget(
+        slant_range=S, elevation=E, profile=MUNK, noise=NOISE, array_depth=5.0, **ARRAY
+    )
+    for i, e in enumerate(E):
+        for j, s in enumerate(S):
+            auv = [[s * math.cos(e), 0.0, 5.0 + s * math.sin(e)]]
+            J = fisher.sea_per_auv_fisher_information(
+                [0, 0, 5.0], auv, profile=MUNK, noise=NOISE, **ARRAY
+            )
+            assert_allclose(
+                b.total_sigma[i, j], math.sqrt(np.trace(np.linalg.inv(J[0]))), rtol=1e-8
+            )
+            m = usbl.sea_measurements([0, 0, 5.0], auv, profile=MUNK, **ARRAY)
+            fix = usbl.position_from_phases_and_time_at_sea(
+                m.phase_differences, m.travel_time, antenna_xyz=[0, 0, 5.0], profile=MUNK,
+                straight_rays=True, **ARRAY,
+            )  # fmt: skip
+            assert_allclose(b.bias[-1, i, j], np.linalg.norm(fix - auv), rtol=1e-9)
+
+
+def test_sound_speed_term_matches_the_nonlinear_fix() -> None:
+    """Truth in a profile 0.1 m/s faster, processor in the nominal one: |error| / 0.1."""
+    s, e = 1500.0, math.radians(35.0)
+    auv = [[s * math.cos(e), 0.0, 5.0 + s * math.sin(e)]]
+    dc = 0.1
+    m = usbl.sea_measurements([0, 0, 5.0], auv, profile=MUNK.shifted(dc), **ARRAY)
+    fix = usbl.position_from_phases_and_time_at_sea(
+        m.phase_differences, m.travel_time, antenna_xyz=[0, 0, 5.0], profile=MUNK, **ARRAY
+    )
+    b = error_budget(
+        slant_range=[s], elevation=[e], profile=MUNK, noise=fisher.SeaNoise(sound_speed=1.0),
+        array_depth=5.0, **ARRAY,
+    )  # fmt: skip
+    assert_allclose(
+        np.linalg.norm(fix - auv) / dc, b.sigma[SOURCES.index("sound-speed error"), 0, 0], rtol=1e-3
+    )
+
+
+def test_shadow_and_below_the_profile_are_nan() -> None:
+    shallow = ocean.SoundSpeedProfile(depth=[0.0, 100.0], speed=[1500.0, 1480.0])
+    b = error_budget(
+        slant_range=[50.0, 3000.0], elevation=np.radians([1.0, 60.0]), profile=shallow,
+        noise=NOISE, **ARRAY,
+    )  # fmt: skip
+    assert np.all(np.isnan(b.sigma[:, 0, 1]))  # 1 deg at 3 km: the AUV is in the shadow
+    assert np.all(np.isnan(b.sigma[:, 1, 1]))  # 60 deg at 3 km: 2.6 km deep, below the table
+    assert np.all(np.isfinite(b.sigma[:, :, 0]))
+    with pytest.raises(ValueError, match=r"elevation must be in \(0, 1.5708\] rad"):
+        error_budget(slant_range=[1.0], elevation=[0.0], profile=ISO, noise=NOISE, **ARRAY)
+
+
+def test_cli_error_budget_paper_and_munk(tmp_path: Path) -> None:
+    res = runner.invoke(app, ["error-budget", "--format", "json"])
+    assert res.exit_code == 0, res.output
+    data = json.loads(res.stdout)
+    assert data["profile"].startswith("isovelocity 1500")
+    assert data["provenance"]["command"] == "error-budget"
+    at = data["at_reference_point"]
+    s, e = 1000.0, math.radians(30.0)
+    assert_allclose(
+        at["phase noise"]["sigma_m"], s * 0.01 / K * math.sqrt(2 + 1 / math.tan(e) ** 2), rtol=2e-2
+    )  # nearest grid point: S = 1000 exactly, e = 30 deg exactly
+    out = tmp_path / "eb"
+    res = runner.invoke(
+        app, ["error-budget", "--profile", "munk", "--array-depth-m", "5", "--out", str(out)]
+    )
+    assert res.exit_code == 0, res.output
+    assert "refraction ignored" in res.stdout
+    for name in ("error_budget.csv", "error_budget.json", "error_budget.png", "error_budget.svg"):
+        assert (out / name).stat().st_size > 100
+    with (out / "error_budget.csv").open() as fh:
+        rows = list(csv.DictReader(fh))
+    refr = [r for r in rows if r["source"] == "refraction ignored" and r["elevation_deg"] == "30.0"]
+    assert len(refr) == 30
+    assert float(refr[-1]["bias_m"]) > 50.0  # 3 km slant range in Munk: tens of metres+
+    assert_allclose(
+        float(refr[-1]["bias_percent_of_slant_range"]),
+        100 * float(refr[-1]["bias_m"]) / float(refr[-1]["slant_range_m"]),
+        rtol=1e-12,
+    )
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--heading-noise-deg", "-1"], "--heading-noise-deg must be in [0, inf); got -1"),
+        (["--profile", "nowhere"], "not a named profile"),
+        (["--elevation-deg", "95"], "--elevation-deg must be in (0, 90] deg; got 95"),
+        (["--plot", "x.txt"], "must end in .png"),
+    ],
+)
+def test_cli_error_budget_bad_input(args: list[str], message: str, tmp_path: Path) -> None:
+    res = runner.invoke(app, ["error-budget", *args, "--out", str(tmp_path / "o")])
+    assert res.exit_code == 2
+    assert message in res.stderr
+    assert "Traceback" not in res.stderr
+    assert not (tmp_path / "o").exists()
