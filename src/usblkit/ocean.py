@@ -397,16 +397,29 @@ def _distance_and_slope_fixed_depths(
         return np.zeros(shape), np.zeros(shape)
     nodes, speeds = _nodes(profile, z_lo, z_hi)
     weights = (speeds[:-1] + speeds[1:]) * np.diff(nodes)  # (c_a + c_b) dz per layer
-    x, dx = np.zeros(shape), np.zeros(shape)
-    c0, sin2 = ray.c0, ray.sin0**2
+    c0 = np.asarray(ray.c0, dtype=float)
+    sin2 = np.broadcast_to(ray.sin0**2, shape)
+    # work with S = c0 s (no division per layer) and in place (no temporaries per layer)
+    sum_x, sum_dx = np.zeros(shape), np.zeros(shape)
+    Sa = np.empty(shape)
+    Sb, q, tmp = np.empty(shape), np.empty(shape), np.empty(shape)
     with np.errstate(divide="ignore", invalid="ignore"):
-        sa = ray.s(speeds[0])
+        np.sqrt(
+            np.maximum((c0 - speeds[0]) * (c0 + speeds[0]) + speeds[0] ** 2 * sin2, 0.0), out=Sa
+        )
         for w, cb in zip(weights, speeds[1:], strict=True):
-            sb = np.sqrt(np.clip((c0 - cb) * (c0 + cb) + cb * cb * sin2, 0.0, None)) / c0
-            q = w / (sa + sb)
-            x += q
-            dx += q / (sa * sb)
-            sa = sb
+            np.multiply(sin2, cb * cb, out=tmp)
+            tmp += (c0 - cb) * (c0 + cb)
+            np.maximum(tmp, 0.0, out=tmp)
+            np.sqrt(tmp, out=Sb)
+            np.add(Sa, Sb, out=q)
+            np.divide(w, q, out=q)  # w / (S_a + S_b)
+            sum_x += q
+            np.multiply(Sa, Sb, out=tmp)
+            np.divide(q, tmp, out=tmp)
+            sum_dx += tmp
+            Sa, Sb = Sb, Sa
+    x, dx = c0 * sum_x, c0**3 * sum_dx
     return ray.xi * x, dx
 
 
