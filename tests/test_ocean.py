@@ -440,3 +440,36 @@ def test_harmonic_mean_speed() -> None:
     assert_allclose(
         prof.harmonic_mean_speed(0.0, 100.0), 100.0 / math.log(1500.0 / 1400.0), rtol=1e-12
     )
+
+
+def test_per_ray_speed_offset_equals_a_shifted_profile() -> None:
+    offs = np.array([-3.0, 0.0, 5.0])
+    X = np.array([300.0, 1500.0, 2800.0])
+    r = ocean.eigenray(MUNK50, source_depth=5.0, receiver_depth=800.0, horizontal_distance=X,
+                       speed_offset=offs)  # fmt: skip
+    d = ocean.eigenray_derivatives(MUNK50, r)
+    for k, o in enumerate(offs):
+        ref = ocean.eigenray(
+            MUNK50.shifted(o), source_depth=5.0, receiver_depth=800.0, horizontal_distance=X[k]
+        )
+        dref = ocean.eigenray_derivatives(MUNK50.shifted(o), ref)
+        assert_allclose(r.launch_angle[k], ref.launch_angle, rtol=1e-12)
+        assert_allclose(r.travel_time[k], ref.travel_time, rtol=1e-12)
+        assert_allclose(d.launch_angle_speed_offset[k], dref.launch_angle_speed_offset, rtol=1e-9)
+        tr = ocean.trace_ray(
+            MUNK50.shifted(o), source_depth=5.0, launch_angle=0.3, receiver_depth=700.0
+        )
+        assert_allclose(
+            ocean.trace_ray(MUNK50, source_depth=5.0, launch_angle=0.3, receiver_depth=700.0,
+                            speed_offset=offs).travel_time[k],
+            tr.travel_time, rtol=1e-12,
+        )  # fmt: skip
+        end = ocean.ray_endpoint_at_time(
+            MUNK50, source_depth=5.0, launch_angle=r.launch_angle, travel_time=r.travel_time,
+            speed_offset=offs,
+        )  # fmt: skip
+        assert_allclose(end.depth, 800.0, atol=1e-6)
+        assert_allclose(end.horizontal_distance, X, atol=1e-6)
+    with pytest.raises(ValueError, match="speed_offset must be in"):
+        ocean.eigenray(MUNK50, source_depth=5.0, receiver_depth=800.0, horizontal_distance=1.0,
+                       speed_offset=-2000.0)  # fmt: skip

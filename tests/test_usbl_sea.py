@@ -148,3 +148,25 @@ def test_fix_round_trip(profile: ocean.SoundSpeedProfile) -> None:
         assert_allclose(straight, AUVS, atol=1e-6, rtol=0)
     else:  # refraction ignored: metres off at these ranges
         assert np.max(np.linalg.norm(straight - AUVS, axis=-1)) > 1.0
+
+
+def test_speed_offset_per_ping_equals_shifted_profiles() -> None:
+    offs = np.array([-2.0, 0.0, 3.0])
+    m = usbl.sea_measurements(ANT, AUVS, profile=MUNK, installation=INST, speed_offset=offs,
+                              **ARRAY, **ATT)  # fmt: skip
+    jac = usbl.sea_jacobian(ANT, AUVS, profile=MUNK, installation=INST, speed_offset=offs,
+                            **ARRAY, **ATT)  # fmt: skip
+    for k, o in enumerate(offs):
+        ref = _forward(profile=MUNK.shifted(o))
+        assert_allclose(m.phase_differences[k], ref[..., :2], rtol=1e-12)
+        assert_allclose(m.travel_time[k], ref[..., 2], rtol=1e-12)
+        rj = usbl.sea_jacobian(
+            ANT, AUVS, profile=MUNK.shifted(o), installation=INST, **ARRAY, **ATT
+        )
+        assert_allclose(jac.speed_offset[k], rj.speed_offset, rtol=1e-9)
+        assert_allclose(jac.auv_position[k], rj.auv_position, rtol=1e-9)
+    fix = usbl.position_from_phases_and_time_at_sea(
+        m.phase_differences, m.travel_time, antenna_xyz=ANT, profile=MUNK, installation=INST,
+        speed_offset=offs, **ARRAY, **ATT,
+    )  # fmt: skip
+    assert_allclose(fix, np.broadcast_to(AUVS, fix.shape), atol=1e-6)

@@ -315,6 +315,14 @@ def munk_speed(
 # ------------------------------------------------------------------------------------------
 
 
+def _check_offset(profile: SoundSpeedProfile, speed_offset: ArrayLike) -> Any:
+    """A speed offset as a float (0-d) or an array, keeping every speed positive."""
+    off = as_float_array("speed_offset", speed_offset)
+    lo = -float(np.min(profile.speed))
+    check_range("speed_offset", off, lo=lo, hi=1e4, lo_open=True, unit="m/s")
+    return float(off) if off.ndim == 0 else off
+
+
 def _log1p_ratio(u: Any) -> Any:
     """L(u) = ln(1 + u)/u with L(0) = 1 (log1p is accurate to the last bit for any u)."""
     if np.ndim(u) == 0:
@@ -324,7 +332,7 @@ def _log1p_ratio(u: Any) -> Any:
 
 
 def _layers(
-    profile: SoundSpeedProfile, z_lo: _Depth, z_hi: _Depth
+    profile: SoundSpeedProfile, z_lo: _Depth, z_hi: _Depth, offset: Any = 0.0
 ) -> Iterator[tuple[Any, Any, Any]]:
     """Yield (dz, c_a, c_b) of every layer's overlap with [z_lo, z_hi] that is non-empty."""
     z, c, g = profile.depth, profile.speed, profile.gradient
@@ -334,7 +342,7 @@ def _layers(
         dz = b - a
         if not np.any(dz > 0.0):
             continue
-        yield dz, c[i] + g[i] * (a - z[i]), c[i] + g[i] * (b - z[i])
+        yield dz, c[i] + offset + g[i] * (a - z[i]), c[i] + offset + g[i] * (b - z[i])
 
 
 @dataclass(frozen=True)
@@ -365,37 +373,42 @@ class _Param:
 
 
 def _distance_and_slope(
-    profile: SoundSpeedProfile, ray: _Param, z_lo: _Depth, z_hi: _Depth
+    profile: SoundSpeedProfile, ray: _Param, z_lo: _Depth, z_hi: _Depth, offset: Any = 0.0
 ) -> tuple[FloatArray, FloatArray]:
-    """Horizontal distance x(xi) [m] of the direct ray over [z_lo, z_hi] and dx/dxi [m²/s]."""
-    if np.ndim(z_lo) == 0 and np.ndim(z_hi) == 0:
-        return _distance_and_slope_fixed_depths(profile, ray, float(z_lo), float(z_hi))
+    """Horizontal distance x(xi) [m] of the direct ray over [z_lo, z_hi] and dx/dxi [m²/s].
+
+    ``offset`` [m/s] is added to the profile's speeds (a scalar, or one per ray).
+    """
+    if np.ndim(z_lo) == 0 and np.ndim(z_hi) == 0 and np.ndim(offset) == 0:
+        return _distance_and_slope_fixed_depths(profile, ray, float(z_lo), float(z_hi), offset)
     xi = ray.xi
     x = np.zeros(np.broadcast_shapes(np.shape(xi), np.shape(z_lo), np.shape(z_hi)))
     dx = np.zeros_like(x)
     with np.errstate(divide="ignore", invalid="ignore"):
-        for dz, ca, cb in _layers(profile, z_lo, z_hi):
+        for dz, ca, cb in _layers(profile, z_lo, z_hi, offset):
             sa, sb = ray.s(ca), ray.s(cb)
             x += np.where(dz > 0.0, xi * (ca + cb) * dz / (sa + sb), 0.0)
             dx += np.where(dz > 0.0, (ca + cb) * dz / ((sa + sb) * sa * sb), 0.0)
     return x, dx
 
 
-def _nodes(profile: SoundSpeedProfile, z_lo: float, z_hi: float) -> tuple[FloatArray, FloatArray]:
+def _nodes(
+    profile: SoundSpeedProfile, z_lo: float, z_hi: float, offset: float = 0.0
+) -> tuple[FloatArray, FloatArray]:
     """Depths and speeds of the layer ends over [z_lo, z_hi] (z_lo, the nodes inside, z_hi)."""
     z = profile.depth
     nodes = np.concatenate([[z_lo], z[(z > z_lo) & (z < z_hi)], [z_hi]])
-    return nodes, np.interp(nodes, z, profile.speed)
+    return nodes, np.interp(nodes, z, profile.speed) + offset
 
 
 def _distance_and_slope_fixed_depths(
-    profile: SoundSpeedProfile, ray: _Param, z_lo: float, z_hi: float
+    profile: SoundSpeedProfile, ray: _Param, z_lo: float, z_hi: float, offset: float = 0.0
 ) -> tuple[FloatArray, FloatArray]:
     """:func:`_distance_and_slope` for one depth pair: consecutive layers share s at a node."""
     shape = np.broadcast_shapes(np.shape(ray.cos0), np.shape(ray.c0))
     if z_hi <= z_lo:
         return np.zeros(shape), np.zeros(shape)
-    nodes, speeds = _nodes(profile, z_lo, z_hi)
+    nodes, speeds = _nodes(profile, z_lo, z_hi, offset)
     weights = (speeds[:-1] + speeds[1:]) * np.diff(nodes)  # (c_a + c_b) dz per layer
     c0 = np.asarray(ray.c0, dtype=float)
     sin2 = np.broadcast_to(ray.sin0**2, shape)
@@ -423,15 +436,17 @@ def _distance_and_slope_fixed_depths(
     return ray.xi * x, dx
 
 
-def _travel_time(profile: SoundSpeedProfile, ray: _Param, z_lo: _Depth, z_hi: _Depth) -> FloatArray:
+def _travel_time(
+    profile: SoundSpeedProfile, ray: _Param, z_lo: _Depth, z_hi: _Depth, offset: Any = 0.0
+) -> FloatArray:
     """Travel time t(xi) [s] of the direct ray over [z_lo, z_hi] (layer closed form)."""
-    if np.ndim(z_lo) == 0 and np.ndim(z_hi) == 0:
-        return _travel_time_fixed_depths(profile, ray, float(z_lo), float(z_hi))
+    if np.ndim(z_lo) == 0 and np.ndim(z_hi) == 0 and np.ndim(offset) == 0:
+        return _travel_time_fixed_depths(profile, ray, float(z_lo), float(z_hi), offset)
     xi = ray.xi
     t = np.zeros(np.broadcast_shapes(np.shape(xi), np.shape(z_lo), np.shape(z_hi)))
     xi2 = xi * xi
     with np.errstate(divide="ignore", invalid="ignore"):
-        for dz, ca, cb in _layers(profile, z_lo, z_hi):
+        for dz, ca, cb in _layers(profile, z_lo, z_hi, offset):
             sa, sb = ray.s(ca), ray.s(cb)
             g = (cb - ca) / np.where(dz > 0.0, dz, 1.0)
             k = xi2 * (ca + cb) * dz / ((sa + sb) * (1.0 + sb))
@@ -441,13 +456,13 @@ def _travel_time(profile: SoundSpeedProfile, ray: _Param, z_lo: _Depth, z_hi: _D
 
 
 def _travel_time_fixed_depths(
-    profile: SoundSpeedProfile, ray: _Param, z_lo: float, z_hi: float
+    profile: SoundSpeedProfile, ray: _Param, z_lo: float, z_hi: float, offset: float = 0.0
 ) -> FloatArray:
     """:func:`_travel_time` for one depth pair (s shared at nodes, scalar parts hoisted)."""
     xi = ray.xi
     if z_hi <= z_lo:
         return np.zeros(np.shape(xi))
-    nodes, speeds = _nodes(profile, z_lo, z_hi)
+    nodes, speeds = _nodes(profile, z_lo, z_hi, offset)
     dz = np.diff(nodes)
     ca, cb = speeds[:-1], speeds[1:]
     g = (cb - ca) / dz
@@ -466,7 +481,7 @@ def _travel_time_fixed_depths(
 
 
 def _offset_sensitivity(
-    profile: SoundSpeedProfile, ray: _Param, z_lo: _Depth, z_hi: _Depth
+    profile: SoundSpeedProfile, ray: _Param, z_lo: _Depth, z_hi: _Depth, offset: Any = 0.0
 ) -> tuple[FloatArray, FloatArray]:
     """dx/dc0 [s] and dt/dc0 [s²/m] at fixed xi for a uniform offset c0 of the profile.
 
@@ -478,7 +493,7 @@ def _offset_sensitivity(
     shape = np.broadcast_shapes(np.shape(xi), np.shape(z_lo), np.shape(z_hi))
     dxc, dtc = np.zeros(shape), np.zeros(shape)
     with np.errstate(divide="ignore", invalid="ignore"):
-        for dz, ca, cb in _layers(profile, z_lo, z_hi):
+        for dz, ca, cb in _layers(profile, z_lo, z_hi, offset):
             sa, sb = ray.s(ca), ray.s(cb)
             w = (ca + cb) * dz
             dxc += np.where(dz > 0.0, xi * w / (sa * sb * (cb * sa + ca * sb)), 0.0)
@@ -487,7 +502,9 @@ def _offset_sensitivity(
     return dxc, dtc
 
 
-def _max_speed(profile: SoundSpeedProfile, z_lo: _Depth, z_hi: _Depth) -> FloatArray:
+def _max_speed(
+    profile: SoundSpeedProfile, z_lo: _Depth, z_hi: _Depth, offset: Any = 0.0
+) -> FloatArray:
     """max c(z) over [z_lo, z_hi] [m/s] (at an end or at an interior node)."""
     cmax = np.maximum(
         np.interp(z_lo, profile.depth, profile.speed), np.interp(z_hi, profile.depth, profile.speed)
@@ -495,11 +512,16 @@ def _max_speed(profile: SoundSpeedProfile, z_lo: _Depth, z_hi: _Depth) -> FloatA
     for zi, ci in zip(profile.depth[1:-1], profile.speed[1:-1], strict=True):
         inside = (z_lo < zi) & (zi < z_hi)
         cmax = np.where(inside, np.maximum(cmax, ci), cmax)
-    return cmax
+    return cmax + offset
 
 
 def _first_turning_depth(
-    profile: SoundSpeedProfile, xi: FloatArray, z_lo: _Depth, z_hi: _Depth, down: np.ndarray
+    profile: SoundSpeedProfile,
+    xi: FloatArray,
+    z_lo: _Depth,
+    z_hi: _Depth,
+    down: np.ndarray,
+    offset: Any = 0.0,
 ) -> FloatArray:
     """Depth where xi c(z) = 1 first met going from the source; NaN if the ray never turns.
 
@@ -510,7 +532,7 @@ def _first_turning_depth(
     first_up = np.full(shape, -np.inf)
     z, c, g = profile.depth, profile.speed, profile.gradient
     with np.errstate(divide="ignore", invalid="ignore"):
-        c_turn = 1.0 / xi
+        c_turn = 1.0 / xi - offset  # compare with the table's own speeds
         for i in range(profile.n_layers):
             a = np.clip(z_lo, z[i], z[i + 1])
             b = np.clip(z_hi, z[i], z[i + 1])
@@ -576,6 +598,7 @@ def trace_ray(
     source_depth: ArrayLike,
     launch_angle: ArrayLike,
     receiver_depth: ArrayLike,
+    speed_offset: ArrayLike = 0.0,
 ) -> Ray:
     """Follow a ray from ``source_depth`` at ``launch_angle`` to ``receiver_depth`` (closed form).
 
@@ -591,6 +614,9 @@ def trace_ray(
     launch_angle : array_like
         theta_0 [rad], in [-pi/2, pi/2], positive downward; its sign must point from the
         source toward the receiver (0 only if they are at the same depth).
+    speed_offset : array_like
+        Added to the profile's speeds [m/s] (a uniform error of the table), one per ray or
+        one for all; the speeds stay positive.
 
     Returns
     -------
@@ -605,18 +631,19 @@ def trace_ray(
             "launch_angle must point from the source toward the receiver (> 0 when the "
             "receiver is deeper, < 0 when shallower)"
         )
-    cs = np.interp(zs, profile.depth, profile.speed)
+    off = _check_offset(profile, speed_offset)
+    cs = np.interp(zs, profile.depth, profile.speed) + off
     ray = _Param(cs, np.cos(th), np.abs(np.sin(th)))
     z_lo, z_hi = np.minimum(zs, zr), np.maximum(zs, zr)
-    z_turn = _first_turning_depth(profile, ray.xi, z_lo, z_hi, down)
+    z_turn = _first_turning_depth(profile, ray.xi, z_lo, z_hi, down, off)
     # a ray that becomes horizontal exactly at the receiver depth still reaches it (grazing)
     turned = np.isfinite(z_turn) & (z_turn != zr)
     z_end = np.where(turned, z_turn, zr)
     lo, hi = np.where(down, zs, z_end), np.where(down, z_end, zs)
-    x, _ = _distance_and_slope(profile, ray, lo, hi)
-    t = _travel_time(profile, ray, lo, hi)
+    x, _ = _distance_and_slope(profile, ray, lo, hi, off)
+    t = _travel_time(profile, ray, lo, hi, off)
     sign = np.where(down, 1.0, -1.0)
-    cr = np.interp(z_end, profile.depth, profile.speed)
+    cr = np.interp(z_end, profile.depth, profile.speed) + off
     arrival = np.where(turned, np.nan, _angle(ray, cr, sign))
     return Ray(
         launch_angle=np.broadcast_to(th, x.shape).copy(),
@@ -647,6 +674,8 @@ class Eigenray:
     reference_speed, reference_sine : ndarray
         The largest speed on the path c_ref [m/s] and |sin theta| there [-]: xi = cos/c_ref
         kept in a form without cancellation for near-horizontal rays.
+    speed_offset : ndarray
+        The offset added to the profile's speeds [m/s].
     status : ndarray of int
         :class:`RayStatus`: OK, or SHADOW where no direct ray reaches the distance.
     """
@@ -661,6 +690,7 @@ class Eigenray:
     distance_slope: FloatArray
     reference_speed: FloatArray
     reference_sine: FloatArray
+    speed_offset: FloatArray
     status: np.ndarray
 
 
@@ -670,6 +700,7 @@ def eigenray(
     source_depth: ArrayLike,
     receiver_depth: ArrayLike,
     horizontal_distance: ArrayLike,
+    speed_offset: ArrayLike = 0.0,
     rtol: float = 1e-13,
     max_iter: int = 60,
 ) -> Eigenray:
@@ -690,6 +721,9 @@ def eigenray(
         [m], inside the table, different from each other; broadcast with the distance.
     horizontal_distance : array_like
         X [m], >= 0.
+    speed_offset : array_like
+        Added to the profile's speeds [m/s] (a uniform error of the table), one per ray or
+        one for all; the speeds stay positive.
     rtol : float
         Stop when |x - X| <= rtol max(X, |dz|).
     max_iter : int
@@ -702,9 +736,10 @@ def eigenray(
     zs = profile.check_depth("source_depth", source_depth)
     zr = profile.check_depth("receiver_depth", receiver_depth)
     X = check_nonnegative("horizontal_distance", horizontal_distance, unit="m")
+    off = _check_offset(profile, speed_offset)
     if np.any(zs == zr):
         raise ValueError("receiver_depth must differ from source_depth (no direct ray at dz = 0)")
-    shape = np.broadcast_shapes(zs.shape, zr.shape, X.shape)
+    shape = np.broadcast_shapes(zs.shape, zr.shape, X.shape, np.shape(off))
     z_lo: _Depth
     z_hi: _Depth
     if zs.ndim == 0 and zr.ndim == 0:  # one depth pair: layer sums on scalars (fast path)
@@ -714,16 +749,17 @@ def eigenray(
         z_hi = np.broadcast_to(np.maximum(zs, zr), shape)
     X = np.broadcast_to(X, shape)
     dz = z_hi - z_lo
-    c_ref = _max_speed(profile, z_lo, z_hi)
-    x_max, _ = _distance_and_slope(profile, _Param(c_ref, np.ones(()), np.zeros(())), z_lo, z_hi)
+    c_ref = _max_speed(profile, z_lo, z_hi, off)
+    grazing = _Param(c_ref, np.ones(()), np.zeros(()))
+    x_max, _ = _distance_and_slope(profile, grazing, z_lo, z_hi, off)
     shadow = X >= x_max
     Xa = np.where(shadow, 0.0, X)
-    u = _initial_cotangent(profile, Xa, z_lo, z_hi, c_ref, x_max)
+    u = _initial_cotangent(profile, Xa, z_lo, z_hi, c_ref, x_max, off)
     scale = np.maximum(Xa, dz)
     for _ in range(max_iter):
         root = np.sqrt(1.0 + u * u)
         ray = _Param(c_ref, u / root, 1.0 / root)
-        x, dxdxi = _distance_and_slope(profile, ray, z_lo, z_hi)
+        x, dxdxi = _distance_and_slope(profile, ray, z_lo, z_hi, off)
         resid = x - Xa
         if np.all(np.abs(resid) <= rtol * scale):
             break
@@ -735,11 +771,11 @@ def eigenray(
         raise RuntimeError("eigenray: Newton's method did not converge (please report)")
 
     ray = _Param(c_ref, np.where(shadow, np.nan, ray.cos0), np.where(shadow, np.nan, ray.sin0))
-    t = _travel_time(profile, ray, z_lo, z_hi)
+    t = _travel_time(profile, ray, z_lo, z_hi, off)
     zs, zr = np.broadcast_to(zs, shape), np.broadcast_to(zr, shape)
     sign = np.where(zr > zs, 1.0, -1.0)
-    cs = np.interp(zs, profile.depth, profile.speed)
-    cr = np.interp(zr, profile.depth, profile.speed)
+    cs = np.interp(zs, profile.depth, profile.speed) + off
+    cr = np.interp(zr, profile.depth, profile.speed) + off
     status = np.where(shadow, RayStatus.SHADOW, RayStatus.OK).astype(np.int8)
     return Eigenray(
         source_depth=zs,
@@ -752,6 +788,7 @@ def eigenray(
         distance_slope=np.where(shadow, np.nan, dxdxi),
         reference_speed=np.broadcast_to(c_ref, shape).copy(),
         reference_sine=ray.sin0,
+        speed_offset=np.broadcast_to(off, shape).copy(),
         status=status,
     )
 
@@ -763,14 +800,17 @@ def _initial_cotangent(
     z_hi: _Depth,
     c_ref: FloatArray,
     x_max: FloatArray,
+    offset: Any = 0.0,
 ) -> FloatArray:
     """Starting u = cot(theta_ref) for Newton: the straight line; for one depth pair and many
     distances, x(u) tabulated on 64 rays and inverted by interpolation (a closer start)."""
-    if np.ndim(z_lo) > 0 or X.size < 256:
+    if np.ndim(z_lo) > 0 or np.ndim(offset) > 0 or X.size < 256:
         return X / (np.asarray(z_hi) - np.asarray(z_lo))
     u_tab = np.tan(np.linspace(0.0, 0.5 * np.pi, 66)[:-1])  # covers x in [0, x_max)
     root = np.sqrt(1.0 + u_tab**2)
-    x_tab, _ = _distance_and_slope(profile, _Param(c_ref, u_tab / root, 1.0 / root), z_lo, z_hi)
+    x_tab, _ = _distance_and_slope(
+        profile, _Param(c_ref, u_tab / root, 1.0 / root), z_lo, z_hi, offset
+    )
     return np.interp(np.minimum(X, float(x_max)), x_tab, u_tab)
 
 
@@ -832,12 +872,13 @@ def eigenray_derivatives(profile: SoundSpeedProfile, ray: Eigenray) -> EigenrayD
     xi, zs, zr = ray.ray_parameter, ray.source_depth, ray.receiver_depth
     sign = np.where(zr > zs, 1.0, -1.0)
     z_lo, z_hi = np.minimum(zs, zr), np.maximum(zs, zr)
-    cs = np.interp(zs, profile.depth, profile.speed)
-    cr = np.interp(zr, profile.depth, profile.speed)
+    off = ray.speed_offset
+    cs = np.interp(zs, profile.depth, profile.speed) + off
+    cr = np.interp(zr, profile.depth, profile.speed) + off
     param = _Param(ray.reference_speed, xi * ray.reference_speed, ray.reference_sine)
     ss, sr = param.s(cs), param.s(cr)
     x_xi = ray.distance_slope
-    dx_dc, dt_dc = _offset_sensitivity(profile, param, z_lo, z_hi)
+    dx_dc, dt_dc = _offset_sensitivity(profile, param, z_lo, z_hi, off)
     with np.errstate(divide="ignore", invalid="ignore"):
         dxi_dX = 1.0 / x_xi
         # moving a deeper receiver down lengthens x by cot(theta_r); a shallower one, the reverse
@@ -895,6 +936,7 @@ def ray_endpoint_at_time(
     source_depth: ArrayLike,
     launch_angle: ArrayLike,
     travel_time: ArrayLike,
+    speed_offset: ArrayLike = 0.0,
     rtol: float = 1e-13,
     max_iter: int = 100,
 ) -> RayEndpoint:
@@ -912,6 +954,9 @@ def ray_endpoint_at_time(
         [rad], in [-pi/2, pi/2], positive downward (not 0).
     travel_time : array_like
         One-way time T [s], >= 0.
+    speed_offset : array_like
+        Added to the profile's speeds [m/s] (a uniform error of the table), one per ray or
+        one for all; the speeds stay positive.
 
     Returns
     -------
@@ -922,19 +967,20 @@ def ray_endpoint_at_time(
     T = check_nonnegative("travel_time", travel_time, unit="s")
     if np.any(th == 0.0):
         raise ValueError("launch_angle must not be 0 (a horizontal ray never changes depth)")
+    off = _check_offset(profile, speed_offset)
     zs, th, T = np.broadcast_arrays(zs, th, T)
     down = th > 0.0
-    cs = np.interp(zs, profile.depth, profile.speed)
+    cs = np.interp(zs, profile.depth, profile.speed) + off
     ray = _Param(cs, np.cos(th), np.abs(np.sin(th)))
     xi = ray.xi
     z_far = np.where(down, profile.depth[-1], profile.depth[0])
     z_turn = _first_turning_depth(
-        profile, xi, np.where(down, zs, z_far), np.where(down, z_far, zs), down
+        profile, xi, np.where(down, zs, z_far), np.where(down, z_far, zs), down, off
     )
     z_end = np.where(np.isfinite(z_turn), z_turn, z_far)
 
     def time_to(z: FloatArray) -> FloatArray:
-        return _travel_time(profile, ray, np.minimum(zs, z), np.maximum(zs, z))
+        return _travel_time(profile, ray, np.minimum(zs, z), np.maximum(zs, z), off)
 
     t_end = time_to(z_end)
     status = np.where(T > t_end, np.where(np.isfinite(z_turn), 1, 3), 0).astype(np.int8)
@@ -950,13 +996,13 @@ def ray_endpoint_at_time(
         before = f < 0.0  # not yet far enough along the ray
         lo = np.where(before, z, lo)
         hi = np.where(before, hi, z)
-        c = np.interp(z, profile.depth, profile.speed)
+        c = np.interp(z, profile.depth, profile.speed) + off
         with np.errstate(divide="ignore", invalid="ignore"):
             znew = z - sgn * f * c * ray.s(c)
         inside = (znew - lo) * (znew - hi) < 0.0
         z = np.where(done, z, np.where(inside, znew, 0.5 * (lo + hi)))
     ok = status == 0
-    x, _ = _distance_and_slope(profile, ray, np.minimum(zs, z), np.maximum(zs, z))
+    x, _ = _distance_and_slope(profile, ray, np.minimum(zs, z), np.maximum(zs, z), off)
     return RayEndpoint(
         depth=np.where(ok, z, np.nan), horizontal_distance=np.where(ok, x, np.nan), status=status
     )

@@ -748,7 +748,7 @@ def array_pose(
 
 
 def _sea_geometry(
-    pose: ArrayPose, auv_xyz: ArrayLike, profile: ocean.SoundSpeedProfile
+    pose: ArrayPose, auv_xyz: ArrayLike, profile: ocean.SoundSpeedProfile, offset: ArrayLike = 0.0
 ) -> tuple[ocean.Eigenray, FloatArray, FloatArray, FloatArray, FloatArray]:
     """Offsets, eigenrays and world launch directions from the array to each AUV."""
     auv = check_last_axis("auv_xyz", as_float_array("auv_xyz", auv_xyz), 3)
@@ -761,7 +761,11 @@ def _sea_geometry(
     if np.any(zr <= za):
         raise ValueError("auv_xyz depth must be below the array (z_auv > z_array)")
     p = np.hypot(u, v)
-    ray = ocean.eigenray(profile, source_depth=za, receiver_depth=zr, horizontal_distance=p)
+    off = np.asarray(offset, dtype=float)
+    off = off if off.ndim == 0 else off[..., None]  # one offset per ping, shared by the AUVs
+    ray = ocean.eigenray(
+        profile, source_depth=za, receiver_depth=zr, horizontal_distance=p, speed_offset=off
+    )
     if np.any(ray.status != ocean.RayStatus.OK):
         raise ValueError(
             "an AUV is in a shadow zone of the array (no direct ray reaches it); "
@@ -806,9 +810,9 @@ def _wavenumber_at(
     depth: FloatArray,
     frequency: float,
     spacing: float,
-    offset: float = 0.0,
+    offset: ArrayLike = 0.0,
 ) -> FloatArray:
-    c = profile.speed_at(depth) + offset
+    c = profile.speed_at(depth) + np.asarray(offset, dtype=float)
     f = float(check_positive("frequency", frequency, unit="Hz"))
     d = float(check_positive("spacing", spacing, unit="m"))
     if np.any(d >= c / (2.0 * f)):
@@ -830,6 +834,7 @@ def sea_measurements(
     pitch: ArrayLike = 0.0,
     heading: ArrayLike = 0.0,
     installation: Installation | None = None,
+    speed_offset: ArrayLike = 0.0,
 ) -> SeaMeasurement:
     r"""Noise-free phases and travel times with attitude, installation and refraction.
 
@@ -855,6 +860,8 @@ def sea_measurements(
     roll, pitch, heading : array_like, shape (...)
         Vessel attitude [rad].
     installation : Installation, optional
+    speed_offset : array_like, shape (...)
+        Uniform offset added to the profile's speeds [m/s] (one per ping): a sound-speed error.
 
     Returns
     -------
@@ -863,8 +870,8 @@ def sea_measurements(
     pose = array_pose(
         antenna_xyz, roll=roll, pitch=pitch, heading=heading, installation=installation
     )
-    ray, _, _, _, n = _sea_geometry(pose, auv_xyz, profile)
-    K = _wavenumber_at(profile, pose.position[..., 2], frequency, spacing)
+    ray, _, _, _, n = _sea_geometry(pose, auv_xyz, profile, speed_offset)
+    K = _wavenumber_at(profile, pose.position[..., 2], frequency, spacing, speed_offset)
     n_a = np.einsum("...ji,...kj->...ki", pose.rotation, _FLIP * n)
     dphi = K[..., None, None] * n_a[..., :2]
     return SeaMeasurement(
@@ -916,6 +923,7 @@ def sea_jacobian(
     pitch: ArrayLike = 0.0,
     heading: ArrayLike = 0.0,
     installation: Installation | None = None,
+    speed_offset: ArrayLike = 0.0,
 ) -> SeaJacobian:
     r"""Exact Jacobian of :func:`sea_measurements` (chain rule through the eigenray).
 
@@ -943,11 +951,11 @@ def sea_jacobian(
     """
     inst = installation or Installation()
     pose = array_pose(antenna_xyz, roll=roll, pitch=pitch, heading=heading, installation=inst)
-    ray, p, cb, sb, n = _sea_geometry(pose, auv_xyz, profile)
+    ray, p, cb, sb, n = _sea_geometry(pose, auv_xyz, profile, speed_offset)
     der = ocean.eigenray_derivatives(profile, ray)
     za = pose.position[..., 2]
-    K = _wavenumber_at(profile, za, frequency, spacing)[..., None]  # (..., 1) against m
-    ca = profile.speed_at(za)[..., None]
+    K = _wavenumber_at(profile, za, frequency, spacing, speed_offset)[..., None]  # (..., 1)
+    ca = (profile.speed_at(za) + np.asarray(speed_offset, dtype=float))[..., None]
     ga = ocean.source_side_gradient(profile, za, down=True)[..., None]
     th = ray.launch_angle
     ct, st = np.cos(th), np.sin(th)
@@ -1030,6 +1038,7 @@ def position_from_phases_and_time_at_sea(
     pitch: ArrayLike = 0.0,
     heading: ArrayLike = 0.0,
     installation: Installation | None = None,
+    speed_offset: ArrayLike = 0.0,
     straight_rays: bool = False,
 ) -> FloatArray:
     """AUV position from array-frame phases and the one-way travel time (the fix at sea).
@@ -1048,6 +1057,8 @@ def position_from_phases_and_time_at_sea(
         One-way time T [s] (the round trip minus the turnaround, halved).
     antenna_xyz, frequency, spacing, profile, roll, pitch, heading, installation
         As :func:`sea_measurements`: what the processor believes.
+    speed_offset : array_like, shape (...)
+        Offset the processor adds to the profile's speeds [m/s].
     straight_rays : bool
         Ignore refraction (the paper's model) instead of tracing the ray.
 
@@ -1061,7 +1072,8 @@ def position_from_phases_and_time_at_sea(
         antenna_xyz, roll=roll, pitch=pitch, heading=heading, installation=installation
     )
     za = pose.position[..., 2]
-    K = _wavenumber_at(profile, za, frequency, spacing)[..., None]
+    K = _wavenumber_at(profile, za, frequency, spacing, speed_offset)[..., None]
+    off = np.asarray(speed_offset, dtype=float)
     d = check_last_axis("dphi", as_float_array("dphi", dphi), 2)
     T = check_nonnegative("travel_time", travel_time, unit="s")
     a, b = d[..., 0] / K, d[..., 1] / K
@@ -1075,7 +1087,7 @@ def position_from_phases_and_time_at_sea(
     theta = np.arctan2(n[..., 2], horiz)
     origin = pose.position[..., None, :]
     if straight_rays:
-        S = profile.speed_at(za)[..., None] * T
+        S = (profile.speed_at(za) + off)[..., None] * T
         out = origin + S[..., None] * n
         return np.where(down[..., None], out, np.nan)
     zs = np.broadcast_to(za[..., None], theta.shape)
@@ -1084,6 +1096,7 @@ def position_from_phases_and_time_at_sea(
         source_depth=zs,
         launch_angle=np.where(down, theta, 0.5 * math.pi),
         travel_time=np.broadcast_to(T, theta.shape),
+        speed_offset=off if off.ndim == 0 else off[..., None],
     )
     x = end.horizontal_distance
     out = np.stack(
