@@ -49,6 +49,7 @@ __all__ = [
     "SeaJacobian",
     "SeaMeasurement",
     "array_pose",
+    "measurements_from_pose",
     "position_from_phases_and_time_at_sea",
     "rotation_matrix",
     "sea_jacobian",
@@ -870,6 +871,26 @@ def sea_measurements(
     pose = array_pose(
         antenna_xyz, roll=roll, pitch=pitch, heading=heading, installation=installation
     )
+    return measurements_from_pose(
+        pose, auv_xyz, frequency=frequency, spacing=spacing, profile=profile,
+        speed_offset=speed_offset,
+    )  # fmt: skip
+
+
+def measurements_from_pose(
+    pose: ArrayPose,
+    auv_xyz: ArrayLike,
+    *,
+    frequency: float,
+    spacing: float,
+    profile: ocean.SoundSpeedProfile,
+    speed_offset: ArrayLike = 0.0,
+) -> SeaMeasurement:
+    """:func:`sea_measurements` for a given array pose (position and R_wa, any batch shape).
+
+    For callers that build the orientation themselves, e.g. a Monte Carlo drawing a
+    misalignment error per sample: ``ArrayPose(position, R_wb @ rotation_matrix(...))``.
+    """
     ray, _, _, _, n = _sea_geometry(pose, auv_xyz, profile, speed_offset)
     K = _wavenumber_at(profile, pose.position[..., 2], frequency, spacing, speed_offset)
     n_a = np.einsum("...ji,...kj->...ki", pose.rotation, _FLIP * n)
