@@ -473,3 +473,30 @@ def test_per_ray_speed_offset_equals_a_shifted_profile() -> None:
     with pytest.raises(ValueError, match="speed_offset must be in"):
         ocean.eigenray(MUNK50, source_depth=5.0, receiver_depth=800.0, horizontal_distance=1.0,
                        speed_offset=-2000.0)  # fmt: skip
+
+
+def test_ray_table_interpolates_eigenrays() -> None:
+    """Cubic Hermite with exact slopes: the error falls as h⁴ (16x per halving of h)."""
+    X = np.random.default_rng(2).uniform(0.0, 3000.0, 200)
+    r = ocean.eigenray(MUNK50, source_depth=5.0, receiver_depth=800.0, horizontal_distance=X)
+    d = ocean.eigenray_derivatives(MUNK50, r)
+    errors = []
+    for h in (10.0, 5.0):
+        table = ocean.RayTable.build(
+            MUNK50, source_depth=5.0, receiver_depth=800.0, max_distance=3000.0, spacing=h
+        )
+        th, T, dth, dT = table(X)
+        errors.append(
+            (
+                np.max(np.abs(th - r.launch_angle)),
+                np.max(np.abs(T - r.travel_time)),
+                np.max(np.abs(dth - d.launch_angle_distance)),
+                np.max(np.abs(dT - d.travel_time_distance)),
+            )
+        )
+    e10, e5 = np.array(errors)
+    assert np.all(e10[:2] / e5[:2] > 10)  # values: fourth order (observed ~16)
+    assert np.all(e10[2:] / e5[2:] > 5)  # slopes: third order (~8)
+    assert e5[0] < 1e-10 and e5[1] < 1e-11  # 5 m nodes: < 0.1 nrad, < 0.02 µm of range
+    with pytest.raises(ValueError, match="shadow zone"):
+        ocean.RayTable.build(MUNK50, source_depth=5.0, receiver_depth=100.0, max_distance=9000.0)

@@ -63,6 +63,7 @@ __all__ = [
     "EigenrayDerivatives",
     "Ray",
     "RayStatus",
+    "RayTable",
     "SoundSpeedProfile",
     "eigenray",
     "eigenray_derivatives",
@@ -1006,3 +1007,99 @@ def ray_endpoint_at_time(
     return RayEndpoint(
         depth=np.where(ok, z, np.nan), horizontal_distance=np.where(ok, x, np.nan), status=status
     )
+
+
+@dataclass(frozen=True)
+class RayTable:
+    """Eigenrays between two fixed depths tabulated over horizontal distance (a ray table).
+
+    What a USBL processor does in real time: the launch angle theta_0(X) and travel time T(X)
+    of :func:`eigenray` at n distances, with their exact derivatives
+    (:func:`eigenray_derivatives`), interpolated by cubic Hermite polynomials (error O(h⁴)).
+    Build once per AUV depth; evaluating costs a few array operations per query.
+
+    Attributes
+    ----------
+    source_depth, receiver_depth : float
+        [m].
+    distance : ndarray, shape (n,)
+        Nodes X_i [m], from 0.
+    launch_angle, travel_time : ndarray, shape (n,)
+        theta_0 [rad] and T [s] at the nodes.
+    launch_angle_slope, travel_time_slope : ndarray, shape (n,)
+        d theta_0/dX [rad/m] and dT/dX [s/m] at the nodes.
+    """
+
+    source_depth: float
+    receiver_depth: float
+    distance: FloatArray
+    launch_angle: FloatArray
+    travel_time: FloatArray
+    launch_angle_slope: FloatArray
+    travel_time_slope: FloatArray
+
+    @classmethod
+    def build(
+        cls,
+        profile: SoundSpeedProfile,
+        *,
+        source_depth: float,
+        receiver_depth: float,
+        max_distance: float,
+        spacing: float = 5.0,
+    ) -> RayTable:
+        """Tabulate from X = 0 to ``max_distance`` [m] every ``spacing`` [m] (or closer).
+
+        Raises
+        ------
+        ValueError
+            If ``max_distance`` reaches into the shadow zone (no direct ray).
+        """
+        Xmax = float(check_range("max_distance", max_distance, lo=0.0, lo_open=True, unit="m"))
+        h = float(check_range("spacing", spacing, lo=0.0, hi=Xmax, lo_open=True, unit="m"))
+        X = np.linspace(0.0, Xmax, int(np.ceil(Xmax / h - 1e-9)) + 1)
+        ray = eigenray(
+            profile, source_depth=source_depth, receiver_depth=receiver_depth, horizontal_distance=X
+        )
+        if np.any(ray.status != RayStatus.OK):
+            first = float(X[np.argmax(ray.status != RayStatus.OK)])
+            raise ValueError(
+                f"max_distance must be in (0, {first:g}) m: beyond it no direct ray reaches "
+                f"depth {receiver_depth:g} m from {source_depth:g} m (shadow zone)"
+            )
+        d = eigenray_derivatives(profile, ray)
+        return cls(
+            source_depth=float(source_depth),
+            receiver_depth=float(receiver_depth),
+            distance=X,
+            launch_angle=ray.launch_angle,
+            travel_time=ray.travel_time,
+            launch_angle_slope=d.launch_angle_distance,
+            travel_time_slope=d.travel_time_distance,
+        )
+
+    def __call__(self, horizontal_distance: ArrayLike) -> tuple[FloatArray, ...]:
+        """(theta_0, T, d theta_0/dX, dT/dX) at X [m] in [0, max_distance] by Hermite cubics."""
+        X = check_range(
+            "horizontal_distance",
+            horizontal_distance,
+            lo=0.0,
+            hi=float(self.distance[-1]),
+            unit="m",
+        )
+        nodes = self.distance
+        i = np.clip(np.searchsorted(nodes, X, side="right") - 1, 0, nodes.size - 2)
+        h = nodes[i + 1] - nodes[i]
+        s = (X - nodes[i]) / h
+        out = []
+        for y, dy in ((self.launch_angle, self.launch_angle_slope),
+                      (self.travel_time, self.travel_time_slope)):  # fmt: skip
+            y0, y1, m0, m1 = y[i], y[i + 1], dy[i] * h, dy[i + 1] * h
+            s2, s3 = s * s, s * s * s
+            val = (2 * s3 - 3 * s2 + 1) * y0 + (s3 - 2 * s2 + s) * m0 + (-2 * s3 + 3 * s2) * y1
+            val = val + (s3 - s2) * m1
+            der = ((6 * s2 - 6 * s) * y0 + (3 * s2 - 4 * s + 1) * m0 + (6 * s - 6 * s2) * y1
+                   + (3 * s2 - 2 * s) * m1) / h  # fmt: skip
+            out.extend([val, der])
+        theta, dtheta, T, dT = out
+        return theta, T, dtheta, dT
