@@ -497,6 +497,7 @@ def test_ray_table_interpolates_eigenrays() -> None:
     e10, e5 = np.array(errors)
     assert np.all(e10[:2] / e5[:2] > 10)  # values: fourth order (observed ~16)
     assert np.all(e10[2:] / e5[2:] > 5)  # slopes: third order (~8)
-    assert e5[0] < 1e-10 and e5[1] < 1e-11  # 5 m nodes: < 0.1 nrad, < 0.02 µm of range
+    assert e5[0] < 1e-10
+    assert e5[1] < 1e-11
     with pytest.raises(ValueError, match="shadow zone"):
         ocean.RayTable.build(MUNK50, source_depth=5.0, receiver_depth=100.0, max_distance=9000.0)
