@@ -58,7 +58,8 @@ of each estimator) · ``estimators`` (kernels and the registry name -> kernel, b
 ``streams`` (block layout and one SeedSequence stream per block: the draws, hence the result,
 are bitwise identical for every ``chunk_size`` and ``n_jobs``) · ``statistics`` (named power
 sums, merged in block order, and the moments from them) · ``result`` (:class:`TrialResult`) ·
-``trials`` (:func:`run_trials`, the pipeline).
+``trials`` (:func:`run_trials`, the pipeline) · ``sea`` (:func:`run_sea_trials`, the at-sea
+model: attitude, installation and refraction, beyond the paper).
 
 References
 ----------
@@ -71,6 +72,7 @@ from usblkit.montecarlo.bounds import BOUND_MODELS, bound_covariance
 from usblkit.montecarlo.estimators import ESTIMATOR_MODELS, Estimates, EstimatorModel, KernelInputs
 from usblkit.montecarlo.geometry import ring_geometry
 from usblkit.montecarlo.result import TrialResult
+from usblkit.montecarlo.sea import SeaTrialResult, run_sea_trials
 from usblkit.montecarlo.trials import run_trials, trials_by_formation_size
 from usblkit.vocab import ESTIMATORS
 
@@ -86,10 +88,12 @@ __all__ = [
     "EstimatorModel",
     "Estimates",
     "KernelInputs",
+    "SeaTrialResult",
     "TrialResult",
     "bound_covariance",
     "fig7_trials",
     "ring_geometry",
+    "run_sea_trials",
     "run_trials",
     "trials_by_formation_size",
 ]

@@ -1,5 +1,11 @@
 r"""Monte Carlo of the at-sea USBL fix against its bound (attitude, installation, refraction).
 
+The sibling of :func:`usblkit.montecarlo.run_trials` for the at-sea measurement model (beyond
+the paper, issue 15): the paper's estimators stay in the fused-kernel pipeline of ``trials``;
+this driver simulates with exact eigenrays and fixes each AUV in 3-D, which no paper kernel
+does. Same seeding rule: block j of ``block_size`` samples draws from
+:func:`usblkit.montecarlo.streams.block_generator` (``SeedSequence(seed, spawn_key=(j,))``).
+
 Each sample draws, independently: the vessel's true attitude = reported + N(0, diag(sigma_r²,
 sigma_r², sigma_psi²)) (the AHRS error), the true misalignment = nominal + N(0, sigma_m² I)
 (the calibration residual; redrawn per sample so that the ensemble is the Gaussian of the
@@ -28,6 +34,7 @@ from usblkit import ocean, usbl
 from usblkit._types import ArrayLike, FloatArray
 from usblkit._validation import as_float_array, check_last_axis
 from usblkit.fisher import SeaNoise, sea_per_auv_fisher_information
+from usblkit.montecarlo.streams import block_generator
 
 __all__ = ["Processor", "SeaTrialResult", "run_sea_trials"]
 
@@ -156,7 +163,7 @@ def run_sea_trials(
         >= 2 samples per point.
     seed : int
         Root of ``numpy.random.SeedSequence``; block j of ``block_size`` samples uses
-        ``SeedSequence(seed).spawn(n_blocks)[j]``.
+        ``block_generator(seed, j)``.
     block_size : int
         Samples per block (memory); with the seed it defines the draws.
 
@@ -189,7 +196,6 @@ def run_sea_trials(
     bound_cov = np.asarray(np.linalg.inv(J), dtype=float)
     n = int(n_samples)
     n_blocks = -(-n // int(block_size))
-    streams = np.random.SeedSequence(seed).spawn(n_blocks)
     errors = np.concatenate(
         [
             _draw_errors(
@@ -200,7 +206,7 @@ def run_sea_trials(
                 noise=noise,
                 processor=processor,
                 n=min(block_size, n - j * block_size),
-                rng=np.random.default_rng(streams[j]),
+                rng=block_generator(seed, j),
                 **kw,
             )  # fmt: skip
             for j in range(n_blocks)

@@ -1,4 +1,4 @@
-"""Tests of usblkit.sea_trials: Monte Carlo of the at-sea fix against its bound.
+"""Tests of usblkit.montecarlo.sea: Monte Carlo of the at-sea fix against its bound.
 
 The ray-traced fix is efficient to first order, so MC/bound = 1 within 4 standard errors at
 small noise; the straight-ray fix's bias is the deterministic refraction bias (computed
@@ -14,7 +14,7 @@ from numpy.testing import assert_allclose
 from usblkit import ocean, usbl
 from usblkit.beyond import refraction_bias
 from usblkit.fisher import SeaNoise
-from usblkit.sea_trials import run_sea_trials
+from usblkit.montecarlo import run_sea_trials
 
 MUNK = ocean.SoundSpeedProfile.munk(max_depth=2000.0, spacing=25.0)
 ARRAY = {"frequency": 10e3, "spacing": 0.04}
