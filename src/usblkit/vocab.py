@@ -16,12 +16,14 @@ __all__ = [
     "ESTIMATORS",
     "PLANNER_MODES",
     "PLANNER_SEARCHES",
+    "RAY_MODELS",
     "RM_POLICIES",
     "SIGMA_MODELS",
     "DepthMode",
     "Estimator",
     "PlannerMode",
     "PlannerSearch",
+    "RayModel",
     "RmPolicy",
     "SigmaModel",
     "check_choice",
@@ -51,6 +53,11 @@ RM_POLICIES: tuple[RmPolicy, ...] = get_args(RmPolicy)
 #: AUV depth in the Fisher information: known (depth sensor) or estimated.
 DepthMode = Literal["known", "unknown"]
 DEPTH_MODES: tuple[DepthMode, ...] = get_args(DepthMode)
+
+#: Ray model of a processor at sea: rays traced through the sound-speed profile, or straight
+#: lines at the sound speed of the array (the paper's model).
+RayModel = Literal["ray-traced", "straight"]
+RAY_MODELS: tuple[RayModel, ...] = get_args(RayModel)
 
 
 def check_choice(name: str, value: Any, choices: tuple[str, ...]) -> None:

@@ -26,7 +26,7 @@ error including the bias is reported too (what a straight-ray processor pays).
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any, Literal
+from typing import Any
 
 import numpy as np
 
@@ -35,10 +35,11 @@ from usblkit._types import ArrayLike, FloatArray
 from usblkit._validation import as_float_array, check_last_axis
 from usblkit.fisher import SeaNoise, sea_per_auv_fisher_information
 from usblkit.montecarlo.streams import block_generator
+from usblkit.vocab import RayModel
 
 __all__ = ["Processor", "SeaTrialResult", "run_sea_trials"]
 
-Processor = Literal["ray-traced", "straight"]
+Processor = RayModel
 
 
 @dataclass(frozen=True)

@@ -119,10 +119,25 @@ def _waypoint_lists_of_equal_length(data: Mapping[str, Any]) -> None:
         )
 
 
+def _sound_speed_profile_is_readable(data: Mapping[str, Any]) -> None:
+    spec = data["environment"]["sound_speed_profile"]
+    if not spec:
+        return
+    from usblkit.profiles import load_profile
+
+    try:
+        load_profile(spec)
+    except (ValueError, OSError) as exc:
+        raise ScenarioError(
+            f"[environment].sound_speed_profile = {spec!r} is invalid: {exc}"
+        ) from None
+
+
 #: Checks between keys, run in order on the validated data (edge units) before conversion.
 CHECKS: tuple[Callable[[Mapping[str, Any]], None], ...] = (
     _spacing_below_half_wavelength,
     _waypoint_lists_of_equal_length,
+    _sound_speed_profile_is_readable,
 )
 
 

@@ -18,6 +18,8 @@ from typing import Any
 import numpy as np
 
 from usblkit._types import FloatArray
+from usblkit.fisher import SeaNoise
+from usblkit.ocean import SoundSpeedProfile
 from usblkit.scenario.fields import (
     Alternative,
     key,
@@ -29,7 +31,8 @@ from usblkit.scenario.fields import (
     tables,
 )
 from usblkit.scenario.rules import REQUIRED, FieldRule, ScenarioError
-from usblkit.vocab import ESTIMATORS, PLANNER_MODES, RM_POLICIES, SIGMA_MODELS
+from usblkit.usbl import Installation
+from usblkit.vocab import ESTIMATORS, PLANNER_MODES, RAY_MODELS, RM_POLICIES, SIGMA_MODELS
 
 __all__ = [
     "SECTIONS",
@@ -58,6 +61,14 @@ def _radians_or_none(v: float | None) -> float | None:
     return None if v is None else math.radians(v)
 
 
+_MIS_DEG = _F("float", 0.0, -45.0, 45.0, unit="deg")
+_LEVER_M = _F("float", 0.0, -100.0, 100.0, unit="m")
+
+
+def _radians3(a: float, b: float, c: float) -> tuple[float, float, float]:
+    return (math.radians(a), math.radians(b), math.radians(c))
+
+
 def _course_to_heading(course_deg: float) -> float:
     """Compass course (clockwise from north) [deg] -> math heading (ccw from +x) [rad]."""
     return math.pi / 2.0 - math.radians(course_deg)
@@ -70,6 +81,13 @@ class Environment:
     sound_speed: float = key("sound_speed_m_s", _F("float", 1500.0, 1300.0, 1800.0, unit="m/s"))
     wind_speed: float = key("wind_speed_m_s", _F("float", 0.2, 0.0, 60.0, unit="m/s"))
     shipping: float = key("shipping", _F("float", 0.5, 0.0, 1.0))
+    #: "" (isovelocity at sound_speed), a named profile (munk, baltic-ctd, isovelocity-<c>) or
+    #: a CSV file (a depth_m,speed_m_s table or a CTD cast; see usblkit.profiles)
+    sound_speed_profile: str = key("sound_speed_profile", _F("str", ""))
+    #: 1σ of a uniform error of the profile, for the error budget and the at-sea bound
+    sound_speed_uncertainty: float = key(
+        "sound_speed_uncertainty_m_s", _F("float", 0.0, 0.0, 100.0, unit="m/s")
+    )
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -113,6 +131,24 @@ class Usbl:
         "sound_speed_error_m_s", _F("float", 0.0, -300.0, 300.0, unit="m/s")
     )
     turnaround_delay: float = key("turnaround_delay_s", _F("float", 0.0, 0.0, 100.0, unit="s"))
+    #: mounting misalignment (roll, pitch, yaw) of the array in the body frame [rad]
+    misalignment: tuple[float, float, float] = keys(
+        ("misalignment_roll_deg", _MIS_DEG),
+        ("misalignment_pitch_deg", _MIS_DEG),
+        ("misalignment_yaw_deg", _MIS_DEG),
+        si=_radians3,
+    )
+    #: lever arm GNSS antenna -> array in the body frame (forward, port, up) [m]
+    lever_arm: tuple[float, float, float] = keys(
+        ("lever_arm_forward_m", _LEVER_M),
+        ("lever_arm_port_m", _LEVER_M),
+        ("lever_arm_up_m", _LEVER_M),
+        si=lambda f, p, u: (f, p, u),
+    )
+    #: 1σ per axis of the misalignment left after calibration [rad]
+    misalignment_residual: float = key(
+        "misalignment_residual_deg", _F("float", 0.0, 0.0, 45.0, unit="deg"), si=math.radians
+    )
 
 
 _ANGLE_DEG = _F("float", None, -360.0, 360.0, unit="deg", optional=True)
@@ -146,6 +182,21 @@ class Usv:
     speed: float = key("speed_m_s", _F("float", 2.0, 0.0, 100.0, lo_open=True, unit="m/s"))
     start: Pose | None = table("start", Pose)
     goal: Pose | None = table("goal", Pose)
+    #: AHRS: 1σ of the reported roll and pitch [rad] (heading: [usbl].heading_noise_deg)
+    roll_pitch_noise: float = key(
+        "roll_pitch_noise_deg", _F("float", 0.0, 0.0, 45.0, unit="deg"), si=math.radians
+    )
+    #: vessel motion: sinusoidal roll and pitch, amplitude [rad] and period [s]
+    roll_amplitude: float = key(
+        "roll_amplitude_deg", _F("float", 0.0, 0.0, 45.0, unit="deg"), si=math.radians
+    )
+    roll_period: float = key("roll_period_s", _F("float", 8.0, 0.0, 600.0, lo_open=True, unit="s"))
+    pitch_amplitude: float = key(
+        "pitch_amplitude_deg", _F("float", 0.0, 0.0, 45.0, unit="deg"), si=math.radians
+    )
+    pitch_period: float = key(
+        "pitch_period_s", _F("float", 6.0, 0.0, 600.0, lo_open=True, unit="s")
+    )
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -265,6 +316,8 @@ class Mission:
     plan_angle_samples: int = key("plan_angle_samples", _F("int", 12, 4, 7200))
     standoff: float = key("standoff_m", _F("float", 0.0, 0.0, 1e5, unit="m"))
     seed: int = key("seed", _F("int", 0, 0, 2**63 - 1))
+    #: the EKF's measurement model at sea: rays traced through the profile, or straight
+    ekf_ray_model: str = key("ekf_ray_model", _F("str", "ray-traced", choices=RAY_MODELS))
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -308,6 +361,43 @@ class Scenario:
             "spacing": self.usbl.spacing,
             "sound_speed": self.environment.sound_speed,
         }
+
+    def sound_speed_profile(self) -> SoundSpeedProfile:
+        """The water: ``[environment].sound_speed_profile``, or isovelocity at sound_speed."""
+        from usblkit.profiles import load_profile
+
+        spec = self.environment.sound_speed_profile
+        if not spec:
+            return SoundSpeedProfile.isovelocity(self.environment.sound_speed)
+        return load_profile(spec)
+
+    def installation(self) -> Installation:
+        """The array's mounting: ``[usbl]`` misalignment and lever arm."""
+        return Installation(misalignment=self.usbl.misalignment, lever_arm=self.usbl.lever_arm)
+
+    def sea_noise(self) -> SeaNoise:
+        """1σ of every at-sea error source (phase, timing, attitude, misalignment, profile)."""
+        return SeaNoise(
+            phase=self.usbl.phase_noise,
+            timing=self.usbl.timing_noise,
+            roll_pitch=self.usv.roll_pitch_noise,
+            heading=self.usbl.heading_noise,
+            misalignment=self.usbl.misalignment_residual,
+            sound_speed=self.environment.sound_speed_uncertainty,
+        )
+
+    @property
+    def at_sea(self) -> bool:
+        """True when anything beyond the paper's water and array is switched on."""
+        u, v = self.usbl, self.usv
+        return bool(
+            self.environment.sound_speed_profile
+            or any(u.misalignment)
+            or any(u.lever_arm)
+            or v.roll_pitch_noise
+            or v.roll_amplitude
+            or v.pitch_amplitude
+        )
 
     def circles(self) -> FloatArray:
         """(k, 3) array of AUV (x, y, r̂_k) [m] for the route planner."""
