@@ -170,3 +170,8 @@ def test_speed_offset_per_ping_equals_shifted_profiles() -> None:
         speed_offset=offs, **ARRAY, **ATT,
     )  # fmt: skip
     assert_allclose(fix, np.broadcast_to(AUVS, fix.shape), atol=1e-6)
+
+
+def test_jacobian_value_is_the_measurement() -> None:
+    jac = usbl.sea_jacobian(ANT, AUVS, profile=MUNK, installation=INST, **ARRAY, **ATT)
+    assert_allclose(jac.value, _forward(), rtol=1e-14)

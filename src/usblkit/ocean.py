@@ -316,6 +316,18 @@ def munk_speed(
 # ------------------------------------------------------------------------------------------
 
 
+def _is_uniform(a: FloatArray) -> bool:
+    """True if every element of ``a`` equals the first (a single depth for all rays)."""
+    return a.ndim == 0 or bool(np.all(a == a.flat[0]))
+
+
+def _uniform(a: Any) -> Any:
+    """A float if ``a`` is a scalar or an array of one repeated value, else ``a``."""
+    if np.ndim(a) == 0:
+        return float(a)
+    return float(a.flat[0]) if _is_uniform(np.asarray(a)) else a
+
+
 def _check_offset(profile: SoundSpeedProfile, speed_offset: ArrayLike) -> Any:
     """A speed offset as a float (0-d) or an array, keeping every speed positive."""
     off = as_float_array("speed_offset", speed_offset)
@@ -337,12 +349,22 @@ def _layers(
 ) -> Iterator[tuple[Any, Any, Any]]:
     """Yield (dz, c_a, c_b) of every layer's overlap with [z_lo, z_hi] that is non-empty."""
     z, c, g = profile.depth, profile.speed, profile.gradient
-    for i in range(profile.n_layers):
-        a = np.clip(z_lo, z[i], z[i + 1])
-        b = np.clip(z_hi, z[i], z[i + 1])
-        dz = b - a
-        if not np.any(dz > 0.0):
-            continue
+    # only the layers that overlap [min z_lo, max z_hi] can contribute
+    first = max(int(np.searchsorted(z, np.min(z_lo), side="right")) - 1, 0)
+    last = min(int(np.searchsorted(z, np.max(z_hi), side="left")), profile.n_layers)
+    scalar = np.ndim(z_lo) == 0 and np.ndim(z_hi) == 0
+    for i in range(first, last):
+        if scalar:
+            a, b = max(float(z_lo), z[i]), min(float(z_hi), z[i + 1])
+            if b <= a:
+                continue
+            dz = b - a
+        else:
+            a = np.clip(z_lo, z[i], z[i + 1])
+            b = np.clip(z_hi, z[i], z[i + 1])
+            dz = b - a
+            if not np.any(dz > 0.0):
+                continue
         yield dz, c[i] + offset + g[i] * (a - z[i]), c[i] + offset + g[i] * (b - z[i])
 
 
@@ -510,6 +532,9 @@ def _max_speed(
     cmax = np.maximum(
         np.interp(z_lo, profile.depth, profile.speed), np.interp(z_hi, profile.depth, profile.speed)
     )
+    if np.ndim(z_lo) == 0 and np.ndim(z_hi) == 0:
+        inside = profile.speed[(profile.depth > z_lo) & (profile.depth < z_hi)]
+        return (max(float(cmax), float(inside.max())) if inside.size else cmax) + offset
     for zi, ci in zip(profile.depth[1:-1], profile.speed[1:-1], strict=True):
         inside = (z_lo < zi) & (zi < z_hi)
         cmax = np.where(inside, np.maximum(cmax, ci), cmax)
@@ -743,8 +768,10 @@ def eigenray(
     shape = np.broadcast_shapes(zs.shape, zr.shape, X.shape, np.shape(off))
     z_lo: _Depth
     z_hi: _Depth
-    if zs.ndim == 0 and zr.ndim == 0:  # one depth pair: layer sums on scalars (fast path)
-        z_lo, z_hi = min(float(zs), float(zr)), max(float(zs), float(zr))
+    off = _uniform(off)
+    if _is_uniform(zs) and _is_uniform(zr):  # one depth pair: layer sums on scalars (fast path)
+        a, b = float(zs.flat[0]), float(zr.flat[0])
+        z_lo, z_hi = min(a, b), max(a, b)
     else:
         z_lo = np.broadcast_to(np.minimum(zs, zr), shape)
         z_hi = np.broadcast_to(np.maximum(zs, zr), shape)
@@ -879,7 +906,11 @@ def eigenray_derivatives(profile: SoundSpeedProfile, ray: Eigenray) -> EigenrayD
     param = _Param(ray.reference_speed, xi * ray.reference_speed, ray.reference_sine)
     ss, sr = param.s(cs), param.s(cr)
     x_xi = ray.distance_slope
-    dx_dc, dt_dc = _offset_sensitivity(profile, param, z_lo, z_hi, off)
+    if _is_uniform(z_lo) and _is_uniform(z_hi):
+        lo, hi = float(np.asarray(z_lo).flat[0]), float(np.asarray(z_hi).flat[0])
+        dx_dc, dt_dc = _offset_sensitivity(profile, param, lo, hi, _uniform(off))
+    else:
+        dx_dc, dt_dc = _offset_sensitivity(profile, param, z_lo, z_hi, off)
     with np.errstate(divide="ignore", invalid="ignore"):
         dxi_dX = 1.0 / x_xi
         # moving a deeper receiver down lengthens x by cot(theta_r); a shallower one, the reverse

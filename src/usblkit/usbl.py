@@ -946,6 +946,8 @@ class SeaJacobian:
         w.r.t. (roll, pitch, heading) [per rad] (rotation and lever arm).
     misalignment : ndarray, (..., m, 3, 3)
         w.r.t. the misalignment (roll, pitch, yaw) [per rad].
+    value : ndarray, (..., m, 3)
+        h itself, (Delta phi_x, Delta phi_y, T), as :func:`sea_measurements` gives it.
     speed_offset : ndarray, (..., m, 3, 1)
         w.r.t. a uniform offset c0 added to the whole profile [per m/s] (rays and K).
     """
@@ -955,6 +957,7 @@ class SeaJacobian:
     attitude: FloatArray
     misalignment: FloatArray
     speed_offset: FloatArray
+    value: FloatArray
 
 
 def sea_jacobian(
@@ -1068,6 +1071,7 @@ def sea_jacobian(
         attitude=H_att,
         misalignment=H_mis,
         speed_offset=H_c,
+        value=np.concatenate([phases, ray.travel_time[..., None]], axis=-1),
     )
 
 
