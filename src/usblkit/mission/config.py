@@ -17,13 +17,20 @@ from typing import Any
 
 import numpy as np
 
-from usblkit import usbl
+from usblkit import ocean, usbl
 from usblkit._types import ArrayLike, FloatArray
 from usblkit._validation import as_float_array, check_last_axis, check_nonnegative, check_positive
 from usblkit.acoustics import LinkBudget
-from usblkit.vocab import PLANNER_MODES, SIGMA_MODELS, PlannerMode, check_choice
+from usblkit.vocab import (
+    PLANNER_MODES,
+    RAY_MODELS,
+    SIGMA_MODELS,
+    PlannerMode,
+    RayModel,
+    check_choice,
+)
 
-__all__ = ["MissionConfig", "MissionSetup"]
+__all__ = ["MissionConfig", "MissionSetup", "SeaConditions"]
 
 
 @dataclass(frozen=True)
@@ -74,6 +81,39 @@ class MissionConfig:
 
 
 @dataclass(frozen=True)
+class SeaConditions:
+    """The mission at sea (issue 15): the water, the array's mounting, the vessel's motion.
+
+    Attributes
+    ----------
+    profile : usblkit.ocean.SoundSpeedProfile
+        The true water (the truth is ray-traced through it).
+    installation : usblkit.usbl.Installation
+        Misalignment and lever arm (known to the processor).
+    roll_pitch_noise : float
+        1σ of the AHRS roll and pitch [rad] (the heading's is ``MeasurementNoise.heading``).
+    roll_amplitude, pitch_amplitude : float
+        Vessel motion [rad]: at each ping the true roll is A sin(U), U uniform in [0, 2 pi)
+        (the phase of a periodic motion at a ping time that is not synchronised with it).
+    ray_model : {"ray-traced", "straight"}
+        The EKF's model: rays through ``profile``, or straight rays at the sound speed of the
+        array (the paper's model).
+    """
+
+    profile: ocean.SoundSpeedProfile
+    installation: usbl.Installation = dataclasses.field(default_factory=usbl.Installation)
+    roll_pitch_noise: float = 0.0
+    roll_amplitude: float = 0.0
+    pitch_amplitude: float = 0.0
+    ray_model: RayModel = "ray-traced"
+
+    def __post_init__(self) -> None:
+        check_choice("ray_model", self.ray_model, RAY_MODELS)
+        for name in ("roll_pitch_noise", "roll_amplitude", "pitch_amplitude"):
+            check_nonnegative(name, getattr(self, name), unit="rad")
+
+
+@dataclass(frozen=True)
 class MissionSetup:
     """Every input of one mission simulation, validated (SI units, radians).
 
@@ -99,6 +139,7 @@ class MissionSetup:
     planner_mode: PlannerMode
     names: tuple[str, ...]
     duration: float
+    sea: SeaConditions | None = None
 
     @classmethod
     def validated(
@@ -121,6 +162,7 @@ class MissionSetup:
         planner_mode: PlannerMode = "avoid",
         names: Sequence[str] | None = None,
         duration: float | None = None,
+        sea: SeaConditions | None = None,
     ) -> MissionSetup:
         """Check every input (ValueError naming the argument) and convert it to SI floats."""
         config = MissionConfig.from_attributes(mission)
@@ -159,6 +201,7 @@ class MissionSetup:
             planner_mode=planner_mode,
             names=tuple(names) if names is not None else tuple(f"AUV {k + 1}" for k in range(m)),
             duration=total,
+            sea=sea,
         )
 
     @property
@@ -199,4 +242,14 @@ class MissionSetup:
             "usv_speed_m_s": self.usv_speed,
             "planner_mode": self.planner_mode,
             "duration_s": duration,
+            **(
+                {}
+                if self.sea is None
+                else {
+                    "sound_speed_profile": self.sea.profile.name,
+                    "ekf_ray_model": self.sea.ray_model,
+                    "misalignment_rad": list(self.sea.installation.misalignment),
+                    "lever_arm_m": list(self.sea.installation.lever_arm),
+                }
+            ),
         }

@@ -32,7 +32,7 @@ import numpy as np
 
 from usblkit import filtering
 from usblkit._types import ArrayLike, FloatArray
-from usblkit.mission.measurement import Fix, FixSensor
+from usblkit.mission.measurement import Fix, Sensor
 
 __all__ = [
     "FilterBank",
@@ -138,7 +138,7 @@ class FilterBank:
         Prior σ of position [m] and drift [m/s].
     time_step, random_walk, bias_walk : float
         Δt [s], q [m/√s], q_b [m/s/√s].
-    sensor : FixSensor
+    sensor : Sensor
         Evaluates each fix's model (:func:`usblkit.mission.usbl_measurement_model`).
     wavenumber_spacing : float
         K = 2πfd/c [rad] (the IEKF's stopping rule).
@@ -153,7 +153,7 @@ class FilterBank:
         time_step: float,
         random_walk: float,
         bias_walk: float,
-        sensor: FixSensor,
+        sensor: Sensor,
         wavenumber_spacing: float,
     ) -> None:
         p0 = np.asarray(initial_position, dtype=float)

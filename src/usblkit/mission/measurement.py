@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import functools
 from dataclasses import dataclass, replace
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -26,7 +26,14 @@ from usblkit import acoustics, usbl
 from usblkit._types import ArrayLike, FloatArray
 from usblkit.acoustics import LinkBudget
 
-__all__ = ["Fix", "FixSensor", "LinkGeometry", "link_geometry", "usbl_measurement_model"]
+__all__ = [
+    "Fix",
+    "FixSensor",
+    "LinkGeometry",
+    "Sensor",
+    "link_geometry",
+    "usbl_measurement_model",
+]
 
 # K = 2 pi f d / c with its d < lambda/2 check, memoised: the filter evaluates the model per fix
 _wavenumber_spacing = functools.lru_cache(maxsize=32)(usbl.wavenumber_spacing)
@@ -277,6 +284,20 @@ class Fix:
     heading: float
     depth: float
     sigma: float
+
+
+class Sensor(Protocol):
+    """What the filter bank and the interrogation cycle need of a fix sensor."""
+
+    def measure(
+        self, usv_pose: FloatArray, auv_xyz: FloatArray, sigma: float, rng: np.random.Generator
+    ) -> Fix:
+        """Simulate one fix."""
+        ...
+
+    def model(self, x: FloatArray, fix: Fix) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """(h, H, R) of a fix at the state x."""
+        ...
 
 
 @dataclass(frozen=True)

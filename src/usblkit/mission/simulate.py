@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -18,11 +18,12 @@ import numpy as np
 from usblkit import usbl
 from usblkit._types import ArrayLike, FloatArray
 from usblkit.acoustics import LinkBudget
-from usblkit.mission.config import MissionSetup
+from usblkit.mission.config import MissionSetup, SeaConditions
 from usblkit.mission.estimation import FilterBank
 from usblkit.mission.guidance import FormationPlan, Guidance, TourPlanner, UsvTrack, fly
-from usblkit.mission.measurement import FixSensor, LinkGeometry, link_geometry
+from usblkit.mission.measurement import FixSensor, LinkGeometry, Sensor, link_geometry
 from usblkit.mission.result import MissionResult
+from usblkit.mission.sea import SeaFixSensor, sea_link_information
 from usblkit.mission.tdma import FIX, SLOT_BUSY, Channel, Slot, SlotTable, Tdma
 from usblkit.mission.truth import Truth, simulate_truth
 from usblkit.vocab import PlannerMode
@@ -64,8 +65,12 @@ def run_mission(
 
 
 def link_budget(setup: MissionSetup, truth: Truth, usv: UsvTrack) -> LinkGeometry:
-    """:func:`~usblkit.mission.measurement.link_geometry` of the setup along the tracks."""
-    return link_geometry(
+    """:func:`~usblkit.mission.measurement.link_geometry` of the setup along the tracks.
+
+    At sea the true-state Jacobian and nuisance noise (for the PCRLB) are the at-sea model's
+    (:func:`usblkit.mission.sea.sea_link_information`).
+    """
+    link = link_geometry(
         truth.position,
         usv.poses,
         link=setup.link,
@@ -74,6 +79,23 @@ def link_budget(setup: MissionSetup, truth: Truth, usv: UsvTrack) -> LinkGeometr
         snr_samples=setup.snr_samples,
         range_noise=setup.range_noise,
         **setup.array,
+    )
+    if setup.sea is None:
+        return link
+    H, R = sea_link_information(truth.position, usv.poses, sea_sensor(setup))
+    return replace(link, jacobian=H, noise=R)
+
+
+def sea_sensor(setup: MissionSetup) -> SeaFixSensor:
+    """The fix sensor of a setup at sea (attitude, installation, refraction)."""
+    assert setup.sea is not None
+    return SeaFixSensor(
+        setup.noise,
+        setup.noise.timing > 0.0,
+        setup.turnaround_delay,
+        setup.frequency,
+        setup.spacing,
+        setup.sea,
     )
 
 
@@ -106,7 +128,11 @@ def tdma(setup: MissionSetup, communication_range: float) -> Tdma:
 def filter_bank(setup: MissionSetup, truth: Truth) -> FilterBank:
     """One filter per AUV, started at the AUVs' own dead-reckoned positions."""
     cfg = setup.config
-    sensor = FixSensor(setup.noise, setup.range_noise, setup.turnaround_delay, **setup.array)
+    sensor: Sensor = (
+        FixSensor(setup.noise, setup.range_noise, setup.turnaround_delay, **setup.array)
+        if setup.sea is None
+        else sea_sensor(setup)
+    )
     return FilterBank(
         truth.dead_reckoning.positions[0],
         initial_position_sigma=cfg.initial_position_sigma,
@@ -256,6 +282,7 @@ def simulate_mission(
     names: Sequence[str] | None = None,
     duration: float | None = None,
     guidance: Guidance | None = None,
+    sea: SeaConditions | None = None,
 ) -> MissionResult:
     """Simulate a USV tracking an AUV formation with TDMA USBL fixes and per-AUV EKFs.
 
@@ -298,6 +325,10 @@ def simulate_mission(
         Override ``mission.duration`` [s].
     guidance : Guidance, optional
         USV guidance policy (default: :class:`~usblkit.mission.guidance.TourPlanner`).
+    sea : SeaConditions, optional
+        At sea (beyond the paper): the truth through a sound-speed profile with the vessel's
+        attitude and the array's mounting, and the EKF's ray model
+        (:mod:`usblkit.mission.sea`). None: the paper's water and array.
 
     Returns
     -------
@@ -323,6 +354,7 @@ def simulate_mission(
         planner_mode=planner_mode,
         names=names,
         duration=duration,
+        sea=sea,
     )
     return run_mission(setup, rng, guidance=guidance)
 
@@ -396,5 +428,21 @@ def simulate_scenario(
         names=[a.name or f"AUV {k + 1}" for k, a in enumerate(scenario.auvs)],
         duration=duration,
         guidance=guidance,
+        sea=_sea_conditions(scenario),
         **scenario.array_kwargs(),
+    )
+
+
+def _sea_conditions(scenario: Any) -> SeaConditions | None:
+    """The scenario's sea conditions, or None when it is the paper's water and array."""
+    if not getattr(scenario, "at_sea", False):
+        return None
+    v = scenario.usv
+    return SeaConditions(
+        profile=scenario.sound_speed_profile(),
+        installation=scenario.installation(),
+        roll_pitch_noise=v.roll_pitch_noise,
+        roll_amplitude=v.roll_amplitude,
+        pitch_amplitude=v.pitch_amplitude,
+        ray_model=scenario.mission.ekf_ray_model,
     )
