@@ -104,9 +104,29 @@ def simulate(
     frames: Annotated[
         int, typer.Option("--frames", min=2, max=2000, help="Frames of the GIF animation.")
     ] = 60,
+    sound_speed_profile: Annotated[
+        str | None,
+        typer.Option(
+            "--sound-speed-profile",
+            help="Water at sea: munk, baltic-ctd, isovelocity-<c> or a CSV file.",
+        ),
+    ] = None,
+    ekf_ray_model: Annotated[
+        str | None,
+        typer.Option(
+            "--ekf-ray-model", help="The EKF's rays at sea: ray-traced or straight (the paper's)."
+        ),
+    ] = None,
 ) -> None:
     """Simulate a mission in time: moving formation, USV tours, TDMA USBL fixes, EKF, PCRLB."""
-    sc = scenario_with(scenario, {"mission.duration_s": duration})
+    sc = scenario_with(
+        scenario,
+        {
+            "mission.duration_s": duration,
+            "environment.sound_speed_profile": sound_speed_profile,
+            "mission.ekf_ray_model": ekf_ray_model,
+        },
+    )
     used_seed = sc.mission.seed if seed is None else seed
     result = mission.simulate_scenario(sc, seed=used_seed)
     summary = result.summary()
@@ -147,6 +167,9 @@ def simulate(
             ("dead reckoning RMS error", f"{s['dead_reckoning_rms_error_m']:.2f} m"),
             ("mean NEES (2 dof)", f"{s['mean_nees']:.3f}"),
         ]
+        if sc.at_sea:
+            rows.insert(1, ("at sea", f"profile {sc.sound_speed_profile().name}, "
+                                      f"EKF rays {sc.mission.ekf_ray_model}"))  # fmt: skip
         for a in s["per_auv"]:
             rows.append(
                 (
