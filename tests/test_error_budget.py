@@ -3,23 +3,18 @@
 Oracles: the root sum of squares equals sqrt(trace J⁻¹) of the at-sea Fisher information;
 hand-derived closed forms in isovelocity water (phase term (S σ/K) sqrt(2 + cot² e), heading
 term σ_ψ p); the exact non-linear fix with a perturbed truth for the linearised sound-speed
-term; an independent CSV reader for the written table.
+term (the CLI: tests/cli/test_cli_error_budget.py).
 """
 
 from __future__ import annotations
 
-import csv
-import json
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
 from numpy.testing import assert_allclose
-from typer.testing import CliRunner
 
 from usblkit import fisher, ocean, usbl
-from usblkit.cli import app
 from usblkit.error_budget import SOURCES, error_budget
 
 ARRAY = {"frequency": 10e3, "spacing": 0.04}
@@ -31,7 +26,6 @@ NOISE = fisher.SeaNoise(
 )
 S = np.array([100.0, 700.0, 2500.0])
 E = np.radians([10.0, 40.0, 85.0])
-runner = CliRunner()
 
 
 def test_isovelocity_closed_forms() -> None:
@@ -97,51 +91,3 @@ def test_shadow_and_below_the_profile_are_nan() -> None:
     assert np.all(np.isfinite(b.sigma[:, :, 0]))
     with pytest.raises(ValueError, match=r"elevation must be in \(0, 1.5708\] rad"):
         error_budget(slant_range=[1.0], elevation=[0.0], profile=ISO, noise=NOISE, **ARRAY)
-
-
-def test_cli_error_budget_paper_and_munk(tmp_path: Path) -> None:
-    res = runner.invoke(app, ["error-budget", "--format", "json"])
-    assert res.exit_code == 0, res.output
-    data = json.loads(res.stdout)
-    assert data["profile"].startswith("isovelocity 1500")
-    assert data["provenance"]["command"] == "error-budget"
-    at = data["at_reference_point"]
-    s, e = 1000.0, math.radians(30.0)
-    assert_allclose(
-        at["phase noise"]["sigma_m"], s * 0.01 / K * math.sqrt(2 + 1 / math.tan(e) ** 2), rtol=2e-2
-    )  # nearest grid point: S = 1000 exactly, e = 30 deg exactly
-    out = tmp_path / "eb"
-    res = runner.invoke(
-        app, ["error-budget", "--profile", "munk", "--array-depth-m", "5", "--out", str(out)]
-    )
-    assert res.exit_code == 0, res.output
-    assert "refraction ignored" in res.stdout
-    for name in ("error_budget.csv", "error_budget.json", "error_budget.png", "error_budget.svg"):
-        assert (out / name).stat().st_size > 100
-    with (out / "error_budget.csv").open() as fh:
-        rows = list(csv.DictReader(fh))
-    refr = [r for r in rows if r["source"] == "refraction ignored" and r["elevation_deg"] == "30.0"]
-    assert len(refr) == 30
-    assert float(refr[-1]["bias_m"]) > 50.0  # 3 km slant range in Munk: tens of metres+
-    assert_allclose(
-        float(refr[-1]["bias_percent_of_slant_range"]),
-        100 * float(refr[-1]["bias_m"]) / float(refr[-1]["slant_range_m"]),
-        rtol=1e-12,
-    )
-
-
-@pytest.mark.parametrize(
-    ("args", "message"),
-    [
-        (["--heading-noise-deg", "-1"], "--heading-noise-deg must be in [0, inf); got -1"),
-        (["--profile", "nowhere"], "not a named profile"),
-        (["--elevation-deg", "95"], "--elevation-deg must be in (0, 90] deg; got 95"),
-        (["--plot", "x.txt"], "must end in .png"),
-    ],
-)
-def test_cli_error_budget_bad_input(args: list[str], message: str, tmp_path: Path) -> None:
-    res = runner.invoke(app, ["error-budget", *args, "--out", str(tmp_path / "o")])
-    assert res.exit_code == 2
-    assert message in res.stderr
-    assert "Traceback" not in res.stderr
-    assert not (tmp_path / "o").exists()

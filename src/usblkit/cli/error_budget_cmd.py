@@ -11,6 +11,7 @@ from typing import Annotated
 import numpy as np
 import typer
 
+from usblkit import usbl
 from usblkit.cli._app import app
 from usblkit.cli._common import (
     FormatOpt,
@@ -27,15 +28,8 @@ from usblkit.cli._common import (
 )
 from usblkit.error_budget import ILLUSTRATIVE_NOISE, error_budget
 from usblkit.fisher import SeaNoise
-from usblkit.ocean import SoundSpeedProfile
-from usblkit.profiles import PROFILE_NAMES, load_profile
+from usblkit.profiles import PROFILE_NAMES
 from usblkit.report import provenance
-
-
-def _nonneg(flag: str, value: float) -> float:
-    if not (math.isfinite(value) and value >= 0.0):
-        raise ValueError(f"{flag} must be in [0, inf); got {value:g}")
-    return value
 
 
 @app.command("error-budget")
@@ -47,28 +41,32 @@ def error_budget_cmd(
         typer.Option(
             "--profile",
             help=f"Sound-speed profile: {', '.join(PROFILE_NAMES)} or a CSV file "
-            "(default: isovelocity at the scenario's sound speed).",
+            "(default: the scenario's [environment].sound_speed_profile).",
         ),
     ] = None,
-    array_depth_m: Annotated[float, typer.Option("--array-depth-m", help="Array depth [m].")] = 0.0,
+    array_depth_m: Annotated[
+        float | None,
+        typer.Option("--array-depth-m", help="Array depth [m] (default: from the lever arm)."),
+    ] = None,
     phase_noise_rad: Annotated[
         float | None, typer.Option("--phase-noise-rad", help="Phase σ [rad] (scenario's).")
     ] = None,
     timing_noise_s: Annotated[
-        float, typer.Option("--timing-noise-s", help="Round-trip time σ [s].")
-    ] = ILLUSTRATIVE_NOISE["timing"],
+        float | None, typer.Option("--timing-noise-s", help="Round-trip time σ [s].")
+    ] = None,
     heading_noise_deg: Annotated[
-        float, typer.Option("--heading-noise-deg", help="Heading σ [deg].")
-    ] = math.degrees(ILLUSTRATIVE_NOISE["heading"]),
+        float | None, typer.Option("--heading-noise-deg", help="Heading σ [deg].")
+    ] = None,
     roll_pitch_noise_deg: Annotated[
-        float, typer.Option("--roll-pitch-noise-deg", help="Roll and pitch σ [deg].")
-    ] = math.degrees(ILLUSTRATIVE_NOISE["roll_pitch"]),
+        float | None, typer.Option("--roll-pitch-noise-deg", help="Roll and pitch σ [deg].")
+    ] = None,
     misalignment_residual_deg: Annotated[
-        float, typer.Option("--misalignment-residual-deg", help="Misalignment σ per axis [deg].")
-    ] = math.degrees(ILLUSTRATIVE_NOISE["misalignment"]),
+        float | None,
+        typer.Option("--misalignment-residual-deg", help="Misalignment σ per axis [deg]."),
+    ] = None,
     sound_speed_error_m_s: Annotated[
-        float, typer.Option("--sound-speed-error-m-s", help="Profile offset σ [m/s].")
-    ] = ILLUSTRATIVE_NOISE["sound_speed"],
+        float | None, typer.Option("--sound-speed-error-m-s", help="Profile offset σ [m/s].")
+    ] = None,
     max_slant_range_m: Annotated[
         float, typer.Option("--max-slant-range-m", help="Largest slant range [m].")
     ] = 3000.0,
@@ -85,35 +83,38 @@ def error_budget_cmd(
     out: OutOpt = None,
     seed: SeedOpt = None,
 ) -> None:
-    """Position error (1σ and bias) per source, also as % of slant range (beyond the paper)."""
-    sc = scenario_with(scenario, {"usbl.phase_noise_rad": phase_noise_rad})
+    """Position error (1σ and bias) per source, also as % of slant range (beyond the paper).
+
+    Each source's σ is the option's, else the scenario's at-sea key when it is set (> 0),
+    else an illustrative survey-grade value (usblkit.error_budget.ILLUSTRATIVE_NOISE).
+    """
+    sc = scenario_with(
+        scenario,
+        {
+            "usbl.phase_noise_rad": phase_noise_rad,
+            "usbl.timing_noise_s": timing_noise_s,
+            "usbl.heading_noise_deg": heading_noise_deg,
+            "usv.roll_pitch_noise_deg": roll_pitch_noise_deg,
+            "usbl.misalignment_residual_deg": misalignment_residual_deg,
+            "environment.sound_speed_uncertainty_m_s": sound_speed_error_m_s,
+            "environment.sound_speed_profile": profile,
+        },
+    )
     if plot is not None and plot.suffix.lower() not in (".png", ".svg", ".pdf"):
         raise ValueError(f"--plot {str(plot)!r}: the file must end in .png, .svg or .pdf")
-    for flag, val in (
-        ("--timing-noise-s", timing_noise_s),
-        ("--heading-noise-deg", heading_noise_deg),
-        ("--roll-pitch-noise-deg", roll_pitch_noise_deg),
-        ("--misalignment-residual-deg", misalignment_residual_deg),
-        ("--sound-speed-error-m-s", sound_speed_error_m_s),
-    ):
-        _nonneg(flag, val)
     if not (math.isfinite(max_slant_range_m) and 10.0 <= max_slant_range_m <= 20000.0):
         raise ValueError(f"--max-slant-range-m must be in [10, 20000] m; got {max_slant_range_m:g}")
     if not (0.0 < elevation_deg <= 90.0):
         raise ValueError(f"--elevation-deg must be in (0, 90] deg; got {elevation_deg:g}")
-    ssp = (
-        load_profile(profile)
-        if profile is not None
-        else SoundSpeedProfile.isovelocity(sc.environment.sound_speed)
-    )
+    ssp = sc.sound_speed_profile()
+    given = sc.sea_noise()
     noise = SeaNoise(
-        phase=sc.usbl.phase_noise,
-        timing=timing_noise_s,
-        heading=math.radians(heading_noise_deg),
-        roll_pitch=math.radians(roll_pitch_noise_deg),
-        misalignment=math.radians(misalignment_residual_deg),
-        sound_speed=sound_speed_error_m_s,
+        phase=given.phase,
+        **{k: getattr(given, k) or v for k, v in ILLUSTRATIVE_NOISE.items()},
     )
+    inst = sc.installation()
+    if array_depth_m is None:
+        array_depth_m = float(usbl.array_pose(np.zeros(3), installation=inst).position[2])
     budget = error_budget(
         slant_range=np.linspace(max_slant_range_m / 30.0, max_slant_range_m, 30),
         elevation=np.radians(np.arange(5.0, 90.1, 5.0)),
@@ -122,6 +123,7 @@ def error_budget_cmd(
         frequency=sc.sonar.frequency,
         spacing=sc.usbl.spacing,
         array_depth=array_depth_m,
+        installation=inst,
     )
     at = budget.at(slant_range=slant_range_m, elevation=math.radians(elevation_deg))
     data = {
@@ -130,11 +132,12 @@ def error_budget_cmd(
         "noise": {
             "phase_rad": noise.phase,
             "timing_s": noise.timing,
-            "heading_deg": heading_noise_deg,
-            "roll_pitch_deg": roll_pitch_noise_deg,
-            "misalignment_residual_deg": misalignment_residual_deg,
+            "heading_deg": math.degrees(noise.heading),
+            "roll_pitch_deg": math.degrees(noise.roll_pitch),
+            "misalignment_residual_deg": math.degrees(noise.misalignment),
             "sound_speed_error_m_s": noise.sound_speed,
         },
+        "array_depth_m": array_depth_m,
         "reference_point": {"slant_range_m": slant_range_m, "elevation_deg": elevation_deg},
         "at_reference_point": at,
         "budget": budget.to_dict(),
