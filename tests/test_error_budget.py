@@ -91,3 +91,19 @@ def test_shadow_and_below_the_profile_are_nan() -> None:
     assert np.all(np.isfinite(b.sigma[:, :, 0]))
     with pytest.raises(ValueError, match=r"elevation must be in \(0, 1.5708\] rad"):
         error_budget(slant_range=[1.0], elevation=[0.0], profile=ISO, noise=NOISE, **ARRAY)
+
+
+def test_refraction_bias_vs_distance_and_depth() -> None:
+    """Isovelocity: zero; Munk at 800 m: the numbers of docs/ocean.md; a (depth, distance) grid."""
+    from usblkit.beyond import refraction_bias
+
+    iso = refraction_bias(ISO, depth=800.0, horizontal_distance=[0.0, 1000.0, 3000.0],
+                          array_depth=0.0, **ARRAY)  # fmt: skip
+    assert_allclose(iso["bias_3d_m"], 0.0, atol=1e-6)
+    munk = ocean.SoundSpeedProfile.munk()
+    b = refraction_bias(munk, depth=np.array([[300.0], [800.0]]),
+                        horizontal_distance=[1000.0, 3000.0], array_depth=0.0, **ARRAY)  # fmt: skip
+    assert np.shape(b["bias_3d_m"]) == (2, 2)
+    assert_allclose(b["horizontal_bias_m"][1], [36.9, 104.6], atol=0.1)
+    assert_allclose(b["vertical_bias_m"][1], [-9.0, -209.0], atol=0.1)
+    assert b["bias_3d_m"][0][1] > b["bias_3d_m"][0][0]  # grows with distance at 300 m too

@@ -27,29 +27,33 @@ __all__ = ["refraction_bias", "stage_error_budget", "stages"]
 def refraction_bias(
     profile: SoundSpeedProfile,
     *,
-    depth: float,
+    depth: Any,
     horizontal_distance: Any,
     array_depth: float,
     frequency: float,
     spacing: float,
 ) -> dict[str, Any]:
-    """Straight-ray fix (c at the array) minus ray-traced truth at one AUV depth [m].
+    """Straight-ray fix (c at the array) minus ray-traced truth [m], vs distance and depth.
 
-    Returns the horizontal, vertical and 3-D bias for each horizontal distance.
+    ``depth`` and ``horizontal_distance`` broadcast (e.g. depths (n_z, 1) and distances
+    (n_x,)); returns the horizontal, vertical and 3-D bias with the broadcast shape (lists).
     """
-    X = np.asarray(horizontal_distance, dtype=float)
-    auv = np.stack([X, np.zeros_like(X), np.full_like(X, depth)], axis=-1)[:, None, :]
+    z, X = np.broadcast_arrays(
+        np.asarray(depth, dtype=float), np.asarray(horizontal_distance, dtype=float)
+    )
+    auv = np.stack([X, np.zeros_like(X), z], axis=-1)[..., None, :]
     ant = np.array([0.0, 0.0, array_depth])
     kw: dict[str, Any] = {"frequency": frequency, "spacing": spacing, "profile": profile}
     m = usbl.sea_measurements(ant, auv, **kw)
     fix = usbl.position_from_phases_and_time_at_sea(
         m.phase_differences, m.travel_time, antenna_xyz=ant, straight_rays=True, **kw
     )
-    err = (fix - auv)[:, 0]
+    err = (fix - auv)[..., 0, :]
     return {
+        "depth_m": z.tolist(),
         "horizontal_distance_m": X.tolist(),
-        "horizontal_bias_m": err[:, 0].tolist(),
-        "vertical_bias_m": err[:, 2].tolist(),
+        "horizontal_bias_m": np.hypot(err[..., 0], err[..., 1]).tolist(),
+        "vertical_bias_m": err[..., 2].tolist(),
         "bias_3d_m": np.linalg.norm(err, axis=-1).tolist(),
     }
 
