@@ -107,6 +107,14 @@ def test_sea_jacobian_by_finite_differences() -> None:
         im = usbl.Installation(misalignment=tuple(mis_m), lever_arm=INST.lever_arm)  # type: ignore[arg-type]
         fd = (_forward(installation=ip) - _forward(installation=im)) / (2 * ha)
         assert_allclose(jac.misalignment[..., j], fd, rtol=1e-6, atol=1e-11)
+    for j in range(3):
+        lp, lm = list(INST.lever_arm), list(INST.lever_arm)
+        lp[j] += h
+        lm[j] -= h
+        ip = usbl.Installation(misalignment=INST.misalignment, lever_arm=tuple(lp))  # type: ignore[arg-type]
+        im = usbl.Installation(misalignment=INST.misalignment, lever_arm=tuple(lm))  # type: ignore[arg-type]
+        fd = (_forward(installation=ip) - _forward(installation=im)) / (2 * h)
+        assert_allclose(jac.lever_arm[..., j], fd, rtol=1e-6, atol=1e-12)
     hc = 1e-3
     fd = (_forward(profile=MUNK.shifted(hc)) - _forward(profile=MUNK.shifted(-hc))) / (2 * hc)
     assert_allclose(jac.speed_offset[..., 0], fd, rtol=1e-6, atol=1e-12)

@@ -946,6 +946,8 @@ class SeaJacobian:
         w.r.t. (roll, pitch, heading) [per rad] (rotation and lever arm).
     misalignment : ndarray, (..., m, 3, 3)
         w.r.t. the misalignment (roll, pitch, yaw) [per rad].
+    lever_arm : ndarray, (..., m, 3, 3)
+        w.r.t. the lever arm (forward, port, up) [per m]: the array moves by F R(att) dl.
     value : ndarray, (..., m, 3)
         h itself, (Delta phi_x, Delta phi_y, T), as :func:`sea_measurements` gives it.
     speed_offset : ndarray, (..., m, 3, 1)
@@ -956,6 +958,7 @@ class SeaJacobian:
     antenna_position: FloatArray
     attitude: FloatArray
     misalignment: FloatArray
+    lever_arm: FloatArray
     speed_offset: FloatArray
     value: FloatArray
 
@@ -1054,6 +1057,7 @@ def sea_jacobian(
         move = np.einsum("...mij,...j->...mi", H_ant, d_pos)
         H_att[..., k] = move + np.concatenate([rot, np.zeros((*rot.shape[:-1], 1))], axis=-1)
     R_wb = rotation_matrix(roll=r, pitch=pt, yaw=hd)
+    H_lever = H_ant @ (_FLIP[:, None] * R_wb)[..., None, :, :]  # d(array position)/dl = F R_wb
     dR_ba = _rotation_derivatives(*(np.asarray(a) for a in inst.misalignment))
     H_mis = np.zeros(H_auv.shape)
     for k in range(3):
@@ -1070,6 +1074,7 @@ def sea_jacobian(
         antenna_position=H_ant,
         attitude=H_att,
         misalignment=H_mis,
+        lever_arm=H_lever,
         speed_offset=H_c,
         value=np.concatenate([phases, ray.travel_time[..., None]], axis=-1),
     )
