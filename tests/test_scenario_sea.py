@@ -52,7 +52,7 @@ def test_values_convert_to_si(tmp_path: Path) -> None:
         ("usbl.misalignment_pitch_deg", 50.0, r"\[usbl\].misalignment_pitch_deg = 50"),
         ("usbl.lever_arm_port_m", 1e3, r"\[usbl\].lever_arm_port_m = 1000"),
         ("usv.roll_pitch_noise_deg", -1.0, r"\[usv\].roll_pitch_noise_deg = -1"),
-        ("usv.roll_period_s", 0.0, r"\[usv\].roll_period_s = 0"),
+        ("usv.roll_amplitude_deg", 60.0, r"\[usv\].roll_amplitude_deg = 60"),
         ("mission.ekf_ray_model", "bent", r"\[mission\].ekf_ray_model = 'bent'"),
         ("environment.sound_speed_profile", "atlantis", "not a named profile"),
         ("environment.sound_speed_uncertainty_m_s", -2.0, "sound_speed_uncertainty_m_s = -2"),

@@ -186,16 +186,13 @@ class Usv:
     roll_pitch_noise: float = key(
         "roll_pitch_noise_deg", _F("float", 0.0, 0.0, 45.0, unit="deg"), si=math.radians
     )
-    #: vessel motion: sinusoidal roll and pitch, amplitude [rad] and period [s]
+    #: vessel motion: roll and pitch amplitudes [rad]; at each ping the true angle is
+    #: A sin(U), U uniform (a periodic motion sampled at pings not synchronised with it)
     roll_amplitude: float = key(
         "roll_amplitude_deg", _F("float", 0.0, 0.0, 45.0, unit="deg"), si=math.radians
     )
-    roll_period: float = key("roll_period_s", _F("float", 8.0, 0.0, 600.0, lo_open=True, unit="s"))
     pitch_amplitude: float = key(
         "pitch_amplitude_deg", _F("float", 0.0, 0.0, 45.0, unit="deg"), si=math.radians
-    )
-    pitch_period: float = key(
-        "pitch_period_s", _F("float", 6.0, 0.0, 600.0, lo_open=True, unit="s")
     )
 
 
