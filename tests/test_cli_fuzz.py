@@ -42,7 +42,12 @@ COMMANDS_OF_KEY: dict[str, tuple[str, ...]] = {
     "formation.map_points": ("fim-map",),
     "formation.depth_m": ("formation",),
     "formation.horizontal_distance_m": ("formation",),
-    "usbl.phase_noise_rad": ("fim-map", "formation"),
+    "usbl.phase_noise_rad": ("fim-map", "formation", "error-budget"),
+    "usbl.timing_noise_s": ("error-budget",),
+    "usbl.heading_noise_deg": ("error-budget",),
+    "usv.roll_pitch_noise_deg": ("error-budget",),
+    "usbl.misalignment_residual_deg": ("error-budget",),
+    "environment.sound_speed_uncertainty_m_s": ("error-budget",),
     "usbl.spacing_m": ("link-budget",),
     "montecarlo.m_values": ("montecarlo",),
     "montecarlo.depth_m": ("montecarlo",),
@@ -97,6 +102,7 @@ WRITERS: dict[str, list[str]] = {
     "formation": ["formation"],
     "link-budget": ["link-budget"],
     "sweep": ["sweep", "{spec}"],
+    "error-budget": ["error-budget"],
 }
 
 
@@ -173,6 +179,20 @@ ISSUE_CASES: list[tuple[str, list[str]]] = [
     ("scenario validate missing", ["scenario", "validate", "{new}.toml"]),
     ("scenario list --format xml", ["scenario", "list", "--format", "xml"]),
     ("unknown command", ["fly"]),
+    ("error-budget --elevation-deg 0", ["error-budget", "--elevation-deg", "0"]),
+    ("error-budget --elevation-deg 91", ["error-budget", "--elevation-deg", "91"]),
+    ("error-budget --max-slant-range-m 5", ["error-budget", "--max-slant-range-m", "5"]),
+    ("error-budget --max-slant-range-m inf", ["error-budget", "--max-slant-range-m", "inf"]),
+    ("error-budget --slant-range-m beyond max", ["error-budget", "--slant-range-m", "5000"]),
+    ("error-budget --slant-range-m nan", ["error-budget", "--slant-range-m", "nan"]),
+    ("error-budget --array-depth-m -1", ["error-budget", "--array-depth-m", "-1"]),
+    ("error-budget --array-depth-m 1e9", ["error-budget", "--array-depth-m", "1e9"]),
+    ("error-budget --sound-speed-profile nope", ["error-budget", "--sound-speed-profile", "nope"]),
+    ("error-budget old --profile nope", ["error-budget", "--profile", "nope"]),
+    ("error-budget --plot user file", ["error-budget", "--plot", "{user_png}"]),
+    ("error-budget --plot .txt", ["error-budget", "--plot", "{new}.txt"]),
+    ("simulate --sound-speed-profile nope", ["simulate", "--sound-speed-profile", "nope"]),
+    ("simulate --ekf-ray-model bent", ["simulate", "--ekf-ray-model", "bent"]),
 ]  # fmt: skip
 
 CASES = _knob_cases() + _out_cases() + ISSUE_CASES

@@ -49,7 +49,7 @@ def test_knob_range_is_the_scenario_rule(knob: object) -> None:
     if knob.range:  # type: ignore[attr-defined]
         assert f"in {knob.range}" in rule.describe()  # type: ignore[attr-defined]
     else:
-        assert rule.choices, "a knob without a range must be a choice"
+        assert rule.kind == "str", "a knob without a range is a choice or a name"
 
 
 @pytest.mark.parametrize("knob", list(KNOBS.values()), ids=list(KNOBS))
@@ -62,7 +62,11 @@ def test_knob_default_is_the_paper_preset(knob: object) -> None:
     value = tomllib.loads(preset_text("paper"))[section].get(key)
     paper = knob.paper  # type: ignore[attr-defined]
     if value is None:
+        value = field_rule(section, key).default
+    if value is None:
         assert paper == "optimal bearings"
+    elif value == "":
+        assert paper.startswith("isovelocity")
     elif isinstance(value, list):
         assert paper.split()[0].rstrip(",") == f"{value[0]:g}"
     elif isinstance(value, str):
@@ -80,7 +84,14 @@ def test_every_numeric_option_shows_range_and_default() -> None:
             if p.name in ("out", "plot", "scheduler"):
                 continue
             if "Default: the scenario's" in text:
-                choice = p.name in ("estimator", "mode", "r_m_policy")  # ranges are the choices
+                choice = p.name in (
+                    "estimator",
+                    "mode",
+                    "r_m_policy",
+                    "ekf_ray_model",
+                    "profile",
+                    "sound_speed_profile",
+                )  # choices or names: no range
                 assert re.search(r"in [\[(]", text) or choice, (name, p.name, text)
                 continue
             assert re.search(r"\d\.\.\d", text), (name, p.name, text)
@@ -99,7 +110,8 @@ def test_enumerations_are_choices() -> None:
     ("command", "old", "new", "value", "extra"),
     [(cmd, old, new, v, x) for cmd, table in ALIASES.items() for old, new in table.items()
      for v, x in [({"--depth": "900", "--horizontal-distance": "700", "--duration": "15",
-                    "--source-level": "180", "--wind-speed": "3"}[old],
+                    "--source-level": "180", "--wind-speed": "3", "--profile": "munk",
+                    "--sound-speed-error-m-s": "2"}[old],
                    {"montecarlo": ["--samples", "10", "--m", "1"]}.get(cmd, []))]],
 )  # fmt: skip
 def test_old_spellings_are_hidden_aliases(

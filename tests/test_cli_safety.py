@@ -46,6 +46,7 @@ WRITERS: dict[str, list[str]] = {
     "formation": ["formation"],
     "link-budget": ["link-budget"],
     "sweep": ["sweep", "{spec}", "--scheduler", "synchronous"],
+    "error-budget": ["error-budget"],
 }
 
 # where each command does its work (patched to raise KeyboardInterrupt "mid-run")
@@ -58,6 +59,7 @@ COMPUTE: dict[str, str] = {
     "formation": "usblkit.analysis.formation_summary",
     "link-budget": "usblkit.analysis.link_budget_summary",
     "sweep": "usblkit.sweep.run_sweep",
+    "error-budget": "usblkit.error_budget.error_budget",
 }
 
 

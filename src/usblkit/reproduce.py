@@ -29,11 +29,13 @@ from usblkit.vocab import Estimator
 __all__ = [
     "PAPER_EXAMPLE",
     "Context",
+    "Stage",
     "StageResult",
     "fig4_tangent_path",
     "fig7_trials",
     "paper_example",
     "reproduce",
+    "save_stage_figure",
     "stages",
 ]
 
@@ -118,9 +120,13 @@ class StageResult:
 Stage = tuple[str, str, Callable[[Context], StageResult]]
 
 
-def _save(ctx: Context, fig: Any, stem: str) -> tuple[str, ...]:
+def save_stage_figure(ctx: Context, fig: Any, stem: str) -> tuple[str, ...]:
+    """Save a stage's figure as PNG and SVG in the output folder; return the file names."""
     paths = save_figure(fig, ctx.out / stem, formats=("png", "svg"))
     return tuple(p.name for p in paths)
+
+
+_save = save_stage_figure
 
 
 # ------------------------------------------------------------------------------------------
@@ -543,7 +549,9 @@ def reproduce(
     ctx = Context(scenario=scenario, out=out, seed=seed, quick=quick)
     figures: list[FigureEntry] = []
     results: dict[str, Any] = {"scenario": scenario.name, "seed": seed, "quick": quick}
-    for _key, label, fn in stages():
+    from usblkit import beyond  # after the paper's stages; beyond imports this module
+
+    for _key, label, fn in [*stages(), *beyond.stages()]:
         if progress is not None:
             progress(label)
         res = fn(ctx)

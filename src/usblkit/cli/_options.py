@@ -21,7 +21,7 @@ from typing import Annotated, Any
 import typer
 from typer.core import TyperCommand
 
-from usblkit.vocab import Estimator, PlannerMode, RmPolicy
+from usblkit.vocab import Estimator, PlannerMode, RayModel, RmPolicy
 
 __all__ = [
     "ALIASES",
@@ -98,6 +98,20 @@ KNOBS: dict[str, Knob] = {
         Knob("--wind-speed-m-s", "environment.wind_speed_m_s", "Wind speed w", "m/s",
              "[0, 60]", "0.2"),
         Knob("--shipping", "environment.shipping", "Shipping activity ζ", "", "[0, 1]", "0.5"),
+        Knob("--sound-speed-profile", "environment.sound_speed_profile",
+             "Water at sea: munk, baltic-ctd, isovelocity-<speed m/s> or a CSV file", "", "",
+             "isovelocity at [environment].sound_speed_m_s"),
+        Knob("--ekf-ray-model", "mission.ekf_ray_model",
+             "The EKF's rays at sea: ray-traced, or straight (the paper's)", "", "", "ray-traced"),
+        Knob("--timing-noise-s", "usbl.timing_noise_s", "Round-trip time σ", "s", "[0, 1]", "0"),
+        Knob("--heading-noise-deg", "usbl.heading_noise_deg", "Heading σ", "deg", "[0, 180]",
+             "0"),
+        Knob("--roll-pitch-noise-deg", "usv.roll_pitch_noise_deg", "Roll and pitch σ", "deg",
+             "[0, 45]", "0"),
+        Knob("--misalignment-residual-deg", "usbl.misalignment_residual_deg",
+             "Misalignment σ per axis", "deg", "[0, 45]", "0"),
+        Knob("--sound-speed-uncertainty-m-s", "environment.sound_speed_uncertainty_m_s",
+             "Sound-speed profile offset σ", "m/s", "[0, 100]", "0"),
     )
 }  # fmt: skip
 
@@ -131,12 +145,18 @@ SpacingOpt = Annotated[float | None, opt("--spacing-m", "usbl.spacing_m")]
 EstimatorOpt = Annotated[Estimator | None, opt("--estimator", "montecarlo.estimator")]
 ModeOpt = Annotated[PlannerMode | None, opt("--mode", "planner.mode")]
 RmPolicyOpt = Annotated[RmPolicy | None, opt("--r-m-policy", "planner.r_m_policy")]
+ProfileOpt = Annotated[str | None, opt("--sound-speed-profile", "environment.sound_speed_profile")]
+RayModelOpt = Annotated[RayModel | None, opt("--ekf-ray-model", "mission.ekf_ray_model")]
 
 #: Old spellings, per command, accepted for one release (hidden from --help).
 ALIASES: dict[str, dict[str, str]] = {
     "montecarlo": {"--depth": "--depth-m", "--horizontal-distance": "--horizontal-distance-m"},
     "simulate": {"--duration": "--duration-s"},
     "link-budget": {"--source-level": "--source-level-db", "--wind-speed": "--wind-speed-m-s"},
+    "error-budget": {
+        "--profile": "--sound-speed-profile",
+        "--sound-speed-error-m-s": "--sound-speed-uncertainty-m-s",
+    },
 }
 
 

@@ -27,7 +27,7 @@ from usblkit.cli._common import (
     provenance,
     scenario_with,
 )
-from usblkit.cli._options import AliasCommand, opt, overrides
+from usblkit.cli._options import AliasCommand, ProfileOpt, RayModelOpt, opt, overrides
 from usblkit.cli._progress import working
 
 if TYPE_CHECKING:
@@ -133,11 +133,18 @@ def simulate(
     frames: Annotated[
         int, typer.Option("--frames", min=2, max=2000, help="Frames of the GIF animation, 2..2000.")
     ] = 60,
+    sound_speed_profile: ProfileOpt = None,
+    ekf_ray_model: RayModelOpt = None,
 ) -> None:
     """Simulate a mission in time: moving formation, USV tours, TDMA USBL fixes, EKF, PCRLB."""
     from usblkit import budget
 
-    sc = scenario_with(scenario, overrides({"mission.duration_s": duration_s}))
+    values = {
+        "mission.duration_s": duration_s,
+        "environment.sound_speed_profile": sound_speed_profile,
+        "mission.ekf_ray_model": ekf_ray_model,
+    }
+    sc = scenario_with(scenario, overrides(values))
     if not sc.auvs:
         raise ValueError(f"scenario {sc.name!r} has no [[auv]] entries; a mission needs them")
     m = sc.mission
@@ -178,6 +185,9 @@ def simulate(
             ("dead reckoning RMS error", f"{s['dead_reckoning_rms_error_m']:.2f} m"),
             ("mean NEES (2 dof)", f"{s['mean_nees']:.3f}"),
         ]
+        if sc.at_sea:
+            rows.insert(1, ("at sea", f"profile {sc.sound_speed_profile().name}, "
+                                      f"EKF rays {sc.mission.ekf_ray_model}"))  # fmt: skip
         for a in s["per_auv"]:
             rows.append(
                 (
