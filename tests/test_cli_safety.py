@@ -310,6 +310,11 @@ def test_real_ctrl_c_at_a_tenth_of_a_second(
     delay = max(0.1, 3.0 * _bare_start())
     args = [a.format(spec=spec) for a in WRITERS[name]] + ["--out", str(out)]
     res = _interrupt_after(args, delay, tmp_path)
+    for _ in range(3):  # killed silently before the interpreter set up any handler: too early
+        if not (res.returncode == -signal.SIGINT and res.stderr == ""):
+            break
+        delay *= 2
+        res = _interrupt_after(args, delay, tmp_path)
     if res.returncode == 0:
         pytest.skip("the command finished before the signal")  # pragma: no cover
     assert res.returncode == 130, res.stderr
