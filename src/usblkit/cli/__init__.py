@@ -1,7 +1,13 @@
-"""Command-line interface: the Typer app ``usblkit`` (the top layer; models never import it)."""
+"""Command-line interface: the Typer app ``usblkit`` (the top layer; models never import it).
+
+The command modules import only Typer and the standard library at module level (the models,
+NumPy, Matplotlib, Rich and Dask are imported inside the commands), so that ``usblkit --help``
+starts fast; :func:`main` installs the Ctrl-C handler before anything else is imported.
+"""
 
 from __future__ import annotations
 
+from usblkit._entry import main
 from usblkit.cli import (  # noqa: F401  (register the commands)
     error_budget_cmd,
     fim,
@@ -16,8 +22,3 @@ from usblkit.cli import (  # noqa: F401  (register the commands)
 from usblkit.cli._app import app
 
 __all__ = ["app", "main"]
-
-
-def main() -> None:
-    """Console-script entry point."""
-    app()
