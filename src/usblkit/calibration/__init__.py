@@ -1,0 +1,90 @@
+"""Calibration of a USBL installation from a calibration run (beyond the paper; issue 16).
+
+A vessel sails a pattern around a seabed transponder; from the pings (GNSS antenna, attitude,
+array phases, travel time) this package estimates the transponder position, the mounting
+misalignment of the array and, optionally, a sound-speed scale and a lever-arm correction, with
+the covariance of the estimate and the Cramér-Rao bound of the pattern (docs/calibration.md).
+
+Modules, bottom up:
+
+* :mod:`~usblkit.calibration.records` — :class:`CalibrationRecords`, :class:`RunSetup`,
+  :class:`CalibrationNoise` and the CSV format (reader and writer).
+* :mod:`~usblkit.calibration.model` — the at-sea measurement model of :mod:`usblkit.usbl` as a
+  function of the calibration parameters, its exact Jacobian, the per-ping noise covariance
+  (attitude and GNSS noise propagated), the Fisher information and its rank.
+* :mod:`~usblkit.calibration.solve` — :func:`calibrate`: weighted nonlinear least squares with
+  :func:`scipy.optimize.least_squares`.
+* :mod:`~usblkit.calibration.patterns` — circle, box, cross, star and line as Dubins tracks,
+  simulated runs (ray-traced truth, wave motion, sensor noise) and the bound of a pattern.
+"""
+
+from __future__ import annotations
+
+from usblkit.calibration.model import (
+    PARAMETER_NAMES,
+    PARAMETER_UNITS,
+    CalibrationState,
+    Observability,
+    UnobservableError,
+    Unknowns,
+    fisher_information,
+    jacobian,
+    measurement_covariance,
+    observability,
+    predict,
+)
+from usblkit.calibration.patterns import (
+    PATTERNS,
+    CalibrationTruth,
+    PatternBound,
+    PatternTrack,
+    VesselMotion,
+    compare_patterns,
+    pattern_bound,
+    pattern_track,
+    simulate_run,
+)
+from usblkit.calibration.records import (
+    MIN_PINGS,
+    CalibrationNoise,
+    CalibrationRecords,
+    RunSetup,
+    format_records_csv,
+    parse_records_csv,
+    read_records_csv,
+)
+from usblkit.calibration.solve import CalibrationResult, calibrate, check_observable, initial_state
+
+__all__ = [
+    "MIN_PINGS",
+    "PARAMETER_NAMES",
+    "PARAMETER_UNITS",
+    "PATTERNS",
+    "CalibrationNoise",
+    "CalibrationRecords",
+    "CalibrationResult",
+    "CalibrationState",
+    "CalibrationTruth",
+    "Observability",
+    "PatternBound",
+    "PatternTrack",
+    "RunSetup",
+    "UnobservableError",
+    "Unknowns",
+    "VesselMotion",
+    "calibrate",
+    "check_observable",
+    "compare_patterns",
+    "fisher_information",
+    "format_records_csv",
+    "initial_state",
+    "jacobian",
+    "measurement_covariance",
+    "observability",
+    "parse_records_csv",
+    "pattern_bound",
+    "pattern_track",
+    "predict",
+    "read_records_csv",
+    "simulate_run",
+]

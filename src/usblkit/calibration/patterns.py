@@ -1,0 +1,434 @@
+"""Calibration patterns as USV tracks, simulated calibration runs and the bound of a pattern.
+
+Patterns (centred on the transponder's horizontal position, ``radius`` R, Dubins turns of
+radius rho <= R between the legs, :mod:`usblkit.dubins`):
+
+* ``circle``: the circle of radius R sailed counter-clockwise, then clockwise;
+* ``circle-ccw``: the counter-clockwise circle only (one direction);
+* ``box``: the square of side 2R (corners rounded by rho), counter-clockwise then clockwise;
+* ``cross``: the two lines through the transponder along x and y, each sailed both ways
+  (length 2R each);
+* ``star``: four lines at 45° steps, each sailed both ways;
+* ``line``: one pass through the transponder along x, one direction (not repeated).
+
+A closed pattern is sailed repeatedly (or cut) to fill the ship time; pings every
+``ping_interval`` seconds at constant speed. A calibration run is simulated with the at-sea
+model of :mod:`usblkit.usbl`: true antenna on the track, true roll and pitch from wave motion
+(sinusoids), heading along the track, the true installation, the true water (the profile's
+speeds times the true scale, ray-traced); the records get phase, travel-time, attitude and GNSS
+noise drawn from an explicit generator.
+
+Why not the mission simulator (:mod:`usblkit.mission`): it flies a USV that tracks a moving
+AUV formation with an EKF, on the paper's straight-ray, level-array model; a calibration run is
+a fixed pattern around a fixed transponder, and needs the at-sea model. The USV here is the
+same Dubins car.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from usblkit import dubins, usbl
+from usblkit._types import ArrayLike, FloatArray
+from usblkit.calibration.model import (
+    CalibrationState,
+    Observability,
+    Unknowns,
+    fisher_information,
+    observability,
+)
+from usblkit.calibration.records import CalibrationRecords, RunSetup
+from usblkit.ocean import SoundSpeedProfile
+
+__all__ = [
+    "PATTERNS",
+    "CalibrationTruth",
+    "PatternBound",
+    "PatternTrack",
+    "VesselMotion",
+    "compare_patterns",
+    "pattern_bound",
+    "pattern_track",
+    "simulate_run",
+]
+
+PATTERNS = ("circle", "circle-ccw", "box", "cross", "star", "line")
+
+
+@dataclass(frozen=True)
+class PatternTrack:
+    """A pattern as a chain of Dubins paths.
+
+    Attributes
+    ----------
+    name : str
+    paths : tuple of DubinsPath
+        Consecutive paths (each ends where the next starts).
+    closed : bool
+        Whether the chain ends at its start pose (then it can be sailed repeatedly).
+    """
+
+    name: str
+    paths: tuple[dubins.DubinsPath, ...]
+    closed: bool
+
+    @property
+    def length(self) -> float:
+        """Length of one cycle [m]."""
+        return float(sum(p.length for p in self.paths))
+
+    def poses_at(self, arclength: ArrayLike) -> FloatArray:
+        """Poses (x [m], y [m], heading [rad]) at arc lengths [m], shape (n, 3).
+
+        A closed pattern wraps around (sailed again); an open one must not be exceeded.
+        """
+        s = np.atleast_1d(np.asarray(arclength, dtype=float))
+        total = self.length
+        if self.closed:
+            s = np.mod(s, total)
+        elif np.any(s > total * (1.0 + 1e-12)):
+            raise ValueError(
+                f"ship time too long for the open pattern {self.name!r}: arclength up to "
+                f"{float(np.max(s)):g} m, pattern length {total:g} m"
+            )
+        bounds = np.cumsum([0.0, *(p.length for p in self.paths)])
+        idx = np.clip(np.searchsorted(bounds, s, side="right") - 1, 0, len(self.paths) - 1)
+        out = np.empty((s.size, 3))
+        for k, p in enumerate(self.paths):  # a handful of legs, not pings
+            sel = idx == k
+            if np.any(sel):
+                out[sel] = p.pose_at(np.clip(s[sel] - bounds[k], 0.0, p.length))
+        return out
+
+
+def _chain(poses: list[tuple[float, float, float]], rho: float) -> list[dubins.DubinsPath]:
+    return [
+        dubins.shortest_path(a, b, turning_radius=rho)
+        for a, b in zip(poses[:-1], poses[1:], strict=True)
+    ]
+
+
+def _box_loop(R: float, rho: float) -> list[tuple[float, float, float]]:
+    """Counter-clockwise square of side 2R from (R, 0) heading north, corners of radius rho."""
+    h = math.pi / 2
+    corners = [(R, R), (-R, R), (-R, -R), (R, -R)]
+    out = [(R, 0.0, h)]
+    for k, (cx, cy) in enumerate(corners):
+        head = h + k * h
+        u = (math.cos(head), math.sin(head))
+        nxt = (math.cos(head + h), math.sin(head + h))
+        out.append((cx - rho * u[0], cy - rho * u[1], head))
+        out.append((cx + rho * nxt[0], cy + rho * nxt[1], head + h))
+    out.append((R, 0.0, h + 4 * h))
+    return out
+
+
+def _circle_loop(R: float, ccw: bool) -> list[dubins.DubinsPath]:
+    sign = 1.0 if ccw else -1.0
+    word = "LSL" if ccw else "RSR"
+    a = (R, 0.0, sign * math.pi / 2)
+    b = (-R, 0.0, -sign * math.pi / 2)
+    return [dubins.path(a, b, turning_radius=R, word=word), dubins.path(b, a, turning_radius=R, word=word)]
+
+
+def _mirror(poses: list[tuple[float, float, float]]) -> list[tuple[float, float, float]]:
+    return [(x, -y, -h) for x, y, h in poses]
+
+
+def _lines(R: float, angles: list[float]) -> list[tuple[float, float, float]]:
+    out = []
+    for a in angles:
+        for head in (a, a + math.pi):
+            u = (math.cos(head), math.sin(head))
+            out += [(-R * u[0], -R * u[1], head), (R * u[0], R * u[1], head)]
+    return out
+
+
+def pattern_track(
+    pattern: str,
+    *,
+    radius: float,
+    turning_radius: float = 20.0,
+    center: tuple[float, float] = (0.0, 0.0),
+) -> PatternTrack:
+    """The USV track of a calibration pattern (module docstring).
+
+    Parameters
+    ----------
+    pattern : str
+        One of :data:`PATTERNS`.
+    radius : float
+        R [m]: circle radius, half side of the box, half length of the lines; > 0.
+    turning_radius : float
+        The USV's minimum turning radius rho [m], 0 < rho <= R.
+    center : tuple of float
+        Horizontal centre (east, north) [m].
+    """
+    R, rho = float(radius), float(turning_radius)
+    if not (math.isfinite(R) and R > 0.0):
+        raise ValueError(f"radius must be in (0, inf) m; got {R:g}")
+    if not (math.isfinite(rho) and 0.0 < rho <= R):
+        raise ValueError(f"turning_radius must be in (0, radius = {R:g}] m; got {rho:g}")
+    if pattern not in PATTERNS:
+        raise ValueError(f"pattern must be one of {', '.join(PATTERNS)}; got {pattern!r}")
+    closed = pattern != "line"
+    if pattern in ("circle", "circle-ccw"):
+        paths = _circle_loop(R, True)
+        if pattern == "circle":
+            up, down = (R, 0.0, math.pi / 2), (R, 0.0, -math.pi / 2)
+            paths += _chain([up, down], rho) + _circle_loop(R, False) + _chain([down, up], rho)
+    elif pattern == "box":
+        loop = _box_loop(R, rho)
+        paths = _chain(loop, rho) + _chain([loop[-1], _mirror(loop)[0]], rho)
+        paths += _chain(_mirror(loop), rho) + _chain([_mirror(loop)[-1], loop[0]], rho)
+    elif pattern == "line":
+        paths = _chain([(-R, 0.0, 0.0), (R, 0.0, 0.0)], rho)
+    else:
+        n = 2 if pattern == "cross" else 4
+        ends = _lines(R, [k * math.pi / n for k in range(n)])
+        paths = _chain([*ends, ends[0]], rho)
+    cx, cy = (float(c) for c in center)
+    moved = tuple(
+        dubins.DubinsPath(p.word, p.segment_lengths, p.turning_radius,
+                          (p.start[0] + cx, p.start[1] + cy, p.start[2]))
+        for p in paths
+    )  # fmt: skip
+    return PatternTrack(pattern, moved, closed)
+
+
+@dataclass(frozen=True)
+class VesselMotion:
+    """How the USV sails a pattern and moves in the waves.
+
+    Attributes
+    ----------
+    speed : float
+        Speed over ground [m/s], > 0.
+    ping_interval : float
+        Time between pings [s], > 0.
+    antenna_depth : float
+        Depth of the GNSS antenna [m] (negative above the water).
+    roll_amplitude, pitch_amplitude : float
+        Amplitudes of the sinusoidal wave motion [rad].
+    roll_period, pitch_period : float
+        Periods [s], > 0.
+    roll_phase, pitch_phase : float
+        Phases at t = 0 [rad].
+    """
+
+    speed: float = 2.0
+    ping_interval: float = 2.0
+    antenna_depth: float = -1.0
+    roll_amplitude: float = math.radians(2.0)
+    pitch_amplitude: float = math.radians(1.0)
+    roll_period: float = 8.0
+    pitch_period: float = 6.3
+    roll_phase: float = 0.0
+    pitch_phase: float = 1.0
+
+    def __post_init__(self) -> None:
+        for name in ("speed", "ping_interval", "roll_period", "pitch_period"):
+            v = float(getattr(self, name))
+            if not (math.isfinite(v) and v > 0.0):
+                raise ValueError(f"motion.{name} must be in (0, inf); got {v:g}")
+        for name in ("roll_amplitude", "pitch_amplitude"):
+            v = float(getattr(self, name))
+            if not (math.isfinite(v) and 0.0 <= v <= math.radians(20.0)):
+                raise ValueError(f"motion.{name} must be in [0, 0.349] rad; got {v:g}")
+
+    def attitude(self, time: FloatArray, heading: FloatArray) -> FloatArray:
+        """True (roll, pitch, heading) [rad] at the ping times, (n, 3)."""
+        roll = self.roll_amplitude * np.sin(2 * math.pi * time / self.roll_period + self.roll_phase)
+        pitch = self.pitch_amplitude * np.sin(
+            2 * math.pi * time / self.pitch_period + self.pitch_phase
+        )
+        return np.stack([roll, pitch, heading], axis=-1)
+
+
+@dataclass(frozen=True)
+class CalibrationTruth:
+    """The installation and water a simulated run is made from.
+
+    Attributes
+    ----------
+    state : CalibrationState
+        True transponder, misalignment, sound-speed scale and lever-arm correction.
+    profile : SoundSpeedProfile or None
+        The true water; default: the set-up's profile times the true scale (ray-traced).
+    """
+
+    state: CalibrationState
+    profile: SoundSpeedProfile | None = field(default=None)
+
+
+def _ping_times(track: PatternTrack, motion: VesselMotion, ship_time: float | None) -> FloatArray:
+    T = track.length / motion.speed if ship_time is None else float(ship_time)
+    if not (math.isfinite(T) and T > 0.0):
+        raise ValueError(f"ship_time must be in (0, inf) s; got {T:g}")
+    return np.arange(0.0, T - 1e-9, motion.ping_interval)
+
+
+def simulate_run(
+    track: PatternTrack,
+    *,
+    truth: CalibrationTruth,
+    setup: RunSetup,
+    motion: VesselMotion | None = None,
+    ship_time: float | None = None,
+    rng: np.random.Generator | None = None,
+) -> CalibrationRecords:
+    """Simulate the calibration records of sailing ``track`` (module docstring).
+
+    Parameters
+    ----------
+    track : PatternTrack
+    truth : CalibrationTruth
+    setup : RunSetup
+        What the processor believes (profile, nominal lever arm) and the noise levels drawn.
+    motion : VesselMotion, optional
+    ship_time : float, optional
+        Duration [s] (default: one cycle of the pattern).
+    rng : numpy.random.Generator, optional
+        Source of the noise; ``None`` gives noise-free records (for a bound).
+
+    Returns
+    -------
+    CalibrationRecords
+        Reported antenna and attitude (noisy), measured phases and travel times.
+    """
+    mo = motion or VesselMotion()
+    t = _ping_times(track, mo, ship_time)
+    poses = track.poses_at(mo.speed * t)
+    att = mo.attitude(t, np.unwrap(poses[:, 2]))
+    ant = np.column_stack([poses[:, :2], np.full(t.size, mo.antenna_depth)])
+    st = truth.state
+    water = truth.profile or SoundSpeedProfile(
+        depth=setup.profile.depth, speed=setup.profile.speed * st.sound_speed_scale,
+        name=f"{setup.profile.name} x {st.sound_speed_scale:g}",
+    )  # fmt: skip
+    lever = np.asarray(setup.lever_arm) + np.asarray(st.lever_arm_correction)
+    m = usbl.sea_measurements(
+        ant, np.array([st.transponder]), frequency=setup.frequency, spacing=setup.spacing,
+        profile=water, roll=att[:, 0], pitch=att[:, 1], heading=att[:, 2],
+        installation=usbl.Installation(misalignment=st.misalignment, lever_arm=tuple(lever)),  # type: ignore[arg-type]
+    )  # fmt: skip
+    dphi, T = m.phase_differences[:, 0], m.travel_time[:, 0]
+    if rng is not None:
+        n = setup.noise
+        # draws in a fixed order: phases, times, attitude, antenna
+        dphi = dphi + n.phase * rng.standard_normal(dphi.shape)
+        T = T + n.travel_time * rng.standard_normal(T.shape)
+        sd_att = np.array([n.roll_pitch, n.roll_pitch, n.heading])
+        att = att + sd_att * rng.standard_normal(att.shape)
+        sd_ant = np.array([n.gnss_horizontal, n.gnss_horizontal, n.gnss_vertical])
+        ant = ant + sd_ant * rng.standard_normal(ant.shape)
+    return CalibrationRecords(
+        time=t, antenna=ant, attitude=att, phase_differences=dphi, travel_time=T, setup=setup
+    )
+
+
+@dataclass(frozen=True)
+class PatternBound:
+    """The CRLB a pattern gives (:func:`pattern_bound`).
+
+    Attributes
+    ----------
+    pattern : str
+    names : tuple of str
+        The unknowns.
+    crlb : ndarray, (p, p)
+        Inverse Fisher information (NaN when rank-deficient).
+    observability : Observability
+    n_pings : int
+    ship_time : float
+        [s].
+    track_length : float
+        One cycle of the pattern [m].
+    """
+
+    pattern: str
+    names: tuple[str, ...]
+    crlb: FloatArray
+    observability: Observability
+    n_pings: int
+    ship_time: float
+    track_length: float
+
+    @property
+    def sigma(self) -> FloatArray:
+        """CRLB 1σ per unknown (inf for a parameter in an unseen combination)."""
+        s = np.sqrt(np.abs(np.diag(self.crlb)))
+        if not self.observability.full_rank:
+            seen = {n for g in self.observability.unobservable for n in g}
+            s = np.array([math.inf if n in seen else math.nan for n in self.names])
+        return s
+
+
+def pattern_bound(
+    pattern: str,
+    *,
+    radius: float,
+    truth: CalibrationState,
+    setup: RunSetup,
+    unknowns: Unknowns,
+    motion: VesselMotion | None = None,
+    ship_time: float | None = None,
+    turning_radius: float = 20.0,
+) -> PatternBound:
+    """The CRLB of the calibration parameters for a pattern around the true transponder.
+
+    Noise-free records of the pattern (:func:`simulate_run` with ``rng=None``), the Fisher
+    information of :func:`usblkit.calibration.model.fisher_information` at the truth, its rank,
+    and its inverse when full rank.
+    """
+    track = pattern_track(
+        pattern, radius=radius, turning_radius=turning_radius, center=truth.transponder[:2]
+    )
+    mo = motion or VesselMotion()
+    rec = simulate_run(
+        track, truth=CalibrationTruth(truth), setup=setup, motion=mo, ship_time=ship_time
+    )
+    J = fisher_information(rec, truth, unknowns)
+    obs = observability(J, unknowns.names)
+    crlb = np.linalg.inv(J) if obs.full_rank else np.full(J.shape, np.nan)
+    return PatternBound(
+        pattern=pattern,
+        names=unknowns.names,
+        crlb=crlb,
+        observability=obs,
+        n_pings=rec.n_pings,
+        ship_time=float(rec.time[-1] + mo.ping_interval),
+        track_length=track.length,
+    )
+
+
+def compare_patterns(
+    patterns: tuple[str, ...],
+    *,
+    radius: float,
+    truth: CalibrationState,
+    setup: RunSetup,
+    unknowns: Unknowns,
+    ship_time: float,
+    motion: VesselMotion | None = None,
+    turning_radius: float = 20.0,
+) -> list[PatternBound]:
+    """:func:`pattern_bound` of each pattern for the same ship time [s].
+
+    The ``line`` is one pass of the same duration (its half length is set to cover the
+    ship time at the vessel's speed, whatever ``radius``).
+    """
+    mo = motion or VesselMotion()
+    out = []
+    for p in patterns:
+        r = 0.5 * mo.speed * ship_time * (1 + 1e-9) if p == "line" else radius
+        out.append(
+            pattern_bound(
+                p, radius=r, truth=truth, setup=setup, unknowns=unknowns, motion=mo,
+                ship_time=ship_time, turning_radius=turning_radius,
+            )  # fmt: skip
+        )
+    return out
