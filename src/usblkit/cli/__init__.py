@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from usblkit.cli import (  # noqa: F401  (register the commands)
+    calibrate_cmd,
     error_budget_cmd,
     fim,
     link_budget,

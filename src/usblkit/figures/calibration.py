@@ -1,0 +1,105 @@
+"""Calibration figures: residuals before/after, pattern comparison, Monte Carlo vs CRLB."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+from matplotlib.figure import Figure
+
+from usblkit._types import FloatArray
+from usblkit.calibration import PARAMETER_NAMES, PARAMETER_UNITS, CalibrationResult, PatternBound
+from usblkit.figures._common import new_figure
+
+__all__ = ["plot_mc_consistency", "plot_pattern_comparison", "plot_residuals"]
+
+_UNITS = dict(zip(PARAMETER_NAMES, PARAMETER_UNITS, strict=True))
+
+
+def _display(name: str) -> tuple[float, str]:
+    """Factor and unit for showing a parameter: angles in degrees, the scale in ppm."""
+    unit = _UNITS[name]
+    if unit == "rad":
+        return 180.0 / math.pi, "deg"
+    if unit == "1":
+        return 1e6, "ppm"
+    return 1.0, unit
+
+
+def plot_residuals(result: CalibrationResult, *, title: str = "") -> Figure:
+    """Residuals y - h per ping vs the transponder's bearing, before and after calibration.
+
+    Three panels: the two phase differences [mrad] and the travel time [µs]; grey = the
+    nominal installation (zero misalignment, s = 1) at the starting point, colour = the
+    estimate.
+    """
+    fig = new_figure(width=12.0, height=4.2)
+    axes = fig.subplots(1, 3, sharex=True)
+    b = np.degrees(np.mod(result.bearing, 2 * math.pi))
+    labels = ("Δφ_x residual [mrad]", "Δφ_y residual [mrad]", "travel-time residual [µs]")
+    scale = (1e3, 1e3, 1e6)
+    for k, ax in enumerate(axes):
+        ax.plot(b, scale[k] * result.residuals_before[:, k], ".", ms=2.5, color="0.6",
+                label="before (nominal installation)")  # fmt: skip
+        ax.plot(b, scale[k] * result.residuals_after[:, k], ".", ms=2.5, color="C0",
+                label="after (estimate)")  # fmt: skip
+        ax.set_xlabel("transponder bearing from the vessel [deg, CCW from E]", fontsize=8)
+        ax.set_ylabel(labels[k])
+        ax.set_xlim(0.0, 360.0)
+        ax.grid(alpha=0.3)
+    axes[0].legend(loc="best", fontsize=8, markerscale=4)
+    fig.suptitle(title or f"Calibration residuals, {result.n_pings} pings")
+    return fig
+
+
+def plot_pattern_comparison(bounds: Sequence[PatternBound], *, title: str = "") -> Figure:
+    """CRLB 1σ of each parameter per pattern (same ship time), one panel per parameter.
+
+    Bars on a log axis; a pattern that cannot observe a parameter is marked "unobservable".
+    """
+    names = bounds[0].names
+    n = len(names)
+    cols = min(n, 4)
+    rows = math.ceil(n / cols)
+    fig = new_figure(width=3.2 * cols, height=2.9 * rows)
+    axes = np.atleast_1d(fig.subplots(rows, cols)).ravel()
+    labels = [b.pattern for b in bounds]
+    for k, name in enumerate(names):
+        ax = axes[k]
+        f, unit = _display(name)
+        vals = np.array([f * b.sigma[k] for b in bounds])
+        finite = np.isfinite(vals)
+        top = float(np.max(vals[finite])) if np.any(finite) else 1.0
+        ax.bar(np.arange(len(bounds))[finite], vals[finite], color=[f"C{i}" for i in np.flatnonzero(finite)])
+        for i in np.flatnonzero(~finite):
+            ax.text(i, top, "unobservable", rotation=90, ha="center", va="top", fontsize=7)
+        ax.set_yscale("log")
+        ax.set_xticks(np.arange(len(bounds)), labels, rotation=45, ha="right", fontsize=8)
+        ax.set_title(f"{name} [{unit}]", fontsize=9)
+        ax.grid(axis="y", alpha=0.3, which="both")
+    for ax in axes[n:]:
+        ax.set_visible(False)
+    b0 = bounds[0]
+    fig.suptitle(title or f"CRLB 1σ per pattern, same ship time {b0.ship_time:.0f} s")
+    fig.tight_layout()
+    return fig
+
+
+def plot_mc_consistency(
+    names: Sequence[str], ratio: FloatArray, standard_error: FloatArray, *, title: str = ""
+) -> Figure:
+    """Monte Carlo variance / CRLB per parameter with ±4 SE bars (1 = efficient)."""
+    fig = new_figure(width=7.5, height=3.8)
+    ax = fig.subplots()
+    x = np.arange(len(names))
+    ax.errorbar(x, ratio, yerr=4.0 * np.asarray(standard_error), fmt="o", capsize=4,
+                label="MC variance / CRLB (±4 SE)")  # fmt: skip
+    ax.axhline(1.0, color="0.3", lw=1)
+    ax.set_xticks(x, list(names), rotation=30, ha="right")
+    ax.set_ylabel("variance ratio")
+    ax.grid(alpha=0.3)
+    ax.legend(loc="best", fontsize=8)
+    ax.set_title(title, fontsize=10)
+    fig.tight_layout()
+    return fig
