@@ -301,7 +301,7 @@ class Observability:
     rank: int
     eigenvalues: FloatArray
     null_vectors: FloatArray
-    rtol: float = field(default=1e-10)
+    rtol: float = field(default=1e-6)
 
     @property
     def full_rank(self) -> bool:
@@ -331,7 +331,9 @@ class Observability:
         )
 
 
-def observability(information: FloatArray, names: tuple[str, ...], *, rtol: float = 1e-10) -> Observability:
+def observability(
+    information: FloatArray, names: tuple[str, ...], *, rtol: float = 1e-6
+) -> Observability:
     """Rank of a Fisher information after scaling it to unit diagonal.
 
     Parameters
@@ -341,9 +343,9 @@ def observability(information: FloatArray, names: tuple[str, ...], *, rtol: floa
     names : tuple of str
         Parameter names, length p.
     rtol : float
-        Eigenvalues at or below ``rtol`` times the largest count as zero. The default 1e-10
-        means a combination whose standard deviation is 1e5 times that of the best-determined
-        one (in units of each parameter's own information) is called unobservable.
+        Eigenvalues at or below ``rtol`` times the largest count as zero. The default 1e-6
+        calls a combination unobservable when its standard deviation is more than 1000 times
+        what each parameter's own information alone would give.
     """
     J = np.asarray(information, dtype=float)
     d = np.sqrt(np.clip(np.diag(J), 0.0, None))

@@ -238,7 +238,7 @@ def _solve_pass(
 
 
 def check_observable(
-    records: CalibrationRecords, state: CalibrationState, unknowns: Unknowns, *, rtol: float = 1e-10
+    records: CalibrationRecords, state: CalibrationState, unknowns: Unknowns, *, rtol: float = 1e-6
 ) -> Observability:
     """The rank of the pattern's information at ``state``; raise if not full.
 
