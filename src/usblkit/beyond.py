@@ -14,6 +14,18 @@ from typing import Any
 import numpy as np
 
 from usblkit import usbl
+from usblkit.calibration import (
+    PARAMETER_NAMES,
+    PARAMETER_UNITS,
+    CalibrationNoise,
+    CalibrationState,
+    PatternBound,
+    RunSetup,
+    Unknowns,
+    VesselMotion,
+    compare_patterns,
+    pattern_track,
+)
 from usblkit.error_budget import ILLUSTRATIVE_NOISE, ErrorBudget, error_budget
 from usblkit.fisher import SeaNoise
 from usblkit.ocean import SoundSpeedProfile
@@ -21,7 +33,13 @@ from usblkit.profiles import load_profile
 from usblkit.report import FigureEntry
 from usblkit.reproduce import Context, Stage, StageResult, save_stage_figure
 
-__all__ = ["refraction_bias", "stage_error_budget", "stages"]
+__all__ = [
+    "calibration_pattern_table",
+    "refraction_bias",
+    "stage_calibration_patterns",
+    "stage_error_budget",
+    "stages",
+]
 
 
 def refraction_bias(
@@ -161,6 +179,96 @@ def _with_finding(entry: FigureEntry, finding: str) -> FigureEntry:
     return replace(entry, finding=finding)
 
 
+def calibration_pattern_table(bounds: list[PatternBound]) -> dict[str, dict[str, float | None]]:
+    """CRLB 1σ per pattern and parameter, display units (m, deg, ppm); None = unobservable."""
+    factor = {"rad": 180.0 / math.pi, "1": 1e6}
+    out: dict[str, dict[str, float | None]] = {}
+    for b in bounds:
+        row: dict[str, float | None] = {}
+        for name, s in zip(b.names, b.sigma, strict=True):
+            unit = dict(zip(PARAMETER_NAMES, PARAMETER_UNITS, strict=True))[name]
+            shown = {"rad": "deg", "1": "ppm"}.get(unit, unit)
+            row[f"{name} [{shown}]"] = (
+                float(s * factor.get(unit, 1.0)) if math.isfinite(s) else None
+            )
+        out[b.pattern] = row
+    return out
+
+
+def _v(x: float | None) -> str:
+    return "unobservable" if x is None else f"{x:.3g}"
+
+
+def stage_calibration_patterns(ctx: Context) -> StageResult:
+    """Which calibration pattern calibrates what: CRLB per parameter for the same ship time."""
+    from usblkit.figures.calibration import plot_pattern_comparison
+
+    sc = ctx.scenario
+    depth, radius = 1000.0, 1000.0
+    setup = RunSetup(
+        frequency=sc.sonar.frequency, spacing=sc.usbl.spacing, profile=SoundSpeedProfile.munk(),
+        lever_arm=(0.0, 0.0, -3.0), noise=CalibrationNoise(phase=sc.usbl.phase_noise),
+        transponder_depth=depth,
+    )  # fmt: skip
+    motion = VesselMotion(ping_interval=8.0 if ctx.quick else 2.0)
+    truth = CalibrationState((0.0, 0.0, depth))
+    unknowns = Unknowns(depth=True, sound_speed=True)
+    ship_time = pattern_track("circle", radius=radius).length / motion.speed
+    bounds = compare_patterns(
+        ("circle", "circle-ccw", "box", "cross", "star", "line"), radius=radius, truth=truth,
+        setup=setup, unknowns=unknowns, ship_time=ship_time, motion=motion,
+    )  # fmt: skip
+    fig = plot_pattern_comparison(
+        bounds,
+        title=f"Calibration patterns, CRLB 1σ for the same ship time ({ship_time / 3600:.1f} h); "
+        f"transponder at {depth:g} m, R = {radius:g} m, Munk profile",
+    )
+    files = save_stage_figure(ctx, fig, "beyond_calibration_patterns")
+    table = calibration_pattern_table(bounds)
+    circ, box, star, line = (table[k] for k in ("circle", "box", "star", "line"))
+    ccw = next(b for b in bounds if b.pattern == "circle-ccw").observability
+    numbers: dict[str, Any] = {
+        "ship_time_s": ship_time,
+        "depth_m": depth,
+        "radius_m": radius,
+        "pings": {b.pattern: b.n_pings for b in bounds},
+        "crlb_sigma": table,
+        "condition": {b.pattern: b.observability.condition for b in bounds},
+    }
+    entry = FigureEntry(
+        key="calibration-patterns",
+        title="Beyond the paper: which calibration pattern calibrates what",
+        caption=(
+            "Cramér-Rao bound (1σ) of each calibration parameter (transponder east, north, "
+            "depth; misalignment roll, pitch, yaw; sound-speed scale) for six patterns sailed "
+            "for the same ship time by a USV (Dubins turns, 2 m/s, a ping every "
+            f"{motion.ping_interval:g} s, 2°/1° roll/pitch wave motion), ray-traced in the Munk "
+            "profile with the at-sea measurement model, phase σ of the paper, 20 µs travel "
+            "time, 0.02°/0.05° attitude and 2-4 cm GNSS noise."
+        ),
+        files=files,
+        numbers=numbers,
+        paper_claim="Not in the paper (no installation errors).",
+        finding=(
+            f"The circle sailed both ways gives the misalignment to "
+            f"{_v(circ['roll [deg]'])}/{_v(circ['pitch [deg]'])}/{_v(circ['yaw [deg]'])}° "
+            f"(roll/pitch/yaw) but depth only to {_v(circ['depth [m]'])} m: it sees the "
+            "transponder at one elevation, so depth and sound-speed scale are told apart only "
+            f"weakly; the box (corners at other ranges) gives {_v(box['depth [m]'])} m and the "
+            f"star through the transponder {_v(star['depth [m]'])} m. Sailed in one direction "
+            f"the circle cannot observe {'; '.join(' + '.join(g) for g in ccw.unobservable)} "
+            f"(rank {ccw.rank} of {len(ccw.names)}): the transponder stays on one side of the "
+            "array. A straight line hardly separates roll from the across-track position "
+            f"(north to {_v(line['north [m]'])} m): to first order a roll tilt moves the "
+            "bearing as an across-track offset does."
+        ),
+    )
+    return StageResult((entry,), {"calibration_patterns": numbers})
+
+
 def stages() -> list[Stage]:
     """The extra stages, in order."""
-    return [("error_budget", "beyond: error budget at sea", stage_error_budget)]
+    return [
+        ("error_budget", "beyond: error budget at sea", stage_error_budget),
+        ("calibration_patterns", "beyond: calibration patterns", stage_calibration_patterns),
+    ]

@@ -9,7 +9,8 @@ radius rho <= R between the legs, :mod:`usblkit.dubins`):
 * ``cross``: the two lines through the transponder along x and y, each sailed both ways
   (length 2R each);
 * ``star``: four lines at 45° steps, each sailed both ways;
-* ``line``: one pass through the transponder along x, one direction (not repeated).
+* ``line``: one pass through the transponder along x (length 2R), always in the same
+  direction: repeated passes, the run back to the start neither logged nor counted.
 
 A closed pattern is sailed repeatedly (or cut) to fill the ship time; pings every
 ``ping_interval`` seconds at constant speed. A calibration run is simulated with the at-sea
@@ -174,7 +175,7 @@ def pattern_track(
         raise ValueError(f"turning_radius must be in (0, radius = {R:g}] m; got {rho:g}")
     if pattern not in PATTERNS:
         raise ValueError(f"pattern must be one of {', '.join(PATTERNS)}; got {pattern!r}")
-    closed = pattern != "line"
+    closed = True  # the line repeats its one pass (see the module docstring)
     if pattern in ("circle", "circle-ccw"):
         paths = _circle_loop(R, True)
         if pattern == "circle":
@@ -416,19 +417,12 @@ def compare_patterns(
     motion: VesselMotion | None = None,
     turning_radius: float = 20.0,
 ) -> list[PatternBound]:
-    """:func:`pattern_bound` of each pattern for the same ship time [s].
-
-    The ``line`` is one pass of the same duration (its half length is set to cover the
-    ship time at the vessel's speed, whatever ``radius``).
-    """
+    """:func:`pattern_bound` of each pattern for the same ship time [s]."""
     mo = motion or VesselMotion()
-    out = []
-    for p in patterns:
-        r = 0.5 * mo.speed * ship_time * (1 + 1e-9) if p == "line" else radius
-        out.append(
-            pattern_bound(
-                p, radius=r, truth=truth, setup=setup, unknowns=unknowns, motion=mo,
-                ship_time=ship_time, turning_radius=turning_radius,
-            )  # fmt: skip
-        )
-    return out
+    return [
+        pattern_bound(
+            p, radius=radius, truth=truth, setup=setup, unknowns=unknowns, motion=mo,
+            ship_time=ship_time, turning_radius=turning_radius,
+        )  # fmt: skip
+        for p in patterns
+    ]

@@ -56,7 +56,9 @@ def plot_residuals(result: CalibrationResult, *, title: str = "") -> Figure:
 def plot_pattern_comparison(bounds: Sequence[PatternBound], *, title: str = "") -> Figure:
     """CRLB 1σ of each parameter per pattern (same ship time), one panel per parameter.
 
-    Bars on a log axis; a pattern that cannot observe a parameter is marked "unobservable".
+    Bars on a log axis from a third of the smallest value; where a pattern is rank-deficient
+    the parameters in an unseen combination are marked "unobservable", the others
+    "rank-deficient" (no finite bound exists for the joint problem).
     """
     names = bounds[0].names
     n = len(names)
@@ -70,11 +72,15 @@ def plot_pattern_comparison(bounds: Sequence[PatternBound], *, title: str = "") 
         f, unit = _display(name)
         vals = np.array([f * b.sigma[k] for b in bounds])
         finite = np.isfinite(vals)
-        top = float(np.max(vals[finite])) if np.any(finite) else 1.0
-        ax.bar(np.arange(len(bounds))[finite], vals[finite], color=[f"C{i}" for i in np.flatnonzero(finite)])
-        for i in np.flatnonzero(~finite):
-            ax.text(i, top, "unobservable", rotation=90, ha="center", va="top", fontsize=7)
+        lo = float(np.min(vals[finite])) / 3.0 if np.any(finite) else 1.0
+        top = float(np.max(vals[finite])) * 1.5 if np.any(finite) else 10.0
+        x = np.arange(len(bounds))
+        ax.bar(x[finite], vals[finite] - lo, bottom=lo, color=[f"C{i}" for i in x[finite]])
+        for i in x[~finite]:
+            text = "unobservable" if np.isinf(vals[i]) else "rank-deficient"
+            ax.text(i, lo * 1.15, text, rotation=90, ha="center", va="bottom", fontsize=7)
         ax.set_yscale("log")
+        ax.set_ylim(lo, top)
         ax.set_xticks(np.arange(len(bounds)), labels, rotation=45, ha="right", fontsize=8)
         ax.set_title(f"{name} [{unit}]", fontsize=9)
         ax.grid(axis="y", alpha=0.3, which="both")
@@ -82,7 +88,6 @@ def plot_pattern_comparison(bounds: Sequence[PatternBound], *, title: str = "") 
         ax.set_visible(False)
     b0 = bounds[0]
     fig.suptitle(title or f"CRLB 1σ per pattern, same ship time {b0.ship_time:.0f} s")
-    fig.tight_layout()
     return fig
 
 
@@ -101,5 +106,4 @@ def plot_mc_consistency(
     ax.grid(alpha=0.3)
     ax.legend(loc="best", fontsize=8)
     ax.set_title(title, fontsize=10)
-    fig.tight_layout()
     return fig
