@@ -26,6 +26,7 @@ from usblkit.calibration import (
     pattern_bound,
     pattern_track,
     predict,
+    run_calibration_trials,
     simulate_run,
 )
 from usblkit.ocean import SoundSpeedProfile
@@ -226,39 +227,28 @@ def test_noise_validation():
         CalibrationNoise(phase=0.0)
 
 
-def _mc(baltic, n_runs: int, ping_interval: float, seed: int):
-    """Full circles (both directions), one nonlinear least squares per run."""
-    unk = Unknowns(depth=True, sound_speed=True)
-    st = _truth()
-    rng = np.random.default_rng(seed)
-    mo = VesselMotion(ping_interval=ping_interval)
-    est = np.empty((n_runs, 7))
-    for i in range(n_runs):
-        est[i] = calibrate(_circle_records(baltic, rng, motion=mo), unk).estimate
-    rec0 = _circle_records(baltic, None, motion=mo)
-    crlb = np.linalg.inv(fisher_information(rec0, st, unk))
-    return est - st.vector()[unk.mask], crlb, unk.names
-
-
-def _check_mc(err: np.ndarray, crlb: np.ndarray) -> None:
-    n, p = err.shape
-    sd = np.sqrt(np.diag(crlb))
-    # bias ≈ 0 within 4 SE per parameter
-    assert np.all(np.abs(err.mean(axis=0)) < 4 * sd / math.sqrt(n)), err.mean(axis=0) / sd
+def _check_mc(trials) -> None:
+    n, p = trials.errors.shape
+    # bias ≈ 0 within 4 SE per parameter (SE of mean/σ: 1/sqrt(n))
+    assert np.all(np.abs(trials.bias_over_sigma) < 4 / math.sqrt(n)), trials.bias_over_sigma
     # variance / CRLB = 1 ± 4 SE (SE of a sample variance ratio: sqrt(2/(n-1)))
-    ratio = err.var(axis=0, ddof=1) / sd**2
-    assert np.all(np.abs(ratio - 1.0) < 4 * math.sqrt(2 / (n - 1))), ratio
-    # pooled: the normalised estimation error squared has mean p, SE sqrt(2p/n)
-    nees = np.einsum("ni,ij,nj->n", err, np.linalg.inv(crlb), err)
-    assert abs(nees.mean() - p) < 4 * math.sqrt(2 * p / n), nees.mean()
+    assert np.all(np.abs(trials.variance_ratio - 1) < 4 * trials.variance_ratio_se), trials.variance_ratio
+    # pooled, with the correlations: the NEES has mean p, SE sqrt(2p/n)
+    assert abs(trials.nees.mean() - p) < 4 * math.sqrt(2 * p / n), trials.nees.mean()
+
+
+def _trials(baltic, n: int, ping_interval: float, seed: int):
+    track = pattern_track("circle", radius=100.0, turning_radius=15.0, center=(5.0, -3.0))
+    return run_calibration_trials(
+        track, truth=_truth(), setup=_setup(baltic), unknowns=Unknowns(depth=True, sound_speed=True),
+        n_trials=n, rng=np.random.default_rng(seed), motion=VesselMotion(ping_interval=ping_interval),
+    )  # fmt: skip
 
 
 def test_monte_carlo_matches_crlb_on_a_circle_fast(baltic):
-    err, crlb, _ = _mc(baltic, n_runs=14, ping_interval=4.0, seed=7)
-    _check_mc(err, crlb)
+    _check_mc(_trials(baltic, 14, ping_interval=4.0, seed=7))
 
 
 @pytest.mark.slow
 def test_monte_carlo_matches_crlb_on_a_circle(baltic):
-    err, crlb, _ = _mc(baltic, n_runs=300, ping_interval=2.0, seed=8)
-    _check_mc(err, crlb)
+    _check_mc(_trials(baltic, 300, ping_interval=2.0, seed=8))

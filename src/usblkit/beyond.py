@@ -205,12 +205,17 @@ def stage_calibration_patterns(ctx: Context) -> StageResult:
 
     sc = ctx.scenario
     depth, radius = 1000.0, 1000.0
+    munk = SoundSpeedProfile.munk()
+    keep = munk.depth <= depth + 100.0  # the water column used: fewer layers, the same rays
+    if ctx.quick:  # a 50 m table of the same profile (the ray tracer loops over layers)
+        keep &= np.isclose(np.mod(munk.depth, 50.0), 0.0)
+    water = SoundSpeedProfile(depth=munk.depth[keep], speed=munk.speed[keep], name="munk")
     setup = RunSetup(
-        frequency=sc.sonar.frequency, spacing=sc.usbl.spacing, profile=SoundSpeedProfile.munk(),
+        frequency=sc.sonar.frequency, spacing=sc.usbl.spacing, profile=water,
         lever_arm=(0.0, 0.0, -3.0), noise=CalibrationNoise(phase=sc.usbl.phase_noise),
         transponder_depth=depth,
     )  # fmt: skip
-    motion = VesselMotion(ping_interval=8.0 if ctx.quick else 2.0)
+    motion = VesselMotion(ping_interval=16.0 if ctx.quick else 2.0)
     truth = CalibrationState((0.0, 0.0, depth))
     unknowns = Unknowns(depth=True, sound_speed=True)
     ship_time = pattern_track("circle", radius=radius).length / motion.speed

@@ -16,6 +16,7 @@ Modules, bottom up:
   :func:`scipy.optimize.least_squares`.
 * :mod:`~usblkit.calibration.patterns` — circle, box, cross, star and line as Dubins tracks,
   simulated runs (ray-traced truth, wave motion, sensor noise) and the bound of a pattern.
+* :mod:`~usblkit.calibration.trials` — Monte Carlo of many simulated runs against the CRLB.
 """
 
 from __future__ import annotations
@@ -54,6 +55,7 @@ from usblkit.calibration.records import (
     read_records_csv,
 )
 from usblkit.calibration.solve import CalibrationResult, calibrate, check_observable, initial_state
+from usblkit.calibration.trials import CalibrationTrials, run_calibration_trials
 
 __all__ = [
     "MIN_PINGS",
@@ -64,6 +66,7 @@ __all__ = [
     "CalibrationRecords",
     "CalibrationResult",
     "CalibrationState",
+    "CalibrationTrials",
     "CalibrationTruth",
     "Observability",
     "PatternBound",
@@ -86,5 +89,6 @@ __all__ = [
     "pattern_track",
     "predict",
     "read_records_csv",
+    "run_calibration_trials",
     "simulate_run",
 ]

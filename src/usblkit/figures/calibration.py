@@ -7,6 +7,7 @@ from collections.abc import Sequence
 
 import numpy as np
 from matplotlib.figure import Figure
+from matplotlib.ticker import FuncFormatter, NullFormatter
 
 from usblkit._types import FloatArray
 from usblkit.calibration import PARAMETER_NAMES, PARAMETER_UNITS, CalibrationResult, PatternBound
@@ -81,9 +82,11 @@ def plot_pattern_comparison(bounds: Sequence[PatternBound], *, title: str = "") 
             ax.text(i, lo * 1.15, text, rotation=90, ha="center", va="bottom", fontsize=7)
         ax.set_yscale("log")
         ax.set_ylim(lo, top)
+        ax.yaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
+        ax.yaxis.set_minor_formatter(NullFormatter())
         ax.set_xticks(np.arange(len(bounds)), labels, rotation=45, ha="right", fontsize=8)
         ax.set_title(f"{name} [{unit}]", fontsize=9)
-        ax.grid(axis="y", alpha=0.3, which="both")
+        ax.grid(axis="y", alpha=0.3)
     for ax in axes[n:]:
         ax.set_visible(False)
     b0 = bounds[0]
