@@ -14,11 +14,10 @@ from usblkit.calibration import (
     CalibrationState,
     CalibrationTruth,
     RunSetup,
-    UnobservableError,
     Unknowns,
+    UnobservableError,
     VesselMotion,
     calibrate,
-    fisher_information,
     format_records_csv,
     jacobian,
     observability,
@@ -232,7 +231,9 @@ def _check_mc(trials) -> None:
     # bias ≈ 0 within 4 SE per parameter (SE of mean/σ: 1/sqrt(n))
     assert np.all(np.abs(trials.bias_over_sigma) < 4 / math.sqrt(n)), trials.bias_over_sigma
     # variance / CRLB = 1 ± 4 SE (SE of a sample variance ratio: sqrt(2/(n-1)))
-    assert np.all(np.abs(trials.variance_ratio - 1) < 4 * trials.variance_ratio_se), trials.variance_ratio
+    assert np.all(np.abs(trials.variance_ratio - 1) < 4 * trials.variance_ratio_se), (
+        trials.variance_ratio
+    )
     # pooled, with the correlations: the NEES has mean p, SE sqrt(2p/n)
     assert abs(trials.nees.mean() - p) < 4 * math.sqrt(2 * p / n), trials.nees.mean()
 
@@ -240,9 +241,14 @@ def _check_mc(trials) -> None:
 def _trials(baltic, n: int, ping_interval: float, seed: int):
     track = pattern_track("circle", radius=100.0, turning_radius=15.0, center=(5.0, -3.0))
     return run_calibration_trials(
-        track, truth=_truth(), setup=_setup(baltic), unknowns=Unknowns(depth=True, sound_speed=True),
-        n_trials=n, rng=np.random.default_rng(seed), motion=VesselMotion(ping_interval=ping_interval),
-    )  # fmt: skip
+        track,
+        truth=_truth(),
+        setup=_setup(baltic),
+        unknowns=Unknowns(depth=True, sound_speed=True),
+        n_trials=n,
+        rng=np.random.default_rng(seed),
+        motion=VesselMotion(ping_interval=ping_interval),
+    )
 
 
 def test_monte_carlo_matches_crlb_on_a_circle_fast(baltic):

@@ -34,7 +34,9 @@ def records_csv(tmp_path_factory) -> Path:
         lever_arm=(0.0, 0.0, -3.0), transponder_depth=90.0,
     )  # fmt: skip
     track = pattern_track("circle", radius=100.0, turning_radius=15.0, center=(5.0, -3.0))
-    rec = simulate_run(track, truth=CalibrationTruth(TRUTH), setup=setup, rng=np.random.default_rng(5))
+    rec = simulate_run(
+        track, truth=CalibrationTruth(TRUTH), setup=setup, rng=np.random.default_rng(5)
+    )
     path = tmp_path_factory.mktemp("cal") / "run.csv"
     path.write_text(format_records_csv(rec, profile_spec="baltic-ctd"), encoding="utf-8")
     return path
@@ -60,7 +62,8 @@ def test_calibrate_records_json_matches_the_library(run_cli, records_csv, tmp_pa
 def test_calibrate_table_shows_estimate_sigma_and_crlb(run_cli, records_csv) -> None:
     result = run_cli(["calibrate", records_csv])
     assert result.exit_code == 0, result.output
-    assert "yaw" in result.stdout and "CRLB" in result.stdout and "±" in result.stdout
+    for word in ("yaw", "CRLB", "±"):
+        assert word in result.stdout
 
 
 def test_plan_matches_pattern_bound(run_cli, paper_scenario) -> None:
@@ -79,14 +82,13 @@ def test_plan_matches_pattern_bound(run_cli, paper_scenario) -> None:
     assert_allclose(list(data["crlb_sigma"].values()), b.sigma, rtol=1e-12)
 
 
-def test_plan_unobservable_is_one_line_exit_2(run_cli, tmp_path) -> None:
-    # the fix of the transponder and the misalignment cannot both come from 1 ping... a
-    # one-direction circle in still water at zero wave motion is exercised in the library
-    # tests; here the CLI path: a ship time of one ping cannot carry 5 unknowns
+def test_plan_unobservable_is_one_line_exit_2(run_cli) -> None:
+    # one ping (3 numbers) cannot carry 5 unknowns: rank 3 of 5
     result = run_cli(["calibrate", "--plan", "circle", "--radius", "120", "--depth", "80",
                       "--profile", "baltic-ctd", "--ship-time-s", "2"])  # fmt: skip
     assert result.exit_code == 2
-    assert result.stderr.count("\n") == 1 and "usblkit: error:" in result.stderr
+    assert result.stderr.count("\n") == 1
+    assert "rank 3 of 5" in result.stderr, result.stderr
 
 
 def _nan_in_row(text: str, row: int) -> str:
@@ -111,7 +113,8 @@ def test_bad_records_one_line_exit_2(run_cli, records_csv, tmp_path, edit, needl
     out = tmp_path / "out"
     result = run_cli(["calibrate", bad, "--out", out])
     assert result.exit_code == 2, result.output
-    assert result.stderr.count("\n") == 1 and needle in result.stderr, result.stderr
+    assert result.stderr.count("\n") == 1
+    assert needle in result.stderr, result.stderr
     assert not out.exists()
 
 

@@ -40,7 +40,9 @@ library; the solver is SciPy's (:mod:`usblkit.calibration.solve`).
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import TypeVar
 
 import numpy as np
 
@@ -76,6 +78,7 @@ PARAMETER_NAMES = (
     "lever_up",
 )
 PARAMETER_UNITS = ("m", "m", "m", "rad", "rad", "rad", "1", "m", "m", "m")
+_T = TypeVar("_T")
 
 
 @dataclass(frozen=True)
@@ -128,7 +131,7 @@ class CalibrationState:
         t = np.asarray(theta, dtype=float)
         if t.shape != (10,):
             raise ValueError(f"theta must have shape (10,); got {t.shape}")
-        return cls(tuple(t[0:3]), tuple(t[3:6]), float(t[6]), tuple(t[7:10]))  # type: ignore[arg-type]
+        return cls(tuple(t[0:3]), tuple(t[3:6]), float(t[6]), tuple(t[7:10]))
 
 
 @dataclass(frozen=True)
@@ -168,20 +171,23 @@ class Unknowns:
 
 def _installation(records: CalibrationRecords, state: CalibrationState) -> usbl.Installation:
     lever = np.asarray(records.setup.lever_arm) + np.asarray(state.lever_arm_correction)
-    return usbl.Installation(misalignment=state.misalignment, lever_arm=tuple(lever))  # type: ignore[arg-type]
+    return usbl.Installation(misalignment=state.misalignment, lever_arm=tuple(lever))
 
 
-def _geometry_kwargs(records: CalibrationRecords, state: CalibrationState) -> dict[str, object]:
+def _at_sea(fn: Callable[..., _T], records: CalibrationRecords, state: CalibrationState) -> _T:
+    """``fn`` (sea_measurements or sea_jacobian) at the records' pings and ``state``."""
     att = records.attitude
-    return {
-        "frequency": records.setup.frequency,
-        "spacing": records.setup.spacing,
-        "profile": records.setup.profile,
-        "roll": att[:, 0],
-        "pitch": att[:, 1],
-        "heading": att[:, 2],
-        "installation": _installation(records, state),
-    }
+    return fn(
+        records.antenna,
+        np.array([state.transponder]),
+        frequency=records.setup.frequency,
+        spacing=records.setup.spacing,
+        profile=records.setup.profile,
+        roll=att[:, 0],
+        pitch=att[:, 1],
+        heading=att[:, 2],
+        installation=_installation(records, state),
+    )
 
 
 def predict(records: CalibrationRecords, state: CalibrationState) -> FloatArray:
@@ -190,17 +196,13 @@ def predict(records: CalibrationRecords, state: CalibrationState) -> FloatArray:
     :func:`usblkit.usbl.sea_measurements` at the reported antenna position and attitude, then
     divided by the sound-speed scale (module docstring).
     """
-    m = usbl.sea_measurements(
-        records.antenna, np.array([state.transponder]), **_geometry_kwargs(records, state)
-    )  # type: ignore[arg-type]
+    m = _at_sea(usbl.sea_measurements, records, state)
     h = np.concatenate([m.phase_differences[:, 0], m.travel_time[:, 0, None]], axis=-1)
     return h / state.sound_speed_scale
 
 
 def _blocks(records: CalibrationRecords, state: CalibrationState) -> usbl.SeaJacobian:
-    return usbl.sea_jacobian(
-        records.antenna, np.array([state.transponder]), **_geometry_kwargs(records, state)
-    )  # type: ignore[arg-type]
+    return _at_sea(usbl.sea_jacobian, records, state)
 
 
 def jacobian(records: CalibrationRecords, state: CalibrationState) -> FloatArray:

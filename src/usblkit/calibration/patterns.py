@@ -132,7 +132,10 @@ def _circle_loop(R: float, ccw: bool) -> list[dubins.DubinsPath]:
     word = "LSL" if ccw else "RSR"
     a = (R, 0.0, sign * math.pi / 2)
     b = (-R, 0.0, -sign * math.pi / 2)
-    return [dubins.path(a, b, turning_radius=R, word=word), dubins.path(b, a, turning_radius=R, word=word)]
+    return [
+        dubins.path(a, b, turning_radius=R, word=word),
+        dubins.path(b, a, turning_radius=R, word=word),
+    ]
 
 
 def _mirror(poses: list[tuple[float, float, float]]) -> list[tuple[float, float, float]]:
@@ -314,7 +317,7 @@ def simulate_run(
     m = usbl.sea_measurements(
         ant, np.array([st.transponder]), frequency=setup.frequency, spacing=setup.spacing,
         profile=water, roll=att[:, 0], pitch=att[:, 1], heading=att[:, 2],
-        installation=usbl.Installation(misalignment=st.misalignment, lever_arm=tuple(lever)),  # type: ignore[arg-type]
+        installation=usbl.Installation(misalignment=st.misalignment, lever_arm=tuple(lever)),
     )  # fmt: skip
     dphi, T = m.phase_differences[:, 0], m.travel_time[:, 0]
     if rng is not None:
@@ -394,7 +397,7 @@ def pattern_bound(
     )
     J = fisher_information(rec, truth, unknowns)
     obs = observability(J, unknowns.names)
-    crlb = np.linalg.inv(J) if obs.full_rank else np.full(J.shape, np.nan)
+    crlb = np.asarray(np.linalg.inv(J) if obs.full_rank else np.full(J.shape, np.nan), dtype=float)
     return PatternBound(
         pattern=pattern,
         names=unknowns.names,
@@ -421,8 +424,14 @@ def compare_patterns(
     mo = motion or VesselMotion()
     return [
         pattern_bound(
-            p, radius=radius, truth=truth, setup=setup, unknowns=unknowns, motion=mo,
-            ship_time=ship_time, turning_radius=turning_radius,
+            p,
+            radius=radius,
+            truth=truth,
+            setup=setup,
+            unknowns=unknowns,
+            motion=mo,
+            ship_time=ship_time,
+            turning_radius=turning_radius,
         )  # fmt: skip
         for p in patterns
     ]

@@ -164,7 +164,9 @@ class CalibrationRecords:
         for name, shape in shapes.items():
             a = np.array(getattr(self, name), dtype=float)
             if a.ndim != len(shape) or a.shape[1:] != shape[1:]:
-                raise ValueError(f"records.{name} must have shape (N, ...{shape[1:]}); got {a.shape}")
+                raise ValueError(
+                    f"records.{name} must have shape (N, ...{shape[1:]}); got {a.shape}"
+                )
             n = a.shape[0] if n is None else n
             if a.shape[0] != n:
                 raise ValueError(f"records.{name} has {a.shape[0]} pings, expected {n}")
@@ -266,11 +268,15 @@ def _columns(body: list[str], source: str) -> dict[str, list[str]]:
     cols: dict[str, list[str]] = {h: [] for h in header}
     for n, row in enumerate(rows[1:], start=1):
         if len(row) != len(header):
-            raise ValueError(f"{source}: data row {n} has {len(row)} fields, expected {len(header)}")
+            raise ValueError(
+                f"{source}: data row {n} has {len(row)} fields, expected {len(header)}"
+            )
         for h, v in zip(header, row, strict=True):
             cols[h].append(v.strip())
     if len(rows) - 1 < MIN_PINGS:
-        raise ValueError(f"{source}: need at least {MIN_PINGS} pings (data rows); got {len(rows) - 1}")
+        raise ValueError(
+            f"{source}: need at least {MIN_PINGS} pings (data rows); got {len(rows) - 1}"
+        )
     return cols
 
 
@@ -282,7 +288,9 @@ def _numbers(cols: dict[str, list[str]], name: str, source: str) -> FloatArray:
         try:
             out[n] = float(v)
         except ValueError:
-            raise ValueError(f"{source}: column {name!r}, data row {n + 1}: {v!r} is not a number") from None
+            raise ValueError(
+                f"{source}: column {name!r}, data row {n + 1}: {v!r} is not a number"
+            ) from None
         if not math.isfinite(out[n]):
             raise ValueError(f"{source}: column {name!r}, data row {n + 1}: {v!r} is not finite")
     return out
@@ -293,7 +301,9 @@ def _angle(cols: dict[str, list[str]], name: str, source: str) -> FloatArray:
         return _numbers(cols, f"{name}_rad", source)
     if f"{name}_deg" in cols:
         return np.radians(_numbers(cols, f"{name}_deg", source))
-    raise ValueError(f"{source}: missing column '{name}_rad' or '{name}_deg' (have {', '.join(cols)})")
+    raise ValueError(
+        f"{source}: missing column '{name}_rad' or '{name}_deg' (have {', '.join(cols)})"
+    )
 
 
 def _setup(meta: dict[str, str], source: str, profile: SoundSpeedProfile | None) -> RunSetup:
@@ -396,7 +406,9 @@ def _nominal_wavenumber(setup: RunSetup, antenna: FloatArray, attitude: FloatArr
     return 2.0 * math.pi * setup.frequency * setup.spacing / c
 
 
-def read_records_csv(path: str | Path, *, profile: SoundSpeedProfile | None = None) -> CalibrationRecords:
+def read_records_csv(
+    path: str | Path, *, profile: SoundSpeedProfile | None = None
+) -> CalibrationRecords:
     """Read a calibration records CSV file (:func:`parse_records_csv`)."""
     p = Path(path)
     return parse_records_csv(p.read_text(encoding="utf-8"), source=str(p), profile=profile)

@@ -38,8 +38,8 @@ from usblkit.calibration.model import (
     PARAMETER_UNITS,
     CalibrationState,
     Observability,
-    UnobservableError,
     Unknowns,
+    UnobservableError,
     fisher_information,
     jacobian,
     measurement_covariance,
@@ -49,7 +49,14 @@ from usblkit.calibration.model import (
 )
 from usblkit.calibration.records import CalibrationRecords
 
-__all__ = ["CalibrationResult", "calibrate", "check_observable", "initial_state", "observed_data", "with_depth"]
+__all__ = [
+    "CalibrationResult",
+    "calibrate",
+    "check_observable",
+    "initial_state",
+    "observed_data",
+    "with_depth",
+]
 
 Loss = Literal["linear", "soft_l1", "huber", "cauchy", "arctan"]
 
@@ -121,7 +128,9 @@ class CalibrationResult:
         """JSON-ready summary (SI; angles also in degrees)."""
         units = dict(zip(PARAMETER_NAMES, PARAMETER_UNITS, strict=True))
         params = {}
-        for name, v, s, b in zip(self.names, self.estimate, self.sigma, self.crlb_sigma, strict=True):
+        for name, v, s, b in zip(
+            self.names, self.estimate, self.sigma, self.crlb_sigma, strict=True
+        ):
             entry = {"value": v, "sigma": s, "crlb_sigma": b, "unit": units[name]}
             if units[name] == "rad":
                 entry |= {"value_deg": math.degrees(v), "sigma_deg": math.degrees(s),
@@ -130,8 +139,11 @@ class CalibrationResult:
         return {
             "parameters": params,
             "fixed": {
-                n: v for n, v, k in zip(PARAMETER_NAMES, self.state.vector(), self.unknowns.mask,
-                                        strict=True) if not k
+                n: v
+                for n, v, k in zip(
+                    PARAMETER_NAMES, self.state.vector(), self.unknowns.mask, strict=True
+                )
+                if not k
             },  # fmt: skip
             "covariance": self.covariance,
             "crlb": self.crlb,
@@ -183,7 +195,7 @@ def initial_state(records: CalibrationRecords, *, depth: float | None = None) ->
     xyz = np.median(fix[good], axis=0)
     if depth is not None:
         xyz[2] = depth
-    return CalibrationState(tuple(xyz))  # type: ignore[arg-type]
+    return CalibrationState(tuple(xyz))
 
 
 def _bounds(records: CalibrationRecords, unknowns: Unknowns) -> tuple[FloatArray, FloatArray]:
@@ -310,8 +322,8 @@ def calibrate(
     return CalibrationResult(
         state=est,
         unknowns=unk,
-        covariance=chi2 * np.linalg.inv(second.jac.T @ second.jac),
-        crlb=np.linalg.inv(fisher_information(records, est, unk)),
+        covariance=np.asarray(chi2 * np.linalg.inv(second.jac.T @ second.jac), dtype=float),
+        crlb=np.asarray(np.linalg.inv(fisher_information(records, est, unk)), dtype=float),
         chi2_reduced=chi2,
         start=st0,
         residuals_before=y - predict(records, st0),

@@ -126,8 +126,11 @@ def calibrate_cmd(
     ] = False,
     profile: Annotated[
         str | None,
-        typer.Option("--profile", help=f"Profile: {', '.join(PROFILE_NAMES)} or a CSV file "
-                     "(records: overrides the file's; plan: default munk)."),
+        typer.Option(
+            "--profile",
+            help=f"Profile: {', '.join(PROFILE_NAMES)} or a CSV file "
+            "(records: overrides the file's; plan: default munk).",
+        ),
     ] = None,  # fmt: skip
     loss: Annotated[str, typer.Option("--loss", help=f"Loss: {', '.join(_LOSSES)}.")] = "linear",
     ship_time_s: Annotated[
