@@ -258,3 +258,30 @@ def test_monte_carlo_matches_crlb_on_a_circle_fast(baltic):
 @pytest.mark.slow
 def test_monte_carlo_matches_crlb_on_a_circle(baltic):
     _check_mc(_trials(baltic, 300, ping_interval=2.0, seed=8))
+
+
+def test_noise_free_box_recovers_a_lever_arm_correction(baltic):
+    st = _truth(sound_speed_scale=0.999, lever_arm_correction=(0.1, -0.05, 0.2))
+    track = pattern_track("box", radius=100.0, turning_radius=15.0, center=(5.0, -3.0))
+    rec = simulate_run(track, truth=CalibrationTruth(st), setup=_setup(baltic))
+    res = calibrate(rec, Unknowns(depth=True, sound_speed=True, lever_arm=True))
+    assert_allclose(res.estimate, st.vector(), rtol=0, atol=1e-6)
+
+
+def test_robust_loss_resists_outlier_pings(baltic):
+    rec = _circle_records(baltic, np.random.default_rng(4))
+    bad = np.zeros(rec.n_pings, dtype=bool)
+    bad[::20] = True  # 5 % of the pings with a 0.3 rad phase glitch (a multipath arrival)
+    dphi = rec.phase_differences.copy()
+    dphi[bad, 0] += 0.3
+    glitched = CalibrationRecords(
+        time=rec.time, antenna=rec.antenna, attitude=rec.attitude, phase_differences=dphi,
+        travel_time=rec.travel_time, setup=rec.setup,
+    )  # fmt: skip
+    truth = _truth().vector()[Unknowns().mask]
+    plain = calibrate(glitched)
+    robust = calibrate(glitched, loss="soft_l1", f_scale=2.0)
+    z_plain = np.abs(plain.estimate - truth) / plain.crlb_sigma
+    z_robust = np.abs(robust.estimate - truth) / robust.crlb_sigma
+    assert np.max(z_plain) > 5.0  # the glitches bias least squares
+    assert np.max(z_robust) < 4.0

@@ -20,9 +20,10 @@ speeds times the true scale, ray-traced); the records get phase, travel-time, at
 noise drawn from an explicit generator.
 
 Why not the mission simulator (:mod:`usblkit.mission`): it flies a USV that tracks a moving
-AUV formation with an EKF, on the paper's straight-ray, level-array model; a calibration run is
-a fixed pattern around a fixed transponder, and needs the at-sea model. The USV here is the
-same Dubins car.
+AUV formation and feeds EKF fixes (its at-sea sensor draws the vessel motion at a random phase
+per ping); a calibration run needs the raw per-ping phases and travel times of one fixed
+transponder along a fixed pattern, in time order. The run is therefore simulated here with the
+same at-sea model (:func:`usblkit.usbl.sea_measurements`) and the same Dubins car.
 """
 
 from __future__ import annotations
