@@ -85,8 +85,8 @@ def test_plan_matches_pattern_bound(run_cli, paper_scenario) -> None:
 def test_plan_unobservable_is_one_line_exit_2(run_cli) -> None:
     # one direction around the circle: the transponder always abeam on the same side, so the
     # elevation and the time cannot separate depth, sound-speed scale (and roll)
-    result = run_cli(["calibrate", "--plan", "circle-ccw", "--radius", "1000", "--depth", "1000",
-                      "--solve-depth", "--solve-sound-speed", "--ping-interval-s", "40"])  # fmt: skip
+    args = ["calibrate", "--plan", "circle-ccw", "--radius", "1000", "--depth", "1000"]
+    result = run_cli([*args, "--solve-depth", "--solve-sound-speed", "--ping-interval-s", "40"])
     assert result.exit_code == 2
     assert result.stderr.count("\n") == 1
     assert "rank 6 of 7" in result.stderr, result.stderr
