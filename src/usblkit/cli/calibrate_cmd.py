@@ -95,6 +95,7 @@ def _run_plan(
         raise ValueError(f"--plan {plan}: {b.observability.message()}")
     rows = [(n, f"CRLB 1σ {_shown(n, s)}") for n, s in zip(b.names, b.sigma, strict=True)]
     rows += [("pings", str(b.n_pings)), ("ship time", f"{b.ship_time:.0f} s")]
+    rows.append(("condition of the scaled information", f"{b.observability.condition:.3g}"))
     data = {
         "pattern": plan, "radius_m": radius, "depth_m": depth, "profile": ssp.name,
         "n_pings": b.n_pings, "ship_time_s": b.ship_time, "track_length_m": b.track_length,
