@@ -107,6 +107,10 @@ def _nan_in_row(text: str, row: int) -> str:
         (lambda t: _nan_in_row(t, 3), "column 'travel_time_s', data row 3: 'nan' is not finite"),
         (lambda t: "\n".join(t.splitlines()[:18]), "need at least 10 pings"),
         (lambda t: t.replace("antenna_east_m", "antenna_east"), "missing column 'antenna_east_m'"),
+        (
+            lambda t: t.replace("# transponder_depth_m", "# note"),
+            "transponder depth: not estimated",
+        ),
     ],
 )
 def test_bad_records_one_line_exit_2(run_cli, records_csv, tmp_path, edit, needle) -> None:
