@@ -285,3 +285,10 @@ def test_robust_loss_resists_outlier_pings(baltic):
     z_robust = np.abs(robust.estimate - truth) / robust.crlb_sigma
     assert np.max(z_plain) > 5.0  # the glitches bias least squares
     assert np.max(z_robust) < 4.0
+
+
+def test_cli_pattern_choices_are_the_library_patterns() -> None:
+    from usblkit.calibration import PATTERNS
+    from usblkit.cli.calibrate_cmd import Pattern
+
+    assert tuple(p.value for p in Pattern) == tuple(PATTERNS)

@@ -83,6 +83,8 @@ def test_every_numeric_option_shows_range_and_default() -> None:
             text = p.help or ""
             if p.name in ("out", "plot", "scheduler"):
                 continue
+            if p.type_descriptor.annotation not in (int, float):
+                continue  # a choice, a path or a name: not a numeric option
             if "Default: the scenario's" in text:
                 choice = p.name in (
                     "estimator",

@@ -1,27 +1,21 @@
-"""``usblkit calibrate``: estimate a USBL installation from records, or the bound of a pattern."""
+"""``usblkit calibrate``: estimate a USBL installation from records, or the bound of a pattern.
+
+Command modules import only Typer and the standard library at start-up (issue 12): the
+calibration models, NumPy and SciPy load inside the command.
+"""
 
 from __future__ import annotations
 
 import math
+from enum import StrEnum
 from pathlib import Path
-from typing import Annotated, Any
+from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
 
-from usblkit.calibration import (
-    PATTERNS,
-    CalibrationNoise,
-    CalibrationState,
-    Unknowns,
-    calibrate,
-    pattern_bound,
-    read_records_csv,
-)
-from usblkit.calibration.patterns import VesselMotion
-from usblkit.calibration.records import RunSetup
-from usblkit.calibration.solve import with_depth
 from usblkit.cli._app import app
 from usblkit.cli._common import (
+    ForceOpt,
     FormatOpt,
     OutOpt,
     OutputFormat,
@@ -30,13 +24,44 @@ from usblkit.cli._common import (
     dumps,
     emit,
     guarded,
+    prepare_output,
     print_table,
     provenance,
     scenario_with,
 )
-from usblkit.profiles import PROFILE_NAMES, load_profile
 
-_LOSSES = ("linear", "soft_l1", "huber", "cauchy", "arctan")
+if TYPE_CHECKING:
+    from usblkit.calibration import Unknowns
+    from usblkit.calibration.patterns import VesselMotion
+
+CAL_FILES = ("calibration.json", "calibration_residuals.png")
+
+
+class Pattern(StrEnum):
+    """Calibration patterns (usblkit.calibration.PATTERNS; a test keeps the two equal)."""
+
+    circle = "circle"
+    circle_ccw = "circle-ccw"
+    box = "box"
+    cross = "cross"
+    star = "star"
+    line = "line"
+
+
+class Loss(StrEnum):
+    """Loss functions of scipy.optimize.least_squares."""
+
+    linear = "linear"
+    soft_l1 = "soft_l1"
+    huber = "huber"
+    cauchy = "cauchy"
+    arctan = "arctan"
+
+
+def _num(text: str, lo: float, hi: float, unit: str, default: float | None) -> Any:
+    shown = "none" if default is None else f"{default:g}"
+    return typer.Option(help=f"{text} [{unit}], {lo:g}..{hi:g} (default {shown}).",
+                        show_default=False)  # fmt: skip
 
 
 def _shown(name: str, value: float) -> str:
@@ -53,12 +78,18 @@ def _check(flag: str, value: float | None, lo: float, hi: float, unit: str) -> N
 
 
 def _unknowns(solve_depth: bool, solve_sound_speed: bool, solve_lever_arm: bool) -> Unknowns:
+    from usblkit.calibration import Unknowns
+
     return Unknowns(depth=solve_depth, sound_speed=solve_sound_speed, lever_arm=solve_lever_arm)
 
 
 def _run_records(
     records_path: Path, unk: Unknowns, depth: float | None, profile: str | None, loss: str
 ) -> tuple[dict[str, Any], Any, list[tuple[str, str]]]:
+    from usblkit.calibration import calibrate, read_records_csv
+    from usblkit.calibration.solve import with_depth
+    from usblkit.profiles import load_profile
+
     rec = read_records_csv(records_path, profile=load_profile(profile) if profile else None)
     if depth is not None:
         rec = with_depth(rec, depth)
@@ -76,8 +107,10 @@ def _run_plan(
     plan: str, radius: float | None, depth: float | None, unk: Unknowns, profile: str | None,
     sc: Any, motion: VesselMotion, ship_time: float | None, turning_radius: float,
 ) -> tuple[dict[str, Any], list[tuple[str, str]]]:  # fmt: skip
-    if plan not in PATTERNS:
-        raise ValueError(f"--plan must be one of {', '.join(PATTERNS)}; got {plan!r}")
+    from usblkit.calibration import CalibrationNoise, CalibrationState, pattern_bound
+    from usblkit.calibration.records import RunSetup
+    from usblkit.profiles import load_profile
+
     if radius is None or depth is None:
         raise ValueError("--plan needs --radius and --depth")
     ssp = load_profile(profile or "munk")
@@ -112,11 +145,11 @@ def calibrate_cmd(
         Path | None, typer.Argument(help="Calibration records CSV (docs/calibration.md).")
     ] = None,
     plan: Annotated[
-        str | None, typer.Option("--plan", help=f"Bound of a pattern: {', '.join(PATTERNS)}.")
+        Pattern | None, typer.Option("--plan", help="Print the bound this pattern would give.")
     ] = None,
-    radius: Annotated[float | None, typer.Option("--radius", help="Pattern radius [m].")] = None,
+    radius: Annotated[float | None, _num("--plan: pattern radius", 0, 1e5, "m", None)] = None,
     depth: Annotated[
-        float | None, typer.Option("--depth", help="Transponder depth [m] (known unless solved).")
+        float | None, _num("Transponder depth (known unless solved)", 0, 12000, "m", None)
     ] = None,
     solve_depth: Annotated[bool, typer.Option("--solve-depth", help="Estimate the depth.")] = False,
     solve_sound_speed: Annotated[
@@ -129,54 +162,58 @@ def calibrate_cmd(
         str | None,
         typer.Option(
             "--profile",
-            help=f"Profile: {', '.join(PROFILE_NAMES)} or a CSV file "
+            help="Sound-speed profile: munk, baltic-ctd, isovelocity-<speed m/s> or a CSV file "
             "(records: overrides the file's; plan: default munk).",
         ),
     ] = None,  # fmt: skip
-    loss: Annotated[str, typer.Option("--loss", help=f"Loss: {', '.join(_LOSSES)}.")] = "linear",
+    loss: Annotated[Loss, typer.Option("--loss", help="Least-squares loss.")] = Loss.linear,
     ship_time_s: Annotated[
-        float | None, typer.Option("--ship-time-s", help="Plan: ship time [s] (one cycle).")
+        float | None, _num("--plan: ship time (default one cycle)", 0, 1e6, "s", None)
     ] = None,
-    speed_m_s: Annotated[float, typer.Option("--speed-m-s", help="Plan: speed [m/s].")] = 2.0,
-    ping_interval_s: Annotated[
-        float, typer.Option("--ping-interval-s", help="Plan: time between pings [s].")
-    ] = 2.0,
+    speed_m_s: Annotated[float, _num("--plan: USV speed", 0, 50, "m/s", 2.0)] = 2.0,
+    ping_interval_s: Annotated[float, _num("--plan: time between pings", 0, 3600, "s", 2.0)] = 2.0,
     turning_radius_m: Annotated[
-        float, typer.Option("--turning-radius-m", help="Plan: USV turning radius [m].")
+        float, _num("--plan: USV turning radius", 0, 1e5, "m", 20.0)
     ] = 20.0,
     scenario: ScenarioOpt = "paper",
     fmt: FormatOpt = OutputFormat.table,
     out: OutOpt = None,
+    force: ForceOpt = False,
 ) -> None:
     """Calibrate the array's installation from records, or print the bound a pattern gives."""
     if (records is None) == (plan is None):
         raise ValueError("give either RECORDS.csv or --plan PATTERN (exactly one)")
-    if loss not in _LOSSES:
-        raise ValueError(f"--loss must be one of {', '.join(_LOSSES)}; got {loss!r}")
     _check("--radius", radius, 0.0, 1e5, "m")
     _check("--depth", depth, 0.0, 12000.0, "m")
     _check("--ship-time-s", ship_time_s, 0.0, 1e6, "s")
     _check("--speed-m-s", speed_m_s, 0.0, 50.0, "m/s")
     _check("--ping-interval-s", ping_interval_s, 0.0, 3600.0, "s")
     _check("--turning-radius-m", turning_radius_m, 0.0, 1e5, "m")
-    unk = _unknowns(solve_depth, solve_sound_speed, solve_lever_arm)
     sc = scenario_with(scenario)
+    if records is not None and not records.is_file():
+        raise ValueError(f"RECORDS {str(records)!r}: no such file")
+    target = prepare_output(out, command="calibrate", force=force, expected=CAL_FILES)
+    unk = _unknowns(solve_depth, solve_sound_speed, solve_lever_arm)
     if records is not None:
-        data, res, rows = _run_records(records, unk, depth, profile, loss)
+        data, res, rows = _run_records(records, unk, depth, profile, loss.value)
         title = f"Calibration of {records.name}: estimate ± 1σ (CRLB)"
     else:
+        from usblkit.calibration.patterns import VesselMotion
+
         motion = VesselMotion(speed=speed_m_s, ping_interval=ping_interval_s)
-        data, rows = _run_plan(plan or "", radius, depth, unk, profile, sc, motion, ship_time_s,
+        pattern = plan.value if plan else ""
+        data, rows = _run_plan(pattern, radius, depth, unk, profile, sc, motion, ship_time_s,
                                turning_radius_m)  # fmt: skip
         res, title = None, f"Bound of the {plan} pattern (R = {radius:g} m, depth {depth:g} m)"
     data["provenance"] = provenance(sc, seed=None, command="calibrate")
-    if out is not None:
-        if res is not None:
-            from usblkit.figures._common import save_figure
-            from usblkit.figures.calibration import plot_residuals
+    if target is not None:
+        with target.staging() as tmp:
+            if res is not None:
+                from usblkit.figures._common import save_figure
+                from usblkit.figures.calibration import plot_residuals
 
-            save_figure(plot_residuals(res), out / "calibration_residuals", formats=("png",))
-        atomic_write_text(out / "calibration.json", dumps(data) + "\n")
+                save_figure(plot_residuals(res), tmp / "calibration_residuals", formats=("png",))
+            atomic_write_text(tmp / "calibration.json", dumps(data) + "\n")
 
     def table() -> None:
         print_table(title, rows, headers=("parameter", "value"))
