@@ -1,26 +1,44 @@
-"""Beyond the paper: stages of ``reproduce`` that measure what the paper does not.
+"""Stages "beyond the paper" that ``reproduce`` runs after the paper's own figures.
 
-Each stage has the shape of the paper's stages in :mod:`usblkit.reproduce` (a function of a
-:class:`~usblkit.reproduce.Context` returning a :class:`~usblkit.reproduce.StageResult` of
-:class:`~usblkit.report.FigureEntry`); :func:`usblkit.reproduce.reproduce` runs
-:func:`stages` after the paper's.
+Each entry is a :data:`usblkit.reproduce.Stage` (key, progress label, function of a
+:class:`~usblkit.reproduce.Context` returning a :class:`~usblkit.reproduce.StageResult`),
+so the report shows them with the same layout: figure, headline numbers, the claim and what
+we find. Add a stage by appending to :func:`stages`.
 
 * ``guidance``: the USV guidance policies (``tour``, ``station``, ``info``) × the formation
   policies (``fixed``, ``adaptive``), many independent missions each on the ``survey`` and the
   ``paper`` presets (:func:`guidance_study`, on :mod:`usblkit.sweep.missions`), with the table
-  of mean ± standard error and the figure of docs/guidance.md.
+  of mean ± standard error and the figure of docs/guidance.md (issue 18).
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
 
-from usblkit import mission
-from usblkit.figures._common import save_figure
+import numpy as np
+
+from usblkit import mission, usbl
+from usblkit.calibration import (
+    PARAMETER_NAMES,
+    PARAMETER_UNITS,
+    CalibrationNoise,
+    CalibrationState,
+    PatternBound,
+    RunSetup,
+    Unknowns,
+    VesselMotion,
+    compare_patterns,
+    pattern_track,
+)
+from usblkit.error_budget import ILLUSTRATIVE_NOISE, ErrorBudget, error_budget
+from usblkit.fisher import SeaNoise
+from usblkit.ocean import SoundSpeedProfile
+from usblkit.profiles import load_profile
 from usblkit.report import FigureEntry
-from usblkit.reproduce import Context, Stage, StageResult
+from usblkit.reproduce import Context, Stage, StageResult, save_stage_figure
 from usblkit.scenario import Scenario, load_scenario
 from usblkit.sweep.missions import (
     METRICS,
@@ -35,12 +53,251 @@ from usblkit.vocab import FORMATION_POLICIES, GUIDANCES
 __all__ = [
     "STUDY_SCENARIOS",
     "GuidanceStudy",
+    "calibration_pattern_table",
     "guidance_study",
     "guidance_table",
+    "refraction_bias",
+    "stage_calibration_patterns",
+    "stage_error_budget",
     "stage_guidance",
     "stages",
 ]
 
+
+def refraction_bias(
+    profile: SoundSpeedProfile,
+    *,
+    depth: Any,
+    horizontal_distance: Any,
+    array_depth: float,
+    frequency: float,
+    spacing: float,
+) -> dict[str, Any]:
+    """Straight-ray fix (c at the array) minus ray-traced truth [m], vs distance and depth.
+
+    ``depth`` and ``horizontal_distance`` broadcast (e.g. depths (n_z, 1) and distances
+    (n_x,)); returns the horizontal, vertical and 3-D bias with the broadcast shape (lists).
+    """
+    z, X = np.broadcast_arrays(
+        np.asarray(depth, dtype=float), np.asarray(horizontal_distance, dtype=float)
+    )
+    auv = np.stack([X, np.zeros_like(X), z], axis=-1)[..., None, :]
+    ant = np.array([0.0, 0.0, array_depth])
+    kw: dict[str, Any] = {"frequency": frequency, "spacing": spacing, "profile": profile}
+    m = usbl.sea_measurements(ant, auv, **kw)
+    fix = usbl.position_from_phases_and_time_at_sea(
+        m.phase_differences, m.travel_time, antenna_xyz=ant, straight_rays=True, **kw
+    )
+    err = (fix - auv)[..., 0, :]
+    return {
+        "depth_m": z.tolist(),
+        "horizontal_distance_m": X.tolist(),
+        "horizontal_bias_m": np.hypot(err[..., 0], err[..., 1]).tolist(),
+        "vertical_bias_m": err[..., 2].tolist(),
+        "bias_3d_m": np.linalg.norm(err, axis=-1).tolist(),
+    }
+
+
+def _budget_entry(
+    ctx: Context,
+    budget: ErrorBudget,
+    *,
+    key: str,
+    stem: str,
+    elevation: float,
+    slant_range: float,
+    description: str,
+) -> tuple[FigureEntry, dict[str, Any]]:
+    from usblkit.figures.error_budget import plot_error_budget
+
+    fig = plot_error_budget(
+        budget,
+        elevation=elevation,
+        slant_range=slant_range,
+        title=f"USBL error budget, {description}",
+    )
+    files = save_stage_figure(ctx, fig, stem)
+    at = budget.at(slant_range=slant_range, elevation=elevation)
+    numbers: dict[str, Any] = {
+        "profile": budget.profile_name,
+        "array_depth_m": budget.array_depth,
+        "reference_slant_range_m": slant_range,
+        "reference_elevation_deg": math.degrees(elevation),
+        **{f"{name} [m]": round(v["bias_m" if name == "refraction ignored" else "sigma_m"], 4)
+           for name, v in at.items()},
+    }  # fmt: skip
+    entry = FigureEntry(
+        key=key,
+        title=f"Beyond the paper: error budget, {description}",
+        caption=(
+            "3-D position error of a one-AUV USBL fix (phases + travel time, ray-traced) per "
+            "source, as % of slant range: 1σ of phase noise (the paper's σ), timing, heading, "
+            "roll/pitch, misalignment residual and a sound-speed offset (propagated through the "
+            "exact at-sea Jacobian), and the bias of a straight-ray fix that ignores refraction "
+            "(dashed, exact). (a) vs slant range at one elevation, (b) vs elevation at one "
+            "slant range; gaps are shadow zones or below the profile."
+        ),
+        files=files,
+        numbers=numbers,
+        paper_claim="Not in the paper: straight rays, one sound speed, an array that never moves.",
+        finding="",
+    )
+    return entry, numbers
+
+
+def stage_error_budget(ctx: Context) -> StageResult:
+    """Error budget for the Munk profile and the shallow Baltic CTD cast."""
+    sc = ctx.scenario
+    noise = SeaNoise(phase=sc.usbl.phase_noise, **ILLUSTRATIVE_NOISE)
+    arr: dict[str, Any] = {"frequency": sc.sonar.frequency, "spacing": sc.usbl.spacing}
+    n = 12 if ctx.quick else 30
+    munk = SoundSpeedProfile.munk()
+    b_munk = error_budget(
+        slant_range=np.linspace(100.0, 3000.0, n),
+        elevation=np.radians(np.linspace(5.0, 90.0, 18 if not ctx.quick else 10)),
+        profile=munk, noise=noise, array_depth=5.0, **arr,
+    )  # fmt: skip
+    e_munk, n_munk = _budget_entry(
+        ctx, b_munk, key="error-budget-munk", stem="beyond_error_budget_munk",
+        elevation=math.radians(30.0), slant_range=1000.0,
+        description="Munk profile, array at 5 m",
+    )  # fmt: skip
+    bias = refraction_bias(
+        munk, depth=800.0, horizontal_distance=[500.0, 1000.0, 2000.0, 3000.0],
+        array_depth=0.0, **arr,
+    )  # fmt: skip
+    n_munk["refraction_bias_at_800_m_depth"] = bias
+    h1, h3 = bias["horizontal_bias_m"][1], bias["horizontal_bias_m"][3]
+    t1, t3 = bias["bias_3d_m"][1], bias["bias_3d_m"][3]
+    e_munk = _with_finding(
+        e_munk,
+        f"Ignoring refraction (straight rays at c(array) = {munk.speed_at(0.0):.1f} m/s) misplaces "
+        f"an AUV at 800 m depth by {t1:.0f} m at 1 km horizontal distance and {t3:.0f} m at "
+        f"3 km (horizontal part {h1:.0f} m and {h3:.0f} m; the rest is depth): an order of "
+        "magnitude above the attitude and installation terms. With the paper's σ = "
+        f"{sc.usbl.phase_noise:g} rad the phase noise is still the largest random term.",
+    )
+    baltic = load_profile("baltic-ctd")
+    b_balt = error_budget(
+        slant_range=np.linspace(20.0, 500.0, n),
+        elevation=np.radians(np.linspace(5.0, 90.0, 18 if not ctx.quick else 10)),
+        profile=baltic, noise=noise, array_depth=2.0, **arr,
+    )  # fmt: skip
+    e_balt, n_balt = _budget_entry(
+        ctx, b_balt, key="error-budget-baltic", stem="beyond_error_budget_baltic",
+        elevation=math.radians(10.0), slant_range=200.0,
+        description="Baltic CTD cast (59 N 20 E, 100 m water), array at 2 m",
+    )  # fmt: skip
+    r_b = n_balt["refraction ignored [m]"]
+    e_balt = _with_finding(
+        e_balt,
+        f"In the shallow thermocline (c from {baltic.speed[0]:.1f} to {baltic.speed.min():.1f} "
+        f"m/s in 50 m) a straight-ray fix is off by {r_b:.1f} m at 200 m slant range and 10° "
+        "elevation, a few % of range; steep sound-speed gradients make refraction the dominant "
+        "bias in shallow water even at short range.",
+    )
+    return StageResult((e_munk, e_balt), {"error_budget": {"munk": n_munk, "baltic": n_balt}})
+
+
+def _with_finding(entry: FigureEntry, finding: str) -> FigureEntry:
+    from dataclasses import replace
+
+    return replace(entry, finding=finding)
+
+
+def calibration_pattern_table(bounds: list[PatternBound]) -> dict[str, dict[str, float | None]]:
+    """CRLB 1σ per pattern and parameter, display units (m, deg, ppm); None = unobservable."""
+    factor = {"rad": 180.0 / math.pi, "1": 1e6}
+    out: dict[str, dict[str, float | None]] = {}
+    for b in bounds:
+        row: dict[str, float | None] = {}
+        for name, s in zip(b.names, b.sigma, strict=True):
+            unit = dict(zip(PARAMETER_NAMES, PARAMETER_UNITS, strict=True))[name]
+            shown = {"rad": "deg", "1": "ppm"}.get(unit, unit)
+            row[f"{name} [{shown}]"] = (
+                float(s * factor.get(unit, 1.0)) if math.isfinite(s) else None
+            )
+        out[b.pattern] = row
+    return out
+
+
+def _v(x: float | None) -> str:
+    return "unobservable" if x is None else f"{x:.3g}"
+
+
+def stage_calibration_patterns(ctx: Context) -> StageResult:
+    """Which calibration pattern calibrates what: CRLB per parameter for the same ship time."""
+    from usblkit.figures.calibration import plot_pattern_comparison
+
+    sc = ctx.scenario
+    depth, radius = 1000.0, 1000.0
+    munk = SoundSpeedProfile.munk()
+    keep = munk.depth <= depth + 100.0  # the water column used: fewer layers, the same rays
+    if ctx.quick:  # a 50 m table of the same profile (the ray tracer loops over layers)
+        keep &= np.isclose(np.mod(munk.depth, 50.0), 0.0)
+    water = SoundSpeedProfile(depth=munk.depth[keep], speed=munk.speed[keep], name="munk")
+    setup = RunSetup(
+        frequency=sc.sonar.frequency, spacing=sc.usbl.spacing, profile=water,
+        lever_arm=(0.0, 0.0, -3.0), noise=CalibrationNoise(phase=sc.usbl.phase_noise),
+        transponder_depth=depth,
+    )  # fmt: skip
+    motion = VesselMotion(ping_interval=16.0 if ctx.quick else 2.0)
+    truth = CalibrationState((0.0, 0.0, depth))
+    unknowns = Unknowns(depth=True, sound_speed=True)
+    ship_time = pattern_track("circle", radius=radius).length / motion.speed
+    bounds = compare_patterns(
+        ("circle", "circle-ccw", "box", "cross", "star", "line"), radius=radius, truth=truth,
+        setup=setup, unknowns=unknowns, ship_time=ship_time, motion=motion,
+    )  # fmt: skip
+    fig = plot_pattern_comparison(
+        bounds,
+        title=f"Calibration patterns, CRLB 1σ for the same ship time ({ship_time / 3600:.1f} h); "
+        f"transponder at {depth:g} m, R = {radius:g} m, Munk profile",
+    )
+    files = save_stage_figure(ctx, fig, "beyond_calibration_patterns")
+    table = calibration_pattern_table(bounds)
+    circ, box, star, line = (table[k] for k in ("circle", "box", "star", "line"))
+    ccw = next(b for b in bounds if b.pattern == "circle-ccw").observability
+    numbers: dict[str, Any] = {
+        "ship_time_s": ship_time,
+        "depth_m": depth,
+        "radius_m": radius,
+        "pings": {b.pattern: b.n_pings for b in bounds},
+        "crlb_sigma": table,
+        "condition": {b.pattern: b.observability.condition for b in bounds},
+    }
+    entry = FigureEntry(
+        key="calibration-patterns",
+        title="Beyond the paper: which calibration pattern calibrates what",
+        caption=(
+            "Cramér-Rao bound (1σ) of each calibration parameter (transponder east, north, "
+            "depth; misalignment roll, pitch, yaw; sound-speed scale) for six patterns sailed "
+            "for the same ship time by a USV (Dubins turns, 2 m/s, a ping every "
+            f"{motion.ping_interval:g} s, 2°/1° roll/pitch wave motion), ray-traced in the Munk "
+            "profile with the at-sea measurement model, phase σ of the paper, 20 µs travel "
+            "time, 0.02°/0.05° attitude and 2-4 cm GNSS noise."
+        ),
+        files=files,
+        numbers=numbers,
+        paper_claim="Not in the paper (no installation errors).",
+        finding=(
+            f"The circle sailed both ways gives the misalignment to "
+            f"{_v(circ['roll [deg]'])}/{_v(circ['pitch [deg]'])}/{_v(circ['yaw [deg]'])}° "
+            f"(roll/pitch/yaw) but depth only to {_v(circ['depth [m]'])} m: it sees the "
+            "transponder at one elevation, so depth and sound-speed scale are told apart only "
+            f"weakly; the box (corners at other ranges) gives {_v(box['depth [m]'])} m and the "
+            f"star through the transponder {_v(star['depth [m]'])} m. Sailed in one direction "
+            f"the circle cannot observe {'; '.join(' + '.join(g) for g in ccw.unobservable)} "
+            f"(rank {ccw.rank} of {len(ccw.names)}): the transponder stays on one side of the "
+            "array. A straight line hardly separates roll from the across-track position "
+            f"(north to {_v(line['north [m]'])} m): to first order a roll tilt moves the "
+            "bearing as an across-track offset does."
+        ),
+    )
+    return StageResult((entry,), {"calibration_patterns": numbers})
+
+
+# -- USV guidance (issue 18) --------------------------------------------------------------
 #: The comparison's scenarios and mission lengths [s] (None: the preset's), sized for a 2-core
 #: machine: 30 min of the survey (the first 2 km leg and the turn), 10 min of the paper's
 #: mission (its AUVs are 13 m apart: every policy serves all of them).
@@ -160,8 +417,7 @@ def stage_guidance(ctx: Context) -> StageResult:
             scheduler="synchronous" if ctx.quick else "processes",
         )
         fig = plot_guidance(study.sweep, study.tracks)
-        paths = save_figure(fig, ctx.out / f"guidance_{name}", formats=("png", "svg"))
-        files = tuple(p.name for p in paths)
+        files = save_stage_figure(ctx, fig, f"guidance_{name}")
         stats, margin = study.stats(), study.margin()
         numbers[name] = {"n_missions": n_missions, "stats": stats, "margin_vs_tour": margin}
         info = margin.get("info/fixed", [float("nan"), float("nan")])
@@ -188,5 +444,9 @@ def stage_guidance(ctx: Context) -> StageResult:
 
 
 def stages() -> list[Stage]:
-    """The stages beyond the paper, in order: (key, progress label, function)."""
-    return [("guidance", "beyond: USV guidance policies", stage_guidance)]
+    """The extra stages, in order."""
+    return [
+        ("error_budget", "beyond: error budget at sea", stage_error_budget),
+        ("calibration_patterns", "beyond: calibration patterns", stage_calibration_patterns),
+        ("guidance", "beyond: USV guidance policies", stage_guidance),
+    ]

@@ -36,6 +36,7 @@ __all__ = [
     "paper_example",
     "reproduce",
     "all_stages",
+    "save_stage_figure",
     "stages",
 ]
 
@@ -120,9 +121,13 @@ class StageResult:
 Stage = tuple[str, str, Callable[[Context], StageResult]]
 
 
-def _save(ctx: Context, fig: Any, stem: str) -> tuple[str, ...]:
+def save_stage_figure(ctx: Context, fig: Any, stem: str) -> tuple[str, ...]:
+    """Save a stage's figure as PNG and SVG in the output folder; return the file names."""
     paths = save_figure(fig, ctx.out / stem, formats=("png", "svg"))
     return tuple(p.name for p in paths)
+
+
+_save = save_stage_figure
 
 
 # ------------------------------------------------------------------------------------------
@@ -175,7 +180,7 @@ def stage_link_budget(ctx: Context) -> StageResult:
     return StageResult((entry,), {"link_budget": numbers})
 
 
-def _fim_kwargs(sc: Scenario) -> dict[str, float]:
+def _fim_kwargs(sc: Scenario) -> dict[str, Any]:
     return {**sc.array_kwargs(), "phase_noise": sc.usbl.phase_noise}
 
 

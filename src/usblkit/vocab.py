@@ -18,6 +18,7 @@ __all__ = [
     "GUIDANCES",
     "PLANNER_MODES",
     "PLANNER_SEARCHES",
+    "RAY_MODELS",
     "RM_POLICIES",
     "SIGMA_MODELS",
     "DepthMode",
@@ -26,6 +27,7 @@ __all__ = [
     "GuidanceName",
     "PlannerMode",
     "PlannerSearch",
+    "RayModel",
     "RmPolicy",
     "SigmaModel",
     "check_choice",
@@ -65,6 +67,11 @@ FORMATION_POLICIES: tuple[FormationPolicy, ...] = get_args(FormationPolicy)
 #: AUV depth in the Fisher information: known (depth sensor) or estimated.
 DepthMode = Literal["known", "unknown"]
 DEPTH_MODES: tuple[DepthMode, ...] = get_args(DepthMode)
+
+#: Ray model of a processor at sea: rays traced through the sound-speed profile, or straight
+#: lines at the sound speed of the array (the paper's model).
+RayModel = Literal["ray-traced", "straight"]
+RAY_MODELS: tuple[RayModel, ...] = get_args(RayModel)
 
 
 def check_choice(name: str, value: Any, choices: tuple[str, ...]) -> None:

@@ -37,6 +37,7 @@ from usblkit.mission.estimation import FilterBank
 from usblkit.mission.guidance import Belief, FormationPlan, Guidance, Pilot, UsvTrack
 from usblkit.mission.measurement import LinkGeometry, link_geometry
 from usblkit.mission.policies import CachedLink, FixPredictor
+from usblkit.mission.sea import SeaFixSensor, sea_link_information
 from usblkit.mission.truth import Truth
 
 __all__ = ["AdaptiveFormation", "ClosedLoop", "needs_closed_loop"]
@@ -113,6 +114,9 @@ class ClosedLoop:
         The formation's policy (None: fixed bearings).
     decision_interval : float
         How often the formation recomputes its target rotation [s].
+    sea : SeaFixSensor or None
+        At sea: the true-state Jacobian and nuisance noise of each step's link are the at-sea
+        model's (:func:`usblkit.mission.sea.sea_link_information`), as on the default path.
     """
 
     def __init__(
@@ -123,6 +127,7 @@ class ClosedLoop:
         formation: FormationPlan,
         adaptive: AdaptiveFormation | None,
         decision_interval: float,
+        sea: SeaFixSensor | None = None,
     ) -> None:
         T, m = truth.position.shape[:2]
         dr = truth.dead_reckoning
@@ -136,7 +141,7 @@ class ClosedLoop:
             ),
         )
         self.formation = replace(formation, task_point=self.truth.task_point)
-        self.setup, self.adaptive = setup, adaptive
+        self.setup, self.adaptive, self.sea = setup, adaptive, sea
         self.link_budget = CachedLink.of(setup.link)
         self.every = max(1, int(round(decision_interval / setup.config.time_step)))
         self.pilot = Pilot(guidance, self.formation, setup.usv_speed * setup.config.time_step)
@@ -176,6 +181,11 @@ class ClosedLoop:
             range_noise=s.range_noise,
             **s.array,
         )
+        if self.sea is not None:
+            H, R = sea_link_information(
+                self.truth.position[n : n + 1], self.poses[n : n + 1], self.sea
+            )
+            row = replace(row, jacobian=H, noise=R)
         for name in ("slant_range", "echo_margin", "sigma", "jacobian", "noise"):
             getattr(self.link, name)[n] = getattr(row, name)[0]
 

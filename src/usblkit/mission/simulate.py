@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -19,12 +19,13 @@ from usblkit import usbl
 from usblkit._types import ArrayLike, FloatArray
 from usblkit.acoustics import LinkBudget
 from usblkit.mission.closed_loop import AdaptiveFormation, ClosedLoop, needs_closed_loop
-from usblkit.mission.config import MissionSetup
+from usblkit.mission.config import MissionSetup, SeaConditions
 from usblkit.mission.estimation import FilterBank
 from usblkit.mission.guidance import FormationPlan, Guidance, TourPlanner, UsvTrack, fly
-from usblkit.mission.measurement import FixSensor, LinkGeometry, link_geometry
+from usblkit.mission.measurement import FixSensor, LinkGeometry, Sensor, link_geometry
 from usblkit.mission.policies import CachedLink, FixPredictor, InfoSeeker, StationKeeper
 from usblkit.mission.result import MissionResult
+from usblkit.mission.sea import SeaFixSensor, sea_link_information
 from usblkit.mission.tdma import FIX, SLOT_BUSY, Channel, Slot, SlotTable, Tdma
 from usblkit.mission.truth import Truth, simulate_truth
 from usblkit.vocab import FORMATION_POLICIES, GUIDANCES, PlannerMode, check_choice
@@ -146,7 +147,8 @@ def closed_loop(
         if cfg.formation_policy == "adaptive"
         else None
     )
-    return ClosedLoop(setup, truth, policy, formation, adaptive, cfg.decision_interval)
+    sea = None if setup.sea is None else sea_sensor(setup)
+    return ClosedLoop(setup, truth, policy, formation, adaptive, cfg.decision_interval, sea)
 
 
 def _with_progress(
@@ -172,8 +174,12 @@ def _with_progress(
 
 
 def link_budget(setup: MissionSetup, truth: Truth, usv: UsvTrack) -> LinkGeometry:
-    """:func:`~usblkit.mission.measurement.link_geometry` of the setup along the tracks."""
-    return link_geometry(
+    """:func:`~usblkit.mission.measurement.link_geometry` of the setup along the tracks.
+
+    At sea the true-state Jacobian and nuisance noise (for the PCRLB) are the at-sea model's
+    (:func:`usblkit.mission.sea.sea_link_information`).
+    """
+    link = link_geometry(
         truth.position,
         usv.poses,
         link=setup.link,
@@ -182,6 +188,23 @@ def link_budget(setup: MissionSetup, truth: Truth, usv: UsvTrack) -> LinkGeometr
         snr_samples=setup.snr_samples,
         range_noise=setup.range_noise,
         **setup.array,
+    )
+    if setup.sea is None:
+        return link
+    H, R = sea_link_information(truth.position, usv.poses, sea_sensor(setup))
+    return replace(link, jacobian=H, noise=R)
+
+
+def sea_sensor(setup: MissionSetup) -> SeaFixSensor:
+    """The fix sensor of a setup at sea (attitude, installation, refraction)."""
+    assert setup.sea is not None
+    return SeaFixSensor(
+        setup.noise,
+        setup.noise.timing > 0.0,
+        setup.turnaround_delay,
+        setup.frequency,
+        setup.spacing,
+        setup.sea,
     )
 
 
@@ -214,7 +237,11 @@ def tdma(setup: MissionSetup, communication_range: float) -> Tdma:
 def filter_bank(setup: MissionSetup, truth: Truth) -> FilterBank:
     """One filter per AUV, started at the AUVs' own dead-reckoned positions."""
     cfg = setup.config
-    sensor = FixSensor(setup.noise, setup.range_noise, setup.turnaround_delay, **setup.array)
+    sensor: Sensor = (
+        FixSensor(setup.noise, setup.range_noise, setup.turnaround_delay, **setup.array)
+        if setup.sea is None
+        else sea_sensor(setup)
+    )
     return FilterBank(
         truth.dead_reckoning.positions[0],
         initial_position_sigma=cfg.initial_position_sigma,
@@ -376,6 +403,7 @@ def simulate_mission(
     duration: float | None = None,
     guidance: Guidance | None = None,
     progress: Callable[[int, int], None] | None = None,
+    sea: SeaConditions | None = None,
 ) -> MissionResult:
     """Simulate a USV tracking an AUV formation with TDMA USBL fixes and per-AUV EKFs.
 
@@ -420,6 +448,10 @@ def simulate_mission(
         USV guidance policy (default: the policy of ``mission.guidance``, :func:`guidance_for`).
     progress : callable, optional
         ``progress(done, total)`` in steps (:func:`run_mission`).
+    sea : SeaConditions, optional
+        At sea (beyond the paper): the truth through a sound-speed profile with the vessel's
+        attitude and the array's mounting, and the EKF's ray model
+        (:mod:`usblkit.mission.sea`). None: the paper's water and array.
 
     Returns
     -------
@@ -445,6 +477,7 @@ def simulate_mission(
         planner_mode=planner_mode,
         names=names,
         duration=duration,
+        sea=sea,
     )
     return run_mission(setup, rng, guidance=guidance, progress=progress)
 
@@ -523,5 +556,21 @@ def simulate_scenario(
         duration=duration,
         guidance=guidance,
         progress=progress,
+        sea=_sea_conditions(scenario),
         **scenario.array_kwargs(),
+    )
+
+
+def _sea_conditions(scenario: Any) -> SeaConditions | None:
+    """The scenario's sea conditions, or None when it is the paper's water and array."""
+    if not getattr(scenario, "at_sea", False):
+        return None
+    v = scenario.usv
+    return SeaConditions(
+        profile=scenario.sound_speed_profile(),
+        installation=scenario.installation(),
+        roll_pitch_noise=v.roll_pitch_noise,
+        roll_amplitude=v.roll_amplitude,
+        pitch_amplitude=v.pitch_amplitude,
+        ray_model=scenario.mission.ekf_ray_model,
     )
