@@ -1,18 +1,23 @@
 """The main job: every figure of the paper, recomputed, corrected and reported (SPEC §8).
 
 This is the high-level chain on top of the models (like pvlib's ModelChain): each *stage* calls
-the library functions that define its numbers, draws its figure(s) and returns a
-:class:`~usblkit.report.FigureEntry` with the headline numbers, the paper's claim and what we
-find. :func:`reproduce` runs the stages into a folder and writes ``results.json``,
-``provenance.json``, ``report.md`` and ``report.html`` there. The CLI wraps it in an atomic
-folder swap and a progress bar.
+the library functions that define its numbers, draws its figure(s) and returns
+:class:`~usblkit.report.FigureEntry` items (caption, the paper's claim, what we find, a verdict,
+named quantities, tables) with the stage's numbers for ``results.json``. :func:`reproduce` runs
+a list of stages into a folder and writes ``results.json``, ``provenance.json``, ``report.md``
+and ``report.html`` there; another stage list (e.g. a "beyond the paper" one) is passed as
+``extra_stages`` and lands in its own report section without touching the report code.
+
+Every number in a sentence of the report is formatted from the stage's results (the same dict
+that goes to ``results.json``), by the ``_*_text`` functions below; ``tests/test_reproduce.py``
+recomputes each sentence's claim from ``results.json``.
 """
 
 from __future__ import annotations
 
 import json
 import math
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
@@ -21,10 +26,34 @@ import numpy as np
 
 from usblkit import acoustics, analysis, formation
 from usblkit.figures._common import save_figure
-from usblkit.report import FigureEntry, Report, provenance, write_html, write_markdown
+from usblkit.report import (
+    FigureEntry,
+    Note,
+    Quantity,
+    Report,
+    Table,
+    fmt,
+    provenance,
+    write_html,
+    write_markdown,
+)
 from usblkit.scenario import Scenario
 
-__all__ = ["Context", "StageResult", "reproduce", "stages"]
+__all__ = [
+    "REALISTIC_BANDWIDTHS_HZ",
+    "REALISTIC_SOURCE_LEVEL_DB",
+    "Context",
+    "StageResult",
+    "reproduce",
+    "stages",
+]
+
+#: A realistic USBL source level [dB re 1 µPa at 1 m] (commercial systems: 180-200 dB).
+REALISTIC_SOURCE_LEVEL_DB = 190.0
+#: Receiver noise bandwidths shown next to the paper's implicit B = 1 Hz [Hz].
+REALISTIC_BANDWIDTHS_HZ = (1.0, 1e3, 4e3)
+#: Horizontal distances of the line plots of Figs. 8 and 9 [m].
+THETA_LINE_DISTANCES_M = (400.0, 800.0, 1600.0, 3000.0)
 
 
 @dataclass(frozen=True)
@@ -53,20 +82,22 @@ def _save(ctx: Context, fig: Any, stem: str) -> tuple[str, ...]:
     return tuple(p.name for p in paths)
 
 
+def _km(metres: float) -> str:
+    return f"{fmt(metres / 1000.0, 4)} km" if metres >= 1000.0 else f"{fmt(metres, 4)} m"
+
+
+def _bw(hz: float) -> str:
+    return f"{fmt(hz / 1000.0)} kHz" if hz >= 1000.0 else f"{fmt(hz)} Hz"
+
+
 # ------------------------------------------------------------------------------------------
-# Stages
+# Link budget
 # ------------------------------------------------------------------------------------------
 
 
-def stage_link_budget(ctx: Context) -> StageResult:
-    """Link budget, Eqs. (1)-(9): r_c, NL, alpha, DI; EM vs range and the noise spectrum."""
-    from usblkit.figures.link_budget import plot_link_budget
-
-    sc = ctx.scenario
+def _link_budget_numbers(sc: Scenario) -> dict[str, Any]:
     kw = sc.link_budget_kwargs()
     summary = analysis.link_budget_summary(sc)
-    rc = float(summary["detection_range_m"])
-    rc_190 = float(acoustics.detection_range(**{**kw, "source_level": 190.0}))
     numbers = {
         key: summary[key]
         for key in (
@@ -78,33 +109,195 @@ def stage_link_budget(ctx: Context) -> StageResult:
             "max_transmission_loss_db",
         )
     }
-    numbers["detection_range_at_190_db_m"] = rc_190
-    fig = plot_link_budget(kw, title=f"Link budget ({sc.name})")
-    files = _save(ctx, fig, "link_budget")
+    numbers["detection_range_at_190_db_m"] = float(
+        acoustics.detection_range(**{**kw, "source_level": REALISTIC_SOURCE_LEVEL_DB})
+    )
+    levels = sorted({float(kw["source_level"]), REALISTIC_SOURCE_LEVEL_DB}, reverse=True)
+    numbers["bandwidth_hz"] = float(kw["bandwidth"])
+    numbers["detection_range_by_bandwidth"] = {
+        "source_level_db": levels,
+        "bandwidth_hz": list(REALISTIC_BANDWIDTHS_HZ),
+        "detection_range_m": [
+            [
+                float(acoustics.detection_range(**{**kw, "source_level": sl, "bandwidth": b}))
+                for b in REALISTIC_BANDWIDTHS_HZ
+            ]
+            for sl in levels
+        ],
+    }
+    excess = float(kw["source_level"]) - REALISTIC_SOURCE_LEVEL_DB
+    numbers["source_level_excess_db"] = excess
+    numbers["source_level_excess_lg_intensity"] = excess / 10.0
+    numbers["source_level_excess_lg_pressure"] = excess / 20.0
+    numbers["region_m"] = float(sc.formation.map_max_distance)
+    return numbers
+
+
+def _link_budget_text(n: Mapping[str, Any]) -> tuple[str, str]:
+    """(finding, headline) of the link budget, from its results."""
+    table = n["detection_range_by_bandwidth"]
+    region = n["region_m"]
+    parts = []
+    for sl, ranges in zip(table["source_level_db"], table["detection_range_m"], strict=True):
+        cells = ", ".join(
+            f"{_km(r)} at $B$ = {_bw(b)}"
+            for b, r in zip(table["bandwidth_hz"], ranges, strict=True)
+        )
+        parts.append(f"SL = {fmt(sl)} dB: $r_c$ = {cells}")
+    real = dict(zip(table["source_level_db"], table["detection_range_m"], strict=True))
+    short = [
+        _bw(b)
+        for b, r in zip(table["bandwidth_hz"], real[REALISTIC_SOURCE_LEVEL_DB], strict=True)
+        if r < region
+    ]
+    cover = (
+        f"At {fmt(REALISTIC_SOURCE_LEVEL_DB)} dB the link does not span the {_km(region)} region "
+        f"for $B$ = {' and '.join(short)}; it does only for the spectral level ($B$ = 1 Hz)."
+        if short
+        else f"At {fmt(REALISTIC_SOURCE_LEVEL_DB)} dB the link spans the {_km(region)} region "
+        "for every bandwidth shown."
+    )
+    excess = n["source_level_excess_db"]
+    finding = "; ".join(parts) + ". " + cover
+    if excess > 0:
+        finding += (
+            f" The printed 500 dB is {fmt(excess)} dB above a realistic source: "
+            f"$10^{{{fmt(n['source_level_excess_lg_intensity'])}}}$ in intensity "
+            f"($10^{{{fmt(n['source_level_excess_lg_pressure'])}}}$ in pressure)."
+        )
+    headline = (
+        f"$r_c$ = {_km(n['detection_range_m'])} at the printed SL, $B$ = {_bw(n['bandwidth_hz'])}; "
+        f"{_km(real[REALISTIC_SOURCE_LEVEL_DB][1])} at SL = {fmt(REALISTIC_SOURCE_LEVEL_DB)} dB, "
+        f"$B$ = {_bw(table['bandwidth_hz'][1])}"
+    )
+    return finding, headline
+
+
+def stage_link_budget(ctx: Context) -> StageResult:
+    """Link budget, Eqs. (1)-(9): r_c, NL, alpha, DI; EM vs range and the noise spectrum."""
+    from usblkit.figures.link_budget import plot_link_budget
+
+    sc = ctx.scenario
+    kw = sc.link_budget_kwargs()
+    n = _link_budget_numbers(sc)
+    fig = plot_link_budget(
+        kw,
+        title=f"Link budget ({sc.name})",
+        overlays=(
+            {"source_level": REALISTIC_SOURCE_LEVEL_DB},
+            {"source_level": REALISTIC_SOURCE_LEVEL_DB, "bandwidth": REALISTIC_BANDWIDTHS_HZ[1]},
+        ),
+        region=n["region_m"],
+    )
+    finding, headline = _link_budget_text(n)
     entry = FigureEntry(
         key="link-budget",
         title="Link budget (Eqs. 1-9)",
         caption=(
-            "Left: echo margin EM of the active sonar equation (Eq. 1) against one-way range, with "
-            "the detection range r_c where EM = 0 (corrected Eq. 9, Lambert-W closed form). Right: "
-            "Stojanovic's four ambient-noise components and their sum (Eqs. 4-8); the dot marks "
-            "the operating frequency."
+            "Left: echo margin EM of the active sonar equation (Eq. 1) against one-way range $l$ "
+            "for the printed source level and a realistic one, with the detection range $r_c$ "
+            "where EM = 0 (corrected Eq. 9, Lambert-W closed form) and the paper's 3 km region "
+            "shaded. Right: Stojanovic's four ambient-noise components and their sum (Eqs. 4-8) "
+            "in dB re 1 µPa²/Hz; the dot marks the operating frequency."
         ),
-        files=files,
-        numbers=numbers,
-        paper_claim="Source level 'TL = 500 dB'; r_c = argmax_l {EM ≥ 0} (no number given).",
-        finding=(
-            f"SL = 500 dB gives r_c = {rc / 1000:.1f} km, far beyond the 3 km region; a realistic "
-            f"SL = 190 dB gives {rc_190 / 1000:.2f} km, which still covers the paper's region."
-            if kw["source_level"] == 500.0
-            else f"r_c = {rc / 1000:.2f} km at SL = {kw['source_level']:g} dB."
+        files=_save(ctx, fig, "link_budget"),
+        paper_claim=r"Source level 'TL = 500 dB'; $r_c = \arg\max_l\{\mathrm{EM} \ge 0\}$ "
+        "(no number, no bandwidth given).",
+        finding=finding,
+        verdict="corrected",
+        headline=headline,
+        quantities=(
+            Quantity("source level SL", n["source_level_db"], "dB re 1 µPa at 1 m", "input"),
+            Quantity("receiver bandwidth $B$", n["bandwidth_hz"], "Hz", "input"),
+            Quantity(
+                f"detection range $r_c$ ($B$ = {_bw(n['bandwidth_hz'])})",
+                n["detection_range_m"],
+                "m",
+                "derived",
+            ),
+            Quantity("noise spectral level NL", n["noise_level_db"], "dB re 1 µPa²/Hz", "derived"),
+            Quantity(
+                r"absorption $\alpha(f)$ (Thorp)", n["absorption_db_per_km"], "dB/km", "derived"
+            ),
+            Quantity("directivity index DI", n["directivity_index_db"], "dB", "derived"),
+            Quantity(
+                "largest transmission loss that closes the link",
+                n["max_transmission_loss_db"],
+                "dB",
+                "derived",
+            ),
+        ),
+        tables=(_detection_range_table(n),),
+    )
+    return StageResult((entry,), {"link_budget": n})
+
+
+def _detection_range_table(n: Mapping[str, Any]) -> Table:
+    t = n["detection_range_by_bandwidth"]
+    return Table(
+        caption="Detection range $r_c$ [km] by source level and receiver noise bandwidth $B$",
+        header=("SL [dB re 1 µPa at 1 m]", *(f"$B$ = {_bw(b)}" for b in t["bandwidth_hz"])),
+        rows=tuple(
+            (fmt(sl), *(fmt(r / 1000.0) for r in row))
+            for sl, row in zip(t["source_level_db"], t["detection_range_m"], strict=True)
         ),
     )
-    return StageResult((entry,), {"link_budget": numbers})
+
+
+# ------------------------------------------------------------------------------------------
+# Fig. 3 and the sigma scaling
+# ------------------------------------------------------------------------------------------
 
 
 def _fim_kwargs(sc: Scenario) -> dict[str, float]:
     return {**sc.array_kwargs(), "phase_noise": sc.usbl.phase_noise}
+
+
+def _formation_numbers(sc: Scenario) -> dict[str, Any]:
+    f = sc.formation
+    table: dict[str, Any] = {}
+    for m in (1, 2, 3, 4):
+        s = analysis.formation_summary(
+            m, horizontal_distance=f.horizontal_distance, depth=f.depth, **_fim_kwargs(sc)
+        )
+        table[f"m{m}"] = {
+            "azimuths_deg": [round(math.degrees(a), 9) for a in s.azimuths],
+            "spread_F": s.spread,
+            "lg_det_J": s.lg_det,
+            "point_error_bound_m": s.point_error_bound,
+        }
+    f90 = float(formation.spread(formation.azimuths_m3(math.radians(90.0))))
+    numbers = {
+        "horizontal_distance_m": f.horizontal_distance,
+        "depth_m": f.depth,
+        **table,
+        "m3_spread_at_90_deg": f90,
+    }
+    # m = 4: bearings 45 deg apart (0, 45, 90, 135) and 90 deg apart (0, 90, 180, 270)
+    numbers["m4_spread_45_and_90_deg_spacing"] = [
+        float(formation.spread(np.radians(step * np.arange(4.0)))) for step in (45.0, 90.0)
+    ]
+    return numbers
+
+
+def _sigma_scaling(sc: Scenario) -> dict[str, Any]:
+    """lg det J_m and the bound at sigma and 10 sigma (m = 3): lengths ∝ σ, lg det −4 lg σ."""
+    f = sc.formation
+    kw = _fim_kwargs(sc)
+    one, ten = (
+        analysis.formation_summary(
+            3,
+            horizontal_distance=f.horizontal_distance,
+            depth=f.depth,
+            **{**kw, "phase_noise": factor * kw["phase_noise"]},
+        )
+        for factor in (1.0, 10.0)
+    )
+    return {
+        "phase_noise_rad": kw["phase_noise"],
+        "point_error_bound_ratio_for_10x_sigma": ten.point_error_bound / one.point_error_bound,
+        "lg_det_shift_for_10x_sigma": ten.lg_det - one.lg_det,
+    }
 
 
 def stage_fig3(ctx: Context) -> StageResult:
@@ -118,90 +311,106 @@ def stage_fig3(ctx: Context) -> StageResult:
         ("(c) m = 3, second optimum", formation.azimuths_m3(math.radians(120.0))),
         ("(d) m = 4", formation.optimal_azimuths(4)),
     ]
-    fig = plot_formations(panels, title="Fig. 3: optimal formations (horizontal projection)")
-    files = _save(ctx, fig, "fig3_formations")
-    table = {}
-    for m in (1, 2, 3, 4):
-        s = analysis.formation_summary(
-            m, horizontal_distance=f.horizontal_distance, depth=f.depth, **_fim_kwargs(sc)
-        )
-        table[f"m{m}"] = {
-            "azimuths_deg": [round(float(a), 9) for a in np.degrees(s.azimuths)],
-            "spread_F": s.spread,
-            "lg_det_J": s.lg_det,
-            "point_error_bound_m": s.point_error_bound,
-        }
-    f90 = float(formation.spread(formation.azimuths_m3(math.radians(90.0))))
-    numbers = {
-        "horizontal_distance_m": f.horizontal_distance,
-        "depth_m": f.depth,
-        **table,
-        "m3_spread_at_90_deg": f90,
-    }
+    n = _formation_numbers(sc)
+    fig = plot_formations(
+        panels,
+        title="Fig. 3: optimal formations (horizontal projection)",
+        horizontal_distance=f.horizontal_distance,
+        depth=f.depth,
+    )
+    F = [n[f"m{m}"]["spread_F"] for m in (2, 3, 4)]
+    f45, f90 = n["m4_spread_45_and_90_deg_spacing"]
     entry = FigureEntry(
         key="fig3",
         title="Fig. 3: optimal formations",
         caption=(
-            "Bearings of the AUVs seen from the USV that maximise det J_m when all AUVs share "
-            "range and depth: F = Σ sin²α_ij reaches m²/4 exactly when Σ e^{2iφ_k} = 0. Numbers "
-            f"at p = {f.horizontal_distance:g} m, z = {f.depth:g} m, "
-            f"σ = {sc.usbl.phase_noise:g} rad."
+            r"Bearings of the AUVs seen from the USV that maximise $\det J_m$ when all AUVs share "
+            r"range and depth: $F = \sum_{i<j}\sin^2\alpha_{ij}$ reaches $m^2/4$ exactly when "
+            r"$\sum_k e^{2i\varphi_k} = 0$. Numbers at "
+            f"$p$ = {fmt(f.horizontal_distance)} m, $z$ = {fmt(f.depth)} m, "
+            f"$\\sigma$ = {fmt(sc.usbl.phase_noise)} rad."
         ),
-        files=files,
-        numbers=numbers,
-        paper_claim="m = 2: 90°; m = 3: two optima (60° and 120°); m = 4: 90°.",
+        files=_save(ctx, fig, "fig3_formations"),
+        paper_claim="$m = 2$: 90°; $m = 3$: two optima (60° and 120°); $m = 4$: 90°.",
         finding=(
-            f"Confirmed: F = 1, 2.25, 2.25, 4 = m²/4 (F(90°) = {f90:g} for m = 3). The optima are "
-            "not unique: any bearings with Σ e^{2iφ} = 0 (φ and φ + 180° are equivalent)."
+            f"Confirmed: $F$ = {fmt(F)} = $m^2/4$ for $m$ = 2, 3, 4 "
+            f"($F$ = {fmt(n['m3_spread_at_90_deg'])} at 90° for $m = 3$). "
+            "The optima are not unique: any bearings with "
+            r"$\sum_k e^{2i\varphi_k} = 0$ ($\varphi$ and $\varphi + 180°$ are equivalent); for "
+            f"$m = 4$, 45° and 90° spacing both give $F$ = {fmt(f45)} and {fmt(f90)}."
+        ),
+        verdict="confirmed",
+        headline=f"$F = m^2/4$ = {fmt(F)}; the optimum is not unique",
+        quantities=tuple(
+            q
+            for m in (1, 2, 3, 4)
+            for q in (
+                Quantity(
+                    f"$m$ = {m}: spread $F$ (bearings {fmt(n[f'm{m}']['azimuths_deg'])}°)",
+                    n[f"m{m}"]["spread_F"],
+                    "",
+                    "derived",
+                ),
+                Quantity(
+                    f"$m$ = {m}: bound $\\varepsilon_p = \\sqrt{{\\mathrm{{tr}}\\,J_m^{{-1}}}}$",
+                    n[f"m{m}"]["point_error_bound_m"],
+                    "m",
+                    "bound",
+                ),
+            )
         ),
     )
-    return StageResult((entry,), {"formations": numbers})
+    return StageResult((entry,), {"formations": n, "sigma_scaling": _sigma_scaling(sc)})
 
 
-def stage_fig5(ctx: Context) -> StageResult:
-    """Fig. 5: lg det J_m over (p, z) for four formations."""
-    from usblkit.figures._common import new_figure
-    from usblkit.figures.fim import plot_fim_map
+# ------------------------------------------------------------------------------------------
+# Fig. 5
+# ------------------------------------------------------------------------------------------
 
-    sc, f = ctx.scenario, ctx.scenario.formation
-    n = 61 if ctx.quick else f.map_points
-    panels = [
-        ("(a) m = 3, α = 60°", formation.azimuths_m3(math.radians(60.0))),
-        ("(b) m = 3, α = 90°", formation.azimuths_m3(math.radians(90.0))),
-        ("(c) m = 4, α = 45°", formation.azimuths_m4(math.radians(45.0))),
-        ("(d) m = 4, α = 90°", formation.azimuths_m4(math.radians(90.0))),
-    ]
-    maps = [
+_FIG5_PANELS = (
+    ("(a) $m = 3$, α = 60°", "m3", 60.0),
+    ("(b) $m = 3$, α = 90°", "m3", 90.0),
+    ("(c) $m = 4$, α = 45°", "m4", 45.0),
+    ("(d) $m = 4$, α = 90°", "m4", 90.0),
+)
+
+
+def _fig5_maps(sc: Scenario, n: int, max_distance: float, max_depth: float) -> list[Any]:
+    fams = {"m3": formation.azimuths_m3, "m4": formation.azimuths_m4}
+    return [
         analysis.fim_map(
-            phi,
-            max_distance=f.map_max_distance,
-            max_depth=f.map_max_depth,
+            fams[fam](math.radians(deg)),
+            max_distance=max_distance,
+            max_depth=max_depth,
             n_points=n,
             **_fim_kwargs(sc),
         )
-        for _, phi in panels
+        for _, fam, deg in _FIG5_PANELS
     ]
-    finite = np.concatenate([m.lg_det[np.isfinite(m.lg_det)] for m in maps])
-    lo, hi = np.percentile(finite, [1.0, 99.0])
-    levels = np.arange(math.floor(lo * 2) / 2, math.ceil(hi * 2) / 2 + 0.01, 0.5)
-    fig = new_figure(width=12.0, height=9.0)
-    for ax, (title, _), mp in zip(fig.subplots(2, 2).flat, panels, maps, strict=True):
-        plot_fim_map(
-            mp.horizontal_distance,
-            mp.depth,
-            mp.lg_det,
-            title=f"{title}  (F = {mp.spread:.3g})",
-            ax=ax,
-            levels=levels,
-        )
-    fig.suptitle(
-        r"Fig. 5: $\lg\det J_m$ over horizontal distance and depth "
-        f"(σ = {sc.usbl.phase_noise:g} rad, f = {sc.sonar.frequency / 1e3:g} kHz, "
-        f"d = {sc.usbl.spacing * 100:g} cm)"
-    )
-    files = _save(ctx, fig, "fig5_fim_maps")
+
+
+def stage_fig5(ctx: Context) -> StageResult:
+    """Fig. 5: lg det J_m over (p, z) for four formations, full region and a zoom."""
+    from usblkit.figures.fim import fim_levels, plot_fim_maps
+
+    sc, f = ctx.scenario, ctx.scenario.formation
+    n = 61 if ctx.quick else f.map_points
+    zoom = 500.0
+    maps = _fig5_maps(sc, n, f.map_max_distance, f.map_max_depth)
+    zooms = _fig5_maps(sc, n, zoom, zoom)
+    levels = fim_levels([m.lg_det for m in maps])  # the zooms saturate only next to the USV
     diff_cd = float(np.nanmax(np.abs(maps[2].lg_det - maps[3].lg_det)))
     diff_ab = float(np.nanmax(np.abs(maps[0].lg_det - maps[1].lg_det)))
+    fig = plot_fim_maps(
+        [t for t, _, _ in _FIG5_PANELS],
+        maps,
+        zooms,
+        levels=levels,
+        identical={3: f"identical to (c): max |Δ| = {diff_cd:.2g}"},
+        title=r"Fig. 5: $\lg\det J_m$ over horizontal distance and depth "
+        f"(σ = {sc.usbl.phase_noise:g} rad, f = {sc.sonar.frequency / 1e3:g} kHz, "
+        f"d = {sc.usbl.spacing * 100:g} cm)",
+    )
     numbers = {
         "grid_points": n,
         "spread_F": [m.spread for m in maps],
@@ -209,91 +418,180 @@ def stage_fig5(ctx: Context) -> StageResult:
         "lg_det_at_p3000_z1000": [float(m.lg_det[-1, -1]) for m in maps],
         "max_abs_diff_a_b": diff_ab,
         "max_abs_diff_c_d": diff_cd,
+        "lg_det_max": [float(np.nanmax(m.lg_det)) for m in maps],
+        "lg_det_min": [float(np.nanmin(m.lg_det)) for m in maps],
+        "zoom_max_distance_m": zoom,
+        "colour_levels": [float(levels[0]), float(levels[-1]), float(levels[1] - levels[0])],
     }
+    finding, headline = _fig5_text(numbers)
     entry = FigureEntry(
         key="fig5",
-        title="Fig. 5: lg det J_m over horizontal distance and depth",
+        title=r"Fig. 5: $\lg\det J_m$ over horizontal distance and depth",
         caption=(
-            "Contours of lg det J_m of the shared 2-D unknown for ring formations at horizontal "
-            "distance p and depth z, the USV at the top-left corner (corrected Eqs. 27-32). "
-            "Information falls monotonically with p at every depth, fastest near the surface."
+            r"Contours of $\lg\det J_m$ of the shared 2-D unknown for ring formations at "
+            "horizontal distance $p$ and depth $z$, the USV at the top-left corner (corrected "
+            "Eqs. 27-32). Top row: the paper's region; bottom row: zoom on "
+            f"$p, z$ ≤ {fmt(zoom)} m. "
+            f"One colour scale for all eight panels, {fmt(levels[1] - levels[0])} per level "
+            "(the zooms exceed it only at the USV), "
+            r"in $\lg(\det J_m / \mathrm{m}^{-4})$. Information falls monotonically with $p$ at "
+            "every depth, fastest near the surface."
         ),
-        files=files,
-        numbers=numbers,
+        files=_save(ctx, fig, "fig5_fim_maps"),
         paper_claim=(
-            "Four different maps; formation matters more as p/z grows; (c) m = 4, α = 45° and "
+            "Four different maps; formation matters more as $p/z$ grows; (c) $m = 4$, α = 45° and "
             "(d) α = 90° differ."
         ),
-        finding=(
-            f"(a) and (b) differ by up to {diff_ab:.3f} in lg det (F = 2.25 vs 2). (c) and (d) "
-            f"are identical (max difference {diff_cd:.1e}): with α12 = α34 = 90°, F ≡ 4 for any "
-            "α13, so det J_4 cannot depend on it. The paper's m = 4 claim is refuted."
+        finding=finding,
+        verdict="refuted",
+        headline=headline,
+        quantities=tuple(
+            Quantity(
+                f"{title}: $F$; largest $\\lg\\det J_m$ on the grid",
+                (mp.spread, hi),
+                "—; lg m⁻⁴",
+                "bound",
+            )
+            for (title, _, _), mp, hi in zip(_FIG5_PANELS, maps, numbers["lg_det_max"], strict=True)
         ),
     )
     return StageResult((entry,), {"fig5": numbers})
 
 
-def _theta_stage(ctx: Context, family: Literal["m3", "m4"], fig_no: int) -> StageResult:
-    from usblkit.figures.theta import plot_theta_sweeps
+def _fig5_text(n: Mapping[str, Any]) -> tuple[str, str]:
+    F = n["spread_F"]
+    finding = (
+        f"(a) and (b) differ by up to {fmt(n['max_abs_diff_a_b'], 3)} in $\\lg\\det$ "
+        f"($F$ = {fmt(F[0])} vs {fmt(F[1])}). (c) and (d) are identical (largest difference "
+        f"{fmt(n['max_abs_diff_c_d'], 2)}): with $\\alpha_{{12}} = \\alpha_{{34}}$ = 90°, "
+        r"$F \equiv 4$ for any $\alpha_{13}$, so $\det J_4$ cannot depend on it. The paper's "
+        f"$m = 4$ claim is refuted. The maps span $\\lg\\det J_m$ = {fmt(min(n['lg_det_min']), 3)} "
+        f"… {fmt(max(n['lg_det_max']), 3)}, the maximum next to the USV."
+    )
+    headline = f"(c) ≡ (d): largest difference {fmt(n['max_abs_diff_c_d'], 2)}"
+    return finding, headline
 
+
+# ------------------------------------------------------------------------------------------
+# Figs. 8 and 9
+# ------------------------------------------------------------------------------------------
+
+
+def _theta_numbers(ctx: Context, family: Literal["m3", "m4"]) -> tuple[dict[str, Any], Any]:
     sc = ctx.scenario
     z = sc.montecarlo.depth
     n_th, n_p = (31, 41) if ctx.quick else (91, 121)
     theta = np.radians(np.linspace(0.0, 180.0, n_th))  # includes 60, 90 and 120 deg
-    close = analysis.theta_sweep(
+    close, far = (
+        analysis.theta_sweep(
+            family,
+            theta=theta,
+            horizontal_distance=np.linspace(0.0, pmax, n_p),
+            depth=z,
+            **_fim_kwargs(sc),
+        )
+        for pmax in (z, 3000.0)
+    )
+    lines = analysis.theta_sweep(
         family,
-        theta=theta,
-        horizontal_distance=np.linspace(0.0, z, n_p),
+        theta=np.radians(np.linspace(0.0, 180.0, 4 * (n_th - 1) + 1)),
+        horizontal_distance=np.asarray(THETA_LINE_DISTANCES_M),
         depth=z,
         **_fim_kwargs(sc),
     )
-    far = analysis.theta_sweep(
-        family,
-        theta=theta,
-        horizontal_distance=np.linspace(0.0, 3000.0, n_p),
-        depth=z,
-        **_fim_kwargs(sc),
-    )
-    m = 3 if family == "m3" else 4
-    desc = "α12 = α23 = θ" if family == "m3" else "α12 = α34 = 90°, α13 = θ"
-    fig = plot_theta_sweeps(close, far, title=f"Fig. {fig_no}: lg det J_{m} vs p and θ ({desc})")
-    files = _save(ctx, fig, f"fig{fig_no}_theta_m{m}")
-    # the formation effect: spread of lg det over theta at the far end of each range
-    effect_close = float(np.ptp(close.lg_det[:, -1]))
-    effect_far = float(np.ptp(far.lg_det[:, -1]))
     best = sorted(float(b) for b in np.degrees(theta[np.argsort(far.lg_det[:, -1])[-2:]]))
     numbers: dict[str, Any] = {
         "depth_m": z,
-        "lg_det_range_over_theta_at_p_eq_z": effect_close,
-        "lg_det_range_over_theta_at_p3000": effect_far,
+        "lg_det_range_over_theta_at_p_eq_z": float(np.ptp(close.lg_det[:, -1])),
+        "lg_det_range_over_theta_at_p3000": float(np.ptp(far.lg_det[:, -1])),
         "spread_F_min": float(far.spread.min()),
         "spread_F_max": float(far.spread.max()),
+        "lines_horizontal_distance_m": list(THETA_LINE_DISTANCES_M),
+        "lines_lg_det_range_over_theta": [float(v) for v in np.ptp(lines.lg_det, axis=0)],
     }
     if family == "m3":
         numbers["best_theta_deg_at_p3000"] = best
-        claim = "Best at θ = 60° and 120°; formation matters more as p/z grows."
+    return numbers, lines
+
+
+def _theta_text(family: str, n: Mapping[str, Any]) -> tuple[str, str, str]:
+    """(claim, finding, headline) of Fig. 8 (m3) or Fig. 9 (m4), from its results."""
+    ps = ", ".join(f"{fmt(p)}" for p in n["lines_horizontal_distance_m"])
+    spreads = ", ".join(fmt(v, 3) for v in n["lines_lg_det_range_over_theta"])
+    if family == "m3":
+        b0, b1 = n["best_theta_deg_at_p3000"]
+        claim = "Best at θ = 60° and 120°; formation matters more as $p/z$ grows."
         finding = (
-            f"Confirmed: F peaks at 2.25 for θ = 60° and 120° (grid best "
-            f"{best[0]:.0f}°/{best[1]:.0f}°); the spread of lg det over θ grows "
-            f"from {effect_close:.3f} at p = z to {effect_far:.3f} at p = 3000 m."
+            f"Confirmed: $F$ peaks at {fmt(n['spread_F_max'])} for θ = 60° and 120° (grid best "
+            f"{b0:.0f}°/{b1:.0f}°); the range of $\\lg\\det J_3$ over θ grows from "
+            f"{fmt(n['lg_det_range_over_theta_at_p_eq_z'], 3)} at $p = z$ to "
+            f"{fmt(n['lg_det_range_over_theta_at_p3000'], 3)} at $p$ = 3000 m "
+            f"({spreads} at $p$ = {ps} m)."
         )
+        headline = f"confirmed: best θ = {b0:.0f}°, {b1:.0f}°"
     else:
-        claim = "Optimum at θ = 90°; the formation benefit is smaller than for m = 3."
+        claim = "Optimum at θ = 90°; the formation benefit is smaller than for $m = 3$."
         finding = (
-            f"Refuted: F = {numbers['spread_F_min']:g} for every θ, so lg det does not depend on "
-            f"θ at all (spread over θ {effect_far:.1e}); every member of this family is optimal."
+            f"Refuted: $F$ = {fmt(n['spread_F_min'])} for every θ, so $\\lg\\det J_4$ does not "
+            f"depend on θ at all (range over θ {spreads} at $p$ = {ps} m); every member of "
+            "this family is optimal."
         )
+        headline = f"refuted: $F$ = {fmt(n['spread_F_min'])} for every θ"
+    return claim, finding, headline
+
+
+def _theta_stage(ctx: Context, family: Literal["m3", "m4"], fig_no: int) -> StageResult:
+    from usblkit.figures.theta import plot_theta_lines
+
+    z = ctx.scenario.montecarlo.depth
+    m = 3 if family == "m3" else 4
+    desc = (
+        r"$\alpha_{12} = \alpha_{23} = \theta$"
+        if family == "m3"
+        else r"$\alpha_{12} = \alpha_{34} = 90°$, $\alpha_{13} = \theta$"
+    )
+    numbers, lines = _theta_numbers(ctx, family)
+    fig = plot_theta_lines(
+        lines, title=f"Fig. {fig_no}: $\\lg\\det J_{m}$ against θ ({desc}, $z$ = {z:g} m)"
+    )
+    claim, finding, headline = _theta_text(family, numbers)
     entry = FigureEntry(
         key=f"fig{fig_no}",
-        title=f"Fig. {fig_no}: lg det J_{m} vs horizontal distance and θ (z = {z:g} m)",
+        title=f"Fig. {fig_no}: $\\lg\\det J_{m}$ against θ ($z$ = {fmt(z)} m)",
         caption=(
-            f"m = {m} AUVs at depth {z:g} m with {desc}; (a, b) p up to the depth, (c, d) p up "
-            "to 3000 m, as 3-D surfaces and contour maps."
+            f"$m$ = {m} AUVs at depth {fmt(z)} m with {desc}: (a) $\\lg\\det J_{m}$ against θ at "
+            f"$p$ = {', '.join(fmt(p) for p in THETA_LINE_DISTANCES_M)} m, θ = 60°, 90°, 120° "
+            r"marked; (b) the angular spread $F(\theta)$ that sets the formation's effect. The "
+            "paper's 3-D surfaces hide these ridges; the lines show them."
         ),
-        files=files,
-        numbers=numbers,
+        files=_save(ctx, fig, f"fig{fig_no}_theta_m{m}"),
         paper_claim=claim,
         finding=finding,
+        verdict="confirmed" if family == "m3" else "refuted",
+        headline=headline,
+        quantities=(
+            Quantity("depth $z$", z, "m", "input"),
+            Quantity(
+                r"range of $\lg\det J$ over θ at $p = z$",
+                numbers["lg_det_range_over_theta_at_p_eq_z"],
+                "lg m⁻⁴",
+                "bound",
+                3,
+            ),
+            Quantity(
+                r"range of $\lg\det J$ over θ at $p$ = 3000 m",
+                numbers["lg_det_range_over_theta_at_p3000"],
+                "lg m⁻⁴",
+                "bound",
+                3,
+            ),
+            Quantity(
+                "spread $F$: min, max over θ",
+                (numbers["spread_F_min"], numbers["spread_F_max"]),
+                "",
+                "derived",
+            ),
+        ),
     )
     return StageResult((entry,), {f"fig{fig_no}": numbers})
 
@@ -308,28 +606,21 @@ def stage_fig9(ctx: Context) -> StageResult:
     return _theta_stage(ctx, "m4", 9)
 
 
-def stage_fig6(ctx: Context) -> StageResult:
-    """Fig. 6: the planned USV route through the AUV circles (§4.1)."""
-    from usblkit.figures.planning import plot_route
+# ------------------------------------------------------------------------------------------
+# Fig. 6
+# ------------------------------------------------------------------------------------------
 
-    sc = ctx.scenario
-    route, r_m = analysis.plan_scenario(sc)
-    names = [a.name or f"AUV {i + 1}" for i, a in enumerate(sc.auvs)]
-    fig = plot_route(
-        route,
-        sc.circles(),
-        route.start,
-        route.goal,
-        title=f"Fig. 6: USV route, {route.length:.2f} m, "
-        + " → ".join(names[k] for k in route.order),
-    )
-    files = _save(ctx, fig, "fig6_route")
+
+def _route_numbers(sc: Scenario, route: Any, r_m: float) -> dict[str, Any]:
     d = route.to_dict()
     policies = {
         policy: analysis.scenario_r_m(sc, policy)
         for policy in ("argmax", "det_fraction", "crlb_limit")
     }
-    numbers = {
+    # the planner's own acceptance tolerance (planning.Route.min_clearance)
+    tol = 1e-9 * max(float(np.max(route.radii)), float(route.turning_radius))
+    clear = [0.0 if abs(c) <= tol else float(c) for c in d["min_clearance_m"]]
+    return {
         "length_m": d["length_m"],
         "order": d["order"],
         "radii_m": d["radii_m"],
@@ -339,30 +630,181 @@ def stage_fig6(ctx: Context) -> StageResult:
         "min_clearance_m": d["min_clearance_m"],
         "legs": [leg["word"] for leg in d["legs"]],
         "method": route.info.get("method"),
+        "visit_order_one_based": [k + 1 for k in d["order"]],
+        "clearance_tolerance_m": tol,
+        "min_clearance_shown_m": clear,
+        "turning_radius_m": float(route.turning_radius),
     }
+
+
+def _route_text(n: Mapping[str, Any], names: Sequence[str]) -> tuple[str, str]:
+    order = " → ".join(names[k - 1] for k in n["visit_order_one_based"])
+    touched = all(c == 0.0 for c in n["min_clearance_shown_m"])
+    contact = (
+        f"every circle touched (clearance 0 within the planner's tolerance "
+        f"{fmt(n['clearance_tolerance_m'], 2)} m) and none entered"
+        if touched
+        else f"clearances {fmt(n['min_clearance_shown_m'])} m"
+    )
+    finding = (
+        f"Route of {fmt(n['length_m'], 5)} m visiting {order}; {contact}. Eqs. (36)-(37) need "
+        r"$\sin(\beta - \delta)$ as in Eq. (35). With $r_m = \arg\max\det J_m$ = "
+        f"{fmt(n['r_m_under_each_policy_m']['argmax'])} m the circles are "
+        r"$r_k = \max(\hat r_k, r_s)$."
+    )
+    return finding, f"{fmt(n['length_m'], 5)} m, {order}"
+
+
+def stage_fig6(ctx: Context) -> StageResult:
+    """Fig. 6: the planned USV route through the AUV circles (§4.1)."""
+    from usblkit.figures.planning import plot_route
+
+    sc = ctx.scenario
+    route, r_m = analysis.plan_scenario(sc)
+    names = [a.name or f"AUV {i + 1}" for i, a in enumerate(sc.auvs)]
+    n = _route_numbers(sc, route, r_m)
+    fig = plot_route(
+        route,
+        sc.circles(),
+        route.start,
+        route.goal,
+        title=f"Fig. 6: USV route, {route.length:.2f} m, "
+        + " → ".join(names[k] for k in route.order)
+        + f"\n$r_m$ = {r_m:g} m, so the circles are $r_k = \\max(\\hat r_k, r_s)$",
+    )
+    finding, headline = _route_text(n, names)
     entry = FigureEntry(
         key="fig6",
         title="Fig. 6: USV route planning",
         caption=(
-            f"Shortest curvature-bounded route (r_s = {sc.usv.turning_radius:g} m) from the start "
-            "pose to the goal pose that touches every AUV circle r_k = max(r̂_k, r_m, r_s) "
-            f"tangentially ({sc.planner.mode} mode: no circle is ever entered). Legs are Dubins "
-            "paths over all six words; visiting order and contact angles by exact dynamic "
-            "programming over sampled contacts, then continuous refinement."
+            f"Shortest curvature-bounded route ($r_s$ = {fmt(sc.usv.turning_radius)} m) from the "
+            r"start pose to the goal pose that touches every AUV circle "
+            r"$r_k = \max(\hat r_k, r_m, r_s)$ tangentially "
+            f"({sc.planner.mode} mode: no circle is ever entered). Legs are Dubins paths over all "
+            "six words; visiting order and contact angles by exact dynamic programming over "
+            "sampled contacts, then continuous refinement. Arrows: start and goal headings."
         ),
-        files=files,
-        numbers=numbers,
+        files=_save(ctx, fig, "fig6_route"),
         paper_claim=(
             "A CLC Dubins path with intermediate tangent poses; one case derived (Eqs. 34-37); "
             "no length reported."
         ),
-        finding=(
-            f"Route of {route.length:.3f} m visiting {' → '.join(names[k] for k in route.order)}; "
-            "every circle touched within 1e-6 r and none entered. Eqs. (36)-(37) need "
-            "sin(β − δ) as in Eq. (35); with r_m = argmax det J_m = 0 the circles are r̂_k or r_s."
+        finding=finding,
+        verdict="corrected",
+        headline=headline,
+        quantities=(
+            Quantity("route length", n["length_m"], "m", "derived", 5),
+            Quantity(
+                "visiting order", " → ".join(names[k - 1] for k in n["visit_order_one_based"])
+            ),
+            Quantity("Dubins words of the legs", " ".join(n["legs"])),
+            Quantity(r"circle radii $r_k$", n["radii_m"], "m", "input"),
+            Quantity(
+                "smallest clearance per circle (0 = touched)",
+                n["min_clearance_shown_m"],
+                "m",
+                "derived",
+            ),
+            *(
+                Quantity(f"$r_m$ under the {pol} policy", val, "m", "derived")
+                for pol, val in n["r_m_under_each_policy_m"].items()
+            ),
+            Quantity("search", str(n["method"])),
         ),
     )
-    return StageResult((entry,), {"route": numbers})
+    return StageResult((entry,), {"route": n})
+
+
+# ------------------------------------------------------------------------------------------
+# Fig. 7
+# ------------------------------------------------------------------------------------------
+
+
+def _fig7_numbers(ctx: Context, sc: Scenario, results: Mapping[int, Any]) -> dict[str, Any]:
+    mc = sc.montecarlo
+    per_m: dict[str, Any] = {}
+    worst, where = -1.0, (0, 0.0)
+    inside = total = 0
+    for m, res in results.items():
+        z = np.abs((res.ratio - 1.0) / res.ratio_std_error)
+        i = int(np.argmax(z))
+        if z[i] > worst:
+            worst, where = float(z[i]), (int(m), float(res.horizontal_distance[i]))
+        inside += int(np.sum(z <= 2.0))
+        total += int(z.size)
+        per_m[f"m{m}"] = {
+            "horizontal_distance_m": res.horizontal_distance.tolist(),
+            "point_error_m": res.point_error.tolist(),
+            "bound_point_error_m": res.bound_point_error.tolist(),
+            "ratio": res.ratio.tolist(),
+            "ratio_std_error": res.ratio_std_error.tolist(),
+            "n_failed": int(res.n_failed.sum()),
+        }
+    return {
+        "estimator": mc.estimator,
+        "samples": mc.samples,
+        "depth_m": mc.depth,
+        "seed": ctx.seed,
+        "max_abs_ratio_deviation_in_std_errors": worst,
+        "max_abs_ratio_deviation_at": {"m": where[0], "horizontal_distance_m": where[1]},
+        "ratios_within_2_std_errors": inside,
+        "ratios": total,
+        **per_m,
+    }
+
+
+def _fig7_text(n: Mapping[str, Any]) -> tuple[str, str]:
+    ms = sorted(int(k[1:]) for k in n if k.startswith("m") and k[1:].isdigit())
+    lo, hi = f"m{ms[0]}", f"m{ms[-1]}"
+    at = n["max_abs_ratio_deviation_at"]
+    p_end = n[lo]["horizontal_distance_m"][-1]
+
+    def pair(key: str, i: int) -> str:
+        return (
+            f"bound {fmt(n[lo][key][i])} m, measured {fmt(n[lo]['point_error_m'][i])} m "
+            f"($m$ = {ms[0]}); bound {fmt(n[hi][key][i])} m, measured "
+            f"{fmt(n[hi]['point_error_m'][i])} m ($m$ = {ms[-1]})"
+        )
+
+    finding = (
+        "Confirmed: $\\varepsilon_p$ grows and $\\lg\\det J_m$ falls with $p$, and the estimator "
+        f"meets the bound. At $p$ = 0: {pair('bound_point_error_m', 0)}; at $p$ = {fmt(p_end)} m: "
+        f"{pair('bound_point_error_m', -1)}. The ratio $\\hat\\varepsilon_p^2/\\mathrm{{bound}}^2$ "
+        f"is within 2 standard errors of 1 for {n['ratios_within_2_std_errors']} of {n['ratios']} "
+        f"points; the largest deviation is {fmt(n['max_abs_ratio_deviation_in_std_errors'], 4)} "
+        f"standard errors ($m$ = {at['m']}, $p$ = {fmt(at['horizontal_distance_m'])} m)."
+    )
+    headline = (
+        f"confirmed; largest |ratio − 1| = {fmt(n['max_abs_ratio_deviation_in_std_errors'], 4)} SE"
+    )
+    return finding, headline
+
+
+def _fig7_table(n: Mapping[str, Any]) -> Table:
+    ms = sorted(int(k[1:]) for k in n if k.startswith("m") and k[1:].isdigit())
+    header = ["$p$ [m]"]
+    for m in ms:
+        header += [f"$m$ = {m}: bound [m]", "measured [m]", "ratio ± SE"]
+    rows = []
+    for i, p in enumerate(n[f"m{ms[0]}"]["horizontal_distance_m"]):
+        row = [fmt(p)]
+        for m in ms:
+            d = n[f"m{m}"]
+            row += [
+                fmt(d["bound_point_error_m"][i]),
+                fmt(d["point_error_m"][i]),
+                f"{d['ratio'][i]:.3f} ± {d['ratio_std_error'][i]:.3f}",
+            ]
+        rows.append(tuple(row))
+    return Table(
+        caption=(
+            r"Point error: the bound $\sqrt{\mathrm{tr}\,J_m^{-1}}$ and the Monte Carlo "
+            r"$\hat\varepsilon_p$, and the ratio $\hat\varepsilon_p^2/\mathrm{bound}^2$ ± its "
+            "standard error (1 = efficient)"
+        ),
+        header=tuple(header),
+        rows=tuple(rows),
+    )
 
 
 def stage_fig7(ctx: Context) -> StageResult:
@@ -379,54 +821,36 @@ def stage_fig7(ctx: Context) -> StageResult:
         )
     mc = sc.montecarlo
     results = analysis.run_scenario_trials(sc, seed=ctx.seed)
-    fig = plot_fig7(results)
-    files = _save(ctx, fig, "fig7_montecarlo")
-    per_m: dict[str, Any] = {}
-    worst = 0.0
-    for m, res in results.items():
-        z = (res.ratio - 1.0) / res.ratio_std_error
-        worst = max(worst, float(np.max(np.abs(z))))
-        per_m[f"m{m}"] = {
-            "horizontal_distance_m": res.horizontal_distance.tolist(),
-            "point_error_m": res.point_error.tolist(),
-            "bound_point_error_m": res.bound_point_error.tolist(),
-            "ratio": res.ratio.tolist(),
-            "ratio_std_error": res.ratio_std_error.tolist(),
-            "n_failed": int(res.n_failed.sum()),
-        }
-    numbers = {
-        "estimator": mc.estimator,
-        "samples": mc.samples,
-        "depth_m": mc.depth,
-        "seed": ctx.seed,
-        "max_abs_ratio_deviation_in_std_errors": worst,
-        **per_m,
-    }
-    eps = {m: r.bound_point_error for m, r in results.items()}
-    m_lo, m_hi = min(eps), max(eps)
+    n = _fig7_numbers(ctx, sc, results)
+    finding, headline = _fig7_text(n)
     entry = FigureEntry(
         key="fig7",
         title="Fig. 7: point error and Fisher information vs horizontal distance",
         caption=(
-            f"ε_p of the {mc.estimator} estimator ({mc.samples} Monte Carlo samples per point, "
-            f"error bars ±2 standard errors) against its Cramér-Rao bound √trace J_m⁻¹, and "
-            f"lg det J_m, for m = {', '.join(str(m) for m in results)} AUVs in the optimal "
-            f"formation at z = {mc.depth:g} m, σ = {sc.usbl.phase_noise:g} rad."
+            f"(a) $\\varepsilon_p$ of the {mc.estimator} estimator ({mc.samples} Monte Carlo "
+            r"samples per point, error bars ±2 standard errors) against its Cramér-Rao bound "
+            r"$\sqrt{\mathrm{tr}\,J_m^{-1}}$; (b) $\lg\det J_m$, for "
+            f"$m$ = {', '.join(str(m) for m in results)} AUVs in the optimal formation at "
+            f"$z$ = {fmt(mc.depth)} m, $\\sigma$ = {fmt(sc.usbl.phase_noise)} rad. Colour = $m$, "
+            "line = bound, circles = Monte Carlo. The paper's panel (a) is our $m = 2$ pair of "
+            "curves in both panels, its (b) our $m = 3$."
         ),
-        files=files,
-        numbers=numbers,
+        files=_save(ctx, plot_fig7(results), "fig7_montecarlo"),
         paper_claim=(
             "Point error grows and Fisher information falls with horizontal distance; "
             "closer is better (no numbers)."
         ),
-        finding=(
-            f"Confirmed, and the simulation meets the bound: every ratio ε_p²/bound is 1 within "
-            f"{worst:.1f} standard errors. At p = 0 ε_p = {eps[m_lo][0]:.2f} m (m = {m_lo}) to "
-            f"{eps[m_hi][0]:.2f} m (m = {m_hi}); at p = {results[m_lo].horizontal_distance[-1]:g}"
-            f" m, {eps[m_lo][-1]:.1f} m to {eps[m_hi][-1]:.1f} m."
-        ),
+        finding=finding,
+        verdict="confirmed",
+        headline=headline,
+        tables=(_fig7_table(n),),
     )
-    return StageResult((entry,), {"montecarlo": numbers})
+    return StageResult((entry,), {"montecarlo": n})
+
+
+# ------------------------------------------------------------------------------------------
+# The chain
+# ------------------------------------------------------------------------------------------
 
 
 def stages() -> list[Stage]:
@@ -442,6 +866,37 @@ def stages() -> list[Stage]:
     ]
 
 
+def report_notes(results: Mapping[str, Any]) -> tuple[Note, ...]:
+    """The notes at the top of the report: the σ assumption and the schematic figures."""
+    s = results.get("sigma_scaling")
+    notes = []
+    if s:
+        notes.append(
+            Note(
+                "Assumption: phase noise σ",
+                f"The paper never states the phase-difference noise; every number here uses "
+                f"$\\sigma$ = {fmt(s['phase_noise_rad'])} rad. $J_m \\propto 1/\\sigma^2$, so "
+                r"every length (bounds, $\varepsilon_p$) scales with $\sigma$ and "
+                r"$\lg\det J_m$ shifts by $-4\lg\sigma$: at $10\sigma$ the bound is "
+                f"{fmt(s['point_error_bound_ratio_for_10x_sigma'])} times larger and "
+                f"$\\lg\\det J_m$ changes by {fmt(s['lg_det_shift_for_10x_sigma'])}. The shapes, "
+                "optima and verdicts do not depend on σ.",
+                callout=True,
+            )
+        )
+    notes.append(
+        Note(
+            "Figs. 1, 2 and 4",
+            "are schematics without data: the USV-AUV network (Fig. 1; the scenario files and "
+            "the simulate command stand for it), the orthogonal five-element USBL array (Fig. 2; "
+            "usblkit.usbl, Eqs. 10-15, with the spacing $d$ and $K = 2\\pi f d/c$) and the "
+            "tangent construction of one CLC leg (Fig. 4; Eqs. 34-37, checked against the Dubins "
+            "RSL word and drawn as every leg of Fig. 6).",
+        )
+    )
+    return tuple(notes)
+
+
 def reproduce(
     scenario: Scenario,
     out: Path,
@@ -449,6 +904,7 @@ def reproduce(
     seed: int,
     quick: bool = False,
     progress: Callable[[str], None] | None = None,
+    extra_stages: Sequence[Stage] = (),
 ) -> dict[str, Any]:
     """Run every stage into the (existing, empty) folder ``out`` and write the report files.
 
@@ -464,6 +920,9 @@ def reproduce(
         Smaller grids and sample counts (for tests): same outputs, coarser numbers.
     progress
         Called with the label of each stage as it starts.
+    extra_stages
+        More stages after the paper's (same signature); their entries carry their own
+        ``section`` and are reported like the paper's.
 
     Returns
     -------
@@ -473,7 +932,7 @@ def reproduce(
     ctx = Context(scenario=scenario, out=out, seed=seed, quick=quick)
     figures: list[FigureEntry] = []
     results: dict[str, Any] = {"scenario": scenario.name, "seed": seed, "quick": quick}
-    for _key, label, fn in stages():
+    for _key, label, fn in [*stages(), *extra_stages]:
         if progress is not None:
             progress(label)
         res = fn(ctx)
@@ -489,10 +948,12 @@ def reproduce(
             "Every figure of the paper 'Fisher-Information-Matrix-Based USBL Cooperative Location "
             "in USV-AUV Networks' recomputed by usblkit from the scenario "
             f"'{scenario.name}', with the paper's errata corrected. Each figure shows the "
-            "paper's claim next to what we find."
+            "paper's claim next to what we find; bounds (Cramér-Rao, model predictions) and "
+            "measured values (Monte Carlo) are labelled as such."
         ),
         figures=figures,
         provenance=prov,
+        notes=report_notes(results),
     )
     write_markdown(report, out / "report.md")
     write_html(report, out)

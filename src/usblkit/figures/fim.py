@@ -18,9 +18,47 @@ from matplotlib.ticker import MaxNLocator
 
 from usblkit import formation
 from usblkit._types import ArrayLike
+from usblkit.analysis import FimMap
 from usblkit.figures._common import new_figure
 
-__all__ = ["default_formation_panels", "plot_fim_map", "plot_formations"]
+__all__ = [
+    "default_formation_panels",
+    "fim_levels",
+    "plot_fim_map",
+    "plot_fim_maps",
+    "plot_formations",
+]
+
+
+def fim_levels(values: ArrayLike | Sequence[ArrayLike], *, step: float = 0.5) -> np.ndarray:
+    """Contour levels for lg det J_m maps: every ``step`` over the whole finite range.
+
+    One rule for Fig. 5 of the report and ``usblkit fim-map``, so the same map gets the same
+    colours: from ``floor(min/step)·step`` to ``ceil(max/step)·step``; no percentile clipping,
+    so the high-information region next to the USV is not one flat block.
+
+    Parameters
+    ----------
+    values : array_like or sequence of array_like
+        lg det J_m values [lg m⁻⁴] (NaN and ±inf ignored); several maps share one scale.
+    step : float
+        Level spacing [lg m⁻⁴].
+    """
+    if not step > 0.0:
+        raise ValueError(f"step must be > 0; got {step!r}")
+    arrays = [
+        np.asarray(v, dtype=float).ravel()
+        for v in (values if isinstance(values, list | tuple) else [values])
+    ]
+    flat = np.concatenate(arrays) if arrays else np.empty(0)
+    finite = flat[np.isfinite(flat)]
+    if finite.size == 0:
+        raise ValueError("lg_det must contain finite values; got none")
+    lo = math.floor(float(finite.min()) / step) * step
+    hi = math.ceil(float(finite.max()) / step) * step
+    if hi <= lo:
+        hi = lo + step
+    return np.arange(lo, hi + 0.5 * step, step)
 
 
 def plot_fim_map(
@@ -30,13 +68,14 @@ def plot_fim_map(
     *,
     title: str,
     ax: Axes | None = None,
-    levels: int | Sequence[float] | np.ndarray = 12,
+    levels: int | Sequence[float] | np.ndarray | None = None,
     colorbar: bool = True,
 ) -> Axes:
     """Contour map of lg det J_m over horizontal distance p and depth z (Fig. 5 of [1]).
 
-    Filled colour map, labelled contour lines and a colour bar; the depth axis is inverted so
-    the USV sits at the top-left origin, as in the paper.
+    Filled colour map, contour lines (integer levels labelled, away from the crowded corner
+    next to the USV) and a colour bar; the depth axis is inverted so the USV sits at the
+    top-left origin, as in the paper.
 
     Parameters
     ----------
@@ -51,8 +90,8 @@ def plot_fim_map(
         Panel title.
     ax : matplotlib.axes.Axes, optional
         Axes to draw in; a new figure is made if omitted (reach it with ``ax.figure``).
-    levels : int or sequence of float
-        Contour levels (count or values).
+    levels : int or sequence of float, optional
+        Contour levels (count or values); default :func:`fim_levels` of the data.
     colorbar : bool
         Draw a colour bar.
 
@@ -71,18 +110,17 @@ def plot_fim_map(
     if ax is None:
         ax = new_figure(width=6.0, height=4.6).subplots()
     P, Z = np.meshgrid(p_arr, z_arr, indexing="ij")
-    finite = val[np.isfinite(val)]
-    if finite.size == 0:
+    if not np.isfinite(val).any():
         raise ValueError("lg_det must contain finite values; got none")
-    if isinstance(levels, int):
-        # the map spans many decades near the USV: spread the levels over the 2-98 % range
-        lo, hi = np.percentile(finite, [2.0, 98.0])
-        lv = np.asarray(MaxNLocator(levels).tick_values(float(lo), float(hi)), dtype=float)
+    if levels is None:
+        lv = fim_levels(val)
+    elif isinstance(levels, int):
+        lv = np.asarray(MaxNLocator(levels).tick_values(*_finite_range(val)), dtype=float)
     else:
         lv = np.asarray(levels, dtype=float)
     filled = ax.contourf(P, Z, val, levels=lv, cmap="viridis", extend="both")
-    lines = ax.contour(P, Z, val, levels=lv, colors="k", linewidths=0.6, linestyles="solid")
-    ax.clabel(lines, fmt="%.1f", fontsize=7, inline=True)
+    lines = ax.contour(P, Z, val, levels=lv, colors="k", linewidths=0.5, linestyles="solid")
+    _label_contours(ax, lines, p_arr, z_arr, val)
     ax.plot([p_arr.min()], [z_arr.min()], marker="v", ms=10, color="C3", clip_on=False, zorder=6)
     ax.annotate(
         "USV",
@@ -95,7 +133,7 @@ def plot_fim_map(
     )
     if colorbar:
         cb = ax.figure.colorbar(filled, ax=ax)
-        cb.set_label(r"$\lg\det J_m$")
+        cb.set_label(_CBAR_LABEL)
     ax.set_xlim(float(p_arr.min()), float(p_arr.max()))
     ax.set_ylim(float(z_arr.max()), float(z_arr.min()))  # depth down, USV top-left
     ax.xaxis.set_ticks_position("top")
@@ -104,6 +142,91 @@ def plot_fim_map(
     ax.set_ylabel("depth $z$ [m]")
     ax.set_title(title, fontsize=10, pad=8)
     return ax
+
+
+_CBAR_LABEL = r"$\lg(\det J_m\;/\;\mathrm{m}^{-4})$"
+
+
+def _finite_range(val: np.ndarray) -> tuple[float, float]:
+    finite = val[np.isfinite(val)]
+    return float(finite.min()), float(finite.max())
+
+
+def _label_contours(ax: Axes, lines: object, p: np.ndarray, z: np.ndarray, val: np.ndarray) -> None:
+    """Label the integer levels whose line passes outside the corner next to the USV.
+
+    Levels above the map's value at 12 % of both extents crowd into the corner; they are
+    drawn but not labelled (the zoom panels of Fig. 5 label them).
+    """
+    i = int(np.searchsorted(p, p.min() + 0.12 * np.ptp(p)))
+    j = int(np.searchsorted(z, z.min() + 0.12 * np.ptp(z)))
+    corner = float(val[min(i, p.size - 1), min(j, z.size - 1)])
+    levels = [lv for lv in lines.levels if abs(lv - round(lv)) < 1e-9 and lv <= corner]  # type: ignore[attr-defined]
+    if levels:
+        ax.clabel(lines, levels=levels, fmt="%.0f", fontsize=7, inline=True)  # type: ignore[arg-type]
+
+
+def plot_fim_maps(
+    titles: Sequence[str],
+    maps: Sequence[FimMap],
+    zooms: Sequence[FimMap] = (),
+    *,
+    levels: Sequence[float] | np.ndarray | None = None,
+    identical: dict[int, str] | None = None,
+    title: str = "",
+) -> Figure:
+    """Fig. 5 of [1]: one column per formation, the region on top and a zoom below.
+
+    One colour scale for every panel (``levels``, default :func:`fim_levels` of all maps) and
+    one shared colour bar. ``identical`` maps a panel index to a note drawn on that panel
+    (e.g. "identical to (c)").
+    """
+    if len(titles) != len(maps) or (zooms and len(zooms) != len(maps)):
+        raise ValueError("titles, maps and zooms must have the same length")
+    lv = fim_levels([m.lg_det for m in [*maps, *zooms]]) if levels is None else levels
+    rows = 2 if zooms else 1
+    fig = new_figure(width=4.0 * len(maps) + 1.2, height=4.2 * rows + 0.6)
+    axes = np.atleast_2d(fig.subplots(rows, len(maps), squeeze=False))
+    for c, (name, mp) in enumerate(zip(titles, maps, strict=True)):
+        spread = f"  ($F$ = {mp.spread:.3g})"
+        plot_fim_map(
+            mp.horizontal_distance,
+            mp.depth,
+            mp.lg_det,
+            title=name + spread,
+            ax=axes[0, c],
+            levels=lv,
+            colorbar=False,
+        )
+        if zooms:
+            zm = zooms[c]
+            plot_fim_map(
+                zm.horizontal_distance,
+                zm.depth,
+                zm.lg_det,
+                title=f"{name[:3]} zoom",
+                ax=axes[1, c],
+                levels=lv,
+                colorbar=False,
+            )
+        for note_ax in axes[:, c] if identical and c in identical else ():
+            note_ax.text(
+                0.97,
+                0.97,
+                identical[c],
+                transform=note_ax.transAxes,
+                ha="right",
+                va="top",
+                fontsize=8,
+                bbox={"fc": "white", "ec": "C3", "alpha": 0.9},
+            )  # type: ignore[index]
+    for ax in axes[:, 1:].flat:
+        ax.set_ylabel("")
+    mappable = axes[0, 0].collections[0]
+    fig.colorbar(mappable, ax=axes.ravel().tolist(), label=_CBAR_LABEL, shrink=0.9, pad=0.01)
+    if title:
+        fig.suptitle(title)
+    return fig
 
 
 def default_formation_panels() -> list[tuple[str, np.ndarray]]:
@@ -116,19 +239,34 @@ def default_formation_panels() -> list[tuple[str, np.ndarray]]:
     ]
 
 
-def _draw_formation(ax: Axes, azimuths: np.ndarray, title: str) -> None:
+def _draw_formation(ax: Axes, azimuths: np.ndarray, title: str, note: str = "") -> None:
     phi = np.asarray(azimuths, dtype=float)
     ax.add_patch(Circle((0.0, 0.0), 1.0, fill=False, ls=":", color="0.6"))
     ax.plot([0.0], [0.0], marker="s", ms=9, color="C3", zorder=5)
-    ax.annotate("USV", (0.0, 0.0), xytext=(6, -14), textcoords="offset points", color="C3")
+    ax.text(0.0, -0.2, "USV", color="C3", ha="center", va="top", fontsize=9, zorder=6)
     for k, a in enumerate(phi):
         x, y = math.cos(a), math.sin(a)
         ax.plot([0.0, x], [0.0, y], color="0.4", lw=0.9)
         ax.plot([x], [y], "o", ms=9, color="C0", zorder=5)
-        ax.annotate(
-            f"AUV{k + 1}", (x, y), xytext=(1.18 * x, 1.18 * y), ha="center", va="center", fontsize=8
-        )
-    # angles between neighbouring bearings, as arcs (the cyclic closing gap only if < 180°)
+        # the label beyond the marker, on the side away from the centre
+        ha = "left" if x > 0.3 else "right" if x < -0.3 else "center"
+        va = "bottom" if y > 0.3 else "top" if y < -0.3 else "center"
+        ax.text(1.13 * x, 1.13 * y, f"AUV{k + 1}", ha=ha, va=va, fontsize=8)
+    _draw_gaps(ax, phi)
+    F = float(formation.spread(phi))
+    m = phi.size
+    ax.set_title(f"{title}\n$F$ = {F:.3g} (max $m^2/4$ = {m * m / 4:.3g})", fontsize=9)
+    ax.set_aspect("equal")
+    ax.set_xlim(-1.6, 1.6)
+    ax.set_ylim(-1.6, 1.6)
+    ax.set_xticks([])
+    ax.set_yticks([])
+    if note:
+        ax.text(0.0, -1.52, note, ha="center", va="bottom", fontsize=8, color="0.2")
+
+
+def _draw_gaps(ax: Axes, phi: np.ndarray) -> None:
+    """Arcs and labels of the angles between neighbouring bearings (closing gap if < 180°)."""
     srt = np.sort(np.mod(phi, 2 * math.pi))
     gaps = [(srt[i], srt[i + 1]) for i in range(len(srt) - 1)]
     if len(srt) > 1:
@@ -138,7 +276,7 @@ def _draw_formation(ax: Axes, azimuths: np.ndarray, title: str) -> None:
     for i, (a0, a1) in enumerate(gaps):
         if a1 - a0 <= 1e-9:
             continue
-        r = 0.32 + 0.06 * (i % 2)
+        r = 0.42 + 0.07 * (i % 2)
         ax.add_patch(
             Arc(
                 (0.0, 0.0),
@@ -151,32 +289,29 @@ def _draw_formation(ax: Axes, azimuths: np.ndarray, title: str) -> None:
             )
         )
         mid = 0.5 * (a0 + a1)
-        ax.annotate(
+        ax.text(
+            (r + 0.16) * math.cos(mid),
+            (r + 0.16) * math.sin(mid),
             f"{math.degrees(a1 - a0):.0f}°",
-            (0, 0),
-            xytext=((r + 0.15) * math.cos(mid), (r + 0.15) * math.sin(mid)),
-            textcoords="data",
             ha="center",
             va="center",
             fontsize=8,
             color="C2",
         )
-    F = float(formation.spread(phi))
-    m = phi.size
-    ax.set_title(f"{title}\nF = {F:.3g} (max m²/4 = {m * m / 4:.3g})", fontsize=9)
-    ax.set_aspect("equal")
-    ax.set_xlim(-1.45, 1.45)
-    ax.set_ylim(-1.45, 1.45)
-    ax.set_xticks([])
-    ax.set_yticks([])
 
 
 def plot_formations(
-    panels: Sequence[tuple[str, ArrayLike]] | None = None, *, title: str = ""
+    panels: Sequence[tuple[str, ArrayLike]] | None = None,
+    *,
+    title: str = "",
+    horizontal_distance: float | None = None,
+    depth: float | None = None,
+    notes: Sequence[str] | None = None,
 ) -> Figure:
     """Horizontal projections of optimal formations (Fig. 3 of [1]).
 
-    The USV at the centre, AUVs on a unit circle at their bearings, the angles between
+    The USV at the centre, AUVs on a circle of radius p at their bearings (drawn as a unit
+    circle: only the angles matter when every AUV has the same p and z), the angles between
     neighbouring bearings annotated, and each panel's spread F = sum sin² alpha_ij.
 
     Parameters
@@ -185,6 +320,11 @@ def plot_formations(
         Default: :func:`default_formation_panels` (m = 2, both m = 3 optima, m = 4).
     title : str
         Figure title.
+    horizontal_distance, depth : float, optional
+        The common p and z [m], stated under the title.
+    notes : sequence of str, optional
+        One line under each panel; by default a panel with m = 4 says that 45° and 90°
+        spacing both reach F = 4.
 
     Returns
     -------
@@ -193,10 +333,24 @@ def plot_formations(
     items = list(default_formation_panels() if panels is None else panels)
     if not items:
         raise ValueError("panels must contain at least one (title, azimuths) pair; got none")
-    fig = new_figure(width=3.0 * len(items), height=3.6)
+    if notes is None:
+        notes = [
+            "45° and 90° spacing both give $F$ = 4:\nthe optimum is not unique"
+            if np.size(phi) == 4
+            else ""
+            for _, phi in items
+        ]
+    fig = new_figure(width=3.1 * len(items), height=3.9)
     axes = np.atleast_1d(fig.subplots(1, len(items)))
-    for ax, (name, phi) in zip(axes, items, strict=True):
-        _draw_formation(ax, np.asarray(phi, dtype=float), name)
+    for ax, (name, phi), note in zip(axes, items, notes, strict=True):
+        _draw_formation(ax, np.asarray(phi, dtype=float), name, note)
+    sub = []
+    if horizontal_distance is not None:
+        sub.append(f"every AUV at horizontal distance $p$ = {horizontal_distance:g} m")
+    if depth is not None:
+        sub.append(f"depth $z$ = {depth:g} m")
     if title:
-        fig.suptitle(title)
+        fig.suptitle(title, fontsize=11)
+    if sub:
+        fig.supxlabel(", ".join(sub) + " (circle radius = $p$, not to scale)", fontsize=9)
     return fig

@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
+from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
 from usblkit import acoustics
@@ -13,7 +15,13 @@ from usblkit.figures._common import new_figure
 __all__ = ["plot_link_budget"]
 
 
-def plot_link_budget(link: dict[str, Any], *, title: str = "") -> Figure:
+def plot_link_budget(
+    link: dict[str, Any],
+    *,
+    title: str = "",
+    overlays: Sequence[Mapping[str, float]] = (),
+    region: float | None = None,
+) -> Figure:
     """Two panels: EM(l) with r_c marked, and the four noise components and their sum.
 
     Parameters
@@ -23,40 +31,86 @@ def plot_link_budget(link: dict[str, Any], *, title: str = "") -> Figure:
         ``Scenario.link_budget_kwargs()``.
     title : str
         Figure title.
+    overlays : sequence of mapping
+        More EM curves: each mapping overrides entries of ``link`` (e.g.
+        ``{"source_level": 190.0, "bandwidth": 1e3}``); each gets its own r_c marker.
+    region : float, optional
+        Size of the operating region [m], shaded on the EM panel.
     """
-    rc = float(acoustics.detection_range(**link))
-    fig = new_figure(width=11.0, height=4.4)
-    ax_em, ax_nl = fig.subplots(1, 2)
+    fig = new_figure(width=12.0, height=4.8)
+    ax_em, ax_nl = fig.subplots(1, 2, width_ratios=[1.25, 1.0])
+    _plot_echo_margins(ax_em, link, overlays, region)
+    _plot_noise(ax_nl, link)
+    if title:
+        fig.suptitle(title)
+    return fig
 
-    distance = np.geomspace(1.0, max(3.0 * rc, 10.0), 600)
-    em = acoustics.echo_margin(distance, **link)
-    ax_em.semilogx(distance, em, color="C0", lw=2, label="echo margin EM(l)")
-    ax_em.axhline(0.0, color="0.3", lw=0.8)
-    ax_em.axvline(rc, color="C3", ls="--", lw=1.2)
-    ax_em.plot([rc], [0.0], "o", color="C3")
-    ax_em.annotate(
-        f"$r_c$ = {rc / 1000:.3g} km" if rc >= 1000 else f"$r_c$ = {rc:.3g} m",
-        xy=(rc, 0.0),
-        xytext=(0.45, 0.25),
-        textcoords="axes fraction",
-        arrowprops={"arrowstyle": "->", "color": "C3"},
-        color="C3",
-    )
-    ax_em.fill_between(
-        distance, em, 0.0, where=em >= 0, color="C0", alpha=0.12, label="link closes"
-    )
-    top = float(em.max())
-    ax_em.set_ylim(-0.6 * top, 1.08 * top)
-    ax_em.set_xlabel("one-way range $l$ [m]")
-    ax_em.set_ylabel("echo margin EM [dB]")
-    ax_em.set_title(
-        f"Eq. (1): SL = {link['source_level']:g} dB, f = {link['frequency'] / 1e3:g} kHz, "
-        f"k = {link['spreading']:g}",
+
+def _curve_label(kw: Mapping[str, Any]) -> str:
+    b = float(kw["bandwidth"])
+    band = f"{b / 1e3:g} kHz" if b >= 1e3 else f"{b:g} Hz"
+    return f"SL = {kw['source_level']:g} dB, B = {band}"
+
+
+def _plot_echo_margins(
+    ax: Axes,
+    link: dict[str, Any],
+    overlays: Sequence[Mapping[str, float]],
+    region: float | None,
+) -> None:
+    curves = [dict(link), *({**link, **o} for o in overlays)]
+    ranges = [float(acoustics.detection_range(**kw)) for kw in curves]
+    distance = np.geomspace(10.0, max(3.0 * max(ranges), 100.0), 600)
+    if region is not None:
+        ax.axvspan(
+            distance[0],
+            region,
+            color="0.85",
+            alpha=0.6,
+            lw=0,
+            label=f"region ≤ {region / 1e3:g} km",
+        )
+    tops = []
+    for i, (kw, rc) in enumerate(zip(curves, ranges, strict=True)):
+        em = acoustics.echo_margin(distance, **kw)
+        tops.append(float(em.max()))
+        color = f"C{i}"
+        ax.semilogx(
+            distance,
+            em,
+            color=color,
+            lw=2 if i == 0 else 1.5,
+            ls="-" if i == 0 else "--",
+            label=_curve_label(kw),
+        )
+        ax.plot([rc], [0.0], "o", color=color, zorder=5)
+        text = f"$r_c$ = {rc / 1000:.3g} km" if rc >= 1000 else f"$r_c$ = {rc:.3g} m"
+        ax.annotate(
+            text,
+            xy=(rc, 0.0),
+            xytext=(4, 8 + 14 * i),
+            textcoords="offset points",
+            color=color,
+            fontsize=8,
+            rotation=0,
+        )
+    ax.axhline(0.0, color="0.3", lw=0.8)
+    top = max(tops)
+    ax.set_ylim(-0.25 * top, 1.08 * top)
+    ax.set_xlim(distance[0], distance[-1])
+    ax.set_xlabel("one-way range $l$ [m]")
+    ax.set_ylabel("echo margin EM [dB]")
+    ax.set_title(
+        f"(a) Eq. (1), f = {link['frequency'] / 1e3:g} kHz, k = {link['spreading']:g}; "
+        "EM < 0: no fix",
         fontsize=10,
+        loc="left",
     )
-    ax_em.grid(True, which="both", alpha=0.3)
-    ax_em.legend(loc="lower left", fontsize=9)
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(loc="upper right", fontsize=8)
 
+
+def _plot_noise(ax_nl: Axes, link: dict[str, Any]) -> None:
     f = np.geomspace(100.0, 100e3, 400)
     comps = acoustics.noise_components(f, wind_speed=link["wind_speed"], shipping=link["shipping"])
     labels: dict[str, str] = {
@@ -78,10 +132,11 @@ def plot_link_budget(link: dict[str, Any], *, title: str = "") -> Figure:
     )
     ax_nl.plot([link["frequency"] / 1e3], [nl0], "o", color="C3")
     ax_nl.annotate(
-        f"NL = {nl0:.2f} dB",
+        f"NL = {nl0:.2f} dB re 1 µPa²/Hz",
         xy=(link["frequency"] / 1e3, nl0),
-        xytext=(8, 10),
+        xytext=(-6, 12),
         textcoords="offset points",
+        ha="right",
         color="C3",
     )
     ax_nl.set_xlim(0.1, 100.0)
@@ -89,11 +144,8 @@ def plot_link_budget(link: dict[str, Any], *, title: str = "") -> Figure:
     ax_nl.set_xlabel("frequency [kHz]")
     ax_nl.set_ylabel("noise spectral level [dB re 1 µPa²/Hz]")
     ax_nl.set_title(
-        f"Stojanovic noise, w = {link['wind_speed']:g} m/s, s = {link['shipping']:g}",
+        f"(b) Stojanovic noise, w = {link['wind_speed']:g} m/s, s = {link['shipping']:g}",
         fontsize=10,
     )
     ax_nl.grid(True, which="both", alpha=0.3)
     ax_nl.legend(fontsize=8, loc="upper right")
-    if title:
-        fig.suptitle(title)
-    return fig

@@ -15,14 +15,17 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 
-import matplotlib
 import numpy as np
 from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
 
 from usblkit.figures._common import new_figure
 from usblkit.montecarlo import TrialResult, bound_covariance
 
 __all__ = ["plot_fig7"]
+
+# colour = m: tab10 blue, orange, green, red (distinct in colour and lightness)
+_COLORS = ("#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b")
 
 _LABELS = {
     "shared-offset": "shared-offset ML vs $J_m^{-1}$",
@@ -85,14 +88,13 @@ def plot_fig7(
     first = next(iter(results.values()))
     pmax = distance_max or max(float(r.horizontal_distance.max()) for r in results.values())
     p = np.linspace(0.0, pmax, 301)
-    fig = new_figure(width=11.0, height=4.6)
+    fig = new_figure(width=11.0, height=4.8)
     ax_e, ax_d = fig.subplots(1, 2)
-    cmap = matplotlib.colormaps["viridis"]
-    for i, (m, res) in enumerate(sorted(results.items())):
-        color = cmap(i / max(1, len(results) - 1) * 0.85)
+    for i, (_m, res) in enumerate(sorted(results.items())):
+        color = _COLORS[i % len(_COLORS)]
         eps, lgdet = _curve(res, p)
         x = res.horizontal_distance
-        ax_e.plot(p, eps, color=color, lw=1.6, label=f"m = {m}: bound")
+        ax_e.plot(p, eps, color=color, lw=1.6)
         ax_e.errorbar(
             x,
             res.point_error,
@@ -102,9 +104,8 @@ def plot_fig7(
             mfc="white",
             color=color,
             capsize=2.5,
-            label=f"m = {m}: Monte Carlo",
         )
-        ax_d.plot(p, lgdet, color=color, lw=1.6, label=f"m = {m}: lg det $J$")
+        ax_d.plot(p, lgdet, color=color, lw=1.6)
         ax_d.errorbar(
             x,
             res.log10_det_information.mean(axis=-1),
@@ -114,19 +115,36 @@ def plot_fig7(
             mfc="white",
             color=color,
             capsize=2.5,
-            label=f"m = {m}: $-$lg det $\\hat C$",
         )
     ax_e.set_yscale("log")
     ax_e.set_xlabel("horizontal distance $p$ [m]")
-    ax_e.set_ylabel(r"point error $\epsilon_p$ [m]")
-    ax_e.set_title(r"(a) point error $\epsilon_p$", loc="left")
+    ax_e.set_ylabel(r"point error $\varepsilon_p$ [m]")
+    ax_e.set_title(r"(a) point error $\varepsilon_p$", loc="left")
     ax_d.set_xlabel("horizontal distance $p$ [m]")
-    ax_d.set_ylabel(r"lg det $J$  [lg m$^{-4}$]")
-    ax_d.set_title("(b) Fisher information", loc="left")
+    ax_d.set_ylabel(r"$\lg(\det J\;/\;\mathrm{m}^{-4})$")
+    ax_d.set_title(r"(b) Fisher information $\lg\det J_m$", loc="left")
+    colours = [
+        Line2D([], [], color=_COLORS[i % len(_COLORS)], lw=3, label=f"$m$ = {m}")
+        for i, m in enumerate(sorted(results))
+    ]
+    styles = [
+        Line2D([], [], color="0.2", lw=1.6, label="bound"),
+        Line2D([], [], color="0.2", marker="o", mfc="white", ls="none", label="Monte Carlo ±2 SE"),
+    ]
     for ax in (ax_e, ax_d):
-        ax.set_xlim(0.0, pmax)
+        ax.set_xlim(-0.02 * pmax, 1.02 * pmax)
         ax.grid(True, which="both", alpha=0.3)
-        ax.legend(fontsize=7, ncol=2)
+    ax_e.legend(handles=colours + styles, fontsize=8, ncols=2, loc="upper left")
+    ax_d.text(
+        0.98,
+        0.97,
+        "points: $-\\lg\\det$ of the sample covariance",
+        transform=ax_d.transAxes,
+        ha="right",
+        va="top",
+        fontsize=8,
+        color="0.3",
+    )
     if title is None:
         title = (
             f"Fig. 7: {_LABELS.get(first.estimator, first.estimator)}; z = "

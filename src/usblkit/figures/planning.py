@@ -16,6 +16,33 @@ from usblkit.planning import Route
 __all__ = ["plot_route"]
 
 
+def _label_spot(
+    x: float, y: float, r: float, route: np.ndarray, circles: np.ndarray, span: float
+) -> tuple[float, float, str, str]:
+    """Where to write a circle's label: of eight spots around it, the farthest from the route
+    and from the other circles (so the route line never crosses the label)."""
+    ang = np.arange(8) * (np.pi / 4.0)
+    d = r + 0.04 * span
+    cand = np.column_stack([x + d * np.cos(ang), y + d * np.sin(ang)])
+    # a label is ~0.12 span wide: test a few points across it
+    dist_route = np.min(
+        np.hypot(*(cand[:, None, :] - route[None, :, :]).transpose(2, 0, 1)), axis=1
+    )
+    others = circles[np.hypot(circles[:, 0] - x, circles[:, 1] - y) > 1e-9]
+    if others.size:
+        gap = np.hypot(*(cand[:, None, :] - others[None, :, :2]).transpose(2, 0, 1)) - others[:, 2]
+        dist_route = np.minimum(dist_route, np.min(gap, axis=1))
+    # stay inside the data's bounding box (the title and the axes edges are outside it)
+    pts = np.vstack([route, circles[:, :2]])
+    lo, hi = pts.min(axis=0) + 0.05 * span, pts.max(axis=0) - 0.05 * span
+    inside = np.all((cand >= lo) & (cand <= hi), axis=1)
+    best = int(np.argmax(np.where(inside, dist_route, dist_route - 10.0 * span)))
+    c, s_ = math.cos(ang[best]), math.sin(ang[best])
+    ha = "left" if c > 0.3 else "right" if c < -0.3 else "center"
+    va = "bottom" if s_ > 0.3 else "top" if s_ < -0.3 else "center"
+    return float(cand[best, 0]), float(cand[best, 1]), ha, va
+
+
 def _arrow(ax: Axes, pose: np.ndarray, length: float, color: str, label: str) -> None:
     x, y, h = (float(v) for v in pose[:3])
     ax.annotate(
@@ -25,7 +52,8 @@ def _arrow(ax: Axes, pose: np.ndarray, length: float, color: str, label: str) ->
         arrowprops={"arrowstyle": "-|>", "color": color, "lw": 2.0, "mutation_scale": 16},
         zorder=6,
     )
-    ax.plot([x], [y], "o", color=color, ms=6, zorder=6, label=label)
+    ax.plot([x], [y], "o", color=color, ms=6, zorder=6)
+    ax.plot([], [], marker=r"$\rightarrow$", ms=14, ls="none", color=color, label=label)
 
 
 def plot_route(
@@ -71,6 +99,12 @@ def plot_route(
     pts = route.sample(step or route.turning_radius / 20.0)
     span = float(np.ptp(np.vstack([pts[:, :2], circ[:, :2]]), axis=0).max()) if len(circ) else 1.0
     arrow = 0.08 * max(span, 1.0)
+    # where the contact numbers go: just outside each contact, away from its circle's centre
+    numbers = np.empty((len(route.order), 2))
+    for n, (k, p) in enumerate(zip(route.order, route.contacts, strict=True)):
+        cx, cy = circ[k, 0], circ[k, 1]
+        d = math.hypot(p[0] - cx, p[1] - cy) or 1.0
+        numbers[n] = (p[0] + 0.05 * span * (p[0] - cx) / d, p[1] + 0.05 * span * (p[1] - cy) / d)
     for k, (x, y, rh) in enumerate(circ):
         rk = float(route.radii[k])
         ax.add_patch(Circle((x, y), rk, fill=True, fc="C0", alpha=0.10, ec="none"))
@@ -78,25 +112,25 @@ def plot_route(
         if rh < rk - 1e-9:
             ax.add_patch(Circle((x, y), rh, fill=False, ec="C0", lw=0.8, ls=":"))
         ax.plot([x], [y], marker="x", color="C0", ms=8, mew=2, zorder=5)
-        ax.annotate(
+        lx, ly, ha, va = _label_spot(x, y, rk, np.vstack([pts[:, :2], numbers]), circ, span)
+        ax.text(
+            lx,
+            ly,
             f"AUV {k + 1}\n$r_{{{k + 1}}}$ = {rk:g} m",
-            xy=(x, y),
-            xytext=(4, -4),
-            textcoords="offset points",
             fontsize=8,
             color="C0",
-            va="top",
+            ha=ha,
+            va=va,
+            zorder=8,
+            bbox={"fc": "white", "ec": "none", "alpha": 0.8, "pad": 1.0},
         )
     ax.plot(pts[:, 0], pts[:, 1], color="C3", lw=2.0, label=f"route, {route.length:.2f} m")
     # leg boundaries (contacts), numbered in visiting order
-    for n, (k, p) in enumerate(zip(route.order, route.contacts, strict=True), start=1):
+    for n, p in enumerate(route.contacts, start=1):
         ax.plot([p[0]], [p[1]], "o", mfc="white", mec="C3", mew=1.8, ms=7, zorder=7)
-        cx, cy = circ[k, 0], circ[k, 1]
-        d = math.hypot(p[0] - cx, p[1] - cy) or 1.0
-        ax.annotate(
+        ax.text(
+            *numbers[n - 1],
             str(n),
-            xy=(p[0], p[1]),
-            xytext=(p[0] + 0.05 * span * (p[0] - cx) / d, p[1] + 0.05 * span * (p[1] - cy) / d),
             fontsize=11,
             fontweight="bold",
             color="C3",
@@ -104,9 +138,10 @@ def plot_route(
             va="center",
             zorder=8,
         )
-    _arrow(ax, s, arrow, "C2", "start")
-    _arrow(ax, g, arrow, "C1", "goal")
+    _arrow(ax, s, arrow, "C2", "start pose (arrow: heading)")
+    _arrow(ax, g, arrow, "C1", "goal pose (arrow: heading)")
     ax.plot([], [], "o", mfc="white", mec="C3", mew=1.8, label="contacts (visit order)")
+    ax.plot([], [], "x", color="C0", mew=2, label="AUV; circle $r_k$ (filled)")
     ax.set_aspect("equal", adjustable="datalim")
     ax.set_xlabel("x (east) [m]")
     ax.set_ylabel("y (north) [m]")
