@@ -15,9 +15,10 @@ import pytest
 from numpy.testing import assert_allclose
 from typer.testing import CliRunner
 
-from usblkit import acoustics, analysis, montecarlo
+from usblkit import acoustics, analysis, formation, montecarlo
 from usblkit.cli import app
 from usblkit.cli._common import atomic_directory
+from usblkit.report import fmt
 from usblkit.reproduce import stages
 from usblkit.scenario import load_scenario
 
@@ -93,7 +94,7 @@ def test_html_references_only_existing_files(report_dir: Path) -> None:
     for ref in local:
         assert (report_dir / ref).is_file(), ref
     md = (report_dir / "report.md").read_text()
-    for ref in re.findall(r"\]\(([^)]+)\)", md):
+    for ref in re.findall(r"\]\(([^)#][^)]*)\)", md):
         assert (report_dir / ref).is_file(), ref
     assert "Errata" in page
     assert "500 dB" in page
@@ -150,10 +151,12 @@ def test_bad_scenario_leaves_nothing(tmp_path: Path) -> None:
 
 
 def test_html_renders_in_headless_chromium(report_dir: Path) -> None:
+    """The whole page, rendered: a window taller than the page, so the screenshot holds all."""
     chromium = shutil.which("chromium") or shutil.which("chromium-browser")
     if chromium is None:
         pytest.skip("Debian chromium is not installed (tools/ensure-chromium installs it as root)")
     shot = report_dir.parent / "shot.png"
+    height = 24_000
     with tempfile.TemporaryDirectory() as profile:
         subprocess.run(
             [
@@ -168,47 +171,230 @@ def test_html_renders_in_headless_chromium(report_dir: Path) -> None:
                 "--disable-sync",
                 f"--user-data-dir={profile}",
                 f"--screenshot={shot}",
-                "--window-size=1200,1600",
+                f"--window-size=1200,{height}",
                 (report_dir / "report.html").as_uri(),
             ],
             check=True,
             capture_output=True,
-            timeout=120,
+            timeout=180,
         )
     img = mpimg.imread(shot)[..., :3]
-    assert img.shape[:2] == (1600, 1200)
-    # a blank page is one colour; the report has text, tables and figures
-    assert float(np.std(img)) > 0.05
-    assert float(np.mean(img < 0.5)) > 0.01
+    assert img.shape[:2] == (height, 1200)
+    inked = np.flatnonzero((img < 0.9).any(axis=(1, 2)))
+    # the page ends inside the window (the screenshot is the whole page) and is long: every
+    # figure is embedded and drawn
+    assert 6000 < inked.max() < height - 100, inked.max()
+    colour_rows = np.mean(np.std(img, axis=2) > 0.02, axis=1) > 0.05  # figures, table shading
+    assert np.sum(colour_rows) > 1000
+    # nothing wider than the window: the right margin stays blank
+    assert float(np.mean(img[:, -40:] < 0.9)) < 0.01
+
+
+def test_maths_is_rendered_not_raw(report_dir: Path) -> None:
+    page = (report_dir / "report.html").read_text()
+    assert page.count("<math") > 50
+    visible = re.sub(r"<math.*?</math>", " ", page, flags=re.S)
+    visible = re.sub(r"<details>.*?</details>", " ", visible, flags=re.S)
+    visible = re.sub(r"<[^>]+>", " ", visible)
+    visible = re.sub(r'src="data:[^"]+"', " ", visible)
+    for raw in ("J_m", "r_c", "e^{", "\\lg", "\\det", "$"):
+        assert raw not in visible, raw
+    assert "<details><summary>Provenance" in page
+
+
+def test_report_layout(report_dir: Path) -> None:
+    page = (report_dir / "report.html").read_text()
+    verdicts = page[
+        page.index('id="verdicts"') : page.index("</table>", page.index('id="verdicts"'))
+    ]
+    for key in ("link-budget", "fig3", "fig5", "fig6", "fig7", "fig8", "fig9"):
+        assert f'href="#{key}"' in verdicts
+    for word in ("confirmed", "refuted", "corrected"):
+        assert f'class="v-{word}"' in verdicts
+    assert page.index('id="verdicts"') < page.index('id="section-0"')
+    assert "</math> = 0.01 rad" in page
+    for fig in ("Figs. 1, 2 and 4",):
+        assert fig in page
+    assert "<code>" not in page  # no key/value dumps of results.json names
+    assert "horizontal_distance_m" not in page.split("<details>")[0]
 
 
 def test_figures_contain_expected_artists() -> None:
-    from matplotlib.collections import PolyCollection
-    from matplotlib.contour import ContourSet
-    from mpl_toolkits.mplot3d.art3d import Poly3DCollection
+    from matplotlib.patches import Rectangle
 
     from usblkit.figures.link_budget import plot_link_budget
-    from usblkit.figures.theta import plot_theta_sweeps
+    from usblkit.figures.theta import plot_theta_lines
 
     sc = load_scenario("paper")
-    fig = plot_link_budget(sc.link_budget_kwargs())
+    fig = plot_link_budget(
+        sc.link_budget_kwargs(), overlays=({"source_level": 190.0},), region=3000.0
+    )
     em_ax, nl_ax = fig.axes
-    assert len(em_ax.get_lines()) >= 3  # EM curve, zero line, r_c marker
+    assert len(em_ax.get_lines()) >= 5  # two EM curves, their r_c markers, the zero line
     assert len(nl_ax.get_lines()) == 6  # four components, the total, the operating point
-    assert any(isinstance(c, PolyCollection) for c in em_ax.collections)
+    assert any(isinstance(c, Rectangle) for c in em_ax.patches)  # the 3 km region
     kw = {**sc.array_kwargs(), "phase_noise": 0.01}
-    theta = np.radians(np.linspace(0, 180, 7))
-    sweeps = [
-        analysis.theta_sweep(
-            "m3", theta=theta, horizontal_distance=np.linspace(0, pmax, 5), depth=800.0, **kw
+    sweep = analysis.theta_sweep(
+        "m3",
+        theta=np.radians(np.linspace(0, 180, 13)),
+        horizontal_distance=[400.0, 800.0, 1600.0, 3000.0],
+        depth=800.0,
+        **kw,
+    )
+    fig = plot_theta_lines(sweep, title="t")
+    assert [ax.name for ax in fig.axes] == ["rectilinear"] * 3  # no 3-D panels
+    ax_d, ax_r, ax_f = fig.axes
+    assert len([ln for ln in ax_d.get_lines() if ln.get_linestyle() == "-"]) == 4
+    rel = [ln.get_ydata() for ln in ax_r.get_lines() if ln.get_linestyle() == "-"]
+    assert_allclose([float(np.max(r)) for r in rel], 0.0, atol=1e-12)  # 0 = best theta
+
+
+# ------------------------------------------------------------------------------------------
+# Every numeric sentence of the report, recomputed from results.json
+# ------------------------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def claims(report_dir: Path) -> tuple[dict, str]:
+    results = json.loads((report_dir / "results.json").read_text())
+    text = (report_dir / "report.md").read_text()
+    return results, text
+
+
+def _km(metres: float) -> str:
+    return f"{fmt(metres / 1000.0)} km" if metres >= 1000.0 else f"{fmt(metres)} m"
+
+
+def _bw(hz: float) -> str:
+    return f"{fmt(hz / 1000.0)} kHz" if hz >= 1000.0 else f"{fmt(hz)} Hz"
+
+
+def test_claims_fig7_bound_vs_measured_and_max_z(claims: tuple[dict, str]) -> None:
+    results, text = claims
+    mc = results["montecarlo"]
+    ms = sorted(int(k[1:]) for k in mc if re.fullmatch(r"m\d", k))
+    z_all = []
+    for m in ms:
+        d = mc[f"m{m}"]
+        z = np.abs((np.asarray(d["ratio"]) - 1.0) / np.asarray(d["ratio_std_error"]))
+        z_all += [(float(v), m, p) for v, p in zip(z, d["horizontal_distance_m"], strict=True)]
+    worst, m_w, p_w = max(z_all)
+    inside = sum(v <= 2.0 for v, _, _ in z_all)
+    assert f"within 2 standard errors of 1 for {inside} of {len(z_all)} points" in text
+    assert (
+        f"the largest deviation is {fmt(worst, 4)} standard errors ($m$ = {m_w}, "
+        f"$p$ = {fmt(p_w)} m)" in text
+    )
+    for m in (ms[0], ms[-1]):
+        d = mc[f"m{m}"]
+        for i in (0, -1):
+            # each number is labelled: the bound next to the Monte Carlo value
+            assert (
+                f"bound {fmt(d['bound_point_error_m'][i])} m, measured "
+                f"{fmt(d['point_error_m'][i])} m ($m$ = {m})" in text
+            )
+    # the one table: p rows, bound / measured / ratio ± SE per m
+    for i, p in enumerate(mc[f"m{ms[0]}"]["horizontal_distance_m"]):
+        row = [fmt(p)]
+        for m in ms:
+            d = mc[f"m{m}"]
+            row += [
+                fmt(d["bound_point_error_m"][i]),
+                fmt(d["point_error_m"][i]),
+                f"{d['ratio'][i]:.3f} ± {d['ratio_std_error'][i]:.3f}",
+            ]
+        assert "| " + " | ".join(row) + " |" in text
+
+
+def test_claims_link_budget(claims: tuple[dict, str]) -> None:
+    results, text = claims
+    lb = results["link_budget"]
+    kw = load_scenario("paper").link_budget_kwargs()
+    table = lb["detection_range_by_bandwidth"]
+    region = lb["region_m"]
+    for sl, row in zip(table["source_level_db"], table["detection_range_m"], strict=True):
+        for b, r in zip(table["bandwidth_hz"], row, strict=True):
+            ref = acoustics.detection_range(**{**kw, "source_level": sl, "bandwidth": b})
+            assert_allclose(r, ref, rtol=1e-12)
+            assert f"{_km(r)} at $B$ = {_bw(b)}" in text  # r_c always with its bandwidth
+    real = dict(zip(table["source_level_db"], table["detection_range_m"], strict=True))[190.0]
+    short = [_bw(b) for b, r in zip(table["bandwidth_hz"], real, strict=True) if r < region]
+    assert short == ["1 kHz", "4 kHz"]  # the brief's 1.28 km and 0.95 km are below 3 km
+    assert f"does not span the {_km(region)} region for $B$ = {' and '.join(short)}" in text
+    excess = kw["source_level"] - 190.0
+    assert f"{fmt(excess)} dB above a realistic source" in text
+    assert (
+        f"$10^{{{fmt(excess / 10)}}}$ in intensity ($10^{{{fmt(excess / 20)}}}$ in pressure)"
+        in text
+    )
+    assert "10³¹" not in text or "10¹⁵" not in text
+    # every r_c in the text names its bandwidth within the same clause
+    for m in re.finditer(r"\$r_c\$ = (.*?)(?:;|\. |\n)", text):
+        assert "$B$" in m.group(1), m.group(0)
+
+
+def test_claims_sigma_scaling(claims: tuple[dict, str]) -> None:
+    results, text = claims
+    s = results["sigma_scaling"]
+    # J ∝ 1/σ²: lengths ∝ σ, lg det J (2 × 2) shifts by −4 lg(10 σ / σ) = −4
+    assert_allclose(s["point_error_bound_ratio_for_10x_sigma"], 10.0, rtol=1e-9)
+    assert_allclose(s["lg_det_shift_for_10x_sigma"], -4.0, atol=1e-9)
+    assert f"$\\sigma$ = {fmt(s['phase_noise_rad'])} rad" in text
+    assert f"the bound is {fmt(s['point_error_bound_ratio_for_10x_sigma'])} times larger" in text
+    assert f"changes by {fmt(s['lg_det_shift_for_10x_sigma'])}" in text
+    assert text.index("Assumption: phase noise σ") < text.index("## The paper's figures")
+
+
+def test_claims_formations_and_maps(claims: tuple[dict, str]) -> None:
+    results, text = claims
+    fo = results["formations"]
+    F = [fo[f"m{m}"]["spread_F"] for m in (2, 3, 4)]
+    assert_allclose(F, [1.0, 2.25, 4.0], rtol=1e-12)
+    assert f"$F$ = {fmt(F)} = $m^2/4$" in text
+    for step in (45.0, 90.0):
+        assert_allclose(formation.spread(np.radians(step * np.arange(4.0))), 4.0, rtol=1e-12)
+    assert "45° and 90° spacing both give $F$ = 4 and 4" in text
+    f5 = results["fig5"]
+    assert f"differ by up to {fmt(f5['max_abs_diff_a_b'], 3)} in" in text
+    assert (
+        f"(c) and (d) are identical (largest difference {fmt(f5['max_abs_diff_c_d'], 2)})" in text
+    )
+    assert f5["max_abs_diff_c_d"] < 1e-12
+    lo, hi = min(f5["lg_det_min"]), max(f5["lg_det_max"])
+    assert f"{fmt(lo, 3)} … {fmt(hi, 3)}" in text
+    assert hi > 1.0  # the colour scale reaches the high-information corner
+    assert f5["colour_levels"][1] >= hi - 1e-12
+
+
+def test_claims_route(claims: tuple[dict, str]) -> None:
+    results, text = claims
+    r = results["route"]
+    tol = 1e-9 * max(max(r["radii_m"]), r["turning_radius_m"])
+    shown = [0.0 if abs(c) <= tol else c for c in r["min_clearance_m"]]
+    assert shown == r["min_clearance_shown_m"] == [0.0, 0.0, 0.0]
+    order = " → ".join(f"AUV {k + 1}" for k in r["order"])
+    assert f"Route of {fmt(r['length_m'], 5)} m visiting {order}; every circle touched" in text
+    assert "| visiting order | AUV 1 → AUV 2 → AUV 3 |" in text  # one-based
+    assert "| smallest clearance per circle (0 = touched) | 0, 0, 0 | m |" in text
+
+
+def test_claims_theta(claims: tuple[dict, str]) -> None:
+    results, text = claims
+    sc = load_scenario("paper")
+    kw = {**sc.array_kwargs(), "phase_noise": sc.usbl.phase_noise}
+    for fig, family in (("fig8", "m3"), ("fig9", "m4")):
+        n = results[fig]
+        sweep = analysis.theta_sweep(
+            family,
+            theta=np.radians(np.linspace(0.0, 180.0, 121)),
+            horizontal_distance=n["lines_horizontal_distance_m"],
+            depth=n["depth_m"],
+            **kw,
         )
-        for pmax in (800.0, 3000.0)
-    ]
-    fig = plot_theta_sweeps(*sweeps, title="t")
-    kinds = [ax.name for ax in fig.axes]
-    assert kinds.count("3d") == 2
-    surfaces = [c for ax in fig.axes if ax.name == "3d" for c in ax.collections]
-    assert all(isinstance(c, Poly3DCollection) for c in surfaces)
-    assert len(surfaces) == 2
-    contours = [a for ax in fig.axes for a in ax.get_children() if isinstance(a, ContourSet)]
-    assert len(contours) == 4  # filled + lines in each 2-D panel
+        assert_allclose(
+            n["lines_lg_det_range_over_theta"], np.ptp(sweep.lg_det, axis=0), atol=1e-12
+        )
+        spreads = ", ".join(fmt(v, 3) for v in n["lines_lg_det_range_over_theta"])
+        assert spreads in text
+    assert max(results["fig9"]["lines_lg_det_range_over_theta"]) < 1e-12
+    assert "Refuted: $F$ = 4 for every θ" in text

@@ -217,6 +217,8 @@ class Table:
     caption: str
     header: tuple[str, ...]
     rows: tuple[tuple[str, ...], ...]
+    #: optional row above ``header``: (label, number of columns it spans)
+    groups: tuple[tuple[str, int], ...] = ()
 
 
 @dataclass(frozen=True)
@@ -295,7 +297,14 @@ def _md_table(header: Sequence[str], rows: Sequence[Sequence[str]]) -> list[str]
 
 
 def _md_figure(fig: FigureEntry) -> list[str]:
-    lines = [f"### {fig.title}", "", f"![{fig.title}]({fig.files[0]})", "", fig.caption, ""]
+    lines = [
+        f'<a id="{fig.key}"></a>',
+        "",
+        f"### {fig.title}",
+        "",
+        f"![{fig.title}]({fig.files[0]})",
+    ]
+    lines += ["", fig.caption, ""]
     if len(fig.files) > 1:
         lines += ["Files: " + ", ".join(f"[{f}]({f})" for f in fig.files), ""]
     if fig.paper_claim or fig.finding:
@@ -307,7 +316,11 @@ def _md_figure(fig: FigureEntry) -> list[str]:
     if fig.quantities:
         lines += _md_table(("quantity", "value", "unit", "kind"), _quantity_rows(fig))
     for t in fig.tables:
-        lines += [f"_{t.caption}_", ""] + _md_table(t.header, t.rows)
+        header = t.header
+        if t.groups:  # Markdown has one header row: prefix each column with its group
+            names = [g for g, n in t.groups for _ in range(n)]
+            header = tuple(f"{g} {h}".strip() for g, h in zip(names, t.header, strict=True))
+        lines += [f"_{t.caption}_", ""] + _md_table(header, t.rows)
     return lines
 
 
@@ -378,7 +391,9 @@ h3{margin-top:1.8em;color:#1d4f80}
 figure{margin:1em 0}
 figure img{max-width:100%;border:1px solid #ddd}
 figcaption{font-size:.95em;color:#333;margin-top:.4em}
-table{border-collapse:collapse;margin:.8em 0;font-size:.9em}
+table{border-collapse:collapse;margin:.8em 0;font-size:.9em;max-width:100%;overflow-x:auto;
+display:block}
+table.claims{display:table}
 caption{caption-side:top;text-align:left;font-style:italic;padding:.2em 0}
 td,th{border:1px solid #ccc;padding:.25em .6em;vertical-align:top}
 th{background:#eef3f9;font-weight:600}
@@ -390,6 +405,7 @@ td.num{text-align:right;font-variant-numeric:tabular-nums;white-space:nowrap}
 .v-new{background:#e6eefb}
 details{margin-top:2em}summary{cursor:pointer;color:#2a6fb0;font-weight:600}
 .prov{font-size:.85em;color:#555}
+pre{white-space:pre-wrap;word-break:break-all}
 math{font-size:1.05em}
 """
 
@@ -403,11 +419,22 @@ def _cell(text: str, *, head: bool = False) -> str:
 
 
 def _html_table(
-    header: Sequence[str], rows: Sequence[Sequence[str]], *, caption: str = "", cls: str = ""
+    header: Sequence[str],
+    rows: Sequence[Sequence[str]],
+    *,
+    caption: str = "",
+    cls: str = "",
+    groups: Sequence[tuple[str, int]] = (),
 ) -> str:
     parts = [f'<table class="{cls}">' if cls else "<table>"]
     if caption:
         parts.append(f"<caption>{inline_html(caption)}</caption>")
+    if groups:
+        parts.append(
+            "<tr>"
+            + "".join(f'<th colspan="{int(n)}">{inline_html(g)}</th>' for g, n in groups)
+            + "</tr>"
+        )
     parts.append("<tr>" + "".join(_cell(h, head=True) for h in header) + "</tr>")
     parts += ["<tr>" + "".join(_cell(c) for c in row) + "</tr>" for row in rows]
     parts.append("</table>")
@@ -458,7 +485,7 @@ def _html_figure(fig: FigureEntry, folder: Path) -> list[str]:
         )
     if fig.quantities:
         parts.append(_html_table(("quantity", "value", "unit", "kind"), _quantity_rows(fig)))
-    parts += [_html_table(t.header, t.rows, caption=t.caption) for t in fig.tables]
+    parts += [_html_table(t.header, t.rows, caption=t.caption, groups=t.groups) for t in fig.tables]
     return parts
 
 

@@ -211,8 +211,8 @@ def stage_link_budget(ctx: Context) -> StageResult:
             Quantity("receiver bandwidth $B$", n["bandwidth_hz"], "Hz", "input"),
             Quantity(
                 f"detection range $r_c$ ($B$ = {_bw(n['bandwidth_hz'])})",
-                n["detection_range_m"],
-                "m",
+                n["detection_range_m"] / 1000.0,
+                "km",
                 "derived",
             ),
             Quantity("noise spectral level NL", n["noise_level_db"], "dB re 1 µPa²/Hz", "derived"),
@@ -561,7 +561,8 @@ def _theta_stage(ctx: Context, family: Literal["m3", "m4"], fig_no: int) -> Stag
         caption=(
             f"$m$ = {m} AUVs at depth {fmt(z)} m with {desc}: (a) $\\lg\\det J_{m}$ against θ at "
             f"$p$ = {', '.join(fmt(p) for p in THETA_LINE_DISTANCES_M)} m, θ = 60°, 90°, 120° "
-            r"marked; (b) the angular spread $F(\theta)$ that sets the formation's effect. The "
+            "marked; (b) the same relative to its best θ (the formation's effect); (c) the "
+            r"angular spread $F(\theta)$ that sets that effect. The "
             "paper's 3-D surfaces hide these ridges; the lines show them."
         ),
         files=_save(ctx, fig, f"fig{fig_no}_theta_m{m}"),
@@ -783,8 +784,8 @@ def _fig7_text(n: Mapping[str, Any]) -> tuple[str, str]:
 def _fig7_table(n: Mapping[str, Any]) -> Table:
     ms = sorted(int(k[1:]) for k in n if k.startswith("m") and k[1:].isdigit())
     header = ["$p$ [m]"]
-    for m in ms:
-        header += [f"$m$ = {m}: bound [m]", "measured [m]", "ratio ± SE"]
+    for _ in ms:
+        header += ["bound [m]", "measured [m]", "ratio ± SE"]
     rows = []
     for i, p in enumerate(n[f"m{ms[0]}"]["horizontal_distance_m"]):
         row = [fmt(p)]
@@ -804,6 +805,7 @@ def _fig7_table(n: Mapping[str, Any]) -> Table:
         ),
         header=tuple(header),
         rows=tuple(rows),
+        groups=(("", 1), *((f"$m$ = {m}", 3) for m in ms)),
     )
 
 
