@@ -8,10 +8,11 @@ matplotlib.use("Agg")
 
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
+from numpy.testing import assert_allclose  # noqa: E402
 from matplotlib.patches import Arc  # noqa: E402
 
 from usblkit import fisher, formation  # noqa: E402
-from usblkit.figures.fim import plot_fim_map, plot_formations  # noqa: E402
+from usblkit.figures.fim import fim_levels, plot_fim_map, plot_fim_maps, plot_formations  # noqa: E402
 
 PAPER = {"frequency": 10e3, "spacing": 0.04, "sound_speed": 1500.0, "phase_noise": 0.01}
 
@@ -47,6 +48,42 @@ def test_formations_panels() -> None:
     assert sorted(labels[3]) == ["90°"] * 4
     assert all(any(isinstance(a, Arc) for a in ax.patches) for ax in axes)
     one = plot_formations([("m = 5", formation.optimal_azimuths(5))])
-    assert "F = 6.25" in one.axes[0].get_title()
+    assert "$F$ = 6.25" in one.axes[0].get_title()
+    # AUV labels sit beyond their markers (radius 1), never on them
+    for ax in axes:
+        for t in ax.texts:
+            if t.get_text().startswith("AUV"):
+                assert np.hypot(*t.get_position()) > 1.1
+    notes = [t.get_text() for t in axes[3].texts if "not unique" in t.get_text()]
+    assert notes, "panel (d) says that the m = 4 optimum is not unique"
     with pytest.raises(ValueError, match="panels"):
         plot_formations([])
+
+
+def test_fim_levels_cover_the_whole_range() -> None:
+    lv = fim_levels([np.array([-4.79, 0.3]), np.array([[7.76, np.nan], [-np.inf, 1.0]])])
+    assert lv[0] == -5.0
+    assert lv[-1] == 8.0
+    assert_allclose(np.diff(lv), 0.5)
+    with pytest.raises(ValueError, match="finite"):
+        fim_levels(np.array([np.nan]))
+
+
+def test_fim_maps_share_one_colour_bar() -> None:
+    from usblkit.analysis import fim_map
+
+    maps = [
+        fim_map(
+            formation.azimuths_m4(np.radians(a)),
+            max_distance=3000.0,
+            max_depth=1000.0,
+            n_points=21,
+            **PAPER,
+        )
+        for a in (45.0, 90.0)
+    ]
+    fig = plot_fim_maps(["(c)", "(d)"], maps, maps, identical={1: "identical to (c)"})
+    assert len(fig.axes) == 2 * 2 + 1  # four maps, one colour bar
+    assert "lg" in fig.axes[-1].get_ylabel()
+    assert "m}^{-4}" in fig.axes[-1].get_ylabel()
+    assert any("identical" in t.get_text() for t in fig.axes[1].texts)
