@@ -8,8 +8,8 @@ matplotlib.use("Agg")
 
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
-from numpy.testing import assert_allclose  # noqa: E402
 from matplotlib.patches import Arc  # noqa: E402
+from numpy.testing import assert_allclose  # noqa: E402
 
 from usblkit import fisher, formation  # noqa: E402
 from usblkit.figures.fim import fim_levels, plot_fim_map, plot_fim_maps, plot_formations  # noqa: E402
