@@ -477,8 +477,8 @@ def test_figures_one_per_swept_pair(serial: sweep.SweepResult) -> None:
     fig = figs["sweep_m__horizontal_distance_m"]
     ax_b = fig.axes[0]  # the bound panel (then the ratio panel and the two colour bars)
     assert len(fig.axes) == 4
-    assert ax_b.get_xlabel() == "horizontal distance p [m]"
-    assert ax_b.get_ylabel() == "number of AUVs m"
+    assert ax_b.get_xlabel() == "horizontal distance $p$ [m]"
+    assert ax_b.get_ylabel() == "number of AUVs $m$"
     mesh = ax_b.collections[0]
     expected = serial.grid("point_error_bound_m")[:, :, 0]  # estimator held at its first value
     assert_allclose(np.asarray(mesh.get_array()).reshape(expected.shape), expected, rtol=0)

@@ -2,8 +2,10 @@
 
 Each figure shows, over the two axes (the other swept axes held at their first value, named in
 the title), the paper's bound ε_p = √trace J_m⁻¹ on a log colour scale and, when the sweep ran
-the Monte Carlo, the ratio ε̂_p²/bound of the estimator (1 = efficient) on a diverging scale
-centred at 1; without Monte Carlo, lg det J_m. A sweep with a single swept axis gets line plots
+the Monte Carlo, the ratio ε̂_p²/bound of the estimator (1 = efficient) on a fixed diverging scale
+(0.5 … 1.5) centred at 1, cells more than 2 standard errors from 1 hatched and failed samples
+written in their cell; without Monte Carlo, lg det J_m. Every axis is categorical (one cell
+per swept value). A sweep with a single swept axis gets line plots
 instead (Monte Carlo points with ±2 standard-error bars).
 """
 
@@ -13,8 +15,11 @@ import itertools
 import math
 
 import numpy as np
+from matplotlib.axes import Axes
 from matplotlib.colors import LogNorm, TwoSlopeNorm
 from matplotlib.figure import Figure
+from matplotlib.patches import Rectangle
+from matplotlib.ticker import ScalarFormatter
 
 from usblkit.figures._common import new_figure
 from usblkit.sweep import AXES, SweepResult
@@ -22,15 +27,28 @@ from usblkit.sweep import AXES, SweepResult
 __all__ = ["plot_sweep_line", "plot_sweep_pair", "sweep_figures", "swept_axes"]
 
 _LABELS = {
-    "m": "number of AUVs m",
-    "alpha_deg": "azimuth step α [deg]",
-    "depth_m": "depth z [m]",
-    "horizontal_distance_m": "horizontal distance p [m]",
-    "phase_noise_rad": "phase noise σ [rad]",
-    "timing_noise_s": "timing noise σ_t [s]",
+    "m": "number of AUVs $m$",
+    "alpha_deg": r"azimuth step $\alpha$ [°]",
+    "depth_m": "depth $z$ [m]",
+    "horizontal_distance_m": "horizontal distance $p$ [m]",
+    "phase_noise_rad": r"phase noise $\sigma$ [rad]",
+    "timing_noise_s": r"timing noise $\sigma_t$ [s]",
     "estimator": "estimator",
-    "samples": "Monte Carlo samples n",
+    "samples": "Monte Carlo samples $n$",
 }
+#: short symbols for "held at" notes: (symbol, unit)
+_SYMBOLS = {
+    "m": ("$m$", ""),
+    "alpha_deg": (r"$\alpha$", "°"),
+    "depth_m": ("$z$", " m"),
+    "horizontal_distance_m": ("$p$", " m"),
+    "phase_noise_rad": (r"$\sigma$", " rad"),
+    "timing_noise_s": (r"$\sigma_t$", " s"),
+    "estimator": ("estimator", ""),
+    "samples": ("$n$", ""),
+}
+#: the ratio colour scale is fixed, so two sweeps' figures compare at a glance
+RATIO_RANGE = (0.5, 1.5)
 
 
 def swept_axes(result: SweepResult) -> list[str]:
@@ -38,16 +56,18 @@ def swept_axes(result: SweepResult) -> list[str]:
     return [a.name for a in result.spec.axes if len(a.values) > 1]
 
 
-def _coords(result: SweepResult, name: str) -> tuple[np.ndarray, list[str] | None]:
-    """Plot positions of an axis' values, and tick labels when they are not plotted as numbers."""
+def _coords(result: SweepResult, name: str) -> tuple[np.ndarray, list[str]]:
+    """Categorical plot positions 0 … n − 1 of an axis' values, and their tick labels.
+
+    Every axis is drawn as categories: a sweep samples a few values (depth ∈ {400, 800}), and
+    drawing cells as continuous blocks between midpoints would invent values in between.
+    """
     axis = next(a for a in result.spec.axes if a.name == name)
     if AXES[name].kind == "str":
-        return np.arange(len(axis.values), dtype=float), [str(v) for v in axis.values]
-    vals = np.asarray(axis.values, dtype=float)
-    if len(vals) > 1 and np.all(np.diff(vals) > 0):
-        # integer axes (m, samples) get a tick per value, at the value
-        return vals, ([f"{v:g}" for v in vals] if AXES[name].kind == "int" else None)
-    return np.arange(len(vals), dtype=float), [f"{v:g}" for v in vals]
+        labels = [str(v) for v in axis.values]
+    else:
+        labels = [f"{float(v):g}" for v in axis.values]
+    return np.arange(len(axis.values), dtype=float), labels
 
 
 def _slice(result: SweepResult, column: str, keep: tuple[str, ...]) -> np.ndarray:
@@ -61,58 +81,95 @@ def _slice(result: SweepResult, column: str, keep: tuple[str, ...]) -> np.ndarra
 
 
 def _held(result: SweepResult, keep: tuple[str, ...]) -> str:
-    held = [f"{a.name} = {a.values[0]}" for a in result.spec.axes if a.name not in keep]
+    held = []
+    for a in result.spec.axes:
+        if a.name in keep:
+            continue
+        sym, unit = _SYMBOLS.get(a.name, (a.name, ""))
+        v = a.values[0]
+        held.append(f"{sym} = {v:g}{unit}" if isinstance(v, int | float) else f"{sym} = {v}")
     return ("; held at " + ", ".join(held)) if held else ""
 
 
-def _set_ticks(ax: object, which: str, coords: np.ndarray, labels: list[str] | None) -> None:
-    if labels is None:
-        return
+def _set_ticks(ax: object, which: str, coords: np.ndarray, labels: list[str]) -> None:
     step = max(1, math.ceil(len(coords) / 12))
     idx = np.arange(0, len(coords), step)
     getattr(ax, f"set_{which}ticks")(coords[idx], [labels[i] for i in idx])
+
+
+def _mark_cells(ax: Axes, x: np.ndarray, y: np.ndarray, flag: np.ndarray, **kw: object) -> int:
+    """Hatch the (y, x) cells where ``flag`` is true; returns how many."""
+    n = 0
+    for i, j in zip(*np.nonzero(flag), strict=True):
+        ax.add_patch(Rectangle((x[j] - 0.5, y[i] - 0.5), 1.0, 1.0, fill=False, lw=0, **kw))
+        n += 1
+    return n
+
+
+def _ratio_panel(
+    fig: Figure, ax: Axes, result: SweepResult, keep: tuple[str, str], x: np.ndarray, y: np.ndarray
+) -> None:
+    """Monte Carlo ratio on a fixed diverging scale; cells > 2 SE from 1 hatched; failures."""
+    ratio = _slice(result, "mc_ratio", keep)
+    se = _slice(result, "mc_ratio_se", keep)
+    mesh = ax.pcolormesh(
+        x,
+        y,
+        ratio,
+        shading="nearest",
+        cmap="RdBu_r",
+        norm=TwoSlopeNorm(vcenter=1.0, vmin=RATIO_RANGE[0], vmax=RATIO_RANGE[1]),
+    )
+    fig.colorbar(
+        mesh, ax=ax, label=r"$\hat\varepsilon_p^2\,/\,$bound$^2$ (1 = efficient)", extend="both"
+    )
+    with np.errstate(invalid="ignore"):
+        off = np.abs(ratio - 1.0) > 2.0 * se
+    n_off = _mark_cells(ax, x, y, off, hatch="///", edgecolor="k")
+    failed = _slice(result, "mc_n_failed", keep)
+    few = ratio.size <= 48  # room to write each cell's value
+    for i, j in np.ndindex(ratio.shape):
+        lines = [f"{ratio[i, j]:.2f}±{se[i, j]:.2f}"] if few and np.isfinite(ratio[i, j]) else []
+        if failed[i, j] > 0:
+            lines.append(f"{int(failed[i, j])} failed")
+        if lines:
+            ax.text(x[j], y[i], "\n".join(lines), ha="center", va="center", fontsize=7)
+    total = int(np.nansum(failed))
+    ax.set_title(
+        f"estimator efficiency: {n_off} of {ratio.size} cells > 2 SE from 1 (hatched); "
+        f"failed samples: {total}",
+        fontsize=9,
+    )
 
 
 def plot_sweep_pair(result: SweepResult, x_axis: str, y_axis: str) -> Figure:
     """Bound ε_p and the Monte Carlo ratio (or lg det J_m) over two swept axes."""
     x, xl = _coords(result, x_axis)
     y, yl = _coords(result, y_axis)
-    mc = result.spec.monte_carlo
+    keep = (y_axis, x_axis)
     fig = new_figure(width=11.0, height=4.6)
     ax_b, ax_r = fig.subplots(1, 2)
 
-    eps = _slice(result, "point_error_bound_m", (y_axis, x_axis))
+    eps = _slice(result, "point_error_bound_m", keep)
     pos = eps[np.isfinite(eps) & (eps > 0)]
     norm = LogNorm(vmin=float(pos.min()), vmax=float(pos.max())) if pos.size else None
     if norm is not None and norm.vmin == norm.vmax:
         norm = LogNorm(vmin=float(pos.min()) / 1.01, vmax=float(pos.max()) * 1.01)
     mesh = ax_b.pcolormesh(x, y, eps, shading="nearest", norm=norm, cmap="viridis")
-    fig.colorbar(mesh, ax=ax_b, label="bound ε_p = √tr J_m⁻¹ [m]")
-    ax_b.set_title("paper's bound (shared 2-D unknown, SPEC §3)", fontsize=10)
+    cb = fig.colorbar(
+        mesh, ax=ax_b, label=r"bound $\varepsilon_p = \sqrt{\mathrm{tr}\,J_m^{-1}}$ [m]"
+    )
+    cb.ax.yaxis.set_major_formatter(ScalarFormatter())
+    cb.ax.yaxis.set_minor_formatter(ScalarFormatter())
+    ax_b.set_title("Cramér-Rao bound (shared 2-D unknown)", fontsize=10)
 
-    if mc:
-        ratio = _slice(result, "mc_ratio", (y_axis, x_axis))
-        finite = ratio[np.isfinite(ratio)]
-        # clipped at ±0.5: one wild cell (a heavy-tailed estimator) must not wash out the rest
-        spread = min(max(float(np.max(np.abs(finite - 1.0))) if finite.size else 0.1, 1e-3), 0.5)
-        mesh_r = ax_r.pcolormesh(
-            x,
-            y,
-            ratio,
-            shading="nearest",
-            cmap="RdBu_r",
-            norm=TwoSlopeNorm(vcenter=1.0, vmin=1.0 - spread, vmax=1.0 + spread),
-        )
-        fig.colorbar(mesh_r, ax=ax_r, label="Monte Carlo ε̂_p² / its bound [-]", extend="both")
-        se = _slice(result, "mc_ratio_se", (y_axis, x_axis))
-        ax_r.set_title(
-            f"estimator efficiency (median SE of ratio {float(np.nanmedian(se)):.2g})", fontsize=10
-        )
+    if result.spec.monte_carlo:
+        _ratio_panel(fig, ax_r, result, keep, x, y)
     else:
-        ld = _slice(result, "log10_det_fim_per_m4", (y_axis, x_axis))
+        ld = _slice(result, "log10_det_fim_per_m4", keep)
         mesh_r = ax_r.pcolormesh(x, y, ld, shading="nearest", cmap="magma")
-        fig.colorbar(mesh_r, ax=ax_r, label="lg det J_m [lg(1/m⁴)]")
-        ax_r.set_title("lg det J_m (Figs. 5, 8, 9 of the paper)", fontsize=10)
+        fig.colorbar(mesh_r, ax=ax_r, label=r"$\lg(\det J_m\;/\;\mathrm{m}^{-4})$")
+        ax_r.set_title(r"$\lg\det J_m$ (Figs. 5, 8, 9 of the paper)", fontsize=10)
 
     for ax in (ax_b, ax_r):
         ax.set_xlabel(_LABELS[x_axis])
@@ -120,7 +177,7 @@ def plot_sweep_pair(result: SweepResult, x_axis: str, y_axis: str) -> Figure:
         _set_ticks(ax, "x", x, xl)
         _set_ticks(ax, "y", y, yl)
     fig.suptitle(
-        f"Sweep {result.spec.name}: {y_axis} × {x_axis}{_held(result, (y_axis, x_axis))}",
+        f"Sweep {result.spec.name}: {_LABELS[y_axis]} × {_LABELS[x_axis]}{_held(result, keep)}",
         fontsize=11,
     )
     return fig
@@ -132,11 +189,19 @@ def plot_sweep_line(result: SweepResult, axis: str) -> Figure:
     fig = new_figure(width=11.0, height=4.4)
     ax_e, ax_d = fig.subplots(1, 2)
     eps = _slice(result, "point_error_bound_m", (axis,))
-    ax_e.plot(x, eps, "-", color="C0", lw=2, label="bound ε_p = √tr J_m⁻¹ (shared unknown)")
+    ax_e.plot(
+        x,
+        eps,
+        "o-",
+        color="C0",
+        lw=2,
+        label=r"bound $\sqrt{\mathrm{tr}\,J_m^{-1}}$ (shared unknown)",
+    )
     if result.spec.monte_carlo:
         mc_eps = _slice(result, "mc_point_error_m", (axis,))
         se_sq = _slice(result, "mc_point_error_sq_se_m2", (axis,))
         own = np.sqrt(_slice(result, "mc_bound_m2", (axis,)))
+        failed = _slice(result, "mc_n_failed", (axis,))
         ax_e.plot(x, own, "--", color="C2", lw=1.2, label="the estimator's own bound")
         ax_e.errorbar(
             x,
@@ -146,18 +211,29 @@ def plot_sweep_line(result: SweepResult, axis: str) -> Figure:
             color="C3",
             ms=4,
             capsize=2,
-            label="Monte Carlo ε̂_p ± 2 SE",
+            label=r"Monte Carlo $\hat\varepsilon_p$ ± 2 SE",
         )
+        for xi, nf in zip(x, failed, strict=True):
+            if nf > 0:
+                ax_e.annotate(
+                    f"{int(nf)} failed",
+                    (xi, mc_eps[int(xi)]),
+                    xytext=(0, 8),
+                    textcoords="offset points",
+                    fontsize=7,
+                    ha="center",
+                )
+        ax_e.set_title(f"{int(np.nansum(failed))} failed samples in total", fontsize=9)
     ax_e.set_yscale("log")
-    ax_e.set_ylabel("point error [m]")
+    ax_e.set_ylabel(r"point error $\varepsilon_p$ [m]")
     ax_e.legend(fontsize=8)
-    ax_d.plot(x, _slice(result, "log10_det_fim_per_m4", (axis,)), "-", color="C1", lw=2)
-    ax_d.set_ylabel("lg det J_m [lg(1/m⁴)]")
+    ax_d.plot(x, _slice(result, "log10_det_fim_per_m4", (axis,)), "o-", color="C1", lw=2)
+    ax_d.set_ylabel(r"$\lg(\det J_m\;/\;\mathrm{m}^{-4})$")
     for ax in (ax_e, ax_d):
         ax.set_xlabel(_LABELS[axis])
         ax.grid(True, alpha=0.3)
         _set_ticks(ax, "x", x, xl)
-    fig.suptitle(f"Sweep {result.spec.name}: {axis}{_held(result, (axis,))}", fontsize=11)
+    fig.suptitle(f"Sweep {result.spec.name}: {_LABELS[axis]}{_held(result, (axis,))}", fontsize=11)
     return fig
 
 
