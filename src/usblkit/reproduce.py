@@ -411,7 +411,7 @@ def stage_fig5(ctx: Context) -> StageResult:
         f"(σ = {sc.usbl.phase_noise:g} rad, f = {sc.sonar.frequency / 1e3:g} kHz, "
         f"d = {sc.usbl.spacing * 100:g} cm)",
     )
-    numbers = {
+    numbers: dict[str, Any] = {
         "grid_points": n,
         "spread_F": [m.spread for m in maps],
         "lg_det_at_p0_z800": [float(np.interp(800.0, m.depth, m.lg_det[0])) for m in maps],
@@ -446,13 +446,12 @@ def stage_fig5(ctx: Context) -> StageResult:
         verdict="refuted",
         headline=headline,
         quantities=tuple(
-            Quantity(
-                f"{title}: $F$; largest $\\lg\\det J_m$ on the grid",
-                (mp.spread, hi),
-                "—; lg m⁻⁴",
-                "bound",
-            )
+            q
             for (title, _, _), mp, hi in zip(_FIG5_PANELS, maps, numbers["lg_det_max"], strict=True)
+            for q in (
+                Quantity(f"{title}: spread $F$", mp.spread, "", "derived"),
+                Quantity(f"{title}: largest $\\lg\\det J_m$ on the grid", hi, "lg m⁻⁴", "bound"),
+            )
         ),
     )
     return StageResult((entry,), {"fig5": numbers})

@@ -209,17 +209,18 @@ def plot_fim_maps(
                 levels=lv,
                 colorbar=False,
             )
-        for note_ax in axes[:, c] if identical and c in identical else ():
+        note = (identical or {}).get(c, "")
+        for note_ax in axes[:, c] if note else ():
             note_ax.text(
                 0.97,
                 0.97,
-                identical[c],
+                note,
                 transform=note_ax.transAxes,
                 ha="right",
                 va="top",
                 fontsize=8,
                 bbox={"fc": "white", "ec": "C3", "alpha": 0.9},
-            )  # type: ignore[index]
+            )
     for ax in axes[:, 1:].flat:
         ax.set_ylabel("")
     mappable = axes[0, 0].collections[0]

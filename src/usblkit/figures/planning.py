@@ -129,7 +129,8 @@ def plot_route(
     for n, p in enumerate(route.contacts, start=1):
         ax.plot([p[0]], [p[1]], "o", mfc="white", mec="C3", mew=1.8, ms=7, zorder=7)
         ax.text(
-            *numbers[n - 1],
+            float(numbers[n - 1, 0]),
+            float(numbers[n - 1, 1]),
             str(n),
             fontsize=11,
             fontweight="bold",

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import itertools
 import math
+from typing import Any
 
 import numpy as np
 from matplotlib.axes import Axes
@@ -70,6 +71,14 @@ def _coords(result: SweepResult, name: str) -> tuple[np.ndarray, list[str]]:
     return np.arange(len(axis.values), dtype=float), labels
 
 
+def _line_coords(result: SweepResult, name: str) -> tuple[np.ndarray, list[str] | None]:
+    """x of a line plot: the values themselves for a numeric axis, categories for text."""
+    axis = next(a for a in result.spec.axes if a.name == name)
+    if AXES[name].kind == "str":
+        return _coords(result, name)
+    return np.asarray(axis.values, dtype=float), None
+
+
 def _slice(result: SweepResult, column: str, keep: tuple[str, ...]) -> np.ndarray:
     """The column over the ``keep`` axes (in that order), other axes at their first value."""
     grid = result.grid(column)
@@ -97,7 +106,7 @@ def _set_ticks(ax: object, which: str, coords: np.ndarray, labels: list[str]) ->
     getattr(ax, f"set_{which}ticks")(coords[idx], [labels[i] for i in idx])
 
 
-def _mark_cells(ax: Axes, x: np.ndarray, y: np.ndarray, flag: np.ndarray, **kw: object) -> int:
+def _mark_cells(ax: Axes, x: np.ndarray, y: np.ndarray, flag: np.ndarray, **kw: Any) -> int:
     """Hatch the (y, x) cells where ``flag`` is true; returns how many."""
     n = 0
     for i, j in zip(*np.nonzero(flag), strict=True):
@@ -133,7 +142,9 @@ def _ratio_panel(
         if failed[i, j] > 0:
             lines.append(f"{int(failed[i, j])} failed")
         if lines:
-            ax.text(x[j], y[i], "\n".join(lines), ha="center", va="center", fontsize=7)
+            ax.text(
+                float(x[j]), float(y[i]), "\n".join(lines), ha="center", va="center", fontsize=7
+            )
     total = int(np.nansum(failed))
     ax.set_title(
         f"estimator efficiency: {n_off} of {ratio.size} cells > 2 SE from 1 (hatched); "
@@ -185,7 +196,7 @@ def plot_sweep_pair(result: SweepResult, x_axis: str, y_axis: str) -> Figure:
 
 def plot_sweep_line(result: SweepResult, axis: str) -> Figure:
     """Bound ε_p (and Monte Carlo ε̂_p ± 2 SE) and lg det J_m along one swept axis."""
-    x, xl = _coords(result, axis)
+    x, xl = _line_coords(result, axis)
     fig = new_figure(width=11.0, height=4.4)
     ax_e, ax_d = fig.subplots(1, 2)
     eps = _slice(result, "point_error_bound_m", (axis,))
@@ -213,11 +224,11 @@ def plot_sweep_line(result: SweepResult, axis: str) -> Figure:
             capsize=2,
             label=r"Monte Carlo $\hat\varepsilon_p$ ± 2 SE",
         )
-        for xi, nf in zip(x, failed, strict=True):
+        for xi, yi, nf in zip(x, mc_eps, failed, strict=True):
             if nf > 0:
                 ax_e.annotate(
                     f"{int(nf)} failed",
-                    (xi, mc_eps[int(xi)]),
+                    (xi, yi),
                     xytext=(0, 8),
                     textcoords="offset points",
                     fontsize=7,
@@ -232,7 +243,8 @@ def plot_sweep_line(result: SweepResult, axis: str) -> Figure:
     for ax in (ax_e, ax_d):
         ax.set_xlabel(_LABELS[axis])
         ax.grid(True, alpha=0.3)
-        _set_ticks(ax, "x", x, xl)
+        if xl is not None:
+            _set_ticks(ax, "x", x, xl)
     fig.suptitle(f"Sweep {result.spec.name}: {_LABELS[axis]}{_held(result, (axis,))}", fontsize=11)
     return fig
 
