@@ -5,19 +5,23 @@ Inputs are :class:`usblkit.mission.MissionResult` objects; nothing here computes
 
 from __future__ import annotations
 
+import math
 import os
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from matplotlib.animation import PillowWriter
+from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Circle
+from mpl_toolkits.axes_grid1.anchored_artists import AnchoredSizeBar
 
 from usblkit.figures._common import new_figure
 from usblkit.mission import FIX, NEGATIVE_MARGIN, OUT_OF_RANGE, MissionResult
 
-__all__ = ["animate_mission", "plot_mission"]
+__all__ = ["animate_mission", "formation_stop_time", "plot_mission"]
 
 _OUTCOME_STYLE = {
     FIX: ("tab:green", "fix"),
@@ -31,56 +35,105 @@ def _colors(m: int) -> list[str]:
     return [base[k % len(base)] for k in range(m)]
 
 
+def formation_stop_time(result: MissionResult) -> float | None:
+    """Time [s] after which no task point moves again (the formation's path ended), or None."""
+    r = result
+    if r.times.size < 2:
+        return None
+    step = np.max(np.hypot(*np.moveaxis(np.diff(r.task_point, axis=0), -1, 0)), axis=-1)  # (T-1,)
+    moving = np.flatnonzero(step > 1e-9)
+    if moving.size == 0 or moving[-1] + 1 >= r.times.size - 1:
+        return None
+    return float(r.times[moving[-1] + 1])
+
+
 def plot_mission(result: MissionResult, *, title: str = "") -> Figure:
     """Three views of a mission.
 
-    Left: the tracks in the horizontal plane (true AUV tracks, EKF estimates, the AUVs' own dead
-    reckoning dotted, the USV track in black, the last task circles). Right, one row per AUV:
-    the east and north estimation errors [m] with the EKF's ±2σ band (shaded) and the PCRLB's
-    ±2σ (dashed). Bottom right: the TDMA timeline, one mark per interrogation coloured by its
-    outcome, with the USV's re-plans as ticks.
+    Top: the tracks in the horizontal plane, limits fitted to the data (true AUV tracks, EKF
+    estimates dashed, dead reckoning dotted, the USV in black), with an inset at metre scale
+    where truth and EKF can be told apart. Middle, one row per AUV: the east and north
+    estimation errors [m] with the EKF's ±2σ band (shaded) and the PCRLB's ±2σ (dashed).
+    Bottom: the time since each AUV's previous fix at every fix (its fix rate in the legend),
+    misses marked. A vertical line marks when the formation stops.
     """
     r = result
     m = len(r.names)
-    t_min = r.times / 60.0
     cols = _colors(m)
-    fig = new_figure(width=13.0, height=2.0 + 1.6 * (m + 1))
-    gs = fig.add_gridspec(m + 1, 2, width_ratios=[1.0, 1.35])
-    ax_map = fig.add_subplot(gs[:, 0])
-    ax_map.plot(r.usv_pose[:, 0], r.usv_pose[:, 1], color="k", lw=0.6, label="USV")
+    stop = formation_stop_time(r)
+    fig = new_figure(width=13.0, height=4.6 + 1.35 * m + 2.0)
+    gs = fig.add_gridspec(m + 2, 1, height_ratios=[4.4] + [1.35] * m + [1.9])
+    top = gs[0].subgridspec(1, 2, width_ratios=[2.4, 1.0])
+    _map_panel(fig.add_subplot(top[0]), r, cols)
+    _truth_zoom(fig.add_subplot(top[1]), r, cols)
+    first = _error_panels(fig, gs, r, cols, stop)
+    ax_g = fig.add_subplot(gs[m + 1], sharex=first)
+    _gap_panel(ax_g, r, cols, stop)
+    if title:
+        when = f"; the formation stops at t = {stop / 60.0:.1f} min" if stop is not None else ""
+        fig.suptitle(title + when)
+    return fig
+
+
+def _map_panel(ax: Axes, r: MissionResult, cols: list[str]) -> None:
+    m = len(r.names)
+    ax.plot(r.usv_pose[:, 0], r.usv_pose[:, 1], color="k", lw=0.6)
     for k in range(m):
-        ax_map.plot(*r.true_position[:, k, :2].T, color=cols[k], lw=1.2, label=r.names[k])
-        ax_map.plot(*r.estimate[:, k, :2].T, color=cols[k], lw=0.6, ls="--")
-        ax_map.plot(*r.dr_position[:, k].T, color=cols[k], lw=0.8, ls=":", alpha=0.8)
-        tp = r.task_point[-1, k]
-        radius = float(np.max(np.hypot(*(r.true_position[-1, k, :2] - tp))))
-        ax_map.add_patch(
-            _circle(tp, max(radius, 1.0), color=cols[k])  # the AUV's task circle at the end
-        )
-    ax_map.plot(*r.usv_pose[0, :2], marker="^", color="k", ms=7, ls="none")
-    span = np.ptp(
-        np.concatenate([r.usv_pose[:, :2], r.true_position[:, :, :2].reshape(-1, 2)]), axis=0
+        ax.plot(*r.true_position[:, k, :2].T, color=cols[k], lw=1.2)
+        ax.plot(*r.estimate[:, k, :2].T, color=cols[k], lw=0.6, ls="--")
+        ax.plot(*r.dr_position[:, k].T, color=cols[k], lw=0.8, ls=":", alpha=0.8)
+    ax.plot(*r.usv_pose[0, :2], marker="^", color="k", ms=7, ls="none")
+    pts = np.concatenate(
+        [r.usv_pose[:, :2], r.true_position[:, :, :2].reshape(-1, 2), r.dr_position.reshape(-1, 2)]
     )
-    if max(span) <= 3.0 * max(min(span), 1e-9):
-        ax_map.set_aspect("equal", adjustable="datalim")
-    else:  # a long, thin survey: equal axes would leave the panel empty
-        ax_map.text(
-            0.01, 0.01, "axes not to scale", transform=ax_map.transAxes, fontsize=8, color="0.4"
-        )
-    ax_map.set_xlabel("east x [m]")
-    ax_map.set_ylabel("north y [m]")
-    ax_map.set_title("tracks: true (solid), EKF (dashed), dead reckoning (dotted)")
+    lo, hi = pts.min(axis=0), pts.max(axis=0)
+    pad = 0.04 * float(np.max(hi - lo)) + 1.0
+    ax.set_xlim(lo[0] - pad, hi[0] + pad)
+    ax.set_ylim(lo[1] - pad, hi[1] + pad)
+    ax.set_aspect("equal", adjustable="box")
+    ax.set_xlabel("east x [m]")
+    ax.set_ylabel("north y [m]")
+    ax.set_title(
+        "tracks: true (solid), EKF (dashed), dead reckoning (dotted); ▲ USV start", fontsize=10
+    )
     handles = [Line2D([], [], color="k", lw=0.8, label="USV")] + [
         Line2D([], [], color=cols[k], lw=1.5, label=r.names[k]) for k in range(m)
     ]
-    ax_map.legend(handles=handles, loc="best", fontsize=8)
+    ax.legend(handles=handles, loc="upper left", fontsize=8, ncols=m + 1)
 
+
+def _truth_zoom(inset: Axes, r: MissionResult, cols: list[str]) -> None:
+    """The last minute of AUV 1 at metre scale: truth, EKF and the EKF's 2σ circle."""
+    n = r.times.size
+    lo = max(0, n - int(round(60.0 / max(float(r.times[1] - r.times[0]), 1e-9))) if n > 1 else 0)
+    truth, est = r.true_position[lo:, 0, :2], r.estimate[lo:, 0, :2]
+    inset.plot(*truth.T, color=cols[0], lw=1.4, label="true")
+    inset.plot(*est.T, color="k", lw=0.9, ls="--", label="EKF")
+    sig2 = 2.0 * float(np.sqrt(np.trace(r.covariance[-1, 0, :2, :2])))
+    inset.add_patch(Circle(tuple(est[-1]), sig2, fill=False, color="k", lw=0.6, ls=":"))
+    centre = truth.mean(axis=0)
+    half = 1.3 * float(max(np.max(np.abs(np.vstack([truth, est]) - centre)), sig2, 0.5))
+    inset.set_xlim(centre[0] - half, centre[0] + half)
+    inset.set_ylim(centre[1] - half, centre[1] + half)
+    inset.set_aspect("equal")
+    inset.set_xlabel("east x [m]")
+    inset.set_ylabel("north y [m]")
+    inset.set_title(f"zoom: {r.names[0]}, last minute ({2 * half:.0f} m wide)", fontsize=10)
+    inset.plot([], [], color="k", lw=0.6, ls=":", label="EKF 2σ at the end")
+    inset.legend(fontsize=8, loc="best")
+
+
+def _error_panels(
+    fig: Figure, gs: Any, r: MissionResult, cols: list[str], stop: float | None
+) -> Axes:
+    m = len(r.names)
+    t_min = r.times / 60.0
     err = r.position_error
     sig = np.sqrt(np.diagonal(r.covariance[..., :2, :2], axis1=-2, axis2=-1))
     bnd = np.sqrt(np.diagonal(r.pcrlb[..., :2, :2], axis1=-2, axis2=-1))
-    first = None
+    first: Axes | None = None
     for k in range(m):
-        ax = fig.add_subplot(gs[k, 1], sharex=first)
+        ax = fig.add_subplot(gs[k + 1], sharex=first)
         first = first or ax
         for i, (lab, shade) in enumerate((("east", cols[k]), ("north", "0.3"))):
             ax.fill_between(
@@ -93,36 +146,76 @@ def plot_mission(result: MissionResult, *, title: str = "") -> Figure:
         ax.set_ylim(-lim, lim)
         ax.set_ylabel(f"{r.names[k]}\nerror [m]")
         ax.tick_params(labelbottom=False)
+        if stop is not None:
+            ax.axvline(stop / 60.0, color="C3", lw=0.9, ls="-.")
         if k == 0:
-            ax.set_title("estimation error with EKF ±2σ (shaded) and PCRLB ±2σ (dashed)")
+            ax.set_title(
+                "estimation error with EKF ±2σ (shaded) and PCRLB ±2σ (dashed)", fontsize=10
+            )
             ax.legend(loc="upper right", fontsize=7, ncols=3)
-    ax_t = fig.add_subplot(gs[m, 1], sharex=first)
-    for code, (color, label) in _OUTCOME_STYLE.items():
-        sel = r.slot_outcome == code
-        ax_t.scatter(
-            r.slot_start[sel] / 60.0,
-            r.slot_auv[sel],
-            s=4,
-            marker="|",
-            color=color,
-            label=f"{label} ({int(sel.sum())})",
-            linewidths=0.8,
-        )
+    assert first is not None
+    return first
+
+
+def _gap_panel(ax: Axes, r: MissionResult, cols: list[str], stop: float | None) -> None:
+    """Time since the previous fix of the same AUV, at each fix; misses as crosses at the top."""
+    top = 0.0
+    for k, name in enumerate(r.names):
+        mine = r.slot_auv == k
+        fix = mine & (r.slot_outcome == FIX)
+        t_fix = r.slot_start[fix]
+        gaps = np.diff(t_fix)
+        rate = float(np.mean(r.slot_outcome[mine] == FIX)) if np.any(mine) else 0.0
+        label = f"{name}: {int(fix.sum())} fixes ({100 * rate:.1f} % of {int(mine.sum())})"
+        ax.plot(t_fix[1:] / 60.0, gaps, ".", ms=2.5, color=cols[k], label=label)
+        top = max(top, float(gaps.max()) if gaps.size else 0.0)
+    for code, marker in ((OUT_OF_RANGE, "x"), (NEGATIVE_MARGIN, "+")):
+        miss = r.slot_outcome == code
+        if np.any(miss):
+            ax.plot(
+                r.slot_start[miss] / 60.0,
+                np.full(int(miss.sum()), 1.1 * top),
+                marker,
+                color="0.3",
+                ms=4,
+                ls="none",
+                label=f"{_OUTCOME_STYLE[code][1]} ({int(miss.sum())})",
+            )
     for tr in r.replan_times:
-        ax_t.axvline(tr / 60.0, color="k", lw=0.5, alpha=0.4)
-    ax_t.set_yticks(range(m), list(r.names))
-    ax_t.set_ylim(m - 0.5, -0.5)
-    ax_t.set_xlabel("time [min]")
-    ax_t.set_title(f"TDMA interrogations by outcome; vertical lines: {len(r.replan_times)} plans")
-    ax_t.legend(loc="upper right", fontsize=7, ncols=3, markerscale=3)
-    if title:
-        fig.suptitle(title)
-    return fig
+        ax.axvline(tr / 60.0, color="k", lw=0.4, alpha=0.25)
+    if stop is not None:
+        ax.axvline(
+            stop / 60.0,
+            color="C3",
+            lw=0.9,
+            ls="-.",
+            label=f"formation stops ({stop / 60.0:.1f} min)",
+        )
+    ax.set_ylim(0.0, 1.25 * top + 1e-9)
+    ax.set_xlabel("time [min]")
+    ax.set_ylabel("time since\nprevious fix [s]")
+    ax.set_title(
+        f"TDMA: time between fixes per AUV; faint lines: {len(r.replan_times)} route plans",
+        fontsize=10,
+    )
+    ax.legend(loc="upper left", fontsize=7, ncols=4, markerscale=3)
 
 
-def _circle(centre: np.ndarray, radius: float, *, color: str) -> Circle:
+def _gif_legend() -> list[Line2D]:
+    return [
+        Line2D([], [], marker="^", color="k", ls="-", lw=0.8, ms=8, label="USV and its trail"),
+        Line2D([], [], marker="o", color="0.3", ls="none", ms=7, label="AUV, true position"),
+        Line2D([], [], marker="x", color="k", ls="none", ms=7, label="EKF estimate"),
+        Line2D([], [], color="0.3", lw=1.0, label="EKF 2σ circle × 10"),
+        Line2D([], [], color="0.3", lw=0.8, ls=":", label="task circle"),
+    ]
 
-    return Circle(tuple(centre), radius, fill=False, color=color, lw=0.6, alpha=0.6)
+
+def _scale_bar_length(window: float) -> float:
+    """A round length [m] near 0.4 of the half-window."""
+    target = 0.4 * window
+    exp = 10.0 ** math.floor(math.log10(target))
+    return float(max(v * exp for v in (1.0, 2.0, 5.0) if v * exp <= target))
 
 
 def animate_mission(
@@ -131,14 +224,16 @@ def animate_mission(
     *,
     frames: int = 60,
     fps: int = 8,
-    dpi: int = 80,
+    dpi: int = 100,
     window: float | None = None,
 ) -> Path:
     """Write a GIF of the mission (matplotlib's PillowWriter); returns the path.
 
-    Left: a window that follows the formation, with the AUVs (true: dots, EKF: crosses with a
-    2σ circle scaled ×10 for visibility), their task circles and the USV with its recent trail.
-    Right: each AUV's horizontal error |e| [m] and the EKF's 2σ up to the frame's time.
+    Left: a fixed-size window that follows the formation, with a scale bar; the AUVs (true:
+    dots, EKF: crosses with their 2σ circle scaled ×10 for visibility), their task circles
+    (dotted) and the USV with its recent trail; every symbol is in the legend. Right: each
+    AUV's horizontal error |e| [m] and the EKF's 2σ up to the frame's time. 1280 px wide at
+    the default dpi.
     """
     r = result
     m = len(r.names)
@@ -154,30 +249,44 @@ def animate_mission(
     sig2 = 2.0 * np.sqrt(np.trace(r.covariance[..., :2, :2], axis1=-2, axis2=-1))
     t_min = r.times / 60.0
 
-    fig = new_figure(width=10.0, height=4.6)
+    # 12.8 x 6.0 in at dpi 100: 1280 x 600 px, 10 pt legend text (~14 px)
+    fig = new_figure(width=12.8, height=6.0)
     ax, ax_e = fig.subplots(1, 2, width_ratios=[1.0, 1.1])
     ax.set_aspect("equal")
     ax.set_xlabel("east x [m]")
     ax.set_ylabel("north y [m]")
     (usv_trail,) = ax.plot([], [], color="k", lw=0.8)
-    (usv_dot,) = ax.plot([], [], marker="^", color="k", ms=8, ls="none", label="USV")
-    truth = ax.scatter(np.zeros(m), np.zeros(m), c=cols, s=30, zorder=3)
-    (est_pts,) = ax.plot([], [], "kx", ms=6, label="EKF (2σ ×10)")
-    rings = [ax.add_patch(Circle((0, 0), 1.0, fill=False, color=cols[k], lw=0.8)) for k in range(m)]
+    (usv_dot,) = ax.plot([], [], marker="^", color="k", ms=9, ls="none")
+    truth = ax.scatter(np.zeros(m), np.zeros(m), c=cols, s=40, zorder=3)
+    (est_pts,) = ax.plot([], [], "kx", ms=7)
+    rings = [ax.add_patch(Circle((0, 0), 1.0, fill=False, color=cols[k], lw=1.0)) for k in range(m)]
     tasks = [
-        ax.add_patch(Circle((0, 0), 1.0, fill=False, color=cols[k], lw=0.5, ls=":"))
+        ax.add_patch(Circle((0, 0), 1.0, fill=False, color=cols[k], lw=0.7, ls=":"))
         for k in range(m)
     ]
-    ax.legend(loc="upper right", fontsize=7)
-    title = ax.set_title("")
-    lines = [ax_e.plot([], [], color=cols[k], lw=0.8, label=r.names[k])[0] for k in range(m)]
-    bands = [ax_e.plot([], [], color=cols[k], lw=0.6, ls="--")[0] for k in range(m)]
+    ax.legend(handles=_gif_legend(), loc="upper right", fontsize=10, framealpha=0.9)
+    bar = _scale_bar_length(window)
+    ax.add_artist(
+        AnchoredSizeBar(
+            ax.transData,
+            bar,
+            f"{bar:g} m",
+            "lower left",
+            pad=0.5,
+            frameon=False,
+            size_vertical=bar / 40.0,
+            fontproperties={"size": 10},
+        )
+    )
+    title = ax.set_title("", fontsize=11)
+    lines = [ax_e.plot([], [], color=cols[k], lw=1.0, label=r.names[k])[0] for k in range(m)]
+    bands = [ax_e.plot([], [], color=cols[k], lw=0.8, ls="--")[0] for k in range(m)]
     ax_e.set_xlim(t_min[0], t_min[-1] if t_min[-1] > t_min[0] else 1.0)
     ax_e.set_ylim(0.0, 1.2 * float(max(np.max(err[len(err) // 20 :]), np.max(sig2[-1]), 1e-6)))
-    ax_e.set_xlabel("time [min]")
-    ax_e.set_ylabel("horizontal error |e| [m]")
-    ax_e.set_title("EKF error (solid) and 2σ (dashed)")
-    ax_e.legend(loc="upper right", fontsize=7)
+    ax_e.set_xlabel("time [min]", fontsize=11)
+    ax_e.set_ylabel("horizontal error |e| [m]", fontsize=11)
+    ax_e.set_title("EKF error (solid) and its 2σ (dashed)", fontsize=11)
+    ax_e.legend(loc="upper right", fontsize=10)
     radius = float(
         np.max(np.hypot(*np.moveaxis(r.true_position[0, :, :2] - r.task_point[0], -1, 0)))
     )
