@@ -99,6 +99,7 @@ def plot_fim_map(
     -------
     matplotlib.axes.Axes
     """
+    # over 80 lines with its docstring (a figure); the body is ~40
     p_arr = np.asarray(p, dtype=float)
     z_arr = np.asarray(z, dtype=float)
     val = np.asarray(lg_det, dtype=float)

@@ -235,6 +235,7 @@ def animate_mission(
     AUV's horizontal error |e| [m] and the EKF's 2σ up to the frame's time. 1280 px wide at
     the default dpi.
     """
+    # over 80 lines (a figure): the artists are made once and updated per frame in one loop
     r = result
     m = len(r.names)
     cols = _colors(m)

@@ -83,6 +83,7 @@ def plot_fig7(
     matplotlib.figure.Figure
         Two panels: (a) epsilon_p [m] (log scale), (b) lg det J [lg(1/m^4)].
     """
+    # over 80 lines (a figure): two panels drawn in step, then one shared legend
     if not results:
         raise ValueError("results must hold at least one TrialResult; got an empty mapping")
     first = next(iter(results.values()))

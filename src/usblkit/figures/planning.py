@@ -88,6 +88,7 @@ def plot_route(
     -------
     Figure
     """
+    # over 80 lines (a figure): circles, labels, route, contacts and poses drawn in order
     circ = np.asarray(circles, dtype=float).reshape(-1, 3)
     s = np.asarray(start, dtype=float)
     g = np.asarray(goal, dtype=float)

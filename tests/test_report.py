@@ -1,0 +1,88 @@
+"""The report writer: number formatting, MathML, sections from any stage list, tables."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import pytest  # noqa: E402
+
+from usblkit.figures._common import new_figure, save_figure  # noqa: E402
+from usblkit.report import (  # noqa: E402
+    FigureEntry,
+    Note,
+    Quantity,
+    Report,
+    Table,
+    fmt,
+    inline_html,
+    write_html,
+    write_markdown,
+)
+
+
+def test_fmt_significant_figures() -> None:
+    assert fmt(6.7523723711782955) == "6.752"
+    assert fmt(279.73188989262735) == "279.7"
+    assert fmt(111777.33936926693) == "$1.118 \\times 10^{5}$"
+    assert fmt(-2.220446049250313e-15, 2) == "$-2.2 \\times 10^{-15}$"
+    assert fmt(3) == "3"
+    assert fmt([1.0, 2.25, 4.0]) == "1, 2.25, 4"
+    assert fmt(float("nan")) == "—"
+    assert fmt("exact") == "exact"
+
+
+def test_inline_maths_becomes_mathml() -> None:
+    out = inline_html(r"bound $\sqrt{\mathrm{tr}\,J_m^{-1}}$ < 5 & more")
+    assert "<math" in out
+    assert "<msub>" in out or "<msubsup>" in out
+    assert "&lt; 5 &amp; more" in out
+    assert "$" not in out
+
+
+def _entry(tmp: Path, key: str, section: str, verdict: str) -> FigureEntry:
+    fig = new_figure(width=2.0, height=2.0)
+    fig.subplots().plot([0, 1], [0, 1])
+    save_figure(fig, tmp / f"{key}.png")
+    return FigureEntry(
+        key=key,
+        title=f"{key}: $J_m$",
+        caption="a caption with $r_c$",
+        files=(f"{key}.png",),
+        paper_claim="claim",
+        finding="finding",
+        verdict=verdict,
+        headline="one line",
+        quantities=(Quantity("length", 67.28174609222108, "m", "derived", 5),),
+        tables=(Table("t", ("a", "b", "c"), (("1", "2", "3"),), groups=(("", 1), ("$m$ = 2", 2))),),
+        section=section,
+    )
+
+
+def test_extra_sections_plug_in_without_report_changes(tmp_path: Path) -> None:
+    entries = [
+        _entry(tmp_path, "fig1", "The paper's figures", "confirmed"),
+        _entry(tmp_path, "budget", "Beyond the paper", "new"),
+    ]
+    rep = Report(
+        title="T",
+        summary="S",
+        figures=entries,
+        provenance={"version": "0", "seed": 1},
+        notes=(Note("Assumption", "σ = 0.01 rad", callout=True),),
+    )
+    page = write_html(rep, tmp_path).read_text()
+    assert page.index("The paper&#x27;s figures") < page.index("Beyond the paper")
+    assert 'href="#budget"' in page  # in the verdict table and the contents
+    assert 'class="v-new"' in page
+    assert 'class="callout"' in page
+    assert '<th colspan="2">' in page
+    assert "67.282" in page
+    md = write_markdown(rep, tmp_path / "r.md").read_text()
+    assert "## Beyond the paper" in md
+    assert "| $m$ = 2 b | $m$ = 2 c |" in md.replace("|  a", "| a")
+    with pytest.raises(ValueError, match="verdict"):
+        FigureEntry(key="k", title="t", caption="c", files=("x.png",), verdict="maybe")
