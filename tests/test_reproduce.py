@@ -193,6 +193,8 @@ def test_html_renders_in_headless_chromium(report_dir: Path) -> None:
 def test_maths_is_rendered_not_raw(report_dir: Path) -> None:
     page = (report_dir / "report.html").read_text()
     assert page.count("<math") > 50
+    # a LaTeX command the converter does not know would be left as text inside the MathML
+    assert not re.search(r">\\[A-Za-z]", page), re.search(r">\\[A-Za-z]+", page)
     visible = re.sub(r"<math.*?</math>", " ", page, flags=re.S)
     visible = re.sub(r"<details>.*?</details>", " ", visible, flags=re.S)
     visible = re.sub(r"<[^>]+>", " ", visible)
@@ -299,8 +301,8 @@ def test_claims_fig7_bound_vs_measured_and_max_z(claims: tuple[dict, str]) -> No
         for m in ms:
             d = mc[f"m{m}"]
             row += [
-                fmt(d["bound_point_error_m"][i]),
-                fmt(d["point_error_m"][i]),
+                f"{d['bound_point_error_m'][i]:#.4g}",
+                f"{d['point_error_m'][i]:#.4g}",
                 f"{d['ratio'][i]:.3f} ± {d['ratio_std_error'][i]:.3f}",
             ]
         assert "| " + " | ".join(row) + " |" in text

@@ -120,7 +120,7 @@ ERRATA: tuple[Erratum, ...] = (
     ),
     Erratum(
         "Eq. (9)",
-        r"$r_c = \arg\max_l \{\mathrm{EM}(l, f) \ge 0\}$",
+        r"$r_c = \mathrm{arg\,max}_l \{\mathrm{EM}(l, f) \ge 0\}$",
         r"$r_c = \sup\{l : \mathrm{EM}(l) \ge 0\} = W(a g e^{g T})/(a g)$",
         r"EM decreases strictly; the closed form equals a brentq root to $10^{-12}$",
     ),
@@ -180,7 +180,7 @@ ERRATA: tuple[Erratum, ...] = (
     ),
     Erratum(
         "§3.4",
-        r"$r_m = \arg\max \det J_m$ over horizontal distance",
+        r"$r_m = \mathrm{arg\,max} \det J_m$ over horizontal distance",
         r"$r_m = 0$ for every $m$ and depth",
         r"$\det J_m$ decreases strictly with $p$; policies det_fraction / crlb_limit offered",
     ),
@@ -391,11 +391,11 @@ h3{margin-top:1.8em;color:#1d4f80}
 figure{margin:1em 0}
 figure img{max-width:100%;border:1px solid #ddd}
 figcaption{font-size:.95em;color:#333;margin-top:.4em}
-table{border-collapse:collapse;margin:.8em 0;font-size:.9em;max-width:100%;overflow-x:auto;
+table{border-collapse:collapse;margin:.8em 0;font-size:.86em;max-width:100%;overflow-x:auto;
 display:block}
 table.claims{display:table}
 caption{caption-side:top;text-align:left;font-style:italic;padding:.2em 0}
-td,th{border:1px solid #ccc;padding:.25em .6em;vertical-align:top}
+td,th{border:1px solid #ccc;padding:.2em .45em;vertical-align:top}
 th{background:#eef3f9;font-weight:600}
 td.num{text-align:right;font-variant-numeric:tabular-nums;white-space:nowrap}
 .claims td{width:50%}
@@ -409,12 +409,18 @@ pre{white-space:pre-wrap;word-break:break-all}
 math{font-size:1.05em}
 """
 
-_NUM = re.compile(r"^[\s$\\\d.,+\-−×{}^a-z—±]*$")
+_NUM = re.compile(r"^[\s\d.,+\-−—±]*$")
+
+
+def _is_number(text: str) -> bool:
+    """A cell that holds only numbers (``fmt``'s ``$a \\times 10^{b}$`` included)."""
+    bare = re.sub(r"\\times|[${}^]", "", text)
+    return bool(_NUM.match(bare)) and any(c.isdigit() for c in bare)
 
 
 def _cell(text: str, *, head: bool = False) -> str:
     tag = "th" if head else "td"
-    cls = ' class="num"' if not head and _NUM.match(text) and any(c.isdigit() for c in text) else ""
+    cls = ' class="num"' if not head and _is_number(text) else ""
     return f"<{tag}{cls}>{inline_html(text)}</{tag}>"
 
 

@@ -201,7 +201,7 @@ def stage_link_budget(ctx: Context) -> StageResult:
             "in dB re 1 µPa²/Hz; the dot marks the operating frequency."
         ),
         files=_save(ctx, fig, "link_budget"),
-        paper_claim=r"Source level 'TL = 500 dB'; $r_c = \arg\max_l\{\mathrm{EM} \ge 0\}$ "
+        paper_claim=r"Source level 'TL = 500 dB'; $r_c = \mathrm{arg\,max}_l\{\mathrm{EM} \ge 0\}$ "
         "(no number, no bandwidth given).",
         finding=finding,
         verdict="corrected",
@@ -648,7 +648,7 @@ def _route_text(n: Mapping[str, Any], names: Sequence[str]) -> tuple[str, str]:
     )
     finding = (
         f"Route of {fmt(n['length_m'], 5)} m visiting {order}; {contact}. Eqs. (36)-(37) need "
-        r"$\sin(\beta - \delta)$ as in Eq. (35). With $r_m = \arg\max\det J_m$ = "
+        r"$\sin(\beta - \delta)$ as in Eq. (35). With $r_m = \mathrm{arg\,max}\det J_m$ = "
         f"{fmt(n['r_m_under_each_policy_m']['argmax'])} m the circles are "
         r"$r_k = \max(\hat r_k, r_s)$."
     )
@@ -790,9 +790,9 @@ def _fig7_table(n: Mapping[str, Any]) -> Table:
         row = [fmt(p)]
         for m in ms:
             d = n[f"m{m}"]
-            row += [
-                fmt(d["bound_point_error_m"][i]),
-                fmt(d["point_error_m"][i]),
+            row += [  # 4 significant figures, trailing zeros kept: columns line up
+                f"{d['bound_point_error_m'][i]:#.4g}",
+                f"{d['point_error_m'][i]:#.4g}",
                 f"{d['ratio'][i]:.3f} ± {d['ratio_std_error'][i]:.3f}",
             ]
         rows.append(tuple(row))
