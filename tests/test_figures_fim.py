@@ -29,6 +29,8 @@ def test_fim_map_axes_and_content() -> None:
     assert ax.get_title() == "m = 3"
     assert len(ax.figure.axes) == 2  # map + colour bar
     assert any(t.get_text() for t in ax.texts)  # contour labels
+    # the default levels are Fig. 5's rule (the CLI fim-map and the report agree)
+    assert_allclose(ax.collections[0].levels, fim_levels(lg))
     with pytest.raises(ValueError, match="lg_det must have shape"):
         plot_fim_map(p, z, lg.T, title="bad")
     with pytest.raises(ValueError, match="finite"):

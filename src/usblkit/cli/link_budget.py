@@ -71,7 +71,11 @@ def link_budget(
         from usblkit.figures._common import save_figure
         from usblkit.figures.link_budget import plot_link_budget
 
-        fig = plot_link_budget(sc.link_budget_kwargs(), title=f"Link budget: {sc.name}")
+        fig = plot_link_budget(
+            sc.link_budget_kwargs(),
+            title=f"Link budget: {sc.name}",
+            region=sc.formation.map_max_distance,
+        )
         if plot is not None:
             save_figure(fig, plot)
         if out is not None:

@@ -12,14 +12,20 @@ from matplotlib.figure import Figure
 from usblkit import acoustics
 from usblkit.figures._common import new_figure
 
-__all__ = ["plot_link_budget"]
+__all__ = ["REALISTIC_OVERLAYS", "plot_link_budget"]
+
+#: EM curves drawn next to the scenario's: a realistic 190 dB source, B = 1 Hz and 1 kHz
+REALISTIC_OVERLAYS: tuple[dict[str, float], ...] = (
+    {"source_level": 190.0, "bandwidth": 1.0},
+    {"source_level": 190.0, "bandwidth": 1e3},
+)
 
 
 def plot_link_budget(
     link: dict[str, Any],
     *,
     title: str = "",
-    overlays: Sequence[Mapping[str, float]] = (),
+    overlays: Sequence[Mapping[str, float]] | None = None,
     region: float | None = None,
 ) -> Figure:
     """Two panels: EM(l) with r_c marked, and the four noise components and their sum.
@@ -31,12 +37,16 @@ def plot_link_budget(
         ``Scenario.link_budget_kwargs()``.
     title : str
         Figure title.
-    overlays : sequence of mapping
+    overlays : sequence of mapping, optional
         More EM curves: each mapping overrides entries of ``link`` (e.g.
-        ``{"source_level": 190.0, "bandwidth": 1e3}``); each gets its own r_c marker.
+        ``{"source_level": 190.0, "bandwidth": 1e3}``); each gets its own r_c marker. Default
+        :data:`REALISTIC_OVERLAYS` (a realistic 190 dB source at B = 1 Hz and 1 kHz), less any
+        that equals ``link``; pass ``()`` for none.
     region : float, optional
         Size of the operating region [m], shaded on the EM panel.
     """
+    if overlays is None:
+        overlays = [o for o in REALISTIC_OVERLAYS if any(link.get(k) != v for k, v in o.items())]
     fig = new_figure(width=12.0, height=4.8)
     ax_em, ax_nl = fig.subplots(1, 2, width_ratios=[1.25, 1.0])
     _plot_echo_margins(ax_em, link, overlays, region)
