@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+
 import matplotlib
 
 matplotlib.use("Agg")
@@ -14,14 +16,14 @@ from numpy.testing import assert_allclose  # noqa: E402
 from usblkit import fisher, formation  # noqa: E402
 from usblkit.figures.fim import fim_levels, plot_fim_map, plot_fim_maps, plot_formations  # noqa: E402
 
-PAPER = {"frequency": 10e3, "spacing": 0.04, "sound_speed": 1500.0, "phase_noise": 0.01}
 
-
-def test_fim_map_axes_and_content() -> None:
+def test_fim_map_axes_and_content(paper_array_sigma: Mapping[str, float]) -> None:
     p = np.linspace(0.0, 3000.0, 31)
     z = np.linspace(5.0, 1000.0, 21)
     phi = formation.optimal_azimuths(3)
-    lg = fisher.log10_det(fisher.fisher_information_ring(p[:, None], z[None, :], phi, **PAPER))
+    lg = fisher.log10_det(
+        fisher.fisher_information_ring(p[:, None], z[None, :], phi, **paper_array_sigma)
+    )
     ax = plot_fim_map(p, z, lg, title="m = 3")
     lo, hi = ax.get_ylim()
     assert lo > hi  # depth axis inverted: USV at the top-left
@@ -71,7 +73,7 @@ def test_fim_levels_cover_the_whole_range() -> None:
         fim_levels(np.array([np.nan]))
 
 
-def test_fim_maps_share_one_colour_bar() -> None:
+def test_fim_maps_share_one_colour_bar(paper_array_sigma: Mapping[str, float]) -> None:
     from usblkit.analysis import fim_map
 
     maps = [
@@ -80,7 +82,7 @@ def test_fim_maps_share_one_colour_bar() -> None:
             max_distance=3000.0,
             max_depth=1000.0,
             n_points=21,
-            **PAPER,
+            **paper_array_sigma,
         )
         for a in (45.0, 90.0)
     ]

@@ -20,7 +20,6 @@ from usblkit.cli import app
 from usblkit.cli._common import atomic_directory
 from usblkit.report import fmt
 from usblkit.reproduce import stages
-from usblkit.scenario import load_scenario
 
 runner = CliRunner()
 
@@ -47,14 +46,14 @@ def test_every_file_is_written(report_dir: Path) -> None:
     assert not list(report_dir.parent.glob(".out.tmp-*")), "temporary folder left behind"
 
 
-def test_results_agree_with_library(report_dir: Path) -> None:
+def test_results_agree_with_library(paper_scenario, report_dir: Path) -> None:
     results = json.loads((report_dir / "results.json").read_text())
-    kw = load_scenario("paper").link_budget_kwargs()
+    kw = paper_scenario.link_budget_kwargs()
     lb = results["link_budget"]
     assert_allclose(lb["detection_range_m"], acoustics.detection_range(**kw), rtol=1e-12)
     assert_allclose(lb["noise_level_db"], 32.689453, atol=5e-7)
     assert_allclose(lb["absorption_db_per_km"], 1.187030, atol=5e-7)
-    sc = load_scenario("paper")
+    sc = paper_scenario
     route, _ = analysis.plan_scenario(sc)
     assert_allclose(results["route"]["length_m"], route.length, rtol=1e-12)
     assert results["route"]["order"] == list(route.order)
@@ -221,13 +220,13 @@ def test_report_layout(report_dir: Path) -> None:
     assert "horizontal_distance_m" not in page.split("<details>")[0]
 
 
-def test_figures_contain_expected_artists() -> None:
+def test_figures_contain_expected_artists(paper_scenario) -> None:
     from matplotlib.patches import Rectangle
 
     from usblkit.figures.link_budget import plot_link_budget
     from usblkit.figures.theta import plot_theta_lines
 
-    sc = load_scenario("paper")
+    sc = paper_scenario
     fig = plot_link_budget(
         sc.link_budget_kwargs(), overlays=({"source_level": 190.0},), region=3000.0
     )
@@ -308,10 +307,10 @@ def test_claims_fig7_bound_vs_measured_and_max_z(claims: tuple[dict, str]) -> No
         assert "| " + " | ".join(row) + " |" in text
 
 
-def test_claims_link_budget(claims: tuple[dict, str]) -> None:
+def test_claims_link_budget(paper_scenario, claims: tuple[dict, str]) -> None:
     results, text = claims
     lb = results["link_budget"]
-    kw = load_scenario("paper").link_budget_kwargs()
+    kw = paper_scenario.link_budget_kwargs()
     table = lb["detection_range_by_bandwidth"]
     region = lb["region_m"]
     for sl, row in zip(table["source_level_db"], table["detection_range_m"], strict=True):
@@ -380,9 +379,9 @@ def test_claims_route(claims: tuple[dict, str]) -> None:
     assert "| smallest clearance per circle (0 = touched) | 0, 0, 0 | m |" in text
 
 
-def test_claims_theta(claims: tuple[dict, str]) -> None:
+def test_claims_theta(paper_scenario, claims: tuple[dict, str]) -> None:
     results, text = claims
-    sc = load_scenario("paper")
+    sc = paper_scenario
     kw = {**sc.array_kwargs(), "phase_noise": sc.usbl.phase_noise}
     for fig, family in (("fig8", "m3"), ("fig9", "m4")):
         n = results[fig]
