@@ -245,7 +245,20 @@ def _draw_formation(ax: Axes, azimuths: np.ndarray, title: str, note: str = "") 
     phi = np.asarray(azimuths, dtype=float)
     ax.add_patch(Circle((0.0, 0.0), 1.0, fill=False, ls=":", color="0.6"))
     ax.plot([0.0], [0.0], marker="s", ms=9, color="C3", zorder=5)
-    ax.text(0.0, -0.2, "USV", color="C3", ha="center", va="top", fontsize=9, zorder=6)
+    # the USV label goes into the widest gap between the bearings (never on a ray or an arc)
+    srt = np.sort(np.mod(phi, 2 * math.pi))
+    gaps = np.diff(np.append(srt, srt[0] + 2 * math.pi))
+    mid = float(srt[int(np.argmax(gaps))] + 0.5 * gaps.max())
+    ax.text(
+        0.27 * math.cos(mid),
+        0.27 * math.sin(mid),
+        "USV",
+        color="C3",
+        ha="center",
+        va="center",
+        fontsize=9,
+        zorder=6,
+    )
     for k, a in enumerate(phi):
         x, y = math.cos(a), math.sin(a)
         ax.plot([0.0, x], [0.0, y], color="0.4", lw=0.9)
@@ -342,7 +355,7 @@ def plot_formations(
             else ""
             for _, phi in items
         ]
-    fig = new_figure(width=3.1 * len(items), height=3.9)
+    fig = new_figure(width=3.1 * len(items), height=4.15)
     axes = np.atleast_1d(fig.subplots(1, len(items)))
     for ax, (name, phi), note in zip(axes, items, notes, strict=True):
         _draw_formation(ax, np.asarray(phi, dtype=float), name, note)
