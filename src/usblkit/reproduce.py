@@ -841,7 +841,8 @@ def _fig7_text(n: Mapping[str, Any]) -> tuple[str, str]:
         f"standard errors ($m$ = {at['m']}, $p$ = {fmt(at['horizontal_distance_m'])} m)."
     )
     headline = (
-        f"confirmed; largest |ratio − 1| = {fmt(n['max_abs_ratio_deviation_in_std_errors'], 4)} SE"
+        "confirmed; the estimator meets the bound (largest deviation "
+        f"{fmt(n['max_abs_ratio_deviation_in_std_errors'], 4)} standard errors)"
     )
     return finding, headline
 
@@ -941,7 +942,8 @@ def report_notes(results: Mapping[str, Any]) -> tuple[Note, ...]:
         notes.append(
             Note(
                 "Assumption: phase noise σ",
-                f"The paper never states the phase-difference noise; every number here uses "
+                f"The paper never gives the phase-difference noise σ (only $R = \\sigma^2 I$); "
+                "every number here uses "
                 f"$\\sigma$ = {fmt(s['phase_noise_rad'])} rad. $J_m \\propto 1/\\sigma^2$, so "
                 r"every length (bounds, $\varepsilon_p$) scales with $\sigma$ and "
                 r"$\lg\det J_m$ shifts by $-4\lg\sigma$: at $10\sigma$ the bound is "
@@ -953,8 +955,9 @@ def report_notes(results: Mapping[str, Any]) -> tuple[Note, ...]:
         )
     notes.append(
         Note(
-            "Figs. 1, 2 and 4",
-            "are schematics without data: the USV-AUV network (Fig. 1; the scenario files and "
+            "Figs. 1, 2 and 4 (schematics)",
+            "These have no data, so nothing is recomputed for them: the USV-AUV network "
+            "(Fig. 1; the scenario files and "
             "the simulate command stand for it), the orthogonal five-element USBL array (Fig. 2; "
             "usblkit.usbl, Eqs. 10-15, with the spacing $d$ and $K = 2\\pi f d/c$) and the "
             "tangent construction of one CLC leg (Fig. 4; Eqs. 34-37, checked against the Dubins "
