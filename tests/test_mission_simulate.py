@@ -464,3 +464,18 @@ def test_injected_guidance_and_config_types():
             auv, mission=m, link=sc.link_budget_kwargs(), rng=np.random.default_rng(3),
             planner_mode="bogus", **kw,
         )  # fmt: skip
+
+
+def test_summary_nees_interval_uses_the_effective_sample_size():
+    from usblkit.consistency import nees_interval
+
+    r = mission.simulate_scenario(_noisy(**{"mission.duration_s": 600.0}), seed=3)
+    s = r.summary()
+    iv = nees_interval(r.nees(), dof=2)
+    assert s["nees_chi2_95_interval_effective_samples"] == [iv.lower, iv.upper]
+    assert s["nees_autocorrelation_time_steps"] == list(iv.autocorrelation_time)
+    assert s["nees_effective_samples"] == iv.effective_samples
+    assert s["nees_consistent_95"] == iv.consistent
+    # correlated steps: far fewer effective samples than steps
+    assert s["nees_effective_samples"] < 0.5 * s["nees_samples"]
+    assert "nees_chi2_95_interval_independent" not in s

@@ -146,6 +146,12 @@ def simulate(
             ("PCRLB RMS", f"{s['pcrlb_rms_m']:.3f} m"),
             ("dead reckoning RMS error", f"{s['dead_reckoning_rms_error_m']:.2f} m"),
             ("mean NEES (2 dof)", f"{s['mean_nees']:.3f}"),
+            (
+                "NEES 95 % interval (N_eff)",
+                "{:.3f} … {:.3f} ({:.0f})".format(
+                    *s["nees_chi2_95_interval_effective_samples"], s["nees_effective_samples"]
+                ),
+            ),
         ]
         for a in s["per_auv"]:
             rows.append(

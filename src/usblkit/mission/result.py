@@ -9,7 +9,7 @@ from typing import Any
 
 import numpy as np
 
-from usblkit import filtering
+from usblkit import consistency, filtering
 from usblkit._types import FloatArray
 from usblkit.mission.tdma import FIX, NEGATIVE_MARGIN, OUT_OF_RANGE
 
@@ -87,9 +87,13 @@ class MissionResult:
         return filtering.nees(self.position_error, self.covariance[..., :2, :2])
 
     def summary(self) -> dict[str, Any]:
-        """Headline statistics per AUV and overall (SI units)."""
-        from scipy.stats import chi2
+        """Headline statistics per AUV and overall (SI units).
 
+        The NEES interval is the 95 % χ² interval of the mean NEES for the run's *effective*
+        sample size (:func:`usblkit.consistency.nees_interval`): consecutive steps are strongly
+        correlated (τ ≈ 80-320 steps at 1 s on the paper scenario), so the interval of N
+        independent samples would be ~√τ times too narrow.
+        """
         err = np.hypot(*np.moveaxis(self.position_error, -1, 0))  # (T, m)
         dr_err = np.hypot(*np.moveaxis(self.true_position[..., :2] - self.dr_position, -1, 0))
         sig = np.sqrt(np.trace(self.covariance[..., :2, :2], axis1=-2, axis2=-1))
@@ -127,11 +131,7 @@ class MissionResult:
             )
         valid = nees[np.isfinite(nees)]
         n = int(valid.size)
-        lo, hi = (
-            (float(chi2.ppf(0.025, 2 * n) / n), float(chi2.ppf(0.975, 2 * n) / n))
-            if n
-            else (math.nan, math.nan)
-        )
+        nees_stats = _nees_consistency(nees)
         return {
             "duration_s": duration,
             "time_step_s": float(self.times[1] - self.times[0]) if self.times.size > 1 else 0.0,
@@ -148,8 +148,25 @@ class MissionResult:
             "mean_nees": float(np.mean(valid)) if n else math.nan,
             "nees_samples": n,
             "nees_dof": 2,
-            # 95 % interval of the mean of n INDEPENDENT chi2(2) samples; consecutive steps are
-            # correlated, so this is only indicative for one run (the tests use independent runs)
-            "nees_chi2_95_interval_independent": [lo, hi],
+            **nees_stats,
             "per_auv": per_auv,
         }
+
+
+def _nees_consistency(nees: FloatArray) -> dict[str, Any]:
+    """Effective sample size and the 95 % interval of the mean NEES (2 dof) of one run."""
+    try:
+        iv = consistency.nees_interval(nees, dof=2, confidence=0.95)
+    except ValueError:  # fewer than two finite, varying values per AUV: no interval
+        return {
+            "nees_autocorrelation_time_steps": [],
+            "nees_effective_samples": math.nan,
+            "nees_chi2_95_interval_effective_samples": [math.nan, math.nan],
+            "nees_consistent_95": None,
+        }
+    return {
+        "nees_autocorrelation_time_steps": list(iv.autocorrelation_time),
+        "nees_effective_samples": iv.effective_samples,
+        "nees_chi2_95_interval_effective_samples": [iv.lower, iv.upper],
+        "nees_consistent_95": iv.consistent,
+    }
