@@ -86,3 +86,13 @@ def test_extra_sections_plug_in_without_report_changes(tmp_path: Path) -> None:
     assert "| $m$ = 2 b | $m$ = 2 c |" in md.replace("|  a", "| a")
     with pytest.raises(ValueError, match="verdict"):
         FigureEntry(key="k", title="t", caption="c", files=("x.png",), verdict="maybe")
+
+
+def test_errata_source_level_arithmetic() -> None:
+    from usblkit.report import ERRATA
+
+    text = next(e.check for e in ERRATA if e.where == "§4")
+    excess = 500.0 - 190.0  # dB between the printed and a realistic source level
+    assert f"{excess:g} dB above a realistic 190 dB source" in text
+    assert f"$10^{{{excess / 10:g}}}$ in intensity" in text  # 10 lg(I1/I2) = 310
+    assert f"$10^{{{excess / 20:g}}}$ in pressure" in text  # 20 lg(p1/p2) = 310
