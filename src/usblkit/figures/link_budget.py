@@ -94,15 +94,18 @@ def _plot_echo_margins(
             label=_curve_label(kw),
         )
         ax.plot([rc], [0.0], "o", color=color, zorder=5)
-        text = f"$r_c$ = {rc / 1000:.3g} km" if rc >= 1000 else f"$r_c$ = {rc:.3g} m"
+        dist = f"{rc / 1000:.3g} km" if rc >= 1000 else f"{rc:.3g} m"
+        text = f"$r_c$ = {dist} ({_curve_label(kw).split(', ')[1]})"  # r_c with its bandwidth
+        # labels right of their marker, but left of it near the right edge
+        right = np.log(rc / distance[0]) > 0.7 * np.log(distance[-1] / distance[0])
         ax.annotate(
             text,
             xy=(rc, 0.0),
-            xytext=(4, 8 + 14 * i),
+            xytext=(-4 if right else 4, 8 + 14 * i),
             textcoords="offset points",
+            ha="right" if right else "left",
             color=color,
             fontsize=8,
-            rotation=0,
         )
     ax.axhline(0.0, color="0.3", lw=0.8)
     top = max(tops)
