@@ -399,3 +399,35 @@ def test_claims_theta(paper_scenario, claims: tuple[dict, str]) -> None:
         assert spreads in text
     assert max(results["fig9"]["lines_lg_det_range_over_theta"]) < 1e-12
     assert "Refuted: $F$ = 4 for every θ" in text
+
+
+def test_claims_headlines_and_remaining_numbers(claims: tuple[dict, str]) -> None:
+    results, text = claims
+    lb = results["link_budget"]
+    t = lb["detection_range_by_bandwidth"]
+    real = dict(zip(t["source_level_db"], t["detection_range_m"], strict=True))[190.0]
+    assert (
+        f"$r_c$ = {_km(lb['detection_range_m'])} at the printed SL, $B$ = "
+        f"{_bw(lb['bandwidth_hz'])}; {_km(real[1])} at SL = 190 dB, "
+        f"$B$ = {_bw(t['bandwidth_hz'][1])}" in text
+    )
+    f5 = results["fig5"]
+    assert f"($F$ = {fmt(f5['spread_F'][0])} vs {fmt(f5['spread_F'][1])})" in text
+    f8, f9 = results["fig8"], results["fig9"]
+    b0, b1 = f8["best_theta_deg_at_p3000"]
+    assert_allclose([b0, b1], [60.0, 120.0], atol=1e-9)  # the theta grid holds 60 and 120
+    assert f"(grid best {b0:.0f}°/{b1:.0f}°)" in text
+    assert f"$F$ peaks at {fmt(f8['spread_F_max'])} for θ = 60° and 120°" in text
+    assert (
+        f"grows from {fmt(f8['lg_det_range_over_theta_at_p_eq_z'], 3)} at $p = z$ to "
+        f"{fmt(f8['lg_det_range_over_theta_at_p3000'], 3)} at $p$ = 3000 m" in text
+    )
+    assert f8["lg_det_range_over_theta_at_p3000"] > f8["lg_det_range_over_theta_at_p_eq_z"]
+    assert f9["spread_F_min"] == f9["spread_F_max"] == 4.0
+    route = results["route"]
+    for policy, value in route["r_m_under_each_policy_m"].items():
+        assert f"| $r_m$ under the {policy} policy | {fmt(value)} | m |" in text
+    fo = results["formations"]
+    for m in (1, 2, 3, 4):
+        assert f"| $m$ = {m}: bound" in text
+        assert f"| {fmt(fo[f'm{m}']['point_error_bound_m'])} | m | bound |" in text
