@@ -394,6 +394,7 @@ figcaption{font-size:.95em;color:#333;margin-top:.4em}
 table{border-collapse:collapse;margin:.8em 0;font-size:.86em;max-width:100%;overflow-x:auto;
 display:block}
 table.claims{display:table}
+table.wide{font-size:.76em}
 caption{caption-side:top;text-align:left;font-style:italic;padding:.2em 0}
 td,th{border:1px solid #ccc;padding:.2em .45em;vertical-align:top}
 th{background:#eef3f9;font-weight:600}
@@ -432,6 +433,8 @@ def _html_table(
     cls: str = "",
     groups: Sequence[tuple[str, int]] = (),
 ) -> str:
+    if len(header) > 8 and not cls:
+        cls = "wide"  # many columns: smaller type, so the table fits the page
     parts = [f'<table class="{cls}">' if cls else "<table>"]
     if caption:
         parts.append(f"<caption>{inline_html(caption)}</caption>")

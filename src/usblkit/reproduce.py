@@ -260,10 +260,10 @@ def stage_link_budget(ctx: Context) -> StageResult:
         key="link-budget",
         title="Link budget (Eqs. 1-9)",
         caption=(
-            "Left: echo margin EM of the active sonar equation (Eq. 1) against one-way range $l$ "
+            "(a) Echo margin EM of the active sonar equation (Eq. 1) against one-way range $l$ "
             "for the printed source level and a realistic one, with the detection range $r_c$ "
             "where EM = 0 (corrected Eq. 9, Lambert-W closed form) and the paper's 3 km region "
-            "shaded. Right: Stojanovic's four ambient-noise components and their sum (Eqs. 4-8) "
+            "shaded. (b) Stojanovic's four ambient-noise components and their sum (Eqs. 4-8) "
             "in dB re 1 µPa²/Hz; the dot marks the operating frequency."
         ),
         files=_save(ctx, fig, "link_budget"),
