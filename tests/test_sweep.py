@@ -483,6 +483,22 @@ def test_figures_one_per_swept_pair(serial: sweep.SweepResult) -> None:
     expected = serial.grid("point_error_bound_m")[:, :, 0]  # estimator held at its first value
     assert_allclose(np.asarray(mesh.get_array()).reshape(expected.shape), expected, rtol=0)
     assert "held at estimator = known-depth" in fig.get_suptitle()
+    # categorical axes: one cell per swept value, centred on 0 … n - 1 with the values as ticks
+    n_p = len(serial.spec.axes[1].values)
+    assert_allclose(ax_b.get_xticks(), np.arange(n_p))
+    assert [t.get_text() for t in ax_b.get_xticklabels()] == [
+        f"{v:g}" for v in serial.spec.axes[1].values
+    ]
+    # the ratio panel: a fixed colour range, cells > 2 SE from 1 hatched, failures counted
+    ax_r = fig.axes[1]
+    norm = ax_r.collections[0].norm
+    assert (norm.vmin, norm.vmax) == (0.5, 1.5)
+    ratio = serial.grid("mc_ratio")[:, :, 0]
+    se = serial.grid("mc_ratio_se")[:, :, 0]
+    n_off = int(np.sum(np.abs(ratio - 1.0) > 2.0 * se))
+    assert len(ax_r.patches) == n_off
+    assert f"{n_off} of {ratio.size} cells > 2 SE from 1" in ax_r.get_title()
+    assert "failed samples" in ax_r.get_title()
 
 
 def test_single_axis_gets_a_line_figure() -> None:
