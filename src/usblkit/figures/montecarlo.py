@@ -152,5 +152,9 @@ def plot_fig7(
             f"{first.depth.mean():g} m, $\\sigma$ = {first.phase_noise:g} rad, "
             f"n = {first.n_samples} per point (error bars $\\pm$2 SE)"
         )
+        if {2, 3} <= set(results):
+            title += (
+                "\nthe paper's Fig. 7(a) is the $m$ = 2 pair of curves, its 7(b) the $m$ = 3 pair"
+            )
     fig.suptitle(title, fontsize=10)
     return fig
