@@ -46,11 +46,13 @@ __all__ = [
     "REALISTIC_BANDWIDTHS_HZ",
     "REALISTIC_SOURCE_LEVEL_DB",
     "Context",
+    "Stage",
     "StageResult",
     "fig4_tangent_path",
     "fig7_trials",
     "paper_example",
     "reproduce",
+    "save_stage_figure",
     "stages",
 ]
 
@@ -143,7 +145,8 @@ class StageResult:
 Stage = tuple[str, str, Callable[[Context], StageResult]]
 
 
-def _save(ctx: Context, fig: Any, stem: str) -> tuple[str, ...]:
+def save_stage_figure(ctx: Context, fig: Any, stem: str) -> tuple[str, ...]:
+    """Save a stage's figure as PNG and SVG in the output folder; return the file names."""
     paths = save_figure(fig, ctx.out / stem, formats=("png", "svg"))
     return tuple(p.name for p in paths)
 
@@ -154,6 +157,9 @@ def _km(metres: float) -> str:
 
 def _bw(hz: float) -> str:
     return f"{fmt(hz / 1000.0)} kHz" if hz >= 1000.0 else f"{fmt(hz)} Hz"
+
+
+_save = save_stage_figure
 
 
 # ------------------------------------------------------------------------------------------
@@ -1002,7 +1008,9 @@ def reproduce(
     ctx = Context(scenario=scenario, out=out, seed=seed, quick=quick)
     figures: list[FigureEntry] = []
     results: dict[str, Any] = {"scenario": scenario.name, "seed": seed, "quick": quick}
-    for _key, label, fn in [*stages(), *extra_stages]:
+    from usblkit import beyond  # after the paper's stages; beyond imports this module
+
+    for _key, label, fn in [*stages(), *beyond.stages(), *extra_stages]:
         if progress is not None:
             progress(label)
         res = fn(ctx)

@@ -42,7 +42,9 @@ def reproduce(
     """Recompute every figure of the paper into DIR with results.json and report.html."""
     sc = scenario_with(scenario)
     seed_value = sc.montecarlo.seed if seed is None else seed
-    n = len(stages())
+    from usblkit import beyond
+
+    n = len(stages()) + len(beyond.stages())
     t0 = time.perf_counter()
     with (
         Progress(
