@@ -103,17 +103,19 @@ def _budget_entry(
         finding="",
         verdict="new",
         headline=f"error budget, {description}",
-        quantities=_budget_quantities(at, slant_range=slant_range, elevation=elevation),
+        quantities=_budget_quantities(budget, at, slant_range=slant_range, elevation=elevation),
         section="Beyond the paper",
     )
     return entry, numbers
 
 
 def _budget_quantities(
-    at: dict[str, dict[str, float]], *, slant_range: float, elevation: float
+    budget: ErrorBudget, at: dict[str, dict[str, float]], *, slant_range: float, elevation: float
 ) -> tuple[Quantity, ...]:
-    """Each source's 1σ (or, for ignored refraction, its bias) at the reference point."""
-    where = f"at $S$ = {slant_range:g} m, elevation {math.degrees(elevation):g}°"
+    """Each source's 1σ (or, for ignored refraction, its bias) at the grid point ``at`` used."""
+    S = float(budget.slant_range[np.argmin(np.abs(budget.slant_range - slant_range))])
+    e = float(budget.elevation[np.argmin(np.abs(budget.elevation - elevation))])
+    where = f"at $S$ = {S:.4g} m, elevation {math.degrees(e):.3g}°"
     return tuple(
         Quantity(
             f"{name} ({'bias' if name == 'refraction ignored' else '1σ'}) {where}",
