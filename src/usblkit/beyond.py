@@ -30,7 +30,7 @@ from usblkit.error_budget import ILLUSTRATIVE_NOISE, ErrorBudget, error_budget
 from usblkit.fisher import SeaNoise
 from usblkit.ocean import SoundSpeedProfile
 from usblkit.profiles import load_profile
-from usblkit.report import FigureEntry
+from usblkit.report import FigureEntry, Quantity, Table
 from usblkit.reproduce import Context, Stage, StageResult, save_stage_figure
 
 __all__ = [
@@ -119,8 +119,30 @@ def _budget_entry(
         numbers=numbers,
         paper_claim="Not in the paper: straight rays, one sound speed, an array that never moves.",
         finding="",
+        verdict="new",
+        headline=f"error budget, {description}",
+        quantities=_budget_quantities(budget, at, slant_range=slant_range, elevation=elevation),
+        section="Beyond the paper",
     )
     return entry, numbers
+
+
+def _budget_quantities(
+    budget: ErrorBudget, at: dict[str, dict[str, float]], *, slant_range: float, elevation: float
+) -> tuple[Quantity, ...]:
+    """Each source's 1σ (or, for ignored refraction, its bias) at the grid point ``at`` used."""
+    S = float(budget.slant_range[np.argmin(np.abs(budget.slant_range - slant_range))])
+    e = float(budget.elevation[np.argmin(np.abs(budget.elevation - elevation))])
+    where = f"at $S$ = {S:.4g} m, elevation {math.degrees(e):.3g}°"
+    return tuple(
+        Quantity(
+            f"{name} ({'bias' if name == 'refraction ignored' else '1σ'}) {where}",
+            v["bias_m" if name == "refraction ignored" else "sigma_m"],
+            "m",
+            "model (bias)" if name == "refraction ignored" else "model (1σ)",
+        )
+        for name, v in at.items()
+    )
 
 
 def stage_error_budget(ctx: Context) -> StageResult:
@@ -203,6 +225,16 @@ def _v(x: float | None) -> str:
     return "unobservable" if x is None else f"{x:.3g}"
 
 
+def _pattern_table(table: dict[str, dict[str, float | None]]) -> Table:
+    """The CRLB 1σ of every parameter per pattern, formatted (3 significant figures)."""
+    params = tuple(next(iter(table.values())))
+    return Table(
+        caption="CRLB 1σ per parameter and pattern, for the same ship time",
+        header=("pattern", *params),
+        rows=tuple((name, *(_v(row[k]) for k in params)) for name, row in table.items()),
+    )
+
+
 def stage_calibration_patterns(ctx: Context) -> StageResult:
     """Which calibration pattern calibrates what: CRLB per parameter for the same ship time."""
     from usblkit.figures.calibration import plot_pattern_comparison
@@ -257,6 +289,9 @@ def stage_calibration_patterns(ctx: Context) -> StageResult:
         ),
         files=files,
         numbers=numbers,
+        verdict="new",
+        section="Beyond the paper",
+        tables=(_pattern_table(table),),
         paper_claim="Not in the paper (no installation errors).",
         finding=(
             f"The circle sailed both ways gives the misalignment to "
