@@ -37,7 +37,7 @@ from usblkit.error_budget import ILLUSTRATIVE_NOISE, ErrorBudget, error_budget
 from usblkit.fisher import SeaNoise
 from usblkit.ocean import SoundSpeedProfile
 from usblkit.profiles import load_profile
-from usblkit.report import FigureEntry
+from usblkit.report import FigureEntry, Quantity, Table
 from usblkit.reproduce import Context, Stage, StageResult, save_stage_figure
 from usblkit.scenario import Scenario, load_scenario
 from usblkit.sweep.missions import (
@@ -141,8 +141,30 @@ def _budget_entry(
         numbers=numbers,
         paper_claim="Not in the paper: straight rays, one sound speed, an array that never moves.",
         finding="",
+        verdict="new",
+        headline=f"error budget, {description}",
+        quantities=_budget_quantities(budget, at, slant_range=slant_range, elevation=elevation),
+        section="Beyond the paper",
     )
     return entry, numbers
+
+
+def _budget_quantities(
+    budget: ErrorBudget, at: dict[str, dict[str, float]], *, slant_range: float, elevation: float
+) -> tuple[Quantity, ...]:
+    """Each source's 1σ (or, for ignored refraction, its bias) at the grid point ``at`` used."""
+    S = float(budget.slant_range[np.argmin(np.abs(budget.slant_range - slant_range))])
+    e = float(budget.elevation[np.argmin(np.abs(budget.elevation - elevation))])
+    where = f"at $S$ = {S:.4g} m, elevation {math.degrees(e):.3g}°"
+    return tuple(
+        Quantity(
+            f"{name} ({'bias' if name == 'refraction ignored' else '1σ'}) {where}",
+            v["bias_m" if name == "refraction ignored" else "sigma_m"],
+            "m",
+            "model (bias)" if name == "refraction ignored" else "model (1σ)",
+        )
+        for name, v in at.items()
+    )
 
 
 def stage_error_budget(ctx: Context) -> StageResult:
@@ -225,6 +247,16 @@ def _v(x: float | None) -> str:
     return "unobservable" if x is None else f"{x:.3g}"
 
 
+def _pattern_table(table: dict[str, dict[str, float | None]]) -> Table:
+    """The CRLB 1σ of every parameter per pattern, formatted (3 significant figures)."""
+    params = tuple(next(iter(table.values())))
+    return Table(
+        caption="CRLB 1σ per parameter and pattern, for the same ship time",
+        header=("pattern", *params),
+        rows=tuple((name, *(_v(row[k]) for k in params)) for name, row in table.items()),
+    )
+
+
 def stage_calibration_patterns(ctx: Context) -> StageResult:
     """Which calibration pattern calibrates what: CRLB per parameter for the same ship time."""
     from usblkit.figures.calibration import plot_pattern_comparison
@@ -279,6 +311,9 @@ def stage_calibration_patterns(ctx: Context) -> StageResult:
         ),
         files=files,
         numbers=numbers,
+        verdict="new",
+        section="Beyond the paper",
+        tables=(_pattern_table(table),),
         paper_claim="Not in the paper (no installation errors).",
         finding=(
             f"The circle sailed both ways gives the misalignment to "
@@ -396,6 +431,37 @@ def guidance_table(study: GuidanceStudy) -> str:
     return head + "\n".join(rows) + "\n"
 
 
+def _guidance_report_table(study: GuidanceStudy, n_missions: int) -> Table:
+    """The report's table of mean ± SE per policy pair (the rows of :func:`guidance_table`)."""
+    stats, margin = study.stats(), study.margin()
+
+    def pm(v: list[float], scale: float = 1.0, digits: int = 3) -> str:
+        return f"{v[0] * scale:.{digits}f} ± {v[1] * scale:.{digits}f}"
+
+    rows = []
+    for key, s in stats.items():
+        m = margin.get(key)
+        rows.append(
+            (
+                key,
+                pm(s["error_mean_m"]),
+                pm(s["error_p95_m"]),
+                pm(s["pcrlb_mean_m"]),
+                pm(s["fix_rate"]),
+                pm(s["longest_gap_s"], digits=0),
+                "—" if m is None else f"{100 * m[0]:.1f} % ± {100 * m[1]:.1f} %",
+            )
+        )
+    return Table(
+        caption=f"Mean ± standard error over {n_missions} paired missions per policy pair",
+        header=(
+            "guidance / formation", "time-mean error [m]", "p95 error [m]", "PCRLB [m]",
+            "fix rate", "longest gap [s]", "error lower than tour/fixed",
+        ),
+        rows=tuple(rows),
+    )  # fmt: skip
+
+
 def stage_guidance(ctx: Context) -> StageResult:
     """USV guidance policies × formation policies on ``survey`` and ``paper``."""
     from usblkit.figures.guidance import plot_guidance
@@ -438,6 +504,17 @@ def stage_guidance(ctx: Context) -> StageResult:
                     f"info's time-mean error is {100 * info[0]:.1f} % ± {100 * info[1]:.1f} % "
                     f"lower than tour's (paired missions; negative: higher)."
                 ),
+                verdict="new",
+                headline=(
+                    f"'{name}': info guidance {100 * info[0]:.1f} % ± {100 * info[1]:.1f} % "
+                    "lower time-mean error than the tour"
+                ),
+                quantities=tuple(
+                    Quantity(f"time-mean error, {key}", s["error_mean_m"][0], "m", "measured")
+                    for key, s in stats.items()
+                ),
+                tables=(_guidance_report_table(study, n_missions),),
+                section="Beyond the paper",
             )
         )
     return StageResult(tuple(entries), {"guidance": numbers})
