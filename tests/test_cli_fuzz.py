@@ -103,6 +103,19 @@ WRITERS: dict[str, list[str]] = {
     "link-budget": ["link-budget"],
     "sweep": ["sweep", "{spec}"],
     "error-budget": ["error-budget"],
+    "compare-guidance": [
+        "compare-guidance",
+        "-s",
+        "paper",
+        "--missions",
+        "1",
+        "--duration-s",
+        "20",
+        "--formation-policy",
+        "fixed",
+        "--scheduler",
+        "synchronous",
+    ],  # fmt: skip
 }
 
 

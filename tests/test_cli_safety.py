@@ -1,7 +1,7 @@
 """Data safety of every writing command (issue 12): nothing of the user's is ever lost.
 
 For each of ``reproduce``, ``simulate``, ``plan``, ``montecarlo``, ``fim-map``, ``formation``,
-``link-budget`` and ``sweep`` (cheap settings):
+``link-budget``, ``sweep``, ``error-budget`` and ``compare-guidance`` (cheap settings):
 
 * a new ``--out`` folder gets the outputs and a manifest; a re-run replaces them in place, and a
   file the user put into that folder meanwhile survives;
@@ -47,6 +47,19 @@ WRITERS: dict[str, list[str]] = {
     "link-budget": ["link-budget"],
     "sweep": ["sweep", "{spec}", "--scheduler", "synchronous"],
     "error-budget": ["error-budget"],
+    "compare-guidance": [
+        "compare-guidance",
+        "-s",
+        "paper",
+        "--missions",
+        "1",
+        "--duration-s",
+        "20",
+        "--formation-policy",
+        "fixed",
+        "--scheduler",
+        "synchronous",
+    ],  # fmt: skip
 }
 
 # where each command does its work (patched to raise KeyboardInterrupt "mid-run")
@@ -60,6 +73,7 @@ COMPUTE: dict[str, str] = {
     "link-budget": "usblkit.analysis.link_budget_summary",
     "sweep": "usblkit.sweep.run_sweep",
     "error-budget": "usblkit.error_budget.error_budget",
+    "compare-guidance": "usblkit.beyond.guidance_study",
 }
 
 

@@ -388,9 +388,9 @@ def test_cli_simulate_guidance_info_and_a_bad_name():
     assert '"guidance": "info"' in res.stdout or "info" in res.stdout
     bad = runner.invoke(app, ["simulate", "-s", "survey", "--guidance", "greedy"])
     assert bad.exit_code == 2
-    assert bad.stderr.strip() == (
-        "usblkit: error: [mission].guidance = 'greedy' is invalid: "
-        "expected one of 'tour', 'station', 'info'"
+    assert bad.stderr.strip() == (  # a choice of the issue-12 CLI grammar
+        "usblkit: error: Invalid value for '--guidance': 'greedy' is not one of 'tour', "
+        "'station', 'info'. (see 'usblkit simulate --help')"
     )
 
 

@@ -24,7 +24,7 @@ from usblkit.cli._common import (
     stdout,
 )
 from usblkit.cli._progress import working
-from usblkit.vocab import FORMATION_POLICIES, FormationPolicy
+from usblkit.vocab import FORMATION_POLICIES
 
 GUIDANCE_FILES = ("results.json",)
 
@@ -59,8 +59,8 @@ def compare_guidance(
         float | None,
         typer.Option(
             "--duration-s",
-            help="Mission length [s], in (0, 1e+07] (default: 1800 on survey, 600 on paper, "
-            "else the scenario's [mission].duration_s).",
+            help="Mission length [s], 0..1e7, 0 excluded (default: 1800 on survey, 600 on "
+            "paper, else the scenario's [mission].duration_s).",
             show_default=False,
         ),
     ] = None,
@@ -69,7 +69,7 @@ def compare_guidance(
         typer.Option("--seed", min=0, max=2**63 - 1, help="Root seed of the missions, 0..2^63-1."),
     ] = 0,
     formation_policies: Annotated[
-        list[FormationPolicy] | None,
+        list[str] | None,
         typer.Option(
             "--formation-policy",
             help="fixed and/or adaptive (repeatable; default both on the first scenario, "
@@ -96,6 +96,11 @@ def compare_guidance(
 
     if duration_s is not None and not (math.isfinite(duration_s) and 0.0 < duration_s <= 1e7):
         raise ValueError(f"--duration-s must be in (0, 1e+07] s; got {duration_s:g}")
+    for f in formation_policies or ():
+        if f not in FORMATION_POLICIES:
+            raise ValueError(
+                f"--formation-policy {f!r} is not one of {', '.join(FORMATION_POLICIES)}"
+            )
     defaults = {"survey": 1800.0, "paper": 600.0}  # usblkit.beyond.STUDY_SCENARIOS
     names = scenarios or list(defaults)
     loaded = [scenario_with(name) for name in names]  # every scenario checked before any work
