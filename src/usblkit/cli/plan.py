@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import io
 import math
+from enum import StrEnum
+from pathlib import Path
 from typing import Annotated, Any
 
 import numpy as np
@@ -14,7 +16,6 @@ from rich.table import Table
 from usblkit.analysis import plan_scenario
 from usblkit.cli._app import app
 from usblkit.cli._common import (
-    FormatOpt,
     OutOpt,
     OutputFormat,
     ScenarioOpt,
@@ -28,6 +29,37 @@ from usblkit.cli._common import (
     stdout,
 )
 from usblkit.report import provenance
+
+
+class PlanFormat(StrEnum):
+    """What ``plan`` prints: a table, the JSON summary, or the route as GeoJSON."""
+
+    table = "table"
+    json = "json"
+    geojson = "geojson"
+
+
+def scenario_origin(sc: Any, latitude_deg: float | None, longitude_deg: float | None) -> Any:
+    """The local frame's geodetic origin: the CLI's, else the scenario's [origin], else None."""
+    from usblkit.geodesy import GeodeticOrigin
+
+    if (latitude_deg is None) != (longitude_deg is None):
+        raise ValueError(
+            "--origin-latitude-deg and --origin-longitude-deg must be given together; got one"
+        )
+    if latitude_deg is not None and longitude_deg is not None:
+        return GeodeticOrigin.from_degrees(latitude_deg, longitude_deg)
+    return getattr(sc, "origin", None)
+
+
+OriginLatOpt = Annotated[
+    float | None,
+    typer.Option("--origin-latitude-deg", help="Latitude of the local frame's origin [deg]."),
+]
+OriginLonOpt = Annotated[
+    float | None,
+    typer.Option("--origin-longitude-deg", help="Longitude of the local frame's origin [deg]."),
+]
 
 
 @app.command("plan")
@@ -44,9 +76,29 @@ def plan(
         str | None,
         typer.Option("--r-m-policy", help="argmax (r_m = 0), det_fraction or crlb_limit."),
     ] = None,
-    fmt: FormatOpt = OutputFormat.table,
+    fmt: Annotated[
+        PlanFormat, typer.Option("--format", "-f", help="Print a table, JSON or GeoJSON.")
+    ] = PlanFormat.table,
     out: OutOpt = None,
     seed: SeedOpt = None,
+    export: Annotated[
+        Path | None,
+        typer.Option(
+            "--export",
+            help="Write the route as an autopilot mission or GIS layer, by suffix: .plan "
+            "(QGroundControl), .waypoints (QGC WPL 110), .geojson, .kml.",
+        ),
+    ] = None,
+    chord_tolerance: Annotated[
+        float,
+        typer.Option(
+            "--chord-tolerance-m",
+            min=1e-6,
+            help="Largest cross-track deviation of the mission waypoints from the route [m].",
+        ),
+    ] = 1.0,
+    origin_latitude: OriginLatOpt = None,
+    origin_longitude: OriginLonOpt = None,
 ) -> None:
     """Shortest Dubins route from start to goal passing every AUV at its circle (Fig. 6)."""
     sc = scenario_with(
@@ -57,6 +109,18 @@ def plan(
             "planner.r_m_policy": r_m_policy,
         },
     )
+    origin = scenario_origin(sc, origin_latitude, origin_longitude)
+    geo = export is not None or fmt is PlanFormat.geojson
+    if geo and origin is None:
+        raise ValueError(
+            "a geodetic export needs the local frame's origin: give [origin] latitude_deg and "
+            "longitude_deg in the scenario or --origin-latitude-deg/--origin-longitude-deg"
+        )
+    export_fmt = None
+    if export is not None:
+        from usblkit.formats.exports import route_format
+
+        export_fmt = route_format(export)
     route, r_m = plan_scenario(sc)
     summary: dict[str, Any] = {
         **route.to_dict(),
@@ -65,6 +129,25 @@ def plan(
         "method": route.info.get("method"),
         "provenance": provenance(sc, seed=seed, command="plan"),
     }
+    geo_text: dict[str, str] = {}
+    if geo:
+        from usblkit.formats.exports import route_text
+
+        meta = summary["provenance"]
+        for kind in {export_fmt, "geojson" if fmt is PlanFormat.geojson else None} - {None}:
+            geo_text[str(kind)] = route_text(
+                route,
+                str(kind),
+                origin=origin,
+                speed=sc.usv.speed,
+                chord_tolerance=chord_tolerance,
+                sample_step=sc.planner.sample_step,
+                depths=[a.depth for a in sc.auvs],
+                names=[a.name for a in sc.auvs],
+                metadata=meta,
+            )
+    if export is not None and export_fmt is not None:
+        atomic_write_text(export, geo_text[export_fmt])
     if out is not None:
         from usblkit.figures._common import save_figure
         from usblkit.figures.planning import plot_route
@@ -104,5 +187,10 @@ def plan(
         stdout.print(table)
         if out is not None:
             stdout.print(f"Wrote {out}/route.png, route.svg, route.csv, plan.json")
+        if export is not None:
+            stdout.print(f"Wrote {export}")
 
-    emit(summary, fmt, table)
+    if fmt is PlanFormat.geojson:
+        typer.echo(geo_text["geojson"], nl=False)
+        return
+    emit(summary, OutputFormat(fmt.value), table)

@@ -1,0 +1,247 @@
+r"""Linear-Gaussian filtering and Rauch-Tung-Striebel smoothing, batched over leading axes.
+
+Survey crews post-process USBL tracks: a forward Kalman filter gives the estimate at each fix
+from the fixes so far; the Rauch-Tung-Striebel (RTS) smoother [1] runs backwards over the
+filter's output and gives the estimate from *all* fixes, the minimum-variance estimate of the
+state sequence (the solution of the batch least-squares problem below).
+
+Model, for steps :math:`k = 0, \dots, T-1`:
+
+.. math::
+    x_0 \sim \mathcal N(m_0, P_0), \quad
+    x_{k+1} = F_k x_k + u_k + w_k,\ w_k \sim \mathcal N(0, Q_k), \quad
+    z_k = H_k x_k + v_k,\ v_k \sim \mathcal N(0, R_k)\ \text{(where a fix exists)}.
+
+Forward filter (Joseph-form update, [2] §5.2.3, §6.2):
+
+.. math::
+    \hat x_{k}^- = F_{k-1} \hat x_{k-1} + u_{k-1}, \quad P_k^- = F_{k-1} P_{k-1} F_{k-1}^\mathsf{T}
+    + Q_{k-1}, \\
+    K = P^- H^\mathsf{T} (H P^- H^\mathsf{T} + R)^{-1}, \quad
+    \hat x = \hat x^- + K (z - H \hat x^-), \quad
+    P = (I - K H) P^- (I - K H)^\mathsf{T} + K R K^\mathsf{T}.
+
+RTS smoother ([1], Eqs. (3.29)-(3.31) in the notation of [3] §8.2):
+
+.. math::
+    C_k = P_k F_k^\mathsf{T} (P_{k+1}^-)^{-1}, \quad
+    \hat x_k^s = \hat x_k + C_k (\hat x_{k+1}^s - \hat x_{k+1}^-), \quad
+    P_k^s = P_k + C_k (P_{k+1}^s - P_{k+1}^-) C_k^\mathsf{T}.
+
+The tests compare both with the independent information-form solution of the same problem:
+the block-tridiagonal normal equations :math:`\Lambda X = \eta` of the quadratic cost
+:math:`\|x_0 - m_0\|^2_{P_0^{-1}} + \sum_k \|x_{k+1} - F_k x_k - u_k\|^2_{Q_k^{-1}} +
+\sum_k \|z_k - H_k x_k\|^2_{R_k^{-1}}`, whose solution is the smoothed mean and whose inverse
+:math:`\Lambda^{-1}` has the smoothed covariances on its diagonal blocks.
+
+Hand-written (NumPy only) because the filter runs batched over AUVs with per-step matrices
+(irregular fix times); filterpy's ``rts_smoother`` is one track at a time and unmaintained.
+
+References
+----------
+[1] H. E. Rauch, F. Tung, C. T. Striebel, "Maximum likelihood estimates of linear dynamic
+    systems", AIAA Journal 3(8), 1445-1450, 1965. doi:10.2514/3.3166
+[2] Y. Bar-Shalom, X. R. Li, T. Kirubarajan, Estimation with Applications to Tracking and
+    Navigation, Wiley, 2001.
+[3] S. Särkkä, Bayesian Filtering and Smoothing, Cambridge University Press, 2013.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from usblkit._types import ArrayLike, FloatArray
+from usblkit._validation import as_float_array, check_nonnegative
+
+__all__ = [
+    "FilterResult",
+    "SmootherResult",
+    "constant_velocity",
+    "kalman_filter",
+    "rts_smoother",
+]
+
+
+@dataclass(frozen=True, eq=False)
+class FilterResult:
+    """Forward-filter output; shapes (..., T, n) and (..., T, n, n).
+
+    ``predicted_*`` is the estimate before step k's fix (the prior at k = 0), ``filtered_*``
+    after it (equal to the prediction where there was no fix).
+    """
+
+    predicted_mean: FloatArray
+    predicted_covariance: FloatArray
+    filtered_mean: FloatArray
+    filtered_covariance: FloatArray
+    transition: FloatArray
+
+
+@dataclass(frozen=True, eq=False)
+class SmootherResult:
+    """RTS output: smoothed means (..., T, n), covariances (..., T, n, n) and gains C_k
+    (..., T - 1, n, n)."""
+
+    mean: FloatArray
+    covariance: FloatArray
+    gain: FloatArray
+
+
+def constant_velocity(
+    time_step: ArrayLike, *, acceleration_psd: float
+) -> tuple[FloatArray, FloatArray]:
+    r"""Transition and process noise of the 2-D constant-velocity (white-noise acceleration)
+    model, state :math:`[x, y, v_x, v_y]`.
+
+    .. math::
+        F = \begin{bmatrix} I & \Delta t I \\ 0 & I \end{bmatrix}, \quad
+        Q = q \begin{bmatrix} \Delta t^3/3\, I & \Delta t^2/2\, I \\ \Delta t^2/2\, I &
+        \Delta t\, I \end{bmatrix}
+
+    ([2] §6.2.2, the exact discretisation for an acceleration of spectral density q).
+
+    Parameters
+    ----------
+    time_step : array_like, shape (...)
+        Δt [s], >= 0.
+    acceleration_psd : float
+        q [m²/s³], >= 0.
+
+    Returns
+    -------
+    F, Q : ndarray, shape (..., 4, 4)
+    """
+    dt = check_nonnegative("time_step", time_step, unit="s")
+    q = float(check_nonnegative("acceleration_psd", acceleration_psd, unit="m^2/s^3"))
+    eye = np.eye(2)
+    F = np.zeros((*dt.shape, 4, 4))
+    F[..., :2, :2] = F[..., 2:, 2:] = eye
+    F[..., :2, 2:] = dt[..., None, None] * eye
+    Q = np.zeros_like(F)
+    d = dt[..., None, None]
+    Q[..., :2, :2] = q * d**3 / 3.0 * eye
+    Q[..., :2, 2:] = Q[..., 2:, :2] = q * d**2 / 2.0 * eye
+    Q[..., 2:, 2:] = q * d * eye
+    return F, Q
+
+
+def _sym(P: FloatArray) -> FloatArray:
+    return 0.5 * (P + np.swapaxes(P, -1, -2))
+
+
+def _update(
+    x: FloatArray, P: FloatArray, z: FloatArray, H: FloatArray, R: FloatArray
+) -> tuple[FloatArray, FloatArray]:
+    """Joseph-form update over leading axes: x (..., n), P (..., n, n), z (..., p)."""
+    PHt = P @ np.swapaxes(H, -1, -2)
+    S = H @ PHt + R
+    K = np.swapaxes(np.linalg.solve(S, np.swapaxes(PHt, -1, -2)), -1, -2)
+    y = z - np.einsum("...ij,...j->...i", H, x)
+    A = np.eye(P.shape[-1]) - K @ H
+    Pn = A @ P @ np.swapaxes(A, -1, -2) + K @ R @ np.swapaxes(K, -1, -2)
+    return x + np.einsum("...ij,...j->...i", K, y), _sym(Pn)
+
+
+def kalman_filter(
+    measurements: ArrayLike,
+    *,
+    available: ArrayLike,
+    transition: ArrayLike,
+    process_noise: ArrayLike,
+    observation: ArrayLike,
+    measurement_noise: ArrayLike,
+    prior_mean: ArrayLike,
+    prior_covariance: ArrayLike,
+    control: ArrayLike | None = None,
+) -> FilterResult:
+    """Forward Kalman filter with Joseph-form updates (module docstring).
+
+    Parameters
+    ----------
+    measurements : array_like, shape (..., T, p)
+        z_k (any value, NaN included, where ``available`` is False).
+    available : array_like of bool, shape (..., T)
+        Whether step k has a measurement.
+    transition : array_like, shape (..., T - 1, n, n)
+        F_k from step k to k + 1.
+    process_noise : array_like, shape (..., T - 1, n, n)
+        Q_k.
+    observation : array_like, shape (..., T, p, n) or (p, n)
+        H_k.
+    measurement_noise : array_like, shape (..., T, p, p)
+        R_k (symmetric positive definite where a measurement exists).
+    prior_mean : array_like, shape (..., n)
+        m_0, the state at step 0 before its measurement.
+    prior_covariance : array_like, shape (..., n, n)
+        P_0.
+    control : array_like, shape (..., T - 1, n), optional
+        Known input u_k.
+
+    Returns
+    -------
+    FilterResult
+    """
+    ok = np.asarray(available, dtype=bool)
+    z = np.asarray(measurements, dtype=float)
+    z = as_float_array("measurements", np.where(ok[..., None], z, 0.0))  # NaN allowed if absent
+    F = as_float_array("transition", transition)
+    Q = as_float_array("process_noise", process_noise)
+    R = as_float_array("measurement_noise", measurement_noise)
+    x = as_float_array("prior_mean", prior_mean)
+    P = as_float_array("prior_covariance", prior_covariance)
+    T, n = z.shape[-2], x.shape[-1]
+    H = np.broadcast_to(as_float_array("observation", observation), (*z.shape, n))
+    if F.shape[-3] != T - 1 or Q.shape[-3] != T - 1:
+        raise ValueError(f"transition and process_noise need T - 1 = {T - 1} steps; got {F.shape}")
+    u = (
+        np.zeros((*F.shape[:-3], T - 1, n))
+        if control is None
+        else as_float_array("control", control)
+    )
+    batch = np.broadcast_shapes(z.shape[:-2], ok.shape[:-1], F.shape[:-3], x.shape[:-1])
+    xp = np.empty((*batch, T, n))
+    Pp = np.empty((*batch, T, n, n))
+    xf, Pf = np.empty_like(xp), np.empty_like(Pp)
+    x, P = np.broadcast_to(x, (*batch, n)), np.broadcast_to(P, (*batch, n, n))
+    # dummy R where there is no measurement keeps the batched solve non-singular
+    R = np.where(ok[..., None, None], R, np.eye(z.shape[-1]))
+    for k in range(T):
+        if k > 0:
+            Fk = F[..., k - 1, :, :]
+            x = np.einsum("...ij,...j->...i", Fk, x) + u[..., k - 1, :]
+            P = _sym(Fk @ P @ np.swapaxes(Fk, -1, -2) + Q[..., k - 1, :, :])
+        xp[..., k, :], Pp[..., k, :, :] = x, P
+        xu, Pu = _update(x, P, z[..., k, :], H[..., k, :, :], R[..., k, :, :])
+        has = np.broadcast_to(ok[..., k], batch)
+        x = np.where(has[..., None], xu, x)
+        P = np.where(has[..., None, None], Pu, P)
+        xf[..., k, :], Pf[..., k, :, :] = x, P
+    return FilterResult(xp, Pp, xf, Pf, np.broadcast_to(F, (*batch, T - 1, n, n)))
+
+
+def rts_smoother(result: FilterResult) -> SmootherResult:
+    """Rauch-Tung-Striebel backward pass over a :class:`FilterResult` (module docstring).
+
+    Returns
+    -------
+    SmootherResult
+        Smoothed means and covariances at every step; the last equals the filtered one.
+    """
+    xf, Pf = result.filtered_mean, result.filtered_covariance
+    xp, Pp, F = result.predicted_mean, result.predicted_covariance, result.transition
+    T = xf.shape[-2]
+    xs, Ps = xf.copy(), Pf.copy()
+    C = np.zeros((*Pf.shape[:-3], max(T - 1, 0), *Pf.shape[-2:]))
+    for k in range(T - 2, -1, -1):
+        # C_k = P_k F_kᵀ (P⁻_{k+1})⁻¹ = ((P⁻_{k+1})⁻¹ F_k P_k)ᵀ, P⁻ symmetric
+        Ck = np.swapaxes(
+            np.linalg.solve(Pp[..., k + 1, :, :], F[..., k, :, :] @ Pf[..., k, :, :]), -1, -2
+        )
+        C[..., k, :, :] = Ck
+        dx = xs[..., k + 1, :] - xp[..., k + 1, :]
+        xs[..., k, :] = xf[..., k, :] + np.einsum("...ij,...j->...i", Ck, dx)
+        dP = Ps[..., k + 1, :, :] - Pp[..., k + 1, :, :]
+        Ps[..., k, :, :] = _sym(Pf[..., k, :, :] + Ck @ dP @ np.swapaxes(Ck, -1, -2))
+    return SmootherResult(xs, Ps, C)

@@ -1,0 +1,72 @@
+"""The field commands through Typer's CliRunner: `plan --export`, `plan -f geojson`."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from usblkit import geodesy, planning
+from usblkit.cli import app
+from usblkit.formats.waypoints import route_waypoints
+
+runner = CliRunner()
+ORIGIN_ARGS = ["--origin-latitude-deg", "43.2", "--origin-longitude-deg", "5.35"]
+ORIGIN = geodesy.GeodeticOrigin.from_degrees(43.2, 5.35)
+
+
+@pytest.mark.parametrize("suffix", [".plan", ".waypoints", ".geojson", ".kml"])
+def test_plan_export_by_suffix(tmp_path: Path, suffix: str) -> None:
+    target = tmp_path / f"mission{suffix}"
+    res = runner.invoke(app, ["plan", "--export", str(target), *ORIGIN_ARGS])
+    assert res.exit_code == 0, res.output
+    text = target.read_text()
+    if suffix == ".plan":
+        plan = json.loads(text)
+        assert plan["fileType"] == "Plan"
+        nav = [it for it in plan["mission"]["items"] if it["command"] == 16]
+        route = planning.paper_example().plan()
+        assert len(nav) == len(route_waypoints(route.legs, chord_tolerance=1.0)) - 1
+        assert plan["usblkit"]["command"] == "plan"
+        assert plan["usblkit"]["scenario_name"] == "paper"
+    elif suffix == ".waypoints":
+        assert text.startswith("QGC WPL 110\n")
+    elif suffix == ".geojson":
+        assert json.loads(text)["type"] == "FeatureCollection"
+    else:
+        assert "<kml" in text
+
+
+def test_plan_geojson_to_stdout_and_chord_tolerance(tmp_path: Path) -> None:
+    res = runner.invoke(app, ["plan", "-f", "geojson", "--chord-tolerance-m", "0.05", *ORIGIN_ARGS])
+    assert res.exit_code == 0, res.output
+    fc = json.loads(res.stdout)
+    wp = next(f for f in fc["features"] if f["properties"]["name"] == "autopilot waypoints")
+    assert wp["properties"]["chord_tolerance_m"] == 0.05
+    pts = np.array(wp["geometry"]["coordinates"])
+    xy = geodesy.enu_from_geodetic(np.radians(pts[:, 1]), np.radians(pts[:, 0]), 0.0, origin=ORIGIN)
+    route = planning.paper_example().plan()
+    ref = route_waypoints(route.legs, chord_tolerance=0.05)
+    np.testing.assert_allclose(xy[:, :2], ref.xy, atol=1e-4)
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--export", "x.shp", *ORIGIN_ARGS], "--export file suffix must be one of"),
+        (["--export", "x.plan"], "needs the local frame's origin"),
+        (["--export", "x.plan", "--origin-latitude-deg", "91", "--origin-longitude-deg", "0"],
+         "latitude_deg must be in [-90, 90] deg; got 91"),
+        (["--export", "x.plan", "--origin-latitude-deg", "10"], "must be given together"),
+    ],
+)  # fmt: skip
+def test_plan_export_errors_are_one_line(tmp_path: Path, args: list[str], message: str) -> None:
+    args = [a if not a.startswith("x.") else str(tmp_path / a) for a in args]
+    res = runner.invoke(app, ["plan", *args])
+    assert res.exit_code == 2
+    assert message in res.stderr
+    assert len(res.stderr.strip().splitlines()) == 1
+    assert list(tmp_path.iterdir()) == []
