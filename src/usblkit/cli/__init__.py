@@ -11,6 +11,7 @@ from usblkit.cli import (  # noqa: F401  (register the commands)
     scenario_cmd,
     simulate,
     sweep_cmd,
+    track,
 )
 from usblkit.cli._app import app
 

@@ -8,15 +8,16 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 
 from usblkit import geodesy
 from usblkit._types import FloatArray
-from usblkit.formats.features import GeoFeature, circle_ring, local_feature
+from usblkit.formats.features import GeoFeature, circle_ring, ellipse_ring, local_feature
 from usblkit.formats.waypoints import Waypoints
 
-__all__ = ["route_features"]
+__all__ = ["route_features", "track_features"]
 
 
 def route_features(
@@ -98,4 +99,60 @@ def route_features(
                 },
             )
         )
+    return feats
+
+
+def track_features(
+    tracks: Sequence[Any],
+    *,
+    origin: geodesy.GeodeticOrigin,
+    usv_east_north: FloatArray | None = None,
+    max_ellipses: int = 200,
+) -> list[GeoFeature]:
+    """Features of post-processed tracks (:class:`usblkit.tracking.Track`).
+
+    Per target: the raw fixes (MultiPoint), the filtered and the smoothed track (LineStrings)
+    and the smoother's 2σ ellipses (Polygons, at up to ``max_ellipses`` fixes); and the USV's
+    GNSS track. Tracks are drawn on the surface; their depths are properties.
+    """
+    feats: list[GeoFeature] = []
+    if usv_east_north is not None and len(usv_east_north) >= 2:
+        feats.append(local_feature("USV track (GNSS)", "LineString", usv_east_north, origin=origin))
+    for tr in tracks:
+        depth = float(np.nanmedian(tr.depth)) if np.isfinite(tr.depth).any() else None
+        common = {"target": tr.target, "median_depth_m": depth}
+        feats.append(
+            local_feature(
+                f"{tr.target} fixes",
+                "MultiPoint",
+                tr.fixes,
+                origin=origin,
+                properties={**common, "count": len(tr.time),
+                            "median_sigma_m": float(np.median(tr.sigma))},
+            )
+        )  # fmt: skip
+        if len(tr.time) >= 2:
+            for label, est in (("filtered", tr.filtered), ("smoothed", tr.smoothed)):
+                feats.append(
+                    local_feature(
+                        f"{tr.target} {label}",
+                        "LineString",
+                        est[:, :2],
+                        origin=origin,
+                        properties={**common, "estimate": label},
+                    )
+                )
+        idx = np.unique(np.linspace(0, len(tr.time) - 1, max_ellipses).astype(int))
+        rings = ellipse_ring(tr.smoothed[idx, :2], tr.smoothed_covariance[idx, :2, :2], vertices=24)
+        for i, ring in zip(idx, rings, strict=True):
+            feats.append(
+                local_feature(
+                    f"{tr.target} 2-sigma",
+                    "Polygon",
+                    ring,
+                    origin=origin,
+                    properties={**common, "time_s": float(tr.time[i]), "n_sigma": 2.0,
+                                "estimate": "smoothed"},
+                )
+            )  # fmt: skip
     return feats

@@ -1,0 +1,212 @@
+"""``usblkit track``: post-process a USBL/GNSS field log into filtered and smoothed tracks."""
+
+from __future__ import annotations
+
+import csv
+import datetime as dt
+import io
+import math
+from pathlib import Path
+from typing import Annotated, Any
+
+import numpy as np
+import typer
+
+from usblkit.cli._app import app
+from usblkit.cli._common import (
+    OutOpt,
+    OutputFormat,
+    atomic_directory,
+    atomic_write_text,
+    dumps,
+    emit,
+    guarded,
+    print_table,
+    provenance,
+)
+
+__all__ = ["track", "tracks_csv"]
+
+
+def _g(v: float) -> str:
+    return "" if not math.isfinite(v) else f"{v:.10g}"
+
+
+def tracks_csv(tracks: list[Any], origin: Any, *, date_known: bool) -> str:
+    """One row per fix: the raw fix, the filter and the smoother (local and geodetic)."""
+    from usblkit import geodesy
+
+    header = [
+        "time_s", "time_utc", "target", "depth_m", "fix_east_m", "fix_north_m", "fix_sigma_m",
+        "filtered_east_m", "filtered_north_m", "filtered_sigma_east_m", "filtered_sigma_north_m",
+        "filtered_cov_en_m2", "smoothed_east_m", "smoothed_north_m", "smoothed_sigma_east_m",
+        "smoothed_sigma_north_m", "smoothed_cov_en_m2", "smoothed_latitude_deg",
+        "smoothed_longitude_deg",
+    ]  # fmt: skip
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(header)
+    for tr in tracks:
+        enu = np.column_stack([tr.smoothed[:, :2], np.zeros(len(tr.time))])
+        ll = np.degrees(geodesy.geodetic_from_enu(enu, origin=origin)[:, :2])
+        for i, t in enumerate(tr.time):
+            Pf, Ps = tr.filtered_covariance[i], tr.smoothed_covariance[i]
+            utc = (
+                dt.datetime.fromtimestamp(float(t), tz=dt.UTC).isoformat(timespec="milliseconds")
+                if date_known
+                else ""
+            )
+            w.writerow(
+                [
+                    _g(t), utc, tr.target, _g(tr.depth[i]), _g(tr.fixes[i, 0]), _g(tr.fixes[i, 1]),
+                    _g(tr.sigma[i]), _g(tr.filtered[i, 0]), _g(tr.filtered[i, 1]),
+                    _g(math.sqrt(Pf[0, 0])), _g(math.sqrt(Pf[1, 1])), _g(Pf[0, 1]),
+                    _g(tr.smoothed[i, 0]), _g(tr.smoothed[i, 1]), _g(math.sqrt(Ps[0, 0])),
+                    _g(math.sqrt(Ps[1, 1])), _g(Ps[0, 1]), f"{ll[i, 0]:.9f}", f"{ll[i, 1]:.9f}",
+                ]
+            )  # fmt: skip
+    return buf.getvalue()
+
+
+def _summary(tracks: list[Any]) -> list[dict[str, Any]]:
+    out = []
+    for tr in tracks:
+        sf = np.sqrt(np.trace(tr.filtered_covariance[:, :2, :2], axis1=-2, axis2=-1))
+        ss = np.sqrt(np.trace(tr.smoothed_covariance[:, :2, :2], axis1=-2, axis2=-1))
+        resid = np.hypot(*(tr.fixes - tr.smoothed[:, :2]).T)
+        out.append(
+            {
+                "target": tr.target,
+                "fixes": len(tr.time),
+                "duration_s": float(tr.time[-1] - tr.time[0]),
+                "median_fix_sigma_m": float(np.median(tr.sigma)),
+                "rms_filtered_sigma_m": float(np.sqrt(np.mean(sf**2))),
+                "rms_smoothed_sigma_m": float(np.sqrt(np.mean(ss**2))),
+                "rms_fix_minus_smoothed_m": float(np.sqrt(np.mean(resid**2))),
+            }
+        )
+    return out
+
+
+@app.command("track")
+@guarded
+def track(
+    log: Annotated[Path, typer.Argument(help="The log file (text).")],
+    log_format: Annotated[
+        str,
+        typer.Option(
+            "--format",
+            help="nmea (GGA/RMC, HDT/THS, $PSIMSSB), evologics (USBLLONG + NMEA) or csv.",
+        ),
+    ] = "nmea",
+    out: OutOpt = None,
+    fmt: Annotated[
+        OutputFormat, typer.Option("--print", help="Print a table or JSON.")
+    ] = OutputFormat.table,
+    acceleration_psd: Annotated[
+        float,
+        typer.Option(
+            "--acceleration-psd", min=0.0, help="Target acceleration spectral density q [m²/s³]."
+        ),
+    ] = 1e-3,
+    speed_sigma: Annotated[
+        float, typer.Option("--speed-sigma-m-s", min=0.0, help="Prior speed σ per axis [m/s].")
+    ] = 2.0,
+    default_sigma: Annotated[
+        float,
+        typer.Option(
+            "--default-sigma-m", min=1e-6, help="σ per axis of fixes without an accuracy [m]."
+        ),
+    ] = 2.0,
+    clock_offset: Annotated[
+        float,
+        typer.Option("--clock-offset-s", help="Added to EvoLogics device times to get UTC [s]."),
+    ] = 0.0,
+    origin_latitude: Annotated[
+        float | None, typer.Option("--origin-latitude-deg", help="Local frame origin [deg].")
+    ] = None,
+    origin_longitude: Annotated[
+        float | None, typer.Option("--origin-longitude-deg", help="Local frame origin [deg].")
+    ] = None,
+) -> None:
+    """Read a USBL/GNSS log, filter and RTS-smooth every target: CSV, GeoJSON and a figure."""
+    from usblkit import tracking
+    from usblkit.formats import fieldlog
+    from usblkit.geodesy import GeodeticOrigin
+
+    if log_format not in fieldlog.LOG_FORMATS:
+        raise ValueError(
+            f"--format must be one of {', '.join(fieldlog.LOG_FORMATS)}; got {log_format!r}"
+        )
+    if (origin_latitude is None) != (origin_longitude is None):
+        raise ValueError("--origin-latitude-deg and --origin-longitude-deg go together; got one")
+    origin = (
+        GeodeticOrigin.from_degrees(origin_latitude, origin_longitude)
+        if origin_latitude is not None and origin_longitude is not None
+        else None
+    )
+    try:
+        text = log.read_text(encoding="utf-8", errors="replace")
+    except OSError as exc:
+        raise ValueError(f"cannot read log {str(log)!r}: {exc.strerror or exc}") from None
+    flog = fieldlog.read_log(text, fmt=log_format, clock_offset=clock_offset)
+    if not flog.fixes:
+        raise ValueError(f"{log}: no usable USBL fix ({flog.summary()})")
+    if origin is None and log_format == "csv" and flog.fixes[0].frame == "LOCAL":
+        raise ValueError("a CSV log in east_m/north_m needs --origin-latitude-deg/-longitude-deg")
+    series, origin, _, usv = fieldlog.usbl_fixes(flog, origin=origin, default_sigma=default_sigma)
+    if not series:
+        raise ValueError(f"{log}: no USBL fix could be placed ({flog.summary()})")
+    tracks = tracking.track_series(
+        series, acceleration_psd=acceleration_psd, speed_sigma=speed_sigma
+    )
+    data: dict[str, Any] = {
+        "log": str(log),
+        "format": log_format,
+        "reading": flog.summary(),
+        "counts": dict(flog.counts),
+        "angles_notifications": flog.angles,
+        "origin": {
+            "latitude_deg": math.degrees(origin.latitude),
+            "longitude_deg": math.degrees(origin.longitude),
+        },
+        "targets": _summary(tracks),
+        "provenance": provenance(None, seed=None, command="track"),
+    }
+    if out is not None:
+        from usblkit.figures._common import save_figure
+        from usblkit.figures.track import plot_tracks
+        from usblkit.formats import geojson
+        from usblkit.formats.layers import track_features
+
+        with atomic_directory(out) as tmp:
+            atomic_write_text(
+                tmp / "track.csv", tracks_csv(tracks, origin, date_known=flog.date_known)
+            )
+            feats = track_features(tracks, origin=origin, usv_east_north=usv)
+            atomic_write_text(
+                tmp / "track.geojson", geojson.dumps(feats, metadata=data["provenance"])
+            )
+            save_figure(
+                plot_tracks(tracks, usv_east_north=usv, title=f"{log.name}"), tmp / "track.png"
+            )
+            atomic_write_text(tmp / "track.json", dumps(data) + "\n")
+        data["files"] = [
+            str(out / f) for f in ("track.csv", "track.geojson", "track.png", "track.json")
+        ]
+
+    def table() -> None:
+        rows = [("log", str(log)), ("read", flog.summary())]
+        for s in data["targets"]:
+            rows.append(
+                (
+                    f"target {s['target']}: fixes / filter σ / smoother σ",
+                    f"{s['fixes']} / {s['rms_filtered_sigma_m']:.3f} / "
+                    f"{s['rms_smoothed_sigma_m']:.3f} m",
+                )
+            )
+        if out is not None:
+            rows.append(("outputs", str(out)))
+        print_table("USBL track post-processing", rows)
+
+    emit(data, fmt, table)
