@@ -28,6 +28,7 @@ from usblkit.cli._common import (
     scenario_with,
     stdout,
 )
+from usblkit.cli._field import OriginLatOpt, OriginLonOpt, require_origin, resolve_origin
 from usblkit.report import provenance
 
 
@@ -37,29 +38,6 @@ class PlanFormat(StrEnum):
     table = "table"
     json = "json"
     geojson = "geojson"
-
-
-def scenario_origin(sc: Any, latitude_deg: float | None, longitude_deg: float | None) -> Any:
-    """The local frame's geodetic origin: the CLI's, else the scenario's [origin], else None."""
-    from usblkit.geodesy import GeodeticOrigin
-
-    if (latitude_deg is None) != (longitude_deg is None):
-        raise ValueError(
-            "--origin-latitude-deg and --origin-longitude-deg must be given together; got one"
-        )
-    if latitude_deg is not None and longitude_deg is not None:
-        return GeodeticOrigin.from_degrees(latitude_deg, longitude_deg)
-    return getattr(sc, "origin", None)
-
-
-OriginLatOpt = Annotated[
-    float | None,
-    typer.Option("--origin-latitude-deg", help="Latitude of the local frame's origin [deg]."),
-]
-OriginLonOpt = Annotated[
-    float | None,
-    typer.Option("--origin-longitude-deg", help="Longitude of the local frame's origin [deg]."),
-]
 
 
 @app.command("plan")
@@ -109,13 +87,10 @@ def plan(
             "planner.r_m_policy": r_m_policy,
         },
     )
-    origin = scenario_origin(sc, origin_latitude, origin_longitude)
+    origin = resolve_origin(sc, origin_latitude, origin_longitude)
     geo = export is not None or fmt is PlanFormat.geojson
-    if geo and origin is None:
-        raise ValueError(
-            "a geodetic export needs the local frame's origin: give [origin] latitude_deg and "
-            "longitude_deg in the scenario or --origin-latitude-deg/--origin-longitude-deg"
-        )
+    if geo:
+        require_origin(origin, "a geodetic export")
     export_fmt = None
     if export is not None:
         from usblkit.formats.exports import route_format

@@ -5,6 +5,7 @@ from __future__ import annotations
 import csv
 import io
 import math
+from enum import StrEnum
 from typing import Annotated, Any
 
 import typer
@@ -12,7 +13,6 @@ import typer
 from usblkit import mission
 from usblkit.cli._app import app
 from usblkit.cli._common import (
-    FormatOpt,
     OutOpt,
     OutputFormat,
     ScenarioOpt,
@@ -26,6 +26,29 @@ from usblkit.cli._common import (
     provenance,
     scenario_with,
 )
+from usblkit.cli._field import (
+    LOG_SUFFIX,
+    OriginLatOpt,
+    OriginLonOpt,
+    require_origin,
+    resolve_origin,
+    write_mission_log,
+)
+
+
+class SimulateFormat(StrEnum):
+    """What ``simulate`` prints: a table, the JSON summary, or the mission as GeoJSON."""
+
+    table = "table"
+    json = "json"
+    geojson = "geojson"
+
+
+class LogFormat(StrEnum):
+    """Field-log formats ``simulate --log-format`` writes."""
+
+    nmea = "nmea"
+    evologics = "evologics"
 
 
 def _csv(header: list[str], rows: Any) -> str:
@@ -100,14 +123,33 @@ def simulate(
     ] = None,
     seed: SeedOpt = None,
     out: OutOpt = None,
-    fmt: FormatOpt = OutputFormat.table,
+    fmt: Annotated[
+        SimulateFormat, typer.Option("--format", "-f", help="Print a table, JSON or GeoJSON.")
+    ] = SimulateFormat.table,
     frames: Annotated[
         int, typer.Option("--frames", min=2, max=2000, help="Frames of the GIF animation.")
     ] = 60,
+    log_format: Annotated[
+        LogFormat | None,
+        typer.Option(
+            "--log-format",
+            help="Also write the mission as a field log (needs --out): nmea ($PSIMSSB + GNSS) "
+            "or evologics (USBLLONG + GNSS), with its truth table.",
+        ),
+    ] = None,
+    origin_latitude: OriginLatOpt = None,
+    origin_longitude: OriginLonOpt = None,
 ) -> None:
     """Simulate a mission in time: moving formation, USV tours, TDMA USBL fixes, EKF, PCRLB."""
     sc = scenario_with(scenario, {"mission.duration_s": duration})
     used_seed = sc.mission.seed if seed is None else seed
+    origin = resolve_origin(sc, origin_latitude, origin_longitude)
+    if fmt is SimulateFormat.geojson:
+        require_origin(origin, "--format geojson")
+    if log_format is not None:
+        require_origin(origin, "--log-format")
+        if out is None:
+            raise ValueError("--log-format writes a file: give --out")
     result = mission.simulate_scenario(sc, seed=used_seed)
     summary = result.summary()
     data: dict[str, Any] = {
@@ -115,6 +157,13 @@ def simulate(
         "summary": summary,
         "provenance": provenance(sc, seed=used_seed, command="simulate"),
     }
+    geo_text = None
+    if origin is not None:
+        from usblkit.formats import geojson
+        from usblkit.formats.missionlog import mission_features
+
+        feats = mission_features(result, origin=origin, circle_radius=sc.mission.circle_radius)
+        geo_text = geojson.dumps(feats, metadata=data["provenance"])
     if out is not None:
         from usblkit.figures._common import save_figure
         from usblkit.figures.mission import animate_mission, plot_mission
@@ -123,8 +172,18 @@ def simulate(
             "mission_tracks.csv", "mission_slots.csv", "mission_usv.csv", "mission.png",
             "mission.gif", "mission.json",
         ]  # fmt: skip
+        if geo_text is not None:
+            files.append("mission.geojson")
+        if log_format is not None:
+            files += [LOG_SUFFIX[log_format.value], "mission_log_truth.csv"]
         data["files"] = [str(out / f) for f in files]
         with atomic_directory(out) as tmp:
+            if geo_text is not None:
+                atomic_write_text(tmp / "mission.geojson", geo_text)
+            if log_format is not None:
+                write_mission_log(
+                    tmp, result, sc, origin=origin, fmt=log_format.value, seed=used_seed
+                )
             atomic_write_text(tmp / "mission_tracks.csv", tracks_csv(result))
             atomic_write_text(tmp / "mission_slots.csv", slots_csv(result))
             atomic_write_text(tmp / "mission_usv.csv", usv_csv(result))
@@ -158,7 +217,10 @@ def simulate(
             rows.append(("outputs", str(out)))
         print_table("Mission simulation", rows)
 
-    emit(data, fmt, table)
+    if fmt is SimulateFormat.geojson and geo_text is not None:
+        typer.echo(geo_text, nl=False)
+        return
+    emit(data, OutputFormat(fmt.value), table)
 
 
 __all__ = ["simulate", "slots_csv", "tracks_csv", "usv_csv"]

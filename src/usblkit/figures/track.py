@@ -24,7 +24,7 @@ def plot_tracks(
     usv_east_north: FloatArray | None = None,
     truth: Sequence[FloatArray | None] | None = None,
     title: str = "",
-    max_ellipses: int = 60,
+    max_ellipses: int = 25,
 ) -> Figure:
     """Map of every target (left) and, per target, the position error or the σ over time.
 

@@ -1,0 +1,113 @@
+"""Options and helpers shared by the field commands (geodetic origin, mission GIS and logs)."""
+
+from __future__ import annotations
+
+import csv
+import datetime as dt
+import io
+from pathlib import Path
+from typing import Annotated, Any
+
+import numpy as np
+import typer
+
+from usblkit.cli._common import atomic_write_text
+
+__all__ = [
+    "LOG_SUFFIX",
+    "OriginLatOpt",
+    "OriginLonOpt",
+    "log_rng",
+    "resolve_origin",
+    "write_mission_log",
+]
+
+OriginLatOpt = Annotated[
+    float | None,
+    typer.Option(
+        "--origin-latitude-deg", help="Latitude of the local frame's origin [deg] (WGS-84)."
+    ),
+]
+OriginLonOpt = Annotated[
+    float | None,
+    typer.Option(
+        "--origin-longitude-deg", help="Longitude of the local frame's origin [deg] (WGS-84)."
+    ),
+]
+
+#: File name of a simulated log per format.
+LOG_SUFFIX = {"nmea": "mission.nmea", "evologics": "mission_evologics.log"}
+#: UTC time of the first line of a simulated log (fixed: the same seed gives the same file).
+LOG_START = dt.datetime(2026, 1, 1, 6, 0, 0, tzinfo=dt.UTC)
+
+
+def resolve_origin(scenario: Any, latitude_deg: float | None, longitude_deg: float | None) -> Any:
+    """The local frame's origin: the CLI's, else the scenario's ``[origin]``, else None."""
+    from usblkit.geodesy import GeodeticOrigin
+
+    if (latitude_deg is None) != (longitude_deg is None):
+        raise ValueError(
+            "--origin-latitude-deg and --origin-longitude-deg must be given together; got one"
+        )
+    if latitude_deg is not None and longitude_deg is not None:
+        return GeodeticOrigin.from_degrees(latitude_deg, longitude_deg)
+    return getattr(scenario, "origin", None) if scenario is not None else None
+
+
+def require_origin(origin: Any, what: str) -> Any:
+    """``origin`` or a one-line error naming what needed it."""
+    if origin is None:
+        raise ValueError(
+            f"{what} needs the local frame's origin: give [origin] latitude_deg and "
+            "longitude_deg in the scenario or --origin-latitude-deg/--origin-longitude-deg"
+        )
+    return origin
+
+
+def log_rng(seed: int) -> np.random.Generator:
+    """The log's own random stream under the run's seed (fix errors, drops, corruption)."""
+    from usblkit.formats.missionlog import LOG_SPAWN_KEY
+
+    return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=LOG_SPAWN_KEY))
+
+
+def write_mission_log(
+    folder: Path, result: Any, scenario: Any, *, origin: Any, fmt: str, seed: int
+) -> list[str]:
+    """Write the simulated field log and its truth table into ``folder``; return the names."""
+    from usblkit.formats.missionlog import mission_fixes, mission_log
+
+    arr = scenario.array_kwargs()
+    c = arr["sound_speed"]
+    timing = scenario.usbl.timing_noise
+    rng = log_rng(seed)
+    fixes = mission_fixes(
+        result,
+        frequency=arr["frequency"],
+        spacing=arr["spacing"],
+        sound_speed=c,
+        range_noise=0.5 * c * timing if timing > 0 else None,
+        rng=rng,
+    )
+    lines = mission_log(
+        result, fixes, fmt=fmt, origin=origin, start=LOG_START, usv_speed=scenario.usv.speed,
+        rng=rng, sound_speed=c,
+    )  # fmt: skip
+    name = LOG_SUFFIX[fmt]
+    atomic_write_text(folder / name, "\r\n".join(lines) + "\r\n")
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(["time_s", "time_utc", "target", "auv", "true_east_m", "true_north_m",
+                "fix_east_m", "fix_north_m", "fix_sigma_m", "depth_m"])  # fmt: skip
+    t0 = LOG_START.timestamp()
+    for i in range(fixes.time.size):
+        k = int(fixes.auv[i])
+        tag = f"B{k + 1:02d}" if fmt == "nmea" else str(k + 1)
+        fix = fixes.usv_xy[i] + fixes.offset[i]
+        utc = dt.datetime.fromtimestamp(t0 + fixes.time[i], tz=dt.UTC)
+        w.writerow([f"{t0 + fixes.time[i]:.3f}", utc.isoformat(timespec="milliseconds"), tag,
+                    result.names[k], f"{fixes.true_xy[i, 0]:.4f}", f"{fixes.true_xy[i, 1]:.4f}",
+                    f"{fix[0]:.4f}", f"{fix[1]:.4f}", f"{fixes.accuracy[i]:.4f}",
+                    f"{fixes.depth[i]:.3f}"])  # fmt: skip
+    atomic_write_text(folder / "mission_log_truth.csv", buf.getvalue())
+    return [name, "mission_log_truth.csv"]
