@@ -58,7 +58,8 @@ def tracks_csv(tracks: list[Any], origin: Any, *, date_known: bool) -> str:
             )
             w.writerow(
                 [
-                    f"{t:.3f}", utc, tr.target, _g(tr.depth[i]), _g(tr.fixes[i, 0]), _g(tr.fixes[i, 1]),
+                    f"{t:.3f}", utc, tr.target, _g(tr.depth[i]), _g(tr.fixes[i, 0]),
+                    _g(tr.fixes[i, 1]),
                     _g(tr.sigma[i]), _g(tr.filtered[i, 0]), _g(tr.filtered[i, 1]),
                     _g(math.sqrt(Pf[0, 0])), _g(math.sqrt(Pf[1, 1])), _g(Pf[0, 1]),
                     _g(tr.smoothed[i, 0]), _g(tr.smoothed[i, 1]), _g(math.sqrt(Ps[0, 0])),
