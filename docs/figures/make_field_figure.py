@@ -1,0 +1,125 @@
+"""The field chain of docs/field.md in one figure.
+
+Run as ``.venv/bin/python docs/figures/make_field_figure.py``; writes
+``docs/figures/field.png``: (a) the paper's route (§4.1) as autopilot waypoints with a 1 m and a
+0.1 m chord tolerance, read back from the QGC WPL file; (b) a simulated mission (the paper's
+preset, AUVs following the formation without task circles) logged as NMEA (``$PSIMSSB`` + GNSS)
+and post-processed as ``usblkit track`` does, AUV 1 on longitude/latitude; (c) its position error
+over time: raw fixes, filter, smoother, with the 2 sqrt(tr P) of filter and smoother.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+from matplotlib.patches import Circle
+
+from usblkit import geodesy, mission, planning, tracking
+from usblkit.cli._field import LOG_START, log_rng
+from usblkit.figures._common import new_figure, save_figure
+from usblkit.formats import fieldlog, mavlink, missionlog
+from usblkit.formats.waypoints import route_waypoints
+from usblkit.scenario import load_scenario
+
+OUT = Path(__file__).resolve().parent / "field.png"
+ORIGIN = geodesy.GeodeticOrigin.from_degrees(43.2, 5.35)
+
+
+def _wpl_xy(text: str) -> np.ndarray:
+    rows = [line.split("\t") for line in text.splitlines()[1:]]
+    ll = np.array([[float(r[8]), float(r[9])] for r in rows if r[3] == "16"])
+    return geodesy.enu_from_geodetic(
+        np.radians(ll[:, 0]), np.radians(ll[:, 1]), 0.0, origin=ORIGIN
+    )[:, :2]
+
+
+def main() -> None:
+    fig = new_figure(width=14.0, height=4.8)
+    ax_r, ax_m, ax_e = fig.subplots(1, 3, width_ratios=[1.0, 1.0, 1.3])
+    # (a) route -> waypoints -> WPL -> back
+    route = planning.paper_example().plan()
+    dense = route.sample(0.02)
+    ax_r.plot(dense[:, 0], dense[:, 1], color="k", lw=2.2, alpha=0.35, label="Dubins route")
+    for tol, style in ((1.0, "o-"), (0.1, ".-")):
+        wp = route_waypoints(route.legs, chord_tolerance=tol)
+        enu = np.column_stack([wp.xy, np.zeros(len(wp))])
+        text = mavlink.qgc_wpl(geodesy.geodetic_from_enu(enu, origin=ORIGIN)[:, :2], speed=2.0)
+        xy = _wpl_xy(text)
+        ax_r.plot(xy[:, 0], xy[:, 1], style, ms=3.5, lw=0.9, label=f"WPL, {tol:g} m: {len(xy)} pts")
+    for x, y, r in planning.paper_example().circles:
+        ax_r.add_patch(Circle((x, y), r, fill=False, lw=0.6))
+    ax_r.set_aspect("equal")
+    ax_r.set_xlabel("east [m]")
+    ax_r.set_ylabel("north [m]")
+    ax_r.set_title("(a) route → autopilot waypoints (chord tolerance)", fontsize=10)
+    ax_r.legend(fontsize=7, loc="lower right")
+    # (b), (c) mission -> NMEA log -> track
+    # AUVs following the formation at constant velocity (no task circles): the tracker's model
+    sc = load_scenario("paper").with_overrides(
+        {"mission.duration_s": 1200.0, "mission.circle_radius_m": 0.0}
+    )
+    seed = 0
+    res = mission.simulate_scenario(sc, seed=seed)
+    rng = log_rng(seed)
+    fx = missionlog.mission_fixes(res, **sc.array_kwargs(), range_noise=None, rng=rng)
+    lines = missionlog.mission_log(
+        res, fx, fmt="nmea", origin=ORIGIN, start=LOG_START, usv_speed=sc.usv.speed, rng=rng
+    )
+    log = fieldlog.read_log(lines, fmt="nmea")
+    series, _, _, usv = fieldlog.usbl_fixes(log, origin=ORIGIN)
+    q = 0.0
+    tr = tracking.track_series(series[:1], acceleration_psd=q)[0]
+    m = fx.auv == 0
+    tt = tr.time - LOG_START.timestamp()
+    truth = np.column_stack([np.interp(tt, fx.time[m], fx.true_xy[m, j]) for j in (0, 1)])
+
+    def lonlat(xy: np.ndarray) -> np.ndarray:
+        llh = geodesy.geodetic_from_enu(np.column_stack([xy, np.zeros(len(xy))]), origin=ORIGIN)
+        return np.degrees(llh[:, [1, 0]])
+
+    win = tt < 100.0  # the first 100 s
+    g_win = log.gnss_time - LOG_START.timestamp() < 100.0
+    ax_m.plot(*lonlat(usv[g_win]).T, color="0.65", lw=0.6, label="USV (GGA)")
+    ax_m.plot(*lonlat(tr.fixes[win]).T, ".", ms=4, color="tab:blue", label="$PSIMSSB fixes")
+    ax_m.plot(*lonlat(truth[win]).T, color="k", lw=1.0, label="AUV 1 truth")
+    ax_m.plot(*lonlat(tr.filtered[win, :2]).T, color="tab:blue", lw=0.8, label="filtered")
+    ax_m.plot(*lonlat(tr.smoothed[win, :2]).T, color="tab:red", lw=1.4, label="smoothed")
+    ax_m.set_xlabel("longitude [°]")
+    ax_m.set_ylabel("latitude [°]")
+    ax_m.set_aspect(1.0 / math.cos(ORIGIN.latitude))
+    ax_m.ticklabel_format(useOffset=False)
+    ax_m.tick_params(axis="x", labelrotation=30, labelsize=7)
+    ax_m.tick_params(axis="y", labelsize=7)
+    ax_m.set_title("(b) NMEA log → usblkit track, first 100 s", fontsize=10)
+    ax_m.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.3), ncols=3)
+    t_min = tt / 60.0
+    for est, label, kw in (
+        (tr.fixes, "fix", {"ls": "none", "marker": ".", "ms": 2.5, "color": "0.6"}),
+        (tr.filtered[:, :2], "filter", {"lw": 0.8, "color": "tab:blue"}),
+        (tr.smoothed[:, :2], "smoother", {"lw": 1.4, "color": "tab:red"}),
+    ):
+        err = np.hypot(*(est - truth).T)
+        ax_e.plot(t_min, err, label=f"{label}: RMS {math.sqrt(np.mean(err**2)):.2f} m", **kw)
+    for cov, color, label in (
+        (tr.filtered_covariance, "tab:blue", "filter"),
+        (tr.smoothed_covariance, "tab:red", "smoother"),
+    ):
+        rms_sigma = np.sqrt(np.trace(cov[:, :2, :2], axis1=1, axis2=2))
+        ax_e.plot(t_min, 2 * rms_sigma, color=color, ls="--", lw=0.8, label=f"{label} 2√tr P")
+    ax_e.set_xlabel("time [min]")
+    ax_e.set_ylabel("horizontal position error [m]")
+    ax_e.set_ylim(0, 10.0)
+    ax_e.grid(True, lw=0.3)
+    ax_e.legend(fontsize=7, loc="upper right")
+    ax_e.set_title(
+        f"(c) AUV 1 at 800 m depth, 0.5 m/s; fixes σ ≈ {np.median(tr.sigma):.1f} m; q = {q:g}",
+        fontsize=10,
+    )
+    save_figure(fig, OUT)
+    print(OUT)  # noqa: T201 - a script reports what it wrote
+
+
+if __name__ == "__main__":
+    main()
