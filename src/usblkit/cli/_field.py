@@ -51,7 +51,7 @@ def resolve_origin(scenario: Any, latitude_deg: float | None, longitude_deg: flo
         )
     if latitude_deg is not None and longitude_deg is not None:
         return GeodeticOrigin.from_degrees(latitude_deg, longitude_deg)
-    return getattr(scenario, "origin", None) if scenario is not None else None
+    return getattr(scenario, "geodetic_origin", None) if scenario is not None else None
 
 
 def require_origin(origin: Any, what: str) -> Any:

@@ -1,12 +1,14 @@
-"""Loading a scenario: TOML -> validate every table -> cross-checks -> SI dataclasses.
+"""Loading a scenario: TOML -> validate every table -> cross-checks -> geodetic positions to
+local metres -> SI dataclasses.
 
-The three stages read the field table off the dataclasses of :mod:`usblkit.scenario.model`
+The stages read the field table off the dataclasses of :mod:`usblkit.scenario.model`
 (:func:`usblkit.scenario.fields.specs`), so none of them names a section or a key, except the
 cross-checks between keys (:data:`CHECKS`), which are plain functions of the validated data.
 """
 
 from __future__ import annotations
 
+import copy
 import tomllib
 from collections.abc import Callable, Mapping
 from importlib import resources
@@ -17,7 +19,15 @@ from usblkit.scenario.fields import Alternative, Spec, specs
 from usblkit.scenario.model import Scenario
 from usblkit.scenario.rules import FieldRule, ScenarioError, check_value, validate_keys
 
-__all__ = ["CHECKS", "build", "list_presets", "load_scenario", "loads", "preset_text"]
+__all__ = [
+    "CHECKS",
+    "build",
+    "list_presets",
+    "load_scenario",
+    "loads",
+    "preset_text",
+    "resolve_positions",
+]
 
 
 # -- stage 1: validate (edge units) ------------------------------------------------------------
@@ -119,11 +129,65 @@ def _waypoint_lists_of_equal_length(data: Mapping[str, Any]) -> None:
         )
 
 
+def _positions(data: Mapping[str, Any]) -> list[tuple[str, dict[str, Any]]]:
+    """(where, table) of every table holding a :data:`~usblkit.scenario.model.POSITION`."""
+    out = [
+        (f"[usv.{name}]", data["usv"][name]) for name in ("start", "goal") if name in data["usv"]
+    ]
+    return out + [(f"[[auv]] #{i + 1}", a) for i, a in enumerate(data["auv"])]
+
+
+def _origin_complete(data: Mapping[str, Any]) -> None:
+    o = data["origin"]
+    given = [k for k in ("latitude_deg", "longitude_deg") if o.get(k) is not None]
+    if len(given) == 1:
+        other = "longitude_deg" if given[0] == "latitude_deg" else "latitude_deg"
+        raise ScenarioError(f"[origin].{other} is required with [origin].{given[0]}")
+
+
+def _geodetic_positions_need_an_origin(data: Mapping[str, Any]) -> None:
+    if data["origin"].get("latitude_deg") is not None:
+        return
+    for where, table in _positions(data):
+        if table.get("lat_deg") is not None:
+            raise ScenarioError(
+                f"{where}.lat_deg needs the local frame's origin: give [origin] latitude_deg "
+                "and longitude_deg, or the position as x_m, y_m"
+            )
+
+
 #: Checks between keys, run in order on the validated data (edge units) before conversion.
 CHECKS: tuple[Callable[[Mapping[str, Any]], None], ...] = (
     _spacing_below_half_wavelength,
     _waypoint_lists_of_equal_length,
+    _origin_complete,
+    _geodetic_positions_need_an_origin,
 )
+
+
+def resolve_positions(data: Mapping[str, Any]) -> dict[str, Any]:
+    """A copy of ``data`` with every ``lat_deg, lon_deg`` position replaced by ``x_m, y_m``.
+
+    The local metres are the east and north of the point in the east-north-up frame of
+    ``[origin]`` (:func:`usblkit.geodesy.enu_from_geodetic` at the origin's height).
+    ``data`` itself (the scenario's provenance and the base of its overrides) keeps the form
+    the file used.
+    """
+    out = copy.deepcopy(dict(data))
+    geo = [(w, t) for w, t in _positions(out) if t.get("lat_deg") is not None]
+    if not geo:
+        return out
+    import math
+
+    from usblkit.geodesy import GeodeticOrigin, enu_from_geodetic
+
+    o = out["origin"]
+    origin = GeodeticOrigin.from_degrees(o["latitude_deg"], o["longitude_deg"], o["height_m"])
+    for _, table in geo:
+        lat, lon = math.radians(table.pop("lat_deg")), math.radians(table.pop("lon_deg"))
+        e, n, _ = enu_from_geodetic(lat, lon, origin.height, origin=origin)
+        table["x_m"], table["y_m"] = float(e), float(n)
+    return out
 
 
 # -- stage 3: convert to the SI dataclasses ----------------------------------------------------
@@ -156,7 +220,7 @@ def build(raw: Mapping[str, Any], *, source: str) -> Scenario:
     data = validate(raw)
     for check in CHECKS:
         check(data)
-    scenario: Scenario = convert(Scenario, data, source=source, data=data)
+    scenario: Scenario = convert(Scenario, resolve_positions(data), source=source, data=data)
     return scenario
 
 

@@ -32,12 +32,14 @@ from usblkit.scenario.rules import REQUIRED, FieldRule, ScenarioError
 from usblkit.vocab import ESTIMATORS, PLANNER_MODES, RM_POLICIES, SIGMA_MODELS
 
 __all__ = [
+    "POSITION",
     "SECTIONS",
     "Auv",
     "Environment",
     "Formation",
     "Mission",
     "MonteCarlo",
+    "Origin",
     "Planner",
     "Pose",
     "Scenario",
@@ -116,20 +118,77 @@ class Usbl:
 
 
 _ANGLE_DEG = _F("float", None, -360.0, 360.0, unit="deg", optional=True)
+_OPT_M = _F("float", None, unit="m", optional=True)
+_OPT_LAT = _F("float", None, -90.0, 90.0, unit="deg", optional=True)
+_OPT_LON = _F("float", None, -180.0, 180.0, unit="deg", optional=True)
+
+
+def _xy(x: float, y: float) -> tuple[float, float]:
+    return (float(x), float(y))
+
+
+def _resolved_by_the_loader(lat: float, lon: float) -> tuple[float, float]:
+    raise AssertionError(  # pragma: no cover - load.resolve_positions rewrites lat/lon first
+        "lat_deg/lon_deg reached the conversion unresolved"
+    )
+
+
+#: A horizontal position, in one of two forms: local metres, or WGS-84 degrees that the loader
+#: turns into local metres in the frame of ``[origin]`` (:func:`usblkit.scenario.load.
+#: resolve_positions`, through :mod:`usblkit.geodesy`).
+POSITION = (
+    Alternative((("x_m", _OPT_M), ("y_m", _OPT_M)), _xy, "local metres east, north of [origin]"),
+    Alternative(
+        (("lat_deg", _OPT_LAT), ("lon_deg", _OPT_LON)), _resolved_by_the_loader, "WGS-84 degrees"
+    ),
+)
+
+
+@dataclass(frozen=True, kw_only=True)
+class Origin:
+    """``[origin]``: the WGS-84 point where the local east-north-up frame starts (optional).
+
+    latitude, longitude [rad] (None without an ``[origin]``), height [m] above the ellipsoid of
+    the frame's origin (the sea surface there).
+    """
+
+    latitude: float | None = key("latitude_deg", _OPT_LAT, si=_radians_or_none)
+    longitude: float | None = key("longitude_deg", _OPT_LON, si=_radians_or_none)
+    height: float = key("height_m", _F("float", 0.0, -1e4, 1e5, unit="m"))
+
+    def geodetic(self) -> Any:
+        """The :class:`usblkit.geodesy.GeodeticOrigin`, or None without an ``[origin]``."""
+        if self.latitude is None or self.longitude is None:
+            return None
+        from usblkit.geodesy import GeodeticOrigin
+
+        return GeodeticOrigin(self.latitude, self.longitude, self.height)
 
 
 @dataclass(frozen=True, kw_only=True)
 class Pose:
-    """A planar pose: x, y [m], heading [rad] counter-clockwise from +x (math yaw)."""
+    """A planar pose: position (x, y) [m], heading [rad] counter-clockwise from +x (math yaw).
 
-    x: float = key("x_m", _F("float", REQUIRED, unit="m"))
-    y: float = key("y_m", _F("float", REQUIRED, unit="m"))
+    The position is given as ``x_m, y_m`` or as ``lat_deg, lon_deg`` (:data:`POSITION`).
+    """
+
+    position: tuple[float, float] = one_of(*POSITION)
     heading: float = one_of(
         Alternative((("heading_deg", _ANGLE_DEG),), math.radians, "counter-clockwise from +x"),
         Alternative(
             (("course_deg", _ANGLE_DEG),), _course_to_heading, "compass, clockwise from north"
         ),
     )
+
+    @property
+    def x(self) -> float:
+        """East [m]."""
+        return self.position[0]
+
+    @property
+    def y(self) -> float:
+        """North [m]."""
+        return self.position[1]
 
     def as_array(self) -> FloatArray:
         """(3,) array (x, y, heading)."""
@@ -150,13 +209,23 @@ class Usv:
 
 @dataclass(frozen=True, kw_only=True)
 class Auv:
-    """One AUV: position x, y [m], depth [m] (positive down), mission minimum spacing r̂ [m]."""
+    """One AUV: position (x, y) [m] (``x_m, y_m`` or ``lat_deg, lon_deg``), depth [m] (positive
+    down), mission minimum spacing r̂ [m]."""
 
     name: str = key("name", _F("str", "", optional=True), si=lambda v: v or "")
-    x: float = key("x_m", _F("float", REQUIRED, unit="m"))
-    y: float = key("y_m", _F("float", REQUIRED, unit="m"))
+    position: tuple[float, float] = one_of(*POSITION)
     depth: float = key("depth_m", _F("float", REQUIRED, 0.0, 12000.0, unit="m"))
     min_spacing: float = key("min_spacing_m", _F("float", 0.0, 0.0, 1e5, unit="m"))
+
+    @property
+    def x(self) -> float:
+        """East [m]."""
+        return self.position[0]
+
+    @property
+    def y(self) -> float:
+        """North [m]."""
+        return self.position[1]
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -273,6 +342,7 @@ class Scenario:
 
     name: str = key("name", _F("str", ""))
     description: str = key("description", _F("str", ""))
+    origin: Origin = section("origin", Origin)
     environment: Environment = section("environment", Environment)
     sonar: Sonar = section("sonar", Sonar)
     usbl: Usbl = section("usbl", Usbl)
@@ -286,6 +356,11 @@ class Scenario:
     data: Mapping[str, Any] = field(repr=False, compare=False)
 
     # -- convenience views for the model functions ------------------------------------------
+    @property
+    def geodetic_origin(self) -> Any:
+        """The local frame's :class:`usblkit.geodesy.GeodeticOrigin`, None without [origin]."""
+        return self.origin.geodetic()
+
     def link_budget_kwargs(self) -> dict[str, Any]:
         """Keyword arguments for :func:`usblkit.acoustics.echo_margin` and friends."""
         s, e = self.sonar, self.environment
