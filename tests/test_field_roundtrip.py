@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from usblkit import geodesy, mission, tracking
+from usblkit import filtering, geodesy, mission, tracking
 from usblkit.cli import app
 from usblkit.cli._field import LOG_START, log_rng
 from usblkit.formats import fieldlog, missionlog
@@ -120,11 +120,11 @@ def consistency(seeds: range, duration: float) -> dict[str, np.ndarray]:
             tt = s.time - LOG_START.timestamp()
             truth = np.column_stack([np.interp(tt, fx.time[m], fx.true_xy[m, j]) for j in (0, 1)])
             e_f, e_s = f.filtered_mean[:, :2] - truth, sm.mean[:, :2] - truth
-            nf.append(tracking.nees(e_f, f.filtered_covariance[:, :2, :2]).mean())
-            ns.append(tracking.nees(e_s, sm.covariance[:, :2, :2]).mean())
+            nf.append(filtering.nees(e_f, f.filtered_covariance[:, :2, :2]).mean())
+            ns.append(filtering.nees(e_s, sm.covariance[:, :2, :2]).mean())
             nu = s.east_north[1:] - f.predicted_mean[1:, :2]
             S = f.predicted_covariance[1:, :2, :2] + s.sigma[1:, None, None] ** 2 * np.eye(2)
-            nis.append(tracking.nees(nu, S)[TRANSIENT:])
+            nis.append(filtering.nees(nu, S)[TRANSIENT:])
             ef.append(np.mean(np.sum(e_f**2, -1)))
             es.append(np.mean(np.sum(e_s**2, -1)))
     return {

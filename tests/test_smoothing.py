@@ -98,14 +98,32 @@ def test_filter_equals_the_batch_solution_on_the_data_so_far():
         assert_allclose(f.filtered_covariance[k], covs[-1], rtol=1e-9, atol=1e-9)
 
 
-def test_batched_equals_one_at_a_time():
-    pr = random_problem(np.random.default_rng(3), batch=(3,))
-    f, s = run(pr)
-    for b in range(3):
-        one = {k: v[b] for k, v in pr.items()}
-        means, covs = batch_solution(one)
+def test_smoother_batched_over_tracks_equals_one_at_a_time():
+    rng = np.random.default_rng(3)
+    problems = [random_problem(rng) for _ in range(3)]
+    filtered = [run(pr)[0] for pr in problems]
+    stacked = smoothing.FilterResult(
+        *(
+            np.stack([getattr(f, a) for f in filtered])
+            for a in ("predicted_mean", "predicted_covariance", "filtered_mean",
+                      "filtered_covariance", "transition")
+        )
+    )  # fmt: skip
+    s = smoothing.rts_smoother(stacked)
+    for b, pr in enumerate(problems):
+        means, covs = batch_solution(pr)
         assert_allclose(s.mean[b], means, rtol=1e-9, atol=1e-9 * np.abs(means).max())
         assert_allclose(s.covariance[b], covs, rtol=1e-9, atol=1e-9 * np.abs(covs).max())
+
+
+def test_bad_shapes_are_one_line_errors():
+    pr = random_problem(np.random.default_rng(8))
+    with pytest.raises(ValueError, match="transition and process_noise must have shape"):
+        smoothing.kalman_filter(
+            pr["z"], available=pr["ok"], transition=pr["F"][1:], process_noise=pr["Q"],
+            observation=pr["H"], measurement_noise=pr["R"], prior_mean=pr["m0"],
+            prior_covariance=pr["P0"],
+        )  # fmt: skip
 
 
 def test_smoothed_covariance_never_exceeds_the_filtered():

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from usblkit import geodesy, smoothing, tracking
+from usblkit import filtering, geodesy, smoothing, tracking
 from usblkit.cli import app
 from usblkit.formats.logwriter import LoggedFix, write_log
 
@@ -42,8 +42,8 @@ def test_filter_and_smoother_are_consistent_and_the_smoother_wins():
         f, s = tracking.track_fixes(t, z, np.full(n, sigma), acceleration_psd=q, speed_sigma=1.0)
         err_f = x[:, :2] - f.filtered_mean[:, :2]
         err_s = x[:, :2] - s.mean[:, :2]
-        nf.append(tracking.nees(err_f, f.filtered_covariance[:, :2, :2]).mean())
-        ns.append(tracking.nees(err_s, s.covariance[:, :2, :2]).mean())
+        nf.append(filtering.nees(err_f, f.filtered_covariance[:, :2, :2]).mean())
+        ns.append(filtering.nees(err_s, s.covariance[:, :2, :2]).mean())
         ef.append(np.mean(err_f**2))
         es.append(np.mean(err_s**2))
     for v in (np.array(nf), np.array(ns)):  # mean NEES of 2-dof errors: 2, within 4 SE

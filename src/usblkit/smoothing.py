@@ -1,4 +1,4 @@
-r"""Linear-Gaussian filtering and Rauch-Tung-Striebel smoothing, batched over leading axes.
+r"""Linear-Gaussian filtering and Rauch-Tung-Striebel smoothing of a track.
 
 Survey crews post-process USBL tracks: a forward Kalman filter gives the estimate at each fix
 from the fixes so far; the Rauch-Tung-Striebel (RTS) smoother [1] runs backwards over the
@@ -34,8 +34,10 @@ the block-tridiagonal normal equations :math:`\Lambda X = \eta` of the quadratic
 \sum_k \|z_k - H_k x_k\|^2_{R_k^{-1}}`, whose solution is the smoothed mean and whose inverse
 :math:`\Lambda^{-1}` has the smoothed covariances on its diagonal blocks.
 
-Hand-written (NumPy only) because the filter runs batched over AUVs with per-step matrices
-(irregular fix times); filterpy's ``rts_smoother`` is one track at a time and unmaintained.
+The forward pass is :mod:`usblkit.filtering` (the package's one Kalman prediction and Joseph
+update); the backward pass is NumPy, batched over leading axes. Hand-written because filterpy's
+``rts_smoother`` needs filterpy's mutable filter objects and is unmaintained, and the three
+lines of the recursion are shorter than an adapter.
 
 References
 ----------
@@ -52,6 +54,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from usblkit import filtering
 from usblkit._types import ArrayLike, FloatArray
 from usblkit._validation import as_float_array, check_nonnegative
 
@@ -66,7 +69,8 @@ __all__ = [
 
 @dataclass(frozen=True, eq=False)
 class FilterResult:
-    """Forward-filter output; shapes (..., T, n) and (..., T, n, n).
+    """Forward-filter output; shapes (..., T, n), (..., T, n, n) and ``transition``
+    (..., T - 1, n, n).
 
     ``predicted_*`` is the estimate before step k's fix (the prior at k = 0), ``filtered_*``
     after it (equal to the prediction where there was no fix).
@@ -128,20 +132,7 @@ def constant_velocity(
 
 
 def _sym(P: FloatArray) -> FloatArray:
-    return 0.5 * (P + np.swapaxes(P, -1, -2))
-
-
-def _update(
-    x: FloatArray, P: FloatArray, z: FloatArray, H: FloatArray, R: FloatArray
-) -> tuple[FloatArray, FloatArray]:
-    """Joseph-form update over leading axes: x (..., n), P (..., n, n), z (..., p)."""
-    PHt = P @ np.swapaxes(H, -1, -2)
-    S = H @ PHt + R
-    K = np.swapaxes(np.linalg.solve(S, np.swapaxes(PHt, -1, -2)), -1, -2)
-    y = z - np.einsum("...ij,...j->...i", H, x)
-    A = np.eye(P.shape[-1]) - K @ H
-    Pn = A @ P @ np.swapaxes(A, -1, -2) + K @ R @ np.swapaxes(K, -1, -2)
-    return x + np.einsum("...ij,...j->...i", K, y), _sym(Pn)
+    return np.asarray(0.5 * (P + np.swapaxes(P, -1, -2)), dtype=float)
 
 
 def kalman_filter(
@@ -156,27 +147,32 @@ def kalman_filter(
     prior_covariance: ArrayLike,
     control: ArrayLike | None = None,
 ) -> FilterResult:
-    """Forward Kalman filter with Joseph-form updates (module docstring).
+    """Forward Kalman filter of one track (module docstring), on :mod:`usblkit.filtering`.
+
+    Each step is :func:`usblkit.filtering.kf_predict` (plus the control input) and, where a
+    measurement exists, :func:`usblkit.filtering.kf_update` (Joseph form). One track at a time:
+    the targets of a survey have fixes at different times, so there is no common step to batch
+    over (:func:`rts_smoother` batches).
 
     Parameters
     ----------
-    measurements : array_like, shape (..., T, p)
+    measurements : array_like, shape (T, p)
         z_k (any value, NaN included, where ``available`` is False).
-    available : array_like of bool, shape (..., T)
+    available : array_like of bool, shape (T,)
         Whether step k has a measurement.
-    transition : array_like, shape (..., T - 1, n, n)
+    transition : array_like, shape (T - 1, n, n)
         F_k from step k to k + 1.
-    process_noise : array_like, shape (..., T - 1, n, n)
+    process_noise : array_like, shape (T - 1, n, n)
         Q_k.
-    observation : array_like, shape (..., T, p, n) or (p, n)
+    observation : array_like, shape (T, p, n) or (p, n)
         H_k.
-    measurement_noise : array_like, shape (..., T, p, p)
+    measurement_noise : array_like, shape (T, p, p)
         R_k (symmetric positive definite where a measurement exists).
-    prior_mean : array_like, shape (..., n)
+    prior_mean : array_like, shape (n,)
         m_0, the state at step 0 before its measurement.
-    prior_covariance : array_like, shape (..., n, n)
+    prior_covariance : array_like, shape (n, n)
         P_0.
-    control : array_like, shape (..., T - 1, n), optional
+    control : array_like, shape (T - 1, n), optional
         Known input u_k.
 
     Returns
@@ -185,40 +181,35 @@ def kalman_filter(
     """
     ok = np.asarray(available, dtype=bool)
     z = np.asarray(measurements, dtype=float)
-    z = as_float_array("measurements", np.where(ok[..., None], z, 0.0))  # NaN allowed if absent
+    if z.ndim != 2 or ok.shape != z.shape[:1]:
+        raise ValueError(
+            f"measurements must have shape (T, p) and available (T,); got {z.shape}, {ok.shape}"
+        )
+    z = as_float_array("measurements", np.where(ok[:, None], z, 0.0))  # NaN allowed if absent
     F = as_float_array("transition", transition)
     Q = as_float_array("process_noise", process_noise)
     R = as_float_array("measurement_noise", measurement_noise)
     x = as_float_array("prior_mean", prior_mean)
     P = as_float_array("prior_covariance", prior_covariance)
-    T, n = z.shape[-2], x.shape[-1]
+    T, n = z.shape[0], x.shape[-1]
     H = np.broadcast_to(as_float_array("observation", observation), (*z.shape, n))
-    if F.shape[-3] != T - 1 or Q.shape[-3] != T - 1:
-        raise ValueError(f"transition and process_noise need T - 1 = {T - 1} steps; got {F.shape}")
-    u = (
-        np.zeros((*F.shape[:-3], T - 1, n))
-        if control is None
-        else as_float_array("control", control)
-    )
-    batch = np.broadcast_shapes(z.shape[:-2], ok.shape[:-1], F.shape[:-3], x.shape[:-1])
-    xp = np.empty((*batch, T, n))
-    Pp = np.empty((*batch, T, n, n))
-    xf, Pf = np.empty_like(xp), np.empty_like(Pp)
-    x, P = np.broadcast_to(x, (*batch, n)), np.broadcast_to(P, (*batch, n, n))
-    # dummy R where there is no measurement keeps the batched solve non-singular
-    R = np.where(ok[..., None, None], R, np.eye(z.shape[-1]))
+    if F.shape != (T - 1, n, n) or Q.shape != (T - 1, n, n):
+        raise ValueError(
+            f"transition and process_noise must have shape ({T - 1}, {n}, {n}); "
+            f"got {F.shape}, {Q.shape}"
+        )
+    u = np.zeros((T - 1, n)) if control is None else as_float_array("control", control)
+    xp, xf = np.empty((T, n)), np.empty((T, n))
+    Pp, Pf = np.empty((T, n, n)), np.empty((T, n, n))
     for k in range(T):
         if k > 0:
-            Fk = F[..., k - 1, :, :]
-            x = np.einsum("...ij,...j->...i", Fk, x) + u[..., k - 1, :]
-            P = _sym(Fk @ P @ np.swapaxes(Fk, -1, -2) + Q[..., k - 1, :, :])
-        xp[..., k, :], Pp[..., k, :, :] = x, P
-        xu, Pu = _update(x, P, z[..., k, :], H[..., k, :, :], R[..., k, :, :])
-        has = np.broadcast_to(ok[..., k], batch)
-        x = np.where(has[..., None], xu, x)
-        P = np.where(has[..., None, None], Pu, P)
-        xf[..., k, :], Pf[..., k, :, :] = x, P
-    return FilterResult(xp, Pp, xf, Pf, np.broadcast_to(F, (*batch, T - 1, n, n)))
+            x, P = filtering.kf_predict(x, P, F[k - 1], Q[k - 1])
+            x = x + u[k - 1]
+        xp[k], Pp[k] = x, P
+        if ok[k]:
+            x, P = filtering.kf_update(x, P, z[k] - H[k] @ x, H[k], R[k])
+        xf[k], Pf[k] = x, P
+    return FilterResult(xp, Pp, xf, Pf, F)
 
 
 def rts_smoother(result: FilterResult) -> SmootherResult:

@@ -24,7 +24,7 @@ from usblkit._types import ArrayLike, FloatArray
 from usblkit._validation import check_nonnegative, check_positive
 from usblkit.formats.fieldlog import FixSeries
 
-__all__ = ["Track", "nees", "track_fixes", "track_series"]
+__all__ = ["Track", "track_fixes", "track_series"]
 
 _H = np.hstack([np.eye(2), np.zeros((2, 2))])
 
@@ -52,26 +52,6 @@ class Track:
     filtered_covariance: FloatArray
     smoothed: FloatArray
     smoothed_covariance: FloatArray
-
-
-def nees(error: ArrayLike, covariance: ArrayLike) -> FloatArray:
-    r"""Normalised estimation error squared :math:`e^\mathsf{T} P^{-1} e` over leading axes.
-
-    Parameters
-    ----------
-    error : array_like, shape (..., n)
-    covariance : array_like, shape (..., n, n)
-
-    Returns
-    -------
-    ndarray, shape (...)
-        chi-square with n degrees of freedom for a consistent estimator ([2] §5.4 of
-        :mod:`usblkit.smoothing`).
-    """
-    e = np.asarray(error, dtype=float)
-    P = np.asarray(covariance, dtype=float)
-    sol = np.linalg.solve(P, e[..., None])[..., 0]
-    return np.asarray(np.einsum("...i,...i->...", e, sol), dtype=float)
 
 
 def track_fixes(
