@@ -9,6 +9,7 @@ a property the chain must have. (With circling AUVs the model is wrong; docs/fie
 from __future__ import annotations
 
 import math
+import xml.etree.ElementTree as ET
 from importlib import resources
 from pathlib import Path
 
@@ -70,6 +71,10 @@ def test_simulate_log_then_track(tmp_path: Path, fmt: str, log_name: str) -> Non
     )  # fmt: skip
     assert res.exit_code == 0, res.output
     log = (out / log_name).read_text()
+    kml_root = ET.fromstring((out / "mission.kml").read_bytes())
+    marks = kml_root.findall("{http://www.opengis.net/kml/2.2}Document/"
+                             "{http://www.opengis.net/kml/2.2}Placemark")  # fmt: skip
+    assert len(marks) > 10
     talkers = {line[:6] for line in log.splitlines() if line.startswith("$")}
     assert {"$GNGGA", "$GNRMC", "$HEHDT", "$HETHS"} <= talkers
     assert ("$PSIMS" in talkers) == (fmt == "nmea")

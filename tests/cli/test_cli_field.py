@@ -70,3 +70,55 @@ def test_plan_export_errors_are_one_line(tmp_path: Path, args: list[str], messag
     assert message in res.stderr
     assert len(res.stderr.strip().splitlines()) == 1
     assert list(tmp_path.iterdir()) == []
+
+
+EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
+
+
+def test_simulate_geojson_layers_from_a_latlon_scenario(run_cli) -> None:
+    res = run_cli(["simulate", "-s", EXAMPLES / "field_marseille.toml", "--duration", "120",
+                   "-f", "geojson"])  # fmt: skip
+    assert res.exit_code == 0, res.output
+    fc = json.loads(res.stdout)
+    assert fc["type"] == "FeatureCollection"
+    assert "crs" not in fc
+    assert fc["usblkit"]["command"] == "simulate"
+    names = [f["properties"]["name"] for f in fc["features"]]
+    for n in ("USV track", "AUV 1 true", "AUV 1 estimated", "AUV 1 dead reckoning",
+              "AUV 1 circle (start)", "AUV 3 circle (end)", "AUV 2 2-sigma"):  # fmt: skip
+        assert n in names, n
+    true = next(f for f in fc["features"] if f["properties"]["name"] == "AUV 1 true")
+    coords = np.array(true["geometry"]["coordinates"])
+    assert coords.shape[1] == 3
+    np.testing.assert_allclose(coords[:, 2], -800.0, atol=1e-3)  # height = -depth
+    assert np.all(np.abs(coords[:, 0] - 5.4) < 0.01)  # lon first
+    assert np.all(np.abs(coords[:, 1] - 43.1) < 0.01)
+    ell = next(f for f in fc["features"] if f["properties"]["name"] == "AUV 2 2-sigma")
+    ring = ell["geometry"]["coordinates"][0]
+    assert ring[0] == ring[-1]
+    assert ell["properties"]["sigma_east_m"] > 0
+
+
+def test_simulate_log_needs_out_and_origin(run_cli, tmp_path: Path) -> None:
+    res = run_cli(["simulate", "--duration", "60", "--log-format", "nmea"])
+    assert res.exit_code == 2
+    assert "needs the local frame's origin" in res.stderr
+    res = run_cli(["simulate", "-s", EXAMPLES / "field_marseille.toml", "--duration", "60",
+                   "--log-format", "nmea"])  # fmt: skip
+    assert res.exit_code == 2
+    assert "give --out" in res.stderr
+
+
+@pytest.mark.parametrize(
+    ("name", "fmt", "targets"),
+    [("field_survey.nmea", "nmea", ["B01", "B02", "B03"]),
+     ("field_survey_evologics.log", "evologics", ["1", "2", "3"])],
+)  # fmt: skip
+def test_shipped_example_logs_track(run_cli, tmp_path: Path, name, fmt, targets) -> None:
+    res = run_cli(["track", EXAMPLES / name, "--format", fmt, "--print", "json",
+                   "--out", tmp_path / "t"])  # fmt: skip
+    assert res.exit_code == 0, res.output
+    data = json.loads(res.stdout)
+    assert [t["target"] for t in data["targets"]] == targets
+    assert data["origin"]["latitude_deg"] == pytest.approx(43.1)
+    assert any(k.startswith("skipped:") for k in data["counts"])

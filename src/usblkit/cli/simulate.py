@@ -157,13 +157,15 @@ def simulate(
         "summary": summary,
         "provenance": provenance(sc, seed=used_seed, command="simulate"),
     }
-    geo_text = None
+    geo_text = kml_text = None
     if origin is not None:
-        from usblkit.formats import geojson
+        from usblkit.formats import geojson, kml
         from usblkit.formats.missionlog import mission_features
 
         feats = mission_features(result, origin=origin, circle_radius=sc.mission.circle_radius)
         geo_text = geojson.dumps(feats, metadata=data["provenance"])
+        if out is not None:
+            kml_text = kml.dumps(feats, name=f"Mission: {sc.name}, seed {used_seed}")
     if out is not None:
         from usblkit.figures._common import save_figure
         from usblkit.figures.mission import animate_mission, plot_mission
@@ -173,13 +175,14 @@ def simulate(
             "mission.gif", "mission.json",
         ]  # fmt: skip
         if geo_text is not None:
-            files.append("mission.geojson")
+            files += ["mission.geojson", "mission.kml"]
         if log_format is not None:
             files += [LOG_SUFFIX[log_format.value], "mission_log_truth.csv"]
         data["files"] = [str(out / f) for f in files]
         with atomic_directory(out) as tmp:
-            if geo_text is not None:
+            if geo_text is not None and kml_text is not None:
                 atomic_write_text(tmp / "mission.geojson", geo_text)
+                atomic_write_text(tmp / "mission.kml", kml_text)
             if log_format is not None:
                 write_mission_log(
                     tmp, result, sc, origin=origin, fmt=log_format.value, seed=used_seed
