@@ -241,3 +241,23 @@ def test_csv_log():
     assert series[0].east_north[1, 1] == pytest.approx(1.111, rel=1e-2)
     with pytest.raises(ValueError, match="CSV log header must be"):
         fieldlog.read_log("a,b\n", fmt="csv")
+
+
+def test_shipped_nmea_log_checksums_by_hand():
+    """Every sentence of examples/field_survey.nmea whose XOR checksum, computed here by hand,
+    matches is read; every one that does not is skipped (the simulated corruption)."""
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "examples" / "field_survey.nmea"
+    lines = [ln for ln in path.read_text().splitlines() if ln]
+    good = 0
+    for ln in lines:
+        body, star, cs = ln[1:].rpartition("*")
+        ok = ln.startswith("$") and star == "*" and len(cs) == 2
+        ok = ok and checksum(body)[-2:] == cs
+        good += ok
+    log = fieldlog.read_log(lines, fmt="nmea")
+    used = sum(v for k, v in log.counts.items() if k.startswith("used:"))
+    skipped = sum(v for k, v in log.counts.items() if k.startswith("skipped:"))
+    assert used == good
+    assert skipped == len(lines) - good > 0

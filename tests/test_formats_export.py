@@ -14,6 +14,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from numpy.testing import assert_allclose
 
+from _geojson_checks import check_rfc7946
 from usblkit import dubins, geodesy, planning
 from usblkit.formats import geojson, kml, mavlink
 from usblkit.formats.features import ellipse_ring, local_feature
@@ -195,38 +196,6 @@ def test_qgc_plan_round_trip(route):
     lat, lon = np.round(lat * 1e7) / 1e7, np.round(lon * 1e7) / 1e7
     xy = enu_of(lat, lon)
     assert distance_to_polyline(route.sample(0.01)[:, :2], xy).max() <= 1.0 + 0.02
-
-
-def check_rfc7946(fc: dict) -> None:
-    """The RFC 7946 rules the writer promises, checked on the parsed JSON."""
-    assert fc["type"] == "FeatureCollection"
-    assert "crs" not in fc
-    w, s, e, n = fc["bbox"]
-    assert -180 <= w <= e <= 180
-    assert -90 <= s <= n <= 90
-    for f in fc["features"]:
-        assert f["type"] == "Feature"
-        assert isinstance(f["properties"], dict)
-        g = f["geometry"]
-        coords = {
-            "Point": lambda c: [c],
-            "MultiPoint": lambda c: c,
-            "LineString": lambda c: c,
-            "Polygon": lambda c: c[0],
-        }[g["type"]](g["coordinates"])
-        arr = np.array(coords, dtype=float)
-        assert arr.shape[1] in (2, 3)
-        assert np.all((w - 1e-9 <= arr[:, 0]) & (arr[:, 0] <= e + 1e-9))  # lon first
-        assert np.all((s - 1e-9 <= arr[:, 1]) & (arr[:, 1] <= n + 1e-9))
-        if g["type"] == "LineString":
-            assert len(coords) >= 2
-        if g["type"] == "Polygon":
-            assert len(g["coordinates"]) == 1
-            assert coords[0] == coords[-1]
-            assert len(coords) >= 4
-            x, y = arr[:, 0], arr[:, 1]
-            signed_area = 0.5 * np.sum(x[:-1] * y[1:] - x[1:] * y[:-1])
-            assert signed_area > 0  # exterior ring counter-clockwise (right-hand rule)
 
 
 def _features(route):

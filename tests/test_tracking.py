@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
+from _geojson_checks import check_rfc7946
 from usblkit import filtering, geodesy, smoothing, tracking
 from usblkit.cli import app
 from usblkit.formats.logwriter import LoggedFix, write_log
@@ -89,7 +90,7 @@ def test_track_cli_outputs(tmp_path: Path, fmt: str) -> None:
     assert target["fixes"] > 0.9 * len(tf)
     assert target["rms_smoothed_sigma_m"] < target["rms_filtered_sigma_m"]
     fc = json.loads((out / "track.geojson").read_text())
-    assert fc["type"] == "FeatureCollection"
+    check_rfc7946(fc)
     names = {f["properties"]["name"] for f in fc["features"]}
     assert {
         "USV track (GNSS)",

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
+from _geojson_checks import check_rfc7946
 from usblkit import geodesy, planning
 from usblkit.cli import app
 from usblkit.formats.waypoints import route_waypoints
@@ -35,7 +36,7 @@ def test_plan_export_by_suffix(tmp_path: Path, suffix: str) -> None:
     elif suffix == ".waypoints":
         assert text.startswith("QGC WPL 110\n")
     elif suffix == ".geojson":
-        assert json.loads(text)["type"] == "FeatureCollection"
+        check_rfc7946(json.loads(text))
     else:
         assert "<kml" in text
 
@@ -80,8 +81,7 @@ def test_simulate_geojson_layers_from_a_latlon_scenario(run_cli) -> None:
                    "-f", "geojson"])  # fmt: skip
     assert res.exit_code == 0, res.output
     fc = json.loads(res.stdout)
-    assert fc["type"] == "FeatureCollection"
-    assert "crs" not in fc
+    check_rfc7946(fc)
     assert fc["usblkit"]["command"] == "simulate"
     names = [f["properties"]["name"] for f in fc["features"]]
     for n in ("USV track", "AUV 1 true", "AUV 1 estimated", "AUV 1 dead reckoning",

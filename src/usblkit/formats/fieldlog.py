@@ -98,10 +98,10 @@ class FieldLog:
 
 
 class _Clock:
-    """NMEA time of day -> seconds since the epoch of the base date, with day roll-over."""
+    """NMEA time of day -> seconds since midnight of the first day, with day roll-over (the
+    first day's date is added once it is known)."""
 
     def __init__(self) -> None:
-        self.base: float | None = None  # epoch seconds of the first day's midnight
         self.day = 0
         self.last: float | None = None
 
