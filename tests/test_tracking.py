@@ -124,7 +124,7 @@ def test_track_without_fixes_is_one_line(tmp_path: Path) -> None:
     ("args", "message"),
     [
         (["missing.log"], "cannot read log"),
-        (["x", "--format", "nmea2"], "--format must be one of nmea, evologics, csv; got 'nmea2'"),
+        (["x", "--format", "nmea2"], "'nmea2' is not one of 'nmea', 'evologics', 'csv'"),
     ],
 )
 def test_track_bad_input(tmp_path: Path, args: list[str], message: str) -> None:

@@ -60,7 +60,7 @@ def test_plan_geojson_to_stdout_and_chord_tolerance(tmp_path: Path) -> None:
         (["--export", "x.shp", *ORIGIN_ARGS], "--export file suffix must be one of"),
         (["--export", "x.plan"], "needs the local frame's origin"),
         (["--export", "x.plan", "--origin-latitude-deg", "91", "--origin-longitude-deg", "0"],
-         "latitude_deg must be in [-90, 90] deg; got 91"),
+         "--origin-latitude-deg"),
         (["--export", "x.plan", "--origin-latitude-deg", "10"], "must be given together"),
     ],
 )  # fmt: skip

@@ -25,13 +25,21 @@ __all__ = [
 OriginLatOpt = Annotated[
     float | None,
     typer.Option(
-        "--origin-latitude-deg", help="Latitude of the local frame's origin [deg] (WGS-84)."
+        "--origin-latitude-deg",
+        min=-90.0,
+        max=90.0,
+        help="Latitude of the local frame's origin (WGS-84) [deg], -90..90. "
+        "Default: the scenario's [origin].latitude_deg.",
     ),
 ]
 OriginLonOpt = Annotated[
     float | None,
     typer.Option(
-        "--origin-longitude-deg", help="Longitude of the local frame's origin [deg] (WGS-84)."
+        "--origin-longitude-deg",
+        min=-180.0,
+        max=180.0,
+        help="Longitude of the local frame's origin (WGS-84) [deg], -180..180. "
+        "Default: the scenario's [origin].longitude_deg.",
     ),
 ]
 

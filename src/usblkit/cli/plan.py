@@ -72,7 +72,10 @@ def plan(
         typer.Option(
             "--chord-tolerance-m",
             min=1e-6,
-            help="Largest cross-track deviation of the mission waypoints from the route [m].",
+            max=1e3,
+            show_default=True,
+            help="Largest cross-track deviation of the mission waypoints from the route [m], "
+            "1e-06..1000.",
         ),
     ] = 1.0,
     origin_latitude: OriginLatOpt = None,

@@ -6,6 +6,7 @@ import csv
 import datetime as dt
 import io
 import math
+from enum import StrEnum
 from pathlib import Path
 from typing import Annotated, Any
 
@@ -25,7 +26,15 @@ from usblkit.cli._common import (
     provenance,
 )
 
-__all__ = ["track", "tracks_csv"]
+__all__ = ["LogInput", "track", "tracks_csv"]
+
+
+class LogInput(StrEnum):
+    """Log formats ``usblkit track`` reads (:data:`usblkit.formats.fieldlog.LOG_FORMATS`)."""
+
+    nmea = "nmea"
+    evologics = "evologics"
+    csv = "csv"
 
 
 def _g(v: float) -> str:
@@ -94,12 +103,12 @@ def _summary(tracks: list[Any]) -> list[dict[str, Any]]:
 def track(
     log: Annotated[Path, typer.Argument(help="The log file (text).")],
     log_format: Annotated[
-        str,
+        LogInput,
         typer.Option(
             "--format",
             help="nmea (GGA/RMC, HDT/THS, $PSIMSSB), evologics (USBLLONG + NMEA) or csv.",
         ),
-    ] = "nmea",
+    ] = LogInput.nmea,
     out: OutOpt = None,
     fmt: Annotated[
         OutputFormat, typer.Option("--print", help="Print a table or JSON.")
@@ -107,27 +116,63 @@ def track(
     acceleration_psd: Annotated[
         float,
         typer.Option(
-            "--acceleration-psd", min=0.0, help="Target acceleration spectral density q [m²/s³]."
+            "--acceleration-psd",
+            min=0.0,
+            max=100.0,
+            show_default=True,
+            help="Target acceleration spectral density q of the constant-velocity model "
+            "[m²/s³], 0..100.",
         ),
     ] = 1e-3,
     speed_sigma: Annotated[
-        float, typer.Option("--speed-sigma-m-s", min=0.0, help="Prior speed σ per axis [m/s].")
+        float,
+        typer.Option(
+            "--speed-sigma-m-s",
+            min=0.0,
+            max=100.0,
+            show_default=True,
+            help="Prior σ of each velocity component [m/s], 0..100.",
+        ),
     ] = 2.0,
     default_sigma: Annotated[
         float,
         typer.Option(
-            "--default-sigma-m", min=1e-6, help="σ per axis of fixes without an accuracy [m]."
+            "--default-sigma-m",
+            min=1e-6,
+            max=1e4,
+            show_default=True,
+            help="σ per axis of fixes without an accuracy field [m], 1e-06..10000.",
         ),
     ] = 2.0,
     clock_offset: Annotated[
         float,
-        typer.Option("--clock-offset-s", help="Added to EvoLogics device times to get UTC [s]."),
+        typer.Option(
+            "--clock-offset-s",
+            min=-1e10,
+            max=1e10,
+            show_default=True,
+            help="Added to EvoLogics device times to get UTC seconds [s], -1e10..1e10.",
+        ),
     ] = 0.0,
     origin_latitude: Annotated[
-        float | None, typer.Option("--origin-latitude-deg", help="Local frame origin [deg].")
+        float | None,
+        typer.Option(
+            "--origin-latitude-deg",
+            min=-90.0,
+            max=90.0,
+            help="Latitude of the local frame's origin [deg], -90..90. Default: the first GNSS "
+            "fix.",
+        ),
     ] = None,
     origin_longitude: Annotated[
-        float | None, typer.Option("--origin-longitude-deg", help="Local frame origin [deg].")
+        float | None,
+        typer.Option(
+            "--origin-longitude-deg",
+            min=-180.0,
+            max=180.0,
+            help="Longitude of the local frame's origin [deg], -180..180. Default: the first "
+            "GNSS fix.",
+        ),
     ] = None,
 ) -> None:
     """Read a USBL/GNSS log, filter and RTS-smooth every target: CSV, GeoJSON and a figure."""
@@ -135,10 +180,6 @@ def track(
     from usblkit.formats import fieldlog
     from usblkit.geodesy import GeodeticOrigin
 
-    if log_format not in fieldlog.LOG_FORMATS:
-        raise ValueError(
-            f"--format must be one of {', '.join(fieldlog.LOG_FORMATS)}; got {log_format!r}"
-        )
     if (origin_latitude is None) != (origin_longitude is None):
         raise ValueError("--origin-latitude-deg and --origin-longitude-deg go together; got one")
     origin = (
@@ -150,10 +191,10 @@ def track(
         text = log.read_text(encoding="utf-8", errors="replace")
     except OSError as exc:
         raise ValueError(f"cannot read log {str(log)!r}: {exc.strerror or exc}") from None
-    flog = fieldlog.read_log(text, fmt=log_format, clock_offset=clock_offset)
+    flog = fieldlog.read_log(text, fmt=log_format.value, clock_offset=clock_offset)
     if not flog.fixes:
         raise ValueError(f"{log}: no usable USBL fix ({flog.summary()})")
-    if origin is None and log_format == "csv" and flog.fixes[0].frame == "LOCAL":
+    if origin is None and log_format is LogInput.csv and flog.fixes[0].frame == "LOCAL":
         raise ValueError("a CSV log in east_m/north_m needs --origin-latitude-deg/-longitude-deg")
     series, origin, _, usv = fieldlog.usbl_fixes(flog, origin=origin, default_sigma=default_sigma)
     if not series:
@@ -163,7 +204,7 @@ def track(
     )
     data: dict[str, Any] = {
         "log": str(log),
-        "format": log_format,
+        "format": log_format.value,
         "reading": flog.summary(),
         "counts": dict(flog.counts),
         "angles_notifications": flog.angles,
