@@ -8,7 +8,6 @@ import io
 from pathlib import Path
 from typing import Annotated, Any
 
-import numpy as np
 import typer
 
 from usblkit.cli._common import atomic_write_text
@@ -72,8 +71,11 @@ def require_origin(origin: Any, what: str) -> Any:
     return origin
 
 
-def log_rng(seed: int) -> np.random.Generator:
-    """The log's own random stream under the run's seed (fix errors, drops, corruption)."""
+def log_rng(seed: int) -> Any:
+    """The log's own random stream under the run's seed (fix errors, drops, corruption): a
+    :class:`numpy.random.Generator`."""
+    import numpy as np
+
     from usblkit.formats.missionlog import LOG_SPAWN_KEY
 
     return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=LOG_SPAWN_KEY))

@@ -10,7 +10,6 @@ from enum import StrEnum
 from pathlib import Path
 from typing import Annotated, Any
 
-import numpy as np
 import typer
 
 from usblkit.cli._app import app
@@ -43,6 +42,8 @@ def _g(v: float) -> str:
 
 def tracks_csv(tracks: list[Any], origin: Any, *, date_known: bool) -> str:
     """One row per fix: the raw fix, the filter and the smoother (local and geodetic)."""
+    import numpy as np
+
     from usblkit import geodesy
 
     header = [
@@ -79,6 +80,8 @@ def tracks_csv(tracks: list[Any], origin: Any, *, date_known: bool) -> str:
 
 
 def _summary(tracks: list[Any]) -> list[dict[str, Any]]:
+    import numpy as np
+
     out = []
     for tr in tracks:
         sf = np.sqrt(np.trace(tr.filtered_covariance[:, :2, :2], axis1=-2, axis2=-1))
