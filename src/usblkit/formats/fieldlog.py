@@ -365,7 +365,6 @@ def usbl_fixes(
             log.gnss_latlon[:, 0], log.gnss_latlon[:, 1], origin.height, origin=origin
         )[:, :2]
     counts = log.counts
-    rows: dict[str, list[tuple[float, float, float, float, float]]] = {}
     fx = log.fixes
     t = np.array([f.time for f in fx], dtype=float)
     frame = np.array([f.frame for f in fx], dtype=object)
@@ -409,13 +408,14 @@ def usbl_fixes(
         en[geo] = geodesy.enu_from_geodetic(ab[geo, 0], ab[geo, 1], origin.height, origin=origin)[
             :, :2
         ]
-    for i, f in enumerate(fx):
-        if not np.all(np.isfinite(en[i])):
-            continue
-        sigma = f.accuracy if math.isfinite(f.accuracy) and f.accuracy > 0 else default_sigma
-        rows.setdefault(f.target, []).append((f.time, en[i, 0], en[i, 1], f.depth, sigma))
+    acc = np.array([f.accuracy for f in fx], dtype=float)
+    sigma = np.where(np.isfinite(acc) & (acc > 0), acc, default_sigma)
+    depth = np.array([f.depth for f in fx], dtype=float)
+    target = np.array([f.target for f in fx], dtype=object)
+    placed = np.all(np.isfinite(en), axis=-1)
     series = []
-    for target in sorted(rows):
-        a = np.array(sorted(rows[target]), dtype=float)
-        series.append(FixSeries(target, a[:, 0], a[:, 1:3], a[:, 3], a[:, 4]))
+    for name in sorted({str(v) for v in target[placed]}):  # a short loop over the targets
+        idx = np.flatnonzero(placed & (target == name))
+        idx = idx[np.argsort(t[idx], kind="stable")]
+        series.append(FixSeries(name, t[idx], en[idx], depth[idx], sigma[idx]))
     return series, origin, log.gnss_time, usv
