@@ -133,3 +133,17 @@ def test_track_bad_input(tmp_path: Path, args: list[str], message: str) -> None:
     res = runner.invoke(app, ["track", *args])
     assert res.exit_code == 2
     assert message in res.stderr
+
+
+def test_relative_fixes_without_gnss_are_one_line(tmp_path: Path) -> None:
+    body = "PSIMSSB,123519.00,B01,A,,C,N,M,1.0,2.0,3.0,,N,,"
+    c = 0
+    for ch in body:
+        c ^= ord(ch)
+    path = tmp_path / "nognss.nmea"
+    path.write_text(f"${body}*{c:02X}\n")
+    res = runner.invoke(app, ["track", str(path), *["--origin-latitude-deg", "43"],
+                              *["--origin-longitude-deg", "5"]])  # fmt: skip
+    assert res.exit_code == 2
+    assert "relative to the USV but it has no GNSS fix" in res.stderr
+    assert len(res.stderr.strip().splitlines()) == 1
