@@ -42,10 +42,10 @@ def _geometry(parent: ET.Element, f: GeoFeature) -> None:
     mode = "absolute" if np.any(np.abs(c[:, 2]) > 5e-5) else "clampToGround"
 
     def add(tag: str, rows: FloatArray, into: ET.Element) -> ET.Element:
-        g = ET.SubElement(into, tag)
-        ET.SubElement(g, "altitudeMode").text = mode
+        g = ET.SubElement(into, tag)  # child order of the KML 2.2 schema
         if tag == "LineString":
             ET.SubElement(g, "tessellate").text = "1"
+        ET.SubElement(g, "altitudeMode").text = mode
         ET.SubElement(g, "coordinates").text = _coords(rows)
         return g
 
