@@ -17,6 +17,7 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
+from _format_checks import kml_schema_errors
 from usblkit import filtering, geodesy, mission, tracking
 from usblkit.cli import app
 from usblkit.cli._field import LOG_START, log_rng
@@ -71,6 +72,7 @@ def test_simulate_log_then_track(tmp_path: Path, fmt: str, log_name: str) -> Non
     )  # fmt: skip
     assert res.exit_code == 0, res.output
     log = (out / log_name).read_text()
+    assert kml_schema_errors((out / "mission.kml").read_text()) == ""
     kml_root = ET.fromstring((out / "mission.kml").read_bytes())
     marks = kml_root.findall("{http://www.opengis.net/kml/2.2}Document/"
                              "{http://www.opengis.net/kml/2.2}Placemark")  # fmt: skip

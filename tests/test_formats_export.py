@@ -14,7 +14,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from numpy.testing import assert_allclose
 
-from _geojson_checks import check_rfc7946
+from _format_checks import check_rfc7946, geojson_errors, kml_schema_errors
 from usblkit import dubins, geodesy, planning
 from usblkit.formats import geojson, kml, mavlink
 from usblkit.formats.features import ellipse_ring, local_feature
@@ -281,3 +281,19 @@ def test_writers_refuse_empty_input():
         geojson.dumps([])
     with pytest.raises(ValueError, match=">= 2 waypoints"):
         mavlink.qgc_wpl([[0.7, 0.1]], speed=1.0)
+
+
+# ------------------------------------------------------------------------------ schema validators
+def test_kml_validates_against_the_ogc_schema(route):
+    text = kml.dumps(_features(route), name="paper", description="d", metadata={"seed": 0})
+    assert kml_schema_errors(text) == ""
+    # the validator is not vacuous: the schema's child order broken -> rejected
+    good_order = "<tessellate>1</tessellate><altitudeMode>clampToGround</altitudeMode>"
+    bad_order = "<altitudeMode>clampToGround</altitudeMode><tessellate>1</tessellate>"
+    bad = text.replace(good_order, bad_order, 1)
+    assert bad != text
+    assert "tessellate" in kml_schema_errors(bad)
+
+
+def test_geojson_validates_with_python_geojson(route):
+    geojson_errors(geojson.dumps(_features(route), metadata={"seed": 0}))

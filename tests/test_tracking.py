@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from _geojson_checks import check_rfc7946
+from _format_checks import check_rfc7946, geojson_errors
 from usblkit import filtering, geodesy, smoothing, tracking
 from usblkit.cli import app
 from usblkit.formats.logwriter import LoggedFix, write_log
@@ -91,6 +91,7 @@ def test_track_cli_outputs(tmp_path: Path, fmt: str) -> None:
     assert target["rms_smoothed_sigma_m"] < target["rms_filtered_sigma_m"]
     fc = json.loads((out / "track.geojson").read_text())
     check_rfc7946(fc)
+    geojson_errors((out / "track.geojson").read_text())
     names = {f["properties"]["name"] for f in fc["features"]}
     assert {
         "USV track (GNSS)",

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from _geojson_checks import check_rfc7946
+from _format_checks import check_rfc7946, geojson_errors, kml_schema_errors
 from usblkit import geodesy, planning
 from usblkit.cli import app
 from usblkit.formats.waypoints import route_waypoints
@@ -37,8 +37,9 @@ def test_plan_export_by_suffix(tmp_path: Path, suffix: str) -> None:
         assert text.startswith("QGC WPL 110\n")
     elif suffix == ".geojson":
         check_rfc7946(json.loads(text))
+        geojson_errors(text)
     else:
-        assert "<kml" in text
+        assert kml_schema_errors(text) == ""
 
 
 def test_plan_geojson_to_stdout_and_chord_tolerance(tmp_path: Path) -> None:
@@ -82,6 +83,7 @@ def test_simulate_geojson_layers_from_a_latlon_scenario(run_cli) -> None:
     assert res.exit_code == 0, res.output
     fc = json.loads(res.stdout)
     check_rfc7946(fc)
+    geojson_errors(res.stdout)
     assert fc["usblkit"]["command"] == "simulate"
     names = [f["properties"]["name"] for f in fc["features"]]
     for n in ("USV track", "AUV 1 true", "AUV 1 estimated", "AUV 1 dead reckoning",
