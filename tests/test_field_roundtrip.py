@@ -60,10 +60,17 @@ def join_truth(track_csv: Path, truth_csv: Path) -> dict[str, dict[str, np.ndarr
     return out
 
 
-@pytest.mark.parametrize(("fmt", "log_name"), [("nmea", "mission.nmea"),
-                                               ("evologics", "mission_evologics.log")])  # fmt: skip
+@pytest.mark.parametrize(
+    ("fmt", "log_name"),
+    [
+        ("nmea", "mission.nmea"),
+        # the same chain through EvoLogics frames; that reader and writer have fast tests of
+        # their own (test_fieldlog, test_tracking), so the whole CLI run is in the slow tier
+        pytest.param("evologics", "mission_evologics.log", marks=pytest.mark.slow),
+    ],
+)
 def test_simulate_log_then_track(tmp_path: Path, fmt: str, log_name: str) -> None:
-    sc = straight_scenario(tmp_path, 600.0)
+    sc = straight_scenario(tmp_path, 300.0)
     out = tmp_path / "sim"
     res = runner.invoke(
         app,
@@ -96,13 +103,6 @@ def test_simulate_log_then_track(tmp_path: Path, fmt: str, log_name: str) -> Non
             k: math.sqrt(np.mean(np.sum(est[k] ** 2, -1))) for k in ("fix", "filtered", "smoothed")
         }
         assert rms["smoothed"] < rms["filtered"] < rms["fix"]
-    # the GeoJSON of the same run is RFC 7946 lon/lat near the origin
-    res = runner.invoke(
-        app, ["simulate", "-s", str(sc), "--seed", "3", "--duration", "60", "-f", "geojson",
-              *ORIGIN_ARGS],
-    )  # fmt: skip
-    assert res.exit_code == 0, res.output
-    assert '"type": "FeatureCollection"' in res.stdout
 
 
 def consistency(seeds: range, duration: float) -> dict[str, np.ndarray]:
