@@ -107,6 +107,15 @@ def test_track_cli_outputs(tmp_path: Path, fmt: str) -> None:
     err_z = np.hypot(rows["fix_east_m"] - truth[:, 0], rows["fix_north_m"] - truth[:, 1])
     assert np.sqrt(np.mean(err_s**2)) < np.sqrt(np.mean(err_f**2)) < np.sqrt(np.mean(err_z**2))
     assert rows["time_utc"][0].startswith("2026-06-01T08:")
+    # UTM columns: zone 31N at 5.35 E, the same points as the latitude/longitude columns
+    import pyproj
+
+    assert set(rows["utm_epsg"]) == {32631}
+    e, n = pyproj.Transformer.from_crs(4326, 32631, always_xy=True).transform(
+        rows["smoothed_longitude_deg"], rows["smoothed_latitude_deg"]
+    )
+    np.testing.assert_allclose(rows["smoothed_utm_easting_m"], e, atol=2e-3)
+    np.testing.assert_allclose(rows["smoothed_utm_northing_m"], n, atol=2e-3)
     assert (out / "track.png").stat().st_size > 10_000
 
 

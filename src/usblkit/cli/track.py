@@ -41,7 +41,8 @@ def _g(v: float) -> str:
 
 
 def tracks_csv(tracks: list[Any], origin: Any, *, date_known: bool) -> str:
-    """One row per fix: the raw fix, the filter and the smoother (local and geodetic)."""
+    """One row per fix: the raw fix, the filter and the smoother (local, geodetic and UTM in
+    the zone of the origin)."""
     import numpy as np
 
     from usblkit import geodesy
@@ -51,14 +52,17 @@ def tracks_csv(tracks: list[Any], origin: Any, *, date_known: bool) -> str:
         "filtered_east_m", "filtered_north_m", "filtered_sigma_east_m", "filtered_sigma_north_m",
         "filtered_cov_en_m2", "smoothed_east_m", "smoothed_north_m", "smoothed_sigma_east_m",
         "smoothed_sigma_north_m", "smoothed_cov_en_m2", "smoothed_latitude_deg",
-        "smoothed_longitude_deg",
+        "smoothed_longitude_deg", "smoothed_utm_easting_m", "smoothed_utm_northing_m", "utm_epsg",
     ]  # fmt: skip
+    epsg = geodesy.utm_epsg(origin.latitude, origin.longitude)
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
     w.writerow(header)
     for tr in tracks:
         enu = np.column_stack([tr.smoothed[:, :2], np.zeros(len(tr.time))])
-        ll = np.degrees(geodesy.geodetic_from_enu(enu, origin=origin)[:, :2])
+        llr = geodesy.geodetic_from_enu(enu, origin=origin)[:, :2]
+        ll = np.degrees(llr)
+        utm = geodesy.utm_from_geodetic(llr[:, 0], llr[:, 1], epsg=epsg)
         for i, t in enumerate(tr.time):
             Pf, Ps = tr.filtered_covariance[i], tr.smoothed_covariance[i]
             utc = (
@@ -74,6 +78,7 @@ def tracks_csv(tracks: list[Any], origin: Any, *, date_known: bool) -> str:
                     _g(math.sqrt(Pf[0, 0])), _g(math.sqrt(Pf[1, 1])), _g(Pf[0, 1]),
                     _g(tr.smoothed[i, 0]), _g(tr.smoothed[i, 1]), _g(math.sqrt(Ps[0, 0])),
                     _g(math.sqrt(Ps[1, 1])), _g(Ps[0, 1]), f"{ll[i, 0]:.9f}", f"{ll[i, 1]:.9f}",
+                    f"{utm[i, 0]:.3f}", f"{utm[i, 1]:.3f}", epsg,
                 ]
             )  # fmt: skip
     return buf.getvalue()
