@@ -175,3 +175,26 @@ def test_bad_inputs():
         geodesy.utm_from_geodetic(0.1, 0.1, epsg=4326)
     with pytest.raises(ValueError, match="latitude must be in"):
         geodesy.utm_epsg(math.radians(85.0), 0.0)
+
+
+def test_true_to_frame_turns_bearings_by_the_convergence():
+    gamma = 0.3
+    v = geodesy.true_to_frame([[0.0, 1.0]], gamma)  # true north
+    # the frame's bearing of true north is -gamma (clockwise positive): east component -sin
+    assert_allclose(v, [[-math.sin(gamma), math.cos(gamma)]], atol=1e-15)
+    back = geodesy.true_to_frame(v, -gamma)
+    assert_allclose(back, [[0.0, 1.0]], atol=1e-15)
+
+
+def test_offset_against_true_north_lands_where_proj_puts_it():
+    """A point 100 m true-north of a USV 5 km east of the origin, placed with the frame's axes
+    turned by the convergence, is where PROJ puts the point 100 m north along the meridian."""
+    o = ORIGINS[0]
+    usv_lon = o.longitude + 5000.0 / (6.37e6 * math.cos(o.latitude))
+    M = A * (1 - E2) / (1 - E2 * math.sin(o.latitude) ** 2) ** 1.5
+    p0 = geodesy.enu_from_geodetic(o.latitude, usv_lon, 0.0, origin=o)
+    p1 = geodesy.enu_from_geodetic(o.latitude + 100.0 / M, usv_lon, 0.0, origin=o)
+    gamma = geodesy.enu_convergence(o.latitude, usv_lon, origin=o)
+    placed = p0[:2] + geodesy.true_to_frame([0.0, 100.0], gamma)
+    assert_allclose(placed, p1[:2], atol=2e-3)  # the meridian's curvature over 100 m
+    assert np.linalg.norm(p0[:2] + [0.0, 100.0] - p1[:2]) > 0.05  # without it: 5 cm off

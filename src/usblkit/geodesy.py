@@ -66,6 +66,7 @@ __all__ = [
     "geodetic_from_enu",
     "geodetic_from_utm",
     "heading_from_yaw",
+    "true_to_frame",
     "utm_convergence",
     "utm_epsg",
     "utm_from_geodetic",
@@ -211,6 +212,31 @@ def enu_convergence(
     return np.asarray(
         np.arctan2(s * np.sin(dlon), s * s0 * np.cos(dlon) + np.cos(lat) * c0), dtype=float
     )
+
+
+def true_to_frame(east_north: ArrayLike, convergence: ArrayLike) -> FloatArray:
+    r"""A horizontal vector given against true north, in the axes of a grid of convergence γ.
+
+    A bearing β from true north is β − γ from the grid's north, so the vector turns
+    counter-clockwise by γ: :math:`e' = e\cos\gamma - n\sin\gamma`,
+    :math:`n' = e\sin\gamma + n\cos\gamma`. The inverse is ``true_to_frame(v, -γ)``.
+
+    Parameters
+    ----------
+    east_north : array_like, shape (..., 2)
+        (east, north) against true north [m].
+    convergence : array_like, shape (...)
+        γ [rad] (:func:`enu_convergence` or :func:`utm_convergence`).
+
+    Returns
+    -------
+    ndarray, shape (..., 2)
+    """
+    v = check_last_axis("east_north", as_float_array("east_north", east_north), 2)
+    g = as_float_array("convergence", convergence)
+    c, s = np.cos(g), np.sin(g)
+    e, n = v[..., 0], v[..., 1]
+    return np.stack([e * c - n * s, e * s + n * c], axis=-1)
 
 
 def heading_from_yaw(yaw: ArrayLike) -> FloatArray:

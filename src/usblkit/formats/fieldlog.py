@@ -8,9 +8,12 @@ coordinate system this reader does not convert); a bad line never stops the read
 
 * relative fixes (``$PSIMSSB`` ``C`` with orientation ``N``/``E``/``H``, EvoLogics ``USBLLONG``
   E/N) are added to the USV's GNSS position interpolated (linearly, in the local frame) at the
-  fix time; orientation ``H`` (starboard, forward) is rotated by the true heading
-  (``HDT``/``THS``) interpolated the same way: :math:`e = x\cos H + y\sin H`,
-  :math:`n = -x\sin H + y\cos H`. The transducer lever arm and the GNSS antenna offset are
+  fix time. Orientation ``H`` (starboard, forward) is first rotated by the true heading
+  (``HDT``/``THS``, interpolated the same way): :math:`e = x\cos H + y\sin H`,
+  :math:`n = -x\sin H + y\cos H`. Every relative offset is against true north at the USV; it
+  is turned into the frame's axes by the convergence γ there
+  (:func:`usblkit.geodesy.true_to_frame`, :func:`usblkit.geodesy.enu_convergence`; 1.6e-4 rad
+  1 km east of an origin at 45° N). The transducer lever arm and the GNSS antenna offset are
   taken as zero (not in the logs).
 * ``$PSIMSSB`` ``U`` fixes (UTM easting, northing) are converted with the UTM zone of the USV's
   first GNSS position.
@@ -375,13 +378,15 @@ def usbl_fixes(
         if usv.shape[0] == 0:
             raise ValueError("the log's USBL fixes are relative to the USV but it has no GNSS fix")
         pos, ok = _interp(t, log.gnss_time, usv, max_gap)
-        off = np.where((frame == "NE")[:, None], ab[:, ::-1], ab)
+        ll, _ = _interp(t, log.gnss_time, log.gnss_latlon, max_gap)
+        gamma = geodesy.enu_convergence(ll[:, 0], ll[:, 1], origin=origin)  # at the USV
+        off = np.where((frame == "NE")[:, None], ab[:, ::-1], ab)  # (east, north), true north
         sf = frame == "SF"
         if np.any(sf):
             if log.heading.size == 0:
                 raise ValueError("head-up PSIMSSB fixes need a heading (HDT/THS); the log has none")
             hdg, ok_h = _interp(t, log.heading_time, np.unwrap(log.heading)[:, None], max_gap)
-            H = hdg[:, 0]
+            H = hdg[:, 0]  # true heading: (starboard, forward) -> (east, north) of true north
             x, y = ab[:, 0], ab[:, 1]
             off = np.where(
                 sf[:, None],
@@ -389,6 +394,7 @@ def usbl_fixes(
                 off,
             )
             ok &= ~sf | ok_h
+        off = geodesy.true_to_frame(off, gamma)
         en = np.where(relative[:, None], pos + off, en)
         gap = relative & ~ok
         if np.any(gap):

@@ -145,10 +145,13 @@ def mission_log(
     )
     gamma = geodesy.enu_convergence(llh[:, 0], llh[:, 1], origin=origin)
     true_heading = np.mod(geodesy.heading_from_yaw(pose[:, 2]) + gamma, 2.0 * math.pi)
+    # the box reports its offsets against true north at the USV: the frame's axes turned by -γ
+    gamma_fix = np.interp(fixes.time, times, gamma)
+    offset_true = geodesy.true_to_frame(fixes.offset, -gamma_fix)
     logged = [
         LoggedFix(float(t), int(k) + 1, float(o[0]), float(o[1]), float(d), float(a), float(s))
         for t, k, o, d, a, s in zip(
-            fixes.time, fixes.auv, fixes.offset, fixes.depth, fixes.accuracy, fixes.slant_range,
+            fixes.time, fixes.auv, offset_true, fixes.depth, fixes.accuracy, fixes.slant_range,
             strict=True,
         )
     ]  # fmt: skip
