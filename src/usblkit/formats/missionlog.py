@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import datetime as dt
 import math
-from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -219,8 +218,3 @@ def mission_features(
                                   properties={**base, "radius_m": float(circle_radius)})
                 )  # fmt: skip
     return feats
-
-
-def true_positions_at(result: Any, fixes: MissionFixes) -> Sequence[FloatArray]:
-    """Per AUV, the true positions at its fix times (for checks of a tracked log)."""
-    return [fixes.true_xy[fixes.auv == k] for k in range(len(result.names))]
