@@ -139,9 +139,29 @@ def simulate(
     ] = None,
     origin_latitude: OriginLatOpt = None,
     origin_longitude: OriginLonOpt = None,
+    sound_speed_profile: Annotated[
+        str | None,
+        typer.Option(
+            "--sound-speed-profile",
+            help="Water at sea: munk, baltic-ctd, isovelocity-<c> or a CSV file.",
+        ),
+    ] = None,
+    ekf_ray_model: Annotated[
+        str | None,
+        typer.Option(
+            "--ekf-ray-model", help="The EKF's rays at sea: ray-traced or straight (the paper's)."
+        ),
+    ] = None,
 ) -> None:
     """Simulate a mission in time: moving formation, USV tours, TDMA USBL fixes, EKF, PCRLB."""
-    sc = scenario_with(scenario, {"mission.duration_s": duration})
+    sc = scenario_with(
+        scenario,
+        {
+            "mission.duration_s": duration,
+            "environment.sound_speed_profile": sound_speed_profile,
+            "mission.ekf_ray_model": ekf_ray_model,
+        },
+    )
     used_seed = sc.mission.seed if seed is None else seed
     origin = resolve_origin(sc, origin_latitude, origin_longitude)
     if fmt is SimulateFormat.geojson:
@@ -209,6 +229,9 @@ def simulate(
             ("dead reckoning RMS error", f"{s['dead_reckoning_rms_error_m']:.2f} m"),
             ("mean NEES (2 dof)", f"{s['mean_nees']:.3f}"),
         ]
+        if sc.at_sea:
+            rows.insert(1, ("at sea", f"profile {sc.sound_speed_profile().name}, "
+                                      f"EKF rays {sc.mission.ekf_ray_model}"))  # fmt: skip
         for a in s["per_auv"]:
             rows.append(
                 (
