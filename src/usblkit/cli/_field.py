@@ -5,18 +5,25 @@ from __future__ import annotations
 import csv
 import datetime as dt
 import io
+import os
+import tempfile
 from pathlib import Path
 from typing import Annotated, Any
 
 import typer
 
-from usblkit.cli._common import atomic_write_text
+from usblkit.cli._common import PlotTarget, atomic_write_text
+from usblkit.cli._output import public_mode
 
 __all__ = [
     "LOG_SUFFIX",
+    "ChordToleranceOpt",
     "OriginLatOpt",
     "OriginLonOpt",
+    "commit_text",
     "log_rng",
+    "prepare_file",
+    "require_origin",
     "resolve_origin",
     "write_mission_log",
 ]
@@ -27,8 +34,8 @@ OriginLatOpt = Annotated[
         "--origin-latitude-deg",
         min=-90.0,
         max=90.0,
-        help="Latitude of the local frame's origin (WGS-84) [deg], -90..90. "
-        "Default: the scenario's [origin].latitude_deg.",
+        help="Latitude of the local frame's origin, WGS-84 [deg], in [-90, 90]. "
+        "Default: the scenario's [origin].latitude_deg (paper: none).",
     ),
 ]
 OriginLonOpt = Annotated[
@@ -37,8 +44,20 @@ OriginLonOpt = Annotated[
         "--origin-longitude-deg",
         min=-180.0,
         max=180.0,
-        help="Longitude of the local frame's origin (WGS-84) [deg], -180..180. "
-        "Default: the scenario's [origin].longitude_deg.",
+        help="Longitude of the local frame's origin, WGS-84 [deg], in [-180, 180]. "
+        "Default: the scenario's [origin].longitude_deg (paper: none).",
+    ),
+]
+
+ChordToleranceOpt = Annotated[
+    float,
+    typer.Option(
+        "--chord-tolerance-m",
+        min=1e-6,
+        max=1e3,
+        show_default=True,
+        help="Largest cross-track deviation of the mission waypoints from the route [m], "
+        "1e-06..1000.",
     ),
 ]
 
@@ -69,6 +88,33 @@ def require_origin(origin: Any, what: str) -> Any:
             "longitude_deg in the scenario or --origin-latitude-deg/--origin-longitude-deg"
         )
     return origin
+
+
+def prepare_file(path: Path | None, *, flag: str, command: str) -> PlotTarget | None:
+    """Check a single output file (``--export FILE``) before any work, as ``--plot`` is.
+
+    The file follows the rule of :mod:`usblkit.cli._output`: an existing file is replaced only
+    when the folder's manifest says usblkit wrote it and it is unchanged since.
+    """
+    if path is None:
+        return None
+    target = PlotTarget(Path(os.path.abspath(path)), flag=flag, command=command)
+    target.check()
+    return target
+
+
+def commit_text(target: PlotTarget, text: str) -> None:
+    """Write ``text`` next to the target, then move it into place (recorded in the manifest)."""
+    p = target.path
+    p.parent.mkdir(parents=True, exist_ok=True)
+    fd, staged = tempfile.mkstemp(prefix=".usblkit-staging-", suffix=p.suffix, dir=p.parent)
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as fh:
+            fh.write(text)
+        os.chmod(staged, public_mode())
+        target.commit(Path(staged))
+    finally:
+        Path(staged).unlink(missing_ok=True)
 
 
 def log_rng(seed: int) -> Any:

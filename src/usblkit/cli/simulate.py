@@ -6,22 +6,23 @@ import csv
 import io
 import math
 from enum import StrEnum
-from typing import Annotated, Any
+from pathlib import Path
+from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
 
-from usblkit import mission
 from usblkit.cli._app import app
 from usblkit.cli._common import (
+    ForceOpt,
     OutOpt,
     OutputFormat,
     ScenarioOpt,
     SeedOpt,
-    atomic_directory,
     atomic_write_text,
     dumps,
     emit,
     guarded,
+    prepare_output,
     print_table,
     provenance,
     scenario_with,
@@ -34,21 +35,11 @@ from usblkit.cli._field import (
     resolve_origin,
     write_mission_log,
 )
+from usblkit.cli._options import AliasCommand, ProfileOpt, RayModelOpt, opt, overrides
+from usblkit.cli._progress import working
 
-
-class SimulateFormat(StrEnum):
-    """What ``simulate`` prints: a table, the JSON summary, or the mission as GeoJSON."""
-
-    table = "table"
-    json = "json"
-    geojson = "geojson"
-
-
-class LogFormat(StrEnum):
-    """Field-log formats ``simulate --log-format`` writes."""
-
-    nmea = "nmea"
-    evologics = "evologics"
+if TYPE_CHECKING:
+    from usblkit import mission
 
 
 def _csv(header: list[str], rows: Any) -> str:
@@ -65,6 +56,8 @@ def _g(v: float) -> str:
 
 def tracks_csv(r: mission.MissionResult) -> str:
     """One row per step and AUV: truth, estimate, covariance, PCRLB, dead reckoning, status."""
+    from usblkit import mission
+
     header = [
         "time_s", "auv", "name", "true_x_m", "true_y_m", "depth_m", "est_x_m", "est_y_m",
         "est_drift_x_m_s", "est_drift_y_m_s", "sigma_x_m", "sigma_y_m", "cov_xy_m2",
@@ -90,6 +83,8 @@ def tracks_csv(r: mission.MissionResult) -> str:
 
 def slots_csv(r: mission.MissionResult) -> str:
     """One row per TDMA slot."""
+    from usblkit import mission
+
     header = [
         "auv", "name", "step", "start_s", "reply_s", "end_s", "outcome", "slant_range_m",
         "echo_margin_db", "phase_sigma_rad",
@@ -113,22 +108,59 @@ def usv_csv(r: mission.MissionResult) -> str:
     return _csv(["time_s", "x_m", "y_m", "heading_rad"], rows)
 
 
-@app.command("simulate")
+SIM_FILES = (
+    "mission_tracks.csv", "mission_slots.csv", "mission_usv.csv", "mission.png", "mission.gif",
+    "mission.json",
+)  # fmt: skip
+GEO_FILES = ("mission.geojson", "mission.kml")  # with a geodetic origin
+
+
+class SimulateFormat(StrEnum):
+    """What ``simulate`` prints: a table, the JSON summary, or the mission as GeoJSON."""
+
+    table = "table"
+    json = "json"
+    geojson = "geojson"
+
+
+class LogFormat(StrEnum):
+    """Field-log formats ``simulate --log-format`` writes."""
+
+    nmea = "nmea"
+    evologics = "evologics"
+
+
+def _write(
+    folder: Path, result: mission.MissionResult, data: dict[str, Any], *, frames: int, title: str
+) -> None:
+    from usblkit.figures._common import save_figure
+    from usblkit.figures.mission import animate_mission, plot_mission
+
+    atomic_write_text(folder / "mission_tracks.csv", tracks_csv(result))
+    atomic_write_text(folder / "mission_slots.csv", slots_csv(result))
+    atomic_write_text(folder / "mission_usv.csv", usv_csv(result))
+    fig = plot_mission(result, title=title)
+    save_figure(fig, folder / "mission.png")
+    animate_mission(result, folder / "mission.gif", frames=frames)
+    atomic_write_text(folder / "mission.json", dumps(data) + "\n")
+
+
+@app.command("simulate", cls=AliasCommand)
 @guarded
 def simulate(
     scenario: ScenarioOpt = "paper",
-    duration: Annotated[
-        float | None,
-        typer.Option("--duration", help="Mission length [s] (default: [mission].duration_s)."),
-    ] = None,
+    duration_s: Annotated[float | None, opt("--duration-s", "mission.duration_s")] = None,
     seed: SeedOpt = None,
     out: OutOpt = None,
+    force: ForceOpt = False,
     fmt: Annotated[
         SimulateFormat, typer.Option("--format", "-f", help="Print a table, JSON or GeoJSON.")
     ] = SimulateFormat.table,
     frames: Annotated[
-        int, typer.Option("--frames", min=2, max=2000, help="Frames of the GIF animation.")
+        int, typer.Option("--frames", min=2, max=2000, help="Frames of the GIF animation, 2..2000.")
     ] = 60,
+    sound_speed_profile: ProfileOpt = None,
+    ekf_ray_model: RayModelOpt = None,
     log_format: Annotated[
         LogFormat | None,
         typer.Option(
@@ -139,30 +171,24 @@ def simulate(
     ] = None,
     origin_latitude: OriginLatOpt = None,
     origin_longitude: OriginLonOpt = None,
-    sound_speed_profile: Annotated[
-        str | None,
-        typer.Option(
-            "--sound-speed-profile",
-            help="Water at sea: munk, baltic-ctd, isovelocity-<c> or a CSV file.",
-        ),
-    ] = None,
-    ekf_ray_model: Annotated[
-        str | None,
-        typer.Option(
-            "--ekf-ray-model", help="The EKF's rays at sea: ray-traced or straight (the paper's)."
-        ),
-    ] = None,
 ) -> None:
     """Simulate a mission in time: moving formation, USV tours, TDMA USBL fixes, EKF, PCRLB."""
-    sc = scenario_with(
-        scenario,
-        {
-            "mission.duration_s": duration,
-            "environment.sound_speed_profile": sound_speed_profile,
-            "mission.ekf_ray_model": ekf_ray_model,
-        },
-    )
-    used_seed = sc.mission.seed if seed is None else seed
+    from usblkit import budget
+
+    values = {
+        "mission.duration_s": duration_s,
+        "environment.sound_speed_profile": sound_speed_profile,
+        "mission.ekf_ray_model": ekf_ray_model,
+    }
+    sc = scenario_with(scenario, overrides(values))
+    if not sc.auvs:
+        raise ValueError(f"scenario {sc.name!r} has no [[auv]] entries; a mission needs them")
+    m = sc.mission
+    cost = budget.mission_cost(
+        duration=m.duration, time_step=m.time_step, n_auvs=len(sc.auvs),
+        knob="--duration-s (or [mission].time_step_s)",
+    )  # fmt: skip
+    budget.check(cost, force=force)
     origin = resolve_origin(sc, origin_latitude, origin_longitude)
     if fmt is SimulateFormat.geojson:
         require_origin(origin, "--format geojson")
@@ -170,7 +196,18 @@ def simulate(
         require_origin(origin, "--log-format")
         if out is None:
             raise ValueError("--log-format writes a file: give --out")
-    result = mission.simulate_scenario(sc, seed=used_seed)
+    files = list(SIM_FILES)
+    if origin is not None:
+        files += GEO_FILES
+    if log_format is not None:
+        files += [LOG_SUFFIX[log_format.value], "mission_log_truth.csv"]
+    target = prepare_output(out, command="simulate", force=force, expected=files)
+    used_seed = sc.mission.seed if seed is None else seed
+
+    from usblkit import mission
+
+    with working("simulating the mission"):
+        result = mission.simulate_scenario(sc, seed=used_seed)
     summary = result.summary()
     data: dict[str, Any] = {
         "scenario": sc.name,
@@ -178,7 +215,7 @@ def simulate(
         "provenance": provenance(sc, seed=used_seed, command="simulate"),
     }
     geo_text = kml_text = None
-    if origin is not None:
+    if origin is not None and (out is not None or fmt is SimulateFormat.geojson):
         from usblkit.formats import geojson, kml
         from usblkit.formats.missionlog import mission_features
 
@@ -186,20 +223,10 @@ def simulate(
         geo_text = geojson.dumps(feats, metadata=data["provenance"])
         if out is not None:
             kml_text = kml.dumps(feats, name=f"Mission: {sc.name}, seed {used_seed}")
-    if out is not None:
-        from usblkit.figures._common import save_figure
-        from usblkit.figures.mission import animate_mission, plot_mission
-
-        files = [
-            "mission_tracks.csv", "mission_slots.csv", "mission_usv.csv", "mission.png",
-            "mission.gif", "mission.json",
-        ]  # fmt: skip
-        if geo_text is not None:
-            files += ["mission.geojson", "mission.kml"]
-        if log_format is not None:
-            files += [LOG_SUFFIX[log_format.value], "mission_log_truth.csv"]
-        data["files"] = [str(out / f) for f in files]
-        with atomic_directory(out) as tmp:
+    if target is not None:
+        data["files"] = [str(out / f) for f in files] if out is not None else []
+        with working("writing the outputs"), target.staging() as tmp:
+            _write(tmp, result, data, frames=frames, title=f"Mission: {sc.name}, seed {used_seed}")
             if geo_text is not None and kml_text is not None:
                 atomic_write_text(tmp / "mission.geojson", geo_text)
                 atomic_write_text(tmp / "mission.kml", kml_text)
@@ -207,13 +234,6 @@ def simulate(
                 write_mission_log(
                     tmp, result, sc, origin=origin, fmt=log_format.value, seed=used_seed
                 )
-            atomic_write_text(tmp / "mission_tracks.csv", tracks_csv(result))
-            atomic_write_text(tmp / "mission_slots.csv", slots_csv(result))
-            atomic_write_text(tmp / "mission_usv.csv", usv_csv(result))
-            fig = plot_mission(result, title=f"Mission: {sc.name}, seed {used_seed}")
-            save_figure(fig, tmp / "mission.png")
-            animate_mission(result, tmp / "mission.gif", frames=frames)
-            atomic_write_text(tmp / "mission.json", dumps(data) + "\n")
 
     def table() -> None:
         s = summary

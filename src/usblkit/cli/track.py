@@ -14,18 +14,22 @@ import typer
 
 from usblkit.cli._app import app
 from usblkit.cli._common import (
+    ForceOpt,
     OutOpt,
     OutputFormat,
-    atomic_directory,
     atomic_write_text,
     dumps,
     emit,
     guarded,
+    prepare_output,
     print_table,
     provenance,
 )
+from usblkit.cli._progress import working
 
 __all__ = ["LogInput", "track", "tracks_csv"]
+
+TRACK_FILES = ("track.csv", "track.geojson", "track.png", "track.json")
 
 
 class LogInput(StrEnum):
@@ -118,6 +122,7 @@ def track(
         ),
     ] = LogInput.nmea,
     out: OutOpt = None,
+    force: ForceOpt = False,
     fmt: Annotated[
         OutputFormat, typer.Option("--print", help="Print a table or JSON.")
     ] = OutputFormat.table,
@@ -207,9 +212,11 @@ def track(
     series, origin, _, usv = fieldlog.usbl_fixes(flog, origin=origin, default_sigma=default_sigma)
     if not series:
         raise ValueError(f"{log}: no USBL fix could be placed ({flog.summary()})")
-    tracks = tracking.track_series(
-        series, acceleration_psd=acceleration_psd, speed_sigma=speed_sigma
-    )
+    target = prepare_output(out, command="track", force=force, expected=TRACK_FILES)
+    with working("filtering and smoothing the tracks"):
+        tracks = tracking.track_series(
+            series, acceleration_psd=acceleration_psd, speed_sigma=speed_sigma
+        )
     data: dict[str, Any] = {
         "log": str(log),
         "format": log_format.value,
@@ -223,13 +230,14 @@ def track(
         "targets": _summary(tracks),
         "provenance": provenance(None, seed=None, command="track"),
     }
-    if out is not None:
+    if target is not None and out is not None:
         from usblkit.figures._common import save_figure
         from usblkit.figures.track import plot_tracks
         from usblkit.formats import geojson
         from usblkit.formats.layers import track_features
 
-        with atomic_directory(out) as tmp:
+        data["files"] = [str(out / f) for f in TRACK_FILES]
+        with target.staging() as tmp:
             atomic_write_text(
                 tmp / "track.csv", tracks_csv(tracks, origin, date_known=flog.date_known)
             )
@@ -241,9 +249,6 @@ def track(
                 plot_tracks(tracks, usv_east_north=usv, title=f"{log.name}"), tmp / "track.png"
             )
             atomic_write_text(tmp / "track.json", dumps(data) + "\n")
-        data["files"] = [
-            str(out / f) for f in ("track.csv", "track.geojson", "track.png", "track.json")
-        ]
 
     def table() -> None:
         rows = [("log", str(log)), ("read", flog.summary())]

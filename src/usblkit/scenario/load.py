@@ -9,6 +9,7 @@ cross-checks between keys (:data:`CHECKS`), which are plain functions of the val
 from __future__ import annotations
 
 import copy
+import math
 import tomllib
 from collections.abc import Callable, Mapping
 from importlib import resources
@@ -16,7 +17,7 @@ from pathlib import Path
 from typing import Any
 
 from usblkit.scenario.fields import Alternative, Spec, specs
-from usblkit.scenario.model import Scenario
+from usblkit.scenario.model import MAX_COORDINATE, Scenario
 from usblkit.scenario.rules import FieldRule, ScenarioError, check_value, validate_keys
 
 __all__ = [
@@ -192,15 +193,19 @@ def resolve_positions(data: Mapping[str, Any]) -> dict[str, Any]:
     geo = [(w, t) for w, t in _positions(out) if t.get("lat_deg") is not None]
     if not geo:
         return out
-    import math
-
     from usblkit.geodesy import GeodeticOrigin, enu_from_geodetic
 
     o = out["origin"]
     origin = GeodeticOrigin.from_degrees(o["latitude_deg"], o["longitude_deg"], o["height_m"])
-    for _, table in geo:
-        lat, lon = math.radians(table.pop("lat_deg")), math.radians(table.pop("lon_deg"))
+    for where, table in geo:
+        lat_deg, lon_deg = table.pop("lat_deg"), table.pop("lon_deg")
+        lat, lon = math.radians(lat_deg), math.radians(lon_deg)
         e, n, _ = enu_from_geodetic(lat, lon, origin.height, origin=origin)
+        if max(abs(float(e)), abs(float(n))) > MAX_COORDINATE:
+            raise ScenarioError(
+                f"{where}.lat_deg/lon_deg = {lat_deg}, {lon_deg} lies {max(abs(e), abs(n)):.3g} m"
+                f" from [origin]; allowed: within {MAX_COORDINATE:.0e} m east and north of it"
+            )
         table["x_m"], table["y_m"] = float(e), float(n)
     return out
 
@@ -229,13 +234,49 @@ def convert(cls: type, table: Mapping[str, Any], **extra: Any) -> Any:
     return cls(**{attr: _convert_field(spec, table) for attr, spec in specs(cls)}, **extra)
 
 
+# -- stage 4: checks of the converted scenario (SI) -------------------------------------------
+def _auvs_within_detection_range(sc: Scenario) -> None:
+    """Every AUV must be within the link's detection range r_c from its own circle.
+
+    The USV fixes AUV k from its circle of horizontal radius r_k >= max(r̂_k, r_s), i.e. at a
+    slant range of at least sqrt(r_k² + z_k²); beyond r_c (Eq. 9: echo margin < 0) no fix
+    can ever succeed, so such a scenario is an input error, not a long silent run.
+    """
+    if not sc.auvs:
+        return
+    from usblkit import acoustics
+
+    kw = sc.link_budget_kwargs()
+    for i, a in enumerate(sc.auvs):
+        r = max(a.min_spacing, sc.usv.turning_radius)
+        slant = math.hypot(r, a.depth)
+        if float(acoustics.echo_margin(slant, **kw)) >= 0.0:
+            continue
+        r_c = float(acoustics.detection_range(**kw))
+        deepest = math.sqrt(max(r_c * r_c - r * r, 0.0))
+        raise ScenarioError(
+            f"[[auv]] #{i + 1}.depth_m = {a.depth!r} is invalid: expected a number in "
+            f"[0, {deepest:.6g}] m, i.e. a slant range from its circle (r = {r:g} m) within "
+            f"the detection range r_c = {r_c:.6g} m of [sonar] and [environment]"
+        )
+
+
+#: Checks of the converted scenario, run in order after conversion.
+SCENARIO_CHECKS: tuple[Callable[[Scenario], None], ...] = (_auvs_within_detection_range,)
+
+
 # -- the pipeline ------------------------------------------------------------------------------
-def build(raw: Mapping[str, Any], *, source: str) -> Scenario:
-    """Validate ``raw`` (parsed TOML), run :data:`CHECKS`, convert to a :class:`Scenario`."""
+def build(raw: Mapping[str, Any], *, source: str, whole_file_checks: bool = True) -> Scenario:
+    """Validate ``raw`` (parsed TOML), run :data:`CHECKS`, convert, run :data:`SCENARIO_CHECKS`.
+
+    ``whole_file_checks=False`` (overrides of a loaded scenario) skips the last stage.
+    """
     data = validate(raw)
     for check in CHECKS:
         check(data)
     scenario: Scenario = convert(Scenario, resolve_positions(data), source=source, data=data)
+    for final_check in SCENARIO_CHECKS if whole_file_checks else ():
+        final_check(scenario)
     return scenario
 
 

@@ -103,9 +103,11 @@ class Sonar:
     detection_threshold: float = key(
         "detection_threshold_db", _F("float", 10.0, -100.0, 100.0, unit="dB")
     )
+    # from 100 Hz: below it Thorp's absorption and the Wenz noise terms are outside the ranges
+    # they were fitted to, and no USBL works there (a wavelength of more than 15 m)
     frequency: float = key(
         "frequency_khz",
-        _F("float", 10.0, 0.0, 1000.0, lo_open=True, unit="kHz"),
+        _F("float", 10.0, 0.1, 1000.0, unit="kHz"),
         si=_khz_to_hz,
     )
     n_transducers: int = key("n_transducers", _F("int", 5, 1, 10000))
@@ -154,7 +156,10 @@ class Usbl:
 
 
 _ANGLE_DEG = _F("float", None, -360.0, 360.0, unit="deg", optional=True)
-_OPT_M = _F("float", None, unit="m", optional=True)
+#: Largest |x|, |y| of a pose or an AUV [m]: 1000 km, far beyond any acoustic link (the mission
+#: waypoints have the same bound); larger values only overflow the planner's geometry.
+MAX_COORDINATE = 1e6
+_OPT_M = _F("float", None, -MAX_COORDINATE, MAX_COORDINATE, unit="m", optional=True)
 _OPT_LAT = _F("float", None, -90.0, 90.0, unit="deg", optional=True)
 _OPT_LON = _F("float", None, -180.0, 180.0, unit="deg", optional=True)
 
@@ -483,6 +488,9 @@ class Scenario:
         """A new scenario with ``{"section.key": value}`` overrides applied and re-validated.
 
         ``None`` values are ignored, so CLI options that were not given can be passed as is.
+        Every key is re-validated; the checks of the whole file (AUVs within the detection
+        range, :data:`usblkit.scenario.load.SCENARIO_CHECKS`) are not repeated, so that
+        ``link-budget`` can explore a weaker link than the file's AUVs need.
         """
         from usblkit.scenario.load import build
 
@@ -495,7 +503,7 @@ class Scenario:
                 # [[auv]] is an array of tables: no "auv.key" names one value
                 raise ScenarioError(f"unknown override {dotted!r}")
             data.setdefault(section_name, {})[key_name] = value
-        return build(data, source=self.source)
+        return build(data, source=self.source, whole_file_checks=False)
 
 
 def _rules_of(cls: type) -> dict[str, FieldRule]:
