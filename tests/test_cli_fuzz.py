@@ -32,6 +32,8 @@ from usblkit.cli._options import KNOBS
 from usblkit.scenario import field_rule, load_scenario
 
 runner = CliRunner()
+EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+ORIGIN = ["--origin-latitude-deg", "43.2", "--origin-longitude-deg", "5.35"]
 
 # flag -> the commands that take it (a knob may exist under several scenario keys)
 COMMANDS_OF_KEY: dict[str, tuple[str, ...]] = {
@@ -103,6 +105,7 @@ WRITERS: dict[str, list[str]] = {
     "link-budget": ["link-budget"],
     "sweep": ["sweep", "{spec}"],
     "error-budget": ["error-budget"],
+    "track": ["track", str(EXAMPLES / "field_survey.nmea")],
 }
 
 
@@ -120,7 +123,7 @@ def _out_cases() -> list[tuple[str, list[str]]]:
             (f"{name} --format xml", [*base, "--format", "xml", "--out", "{new}"]),
             (f"{name} unknown option", [*base, "--frobnicate", "--out", "{new}"]),
         ]
-        if name != "sweep":
+        if name not in ("sweep", "track"):  # these two take no scenario
             cases += [
                 (f"{name} unknown scenario", [*base, "--scenario", "nope", "--out", "{new}"]),
                 (f"{name} bad TOML", [*base, "--scenario", "{bad_toml}", "--out", "{new}"]),
@@ -193,6 +196,38 @@ ISSUE_CASES: list[tuple[str, list[str]]] = [
     ("error-budget --plot .txt", ["error-budget", "--plot", "{new}.txt"]),
     ("simulate --sound-speed-profile nope", ["simulate", "--sound-speed-profile", "nope"]),
     ("simulate --ekf-ray-model bent", ["simulate", "--ekf-ray-model", "bent"]),
+    # the field commands (issue 17)
+    ("plan --export .shp", ["plan", "--export", "{new}.shp", *ORIGIN]),
+    ("plan --export without origin", ["plan", "--export", "{new}.plan"]),
+    ("plan --export user file", ["plan", "--export", "{user_plan}", *ORIGIN]),
+    ("plan --export into FILE", ["plan", "--export", "{file}/x.plan", *ORIGIN]),
+    ("plan --export then bad --out", ["plan", "--export", "{new}.plan", "--out", "{file}/sub",
+                                      *ORIGIN]),
+    ("plan --chord-tolerance-m 0", ["plan", "--export", "{new}.plan", "--chord-tolerance-m", "0",
+                                    *ORIGIN]),
+    ("plan --chord-tolerance-m 1e9", ["plan", "-f", "geojson", "--chord-tolerance-m", "1e9",
+                                      *ORIGIN]),
+    ("plan -f geojson without origin", ["plan", "-f", "geojson"]),
+    ("plan --origin-latitude-deg 91", ["plan", "-f", "geojson", "--origin-latitude-deg", "91",
+                                       "--origin-longitude-deg", "0"]),
+    ("plan latitude without longitude", ["plan", "-f", "geojson", "--origin-latitude-deg", "10"]),
+    ("simulate --log-format without --out", ["simulate", "--log-format", "nmea", *ORIGIN]),
+    ("simulate --log-format without origin", ["simulate", "--log-format", "nmea", "--out",
+                                              "{new}"]),
+    ("simulate --log-format csv", ["simulate", "--log-format", "csv", "--out", "{new}"]),
+    ("simulate -f geojson without origin", ["simulate", "-f", "geojson"]),
+    ("simulate --origin-longitude-deg 181", ["simulate", "--origin-latitude-deg", "0",
+                                             "--origin-longitude-deg", "181"]),
+    ("track missing log", ["track", "{new}.nmea", "--out", "{new}"]),
+    ("track a log without fixes", ["track", "{file}", "--out", "{new}"]),
+    ("track a folder as log", ["track", "{user}", "--out", "{new}"]),
+    ("track --format kml", ["track", "{file}", "--format", "kml"]),
+    ("track --acceleration-psd -1", ["track", str(EXAMPLES / "field_survey.nmea"),
+                                     "--acceleration-psd", "-1"]),
+    ("track --default-sigma-m 0", ["track", str(EXAMPLES / "field_survey.nmea"),
+                                   "--default-sigma-m", "0"]),
+    ("track latitude without longitude", ["track", str(EXAMPLES / "field_survey.nmea"),
+                                          "--origin-latitude-deg", "43"]),
 ]  # fmt: skip
 
 CASES = _knob_cases() + _out_cases() + ISSUE_CASES
@@ -278,6 +313,7 @@ def work(tmp_path_factory: pytest.TempPathFactory) -> Path:
     user.mkdir()
     (user / "data.csv").write_text("1,2,3\n")
     (user / "plot.png").write_bytes(b"\x89PNG not really")
+    (user / "route.plan").write_text('{"fileType": "Plan"}\n')  # the user's own mission
     (root / "bad.toml").write_text("this is = = not toml [\n")
     (root / "spec.toml").write_text("[axes]\nm = [1, 2]\nphase_noise_rad = [0.01]\n")
     (root / "spec_huge.toml").write_text(
@@ -314,6 +350,7 @@ def _fill(arg: str, root: Path) -> str:
         file=str(root / "afile"),
         user=str(root / "mine"),
         user_png=str(root / "mine" / "plot.png"),
+        user_plan=str(root / "mine" / "route.plan"),
         spec=str(root / "spec.toml"),
         spec_huge=str(root / "spec_huge.toml"),
         bad_toml=str(root / "bad.toml"),

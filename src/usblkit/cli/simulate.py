@@ -5,6 +5,7 @@ from __future__ import annotations
 import csv
 import io
 import math
+from enum import StrEnum
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated, Any
 
@@ -13,7 +14,6 @@ import typer
 from usblkit.cli._app import app
 from usblkit.cli._common import (
     ForceOpt,
-    FormatOpt,
     OutOpt,
     OutputFormat,
     ScenarioOpt,
@@ -26,6 +26,14 @@ from usblkit.cli._common import (
     print_table,
     provenance,
     scenario_with,
+)
+from usblkit.cli._field import (
+    LOG_SUFFIX,
+    OriginLatOpt,
+    OriginLonOpt,
+    require_origin,
+    resolve_origin,
+    write_mission_log,
 )
 from usblkit.cli._options import AliasCommand, ProfileOpt, RayModelOpt, opt, overrides
 from usblkit.cli._progress import working
@@ -104,6 +112,22 @@ SIM_FILES = (
     "mission_tracks.csv", "mission_slots.csv", "mission_usv.csv", "mission.png", "mission.gif",
     "mission.json",
 )  # fmt: skip
+GEO_FILES = ("mission.geojson", "mission.kml")  # with a geodetic origin
+
+
+class SimulateFormat(StrEnum):
+    """What ``simulate`` prints: a table, the JSON summary, or the mission as GeoJSON."""
+
+    table = "table"
+    json = "json"
+    geojson = "geojson"
+
+
+class LogFormat(StrEnum):
+    """Field-log formats ``simulate --log-format`` writes."""
+
+    nmea = "nmea"
+    evologics = "evologics"
 
 
 def _write(
@@ -129,12 +153,24 @@ def simulate(
     seed: SeedOpt = None,
     out: OutOpt = None,
     force: ForceOpt = False,
-    fmt: FormatOpt = OutputFormat.table,
+    fmt: Annotated[
+        SimulateFormat, typer.Option("--format", "-f", help="Print a table, JSON or GeoJSON.")
+    ] = SimulateFormat.table,
     frames: Annotated[
         int, typer.Option("--frames", min=2, max=2000, help="Frames of the GIF animation, 2..2000.")
     ] = 60,
     sound_speed_profile: ProfileOpt = None,
     ekf_ray_model: RayModelOpt = None,
+    log_format: Annotated[
+        LogFormat | None,
+        typer.Option(
+            "--log-format",
+            help="Also write the mission as a field log (needs --out): nmea ($PSIMSSB + GNSS) "
+            "or evologics (USBLLONG + GNSS), with its truth table.",
+        ),
+    ] = None,
+    origin_latitude: OriginLatOpt = None,
+    origin_longitude: OriginLonOpt = None,
 ) -> None:
     """Simulate a mission in time: moving formation, USV tours, TDMA USBL fixes, EKF, PCRLB."""
     from usblkit import budget
@@ -153,7 +189,19 @@ def simulate(
         knob="--duration-s (or [mission].time_step_s)",
     )  # fmt: skip
     budget.check(cost, force=force)
-    target = prepare_output(out, command="simulate", force=force, expected=SIM_FILES)
+    origin = resolve_origin(sc, origin_latitude, origin_longitude)
+    if fmt is SimulateFormat.geojson:
+        require_origin(origin, "--format geojson")
+    if log_format is not None:
+        require_origin(origin, "--log-format")
+        if out is None:
+            raise ValueError("--log-format writes a file: give --out")
+    files = list(SIM_FILES)
+    if origin is not None:
+        files += GEO_FILES
+    if log_format is not None:
+        files += [LOG_SUFFIX[log_format.value], "mission_log_truth.csv"]
+    target = prepare_output(out, command="simulate", force=force, expected=files)
     used_seed = sc.mission.seed if seed is None else seed
 
     from usblkit import mission
@@ -166,10 +214,26 @@ def simulate(
         "summary": summary,
         "provenance": provenance(sc, seed=used_seed, command="simulate"),
     }
+    geo_text = kml_text = None
+    if origin is not None and (out is not None or fmt is SimulateFormat.geojson):
+        from usblkit.formats import geojson, kml
+        from usblkit.formats.missionlog import mission_features
+
+        feats = mission_features(result, origin=origin, circle_radius=sc.mission.circle_radius)
+        geo_text = geojson.dumps(feats, metadata=data["provenance"])
+        if out is not None:
+            kml_text = kml.dumps(feats, name=f"Mission: {sc.name}, seed {used_seed}")
     if target is not None:
-        data["files"] = [str(out / f) for f in SIM_FILES] if out is not None else []
+        data["files"] = [str(out / f) for f in files] if out is not None else []
         with working("writing the outputs"), target.staging() as tmp:
             _write(tmp, result, data, frames=frames, title=f"Mission: {sc.name}, seed {used_seed}")
+            if geo_text is not None and kml_text is not None:
+                atomic_write_text(tmp / "mission.geojson", geo_text)
+                atomic_write_text(tmp / "mission.kml", kml_text)
+            if log_format is not None:
+                write_mission_log(
+                    tmp, result, sc, origin=origin, fmt=log_format.value, seed=used_seed
+                )
 
     def table() -> None:
         s = summary
@@ -205,7 +269,10 @@ def simulate(
             rows.append(("outputs", str(out)))
         print_table("Mission simulation", rows)
 
-    emit(data, fmt, table)
+    if fmt is SimulateFormat.geojson and geo_text is not None:
+        typer.echo(geo_text, nl=False)
+        return
+    emit(data, OutputFormat(fmt.value), table)
 
 
 __all__ = ["simulate", "slots_csv", "tracks_csv", "usv_csv"]
