@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from usblkit.cli import (  # noqa: F401  (register the commands)
+    explore,
     fim,
     link_budget,
     montecarlo_cmd,

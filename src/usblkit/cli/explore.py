@@ -1,0 +1,55 @@
+"""``usblkit explore``: the interactive browser app (Bokeh server; ``pip install usblkit[explore]``).
+
+Bokeh is imported inside the command only, so ``usblkit --help`` stays fast without it.
+"""
+
+from __future__ import annotations
+
+import sys
+from typing import Annotated
+
+import typer
+
+from usblkit.cli._app import app
+from usblkit.cli._common import ScenarioOpt, guarded
+
+_LOCAL = ("127.0.0.1", "localhost", "::1")
+
+
+@app.command("explore")
+@guarded
+def explore(
+    scenario: ScenarioOpt = "paper",
+    port: Annotated[
+        int, typer.Option("--port", min=0, max=65535, help="TCP port (0: a free one).")
+    ] = 5006,
+    host: Annotated[
+        str, typer.Option("--host", help="Address to bind (other than 127.0.0.1: a warning).")
+    ] = "127.0.0.1",
+    show: Annotated[bool, typer.Option("--show", help="Open the page in a browser.")] = False,
+    stop_after: Annotated[
+        float | None,
+        typer.Option("--stop-after", min=0.0, help="Stop the server after this many seconds."),
+    ] = None,
+) -> None:
+    """Interactive explorer in the browser: drag the AUVs, see the route and the bound."""
+    try:
+        from usblkit.explorer.server import serve
+    except ImportError as exc:
+        raise ValueError(
+            f"usblkit explore needs the [explore] extra (pip install 'usblkit[explore]'): {exc}"
+        ) from None
+    if host not in _LOCAL:
+        sys.stderr.write(
+            f"usblkit: warning: --host {host} makes the explorer reachable from other machines; "
+            "it has no authentication and can write .toml files where the server runs\n"
+        )
+
+    def ready(url: str) -> None:
+        sys.stdout.write(f"usblkit explore: serving {url} (Ctrl-C stops)\n")
+        sys.stdout.flush()
+
+    try:
+        serve(scenario, host=host, port=port, stop_after=stop_after, show=show, on_ready=ready)
+    except KeyboardInterrupt:
+        pass

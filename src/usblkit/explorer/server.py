@@ -1,0 +1,55 @@
+"""Serve the explorer with a Bokeh server (``usblkit explore``); imported only by that command."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+from bokeh.application import Application
+from bokeh.application.handlers.function import FunctionHandler
+from bokeh.document import Document
+from bokeh.server.server import Server
+
+from usblkit.explorer.app import Explorer
+from usblkit.explorer.state import load_state
+
+
+def serve(
+    scenario: str,
+    *,
+    host: str = "127.0.0.1",
+    port: int = 5006,
+    stop_after: float | None = None,
+    show: bool = False,
+    on_ready: Callable[[str], None] | None = None,
+) -> None:
+    """Run the server until interrupted (or ``stop_after`` seconds); ``port=0`` picks a free one.
+
+    The scenario is loaded (and validated) before the server starts, so a bad one fails at
+    once; each browser session gets its own copy of the state.
+    """
+    initial = load_state(scenario)
+
+    def make(doc: Document) -> None:
+        Explorer(doc, initial)
+
+    server = Server(
+        {"/": Application(FunctionHandler(make))},
+        address=host,
+        port=port,
+        allow_websocket_origin=[f"{host}:*", "localhost:*", "127.0.0.1:*"],
+        num_procs=1,
+    )
+    server.start()
+    url = f"http://{'127.0.0.1' if host in ('0.0.0.0', '') else host}:{server.port}/"
+    if on_ready is not None:
+        on_ready(url)
+    loop: Any = server.io_loop
+    if stop_after is not None:
+        loop.call_later(stop_after, loop.stop)
+    if show:
+        loop.add_callback(server.show, "/")
+    try:
+        loop.start()
+    finally:
+        server.stop()
