@@ -118,13 +118,15 @@ class Explorer:
     # -- layout -----------------------------------------------------------------------------
     def _build_plan(self) -> None:
         self.auv_src = ColumnDataSource(data={"x": [], "y": [], "name": []}, name="auv_source")
-        self.usv_src = ColumnDataSource(data={"x": [], "y": [], "label": [], "angle": []})
+        self.usv_src = ColumnDataSource(
+            data={"x": [], "y": [], "label": [], "hx": [], "hy": []}, name="usv_source"
+        )
         self.circ_src = ColumnDataSource(data={"x": [], "y": [], "r": []})
         self.route_src = ColumnDataSource(data={"x": [], "y": []})
         self.rc_src = ColumnDataSource(data={"x": [], "y": [], "r": []})
         f = figure(
             name="plan",
-            title="Plan view: drag the AUVs (circles) or the USV start/goal (triangles)",
+            title="Plan view: drag the AUVs (dots) or the USV start/goal (squares)",
             width=620,
             height=560,
             match_aspect=True,
@@ -137,17 +139,23 @@ class Explorer:
             "x", "y", radius="r", source=self.rc_src, fill_alpha=0.0,
             line_dash="dashed", line_color="#c0392b", legend_label="r_c (link range)",
         )  # fmt: skip
-        f.line("x", "y", source=self.route_src, line_width=2.5, color="#e67e22", legend_label="route")
-        auv_r = f.scatter("x", "y", source=self.auv_src, size=12, color="#1f77b4", legend_label="AUV")
+        f.line(
+            "x", "y", source=self.route_src, line_width=2.5, color="#e67e22", legend_label="route"
+        )
+        auv_r = f.scatter(
+            "x", "y", source=self.auv_src, size=12, color="#1f77b4", legend_label="AUV"
+        )
         usv_r = f.scatter(
-            "x", "y", source=self.usv_src, marker="triangle", angle="angle", size=16,
-            color="#2c3e50", legend_label="USV start / goal",
+            "x", "y", source=self.usv_src, marker="square", size=12, color="#2c3e50",
+            legend_label="USV start / goal (heading)",
         )  # fmt: skip
+        f.segment("x", "y", "hx", "hy", source=self.usv_src, line_width=3, color="#2c3e50")
         tool = PointDrawTool(renderers=[auv_r, usv_r], add=False, drag=True)
         f.add_tools(tool)
         f.toolbar.active_tap = tool
         f.toolbar.active_drag = tool
-        f.legend.location = "top_left"
+        f.legend.location = "bottom_right"
+        f.legend.background_fill_alpha = 0.6
         f.x_range.renderers = [auv_r, usv_r]  # type: ignore[attr-defined]
         f.y_range.renderers = [auv_r, usv_r]  # type: ignore[attr-defined]
         self.plan_fig = f
@@ -180,7 +188,9 @@ class Explorer:
             y_axis_label="USV y [m]",
             tools="pan,wheel_zoom,reset,save,hover",
         )
-        f.image("image", x="x", y="y", dw="dw", dh="dh", source=self.map_src, color_mapper=self.mapper)
+        f.image(
+            "image", x="x", y="y", dw="dw", dh="dh", source=self.map_src, color_mapper=self.mapper
+        )
         f.scatter("x", "y", source=self.map_auv, size=8, color="white", line_color="black")
         f.scatter(
             "x", "y", source=self.map_usv, marker="triangle", size=16, color="#e74c3c",
@@ -193,7 +203,7 @@ class Explorer:
         f.x_range.renderers = f.y_range.renderers = [f.renderers[0]]  # type: ignore[attr-defined]
         self.map_fig = f
         self.map_choice = RadioButtonGroup(labels=["lg det J_m", "ε_p [m]"], active=0)
-        self.map_choice.on_change("active", lambda *_: self._draw_map())
+        self.map_choice.on_change("active", lambda _a, _o, _n: self._draw_map())
         self.map_info = Div(name="map_info", width=620)
         self._map: st.UsvMap | None = None
 
@@ -204,12 +214,14 @@ class Explorer:
             title="azimuth step [deg] (empty: optimal)", low=0, high=360, step=5, width=220,
             value=None if f.azimuth_step is None else math.degrees(f.azimuth_step),
         )  # fmt: skip
-        self.depth_in = Spinner(title="depth z [m]", step=50, value=f.depth, width=140, name="depth")
+        self.depth_in = Spinner(
+            title="depth z [m]", step=50, value=f.depth, width=140, name="depth"
+        )
         self.dist_in = Spinner(
             title="horizontal distance p [m]", step=50, value=f.horizontal_distance, width=180
         )
         for w in (self.m_in, self.step_in, self.depth_in, self.dist_in):
-            w.on_change("value", lambda *_: self._on_formation())
+            w.on_change("value", lambda _a, _o, _n: self._on_formation())
         self.formation_info = Div(name="formation_info", width=420)
         self.formation_box = column(
             Div(text="<b>Formation (§3.3)</b>"),
@@ -275,8 +287,10 @@ class Explorer:
         )
 
     def _build_files(self) -> None:
-        self.path_in = TextInput(title="scenario file (.toml)", value="explore.toml", width=400)
-        save = Button(label="Save scenario", width=140)
+        self.path_in = TextInput(
+            title="scenario file (.toml)", value="explore.toml", width=400, name="scenario_path"
+        )
+        save = Button(label="Save scenario", width=140, name="save")
         load = Button(label="Load scenario", width=140)
         upload = FileInput(accept=".toml", title="or upload a TOML file")
         self.file_info = Div(name="file_info", width=600)
@@ -360,7 +374,9 @@ class Explorer:
             umap = exc
         self.doc.add_next_tick_callback(partial(self._show, sc, plan, umap))
 
-    def _show(self, sc: Scenario, plan: st.PlanView | Exception, umap: st.UsvMap | Exception) -> None:
+    def _show(
+        self, sc: Scenario, plan: st.PlanView | Exception, umap: st.UsvMap | Exception
+    ) -> None:
         if sc is not self.sc:
             return  # superseded by a newer edit; its own result follows
         if isinstance(plan, Exception):
@@ -393,7 +409,9 @@ class Explorer:
                 "x": [p.x for p in poses],
                 "y": [p.y for p in poses],
                 "label": ["start", "goal"][: len(poses)],
-                "angle": [p.heading - math.pi / 2 for p in poses],  # the triangle points up
+                # heading ticks, 1.5 r_s long
+                "hx": [p.x + 1.5 * sc.usv.turning_radius * math.cos(p.heading) for p in poses],
+                "hy": [p.y + 1.5 * sc.usv.turning_radius * math.sin(p.heading) for p in poses],
             }
             if sc.usv.start is not None:
                 self.start_heading.value = round(math.degrees(sc.usv.start.heading), 6)
@@ -458,7 +476,7 @@ class Explorer:
         c, o = v.current, v.optimum
         bearings = ", ".join(f"{d:.1f}°" for d in np.degrees(c.azimuths))
         self.formation_info.text = (
-            f"bearings: {bearings}<br>spread F = {c.spread:.4f} [-] (max m²/4 = "
+            f"ring at (p = {c.horizontal_distance:g} m, z = {c.depth:g} m)<br>bearings: {bearings}<br>spread F = {c.spread:.4f} [-] (max m²/4 = "
             f"{c.spread_max:g})<br>det J_m = {c.determinant:.4g} 1/m⁴ · lg det J_m = "
             f"{c.lg_det:.4f}<br>ε_p = <b>{_fmt(c.point_error_bound, 'm')}</b><br>optimum "
             f"(bearings k·180°/m): F = {o.spread:.4f}, ε_p = {_fmt(o.point_error_bound, 'm')}"

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import socket
 from collections.abc import Callable
 from typing import Any
 
@@ -12,6 +13,14 @@ from bokeh.server.server import Server
 
 from usblkit.explorer.app import Explorer
 from usblkit.explorer.state import load_state
+
+
+def free_port(host: str = "127.0.0.1") -> int:
+    """A TCP port that is free on ``host`` now (the OS picks it)."""
+    family = socket.AF_INET6 if ":" in host else socket.AF_INET
+    with socket.socket(family, socket.SOCK_STREAM) as s:
+        s.bind((host, 0))
+        return int(s.getsockname()[1])
 
 
 def serve(
@@ -33,11 +42,15 @@ def serve(
     def make(doc: Document) -> None:
         Explorer(doc, initial)
 
+    if port == 0:
+        port = free_port(host)
+    origins = {f"{h}:{port}" for h in (host, "localhost", "127.0.0.1")}
     server = Server(
         {"/": Application(FunctionHandler(make))},
         address=host,
         port=port,
-        allow_websocket_origin=[f"{host}:*", "localhost:*", "127.0.0.1:*"],
+        # a wildcard bind accepts any page origin (the CLI has warned about it)
+        allow_websocket_origin=["*"] if host in ("0.0.0.0", "::", "") else sorted(origins),
         num_procs=1,
     )
     server.start()

@@ -1,0 +1,144 @@
+"""The explorer's logic without a browser: every number against the model it must come from."""
+
+from __future__ import annotations
+
+import math
+import threading
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from usblkit import acoustics, analysis, fisher, formation, montecarlo
+from usblkit.cli import app
+from usblkit.explorer import state as st
+from usblkit.scenario import ScenarioError, load_scenario
+
+pytest.importorskip("tomli_w", reason="tomli-w (the [explore] extra) is not installed")
+
+
+@pytest.fixture(scope="module")
+def paper() -> st.Scenario:
+    return load_scenario("paper")
+
+
+def test_plan_view_is_the_planner_route(paper: st.Scenario) -> None:
+    v = st.plan_view(paper)
+    route, r_m = analysis.plan_scenario(paper)
+    assert v.length == pytest.approx(route.length, rel=1e-12)
+    assert v.r_m == r_m == 0.0
+    np.testing.assert_allclose(v.radii, [3.0, 4.0, 3.0])  # max(r̂_k, r_m, r_s) with r_s = 3 m
+    # the sampled polyline is the route: its length matches the reported one
+    seg = np.hypot(np.diff(v.route_x), np.diff(v.route_y)).sum()
+    assert seg == pytest.approx(v.length, rel=2e-3)
+    assert v.detection_range == pytest.approx(
+        acoustics.detection_range(**paper.link_budget_kwargs())
+    )
+
+
+def test_dragging_an_auv_changes_the_route(paper: st.Scenario) -> None:
+    xy = paper.circles()[:, :2].copy()
+    xy[2] += (4.0, 4.0)
+    moved = st.move_vehicles(paper, auv_xy=xy)
+    assert (moved.auvs[2].x, moved.auvs[2].y) == (40.0, 44.0)
+    assert moved.auvs[0] == paper.auvs[0]
+    assert st.plan_view(moved).length > st.plan_view(paper).length  # AUV 3 moved away from the goal
+
+
+def test_map_is_the_fisher_information_of_the_auvs(paper: st.Scenario) -> None:
+    m = st.usv_map(paper, n_points=11, half_width=1000.0)
+    auv = np.array([[a.x, a.y, a.depth] for a in paper.auvs])
+    i, j = 3, 7
+    J = fisher.fisher_information(
+        np.array([m.x[j], m.y[i]]), auv, **paper.array_kwargs(), phase_noise=0.01
+    )
+    assert m.lg_det[i, j] == pytest.approx(float(fisher.log10_det(J)), rel=1e-12)
+    assert m.point_error[i, j] == pytest.approx(float(fisher.point_error_bound(J)), rel=1e-12)
+    assert m.x[0] == pytest.approx(auv[:, 0].mean() - 1000.0)
+    assert tuple(m.usv_xy) == (20.0, 0.0)
+
+
+def test_formation_view_and_its_optimum(paper: st.Scenario) -> None:
+    sc = st.set_formation(
+        paper, m=3, azimuth_step_deg=30.0, depth_m=800.0, horizontal_distance_m=500.0
+    )
+    v = st.formation_view(sc)
+    np.testing.assert_allclose(np.degrees(v.current.azimuths), [0.0, 30.0, 60.0])
+    # F = m²/4 - |Σ e^{2iφ}|²/4 by hand for 0°, 30°, 60°: |1 + e^{i60°} + e^{i120°}|² = 4
+    assert v.current.spread == pytest.approx(9 / 4 - 4 / 4)
+    assert v.optimum.spread == pytest.approx(9 / 4)
+    np.testing.assert_allclose(v.optimum.azimuths, formation.optimal_azimuths(3))
+    assert v.optimum.point_error_bound < v.current.point_error_bound
+
+
+def test_link_view_sigma_from_snr() -> None:
+    sc = load_scenario("paper-realistic-sl")
+    v = st.link_view(sc)
+    S = math.hypot(sc.formation.horizontal_distance, sc.formation.depth)
+    kw = {k: val for k, val in sc.link_budget_kwargs().items() if k != "detection_threshold"}
+    snr = float(acoustics.signal_to_noise_ratio(S, **kw))
+    assert v.snr_db == pytest.approx(snr)
+    # σ = sqrt(2 / (N 10^(SNR/10))), evaluated by hand
+    assert v.phase_noise == pytest.approx(math.sqrt(2.0 / (sc.usbl.snr_samples * 10 ** (snr / 10))))
+    assert v.summary["detection_range_m"] == pytest.approx(
+        acoustics.detection_range(**sc.link_budget_kwargs())
+    )
+
+
+def test_link_view_says_why_sigma_is_missing(paper: st.Scenario) -> None:
+    v = st.link_view(paper)  # SL = 500 dB: SNR > 300 dB, outside the phase-noise model
+    assert v.phase_noise is None and "snr_db must be in [-300, 300] dB" in v.phase_noise_message
+
+
+def test_bad_edits_raise_the_cli_message(paper: st.Scenario) -> None:
+    with pytest.raises(ScenarioError) as exc:
+        st.set_formation(
+            paper, m=3, azimuth_step_deg=None, depth_m=-5.0, horizontal_distance_m=500.0
+        )
+    cli = CliRunner().invoke(app, ["formation", "--depth-m", "-5"])
+    assert cli.exit_code == 2
+    assert st.error_line(exc.value) == cli.stderr.strip()
+    with pytest.raises(ValueError, match="start .* lies inside circle 0"):
+        st.plan_view(st.move_vehicles(paper, start_xy=(25.0, 11.0)))
+    xy = paper.circles()[:, :2].copy()
+    xy[0] = xy[1]  # AUV 1 (3 m) dragged onto AUV 2 (4 m): its circle lies inside the other
+    with pytest.raises(ValueError, match="circle 0 .* lies entirely inside other circles"):
+        st.plan_view(st.move_vehicles(paper, auv_xy=xy))
+    with pytest.raises(ScenarioError, match="spacing_m"):
+        st.edit(paper, {"sonar.frequency_khz": 25.0})  # d = 4 cm > λ/2 = 3 cm
+
+
+def test_monte_carlo_is_run_trials_and_reports_progress(paper: st.Scenario) -> None:
+    sc = st.edit(
+        paper, {"montecarlo.samples": 200, "montecarlo.horizontal_distances_m": [0.0, 1000.0]}
+    )
+    seen: list[tuple[int, int]] = []
+    v = st.monte_carlo(sc, progress=lambda d, t: seen.append((d, t)), chunk_size=16_384)
+    ref = montecarlo.run_trials(
+        [0.0, 1000.0], 800.0, **sc.array_kwargs(), phase_noise=0.01, estimator="shared-offset",
+        azimuths=formation.optimal_azimuths(3), n_samples=200, seed=0,
+    )  # fmt: skip
+    np.testing.assert_array_equal(v.point_error, ref.point_error)  # chunking never changes draws
+    np.testing.assert_allclose(v.bound, ref.bound_point_error)
+    assert seen[-1] == (400, 400)
+
+
+def test_monte_carlo_cancel(paper: st.Scenario) -> None:
+    stop = threading.Event()
+    stop.set()
+    with pytest.raises(st.Cancelled):
+        st.monte_carlo(paper, cancel=stop, chunk_size=16_384)
+
+
+def test_saved_toml_round_trips_and_validates(paper: st.Scenario, tmp_path) -> None:
+    sc = st.set_pose_heading(st.move_vehicles(paper, goal_xy=(50.0, 25.0)), "goal", 30.0)
+    path = st.save_state(sc, tmp_path / "saved.toml")
+    back = st.load_state(path)
+    assert back.to_dict() == sc.to_dict()
+    assert back.usv.goal is not None and back.usv.goal.heading == pytest.approx(math.radians(30.0))
+    result = CliRunner().invoke(app, ["scenario", "validate", str(path)])
+    assert result.exit_code == 0 and "valid (3 AUVs" in result.stdout
+    assert st.load_state(text=path.read_text()).to_dict() == sc.to_dict()
+    with pytest.raises(ValueError, match=r"must end in \.toml"):
+        st.save_state(sc, tmp_path / "saved.txt")
+    assert not (tmp_path / "saved.txt").exists()
