@@ -30,6 +30,7 @@ from bokeh.models import (
     FileInput,
     LinearColorMapper,
     PointDrawTool,
+    Range1d,
     RadioButtonGroup,
     Slider,
     Spinner,
@@ -127,9 +128,10 @@ class Explorer:
         f = figure(
             name="plan",
             title="Plan view: drag the AUVs (dots) or the USV start/goal (squares)",
-            width=620,
-            height=560,
-            match_aspect=True,
+            frame_width=480,
+            frame_height=480,
+            x_range=Range1d(0, 1),
+            y_range=Range1d(0, 1),
             x_axis_label="x (east) [m]",
             y_axis_label="y (north) [m]",
             tools="pan,wheel_zoom,reset,save",
@@ -156,9 +158,8 @@ class Explorer:
         f.toolbar.active_drag = tool
         f.legend.location = "bottom_right"
         f.legend.background_fill_alpha = 0.6
-        f.x_range.renderers = [auv_r, usv_r]  # type: ignore[attr-defined]
-        f.y_range.renderers = [auv_r, usv_r]  # type: ignore[attr-defined]
         self.plan_fig = f
+        self._frame_plan()
         self.route_info = Div(name="route_info", width=620)
         self.auv_src.on_change("data", self._on_drag)
         self.usv_src.on_change("data", self._on_drag)
@@ -172,6 +173,21 @@ class Explorer:
             w.on_change("value", partial(self._on_heading, key))
         self.turning.on_change("value", self._edit_cb("usv.turning_radius_m"))
         self.pose_row = row(self.start_heading, self.goal_heading, self.turning)
+
+    def _frame_plan(self) -> None:
+        """Fixed, equal-aspect plan ranges around the vehicles (a drag must not move the axes)."""
+        sc = self.sc
+        pts = [(a.x, a.y, a.min_spacing) for a in sc.auvs]
+        pts += [(p.x, p.y, 0.0) for p in (sc.usv.start, sc.usv.goal) if p is not None]
+        xyr = np.array(pts, dtype=float).reshape(-1, 3)
+        r = np.maximum(xyr[:, 2], sc.usv.turning_radius)
+        lo = (xyr[:, :2] - r[:, None]).min(axis=0)
+        hi = (xyr[:, :2] + r[:, None]).max(axis=0)
+        half = 0.6 * float(np.max(hi - lo)) + 2.0 * sc.usv.turning_radius
+        cx, cy = (lo + hi) / 2.0
+        x_range, y_range = self.plan_fig.x_range, self.plan_fig.y_range
+        x_range.start, x_range.end = x_range.reset_start, x_range.reset_end = cx - half, cx + half
+        y_range.start, y_range.end = y_range.reset_start, y_range.reset_end = cy - half, cy + half
 
     def _build_map(self) -> None:
         self.map_src = ColumnDataSource(data={"image": [], "x": [], "y": [], "dw": [], "dh": []})
@@ -255,7 +271,9 @@ class Explorer:
         )
 
     def _build_montecarlo(self) -> None:
-        self.mc_run = Button(label="Run Monte Carlo", button_type="primary", width=160)
+        self.mc_run = Button(
+            label="Run Monte Carlo", button_type="primary", width=160, name="mc_run"
+        )
         self.mc_cancel = Button(label="Cancel", button_type="warning", width=100, disabled=True)
         self.mc_samples = Spinner(
             title="samples per point [-]", low=2, step=500, value=self.sc.montecarlo.samples,
@@ -549,8 +567,7 @@ class Explorer:
             "bound": r.bound,
         }
         self.mc_fig.title.text = (
-            f"ε̂_p (±1 SE) vs bound: m = {r.m}, z = {r.depth:g} m, {r.estimator}, "
-            f"{r.samples} samples"
+            f"m = {r.m}, z = {r.depth:g} m, {r.estimator}, {r.samples} samples/point"
         )
         self.mc_progress.text = (
             f"done in {r.elapsed_ms / 1e3:.2f} s; {r.n_failed} failed samples dropped"
@@ -572,6 +589,7 @@ class Explorer:
             self._error(exc)
             return
         self.file_info.text = f"loaded {self.path_in.value}"
+        self._frame_plan()
         self.refresh()
 
     def _on_upload(self, _attr: str, _old: Any, new: str) -> None:
@@ -581,4 +599,5 @@ class Explorer:
             self._error(exc)
             return
         self.file_info.text = "loaded the uploaded file"
+        self._frame_plan()
         self.refresh()

@@ -1,0 +1,76 @@
+"""Latency of the explorer (issue 20): model time of a re-plan and a map, and drag -> new route.
+
+Model part (no browser): ``state.plan_view`` and ``state.usv_map`` on the paper scenario.
+Browser part (needs Chromium + chromedriver + selenium): starts ``usblkit explore`` on a free
+127.0.0.1 port, drags AUV 3 back and forth and times pointer-up -> new route length on the page;
+saves screenshots to docs/figures/explore-*.png. Run: ``.venv/bin/python benchmarks/bench_explore.py``.
+"""
+
+from __future__ import annotations
+
+import statistics
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+
+from usblkit.explorer import state as st
+
+
+def model_times(n: int = 7) -> None:
+    sc = st.load_state("paper")
+    st.plan_view(sc)
+    plans = [st.plan_view(sc).elapsed_ms for _ in range(n)]
+    maps = [st.usv_map(sc, n_points=121).elapsed_ms for _ in range(n)]
+    print(f"plan_view (m = 3): median {statistics.median(plans):.0f} ms, max {max(plans):.0f} ms")
+    print(f"usv_map 121x121: median {statistics.median(maps):.1f} ms, max {max(maps):.1f} ms")
+
+
+def browser_times(n: int = 6) -> None:
+    import test_explorer_browser as tb
+
+    out = Path(__file__).resolve().parents[1] / "docs" / "figures"
+    class _Tmp:
+        def mktemp(self, name: str) -> Path:
+            return Path(tempfile.mkdtemp(prefix=name))
+
+    tmp = _Tmp()
+    srv_gen = tb.server.__wrapped__(tmp)  # type: ignore[attr-defined]
+    url, _cwd = next(srv_gen)
+    drv_gen = tb.driver.__wrapped__()  # type: ignore[attr-defined]
+    d = next(drv_gen)
+    d.get(url)
+    tb._wait(lambda: d.execute_script("return window.Bokeh?.documents?.length > 0"), what="JS")
+    tb._wait(lambda: tb._route_length(d), what="route")
+    time.sleep(1.0)
+    d.save_screenshot(str(out / "explore-paper.png"))
+    lat = []
+    points = [(36.0, 40.0), (40.0, 44.0)]
+    for i in range(n):
+        a, b = points[i % 2], points[(i + 1) % 2]
+        before = tb._route_length(d)
+        tb._drag(d, tb._data_to_viewport(d, "plan", *a), tb._data_to_viewport(d, "plan", *b), steps=8)
+        t0 = time.perf_counter()
+        tb._wait(lambda: tb._route_length(d) != before, what="new route")  # noqa: B023
+        lat.append((time.perf_counter() - t0) * 1e3)
+        print(f"  drag {i}: {lat[-1]:.0f} ms ({tb._text(d, 'timing')})", flush=True)
+        time.sleep(0.5)
+    print("drag -> new route length on the page [ms]:", ", ".join(f"{x:.0f}" for x in lat))
+    print(f"median {statistics.median(lat):.0f} ms; page timing: {tb._text(d, 'timing')}")
+    d.save_screenshot(str(out / "explore-dragged.png"))
+    tb._widget(d, "mc_run", "button_el").click()
+    tb._wait(lambda: "done in" in tb._text(d, "mc_progress"), timeout=120, what="MC")
+    d.save_screenshot(str(out / "explore-montecarlo.png"))
+    tb._type_into(d, "depth", "-5")
+    tb._wait(lambda: "error" in tb._text(d, "status"), what="error")
+    d.save_screenshot(str(out / "explore-error.png"))
+    for gen in (drv_gen, srv_gen):
+        next(gen, None)
+
+
+if __name__ == "__main__":
+    model_times()
+    if "--model-only" not in sys.argv:
+        browser_times()
