@@ -3,7 +3,8 @@
 Model part (no browser): ``state.plan_view`` and ``state.usv_map`` on the paper scenario.
 Browser part (needs Chromium + chromedriver + selenium): starts ``usblkit explore`` on a free
 127.0.0.1 port, drags AUV 3 back and forth and times pointer-up -> new route length on the page;
-saves screenshots to docs/figures/explore-*.png. Run: ``.venv/bin/python benchmarks/bench_explore.py``.
+saves screenshots to docs/figures/explore-*.png.
+Run: ``.venv/bin/python benchmarks/bench_explore.py`` (``--model-only``: no browser).
 """
 
 from __future__ import annotations
@@ -32,6 +33,7 @@ def browser_times(n: int = 6) -> None:
     import test_explorer_browser as tb
 
     out = Path(__file__).resolve().parents[1] / "docs" / "figures"
+
     class _Tmp:
         def mktemp(self, name: str) -> Path:
             return Path(tempfile.mkdtemp(prefix=name))
@@ -51,7 +53,9 @@ def browser_times(n: int = 6) -> None:
     for i in range(n):
         a, b = points[i % 2], points[(i + 1) % 2]
         before = tb._route_length(d)
-        tb._drag(d, tb._data_to_viewport(d, "plan", *a), tb._data_to_viewport(d, "plan", *b), steps=8)
+        tb._drag(
+            d, tb._data_to_viewport(d, "plan", *a), tb._data_to_viewport(d, "plan", *b), steps=8
+        )
         t0 = time.perf_counter()
         tb._wait(lambda: tb._route_length(d) != before, what="new route")  # noqa: B023
         lat.append((time.perf_counter() - t0) * 1e3)

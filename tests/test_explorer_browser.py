@@ -184,7 +184,8 @@ def test_page_loads_and_screenshot_is_not_blank(page: Any, tmp_path: Path) -> No
     page.save_screenshot(str(shot))
     img = imread(shot)[..., :3]
     colours = np.unique((img.reshape(-1, 3) * 255).astype(np.uint8), axis=0)
-    assert img.std() > 0.05 and len(colours) > 200  # a plot, a map and widgets, not a blank page
+    assert img.std() > 0.05
+    assert len(colours) > 200
 
 
 def test_drag_replans_and_shows_the_library_length(page: Any) -> None:
@@ -208,13 +209,18 @@ def test_drag_replans_and_shows_the_library_length(page: Any) -> None:
 
 def test_slider_sets_rc_to_the_library_value(page: Any) -> None:
     handle = _widget(page, "source_level_db", "shadow_el.querySelector('.noUi-handle')")
-    rect = page.execute_script("const r = arguments[0].getBoundingClientRect(); return [r.x + r.width / 2, r.y + r.height / 2];", handle)  # fmt: skip
+    rect = page.execute_script(
+        "const r = arguments[0].getBoundingClientRect();"
+        "return [r.x + r.width / 2, r.y + r.height / 2];",
+        handle,
+    )
     _drag(page, (rect[0], rect[1]), (rect[0] - 120, rect[1]))
-    rc_text = _wait(
-        lambda: (m := re.search(r"r_c = <b><span id='rc'>([0-9.]+)</span>", _text(page, "link_info")))
-        and float(m.group(1)) < 1e5 and m.group(1),
-        what="a smaller r_c",
-    )  # fmt: skip
+
+    def smaller_rc() -> str | None:
+        found = re.search(r"r_c = <b><span id='rc'>([0-9.]+)</span>", _text(page, "link_info"))
+        return found.group(1) if found and float(found.group(1)) < 1e5 else None
+
+    rc_text = _wait(smaller_rc, what="a smaller r_c")
     sl = float(
         page.execute_script("return Bokeh.documents[0].get_model_by_name('source_level_db').value")
     )

@@ -87,7 +87,8 @@ def test_link_view_sigma_from_snr() -> None:
 
 def test_link_view_says_why_sigma_is_missing(paper: st.Scenario) -> None:
     v = st.link_view(paper)  # SL = 500 dB: SNR > 300 dB, outside the phase-noise model
-    assert v.phase_noise is None and "snr_db must be in [-300, 300] dB" in v.phase_noise_message
+    assert v.phase_noise is None
+    assert "snr_db must be in [-300, 300] dB" in v.phase_noise_message
 
 
 def test_bad_edits_raise_the_cli_message(paper: st.Scenario) -> None:
@@ -135,10 +136,21 @@ def test_saved_toml_round_trips_and_validates(paper: st.Scenario, tmp_path) -> N
     path = st.save_state(sc, tmp_path / "saved.toml")
     back = st.load_state(path)
     assert back.to_dict() == sc.to_dict()
-    assert back.usv.goal is not None and back.usv.goal.heading == pytest.approx(math.radians(30.0))
+    assert back.usv.goal is not None
+    assert back.usv.goal.heading == pytest.approx(math.radians(30.0))
     result = CliRunner().invoke(app, ["scenario", "validate", str(path)])
-    assert result.exit_code == 0 and "valid (3 AUVs" in result.stdout
+    assert result.exit_code == 0
+    assert "valid (3 AUVs" in result.stdout
     assert st.load_state(text=path.read_text()).to_dict() == sc.to_dict()
     with pytest.raises(ValueError, match=r"must end in \.toml"):
         st.save_state(sc, tmp_path / "saved.txt")
     assert not (tmp_path / "saved.txt").exists()
+
+
+def test_the_cli_does_not_import_bokeh_until_explore_runs() -> None:
+    import subprocess
+    import sys
+
+    code = "import sys, usblkit.cli; print('bokeh' in sys.modules, 'usblkit.explorer.app' in sys.modules)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.split() == ["False", "False"]

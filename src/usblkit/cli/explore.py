@@ -1,4 +1,4 @@
-"""``usblkit explore``: the interactive browser app (Bokeh server; ``pip install usblkit[explore]``).
+"""``usblkit explore``: the interactive browser app (Bokeh server; the ``[explore]`` extra).
 
 Bokeh is imported inside the command only, so ``usblkit --help`` stays fast without it.
 """

@@ -30,8 +30,8 @@ from bokeh.models import (
     FileInput,
     LinearColorMapper,
     PointDrawTool,
-    Range1d,
     RadioButtonGroup,
+    Range1d,
     Slider,
     Spinner,
     TextInput,
@@ -216,7 +216,7 @@ class Explorer:
                  line_color="#e74c3c")  # fmt: skip
         self.colorbar = ColorBar(color_mapper=self.mapper, title="lg det J_m [lg(1/m⁴)]")
         f.add_layout(self.colorbar, "right")
-        f.x_range.renderers = f.y_range.renderers = [f.renderers[0]]  # type: ignore[attr-defined]
+        f.x_range.renderers = f.y_range.renderers = [f.renderers[0]]
         self.map_fig = f
         self.map_choice = RadioButtonGroup(labels=["lg det J_m", "ε_p [m]"], active=0)
         self.map_choice.on_change("active", lambda _a, _o, _n: self._draw_map())
@@ -494,7 +494,8 @@ class Explorer:
         c, o = v.current, v.optimum
         bearings = ", ".join(f"{d:.1f}°" for d in np.degrees(c.azimuths))
         self.formation_info.text = (
-            f"ring at (p = {c.horizontal_distance:g} m, z = {c.depth:g} m)<br>bearings: {bearings}<br>spread F = {c.spread:.4f} [-] (max m²/4 = "
+            f"ring at (p = {c.horizontal_distance:g} m, z = {c.depth:g} m)<br>"
+            f"bearings: {bearings}<br>spread F = {c.spread:.4f} [-] (max m²/4 = "
             f"{c.spread_max:g})<br>det J_m = {c.determinant:.4g} 1/m⁴ · lg det J_m = "
             f"{c.lg_det:.4f}<br>ε_p = <b>{_fmt(c.point_error_bound, 'm')}</b><br>optimum "
             f"(bearings k·180°/m): F = {o.spread:.4f}, ε_p = {_fmt(o.point_error_bound, 'm')}"

@@ -210,10 +210,21 @@ def usv_map(sc: Scenario, *, n_points: int = 121, half_width: float | None = Non
     x = cx + np.linspace(-w, w, int(n_points))
     y = cy + np.linspace(-w, w, int(n_points))
     X, Y = np.meshgrid(x, y)
-    kw = {**sc.array_kwargs(), "phase_noise": _phase_noise(sc)}
-    J = fisher.fisher_information(np.stack([X, Y], axis=-1), auv, **kw)
+    sigma = _phase_noise(sc)
+
+    def info(usv_xy: FloatArray) -> FloatArray:
+        return fisher.fisher_information(
+            usv_xy,
+            auv,
+            frequency=sc.sonar.frequency,
+            spacing=sc.usbl.spacing,
+            sound_speed=sc.environment.sound_speed,
+            phase_noise=sigma,
+        )
+
+    J = info(np.stack([X, Y], axis=-1))
     usv = np.array([sc.usv.start.x, sc.usv.start.y]) if sc.usv.start else np.array([cx, cy])
-    J0 = fisher.fisher_information(usv, auv, **kw)
+    J0 = info(usv)
     return UsvMap(
         x=x,
         y=y,
@@ -322,10 +333,13 @@ def monte_carlo(
         if progress is not None:
             progress(done, total)
 
+    arr = sc.array_kwargs()
     res = montecarlo.run_trials(
         np.asarray(mc.horizontal_distances, dtype=float),
         f.depth,
-        **sc.array_kwargs(),
+        frequency=arr["frequency"],
+        spacing=arr["spacing"],
+        sound_speed=arr["sound_speed"],
         phase_noise=sc.usbl.phase_noise,
         estimator=mc.estimator,  # type: ignore[arg-type]
         azimuths=analysis.azimuths_from_step(f.m, f.azimuth_step),
