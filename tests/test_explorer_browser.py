@@ -252,7 +252,7 @@ def test_start_inside_a_circle_shows_the_message(page: Any) -> None:
 def test_saved_toml_validates_and_loads_back(page: Any, server: tuple[str, Path]) -> None:
     target = server[1] / "saved.toml"
     _type_into(page, "depth", "650")
-    _wait(lambda: "(z = 650" in _text(page, "formation_info"), what="the depth edit")
+    _wait(lambda: "z = 650 m)" in _text(page, "formation_info"), what="the depth edit")
     _type_into(page, "scenario_path", str(target))
     _widget(page, "save", "button_el").click()
     _wait(lambda: "saved" in _text(page, "file_info"), what="the save")

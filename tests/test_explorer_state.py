@@ -151,6 +151,9 @@ def test_the_cli_does_not_import_bokeh_until_explore_runs() -> None:
     import subprocess
     import sys
 
-    code = "import sys, usblkit.cli; print('bokeh' in sys.modules, 'usblkit.explorer.app' in sys.modules)"
+    code = (
+        "import sys, usblkit.cli; "
+        "print('bokeh' in sys.modules, 'usblkit.explorer.app' in sys.modules)"
+    )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.split() == ["False", "False"]
