@@ -29,7 +29,7 @@ def model_times(n: int = 7) -> None:
     print(f"usv_map 121x121: median {statistics.median(maps):.1f} ms, max {max(maps):.1f} ms")
 
 
-def browser_times(n: int = 6) -> None:
+def browser_times(n: int = 10) -> None:
     import test_explorer_browser as tb
 
     out = Path(__file__).resolve().parents[1] / "docs" / "figures"
@@ -53,17 +53,16 @@ def browser_times(n: int = 6) -> None:
     for i in range(n):
         a, b = points[i % 2], points[(i + 1) % 2]
         before = tb._route_length(d)
-        tb._drag(
-            d, tb._data_to_viewport(d, "plan", *a), tb._data_to_viewport(d, "plan", *b), steps=8
-        )
-        t0 = time.perf_counter()
-        tb._wait(lambda: tb._route_length(d) != before, what="new route")  # noqa: B023
+        tb._drag(d, tb._data_to_viewport(d, "plan", *a), tb._data_to_viewport(d, "plan", *b))
+        t0 = time.perf_counter()  # the pointer is up when perform() returns
+        tb._wait(lambda: (v := tb._route_length(d)) and v != before, what="new route")  # noqa: B023
         lat.append((time.perf_counter() - t0) * 1e3)
+        if i == 0:
+            d.save_screenshot(str(out / "explore-dragged.png"))
         print(f"  drag {i}: {lat[-1]:.0f} ms ({tb._text(d, 'timing')})", flush=True)
         time.sleep(0.5)
     print("drag -> new route length on the page [ms]:", ", ".join(f"{x:.0f}" for x in lat))
     print(f"median {statistics.median(lat):.0f} ms; page timing: {tb._text(d, 'timing')}")
-    d.save_screenshot(str(out / "explore-dragged.png"))
     tb._widget(d, "mc_run", "button_el").click()
     tb._wait(lambda: "done in" in tb._text(d, "mc_progress"), timeout=120, what="MC")
     d.save_screenshot(str(out / "explore-montecarlo.png"))
