@@ -157,3 +157,45 @@ def test_the_cli_does_not_import_bokeh_until_explore_runs() -> None:
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.split() == ["False", "False"]
+
+
+@pytest.mark.slow
+def test_plan_in_process_is_plan_view_and_cancels(paper: st.Scenario) -> None:
+    import time
+
+    v = st.plan_in_process(paper, threading.Event())  # first call starts the forkserver (~5 s)
+    assert v.length == pytest.approx(st.plan_view(paper).length, rel=1e-12)
+    with pytest.raises(ValueError, match="start .* lies inside circle 0"):
+        st.plan_in_process(st.move_vehicles(paper, start_xy=(25.0, 11.0)), threading.Event())
+    stop = threading.Event()
+    threading.Timer(0.05, stop.set).start()
+    t0 = time.perf_counter()
+    with pytest.raises(st.Cancelled):
+        st.plan_in_process(paper, stop)
+    assert time.perf_counter() - t0 < 2.0  # terminated, not waited for
+
+
+def test_latest_wins_runs_the_newest_request_and_cancels_the_running_one() -> None:
+    pytest.importorskip("bokeh", reason="bokeh (the [explore] extra) is not installed")
+    from usblkit.explorer.app import LatestWins
+
+    started, release = threading.Event(), threading.Event()
+    done: list[tuple[int, bool]] = []
+    finished = threading.Event()
+
+    def work(request: int, cancel: threading.Event) -> None:
+        if request == 0:
+            started.set()
+            release.wait(5.0)
+        done.append((request, cancel.is_set()))
+        if request == 3:
+            finished.set()
+
+    w = LatestWins(work)
+    w.submit(0)
+    assert started.wait(5.0)
+    for r in (1, 2, 3):  # queued while 0 runs: only the newest survives
+        w.submit(r)
+    release.set()
+    assert finished.wait(5.0)
+    assert done == [(0, True), (3, False)]  # 0 was told to stop; 1 and 2 never ran

@@ -43,6 +43,7 @@ from bokeh.plotting import figure
 from usblkit.explorer import state as st
 from usblkit.scenario import Scenario
 
+HEAVY_PLAN = 6  #: plan in a cancellable process from this many AUVs on
 _OK = "color:#1a5e20"
 _ERR = "color:#b00020;font-weight:bold"
 
@@ -54,18 +55,24 @@ def _fmt(value: float | None, unit: str, digits: int = 4) -> str:
 
 
 class LatestWins:
-    """Run ``work(request)`` in one worker thread; a request queued while busy replaces the last."""
+    """Run ``work(request, cancel)`` in one worker thread, newest request first.
 
-    def __init__(self, work: Callable[[Any], None]) -> None:
+    A request submitted while one runs replaces any queued one and sets the running one's
+    ``cancel`` event (work that can stop early, such as a planning process, then does).
+    """
+
+    def __init__(self, work: Callable[[Any, threading.Event], None]) -> None:
         self._work = work
         self._lock = threading.Lock()
         self._pending: Any = None
         self._busy = False
+        self.cancel = threading.Event()  #: the running request's cancel event
         self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="usblkit-explore")
 
     def submit(self, request: Any) -> None:
         with self._lock:
             self._pending = request
+            self.cancel.set()
             if self._busy:
                 return
             self._busy = True
@@ -78,7 +85,9 @@ class LatestWins:
                 if request is None:
                     self._busy = False
                     return
-            self._work(request)
+                self.cancel = threading.Event()
+                cancel = self.cancel
+            self._work(request, cancel)
 
 
 class Explorer:
@@ -106,7 +115,7 @@ class Explorer:
                 Div(text=f"<h2>usblkit explore: {scenario.name or scenario.source}</h2>"),
                 self.status,
                 row(
-                    column(self.plan_fig, self.route_info, self.pose_row),
+                    column(self.plan_fig, row(self.route_info, self.plan_cancel), self.pose_row),
                     column(self.map_fig, self.map_choice, self.map_info),
                 ),
                 row(self.formation_box, self.link_box, self.mc_box),
@@ -160,7 +169,9 @@ class Explorer:
         f.legend.background_fill_alpha = 0.6
         self.plan_fig = f
         self._frame_plan()
-        self.route_info = Div(name="route_info", width=620)
+        self.route_info = Div(name="route_info", width=520)
+        self.plan_cancel = Button(label="Cancel plan", width=100, name="plan_cancel")
+        self.plan_cancel.on_click(lambda: self.worker.cancel.set())
         self.auv_src.on_change("data", self._on_drag)
         self.usv_src.on_change("data", self._on_drag)
         self.start_heading = Spinner(title="start heading [deg, CCW from +x]", step=5, width=200)
@@ -381,10 +392,18 @@ class Explorer:
         self.route_info.text = "<i>planning…</i>"
         self.worker.submit(self.sc)
 
-    def _compute(self, sc: Scenario) -> None:
+    def _compute(self, sc: Scenario, cancel: threading.Event) -> None:
         try:
-            plan: st.PlanView | Exception = st.plan_view(sc)
-        except ValueError as exc:
+            # m >= 6: a process that Cancel (or the next edit) terminates; else this thread
+            heavy = len(sc.auvs) >= HEAVY_PLAN
+            plan: st.PlanView | Exception = (
+                st.plan_in_process(sc, cancel) if heavy else st.plan_view(sc)
+            )
+        except st.Cancelled:
+            if self.worker.cancel is cancel:  # the Cancel button, not a newer edit
+                self.doc.add_next_tick_callback(self._plan_cancelled)
+            return
+        except (ValueError, RuntimeError) as exc:
             plan = exc
         try:
             umap: st.UsvMap | Exception = st.usv_map(sc, n_points=self.map_points)
@@ -411,6 +430,9 @@ class Explorer:
         t_plan = "" if isinstance(plan, Exception) else f"plan {plan.elapsed_ms:.0f} ms"
         t_map = "" if isinstance(umap, Exception) else f"map {umap.elapsed_ms:.0f} ms"
         self.timing.text = f"model time: {t_plan}  {t_map}"
+
+    def _plan_cancelled(self) -> None:
+        self.route_info.text = "planning cancelled: edit to re-plan"
 
     def _sync_widgets(self) -> None:
         """Put the state's values into the widgets (without re-triggering the edits)."""

@@ -15,6 +15,7 @@ loader.
 from __future__ import annotations
 
 import math
+import multiprocessing
 import os
 import tempfile
 import threading
@@ -44,6 +45,7 @@ __all__ = [
     "load_state",
     "monte_carlo",
     "move_vehicles",
+    "plan_in_process",
     "plan_view",
     "save_state",
     "scenario_toml",
@@ -173,6 +175,49 @@ def plan_view(sc: Scenario) -> PlanView:
         detection_range=rc,
         elapsed_ms=_elapsed_ms(t0),
     )
+
+
+def _plan_child(sc: Scenario, conn: Any) -> None:
+    try:
+        conn.send((True, plan_view(sc)))
+    except ValueError as exc:
+        conn.send((False, str(exc)))
+    finally:
+        conn.close()
+
+
+def plan_in_process(sc: Scenario, cancel: threading.Event, *, poll: float = 0.02) -> PlanView:
+    """:func:`plan_view` in a child process, terminated as soon as ``cancel`` is set.
+
+    For the heavy plans (m >= 6): the planner has no progress callback, so a thread could only
+    be abandoned; a process can be stopped. The child comes from a ``forkserver`` (a clean
+    process without the server's threads). Raises :class:`Cancelled`, or ``ValueError`` with
+    the planner's message.
+    """
+    ctx = multiprocessing.get_context("forkserver")
+    ctx.set_forkserver_preload(["usblkit.explorer.state"])  # children start with it imported
+    recv, send = ctx.Pipe(duplex=False)
+    proc = ctx.Process(target=_plan_child, args=(sc, send), daemon=True)
+    proc.start()
+    send.close()
+    try:
+        while not recv.poll(poll):
+            if cancel.is_set():
+                proc.terminate()
+                raise Cancelled("planning cancelled")
+            if not proc.is_alive() and not recv.poll(0):
+                raise RuntimeError(f"the planning process died (exit code {proc.exitcode})")
+        try:
+            ok, value = recv.recv()
+        except EOFError:
+            raise RuntimeError(f"the planning process died (exit code {proc.exitcode})") from None
+    finally:
+        proc.join(timeout=5.0)
+        recv.close()
+    if not ok:
+        raise ValueError(value)
+    result: PlanView = value
+    return result
 
 
 @dataclass(frozen=True)
