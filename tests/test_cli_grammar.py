@@ -11,11 +11,13 @@
 
 from __future__ import annotations
 
+import enum
 import json
 import re
 import subprocess
 import sys
 import time
+import typing
 from pathlib import Path
 
 import pytest
@@ -75,6 +77,14 @@ def test_knob_default_is_the_paper_preset(knob: object) -> None:
         assert float(paper) == float(value)
 
 
+def _path_or_choice(param: object) -> bool:
+    """True for an option whose value is a file name or one of an enumeration's values."""
+    ann = param.type_descriptor.annotation  # type: ignore[attr-defined]
+    if typing.get_origin(ann) is typing.Literal:
+        return True
+    return isinstance(ann, type) and issubclass(ann, Path | enum.Enum)
+
+
 def test_every_numeric_option_shows_range_and_default() -> None:
     for name, cmd in _commands().items():
         for p in cmd.params:  # type: ignore[attr-defined]
@@ -96,6 +106,8 @@ def test_every_numeric_option_shows_range_and_default() -> None:
                 )  # choices or names: no range
                 assert re.search(r"in [\[(]", text) or choice, (name, p.name, text)
                 continue
+            if _path_or_choice(p):
+                continue  # a file name or a choice (enumeration) is not numeric: no range
             assert re.search(r"\d\.\.\d", text), (name, p.name, text)
             assert p.show_default or "default" in text, (name, p.name, text)
 

@@ -1,7 +1,8 @@
 """Data safety of every writing command (issue 12): nothing of the user's is ever lost.
 
-For each of ``reproduce``, ``simulate``, ``plan``, ``montecarlo``, ``fim-map``, ``formation``,
-``link-budget``, ``sweep``, ``error-budget`` and ``compare-guidance`` (cheap settings):
+For each of ``reproduce``, ``simulate`` (also with a field log and GIS layers), ``plan``,
+``montecarlo``, ``fim-map``, ``formation``, ``link-budget``, ``sweep``, ``error-budget``,
+``track`` and ``compare-guidance`` (cheap settings):
 
 * a new ``--out`` folder gets the outputs and a manifest; a re-run replaces them in place, and a
   file the user put into that folder meanwhile survives;
@@ -35,6 +36,7 @@ from usblkit.cli._output import MANIFEST
 
 runner = CliRunner()
 
+EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 SPEC = "[axes]\nm = [1, 2]\nphase_noise_rad = [0.01, 0.02]\n"
 
 WRITERS: dict[str, list[str]] = {
@@ -47,20 +49,12 @@ WRITERS: dict[str, list[str]] = {
     "link-budget": ["link-budget"],
     "sweep": ["sweep", "{spec}", "--scheduler", "synchronous"],
     "error-budget": ["error-budget"],
-    "compare-guidance": [
-        "compare-guidance",
-        "-s",
-        "paper",
-        "--missions",
-        "1",
-        "--duration-s",
-        "20",
-        "--formation-policy",
-        "fixed",
-        "--scheduler",
-        "synchronous",
-    ],  # fmt: skip
-}
+    "simulate-field": ["simulate", "-s", str(EXAMPLES / "field_marseille.toml"),
+                       "--duration-s", "20", "--frames", "2", "--log-format", "nmea"],
+    "track": ["track", str(EXAMPLES / "field_survey.nmea")],
+    "compare-guidance": ["compare-guidance", "-s", "paper", "--missions", "1", "--duration-s",
+                         "20", "--formation-policy", "fixed", "--scheduler", "synchronous"],
+}  # fmt: skip
 
 # where each command does its work (patched to raise KeyboardInterrupt "mid-run")
 COMPUTE: dict[str, str] = {
@@ -73,6 +67,8 @@ COMPUTE: dict[str, str] = {
     "link-budget": "usblkit.analysis.link_budget_summary",
     "sweep": "usblkit.sweep.run_sweep",
     "error-budget": "usblkit.error_budget.error_budget",
+    "simulate-field": "usblkit.mission.simulate_scenario",
+    "track": "usblkit.tracking.track_series",
     "compare-guidance": "usblkit.beyond.guidance_study",
 }
 
@@ -281,6 +277,26 @@ def test_link_budget_plot_replaces_only_its_own_file(tmp_path: Path) -> None:
     res = runner.invoke(app, ["link-budget", "--plot", str(plot)])
     assert res.exit_code == 2
     assert plot.read_bytes() == b"edited by the user"
+
+
+def test_plan_export_replaces_only_its_own_file(tmp_path: Path) -> None:
+    export = tmp_path / "mission.plan"
+    origin = ["--origin-latitude-deg", "43.2", "--origin-longitude-deg", "5.35"]
+    res = runner.invoke(app, ["plan", "--export", str(export), *origin])
+    assert res.exit_code == 0, res.stderr
+    first = export.read_bytes()
+    assert json.loads(first)["fileType"] == "Plan"
+    assert manifest_files(tmp_path)["mission.plan"]["command"] == "plan"
+    again = runner.invoke(app, ["plan", "--export", str(export), "--chord-tolerance-m", "0.01",
+                                *origin])  # fmt: skip
+    assert again.exit_code == 0, again.stderr
+    assert export.read_bytes() != first  # finer waypoints replaced usblkit's own file
+    export.write_bytes(b"edited by the user")
+    res = runner.invoke(app, ["plan", "--export", str(export), *origin])
+    assert res.exit_code == 2
+    assert "was not written by usblkit" in res.stderr
+    assert export.read_bytes() == b"edited by the user"
+    assert not list(tmp_path.glob(".usblkit-staging-*"))
 
 
 # --------------------------------------------------------------------------------------------

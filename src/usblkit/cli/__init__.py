@@ -11,6 +11,7 @@ from usblkit._entry import main
 from usblkit.cli import (  # noqa: F401  (register the commands)
     calibrate_cmd,
     error_budget_cmd,
+    explore,
     fim,
     guidance_cmd,
     link_budget,
@@ -20,6 +21,7 @@ from usblkit.cli import (  # noqa: F401  (register the commands)
     scenario_cmd,
     simulate,
     sweep_cmd,
+    track,
 )
 from usblkit.cli._app import app
 

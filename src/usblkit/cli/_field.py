@@ -1,0 +1,169 @@
+"""Options and helpers shared by the field commands (geodetic origin, mission GIS and logs)."""
+
+from __future__ import annotations
+
+import csv
+import datetime as dt
+import io
+import os
+import tempfile
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+
+from usblkit.cli._common import PlotTarget, atomic_write_text
+from usblkit.cli._output import public_mode
+
+__all__ = [
+    "LOG_SUFFIX",
+    "ChordToleranceOpt",
+    "OriginLatOpt",
+    "OriginLonOpt",
+    "commit_text",
+    "log_rng",
+    "prepare_file",
+    "require_origin",
+    "resolve_origin",
+    "write_mission_log",
+]
+
+OriginLatOpt = Annotated[
+    float | None,
+    typer.Option(
+        "--origin-latitude-deg",
+        min=-90.0,
+        max=90.0,
+        help="Latitude of the local frame's origin, WGS-84 [deg], in [-90, 90]. "
+        "Default: the scenario's [origin].latitude_deg (paper: none).",
+    ),
+]
+OriginLonOpt = Annotated[
+    float | None,
+    typer.Option(
+        "--origin-longitude-deg",
+        min=-180.0,
+        max=180.0,
+        help="Longitude of the local frame's origin, WGS-84 [deg], in [-180, 180]. "
+        "Default: the scenario's [origin].longitude_deg (paper: none).",
+    ),
+]
+
+ChordToleranceOpt = Annotated[
+    float,
+    typer.Option(
+        "--chord-tolerance-m",
+        min=1e-6,
+        max=1e3,
+        show_default=True,
+        help="Largest cross-track deviation of the mission waypoints from the route [m], "
+        "1e-06..1000.",
+    ),
+]
+
+#: File name of a simulated log per format.
+LOG_SUFFIX = {"nmea": "mission.nmea", "evologics": "mission_evologics.log"}
+#: UTC time of the first line of a simulated log (fixed: the same seed gives the same file).
+LOG_START = dt.datetime(2026, 1, 1, 6, 0, 0, tzinfo=dt.UTC)
+
+
+def resolve_origin(scenario: Any, latitude_deg: float | None, longitude_deg: float | None) -> Any:
+    """The local frame's origin: the CLI's, else the scenario's ``[origin]``, else None."""
+    from usblkit.geodesy import GeodeticOrigin
+
+    if (latitude_deg is None) != (longitude_deg is None):
+        raise ValueError(
+            "--origin-latitude-deg and --origin-longitude-deg must be given together; got one"
+        )
+    if latitude_deg is not None and longitude_deg is not None:
+        return GeodeticOrigin.from_degrees(latitude_deg, longitude_deg)
+    return getattr(scenario, "geodetic_origin", None) if scenario is not None else None
+
+
+def require_origin(origin: Any, what: str) -> Any:
+    """``origin`` or a one-line error naming what needed it."""
+    if origin is None:
+        raise ValueError(
+            f"{what} needs the local frame's origin: give [origin] latitude_deg and "
+            "longitude_deg in the scenario or --origin-latitude-deg/--origin-longitude-deg"
+        )
+    return origin
+
+
+def prepare_file(path: Path | None, *, flag: str, command: str) -> PlotTarget | None:
+    """Check a single output file (``--export FILE``) before any work, as ``--plot`` is.
+
+    The file follows the rule of :mod:`usblkit.cli._output`: an existing file is replaced only
+    when the folder's manifest says usblkit wrote it and it is unchanged since.
+    """
+    if path is None:
+        return None
+    target = PlotTarget(Path(os.path.abspath(path)), flag=flag, command=command)
+    target.check()
+    return target
+
+
+def commit_text(target: PlotTarget, text: str) -> None:
+    """Write ``text`` next to the target, then move it into place (recorded in the manifest)."""
+    p = target.path
+    p.parent.mkdir(parents=True, exist_ok=True)
+    fd, staged = tempfile.mkstemp(prefix=".usblkit-staging-", suffix=p.suffix, dir=p.parent)
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as fh:
+            fh.write(text)
+        os.chmod(staged, public_mode())
+        target.commit(Path(staged))
+    finally:
+        Path(staged).unlink(missing_ok=True)
+
+
+def log_rng(seed: int) -> Any:
+    """The log's own random stream under the run's seed (fix errors, drops, corruption): a
+    :class:`numpy.random.Generator`."""
+    import numpy as np
+
+    from usblkit.formats.missionlog import LOG_SPAWN_KEY
+
+    return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=LOG_SPAWN_KEY))
+
+
+def write_mission_log(
+    folder: Path, result: Any, scenario: Any, *, origin: Any, fmt: str, seed: int
+) -> list[str]:
+    """Write the simulated field log and its truth table into ``folder``; return the names."""
+    from usblkit.formats.missionlog import mission_fixes, mission_log
+
+    arr = scenario.array_kwargs()
+    c = arr["sound_speed"]
+    timing = scenario.usbl.timing_noise
+    rng = log_rng(seed)
+    fixes = mission_fixes(
+        result,
+        frequency=arr["frequency"],
+        spacing=arr["spacing"],
+        sound_speed=c,
+        range_noise=0.5 * c * timing if timing > 0 else None,
+        rng=rng,
+    )
+    lines = mission_log(
+        result, fixes, fmt=fmt, origin=origin, start=LOG_START, usv_speed=scenario.usv.speed,
+        rng=rng, sound_speed=c,
+    )  # fmt: skip
+    name = LOG_SUFFIX[fmt]
+    atomic_write_text(folder / name, "\r\n".join(lines) + "\r\n")
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(["time_s", "time_utc", "target", "auv", "true_east_m", "true_north_m",
+                "fix_east_m", "fix_north_m", "fix_sigma_m", "depth_m"])  # fmt: skip
+    t0 = LOG_START.timestamp()
+    for i in range(fixes.time.size):
+        k = int(fixes.auv[i])
+        tag = f"B{k + 1:02d}" if fmt == "nmea" else str(k + 1)
+        fix = fixes.usv_xy[i] + fixes.offset[i]
+        utc = dt.datetime.fromtimestamp(t0 + fixes.time[i], tz=dt.UTC)
+        w.writerow([f"{t0 + fixes.time[i]:.3f}", utc.isoformat(timespec="milliseconds"), tag,
+                    result.names[k], f"{fixes.true_xy[i, 0]:.4f}", f"{fixes.true_xy[i, 1]:.4f}",
+                    f"{fix[0]:.4f}", f"{fix[1]:.4f}", f"{fixes.accuracy[i]:.4f}",
+                    f"{fixes.depth[i]:.3f}"])  # fmt: skip
+    atomic_write_text(folder / "mission_log_truth.csv", buf.getvalue())
+    return [name, "mission_log_truth.csv"]

@@ -1,0 +1,267 @@
+"""``usblkit track``: post-process a USBL/GNSS field log into filtered and smoothed tracks."""
+
+from __future__ import annotations
+
+import csv
+import datetime as dt
+import io
+import math
+from enum import StrEnum
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+
+from usblkit.cli._app import app
+from usblkit.cli._common import (
+    ForceOpt,
+    OutOpt,
+    OutputFormat,
+    atomic_write_text,
+    dumps,
+    emit,
+    guarded,
+    prepare_output,
+    print_table,
+    provenance,
+)
+from usblkit.cli._progress import working
+
+__all__ = ["LogInput", "track", "tracks_csv"]
+
+TRACK_FILES = ("track.csv", "track.geojson", "track.png", "track.json")
+
+
+class LogInput(StrEnum):
+    """Log formats ``usblkit track`` reads (:data:`usblkit.formats.fieldlog.LOG_FORMATS`)."""
+
+    nmea = "nmea"
+    evologics = "evologics"
+    csv = "csv"
+
+
+def _g(v: float) -> str:
+    return "" if not math.isfinite(v) else f"{v:.10g}"
+
+
+def tracks_csv(tracks: list[Any], origin: Any, *, date_known: bool) -> str:
+    """One row per fix: the raw fix, the filter and the smoother (local, geodetic and UTM in
+    the zone of the origin)."""
+    import numpy as np
+
+    from usblkit import geodesy
+
+    header = [
+        "time_s", "time_utc", "target", "depth_m", "fix_east_m", "fix_north_m", "fix_sigma_m",
+        "filtered_east_m", "filtered_north_m", "filtered_sigma_east_m", "filtered_sigma_north_m",
+        "filtered_cov_en_m2", "smoothed_east_m", "smoothed_north_m", "smoothed_sigma_east_m",
+        "smoothed_sigma_north_m", "smoothed_cov_en_m2", "smoothed_latitude_deg",
+        "smoothed_longitude_deg", "smoothed_utm_easting_m", "smoothed_utm_northing_m", "utm_epsg",
+    ]  # fmt: skip
+    epsg = geodesy.utm_epsg(origin.latitude, origin.longitude)
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(header)
+    for tr in tracks:
+        enu = np.column_stack([tr.smoothed[:, :2], np.zeros(len(tr.time))])
+        llr = geodesy.geodetic_from_enu(enu, origin=origin)[:, :2]
+        ll = np.degrees(llr)
+        utm = geodesy.utm_from_geodetic(llr[:, 0], llr[:, 1], epsg=epsg)
+        for i, t in enumerate(tr.time):
+            Pf, Ps = tr.filtered_covariance[i], tr.smoothed_covariance[i]
+            utc = (
+                dt.datetime.fromtimestamp(float(t), tz=dt.UTC).isoformat(timespec="milliseconds")
+                if date_known
+                else ""
+            )
+            w.writerow(
+                [
+                    f"{t:.3f}", utc, tr.target, _g(tr.depth[i]), _g(tr.fixes[i, 0]),
+                    _g(tr.fixes[i, 1]),
+                    _g(tr.sigma[i]), _g(tr.filtered[i, 0]), _g(tr.filtered[i, 1]),
+                    _g(math.sqrt(Pf[0, 0])), _g(math.sqrt(Pf[1, 1])), _g(Pf[0, 1]),
+                    _g(tr.smoothed[i, 0]), _g(tr.smoothed[i, 1]), _g(math.sqrt(Ps[0, 0])),
+                    _g(math.sqrt(Ps[1, 1])), _g(Ps[0, 1]), f"{ll[i, 0]:.9f}", f"{ll[i, 1]:.9f}",
+                    f"{utm[i, 0]:.3f}", f"{utm[i, 1]:.3f}", epsg,
+                ]
+            )  # fmt: skip
+    return buf.getvalue()
+
+
+def _summary(tracks: list[Any]) -> list[dict[str, Any]]:
+    import numpy as np
+
+    out = []
+    for tr in tracks:
+        sf = np.sqrt(np.trace(tr.filtered_covariance[:, :2, :2], axis1=-2, axis2=-1))
+        ss = np.sqrt(np.trace(tr.smoothed_covariance[:, :2, :2], axis1=-2, axis2=-1))
+        resid = np.hypot(*(tr.fixes - tr.smoothed[:, :2]).T)
+        out.append(
+            {
+                "target": tr.target,
+                "fixes": len(tr.time),
+                "duration_s": float(tr.time[-1] - tr.time[0]),
+                "median_fix_sigma_m": float(np.median(tr.sigma)),
+                "rms_filtered_sigma_m": float(np.sqrt(np.mean(sf**2))),
+                "rms_smoothed_sigma_m": float(np.sqrt(np.mean(ss**2))),
+                "rms_fix_minus_smoothed_m": float(np.sqrt(np.mean(resid**2))),
+            }
+        )
+    return out
+
+
+@app.command("track")
+@guarded
+def track(
+    log: Annotated[Path, typer.Argument(help="The log file (text).")],
+    log_format: Annotated[
+        LogInput,
+        typer.Option(
+            "--format",
+            help="nmea (GGA/RMC, HDT/THS, $PSIMSSB), evologics (USBLLONG + NMEA) or csv.",
+        ),
+    ] = LogInput.nmea,
+    out: OutOpt = None,
+    force: ForceOpt = False,
+    fmt: Annotated[
+        OutputFormat, typer.Option("--print", help="Print a table or JSON.")
+    ] = OutputFormat.table,
+    acceleration_psd: Annotated[
+        float,
+        typer.Option(
+            "--acceleration-psd",
+            min=0.0,
+            max=100.0,
+            show_default=True,
+            help="Target acceleration spectral density q of the constant-velocity model "
+            "[m²/s³], 0..100.",
+        ),
+    ] = 1e-3,
+    speed_sigma: Annotated[
+        float,
+        typer.Option(
+            "--speed-sigma-m-s",
+            min=0.0,
+            max=100.0,
+            show_default=True,
+            help="Prior σ of each velocity component [m/s], 0..100.",
+        ),
+    ] = 2.0,
+    default_sigma: Annotated[
+        float,
+        typer.Option(
+            "--default-sigma-m",
+            min=1e-6,
+            max=1e4,
+            show_default=True,
+            help="σ per axis of fixes without an accuracy field [m], 1e-06..10000.",
+        ),
+    ] = 2.0,
+    clock_offset: Annotated[
+        float,
+        typer.Option(
+            "--clock-offset-s",
+            min=-1e10,
+            max=1e10,
+            show_default=True,
+            help="Added to EvoLogics device times to get UTC seconds [s], -1e10..1e10.",
+        ),
+    ] = 0.0,
+    origin_latitude: Annotated[
+        float | None,
+        typer.Option(
+            "--origin-latitude-deg",
+            min=-90.0,
+            max=90.0,
+            help="Latitude of the local frame's origin [deg], -90..90. Default: the first GNSS "
+            "fix.",
+        ),
+    ] = None,
+    origin_longitude: Annotated[
+        float | None,
+        typer.Option(
+            "--origin-longitude-deg",
+            min=-180.0,
+            max=180.0,
+            help="Longitude of the local frame's origin [deg], -180..180. Default: the first "
+            "GNSS fix.",
+        ),
+    ] = None,
+) -> None:
+    """Read a USBL/GNSS log, filter and RTS-smooth every target: CSV, GeoJSON and a figure."""
+    from usblkit import tracking
+    from usblkit.formats import fieldlog
+    from usblkit.geodesy import GeodeticOrigin
+
+    if (origin_latitude is None) != (origin_longitude is None):
+        raise ValueError("--origin-latitude-deg and --origin-longitude-deg go together; got one")
+    origin = (
+        GeodeticOrigin.from_degrees(origin_latitude, origin_longitude)
+        if origin_latitude is not None and origin_longitude is not None
+        else None
+    )
+    try:
+        text = log.read_text(encoding="utf-8", errors="replace")
+    except OSError as exc:
+        raise ValueError(f"cannot read log {str(log)!r}: {exc.strerror or exc}") from None
+    flog = fieldlog.read_log(text, fmt=log_format.value, clock_offset=clock_offset)
+    if not flog.fixes:
+        raise ValueError(f"{log}: no usable USBL fix ({flog.summary()})")
+    if origin is None and log_format is LogInput.csv and flog.fixes[0].frame == "LOCAL":
+        raise ValueError("a CSV log in east_m/north_m needs --origin-latitude-deg/-longitude-deg")
+    series, origin, _, usv = fieldlog.usbl_fixes(flog, origin=origin, default_sigma=default_sigma)
+    if not series:
+        raise ValueError(f"{log}: no USBL fix could be placed ({flog.summary()})")
+    target = prepare_output(out, command="track", force=force, expected=TRACK_FILES)
+    with working("filtering and smoothing the tracks"):
+        tracks = tracking.track_series(
+            series, acceleration_psd=acceleration_psd, speed_sigma=speed_sigma
+        )
+    data: dict[str, Any] = {
+        "log": str(log),
+        "format": log_format.value,
+        "reading": flog.summary(),
+        "counts": dict(flog.counts),
+        "angles_notifications": flog.angles,
+        "origin": {
+            "latitude_deg": math.degrees(origin.latitude),
+            "longitude_deg": math.degrees(origin.longitude),
+        },
+        "targets": _summary(tracks),
+        "provenance": provenance(None, seed=None, command="track"),
+    }
+    if target is not None and out is not None:
+        from usblkit.figures._common import save_figure
+        from usblkit.figures.track import plot_tracks
+        from usblkit.formats import geojson
+        from usblkit.formats.layers import track_features
+
+        data["files"] = [str(out / f) for f in TRACK_FILES]
+        with target.staging() as tmp:
+            atomic_write_text(
+                tmp / "track.csv", tracks_csv(tracks, origin, date_known=flog.date_known)
+            )
+            feats = track_features(tracks, origin=origin, usv_east_north=usv)
+            atomic_write_text(
+                tmp / "track.geojson", geojson.dumps(feats, metadata=data["provenance"])
+            )
+            save_figure(
+                plot_tracks(tracks, usv_east_north=usv, title=f"{log.name}"), tmp / "track.png"
+            )
+            atomic_write_text(tmp / "track.json", dumps(data) + "\n")
+
+    def table() -> None:
+        rows = [("log", str(log)), ("read", flog.summary())]
+        for s in data["targets"]:
+            rows.append(
+                (
+                    f"target {s['target']}: fixes / filter σ / smoother σ",
+                    f"{s['fixes']} / {s['rms_filtered_sigma_m']:.3f} / "
+                    f"{s['rms_smoothed_sigma_m']:.3f} m",
+                )
+            )
+        if out is not None:
+            rows.append(("outputs", str(out)))
+        print_table("USBL track post-processing", rows)
+
+    emit(data, fmt, table)
