@@ -90,12 +90,12 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from usblkit import fisher
+from usblkit import _kernels, fisher
 from usblkit._types import ArrayLike, FloatArray
 from usblkit._validation import as_float_array, check_last_axis, check_nonnegative, check_positive
 from usblkit.formation import optimal_azimuths, ring
 from usblkit.usbl import wavenumber_spacing
-from usblkit.vocab import ESTIMATORS, Estimator
+from usblkit.vocab import ENGINES, ESTIMATORS, Engine, Estimator, check_choice
 
 __all__ = [
     "ESTIMATORS",
@@ -453,6 +453,8 @@ class _Setup:
     iyy: FloatArray
     max_iter: int
     tol: FloatArray  # (P, 1) Gauss-Newton step tolerance [m]
+    compiled: bool = False  # run the blocks with usblkit._kernels (bitwise the same result)
+    geometry: dict[str, FloatArray] = field(default_factory=dict)  # (m, P) / (P,) for _kernels
 
 
 def _kernel_known_depth(st: _Setup, pts: slice, Q: FloatArray) -> BoolArray | None:
@@ -626,6 +628,8 @@ def _run_block(
     rng = np.random.Generator(np.random.PCG64(seed_seq))
     Q = buf[: _NCOL * st.m * k * s].reshape(_NCOL, st.m, k, s)
     rng.standard_normal(out=Q[_EX : _EY + 1])  # phase noise, (2, m, k, s)
+    if st.compiled:
+        return _run_block_compiled(st, p0, Q[_EX : _EY + 1], rng)
     pts = slice(p0, p1)
     if st.estimator == "known-depth":
         valid = _kernel_known_depth(st, pts, Q)
@@ -638,6 +642,27 @@ def _run_block(
     else:
         valid = _shared_offset_in_groups(st, p0, Q)
     return _cell_sums(Q[:, :E], valid)
+
+
+def _run_block_compiled(st: _Setup, p0: int, W: FloatArray, rng: np.random.Generator) -> FloatArray:
+    """The compiled kernels on one block of phase draws W (2, m, k, s): (9, E, k)."""
+    if st.estimator == "shared-offset":
+        return _kernels.shared_offset_sums(
+            W, sigma_a=st.sigma_a, geometry=st.geometry, max_iter=st.max_iter, p0=p0
+        )
+    wS = None
+    if st.estimator == "range" and st.sigma_S > 0.0:
+        wS = np.empty(W.shape[1:])
+        rng.standard_normal(out=wS)
+    return _kernels.per_auv_sums(
+        W,
+        wS,
+        estimator=_kernels.KNOWN_DEPTH if st.estimator == "known-depth" else _kernels.RANGE,
+        sigma_a=st.sigma_a,
+        sigma_S=st.sigma_S,
+        geometry=st.geometry,
+        p0=p0,
+    )
 
 
 _GROUP = 4096  # AUV-samples per Gauss-Newton group: its ~10 work arrays stay in the L2 cache
@@ -657,6 +682,19 @@ def _shared_offset_in_groups(st: _Setup, p0: int, Q: FloatArray) -> BoolArray | 
             if v is not None:
                 valid[:, i0:i1, j0:j1] = v
     return None if valid.all() else valid
+
+
+def _use_compiled(engine: str, work: int) -> bool:
+    """Whether a run of ``work`` AUV-samples uses the compiled kernels (see ``run_trials``)."""
+    check_choice("engine", engine, ENGINES)
+    if engine == "auto":
+        return work >= COMPILED_MIN_WORK and _kernels.available()
+    return engine == "compiled"
+
+
+#: AUV-samples from which ``engine="auto"`` takes the compiled kernels: below, loading them
+#: (``import numba`` and the cached machine code, ~0.3 s) costs more than it saves.
+COMPILED_MIN_WORK = 1 << 22
 
 
 def _layout(P: int, n: int, block: int) -> list[tuple[int, int, int]]:
@@ -693,6 +731,7 @@ def run_trials(
     max_iter: int = 50,
     tol: float = 1e-4,
     progress: Callable[[int, int], None] | None = None,
+    engine: Engine = "auto",
 ) -> TrialResult:
     r"""Monte Carlo of a USBL estimator over a batch of geometries, next to its CRLB.
 
@@ -747,6 +786,12 @@ def run_trials(
         below any Monte Carlo standard error.
     progress : callable, optional
         ``progress(done, total)`` in samples, called in the calling thread after each chunk.
+    engine : {"auto", "numpy", "compiled"}
+        The estimator kernels: NumPy's, or the compiled ones of :mod:`usblkit._kernels`
+        (Numba; fused loops that release the GIL, ~1.3-4x faster); ``"auto"`` takes the
+        compiled ones for runs of at least :data:`COMPILED_MIN_WORK` AUV-samples when Numba
+        is installed. Does not change the result (bitwise; ``tests/test_kernels.py``). The
+        first compiled run after an install compiles the kernels (seconds, then cached).
 
     Returns
     -------
@@ -853,7 +898,15 @@ def run_trials(
         iyy=(Jxx / detJ)[:, None],
         max_iter=iters,
         tol=(tol_f * bound_scale)[:, None],
+        compiled=_use_compiled(engine, P * n * m),
     )
+    if st.compiled:
+        g2 = {"gx": st.gx, "gy": st.gy, "qx": st.qx, "qy": st.qy, "z": st.z, "S": st.S}
+        g2 |= {"jxx": st.jxx, "jxy": st.jxy, "jyy": st.jyy}
+        geo = {key: a[..., 0] for key, a in g2.items()}  # (m, P), C-contiguous views
+        geo |= {key: getattr(st, key)[:, 0] for key in ("ixx", "ixy", "iyy")}
+        geo["tol2"] = st.tol[:, 0] ** 2
+        st.geometry.update(geo)
 
     layout = _layout(P, n, block)
 

@@ -13,12 +13,14 @@ from typing import Any, Literal, get_args
 
 __all__ = [
     "DEPTH_MODES",
+    "ENGINES",
     "ESTIMATORS",
     "PLANNER_MODES",
     "PLANNER_SEARCHES",
     "RM_POLICIES",
     "SIGMA_MODELS",
     "DepthMode",
+    "Engine",
     "Estimator",
     "PlannerMode",
     "PlannerSearch",
@@ -51,6 +53,12 @@ RM_POLICIES: tuple[RmPolicy, ...] = get_args(RmPolicy)
 #: AUV depth in the Fisher information: known (depth sensor) or estimated.
 DepthMode = Literal["known", "unknown"]
 DEPTH_MODES: tuple[DepthMode, ...] = get_args(DepthMode)
+
+
+#: Kernels of the hot loops: the compiled (Numba) ones for large runs, NumPy's for small ones
+#: (no import or compile cost), or one of them always. Results are bitwise the same.
+Engine = Literal["auto", "numpy", "compiled"]
+ENGINES: tuple[Engine, ...] = get_args(Engine)
 
 
 def check_choice(name: str, value: Any, choices: tuple[str, ...]) -> None:

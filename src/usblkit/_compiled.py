@@ -1,0 +1,431 @@
+r"""Numba implementations behind :mod:`usblkit._kernels` (imported lazily, never at start-up).
+
+Everything here is compiled with ``nogil=True`` (threads run the kernels in parallel) and
+``cache=True`` (the machine code is written next to this file on the first call and loaded in
+milliseconds afterwards). Floating-point semantics are NumPy's: no ``fastmath``, so no FMA
+contraction and no reassociation; each expression is written in the order of the NumPy
+reference in :mod:`usblkit.montecarlo` / :mod:`usblkit.fisher`, and sums over samples use
+:func:`pairwise_sum`, a transcription of NumPy's own pairwise summation, so the compiled
+results are bitwise identical to the NumPy ones (the tests check this).
+
+Do not import this module from code that runs at start-up: ``import numba`` costs ~0.3-0.5 s.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+#: Compiled once per machine and cached; releases the GIL; division by zero gives inf/NaN as
+#: in NumPy instead of raising.
+jit = numba.njit(nogil=True, cache=True, error_model="numpy")
+jit_inline = numba.njit(nogil=True, cache=True, error_model="numpy", inline="always")
+
+#: Column order of the power sums (as in :mod:`usblkit.montecarlo`).
+N_COLS = 9
+
+
+@jit
+def _pairwise_leaf(a, lo, n):
+    """NumPy's pairwise-sum leaf (n <= 128): see :func:`pairwise_sum`."""
+    if n < 8:
+        res = 0.0
+        for i in range(n):
+            res += a[lo + i]
+        return res
+    r0, r1, r2, r3 = a[lo], a[lo + 1], a[lo + 2], a[lo + 3]
+    r4, r5, r6, r7 = a[lo + 4], a[lo + 5], a[lo + 6], a[lo + 7]
+    i = 8
+    stop = n - (n % 8)
+    while i < stop:
+        j = lo + i
+        r0 += a[j]
+        r1 += a[j + 1]
+        r2 += a[j + 2]
+        r3 += a[j + 3]
+        r4 += a[j + 4]
+        r5 += a[j + 5]
+        r6 += a[j + 6]
+        r7 += a[j + 7]
+        i += 8
+    res = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
+    while i < n:
+        res += a[lo + i]
+        i += 1
+    return res
+
+
+@jit
+def pairwise_rows(A, n, out, stack, vals):
+    """out[r] = sum(A[r, :n]) for every row r, exactly as ``numpy.add.reduce`` on each row.
+
+    NumPy (``loops_utils.h.src``, ``pairwise_sum``): below 8 elements a plain loop from 0.0;
+    up to 128 elements eight interleaved accumulators combined as ((r0+r1)+(r2+r3)) +
+    ((r4+r5)+(r6+r7)) then the remainder; above, the sum of the two halves split at n/2
+    rounded down to a multiple of 8. The split depends on n only, so one walk of the tree
+    serves every row; it runs on an explicit stack (``stack`` (3, 64) int64 and ``vals``
+    (64, rows) scratch: Numba's cache cannot reload self-recursive functions).
+    """
+    rows = A.shape[0]
+    if n <= 128:
+        for r in range(rows):
+            out[r] = _pairwise_leaf(A[r], 0, n)
+        return
+    top, nv = 0, 0
+    stack[0, 0], stack[1, 0], stack[2, 0] = 0, n, 0  # lo, length, state
+    while top >= 0:
+        lo, c = stack[0, top], stack[1, top]
+        if c <= 128:
+            for r in range(rows):
+                vals[nv, r] = _pairwise_leaf(A[r], lo, c)
+            nv += 1
+            top -= 1
+            continue
+        n2 = c // 2
+        n2 -= n2 % 8
+        state = stack[2, top]
+        if state == 0:  # push the left half
+            stack[2, top] = 1
+            stack[0, top + 1], stack[1, top + 1], stack[2, top + 1] = lo, n2, 0
+            top += 1
+        elif state == 1:  # push the right half
+            stack[2, top] = 2
+            stack[0, top + 1], stack[1, top + 1], stack[2, top + 1] = lo + n2, c - n2, 0
+            top += 1
+        else:  # both halves done: left + right
+            for r in range(rows):
+                vals[nv - 2, r] = vals[nv - 2, r] + vals[nv - 1, r]
+            nv -= 1
+            top -= 1
+    for r in range(rows):
+        out[r] = vals[0, r]
+
+
+@jit
+def row_sums(E8, n_valid, stack, vals, sums, out, e, i):
+    """Power sums of one row of errors into out[:, e, i].
+
+    E8 (8, s): rows 0, 1 hold the errors ex, ey (invalid samples 0: they then add exact
+    zeros, as in NumPy); rows 2-7 are filled here with ex², ex ey, ey², r ex, r ey, r²
+    (r = ex² + ey²). Columns of out: count, then the sums of the eight rows.
+    """
+    s = E8.shape[1]
+    ex = E8[0]
+    ey = E8[1]
+    xx_ = E8[2]
+    xy_ = E8[3]
+    yy_ = E8[4]
+    rx_ = E8[5]
+    ry_ = E8[6]
+    rr_ = E8[7]
+    for j in range(s):
+        x = ex[j]
+        y = ey[j]
+        xx = x * x
+        yy = y * y
+        r = xx + yy
+        xx_[j] = xx
+        xy_[j] = x * y
+        yy_[j] = yy
+        rx_[j] = r * x
+        ry_[j] = r * y
+        rr_[j] = r * r
+    pairwise_rows(E8, s, sums, stack, vals)
+    out[0, e, i] = n_valid
+    for c in range(8):
+        out[1 + c, e, i] = sums[c]
+
+
+# ---------------------------------------------------------------------------------------------
+# Monte Carlo: per-AUV estimators
+# ---------------------------------------------------------------------------------------------
+@jit
+def known_depth_row(wx, wy, sigma_a, gx, gy, qx, qy, z, ex, ey):
+    """Errors of (x, y) = z (a, b)/sqrt(1 - a² - b²) for one (AUV, point) row; returns n valid.
+
+    A sample with a² + b² >= 1 is invalid: error 0 (NumPy: t = 0 there, then zeroed).
+    Branch-free, so the loop vectorizes.
+    """
+    n_ok = 0
+    for j in range(wx.shape[0]):
+        ax = wx[j] * sigma_a + gx
+        ay = wy[j] * sigma_a + gy
+        t = ax * ax + ay * ay
+        ok = t < 1.0
+        f = z / math.sqrt(1.0 - (t if ok else 0.0))
+        ex[j] = ax * f - qx if ok else 0.0
+        ey[j] = ay * f - qy if ok else 0.0
+        n_ok += 1 if ok else 0
+    return n_ok
+
+
+@jit
+def range_row(wx, wy, ws, has_ws, sigma_a, sigma_S, gx, gy, qx, qy, S, ex, ey):
+    """Errors of x = S_hat a, y = S_hat b (Eqs 10-11) for one (AUV, point) row."""
+    if has_ws:
+        for j in range(wx.shape[0]):
+            S_hat = ws[j] * sigma_S + S
+            ex[j] = (wx[j] * sigma_a + gx) * S_hat - qx
+            ey[j] = (wy[j] * sigma_a + gy) * S_hat - qy
+    else:
+        for j in range(wx.shape[0]):
+            ex[j] = (wx[j] * sigma_a + gx) * S - qx
+            ey[j] = (wy[j] * sigma_a + gy) * S - qy
+    return wx.shape[0]
+
+
+@jit
+def _per_auv_row(W, Ws, has_ws, estimator, sigma_a, sigma_S, gx, gy, qx, qy, z, S, a, i, p, ex, ey):
+    if estimator == 0:
+        return known_depth_row(
+            W[0, a, i], W[1, a, i], sigma_a, gx[a, p], gy[a, p], qx[a, p], qy[a, p], z[a, p],
+            ex, ey,
+        )  # fmt: skip
+    return range_row(
+        W[0, a, i], W[1, a, i], Ws[a, i], has_ws, sigma_a, sigma_S, gx[a, p], gy[a, p],
+        qx[a, p], qy[a, p], S[a, p], ex, ey,
+    )  # fmt: skip
+
+
+@jit
+def per_auv_sums(W, Ws, has_ws, estimator, sigma_a, sigma_S, gx, gy, qx, qy, z, S, p0, out):
+    """Power sums (9, m, k) of a block of the per-AUV estimators.
+
+    W : (2, m, k, s) standard normals (phase noise x, y); Ws : (m, k, s) range noise (used
+    when ``has_ws``); estimator 0 = known-depth, 1 = range; geometry arrays (m, P) indexed at
+    point p0 + i.
+    """
+    _, m, k, s = W.shape
+    E8 = np.empty((8, s))
+    stack = np.empty((3, 64), dtype=np.int64)
+    vals = np.empty((64, 8))
+    sums = np.empty(8)
+    for a in range(m):
+        for i in range(k):
+            nv = _per_auv_row(
+                W, Ws, has_ws, estimator, sigma_a, sigma_S, gx, gy, qx, qy, z, S, a, i, p0 + i,
+                E8[0], E8[1],
+            )  # fmt: skip
+            row_sums(E8, float(nv), stack, vals, sums, out, a, i)
+
+
+@jit
+def per_auv_errors(W, Ws, has_ws, estimator, sigma_a, sigma_S, gx, gy, qx, qy, z, S, p0, ex, ey):
+    """Errors (m, k, s) of the per-AUV estimators (invalid samples: 0)."""
+    _, m, k, s = W.shape
+    for a in range(m):
+        for i in range(k):
+            _per_auv_row(
+                W, Ws, has_ws, estimator, sigma_a, sigma_S, gx, gy, qx, qy, z, S, a, i, p0 + i,
+                ex[a, i], ey[a, i],
+            )  # fmt: skip
+
+
+# ---------------------------------------------------------------------------------------------
+# Monte Carlo: shared offset (chord Gauss-Newton in lock-step over the unconverged samples)
+# ---------------------------------------------------------------------------------------------
+@jit
+def shared_offset_row(W, i, sigma_a, G, ixx, ixy, iyy, tol2, max_iter, dx, dy, good, R):
+    """Shared-offset ML of the s samples of point i of a block W (2, m, k, s).
+
+    G (9, m): the point's gx, gy, qx, qy, z, z², jxx, jxy, jyy. Writes the offsets dx, dy (s,)
+    and convergence ``good`` (s,). R is scratch (4 m + 11, s).
+
+    The arithmetic of each sample is that of ``montecarlo._kernel_shared_offset`` term by term
+    (sums over AUVs in AUV order, starting from the first term). Iterations run in lock-step
+    over the samples not yet converged, kept compacted at the front of the scratch rows (the
+    loops over samples have no early exit, so they vectorize); a sample leaves when its step
+    is within tolerance or its iterate is NaN (which never recovers), and its last iterate is
+    what NumPy's whole-group iteration would have kept.
+    """
+    m = W.shape[1]
+    s = W.shape[3]
+    Zx = R[0:m]
+    Zy = R[m : 2 * m]
+    cZx = R[2 * m : 3 * m]
+    cZy = R[3 * m : 4 * m]
+    cdx = R[4 * m]
+    cdy = R[4 * m + 1]
+    Sx = R[4 * m + 2]
+    Sy = R[4 * m + 3]
+    cidx = R[4 * m + 4]  # float row holding the sample index of each compacted slot
+    for a in range(m):
+        gxa, gya = G[0, a], G[1, a]
+        for j in range(s):
+            Zx[a, j] = W[0, a, i, j] * sigma_a + gxa
+            Zy[a, j] = W[1, a, i, j] * sigma_a + gya
+    # start: information-weighted mean of the per-AUV known-depth estimates, with the weights
+    # J_k * ok (ok = 1.0 or 0.0, as NumPy's jxx * ok) and the estimates of AUVs at or above
+    # the horizon set to 0; loops over samples without branches (they vectorize)
+    Axx = R[4 * m + 5]
+    Axy = R[4 * m + 6]
+    Ayy = R[4 * m + 7]
+    Bx = R[4 * m + 8]
+    By = R[4 * m + 9]
+    Nok = R[4 * m + 10]
+    for a in range(m):
+        za, qxa, qya = G[4, a], G[2, a], G[3, a]
+        jxa, jxya, jya = G[6, a], G[7, a], G[8, a]
+        Zxa, Zya = Zx[a], Zy[a]
+        for j in range(s):
+            zx = Zxa[j]
+            zy = Zya[j]
+            t = 1.0 - zx * zx - zy * zy
+            okf = 1.0 if t > 0.0 else 0.0
+            sc = za / math.sqrt(t if t > 0.0 else 1.0)
+            ex = zx * sc - qxa if t > 0.0 else 0.0
+            ey = zy * sc - qya if t > 0.0 else 0.0
+            wxx = jxa * okf
+            wxy = jxya * okf
+            wyy = jya * okf
+            if a == 0:
+                Axx[j] = wxx
+                Axy[j] = wxy
+                Ayy[j] = wyy
+                Bx[j] = wxx * ex + wxy * ey
+                By[j] = wxy * ex + wyy * ey
+                Nok[j] = okf
+            else:
+                Axx[j] += wxx
+                Axy[j] += wxy
+                Ayy[j] += wyy
+                Bx[j] += wxx * ex + wxy * ey
+                By[j] += wxy * ex + wyy * ey
+                Nok[j] += okf
+    for j in range(s):
+        det = Axx[j] * Ayy[j] - Axy[j] * Axy[j]
+        dx[j] = (Ayy[j] * Bx[j] - Axy[j] * By[j]) / det
+        dy[j] = (Axx[j] * By[j] - Axy[j] * Bx[j]) / det
+        good[j] = False
+    na = 0
+    for j in range(s):
+        if Nok[j] > 0.0:
+            cdx[na] = dx[j]
+            cdy[na] = dy[j]
+            cidx[na] = j
+            for a in range(m):
+                cZx[a, na] = Zx[a, j]
+                cZy[a, na] = Zy[a, j]
+            na += 1
+    # chord Gauss-Newton: delta += A0^-1 sum_k H_k^T r_k, H = (I - g g^T)/S
+    for _ in range(max_iter):
+        if na == 0:
+            break
+        for a in range(m):
+            qxa, qya, z2a = G[2, a], G[3, a], G[5, a]
+            cZxa, cZya = cZx[a], cZy[a]
+            if a == 0:
+                for t in range(na):
+                    ux = qxa + cdx[t]
+                    uy = qya + cdy[t]
+                    inv_S = 1.0 / math.sqrt(ux * ux + uy * uy + z2a)
+                    gx = ux * inv_S
+                    gy = uy * inv_S
+                    rx = cZxa[t] - gx
+                    ry = cZya[t] - gy
+                    c = gx * rx + gy * ry
+                    Sx[t] = (rx - gx * c) * inv_S
+                    Sy[t] = (ry - gy * c) * inv_S
+            else:
+                for t in range(na):
+                    ux = qxa + cdx[t]
+                    uy = qya + cdy[t]
+                    inv_S = 1.0 / math.sqrt(ux * ux + uy * uy + z2a)
+                    gx = ux * inv_S
+                    gy = uy * inv_S
+                    rx = cZxa[t] - gx
+                    ry = cZya[t] - gy
+                    c = gx * rx + gy * ry
+                    Sx[t] += (rx - gx * c) * inv_S
+                    Sy[t] += (ry - gy * c) * inv_S
+        w = 0
+        for t in range(na):
+            sx = ixx * Sx[t] + ixy * Sy[t]
+            sy = ixy * Sx[t] + iyy * Sy[t]
+            x = cdx[t] + sx
+            y = cdy[t] + sy
+            j = int(cidx[t])
+            if sx * sx + sy * sy <= tol2:
+                dx[j] = x
+                dy[j] = y
+                good[j] = math.isfinite(x) and math.isfinite(y)
+            elif math.isnan(x) or math.isnan(y):
+                dx[j] = x
+                dy[j] = y
+            else:
+                cdx[w] = x
+                cdy[w] = y
+                cidx[w] = cidx[t]
+                for a in range(m):
+                    cZx[a, w] = cZx[a, t]
+                    cZy[a, w] = cZy[a, t]
+                w += 1
+        na = w
+    for t in range(na):  # not converged in max_iter steps: keep the last iterate, invalid
+        j = int(cidx[t])
+        dx[j] = cdx[t]
+        dy[j] = cdy[t]
+
+
+@jit
+def _point_geometry(G, gx, gy, qx, qy, z, jxx, jxy, jyy, p):
+    """Copy point p's geometry into G (9, m): rows gx, gy, qx, qy, z, z², jxx, jxy, jyy."""
+    for a in range(gx.shape[0]):
+        G[0, a] = gx[a, p]
+        G[1, a] = gy[a, p]
+        G[2, a] = qx[a, p]
+        G[3, a] = qy[a, p]
+        G[4, a] = z[a, p]
+        G[5, a] = z[a, p] * z[a, p]
+        G[6, a] = jxx[a, p]
+        G[7, a] = jxy[a, p]
+        G[8, a] = jyy[a, p]
+
+
+@jit
+def shared_offset_block(
+    W, sigma_a, gx, gy, qx, qy, z, jxx, jxy, jyy, ixx, ixy, iyy, tol2, max_iter, p0, dx, dy, ok
+):
+    """Offsets dx, dy (k, s) and convergence ok (k, s) of a block of normals W (2, m, k, s)."""
+    _, m, k, s = W.shape
+    G = np.empty((9, m))
+    R = np.empty((4 * m + 11, s))
+    for i in range(k):
+        p = p0 + i
+        _point_geometry(G, gx, gy, qx, qy, z, jxx, jxy, jyy, p)
+        shared_offset_row(
+            W, i, sigma_a, G, ixx[p], ixy[p], iyy[p], tol2[p], max_iter, dx[i], dy[i], ok[i], R
+        )
+
+
+@jit
+def shared_offset_sums(
+    W, sigma_a, gx, gy, qx, qy, z, jxx, jxy, jyy, ixx, ixy, iyy, tol2, max_iter, p0, out
+):
+    """Power sums (9, 1, k) of the shared-offset estimates of a block W (2, m, k, s)."""
+    _, m, k, s = W.shape
+    G = np.empty((9, m))
+    R = np.empty((4 * m + 11, s))
+    E8 = np.empty((8, s))
+    ex = E8[0]
+    ey = E8[1]
+    ok = np.empty(s, dtype=np.bool_)
+    stack = np.empty((3, 64), dtype=np.int64)
+    vals = np.empty((64, 8))
+    sums = np.empty(8)
+    for i in range(k):
+        p = p0 + i
+        _point_geometry(G, gx, gy, qx, qy, z, jxx, jxy, jyy, p)
+        shared_offset_row(
+            W, i, sigma_a, G, ixx[p], ixy[p], iyy[p], tol2[p], max_iter, ex, ey, ok, R
+        )
+        nv = 0
+        for j in range(s):
+            if ok[j]:
+                nv += 1
+            else:
+                ex[j] = 0.0
+                ey[j] = 0.0
+        row_sums(E8, float(nv), stack, vals, sums, out, 0, i)

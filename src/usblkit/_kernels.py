@@ -1,0 +1,245 @@
+r"""Compiled Monte Carlo kernels: pure functions of (setup arrays, noise draws) -> estimates.
+
+The estimators of :mod:`usblkit.montecarlo` (§4.2 of [1]) as fused loops compiled by Numba
+(:mod:`usblkit._compiled`, imported on the first call so that ``import usblkit`` and the CLI's
+start-up never pay for ``import numba``). Each function takes one block of standard normal
+draws, as :func:`usblkit.montecarlo.run_trials` draws them (``(2, m, k, s)``: component x/y,
+AUV, point, sample), and the per-point geometry, and returns either the errors and their
+validity or the per-(estimate, point) power sums that the Monte Carlo statistics merge.
+
+Why compiled: the NumPy kernels make ~20 passes over block-sized arrays per Gauss-Newton
+iteration and iterate whole groups until their slowest sample converges; the compiled
+``"shared-offset"`` kernel iterates each sample only until it converges (the compaction of
+unconverged samples, with no gather) and keeps every intermediate in registers. The kernels
+release the GIL (``nogil=True``), so ``run_trials(n_jobs=2)`` and threaded sweeps scale.
+
+Exactness: the arithmetic is NumPy's, operation by operation (no ``fastmath``, no FMA), and the
+sums over samples use NumPy's pairwise summation, so every result is bitwise identical to the
+NumPy reference kernels in :mod:`usblkit.montecarlo` (``tests/test_kernels.py``).
+
+Geometry arrays are ``(m, P)`` float64, C-contiguous, indexed at points ``p0 .. p0 + k - 1``
+(``p0`` = the block's first point), so a run passes its whole setup without copies:
+
+``gx, gy``  true direction cosines q/S of each AUV; ``qx, qy`` true horizontal offsets AUV -
+USV [m]; ``z`` depths [m]; ``S`` slant ranges [m]; ``jxx, jxy, jyy`` per-AUV Fisher
+information in units of K²/sigma² [1/m²]; ``ixx, ixy, iyy`` (P,) the inverse of their sum
+[m²]; ``tol2`` (P,) the squared Gauss-Newton step tolerance [m²].
+
+References
+----------
+[1] Fisher-Information-Matrix-Based USBL Cooperative Location in USV-AUV Networks (shared/seed).
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import time
+from types import ModuleType
+from typing import Any
+
+import numpy as np
+
+from usblkit._types import FloatArray
+
+__all__ = [
+    "available",
+    "compile_all",
+    "per_auv_errors",
+    "per_auv_sums",
+    "shared_offset_errors",
+    "shared_offset_sums",
+]
+
+#: Estimator codes of the per-AUV kernels.
+KNOWN_DEPTH, RANGE = 0, 1
+
+_MODULE: ModuleType | None = None
+
+
+def available() -> bool:
+    """Whether Numba is installed (without importing it)."""
+    return importlib.util.find_spec("numba") is not None
+
+
+def _jit() -> ModuleType:
+    """The compiled module, imported (and its cache loaded or compiled) on first use."""
+    global _MODULE
+    if _MODULE is None:
+        from usblkit import _compiled
+
+        _MODULE = _compiled
+    return _MODULE
+
+
+def _block_shape(W: FloatArray) -> tuple[int, int, int]:
+    if W.ndim != 4 or W.shape[0] != 2 or W.dtype != np.float64 or not W.flags.c_contiguous:
+        raise ValueError(
+            f"noise must be a C-contiguous float64 array (2, m, k, s); got {W.dtype} {W.shape}"
+        )
+    return W.shape[1], W.shape[2], W.shape[3]
+
+
+def per_auv_sums(
+    noise: FloatArray,
+    range_noise: FloatArray | None,
+    *,
+    estimator: int,
+    sigma_a: float,
+    sigma_S: float,
+    geometry: dict[str, FloatArray],
+    p0: int = 0,
+) -> FloatArray:
+    r"""Power sums (9, m, k) of the per-AUV estimators over one block of draws.
+
+    ``estimator`` ``KNOWN_DEPTH``: :math:`(x, y) = z(a, b)/\sqrt{1 - a^2 - b^2}` (SPEC §2), a
+    sample with :math:`a^2 + b^2 \ge 1` invalid; ``RANGE``: :math:`x = \hat S a,\ y = \hat S b`
+    (Eqs. (10)-(11) of [1]) with :math:`\hat S = S + \sigma_S w_S`. ``a = g_x + \sigma_a w``,
+    :math:`\sigma_a = \sigma/K` [-].
+
+    Parameters
+    ----------
+    noise : ndarray, shape (2, m, k, s)
+        Standard normal phase draws.
+    range_noise : ndarray, shape (m, k, s), optional
+        Standard normal range draws (``RANGE`` with sigma_S > 0).
+    estimator : int
+        ``KNOWN_DEPTH`` or ``RANGE``.
+    sigma_a, sigma_S : float
+        Phase noise in direction-cosine units [-], slant-range noise [m].
+    geometry : dict
+        ``gx, gy, qx, qy, z, S`` (m, P), see the module docstring.
+    p0 : int
+        Index of the block's first point in the geometry arrays.
+
+    Returns
+    -------
+    ndarray, shape (9, m, k)
+        Per (AUV, point): count of valid samples, sum e_x, sum e_y, sum e_x², sum e_x e_y,
+        sum e_y², sum r e_x, sum r e_y, sum r² (r = |e|², errors in m).
+    """
+    m, k, _ = _block_shape(noise)
+    out = np.empty((9, m, k))
+    g = geometry
+    ws = noise[0] if range_noise is None else range_noise
+    _jit().per_auv_sums(
+        noise, ws, range_noise is not None, estimator, sigma_a, sigma_S,
+        g["gx"], g["gy"], g["qx"], g["qy"], g["z"], g["S"], p0, out,
+    )  # fmt: skip
+    return out
+
+
+def per_auv_errors(
+    noise: FloatArray,
+    range_noise: FloatArray | None,
+    *,
+    estimator: int,
+    sigma_a: float,
+    sigma_S: float,
+    geometry: dict[str, FloatArray],
+    p0: int = 0,
+) -> tuple[FloatArray, FloatArray, np.ndarray]:
+    """Errors e_x, e_y (m, k, s) [m] and validity (m, k, s) of the per-AUV estimators.
+
+    The same estimators and arguments as :func:`per_auv_sums`; invalid samples (known depth,
+    direction at or above the horizon) hold zero errors.
+    """
+    m, k, s = _block_shape(noise)
+    ex, ey = np.empty((m, k, s)), np.empty((m, k, s))
+    g = geometry
+    ws = noise[0] if range_noise is None else range_noise
+    _jit().per_auv_errors(
+        noise, ws, range_noise is not None, estimator, sigma_a, sigma_S,
+        g["gx"], g["gy"], g["qx"], g["qy"], g["z"], g["S"], p0, ex, ey,
+    )  # fmt: skip
+    if estimator == KNOWN_DEPTH:
+        a = noise * sigma_a + np.stack([g["gx"], g["gy"]])[:, :, p0 : p0 + k, None]
+        valid = a[0] * a[0] + a[1] * a[1] < 1.0
+    else:
+        valid = np.ones((m, k, s), dtype=bool)
+    return ex, ey, valid
+
+
+def _shared_args(
+    noise: FloatArray, geometry: dict[str, FloatArray], sigma_a: float, max_iter: int
+) -> tuple[Any, ...]:
+    g = geometry
+    return (
+        noise, float(sigma_a), g["gx"], g["gy"], g["qx"], g["qy"], g["z"], g["jxx"], g["jxy"],
+        g["jyy"], g["ixx"], g["ixy"], g["iyy"], g["tol2"], int(max_iter),
+    )  # fmt: skip
+
+
+def shared_offset_sums(
+    noise: FloatArray,
+    *,
+    sigma_a: float,
+    geometry: dict[str, FloatArray],
+    max_iter: int,
+    p0: int = 0,
+) -> FloatArray:
+    r"""Power sums (9, 1, k) of the shared-offset ML estimates over one block of draws.
+
+    Chord Gauss-Newton (Fisher scoring with the information fixed at the nominal geometry,
+    :math:`\delta \leftarrow \delta + A_0^{-1}\sum_k H_k^T r_k`, :math:`H_k = (I - g g^T)/S`),
+    started at the information-weighted mean of the per-AUV known-depth estimates, each sample
+    iterated until its step is within ``sqrt(tol2)`` (valid) or for ``max_iter`` steps
+    (invalid); see :mod:`usblkit.montecarlo`.
+
+    Parameters
+    ----------
+    noise : ndarray, shape (2, m, k, s)
+        Standard normal phase draws.
+    sigma_a : float
+        Phase noise in direction-cosine units [-].
+    geometry : dict
+        ``gx, gy, qx, qy, z, jxx, jxy, jyy`` (m, P) and ``ixx, ixy, iyy, tol2`` (P,).
+    max_iter : int
+        Gauss-Newton iterations, >= 1.
+    p0 : int
+        Index of the block's first point in the geometry arrays.
+
+    Returns
+    -------
+    ndarray, shape (9, 1, k)
+        The power sums of :func:`per_auv_sums` for the one estimate per sample.
+    """
+    _, k, _ = _block_shape(noise)
+    out = np.empty((9, 1, k))
+    _jit().shared_offset_sums(*_shared_args(noise, geometry, sigma_a, max_iter), p0, out)
+    return out
+
+
+def shared_offset_errors(
+    noise: FloatArray,
+    *,
+    sigma_a: float,
+    geometry: dict[str, FloatArray],
+    max_iter: int,
+    p0: int = 0,
+) -> tuple[FloatArray, FloatArray, np.ndarray]:
+    """Offsets e_x, e_y (k, s) [m] (the errors: the true offset is 0) and convergence (k, s).
+
+    Arguments as :func:`shared_offset_sums`; unconverged samples hold their last iterate.
+    """
+    _, k, s = _block_shape(noise)
+    dx, dy = np.empty((k, s)), np.empty((k, s))
+    ok = np.empty((k, s), dtype=np.bool_)
+    _jit().shared_offset_block(*_shared_args(noise, geometry, sigma_a, max_iter), p0, dx, dy, ok)
+    return dx, dy, ok
+
+
+def compile_all() -> float:
+    """Load (or compile, on the first run after install) every kernel; returns seconds taken."""
+    t0 = time.perf_counter()
+    m, P, s = 2, 2, 8
+    W = np.zeros((2, m, P, s))
+    one: FloatArray = np.full((m, P), 0.5)
+    names = ("gx", "gy", "qx", "qy", "z", "S", "jxx", "jxy", "jyy")
+    geo: dict[str, FloatArray] = {key: one for key in names}
+    geo |= {key: np.ones(P) for key in ("ixx", "ixy", "iyy", "tol2")}
+    for est in (KNOWN_DEPTH, RANGE):
+        per_auv_sums(W, None, estimator=est, sigma_a=0.1, sigma_S=0.0, geometry=geo)
+        per_auv_errors(W, None, estimator=est, sigma_a=0.1, sigma_S=0.0, geometry=geo)
+    shared_offset_sums(W, sigma_a=0.1, geometry=geo, max_iter=2)
+    shared_offset_errors(W, sigma_a=0.1, geometry=geo, max_iter=2)
+    return time.perf_counter() - t0
