@@ -429,3 +429,56 @@ def shared_offset_sums(
                 ex[j] = 0.0
                 ey[j] = 0.0
         row_sums(E8, float(nv), stack, vals, sums, out, 0, i)
+
+
+# ---------------------------------------------------------------------------------------------
+# Fisher information: det J_m of a fixed formation on a grid of USV positions
+# ---------------------------------------------------------------------------------------------
+@jit
+def grid_determinant(x0, y0, ax, ay, z2, kk, inv_range_var, out):
+    """det J_m at USV positions (x0, y0) (n,) for AUVs at (ax, ay) (m,) with z² and K²/σ².
+
+    One pass per block of 256 points: per AUV the entries of ``fisher._fisher_2d_grid`` in
+    its order of operations (so the result is bitwise ``determinant(fisher_information)``),
+    accumulated in block-sized rows that stay in L1, then det = J_xx J_yy - J_xy². Returns
+    False (and stops) if a slant range is 0.
+    """
+    n = x0.shape[0]
+    m = ax.shape[0]
+    B = 256
+    jxx = np.empty(B)
+    jxy = np.empty(B)
+    jyy = np.empty(B)
+    jaa = np.empty(B)
+    for lo in range(0, n, B):
+        c = min(B, n - lo)
+        for j in range(c):
+            jxx[j] = 0.0
+            jxy[j] = 0.0
+            jyy[j] = 0.0
+            jaa[j] = 0.0
+        for k in range(m):
+            axk, ayk, z2k, kkk = ax[k], ay[k], z2[k], kk[k]
+            bad = False
+            for j in range(c):
+                u = axk - x0[lo + j]
+                v = ayk - y0[lo + j]
+                s2 = u * u + v * v + z2k
+                bad |= s2 == 0.0
+                w = 1.0 / s2
+                a = w * kkk
+                b = a * w * (w * z2k + 1.0)
+                if inv_range_var != 0.0:
+                    b -= w * inv_range_var
+                jaa[j] += a
+                bu = b * u
+                jxy[j] -= bu * v
+                jxx[j] -= bu * u
+                jyy[j] -= b * v * v
+            if bad:
+                return False
+        for j in range(c):
+            xx = jxx[j] + jaa[j]
+            yy = jyy[j] + jaa[j]
+            out[lo + j] = xx * yy - jxy[j] * jxy[j]
+    return True

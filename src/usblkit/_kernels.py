@@ -44,6 +44,7 @@ from usblkit._types import FloatArray
 __all__ = [
     "available",
     "compile_all",
+    "grid_determinant",
     "per_auv_errors",
     "per_auv_sums",
     "shared_offset_errors",
@@ -228,6 +229,33 @@ def shared_offset_errors(
     return dx, dy, ok
 
 
+def grid_determinant(
+    usv: FloatArray, auv_xy: FloatArray, z: FloatArray, kk: FloatArray, sigma_S: float | None
+) -> FloatArray:
+    """det J_m (depth known) of a fixed formation at a grid of USV positions [1/m⁴].
+
+    The compiled twin of ``fisher._fisher_2d_grid`` followed by the 2x2 determinant (same
+    operations, same bits). ``usv`` (..., 2) [m]; ``auv_xy`` (m, 2) [m]; ``z`` (m,) [m];
+    ``kk`` (m,) K²/sigma² [1/rad²... m⁻² after the 1/S² factor]; ``sigma_S`` [m] or None.
+    """
+    flat = np.ascontiguousarray(usv, dtype=float).reshape(-1, 2)
+    out = np.empty(flat.shape[0])
+    irv = 0.0 if sigma_S is None else 1.0 / sigma_S**2
+    ok = _jit().grid_determinant(
+        np.ascontiguousarray(flat[:, 0]),
+        np.ascontiguousarray(flat[:, 1]),
+        np.ascontiguousarray(auv_xy[:, 0], dtype=float),
+        np.ascontiguousarray(auv_xy[:, 1], dtype=float),
+        np.ascontiguousarray(z * z, dtype=float),
+        np.ascontiguousarray(kk, dtype=float),
+        irv,
+        out,
+    )
+    if not ok:
+        raise ValueError("auv_xyz must not coincide with the USV array (slant range 0)")
+    return out.reshape(usv.shape[:-1])
+
+
 def compile_all() -> float:
     """Load (or compile, on the first run after install) every kernel; returns seconds taken."""
     t0 = time.perf_counter()
@@ -242,4 +270,5 @@ def compile_all() -> float:
         per_auv_errors(W, None, estimator=est, sigma_a=0.1, sigma_S=0.0, geometry=geo)
     shared_offset_sums(W, sigma_a=0.1, geometry=geo, max_iter=2)
     shared_offset_errors(W, sigma_a=0.1, geometry=geo, max_iter=2)
+    grid_determinant(np.zeros((3, 2)), np.ones((2, 2)), np.ones(2), np.ones(2), None)
     return time.perf_counter() - t0

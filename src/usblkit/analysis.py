@@ -93,7 +93,7 @@ def fim_map(
     z = np.linspace(0.0, float(check_positive("max_depth", max_depth, unit="m")), n_points)
     P, Z = np.meshgrid(p, z, indexing="ij")
     origin = (P == 0.0) & (Z == 0.0)
-    J = fisher.fisher_information_ring(
+    lg = fisher.log10_det_ring(
         np.where(origin, 1.0, P),
         Z,
         phi,
@@ -102,7 +102,7 @@ def fim_map(
         sound_speed=sound_speed,
         phase_noise=phase_noise,
     )
-    lg = np.where(origin, np.nan, fisher.log10_det(J))
+    lg[origin] = np.nan
     return FimMap(phi, p, z, lg, float(formation.spread(phi)))
 
 
@@ -148,7 +148,7 @@ def theta_sweep(
         raise ValueError(f"family must be 'm3' or 'm4'; got {family!r}")
     lg = np.empty((th.size, p.size))
     for i in range(th.size):  # a short loop over formations; each row is vectorized over p
-        J = fisher.fisher_information_ring(
+        lg[i] = fisher.log10_det_ring(
             p,
             z,
             phis[i],
@@ -157,7 +157,6 @@ def theta_sweep(
             sound_speed=sound_speed,
             phase_noise=phase_noise,
         )
-        lg[i] = fisher.log10_det(J)
     return ThetaSweep(family, th, p, z, lg, np.asarray(formation.spread(phis), dtype=float))
 
 

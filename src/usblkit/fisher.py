@@ -42,11 +42,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from usblkit import acoustics
+from usblkit import _kernels, acoustics
 from usblkit._types import ArrayLike, FloatArray
 from usblkit._validation import as_float_array, check_last_axis, check_positive, check_range
 from usblkit.usbl import relative_geometry, wavenumber_spacing
-from usblkit.vocab import DepthMode
+from usblkit.vocab import ENGINES, DepthMode, Engine, check_choice
 
 __all__ = [
     "SnrPhaseNoise",
@@ -57,7 +57,9 @@ __all__ = [
     "determinant",
     "fisher_information",
     "fisher_information_ring",
+    "information_determinant",
     "log10_det",
+    "log10_det_ring",
     "measurement_jacobian",
     "per_auv_crlb",
     "per_auv_fisher_information",
@@ -409,12 +411,10 @@ def fisher_information(
     if auv.ndim < 2:
         raise ValueError(f"auv_xyz must have shape (..., m, 3); got shape {auv.shape}")
     m = auv.shape[-2]
-    if auv.ndim == 2 and depth == "known" and not isinstance(phase_noise, SnrPhaseNoise):
-        sig = check_positive("phase_noise", phase_noise, unit="rad")
-        if sig.ndim <= 1 and sig.size in (1, m):
-            z = check_range("auv_xyz depth (z)", auv[:, 2], lo=0.0, unit="m")
-            kk = (K / np.broadcast_to(sig, (m,))) ** 2
-            return _fisher_2d_grid(usv, auv[:, :2], z, kk, sigma_S)
+    fixed = _fixed_formation(auv, phase_noise, depth, K)
+    if fixed is not None:
+        jxx, jxy, jyy = _fisher_2d_grid(usv, auv[:, :2], *fixed, sigma_S)
+        return _assemble({"xx": jxx, "xy": jxy, "yy": jyy}, 2)
     acc: dict[str, FloatArray] = {}
     for k in range(m):
         u, v, z, S = relative_geometry(usv, auv[..., k : k + 1, :])
@@ -437,29 +437,43 @@ def fisher_information(
 _CHUNK = 1 << 13  # grid points per block: the ~12 work arrays stay in the L2 cache
 
 
+def _fixed_formation(
+    auv: FloatArray, phase_noise: PhaseNoise, depth: str, K: float
+) -> tuple[FloatArray, FloatArray] | None:
+    """(z, K²/σ²) per AUV when one formation (m, 3) meets a grid with depth known, else None."""
+    if auv.ndim != 2 or depth != "known" or isinstance(phase_noise, SnrPhaseNoise):
+        return None
+    m = auv.shape[0]
+    sig = check_positive("phase_noise", phase_noise, unit="rad")
+    if sig.ndim > 1 or sig.size not in (1, m):
+        return None
+    z = check_range("auv_xyz depth (z)", auv[:, 2], lo=0.0, unit="m")
+    return z, (K / np.broadcast_to(sig, (m,))) ** 2
+
+
 def _fisher_2d_grid(
     usv: FloatArray, auv_xy: FloatArray, z: FloatArray, kk: FloatArray, sigma_S: float | None
-) -> FloatArray:
-    """J_m for a fixed formation (m, 3) and any grid of USV positions (..., 2), depth known.
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """J_xx, J_xy, J_yy of a fixed formation (m, 3) at a grid of USV positions (..., 2).
 
-    The same entries as :func:`_entries`, evaluated block by block with in-place arithmetic
-    on preallocated buffers (a loop over blocks of 8192 points, not over points), which
-    keeps the working set in cache: ~3x faster than whole-grid temporaries.
+    The same entries as :func:`_entries`, depth known, evaluated block by block with in-place
+    arithmetic on preallocated buffers (a loop over blocks of 8192 points, not over points),
+    which keeps the working set in cache: ~3x faster than whole-grid temporaries.
     """
     batch = usv.shape[:-1]
     flat = usv.reshape(-1, 2)
     n = flat.shape[0]
-    out = np.empty((n, 2, 2))
-    size = min(n, _CHUNK)
+    out = np.empty((3, n))
+    size = max(1, min(n, _CHUNK))
     u, v, S2, w, a, b, t = (np.empty(size) for _ in range(7))
-    xx, xy, yy, asum = (np.empty(size) for _ in range(4))
+    asum = np.empty(size)
     z2 = z * z
     inv_range_var = 0.0 if sigma_S is None else 1.0 / sigma_S**2
     for lo in range(0, n, size):
         hi = min(lo + size, n)
         c = hi - lo
         uu, vv, s2, ww, aa, bb, tt = u[:c], v[:c], S2[:c], w[:c], a[:c], b[:c], t[:c]
-        jxx, jxy, jyy, jaa = xx[:c], xy[:c], yy[:c], asum[:c]
+        jxx, jxy, jyy, jaa = out[0, lo:hi], out[1, lo:hi], out[2, lo:hi], asum[:c]
         for acc in (jxx, jxy, jyy, jaa):
             acc.fill(0.0)
         x0, y0 = flat[lo:hi, 0], flat[lo:hi, 1]
@@ -492,11 +506,83 @@ def _fisher_2d_grid(
             jyy -= bb
         jxx += jaa
         jyy += jaa
-        out[lo:hi, 0, 0] = jxx
-        out[lo:hi, 0, 1] = jxy
-        out[lo:hi, 1, 0] = jxy
-        out[lo:hi, 1, 1] = jyy
-    return out.reshape(*batch, 2, 2)
+    return out[0].reshape(batch), out[1].reshape(batch), out[2].reshape(batch)
+
+
+def information_determinant(
+    usv_xy: ArrayLike,
+    auv_xyz: ArrayLike,
+    *,
+    frequency: float,
+    spacing: float,
+    sound_speed: float,
+    phase_noise: PhaseNoise,
+    timing_noise: float | None = None,
+    engine: Engine = "auto",
+) -> FloatArray:
+    r"""det J_m of the shared unknown (depth known) at a grid of USV positions [1/m⁴].
+
+    .. math:: \det J_m = J_{xx} J_{yy} - J_{xy}^2, \quad J_m = \sum_k J_k
+
+    with J_k of Eq. (27) of [1] (corrected, see :func:`per_auv_fisher_information`),
+    computed straight from the accumulated entries (no (..., 2, 2) array). Equal, bit for bit,
+    to ``determinant(fisher_information(...))``.
+
+    Parameters
+    ----------
+    usv_xy : array_like, shape (..., 2)
+        USV positions [m].
+    auv_xyz : array_like, shape (m, 3) or (..., m, 3)
+        AUV positions [m]; one fixed formation (m, 3) takes the fast grid path.
+    frequency, spacing, sound_speed : float
+        [Hz], [m], [m/s].
+    phase_noise : float, array_like (m,) or SnrPhaseNoise
+        sigma [rad] (see :func:`per_auv_fisher_information`).
+    timing_noise : float, optional
+        Round-trip timing sigma_t [s]: adds the measured slant range.
+    engine : {"auto", "numpy", "compiled"}
+        For a fixed formation: NumPy blocks, or one fused compiled loop
+        (:mod:`usblkit._compiled`, ~4x faster); ``"auto"`` takes the compiled loop from
+        :data:`COMPILED_MIN_POINTS` AUV-points when Numba is installed. Same result.
+
+    Returns
+    -------
+    ndarray, shape (...)
+        det J_m [1/m⁴].
+    """
+    check_choice("engine", engine, ENGINES)
+    K = wavenumber_spacing(frequency=frequency, spacing=spacing, sound_speed=sound_speed)
+    sigma_S = _range_sigma(timing_noise, sound_speed)
+    usv = check_last_axis("usv_xy", as_float_array("usv_xy", usv_xy), 2)
+    auv = check_last_axis("auv_xyz", as_float_array("auv_xyz", auv_xyz), 3)
+    fixed = None if auv.ndim < 2 else _fixed_formation(auv, phase_noise, "known", K)
+    if fixed is None:
+        J = fisher_information(
+            usv,
+            auv,
+            frequency=frequency,
+            spacing=spacing,
+            sound_speed=sound_speed,
+            phase_noise=phase_noise,
+            timing_noise=timing_noise,
+        )
+        return determinant(J)
+    z, kk = fixed
+    n_points = usv.size // 2
+    compiled = engine == "compiled" or (
+        engine == "auto" and n_points * z.size >= COMPILED_MIN_POINTS and _kernels.available()
+    )
+    if compiled:
+        return _kernels.grid_determinant(usv, auv[:, :2], z, kk, sigma_S)
+    jxx, jxy, jyy = _fisher_2d_grid(usv, auv[:, :2], z, kk, sigma_S)
+    jxx *= jyy  # det = J_xx J_yy - J_xy J_yx, as determinant()
+    jxy *= jxy
+    jxx -= jxy
+    return jxx
+
+
+#: AUV-points (grid points x AUVs) from which ``engine="auto"`` takes the compiled loops.
+COMPILED_MIN_POINTS = 1 << 23
 
 
 # --------------------------------------------------------------------------------------------
@@ -819,3 +905,94 @@ def fisher_information_ring(
     h = 0.5 * a * (1.0 - s)
     am = a * m
     return _assemble({"xx": am - h * (m + C), "xy": -h * D, "yy": am - h * (m - C)}, 2)
+
+
+def log10_det_ring(
+    horizontal_distance: ArrayLike,
+    depth: ArrayLike,
+    azimuths: ArrayLike,
+    *,
+    frequency: float,
+    spacing: float,
+    sound_speed: float,
+    phase_noise: float | SnrPhaseNoise,
+) -> FloatArray:
+    r"""lg det J_m of a ring formation on a grid of (p, z): the maps of Figs. 5, 8, 9 of [1].
+
+    The entries of :func:`fisher_information_ring` and the determinant of :func:`log10_det`,
+
+    .. math:: \det J_m = J_{xx} J_{yy} - J_{xy}^2,
+
+    fused in blocks of 8192 points with in-place arithmetic (no (..., 2, 2) array and no
+    grid-sized temporaries): bit for bit ``log10_det(fisher_information_ring(...))``, ~3x
+    faster. Arguments as :func:`fisher_information_ring`.
+
+    Returns
+    -------
+    ndarray, shape (...)
+        lg det J_m [lg(1/m⁴)]; -inf where det J_m = 0.
+    """
+    K = wavenumber_spacing(frequency=frequency, spacing=spacing, sound_speed=sound_speed)
+    p = check_range("horizontal_distance", horizontal_distance, lo=0.0, unit="m")
+    z = check_range("depth", depth, lo=0.0, unit="m")
+    phi = as_float_array("azimuths", azimuths)
+    if phi.ndim != 1 or phi.size == 0:
+        raise ValueError(f"azimuths must have shape (m,), m >= 1; got shape {phi.shape}")
+    if isinstance(phase_noise, SnrPhaseNoise):
+        J = fisher_information_ring(
+            p,
+            z,
+            phi,
+            frequency=frequency,
+            spacing=spacing,
+            sound_speed=sound_speed,
+            phase_noise=phase_noise,
+        )
+        return log10_det(J)
+    sig = check_positive("phase_noise", phase_noise, unit="rad")
+    m = phi.size
+    C, D = float(np.sum(np.cos(2.0 * phi))), float(np.sum(np.sin(2.0 * phi)))
+    P, Z, SIG = np.broadcast_arrays(p, z, sig)
+    shape = P.shape
+    Pf, Zf, Sf = (np.ascontiguousarray(a).reshape(-1) for a in (P, Z, SIG))
+    n = Pf.size
+    out = np.empty(n)
+    size = max(1, min(n, _CHUNK))
+    S2, s, a, h, t, xx, yy = (np.empty(size) for _ in range(7))
+    tiny = -64.0 * np.finfo(float).eps
+    for lo in range(0, n, size):
+        hi = min(lo + size, n)
+        c = hi - lo
+        s2, ss, aa, hh, tt, jx, jy = S2[:c], s[:c], a[:c], h[:c], t[:c], xx[:c], yy[:c]
+        pp, zz = Pf[lo:hi], Zf[lo:hi]
+        np.multiply(pp, pp, out=s2)  # S² = p² + z²
+        np.multiply(zz, zz, out=tt)
+        s2 += tt
+        if np.any(s2 <= 0.0):
+            raise ValueError("horizontal_distance and depth must not both be 0 (slant range 0)")
+        np.divide(tt, s2, out=ss)
+        ss *= ss  # s = sin⁴γ = (z²/S²)²
+        np.divide(K, Sf[lo:hi], out=aa)
+        aa *= aa
+        aa /= s2  # a = K²/(σ²S²)
+        np.subtract(1.0, ss, out=hh)
+        hh *= aa
+        hh *= 0.5  # h = a (1 - s)/2
+        np.multiply(aa, m, out=tt)  # a m
+        np.multiply(hh, m + C, out=jx)
+        np.subtract(tt, jx, out=jx)  # J_xx = a m - h (m + C)
+        np.multiply(hh, m - C, out=jy)
+        np.subtract(tt, jy, out=jy)  # J_yy = a m - h (m - C)
+        np.multiply(hh, D, out=hh)  # |J_xy| = h |D|
+        hh *= hh
+        np.add(jx, jy, out=tt)  # trace, for the rounding test of log10_det
+        jx *= jy
+        jx -= hh  # det
+        neg = jx < 0.0
+        if np.any(neg):
+            if np.any(jx[neg] < tiny * np.abs(tt[neg]) ** 2):
+                raise ValueError("J must be positive semi-definite; got a negative determinant")
+            jx[neg] = 0.0
+        with np.errstate(divide="ignore"):
+            np.log10(jx, out=out[lo:hi])
+    return out.reshape(shape)
