@@ -1,6 +1,7 @@
-"""Benchmark: Monte Carlo throughput, 500 samples x 10^4 points (issue 4).
+"""Benchmark: Monte Carlo throughput, 500 samples x 10^4 points (issues 4 and 19).
 
-Measures :func:`usblkit.montecarlo.run_trials` for each estimator against
+Measures :func:`usblkit.montecarlo.run_trials` for each estimator, with the NumPy kernels and
+with the compiled ones (``engine="compiled"``, :mod:`usblkit._kernels`), against
 
 * the floor: drawing the same number of standard normal variates alone, from one Generator,
   into a reused buffer of one block (the least work any implementation must do);
@@ -17,6 +18,9 @@ import cProfile
 import math
 import os
 import pstats
+import subprocess
+import sys
+import tempfile
 import time
 
 import numpy as np
@@ -46,7 +50,7 @@ def best(fn, repeat: int = 3) -> float:
     return min(times)
 
 
-def run(estimator: str, m: int, n_jobs: int = 1) -> mc.TrialResult:
+def run(estimator: str, m: int, n_jobs: int = 1, engine: str = "numpy") -> mc.TrialResult:
     return mc.run_trials(
         P,
         DEPTH,
@@ -57,7 +61,35 @@ def run(estimator: str, m: int, n_jobs: int = 1) -> mc.TrialResult:
         n_samples=N_SAMPLES,
         seed=1,
         n_jobs=n_jobs,
+        engine=engine,  # type: ignore[arg-type]
     )
+
+
+COMPILE_SNIPPET = (
+    "import time; t0 = time.perf_counter(); from usblkit import _kernels; "
+    "t = _kernels.compile_all(); print(t, time.perf_counter() - t0)"
+)
+
+
+def compile_times() -> tuple[float, float]:
+    """(cold compile, cached load) of every kernel, each in a fresh process [s].
+
+    Cold: a new, empty ``NUMBA_CACHE_DIR`` (what the first run after an install pays); cached:
+    the same directory again (every later run). Includes ``import numba``.
+    """
+    with tempfile.TemporaryDirectory() as cache:
+        env = {**os.environ, "NUMBA_CACHE_DIR": cache}
+        out = []
+        for _ in range(2):
+            res = subprocess.run(
+                [sys.executable, "-c", COMPILE_SNIPPET],
+                env=env,
+                capture_output=True,
+                text=True,
+                check=True,
+            )
+            out.append(float(res.stdout.split()[1]))
+    return out[0], out[1]
 
 
 def floor_fn(m: int):
@@ -74,14 +106,16 @@ def floor_fn(m: int):
     return draw
 
 
-def interleaved(estimator: str, m: int, repeat: int = 5) -> tuple[float, float]:
-    """Best-of-``repeat`` times of the run and of its floor, measured alternately."""
+def interleaved(estimator: str, m: int, repeat: int = 5) -> tuple[float, float, float]:
+    """Best-of-``repeat`` times of the NumPy run, the compiled run and their floor,
+    measured alternately (so a change of machine load hits all three alike)."""
     draw = floor_fn(m)
-    t_run, t_floor = [], []
+    t_np, t_c, t_floor = [], [], []
     for _ in range(repeat):
         t_floor.append(best(draw, 1))
-        t_run.append(best(lambda: run(estimator, m), 1))
-    return min(t_run), min(t_floor)
+        t_np.append(best(lambda: run(estimator, m), 1))
+        t_c.append(best(lambda: run(estimator, m, engine="compiled"), 1))
+    return min(t_np), min(t_c), min(t_floor)
 
 
 def loop_per_auv(estimator: str, n_points: int) -> float:
@@ -131,62 +165,77 @@ def loop_least_squares(m: int, n_samples: int) -> float:
     return time.perf_counter() - t0
 
 
-def split(estimator: str, m: int) -> tuple[float, float, float]:
-    """Fractions of the run in (drawing + block overhead, estimator kernel, statistics)."""
+def split(estimator: str, m: int) -> tuple[float, float]:
+    """Fractions of the compiled run in (drawing + block overhead, compiled kernel + stats)."""
     prof = cProfile.Profile()
     prof.enable()
-    run(estimator, m)
+    run(estimator, m, engine="compiled")
     prof.disable()
     st = pstats.Stats(prof)
     tot = {k[2]: v[3] for k, v in st.stats.items()}  # cumulative time per function name
-    kern = sum(t for name, t in tot.items() if name.startswith("_kernel_"))
-    stats = tot.get("_cell_sums", 0.0)
+    kern = tot.get("_run_block_compiled", 0.0)
     block = tot.get("_run_block", 1.0)
-    return (block - kern - stats) / block, kern / block, stats / block
+    return (block - kern) / block, kern / block
 
 
 def main() -> None:
     load0 = os.getloadavg()[0]
+    cold, cached = compile_times()
     rows = []
     for estimator, m in CASES:
         run(estimator, m)  # warm up
-        t, fl = interleaved(estimator, m)
-        draw, kern, stats = split(estimator, m)
-        t2 = best(lambda estimator=estimator, m=m: run(estimator, m, n_jobs=2))
-        rows.append((estimator, m, t, fl, draw, kern, stats, t2))
+        run(estimator, m, engine="compiled")
+        t_np, t_c, fl = interleaved(estimator, m)
+        draw, kern = split(estimator, m)
+        t2 = best(lambda estimator=estimator, m=m: run(estimator, m, 2, "compiled"))
+        rows.append((estimator, m, t_np, t_c, fl, draw, kern, t2))
     loops = {
         "known-depth": loop_per_auv("known-depth", 20) * (N_POINTS / 20),
         "range": loop_per_auv("range", 20) * (N_POINTS / 20),
     }
     n_ls = 300
     ls4 = loop_least_squares(4, n_ls) * TOTAL / n_ls
-    res = run("shared-offset", 4)
-    vec = {(e, m): t for e, m, t, *_ in rows}
+    res = run("shared-offset", 4, engine="compiled")
+    vec = {(e, m): t for e, m, _, t, *_ in rows}
+    target = {"known-depth": 1.4, "range": 1.4, "shared-offset": 2.5}
+    met = all(t_c / fl <= target[e] for e, _, _, t_c, fl, *_ in rows)
 
     lines = [
-        "## Monte Carlo (issue 4)",
+        "## Monte Carlo (issues 4 and 19)",
         "",
         f"`run_trials`: {N_SAMPLES} samples x {N_POINTS} points = {TOTAL / 1e6:g} M samples "
         f"(p in [0, 3000] m, z = {DEPTH:g} m, paper settings, sigma = {SIGMA} rad), one "
-        "core unless noted, best of 3. Floor: drawing the same 2m normals per sample alone "
-        "(one Generator, block-sized reused buffer), timed alternately with the run. Split: "
-        "cProfile of the per-block work. Load average during the run (a shared 2-core "
-        f"machine): {load0:.1f} at the start, {os.getloadavg()[0]:.1f} at the end.",
+        "core unless noted. **Floor**: drawing the same 2m normals per sample alone (one "
+        "Generator, block-sized reused buffer). The floor, the NumPy run and the compiled run "
+        "are timed alternately, best of 5. Split: cProfile of the compiled run's blocks. "
+        f"Load average (1 min; a shared 2-core machine): {load0:.1f} before, "
+        f"{os.getloadavg()[0]:.1f} after.",
         "",
-        "| estimator | m | time | M samples/s | floor | time / floor "
-        "| draw + overhead / kernel / stats | 2 threads |",
-        "|---|---:|---:|---:|---:|---:|---|---:|",
+        "| estimator | m | NumPy / floor | **compiled / floor** | target | compiled "
+        "| M samples/s | floor | draw + overhead / kernel + stats | compiled, 2 threads |",
+        "|---|---:|---:|---:|---:|---:|---:|---:|---|---:|",
     ]
-    for estimator, m, t, fl, draw, kern, stats, t2 in rows:
+    for estimator, m, t_np, t_c, fl, draw, kern, t2 in rows:
         lines.append(
-            f"| {estimator} | {m} | {t:.3f} s | {TOTAL / t / 1e6:.1f} | {fl:.3f} s | "
-            f"**{t / fl:.2f}x** | {draw:.0%} / {kern:.0%} / {stats:.0%} | {t2:.3f} s |"
+            f"| {estimator} | {m} | {t_np / fl:.2f}x | **{t_c / fl:.2f}x** | "
+            f"<= {target[estimator]}x | {t_c:.3f} s | {TOTAL / t_c / 1e6:.1f} | {fl:.3f} s | "
+            f"{draw:.0%} / {kern:.0%} | {t2:.3f} s ({t_c / t2:.2f}x) |"
         )
     lines += [
         "",
-        "Against plain loops (timed on a subset, extrapolated to the same 5 M samples):",
+        f"Targets met: {'yes' if met else 'no'}. Both engines give bitwise the same "
+        "`TrialResult` (tests/test_kernels.py). First-call cost of the compiled kernels "
+        f"(fresh process, `import numba` included): **{cold:.1f} s** to compile all of them "
+        f"into an empty cache (once per install), **{cached:.2f} s** to load them from the "
+        'cache afterwards. `engine="auto"` (the default) takes the compiled kernels from '
+        f"{mc.COMPILED_MIN_WORK:,} AUV-samples: there the cached load is paid back by "
+        "shared-offset; for the per-AUV estimators, already near the floor in NumPy, the gain "
+        "is mostly the thread scaling (the kernels release the GIL).",
         "",
-        "| estimator | loop | vectorized | speed-up |",
+        "Against plain loops (timed on a subset, extrapolated to the same 5 M samples; "
+        "compiled engine):",
+        "",
+        "| estimator | loop | compiled | speed-up |",
         "|---|---:|---:|---:|",
         f"| known-depth, m = 1, Python loop | {loops['known-depth']:.0f} s | "
         f"{vec[('known-depth', 1)]:.3f} s | "

@@ -21,7 +21,6 @@ import numpy as np
 #: Compiled once per machine and cached; releases the GIL; division by zero gives inf/NaN as
 #: in NumPy instead of raising.
 jit = numba.njit(nogil=True, cache=True, error_model="numpy")
-jit_inline = numba.njit(nogil=True, cache=True, error_model="numpy", inline="always")
 
 #: Column order of the power sums (as in :mod:`usblkit.montecarlo`).
 N_COLS = 9

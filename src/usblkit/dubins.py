@@ -803,7 +803,9 @@ def all_word_lengths(
         assert tpq is not None
         seg[j] = tpq.transpose(1, 0, 2)
     seg *= rho[:, None, None]
-    return seg.reshape(*shape, 6, 3), seg.sum(axis=-1).reshape(*shape, 6)
+    total = seg[..., 0] + seg[..., 1]  # = seg.sum(-1) bit for bit, ~6x cheaper on (n, 6, 3)
+    total += seg[..., 2]
+    return seg.reshape(*shape, 6, 3), total.reshape(*shape, 6)
 
 
 def shortest_lengths(
