@@ -1,14 +1,24 @@
-"""Benchmark: det J_4 over a 1000 x 1000 grid of USV positions, vectorized vs a Python loop.
+"""Benchmark: det J maps (issues 3 and 19).
 
-The reference loop is plain Python floats (``math``) evaluating the per-AUV FIM entries of
-SPEC §3 point by point; it runs on a subset of the grid and is extrapolated per point. Also
-timed: the cheap ring form used for the Fig. 5 maps on a 1000 x 1000 (p, z) grid.
+* det J_4 of a fixed 4-AUV formation on a 1000 x 1000 grid of USV positions: the matrix path
+  ``determinant(fisher_information(...))``, :func:`usblkit.fisher.information_determinant`
+  with NumPy blocks and with the fused compiled loop, and a plain Python loop (``math``
+  floats, SPEC §3 entries point by point, on a subset, extrapolated per point);
+* lg det J_4 of the ring formation on a 1000 x 1000 (p, z) grid (the Fig. 5 maps): the matrix
+  path ``log10_det(fisher_information_ring(...))``, the fused
+  :func:`usblkit.fisher.log10_det_ring` (what ``analysis.fim_map``, ``fim-map`` and
+  ``reproduce`` use) and, as the floor of any lg det map, ``det_equal_range`` (the closed form
+  without the logarithm).
+
+All paths are timed alternately (best of 7); the fused ones are bitwise equal to the matrix
+paths (checked here and in tests/test_fisher.py).
 """
 
 from __future__ import annotations
 
 import math
-import timeit
+import os
+import time
 
 import numpy as np
 
@@ -19,6 +29,7 @@ PAPER = {"frequency": 10e3, "spacing": 0.04, "sound_speed": 1500.0, "phase_noise
 K = 2 * math.pi * 10e3 * 0.04 / 1500.0
 N = 1000
 N_LOOP = 20_000
+TARGET_NS = 20.0
 
 
 def loop_det(points: np.ndarray, auv: np.ndarray) -> list[float]:
@@ -39,66 +50,97 @@ def loop_det(points: np.ndarray, auv: np.ndarray) -> list[float]:
     return out
 
 
+def timed(fns: dict[str, object], repeat: int = 7) -> dict[str, float]:
+    """Best-of-``repeat`` seconds per call of each function, the functions interleaved."""
+    times: dict[str, list[float]] = {k: [] for k in fns}
+    for _ in range(repeat):
+        for key, fn in fns.items():
+            t0 = time.perf_counter()
+            fn()  # type: ignore[operator]
+            times[key].append(time.perf_counter() - t0)
+    return {k: min(v) for k, v in times.items()}
+
+
 def main() -> None:
+    load0 = os.getloadavg()[0]
     x = np.linspace(-3000.0, 3000.0, N)
     usv = np.stack(np.meshgrid(x, x, indexing="ij"), axis=-1)  # (N, N, 2)
     auv = formation.ring(
         azimuths=formation.optimal_azimuths(4), horizontal_distance=300.0, depth=800.0
     )
-
-    def vectorized() -> np.ndarray:
-        return fisher.determinant(fisher.fisher_information(usv, auv, **PAPER))
-
-    det = vectorized()
+    grid = {
+        "matrix": lambda: fisher.determinant(fisher.fisher_information(usv, auv, **PAPER)),
+        "numpy": lambda: fisher.information_determinant(usv, auv, **PAPER, engine="numpy"),
+        "compiled": lambda: fisher.information_determinant(usv, auv, **PAPER, engine="compiled"),
+    }
+    results = {k: f() for k, f in grid.items()}
+    same_grid = all(np.array_equal(results["matrix"], r) for r in results.values())
     flat = usv.reshape(-1, 2)
     idx = np.random.default_rng(0).choice(flat.shape[0], N_LOOP, replace=False)
     ref = np.array(loop_det(flat[idx], auv))
-    err = float(np.max(np.abs(det.reshape(-1)[idx] / ref - 1)))
-    t_vec = min(timeit.repeat(vectorized, number=3, repeat=5)) / 3
-    t_loop = min(timeit.repeat(lambda: loop_det(flat[idx], auv), number=1, repeat=3)) / N_LOOP
-    ns_vec = t_vec / (N * N) * 1e9
-    ns_loop = t_loop * 1e9
+    err = float(np.max(np.abs(results["compiled"].reshape(-1)[idx] / ref - 1)))
+    t_grid = timed(grid)
+    t0 = time.perf_counter()
+    loop_det(flat[idx], auv)
+    ns_loop = (time.perf_counter() - t0) / N_LOOP * 1e9
 
     p = np.linspace(0.0, 3000.0, N)[:, None]
     z = np.linspace(1.0, 1000.0, N)[None, :]
     phi = formation.optimal_azimuths(4)
-
-    def ring_map() -> np.ndarray:
-        return fisher.log10_det(fisher.fisher_information_ring(p, z, phi, **PAPER))
-
-    ring_map()
-    t_ring = min(timeit.repeat(ring_map, number=3, repeat=5)) / 3
-
-    rows = [
-        (
-            "`fisher_information` + `determinant` (blocked, in-place 2x2 accumulators)",
-            f"{t_vec * 1e3:.1f} ms",
-            f"{ns_vec:.0f} ns",
+    F = float(formation.spread(phi))
+    ring = {
+        "matrix": lambda: fisher.log10_det(fisher.fisher_information_ring(p, z, phi, **PAPER)),
+        "fused": lambda: fisher.log10_det_ring(p, z, phi, **PAPER),
+        "floor": lambda: fisher.det_equal_range(
+            horizontal_distance=p, depth=z, spread=F, n_auvs=4, **PAPER
         ),
-        (
-            f"plain Python loop (math floats; {N_LOOP} points, extrapolated)",
-            f"{t_loop * N * N:.2f} s",
-            f"{ns_loop:.0f} ns",
-        ),
-        (
-            "`fisher_information_ring` + `log10_det` on a (p, z) grid (Fig. 5 maps)",
-            f"{t_ring * 1e3:.1f} ms",
-            f"{t_ring / (N * N) * 1e9:.0f} ns",
-        ),
-    ]
-    table = "\n".join(f"| {a} | {b} | {c} |" for a, b, c in rows)
-    md = f"""## Fisher information: det J_4 on a 1000 x 1000 grid (issue 3)
+    }
+    same_ring = np.array_equal(ring["matrix"](), ring["fused"]())
+    t_ring = timed(ring)
+    load1 = os.getloadavg()[0]
 
-det J_4 of a fixed 4-AUV formation (optimal, p = 300 m, z = 800 m) at 10⁶ USV positions
-(best of 5 repeats; the machine's 2 cores were shared with other jobs, load ~2):
+    def ns(t: float) -> float:
+        return t / (N * N) * 1e9
 
-| method | time for 10⁶ points | per point |
-|---|---:|---:|
+    grid_names = {
+        "matrix": "`determinant(fisher_information(...))` (matrix path, before)",
+        "numpy": '`information_determinant(engine="numpy")` (blocked accumulators)',
+        "compiled": '**`information_determinant(engine="compiled")`** (one fused loop)',
+    }
+    ring_names = {
+        "matrix": "`log10_det(fisher_information_ring(...))` (matrix path, before)",
+        "fused": "**`log10_det_ring`** (fused blocks; `fim_map`, `fim-map`, `reproduce`)",
+        "floor": "floor: `det_equal_range` (closed form, no logarithm)",
+    }
+    rows = [("USV grid", grid_names[k], t_grid[k]) for k in grid_names]
+    rows += [("(p, z) ring", ring_names[k], t_ring[k]) for k in ring_names]
+    table = "\n".join(
+        f"| {g} | {name} | {t * 1e3:.1f} ms | {ns(t):.1f} ns | "
+        f"{'**yes**' if ns(t) <= TARGET_NS else 'no'} |"
+        for g, name, t in rows
+    )
+    md = f"""## Fisher information maps: det J_4 on 10⁶ points (issues 3 and 19)
+
+det J_4 of a fixed 4-AUV formation (optimal, p = 300 m, z = 800 m) at a 1000 x 1000 grid of
+USV positions, and lg det J_4 of the ring formation on a 1000 x 1000 (p, z) grid. Paths timed
+alternately, best of 7; load average (1 min, 2 cores) {load0:.1f} before, {load1:.1f} after.
+
+| grid | path | time for 10⁶ points | per point | <= {TARGET_NS:g} ns |
+|---|---|---:|---:|---|
 {table}
 
-Speed-up of the vectorized grid over the loop **{ns_loop / ns_vec:.0f}×** (target >= 15×);
-{ns_vec:.0f} ns per point (target <= 100 ns). Largest relative difference between the two:
-{err:.1e}."""
+Speed-ups: USV grid compiled **{t_grid["matrix"] / t_grid["compiled"]:.1f}x** over the matrix
+path ({t_grid["matrix"] / t_grid["numpy"]:.1f}x for the NumPy blocks); ring map fused
+**{t_ring["matrix"] / t_ring["fused"]:.1f}x** over the matrix path, at
+{t_ring["fused"] / t_ring["floor"]:.2f}x its closed-form floor. Bitwise equal to the matrix
+paths: USV grid {"yes" if same_grid else "NO"}, ring map {"yes" if same_ring else "NO"}.
+Plain Python loop: {ns_loop:.0f} ns per point ({ns_loop / ns(t_grid["compiled"]):.0f}x the
+compiled loop); largest relative difference to it {err:.1e}.
+
+The ring map stays in NumPy: its lg det needs a logarithm per point, and NumPy's `log10`
+is vectorized (SIMD, ~3 ns) where Numba's is a scalar libm call (~10x slower, and one ulp
+off NumPy's in places, which would change the pinned golden values); a compiled loop would
+also add its compile cost to `make demo`."""
     write_section("fisher", md)
 
 
