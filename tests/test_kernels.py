@@ -98,10 +98,13 @@ def test_explicit_geometry_with_usv_offsets():
 
 
 def test_auto_engine_uses_the_compiled_kernels_only_for_large_runs(monkeypatch):
+    monkeypatch.setattr(_kernels, "_MODULE", None)  # as in a fresh process
     assert not mc._use_compiled("auto", mc.COMPILED_MIN_WORK - 1)
     assert mc._use_compiled("auto", mc.COMPILED_MIN_WORK)
     assert mc._use_compiled("compiled", 1)
     assert not mc._use_compiled("numpy", 10**12)
+    _kernels.compile_all()
+    assert mc._use_compiled("auto", 1)  # once loaded, any size
     monkeypatch.setattr(_kernels, "available", lambda: False)
     assert not mc._use_compiled("auto", 10**12)
     with pytest.raises(ValueError, match="engine must be one of"):

@@ -45,6 +45,7 @@ __all__ = [
     "available",
     "compile_all",
     "grid_determinant",
+    "loaded",
     "per_auv_errors",
     "per_auv_sums",
     "shared_offset_errors",
@@ -60,6 +61,12 @@ _MODULE: ModuleType | None = None
 def available() -> bool:
     """Whether Numba is installed (without importing it)."""
     return importlib.util.find_spec("numba") is not None
+
+
+def loaded() -> bool:
+    """Whether the compiled kernels are already loaded in this process (then they cost nothing
+    more to use, whatever the size of the work)."""
+    return _MODULE is not None
 
 
 def _jit() -> ModuleType:

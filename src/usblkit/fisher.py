@@ -543,7 +543,8 @@ def information_determinant(
     engine : {"auto", "numpy", "compiled"}
         For a fixed formation: NumPy blocks, or one fused compiled loop
         (:mod:`usblkit._compiled`, ~4x faster); ``"auto"`` takes the compiled loop from
-        :data:`COMPILED_MIN_POINTS` AUV-points when Numba is installed. Same result.
+        :data:`COMPILED_MIN_POINTS` AUV-points (or once loaded) when Numba is installed.
+        Same result.
 
     Returns
     -------
@@ -570,7 +571,9 @@ def information_determinant(
     z, kk = fixed
     n_points = usv.size // 2
     compiled = engine == "compiled" or (
-        engine == "auto" and n_points * z.size >= COMPILED_MIN_POINTS and _kernels.available()
+        engine == "auto"
+        and (n_points * z.size >= COMPILED_MIN_POINTS or _kernels.loaded())
+        and _kernels.available()
     )
     if compiled:
         return _kernels.grid_determinant(usv, auv[:, :2], z, kk, sigma_S)

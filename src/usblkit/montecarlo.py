@@ -688,12 +688,13 @@ def _use_compiled(engine: str, work: int) -> bool:
     """Whether a run of ``work`` AUV-samples uses the compiled kernels (see ``run_trials``)."""
     check_choice("engine", engine, ENGINES)
     if engine == "auto":
-        return work >= COMPILED_MIN_WORK and _kernels.available()
+        return (work >= COMPILED_MIN_WORK or _kernels.loaded()) and _kernels.available()
     return engine == "compiled"
 
 
-#: AUV-samples from which ``engine="auto"`` takes the compiled kernels: below, loading them
-#: (``import numba`` and the cached machine code, ~0.3 s) costs more than it saves.
+#: AUV-samples from which ``engine="auto"`` takes the compiled kernels (or any size once they
+#: are loaded in the process): below, loading them (``import numba`` and the cached machine
+#: code, ~0.3 s) costs more than it saves.
 COMPILED_MIN_WORK = 1 << 22
 
 
@@ -789,9 +790,10 @@ def run_trials(
     engine : {"auto", "numpy", "compiled"}
         The estimator kernels: NumPy's, or the compiled ones of :mod:`usblkit._kernels`
         (Numba; fused loops that release the GIL, ~1.3-4x faster); ``"auto"`` takes the
-        compiled ones for runs of at least :data:`COMPILED_MIN_WORK` AUV-samples when Numba
-        is installed. Does not change the result (bitwise; ``tests/test_kernels.py``). The
-        first compiled run after an install compiles the kernels (seconds, then cached).
+        compiled ones when Numba is installed and the run has at least
+        :data:`COMPILED_MIN_WORK` AUV-samples or they are already loaded in the process.
+        Does not change the result (bitwise; ``tests/test_kernels.py``). The first compiled
+        run after an install compiles the kernels (seconds, then cached).
 
     Returns
     -------
