@@ -652,42 +652,46 @@ def test_validation_errors(paper_array: Mapping[str, float]) -> None:
 
 @pytest.mark.parametrize("engine", ["numpy", "compiled", "auto"])
 @pytest.mark.parametrize("timing_noise", [None, 2e-4])
-def test_information_determinant_is_bitwise_determinant_of_fisher_information(engine, timing_noise):
+def test_information_determinant_is_bitwise_determinant_of_fisher_information(
+    engine, timing_noise, paper_array
+):
     if engine == "compiled":
         pytest.importorskip("numba")
     rng = np.random.default_rng(3)
     usv = rng.uniform(-2000.0, 2000.0, (37, 29, 2))  # 1073 points: several 256-point blocks
     auv = np.column_stack([rng.uniform(-500, 500, (4, 2)), rng.uniform(50, 900, 4)])
-    kw = {**ARRAY, "phase_noise": np.array([0.01, 0.02, 0.01, 0.005])}
+    kw = {**paper_array, "phase_noise": np.array([0.01, 0.02, 0.01, 0.005])}
     ref = fisher.determinant(fisher.fisher_information(usv, auv, timing_noise=timing_noise, **kw))
     got = fisher.information_determinant(usv, auv, timing_noise=timing_noise, engine=engine, **kw)
     np.testing.assert_array_equal(got, ref, strict=True)
 
 
-def test_information_determinant_general_geometry_and_errors():
+def test_information_determinant_general_geometry_and_errors(paper_array):
     usv = np.zeros((3, 2))
     auv = np.array([[[100.0, 0.0, 800.0], [0.0, 200.0, 700.0]]] * 3)  # (3, m, 3): per point
-    ref = fisher.determinant(fisher.fisher_information(usv, auv, **ARRAY, phase_noise=0.01))
-    got = fisher.information_determinant(usv, auv, **ARRAY, phase_noise=0.01)
+    ref = fisher.determinant(fisher.fisher_information(usv, auv, **paper_array, phase_noise=0.01))
+    got = fisher.information_determinant(usv, auv, **paper_array, phase_noise=0.01)
     np.testing.assert_array_equal(got, ref)
     flat = np.array([[0.0, 0.0, 0.0], [10.0, 0.0, 5.0]])
     for engine in ("numpy", "compiled"):
         with pytest.raises(ValueError, match="slant range 0"):
             fisher.information_determinant(
-                np.zeros((4, 2)), flat, **ARRAY, phase_noise=0.01, engine=engine
+                np.zeros((4, 2)), flat, **paper_array, phase_noise=0.01, engine=engine
             )
     with pytest.raises(ValueError, match="engine must be one of"):
-        fisher.information_determinant(usv, auv, **ARRAY, phase_noise=0.01, engine="gpu")
+        fisher.information_determinant(usv, auv, **paper_array, phase_noise=0.01, engine="gpu")
 
 
 @pytest.mark.parametrize("m", [1, 2, 3, 4, 6])
-def test_log10_det_ring_is_bitwise_log10_det_of_the_ring_matrix(m):
+def test_log10_det_ring_is_bitwise_log10_det_of_the_ring_matrix(m, paper_array):
     p = np.linspace(0.0, 3000.0, 91)[:, None]
     z = np.linspace(0.0, 1000.0, 97)[None, :]
     p = np.where((p == 0.0) & (z == 0.0), 1.0, p)
     for phi in (formation.optimal_azimuths(m), np.zeros(m), np.linspace(0.0, 1.0, m)):
-        ref = fisher.log10_det(fisher.fisher_information_ring(p, z, phi, **ARRAY, phase_noise=0.01))
-        got = fisher.log10_det_ring(p, z, phi, **ARRAY, phase_noise=0.01)
+        ref = fisher.log10_det(
+            fisher.fisher_information_ring(p, z, phi, **paper_array, phase_noise=0.01)
+        )
+        got = fisher.log10_det_ring(p, z, phi, **paper_array, phase_noise=0.01)
         np.testing.assert_array_equal(got, ref, strict=True)
     with pytest.raises(ValueError, match="not both be 0"):
-        fisher.log10_det_ring(0.0, 0.0, phi, **ARRAY, phase_noise=0.01)
+        fisher.log10_det_ring(0.0, 0.0, phi, **paper_array, phase_noise=0.01)
