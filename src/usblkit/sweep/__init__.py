@@ -49,7 +49,7 @@ checkpoint tasks or seed Monte Carlo cells reproducibly).
 from usblkit.sweep.cells import cell_seed, compute_cells
 from usblkit.sweep.load import auto_cells_per_task, load_sweep, loads_sweep
 from usblkit.sweep.result import SweepResult, assemble
-from usblkit.sweep.run import LOCAL_SCHEDULERS, run_sweep
+from usblkit.sweep.run import LOCAL_SCHEDULERS, monte_carlo_trials, monte_carlo_work, run_sweep
 from usblkit.sweep.spec import (
     AXES,
     MAX_AXIS_VALUES,
@@ -84,5 +84,7 @@ __all__ = [
     "compute_cells",
     "load_sweep",
     "loads_sweep",
+    "monte_carlo_trials",
+    "monte_carlo_work",
     "run_sweep",
 ]

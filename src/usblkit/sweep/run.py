@@ -9,6 +9,7 @@ writes the checkpoint and reports progress.
 
 from __future__ import annotations
 
+import functools
 import os
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
@@ -22,7 +23,7 @@ from usblkit.sweep.result import SweepResult, assemble
 from usblkit.sweep.spec import SweepSpec
 from usblkit.sweep.store import TaskStore, open_store
 
-__all__ = ["LOCAL_SCHEDULERS", "TaskSink", "run_sweep"]
+__all__ = ["LOCAL_SCHEDULERS", "TaskSink", "monte_carlo_trials", "monte_carlo_work", "run_sweep"]
 
 LOCAL_SCHEDULERS: tuple[str, ...] = ("threads", "processes", "synchronous")
 
@@ -144,7 +145,7 @@ def run_sweep(
         An existing client to use instead of ``scheduler``.
     trials : callable, optional
         Stand-in for :func:`usblkit.montecarlo.run_trials` (see
-        :func:`~usblkit.sweep.cells.compute_cells`).
+        :func:`~usblkit.sweep.cells.compute_cells`); default :func:`monte_carlo_trials`.
     num_workers : int, optional
         Threads or processes of the local Dask schedulers (default: Dask's, the CPU count).
 
@@ -153,6 +154,8 @@ def run_sweep(
     SweepResult
     """
     is_cluster = _check_scheduler(scheduler, client)
+    if trials is None:
+        trials = monte_carlo_trials(spec)
     n_tasks = len(spec.tasks())
     store, reused = _open(spec, out_dir, resume)
     todo = [t for t in range(n_tasks) if t not in reused]
@@ -178,6 +181,32 @@ def run_sweep(
         tasks_reused=len(reused),
         note=note,
     )
+
+
+def monte_carlo_work(spec: SweepSpec) -> int:
+    """AUV-samples of the sweep's Monte Carlo (sum over the cells of samples x m); 0 without."""
+    if not spec.monte_carlo:
+        return 0
+    par = spec.parameters(np.arange(spec.n_cells))
+    return int(np.sum(par["samples"].astype(np.int64) * par["m"]))
+
+
+def monte_carlo_trials(spec: SweepSpec) -> Callable[..., Any] | None:
+    """The ``run_trials`` of the sweep's cells: the compiled kernels for a large sweep.
+
+    A sweep's cells are small Monte Carlo runs (below ``montecarlo.COMPILED_MIN_WORK`` each,
+    so ``engine="auto"`` would run them in NumPy, holding the GIL between NumPy calls), but the
+    sweep as a whole is large: from ``COMPILED_MIN_WORK`` AUV-samples over all its cells the
+    cells run ``engine="compiled"`` (same results, bit for bit): the kernels are loaded once
+    per worker and release the GIL, so the ``threads`` scheduler scales. None (the default
+    ``run_trials``) otherwise.
+    """
+    from usblkit import _kernels
+    from usblkit.montecarlo import COMPILED_MIN_WORK, run_trials
+
+    if not _kernels.available() or monte_carlo_work(spec) < COMPILED_MIN_WORK:
+        return None
+    return functools.partial(run_trials, engine="compiled")
 
 
 def _read(store: TaskStore | None, task_id: int) -> dict[str, np.ndarray]:

@@ -1,0 +1,45 @@
+"""Import-time properties (issue 19): what start-up and sweep workers do not pay for.
+
+Each check runs in a fresh interpreter (``sys.modules`` of the test process is shared).
+"""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import pytest
+
+from usblkit import sweep
+from usblkit.montecarlo import COMPILED_MIN_WORK
+
+
+def imported_after(code: str, prefixes: tuple[str, ...]) -> list[str]:
+    """Modules starting with one of ``prefixes`` loaded by ``code`` in a fresh interpreter."""
+    probe = f"import sys; {code}; print(' '.join(sorted(sys.modules)))"
+    out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True)
+    return [m for m in out.stdout.split() if m.startswith(prefixes)]
+
+
+def test_console_entry_point_imports_no_cli_until_called():
+    # the script's module is what spawned workers (Dask "processes") re-import
+    assert imported_after("import usblkit._main", ("usblkit.cli", "typer", "matplotlib")) == []
+
+
+def test_models_and_sweep_engine_import_no_numba():
+    code = "import usblkit.montecarlo, usblkit.fisher, usblkit.sweep.cells, usblkit.analysis"
+    assert imported_after(code, ("numba", "llvmlite")) == []
+
+
+def test_large_sweeps_take_the_compiled_kernels():
+    pytest.importorskip("numba")
+    small = sweep.loads_sweep("[axes]\nm = [1, 2]\n[run]\nmonte_carlo = true\nsamples = 100\n")
+    assert sweep.monte_carlo_work(small) == 300
+    assert sweep.monte_carlo_trials(small) is None
+    n = COMPILED_MIN_WORK // 3 + 1
+    big = sweep.loads_sweep(f"[axes]\nm = [1, 2]\n[run]\nmonte_carlo = true\nsamples = {n}\n")
+    trials = sweep.monte_carlo_trials(big)
+    assert trials is not None
+    assert trials.keywords == {"engine": "compiled"}  # type: ignore[attr-defined]
+    bound_only = sweep.loads_sweep("[axes]\nm = [1, 2]\n")
+    assert sweep.monte_carlo_work(bound_only) == 0
