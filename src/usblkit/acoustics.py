@@ -25,7 +25,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy.special import lambertw
 
 from usblkit._types import ArrayLike, FloatArray
 from usblkit._validation import check_positive, check_range
@@ -297,6 +296,8 @@ def _w_of_exp(x: FloatArray) -> FloatArray:
     Solves w + ln w = x: directly with :func:`scipy.special.lambertw` where exp(x) is
     representable, by Newton's method from w = x - ln x beyond.
     """
+    from scipy.special import lambertw  # lazily: scipy.special costs ~0.2 s to import
+
     x = np.asarray(x, dtype=float)
     small = x < 600.0
     out = np.empty_like(x)

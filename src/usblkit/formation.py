@@ -26,8 +26,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import brentq, minimize
-from scipy.stats import qmc
 
 from usblkit import fisher
 from usblkit._types import ArrayLike, FloatArray
@@ -268,6 +266,9 @@ def _negative_pair(
 
 def _best_bearings(b: FloatArray, bsum: float, scale: float, n_starts: int) -> FloatArray:
     """BFGS from ``n_starts`` Halton starts; the best bearings wrapped to [0, pi) (m >= 2)."""
+    from scipy.optimize import minimize  # lazily: scipy.stats + optimize cost ~0.5 s to import
+    from scipy.stats import qmc
+
     m = b.size
     starts = qmc.Halton(d=m - 1, scramble=False).random(n_starts + 1)[1:] * math.pi
     best_val, best = math.inf, np.zeros(m)
@@ -383,6 +384,8 @@ def _r_m_det_fraction(phi: FloatArray, z: float, kw: dict[str, float], fraction:
         J = fisher.fisher_information_ring(p, z, phi, **kw)
         return eta - float(fisher.determinant(J)) / det0
 
+    from scipy.optimize import brentq
+
     hi = _bracket(below, z)
     return float(brentq(below, 0.0, hi, xtol=1e-12 * z, rtol=1e-14))
 
@@ -404,6 +407,8 @@ def _r_m_crlb_limit(
     def over(p: float) -> float:
         J = fisher.fisher_information_ring(p, z, phi, **kw)
         return float(fisher.point_error_bound(J)) - lim
+
+    from scipy.optimize import brentq
 
     hi = _bracket(over, z)
     return float(brentq(over, 0.0, hi, xtol=1e-12 * z, rtol=1e-14))
