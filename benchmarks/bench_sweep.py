@@ -1,28 +1,39 @@
-"""Benchmark: a 500-cell x 10^5-sample Monte Carlo sweep, serial vs threads vs LocalCluster.
+"""Benchmark: a 100-cell x 10^5-sample Monte Carlo sweep on every local scheduler (issues 8, 19).
 
-Also measures the scheduling overhead per task (bound-only sweep of one-cell tasks, against the
-same cells computed in a plain loop) and extrapolates the per-sample cost to a 10^10-sample
-sweep on a cluster. Every scheduler's assembled result is checked bitwise against the serial one.
+In one run, interleaved over rounds: the machine's parallel capacity (2 processes running a
+pure NumPy loop, no Dask, no usblkit), then the sweep with Dask's ``synchronous``, ``threads``
+and ``processes`` schedulers and a ``LocalCluster``. Also: the fixed cost of a ``processes``
+worker (its CPU time to start and import the engine, and the CLI's extra wall time against
+``synchronous``), the scheduling overhead per task (bound-only sweep of one-cell tasks,
+against the same cells computed in a plain loop) and an extrapolation of the per-sample cost
+to a 10^10-sample sweep on a cluster. Every scheduler's assembled result is checked bitwise
+against the serial one.
 """
 
 from __future__ import annotations
 
 import math
 import os
+import subprocess
+import sys
+import tempfile
 import time
+from pathlib import Path
 
 import numpy as np
 
 from _report import write_section
-from usblkit.sweep import compute_cells, loads_sweep, run_sweep
+from usblkit import _kernels
+from usblkit.sweep import compute_cells, loads_sweep, monte_carlo_trials, run_sweep
 
 SAMPLES = 100_000
+ROUNDS = 3
 BIG = f"""
 scenario = "paper"
-name = "bench-500x1e5"
+name = "bench-100x1e5"
 [axes]
 m = [1, 2, 3, 4]
-horizontal_distance_m = {{ start = 0.0, stop = 3000.0, num = 125 }}
+horizontal_distance_m = {{ start = 0.0, stop = 3000.0, num = 25 }}
 estimator = ["shared-offset"]
 [run]
 monte_carlo = true
@@ -80,9 +91,71 @@ def machine_capacity(cores: int) -> float:
 
     with ProcessPoolExecutor(cores) as ex:
         list(ex.map(_burn, [1] * cores))  # start the processes
-        one = min(timed(lambda: _burn(60))[0] for _ in range(3))
-        many = min(timed(lambda: list(ex.map(_burn, [60] * cores)))[0] for _ in range(3))
+        one = min(timed(lambda: _burn(40))[0] for _ in range(2))
+        many = min(timed(lambda: list(ex.map(_burn, [40] * cores)))[0] for _ in range(2))
     return cores * one / many
+
+
+WORKER_PROBE = """
+import time
+from usblkit._main import main  # the console script's import: what a spawned worker re-runs
+
+
+def probe(spec):
+    import time
+
+    from usblkit.sweep.cells import compute_cells
+
+    compute_cells(spec, [0])
+    return time.process_time()
+
+
+if __name__ == "__main__":
+    import dask
+
+    from usblkit.sweep import loads_sweep
+
+    spec = loads_sweep("[axes]\\nm = [1, 2]\\n")
+    print(dask.compute(dask.delayed(probe)(spec), scheduler="processes", num_workers=1)[0])
+"""
+
+CLI_SPEC = """
+scenario = "paper"
+[axes]
+m = [1, 2]
+horizontal_distance_m = { start = 0.0, stop = 3000.0, num = 4 }
+[run]
+cells_per_task = 1
+"""
+
+
+def worker_startup(cores: int) -> tuple[float, float]:
+    """(CPU seconds of a fresh ``processes`` worker to start, import the engine and compute a
+    bound cell; extra wall seconds per worker of ``usblkit sweep --scheduler processes``
+    against ``synchronous`` on an 8-task bound-only sweep), best of 3."""
+    exe = Path(sys.executable).with_name("usblkit")
+    with tempfile.TemporaryDirectory() as tmp:
+        probe = Path(tmp, "probe.py")
+        probe.write_text(WORKER_PROBE)
+        cpu = min(
+            float(subprocess.run([sys.executable, str(probe)], capture_output=True, text=True,
+                                 check=True).stdout)
+            for _ in range(3)
+        )  # fmt: skip
+        spec = Path(tmp, "tiny.toml")
+        spec.write_text(CLI_SPEC)
+        wall = {}
+        for sched in ("synchronous", "processes"):
+            runs = []
+            for i in range(3):
+                out = Path(tmp, f"{sched}{i}")
+                cmd = [str(exe), "sweep", str(spec), "--scheduler", sched, "-o", str(out)]
+                cmd += ["-f", "json", "--workers", str(cores)] if sched != "synchronous" else []
+                cmd += ["-f", "json"] if sched == "synchronous" else []
+                runs.append(timed(lambda cmd=cmd: subprocess.run(cmd, capture_output=True,
+                                                                 check=True))[0])  # fmt: skip
+            wall[sched] = min(runs)
+    return cpu, (wall["processes"] - wall["synchronous"]) / cores
 
 
 def main() -> None:
@@ -92,17 +165,35 @@ def main() -> None:
     spec = loads_sweep(BIG)
     n_samples = spec.n_cells * SAMPLES
     n_auv_samples = SAMPLES * sum(int(m) for m in spec.cell_values(range(spec.n_cells))["m"])
+    engine = "compiled" if monte_carlo_trials(spec) is not None else "numpy (auto)"
     print(f"{spec.n_cells} cells, {len(spec.tasks())} tasks of {spec.cells_per_task} cells")
 
     load0 = os.getloadavg()[0]
-    capacity = machine_capacity(cores)
-    print(f"capacity {capacity:.2f}x")
-    t_serial, cpu_serial, ref = cpu_timed(lambda: run_sweep(spec, scheduler="synchronous"))
-    print(f"serial {t_serial:.1f} s, {cpu_serial:.1f} CPU s")
-    t_threads, cpu_threads, res_t = cpu_timed(
-        lambda: run_sweep(spec, scheduler="threads", num_workers=cores)
-    )
-    print(f"threads {t_threads:.1f} s, {cpu_threads:.1f} CPU s")
+    _kernels.compile_all()  # loaded (from the cache) before the timings
+    startup_cpu, startup_wall = worker_startup(cores)
+    print(f"worker start-up {startup_cpu:.2f} CPU s, CLI +{startup_wall:.2f} s per worker")
+    rounds: dict[str, list[float]] = {k: [] for k in ("capacity", "sync", "threads", "procs")}
+    cpus: dict[str, list[float]] = {k: [] for k in ("sync", "threads")}
+    ref = res_t = res_p = None
+    for _ in range(ROUNDS):
+        rounds["capacity"].append(machine_capacity(cores))
+        t, c, ref = cpu_timed(lambda: run_sweep(spec, scheduler="synchronous"))
+        rounds["sync"].append(t)
+        cpus["sync"].append(c)
+        t, c, res_t = cpu_timed(lambda: run_sweep(spec, scheduler="threads", num_workers=cores))
+        rounds["threads"].append(t)
+        cpus["threads"].append(c)
+        t, res_p = timed(lambda: run_sweep(spec, scheduler="processes", num_workers=cores))
+        rounds["procs"].append(t)
+        print({k: f"{v[-1]:.2f}" for k, v in rounds.items()})
+    capacity = rounds["capacity"]
+    sp_t = [s / t for s, t in zip(rounds["sync"], rounds["threads"], strict=True)]
+    sp_p = [s / t for s, t in zip(rounds["sync"], rounds["procs"], strict=True)]
+    of_cap_t = [a / c for a, c in zip(sp_t, capacity, strict=True)]
+    of_cap_p = [a / c for a, c in zip(sp_p, capacity, strict=True)]
+    t_serial = min(rounds["sync"])
+    cpu_serial = min(cpus["sync"])
+
     t0 = time.perf_counter()
     with (
         LocalCluster(
@@ -137,9 +228,11 @@ def main() -> None:
             print(name, over[name])
 
     load1 = os.getloadavg()[0]
-    for name, r in (("threads", res_t), ("cluster", res_c)):
-        if not same(r.columns, ref.columns):
+    for name, r in (("threads", res_t), ("processes", res_p), ("cluster", res_c)):
+        if r is None or ref is None or not same(r.columns, ref.columns):
             raise SystemExit(f"{name} result differs from the serial one")
+    med = float(np.median(of_cap_t))
+    threads_ok = med >= 0.9 and min(sp_t) >= 1.0
 
     # core-seconds per Monte Carlo sample (this mix), from CPU time: other jobs on the machine
     # inflate wall times but not the CPU time a run consumes
@@ -155,31 +248,49 @@ def main() -> None:
         t = target * c_sample / (n_cores * eff) + n_tasks * over["LocalCluster"][1] / n_cores
         rows_est.append(f"| {n_cores} | {t / 60:.1f} min | {t * n_cores / 3600:.1f} core-h |")
 
-    speed = {"threads": t_serial / t_threads, "cluster": t_serial / t_cluster}
+    def fmt(v: list[float]) -> str:
+        return " / ".join(f"{x:.2f}" for x in v)
+
     md = (
         f"""
-## Parameter sweeps on Dask (issue 8)
+## Parameter sweeps on Dask (issues 8 and 19)
 
 `benchmarks/bench_sweep.py`: a sweep of **{spec.n_cells} cells × {SAMPLES:.0e} Monte Carlo
-samples** ({n_samples:.1e} samples; m = 1…4 AUVs × 125 horizontal distances, z = 800 m,
+samples** ({n_samples:.1e} samples; m = 1…4 AUVs × 25 horizontal distances, z = 800 m,
 shared-offset Gauss-Newton estimator with its bound J_m⁻¹), {len(spec.tasks())} tasks of
-{spec.cells_per_task} cells (automatic batching), one run each (not scaled down). Every
-scheduler's assembled result is **bitwise identical** to the serial one (checked by the script).
+{spec.cells_per_task} cells (automatic batching); the cells run the **{engine}** kernels
+(`sweep.monte_carlo_trials`: a sweep of >= 2²² AUV-samples in all). {ROUNDS} rounds, each
+timing in turn the machine's capacity (2 processes running a pure NumPy loop, no Dask, no
+usblkit: throughput relative to one), `synchronous`, `threads` ({cores}) and `processes`
+({cores}, pool start included); the speed-ups are per round (so each is compared with the
+capacity measured next to it). Load average (1 min, {cores} cores): {load0:.1f} before,
+{load1:.1f} after. Every scheduler's result is **bitwise identical** to the serial one.
 
-| scheduler | wall time | speed-up (wall) | CPU time |
-|---|---:|---:|---:|
-| serial (Dask `synchronous`) | {t_serial:.1f} s | 1.00× | {cpu_serial:.1f} s |
-| Dask threads ({cores}) | {t_threads:.1f} s | {speed["threads"]:.2f}× | {cpu_threads:.1f} s |
-| `LocalCluster` ({cores} processes × 1 thread) | {t_cluster:.1f} s (+{t_start:.1f} s start) \
-| {speed["cluster"]:.2f}× | {cpu_cluster:.1f} s |
+| per round | round 1 / 2 / 3 |
+|---|---|
+| machine capacity ({cores} processes) | {fmt(capacity)} |
+| `synchronous` wall [s] | {fmt(rounds["sync"])} |
+| `threads` wall [s] | {fmt(rounds["threads"])} |
+| `processes` wall [s] | {fmt(rounds["procs"])} |
+| `threads` speed-up over `synchronous` | {fmt(sp_t)} |
+| `processes` speed-up over `synchronous` | {fmt(sp_p)} |
+| **`threads` speed-up / capacity** (target >= 0.9) | **{fmt(of_cap_t)}** |
+| `processes` speed-up / capacity | {fmt(of_cap_p)} |
 
-**Caveat:** the machine was shared with other jobs during the run (1-min load average
-{load0:.1f} at the start, {load1:.1f} at the end, on {cores} cores), so wall times and speed-ups
-are pessimistic and noisy; the CPU times (this process plus the worker processes) are less
-affected and are what the estimate below uses. Calibration without Dask or usblkit: {cores}
-processes running a pure NumPy loop deliver **{capacity:.2f}×** the throughput of one on this
-machine at the start of the run (ideal {cores}×): the scale for the speed-ups above, as the
-load changes during the run.
+`threads` reaches a median **{med:.2f}** of the machine's parallel capacity and is
+{"never" if min(sp_t) >= 1.0 else "NOT always"} faster than `synchronous` (target met:
+{"yes" if threads_ok else "no"}); it stays the default. CPU time of the serial run
+{cpu_serial:.2f} s, of the threaded run {min(cpus["threads"]):.2f} s (this process).
+`LocalCluster` ({cores} processes × 1 thread): {t_cluster:.1f} s (+{t_start:.1f} s start),
+{cpu_cluster:.1f} CPU s.
+
+`processes` fixed cost: a fresh worker spends **{startup_cpu:.2f} s** of CPU to start,
+import the engine and compute one bound cell (target <= 0.5 s; the console script
+`usblkit` points at `usblkit._main`, which imports the CLI only when called, so a spawned
+worker re-importing `__main__` no longer imports Typer, Rich and Matplotlib, and SciPy's
+optimize/stats/special are imported where used); `usblkit sweep --scheduler processes`
+takes **{startup_wall:+.2f} s** wall per worker more than `synchronous` on an 8-task
+bound-only sweep.
 
 Cost per sample (serial CPU time, this mix): **{c_sample * 1e9:.0f} ns** per sample of a
 cell, i.e. {c_auv * 1e9:.0f} ns per AUV-sample (Gauss-Newton over m AUVs; see the montecarlo
