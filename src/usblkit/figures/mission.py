@@ -9,11 +9,11 @@ import os
 from pathlib import Path
 
 import numpy as np
-from matplotlib.animation import PillowWriter
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Circle
 
+from usblkit.figures._animation import BlitGifWriter
 from usblkit.figures._common import new_figure
 from usblkit.mission import FIX, NEGATIVE_MARGIN, OUT_OF_RANGE, MissionResult
 
@@ -134,7 +134,7 @@ def animate_mission(
     dpi: int = 80,
     window: float | None = None,
 ) -> Path:
-    """Write a GIF of the mission (matplotlib's PillowWriter); returns the path.
+    """Write a GIF of the mission (layout drawn once, then only what moves); returns the path.
 
     Left: a window that follows the formation, with the AUVs (true: dots, EKF: crosses with a
     2σ circle scaled ×10 for visibility), their task circles and the USV with its recent trail.
@@ -184,8 +184,11 @@ def animate_mission(
 
     out = Path(path)
     out.parent.mkdir(parents=True, exist_ok=True)
-    writer = PillowWriter(fps=fps)
-    with writer.saving(fig, str(out), dpi):
+    legend_e = ax_e.get_legend()
+    # the left panel follows the formation (its limits and ticks change): redrawn whole; on the
+    # right only the growing curves move (and the legend, drawn over them as before)
+    moving = [*lines, *bands, *([legend_e] if legend_e is not None else [])]
+    with BlitGifWriter(fig, out, fps=fps, dpi=dpi, moving=moving, redrawn_axes=[ax]) as writer:
         for n in idx:
             cx, cy = centre[n]
             ax.set_xlim(cx - window, cx + window)
