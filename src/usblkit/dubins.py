@@ -688,9 +688,12 @@ def _batch_inputs(
 class _WordTable:
     """The output of :func:`_words_normalised`: totals (6, n) and optionally (t, p, q) (6, n, 3)."""
 
-    def __init__(self, n: int, segments: bool) -> None:
+    def __init__(self, n: int, segments: bool, out: FloatArray | None = None) -> None:
         self.total = np.empty((6, n))
-        self.tpq = np.empty((6, n, 3)) if segments else None
+        # (t, p, q) written straight into the caller's (n, 6, 3) array when given (a view)
+        self.tpq = (
+            None if not segments else np.empty((6, n, 3)) if out is None else out.transpose(1, 0, 2)
+        )
 
     def store(
         self, k: int, t: FloatArray, p: FloatArray, q: FloatArray, bad: BoolArray | None
@@ -795,15 +798,21 @@ def _store_ccc(
 
 
 def _words_normalised(
-    d: FloatArray, alpha: FloatArray, beta: FloatArray, *, segments: bool
+    d: FloatArray,
+    alpha: FloatArray,
+    beta: FloatArray,
+    *,
+    segments: bool,
+    out: FloatArray | None = None,
 ) -> tuple[FloatArray, FloatArray | None]:
     """Normalised total length (6, n) of each word and, if asked, its (t, p, q) as (6, n, 3).
 
     Same algebra as :func:`_solve`, on flat arrays; ``inf`` where a word is infeasible. Written
     for speed (it is the planner's inner loop): squared-sum square roots instead of ``hypot``,
-    masked assignment for the rare degenerate elements, one wrap helper.
+    masked assignment for the rare degenerate elements, one wrap helper. With ``out`` (n, 6, 3)
+    the segments are written into it (and the returned (6, n, 3) array is a view of it).
     """
-    table = _WordTable(d.shape[0], segments)
+    table = _WordTable(d.shape[0], segments, out)
     trig = (np.sin(alpha), np.cos(alpha), np.sin(beta), np.cos(beta))
     circles = _same_sense_circles(d, alpha, trig)
     dl, phl, dr, phr = circles
@@ -840,9 +849,7 @@ def all_word_lengths(
     seg = np.empty((n, 6, 3))
     for i in range(0, n, _BLOCK):
         j = slice(i, i + _BLOCK)
-        _, tpq = _words_normalised(d[j], alpha[j], beta[j], segments=True)
-        assert tpq is not None
-        seg[j] = tpq.transpose(1, 0, 2)
+        _words_normalised(d[j], alpha[j], beta[j], segments=True, out=seg[j])
     seg *= rho[:, None, None]
     total = seg[..., 0] + seg[..., 1]  # = seg.sum(-1) bit for bit, ~6x cheaper on (n, 6, 3)
     total += seg[..., 2]
