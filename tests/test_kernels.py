@@ -67,6 +67,7 @@ def test_compiled_run_is_bitwise_the_numpy_run(estimator, m, extra):
         **extra,
     )
     assert_same(a, b)
+    assert _kernels.loaded()  # the compiled path ran (not a silent fallback)
     if extra.get("phase_noise") == 0.3 or "max_iter" in extra:
         assert a.n_failed.sum() > 0  # the failure paths were exercised
 
@@ -99,16 +100,16 @@ def test_explicit_geometry_with_usv_offsets():
 
 def test_auto_engine_uses_the_compiled_kernels_only_for_large_runs(monkeypatch):
     monkeypatch.setattr(_kernels, "_MODULE", None)  # as in a fresh process
-    assert not mc._use_compiled("auto", mc.COMPILED_MIN_WORK - 1)
-    assert mc._use_compiled("auto", mc.COMPILED_MIN_WORK)
-    assert mc._use_compiled("compiled", 1)
-    assert not mc._use_compiled("numpy", 10**12)
+    assert not mc.use_compiled("auto", mc.COMPILED_MIN_WORK - 1)
+    assert mc.use_compiled("auto", mc.COMPILED_MIN_WORK)
+    assert mc.use_compiled("compiled", 1)
+    assert not mc.use_compiled("numpy", 10**12)
     _kernels.compile_all()
-    assert mc._use_compiled("auto", 1)  # once loaded, any size
+    assert mc.use_compiled("auto", 1)  # once loaded, any size
     monkeypatch.setattr(_kernels, "available", lambda: False)
-    assert not mc._use_compiled("auto", 10**12)
+    assert not mc.use_compiled("auto", 10**12)
     with pytest.raises(ValueError, match="engine must be one of"):
-        mc._use_compiled("fast", 1)
+        mc.use_compiled("fast", 1)
 
 
 def _block_geometry(m: int, k: int) -> dict[str, np.ndarray]:
