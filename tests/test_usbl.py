@@ -4,6 +4,7 @@ errors, seeded generators)."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Mapping
 
@@ -322,3 +323,31 @@ def test_rotate_xy() -> None:
     assert_allclose(usbl.rotate_xy([1.0, 0.0], math.pi / 2), [0.0, 1.0], atol=1e-16)
     with pytest.raises(ValueError, match="xy must have shape"):
         usbl.rotate_xy([1.0, 0.0, 0.0], 0.1)
+
+
+def test_measure_one_is_bitwise_simulate_measurements(paper_array):
+    # the mission's per-fix path skips the checks but must draw and compute the same numbers
+    noise = usbl.MeasurementNoise(
+        phase=0.01, timing=2e-4, depth=0.2, gps=0.5, heading=0.002, sound_speed_error=3.0
+    )
+    consts = usbl.MeasurementConstants.checked(noise=noise, turnaround_delay=0.01, **paper_array)
+    usv, auv, psi = np.array([3.0, -7.0]), np.array([120.0, 45.0, 800.0]), 0.7
+    for sigma in (0.01, 0.0, 0.03):
+        ref = usbl.simulate_measurements(
+            usv,
+            auv[None, :],
+            noise=dataclasses.replace(noise, phase=sigma),
+            rng=np.random.default_rng(5),
+            heading=psi,
+            turnaround_delay=0.01,
+            **paper_array,
+        )
+        got = usbl.measure_one(consts, usv, auv, psi, sigma, np.random.default_rng(5))
+        for field in dataclasses.fields(ref):
+            np.testing.assert_array_equal(
+                getattr(got, field.name), getattr(ref, field.name), strict=True
+            )
+    with pytest.raises(ValueError, match="sound_speed_error"):
+        usbl.MeasurementConstants.checked(
+            noise=usbl.MeasurementNoise(sound_speed_error=-2000.0), **paper_array
+        )

@@ -527,12 +527,96 @@ def simulate_measurements(
     _check_noise_and_rng(noise, rng)
     array = UsblArray(frequency, spacing, sound_speed)
     c_true = _true_sound_speed(noise, sound_speed)
-    K_true = 2.0 * math.pi * array.frequency * array.spacing / c_true
     tau = float(check_nonnegative("turnaround_delay", turnaround_delay, unit="s"))
     psi = as_float_array("heading", heading)
     u, v, z, S, psi_b, usv_b = _batched_geometry(usv_xy, auv_xyz, psi)
-    sample = _sample_shape(size)
+    consts = MeasurementConstants(
+        K_true=2.0 * math.pi * array.frequency * array.spacing / c_true,
+        c_true=c_true,
+        sound_speed=array.sound_speed,
+        turnaround_delay=tau,
+        noise=noise,
+    )
+    return _measure(consts, u, v, z, S, psi_b, usv_b, noise.phase, _sample_shape(size), rng)
 
+
+@dataclass(frozen=True)
+class MeasurementConstants:
+    """The validated, per-run constants of :func:`simulate_measurements` (internal).
+
+    Built once by a caller that simulates many fixes (the mission's fix sensor) so that the
+    per-fix work is the model and the draws only: :func:`measure_one` skips every check.
+    """
+
+    K_true: float  #: 2 pi f d / c_true [rad]
+    c_true: float  #: true sound speed c + delta c [m/s]
+    sound_speed: float  #: c assumed by the processor [m/s]
+    turnaround_delay: float  #: tau [s]
+    noise: MeasurementNoise  #: validated noise levels (``phase`` may be overridden per call)
+
+    @classmethod
+    def checked(
+        cls,
+        *,
+        noise: MeasurementNoise,
+        frequency: float,
+        spacing: float,
+        sound_speed: float,
+        turnaround_delay: float = 0.0,
+    ) -> MeasurementConstants:
+        """Validate the arguments of :func:`simulate_measurements` once."""
+        if not isinstance(noise, MeasurementNoise):
+            raise ValueError(f"noise must be a MeasurementNoise; got {type(noise).__name__}")
+        array = UsblArray(frequency, spacing, sound_speed)
+        c_true = _true_sound_speed(noise, sound_speed)
+        return cls(
+            K_true=2.0 * math.pi * array.frequency * array.spacing / c_true,
+            c_true=c_true,
+            sound_speed=array.sound_speed,
+            turnaround_delay=float(
+                check_nonnegative("turnaround_delay", turnaround_delay, unit="s")
+            ),
+            noise=noise,
+        )
+
+
+def measure_one(
+    consts: MeasurementConstants,
+    usv_xy: FloatArray,
+    auv_xyz: FloatArray,
+    heading: float,
+    phase_noise: float,
+    rng: np.random.Generator,
+) -> Measurements:
+    """One fix of one AUV, unchecked: ``simulate_measurements(usv_xy, auv_xyz[None], ...)``.
+
+    The same arithmetic and draws as :func:`simulate_measurements` with ``noise.phase =
+    phase_noise`` (bit for bit; tests/test_usbl.py), without its argument checks: the caller
+    validated ``consts`` once and passes a float (2,) USV position, a (3,) AUV position at
+    depth >= 0 away from the array, a float heading [rad] and a phase sigma >= 0 [rad].
+    """
+    u = auv_xyz[0:1] - usv_xy[0:1]  # (m = 1,), as relative_geometry
+    v = auv_xyz[1:2] - usv_xy[1:2]
+    z = auv_xyz[2:3]
+    S = np.sqrt(u * u + v * v + z * z)
+    psi = np.asarray(heading, dtype=float)
+    return _measure(consts, u, v, z, S, psi, usv_xy, phase_noise, (), rng)
+
+
+def _measure(
+    consts: MeasurementConstants,
+    u: FloatArray,
+    v: FloatArray,
+    z: FloatArray,
+    S: FloatArray,
+    psi_b: FloatArray,
+    usv_b: FloatArray,
+    phase_noise: float,
+    sample: tuple[int, ...],
+    rng: np.random.Generator,
+) -> Measurements:
+    """The measurement model and its draws on validated, broadcast geometry (see above)."""
+    noise, K_true, c_true, tau = consts.noise, consts.K_true, consts.c_true, consts.turnaround_delay
     # true direction in the array frame: rotate the world offset by -psi
     cos_psi, sin_psi = np.cos(psi_b)[..., None], np.sin(psi_b)[..., None]
     ua = cos_psi * u + sin_psi * v
@@ -541,12 +625,12 @@ def simulate_measurements(
     t = 2.0 * S / c_true + tau
 
     # draws in a fixed order (phases, times, depth, GPS, heading): results depend on it
-    dphi_m = _noisy(dphi, noise.phase, sample, rng)
+    dphi_m = _noisy(dphi, phase_noise, sample, rng)
     t_m = _noisy(t, noise.timing, sample, rng)
     return Measurements(
         phase_differences=dphi_m,
         round_trip_time=t_m,
-        slant_range=0.5 * array.sound_speed * (t_m - tau),
+        slant_range=0.5 * consts.sound_speed * (t_m - tau),
         depth=_noisy(z, noise.depth, sample, rng),
         usv_position=_noisy(usv_b, noise.gps, sample, rng),
         usv_heading=_noisy(psi_b, noise.heading, sample, rng),

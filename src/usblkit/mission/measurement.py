@@ -17,7 +17,7 @@ References
 from __future__ import annotations
 
 import functools
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -302,6 +302,17 @@ class FixSensor:
     spacing: float
     sound_speed: float
 
+    @functools.cached_property
+    def constants(self) -> usbl.MeasurementConstants:
+        """The validated constants of the fixes (checked once, not per fix)."""
+        return usbl.MeasurementConstants.checked(
+            noise=self.noise,
+            frequency=self.frequency,
+            spacing=self.spacing,
+            sound_speed=self.sound_speed,
+            turnaround_delay=self.turnaround_delay,
+        )
+
     def measure(
         self, usv_pose: FloatArray, auv_xyz: FloatArray, sigma: float, rng: np.random.Generator
     ) -> Fix:
@@ -310,16 +321,10 @@ class FixSensor:
         Fresh draws of every noise per fix (:func:`usblkit.usbl.simulate_measurements`): fixes
         that share a step must not share GPS, heading, depth or timing errors.
         """
-        meas = usbl.simulate_measurements(
-            usv_pose[:2],
-            auv_xyz[None, :],
-            noise=replace(self.noise, phase=sigma),
-            rng=rng,
-            frequency=self.frequency,
-            spacing=self.spacing,
-            sound_speed=self.sound_speed,
-            heading=usv_pose[2],
-            turnaround_delay=self.turnaround_delay,
+        # the model and draws of usbl.simulate_measurements, its checks done once (constants)
+        usv_xy = np.asarray(usv_pose[:2], dtype=float)
+        meas = usbl.measure_one(
+            self.constants, usv_xy, np.asarray(auv_xyz, dtype=float), usv_pose[2], sigma, rng
         )
         z = meas.phase_differences[0]
         if self.range_noise is not None:
