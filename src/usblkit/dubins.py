@@ -112,6 +112,7 @@ __all__ = [
     "DubinsPath",
     "DubinsSegment",
     "all_word_lengths",
+    "all_word_lengths_flat",
     "path",
     "shortest_lengths",
     "shortest_path",
@@ -845,15 +846,39 @@ def all_word_lengths(
         ``segments.sum(-1)`` [m]; ``inf`` where infeasible.
     """
     d, alpha, beta, rho, shape = _batch_inputs(starts, goals, turning_radius)
+    seg, total = _all_words(d, alpha, beta, rho[:, None, None])
+    return seg.reshape(*shape, 6, 3), total.reshape(*shape, 6)
+
+
+def all_word_lengths_flat(
+    starts: FloatArray, goals: FloatArray, turning_radius: float
+) -> tuple[FloatArray, FloatArray]:
+    """:func:`all_word_lengths` without its checks, for callers that validated once.
+
+    ``starts``, ``goals``: float arrays (n, 3); ``turning_radius`` a float > 0 [m]. The same
+    numbers, bit for bit (dividing by the scalar rho is the same operation as by its
+    broadcast array); used by the planner's inner loop.
+    """
+    dx = goals[:, 0] - starts[:, 0]
+    dy = goals[:, 1] - starts[:, 1]
+    th = np.arctan2(dy, dx)
+    d = np.sqrt(dx * dx + dy * dy) / turning_radius
+    return _all_words(d, starts[:, 2] - th, goals[:, 2] - th, turning_radius)
+
+
+def _all_words(
+    d: FloatArray, alpha: FloatArray, beta: FloatArray, rho: FloatArray | float
+) -> tuple[FloatArray, FloatArray]:
+    """Segments (n, 6, 3) and totals (n, 6) [m] from the normalised inputs, in blocks."""
     n = d.shape[0]
     seg = np.empty((n, 6, 3))
     for i in range(0, n, _BLOCK):
         j = slice(i, i + _BLOCK)
         _words_normalised(d[j], alpha[j], beta[j], segments=True, out=seg[j])
-    seg *= rho[:, None, None]
+    seg *= rho
     total = seg[..., 0] + seg[..., 1]  # = seg.sum(-1) bit for bit, ~6x cheaper on (n, 6, 3)
     total += seg[..., 2]
-    return seg.reshape(*shape, 6, 3), total.reshape(*shape, 6)
+    return seg, total
 
 
 def shortest_lengths(

@@ -240,7 +240,10 @@ def leg_lengths(
     words : ndarray of int8, (...)
         Index into :data:`usblkit.dubins.WORDS`; −1 where infeasible.
     """
+    rho = float(check_positive("turning_radius", turning_radius, unit="m"))
     a, b = np.broadcast_arrays(np.asarray(starts, dtype=float), np.asarray(goals, dtype=float))
+    if a.shape[-1:] != (3,):
+        raise ValueError(f"starts and goals must have shape (..., 3); got {a.shape}")
     shape = a.shape[:-1]
     a2, b2 = a.reshape(-1, 3), b.reshape(-1, 3)
     n = a2.shape[0]
@@ -256,7 +259,7 @@ def leg_lengths(
     if live.size == 0:
         return _shaped(cost, word, shape)
     A, B, capl = a2[live], b2[live], cap[live]
-    segs, totals = dubins.all_word_lengths(A, B, turning_radius=turning_radius)
+    segs, totals = dubins.all_word_lengths_flat(A, B, rho)
     totals = np.where(np.isfinite(totals) & (totals <= capl[:, None]), totals, np.inf)
     nl = live.size
     if centres is None or radii is None or np.size(radii) == 0:
@@ -266,7 +269,7 @@ def leg_lengths(
         word[live] = np.where(np.isfinite(c), w, -1)
         return _shaped(cost, word, shape)
     cost[live], word[live] = _shortest_clear_words(
-        A, B, segs, totals, centres, radii, rho=float(turning_radius), tolerance=tolerance
+        A, B, segs, totals, centres, radii, rho=rho, tolerance=tolerance
     )
     return _shaped(cost, word, shape)
 
