@@ -1,18 +1,30 @@
 """Benchmark: mission simulation speed, 4 AUVs over a 2-hour mission at 1 s steps.
 
 Target (issue 9): >= 1000 simulated seconds per wall second. Also reports how the wall time
-splits between the route planner (the re-plans) and the rest, and the accuracy headline.
+splits between the route planner (the re-plans) and the rest, and the accuracy headline; and
+(issue 19) ``usblkit simulate --out`` on the 2-hour ``paper`` preset with its PNG and GIF, in a
+fresh process as a user runs it, split into simulation / PNG / GIF in this process, with the
+GIF also written the previous way (matplotlib's ``PillowWriter``, a ``savefig`` per frame) as
+the anchor.
 """
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
+import tempfile
 import time
+from pathlib import Path
 
 import numpy as np
+from matplotlib.animation import PillowWriter
 
 from _report import write_section
 from usblkit import mission, planning
-from usblkit.scenario import loads, preset_text
+from usblkit.figures import mission as mission_fig
+from usblkit.figures._common import save_figure
+from usblkit.scenario import load_scenario, loads, preset_text
 
 FOURTH_AUV = """
 [[auv]]
@@ -58,7 +70,65 @@ def timed_run(sc, seed: int) -> tuple[float, float, mission.MissionResult]:
     return wall, spent[0], result
 
 
+class PillowShim:
+    """The previous GIF writer behind BlitGifWriter's interface: ``savefig`` per frame."""
+
+    def __init__(self, fig, path, *, fps, dpi, moving=(), redrawn_axes=()):  # type: ignore[no-untyped-def]
+        self.writer = PillowWriter(fps=fps)
+        self.ctx = self.writer.saving(fig, str(path), dpi)
+
+    def __enter__(self):  # type: ignore[no-untyped-def]
+        self.ctx.__enter__()
+        return self.writer
+
+    def __exit__(self, *exc):  # type: ignore[no-untyped-def]
+        return self.ctx.__exit__(*exc)
+
+
+def output_stages(repeat: int = 2) -> dict[str, float]:
+    """Wall seconds (best of ``repeat``) of simulate / PNG / GIF (blitted and PillowWriter)."""
+    sc = load_scenario("paper")
+    out: dict[str, list[float]] = {k: [] for k in ("sim", "png", "gif", "gif_pillow")}
+    with tempfile.TemporaryDirectory() as tmp:
+        for _ in range(repeat):
+            t0 = time.perf_counter()
+            res = mission.simulate_scenario(sc, seed=0)
+            out["sim"].append(time.perf_counter() - t0)
+            t0 = time.perf_counter()
+            save_figure(mission_fig.plot_mission(res, title="bench"), Path(tmp, "m.png"))
+            out["png"].append(time.perf_counter() - t0)
+            t0 = time.perf_counter()
+            mission_fig.animate_mission(res, Path(tmp, "m.gif"), frames=60)
+            out["gif"].append(time.perf_counter() - t0)
+            blit = mission_fig.BlitGifWriter
+            mission_fig.BlitGifWriter = PillowShim  # type: ignore[misc,assignment]
+            try:
+                t0 = time.perf_counter()
+                mission_fig.animate_mission(res, Path(tmp, "p.gif"), frames=60)
+                out["gif_pillow"].append(time.perf_counter() - t0)
+            finally:
+                mission_fig.BlitGifWriter = blit  # type: ignore[misc]
+    return {k: min(v) for k, v in out.items()}
+
+
+def cli_simulate(repeat: int = 2) -> float:
+    """Wall seconds (best of ``repeat``) of ``usblkit simulate --out`` on the paper preset."""
+    exe = Path(sys.executable).with_name("usblkit")
+    times = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for i in range(repeat):
+            cmd = [str(exe), "simulate", "-s", "paper", "--out", str(Path(tmp, f"r{i}"))]
+            t0 = time.perf_counter()
+            subprocess.run(cmd, check=True, capture_output=True)
+            times.append(time.perf_counter() - t0)
+    return min(times)
+
+
 def main() -> None:
+    load0 = os.getloadavg()[0]
+    t_cli = cli_simulate()
+    st = output_stages()
+    load1 = os.getloadavg()[0]
     rows = []
     for model in ("constant", "snr"):
         sc = scenario(model)
@@ -101,6 +171,20 @@ a 2-hour mission at 1 s steps (7201 steps), GPS 0.5 m, heading 0.1°, depth 0.2 
 
 {header}
 {table}
+
+### `usblkit simulate --out` (issue 19)
+
+The 2-hour `paper` preset (7200 s) with every output (CSVs, JSON, PNG, 60-frame GIF), as a
+user runs it (fresh process, imports included): **{t_cli:.2f} s, {7200.0 / t_cli:.0f}×
+real time** (target ≥ 1000×). In this process (best of 2): simulation {st["sim"]:.2f} s, PNG
+{st["png"]:.2f} s, GIF **{st["gif"]:.2f} s** blitted (layout drawn once, only the following
+panel and the growing curves redrawn, frames copied from the Agg buffer, one palette) against
+**{st["gif_pillow"]:.2f} s** with `PillowWriter` (two full draws with constrained layout per
+frame): {st["gif_pillow"] / st["gif"]:.1f}× faster. Simulation + PNG + GIF:
+{7200.0 / (st["sim"] + st["png"] + st["gif"]):.0f}× real time. Load average (1 min, 2 cores)
+{load0:.1f} before, {load1:.1f} after. The per-fix measurement no longer validates its
+arguments (`usbl.MeasurementConstants` checked once, `usbl.measure_one` per fix, bitwise
+`simulate_measurements`).
 
 The per-step work is the batched EKF/PCRLB prediction and ~0.8 TDMA slots (one
 `usbl.simulate_measurements` call and two Kalman updates per fix); the geometry, link budget and

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import itertools
 import math
+import os
 import time
 
 import numpy as np
@@ -99,9 +100,48 @@ def timed(fn, repeat: int = 1):
     return best, out
 
 
+def cpu_best(fn, repeat: int = 7) -> float:  # type: ignore[no-untyped-def]
+    """Best-of-``repeat`` CPU seconds of this process (robust to other jobs' load)."""
+    best = math.inf
+    for _ in range(repeat):
+        t0 = time.process_time()
+        fn()
+        best = min(best, time.process_time() - t0)
+    return best
+
+
+def cpu_rows(pb) -> list[str]:  # type: ignore[no-untyped-def]
+    """Issue 19's planner rows: CPU time of the §4.1 example and of m = 7 instances."""
+    load0 = os.getloadavg()[0]
+    pb.plan(mode="avoid")  # warm up
+    avoid = cpu_best(lambda: pb.plan(mode="avoid"))
+    touch = cpu_best(lambda: pb.plan(mode="touch"))
+    rng = np.random.default_rng(1000 + 7)
+    m7 = []
+    for _ in range(N_INSTANCES[7]):
+        s, g, c = random_instance(rng, 7)
+        m7.append(cpu_best(lambda s=s, g=g, c=c: P.plan_route(s, g, c, turning_radius=RS), 3))
+    load1 = os.getloadavg()[0]
+    return [
+        "### CPU time (issue 19)",
+        "",
+        "`time.process_time` of this process, best of 7 (m = 7: best of 3 per instance, the "
+        f"instances of the table below); load average (1 min, 2 cores) {load0:.1f} before, "
+        f"{load1:.1f} after.",
+        "",
+        "| case | CPU time | target |",
+        "|---|---:|---:|",
+        f"| §4.1 example, avoid | **{avoid * 1e3:.0f} ms** | <= 50 ms |",
+        f"| §4.1 example, touch | {touch * 1e3:.0f} ms | |",
+        f"| m = 7, avoid, mean of {len(m7)} | **{np.mean(m7):.2f} s** | <= 0.5 s |",
+        "",
+    ]
+
+
 def main() -> None:
     lines = ["## Route planning (issue 6, `usblkit.planning.plan_route`)", ""]
     pb = paper_example()
+    lines += cpu_rows(pb)
     lines += [
         "### Paper example (§4.1)",
         "",
