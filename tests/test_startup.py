@@ -43,3 +43,16 @@ def test_large_sweeps_take_the_compiled_kernels():
     assert trials.keywords == {"engine": "compiled"}  # type: ignore[attr-defined]
     bound_only = sweep.loads_sweep("[axes]\nm = [1, 2]\n")
     assert sweep.monte_carlo_work(bound_only) == 0
+
+
+def test_auto_scheduler_threads_only_for_compiled_monte_carlo():
+    pytest.importorskip("numba")
+    n = COMPILED_MIN_WORK // 3 + 1
+    big = sweep.loads_sweep(f"[axes]\nm = [1, 2]\n[run]\nmonte_carlo = true\nsamples = {n}\n")
+    small = sweep.loads_sweep("[axes]\nm = [1, 2]\n[run]\nmonte_carlo = true\nsamples = 100\n")
+    bound_only = sweep.loads_sweep("[axes]\nm = [1, 2]\n")
+    assert sweep.auto_scheduler(big, sweep.monte_carlo_trials(big)) == "threads"
+    assert sweep.auto_scheduler(small, sweep.monte_carlo_trials(small)) == "synchronous"
+    assert sweep.auto_scheduler(bound_only, None) == "synchronous"
+    res = sweep.run_sweep(bound_only)  # the default scheduler is "auto"
+    assert res.scheduler == "synchronous"

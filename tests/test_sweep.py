@@ -329,7 +329,7 @@ def test_seed_changes_the_monte_carlo_only(
 
 
 def test_unknown_scheduler_is_rejected(mc_spec: sweep.SweepSpec) -> None:
-    with pytest.raises(ValueError, match="scheduler must be one of threads, processes"):
+    with pytest.raises(ValueError, match="scheduler must be one of auto, threads, processes"):
         run_sweep(mc_spec, scheduler="gpu")
 
 
@@ -548,7 +548,7 @@ def test_cli_table_and_seed(tmp_path: Path, spec_file: Path) -> None:
     ("args", "message"),
     [
         (["--resume"], "--resume needs --out DIR"),
-        (["--scheduler", "gpu"], "scheduler must be one of threads"),
+        (["--scheduler", "gpu"], "scheduler must be one of auto, threads"),
     ],
 )
 def test_cli_errors_are_one_line(spec_file: Path, args: list[str], message: str) -> None:

@@ -116,9 +116,12 @@ def sweep(
         str,
         typer.Option(
             "--scheduler",
-            help="threads (default), processes, synchronous, or tcp://HOST:PORT of a cluster.",
+            help=(
+                "auto (default: threads for a compiled Monte Carlo sweep, else synchronous), "
+                "threads, processes, synchronous, or tcp://HOST:PORT of a cluster."
+            ),
         ),
-    ] = "threads",
+    ] = "auto",
     out: OutOpt = None,
     resume: Annotated[
         bool, typer.Option("--resume", help="Recompute only the tasks missing from DIR/tasks.")

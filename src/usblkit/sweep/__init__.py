@@ -49,7 +49,13 @@ checkpoint tasks or seed Monte Carlo cells reproducibly).
 from usblkit.sweep.cells import cell_seed, compute_cells
 from usblkit.sweep.load import auto_cells_per_task, load_sweep, loads_sweep
 from usblkit.sweep.result import SweepResult, assemble
-from usblkit.sweep.run import LOCAL_SCHEDULERS, monte_carlo_trials, monte_carlo_work, run_sweep
+from usblkit.sweep.run import (
+    LOCAL_SCHEDULERS,
+    auto_scheduler,
+    monte_carlo_trials,
+    monte_carlo_work,
+    run_sweep,
+)
 from usblkit.sweep.spec import (
     AXES,
     MAX_AXIS_VALUES,
@@ -80,6 +86,7 @@ __all__ = [
     "SweepSpecError",
     "assemble",
     "auto_cells_per_task",
+    "auto_scheduler",
     "cell_seed",
     "compute_cells",
     "load_sweep",

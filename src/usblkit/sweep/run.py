@@ -1,6 +1,7 @@
 """Scheduling: run the tasks of a sweep on Dask (or serially), checkpoint, assemble.
 
-``"threads"`` (default), ``"processes"`` and ``"synchronous"`` are Dask's local schedulers;
+``"threads"``, ``"processes"`` and ``"synchronous"`` are Dask's local schedulers (``"auto"``,
+the default, picks threads or synchronous: :func:`auto_scheduler`);
 ``"tcp://HOST:PORT"`` (or ``tls://``) connects a :class:`distributed.Client` to a running
 cluster. Without Dask the local schedulers fall back to a serial loop. Every finished task goes
 through one :class:`TaskSink` in the driver process: it drops a retried task's second delivery,
@@ -23,9 +24,16 @@ from usblkit.sweep.result import SweepResult, assemble
 from usblkit.sweep.spec import SweepSpec
 from usblkit.sweep.store import TaskStore, open_store
 
-__all__ = ["LOCAL_SCHEDULERS", "TaskSink", "monte_carlo_trials", "monte_carlo_work", "run_sweep"]
+__all__ = [
+    "LOCAL_SCHEDULERS",
+    "TaskSink",
+    "auto_scheduler",
+    "monte_carlo_trials",
+    "monte_carlo_work",
+    "run_sweep",
+]
 
-LOCAL_SCHEDULERS: tuple[str, ...] = ("threads", "processes", "synchronous")
+LOCAL_SCHEDULERS: tuple[str, ...] = ("auto", "threads", "processes", "synchronous")
 
 _Sink = Callable[[int, Mapping[str, np.ndarray]], None]
 
@@ -116,7 +124,7 @@ def _execute(
 def run_sweep(
     spec: SweepSpec,
     *,
-    scheduler: str = "threads",
+    scheduler: str = "auto",
     out_dir: str | os.PathLike[str] | None = None,
     resume: bool = False,
     progress: Callable[[int, int], None] | None = None,
@@ -130,8 +138,10 @@ def run_sweep(
     ----------
     spec : SweepSpec
     scheduler : str
-        ``"threads"`` (default), ``"processes"``, ``"synchronous"`` (Dask's local schedulers),
-        or a cluster address ``"tcp://HOST:PORT"`` / ``"tls://..."`` (dask.distributed).
+        ``"auto"`` (default: :func:`auto_scheduler`, ``"threads"`` for a sweep whose cells run
+        the compiled Monte Carlo, else ``"synchronous"``), ``"threads"``, ``"processes"``,
+        ``"synchronous"`` (Dask's local schedulers), or a cluster address
+        ``"tcp://HOST:PORT"`` / ``"tls://..."`` (dask.distributed).
     out_dir : path, optional
         With it, each finished task is written atomically to ``out_dir/tasks/`` by this
         process, and ``resume`` reuses those files.
@@ -156,6 +166,8 @@ def run_sweep(
     is_cluster = _check_scheduler(scheduler, client)
     if trials is None:
         trials = monte_carlo_trials(spec)
+    if scheduler == "auto":
+        scheduler = auto_scheduler(spec, trials)
     n_tasks = len(spec.tasks())
     store, reused = _open(spec, out_dir, resume)
     todo = [t for t in range(n_tasks) if t not in reused]
@@ -207,6 +219,18 @@ def monte_carlo_trials(spec: SweepSpec) -> Callable[..., Any] | None:
     if not _kernels.available() or monte_carlo_work(spec) < COMPILED_MIN_WORK:
         return None
     return functools.partial(run_trials, engine="compiled")
+
+
+def auto_scheduler(spec: SweepSpec, trials: Callable[..., Any] | None) -> str:
+    """``"threads"`` when the cells run the compiled Monte Carlo, else ``"synchronous"``.
+
+    Threads only pay where the work releases the GIL: the compiled kernels do (and hold
+    nearly all of a large Monte Carlo sweep's time), the NumPy kernels and the bound columns
+    hold it between short NumPy calls, so there threads add their overhead (~0.2 ms per task)
+    and contention without a gain (benchmarks/bench_sweep.py).
+    """
+    compiled = isinstance(trials, functools.partial) and trials.keywords.get("engine") == "compiled"
+    return "threads" if spec.monte_carlo and compiled else "synchronous"
 
 
 def _read(store: TaskStore | None, task_id: int) -> dict[str, np.ndarray]:
