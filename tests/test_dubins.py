@@ -21,6 +21,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from numpy.testing import assert_allclose, assert_array_equal
 
+from usblkit import dubins
 from usblkit.dubins import (
     WORDS,
     DubinsPath,
@@ -503,3 +504,18 @@ def test_path_word_errors():
     with pytest.raises(ValueError, match=r"'RLR' is infeasible.*more than 4"):
         path((0, 0, 0), (20, 0, 0), turning_radius=1.0, word="rlr")
     assert path((0, 0, 0), (5, 0, 0), turning_radius=1.0, word="lsl").word == "LSL"
+
+
+def test_flat_batch_entries_are_bitwise_all_word_lengths():
+    # the planner's unchecked entries: same segments and totals, bit for bit (issue 19)
+    rng = np.random.default_rng(11)
+    n = 20_000  # > one block; spread and close pairs (CCC feasible, LSR/RSL infeasible)
+    s = np.column_stack([rng.uniform(-8, 8, (n, 2)), rng.uniform(-np.pi, np.pi, n)])
+    g = np.column_stack([rng.uniform(-8, 8, (n, 2)), rng.uniform(-np.pi, np.pi, n)])
+    seg, total = dubins.all_word_lengths(s, g, turning_radius=1.7)
+    seg_f, total_f = dubins.all_word_lengths_flat(s, g, 1.7)
+    np.testing.assert_array_equal(seg_f, seg, strict=True)
+    np.testing.assert_array_equal(total_f, total, strict=True)
+    np.testing.assert_array_equal(dubins.word_totals_flat(s, g, 1.7), total, strict=True)
+    assert np.isinf(total).any()
+    assert np.isfinite(total[:, 4:]).any()  # CCC words were exercised

@@ -113,6 +113,7 @@ __all__ = [
     "DubinsSegment",
     "all_word_lengths",
     "all_word_lengths_flat",
+    "word_totals_flat",
     "path",
     "shortest_lengths",
     "shortest_path",
@@ -689,8 +690,13 @@ def _batch_inputs(
 class _WordTable:
     """The output of :func:`_words_normalised`: totals (6, n) and optionally (t, p, q) (6, n, 3)."""
 
-    def __init__(self, n: int, segments: bool, out: FloatArray | None = None) -> None:
+    def __init__(
+        self, n: int, segments: bool, out: FloatArray | None = None, scale: float | None = None
+    ) -> None:
         self.total = np.empty((6, n))
+        # scale: totals in metres, (t rho + p rho) + q rho, as the sum of the scaled segments
+        # of all_word_lengths (bit for bit), without storing the segments
+        self.scale = scale
         # (t, p, q) written straight into the caller's (n, 6, 3) array when given (a view)
         self.tpq = (
             None if not segments else np.empty((6, n, 3)) if out is None else out.transpose(1, 0, 2)
@@ -701,8 +707,12 @@ class _WordTable:
     ) -> None:
         """Word ``k`` has segments (t, p, q); ``inf`` where ``bad``."""
         tot = self.total[k]
-        np.add(t, p, out=tot)
-        tot += q
+        if self.scale is None:
+            np.add(t, p, out=tot)
+            tot += q
+        else:
+            np.add(t * self.scale, p * self.scale, out=tot)
+            tot += q * self.scale
         if bad is not None:
             tot[bad] = np.inf
         if self.tpq is not None:
@@ -785,17 +795,22 @@ def _store_ccc(
         t1 = _wrap_array(base + 0.5 * p1)
         q1 = _wrap_array(turn - t1 + p1)
         L1 = t1 + p1 + q1
-        if tpq is None:  # shortest only: the long branch suffices (Dubins, see _shortest)
-            total[k, idx] = L1
-        else:
-            t2 = _wrap_array(base + 0.5 * g)
-            q2 = _wrap_array(turn - t2 + g)
-            L2 = t2 + g + q2
-            short = L2 < L1  # the long branch on a tie
+        if tpq is None and table.scale is None:  # shortest only: the long branch suffices
+            total[k, idx] = L1  # (Dubins, see _shortest)
+            continue
+        t2 = _wrap_array(base + 0.5 * g)
+        q2 = _wrap_array(turn - t2 + g)
+        L2 = t2 + g + q2
+        short = L2 < L1  # the long branch on a tie
+        t_, p_, q_ = np.where(short, t2, t1), np.where(short, g, p1), np.where(short, q2, q1)
+        if tpq is not None:
             total[k, idx] = np.where(short, L2, L1)
-            tpq[k, idx, 0] = np.where(short, t2, t1)
-            tpq[k, idx, 1] = np.where(short, g, p1)
-            tpq[k, idx, 2] = np.where(short, q2, q1)
+            tpq[k, idx, 0] = t_
+            tpq[k, idx, 1] = p_
+            tpq[k, idx, 2] = q_
+        else:
+            sc = table.scale
+            total[k, idx] = (t_ * sc + p_ * sc) + q_ * sc
 
 
 def _words_normalised(
@@ -814,6 +829,12 @@ def _words_normalised(
     the segments are written into it (and the returned (6, n, 3) array is a view of it).
     """
     table = _WordTable(d.shape[0], segments, out)
+    _fill_words(table, d, alpha, beta)
+    return table.total, table.tpq
+
+
+def _fill_words(table: _WordTable, d: FloatArray, alpha: FloatArray, beta: FloatArray) -> None:
+    """The six words' lengths (and segments) into ``table``: the body of _words_normalised."""
     trig = (np.sin(alpha), np.cos(alpha), np.sin(beta), np.cos(beta))
     circles = _same_sense_circles(d, alpha, trig)
     dl, phl, dr, phr = circles
@@ -821,7 +842,6 @@ def _words_normalised(
     _store_mixed_csc(table, d, alpha, beta, trig)  # LSR, RSL
     table.store(3, _wrap_array(alpha - phr), dr, _wrap_array(phr - beta), None)  # RSR
     _store_ccc(table, alpha, beta, circles)  # RLR, LRL
-    return table.total, table.tpq
 
 
 def all_word_lengths(
@@ -864,6 +884,27 @@ def all_word_lengths_flat(
     th = np.arctan2(dy, dx)
     d = np.sqrt(dx * dx + dy * dy) / turning_radius
     return _all_words(d, starts[:, 2] - th, goals[:, 2] - th, turning_radius)
+
+
+def word_totals_flat(starts: FloatArray, goals: FloatArray, turning_radius: float) -> FloatArray:
+    """The ``total`` (n, 6) [m] of :func:`all_word_lengths_flat` alone, bit for bit.
+
+    Each word's length is summed from its scaled segments as there, but the (n, 6, 3)
+    segments are never stored: the planner's legs that need no collision check.
+    """
+    dx = goals[:, 0] - starts[:, 0]
+    dy = goals[:, 1] - starts[:, 1]
+    th = np.arctan2(dy, dx)
+    d = np.sqrt(dx * dx + dy * dy) / turning_radius
+    alpha, beta = starts[:, 2] - th, goals[:, 2] - th
+    n = d.shape[0]
+    total = np.empty((n, 6))
+    for i in range(0, n, _BLOCK):
+        j = slice(i, i + _BLOCK)
+        table = _WordTable(d[j].shape[0], False, scale=turning_radius)
+        _fill_words(table, d[j], alpha[j], beta[j])
+        total[j] = table.total.T
+    return total
 
 
 def _all_words(

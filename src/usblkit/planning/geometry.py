@@ -259,10 +259,14 @@ def leg_lengths(
     if live.size == 0:
         return _shaped(cost, word, shape)
     A, B, capl = a2[live], b2[live], cap[live]
-    segs, totals = dubins.all_word_lengths_flat(A, B, rho)
+    check = not (centres is None or radii is None or np.size(radii) == 0)
+    if check:
+        segs, totals = dubins.all_word_lengths_flat(A, B, rho)
+    else:  # no collision check: the lengths alone (bitwise the same totals)
+        totals = dubins.word_totals_flat(A, B, rho)
     totals = np.where(np.isfinite(totals) & (totals <= capl[:, None]), totals, np.inf)
     nl = live.size
-    if centres is None or radii is None or np.size(radii) == 0:
+    if centres is None or radii is None or not check:
         w = np.argmin(totals, axis=1)
         c = totals[np.arange(nl), w]
         cost[live] = c
