@@ -243,7 +243,7 @@ def grid_determinant(
 
     The compiled twin of ``fisher._fisher_2d_grid`` followed by the 2x2 determinant (same
     operations, same bits). ``usv`` (..., 2) [m]; ``auv_xy`` (m, 2) [m]; ``z`` (m,) [m];
-    ``kk`` (m,) K²/sigma² [1/rad²... m⁻² after the 1/S² factor]; ``sigma_S`` [m] or None.
+    ``kk`` (m,) K²/sigma² [-]; ``sigma_S`` [m] or None.
     """
     flat = np.ascontiguousarray(usv, dtype=float).reshape(-1, 2)
     out = np.empty(flat.shape[0])
