@@ -172,9 +172,18 @@ def split(estimator: str, m: int) -> tuple[float, float]:
     run(estimator, m, engine="compiled")
     prof.disable()
     st = pstats.Stats(prof)
-    tot = {k[2]: v[3] for k, v in st.stats.items()}  # cumulative time per function name
-    kern = tot.get("_run_block_compiled", 0.0)
-    block = tot.get("_run_block", 1.0)
+    # cumulative time of the compiled kernels' wrappers (usblkit/_kernels.py) and of the blocks
+    kern = sum(
+        v[3]
+        for k, v in st.stats.items()  # type: ignore[attr-defined]
+        if k[0].endswith("_kernels.py") and k[2] in ("per_auv_sums", "shared_offset_sums")
+    )
+    block = sum(
+        v[3]
+        for k, v in st.stats.items()  # type: ignore[attr-defined]
+        if k[0].endswith("trials.py") and k[2] == "_run_block"
+    )
+    block = block or 1.0
     return (block - kern) / block, kern / block
 
 
