@@ -282,8 +282,9 @@ capacity measured next to it). Load average (1 min, {cores} cores): {load0:.1f} 
 | `processes` speed-up / capacity | {fmt(of_cap_p)} |
 
 `threads` reaches a median **{med:.2f}** of the machine's parallel capacity and is
-{"never" if min(sp_t) >= 1.0 else "NOT always"} faster than `synchronous` (target met:
-{"yes" if threads_ok else "no"}); it stays the default. CPU time of the serial run
+{"always" if min(sp_t) >= 1.0 else "NOT always"} faster than `synchronous` (target met:
+{"yes" if threads_ok else "no"}). The default scheduler `auto` takes `threads` for such a
+sweep (compiled cells) and `synchronous` otherwise. CPU time of the serial run
 {cpu_serial:.2f} s, of the threaded run {min(cpus["threads"]):.2f} s (this process).
 `LocalCluster` ({cores} processes × 1 thread): {t_cluster:.1f} s (+{t_start:.1f} s start),
 {cpu_cluster:.1f} CPU s.
