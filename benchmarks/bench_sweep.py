@@ -98,7 +98,7 @@ def machine_capacity(cores: int) -> float:
 
 WORKER_PROBE = """
 import time
-from usblkit._main import main  # the console script's import: what a spawned worker re-runs
+from usblkit._entry import main  # the console script's import: what a spawned worker re-runs
 
 
 def probe(spec):
@@ -291,7 +291,7 @@ sweep (compiled cells) and `synchronous` otherwise. CPU time of the serial run
 
 `processes` fixed cost: a fresh worker spends **{startup_cpu:.2f} s** of CPU to start,
 import the engine and compute one bound cell (target <= 0.5 s; the console script
-`usblkit` points at `usblkit._main`, which imports the CLI only when called, so a spawned
+`usblkit` points at `usblkit._entry`, which imports the CLI only when called, so a spawned
 worker re-importing `__main__` no longer imports Typer, Rich and Matplotlib, and SciPy's
 optimize/stats/special are imported where used); `usblkit sweep --scheduler processes`
 takes **{startup_wall:+.2f} s** wall per worker more than `synchronous` on an 8-task

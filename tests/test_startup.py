@@ -23,7 +23,7 @@ def imported_after(code: str, prefixes: tuple[str, ...]) -> list[str]:
 
 def test_console_entry_point_imports_no_cli_until_called():
     # the script's module is what spawned workers (Dask "processes") re-import
-    assert imported_after("import usblkit._main", ("usblkit.cli", "typer", "matplotlib")) == []
+    assert imported_after("import usblkit._entry", ("usblkit.cli", "typer", "matplotlib")) == []
 
 
 def test_models_and_sweep_engine_import_no_numba():

@@ -299,7 +299,7 @@ def _w_of_exp(x: FloatArray) -> FloatArray:
     Solves w + ln w = x: directly with :func:`scipy.special.lambertw` where exp(x) is
     representable, by Newton's method from w = x - ln x beyond.
     """
-    from scipy.special import lambertw  # lazily: scipy.special costs ~0.2 s to import
+    from scipy.special import lambertw  # here, not at import: scipy.special costs ~0.2 s
 
     x = np.asarray(x, dtype=float)
     small = x < 600.0

@@ -17,6 +17,7 @@ __all__ = [
     "ESTIMATORS",
     "PLANNER_MODES",
     "PLANNER_SEARCHES",
+    "RAY_MODELS",
     "RM_POLICIES",
     "SIGMA_MODELS",
     "DepthMode",
@@ -24,6 +25,7 @@ __all__ = [
     "Estimator",
     "PlannerMode",
     "PlannerSearch",
+    "RayModel",
     "RmPolicy",
     "SigmaModel",
     "check_choice",
@@ -53,6 +55,11 @@ RM_POLICIES: tuple[RmPolicy, ...] = get_args(RmPolicy)
 #: AUV depth in the Fisher information: known (depth sensor) or estimated.
 DepthMode = Literal["known", "unknown"]
 DEPTH_MODES: tuple[DepthMode, ...] = get_args(DepthMode)
+
+#: Ray model of a processor at sea: rays traced through the sound-speed profile, or straight
+#: lines at the sound speed of the array (the paper's model).
+RayModel = Literal["ray-traced", "straight"]
+RAY_MODELS: tuple[RayModel, ...] = get_args(RayModel)
 
 
 #: Kernels of the hot loops: the compiled (Numba) ones for large runs, NumPy's for small ones
