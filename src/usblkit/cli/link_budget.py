@@ -120,7 +120,11 @@ def link_budget(
         from usblkit.figures._common import save_figure
         from usblkit.figures.link_budget import plot_link_budget
 
-        fig = plot_link_budget(sc.link_budget_kwargs(), title=f"Link budget: {sc.name}")
+        fig = plot_link_budget(
+            sc.link_budget_kwargs(),
+            title=f"Link budget: {sc.name}",
+            region=sc.formation.map_max_distance,
+        )
         if target is not None:
             with target.staging() as tmp:
                 save_figure(fig, tmp / "link_budget")

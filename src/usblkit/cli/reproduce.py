@@ -71,9 +71,10 @@ def reproduce(
 
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
+    from usblkit import beyond
     from usblkit.reproduce import reproduce as run_reproduce
 
-    n = len(stages())
+    n = len(stages()) + len(beyond.stages())
     t0 = time.perf_counter()
     columns = (TextColumn("[bold]{task.description}"), BarColumn())
     console = stderr.get()
