@@ -11,7 +11,7 @@ $(STAMP): pyproject.toml
 	@echo "usblkit: setting up $(VENV)/ and installing usblkit with its dependencies (quiet; about 2 min on a fresh machine)..."
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -e ".[dev,dask,xarray]"
+	$(BIN)/python -m pip install --quiet -e ".[dev,dask,xarray,explore]"
 	touch $(STAMP)
 
 demo: $(STAMP)

@@ -362,10 +362,11 @@ class OutputTarget:
 
 @dataclass
 class PlotTarget:
-    """A single named output file (``link-budget --plot FILE``)."""
+    """A single named output file (``link-budget --plot FILE``, ``plan --export FILE``)."""
 
     path: Path
     flag: str = "--plot"
+    command: str = "plot"  # recorded in the folder's manifest
 
     def check(self) -> None:
         """Refuse an existing file usblkit did not write, or an unwritable folder."""
@@ -387,7 +388,7 @@ class PlotTarget:
     def commit(self, staged: Path) -> None:
         """Move the finished file ``staged`` (in the same folder) into place, update manifest."""
         folder = self.path.parent
-        entry = {"bytes": staged.stat().st_size, "sha256": _sha256(staged), "command": "plot"}
+        entry = {"bytes": staged.stat().st_size, "sha256": _sha256(staged), "command": self.command}
         with defer_sigint() as got:
             os.replace(staged, self.path)
             manifest = _read_manifest(folder) or _new_manifest(created=False)

@@ -4,13 +4,15 @@ from __future__ import annotations
 
 import io
 import math
+from enum import StrEnum
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated, Any
+
+import typer
 
 from usblkit.cli._app import app
 from usblkit.cli._common import (
     ForceOpt,
-    FormatOpt,
     OutOpt,
     OutputFormat,
     ScenarioOpt,
@@ -25,6 +27,15 @@ from usblkit.cli._common import (
     scenario_with,
     stdout,
 )
+from usblkit.cli._field import (
+    ChordToleranceOpt,
+    OriginLatOpt,
+    OriginLonOpt,
+    commit_text,
+    prepare_file,
+    require_origin,
+    resolve_origin,
+)
 from usblkit.cli._options import AliasCommand, ModeOpt, RmPolicyOpt, opt, overrides
 from usblkit.cli._progress import working
 
@@ -33,6 +44,16 @@ if TYPE_CHECKING:
     from usblkit.scenario import Scenario
 
 PLAN_FILES = ("route.png", "route.svg", "route.csv", "plan.json")
+
+
+class PlanFormat(StrEnum):
+    """What ``plan`` prints: a table, the JSON summary, or the route as GeoJSON."""
+
+    table = "table"
+    json = "json"
+    geojson = "geojson"
+
+
 EXACT_LIMIT = 7  # planning.plan_route(search="auto") searches orders exactly up to 7 circles
 
 
@@ -127,10 +148,23 @@ def plan(
     mode: ModeOpt = None,
     angle_samples: Annotated[int | None, opt("--angle-samples", "planner.angle_samples")] = None,
     r_m_policy: RmPolicyOpt = None,
-    fmt: FormatOpt = OutputFormat.table,
+    fmt: Annotated[
+        PlanFormat, typer.Option("--format", "-f", help="Print a table, JSON or GeoJSON.")
+    ] = PlanFormat.table,
     out: OutOpt = None,
     force: ForceOpt = False,
     seed: SeedOpt = None,
+    export: Annotated[
+        Path | None,
+        typer.Option(
+            "--export",
+            help="Write the route as an autopilot mission or GIS layer, by suffix: .plan "
+            "(QGroundControl), .waypoints (QGC WPL 110), .geojson, .kml.",
+        ),
+    ] = None,
+    chord_tolerance: ChordToleranceOpt = 1.0,
+    origin_latitude: OriginLatOpt = None,
+    origin_longitude: OriginLonOpt = None,
 ) -> None:
     """Shortest Dubins route from start to goal passing every AUV at its circle (Fig. 6)."""
     values = {
@@ -139,14 +173,25 @@ def plan(
         "planner.r_m_policy": r_m_policy,
     }
     sc = scenario_with(scenario, overrides(values))
-    check_cost(sc, force=force, length=None if out is not None else 0.0)
+    origin = resolve_origin(sc, origin_latitude, origin_longitude)
+    geo = export is not None or fmt is PlanFormat.geojson
+    if geo:
+        require_origin(origin, "a geodetic export")
+    export_fmt = None
+    if export is not None:
+        from usblkit.formats.exports import route_format
+
+        export_fmt = route_format(export)
+    sampled = out is not None or geo  # the route is sampled at [planner].sample_step_m
+    check_cost(sc, force=force, length=None if sampled else 0.0)
+    export_target = prepare_file(export, flag="--export", command="plan")
     target = prepare_output(out, command="plan", force=force, expected=PLAN_FILES)
 
     from usblkit.analysis import plan_scenario
 
     with working("planning the route"):
         route, r_m = plan_scenario(sc)
-    if target is not None:
+    if sampled:
         check_cost(sc, force=force, length=route.length)
     summary: dict[str, Any] = {
         **route.to_dict(),
@@ -155,9 +200,33 @@ def plan(
         "method": route.info.get("method"),
         "provenance": provenance(sc, seed=seed, command="plan"),
     }
+    geo_text: dict[str, str] = {}
+    if geo:
+        from usblkit.formats.exports import route_text
+
+        for kind in {export_fmt, "geojson" if fmt is PlanFormat.geojson else None} - {None}:
+            geo_text[str(kind)] = route_text(
+                route,
+                str(kind),
+                origin=origin,
+                speed=sc.usv.speed,
+                chord_tolerance=chord_tolerance,
+                sample_step=sc.planner.sample_step,
+                depths=[a.depth for a in sc.auvs],
+                names=[a.name for a in sc.auvs],
+                metadata=summary["provenance"],
+            )
     if target is not None:
         with target.staging() as tmp:
             _write(tmp, sc, route, summary)
-    emit(summary, fmt, lambda: _table(sc, route, r_m))
-    if target is not None and fmt is OutputFormat.table:
-        stdout.print(f"Wrote {out}/route.png, route.svg, route.csv, plan.json")
+    if export_target is not None and export_fmt is not None:
+        commit_text(export_target, geo_text[export_fmt])
+    if fmt is PlanFormat.geojson:
+        typer.echo(geo_text["geojson"], nl=False)
+        return
+    emit(summary, OutputFormat(fmt.value), lambda: _table(sc, route, r_m))
+    if fmt is PlanFormat.table:
+        if target is not None:
+            stdout.print(f"Wrote {out}/route.png, route.svg, route.csv, plan.json")
+        if export is not None:
+            stdout.print(f"Wrote {export}")
