@@ -232,7 +232,8 @@ def test_slider_sets_rc_to_the_library_value(page: Any) -> None:
 def test_invalid_depth_shows_the_cli_message_and_recovers(page: Any) -> None:
     result = CliRunner().invoke(app, ["formation", "--depth-m", "-5"])
     assert result.exit_code == 2
-    cli_line = result.stderr.strip()
+    # the CLI names its flag first (`--depth-m: `); the explorer has no flags: the rest is equal
+    cli_line = result.stderr.strip().replace("--depth-m: ", "", 1)
     _type_into(page, "depth", "-5")
     _wait(lambda: cli_line in _text(page, "status"), what="the CLI's error message")
     _type_into(page, "depth", "700")

@@ -98,7 +98,8 @@ def test_bad_edits_raise_the_cli_message(paper: st.Scenario) -> None:
         )
     cli = CliRunner().invoke(app, ["formation", "--depth-m", "-5"])
     assert cli.exit_code == 2
-    assert st.error_line(exc.value) == cli.stderr.strip()
+    # the CLI names its flag first (`--depth-m: `); the explorer has no flags: the rest is equal
+    assert st.error_line(exc.value) == cli.stderr.strip().replace("--depth-m: ", "", 1)
     with pytest.raises(ValueError, match="start .* lies inside circle 0"):
         st.plan_view(st.move_vehicles(paper, start_xy=(25.0, 11.0)))
     xy = paper.circles()[:, :2].copy()
