@@ -200,9 +200,12 @@ def sweep(
         str,
         typer.Option(
             "--scheduler",
-            help="threads, processes, synchronous, or tcp://HOST:PORT of a running cluster.",
+            help=(
+                "auto (default: threads for a compiled Monte Carlo sweep, else synchronous), "
+                "threads, processes, synchronous, or tcp://HOST:PORT of a running cluster."
+            ),
         ),
-    ] = "threads",
+    ] = "auto",
     out: OutOpt = None,
     force: ForceOpt = False,
     resume: Annotated[

@@ -11,7 +11,8 @@ per-point truth (m, k, 1) broadcasts over the samples.
 
 To add an estimator: its name in :data:`usblkit.vocab.ESTIMATORS`, its bound in
 :data:`usblkit.montecarlo.bounds.BOUND_MODELS`, its kernel and an :class:`EstimatorModel`
-entry in :data:`ESTIMATOR_MODELS`.
+entry in :data:`ESTIMATOR_MODELS` (optionally with a compiled twin that fuses the kernel with
+the power sums, :mod:`usblkit.montecarlo.compiled`).
 """
 
 from __future__ import annotations
@@ -25,6 +26,7 @@ import numpy.typing as npt
 
 from usblkit._types import FloatArray
 from usblkit.montecarlo.bounds import BOUND_MODELS, BoundModel
+from usblkit.montecarlo.compiled import COMPILED_SUMS, CompiledSums
 from usblkit.montecarlo.geometry import NominalGeometry
 from usblkit.montecarlo.streams import Draws
 from usblkit.vocab import Estimator
@@ -253,6 +255,9 @@ class EstimatorModel:
     bound: BoundModel
     per_auv: bool  #: one estimate per AUV (E = m), else one per sample (E = 1)
     range_noise: bool  #: draws slant-range noise (when sigma_S > 0)
+    #: kernel and power sums fused and compiled (:mod:`usblkit.montecarlo.compiled`): the same
+    #: numbers, bit for bit; used by ``run_trials(engine="compiled")``, None if there is none
+    compiled: CompiledSums | None = None
 
     def n_estimates(self, n_auv: int) -> int:
         """E, estimates per sample."""
@@ -263,11 +268,23 @@ class EstimatorModel:
 ESTIMATOR_MODELS: Mapping[Estimator, EstimatorModel] = MappingProxyType(
     {
         "known-depth": EstimatorModel(
-            "known-depth", known_depth_kernel, BOUND_MODELS["known-depth"], True, False
+            "known-depth",
+            known_depth_kernel,
+            BOUND_MODELS["known-depth"],
+            True,
+            False,
+            compiled=COMPILED_SUMS["known-depth"],
         ),
-        "range": EstimatorModel("range", range_kernel, BOUND_MODELS["range"], True, True),
+        "range": EstimatorModel(
+            "range", range_kernel, BOUND_MODELS["range"], True, True, COMPILED_SUMS["range"]
+        ),
         "shared-offset": EstimatorModel(
-            "shared-offset", shared_offset_kernel, BOUND_MODELS["shared-offset"], False, False
+            "shared-offset",
+            shared_offset_kernel,
+            BOUND_MODELS["shared-offset"],
+            False,
+            False,
+            compiled=COMPILED_SUMS["shared-offset"],
         ),
     }
 )
