@@ -5,6 +5,12 @@ during start-up prints one line and exits 130 at once; from the moment the app r
 raises :class:`KeyboardInterrupt`, which the commands turn into one line (removing their
 staging folders on the way) and exit status 130. The process then ends with ``os._exit`` so that
 worker threads still finishing a chunk cannot keep it alive.
+
+This module imports only the standard library and imports the CLI inside :func:`main`: the
+installed ``usblkit`` script is the ``__main__`` of the process, and the worker processes that
+``multiprocessing`` spawns (Dask's ``processes`` scheduler) re-import the parent's ``__main__``
+without calling :func:`main`, so a sweep worker imports only the sweep engine (~0.3 s), not the
+whole CLI with Typer, Rich and Matplotlib (~2.5 s of CPU per worker).
 """
 
 from __future__ import annotations

@@ -105,7 +105,7 @@ def fim_map(
     for i in range(0, n, rows):  # a loop over blocks of rows, each block vectorized
         P, Z = np.meshgrid(p[i : i + rows], z, indexing="ij")
         origin = (P == 0.0) & (Z == 0.0)
-        J = fisher.fisher_information_ring(
+        block = fisher.log10_det_ring(
             np.where(origin, 1.0, P),
             Z,
             phi,
@@ -114,7 +114,8 @@ def fim_map(
             sound_speed=sound_speed,
             phase_noise=phase_noise,
         )
-        lg[i : i + rows] = np.where(origin, np.nan, fisher.log10_det(J))
+        block[origin] = np.nan
+        lg[i : i + rows] = block
         if progress is not None:
             progress(min(i + rows, n), n)
     return FimMap(phi, p, z, lg, float(formation.spread(phi)))
@@ -166,7 +167,7 @@ def theta_sweep(
         raise ValueError(f"family must be 'm3' or 'm4'; got {family!r}")
     lg = np.empty((th.size, p.size))
     for i in range(th.size):  # a short loop over formations; each row is vectorized over p
-        J = fisher.fisher_information_ring(
+        lg[i] = fisher.log10_det_ring(
             p,
             z,
             phis[i],
@@ -175,7 +176,6 @@ def theta_sweep(
             sound_speed=sound_speed,
             phase_noise=phase_noise,
         )
-        lg[i] = fisher.log10_det(J)
     return ThetaSweep(family, th, p, z, lg, np.asarray(formation.spread(phis), dtype=float))
 
 

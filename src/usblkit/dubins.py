@@ -113,6 +113,8 @@ __all__ = [
     "DubinsPath",
     "DubinsSegment",
     "all_word_lengths",
+    "all_word_lengths_flat",
+    "word_totals_flat",
     "path",
     "shortest_lengths",
     "shortest_path",
@@ -699,17 +701,29 @@ def _batch_inputs(
 class _WordTable:
     """The output of :func:`_words_normalised`: totals (6, n) and optionally (t, p, q) (6, n, 3)."""
 
-    def __init__(self, n: int, segments: bool) -> None:
+    def __init__(
+        self, n: int, segments: bool, out: FloatArray | None = None, scale: float | None = None
+    ) -> None:
         self.total = np.empty((6, n))
-        self.tpq = np.empty((6, n, 3)) if segments else None
+        # scale: totals in metres, (t rho + p rho) + q rho, as the sum of the scaled segments
+        # of all_word_lengths (bit for bit), without storing the segments
+        self.scale = scale
+        # (t, p, q) written straight into the caller's (n, 6, 3) array when given (a view)
+        self.tpq = (
+            None if not segments else np.empty((6, n, 3)) if out is None else out.transpose(1, 0, 2)
+        )
 
     def store(
         self, k: int, t: FloatArray, p: FloatArray, q: FloatArray, bad: BoolArray | None
     ) -> None:
         """Word ``k`` has segments (t, p, q); ``inf`` where ``bad``."""
         tot = self.total[k]
-        np.add(t, p, out=tot)
-        tot += q
+        if self.scale is None:
+            np.add(t, p, out=tot)
+            tot += q
+        else:
+            np.add(t * self.scale, p * self.scale, out=tot)
+            tot += q * self.scale
         if bad is not None:
             tot[bad] = np.inf
         if self.tpq is not None:
@@ -792,29 +806,46 @@ def _store_ccc(
         t1 = _wrap_array(base + 0.5 * p1)
         q1 = _wrap_array(turn - t1 + p1)
         L1 = t1 + p1 + q1
-        if tpq is None:  # shortest only: the long branch suffices (Dubins, see _shortest)
-            total[k, idx] = L1
-        else:
-            t2 = _wrap_array(base + 0.5 * g)
-            q2 = _wrap_array(turn - t2 + g)
-            L2 = t2 + g + q2
-            short = L2 < L1  # the long branch on a tie
+        if tpq is None and table.scale is None:  # shortest only: the long branch suffices
+            total[k, idx] = L1  # (Dubins, see _shortest)
+            continue
+        t2 = _wrap_array(base + 0.5 * g)
+        q2 = _wrap_array(turn - t2 + g)
+        L2 = t2 + g + q2
+        short = L2 < L1  # the long branch on a tie
+        t_, p_, q_ = np.where(short, t2, t1), np.where(short, g, p1), np.where(short, q2, q1)
+        if tpq is not None:
             total[k, idx] = np.where(short, L2, L1)
-            tpq[k, idx, 0] = np.where(short, t2, t1)
-            tpq[k, idx, 1] = np.where(short, g, p1)
-            tpq[k, idx, 2] = np.where(short, q2, q1)
+            tpq[k, idx, 0] = t_
+            tpq[k, idx, 1] = p_
+            tpq[k, idx, 2] = q_
+        else:
+            sc = table.scale
+            total[k, idx] = (t_ * sc + p_ * sc) + q_ * sc
 
 
 def _words_normalised(
-    d: FloatArray, alpha: FloatArray, beta: FloatArray, *, segments: bool
+    d: FloatArray,
+    alpha: FloatArray,
+    beta: FloatArray,
+    *,
+    segments: bool,
+    out: FloatArray | None = None,
 ) -> tuple[FloatArray, FloatArray | None]:
     """Normalised total length (6, n) of each word and, if asked, its (t, p, q) as (6, n, 3).
 
     Same algebra as :func:`_solve`, on flat arrays; ``inf`` where a word is infeasible. Written
     for speed (it is the planner's inner loop): squared-sum square roots instead of ``hypot``,
-    masked assignment for the rare degenerate elements, one wrap helper.
+    masked assignment for the rare degenerate elements, one wrap helper. With ``out`` (n, 6, 3)
+    the segments are written into it (and the returned (6, n, 3) array is a view of it).
     """
-    table = _WordTable(d.shape[0], segments)
+    table = _WordTable(d.shape[0], segments, out)
+    _fill_words(table, d, alpha, beta)
+    return table.total, table.tpq
+
+
+def _fill_words(table: _WordTable, d: FloatArray, alpha: FloatArray, beta: FloatArray) -> None:
+    """The six words' lengths (and segments) into ``table``: the body of _words_normalised."""
     trig = (np.sin(alpha), np.cos(alpha), np.sin(beta), np.cos(beta))
     circles = _same_sense_circles(d, alpha, trig)
     dl, phl, dr, phr = circles
@@ -822,7 +853,6 @@ def _words_normalised(
     _store_mixed_csc(table, d, alpha, beta, trig)  # LSR, RSL
     table.store(3, _wrap_array(alpha - phr), dr, _wrap_array(phr - beta), None)  # RSR
     _store_ccc(table, alpha, beta, circles)  # RLR, LRL
-    return table.total, table.tpq
 
 
 def all_word_lengths(
@@ -847,15 +877,60 @@ def all_word_lengths(
         ``segments.sum(-1)`` [m]; ``inf`` where infeasible.
     """
     d, alpha, beta, rho, shape = _batch_inputs(starts, goals, turning_radius)
+    seg, total = _all_words(d, alpha, beta, rho[:, None, None])
+    return seg.reshape(*shape, 6, 3), total.reshape(*shape, 6)
+
+
+def all_word_lengths_flat(
+    starts: FloatArray, goals: FloatArray, turning_radius: float
+) -> tuple[FloatArray, FloatArray]:
+    """:func:`all_word_lengths` without its checks, for callers that validated once.
+
+    ``starts``, ``goals``: float arrays (n, 3); ``turning_radius`` a float > 0 [m]. The same
+    numbers, bit for bit (dividing by the scalar rho is the same operation as by its
+    broadcast array); used by the planner's inner loop.
+    """
+    dx = goals[:, 0] - starts[:, 0]
+    dy = goals[:, 1] - starts[:, 1]
+    th = np.arctan2(dy, dx)
+    d = np.sqrt(dx * dx + dy * dy) / turning_radius
+    return _all_words(d, starts[:, 2] - th, goals[:, 2] - th, turning_radius)
+
+
+def word_totals_flat(starts: FloatArray, goals: FloatArray, turning_radius: float) -> FloatArray:
+    """The ``total`` (n, 6) [m] of :func:`all_word_lengths_flat` alone, bit for bit.
+
+    Each word's length is summed from its scaled segments as there, but the (n, 6, 3)
+    segments are never stored: the planner's legs that need no collision check.
+    """
+    dx = goals[:, 0] - starts[:, 0]
+    dy = goals[:, 1] - starts[:, 1]
+    th = np.arctan2(dy, dx)
+    d = np.sqrt(dx * dx + dy * dy) / turning_radius
+    alpha, beta = starts[:, 2] - th, goals[:, 2] - th
+    n = d.shape[0]
+    total = np.empty((n, 6))
+    for i in range(0, n, _BLOCK):
+        j = slice(i, i + _BLOCK)
+        table = _WordTable(d[j].shape[0], False, scale=turning_radius)
+        _fill_words(table, d[j], alpha[j], beta[j])
+        total[j] = table.total.T
+    return total
+
+
+def _all_words(
+    d: FloatArray, alpha: FloatArray, beta: FloatArray, rho: FloatArray | float
+) -> tuple[FloatArray, FloatArray]:
+    """Segments (n, 6, 3) and totals (n, 6) [m] from the normalised inputs, in blocks."""
     n = d.shape[0]
     seg = np.empty((n, 6, 3))
     for i in range(0, n, _BLOCK):
         j = slice(i, i + _BLOCK)
-        _, tpq = _words_normalised(d[j], alpha[j], beta[j], segments=True)
-        assert tpq is not None
-        seg[j] = tpq.transpose(1, 0, 2)
-    seg *= rho[:, None, None]
-    return seg.reshape(*shape, 6, 3), seg.sum(axis=-1).reshape(*shape, 6)
+        _words_normalised(d[j], alpha[j], beta[j], segments=True, out=seg[j])
+    seg *= rho
+    total = seg[..., 0] + seg[..., 1]  # = seg.sum(-1) bit for bit, ~6x cheaper on (n, 6, 3)
+    total += seg[..., 2]
+    return seg, total
 
 
 def shortest_lengths(

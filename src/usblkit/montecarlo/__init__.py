@@ -73,7 +73,12 @@ from usblkit.montecarlo.estimators import ESTIMATOR_MODELS, Estimates, Estimator
 from usblkit.montecarlo.geometry import ring_geometry
 from usblkit.montecarlo.result import TrialResult
 from usblkit.montecarlo.sea import SeaTrialResult, run_sea_trials
-from usblkit.montecarlo.trials import run_trials, trials_by_formation_size
+from usblkit.montecarlo.trials import (
+    COMPILED_MIN_WORK,
+    run_trials,
+    trials_by_formation_size,
+    use_compiled,
+)
 from usblkit.vocab import ESTIMATORS
 
 #: Deprecated alias of :func:`trials_by_formation_size` (figure names moved to
@@ -83,6 +88,7 @@ fig7_trials = trials_by_formation_size
 
 __all__ = [
     "BOUND_MODELS",
+    "COMPILED_MIN_WORK",
     "ESTIMATORS",
     "ESTIMATOR_MODELS",
     "EstimatorModel",
@@ -96,4 +102,5 @@ __all__ = [
     "run_sea_trials",
     "run_trials",
     "trials_by_formation_size",
+    "use_compiled",
 ]
