@@ -106,6 +106,19 @@ WRITERS: dict[str, list[str]] = {
     "sweep": ["sweep", "{spec}"],
     "error-budget": ["error-budget"],
     "track": ["track", str(EXAMPLES / "field_survey.nmea")],
+    "compare-guidance": [
+        "compare-guidance",
+        "-s",
+        "paper",
+        "--missions",
+        "1",
+        "--duration-s",
+        "20",
+        "--formation-policy",
+        "fixed",
+        "--scheduler",
+        "synchronous",
+    ],  # fmt: skip
 }
 
 

@@ -1,8 +1,8 @@
 """Data safety of every writing command (issue 12): nothing of the user's is ever lost.
 
 For each of ``reproduce``, ``simulate`` (also with a field log and GIS layers), ``plan``,
-``montecarlo``, ``fim-map``, ``formation``, ``link-budget``, ``sweep``, ``error-budget`` and
-``track`` (cheap settings):
+``montecarlo``, ``fim-map``, ``formation``, ``link-budget``, ``sweep``, ``error-budget``,
+``track`` and ``compare-guidance`` (cheap settings):
 
 * a new ``--out`` folder gets the outputs and a manifest; a re-run replaces them in place, and a
   file the user put into that folder meanwhile survives;
@@ -52,6 +52,8 @@ WRITERS: dict[str, list[str]] = {
     "simulate-field": ["simulate", "-s", str(EXAMPLES / "field_marseille.toml"),
                        "--duration-s", "20", "--frames", "2", "--log-format", "nmea"],
     "track": ["track", str(EXAMPLES / "field_survey.nmea")],
+    "compare-guidance": ["compare-guidance", "-s", "paper", "--missions", "1", "--duration-s",
+                         "20", "--formation-policy", "fixed", "--scheduler", "synchronous"],
 }  # fmt: skip
 
 # where each command does its work (patched to raise KeyboardInterrupt "mid-run")
@@ -67,6 +69,7 @@ COMPUTE: dict[str, str] = {
     "error-budget": "usblkit.error_budget.error_budget",
     "simulate-field": "usblkit.mission.simulate_scenario",
     "track": "usblkit.tracking.track_series",
+    "compare-guidance": "usblkit.beyond.guidance_study",
 }
 
 

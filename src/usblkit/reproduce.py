@@ -52,6 +52,7 @@ __all__ = [
     "fig7_trials",
     "paper_example",
     "reproduce",
+    "all_stages",
     "save_stage_figure",
     "stages",
 ]
@@ -940,6 +941,13 @@ def stages() -> list[Stage]:
     ]
 
 
+def all_stages() -> list[Stage]:
+    """The paper's stages, then those beyond the paper (:func:`usblkit.beyond.stages`)."""
+    from usblkit import beyond  # beyond builds on this module's Context and StageResult
+
+    return stages() + beyond.stages()
+
+
 def report_notes(results: Mapping[str, Any]) -> tuple[Note, ...]:
     """The notes at the top of the report: the σ assumption and the schematic figures."""
     s = results.get("sigma_scaling")
@@ -1008,9 +1016,7 @@ def reproduce(
     ctx = Context(scenario=scenario, out=out, seed=seed, quick=quick)
     figures: list[FigureEntry] = []
     results: dict[str, Any] = {"scenario": scenario.name, "seed": seed, "quick": quick}
-    from usblkit import beyond  # after the paper's stages; beyond imports this module
-
-    for _key, label, fn in [*stages(), *beyond.stages(), *extra_stages]:
+    for _key, label, fn in [*all_stages(), *extra_stages]:
         if progress is not None:
             progress(label)
         res = fn(ctx)

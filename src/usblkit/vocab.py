@@ -15,6 +15,8 @@ __all__ = [
     "DEPTH_MODES",
     "ENGINES",
     "ESTIMATORS",
+    "FORMATION_POLICIES",
+    "GUIDANCES",
     "PLANNER_MODES",
     "PLANNER_SEARCHES",
     "RAY_MODELS",
@@ -23,6 +25,8 @@ __all__ = [
     "DepthMode",
     "Engine",
     "Estimator",
+    "FormationPolicy",
+    "GuidanceName",
     "PlannerMode",
     "PlannerSearch",
     "RayModel",
@@ -51,6 +55,16 @@ SIGMA_MODELS: tuple[SigmaModel, ...] = get_args(SigmaModel)
 #: Choice of the optimal horizontal distance r_m (usblkit.formation.r_m).
 RmPolicy = Literal["argmax", "det_fraction", "crlb_limit"]
 RM_POLICIES: tuple[RmPolicy, ...] = get_args(RmPolicy)
+
+#: USV guidance of a mission (docs/guidance.md): the paper's tours, station keeping at the
+#: summed-FIM optimum, receding-horizon information seeking.
+GuidanceName = Literal["tour", "station", "info"]
+GUIDANCES: tuple[GuidanceName, ...] = get_args(GuidanceName)
+
+#: The formation's side of the loop: fixed task-point bearings, or rotated toward the optimal
+#: formation for the USV's position.
+FormationPolicy = Literal["fixed", "adaptive"]
+FORMATION_POLICIES: tuple[FormationPolicy, ...] = get_args(FormationPolicy)
 
 #: AUV depth in the Fisher information: known (depth sensor) or estimated.
 DepthMode = Literal["known", "unknown"]

@@ -13,6 +13,7 @@ from usblkit.cli import (  # noqa: F401  (register the commands)
     error_budget_cmd,
     explore,
     fim,
+    guidance_cmd,
     link_budget,
     montecarlo_cmd,
     plan,

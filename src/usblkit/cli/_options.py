@@ -21,7 +21,7 @@ from typing import Annotated, Any
 import typer
 from typer.core import TyperCommand
 
-from usblkit.vocab import Estimator, PlannerMode, RayModel, RmPolicy
+from usblkit.vocab import Estimator, FormationPolicy, GuidanceName, PlannerMode, RayModel, RmPolicy
 
 __all__ = [
     "ALIASES",
@@ -103,6 +103,12 @@ KNOBS: dict[str, Knob] = {
              "isovelocity at [environment].sound_speed_m_s"),
         Knob("--ekf-ray-model", "mission.ekf_ray_model",
              "The EKF's rays at sea: ray-traced, or straight (the paper's)", "", "", "ray-traced"),
+        Knob("--guidance", "mission.guidance",
+             "USV guidance: tour (closed tours), station (keeping) or info (seeking)", "", "",
+             "tour"),
+        Knob("--formation-policy", "mission.formation_policy",
+             "Formation: fixed bearings, or adaptive (turns toward the USV's best)", "", "",
+             "fixed"),
         Knob("--timing-noise-s", "usbl.timing_noise_s", "Round-trip time σ", "s", "[0, 1]", "0"),
         Knob("--heading-noise-deg", "usbl.heading_noise_deg", "Heading σ", "deg", "[0, 180]",
              "0"),
@@ -147,6 +153,10 @@ ModeOpt = Annotated[PlannerMode | None, opt("--mode", "planner.mode")]
 RmPolicyOpt = Annotated[RmPolicy | None, opt("--r-m-policy", "planner.r_m_policy")]
 ProfileOpt = Annotated[str | None, opt("--sound-speed-profile", "environment.sound_speed_profile")]
 RayModelOpt = Annotated[RayModel | None, opt("--ekf-ray-model", "mission.ekf_ray_model")]
+GuidanceOpt = Annotated[GuidanceName | None, opt("--guidance", "mission.guidance")]
+FormationPolicyOpt = Annotated[
+    FormationPolicy | None, opt("--formation-policy", "mission.formation_policy")
+]
 
 #: Old spellings, per command, accepted for one release (hidden from --help).
 ALIASES: dict[str, dict[str, str]] = {

@@ -25,10 +25,17 @@ from usblkit.cli._common import (
 
 
 def stages() -> list[Any]:
-    """The reproduction's stages (:func:`usblkit.reproduce.stages`, imported when needed)."""
+    """The paper's stages (:func:`usblkit.reproduce.stages`, imported when needed)."""
     from usblkit.reproduce import stages as _stages
 
     return _stages()
+
+
+def all_stages() -> list[Any]:
+    """Every stage run: the paper's, then beyond it (:func:`usblkit.reproduce.all_stages`)."""
+    from usblkit.reproduce import all_stages as _all_stages
+
+    return _all_stages()
 
 
 @app.command("reproduce")
@@ -71,10 +78,9 @@ def reproduce(
 
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
-    from usblkit import beyond
     from usblkit.reproduce import reproduce as run_reproduce
 
-    n = len(stages()) + len(beyond.stages())
+    n = len(all_stages())
     t0 = time.perf_counter()
     columns = (TextColumn("[bold]{task.description}"), BarColumn())
     console = stderr.get()

@@ -35,7 +35,15 @@ from usblkit.cli._field import (
     resolve_origin,
     write_mission_log,
 )
-from usblkit.cli._options import AliasCommand, ProfileOpt, RayModelOpt, opt, overrides
+from usblkit.cli._options import (
+    AliasCommand,
+    FormationPolicyOpt,
+    GuidanceOpt,
+    ProfileOpt,
+    RayModelOpt,
+    opt,
+    overrides,
+)
 from usblkit.cli._progress import working
 
 if TYPE_CHECKING:
@@ -171,14 +179,18 @@ def simulate(
     ] = None,
     origin_latitude: OriginLatOpt = None,
     origin_longitude: OriginLonOpt = None,
+    guidance: GuidanceOpt = None,
+    formation_policy: FormationPolicyOpt = None,
 ) -> None:
-    """Simulate a mission in time: moving formation, USV tours, TDMA USBL fixes, EKF, PCRLB."""
+    """Simulate a mission in time: moving formation, USV guidance, TDMA USBL fixes, EKF, PCRLB."""
     from usblkit import budget
 
     values = {
         "mission.duration_s": duration_s,
         "environment.sound_speed_profile": sound_speed_profile,
         "mission.ekf_ray_model": ekf_ray_model,
+        "mission.guidance": guidance,
+        "mission.formation_policy": formation_policy,
     }
     sc = scenario_with(scenario, overrides(values))
     if not sc.auvs:
@@ -206,8 +218,8 @@ def simulate(
 
     from usblkit import mission
 
-    with working("simulating the mission"):
-        result = mission.simulate_scenario(sc, seed=used_seed)
+    with working("simulating the mission", unit="steps") as step:
+        result = mission.simulate_scenario(sc, seed=used_seed, progress=step)
     summary = result.summary()
     data: dict[str, Any] = {
         "scenario": sc.name,
@@ -239,6 +251,7 @@ def simulate(
         s = summary
         rows = [
             ("scenario", sc.name),
+            ("guidance / formation", f"{sc.mission.guidance} / {sc.mission.formation_policy}"),
             ("duration", f"{s['duration_s']:g} s at {s['time_step_s']:g} s steps"),
             ("AUVs / interrogations / fixes", f"{s['auvs']} / {s['slots']} / {s['fixes']}"),
             ("fix rate", f"{100.0 * s['fix_rate']:.1f} %"),
