@@ -38,7 +38,12 @@ PROFILE_NAMES = ("munk", "baltic-ctd", "isovelocity-<speed m/s>")
 _DATA = {"baltic-ctd": "baltic-ctd.csv"}
 
 
-def _table(text: str, source: str) -> tuple[dict[str, str], dict[str, np.ndarray]]:
+def split_commented_csv(text: str) -> tuple[dict[str, str], list[str]]:
+    """``# key: value`` comment lines as a metadata dict, and the other non-blank lines.
+
+    The header convention of every CSV this package reads (profiles, CTD casts, calibration
+    records).
+    """
     meta: dict[str, str] = {}
     body: list[str] = []
     for line in text.splitlines():
@@ -51,6 +56,11 @@ def _table(text: str, source: str) -> tuple[dict[str, str], dict[str, np.ndarray
                 meta[key.strip()] = value.strip()
             continue
         body.append(stripped)
+    return meta, body
+
+
+def _table(text: str, source: str) -> tuple[dict[str, str], dict[str, np.ndarray]]:
+    meta, body = split_commented_csv(text)
     rows = list(csv.reader(io.StringIO("\n".join(body))))
     if len(rows) < 3:
         raise ValueError(f"{source}: needs a header row and at least 2 data rows")

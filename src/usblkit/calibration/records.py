@@ -27,7 +27,7 @@ import numpy as np
 
 from usblkit._types import FloatArray
 from usblkit.ocean import SoundSpeedProfile
-from usblkit.profiles import load_profile
+from usblkit.profiles import load_profile, split_commented_csv
 from usblkit.usbl import Installation, array_pose
 
 __all__ = [
@@ -224,22 +224,6 @@ _NOISE_KEYS = {
 }
 
 
-def _split(text: str) -> tuple[dict[str, str], list[str]]:
-    meta: dict[str, str] = {}
-    body: list[str] = []
-    for line in text.splitlines():
-        stripped = line.strip()
-        if not stripped:
-            continue
-        if stripped.startswith("#"):
-            key, sep, value = stripped[1:].partition(":")
-            if sep:
-                meta[key.strip()] = value.strip()
-            continue
-        body.append(stripped)
-    return meta, body
-
-
 def _parse_time(values: list[str], source: str) -> FloatArray:
     """``time_s`` numbers, or ISO 8601 stamps -> seconds since the first."""
     try:
@@ -359,7 +343,7 @@ def parse_records_csv(
         Naming the column, the row and the value: a missing column, a field that is not a
         finite number, fewer than :data:`MIN_PINGS` pings.
     """
-    meta, body = _split(text)
+    meta, body = split_commented_csv(text)
     cols = _columns(body, source)
     setup = _setup(meta, source, profile)
     if "time_s" in cols:
