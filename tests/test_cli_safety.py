@@ -313,8 +313,10 @@ def _bare_start() -> float:
     return time.perf_counter() - t0
 
 
-def _interrupt_after(args: list[str], delay: float, cwd: Path) -> subprocess.CompletedProcess[str]:
-    env = dict(os.environ, COLUMNS="120")
+def _interrupt_after(
+    args: list[str], delay: float, cwd: Path, **extra_env: str
+) -> subprocess.CompletedProcess[str]:
+    env = dict(os.environ, COLUMNS="120", **extra_env)
     proc = subprocess.Popen(
         [*_usblkit(), *args], cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
         text=True, env=env,
@@ -353,12 +355,17 @@ def test_real_ctrl_c_at_a_tenth_of_a_second(
     assert snapshot(tmp_path) == before
 
 
-def test_real_ctrl_c_mid_run(tmp_path: Path) -> None:
-    # a Monte Carlo of ~15 s: SIGINT after 2 s ends it within seconds, no output written
+@pytest.mark.parametrize("kernels", ["cached", "compiling"])
+def test_real_ctrl_c_mid_run(kernels: str, tmp_path: Path) -> None:
+    # a Monte Carlo of ~15 s: SIGINT after 2 s ends it within seconds, no output written.
+    # "compiling": an empty Numba cache (as on a fresh install, CI's case), so the signal
+    # arrives while the kernels compile (~5 s from ~0.4 s on)
     out = tmp_path / "out"
     args = ["montecarlo", "--samples", "1000000", "--force", "--out", str(out)]
+    cache = tmp_path.parent / f"{tmp_path.name}-numba-cache"
+    extra = {"NUMBA_CACHE_DIR": str(cache)} if kernels == "compiling" else {}
     t0 = time.perf_counter()
-    res = _interrupt_after(args, 2.0, tmp_path)
+    res = _interrupt_after(args, 2.0, tmp_path, **extra)
     assert res.returncode == 130, res.stderr
     assert time.perf_counter() - t0 < 15.0
     assert len(res.stderr.splitlines()) == 1, res.stderr

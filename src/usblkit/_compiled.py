@@ -8,15 +8,92 @@ reference in :mod:`usblkit.montecarlo` / :mod:`usblkit.fisher`, and sums over sa
 :func:`pairwise_sum`, a transcription of NumPy's own pairwise summation, so the compiled
 results are bitwise identical to the NumPy ones (the tests check this).
 
+Ctrl-C while Numba compiles (the first call after an install): a SIGINT whose Python handler
+runs inside one of llvmlite's ctypes callbacks (the execution engine's object-cache notify,
+called from inside an LLVM call) raises KeyboardInterrupt where ctypes can only print and drop
+it, leaving LLVM without the compiled object ("RuntimeError: no compiled object yet"): exit 2
+and a traceback instead of one line and 130. Raised anywhere else inside Numba's locks it can
+leave a lock held. :class:`_HoldSigintWhileCompiling` therefore holds SIGINT back while the main
+thread holds Numba's compiler lock and delivers it at the next safe point: the start of a nested
+compiler-lock acquisition (before the lock is taken) or the release of the outermost one, never
+inside an LLVM call. Those points come every < 0.7 s of a cold compile, so Ctrl-C still acts
+within a second (``tests/test_kernels_interrupt.py``). The hook is Numba's event API
+(``numba:compiler_lock``, ``numba:llvm_lock``); no library offers this, hence the code here.
+
 Do not import this module from code that runs at start-up: ``import numba`` costs ~0.3-0.5 s.
 """
 
 from __future__ import annotations
 
 import math
+import signal
+import threading
+from collections.abc import Callable
+from typing import Any
 
 import numba
+import numba.core.event
 import numpy as np
+
+
+class _HoldSigintWhileCompiling(numba.core.event.Listener):
+    """Hold SIGINT on the main thread inside Numba's compiler lock; deliver it at a safe point.
+
+    Safe points: ``on_start`` of a compiler-lock acquisition (broadcast *before* the lock is
+    taken, so an exception there leaves nothing held) and ``on_end`` of the outermost release
+    (broadcast *after* the lock is released), in both cases outside any LLVM call. Registered
+    first, it runs before the per-compile timing listeners, so none of them sees a start
+    without its end.
+    """
+
+    def __init__(self) -> None:
+        self.compiling = 0  # depth of the compiler lock on the main thread
+        self.in_llvm = 0  # depth of llvmlite calls on the main thread
+        self.previous: Callable[..., Any] | None = None
+        self.held = False
+
+    def _hold(self, signum: int, frame: object) -> None:
+        self.held = True
+
+    def _deliver(self) -> None:
+        handler, self.previous, self.held = self.previous, None, False
+        if handler is not None:
+            signal.signal(signal.SIGINT, handler)
+            handler(signal.SIGINT, None)  # default_int_handler raises KeyboardInterrupt here
+
+    def on_start(self, event: numba.core.event.Event) -> None:
+        if threading.current_thread() is not threading.main_thread():
+            return
+        if event.kind == "numba:llvm_lock":
+            self.in_llvm += 1
+            return
+        if self.compiling == 0:
+            current = signal.getsignal(signal.SIGINT)
+            if callable(current):  # SIG_DFL, SIG_IGN or a C handler: left as they are
+                self.previous, self.held = current, False
+                signal.signal(signal.SIGINT, self._hold)
+        elif self.held and self.in_llvm == 0:
+            self._deliver()
+        self.compiling += 1
+
+    def on_end(self, event: numba.core.event.Event) -> None:
+        if threading.current_thread() is not threading.main_thread():
+            return
+        if event.kind == "numba:llvm_lock":
+            self.in_llvm = max(self.in_llvm - 1, 0)
+            return
+        self.compiling = max(self.compiling - 1, 0)
+        if self.compiling == 0 and self.previous is not None:
+            if self.held:
+                self._deliver()
+            else:
+                signal.signal(signal.SIGINT, self.previous)
+                self.previous = None
+
+
+_HOLD_SIGINT = _HoldSigintWhileCompiling()
+numba.core.event.register("numba:compiler_lock", _HOLD_SIGINT)
+numba.core.event.register("numba:llvm_lock", _HOLD_SIGINT)
 
 #: Compiled once per machine and cached; releases the GIL; division by zero gives inf/NaN as
 #: in NumPy instead of raising.
