@@ -110,9 +110,8 @@ def cpu_best(fn, repeat: int = 7) -> float:  # type: ignore[no-untyped-def]
     return best
 
 
-def cpu_rows(pb) -> list[str]:  # type: ignore[no-untyped-def]
-    """Issue 19's planner rows: CPU time of the §4.1 example and of m = 7 instances."""
-    load0 = os.getloadavg()[0]
+def _cpu_times(pb) -> tuple[float, float, float]:  # type: ignore[no-untyped-def]
+    """CPU seconds: §4.1 avoid, §4.1 touch, mean of the m = 7 avoid instances."""
     pb.plan(mode="avoid")  # warm up
     avoid = cpu_best(lambda: pb.plan(mode="avoid"))
     touch = cpu_best(lambda: pb.plan(mode="touch"))
@@ -121,21 +120,46 @@ def cpu_rows(pb) -> list[str]:  # type: ignore[no-untyped-def]
     for _ in range(N_INSTANCES[7]):
         s, g, c = random_instance(rng, 7)
         m7.append(cpu_best(lambda s=s, g=g, c=c: P.plan_route(s, g, c, turning_radius=RS), 3))
+    return avoid, touch, float(np.mean(m7))
+
+
+def cpu_rows(pb) -> list[str]:  # type: ignore[no-untyped-def]
+    """Issue 19's planner rows: CPU time of the §4.1 example and of m = 7 instances, NumPy
+    and with the compiled clearance kernel loaded (as in the explorer server), one run."""
+    from usblkit import _kernels
+
+    load0 = os.getloadavg()[0]
+    numpy_t = _cpu_times(pb)
+    _kernels.compile_all()
+    fast_t = _cpu_times(pb)
     load1 = os.getloadavg()[0]
-    return [
+    rows = [
         "### CPU time (issue 19)",
         "",
         "`time.process_time` of this process, best of 7 (m = 7: best of 3 per instance, the "
         f"instances of the table below); load average (1 min, 2 cores) {load0:.1f} before, "
-        f"{load1:.1f} after.",
+        f"{load1:.1f} after. Compiled: the same call once `usblkit._kernels` is loaded in the "
+        "process (the explorer server loads it at start; a one-shot `usblkit plan` does not "
+        "pay `import numba`), the clearance checks then run in "
+        "`_kernels.shortest_clear_words`; routes are bitwise the same "
+        "(`tests/test_planning_compiled.py`).",
         "",
-        "| case | CPU time | target |",
-        "|---|---:|---:|",
-        f"| §4.1 example, avoid | **{avoid * 1e3:.0f} ms** | <= 50 ms |",
-        f"| §4.1 example, touch | {touch * 1e3:.0f} ms | |",
-        f"| m = 7, avoid, mean of {len(m7)} | **{np.mean(m7):.2f} s** | <= 0.5 s |",
-        "",
+        "| case | NumPy | compiled clearance | ratio | target |",
+        "|---|---:|---:|---:|---:|",
     ]
+    names = (
+        "§4.1 example, avoid",
+        "§4.1 example, touch",
+        f"m = 7, avoid, mean of {N_INSTANCES[7]}",
+    )
+    targets = ("<= 50 ms", "", "<= 0.5 s")
+    for name, a, b, target in zip(names, numpy_t, fast_t, targets, strict=True):
+        unit, k = ("s", 1.0) if "m = 7" in name else ("ms", 1e3)
+        fmt = ".2f" if unit == "s" else ".0f"
+        rows.append(
+            f"| {name} | {a * k:{fmt}} {unit} | **{b * k:{fmt}} {unit}** | {a / b:.2f} | {target} |"
+        )
+    return rows + [""]
 
 
 def main() -> None:

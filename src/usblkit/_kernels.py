@@ -50,6 +50,7 @@ __all__ = [
     "per_auv_sums",
     "shared_offset_errors",
     "shared_offset_sums",
+    "shortest_clear_words",
 ]
 
 #: Estimator codes of the per-AUV kernels.
@@ -278,4 +279,47 @@ def compile_all() -> float:
     shared_offset_sums(W, sigma_a=0.1, geometry=geo, max_iter=2)
     shared_offset_errors(W, sigma_a=0.1, geometry=geo, max_iter=2)
     grid_determinant(np.zeros((3, 2)), np.ones((2, 2)), np.ones(2), np.ones(2), None)
+    turns = np.array([[1, 0, 1], [-1, 0, -1], [1, 0, -1], [-1, 0, 1], [-1, 1, -1], [1, -1, 1]])
+    ends = np.array([[0.0, 0.0, 0.0]])
+    shortest_clear_words(
+        ends, ends + 1.0, np.ones((1, 6, 3)), np.ones((1, 6)), np.ones((1, 2)), np.ones(1),
+        turns.astype(np.int8), rho=1.0, tolerance=0.0,
+    )  # fmt: skip
     return time.perf_counter() - t0
+
+
+def shortest_clear_words(
+    A: FloatArray,
+    B: FloatArray,
+    segs: FloatArray,
+    totals: FloatArray,
+    centres: FloatArray,
+    radii: FloatArray,
+    turns: Any,
+    *,
+    rho: float,
+    tolerance: float,
+) -> tuple[FloatArray, Any]:
+    """The compiled twin of ``planning.geometry._shortest_clear_words`` (same decisions).
+
+    ``A``, ``B`` (n, 3) leg ends [m, m, rad]; ``segs`` (n, 6, 3) and ``totals`` (n, 6) segment
+    and word lengths [m]; ``centres`` (m, 2), ``radii`` (m,) [m]; ``turns`` (6, 3) int8 turn
+    signs of the words. Returns (length [m], word index) per leg, +inf and -1 where none is clear.
+    """
+    n = A.shape[0]
+    cost = np.empty(n)
+    word = np.empty(n, dtype=np.int8)
+    _jit().shortest_clear_words(
+        np.ascontiguousarray(A, dtype=float),
+        np.ascontiguousarray(B, dtype=float),
+        np.ascontiguousarray(segs, dtype=float),
+        np.ascontiguousarray(totals, dtype=float),
+        np.ascontiguousarray(centres, dtype=float).reshape(-1, 2),
+        np.ascontiguousarray(radii, dtype=float).reshape(-1),
+        np.ascontiguousarray(turns, dtype=np.int8),
+        float(rho),
+        float(tolerance),
+        cost,
+        word,
+    )
+    return cost, word
