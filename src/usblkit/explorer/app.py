@@ -44,6 +44,8 @@ from usblkit.explorer import state as st
 from usblkit.scenario import Scenario
 
 HEAVY_PLAN = 6  #: plan in a cancellable process from this many AUVs on
+MAP_AFTER_ROUTE_MS = 60  #: the map follows the route by this much [ms] (its budget: 500 ms)
+PLANNING_NOTE_MS = 250  #: show "planning…" only for re-plans slower than this [ms]
 _OK = "color:#1a5e20"
 _ERR = "color:#b00020;font-weight:bold"
 
@@ -101,14 +103,16 @@ class Explorer:
         self.mc_pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="usblkit-mc")
         self.worker = LatestWins(self._compute)
         self._syncing = False
+        self._plan_token = 0  #: counts re-plans; the "planning…" note is for the newest only
+        self._shown_token = -1  #: the re-plan whose route is on the page
         self._build_plan()
         self._build_map()
         self._build_formation()
         self._build_link()
         self._build_montecarlo()
         self._build_files()
-        self.status = Div(name="status", text="", width=1200)
-        self.timing = Div(name="timing", text="", width=1200)
+        self.status = Div(name="status", text="", width=1200, height=44)
+        self.timing = Div(name="timing", text="", width=1200, height=24)
         doc.title = "usblkit explore"
         doc.add_root(
             column(
@@ -132,7 +136,7 @@ class Explorer:
             data={"x": [], "y": [], "label": [], "hx": [], "hy": []}, name="usv_source"
         )
         self.circ_src = ColumnDataSource(data={"x": [], "y": [], "r": []})
-        self.route_src = ColumnDataSource(data={"x": [], "y": []})
+        self.route_src = ColumnDataSource(data={"x": [], "y": []}, name="route_source")
         self.rc_src = ColumnDataSource(data={"x": [], "y": [], "r": []})
         f = figure(
             name="plan",
@@ -169,7 +173,7 @@ class Explorer:
         f.legend.background_fill_alpha = 0.6
         self.plan_fig = f
         self._frame_plan()
-        self.route_info = Div(name="route_info", width=520)
+        self.route_info = Div(name="route_info", width=520, height=64)  # fixed: no re-layout
         self.plan_cancel = Button(label="Cancel plan", width=100, name="plan_cancel")
         self.plan_cancel.on_click(lambda: self.worker.cancel.set())
         self.auv_src.on_change("data", self._on_drag)
@@ -231,7 +235,7 @@ class Explorer:
         self.map_fig = f
         self.map_choice = RadioButtonGroup(labels=["lg det J_m", "ε_p [m]"], active=0)
         self.map_choice.on_change("active", lambda _a, _o, _n: self._draw_map())
-        self.map_info = Div(name="map_info", width=620)
+        self.map_info = Div(name="map_info", width=620, height=44)
         self._map: st.UsvMap | None = None
 
     def _build_formation(self) -> None:
@@ -332,14 +336,14 @@ class Explorer:
     def _error(self, exc: BaseException) -> None:
         self.status.text = f"<span style='{_ERR}'>{st.error_line(exc)}</span>"
 
-    def _apply(self, edit: Callable[[Scenario], Scenario]) -> None:
+    def _apply(self, edit: Callable[[Scenario], Scenario], *, moved_only: bool = False) -> None:
         """Apply an edit; on a bad value show the CLI's message and keep the last state."""
         try:
             self.sc = edit(self.sc)
         except ValueError as exc:
             self._error(exc)
             return
-        self.refresh()
+        self.refresh(moved_only=moved_only)
 
     def _edit_cb(self, key: str) -> Callable[[str, Any, Any], None]:
         def cb(_attr: str, _old: Any, new: Any) -> None:
@@ -379,20 +383,38 @@ class Explorer:
                 auv_xy=auv,
                 start_xy=(float(u["x"][0]), float(u["y"][0])),
                 goal_xy=(float(u["x"][1]), float(u["y"][1])),
-            )
+            ),
+            moved_only=True,
         )
 
     # -- recompute and redraw ----------------------------------------------------------------
-    def refresh(self) -> None:
-        """Redraw the cheap panels now; re-plan and re-map in the worker thread."""
+    def refresh(self, *, moved_only: bool = False) -> None:
+        """Re-plan and re-map in the worker thread, then redraw the cheap panels.
+
+        ``moved_only`` (a drag): the formation and link panels do not depend on positions and
+        the browser already shows the dragged points, so only the USV heading ticks follow. The
+        "planning…" note appears only when a plan takes longer than :data:`PLANNING_NOTE_MS`:
+        each text change re-lays out the page in the browser, which a fast re-plan should not
+        pay for twice.
+        """
+        self.worker.submit(self.sc)
+        self._plan_token += 1
+        token = self._plan_token
+        self.doc.add_timeout_callback(lambda: self._planning_note(token), PLANNING_NOTE_MS)
         self.status.text = f"<span style='{_OK}'>ok</span>"
+        if moved_only:
+            self._sync_usv()
+            return
         self._sync_widgets()
         self._draw_formation()
         self._draw_link()
-        self.route_info.text = "<i>planning…</i>"
-        self.worker.submit(self.sc)
+
+    def _planning_note(self, token: int) -> None:
+        if token == self._plan_token and self._shown_token != token:
+            self.route_info.text = "<i>planning…</i>"
 
     def _compute(self, sc: Scenario, cancel: threading.Event) -> None:
+        """Plan, show the route at once (the drag budget), then the map (its own budget)."""
         try:
             # m >= 6: a process that Cancel (or the next edit) terminates; else this thread
             heavy = len(sc.auvs) >= HEAVY_PLAN
@@ -405,23 +427,33 @@ class Explorer:
             return
         except (ValueError, RuntimeError) as exc:
             plan = exc
+        self.doc.add_next_tick_callback(partial(self._show_plan, sc, plan))
+        if cancel.is_set():  # a newer edit is waiting: its map supersedes this one
+            return
         try:
             umap: st.UsvMap | Exception = st.usv_map(sc, n_points=self.map_points)
         except ValueError as exc:
             umap = exc
-        self.doc.add_next_tick_callback(partial(self._show, sc, plan, umap))
+        # one frame after the route: the browser draws the route before it re-colours the map
+        later = partial(self.doc.add_timeout_callback, partial(self._show_map, sc, plan, umap))
+        self.doc.add_next_tick_callback(partial(later, MAP_AFTER_ROUTE_MS))
 
-    def _show(
-        self, sc: Scenario, plan: st.PlanView | Exception, umap: st.UsvMap | Exception
-    ) -> None:
+    def _show_plan(self, sc: Scenario, plan: st.PlanView | Exception) -> None:
         if sc is not self.sc:
             return  # superseded by a newer edit; its own result follows
+        self._shown_token = self._plan_token
         if isinstance(plan, Exception):
             self._error(plan)
             self.route_src.data = {"x": [], "y": []}
             self.route_info.text = "route length: n/a (see the error above)"
         else:
             self._draw_plan(plan)
+
+    def _show_map(
+        self, sc: Scenario, plan: st.PlanView | Exception, umap: st.UsvMap | Exception
+    ) -> None:
+        if sc is not self.sc:
+            return
         if isinstance(umap, Exception):
             self._error(umap)
         else:
@@ -434,6 +466,22 @@ class Explorer:
     def _plan_cancelled(self) -> None:
         self.route_info.text = "planning cancelled: edit to re-plan"
 
+    def _sync_usv(self) -> None:
+        """The USV start/goal points and their heading ticks (1.5 r_s long) from the state."""
+        sc = self.sc
+        poses = [p for p in (sc.usv.start, sc.usv.goal) if p is not None]
+        self._syncing, syncing = True, self._syncing
+        try:
+            self.usv_src.data = {
+                "x": [p.x for p in poses],
+                "y": [p.y for p in poses],
+                "label": ["start", "goal"][: len(poses)],
+                "hx": [p.x + 1.5 * sc.usv.turning_radius * math.cos(p.heading) for p in poses],
+                "hy": [p.y + 1.5 * sc.usv.turning_radius * math.sin(p.heading) for p in poses],
+            }
+        finally:
+            self._syncing = syncing
+
     def _sync_widgets(self) -> None:
         """Put the state's values into the widgets (without re-triggering the edits)."""
         sc = self.sc
@@ -444,15 +492,7 @@ class Explorer:
                 "y": [a.y for a in sc.auvs],
                 "name": [a.name or f"AUV {i + 1}" for i, a in enumerate(sc.auvs)],
             }
-            poses = [p for p in (sc.usv.start, sc.usv.goal) if p is not None]
-            self.usv_src.data = {
-                "x": [p.x for p in poses],
-                "y": [p.y for p in poses],
-                "label": ["start", "goal"][: len(poses)],
-                # heading ticks, 1.5 r_s long
-                "hx": [p.x + 1.5 * sc.usv.turning_radius * math.cos(p.heading) for p in poses],
-                "hy": [p.y + 1.5 * sc.usv.turning_radius * math.sin(p.heading) for p in poses],
-            }
+            self._sync_usv()
             if sc.usv.start is not None:
                 self.start_heading.value = round(math.degrees(sc.usv.start.heading), 6)
             if sc.usv.goal is not None:

@@ -11,6 +11,7 @@ from bokeh.application.handlers.function import FunctionHandler
 from bokeh.document import Document
 from bokeh.server.server import Server
 
+from usblkit import _kernels
 from usblkit.explorer.app import Explorer
 from usblkit.explorer.state import load_state
 
@@ -35,9 +36,14 @@ def serve(
     """Run the server until interrupted (or ``stop_after`` seconds); ``port=0`` picks a free one.
 
     The scenario is loaded (and validated) before the server starts, so a bad one fails at
-    once; each browser session gets its own copy of the state.
+    once; each browser session gets its own copy of the state. The compiled kernels are loaded
+    once here (~0.6 s; ~10 s the first time after an install): the planner's clearance checks
+    then run compiled, 2-2.5x faster per re-plan with the same routes, and so does the Monte
+    Carlo button.
     """
     initial = load_state(scenario)
+    if _kernels.available():
+        _kernels.compile_all()
 
     def make(doc: Document) -> None:
         Explorer(doc, initial)
