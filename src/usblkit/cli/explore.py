@@ -54,7 +54,16 @@ def explore(
         sys.stdout.write(f"usblkit explore: serving {url} (Ctrl-C stops)\n")
         sys.stdout.flush()
 
+    def slow_start() -> None:
+        sys.stderr.write(
+            "usblkit explore: compiling the numerical kernels (once after an install, ~10 s)\n"
+        )
+        sys.stderr.flush()
+
     try:
-        serve(scenario, host=host, port=port, stop_after=stop_after, show=show, on_ready=ready)
+        serve(
+            scenario, host=host, port=port, stop_after=stop_after, show=show, on_ready=ready,
+            on_slow_start=slow_start,
+        )  # fmt: skip
     except KeyboardInterrupt:
         pass

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import socket
+import threading
 from collections.abc import Callable
 from typing import Any
 
@@ -14,6 +15,9 @@ from bokeh.server.server import Server
 from usblkit import _kernels
 from usblkit.explorer.app import Explorer
 from usblkit.explorer.state import load_state
+
+#: Say that the kernels are being compiled when loading them takes longer than this [s].
+SLOW_START_S = 1.0
 
 
 def free_port(host: str = "127.0.0.1") -> int:
@@ -32,6 +36,7 @@ def serve(
     stop_after: float | None = None,
     show: bool = False,
     on_ready: Callable[[str], None] | None = None,
+    on_slow_start: Callable[[], None] | None = None,
 ) -> None:
     """Run the server until interrupted (or ``stop_after`` seconds); ``port=0`` picks a free one.
 
@@ -39,11 +44,20 @@ def serve(
     once; each browser session gets its own copy of the state. The compiled kernels are loaded
     once here (~0.6 s; ~10 s the first time after an install): the planner's clearance checks
     then run compiled, 2-2.5x faster per re-plan with the same routes, and so does the Monte
-    Carlo button.
+    Carlo button. ``on_slow_start`` is called (from a timer thread) if that takes over
+    :data:`SLOW_START_S`, so the first start after an install does not look hung.
     """
     initial = load_state(scenario)
     if _kernels.available():
-        _kernels.compile_all()
+        note = threading.Timer(SLOW_START_S, on_slow_start) if on_slow_start else None
+        if note is not None:
+            note.daemon = True
+            note.start()
+        try:
+            _kernels.compile_all()
+        finally:
+            if note is not None:
+                note.cancel()
 
     def make(doc: Document) -> None:
         Explorer(doc, initial)
