@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -399,3 +400,16 @@ def test_dubins_primitive_is_a_dubins_path():
     assert isinstance(p, dubins.DubinsPath)
     assert p.word == "RSR"
     assert p.segment_lengths == (10.0 * math.pi, 50.0 - 10.0 * math.pi, 0.0)
+
+
+def test_one_mission_prints_means_without_a_standard_error(tmp_path: Path) -> None:
+    # SE = s/sqrt(n) needs n >= 2: one mission must not print "± 0.000"
+    from usblkit.cli import app
+
+    args = ["compare-guidance", "-s", "paper", "--missions", "1", "--duration-s", "20",
+            "--formation-policy", "fixed", "--scheduler", "synchronous"]  # fmt: skip
+    res = CliRunner().invoke(app, [*args, "--out", str(tmp_path / "cg")])
+    assert res.exit_code == 0, res.output
+    assert "| tour/fixed |" in res.stdout
+    assert "±" not in res.stdout
+    assert "(one mission per policy: no standard errors)" in res.stdout

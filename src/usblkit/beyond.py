@@ -405,10 +405,18 @@ def guidance_study(
     return GuidanceStudy(sweep, tracks)
 
 
+def _mean_se(v: list[float], n_missions: int, *, scale: float = 1.0, digits: int = 3) -> str:
+    """ "mean ± SE", or the mean alone for one mission (no standard error from one sample)."""
+    if n_missions < 2:
+        return f"{v[0] * scale:.{digits}f}"
+    return f"{v[0] * scale:.{digits}f} ± {v[1] * scale:.{digits}f}"
+
+
 def guidance_table(study: GuidanceStudy) -> str:
-    """The Markdown table of mean ± SE per policy (docs/guidance.md)."""
+    """The Markdown table of mean ± SE per policy (docs/guidance.md); one mission: means only."""
     stats = study.stats()
     margin = study.margin()
+    n = study.sweep.spec.n_missions
     head = (
         "| guidance / formation | time-mean error [m] | p95 error [m] | PCRLB [m] | fix rate | "
         "longest gap [s] | USV distance [km] | error vs tour/fixed |\n"
@@ -417,18 +425,18 @@ def guidance_table(study: GuidanceStudy) -> str:
     rows = []
     for key, s in stats.items():
         m = margin.get(key)
-        vs = "—" if m is None else f"{100 * m[0]:.1f} % ± {100 * m[1]:.1f} % lower"
+        pm = f" ± {100 * m[1]:.1f} %" if m is not None and n > 1 else ""
+        vs = "—" if m is None else f"{100 * m[0]:.1f} %{pm} lower"
         if m is not None and m[0] < 0:
-            vs = f"{-100 * m[0]:.1f} % ± {100 * m[1]:.1f} % higher"
+            vs = f"{-100 * m[0]:.1f} %{pm} higher"
         rows.append(
-            f"| {key} | {s['error_mean_m'][0]:.3f} ± {s['error_mean_m'][1]:.3f} "
-            f"| {s['error_p95_m'][0]:.3f} ± {s['error_p95_m'][1]:.3f} "
-            f"| {s['pcrlb_mean_m'][0]:.3f} ± {s['pcrlb_mean_m'][1]:.3f} "
-            f"| {s['fix_rate'][0]:.3f} ± {s['fix_rate'][1]:.3f} "
-            f"| {s['longest_gap_s'][0]:.0f} ± {s['longest_gap_s'][1]:.0f} "
-            f"| {s['usv_distance_m'][0] / 1e3:.2f} ± {s['usv_distance_m'][1] / 1e3:.2f} | {vs} |"
+            f"| {key} | {_mean_se(s['error_mean_m'], n)} | {_mean_se(s['error_p95_m'], n)} "
+            f"| {_mean_se(s['pcrlb_mean_m'], n)} | {_mean_se(s['fix_rate'], n)} "
+            f"| {_mean_se(s['longest_gap_s'], n, digits=0)} "
+            f"| {_mean_se(s['usv_distance_m'], n, scale=1e-3, digits=2)} | {vs} |"
         )
-    return head + "\n".join(rows) + "\n"
+    note = "" if n > 1 else "\n(one mission per policy: no standard errors)\n"
+    return head + "\n".join(rows) + "\n" + note
 
 
 def _guidance_report_table(study: GuidanceStudy, n_missions: int) -> Table:
