@@ -14,6 +14,7 @@ import os
 import signal
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 from typing import Any
@@ -32,11 +33,19 @@ def _locks() -> tuple[Any, Any]:
 
 
 def _lock_free(compiler: Any, llvm: Any) -> bool:
-    return (
-        not compiler.is_locked()
-        and llvm._lock.acquire(blocking=False)
-        and (llvm._lock.release() is None)
-    )
+    """Neither lock is left held: the compiler lock by this thread, the (reentrant) LLVM lock
+    by anyone (probed from another thread, since this one could re-acquire its own hold)."""
+    got: list[bool] = []
+
+    def probe() -> None:
+        got.append(llvm._lock.acquire(blocking=False))
+        if got[0]:
+            llvm._lock.release()
+
+    t = threading.Thread(target=probe)
+    t.start()
+    t.join()
+    return not compiler.is_locked() and got == [True]
 
 
 def test_sigint_while_compiling_arrives_when_the_compiler_lock_is_released() -> None:
@@ -101,7 +110,11 @@ def test_never_delivered_inside_an_llvm_call() -> None:
 def test_a_python_handler_in_place_gets_the_signal_and_is_restored() -> None:
     compiler, _ = _locks()
     got: list[int] = []
-    previous = signal.signal(signal.SIGINT, lambda signum, frame: got.append(signum))
+
+    def handler(signum: int, frame: object) -> None:
+        got.append(signum)
+
+    previous = signal.signal(signal.SIGINT, handler)
     try:
         with compiler:
             signal.raise_signal(signal.SIGINT)
@@ -110,7 +123,7 @@ def test_a_python_handler_in_place_gets_the_signal_and_is_restored() -> None:
         with compiler:
             pass
         assert got == [signal.SIGINT]
-        assert signal.getsignal(signal.SIGINT) not in (signal.default_int_handler, previous)
+        assert signal.getsignal(signal.SIGINT) is handler
     finally:
         signal.signal(signal.SIGINT, previous)
 

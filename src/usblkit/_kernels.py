@@ -279,11 +279,10 @@ def compile_all() -> float:
     shared_offset_sums(W, sigma_a=0.1, geometry=geo, max_iter=2)
     shared_offset_errors(W, sigma_a=0.1, geometry=geo, max_iter=2)
     grid_determinant(np.zeros((3, 2)), np.ones((2, 2)), np.ones(2), np.ones(2), None)
-    turns = np.array([[1, 0, 1], [-1, 0, -1], [1, 0, -1], [-1, 0, 1], [-1, 1, -1], [1, -1, 1]])
-    ends = np.array([[0.0, 0.0, 0.0]])
+    ends = np.array([[0.0, 0.0, 0.0]])  # only the argument types matter here
     shortest_clear_words(
         ends, ends + 1.0, np.ones((1, 6, 3)), np.ones((1, 6)), np.ones((1, 2)), np.ones(1),
-        turns.astype(np.int8), rho=1.0, tolerance=0.0,
+        np.zeros((6, 3), dtype=np.int8), rho=1.0, tolerance=0.0,
     )  # fmt: skip
     return time.perf_counter() - t0
 

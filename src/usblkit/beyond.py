@@ -442,22 +442,21 @@ def guidance_table(study: GuidanceStudy) -> str:
 def _guidance_report_table(study: GuidanceStudy, n_missions: int) -> Table:
     """The report's table of mean ± SE per policy pair (the rows of :func:`guidance_table`)."""
     stats, margin = study.stats(), study.margin()
-
-    def pm(v: list[float], scale: float = 1.0, digits: int = 3) -> str:
-        return f"{v[0] * scale:.{digits}f} ± {v[1] * scale:.{digits}f}"
-
+    n = study.sweep.spec.n_missions
     rows = []
     for key, s in stats.items():
         m = margin.get(key)
         rows.append(
             (
                 key,
-                pm(s["error_mean_m"]),
-                pm(s["error_p95_m"]),
-                pm(s["pcrlb_mean_m"]),
-                pm(s["fix_rate"]),
-                pm(s["longest_gap_s"], digits=0),
-                "—" if m is None else f"{100 * m[0]:.1f} % ± {100 * m[1]:.1f} %",
+                _mean_se(s["error_mean_m"], n),
+                _mean_se(s["error_p95_m"], n),
+                _mean_se(s["pcrlb_mean_m"], n),
+                _mean_se(s["fix_rate"], n),
+                _mean_se(s["longest_gap_s"], n, digits=0),
+                "—"
+                if m is None
+                else f"{100 * m[0]:.1f} %" + (f" ± {100 * m[1]:.1f} %" if n > 1 else ""),
             )
         )
     return Table(

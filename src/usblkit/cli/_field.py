@@ -6,14 +6,12 @@ import csv
 import datetime as dt
 import io
 import os
-import tempfile
 from pathlib import Path
 from typing import Annotated, Any
 
 import typer
 
 from usblkit.cli._common import PlotTarget, atomic_write_text
-from usblkit.cli._output import public_mode
 
 __all__ = [
     "LOG_SUFFIX",
@@ -105,16 +103,7 @@ def prepare_file(path: Path | None, *, flag: str, command: str) -> PlotTarget | 
 
 def commit_text(target: PlotTarget, text: str) -> None:
     """Write ``text`` next to the target, then move it into place (recorded in the manifest)."""
-    p = target.path
-    p.parent.mkdir(parents=True, exist_ok=True)
-    fd, staged = tempfile.mkstemp(prefix=".usblkit-staging-", suffix=p.suffix, dir=p.parent)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(text)
-        os.chmod(staged, public_mode())
-        target.commit(Path(staged))
-    finally:
-        Path(staged).unlink(missing_ok=True)
+    target.write(lambda path: path.write_text(text, encoding="utf-8"))
 
 
 def log_rng(seed: int) -> Any:

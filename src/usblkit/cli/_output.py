@@ -32,7 +32,7 @@ import shutil
 import signal
 import tempfile
 import threading
-from collections.abc import Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -384,6 +384,22 @@ class PlotTarget:
                     "since); remove it or choose another name"
                 )
         _probe_writable(_nearest_existing(folder), self.flag, shown)
+
+    def write(self, produce: Callable[[Path], object]) -> None:
+        """``produce(path)`` writes the file at a staging path next to the target; then it is
+        given the permissions of a plain ``open`` and moved into place (:meth:`commit`)."""
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        fd, name = tempfile.mkstemp(
+            prefix=".usblkit-staging-", suffix=self.path.suffix, dir=self.path.parent
+        )
+        os.close(fd)
+        staged = Path(name)
+        try:
+            produce(staged)
+            os.chmod(staged, public_mode())
+            self.commit(staged)
+        finally:
+            staged.unlink(missing_ok=True)
 
     def commit(self, staged: Path) -> None:
         """Move the finished file ``staged`` (in the same folder) into place, update manifest."""

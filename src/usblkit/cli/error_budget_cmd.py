@@ -5,8 +5,6 @@ from __future__ import annotations
 import csv
 import io
 import math
-import os
-import tempfile
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated, Any
 
@@ -216,13 +214,5 @@ def error_budget_cmd(
             with target.staging() as tmp:
                 _write(tmp, fig, budget, data)
         if plot_target is not None:
-            p = plot_target.path
-            p.parent.mkdir(parents=True, exist_ok=True)
-            fd, staged = tempfile.mkstemp(prefix=".usblkit-staging-", suffix=p.suffix, dir=p.parent)
-            os.close(fd)
-            try:
-                save_figure(fig, staged)
-                plot_target.commit(Path(staged))
-            finally:
-                Path(staged).unlink(missing_ok=True)
+            plot_target.write(lambda path: save_figure(fig, path))
     emit(data, fmt, lambda: _table(sc, data))

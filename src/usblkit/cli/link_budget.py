@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import os
-import tempfile
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated, Any
 
@@ -130,13 +128,5 @@ def link_budget(
                 save_figure(fig, tmp / "link_budget")
                 atomic_write_text(tmp / "link_budget.json", dumps(summary) + "\n")
         if plot_target is not None:
-            p = plot_target.path
-            p.parent.mkdir(parents=True, exist_ok=True)
-            fd, staged = tempfile.mkstemp(prefix=".usblkit-staging-", suffix=p.suffix, dir=p.parent)
-            os.close(fd)
-            try:
-                save_figure(fig, staged)
-                plot_target.commit(Path(staged))
-            finally:
-                Path(staged).unlink(missing_ok=True)
+            plot_target.write(lambda path: save_figure(fig, path))
     emit(summary, fmt, lambda: _table(summary))
