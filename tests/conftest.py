@@ -50,3 +50,19 @@ def run_cli() -> Callable[..., Result]:
         return runner.invoke(app, [str(a) for a in args], **kw)
 
     return run
+
+
+@pytest.fixture(scope="session")
+def reproduce_quick(tmp_path_factory: pytest.TempPathFactory) -> Any:
+    """One ``usblkit reproduce --quick`` (the scenario's own seed) per test session, read-only.
+
+    Returns the output folder (``report.html``, ``report.md``, ``results.json``, the figures).
+    Tests that only *read* the main job's outputs use it instead of running ``reproduce``
+    again; tests of the command's behaviour (refusals, interrupts) still run their own.
+    """
+    from usblkit.cli import app
+
+    out = tmp_path_factory.mktemp("reproduce-quick") / "out"
+    result = CliRunner().invoke(app, ["reproduce", "--quick", "--out", str(out)])
+    assert result.exit_code == 0, result.output
+    return out

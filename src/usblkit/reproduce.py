@@ -18,7 +18,7 @@ from __future__ import annotations
 import json
 import math
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Literal
 
@@ -133,6 +133,9 @@ class Context:
     out: Path
     seed: int
     quick: bool
+    #: ``tick(done, total)``: progress *within* the running stage (units of the stage's own
+    #: work: missions, samples, grid blocks); a no-op unless the caller listens.
+    tick: Callable[[int, int], None] = field(default=lambda done, total: None, repr=False)
 
 
 @dataclass(frozen=True)
@@ -988,6 +991,7 @@ def reproduce(
     seed: int,
     quick: bool = False,
     progress: Callable[[str], None] | None = None,
+    tick: Callable[[int, int], None] | None = None,
     extra_stages: Sequence[Stage] = (),
 ) -> dict[str, Any]:
     """Run every stage into the (existing, empty) folder ``out`` and write the report files.
@@ -1004,6 +1008,9 @@ def reproduce(
         Smaller grids and sample counts (for tests): same outputs, coarser numbers.
     progress
         Called with the label of each stage as it starts.
+    tick
+        Called as ``tick(done, total)`` with the progress within the running stage
+        (:attr:`Context.tick`).
     extra_stages
         More stages after the paper's (same signature); their entries carry their own
         ``section`` and are reported like the paper's.
@@ -1014,6 +1021,8 @@ def reproduce(
         The content of ``results.json``.
     """
     ctx = Context(scenario=scenario, out=out, seed=seed, quick=quick)
+    if tick is not None:
+        ctx = replace(ctx, tick=tick)
     figures: list[FigureEntry] = []
     results: dict[str, Any] = {"scenario": scenario.name, "seed": seed, "quick": quick}
     for _key, label, fn in [*all_stages(), *extra_stages]:
