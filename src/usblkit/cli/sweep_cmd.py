@@ -99,7 +99,8 @@ def write_outputs(result: SweepResult, out: Path, prov: dict[str, Any]) -> list[
         fd, tmp = tempfile.mkstemp(prefix=".results.nc.", dir=out)
         os.close(fd)
         try:
-            ds.to_netcdf(tmp, engine="h5netcdf")
+            with _no_dask_client():
+                ds.to_netcdf(tmp, engine="h5netcdf")
             os.chmod(tmp, public_mode())
             os.replace(tmp, out / "results.nc")
         except BaseException:
@@ -117,6 +118,39 @@ def write_outputs(result: SweepResult, out: Path, prov: dict[str, Any]) -> list[
         # PNG only: an SVG of a large pcolormesh grid is megabytes of paths
         written += save_figure(fig, out / "figures" / stem, formats=("png",))
     return written
+
+
+def _no_dask_client() -> contextlib.AbstractContextManager[Any]:
+    """A ``with`` block in which Dask's current scheduler is the synchronous one.
+
+    The dataset written is in memory (NumPy arrays), yet xarray's ``to_netcdf`` asks Dask
+    which scheduler is current to choose its write lock: under a current
+    ``distributed.Client`` that is a ``distributed.Lock`` held on the cluster's scheduler.
+    Writing a file must not depend on a cluster, nor on whatever client a caller left current.
+    """
+    if importlib.util.find_spec("dask") is None:
+        return contextlib.nullcontext()
+    import dask
+
+    return dask.config.set(scheduler="synchronous")
+
+
+def _connect_timeout(seconds: str) -> contextlib.AbstractContextManager[Any]:
+    """A ``with`` block in which dask.distributed gives up a connection after ``seconds``.
+
+    distributed is imported first: its defaults enter ``dask.config`` when it is imported,
+    and ``dask.config.set`` of a key in a section that does not exist yet creates the section
+    and, on exit, deletes it whole, with every default merged into it in the meantime (after
+    which anything that reads distributed's config, such as ``distributed.get_client``, which
+    xarray calls, raises ``KeyError: 'distributed'``).
+    """
+    try:
+        import distributed  # noqa: F401
+    except ImportError:  # run_sweep says that a cluster needs the usblkit[dask] extra
+        return contextlib.nullcontext()
+    import dask
+
+    return dask.config.set({"distributed.comm.timeouts.connect": seconds})
 
 
 def check_cost(spec: SweepSpec, *, force: bool) -> None:
@@ -166,9 +200,7 @@ def _run(spec: SweepSpec, scheduler: str, target: Any, resume: bool, workers: in
         target.claim_tree("tasks")
     limit: Any = contextlib.nullcontext()
     if "://" in scheduler:  # a cluster that stops answering fails within seconds, not 30 s
-        import dask
-
-        limit = dask.config.set({"distributed.comm.timeouts.connect": "8s"})
+        limit = _connect_timeout("8s")
     with limit:
         return run_sweep(spec, scheduler=scheduler, out_dir=out_dir, resume=resume,
                          progress=bar, num_workers=workers)  # fmt: skip
