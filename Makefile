@@ -5,7 +5,7 @@ BIN     := $(VENV)/bin
 STAMP   := $(VENV)/.installed
 OUT     ?= out
 
-.PHONY: demo test test-fast test-slow check lint format bench clean
+.PHONY: demo test test-emulated test-fast test-slow check lint format bench clean
 
 $(STAMP): pyproject.toml
 	@echo "usblkit: setting up $(VENV)/ and installing usblkit with its dependencies (quiet; about 2 min on a fresh machine)..."
@@ -28,6 +28,12 @@ check: $(STAMP)
 test: check
 	@tools/ensure-chromium
 	$(BIN)/python -m pytest
+	$(BIN)/python tools/test-emulated-cpu
+
+# The golden and bit-exactness tests again on an older CPU's code paths (NumPy's baseline SIMD,
+# OpenBLAS Nehalem kernels, Numba for a generic x86-64): see tools/test-emulated-cpu.
+test-emulated: $(STAMP)
+	$(BIN)/python tools/test-emulated-cpu
 
 test-slow: $(STAMP)
 	$(BIN)/python -m pytest -m slow

@@ -4,6 +4,12 @@ Oracle: the NumPy kernels of usblkit.montecarlo (``engine="numpy"``), which are 
 tested against usblkit.usbl's inverses and scipy.optimize.least_squares in test_montecarlo.py.
 The compiled kernels repeat NumPy's arithmetic operation by operation and its pairwise
 summation, so every comparison here is exact (``assert_array_equal``), not a tolerance.
+
+The claim holds on every SIMD path, not only this CPU's: the Monte Carlo kernels use only
++, -, *, / and sqrt (correctly rounded in every instruction set, scalar or vector), Numba fuses
+no multiply-add without ``fastmath`` and NumPy none across separate ufunc calls, and NumPy's
+pairwise sum has the same blocking on every dispatch target. ``tools/test-emulated-cpu`` runs
+these tests again on NumPy's baseline loops and a generic-CPU Numba build.
 """
 
 from __future__ import annotations
