@@ -156,16 +156,14 @@ ARGMIN_RESOLUTION = 2e-5  # [rad]
 
 
 def _environment_note(*names: str) -> str:
+    """The capture environment of ``names``, the verified machines and this one (JSON lines)."""
     rec = capture.read_environment()
-    captured = {n: rec.get("captured", {}).get(n, "not recorded") for n in names}
-    return (
-        "\ncaptured on: "
-        + json.dumps(captured, indent=1, sort_keys=True)
-        + "\nverified on: "
-        + json.dumps(sorted(rec.get("verified", {})))
-        + "\nthis machine: "
-        + json.dumps(capture.environment(), indent=1, sort_keys=True)
-    )
+    lines = ["", "capture environment (tests/golden/ENVIRONMENT.json):"]
+    lines += [f"  {n}: {json.dumps(rec.get('captured', {}).get(n), sort_keys=True)}" for n in names]
+    verified = rec.get("verified", {})
+    lines += [f"  verified {k}: {json.dumps(v, sort_keys=True)}" for k, v in verified.items()]
+    lines += ["this machine:", f"  {json.dumps(capture.environment(), sort_keys=True)}"]
+    return "\n".join(lines)
 
 
 def _check(problems: list[str], *names: str) -> None:
@@ -266,6 +264,38 @@ def test_reproduce_quick_results_unchanged(reproduce_quick: Path) -> None:
     _check(_compare_tree(expected, actual, _results_rule(route_tol)), name)
     clearance = actual["route"]["min_clearance_m"]
     assert min(clearance) >= -route_tol - 32 * EPS * 128.0, clearance  # the constraint itself
+
+
+def test_results_rules_cover_every_key_and_catch_changes() -> None:
+    """Every float of the golden has a rule, and a change beyond its tolerance is reported."""
+    expected = json.loads((GOLDEN / "reproduce_quick_results.json").read_text())
+    rule = _results_rule(4e-9)
+    assert _compare_tree(expected, expected, rule) == []
+
+    def changed(path: tuple[str | int, ...], value: Any) -> Any:
+        out = json.loads(json.dumps(expected))
+        node = out
+        for key in path[:-1]:
+            node = node[key]
+        node[path[-1]] = value
+        return out
+
+    lg = expected["formations"]["m1"]["lg_det_J"]
+    ratio = expected["montecarlo"]["m2"]["ratio"][1]
+    assert (
+        _compare_tree(expected, changed(("formations", "m1", "lg_det_J"), lg + 1e-15), rule) == []
+    )
+    assert _compare_tree(
+        expected, changed(("formations", "m1", "lg_det_J"), lg * (1 + 1e-13)), rule
+    )
+    assert _compare_tree(
+        expected, changed(("montecarlo", "m2", "ratio", 1), ratio * (1 + 1e-10)), rule
+    )
+    assert _compare_tree(expected, changed(("montecarlo", "samples"), 201), rule)
+    assert _compare_tree(expected, changed(("route", "legs", 0), "RSL"), rule)
+    assert _compare_tree({"x": 1.0}, {"x": 1.0}, rule) == [
+        "/x: no comparison rule for this float (add one to test_golden.py)"
+    ]
 
 
 # --------------------------------------------------------------------------------------------
