@@ -1,18 +1,46 @@
 # Every target that needs Python creates .venv first (fresh machine: `make demo`, `make test`).
+# The venv installs the exact versions of requirements/lock.txt (CPython 3.11 on Linux x86_64);
+# on another Python or platform it warns in one line and installs pyproject.toml's ranges.
 PY      ?= python3
 VENV    := .venv
 BIN     := $(VENV)/bin
 STAMP   := $(VENV)/.installed
 OUT     ?= out
+LOCK    := requirements/lock.txt
+EXTRAS  := dev,dask,xarray,explore
+comma   := ,
+UV      := uv==0.13.15
+# The lock's scope: exit 0 on CPython 3.11 on Linux x86_64 (the interpreter given as $(1)).
+IN_LOCK_SCOPE = $(1) -c 'import platform as p, sys; sys.exit(not (p.python_implementation() == "CPython" and sys.version_info[:2] == (3, 11) and sys.platform == "linux" and p.machine() == "x86_64"))'
 
-.PHONY: demo test test-emulated test-fast test-slow check lint format bench clean
+.PHONY: demo test test-emulated test-fast test-slow check lint format bench clean lock
 
-$(STAMP): pyproject.toml
+$(STAMP): pyproject.toml $(LOCK)
 	@echo "usblkit: setting up $(VENV)/ and installing usblkit with its dependencies (quiet; about 2 min on a fresh machine)..."
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
-	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -e ".[dev,dask,xarray,explore]"
+	@if $(call IN_LOCK_SCOPE,$(BIN)/python); then \
+	  echo "$(BIN)/python -m pip install --quiet --require-hashes -r $(LOCK)"; \
+	  $(BIN)/python -m pip install --quiet --require-hashes -r $(LOCK) || exit 1; \
+	  echo "$(BIN)/python -m pip install --quiet --no-deps -e ."; \
+	  $(BIN)/python -m pip install --quiet --no-deps -e . || exit 1; \
+	else \
+	  echo "usblkit: warning: $(LOCK) is for CPython 3.11 on Linux x86_64, not $$($(BIN)/python -c 'import platform as p; print(p.python_implementation(), p.python_version(), p.system(), p.machine())'): installing pyproject.toml's ranges (versions the tests did not pin)"; \
+	  $(BIN)/python -m pip install --quiet --upgrade pip || exit 1; \
+	  $(BIN)/python -m pip install --quiet -e ".[$(EXTRAS)]" || exit 1; \
+	fi
 	touch $(STAMP)
+
+# Re-resolve requirements/lock.txt from pyproject.toml's ranges with uv (installed into .venv):
+# pins that still satisfy the ranges are kept; `make lock UPGRADE=1` takes the newest versions.
+# Then `make demo` / `make test` re-install (the stamp depends on the lock).
+lock:
+	test -x $(BIN)/python || $(PY) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet "$(UV)"
+	$(BIN)/uv pip compile pyproject.toml $(foreach e,$(subst $(comma), ,$(EXTRAS)),--extra $(e)) \
+	  --python-version 3.11 --python-platform x86_64-manylinux_2_28 --generate-hashes \
+	  --no-header --quiet $(if $(UPGRADE),--upgrade) -o $(LOCK)
+	{ cat requirements/lock-header.txt; grep -v '^#' $(LOCK); } > $(LOCK).tmp && mv $(LOCK).tmp $(LOCK)
+	@echo "usblkit: wrote $(LOCK) ($$(grep -c '^[A-Za-z0-9]' $(LOCK)) packages); commit it with pyproject.toml"
 
 demo: $(STAMP)
 	$(BIN)/usblkit reproduce --out $(OUT)
