@@ -31,6 +31,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from usblkit import __version__
+from usblkit._lock import dependency_versions, lock_record
 
 if TYPE_CHECKING:
     from usblkit.scenario import Scenario
@@ -53,7 +54,12 @@ VERDICTS = ("confirmed", "corrected", "refuted", "new")
 
 
 def provenance(scenario: Scenario | None, *, seed: int | None, command: str) -> dict[str, Any]:
-    """What made an output: package version, scenario content, seed, time, platform."""
+    """What made an output: package version, scenario content, seed, time, platform, libraries.
+
+    ``versions`` holds the installed version of each declared dependency; ``lock`` says which
+    dependency lock (``requirements/lock.txt`` of the checkout, by SHA-256) the installation
+    matches, or ``"none"`` for an install from a wheel (see :func:`usblkit._lock.lock_record`).
+    """
     return {
         "package": "usblkit",
         "version": __version__,
@@ -66,6 +72,8 @@ def provenance(scenario: Scenario | None, *, seed: int | None, command: str) -> 
         "created_utc": datetime.now(UTC).isoformat(timespec="seconds"),
         "python": platform.python_version(),
         "numpy": np.__version__,
+        "versions": dependency_versions(),
+        "lock": lock_record(),
     }
 
 
