@@ -16,7 +16,7 @@ IN_LOCK_SCOPE = $(1) -c 'import platform as p, sys; sys.exit(not (p.python_imple
 .PHONY: demo test test-emulated test-fast test-slow check lint format bench clean lock
 
 $(STAMP): pyproject.toml $(LOCK)
-	@echo "usblkit: setting up $(VENV)/ and installing usblkit with its dependencies (quiet; about 2 min on a fresh machine)..."
+	@echo "usblkit: setting up $(VENV)/ and installing usblkit with its dependencies (quiet; a few minutes on a fresh machine)..."
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
 	@if $(call IN_LOCK_SCOPE,$(BIN)/python); then \
 	  echo "$(BIN)/python -m pip install --quiet --require-hashes -r $(LOCK)"; \
@@ -31,16 +31,19 @@ $(STAMP): pyproject.toml $(LOCK)
 	touch $(STAMP)
 
 # Re-resolve requirements/lock.txt from pyproject.toml's ranges with uv (installed into .venv):
-# pins that still satisfy the ranges are kept; `make lock UPGRADE=1` takes the newest versions.
+# pins (and their hashes) that still satisfy the ranges are kept; `make lock UPGRADE=1` takes the
+# newest versions and hashes them anew. An unchanged lock is left untouched (no re-install).
 # Then `make demo` / `make test` re-install (the stamp depends on the lock).
 lock:
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet "$(UV)"
+	cp $(LOCK) $(LOCK).new  # uv keeps the pins of its output file that still fit
 	$(BIN)/uv pip compile pyproject.toml $(foreach e,$(subst $(comma), ,$(EXTRAS)),--extra $(e)) \
 	  --python-version 3.11 --python-platform x86_64-manylinux_2_28 --generate-hashes \
-	  --no-header --quiet $(if $(UPGRADE),--upgrade) -o $(LOCK)
-	{ cat requirements/lock-header.txt; grep -v '^#' $(LOCK); } > $(LOCK).tmp && mv $(LOCK).tmp $(LOCK)
-	@echo "usblkit: wrote $(LOCK) ($$(grep -c '^[A-Za-z0-9]' $(LOCK)) packages); commit it with pyproject.toml"
+	  --no-header --quiet $(if $(UPGRADE),--upgrade) -o $(LOCK).new || { rm -f $(LOCK).new; exit 1; }
+	{ cat requirements/lock-header.txt; grep -v '^#' $(LOCK).new; } > $(LOCK).tmp && rm $(LOCK).new
+	@if cmp -s $(LOCK).tmp $(LOCK); then rm $(LOCK).tmp; echo "usblkit: $(LOCK) unchanged"; \
+	else mv $(LOCK).tmp $(LOCK); echo "usblkit: wrote $(LOCK) ($$(grep -c '^[A-Za-z0-9]' $(LOCK)) packages); commit it with pyproject.toml"; fi
 
 demo: $(STAMP)
 	$(BIN)/usblkit reproduce --out $(OUT)
