@@ -133,8 +133,11 @@ def test_provenance_records_the_lock_and_versions() -> None:
     prov = provenance(None, seed=None, command="test")
     json.dumps(prov)  # serialisable as written to provenance.json
     assert prov["lock"] == _lock.lock_record()
-    assert prov["lock"]["file"] == "requirements/lock.txt"  # the tests run from the checkout
-    assert len(prov["lock"]["sha256"]) == 64
+    if _lock.checkout_root() is not None:  # an editable install or src/ on the path
+        assert prov["lock"]["file"] == "requirements/lock.txt"
+        assert len(prov["lock"]["sha256"]) == 64
+    else:  # the tests run against an installed wheel
+        assert prov["lock"]["file"] == "none"
     assert prov["versions"]["numpy"] == np.__version__
     assert prov["versions"]["llvmlite"] == metadata.version("llvmlite")
 
