@@ -898,7 +898,7 @@ def stage_fig7(ctx: Context) -> StageResult:
             }
         )
     mc = sc.montecarlo
-    results = analysis.run_scenario_trials(sc, seed=ctx.seed)
+    results = analysis.run_scenario_trials(sc, seed=ctx.seed, progress=ctx.tick)
     n = _fig7_numbers(ctx, sc, results)
     finding, headline = _fig7_text(n)
     entry = FigureEntry(

@@ -1,87 +1,322 @@
-"""A Rich progress display that appears only when work lasts more than a second.
+"""Progress of long work on stderr: a bar on a terminal, a plain line every few seconds in a log.
 
-``with working("Monte Carlo", unit="samples") as progress:`` runs the block; after
-:data:`DELAY_S` a progress line appears on stderr (a bar when the work reports
-``progress(done, total)``, a spinner with the elapsed time otherwise) and disappears when the
-block ends. Short runs print nothing, and nothing is printed before an input error.
+``with working("Monte Carlo", unit="samples") as progress:`` runs the block, which may report
+``progress(done, total)``. Nothing is printed for short work, nothing before an input error and
+nothing ever on stdout (stdout carries the command's output):
+
+- stderr a terminal: after :func:`delay_s` (1 s; ``USBLKIT_PROGRESS_DELAY_S``) a transient
+  Rich bar appears (a pulsing bar and the elapsed time while the total is unknown) and is erased
+  when the block ends;
+- stderr a file or a pipe: one plain line every :func:`interval_s` (5 s;
+  ``USBLKIT_PROGRESS_INTERVAL_S``), e.g. ``usblkit: Monte Carlo: 1,200/3,200 samples, 41 s``;
+  work under that interval prints nothing.
+
+Staged work (``reproduce``) passes ``stages=n`` and calls :meth:`Working.begin` with each
+stage's label; ``progress(done, total)`` then counts within the running stage, so the bar moves
+within each stage: ``usblkit: reproduce: Fig 7: Monte Carlo vs CRLB (45 %), 4/10 stages, 41 s``.
+
+Every display goes through :func:`progress_bar`, whose columns render whatever a task holds
+(no total yet, no count, an empty description): a progress display must never end a run.
+Rich is imported in the calling thread before the display thread starts.
 """
 
 from __future__ import annotations
 
+import math
+import os
+import sys
 import threading
+import time
+import traceback
 from collections.abc import Iterator
 from contextlib import contextmanager
-from typing import Any
+from typing import Any, TextIO
 
-__all__ = ["DELAY_S", "Working", "working"]
+__all__ = [
+    "DELAY_ENV",
+    "DELAY_S",
+    "INTERVAL_ENV",
+    "INTERVAL_S",
+    "Working",
+    "delay_s",
+    "interval_s",
+    "progress_bar",
+    "progress_columns",
+    "working",
+]
 
+#: Default wait before the terminal bar appears [s].
 DELAY_S = 1.0
+#: Default time between two plain progress lines when stderr is not a terminal [s].
+INTERVAL_S = 5.0
+#: Environment variables that override :data:`DELAY_S` and :data:`INTERVAL_S` [s].
+DELAY_ENV = "USBLKIT_PROGRESS_DELAY_S"
+INTERVAL_ENV = "USBLKIT_PROGRESS_INTERVAL_S"
+
+
+def _seconds(name: str, default: float) -> float:
+    text = os.environ.get(name, "").strip()
+    if not text:
+        return default
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not (math.isfinite(value) and value >= 0.0):
+        raise ValueError(f"{name}={text!r}: expected a number of seconds >= 0")
+    return value
+
+
+def delay_s() -> float:
+    """Wait before the terminal bar appears [s]: ``USBLKIT_PROGRESS_DELAY_S`` or 1."""
+    return _seconds(DELAY_ENV, DELAY_S)
+
+
+def interval_s() -> float:
+    """Time between plain progress lines [s]: ``USBLKIT_PROGRESS_INTERVAL_S`` or 5."""
+    return max(_seconds(INTERVAL_ENV, INTERVAL_S), 0.05)
+
+
+def _number(value: Any) -> float | None:
+    """``value`` as a finite float, or None (for a field that is missing, None or not a number)."""
+    try:
+        x = float(value)
+    except (TypeError, ValueError):
+        return None
+    return x if math.isfinite(x) else None
+
+
+def _count(done: Any, total: Any, unit: str) -> str:
+    """``"1,200/3,200 samples"``; ``"1,200 samples"`` without a total; ``""`` without a count."""
+    d, t = _number(done), _number(total)
+    if d is None:
+        return ""
+    text = f"{int(d):,}" if t is None else f"{int(d):,}/{int(t):,}"
+    return f"{text} {unit}".rstrip()
+
+
+def progress_columns(unit: str = "") -> tuple[Any, ...]:
+    """The columns of every usblkit progress bar; each renders any task, even an empty one.
+
+    Spinner, description, bar, count (``task.fields["count_done"]``/``["count_total"]`` if given,
+    else
+    ``task.completed``/``task.total``, with ``unit``) and elapsed time.
+    """
+    from rich.progress import BarColumn, ProgressColumn, SpinnerColumn, TimeElapsedColumn
+    from rich.progress_bar import ProgressBar
+    from rich.text import Text
+
+    class DescriptionColumn(ProgressColumn):
+        """The task's description, bold, as plain text (no markup parsed)."""
+
+        def render(self, task: Any) -> Text:
+            return Text(str(task.description or ""), style="bold")
+
+    class SafeBarColumn(BarColumn):
+        """Rich's bar; pulses while the total is unknown, empty while the count is."""
+
+        def render(self, task: Any) -> ProgressBar:
+            total, completed = _number(task.total), _number(task.completed)
+            return ProgressBar(
+                total=None if total is None else max(0.0, total),
+                completed=0.0 if completed is None else max(0.0, completed),
+                width=None if self.bar_width is None else max(1, self.bar_width),
+                pulse=total is None or not task.started,
+                animation_time=task.get_time(),
+                style=self.style,
+                complete_style=self.complete_style,
+                finished_style=self.finished_style,
+                pulse_style=self.pulse_style,
+            )
+
+    class CountColumn(ProgressColumn):
+        """``done/total unit`` with thousands separators; whatever of it is known."""
+
+        def __init__(self, unit: str) -> None:
+            super().__init__()
+            self.unit = unit
+
+        def render(self, task: Any) -> Text:
+            fields = task.fields if isinstance(task.fields, dict) else {}
+            done = fields.get("count_done", task.completed)
+            total = fields.get("count_total", task.total)
+            return Text(_count(done, total, self.unit))
+
+    return (
+        SpinnerColumn(),
+        DescriptionColumn(),
+        SafeBarColumn(),
+        CountColumn(unit),
+        TimeElapsedColumn(),
+    )
+
+
+def progress_bar(console: Any, unit: str = "") -> Any:
+    """A transient :class:`rich.progress.Progress` on ``console`` with :func:`progress_columns`.
+
+    It never redirects stdout or stderr (the display runs in its own thread; stdout carries
+    the command's output).
+    """
+    from rich.progress import Progress
+
+    return Progress(
+        *progress_columns(unit),
+        console=console,
+        transient=True,
+        redirect_stdout=False,
+        redirect_stderr=False,
+    )
 
 
 class Working:
-    """Callable ``progress(done, total)`` that starts a Rich progress line after a delay."""
+    """Callable ``progress(done, total)`` that shows the progress of long work on stderr.
 
-    def __init__(self, label: str, unit: str = "") -> None:
+    Parameters
+    ----------
+    label
+        What is being done (``"Monte Carlo"``); the first word of every plain line.
+    unit
+        Unit of ``done``/``total`` (``"samples"``), or ``""`` for a bare count.
+    stages
+        For staged work: the number of stages; :meth:`begin` starts each one and
+        ``progress(done, total)`` then counts within it.
+    """
+
+    def __init__(self, label: str, unit: str = "", *, stages: int | None = None) -> None:
+        from usblkit.cli._common import stderr
+
         self.label = label
         self.unit = unit
         self.done = 0
         self.total: int | None = None
+        self.stages = stages
+        self.stage = -1  # index of the running stage
+        self.stage_label = ""
+        self._counted = False  # whether the work has reported a count yet
+        self._delay = delay_s()
+        self._interval = interval_s()
+        self._console = stderr.get()  # created here, not in the display thread
+        self._terminal = bool(self._console.is_terminal)
+        self._file: TextIO = sys.stderr
+        if self._terminal:
+            import rich.progress  # noqa: F401  (imported before the display thread starts)
         self._bar: Any = None
         self._task: Any = None
-        self._lock = threading.Lock()
-        self._timer = threading.Timer(DELAY_S, self._start)
-        self._timer.daemon = True
+        self._lock = threading.RLock()
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name="usblkit-progress", daemon=True)
+        self._t0 = time.monotonic()
         self._closed = False
 
-    def _start(self) -> None:
-        from rich.progress import (
-            BarColumn,
-            Progress,
-            SpinnerColumn,
-            TextColumn,
-            TimeElapsedColumn,
-        )
-
-        from usblkit.cli._common import stderr
-
+    # -- reported by the work (calling thread) ------------------------------------------------
+    def __call__(self, done: int, total: int | None) -> None:
         with self._lock:
-            if self._closed or not stderr.get().is_terminal:
-                return  # no progress lines in logs and pipes
-            count = "{task.completed:,}/{task.total:,} " + self.unit if self.unit else ""
-            self._bar = Progress(
-                SpinnerColumn(),
-                TextColumn(f"[bold]{self.label}"),
-                BarColumn(),
-                TextColumn(count),
-                TimeElapsedColumn(),
-                console=stderr.get(),
-                transient=True,
-            )
-            self._bar.start()
-            self._task = self._bar.add_task(self.label, total=self.total, completed=self.done)
+            self.done = int(done)
+            self.total = None if total is None else int(total)
+            self._counted = True
+            self._refresh()
 
-    def __call__(self, done: int, total: int) -> None:
+    def begin(self, label: str) -> None:
+        """Start the next stage of staged work, called ``label``."""
         with self._lock:
-            self.done, self.total = int(done), int(total)
-            if self._bar is not None:
-                self._bar.update(self._task, completed=self.done, total=self.total)
+            self.stage += 1
+            self.stage_label = label
+            self.done, self.total = 0, None
+            self._refresh()
 
+    # -- what is shown -------------------------------------------------------------------------
+    def _fraction(self) -> float | None:
+        if self.total is None or self.total <= 0:
+            return None
+        return min(max(self.done / self.total, 0.0), 1.0)
+
+    def _fields(self) -> dict[str, Any]:
+        """Description, bar position and count of the Rich task."""
+        if self.stages is None:
+            return {"description": self.label, "completed": self.done, "total": self.total,
+                    "count_done": self.done if self._counted else None,
+                    "count_total": self.total}  # fmt: skip
+        stage = max(self.stage, 0)
+        return {
+            "description": self.stage_label or self.label,
+            "completed": min(stage + (self._fraction() or 0.0), self.stages),
+            "total": self.stages,
+            "count_done": min(stage, self.stages),
+            "count_total": self.stages,
+        }
+
+    def line(self) -> str:
+        """The plain progress line (without the newline)."""
+        elapsed = f"{time.monotonic() - self._t0:.0f} s"
+        if self.stages is None:
+            count = _count(self.done, self.total, self.unit) if self._counted else ""
+            parts = [count, elapsed]
+            return f"usblkit: {self.label}: " + ", ".join(p for p in parts if p)
+        fraction = self._fraction()
+        within = "" if fraction is None else f" ({100.0 * fraction:.0f} %)"
+        stages = f"{min(max(self.stage, 0), self.stages)}/{self.stages} stages"
+        what = self.stage_label or self.label
+        return f"usblkit: {self.label}: {what}{within}, {stages}, {elapsed}"
+
+    def _refresh(self) -> None:
+        if self._bar is not None:
+            f = self._fields()
+            self._bar.update(self._task, **f)
+
+    # -- the display thread --------------------------------------------------------------------
+    def _run(self) -> None:
+        try:
+            if self._terminal:
+                if not self._stop.wait(self._delay):
+                    self._start_bar()
+            else:
+                while not self._stop.wait(self._interval):
+                    self._say()
+        except Exception:  # a progress display never ends the run
+            if os.environ.get("USBLKIT_DEBUG"):
+                traceback.print_exc()
+
+    def _start_bar(self) -> None:
+        with self._lock:
+            if self._closed:
+                return
+            unit = "stages" if self.stages is not None else self.unit
+            bar = progress_bar(self._console, unit)
+            f = self._fields()
+            self._task = bar.add_task(**f)
+            self._bar = bar
+            bar.start()
+
+    def _say(self) -> None:
+        with self._lock:
+            if self._closed:
+                return
+            self._file.write(self.line() + "\n")
+            self._file.flush()
+
+    # -- lifetime (calling thread) -------------------------------------------------------------
     def start(self) -> None:
-        self._timer.start()
+        """Start the clock and the display thread."""
+        self._t0 = time.monotonic()
+        self._thread.start()
 
     def close(self) -> None:
+        """Stop the display and erase the bar; safe to call more than once."""
         with self._lock:
             self._closed = True
-            self._timer.cancel()
+        self._stop.set()
+        if self._thread.is_alive() and self._thread is not threading.current_thread():
+            self._thread.join()
+        with self._lock:
             if self._bar is not None:
-                self._bar.stop()
-                self._bar = None
+                bar, self._bar = self._bar, None
+                bar.stop()
 
 
 @contextmanager
-def working(label: str, unit: str = "") -> Iterator[Working]:
-    """Show progress of the block after :data:`DELAY_S` (see the module docstring)."""
-    w = Working(label, unit)
+def working(label: str, unit: str = "", *, stages: int | None = None) -> Iterator[Working]:
+    """Show the progress of the block on stderr (see the module docstring)."""
+    w = Working(label, unit, stages=stages)
     w.start()
     try:
         yield w

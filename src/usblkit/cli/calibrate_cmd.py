@@ -29,6 +29,7 @@ from usblkit.cli._common import (
     provenance,
     scenario_with,
 )
+from usblkit.cli._progress import working
 
 if TYPE_CHECKING:
     from usblkit.calibration import Unknowns
@@ -195,19 +196,21 @@ def calibrate_cmd(
     target = prepare_output(out, command="calibrate", force=force, expected=CAL_FILES)
     unk = _unknowns(solve_depth, solve_sound_speed, solve_lever_arm)
     if records is not None:
-        data, res, rows = _run_records(records, unk, depth, profile, loss.value)
+        with working("calibrating"):
+            data, res, rows = _run_records(records, unk, depth, profile, loss.value)
         title = f"Calibration of {records.name}: estimate ± 1σ (CRLB)"
     else:
         from usblkit.calibration.patterns import VesselMotion
 
         motion = VesselMotion(speed=speed_m_s, ping_interval=ping_interval_s)
         pattern = plan.value if plan else ""
-        data, rows = _run_plan(pattern, radius, depth, unk, profile, sc, motion, ship_time_s,
-                               turning_radius_m)  # fmt: skip
+        with working(f"bound of the {pattern} pattern"):
+            data, rows = _run_plan(pattern, radius, depth, unk, profile, sc, motion, ship_time_s,
+                                   turning_radius_m)  # fmt: skip
         res, title = None, f"Bound of the {plan} pattern (R = {radius:g} m, depth {depth:g} m)"
     data["provenance"] = provenance(sc, seed=None, command="calibrate")
     if target is not None:
-        with target.staging() as tmp:
+        with working("writing the outputs"), target.staging() as tmp:
             if res is not None:
                 from usblkit.figures._common import save_figure
                 from usblkit.figures.calibration import plot_residuals

@@ -29,6 +29,7 @@ from usblkit.cli._common import (
     scenario_with,
 )
 from usblkit.cli._options import AliasCommand, PhaseNoiseOpt, ProfileOpt, opt, overrides
+from usblkit.cli._progress import working
 
 if TYPE_CHECKING:
     from usblkit.scenario import Scenario
@@ -187,16 +188,17 @@ def error_budget_cmd(
     noise, inst = _noise(sc), sc.installation()
     if array_depth_m is None:
         array_depth_m = float(usbl.array_pose(np.zeros(3), installation=inst).position[2])
-    budget = error_budget(
-        slant_range=np.linspace(max_slant_range_m / 30.0, max_slant_range_m, 30),
-        elevation=np.radians(np.arange(5.0, 90.1, 5.0)),
-        profile=ssp,
-        noise=noise,
-        frequency=sc.sonar.frequency,
-        spacing=sc.usbl.spacing,
-        array_depth=array_depth_m,
-        installation=inst,
-    )
+    with working("computing the error budget"):
+        budget = error_budget(
+            slant_range=np.linspace(max_slant_range_m / 30.0, max_slant_range_m, 30),
+            elevation=np.radians(np.arange(5.0, 90.1, 5.0)),
+            profile=ssp,
+            noise=noise,
+            frequency=sc.sonar.frequency,
+            spacing=sc.usbl.spacing,
+            array_depth=array_depth_m,
+            installation=inst,
+        )
     at = budget.at(slant_range=slant_range_m, elevation=math.radians(elevation_deg))
     ref = {"slant_range_m": slant_range_m, "elevation_deg": elevation_deg}
     data = _data(sc, budget, at, noise, ref, seed, array_depth_m, ssp.name)

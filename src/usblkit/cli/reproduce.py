@@ -19,7 +19,6 @@ from usblkit.cli._common import (
     guarded,
     prepare_output,
     scenario_with,
-    stderr,
     stdout,
 )
 
@@ -76,30 +75,16 @@ def reproduce(
     assert target is not None
     seed_value = sc.montecarlo.seed if seed is None else seed
 
-    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
-
+    from usblkit.cli._progress import working
     from usblkit.reproduce import reproduce as run_reproduce
 
-    n = len(all_stages())
     t0 = time.perf_counter()
-    columns = (TextColumn("[bold]{task.description}"), BarColumn())
-    console = stderr.get()
     with (
-        Progress(*columns, TextColumn("{task.completed}/{task.total}"), TimeElapsedColumn(),
-                 console=console, transient=True, disable=not console.is_terminal) as bar,
+        working("reproduce", stages=len(all_stages())) as bar,
         target.staging() as tmp,
-    ):  # fmt: skip
-        task = bar.add_task("reproduce", total=n)
-        done = {"n": 0}
-
-        def step(label: str) -> None:
-            if done["n"]:
-                bar.advance(task)
-            done["n"] += 1
-            bar.update(task, description=label)
-
-        results = run_reproduce(sc, tmp, seed=seed_value, quick=quick, progress=step)
-        bar.update(task, completed=n, description="report written")
+    ):
+        results = run_reproduce(sc, tmp, seed=seed_value, quick=quick, progress=bar.begin, tick=bar)
+        bar.begin("writing the outputs")
     elapsed = time.perf_counter() - t0
     if fmt is OutputFormat.json:
         typer.echo(dumps({"out": str(out), "elapsed_s": elapsed, "results": results}))
