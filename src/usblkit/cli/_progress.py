@@ -17,7 +17,7 @@ within each stage: ``usblkit: reproduce: Fig 7: Monte Carlo vs CRLB (45 %), 4/10
 
 Every display goes through :func:`progress_bar`, whose columns render whatever a task holds
 (no total yet, no count, an empty description): a progress display must never end a run.
-Rich is imported in the calling thread before the display thread starts.
+Rich is imported, and the bar built, in the calling thread before the display thread starts.
 """
 
 from __future__ import annotations
@@ -198,8 +198,10 @@ class Working:
         self._console = stderr.get()  # created here, not in the display thread
         self._terminal = bool(self._console.is_terminal)
         self._file: TextIO = sys.stderr
-        if self._terminal:
-            import rich.progress  # noqa: F401  (imported before the display thread starts)
+        # built here, so that the display thread imports nothing: it only adds the task and
+        # starts the bar (Rich's own refresh thread then draws it)
+        unit_shown = "stages" if stages is not None else unit
+        self._pending: Any = progress_bar(self._console, unit_shown) if self._terminal else None
         self._bar: Any = None
         self._task: Any = None
         self._lock = threading.RLock()
@@ -280,8 +282,7 @@ class Working:
         with self._lock:
             if self._closed:
                 return
-            unit = "stages" if self.stages is not None else self.unit
-            bar = progress_bar(self._console, unit)
+            bar = self._pending
             f = self._fields()
             self._task = bar.add_task(**f)
             self._bar = bar
