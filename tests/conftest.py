@@ -7,6 +7,7 @@ and read-only mappings, so no test can change another's.
 
 from __future__ import annotations
 
+import os
 from collections.abc import Callable, Mapping, Sequence
 from types import MappingProxyType
 from typing import Any
@@ -16,6 +17,10 @@ from click.testing import Result
 from typer.testing import CliRunner
 
 from usblkit.scenario import Scenario, load_scenario
+
+# Tests count the lines on stderr (one per error or Ctrl-C); the plain progress lines a long run
+# prints there when stderr is not a terminal have their own tests, which set their interval.
+os.environ.setdefault("USBLKIT_PROGRESS_INTERVAL_S", "3600")
 
 _ARRAY = {"frequency": 10e3, "spacing": 0.04, "sound_speed": 1500.0}
 _PHASE_NOISE = 0.01

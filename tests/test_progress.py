@@ -191,7 +191,8 @@ def test_plain_lines_of_staged_work(log: _Log, monkeypatch: pytest.MonkeyPatch) 
                         r"\d+ s", last), last  # fmt: skip
 
 
-def test_no_line_for_short_work(log: _Log) -> None:
+def test_no_line_for_short_work(log: _Log, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.delenv(_progress.INTERVAL_ENV, raising=False)  # the default, 5 s
     with working("Monte Carlo", unit="samples") as w:
         w(1, 2)
     assert log.getvalue() == ""

@@ -14,6 +14,7 @@ import json
 import os
 import re
 import select
+import signal
 import struct
 import subprocess
 import sys
@@ -68,7 +69,8 @@ def _usblkit() -> list[str]:
 def _env(**extra: str) -> dict[str, str]:
     env = {k: v for k, v in os.environ.items()
            if k not in ("FORCE_COLOR", "NO_COLOR", "TTY_COMPATIBLE", "TTY_INTERACTIVE",
-                        "USBLKIT_DEBUG", "COLUMNS", "LINES")}  # fmt: skip
+                        "USBLKIT_DEBUG", "USBLKIT_PROGRESS_DELAY_S",
+                        "USBLKIT_PROGRESS_INTERVAL_S", "COLUMNS", "LINES")}  # fmt: skip
     return {**env, "TERM": "xterm-256color", **extra}
 
 
@@ -77,9 +79,12 @@ def _strip(text: str) -> str:
     return re.sub(r"\x1b\[[0-9;?]*[A-Za-z]", "", text)
 
 
-def run_on_pty(args: list[str], cwd: Path, timeout: float = 240.0) -> tuple[int, str, str]:
+def run_on_pty(
+    args: list[str], cwd: Path, timeout: float = 240.0, interrupt_on: str | None = None
+) -> tuple[int, str, str]:
     """Run usblkit with stdin/stderr on a new pseudo-terminal, stdout to a file.
 
+    With ``interrupt_on``, a SIGINT (Ctrl-C) is sent once that text appears on the terminal.
     Returns (exit status, what the terminal showed, stdout).
     """
     master, slave = os.openpty()
@@ -103,6 +108,11 @@ def run_on_pty(args: list[str], cwd: Path, timeout: float = 240.0) -> tuple[int,
                 if not chunk:
                     break
                 shown += chunk
+                if interrupt_on is not None and interrupt_on in _strip(
+                    shown.decode("utf-8", "replace")
+                ):
+                    proc.send_signal(signal.SIGINT)
+                    interrupt_on = None
             elif proc.poll() is not None:
                 break
         else:
@@ -150,3 +160,16 @@ def test_no_progress_line_for_short_work_in_a_pipe(tmp_path: Path) -> None:
                          env=_env(), timeout=240)  # fmt: skip
     assert res.returncode == 0, res.stderr
     assert res.stderr == ""
+
+
+def test_ctrl_c_while_the_bar_draws(tmp_path: Path) -> None:
+    # SIGINT once the bar is on the terminal: one line, exit 130, no output, the bar erased
+    args = ["montecarlo", "--samples", "1000000", "--force", "--out", str(tmp_path / "out")]
+    code, shown, stdout = run_on_pty(args, tmp_path, interrupt_on="samples")
+    text = _strip(shown)
+    assert code == 130, text
+    assert "Traceback" not in text
+    assert "internal error" not in text
+    assert text.strip().splitlines()[-1].startswith("usblkit: interrupted")
+    assert stdout == ""
+    assert not (tmp_path / "out").exists()
