@@ -141,10 +141,11 @@ def test_long_command_under_a_terminal(name: str, tmp_path: Path) -> None:
 
 
 def test_progress_lines_in_a_pipe(tmp_path: Path) -> None:
-    # stderr not a terminal: one plain line per interval (lowered from 5 s), stdout pure JSON
-    args = ["montecarlo", "--samples", "4000", "--format", "json", "--out", str(tmp_path / "o")]
+    # stderr not a terminal: one plain line per interval (lowered from 5 s to 0.05 s; the
+    # Monte Carlo takes ~1 s on an idle 2-core machine), stdout pure JSON
+    args = ["montecarlo", "--samples", "50000", "--format", "json", "--out", str(tmp_path / "o")]
     res = subprocess.run([*_usblkit(), *args], cwd=tmp_path, capture_output=True, text=True,
-                         env=_env(USBLKIT_PROGRESS_INTERVAL_S="0.1"), timeout=240)  # fmt: skip
+                         env=_env(USBLKIT_PROGRESS_INTERVAL_S="0.05"), timeout=240)  # fmt: skip
     assert res.returncode == 0, res.stderr
     json.loads(res.stdout)
     lines = res.stderr.splitlines()
