@@ -8,17 +8,20 @@ we find. Add a stage by appending to :func:`stages`.
 * ``guidance``: the USV guidance policies (``tour``, ``station``, ``info``) × the formation
   policies (``fixed``, ``adaptive``), many independent missions each on the ``survey`` and the
   ``paper`` presets (:func:`guidance_study`, on :mod:`usblkit.sweep.missions`), with the table
-  of mean ± standard error and the figure of docs/guidance.md (issue 18).
+  of mean ± standard error, the paired comparisons' power (:func:`paired_power`) and the
+  figure of docs/guidance.md; :data:`STUDY_MISSIONS` sizes it per run mode.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Iterator, Mapping
+from contextlib import contextmanager, nullcontext
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+from scipy.stats import t as student_t
 
 from usblkit import mission, usbl
 from usblkit.calibration import (
@@ -51,16 +54,19 @@ from usblkit.sweep.missions import (
 from usblkit.vocab import FORMATION_POLICIES, GUIDANCES
 
 __all__ = [
+    "STUDY_MISSIONS",
     "STUDY_SCENARIOS",
     "GuidanceStudy",
     "calibration_pattern_table",
     "guidance_study",
     "guidance_table",
+    "paired_power",
     "refraction_bias",
     "stage_calibration_patterns",
     "stage_error_budget",
     "stage_guidance",
     "stages",
+    "study_mode",
 ]
 
 
@@ -332,11 +338,65 @@ def stage_calibration_patterns(ctx: Context) -> StageResult:
     return StageResult((entry,), {"calibration_patterns": numbers})
 
 
-# -- USV guidance (issue 18) --------------------------------------------------------------
+# -- USV guidance ------------------------------------------------------------------------
 #: The comparison's scenarios and mission lengths [s] (None: the preset's), sized for a 2-core
 #: machine: 30 min of the survey (the first 2 km leg and the turn), 10 min of the paper's
 #: mission (its AUVs are 13 m apart: every policy serves all of them).
 STUDY_SCENARIOS: dict[str, float | None] = {"survey": 1800.0, "paper": 600.0}
+
+#: Paired missions per policy pair in each run mode of ``reproduce``: ``quick`` (tests, 10 min
+#: of the survey only), ``default`` (``make demo``: sized so the whole run takes seconds on two
+#: cores; its power is stated in the report) and ``full`` (``reproduce --full``).
+STUDY_MISSIONS: dict[str, int] = {"quick": 2, "default": 4, "full": 20}
+
+#: One-sided standard-normal quantile for 80 % power, used with the 2 SE threshold: a true
+#: paired difference of (2 + z_0.8) SE is declared with probability 0.8 [-].
+_Z_POWER_80 = 0.8416212335729143
+
+
+def paired_power(a: Any, b: Any, *, threshold: float = 2.0) -> dict[str, float | int | bool | str]:
+    """What n paired missions resolve: the mean paired difference a − b and its power.
+
+    ``a``, ``b`` (n,): one metric of two policies on the same n missions (common random
+    numbers). With the differences d_i = a_i − b_i, their sample standard deviation s_d
+    (ddof 1) and SE = s_d / √n, the comparison resolves |mean d| ≥ ``threshold`` · SE.
+    ``mdd`` = threshold · SE is the smallest difference that reaches the threshold (detected
+    half the time), ``mdd_80`` = (threshold + 0.84) · SE the one detected 80 % of the time;
+    both also as a fraction of mean(b). ``p_value``: two-sided Student-t (n − 1 degrees of
+    freedom) of mean d / SE, and ``false_alarm``: the chance that the threshold rule calls a
+    difference of zero a gain or loss (2 SE: 0.14 at n = 4, 0.06 at n = 20). ``verdict``:
+    "lower" / "higher" (a's mean below / above b's by at least the threshold), "not resolved"
+    otherwise (also for n < 2: no SE).
+    Units are those of the metric.
+    """
+    x, y = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    if x.shape != y.shape or x.ndim != 1:
+        raise ValueError(f"a and b must be paired 1-D samples; got shapes {x.shape}, {y.shape}")
+    d = x - y
+    n = int(d.size)
+    mean_d = float(np.mean(d))
+    sd = float(np.std(d, ddof=1)) if n > 1 else float("nan")
+    se = sd / math.sqrt(n) if n > 1 else float("nan")
+    base = float(np.mean(y))
+    resolved = n > 1 and abs(mean_d) >= threshold * se
+    verdict = "not resolved" if not resolved else ("lower" if mean_d < 0.0 else "higher")
+    dof = n - 1
+    p_value = float(2.0 * student_t.sf(abs(mean_d) / se, dof)) if n > 1 and se > 0.0 else 1.0
+    false_alarm = float(2.0 * student_t.sf(threshold, dof)) if n > 1 else 1.0
+    return {
+        "n_missions": n,
+        "mean_difference": mean_d,
+        "sd_difference": sd,
+        "se_difference": se,
+        "threshold_se": threshold,
+        "mdd": threshold * se,
+        "mdd_80": (threshold + _Z_POWER_80) * se,
+        "mdd_fraction": threshold * se / base,
+        "mdd_80_fraction": (threshold + _Z_POWER_80) * se / base,
+        "p_value": p_value,
+        "false_alarm": false_alarm,
+        "verdict": verdict,
+    }
 
 
 @dataclass(frozen=True)
@@ -373,6 +433,24 @@ class GuidanceStudy:
                 out[f"{g}/{f}"] = [1.0 - r, se]
         return out
 
+    def comparisons(self) -> list[tuple[str, str]]:
+        """The paired comparisons reported: every pair vs tour/fixed, then adaptive vs fixed
+        per guidance (as ("guidance/formation", "baseline guidance/formation"))."""
+        spec = self.sweep.spec
+        keys = [f"{g}/{f}" for g in spec.guidances for f in spec.formation_policies]
+        out = [(k, "tour/fixed") for k in keys if k != "tour/fixed" and "tour/fixed" in keys]
+        if {"fixed", "adaptive"} <= set(spec.formation_policies):
+            out += [(f"{g}/adaptive", f"{g}/fixed") for g in spec.guidances]
+        return out
+
+    def power(self) -> dict[str, dict[str, dict[str, Any]]]:
+        """{"a - b": {metric: :func:`paired_power`}} for each of :meth:`comparisons`."""
+        out: dict[str, dict[str, dict[str, Any]]] = {}
+        for a, b in self.comparisons():
+            ca, cb = self.sweep.select(*a.split("/")), self.sweep.select(*b.split("/"))
+            out[f"{a} - {b}"] = {m: paired_power(ca[m], cb[m]) for m in METRICS}
+        return out
+
 
 def guidance_study(
     scenario: Scenario,
@@ -386,9 +464,14 @@ def guidance_study(
     num_workers: int | None = None,
     client: Any = None,
     progress: Callable[[int, int], None] | None = None,
+    executor: Any = None,
 ) -> GuidanceStudy:
     """Run the missions of one scenario (:func:`usblkit.sweep.missions.run_mission_sweep`)
-    and one mission (the first seed, fixed formation) per guidance for the track figure."""
+    and one mission (the first seed, first formation policy) per guidance for the track figure.
+
+    ``executor`` (a :class:`concurrent.futures.Executor`, e.g. the process pool the sweep runs
+    on) runs the track missions next to the sweep; None: after it, in this process.
+    """
     spec = MissionSweep(
         scenario,
         guidances=guidances,
@@ -397,12 +480,36 @@ def guidance_study(
         seed=seed,
         duration=duration,
     )
+    first = {spec.cell(i)[:2]: i for i in reversed(range(spec.n_cells))}
+    cells = {g: first[(g, formation_policies[0])] for g in guidances}
+    pending = {g: executor.submit(spec.run_cell, i) for g, i in cells.items()} if executor else {}
     sweep = run_mission_sweep(
         spec, scheduler=scheduler, num_workers=num_workers, client=client, progress=progress
     )
-    first = {spec.cell(i)[:2]: i for i in reversed(range(spec.n_cells))}
-    tracks = {g: spec.run_cell(first[(g, formation_policies[0])]) for g in guidances}
+    tracks = {g: pending[g].result() if pending else spec.run_cell(i) for g, i in cells.items()}
     return GuidanceStudy(sweep, tracks)
+
+
+@contextmanager
+def _mission_pool(workers: int | None) -> Iterator[Any]:
+    """One process pool for every mission of the stage, set as Dask's ``pool`` with chunks of
+    one task (Dask's default of 6 per chunk leaves one worker alone with the costly
+    station/adaptive missions at the end); None without Dask (the sweep then runs serially)."""
+    try:
+        import dask
+    except ImportError:
+        yield None
+        return
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    # spawn (Dask's default): a forked worker would inherit the parent's threads and locks
+    ctx = multiprocessing.get_context("spawn")
+    with (
+        ProcessPoolExecutor(workers, mp_context=ctx) as pool,
+        dask.config.set(pool=pool, chunksize=1),
+    ):
+        yield pool
 
 
 def _mean_se(v: list[float], n_missions: int, *, scale: float = 1.0, digits: int = 3) -> str:
@@ -439,13 +546,30 @@ def guidance_table(study: GuidanceStudy) -> str:
     return head + "\n".join(rows) + "\n" + note
 
 
+def _verdict_text(p: Mapping[str, Any]) -> str:
+    """A paired comparison of the time-mean error in words: gain/loss at ≥ 2 SE, else the
+    smallest difference this run could resolve."""
+    if p["n_missions"] < 2:
+        return "one mission: no standard error"
+    d, se = p["mean_difference"], p["se_difference"]
+    if p["verdict"] == "not resolved":
+        return (
+            f"not resolved ({d:+.3f} ± {se:.3f} m; resolves ≥ {p['mdd']:.3f} m, "
+            f"{100 * p['mdd_fraction']:.1f} %)"
+        )
+    word = "gain" if p["verdict"] == "lower" else "loss"
+    return f"{word}: {d:+.3f} ± {se:.3f} m (≥ {p['threshold_se']:g} SE)"
+
+
 def _guidance_report_table(study: GuidanceStudy, n_missions: int) -> Table:
-    """The report's table of mean ± SE per policy pair (the rows of :func:`guidance_table`)."""
-    stats, margin = study.stats(), study.margin()
+    """The report's table of mean ± SE per policy pair (the rows of :func:`guidance_table`)
+    with the paired difference of the time-mean error to tour/fixed and its verdict."""
+    stats, margin, power = study.stats(), study.margin(), study.power()
     n = study.sweep.spec.n_missions
     rows = []
     for key, s in stats.items():
         m = margin.get(key)
+        p = power.get(f"{key} - tour/fixed")
         rows.append(
             (
                 key,
@@ -457,74 +581,139 @@ def _guidance_report_table(study: GuidanceStudy, n_missions: int) -> Table:
                 "—"
                 if m is None
                 else f"{100 * m[0]:.1f} %" + (f" ± {100 * m[1]:.1f} %" if n > 1 else ""),
+                "—" if p is None else _verdict_text(p["error_mean_m"]),
             )
         )
     return Table(
-        caption=f"Mean ± standard error over {n_missions} paired missions per policy pair",
+        caption=(
+            f"Mean ± standard error over {n_missions} paired missions per policy pair; the "
+            "last column is the paired difference of the time-mean error to tour/fixed, a "
+            "gain or loss only at ≥ 2 SE"
+        ),
         header=(
             "guidance / formation", "time-mean error [m]", "p95 error [m]", "PCRLB [m]",
             "fix rate", "longest gap [s]", "error lower than tour/fixed",
+            "paired difference vs tour/fixed",
         ),
         rows=tuple(rows),
     )  # fmt: skip
 
 
+def _power_finding(study: GuidanceStudy) -> str:
+    """The comparisons of the time-mean error this run resolves (≥ 2 SE) and those it does not,
+    with the smallest difference it could resolve, in words."""
+    res, unres = [], []
+    for name, p in study.power().items():
+        q = p["error_mean_m"]
+        if q["verdict"] == "not resolved":
+            unres.append(f"{name} (resolves ≥ {q['mdd']:.3f} m, {100 * q['mdd_fraction']:.1f} %)")
+        else:
+            word = "lower" if q["verdict"] == "lower" else "higher"
+            res.append(f"{name} {q['mean_difference']:+.3f} ± {q['se_difference']:.3f} m ({word})")
+    n = study.sweep.spec.n_missions
+    if n < 2:
+        return "One mission per policy pair: no standard errors, no comparison is resolved."
+    alarm = 2.0 * float(student_t.sf(2.0, n - 1))
+    return (
+        f"With {n} paired missions, resolved at ≥ 2 SE of the paired differences: "
+        f"{'; '.join(res) or 'none'}. Not resolved: {'; '.join(unres) or 'none'}. "
+        f"At n = {n} the 2 SE rule calls a zero difference a gain or loss with probability "
+        f"{alarm:.2f} (Student t, {n - 1} degrees of freedom)."
+    )
+
+
+def study_mode(ctx: Context) -> str:
+    """The guidance study's size: "quick", "full" or "default" (:data:`STUDY_MISSIONS`)."""
+    return "quick" if ctx.quick else "full" if ctx.full else "default"
+
+
 def stage_guidance(ctx: Context) -> StageResult:
     """USV guidance policies × formation policies on ``survey`` and ``paper``."""
-    from usblkit.figures.guidance import plot_guidance
-
-    n_missions = 2 if ctx.quick else 20
-    entries, numbers = [], {}
+    mode = study_mode(ctx)
+    n_missions = STUDY_MISSIONS[mode]
+    plan = []
     for name, duration in STUDY_SCENARIOS.items():
         if ctx.quick and name != "survey":
             continue
-        sc = load_scenario(name)
         length = 600.0 if ctx.quick else duration
         policies = ("fixed",) if ctx.quick or name != "survey" else FORMATION_POLICIES
-        study = guidance_study(
-            sc,
-            n_missions=n_missions,
-            seed=ctx.seed,
-            duration=length,
-            formation_policies=policies,
-            scheduler="synchronous" if ctx.quick else "processes",
-        )
-        fig = plot_guidance(study.sweep, study.tracks)
-        files = save_stage_figure(ctx, fig, f"guidance_{name}")
-        stats, margin = study.stats(), study.margin()
-        numbers[name] = {"n_missions": n_missions, "stats": stats, "margin_vs_tour": margin}
-        info = margin.get("info/fixed", [float("nan"), float("nan")])
-        entries.append(
-            FigureEntry(
-                key=f"guidance_{name}",
-                title=f"Beyond the paper: USV guidance on '{name}'",
-                caption=(
-                    f"Position error vs time (mean over {n_missions} missions ± 2 SE) for the "
-                    "USV guidance policies tour (the paper's repeated tours), station (the "
-                    "summed-FIM optimum carried with the formation) and info (receding-horizon "
-                    "expected information), and one mission's tracks per policy."
-                ),
-                files=files,
-                numbers={"margin_info_vs_tour": info},
-                paper_claim="The USV follows a tour passing every AUV at its optimal distance.",
-                finding=(
-                    f"info's time-mean error is {100 * info[0]:.1f} % ± {100 * info[1]:.1f} % "
-                    f"lower than tour's (paired missions; negative: higher)."
-                ),
-                verdict="new",
-                headline=(
-                    f"'{name}': info guidance {100 * info[0]:.1f} % ± {100 * info[1]:.1f} % "
-                    "lower time-mean error than the tour"
-                ),
-                quantities=tuple(
-                    Quantity(f"time-mean error, {key}", s["error_mean_m"][0], "m", "measured")
-                    for key, s in stats.items()
-                ),
-                tables=(_guidance_report_table(study, n_missions),),
-                section="Beyond the paper",
+        plan.append((name, length, policies))
+    total = sum(len(GUIDANCES) * len(p) * n_missions for _, _, p in plan)
+    offset = 0
+    entries, numbers = [], {}
+    with nullcontext(None) if ctx.quick else _mission_pool(None) as pool:
+        for name, length, policies in plan:
+
+            def tick(done: int, _n: int, at: int = offset) -> None:
+                ctx.tick(at + done, total)
+
+            study = guidance_study(
+                load_scenario(name),
+                n_missions=n_missions,
+                seed=ctx.seed,
+                duration=length,
+                formation_policies=policies,
+                scheduler="synchronous" if ctx.quick else "processes",
+                progress=tick,
+                executor=pool,
             )
-        )
+            offset += study.sweep.spec.n_cells
+            entry, numbers[name] = _guidance_entry(ctx, study, name, mode)
+            entries.append(entry)
     return StageResult(tuple(entries), {"guidance": numbers})
+
+
+def _guidance_entry(
+    ctx: Context, study: GuidanceStudy, name: str, mode: str
+) -> tuple[FigureEntry, dict[str, Any]]:
+    """The report's entry of one scenario's study and its numbers for results.json."""
+    from usblkit.figures.guidance import plot_guidance
+
+    n_missions = study.sweep.spec.n_missions
+    fig = plot_guidance(study.sweep, study.tracks)
+    files = save_stage_figure(ctx, fig, f"guidance_{name}")
+    stats, margin, power = study.stats(), study.margin(), study.power()
+    numbers = {
+        "n_missions": n_missions,
+        "mode": mode,
+        "stats": stats,
+        "margin_vs_tour": margin,
+        "power": power,
+    }
+    info = margin.get("info/fixed", [float("nan"), float("nan")])
+    p_info = power.get("info/fixed - tour/fixed", {}).get("error_mean_m")
+    said = "" if p_info is None else f" ({_verdict_text(p_info)})"
+    more = "" if mode == "full" else " `reproduce --full` runs 20 missions per policy pair."
+    entry = FigureEntry(
+        key=f"guidance_{name}",
+        title=f"Beyond the paper: USV guidance on '{name}'",
+        caption=(
+            f"Position error vs time (mean over {n_missions} missions ± 2 SE) for the "
+            "USV guidance policies tour (the paper's repeated tours), station (the "
+            "summed-FIM optimum carried with the formation) and info (receding-horizon "
+            "expected information), and one mission's tracks per policy."
+        ),
+        files=files,
+        numbers={"margin_info_vs_tour": info, "n_missions": n_missions, "mode": mode},
+        paper_claim="The USV follows a tour passing every AUV at its optimal distance.",
+        finding=(
+            f"info's time-mean error is {100 * info[0]:.1f} % ± {100 * info[1]:.1f} % "
+            f"lower than tour's (paired missions; negative: higher){said}. "
+            f"{_power_finding(study)}{more}"
+        ),
+        verdict="new",
+        headline=(
+            f"'{name}': info guidance {100 * info[0]:.1f} % ± {100 * info[1]:.1f} % "
+            f"lower time-mean error than the tour{said}"
+        ),
+        quantities=tuple(
+            Quantity(f"time-mean error, {key}", s["error_mean_m"][0], "m", "measured")
+            for key, s in stats.items()
+        ),
+        tables=(_guidance_report_table(study, n_missions),),
+        section="Beyond the paper",
+    )
+    return entry, numbers
 
 
 def stages() -> list[Stage]:

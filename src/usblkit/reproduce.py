@@ -133,6 +133,8 @@ class Context:
     out: Path
     seed: int
     quick: bool
+    #: The full-size studies (``reproduce --full``: 20 missions per guidance policy pair).
+    full: bool = False
     #: ``tick(done, total)``: progress *within* the running stage (units of the stage's own
     #: work: missions, samples, grid blocks); a no-op unless the caller listens.
     tick: Callable[[int, int], None] = field(default=lambda done, total: None, repr=False)
@@ -990,6 +992,7 @@ def reproduce(
     *,
     seed: int,
     quick: bool = False,
+    full: bool = False,
     progress: Callable[[str], None] | None = None,
     tick: Callable[[int, int], None] | None = None,
     extra_stages: Sequence[Stage] = (),
@@ -1006,6 +1009,9 @@ def reproduce(
         Root seed for every random draw (Monte Carlo).
     quick
         Smaller grids and sample counts (for tests): same outputs, coarser numbers.
+    full
+        The full-size guidance study (:data:`usblkit.beyond.STUDY_MISSIONS`); ignored with
+        ``quick``.
     progress
         Called with the label of each stage as it starts.
     tick
@@ -1020,11 +1026,17 @@ def reproduce(
     dict
         The content of ``results.json``.
     """
-    ctx = Context(scenario=scenario, out=out, seed=seed, quick=quick)
+    ctx = Context(scenario=scenario, out=out, seed=seed, quick=quick, full=full and not quick)
     if tick is not None:
         ctx = replace(ctx, tick=tick)
     figures: list[FigureEntry] = []
-    results: dict[str, Any] = {"scenario": scenario.name, "seed": seed, "quick": quick}
+    mode = "quick" if quick else "full" if full else "default"
+    results: dict[str, Any] = {
+        "scenario": scenario.name,
+        "seed": seed,
+        "quick": quick,
+        "mode": mode,
+    }
     for _key, label, fn in [*all_stages(), *extra_stages]:
         if progress is not None:
             progress(label)

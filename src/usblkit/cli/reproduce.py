@@ -56,9 +56,18 @@ def reproduce(
     quick: Annotated[
         bool, typer.Option("--quick", help="Coarse grids and few samples (seconds, for tests).")
     ] = False,
+    full: Annotated[
+        bool,
+        typer.Option(
+            "--full",
+            help="The full guidance study (20 missions per policy pair; minutes). Default: 6.",
+        ),
+    ] = False,
     fmt: FormatOpt = OutputFormat.table,
 ) -> None:
     """Recompute every figure of the paper into DIR with results.json and report.html."""
+    if quick and full:
+        raise ValueError("--quick and --full exclude each other; give one of them")
     from usblkit.cli import montecarlo_cmd, plan
 
     sc = scenario_with(scenario)
@@ -98,7 +107,7 @@ def reproduce(
             done["n"] += 1
             bar.update(task, description=label)
 
-        results = run_reproduce(sc, tmp, seed=seed_value, quick=quick, progress=step)
+        results = run_reproduce(sc, tmp, seed=seed_value, quick=quick, full=full, progress=step)
         bar.update(task, completed=n, description="report written")
     elapsed = time.perf_counter() - t0
     if fmt is OutputFormat.json:
