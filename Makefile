@@ -12,6 +12,7 @@ $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install --quiet -e ".[dev,dask,xarray,explore]"
+	$(BIN)/python -c "from usblkit import _kernels; print(f'usblkit: compiled kernels ready ({_kernels.compile_all():.0f} s)')"
 	touch $(STAMP)
 
 demo: $(STAMP)
