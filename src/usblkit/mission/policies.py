@@ -47,8 +47,8 @@ from __future__ import annotations
 
 import functools
 import math
-from dataclasses import dataclass, field
-from typing import ClassVar
+from dataclasses import dataclass
+from typing import Any, ClassVar
 
 import numpy as np
 from scipy import optimize, special
@@ -237,6 +237,12 @@ def primitive_poses(
     return out
 
 
+#: :meth:`StationKeeper.optimum` per (predictor, grid points, starts, formation shape), in the
+#: process; cleared when it reaches :data:`_OPTIMA_MAX` entries.
+_OPTIMA: dict[tuple[Any, int, int, bytes], FloatArray] = {}
+_OPTIMA_MAX = 4096
+
+
 @dataclass(frozen=True)
 class StationKeeper:
     """Hold the formation-relative point of maximal expected summed Fisher information.
@@ -267,7 +273,6 @@ class StationKeeper:
     starts: int = 8
     goal_headings: int = 16
     reads_estimate: ClassVar[bool] = False
-    _cache: dict[bytes, FloatArray] = field(default_factory=dict, compare=False, repr=False)
 
     @property
     def sample_step(self) -> float:
@@ -288,11 +293,16 @@ class StationKeeper:
         """The offset u* (2,) [m] from the centroid maximising :meth:`log_det`.
 
         Grid search over the square of half-side max|shape| + max depth, then Nelder-Mead
-        from the ``starts`` best grid points (memoised per formation shape).
+        from the ``starts`` best grid points. Memoised in the process per (predictor, search
+        settings, formation shape): the adaptive formation's shapes follow its plan, the same
+        in every mission of a sweep, so each is searched once per process (the same inputs
+        give the same optimum, bit for bit).
         """
-        key = np.round(np.concatenate([shape.ravel(), depth]), 6).tobytes()
-        if key in self._cache:
-            return self._cache[key]
+        shape_key = np.round(np.concatenate([shape.ravel(), depth]), 6).tobytes()
+        key = (self.predictor, self.grid_points, self.starts, shape_key)
+        known = _OPTIMA.get(key)
+        if known is not None:
+            return known.copy()
         half = float(np.max(np.hypot(*shape.T)) + np.max(depth))
         g = np.linspace(-half, half, self.grid_points)
         grid = np.stack(np.meshgrid(g, g, indexing="ij"), axis=-1).reshape(-1, 2)
@@ -309,8 +319,10 @@ class StationKeeper:
                 )
                 if -res.fun > best_ld:
                     best, best_ld = res.x, -float(res.fun)
-        self._cache[key] = np.asarray(best, dtype=float)
-        return self._cache[key]
+        if len(_OPTIMA) >= _OPTIMA_MAX:
+            _OPTIMA.clear()  # a long-running process (the explorer) never grows it unbounded
+        _OPTIMA[key] = np.array(best, dtype=float)
+        return _OPTIMA[key].copy()
 
     def target(self, formation: FormationPlan, n: int) -> FloatArray:
         """The station pose at step n: centroid + u*, heading along the formation's motion."""
