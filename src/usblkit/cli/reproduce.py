@@ -60,7 +60,7 @@ def reproduce(
         bool,
         typer.Option(
             "--full",
-            help="The full guidance study (20 missions per policy pair; minutes). Default: 6.",
+            help="The full guidance study: 20 paired missions per policy pair, not 4 (minutes).",
         ),
     ] = False,
     fmt: FormatOpt = OutputFormat.table,
