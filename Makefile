@@ -28,6 +28,7 @@ $(STAMP): pyproject.toml $(LOCK)
 	  $(BIN)/python -m pip install --quiet --upgrade pip || exit 1; \
 	  $(BIN)/python -m pip install --quiet -e ".[$(EXTRAS)]" || exit 1; \
 	fi
+	$(BIN)/python -c "from usblkit import _kernels; print(f'usblkit: compiled kernels ready ({_kernels.compile_all():.0f} s)')"
 	touch $(STAMP)
 
 # Re-resolve requirements/lock.txt from pyproject.toml's ranges with uv (installed into .venv):

@@ -55,9 +55,18 @@ def reproduce(
     quick: Annotated[
         bool, typer.Option("--quick", help="Coarse grids and few samples (seconds, for tests).")
     ] = False,
+    full: Annotated[
+        bool,
+        typer.Option(
+            "--full",
+            help="The full guidance study: 20 paired missions per policy pair, not 4 (minutes).",
+        ),
+    ] = False,
     fmt: FormatOpt = OutputFormat.table,
 ) -> None:
     """Recompute every figure of the paper into DIR with results.json and report.html."""
+    if quick and full:
+        raise ValueError("--quick and --full exclude each other; give one of them")
     from usblkit.cli import montecarlo_cmd, plan
 
     sc = scenario_with(scenario)
@@ -83,7 +92,9 @@ def reproduce(
         working("reproduce", stages=len(all_stages())) as bar,
         target.staging() as tmp,
     ):
-        results = run_reproduce(sc, tmp, seed=seed_value, quick=quick, progress=bar.begin, tick=bar)
+        results = run_reproduce(
+            sc, tmp, seed=seed_value, quick=quick, full=full, progress=bar.begin, tick=bar
+        )
         bar.begin("writing the outputs")
     elapsed = time.perf_counter() - t0
     if fmt is OutputFormat.json:
