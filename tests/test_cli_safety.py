@@ -1,18 +1,29 @@
-"""Data safety of every writing command (issue 12): nothing of the user's is ever lost.
+"""Data safety of every writing command: nothing of the user's is ever lost.
 
-For each of ``reproduce``, ``simulate`` (also with a field log and GIS layers), ``plan``,
-``montecarlo``, ``fim-map``, ``formation``, ``link-budget``, ``sweep``, ``error-budget``,
-``track`` and ``compare-guidance`` (cheap settings):
+The rules live in one helper, ``usblkit/cli/_output.py`` (:class:`OutputTarget` for ``--out``
+folders, :class:`PlotTarget` for single files), which every writing command calls. They are
+tested once, thoroughly, through the cheapest writing command (``formation``, under a second):
 
-* a new ``--out`` folder gets the outputs and a manifest; a re-run replaces them in place, and a
-  file the user put into that folder meanwhile survives;
+* a new ``--out`` folder gets the outputs and a manifest; a re-run replaces them in place, a
+  file the user put into that folder meanwhile survives, and an output the user edited is
+  refused rather than replaced; a re-run removes only its own files that it no longer writes;
 * ``--out .``, ``--out`` a user's folder, ``--out FILE`` are refused (exit 2, one line) and change
-  nothing (tests/test_cli_fuzz.py); with ``--force`` the user's folder gets usblkit's files next
-  to the user's, whose bytes are unchanged, and a name clash is still refused;
-* Ctrl-C mid-run (in-process: the computation raises KeyboardInterrupt) and at 0.1 s (a real
-  SIGINT to a subprocess) exit 130 with one line and leave the previous output byte for byte;
+  nothing (tests/test_cli_fuzz.py, for every writing command); with ``--force`` the user's folder
+  gets usblkit's files next to the user's, whose bytes are unchanged, and a name clash is still
+  refused;
+* Ctrl-C mid-run (in-process: the computation raises KeyboardInterrupt), while the outputs are
+  staged, and at 0.1 s (a real SIGINT to a subprocess) exit 130 with one line and leave the
+  previous output byte for byte (or, for a new folder, nothing at all);
 * Ctrl-C during the final renames is held back until they are done: exit 130, and the folder
   holds the complete new output that its manifest describes.
+
+Then one smoke test per writing command (``reproduce``, ``simulate`` with and without a field
+log, ``plan``, ``montecarlo``, ``fim-map``, ``formation``, ``link-budget``, ``sweep``,
+``error-budget``, ``track``, ``compare-guidance``, ``calibrate``; cheap settings) shows that it
+goes through the helper: a user's folder is refused before any computation, ``--force`` writes
+through :meth:`OutputTarget.staging` exactly the files its manifest lists, next to the user's,
+and Ctrl-C mid-run leaves that output as it was. A real SIGINT at 0.1 s is sent to each
+command too (it lands in start-up, which differs by command in what it imports).
 """
 
 from __future__ import annotations
@@ -32,12 +43,14 @@ import pytest
 from typer.testing import CliRunner
 
 from usblkit.cli import app
-from usblkit.cli._output import MANIFEST
+from usblkit.cli._output import MANIFEST, OutputTarget, prepare_output
 
 runner = CliRunner()
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 SPEC = "[axes]\nm = [1, 2]\nphase_noise_rad = [0.01, 0.02]\n"
+
+CHEAP = "formation"  # the command the shared rules are tested through
 
 WRITERS: dict[str, list[str]] = {
     "reproduce": ["reproduce", "--quick"],
@@ -54,6 +67,7 @@ WRITERS: dict[str, list[str]] = {
     "track": ["track", str(EXAMPLES / "field_survey.nmea")],
     "compare-guidance": ["compare-guidance", "-s", "paper", "--missions", "1", "--duration-s",
                          "20", "--formation-policy", "fixed", "--scheduler", "synchronous"],
+    "calibrate": ["calibrate", "--plan", "circle", "--radius", "100", "--depth", "90"],
 }  # fmt: skip
 
 # where each command does its work (patched to raise KeyboardInterrupt "mid-run")
@@ -70,15 +84,24 @@ COMPUTE: dict[str, str] = {
     "simulate-field": "usblkit.mission.simulate_scenario",
     "track": "usblkit.tracking.track_series",
     "compare-guidance": "usblkit.beyond.guidance_study",
+    "calibrate": "usblkit.cli.calibrate_cmd._run_plan",
 }
+
+# the command name each one records in the manifest
+RECORDED = {name: WRITERS[name][0] for name in WRITERS}
 
 
 def _patch_one_stage(mp: pytest.MonkeyPatch) -> None:
-    """reproduce with its first stage only: the output rules are the same, in a second."""
+    """reproduce with one cheap stage (Fig. 3) only: the output rules are the same, in a second.
+
+    Both lists are patched: ``all_stages`` is what runs (the paper's stages, then those beyond
+    the paper), ``stages`` is the paper's.
+    """
     from usblkit import reproduce
 
-    first = reproduce.stages()[0]
-    mp.setattr("usblkit.reproduce.stages", lambda: [first])
+    one = next(s for s in reproduce.stages() if s[0] == "fig3")
+    mp.setattr("usblkit.reproduce.stages", lambda: [one])
+    mp.setattr("usblkit.reproduce.all_stages", lambda: [one])
 
 
 @pytest.fixture(autouse=True)
@@ -86,25 +109,23 @@ def _one_stage_reproduce(monkeypatch: pytest.MonkeyPatch) -> None:
     _patch_one_stage(monkeypatch)
 
 
+def run(name: str, out: Path, *extra: str, spec: Path | None = None) -> Any:
+    args = [a.format(spec=spec) for a in WRITERS[name]]
+    return runner.invoke(app, [*args, "--out", str(out), *extra])
+
+
 @pytest.fixture(scope="module")
-def previous(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
-    """One finished output folder per command, made once; tests copy it as 'the previous run'."""
-    root = tmp_path_factory.mktemp("previous")
-    spec_file = root / "spec.toml"
-    spec_file.write_text(SPEC)
-    made = {}
-    with pytest.MonkeyPatch.context() as mp:
-        _patch_one_stage(mp)
-        for name in WRITERS:
-            res = run(name, root / name, spec=spec_file)
-            assert res.exit_code == 0, res.stderr
-            made[name] = root / name
-    return made
+def previous(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A finished output folder of the cheap command, made once; tests copy it."""
+    out = tmp_path_factory.mktemp("previous") / CHEAP
+    res = run(CHEAP, out)
+    assert res.exit_code == 0, res.stderr
+    return out
 
 
-def copy_previous(previous: dict[str, Path], name: str, tmp_path: Path) -> Path:
+def copy_previous(previous: Path, tmp_path: Path) -> Path:
     out = tmp_path / "out"
-    shutil.copytree(previous[name], out)
+    shutil.copytree(previous, out)
     return out
 
 
@@ -119,11 +140,6 @@ def snapshot(root: Path) -> dict[str, str]:
     return snap
 
 
-def run(name: str, out: Path, *extra: str, spec: Path | None = None) -> Any:
-    args = [a.format(spec=spec) for a in WRITERS[name]]
-    return runner.invoke(app, [*args, "--out", str(out), *extra])
-
-
 @pytest.fixture
 def spec(tmp_path: Path) -> Path:
     path = tmp_path / "spec.toml"
@@ -131,10 +147,14 @@ def spec(tmp_path: Path) -> Path:
     return path
 
 
-def manifest_files(out: Path) -> dict[str, Any]:
+def manifest(out: Path) -> dict[str, Any]:
     data = json.loads((out / MANIFEST).read_text())
     assert data["tool"] == "usblkit"
-    return data["files"]
+    return data
+
+
+def manifest_files(out: Path) -> dict[str, Any]:
+    return manifest(out)["files"]
 
 
 def assert_manifest_describes(out: Path) -> None:
@@ -148,51 +168,6 @@ def assert_manifest_describes(out: Path) -> None:
         assert hashlib.sha256(p.read_bytes()).hexdigest() == entry["sha256"], rel
 
 
-@pytest.mark.parametrize("name", list(WRITERS))
-def test_new_folder_rerun_and_user_file_kept(name: str, tmp_path: Path, spec: Path) -> None:
-    out = tmp_path / "out"
-    first = run(name, out, spec=spec)
-    assert first.exit_code == 0, first.stderr
-    assert_manifest_describes(out)
-    (out / "my-notes.txt").write_text("mine")  # the user adds a file to usblkit's folder
-    again = run(name, out, spec=spec)
-    assert again.exit_code == 0, again.stderr
-    assert_manifest_describes(out)
-    assert (out / "my-notes.txt").read_text() == "mine"
-    assert "my-notes.txt" not in manifest_files(out)
-    assert not [p for p in tmp_path.rglob(".usblkit-staging-*")], "staging left behind"
-
-
-@pytest.mark.parametrize("name", list(WRITERS))
-def test_force_writes_next_to_user_files_never_over_them(
-    name: str, tmp_path: Path, spec: Path
-) -> None:
-    user = tmp_path / "mine"
-    user.mkdir()
-    (user / "data.csv").write_text("1,2,3\n")
-    (user / "sub").mkdir()
-    (user / "sub" / "x.bin").write_bytes(b"\x00\x01")
-    before = snapshot(user)
-    refused = run(name, user, spec=spec)
-    assert refused.exit_code == 2
-    assert snapshot(user) == before
-    forced = run(name, user, "--force", spec=spec)
-    assert forced.exit_code == 0, forced.stderr
-    after = snapshot(user)
-    assert {k: after[k] for k in before} == before, "a user's file changed"
-    assert_manifest_describes(user)
-    # a name clash with a user's file is refused even with --force
-    clash = next(iter(manifest_files(user)))
-    (user / MANIFEST).unlink()
-    (user / clash).write_text("the user's own file with usblkit's name")
-    before = snapshot(user)
-    res = run(name, user, "--force", spec=spec)
-    assert res.exit_code == 2, res.stderr
-    assert "was not written by usblkit" in res.stderr
-    assert res.stderr.count("\n") == 1
-    assert snapshot(user) == before
-
-
 def _patch_raise(monkeypatch: pytest.MonkeyPatch, target: str) -> None:
     def interrupted(*args: Any, **kwargs: Any) -> Any:
         raise KeyboardInterrupt
@@ -200,49 +175,146 @@ def _patch_raise(monkeypatch: pytest.MonkeyPatch, target: str) -> None:
     monkeypatch.setattr(target, interrupted)
 
 
-@pytest.mark.parametrize("name", list(WRITERS))
-def test_ctrl_c_mid_run_keeps_previous_output(
-    name: str, tmp_path: Path, spec: Path, monkeypatch: pytest.MonkeyPatch, previous: dict
-) -> None:
-    out = copy_previous(previous, name, tmp_path)
+def _user_folder(tmp_path: Path) -> Path:
+    user = tmp_path / "mine"
+    user.mkdir()
+    (user / "data.csv").write_text("1,2,3\n")
+    (user / "sub").mkdir()
+    (user / "sub" / "x.bin").write_bytes(b"\x00\x01")
+    return user
+
+
+# --------------------------------------------------------------------------------------------
+# The rules, once, through the cheap command
+# --------------------------------------------------------------------------------------------
+def test_new_folder_rerun_and_user_file_kept(tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    first = run(CHEAP, out)
+    assert first.exit_code == 0, first.stderr
+    assert_manifest_describes(out)
+    assert manifest(out)["created_folder"] is True
+    assert {e["command"] for e in manifest_files(out).values()} == {RECORDED[CHEAP]}
+    (out / "my-notes.txt").write_text("mine")  # the user adds a file to usblkit's folder
+    again = run(CHEAP, out, "--m", "3")  # different content: every output is replaced
+    assert again.exit_code == 0, again.stderr
+    assert_manifest_describes(out)
+    assert (out / "my-notes.txt").read_text() == "mine"
+    assert "my-notes.txt" not in manifest_files(out)
+    assert json.loads((out / "formation.json").read_text())["m"] == 3
+    assert not [p for p in tmp_path.rglob(".usblkit-staging-*")], "staging left behind"
+
+
+def test_rerun_refuses_an_output_the_user_edited(tmp_path: Path, previous: Path) -> None:
+    out = copy_previous(previous, tmp_path)
+    (out / "formation.json").write_text('{"edited": "by the user"}\n')
     before = snapshot(tmp_path)
-    _patch_raise(monkeypatch, COMPUTE[name])
-    res = run(name, out, spec=spec)
-    assert res.exit_code == 130, (res.stdout, res.stderr)
-    assert res.stderr.count("\n") == 1, res.stderr
-    assert "interrupted" in res.stderr
-    assert "Traceback" not in res.stderr
+    res = run(CHEAP, out)
+    assert res.exit_code == 2, res.stderr
+    assert res.stderr.count("\n") == 1
+    assert "'formation.json' exists and was not written by usblkit (or was changed" in res.stderr
     assert snapshot(tmp_path) == before
 
 
-@pytest.mark.parametrize("name", list(WRITERS))
-def test_ctrl_c_while_staging_keeps_previous_output(
-    name: str, tmp_path: Path, spec: Path, monkeypatch: pytest.MonkeyPatch, previous: dict
-) -> None:
-    out = copy_previous(previous, name, tmp_path)
-    before = snapshot(tmp_path)
-    import usblkit.cli._output as output
+def test_rerun_removes_only_its_own_files_it_no_longer_writes(tmp_path: Path) -> None:
+    out = tmp_path / "o"
+    for command, names in (("t", ("kept.txt", "stale.txt", "edited.txt")), ("u", ("other.txt",))):
+        target = prepare_output(out, command=command)
+        assert target is not None
+        with target.staging() as tmp:
+            for name in names:
+                (tmp / name).write_text(f"{command} {name}")
+    (out / "edited.txt").write_text("changed by the user")
+    target = prepare_output(out, command="t")
+    assert target is not None
+    with target.staging() as tmp:
+        (tmp / "kept.txt").write_text("second run")
+    # stale.txt was t's and unchanged: removed; edited.txt is the user's now; other.txt is u's
+    assert sorted(p.name for p in out.iterdir()) == [MANIFEST, "edited.txt", "kept.txt",
+                                                     "other.txt"]  # fmt: skip
+    assert (out / "edited.txt").read_text() == "changed by the user"
+    listed = manifest_files(out)
+    assert "stale.txt" not in listed
+    assert listed["kept.txt"]["command"] == "t"
+    assert listed["other.txt"]["command"] == "u"
+    assert (out / "kept.txt").read_text() == "second run"
 
-    real_commit = output.OutputTarget._commit
+
+def test_force_writes_next_to_user_files_never_over_them(tmp_path: Path) -> None:
+    user = _user_folder(tmp_path)
+    before = snapshot(user)
+    refused = run(CHEAP, user)
+    assert refused.exit_code == 2
+    assert refused.stderr.count("\n") == 1
+    assert "usblkit did not create (it holds 'data.csv')" in refused.stderr
+    assert snapshot(user) == before
+    forced = run(CHEAP, user, "--force")
+    assert forced.exit_code == 0, forced.stderr
+    after = snapshot(user)
+    assert {k: after[k] for k in before} == before, "a user's file changed"
+    assert_manifest_describes(user)
+    assert manifest(user)["created_folder"] is False
+    # again with --force: usblkit replaces only its own files
+    again = run(CHEAP, user, "--force", "--m", "3")
+    assert again.exit_code == 0, again.stderr
+    assert_manifest_describes(user)
+    after = snapshot(user)
+    assert {k: after[k] for k in before} == before, "a user's file changed"
+    # a user's file with one of usblkit's names is refused even with --force, before any work
+    for clash in sorted(manifest_files(user)):
+        theirs = tmp_path / f"theirs-{clash}"
+        theirs.mkdir()
+        (theirs / "data.csv").write_text("1,2,3\n")
+        (theirs / clash).write_text("the user's own file with usblkit's name")
+        before = snapshot(theirs)
+        res = run(CHEAP, theirs, "--force")
+        assert res.exit_code == 2, res.stderr
+        assert f"{clash!r} exists and was not written by usblkit" in res.stderr
+        assert res.stderr.count("\n") == 1
+        assert snapshot(theirs) == before
+
+
+def test_ctrl_c_mid_run_keeps_previous_output(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, previous: Path
+) -> None:
+    out = copy_previous(previous, tmp_path)
+    before = snapshot(tmp_path)
+    _patch_raise(monkeypatch, COMPUTE[CHEAP])
+    res = run(CHEAP, out)
+    assert res.exit_code == 130, (res.stdout, res.stderr)
+    assert res.stderr == "usblkit: interrupted; the previous output is unchanged\n"
+    assert snapshot(tmp_path) == before
+
+
+@pytest.mark.parametrize("folder", ["existing", "new"])
+def test_ctrl_c_while_staging_keeps_previous_output(
+    folder: str, tmp_path: Path, monkeypatch: pytest.MonkeyPatch, previous: Path
+) -> None:
+    # "new": --out in a parent folder that does not exist either; neither may be left behind
+    out = copy_previous(previous, tmp_path) if folder == "existing" else tmp_path / "new" / "out"
+    before = snapshot(tmp_path)
+    staged: list[str] = []
 
     def interrupted_commit(self: Any, tmp: Path, existed: bool) -> None:
-        assert any(tmp.iterdir()), "the outputs were staged"
+        staged.extend(p.name for p in tmp.iterdir())
         raise KeyboardInterrupt  # Ctrl-C just before the first rename
 
-    monkeypatch.setattr(output.OutputTarget, "_commit", interrupted_commit)
-    res = run(name, out, spec=spec)
-    monkeypatch.setattr(output.OutputTarget, "_commit", real_commit)
+    monkeypatch.setattr(OutputTarget, "_commit", interrupted_commit)
+    res = run(CHEAP, out)
+    assert sorted(staged) == ["formation.json", "formation.png", "formation.svg"]
     assert res.exit_code == 130, res.stderr
     assert res.stderr.count("\n") == 1
     assert snapshot(tmp_path) == before
 
 
-@pytest.mark.parametrize("name", list(WRITERS))
+@pytest.mark.parametrize("folder", ["existing", "new"])
 def test_ctrl_c_during_the_final_renames_completes_them(
-    name: str, tmp_path: Path, spec: Path, monkeypatch: pytest.MonkeyPatch, previous: dict
+    folder: str, tmp_path: Path, monkeypatch: pytest.MonkeyPatch, previous: Path
 ) -> None:
-    out = copy_previous(previous, name, tmp_path)
-    (out / "my-notes.txt").write_text("mine")
+    if folder == "existing":
+        out = copy_previous(previous, tmp_path)
+        (out / "my-notes.txt").write_text("mine")
+    else:
+        out = tmp_path / "out"  # the whole staging folder is renamed into place at once
     real_replace = os.replace
     sent: list[int] = []
 
@@ -254,15 +326,18 @@ def test_ctrl_c_during_the_final_renames_completes_them(
         real_replace(src, dst)
 
     monkeypatch.setattr(os, "replace", replace_with_sigint)
-    res = run(name, out, spec=spec)
+    res = run(CHEAP, out, "--m", "3")
     monkeypatch.setattr(os, "replace", real_replace)
     assert sent
     assert res.exit_code == 130, res.stderr
     assert res.stderr.count("\n") == 1
     assert "output was complete" in res.stderr
     assert_manifest_describes(out)
-    assert (out / "my-notes.txt").read_text() == "mine"
-    assert not list(out.glob(".usblkit-staging-*"))
+    assert sorted(manifest_files(out)) == ["formation.json", "formation.png", "formation.svg"]
+    assert json.loads((out / "formation.json").read_text())["m"] == 3  # the new output
+    if folder == "existing":
+        assert (out / "my-notes.txt").read_text() == "mine"
+    assert not list(tmp_path.rglob(".usblkit-staging-*"))
 
 
 def test_link_budget_plot_replaces_only_its_own_file(tmp_path: Path) -> None:
@@ -299,6 +374,87 @@ def test_plan_export_replaces_only_its_own_file(tmp_path: Path) -> None:
     assert not list(tmp_path.glob(".usblkit-staging-*"))
 
 
+def test_sweep_never_adopts_a_users_tasks_folder(tmp_path: Path, spec: Path) -> None:
+    user = tmp_path / "mine"
+    (user / "tasks").mkdir(parents=True)
+    (user / "tasks" / "task-0.npz").write_bytes(b"the user's own file")
+    before = snapshot(user)
+    res = run("sweep", user, "--force", spec=spec)
+    assert res.exit_code == 2
+    assert "'tasks' exists and was not made by usblkit" in res.stderr
+    assert snapshot(user) == before
+
+
+def test_plot_into_a_new_subfolder(tmp_path: Path) -> None:
+    plot = tmp_path / "new" / "sub" / "lb.svg"
+    res = runner.invoke(app, ["link-budget", "--plot", str(plot)])
+    assert res.exit_code == 0, res.stderr
+    assert plot.read_text().lstrip().startswith("<?xml")
+    assert sorted(p.name for p in plot.parent.iterdir()) == [MANIFEST, "lb.svg"]
+
+
+# --------------------------------------------------------------------------------------------
+# Every writing command goes through the helper
+# --------------------------------------------------------------------------------------------
+def _written_files(out: Path, ignore: set[str]) -> set[str]:
+    """Files under ``out`` other than ``ignore``, the manifest and the trees it lists."""
+    trees = manifest(out).get("trees", [])
+    found = set()
+    for p in out.rglob("*"):
+        rel = p.relative_to(out).as_posix()
+        if p.is_file() and rel not in ignore and rel != MANIFEST:
+            if not any(rel.startswith(t + "/") for t in trees):
+                found.add(rel)
+    return found
+
+
+@pytest.mark.parametrize("name", list(WRITERS))
+def test_each_writer_goes_through_the_shared_helper(
+    name: str, tmp_path: Path, spec: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    user = _user_folder(tmp_path)
+    before = snapshot(user)
+    # a folder usblkit did not create is refused before any computation
+    computed: list[int] = []
+    with monkeypatch.context() as mp:
+        mp.setattr(COMPUTE[name], lambda *a, **k: computed.append(1))
+        refused = run(name, user, spec=spec)
+    assert refused.exit_code == 2, refused.stderr
+    assert "usblkit did not create" in refused.stderr
+    assert refused.stderr.count("\n") == 1
+    assert computed == []
+    assert snapshot(user) == before
+    # --force: every file arrives through OutputTarget.staging and is listed in the manifest
+    seen: list[tuple[str, bool]] = []
+    real_staging = OutputTarget.staging
+
+    def spy(self: OutputTarget) -> Any:
+        seen.append((self.command, self.force))
+        return real_staging(self)
+
+    monkeypatch.setattr(OutputTarget, "staging", spy)
+    forced = run(name, user, "--force", spec=spec)
+    assert forced.exit_code == 0, forced.stderr
+    assert seen == [(RECORDED[name], True)]
+    after = snapshot(user)
+    assert {k: after[k] for k in before} == before, "a user's file changed"
+    written = _written_files(user, ignore={"data.csv", "sub/x.bin"})
+    assert written, "no output"
+    assert written == set(manifest_files(user)), "a file written around the helper"
+    assert_manifest_describes(user)
+    assert {e["command"] for e in manifest_files(user).values()} == {RECORDED[name]}
+    assert not list(tmp_path.rglob(".usblkit-staging-*"))
+    # Ctrl-C mid-run leaves that output as it is
+    after = snapshot(tmp_path)
+    _patch_raise(monkeypatch, COMPUTE[name])
+    res = run(name, user, "--force", spec=spec)
+    assert res.exit_code == 130, (res.stdout, res.stderr)
+    assert res.stderr.count("\n") == 1, res.stderr
+    assert "interrupted" in res.stderr
+    assert "Traceback" not in res.stderr
+    assert snapshot(tmp_path) == after
+
+
 # --------------------------------------------------------------------------------------------
 # Real SIGINT to a subprocess
 # --------------------------------------------------------------------------------------------
@@ -333,9 +489,11 @@ def _interrupt_after(
 
 @pytest.mark.parametrize("name", list(WRITERS))
 def test_real_ctrl_c_at_a_tenth_of_a_second(
-    name: str, tmp_path: Path, spec: Path, previous: dict
+    name: str, tmp_path: Path, spec: Path, previous: Path
 ) -> None:
-    out = copy_previous(previous, name, tmp_path)
+    # the previous output is the cheap command's: any folder usblkit made will do, since
+    # what is checked is that it is left byte for byte
+    out = copy_previous(previous, tmp_path)
     before = snapshot(tmp_path)
     # 0.1 s on an idle machine; on a loaded one no earlier than 3x a bare interpreter start
     # (before that, Python itself has not yet run a line of usblkit)
@@ -372,22 +530,3 @@ def test_real_ctrl_c_mid_run(kernels: str, tmp_path: Path) -> None:
     assert "interrupted" in res.stderr
     assert not out.exists()
     assert list(tmp_path.iterdir()) == []
-
-
-def test_sweep_never_adopts_a_users_tasks_folder(tmp_path: Path, spec: Path) -> None:
-    user = tmp_path / "mine"
-    (user / "tasks").mkdir(parents=True)
-    (user / "tasks" / "task-0.npz").write_bytes(b"the user's own file")
-    before = snapshot(user)
-    res = run("sweep", user, "--force", spec=spec)
-    assert res.exit_code == 2
-    assert "'tasks' exists and was not made by usblkit" in res.stderr
-    assert snapshot(user) == before
-
-
-def test_plot_into_a_new_subfolder(tmp_path: Path) -> None:
-    plot = tmp_path / "new" / "sub" / "lb.svg"
-    res = runner.invoke(app, ["link-budget", "--plot", str(plot)])
-    assert res.exit_code == 0, res.stderr
-    assert plot.read_text().lstrip().startswith("<?xml")
-    assert sorted(p.name for p in plot.parent.iterdir()) == [MANIFEST, "lb.svg"]

@@ -25,11 +25,9 @@ runner = CliRunner()
 
 
 @pytest.fixture(scope="module")
-def report_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    out = tmp_path_factory.mktemp("rep") / "out"
-    result = runner.invoke(app, ["reproduce", "--quick", "--out", str(out), "--seed", "7"])
-    assert result.exit_code == 0, result.output
-    return out
+def report_dir(reproduce_quick: Path) -> Path:
+    """The session's one ``reproduce --quick`` (tests/conftest.py), with the scenario's seed."""
+    return reproduce_quick
 
 
 def test_every_file_is_written(report_dir: Path) -> None:
@@ -43,7 +41,7 @@ def test_every_file_is_written(report_dir: Path) -> None:
         assert img.shape[0] > 200
         assert img.shape[1] > 200
         assert float(np.std(img[..., :3])) > 0.02, f"{png.name} looks blank"
-    assert not list(report_dir.parent.glob(".out.tmp-*")), "temporary folder left behind"
+    assert not list(report_dir.parent.glob(".usblkit-staging-*")), "staging folder left behind"
 
 
 def test_results_agree_with_library(paper_scenario, report_dir: Path) -> None:
@@ -67,22 +65,48 @@ def test_results_agree_with_library(paper_scenario, report_dir: Path) -> None:
     assert results["fig9"]["lg_det_range_over_theta_at_p3000"] < 1e-12
     assert_allclose(results["fig8"]["best_theta_deg_at_p3000"], [60.0, 120.0], rtol=1e-12)
     mc = results["montecarlo"]
-    assert mc["seed"] == 7
+    seed = sc.montecarlo.seed  # no --seed: the scenario's own
+    assert mc["seed"] == results["seed"] == seed
+    assert_allclose(mc["m2"]["ratio"], _fig7_m2_ratio(sc, mc, seed), rtol=1e-12)
+    assert mc["max_abs_ratio_deviation_in_std_errors"] < 4.0
+    prov = json.loads((report_dir / "provenance.json").read_text())
+    assert prov["seed"] == seed
+    assert prov["scenario"]["sonar"]["source_level_db"] == 500.0
+
+
+def _fig7_m2_ratio(sc, mc: dict, seed: int) -> np.ndarray:
+    """The m = 2 Monte Carlo ratio of Fig. 7 recomputed by the library with ``seed``."""
     ref = montecarlo.run_trials(
         mc["m2"]["horizontal_distance_m"],
         800.0,
         n_auv=2,
         estimator="shared-offset",
         n_samples=mc["samples"],
-        seed=7,
+        seed=seed,
         **sc.array_kwargs(),
         phase_noise=sc.usbl.phase_noise,
     )
-    assert_allclose(mc["m2"]["ratio"], ref.ratio, rtol=1e-12)
-    assert mc["max_abs_ratio_deviation_in_std_errors"] < 4.0
-    prov = json.loads((report_dir / "provenance.json").read_text())
-    assert prov["seed"] == 7
-    assert prov["scenario"]["sonar"]["source_level_db"] == 500.0
+    return np.asarray(ref.ratio)
+
+
+def test_seed_option_reaches_the_monte_carlo(
+    paper_scenario, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    # --seed with the Fig. 7 Monte Carlo stage only: every stage reads the same Context.seed
+    fig7 = next(s for s in stages() if s[0] == "fig7")
+    monkeypatch.setattr("usblkit.reproduce.all_stages", lambda: [fig7])
+    out = tmp_path / "out"
+    result = runner.invoke(app, ["reproduce", "--quick", "--out", str(out), "--seed", "7"])
+    assert result.exit_code == 0, result.stderr
+    results = json.loads((out / "results.json").read_text())
+    mc = results["montecarlo"]
+    assert mc["seed"] == results["seed"] == 7
+    assert json.loads((out / "provenance.json").read_text())["seed"] == 7
+    ratio = _fig7_m2_ratio(paper_scenario, mc, 7)
+    assert_allclose(mc["m2"]["ratio"], ratio, rtol=1e-12)
+    assert paper_scenario.montecarlo.seed != 7
+    other = _fig7_m2_ratio(paper_scenario, mc, paper_scenario.montecarlo.seed)
+    assert np.max(np.abs(ratio - other)) > 1e-6  # the seed changes the draws
 
 
 def test_html_references_only_existing_files(report_dir: Path) -> None:
@@ -126,17 +150,17 @@ def test_output_target_replaces_its_own_files_or_keeps_them(tmp_path: Path) -> N
 
 
 def test_interrupted_reproduce_keeps_previous_report(
-    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, reproduce_quick: Path
 ) -> None:
+    # Ctrl-C inside a stage of the library's chain (the second one), over a finished report
     out = tmp_path / "o"
-    first_run = runner.invoke(app, ["reproduce", "--quick", "--out", str(out)])
-    assert first_run.exit_code == 0, first_run.stderr
+    shutil.copytree(reproduce_quick, out)
     before = {p: p.read_bytes() for p in out.rglob("*") if p.is_file()}
 
     def broken(_ctx: object) -> None:
         raise KeyboardInterrupt
 
-    first = stages()[0]
+    first = next(s for s in stages() if s[0] == "fig3")  # a cheap stage that writes a figure
     monkeypatch.setattr("usblkit.cli.reproduce.stages", lambda: [first, ("boom", "boom", broken)])
     monkeypatch.setattr("usblkit.reproduce.stages", lambda: [first, ("boom", "boom", broken)])
     result = runner.invoke(app, ["reproduce", "--quick", "--out", str(out)])
@@ -155,12 +179,12 @@ def test_bad_scenario_leaves_nothing(tmp_path: Path) -> None:
     assert not out.exists()
 
 
-def test_html_renders_in_headless_chromium(report_dir: Path) -> None:
+def test_html_renders_in_headless_chromium(report_dir: Path, tmp_path: Path) -> None:
     """The whole page, rendered: a window taller than the page, so the screenshot holds all."""
     chromium = shutil.which("chromium") or shutil.which("chromium-browser")
     if chromium is None:
         pytest.skip("Debian chromium is not installed (tools/ensure-chromium installs it as root)")
-    shot = report_dir.parent / "shot.png"
+    shot = tmp_path / "shot.png"
     height = 24_000
     with tempfile.TemporaryDirectory() as profile:
         subprocess.run(
