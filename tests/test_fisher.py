@@ -88,13 +88,21 @@ def test_jacobian_matches_sympy() -> None:
     H = h.jacobian(sp.Matrix([x, y]))
     u, v = xk - x, yk - y
     expected = -(Ks / S**3) * (S**2 * sp.eye(2) - sp.Matrix([u, v]) * sp.Matrix([[u, v]]))
-    assert sp.simplify(H - expected) == sp.zeros(2, 2)
+
+    def zero(e: object) -> bool:
+        # exact: one fraction in lowest terms (S**2 expands to the sum of squares), whose
+        # numerator cancels to 0 (5 s of simplify() on the FIM product, now a tenth of a second)
+        return bool(sp.cancel(sp.together(e)) == 0)
+
+    assert all(zero(e) for e in H - expected)
     # FIM entries of SPEC §3 (sigma = 1)
-    J = sp.simplify(H.T * H)
-    assert sp.simplify(J[0, 0] - Ks**2 * ((v**2 + zk**2) ** 2 + u**2 * v**2) / S**6) == 0
-    assert sp.simplify(J[0, 1] + Ks**2 * (S**2 + zk**2) * u * v / S**6) == 0
+    J = H.T * H
+    assert zero(J[0, 0] - Ks**2 * ((v**2 + zk**2) ** 2 + u**2 * v**2) / S**6)
+    assert zero(J[0, 1] + Ks**2 * (S**2 + zk**2) * u * v / S**6)
+    assert not zero(J[0, 1] - Ks**2 * (S**2 + zk**2) * u * v / S**6)  # the test can fail
     # the printed Eq. (25) off-diagonal -K u v / S^3 is the negative of the true one
-    assert sp.simplify(H[1, 0] - Ks * u * v / S**3) == 0
+    assert zero(H[1, 0] - Ks * u * v / S**3)
+    assert not zero(H[1, 0] + Ks * u * v / S**3)
 
 
 def test_printed_eqs_25_26_disagree_with_fd(phases_of_usv) -> None:
