@@ -239,6 +239,25 @@ def test_rerun_removes_only_its_own_files_it_no_longer_writes(tmp_path: Path) ->
     assert (out / "kept.txt").read_text() == "second run"
 
 
+def test_a_clash_found_only_at_the_final_renames_changes_nothing(tmp_path: Path) -> None:
+    # a file a command stages without having announced it (``expected``) is checked again
+    # before the first rename: a user's file with that name refuses the whole output
+    user = _user_folder(tmp_path)
+    (user / "late.txt").write_text("the user's")
+    before = snapshot(tmp_path)
+    target = prepare_output(user, command="t", force=True, expected=("early.txt",))
+    assert target is not None
+
+    def write_both() -> None:
+        with target.staging() as tmp:
+            (tmp / "early.txt").write_text("ours")
+            (tmp / "late.txt").write_text("ours")
+
+    with pytest.raises(ValueError, match="'late.txt' exists and was not written by usblkit"):
+        write_both()
+    assert snapshot(tmp_path) == before
+
+
 def test_force_writes_next_to_user_files_never_over_them(tmp_path: Path) -> None:
     user = _user_folder(tmp_path)
     before = snapshot(user)
