@@ -119,6 +119,7 @@ WRITERS: dict[str, list[str]] = {
         "--scheduler",
         "synchronous",
     ],  # fmt: skip
+    "calibrate": ["calibrate", "--plan", "circle", "--radius", "100", "--depth", "90"],
 }
 
 
