@@ -529,7 +529,11 @@ def test_real_ctrl_c_at_a_tenth_of_a_second(
     assert res.returncode == 130, res.stderr
     assert "Traceback" not in res.stderr
     assert len(res.stderr.splitlines()) == 1, res.stderr
-    assert snapshot(tmp_path) == before
+    if "output was complete" in res.stderr:  # a loaded machine: the signal came at the end
+        assert_manifest_describes(out)
+        assert {e["command"] for e in manifest_files(out).values()} >= {RECORDED[name]}
+    else:
+        assert snapshot(tmp_path) == before, f"the output changed, yet: {res.stderr}"
 
 
 @pytest.mark.parametrize("kernels", ["cached", "compiling"])
