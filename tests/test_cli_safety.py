@@ -359,6 +359,26 @@ def test_ctrl_c_during_the_final_renames_completes_them(
     assert not list(tmp_path.rglob(".usblkit-staging-*"))
 
 
+def test_ctrl_c_after_the_commit_does_not_claim_the_old_output(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, previous: Path
+) -> None:
+    # the outputs are in place, the command is still printing its summary when Ctrl-C lands:
+    # the line must not say that the previous output is unchanged (it was replaced)
+    import usblkit.cli.fim as fim_cmd
+
+    out = copy_previous(previous, tmp_path)
+
+    def interrupted_emit(*args: Any, **kwargs: Any) -> None:
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(fim_cmd, "emit", interrupted_emit)
+    res = run(CHEAP, out, "--m", "3")
+    assert res.exit_code == 130, res.stderr
+    assert res.stderr == "usblkit: interrupted after the output was complete and in place\n"
+    assert_manifest_describes(out)
+    assert json.loads((out / "formation.json").read_text())["m"] == 3  # the new output
+
+
 def test_link_budget_plot_replaces_only_its_own_file(tmp_path: Path) -> None:
     plot = tmp_path / "lb.png"
     assert runner.invoke(app, ["link-budget", "--plot", str(plot)]).exit_code == 0

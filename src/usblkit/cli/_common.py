@@ -26,6 +26,7 @@ from typing import TYPE_CHECKING, Annotated, Any, ParamSpec, TypeVar
 
 import typer
 
+from usblkit.cli import _output
 from usblkit.cli._output import (
     InterruptedAfterWrite,
     OutputTarget,
@@ -147,20 +148,25 @@ def interrupted(message: str = "interrupted; the previous output is unchanged") 
     return typer.Exit(code=EXIT_INTERRUPTED)
 
 
+_AFTER_WRITE = "interrupted after the output was complete and in place"
+
+
 def guarded(func: Callable[P, R]) -> Callable[P, R]:
     """Turn model and I/O errors into one line on stderr and exit 2; Ctrl-C into exit 130."""
 
     @functools.wraps(func)
     def wrapper(*args: P.args, **kwargs: P.kwargs) -> R:
+        commits_before = _output.commits()
         try:
             return func(*args, **kwargs)
         except (ValueError, OSError) as exc:
             raise fail(str(exc)) from None
         except MemoryError:
             raise fail("out of memory; reduce the problem size") from None
-        except InterruptedAfterWrite:
-            raise interrupted("interrupted after the output was complete and in place") from None
-        except KeyboardInterrupt:
+        except KeyboardInterrupt as exc:
+            # after the outputs were moved into place, the previous output is gone: say so
+            if isinstance(exc, InterruptedAfterWrite) or _output.commits() != commits_before:
+                raise interrupted(_AFTER_WRITE) from None
             raise interrupted() from None
         except typer.Exit:
             raise

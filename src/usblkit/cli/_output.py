@@ -57,6 +57,17 @@ class InterruptedAfterWrite(KeyboardInterrupt):
     """Ctrl-C arrived while the outputs were being renamed into place; they are complete."""
 
 
+#: How many outputs this process has moved into place (folders committed and single files):
+#: a Ctrl-C that arrives *after* a commit (while the command still prints its summary) must
+#: not say that the previous output is unchanged. :func:`commits` reads it.
+_COMMITS = [0]
+
+
+def commits() -> int:
+    """The number of outputs committed so far in this process (see ``_COMMITS``)."""
+    return _COMMITS[0]
+
+
 def public_mode(directory: bool = False) -> int:
     """The permission bits a plain ``open``/``mkdir`` would give under the current umask."""
     mask = os.umask(0)
@@ -329,6 +340,7 @@ class OutputTarget:
                 _write_manifest(tmp, manifest)
                 with defer_sigint() as got:
                     os.replace(tmp, self.folder)
+                    _COMMITS[0] += 1
                 self._created_dirs.clear()
                 if got:
                     raise InterruptedAfterWrite
@@ -355,6 +367,7 @@ class OutputTarget:
             old.update(entries)
             manifest["version"] = _new_manifest(False)["version"]
             _write_manifest(self.folder, manifest)
+            _COMMITS[0] += 1
             shutil.rmtree(tmp, ignore_errors=True)
         if got:
             raise InterruptedAfterWrite
@@ -410,6 +423,7 @@ class PlotTarget:
             manifest = _read_manifest(folder) or _new_manifest(created=False)
             manifest["files"][self.path.name] = entry
             _write_manifest(folder, manifest)
+            _COMMITS[0] += 1
         if got:
             raise InterruptedAfterWrite
 
