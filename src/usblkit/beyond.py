@@ -15,8 +15,9 @@ we find. Add a stage by appending to :func:`stages`.
 from __future__ import annotations
 
 import math
+import os
 from collections.abc import Callable, Iterator, Mapping
-from contextlib import contextmanager, nullcontext
+from contextlib import contextmanager
 from dataclasses import dataclass
 from typing import Any
 
@@ -47,8 +48,10 @@ from usblkit.sweep.missions import (
     METRICS,
     MissionSweep,
     MissionSweepResult,
+    PendingMissionSweep,
     paired_ratio,
     run_mission_sweep,
+    submit_mission_sweep,
     summarize,
 )
 from usblkit.vocab import FORMATION_POLICIES, GUIDANCES
@@ -61,6 +64,7 @@ __all__ = [
     "guidance_study",
     "guidance_table",
     "paired_power",
+    "prepare_guidance",
     "refraction_bias",
     "stage_calibration_patterns",
     "stage_error_budget",
@@ -490,26 +494,120 @@ def guidance_study(
     return GuidanceStudy(sweep, tracks)
 
 
+#: Relative CPU time of one 30-min survey mission per policy pair (measured; the station
+#: search of :meth:`usblkit.mission.policies.StationKeeper.optimum` once per process
+#: included): the order in which the stage's tasks go to the pool, the longest first.
+_MISSION_COST: dict[str, float] = {
+    "station/adaptive": 2.1,
+    "tour/adaptive": 1.9,
+    "info/adaptive": 1.3,
+    "station/fixed": 1.1,
+    "tour/fixed": 1.1,
+    "info/fixed": 0.9,
+}
+
+
+@dataclass(frozen=True)
+class _StudyPart:
+    """One scenario's part of the stage: its sweep and the cells whose tracks are drawn."""
+
+    name: str
+    spec: MissionSweep
+    track_cells: Mapping[str, int]
+
+
+def _study_parts(ctx: Context) -> list[_StudyPart]:
+    """The stage's sweeps: every policy pair on the survey, the fixed formation on the paper
+    (the survey alone, 10 min, fixed formation, with ``quick``); one task per policy pair
+    (its missions in one process: the station search is done once per formation shape)."""
+    n_missions = STUDY_MISSIONS[study_mode(ctx)]
+    parts = []
+    for name, duration in STUDY_SCENARIOS.items():
+        if ctx.quick and name != "survey":
+            continue
+        policies = ("fixed",) if ctx.quick or name != "survey" else FORMATION_POLICIES
+        spec = MissionSweep(
+            load_scenario(name),
+            guidances=GUIDANCES,
+            formation_policies=policies,
+            n_missions=n_missions,
+            seed=ctx.seed,
+            duration=600.0 if ctx.quick else duration,
+            cells_per_task=1 if ctx.quick else n_missions,
+        )
+        parts.append(_StudyPart(name, spec, _track_cells(spec)))
+    return parts
+
+
+def _track_cells(spec: MissionSweep) -> dict[str, int]:
+    """Per guidance, the cell of its track figure: the first mission, first formation policy."""
+    first = {spec.cell(i)[:2]: i for i in reversed(range(spec.n_cells))}
+    return {g: first[(g, spec.formation_policies[0])] for g in spec.guidances}
+
+
+def _ignore_sigint() -> None:
+    """Worker initializer: Ctrl-C is the parent's to handle (it terminates the pool)."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def _task_costs(spec: MissionSweep) -> list[float]:
+    """Estimated CPU time of each task of ``spec`` (relative: :data:`_MISSION_COST` x mission
+    length x missions)."""
+    out = []
+    for cells in spec.tasks():
+        g, f, _ = spec.cell(cells.start)
+        unit = _MISSION_COST.get(f"{g}/{f}", 1.0) * (spec.duration or 1800.0) / 1800.0
+        out.append(unit * len(cells))
+    return out
+
+
+def _pool_workers() -> int:
+    """Processes of the guidance stage's pool: one per core (the parent draws the paper's
+    figures meanwhile; on 2 cores one worker alone would take longer than the rest of the run).
+    """
+    return max(1, os.cpu_count() or 1)
+
+
 @contextmanager
-def _mission_pool(workers: int | None) -> Iterator[Any]:
-    """One process pool for every mission of the stage, set as Dask's ``pool`` with chunks of
-    one task (Dask's default of 6 per chunk leaves one worker alone with the costly
-    station/adaptive missions at the end); None without Dask (the sweep then runs serially)."""
-    try:
-        import dask
-    except ImportError:
+def prepare_guidance(ctx: Context) -> Iterator[dict[str, PendingMissionSweep] | None]:
+    """The guidance stage's ``prepare`` hook (:func:`usblkit.reproduce.reproduce`): start every
+    mission of the stage in a process pool and yield {scenario: pending sweep} at once, so the
+    missions sail while the other stages run; :func:`stage_guidance` collects them.
+
+    Every task of both scenarios goes to one pool (spawned processes: a forked one would
+    inherit the parent's threads and locks), the costliest first (:data:`_MISSION_COST`).
+    The pool is closed when the block ends, and terminated (no worker outlives it) when it
+    ends by an exception, Ctrl-C included. ``quick`` yields None: the stage then runs its few
+    missions serially in this process.
+    """
+    if ctx.quick:
         yield None
         return
     import multiprocessing
-    from concurrent.futures import ProcessPoolExecutor
 
-    # spawn (Dask's default): a forked worker would inherit the parent's threads and locks
-    ctx = multiprocessing.get_context("spawn")
-    with (
-        ProcessPoolExecutor(workers, mp_context=ctx) as pool,
-        dask.config.set(pool=pool, chunksize=1),
-    ):
-        yield pool
+    parts = sorted(_study_parts(ctx), key=lambda p: -max(_task_costs(p.spec)))
+    mp = multiprocessing.get_context("spawn")
+    n_tasks = sum(len(p.spec.tasks()) for p in parts)
+    pool = mp.Pool(min(_pool_workers(), n_tasks), initializer=_ignore_sigint)
+    try:
+        pending = {
+            p.name: submit_mission_sweep(
+                p.spec,
+                pool,
+                keep=p.track_cells.values(),
+                order=list(np.argsort([-c for c in _task_costs(p.spec)], kind="stable")),
+            )
+            for p in parts
+        }
+        yield pending
+    except BaseException:
+        pool.terminate()
+        pool.join()
+        raise
+    pool.close()
+    pool.join()
 
 
 def _mean_se(v: list[float], n_missions: int, *, scale: float = 1.0, digits: int = 3) -> str:
@@ -628,39 +726,44 @@ def study_mode(ctx: Context) -> str:
 
 
 def stage_guidance(ctx: Context) -> StageResult:
-    """USV guidance policies × formation policies on ``survey`` and ``paper``."""
+    """USV guidance policies × formation policies on ``survey`` and ``paper``.
+
+    Collects the missions that :func:`prepare_guidance` started (``ctx.prepared``, when
+    :func:`usblkit.reproduce.reproduce` ran the hook); called on its own, starts them itself.
+    """
+    if ctx.prepared is None:
+        with prepare_guidance(ctx) as pending:
+            return _collect_guidance(ctx, pending)
+    return _collect_guidance(ctx, ctx.prepared)
+
+
+def _collect_guidance(ctx: Context, pending: Mapping[str, Any] | None) -> StageResult:
+    """The stage's entries and numbers from the pending sweeps (None: run them here, serially)."""
     mode = study_mode(ctx)
-    n_missions = STUDY_MISSIONS[mode]
-    plan = []
-    for name, duration in STUDY_SCENARIOS.items():
-        if ctx.quick and name != "survey":
-            continue
-        length = 600.0 if ctx.quick else duration
-        policies = ("fixed",) if ctx.quick or name != "survey" else FORMATION_POLICIES
-        plan.append((name, length, policies))
-    total = sum(len(GUIDANCES) * len(p) * n_missions for _, _, p in plan)
+    parts = _study_parts(ctx)
+    total = sum(len(p.spec.tasks()) for p in parts)
     offset = 0
     entries, numbers = [], {}
-    with nullcontext(None) if ctx.quick else _mission_pool(None) as pool:
-        for name, length, policies in plan:
+    for part in parts:
 
-            def tick(done: int, _n: int, at: int = offset) -> None:
-                ctx.tick(at + done, total)
+        def tick(done: int, _n: int, at: int = offset) -> None:
+            ctx.tick(at + done, total)
 
-            study = guidance_study(
-                load_scenario(name),
-                n_missions=n_missions,
-                seed=ctx.seed,
-                duration=length,
-                formation_policies=policies,
-                scheduler="synchronous" if ctx.quick else "processes",
-                progress=tick,
-                executor=pool,
-            )
-            offset += study.sweep.spec.n_cells
-            entry, numbers[name] = _guidance_entry(ctx, study, name, mode)
-            entries.append(entry)
+        if pending is None:
+            sweep = run_mission_sweep(part.spec, scheduler="synchronous", progress=tick)
+            tracks = {g: part.spec.run_cell(i) for g, i in part.track_cells.items()}
+        else:
+            sweep, kept = pending[part.name].collect(progress=tick)
+            tracks = {g: kept[i] for g, i in part.track_cells.items()}
+        study = GuidanceStudy(sweep, tracks)
+        offset += len(part.spec.tasks())
+        entry, numbers[part.name] = _guidance_entry(ctx, study, part.name, mode)
+        entries.append(entry)
     return StageResult(tuple(entries), {"guidance": numbers})
+
+
+#: The stage's hook run by :func:`usblkit.reproduce.reproduce` before the first stage.
+stage_guidance.prepare = prepare_guidance  # type: ignore[attr-defined]
 
 
 def _guidance_entry(

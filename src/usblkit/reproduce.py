@@ -18,6 +18,7 @@ from __future__ import annotations
 import json
 import math
 from collections.abc import Callable, Mapping, Sequence
+from contextlib import AbstractContextManager, ExitStack
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Literal
@@ -54,6 +55,7 @@ __all__ = [
     "reproduce",
     "all_stages",
     "save_stage_figure",
+    "stage_prepare",
     "stages",
 ]
 
@@ -138,6 +140,9 @@ class Context:
     #: ``tick(done, total)``: progress *within* the running stage (units of the stage's own
     #: work: missions, samples, grid blocks); a no-op unless the caller listens.
     tick: Callable[[int, int], None] = field(default=lambda done, total: None, repr=False)
+    #: What the stage's ``prepare`` hook yielded (:func:`reproduce` sets it for the stage it
+    #: runs); None: no hook, or the stage is called on its own.
+    prepared: Any = field(default=None, repr=False)
 
 
 @dataclass(frozen=True)
@@ -149,6 +154,22 @@ class StageResult:
 
 
 Stage = tuple[str, str, Callable[[Context], StageResult]]
+
+
+def stage_prepare(
+    fn: Callable[[Context], StageResult],
+) -> Callable[[Context], AbstractContextManager[Any]] | None:
+    """A stage function's ``prepare`` hook, or None.
+
+    A stage whose work needs no other stage's output may start it early: its function carries
+    an attribute ``prepare``, a function of the :class:`Context` returning a context manager.
+    :func:`reproduce` enters every stage's hook before the first stage runs and passes what it
+    yields to that stage as :attr:`Context.prepared`; the hooks' blocks end after the last
+    stage, or when a stage raises (Ctrl-C included), so a hook that starts processes shuts
+    them down there (e.g. :func:`usblkit.beyond.prepare_guidance`).
+    """
+    hook = getattr(fn, "prepare", None)
+    return hook if callable(hook) else None
 
 
 def save_stage_figure(ctx: Context, fig: Any, stem: str) -> tuple[str, ...]:
@@ -1021,6 +1042,10 @@ def reproduce(
         More stages after the paper's (same signature); their entries carry their own
         ``section`` and are reported like the paper's.
 
+    Every stage's ``prepare`` hook (:func:`stage_prepare`) is entered before the first stage,
+    so its work overlaps the stages before it; the hooks end when the stages are done or one
+    of them raises.
+
     Returns
     -------
     dict
@@ -1037,12 +1062,20 @@ def reproduce(
         "quick": quick,
         "mode": mode,
     }
-    for _key, label, fn in [*all_stages(), *extra_stages]:
-        if progress is not None:
-            progress(label)
-        res = fn(ctx)
-        figures.extend(res.figures)
-        results.update(res.results)
+    run = [*all_stages(), *extra_stages]
+    with ExitStack() as hooks:
+        # stages with a prepare hook start their work now (stage_prepare), the others run on
+        prepared = {
+            i: hooks.enter_context(hook(ctx))
+            for i, (_key, _label, fn) in enumerate(run)
+            if (hook := stage_prepare(fn)) is not None
+        }
+        for i, (_key, label, fn) in enumerate(run):
+            if progress is not None:
+                progress(label)
+            res = fn(replace(ctx, prepared=prepared.get(i)))
+            figures.extend(res.figures)
+            results.update(res.results)
     prov = provenance(scenario, seed=seed, command="reproduce")
     results["provenance"] = {k: prov[k] for k in ("version", "seed", "created_utc")}
     (out / "results.json").write_text(json.dumps(results, indent=2, default=float) + "\n")

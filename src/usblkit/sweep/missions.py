@@ -17,9 +17,9 @@ metrics; :func:`summarize` gives mean ± standard error across missions per poli
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Collection, Iterable, Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -32,9 +32,11 @@ __all__ = [
     "METRICS",
     "MissionSweep",
     "MissionSweepResult",
+    "PendingMissionSweep",
     "mission_metrics",
     "paired_ratio",
     "run_mission_sweep",
+    "submit_mission_sweep",
     "summarize",
 ]
 
@@ -159,6 +161,93 @@ def run_mission_task(
     return task_id, out
 
 
+def run_mission_task_keeping(
+    spec: MissionSweep, task_id: int, cells: range, keep: Collection[int]
+) -> tuple[int, dict[str, np.ndarray], dict[int, MissionResult]]:
+    """:func:`run_mission_task`, also returning the whole result of the cells in ``keep``."""
+    results = {i: spec.run_cell(i) for i in cells}
+    rows = [mission_metrics(results[i]) for i in cells]
+    out = {name: np.stack([r[name] for r in rows]) for name in rows[0]}
+    out["cell_index"] = np.arange(cells.start, cells.stop)
+    return task_id, out, {i: r for i, r in results.items() if i in keep}
+
+
+def _assemble(spec: MissionSweep, parts: Sequence[Mapping[str, np.ndarray]]) -> dict[str, Any]:
+    """The columns of every cell from the tasks' parts (in task order), checked complete."""
+    columns = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
+    if not np.array_equal(columns["cell_index"], np.arange(spec.n_cells)):
+        raise RuntimeError("mission sweep: the tasks did not return every cell exactly once")
+    return columns
+
+
+class _AsyncResult(Protocol):
+    def get(self) -> Any: ...
+
+
+class _AsyncPool(Protocol):
+    def apply_async(self, func: Callable[..., Any], args: tuple[Any, ...]) -> _AsyncResult: ...
+
+
+@dataclass(frozen=True)
+class PendingMissionSweep:
+    """The tasks of a :class:`MissionSweep` submitted to a process pool, not yet collected.
+
+    Made by :func:`submit_mission_sweep`; :meth:`collect` waits for them. The pool belongs to
+    the caller (it terminates the pool to abandon the sweep).
+    """
+
+    spec: MissionSweep
+    pending: Mapping[int, _AsyncResult]
+    keep: frozenset[int]
+
+    def collect(
+        self, progress: Callable[[int, int], None] | None = None
+    ) -> tuple[MissionSweepResult, dict[int, MissionResult]]:
+        """Wait for every task: the sweep's result (as :func:`run_mission_sweep` gives it) and
+        the whole :class:`~usblkit.mission.MissionResult` of each kept cell.
+
+        ``progress(done, total)`` in tasks, once at the start and after each task (tasks are
+        waited for in the order they were submitted).
+        """
+        n = len(self.pending)
+        sink = TaskSink(n, 0, None, progress)
+        sink.report()
+        kept: dict[int, MissionResult] = {}
+        for fut in self.pending.values():
+            task_id, columns, results = fut.get()
+            kept.update(results)
+            sink(task_id, columns)
+        parts = [sink.results[t] for t in range(n)]
+        return MissionSweepResult(self.spec, _assemble(self.spec, parts), "processes"), kept
+
+
+def submit_mission_sweep(
+    spec: MissionSweep,
+    pool: _AsyncPool,
+    *,
+    keep: Iterable[int] = (),
+    order: Sequence[int] | None = None,
+) -> PendingMissionSweep:
+    """Submit every task of ``spec`` to ``pool`` and return at once (:class:`PendingMissionSweep`).
+
+    ``pool``: anything with ``apply_async(func, args)`` returning an object with ``get()``
+    (a :class:`multiprocessing.pool.Pool`). ``keep``: cells whose whole mission result is
+    returned too (e.g. the missions whose tracks a figure draws: they are not run twice).
+    ``order``: the task ids in the order to submit them (default: task order); a pool starts
+    tasks in submission order, so the longest first keeps a worker from being left alone with
+    a long one at the end. The results do not depend on the order or the pool.
+    """
+    tasks = spec.tasks()
+    ids = list(range(len(tasks))) if order is None else [int(t) for t in order]
+    if sorted(ids) != list(range(len(tasks))):
+        raise ValueError(f"order must be a permutation of the {len(tasks)} task ids; got {ids}")
+    wanted = frozenset(int(i) for i in keep)
+    pending = {
+        t: pool.apply_async(run_mission_task_keeping, (spec, t, tasks[t], wanted)) for t in ids
+    }
+    return PendingMissionSweep(spec, pending, wanted)
+
+
 @dataclass(frozen=True)
 class MissionSweepResult:
     """The metrics of every cell of a :class:`MissionSweep`, in cell order.
@@ -203,10 +292,7 @@ def run_mission_sweep(
         key="usblkit-mission-sweep-task-{}",
     )
     parts = [sink.results[t] for t in range(len(tasks))]
-    columns = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
-    if not np.array_equal(columns["cell_index"], np.arange(spec.n_cells)):
-        raise RuntimeError("mission sweep: the tasks did not return every cell exactly once")
-    return MissionSweepResult(spec, columns, used)
+    return MissionSweepResult(spec, _assemble(spec, parts), used)
 
 
 def summarize(values: Sequence[float] | np.ndarray) -> tuple[float, float]:
