@@ -67,13 +67,13 @@ def save_figure(
 def _save_one(fig: Figure, path: str, suffix: str, *, relayout: bool) -> None:
     """``fig.savefig`` in the format of ``suffix``; without ``relayout``, the layout engine is
     off for this save (the last save's layout is kept) and set back afterwards."""
-    kw: dict[str, object] = {"format": suffix.lstrip("."), "dpi": 150 if suffix == ".png" else None}
+    fmt, dpi = suffix.lstrip("."), 150 if suffix == ".png" else None
     if relayout:
-        fig.savefig(path, **kw)
+        fig.savefig(path, format=fmt, dpi=dpi)
         return
     engine = fig.get_layout_engine()
     fig.set_layout_engine("none")
     try:
-        fig.savefig(path, **kw)
+        fig.savefig(path, format=fmt, dpi=dpi)
     finally:
         fig.set_layout_engine(engine)
