@@ -67,13 +67,15 @@ def main() -> None:
         "",
         f"Default / quick: {dw / qw:.2f}x wall, {dc / qc:.2f}x CPU.",
         "",
-        "Most of the default run is the guidance study (`usblkit.beyond.stage_guidance`). It",
-        "was 20 missions per pair (180 missions); the default is now 4, with the power of",
-        "each paired comparison stated in the report (docs/guidance.md), and `--full` runs",
-        "20. Its missions run on one process pool for the whole stage with chunks of one",
-        "task (Dask's default of 6 tasks per chunk left one worker alone with the costly",
-        "`station/adaptive` missions at the end), the figure's track missions in the same",
-        "pool. `reproduce` never loads the compiled kernels (`make`'s set-up builds them).",
+        "Most of the CPU of the default run is the guidance study",
+        "(`usblkit.beyond.stage_guidance`). It was 20 missions per pair (180 missions); the",
+        "default is now 4, with the power of each paired comparison stated in the report",
+        "(docs/guidance.md), and `--full` runs 20. Its missions start before the first stage",
+        "(the stage's `prepare` hook, `usblkit.reproduce.stage_prepare`) in a spawned pool of",
+        "one process per core, the costliest policy pair first, while the parent draws the",
+        "paper's figures; the figure's track missions come back from the same tasks. Each",
+        "figure's constrained layout is computed once for its PNG and SVG. `reproduce` never",
+        "compiles the kernels (`make`'s set-up builds them).",
     ]
     write_section("demo", "\n".join(lines))
 

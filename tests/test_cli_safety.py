@@ -31,6 +31,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import pkgutil
 import shutil
 import signal
 import subprocess
@@ -42,7 +43,7 @@ from typing import Any
 import pytest
 from typer.testing import CliRunner
 
-from usblkit.cli import app
+from usblkit.cli import _output, app
 from usblkit.cli._output import MANIFEST, OutputTarget, prepare_output
 
 runner = CliRunner()
@@ -298,6 +299,35 @@ def test_ctrl_c_mid_run_keeps_previous_output(
     out = copy_previous(previous, tmp_path)
     before = snapshot(tmp_path)
     _patch_raise(monkeypatch, COMPUTE[CHEAP])
+    res = run(CHEAP, out)
+    assert res.exit_code == 130, (res.stdout, res.stderr)
+    assert res.stderr == "usblkit: interrupted; the previous output is unchanged\n"
+    assert snapshot(tmp_path) == before
+
+
+@pytest.mark.filterwarnings("ignore::pytest.PytestUnraisableExceptionWarning")  # it is the point
+def test_a_ctrl_c_lost_in_a_finalizer_still_keeps_the_output_out(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, previous: Path
+) -> None:
+    # Python runs a signal handler between two bytecodes, possibly inside a finalizer (the
+    # garbage collector freeing a figure): the KeyboardInterrupt raised there is printed as
+    # "Exception ignored" and the command goes on. Seen with a real SIGINT in `reproduce`
+    # (exit 0, output written). The handler counts the signal, so the commit refuses.
+    out = copy_previous(previous, tmp_path)
+    before = snapshot(tmp_path)
+    monkeypatch.setattr(_output, "_SIGINTS", [0])
+    compute = pkgutil.resolve_name(COMPUTE[CHEAP])
+
+    class Garbage:
+        def __del__(self) -> None:
+            _output.raise_interrupt(signal.SIGINT, None)  # the handler, as the signal runs it
+
+    def computes_after_a_lost_ctrl_c(*args: Any, **kwargs: Any) -> Any:
+        Garbage()  # freed at once: the KeyboardInterrupt is raised in __del__ and ignored
+        assert _output.interrupts() == 1
+        return compute(*args, **kwargs)
+
+    monkeypatch.setattr(COMPUTE[CHEAP], computes_after_a_lost_ctrl_c)
     res = run(CHEAP, out)
     assert res.exit_code == 130, (res.stdout, res.stderr)
     assert res.stderr == "usblkit: interrupted; the previous output is unchanged\n"

@@ -3,10 +3,14 @@
 from __future__ import annotations
 
 import json
+import os
 import re
 import shutil
+import signal
 import subprocess
+import sys
 import tempfile
+import uuid
 from pathlib import Path
 
 import matplotlib.image as mpimg
@@ -169,6 +173,53 @@ def test_interrupted_reproduce_keeps_previous_report(
     assert "interrupted" in result.stderr
     assert {p: p.read_bytes() for p in out.rglob("*") if p.is_file()} == before
     assert sorted(p.name for p in tmp_path.iterdir()) == ["o"]
+
+
+def _processes_with(marker: str) -> list[int]:
+    """PIDs of the processes whose environment holds ``marker`` (the run and its children)."""
+    found = []
+    for proc in Path("/proc").iterdir():
+        try:
+            if proc.name.isdigit() and marker.encode() in (proc / "environ").read_bytes():
+                found.append(int(proc.name))
+        except OSError:  # gone, or not ours
+            continue
+    return found
+
+
+@pytest.mark.skipif(not Path("/proc/self/environ").exists(), reason="needs Linux /proc")
+def test_real_ctrl_c_while_the_guidance_missions_sail(tmp_path: Path) -> None:
+    # the default run starts its guidance missions in a pool of spawned processes before the
+    # first stage (beyond.prepare_guidance); a SIGINT while they sail and the paper's figures
+    # are drawn ends the run with one line and exit 130, no output, and no worker left running
+    out = tmp_path / "out"
+    marker = f"usblkit-test-{uuid.uuid4().hex}"
+    script = Path(sys.executable).with_name("usblkit")
+    cmd = [str(script)] if script.exists() else [sys.executable, "-m", "usblkit"]
+    env = dict(os.environ, USBLKIT_TEST_MARKER=marker, USBLKIT_PROGRESS_INTERVAL_S="0.2")
+    proc = subprocess.Popen(
+        [*cmd, "reproduce", "--out", str(out)],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env, cwd=tmp_path,
+    )  # fmt: skip
+    assert proc.stderr is not None
+    first = proc.stderr.readline()  # the first progress line: the stages (and the pool) run
+    assert first.startswith("usblkit: reproduce: "), first
+    workers = [p for p in _processes_with(marker) if p != proc.pid]
+    proc.send_signal(signal.SIGINT)
+    try:
+        _, err = proc.communicate(timeout=60)
+    except subprocess.TimeoutExpired:  # pragma: no cover
+        proc.kill()
+        raise
+    lines = [ln for ln in err.splitlines() if not ln.startswith("usblkit: reproduce: ")]
+    if proc.returncode == 0:  # pragma: no cover
+        pytest.skip("the run finished before the signal")
+    assert proc.returncode == 130, err
+    assert lines == ["usblkit: interrupted; the previous output is unchanged"], err
+    assert workers, "no worker process was running when the signal was sent"
+    assert _processes_with(marker) == [], "a worker outlived the run"
+    assert not out.exists()
+    assert list(tmp_path.iterdir()) == []
 
 
 def test_bad_scenario_leaves_nothing(tmp_path: Path) -> None:

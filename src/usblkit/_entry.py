@@ -2,9 +2,11 @@
 
 The handler is installed before the CLI (Typer, the command modules) is imported: a Ctrl-C
 during start-up prints one line and exits 130 at once; from the moment the app runs, Ctrl-C
-raises :class:`KeyboardInterrupt`, which the commands turn into one line (removing their
-staging folders on the way) and exit status 130. The process then ends with ``os._exit`` so that
-worker threads still finishing a chunk cannot keep it alive.
+raises :class:`KeyboardInterrupt` (:func:`usblkit.cli._output.raise_interrupt`, which also
+counts it, so that a Ctrl-C swallowed by a finalizer still keeps the output out), which the
+commands turn into one line (removing their staging folders on the way) and exit status 130.
+The process then ends with ``os._exit`` so that worker threads still finishing a chunk cannot
+keep it alive (multiprocessing's exit function runs first: see :func:`_leave`).
 
 This module imports only the standard library and imports the CLI inside :func:`main`: the
 installed ``usblkit`` script is the ``__main__`` of the process, and the worker processes that
@@ -15,6 +17,7 @@ whole CLI with Typer, Rich and Matplotlib (~2.5 s of CPU per worker).
 
 from __future__ import annotations
 
+import gc
 import os
 import signal
 import sys
@@ -30,6 +33,18 @@ def _interrupted_at_start(signum: int, frame: object) -> None:
 
 
 def _leave(code: int) -> None:
+    # os._exit skips atexit: multiprocessing's exit function (what atexit would run) runs its
+    # finalizers first, after freeing what the interrupted run left unreachable, so a terminated
+    # process pool's named semaphores are unlinked (else multiprocessing's resource tracker
+    # warns of "leaked semaphore objects" after the one line)
+    gc.collect()
+    mp_util = sys.modules.get("multiprocessing.util")
+    exit_function = getattr(mp_util, "_exit_function", None)
+    if callable(exit_function):
+        try:
+            exit_function()
+        except BaseException:  # a second Ctrl-C or a dead child: leave anyway
+            pass
     for stream in (sys.stdout, sys.stderr):
         try:
             stream.flush()
@@ -38,13 +53,23 @@ def _leave(code: int) -> None:
     os._exit(code)
 
 
+def _unraisable(info: sys.UnraisableHookArgs) -> None:
+    """``sys.unraisablehook``: a Ctrl-C raised inside a finalizer is not printed (it was
+    counted, and the run stops before its output is committed); anything else is."""
+    if info.exc_type is not None and issubclass(info.exc_type, KeyboardInterrupt):
+        return
+    sys.__unraisablehook__(info)
+
+
 def main() -> None:
     """Run the ``usblkit`` command line."""
     signal.signal(signal.SIGINT, _interrupted_at_start)
+    sys.unraisablehook = _unraisable
     from usblkit.cli._app import app, run_app
+    from usblkit.cli._output import raise_interrupt
 
     try:
-        signal.signal(signal.SIGINT, signal.default_int_handler)
+        signal.signal(signal.SIGINT, raise_interrupt)
         code = run_app(app)
     except KeyboardInterrupt:
         signal.signal(signal.SIGINT, signal.SIG_IGN)

@@ -68,6 +68,34 @@ def commits() -> int:
     return _COMMITS[0]
 
 
+#: How many SIGINTs :func:`raise_interrupt` has seen in this process. Python runs a signal
+#: handler between two bytecodes of the main thread, which may be inside a weakref callback or
+#: a ``__del__`` (the garbage collector freeing a Matplotlib figure, say): the
+#: KeyboardInterrupt raised there is printed as "Exception ignored in ..." and the run goes on.
+#: The commits check this count, so such a lost Ctrl-C still stops the run before its output
+#: is moved into place.
+_SIGINTS = [0]
+
+
+def raise_interrupt(signum: int, frame: object) -> None:
+    """SIGINT handler (installed by the ``usblkit`` entry point): count it, raise
+    :class:`KeyboardInterrupt` (as Python's default handler does)."""
+    _SIGINTS[0] += 1
+    raise KeyboardInterrupt
+
+
+def interrupts() -> int:
+    """The number of SIGINTs :func:`raise_interrupt` has seen in this process."""
+    return _SIGINTS[0]
+
+
+def _not_interrupted() -> None:
+    """Raise KeyboardInterrupt if a Ctrl-C arrived that the run did not stop for (see
+    ``_SIGINTS``): nothing is committed after a Ctrl-C."""
+    if _SIGINTS[0]:
+        raise KeyboardInterrupt
+
+
 def public_mode(directory: bool = False) -> int:
     """The permission bits a plain ``open``/``mkdir`` would give under the current umask."""
     mask = os.umask(0)
@@ -322,6 +350,7 @@ class OutputTarget:
         return sorted(names)
 
     def _commit(self, tmp: Path, existed: bool) -> None:
+        _not_interrupted()
         names = self._staged_files(tmp)
         entries = {
             rel: {
@@ -416,6 +445,7 @@ class PlotTarget:
 
     def commit(self, staged: Path) -> None:
         """Move the finished file ``staged`` (in the same folder) into place, update manifest."""
+        _not_interrupted()
         folder = self.path.parent
         entry = {"bytes": staged.stat().st_size, "sha256": _sha256(staged), "command": self.command}
         with defer_sigint() as got:

@@ -32,6 +32,8 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from typing import Any, TextIO
 
+from usblkit.cli import _output
+
 __all__ = [
     "DELAY_ENV",
     "DELAY_S",
@@ -168,6 +170,14 @@ def progress_bar(console: Any, unit: str = "") -> Any:
     )
 
 
+def _stop_if_interrupted() -> None:
+    """Raise KeyboardInterrupt in the main thread if a Ctrl-C arrived that the work did not stop
+    for (a finalizer swallowed it: see ``usblkit.cli._output._SIGINTS``): the next progress
+    report stops the run, not only the commit of its output."""
+    if _output.interrupts() and threading.current_thread() is threading.main_thread():
+        raise KeyboardInterrupt
+
+
 class Working:
     """Callable ``progress(done, total)`` that shows the progress of long work on stderr.
 
@@ -212,6 +222,7 @@ class Working:
 
     # -- reported by the work (calling thread) ------------------------------------------------
     def __call__(self, done: int, total: int | None) -> None:
+        _stop_if_interrupted()
         with self._lock:
             self.done = int(done)
             self.total = None if total is None else int(total)
@@ -220,6 +231,7 @@ class Working:
 
     def begin(self, label: str) -> None:
         """Start the next stage of staged work, called ``label``."""
+        _stop_if_interrupted()
         with self._lock:
             self.stage += 1
             self.stage_label = label
