@@ -9,9 +9,11 @@ lines before it:
   ``practical_salinity`` (PSS-78), with the cast position in comment lines
   ``# latitude_deg: 59.0`` and ``# longitude_deg: 20.0`` (or passed as arguments).
 
-Named profiles (:func:`load_profile`): ``munk`` (canonical, 0-5000 m every 10 m),
+Named profiles (:func:`load_profile`) are the sources of the registry
+:data:`usblkit.vocab.PROFILE_SOURCES`: ``munk`` (canonical, 0-5000 m every 10 m),
 ``baltic-ctd`` (a shallow-water cast shipped in ``usblkit/data``, its source in the file) and
-``isovelocity-<c>`` (e.g. ``isovelocity-1500``).
+``isovelocity-<c>`` (e.g. ``isovelocity-1500``). Their loaders are the ``*_source`` functions
+below; a new source is a loader and one ``PROFILE_SOURCES.add`` (docs/architecture.md).
 """
 
 from __future__ import annotations
@@ -24,18 +26,19 @@ from pathlib import Path
 import numpy as np
 
 from usblkit.ocean import SoundSpeedProfile
+from usblkit.registry import load
+from usblkit.vocab import PROFILE_SOURCES, profile_spellings
 
 __all__ = [
-    "PROFILE_NAMES",
+    "baltic_ctd_source",
+    "isovelocity_source",
     "load_profile",
+    "munk_source",
     "parse_ctd_csv",
     "parse_profile_csv",
     "read_ctd_csv",
     "read_profile_csv",
 ]
-
-PROFILE_NAMES = ("munk", "baltic-ctd", "isovelocity-<speed m/s>")
-_DATA = {"baltic-ctd": "baltic-ctd.csv"}
 
 
 def split_commented_csv(text: str) -> tuple[dict[str, str], list[str]]:
@@ -157,27 +160,57 @@ def read_ctd_csv(
     )
 
 
+def munk_source(argument: str) -> SoundSpeedProfile:
+    """``munk``: :meth:`SoundSpeedProfile.munk` (no argument)."""
+    return SoundSpeedProfile.munk()
+
+
+def baltic_ctd_source(argument: str) -> SoundSpeedProfile:
+    """``baltic-ctd``: the CTD cast ``usblkit/data/baltic-ctd.csv`` (no argument)."""
+    text = resources.files("usblkit").joinpath("data", "baltic-ctd.csv").read_text(encoding="utf-8")
+    return parse_ctd_csv(text, source="baltic-ctd", name="baltic-ctd")
+
+
+def isovelocity_source(argument: str) -> SoundSpeedProfile:
+    """``isovelocity-<c>``: :meth:`SoundSpeedProfile.isovelocity` at c [m/s]."""
+    try:
+        c = float(argument)
+    except ValueError:
+        raise ValueError("expected isovelocity-<speed in m/s>") from None
+    return SoundSpeedProfile.isovelocity(c)
+
+
+def _source(key: str) -> tuple[str, str] | None:
+    """(name, argument) of the registered source ``key`` is written as, else None."""
+    if key in PROFILE_SOURCES and not PROFILE_SOURCES.get(key).argument:
+        return key, ""
+    for name in PROFILE_SOURCES:
+        if PROFILE_SOURCES.get(name).argument and key.startswith(name + "-"):
+            return name, key.removeprefix(name + "-")
+    return None
+
+
 def load_profile(spec: str) -> SoundSpeedProfile:
-    """A named profile (``munk``, ``baltic-ctd``, ``isovelocity-1500``) or a CSV file path.
+    """A named profile (:data:`usblkit.vocab.PROFILE_SOURCES`: ``munk``, ``baltic-ctd``,
+    ``isovelocity-1500``, ...) or a CSV file path.
 
     A file is read as a CTD cast if it has a ``temperature_degC`` column, else as a table.
     """
     key = spec.strip()
-    if key == "munk":
-        return SoundSpeedProfile.munk()
-    if key.startswith("isovelocity-"):
+    found = _source(key)
+    if found is not None:
+        name, argument = found
+        loader = load(PROFILE_SOURCES.get(name).loader)
         try:
-            c = float(key.removeprefix("isovelocity-"))
-        except ValueError:
-            raise ValueError(f"profile {spec!r}: expected isovelocity-<speed in m/s>") from None
-        return SoundSpeedProfile.isovelocity(c)
-    if key in _DATA:
-        text = resources.files("usblkit").joinpath("data", _DATA[key]).read_text(encoding="utf-8")
-        return parse_ctd_csv(text, source=key, name=key)
+            profile: SoundSpeedProfile = loader(argument)
+        except ValueError as exc:
+            raise ValueError(f"profile {spec!r}: {exc}") from None
+        return profile
     path = Path(key)
     if not path.is_file():
         raise ValueError(
-            f"profile {spec!r}: not a named profile ({', '.join(PROFILE_NAMES)}) nor a CSV file"
+            f"profile {spec!r}: not a named profile ({', '.join(profile_spellings())}) "
+            "nor a CSV file"
         )
     text = path.read_text(encoding="utf-8")
     if "temperature_degC" in text:

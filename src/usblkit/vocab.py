@@ -4,17 +4,30 @@ Scenario rules, CLI options (``click.Choice``) and the models import these inste
 their own copies of the lists. Each ``Literal`` type has its tuple of values next to it, in the
 order shown to users; :func:`check_choice` gives the one error message all layers use.
 
+The extension points that read files are registries (:class:`usblkit.registry.Registry`):
+:data:`PROFILE_SOURCES`, :data:`LOG_FORMATS` and :data:`EXPORT_FORMATS`. Their entries name
+the implementing functions by :class:`~usblkit.registry.Ref` (imported on first use), so the
+CLI derives its choices and help texts from them at start-up without importing NumPy; the
+readers and writers dispatch through them. A new entry is one ``add`` call (docs/architecture.md,
+"How to add a ...").
+
 Imports only the standard library (import-linter: models, scenario and CLI all depend on it).
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Any, Literal, get_args
+
+from usblkit.registry import Ref, Registry
 
 __all__ = [
     "DEPTH_MODES",
     "ENGINES",
     "ESTIMATORS",
+    "EXPORT_FORMATS",
+    "LOG_FORMATS",
+    "PROFILE_SOURCES",
     "FORMATION_POLICIES",
     "GUIDANCES",
     "PLANNER_MODES",
@@ -32,7 +45,14 @@ __all__ = [
     "RayModel",
     "RmPolicy",
     "SigmaModel",
+    "ExportFormat",
+    "LogFormat",
+    "ProfileSource",
     "check_choice",
+    "export_suffixes",
+    "profile_spellings",
+    "readable_log_formats",
+    "writable_log_formats",
 ]
 
 #: Position estimators of the Monte Carlo (§4.2): horizontal fix with known depth, the
@@ -80,6 +100,166 @@ RAY_MODELS: tuple[RayModel, ...] = get_args(RayModel)
 #: (no import or compile cost), or one of them always. Results are bitwise the same.
 Engine = Literal["auto", "numpy", "compiled"]
 ENGINES: tuple[Engine, ...] = get_args(Engine)
+
+
+@dataclass(frozen=True)
+class ProfileSource:
+    """A named sound-speed profile of :func:`usblkit.profiles.load_profile`.
+
+    Attributes
+    ----------
+    loader : callable or Ref
+        ``loader(argument: str) -> SoundSpeedProfile``; ``argument`` is ``""`` for a source
+        without one, else the text after ``"<name>-"`` (``isovelocity-1500``: ``"1500"``).
+    argument : str
+        What the argument is, for help texts (``"speed m/s"``); ``""``: the name alone.
+    """
+
+    loader: Any
+    argument: str = ""
+
+    def spelling(self, name: str) -> str:
+        """How a user writes it: ``munk``, ``isovelocity-<speed m/s>``."""
+        return f"{name}-<{self.argument}>" if self.argument else name
+
+
+#: Sound-speed profiles by name (``[environment].sound_speed_profile``,
+#: ``--sound-speed-profile``); a value that is none of them is read as a CSV file.
+PROFILE_SOURCES: Registry[ProfileSource] = Registry("sound-speed profile")
+PROFILE_SOURCES.add(
+    "munk",
+    ProfileSource(Ref("usblkit.profiles:munk_source")),
+    description="Munk's canonical deep-water profile, 0-5000 m",
+)
+PROFILE_SOURCES.add(
+    "baltic-ctd",
+    ProfileSource(Ref("usblkit.profiles:baltic_ctd_source")),
+    description="a shallow Baltic CTD cast shipped with usblkit",
+)
+PROFILE_SOURCES.add(
+    "isovelocity",
+    ProfileSource(Ref("usblkit.profiles:isovelocity_source"), argument="speed m/s"),
+    description="one sound speed at every depth",
+)
+
+
+def profile_spellings() -> tuple[str, ...]:
+    """How the registered sources are written (``munk``, ``isovelocity-<speed m/s>``, ...)."""
+    return tuple(PROFILE_SOURCES.get(n).spelling(n) for n in PROFILE_SOURCES)
+
+
+@dataclass(frozen=True)
+class LogFormat:
+    """A field-log format: how it is read (``usblkit track``) and written (``simulate``).
+
+    Attributes
+    ----------
+    reader : callable, Ref or None
+        ``reader(lines, *, clock_offset) -> usblkit.formats.fieldlog.FieldLog``; None: not read.
+    writer : callable, Ref or None
+        ``writer(fix, clock) -> (time, line)``: the log line of one
+        :class:`usblkit.formats.logwriter.LoggedFix` (:class:`~usblkit.formats.logwriter.LogClock`
+        gives the times); None: not written.
+    file_name : str
+        The file a simulated log is written to (``""`` when not written).
+    target : str
+        The transponder's name in the log, a format string of ``address`` (``B{address:02d}``).
+    """
+
+    reader: Any = None
+    writer: Any = None
+    file_name: str = ""
+    target: str = "{address}"
+
+
+#: Field-log formats: ``usblkit track --format`` reads those with a reader, ``usblkit simulate
+#: --log-format`` writes those with a writer.
+LOG_FORMATS: Registry[LogFormat] = Registry("log format")
+LOG_FORMATS.add(
+    "nmea",
+    LogFormat(
+        reader=Ref("usblkit.formats.fieldlog:read_nmea"),
+        writer=Ref("usblkit.formats.logwriter:nmea_fix_line"),
+        file_name="mission.nmea",
+        target="B{address:02d}",
+    ),
+    description="NMEA 0183: GGA/RMC, HDT/THS and $PSIMSSB fixes",
+)
+LOG_FORMATS.add(
+    "evologics",
+    LogFormat(
+        reader=Ref("usblkit.formats.fieldlog:read_evologics"),
+        writer=Ref("usblkit.formats.logwriter:evologics_fix_line"),
+        file_name="mission_evologics.log",
+    ),
+    description="EvoLogics S2C USBLLONG fixes mixed with NMEA GNSS and heading",
+)
+LOG_FORMATS.add(
+    "csv",
+    LogFormat(reader=Ref("usblkit.formats.fieldlog:read_csv")),
+    description="a table of fixes, one per row",
+)
+
+
+def readable_log_formats() -> tuple[str, ...]:
+    """The log formats with a reader, in order."""
+    return tuple(e.name for e in LOG_FORMATS.entries() if _value(e).reader is not None)
+
+
+def writable_log_formats() -> tuple[str, ...]:
+    """The log formats with a writer, in order."""
+    return tuple(e.name for e in LOG_FORMATS.entries() if _value(e).writer is not None)
+
+
+def _value(entry: Any) -> Any:
+    return entry.value.load() if isinstance(entry.value, Ref) else entry.value
+
+
+@dataclass(frozen=True)
+class ExportFormat:
+    """A file format of a planned route (``usblkit plan --export FILE``).
+
+    Attributes
+    ----------
+    writer : callable or Ref
+        ``writer(export: usblkit.formats.exports.RouteExport) -> str``.
+    suffixes : tuple of str
+        File suffixes that select it (lower case, with the dot).
+    """
+
+    writer: Any
+    suffixes: tuple[str, ...]
+
+
+#: Route export formats, chosen by the file suffix of ``usblkit plan --export``.
+EXPORT_FORMATS: Registry[ExportFormat] = Registry("route export format")
+EXPORT_FORMATS.add(
+    "qgc-plan",
+    ExportFormat(Ref("usblkit.formats.exports:qgc_plan_text"), (".plan",)),
+    description="QGroundControl mission",
+)
+EXPORT_FORMATS.add(
+    "qgc-wpl",
+    ExportFormat(Ref("usblkit.formats.exports:qgc_wpl_text"), (".waypoints", ".txt")),
+    description="QGC WPL 110 waypoint list",
+)
+EXPORT_FORMATS.add(
+    "geojson",
+    ExportFormat(Ref("usblkit.formats.exports:geojson_text"), (".geojson",)),
+    description="GeoJSON layers, RFC 7946",
+)
+EXPORT_FORMATS.add(
+    "kml",
+    ExportFormat(Ref("usblkit.formats.exports:kml_text"), (".kml",)),
+    description="KML 2.2 layers",
+)
+
+
+def export_suffixes() -> dict[str, str]:
+    """File suffix -> route export format, in registry order."""
+    return {
+        suffix: e.name for e in EXPORT_FORMATS.entries() for suffix in _value(e).suffixes
+    }
 
 
 def check_choice(name: str, value: Any, choices: tuple[str, ...]) -> None:

@@ -21,7 +21,15 @@ from typing import Annotated, Any
 import typer
 from typer.core import TyperCommand
 
-from usblkit.vocab import Estimator, FormationPolicy, GuidanceName, PlannerMode, RayModel, RmPolicy
+from usblkit.vocab import (
+    Estimator,
+    FormationPolicy,
+    GuidanceName,
+    PlannerMode,
+    RayModel,
+    RmPolicy,
+    profile_spellings,
+)
 
 __all__ = [
     "ALIASES",
@@ -99,7 +107,7 @@ KNOBS: dict[str, Knob] = {
              "[0, 60]", "0.2"),
         Knob("--shipping", "environment.shipping", "Shipping activity ζ", "", "[0, 1]", "0.5"),
         Knob("--sound-speed-profile", "environment.sound_speed_profile",
-             "Water at sea: munk, baltic-ctd, isovelocity-<speed m/s> or a CSV file", "", "",
+             f"Water at sea: {', '.join(profile_spellings())} or a CSV file", "", "",
              "isovelocity at [environment].sound_speed_m_s"),
         Knob("--ekf-ray-model", "mission.ekf_ray_model",
              "The EKF's rays at sea: ray-traced, or straight (the paper's)", "", "", "ray-traced"),
