@@ -23,7 +23,7 @@ Imports only the standard library.
 from __future__ import annotations
 
 import importlib
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
 from typing import Any, Generic, TypeVar, cast
@@ -136,9 +136,11 @@ class Registry(Generic[T]):
         """The entries, in order."""
         return tuple(self._entries.values())
 
-    def describe(self, *, last: str = "or") -> str:
-        """``"a (what a is), b (what b is) or c (what c is)"``: for help texts."""
-        parts = [f"{e.name} ({e.description})" for e in self._entries.values()]
+    def describe(self, names: Iterable[str] | None = None, *, last: str = "or") -> str:
+        """``"a (what a is), b (what b is) or c (what c is)"`` for help texts: every entry, or
+        those of ``names``."""
+        chosen = self._entries.values() if names is None else [self.entry(n) for n in names]
+        parts = [f"{e.name} ({e.description})" for e in chosen]
         if len(parts) < 2:
             return "".join(parts)
         return f"{', '.join(parts[:-1])} {last} {parts[-1]}"

@@ -157,9 +157,9 @@ class LogFormat:
     reader : callable, Ref or None
         ``reader(lines, *, clock_offset) -> usblkit.formats.fieldlog.FieldLog``; None: not read.
     writer : callable, Ref or None
-        ``writer(fix, clock) -> (time, line)``: the log line of one
-        :class:`usblkit.formats.logwriter.LoggedFix` (:class:`~usblkit.formats.logwriter.LogClock`
-        gives the times); None: not written.
+        ``writer(fix, context) -> (time, line)``: the line of one
+        :class:`usblkit.formats.logwriter.LoggedFix` and when it is logged [s]
+        (:class:`~usblkit.formats.logwriter.LogContext`: clock and names); None: not written.
     file_name : str
         The file a simulated log is written to (``""`` when not written).
     target : str
@@ -257,9 +257,7 @@ EXPORT_FORMATS.add(
 
 def export_suffixes() -> dict[str, str]:
     """File suffix -> route export format, in registry order."""
-    return {
-        suffix: e.name for e in EXPORT_FORMATS.entries() for suffix in _value(e).suffixes
-    }
+    return {suffix: e.name for e in EXPORT_FORMATS.entries() for suffix in _value(e).suffixes}
 
 
 def check_choice(name: str, value: Any, choices: tuple[str, ...]) -> None:

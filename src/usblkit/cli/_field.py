@@ -6,15 +6,20 @@ import csv
 import datetime as dt
 import io
 import os
+from enum import StrEnum
 from pathlib import Path
 from typing import Annotated, Any
 
 import typer
 
 from usblkit.cli._common import PlotTarget, atomic_write_text
+from usblkit.vocab import LOG_FORMATS, readable_log_formats, writable_log_formats
 
 __all__ = [
-    "LOG_SUFFIX",
+    "LOG_READ_DEFAULT",
+    "LogReadChoice",
+    "LogWriteChoice",
+    "log_file_name",
     "ChordToleranceOpt",
     "OriginLatOpt",
     "OriginLonOpt",
@@ -59,8 +64,20 @@ ChordToleranceOpt = Annotated[
     ),
 ]
 
-#: File name of a simulated log per format.
-LOG_SUFFIX = {"nmea": "mission.nmea", "evologics": "mission_evologics.log"}
+#: ``usblkit track --format`` and ``simulate --log-format`` choices: the registered log formats
+#: with a reader, and with a writer (:data:`usblkit.vocab.LOG_FORMATS`), when the CLI is built.
+LogReadChoice = StrEnum("LogReadChoice", {n: n for n in readable_log_formats()})  # type: ignore[misc]
+LogWriteChoice = StrEnum("LogWriteChoice", {n: n for n in writable_log_formats()})  # type: ignore[misc]
+#: The default of ``usblkit track --format``.
+LOG_READ_DEFAULT = LogReadChoice("nmea")
+
+
+def log_file_name(fmt: str) -> str:
+    """The file a simulated log of ``fmt`` is written to."""
+    name: str = LOG_FORMATS.get(fmt).file_name
+    return name
+
+
 #: UTC time of the first line of a simulated log (fixed: the same seed gives the same file).
 LOG_START = dt.datetime(2026, 1, 1, 6, 0, 0, tzinfo=dt.UTC)
 
@@ -138,7 +155,7 @@ def write_mission_log(
         result, fixes, fmt=fmt, origin=origin, start=LOG_START, usv_speed=scenario.usv.speed,
         rng=rng, sound_speed=c,
     )  # fmt: skip
-    name = LOG_SUFFIX[fmt]
+    name = log_file_name(fmt)
     atomic_write_text(folder / name, "\r\n".join(lines) + "\r\n")
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
@@ -147,7 +164,7 @@ def write_mission_log(
     t0 = LOG_START.timestamp()
     for i in range(fixes.time.size):
         k = int(fixes.auv[i])
-        tag = f"B{k + 1:02d}" if fmt == "nmea" else str(k + 1)
+        tag = LOG_FORMATS.get(fmt).target.format(address=k + 1)
         fix = fixes.usv_xy[i] + fixes.offset[i]
         utc = dt.datetime.fromtimestamp(t0 + fixes.time[i], tz=dt.UTC)
         w.writerow([f"{t0 + fixes.time[i]:.3f}", utc.isoformat(timespec="milliseconds"), tag,

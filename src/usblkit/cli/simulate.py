@@ -28,9 +28,10 @@ from usblkit.cli._common import (
     scenario_with,
 )
 from usblkit.cli._field import (
-    LOG_SUFFIX,
+    LogWriteChoice,
     OriginLatOpt,
     OriginLonOpt,
+    log_file_name,
     require_origin,
     resolve_origin,
     write_mission_log,
@@ -45,6 +46,7 @@ from usblkit.cli._options import (
     overrides,
 )
 from usblkit.cli._progress import working
+from usblkit.vocab import LOG_FORMATS, writable_log_formats
 
 if TYPE_CHECKING:
     from usblkit import mission
@@ -131,13 +133,6 @@ class SimulateFormat(StrEnum):
     geojson = "geojson"
 
 
-class LogFormat(StrEnum):
-    """Field-log formats ``simulate --log-format`` writes."""
-
-    nmea = "nmea"
-    evologics = "evologics"
-
-
 def _write(
     folder: Path, result: mission.MissionResult, data: dict[str, Any], *, frames: int, title: str
 ) -> None:
@@ -170,11 +165,11 @@ def simulate(
     sound_speed_profile: ProfileOpt = None,
     ekf_ray_model: RayModelOpt = None,
     log_format: Annotated[
-        LogFormat | None,
+        LogWriteChoice | None,
         typer.Option(
             "--log-format",
-            help="Also write the mission as a field log (needs --out): nmea ($PSIMSSB + GNSS) "
-            "or evologics (USBLLONG + GNSS), with its truth table.",
+            help="Also write the mission as a field log (needs --out), with its truth table: "
+            f"{LOG_FORMATS.describe(writable_log_formats())}.",
         ),
     ] = None,
     origin_latitude: OriginLatOpt = None,
@@ -212,7 +207,7 @@ def simulate(
     if origin is not None:
         files += GEO_FILES
     if log_format is not None:
-        files += [LOG_SUFFIX[log_format.value], "mission_log_truth.csv"]
+        files += [log_file_name(log_format.value), "mission_log_truth.csv"]
     target = prepare_output(out, command="simulate", force=force, expected=files)
     used_seed = sc.mission.seed if seed is None else seed
 

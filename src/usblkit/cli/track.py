@@ -6,7 +6,6 @@ import csv
 import datetime as dt
 import io
 import math
-from enum import StrEnum
 from pathlib import Path
 from typing import Annotated, Any
 
@@ -25,19 +24,13 @@ from usblkit.cli._common import (
     print_table,
     provenance,
 )
+from usblkit.cli._field import LOG_READ_DEFAULT, LogReadChoice
 from usblkit.cli._progress import working
+from usblkit.vocab import LOG_FORMATS, readable_log_formats
 
-__all__ = ["LogInput", "track", "tracks_csv"]
+__all__ = ["track", "tracks_csv"]
 
 TRACK_FILES = ("track.csv", "track.geojson", "track.png", "track.json")
-
-
-class LogInput(StrEnum):
-    """Log formats ``usblkit track`` reads (:data:`usblkit.formats.fieldlog.LOG_FORMATS`)."""
-
-    nmea = "nmea"
-    evologics = "evologics"
-    csv = "csv"
 
 
 def _g(v: float) -> str:
@@ -115,12 +108,9 @@ def _summary(tracks: list[Any]) -> list[dict[str, Any]]:
 def track(
     log: Annotated[Path, typer.Argument(help="The log file (text).")],
     log_format: Annotated[
-        LogInput,
-        typer.Option(
-            "--format",
-            help="nmea (GGA/RMC, HDT/THS, $PSIMSSB), evologics (USBLLONG + NMEA) or csv.",
-        ),
-    ] = LogInput.nmea,
+        LogReadChoice,
+        typer.Option("--format", help=f"{LOG_FORMATS.describe(readable_log_formats())}."),
+    ] = LOG_READ_DEFAULT,
     out: OutOpt = None,
     force: ForceOpt = False,
     fmt: Annotated[
@@ -207,7 +197,7 @@ def track(
     flog = fieldlog.read_log(text, fmt=log_format.value, clock_offset=clock_offset)
     if not flog.fixes:
         raise ValueError(f"{log}: no usable USBL fix ({flog.summary()})")
-    if origin is None and log_format is LogInput.csv and flog.fixes[0].frame == "LOCAL":
+    if origin is None and flog.fixes[0].frame == "LOCAL":
         raise ValueError("a CSV log in east_m/north_m needs --origin-latitude-deg/-longitude-deg")
     series, origin, _, usv = fieldlog.usbl_fixes(flog, origin=origin, default_sigma=default_sigma)
     if not series:

@@ -34,7 +34,7 @@ import datetime as dt
 import io
 import math
 from collections import Counter
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -43,11 +43,19 @@ import numpy as np
 from usblkit import geodesy
 from usblkit._types import FloatArray
 from usblkit.formats import evologics, nmea
+from usblkit.registry import load
+from usblkit.vocab import LOG_FORMATS, readable_log_formats
 
-__all__ = ["LOG_FORMATS", "FieldLog", "FixSeries", "read_log", "usbl_fixes"]
+__all__ = [
+    "FieldLog",
+    "FixSeries",
+    "read_csv",
+    "read_evologics",
+    "read_log",
+    "read_nmea",
+    "usbl_fixes",
+]
 
-#: Log formats of :func:`read_log`.
-LOG_FORMATS = ("nmea", "evologics", "csv")
 _DAY = 86400.0
 
 
@@ -226,29 +234,68 @@ def _csv_log(text: str, counts: Counter[str]) -> FieldLog:
 
 
 def read_log(lines: Iterable[str] | str, *, fmt: str, clock_offset: float = 0.0) -> FieldLog:
-    """Read a log (module docstring).
+    """Read a log (module docstring) with the reader of ``fmt``.
 
     Parameters
     ----------
     lines : iterable of str, or str
         The log's lines (or its whole text).
     fmt : str
-        One of :data:`LOG_FORMATS`: ``nmea`` (NMEA sentences only), ``evologics`` (EvoLogics
-        notifications mixed with NMEA GNSS/heading sentences; other AT output is counted as
-        unused), ``csv``.
+        A log format with a reader (:data:`usblkit.vocab.LOG_FORMATS`): ``nmea``
+        (:func:`read_nmea`), ``evologics`` (:func:`read_evologics`), ``csv`` (:func:`read_csv`).
     clock_offset : float
-        Seconds added to EvoLogics device times to make them UTC since the epoch [s].
+        Seconds added to device times (EvoLogics) to make them UTC since the epoch [s].
 
     Returns
     -------
     FieldLog
     """
-    if fmt not in LOG_FORMATS:
-        raise ValueError(f"log format must be one of {', '.join(LOG_FORMATS)}; got {fmt!r}")
+    readable = readable_log_formats()
+    if fmt not in readable:
+        raise ValueError(f"log format must be one of {', '.join(readable)}; got {fmt!r}")
+    reader = load(LOG_FORMATS.get(fmt).reader)
+    log: FieldLog = reader(lines, clock_offset=clock_offset)
+    return log
+
+
+def read_csv(lines: Iterable[str] | str, *, clock_offset: float = 0.0) -> FieldLog:
+    """A CSV table of fixes (module docstring); ``clock_offset`` is not used."""
+    text = lines if isinstance(lines, str) else "".join(lines)
+    return _csv_log(text, Counter())
+
+
+def read_nmea(lines: Iterable[str] | str, *, clock_offset: float = 0.0) -> FieldLog:
+    """NMEA 0183 sentences only; ``clock_offset`` is not used (NMEA times are UTC)."""
+    return _read_sentences(lines, device=None, clock_offset=clock_offset)
+
+
+def read_evologics(lines: Iterable[str] | str, *, clock_offset: float = 0.0) -> FieldLog:
+    """EvoLogics notifications mixed with NMEA GNSS/heading sentences; other AT output is
+    counted as unused. ``clock_offset`` is added to the device times [s]."""
+    return _read_sentences(lines, device=_evologics_device, clock_offset=clock_offset)
+
+
+#: A reader of a device's own (non-NMEA) lines: ``device(text, out, counts, clock_offset)``
+#: returns the number of direction-only notifications, or None if the line is not its own.
+_Device = Callable[[str, dict[str, Any], Counter[str], float], "int | None"]
+
+
+def _evologics_device(
+    text: str, out: dict[str, Any], counts: Counter[str], clock_offset: float
+) -> int | None:
+    if "USBLLONG" in text or "USBLANGLES" in text:
+        return _evologics_line(text, out, counts, clock_offset)
+    if text.startswith(("+++AT", "RECV", "SEND", "DELIVERED")):
+        counts["skipped:unused"] += 1
+        return 0
+    return None
+
+
+def _read_sentences(
+    lines: Iterable[str] | str, *, device: _Device | None, clock_offset: float
+) -> FieldLog:
+    """NMEA sentences, and the lines of ``device`` (others are counted malformed)."""
     counts: Counter[str] = Counter()
-    if fmt == "csv":
-        text = lines if isinstance(lines, str) else "".join(lines)
-        return _csv_log(text, counts)
     it = lines.splitlines() if isinstance(lines, str) else lines
     clock = _Clock()
     out: dict[str, Any] = {"gnss": [], "heading": [], "fixes": [], "date": None}
@@ -261,12 +308,12 @@ def read_log(lines: Iterable[str] | str, *, fmt: str, clock_offset: float = 0.0)
         try:
             if text.startswith("$"):
                 _nmea_line(text, clock, out, counts)
-            elif fmt == "evologics" and ("USBLLONG" in text or "USBLANGLES" in text):
-                angles += _evologics_line(text, out, counts, clock_offset)
-            elif fmt == "evologics" and text.startswith(("+++AT", "RECV", "SEND", "DELIVERED")):
-                counts["skipped:unused"] += 1
-            else:
+                continue
+            own = device(text, out, counts, clock_offset) if device is not None else None
+            if own is None:
                 counts["skipped:malformed"] += 1
+            else:
+                angles += own
         except nmea.SentenceError as exc:
             counts[f"skipped:{exc.reason}"] += 1
     base = out["date"]

@@ -21,8 +21,10 @@ import numpy as np
 from usblkit._types import FloatArray
 from usblkit._validation import check_range
 from usblkit.formats import evologics, nmea
+from usblkit.registry import load
+from usblkit.vocab import LOG_FORMATS, writable_log_formats
 
-__all__ = ["LoggedFix", "write_log"]
+__all__ = ["LogContext", "LoggedFix", "evologics_fix_line", "nmea_fix_line", "write_log"]
 
 
 @dataclass(frozen=True)
@@ -37,6 +39,63 @@ class LoggedFix:
     depth: float
     accuracy: float
     slant_range: float
+
+
+@dataclass(frozen=True, eq=False)
+class LogContext:
+    """What a fix line needs besides the fix: the log's clock, the USV's heading, the names.
+
+    Attributes
+    ----------
+    epoch : float
+        UTC of ``usv_time = 0`` [s since the Unix epoch].
+    second_of_day : float
+        Its UTC time of day [s].
+    usv_time, usv_heading : (N,)
+        The USV's samples [s] and true heading [rad].
+    sound_speed : float
+        For a propagation time [m/s].
+    target : str
+        The transponder's name, a format string of ``address`` (the format's ``target``).
+    """
+
+    epoch: float
+    second_of_day: float
+    usv_time: FloatArray
+    usv_heading: FloatArray
+    sound_speed: float
+    target: str
+
+
+def nmea_fix_line(f: LoggedFix, context: LogContext) -> tuple[float, str]:
+    """A fix as ``$PSIMSSB`` (north, east, depth, accuracy), at the fix time [s]."""
+    line = nmea.psimssb(
+        context.second_of_day + f.time,
+        context.target.format(address=f.address),
+        north=f.north,
+        east=f.east,
+        depth=f.depth,
+        accuracy=f.accuracy,
+    )
+    return f.time, line
+
+
+def evologics_fix_line(f: LoggedFix, context: LogContext) -> tuple[float, str]:
+    """A fix as an EvoLogics ``USBLLONG`` notification, logged when the modem reports it."""
+    h = float(np.interp(f.time, context.usv_time, np.unwrap(context.usv_heading)))
+    report = 0.35  # the notification leaves the modem this long after reception [s]
+    line = evologics.usbllong(
+        current_time=context.epoch + f.time + report,
+        measurement_time=context.epoch + f.time,
+        remote_address=f.address,
+        enu=(f.east, f.north, -f.depth),
+        heading=h,
+        propagation_time=f.slant_range / context.sound_speed,
+        rssi=-40.0 - 20.0 * math.log10(max(f.slant_range, 1.0) / 100.0),
+        integrity=300.0,
+        accuracy=f.accuracy,
+    )
+    return f.time + report, line
 
 
 def _corrupt(line: str, rng: np.random.Generator) -> str:
@@ -68,7 +127,8 @@ def write_log(
     Parameters
     ----------
     fmt : str
-        ``nmea`` or ``evologics``.
+        A log format with a writer (:data:`usblkit.vocab.LOG_FORMATS`): ``nmea``
+        (:func:`nmea_fix_line`), ``evologics`` (:func:`evologics_fix_line`).
     start : datetime
         UTC time of ``usv_time = 0`` (timezone-aware).
     usv_time : (N,) [s]
@@ -85,8 +145,12 @@ def write_log(
     sound_speed : float
         For the EvoLogics propagation time [m/s].
     """
-    if fmt not in ("nmea", "evologics"):
-        raise ValueError(f"log format must be 'nmea' or 'evologics'; got {fmt!r}")
+    writable = writable_log_formats()
+    if fmt not in writable:
+        allowed = ", ".join(map(repr, writable))
+        raise ValueError(f"log format must be one of {allowed}; got {fmt!r}")
+    spec = LOG_FORMATS.get(fmt)
+    fix_line = load(spec.writer)
     drop = float(check_range("drop_fraction", drop_fraction, lo=0.0, hi=1.0, hi_open=True))
     bad = float(check_range("corrupt_fraction", corrupt_fraction, lo=0.0, hi=1.0, hi_open=True))
     t0 = start.timestamp()
@@ -97,28 +161,10 @@ def write_log(
         timed.append((float(t), 0, nmea.gga("GN", sod0 + float(t), lat, lon)))
         timed.append((float(t), 1, nmea.rmc("GN", when, lat, lon, speed=usv_speed, course=h)))
         timed.append((float(t), 2, nmea.hdt("HE", h) if k % 2 == 0 else nmea.ths("HE", h)))
+    context = LogContext(t0, sod0, usv_time, usv_heading, sound_speed, spec.target)
     for f in fixes:
-        if fmt == "nmea":
-            line = nmea.psimssb(
-                sod0 + f.time, f"B{f.address:02d}", north=f.north, east=f.east, depth=f.depth,
-                accuracy=f.accuracy,
-            )  # fmt: skip
-            timed.append((f.time, 3, line))
-        else:
-            h = float(np.interp(f.time, usv_time, np.unwrap(usv_heading)))
-            report = 0.35  # the notification leaves the modem this long after reception [s]
-            line = evologics.usbllong(
-                current_time=t0 + f.time + report,
-                measurement_time=t0 + f.time,
-                remote_address=f.address,
-                enu=(f.east, f.north, -f.depth),
-                heading=h,
-                propagation_time=f.slant_range / sound_speed,
-                rssi=-40.0 - 20.0 * math.log10(max(f.slant_range, 1.0) / 100.0),
-                integrity=300.0,
-                accuracy=f.accuracy,
-            )
-            timed.append((f.time + report, 3, line))
+        when_logged, line = fix_line(f, context)
+        timed.append((when_logged, 3, line))
     timed.sort(key=lambda r: (r[0], r[1]))
     keep = rng.random(len(timed)) >= drop
     spoil = rng.random(len(timed)) < bad
