@@ -13,7 +13,12 @@ from typing import Annotated, Any
 import typer
 
 from usblkit.cli._common import PlotTarget, atomic_write_text
-from usblkit.vocab import LOG_FORMATS, readable_log_formats, writable_log_formats
+from usblkit.vocab import (
+    EXPORT_FORMATS,
+    LOG_FORMATS,
+    readable_log_formats,
+    writable_log_formats,
+)
 
 __all__ = [
     "LOG_READ_DEFAULT",
@@ -24,6 +29,7 @@ __all__ = [
     "OriginLatOpt",
     "OriginLonOpt",
     "commit_text",
+    "export_help",
     "log_rng",
     "prepare_file",
     "require_origin",
@@ -70,6 +76,15 @@ LogReadChoice = StrEnum("LogReadChoice", {n: n for n in readable_log_formats()})
 LogWriteChoice = StrEnum("LogWriteChoice", {n: n for n in writable_log_formats()})  # type: ignore[misc]
 #: The default of ``usblkit track --format``.
 LOG_READ_DEFAULT = LogReadChoice("nmea")
+
+
+def export_help() -> str:
+    """``.plan (QGroundControl mission), .waypoints or .txt (...), ...`` of the export formats."""
+    parts = [
+        f"{' or '.join(EXPORT_FORMATS.get(n).suffixes)} ({EXPORT_FORMATS.entry(n).description})"
+        for n in EXPORT_FORMATS
+    ]
+    return ", ".join(parts)
 
 
 def log_file_name(fmt: str) -> str:

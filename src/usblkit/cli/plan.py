@@ -32,6 +32,7 @@ from usblkit.cli._field import (
     OriginLatOpt,
     OriginLonOpt,
     commit_text,
+    export_help,
     prepare_file,
     require_origin,
     resolve_origin,
@@ -158,8 +159,8 @@ def plan(
         Path | None,
         typer.Option(
             "--export",
-            help="Write the route as an autopilot mission or GIS layer, by suffix: .plan "
-            "(QGroundControl), .waypoints (QGC WPL 110), .geojson, .kml.",
+            help="Write the route as an autopilot mission or GIS layer, by suffix: "
+            f"{export_help()}.",
         ),
     ] = None,
     chord_tolerance: ChordToleranceOpt = 1.0,
@@ -202,20 +203,20 @@ def plan(
     }
     geo_text: dict[str, str] = {}
     if geo:
-        from usblkit.formats.exports import route_text
+        from usblkit.formats.exports import RouteExport, route_text
 
+        export_of = RouteExport(
+            route=route,
+            origin=origin,
+            speed=sc.usv.speed,
+            chord_tolerance=chord_tolerance,
+            sample_step=sc.planner.sample_step,
+            depths=[a.depth for a in sc.auvs],
+            names=[a.name for a in sc.auvs],
+            metadata=summary["provenance"],
+        )
         for kind in {export_fmt, "geojson" if fmt is PlanFormat.geojson else None} - {None}:
-            geo_text[str(kind)] = route_text(
-                route,
-                str(kind),
-                origin=origin,
-                speed=sc.usv.speed,
-                chord_tolerance=chord_tolerance,
-                sample_step=sc.planner.sample_step,
-                depths=[a.depth for a in sc.auvs],
-                names=[a.name for a in sc.auvs],
-                metadata=summary["provenance"],
-            )
+            geo_text[str(kind)] = route_text(export_of, str(kind))
     if target is not None:
         with target.staging() as tmp:
             _write(tmp, sc, route, summary)

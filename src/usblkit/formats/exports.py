@@ -1,8 +1,14 @@
-"""A planned route as a file: QGC ``.plan``, ``QGC WPL 110``, GeoJSON or KML, by suffix."""
+"""A planned route as a file: QGC ``.plan``, ``QGC WPL 110``, GeoJSON or KML, by suffix.
+
+The formats are the registry :data:`usblkit.vocab.EXPORT_FORMATS` (name, file suffixes and the
+writer, a function of :class:`RouteExport` returning the file's text); :func:`route_format`
+and :func:`route_text` dispatch on it.
+"""
 
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -11,47 +17,38 @@ import numpy as np
 from usblkit import geodesy, planning
 from usblkit.formats import geojson, kml, mavlink
 from usblkit.formats.layers import route_features
-from usblkit.formats.waypoints import route_waypoints
+from usblkit.formats.waypoints import Waypoints, route_waypoints
+from usblkit.registry import load
+from usblkit.vocab import EXPORT_FORMATS, export_suffixes
 
-__all__ = ["ROUTE_FORMATS", "route_format", "route_text"]
-
-#: File suffix -> route export format.
-ROUTE_FORMATS = {
-    ".plan": "qgc-plan",
-    ".waypoints": "qgc-wpl",
-    ".txt": "qgc-wpl",
-    ".geojson": "geojson",
-    ".kml": "kml",
-}
+__all__ = [
+    "RouteExport",
+    "geojson_text",
+    "kml_text",
+    "qgc_plan_text",
+    "qgc_wpl_text",
+    "route_format",
+    "route_text",
+]
 
 
 def route_format(path: str | Path) -> str:
-    """The export format of a file name, from its suffix (:data:`ROUTE_FORMATS`)."""
+    """The export format of a file name, from its suffix (:data:`usblkit.vocab.EXPORT_FORMATS`)."""
     suffix = Path(path).suffix.lower()
-    if suffix not in ROUTE_FORMATS:
-        allowed = ", ".join(ROUTE_FORMATS)
+    formats = export_suffixes()
+    if suffix not in formats:
+        allowed = ", ".join(formats)
         raise ValueError(f"--export file suffix must be one of {allowed}; got {str(path)!r}")
-    return ROUTE_FORMATS[suffix]
+    return formats[suffix]
 
 
-def route_text(
-    route: planning.Route,
-    fmt: str,
-    *,
-    origin: geodesy.GeodeticOrigin,
-    speed: float,
-    chord_tolerance: float,
-    sample_step: float,
-    depths: Sequence[float],
-    names: Sequence[str],
-    metadata: Mapping[str, Any] | None = None,
-) -> str:
-    """The text of ``route`` in ``fmt`` (a value of :data:`ROUTE_FORMATS`).
+@dataclass(frozen=True, eq=False)
+class RouteExport:
+    """A route and what its files need (the argument of every export writer).
 
-    Parameters
+    Attributes
     ----------
     route : Route
-    fmt : str
     origin : GeodeticOrigin
         The local frame's origin.
     speed : float
@@ -65,28 +62,66 @@ def route_text(
     metadata : mapping, optional
         Provenance.
     """
-    wp = route_waypoints(route.legs, chord_tolerance=chord_tolerance)
-    if fmt in ("qgc-plan", "qgc-wpl"):
+
+    route: planning.Route
+    origin: geodesy.GeodeticOrigin
+    speed: float
+    chord_tolerance: float
+    sample_step: float
+    depths: Sequence[float]
+    names: Sequence[str]
+    metadata: Mapping[str, Any] | None = None
+
+    def waypoints(self) -> Waypoints:
+        """The route's chord waypoints within :attr:`chord_tolerance`."""
+        return route_waypoints(self.route.legs, chord_tolerance=self.chord_tolerance)
+
+    def latlon(self) -> np.ndarray:
+        """The waypoints' (latitude, longitude) [rad]."""
+        wp = self.waypoints()
         enu = np.column_stack([wp.xy, np.zeros(len(wp))])
-        latlon = geodesy.geodetic_from_enu(enu, origin=origin)[:, :2]
-        if fmt == "qgc-plan":
-            return mavlink.qgc_plan(latlon, speed=speed, metadata=metadata)
-        return mavlink.qgc_wpl(latlon, speed=speed)
-    feats = route_features(
-        route.sample(sample_step),
-        origin=origin,
-        start=route.start,
-        goal=route.goal,
-        centres=route.centres,
-        radii=route.radii,
-        depths=depths,
-        names=names,
-        turning_radius=route.turning_radius,
-        waypoints=wp,
-    )
-    if fmt == "geojson":
-        return geojson.dumps(feats, metadata=metadata)
-    if fmt == "kml":
-        return kml.dumps(feats, name="USV route", metadata=metadata)
-    allowed = sorted(set(ROUTE_FORMATS.values()))
-    raise ValueError(f"route format must be one of {allowed}; got {fmt!r}")
+        latlon: np.ndarray = geodesy.geodetic_from_enu(enu, origin=self.origin)[:, :2]
+        return latlon
+
+    def features(self) -> list[Any]:
+        """The route's GIS layers (:func:`usblkit.formats.layers.route_features`)."""
+        r = self.route
+        return route_features(
+            r.sample(self.sample_step),
+            origin=self.origin,
+            start=r.start,
+            goal=r.goal,
+            centres=r.centres,
+            radii=r.radii,
+            depths=self.depths,
+            names=self.names,
+            turning_radius=r.turning_radius,
+            waypoints=self.waypoints(),
+        )
+
+
+def qgc_plan_text(x: RouteExport) -> str:
+    """A QGroundControl ``.plan`` mission of the waypoints."""
+    return mavlink.qgc_plan(x.latlon(), speed=x.speed, metadata=x.metadata)
+
+
+def qgc_wpl_text(x: RouteExport) -> str:
+    """A ``QGC WPL 110`` waypoint list."""
+    return mavlink.qgc_wpl(x.latlon(), speed=x.speed)
+
+
+def geojson_text(x: RouteExport) -> str:
+    """The route's GIS layers as GeoJSON (RFC 7946)."""
+    return geojson.dumps(x.features(), metadata=x.metadata)
+
+
+def kml_text(x: RouteExport) -> str:
+    """The route's GIS layers as KML 2.2."""
+    return kml.dumps(x.features(), name="USV route", metadata=x.metadata)
+
+
+def route_text(export: RouteExport, fmt: str) -> str:
+    """The text of the route in ``fmt`` (a name of :data:`usblkit.vocab.EXPORT_FORMATS`)."""
+    writer = load(EXPORT_FORMATS.get(fmt).writer)
+    text: str = writer(export)
+    return text
