@@ -1,13 +1,25 @@
-"""The Typer application object; command modules register themselves on it."""
+"""The Typer application and its commands, registered in one place (:data:`COMMANDS`).
+
+A command is a function in a command module (``cli/<name>.py``, importing only Typer, the
+standard library and :mod:`usblkit.vocab` at module level); :data:`COMMANDS` names it with a
+one-line description (the line ``usblkit --help`` lists) and :func:`install` puts the
+registered commands on :data:`app`, in order. A name ``"scenario list"`` is the command
+``list`` of the group ``scenario`` (:data:`GROUPS`). A command with old flag spellings in
+:data:`usblkit.cli._options.ALIASES` gets the :class:`~usblkit.cli._options.AliasCommand` class
+that maps them.
+"""
 
 from __future__ import annotations
 
 import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import typer
 from typer.core import TyperGroup
+
+from usblkit.cli._options import ALIASES, AliasCommand
+from usblkit.registry import Ref, Registry
 
 try:  # Typer >= 0.20 vendors its own copy of click
     from typer._click import exceptions as _cx
@@ -109,3 +121,52 @@ scenario_app = typer.Typer(
     help="List, show and validate scenario files.", no_args_is_help=True, rich_markup_mode=None
 )
 app.add_typer(scenario_app, name="scenario")
+
+#: Command groups by name: ``usblkit scenario ...``.
+GROUPS: dict[str, typer.Typer] = {"scenario": scenario_app}
+
+#: The CLI's commands, in the order ``usblkit --help`` lists them (module docstring).
+COMMANDS: Registry[Callable[..., Any]] = Registry("command")
+for _name, _target, _text in (
+    ("calibrate", "calibrate_cmd:calibrate_cmd",
+     "The array's installation from records, or a pattern's bound"),
+    ("error-budget", "error_budget_cmd:error_budget_cmd",
+     "Position error per source at sea (beyond the paper)"),
+    ("explore", "explore:explore", "Interactive explorer in the browser"),
+    ("fim-map", "fim:fim_map", "lg det J_m over horizontal distance and depth (Fig. 5)"),
+    ("formation", "fim:formation_cmd", "Optimal formation of m AUVs (§3.3, Fig. 3)"),
+    ("compare-guidance", "guidance_cmd:compare_guidance",
+     "Missions per guidance and formation policy"),
+    ("link-budget", "link_budget:link_budget",
+     "Detection range, noise and losses of the link (Eqs. 1-9)"),
+    ("montecarlo", "montecarlo_cmd:montecarlo_cmd",
+     "Monte Carlo point error next to its bound (Fig. 7)"),
+    ("plan", "plan:plan", "Shortest Dubins route past every AUV circle (Fig. 6)"),
+    ("reproduce", "reproduce:reproduce", "Every figure of the paper, with the report"),
+    ("simulate", "simulate:simulate",
+     "A whole mission in time: guidance, TDMA fixes, EKF, PCRLB"),
+    ("sweep", "sweep_cmd:sweep", "The bound (and Monte Carlo) over a grid of axes, on Dask"),
+    ("track", "track:track", "Filter and smooth the tracks of a USBL/GNSS field log"),
+    ("scenario list", "scenario_cmd:scenario_list",
+     "List the scenario presets shipped with usblkit"),
+    ("scenario show", "scenario_cmd:scenario_show", "Print a scenario (TOML, or validated JSON)"),
+    ("scenario validate", "scenario_cmd:scenario_validate", "Check a scenario file"),
+):  # fmt: skip
+    COMMANDS.add(_name, Ref(f"usblkit.cli.{_target}"), description=_text)
+del _name, _target, _text
+
+
+def install() -> None:
+    """Put the commands of :data:`COMMANDS` on :data:`app` and its groups, in order.
+
+    Idempotent: the app's commands become exactly the registered ones (a command added to or
+    removed from the registry after start-up takes effect at the next call).
+    """
+    for typer_app in (app, *GROUPS.values()):
+        typer_app.registered_commands.clear()
+    for name in COMMANDS:
+        group, _, command = name.rpartition(" ")
+        target = GROUPS[group] if group else app
+        cls = AliasCommand if command in ALIASES and not group else None
+        short = COMMANDS.entry(name).description + "."
+        target.command(command, cls=cls, short_help=short)(COMMANDS.get(name))

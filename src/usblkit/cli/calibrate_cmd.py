@@ -13,7 +13,6 @@ from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
 
-from usblkit.cli._app import app
 from usblkit.cli._common import (
     ForceOpt,
     FormatOpt,
@@ -139,7 +138,6 @@ def _run_plan(
     return data, rows
 
 
-@app.command("calibrate")
 @guarded
 def calibrate_cmd(
     records: Annotated[

@@ -10,7 +10,6 @@ from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
 
-from usblkit.cli._app import app
 from usblkit.cli._common import (
     ForceOpt,
     FormatOpt,
@@ -28,7 +27,7 @@ from usblkit.cli._common import (
     provenance,
     scenario_with,
 )
-from usblkit.cli._options import AliasCommand, PhaseNoiseOpt, ProfileOpt, opt, overrides
+from usblkit.cli._options import PhaseNoiseOpt, ProfileOpt, opt, overrides
 from usblkit.cli._progress import working
 
 if TYPE_CHECKING:
@@ -112,7 +111,6 @@ def _table(sc: Scenario, data: dict[str, Any]) -> None:
     )
 
 
-@app.command("error-budget", cls=AliasCommand)
 @guarded
 def error_budget_cmd(
     scenario: ScenarioOpt = "paper",

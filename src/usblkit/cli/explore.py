@@ -10,13 +10,11 @@ from typing import Annotated
 
 import typer
 
-from usblkit.cli._app import app
 from usblkit.cli._common import ScenarioOpt, guarded
 
 _LOCAL = ("127.0.0.1", "localhost", "::1")
 
 
-@app.command("explore")
 @guarded
 def explore(
     scenario: ScenarioOpt = "paper",

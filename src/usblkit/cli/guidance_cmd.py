@@ -13,7 +13,6 @@ from typing import Annotated, Any
 
 import typer
 
-from usblkit.cli._app import app
 from usblkit.cli._common import (
     ForceOpt,
     atomic_write_text,
@@ -29,7 +28,6 @@ from usblkit.vocab import FORMATION_POLICIES
 GUIDANCE_FILES = ("results.json",)
 
 
-@app.command("compare-guidance")
 @guarded
 def compare_guidance(
     out: Annotated[

@@ -10,7 +10,6 @@ from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
 
-from usblkit.cli._app import app
 from usblkit.cli._common import (
     ForceOpt,
     FormatOpt,
@@ -28,7 +27,7 @@ from usblkit.cli._common import (
     stderr,
     stdout,
 )
-from usblkit.cli._options import AliasCommand, EstimatorOpt, opt, overrides
+from usblkit.cli._options import EstimatorOpt, opt, overrides
 from usblkit.cli._progress import working
 
 if TYPE_CHECKING:
@@ -94,7 +93,6 @@ def check_cost(sc: Scenario, *, force: bool, knob: str = "--samples") -> None:
     budget.check(cost, force=force)
 
 
-@app.command("montecarlo", cls=AliasCommand)
 @guarded
 def montecarlo_cmd(
     scenario: ScenarioOpt = "paper",

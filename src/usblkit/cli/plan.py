@@ -10,7 +10,6 @@ from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
 
-from usblkit.cli._app import app
 from usblkit.cli._common import (
     ForceOpt,
     OutOpt,
@@ -37,7 +36,7 @@ from usblkit.cli._field import (
     require_origin,
     resolve_origin,
 )
-from usblkit.cli._options import AliasCommand, ModeOpt, RmPolicyOpt, opt, overrides
+from usblkit.cli._options import ModeOpt, RmPolicyOpt, opt, overrides
 from usblkit.cli._progress import working
 
 if TYPE_CHECKING:
@@ -142,7 +141,6 @@ def _table(sc: Scenario, route: Route, r_m: float) -> None:
     stdout.print(table)
 
 
-@app.command("plan", cls=AliasCommand)
 @guarded
 def plan(
     scenario: ScenarioOpt = "paper",

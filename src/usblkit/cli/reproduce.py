@@ -8,7 +8,6 @@ from typing import Annotated, Any
 
 import typer
 
-from usblkit.cli._app import app
 from usblkit.cli._common import (
     ForceOpt,
     FormatOpt,
@@ -37,7 +36,6 @@ def all_stages() -> list[Any]:
     return _all_stages()
 
 
-@app.command("reproduce")
 @guarded
 def reproduce(
     scenario: ScenarioOpt = "paper",

@@ -7,11 +7,9 @@ from typing import Annotated
 
 import typer
 
-from usblkit.cli._app import scenario_app
 from usblkit.cli._common import FormatOpt, OutputFormat, dumps, guarded, stdout
 
 
-@scenario_app.command("list")
 @guarded
 def scenario_list(fmt: FormatOpt = OutputFormat.table) -> None:
     """List the scenario presets shipped with usblkit."""
@@ -25,7 +23,6 @@ def scenario_list(fmt: FormatOpt = OutputFormat.table) -> None:
         stdout.print(f"[bold]{n}[/bold]  {load_scenario(n).description}")
 
 
-@scenario_app.command("show")
 @guarded
 def scenario_show(
     name: Annotated[str, typer.Argument(help="Preset name or TOML file.")],
@@ -43,7 +40,6 @@ def scenario_show(
         typer.echo(Path(name).read_text(encoding="utf-8"), nl=False)
 
 
-@scenario_app.command("validate")
 @guarded
 def scenario_validate(
     file: Annotated[Path, typer.Argument(help="Scenario TOML file to check.")],

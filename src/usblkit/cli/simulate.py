@@ -11,7 +11,6 @@ from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
 
-from usblkit.cli._app import app
 from usblkit.cli._common import (
     ForceOpt,
     OutOpt,
@@ -37,7 +36,6 @@ from usblkit.cli._field import (
     write_mission_log,
 )
 from usblkit.cli._options import (
-    AliasCommand,
     FormationPolicyOpt,
     GuidanceOpt,
     ProfileOpt,
@@ -148,7 +146,6 @@ def _write(
     atomic_write_text(folder / "mission.json", dumps(data) + "\n")
 
 
-@app.command("simulate", cls=AliasCommand)
 @guarded
 def simulate(
     scenario: ScenarioOpt = "paper",

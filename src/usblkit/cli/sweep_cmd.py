@@ -12,7 +12,6 @@ from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
 
-from usblkit.cli._app import app
 from usblkit.cli._common import (
     ForceOpt,
     FormatOpt,
@@ -224,7 +223,6 @@ def _table(spec: SweepSpec, result: SweepResult, info: dict[str, Any], out: Path
     print_table("Parameter sweep", rows)
 
 
-@app.command("sweep")
 @guarded
 def sweep(
     spec_file: Annotated[Path, typer.Argument(help="Sweep spec TOML (see docs/sweeps.md).")],

@@ -11,7 +11,6 @@ from typing import Annotated, Any
 
 import typer
 
-from usblkit.cli._app import app
 from usblkit.cli._common import (
     ForceOpt,
     OutOpt,
@@ -103,7 +102,6 @@ def _summary(tracks: list[Any]) -> list[dict[str, Any]]:
     return out
 
 
-@app.command("track")
 @guarded
 def track(
     log: Annotated[Path, typer.Argument(help="The log file (text).")],
