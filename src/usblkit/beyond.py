@@ -1,10 +1,12 @@
 """Stages "beyond the paper" that ``reproduce`` runs after the paper's own figures.
 
-Each entry is a :data:`usblkit.reproduce.Stage` (key, progress label, function of a
-:class:`~usblkit.reproduce.Context` returning a :class:`~usblkit.reproduce.StageResult`),
-so the report shows them with the same layout: figure, headline numbers, the claim and what
-we find. Add a stage by appending to :func:`stages`.
+Each stage is a function of a :class:`~usblkit.reproduce.Context` returning a
+:class:`~usblkit.reproduce.StageResult`, registered (after the paper's) in
+:data:`usblkit.reproduce.REPORT_STAGES`, so the report shows them with the same layout: figure,
+headline numbers, the claim and what we find. The stages, in order:
 
+* ``error_budget``: the at-sea error budget (:func:`stage_error_budget`);
+* ``calibration_patterns``: the calibration patterns (:func:`stage_calibration_patterns`);
 * ``guidance``: the USV guidance policies (``tour``, ``station``, ``info``) × the formation
   policies (``fixed``, ``adaptive``), many independent missions each on the ``survey`` and the
   ``paper`` presets (:func:`guidance_study`, on :mod:`usblkit.sweep.missions`), with the table
@@ -42,7 +44,7 @@ from usblkit.fisher import SeaNoise
 from usblkit.ocean import SoundSpeedProfile
 from usblkit.profiles import load_profile
 from usblkit.report import FigureEntry, Quantity, Table
-from usblkit.reproduce import Context, Stage, StageResult, save_stage_figure
+from usblkit.reproduce import Context, StageResult, save_stage_figure
 from usblkit.scenario import Scenario, load_scenario
 from usblkit.sweep.missions import (
     METRICS,
@@ -69,7 +71,6 @@ __all__ = [
     "stage_calibration_patterns",
     "stage_error_budget",
     "stage_guidance",
-    "stages",
     "study_mode",
 ]
 
@@ -817,12 +818,3 @@ def _guidance_entry(
         section="Beyond the paper",
     )
     return entry, numbers
-
-
-def stages() -> list[Stage]:
-    """The extra stages, in order."""
-    return [
-        ("error_budget", "beyond: error budget at sea", stage_error_budget),
-        ("calibration_patterns", "beyond: calibration patterns", stage_calibration_patterns),
-        ("guidance", "beyond: USV guidance policies", stage_guidance),
-    ]

@@ -4,9 +4,9 @@ This is the high-level chain on top of the models (like pvlib's ModelChain): eac
 the library functions that define its numbers, draws its figure(s) and returns
 :class:`~usblkit.report.FigureEntry` items (caption, the paper's claim, what we find, a verdict,
 named quantities, tables) with the stage's numbers for ``results.json``. :func:`reproduce` runs
-a list of stages into a folder and writes ``results.json``, ``provenance.json``, ``report.md``
-and ``report.html`` there; another stage list (e.g. a "beyond the paper" one) is passed as
-``extra_stages`` and lands in its own report section without touching the report code.
+the registered stages (:data:`REPORT_STAGES`: the paper's, then those beyond it) into a folder
+and writes ``results.json``, ``provenance.json``, ``report.md`` and ``report.html`` there; a
+stage beyond the paper lands in its own report section without touching the report code.
 
 Every number in a sentence of the report is formatted from the stage's results (the same dict
 that goes to ``results.json``), by the ``_*_text`` functions below; ``tests/test_reproduce.py``
@@ -28,6 +28,7 @@ import numpy as np
 from usblkit import acoustics, analysis, formation, montecarlo, planning
 from usblkit._types import ArrayLike
 from usblkit.figures._common import save_figure
+from usblkit.registry import Ref, Registry, load
 from usblkit.report import (
     FigureEntry,
     Note,
@@ -45,8 +46,10 @@ from usblkit.vocab import Estimator
 __all__ = [
     "PAPER_EXAMPLE",
     "REALISTIC_BANDWIDTHS_HZ",
+    "REPORT_STAGES",
     "REALISTIC_SOURCE_LEVEL_DB",
     "Context",
+    "ReportStage",
     "Stage",
     "StageResult",
     "fig4_tangent_path",
@@ -954,24 +957,64 @@ def stage_fig7(ctx: Context) -> StageResult:
 # ------------------------------------------------------------------------------------------
 
 
-def stages() -> list[Stage]:
-    """The stages of the reproduction, in order: (key, progress label, function)."""
+@dataclass(frozen=True)
+class ReportStage:
+    """A registered stage of the report: its function and whether it is one of the paper's.
+
+    Attributes
+    ----------
+    run : callable or Ref
+        ``run(Context) -> StageResult``; may carry a ``prepare`` hook (:func:`stage_prepare`).
+    paper : bool
+        One of the paper's figures (:func:`stages`); False: beyond the paper (its entries
+        carry their own ``section``, e.g. "Beyond the paper").
+    """
+
+    run: Any
+    paper: bool = False
+
+
+#: The report's stages in the order they run (name: the key, description: the progress
+#: label): the paper's, then those beyond it, whose functions live in :mod:`usblkit.beyond`
+#: (referenced lazily: that module builds on this one). A new stage is one ``add`` here, or
+#: ``REPORT_STAGES.add(...)`` from any module imported before :func:`reproduce` runs.
+REPORT_STAGES: Registry[ReportStage] = Registry("report stage")
+for _key, _label, _fn in (
+    ("link_budget", "link budget (Eqs 1-9)", stage_link_budget),
+    ("fig3", "Fig 3: optimal formations", stage_fig3),
+    ("fig5", "Fig 5: lg det maps", stage_fig5),
+    ("fig6", "Fig 6: USV route", stage_fig6),
+    ("fig7", "Fig 7: Monte Carlo vs CRLB", stage_fig7),
+    ("fig8", "Fig 8: m = 3 vs theta", stage_fig8),
+    ("fig9", "Fig 9: m = 4 vs theta", stage_fig9),
+):
+    REPORT_STAGES.add(_key, ReportStage(_fn, paper=True), description=_label)
+for _key, _label, _ref in (
+    ("error_budget", "beyond: error budget at sea", "stage_error_budget"),
+    ("calibration_patterns", "beyond: calibration patterns", "stage_calibration_patterns"),
+    ("guidance", "beyond: USV guidance policies", "stage_guidance"),
+):
+    REPORT_STAGES.add(_key, ReportStage(Ref(f"usblkit.beyond:{_ref}")), description=_label)
+del _key, _label, _fn, _ref
+
+
+def _as_stages(*, paper: bool) -> list[Stage]:
+    chosen = [(n, REPORT_STAGES.get(n)) for n in REPORT_STAGES]
     return [
-        ("link_budget", "link budget (Eqs 1-9)", stage_link_budget),
-        ("fig3", "Fig 3: optimal formations", stage_fig3),
-        ("fig5", "Fig 5: lg det maps", stage_fig5),
-        ("fig6", "Fig 6: USV route", stage_fig6),
-        ("fig7", "Fig 7: Monte Carlo vs CRLB", stage_fig7),
-        ("fig8", "Fig 8: m = 3 vs theta", stage_fig8),
-        ("fig9", "Fig 9: m = 4 vs theta", stage_fig9),
+        (n, REPORT_STAGES.entry(n).description, load(st.run))
+        for n, st in chosen
+        if st.paper is paper
     ]
 
 
-def all_stages() -> list[Stage]:
-    """The paper's stages, then those beyond the paper (:func:`usblkit.beyond.stages`)."""
-    from usblkit import beyond  # beyond builds on this module's Context and StageResult
+def stages() -> list[Stage]:
+    """The paper's stages of :data:`REPORT_STAGES`, in order: (key, progress label, function)."""
+    return _as_stages(paper=True)
 
-    return stages() + beyond.stages()
+
+def all_stages() -> list[Stage]:
+    """Every stage run: the paper's (:func:`stages`), then those beyond the paper."""
+    return stages() + _as_stages(paper=False)
 
 
 def report_notes(results: Mapping[str, Any]) -> tuple[Note, ...]:
@@ -1016,9 +1059,9 @@ def reproduce(
     full: bool = False,
     progress: Callable[[str], None] | None = None,
     tick: Callable[[int, int], None] | None = None,
-    extra_stages: Sequence[Stage] = (),
 ) -> dict[str, Any]:
-    """Run every stage into the (existing, empty) folder ``out`` and write the report files.
+    """Run every stage (:func:`all_stages`) into the (existing, empty) folder ``out`` and write
+    the report files.
 
     Parameters
     ----------
@@ -1038,9 +1081,6 @@ def reproduce(
     tick
         Called as ``tick(done, total)`` with the progress within the running stage
         (:attr:`Context.tick`).
-    extra_stages
-        More stages after the paper's (same signature); their entries carry their own
-        ``section`` and are reported like the paper's.
 
     Every stage's ``prepare`` hook (:func:`stage_prepare`) is entered before the first stage,
     so its work overlaps the stages before it; the hooks end when the stages are done or one
@@ -1062,7 +1102,7 @@ def reproduce(
         "quick": quick,
         "mode": mode,
     }
-    run = [*all_stages(), *extra_stages]
+    run = all_stages()
     with ExitStack() as hooks:
         # stages with a prepare hook start their work now (stage_prepare), the others run on
         prepared = {
