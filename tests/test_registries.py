@@ -126,6 +126,13 @@ def warm(argument):
 PROFILE_SOURCES.add("warm", ProfileSource(warm, argument="offset m/s"),
                     description="a test source")
 """
+PROFILE_FILE_SETUP = """
+from usblkit.profiles import parse_profile_csv
+from usblkit.vocab import PROFILE_FILES, ProfileFile
+
+PROFILE_FILES.add("knots", ProfileFile(parse_profile_csv, marker="speed_kn"),
+                  description="a test layout")
+"""
 
 
 def test_a_new_profile_source_is_seen_by_the_loader_and_the_scenario() -> None:
@@ -147,9 +154,30 @@ def test_a_new_profile_source_is_seen_by_the_loader_and_the_scenario() -> None:
 
 
 def test_a_new_profile_source_is_in_the_cli_help(tmp_path: Path) -> None:
-    res = run_cli(PROFILE_SETUP, ["simulate", "--help"], tmp_path)
+    res = run_cli(PROFILE_SETUP + PROFILE_FILE_SETUP, ["simulate", "--help"], tmp_path)
     assert res.returncode == 0, res.stderr
-    assert "warm-<offset m/s>" in " ".join(res.stdout.split())
+    text = " ".join(res.stdout.split())
+    assert "warm-<offset m/s>" in text
+    assert "or a test layout)" in text
+
+
+def test_a_new_profile_file_layout_reads_its_files(tmp_path: Path) -> None:
+    from usblkit.ocean import SoundSpeedProfile
+    from usblkit.profiles import load_profile
+
+    def knots(text: str, *, source: str, name: str) -> SoundSpeedProfile:
+        rows = [line.split(",") for line in text.splitlines()[1:]]
+        depth = [float(r[0]) for r in rows]
+        speed = [float(r[1]) * 1852.0 / 3600.0 for r in rows]
+        return SoundSpeedProfile(depth=depth, speed=speed, name=name)
+
+    path = tmp_path / "cast.csv"
+    path.write_text("depth_m,speed_kn\n0,2916\n100,2910\n")
+    layout = vocab.ProfileFile(knots, marker="speed_kn")
+    with vocab.PROFILE_FILES.added("knots", layout, description="a test layout"):
+        assert float(load_profile(str(path)).speed[0]) == pytest.approx(2916 * 1852 / 3600)
+    with pytest.raises(ValueError, match="missing column 'speed_m_s'"):
+        load_profile(str(path))  # read as a table again
 
 
 # -------------------------------------------------------------------------------- log formats

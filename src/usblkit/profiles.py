@@ -27,7 +27,7 @@ import numpy as np
 
 from usblkit.ocean import SoundSpeedProfile
 from usblkit.registry import load
-from usblkit.vocab import PROFILE_SOURCES, profile_spellings
+from usblkit.vocab import PROFILE_FILES, PROFILE_SOURCES, profile_spellings
 
 __all__ = [
     "baltic_ctd_source",
@@ -194,7 +194,9 @@ def load_profile(spec: str) -> SoundSpeedProfile:
     """A named profile (:data:`usblkit.vocab.PROFILE_SOURCES`: ``munk``, ``baltic-ctd``,
     ``isovelocity-1500``, ...) or a CSV file path.
 
-    A file is read as a CTD cast if it has a ``temperature_degC`` column, else as a table.
+    A file is read by the first layout of :data:`usblkit.vocab.PROFILE_FILES` whose marker it
+    holds (those without a marker last): a CTD cast if it has a ``temperature_degC`` column,
+    else a (depth, speed) table.
     """
     key = spec.strip()
     found = _source(key)
@@ -213,6 +215,11 @@ def load_profile(spec: str) -> SoundSpeedProfile:
             "nor a CSV file"
         )
     text = path.read_text(encoding="utf-8")
-    if "temperature_degC" in text:
-        return parse_ctd_csv(text, source=str(path), name=path.stem)
-    return parse_profile_csv(text, source=str(path), name=path.stem)
+    layouts = [PROFILE_FILES.get(n) for n in PROFILE_FILES]
+    for spec_file in sorted(layouts, key=lambda f: not f.marker):  # the catch-alls last
+        if spec_file.marker in text:
+            parsed: SoundSpeedProfile = load(spec_file.parser)(
+                text, source=str(path), name=path.stem
+            )
+            return parsed
+    raise ValueError(f"profile {spec!r}: no CSV layout matches ({', '.join(PROFILE_FILES)})")

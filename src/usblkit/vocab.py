@@ -5,7 +5,8 @@ their own copies of the lists. Each ``Literal`` type has its tuple of values nex
 order shown to users; :func:`check_choice` gives the one error message all layers use.
 
 The extension points that read files are registries (:class:`usblkit.registry.Registry`):
-:data:`PROFILE_SOURCES`, :data:`LOG_FORMATS` and :data:`EXPORT_FORMATS`. Their entries name
+:data:`PROFILE_SOURCES` (and the file layouts :data:`PROFILE_FILES`), :data:`LOG_FORMATS` and
+:data:`EXPORT_FORMATS`. Their entries name
 the implementing functions by :class:`~usblkit.registry.Ref` (imported on first use), so the
 CLI derives its choices and help texts from them at start-up without importing NumPy; the
 readers and writers dispatch through them. A new entry is one ``add`` call (docs/architecture.md,
@@ -27,6 +28,7 @@ __all__ = [
     "ESTIMATORS",
     "EXPORT_FORMATS",
     "LOG_FORMATS",
+    "PROFILE_FILES",
     "PROFILE_SOURCES",
     "FORMATION_POLICIES",
     "GUIDANCES",
@@ -47,9 +49,11 @@ __all__ = [
     "SigmaModel",
     "ExportFormat",
     "LogFormat",
+    "ProfileFile",
     "ProfileSource",
     "check_choice",
     "export_suffixes",
+    "profile_help",
     "profile_spellings",
     "readable_log_formats",
     "writable_log_formats",
@@ -143,9 +147,46 @@ PROFILE_SOURCES.add(
 )
 
 
+@dataclass(frozen=True)
+class ProfileFile:
+    """A CSV layout of sound-speed profile files (:func:`usblkit.profiles.load_profile`).
+
+    Attributes
+    ----------
+    parser : callable or Ref
+        ``parser(text, *, source, name) -> SoundSpeedProfile``.
+    marker : str
+        Text that identifies the layout (a column name); ``""``: any file (the last resort).
+    """
+
+    parser: Any
+    marker: str = ""
+
+
+#: The CSV layouts a profile file may have, tried in order (those without a marker last): the
+#: first whose marker is in the file reads it.
+PROFILE_FILES: Registry[ProfileFile] = Registry("sound-speed profile file")
+PROFILE_FILES.add(
+    "ctd",
+    ProfileFile(Ref("usblkit.profiles:parse_ctd_csv"), marker="temperature_degC"),
+    description="a CTD cast of temperature and salinity",
+)
+PROFILE_FILES.add(
+    "table",
+    ProfileFile(Ref("usblkit.profiles:parse_profile_csv")),
+    description="a depth/speed table",
+)
+
+
 def profile_spellings() -> tuple[str, ...]:
     """How the registered sources are written (``munk``, ``isovelocity-<speed m/s>``, ...)."""
     return tuple(PROFILE_SOURCES.get(n).spelling(n) for n in PROFILE_SOURCES)
+
+
+def profile_help() -> str:
+    """``munk, baltic-ctd, isovelocity-<speed m/s> or a CSV file (a CTD cast ..., or ...)``."""
+    files = ", or ".join(PROFILE_FILES.entry(n).description for n in PROFILE_FILES)
+    return f"{', '.join(profile_spellings())} or a CSV file ({files})"
 
 
 @dataclass(frozen=True)

@@ -28,7 +28,7 @@ from usblkit.vocab import (
     PlannerMode,
     RayModel,
     RmPolicy,
-    profile_spellings,
+    profile_help,
 )
 
 __all__ = [
@@ -107,7 +107,7 @@ KNOBS: dict[str, Knob] = {
              "[0, 60]", "0.2"),
         Knob("--shipping", "environment.shipping", "Shipping activity ζ", "", "[0, 1]", "0.5"),
         Knob("--sound-speed-profile", "environment.sound_speed_profile",
-             f"Water at sea: {', '.join(profile_spellings())} or a CSV file", "", "",
+             f"Water at sea: {profile_help()}", "", "",
              "isovelocity at [environment].sound_speed_m_s"),
         Knob("--ekf-ray-model", "mission.ekf_ray_model",
              "The EKF's rays at sea: ray-traced, or straight (the paper's)", "", "", "ray-traced"),
