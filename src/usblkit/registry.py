@@ -12,8 +12,9 @@ descriptions at start-up without importing NumPy) and still point at the impleme
 The extension points and where their registries live (each has a recipe in
 docs/architecture.md, "How to add a ..."):
 
-* :data:`usblkit.vocab.PROFILE_SOURCES`, :data:`usblkit.vocab.LOG_FORMATS`,
-  :data:`usblkit.vocab.EXPORT_FORMATS` (names and references, standard library only);
+* :data:`usblkit.vocab.PROFILE_SOURCES` and :data:`usblkit.vocab.PROFILE_FILES`,
+  :data:`usblkit.vocab.LOG_FORMATS`, :data:`usblkit.vocab.EXPORT_FORMATS` (names and
+  references, standard library only);
 * :data:`usblkit.reproduce.REPORT_STAGES` (the report's stages);
 * :data:`usblkit.cli.COMMANDS` (the CLI's commands).
 
