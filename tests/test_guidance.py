@@ -54,6 +54,7 @@ LINK = LinkBudget(
     bandwidth=1000.0,
 )
 ARRAY = {"frequency": 15e3, "spacing": 0.04, "sound_speed": 1500.0}
+ARR = usbl.UsblArray(**ARRAY)
 
 
 def _predictor(r_c: float = 1e9, fading: float = 0.0, **noise: float) -> FixPredictor:
@@ -65,7 +66,7 @@ def _predictor(r_c: float = 1e9, fading: float = 0.0, **noise: float) -> FixPred
         range_noise=None,
         communication_range=r_c,
         fading=fading,
-        **ARRAY,
+        array=ARR,
     )
 
 
@@ -159,29 +160,7 @@ def test_station_converges_to_the_fim_optimum_for_a_static_formation():
 
 
 def _setup(sc: Any, duration: float) -> MissionSetup:
-    auv = np.array([[a.x, a.y, a.depth] for a in sc.auvs])
-    u = sc.usbl
-    return MissionSetup.validated(
-        auv,
-        min_spacing=[a.min_spacing for a in sc.auvs],
-        usv_start=sc.usv.start.as_array(),
-        mission=sc.mission,
-        link=sc.link_budget_kwargs(),
-        noise=usbl.MeasurementNoise(
-            phase=u.phase_noise,
-            timing=u.timing_noise,
-            depth=u.depth_noise,
-            gps=u.gps_noise,
-            heading=u.heading_noise,
-        ),
-        sigma_model=u.sigma_model,
-        snr_samples=u.snr_samples,
-        turnaround_delay=u.turnaround_delay,
-        turning_radius=sc.usv.turning_radius,
-        usv_speed=sc.usv.speed,
-        duration=duration,
-        **sc.array_kwargs(),
-    )
+    return MissionSetup.from_scenario(sc, duration=duration)
 
 
 # ---------------------------------------------------------------------------------------------

@@ -57,7 +57,7 @@ def test_ekf_update_equals_information_form():
     assert_allclose(xn, x + P_info @ H.T @ np.linalg.solve(R, y), rtol=1e-10, atol=1e-12)
 
 
-ARRAY = {"frequency": 10e3, "spacing": 0.04, "sound_speed": 1500.0}
+ARR = usbl.UsblArray(frequency=10e3, spacing=0.04, sound_speed=1500.0)
 
 
 def _bank(sensor, p0, *, s0=5.0, sb=0.01):
@@ -69,7 +69,7 @@ def _bank(sensor, p0, *, s0=5.0, sb=0.01):
         random_walk=0.05,
         bias_walk=0.001,
         sensor=sensor,
-        wavenumber_spacing=usbl.wavenumber_spacing(**ARRAY),
+        wavenumber_spacing=ARR.wavenumber_spacing,
     )
 
 
@@ -81,7 +81,7 @@ def test_transition_and_process_noise_by_hand():
 
 
 def test_bank_predict_is_ekf_predict_and_pcrlb_predict():
-    sensor = FixSensor(usbl.MeasurementNoise(), None, 0.0, **ARRAY)
+    sensor = FixSensor(usbl.MeasurementNoise(), None, 0.0, ARR)
     bank = _bank(sensor, np.array([[0.0, 0.0], [5.0, 1.0]]))
     x0, P0, B0 = bank.x.copy(), bank.P.copy(), bank.bound.copy()
     inc = np.array([[1.0, 0.5], [-0.2, 0.3]])
@@ -96,7 +96,7 @@ def test_bank_predict_is_ekf_predict_and_pcrlb_predict():
 def test_bank_update_moves_to_the_truth_and_only_that_auv():
     # a precise noise-free fix, 5 m prior error at 600 m depth: the iterated update lands on
     # the truth (one EKF step would leave the second-order error ~ |e|^2 / (2 S) ~ 2 cm)
-    sensor = FixSensor(usbl.MeasurementNoise(timing=1e-6), 0.5 * 1500.0 * 1e-6, 0.0, **ARRAY)
+    sensor = FixSensor(usbl.MeasurementNoise(timing=1e-6), 0.5 * 1500.0 * 1e-6, 0.0, ARR)
     truth = np.array([[130.0, -70.0, 600.0], [0.0, 40.0, 300.0]])
     bank = _bank(sensor, truth[:, :2] + np.array([[3.0, -4.0], [1.0, 1.0]]))
     other = (bank.x[1].copy(), bank.P[1].copy(), bank.bound[1].copy())

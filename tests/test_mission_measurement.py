@@ -16,6 +16,7 @@ from usblkit import acoustics, mission, usbl
 from usblkit.mission.measurement import Fix, FixSensor, link_geometry
 
 ARRAY = {"frequency": 10e3, "spacing": 0.04, "sound_speed": 1500.0}
+ARR = usbl.UsblArray(**ARRAY)
 
 
 MODEL_POINT = {
@@ -32,9 +33,9 @@ def _h(auv, usv, psi, z, with_range):
         usv_xy=usv,
         heading=psi,
         depth=z,
+        array=ARR,
         phase_noise=0.0,
         range_noise=1.0 if with_range else None,
-        **ARRAY,
     )
     return h
 
@@ -48,12 +49,10 @@ def test_measurement_model_against_finite_differences(with_range):
         usv_xy=g,
         heading=psi,
         depth=z,
+        array=ARR,
         phase_noise=sig,
         range_noise=sS if with_range else None,
-        gps_noise=sg,
-        heading_noise=spsi,
-        depth_noise=sz,
-        **ARRAY,
+        noise=usbl.MeasurementNoise(gps=sg, heading=spsi, depth=sz),
     )
     eps = 1e-4
 
@@ -102,10 +101,8 @@ def test_measurement_model_batched_equals_loop():
     kw = {
         "phase_noise": 0.01,
         "range_noise": 0.2,
-        "gps_noise": 0.5,
-        "heading_noise": 0.01,
-        "depth_noise": 0.3,
-        **ARRAY,
+        "noise": usbl.MeasurementNoise(gps=0.5, heading=0.01, depth=0.3),
+        "array": ARR,
     }
     hb, Hb, Rb = mission.usbl_measurement_model(auv, usv_xy=usv, heading=psi, depth=z, **kw)
     for i in range(5):
@@ -136,7 +133,7 @@ def test_link_geometry_is_the_link_budget_at_the_slant_range(sigma_model):
     noise = usbl.MeasurementNoise(phase=0.02, gps=0.5, heading=0.01, depth=0.3)
     g = link_geometry(
         pos, usv, link=LINK, noise=noise, sigma_model=sigma_model, snr_samples=50,
-        range_noise=0.4, **ARRAY,
+        range_noise=0.4, array=ARR,
     )  # fmt: skip
     S = np.sqrt(np.sum((pos[..., :2] - usv[:, None, :2]) ** 2, axis=-1) + pos[..., 2] ** 2)
     assert_allclose(g.slant_range, S, rtol=1e-14)
@@ -150,8 +147,7 @@ def test_link_geometry_is_the_link_budget_at_the_slant_range(sigma_model):
     n, k, sigma = 4, 2, 0.013
     _, H, R = mission.usbl_measurement_model(
         pos[n, k, :2], usv_xy=usv[n, :2], heading=usv[n, 2], depth=pos[n, k, 2],
-        phase_noise=sigma, range_noise=0.4, gps_noise=0.5, heading_noise=0.01, depth_noise=0.3,
-        **ARRAY,
+        array=ARR, phase_noise=sigma, range_noise=0.4, noise=noise,
     )  # fmt: skip
     H4, R4 = g.fix_information(n, k, sigma)
     assert_allclose(H4[:, :2], H, rtol=1e-12)
@@ -160,7 +156,7 @@ def test_link_geometry_is_the_link_budget_at_the_slant_range(sigma_model):
 
 
 def test_noise_free_fix_equals_the_model_at_the_truth():
-    quiet = FixSensor(usbl.MeasurementNoise(), 0.15, 0.0, **ARRAY)
+    quiet = FixSensor(usbl.MeasurementNoise(), 0.15, 0.0, ARR)
     auv = np.array([130.0, -70.0, 600.0])
     pose = np.array([20.0, 15.0, 0.7])
     fix = quiet.measure(pose, auv, 0.0, np.random.default_rng(0))
@@ -176,7 +172,7 @@ def test_noise_free_fix_equals_the_model_at_the_truth():
 def test_fix_noise_matches_the_model_covariance():
     # Monte Carlo of the innovation with every noise on (small: first order holds) vs R
     noise = usbl.MeasurementNoise(phase=0.01, gps=0.3, heading=0.005, depth=0.3, timing=1e-4)
-    sensor = FixSensor(noise, 0.5 * 1500.0 * 1e-4, 0.0, **ARRAY)
+    sensor = FixSensor(noise, 0.5 * 1500.0 * 1e-4, 0.0, ARR)
     auv, pose = np.array([130.0, -70.0, 600.0]), np.array([20.0, 15.0, 0.7])
     rng = np.random.default_rng(11)
     n = 3000

@@ -19,11 +19,12 @@ from usblkit.scenario import load_scenario
 NOISE = usbl.MeasurementNoise(phase=0.01, timing=1e-4, depth=0.5, gps=0.3, heading=0.002)
 ISO = ocean.SoundSpeedProfile.isovelocity(1500.0)
 MUNK = ocean.SoundSpeedProfile.munk(max_depth=2000.0, spacing=20.0)
+ARR = usbl.UsblArray(frequency=10e3, spacing=0.04, sound_speed=1500.0)
 
 
 def test_sea_sensor_model_is_the_papers_in_the_papers_water() -> None:
-    sea = SeaFixSensor(NOISE, True, 0.0, 10e3, 0.04, SeaConditions(profile=ISO))
-    paper = FixSensor(NOISE, 0.5 * 1500.0 * 1e-4, 0.0, 10e3, 0.04, 1500.0)
+    sea = SeaFixSensor(NOISE, True, 0.0, ARR, SeaConditions(profile=ISO))
+    paper = FixSensor(NOISE, 0.5 * 1500.0 * 1e-4, 0.0, ARR)
     fix = Fix(z=np.zeros(3), usv_xy=np.array([3.0, -2.0]), heading=0.6, depth=800.0, sigma=0.01)
     x = np.array([250.0, 120.0, 0.0, 0.0])
     for a, b in zip(sea.model(x, fix), paper.model(x, fix), strict=True):
@@ -33,7 +34,7 @@ def test_sea_sensor_model_is_the_papers_in_the_papers_water() -> None:
 def test_sea_sensor_jacobian_and_noise_free_fix() -> None:
     cond = SeaConditions(profile=MUNK, installation=usbl.Installation(lever_arm=(1.0, 0.5, -3.0),
                          misalignment=(0.01, 0.0, -0.02)), roll_pitch_noise=1e-3)  # fmt: skip
-    sensor = SeaFixSensor(NOISE, True, 0.0, 10e3, 0.04, cond)
+    sensor = SeaFixSensor(NOISE, True, 0.0, ARR, cond)
     fix = SeaFix(z=np.zeros(3), usv_xy=np.array([0.0, 0.0]), heading=0.3, depth=800.0,
                  sigma=0.01, roll=0.02, pitch=-0.01)  # fmt: skip
     x = np.array([900.0, -400.0, 0.0, 0.0])
@@ -44,7 +45,7 @@ def test_sea_sensor_jacobian_and_noise_free_fix() -> None:
         fd = (sensor.model(x + e, fix)[0] - sensor.model(x - e, fix)[0]) / 2e-3
         assert_allclose(H[:, j], fd, rtol=1e-6)
     assert np.all(np.linalg.eigvalsh(R) > 0)
-    quiet = SeaFixSensor(usbl.MeasurementNoise(phase=0.0), True, 0.0, 10e3, 0.04, cond)
+    quiet = SeaFixSensor(usbl.MeasurementNoise(phase=0.0), True, 0.0, ARR, cond)
     fx = quiet.measure(np.array([0.0, 0.0, 0.3]), np.array([900.0, -400.0, 800.0]), 0.0,
                        np.random.default_rng(0))  # fmt: skip
     # no vessel motion here: the true attitude is level (the reported one carries AHRS noise)

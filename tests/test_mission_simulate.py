@@ -432,38 +432,30 @@ def test_injected_guidance_and_config_types():
     r = mission.simulate_scenario(sc, duration=60.0, seed=1, guidance=policy)
     assert set(r.replan_kind) == {"loiter"}
     assert len(r.replan_kind) >= 3
-    # a MissionConfig and a LinkBudget give the same run as the scenario's own types
-    kw = {
-        "min_spacing": [a.min_spacing for a in sc.auvs],
-        "usv_start": sc.usv.start.as_array(),
-        "noise": usbl.MeasurementNoise(phase=sc.usbl.phase_noise),
-        "turning_radius": sc.usv.turning_radius,
-        "usv_speed": sc.usv.speed,
-        "duration": 40.0,
-        **sc.array_kwargs(),
-    }
+    # a setup built by hand from the objects gives the same run as the scenario's own setup
+    auto = mission.MissionSetup.from_scenario(sc, duration=40.0)
     auv = np.array([[a.x, a.y, a.depth] for a in sc.auvs])
-    a = mission.simulate_mission(
-        auv, mission=m, link=sc.link_budget_kwargs(), rng=np.random.default_rng(3), **kw
-    )
-    b = mission.simulate_mission(
-        auv,
-        mission=mission.MissionConfig.from_attributes(m),
+    hand = mission.MissionSetup(
+        config=m,
+        fleet=mission.Fleet(auv, [a.min_spacing for a in sc.auvs], auto.fleet.names),
+        usv=mission.Vessel(sc.usv.start.as_array(), sc.usv.turning_radius, sc.usv.speed),
+        array=usbl.UsblArray(sc.sonar.frequency, sc.usbl.spacing, sc.environment.sound_speed),
         link=acoustics.LinkBudget(**sc.link_budget_kwargs()),
-        rng=np.random.default_rng(3),
-        **kw,
+        noise=usbl.MeasurementNoise(phase=sc.usbl.phase_noise),
+        duration=40.0,
     )
+    a = mission.run_mission(auto, np.random.default_rng(3))
+    b = mission.run_mission(hand, np.random.default_rng(3))
     assert_array_equal(a.estimate, b.estimate)
     assert_array_equal(a.slot_start, b.slot_start)
-    with pytest.raises(ValueError, match="lacks"):
-        mission.simulate_mission(
-            auv, mission=object(), link=sc.link_budget_kwargs(), rng=np.random.default_rng(3), **kw
-        )
+    with pytest.raises(ValueError, match="link must be a LinkBudget"):
+        dataclasses.replace(hand, link=sc.link_budget_kwargs())
     with pytest.raises(ValueError, match="planner_mode"):
-        mission.simulate_mission(
-            auv, mission=m, link=sc.link_budget_kwargs(), rng=np.random.default_rng(3),
-            planner_mode="bogus", **kw,
-        )  # fmt: skip
+        mission.Vessel(sc.usv.start.as_array(), 3.0, 2.0, "bogus")  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match="min_spacing must have shape"):
+        mission.Fleet(auv, [0.0])
+    with pytest.raises(ValueError, match="rng"):
+        mission.run_mission(hand, 3)  # type: ignore[arg-type]
 
 
 def test_summary_nees_interval_uses_the_effective_sample_size():

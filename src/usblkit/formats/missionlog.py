@@ -32,6 +32,7 @@ from usblkit import geodesy
 from usblkit._types import FloatArray
 from usblkit.formats.features import GeoFeature, circle_ring, ellipse_ring, local_feature
 from usblkit.formats.logwriter import LoggedFix, write_log
+from usblkit.usbl import UsblArray
 
 __all__ = ["MissionFixes", "mission_features", "mission_fixes", "mission_log"]
 
@@ -107,9 +108,9 @@ def mission_fixes(
     pose[:, 2] = np.unwrap(pose[:, 2])
     usv = _interp_rows(t, times, pose)
     _, H, R = usbl_measurement_model(
-        auv[:, :2], usv_xy=usv[:, :2], heading=usv[:, 2], depth=auv[:, 2], frequency=frequency,
-        spacing=spacing, sound_speed=sound_speed, phase_noise=np.asarray(result.slot_sigma)[ok],
-        range_noise=range_noise,
+        auv[:, :2], usv_xy=usv[:, :2], heading=usv[:, 2], depth=auv[:, 2],
+        array=UsblArray(frequency, spacing, sound_speed),
+        phase_noise=np.asarray(result.slot_sigma)[ok], range_noise=range_noise,
     )  # fmt: skip
     HtRinv = np.swapaxes(np.linalg.solve(R, H), -1, -2)  # Hᵀ R⁻¹
     C0 = np.linalg.inv(HtRinv @ H)

@@ -4,8 +4,10 @@ The paper analyses snapshots; this package joins every model of usblkit in a fix
 simulation of a whole mission (beyond the paper; docs/mission.md). Its modules are the stages
 of :func:`~usblkit.mission.simulate.run_mission`, in the order they run:
 
-* :mod:`~usblkit.mission.config` — :class:`MissionConfig` (the ``[mission]`` section) and
-  :class:`MissionSetup` (every input, validated, SI); no scenario import.
+* :mod:`~usblkit.mission.config` — :class:`MissionSetup` (every input, validated, SI: the
+  ``[mission]`` section read by attribute, :class:`Fleet`, :class:`Vessel`, the array, link
+  budget, noise, :class:`FixModel`, :class:`SeaConditions`), built once by
+  :meth:`MissionSetup.from_scenario`; no scenario import.
 * :mod:`~usblkit.mission.truth` — formation motion (:func:`formation_trajectory`: task points
   move rigidly along waypoints, §2.1 of [1]; each AUV circles its task point, §4.1) and DVL/INS
   dead reckoning (:func:`dead_reckoning`: position random walk plus a drifting velocity bias).
@@ -23,7 +25,7 @@ of :func:`~usblkit.mission.simulate.run_mission`, in the order they run:
   (:func:`ekf_predict`, :func:`ekf_update`, on :mod:`usblkit.filtering`) and the posterior
   CRLB of Tichavský et al. [2] on the realised fix schedule.
 * :mod:`~usblkit.mission.result` — :class:`MissionResult` and its summary.
-* :mod:`~usblkit.mission.simulate` — :func:`simulate_mission`, :func:`simulate_scenario`.
+* :mod:`~usblkit.mission.simulate` — :func:`run_mission`, :func:`simulate_scenario`.
 
 Why hand-written: the simulation is the glue of this package's own models; the filter is the
 textbook one (:mod:`usblkit.filtering`).
@@ -39,12 +41,12 @@ References
 from __future__ import annotations
 
 from usblkit import planning  # noqa: F401  (``mission.planning.plan_route`` is patched by tools)
-from usblkit.mission.config import MissionConfig, MissionSetup
+from usblkit.mission.config import FixModel, Fleet, MissionSetup, SeaConditions, Vessel
 from usblkit.mission.estimation import FilterBank, ekf_predict, ekf_update
 from usblkit.mission.guidance import Epoch, FormationPlan, Guidance, Leg, TourPlanner, Track
 from usblkit.mission.measurement import usbl_measurement_model
 from usblkit.mission.result import MissionResult
-from usblkit.mission.simulate import run_mission, simulate_mission, simulate_scenario
+from usblkit.mission.simulate import run_mission, simulate_scenario
 from usblkit.mission.tdma import FIX, NEGATIVE_MARGIN, OUT_OF_RANGE, SLOT_BUSY, STATUS_NAMES
 from usblkit.mission.truth import DeadReckoning, dead_reckoning, formation_trajectory
 
@@ -57,20 +59,22 @@ __all__ = [
     "DeadReckoning",
     "Epoch",
     "FilterBank",
+    "FixModel",
+    "Fleet",
     "FormationPlan",
     "Guidance",
     "Leg",
-    "MissionConfig",
     "MissionResult",
     "MissionSetup",
+    "SeaConditions",
     "TourPlanner",
     "Track",
+    "Vessel",
     "dead_reckoning",
     "ekf_predict",
     "ekf_update",
     "formation_trajectory",
     "run_mission",
-    "simulate_mission",
     "simulate_scenario",
     "usbl_measurement_model",
 ]

@@ -144,7 +144,7 @@ class ClosedLoop:
         self.setup, self.adaptive, self.sea = setup, adaptive, sea
         self.link_budget = CachedLink.of(setup.link)
         self.every = max(1, int(round(decision_interval / setup.config.time_step)))
-        self.pilot = Pilot(guidance, self.formation, setup.usv_speed * setup.config.time_step)
+        self.pilot = Pilot(guidance, self.formation, setup.usv.speed * setup.config.time_step)
         self.reads = bool(getattr(guidance, "reads_estimate", False))
         self.poses = np.empty((T, 3))
         p = 3 if setup.range_noise is not None else 2
@@ -176,10 +176,10 @@ class ClosedLoop:
             self.poses[n : n + 1],
             link=self.link_budget,
             noise=s.noise,
-            sigma_model=s.sigma_model,
-            snr_samples=s.snr_samples,
+            sigma_model=s.fix.sigma_model,
+            snr_samples=s.fix.snr_samples,
             range_noise=s.range_noise,
-            **s.array,
+            array=s.array,
         )
         if self.sea is not None:
             H, R = sea_link_information(
@@ -199,7 +199,7 @@ class ClosedLoop:
                 self.poses[n - 1, :2],
                 centre,
                 base.task_point[n - 1] - centre,
-                self.setup.auv_xyz[:, 2],
+                self.setup.fleet.xyz[:, 2],
             )
         phi = self.adaptive.turn(float(self.phi[n - 1]), self.target)
         self.phi[n] = phi

@@ -1,25 +1,26 @@
-"""The inputs of a mission simulation as frozen SI values (no :mod:`usblkit.scenario` import).
+"""The inputs of a mission simulation as frozen SI objects (no :mod:`usblkit.scenario` import).
 
-:class:`MissionConfig` is the ``[mission]`` section (time step, formation motion, dead
-reckoning, TDMA, re-planning); :class:`MissionSetup` is everything :func:`simulate_mission`
-takes, validated once, so the stages downstream receive checked SI values and never a scenario.
-The scenario edge converts a :class:`usblkit.scenario.Scenario` into these
-(``Scenario.mission_kwargs``); any object with the same attribute names (for instance
-``scenario.mission``) is accepted by :meth:`MissionConfig.from_attributes`.
+:class:`MissionSetup` is everything :func:`~usblkit.mission.simulate.run_mission` takes, built
+once from a scenario (:meth:`MissionSetup.from_scenario`) and validated on construction, so the
+stages downstream receive checked SI values and never a scenario. It groups its inputs into
+objects: the ``[mission]`` section itself (``config``, read by attribute: a key added to
+``usblkit.scenario.Mission`` reaches the mission with no second list to edit), the AUVs
+(:class:`Fleet`), the USV (:class:`Vessel`), the array (:class:`usblkit.usbl.UsblArray`), the
+sonar equation (:class:`usblkit.acoustics.LinkBudget`), the noise
+(:class:`usblkit.usbl.MeasurementNoise`), the phase-σ model (:class:`FixModel`) and, at sea,
+the water and mounting (:class:`SeaConditions`).
 """
 
 from __future__ import annotations
 
 import dataclasses
-import math
-from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from usblkit import ocean, usbl
-from usblkit._types import ArrayLike, FloatArray
+from usblkit._types import FloatArray
 from usblkit._validation import as_float_array, check_last_axis, check_nonnegative, check_positive
 from usblkit.acoustics import LinkBudget
 from usblkit.vocab import (
@@ -28,75 +29,113 @@ from usblkit.vocab import (
     SIGMA_MODELS,
     PlannerMode,
     RayModel,
+    SigmaModel,
     check_choice,
 )
 
-__all__ = ["MissionConfig", "MissionSetup", "SeaConditions"]
+__all__ = ["FixModel", "Fleet", "MissionSetup", "SeaConditions", "Vessel"]
 
 
 @dataclass(frozen=True)
-class MissionConfig:
-    """The ``[mission]`` parameters (SI units; see docs/mission.md).
+class Fleet:
+    """The AUVs at the start of a mission.
 
-    ``waypoints`` (n, 2) [m] are offsets (east, north) of the formation from the AUVs' start
-    positions, followed at ``formation_speed`` [m/s]; each AUV circles its moving task point at
-    ``circle_radius`` [m] with ``circle_speed`` [m/s]. Dead reckoning: position random walk
-    ``dr_random_walk`` [m/√s], DVL velocity bias of initial σ ``dvl_bias`` [m/s] drifting as a
-    random walk ``dvl_bias_walk`` [m/s/√s], initial position σ ``initial_position_sigma`` [m].
-    TDMA: ``guard_time`` [s] after each reply or timeout; per-reply log-normal fading σ
-    ``fading`` [dB]; ``communication_range`` [m] (None: the link budget's r_c). The USV
-    re-plans when the formation moved ``replan_distance`` [m]; the planner uses
-    ``plan_angle_samples`` contact angles and the standoff ``standoff`` [m].
-
-    Guidance (docs/guidance.md): ``guidance`` is "tour", "station" or "info"; the station and
-    info policies decide every ``decision_interval`` [s], info over a ``horizon`` [s];
-    ``formation_policy`` "adaptive" rotates the formation about its centre toward the optimal
-    formation for the USV's position at most ``rearrangement_rate`` [rad/s].
+    Attributes
+    ----------
+    xyz : array_like, shape (m, 3)
+        Task-point centres and depths [m] (depth > 0), m >= 1.
+    min_spacing : array_like, shape (m,)
+        Mission minimum horizontal spacing r̂_k [m] (planner circles, SPEC §6).
+    names : sequence of str, optional
+        AUV names (default "AUV 1", "AUV 2", ...).
     """
 
-    duration: float
-    time_step: float
-    formation_speed: float
-    waypoints: tuple[tuple[float, float], ...]
-    circle_radius: float
-    circle_speed: float
-    dr_random_walk: float
-    dvl_bias: float
-    dvl_bias_walk: float
-    initial_position_sigma: float
-    guard_time: float
-    fading: float
-    communication_range: float | None
-    replan_distance: float
-    plan_angle_samples: int
-    standoff: float
-    # -- guidance beyond the paper (issue 18; docs/guidance.md) --
-    guidance: str = "tour"
-    formation_policy: str = "fixed"
-    decision_interval: float = 10.0
-    horizon: float = 60.0
-    rearrangement_rate: float = math.radians(0.5)
+    xyz: FloatArray
+    min_spacing: FloatArray
+    names: tuple[str, ...] = ()
 
-    @classmethod
-    def from_attributes(cls, obj: Any) -> MissionConfig:
-        """The config read by attribute name from ``obj`` (e.g. a scenario's ``mission``)."""
-        if isinstance(obj, cls):
-            return obj
-        fields = dataclasses.fields(cls)
-        names = [f.name for f in fields]
-        optional = {f.name for f in fields if f.default is not dataclasses.MISSING}
-        missing = [n for n in names if not hasattr(obj, n) and n not in optional]
-        if missing:
-            raise ValueError(
-                f"mission must be a MissionConfig (or have its attributes); "
-                f"{type(obj).__name__} lacks {', '.join(missing)}"
-            )
-        return cls(**{n: getattr(obj, n) for n in names if hasattr(obj, n)})
+    def __post_init__(self) -> None:
+        auv = check_last_axis("auv_xyz", as_float_array("auv_xyz", self.xyz), 3)
+        if auv.ndim != 2 or auv.shape[0] < 1:
+            raise ValueError(f"auv_xyz must have shape (m, 3) with m >= 1; got {auv.shape}")
+        check_positive("auv_xyz depth (z)", auv[:, 2], unit="m")
+        m = auv.shape[0]
+        r_hat = check_nonnegative("min_spacing", self.min_spacing, unit="m").reshape(-1)
+        if r_hat.shape != (m,):
+            raise ValueError(f"min_spacing must have shape ({m},); got {r_hat.shape}")
+        names = tuple(self.names) or tuple(f"AUV {k + 1}" for k in range(m))
+        if len(names) != m:
+            raise ValueError(f"names must have {m} entries; got {len(names)}")
+        object.__setattr__(self, "xyz", auv)
+        object.__setattr__(self, "min_spacing", np.asarray(r_hat, dtype=float))
+        object.__setattr__(self, "names", names)
+
+    @property
+    def size(self) -> int:
+        """m, the number of AUVs."""
+        return int(self.xyz.shape[0])
+
+
+@dataclass(frozen=True)
+class Vessel:
+    """The USV: start pose, Dubins car and the route planner's mode.
+
+    Attributes
+    ----------
+    start : array_like, shape (3,)
+        Start pose (x [m], y [m], heading [rad]).
+    turning_radius : float
+        Dubins radius r_s [m], > 0.
+    speed : float
+        Speed [m/s], > 0.
+    planner_mode : {"avoid", "touch"}
+        Mode of :func:`usblkit.planning.plan_route`.
+    """
+
+    start: FloatArray
+    turning_radius: float
+    speed: float
+    planner_mode: PlannerMode = "avoid"
+
+    def __post_init__(self) -> None:
+        check_choice("planner_mode", self.planner_mode, PLANNER_MODES)
+        start = check_last_axis("usv_start", as_float_array("usv_start", self.start), 3)
+        object.__setattr__(self, "start", start.reshape(3))
+        r_s = float(check_positive("turning_radius", self.turning_radius, unit="m"))
+        object.__setattr__(self, "turning_radius", r_s)
+        object.__setattr__(
+            self, "speed", float(check_positive("usv_speed", self.speed, unit="m/s"))
+        )
+
+
+@dataclass(frozen=True)
+class FixModel:
+    """How a fix's phase σ is drawn and when the transponder answers.
+
+    Attributes
+    ----------
+    sigma_model : {"constant", "snr"}
+        Phase σ: ``noise.phase``, or :func:`usblkit.acoustics.phase_noise_from_snr` of the
+        received SNR (EM + DT, with the fading draw) and ``snr_samples``.
+    snr_samples : int
+        N of :func:`usblkit.acoustics.phase_noise_from_snr`.
+    turnaround_delay : float
+        Transponder turnaround delay τ [s], >= 0.
+    """
+
+    sigma_model: SigmaModel = "constant"
+    snr_samples: int = 100
+    turnaround_delay: float = 0.0
+
+    def __post_init__(self) -> None:
+        check_choice("sigma_model", self.sigma_model, SIGMA_MODELS)
+        tau = float(check_nonnegative("turnaround_delay", self.turnaround_delay, unit="s"))
+        object.__setattr__(self, "turnaround_delay", tau)
 
 
 @dataclass(frozen=True)
 class SeaConditions:
-    """The mission at sea (issue 15): the water, the array's mounting, the vessel's motion.
+    """The mission at sea: the water, the array's mounting, the vessel's motion.
 
     Attributes
     ----------
@@ -126,96 +165,120 @@ class SeaConditions:
         for name in ("roll_pitch_noise", "roll_amplitude", "pitch_amplitude"):
             check_nonnegative(name, getattr(self, name), unit="rad")
 
+    @classmethod
+    def from_scenario(cls, scenario: Any) -> SeaConditions | None:
+        """The scenario's sea conditions, or None when it is the paper's water and array."""
+        if not getattr(scenario, "at_sea", False):
+            return None
+        v = scenario.usv
+        return cls(
+            profile=scenario.sound_speed_profile(),
+            installation=scenario.installation(),
+            roll_pitch_noise=v.roll_pitch_noise,
+            roll_amplitude=v.roll_amplitude,
+            pitch_amplitude=v.pitch_amplitude,
+            ray_model=scenario.mission.ekf_ray_model,
+        )
+
 
 @dataclass(frozen=True)
 class MissionSetup:
     """Every input of one mission simulation, validated (SI units, radians).
 
-    Build it with :meth:`validated`; the attributes mirror the parameters of
-    :func:`usblkit.mission.simulate_mission`. ``duration`` is the simulated time [s] (the
-    config's unless overridden).
+    Build it from a scenario with :meth:`from_scenario`; every part is an object validated on
+    construction (a part built by hand is checked the same way).
+
+    Attributes
+    ----------
+    config : usblkit.scenario.Mission
+        The ``[mission]`` section (time step, formation motion, dead reckoning, TDMA,
+        re-planning, guidance; docs/mission.md), read by attribute name: any object with the
+        attributes of ``usblkit.scenario.Mission`` (the package never imports the scenario).
+    fleet : Fleet
+        The AUVs at the start.
+    usv : Vessel
+        The USV.
+    array : usblkit.usbl.UsblArray
+        The USBL array (f [Hz], d [m], c [m/s]).
+    link : usblkit.acoustics.LinkBudget
+        The sonar equation's inputs (Eq. 1).
+    noise : usblkit.usbl.MeasurementNoise
+        Measurement noise; ``noise.phase`` is σ of ``sigma_model="constant"``.
+    duration : float
+        Simulated time [s] (``from_scenario``: the config's unless overridden).
+    fix : FixModel
+        Phase-σ model and turnaround delay.
+    sea : SeaConditions, optional
+        At sea (beyond the paper): the truth through a sound-speed profile with the vessel's
+        attitude and the array's mounting, and the EKF's ray model (:mod:`usblkit.mission.sea`).
+        None: the paper's water and array.
     """
 
-    auv_xyz: FloatArray
-    min_spacing: FloatArray
-    usv_start: FloatArray
-    config: MissionConfig
+    config: Any
+    fleet: Fleet
+    usv: Vessel
+    array: usbl.UsblArray
     link: LinkBudget
-    frequency: float
-    spacing: float
-    sound_speed: float
     noise: usbl.MeasurementNoise
-    sigma_model: str
-    snr_samples: int
-    turnaround_delay: float
-    turning_radius: float
-    usv_speed: float
-    planner_mode: PlannerMode
-    names: tuple[str, ...]
     duration: float
+    fix: FixModel = dataclasses.field(default_factory=FixModel)
     sea: SeaConditions | None = None
 
+    def __post_init__(self) -> None:
+        for name, kind in (
+            ("fleet", Fleet),
+            ("usv", Vessel),
+            ("array", usbl.UsblArray),
+            ("link", LinkBudget),
+            ("noise", usbl.MeasurementNoise),
+            ("fix", FixModel),
+        ):
+            if not isinstance(getattr(self, name), kind):
+                got = type(getattr(self, name)).__name__
+                raise ValueError(f"{name} must be a {kind.__name__}; got {got}")
+        total = float(check_positive("duration", self.duration, unit="s"))
+        object.__setattr__(self, "duration", total)
+
     @classmethod
-    def validated(
-        cls,
-        auv_xyz: ArrayLike,
-        *,
-        min_spacing: ArrayLike,
-        usv_start: ArrayLike,
-        mission: Any,
-        link: LinkBudget | Mapping[str, Any],
-        frequency: float,
-        spacing: float,
-        sound_speed: float,
-        noise: usbl.MeasurementNoise,
-        sigma_model: str = "constant",
-        snr_samples: int = 100,
-        turnaround_delay: float = 0.0,
-        turning_radius: float,
-        usv_speed: float,
-        planner_mode: PlannerMode = "avoid",
-        names: Sequence[str] | None = None,
-        duration: float | None = None,
-        sea: SeaConditions | None = None,
-    ) -> MissionSetup:
-        """Check every input (ValueError naming the argument) and convert it to SI floats."""
-        config = MissionConfig.from_attributes(mission)
-        check_choice("sigma_model", sigma_model, SIGMA_MODELS)
-        check_choice("planner_mode", planner_mode, PLANNER_MODES)
-        auv = check_last_axis("auv_xyz", as_float_array("auv_xyz", auv_xyz), 3)
-        if auv.ndim != 2 or auv.shape[0] < 1:
-            raise ValueError(f"auv_xyz must have shape (m, 3) with m >= 1; got {auv.shape}")
-        check_positive("auv_xyz depth (z)", auv[:, 2], unit="m")
-        m = auv.shape[0]
-        r_hat = check_nonnegative("min_spacing", min_spacing, unit="m").reshape(-1)
-        if r_hat.shape != (m,):
-            raise ValueError(f"min_spacing must have shape ({m},); got {r_hat.shape}")
-        start = check_last_axis("usv_start", as_float_array("usv_start", usv_start), 3)
-        c = float(check_positive("sound_speed", sound_speed, unit="m/s"))
-        usbl.UsblArray(frequency, spacing, c)  # validates d < lambda/2
-        total = float(config.duration if duration is None else duration)
-        check_positive("duration", total, unit="s")
+    def from_scenario(cls, scenario: Any, *, duration: float | None = None) -> MissionSetup:
+        """The setup of a validated scenario, read by attribute (duck typing).
+
+        Needs at least one ``[[auv]]`` with depth > 0; the USV starts at ``[usv.start]`` (or,
+        without one, 50 m south of the formation's centroid heading east). ``duration`` [s]
+        overrides ``[mission].duration_s``.
+        """
+        if not scenario.auvs:
+            raise ValueError("the scenario has no [[auv]]: a mission needs at least one AUV")
+        auv = np.array([[a.x, a.y, a.depth] for a in scenario.auvs])
+        if np.any(auv[:, 2] <= 0.0):
+            raise ValueError("every [[auv]].depth_m must be > 0 for a USBL mission")
+        u, v = scenario.usbl, scenario.usv
+        if v.start is not None:
+            start = v.start.as_array()
+        else:
+            cx, cy = auv[:, :2].mean(axis=0)
+            start = np.array([cx, cy - 50.0, 0.0])
         return cls(
-            auv_xyz=auv,
-            min_spacing=r_hat,
-            usv_start=start.reshape(3),
-            config=config,
-            link=link if isinstance(link, LinkBudget) else LinkBudget(**link),
-            frequency=frequency,
-            spacing=spacing,
-            sound_speed=c,
-            noise=noise,
-            sigma_model=sigma_model,
-            snr_samples=snr_samples,
-            turnaround_delay=float(
-                check_nonnegative("turnaround_delay", turnaround_delay, unit="s")
+            config=scenario.mission,
+            fleet=Fleet(
+                auv,
+                np.array([a.min_spacing for a in scenario.auvs], dtype=float),
+                tuple(a.name or f"AUV {k + 1}" for k, a in enumerate(scenario.auvs)),
             ),
-            turning_radius=float(check_positive("turning_radius", turning_radius, unit="m")),
-            usv_speed=float(check_positive("usv_speed", usv_speed, unit="m/s")),
-            planner_mode=planner_mode,
-            names=tuple(names) if names is not None else tuple(f"AUV {k + 1}" for k in range(m)),
-            duration=total,
-            sea=sea,
+            usv=Vessel(start, v.turning_radius, v.speed, scenario.planner.mode),
+            array=usbl.UsblArray(**scenario.array_kwargs()),
+            link=LinkBudget(**scenario.link_budget_kwargs()),
+            noise=usbl.MeasurementNoise(
+                phase=u.phase_noise,
+                timing=u.timing_noise,
+                depth=u.depth_noise,
+                gps=u.gps_noise,
+                heading=u.heading_noise,
+                sound_speed_error=u.sound_speed_error,
+            ),
+            duration=scenario.mission.duration if duration is None else duration,
+            fix=FixModel(u.sigma_model, u.snr_samples, u.turnaround_delay),
+            sea=SeaConditions.from_scenario(scenario),
         )
 
     @property
@@ -231,30 +294,22 @@ class MissionSetup:
         return self.link.detection_range() if r_c is None else float(r_c)
 
     @property
-    def array(self) -> dict[str, float]:
-        """``frequency``, ``spacing``, ``sound_speed`` for the USBL functions."""
-        return {
-            "frequency": self.frequency,
-            "spacing": self.spacing,
-            "sound_speed": self.sound_speed,
-        }
-
-    @property
     def range_noise(self) -> float | None:
         """σ_S = c σ_t / 2 [m] of the slant range, None when the timing noise is off."""
-        return 0.5 * self.sound_speed * self.noise.timing if self.noise.timing > 0.0 else None
+        c = self.array.sound_speed
+        return 0.5 * c * self.noise.timing if self.noise.timing > 0.0 else None
 
     def parameters(self, duration: float, communication_range: float) -> dict[str, Any]:
         """The inputs recorded in :attr:`MissionResult.parameters` (provenance)."""
         return {
-            "auv_xyz": self.auv_xyz.tolist(),
-            "min_spacing": self.min_spacing.tolist(),
-            "usv_start": self.usv_start.tolist(),
+            "auv_xyz": self.fleet.xyz.tolist(),
+            "min_spacing": self.fleet.min_spacing.tolist(),
+            "usv_start": self.usv.start.tolist(),
             "communication_range_m": communication_range,
-            "sigma_model": self.sigma_model,
-            "turning_radius_m": self.turning_radius,
-            "usv_speed_m_s": self.usv_speed,
-            "planner_mode": self.planner_mode,
+            "sigma_model": self.fix.sigma_model,
+            "turning_radius_m": self.usv.turning_radius,
+            "usv_speed_m_s": self.usv.speed,
+            "planner_mode": self.usv.planner_mode,
             "duration_s": duration,
             "guidance": self.config.guidance,
             "formation_policy": self.config.formation_policy,

@@ -35,11 +35,10 @@ __all__ = [
     "usbl_measurement_model",
 ]
 
-# K = 2 pi f d / c with its d < lambda/2 check, memoised: the filter evaluates the model per fix
-_wavenumber_spacing = functools.lru_cache(maxsize=32)(usbl.wavenumber_spacing)
+_QUIET = usbl.MeasurementNoise()
 
 
-# over 80 lines by its docstring only (the model, its nuisance terms and 12 documented
+# over 80 lines by its docstring only (the model, its nuisance terms and 8 documented
 # parameters); the body is ~35 lines of elementwise arithmetic.
 def usbl_measurement_model(
     auv_xy: ArrayLike,
@@ -47,14 +46,10 @@ def usbl_measurement_model(
     usv_xy: ArrayLike,
     heading: ArrayLike,
     depth: ArrayLike,
-    frequency: float,
-    spacing: float,
-    sound_speed: float,
+    array: usbl.UsblArray,
     phase_noise: ArrayLike,
     range_noise: float | None = None,
-    gps_noise: float = 0.0,
-    heading_noise: float = 0.0,
-    depth_noise: float = 0.0,
+    noise: usbl.MeasurementNoise = _QUIET,
 ) -> tuple[FloatArray, FloatArray, FloatArray]:
     r"""Predicted USBL measurement of an AUV, its Jacobian and effective noise covariance.
 
@@ -63,10 +58,11 @@ def usbl_measurement_model(
 
     .. math:: h(p) = K\,R(-\psi)\,q/S, \quad q = p - g, \quad S = \sqrt{|q|^2 + z^2}
 
-    with g the USV's GPS position and K = 2πfd/c (:func:`usblkit.usbl.wavenumber_spacing`).
-    H = ∂h/∂p = K R(-ψ) (S² I - q qᵀ)/S³ (the rotated corrected Eqs. 25-26 of
-    :func:`usblkit.fisher.measurement_jacobian`). The GPS position, reported heading and
-    reported depth are noisy nuisance inputs; to first order they add
+    with g the USV's GPS position and K = 2πfd/c
+    (:attr:`usblkit.usbl.UsblArray.wavenumber_spacing`). H = ∂h/∂p = K R(-ψ) (S² I - q qᵀ)/S³
+    (the rotated corrected Eqs. 25-26 of :func:`usblkit.fisher.measurement_jacobian`). The GPS
+    position, reported heading and reported depth are noisy nuisance inputs; to first order they
+    add
 
     .. math:: R = \mathrm{diag}(\sigma^2, \sigma^2[, \sigma_S^2]) + \sigma_g^2 G G^\mathsf{T}
               + \sigma_\psi^2 g_\psi g_\psi^\mathsf{T} + \sigma_z^2 g_z g_z^\mathsf{T},
@@ -85,14 +81,16 @@ def usbl_measurement_model(
         USV heading ψ [rad], CCW from +x.
     depth : array_like, shape B
         AUV depth z [m], > 0.
-    frequency, spacing, sound_speed : float
-        Array parameters [Hz], [m], [m/s].
+    array : usblkit.usbl.UsblArray
+        The array (f [Hz], d [m], c [m/s]); K = ``array.wavenumber_spacing``.
     phase_noise : array_like, shape B
         σ of each phase difference [rad], >= 0.
     range_noise : float, optional
         σ_S of the slant range [m]; None: phases only.
-    gps_noise, heading_noise, depth_noise : float
-        σ_g [m] per axis, σ_ψ [rad], σ_z [m].
+    noise : usblkit.usbl.MeasurementNoise
+        Its ``gps`` σ_g [m] per axis, ``heading`` σ_ψ [rad] and ``depth`` σ_z [m] enter R (its
+        ``phase`` and ``timing`` are the fix's ``phase_noise`` and ``range_noise``). Default:
+        no nuisance noise.
 
     Returns
     -------
@@ -103,7 +101,7 @@ def usbl_measurement_model(
     R : ndarray, shape (*B, p, p)
         Effective measurement covariance.
     """
-    K = _wavenumber_spacing(frequency=frequency, spacing=spacing, sound_speed=sound_speed)
+    K = array.wavenumber_spacing
     p, g = np.asarray(auv_xy, dtype=float), np.asarray(usv_xy, dtype=float)
     psi, z = np.asarray(heading, dtype=float), np.asarray(depth, dtype=float)
     sig = np.asarray(phase_noise, dtype=float)
@@ -131,7 +129,7 @@ def usbl_measurement_model(
         Hp[..., 2, 0], Hp[..., 2, 1] = u / S, v / S
         gz[..., 2] = z / S
         diag.append(float(range_noise) * float(range_noise))
-    R = _effective_noise(diag, Hp, gpsi, gz, gps_noise, heading_noise, depth_noise)
+    R = _effective_noise(diag, Hp, gpsi, gz, noise.gps, noise.heading, noise.depth)
     return h, Hp, R
 
 
@@ -202,9 +200,7 @@ def link_geometry(
     sigma_model: str,
     snr_samples: int,
     range_noise: float | None,
-    frequency: float,
-    spacing: float,
-    sound_speed: float,
+    array: usbl.UsblArray,
 ) -> LinkGeometry:
     """Slant range, echo margin, phase σ and true-state measurement model of every (step, AUV).
 
@@ -224,8 +220,8 @@ def link_geometry(
         N of :func:`usblkit.acoustics.phase_noise_from_snr`.
     range_noise : float or None
         σ_S [m] of the slant range (None: phases only).
-    frequency, spacing, sound_speed : float
-        USBL array [Hz], [m], [m/s].
+    array : usblkit.usbl.UsblArray
+        The USBL array.
 
     Returns
     -------
@@ -249,14 +245,10 @@ def link_geometry(
         usv_xy=usv_pose[:, None, :2],
         heading=usv_pose[:, None, 2],
         depth=pos[..., 2],
+        array=array,
         phase_noise=0.0,
         range_noise=range_noise,
-        gps_noise=noise.gps,
-        heading_noise=noise.heading,
-        depth_noise=noise.depth,
-        frequency=frequency,
-        spacing=spacing,
-        sound_speed=sound_speed,
+        noise=noise,
     )
     return LinkGeometry(slant_range=S, echo_margin=em, sigma=sigma, jacobian=H, noise=R)
 
@@ -312,25 +304,23 @@ class FixSensor:
         σ_S [m] of the slant range; None: the filter uses the phases only.
     turnaround_delay : float
         Transponder turnaround delay τ [s].
-    frequency, spacing, sound_speed : float
-        USBL array [Hz], [m], [m/s].
+    array : usblkit.usbl.UsblArray
+        The USBL array.
     """
 
     noise: usbl.MeasurementNoise
     range_noise: float | None
     turnaround_delay: float
-    frequency: float
-    spacing: float
-    sound_speed: float
+    array: usbl.UsblArray
 
     @functools.cached_property
     def constants(self) -> usbl.MeasurementConstants:
         """The validated constants of the fixes (checked once, not per fix)."""
         return usbl.MeasurementConstants.checked(
             noise=self.noise,
-            frequency=self.frequency,
-            spacing=self.spacing,
-            sound_speed=self.sound_speed,
+            frequency=self.array.frequency,
+            spacing=self.array.spacing,
+            sound_speed=self.array.sound_speed,
             turnaround_delay=self.turnaround_delay,
         )
 
@@ -365,14 +355,10 @@ class FixSensor:
             usv_xy=fix.usv_xy,
             heading=fix.heading,
             depth=fix.depth,
+            array=self.array,
             phase_noise=fix.sigma,
             range_noise=self.range_noise,
-            gps_noise=self.noise.gps,
-            heading_noise=self.noise.heading,
-            depth_noise=self.noise.depth,
-            frequency=self.frequency,
-            spacing=self.spacing,
-            sound_speed=self.sound_speed,
+            noise=self.noise,
         )
         H = np.zeros((h.shape[-1], 4))
         H[:, :2] = Hp

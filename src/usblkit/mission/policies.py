@@ -119,8 +119,8 @@ class FixPredictor:
         r_c [m].
     fading : float
         σ_f of the echo-margin fading [dB] (0: a hard threshold EM ≥ 0).
-    frequency, spacing, sound_speed : float
-        USBL array [Hz], [m], [m/s].
+    array : usblkit.usbl.UsblArray
+        The USBL array.
     """
 
     link: LinkBudget
@@ -130,9 +130,7 @@ class FixPredictor:
     range_noise: float | None
     communication_range: float
     fading: float
-    frequency: float
-    spacing: float
-    sound_speed: float
+    array: usbl.UsblArray
 
     def fix_probability(self, slant_range: FloatArray) -> FloatArray:
         """P_fix = 1[S ≤ r_c] Φ(EM(S)/σ_f) of :class:`usblkit.mission.tdma.Tdma` [-]."""
@@ -164,14 +162,10 @@ class FixPredictor:
             usv_xy=usv_xy,
             heading=heading,
             depth=depth,
+            array=self.array,
             phase_noise=sigma,
             range_noise=self.range_noise,
-            gps_noise=self.noise.gps,
-            heading_noise=self.noise.heading,
-            depth_noise=self.noise.depth,
-            frequency=self.frequency,
-            spacing=self.spacing,
-            sound_speed=self.sound_speed,
+            noise=self.noise,
         )
         J = np.swapaxes(H, -1, -2) @ np.linalg.solve(R, H)
         return self.fix_probability(S)[..., None, None] * J

@@ -18,7 +18,7 @@ __all__ = ["MissionResult"]
 
 @dataclass(frozen=True)
 class MissionResult:
-    """Everything a mission simulation produced (SI units, radians); see :func:`simulate_mission`.
+    """Everything a mission simulation produced (SI units, radians; :func:`simulate_scenario`).
 
     Shapes: T time steps, m AUVs, n_s TDMA slots.
 

@@ -1,4 +1,4 @@
-r"""USBL fixes of a mission at sea: attitude, installation and refraction (issue 15).
+r"""USBL fixes of a mission at sea: attitude, installation and refraction.
 
 :class:`SeaFixSensor` has the interface of :class:`~usblkit.mission.measurement.FixSensor`
 (``measure`` a fix, evaluate its ``model``), so the filter bank and the interrogation cycle do
@@ -61,16 +61,15 @@ class SeaFixSensor:
         The filter also uses c_r T (then ``noise.timing`` > 0).
     turnaround_delay : float
         [s] (only in the TDMA timing).
-    frequency, spacing : float
-        [Hz], [m].
+    array : usblkit.usbl.UsblArray
+        The array (its frequency and spacing; the water is ``sea.profile``).
     sea : SeaConditions
     """
 
     noise: usbl.MeasurementNoise
     use_range: bool
     turnaround_delay: float
-    frequency: float
-    spacing: float
+    array: usbl.UsblArray
     sea: SeaConditions
 
     @property
@@ -100,8 +99,8 @@ class SeaFixSensor:
     @property
     def _kw(self) -> dict[str, object]:
         return {
-            "frequency": self.frequency,
-            "spacing": self.spacing,
+            "frequency": self.array.frequency,
+            "spacing": self.array.spacing,
             "installation": self.sea.installation,
         }
 
@@ -178,7 +177,8 @@ def sea_link_information(
     ant = np.concatenate([usv_pose[:, :2], np.zeros((T, 1))], axis=-1)
     jac = usbl.sea_jacobian(
         ant, true_position, heading=usv_pose[:, 2], profile=sensor.sea.profile,
-        frequency=sensor.frequency, spacing=sensor.spacing, installation=sensor.sea.installation,
+        frequency=sensor.array.frequency, spacing=sensor.array.spacing,
+        installation=sensor.sea.installation,
     )  # fmt: skip
     p = 2 if sensor.range_noise is None else 3
     scale = np.array([1.0, 1.0, sensor.range_speed])[:p, None]

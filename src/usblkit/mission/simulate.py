@@ -2,24 +2,22 @@
 
 :func:`run_mission` names the stages (like pvlib's ``ModelChain.run_model``); each stage is a
 component of its own module, unit-tested alone, and the guidance policy is injectable.
-:func:`simulate_mission` (keyword inputs) and :func:`simulate_scenario` (a validated scenario)
-build the :class:`~usblkit.mission.config.MissionSetup` and run it.
+:func:`simulate_scenario` builds the :class:`~usblkit.mission.config.MissionSetup` of a
+validated scenario (:meth:`~usblkit.mission.config.MissionSetup.from_scenario`) and runs it.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
 
-from usblkit import usbl
-from usblkit._types import ArrayLike, FloatArray
-from usblkit.acoustics import LinkBudget
+from usblkit._types import FloatArray
 from usblkit.mission.closed_loop import AdaptiveFormation, ClosedLoop, needs_closed_loop
-from usblkit.mission.config import MissionSetup, SeaConditions
+from usblkit.mission.config import MissionSetup
 from usblkit.mission.estimation import FilterBank
 from usblkit.mission.guidance import FormationPlan, Guidance, TourPlanner, UsvTrack, fly
 from usblkit.mission.measurement import FixSensor, LinkGeometry, Sensor, link_geometry
@@ -28,13 +26,12 @@ from usblkit.mission.result import MissionResult
 from usblkit.mission.sea import SeaFixSensor, sea_link_information
 from usblkit.mission.tdma import FIX, SLOT_BUSY, Channel, Slot, SlotTable, Tdma
 from usblkit.mission.truth import Truth, simulate_truth
-from usblkit.vocab import FORMATION_POLICIES, GUIDANCES, PlannerMode, check_choice
+from usblkit.vocab import FORMATION_POLICIES, GUIDANCES, check_choice
 
 __all__ = [
     "InterrogationCycle",
     "Tracking",
     "run_mission",
-    "simulate_mission",
     "simulate_scenario",
 ]
 
@@ -55,6 +52,8 @@ def run_mission(
     others fly the whole mission before the filter pass. ``progress(done, total)`` is called
     with the steps served (about a hundred times per mission).
     """
+    if not isinstance(rng, np.random.Generator):
+        raise ValueError(f"rng must be a numpy.random.Generator; got {type(rng).__name__}")
     rng_truth, rng_link = rng.spawn(2)
     times = setup.times
     # 1. truth: formation motion and the AUVs' dead reckoning (all steps at once)
@@ -62,7 +61,7 @@ def run_mission(
     # 2. guidance: the USV flies the legs its policy chooses (the formation plan is known)
     policy = guidance_for(setup) if guidance is None else guidance
     formation = FormationPlan(
-        truth.task_point, setup.min_spacing, setup.usv_start, setup.auv_xyz[:, 2].copy()
+        truth.task_point, setup.fleet.min_spacing, setup.usv.start, setup.fleet.xyz[:, 2].copy()
     )
     r_c = setup.communication_range
     if needs_closed_loop(policy, setup):
@@ -70,12 +69,12 @@ def run_mission(
         loop = closed_loop(setup, truth, policy, formation)
         truth, poses, link, hook = loop.truth, loop.poses, loop.link, loop.before_step
     else:
-        step_length = setup.usv_speed * setup.config.time_step
+        step_length = setup.usv.speed * setup.config.time_step
         usv = fly(policy, formation, n_steps=times.size - 1, step_length=step_length)
         # 3. link budget and true-state measurement model of every (step, AUV)
         loop, poses, link, hook = None, usv.poses, link_budget(setup, truth, usv), None
     # 4. TDMA cycle: slots in time order, each reply updating the filter bank
-    cycle = InterrogationCycle(times, truth, poses, link, tdma(setup, r_c), setup.sigma_model)
+    cycle = InterrogationCycle(times, truth, poses, link, tdma(setup, r_c), setup.fix.sigma_model)
     tracking = cycle.run(
         filter_bank(setup, truth), rng_link, before_step=_with_progress(hook, times.size, progress)
     )
@@ -85,27 +84,26 @@ def run_mission(
     return _result(setup, times, truth, usv, tracking, r_c)
 
 
-# -- guidance beyond the paper (issue 18): the policy of [mission] guidance, the closed loop --
 def fix_predictor(setup: MissionSetup) -> FixPredictor:
     """The link budget's expected fix information of a setup (the station and info policies)."""
     cfg = setup.config
     return FixPredictor(
         link=CachedLink.of(setup.link),
         noise=setup.noise,
-        sigma_model=setup.sigma_model,
-        snr_samples=setup.snr_samples,
+        sigma_model=setup.fix.sigma_model,
+        snr_samples=setup.fix.snr_samples,
         range_noise=setup.range_noise,
         communication_range=setup.communication_range,
         fading=cfg.fading,
-        **setup.array,
+        array=setup.array,
     )
 
 
 def cycle_time(setup: MissionSetup) -> float:
     """One TDMA cycle [s], m (2 S̄/c + τ + guard) with S̄ = 1.25 × the mean AUV depth."""
-    S = 1.25 * float(np.mean(setup.auv_xyz[:, 2]))
-    m = setup.auv_xyz.shape[0]
-    return m * (2.0 * S / setup.sound_speed + setup.turnaround_delay + setup.config.guard_time)
+    S = 1.25 * float(np.mean(setup.fleet.xyz[:, 2]))
+    tau, guard = setup.fix.turnaround_delay, setup.config.guard_time
+    return setup.fleet.size * (2.0 * S / setup.array.sound_speed + tau + guard)
 
 
 def guidance_for(setup: MissionSetup) -> Guidance:
@@ -118,15 +116,15 @@ def guidance_for(setup: MissionSetup) -> Guidance:
     if cfg.guidance == "station":
         return StationKeeper(
             predictor,
-            turning_radius=setup.turning_radius,
-            usv_speed=setup.usv_speed,
+            turning_radius=setup.usv.turning_radius,
+            usv_speed=setup.usv.speed,
             time_step=cfg.time_step,
             decision_interval=cfg.decision_interval,
         )
     return InfoSeeker(
         predictor,
-        turning_radius=setup.turning_radius,
-        usv_speed=setup.usv_speed,
+        turning_radius=setup.usv.turning_radius,
+        usv_speed=setup.usv.speed,
         time_step=cfg.time_step,
         cycle_time=cycle_time(setup),
         random_walk=cfg.dr_random_walk,
@@ -170,9 +168,6 @@ def _with_progress(
     return step
 
 
-# -- end of the issue-18 block --
-
-
 def link_budget(setup: MissionSetup, truth: Truth, usv: UsvTrack) -> LinkGeometry:
     """:func:`~usblkit.mission.measurement.link_geometry` of the setup along the tracks.
 
@@ -184,10 +179,10 @@ def link_budget(setup: MissionSetup, truth: Truth, usv: UsvTrack) -> LinkGeometr
         usv.poses,
         link=setup.link,
         noise=setup.noise,
-        sigma_model=setup.sigma_model,
-        snr_samples=setup.snr_samples,
+        sigma_model=setup.fix.sigma_model,
+        snr_samples=setup.fix.snr_samples,
         range_noise=setup.range_noise,
-        **setup.array,
+        array=setup.array,
     )
     if setup.sea is None:
         return link
@@ -199,12 +194,7 @@ def sea_sensor(setup: MissionSetup) -> SeaFixSensor:
     """The fix sensor of a setup at sea (attitude, installation, refraction)."""
     assert setup.sea is not None
     return SeaFixSensor(
-        setup.noise,
-        setup.noise.timing > 0.0,
-        setup.turnaround_delay,
-        setup.frequency,
-        setup.spacing,
-        setup.sea,
+        setup.noise, setup.noise.timing > 0.0, setup.fix.turnaround_delay, setup.array, setup.sea
     )
 
 
@@ -212,10 +202,10 @@ def tour_planner(setup: MissionSetup) -> TourPlanner:
     """The default guidance of a setup: closed tours in the setup's planner mode."""
     cfg = setup.config
     return TourPlanner(
-        turning_radius=setup.turning_radius,
-        usv_speed=setup.usv_speed,
+        turning_radius=setup.usv.turning_radius,
+        usv_speed=setup.usv.speed,
         time_step=cfg.time_step,
-        mode=setup.planner_mode,
+        mode=setup.usv.planner_mode,
         standoff=cfg.standoff,
         angle_samples=cfg.plan_angle_samples,
         replan_distance=cfg.replan_distance,
@@ -225,9 +215,9 @@ def tour_planner(setup: MissionSetup) -> TourPlanner:
 def tdma(setup: MissionSetup, communication_range: float) -> Tdma:
     """The TDMA timing and link decision of a setup."""
     return Tdma(
-        n_auv=setup.auv_xyz.shape[0],
-        sound_speed=setup.sound_speed,
-        turnaround_delay=setup.turnaround_delay,
+        n_auv=setup.fleet.size,
+        sound_speed=setup.array.sound_speed,
+        turnaround_delay=setup.fix.turnaround_delay,
         guard_time=setup.config.guard_time,
         communication_range=communication_range,
         fading=setup.config.fading,
@@ -238,7 +228,7 @@ def filter_bank(setup: MissionSetup, truth: Truth) -> FilterBank:
     """One filter per AUV, started at the AUVs' own dead-reckoned positions."""
     cfg = setup.config
     sensor: Sensor = (
-        FixSensor(setup.noise, setup.range_noise, setup.turnaround_delay, **setup.array)
+        FixSensor(setup.noise, setup.range_noise, setup.fix.turnaround_delay, setup.array)
         if setup.sea is None
         else sea_sensor(setup)
     )
@@ -250,7 +240,7 @@ def filter_bank(setup: MissionSetup, truth: Truth) -> FilterBank:
         random_walk=cfg.dr_random_walk,
         bias_walk=cfg.dvl_bias_walk,
         sensor=sensor,
-        wavenumber_spacing=usbl.wavenumber_spacing(**setup.array),
+        wavenumber_spacing=setup.array.wavenumber_spacing,
     )
 
 
@@ -374,112 +364,9 @@ def _result(
         slot_sigma=table.sigma,
         replan_times=times[list(usv.replan_steps)].astype(float),
         replan_kind=usv.replan_kinds,
-        names=setup.names,
+        names=setup.fleet.names,
         parameters=setup.parameters(float(times[-1]), communication_range),
     )
-
-
-# simulate_mission is over 80 lines only by its signature and docstring: 18 documented keyword
-# parameters (the public API of before the split) forwarded to MissionSetup.validated; no logic.
-def simulate_mission(
-    auv_xyz: ArrayLike,
-    *,
-    min_spacing: ArrayLike,
-    usv_start: ArrayLike,
-    mission: Any,
-    link: LinkBudget | Mapping[str, Any],
-    frequency: float,
-    spacing: float,
-    sound_speed: float,
-    noise: usbl.MeasurementNoise,
-    sigma_model: str = "constant",
-    snr_samples: int = 100,
-    turnaround_delay: float = 0.0,
-    turning_radius: float,
-    usv_speed: float,
-    planner_mode: PlannerMode = "avoid",
-    rng: np.random.Generator,
-    names: Sequence[str] | None = None,
-    duration: float | None = None,
-    guidance: Guidance | None = None,
-    progress: Callable[[int, int], None] | None = None,
-    sea: SeaConditions | None = None,
-) -> MissionResult:
-    """Simulate a USV tracking an AUV formation with TDMA USBL fixes and per-AUV EKFs.
-
-    See the package docstring and docs/mission.md for the models.
-
-    Parameters
-    ----------
-    auv_xyz : array_like, shape (m, 3)
-        Task-point centres and depths of the AUVs at the start [m] (depth > 0).
-    min_spacing : array_like, shape (m,)
-        Mission minimum horizontal spacing r̂_k [m] (planner circles, SPEC §6).
-    usv_start : array_like, shape (3,)
-        Start pose of the USV (x [m], y [m], heading [rad]).
-    mission : MissionConfig
-        Mission parameters (SI); any object with its attributes (``scenario.mission``).
-    link : usblkit.acoustics.LinkBudget or mapping
-        The sonar equation's inputs (a mapping: keyword arguments of
-        :func:`usblkit.acoustics.echo_margin`, ``Scenario.link_budget_kwargs()``).
-    frequency, spacing, sound_speed : float
-        USBL array [Hz], [m], [m/s].
-    noise : usblkit.usbl.MeasurementNoise
-        Measurement noise; ``noise.phase`` is the constant σ of ``sigma_model="constant"``.
-    sigma_model : {"constant", "snr"}
-        Phase σ: constant, or :func:`usblkit.acoustics.phase_noise_from_snr` of the received
-        SNR (EM + DT, with the fading draw) and ``snr_samples``.
-    snr_samples : int
-        N of :func:`usblkit.acoustics.phase_noise_from_snr`.
-    turnaround_delay : float
-        Transponder turnaround delay τ [s].
-    turning_radius, usv_speed : float
-        USV Dubins radius r_s [m] and speed [m/s].
-    planner_mode : {"avoid", "touch"}
-        Mode of :func:`usblkit.planning.plan_route`.
-    rng : numpy.random.Generator
-        Source of randomness; two independent child streams are spawned (dead reckoning;
-        fading and measurement noise).
-    names : sequence of str, optional
-        AUV names.
-    duration : float, optional
-        Override ``mission.duration`` [s].
-    guidance : Guidance, optional
-        USV guidance policy (default: the policy of ``mission.guidance``, :func:`guidance_for`).
-    progress : callable, optional
-        ``progress(done, total)`` in steps (:func:`run_mission`).
-    sea : SeaConditions, optional
-        At sea (beyond the paper): the truth through a sound-speed profile with the vessel's
-        attitude and the array's mounting, and the EKF's ray model
-        (:mod:`usblkit.mission.sea`). None: the paper's water and array.
-
-    Returns
-    -------
-    MissionResult
-    """
-    if not isinstance(rng, np.random.Generator):
-        raise ValueError(f"rng must be a numpy.random.Generator; got {type(rng).__name__}")
-    setup = MissionSetup.validated(
-        auv_xyz,
-        min_spacing=min_spacing,
-        usv_start=usv_start,
-        mission=mission,
-        link=link,
-        frequency=frequency,
-        spacing=spacing,
-        sound_speed=sound_speed,
-        noise=noise,
-        sigma_model=sigma_model,
-        snr_samples=snr_samples,
-        turnaround_delay=turnaround_delay,
-        turning_radius=turning_radius,
-        usv_speed=usv_speed,
-        planner_mode=planner_mode,
-        names=names,
-        duration=duration,
-        sea=sea,
-    )
-    return run_mission(setup, rng, guidance=guidance, progress=progress)
 
 
 def simulate_scenario(
@@ -490,10 +377,12 @@ def simulate_scenario(
     guidance: Guidance | None = None,
     progress: Callable[[int, int], None] | None = None,
 ) -> MissionResult:
-    """:func:`simulate_mission` with every input taken from a validated scenario.
+    """Simulate a USV tracking an AUV formation with TDMA USBL fixes and per-AUV EKFs.
 
-    The scenario is read by attribute (duck typing): this package never imports
-    :mod:`usblkit.scenario` (the import-linter contract "models never import config").
+    Every input is taken from a validated scenario (:meth:`MissionSetup.from_scenario`, read
+    by attribute: this package never imports :mod:`usblkit.scenario`, the import-linter
+    contract "models never import config"); see the package docstring and docs/mission.md for
+    the models.
 
     Parameters
     ----------
@@ -514,63 +403,10 @@ def simulate_scenario(
     -------
     MissionResult
     """
-    if not scenario.auvs:
-        raise ValueError("the scenario has no [[auv]]: a mission needs at least one AUV")
-    auv = np.array([[a.x, a.y, a.depth] for a in scenario.auvs])
-    if np.any(auv[:, 2] <= 0.0):
-        raise ValueError("every [[auv]].depth_m must be > 0 for a USBL mission")
-    u = scenario.usbl
-    start = scenario.usv.start
-    if start is not None:
-        start_pose = start.as_array()
-    else:
-        cx, cy = auv[:, :2].mean(axis=0)
-        start_pose = np.array([cx, cy - 50.0, 0.0])
     ss = (
         seed
         if isinstance(seed, np.random.SeedSequence)
         else np.random.SeedSequence(scenario.mission.seed if seed is None else int(seed))
     )
-    return simulate_mission(
-        auv,
-        min_spacing=[a.min_spacing for a in scenario.auvs],
-        usv_start=start_pose,
-        mission=scenario.mission,
-        link=LinkBudget(**scenario.link_budget_kwargs()),
-        noise=usbl.MeasurementNoise(
-            phase=u.phase_noise,
-            timing=u.timing_noise,
-            depth=u.depth_noise,
-            gps=u.gps_noise,
-            heading=u.heading_noise,
-            sound_speed_error=u.sound_speed_error,
-        ),
-        sigma_model=u.sigma_model,
-        snr_samples=u.snr_samples,
-        turnaround_delay=u.turnaround_delay,
-        turning_radius=scenario.usv.turning_radius,
-        usv_speed=scenario.usv.speed,
-        planner_mode=scenario.planner.mode,
-        rng=np.random.default_rng(ss),
-        names=[a.name or f"AUV {k + 1}" for k, a in enumerate(scenario.auvs)],
-        duration=duration,
-        guidance=guidance,
-        progress=progress,
-        sea=_sea_conditions(scenario),
-        **scenario.array_kwargs(),
-    )
-
-
-def _sea_conditions(scenario: Any) -> SeaConditions | None:
-    """The scenario's sea conditions, or None when it is the paper's water and array."""
-    if not getattr(scenario, "at_sea", False):
-        return None
-    v = scenario.usv
-    return SeaConditions(
-        profile=scenario.sound_speed_profile(),
-        installation=scenario.installation(),
-        roll_pitch_noise=v.roll_pitch_noise,
-        roll_amplitude=v.roll_amplitude,
-        pitch_amplitude=v.pitch_amplitude,
-        ray_model=scenario.mission.ekf_ray_model,
-    )
+    setup = MissionSetup.from_scenario(scenario, duration=duration)
+    return run_mission(setup, np.random.default_rng(ss), guidance=guidance, progress=progress)

@@ -210,7 +210,7 @@ def simulate_truth(setup: MissionSetup, times: FloatArray, rng: np.random.Genera
     """Formation motion (:func:`formation_trajectory`) and dead reckoning at ``times`` [s]."""
     cfg = setup.config
     pos, task = formation_trajectory(
-        setup.auv_xyz,
+        setup.fleet.xyz,
         times,
         waypoints=np.asarray(cfg.waypoints, dtype=float),
         formation_speed=cfg.formation_speed,
