@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import math
 import os
-from collections.abc import Callable, Iterator, Mapping
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass
 from typing import Any
@@ -462,8 +462,8 @@ def guidance_study(
     n_missions: int,
     seed: int = 0,
     duration: float | None = None,
-    guidances: tuple[str, ...] = GUIDANCES,
-    formation_policies: tuple[str, ...] = FORMATION_POLICIES,
+    guidances: Sequence[str] = GUIDANCES,
+    formation_policies: Sequence[str] = FORMATION_POLICIES,
     scheduler: str = "threads",
     num_workers: int | None = None,
     client: Any = None,

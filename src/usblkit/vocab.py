@@ -4,12 +4,18 @@ Scenario rules, CLI options (``click.Choice``) and the models import these inste
 their own copies of the lists. Each ``Literal`` type has its tuple of values next to it, in the
 order shown to users; :func:`check_choice` gives the one error message all layers use.
 
+The guidance and formation policies are open registries (:mod:`usblkit.policy_registry`):
+:data:`GUIDANCES` and :data:`FORMATION_POLICIES` are live views of their names.
+
 Imports only the standard library (import-linter: models, scenario and CLI all depend on it).
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Any, Literal, get_args
+
+from usblkit.policy_registry import FORMATION_POLICY_REGISTRY, GUIDANCE_REGISTRY
 
 __all__ = [
     "DEPTH_MODES",
@@ -25,8 +31,6 @@ __all__ = [
     "DepthMode",
     "Engine",
     "Estimator",
-    "FormationPolicy",
-    "GuidanceName",
     "PlannerMode",
     "PlannerSearch",
     "RayModel",
@@ -56,15 +60,14 @@ SIGMA_MODELS: tuple[SigmaModel, ...] = get_args(SigmaModel)
 RmPolicy = Literal["argmax", "det_fraction", "crlb_limit"]
 RM_POLICIES: tuple[RmPolicy, ...] = get_args(RmPolicy)
 
-#: USV guidance of a mission (docs/guidance.md): the paper's tours, station keeping at the
-#: summed-FIM optimum, receding-horizon information seeking.
-GuidanceName = Literal["tour", "station", "info"]
-GUIDANCES: tuple[GuidanceName, ...] = get_args(GuidanceName)
+#: USV guidance of a mission (docs/guidance.md): the names of the guidance registry (the
+#: paper's tours, station keeping at the summed-FIM optimum, information seeking, and any
+#: policy registered since), read live.
+GUIDANCES: Sequence[str] = GUIDANCE_REGISTRY.names
 
-#: The formation's side of the loop: fixed task-point bearings, or rotated toward the optimal
-#: formation for the USV's position.
-FormationPolicy = Literal["fixed", "adaptive"]
-FORMATION_POLICIES: tuple[FormationPolicy, ...] = get_args(FormationPolicy)
+#: The formation's side of the loop: the names of the formation-policy registry (fixed
+#: task-point bearings, or rotated toward the optimal formation for the USV's position).
+FORMATION_POLICIES: Sequence[str] = FORMATION_POLICY_REGISTRY.names
 
 #: AUV depth in the Fisher information: known (depth sensor) or estimated.
 DepthMode = Literal["known", "unknown"]
@@ -82,7 +85,7 @@ Engine = Literal["auto", "numpy", "compiled"]
 ENGINES: tuple[Engine, ...] = get_args(Engine)
 
 
-def check_choice(name: str, value: Any, choices: tuple[str, ...]) -> None:
+def check_choice(name: str, value: Any, choices: Sequence[str]) -> None:
     """Raise ``ValueError`` naming ``name``, ``value`` and the allowed ``choices``."""
     if value not in choices:
         raise ValueError(f"{name} must be one of {', '.join(map(repr, choices))}; got {value!r}")

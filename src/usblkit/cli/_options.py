@@ -7,21 +7,32 @@ is quoted). The ranges are the scenario's own rules (:func:`usblkit.scenario.fie
 which validate the value; ``tests/test_cli_grammar.py`` checks that the two agree. Older
 spellings are accepted as hidden aliases for one release (:data:`ALIASES`).
 
-Enumerations are the ``Literal`` types of :mod:`usblkit.vocab`, which Typer turns into choices.
+Enumerations are the ``Literal`` types of :mod:`usblkit.vocab`, which Typer turns into choices;
+the open ones (guidance and formation policies) are built from their registries' names when a
+command is built (:data:`_OPEN_CHOICES`).
 
 Standard library and Typer only: imported at start-up.
 """
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
-from typing import Annotated, Any
+from enum import StrEnum
+from typing import TYPE_CHECKING, Annotated, Any, Literal
 
 import typer
 from typer.core import TyperCommand
 
-from usblkit.vocab import Estimator, FormationPolicy, GuidanceName, PlannerMode, RayModel, RmPolicy
+from usblkit.policy_registry import FORMATION_POLICY_REGISTRY, GUIDANCE_REGISTRY
+from usblkit.vocab import (
+    FORMATION_POLICIES,
+    GUIDANCES,
+    Estimator,
+    PlannerMode,
+    RayModel,
+    RmPolicy,
+)
 
 __all__ = [
     "ALIASES",
@@ -104,11 +115,9 @@ KNOBS: dict[str, Knob] = {
         Knob("--ekf-ray-model", "mission.ekf_ray_model",
              "The EKF's rays at sea: ray-traced, or straight (the paper's)", "", "", "ray-traced"),
         Knob("--guidance", "mission.guidance",
-             "USV guidance: tour (closed tours), station (keeping) or info (seeking)", "", "",
-             "tour"),
+             "USV guidance: " + GUIDANCE_REGISTRY.summary(), "", "", "tour"),
         Knob("--formation-policy", "mission.formation_policy",
-             "Formation: fixed bearings, or adaptive (turns toward the USV's best)", "", "",
-             "fixed"),
+             "Formation: " + FORMATION_POLICY_REGISTRY.summary(), "", "", "fixed"),
         Knob("--timing-noise-s", "usbl.timing_noise_s", "Round-trip time σ", "s", "[0, 1]", "0"),
         Knob("--heading-noise-deg", "usbl.heading_noise_deg", "Heading σ", "deg", "[0, 180]",
              "0"),
@@ -153,10 +162,67 @@ ModeOpt = Annotated[PlannerMode | None, opt("--mode", "planner.mode")]
 RmPolicyOpt = Annotated[RmPolicy | None, opt("--r-m-policy", "planner.r_m_policy")]
 ProfileOpt = Annotated[str | None, opt("--sound-speed-profile", "environment.sound_speed_profile")]
 RayModelOpt = Annotated[RayModel | None, opt("--ekf-ray-model", "mission.ekf_ray_model")]
-GuidanceOpt = Annotated[GuidanceName | None, opt("--guidance", "mission.guidance")]
-FormationPolicyOpt = Annotated[
-    FormationPolicy | None, opt("--formation-policy", "mission.formation_policy")
-]
+
+
+def _choices(names: Sequence[str]) -> Any:
+    """``Literal[...]`` of a registry's names as they are now (Typer turns it into choices)."""
+    return Literal[tuple(names)]
+
+
+def _choice_enum(kind: str, names: Sequence[str]) -> Any:
+    """A ``StrEnum`` of a registry's names as they are now (a repeatable option's choices:
+    Typer takes ``list`` of an enum, not of a ``Literal``); its members equal the names."""
+    return StrEnum(kind, {name: name for name in names})
+
+
+#: The option types whose choices are a registry's names (guidance and formation policies):
+#: built when a command reads them (PEP 562 ``__getattr__``; Typer reads a command's annotations
+#: each time it builds the command), so a policy registered after start-up is a valid choice
+#: and shows in ``--help``. A command annotates with ``_options.GuidanceOpt`` (attribute
+#: access, so that the lookup reaches this module).
+_OPEN_CHOICES: dict[str, Callable[[], Any]] = {
+    "GuidanceOpt": lambda: Annotated[
+        _choices(GUIDANCES) | None, opt("--guidance", "mission.guidance")
+    ],
+    "FormationPolicyOpt": lambda: Annotated[
+        _choices(FORMATION_POLICIES) | None,
+        opt("--formation-policy", "mission.formation_policy"),
+    ],
+    "GuidancesOpt": lambda: Annotated[
+        list[_choice_enum("Guidance", GUIDANCES)] | None,  # type: ignore[misc]
+        typer.Option(
+            "--guidance",
+            help="Guidance policies compared (repeatable; default: every registered one: "
+            + GUIDANCE_REGISTRY.summary()
+            + ").",
+            show_default=False,
+        ),
+    ],
+    "FormationPoliciesOpt": lambda: Annotated[
+        list[_choice_enum("FormationPolicy", FORMATION_POLICIES)] | None,  # type: ignore[misc]
+        typer.Option(
+            "--formation-policy",
+            help="Formation policies (repeatable; default: every registered one on the first "
+            "scenario, fixed on the others): " + FORMATION_POLICY_REGISTRY.summary() + ".",
+            show_default=False,
+        ),
+    ],
+}
+
+if TYPE_CHECKING:
+    GuidanceOpt = Annotated[str | None, typer.Option()]
+    FormationPolicyOpt = Annotated[str | None, typer.Option()]
+    GuidancesOpt = Annotated[list[str] | None, typer.Option()]
+    FormationPoliciesOpt = Annotated[list[str] | None, typer.Option()]
+
+
+def __getattr__(name: str) -> Any:
+    """The option types of :data:`_OPEN_CHOICES`, with the registries' names of now."""
+    try:
+        return _OPEN_CHOICES[name]()
+    except KeyError:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}") from None
+
 
 #: Old spellings, per command, accepted for one release (hidden from --help).
 ALIASES: dict[str, dict[str, str]] = {

@@ -1,6 +1,6 @@
-"""``usblkit compare-guidance``: the USV guidance comparison of docs/guidance.md (issue 18).
+"""``usblkit compare-guidance``: the USV guidance comparison of docs/guidance.md.
 
-Command modules import only Typer and the standard library at start-up (issue 12): the study
+Command modules import only Typer and the standard library at start-up: the study
 (:mod:`usblkit.beyond`), NumPy, Matplotlib and Dask load inside the command.
 """
 
@@ -13,6 +13,7 @@ from typing import Annotated, Any
 
 import typer
 
+from usblkit.cli import _options
 from usblkit.cli._app import app
 from usblkit.cli._common import (
     ForceOpt,
@@ -24,7 +25,7 @@ from usblkit.cli._common import (
     stdout,
 )
 from usblkit.cli._progress import working
-from usblkit.vocab import FORMATION_POLICIES
+from usblkit.vocab import FORMATION_POLICIES, GUIDANCES
 
 GUIDANCE_FILES = ("results.json",)
 
@@ -68,14 +69,8 @@ def compare_guidance(
         int,
         typer.Option("--seed", min=0, max=2**63 - 1, help="Root seed of the missions, 0..2^63-1."),
     ] = 0,
-    formation_policies: Annotated[
-        list[str] | None,
-        typer.Option(
-            "--formation-policy",
-            help="fixed and/or adaptive (repeatable; default both on the first scenario, "
-            "fixed on the others).",
-        ),
-    ] = None,
+    guidances: _options.GuidancesOpt = None,
+    formation_policies: _options.FormationPoliciesOpt = None,
     scheduler: Annotated[
         str,
         typer.Option(
@@ -91,16 +86,11 @@ def compare_guidance(
         ),
     ] = None,
 ) -> None:  # fmt: skip
-    """Missions per guidance (tour, station, info) x formation policy; table + figure."""
+    """Missions per guidance policy x formation policy (the registered ones); table + figure."""
     from usblkit.cli.sweep_cmd import check_scheduler
 
     if duration_s is not None and not (math.isfinite(duration_s) and 0.0 < duration_s <= 1e7):
         raise ValueError(f"--duration-s must be in (0, 1e+07] s; got {duration_s:g}")
-    for f in formation_policies or ():
-        if f not in FORMATION_POLICIES:
-            raise ValueError(
-                f"--formation-policy {f!r} is not one of {', '.join(FORMATION_POLICIES)}"
-            )
     defaults = {"survey": 1800.0, "paper": 600.0}  # usblkit.beyond.STUDY_SCENARIOS
     names = scenarios or list(defaults)
     loaded = [scenario_with(name) for name in names]  # every scenario checked before any work
@@ -124,13 +114,14 @@ def compare_guidance(
         for name, sc in zip(names, loaded, strict=True):
             length = duration_s if duration_s is not None else STUDY_SCENARIOS.get(name)
             policies = (
-                tuple(formation_policies)
+                tuple(map(str, formation_policies))
                 if formation_policies
-                else (FORMATION_POLICIES if name == names[0] else ("fixed",))
+                else (tuple(FORMATION_POLICIES) if name == names[0] else ("fixed",))
             )
             with working(f"compare-guidance {sc.name}", unit="missions") as step:
                 study = guidance_study(
                     sc,
+                    guidances=tuple(map(str, guidances or GUIDANCES)),
                     formation_policies=policies,
                     n_missions=missions,
                     seed=seed,

@@ -11,6 +11,7 @@ from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
 
+from usblkit.cli import _options
 from usblkit.cli._app import app
 from usblkit.cli._common import (
     ForceOpt,
@@ -37,8 +38,6 @@ from usblkit.cli._field import (
 )
 from usblkit.cli._options import (
     AliasCommand,
-    FormationPolicyOpt,
-    GuidanceOpt,
     ProfileOpt,
     RayModelOpt,
     opt,
@@ -179,8 +178,8 @@ def simulate(
     ] = None,
     origin_latitude: OriginLatOpt = None,
     origin_longitude: OriginLonOpt = None,
-    guidance: GuidanceOpt = None,
-    formation_policy: FormationPolicyOpt = None,
+    guidance: _options.GuidanceOpt = None,
+    formation_policy: _options.FormationPolicyOpt = None,
 ) -> None:
     """Simulate a mission in time: moving formation, USV guidance, TDMA USBL fixes, EKF, PCRLB."""
     from usblkit import budget

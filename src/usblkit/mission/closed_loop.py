@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, replace
+from typing import Protocol
 
 import numpy as np
 
@@ -40,15 +41,31 @@ from usblkit.mission.policies import CachedLink, FixPredictor
 from usblkit.mission.sea import SeaFixSensor, sea_link_information
 from usblkit.mission.truth import Truth
 
-__all__ = ["AdaptiveFormation", "ClosedLoop", "needs_closed_loop"]
+__all__ = ["AdaptiveFormation", "ClosedLoop", "FormationResponse", "needs_closed_loop"]
 
 
-def needs_closed_loop(guidance: Guidance, setup: MissionSetup) -> bool:
+class FormationResponse(Protocol):
+    """What the closed loop needs of a formation policy that reacts to the USV.
+
+    A formation-policy factory (:data:`usblkit.policy_registry.FORMATION_POLICY_REGISTRY`)
+    returns one of these, or None for fixed bearings.
+    """
+
+    def best_rotation(
+        self, usv_xy: FloatArray, centre: FloatArray, shape: FloatArray, depth: FloatArray
+    ) -> float:
+        """φ* [rad] of the shape (m, 2) about ``centre`` for the USV at ``usv_xy`` (NaN: keep)."""
+        ...
+
+    def turn(self, phi: float, target: float) -> float:
+        """φ moved toward ``target`` [rad] by one step of the policy's rate."""
+        ...
+
+
+def needs_closed_loop(guidance: Guidance, formation: FormationResponse | None) -> bool:
     """Whether the mission must run step-wise (the policy reads the filter, or the formation
-    adapts)."""
-    return bool(getattr(guidance, "reads_estimate", False)) or (
-        setup.config.formation_policy == "adaptive"
-    )
+    responds to the USV)."""
+    return bool(getattr(guidance, "reads_estimate", False)) or formation is not None
 
 
 def _wrap(a: float) -> float:
@@ -110,8 +127,8 @@ class ClosedLoop:
     guidance : Guidance
     formation : FormationPlan
         The plan the USV knows (its task points are updated when the formation adapts).
-    adaptive : AdaptiveFormation or None
-        The formation's policy (None: fixed bearings).
+    adaptive : FormationResponse or None
+        The formation's policy (e.g. :class:`AdaptiveFormation`; None: fixed bearings).
     decision_interval : float
         How often the formation recomputes its target rotation [s].
     sea : SeaFixSensor or None
@@ -125,7 +142,7 @@ class ClosedLoop:
         truth: Truth,
         guidance: Guidance,
         formation: FormationPlan,
-        adaptive: AdaptiveFormation | None,
+        adaptive: FormationResponse | None,
         decision_interval: float,
         sea: SeaFixSensor | None = None,
     ) -> None:

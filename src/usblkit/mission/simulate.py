@@ -16,7 +16,12 @@ from typing import Any
 import numpy as np
 
 from usblkit._types import FloatArray
-from usblkit.mission.closed_loop import AdaptiveFormation, ClosedLoop, needs_closed_loop
+from usblkit.mission.closed_loop import (
+    AdaptiveFormation,
+    ClosedLoop,
+    FormationResponse,
+    needs_closed_loop,
+)
 from usblkit.mission.config import MissionSetup
 from usblkit.mission.estimation import FilterBank
 from usblkit.mission.guidance import FormationPlan, Guidance, TourPlanner, UsvTrack, fly
@@ -26,11 +31,13 @@ from usblkit.mission.result import MissionResult
 from usblkit.mission.sea import SeaFixSensor, sea_link_information
 from usblkit.mission.tdma import FIX, SLOT_BUSY, Channel, Slot, SlotTable, Tdma
 from usblkit.mission.truth import Truth, simulate_truth
-from usblkit.vocab import FORMATION_POLICIES, GUIDANCES, check_choice
+from usblkit.policy_registry import FORMATION_POLICY_REGISTRY, GUIDANCE_REGISTRY
 
 __all__ = [
     "InterrogationCycle",
     "Tracking",
+    "formation_policy_for",
+    "guidance_for",
     "run_mission",
     "simulate_scenario",
 ]
@@ -47,10 +54,12 @@ def run_mission(
 
     ``rng`` spawns two independent streams: dead reckoning; fading and measurement noise.
     ``guidance`` defaults to the policy of ``[mission] guidance`` (:func:`guidance_for`; the
-    :class:`~usblkit.mission.guidance.TourPlanner` by default). A policy that reads the filter
-    (``reads_estimate``) or an adaptive formation runs step-wise (:mod:`.closed_loop`); the
-    others fly the whole mission before the filter pass. ``progress(done, total)`` is called
-    with the steps served (about a hundred times per mission).
+    :class:`~usblkit.mission.guidance.TourPlanner` by default), the formation's response to
+    that of ``[mission] formation_policy`` (:func:`formation_policy_for`). A policy that reads
+    the filter (``reads_estimate``) or a formation that responds to the USV runs step-wise
+    (:mod:`.closed_loop`); the others fly the whole mission before the filter pass.
+    ``progress(done, total)`` is called with the steps served (about a hundred times per
+    mission).
     """
     if not isinstance(rng, np.random.Generator):
         raise ValueError(f"rng must be a numpy.random.Generator; got {type(rng).__name__}")
@@ -60,13 +69,14 @@ def run_mission(
     truth = simulate_truth(setup, times, rng_truth)
     # 2. guidance: the USV flies the legs its policy chooses (the formation plan is known)
     policy = guidance_for(setup) if guidance is None else guidance
+    response = formation_policy_for(setup)
     formation = FormationPlan(
         truth.task_point, setup.fleet.min_spacing, setup.usv.start, setup.fleet.xyz[:, 2].copy()
     )
     r_c = setup.communication_range
-    if needs_closed_loop(policy, setup):
+    if needs_closed_loop(policy, response):
         # 2'-3'. step-wise: guidance reads the filter / the formation adapts (closed_loop.py)
-        loop = closed_loop(setup, truth, policy, formation)
+        loop = closed_loop(setup, truth, policy, formation, response)
         truth, poses, link, hook = loop.truth, loop.poses, loop.link, loop.before_step
     else:
         step_length = setup.usv.speed * setup.config.time_step
@@ -107,22 +117,44 @@ def cycle_time(setup: MissionSetup) -> float:
 
 
 def guidance_for(setup: MissionSetup) -> Guidance:
-    """The policy named by ``[mission] guidance``: "tour", "station" or "info"."""
+    """The policy named by ``[mission] guidance``: its registered factory of the setup.
+
+    :data:`usblkit.policy_registry.GUIDANCE_REGISTRY` ("tour": :func:`tour_planner`,
+    "station": :func:`station_keeper`, "info": :func:`info_seeker`, and any registered since).
+    """
+    factory = GUIDANCE_REGISTRY[setup.config.guidance].load()
+    policy: Guidance = factory(setup)
+    return policy
+
+
+def formation_policy_for(setup: MissionSetup) -> FormationResponse | None:
+    """The formation's response named by ``[mission] formation_policy`` (None: fixed).
+
+    :data:`usblkit.policy_registry.FORMATION_POLICY_REGISTRY` ("fixed":
+    :func:`fixed_formation`, "adaptive": :func:`adaptive_formation`).
+    """
+    factory = FORMATION_POLICY_REGISTRY[setup.config.formation_policy].load()
+    response: FormationResponse | None = factory(setup)
+    return response
+
+
+def station_keeper(setup: MissionSetup) -> StationKeeper:
+    """``guidance = "station"``: hold the summed-FIM optimum relative to the formation."""
     cfg = setup.config
-    check_choice("guidance", cfg.guidance, GUIDANCES)
-    if cfg.guidance == "tour":
-        return tour_planner(setup)
-    predictor = fix_predictor(setup)
-    if cfg.guidance == "station":
-        return StationKeeper(
-            predictor,
-            turning_radius=setup.usv.turning_radius,
-            usv_speed=setup.usv.speed,
-            time_step=cfg.time_step,
-            decision_interval=cfg.decision_interval,
-        )
+    return StationKeeper(
+        fix_predictor(setup),
+        turning_radius=setup.usv.turning_radius,
+        usv_speed=setup.usv.speed,
+        time_step=cfg.time_step,
+        decision_interval=cfg.decision_interval,
+    )
+
+
+def info_seeker(setup: MissionSetup) -> InfoSeeker:
+    """``guidance = "info"``: receding-horizon information seeking over Dubins primitives."""
+    cfg = setup.config
     return InfoSeeker(
-        predictor,
+        fix_predictor(setup),
         turning_radius=setup.usv.turning_radius,
         usv_speed=setup.usv.speed,
         time_step=cfg.time_step,
@@ -134,19 +166,28 @@ def guidance_for(setup: MissionSetup) -> Guidance:
     )
 
 
-def closed_loop(
-    setup: MissionSetup, truth: Truth, policy: Guidance, formation: FormationPlan
-) -> ClosedLoop:
-    """The step-wise path, with the formation policy of ``[mission] formation_policy``."""
+def fixed_formation(setup: MissionSetup) -> None:
+    """``formation_policy = "fixed"``: the task points keep their bearings (no response)."""
+    return None
+
+
+def adaptive_formation(setup: MissionSetup) -> AdaptiveFormation:
+    """``formation_policy = "adaptive"``: turn toward the best formation for the USV."""
     cfg = setup.config
-    check_choice("formation_policy", cfg.formation_policy, FORMATION_POLICIES)
-    adaptive = (
-        AdaptiveFormation(fix_predictor(setup), cfg.rearrangement_rate, cfg.time_step)
-        if cfg.formation_policy == "adaptive"
-        else None
-    )
+    return AdaptiveFormation(fix_predictor(setup), cfg.rearrangement_rate, cfg.time_step)
+
+
+def closed_loop(
+    setup: MissionSetup,
+    truth: Truth,
+    policy: Guidance,
+    formation: FormationPlan,
+    response: FormationResponse | None,
+) -> ClosedLoop:
+    """The step-wise path, with the formation's ``response`` (None: fixed bearings)."""
     sea = None if setup.sea is None else sea_sensor(setup)
-    return ClosedLoop(setup, truth, policy, formation, adaptive, cfg.decision_interval, sea)
+    decision = setup.config.decision_interval
+    return ClosedLoop(setup, truth, policy, formation, response, decision, sea)
 
 
 def _with_progress(
@@ -199,7 +240,7 @@ def sea_sensor(setup: MissionSetup) -> SeaFixSensor:
 
 
 def tour_planner(setup: MissionSetup) -> TourPlanner:
-    """The default guidance of a setup: closed tours in the setup's planner mode."""
+    """``guidance = "tour"`` (the default): closed tours in the setup's planner mode."""
     cfg = setup.config
     return TourPlanner(
         turning_radius=setup.usv.turning_radius,

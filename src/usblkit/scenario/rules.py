@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import copy
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -43,7 +43,7 @@ class FieldRule:
     hi: float = math.inf
     lo_open: bool = False
     hi_open: bool = False
-    choices: tuple[str, ...] = ()
+    choices: Sequence[str] = ()  # a tuple, or a registry's live names (vocab.GUIDANCES)
     unit: str = ""
     optional: bool = False
 

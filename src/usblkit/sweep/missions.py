@@ -97,8 +97,8 @@ class MissionSweep:
     ----------
     scenario : usblkit.scenario.Scenario
         The base scenario; ``[mission] guidance`` and ``formation_policy`` are overridden.
-    guidances, formation_policies : tuple of str
-        The policies compared.
+    guidances, formation_policies : sequence of str
+        The policies compared (stored as tuples; default: every registered guidance).
     n_missions : int
         Independent missions per (guidance, formation policy).
     seed : int
@@ -110,14 +110,16 @@ class MissionSweep:
     """
 
     scenario: Any
-    guidances: tuple[str, ...] = GUIDANCES
-    formation_policies: tuple[str, ...] = ("fixed",)
+    guidances: Sequence[str] = GUIDANCES
+    formation_policies: Sequence[str] = ("fixed",)
     n_missions: int = 20
     seed: int = 0
     duration: float | None = None
     cells_per_task: int = 1
 
     def __post_init__(self) -> None:
+        object.__setattr__(self, "guidances", tuple(self.guidances))
+        object.__setattr__(self, "formation_policies", tuple(self.formation_policies))
         for g in self.guidances:
             check_choice("guidance", g, GUIDANCES)
         for f in self.formation_policies:
