@@ -1,4 +1,4 @@
-"""Tests of the guidance policies beyond the paper (issue 18), each against an independent source.
+"""Tests of the guidance policies beyond the paper, each against an independent source.
 
 - CachedLink vs LinkBudget.echo_margin; primitive_poses vs usblkit.dubins.DubinsPath.pose_at;
 - FixPredictor vs usblkit.fisher.per_auv_fisher_information (Eq. 27) and Φ(EM/σ_f);
@@ -368,7 +368,7 @@ def test_cli_simulate_guidance_info_and_a_bad_name():
     assert '"guidance": "info"' in res.stdout or "info" in res.stdout
     bad = runner.invoke(app, ["simulate", "-s", "survey", "--guidance", "greedy"])
     assert bad.exit_code == 2
-    assert bad.stderr.strip() == (  # a choice of the issue-12 CLI grammar
+    assert bad.stderr.strip() == (  # a choice of the CLI grammar
         "usblkit: error: Invalid value for '--guidance': 'greedy' is not one of 'tour', "
         "'station', 'info'. (see 'usblkit simulate --help')"
     )

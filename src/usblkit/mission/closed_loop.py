@@ -36,9 +36,9 @@ from usblkit._types import FloatArray
 from usblkit.mission.config import MissionSetup
 from usblkit.mission.estimation import FilterBank
 from usblkit.mission.guidance import Belief, FormationPlan, Guidance, Pilot, UsvTrack
-from usblkit.mission.measurement import LinkGeometry, link_geometry
+from usblkit.mission.measurement import LinkGeometry
 from usblkit.mission.policies import CachedLink, FixPredictor
-from usblkit.mission.sea import SeaFixSensor, sea_link_information
+from usblkit.mission.sea import SeaFixSensor, mission_link_geometry
 from usblkit.mission.truth import Truth
 
 __all__ = ["AdaptiveFormation", "ClosedLoop", "FormationResponse", "needs_closed_loop"]
@@ -187,22 +187,13 @@ class ClosedLoop:
         self._link(n)
 
     def _link(self, n: int) -> None:
-        s = self.setup
-        row = link_geometry(
+        row = mission_link_geometry(
+            self.setup,
             self.truth.position[n : n + 1],
             self.poses[n : n + 1],
             link=self.link_budget,
-            noise=s.noise,
-            sigma_model=s.fix.sigma_model,
-            snr_samples=s.fix.snr_samples,
-            range_noise=s.range_noise,
-            array=s.array,
+            sea=self.sea,
         )
-        if self.sea is not None:
-            H, R = sea_link_information(
-                self.truth.position[n : n + 1], self.poses[n : n + 1], self.sea
-            )
-            row = replace(row, jacobian=H, noise=R)
         for name in ("slant_range", "echo_margin", "sigma", "jacobian", "noise"):
             getattr(self.link, name)[n] = getattr(row, name)[0]
 

@@ -238,7 +238,34 @@ _OPTIMA_MAX = 4096
 
 
 @dataclass(frozen=True)
-class StationKeeper:
+class _ScoredDubinsPolicy:
+    """What the station and info policies share: the fix predictor and the Dubins car.
+
+    Attributes
+    ----------
+    predictor : FixPredictor
+        Expected information of a fix.
+    turning_radius, usv_speed, time_step : float
+        r_s [m], v [m/s], Δt [s].
+    """
+
+    predictor: FixPredictor
+    turning_radius: float
+    usv_speed: float
+    time_step: float
+
+    @property
+    def sample_step(self) -> float:
+        """Spacing of the track samples [m]: min(0.5, r_s / 8, v Δt / 2)."""
+        return min(0.5, self.turning_radius / 8.0, 0.5 * self.usv_speed * self.time_step)
+
+    def decides_at(self, step: int, decision_interval: float) -> bool:
+        """Whether step n is a decision epoch (every ``decision_interval`` [s])."""
+        return step % max(1, int(round(decision_interval / self.time_step))) == 0
+
+
+@dataclass(frozen=True)
+class StationKeeper(_ScoredDubinsPolicy):
     """Hold the formation-relative point of maximal expected summed Fisher information.
 
     Attributes
@@ -258,20 +285,11 @@ class StationKeeper:
         continuing the circle through the point is the shortest, so the USV keeps circling).
     """
 
-    predictor: FixPredictor
-    turning_radius: float
-    usv_speed: float
-    time_step: float
     decision_interval: float = 20.0
     grid_points: int = 41
     starts: int = 8
     goal_headings: int = 16
     reads_estimate: ClassVar[bool] = False
-
-    @property
-    def sample_step(self) -> float:
-        """Spacing of the track samples [m]: min(0.5, r_s / 8, v Δt / 2)."""
-        return min(0.5, self.turning_radius / 8.0, 0.5 * self.usv_speed * self.time_step)
 
     def log_det(self, offsets: FloatArray, shape: FloatArray, depth: FloatArray) -> FloatArray:
         """log det Σ_k J̄_k at USV offsets (..., 2) from the formation centroid [m] (heading 0).
@@ -352,14 +370,13 @@ class StationKeeper:
 
     def decide(self, epoch: Epoch) -> Leg | None:
         """A new leg every ``decision_interval`` [s], else None."""
-        every = max(1, int(round(self.decision_interval / self.time_step)))
-        if epoch.step % every:
+        if not self.decides_at(epoch.step, self.decision_interval):
             return None
         return self.leg(epoch.leg.track.pose(epoch.arclength), epoch.formation, epoch.step)
 
 
 @dataclass(frozen=True)
-class InfoSeeker:
+class InfoSeeker(_ScoredDubinsPolicy):
     """Receding-horizon information seeking over Dubins primitives (module docstring).
 
     Attributes
@@ -380,10 +397,6 @@ class InfoSeeker:
         Candidate turn angles θ in [-π, π].
     """
 
-    predictor: FixPredictor
-    turning_radius: float
-    usv_speed: float
-    time_step: float
     cycle_time: float
     random_walk: float
     bias_walk: float
@@ -391,11 +404,6 @@ class InfoSeeker:
     decision_interval: float = 10.0
     n_headings: int = 25
     reads_estimate: ClassVar[bool] = True
-
-    @property
-    def sample_step(self) -> float:
-        """Spacing of the track samples [m]: min(0.5, r_s / 8, v Δt / 2)."""
-        return min(0.5, self.turning_radius / 8.0, 0.5 * self.usv_speed * self.time_step)
 
     def predicted_covariance(self, P: FloatArray) -> FloatArray:
         """P⁻ (m, 2, 2): the position block of F_H P F_Hᵀ + Q_H over the horizon H.
@@ -469,8 +477,7 @@ class InfoSeeker:
 
     def decide(self, epoch: Epoch) -> Leg | None:
         """The best primitive every ``decision_interval`` [s], else None."""
-        every = max(1, int(round(self.decision_interval / self.time_step)))
-        if epoch.step % every:
+        if not self.decides_at(epoch.step, self.decision_interval):
             return None
         return self.leg(
             epoch.leg.track.pose(epoch.arclength), epoch.belief, epoch.formation, epoch.step

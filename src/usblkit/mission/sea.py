@@ -24,16 +24,17 @@ roll and pitch, depth) enter the model's covariance to first order through the e
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from usblkit import ocean, usbl
 from usblkit._types import FloatArray
-from usblkit.mission.config import SeaConditions
-from usblkit.mission.measurement import Fix
+from usblkit.acoustics import LinkBudget
+from usblkit.mission.config import MissionSetup, SeaConditions
+from usblkit.mission.measurement import Fix, LinkGeometry, link_geometry
 
-__all__ = ["SeaFix", "SeaFixSensor", "sea_link_information"]
+__all__ = ["SeaFix", "SeaFixSensor", "mission_link_geometry", "sea_link_information"]
 
 
 @dataclass(frozen=True)
@@ -197,3 +198,33 @@ def sea_link_information(
     if p == 3:
         R[..., 2, 2] += float(sensor.range_noise) ** 2  # type: ignore[arg-type]
     return H, R
+
+
+def mission_link_geometry(
+    setup: MissionSetup,
+    true_position: FloatArray,
+    usv_pose: FloatArray,
+    *,
+    link: LinkBudget,
+    sea: SeaFixSensor | None,
+) -> LinkGeometry:
+    """:func:`~usblkit.mission.measurement.link_geometry` of a setup along the tracks.
+
+    ``true_position`` (T, m, 3) [m], ``usv_pose`` (T, 3); ``link`` the setup's link budget (or
+    its cached form). At sea (``sea`` given) the true-state Jacobian and nuisance noise (for
+    the PCRLB) are the at-sea model's (:func:`sea_link_information`).
+    """
+    geometry = link_geometry(
+        true_position,
+        usv_pose,
+        link=link,
+        noise=setup.noise,
+        sigma_model=setup.fix.sigma_model,
+        snr_samples=setup.fix.snr_samples,
+        range_noise=setup.range_noise,
+        array=setup.array,
+    )
+    if sea is None:
+        return geometry
+    H, R = sea_link_information(true_position, usv_pose, sea)
+    return replace(geometry, jacobian=H, noise=R)

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -25,10 +25,10 @@ from usblkit.mission.closed_loop import (
 from usblkit.mission.config import MissionSetup
 from usblkit.mission.estimation import FilterBank
 from usblkit.mission.guidance import FormationPlan, Guidance, TourPlanner, UsvTrack, fly
-from usblkit.mission.measurement import FixSensor, LinkGeometry, Sensor, link_geometry
+from usblkit.mission.measurement import FixSensor, LinkGeometry, Sensor
 from usblkit.mission.policies import CachedLink, FixPredictor, InfoSeeker, StationKeeper
 from usblkit.mission.result import MissionResult
-from usblkit.mission.sea import SeaFixSensor, sea_link_information
+from usblkit.mission.sea import SeaFixSensor, mission_link_geometry
 from usblkit.mission.tdma import FIX, SLOT_BUSY, Channel, Slot, SlotTable, Tdma
 from usblkit.mission.truth import Truth, simulate_truth
 from usblkit.policy_registry import FORMATION_POLICY_REGISTRY, GUIDANCE_REGISTRY
@@ -210,25 +210,9 @@ def _with_progress(
 
 
 def link_budget(setup: MissionSetup, truth: Truth, usv: UsvTrack) -> LinkGeometry:
-    """:func:`~usblkit.mission.measurement.link_geometry` of the setup along the tracks.
-
-    At sea the true-state Jacobian and nuisance noise (for the PCRLB) are the at-sea model's
-    (:func:`usblkit.mission.sea.sea_link_information`).
-    """
-    link = link_geometry(
-        truth.position,
-        usv.poses,
-        link=setup.link,
-        noise=setup.noise,
-        sigma_model=setup.fix.sigma_model,
-        snr_samples=setup.fix.snr_samples,
-        range_noise=setup.range_noise,
-        array=setup.array,
-    )
-    if setup.sea is None:
-        return link
-    H, R = sea_link_information(truth.position, usv.poses, sea_sensor(setup))
-    return replace(link, jacobian=H, noise=R)
+    """:func:`~usblkit.mission.sea.mission_link_geometry` of the setup along the tracks."""
+    sea = None if setup.sea is None else sea_sensor(setup)
+    return mission_link_geometry(setup, truth.position, usv.poses, link=setup.link, sea=sea)
 
 
 def sea_sensor(setup: MissionSetup) -> SeaFixSensor:

@@ -395,7 +395,7 @@ class Mission:
     plan_angle_samples: int = key("plan_angle_samples", _F("int", 12, 4, 7200))
     standoff: float = key("standoff_m", _F("float", 0.0, 0.0, 1e5, unit="m"))
     seed: int = key("seed", _F("int", 0, 0, 2**63 - 1))
-    # -- guidance beyond the paper (issue 18; docs/guidance.md) --
+    # guidance beyond the paper (docs/guidance.md)
     guidance: str = key("guidance", _F("str", "tour", choices=GUIDANCES))
     formation_policy: str = key("formation_policy", _F("str", "fixed", choices=FORMATION_POLICIES))
     decision_interval: float = key(
