@@ -61,8 +61,7 @@ def _predictor(r_c: float = 1e9, fading: float = 0.0, **noise: float) -> FixPred
     return FixPredictor(
         link=CachedLink.of(LINK),
         noise=usbl.MeasurementNoise(phase=0.01, **noise),
-        sigma_model="constant",
-        snr_samples=100,
+        fix=mission.FixModel("constant", 100),
         range_noise=None,
         communication_range=r_c,
         fading=fading,

@@ -132,7 +132,7 @@ def test_link_geometry_is_the_link_budget_at_the_slant_range(sigma_model):
     usv = np.column_stack([rng.uniform(-50, 50, (6, 2)), rng.uniform(-3, 3, 6)])
     noise = usbl.MeasurementNoise(phase=0.02, gps=0.5, heading=0.01, depth=0.3)
     g = link_geometry(
-        pos, usv, link=LINK, noise=noise, sigma_model=sigma_model, snr_samples=50,
+        pos, usv, link=LINK, noise=noise, fix=mission.FixModel(sigma_model, 50),
         range_noise=0.4, array=ARR,
     )  # fmt: skip
     S = np.sqrt(np.sum((pos[..., :2] - usv[:, None, :2]) ** 2, axis=-1) + pos[..., 2] ** 2)

@@ -19,8 +19,8 @@ from typing import Any
 
 import numpy as np
 
-from usblkit import ocean, usbl
-from usblkit._types import FloatArray
+from usblkit import acoustics, ocean, usbl
+from usblkit._types import ArrayLike, FloatArray
 from usblkit._validation import as_float_array, check_last_axis, check_nonnegative, check_positive
 from usblkit.acoustics import LinkBudget
 from usblkit.vocab import (
@@ -131,6 +131,26 @@ class FixModel:
         check_choice("sigma_model", self.sigma_model, SIGMA_MODELS)
         tau = float(check_nonnegative("turnaround_delay", self.turnaround_delay, unit="s"))
         object.__setattr__(self, "turnaround_delay", tau)
+
+    def phase_sigma(
+        self, slant_range: ArrayLike, *, link: LinkBudget, noise: usbl.MeasurementNoise
+    ) -> FloatArray:
+        """Phase σ [rad] of fixes at slant ranges S [m], without fading (same shape as S).
+
+        ``noise.phase``, or with ``sigma_model="snr"``
+        :func:`usblkit.acoustics.phase_noise_from_snr` of SNR = EM(S) + DT (Eq. 1) and
+        ``snr_samples``.
+        """
+        S = np.asarray(slant_range, dtype=float)
+        if self.sigma_model != "snr":
+            return np.full(S.shape, noise.phase)
+        # phase_noise_from_snr accepts SNR in [-300, 300] dB; the paper's SL = 500 dB gives
+        # ~360 dB at 800 m, where sigma ~ 1e-18 rad either way, and a silent AUV needs no sigma
+        snr = link.echo_margin(S) + float(link.detection_threshold)
+        sigma: FloatArray = acoustics.phase_noise_from_snr(
+            np.clip(snr, -300.0, 300.0), n_samples=self.snr_samples
+        )
+        return sigma
 
 
 @dataclass(frozen=True)

@@ -22,9 +22,10 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from usblkit import acoustics, usbl
+from usblkit import usbl
 from usblkit._types import ArrayLike, FloatArray
 from usblkit.acoustics import LinkBudget
+from usblkit.mission.config import FixModel
 
 __all__ = [
     "Fix",
@@ -197,8 +198,7 @@ def link_geometry(
     *,
     link: LinkBudget,
     noise: usbl.MeasurementNoise,
-    sigma_model: str,
-    snr_samples: int,
+    fix: FixModel,
     range_noise: float | None,
     array: usbl.UsblArray,
 ) -> LinkGeometry:
@@ -214,10 +214,8 @@ def link_geometry(
         The sonar equation's inputs.
     noise : usblkit.usbl.MeasurementNoise
         ``noise.phase`` is σ of ``sigma_model="constant"``; gps/heading/depth enter R.
-    sigma_model : {"constant", "snr"}
-        Phase σ model.
-    snr_samples : int
-        N of :func:`usblkit.acoustics.phase_noise_from_snr`.
+    fix : usblkit.mission.config.FixModel
+        Phase σ model (:meth:`~usblkit.mission.config.FixModel.phase_sigma`).
     range_noise : float or None
         σ_S [m] of the slant range (None: phases only).
     array : usblkit.usbl.UsblArray
@@ -231,15 +229,7 @@ def link_geometry(
     d_xy = pos[..., :2] - usv_pose[:, None, :2]
     S = np.sqrt(np.sum(d_xy * d_xy, axis=-1) + pos[..., 2] ** 2)  # (T, m)
     em = link.echo_margin(S)
-    # phase_noise_from_snr accepts SNR in [-300, 300] dB; the paper's SL = 500 dB gives ~360 dB
-    # at 800 m, where sigma ~ 1e-18 rad either way, and a silent AUV needs no sigma
-    sigma = (
-        acoustics.phase_noise_from_snr(
-            np.clip(em + float(link.detection_threshold), -300.0, 300.0), n_samples=snr_samples
-        )
-        if sigma_model == "snr"
-        else np.full(S.shape, noise.phase)
-    )
+    sigma = fix.phase_sigma(S, link=link, noise=noise)
     _, H, R = usbl_measurement_model(
         pos[..., :2],
         usv_xy=usv_pose[:, None, :2],

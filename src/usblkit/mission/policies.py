@@ -56,6 +56,7 @@ from scipy import optimize, special
 from usblkit import acoustics, dubins, usbl
 from usblkit._types import ArrayLike, FloatArray
 from usblkit.acoustics import LinkBudget
+from usblkit.mission.config import FixModel
 from usblkit.mission.estimation import process_noise, transition_matrix
 from usblkit.mission.guidance import Belief, Epoch, FormationPlan, Leg, Track
 from usblkit.mission.measurement import usbl_measurement_model
@@ -109,10 +110,8 @@ class FixPredictor:
         Sonar equation inputs (Eq. 1).
     noise : usblkit.usbl.MeasurementNoise
         Measurement noise (``phase`` is σ with ``sigma_model="constant"``).
-    sigma_model : {"constant", "snr"}
-        Phase σ model.
-    snr_samples : int
-        N of :func:`usblkit.acoustics.phase_noise_from_snr`.
+    fix : usblkit.mission.config.FixModel
+        Phase σ model (:meth:`~usblkit.mission.config.FixModel.phase_sigma`).
     range_noise : float or None
         σ_S [m] (None: phases only).
     communication_range : float
@@ -125,8 +124,7 @@ class FixPredictor:
 
     link: LinkBudget
     noise: usbl.MeasurementNoise
-    sigma_model: str
-    snr_samples: int
+    fix: FixModel
     range_noise: float | None
     communication_range: float
     fading: float
@@ -150,13 +148,7 @@ class FixPredictor:
         """
         d = np.asarray(auv_xy) - np.asarray(usv_xy)
         S = np.sqrt(np.sum(d * d, axis=-1) + np.asarray(depth) ** 2)
-        if self.sigma_model == "snr":
-            em = self.link.echo_margin(S) + float(self.link.detection_threshold)
-            sigma = acoustics.phase_noise_from_snr(
-                np.clip(em, -300.0, 300.0), n_samples=self.snr_samples
-            )
-        else:
-            sigma = np.full(S.shape, self.noise.phase)
+        sigma = self.fix.phase_sigma(S, link=self.link, noise=self.noise)
         _, H, R = usbl_measurement_model(
             auv_xy,
             usv_xy=usv_xy,

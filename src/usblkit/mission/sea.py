@@ -219,8 +219,7 @@ def mission_link_geometry(
         usv_pose,
         link=link,
         noise=setup.noise,
-        sigma_model=setup.fix.sigma_model,
-        snr_samples=setup.fix.snr_samples,
+        fix=setup.fix,
         range_noise=setup.range_noise,
         array=setup.array,
     )

@@ -100,8 +100,7 @@ def fix_predictor(setup: MissionSetup) -> FixPredictor:
     return FixPredictor(
         link=CachedLink.of(setup.link),
         noise=setup.noise,
-        sigma_model=setup.fix.sigma_model,
-        snr_samples=setup.fix.snr_samples,
+        fix=setup.fix,
         range_noise=setup.range_noise,
         communication_range=setup.communication_range,
         fading=cfg.fading,
