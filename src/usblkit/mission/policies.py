@@ -231,15 +231,8 @@ _OPTIMA_MAX = 4096
 
 @dataclass(frozen=True)
 class _ScoredDubinsPolicy:
-    """What the station and info policies share: the fix predictor and the Dubins car.
-
-    Attributes
-    ----------
-    predictor : FixPredictor
-        Expected information of a fix.
-    turning_radius, usv_speed, time_step : float
-        r_s [m], v [m/s], Δt [s].
-    """
+    """What the station and info policies share: the fix predictor and the Dubins car (r_s,
+    v, Δt; documented on each policy), the track sampling and the decision epochs."""
 
     predictor: FixPredictor
     turning_radius: float
