@@ -56,6 +56,7 @@ from scipy import optimize, special
 from usblkit import acoustics, dubins, usbl
 from usblkit._types import ArrayLike, FloatArray
 from usblkit.acoustics import LinkBudget
+from usblkit.mission.config import FixModel
 from usblkit.mission.estimation import process_noise, transition_matrix
 from usblkit.mission.guidance import Belief, Epoch, FormationPlan, Leg, Track
 from usblkit.mission.measurement import usbl_measurement_model
@@ -109,30 +110,25 @@ class FixPredictor:
         Sonar equation inputs (Eq. 1).
     noise : usblkit.usbl.MeasurementNoise
         Measurement noise (``phase`` is σ with ``sigma_model="constant"``).
-    sigma_model : {"constant", "snr"}
-        Phase σ model.
-    snr_samples : int
-        N of :func:`usblkit.acoustics.phase_noise_from_snr`.
+    fix : usblkit.mission.config.FixModel
+        Phase σ model (:meth:`~usblkit.mission.config.FixModel.phase_sigma`).
     range_noise : float or None
         σ_S [m] (None: phases only).
     communication_range : float
         r_c [m].
     fading : float
         σ_f of the echo-margin fading [dB] (0: a hard threshold EM ≥ 0).
-    frequency, spacing, sound_speed : float
-        USBL array [Hz], [m], [m/s].
+    array : usblkit.usbl.UsblArray
+        The USBL array.
     """
 
     link: LinkBudget
     noise: usbl.MeasurementNoise
-    sigma_model: str
-    snr_samples: int
+    fix: FixModel
     range_noise: float | None
     communication_range: float
     fading: float
-    frequency: float
-    spacing: float
-    sound_speed: float
+    array: usbl.UsblArray
 
     def fix_probability(self, slant_range: FloatArray) -> FloatArray:
         """P_fix = 1[S ≤ r_c] Φ(EM(S)/σ_f) of :class:`usblkit.mission.tdma.Tdma` [-]."""
@@ -152,26 +148,16 @@ class FixPredictor:
         """
         d = np.asarray(auv_xy) - np.asarray(usv_xy)
         S = np.sqrt(np.sum(d * d, axis=-1) + np.asarray(depth) ** 2)
-        if self.sigma_model == "snr":
-            em = self.link.echo_margin(S) + float(self.link.detection_threshold)
-            sigma = acoustics.phase_noise_from_snr(
-                np.clip(em, -300.0, 300.0), n_samples=self.snr_samples
-            )
-        else:
-            sigma = np.full(S.shape, self.noise.phase)
+        sigma = self.fix.phase_sigma(S, link=self.link, noise=self.noise)
         _, H, R = usbl_measurement_model(
             auv_xy,
             usv_xy=usv_xy,
             heading=heading,
             depth=depth,
+            array=self.array,
             phase_noise=sigma,
             range_noise=self.range_noise,
-            gps_noise=self.noise.gps,
-            heading_noise=self.noise.heading,
-            depth_noise=self.noise.depth,
-            frequency=self.frequency,
-            spacing=self.spacing,
-            sound_speed=self.sound_speed,
+            noise=self.noise,
         )
         J = np.swapaxes(H, -1, -2) @ np.linalg.solve(R, H)
         return self.fix_probability(S)[..., None, None] * J
@@ -244,7 +230,27 @@ _OPTIMA_MAX = 4096
 
 
 @dataclass(frozen=True)
-class StationKeeper:
+class _ScoredDubinsPolicy:
+    """What the station and info policies share: the fix predictor and the Dubins car (r_s,
+    v, Δt; documented on each policy), the track sampling and the decision epochs."""
+
+    predictor: FixPredictor
+    turning_radius: float
+    usv_speed: float
+    time_step: float
+
+    @property
+    def sample_step(self) -> float:
+        """Spacing of the track samples [m]: min(0.5, r_s / 8, v Δt / 2)."""
+        return min(0.5, self.turning_radius / 8.0, 0.5 * self.usv_speed * self.time_step)
+
+    def decides_at(self, step: int, decision_interval: float) -> bool:
+        """Whether step n is a decision epoch (every ``decision_interval`` [s])."""
+        return step % max(1, int(round(decision_interval / self.time_step))) == 0
+
+
+@dataclass(frozen=True)
+class StationKeeper(_ScoredDubinsPolicy):
     """Hold the formation-relative point of maximal expected summed Fisher information.
 
     Attributes
@@ -264,20 +270,11 @@ class StationKeeper:
         continuing the circle through the point is the shortest, so the USV keeps circling).
     """
 
-    predictor: FixPredictor
-    turning_radius: float
-    usv_speed: float
-    time_step: float
     decision_interval: float = 20.0
     grid_points: int = 41
     starts: int = 8
     goal_headings: int = 16
     reads_estimate: ClassVar[bool] = False
-
-    @property
-    def sample_step(self) -> float:
-        """Spacing of the track samples [m]: min(0.5, r_s / 8, v Δt / 2)."""
-        return min(0.5, self.turning_radius / 8.0, 0.5 * self.usv_speed * self.time_step)
 
     def log_det(self, offsets: FloatArray, shape: FloatArray, depth: FloatArray) -> FloatArray:
         """log det Σ_k J̄_k at USV offsets (..., 2) from the formation centroid [m] (heading 0).
@@ -358,14 +355,13 @@ class StationKeeper:
 
     def decide(self, epoch: Epoch) -> Leg | None:
         """A new leg every ``decision_interval`` [s], else None."""
-        every = max(1, int(round(self.decision_interval / self.time_step)))
-        if epoch.step % every:
+        if not self.decides_at(epoch.step, self.decision_interval):
             return None
         return self.leg(epoch.leg.track.pose(epoch.arclength), epoch.formation, epoch.step)
 
 
 @dataclass(frozen=True)
-class InfoSeeker:
+class InfoSeeker(_ScoredDubinsPolicy):
     """Receding-horizon information seeking over Dubins primitives (module docstring).
 
     Attributes
@@ -386,10 +382,6 @@ class InfoSeeker:
         Candidate turn angles θ in [-π, π].
     """
 
-    predictor: FixPredictor
-    turning_radius: float
-    usv_speed: float
-    time_step: float
     cycle_time: float
     random_walk: float
     bias_walk: float
@@ -397,11 +389,6 @@ class InfoSeeker:
     decision_interval: float = 10.0
     n_headings: int = 25
     reads_estimate: ClassVar[bool] = True
-
-    @property
-    def sample_step(self) -> float:
-        """Spacing of the track samples [m]: min(0.5, r_s / 8, v Δt / 2)."""
-        return min(0.5, self.turning_radius / 8.0, 0.5 * self.usv_speed * self.time_step)
 
     def predicted_covariance(self, P: FloatArray) -> FloatArray:
         """P⁻ (m, 2, 2): the position block of F_H P F_Hᵀ + Q_H over the horizon H.
@@ -475,8 +462,7 @@ class InfoSeeker:
 
     def decide(self, epoch: Epoch) -> Leg | None:
         """The best primitive every ``decision_interval`` [s], else None."""
-        every = max(1, int(round(self.decision_interval / self.time_step)))
-        if epoch.step % every:
+        if not self.decides_at(epoch.step, self.decision_interval):
             return None
         return self.leg(
             epoch.leg.track.pose(epoch.arclength), epoch.belief, epoch.formation, epoch.step
