@@ -30,11 +30,6 @@ def model_times(n: int = 7) -> None:
     plans = [st.plan_view(sc).elapsed_ms for _ in range(n)]
     maps = [st.usv_map(sc, n_points=121).elapsed_ms for _ in range(n)]
     print(f"plan_view (m = 3): median {statistics.median(plans):.0f} ms, max {max(plans):.0f} ms")
-    from usblkit import _kernels
-
-    _kernels.compile_all()  # as the explorer server does at start
-    fast = [st.plan_view(sc).elapsed_ms for _ in range(n)]
-    print(f"  with the compiled clearance kernel: median {statistics.median(fast):.0f} ms")
     print(f"usv_map 121x121: median {statistics.median(maps):.1f} ms, max {max(maps):.1f} ms")
 
 

@@ -2,7 +2,7 @@
 
 * det J_4 of a fixed 4-AUV formation on a 1000 x 1000 grid of USV positions: the matrix path
   ``determinant(fisher_information(...))``, :func:`usblkit.fisher.information_determinant`
-  with NumPy blocks and with the fused compiled loop, and a plain Python loop (``math``
+  (NumPy blocks, the only path), and a plain Python loop (``math``
   floats, SPEC §3 entries point by point, on a subset, extrapolated per point);
 * lg det J_4 of the ring formation on a 1000 x 1000 (p, z) grid (the Fig. 5 maps): the matrix
   path ``log10_det(fisher_information_ring(...))``, the fused
@@ -70,15 +70,14 @@ def main() -> None:
     )
     grid = {
         "matrix": lambda: fisher.determinant(fisher.fisher_information(usv, auv, **PAPER)),
-        "numpy": lambda: fisher.information_determinant(usv, auv, **PAPER, engine="numpy"),
-        "compiled": lambda: fisher.information_determinant(usv, auv, **PAPER, engine="compiled"),
+        "fused": lambda: fisher.information_determinant(usv, auv, **PAPER),
     }
     results = {k: f() for k, f in grid.items()}
     same_grid = all(np.array_equal(results["matrix"], r) for r in results.values())
     flat = usv.reshape(-1, 2)
     idx = np.random.default_rng(0).choice(flat.shape[0], N_LOOP, replace=False)
     ref = np.array(loop_det(flat[idx], auv))
-    err = float(np.max(np.abs(results["compiled"].reshape(-1)[idx] / ref - 1)))
+    err = float(np.max(np.abs(results["fused"].reshape(-1)[idx] / ref - 1)))
     t_grid = timed(grid)
     t0 = time.perf_counter()
     loop_det(flat[idx], auv)
@@ -104,8 +103,7 @@ def main() -> None:
 
     grid_names = {
         "matrix": "`determinant(fisher_information(...))` (matrix path, before)",
-        "numpy": '`information_determinant(engine="numpy")` (blocked accumulators)',
-        "compiled": '**`information_determinant(engine="compiled")`** (one fused loop)',
+        "fused": "**`information_determinant`** (blocked accumulators)",
     }
     ring_names = {
         "matrix": "`log10_det(fisher_information_ring(...))` (matrix path, before)",
@@ -129,14 +127,15 @@ alternately, best of 7; load average (1 min, 2 cores) {load0:.1f} before, {load1
 |---|---|---:|---:|---|
 {table}
 
-Speed-ups: USV grid compiled **{t_grid["matrix"] / t_grid["compiled"]:.1f}x** over the matrix
-path ({t_grid["matrix"] / t_grid["numpy"]:.1f}x for the NumPy blocks); ring map fused
+Speed-ups: USV grid fused **{t_grid["matrix"] / t_grid["fused"]:.1f}x** over the matrix
+path; ring map fused
 **{t_ring["matrix"] / t_ring["fused"]:.1f}x** over the matrix path, at
 {t_ring["fused"] / t_ring["floor"]:.2f}x its closed-form floor. Bitwise equal to the matrix
 paths: USV grid {"yes" if same_grid else "NO"}, ring map {"yes" if same_ring else "NO"}.
-Plain Python loop: {ns_loop:.0f} ns per point ({ns_loop / ns(t_grid["compiled"]):.0f}x the
-compiled loop); largest relative difference to it {err:.1e}.
+Plain Python loop: {ns_loop:.0f} ns per point ({ns_loop / ns(t_grid["fused"]):.0f}x the
+fused blocks); largest relative difference to it {err:.1e}.
 
+Both maps are NumPy only (one implementation each).
 The ring map stays in NumPy: its lg det needs a logarithm per point, and NumPy's `log10`
 is vectorized (SIMD, ~3 ns) where Numba's is a scalar libm call (~10x slower, and one ulp
 off NumPy's in places, which would change the pinned golden values); a compiled loop would

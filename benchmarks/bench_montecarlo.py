@@ -1,7 +1,8 @@
 """Benchmark: Monte Carlo throughput, 500 samples x 10^4 points (issues 4 and 19).
 
-Measures :func:`usblkit.montecarlo.run_trials` for each estimator, with the NumPy kernels and
-with the compiled ones (``engine="compiled"``, :mod:`usblkit._kernels`), against
+Measures :func:`usblkit.montecarlo.run_trials` for each estimator, with its compiled kernels
+(:mod:`usblkit._kernels`, the library's) and with the whole-array NumPy oracles of the tests
+(``tests/oracles/montecarlo_numpy.py``, swapped into the registry), against
 
 * the floor: drawing the same number of standard normal variates alone, from one Generator,
   into a reused buffer of one block (the least work any implementation must do);
@@ -15,6 +16,7 @@ plus the split of the vectorized time between drawing, the estimator kernel and 
 from __future__ import annotations
 
 import cProfile
+import dataclasses
 import math
 import os
 import pstats
@@ -22,6 +24,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from pathlib import Path
 
 import numpy as np
 from scipy.optimize import least_squares
@@ -30,6 +33,15 @@ from _report import write_section
 from usblkit import fisher, usbl
 from usblkit import montecarlo as mc
 from usblkit.formation import optimal_azimuths, ring
+from usblkit.montecarlo import trials
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+from oracles.montecarlo_numpy import oracle_sums  # noqa: E402
+
+ORACLE_MODELS = {
+    name: dataclasses.replace(model, sums=oracle_sums(name))
+    for name, model in mc.ESTIMATOR_MODELS.items()
+}
 
 PAPER = {"frequency": 10e3, "spacing": 0.04, "sound_speed": 1500.0}
 SIGMA = 0.01
@@ -51,6 +63,17 @@ def best(fn, repeat: int = 3) -> float:
 
 
 def run(estimator: str, m: int, n_jobs: int = 1, engine: str = "numpy") -> mc.TrialResult:
+    """The run with the compiled kernels (``engine="compiled"``) or the NumPy oracles."""
+    models = trials.ESTIMATOR_MODELS
+    if engine == "numpy":
+        trials.ESTIMATOR_MODELS = ORACLE_MODELS  # type: ignore[assignment]
+    try:
+        return _run(estimator, m, n_jobs)
+    finally:
+        trials.ESTIMATOR_MODELS = models  # type: ignore[misc]
+
+
+def _run(estimator: str, m: int, n_jobs: int) -> mc.TrialResult:
     return mc.run_trials(
         P,
         DEPTH,
@@ -61,7 +84,6 @@ def run(estimator: str, m: int, n_jobs: int = 1, engine: str = "numpy") -> mc.Tr
         n_samples=N_SAMPLES,
         seed=1,
         n_jobs=n_jobs,
-        engine=engine,  # type: ignore[arg-type]
     )
 
 
@@ -232,14 +254,14 @@ def main() -> None:
         )
     lines += [
         "",
-        f"Targets met: {'yes' if met else 'no'}. Both engines give bitwise the same "
-        "`TrialResult` (tests/test_kernels.py). First-call cost of the compiled kernels "
+        f"Targets met: {'yes' if met else 'no'}. The compiled kernels (the library's) and the "
+        "NumPy oracles give bitwise the same `TrialResult` (tests/test_kernels.py). "
+        "First-call cost of the compiled kernels "
         f"(fresh process, `import numba` included): **{cold:.1f} s** to compile all of them "
         f"into an empty cache (once per install), **{cached:.2f} s** to load them from the "
-        'cache afterwards. `engine="auto"` (the default) takes the compiled kernels from '
-        f"{mc.COMPILED_MIN_WORK:,} AUV-samples: there the cached load is paid back by "
-        "shared-offset; for the per-AUV estimators, already near the floor in NumPy, the gain "
-        "is mostly the thread scaling (the kernels release the GIL).",
+        "cache afterwards (once per process: every run takes the compiled kernels). For the "
+        "per-AUV estimators, already near the floor in NumPy, the gain is mostly the thread "
+        "scaling (the kernels release the GIL).",
         "",
         "Against plain loops (timed on a subset, extrapolated to the same 5 M samples; "
         "compiled engine):",

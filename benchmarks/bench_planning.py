@@ -124,28 +124,19 @@ def _cpu_times(pb) -> tuple[float, float, float]:  # type: ignore[no-untyped-def
 
 
 def cpu_rows(pb) -> list[str]:  # type: ignore[no-untyped-def]
-    """Issue 19's planner rows: CPU time of the §4.1 example and of m = 7 instances, NumPy
-    and with the compiled clearance kernel loaded (as in the explorer server), one run."""
-    from usblkit import _kernels
-
+    """The planner's CPU-time rows: the §4.1 example and m = 7 instances, one run."""
     load0 = os.getloadavg()[0]
     numpy_t = _cpu_times(pb)
-    _kernels.compile_all()
-    fast_t = _cpu_times(pb)
     load1 = os.getloadavg()[0]
     rows = [
-        "### CPU time (issue 19)",
+        "### CPU time",
         "",
         "`time.process_time` of this process, best of 7 (m = 7: best of 3 per instance, the "
         f"instances of the table below); load average (1 min, 2 cores) {load0:.1f} before, "
-        f"{load1:.1f} after. Compiled: the same call once `usblkit._kernels` is loaded in the "
-        "process (the explorer server loads it at start; a one-shot `usblkit plan` does not "
-        "pay `import numba`), the clearance checks then run in "
-        "`_kernels.shortest_clear_words`; routes are bitwise the same "
-        "(`tests/test_planning_compiled.py`).",
+        f"{load1:.1f} after.",
         "",
-        "| case | NumPy | compiled clearance | ratio | target |",
-        "|---|---:|---:|---:|---:|",
+        "| case | CPU time | target |",
+        "|---|---:|---:|",
     ]
     names = (
         "§4.1 example, avoid",
@@ -153,12 +144,10 @@ def cpu_rows(pb) -> list[str]:  # type: ignore[no-untyped-def]
         f"m = 7, avoid, mean of {N_INSTANCES[7]}",
     )
     targets = ("<= 50 ms", "", "<= 0.5 s")
-    for name, a, b, target in zip(names, numpy_t, fast_t, targets, strict=True):
+    for name, a, target in zip(names, numpy_t, targets, strict=True):
         unit, k = ("s", 1.0) if "m = 7" in name else ("ms", 1e3)
         fmt = ".2f" if unit == "s" else ".0f"
-        rows.append(
-            f"| {name} | {a * k:{fmt}} {unit} | **{b * k:{fmt}} {unit}** | {a / b:.2f} | {target} |"
-        )
+        rows.append(f"| {name} | {a * k:{fmt}} {unit} | {target} |")
     return rows + [""]
 
 

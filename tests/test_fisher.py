@@ -655,22 +655,19 @@ def test_validation_errors(paper_array: Mapping[str, float]) -> None:
 
 
 # --------------------------------------------------------------------------------------------
-# Fused determinant paths (issue 19): bitwise the matrix path, for every engine
+# Fused determinant path: bitwise the matrix path
 
 
-@pytest.mark.parametrize("engine", ["numpy", "compiled", "auto"])
 @pytest.mark.parametrize("timing_noise", [None, 2e-4])
 def test_information_determinant_is_bitwise_determinant_of_fisher_information(
-    engine, timing_noise, paper_array
+    timing_noise, paper_array
 ):
-    if engine == "compiled":
-        pytest.importorskip("numba")
     rng = np.random.default_rng(3)
     usv = rng.uniform(-2000.0, 2000.0, (37, 29, 2))  # 1073 points: several 256-point blocks
     auv = np.column_stack([rng.uniform(-500, 500, (4, 2)), rng.uniform(50, 900, 4)])
     kw = {**paper_array, "phase_noise": np.array([0.01, 0.02, 0.01, 0.005])}
     ref = fisher.determinant(fisher.fisher_information(usv, auv, timing_noise=timing_noise, **kw))
-    got = fisher.information_determinant(usv, auv, timing_noise=timing_noise, engine=engine, **kw)
+    got = fisher.information_determinant(usv, auv, timing_noise=timing_noise, **kw)
     np.testing.assert_array_equal(got, ref, strict=True)
 
 
@@ -681,13 +678,8 @@ def test_information_determinant_general_geometry_and_errors(paper_array):
     got = fisher.information_determinant(usv, auv, **paper_array, phase_noise=0.01)
     np.testing.assert_array_equal(got, ref)
     flat = np.array([[0.0, 0.0, 0.0], [10.0, 0.0, 5.0]])
-    for engine in ("numpy", "compiled"):
-        with pytest.raises(ValueError, match="slant range 0"):
-            fisher.information_determinant(
-                np.zeros((4, 2)), flat, **paper_array, phase_noise=0.01, engine=engine
-            )
-    with pytest.raises(ValueError, match="engine must be one of"):
-        fisher.information_determinant(usv, auv, **paper_array, phase_noise=0.01, engine="gpu")
+    with pytest.raises(ValueError, match="slant range 0"):
+        fisher.information_determinant(np.zeros((4, 2)), flat, **paper_array, phase_noise=0.01)
 
 
 @pytest.mark.parametrize("m", [1, 2, 3, 4, 6])

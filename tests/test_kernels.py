@@ -1,9 +1,11 @@
-"""Tests of usblkit._kernels: the compiled Monte Carlo kernels against the NumPy ones.
+"""Tests of usblkit._kernels: the compiled Monte Carlo kernels against NumPy oracles.
 
-Oracle: the NumPy kernels of usblkit.montecarlo (``engine="numpy"``), which are themselves
-tested against usblkit.usbl's inverses and scipy.optimize.least_squares in test_montecarlo.py.
-The compiled kernels repeat NumPy's arithmetic operation by operation and its pairwise
-summation, so every comparison here is exact (``assert_array_equal``), not a tolerance.
+Oracle: whole-array NumPy versions of the three estimators and of the power sums
+(``tests/oracles/montecarlo_numpy.py``), swapped into the estimator registry so that the same
+driver runs them. The library's kernels (the compiled ones) are also tested against
+usblkit.usbl's inverses and scipy.optimize.least_squares in test_montecarlo*.py. Both are
+written in the same order of operations and the compiled loops use NumPy's pairwise summation,
+so every comparison here is exact (``assert_array_equal``), not a tolerance.
 
 The claim holds on every SIMD path, not only this CPU's: the Monte Carlo kernels use only
 +, -, *, / and sqrt (correctly rounded in every instruction set, scalar or vector), Numba fuses
@@ -20,19 +22,28 @@ import numpy as np
 import pytest
 from numpy.testing import assert_array_equal
 
+from oracles.montecarlo_numpy import oracle_sums
 from usblkit import _kernels
 from usblkit import montecarlo as mc
-
-pytest.importorskip("numba")
+from usblkit.montecarlo import trials
 
 PAPER = {"frequency": 10e3, "spacing": 0.04, "sound_speed": 1500.0}
 FIELDS = [f.name for f in dataclasses.fields(mc.TrialResult)]
 
 
+ORACLE_MODELS = {
+    name: dataclasses.replace(model, sums=oracle_sums(name))
+    for name, model in mc.ESTIMATOR_MODELS.items()
+}
+
+
 def both(**kw) -> tuple[mc.TrialResult, mc.TrialResult]:
+    """The run with the NumPy oracles and the library's run (compiled kernels)."""
     kw.setdefault("phase_noise", 0.01)
-    a = mc.run_trials(**PAPER, engine="numpy", **kw)
-    b = mc.run_trials(**PAPER, engine="compiled", **kw)
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(trials, "ESTIMATOR_MODELS", ORACLE_MODELS)
+        a = mc.run_trials(**PAPER, **kw)
+    b = mc.run_trials(**PAPER, **kw)
     return a, b
 
 
@@ -61,7 +72,7 @@ CASES = [
 
 
 @pytest.mark.parametrize(("estimator", "m", "extra"), CASES)
-def test_compiled_run_is_bitwise_the_numpy_run(estimator, m, extra):
+def test_compiled_run_is_bitwise_the_numpy_oracle_run(estimator, m, extra):
     p = np.array([0.0, 10.0, 700.0, 1500.0, 2200.0, 3000.0])
     a, b = both(
         horizontal_distance=p,
@@ -73,7 +84,7 @@ def test_compiled_run_is_bitwise_the_numpy_run(estimator, m, extra):
         **extra,
     )
     assert_same(a, b)
-    assert _kernels.loaded()  # the compiled path ran (not a silent fallback)
+    assert _kernels.loaded()
     if extra.get("phase_noise") == 0.3 or "max_iter" in extra:
         assert a.n_failed.sum() > 0  # the failure paths were exercised
 
@@ -102,20 +113,6 @@ def test_explicit_geometry_with_usv_offsets():
     for estimator in ("known-depth", "range", "shared-offset"):
         a, b = both(auv_xyz=xyz, usv_xy=usv, estimator=estimator, n_samples=257, seed=9)
         assert_same(a, b)
-
-
-def test_auto_engine_uses_the_compiled_kernels_only_for_large_runs(monkeypatch):
-    monkeypatch.setattr(_kernels, "_MODULE", None)  # as in a fresh process
-    assert not mc.use_compiled("auto", mc.COMPILED_MIN_WORK - 1)
-    assert mc.use_compiled("auto", mc.COMPILED_MIN_WORK)
-    assert mc.use_compiled("compiled", 1)
-    assert not mc.use_compiled("numpy", 10**12)
-    _kernels.compile_all()
-    assert mc.use_compiled("auto", 1)  # once loaded, any size
-    monkeypatch.setattr(_kernels, "available", lambda: False)
-    assert not mc.use_compiled("auto", 10**12)
-    with pytest.raises(ValueError, match="engine must be one of"):
-        mc.use_compiled("fast", 1)
 
 
 def _block_geometry(m: int, k: int) -> dict[str, np.ndarray]:

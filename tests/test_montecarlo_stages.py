@@ -14,11 +14,12 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose, assert_array_equal
 
+from oracles.montecarlo_numpy import cell_sums
 from usblkit import fisher, usbl
 from usblkit.montecarlo import BOUND_MODELS, ESTIMATOR_MODELS, ESTIMATORS, ring_geometry
-from usblkit.montecarlo.estimators import Estimates, KernelInputs
+from usblkit.montecarlo.estimators import Estimates, KernelInputs, kernel_arrays
 from usblkit.montecarlo.geometry import nominal_geometry
-from usblkit.montecarlo.statistics import PowerSums, cell_sums, error_moments
+from usblkit.montecarlo.statistics import PowerSums, error_moments
 from usblkit.montecarlo.streams import (
     Block,
     Draws,
@@ -64,11 +65,10 @@ def _inputs(p, z, m, sigma=0.01, timing=0.0):
     xyz = ring_geometry(p, z, n_auv=m)
     g, width = nominal_geometry(xyz, np.zeros((xyz.shape[0], 2)))
     return xyz, KernelInputs(
-        geometry=g,
+        arrays=kernel_arrays(g, (1e-10 * width * sigma / K)[:, None]),
         sigma_a=sigma / K,
         sigma_S=1500.0 * timing / 2,
         max_iter=50,
-        step_tol=(1e-10 * width * sigma / K)[:, None],
     )
 
 
@@ -78,12 +78,16 @@ def test_kernels_are_pure_and_match_the_usbl_inverses(name):
     xyz, inputs = _inputs(np.array([300.0, 1800.0]), 700.0, 3, timing=2e-4)
     phase = rng.standard_normal((2, 3, 2, 50))
     draws = Draws(phase=phase.copy(), range=rng.standard_normal((3, 2, 50)))
-    geo_before = {k: v.copy() for k, v in vars(inputs.geometry).items()}
-    est = ESTIMATOR_MODELS[name].kernel(inputs, draws)
+    geo_before = {k: v.copy() for k, v in inputs.arrays.items()}
+    model = ESTIMATOR_MODELS[name]
+    est = model.kernel(inputs, draws, 0)
+    sums = model.sums(inputs, draws, 0)
     assert_array_equal(draws.phase, phase)  # the draws are not consumed
-    for k, v in vars(inputs.geometry).items():
+    for k, v in inputs.arrays.items():
         assert_array_equal(v, geo_before[k])
     assert est.valid is None
+    assert_array_equal(sums[1], est.x.sum(-1))  # the fused sums are those of the estimates
+    assert_array_equal(sums[5], (est.y * est.y).sum(-1))
     dphi = usbl.phase_differences(np.zeros((2, 2)), xyz, **PAPER)  # (P, m, 2)
     noisy = dphi.transpose(1, 0, 2)[..., None, :] + 0.01 * np.moveaxis(phase, 0, -1)
     if name == "known-depth":

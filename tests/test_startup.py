@@ -8,10 +8,7 @@ from __future__ import annotations
 import subprocess
 import sys
 
-import pytest
-
 from usblkit import sweep
-from usblkit.montecarlo import COMPILED_MIN_WORK
 
 
 def imported_after(code: str, prefixes: tuple[str, ...]) -> list[str]:
@@ -31,28 +28,15 @@ def test_models_and_sweep_engine_import_no_numba():
     assert imported_after(code, ("numba", "llvmlite")) == []
 
 
-def test_large_sweeps_take_the_compiled_kernels():
-    pytest.importorskip("numba")
+def test_auto_scheduler_threads_only_for_large_monte_carlo_sweeps():
+    n = sweep.THREADED_MIN_WORK // 3 + 1
+    big = sweep.loads_sweep(f"[axes]\nm = [1, 2]\n[run]\nmonte_carlo = true\nsamples = {n}\n")
     small = sweep.loads_sweep("[axes]\nm = [1, 2]\n[run]\nmonte_carlo = true\nsamples = 100\n")
+    bound_only = sweep.loads_sweep("[axes]\nm = [1, 2]\n")
     assert sweep.monte_carlo_work(small) == 300
-    assert sweep.monte_carlo_trials(small) is None
-    n = COMPILED_MIN_WORK // 3 + 1
-    big = sweep.loads_sweep(f"[axes]\nm = [1, 2]\n[run]\nmonte_carlo = true\nsamples = {n}\n")
-    trials = sweep.monte_carlo_trials(big)
-    assert trials is not None
-    assert trials.keywords == {"engine": "compiled"}  # type: ignore[attr-defined]
-    bound_only = sweep.loads_sweep("[axes]\nm = [1, 2]\n")
     assert sweep.monte_carlo_work(bound_only) == 0
-
-
-def test_auto_scheduler_threads_only_for_compiled_monte_carlo():
-    pytest.importorskip("numba")
-    n = COMPILED_MIN_WORK // 3 + 1
-    big = sweep.loads_sweep(f"[axes]\nm = [1, 2]\n[run]\nmonte_carlo = true\nsamples = {n}\n")
-    small = sweep.loads_sweep("[axes]\nm = [1, 2]\n[run]\nmonte_carlo = true\nsamples = 100\n")
-    bound_only = sweep.loads_sweep("[axes]\nm = [1, 2]\n")
-    assert sweep.auto_scheduler(big, sweep.monte_carlo_trials(big)) == "threads"
-    assert sweep.auto_scheduler(small, sweep.monte_carlo_trials(small)) == "synchronous"
-    assert sweep.auto_scheduler(bound_only, None) == "synchronous"
+    assert sweep.auto_scheduler(big) == "threads"
+    assert sweep.auto_scheduler(small) == "synchronous"
+    assert sweep.auto_scheduler(bound_only) == "synchronous"
     res = sweep.run_sweep(bound_only)  # the default scheduler is "auto"
     assert res.scheduler == "synchronous"

@@ -2,11 +2,12 @@ r"""Numba implementations behind :mod:`usblkit._kernels` (imported lazily, never
 
 Everything here is compiled with ``nogil=True`` (threads run the kernels in parallel) and
 ``cache=True`` (the machine code is written next to this file on the first call and loaded in
-milliseconds afterwards). Floating-point semantics are NumPy's: no ``fastmath``, so no FMA
-contraction and no reassociation; each expression is written in the order of the NumPy
-reference in :mod:`usblkit.montecarlo` / :mod:`usblkit.fisher`, and sums over samples use
-:func:`pairwise_sum`, a transcription of NumPy's own pairwise summation, so the compiled
-results are bitwise identical to the NumPy ones (the tests check this).
+milliseconds afterwards). These loops are the Monte Carlo's only implementation of its
+estimators. Floating-point semantics are NumPy's: no ``fastmath``, so no FMA contraction and no
+reassociation, and sums over samples use :func:`pairwise_rows`, a transcription of NumPy's own
+pairwise summation; so the whole-array NumPy oracles of the tests
+(``tests/oracles/montecarlo_numpy.py``, written in the same order of operations) give the same
+bits (``tests/test_kernels.py``).
 
 Ctrl-C while Numba compiles (the first call after an install): a SIGINT whose Python handler
 runs inside one of llvmlite's ctypes callbacks (the execution engine's object-cache notify,
@@ -99,13 +100,13 @@ numba.core.event.register("numba:llvm_lock", _HOLD_SIGINT)
 #: in NumPy instead of raising.
 jit = numba.njit(nogil=True, cache=True, error_model="numpy")
 
-#: Column order of the power sums (as in :mod:`usblkit.montecarlo`).
+#: Rows of the power sums (``usblkit.montecarlo.statistics.FIELDS``).
 N_COLS = 9
 
 
 @jit
 def _pairwise_leaf(a, lo, n):
-    """NumPy's pairwise-sum leaf (n <= 128): see :func:`pairwise_sum`."""
+    """NumPy's pairwise-sum leaf (n <= 128): see :func:`pairwise_rows`."""
     if n < 8:
         res = 0.0
         for i in range(n):
@@ -184,7 +185,7 @@ def row_sums(E8, n_valid, stack, vals, sums, out, e, i):
     """Power sums of one row of errors into out[:, e, i].
 
     E8 (8, s): rows 0, 1 hold the errors ex, ey (invalid samples 0: they then add exact
-    zeros, as in NumPy); rows 2-7 are filled here with ex², ex ey, ey², r ex, r ey, r²
+    zeros); rows 2-7 are filled here with ex², ex ey, ey², r ex, r ey, r²
     (r = ex² + ey²). Columns of out: count, then the sums of the eight rows.
     """
     s = E8.shape[1]
@@ -221,7 +222,7 @@ def row_sums(E8, n_valid, stack, vals, sums, out, e, i):
 def known_depth_row(wx, wy, sigma_a, gx, gy, qx, qy, z, ex, ey):
     """Errors of (x, y) = z (a, b)/sqrt(1 - a² - b²) for one (AUV, point) row; returns n valid.
 
-    A sample with a² + b² >= 1 is invalid: error 0 (NumPy: t = 0 there, then zeroed).
+    A sample with a² + b² >= 1 is invalid: error 0 (the oracle: t = 0 there, then zeroed).
     Branch-free, so the loop vectorizes.
     """
     n_ok = 0
@@ -309,12 +310,13 @@ def shared_offset_row(W, i, sigma_a, G, ixx, ixy, iyy, tol2, max_iter, dx, dy, g
     G (9, m): the point's gx, gy, qx, qy, z, z², jxx, jxy, jyy. Writes the offsets dx, dy (s,)
     and convergence ``good`` (s,). R is scratch (4 m + 11, s).
 
-    The arithmetic of each sample is that of ``montecarlo._kernel_shared_offset`` term by term
-    (sums over AUVs in AUV order, starting from the first term). Iterations run in lock-step
+    The arithmetic of each sample is that of the oracle
+    ``tests/oracles/montecarlo_numpy.py::_shared_offset_group`` term by term (sums over AUVs
+    in AUV order, starting from the first term). Iterations run in lock-step
     over the samples not yet converged, kept compacted at the front of the scratch rows (the
     loops over samples have no early exit, so they vectorize); a sample leaves when its step
     is within tolerance or its iterate is NaN (which never recovers), and its last iterate is
-    what NumPy's whole-group iteration would have kept.
+    what the oracle's whole-group iteration keeps.
     """
     m = W.shape[1]
     s = W.shape[3]
@@ -333,7 +335,7 @@ def shared_offset_row(W, i, sigma_a, G, ixx, ixy, iyy, tol2, max_iter, dx, dy, g
             Zx[a, j] = W[0, a, i, j] * sigma_a + gxa
             Zy[a, j] = W[1, a, i, j] * sigma_a + gya
     # start: information-weighted mean of the per-AUV known-depth estimates, with the weights
-    # J_k * ok (ok = 1.0 or 0.0, as NumPy's jxx * ok) and the estimates of AUVs at or above
+    # J_k * ok (ok = 1.0 or 0.0, as the oracle's jxx * ok) and the estimates of AUVs at or above
     # the horizon set to 0; loops over samples without branches (they vectorize)
     Axx = R[4 * m + 5]
     Axy = R[4 * m + 6]
@@ -505,159 +507,3 @@ def shared_offset_sums(
                 ex[j] = 0.0
                 ey[j] = 0.0
         row_sums(E8, float(nv), stack, vals, sums, out, 0, i)
-
-
-# ---------------------------------------------------------------------------------------------
-# Fisher information: det J_m of a fixed formation on a grid of USV positions
-# ---------------------------------------------------------------------------------------------
-@jit
-def grid_determinant(x0, y0, ax, ay, z2, kk, inv_range_var, out):
-    """det J_m at USV positions (x0, y0) (n,) for AUVs at (ax, ay) (m,) with z² and K²/σ².
-
-    One pass per block of 256 points: per AUV the entries of ``fisher._fisher_2d_grid`` in
-    its order of operations (so the result is bitwise ``determinant(fisher_information)``),
-    accumulated in block-sized rows that stay in L1, then det = J_xx J_yy - J_xy². Returns
-    False (and stops) if a slant range is 0.
-    """
-    n = x0.shape[0]
-    m = ax.shape[0]
-    B = 256
-    jxx = np.empty(B)
-    jxy = np.empty(B)
-    jyy = np.empty(B)
-    jaa = np.empty(B)
-    for lo in range(0, n, B):
-        c = min(B, n - lo)
-        for j in range(c):
-            jxx[j] = 0.0
-            jxy[j] = 0.0
-            jyy[j] = 0.0
-            jaa[j] = 0.0
-        for k in range(m):
-            axk, ayk, z2k, kkk = ax[k], ay[k], z2[k], kk[k]
-            bad = False
-            for j in range(c):
-                u = axk - x0[lo + j]
-                v = ayk - y0[lo + j]
-                s2 = u * u + v * v + z2k
-                bad |= s2 == 0.0
-                w = 1.0 / s2
-                a = w * kkk
-                b = a * w * (w * z2k + 1.0)
-                if inv_range_var != 0.0:
-                    b -= w * inv_range_var
-                jaa[j] += a
-                bu = b * u
-                jxy[j] -= bu * v
-                jxx[j] -= bu * u
-                jyy[j] -= b * v * v
-            if bad:
-                return False
-        for j in range(c):
-            xx = jxx[j] + jaa[j]
-            yy = jyy[j] + jaa[j]
-            out[lo + j] = xx * yy - jxy[j] * jxy[j]
-    return True
-
-
-# ---------------------------------------------------------------------------------------------
-# Planner: the shortest Dubins word of each leg that keeps clear of every circle
-# ---------------------------------------------------------------------------------------------
-@jit
-def _leg_distance(x, y, h, turns, seg, rho, qx, qy):
-    """Minimum distance from (qx, qy) to one Dubins leg (start x, y, h; turns (3,), seg (3,)).
-
-    The per-leg body of ``planning.geometry._min_distance_uniform``, operation by operation.
-    """
-    cos_h = np.cos(h)
-    sin_h = np.sin(h)
-    dx = qx - x
-    dy = qy - y
-    dist = np.sqrt(dx * dx + dy * dy)
-    for j in range(3):
-        ell = seg[j]
-        k = turns[j]
-        if k == 0:  # straight segment
-            x1 = x + ell * cos_h
-            y1 = y + ell * sin_h
-            h1, c1, s1 = h, cos_h, sin_h
-            ux = qx - x
-            uy = qy - y
-            t = ux * cos_h + uy * sin_h
-            d = np.abs(uy * cos_h - ux * sin_h)
-            if t <= 0.0 or t >= ell:
-                d = np.inf
-        else:
-            kf = float(k)
-            h1 = h + kf * ell / rho
-            c1 = np.cos(h1)
-            s1 = np.sin(h1)
-            ox = x - kf * rho * sin_h
-            oy = y + kf * rho * cos_h
-            x1 = ox + kf * rho * s1
-            y1 = oy - kf * rho * c1
-            vx = qx - ox
-            vy = qy - oy
-            rel = np.arctan2(cos_h * vx + sin_h * vy, kf * (sin_h * vx - cos_h * vy))
-            sweep = ell / rho
-            lim = sweep - 2.0 * np.pi if rel < 0.0 else sweep - 0.0
-            d = np.abs(np.sqrt(vx * vx + vy * vy) - rho)
-            if not rel <= lim:
-                d = np.inf
-        dist = min(dist, d)
-        ex = qx - x1
-        ey = qy - y1
-        dist = min(dist, np.sqrt(ex * ex + ey * ey))
-        x, y, h, cos_h, sin_h = x1, y1, h1, c1, s1
-    return dist
-
-
-@jit
-def shortest_clear_words(A, B, segs, totals, ctr, rad, turns, rho, tol, cost, word):
-    """Per leg A[i] -> B[i], the shortest word (``totals`` (n, 6)) clear of every circle.
-
-    ``planning.geometry._shortest_clear_words`` leg by leg: words in stable order of length;
-    a circle is checked exactly only when the leg passes its ellipse test
-    |c - a| + |c - b| - 2 r <= L + tol; the first word with every clearance >= -tol wins.
-    ``cost`` (n,) and ``word`` (n,) int8 are filled (+inf and -1 where no word is clear).
-    """
-    n = A.shape[0]
-    m = ctr.shape[0]
-    nw = totals.shape[1]
-    rank = np.empty(nw, dtype=np.int64)
-    focal = np.empty(m)
-    for i in range(n):
-        ax, ay, ah = A[i, 0], A[i, 1], A[i, 2]
-        for c in range(m):
-            ux = ctr[c, 0] - ax
-            uy = ctr[c, 1] - ay
-            vx = ctr[c, 0] - B[i, 0]
-            vy = ctr[c, 1] - B[i, 1]
-            focal[c] = np.sqrt(ux * ux + uy * uy) + np.sqrt(vx * vx + vy * vy) - 2.0 * rad[c]
-        for r in range(nw):  # stable insertion sort of the word lengths
-            rank[r] = r
-        for r in range(1, nw):
-            key = rank[r]
-            q = r - 1
-            while q >= 0 and totals[i, rank[q]] > totals[i, key]:
-                rank[q + 1] = rank[q]
-                q -= 1
-            rank[q + 1] = key
-        cost[i] = np.inf
-        word[i] = -1
-        for r in range(nw):
-            w = rank[r]
-            L = totals[i, w]
-            if not np.isfinite(L):
-                break
-            clear = True
-            for c in range(m):
-                if focal[c] <= L + tol:
-                    d = _leg_distance(ax, ay, ah, turns[w], segs[i, w], rho, ctr[c, 0], ctr[c, 1])
-                    if d - rad[c] < -tol:
-                        clear = False
-                        break
-            if clear:
-                cost[i] = L
-                word[i] = w
-                break

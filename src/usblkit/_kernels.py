@@ -7,15 +7,18 @@ draws, as :func:`usblkit.montecarlo.run_trials` draws them (``(2, m, k, s)``: co
 AUV, point, sample), and the per-point geometry, and returns either the errors and their
 validity or the per-(estimate, point) power sums that the Monte Carlo statistics merge.
 
-Why compiled: the NumPy kernels make ~20 passes over block-sized arrays per Gauss-Newton
-iteration and iterate whole groups until their slowest sample converges; the compiled
-``"shared-offset"`` kernel iterates each sample only until it converges (the compaction of
-unconverged samples, with no gather) and keeps every intermediate in registers. The kernels
-release the GIL (``nogil=True``), so ``run_trials(n_jobs=2)`` and threaded sweeps scale.
+These are the Monte Carlo's only implementation of its estimators. Why compiled: whole-array
+NumPy code makes ~20 passes over block-sized arrays per Gauss-Newton iteration and iterates
+whole groups until their slowest sample converges; the compiled ``"shared-offset"`` kernel
+iterates each sample only until it converges (the compaction of unconverged samples, with no
+gather) and keeps every intermediate in registers. The kernels release the GIL
+(``nogil=True``), so ``run_trials(n_jobs=2)`` and threaded sweeps scale. Numba is a dependency
+of usblkit (imported on the first call, never at start-up).
 
-Exactness: the arithmetic is NumPy's, operation by operation (no ``fastmath``, no FMA), and the
-sums over samples use NumPy's pairwise summation, so every result is bitwise identical to the
-NumPy reference kernels in :mod:`usblkit.montecarlo` (``tests/test_kernels.py``).
+Exactness: the arithmetic is NumPy's (no ``fastmath``, no FMA) and the sums over samples use
+NumPy's pairwise summation, so whole-array NumPy versions written in the same order of
+operations (the test oracles, ``tests/oracles/montecarlo_numpy.py``) give the same bits
+(``tests/test_kernels.py``).
 
 Geometry arrays are ``(m, P)`` float64, C-contiguous, indexed at points ``p0 .. p0 + k - 1``
 (``p0`` = the block's first point), so a run passes its whole setup without copies:
@@ -32,8 +35,8 @@ References
 
 from __future__ import annotations
 
-import importlib.util
 import time
+from collections.abc import Mapping
 from types import ModuleType
 from typing import Any
 
@@ -42,26 +45,18 @@ import numpy as np
 from usblkit._types import FloatArray
 
 __all__ = [
-    "available",
     "compile_all",
-    "grid_determinant",
     "loaded",
     "per_auv_errors",
     "per_auv_sums",
     "shared_offset_errors",
     "shared_offset_sums",
-    "shortest_clear_words",
 ]
 
 #: Estimator codes of the per-AUV kernels.
 KNOWN_DEPTH, RANGE = 0, 1
 
 _MODULE: ModuleType | None = None
-
-
-def available() -> bool:
-    """Whether Numba is installed (without importing it)."""
-    return importlib.util.find_spec("numba") is not None
 
 
 def loaded() -> bool:
@@ -95,7 +90,7 @@ def per_auv_sums(
     estimator: int,
     sigma_a: float,
     sigma_S: float,
-    geometry: dict[str, FloatArray],
+    geometry: Mapping[str, FloatArray],
     p0: int = 0,
 ) -> FloatArray:
     r"""Power sums (9, m, k) of the per-AUV estimators over one block of draws.
@@ -144,7 +139,7 @@ def per_auv_errors(
     estimator: int,
     sigma_a: float,
     sigma_S: float,
-    geometry: dict[str, FloatArray],
+    geometry: Mapping[str, FloatArray],
     p0: int = 0,
 ) -> tuple[FloatArray, FloatArray, np.ndarray]:
     """Errors e_x, e_y (m, k, s) [m] and validity (m, k, s) of the per-AUV estimators.
@@ -169,7 +164,7 @@ def per_auv_errors(
 
 
 def _shared_args(
-    noise: FloatArray, geometry: dict[str, FloatArray], sigma_a: float, max_iter: int
+    noise: FloatArray, geometry: Mapping[str, FloatArray], sigma_a: float, max_iter: int
 ) -> tuple[Any, ...]:
     g = geometry
     return (
@@ -182,7 +177,7 @@ def shared_offset_sums(
     noise: FloatArray,
     *,
     sigma_a: float,
-    geometry: dict[str, FloatArray],
+    geometry: Mapping[str, FloatArray],
     max_iter: int,
     p0: int = 0,
 ) -> FloatArray:
@@ -222,7 +217,7 @@ def shared_offset_errors(
     noise: FloatArray,
     *,
     sigma_a: float,
-    geometry: dict[str, FloatArray],
+    geometry: Mapping[str, FloatArray],
     max_iter: int,
     p0: int = 0,
 ) -> tuple[FloatArray, FloatArray, np.ndarray]:
@@ -235,33 +230,6 @@ def shared_offset_errors(
     ok = np.empty((k, s), dtype=np.bool_)
     _jit().shared_offset_block(*_shared_args(noise, geometry, sigma_a, max_iter), p0, dx, dy, ok)
     return dx, dy, ok
-
-
-def grid_determinant(
-    usv: FloatArray, auv_xy: FloatArray, z: FloatArray, kk: FloatArray, sigma_S: float | None
-) -> FloatArray:
-    """det J_m (depth known) of a fixed formation at a grid of USV positions [1/m⁴].
-
-    The compiled twin of ``fisher._fisher_2d_grid`` followed by the 2x2 determinant (same
-    operations, same bits). ``usv`` (..., 2) [m]; ``auv_xy`` (m, 2) [m]; ``z`` (m,) [m];
-    ``kk`` (m,) K²/sigma² [-]; ``sigma_S`` [m] or None.
-    """
-    flat = np.ascontiguousarray(usv, dtype=float).reshape(-1, 2)
-    out = np.empty(flat.shape[0])
-    irv = 0.0 if sigma_S is None else 1.0 / sigma_S**2
-    ok = _jit().grid_determinant(
-        np.ascontiguousarray(flat[:, 0]),
-        np.ascontiguousarray(flat[:, 1]),
-        np.ascontiguousarray(auv_xy[:, 0], dtype=float),
-        np.ascontiguousarray(auv_xy[:, 1], dtype=float),
-        np.ascontiguousarray(z * z, dtype=float),
-        np.ascontiguousarray(kk, dtype=float),
-        irv,
-        out,
-    )
-    if not ok:
-        raise ValueError("auv_xyz must not coincide with the USV array (slant range 0)")
-    return out.reshape(usv.shape[:-1])
 
 
 def compile_all() -> float:
@@ -278,47 +246,4 @@ def compile_all() -> float:
         per_auv_errors(W, None, estimator=est, sigma_a=0.1, sigma_S=0.0, geometry=geo)
     shared_offset_sums(W, sigma_a=0.1, geometry=geo, max_iter=2)
     shared_offset_errors(W, sigma_a=0.1, geometry=geo, max_iter=2)
-    grid_determinant(np.zeros((3, 2)), np.ones((2, 2)), np.ones(2), np.ones(2), None)
-    ends = np.array([[0.0, 0.0, 0.0]])  # only the argument types matter here
-    shortest_clear_words(
-        ends, ends + 1.0, np.ones((1, 6, 3)), np.ones((1, 6)), np.ones((1, 2)), np.ones(1),
-        np.zeros((6, 3), dtype=np.int8), rho=1.0, tolerance=0.0,
-    )  # fmt: skip
     return time.perf_counter() - t0
-
-
-def shortest_clear_words(
-    A: FloatArray,
-    B: FloatArray,
-    segs: FloatArray,
-    totals: FloatArray,
-    centres: FloatArray,
-    radii: FloatArray,
-    turns: Any,
-    *,
-    rho: float,
-    tolerance: float,
-) -> tuple[FloatArray, Any]:
-    """The compiled twin of ``planning.geometry._shortest_clear_words`` (same decisions).
-
-    ``A``, ``B`` (n, 3) leg ends [m, m, rad]; ``segs`` (n, 6, 3) and ``totals`` (n, 6) segment
-    and word lengths [m]; ``centres`` (m, 2), ``radii`` (m,) [m]; ``turns`` (6, 3) int8 turn
-    signs of the words. Returns (length [m], word index) per leg, +inf and -1 where none is clear.
-    """
-    n = A.shape[0]
-    cost = np.empty(n)
-    word = np.empty(n, dtype=np.int8)
-    _jit().shortest_clear_words(
-        np.ascontiguousarray(A, dtype=float),
-        np.ascontiguousarray(B, dtype=float),
-        np.ascontiguousarray(segs, dtype=float),
-        np.ascontiguousarray(totals, dtype=float),
-        np.ascontiguousarray(centres, dtype=float).reshape(-1, 2),
-        np.ascontiguousarray(radii, dtype=float).reshape(-1),
-        np.ascontiguousarray(turns, dtype=np.int8),
-        float(rho),
-        float(tolerance),
-        cost,
-        word,
-    )
-    return cost, word

@@ -42,7 +42,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from usblkit import _kernels, acoustics, ocean
+from usblkit import acoustics, ocean
 from usblkit._types import ArrayLike, FloatArray
 from usblkit._validation import as_float_array, check_last_axis, check_positive, check_range
 from usblkit.usbl import (
@@ -52,7 +52,7 @@ from usblkit.usbl import (
     sea_jacobian,
     wavenumber_spacing,
 )
-from usblkit.vocab import ENGINES, DepthMode, Engine, check_choice
+from usblkit.vocab import DepthMode
 
 __all__ = [
     "SeaNoise",
@@ -540,7 +540,6 @@ def information_determinant(
     sound_speed: float,
     phase_noise: PhaseNoise,
     timing_noise: float | None = None,
-    engine: Engine = "auto",
 ) -> FloatArray:
     r"""det J_m of the shared unknown (depth known) at a grid of USV positions [1/m⁴].
 
@@ -562,18 +561,12 @@ def information_determinant(
         sigma [rad] (see :func:`per_auv_fisher_information`).
     timing_noise : float, optional
         Round-trip timing sigma_t [s]: adds the measured slant range.
-    engine : {"auto", "numpy", "compiled"}
-        For a fixed formation: NumPy blocks, or one fused compiled loop
-        (:mod:`usblkit._compiled`, ~4x faster); ``"auto"`` takes the compiled loop from
-        :data:`COMPILED_MIN_POINTS` AUV-points (or once loaded) when Numba is installed.
-        Same result.
 
     Returns
     -------
     ndarray, shape (...)
         det J_m [1/m⁴].
     """
-    check_choice("engine", engine, ENGINES)
     K = wavenumber_spacing(frequency=frequency, spacing=spacing, sound_speed=sound_speed)
     sigma_S = _range_sigma(timing_noise, sound_speed)
     usv, auv = _check_geometry(usv_xy, auv_xyz)
@@ -590,23 +583,11 @@ def information_determinant(
         )
         return determinant(J)
     z, kk = fixed
-    n_points = usv.size // 2
-    compiled = engine == "compiled" or (
-        engine == "auto"
-        and (n_points * z.size >= COMPILED_MIN_POINTS or _kernels.loaded())
-        and _kernels.available()
-    )
-    if compiled:
-        return _kernels.grid_determinant(usv, auv[:, :2], z, kk, sigma_S)
     jxx, jxy, jyy = _fisher_2d_grid(usv, auv[:, :2], z, kk, sigma_S)
     jxx *= jyy  # det = J_xx J_yy - J_xy J_yx, as determinant()
     jxy *= jxy
     jxx -= jxy
     return jxx
-
-
-#: AUV-points (grid points x AUVs) from which ``engine="auto"`` takes the compiled loops.
-COMPILED_MIN_POINTS = 1 << 23
 
 
 # --------------------------------------------------------------------------------------------

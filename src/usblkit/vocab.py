@@ -13,7 +13,6 @@ from typing import Any, Literal, get_args
 
 __all__ = [
     "DEPTH_MODES",
-    "ENGINES",
     "ESTIMATORS",
     "FORMATION_POLICIES",
     "GUIDANCES",
@@ -23,7 +22,6 @@ __all__ = [
     "RM_POLICIES",
     "SIGMA_MODELS",
     "DepthMode",
-    "Engine",
     "Estimator",
     "FormationPolicy",
     "GuidanceName",
@@ -74,12 +72,6 @@ DEPTH_MODES: tuple[DepthMode, ...] = get_args(DepthMode)
 #: lines at the sound speed of the array (the paper's model).
 RayModel = Literal["ray-traced", "straight"]
 RAY_MODELS: tuple[RayModel, ...] = get_args(RayModel)
-
-
-#: Kernels of the hot loops: the compiled (Numba) ones for large runs, NumPy's for small ones
-#: (no import or compile cost), or one of them always. Results are bitwise the same.
-Engine = Literal["auto", "numpy", "compiled"]
-ENGINES: tuple[Engine, ...] = get_args(Engine)
 
 
 def check_choice(name: str, value: Any, choices: tuple[str, ...]) -> None:

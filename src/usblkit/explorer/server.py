@@ -42,22 +42,20 @@ def serve(
 
     The scenario is loaded (and validated) before the server starts, so a bad one fails at
     once; each browser session gets its own copy of the state. The compiled kernels are loaded
-    once here (~0.6 s; ~10 s the first time after an install): the planner's clearance checks
-    then run compiled, 2-2.5x faster per re-plan with the same routes, and so does the Monte
-    Carlo button. ``on_slow_start`` is called (from a timer thread) if that takes over
+    once here (~0.6 s; ~10 s the first time after an install), so the Monte Carlo button does
+    not pay for them. ``on_slow_start`` is called (from a timer thread) if that takes over
     :data:`SLOW_START_S`, so the first start after an install does not look hung.
     """
     initial = load_state(scenario)
-    if _kernels.available():
-        note = threading.Timer(SLOW_START_S, on_slow_start) if on_slow_start else None
+    note = threading.Timer(SLOW_START_S, on_slow_start) if on_slow_start else None
+    if note is not None:
+        note.daemon = True
+        note.start()
+    try:
+        _kernels.compile_all()
+    finally:
         if note is not None:
-            note.daemon = True
-            note.start()
-        try:
-            _kernels.compile_all()
-        finally:
-            if note is not None:
-                note.cancel()
+            note.cancel()
 
     def make(doc: Document) -> None:
         Explorer(doc, initial)

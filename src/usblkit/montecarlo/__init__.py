@@ -45,16 +45,17 @@ direction. Samples where an estimator fails are dropped and counted; dropping th
 the statistics (survivors are the well-behaved samples), so a nonzero ``n_failed`` is a
 warning.
 
-Why hand-written: the estimator kernels are a few fused, in-place array operations that keep
-the run within a small factor of the cost of drawing the normal variates (see
-benchmarks/bench_montecarlo.py); SciPy's generic least-squares solvers work one problem at a
-time, whereas the Gauss-Newton step here is one closed-form 2x2 solve vectorized over millions
-of samples. The kernels are tested against :mod:`usblkit.usbl`'s inverses.
+Why hand-written: each estimator is one compiled loop (:mod:`usblkit._kernels`) fusing the
+estimate and the power sums, which keeps the run within a small factor of the cost of drawing
+the normal variates (see benchmarks/bench_montecarlo.py); SciPy's generic least-squares solvers
+work one problem at a time, whereas the Gauss-Newton step here is one closed-form 2x2 solve per
+sample. The kernels are tested against :mod:`usblkit.usbl`'s inverses, SciPy's least squares
+and, bit for bit, against whole-array NumPy oracles (``tests/oracles``).
 
 Layout
 ------
 ``geometry`` (rings, validation, the nominal geometry the kernels read) · ``bounds`` (the CRLB
-of each estimator) · ``estimators`` (kernels and the registry name -> kernel, bound) ·
+of each estimator) · ``estimators`` (the registry name -> compiled kernels, bound) ·
 ``streams`` (block layout and one SeedSequence stream per block: the draws, hence the result,
 are bitwise identical for every ``chunk_size`` and ``n_jobs``) · ``statistics`` (named power
 sums, merged in block order, and the moments from them) · ``result`` (:class:`TrialResult`) ·
@@ -73,12 +74,7 @@ from usblkit.montecarlo.estimators import ESTIMATOR_MODELS, Estimates, Estimator
 from usblkit.montecarlo.geometry import ring_geometry
 from usblkit.montecarlo.result import TrialResult
 from usblkit.montecarlo.sea import SeaTrialResult, run_sea_trials
-from usblkit.montecarlo.trials import (
-    COMPILED_MIN_WORK,
-    run_trials,
-    trials_by_formation_size,
-    use_compiled,
-)
+from usblkit.montecarlo.trials import run_trials, trials_by_formation_size
 from usblkit.vocab import ESTIMATORS
 
 #: Deprecated alias of :func:`trials_by_formation_size` (figure names moved to
@@ -88,7 +84,6 @@ fig7_trials = trials_by_formation_size
 
 __all__ = [
     "BOUND_MODELS",
-    "COMPILED_MIN_WORK",
     "ESTIMATORS",
     "ESTIMATOR_MODELS",
     "EstimatorModel",
@@ -102,5 +97,4 @@ __all__ = [
     "run_sea_trials",
     "run_trials",
     "trials_by_formation_size",
-    "use_compiled",
 ]

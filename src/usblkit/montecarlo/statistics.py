@@ -34,9 +34,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from usblkit._types import FloatArray
-from usblkit.montecarlo.estimators import Estimates
 
-__all__ = ["FIELDS", "ErrorMoments", "PowerSums", "cell_sums", "error_moments"]
+__all__ = ["FIELDS", "ErrorMoments", "PowerSums", "error_moments"]
 
 #: The power sums, in the order of the leading axis of :attr:`PowerSums.data`.
 FIELDS = ("count", "sum_x", "sum_y", "sum_xx", "sum_xy", "sum_yy", "sum_rx", "sum_ry", "sum_rr")
@@ -108,32 +107,6 @@ class PowerSums:
         if stacked.shape[-1] != n_points:
             stacked = np.add.reduceat(stacked, starts, axis=-1)
         return PowerSums(np.moveaxis(stacked, 2, 1))
-
-
-def cell_sums(est: Estimates) -> PowerSums:
-    """Power sums (9, E, k) of a block's errors (E, k, s) over its samples (valid ones only)."""
-    ex, ey, valid = est.x, est.y, est.valid
-    Q = np.empty((len(FIELDS), *ex.shape))
-    Q[1], Q[2] = ex, ey
-    if valid is not None:
-        Q[0] = valid
-        Q[1][~valid] = 0.0
-        Q[2][~valid] = 0.0
-    ex, ey = Q[1], Q[2]
-    np.multiply(ex, ex, out=Q[3])
-    np.multiply(ex, ey, out=Q[4])
-    np.multiply(ey, ey, out=Q[5])
-    r = Q[8]
-    np.add(Q[3], Q[5], out=r)
-    np.multiply(r, ex, out=Q[6])
-    np.multiply(r, ey, out=Q[7])
-    r *= r
-    if valid is not None:
-        return PowerSums(Q.sum(axis=-1))
-    out = np.empty(Q.shape[:-1])
-    out[0] = Q.shape[-1]  # every sample counts
-    out[1:] = Q[1:].sum(axis=-1)
-    return PowerSums(out)
 
 
 @dataclass(frozen=True)

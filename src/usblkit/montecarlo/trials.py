@@ -1,9 +1,9 @@
 """The Monte Carlo driver: :func:`run_trials` as a pipeline of named stages.
 
 validate (:class:`TrialRun`) -> nominal geometry and kernel inputs -> per block: draw
-(:mod:`~usblkit.montecarlo.streams`), estimate (the kernel of
-:data:`~usblkit.montecarlo.estimators.ESTIMATOR_MODELS`), reduce to power sums
-(:mod:`~usblkit.montecarlo.statistics`) -> merge per point in block order -> moments, bound
+(:mod:`~usblkit.montecarlo.streams`), estimate and reduce to power sums (the compiled ``sums``
+of :data:`~usblkit.montecarlo.estimators.ESTIMATOR_MODELS`, see
+:mod:`~usblkit.montecarlo.statistics`) -> merge per point in block order -> moments, bound
 and :class:`~usblkit.montecarlo.result.TrialResult`. Threads run whole chunks of blocks;
 results are merged in block order, so the numbers do not depend on ``chunk_size`` or
 ``n_jobs``.
@@ -12,32 +12,29 @@ results are merged in block order, so the numbers do not depend on ``chunk_size`
 from __future__ import annotations
 
 import functools
-from collections.abc import Callable, Iterable, Mapping
+from collections.abc import Callable, Iterable
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
 
-from usblkit import _kernels
 from usblkit._types import ArrayLike, FloatArray
 from usblkit._validation import check_nonnegative, check_positive
 from usblkit.montecarlo.bounds import bound_covariance, check_estimator
-from usblkit.montecarlo.compiled import flat_geometry
-from usblkit.montecarlo.estimators import ESTIMATOR_MODELS, EstimatorModel, KernelInputs
+from usblkit.montecarlo.estimators import (
+    ESTIMATOR_MODELS,
+    EstimatorModel,
+    KernelInputs,
+    kernel_arrays,
+)
 from usblkit.montecarlo.geometry import as_int, nominal_geometry, resolve_geometry
 from usblkit.montecarlo.result import TrialResult
-from usblkit.montecarlo.statistics import PowerSums, cell_sums, error_moments
+from usblkit.montecarlo.statistics import PowerSums, error_moments
 from usblkit.montecarlo.streams import Block, block_generator, block_layout, chunk_blocks, draw
 from usblkit.usbl import wavenumber_spacing
-from usblkit.vocab import ENGINES, Engine, Estimator, check_choice
+from usblkit.vocab import Estimator
 
-__all__ = [
-    "COMPILED_MIN_WORK",
-    "TrialRun",
-    "run_trials",
-    "trials_by_formation_size",
-    "use_compiled",
-]
+__all__ = ["TrialRun", "run_trials", "trials_by_formation_size"]
 
 Progress = Callable[[int, int], None]
 
@@ -62,7 +59,6 @@ class TrialRun:
     tol: float
     auv_xyz: FloatArray  #: (P, m, 3) [m]
     usv_xy: FloatArray  #: (P, 2) [m]
-    compiled: bool = False  #: run the blocks with the model's compiled twin (same numbers)
 
     @property
     def model(self) -> EstimatorModel:
@@ -97,7 +93,6 @@ def run_trials(
     max_iter: int = 50,
     tol: float = 1e-4,
     progress: Progress | None = None,
-    engine: Engine = "auto",
 ) -> TrialResult:
     # Over 80 lines only by its numpydoc of 20 parameters; the body is the 5-stage pipeline.
     r"""Monte Carlo of a USBL estimator over a batch of geometries, next to its CRLB.
@@ -153,14 +148,6 @@ def run_trials(
         below any Monte Carlo standard error.
     progress : callable, optional
         ``progress(done, total)`` in samples, called in the calling thread after each chunk.
-    engine : {"auto", "numpy", "compiled"}
-        The estimator kernels: NumPy's, or their compiled twins
-        (:mod:`usblkit.montecarlo.compiled`: Numba loops fusing the estimate and the power
-        sums, releasing the GIL, ~1.3-4x faster); ``"auto"`` takes the compiled ones when
-        Numba is installed and the run has at least :data:`COMPILED_MIN_WORK` AUV-samples or
-        they are already loaded in the process. Does not change the result (bitwise;
-        ``tests/test_kernels.py``). The first compiled run after an install compiles the
-        kernels (seconds, then cached on disk).
 
     Returns
     -------
@@ -168,7 +155,6 @@ def run_trials(
         See :mod:`usblkit.montecarlo.statistics` for the point error and its standard error.
     """
     run = _validate(
-        engine=engine,
         estimator=estimator,
         frequency=frequency,
         spacing=spacing,
@@ -193,29 +179,13 @@ def run_trials(
         ),
     )
     inputs = _kernel_inputs(run)
-    flat = flat_geometry(inputs.geometry, inputs.step_tol) if run.compiled else None
     layout = block_layout(run.auv_xyz.shape[0], run.n_samples, run.block_size)
-    sums = _accumulate(run, inputs, layout, progress, flat)
+    sums = _accumulate(run, inputs, layout, progress)
     return _summarise(run, sums)
-
-
-#: AUV-samples from which ``engine="auto"`` takes the compiled kernels (or any size once they
-#: are loaded in the process): below, loading them (``import numba`` and the cached machine
-#: code, ~0.3 s) costs more than it saves.
-COMPILED_MIN_WORK = 1 << 22
-
-
-def use_compiled(engine: str, work: int) -> bool:
-    """Whether a run of ``work`` AUV-samples takes the compiled kernels (see ``run_trials``)."""
-    check_choice("engine", engine, ENGINES)
-    if engine == "auto":
-        return (work >= COMPILED_MIN_WORK or _kernels.loaded()) and _kernels.available()
-    return engine == "compiled"
 
 
 def _validate(
     *,
-    engine: Engine,
     estimator: Estimator,
     frequency: float,
     spacing: float,
@@ -232,7 +202,6 @@ def _validate(
     geometry: Callable[[], tuple[FloatArray, FloatArray]],
 ) -> TrialRun:
     """Check every setting, then build the geometry (``ValueError`` names the first bad one)."""
-    check_choice("engine", engine, ENGINES)
     check_estimator(estimator)
     K = wavenumber_spacing(frequency=frequency, spacing=spacing, sound_speed=sound_speed)
     sigma = float(check_positive("phase_noise", phase_noise, unit="rad"))
@@ -258,7 +227,6 @@ def _validate(
         tol=tol_f,
         auv_xyz=xyz,
         usv_xy=usv,
-        compiled=use_compiled(engine, xyz.shape[0] * xyz.shape[1] * ints["n_samples"]),
         **ints,
     )
 
@@ -269,45 +237,31 @@ def _kernel_inputs(run: TrialRun) -> KernelInputs:
     sigma, K = run.phase_noise, run.wavenumber_spacing
     bound_scale = crlb_width * sigma / K  # sqrt(trace J_m^-1) [m]
     return KernelInputs(
-        geometry=geometry,
+        arrays=kernel_arrays(geometry, (run.tol * bound_scale)[:, None]),
         sigma_a=sigma / K,
         sigma_S=run.sound_speed * run.timing_noise / 2.0,
         max_iter=run.max_iter,
-        step_tol=(run.tol * bound_scale)[:, None],
     )
 
 
-def _run_block(
-    run: TrialRun,
-    inputs: KernelInputs,
-    layout: tuple[Block, ...],
-    flat: Mapping[str, FloatArray] | None,
-    j: int,
-) -> PowerSums:
-    """Draw, estimate and reduce block j: power sums (9, E, k).
-
-    With ``flat`` (the compiled path) the model's compiled twin fuses estimate and reduction.
-    """
+def _run_block(run: TrialRun, inputs: KernelInputs, layout: tuple[Block, ...], j: int) -> PowerSums:
+    """Draw, estimate and reduce block j: power sums (9, E, k)."""
     blk = layout[j]
     model = run.model
     rng = block_generator(run.seed, j)
     with_range = model.range_noise and inputs.sigma_S > 0.0
-    draws = draw(rng, inputs.geometry.n_auv, blk, range_noise=with_range)
-    if flat is not None and model.compiled is not None:
-        args = (inputs.sigma_a, inputs.sigma_S, inputs.max_iter)
-        return PowerSums(model.compiled(flat, draws, blk.p0, *args))
-    return cell_sums(model.kernel(inputs.points(blk.p0, blk.p1), draws))
+    draws = draw(rng, run.auv_xyz.shape[1], blk, range_noise=with_range)
+    return PowerSums(model.sums(inputs, draws, blk.p0))
 
 
 def _run_chunk(
     run: TrialRun,
     inputs: KernelInputs,
     layout: tuple[Block, ...],
-    flat: Mapping[str, FloatArray] | None,
     blocks: range,
 ) -> list[PowerSums]:
     """The power sums of a chunk's blocks, in block order (the unit of work of a thread)."""
-    return [_run_block(run, inputs, layout, flat, j) for j in blocks]
+    return [_run_block(run, inputs, layout, j) for j in blocks]
 
 
 def _accumulate(
@@ -315,11 +269,10 @@ def _accumulate(
     inputs: KernelInputs,
     layout: tuple[Block, ...],
     progress: Progress | None,
-    flat: Mapping[str, FloatArray] | None = None,
 ) -> PowerSums:
     """Run every chunk (threads if ``n_jobs`` > 1) and merge the cells per point, (9, P, E)."""
     chunks = chunk_blocks(layout, run.chunk_size)
-    work = functools.partial(_run_chunk, run, inputs, layout, flat)
+    work = functools.partial(_run_chunk, run, inputs, layout)
     results: Iterable[list[PowerSums]]
     pool = None
     if run.n_jobs == 1 or len(chunks) == 1:

@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from usblkit import _kernels, dubins
+from usblkit import dubins
 from usblkit._types import ArrayLike, FloatArray
 from usblkit._validation import check_nonnegative, check_positive
 
@@ -293,17 +293,7 @@ def _shortest_clear_words(
 
     Words are tried shortest first; a circle is checked exactly (:func:`_min_distance`) only
     when the leg passes its ellipse test. Returns (length, word), +inf and -1 where none is.
-
-    When the compiled kernels are already loaded in the process (a long-running explorer
-    server loads them at start; a one-shot ``usblkit plan`` does not pay ``import numba``),
-    :func:`usblkit._kernels.shortest_clear_words` makes the same decisions leg by leg
-    (``tests/test_planning_compiled.py``).
     """
-    if _kernels.loaded():
-        return _kernels.shortest_clear_words(
-            A, B, segs, totals, np.asarray(centres, dtype=float), np.asarray(radii, dtype=float),
-            _WORD_TURNS, rho=rho, tolerance=tolerance,
-        )  # fmt: skip
     nl = A.shape[0]
     cost = np.full(nl, np.inf)
     word = np.full(nl, -1, dtype=np.int8)

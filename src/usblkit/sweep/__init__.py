@@ -51,8 +51,8 @@ from usblkit.sweep.load import auto_cells_per_task, load_sweep, loads_sweep
 from usblkit.sweep.result import SweepResult, assemble
 from usblkit.sweep.run import (
     LOCAL_SCHEDULERS,
+    THREADED_MIN_WORK,
     auto_scheduler,
-    monte_carlo_trials,
     monte_carlo_work,
     run_sweep,
 )
@@ -86,12 +86,12 @@ __all__ = [
     "SweepSpecError",
     "assemble",
     "auto_cells_per_task",
+    "THREADED_MIN_WORK",
     "auto_scheduler",
     "cell_seed",
     "compute_cells",
     "load_sweep",
     "loads_sweep",
-    "monte_carlo_trials",
     "monte_carlo_work",
     "run_sweep",
 ]

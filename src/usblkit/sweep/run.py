@@ -10,7 +10,6 @@ writes the checkpoint and reports progress.
 
 from __future__ import annotations
 
-import functools
 import os
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
@@ -27,9 +26,9 @@ from usblkit.sweep.store import TaskStore, open_store
 __all__ = [
     "LOCAL_SCHEDULERS",
     "TaskSink",
+    "THREADED_MIN_WORK",
     "auto_scheduler",
     "map_tasks",
-    "monte_carlo_trials",
     "monte_carlo_work",
     "run_sweep",
 ]
@@ -139,8 +138,8 @@ def run_sweep(
     ----------
     spec : SweepSpec
     scheduler : str
-        ``"auto"`` (default: :func:`auto_scheduler`, ``"threads"`` for a sweep whose cells run
-        the compiled Monte Carlo, else ``"synchronous"``), ``"threads"``, ``"processes"``,
+        ``"auto"`` (default: :func:`auto_scheduler`, ``"threads"`` for a large Monte Carlo
+        sweep, else ``"synchronous"``), ``"threads"``, ``"processes"``,
         ``"synchronous"`` (Dask's local schedulers), or a cluster address
         ``"tcp://HOST:PORT"`` / ``"tls://..."`` (dask.distributed).
     out_dir : path, optional
@@ -156,7 +155,7 @@ def run_sweep(
         An existing client to use instead of ``scheduler``.
     trials : callable, optional
         Stand-in for :func:`usblkit.montecarlo.run_trials` (see
-        :func:`~usblkit.sweep.cells.compute_cells`); default :func:`monte_carlo_trials`.
+        :func:`~usblkit.sweep.cells.compute_cells`).
     num_workers : int, optional
         Threads or processes of the local Dask schedulers (default: Dask's, the CPU count).
 
@@ -165,10 +164,8 @@ def run_sweep(
     SweepResult
     """
     is_cluster = _check_scheduler(scheduler, client)
-    if trials is None:
-        trials = monte_carlo_trials(spec)
     if scheduler == "auto":
-        scheduler = auto_scheduler(spec, trials)
+        scheduler = auto_scheduler(spec)
     n_tasks = len(spec.tasks())
     store, reused = _open(spec, out_dir, resume)
     todo = [t for t in range(n_tasks) if t not in reused]
@@ -204,34 +201,21 @@ def monte_carlo_work(spec: SweepSpec) -> int:
     return int(np.sum(par["samples"].astype(np.int64) * par["m"]))
 
 
-def monte_carlo_trials(spec: SweepSpec) -> Callable[..., Any] | None:
-    """The ``run_trials`` of the sweep's cells: the compiled kernels for a large sweep.
-
-    A sweep's cells are small Monte Carlo runs (below ``montecarlo.COMPILED_MIN_WORK`` each,
-    so ``engine="auto"`` would run them in NumPy, holding the GIL between NumPy calls), but the
-    sweep as a whole is large: from ``COMPILED_MIN_WORK`` AUV-samples over all its cells the
-    cells run ``engine="compiled"`` (same results, bit for bit): the kernels are loaded once
-    per worker and release the GIL, so the ``threads`` scheduler scales. None (the default
-    ``run_trials``) otherwise.
-    """
-    from usblkit import _kernels
-    from usblkit.montecarlo import COMPILED_MIN_WORK, run_trials
-
-    if not _kernels.available() or monte_carlo_work(spec) < COMPILED_MIN_WORK:
-        return None
-    return functools.partial(run_trials, engine="compiled")
+#: AUV-samples of a sweep's Monte Carlo from which its cells run on threads (below, loading the
+#: compiled kernels in each thread's first cell and the threads' overhead cost more than the
+#: parallel kernels save).
+THREADED_MIN_WORK = 1 << 22
 
 
-def auto_scheduler(spec: SweepSpec, trials: Callable[..., Any] | None) -> str:
-    """``"threads"`` when the cells run the compiled Monte Carlo, else ``"synchronous"``.
+def auto_scheduler(spec: SweepSpec) -> str:
+    """``"threads"`` for a Monte Carlo sweep of at least :data:`THREADED_MIN_WORK` AUV-samples.
 
-    Threads only pay where the work releases the GIL: the compiled kernels do (and hold
-    nearly all of a large Monte Carlo sweep's time), the NumPy kernels and the bound columns
+    Threads only pay where the work releases the GIL: the compiled Monte Carlo kernels do (and
+    hold nearly all of a large Monte Carlo sweep's time); small cells and the bound columns
     hold it between short NumPy calls, so there threads add their overhead (~0.2 ms per task)
-    and contention without a gain (benchmarks/bench_sweep.py).
+    and contention without a gain (benchmarks/bench_sweep.py). Else ``"synchronous"``.
     """
-    compiled = isinstance(trials, functools.partial) and trials.keywords.get("engine") == "compiled"
-    return "threads" if spec.monte_carlo and compiled else "synchronous"
+    return "threads" if monte_carlo_work(spec) >= THREADED_MIN_WORK else "synchronous"
 
 
 def _read(store: TaskStore | None, task_id: int) -> dict[str, np.ndarray]:
