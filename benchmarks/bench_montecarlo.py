@@ -75,15 +75,11 @@ def run(estimator: str, m: int, n_jobs: int = 1, engine: str = "numpy") -> mc.Tr
 
 def _run(estimator: str, m: int, n_jobs: int) -> mc.TrialResult:
     return mc.run_trials(
-        P,
-        DEPTH,
-        **PAPER,
-        phase_noise=SIGMA,
+        mc.TrialGeometry.ring(P, DEPTH, n_auv=m),
+        array=usbl.UsblArray(**PAPER),
+        noise=usbl.MeasurementNoise(phase=SIGMA),
         estimator=estimator,  # type: ignore[arg-type]
-        n_auv=m,
-        n_samples=N_SAMPLES,
-        seed=1,
-        n_jobs=n_jobs,
+        design=mc.TrialDesign(n_samples=N_SAMPLES, seed=1, n_jobs=n_jobs),
     )
 
 

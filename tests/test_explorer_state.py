@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from usblkit import acoustics, analysis, fisher, formation, montecarlo
+from usblkit import acoustics, analysis, fisher, formation, montecarlo, usbl
 from usblkit.cli import app
 from usblkit.explorer import state as st
 from usblkit.scenario import ScenarioError, load_scenario
@@ -117,8 +117,9 @@ def test_monte_carlo_is_run_trials_and_reports_progress(paper: st.Scenario) -> N
     seen: list[tuple[int, int]] = []
     v = st.monte_carlo(sc, progress=lambda d, t: seen.append((d, t)), chunk_size=16_384)
     ref = montecarlo.run_trials(
-        [0.0, 1000.0], 800.0, **sc.array_kwargs(), phase_noise=0.01, estimator="shared-offset",
-        azimuths=formation.optimal_azimuths(3), n_samples=200, seed=0,
+        montecarlo.TrialGeometry.ring([0.0, 1000.0], 800.0, azimuths=formation.optimal_azimuths(3)),
+        array=usbl.UsblArray(**sc.array_kwargs()), noise=usbl.MeasurementNoise(phase=0.01),
+        estimator="shared-offset", design=montecarlo.TrialDesign(n_samples=200, seed=0),
     )  # fmt: skip
     np.testing.assert_array_equal(v.point_error, ref.point_error)  # chunking never changes draws
     np.testing.assert_allclose(v.bound, ref.bound_point_error)

@@ -9,9 +9,11 @@ import pytest
 from numpy.testing import assert_allclose
 
 from usblkit.figures.montecarlo import plot_fig7
+from usblkit.montecarlo import TrialDesign
 from usblkit.reproduce import fig7_trials
+from usblkit.usbl import MeasurementNoise, UsblArray
 
-PAPER = {"frequency": 10e3, "spacing": 0.04, "sound_speed": 1500.0, "phase_noise": 0.01}
+PAPER = {"array": UsblArray(10e3, 0.04, 1500.0), "noise": MeasurementNoise(phase=0.01)}
 
 
 def test_fig7_trials_and_plot():
@@ -20,8 +22,7 @@ def test_fig7_trials_and_plot():
         **PAPER,
         horizontal_distance=[0.0, 1500.0, 3000.0],
         n_auv=(1, 3),
-        n_samples=200,
-        seed=1,
+        design=TrialDesign(n_samples=200, seed=1),
         progress=lambda d, t: calls.append((d, t)),
     )
     assert sorted(res) == [1, 3]

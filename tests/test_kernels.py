@@ -22,6 +22,7 @@ import numpy as np
 import pytest
 from numpy.testing import assert_array_equal
 
+from _montecarlo_helpers import call_trials
 from oracles.montecarlo_numpy import oracle_sums
 from usblkit import _kernels
 from usblkit import montecarlo as mc
@@ -34,16 +35,16 @@ FIELDS = [f.name for f in dataclasses.fields(mc.TrialResult)]
 ORACLE_MODELS = {
     name: dataclasses.replace(model, sums=oracle_sums(name))
     for name, model in mc.ESTIMATOR_MODELS.items()
+    if name in mc.ESTIMATORS
 }
 
 
 def both(**kw) -> tuple[mc.TrialResult, mc.TrialResult]:
     """The run with the NumPy oracles and the library's run (compiled kernels)."""
-    kw.setdefault("phase_noise", 0.01)
     with pytest.MonkeyPatch.context() as mp:
         mp.setattr(trials, "ESTIMATOR_MODELS", ORACLE_MODELS)
-        a = mc.run_trials(**PAPER, **kw)
-    b = mc.run_trials(**PAPER, **kw)
+        a = call_trials(PAPER, **kw)
+    b = call_trials(PAPER, **kw)
     return a, b
 
 

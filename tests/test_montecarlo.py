@@ -19,9 +19,17 @@ import pytest
 from numpy.testing import assert_allclose, assert_array_equal
 from scipy.optimize import least_squares
 
+from _montecarlo_helpers import call_trials
 from usblkit import fisher, usbl
 from usblkit.formation import optimal_azimuths, ring
-from usblkit.montecarlo import TrialResult, bound_covariance, ring_geometry, run_trials
+from usblkit.montecarlo import (
+    SeaSetup,
+    TrialGeometry,
+    TrialResult,
+    bound_covariance,
+    ring_geometry,
+    run_trials,
+)
 
 SIGMA = 0.01  # rad, SPEC default
 K = 2 * math.pi * 10e3 * 0.04 / 1500.0
@@ -33,8 +41,7 @@ def trials(paper_array: Mapping[str, float]):
     """run_trials on the paper's array, phase_noise = SIGMA unless given."""
 
     def run(*args, **kw) -> TrialResult:
-        kw.setdefault("phase_noise", SIGMA)
-        return run_trials(*args, **paper_array, **kw)
+        return call_trials(paper_array, *args, **kw)
 
     return run
 
@@ -446,11 +453,14 @@ def test_failures_are_counted_not_hidden(trials):
 @pytest.mark.parametrize(
     ("kwargs", "match"),
     [
-        ({"estimator": "ml"}, r"estimator must be one of known-depth, range, shared-offset"),
+        (
+            {"estimator": "ml"},
+            r"estimator must be one of 'known-depth', 'range', 'shared-offset', 'sea-ray-traced'",
+        ),
         ({"n_samples": 1}, r"n_samples must be an integer in \[2, inf\); got 1"),
         ({"n_samples": 2.5}, r"n_samples must be an integer"),
-        ({"phase_noise": 0.0}, r"phase_noise must be in \(0, inf\) rad; got 0"),
-        ({"timing_noise": -1.0}, r"timing_noise must be in \[0, inf\) s; got -1"),
+        ({"phase_noise": 0.0}, r"noise.phase must be in \(0, inf\) rad; got 0"),
+        ({"timing_noise": -1.0}, r"noise.timing must be in \[0, inf\) s; got -1"),
         ({"seed": -1}, r"seed must be an integer in \[0, inf\); got -1"),
         ({"chunk_size": 0}, r"chunk_size must be an integer in \[1, inf\)"),
         ({"n_jobs": 0}, r"n_jobs must be an integer in \[1, inf\)"),
@@ -465,9 +475,8 @@ def test_failures_are_counted_not_hidden(trials):
     ],
 )
 def test_bad_input_names_the_argument_and_range(paper_array: Mapping[str, float], kwargs, match):
-    kw = {"phase_noise": SIGMA, **kwargs}
     with pytest.raises(ValueError, match=match):
-        run_trials(500.0, 800.0, **paper_array, **kw)
+        call_trials(paper_array, 500.0, 800.0, **kwargs)
 
 
 def test_bad_geometry_and_array(trials):
@@ -475,16 +484,22 @@ def test_bad_geometry_and_array(trials):
         trials(500.0, 0.0)
     with pytest.raises(ValueError, match=r"horizontal_distance must be in \[0, inf\) m; got -1"):
         trials(-1.0, 800.0)
-    with pytest.raises(ValueError, match=r"auv_xyz excludes"):
-        trials(500.0, 800.0, auv_xyz=np.ones((1, 3)))
     with pytest.raises(ValueError, match=r"auv_xyz depth \(z\) must be in \(0, inf\) m"):
         trials(auv_xyz=np.zeros((2, 3)))
     with pytest.raises(ValueError, match=r"pass horizontal_distance and depth"):
         trials()
     with pytest.raises(ValueError, match=r"spacing must be in \(0, 0.075\) m"):
-        run_trials(
-            500.0, 800.0, frequency=10e3, spacing=0.08, sound_speed=1500.0, phase_noise=SIGMA
-        )
+        call_trials({"frequency": 10e3, "spacing": 0.08, "sound_speed": 1500.0}, 500.0, 800.0)
+    geo = TrialGeometry.ring(500.0, 800.0)
+    array = usbl.UsblArray(10e3, 0.04, 1500.0)
+    with pytest.raises(ValueError, match=r"the Monte Carlo models phase and timing noise only"):
+        run_trials(geo, array=array, noise=usbl.MeasurementNoise(phase=SIGMA, gps=1.0))
+    with pytest.raises(ValueError, match=r"has no at-sea nuisances; got noise.heading"):
+        run_trials(geo, array=array, noise=fisher.SeaNoise(phase=SIGMA, heading=0.01))
+    with pytest.raises(ValueError, match=r"sea is for the 'sea-\*' models only"):
+        run_trials(geo, array=array, noise=usbl.MeasurementNoise(phase=SIGMA), sea=SeaSetup())
+    with pytest.raises(ValueError, match=r"auv_xyz excludes"):
+        trials(500.0, 800.0, auv_xyz=np.ones((1, 3)))
 
 
 # ------------------------------------------------------------------------------------------

@@ -16,7 +16,13 @@ from numpy.testing import assert_allclose, assert_array_equal
 
 from oracles.montecarlo_numpy import cell_sums
 from usblkit import fisher, usbl
-from usblkit.montecarlo import BOUND_MODELS, ESTIMATOR_MODELS, ESTIMATORS, ring_geometry
+from usblkit.montecarlo import (
+    BOUND_MODELS,
+    ESTIMATOR_MODELS,
+    ESTIMATORS,
+    TRIAL_MODELS,
+    ring_geometry,
+)
 from usblkit.montecarlo.estimators import Estimates, KernelInputs, kernel_arrays
 from usblkit.montecarlo.geometry import nominal_geometry
 from usblkit.montecarlo.statistics import PowerSums, error_moments
@@ -34,11 +40,11 @@ K = 2 * math.pi * 10e3 * 0.04 / 1500.0
 
 
 def test_registry_covers_the_vocabulary():
-    assert tuple(ESTIMATOR_MODELS) == ESTIMATORS
+    assert tuple(ESTIMATOR_MODELS) == TRIAL_MODELS
     assert tuple(BOUND_MODELS) == ESTIMATORS
     for name, model in ESTIMATOR_MODELS.items():
         assert model.name == name
-        assert model.bound is BOUND_MODELS[name]
+        assert model.dims == (2 if name in ESTIMATORS else 3)
     assert ESTIMATOR_MODELS["shared-offset"].n_estimates(4) == 1
     assert ESTIMATOR_MODELS["known-depth"].n_estimates(4) == 4
 
@@ -153,7 +159,7 @@ def test_power_sums_and_moments_match_numpy():
     sums = cell_sums(Estimates(ex, ey, valid))
     assert sums.data.shape == (9, 2, 3)
     assert_array_equal(sums.count, valid.sum(-1))
-    assert_allclose(sums.sum_x, np.where(valid, ex, 0).sum(-1), rtol=1e-12)
+    assert_allclose(sums.field("sum_x"), np.where(valid, ex, 0).sum(-1), rtol=1e-12)
     mom = error_moments(PowerSums(sums.data))
     for e in range(2):
         for k in range(3):

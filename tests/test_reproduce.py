@@ -19,7 +19,7 @@ import pytest
 from numpy.testing import assert_allclose
 from typer.testing import CliRunner
 
-from usblkit import acoustics, analysis, formation, montecarlo
+from usblkit import acoustics, analysis, formation, montecarlo, usbl
 from usblkit.cli import app
 from usblkit.cli._common import prepare_output
 from usblkit.report import fmt
@@ -81,14 +81,11 @@ def test_results_agree_with_library(paper_scenario, report_dir: Path) -> None:
 def _fig7_m2_ratio(sc, mc: dict, seed: int) -> np.ndarray:
     """The m = 2 Monte Carlo ratio of Fig. 7 recomputed by the library with ``seed``."""
     ref = montecarlo.run_trials(
-        mc["m2"]["horizontal_distance_m"],
-        800.0,
-        n_auv=2,
+        montecarlo.TrialGeometry.ring(mc["m2"]["horizontal_distance_m"], 800.0, n_auv=2),
+        array=usbl.UsblArray(**sc.array_kwargs()),
+        noise=usbl.MeasurementNoise(phase=sc.usbl.phase_noise),
         estimator="shared-offset",
-        n_samples=mc["samples"],
-        seed=seed,
-        **sc.array_kwargs(),
-        phase_noise=sc.usbl.phase_noise,
+        design=montecarlo.TrialDesign(n_samples=mc["samples"], seed=seed),
     )
     return np.asarray(ref.ratio)
 

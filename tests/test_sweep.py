@@ -29,8 +29,9 @@ from typer.testing import CliRunner
 
 from usblkit import sweep
 from usblkit.cli import app
-from usblkit.montecarlo import run_trials
+from usblkit.montecarlo import TrialDesign, TrialGeometry, run_trials
 from usblkit.sweep import SweepSpecError, cell_seed, compute_cells, loads_sweep, run_sweep
+from usblkit.usbl import MeasurementNoise, UsblArray
 
 K_PAPER = 2 * math.pi * 10e3 * 0.04 / 1500.0  # SPEC §2: 1.6755160819 rad
 
@@ -262,14 +263,13 @@ def test_monte_carlo_cell_is_a_thin_adapter_over_run_trials(mc_spec: sweep.Sweep
     got = compute_cells(mc_spec, [cell])
     par = mc_spec.parameters([cell])
     direct = run_trials(
-        float(par["horizontal_distance"][0]),
-        float(par["depth"][0]),
-        **mc_spec.scenario.array_kwargs(),
-        phase_noise=float(par["phase_noise"][0]),
-        estimator=str(par["estimator"][0]),
-        n_auv=int(par["m"][0]),
-        n_samples=int(par["samples"][0]),
-        seed=cell_seed(mc_spec.seed, cell),
+        TrialGeometry.ring(
+            float(par["horizontal_distance"][0]), float(par["depth"][0]), n_auv=int(par["m"][0])
+        ),
+        array=UsblArray(**mc_spec.scenario.array_kwargs()),
+        noise=MeasurementNoise(phase=float(par["phase_noise"][0])),
+        estimator=str(par["estimator"][0]),  # type: ignore[arg-type]
+        design=TrialDesign(n_samples=int(par["samples"][0]), seed=cell_seed(mc_spec.seed, cell)),
     )
     assert got["mc_point_error_sq_m2"][0] == direct.point_error_sq[0]
     assert got["mc_bound_m2"][0] == direct.bound[0]
@@ -359,11 +359,11 @@ class CountingTrials:
         self.calls = 0
         self.interrupt_after = interrupt_after
 
-    def __call__(self, **kwargs: Any) -> Any:
+    def __call__(self, *args: Any, **kwargs: Any) -> Any:
         if self.interrupt_after is not None and self.calls >= self.interrupt_after:
             raise KeyboardInterrupt
         self.calls += 1
-        return run_trials(**kwargs)
+        return run_trials(*args, **kwargs)
 
 
 def test_resume_recomputes_only_missing_tasks(

@@ -13,9 +13,11 @@ from pathlib import Path
 import numpy as np
 
 from usblkit.figures.montecarlo import plot_fig7
+from usblkit.montecarlo import TrialDesign
 from usblkit.reproduce import fig7_trials
+from usblkit.usbl import MeasurementNoise, UsblArray
 
-PAPER = {"frequency": 10e3, "spacing": 0.04, "sound_speed": 1500.0, "phase_noise": 0.01}
+PAPER = {"array": UsblArray(10e3, 0.04, 1500.0), "noise": MeasurementNoise(phase=0.01)}
 
 
 def main() -> None:
@@ -26,7 +28,10 @@ def main() -> None:
     args = parser.parse_args()
     p = np.linspace(0.0, 3000.0, 13)
     results = fig7_trials(
-        **PAPER, depth=800.0, horizontal_distance=p, n_samples=args.samples, seed=args.seed
+        **PAPER,
+        depth=800.0,
+        horizontal_distance=p,
+        design=TrialDesign(n_samples=args.samples, seed=args.seed),
     )
     for m, res in results.items():
         ratios = ", ".join(

@@ -507,3 +507,42 @@ def shared_offset_sums(
                 ex[j] = 0.0
                 ey[j] = 0.0
         row_sums(E8, float(nv), stack, vals, sums, out, 0, i)
+
+
+@jit
+def error_sums(X, valid, out):
+    """Power sums out (F, E, k) of errors X (D, E, k, s) over the valid samples (E, k, s).
+
+    Rows of out: count, sum e_i, sum e_i e_j (i <= j, row by row), sum r e_i, sum r²
+    (r = |e|², summed over the components in order); invalid samples add exact zeros.
+    F = 2 + 2 D + D (D + 1) / 2.
+    """
+    D, E, k, s = X.shape
+    F = out.shape[0]
+    Q = np.empty((F - 1, s))
+    stack = np.empty((3, 64), dtype=np.int64)
+    vals = np.empty((64, F - 1))
+    sums = np.empty(F - 1)
+    for e in range(E):
+        for i in range(k):
+            nv = 0
+            for j in range(s):
+                ok = valid[e, i, j]
+                nv += 1 if ok else 0
+                for d in range(D):
+                    Q[d, j] = X[d, e, i, j] if ok else 0.0
+                c = D
+                for a in range(D):
+                    for b in range(a, D):
+                        Q[c, j] = Q[a, j] * Q[b, j]
+                        c += 1
+                r = Q[0, j] * Q[0, j]
+                for d in range(1, D):
+                    r += Q[d, j] * Q[d, j]
+                for d in range(D):
+                    Q[c + d, j] = r * Q[d, j]
+                Q[F - 2, j] = r * r
+            pairwise_rows(Q, s, sums, stack, vals)
+            out[0, e, i] = nv
+            for c in range(F - 1):
+                out[1 + c, e, i] = sums[c]

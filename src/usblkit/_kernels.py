@@ -46,6 +46,7 @@ from usblkit._types import FloatArray
 
 __all__ = [
     "compile_all",
+    "error_sums",
     "loaded",
     "per_auv_errors",
     "per_auv_sums",
@@ -232,6 +233,22 @@ def shared_offset_errors(
     return dx, dy, ok
 
 
+def error_sums(errors: FloatArray, valid: np.ndarray) -> FloatArray:
+    """Power sums (F, E, k) of errors (D, E, k, s) [m] over the valid samples (E, k, s).
+
+    The fields of ``usblkit.montecarlo.statistics.field_names(D)``: count, sum e_i,
+    sum e_i e_j (i <= j), sum r e_i, sum r² (r = |e|²); F = 2 + 2 D + D (D + 1) / 2.
+    """
+    X = np.ascontiguousarray(errors, dtype=np.float64)
+    if X.ndim != 4 or not 1 <= X.shape[0] <= 3:
+        raise ValueError(f"errors must have shape (D, E, k, s) with D <= 3; got {X.shape}")
+    ok = np.ascontiguousarray(np.broadcast_to(valid, X.shape[1:]), dtype=np.bool_)
+    D, E, k, _ = X.shape
+    out = np.empty((2 + 2 * D + D * (D + 1) // 2, E, k))
+    _jit().error_sums(X, ok, out)
+    return out
+
+
 def compile_all() -> float:
     """Load (or compile, on the first run after install) every kernel; returns seconds taken."""
     t0 = time.perf_counter()
@@ -246,4 +263,5 @@ def compile_all() -> float:
         per_auv_errors(W, None, estimator=est, sigma_a=0.1, sigma_S=0.0, geometry=geo)
     shared_offset_sums(W, sigma_a=0.1, geometry=geo, max_iter=2)
     shared_offset_errors(W, sigma_a=0.1, geometry=geo, max_iter=2)
+    error_sums(np.zeros((3, m, P, s)), np.ones((m, P, s), dtype=bool))
     return time.perf_counter() - t0

@@ -19,6 +19,7 @@ from usblkit import acoustics, fisher, formation, montecarlo, planning
 from usblkit._types import ArrayLike, FloatArray
 from usblkit._validation import as_float_array, check_positive, check_range
 from usblkit.scenario import Scenario
+from usblkit.usbl import MeasurementNoise, UsblArray
 
 __all__ = [
     "FimMap",
@@ -334,14 +335,12 @@ def run_scenario_trials(
     """One :func:`montecarlo.run_trials` per formation size of the scenario's [montecarlo]."""
     mc = sc.montecarlo
     return montecarlo.trials_by_formation_size(
-        **sc.array_kwargs(),
-        phase_noise=sc.usbl.phase_noise,
+        array=UsblArray(**sc.array_kwargs()),
+        noise=MeasurementNoise(phase=sc.usbl.phase_noise),
         depth=mc.depth,
         horizontal_distance=mc.horizontal_distances,
         n_auv=mc.m_values,
         estimator=mc.estimator,  # type: ignore[arg-type]
-        n_samples=mc.samples,
-        seed=seed,
-        n_jobs=n_jobs,
+        design=montecarlo.TrialDesign(n_samples=mc.samples, seed=seed, n_jobs=n_jobs),
         progress=progress,
     )

@@ -40,6 +40,7 @@ from usblkit.report import (
     write_markdown,
 )
 from usblkit.scenario import Scenario
+from usblkit.usbl import MeasurementNoise, UsblArray
 from usblkit.vocab import Estimator
 
 __all__ = [
@@ -86,35 +87,28 @@ fig4_tangent_path = planning.tangent_path
 
 def fig7_trials(
     *,
-    frequency: float,
-    spacing: float,
-    sound_speed: float,
-    phase_noise: float,
+    array: UsblArray,
+    noise: MeasurementNoise,
     depth: float = 800.0,
     horizontal_distance: ArrayLike = (0.0, 250.0, 500.0, 1000.0, 1500.0, 2000.0, 2500.0, 3000.0),
     n_auv: tuple[int, ...] = (1, 2, 3, 4),
     estimator: Estimator = "shared-offset",
-    n_samples: int = 500,
-    seed: int = 0,
-    n_jobs: int = 1,
+    design: montecarlo.TrialDesign | None = None,
     progress: Callable[[int, int], None] | None = None,
 ) -> dict[int, montecarlo.TrialResult]:
     """The Monte Carlo runs of Fig. 7 of [1] (§4.2: z = 800 m, p = 0..3000 m, m = 1..4).
 
-    :func:`usblkit.montecarlo.trials_by_formation_size` with the figure's settings as defaults.
+    :func:`usblkit.montecarlo.trials_by_formation_size` with the figure's settings as defaults
+    (``design`` default: 500 samples, seed 0).
     """
     return montecarlo.trials_by_formation_size(
-        frequency=frequency,
-        spacing=spacing,
-        sound_speed=sound_speed,
-        phase_noise=phase_noise,
+        array=array,
+        noise=noise,
         depth=depth,
         horizontal_distance=horizontal_distance,
         n_auv=n_auv,
         estimator=estimator,
-        n_samples=n_samples,
-        seed=seed,
-        n_jobs=n_jobs,
+        design=montecarlo.TrialDesign() if design is None else design,
         progress=progress,
     )
 

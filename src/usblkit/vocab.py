@@ -21,6 +21,7 @@ __all__ = [
     "RAY_MODELS",
     "RM_POLICIES",
     "SIGMA_MODELS",
+    "TRIAL_MODELS",
     "DepthMode",
     "Estimator",
     "FormationPolicy",
@@ -30,6 +31,7 @@ __all__ = [
     "RayModel",
     "RmPolicy",
     "SigmaModel",
+    "TrialModel",
     "check_choice",
 ]
 
@@ -37,6 +39,11 @@ __all__ = [
 #: range/phase estimator, and the Gauss–Newton ML fix of a shared 3-D offset.
 Estimator = Literal["known-depth", "range", "shared-offset"]
 ESTIMATORS: tuple[Estimator, ...] = get_args(Estimator)
+
+#: Every model of the Monte Carlo driver: the paper's estimators and the at-sea fix (attitude,
+#: installation, refraction; beyond the paper) with a ray-traced or a straight-ray processor.
+TrialModel = Literal["known-depth", "range", "shared-offset", "sea-ray-traced", "sea-straight"]
+TRIAL_MODELS: tuple[TrialModel, ...] = get_args(TrialModel)
 
 #: Route planner (§3.4): never enter an AUV circle, or only touch each tangentially.
 PlannerMode = Literal["avoid", "touch"]

@@ -12,6 +12,7 @@ import pytest
 from numpy.testing import assert_allclose
 
 from usblkit import montecarlo
+from usblkit.usbl import MeasurementNoise, UsblArray
 
 
 def test_montecarlo_json_matches_library_and_is_seeded(
@@ -48,14 +49,13 @@ def test_montecarlo_json_matches_library_and_is_seeded(
         (3, 0.0),
         (3, 1500.0),
     ]
+    arr = {k: v for k, v in paper_array_sigma.items() if k != "phase_noise"}
     ref = montecarlo.run_trials(
-        [0.0, 1500.0],
-        800.0,
-        n_auv=3,
+        montecarlo.TrialGeometry.ring([0.0, 1500.0], 800.0, n_auv=3),
+        array=UsblArray(**arr),
+        noise=MeasurementNoise(phase=paper_array_sigma["phase_noise"]),
         estimator="shared-offset",
-        n_samples=400,
-        seed=11,
-        **paper_array_sigma,
+        design=montecarlo.TrialDesign(n_samples=400, seed=11),
     )
     assert_allclose([p["point_error_sq_m2"] for p in pts[2:]], ref.point_error_sq, rtol=1e-12)
     assert_allclose([p["bound_m2"] for p in pts[2:]], ref.bound, rtol=1e-12)

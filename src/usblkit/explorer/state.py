@@ -30,6 +30,7 @@ import numpy as np
 from usblkit import acoustics, analysis, fisher, montecarlo
 from usblkit._types import FloatArray
 from usblkit.scenario import Scenario, build, load_scenario, loads
+from usblkit.usbl import MeasurementNoise, UsblArray
 
 __all__ = [
     "Cancelled",
@@ -378,19 +379,16 @@ def monte_carlo(
         if progress is not None:
             progress(done, total)
 
-    arr = sc.array_kwargs()
     res = montecarlo.run_trials(
-        np.asarray(mc.horizontal_distances, dtype=float),
-        f.depth,
-        frequency=arr["frequency"],
-        spacing=arr["spacing"],
-        sound_speed=arr["sound_speed"],
-        phase_noise=sc.usbl.phase_noise,
+        montecarlo.TrialGeometry.ring(
+            np.asarray(mc.horizontal_distances, dtype=float),
+            f.depth,
+            azimuths=analysis.azimuths_from_step(f.m, f.azimuth_step),
+        ),
+        array=UsblArray(**sc.array_kwargs()),
+        noise=MeasurementNoise(phase=sc.usbl.phase_noise),
         estimator=mc.estimator,  # type: ignore[arg-type]
-        azimuths=analysis.azimuths_from_step(f.m, f.azimuth_step),
-        n_samples=mc.samples,
-        seed=mc.seed,
-        chunk_size=chunk_size,
+        design=montecarlo.TrialDesign(n_samples=mc.samples, seed=mc.seed, chunk_size=chunk_size),
         progress=relay,
     )
     return MonteCarloView(

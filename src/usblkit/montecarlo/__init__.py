@@ -54,13 +54,14 @@ and, bit for bit, against whole-array NumPy oracles (``tests/oracles``).
 
 Layout
 ------
-``geometry`` (rings, validation, the nominal geometry the kernels read) · ``bounds`` (the CRLB
-of each estimator) · ``estimators`` (the registry name -> compiled kernels, bound) ·
-``streams`` (block layout and one SeedSequence stream per block: the draws, hence the result,
-are bitwise identical for every ``chunk_size`` and ``n_jobs``) · ``statistics`` (named power
-sums, merged in block order, and the moments from them) · ``result`` (:class:`TrialResult`) ·
-``trials`` (:func:`run_trials`, the pipeline) · ``sea`` (:func:`run_sea_trials`, the at-sea
-model: attitude, installation and refraction, beyond the paper).
+``geometry`` (rings, :class:`TrialGeometry`, the nominal geometry the kernels read) ·
+``bounds`` (the CRLB of each estimator) · ``streams`` (:class:`TrialDesign`, block layout and
+one SeedSequence stream per block: the draws, hence the result, are bitwise identical for every
+``chunk_size`` and ``n_jobs``) · ``setup`` (the validated run, :class:`SeaSetup`) · ``sea``
+(the at-sea models: attitude, installation and refraction, beyond the paper) · ``estimators``
+(the registry name -> draws, compiled kernels, bound, with the paper's estimators and the
+at-sea ones) · ``statistics`` (named power sums, merged in block order, and the moments from
+them) · ``result`` (:class:`TrialResult`) · ``trials`` (:func:`run_trials`, the one driver).
 
 References
 ----------
@@ -70,17 +71,13 @@ References
 from __future__ import annotations
 
 from usblkit.montecarlo.bounds import BOUND_MODELS, bound_covariance
-from usblkit.montecarlo.estimators import ESTIMATOR_MODELS, Estimates, EstimatorModel, KernelInputs
-from usblkit.montecarlo.geometry import ring_geometry
+from usblkit.montecarlo.estimators import ESTIMATOR_MODELS, EstimatorModel, KernelInputs
+from usblkit.montecarlo.geometry import TrialGeometry, ring_geometry
 from usblkit.montecarlo.result import TrialResult
-from usblkit.montecarlo.sea import SeaTrialResult, run_sea_trials
+from usblkit.montecarlo.setup import Estimates, SeaSetup
+from usblkit.montecarlo.streams import TrialDesign
 from usblkit.montecarlo.trials import run_trials, trials_by_formation_size
-from usblkit.vocab import ESTIMATORS
-
-#: Deprecated alias of :func:`trials_by_formation_size` (figure names moved to
-#: :mod:`usblkit.reproduce`; removed in the next release). Its Fig. 7 defaults are in
-#: :func:`usblkit.reproduce.fig7_trials`.
-fig7_trials = trials_by_formation_size
+from usblkit.vocab import ESTIMATORS, TRIAL_MODELS
 
 __all__ = [
     "BOUND_MODELS",
@@ -89,12 +86,13 @@ __all__ = [
     "EstimatorModel",
     "Estimates",
     "KernelInputs",
-    "SeaTrialResult",
+    "SeaSetup",
+    "TRIAL_MODELS",
+    "TrialDesign",
+    "TrialGeometry",
     "TrialResult",
     "bound_covariance",
-    "fig7_trials",
     "ring_geometry",
-    "run_sea_trials",
     "run_trials",
     "trials_by_formation_size",
 ]

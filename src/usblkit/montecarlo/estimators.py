@@ -1,4 +1,4 @@
-"""Estimators of the Monte Carlo and the registry: name -> (kernels, bound).
+"""Models of the Monte Carlo and the registry: name -> (draws, kernels, bound).
 
 Each estimator is one compiled kernel (:mod:`usblkit._kernels`, Numba, loaded on the first
 call) with two outputs: ``sums(inputs, draws, p0)``, the power sums of a block's errors (9, E, k)
@@ -10,27 +10,34 @@ the block's points ``p0 .. p0 + k - 1`` and a block's standard normal draws
 (:class:`usblkit.montecarlo.streams.Draws`, laid out (component, AUV, point, sample)); they never
 write their inputs.
 
-To add an estimator: its name in :data:`usblkit.vocab.ESTIMATORS`, its bound in
-:data:`usblkit.montecarlo.bounds.BOUND_MODELS`, its kernels and an :class:`EstimatorModel`
-entry in :data:`ESTIMATOR_MODELS`. ``tests/oracles/montecarlo_numpy.py`` holds NumPy versions
-of the three paper estimators that the tests compare with the compiled ones, bit for bit.
+The at-sea models (``"sea-ray-traced"``, ``"sea-straight"``: attitude, installation and
+refraction, beyond the paper) are entries of the same registry, with their own draws and 3-D
+errors (:mod:`usblkit.montecarlo.sea`). To add a model: its name in
+:data:`usblkit.vocab.TRIAL_MODELS`, its functions (``prepare``, ``draw``, ``sums``, ``kernel``,
+``bound``) and an :class:`EstimatorModel` entry in :data:`ESTIMATOR_MODELS`.
+``tests/oracles/montecarlo_numpy.py`` holds NumPy versions of the three paper estimators that
+the tests compare with the compiled ones, bit for bit.
 """
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from types import MappingProxyType
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
 
 from usblkit import _kernels
 from usblkit._types import FloatArray
-from usblkit.montecarlo.bounds import BOUND_MODELS, BoundModel
-from usblkit.montecarlo.geometry import NominalGeometry
-from usblkit.montecarlo.streams import Draws
-from usblkit.vocab import Estimator
+from usblkit.montecarlo import sea
+from usblkit.montecarlo.bounds import bound_covariance
+from usblkit.montecarlo.geometry import NominalGeometry, nominal_geometry
+from usblkit.montecarlo.setup import Estimates, Trial
+from usblkit.montecarlo.streams import Block, Draws, draw
+from usblkit.vocab import Estimator, TrialModel
 
 __all__ = [
     "ESTIMATOR_MODELS",
@@ -39,7 +46,11 @@ __all__ = [
     "Kernel",
     "KernelInputs",
     "Sums",
+    "draw_phases",
+    "draw_phases_and_ranges",
     "kernel_arrays",
+    "paper_bound",
+    "prepare",
 ]
 
 BoolArray = npt.NDArray[np.bool_]
@@ -78,19 +89,6 @@ class KernelInputs:
     sigma_a: float  #: phase noise in direction-cosine units, sigma / K
     sigma_S: float  #: slant-range noise c sigma_t / 2 [m]
     max_iter: int  #: Gauss-Newton iterations (``"shared-offset"``)
-
-
-@dataclass(frozen=True)
-class Estimates:
-    """Errors estimate - truth of the AUV horizontal position, (E, k, s) [m].
-
-    ``valid`` is None when every sample is valid, else a boolean mask of the same shape;
-    errors of invalid samples are 0 (the statistics drop them).
-    """
-
-    x: FloatArray
-    y: FloatArray
-    valid: BoolArray | None
 
 
 #: ``kernel(inputs, draws, p0) -> Estimates`` of a block whose first point is ``p0``.
@@ -167,48 +165,93 @@ def shared_offset_sums(inputs: KernelInputs, draws: Draws, p0: int) -> FloatArra
     )  # fmt: skip
 
 
+def prepare(trial: Trial) -> KernelInputs:
+    """The nominal geometry of every point, the noise scales and the Gauss-Newton settings."""
+    g = trial.geometry
+    geometry, crlb_width = nominal_geometry(g.auv_xyz, g.usv_xy)
+    sigma, K = trial.noise.phase, trial.array.wavenumber_spacing
+    bound_scale = crlb_width * sigma / K  # sqrt(trace J_m^-1) [m]
+    return KernelInputs(
+        arrays=kernel_arrays(geometry, (trial.design.tol * bound_scale)[:, None]),
+        sigma_a=sigma / K,
+        sigma_S=trial.range_noise,
+        max_iter=trial.design.max_iter,
+    )
+
+
+def draw_phases(rng: np.random.Generator, inputs: KernelInputs, block: Block) -> Draws:
+    """The phase noise of a block (:func:`usblkit.montecarlo.streams.draw`)."""
+    return draw(rng, inputs.arrays["z"].shape[0], block, range_noise=False)
+
+
+def draw_phases_and_ranges(rng: np.random.Generator, inputs: KernelInputs, block: Block) -> Draws:
+    """The phase noise of a block, then its range noise when sigma_S > 0."""
+    return draw(rng, inputs.arrays["z"].shape[0], block, range_noise=inputs.sigma_S > 0.0)
+
+
+def paper_bound(trial: Trial) -> FloatArray:
+    """The CRLB of the paper's estimator ``trial.model`` (:func:`bounds.bound_covariance`)."""
+    a = trial.array
+    return bound_covariance(
+        trial.geometry.auv_xyz,
+        estimator=trial.model,  # type: ignore[arg-type]
+        frequency=a.frequency,
+        spacing=a.spacing,
+        sound_speed=a.sound_speed,
+        phase_noise=trial.noise.phase,
+        timing_noise=trial.noise.timing,
+        usv_xy=trial.geometry.usv_xy,
+    )
+
+
 @dataclass(frozen=True)
 class EstimatorModel:
-    """One estimator of the Monte Carlo: its kernels, its bound and what it needs drawn."""
+    """One model of the Monte Carlo: what it draws, its kernels and its bound.
 
-    name: Estimator
-    kernel: Kernel  #: errors and validity of every sample of a block
-    sums: Sums  #: power sums of a block (what the driver runs)
-    bound: BoundModel
+    The driver (:func:`usblkit.montecarlo.run_trials`) calls ``prepare(trial)`` once per run,
+    then per block ``draw(rng, inputs, block)`` and ``sums(inputs, draws, p0)`` (power sums
+    (F, E, k) of the errors, :mod:`~usblkit.montecarlo.statistics`), and ``bound(trial)``
+    ((P, E, D, D) [m²]) for the result. ``kernel(inputs, draws, p0)`` returns the errors of
+    every sample of a block (:class:`Estimates`).
+    """
+
+    name: TrialModel
+    prepare: Callable[[Trial], Any]  #: the kernels' inputs of a run
+    draw: Callable[[np.random.Generator, Any, Block], Any]  #: a block's draws
+    sums: Callable[[Any, Any, int], FloatArray]  #: power sums of a block (what the driver runs)
+    kernel: Callable[[Any, Any, int], Estimates]  #: errors and validity of a block's samples
+    bound: Callable[[Trial], FloatArray]  #: the bound covariance (P, E, D, D) [m²]
     per_auv: bool  #: one estimate per AUV (E = m), else one per sample (E = 1)
-    range_noise: bool  #: draws slant-range noise (when sigma_S > 0)
+    dims: int = 2  #: D, components of the errors (2: horizontal, 3: horizontal and depth)
 
     def n_estimates(self, n_auv: int) -> int:
         """E, estimates per sample."""
         return n_auv if self.per_auv else 1
 
 
-#: Estimator name (:data:`usblkit.vocab.ESTIMATORS`) -> model.
-ESTIMATOR_MODELS: Mapping[Estimator, EstimatorModel] = MappingProxyType(
+def _paper(name: Estimator, kernel: Kernel, sums: Sums, per_auv: bool) -> EstimatorModel:
+    drawer = draw_phases_and_ranges if name == "range" else draw_phases
+    return EstimatorModel(name, prepare, drawer, sums, kernel, paper_bound, per_auv)
+
+
+#: Model name (:data:`usblkit.vocab.TRIAL_MODELS`) -> model.
+ESTIMATOR_MODELS: Mapping[TrialModel, EstimatorModel] = MappingProxyType(
     {
-        "known-depth": EstimatorModel(
-            "known-depth",
-            known_depth_kernel,
-            known_depth_sums,
-            BOUND_MODELS["known-depth"],
-            per_auv=True,
-            range_noise=False,
-        ),
-        "range": EstimatorModel(
-            "range",
-            range_kernel,
-            range_sums,
-            BOUND_MODELS["range"],
-            per_auv=True,
-            range_noise=True,
-        ),  # fmt: skip
-        "shared-offset": EstimatorModel(
-            "shared-offset",
-            shared_offset_kernel,
-            shared_offset_sums,
-            BOUND_MODELS["shared-offset"],
-            per_auv=False,
-            range_noise=False,
-        ),
+        "known-depth": _paper("known-depth", known_depth_kernel, known_depth_sums, True),
+        "range": _paper("range", range_kernel, range_sums, True),
+        "shared-offset": _paper("shared-offset", shared_offset_kernel, shared_offset_sums, False),
+        **{
+            name: EstimatorModel(
+                name,
+                functools.partial(sea.prepare, straight=name == "sea-straight"),
+                sea.draw,
+                sea.sums,
+                sea.kernel,
+                sea.bound,
+                per_auv=True,
+                dims=3,
+            )
+            for name in ("sea-ray-traced", "sea-straight")
+        },
     }
 )

@@ -20,7 +20,14 @@ from usblkit._types import ArrayLike, FloatArray
 from usblkit._validation import as_float_array, check_last_axis, check_nonnegative, check_positive
 from usblkit.formation import optimal_azimuths, ring
 
-__all__ = ["NominalGeometry", "as_int", "nominal_geometry", "resolve_geometry", "ring_geometry"]
+__all__ = [
+    "NominalGeometry",
+    "TrialGeometry",
+    "as_int",
+    "nominal_geometry",
+    "resolve_geometry",
+    "ring_geometry",
+]
 
 
 def as_int(name: str, value: Any, lo: int) -> int:
@@ -138,6 +145,52 @@ def resolve_geometry(
     if xyz.shape[0] < 1 or xyz.shape[1] < 1:
         raise ValueError(f"the batch must hold at least one point and one AUV; got {xyz.shape}")
     return xyz, usv
+
+
+@dataclass(frozen=True, eq=False)
+class TrialGeometry:
+    """The P geometries ("points") of a Monte Carlo run, validated.
+
+    Build it with :meth:`ring` (m AUVs on a ring around the USV at the origin, §4.2 of [1]) or
+    :meth:`of` (explicit positions).
+    """
+
+    auv_xyz: FloatArray  #: (P, m, 3) AUV positions (east, north, depth) [m], z > 0
+    usv_xy: FloatArray  #: (P, 2) USV positions [m]
+
+    @classmethod
+    def ring(
+        cls,
+        horizontal_distance: ArrayLike,
+        depth: ArrayLike,
+        *,
+        n_auv: int | None = None,
+        azimuths: ArrayLike | None = None,
+    ) -> TrialGeometry:
+        """Rings of :func:`ring_geometry` (p [m] >= 0, z [m] > 0, m AUVs or their azimuths)."""
+        xyz, usv = resolve_geometry(
+            horizontal_distance, depth, n_auv=n_auv, azimuths=azimuths, auv_xyz=None, usv_xy=None
+        )
+        return cls(xyz, usv)
+
+    @classmethod
+    def of(cls, auv_xyz: ArrayLike, usv_xy: ArrayLike | None = None) -> TrialGeometry:
+        """Explicit AUV positions (m, 3) or (P, m, 3) [m] and USV positions (2,) or (P, 2) [m]
+        (default the origin)."""
+        xyz, usv = resolve_geometry(
+            None, None, n_auv=None, azimuths=None, auv_xyz=auv_xyz, usv_xy=usv_xy
+        )
+        return cls(xyz, usv)
+
+    @property
+    def n_points(self) -> int:
+        """P."""
+        return int(self.auv_xyz.shape[0])
+
+    @property
+    def n_auv(self) -> int:
+        """m."""
+        return int(self.auv_xyz.shape[1])
 
 
 @dataclass(frozen=True)

@@ -13,12 +13,21 @@ from usblkit._types import FloatArray
 __all__ = ["TrialResult"]
 
 
+def _det(c: FloatArray) -> FloatArray:
+    """det of (..., D, D): the 2x2 formula for D = 2, else LAPACK."""
+    if c.shape[-1] == 2:
+        return c[..., 0, 0] * c[..., 1, 1] - c[..., 0, 1] ** 2
+    return np.asarray(np.linalg.det(c), dtype=float)
+
+
 @dataclass(frozen=True)
 class TrialResult:
     """Monte Carlo statistics of one estimator over a batch of P geometries ("points").
 
     E is the number of estimates per sample: m for the per-AUV estimators (one per AUV), 1 for
-    ``"shared-offset"``. Errors are estimate - truth of the AUV horizontal position [m].
+    ``"shared-offset"``. Errors are estimate - truth of the AUV position [m], D components:
+    horizontal (D = 2) for the paper's estimators, east, north and depth (D = 3) for the
+    ``"sea-*"`` models.
 
     Attributes
     ----------
@@ -35,14 +44,16 @@ class TrialResult:
         The run's parameters [Hz], [m], [m/s], [rad], [s].
     n_valid : ndarray of int, shape (P, E)
         Samples that entered the statistics of each estimate.
-    bias : ndarray, shape (P, E, 2)
+    bias : ndarray, shape (P, E, D)
         Sample mean error [m].
-    covariance : ndarray, shape (P, E, 2, 2)
+    covariance : ndarray, shape (P, E, D, D)
         Sample covariance of the error (ddof = 1) [m²].
-    bound_covariance : ndarray, shape (P, E, 2, 2)
-        The CRLB the estimator should meet [m²] (:func:`usblkit.montecarlo.bound_covariance`).
+    bound_covariance : ndarray, shape (P, E, D, D)
+        The CRLB the estimator should meet [m²] (:func:`usblkit.montecarlo.bound_covariance`;
+        at sea with the nuisance terms).
     point_error_sq : ndarray, shape (P,)
-        epsilon_p² = var x + var y, averaged over the E estimates [m²].
+        epsilon_p² = trace of the covariance (var x + var y [+ var z]), averaged over the E
+        estimates [m²].
     bound : ndarray, shape (P,)
         trace of ``bound_covariance``, averaged over the E estimates [m²].
     ratio : ndarray, shape (P,)
@@ -53,7 +64,8 @@ class TrialResult:
     n_failed : ndarray of int, shape (P,)
         Samples dropped, summed over the E estimates: ``"known-depth"`` where noise puts the
         direction at or above the horizon (a² + b² >= 1), ``"shared-offset"`` where Gauss-Newton
-        did not converge in ``max_iter`` steps. ``"range"`` never fails.
+        did not converge in ``max_iter`` steps, ``"sea-*"`` where a fix has no ray. ``"range"``
+        never fails.
     """
 
     estimator: str
@@ -100,9 +112,27 @@ class TrialResult:
         return self.auv_xyz[..., 2].mean(axis=-1)
 
     @property
+    def dims(self) -> int:
+        """D, the components of the errors (2 or 3)."""
+        return int(self.bias.shape[-1])
+
+    @property
     def bias_norm(self) -> FloatArray:
         """Largest |bias| over the E estimates, shape (P,) [m]."""
-        return np.hypot(self.bias[..., 0], self.bias[..., 1]).max(axis=-1)
+        b = self.bias
+        if self.dims == 2:
+            return np.hypot(b[..., 0], b[..., 1]).max(axis=-1)
+        return np.sqrt((b * b).sum(axis=-1)).max(axis=-1)
+
+    @property
+    def mean_square_error(self) -> FloatArray:
+        """E|e|² (bias included), averaged over the E estimates, shape (P,) [m²].
+
+        What a biased processor pays (e.g. ``"sea-straight"`` in refracting water).
+        """
+        n = self.n_valid
+        tr = np.trace(self.covariance, axis1=-2, axis2=-1) * (n - 1.0) / n
+        return (tr + (self.bias * self.bias).sum(axis=-1)).mean(axis=-1)
 
     @property
     def point_error(self) -> FloatArray:
@@ -122,8 +152,7 @@ class TrialResult:
     @property
     def log10_det_information(self) -> FloatArray:
         """Empirical lg det of the information, -log10 det(covariance), shape (P, E)."""
-        c = self.covariance
-        return -np.log10(c[..., 0, 0] * c[..., 1, 1] - c[..., 0, 1] ** 2)
+        return -np.log10(_det(self.covariance))
 
     @property
     def log10_det_information_std_error(self) -> FloatArray:
@@ -133,8 +162,7 @@ class TrialResult:
     @property
     def bound_log10_det_information(self) -> FloatArray:
         """lg det of the bound's information, -log10 det(bound_covariance), shape (P, E)."""
-        c = self.bound_covariance
-        return -np.log10(c[..., 0, 0] * c[..., 1, 1] - c[..., 0, 1] ** 2)
+        return -np.log10(_det(self.bound_covariance))
 
     def to_records(self) -> list[dict[str, Any]]:
         """One JSON-ready dict per point.

@@ -35,74 +35,66 @@ import numpy as np
 
 from usblkit._types import FloatArray
 
-__all__ = ["FIELDS", "ErrorMoments", "PowerSums", "error_moments"]
+__all__ = ["FIELDS", "ErrorMoments", "PowerSums", "error_moments", "field_names"]
 
-#: The power sums, in the order of the leading axis of :attr:`PowerSums.data`.
-FIELDS = ("count", "sum_x", "sum_y", "sum_xx", "sum_xy", "sum_yy", "sum_rx", "sum_ry", "sum_rr")
+
+def field_names(dims: int) -> tuple[str, ...]:
+    """Names of the power sums of D-component errors, in the order of :attr:`PowerSums.data`.
+
+    count, sum e_i (i < D), sum e_i e_j (i <= j, row by row), sum r e_i, sum r² (r = |e|²);
+    for D = 2: :data:`FIELDS`.
+    """
+    axes = "xyz"[:dims]
+    pairs = [a + b for i, a in enumerate(axes) for b in axes[i:]]
+    return (
+        "count",
+        *(f"sum_{a}" for a in axes),
+        *(f"sum_{p}" for p in pairs),
+        *(f"sum_r{a}" for a in axes),
+        "sum_rr",
+    )
+
+
+#: The power sums of horizontal errors (D = 2), in the order of :attr:`PowerSums.data`.
+FIELDS = field_names(2)
 
 
 @dataclass(frozen=True)
 class PowerSums:
-    """Power sums of the errors (e_x, e_y), r = e_x² + e_y², one per field of :data:`FIELDS`.
+    """Power sums of the errors e (D components), r = |e|², one per field of
+    :func:`field_names` (for D = 2: :data:`FIELDS`).
 
-    ``data`` holds them stacked on its leading axis, shape (9, ...): one addition merges all
-    nine, in a fixed order.
+    ``data`` holds them stacked on its leading axis, shape (F, ...): one addition merges all
+    of them, in a fixed order.
     """
 
     data: FloatArray
+
+    @property
+    def dims(self) -> int:
+        """D, the components of the errors (F = 2 + 2D + D(D+1)/2 fields)."""
+        F = self.data.shape[0]
+        for d in (1, 2, 3):
+            if 2 + 2 * d + d * (d + 1) // 2 == F:
+                return d
+        raise ValueError(f"power sums must have 5, 9 or 14 fields; got {F}")
+
+    def field(self, name: str) -> FloatArray:
+        """One power sum by name (``"count"``, ``"sum_x"``, ``"sum_xy"``, ``"sum_rr"``, ...)."""
+        return self.data[field_names(self.dims).index(name)]
 
     @property
     def count(self) -> FloatArray:
         """Number of valid samples."""
         return self.data[0]
 
-    @property
-    def sum_x(self) -> FloatArray:
-        """sum e_x [m]."""
-        return self.data[1]
-
-    @property
-    def sum_y(self) -> FloatArray:
-        """sum e_y [m]."""
-        return self.data[2]
-
-    @property
-    def sum_xx(self) -> FloatArray:
-        """sum e_x² [m²]."""
-        return self.data[3]
-
-    @property
-    def sum_xy(self) -> FloatArray:
-        """sum e_x e_y [m²]."""
-        return self.data[4]
-
-    @property
-    def sum_yy(self) -> FloatArray:
-        """sum e_y² [m²]."""
-        return self.data[5]
-
-    @property
-    def sum_rx(self) -> FloatArray:
-        """sum r e_x [m³]."""
-        return self.data[6]
-
-    @property
-    def sum_ry(self) -> FloatArray:
-        """sum r e_y [m³]."""
-        return self.data[7]
-
-    @property
-    def sum_rr(self) -> FloatArray:
-        """sum r² [m⁴]."""
-        return self.data[8]
-
     @staticmethod
     def merge_cells(cells: list[PowerSums], cell_point: np.ndarray, n_points: int) -> PowerSums:
-        """Sum cells (9, E, c) in order into points; ``cell_point`` maps cell -> point.
+        """Sum cells (F, E, c) in order into points; ``cell_point`` maps cell -> point.
 
-        Cells must be point-major (each point's cells consecutive). Returns (9, P, E).
+        Cells must be point-major (each point's cells consecutive). Returns (F, P, E).
         """
-        stacked = np.concatenate([c.data for c in cells], axis=-1)  # (9, E, n_cells)
+        stacked = np.concatenate([c.data for c in cells], axis=-1)  # (F, E, n_cells)
         starts = np.searchsorted(cell_point, np.arange(n_points)).astype(np.intp)
         if stacked.shape[-1] != n_points:
             stacked = np.add.reduceat(stacked, starts, axis=-1)
@@ -114,8 +106,8 @@ class ErrorMoments:
     """Moments of the error of each estimate, from its power sums (shape (P, E) each)."""
 
     n_valid: np.ndarray  #: samples in the statistics (int)
-    bias: FloatArray  #: (P, E, 2) mean error [m]
-    covariance: FloatArray  #: (P, E, 2, 2) sample covariance, ddof = 1 [m²]
+    bias: FloatArray  #: (P, E, D) mean error [m]
+    covariance: FloatArray  #: (P, E, D, D) sample covariance, ddof = 1 [m²]
     fourth_central_moment: FloatArray  #: mu_4 = E|e - mean|⁴ [m⁴]
     point_error_variance: FloatArray  #: Var of the estimate of eps_p², (mu_4 - eps_p⁴)/n [m⁴]
 
@@ -128,32 +120,41 @@ def error_moments(sums: PowerSums) -> ErrorMoments:
     .. math:: \mu_4 = \overline{r^2} - 4\,\bar e\cdot\overline{r e} + 2 w R
               + 4\,\bar e^T\,\overline{e e^T}\,\bar e - 3 w^2
 
-    (the binomial expansion of :math:`E|e - \bar e|^4`). Statistics need two samples; with
-    fewer they are NaN.
+    (the binomial expansion of :math:`E|e - \bar e|^4`), summed over the components in their
+    order. Statistics need two samples; with fewer they are NaN.
     """
+    D = sums.dims
+    names = field_names(D)
+    f = dict(zip(names, sums.data, strict=True))
+    axes = "xyz"[:D]
+    pairs = [(i, j) for i in range(D) for j in range(i, D)]
     cnt = sums.count
     nn = np.where(cnt > 1, cnt, np.nan)
-    mx, my = sums.sum_x / nn, sums.sum_y / nn
-    cxx = sums.sum_xx / nn - mx * mx  # biased (1/n) central moments
-    cxy = sums.sum_xy / nn - mx * my
-    cyy = sums.sum_yy / nn - my * my
-    w = mx * mx + my * my
-    R = (sums.sum_xx + sums.sum_yy) / nn
-    mu4 = (
-        sums.sum_rr / nn
-        - 4.0 * (mx * sums.sum_rx + my * sums.sum_ry) / nn
-        + 2.0 * w * R
-        + 4.0 * (mx * mx * sums.sum_xx + 2 * mx * my * sums.sum_xy + my * my * sums.sum_yy) / nn
-        - 3.0 * w * w
-    )
-    tr_biased = cxx + cyy
+    mean = [f[f"sum_{a}"] / nn for a in axes]
+    s2 = {(i, j): f[f"sum_{axes[i]}{axes[j]}"] for i, j in pairs}
+    c = {(i, j): s2[i, j] / nn - mean[i] * mean[j] for i, j in pairs}  # biased (1/n) moments
+    w = mean[0] * mean[0]
+    R = s2[0, 0]
+    t3 = mean[0] * f["sum_rx"]
+    tr_biased = c[0, 0]
+    for i in range(1, D):
+        w = w + mean[i] * mean[i]
+        R = R + s2[i, i]
+        t3 = t3 + mean[i] * f[f"sum_r{axes[i]}"]
+        tr_biased = tr_biased + c[i, i]
+    R = R / nn
+    quad = mean[0] * mean[0] * s2[0, 0]
+    for i, j in pairs[1:]:
+        quad = quad + (mean[i] * mean[i] * s2[i, j] if i == j else 2 * mean[i] * mean[j] * s2[i, j])
+    mu4 = f["sum_rr"] / nn - 4.0 * t3 / nn + 2.0 * w * R + 4.0 * quad / nn - 3.0 * w * w
     corr = nn / (nn - 1.0)
-    cov = np.empty((*cxx.shape, 2, 2))
-    cov[..., 0, 0], cov[..., 0, 1] = cxx * corr, cxy * corr
-    cov[..., 1, 0], cov[..., 1, 1] = cxy * corr, cyy * corr
+    cov = np.empty((*cnt.shape, D, D))
+    for i, j in pairs:
+        cov[..., i, j] = c[i, j] * corr
+        cov[..., j, i] = c[i, j] * corr
     return ErrorMoments(
         n_valid=np.rint(cnt).astype(np.int64),
-        bias=np.stack([mx, my], axis=-1),
+        bias=np.stack(mean, axis=-1),
         covariance=cov,
         fourth_central_moment=mu4,
         point_error_variance=np.maximum(mu4 - tr_biased**2, 0.0) / nn,

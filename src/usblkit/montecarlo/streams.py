@@ -16,8 +16,62 @@ from dataclasses import dataclass
 import numpy as np
 
 from usblkit._types import FloatArray
+from usblkit._validation import check_positive
+from usblkit.montecarlo.geometry import as_int
 
-__all__ = ["Block", "Draws", "block_generator", "block_layout", "chunk_blocks", "draw"]
+__all__ = [
+    "Block",
+    "Draws",
+    "TrialDesign",
+    "block_generator",
+    "block_layout",
+    "chunk_blocks",
+    "draw",
+]
+
+
+@dataclass(frozen=True)
+class TrialDesign:
+    """How a Monte Carlo run samples: sample count, random streams, work split, solver.
+
+    Attributes
+    ----------
+    n_samples : int
+        Samples per point, >= 2 (the paper: 500).
+    seed : int
+        >= 0, root of ``numpy.random.SeedSequence``.
+    block_size : int
+        Samples per random stream, >= 1. Part of the stream definition (changes the draws).
+    chunk_size : int
+        Target samples (point x sample pairs) per chunk of work, >= 1; rounded to whole
+        blocks. Does not change the result.
+    n_jobs : int
+        Worker threads over chunks, >= 1. Does not change the result.
+    max_iter : int
+        Gauss-Newton iterations (``"shared-offset"``), >= 1.
+    tol : float
+        Gauss-Newton convergence, > 0, relative to the bound: a sample has converged when its
+        offset step is <= ``tol * sqrt(trace J_m^-1)``. Samples not converged after
+        ``max_iter`` steps are counted in ``n_failed``. The default 1e-4 leaves each estimate
+        within ~1e-5 bound-widths of the exact ML (the iteration contracts ~10x per step): at
+        the paper's settings epsilon_p² moves by < 1e-6 relative against ``tol=1e-12``, far
+        below any Monte Carlo standard error.
+    """
+
+    n_samples: int = 500
+    seed: int = 0
+    block_size: int = 16_384
+    chunk_size: int = 1_000_000
+    n_jobs: int = 1
+    max_iter: int = 50
+    tol: float = 1e-4
+
+    def __post_init__(self) -> None:
+        lows = {"n_samples": 2, "seed": 0, "block_size": 1, "chunk_size": 1, "n_jobs": 1}
+        lows["max_iter"] = 1
+        for name, lo in lows.items():
+            object.__setattr__(self, name, as_int(name, getattr(self, name), lo))
+        object.__setattr__(self, "tol", float(check_positive("tol", self.tol)))
 
 
 @dataclass(frozen=True)

@@ -1,6 +1,7 @@
 """The Monte Carlo driver: :func:`run_trials` as a pipeline of named stages.
 
-validate (:class:`TrialRun`) -> nominal geometry and kernel inputs -> per block: draw
+validate (:func:`~usblkit.montecarlo.setup.trial`) -> the model's inputs (``prepare``) -> per
+block: draw
 (:mod:`~usblkit.montecarlo.streams`), estimate and reduce to power sums (the compiled ``sums``
 of :data:`~usblkit.montecarlo.estimators.ESTIMATOR_MODELS`, see
 :mod:`~usblkit.montecarlo.statistics`) -> merge per point in block order -> moments, bound
@@ -14,138 +15,71 @@ from __future__ import annotations
 import functools
 from collections.abc import Callable, Iterable
 from concurrent.futures import ThreadPoolExecutor
-from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
 from usblkit._types import ArrayLike, FloatArray
-from usblkit._validation import check_nonnegative, check_positive
-from usblkit.montecarlo.bounds import bound_covariance, check_estimator
-from usblkit.montecarlo.estimators import (
-    ESTIMATOR_MODELS,
-    EstimatorModel,
-    KernelInputs,
-    kernel_arrays,
-)
-from usblkit.montecarlo.geometry import as_int, nominal_geometry, resolve_geometry
+from usblkit._validation import check_nonnegative
+from usblkit.fisher import SeaNoise
+from usblkit.montecarlo.estimators import ESTIMATOR_MODELS, EstimatorModel
+from usblkit.montecarlo.geometry import TrialGeometry, as_int
 from usblkit.montecarlo.result import TrialResult
+from usblkit.montecarlo.setup import SeaSetup, Trial, trial
 from usblkit.montecarlo.statistics import PowerSums, error_moments
-from usblkit.montecarlo.streams import Block, block_generator, block_layout, chunk_blocks, draw
-from usblkit.usbl import wavenumber_spacing
-from usblkit.vocab import Estimator
+from usblkit.montecarlo.streams import (
+    Block,
+    TrialDesign,
+    block_generator,
+    block_layout,
+    chunk_blocks,
+)
+from usblkit.usbl import MeasurementNoise, UsblArray
+from usblkit.vocab import Estimator, TrialModel
 
-__all__ = ["TrialRun", "run_trials", "trials_by_formation_size"]
+__all__ = ["run_trials", "trials_by_formation_size"]
 
 Progress = Callable[[int, int], None]
 
-
-@dataclass(frozen=True, eq=False)
-class TrialRun:
-    """The validated settings and geometry of one run (SI)."""
-
-    estimator: Estimator
-    frequency: float  #: f [Hz]
-    spacing: float  #: d [m]
-    sound_speed: float  #: c [m/s]
-    wavenumber_spacing: float  #: K = 2 pi f d / c [rad]
-    phase_noise: float  #: sigma [rad]
-    timing_noise: float  #: sigma_t [s]
-    n_samples: int
-    seed: int
-    chunk_size: int
-    block_size: int
-    n_jobs: int
-    max_iter: int
-    tol: float
-    auv_xyz: FloatArray  #: (P, m, 3) [m]
-    usv_xy: FloatArray  #: (P, 2) [m]
-
-    @property
-    def model(self) -> EstimatorModel:
-        """The estimator's kernel and bound."""
-        return ESTIMATOR_MODELS[self.estimator]
-
-    @property
-    def range_noise(self) -> float:
-        """sigma_S = c sigma_t / 2 [m]."""
-        return self.sound_speed * self.timing_noise / 2.0
+_DESIGN = TrialDesign()
 
 
 def run_trials(
-    horizontal_distance: ArrayLike | None = None,
-    depth: ArrayLike | None = None,
+    geometry: TrialGeometry,
     *,
-    frequency: float,
-    spacing: float,
-    sound_speed: float,
-    phase_noise: float,
-    estimator: Estimator = "known-depth",
-    n_auv: int | None = None,
-    azimuths: ArrayLike | None = None,
-    auv_xyz: ArrayLike | None = None,
-    usv_xy: ArrayLike | None = None,
-    timing_noise: float = 0.0,
-    n_samples: int = 500,
-    seed: int = 0,
-    chunk_size: int = 1_000_000,
-    block_size: int = 16_384,
-    n_jobs: int = 1,
-    max_iter: int = 50,
-    tol: float = 1e-4,
+    array: UsblArray,
+    noise: MeasurementNoise | SeaNoise,
+    estimator: TrialModel = "known-depth",
+    design: TrialDesign = _DESIGN,
+    sea: SeaSetup | None = None,
     progress: Progress | None = None,
 ) -> TrialResult:
-    # Over 80 lines only by its numpydoc of 20 parameters; the body is the 5-stage pipeline.
-    r"""Monte Carlo of a USBL estimator over a batch of geometries, next to its CRLB.
+    r"""Monte Carlo of a USBL estimator over a batch of geometries, next to its bound.
 
-    Geometry: either rings (``horizontal_distance``, ``depth``, ``n_auv`` or ``azimuths``:
-    :func:`ring_geometry`, USV at the origin, as in §4.2 of [1]) or explicit ``auv_xyz``
-    (with optional ``usv_xy``). Each sample draws independent phase noise N(0, sigma²) on
-    both phase differences of every AUV (and, for ``"range"``, slant-range noise
-    N(0, (c sigma_t/2)²)), applies the estimator and accumulates the error statistics.
+    Each sample draws independent phase noise N(0, sigma²) on both phase differences of every
+    AUV (and, for ``"range"``, slant-range noise N(0, (c sigma_t/2)²); for the ``"sea-*"``
+    models also the timing, attitude, misalignment and sound-speed errors,
+    :mod:`usblkit.montecarlo.sea`), applies the estimator and accumulates the error
+    statistics; see :mod:`usblkit.montecarlo` for the estimators and their bounds.
 
     Parameters
     ----------
-    horizontal_distance : array_like, shape (P,) or scalar, optional
-        p [m], >= 0 (ring geometry).
-    depth : array_like, shape (P,) or scalar, optional
-        z [m], > 0 (ring geometry).
-    frequency, spacing, sound_speed : float
-        f [Hz], d [m] (< c/(2f)), c [m/s]. Paper: 10e3, 0.04, 1500.
-    phase_noise : float
-        sigma of each phase difference [rad], > 0 (SPEC default 0.01).
-    estimator : {"known-depth", "range", "shared-offset"}
-        See the module docstring.
-    n_auv : int, optional
-        m >= 1 AUVs per ring at ``formation.optimal_azimuths(m)`` (default 1, or the number
-        of ``azimuths``).
-    azimuths : array_like, shape (m,), optional
-        Ring azimuths [rad] instead of the optimal ones.
-    auv_xyz : array_like, shape (m, 3) or (P, m, 3), optional
-        Explicit AUV positions [m] (z > 0); excludes the ring arguments.
-    usv_xy : array_like, shape (2,) or (P, 2), optional
-        USV positions for ``auv_xyz`` [m]; default the origin.
-    timing_noise : float
-        sigma_t of the round-trip time [s], >= 0; used by ``"range"`` (sigma_S = c sigma_t/2).
-    n_samples : int
-        Samples per point, >= 2 (the paper: 500).
-    seed : int
-        >= 0, root of ``numpy.random.SeedSequence``.
-    chunk_size : int
-        Target samples (point x sample pairs) per chunk of work, >= 1; rounded to whole
-        blocks. Does not change the result.
-    block_size : int
-        Samples per random stream, >= 1. Part of the stream definition (changes the draws).
-    n_jobs : int
-        Worker threads over chunks, >= 1. Does not change the result.
-    max_iter : int
-        Gauss-Newton iterations (``"shared-offset"``), >= 1.
-    tol : float
-        Gauss-Newton convergence, > 0, relative to the bound: a sample has converged when its
-        offset step is <= ``tol * sqrt(trace J_m^-1)``. Samples not converged after
-        ``max_iter`` steps are counted in ``n_failed``. The default 1e-4 leaves each estimate
-        within ~1e-5 bound-widths of the exact ML (the iteration contracts ~10x per step): at
-        the paper's settings epsilon_p² moves by < 1e-6 relative against ``tol=1e-12``, far
-        below any Monte Carlo standard error.
+    geometry : TrialGeometry
+        The P points: :meth:`TrialGeometry.ring` (§4.2 of [1]: m AUVs at distance p and depth
+        z around the USV at the origin) or :meth:`TrialGeometry.of` (explicit positions).
+    array : usblkit.usbl.UsblArray
+        f, d, c (paper: 10 kHz, 0.04 m, 1500 m/s).
+    noise : usblkit.usbl.MeasurementNoise or usblkit.fisher.SeaNoise
+        ``phase`` sigma [rad] > 0 (SPEC default 0.01) and ``timing`` sigma_t [s] (used by
+        ``"range"``, sigma_S = c sigma_t/2, and the ``"sea-*"`` models, where it must be
+        > 0); the at-sea nuisances of a ``SeaNoise`` for the ``"sea-*"`` models only.
+    estimator : {"known-depth", "range", "shared-offset", "sea-ray-traced", "sea-straight"}
+        The model (:data:`usblkit.montecarlo.ESTIMATOR_MODELS`).
+    design : TrialDesign
+        Samples per point, seed, block and chunk sizes, threads, Gauss-Newton settings.
+    sea : SeaSetup, optional
+        Water, attitude, installation and antenna depth of the ``"sea-*"`` models (default:
+        isovelocity water at the array's sound speed, level vessel, no installation error).
     progress : callable, optional
         ``progress(done, total)`` in samples, called in the calling thread after each chunk.
 
@@ -154,134 +88,51 @@ def run_trials(
     TrialResult
         See :mod:`usblkit.montecarlo.statistics` for the point error and its standard error.
     """
-    run = _validate(
-        estimator=estimator,
-        frequency=frequency,
-        spacing=spacing,
-        sound_speed=sound_speed,
-        phase_noise=phase_noise,
-        timing_noise=timing_noise,
-        n_samples=n_samples,
-        seed=seed,
-        chunk_size=chunk_size,
-        block_size=block_size,
-        n_jobs=n_jobs,
-        max_iter=max_iter,
-        tol=tol,
-        geometry=functools.partial(
-            resolve_geometry,
-            horizontal_distance,
-            depth,
-            n_auv=n_auv,
-            azimuths=azimuths,
-            auv_xyz=auv_xyz,
-            usv_xy=usv_xy,
-        ),
-    )
-    inputs = _kernel_inputs(run)
-    layout = block_layout(run.auv_xyz.shape[0], run.n_samples, run.block_size)
-    sums = _accumulate(run, inputs, layout, progress)
-    return _summarise(run, sums)
+    t = trial(estimator, geometry, array=array, noise=noise, design=design, sea=sea)
+    model = ESTIMATOR_MODELS[t.model]
+    inputs = model.prepare(t)
+    layout = block_layout(geometry.n_points, design.n_samples, design.block_size)
+    sums = _accumulate(t, model, inputs, layout, progress)
+    return _summarise(t, model, sums)
 
 
-def _validate(
-    *,
-    estimator: Estimator,
-    frequency: float,
-    spacing: float,
-    sound_speed: float,
-    phase_noise: float,
-    timing_noise: float,
-    n_samples: int,
-    seed: int,
-    chunk_size: int,
-    block_size: int,
-    n_jobs: int,
-    max_iter: int,
-    tol: float,
-    geometry: Callable[[], tuple[FloatArray, FloatArray]],
-) -> TrialRun:
-    """Check every setting, then build the geometry (``ValueError`` names the first bad one)."""
-    check_estimator(estimator)
-    K = wavenumber_spacing(frequency=frequency, spacing=spacing, sound_speed=sound_speed)
-    sigma = float(check_positive("phase_noise", phase_noise, unit="rad"))
-    sigma_t = float(check_nonnegative("timing_noise", timing_noise, unit="s"))
-    ints = {
-        "n_samples": as_int("n_samples", n_samples, 2),
-        "seed": as_int("seed", seed, 0),
-        "chunk_size": as_int("chunk_size", chunk_size, 1),
-        "block_size": as_int("block_size", block_size, 1),
-        "n_jobs": as_int("n_jobs", n_jobs, 1),
-        "max_iter": as_int("max_iter", max_iter, 1),
-    }
-    tol_f = float(check_positive("tol", tol))
-    xyz, usv = geometry()
-    return TrialRun(
-        estimator=estimator,
-        frequency=float(frequency),
-        spacing=float(spacing),
-        sound_speed=float(sound_speed),
-        wavenumber_spacing=K,
-        phase_noise=sigma,
-        timing_noise=sigma_t,
-        tol=tol_f,
-        auv_xyz=xyz,
-        usv_xy=usv,
-        **ints,
-    )
-
-
-def _kernel_inputs(run: TrialRun) -> KernelInputs:
-    """The nominal geometry of every point, the noise scales and the Gauss-Newton settings."""
-    geometry, crlb_width = nominal_geometry(run.auv_xyz, run.usv_xy)
-    sigma, K = run.phase_noise, run.wavenumber_spacing
-    bound_scale = crlb_width * sigma / K  # sqrt(trace J_m^-1) [m]
-    return KernelInputs(
-        arrays=kernel_arrays(geometry, (run.tol * bound_scale)[:, None]),
-        sigma_a=sigma / K,
-        sigma_S=run.sound_speed * run.timing_noise / 2.0,
-        max_iter=run.max_iter,
-    )
-
-
-def _run_block(run: TrialRun, inputs: KernelInputs, layout: tuple[Block, ...], j: int) -> PowerSums:
-    """Draw, estimate and reduce block j: power sums (9, E, k)."""
+def _run_block(
+    t: Trial, model: EstimatorModel, inputs: Any, layout: tuple[Block, ...], j: int
+) -> PowerSums:
+    """Draw, estimate and reduce block j: power sums (F, E, k)."""
     blk = layout[j]
-    model = run.model
-    rng = block_generator(run.seed, j)
-    with_range = model.range_noise and inputs.sigma_S > 0.0
-    draws = draw(rng, run.auv_xyz.shape[1], blk, range_noise=with_range)
+    draws = model.draw(block_generator(t.design.seed, j), inputs, blk)
     return PowerSums(model.sums(inputs, draws, blk.p0))
 
 
 def _run_chunk(
-    run: TrialRun,
-    inputs: KernelInputs,
-    layout: tuple[Block, ...],
-    blocks: range,
+    t: Trial, model: EstimatorModel, inputs: Any, layout: tuple[Block, ...], blocks: range
 ) -> list[PowerSums]:
     """The power sums of a chunk's blocks, in block order (the unit of work of a thread)."""
-    return [_run_block(run, inputs, layout, j) for j in blocks]
+    return [_run_block(t, model, inputs, layout, j) for j in blocks]
 
 
 def _accumulate(
-    run: TrialRun,
-    inputs: KernelInputs,
+    t: Trial,
+    model: EstimatorModel,
+    inputs: Any,
     layout: tuple[Block, ...],
     progress: Progress | None,
 ) -> PowerSums:
-    """Run every chunk (threads if ``n_jobs`` > 1) and merge the cells per point, (9, P, E)."""
-    chunks = chunk_blocks(layout, run.chunk_size)
-    work = functools.partial(_run_chunk, run, inputs, layout)
+    """Run every chunk (threads if ``n_jobs`` > 1) and merge the cells per point, (F, P, E)."""
+    design = t.design
+    chunks = chunk_blocks(layout, design.chunk_size)
+    work = functools.partial(_run_chunk, t, model, inputs, layout)
     results: Iterable[list[PowerSums]]
     pool = None
-    if run.n_jobs == 1 or len(chunks) == 1:
+    if design.n_jobs == 1 or len(chunks) == 1:
         results = map(work, chunks)
     else:
-        pool = ThreadPoolExecutor(max_workers=run.n_jobs)
+        pool = ThreadPoolExecutor(max_workers=design.n_jobs)
         results = pool.map(work, chunks)
     cells: list[PowerSums] = []
-    total, done = run.auv_xyz.shape[0] * run.n_samples, 0
+    P = t.geometry.n_points
+    total, done = P * design.n_samples, 0
     try:
         for blocks, res in zip(chunks, results, strict=True):  # in chunk order
             cells.extend(res)
@@ -292,39 +143,39 @@ def _accumulate(
         if pool is not None:
             pool.shutdown()
     cell_point = np.concatenate([np.arange(b.p0, b.p1) for b in layout])
-    return PowerSums.merge_cells(cells, cell_point, run.auv_xyz.shape[0])
+    return PowerSums.merge_cells(cells, cell_point, P)
 
 
-def _summarise(run: TrialRun, sums: PowerSums) -> TrialResult:
+def _trace(c: FloatArray) -> FloatArray:
+    """Trace of (..., D, D), summed in component order."""
+    tr = c[..., 0, 0]
+    for i in range(1, c.shape[-1]):
+        tr = tr + c[..., i, i]
+    return tr
+
+
+def _summarise(t: Trial, model: EstimatorModel, sums: PowerSums) -> TrialResult:
     """Moments of the errors, the bound, and their ratio with its standard error."""
     mom = error_moments(sums)
-    bcov = bound_covariance(
-        run.auv_xyz,
-        estimator=run.estimator,
-        frequency=run.frequency,
-        spacing=run.spacing,
-        sound_speed=run.sound_speed,
-        phase_noise=run.phase_noise,
-        timing_noise=run.timing_noise,
-        usv_xy=run.usv_xy,
-    )
+    bcov = model.bound(t)
     cov = mom.covariance
     E = cov.shape[1]
-    eps2 = (cov[..., 0, 0] + cov[..., 1, 1]).mean(axis=-1)
-    bnd = (bcov[..., 0, 0] + bcov[..., 1, 1]).mean(axis=-1)
+    eps2 = _trace(cov).mean(axis=-1)
+    bnd = _trace(bcov).mean(axis=-1)
     se = np.sqrt(mom.point_error_variance.sum(axis=-1)) / E
+    a, g = t.array, t.geometry
     return TrialResult(
-        estimator=run.estimator,
-        n_samples=run.n_samples,
-        seed=run.seed,
-        block_size=run.block_size,
-        usv_xy=run.usv_xy,
-        auv_xyz=run.auv_xyz,
-        frequency=run.frequency,
-        spacing=run.spacing,
-        sound_speed=run.sound_speed,
-        phase_noise=run.phase_noise,
-        timing_noise=run.timing_noise,
+        estimator=t.model,
+        n_samples=t.design.n_samples,
+        seed=t.design.seed,
+        block_size=t.design.block_size,
+        usv_xy=g.usv_xy,
+        auv_xyz=g.auv_xyz,
+        frequency=a.frequency,
+        spacing=a.spacing,
+        sound_speed=a.sound_speed,
+        phase_noise=t.noise.phase,
+        timing_noise=t.noise.timing,
         n_valid=mom.n_valid,
         bias=mom.bias,
         covariance=cov,
@@ -333,7 +184,7 @@ def _summarise(run: TrialRun, sums: PowerSums) -> TrialResult:
         bound=bnd,
         ratio=eps2 / bnd,
         ratio_std_error=se / bnd,
-        n_failed=run.n_samples * E - mom.n_valid.sum(axis=-1),
+        n_failed=t.design.n_samples * E - mom.n_valid.sum(axis=-1),
         fourth_central_moment=mom.fourth_central_moment,
     )
 
@@ -346,26 +197,22 @@ def _relay(progress: Progress | None, base: int, total: int, done: int, _total: 
 
 def trials_by_formation_size(
     *,
-    frequency: float,
-    spacing: float,
-    sound_speed: float,
-    phase_noise: float,
+    array: UsblArray,
+    noise: MeasurementNoise,
     depth: float,
     horizontal_distance: ArrayLike,
     n_auv: tuple[int, ...],
     estimator: Estimator = "shared-offset",
-    n_samples: int = 500,
-    seed: int = 0,
-    n_jobs: int = 1,
+    design: TrialDesign = _DESIGN,
     progress: Progress | None = None,
 ) -> dict[int, TrialResult]:
     """One :func:`run_trials` per formation size m (the runs of Fig. 7 of [1]).
 
-    Rings at ``formation.optimal_azimuths(m)``, depth z, USV at the origin; by default the
-    ``"shared-offset"`` estimator, whose bound is the paper's J_m^-1. Each m uses the same
-    ``seed`` (so the m curves share their random streams where their layouts coincide).
-    ``progress(done, total)`` counts samples over all the runs. The paper's settings are
-    :func:`usblkit.reproduce.fig7_trials`.
+    Rings at ``formation.optimal_azimuths(m)``, depth z [m], horizontal distances p [m], USV
+    at the origin; by default the ``"shared-offset"`` estimator, whose bound is the paper's
+    J_m^-1. Each m uses the same ``design`` (so the m curves share their random streams where
+    their layouts coincide). ``progress(done, total)`` counts samples over all the runs. The
+    paper's settings are :func:`usblkit.reproduce.fig7_trials`.
 
     Returns
     -------
@@ -374,21 +221,16 @@ def trials_by_formation_size(
     """
     p = check_nonnegative("horizontal_distance", horizontal_distance, unit="m")
     sizes = [as_int("n_auv", m, 1) for m in n_auv]
-    total = len(sizes) * p.size * as_int("n_samples", n_samples, 2)
+    n = design.n_samples
+    total = len(sizes) * p.size * n
     out: dict[int, TrialResult] = {}
     for i, m in enumerate(sizes):
         out[m] = run_trials(
-            p,
-            depth,
-            frequency=frequency,
-            spacing=spacing,
-            sound_speed=sound_speed,
-            phase_noise=phase_noise,
+            TrialGeometry.ring(p, depth, n_auv=m),
+            array=array,
+            noise=noise,
             estimator=estimator,
-            n_auv=m,
-            n_samples=n_samples,
-            seed=seed,
-            n_jobs=n_jobs,
-            progress=functools.partial(_relay, progress, i * p.size * n_samples, total),
+            design=design,
+            progress=functools.partial(_relay, progress, i * p.size * n, total),
         )
     return out

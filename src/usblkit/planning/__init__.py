@@ -93,7 +93,6 @@ __all__ = [
     "TangentPath",
     "circle_radii",
     "contact_poses",
-    "fig4_tangent_path",
     "leg_clearance",
     "leg_lengths",
     "paper_example",
@@ -104,9 +103,6 @@ __all__ = [
 # Deprecated names (figure names moved to usblkit.reproduce; removed in the next release). A
 # model never imports reproduce, so the paper's example is repeated here until then;
 # tests/test_planning_route.py checks that it equals usblkit.reproduce.PAPER_EXAMPLE.
-
-#: Deprecated alias of :func:`tangent_path` (figure name: ``usblkit.reproduce.fig4_tangent_path``).
-fig4_tangent_path = tangent_path
 
 #: Deprecated: use :data:`usblkit.reproduce.PAPER_EXAMPLE`.
 PAPER_EXAMPLE = PlanningProblem(

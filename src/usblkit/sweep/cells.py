@@ -78,26 +78,29 @@ def _monte_carlo_columns(
     trials: Callable[..., Any] | None,
 ) -> dict[str, FloatArray]:
     """One :func:`usblkit.montecarlo.run_trials` per cell, seeded by :func:`cell_seed`."""
-    from usblkit.montecarlo import run_trials
+    from usblkit.montecarlo import TrialDesign, TrialGeometry, run_trials
+    from usblkit.usbl import MeasurementNoise, UsblArray
 
     call: Callable[..., Any] = run_trials if trials is None else trials
     n = cells.size
     names = [r.csv for r in RESULTS if r.monte_carlo]
     out = {k: np.empty(n) for k in names}
-    kw = spec.scenario.array_kwargs()
+    array = UsblArray(**spec.scenario.array_kwargs())
     for j, i in enumerate(cells):
         m, step = int(par["m"][j]), float(par["azimuth_step"][j])
         res = call(
-            horizontal_distance=float(par["horizontal_distance"][j]),
-            depth=float(par["depth"][j]),
-            **kw,
-            phase_noise=float(par["phase_noise"][j]),
+            TrialGeometry.ring(
+                float(par["horizontal_distance"][j]),
+                float(par["depth"][j]),
+                n_auv=m,
+                azimuths=None if math.isnan(step) else _azimuths(m, step),
+            ),
+            array=array,
+            noise=MeasurementNoise(
+                phase=float(par["phase_noise"][j]), timing=float(par["timing_noise"][j])
+            ),
             estimator=str(par["estimator"][j]),
-            n_auv=m,
-            azimuths=None if math.isnan(step) else _azimuths(m, step),
-            timing_noise=float(par["timing_noise"][j]),
-            n_samples=int(par["samples"][j]),
-            seed=cell_seed(spec.seed, int(i)),
+            design=TrialDesign(n_samples=int(par["samples"][j]), seed=cell_seed(spec.seed, int(i))),
         )
         eps2 = float(res.point_error_sq[0])
         bound = float(res.bound[0])
@@ -125,7 +128,7 @@ def compute_cells(
     cells : iterable of int
         Cell indices in [0, spec.n_cells).
     trials : callable, optional
-        Stand-in for :func:`usblkit.montecarlo.run_trials` (same keywords, returns an object
+        Stand-in for :func:`usblkit.montecarlo.run_trials` (same arguments, returns an object
         with ``point_error_sq``, ``bound``, ``ratio``, ``ratio_std_error``, ``n_failed``
         arrays of shape (1,)); default the real one.
     """

@@ -1,0 +1,134 @@
+"""The validated settings of one Monte Carlo run (:class:`Trial`, :class:`SeaSetup`) and the
+errors a model's kernel returns (:class:`Estimates`).
+
+What a run models (the array, the noise, the water and the vessel) and how it samples
+(:class:`~usblkit.montecarlo.streams.TrialDesign`) are checked once here, before any draw, and
+read by the models' ``prepare`` functions (:mod:`usblkit.montecarlo.estimators`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, fields
+
+import numpy as np
+import numpy.typing as npt
+
+from usblkit._types import FloatArray
+from usblkit.fisher import SeaNoise
+from usblkit.montecarlo.geometry import TrialGeometry
+from usblkit.montecarlo.streams import TrialDesign
+from usblkit.ocean import SoundSpeedProfile
+from usblkit.usbl import Installation, MeasurementNoise, UsblArray
+from usblkit.vocab import ESTIMATORS, TRIAL_MODELS, TrialModel, check_choice
+
+__all__ = ["Estimates", "SeaSetup", "Trial", "trial"]
+
+
+@dataclass(frozen=True)
+class Estimates:
+    """Errors estimate - truth of the AUV position of a block's samples, (E, k, s) each [m].
+
+    ``valid`` is None when every sample is valid, else a boolean mask of the same shape;
+    errors of invalid samples are 0 (the statistics drop them).
+    """
+
+    x: FloatArray
+    y: FloatArray
+    valid: npt.NDArray[np.bool_] | None
+    z: FloatArray | None = None  #: depth errors (the at-sea models), else None
+
+
+@dataclass(frozen=True)
+class SeaSetup:
+    """The at-sea conditions of the ``"sea-*"`` models (beyond the paper).
+
+    Attributes
+    ----------
+    profile : usblkit.ocean.SoundSpeedProfile, optional
+        The nominal water (the truth is nominal + a drawn uniform offset); default isovelocity
+        at the array's sound speed (the paper's water).
+    roll, pitch, heading : float
+        The vessel's reported attitude [rad].
+    installation : usblkit.usbl.Installation
+        Nominal misalignment and lever arm (default none).
+    antenna_depth : float
+        Depth of the GNSS antenna [m] (negative: above the water).
+    """
+
+    profile: SoundSpeedProfile | None = None
+    roll: float = 0.0
+    pitch: float = 0.0
+    heading: float = 0.0
+    installation: Installation = field(default_factory=Installation)
+    antenna_depth: float = 0.0
+
+
+@dataclass(frozen=True, eq=False)
+class Trial:
+    """Everything a run's models read, validated (see :func:`trial`)."""
+
+    model: TrialModel
+    geometry: TrialGeometry
+    array: UsblArray
+    noise: SeaNoise  #: phase and timing for every model; the nuisances for ``"sea-*"`` only
+    design: TrialDesign
+    sea: SeaSetup  #: used by the ``"sea-*"`` models only
+    profile: SoundSpeedProfile  #: ``sea.profile`` or the isovelocity water of the array
+
+    @property
+    def range_noise(self) -> float:
+        """sigma_S = c sigma_t / 2 [m]."""
+        return self.array.sound_speed * self.noise.timing / 2.0
+
+
+_NUISANCES = ("roll_pitch", "heading", "misalignment", "sound_speed")
+
+
+def _as_sea_noise(noise: MeasurementNoise | SeaNoise) -> SeaNoise:
+    if isinstance(noise, SeaNoise):
+        return noise
+    if not isinstance(noise, MeasurementNoise):
+        raise TypeError(f"noise must be a MeasurementNoise or a SeaNoise; got {noise!r}")
+    extra = [f.name for f in fields(noise) if f.name not in ("phase", "timing")]
+    used = [name for name in extra if getattr(noise, name) != 0.0]
+    if used:
+        raise ValueError(
+            f"the Monte Carlo models phase and timing noise only; got noise.{used[0]} = "
+            f"{getattr(noise, used[0]):g} (at sea: pass a SeaNoise)"
+        )
+    return SeaNoise(phase=noise.phase, timing=noise.timing)
+
+
+def trial(
+    model: str,
+    geometry: TrialGeometry,
+    *,
+    array: UsblArray,
+    noise: MeasurementNoise | SeaNoise,
+    design: TrialDesign,
+    sea: SeaSetup | None,
+) -> Trial:
+    """Check a run's settings against its model (``ValueError`` names the first bad one)."""
+    check_choice("estimator", model, TRIAL_MODELS)
+    if not isinstance(array, UsblArray):
+        raise TypeError(f"array must be a UsblArray; got {array!r}")
+    sn = _as_sea_noise(noise)
+    if sn.phase <= 0.0:
+        raise ValueError(f"noise.phase must be in (0, inf) rad; got {sn.phase:g}")
+    if model in ESTIMATORS:
+        used = [name for name in _NUISANCES if getattr(sn, name) != 0.0]
+        if used:
+            raise ValueError(
+                f"estimator {model!r} has no at-sea nuisances; got noise.{used[0]} = "
+                f"{getattr(sn, used[0]):g} (use a 'sea-*' model)"
+            )
+        if sea is not None:
+            raise ValueError(f"sea is for the 'sea-*' models only; got estimator {model!r}")
+    elif sn.timing <= 0.0:
+        raise ValueError(
+            "noise.phase and noise.timing must be > 0 (the 3-D fix needs phases and a range); "
+            f"got phase={sn.phase:g}, timing={sn.timing:g}"
+        )
+    setup = SeaSetup() if sea is None else sea
+    water = setup.profile or SoundSpeedProfile.isovelocity(array.sound_speed)
+    return Trial(model, geometry, array, sn, design, setup, water)  # type: ignore[arg-type]
