@@ -49,9 +49,9 @@ def _curve(result: TrialResult, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     C = bound_covariance(
         xyz,
         estimator=result.estimator,  # type: ignore[arg-type]
-        frequency=result.frequency,
-        spacing=result.spacing,
-        sound_speed=result.sound_speed,
+        frequency=result.array.frequency,
+        spacing=result.array.spacing,
+        sound_speed=result.array.sound_speed,
         phase_noise=result.phase_noise,
         timing_noise=result.timing_noise,
     )

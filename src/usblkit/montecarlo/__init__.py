@@ -3,7 +3,9 @@ r"""Monte Carlo of the USBL position fix against its Cramér–Rao bound: §4.2 
 The paper estimates the point error :math:`\epsilon_p^2 = \epsilon_x^2 + \epsilon_y^2` "via
 repeated independent sampling of the AUV's positions" (500 repetitions) and compares it with the
 Fisher information of §3. This package does that for three estimators, each next to the bound it
-should meet:
+should meet (and, beyond the paper, for the at-sea fix with attitude, installation and
+refraction: the ``"sea-ray-traced"`` and ``"sea-straight"`` models of :mod:`~.sea`, run by the
+same driver):
 
 ``"known-depth"``
     Per AUV, the ML estimator of the paper's phases-only model with the depth z known:

@@ -182,16 +182,6 @@ class TrialGeometry:
         )
         return cls(xyz, usv)
 
-    @property
-    def n_points(self) -> int:
-        """P."""
-        return int(self.auv_xyz.shape[0])
-
-    @property
-    def n_auv(self) -> int:
-        """m."""
-        return int(self.auv_xyz.shape[1])
-
 
 @dataclass(frozen=True)
 class NominalGeometry:

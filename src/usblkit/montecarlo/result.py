@@ -9,6 +9,7 @@ from typing import Any
 import numpy as np
 
 from usblkit._types import FloatArray
+from usblkit.usbl import UsblArray
 
 __all__ = ["TrialResult"]
 
@@ -40,8 +41,10 @@ class TrialResult:
         USV positions [m].
     auv_xyz : ndarray, shape (P, m, 3)
         AUV positions [m].
-    frequency, spacing, sound_speed, phase_noise, timing_noise : float
-        The run's parameters [Hz], [m], [m/s], [rad], [s].
+    array : usblkit.usbl.UsblArray
+        The run's array (f [Hz], d [m], c [m/s]).
+    phase_noise, timing_noise : float
+        The run's noise [rad], [s].
     n_valid : ndarray of int, shape (P, E)
         Samples that entered the statistics of each estimate.
     bias : ndarray, shape (P, E, D)
@@ -74,9 +77,7 @@ class TrialResult:
     block_size: int
     usv_xy: FloatArray
     auv_xyz: FloatArray
-    frequency: float
-    spacing: float
-    sound_speed: float
+    array: UsblArray
     phase_noise: float
     timing_noise: float
     n_valid: np.ndarray

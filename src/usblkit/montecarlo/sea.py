@@ -69,7 +69,8 @@ class SeaDraws:
 def prepare(trial: Trial, *, straight: bool) -> SeaInputs:
     """The run's antenna positions (USV xy at ``sea.antenna_depth``) and nominal conditions."""
     g, sea = trial.geometry, trial.sea
-    antenna = np.concatenate([g.usv_xy, np.full((g.n_points, 1), float(sea.antenna_depth))], -1)
+    depth = np.full((g.usv_xy.shape[0], 1), float(sea.antenna_depth))
+    antenna = np.concatenate([g.usv_xy, depth], -1)
     return SeaInputs(
         antenna=antenna,
         auv=g.auv_xyz,

@@ -91,7 +91,7 @@ def run_trials(
     t = trial(estimator, geometry, array=array, noise=noise, design=design, sea=sea)
     model = ESTIMATOR_MODELS[t.model]
     inputs = model.prepare(t)
-    layout = block_layout(geometry.n_points, design.n_samples, design.block_size)
+    layout = block_layout(geometry.auv_xyz.shape[0], design.n_samples, design.block_size)
     sums = _accumulate(t, model, inputs, layout, progress)
     return _summarise(t, model, sums)
 
@@ -131,7 +131,7 @@ def _accumulate(
         pool = ThreadPoolExecutor(max_workers=design.n_jobs)
         results = pool.map(work, chunks)
     cells: list[PowerSums] = []
-    P = t.geometry.n_points
+    P = t.geometry.auv_xyz.shape[0]
     total, done = P * design.n_samples, 0
     try:
         for blocks, res in zip(chunks, results, strict=True):  # in chunk order
@@ -163,7 +163,7 @@ def _summarise(t: Trial, model: EstimatorModel, sums: PowerSums) -> TrialResult:
     eps2 = _trace(cov).mean(axis=-1)
     bnd = _trace(bcov).mean(axis=-1)
     se = np.sqrt(mom.point_error_variance.sum(axis=-1)) / E
-    a, g = t.array, t.geometry
+    g = t.geometry
     return TrialResult(
         estimator=t.model,
         n_samples=t.design.n_samples,
@@ -171,9 +171,7 @@ def _summarise(t: Trial, model: EstimatorModel, sums: PowerSums) -> TrialResult:
         block_size=t.design.block_size,
         usv_xy=g.usv_xy,
         auv_xyz=g.auv_xyz,
-        frequency=a.frequency,
-        spacing=a.spacing,
-        sound_speed=a.sound_speed,
+        array=t.array,
         phase_noise=t.noise.phase,
         timing_noise=t.noise.timing,
         n_valid=mom.n_valid,
