@@ -67,7 +67,8 @@ def test_deprecated_planning_example_equals_reproduce():
 
     assert P.PAPER_EXAMPLE == reproduce.PAPER_EXAMPLE
     assert P.paper_example() == reproduce.paper_example()
-    assert P.fig4_tangent_path is P.tangent_path is reproduce.fig4_tangent_path
+    assert reproduce.fig4_tangent_path is P.tangent_path
+    assert not hasattr(P, "fig4_tangent_path")
 
 
 def test_verify_route_rejects_a_tampered_route(paper_routes):
