@@ -29,7 +29,6 @@ from usblkit.registry import Ref, Registry
 
 __all__ = [
     "DEPTH_MODES",
-    "ENGINES",
     "ESTIMATORS",
     "EXPORT_FORMATS",
     "LOG_FORMATS",
@@ -42,14 +41,15 @@ __all__ = [
     "RAY_MODELS",
     "RM_POLICIES",
     "SIGMA_MODELS",
+    "TRIAL_MODELS",
     "DepthMode",
-    "Engine",
     "Estimator",
     "PlannerMode",
     "PlannerSearch",
     "RayModel",
     "RmPolicy",
     "SigmaModel",
+    "TrialModel",
     "ExportFormat",
     "LogFormat",
     "ProfileFile",
@@ -66,6 +66,11 @@ __all__ = [
 #: range/phase estimator, and the Gauss–Newton ML fix of a shared 3-D offset.
 Estimator = Literal["known-depth", "range", "shared-offset"]
 ESTIMATORS: tuple[Estimator, ...] = get_args(Estimator)
+
+#: Every model of the Monte Carlo driver: the paper's estimators and the at-sea fix (attitude,
+#: installation, refraction; beyond the paper) with a ray-traced or a straight-ray processor.
+TrialModel = Literal["known-depth", "range", "shared-offset", "sea-ray-traced", "sea-straight"]
+TRIAL_MODELS: tuple[TrialModel, ...] = get_args(TrialModel)
 
 #: Route planner (§3.4): never enter an AUV circle, or only touch each tangentially.
 PlannerMode = Literal["avoid", "touch"]
@@ -100,12 +105,6 @@ DEPTH_MODES: tuple[DepthMode, ...] = get_args(DepthMode)
 #: lines at the sound speed of the array (the paper's model).
 RayModel = Literal["ray-traced", "straight"]
 RAY_MODELS: tuple[RayModel, ...] = get_args(RayModel)
-
-
-#: Kernels of the hot loops: the compiled (Numba) ones for large runs, NumPy's for small ones
-#: (no import or compile cost), or one of them always. Results are bitwise the same.
-Engine = Literal["auto", "numpy", "compiled"]
-ENGINES: tuple[Engine, ...] = get_args(Engine)
 
 
 @dataclass(frozen=True)

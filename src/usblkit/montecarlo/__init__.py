@@ -3,7 +3,9 @@ r"""Monte Carlo of the USBL position fix against its Cramér–Rao bound: §4.2 
 The paper estimates the point error :math:`\epsilon_p^2 = \epsilon_x^2 + \epsilon_y^2` "via
 repeated independent sampling of the AUV's positions" (500 repetitions) and compares it with the
 Fisher information of §3. This package does that for three estimators, each next to the bound it
-should meet:
+should meet (and, beyond the paper, for the at-sea fix with attitude, installation and
+refraction: the ``"sea-ray-traced"`` and ``"sea-straight"`` models of :mod:`~.sea`, run by the
+same driver):
 
 ``"known-depth"``
     Per AUV, the ML estimator of the paper's phases-only model with the depth z known:
@@ -45,21 +47,23 @@ direction. Samples where an estimator fails are dropped and counted; dropping th
 the statistics (survivors are the well-behaved samples), so a nonzero ``n_failed`` is a
 warning.
 
-Why hand-written: the estimator kernels are a few fused, in-place array operations that keep
-the run within a small factor of the cost of drawing the normal variates (see
-benchmarks/bench_montecarlo.py); SciPy's generic least-squares solvers work one problem at a
-time, whereas the Gauss-Newton step here is one closed-form 2x2 solve vectorized over millions
-of samples. The kernels are tested against :mod:`usblkit.usbl`'s inverses.
+Why hand-written: each estimator is one compiled loop (:mod:`usblkit._kernels`) fusing the
+estimate and the power sums, which keeps the run within a small factor of the cost of drawing
+the normal variates (see benchmarks/bench_montecarlo.py); SciPy's generic least-squares solvers
+work one problem at a time, whereas the Gauss-Newton step here is one closed-form 2x2 solve per
+sample. The kernels are tested against :mod:`usblkit.usbl`'s inverses, SciPy's least squares
+and, bit for bit, against whole-array NumPy oracles (``tests/oracles``).
 
 Layout
 ------
-``geometry`` (rings, validation, the nominal geometry the kernels read) · ``bounds`` (the CRLB
-of each estimator) · ``estimators`` (kernels and the registry name -> kernel, bound) ·
-``streams`` (block layout and one SeedSequence stream per block: the draws, hence the result,
-are bitwise identical for every ``chunk_size`` and ``n_jobs``) · ``statistics`` (named power
-sums, merged in block order, and the moments from them) · ``result`` (:class:`TrialResult`) ·
-``trials`` (:func:`run_trials`, the pipeline) · ``sea`` (:func:`run_sea_trials`, the at-sea
-model: attitude, installation and refraction, beyond the paper).
+``geometry`` (rings, :class:`TrialGeometry`, the nominal geometry the kernels read) ·
+``bounds`` (the CRLB of each estimator) · ``streams`` (:class:`TrialDesign`, block layout and
+one SeedSequence stream per block: the draws, hence the result, are bitwise identical for every
+``chunk_size`` and ``n_jobs``) · ``setup`` (the validated run, :class:`SeaSetup`) · ``sea``
+(the at-sea models: attitude, installation and refraction, beyond the paper) · ``estimators``
+(the registry name -> draws, compiled kernels, bound, with the paper's estimators and the
+at-sea ones) · ``statistics`` (named power sums, merged in block order, and the moments from
+them) · ``result`` (:class:`TrialResult`) · ``trials`` (:func:`run_trials`, the one driver).
 
 References
 ----------
@@ -69,38 +73,28 @@ References
 from __future__ import annotations
 
 from usblkit.montecarlo.bounds import BOUND_MODELS, bound_covariance
-from usblkit.montecarlo.estimators import ESTIMATOR_MODELS, Estimates, EstimatorModel, KernelInputs
-from usblkit.montecarlo.geometry import ring_geometry
+from usblkit.montecarlo.estimators import ESTIMATOR_MODELS, EstimatorModel, KernelInputs
+from usblkit.montecarlo.geometry import TrialGeometry, ring_geometry
 from usblkit.montecarlo.result import TrialResult
-from usblkit.montecarlo.sea import SeaTrialResult, run_sea_trials
-from usblkit.montecarlo.trials import (
-    COMPILED_MIN_WORK,
-    run_trials,
-    trials_by_formation_size,
-    use_compiled,
-)
-from usblkit.vocab import ESTIMATORS
-
-#: Deprecated alias of :func:`trials_by_formation_size` (figure names moved to
-#: :mod:`usblkit.reproduce`; removed in the next release). Its Fig. 7 defaults are in
-#: :func:`usblkit.reproduce.fig7_trials`.
-fig7_trials = trials_by_formation_size
+from usblkit.montecarlo.setup import Estimates, SeaSetup
+from usblkit.montecarlo.streams import TrialDesign
+from usblkit.montecarlo.trials import run_trials, trials_by_formation_size
+from usblkit.vocab import ESTIMATORS, TRIAL_MODELS
 
 __all__ = [
     "BOUND_MODELS",
-    "COMPILED_MIN_WORK",
     "ESTIMATORS",
     "ESTIMATOR_MODELS",
     "EstimatorModel",
     "Estimates",
     "KernelInputs",
-    "SeaTrialResult",
+    "SeaSetup",
+    "TRIAL_MODELS",
+    "TrialDesign",
+    "TrialGeometry",
     "TrialResult",
     "bound_covariance",
-    "fig7_trials",
     "ring_geometry",
-    "run_sea_trials",
     "run_trials",
     "trials_by_formation_size",
-    "use_compiled",
 ]
