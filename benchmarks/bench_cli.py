@@ -50,7 +50,7 @@ def rates() -> list[tuple[str, float, float]]:
     rows.append(("mission [AUV-steps/s]", 1200 * len(s.auvs) / dt, budget.RATE_MISSION))
     phi = analysis.azimuths_from_step(8, None)
     dt = timed(analysis.fim_map, phi, max_distance=3000.0, max_depth=1000.0, n_points=1001,
-               **sc.array_kwargs(), phase_noise=0.01)  # fmt: skip
+               array=sc.array(), phase_noise=0.01)  # fmt: skip
     rows.append(("lg det map, m = 8 [grid points/s]", 1001**2 / dt, budget.RATE_FIM))
     rng = np.random.default_rng(1)
     for n, exact in ((6, True), (10, False)):

@@ -2,7 +2,7 @@
 
 The constants are SPEC §2 / §4.1 of the paper: f = 10 kHz, d = 0.04 m, c = 1500 m/s and a
 phase-difference sigma of 0.01 rad. They are session-scoped (hypothesis tests may use them)
-and read-only mappings, so no test can change another's.
+and frozen (a UsblArray, a read-only mapping), so no test can change another's.
 """
 
 from __future__ import annotations
@@ -17,25 +17,26 @@ from click.testing import Result
 from typer.testing import CliRunner
 
 from usblkit.scenario import Scenario, load_scenario
+from usblkit.usbl import UsblArray
 
 # Tests count the lines on stderr (one per error or Ctrl-C); the plain progress lines a long run
 # prints there when stderr is not a terminal have their own tests, which set their interval.
 os.environ.setdefault("USBLKIT_PROGRESS_INTERVAL_S", "3600")
 
-_ARRAY = {"frequency": 10e3, "spacing": 0.04, "sound_speed": 1500.0}
+_ARRAY = UsblArray(frequency=10e3, spacing=0.04, sound_speed=1500.0)
 _PHASE_NOISE = 0.01
 
 
 @pytest.fixture(scope="session")
-def paper_array() -> Mapping[str, float]:
-    """``frequency`` [Hz], ``spacing`` [m], ``sound_speed`` [m/s] of the paper's array."""
-    return MappingProxyType(_ARRAY)
+def paper_array() -> UsblArray:
+    """The paper's array: f = 10 kHz, d = 0.04 m, c = 1500 m/s."""
+    return _ARRAY
 
 
 @pytest.fixture(scope="session")
-def paper_array_sigma(paper_array: Mapping[str, float]) -> Mapping[str, float]:
-    """:func:`paper_array` plus ``phase_noise`` = 0.01 rad."""
-    return MappingProxyType({**paper_array, "phase_noise": _PHASE_NOISE})
+def paper_array_sigma(paper_array: UsblArray) -> Mapping[str, Any]:
+    """``array`` = :func:`paper_array` and ``phase_noise`` = 0.01 rad (keyword arguments)."""
+    return MappingProxyType({"array": paper_array, "phase_noise": _PHASE_NOISE})
 
 
 @pytest.fixture(scope="session")

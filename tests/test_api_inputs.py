@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from usblkit import dubins, fisher
+from usblkit.usbl import UsblArray
 
 ARRAY = {"frequency": 10e3, "spacing": 0.04, "sound_speed": 1500.0}
 
@@ -28,24 +29,24 @@ ARRAY = {"frequency": 10e3, "spacing": 0.04, "sound_speed": 1500.0}
 def test_fisher_information_rejects_bad_geometry(usv: object, auv: object, match: str) -> None:
     for fn in (fisher.fisher_information, fisher.per_auv_fisher_information):
         with pytest.raises(ValueError, match=match):
-            fn(usv, auv, **ARRAY, phase_noise=0.01)
+            fn(usv, auv, array=UsblArray(**ARRAY), phase_noise=0.01)
     with pytest.raises(ValueError, match=match):
-        fisher.measurement_jacobian(usv, auv, **ARRAY)
+        fisher.measurement_jacobian(usv, auv, array=UsblArray(**ARRAY))
 
 
 def test_closed_form_determinant_rejects_no_auvs() -> None:
     with pytest.raises(ValueError, match="azimuths must have shape"):
         fisher.det_closed_form(
             horizontal_distances=np.zeros(0), depths=np.zeros(0), azimuths=np.zeros(0),
-            **ARRAY, phase_noise=0.01,
+            array=UsblArray(**ARRAY), phase_noise=0.01,
         )  # fmt: skip
 
 
 def test_fisher_information_still_sums_one_auv() -> None:
     # the check must not change a valid call: one AUV's J equals the per-AUV J
     usv, auv = np.zeros(2), np.array([[100.0, 50.0, 80.0]])
-    J = fisher.fisher_information(usv, auv, **ARRAY, phase_noise=0.01)
-    Jk = fisher.per_auv_fisher_information(usv, auv, **ARRAY, phase_noise=0.01)
+    J = fisher.fisher_information(usv, auv, array=UsblArray(**ARRAY), phase_noise=0.01)
+    Jk = fisher.per_auv_fisher_information(usv, auv, array=UsblArray(**ARRAY), phase_noise=0.01)
     np.testing.assert_allclose(J, Jk[0], rtol=1e-12)
 
 

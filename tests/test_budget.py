@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from usblkit import analysis, budget
+from usblkit.usbl import UsblArray
 
 
 def test_refusal_names_knob_estimate_and_limit() -> None:
@@ -55,8 +56,8 @@ def test_memory_refusal() -> None:
 
 
 def test_fim_map_blocks_give_the_same_map(monkeypatch: pytest.MonkeyPatch) -> None:
-    kw = dict(max_distance=3000.0, max_depth=1000.0, n_points=41, frequency=10e3,
-              spacing=0.04, sound_speed=1500.0, phase_noise=0.01)  # fmt: skip
+    kw = dict(max_distance=3000.0, max_depth=1000.0, n_points=41,
+              array=UsblArray(10e3, 0.04, 1500.0), phase_noise=0.01)  # fmt: skip
     phi = analysis.azimuths_from_step(3, None)
     whole = analysis.fim_map(phi, **kw)
     seen: list[tuple[int, int]] = []

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import threading
+from dataclasses import asdict
 
 import numpy as np
 import pytest
@@ -50,7 +51,7 @@ def test_map_is_the_fisher_information_of_the_auvs(paper: st.Scenario) -> None:
     auv = np.array([[a.x, a.y, a.depth] for a in paper.auvs])
     i, j = 3, 7
     J = fisher.fisher_information(
-        np.array([m.x[j], m.y[i]]), auv, **paper.array_kwargs(), phase_noise=0.01
+        np.array([m.x[j], m.y[i]]), auv, array=paper.array(), phase_noise=0.01
     )
     assert m.lg_det[i, j] == pytest.approx(float(fisher.log10_det(J)), rel=1e-12)
     assert m.point_error[i, j] == pytest.approx(float(fisher.point_error_bound(J)), rel=1e-12)
@@ -117,7 +118,7 @@ def test_monte_carlo_is_run_trials_and_reports_progress(paper: st.Scenario) -> N
     seen: list[tuple[int, int]] = []
     v = st.monte_carlo(sc, progress=lambda d, t: seen.append((d, t)), chunk_size=16_384)
     ref = montecarlo.run_trials(
-        [0.0, 1000.0], 800.0, **sc.array_kwargs(), phase_noise=0.01, estimator="shared-offset",
+        [0.0, 1000.0], 800.0, **asdict(sc.array()), phase_noise=0.01, estimator="shared-offset",
         azimuths=formation.optimal_azimuths(3), n_samples=200, seed=0,
     )  # fmt: skip
     np.testing.assert_array_equal(v.point_error, ref.point_error)  # chunking never changes draws

@@ -111,12 +111,12 @@ def consistency(seeds: range, duration: float) -> dict[str, np.ndarray]:
     sc = load_scenario("paper").with_overrides(
         {"mission.circle_radius_m": 0.0, "mission.duration_s": duration}
     )
-    arr = sc.array_kwargs()
+    arr = sc.array()
     nf, ns, nis, ef, es = [], [], [], [], []
     for seed in seeds:
         res = mission.simulate_scenario(sc, seed=seed)
         rng = log_rng(seed)
-        fx = missionlog.mission_fixes(res, **arr, range_noise=None, rng=rng)
+        fx = missionlog.mission_fixes(res, array=arr, range_noise=None, rng=rng)
         lines = missionlog.mission_log(
             res, fx, fmt="nmea", origin=ORIGIN, start=LOG_START, usv_speed=sc.usv.speed, rng=rng
         )

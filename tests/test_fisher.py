@@ -9,7 +9,6 @@ literally and shown to disagree with finite differences (the errata of SPEC §3)
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
 
 import numpy as np
 import pytest
@@ -18,6 +17,7 @@ from hypothesis import strategies as st
 from numpy.testing import assert_allclose
 
 from usblkit import acoustics, fisher, formation, usbl
+from usblkit.usbl import UsblArray
 
 SIGMA = 0.01
 K = 2 * math.pi * 10e3 * 0.04 / 1500.0
@@ -53,11 +53,11 @@ def fd_jacobian(fun, x: np.ndarray, h: float) -> np.ndarray:
 
 
 @pytest.fixture
-def phases_of_usv(paper_array: Mapping[str, float]):
+def phases_of_usv(paper_array: UsblArray):
     """phases_of_usv(auv)(x): the phase differences as a function of the USV position x."""
 
     def phases(auv: np.ndarray):
-        return lambda x: usbl.phase_differences(x, auv, **paper_array)
+        return lambda x: usbl.phase_differences(x, auv, array=paper_array)
 
     return phases
 
@@ -65,14 +65,12 @@ def phases_of_usv(paper_array: Mapping[str, float]):
 # ----------------------------------------------------------------------------- Jacobian
 
 
-def test_jacobian_matches_central_differences(
-    paper_array: Mapping[str, float], phases_of_usv
-) -> None:
+def test_jacobian_matches_central_differences(paper_array: UsblArray, phases_of_usv) -> None:
     rng = np.random.default_rng(1)
     worst = 0.0
     for _ in range(20):
         usv, auv = random_geometry(rng, 5)
-        H = fisher.measurement_jacobian(usv, auv, **paper_array)
+        H = fisher.measurement_jacobian(usv, auv, array=paper_array)
         H_fd = fd_jacobian(phases_of_usv(auv), usv, h=1e-2)
         scale = np.abs(H_fd).max(axis=(-2, -1), keepdims=True)
         worst = max(worst, float(np.max(np.abs(H - H_fd) / scale)))
@@ -130,43 +128,47 @@ def fd_fim(phases_of_usv, usv: np.ndarray, auv: np.ndarray, sigma: float) -> np.
 
 
 def test_fim_matches_finite_differences_and_per_auv_sum(
-    phases_of_usv, paper_array: Mapping[str, float]
+    phases_of_usv, paper_array: UsblArray
 ) -> None:
     rng = np.random.default_rng(3)
     for m in (1, 2, 4, 7):
         usv, auv = random_geometry(rng, m)
-        J = fisher.fisher_information(usv, auv, phase_noise=SIGMA, **paper_array)
-        Jk = fisher.per_auv_fisher_information(usv, auv, phase_noise=SIGMA, **paper_array)
+        J = fisher.fisher_information(usv, auv, phase_noise=SIGMA, array=paper_array)
+        Jk = fisher.per_auv_fisher_information(usv, auv, phase_noise=SIGMA, array=paper_array)
         J_fd = fd_fim(phases_of_usv, usv, auv, SIGMA)
         assert_allclose(J, J_fd, rtol=1e-6, atol=1e-8 * np.abs(J_fd).max())
         assert_allclose(Jk.sum(axis=-3), J, rtol=1e-12)
         # the generic (batched-formation) path agrees with the blocked grid path
-        J_generic = fisher.fisher_information(usv, auv[None], phase_noise=SIGMA, **paper_array)[0]
+        J_generic = fisher.fisher_information(usv, auv[None], phase_noise=SIGMA, array=paper_array)[
+            0
+        ]
         assert_allclose(J_generic, J, rtol=1e-12)
 
 
-def test_grid_path_blocks_and_broadcasting(paper_array: Mapping[str, float]) -> None:
+def test_grid_path_blocks_and_broadcasting(paper_array: UsblArray) -> None:
     rng = np.random.default_rng(4)
     _, auv = random_geometry(rng, 4)
     usv = rng.uniform(-3000, 3000, size=(3, 7000, 2))  # > one block of 8192 points
-    J = fisher.fisher_information(usv, auv, phase_noise=SIGMA, **paper_array)
+    J = fisher.fisher_information(usv, auv, phase_noise=SIGMA, array=paper_array)
     assert J.shape == (3, 7000, 2, 2)
-    J_ref = fisher.per_auv_fisher_information(usv, auv, phase_noise=SIGMA, **paper_array).sum(-3)
+    J_ref = fisher.per_auv_fisher_information(usv, auv, phase_noise=SIGMA, array=paper_array).sum(
+        -3
+    )
     assert_matrices_close(J, J_ref, rtol=1e-13)
     # per-AUV sigma on the grid path
     sig = np.array([0.01, 0.02, 0.005, 0.03])
-    J = fisher.fisher_information(usv[0, :5], auv, phase_noise=sig, **paper_array)
-    Jk = fisher.per_auv_fisher_information(usv[0, :5], auv, phase_noise=1.0, **paper_array)
+    J = fisher.fisher_information(usv[0, :5], auv, phase_noise=sig, array=paper_array)
+    Jk = fisher.per_auv_fisher_information(usv[0, :5], auv, phase_noise=1.0, array=paper_array)
     assert_allclose(J, np.sum(Jk / sig[:, None, None] ** 2, axis=-3), rtol=1e-12)
 
 
-def test_polar_form_matches_cartesian(paper_array: Mapping[str, float]) -> None:
+def test_polar_form_matches_cartesian(paper_array: UsblArray) -> None:
     p, z, phi = 1234.0, 567.0, 0.7
     J_polar = fisher.per_auv_fisher_polar(
-        horizontal_distance=p, depth=z, azimuth=phi, phase_noise=SIGMA, **paper_array
+        horizontal_distance=p, depth=z, azimuth=phi, phase_noise=SIGMA, array=paper_array
     )
     auv = np.array([[p * math.cos(phi), p * math.sin(phi), z]])
-    J = fisher.fisher_information(np.zeros(2), auv, phase_noise=SIGMA, **paper_array)
+    J = fisher.fisher_information(np.zeros(2), auv, phase_noise=SIGMA, array=paper_array)
     assert_allclose(J_polar, J, rtol=1e-12)
     # eigenvalues: radial K² s/(σ²S²), tangential K²/(σ²S²)
     S2 = p * p + z * z
@@ -214,9 +216,7 @@ def det_printed_eq32_line2(S2, s, phi, literal: bool) -> float:
     return (K**2 / SIGMA**2) ** 2 * (first + pair + extra)
 
 
-def test_det_closed_form_matches_fd_and_printed_eq32(
-    phases_of_usv, paper_array: Mapping[str, float]
-) -> None:
+def test_det_closed_form_matches_fd_and_printed_eq32(phases_of_usv, paper_array: UsblArray) -> None:
     rng = np.random.default_rng(5)
     for m in (1, 2, 3, 5):
         p = rng.uniform(0.0, 3000.0, m)
@@ -226,7 +226,7 @@ def test_det_closed_form_matches_fd_and_printed_eq32(
         J_fd = fd_fim(phases_of_usv, np.zeros(2), auv, SIGMA)
         det_fd = float(np.linalg.det(J_fd))
         det = fisher.det_closed_form(
-            horizontal_distances=p, depths=z, azimuths=phi, phase_noise=SIGMA, **paper_array
+            horizontal_distances=p, depths=z, azimuths=phi, phase_noise=SIGMA, array=paper_array
         )
         assert_allclose(det, det_fd, rtol=1e-6)
         assert_allclose(fisher.determinant(J_fd), det_fd, rtol=1e-12)
@@ -237,7 +237,7 @@ def test_det_closed_form_matches_fd_and_printed_eq32(
         assert_allclose(det_printed_eq32_line2(S2, s, phi, literal=False), det_fd, rtol=1e-6)
 
 
-def test_det_equal_range_and_printed_eq33(phases_of_usv, paper_array: Mapping[str, float]) -> None:
+def test_det_equal_range_and_printed_eq33(phases_of_usv, paper_array: UsblArray) -> None:
     p, z = 600.0, 800.0
     S2 = p * p + z * z
     s = (z * z / S2) ** 2
@@ -247,7 +247,12 @@ def test_det_equal_range_and_printed_eq33(phases_of_usv, paper_array: Mapping[st
             auv = formation.ring(azimuths=phi, horizontal_distance=p, depth=z)
             det_fd = float(np.linalg.det(fd_fim(phases_of_usv, np.zeros(2), auv, SIGMA)))
             det = fisher.det_equal_range(
-                horizontal_distance=p, depth=z, spread=F, n_auvs=m, phase_noise=SIGMA, **paper_array
+                horizontal_distance=p,
+                depth=z,
+                spread=F,
+                n_auvs=m,
+                phase_noise=SIGMA,
+                array=paper_array,
             )
             assert_allclose(det, det_fd, rtol=1e-6)
             printed = (K**2 / SIGMA**2) ** 2 * (3 * m * s + (s + 1) ** 2 * F) / S2**2
@@ -261,31 +266,31 @@ def test_det_equal_range_and_printed_eq33(phases_of_usv, paper_array: Mapping[st
             spread=m * m / 4,
             n_auvs=m,
             phase_noise=SIGMA,
-            **paper_array,
+            array=paper_array,
         )
         assert_allclose(
             det, (K**2 / SIGMA**2) ** 2 * m * m * (1 + s) ** 2 / (4 * S2**2), rtol=1e-12
         )
 
 
-def test_ring_fim_matches_general_fim_on_a_grid(paper_array: Mapping[str, float]) -> None:
+def test_ring_fim_matches_general_fim_on_a_grid(paper_array: UsblArray) -> None:
     p = np.linspace(0.0, 3000.0, 13)[:, None]
     z = np.linspace(10.0, 1000.0, 11)[None, :]
     for phi in (formation.optimal_azimuths(3), np.array([0.1, 0.5, 2.0, 2.1])):
-        J_ring = fisher.fisher_information_ring(p, z, phi, phase_noise=SIGMA, **paper_array)
+        J_ring = fisher.fisher_information_ring(p, z, phi, phase_noise=SIGMA, array=paper_array)
         auv = formation.ring(azimuths=phi, horizontal_distance=p[..., None], depth=z[..., None])
-        J = fisher.fisher_information(np.zeros(2), auv, phase_noise=SIGMA, **paper_array)
+        J = fisher.fisher_information(np.zeros(2), auv, phase_noise=SIGMA, array=paper_array)
         assert J_ring.shape == J.shape == (13, 11, 2, 2)
         assert_matrices_close(J_ring, J, rtol=1e-13)
 
 
-def test_point_error_bound_at_the_optimum(paper_array: Mapping[str, float]) -> None:
+def test_point_error_bound_at_the_optimum(paper_array: UsblArray) -> None:
     p, z = 700.0, 800.0
     S2 = p * p + z * z
     s = (z * z / S2) ** 2
     for m in range(2, 7):
         J = fisher.fisher_information_ring(
-            p, z, formation.optimal_azimuths(m), phase_noise=SIGMA, **paper_array
+            p, z, formation.optimal_azimuths(m), phase_noise=SIGMA, array=paper_array
         )
         eps2 = 4 * SIGMA**2 * S2 / (K**2 * m * (1 + s))  # SPEC §4
         assert_allclose(fisher.point_error_bound(J) ** 2, eps2, rtol=1e-12)
@@ -316,7 +321,7 @@ def fd_fim_weighted(h, X: np.ndarray, weights: np.ndarray) -> np.ndarray:
     return np.einsum("kri,r,krj->ij", H, weights, H)
 
 
-def test_measured_range_extension_matches_fd(paper_array: Mapping[str, float]) -> None:
+def test_measured_range_extension_matches_fd(paper_array: UsblArray) -> None:
     rng = np.random.default_rng(6)
     sigma_t = 2e-5
     sigma_S = 1500.0 * sigma_t / 2
@@ -326,14 +331,16 @@ def test_measured_range_extension_matches_fd(paper_array: Mapping[str, float]) -
         return forward_3d(auv, ranges=True, depths=False)(np.array([X[0], X[1], 0.0]))
 
     J_fd = fd_fim_weighted(h, usv, np.array([SIGMA**-2, SIGMA**-2, sigma_S**-2]))
-    J = fisher.fisher_information(usv, auv, phase_noise=SIGMA, timing_noise=sigma_t, **paper_array)
+    J = fisher.fisher_information(
+        usv, auv, phase_noise=SIGMA, timing_noise=sigma_t, array=paper_array
+    )
     assert_allclose(J, J_fd, rtol=1e-6)
     Jk = fisher.per_auv_fisher_information(
-        usv, auv, phase_noise=SIGMA, timing_noise=sigma_t, **paper_array
+        usv, auv, phase_noise=SIGMA, timing_noise=sigma_t, array=paper_array
     )
     assert_allclose(Jk.sum(-3), J, rtol=1e-12)
     # SPEC form: adds cos²γ ûûᵀ/σ_S² per AUV
-    J0 = fisher.per_auv_fisher_information(usv, auv, phase_noise=SIGMA, **paper_array)
+    J0 = fisher.per_auv_fisher_information(usv, auv, phase_noise=SIGMA, array=paper_array)
     q = auv[:, :2] - usv
     S = np.linalg.norm(auv - np.append(usv, 0.0), axis=1)
     added = np.einsum("ki,kj->kij", q, q) / (S**2 * sigma_S**2)[:, None, None]
@@ -342,7 +349,7 @@ def test_measured_range_extension_matches_fd(paper_array: Mapping[str, float]) -
 
 @pytest.mark.parametrize(("ranges", "depth_noise"), [(True, None), (True, 0.3), (False, 0.3)])
 def test_unknown_depth_extension_matches_fd(
-    paper_array: Mapping[str, float], ranges: bool, depth_noise: float | None
+    paper_array: UsblArray, ranges: bool, depth_noise: float | None
 ) -> None:
     rng = np.random.default_rng(7)
     sigma_t = 1e-4
@@ -359,8 +366,8 @@ def test_unknown_depth_extension_matches_fd(
         "depth": "unknown",
         "depth_noise": depth_noise,
     }
-    J = fisher.fisher_information(usv, auv, phase_noise=SIGMA, **kw, **paper_array)
-    Jk = fisher.per_auv_fisher_information(usv, auv, phase_noise=SIGMA, **kw, **paper_array)
+    J = fisher.fisher_information(usv, auv, phase_noise=SIGMA, **kw, array=paper_array)
+    Jk = fisher.per_auv_fisher_information(usv, auv, phase_noise=SIGMA, **kw, array=paper_array)
     assert J.shape == (3, 3)
     assert Jk.shape == (4, 3, 3)
     assert_allclose(J, J_fd, rtol=1e-6, atol=1e-9 * np.abs(J_fd).max())
@@ -368,7 +375,7 @@ def test_unknown_depth_extension_matches_fd(
     # the 2-D (depth known) FIM is the xy block of the 3-D phases(+range) FIM
     if depth_noise is None:
         J2 = fisher.fisher_information(
-            usv, auv, phase_noise=SIGMA, timing_noise=sigma_t, **paper_array
+            usv, auv, phase_noise=SIGMA, timing_noise=sigma_t, array=paper_array
         )
         assert_allclose(J[:2, :2], J2, rtol=1e-12)
     C = fisher.crlb(J)
@@ -376,16 +383,18 @@ def test_unknown_depth_extension_matches_fd(
 
 
 def test_phases_only_unknown_depth_singular_per_auv_observable_shared(
-    paper_array: Mapping[str, float],
+    paper_array: UsblArray,
 ) -> None:
     rng = np.random.default_rng(8)
     usv, auv = random_geometry(rng, 3)
     with pytest.raises(ValueError, match="singular"):
         fisher.per_auv_fisher_information(
-            usv, auv, phase_noise=SIGMA, depth="unknown", **paper_array
+            usv, auv, phase_noise=SIGMA, depth="unknown", array=paper_array
         )
     with pytest.raises(ValueError, match="singular here"):  # m = 1: one line of sight
-        fisher.fisher_information(usv, auv[:1], phase_noise=SIGMA, depth="unknown", **paper_array)
+        fisher.fisher_information(
+            usv, auv[:1], phase_noise=SIGMA, depth="unknown", array=paper_array
+        )
     h = forward_3d(auv, ranges=False, depths=False)
     H = fd_jacobian(h, np.append(usv, 0.0), h=1e-2)  # (m, 2, 3)
     Jk = np.einsum("kri,krj->kij", H, H) / SIGMA**2
@@ -398,16 +407,18 @@ def test_phases_only_unknown_depth_singular_per_auv_observable_shared(
     # and fisher_information returns it (see docs/errata.md).
     ev = np.linalg.eigvalsh(Jk.sum(0))
     assert ev[0] > 1e-6 * ev[-1]
-    J = fisher.fisher_information(usv, auv, phase_noise=SIGMA, depth="unknown", **paper_array)
+    J = fisher.fisher_information(usv, auv, phase_noise=SIGMA, depth="unknown", array=paper_array)
     assert_allclose(J, Jk.sum(0), rtol=1e-6, atol=1e-9 * np.abs(J).max())
     # two AUVs on one line of sight from the USV (same bearing and elevation): singular
     d = auv[0] - np.append(usv, 0.0)
     collinear = np.stack([auv[0], np.append(usv, 0.0) + 2.0 * d])
     with pytest.raises(ValueError, match="non-collinear"):
-        fisher.fisher_information(usv, collinear, phase_noise=SIGMA, depth="unknown", **paper_array)
+        fisher.fisher_information(
+            usv, collinear, phase_noise=SIGMA, depth="unknown", array=paper_array
+        )
 
 
-def test_snr_phase_noise_model(paper_array: Mapping[str, float]) -> None:
+def test_snr_phase_noise_model(paper_array: UsblArray) -> None:
     model = fisher.SnrPhaseNoise(
         source_level=190.0,
         target_strength=3.0,
@@ -425,35 +436,37 @@ def test_snr_phase_noise_model(paper_array: Mapping[str, float]) -> None:
     snr = 190 + 3 + 10 * math.log10(5) - nl - 2 * tl
     sigma = np.sqrt(2 / (100 * 10 ** (snr / 10)))
     assert_allclose(model.sigma(S, frequency=10e3), sigma, rtol=1e-12)
-    Jk = fisher.per_auv_fisher_information(usv, auv, phase_noise=model, **paper_array)
-    J1 = fisher.per_auv_fisher_information(usv, auv, phase_noise=1.0, **paper_array)
+    Jk = fisher.per_auv_fisher_information(usv, auv, phase_noise=model, array=paper_array)
+    J1 = fisher.per_auv_fisher_information(usv, auv, phase_noise=1.0, array=paper_array)
     assert_allclose(Jk, J1 / sigma[..., None, None] ** 2, rtol=1e-12)
-    J = fisher.fisher_information(usv, auv, phase_noise=model, **paper_array)
+    J = fisher.fisher_information(usv, auv, phase_noise=model, array=paper_array)
     assert_allclose(J, Jk.sum(-3), rtol=1e-12)
     Jr = fisher.fisher_information_ring(
-        1000.0, 800.0, formation.optimal_azimuths(3), phase_noise=model, **paper_array
+        1000.0, 800.0, formation.optimal_azimuths(3), phase_noise=model, array=paper_array
     )
     auvr = formation.ring(
         azimuths=formation.optimal_azimuths(3), horizontal_distance=1000.0, depth=800.0
     )
-    J_gen = fisher.fisher_information(np.zeros(2), auvr, phase_noise=model, **paper_array)
+    J_gen = fisher.fisher_information(np.zeros(2), auvr, phase_noise=model, array=paper_array)
     assert_matrices_close(Jr, J_gen, rtol=1e-13)
 
 
 # ----------------------------------------------------------------------------- per-AUV view
 
 
-def test_per_auv_view_does_not_depend_on_formation_angles(paper_array: Mapping[str, float]) -> None:
+def test_per_auv_view_does_not_depend_on_formation_angles(paper_array: UsblArray) -> None:
     p, z = 1500.0, 800.0
     traces, dets = [], []
     for phi in (formation.optimal_azimuths(3), np.array([0.0, 0.1, 0.2]), np.zeros(3)):
         auv = formation.ring(azimuths=phi, horizontal_distance=p, depth=z)
-        Jk = fisher.per_auv_fisher_information(np.zeros(2), auv, phase_noise=SIGMA, **paper_array)
+        Jk = fisher.per_auv_fisher_information(
+            np.zeros(2), auv, phase_noise=SIGMA, array=paper_array
+        )
         C = fisher.per_auv_crlb(Jk)
         traces.append(np.trace(C, axis1=-2, axis2=-1))
         dets.append(
             fisher.determinant(
-                fisher.fisher_information(np.zeros(2), auv, phase_noise=SIGMA, **paper_array)
+                fisher.fisher_information(np.zeros(2), auv, phase_noise=SIGMA, array=paper_array)
             )
         )
         B = fisher.block_diagonal(Jk)
@@ -467,22 +480,26 @@ def test_per_auv_view_does_not_depend_on_formation_angles(paper_array: Mapping[s
 # ----------------------------------------------------------------------------- Monte Carlo
 
 
-def test_known_depth_ml_estimator_meets_the_per_auv_crlb(paper_array: Mapping[str, float]) -> None:
+def test_known_depth_ml_estimator_meets_the_per_auv_crlb(paper_array: UsblArray) -> None:
     """The ML estimator (x, y) = z (a, b)/sqrt(1 - a² - b²) vs J_k⁻¹ (asymptotically efficient)."""
     rng = np.random.default_rng(9)
     n = 20000
     auv = np.array([[1200.0, -700.0, 800.0]])
     noise = usbl.MeasurementNoise(phase=SIGMA)
-    meas = usbl.simulate_measurements(np.zeros(2), auv, noise=noise, rng=rng, size=n, **paper_array)
-    est = usbl.position_from_phases_and_depth(meas.phase_differences, auv[:, 2], **paper_array)
+    meas = usbl.simulate_measurements(
+        np.zeros(2), auv, noise=noise, rng=rng, size=n, array=paper_array
+    )
+    est = usbl.position_from_phases_and_depth(meas.phase_differences, auv[:, 2], array=paper_array)
     cov = np.cov(est[:, 0, :].T)
-    C = fisher.crlb(fisher.fisher_information(np.zeros(2), auv, phase_noise=SIGMA, **paper_array))
+    C = fisher.crlb(
+        fisher.fisher_information(np.zeros(2), auv, phase_noise=SIGMA, array=paper_array)
+    )
     tol = 4 * math.sqrt(2 / n)
     assert_allclose(np.trace(cov), np.trace(C), rtol=tol)
     assert_allclose(np.diag(cov), np.diag(C), rtol=tol)
 
 
-def test_shared_unknown_gauss_newton_meets_j_m(paper_array: Mapping[str, float]) -> None:
+def test_shared_unknown_gauss_newton_meets_j_m(paper_array: UsblArray) -> None:
     """ML (Gauss-Newton) of the shared 2-D unknown from m AUVs vs J_m⁻¹ (the paper's metric)."""
     rng = np.random.default_rng(10)
     n = 20000
@@ -493,16 +510,16 @@ def test_shared_unknown_gauss_newton_meets_j_m(paper_array: Mapping[str, float])
         depth=[800.0, 700.0, 900.0],
     )
     noise = usbl.MeasurementNoise(phase=SIGMA)
-    Z = usbl.simulate_measurements(usv_true, auv, noise=noise, rng=rng, size=n, **paper_array)
+    Z = usbl.simulate_measurements(usv_true, auv, noise=noise, rng=rng, size=n, array=paper_array)
     X = np.broadcast_to(usv_true, (n, 2)).copy()
     for _ in range(5):
-        H = fisher.measurement_jacobian(X, auv, **paper_array)  # (n, m, 2, 2)
-        r = Z.phase_differences - usbl.phase_differences(X, auv, **paper_array)  # (n, m, 2)
+        H = fisher.measurement_jacobian(X, auv, array=paper_array)  # (n, m, 2, 2)
+        r = Z.phase_differences - usbl.phase_differences(X, auv, array=paper_array)  # (n, m, 2)
         A = np.einsum("nkij,nkil->njl", H, H)
         g = np.einsum("nkij,nki->nj", H, r)
         X = X + np.linalg.solve(A, g[..., None])[..., 0]
     cov = np.cov((X - usv_true).T)
-    C = fisher.crlb(fisher.fisher_information(usv_true, auv, phase_noise=SIGMA, **paper_array))
+    C = fisher.crlb(fisher.fisher_information(usv_true, auv, phase_noise=SIGMA, array=paper_array))
     tol = 4 * math.sqrt(2 / n)
     assert_allclose(np.trace(cov), np.trace(C), rtol=tol)
     assert_allclose(np.linalg.det(cov), np.linalg.det(C), rtol=2 * tol)
@@ -522,12 +539,10 @@ depths = st.floats(1.0, 1000.0, allow_nan=False)
     st.tuples(coords, coords),
     angles,
 )
-def test_fim_symmetric_psd_and_rotation_invariant(
-    paper_array: Mapping[str, float], auvs, usv, rot
-) -> None:
+def test_fim_symmetric_psd_and_rotation_invariant(paper_array: UsblArray, auvs, usv, rot) -> None:
     auv = np.array(auvs)
     usv = np.array(usv)
-    J = fisher.fisher_information(usv, auv, phase_noise=SIGMA, **paper_array)
+    J = fisher.fisher_information(usv, auv, phase_noise=SIGMA, array=paper_array)
     assert_allclose(J, np.swapaxes(J, -1, -2), rtol=0, atol=0)
     ev = np.linalg.eigvalsh(J)
     assert ev[0] >= -1e-12 * ev[-1]
@@ -536,7 +551,7 @@ def test_fim_symmetric_psd_and_rotation_invariant(
     R = np.array([[c, -s], [s, c]])
     rel = (auv[:, :2] - usv) @ R.T
     auv_rot = np.column_stack([usv + rel, auv[:, 2]])
-    J_rot = fisher.fisher_information(usv, auv_rot, phase_noise=SIGMA, **paper_array)
+    J_rot = fisher.fisher_information(usv, auv_rot, phase_noise=SIGMA, array=paper_array)
     # the explicit det of a near-singular J (shallow AUV, s = sin⁴γ ≈ 0) carries an absolute
     # rounding error ~ eps * trace²: allow that, not a looser relative tolerance
     tr2 = np.trace(J) ** 2
@@ -554,11 +569,9 @@ def test_fim_symmetric_psd_and_rotation_invariant(
 def test_fim_scales_as_fd_over_sigma_c_squared(f, d, sigma, c) -> None:
     assume(d < c / (2 * f))  # no phase ambiguity
     auv = np.array([[300.0, 400.0, 800.0], [-900.0, 50.0, 500.0]])
-    J = fisher.fisher_information(
-        np.zeros(2), auv, frequency=f, spacing=d, sound_speed=c, phase_noise=sigma
-    )
+    J = fisher.fisher_information(np.zeros(2), auv, array=UsblArray(f, d, c), phase_noise=sigma)
     J_ref = fisher.fisher_information(
-        np.zeros(2), auv, phase_noise=1.0, frequency=1e3, spacing=0.01, sound_speed=1500.0
+        np.zeros(2), auv, phase_noise=1.0, array=UsblArray(1e3, 0.01, 1500.0)
     )
     factor = (f * d / (sigma * c)) ** 2 / (1e3 * 0.01 / 1500.0) ** 2
     assert_allclose(J, factor * J_ref, rtol=1e-10)
@@ -599,36 +612,38 @@ def test_snr_phase_noise_validation() -> None:
         paper.sigma(800.0, frequency=10e3)
 
 
-def test_validation_errors(paper_array: Mapping[str, float]) -> None:
+def test_validation_errors(paper_array: UsblArray) -> None:
     usv, auv = np.zeros(2), np.array([[100.0, 0.0, 800.0]])
     with pytest.raises(ValueError, match="phase_noise"):
-        fisher.fisher_information(usv, auv, phase_noise=0.0, **paper_array)
+        fisher.fisher_information(usv, auv, phase_noise=0.0, array=paper_array)
     with pytest.raises(ValueError, match="phase_noise"):
-        fisher.fisher_information(usv, auv, phase_noise=-1.0, **paper_array)
+        fisher.fisher_information(usv, auv, phase_noise=-1.0, array=paper_array)
     with pytest.raises(ValueError, match="phase_noise must broadcast"):
-        fisher.fisher_information(usv, auv[None], phase_noise=[0.1, 0.2], **paper_array)
+        fisher.fisher_information(usv, auv[None], phase_noise=[0.1, 0.2], array=paper_array)
     with pytest.raises(ValueError, match="timing_noise"):
-        fisher.fisher_information(usv, auv, phase_noise=0.1, timing_noise=0.0, **paper_array)
+        fisher.fisher_information(usv, auv, phase_noise=0.1, timing_noise=0.0, array=paper_array)
     with pytest.raises(ValueError, match="depth must be one of"):
-        fisher.fisher_information(usv, auv, phase_noise=0.1, depth="maybe", **paper_array)
+        fisher.fisher_information(usv, auv, phase_noise=0.1, depth="maybe", array=paper_array)
     with pytest.raises(ValueError, match="depth_noise applies only"):
-        fisher.fisher_information(usv, auv, phase_noise=0.1, depth_noise=0.1, **paper_array)
+        fisher.fisher_information(usv, auv, phase_noise=0.1, depth_noise=0.1, array=paper_array)
     with pytest.raises(ValueError, match="spacing must be in"):
-        fisher.fisher_information(
-            usv, auv, phase_noise=0.1, frequency=10e3, spacing=0.08, sound_speed=1500.0
-        )
+        fisher.fisher_information(usv, auv, phase_noise=0.1, array=UsblArray(10e3, 0.08, 1500.0))
     with pytest.raises(ValueError, match="auv_xyz must have shape"):
-        fisher.fisher_information(usv, auv[0], phase_noise=0.1, **paper_array)
+        fisher.fisher_information(usv, auv[0], phase_noise=0.1, array=paper_array)
     with pytest.raises(ValueError, match="usv_xy must have shape"):
-        fisher.measurement_jacobian(np.zeros(3), auv, **paper_array)
-    with pytest.raises(ValueError, match="slant range 0"):
-        fisher.fisher_information(usv, np.array([[0.0, 0.0, 0.0]]), phase_noise=0.1, **paper_array)
+        fisher.measurement_jacobian(np.zeros(3), auv, array=paper_array)
     with pytest.raises(ValueError, match="slant range 0"):
         fisher.fisher_information(
-            usv, np.array([[0.0, 0.0, 0.0]])[None], phase_noise=0.1, **paper_array
+            usv, np.array([[0.0, 0.0, 0.0]]), phase_noise=0.1, array=paper_array
+        )
+    with pytest.raises(ValueError, match="slant range 0"):
+        fisher.fisher_information(
+            usv, np.array([[0.0, 0.0, 0.0]])[None], phase_noise=0.1, array=paper_array
         )
     with pytest.raises(ValueError, match="depth"):
-        fisher.fisher_information(usv, np.array([[0.0, 0.0, -5.0]]), phase_noise=0.1, **paper_array)
+        fisher.fisher_information(
+            usv, np.array([[0.0, 0.0, -5.0]]), phase_noise=0.1, array=paper_array
+        )
     with pytest.raises(ValueError, match="positive definite"):
         fisher.crlb(np.zeros((2, 2)))
     with pytest.raises(ValueError, match="semi-definite"):
@@ -639,18 +654,28 @@ def test_validation_errors(paper_array: Mapping[str, float]) -> None:
     with pytest.raises(ValueError, match="J_k must have shape"):
         fisher.block_diagonal(np.zeros((2, 2)))
     with pytest.raises(ValueError, match="azimuths must have shape"):
-        fisher.fisher_information_ring(1.0, 1.0, [[0.0]], phase_noise=0.1, **paper_array)
+        fisher.fisher_information_ring(1.0, 1.0, [[0.0]], phase_noise=0.1, array=paper_array)
     with pytest.raises(ValueError, match="both be 0"):
-        fisher.fisher_information_ring(0.0, 0.0, [0.0], phase_noise=0.1, **paper_array)
+        fisher.fisher_information_ring(0.0, 0.0, [0.0], phase_noise=0.1, array=paper_array)
     with pytest.raises(ValueError, match="horizontal_distance"):
-        fisher.fisher_information_ring(-1.0, 1.0, [0.0], phase_noise=0.1, **paper_array)
+        fisher.fisher_information_ring(-1.0, 1.0, [0.0], phase_noise=0.1, array=paper_array)
     with pytest.raises(ValueError, match="spread"):
         fisher.det_equal_range(
-            horizontal_distance=1.0, depth=1.0, spread=3.0, n_auvs=2, phase_noise=0.1, **paper_array
+            horizontal_distance=1.0,
+            depth=1.0,
+            spread=3.0,
+            n_auvs=2,
+            phase_noise=0.1,
+            array=paper_array,
         )
     with pytest.raises(ValueError, match="n_auvs"):
         fisher.det_equal_range(
-            horizontal_distance=1.0, depth=1.0, spread=0.0, n_auvs=0, phase_noise=0.1, **paper_array
+            horizontal_distance=1.0,
+            depth=1.0,
+            spread=0.0,
+            n_auvs=0,
+            phase_noise=0.1,
+            array=paper_array,
         )
 
 
@@ -668,7 +693,7 @@ def test_information_determinant_is_bitwise_determinant_of_fisher_information(
     rng = np.random.default_rng(3)
     usv = rng.uniform(-2000.0, 2000.0, (37, 29, 2))  # 1073 points: several 256-point blocks
     auv = np.column_stack([rng.uniform(-500, 500, (4, 2)), rng.uniform(50, 900, 4)])
-    kw = {**paper_array, "phase_noise": np.array([0.01, 0.02, 0.01, 0.005])}
+    kw = {"array": paper_array, "phase_noise": np.array([0.01, 0.02, 0.01, 0.005])}
     ref = fisher.determinant(fisher.fisher_information(usv, auv, timing_noise=timing_noise, **kw))
     got = fisher.information_determinant(usv, auv, timing_noise=timing_noise, engine=engine, **kw)
     np.testing.assert_array_equal(got, ref, strict=True)
@@ -677,17 +702,19 @@ def test_information_determinant_is_bitwise_determinant_of_fisher_information(
 def test_information_determinant_general_geometry_and_errors(paper_array):
     usv = np.zeros((3, 2))
     auv = np.array([[[100.0, 0.0, 800.0], [0.0, 200.0, 700.0]]] * 3)  # (3, m, 3): per point
-    ref = fisher.determinant(fisher.fisher_information(usv, auv, **paper_array, phase_noise=0.01))
-    got = fisher.information_determinant(usv, auv, **paper_array, phase_noise=0.01)
+    ref = fisher.determinant(
+        fisher.fisher_information(usv, auv, array=paper_array, phase_noise=0.01)
+    )
+    got = fisher.information_determinant(usv, auv, array=paper_array, phase_noise=0.01)
     np.testing.assert_array_equal(got, ref)
     flat = np.array([[0.0, 0.0, 0.0], [10.0, 0.0, 5.0]])
     for engine in ("numpy", "compiled"):
         with pytest.raises(ValueError, match="slant range 0"):
             fisher.information_determinant(
-                np.zeros((4, 2)), flat, **paper_array, phase_noise=0.01, engine=engine
+                np.zeros((4, 2)), flat, array=paper_array, phase_noise=0.01, engine=engine
             )
     with pytest.raises(ValueError, match="engine must be one of"):
-        fisher.information_determinant(usv, auv, **paper_array, phase_noise=0.01, engine="gpu")
+        fisher.information_determinant(usv, auv, array=paper_array, phase_noise=0.01, engine="gpu")
 
 
 @pytest.mark.parametrize("m", [1, 2, 3, 4, 6])
@@ -697,9 +724,9 @@ def test_log10_det_ring_is_bitwise_log10_det_of_the_ring_matrix(m, paper_array):
     p = np.where((p == 0.0) & (z == 0.0), 1.0, p)
     for phi in (formation.optimal_azimuths(m), np.zeros(m), np.linspace(0.0, 1.0, m)):
         ref = fisher.log10_det(
-            fisher.fisher_information_ring(p, z, phi, **paper_array, phase_noise=0.01)
+            fisher.fisher_information_ring(p, z, phi, array=paper_array, phase_noise=0.01)
         )
-        got = fisher.log10_det_ring(p, z, phi, **paper_array, phase_noise=0.01)
+        got = fisher.log10_det_ring(p, z, phi, array=paper_array, phase_noise=0.01)
         np.testing.assert_array_equal(got, ref, strict=True)
     with pytest.raises(ValueError, match="not both be 0"):
-        fisher.log10_det_ring(0.0, 0.0, phi, **paper_array, phase_noise=0.01)
+        fisher.log10_det_ring(0.0, 0.0, phi, array=paper_array, phase_noise=0.01)

@@ -13,6 +13,7 @@ import pytest
 from numpy.testing import assert_allclose
 
 from usblkit import fisher, ocean, usbl
+from usblkit.usbl import UsblArray
 
 ARRAY = {"frequency": 10e3, "spacing": 0.04}
 MUNK = ocean.SoundSpeedProfile.munk(max_depth=2000.0, spacing=25.0)
@@ -46,7 +47,7 @@ def test_sea_fisher_reduces_to_the_papers_per_auv_information() -> None:
         **ARRAY,
     )  # fmt: skip
     ref = fisher.per_auv_fisher_information(
-        np.zeros(2), auv, phase_noise=0.01, sound_speed=1500.0, **ARRAY
+        np.zeros(2), auv, phase_noise=0.01, array=UsblArray(sound_speed=1500.0, **ARRAY)
     )
     assert_allclose(J, ref, rtol=1e-10)
     with pytest.raises(ValueError, match="noise.phase must be in"):

@@ -14,6 +14,7 @@ from hypothesis import strategies as st
 from numpy.testing import assert_allclose
 
 from usblkit import fisher, formation
+from usblkit.usbl import UsblArray
 
 K = 2 * math.pi * 10e3 * 0.04 / 1500.0
 
@@ -283,8 +284,6 @@ def test_r_m_validation(paper_array_sigma: Mapping[str, float]) -> None:
         formation.r_m(
             azimuths=phi,
             depth=800.0,
-            frequency=10e3,
-            spacing=0.04,
-            sound_speed=1500.0,
+            array=UsblArray(10e3, 0.04, 1500.0),
             phase_noise=0.0,
         )

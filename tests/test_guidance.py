@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
@@ -42,6 +43,7 @@ from usblkit.sweep.missions import (
     paired_ratio,
     run_mission_sweep,
 )
+from usblkit.usbl import UsblArray
 
 LINK = LinkBudget(
     source_level=190.0,
@@ -102,7 +104,7 @@ def test_fix_predictor_is_the_papers_fisher_information_times_the_fix_probabilit
     usv = np.array([[0.0, 0.0], [300.0, -100.0]])
     auv = np.array([[200.0, 100.0, 700.0], [-50.0, 400.0, 900.0]])
     J = _predictor().information(usv[:, None], np.zeros((2, 1)), auv[None, :, :2], auv[:, 2])
-    ref = fisher.per_auv_fisher_information(usv, auv, phase_noise=0.01, **ARRAY)
+    ref = fisher.per_auv_fisher_information(usv, auv, phase_noise=0.01, array=UsblArray(**ARRAY))
     assert_allclose(J, ref, rtol=1e-10)
     # fix probability: 1[S <= r_c] * Phi(EM / sigma_f)
     pred = _predictor(r_c=1000.0, fading=3.0)
@@ -125,7 +127,7 @@ def _keeper(pred: FixPredictor) -> StationKeeper:
 def _expected_fim(usv: np.ndarray) -> np.ndarray:
     """Σ_k 1[EM(S_k) >= 0] J_k(usv) with J_k of Eq. (27) (fisher module; no fading)."""
     auv = np.column_stack([SHAPE, DEPTH])
-    J = fisher.per_auv_fisher_information(usv, auv, phase_noise=0.01, **ARRAY)
+    J = fisher.per_auv_fisher_information(usv, auv, phase_noise=0.01, array=UsblArray(**ARRAY))
     S = np.sqrt(np.sum((SHAPE - usv[..., None, :]) ** 2, axis=-1) + DEPTH**2)
     return np.sum(J * (LINK.echo_margin(S) >= 0.0)[..., None, None], axis=-3)
 
@@ -180,7 +182,7 @@ def _setup(sc: Any, duration: float) -> MissionSetup:
         turning_radius=sc.usv.turning_radius,
         usv_speed=sc.usv.speed,
         duration=duration,
-        **sc.array_kwargs(),
+        **asdict(sc.array()),
     )
 
 
@@ -277,7 +279,9 @@ def test_adaptive_best_rotation_is_a_brute_force_argmax():
         rot = SHAPE @ np.array([[c, s], [-s, c]])
         auv = np.column_stack([rot, DEPTH])
         auv_det.append(
-            np.linalg.det(fisher.fisher_information(usv, auv, phase_noise=0.01, **ARRAY))
+            np.linalg.det(
+                fisher.fisher_information(usv, auv, phase_noise=0.01, array=UsblArray(**ARRAY))
+            )
         )
     assert phi == pytest.approx(
         np.linspace(-math.pi, math.pi, 72, endpoint=False)[np.argmax(auv_det)]

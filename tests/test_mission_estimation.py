@@ -69,7 +69,7 @@ def _bank(sensor, p0, *, s0=5.0, sb=0.01):
         random_walk=0.05,
         bias_walk=0.001,
         sensor=sensor,
-        wavenumber_spacing=usbl.wavenumber_spacing(**ARRAY),
+        wavenumber_spacing=usbl.UsblArray(**ARRAY).wavenumber_spacing,
     )
 
 

@@ -14,6 +14,7 @@ from numpy.testing import assert_allclose
 
 from usblkit import acoustics, mission, usbl
 from usblkit.mission.measurement import Fix, FixSensor, link_geometry
+from usblkit.usbl import UsblArray
 
 ARRAY = {"frequency": 10e3, "spacing": 0.04, "sound_speed": 1500.0}
 
@@ -85,7 +86,7 @@ def test_measurement_model_against_finite_differences(with_range):
         noise=usbl.MeasurementNoise(),
         rng=np.random.default_rng(0),
         heading=psi,
-        **ARRAY,
+        array=UsblArray(**ARRAY),
     )
     expect = meas.phase_differences[0]
     if with_range:

@@ -11,6 +11,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+from dataclasses import asdict
 
 import numpy as np
 import pytest
@@ -440,7 +441,7 @@ def test_injected_guidance_and_config_types():
         "turning_radius": sc.usv.turning_radius,
         "usv_speed": sc.usv.speed,
         "duration": 40.0,
-        **sc.array_kwargs(),
+        **asdict(sc.array()),
     }
     auv = np.array([[a.x, a.y, a.depth] for a in sc.auvs])
     a = mission.simulate_mission(

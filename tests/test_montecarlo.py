@@ -12,7 +12,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
-from collections.abc import Mapping
+from dataclasses import asdict
 
 import numpy as np
 import pytest
@@ -22,6 +22,7 @@ from scipy.optimize import least_squares
 from usblkit import fisher, usbl
 from usblkit.formation import optimal_azimuths, ring
 from usblkit.montecarlo import TrialResult, bound_covariance, ring_geometry, run_trials
+from usblkit.usbl import UsblArray
 
 SIGMA = 0.01  # rad, SPEC default
 K = 2 * math.pi * 10e3 * 0.04 / 1500.0
@@ -29,12 +30,12 @@ SIG_C = SIGMA / K  # phase noise in direction-cosine units
 
 
 @pytest.fixture
-def trials(paper_array: Mapping[str, float]):
+def trials(paper_array: UsblArray):
     """run_trials on the paper's array, phase_noise = SIGMA unless given."""
 
     def run(*args, **kw) -> TrialResult:
         kw.setdefault("phase_noise", SIGMA)
-        return run_trials(*args, **paper_array, **kw)
+        return run_trials(*args, **asdict(paper_array), **kw)
 
     return run
 
@@ -53,17 +54,15 @@ def sample_stats(err: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 # The engine against per-sample oracles on the documented random streams
 
 
-def test_known_depth_matches_usbl_inverse_on_the_documented_stream(
-    paper_array: Mapping[str, float], trials
-):
+def test_known_depth_matches_usbl_inverse_on_the_documented_stream(paper_array: UsblArray, trials):
     p, z, m, n, seed = np.array([0.0, 700.0, 2500.0]), 800.0, 3, 400, 11
     res = trials(p, z, n_auv=m, n_samples=n, seed=seed, estimator="known-depth")
     xyz = ring(azimuths=optimal_azimuths(m), horizontal_distance=p[:, None], depth=z)
     # one block holds all three points (3 * 400 <= 16384): draws (2, m, P, n)
     w = stream(seed, 1, 0).standard_normal((2, m, 3, n))
-    dphi = usbl.phase_differences(np.zeros((3, 2)), xyz, **paper_array)  # (P, m, 2)
+    dphi = usbl.phase_differences(np.zeros((3, 2)), xyz, array=paper_array)  # (P, m, 2)
     noisy = dphi[None] + SIGMA * np.moveaxis(w, (0, 1, 2, 3), (3, 2, 1, 0))  # (n, P, m, 2)
-    est = usbl.position_from_phases_and_depth(noisy, xyz[None, ..., 2], **paper_array)
+    est = usbl.position_from_phases_and_depth(noisy, xyz[None, ..., 2], array=paper_array)
     err = est - xyz[None, ..., :2]
     for i in range(3):
         for k in range(m):
@@ -75,17 +74,17 @@ def test_known_depth_matches_usbl_inverse_on_the_documented_stream(
     assert_array_equal(res.n_valid, n)
 
 
-def test_range_matches_usbl_inverse_with_timing_noise(paper_array: Mapping[str, float], trials):
+def test_range_matches_usbl_inverse_with_timing_noise(paper_array: UsblArray, trials):
     p, z, n, seed, sigma_t = np.array([300.0, 1900.0]), 600.0, 500, 3, 2e-4
     res = trials(p, z, n_auv=2, n_samples=n, seed=seed, estimator="range", timing_noise=sigma_t)
     xyz = ring(azimuths=optimal_azimuths(2), horizontal_distance=p[:, None], depth=z)
     rng = stream(seed, 1, 0)
     w = rng.standard_normal((2, 2, 2, n))
     wS = rng.standard_normal((2, 2, n))  # drawn after the phases (AUV, point, sample)
-    dphi = usbl.phase_differences(np.zeros((2, 2)), xyz, **paper_array)
+    dphi = usbl.phase_differences(np.zeros((2, 2)), xyz, array=paper_array)
     noisy = dphi[None] + SIGMA * np.moveaxis(w, (0, 1, 2, 3), (3, 2, 1, 0))
     S = usbl.slant_range(np.zeros((2, 2)), xyz)[None] + 1500.0 * sigma_t / 2 * wS.T
-    est = usbl.position_from_phases_and_range(noisy, S, **paper_array)[..., :2]
+    est = usbl.position_from_phases_and_range(noisy, S, array=paper_array)[..., :2]
     err = est - xyz[None, ..., :2]
     for i in range(2):
         for k in range(2):
@@ -94,25 +93,25 @@ def test_range_matches_usbl_inverse_with_timing_noise(paper_array: Mapping[str, 
             assert_allclose(res.covariance[i, k], cov, rtol=1e-9, atol=1e-9)
 
 
-def test_shared_offset_matches_scipy_least_squares_per_sample(
-    paper_array: Mapping[str, float], trials
-):
+def test_shared_offset_matches_scipy_least_squares_per_sample(paper_array: UsblArray, trials):
     p, z, m, n, seed = 1200.0, 800.0, 3, 40, 5
     res = trials(p, z, n_auv=m, n_samples=n, seed=seed, estimator="shared-offset", tol=1e-12)
     xyz = ring(azimuths=optimal_azimuths(m), horizontal_distance=p, depth=z)
     w = stream(seed, 1, 0).standard_normal((2, m, 1, n))[:, :, 0, :]  # (2, m, n)
-    dphi = usbl.phase_differences(np.zeros(2), xyz, **paper_array)  # (m, 2)
+    dphi = usbl.phase_differences(np.zeros(2), xyz, array=paper_array)  # (m, 2)
     err = np.empty((n, 2))
     for i in range(n):
         Z = dphi + SIGMA * w[:, :, i].T
 
         def resid(delta, Z=Z):
             moved = xyz + np.array([delta[0], delta[1], 0.0])
-            return (usbl.phase_differences(np.zeros(2), moved, **paper_array) - Z).ravel()
+            return (usbl.phase_differences(np.zeros(2), moved, array=paper_array) - Z).ravel()
 
         def jac(delta):  # moving the formation by delta = moving the USV by -delta
             moved = xyz + np.array([delta[0], delta[1], 0.0])
-            return -fisher.measurement_jacobian(np.zeros(2), moved, **paper_array).reshape(-1, 2)
+            return -fisher.measurement_jacobian(np.zeros(2), moved, array=paper_array).reshape(
+                -1, 2
+            )
 
         fit = least_squares(resid, np.zeros(2), jac=jac, method="lm", xtol=1e-15, ftol=1e-15)
         err[i] = fit.x
@@ -141,9 +140,9 @@ def test_shared_offset_with_one_auv_is_the_known_depth_estimator(trials):
 # Bounds
 
 
-def test_bounds_against_fisher_and_closed_forms(paper_array: Mapping[str, float]):
+def test_bounds_against_fisher_and_closed_forms(paper_array: UsblArray):
     xyz = ring_geometry([0.0, 500.0, 2000.0], 800.0, n_auv=3)
-    kw = dict(**paper_array, phase_noise=SIGMA)
+    kw = dict(array=paper_array, phase_noise=SIGMA)
     kd = bound_covariance(xyz, estimator="known-depth", **kw)
     # per-AUV trace (sigma S / K)² (1 + 1/sin⁴ gamma), SPEC §3 eigenvalues
     S = np.sqrt((xyz**2).sum(-1))
@@ -158,15 +157,20 @@ def test_bounds_against_fisher_and_closed_forms(paper_array: Mapping[str, float]
 
 
 def test_range_bound_is_the_horizontal_block_of_the_unknown_depth_crlb(
-    paper_array: Mapping[str, float],
+    paper_array: UsblArray,
 ):
     sigma_t = 1e-4
     xyz = ring_geometry([0.0, 400.0, 3000.0], 700.0, n_auv=2)
     rg = bound_covariance(
-        xyz, estimator="range", **paper_array, phase_noise=SIGMA, timing_noise=sigma_t
+        xyz, estimator="range", array=paper_array, phase_noise=SIGMA, timing_noise=sigma_t
     )
     J3 = fisher.per_auv_fisher_information(
-        np.zeros(2), xyz, **paper_array, phase_noise=SIGMA, timing_noise=sigma_t, depth="unknown"
+        np.zeros(2),
+        xyz,
+        array=paper_array,
+        phase_noise=SIGMA,
+        timing_noise=sigma_t,
+        depth="unknown",
     )
     assert_allclose(rg, np.linalg.inv(J3)[..., :2, :2], rtol=1e-9, atol=1e-12 * rg.max())
 
@@ -200,27 +204,28 @@ def test_ratio_is_one_within_four_standard_errors(trials, estimator, m):
     assert np.all(res.ratio_std_error > 0.8 * math.sqrt(1 / (20_000 * E)))
 
 
-def test_shared_offset_meets_its_bound_for_a_poor_formation(
-    paper_array: Mapping[str, float], trials
-):
+def test_shared_offset_meets_its_bound_for_a_poor_formation(paper_array: UsblArray, trials):
     # all AUVs on one bearing: the radial information is weak, J_m^-1 is much larger
     az = np.zeros(3)
     res = trials(1500.0, 800.0, azimuths=az, n_samples=20_000, seed=9, estimator="shared-offset")
     best = bound_covariance(
         ring_geometry(1500.0, 800.0, n_auv=3),
         estimator="shared-offset",
-        **paper_array,
+        array=paper_array,
         phase_noise=SIGMA,
     )
     assert res.bound[0] > 2 * np.trace(best[0, 0])
     assert abs(res.ratio[0] - 1.0) < 4 * res.ratio_std_error[0]
 
 
-def test_range_beats_the_papers_bound_for_p_positive(paper_array: Mapping[str, float], trials):
+def test_range_beats_the_papers_bound_for_p_positive(paper_array: UsblArray, trials):
     p = np.array([0.0, 500.0, 1500.0, 3000.0])
     rg = trials(p, 800.0, n_auv=2, n_samples=20_000, seed=4, estimator="range")
     paper = bound_covariance(
-        ring_geometry(p, 800.0, n_auv=2), estimator="known-depth", **paper_array, phase_noise=SIGMA
+        ring_geometry(p, 800.0, n_auv=2),
+        estimator="known-depth",
+        array=paper_array,
+        phase_noise=SIGMA,
     )
     paper_trace = np.trace(paper, axis1=-2, axis2=-1).mean(axis=-1)
     assert_allclose(rg.bound[0], paper_trace[0], rtol=1e-12)  # equal directly below
@@ -230,7 +235,7 @@ def test_range_beats_the_papers_bound_for_p_positive(paper_array: Mapping[str, f
 
 
 def test_range_estimator_ignores_the_depth_so_misses_the_known_depth_plus_range_bound(
-    paper_array: Mapping[str, float], trials
+    paper_array: UsblArray, trials
 ):
     # SPEC §7 calls Eqs 10-11 "efficient for the phases + range bound 2(sigma S/K)²": true for
     # the model whose depth is unknown (above). With the depth known as well (SPEC §3
@@ -240,7 +245,11 @@ def test_range_estimator_ignores_the_depth_so_misses_the_known_depth_plus_range_
     p = np.array([500.0, 1500.0, 3000.0])
     rg = trials(p, 800.0, n_samples=20_000, seed=6, estimator="range", timing_noise=sigma_t)
     J = fisher.per_auv_fisher_information(
-        np.zeros(2), ring_geometry(p, 800.0), **paper_array, phase_noise=SIGMA, timing_noise=sigma_t
+        np.zeros(2),
+        ring_geometry(p, 800.0),
+        array=paper_array,
+        phase_noise=SIGMA,
+        timing_noise=sigma_t,
     )
     known_both = np.trace(np.linalg.inv(J), axis1=-2, axis2=-1)[:, 0]
     se = rg.ratio_std_error * rg.bound
@@ -464,10 +473,10 @@ def test_failures_are_counted_not_hidden(trials):
         ),
     ],
 )
-def test_bad_input_names_the_argument_and_range(paper_array: Mapping[str, float], kwargs, match):
+def test_bad_input_names_the_argument_and_range(paper_array: UsblArray, kwargs, match):
     kw = {"phase_noise": SIGMA, **kwargs}
     with pytest.raises(ValueError, match=match):
-        run_trials(500.0, 800.0, **paper_array, **kw)
+        run_trials(500.0, 800.0, **asdict(paper_array), **kw)
 
 
 def test_bad_geometry_and_array(trials):

@@ -27,6 +27,7 @@ from usblkit.montecarlo.streams import (
     chunk_blocks,
     draw,
 )
+from usblkit.usbl import UsblArray
 
 PAPER = {"frequency": 10e3, "spacing": 0.04, "sound_speed": 1500.0}
 K = 2 * math.pi * 10e3 * 0.04 / 1500.0
@@ -47,12 +48,16 @@ def test_nominal_geometry_information_is_fishers():
     usv = np.zeros((3, 2))
     g, width = nominal_geometry(xyz, usv)
     sigma = 0.01
-    J = fisher.per_auv_fisher_information(usv, xyz, **PAPER, phase_noise=sigma)  # (P, m, 2, 2)
+    J = fisher.per_auv_fisher_information(
+        usv, xyz, array=UsblArray(**PAPER), phase_noise=sigma
+    )  # (P, m, 2, 2)
     scale = sigma**2 / K**2
     assert_allclose(g.info_xx[..., 0].T, J[..., 0, 0] * scale, rtol=1e-12)
     assert_allclose(g.info_xy[..., 0].T, J[..., 0, 1] * scale, rtol=1e-12, atol=1e-30)
     assert_allclose(g.info_yy[..., 0].T, J[..., 1, 1] * scale, rtol=1e-12)
-    C = fisher.crlb(fisher.fisher_information(usv, xyz, **PAPER, phase_noise=sigma))
+    C = fisher.crlb(
+        fisher.fisher_information(usv, xyz, array=UsblArray(**PAPER), phase_noise=sigma)
+    )
     assert_allclose(g.inv_xx[:, 0] * scale, C[:, 0, 0], rtol=1e-12)  # units sigma²/K²
     assert_allclose((width * sigma / K) ** 2, C[:, 0, 0] + C[:, 1, 1], rtol=1e-12)
     sub = g.points(1, 3)
@@ -84,16 +89,18 @@ def test_kernels_are_pure_and_match_the_usbl_inverses(name):
     for k, v in vars(inputs.geometry).items():
         assert_array_equal(v, geo_before[k])
     assert est.valid is None
-    dphi = usbl.phase_differences(np.zeros((2, 2)), xyz, **PAPER)  # (P, m, 2)
+    dphi = usbl.phase_differences(np.zeros((2, 2)), xyz, array=UsblArray(**PAPER))  # (P, m, 2)
     noisy = dphi.transpose(1, 0, 2)[..., None, :] + 0.01 * np.moveaxis(phase, 0, -1)
     if name == "known-depth":
-        ref = usbl.position_from_phases_and_depth(noisy, xyz[..., 2].T[..., None], **PAPER)
+        ref = usbl.position_from_phases_and_depth(
+            noisy, xyz[..., 2].T[..., None], array=UsblArray(**PAPER)
+        )
         err = ref - xyz.transpose(1, 0, 2)[:, :, None, :2]
         assert_allclose(est.x, err[..., 0], rtol=1e-9, atol=1e-9)
         assert_allclose(est.y, err[..., 1], rtol=1e-9, atol=1e-9)
     elif name == "range":
         S = usbl.slant_range(np.zeros((2, 2)), xyz).T[..., None] + 0.15 * draws.range
-        ref = usbl.position_from_phases_and_range(noisy, S, **PAPER)[..., :2]
+        ref = usbl.position_from_phases_and_range(noisy, S, array=UsblArray(**PAPER))[..., :2]
         err = ref - xyz.transpose(1, 0, 2)[:, :, None, :2]
         assert_allclose(est.x, err[..., 0], rtol=1e-9, atol=1e-9)
         assert_allclose(est.y, err[..., 1], rtol=1e-9, atol=1e-9)
@@ -103,13 +110,15 @@ def test_kernels_are_pure_and_match_the_usbl_inverses(name):
         moved = np.broadcast_to(moved, (3, 2, 50, 3)).copy()
         moved[..., 0] += est.x[0]
         moved[..., 1] += est.y[0]
-        pred = usbl.phase_differences(np.zeros(2), moved, **PAPER)
+        pred = usbl.phase_differences(np.zeros(2), moved, array=UsblArray(**PAPER))
         eps = 1e-3
         grad = []
         for axis in (0, 1):
             shifted = moved.copy()
             shifted[..., axis] += eps
-            d = (usbl.phase_differences(np.zeros(2), shifted, **PAPER) - pred) / eps
+            d = (
+                usbl.phase_differences(np.zeros(2), shifted, array=UsblArray(**PAPER)) - pred
+            ) / eps
             grad.append(((noisy - pred) * d).sum(axis=(0, -1)))
         # stationary point of the least-squares cost: gradient ~ 0 relative to its scale
         scale = (np.abs(noisy - pred) * np.abs(d)).sum(axis=(0, -1))

@@ -11,6 +11,7 @@ import subprocess
 import sys
 import tempfile
 import uuid
+from dataclasses import asdict
 from pathlib import Path
 
 import matplotlib.image as mpimg
@@ -87,7 +88,7 @@ def _fig7_m2_ratio(sc, mc: dict, seed: int) -> np.ndarray:
         estimator="shared-offset",
         n_samples=mc["samples"],
         seed=seed,
-        **sc.array_kwargs(),
+        **asdict(sc.array()),
         phase_noise=sc.usbl.phase_noise,
     )
     return np.asarray(ref.ratio)
@@ -315,7 +316,7 @@ def test_figures_contain_expected_artists(paper_scenario) -> None:
     assert len(em_ax.get_lines()) >= 5  # two EM curves, their r_c markers, the zero line
     assert len(nl_ax.get_lines()) == 6  # four components, the total, the operating point
     assert any(isinstance(c, Rectangle) for c in em_ax.patches)  # the 3 km region
-    kw = {**sc.array_kwargs(), "phase_noise": 0.01}
+    kw = {"array": sc.array(), "phase_noise": 0.01}
     sweep = analysis.theta_sweep(
         "m3",
         theta=np.radians(np.linspace(0, 180, 13)),
@@ -463,7 +464,7 @@ def test_claims_route(claims: tuple[dict, str]) -> None:
 def test_claims_theta(paper_scenario, claims: tuple[dict, str]) -> None:
     results, text = claims
     sc = paper_scenario
-    kw = {**sc.array_kwargs(), "phase_noise": sc.usbl.phase_noise}
+    kw = {"array": sc.array(), "phase_noise": sc.usbl.phase_noise}
     for fig, family in (("fig8", "m3"), ("fig9", "m4")):
         n = results[fig]
         sweep = analysis.theta_sweep(

@@ -19,6 +19,7 @@ import os
 import signal
 import sys
 import textwrap
+from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
@@ -264,7 +265,7 @@ def test_monte_carlo_cell_is_a_thin_adapter_over_run_trials(mc_spec: sweep.Sweep
     direct = run_trials(
         float(par["horizontal_distance"][0]),
         float(par["depth"][0]),
-        **mc_spec.scenario.array_kwargs(),
+        **asdict(mc_spec.scenario.array()),
         phase_noise=float(par["phase_noise"][0]),
         estimator=str(par["estimator"][0]),
         n_auv=int(par["m"][0]),

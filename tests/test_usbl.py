@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Mapping
 
 import numpy as np
 import pytest
@@ -15,11 +14,12 @@ from hypothesis import strategies as st
 from numpy.testing import assert_allclose
 
 from usblkit import usbl
+from usblkit.usbl import UsblArray
 
 K = 2 * math.pi * 10e3 * 0.04 / 1500.0
 
 
-def test_array_constants_and_ambiguity_check(paper_array: Mapping[str, float]) -> None:
+def test_array_constants_and_ambiguity_check(paper_array: UsblArray) -> None:
     arr = usbl.UsblArray(10e3, 0.04, 1500.0)
     assert_allclose(arr.wavenumber_spacing, 1.6755160819, rtol=1e-10)
     assert_allclose(arr.wavelength, 0.15, rtol=1e-15)
@@ -32,42 +32,40 @@ def test_array_constants_and_ambiguity_check(paper_array: Mapping[str, float]) -
     with pytest.raises(ValueError, match=r"spacing must be in \(0, 0.075\) m"):
         usbl.UsblArray(10e3, 0.075, 1500.0)  # d = lambda/2 exactly
     with pytest.raises(ValueError, match="spacing must be in"):
-        usbl.phase_differences(
-            np.zeros(2), [[1.0, 0.0, 1.0]], frequency=10e3, spacing=0.1, sound_speed=1500.0
-        )
+        usbl.phase_differences(np.zeros(2), [[1.0, 0.0, 1.0]], array=UsblArray(10e3, 0.1, 1500.0))
     for bad in ({"frequency": 0.0}, {"spacing": -1.0}, {"sound_speed": float("nan")}):
-        kw = {**paper_array, **bad}
+        kw = {**dataclasses.asdict(paper_array), **bad}
         with pytest.raises(ValueError, match=next(iter(bad))):
             usbl.UsblArray(kw["frequency"], kw["spacing"], kw["sound_speed"])
     with pytest.raises(AttributeError):
         arr.spacing = 1.0  # type: ignore[misc]
 
 
-def test_slant_range_and_phases_hand_values(paper_array: Mapping[str, float]) -> None:
+def test_slant_range_and_phases_hand_values(paper_array: UsblArray) -> None:
     usv = np.array([1.0, 2.0])
     auv = np.array([[4.0, 6.0, 12.0]])  # offsets 3, 4, 12 -> S = 13
     assert_allclose(usbl.slant_range(usv, auv), [13.0], rtol=1e-15)
     assert_allclose(
-        usbl.phase_differences(usv, auv, **paper_array), [[3 * K / 13, 4 * K / 13]], rtol=1e-15
+        usbl.phase_differences(usv, auv, array=paper_array), [[3 * K / 13, 4 * K / 13]], rtol=1e-15
     )
     # directly below: zero phase; on the horizon along x: +K
-    below = usbl.phase_differences(usv, [[1.0, 2.0, 50.0]], **paper_array)
+    below = usbl.phase_differences(usv, [[1.0, 2.0, 50.0]], array=paper_array)
     assert_allclose(below, 0.0, atol=0)
-    horizon = usbl.phase_differences(np.zeros(2), [[100.0, 0.0, 0.0]], **paper_array)
+    horizon = usbl.phase_differences(np.zeros(2), [[100.0, 0.0, 0.0]], array=paper_array)
     assert_allclose(horizon, [[K, 0.0]], rtol=1e-15)
 
 
-def test_phases_match_exact_element_geometry(paper_array: Mapping[str, float]) -> None:
+def test_phases_match_exact_element_geometry(paper_array: UsblArray) -> None:
     """Far-field model vs the exact path difference between the pair elements (O(d³/S²))."""
     rng = np.random.default_rng(11)
-    arr = usbl.UsblArray(**paper_array)
+    arr = paper_array
     k = 2 * math.pi * arr.frequency / arr.sound_speed
     el = arr.element_positions
     for _ in range(50):
         P = np.array([rng.uniform(-30, 30), rng.uniform(-30, 30), rng.uniform(3, 30)])
         dist = np.linalg.norm(P - el, axis=1)
         exact = k * np.array([dist[2] - dist[1], dist[4] - dist[3]])  # phase lead of Xa, Ya
-        model = usbl.phase_differences(np.zeros(2), P[None], **paper_array)[0]
+        model = usbl.phase_differences(np.zeros(2), P[None], array=paper_array)[0]
         # |P - s e| expanded in s: the pair difference is d mu - d³ mu (1 - mu²)/(8 S²) + O(d⁵/S⁴)
         S = np.linalg.norm(P)
         mu = P[:2] / S
@@ -77,12 +75,12 @@ def test_phases_match_exact_element_geometry(paper_array: Mapping[str, float]) -
         assert np.all(np.abs(model - exact) <= k * arr.spacing**3 / (20 * S**2))
 
 
-def test_broadcasting_shapes(paper_array: Mapping[str, float]) -> None:
+def test_broadcasting_shapes(paper_array: UsblArray) -> None:
     usv = np.zeros((5, 1, 2))
     auv = np.ones((7, 4, 3))
-    assert usbl.phase_differences(usv, auv, **paper_array).shape == (5, 7, 4, 2)
+    assert usbl.phase_differences(usv, auv, array=paper_array).shape == (5, 7, 4, 2)
     assert usbl.slant_range(usv, auv).shape == (5, 7, 4)
-    assert usbl.phase_differences(np.zeros(2), np.ones((4, 3)), **paper_array).shape == (4, 2)
+    assert usbl.phase_differences(np.zeros(2), np.ones((4, 3)), array=paper_array).shape == (4, 2)
 
 
 def test_round_trip_time_and_range() -> None:
@@ -109,45 +107,49 @@ coords = st.floats(-3000.0, 3000.0, allow_nan=False)
 
 @settings(max_examples=60, deadline=None)
 @given(coords, coords, st.floats(1.0, 1000.0), coords, coords)
-def test_inverses_round_trip(paper_array: Mapping[str, float], x, y, z, ux, uy) -> None:
+def test_inverses_round_trip(paper_array: UsblArray, x, y, z, ux, uy) -> None:
     usv = np.array([ux, uy])
     auv = np.array([[ux + x, uy + y, z]])
-    dphi = usbl.phase_differences(usv, auv, **paper_array)
+    dphi = usbl.phase_differences(usv, auv, array=paper_array)
     S = usbl.slant_range(usv, auv)
-    rel = usbl.position_from_phases_and_range(dphi, S, **paper_array)
+    rel = usbl.position_from_phases_and_range(dphi, S, array=paper_array)
     # 1e-9 m, except where the problem itself is ill-conditioned near the horizon:
     # z = S sqrt(1 - r²) turns a rounding of r² (~eps) into eps S²/z, and the depth
     # inverse x = z a / sqrt(1 - r²) into eps S³/z²
     eps, S0 = np.finfo(float).eps, float(S[0])
     assert_allclose(rel[0, :2], [x, y], rtol=0, atol=1e-9)
     assert_allclose(rel[0, 2], z, rtol=0, atol=max(1e-9, 4 * eps * S0**2 / z))
-    xy = usbl.position_from_phases_and_depth(dphi, auv[:, 2], **paper_array)
+    xy = usbl.position_from_phases_and_depth(dphi, auv[:, 2], array=paper_array)
     assert_allclose(xy, [[x, y]], rtol=0, atol=max(1e-9, 4 * eps * S0**3 / z**2))
 
 
-def test_inverse_invalid_direction_policies(paper_array: Mapping[str, float]) -> None:
+def test_inverse_invalid_direction_policies(paper_array: UsblArray) -> None:
     dphi = np.array([[0.9 * K, 0.5 * K], [0.1 * K, 0.0]])  # first: a² + b² = 1.06 > 1
     with pytest.raises(ValueError, match="sqrt"):
-        usbl.position_from_phases_and_range(dphi, [100.0, 100.0], **paper_array)
-    nan = usbl.position_from_phases_and_range(dphi, [100.0, 100.0], invalid="nan", **paper_array)
+        usbl.position_from_phases_and_range(dphi, [100.0, 100.0], array=paper_array)
+    nan = usbl.position_from_phases_and_range(
+        dphi, [100.0, 100.0], invalid="nan", array=paper_array
+    )
     assert np.isnan(nan[0, 2])
     assert_allclose(nan[0, :2], [90.0, 50.0])
-    clip = usbl.position_from_phases_and_range(dphi, [100.0, 100.0], invalid="clip", **paper_array)
+    clip = usbl.position_from_phases_and_range(
+        dphi, [100.0, 100.0], invalid="clip", array=paper_array
+    )
     assert_allclose(clip[0], [90.0, 50.0, 0.0])
     assert_allclose(clip[1], [10.0, 0.0, 100 * math.sqrt(0.99)])
     with pytest.raises(ValueError, match="sqrt"):
-        usbl.position_from_phases_and_depth(dphi, [100.0, 100.0], **paper_array)
-    xy = usbl.position_from_phases_and_depth(dphi, [100.0, 100.0], invalid="nan", **paper_array)
+        usbl.position_from_phases_and_depth(dphi, [100.0, 100.0], array=paper_array)
+    xy = usbl.position_from_phases_and_depth(dphi, [100.0, 100.0], invalid="nan", array=paper_array)
     assert np.all(np.isnan(xy[0]))
     assert_allclose(xy[1], [100 * 0.1 / math.sqrt(0.99), 0.0])
     with pytest.raises(ValueError, match="invalid must be one of"):
-        usbl.position_from_phases_and_depth(dphi, [100.0, 100.0], invalid="clip", **paper_array)
+        usbl.position_from_phases_and_depth(dphi, [100.0, 100.0], invalid="clip", array=paper_array)
     with pytest.raises(ValueError, match="invalid must be one of"):
-        usbl.position_from_phases_and_range(dphi, [100.0, 100.0], invalid="zero", **paper_array)
+        usbl.position_from_phases_and_range(dphi, [100.0, 100.0], invalid="zero", array=paper_array)
     with pytest.raises(ValueError, match="dphi must have shape"):
-        usbl.position_from_phases_and_range(np.zeros(3), 1.0, **paper_array)
+        usbl.position_from_phases_and_range(np.zeros(3), 1.0, array=paper_array)
     with pytest.raises(ValueError, match="depth"):
-        usbl.position_from_phases_and_depth(np.zeros(2), -1.0, **paper_array)
+        usbl.position_from_phases_and_depth(np.zeros(2), -1.0, array=paper_array)
 
 
 def test_geometry_validation() -> None:
@@ -170,18 +172,18 @@ AUV = np.array([[300.0, 400.0, 800.0], [-500.0, 100.0, 700.0], [0.0, 1500.0, 400
 
 
 @pytest.fixture
-def simulate(paper_array: Mapping[str, float]):
+def simulate(paper_array: UsblArray):
     """simulate(noise, n, seed=0, **kw): n draws of the USV/AUV geometry above."""
 
     def run(noise: usbl.MeasurementNoise, n: int, seed: int = 0, **kw) -> usbl.Measurements:
         return usbl.simulate_measurements(
-            USV, AUV, noise=noise, rng=np.random.default_rng(seed), size=n, **paper_array, **kw
+            USV, AUV, noise=noise, rng=np.random.default_rng(seed), size=n, array=paper_array, **kw
         )
 
     return run
 
 
-def test_noise_free_simulation_is_the_model(paper_array: Mapping[str, float], simulate) -> None:
+def test_noise_free_simulation_is_the_model(paper_array: UsblArray, simulate) -> None:
     m = simulate(usbl.MeasurementNoise(), 3)
     assert m.phase_differences.shape == (3, 2, 3, 2)
     assert m.round_trip_time.shape == m.slant_range.shape == m.depth.shape == (3, 2, 3)
@@ -189,7 +191,7 @@ def test_noise_free_simulation_is_the_model(paper_array: Mapping[str, float], si
     assert m.usv_heading.shape == (3, 2)
     assert_allclose(
         m.phase_differences,
-        np.broadcast_to(usbl.phase_differences(USV, AUV, **paper_array), (3, 2, 3, 2)),
+        np.broadcast_to(usbl.phase_differences(USV, AUV, array=paper_array), (3, 2, 3, 2)),
         rtol=1e-15,
     )
     assert_allclose(m.slant_range[0], usbl.slant_range(USV, AUV), rtol=1e-14)
@@ -197,7 +199,7 @@ def test_noise_free_simulation_is_the_model(paper_array: Mapping[str, float], si
     assert_allclose(m.usv_position[2], USV)
     assert_allclose(m.usv_heading, 0.0)
     one = usbl.simulate_measurements(
-        USV, AUV, noise=usbl.MeasurementNoise(), rng=np.random.default_rng(0), **paper_array
+        USV, AUV, noise=usbl.MeasurementNoise(), rng=np.random.default_rng(0), array=paper_array
     )
     assert one.phase_differences.shape == (2, 3, 2)
 
@@ -241,8 +243,8 @@ def test_seeded_reproducibility(simulate) -> None:
     assert not np.allclose(a.phase_differences, c.phase_differences)
 
 
-def test_heading_rotates_the_measured_bearing(paper_array: Mapping[str, float], simulate) -> None:
-    true = usbl.phase_differences(USV, AUV, **paper_array)
+def test_heading_rotates_the_measured_bearing(paper_array: UsblArray, simulate) -> None:
+    true = usbl.phase_differences(USV, AUV, array=paper_array)
     # a true heading, reported exactly: world-frame phases are the model's
     m = usbl.simulate_measurements(
         USV,
@@ -250,7 +252,7 @@ def test_heading_rotates_the_measured_bearing(paper_array: Mapping[str, float], 
         noise=usbl.MeasurementNoise(),
         heading=0.7,
         rng=np.random.default_rng(0),
-        **paper_array,
+        array=paper_array,
     )
     assert not np.allclose(m.phase_differences, true)
     assert_allclose(m.world_phase_differences(), true, rtol=1e-12, atol=1e-15)
@@ -273,14 +275,14 @@ def test_heading_rotates_the_measured_bearing(paper_array: Mapping[str, float], 
     )
 
 
-def test_sound_speed_error_scales_phases_and_range(
-    paper_array: Mapping[str, float], simulate
-) -> None:
+def test_sound_speed_error_scales_phases_and_range(paper_array: UsblArray, simulate) -> None:
     dc = 15.0
     m = simulate(usbl.MeasurementNoise(sound_speed_error=dc), 1)
     ratio = 1500.0 / (1500.0 + dc)
     assert_allclose(
-        m.phase_differences[0], ratio * usbl.phase_differences(USV, AUV, **paper_array), rtol=1e-14
+        m.phase_differences[0],
+        ratio * usbl.phase_differences(USV, AUV, array=paper_array),
+        rtol=1e-14,
     )
     assert_allclose(m.slant_range[0], ratio * usbl.slant_range(USV, AUV), rtol=1e-14)
     assert_allclose(m.round_trip_time[0], 2 * usbl.slant_range(USV, AUV) / 1515.0, rtol=1e-14)
@@ -294,7 +296,7 @@ def test_turnaround_delay_in_simulation(simulate) -> None:
     assert_allclose(m.slant_range[0], usbl.slant_range(USV, AUV), rtol=1e-13)
 
 
-def test_simulation_validation(paper_array: Mapping[str, float], simulate) -> None:
+def test_simulation_validation(paper_array: UsblArray, simulate) -> None:
     with pytest.raises(ValueError, match="noise.phase"):
         usbl.MeasurementNoise(phase=-0.1)
     with pytest.raises(ValueError, match="noise.gps"):
@@ -305,7 +307,7 @@ def test_simulation_validation(paper_array: Mapping[str, float], simulate) -> No
             AUV,
             noise=0.1,
             rng=np.random.default_rng(0),  # type: ignore[arg-type]
-            **paper_array,
+            array=paper_array,
         )
     with pytest.raises(ValueError, match="rng must be a numpy.random.Generator"):
         usbl.simulate_measurements(
@@ -313,7 +315,7 @@ def test_simulation_validation(paper_array: Mapping[str, float], simulate) -> No
             AUV,
             noise=usbl.MeasurementNoise(),
             rng=0,  # type: ignore[arg-type]
-            **paper_array,
+            array=paper_array,
         )
     with pytest.raises(ValueError, match="size"):
         simulate(usbl.MeasurementNoise(), -1)
@@ -330,7 +332,9 @@ def test_measure_one_is_bitwise_simulate_measurements(paper_array):
     noise = usbl.MeasurementNoise(
         phase=0.01, timing=2e-4, depth=0.2, gps=0.5, heading=0.002, sound_speed_error=3.0
     )
-    consts = usbl.MeasurementConstants.checked(noise=noise, turnaround_delay=0.01, **paper_array)
+    consts = usbl.MeasurementConstants.checked(
+        noise=noise, turnaround_delay=0.01, array=paper_array
+    )
     usv, auv, psi = np.array([3.0, -7.0]), np.array([120.0, 45.0, 800.0]), 0.7
     for sigma in (0.01, 0.0, 0.03):
         ref = usbl.simulate_measurements(
@@ -340,7 +344,7 @@ def test_measure_one_is_bitwise_simulate_measurements(paper_array):
             rng=np.random.default_rng(5),
             heading=psi,
             turnaround_delay=0.01,
-            **paper_array,
+            array=paper_array,
         )
         got = usbl.measure_one(consts, usv, auv, psi, sigma, np.random.default_rng(5))
         for field in dataclasses.fields(ref):
@@ -349,5 +353,5 @@ def test_measure_one_is_bitwise_simulate_measurements(paper_array):
             )
     with pytest.raises(ValueError, match="sound_speed_error"):
         usbl.MeasurementConstants.checked(
-            noise=usbl.MeasurementNoise(sound_speed_error=-2000.0), **paper_array
+            noise=usbl.MeasurementNoise(sound_speed_error=-2000.0), array=paper_array
         )

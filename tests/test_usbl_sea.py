@@ -16,6 +16,7 @@ from numpy.testing import assert_allclose
 from scipy.spatial.transform import Rotation
 
 from usblkit import fisher, ocean, usbl
+from usblkit.usbl import UsblArray
 
 ARRAY = {"frequency": 10e3, "spacing": 0.04}
 MUNK = ocean.SoundSpeedProfile.munk(max_depth=2000.0, spacing=25.0)
@@ -60,20 +61,20 @@ def test_paper_model_is_the_special_case() -> None:
     usv = np.array([3.0, -4.0])
     ant = np.array([3.0, -4.0, 0.0])
     sea = usbl.sea_measurements(ant, AUVS, profile=ISO, **ARRAY)
-    paper = usbl.phase_differences(usv, AUVS, sound_speed=1500.0, **ARRAY)
+    paper = usbl.phase_differences(usv, AUVS, array=UsblArray(sound_speed=1500.0, **ARRAY))
     assert_allclose(sea.phase_differences, paper, rtol=1e-13, atol=1e-15)
     S = usbl.slant_range(usv, AUVS)
     assert_allclose(2 * sea.travel_time, usbl.round_trip_time(S, sound_speed=1500.0), rtol=1e-13)
     # with a heading: the noise-free phases of simulate_measurements
     sim = usbl.simulate_measurements(
         usv, AUVS, noise=usbl.MeasurementNoise(), rng=np.random.default_rng(0),
-        sound_speed=1500.0, heading=0.7, **ARRAY,
+        array=UsblArray(sound_speed=1500.0, **ARRAY), heading=0.7,
     )  # fmt: skip
     sea_h = usbl.sea_measurements(ant, AUVS, profile=ISO, heading=0.7, **ARRAY)
     assert_allclose(sea_h.phase_differences, sim.phase_differences, rtol=1e-13, atol=1e-15)
     # the Jacobian w.r.t. the AUV's horizontal position is minus the paper's (w.r.t. the USV)
     jac = usbl.sea_jacobian(ant, AUVS, profile=ISO, **ARRAY)
-    H = fisher.measurement_jacobian(usv, AUVS, sound_speed=1500.0, **ARRAY)
+    H = fisher.measurement_jacobian(usv, AUVS, array=UsblArray(sound_speed=1500.0, **ARRAY))
     assert_allclose(jac.auv_position[..., :2, :2], -H, rtol=1e-12, atol=1e-18)
 
 

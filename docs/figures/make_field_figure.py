@@ -63,7 +63,7 @@ def main() -> None:
     seed = 0
     res = mission.simulate_scenario(sc, seed=seed)
     rng = log_rng(seed)
-    fx = missionlog.mission_fixes(res, **sc.array_kwargs(), range_noise=None, rng=rng)
+    fx = missionlog.mission_fixes(res, array=sc.array(), range_noise=None, rng=rng)
     lines = missionlog.mission_log(
         res, fx, fmt="nmea", origin=ORIGIN, start=LOG_START, usv_speed=sc.usv.speed, rng=rng
     )

@@ -19,6 +19,7 @@ from usblkit import acoustics, fisher, formation, montecarlo, planning
 from usblkit._types import ArrayLike, FloatArray
 from usblkit._validation import as_float_array, check_positive, check_range
 from usblkit.scenario import Scenario
+from usblkit.usbl import UsblArray
 
 __all__ = [
     "FimMap",
@@ -66,9 +67,7 @@ def fim_map(
     max_distance: float,
     max_depth: float,
     n_points: int,
-    frequency: float,
-    spacing: float,
-    sound_speed: float,
+    array: UsblArray,
     phase_noise: float,
     progress: Callable[[int, int], None] | None = None,
 ) -> FimMap:
@@ -85,8 +84,8 @@ def fim_map(
         Grid extent [m].
     n_points : int
         Grid points per axis, >= 2.
-    frequency, spacing, sound_speed : float
-        [Hz], [m], [m/s].
+    array : UsblArray
+        f [Hz], d [m], c [m/s].
     phase_noise : float
         sigma [rad].
     progress : callable, optional
@@ -109,9 +108,7 @@ def fim_map(
             np.where(origin, 1.0, P),
             Z,
             phi,
-            frequency=frequency,
-            spacing=spacing,
-            sound_speed=sound_speed,
+            array=array,
             phase_noise=phase_noise,
         )
         block[origin] = np.nan
@@ -146,9 +143,7 @@ def theta_sweep(
     theta: ArrayLike,
     horizontal_distance: ArrayLike,
     depth: float,
-    frequency: float,
-    spacing: float,
-    sound_speed: float,
+    array: UsblArray,
     phase_noise: float,
 ) -> ThetaSweep:
     """lg det J_m for the paper's theta families at one depth.
@@ -171,9 +166,7 @@ def theta_sweep(
             p,
             z,
             phis[i],
-            frequency=frequency,
-            spacing=spacing,
-            sound_speed=sound_speed,
+            array=array,
             phase_noise=phase_noise,
         )
     return ThetaSweep(family, th, p, z, lg, np.asarray(formation.spread(phis), dtype=float))
@@ -217,9 +210,7 @@ def formation_summary(
     *,
     horizontal_distance: float,
     depth: float,
-    frequency: float,
-    spacing: float,
-    sound_speed: float,
+    array: UsblArray,
     phase_noise: float,
     azimuths: ArrayLike | None = None,
 ) -> FormationSummary:
@@ -235,9 +226,7 @@ def formation_summary(
     J = fisher.fisher_information(
         np.zeros(2),
         auvs,
-        frequency=frequency,
-        spacing=spacing,
-        sound_speed=sound_speed,
+        array=array,
         phase_noise=phase_noise,
     )
     return FormationSummary(
@@ -271,7 +260,7 @@ def scenario_r_m(sc: Scenario, policy: str | None = None) -> float:
     return formation.r_m(
         azimuths=formation.optimal_azimuths(len(sc.auvs)),
         depth=max(depth, 1.0),  # argmax ignores it (r_m = 0 for every depth)
-        **sc.array_kwargs(),
+        array=sc.array(),
         phase_noise=sc.usbl.phase_noise,
         policy=policy,  # type: ignore[arg-type]
         fraction=p.det_fraction,
@@ -332,9 +321,11 @@ def run_scenario_trials(
     sc: Scenario, *, seed: int, n_jobs: int = 1, progress: Callable[[int, int], None] | None = None
 ) -> dict[int, montecarlo.TrialResult]:
     """One :func:`montecarlo.run_trials` per formation size of the scenario's [montecarlo]."""
-    mc = sc.montecarlo
+    mc, array = sc.montecarlo, sc.array()
     return montecarlo.trials_by_formation_size(
-        **sc.array_kwargs(),
+        frequency=array.frequency,
+        spacing=array.spacing,
+        sound_speed=array.sound_speed,
         phase_noise=sc.usbl.phase_noise,
         depth=mc.depth,
         horizontal_distance=mc.horizontal_distances,

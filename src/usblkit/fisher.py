@@ -48,9 +48,9 @@ from usblkit._validation import as_float_array, check_last_axis, check_positive,
 from usblkit.usbl import (
     Installation,
     SeaJacobian,
+    UsblArray,
     relative_geometry,
     sea_jacobian,
-    wavenumber_spacing,
 )
 from usblkit.vocab import ENGINES, DepthMode, Engine, check_choice
 
@@ -233,9 +233,7 @@ def measurement_jacobian(
     usv_xy: ArrayLike,
     auv_xyz: ArrayLike,
     *,
-    frequency: float,
-    spacing: float,
-    sound_speed: float,
+    array: UsblArray,
 ) -> FloatArray:
     r"""Jacobian of the phase measurements w.r.t. the USV position, Eqs. (25)-(26) of [1].
 
@@ -253,8 +251,8 @@ def measurement_jacobian(
         USV position [m].
     auv_xyz : array_like, shape (..., m, 3)
         AUV positions [m].
-    frequency, spacing, sound_speed : float
-        [Hz], [m], [m/s].
+    array : UsblArray
+        f [Hz], d [m], c [m/s].
 
     Returns
     -------
@@ -262,7 +260,7 @@ def measurement_jacobian(
         H[..., k, i, j] = ∂(Δφ_i of AUV k)/∂X_j [rad/m], i over (x, y) phases, j over (x, y).
     """
     usv_xy, auv_xyz = _check_geometry(usv_xy, auv_xyz)
-    K = wavenumber_spacing(frequency=frequency, spacing=spacing, sound_speed=sound_speed)
+    K = array.wavenumber_spacing
     u, v, z, S = relative_geometry(usv_xy, auv_xyz)
     g = -K / S**3
     S2 = S * S
@@ -344,9 +342,7 @@ def per_auv_fisher_information(
     usv_xy: ArrayLike,
     auv_xyz: ArrayLike,
     *,
-    frequency: float,
-    spacing: float,
-    sound_speed: float,
+    array: UsblArray,
     phase_noise: PhaseNoise,
     timing_noise: float | None = None,
     depth: DepthMode = "known",
@@ -371,8 +367,8 @@ def per_auv_fisher_information(
         USV position [m].
     auv_xyz : array_like, shape (..., m, 3)
         AUV positions [m].
-    frequency, spacing, sound_speed : float
-        [Hz], [m], [m/s].
+    array : UsblArray
+        f [Hz], d [m], c [m/s].
     phase_noise : float, array_like (..., m) or SnrPhaseNoise
         Phase-difference standard deviation sigma [rad] (constant, or per AUV), or a
         link-budget model giving sigma(S_k) (``sigma_model = "snr"``).
@@ -394,11 +390,11 @@ def per_auv_fisher_information(
         use :func:`fisher_information`, which never forms this (..., m, n, n) array.
     """
     usv_xy, auv_xyz = _check_geometry(usv_xy, auv_xyz)
-    K = wavenumber_spacing(frequency=frequency, spacing=spacing, sound_speed=sound_speed)
+    K = array.wavenumber_spacing
     sigma_z = _check_options(depth, depth_noise, timing_noise)
-    sigma_S = _range_sigma(timing_noise, sound_speed)
+    sigma_S = _range_sigma(timing_noise, array.sound_speed)
     u, v, z, S = relative_geometry(usv_xy, auv_xyz)
-    sigma = _sigma(phase_noise, S, frequency)
+    sigma = _sigma(phase_noise, S, array.frequency)
     e = _entries(u, v, z, S, K=K, sigma=sigma, sigma_S=sigma_S, depth=depth, sigma_z=sigma_z)
     return _assemble(e, 2 if depth == "known" else 3)
 
@@ -407,9 +403,7 @@ def fisher_information(
     usv_xy: ArrayLike,
     auv_xyz: ArrayLike,
     *,
-    frequency: float,
-    spacing: float,
-    sound_speed: float,
+    array: UsblArray,
     phase_noise: PhaseNoise,
     timing_noise: float | None = None,
     depth: DepthMode = "known",
@@ -428,9 +422,9 @@ def fisher_information(
     ndarray, shape (..., n, n)
         J_m [1/m²], n = 2 (depth known) or 3 (``depth="unknown"``).
     """
-    K = wavenumber_spacing(frequency=frequency, spacing=spacing, sound_speed=sound_speed)
+    K = array.wavenumber_spacing
     sigma_z = _check_options(depth, depth_noise, timing_noise, shared=True)
-    sigma_S = _range_sigma(timing_noise, sound_speed)
+    sigma_S = _range_sigma(timing_noise, array.sound_speed)
     usv, auv = _check_geometry(usv_xy, auv_xyz)
     m = auv.shape[-2]
     fixed = _fixed_formation(auv, phase_noise, depth, K)
@@ -440,7 +434,7 @@ def fisher_information(
     acc: dict[str, FloatArray] = {}
     for k in range(m):
         u, v, z, S = relative_geometry(usv, auv[..., k : k + 1, :])
-        sigma = _sigma(_sigma_for_auv(phase_noise, k, m), S, frequency)
+        sigma = _sigma(_sigma_for_auv(phase_noise, k, m), S, array.frequency)
         e = _entries(u, v, z, S, K=K, sigma=sigma, sigma_S=sigma_S, depth=depth, sigma_z=sigma_z)
         for key, val in e.items():
             val = val[..., 0]
@@ -535,9 +529,7 @@ def information_determinant(
     usv_xy: ArrayLike,
     auv_xyz: ArrayLike,
     *,
-    frequency: float,
-    spacing: float,
-    sound_speed: float,
+    array: UsblArray,
     phase_noise: PhaseNoise,
     timing_noise: float | None = None,
     engine: Engine = "auto",
@@ -556,8 +548,8 @@ def information_determinant(
         USV positions [m].
     auv_xyz : array_like, shape (m, 3) or (..., m, 3)
         AUV positions [m]; one fixed formation (m, 3) takes the fast grid path.
-    frequency, spacing, sound_speed : float
-        [Hz], [m], [m/s].
+    array : UsblArray
+        f [Hz], d [m], c [m/s].
     phase_noise : float, array_like (m,) or SnrPhaseNoise
         sigma [rad] (see :func:`per_auv_fisher_information`).
     timing_noise : float, optional
@@ -574,17 +566,15 @@ def information_determinant(
         det J_m [1/m⁴].
     """
     check_choice("engine", engine, ENGINES)
-    K = wavenumber_spacing(frequency=frequency, spacing=spacing, sound_speed=sound_speed)
-    sigma_S = _range_sigma(timing_noise, sound_speed)
+    K = array.wavenumber_spacing
+    sigma_S = _range_sigma(timing_noise, array.sound_speed)
     usv, auv = _check_geometry(usv_xy, auv_xyz)
     fixed = _fixed_formation(auv, phase_noise, "known", K)
     if fixed is None:
         J = fisher_information(
             usv,
             auv,
-            frequency=frequency,
-            spacing=spacing,
-            sound_speed=sound_speed,
+            array=array,
             phase_noise=phase_noise,
             timing_noise=timing_noise,
         )
@@ -738,9 +728,7 @@ def per_auv_fisher_polar(
     horizontal_distance: ArrayLike,
     depth: ArrayLike,
     azimuth: ArrayLike,
-    frequency: float,
-    spacing: float,
-    sound_speed: float,
+    array: UsblArray,
     phase_noise: ArrayLike,
 ) -> FloatArray:
     r"""Per-AUV FIM in polar form (SPEC §3), Eq. (28) of [1] (corrected), (...) -> (..., 2, 2).
@@ -756,8 +744,8 @@ def per_auv_fisher_polar(
         z [m], >= 0.
     azimuth : array_like
         phi, the bearing of the AUV from the USV [rad], CCW from +x.
-    frequency, spacing, sound_speed : float
-        [Hz], [m], [m/s].
+    array : UsblArray
+        f [Hz], d [m], c [m/s].
     phase_noise : array_like
         sigma [rad].
 
@@ -766,7 +754,7 @@ def per_auv_fisher_polar(
     ndarray, shape (..., 2, 2)
         [1/m²].
     """
-    K = wavenumber_spacing(frequency=frequency, spacing=spacing, sound_speed=sound_speed)
+    K = array.wavenumber_spacing
     p = check_range("horizontal_distance", horizontal_distance, lo=0.0, unit="m")
     z = check_range("depth", depth, lo=0.0, unit="m")
     phi = as_float_array("azimuth", azimuth)
@@ -783,9 +771,7 @@ def det_closed_form(
     horizontal_distances: ArrayLike,
     depths: ArrayLike,
     azimuths: ArrayLike,
-    frequency: float,
-    spacing: float,
-    sound_speed: float,
+    array: UsblArray,
     phase_noise: float,
 ) -> FloatArray:
     r"""det J_m in closed form: Eq. (31) and the first line of Eq. (32) of [1] (corrected).
@@ -805,8 +791,8 @@ def det_closed_form(
     ----------
     horizontal_distances, depths, azimuths : array_like, shape (..., m)
         p_k [m], z_k [m], phi_k [rad] of each AUV relative to the USV; broadcast.
-    frequency, spacing, sound_speed : float
-        [Hz], [m], [m/s].
+    array : UsblArray
+        f [Hz], d [m], c [m/s].
     phase_noise : float
         sigma [rad] (common to all AUVs, as in the paper).
 
@@ -815,7 +801,7 @@ def det_closed_form(
     ndarray, shape (...)
         det J_m [1/m⁴].
     """
-    K = wavenumber_spacing(frequency=frequency, spacing=spacing, sound_speed=sound_speed)
+    K = array.wavenumber_spacing
     sig = float(check_positive("phase_noise", phase_noise, unit="rad"))
     p = check_range("horizontal_distances", horizontal_distances, lo=0.0, unit="m")
     z = check_range("depths", depths, lo=0.0, unit="m")
@@ -837,9 +823,7 @@ def det_equal_range(
     depth: ArrayLike,
     spread: ArrayLike,
     n_auvs: int,
-    frequency: float,
-    spacing: float,
-    sound_speed: float,
+    array: UsblArray,
     phase_noise: float,
 ) -> FloatArray:
     r"""det J_m for m AUVs at a common slant range S₀ and elevation gamma₀ (SPEC §3, Eq. 33).
@@ -858,8 +842,8 @@ def det_equal_range(
         F [-] (:func:`usblkit.formation.spread`), in [0, m²/4].
     n_auvs : int
         m >= 1.
-    frequency, spacing, sound_speed : float
-        [Hz], [m], [m/s].
+    array : UsblArray
+        f [Hz], d [m], c [m/s].
     phase_noise : float
         sigma [rad].
 
@@ -868,7 +852,7 @@ def det_equal_range(
     ndarray
         det J_m [1/m⁴].
     """
-    K = wavenumber_spacing(frequency=frequency, spacing=spacing, sound_speed=sound_speed)
+    K = array.wavenumber_spacing
     sig = float(check_positive("phase_noise", phase_noise, unit="rad"))
     m = int(check_range("n_auvs", n_auvs, lo=1.0))
     p = check_range("horizontal_distance", horizontal_distance, lo=0.0, unit="m")
@@ -883,9 +867,7 @@ def fisher_information_ring(
     depth: ArrayLike,
     azimuths: ArrayLike,
     *,
-    frequency: float,
-    spacing: float,
-    sound_speed: float,
+    array: UsblArray,
     phase_noise: float | SnrPhaseNoise,
 ) -> FloatArray:
     r"""J_m of a ring formation on a grid of (p, z), cheaply (the maps of Fig. 5 of [1]).
@@ -907,8 +889,8 @@ def fisher_information_ring(
         z [m], >= 0; broadcast against p (not both 0).
     azimuths : array_like, shape (m,)
         phi_k [rad].
-    frequency, spacing, sound_speed : float
-        [Hz], [m], [m/s].
+    array : UsblArray
+        f [Hz], d [m], c [m/s].
     phase_noise : float or SnrPhaseNoise
         sigma [rad], or sigma(S) from the link budget.
 
@@ -917,7 +899,7 @@ def fisher_information_ring(
     ndarray, shape (..., 2, 2)
         J_m [1/m²].
     """
-    K = wavenumber_spacing(frequency=frequency, spacing=spacing, sound_speed=sound_speed)
+    K = array.wavenumber_spacing
     p = check_range("horizontal_distance", horizontal_distance, lo=0.0, unit="m")
     z = check_range("depth", depth, lo=0.0, unit="m")
     phi = as_float_array("azimuths", azimuths)
@@ -926,7 +908,7 @@ def fisher_information_ring(
     m = phi.size
     C, D = float(np.sum(np.cos(2.0 * phi))), float(np.sum(np.sin(2.0 * phi)))
     S2, s = _sin4(p, z)
-    sig = _sigma(phase_noise, np.sqrt(S2), frequency)
+    sig = _sigma(phase_noise, np.sqrt(S2), array.frequency)
     a = (K / sig) ** 2 / S2
     h = 0.5 * a * (1.0 - s)
     am = a * m
@@ -938,9 +920,7 @@ def log10_det_ring(
     depth: ArrayLike,
     azimuths: ArrayLike,
     *,
-    frequency: float,
-    spacing: float,
-    sound_speed: float,
+    array: UsblArray,
     phase_noise: float | SnrPhaseNoise,
 ) -> FloatArray:
     r"""lg det J_m of a ring formation on a grid of (p, z): the maps of Figs. 5, 8, 9 of [1].
@@ -958,7 +938,7 @@ def log10_det_ring(
     ndarray, shape (...)
         lg det J_m [lg(1/m⁴)]; -inf where det J_m = 0.
     """
-    K = wavenumber_spacing(frequency=frequency, spacing=spacing, sound_speed=sound_speed)
+    K = array.wavenumber_spacing
     p = check_range("horizontal_distance", horizontal_distance, lo=0.0, unit="m")
     z = check_range("depth", depth, lo=0.0, unit="m")
     phi = as_float_array("azimuths", azimuths)
@@ -969,9 +949,7 @@ def log10_det_ring(
             p,
             z,
             phi,
-            frequency=frequency,
-            spacing=spacing,
-            sound_speed=sound_speed,
+            array=array,
             phase_noise=phase_noise,
         )
         return log10_det(J)

@@ -24,12 +24,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
 from usblkit import fisher
 from usblkit._types import ArrayLike, FloatArray
 from usblkit._validation import as_float_array, check_positive, check_range
+from usblkit.usbl import UsblArray
 from usblkit.vocab import RmPolicy
 
 __all__ = [
@@ -180,9 +182,7 @@ def optimize_formation(
     *,
     horizontal_distances: ArrayLike,
     depths: ArrayLike,
-    frequency: float,
-    spacing: float,
-    sound_speed: float,
+    array: UsblArray,
     phase_noise: float,
     n_starts: int = 16,
 ) -> FormationResult:
@@ -199,8 +199,8 @@ def optimize_formation(
     ----------
     horizontal_distances, depths : array_like, shape (m,)
         p_k [m], z_k [m] of each AUV (broadcast against each other).
-    frequency, spacing, sound_speed : float
-        [Hz], [m], [m/s].
+    array : UsblArray
+        f [Hz], d [m], c [m/s].
     phase_noise : float
         sigma [rad].
     n_starts : int
@@ -224,9 +224,7 @@ def optimize_formation(
             horizontal_distances=p,
             depths=z,
             azimuths=best,
-            frequency=frequency,
-            spacing=spacing,
-            sound_speed=sound_speed,
+            array=array,
             phase_noise=phase_noise,
         )
     )
@@ -302,9 +300,7 @@ def r_m(
     *,
     azimuths: ArrayLike,
     depth: float,
-    frequency: float,
-    spacing: float,
-    sound_speed: float,
+    array: UsblArray,
     phase_noise: float,
     policy: RmPolicy = "argmax",
     fraction: float = 0.5,
@@ -334,8 +330,8 @@ def r_m(
         Bearings [rad].
     depth : float
         z [m], > 0.
-    frequency, spacing, sound_speed : float
-        [Hz], [m], [m/s].
+    array : UsblArray
+        f [Hz], d [m], c [m/s].
     phase_noise : float
         sigma [rad].
     policy : {"argmax", "det_fraction", "crlb_limit"}
@@ -357,10 +353,8 @@ def r_m(
     """
     phi = as_float_array("azimuths", azimuths)
     z = float(check_positive("depth", depth, unit="m"))
-    kw = {
-        "frequency": frequency,
-        "spacing": spacing,
-        "sound_speed": sound_speed,
+    kw: dict[str, Any] = {
+        "array": array,
         "phase_noise": float(check_positive("phase_noise", phase_noise, unit="rad")),
     }
     if policy == "argmax":
@@ -375,7 +369,7 @@ def r_m(
     )
 
 
-def _r_m_det_fraction(phi: FloatArray, z: float, kw: dict[str, float], fraction: float) -> float:
+def _r_m_det_fraction(phi: FloatArray, z: float, kw: dict[str, Any], fraction: float) -> float:
     """The p where det J_m falls to ``fraction`` of its p = 0 value (policy "det_fraction")."""
     eta = float(check_range("fraction", fraction, lo=0.0, hi=1.0, lo_open=True, hi_open=True))
     det0 = float(fisher.determinant(fisher.fisher_information_ring(0.0, z, phi, **kw)))
@@ -391,7 +385,7 @@ def _r_m_det_fraction(phi: FloatArray, z: float, kw: dict[str, float], fraction:
 
 
 def _r_m_crlb_limit(
-    phi: FloatArray, z: float, kw: dict[str, float], error_limit: float | None
+    phi: FloatArray, z: float, kw: dict[str, Any], error_limit: float | None
 ) -> float:
     """The p where eps_p reaches ``error_limit`` (policy "crlb_limit")."""
     if error_limit is None:

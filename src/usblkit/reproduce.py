@@ -348,16 +348,16 @@ def _detection_range_table(n: Mapping[str, Any]) -> Table:
 # ------------------------------------------------------------------------------------------
 
 
-def _fim_kwargs(sc: Scenario) -> dict[str, Any]:
-    return {**sc.array_kwargs(), "phase_noise": sc.usbl.phase_noise}
-
-
 def _formation_numbers(sc: Scenario) -> dict[str, Any]:
     f = sc.formation
     table: dict[str, Any] = {}
     for m in (1, 2, 3, 4):
         s = analysis.formation_summary(
-            m, horizontal_distance=f.horizontal_distance, depth=f.depth, **_fim_kwargs(sc)
+            m,
+            horizontal_distance=f.horizontal_distance,
+            depth=f.depth,
+            array=sc.array(),
+            phase_noise=sc.usbl.phase_noise,
         )
         table[f"m{m}"] = {
             "azimuths_deg": [round(math.degrees(a), 9) for a in s.azimuths],
@@ -382,18 +382,19 @@ def _formation_numbers(sc: Scenario) -> dict[str, Any]:
 def _sigma_scaling(sc: Scenario) -> dict[str, Any]:
     """lg det J_m and the bound at sigma and 10 sigma (m = 3): lengths ∝ σ, lg det −4 lg σ."""
     f = sc.formation
-    kw = _fim_kwargs(sc)
+    sigma = sc.usbl.phase_noise
     one, ten = (
         analysis.formation_summary(
             3,
             horizontal_distance=f.horizontal_distance,
             depth=f.depth,
-            **{**kw, "phase_noise": factor * kw["phase_noise"]},
+            array=sc.array(),
+            phase_noise=factor * sigma,
         )
         for factor in (1.0, 10.0)
     )
     return {
-        "phase_noise_rad": kw["phase_noise"],
+        "phase_noise_rad": sigma,
         "point_error_bound_ratio_for_10x_sigma": ten.point_error_bound / one.point_error_bound,
         "lg_det_shift_for_10x_sigma": ten.lg_det - one.lg_det,
     }
@@ -482,7 +483,8 @@ def _fig5_maps(sc: Scenario, n: int, max_distance: float, max_depth: float) -> l
             max_distance=max_distance,
             max_depth=max_depth,
             n_points=n,
-            **_fim_kwargs(sc),
+            array=sc.array(),
+            phase_noise=sc.usbl.phase_noise,
         )
         for _, fam, deg in _FIG5_PANELS
     ]
@@ -586,7 +588,8 @@ def _theta_numbers(ctx: Context, family: Literal["m3", "m4"]) -> tuple[dict[str,
             theta=theta,
             horizontal_distance=np.linspace(0.0, pmax, n_p),
             depth=z,
-            **_fim_kwargs(sc),
+            array=sc.array(),
+            phase_noise=sc.usbl.phase_noise,
         )
         for pmax in (z, 3000.0)
     )
@@ -595,7 +598,8 @@ def _theta_numbers(ctx: Context, family: Literal["m3", "m4"]) -> tuple[dict[str,
         theta=np.radians(np.linspace(0.0, 180.0, 4 * (n_th - 1) + 1)),
         horizontal_distance=np.asarray(THETA_LINE_DISTANCES_M),
         depth=z,
-        **_fim_kwargs(sc),
+        array=sc.array(),
+        phase_noise=sc.usbl.phase_noise,
     )
     best = sorted(float(b) for b in np.degrees(theta[np.argsort(far.lg_det[:, -1])[-2:]]))
     numbers: dict[str, Any] = {

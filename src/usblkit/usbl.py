@@ -26,9 +26,10 @@ References
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 
@@ -65,7 +66,7 @@ __all__ = [
     "round_trip_time",
     "simulate_measurements",
     "slant_range",
-    "wavenumber_spacing",
+    "wavenumber_spacing_at_depth",
 ]
 
 InvalidPolicy = Literal["raise", "nan", "clip"]
@@ -102,12 +103,7 @@ class UsblArray:
         f = float(check_positive("frequency", self.frequency, unit="Hz"))
         d = float(check_positive("spacing", self.spacing, unit="m"))
         c = float(check_positive("sound_speed", self.sound_speed, unit="m/s"))
-        half_wavelength = c / (2.0 * f)
-        if d >= half_wavelength:
-            raise ValueError(
-                f"spacing must be in (0, {half_wavelength:g}) m (half a wavelength c/(2f) at "
-                f"f = {f:g} Hz, c = {c:g} m/s) to avoid phase ambiguity; got {d:g}"
-            )
+        _wavenumber_spacing(f, d, c)  # d < lambda/2
         object.__setattr__(self, "frequency", f)
         object.__setattr__(self, "spacing", d)
         object.__setattr__(self, "sound_speed", c)
@@ -117,10 +113,23 @@ class UsblArray:
         """lambda = c / f [m]."""
         return self.sound_speed / self.frequency
 
-    @property
+    @functools.cached_property
     def wavenumber_spacing(self) -> float:
         """K = 2 pi f d / c [rad]: the phase difference of a source on the pair's axis."""
-        return 2.0 * math.pi * self.frequency * self.spacing / self.sound_speed
+        return float(_wavenumber_spacing(self.frequency, self.spacing, self.sound_speed))
+
+    def wavenumber_spacing_at(self, sound_speed: ArrayLike) -> FloatArray:
+        """K = 2 pi f d / c [rad] in water of sound speed c [m/s] (scalar or array).
+
+        For a true sound speed that differs from the array's nominal ``sound_speed`` (a
+        sound-speed error, or c at the array's depth at sea). Validates d < c/(2f).
+
+        Raises
+        ------
+        ValueError
+            If c <= 0 or d >= c/(2f) somewhere (phase ambiguity).
+        """
+        return _wavenumber_spacing(self.frequency, self.spacing, sound_speed)
 
     @property
     def element_positions(self) -> FloatArray:
@@ -131,15 +140,16 @@ class UsblArray:
         )
 
 
-def wavenumber_spacing(*, frequency: float, spacing: float, sound_speed: float) -> float:
-    """K = 2 pi f d / c [rad] of the array, validating d < lambda/2 (no phase ambiguity).
-
-    Parameters
-    ----------
-    frequency : float
-        f [Hz]. spacing : float, d [m]. sound_speed : float, c [m/s].
-    """
-    return UsblArray(frequency, spacing, sound_speed).wavenumber_spacing
+def _wavenumber_spacing(frequency: float, spacing: float, sound_speed: ArrayLike) -> Any:
+    """K = 2 pi f d / c [rad] for validated f > 0, d > 0; checks c > 0 and d < c/(2f)."""
+    c = np.asarray(sound_speed, dtype=float)
+    if np.any(c <= 0.0) or np.any(spacing >= c / (2.0 * frequency)):
+        lo = float(np.nanmin(c))
+        raise ValueError(
+            f"spacing must be in (0, {lo / (2.0 * frequency):g}) m (half a wavelength c/(2f) at "
+            f"f = {frequency:g} Hz, c = {lo:g} m/s) to avoid phase ambiguity; got {spacing:g}"
+        )
+    return 2.0 * math.pi * frequency * spacing / c
 
 
 def relative_geometry(
@@ -197,9 +207,7 @@ def phase_differences(
     usv_xy: ArrayLike,
     auv_xyz: ArrayLike,
     *,
-    frequency: float,
-    spacing: float,
-    sound_speed: float,
+    array: UsblArray,
 ) -> FloatArray:
     """Noise-free phase differences across the X and Y element pairs, Eqs. (13)-(14) of [1].
 
@@ -215,19 +223,15 @@ def phase_differences(
         USV position [m] (array axes along x and y).
     auv_xyz : array_like, shape (..., m, 3)
         AUV positions [m].
-    frequency : float
-        [Hz].
-    spacing : float
-        Pair spacing d [m], < c/(2f).
-    sound_speed : float
-        [m/s].
+    array : UsblArray
+        f [Hz], pair spacing d [m] and c [m/s] (K = ``array.wavenumber_spacing``).
 
     Returns
     -------
     ndarray, shape (..., m, 2)
         (Delta phi_x, Delta phi_y) [rad], each in [-K, K].
     """
-    K = wavenumber_spacing(frequency=frequency, spacing=spacing, sound_speed=sound_speed)
+    K = array.wavenumber_spacing
     u, v, _, S = relative_geometry(usv_xy, auv_xyz)
     return np.stack([K * u / S, K * v / S], axis=-1)
 
@@ -302,9 +306,7 @@ def position_from_phases_and_range(
     dphi: ArrayLike,
     slant_range: ArrayLike,
     *,
-    frequency: float,
-    spacing: float,
-    sound_speed: float,
+    array: UsblArray,
     invalid: InvalidPolicy = "raise",
 ) -> FloatArray:
     """AUV position relative to the USV from phases and slant range, Eqs. (10)-(12) of [1].
@@ -322,8 +324,8 @@ def position_from_phases_and_range(
         Measured (Delta phi_x, Delta phi_y) [rad], array axes along x, y.
     slant_range : array_like, shape (...)
         S [m], >= 0; broadcast against ``dphi[..., 0]``.
-    frequency, spacing, sound_speed : float
-        Array parameters [Hz], [m], [m/s] assumed by the processor.
+    array : UsblArray
+        The array (f [Hz], d [m], c [m/s]) the processor assumes.
     invalid : {"raise", "nan", "clip"}
         What to do where noise makes a² + b² > 1: raise ``ValueError``, return NaN for z, or
         clip z to 0 (x, y are kept).
@@ -333,7 +335,7 @@ def position_from_phases_and_range(
     ndarray, shape (..., 3)
         (x, y, z) of the AUV relative to the USV array [m], z positive down.
     """
-    K = wavenumber_spacing(frequency=frequency, spacing=spacing, sound_speed=sound_speed)
+    K = array.wavenumber_spacing
     S = check_nonnegative("slant_range", slant_range, unit="m")
     a, b, r2 = _direction_cosines(dphi, K)
     bad = r2 > 1.0
@@ -353,9 +355,7 @@ def position_from_phases_and_depth(
     dphi: ArrayLike,
     depth: ArrayLike,
     *,
-    frequency: float,
-    spacing: float,
-    sound_speed: float,
+    array: UsblArray,
     invalid: Literal["raise", "nan"] = "raise",
 ) -> FloatArray:
     """Horizontal AUV offset from the phases and a known depth (no range) [m].
@@ -373,8 +373,8 @@ def position_from_phases_and_depth(
         (Delta phi_x, Delta phi_y) [rad].
     depth : array_like, shape (...)
         Depth z of the AUV below the array [m], >= 0.
-    frequency, spacing, sound_speed : float
-        [Hz], [m], [m/s].
+    array : UsblArray
+        f [Hz], d [m], c [m/s].
     invalid : {"raise", "nan"}
         Where a² + b² >= 1 (direction at or above the horizon: no finite solution) raise
         ``ValueError`` or return NaN.
@@ -384,7 +384,7 @@ def position_from_phases_and_depth(
     ndarray, shape (..., 2)
         (x, y) of the AUV relative to the USV [m].
     """
-    K = wavenumber_spacing(frequency=frequency, spacing=spacing, sound_speed=sound_speed)
+    K = array.wavenumber_spacing
     z = check_nonnegative("depth", depth, unit="m")
     a, b, r2 = _direction_cosines(dphi, K)
     bad = r2 >= 1.0
@@ -492,9 +492,7 @@ def simulate_measurements(
     *,
     noise: MeasurementNoise,
     rng: np.random.Generator,
-    frequency: float,
-    spacing: float,
-    sound_speed: float,
+    array: UsblArray,
     heading: ArrayLike = 0.0,
     turnaround_delay: float = 0.0,
     size: int | tuple[int, ...] | None = None,
@@ -522,8 +520,8 @@ def simulate_measurements(
         Noise levels; all zero gives the noise-free model.
     rng : numpy.random.Generator
         Source of randomness.
-    frequency, spacing, sound_speed : float
-        Array parameters [Hz], [m], and the sound speed assumed by the processor [m/s].
+    array : UsblArray
+        f [Hz], d [m], and the sound speed c assumed by the processor [m/s].
     heading : array_like, shape (...)
         True USV heading psi [rad], CCW from +x; broadcast against the batch shape.
     turnaround_delay : float
@@ -536,18 +534,11 @@ def simulate_measurements(
     Measurements
     """
     _check_noise_and_rng(noise, rng)
-    array = UsblArray(frequency, spacing, sound_speed)
-    c_true = _true_sound_speed(noise, sound_speed)
-    tau = float(check_nonnegative("turnaround_delay", turnaround_delay, unit="s"))
+    consts = MeasurementConstants.checked(
+        noise=noise, array=array, turnaround_delay=turnaround_delay
+    )
     psi = as_float_array("heading", heading)
     u, v, z, S, psi_b, usv_b = _batched_geometry(usv_xy, auv_xyz, psi)
-    consts = MeasurementConstants(
-        K_true=2.0 * math.pi * array.frequency * array.spacing / c_true,
-        c_true=c_true,
-        sound_speed=array.sound_speed,
-        turnaround_delay=tau,
-        noise=noise,
-    )
     return _measure(consts, u, v, z, S, psi_b, usv_b, noise.phase, _sample_shape(size), rng)
 
 
@@ -570,18 +561,17 @@ class MeasurementConstants:
         cls,
         *,
         noise: MeasurementNoise,
-        frequency: float,
-        spacing: float,
-        sound_speed: float,
+        array: UsblArray,
         turnaround_delay: float = 0.0,
     ) -> MeasurementConstants:
         """Validate the arguments of :func:`simulate_measurements` once."""
         if not isinstance(noise, MeasurementNoise):
             raise ValueError(f"noise must be a MeasurementNoise; got {type(noise).__name__}")
-        array = UsblArray(frequency, spacing, sound_speed)
-        c_true = _true_sound_speed(noise, sound_speed)
+        if not isinstance(array, UsblArray):
+            raise ValueError(f"array must be a UsblArray; got {type(array).__name__}")
+        c_true = _true_sound_speed(noise, array.sound_speed)
         return cls(
-            K_true=2.0 * math.pi * array.frequency * array.spacing / c_true,
+            K_true=float(array.wavenumber_spacing_at(c_true)),
             c_true=c_true,
             sound_speed=array.sound_speed,
             turnaround_delay=float(
@@ -914,22 +904,33 @@ class SeaMeasurement:
     pose: ArrayPose
 
 
-def _wavenumber_at(
+def wavenumber_spacing_at_depth(
     profile: ocean.SoundSpeedProfile,
-    depth: FloatArray,
+    depth: ArrayLike,
+    *,
     frequency: float,
     spacing: float,
-    offset: ArrayLike = 0.0,
+    speed_offset: ArrayLike = 0.0,
 ) -> FloatArray:
-    c = profile.speed_at(depth) + np.asarray(offset, dtype=float)
+    """K = 2 pi f d / c(z) [rad] of an array at depth z in ``profile`` (the array at sea).
+
+    :meth:`UsblArray.wavenumber_spacing_at` with c = c(z) + c0, validating d < c/(2f).
+
+    Parameters
+    ----------
+    profile : SoundSpeedProfile
+        The water.
+    depth : array_like
+        Depth of the array z [m] (positive down).
+    frequency, spacing : float
+        f [Hz], d [m].
+    speed_offset : array_like
+        Uniform offset c0 added to the profile's speeds [m/s].
+    """
+    c = profile.speed_at(depth) + np.asarray(speed_offset, dtype=float)
     f = float(check_positive("frequency", frequency, unit="Hz"))
     d = float(check_positive("spacing", spacing, unit="m"))
-    if np.any(d >= c / (2.0 * f)):
-        raise ValueError(
-            f"spacing must be in (0, {float(np.min(c)) / (2 * f):g}) m (half a wavelength at "
-            f"the array) to avoid phase ambiguity; got {d:g}"
-        )
-    return 2.0 * math.pi * f * d / c
+    return _wavenumber_spacing(f, d, c)
 
 
 def sea_measurements(
@@ -1000,7 +1001,10 @@ def measurements_from_pose(
     misalignment error per sample: ``ArrayPose(position, R_wb @ rotation_matrix(...))``.
     """
     ray, _, _, _, n = _sea_geometry(pose, auv_xyz, profile, speed_offset)
-    K = _wavenumber_at(profile, pose.position[..., 2], frequency, spacing, speed_offset)
+    K = wavenumber_spacing_at_depth(
+        profile, pose.position[..., 2], frequency=frequency, spacing=spacing,
+        speed_offset=speed_offset,
+    )  # fmt: skip
     n_a = np.einsum("...ji,...kj->...ki", pose.rotation, _FLIP * n)
     dphi = K[..., None, None] * n_a[..., :2]
     return SeaMeasurement(
@@ -1089,7 +1093,9 @@ def sea_jacobian(
     ray, p, cb, sb, n = _sea_geometry(pose, auv_xyz, profile, speed_offset)
     der = ocean.eigenray_derivatives(profile, ray)
     za = pose.position[..., 2]
-    K = _wavenumber_at(profile, za, frequency, spacing, speed_offset)[..., None]  # (..., 1)
+    K = wavenumber_spacing_at_depth(
+        profile, za, frequency=frequency, spacing=spacing, speed_offset=speed_offset
+    )[..., None]  # (..., 1)
     ca = (profile.speed_at(za) + np.asarray(speed_offset, dtype=float))[..., None]
     ga = ocean.source_side_gradient(profile, za, down=True)[..., None]
     th = ray.launch_angle
@@ -1210,7 +1216,9 @@ def position_from_phases_and_time_at_sea(
         antenna_xyz, roll=roll, pitch=pitch, heading=heading, installation=installation
     )
     za = pose.position[..., 2]
-    K = _wavenumber_at(profile, za, frequency, spacing, speed_offset)[..., None]
+    K = wavenumber_spacing_at_depth(
+        profile, za, frequency=frequency, spacing=spacing, speed_offset=speed_offset
+    )[..., None]
     off = np.asarray(speed_offset, dtype=float)
     d = check_last_axis("dphi", as_float_array("dphi", dphi), 2)
     T = check_nonnegative("travel_time", travel_time, unit="s")

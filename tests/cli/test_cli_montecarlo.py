@@ -6,6 +6,7 @@ import csv
 import io
 import json
 from collections.abc import Mapping
+from dataclasses import asdict
 from pathlib import Path
 
 import pytest
@@ -55,7 +56,8 @@ def test_montecarlo_json_matches_library_and_is_seeded(
         estimator="shared-offset",
         n_samples=400,
         seed=11,
-        **paper_array_sigma,
+        **asdict(paper_array_sigma["array"]),
+        phase_noise=paper_array_sigma["phase_noise"],
     )
     assert_allclose([p["point_error_sq_m2"] for p in pts[2:]], ref.point_error_sq, rtol=1e-12)
     assert_allclose([p["bound_m2"] for p in pts[2:]], ref.bound, rtol=1e-12)

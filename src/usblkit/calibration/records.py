@@ -28,7 +28,7 @@ import numpy as np
 from usblkit._types import FloatArray
 from usblkit.ocean import SoundSpeedProfile
 from usblkit.profiles import load_profile, split_commented_csv
-from usblkit.usbl import Installation, array_pose
+from usblkit.usbl import Installation, array_pose, wavenumber_spacing_at_depth
 
 __all__ = [
     "MIN_PINGS",
@@ -386,8 +386,9 @@ def _nominal_wavenumber(setup: RunSetup, antenna: FloatArray, attitude: FloatArr
         heading=attitude[:, 2],
         installation=Installation(lever_arm=setup.lever_arm),
     )
-    c = setup.profile.speed_at(pose.position[:, 2])
-    return 2.0 * math.pi * setup.frequency * setup.spacing / c
+    return wavenumber_spacing_at_depth(
+        setup.profile, pose.position[:, 2], frequency=setup.frequency, spacing=setup.spacing
+    )
 
 
 def read_records_csv(

@@ -122,15 +122,13 @@ def write_mission_log(
     """Write the simulated field log and its truth table into ``folder``; return the names."""
     from usblkit.formats.missionlog import mission_fixes, mission_log
 
-    arr = scenario.array_kwargs()
-    c = arr["sound_speed"]
+    array = scenario.array()
+    c = array.sound_speed
     timing = scenario.usbl.timing_noise
     rng = log_rng(seed)
     fixes = mission_fixes(
         result,
-        frequency=arr["frequency"],
-        spacing=arr["spacing"],
-        sound_speed=c,
+        array=array,
         range_noise=0.5 * c * timing if timing > 0 else None,
         rng=rng,
     )

@@ -31,10 +31,6 @@ if TYPE_CHECKING:
     from usblkit.scenario import Scenario
 
 
-def _array(sc: Scenario) -> dict[str, float]:
-    return {**sc.array_kwargs(), "phase_noise": sc.usbl.phase_noise}
-
-
 def _fim_summary(sc: Scenario, result: FimMap, seed: int | None) -> dict[str, Any]:
     import numpy as np
 
@@ -148,8 +144,11 @@ def fim_map(
     target = prepare_output(out, command="fim-map", force=force, expected=FIM_FILES)
     phi = analysis.azimuths_from_step(f.m, f.azimuth_step)
     with working("lg det map", unit="rows") as bar:
-        kw = {"max_distance": f.map_max_distance, "max_depth": f.map_max_depth}
-        result = analysis.fim_map(phi, **kw, n_points=f.map_points, **_array(sc), progress=bar)
+        result = analysis.fim_map(
+            phi, max_distance=f.map_max_distance, max_depth=f.map_max_depth,
+            n_points=f.map_points, array=sc.array(), phase_noise=sc.usbl.phase_noise,
+            progress=bar,
+        )  # fmt: skip
     summary = _fim_summary(sc, result, seed)
     if target is not None:
         with working("writing"), target.staging() as tmp:
@@ -204,8 +203,9 @@ def formation_cmd(
     target = prepare_output(out, command="formation", force=force, expected=files)
     f = sc.formation
     s = analysis.formation_summary(
-        f.m, horizontal_distance=f.horizontal_distance, depth=f.depth, **_array(sc)
-    )
+        f.m, horizontal_distance=f.horizontal_distance, depth=f.depth, array=sc.array(),
+        phase_noise=sc.usbl.phase_noise,
+    )  # fmt: skip
     summary = {**s.to_dict(), "provenance": provenance(sc, seed=seed, command="formation")}
     if f.m == 3:
         alt = formation.azimuths_m3(math.radians(120.0))

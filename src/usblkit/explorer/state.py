@@ -256,14 +256,13 @@ def usv_map(sc: Scenario, *, n_points: int = 121, half_width: float | None = Non
     y = cy + np.linspace(-w, w, int(n_points))
     X, Y = np.meshgrid(x, y)
     sigma = _phase_noise(sc)
+    array = sc.array()
 
     def info(usv_xy: FloatArray) -> FloatArray:
         return fisher.fisher_information(
             usv_xy,
             auv,
-            frequency=sc.sonar.frequency,
-            spacing=sc.usbl.spacing,
-            sound_speed=sc.environment.sound_speed,
+            array=array,
             phase_noise=sigma,
         )
 
@@ -293,17 +292,15 @@ class FormationView:
 def formation_view(sc: Scenario) -> FormationView:
     """F, det J_m and ε_p of the [formation] ring and of the optimal ring (SPEC §4)."""
     f = sc.formation
-    kw = {
-        "horizontal_distance": f.horizontal_distance,
-        "depth": f.depth,
-        **sc.array_kwargs(),
-        "phase_noise": sc.usbl.phase_noise,
-    }
     phi = analysis.azimuths_from_step(f.m, f.azimuth_step)
-    return FormationView(
-        current=analysis.formation_summary(f.m, azimuths=phi, **kw),
-        optimum=analysis.formation_summary(f.m, **kw),
-    )
+
+    def summary(azimuths: FloatArray | None) -> analysis.FormationSummary:
+        return analysis.formation_summary(
+            f.m, horizontal_distance=f.horizontal_distance, depth=f.depth, array=sc.array(),
+            phase_noise=sc.usbl.phase_noise, azimuths=azimuths,
+        )  # fmt: skip
+
+    return FormationView(current=summary(phi), optimum=summary(None))
 
 
 @dataclass(frozen=True)
@@ -378,13 +375,13 @@ def monte_carlo(
         if progress is not None:
             progress(done, total)
 
-    arr = sc.array_kwargs()
+    arr = sc.array()
     res = montecarlo.run_trials(
         np.asarray(mc.horizontal_distances, dtype=float),
         f.depth,
-        frequency=arr["frequency"],
-        spacing=arr["spacing"],
-        sound_speed=arr["sound_speed"],
+        frequency=arr.frequency,
+        spacing=arr.spacing,
+        sound_speed=arr.sound_speed,
         phase_noise=sc.usbl.phase_noise,
         estimator=mc.estimator,  # type: ignore[arg-type]
         azimuths=analysis.azimuths_from_step(f.m, f.azimuth_step),

@@ -21,6 +21,7 @@ from matplotlib.lines import Line2D
 
 from usblkit.figures._common import new_figure
 from usblkit.montecarlo import TrialResult, bound_covariance
+from usblkit.usbl import UsblArray
 
 __all__ = ["plot_fig7"]
 
@@ -49,9 +50,7 @@ def _curve(result: TrialResult, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     C = bound_covariance(
         xyz,
         estimator=result.estimator,  # type: ignore[arg-type]
-        frequency=result.frequency,
-        spacing=result.spacing,
-        sound_speed=result.sound_speed,
+        array=UsblArray(result.frequency, result.spacing, result.sound_speed),
         phase_noise=result.phase_noise,
         timing_noise=result.timing_noise,
     )

@@ -32,6 +32,7 @@ from usblkit import geodesy
 from usblkit._types import FloatArray
 from usblkit.formats.features import GeoFeature, circle_ring, ellipse_ring, local_feature
 from usblkit.formats.logwriter import LoggedFix, write_log
+from usblkit.usbl import UsblArray
 
 __all__ = ["MissionFixes", "mission_features", "mission_fixes", "mission_log"]
 
@@ -77,9 +78,7 @@ def _interp_rows(t: FloatArray, times: FloatArray, values: FloatArray) -> FloatA
 def mission_fixes(
     result: Any,
     *,
-    frequency: float,
-    spacing: float,
-    sound_speed: float,
+    array: UsblArray,
     range_noise: float | None,
     rng: np.random.Generator,
 ) -> MissionFixes:
@@ -88,8 +87,8 @@ def mission_fixes(
     Parameters
     ----------
     result : usblkit.mission.MissionResult
-    frequency, spacing, sound_speed : float
-        Array parameters [Hz, m, m/s].
+    array : UsblArray
+        f [Hz], d [m], c [m/s].
     range_noise : float or None
         σ of the slant range [m] (None: phases only, the depth known).
     rng : numpy.random.Generator
@@ -107,8 +106,9 @@ def mission_fixes(
     pose[:, 2] = np.unwrap(pose[:, 2])
     usv = _interp_rows(t, times, pose)
     _, H, R = usbl_measurement_model(
-        auv[:, :2], usv_xy=usv[:, :2], heading=usv[:, 2], depth=auv[:, 2], frequency=frequency,
-        spacing=spacing, sound_speed=sound_speed, phase_noise=np.asarray(result.slot_sigma)[ok],
+        auv[:, :2], usv_xy=usv[:, :2], heading=usv[:, 2], depth=auv[:, 2],
+        frequency=array.frequency, spacing=array.spacing, sound_speed=array.sound_speed,
+        phase_noise=np.asarray(result.slot_sigma)[ok],
         range_noise=range_noise,
     )  # fmt: skip
     HtRinv = np.swapaxes(np.linalg.solve(R, H), -1, -2)  # Hᵀ R⁻¹

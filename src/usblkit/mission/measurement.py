@@ -35,8 +35,8 @@ __all__ = [
     "usbl_measurement_model",
 ]
 
-# K = 2 pi f d / c with its d < lambda/2 check, memoised: the filter evaluates the model per fix
-_wavenumber_spacing = functools.lru_cache(maxsize=32)(usbl.wavenumber_spacing)
+# the array with its d < lambda/2 check, memoised: the filter evaluates the model per fix
+_usbl_array = functools.lru_cache(maxsize=32)(usbl.UsblArray)
 
 
 # over 80 lines by its docstring only (the model, its nuisance terms and 12 documented
@@ -63,7 +63,8 @@ def usbl_measurement_model(
 
     .. math:: h(p) = K\,R(-\psi)\,q/S, \quad q = p - g, \quad S = \sqrt{|q|^2 + z^2}
 
-    with g the USV's GPS position and K = 2πfd/c (:func:`usblkit.usbl.wavenumber_spacing`).
+    with g the USV's GPS position and K = 2πfd/c
+    (:attr:`usblkit.usbl.UsblArray.wavenumber_spacing`).
     H = ∂h/∂p = K R(-ψ) (S² I - q qᵀ)/S³ (the rotated corrected Eqs. 25-26 of
     :func:`usblkit.fisher.measurement_jacobian`). The GPS position, reported heading and
     reported depth are noisy nuisance inputs; to first order they add
@@ -103,7 +104,7 @@ def usbl_measurement_model(
     R : ndarray, shape (*B, p, p)
         Effective measurement covariance.
     """
-    K = _wavenumber_spacing(frequency=frequency, spacing=spacing, sound_speed=sound_speed)
+    K = _usbl_array(frequency, spacing, sound_speed).wavenumber_spacing
     p, g = np.asarray(auv_xy, dtype=float), np.asarray(usv_xy, dtype=float)
     psi, z = np.asarray(heading, dtype=float), np.asarray(depth, dtype=float)
     sig = np.asarray(phase_noise, dtype=float)
@@ -328,9 +329,7 @@ class FixSensor:
         """The validated constants of the fixes (checked once, not per fix)."""
         return usbl.MeasurementConstants.checked(
             noise=self.noise,
-            frequency=self.frequency,
-            spacing=self.spacing,
-            sound_speed=self.sound_speed,
+            array=usbl.UsblArray(self.frequency, self.spacing, self.sound_speed),
             turnaround_delay=self.turnaround_delay,
         )
 

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass, replace
+from dataclasses import asdict, dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -250,7 +250,7 @@ def filter_bank(setup: MissionSetup, truth: Truth) -> FilterBank:
         random_walk=cfg.dr_random_walk,
         bias_walk=cfg.dvl_bias_walk,
         sensor=sensor,
-        wavenumber_spacing=usbl.wavenumber_spacing(**setup.array),
+        wavenumber_spacing=usbl.UsblArray(**setup.array).wavenumber_spacing,
     )
 
 
@@ -557,7 +557,7 @@ def simulate_scenario(
         guidance=guidance,
         progress=progress,
         sea=_sea_conditions(scenario),
-        **scenario.array_kwargs(),
+        **asdict(scenario.array()),
     )
 
 

@@ -17,7 +17,7 @@ from usblkit import fisher
 from usblkit._types import ArrayLike, FloatArray
 from usblkit._validation import check_nonnegative, check_positive
 from usblkit.montecarlo.geometry import relative
-from usblkit.usbl import wavenumber_spacing
+from usblkit.usbl import UsblArray
 from usblkit.vocab import ESTIMATORS, Estimator
 
 __all__ = ["BOUND_MODELS", "BoundModel", "bound_covariance", "check_estimator"]
@@ -31,9 +31,7 @@ class BoundModel(Protocol):
         q: FloatArray,
         z: FloatArray,
         *,
-        frequency: float,
-        spacing: float,
-        sound_speed: float,
+        array: UsblArray,
         phase_noise: float,
         range_noise: float,
     ) -> FloatArray: ...
@@ -54,9 +52,7 @@ def known_depth_bound(
     q: FloatArray,
     z: FloatArray,
     *,
-    frequency: float,
-    spacing: float,
-    sound_speed: float,
+    array: UsblArray,
     phase_noise: float,
     range_noise: float,
 ) -> FloatArray:
@@ -65,9 +61,7 @@ def known_depth_bound(
     J_k = fisher.per_auv_fisher_information(
         origin,
         xyz,
-        frequency=frequency,
-        spacing=spacing,
-        sound_speed=sound_speed,
+        array=array,
         phase_noise=phase_noise,
     )
     return fisher.per_auv_crlb(J_k)
@@ -77,14 +71,12 @@ def range_bound(
     q: FloatArray,
     z: FloatArray,
     *,
-    frequency: float,
-    spacing: float,
-    sound_speed: float,
+    array: UsblArray,
     phase_noise: float,
     range_noise: float,
 ) -> FloatArray:
     r"""Per-AUV :math:`C = (\sigma^2 S^2/K^2) I + \sigma_S^2 q q^T/S^2` [m²] (phases + range)."""
-    K = wavenumber_spacing(frequency=frequency, spacing=spacing, sound_speed=sound_speed)
+    K = array.wavenumber_spacing
     sigma, sigma_S = phase_noise, range_noise
     u, v = q[..., 0], q[..., 1]
     S2 = u * u + v * v + z * z
@@ -100,9 +92,7 @@ def shared_offset_bound(
     q: FloatArray,
     z: FloatArray,
     *,
-    frequency: float,
-    spacing: float,
-    sound_speed: float,
+    array: UsblArray,
     phase_noise: float,
     range_noise: float,
 ) -> FloatArray:
@@ -111,9 +101,7 @@ def shared_offset_bound(
     J_m = fisher.fisher_information(
         origin,
         xyz,
-        frequency=frequency,
-        spacing=spacing,
-        sound_speed=sound_speed,
+        array=array,
         phase_noise=phase_noise,
     )
     return fisher.crlb(J_m)[..., None, :, :]
@@ -133,9 +121,7 @@ def bound_covariance(
     auv_xyz: ArrayLike,
     *,
     estimator: Estimator,
-    frequency: float,
-    spacing: float,
-    sound_speed: float,
+    array: UsblArray,
     phase_noise: float,
     timing_noise: float = 0.0,
     usv_xy: ArrayLike | None = None,
@@ -163,7 +149,7 @@ def bound_covariance(
     auv_xyz : array_like, shape (..., m, 3)
         AUV positions [m], z > 0.
     estimator : {"known-depth", "range", "shared-offset"}
-    frequency, spacing, sound_speed : float
+    array : UsblArray
         f [Hz], d [m], c [m/s].
     phase_noise : float
         sigma [rad], > 0.
@@ -178,16 +164,16 @@ def bound_covariance(
         (..., m, 2, 2) for the per-AUV estimators, (..., 1, 2, 2) for ``"shared-offset"``.
     """
     check_estimator(estimator)
-    wavenumber_spacing(frequency=frequency, spacing=spacing, sound_speed=sound_speed)  # checks
+    if not isinstance(array, UsblArray):
+        raise ValueError(f"array must be a UsblArray; got {type(array).__name__}")
     sigma = float(check_positive("phase_noise", phase_noise, unit="rad"))
-    sigma_S = sound_speed * float(check_nonnegative("timing_noise", timing_noise, unit="s")) / 2
+    tau_sigma = float(check_nonnegative("timing_noise", timing_noise, unit="s"))
+    sigma_S = array.sound_speed * tau_sigma / 2
     q, z = relative(auv_xyz, usv_xy)
     return BOUND_MODELS[estimator](
         q,
         z,
-        frequency=frequency,
-        spacing=spacing,
-        sound_speed=sound_speed,
+        array=array,
         phase_noise=sigma,
         range_noise=sigma_S,
     )

@@ -28,7 +28,7 @@ from usblkit.montecarlo.geometry import as_int, nominal_geometry, resolve_geomet
 from usblkit.montecarlo.result import TrialResult
 from usblkit.montecarlo.statistics import PowerSums, cell_sums, error_moments
 from usblkit.montecarlo.streams import Block, block_generator, block_layout, chunk_blocks, draw
-from usblkit.usbl import wavenumber_spacing
+from usblkit.usbl import UsblArray
 from usblkit.vocab import ENGINES, Engine, Estimator, check_choice
 
 __all__ = [
@@ -234,7 +234,7 @@ def _validate(
     """Check every setting, then build the geometry (``ValueError`` names the first bad one)."""
     check_choice("engine", engine, ENGINES)
     check_estimator(estimator)
-    K = wavenumber_spacing(frequency=frequency, spacing=spacing, sound_speed=sound_speed)
+    K = UsblArray(frequency, spacing, sound_speed).wavenumber_spacing
     sigma = float(check_positive("phase_noise", phase_noise, unit="rad"))
     sigma_t = float(check_nonnegative("timing_noise", timing_noise, unit="s"))
     ints = {
@@ -348,9 +348,7 @@ def _summarise(run: TrialRun, sums: PowerSums) -> TrialResult:
     bcov = bound_covariance(
         run.auv_xyz,
         estimator=run.estimator,
-        frequency=run.frequency,
-        spacing=run.spacing,
-        sound_speed=run.sound_speed,
+        array=UsblArray(run.frequency, run.spacing, run.sound_speed),
         phase_noise=run.phase_noise,
         timing_noise=run.timing_noise,
         usv_xy=run.usv_xy,

@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 
 from usblkit._types import FloatArray
+from usblkit.acoustics import LinkBudget
 from usblkit.fisher import SeaNoise
 from usblkit.ocean import SoundSpeedProfile
 from usblkit.scenario.fields import (
@@ -31,7 +32,7 @@ from usblkit.scenario.fields import (
     tables,
 )
 from usblkit.scenario.rules import REQUIRED, FieldRule, ScenarioError
-from usblkit.usbl import Installation
+from usblkit.usbl import Installation, UsblArray
 from usblkit.vocab import (
     ESTIMATORS,
     FORMATION_POLICIES,
@@ -436,28 +437,32 @@ class Scenario:
         """The local frame's :class:`usblkit.geodesy.GeodeticOrigin`, None without [origin]."""
         return self.origin.geodetic()
 
+    def link_budget(self) -> LinkBudget:
+        """The sonar equation's inputs: ``[sonar]`` and the ``[environment]`` noise."""
+        s, e = self.sonar, self.environment
+        return LinkBudget(
+            source_level=s.source_level,
+            target_strength=s.target_strength,
+            n_transducers=s.n_transducers,
+            detection_threshold=s.detection_threshold,
+            frequency=s.frequency,
+            wind_speed=e.wind_speed,
+            shipping=e.shipping,
+            bandwidth=s.bandwidth,
+            spreading=s.spreading,
+        )
+
     def link_budget_kwargs(self) -> dict[str, Any]:
         """Keyword arguments for :func:`usblkit.acoustics.echo_margin` and friends."""
-        s, e = self.sonar, self.environment
-        return {
-            "source_level": s.source_level,
-            "target_strength": s.target_strength,
-            "n_transducers": s.n_transducers,
-            "detection_threshold": s.detection_threshold,
-            "frequency": s.frequency,
-            "wind_speed": e.wind_speed,
-            "shipping": e.shipping,
-            "bandwidth": s.bandwidth,
-            "spreading": s.spreading,
-        }
+        return self.link_budget().kwargs()
 
-    def array_kwargs(self) -> dict[str, float]:
-        """``frequency``, ``spacing``, ``sound_speed`` for the USBL and Fisher functions."""
-        return {
-            "frequency": self.sonar.frequency,
-            "spacing": self.usbl.spacing,
-            "sound_speed": self.environment.sound_speed,
-        }
+    def array(self) -> UsblArray:
+        """The USBL array: [sonar] frequency, [usbl] spacing, [environment] sound_speed."""
+        return UsblArray(
+            frequency=self.sonar.frequency,
+            spacing=self.usbl.spacing,
+            sound_speed=self.environment.sound_speed,
+        )
 
     def sound_speed_profile(self) -> SoundSpeedProfile:
         """The water: ``[environment].sound_speed_profile``, or isovelocity at sound_speed."""

@@ -7,6 +7,7 @@ The bound is vectorized over the cells of a task (one batched
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Callable, Iterable, Mapping
 from typing import Any
@@ -45,7 +46,7 @@ def _bound_columns(spec: SweepSpec, par: Mapping[str, np.ndarray]) -> dict[str, 
     n = par["m"].size
     out = {k: np.empty(n) for k in ("crlb_trace_m2", "point_error_bound_m", "log10_det_fim_per_m4")}
     step_key = np.where(np.isnan(par["azimuth_step"]), -1.0, par["azimuth_step"])
-    kw = spec.scenario.array_kwargs()
+    array = spec.scenario.array()
     groups = np.unique(np.stack([par["m"].astype(float), step_key]), axis=1)
     for m_f, key in groups.T:
         sel = np.flatnonzero((par["m"] == m_f) & (step_key == key))
@@ -59,9 +60,7 @@ def _bound_columns(spec: SweepSpec, par: Mapping[str, np.ndarray]) -> dict[str, 
         J = fisher.fisher_information(
             np.zeros((sel.size, 2)),
             auv,
-            frequency=kw["frequency"],
-            spacing=kw["spacing"],
-            sound_speed=kw["sound_speed"],
+            array=array,
             phase_noise=par["phase_noise"][sel, None],
         )  # (g, 2, 2)
         C = fisher.crlb(J)
@@ -84,7 +83,7 @@ def _monte_carlo_columns(
     n = cells.size
     names = [r.csv for r in RESULTS if r.monte_carlo]
     out = {k: np.empty(n) for k in names}
-    kw = spec.scenario.array_kwargs()
+    kw = dataclasses.asdict(spec.scenario.array())
     for j, i in enumerate(cells):
         m, step = int(par["m"][j]), float(par["azimuth_step"][j])
         res = call(
