@@ -17,6 +17,7 @@ import sys
 import tempfile
 import time
 from collections.abc import Callable, Iterator
+from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
@@ -225,7 +226,7 @@ def test_slider_sets_rc_to_the_library_value(page: Any) -> None:
         page.execute_script("return Bokeh.documents[0].get_model_by_name('source_level_db').value")
     )
     assert sl < 500.0
-    kw = st.load_state("paper").link_budget_kwargs() | {"source_level": sl}
+    kw = asdict(st.load_state("paper").link_budget()) | {"source_level": sl}
     assert float(rc_text) == pytest.approx(float(acoustics.detection_range(**kw)), abs=0.051)
 
 

@@ -33,7 +33,7 @@ def test_plan_view_is_the_planner_route(paper: st.Scenario) -> None:
     seg = np.hypot(np.diff(v.route_x), np.diff(v.route_y)).sum()
     assert seg == pytest.approx(v.length, rel=2e-3)
     assert v.detection_range == pytest.approx(
-        acoustics.detection_range(**paper.link_budget_kwargs())
+        acoustics.detection_range(**asdict(paper.link_budget()))
     )
 
 
@@ -76,13 +76,13 @@ def test_link_view_sigma_from_snr() -> None:
     sc = load_scenario("paper-realistic-sl")
     v = st.link_view(sc)
     S = math.hypot(sc.formation.horizontal_distance, sc.formation.depth)
-    kw = {k: val for k, val in sc.link_budget_kwargs().items() if k != "detection_threshold"}
+    kw = {k: val for k, val in asdict(sc.link_budget()).items() if k != "detection_threshold"}
     snr = float(acoustics.signal_to_noise_ratio(S, **kw))
     assert v.snr_db == pytest.approx(snr)
     # σ = sqrt(2 / (N 10^(SNR/10))), evaluated by hand
     assert v.phase_noise == pytest.approx(math.sqrt(2.0 / (sc.usbl.snr_samples * 10 ** (snr / 10))))
     assert v.summary["detection_range_m"] == pytest.approx(
-        acoustics.detection_range(**sc.link_budget_kwargs())
+        acoustics.detection_range(**asdict(sc.link_budget()))
     )
 
 

@@ -9,6 +9,7 @@ literally and shown to disagree with finite differences (the errata of SPEC §3)
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -419,14 +420,16 @@ def test_phases_only_unknown_depth_singular_per_auv_observable_shared(
 
 
 def test_snr_phase_noise_model(paper_array: UsblArray) -> None:
-    model = fisher.SnrPhaseNoise(
+    link = acoustics.LinkBudget(
         source_level=190.0,
         target_strength=3.0,
         n_transducers=5,
+        detection_threshold=10.0,  # not used: the SNR is the echo margin with DT = 0
+        frequency=10e3,
         wind_speed=0.2,
         shipping=0.5,
-        n_samples=100,
     )
+    model = fisher.SnrPhaseNoise(link=link, n_samples=100)
     usv = np.array([[0.0, 0.0], [500.0, -200.0]])
     auv = np.array([[300.0, 400.0, 800.0], [-1500.0, 100.0, 700.0], [2500.0, 0.0, 900.0]])
     S = usbl.slant_range(usv, auv)
@@ -435,7 +438,7 @@ def test_snr_phase_noise_model(paper_array: UsblArray) -> None:
     nl = acoustics.noise_spectrum_level(10e3, wind_speed=0.2, shipping=0.5)
     snr = 190 + 3 + 10 * math.log10(5) - nl - 2 * tl
     sigma = np.sqrt(2 / (100 * 10 ** (snr / 10)))
-    assert_allclose(model.sigma(S, frequency=10e3), sigma, rtol=1e-12)
+    assert_allclose(model.sigma(S), sigma, rtol=1e-12)
     Jk = fisher.per_auv_fisher_information(usv, auv, phase_noise=model, array=paper_array)
     J1 = fisher.per_auv_fisher_information(usv, auv, phase_noise=1.0, array=paper_array)
     assert_allclose(Jk, J1 / sigma[..., None, None] ** 2, rtol=1e-12)
@@ -599,17 +602,23 @@ def test_snr_phase_noise_validation() -> None:
         "source_level": 190.0,
         "target_strength": 3.0,
         "n_transducers": 5,
+        "detection_threshold": 10.0,
+        "frequency": 10e3,
         "wind_speed": 0.2,
         "shipping": 0.5,
-        "n_samples": 100,
     }
-    for name, bad in (("shipping", 1.5), ("n_samples", 0.5), ("wind_speed", -1.0)):
+    for name, bad in (("shipping", 1.5), ("wind_speed", -1.0), ("frequency", 0.0)):
         with pytest.raises(ValueError, match=name):
-            fisher.SnrPhaseNoise(**{**base, name: bad})
+            acoustics.LinkBudget(**{**base, name: bad})
+    link = acoustics.LinkBudget(**base)
+    with pytest.raises(ValueError, match="n_samples"):
+        fisher.SnrPhaseNoise(link=link, n_samples=0.5)
+    with pytest.raises(ValueError, match="link must be a LinkBudget"):
+        fisher.SnrPhaseNoise(link=base, n_samples=100)  # type: ignore[arg-type]
     # the paper's SL = 500 dB gives SNR > 300 dB: refused, as documented
-    paper = fisher.SnrPhaseNoise(**{**base, "source_level": 500.0})
+    paper = fisher.SnrPhaseNoise(link=replace(link, source_level=500.0), n_samples=100)
     with pytest.raises(ValueError, match="snr_db"):
-        paper.sigma(800.0, frequency=10e3)
+        paper.sigma(800.0)
 
 
 def test_validation_errors(paper_array: UsblArray) -> None:

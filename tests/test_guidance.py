@@ -168,7 +168,7 @@ def _setup(sc: Any, duration: float) -> MissionSetup:
         min_spacing=[a.min_spacing for a in sc.auvs],
         usv_start=sc.usv.start.as_array(),
         mission=sc.mission,
-        link=sc.link_budget_kwargs(),
+        link=asdict(sc.link_budget()),
         noise=usbl.MeasurementNoise(
             phase=u.phase_noise,
             timing=u.timing_noise,
@@ -372,7 +372,7 @@ def test_mission_sweep_on_a_loopback_cluster(small_sweep, serial_result):
 # ---------------------------------------------------------------------------------------------
 def test_survey_preset_values():
     sc = _survey()
-    assert LinkBudget(**sc.link_budget_kwargs()).detection_range() == pytest.approx(1155.0, abs=1.0)
+    assert sc.link_budget().detection_range() == pytest.approx(1155.0, abs=1.0)
     assert sc.sonar.bandwidth >= 1000.0
     assert sc.sonar.source_level == 190.0
     xy = np.array([[a.x, a.y] for a in sc.auvs])

@@ -139,7 +139,7 @@ def test_negative_echo_margin_misses():
     assert np.all(r.slot_echo_margin[neg] < 0.0)
     assert np.all(r.slot_echo_margin[r.slot_outcome == mission.FIX] >= 0.0)
     # EM of a slot = the link budget at its range + the fading draw
-    em = acoustics.echo_margin(r.slot_range, **sc.link_budget_kwargs())
+    em = acoustics.echo_margin(r.slot_range, **asdict(sc.link_budget()))
     fade = r.slot_echo_margin - em
     assert abs(np.std(fade) - 3.0) < 4 * 3.0 / math.sqrt(2 * fade.size)
 
@@ -445,12 +445,12 @@ def test_injected_guidance_and_config_types():
     }
     auv = np.array([[a.x, a.y, a.depth] for a in sc.auvs])
     a = mission.simulate_mission(
-        auv, mission=m, link=sc.link_budget_kwargs(), rng=np.random.default_rng(3), **kw
+        auv, mission=m, link=asdict(sc.link_budget()), rng=np.random.default_rng(3), **kw
     )
     b = mission.simulate_mission(
         auv,
         mission=mission.MissionConfig.from_attributes(m),
-        link=acoustics.LinkBudget(**sc.link_budget_kwargs()),
+        link=sc.link_budget(),
         rng=np.random.default_rng(3),
         **kw,
     )
@@ -458,11 +458,11 @@ def test_injected_guidance_and_config_types():
     assert_array_equal(a.slot_start, b.slot_start)
     with pytest.raises(ValueError, match="lacks"):
         mission.simulate_mission(
-            auv, mission=object(), link=sc.link_budget_kwargs(), rng=np.random.default_rng(3), **kw
+            auv, mission=object(), link=asdict(sc.link_budget()), rng=np.random.default_rng(3), **kw
         )
     with pytest.raises(ValueError, match="planner_mode"):
         mission.simulate_mission(
-            auv, mission=m, link=sc.link_budget_kwargs(), rng=np.random.default_rng(3),
+            auv, mission=m, link=asdict(sc.link_budget()), rng=np.random.default_rng(3),
             planner_mode="bogus", **kw,
         )  # fmt: skip
 

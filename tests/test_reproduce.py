@@ -51,7 +51,7 @@ def test_every_file_is_written(report_dir: Path) -> None:
 
 def test_results_agree_with_library(paper_scenario, report_dir: Path) -> None:
     results = json.loads((report_dir / "results.json").read_text())
-    kw = paper_scenario.link_budget_kwargs()
+    kw = asdict(paper_scenario.link_budget())
     lb = results["link_budget"]
     assert_allclose(lb["detection_range_m"], acoustics.detection_range(**kw), rtol=1e-12)
     assert_allclose(lb["noise_level_db"], 32.689453, atol=5e-7)
@@ -309,9 +309,7 @@ def test_figures_contain_expected_artists(paper_scenario) -> None:
     from usblkit.figures.theta import plot_theta_lines
 
     sc = paper_scenario
-    fig = plot_link_budget(
-        sc.link_budget_kwargs(), overlays=({"source_level": 190.0},), region=3000.0
-    )
+    fig = plot_link_budget(sc.link_budget(), overlays=({"source_level": 190.0},), region=3000.0)
     em_ax, nl_ax = fig.axes
     assert len(em_ax.get_lines()) >= 5  # two EM curves, their r_c markers, the zero line
     assert len(nl_ax.get_lines()) == 6  # four components, the total, the operating point
@@ -392,7 +390,7 @@ def test_claims_fig7_bound_vs_measured_and_max_z(claims: tuple[dict, str]) -> No
 def test_claims_link_budget(paper_scenario, claims: tuple[dict, str]) -> None:
     results, text = claims
     lb = results["link_budget"]
-    kw = paper_scenario.link_budget_kwargs()
+    kw = asdict(paper_scenario.link_budget())
     table = lb["detection_range_by_bandwidth"]
     region = lb["region_m"]
     for sl, row in zip(table["source_level_db"], table["detection_range_m"], strict=True):

@@ -428,9 +428,10 @@ def phase_noise_from_snr(snr_db: ArrayLike, *, n_samples: ArrayLike) -> FloatArr
 class LinkBudget:
     """The inputs of the active sonar equation, Eq. (1) of [1], as one frozen value (SI, dB).
 
-    A thin wrapper over :func:`echo_margin`, :func:`max_transmission_loss` and
-    :func:`detection_range` (pvlib's "small classes that only wrap the functions"): the mission
-    simulation carries one of these instead of a keyword mapping.
+    The functions of this module are the closed forms, of scalars and arrays; this object
+    carries their inputs and its methods call them (pvlib's ``PVSystem`` over its functions):
+    the rest of usblkit passes a ``LinkBudget`` (built once by ``Scenario.link_budget()``),
+    never the nine keywords. Validated on construction (the ranges of the functions).
 
     Attributes
     ----------
@@ -464,20 +465,51 @@ class LinkBudget:
     bandwidth: float = 1.0
     spreading: float = 2.0
 
-    def kwargs(self) -> dict[str, Any]:
-        """The keyword arguments of :func:`echo_margin` and :func:`detection_range`."""
-        return asdict(self)
+    def __post_init__(self) -> None:
+        checks: dict[str, dict[str, Any]] = {
+            "source_level": {"lo": -100.0, "hi": 1000.0, "unit": "dB"},
+            "target_strength": {"lo": -200.0, "hi": 200.0, "unit": "dB"},
+            "n_transducers": {"lo": 1.0},
+            "detection_threshold": {"lo": -200.0, "hi": 200.0, "unit": "dB"},
+            "frequency": {"lo": 0.0, "lo_open": True, "unit": "Hz"},
+            "wind_speed": {"lo": 0.0, "unit": "m/s"},
+            "shipping": {"lo": 0.0, "hi": 1.0},
+            "bandwidth": {"lo": 0.0, "lo_open": True, "unit": "Hz"},
+            "spreading": {"lo": 0.0, "hi": 4.0, "lo_open": True},
+        }
+        for name, kw in checks.items():
+            object.__setattr__(self, name, float(check_range(name, getattr(self, name), **kw)))
+
+    def _inputs(self, *, spreading: bool = True) -> dict[str, Any]:
+        kw = asdict(self)
+        if not spreading:
+            del kw["spreading"]
+        return kw
 
     def echo_margin(self, distance: ArrayLike) -> FloatArray:
         """EM at one-way range ``distance`` [m], :func:`echo_margin` [dB]."""
-        return echo_margin(distance, **self.kwargs())
+        return echo_margin(distance, **self._inputs())
+
+    def signal_to_noise_ratio(self, distance: ArrayLike) -> FloatArray:
+        """SNR of the echo at one-way range ``distance`` [m] (EM with DT = 0) [dB]."""
+        kw = self._inputs()
+        del kw["detection_threshold"]
+        return signal_to_noise_ratio(distance, **kw)
 
     def max_transmission_loss(self) -> FloatArray:
         """TL_max [dB], :func:`max_transmission_loss`."""
-        kw = self.kwargs()
-        del kw["spreading"]
-        return max_transmission_loss(**kw)
+        return max_transmission_loss(**self._inputs(spreading=False))
 
     def detection_range(self) -> float:
         """r_c [m], :func:`detection_range` (Eq. 9)."""
-        return float(detection_range(**self.kwargs()))
+        return float(detection_range(**self._inputs()))
+
+    def noise_level(self) -> float:
+        """NL, the ambient-noise spectrum level at the frequency [dB re 1 uPa²/Hz] (Eq. 8)."""
+        return float(
+            noise_spectrum_level(self.frequency, wind_speed=self.wind_speed, shipping=self.shipping)
+        )
+
+    def transmission_loss(self, distance: ArrayLike) -> FloatArray:
+        """TL at one-way range ``distance`` [m], :func:`transmission_loss` [dB]."""
+        return transmission_loss(distance, frequency=self.frequency, spreading=self.spreading)

@@ -270,30 +270,27 @@ def scenario_r_m(sc: Scenario, policy: str | None = None) -> float:
 
 def link_budget_summary(sc: Scenario) -> dict[str, Any]:
     """Headline numbers of the scenario's link budget, Eqs. (1)-(9) (SI units, levels in dB)."""
-    kw = sc.link_budget_kwargs()
-    env = {"wind_speed": kw["wind_speed"], "shipping": kw["shipping"]}
-    rc = float(acoustics.detection_range(**kw))
-    nl = float(acoustics.noise_spectrum_level(kw["frequency"], **env))
-    comps = acoustics.noise_components(kw["frequency"], **env)
+    link = sc.link_budget()
+    rc = link.detection_range()
+    nl = link.noise_level()
+    comps = acoustics.noise_components(
+        link.frequency, wind_speed=link.wind_speed, shipping=link.shipping
+    )
     out: dict[str, Any] = {
         "scenario": sc.name,
-        "source_level_db": kw["source_level"],
-        "frequency_hz": kw["frequency"],
-        "bandwidth_hz": kw["bandwidth"],
-        "spreading": kw["spreading"],
+        "source_level_db": link.source_level,
+        "frequency_hz": link.frequency,
+        "bandwidth_hz": link.bandwidth,
+        "spreading": link.spreading,
         "detection_range_m": rc,
         "noise_level_db": nl,
-        "noise_level_in_band_db": nl + 10.0 * math.log10(kw["bandwidth"]),
+        "noise_level_in_band_db": nl + 10.0 * math.log10(link.bandwidth),
         "noise_components_db": {k: float(v) for k, v in comps.items()},
-        "absorption_db_per_km": float(acoustics.thorp_absorption(kw["frequency"])),
-        "directivity_index_db": float(acoustics.directivity_index(kw["n_transducers"])),
-        "max_transmission_loss_db": float(
-            acoustics.max_transmission_loss(**{k: v for k, v in kw.items() if k != "spreading"})
-        ),
-        "transmission_loss_at_detection_range_db": float(
-            acoustics.transmission_loss(rc, frequency=kw["frequency"], spreading=kw["spreading"])
-        ),
-        "echo_margin_at_detection_range_db": float(acoustics.echo_margin(rc, **kw)),
+        "absorption_db_per_km": float(acoustics.thorp_absorption(link.frequency)),
+        "directivity_index_db": float(acoustics.directivity_index(link.n_transducers)),
+        "max_transmission_loss_db": float(link.max_transmission_loss()),
+        "transmission_loss_at_detection_range_db": float(link.transmission_loss(rc)),
+        "echo_margin_at_detection_range_db": float(link.echo_margin(rc)),
     }
     return out
 

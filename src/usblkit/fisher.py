@@ -83,80 +83,45 @@ class SnrPhaseNoise:
     """Range-dependent phase noise from the link budget (``sigma_model = "snr"``, SPEC §1, §3).
 
     sigma(S) = sqrt(2 / (N 10^(SNR(S)/10))) with SNR(S) the echo margin at one-way range S with
-    DT = 0 (:func:`usblkit.acoustics.signal_to_noise_ratio`) and N = ``n_samples``
-    (:func:`usblkit.acoustics.phase_noise_from_snr`). The frequency is the array's.
+    DT = 0 (:meth:`usblkit.acoustics.LinkBudget.signal_to_noise_ratio`) and N = ``n_samples``
+    (:func:`usblkit.acoustics.phase_noise_from_snr`). The frequency is the link's (the
+    array's: ``Scenario.link_budget()`` and ``Scenario.array()`` share ``[sonar]``).
 
     Attributes
     ----------
-    source_level : float
-        SL [dB re 1 uPa at 1 m].
-    target_strength : float
-        TS [dB].
-    n_transducers : float
-        n_tr [-], DI = 10 log10 n_tr.
-    wind_speed : float
-        [m/s].
-    shipping : float
-        Shipping activity [-], in [0, 1].
+    link : usblkit.acoustics.LinkBudget
+        SL, TS, n_tr, f, wind, shipping, B and k of the echo (its DT is not used).
     n_samples : float
         Independent samples per phase estimate N [-], >= 1.
-    bandwidth : float
-        Noise bandwidth [Hz] (1 Hz: the paper's spectral-level convention).
-    spreading : float
-        Spreading factor k of the transmission loss.
 
     .. note:: With the paper's SL = 500 dB the SNR exceeds the +300 dB accepted by
        :func:`~usblkit.acoustics.phase_noise_from_snr` (sigma would be ~1e-17 rad): use a
        realistic source level (e.g. 190 dB) with this model.
     """
 
-    source_level: float
-    target_strength: float
-    n_transducers: float
-    wind_speed: float
-    shipping: float
+    link: acoustics.LinkBudget
     n_samples: float
-    bandwidth: float = 1.0
-    spreading: float = 2.0
 
     def __post_init__(self) -> None:
-        checks = {
-            "source_level": {"lo": -100.0, "hi": 1000.0, "unit": "dB"},
-            "target_strength": {"lo": -200.0, "hi": 200.0, "unit": "dB"},
-            "n_transducers": {"lo": 1.0},
-            "wind_speed": {"lo": 0.0, "unit": "m/s"},
-            "shipping": {"lo": 0.0, "hi": 1.0},
-            "n_samples": {"lo": 1.0},
-            "bandwidth": {"lo": 0.0, "lo_open": True, "unit": "Hz"},
-            "spreading": {"lo": 0.0, "hi": 4.0, "lo_open": True},
-        }
-        for name, kw in checks.items():
-            val = float(check_range(name, getattr(self, name), **kw))  # type: ignore[arg-type]
-            object.__setattr__(self, name, val)
-
-    def sigma(self, slant_range: ArrayLike, *, frequency: float) -> FloatArray:
-        """Phase-difference standard deviation at slant range S [m] and frequency [Hz] -> [rad]."""
-        snr = acoustics.signal_to_noise_ratio(
-            slant_range,
-            source_level=self.source_level,
-            target_strength=self.target_strength,
-            n_transducers=self.n_transducers,
-            frequency=frequency,
-            wind_speed=self.wind_speed,
-            shipping=self.shipping,
-            bandwidth=self.bandwidth,
-            spreading=self.spreading,
+        if not isinstance(self.link, acoustics.LinkBudget):
+            raise ValueError(f"link must be a LinkBudget; got {type(self.link).__name__}")
+        object.__setattr__(
+            self, "n_samples", float(check_range("n_samples", self.n_samples, lo=1.0))
         )
+
+    def sigma(self, slant_range: ArrayLike) -> FloatArray:
+        """Phase-difference standard deviation at slant range S [m] -> [rad]."""
+        snr = self.link.signal_to_noise_ratio(slant_range)
         return acoustics.phase_noise_from_snr(snr, n_samples=self.n_samples)
 
 
 PhaseNoise = float | ArrayLike | SnrPhaseNoise
 
 
-def _sigma(phase_noise: PhaseNoise, S: FloatArray, frequency: float) -> FloatArray:
+def _sigma(phase_noise: PhaseNoise, S: FloatArray) -> FloatArray:
     """Phase sigma broadcast against S (..., m) [rad]."""
     if isinstance(phase_noise, SnrPhaseNoise):
-        return phase_noise.sigma(S, frequency=frequency)
+        return phase_noise.sigma(S)
     return check_positive("phase_noise", phase_noise, unit="rad")
 
 
@@ -394,7 +359,7 @@ def per_auv_fisher_information(
     sigma_z = _check_options(depth, depth_noise, timing_noise)
     sigma_S = _range_sigma(timing_noise, array.sound_speed)
     u, v, z, S = relative_geometry(usv_xy, auv_xyz)
-    sigma = _sigma(phase_noise, S, array.frequency)
+    sigma = _sigma(phase_noise, S)
     e = _entries(u, v, z, S, K=K, sigma=sigma, sigma_S=sigma_S, depth=depth, sigma_z=sigma_z)
     return _assemble(e, 2 if depth == "known" else 3)
 
@@ -434,7 +399,7 @@ def fisher_information(
     acc: dict[str, FloatArray] = {}
     for k in range(m):
         u, v, z, S = relative_geometry(usv, auv[..., k : k + 1, :])
-        sigma = _sigma(_sigma_for_auv(phase_noise, k, m), S, array.frequency)
+        sigma = _sigma(_sigma_for_auv(phase_noise, k, m), S)
         e = _entries(u, v, z, S, K=K, sigma=sigma, sigma_S=sigma_S, depth=depth, sigma_z=sigma_z)
         for key, val in e.items():
             val = val[..., 0]
@@ -908,7 +873,7 @@ def fisher_information_ring(
     m = phi.size
     C, D = float(np.sum(np.cos(2.0 * phi))), float(np.sum(np.sin(2.0 * phi)))
     S2, s = _sin4(p, z)
-    sig = _sigma(phase_noise, np.sqrt(S2), array.frequency)
+    sig = _sigma(phase_noise, np.sqrt(S2))
     a = (K / sig) ** 2 / S2
     h = 0.5 * a * (1.0 - s)
     am = a * m

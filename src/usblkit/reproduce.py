@@ -25,7 +25,7 @@ from typing import Any, Literal
 
 import numpy as np
 
-from usblkit import acoustics, analysis, formation, montecarlo, planning
+from usblkit import analysis, formation, montecarlo, planning
 from usblkit._types import ArrayLike
 from usblkit.figures._common import save_figure
 from usblkit.report import (
@@ -195,7 +195,7 @@ _save = save_stage_figure
 
 
 def _link_budget_numbers(sc: Scenario) -> dict[str, Any]:
-    kw = sc.link_budget_kwargs()
+    link = sc.link_budget()
     summary = analysis.link_budget_summary(sc)
     numbers = {
         key: summary[key]
@@ -208,23 +208,23 @@ def _link_budget_numbers(sc: Scenario) -> dict[str, Any]:
             "max_transmission_loss_db",
         )
     }
-    numbers["detection_range_at_190_db_m"] = float(
-        acoustics.detection_range(**{**kw, "source_level": REALISTIC_SOURCE_LEVEL_DB})
-    )
-    levels = sorted({float(kw["source_level"]), REALISTIC_SOURCE_LEVEL_DB}, reverse=True)
-    numbers["bandwidth_hz"] = float(kw["bandwidth"])
+    numbers["detection_range_at_190_db_m"] = replace(
+        link, source_level=REALISTIC_SOURCE_LEVEL_DB
+    ).detection_range()
+    levels = sorted({link.source_level, REALISTIC_SOURCE_LEVEL_DB}, reverse=True)
+    numbers["bandwidth_hz"] = link.bandwidth
     numbers["detection_range_by_bandwidth"] = {
         "source_level_db": levels,
         "bandwidth_hz": list(REALISTIC_BANDWIDTHS_HZ),
         "detection_range_m": [
             [
-                float(acoustics.detection_range(**{**kw, "source_level": sl, "bandwidth": b}))
+                replace(link, source_level=sl, bandwidth=b).detection_range()
                 for b in REALISTIC_BANDWIDTHS_HZ
             ]
             for sl in levels
         ],
     }
-    excess = float(kw["source_level"]) - REALISTIC_SOURCE_LEVEL_DB
+    excess = link.source_level - REALISTIC_SOURCE_LEVEL_DB
     numbers["source_level_excess_db"] = excess
     numbers["source_level_excess_lg_intensity"] = excess / 10.0
     numbers["source_level_excess_lg_pressure"] = excess / 20.0
@@ -277,10 +277,9 @@ def stage_link_budget(ctx: Context) -> StageResult:
     from usblkit.figures.link_budget import plot_link_budget
 
     sc = ctx.scenario
-    kw = sc.link_budget_kwargs()
     n = _link_budget_numbers(sc)
     fig = plot_link_budget(
-        kw,
+        sc.link_budget(),
         title=f"Link budget ({sc.name})",
         overlays=(
             {"source_level": REALISTIC_SOURCE_LEVEL_DB},

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 from collections.abc import Callable
+from dataclasses import asdict
 from pathlib import Path
 
 import pytest
@@ -21,7 +22,7 @@ def _json(run_cli: Callable[..., Result], args: list[str]) -> dict:  # type: ign
 
 def test_link_budget_json_matches_library(paper_scenario, run_cli) -> None:
     data = _json(run_cli, ["link-budget", "--format", "json"])
-    kw = paper_scenario.link_budget_kwargs()
+    kw = asdict(paper_scenario.link_budget())
     assert_allclose(data["detection_range_m"], acoustics.detection_range(**kw), rtol=1e-12)
     assert_allclose(data["noise_level_db"], 32.689453, atol=5e-7)
     assert_allclose(data["absorption_db_per_km"], 1.187030, atol=5e-7)

@@ -119,7 +119,7 @@ def link_budget(
         from usblkit.figures.link_budget import plot_link_budget
 
         fig = plot_link_budget(
-            sc.link_budget_kwargs(),
+            sc.link_budget(),
             title=f"Link budget: {sc.name}",
             region=sc.formation.map_max_distance,
         )

@@ -68,17 +68,7 @@ def _phase_noise(sc: Scenario) -> float | fisher.SnrPhaseNoise:
     """sigma of the scenario: the constant [usbl].phase_noise_rad or the link-budget model."""
     if sc.usbl.sigma_model != "snr":
         return sc.usbl.phase_noise
-    kw = sc.link_budget_kwargs()
-    return fisher.SnrPhaseNoise(
-        source_level=kw["source_level"],
-        target_strength=kw["target_strength"],
-        n_transducers=kw["n_transducers"],
-        wind_speed=kw["wind_speed"],
-        shipping=kw["shipping"],
-        n_samples=sc.usbl.snr_samples,
-        bandwidth=kw["bandwidth"],
-        spreading=kw["spreading"],
-    )
+    return fisher.SnrPhaseNoise(link=sc.link_budget(), n_samples=sc.usbl.snr_samples)
 
 
 # -- edits: each returns a new, re-validated scenario --------------------------------------------
@@ -161,7 +151,7 @@ def plan_view(sc: Scenario) -> PlanView:
     t0 = time.perf_counter()
     route, r_m = analysis.plan_scenario(sc)
     poses = route.sample(sc.planner.sample_step)
-    rc = float(acoustics.detection_range(**sc.link_budget_kwargs()))
+    rc = sc.link_budget().detection_range()
     return PlanView(
         route_x=poses[:, 0],
         route_y=poses[:, 1],
@@ -316,13 +306,8 @@ class LinkView:
 
 def link_view(sc: Scenario) -> LinkView:
     """r_c, NL and sigma_phi = sqrt(2 / (N 10^(SNR/10))) at the formation's slant range."""
-    kw = sc.link_budget_kwargs()
     S = math.hypot(sc.formation.horizontal_distance, sc.formation.depth)
-    snr = float(
-        acoustics.signal_to_noise_ratio(
-            max(S, 1e-9), **{k: v for k, v in kw.items() if k != "detection_threshold"}
-        )
-    )
+    snr = float(sc.link_budget().signal_to_noise_ratio(max(S, 1e-9)))
     try:
         sigma: float | None = float(
             acoustics.phase_noise_from_snr(snr, n_samples=sc.usbl.snr_samples)

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from typing import Any
+from dataclasses import replace
 
 import numpy as np
 from matplotlib.axes import Axes
@@ -22,7 +22,7 @@ REALISTIC_OVERLAYS: tuple[dict[str, float], ...] = (
 
 
 def plot_link_budget(
-    link: dict[str, Any],
+    link: acoustics.LinkBudget,
     *,
     title: str = "",
     overlays: Sequence[Mapping[str, float]] | None = None,
@@ -32,13 +32,12 @@ def plot_link_budget(
 
     Parameters
     ----------
-    link : dict
-        Keyword arguments of :func:`usblkit.acoustics.echo_margin` (SI units), e.g.
-        ``Scenario.link_budget_kwargs()``.
+    link : usblkit.acoustics.LinkBudget
+        The sonar equation's inputs (SI units), e.g. ``Scenario.link_budget()``.
     title : str
         Figure title.
     overlays : sequence of mapping, optional
-        More EM curves: each mapping overrides entries of ``link`` (e.g.
+        More EM curves: each mapping overrides fields of ``link`` (e.g.
         ``{"source_level": 190.0, "bandwidth": 1e3}``); each gets its own r_c marker. Default
         :data:`REALISTIC_OVERLAYS` (a realistic 190 dB source at B = 1 Hz and 1 kHz), less any
         that equals ``link``; pass ``()`` for none.
@@ -46,7 +45,9 @@ def plot_link_budget(
         Size of the operating region [m], shaded on the EM panel.
     """
     if overlays is None:
-        overlays = [o for o in REALISTIC_OVERLAYS if any(link.get(k) != v for k, v in o.items())]
+        overlays = [
+            o for o in REALISTIC_OVERLAYS if any(getattr(link, k) != v for k, v in o.items())
+        ]
     fig = new_figure(width=12.0, height=4.8)
     ax_em, ax_nl = fig.subplots(1, 2, width_ratios=[1.25, 1.0])
     _plot_echo_margins(ax_em, link, overlays, region)
@@ -56,20 +57,20 @@ def plot_link_budget(
     return fig
 
 
-def _curve_label(kw: Mapping[str, Any]) -> str:
-    b = float(kw["bandwidth"])
+def _curve_label(link: acoustics.LinkBudget) -> str:
+    b = link.bandwidth
     band = f"{b / 1e3:g} kHz" if b >= 1e3 else f"{b:g} Hz"
-    return f"SL = {kw['source_level']:g} dB, B = {band}"
+    return f"SL = {link.source_level:g} dB, B = {band}"
 
 
 def _plot_echo_margins(
     ax: Axes,
-    link: dict[str, Any],
+    link: acoustics.LinkBudget,
     overlays: Sequence[Mapping[str, float]],
     region: float | None,
 ) -> None:
-    curves = [dict(link), *({**link, **o} for o in overlays)]
-    ranges = [float(acoustics.detection_range(**kw)) for kw in curves]
+    curves = [link, *(replace(link, **o) for o in overlays)]
+    ranges = [c.detection_range() for c in curves]
     distance = np.geomspace(10.0, max(3.0 * max(ranges), 100.0), 600)
     if region is not None:
         ax.axvspan(
@@ -82,7 +83,7 @@ def _plot_echo_margins(
         )
     tops = []
     for i, (kw, rc) in enumerate(zip(curves, ranges, strict=True)):
-        em = acoustics.echo_margin(distance, **kw)
+        em = kw.echo_margin(distance)
         tops.append(float(em.max()))
         color = f"C{i}"
         ax.semilogx(
@@ -114,8 +115,7 @@ def _plot_echo_margins(
     ax.set_xlabel("one-way range $l$ [m]")
     ax.set_ylabel("echo margin EM [dB]")
     ax.set_title(
-        f"(a) Eq. (1), f = {link['frequency'] / 1e3:g} kHz, k = {link['spreading']:g}; "
-        "EM < 0: no fix",
+        f"(a) Eq. (1), f = {link.frequency / 1e3:g} kHz, k = {link.spreading:g}; EM < 0: no fix",
         fontsize=10,
         loc="left",
     )
@@ -123,9 +123,9 @@ def _plot_echo_margins(
     ax.legend(loc="upper right", fontsize=8)
 
 
-def _plot_noise(ax_nl: Axes, link: dict[str, Any]) -> None:
+def _plot_noise(ax_nl: Axes, link: acoustics.LinkBudget) -> None:
     f = np.geomspace(100.0, 100e3, 400)
-    comps = acoustics.noise_components(f, wind_speed=link["wind_speed"], shipping=link["shipping"])
+    comps = acoustics.noise_components(f, wind_speed=link.wind_speed, shipping=link.shipping)
     labels: dict[str, str] = {
         "turbulence": "turbulence $N_t$",
         "shipping": "shipping $N_s$",
@@ -134,19 +134,13 @@ def _plot_noise(ax_nl: Axes, link: dict[str, Any]) -> None:
     }
     for i, (key, label) in enumerate(labels.items()):
         ax_nl.semilogx(f / 1e3, comps[key], lw=1.2, ls="--", color=f"C{i + 1}", label=label)
-    total = acoustics.noise_spectrum_level(
-        f, wind_speed=link["wind_speed"], shipping=link["shipping"]
-    )
+    total = acoustics.noise_spectrum_level(f, wind_speed=link.wind_speed, shipping=link.shipping)
     ax_nl.semilogx(f / 1e3, total, color="k", lw=2, label="total NL, Eq. (8)")
-    nl0 = float(
-        acoustics.noise_spectrum_level(
-            link["frequency"], wind_speed=link["wind_speed"], shipping=link["shipping"]
-        )
-    )
-    ax_nl.plot([link["frequency"] / 1e3], [nl0], "o", color="C3")
+    nl0 = link.noise_level()
+    ax_nl.plot([link.frequency / 1e3], [nl0], "o", color="C3")
     ax_nl.annotate(
         f"NL = {nl0:.2f} dB re 1 µPa²/Hz",
-        xy=(link["frequency"] / 1e3, nl0),
+        xy=(link.frequency / 1e3, nl0),
         xytext=(-6, 12),
         textcoords="offset points",
         ha="right",
@@ -157,7 +151,7 @@ def _plot_noise(ax_nl: Axes, link: dict[str, Any]) -> None:
     ax_nl.set_xlabel("frequency [kHz]")
     ax_nl.set_ylabel("noise spectral level [dB re 1 µPa²/Hz]")
     ax_nl.set_title(
-        f"(b) Stojanovic noise, w = {link['wind_speed']:g} m/s, s = {link['shipping']:g}",
+        f"(b) Stojanovic noise, w = {link.wind_speed:g} m/s, s = {link.shipping:g}",
         fontsize=10,
     )
     ax_nl.grid(True, which="both", alpha=0.3)

@@ -47,7 +47,7 @@ from __future__ import annotations
 
 import functools
 import math
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from typing import Any, ClassVar
 
 import numpy as np
@@ -84,7 +84,7 @@ class CachedLink(LinkBudget):
     @classmethod
     def of(cls, link: LinkBudget) -> CachedLink:
         """The cached form of ``link``."""
-        return link if isinstance(link, CachedLink) else cls(**link.kwargs())
+        return link if isinstance(link, CachedLink) else cls(**asdict(link))
 
     @functools.cached_property
     def _terms(self) -> tuple[float, float]:

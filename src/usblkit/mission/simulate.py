@@ -421,7 +421,7 @@ def simulate_mission(
         Mission parameters (SI); any object with its attributes (``scenario.mission``).
     link : usblkit.acoustics.LinkBudget or mapping
         The sonar equation's inputs (a mapping: keyword arguments of
-        :func:`usblkit.acoustics.echo_margin`, ``Scenario.link_budget_kwargs()``).
+        :func:`usblkit.acoustics.echo_margin`, ``Scenario.link_budget()``).
     frequency, spacing, sound_speed : float
         USBL array [Hz], [m], [m/s].
     noise : usblkit.usbl.MeasurementNoise
@@ -536,7 +536,7 @@ def simulate_scenario(
         min_spacing=[a.min_spacing for a in scenario.auvs],
         usv_start=start_pose,
         mission=scenario.mission,
-        link=LinkBudget(**scenario.link_budget_kwargs()),
+        link=scenario.link_budget(),
         noise=usbl.MeasurementNoise(
             phase=u.phase_noise,
             timing=u.timing_noise,

@@ -244,15 +244,13 @@ def _auvs_within_detection_range(sc: Scenario) -> None:
     """
     if not sc.auvs:
         return
-    from usblkit import acoustics
-
-    kw = sc.link_budget_kwargs()
+    link = sc.link_budget()
     for i, a in enumerate(sc.auvs):
         r = max(a.min_spacing, sc.usv.turning_radius)
         slant = math.hypot(r, a.depth)
-        if float(acoustics.echo_margin(slant, **kw)) >= 0.0:
+        if float(link.echo_margin(slant)) >= 0.0:
             continue
-        r_c = float(acoustics.detection_range(**kw))
+        r_c = link.detection_range()
         deepest = math.sqrt(max(r_c * r_c - r * r, 0.0))
         raise ScenarioError(
             f"[[auv]] #{i + 1}.depth_m = {a.depth!r} is invalid: expected a number in "

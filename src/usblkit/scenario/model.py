@@ -452,10 +452,6 @@ class Scenario:
             spreading=s.spreading,
         )
 
-    def link_budget_kwargs(self) -> dict[str, Any]:
-        """Keyword arguments for :func:`usblkit.acoustics.echo_margin` and friends."""
-        return self.link_budget().kwargs()
-
     def array(self) -> UsblArray:
         """The USBL array: [sonar] frequency, [usbl] spacing, [environment] sound_speed."""
         return UsblArray(
