@@ -50,6 +50,21 @@ def test_sea_fisher_reduces_to_the_papers_per_auv_information() -> None:
         np.zeros(2), auv, phase_noise=0.01, array=UsblArray(sound_speed=1500.0, **ARRAY)
     )
     assert_allclose(J, ref, rtol=1e-10)
+    # with the travel time (sigma_T = sigma_t / 2, so sigma_S = c sigma_t / 2) and the depth
+    # unknown: the paper's 3-D J_k (its state is the USV offset, H_usv = -H_auv: same J).
+    # Zero attitude, Installation() and isovelocity water; rtol 1e-10: the at-sea J is
+    # Hᵀ R⁻¹ H of the eigenray's Jacobian (1e-12, test_usbl_sea) through np.linalg.solve.
+    paper_case = {"roll": 0.0, "pitch": 0.0, "heading": 0.0, "installation": usbl.Installation()}
+    for depth in ("known", "unknown"):
+        J = fisher.sea_per_auv_fisher_information(
+            [0.0, 0.0, 0.0], auv, profile=ISO, noise=fisher.SeaNoise(phase=0.01, timing=2e-4),
+            depth=depth, **paper_case, **ARRAY,
+        )  # fmt: skip
+        ref = fisher.per_auv_fisher_information(
+            np.zeros(2), auv, phase_noise=0.01, timing_noise=2e-4, depth=depth,
+            array=UsblArray(sound_speed=1500.0, **ARRAY),
+        )  # fmt: skip
+        assert_allclose(J, ref, rtol=1e-10)
     with pytest.raises(ValueError, match="noise.phase must be in"):
         fisher.sea_per_auv_fisher_information(
             [0, 0, 0], auv, profile=ISO, noise=fisher.SeaNoise(), **ARRAY

@@ -57,25 +57,54 @@ def test_installation_validation() -> None:
         usbl.sea_measurements([0.0, 0.0, 0.0], [[9000.0, 0.0, 100.0]], profile=MUNK, **ARRAY)
 
 
+#: The paper's case of the at-sea model: zero attitude, no installation error, isovelocity water.
+PAPER_CASE = {"roll": 0.0, "pitch": 0.0, "heading": 0.0, "installation": usbl.Installation()}
+PAPER_ARRAY = UsblArray(sound_speed=1500.0, **ARRAY)
+
+
 def test_paper_model_is_the_special_case() -> None:
+    """The paper's Eqs. (10)-(15), (25)-(26) are the at-sea model at zero attitude, with no
+    installation error, in isovelocity water (c = the array's sound speed).
+
+    Tolerances: the at-sea phases go through the eigenray (launch angle theta_0 from
+    arctan2, then cos/sin of it and of the azimuth) where the paper divides u/S: a few ulps
+    per operation, ~1e-15 relative, and up to ~1e-13 where a direction cosine is small
+    (steep rays, the AUV 40 m off the vertical at 300 m); the Jacobian adds the eigenray's
+    derivative terms (1e-12). The fix shares the inversion of the phases
+    (usbl._array_direction) with the paper's, so with straight rays it is the paper's bit for bit.
+    """
     usv = np.array([3.0, -4.0])
     ant = np.array([3.0, -4.0, 0.0])
-    sea = usbl.sea_measurements(ant, AUVS, profile=ISO, **ARRAY)
-    paper = usbl.phase_differences(usv, AUVS, array=UsblArray(sound_speed=1500.0, **ARRAY))
+    sea = usbl.sea_measurements(ant, AUVS, profile=ISO, **PAPER_CASE, **ARRAY)
+    paper = usbl.phase_differences(usv, AUVS, array=PAPER_ARRAY)
     assert_allclose(sea.phase_differences, paper, rtol=1e-13, atol=1e-15)
     S = usbl.slant_range(usv, AUVS)
     assert_allclose(2 * sea.travel_time, usbl.round_trip_time(S, sound_speed=1500.0), rtol=1e-13)
-    # with a heading: the noise-free phases of simulate_measurements
+    assert_allclose(sea.wavenumber_spacing, PAPER_ARRAY.wavenumber_spacing, rtol=0)
+    # with a heading: the noise-free phases and round trip of simulate_measurements
     sim = usbl.simulate_measurements(
         usv, AUVS, noise=usbl.MeasurementNoise(), rng=np.random.default_rng(0),
-        array=UsblArray(sound_speed=1500.0, **ARRAY), heading=0.7,
+        array=PAPER_ARRAY, heading=0.7, turnaround_delay=0.01,
     )  # fmt: skip
-    sea_h = usbl.sea_measurements(ant, AUVS, profile=ISO, heading=0.7, **ARRAY)
+    sea_h = usbl.sea_measurements(ant, AUVS, profile=ISO, **{**PAPER_CASE, "heading": 0.7}, **ARRAY)
     assert_allclose(sea_h.phase_differences, sim.phase_differences, rtol=1e-13, atol=1e-15)
+    assert_allclose(2 * sea_h.travel_time + 0.01, sim.round_trip_time, rtol=1e-13)
     # the Jacobian w.r.t. the AUV's horizontal position is minus the paper's (w.r.t. the USV)
-    jac = usbl.sea_jacobian(ant, AUVS, profile=ISO, **ARRAY)
-    H = fisher.measurement_jacobian(usv, AUVS, array=UsblArray(sound_speed=1500.0, **ARRAY))
+    jac = usbl.sea_jacobian(ant, AUVS, profile=ISO, **PAPER_CASE, **ARRAY)
+    H = fisher.measurement_jacobian(usv, AUVS, array=PAPER_ARRAY)
     assert_allclose(jac.auv_position[..., :2, :2], -H, rtol=1e-12, atol=1e-18)
+    # the fix: straight rays give the paper's Eqs. (10)-(12) exactly, the traced ray to 1e-9
+    T = sea.travel_time
+    rel = usbl.position_from_phases_and_range(paper, 1500.0 * T, array=PAPER_ARRAY)
+    straight = usbl.position_from_phases_and_time_at_sea(
+        paper, T, antenna_xyz=ant, profile=ISO, straight_rays=True, **PAPER_CASE, **ARRAY
+    )
+    np.testing.assert_array_equal(straight, ant + rel)
+    traced = usbl.position_from_phases_and_time_at_sea(
+        paper, T, antenna_xyz=ant, profile=ISO, **PAPER_CASE, **ARRAY
+    )
+    assert_allclose(traced, ant + rel, rtol=1e-9, atol=1e-9)
+    assert_allclose(ant + rel, AUVS, rtol=1e-12)
 
 
 def _forward(**kw: object) -> np.ndarray:

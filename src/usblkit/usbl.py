@@ -140,16 +140,19 @@ class UsblArray:
         )
 
 
-def _wavenumber_spacing(frequency: float, spacing: float, sound_speed: ArrayLike) -> Any:
-    """K = 2 pi f d / c [rad] for validated f > 0, d > 0; checks c > 0 and d < c/(2f)."""
-    c = np.asarray(sound_speed, dtype=float)
-    if np.any(c <= 0.0) or np.any(spacing >= c / (2.0 * frequency)):
+def _wavenumber_spacing(f: float, d: float, c: ArrayLike) -> Any:
+    """K = 2 pi f d / c [rad], the one formula of K, for f > 0 [Hz] and d > 0 [m] (validated).
+
+    Checks c > 0 [m/s] and d < c/(2f) (no phase ambiguity). Scalar or array c.
+    """
+    c = np.asarray(c, dtype=float)
+    if np.any(c <= 0.0) or np.any(d >= c / (2.0 * f)):
         lo = float(np.nanmin(c))
         raise ValueError(
-            f"spacing must be in (0, {lo / (2.0 * frequency):g}) m (half a wavelength c/(2f) at "
-            f"f = {frequency:g} Hz, c = {lo:g} m/s) to avoid phase ambiguity; got {spacing:g}"
+            f"spacing must be in (0, {lo / (2.0 * f):g}) m (half a wavelength c/(2f) at "
+            f"f = {f:g} Hz, c = {lo:g} m/s) to avoid phase ambiguity; got {d:g}"
         )
-    return 2.0 * math.pi * frequency * spacing / c
+    return 2.0 * math.pi * f * d / c
 
 
 def relative_geometry(
@@ -286,11 +289,23 @@ def range_from_round_trip(
     return 0.5 * c * (t - tau)
 
 
-def _direction_cosines(dphi: ArrayLike, K: float) -> tuple[FloatArray, FloatArray, FloatArray]:
+def _direction_cosines(
+    dphi: ArrayLike, K: float | FloatArray
+) -> tuple[FloatArray, FloatArray, FloatArray]:
     d = check_last_axis("dphi", as_float_array("dphi", dphi), 2)
     a = d[..., 0] / K
     b = d[..., 1] / K
     return a, b, a * a + b * b
+
+
+def _array_direction(
+    dphi: ArrayLike, K: float | FloatArray
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """Direction cosines a = dphi_x/K, b = dphi_y/K of the array frame, c = sqrt(1 - a² - b²)
+    (0 where noise makes a² + b² > 1) and a² + b²: the inversion of Eqs. (13)-(14) shared by
+    the paper's fix and the fix at sea."""
+    a, b, r2 = _direction_cosines(dphi, K)
+    return a, b, np.sqrt(np.clip(1.0 - r2, 0.0, None)), r2
 
 
 def _bad_direction_message(r2: FloatArray) -> str:
@@ -337,14 +352,13 @@ def position_from_phases_and_range(
     """
     K = array.wavenumber_spacing
     S = check_nonnegative("slant_range", slant_range, unit="m")
-    a, b, r2 = _direction_cosines(dphi, K)
+    a, b, c, r2 = _array_direction(dphi, K)
     bad = r2 > 1.0
     if np.any(bad):
         if invalid == "raise":
             raise ValueError(_bad_direction_message(r2))
         if invalid not in ("nan", "clip"):
             raise ValueError(f"invalid must be one of 'raise', 'nan', 'clip'; got {invalid!r}")
-    c = np.sqrt(np.clip(1.0 - r2, 0.0, None))
     if invalid == "nan":
         c = np.where(bad, np.nan, c)
     a, b, c, S = np.broadcast_arrays(a, b, c, S)
@@ -1220,10 +1234,8 @@ def position_from_phases_and_time_at_sea(
         profile, za, frequency=frequency, spacing=spacing, speed_offset=speed_offset
     )[..., None]
     off = np.asarray(speed_offset, dtype=float)
-    d = check_last_axis("dphi", as_float_array("dphi", dphi), 2)
+    a, b, c_a, _ = _array_direction(dphi, K)  # as the paper's fix (Eqs. 10-12)
     T = check_nonnegative("travel_time", travel_time, unit="s")
-    a, b = d[..., 0] / K, d[..., 1] / K
-    c_a = np.sqrt(np.clip(1.0 - a * a - b * b, 0.0, None))
     n_a = np.stack([a, b, -c_a], axis=-1)
     n_enu = np.einsum("...ij,...kj->...ki", pose.rotation, n_a)
     n = _FLIP * n_enu  # END
