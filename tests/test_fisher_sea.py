@@ -16,6 +16,7 @@ from usblkit import fisher, ocean, usbl
 from usblkit.usbl import UsblArray
 
 ARRAY = {"frequency": 10e3, "spacing": 0.04}
+SEA_ARRAY = UsblArray(sound_speed=1500.0, **ARRAY)  # its nominal c is not used at sea
 MUNK = ocean.SoundSpeedProfile.munk(max_depth=2000.0, spacing=25.0)
 ISO = ocean.SoundSpeedProfile.isovelocity(1500.0)
 
@@ -44,7 +45,7 @@ def test_sea_fisher_reduces_to_the_papers_per_auv_information() -> None:
     auv = np.array([[300.0, 100.0, 800.0], [-50.0, 900.0, 500.0]])
     J = fisher.sea_per_auv_fisher_information(
         [0.0, 0.0, 0.0], auv, profile=ISO, noise=fisher.SeaNoise(phase=0.01), depth="known",
-        **ARRAY,
+        array=SEA_ARRAY,
     )  # fmt: skip
     ref = fisher.per_auv_fisher_information(
         np.zeros(2), auv, phase_noise=0.01, array=UsblArray(sound_speed=1500.0, **ARRAY)
@@ -58,7 +59,7 @@ def test_sea_fisher_reduces_to_the_papers_per_auv_information() -> None:
     for depth in ("known", "unknown"):
         J = fisher.sea_per_auv_fisher_information(
             [0.0, 0.0, 0.0], auv, profile=ISO, noise=fisher.SeaNoise(phase=0.01, timing=2e-4),
-            depth=depth, **paper_case, **ARRAY,
+            depth=depth, **paper_case, array=SEA_ARRAY,
         )  # fmt: skip
         ref = fisher.per_auv_fisher_information(
             np.zeros(2), auv, phase_noise=0.01, timing_noise=2e-4, depth=depth,
@@ -67,7 +68,7 @@ def test_sea_fisher_reduces_to_the_papers_per_auv_information() -> None:
         assert_allclose(J, ref, rtol=1e-10)
     with pytest.raises(ValueError, match="noise.phase must be in"):
         fisher.sea_per_auv_fisher_information(
-            [0, 0, 0], auv, profile=ISO, noise=fisher.SeaNoise(), **ARRAY
+            [0, 0, 0], auv, profile=ISO, noise=fisher.SeaNoise(), array=SEA_ARRAY
         )
     with pytest.raises(ValueError, match=r"noise.heading must be in \[0, inf\) rad"):
         fisher.SeaNoise(heading=-1.0)
@@ -78,14 +79,14 @@ def test_nuisance_only_adds_uncertainty() -> None:
     base = fisher.SeaNoise(phase=0.01, timing=1e-4)
     att = fisher.SeaNoise(phase=0.01, timing=1e-4, roll_pitch=0.002, heading=0.005,
                           misalignment=0.001, sound_speed=2.0)  # fmt: skip
-    kw = {"profile": MUNK, **ARRAY}
+    kw = {"profile": MUNK, "array": SEA_ARRAY}
     J0 = fisher.sea_per_auv_fisher_information([0, 0, 5.0], auv, noise=base, **kw)
     J1 = fisher.sea_per_auv_fisher_information([0, 0, 5.0], auv, noise=att, **kw)
     P0, P1 = np.linalg.inv(J0[0]), np.linalg.inv(J1[0])
     assert np.all(np.linalg.eigvalsh(P1 - P0) > -1e-9 * np.trace(P0))
     # a square H (3 measurements, 3 unknowns): J⁻¹ = H⁻¹ (R + G Σ Gᵀ) H⁻ᵀ, so the nuisance adds
     # exactly H⁻¹ G Σ Gᵀ H⁻ᵀ; and the heading term alone is ~ (σ_ψ p)² across the line of sight
-    jac = usbl.sea_jacobian([0, 0, 5.0], auv, profile=MUNK, **ARRAY)
+    jac = usbl.sea_jacobian([0, 0, 5.0], auv, profile=MUNK, array=SEA_ARRAY)
     Hi = np.linalg.inv(jac.auv_position[0])
     G = fisher.sea_nuisance_jacobian(jac)[0]
     assert_allclose(P1 - P0, Hi @ G @ att.nuisance_covariance() @ G.T @ Hi.T, rtol=1e-8)
@@ -101,7 +102,7 @@ def test_monte_carlo_of_the_sea_fix_meets_the_bound() -> None:
     inst = usbl.Installation(lever_arm=(1.0, 0.5, -4.0))
     auv = np.array([[700.0, 300.0, 800.0]])
     noise = fisher.SeaNoise(phase=2e-3, timing=2e-5, roll_pitch=1e-3, heading=2e-3)
-    kw = {"profile": MUNK, "installation": inst, **ARRAY}
+    kw = {"profile": MUNK, "installation": inst, "array": SEA_ARRAY}
     att = {"roll": 0.02, "pitch": -0.01, "heading": 0.4}
     J = fisher.sea_per_auv_fisher_information(ant, auv, noise=noise, **kw, **att)
     bound = float(np.trace(np.linalg.inv(J[0])))

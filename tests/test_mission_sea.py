@@ -15,6 +15,7 @@ from usblkit.mission.config import SeaConditions
 from usblkit.mission.measurement import Fix, FixSensor
 from usblkit.mission.sea import SeaFix, SeaFixSensor
 from usblkit.scenario import load_scenario
+from usblkit.usbl import UsblArray
 
 NOISE = usbl.MeasurementNoise(phase=0.01, timing=1e-4, depth=0.5, gps=0.3, heading=0.002)
 ISO = ocean.SoundSpeedProfile.isovelocity(1500.0)
@@ -49,7 +50,7 @@ def test_sea_sensor_jacobian_and_noise_free_fix() -> None:
                        np.random.default_rng(0))  # fmt: skip
     # no vessel motion here: the true attitude is level (the reported one carries AHRS noise)
     truth = usbl.sea_measurements([0.0, 0.0, 0.0], [[900.0, -400.0, 800.0]], heading=0.3,
-                                  profile=MUNK, frequency=10e3, spacing=0.04,
+                                  profile=MUNK, array=UsblArray(10e3, 0.04, 1500.0),
                                   installation=cond.installation)  # fmt: skip
     assert_allclose(fx.z[:2], truth.phase_differences[0], rtol=1e-14)
     assert_allclose(fx.z[2], quiet.range_speed * truth.travel_time[0], rtol=1e-14)

@@ -15,9 +15,11 @@ from usblkit import ocean, usbl
 from usblkit.beyond import refraction_bias
 from usblkit.fisher import SeaNoise
 from usblkit.montecarlo import run_sea_trials
+from usblkit.usbl import UsblArray
 
 MUNK = ocean.SoundSpeedProfile.munk(max_depth=2000.0, spacing=25.0)
 ARRAY = {"frequency": 10e3, "spacing": 0.04}
+SEA_ARRAY = UsblArray(sound_speed=1500.0, **ARRAY)  # its nominal c is not used at sea
 AUV = np.array([[[0.0, 0.0, 800.0]], [[1000.0, 300.0, 800.0]], [[2500.0, -500.0, 800.0]]])
 NOISE = SeaNoise(phase=2e-3, timing=2e-5, roll_pitch=1e-3, heading=2e-3, misalignment=1e-3,
                  sound_speed=0.5)  # fmt: skip
@@ -37,7 +39,9 @@ def test_straight_ray_fix_is_biased_by_refraction() -> None:
     r = run_sea_trials(AUV[1:], antenna_xyz=[0.0, 0.0, 0.0], profile=MUNK, noise=small,
                        processor="straight", n_samples=200, seed=2, **ARRAY)  # fmt: skip
     p = np.hypot(AUV[1:, 0, 0], AUV[1:, 0, 1])
-    ref = refraction_bias(MUNK, depth=800.0, horizontal_distance=p, array_depth=0.0, **ARRAY)
+    ref = refraction_bias(
+        MUNK, depth=800.0, horizontal_distance=p, array_depth=0.0, array=SEA_ARRAY
+    )
     assert_allclose(np.linalg.norm(r.bias[:, 0], axis=-1), ref["bias_3d_m"], rtol=2e-3)
     assert np.all(r.mean_square_error > 100 * r.bound)
 

@@ -19,6 +19,7 @@ from usblkit import fisher, ocean, usbl
 from usblkit.usbl import UsblArray
 
 ARRAY = {"frequency": 10e3, "spacing": 0.04}
+SEA_ARRAY = UsblArray(sound_speed=1500.0, **ARRAY)  # its nominal c is not used at sea
 MUNK = ocean.SoundSpeedProfile.munk(max_depth=2000.0, spacing=25.0)
 ISO = ocean.SoundSpeedProfile.isovelocity(1500.0)
 INST = usbl.Installation(misalignment=(0.01, -0.02, 0.03), lever_arm=(1.5, -0.7, -3.0))
@@ -52,9 +53,11 @@ def test_installation_validation() -> None:
     with pytest.raises(ValueError, match="lever_arm must be finite"):
         usbl.Installation(lever_arm=(0.0, math.nan, 0.0))
     with pytest.raises(ValueError, match="below the array"):
-        usbl.sea_measurements(ANT, [[0.0, 0.0, -5.0]], profile=MUNK, **ARRAY)
+        usbl.sea_measurements(ANT, [[0.0, 0.0, -5.0]], profile=MUNK, array=SEA_ARRAY)
     with pytest.raises(ValueError, match="shadow zone"):
-        usbl.sea_measurements([0.0, 0.0, 0.0], [[9000.0, 0.0, 100.0]], profile=MUNK, **ARRAY)
+        usbl.sea_measurements(
+            [0.0, 0.0, 0.0], [[9000.0, 0.0, 100.0]], profile=MUNK, array=SEA_ARRAY
+        )
 
 
 #: The paper's case of the at-sea model: zero attitude, no installation error, isovelocity water.
@@ -75,7 +78,7 @@ def test_paper_model_is_the_special_case() -> None:
     """
     usv = np.array([3.0, -4.0])
     ant = np.array([3.0, -4.0, 0.0])
-    sea = usbl.sea_measurements(ant, AUVS, profile=ISO, **PAPER_CASE, **ARRAY)
+    sea = usbl.sea_measurements(ant, AUVS, profile=ISO, **PAPER_CASE, array=SEA_ARRAY)
     paper = usbl.phase_differences(usv, AUVS, array=PAPER_ARRAY)
     assert_allclose(sea.phase_differences, paper, rtol=1e-13, atol=1e-15)
     S = usbl.slant_range(usv, AUVS)
@@ -86,29 +89,31 @@ def test_paper_model_is_the_special_case() -> None:
         usv, AUVS, noise=usbl.MeasurementNoise(), rng=np.random.default_rng(0),
         array=PAPER_ARRAY, heading=0.7, turnaround_delay=0.01,
     )  # fmt: skip
-    sea_h = usbl.sea_measurements(ant, AUVS, profile=ISO, **{**PAPER_CASE, "heading": 0.7}, **ARRAY)
+    sea_h = usbl.sea_measurements(
+        ant, AUVS, profile=ISO, **{**PAPER_CASE, "heading": 0.7}, array=SEA_ARRAY
+    )
     assert_allclose(sea_h.phase_differences, sim.phase_differences, rtol=1e-13, atol=1e-15)
     assert_allclose(2 * sea_h.travel_time + 0.01, sim.round_trip_time, rtol=1e-13)
     # the Jacobian w.r.t. the AUV's horizontal position is minus the paper's (w.r.t. the USV)
-    jac = usbl.sea_jacobian(ant, AUVS, profile=ISO, **PAPER_CASE, **ARRAY)
+    jac = usbl.sea_jacobian(ant, AUVS, profile=ISO, **PAPER_CASE, array=SEA_ARRAY)
     H = fisher.measurement_jacobian(usv, AUVS, array=PAPER_ARRAY)
     assert_allclose(jac.auv_position[..., :2, :2], -H, rtol=1e-12, atol=1e-18)
     # the fix: straight rays give the paper's Eqs. (10)-(12) exactly, the traced ray to 1e-9
     T = sea.travel_time
     rel = usbl.position_from_phases_and_range(paper, 1500.0 * T, array=PAPER_ARRAY)
     straight = usbl.position_from_phases_and_time_at_sea(
-        paper, T, antenna_xyz=ant, profile=ISO, straight_rays=True, **PAPER_CASE, **ARRAY
+        paper, T, antenna_xyz=ant, profile=ISO, straight_rays=True, **PAPER_CASE, array=SEA_ARRAY
     )
     np.testing.assert_array_equal(straight, ant + rel)
     traced = usbl.position_from_phases_and_time_at_sea(
-        paper, T, antenna_xyz=ant, profile=ISO, **PAPER_CASE, **ARRAY
+        paper, T, antenna_xyz=ant, profile=ISO, **PAPER_CASE, array=SEA_ARRAY
     )
     assert_allclose(traced, ant + rel, rtol=1e-9, atol=1e-9)
     assert_allclose(ant + rel, AUVS, rtol=1e-12)
 
 
 def _forward(**kw: object) -> np.ndarray:
-    args = {"profile": MUNK, "installation": INST, **ARRAY, **ATT, **kw}
+    args = {"profile": MUNK, "installation": INST, "array": SEA_ARRAY, **ATT, **kw}
     ant = args.pop("antenna_xyz", ANT)
     auv = args.pop("auv_xyz", AUVS)
     m = usbl.sea_measurements(ant, auv, **args)  # type: ignore[arg-type]
@@ -116,7 +121,7 @@ def _forward(**kw: object) -> np.ndarray:
 
 
 def test_sea_jacobian_by_finite_differences() -> None:
-    jac = usbl.sea_jacobian(ANT, AUVS, profile=MUNK, installation=INST, **ARRAY, **ATT)
+    jac = usbl.sea_jacobian(ANT, AUVS, profile=MUNK, installation=INST, array=SEA_ARRAY, **ATT)
     h = 1e-4
     for j in range(3):
         e = np.zeros(3)
@@ -154,7 +159,7 @@ def test_sea_jacobian_directly_below() -> None:
     """p = 0: the tangential term cos(theta)/p takes its limit -theta_p."""
     ant = np.array([0.0, 0.0, 0.0])
     below = np.array([[0.0, 0.0, 700.0]])
-    jac = usbl.sea_jacobian(ant, below, profile=MUNK, **ARRAY)
+    jac = usbl.sea_jacobian(ant, below, profile=MUNK, array=SEA_ARRAY)
     h = 1e-4
     for j in range(2):
         e = np.zeros(3)
@@ -172,15 +177,15 @@ def test_sea_jacobian_directly_below() -> None:
 
 @pytest.mark.parametrize("profile", [MUNK, ISO], ids=["munk", "iso"])
 def test_fix_round_trip(profile: ocean.SoundSpeedProfile) -> None:
-    m = usbl.sea_measurements(ANT, AUVS, profile=profile, installation=INST, **ARRAY, **ATT)
+    m = usbl.sea_measurements(ANT, AUVS, profile=profile, installation=INST, array=SEA_ARRAY, **ATT)
     fix = usbl.position_from_phases_and_time_at_sea(
         m.phase_differences, m.travel_time, antenna_xyz=ANT, profile=profile,
-        installation=INST, **ARRAY, **ATT,
+        installation=INST, array=SEA_ARRAY, **ATT,
     )  # fmt: skip
     assert_allclose(fix, AUVS, atol=1e-6, rtol=0)
     straight = usbl.position_from_phases_and_time_at_sea(
         m.phase_differences, m.travel_time, antenna_xyz=ANT, profile=profile,
-        installation=INST, straight_rays=True, **ARRAY, **ATT,
+        installation=INST, straight_rays=True, array=SEA_ARRAY, **ATT,
     )  # fmt: skip
     if profile is ISO:
         assert_allclose(straight, AUVS, atol=1e-6, rtol=0)
@@ -191,25 +196,25 @@ def test_fix_round_trip(profile: ocean.SoundSpeedProfile) -> None:
 def test_speed_offset_per_ping_equals_shifted_profiles() -> None:
     offs = np.array([-2.0, 0.0, 3.0])
     m = usbl.sea_measurements(ANT, AUVS, profile=MUNK, installation=INST, speed_offset=offs,
-                              **ARRAY, **ATT)  # fmt: skip
+                              array=SEA_ARRAY, **ATT)  # fmt: skip
     jac = usbl.sea_jacobian(ANT, AUVS, profile=MUNK, installation=INST, speed_offset=offs,
-                            **ARRAY, **ATT)  # fmt: skip
+                            array=SEA_ARRAY, **ATT)  # fmt: skip
     for k, o in enumerate(offs):
         ref = _forward(profile=MUNK.shifted(o))
         assert_allclose(m.phase_differences[k], ref[..., :2], rtol=1e-12)
         assert_allclose(m.travel_time[k], ref[..., 2], rtol=1e-12)
         rj = usbl.sea_jacobian(
-            ANT, AUVS, profile=MUNK.shifted(o), installation=INST, **ARRAY, **ATT
+            ANT, AUVS, profile=MUNK.shifted(o), installation=INST, array=SEA_ARRAY, **ATT
         )
         assert_allclose(jac.speed_offset[k], rj.speed_offset, rtol=1e-9)
         assert_allclose(jac.auv_position[k], rj.auv_position, rtol=1e-9)
     fix = usbl.position_from_phases_and_time_at_sea(
         m.phase_differences, m.travel_time, antenna_xyz=ANT, profile=MUNK, installation=INST,
-        speed_offset=offs, **ARRAY, **ATT,
+        speed_offset=offs, array=SEA_ARRAY, **ATT,
     )  # fmt: skip
     assert_allclose(fix, np.broadcast_to(AUVS, fix.shape), atol=1e-6)
 
 
 def test_jacobian_value_is_the_measurement() -> None:
-    jac = usbl.sea_jacobian(ANT, AUVS, profile=MUNK, installation=INST, **ARRAY, **ATT)
+    jac = usbl.sea_jacobian(ANT, AUVS, profile=MUNK, installation=INST, array=SEA_ARRAY, **ATT)
     assert_allclose(jac.value, _forward(), rtol=1e-14)

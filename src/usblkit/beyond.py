@@ -54,6 +54,7 @@ from usblkit.sweep.missions import (
     submit_mission_sweep,
     summarize,
 )
+from usblkit.usbl import UsblArray
 from usblkit.vocab import FORMATION_POLICIES, GUIDANCES
 
 __all__ = [
@@ -80,8 +81,7 @@ def refraction_bias(
     depth: Any,
     horizontal_distance: Any,
     array_depth: float,
-    frequency: float,
-    spacing: float,
+    array: UsblArray,
 ) -> dict[str, Any]:
     """Straight-ray fix (c at the array) minus ray-traced truth [m], vs distance and depth.
 
@@ -93,7 +93,7 @@ def refraction_bias(
     )
     auv = np.stack([X, np.zeros_like(X), z], axis=-1)[..., None, :]
     ant = np.array([0.0, 0.0, array_depth])
-    kw: dict[str, Any] = {"frequency": frequency, "spacing": spacing, "profile": profile}
+    kw: dict[str, Any] = {"array": array, "profile": profile}
     m = usbl.sea_measurements(ant, auv, **kw)
     fix = usbl.position_from_phases_and_time_at_sea(
         m.phase_differences, m.travel_time, antenna_xyz=ant, straight_rays=True, **kw
@@ -181,7 +181,7 @@ def stage_error_budget(ctx: Context) -> StageResult:
     """Error budget for the Munk profile and the shallow Baltic CTD cast."""
     sc = ctx.scenario
     noise = SeaNoise(phase=sc.usbl.phase_noise, **ILLUSTRATIVE_NOISE)
-    arr: dict[str, Any] = {"frequency": sc.sonar.frequency, "spacing": sc.usbl.spacing}
+    arr: dict[str, Any] = {"array": sc.array()}
     n = 12 if ctx.quick else 30
     munk = SoundSpeedProfile.munk()
     b_munk = error_budget(

@@ -170,8 +170,7 @@ def error_budget(
     elevation: ArrayLike,
     profile: ocean.SoundSpeedProfile,
     noise: SeaNoise,
-    frequency: float,
-    spacing: float,
+    array: usbl.UsblArray,
     array_depth: float = 0.0,
     roll: float = 0.0,
     pitch: float = 0.0,
@@ -190,8 +189,8 @@ def error_budget(
         The water (truth, and the ray-traced processor's model).
     noise : usblkit.fisher.SeaNoise
         1σ of each random source (phase > 0 or timing > 0 not required: a 0 source is 0).
-    frequency, spacing : float
-        Array [Hz], [m].
+    array : usblkit.usbl.UsblArray
+        f [Hz], d [m] (K from c at the array's depth in ``profile``).
     array_depth : float
         z_a [m] of the array (inside the profile); the AUV is at z_a + S sin e.
     roll, pitch, heading : float
@@ -221,8 +220,8 @@ def error_budget(
     zz = np.where(shadow, za + 1.0, z)
     auv = np.stack([pp, np.zeros_like(pp), zz], axis=-1)[..., None, :]  # (n_e, n_s, 1, 3)
     kw: dict[str, Any] = {
-        "frequency": frequency, "spacing": spacing, "profile": profile, "roll": roll,
-        "pitch": pitch, "heading": heading, "installation": inst,
+        "array": array, "profile": profile, "roll": roll, "pitch": pitch, "heading": heading,
+        "installation": inst,
     }  # fmt: skip
     jac = usbl.sea_jacobian(antenna, auv, **kw)
     Hi = np.linalg.inv(jac.auv_position[..., 0, :, :])  # (n_e, n_s, 3, 3)

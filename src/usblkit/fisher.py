@@ -1070,8 +1070,7 @@ def sea_per_auv_fisher_information(
     antenna_xyz: ArrayLike,
     auv_xyz: ArrayLike,
     *,
-    frequency: float,
-    spacing: float,
+    array: UsblArray,
     profile: ocean.SoundSpeedProfile,
     noise: SeaNoise,
     depth: DepthMode = "unknown",
@@ -1095,8 +1094,8 @@ def sea_per_auv_fisher_information(
         USV GNSS antenna (east, north, depth) [m].
     auv_xyz : array_like, shape (..., m, 3)
         AUVs [m].
-    frequency, spacing : float
-        [Hz], [m].
+    array : UsblArray
+        f [Hz], d [m] (K from c at the array's depth in ``profile``).
     profile : usblkit.ocean.SoundSpeedProfile
     noise : SeaNoise
         phase > 0 required.
@@ -1115,7 +1114,7 @@ def sea_per_auv_fisher_information(
     if noise.phase <= 0.0:
         raise ValueError(f"noise.phase must be in (0, inf) rad; got {noise.phase:g}")
     jac = sea_jacobian(
-        antenna_xyz, auv_xyz, frequency=frequency, spacing=spacing, profile=profile,
+        antenna_xyz, auv_xyz, array=array, profile=profile,
         roll=roll, pitch=pitch, heading=heading, installation=installation,
     )  # fmt: skip
     with_time = noise.timing > 0.0

@@ -66,7 +66,6 @@ __all__ = [
     "round_trip_time",
     "simulate_measurements",
     "slant_range",
-    "wavenumber_spacing_at_depth",
 ]
 
 InvalidPolicy = Literal["raise", "nan", "clip"]
@@ -918,41 +917,20 @@ class SeaMeasurement:
     pose: ArrayPose
 
 
-def wavenumber_spacing_at_depth(
-    profile: ocean.SoundSpeedProfile,
-    depth: ArrayLike,
-    *,
-    frequency: float,
-    spacing: float,
-    speed_offset: ArrayLike = 0.0,
+def _wavenumber_at(
+    array: UsblArray, profile: ocean.SoundSpeedProfile, depth: ArrayLike, offset: ArrayLike
 ) -> FloatArray:
-    """K = 2 pi f d / c(z) [rad] of an array at depth z in ``profile`` (the array at sea).
-
-    :meth:`UsblArray.wavenumber_spacing_at` with c = c(z) + c0, validating d < c/(2f).
-
-    Parameters
-    ----------
-    profile : SoundSpeedProfile
-        The water.
-    depth : array_like
-        Depth of the array z [m] (positive down).
-    frequency, spacing : float
-        f [Hz], d [m].
-    speed_offset : array_like
-        Uniform offset c0 added to the profile's speeds [m/s].
-    """
-    c = profile.speed_at(depth) + np.asarray(speed_offset, dtype=float)
-    f = float(check_positive("frequency", frequency, unit="Hz"))
-    d = float(check_positive("spacing", spacing, unit="m"))
-    return _wavenumber_spacing(f, d, c)
+    """K = 2 pi f d / (c(z_a) + c0) of the array at depth z_a in ``profile`` [rad]."""
+    if not isinstance(array, UsblArray):
+        raise ValueError(f"array must be a UsblArray; got {type(array).__name__}")
+    return array.wavenumber_spacing_at(profile.speed_at(depth) + np.asarray(offset, dtype=float))
 
 
 def sea_measurements(
     antenna_xyz: ArrayLike,
     auv_xyz: ArrayLike,
     *,
-    frequency: float,
-    spacing: float,
+    array: UsblArray,
     profile: ocean.SoundSpeedProfile,
     roll: ArrayLike = 0.0,
     pitch: ArrayLike = 0.0,
@@ -977,8 +955,9 @@ def sea_measurements(
         GNSS antenna (east, north, depth) [m].
     auv_xyz : array_like, shape (..., m, 3)
         AUV positions [m], deeper than the array.
-    frequency, spacing : float
-        f [Hz], d [m] (d < lambda/2 at the array).
+    array : UsblArray
+        f [Hz] and d [m] (d < lambda/2 at the array). Its nominal ``sound_speed`` is not used
+        at sea: K = 2 pi f d / c(z_a) with c from ``profile`` at the array's depth.
     profile : SoundSpeedProfile
         The water the sound travels through (also sets c at the array).
     roll, pitch, heading : array_like, shape (...)
@@ -995,8 +974,7 @@ def sea_measurements(
         antenna_xyz, roll=roll, pitch=pitch, heading=heading, installation=installation
     )
     return measurements_from_pose(
-        pose, auv_xyz, frequency=frequency, spacing=spacing, profile=profile,
-        speed_offset=speed_offset,
+        pose, auv_xyz, array=array, profile=profile, speed_offset=speed_offset,
     )  # fmt: skip
 
 
@@ -1004,8 +982,7 @@ def measurements_from_pose(
     pose: ArrayPose,
     auv_xyz: ArrayLike,
     *,
-    frequency: float,
-    spacing: float,
+    array: UsblArray,
     profile: ocean.SoundSpeedProfile,
     speed_offset: ArrayLike = 0.0,
 ) -> SeaMeasurement:
@@ -1015,10 +992,7 @@ def measurements_from_pose(
     misalignment error per sample: ``ArrayPose(position, R_wb @ rotation_matrix(...))``.
     """
     ray, _, _, _, n = _sea_geometry(pose, auv_xyz, profile, speed_offset)
-    K = wavenumber_spacing_at_depth(
-        profile, pose.position[..., 2], frequency=frequency, spacing=spacing,
-        speed_offset=speed_offset,
-    )  # fmt: skip
+    K = _wavenumber_at(array, profile, pose.position[..., 2], speed_offset)
     n_a = np.einsum("...ji,...kj->...ki", pose.rotation, _FLIP * n)
     dphi = K[..., None, None] * n_a[..., :2]
     return SeaMeasurement(
@@ -1069,8 +1043,7 @@ def sea_jacobian(
     antenna_xyz: ArrayLike,
     auv_xyz: ArrayLike,
     *,
-    frequency: float,
-    spacing: float,
+    array: UsblArray,
     profile: ocean.SoundSpeedProfile,
     roll: ArrayLike = 0.0,
     pitch: ArrayLike = 0.0,
@@ -1107,9 +1080,7 @@ def sea_jacobian(
     ray, p, cb, sb, n = _sea_geometry(pose, auv_xyz, profile, speed_offset)
     der = ocean.eigenray_derivatives(profile, ray)
     za = pose.position[..., 2]
-    K = wavenumber_spacing_at_depth(
-        profile, za, frequency=frequency, spacing=spacing, speed_offset=speed_offset
-    )[..., None]  # (..., 1)
+    K = _wavenumber_at(array, profile, za, speed_offset)[..., None]  # (..., 1)
     ca = (profile.speed_at(za) + np.asarray(speed_offset, dtype=float))[..., None]
     ga = ocean.source_side_gradient(profile, za, down=True)[..., None]
     th = ray.launch_angle
@@ -1189,8 +1160,7 @@ def position_from_phases_and_time_at_sea(
     travel_time: ArrayLike,
     *,
     antenna_xyz: ArrayLike,
-    frequency: float,
-    spacing: float,
+    array: UsblArray,
     profile: ocean.SoundSpeedProfile,
     roll: ArrayLike = 0.0,
     pitch: ArrayLike = 0.0,
@@ -1213,7 +1183,7 @@ def position_from_phases_and_time_at_sea(
         Measured phases [rad].
     travel_time : array_like, shape (..., m)
         One-way time T [s] (the round trip minus the turnaround, halved).
-    antenna_xyz, frequency, spacing, profile, roll, pitch, heading, installation
+    antenna_xyz, array, profile, roll, pitch, heading, installation
         As :func:`sea_measurements`: what the processor believes.
     speed_offset : array_like, shape (...)
         Offset the processor adds to the profile's speeds [m/s].
@@ -1230,9 +1200,7 @@ def position_from_phases_and_time_at_sea(
         antenna_xyz, roll=roll, pitch=pitch, heading=heading, installation=installation
     )
     za = pose.position[..., 2]
-    K = wavenumber_spacing_at_depth(
-        profile, za, frequency=frequency, spacing=spacing, speed_offset=speed_offset
-    )[..., None]
+    K = _wavenumber_at(array, profile, za, speed_offset)[..., None]
     off = np.asarray(speed_offset, dtype=float)
     a, b, c_a, _ = _array_direction(dphi, K)  # as the paper's fix (Eqs. 10-12)
     T = check_nonnegative("travel_time", travel_time, unit="s")

@@ -180,8 +180,7 @@ def _at_sea(fn: Callable[..., _T], records: CalibrationRecords, state: Calibrati
     return fn(
         records.antenna,
         np.array([state.transponder]),
-        frequency=records.setup.frequency,
-        spacing=records.setup.spacing,
+        array=records.setup.array,
         profile=records.setup.profile,
         roll=att[:, 0],
         pitch=att[:, 1],

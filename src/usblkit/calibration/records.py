@@ -28,7 +28,7 @@ import numpy as np
 from usblkit._types import FloatArray
 from usblkit.ocean import SoundSpeedProfile
 from usblkit.profiles import load_profile, split_commented_csv
-from usblkit.usbl import Installation, array_pose, wavenumber_spacing_at_depth
+from usblkit.usbl import Installation, UsblArray, array_pose
 
 __all__ = [
     "MIN_PINGS",
@@ -124,6 +124,15 @@ class RunSetup:
             if not (math.isfinite(z) and z > 0.0):
                 raise ValueError(f"transponder_depth must be in (0, inf) m; got {z:g}")
             object.__setattr__(self, "transponder_depth", z)
+
+    @property
+    def array(self) -> UsblArray:
+        """The array (f, d) with the profile's surface speed as its nominal c.
+
+        The models at sea take c at the array's depth from the profile
+        (:meth:`UsblArray.wavenumber_spacing_at`), not the nominal c.
+        """
+        return UsblArray(self.frequency, self.spacing, float(self.profile.speed_at(0.0)))
 
 
 @dataclass(frozen=True)
@@ -386,9 +395,7 @@ def _nominal_wavenumber(setup: RunSetup, antenna: FloatArray, attitude: FloatArr
         heading=attitude[:, 2],
         installation=Installation(lever_arm=setup.lever_arm),
     )
-    return wavenumber_spacing_at_depth(
-        setup.profile, pose.position[:, 2], frequency=setup.frequency, spacing=setup.spacing
-    )
+    return setup.array.wavenumber_spacing_at(setup.profile.speed_at(pose.position[:, 2]))
 
 
 def read_records_csv(

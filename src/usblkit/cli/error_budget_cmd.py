@@ -194,8 +194,7 @@ def error_budget_cmd(
             elevation=np.radians(np.arange(5.0, 90.1, 5.0)),
             profile=ssp,
             noise=noise,
-            frequency=sc.sonar.frequency,
-            spacing=sc.usbl.spacing,
+            array=sc.array(),
             array_depth=array_depth_m,
             installation=inst,
         )

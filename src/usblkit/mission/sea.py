@@ -23,6 +23,7 @@ roll and pitch, depth) enter the model's covariance to first order through the e
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -97,11 +98,10 @@ class SeaFixSensor:
         """sigma_S = c_r sigma_t / 2 [m] of the measured c_r T, None: phases only."""
         return 0.5 * self.range_speed * self.noise.timing if self.use_range else None
 
-    @property
+    @functools.cached_property
     def _kw(self) -> dict[str, object]:
         return {
-            "frequency": self.frequency,
-            "spacing": self.spacing,
+            "array": usbl.UsblArray(self.frequency, self.spacing, self.range_speed),
             "installation": self.sea.installation,
         }
 
@@ -178,7 +178,8 @@ def sea_link_information(
     ant = np.concatenate([usv_pose[:, :2], np.zeros((T, 1))], axis=-1)
     jac = usbl.sea_jacobian(
         ant, true_position, heading=usv_pose[:, 2], profile=sensor.sea.profile,
-        frequency=sensor.frequency, spacing=sensor.spacing, installation=sensor.sea.installation,
+        array=usbl.UsblArray(sensor.frequency, sensor.spacing, sensor.range_speed),
+        installation=sensor.sea.installation,
     )  # fmt: skip
     p = 2 if sensor.range_noise is None else 3
     scale = np.array([1.0, 1.0, sensor.range_speed])[:p, None]

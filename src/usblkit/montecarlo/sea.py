@@ -113,7 +113,8 @@ def _draw_errors(
     lever = np.asarray(installation.lever_arm)
     position = antenna + np.array([1.0, 1.0, -1.0]) * (R_wb @ lever)
     pose = usbl.ArrayPose(position=position, rotation=R_wb @ R_ba)
-    kw: dict[str, Any] = {"frequency": frequency, "spacing": spacing, "profile": profile}
+    array = usbl.UsblArray(frequency, spacing, float(profile.speed_at(0.0)))
+    kw: dict[str, Any] = {"array": array, "profile": profile}
     m = usbl.measurements_from_pose(pose, auv, speed_offset=d_c, **kw)
     dphi = m.phase_differences + noise.phase * rng.standard_normal(m.phase_differences.shape)
     T = m.travel_time + 0.5 * noise.timing * rng.standard_normal(m.travel_time.shape)
@@ -192,8 +193,9 @@ def run_sea_trials(
     inst = installation or usbl.Installation()
     kw: dict[str, Any] = {"frequency": frequency, "spacing": spacing, "profile": profile}
     J = sea_per_auv_fisher_information(
-        ant, auv, noise=noise, roll=roll, pitch=pitch, heading=heading, installation=inst, **kw
-    )
+        ant, auv, noise=noise, roll=roll, pitch=pitch, heading=heading, installation=inst,
+        array=usbl.UsblArray(frequency, spacing, float(profile.speed_at(0.0))), profile=profile,
+    )  # fmt: skip
     bound_cov = np.asarray(np.linalg.inv(J), dtype=float)
     n = int(n_samples)
     n_blocks = -(-n // int(block_size))
