@@ -121,3 +121,27 @@ def test_estimator_choices_match_the_montecarlo_engine() -> None:
     from usblkit.scenario import field_rule
 
     assert set(field_rule("montecarlo", "estimator").choices) == set(ESTIMATORS)
+
+
+def test_the_scenario_builds_the_model_objects() -> None:
+    """``Scenario.array()`` and ``Scenario.link_budget()``: the objects the models take."""
+    from usblkit.acoustics import LinkBudget
+    from usblkit.usbl import UsblArray
+
+    sc = load_scenario("paper-realistic-sl")
+    assert sc.array() == UsblArray(
+        frequency=sc.sonar.frequency,
+        spacing=sc.usbl.spacing,
+        sound_speed=sc.environment.sound_speed,
+    )
+    link = sc.link_budget()
+    assert isinstance(link, LinkBudget)
+    s, e = sc.sonar, sc.environment
+    assert (link.source_level, link.target_strength, link.n_transducers) == (
+        s.source_level, s.target_strength, s.n_transducers,
+    )  # fmt: skip
+    assert (link.detection_threshold, link.frequency, link.bandwidth, link.spreading) == (
+        s.detection_threshold, s.frequency, s.bandwidth, s.spreading,
+    )  # fmt: skip
+    assert (link.wind_speed, link.shipping) == (e.wind_speed, e.shipping)
+    assert link.frequency == sc.array().frequency  # one [sonar] frequency for both

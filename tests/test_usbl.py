@@ -41,6 +41,28 @@ def test_array_constants_and_ambiguity_check(paper_array: UsblArray) -> None:
         arr.spacing = 1.0  # type: ignore[misc]
 
 
+def test_wavenumber_spacing_in_other_water(paper_array: UsblArray) -> None:
+    """K = 2 pi f d / c for a true (or local) c, with the same d < lambda/2 check."""
+    K0 = 2 * math.pi * 10e3 * 0.04 / 1500.0
+    assert paper_array.wavenumber_spacing == K0  # the same expression, bit for bit
+    assert paper_array.wavenumber_spacing_at(1500.0) == K0
+    c = np.array([1450.0, 1500.0, 1550.0])
+    assert_allclose(paper_array.wavenumber_spacing_at(c), K0 * 1500.0 / c, rtol=1e-15)
+    with pytest.raises(ValueError, match=r"spacing must be in \(0, 0.0395\) m"):
+        paper_array.wavenumber_spacing_at([1500.0, 790.0])  # d >= lambda/2 in the slow water
+    with pytest.raises(ValueError, match="spacing must be in"):
+        paper_array.wavenumber_spacing_at(-1.0)
+    # a sound-speed error that makes the TRUE wavelength ambiguous is refused
+    noise = usbl.MeasurementNoise(sound_speed_error=-750.0)
+    with pytest.raises(ValueError, match="phase ambiguity"):
+        usbl.MeasurementConstants.checked(noise=noise, array=paper_array)
+    with pytest.raises(ValueError, match="array must be a UsblArray"):
+        usbl.MeasurementConstants.checked(
+            noise=usbl.MeasurementNoise(),
+            array={"frequency": 10e3},  # type: ignore[arg-type]
+        )
+
+
 def test_slant_range_and_phases_hand_values(paper_array: UsblArray) -> None:
     usv = np.array([1.0, 2.0])
     auv = np.array([[4.0, 6.0, 12.0]])  # offsets 3, 4, 12 -> S = 13

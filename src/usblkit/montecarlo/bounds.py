@@ -58,12 +58,7 @@ def known_depth_bound(
 ) -> FloatArray:
     r"""Per-AUV CRLB :math:`J_k^{-1} = (\sigma^2 S^2/K^2)[I + (S^2 + z^2) q q^T/z^4]` [m²]."""
     origin, xyz = _fisher_geometry(q, z)
-    J_k = fisher.per_auv_fisher_information(
-        origin,
-        xyz,
-        array=array,
-        phase_noise=phase_noise,
-    )
+    J_k = fisher.per_auv_fisher_information(origin, xyz, array=array, phase_noise=phase_noise)
     return fisher.per_auv_crlb(J_k)
 
 
@@ -98,12 +93,7 @@ def shared_offset_bound(
 ) -> FloatArray:
     r""":math:`J_m^{-1}`, :math:`J_m = \sum_k J_k` (Eq. (27) of [1], corrected), (..., 1, 2, 2)."""
     origin, xyz = _fisher_geometry(q, z)
-    J_m = fisher.fisher_information(
-        origin,
-        xyz,
-        array=array,
-        phase_noise=phase_noise,
-    )
+    J_m = fisher.fisher_information(origin, xyz, array=array, phase_noise=phase_noise)
     return fisher.crlb(J_m)[..., None, :, :]
 
 
@@ -170,10 +160,4 @@ def bound_covariance(
     tau_sigma = float(check_nonnegative("timing_noise", timing_noise, unit="s"))
     sigma_S = array.sound_speed * tau_sigma / 2
     q, z = relative(auv_xyz, usv_xy)
-    return BOUND_MODELS[estimator](
-        q,
-        z,
-        array=array,
-        phase_noise=sigma,
-        range_noise=sigma_S,
-    )
+    return BOUND_MODELS[estimator](q, z, array=array, phase_noise=sigma, range_noise=sigma_S)

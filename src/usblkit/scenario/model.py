@@ -441,16 +441,11 @@ class Scenario:
         """The sonar equation's inputs: ``[sonar]`` and the ``[environment]`` noise."""
         s, e = self.sonar, self.environment
         return LinkBudget(
-            source_level=s.source_level,
-            target_strength=s.target_strength,
-            n_transducers=s.n_transducers,
-            detection_threshold=s.detection_threshold,
-            frequency=s.frequency,
-            wind_speed=e.wind_speed,
-            shipping=e.shipping,
-            bandwidth=s.bandwidth,
-            spreading=s.spreading,
-        )
+            source_level=s.source_level, target_strength=s.target_strength,
+            n_transducers=s.n_transducers, detection_threshold=s.detection_threshold,
+            frequency=s.frequency, wind_speed=e.wind_speed, shipping=e.shipping,
+            bandwidth=s.bandwidth, spreading=s.spreading,
+        )  # fmt: skip
 
     def array(self) -> UsblArray:
         """The USBL array: [sonar] frequency, [usbl] spacing, [environment] sound_speed."""
