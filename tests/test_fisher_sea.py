@@ -55,7 +55,7 @@ def test_sea_fisher_reduces_to_the_papers_per_auv_information() -> None:
     # unknown: the paper's 3-D J_k (its state is the USV offset, H_usv = -H_auv: same J).
     # Zero attitude, Installation() and isovelocity water; rtol 1e-10: the at-sea J is
     # Hᵀ R⁻¹ H of the eigenray's Jacobian (1e-12, test_usbl_sea) through np.linalg.solve.
-    paper_case = {"roll": 0.0, "pitch": 0.0, "heading": 0.0, "installation": usbl.Installation()}
+    paper_case = {"attitude": usbl.Attitude(0.0, 0.0, 0.0), "installation": usbl.Installation()}
     for depth in ("known", "unknown"):
         J = fisher.sea_per_auv_fisher_information(
             [0.0, 0.0, 0.0], auv, profile=ISO, noise=fisher.SeaNoise(phase=0.01, timing=2e-4),
@@ -103,12 +103,13 @@ def test_monte_carlo_of_the_sea_fix_meets_the_bound() -> None:
     auv = np.array([[700.0, 300.0, 800.0]])
     noise = fisher.SeaNoise(phase=2e-3, timing=2e-5, roll_pitch=1e-3, heading=2e-3)
     kw = {"profile": MUNK, "installation": inst, "array": SEA_ARRAY}
-    att = {"roll": 0.02, "pitch": -0.01, "heading": 0.4}
+    reported = (0.02, -0.01, 0.4)  # roll, pitch, heading [rad]
+    att = {"attitude": usbl.Attitude(*reported)}
     J = fisher.sea_per_auv_fisher_information(ant, auv, noise=noise, **kw, **att)
     bound = float(np.trace(np.linalg.inv(J[0])))
     # truth: the vessel's real attitude differs from the reported one by the AHRS noise
     d_att = rng.normal(size=(n, 3)) * [noise.roll_pitch, noise.roll_pitch, noise.heading]
-    true = {k: v + d_att[:, i] for i, (k, v) in enumerate(att.items())}
+    true = {"attitude": usbl.Attitude(*(v + d_att[:, i] for i, v in enumerate(reported)))}
     m = usbl.sea_measurements(ant, auv, **kw, **true)
     dphi = m.phase_differences + noise.phase * rng.standard_normal((n, 1, 2))
     T = m.travel_time + 0.5 * noise.timing * rng.standard_normal((n, 1))

@@ -49,7 +49,8 @@ def test_sea_sensor_jacobian_and_noise_free_fix() -> None:
     fx = quiet.measure(np.array([0.0, 0.0, 0.3]), np.array([900.0, -400.0, 800.0]), 0.0,
                        np.random.default_rng(0))  # fmt: skip
     # no vessel motion here: the true attitude is level (the reported one carries AHRS noise)
-    truth = usbl.sea_measurements([0.0, 0.0, 0.0], [[900.0, -400.0, 800.0]], heading=0.3,
+    truth = usbl.sea_measurements([0.0, 0.0, 0.0], [[900.0, -400.0, 800.0]],
+                                  attitude=usbl.Attitude(heading=0.3),
                                   profile=MUNK, array=UsblArray(10e3, 0.04, 1500.0),
                                   installation=cond.installation)  # fmt: skip
     assert_allclose(fx.z[:2], truth.phase_differences[0], rtol=1e-14)

@@ -24,6 +24,7 @@ MUNK = ocean.SoundSpeedProfile.munk(max_depth=2000.0, spacing=25.0)
 ISO = ocean.SoundSpeedProfile.isovelocity(1500.0)
 INST = usbl.Installation(misalignment=(0.01, -0.02, 0.03), lever_arm=(1.5, -0.7, -3.0))
 ATT = {"roll": 0.05, "pitch": -0.03, "heading": 0.7}
+ATTITUDE = usbl.Attitude(**ATT)
 ANT = np.array([10.0, -20.0, -2.0])
 AUVS = np.array([[800.0, 400.0, 800.0], [-300.0, 1200.0, 650.0], [40.0, -30.0, 300.0]])
 
@@ -61,7 +62,7 @@ def test_installation_validation() -> None:
 
 
 #: The paper's case of the at-sea model: zero attitude, no installation error, isovelocity water.
-PAPER_CASE = {"roll": 0.0, "pitch": 0.0, "heading": 0.0, "installation": usbl.Installation()}
+PAPER_CASE = {"attitude": usbl.Attitude(0.0, 0.0, 0.0), "installation": usbl.Installation()}
 PAPER_ARRAY = UsblArray(sound_speed=1500.0, **ARRAY)
 
 
@@ -90,7 +91,11 @@ def test_paper_model_is_the_special_case() -> None:
         array=PAPER_ARRAY, heading=0.7, turnaround_delay=0.01,
     )  # fmt: skip
     sea_h = usbl.sea_measurements(
-        ant, AUVS, profile=ISO, **{**PAPER_CASE, "heading": 0.7}, array=SEA_ARRAY
+        ant,
+        AUVS,
+        profile=ISO,
+        **{**PAPER_CASE, "attitude": usbl.Attitude(heading=0.7)},
+        array=SEA_ARRAY,
     )
     assert_allclose(sea_h.phase_differences, sim.phase_differences, rtol=1e-13, atol=1e-15)
     assert_allclose(2 * sea_h.travel_time + 0.01, sim.round_trip_time, rtol=1e-13)
@@ -116,12 +121,15 @@ def _forward(**kw: object) -> np.ndarray:
     args = {"profile": MUNK, "installation": INST, "array": SEA_ARRAY, **ATT, **kw}
     ant = args.pop("antenna_xyz", ANT)
     auv = args.pop("auv_xyz", AUVS)
-    m = usbl.sea_measurements(ant, auv, **args)  # type: ignore[arg-type]
+    att = usbl.Attitude(*(args.pop(k) for k in ("roll", "pitch", "heading")))  # type: ignore[arg-type]
+    m = usbl.sea_measurements(ant, auv, attitude=att, **args)  # type: ignore[arg-type]
     return np.concatenate([m.phase_differences, m.travel_time[..., None]], axis=-1)
 
 
 def test_sea_jacobian_by_finite_differences() -> None:
-    jac = usbl.sea_jacobian(ANT, AUVS, profile=MUNK, installation=INST, array=SEA_ARRAY, **ATT)
+    jac = usbl.sea_jacobian(
+        ANT, AUVS, profile=MUNK, installation=INST, array=SEA_ARRAY, attitude=ATTITUDE
+    )
     h = 1e-4
     for j in range(3):
         e = np.zeros(3)
@@ -177,15 +185,17 @@ def test_sea_jacobian_directly_below() -> None:
 
 @pytest.mark.parametrize("profile", [MUNK, ISO], ids=["munk", "iso"])
 def test_fix_round_trip(profile: ocean.SoundSpeedProfile) -> None:
-    m = usbl.sea_measurements(ANT, AUVS, profile=profile, installation=INST, array=SEA_ARRAY, **ATT)
+    m = usbl.sea_measurements(
+        ANT, AUVS, profile=profile, installation=INST, array=SEA_ARRAY, attitude=ATTITUDE
+    )
     fix = usbl.position_from_phases_and_time_at_sea(
         m.phase_differences, m.travel_time, antenna_xyz=ANT, profile=profile,
-        installation=INST, array=SEA_ARRAY, **ATT,
+        installation=INST, array=SEA_ARRAY, attitude=ATTITUDE,
     )  # fmt: skip
     assert_allclose(fix, AUVS, atol=1e-6, rtol=0)
     straight = usbl.position_from_phases_and_time_at_sea(
         m.phase_differences, m.travel_time, antenna_xyz=ANT, profile=profile,
-        installation=INST, straight_rays=True, array=SEA_ARRAY, **ATT,
+        installation=INST, straight_rays=True, array=SEA_ARRAY, attitude=ATTITUDE,
     )  # fmt: skip
     if profile is ISO:
         assert_allclose(straight, AUVS, atol=1e-6, rtol=0)
@@ -196,25 +206,32 @@ def test_fix_round_trip(profile: ocean.SoundSpeedProfile) -> None:
 def test_speed_offset_per_ping_equals_shifted_profiles() -> None:
     offs = np.array([-2.0, 0.0, 3.0])
     m = usbl.sea_measurements(ANT, AUVS, profile=MUNK, installation=INST, speed_offset=offs,
-                              array=SEA_ARRAY, **ATT)  # fmt: skip
+                              array=SEA_ARRAY, attitude=ATTITUDE)  # fmt: skip
     jac = usbl.sea_jacobian(ANT, AUVS, profile=MUNK, installation=INST, speed_offset=offs,
-                            array=SEA_ARRAY, **ATT)  # fmt: skip
+                            array=SEA_ARRAY, attitude=ATTITUDE)  # fmt: skip
     for k, o in enumerate(offs):
         ref = _forward(profile=MUNK.shifted(o))
         assert_allclose(m.phase_differences[k], ref[..., :2], rtol=1e-12)
         assert_allclose(m.travel_time[k], ref[..., 2], rtol=1e-12)
         rj = usbl.sea_jacobian(
-            ANT, AUVS, profile=MUNK.shifted(o), installation=INST, array=SEA_ARRAY, **ATT
+            ANT,
+            AUVS,
+            profile=MUNK.shifted(o),
+            installation=INST,
+            array=SEA_ARRAY,
+            attitude=ATTITUDE,
         )
         assert_allclose(jac.speed_offset[k], rj.speed_offset, rtol=1e-9)
         assert_allclose(jac.auv_position[k], rj.auv_position, rtol=1e-9)
     fix = usbl.position_from_phases_and_time_at_sea(
         m.phase_differences, m.travel_time, antenna_xyz=ANT, profile=MUNK, installation=INST,
-        speed_offset=offs, array=SEA_ARRAY, **ATT,
+        speed_offset=offs, array=SEA_ARRAY, attitude=ATTITUDE,
     )  # fmt: skip
     assert_allclose(fix, np.broadcast_to(AUVS, fix.shape), atol=1e-6)
 
 
 def test_jacobian_value_is_the_measurement() -> None:
-    jac = usbl.sea_jacobian(ANT, AUVS, profile=MUNK, installation=INST, array=SEA_ARRAY, **ATT)
+    jac = usbl.sea_jacobian(
+        ANT, AUVS, profile=MUNK, installation=INST, array=SEA_ARRAY, attitude=ATTITUDE
+    )
     assert_allclose(jac.value, _forward(), rtol=1e-14)

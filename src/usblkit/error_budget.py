@@ -172,9 +172,7 @@ def error_budget(
     noise: SeaNoise,
     array: usbl.UsblArray,
     array_depth: float = 0.0,
-    roll: float = 0.0,
-    pitch: float = 0.0,
-    heading: float = 0.0,
+    attitude: usbl.Attitude | None = None,
     installation: usbl.Installation | None = None,
 ) -> ErrorBudget:
     """Error budget of the one-AUV USBL fix (see the module docstring for the model).
@@ -193,8 +191,8 @@ def error_budget(
         f [Hz], d [m] (K from c at the array's depth in ``profile``).
     array_depth : float
         z_a [m] of the array (inside the profile); the AUV is at z_a + S sin e.
-    roll, pitch, heading : float
-        Nominal attitude [rad].
+    attitude : usblkit.usbl.Attitude, optional
+        Nominal attitude (roll, pitch, heading) [rad], scalars; default level, heading 0.
     installation : usblkit.usbl.Installation, optional
         Nominal misalignment (the residual is ``noise.misalignment``) and lever arm.
 
@@ -213,15 +211,15 @@ def error_budget(
     z = np.where(outside, za + 1.0, z)
     # the antenna above the array so that the array (with the lever arm) is at z_a, x = y = 0
     inst = installation or usbl.Installation()
-    pose0 = usbl.array_pose(np.zeros(3), roll=roll, pitch=pitch, heading=heading, installation=inst)
+    att = attitude or usbl.Attitude()
+    pose0 = usbl.array_pose(np.zeros(3), attitude=att, installation=inst)
     antenna = -pose0.position + np.array([0.0, 0.0, za])
     shadow = _shadow(profile, za, z, p) | outside
     pp = np.where(shadow, 1.0, p)
     zz = np.where(shadow, za + 1.0, z)
     auv = np.stack([pp, np.zeros_like(pp), zz], axis=-1)[..., None, :]  # (n_e, n_s, 1, 3)
     kw: dict[str, Any] = {
-        "array": array, "profile": profile, "roll": roll, "pitch": pitch, "heading": heading,
-        "installation": inst,
+        "array": array, "profile": profile, "attitude": att, "installation": inst,
     }  # fmt: skip
     jac = usbl.sea_jacobian(antenna, auv, **kw)
     Hi = np.linalg.inv(jac.auv_position[..., 0, :, :])  # (n_e, n_s, 3, 3)

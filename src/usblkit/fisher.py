@@ -46,6 +46,7 @@ from usblkit import _kernels, acoustics, ocean
 from usblkit._types import ArrayLike, FloatArray
 from usblkit._validation import as_float_array, check_last_axis, check_positive, check_range
 from usblkit.usbl import (
+    Attitude,
     Installation,
     SeaJacobian,
     UsblArray,
@@ -1074,9 +1075,7 @@ def sea_per_auv_fisher_information(
     profile: ocean.SoundSpeedProfile,
     noise: SeaNoise,
     depth: DepthMode = "unknown",
-    roll: ArrayLike = 0.0,
-    pitch: ArrayLike = 0.0,
-    heading: ArrayLike = 0.0,
+    attitude: Attitude | None = None,
     installation: Installation | None = None,
 ) -> FloatArray:
     """Per-AUV Fisher information of its position at sea, with the nuisance terms.
@@ -1101,7 +1100,7 @@ def sea_per_auv_fisher_information(
         phase > 0 required.
     depth : {"unknown", "known"}
         Unknown: 3-D AUV position (east, north, depth); known: the horizontal position only.
-    roll, pitch, heading, installation
+    attitude, installation
         As :func:`usblkit.usbl.sea_measurements`.
 
     Returns
@@ -1114,8 +1113,8 @@ def sea_per_auv_fisher_information(
     if noise.phase <= 0.0:
         raise ValueError(f"noise.phase must be in (0, inf) rad; got {noise.phase:g}")
     jac = sea_jacobian(
-        antenna_xyz, auv_xyz, array=array, profile=profile,
-        roll=roll, pitch=pitch, heading=heading, installation=installation,
+        antenna_xyz, auv_xyz, array=array, profile=profile, attitude=attitude,
+        installation=installation,
     )  # fmt: skip
     with_time = noise.timing > 0.0
     rows = slice(0, 3 if with_time else 2)

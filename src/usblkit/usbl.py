@@ -45,6 +45,7 @@ from usblkit._validation import (
 
 __all__ = [
     "ArrayPose",
+    "Attitude",
     "Installation",
     "SeaJacobian",
     "SeaMeasurement",
@@ -814,6 +815,29 @@ class Installation:
             )
 
 
+@dataclass(frozen=True, eq=False)
+class Attitude:
+    """The vessel's attitude at each ping (batch shapes broadcast), marine conventions.
+
+    Attributes
+    ----------
+    roll : array_like, shape (...)
+        phi [rad], positive starboard side down.
+    pitch : array_like, shape (...)
+        theta [rad], positive bow up.
+    heading : array_like, shape (...)
+        psi [rad], positive bow to port (CCW from +x seen from above; the project's heading).
+    """
+
+    roll: ArrayLike = 0.0
+    pitch: ArrayLike = 0.0
+    heading: ArrayLike = 0.0
+
+    def __post_init__(self) -> None:
+        for name in ("roll", "pitch", "heading"):
+            object.__setattr__(self, name, as_float_array(name, getattr(self, name)))
+
+
 @dataclass(frozen=True)
 class ArrayPose:
     """Where the array is and how it is oriented at one ping (batch shapes broadcast).
@@ -833,9 +857,7 @@ class ArrayPose:
 def array_pose(
     antenna_xyz: ArrayLike,
     *,
-    roll: ArrayLike = 0.0,
-    pitch: ArrayLike = 0.0,
-    heading: ArrayLike = 0.0,
+    attitude: Attitude | None = None,
     installation: Installation | None = None,
 ) -> ArrayPose:
     """Array position antenna + F R(att) l and orientation R(att) R(misalignment).
@@ -844,14 +866,16 @@ def array_pose(
     ----------
     antenna_xyz : array_like, shape (..., 3)
         GNSS antenna position (east, north, depth) [m]; its depth is negative above water.
-    roll, pitch, heading : array_like, shape (...)
-        Vessel attitude [rad] (conventions in the section comment of this module).
+    attitude : Attitude, optional
+        Vessel attitude [rad] (conventions in the section comment of this module; default
+        level, heading 0).
     installation : Installation, optional
         Misalignment and lever arm (default: none).
     """
+    att = attitude or Attitude()
     inst = installation or Installation()
     ant = check_last_axis("antenna_xyz", as_float_array("antenna_xyz", antenna_xyz), 3)
-    R_wb = rotation_matrix(roll=roll, pitch=pitch, yaw=heading)
+    R_wb = rotation_matrix(roll=att.roll, pitch=att.pitch, yaw=att.heading)
     R_ba = rotation_matrix(
         roll=inst.misalignment[0], pitch=inst.misalignment[1], yaw=inst.misalignment[2]
     )
@@ -932,9 +956,7 @@ def sea_measurements(
     *,
     array: UsblArray,
     profile: ocean.SoundSpeedProfile,
-    roll: ArrayLike = 0.0,
-    pitch: ArrayLike = 0.0,
-    heading: ArrayLike = 0.0,
+    attitude: Attitude | None = None,
     installation: Installation | None = None,
     speed_offset: ArrayLike = 0.0,
 ) -> SeaMeasurement:
@@ -960,8 +982,8 @@ def sea_measurements(
         at sea: K = 2 pi f d / c(z_a) with c from ``profile`` at the array's depth.
     profile : SoundSpeedProfile
         The water the sound travels through (also sets c at the array).
-    roll, pitch, heading : array_like, shape (...)
-        Vessel attitude [rad].
+    attitude : Attitude, optional
+        Vessel attitude (roll, pitch, heading) [rad], shape (...) each; default level.
     installation : Installation, optional
     speed_offset : array_like, shape (...)
         Uniform offset added to the profile's speeds [m/s] (one per ping): a sound-speed error.
@@ -970,9 +992,7 @@ def sea_measurements(
     -------
     SeaMeasurement
     """
-    pose = array_pose(
-        antenna_xyz, roll=roll, pitch=pitch, heading=heading, installation=installation
-    )
+    pose = array_pose(antenna_xyz, attitude=attitude, installation=installation)
     return measurements_from_pose(
         pose, auv_xyz, array=array, profile=profile, speed_offset=speed_offset,
     )  # fmt: skip
@@ -1045,9 +1065,7 @@ def sea_jacobian(
     *,
     array: UsblArray,
     profile: ocean.SoundSpeedProfile,
-    roll: ArrayLike = 0.0,
-    pitch: ArrayLike = 0.0,
-    heading: ArrayLike = 0.0,
+    attitude: Attitude | None = None,
     installation: Installation | None = None,
     speed_offset: ArrayLike = 0.0,
 ) -> SeaJacobian:
@@ -1076,7 +1094,8 @@ def sea_jacobian(
     SeaJacobian
     """
     inst = installation or Installation()
-    pose = array_pose(antenna_xyz, roll=roll, pitch=pitch, heading=heading, installation=inst)
+    att = attitude or Attitude()
+    pose = array_pose(antenna_xyz, attitude=att, installation=inst)
     ray, p, cb, sb, n = _sea_geometry(pose, auv_xyz, profile, speed_offset)
     der = ocean.eigenray_derivatives(profile, ray)
     za = pose.position[..., 2]
@@ -1116,9 +1135,7 @@ def sea_jacobian(
     H_ant[..., 2] = dH_dzs  # vertical: a deeper array (not a shallower AUV: c(z) differs)
 
     # attitude: rotation of the array frame and the lever arm's motion of the array
-    r = as_float_array("roll", roll)
-    pt = as_float_array("pitch", pitch)
-    hd = as_float_array("heading", heading)
+    r, pt, hd = att.roll, att.pitch, att.heading
     dR_wb = _rotation_derivatives(*np.broadcast_arrays(r, pt, hd))  # (..., 3, 3, 3)
     R_ba = rotation_matrix(
         roll=inst.misalignment[0], pitch=inst.misalignment[1], yaw=inst.misalignment[2]
@@ -1162,9 +1179,7 @@ def position_from_phases_and_time_at_sea(
     antenna_xyz: ArrayLike,
     array: UsblArray,
     profile: ocean.SoundSpeedProfile,
-    roll: ArrayLike = 0.0,
-    pitch: ArrayLike = 0.0,
-    heading: ArrayLike = 0.0,
+    attitude: Attitude | None = None,
     installation: Installation | None = None,
     speed_offset: ArrayLike = 0.0,
     straight_rays: bool = False,
@@ -1183,7 +1198,7 @@ def position_from_phases_and_time_at_sea(
         Measured phases [rad].
     travel_time : array_like, shape (..., m)
         One-way time T [s] (the round trip minus the turnaround, halved).
-    antenna_xyz, array, profile, roll, pitch, heading, installation
+    antenna_xyz, array, profile, attitude, installation
         As :func:`sea_measurements`: what the processor believes.
     speed_offset : array_like, shape (...)
         Offset the processor adds to the profile's speeds [m/s].
@@ -1196,9 +1211,7 @@ def position_from_phases_and_time_at_sea(
         AUV (east, north, depth) [m]; NaN where the direction is not below the horizon or the
         ray turns before the travel time is used up.
     """
-    pose = array_pose(
-        antenna_xyz, roll=roll, pitch=pitch, heading=heading, installation=installation
-    )
+    pose = array_pose(antenna_xyz, attitude=attitude, installation=installation)
     za = pose.position[..., 2]
     K = _wavenumber_at(array, profile, za, speed_offset)[..., None]
     off = np.asarray(speed_offset, dtype=float)

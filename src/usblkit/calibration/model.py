@@ -182,9 +182,7 @@ def _at_sea(fn: Callable[..., _T], records: CalibrationRecords, state: Calibrati
         np.array([state.transponder]),
         array=records.setup.array,
         profile=records.setup.profile,
-        roll=att[:, 0],
-        pitch=att[:, 1],
-        heading=att[:, 2],
+        attitude=usbl.Attitude(roll=att[:, 0], pitch=att[:, 1], heading=att[:, 2]),
         installation=_installation(records, state),
     )
 

@@ -317,7 +317,7 @@ def simulate_run(
     lever = np.asarray(setup.lever_arm) + np.asarray(st.lever_arm_correction)
     m = usbl.sea_measurements(
         ant, np.array([st.transponder]), array=setup.array, profile=water,
-        roll=att[:, 0], pitch=att[:, 1], heading=att[:, 2],
+        attitude=usbl.Attitude(roll=att[:, 0], pitch=att[:, 1], heading=att[:, 2]),
         installation=usbl.Installation(misalignment=st.misalignment, lever_arm=tuple(lever)),
     )  # fmt: skip
     dphi, T = m.phase_differences[:, 0], m.travel_time[:, 0]

@@ -28,7 +28,7 @@ import numpy as np
 from usblkit._types import FloatArray
 from usblkit.ocean import SoundSpeedProfile
 from usblkit.profiles import load_profile, split_commented_csv
-from usblkit.usbl import Installation, UsblArray, array_pose
+from usblkit.usbl import Attitude, Installation, UsblArray, array_pose
 
 __all__ = [
     "MIN_PINGS",
@@ -390,9 +390,7 @@ def _nominal_wavenumber(setup: RunSetup, antenna: FloatArray, attitude: FloatArr
     """K = 2 pi f d / c(z_array) with the nominal lever arm [rad], (N,)."""
     pose = array_pose(
         antenna,
-        roll=attitude[:, 0],
-        pitch=attitude[:, 1],
-        heading=attitude[:, 2],
+        attitude=Attitude(roll=attitude[:, 0], pitch=attitude[:, 1], heading=attitude[:, 2]),
         installation=Installation(lever_arm=setup.lever_arm),
     )
     return setup.array.wavenumber_spacing_at(setup.profile.speed_at(pose.position[:, 2]))

@@ -180,9 +180,7 @@ def initial_state(records: CalibrationRecords, *, depth: float | None = None) ->
         antenna_xyz=records.antenna,
         array=s.array,
         profile=s.profile,
-        roll=att[:, 0],
-        pitch=att[:, 1],
-        heading=att[:, 2],
+        attitude=usbl.Attitude(roll=att[:, 0], pitch=att[:, 1], heading=att[:, 2]),
         installation=usbl.Installation(lever_arm=s.lever_arm),
     )[:, 0]
     good = np.all(np.isfinite(fix), axis=-1)

@@ -117,8 +117,8 @@ class SeaFixSensor:
         u = rng.uniform(0.0, 2.0 * math.pi, 2)
         roll, pitch = sea.roll_amplitude * math.sin(u[0]), sea.pitch_amplitude * math.sin(u[1])
         truth = usbl.sea_measurements(
-            _antenna(usv_pose[:2]), auv_xyz[None, :], roll=roll, pitch=pitch,
-            heading=float(usv_pose[2]), profile=sea.profile,
+            _antenna(usv_pose[:2]), auv_xyz[None, :],
+            attitude=usbl.Attitude(roll, pitch, float(usv_pose[2])), profile=sea.profile,
             speed_offset=nz.sound_speed_error, **self._kw,  # type: ignore[arg-type]
         )  # fmt: skip
         std = rng.standard_normal(10)
@@ -140,8 +140,8 @@ class SeaFixSensor:
         roll = getattr(fix, "roll", 0.0)
         pitch = getattr(fix, "pitch", 0.0)
         jac = usbl.sea_jacobian(
-            _antenna(fix.usv_xy), [[float(x[0]), float(x[1]), fix.depth]], roll=roll,
-            pitch=pitch, heading=fix.heading, profile=self.model_profile,
+            _antenna(fix.usv_xy), [[float(x[0]), float(x[1]), fix.depth]],
+            attitude=usbl.Attitude(roll, pitch, fix.heading), profile=self.model_profile,
             **self._kw,  # type: ignore[arg-type]
         )  # fmt: skip
         sigma_S = self.range_noise
@@ -177,7 +177,8 @@ def sea_link_information(
     T = true_position.shape[0]
     ant = np.concatenate([usv_pose[:, :2], np.zeros((T, 1))], axis=-1)
     jac = usbl.sea_jacobian(
-        ant, true_position, heading=usv_pose[:, 2], profile=sensor.sea.profile,
+        ant, true_position, attitude=usbl.Attitude(heading=usv_pose[:, 2]),
+        profile=sensor.sea.profile,
         array=usbl.UsblArray(sensor.frequency, sensor.spacing, sensor.range_speed),
         installation=sensor.sea.installation,
     )  # fmt: skip

@@ -119,8 +119,9 @@ def _draw_errors(
     dphi = m.phase_differences + noise.phase * rng.standard_normal(m.phase_differences.shape)
     T = m.travel_time + 0.5 * noise.timing * rng.standard_normal(m.travel_time.shape)
     fix = usbl.position_from_phases_and_time_at_sea(
-        dphi, np.maximum(T, 0.0), antenna_xyz=antenna, roll=roll, pitch=pitch, heading=heading,
-        installation=installation, straight_rays=processor == "straight", **kw,
+        dphi, np.maximum(T, 0.0), antenna_xyz=antenna,
+        attitude=usbl.Attitude(roll, pitch, heading), installation=installation,
+        straight_rays=processor == "straight", **kw,
     )  # fmt: skip
     return fix - auv
 
@@ -193,7 +194,7 @@ def run_sea_trials(
     inst = installation or usbl.Installation()
     kw: dict[str, Any] = {"frequency": frequency, "spacing": spacing, "profile": profile}
     J = sea_per_auv_fisher_information(
-        ant, auv, noise=noise, roll=roll, pitch=pitch, heading=heading, installation=inst,
+        ant, auv, noise=noise, attitude=usbl.Attitude(roll, pitch, heading), installation=inst,
         array=usbl.UsblArray(frequency, spacing, float(profile.speed_at(0.0))), profile=profile,
     )  # fmt: skip
     bound_cov = np.asarray(np.linalg.inv(J), dtype=float)
