@@ -53,6 +53,14 @@ def test_installation_validation() -> None:
         usbl.Installation(misalignment=(1.0, 0.0, 0.0))
     with pytest.raises(ValueError, match="lever_arm must be finite"):
         usbl.Installation(lever_arm=(0.0, math.nan, 0.0))
+    with pytest.raises(ValueError, match="pitch must be finite"):
+        usbl.Attitude(roll=0.1, pitch=[0.0, math.inf])
+    att = usbl.Attitude(roll=[0.01, 0.02], heading=0.5)  # broadcast per ping
+    pose = usbl.array_pose(np.zeros(3), attitude=att)
+    ref = usbl.rotation_matrix(roll=[0.01, 0.02], pitch=0.0, yaw=0.5)
+    np.testing.assert_array_equal(pose.rotation, ref)
+    with pytest.raises(ValueError, match="array must be a UsblArray"):
+        usbl.sea_measurements(ANT, AUVS, profile=MUNK, installation=INST, array={})  # type: ignore[arg-type]
     with pytest.raises(ValueError, match="below the array"):
         usbl.sea_measurements(ANT, [[0.0, 0.0, -5.0]], profile=MUNK, array=SEA_ARRAY)
     with pytest.raises(ValueError, match="shadow zone"):
