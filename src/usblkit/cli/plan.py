@@ -10,7 +10,6 @@ from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
 
-from usblkit.cli._app import app
 from usblkit.cli._common import (
     ForceOpt,
     OutOpt,
@@ -32,11 +31,12 @@ from usblkit.cli._field import (
     OriginLatOpt,
     OriginLonOpt,
     commit_text,
+    export_help,
     prepare_file,
     require_origin,
     resolve_origin,
 )
-from usblkit.cli._options import AliasCommand, ModeOpt, RmPolicyOpt, opt, overrides
+from usblkit.cli._options import ModeOpt, RmPolicyOpt, opt, overrides
 from usblkit.cli._progress import working
 
 if TYPE_CHECKING:
@@ -141,7 +141,6 @@ def _table(sc: Scenario, route: Route, r_m: float) -> None:
     stdout.print(table)
 
 
-@app.command("plan", cls=AliasCommand)
 @guarded
 def plan(
     scenario: ScenarioOpt = "paper",
@@ -158,8 +157,8 @@ def plan(
         Path | None,
         typer.Option(
             "--export",
-            help="Write the route as an autopilot mission or GIS layer, by suffix: .plan "
-            "(QGroundControl), .waypoints (QGC WPL 110), .geojson, .kml.",
+            help="Write the route as an autopilot mission or GIS layer, by suffix: "
+            f"{export_help()}.",
         ),
     ] = None,
     chord_tolerance: ChordToleranceOpt = 1.0,
@@ -202,20 +201,20 @@ def plan(
     }
     geo_text: dict[str, str] = {}
     if geo:
-        from usblkit.formats.exports import route_text
+        from usblkit.formats.exports import RouteExport, route_text
 
+        export_of = RouteExport(
+            route=route,
+            origin=origin,
+            speed=sc.usv.speed,
+            chord_tolerance=chord_tolerance,
+            sample_step=sc.planner.sample_step,
+            depths=[a.depth for a in sc.auvs],
+            names=[a.name for a in sc.auvs],
+            metadata=summary["provenance"],
+        )
         for kind in {export_fmt, "geojson" if fmt is PlanFormat.geojson else None} - {None}:
-            geo_text[str(kind)] = route_text(
-                route,
-                str(kind),
-                origin=origin,
-                speed=sc.usv.speed,
-                chord_tolerance=chord_tolerance,
-                sample_step=sc.planner.sample_step,
-                depths=[a.depth for a in sc.auvs],
-                names=[a.name for a in sc.auvs],
-                metadata=summary["provenance"],
-            )
+            geo_text[str(kind)] = route_text(export_of, str(kind))
     if target is not None:
         with target.staging() as tmp:
             _write(tmp, sc, route, summary)

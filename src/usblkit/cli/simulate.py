@@ -11,7 +11,7 @@ from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
 
-from usblkit.cli._app import app
+from usblkit.cli import _options
 from usblkit.cli._common import (
     ForceOpt,
     OutOpt,
@@ -28,23 +28,22 @@ from usblkit.cli._common import (
     scenario_with,
 )
 from usblkit.cli._field import (
-    LOG_SUFFIX,
+    LogWriteChoice,
     OriginLatOpt,
     OriginLonOpt,
+    log_file_name,
     require_origin,
     resolve_origin,
     write_mission_log,
 )
 from usblkit.cli._options import (
-    AliasCommand,
-    FormationPolicyOpt,
-    GuidanceOpt,
     ProfileOpt,
     RayModelOpt,
     opt,
     overrides,
 )
 from usblkit.cli._progress import working
+from usblkit.vocab import LOG_FORMATS, writable_log_formats
 
 if TYPE_CHECKING:
     from usblkit import mission
@@ -131,13 +130,6 @@ class SimulateFormat(StrEnum):
     geojson = "geojson"
 
 
-class LogFormat(StrEnum):
-    """Field-log formats ``simulate --log-format`` writes."""
-
-    nmea = "nmea"
-    evologics = "evologics"
-
-
 def _write(
     folder: Path, result: mission.MissionResult, data: dict[str, Any], *, frames: int, title: str
 ) -> None:
@@ -153,7 +145,6 @@ def _write(
     atomic_write_text(folder / "mission.json", dumps(data) + "\n")
 
 
-@app.command("simulate", cls=AliasCommand)
 @guarded
 def simulate(
     scenario: ScenarioOpt = "paper",
@@ -170,17 +161,17 @@ def simulate(
     sound_speed_profile: ProfileOpt = None,
     ekf_ray_model: RayModelOpt = None,
     log_format: Annotated[
-        LogFormat | None,
+        LogWriteChoice | None,
         typer.Option(
             "--log-format",
-            help="Also write the mission as a field log (needs --out): nmea ($PSIMSSB + GNSS) "
-            "or evologics (USBLLONG + GNSS), with its truth table.",
+            help="Also write the mission as a field log (needs --out), with its truth table: "
+            f"{LOG_FORMATS.describe(writable_log_formats())}.",
         ),
     ] = None,
     origin_latitude: OriginLatOpt = None,
     origin_longitude: OriginLonOpt = None,
-    guidance: GuidanceOpt = None,
-    formation_policy: FormationPolicyOpt = None,
+    guidance: _options.GuidanceOpt = None,
+    formation_policy: _options.FormationPolicyOpt = None,
 ) -> None:
     """Simulate a mission in time: moving formation, USV guidance, TDMA USBL fixes, EKF, PCRLB."""
     from usblkit import budget
@@ -212,7 +203,7 @@ def simulate(
     if origin is not None:
         files += GEO_FILES
     if log_format is not None:
-        files += [LOG_SUFFIX[log_format.value], "mission_log_truth.csv"]
+        files += [log_file_name(log_format.value), "mission_log_truth.csv"]
     target = prepare_output(out, command="simulate", force=force, expected=files)
     used_seed = sc.mission.seed if seed is None else seed
 

@@ -107,9 +107,7 @@ def mission_fixes(
     usv = _interp_rows(t, times, pose)
     _, H, R = usbl_measurement_model(
         auv[:, :2], usv_xy=usv[:, :2], heading=usv[:, 2], depth=auv[:, 2],
-        frequency=array.frequency, spacing=array.spacing, sound_speed=array.sound_speed,
-        phase_noise=np.asarray(result.slot_sigma)[ok],
-        range_noise=range_noise,
+        array=array, phase_noise=np.asarray(result.slot_sigma)[ok], range_noise=range_noise,
     )  # fmt: skip
     HtRinv = np.swapaxes(np.linalg.solve(R, H), -1, -2)  # Hᵀ R⁻¹
     C0 = np.linalg.inv(HtRinv @ H)

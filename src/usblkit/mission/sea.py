@@ -1,4 +1,4 @@
-r"""USBL fixes of a mission at sea: attitude, installation and refraction (issue 15).
+r"""USBL fixes of a mission at sea: attitude, installation and refraction.
 
 :class:`SeaFixSensor` has the interface of :class:`~usblkit.mission.measurement.FixSensor`
 (``measure`` a fix, evaluate its ``model``), so the filter bank and the interrogation cycle do
@@ -25,16 +25,17 @@ from __future__ import annotations
 
 import functools
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from usblkit import ocean, usbl
 from usblkit._types import FloatArray
-from usblkit.mission.config import SeaConditions
-from usblkit.mission.measurement import Fix
+from usblkit.acoustics import LinkBudget
+from usblkit.mission.config import MissionSetup, SeaConditions
+from usblkit.mission.measurement import Fix, LinkGeometry, link_geometry
 
-__all__ = ["SeaFix", "SeaFixSensor", "sea_link_information"]
+__all__ = ["SeaFix", "SeaFixSensor", "mission_link_geometry", "sea_link_information"]
 
 
 @dataclass(frozen=True)
@@ -62,16 +63,15 @@ class SeaFixSensor:
         The filter also uses c_r T (then ``noise.timing`` > 0).
     turnaround_delay : float
         [s] (only in the TDMA timing).
-    frequency, spacing : float
-        [Hz], [m].
+    array : usblkit.usbl.UsblArray
+        The array (its frequency and spacing; the water is ``sea.profile``).
     sea : SeaConditions
     """
 
     noise: usbl.MeasurementNoise
     use_range: bool
     turnaround_delay: float
-    frequency: float
-    spacing: float
+    array: usbl.UsblArray
     sea: SeaConditions
 
     @property
@@ -101,7 +101,7 @@ class SeaFixSensor:
     @functools.cached_property
     def _kw(self) -> dict[str, object]:
         return {
-            "array": usbl.UsblArray(self.frequency, self.spacing, self.range_speed),
+            "array": self.array,
             "installation": self.sea.installation,
         }
 
@@ -178,8 +178,7 @@ def sea_link_information(
     ant = np.concatenate([usv_pose[:, :2], np.zeros((T, 1))], axis=-1)
     jac = usbl.sea_jacobian(
         ant, true_position, attitude=usbl.Attitude(heading=usv_pose[:, 2]),
-        profile=sensor.sea.profile,
-        array=usbl.UsblArray(sensor.frequency, sensor.spacing, sensor.range_speed),
+        profile=sensor.sea.profile, array=sensor.array,
         installation=sensor.sea.installation,
     )  # fmt: skip
     p = 2 if sensor.range_noise is None else 3
@@ -199,3 +198,32 @@ def sea_link_information(
     if p == 3:
         R[..., 2, 2] += float(sensor.range_noise) ** 2  # type: ignore[arg-type]
     return H, R
+
+
+def mission_link_geometry(
+    setup: MissionSetup,
+    true_position: FloatArray,
+    usv_pose: FloatArray,
+    *,
+    link: LinkBudget,
+    sea: SeaFixSensor | None,
+) -> LinkGeometry:
+    """:func:`~usblkit.mission.measurement.link_geometry` of a setup along the tracks.
+
+    ``true_position`` (T, m, 3) [m], ``usv_pose`` (T, 3); ``link`` the setup's link budget (or
+    its cached form). At sea (``sea`` given) the true-state Jacobian and nuisance noise (for
+    the PCRLB) are the at-sea model's (:func:`sea_link_information`).
+    """
+    geometry = link_geometry(
+        true_position,
+        usv_pose,
+        link=link,
+        noise=setup.noise,
+        fix=setup.fix,
+        range_noise=setup.range_noise,
+        array=setup.array,
+    )
+    if sea is None:
+        return geometry
+    H, R = sea_link_information(true_position, usv_pose, sea)
+    return replace(geometry, jacobian=H, noise=R)
