@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import threading
+from dataclasses import asdict
 
 import numpy as np
 import pytest
@@ -32,7 +33,7 @@ def test_plan_view_is_the_planner_route(paper: st.Scenario) -> None:
     seg = np.hypot(np.diff(v.route_x), np.diff(v.route_y)).sum()
     assert seg == pytest.approx(v.length, rel=2e-3)
     assert v.detection_range == pytest.approx(
-        acoustics.detection_range(**paper.link_budget_kwargs())
+        acoustics.detection_range(**asdict(paper.link_budget()))
     )
 
 
@@ -50,7 +51,7 @@ def test_map_is_the_fisher_information_of_the_auvs(paper: st.Scenario) -> None:
     auv = np.array([[a.x, a.y, a.depth] for a in paper.auvs])
     i, j = 3, 7
     J = fisher.fisher_information(
-        np.array([m.x[j], m.y[i]]), auv, **paper.array_kwargs(), phase_noise=0.01
+        np.array([m.x[j], m.y[i]]), auv, array=paper.array(), phase_noise=0.01
     )
     assert m.lg_det[i, j] == pytest.approx(float(fisher.log10_det(J)), rel=1e-12)
     assert m.point_error[i, j] == pytest.approx(float(fisher.point_error_bound(J)), rel=1e-12)
@@ -75,13 +76,13 @@ def test_link_view_sigma_from_snr() -> None:
     sc = load_scenario("paper-realistic-sl")
     v = st.link_view(sc)
     S = math.hypot(sc.formation.horizontal_distance, sc.formation.depth)
-    kw = {k: val for k, val in sc.link_budget_kwargs().items() if k != "detection_threshold"}
+    kw = {k: val for k, val in asdict(sc.link_budget()).items() if k != "detection_threshold"}
     snr = float(acoustics.signal_to_noise_ratio(S, **kw))
     assert v.snr_db == pytest.approx(snr)
     # σ = sqrt(2 / (N 10^(SNR/10))), evaluated by hand
     assert v.phase_noise == pytest.approx(math.sqrt(2.0 / (sc.usbl.snr_samples * 10 ** (snr / 10))))
     assert v.summary["detection_range_m"] == pytest.approx(
-        acoustics.detection_range(**sc.link_budget_kwargs())
+        acoustics.detection_range(**asdict(sc.link_budget()))
     )
 
 
@@ -118,7 +119,7 @@ def test_monte_carlo_is_run_trials_and_reports_progress(paper: st.Scenario) -> N
     v = st.monte_carlo(sc, progress=lambda d, t: seen.append((d, t)), chunk_size=16_384)
     ref = montecarlo.run_trials(
         montecarlo.TrialGeometry.ring([0.0, 1000.0], 800.0, azimuths=formation.optimal_azimuths(3)),
-        array=usbl.UsblArray(**sc.array_kwargs()), noise=usbl.MeasurementNoise(phase=0.01),
+        array=sc.array(), noise=usbl.MeasurementNoise(phase=0.01),
         estimator="shared-offset", design=montecarlo.TrialDesign(n_samples=200, seed=0),
     )  # fmt: skip
     np.testing.assert_array_equal(v.point_error, ref.point_error)  # chunking never changes draws

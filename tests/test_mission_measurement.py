@@ -8,12 +8,15 @@
 
 from __future__ import annotations
 
+from dataclasses import asdict
+
 import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
 from usblkit import acoustics, mission, usbl
 from usblkit.mission.measurement import Fix, FixSensor, link_geometry
+from usblkit.usbl import UsblArray
 
 ARRAY = {"frequency": 10e3, "spacing": 0.04, "sound_speed": 1500.0}
 ARR = usbl.UsblArray(**ARRAY)
@@ -84,7 +87,7 @@ def test_measurement_model_against_finite_differences(with_range):
         noise=usbl.MeasurementNoise(),
         rng=np.random.default_rng(0),
         heading=psi,
-        **ARRAY,
+        array=UsblArray(**ARRAY),
     )
     expect = meas.phase_differences[0]
     if with_range:
@@ -137,7 +140,7 @@ def test_link_geometry_is_the_link_budget_at_the_slant_range(sigma_model):
     )  # fmt: skip
     S = np.sqrt(np.sum((pos[..., :2] - usv[:, None, :2]) ** 2, axis=-1) + pos[..., 2] ** 2)
     assert_allclose(g.slant_range, S, rtol=1e-14)
-    assert_allclose(g.echo_margin, acoustics.echo_margin(S, **LINK.kwargs()), rtol=1e-14)
+    assert_allclose(g.echo_margin, acoustics.echo_margin(S, **asdict(LINK)), rtol=1e-14)
     expect = (
         acoustics.phase_noise_from_snr(g.echo_margin + 10.0, n_samples=50)
         if sigma_model == "snr"

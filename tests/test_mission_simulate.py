@@ -11,6 +11,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+from dataclasses import asdict
 
 import numpy as np
 import pytest
@@ -138,7 +139,7 @@ def test_negative_echo_margin_misses():
     assert np.all(r.slot_echo_margin[neg] < 0.0)
     assert np.all(r.slot_echo_margin[r.slot_outcome == mission.FIX] >= 0.0)
     # EM of a slot = the link budget at its range + the fading draw
-    em = acoustics.echo_margin(r.slot_range, **sc.link_budget_kwargs())
+    em = acoustics.echo_margin(r.slot_range, **asdict(sc.link_budget()))
     fade = r.slot_echo_margin - em
     assert abs(np.std(fade) - 3.0) < 4 * 3.0 / math.sqrt(2 * fade.size)
 
@@ -440,7 +441,7 @@ def test_injected_guidance_and_config_types():
         fleet=mission.Fleet(auv, [a.min_spacing for a in sc.auvs], auto.fleet.names),
         usv=mission.Vessel(sc.usv.start.as_array(), sc.usv.turning_radius, sc.usv.speed),
         array=usbl.UsblArray(sc.sonar.frequency, sc.usbl.spacing, sc.environment.sound_speed),
-        link=acoustics.LinkBudget(**sc.link_budget_kwargs()),
+        link=sc.link_budget(),
         noise=usbl.MeasurementNoise(phase=sc.usbl.phase_noise),
         duration=40.0,
     )
@@ -449,7 +450,7 @@ def test_injected_guidance_and_config_types():
     assert_array_equal(a.estimate, b.estimate)
     assert_array_equal(a.slot_start, b.slot_start)
     with pytest.raises(ValueError, match="link must be a LinkBudget"):
-        dataclasses.replace(hand, link=sc.link_budget_kwargs())
+        dataclasses.replace(hand, link=dataclasses.asdict(sc.link_budget()))
     with pytest.raises(ValueError, match="planner_mode"):
         mission.Vessel(sc.usv.start.as_array(), 3.0, 2.0, "bogus")  # type: ignore[arg-type]
     with pytest.raises(ValueError, match="min_spacing must have shape"):

@@ -42,9 +42,7 @@ def test_straight_ray_fix_is_biased_by_refraction() -> None:
     r = run_trials(TrialGeometry.of(AUV[1:]), array=ARRAY, noise=small, estimator="sea-straight",
                    sea=SeaSetup(profile=MUNK), design=design)  # fmt: skip
     p = np.hypot(AUV[1:, 0, 0], AUV[1:, 0, 1])
-    ref = refraction_bias(
-        MUNK, depth=800.0, horizontal_distance=p, array_depth=0.0, frequency=10e3, spacing=0.04
-    )
+    ref = refraction_bias(MUNK, depth=800.0, horizontal_distance=p, array_depth=0.0, array=ARRAY)
     assert_allclose(np.linalg.norm(r.bias[:, 0], axis=-1), ref["bias_3d_m"], rtol=2e-3)
     assert np.all(r.mean_square_error > 100 * r.bound)
 

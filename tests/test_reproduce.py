@@ -11,6 +11,7 @@ import subprocess
 import sys
 import tempfile
 import uuid
+from dataclasses import asdict
 from pathlib import Path
 
 import matplotlib.image as mpimg
@@ -50,7 +51,7 @@ def test_every_file_is_written(report_dir: Path) -> None:
 
 def test_results_agree_with_library(paper_scenario, report_dir: Path) -> None:
     results = json.loads((report_dir / "results.json").read_text())
-    kw = paper_scenario.link_budget_kwargs()
+    kw = asdict(paper_scenario.link_budget())
     lb = results["link_budget"]
     assert_allclose(lb["detection_range_m"], acoustics.detection_range(**kw), rtol=1e-12)
     assert_allclose(lb["noise_level_db"], 32.689453, atol=5e-7)
@@ -82,7 +83,7 @@ def _fig7_m2_ratio(sc, mc: dict, seed: int) -> np.ndarray:
     """The m = 2 Monte Carlo ratio of Fig. 7 recomputed by the library with ``seed``."""
     ref = montecarlo.run_trials(
         montecarlo.TrialGeometry.ring(mc["m2"]["horizontal_distance_m"], 800.0, n_auv=2),
-        array=usbl.UsblArray(**sc.array_kwargs()),
+        array=sc.array(),
         noise=usbl.MeasurementNoise(phase=sc.usbl.phase_noise),
         estimator="shared-offset",
         design=montecarlo.TrialDesign(n_samples=mc["samples"], seed=seed),
@@ -305,14 +306,12 @@ def test_figures_contain_expected_artists(paper_scenario) -> None:
     from usblkit.figures.theta import plot_theta_lines
 
     sc = paper_scenario
-    fig = plot_link_budget(
-        sc.link_budget_kwargs(), overlays=({"source_level": 190.0},), region=3000.0
-    )
+    fig = plot_link_budget(sc.link_budget(), overlays=({"source_level": 190.0},), region=3000.0)
     em_ax, nl_ax = fig.axes
     assert len(em_ax.get_lines()) >= 5  # two EM curves, their r_c markers, the zero line
     assert len(nl_ax.get_lines()) == 6  # four components, the total, the operating point
     assert any(isinstance(c, Rectangle) for c in em_ax.patches)  # the 3 km region
-    kw = {**sc.array_kwargs(), "phase_noise": 0.01}
+    kw = {"array": sc.array(), "phase_noise": 0.01}
     sweep = analysis.theta_sweep(
         "m3",
         theta=np.radians(np.linspace(0, 180, 13)),
@@ -388,7 +387,7 @@ def test_claims_fig7_bound_vs_measured_and_max_z(claims: tuple[dict, str]) -> No
 def test_claims_link_budget(paper_scenario, claims: tuple[dict, str]) -> None:
     results, text = claims
     lb = results["link_budget"]
-    kw = paper_scenario.link_budget_kwargs()
+    kw = asdict(paper_scenario.link_budget())
     table = lb["detection_range_by_bandwidth"]
     region = lb["region_m"]
     for sl, row in zip(table["source_level_db"], table["detection_range_m"], strict=True):
@@ -460,7 +459,7 @@ def test_claims_route(claims: tuple[dict, str]) -> None:
 def test_claims_theta(paper_scenario, claims: tuple[dict, str]) -> None:
     results, text = claims
     sc = paper_scenario
-    kw = {**sc.array_kwargs(), "phase_noise": sc.usbl.phase_noise}
+    kw = {"array": sc.array(), "phase_noise": sc.usbl.phase_noise}
     for fig, family in (("fig8", "m3"), ("fig9", "m4")):
         n = results[fig]
         sweep = analysis.theta_sweep(

@@ -31,7 +31,7 @@ from usblkit import sweep
 from usblkit.cli import app
 from usblkit.montecarlo import TrialDesign, TrialGeometry, run_trials
 from usblkit.sweep import SweepSpecError, cell_seed, compute_cells, loads_sweep, run_sweep
-from usblkit.usbl import MeasurementNoise, UsblArray
+from usblkit.usbl import MeasurementNoise
 
 K_PAPER = 2 * math.pi * 10e3 * 0.04 / 1500.0  # SPEC §2: 1.6755160819 rad
 
@@ -266,7 +266,7 @@ def test_monte_carlo_cell_is_a_thin_adapter_over_run_trials(mc_spec: sweep.Sweep
         TrialGeometry.ring(
             float(par["horizontal_distance"][0]), float(par["depth"][0]), n_auv=int(par["m"][0])
         ),
-        array=UsblArray(**mc_spec.scenario.array_kwargs()),
+        array=mc_spec.scenario.array(),
         noise=MeasurementNoise(phase=float(par["phase_noise"][0])),
         estimator=str(par["estimator"][0]),  # type: ignore[arg-type]
         design=TrialDesign(n_samples=int(par["samples"][0]), seed=cell_seed(mc_spec.seed, cell)),

@@ -67,9 +67,7 @@ def fim_map(
     max_distance: float,
     max_depth: float,
     n_points: int,
-    frequency: float,
-    spacing: float,
-    sound_speed: float,
+    array: UsblArray,
     phase_noise: float,
     progress: Callable[[int, int], None] | None = None,
 ) -> FimMap:
@@ -86,8 +84,8 @@ def fim_map(
         Grid extent [m].
     n_points : int
         Grid points per axis, >= 2.
-    frequency, spacing, sound_speed : float
-        [Hz], [m], [m/s].
+    array : UsblArray
+        f [Hz], d [m], c [m/s].
     phase_noise : float
         sigma [rad].
     progress : callable, optional
@@ -110,9 +108,7 @@ def fim_map(
             np.where(origin, 1.0, P),
             Z,
             phi,
-            frequency=frequency,
-            spacing=spacing,
-            sound_speed=sound_speed,
+            array=array,
             phase_noise=phase_noise,
         )
         block[origin] = np.nan
@@ -147,9 +143,7 @@ def theta_sweep(
     theta: ArrayLike,
     horizontal_distance: ArrayLike,
     depth: float,
-    frequency: float,
-    spacing: float,
-    sound_speed: float,
+    array: UsblArray,
     phase_noise: float,
 ) -> ThetaSweep:
     """lg det J_m for the paper's theta families at one depth.
@@ -172,9 +166,7 @@ def theta_sweep(
             p,
             z,
             phis[i],
-            frequency=frequency,
-            spacing=spacing,
-            sound_speed=sound_speed,
+            array=array,
             phase_noise=phase_noise,
         )
     return ThetaSweep(family, th, p, z, lg, np.asarray(formation.spread(phis), dtype=float))
@@ -218,9 +210,7 @@ def formation_summary(
     *,
     horizontal_distance: float,
     depth: float,
-    frequency: float,
-    spacing: float,
-    sound_speed: float,
+    array: UsblArray,
     phase_noise: float,
     azimuths: ArrayLike | None = None,
 ) -> FormationSummary:
@@ -236,9 +226,7 @@ def formation_summary(
     J = fisher.fisher_information(
         np.zeros(2),
         auvs,
-        frequency=frequency,
-        spacing=spacing,
-        sound_speed=sound_speed,
+        array=array,
         phase_noise=phase_noise,
     )
     return FormationSummary(
@@ -272,7 +260,7 @@ def scenario_r_m(sc: Scenario, policy: str | None = None) -> float:
     return formation.r_m(
         azimuths=formation.optimal_azimuths(len(sc.auvs)),
         depth=max(depth, 1.0),  # argmax ignores it (r_m = 0 for every depth)
-        **sc.array_kwargs(),
+        array=sc.array(),
         phase_noise=sc.usbl.phase_noise,
         policy=policy,  # type: ignore[arg-type]
         fraction=p.det_fraction,
@@ -282,30 +270,27 @@ def scenario_r_m(sc: Scenario, policy: str | None = None) -> float:
 
 def link_budget_summary(sc: Scenario) -> dict[str, Any]:
     """Headline numbers of the scenario's link budget, Eqs. (1)-(9) (SI units, levels in dB)."""
-    kw = sc.link_budget_kwargs()
-    env = {"wind_speed": kw["wind_speed"], "shipping": kw["shipping"]}
-    rc = float(acoustics.detection_range(**kw))
-    nl = float(acoustics.noise_spectrum_level(kw["frequency"], **env))
-    comps = acoustics.noise_components(kw["frequency"], **env)
+    link = sc.link_budget()
+    rc = link.detection_range()
+    nl = link.noise_level()
+    comps = acoustics.noise_components(
+        link.frequency, wind_speed=link.wind_speed, shipping=link.shipping
+    )
     out: dict[str, Any] = {
         "scenario": sc.name,
-        "source_level_db": kw["source_level"],
-        "frequency_hz": kw["frequency"],
-        "bandwidth_hz": kw["bandwidth"],
-        "spreading": kw["spreading"],
+        "source_level_db": link.source_level,
+        "frequency_hz": link.frequency,
+        "bandwidth_hz": link.bandwidth,
+        "spreading": link.spreading,
         "detection_range_m": rc,
         "noise_level_db": nl,
-        "noise_level_in_band_db": nl + 10.0 * math.log10(kw["bandwidth"]),
+        "noise_level_in_band_db": nl + 10.0 * math.log10(link.bandwidth),
         "noise_components_db": {k: float(v) for k, v in comps.items()},
-        "absorption_db_per_km": float(acoustics.thorp_absorption(kw["frequency"])),
-        "directivity_index_db": float(acoustics.directivity_index(kw["n_transducers"])),
-        "max_transmission_loss_db": float(
-            acoustics.max_transmission_loss(**{k: v for k, v in kw.items() if k != "spreading"})
-        ),
-        "transmission_loss_at_detection_range_db": float(
-            acoustics.transmission_loss(rc, frequency=kw["frequency"], spreading=kw["spreading"])
-        ),
-        "echo_margin_at_detection_range_db": float(acoustics.echo_margin(rc, **kw)),
+        "absorption_db_per_km": float(acoustics.thorp_absorption(link.frequency)),
+        "directivity_index_db": float(acoustics.directivity_index(link.n_transducers)),
+        "max_transmission_loss_db": float(link.max_transmission_loss()),
+        "transmission_loss_at_detection_range_db": float(link.transmission_loss(rc)),
+        "echo_margin_at_detection_range_db": float(link.echo_margin(rc)),
     }
     return out
 
@@ -333,9 +318,9 @@ def run_scenario_trials(
     sc: Scenario, *, seed: int, n_jobs: int = 1, progress: Callable[[int, int], None] | None = None
 ) -> dict[int, montecarlo.TrialResult]:
     """One :func:`montecarlo.run_trials` per formation size of the scenario's [montecarlo]."""
-    mc = sc.montecarlo
+    mc, array = sc.montecarlo, sc.array()
     return montecarlo.trials_by_formation_size(
-        array=UsblArray(**sc.array_kwargs()),
+        array=array,
         noise=MeasurementNoise(phase=sc.usbl.phase_noise),
         depth=mc.depth,
         horizontal_distance=mc.horizontal_distances,

@@ -170,12 +170,9 @@ def error_budget(
     elevation: ArrayLike,
     profile: ocean.SoundSpeedProfile,
     noise: SeaNoise,
-    frequency: float,
-    spacing: float,
+    array: usbl.UsblArray,
     array_depth: float = 0.0,
-    roll: float = 0.0,
-    pitch: float = 0.0,
-    heading: float = 0.0,
+    attitude: usbl.Attitude | None = None,
     installation: usbl.Installation | None = None,
 ) -> ErrorBudget:
     """Error budget of the one-AUV USBL fix (see the module docstring for the model).
@@ -190,12 +187,12 @@ def error_budget(
         The water (truth, and the ray-traced processor's model).
     noise : usblkit.fisher.SeaNoise
         1σ of each random source (phase > 0 or timing > 0 not required: a 0 source is 0).
-    frequency, spacing : float
-        Array [Hz], [m].
+    array : usblkit.usbl.UsblArray
+        f [Hz], d [m] (K from c at the array's depth in ``profile``).
     array_depth : float
         z_a [m] of the array (inside the profile); the AUV is at z_a + S sin e.
-    roll, pitch, heading : float
-        Nominal attitude [rad].
+    attitude : usblkit.usbl.Attitude, optional
+        Nominal attitude (roll, pitch, heading) [rad], scalars; default level, heading 0.
     installation : usblkit.usbl.Installation, optional
         Nominal misalignment (the residual is ``noise.misalignment``) and lever arm.
 
@@ -214,15 +211,15 @@ def error_budget(
     z = np.where(outside, za + 1.0, z)
     # the antenna above the array so that the array (with the lever arm) is at z_a, x = y = 0
     inst = installation or usbl.Installation()
-    pose0 = usbl.array_pose(np.zeros(3), roll=roll, pitch=pitch, heading=heading, installation=inst)
+    att = attitude or usbl.Attitude()
+    pose0 = usbl.array_pose(np.zeros(3), attitude=att, installation=inst)
     antenna = -pose0.position + np.array([0.0, 0.0, za])
     shadow = _shadow(profile, za, z, p) | outside
     pp = np.where(shadow, 1.0, p)
     zz = np.where(shadow, za + 1.0, z)
     auv = np.stack([pp, np.zeros_like(pp), zz], axis=-1)[..., None, :]  # (n_e, n_s, 1, 3)
     kw: dict[str, Any] = {
-        "frequency": frequency, "spacing": spacing, "profile": profile, "roll": roll,
-        "pitch": pitch, "heading": heading, "installation": inst,
+        "array": array, "profile": profile, "attitude": att, "installation": inst,
     }  # fmt: skip
     jac = usbl.sea_jacobian(antenna, auv, **kw)
     Hi = np.linalg.inv(jac.auv_position[..., 0, :, :])  # (n_e, n_s, 3, 3)

@@ -46,11 +46,12 @@ from usblkit import acoustics, ocean
 from usblkit._types import ArrayLike, FloatArray
 from usblkit._validation import as_float_array, check_last_axis, check_positive, check_range
 from usblkit.usbl import (
+    Attitude,
     Installation,
     SeaJacobian,
+    UsblArray,
     relative_geometry,
     sea_jacobian,
-    wavenumber_spacing,
 )
 from usblkit.vocab import DepthMode
 
@@ -83,80 +84,45 @@ class SnrPhaseNoise:
     """Range-dependent phase noise from the link budget (``sigma_model = "snr"``, SPEC §1, §3).
 
     sigma(S) = sqrt(2 / (N 10^(SNR(S)/10))) with SNR(S) the echo margin at one-way range S with
-    DT = 0 (:func:`usblkit.acoustics.signal_to_noise_ratio`) and N = ``n_samples``
-    (:func:`usblkit.acoustics.phase_noise_from_snr`). The frequency is the array's.
+    DT = 0 (:meth:`usblkit.acoustics.LinkBudget.signal_to_noise_ratio`) and N = ``n_samples``
+    (:func:`usblkit.acoustics.phase_noise_from_snr`). The frequency is the link's (the
+    array's: ``Scenario.link_budget()`` and ``Scenario.array()`` share ``[sonar]``).
 
     Attributes
     ----------
-    source_level : float
-        SL [dB re 1 uPa at 1 m].
-    target_strength : float
-        TS [dB].
-    n_transducers : float
-        n_tr [-], DI = 10 log10 n_tr.
-    wind_speed : float
-        [m/s].
-    shipping : float
-        Shipping activity [-], in [0, 1].
+    link : usblkit.acoustics.LinkBudget
+        SL, TS, n_tr, f, wind, shipping, B and k of the echo (its DT is not used).
     n_samples : float
         Independent samples per phase estimate N [-], >= 1.
-    bandwidth : float
-        Noise bandwidth [Hz] (1 Hz: the paper's spectral-level convention).
-    spreading : float
-        Spreading factor k of the transmission loss.
 
     .. note:: With the paper's SL = 500 dB the SNR exceeds the +300 dB accepted by
        :func:`~usblkit.acoustics.phase_noise_from_snr` (sigma would be ~1e-17 rad): use a
        realistic source level (e.g. 190 dB) with this model.
     """
 
-    source_level: float
-    target_strength: float
-    n_transducers: float
-    wind_speed: float
-    shipping: float
+    link: acoustics.LinkBudget
     n_samples: float
-    bandwidth: float = 1.0
-    spreading: float = 2.0
 
     def __post_init__(self) -> None:
-        checks = {
-            "source_level": {"lo": -100.0, "hi": 1000.0, "unit": "dB"},
-            "target_strength": {"lo": -200.0, "hi": 200.0, "unit": "dB"},
-            "n_transducers": {"lo": 1.0},
-            "wind_speed": {"lo": 0.0, "unit": "m/s"},
-            "shipping": {"lo": 0.0, "hi": 1.0},
-            "n_samples": {"lo": 1.0},
-            "bandwidth": {"lo": 0.0, "lo_open": True, "unit": "Hz"},
-            "spreading": {"lo": 0.0, "hi": 4.0, "lo_open": True},
-        }
-        for name, kw in checks.items():
-            val = float(check_range(name, getattr(self, name), **kw))  # type: ignore[arg-type]
-            object.__setattr__(self, name, val)
-
-    def sigma(self, slant_range: ArrayLike, *, frequency: float) -> FloatArray:
-        """Phase-difference standard deviation at slant range S [m] and frequency [Hz] -> [rad]."""
-        snr = acoustics.signal_to_noise_ratio(
-            slant_range,
-            source_level=self.source_level,
-            target_strength=self.target_strength,
-            n_transducers=self.n_transducers,
-            frequency=frequency,
-            wind_speed=self.wind_speed,
-            shipping=self.shipping,
-            bandwidth=self.bandwidth,
-            spreading=self.spreading,
+        if not isinstance(self.link, acoustics.LinkBudget):
+            raise ValueError(f"link must be a LinkBudget; got {type(self.link).__name__}")
+        object.__setattr__(
+            self, "n_samples", float(check_range("n_samples", self.n_samples, lo=1.0))
         )
+
+    def sigma(self, slant_range: ArrayLike) -> FloatArray:
+        """Phase-difference standard deviation at slant range S [m] -> [rad]."""
+        snr = self.link.signal_to_noise_ratio(slant_range)
         return acoustics.phase_noise_from_snr(snr, n_samples=self.n_samples)
 
 
 PhaseNoise = float | ArrayLike | SnrPhaseNoise
 
 
-def _sigma(phase_noise: PhaseNoise, S: FloatArray, frequency: float) -> FloatArray:
+def _sigma(phase_noise: PhaseNoise, S: FloatArray) -> FloatArray:
     """Phase sigma broadcast against S (..., m) [rad]."""
     if isinstance(phase_noise, SnrPhaseNoise):
-        return phase_noise.sigma(S, frequency=frequency)
+        return phase_noise.sigma(S)
     return check_positive("phase_noise", phase_noise, unit="rad")
 
 
@@ -233,9 +199,7 @@ def measurement_jacobian(
     usv_xy: ArrayLike,
     auv_xyz: ArrayLike,
     *,
-    frequency: float,
-    spacing: float,
-    sound_speed: float,
+    array: UsblArray,
 ) -> FloatArray:
     r"""Jacobian of the phase measurements w.r.t. the USV position, Eqs. (25)-(26) of [1].
 
@@ -253,8 +217,8 @@ def measurement_jacobian(
         USV position [m].
     auv_xyz : array_like, shape (..., m, 3)
         AUV positions [m].
-    frequency, spacing, sound_speed : float
-        [Hz], [m], [m/s].
+    array : UsblArray
+        f [Hz], d [m], c [m/s].
 
     Returns
     -------
@@ -262,7 +226,7 @@ def measurement_jacobian(
         H[..., k, i, j] = ∂(Δφ_i of AUV k)/∂X_j [rad/m], i over (x, y) phases, j over (x, y).
     """
     usv_xy, auv_xyz = _check_geometry(usv_xy, auv_xyz)
-    K = wavenumber_spacing(frequency=frequency, spacing=spacing, sound_speed=sound_speed)
+    K = array.wavenumber_spacing
     u, v, z, S = relative_geometry(usv_xy, auv_xyz)
     g = -K / S**3
     S2 = S * S
@@ -344,9 +308,7 @@ def per_auv_fisher_information(
     usv_xy: ArrayLike,
     auv_xyz: ArrayLike,
     *,
-    frequency: float,
-    spacing: float,
-    sound_speed: float,
+    array: UsblArray,
     phase_noise: PhaseNoise,
     timing_noise: float | None = None,
     depth: DepthMode = "known",
@@ -371,8 +333,8 @@ def per_auv_fisher_information(
         USV position [m].
     auv_xyz : array_like, shape (..., m, 3)
         AUV positions [m].
-    frequency, spacing, sound_speed : float
-        [Hz], [m], [m/s].
+    array : UsblArray
+        f [Hz], d [m], c [m/s].
     phase_noise : float, array_like (..., m) or SnrPhaseNoise
         Phase-difference standard deviation sigma [rad] (constant, or per AUV), or a
         link-budget model giving sigma(S_k) (``sigma_model = "snr"``).
@@ -394,11 +356,11 @@ def per_auv_fisher_information(
         use :func:`fisher_information`, which never forms this (..., m, n, n) array.
     """
     usv_xy, auv_xyz = _check_geometry(usv_xy, auv_xyz)
-    K = wavenumber_spacing(frequency=frequency, spacing=spacing, sound_speed=sound_speed)
+    K = array.wavenumber_spacing
     sigma_z = _check_options(depth, depth_noise, timing_noise)
-    sigma_S = _range_sigma(timing_noise, sound_speed)
+    sigma_S = _range_sigma(timing_noise, array.sound_speed)
     u, v, z, S = relative_geometry(usv_xy, auv_xyz)
-    sigma = _sigma(phase_noise, S, frequency)
+    sigma = _sigma(phase_noise, S)
     e = _entries(u, v, z, S, K=K, sigma=sigma, sigma_S=sigma_S, depth=depth, sigma_z=sigma_z)
     return _assemble(e, 2 if depth == "known" else 3)
 
@@ -407,9 +369,7 @@ def fisher_information(
     usv_xy: ArrayLike,
     auv_xyz: ArrayLike,
     *,
-    frequency: float,
-    spacing: float,
-    sound_speed: float,
+    array: UsblArray,
     phase_noise: PhaseNoise,
     timing_noise: float | None = None,
     depth: DepthMode = "known",
@@ -428,9 +388,9 @@ def fisher_information(
     ndarray, shape (..., n, n)
         J_m [1/m²], n = 2 (depth known) or 3 (``depth="unknown"``).
     """
-    K = wavenumber_spacing(frequency=frequency, spacing=spacing, sound_speed=sound_speed)
+    K = array.wavenumber_spacing
     sigma_z = _check_options(depth, depth_noise, timing_noise, shared=True)
-    sigma_S = _range_sigma(timing_noise, sound_speed)
+    sigma_S = _range_sigma(timing_noise, array.sound_speed)
     usv, auv = _check_geometry(usv_xy, auv_xyz)
     m = auv.shape[-2]
     fixed = _fixed_formation(auv, phase_noise, depth, K)
@@ -440,7 +400,7 @@ def fisher_information(
     acc: dict[str, FloatArray] = {}
     for k in range(m):
         u, v, z, S = relative_geometry(usv, auv[..., k : k + 1, :])
-        sigma = _sigma(_sigma_for_auv(phase_noise, k, m), S, frequency)
+        sigma = _sigma(_sigma_for_auv(phase_noise, k, m), S)
         e = _entries(u, v, z, S, K=K, sigma=sigma, sigma_S=sigma_S, depth=depth, sigma_z=sigma_z)
         for key, val in e.items():
             val = val[..., 0]
@@ -535,9 +495,7 @@ def information_determinant(
     usv_xy: ArrayLike,
     auv_xyz: ArrayLike,
     *,
-    frequency: float,
-    spacing: float,
-    sound_speed: float,
+    array: UsblArray,
     phase_noise: PhaseNoise,
     timing_noise: float | None = None,
 ) -> FloatArray:
@@ -555,8 +513,8 @@ def information_determinant(
         USV positions [m].
     auv_xyz : array_like, shape (m, 3) or (..., m, 3)
         AUV positions [m]; one fixed formation (m, 3) takes the fast grid path.
-    frequency, spacing, sound_speed : float
-        [Hz], [m], [m/s].
+    array : UsblArray
+        f [Hz], d [m], c [m/s].
     phase_noise : float, array_like (m,) or SnrPhaseNoise
         sigma [rad] (see :func:`per_auv_fisher_information`).
     timing_noise : float, optional
@@ -567,17 +525,15 @@ def information_determinant(
     ndarray, shape (...)
         det J_m [1/m⁴].
     """
-    K = wavenumber_spacing(frequency=frequency, spacing=spacing, sound_speed=sound_speed)
-    sigma_S = _range_sigma(timing_noise, sound_speed)
+    K = array.wavenumber_spacing
+    sigma_S = _range_sigma(timing_noise, array.sound_speed)
     usv, auv = _check_geometry(usv_xy, auv_xyz)
     fixed = _fixed_formation(auv, phase_noise, "known", K)
     if fixed is None:
         J = fisher_information(
             usv,
             auv,
-            frequency=frequency,
-            spacing=spacing,
-            sound_speed=sound_speed,
+            array=array,
             phase_noise=phase_noise,
             timing_noise=timing_noise,
         )
@@ -719,9 +675,7 @@ def per_auv_fisher_polar(
     horizontal_distance: ArrayLike,
     depth: ArrayLike,
     azimuth: ArrayLike,
-    frequency: float,
-    spacing: float,
-    sound_speed: float,
+    array: UsblArray,
     phase_noise: ArrayLike,
 ) -> FloatArray:
     r"""Per-AUV FIM in polar form (SPEC §3), Eq. (28) of [1] (corrected), (...) -> (..., 2, 2).
@@ -737,8 +691,8 @@ def per_auv_fisher_polar(
         z [m], >= 0.
     azimuth : array_like
         phi, the bearing of the AUV from the USV [rad], CCW from +x.
-    frequency, spacing, sound_speed : float
-        [Hz], [m], [m/s].
+    array : UsblArray
+        f [Hz], d [m], c [m/s].
     phase_noise : array_like
         sigma [rad].
 
@@ -747,7 +701,7 @@ def per_auv_fisher_polar(
     ndarray, shape (..., 2, 2)
         [1/m²].
     """
-    K = wavenumber_spacing(frequency=frequency, spacing=spacing, sound_speed=sound_speed)
+    K = array.wavenumber_spacing
     p = check_range("horizontal_distance", horizontal_distance, lo=0.0, unit="m")
     z = check_range("depth", depth, lo=0.0, unit="m")
     phi = as_float_array("azimuth", azimuth)
@@ -764,9 +718,7 @@ def det_closed_form(
     horizontal_distances: ArrayLike,
     depths: ArrayLike,
     azimuths: ArrayLike,
-    frequency: float,
-    spacing: float,
-    sound_speed: float,
+    array: UsblArray,
     phase_noise: float,
 ) -> FloatArray:
     r"""det J_m in closed form: Eq. (31) and the first line of Eq. (32) of [1] (corrected).
@@ -786,8 +738,8 @@ def det_closed_form(
     ----------
     horizontal_distances, depths, azimuths : array_like, shape (..., m)
         p_k [m], z_k [m], phi_k [rad] of each AUV relative to the USV; broadcast.
-    frequency, spacing, sound_speed : float
-        [Hz], [m], [m/s].
+    array : UsblArray
+        f [Hz], d [m], c [m/s].
     phase_noise : float
         sigma [rad] (common to all AUVs, as in the paper).
 
@@ -796,7 +748,7 @@ def det_closed_form(
     ndarray, shape (...)
         det J_m [1/m⁴].
     """
-    K = wavenumber_spacing(frequency=frequency, spacing=spacing, sound_speed=sound_speed)
+    K = array.wavenumber_spacing
     sig = float(check_positive("phase_noise", phase_noise, unit="rad"))
     p = check_range("horizontal_distances", horizontal_distances, lo=0.0, unit="m")
     z = check_range("depths", depths, lo=0.0, unit="m")
@@ -818,9 +770,7 @@ def det_equal_range(
     depth: ArrayLike,
     spread: ArrayLike,
     n_auvs: int,
-    frequency: float,
-    spacing: float,
-    sound_speed: float,
+    array: UsblArray,
     phase_noise: float,
 ) -> FloatArray:
     r"""det J_m for m AUVs at a common slant range S₀ and elevation gamma₀ (SPEC §3, Eq. 33).
@@ -839,8 +789,8 @@ def det_equal_range(
         F [-] (:func:`usblkit.formation.spread`), in [0, m²/4].
     n_auvs : int
         m >= 1.
-    frequency, spacing, sound_speed : float
-        [Hz], [m], [m/s].
+    array : UsblArray
+        f [Hz], d [m], c [m/s].
     phase_noise : float
         sigma [rad].
 
@@ -849,7 +799,7 @@ def det_equal_range(
     ndarray
         det J_m [1/m⁴].
     """
-    K = wavenumber_spacing(frequency=frequency, spacing=spacing, sound_speed=sound_speed)
+    K = array.wavenumber_spacing
     sig = float(check_positive("phase_noise", phase_noise, unit="rad"))
     m = int(check_range("n_auvs", n_auvs, lo=1.0))
     p = check_range("horizontal_distance", horizontal_distance, lo=0.0, unit="m")
@@ -864,9 +814,7 @@ def fisher_information_ring(
     depth: ArrayLike,
     azimuths: ArrayLike,
     *,
-    frequency: float,
-    spacing: float,
-    sound_speed: float,
+    array: UsblArray,
     phase_noise: float | SnrPhaseNoise,
 ) -> FloatArray:
     r"""J_m of a ring formation on a grid of (p, z), cheaply (the maps of Fig. 5 of [1]).
@@ -888,8 +836,8 @@ def fisher_information_ring(
         z [m], >= 0; broadcast against p (not both 0).
     azimuths : array_like, shape (m,)
         phi_k [rad].
-    frequency, spacing, sound_speed : float
-        [Hz], [m], [m/s].
+    array : UsblArray
+        f [Hz], d [m], c [m/s].
     phase_noise : float or SnrPhaseNoise
         sigma [rad], or sigma(S) from the link budget.
 
@@ -898,7 +846,7 @@ def fisher_information_ring(
     ndarray, shape (..., 2, 2)
         J_m [1/m²].
     """
-    K = wavenumber_spacing(frequency=frequency, spacing=spacing, sound_speed=sound_speed)
+    K = array.wavenumber_spacing
     p = check_range("horizontal_distance", horizontal_distance, lo=0.0, unit="m")
     z = check_range("depth", depth, lo=0.0, unit="m")
     phi = as_float_array("azimuths", azimuths)
@@ -907,7 +855,7 @@ def fisher_information_ring(
     m = phi.size
     C, D = float(np.sum(np.cos(2.0 * phi))), float(np.sum(np.sin(2.0 * phi)))
     S2, s = _sin4(p, z)
-    sig = _sigma(phase_noise, np.sqrt(S2), frequency)
+    sig = _sigma(phase_noise, np.sqrt(S2))
     a = (K / sig) ** 2 / S2
     h = 0.5 * a * (1.0 - s)
     am = a * m
@@ -919,9 +867,7 @@ def log10_det_ring(
     depth: ArrayLike,
     azimuths: ArrayLike,
     *,
-    frequency: float,
-    spacing: float,
-    sound_speed: float,
+    array: UsblArray,
     phase_noise: float | SnrPhaseNoise,
 ) -> FloatArray:
     r"""lg det J_m of a ring formation on a grid of (p, z): the maps of Figs. 5, 8, 9 of [1].
@@ -939,7 +885,7 @@ def log10_det_ring(
     ndarray, shape (...)
         lg det J_m [lg(1/m⁴)]; -inf where det J_m = 0.
     """
-    K = wavenumber_spacing(frequency=frequency, spacing=spacing, sound_speed=sound_speed)
+    K = array.wavenumber_spacing
     p = check_range("horizontal_distance", horizontal_distance, lo=0.0, unit="m")
     z = check_range("depth", depth, lo=0.0, unit="m")
     phi = as_float_array("azimuths", azimuths)
@@ -950,9 +896,7 @@ def log10_det_ring(
             p,
             z,
             phi,
-            frequency=frequency,
-            spacing=spacing,
-            sound_speed=sound_speed,
+            array=array,
             phase_noise=phase_noise,
         )
         return log10_det(J)
@@ -1108,14 +1052,11 @@ def sea_per_auv_fisher_information(
     antenna_xyz: ArrayLike,
     auv_xyz: ArrayLike,
     *,
-    frequency: float,
-    spacing: float,
+    array: UsblArray,
     profile: ocean.SoundSpeedProfile,
     noise: SeaNoise,
     depth: DepthMode = "unknown",
-    roll: ArrayLike = 0.0,
-    pitch: ArrayLike = 0.0,
-    heading: ArrayLike = 0.0,
+    attitude: Attitude | None = None,
     installation: Installation | None = None,
 ) -> FloatArray:
     """Per-AUV Fisher information of its position at sea, with the nuisance terms.
@@ -1133,14 +1074,14 @@ def sea_per_auv_fisher_information(
         USV GNSS antenna (east, north, depth) [m].
     auv_xyz : array_like, shape (..., m, 3)
         AUVs [m].
-    frequency, spacing : float
-        [Hz], [m].
+    array : UsblArray
+        f [Hz], d [m] (K from c at the array's depth in ``profile``).
     profile : usblkit.ocean.SoundSpeedProfile
     noise : SeaNoise
         phase > 0 required.
     depth : {"unknown", "known"}
         Unknown: 3-D AUV position (east, north, depth); known: the horizontal position only.
-    roll, pitch, heading, installation
+    attitude, installation
         As :func:`usblkit.usbl.sea_measurements`.
 
     Returns
@@ -1153,8 +1094,8 @@ def sea_per_auv_fisher_information(
     if noise.phase <= 0.0:
         raise ValueError(f"noise.phase must be in (0, inf) rad; got {noise.phase:g}")
     jac = sea_jacobian(
-        antenna_xyz, auv_xyz, frequency=frequency, spacing=spacing, profile=profile,
-        roll=roll, pitch=pitch, heading=heading, installation=installation,
+        antenna_xyz, auv_xyz, array=array, profile=profile, attitude=attitude,
+        installation=installation,
     )  # fmt: skip
     with_time = noise.timing > 0.0
     rows = slice(0, 3 if with_time else 2)

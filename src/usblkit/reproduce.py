@@ -25,7 +25,7 @@ from typing import Any, Literal
 
 import numpy as np
 
-from usblkit import acoustics, analysis, formation, montecarlo, planning
+from usblkit import analysis, formation, montecarlo, planning
 from usblkit._types import ArrayLike
 from usblkit.figures._common import save_figure
 from usblkit.registry import Ref, Registry, load
@@ -192,7 +192,7 @@ _save = save_stage_figure
 
 
 def _link_budget_numbers(sc: Scenario) -> dict[str, Any]:
-    kw = sc.link_budget_kwargs()
+    link = sc.link_budget()
     summary = analysis.link_budget_summary(sc)
     numbers = {
         key: summary[key]
@@ -205,23 +205,23 @@ def _link_budget_numbers(sc: Scenario) -> dict[str, Any]:
             "max_transmission_loss_db",
         )
     }
-    numbers["detection_range_at_190_db_m"] = float(
-        acoustics.detection_range(**{**kw, "source_level": REALISTIC_SOURCE_LEVEL_DB})
-    )
-    levels = sorted({float(kw["source_level"]), REALISTIC_SOURCE_LEVEL_DB}, reverse=True)
-    numbers["bandwidth_hz"] = float(kw["bandwidth"])
+    numbers["detection_range_at_190_db_m"] = replace(
+        link, source_level=REALISTIC_SOURCE_LEVEL_DB
+    ).detection_range()
+    levels = sorted({link.source_level, REALISTIC_SOURCE_LEVEL_DB}, reverse=True)
+    numbers["bandwidth_hz"] = link.bandwidth
     numbers["detection_range_by_bandwidth"] = {
         "source_level_db": levels,
         "bandwidth_hz": list(REALISTIC_BANDWIDTHS_HZ),
         "detection_range_m": [
             [
-                float(acoustics.detection_range(**{**kw, "source_level": sl, "bandwidth": b}))
+                replace(link, source_level=sl, bandwidth=b).detection_range()
                 for b in REALISTIC_BANDWIDTHS_HZ
             ]
             for sl in levels
         ],
     }
-    excess = float(kw["source_level"]) - REALISTIC_SOURCE_LEVEL_DB
+    excess = link.source_level - REALISTIC_SOURCE_LEVEL_DB
     numbers["source_level_excess_db"] = excess
     numbers["source_level_excess_lg_intensity"] = excess / 10.0
     numbers["source_level_excess_lg_pressure"] = excess / 20.0
@@ -274,10 +274,9 @@ def stage_link_budget(ctx: Context) -> StageResult:
     from usblkit.figures.link_budget import plot_link_budget
 
     sc = ctx.scenario
-    kw = sc.link_budget_kwargs()
     n = _link_budget_numbers(sc)
     fig = plot_link_budget(
-        kw,
+        sc.link_budget(),
         title=f"Link budget ({sc.name})",
         overlays=(
             {"source_level": REALISTIC_SOURCE_LEVEL_DB},
@@ -345,16 +344,16 @@ def _detection_range_table(n: Mapping[str, Any]) -> Table:
 # ------------------------------------------------------------------------------------------
 
 
-def _fim_kwargs(sc: Scenario) -> dict[str, Any]:
-    return {**sc.array_kwargs(), "phase_noise": sc.usbl.phase_noise}
-
-
 def _formation_numbers(sc: Scenario) -> dict[str, Any]:
     f = sc.formation
     table: dict[str, Any] = {}
     for m in (1, 2, 3, 4):
         s = analysis.formation_summary(
-            m, horizontal_distance=f.horizontal_distance, depth=f.depth, **_fim_kwargs(sc)
+            m,
+            horizontal_distance=f.horizontal_distance,
+            depth=f.depth,
+            array=sc.array(),
+            phase_noise=sc.usbl.phase_noise,
         )
         table[f"m{m}"] = {
             "azimuths_deg": [round(math.degrees(a), 9) for a in s.azimuths],
@@ -379,18 +378,19 @@ def _formation_numbers(sc: Scenario) -> dict[str, Any]:
 def _sigma_scaling(sc: Scenario) -> dict[str, Any]:
     """lg det J_m and the bound at sigma and 10 sigma (m = 3): lengths ∝ σ, lg det −4 lg σ."""
     f = sc.formation
-    kw = _fim_kwargs(sc)
+    sigma = sc.usbl.phase_noise
     one, ten = (
         analysis.formation_summary(
             3,
             horizontal_distance=f.horizontal_distance,
             depth=f.depth,
-            **{**kw, "phase_noise": factor * kw["phase_noise"]},
+            array=sc.array(),
+            phase_noise=factor * sigma,
         )
         for factor in (1.0, 10.0)
     )
     return {
-        "phase_noise_rad": kw["phase_noise"],
+        "phase_noise_rad": sigma,
         "point_error_bound_ratio_for_10x_sigma": ten.point_error_bound / one.point_error_bound,
         "lg_det_shift_for_10x_sigma": ten.lg_det - one.lg_det,
     }
@@ -479,7 +479,8 @@ def _fig5_maps(sc: Scenario, n: int, max_distance: float, max_depth: float) -> l
             max_distance=max_distance,
             max_depth=max_depth,
             n_points=n,
-            **_fim_kwargs(sc),
+            array=sc.array(),
+            phase_noise=sc.usbl.phase_noise,
         )
         for _, fam, deg in _FIG5_PANELS
     ]
@@ -583,7 +584,8 @@ def _theta_numbers(ctx: Context, family: Literal["m3", "m4"]) -> tuple[dict[str,
             theta=theta,
             horizontal_distance=np.linspace(0.0, pmax, n_p),
             depth=z,
-            **_fim_kwargs(sc),
+            array=sc.array(),
+            phase_noise=sc.usbl.phase_noise,
         )
         for pmax in (z, 3000.0)
     )
@@ -592,7 +594,8 @@ def _theta_numbers(ctx: Context, family: Literal["m3", "m4"]) -> tuple[dict[str,
         theta=np.radians(np.linspace(0.0, 180.0, 4 * (n_th - 1) + 1)),
         horizontal_distance=np.asarray(THETA_LINE_DISTANCES_M),
         depth=z,
-        **_fim_kwargs(sc),
+        array=sc.array(),
+        phase_noise=sc.usbl.phase_noise,
     )
     best = sorted(float(b) for b in np.degrees(theta[np.argsort(far.lg_det[:, -1])[-2:]]))
     numbers: dict[str, Any] = {

@@ -26,9 +26,10 @@ References
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 
@@ -44,6 +45,7 @@ from usblkit._validation import (
 
 __all__ = [
     "ArrayPose",
+    "Attitude",
     "Installation",
     "SeaJacobian",
     "SeaMeasurement",
@@ -65,7 +67,6 @@ __all__ = [
     "round_trip_time",
     "simulate_measurements",
     "slant_range",
-    "wavenumber_spacing",
 ]
 
 InvalidPolicy = Literal["raise", "nan", "clip"]
@@ -102,12 +103,7 @@ class UsblArray:
         f = float(check_positive("frequency", self.frequency, unit="Hz"))
         d = float(check_positive("spacing", self.spacing, unit="m"))
         c = float(check_positive("sound_speed", self.sound_speed, unit="m/s"))
-        half_wavelength = c / (2.0 * f)
-        if d >= half_wavelength:
-            raise ValueError(
-                f"spacing must be in (0, {half_wavelength:g}) m (half a wavelength c/(2f) at "
-                f"f = {f:g} Hz, c = {c:g} m/s) to avoid phase ambiguity; got {d:g}"
-            )
+        _wavenumber_spacing(f, d, c)  # d < lambda/2
         object.__setattr__(self, "frequency", f)
         object.__setattr__(self, "spacing", d)
         object.__setattr__(self, "sound_speed", c)
@@ -117,10 +113,23 @@ class UsblArray:
         """lambda = c / f [m]."""
         return self.sound_speed / self.frequency
 
-    @property
+    @functools.cached_property
     def wavenumber_spacing(self) -> float:
         """K = 2 pi f d / c [rad]: the phase difference of a source on the pair's axis."""
-        return 2.0 * math.pi * self.frequency * self.spacing / self.sound_speed
+        return float(_wavenumber_spacing(self.frequency, self.spacing, self.sound_speed))
+
+    def wavenumber_spacing_at(self, sound_speed: ArrayLike) -> FloatArray:
+        """K = 2 pi f d / c [rad] in water of sound speed c [m/s] (scalar or array).
+
+        For a true sound speed that differs from the array's nominal ``sound_speed`` (a
+        sound-speed error, or c at the array's depth at sea). Validates d < c/(2f).
+
+        Raises
+        ------
+        ValueError
+            If c <= 0 or d >= c/(2f) somewhere (phase ambiguity).
+        """
+        return _wavenumber_spacing(self.frequency, self.spacing, sound_speed)
 
     @property
     def element_positions(self) -> FloatArray:
@@ -131,15 +140,19 @@ class UsblArray:
         )
 
 
-def wavenumber_spacing(*, frequency: float, spacing: float, sound_speed: float) -> float:
-    """K = 2 pi f d / c [rad] of the array, validating d < lambda/2 (no phase ambiguity).
+def _wavenumber_spacing(f: float, d: float, c: ArrayLike) -> Any:
+    """K = 2 pi f d / c [rad], the one formula of K, for f > 0 [Hz] and d > 0 [m] (validated).
 
-    Parameters
-    ----------
-    frequency : float
-        f [Hz]. spacing : float, d [m]. sound_speed : float, c [m/s].
+    Checks c > 0 [m/s] and d < c/(2f) (no phase ambiguity). Scalar or array c.
     """
-    return UsblArray(frequency, spacing, sound_speed).wavenumber_spacing
+    c = np.asarray(c, dtype=float)
+    if np.any(c <= 0.0) or np.any(d >= c / (2.0 * f)):
+        lo = float(np.nanmin(c))
+        raise ValueError(
+            f"spacing must be in (0, {lo / (2.0 * f):g}) m (half a wavelength c/(2f) at "
+            f"f = {f:g} Hz, c = {lo:g} m/s) to avoid phase ambiguity; got {d:g}"
+        )
+    return 2.0 * math.pi * f * d / c
 
 
 def relative_geometry(
@@ -197,9 +210,7 @@ def phase_differences(
     usv_xy: ArrayLike,
     auv_xyz: ArrayLike,
     *,
-    frequency: float,
-    spacing: float,
-    sound_speed: float,
+    array: UsblArray,
 ) -> FloatArray:
     """Noise-free phase differences across the X and Y element pairs, Eqs. (13)-(14) of [1].
 
@@ -215,19 +226,15 @@ def phase_differences(
         USV position [m] (array axes along x and y).
     auv_xyz : array_like, shape (..., m, 3)
         AUV positions [m].
-    frequency : float
-        [Hz].
-    spacing : float
-        Pair spacing d [m], < c/(2f).
-    sound_speed : float
-        [m/s].
+    array : UsblArray
+        f [Hz], pair spacing d [m] and c [m/s] (K = ``array.wavenumber_spacing``).
 
     Returns
     -------
     ndarray, shape (..., m, 2)
         (Delta phi_x, Delta phi_y) [rad], each in [-K, K].
     """
-    K = wavenumber_spacing(frequency=frequency, spacing=spacing, sound_speed=sound_speed)
+    K = array.wavenumber_spacing
     u, v, _, S = relative_geometry(usv_xy, auv_xyz)
     return np.stack([K * u / S, K * v / S], axis=-1)
 
@@ -282,11 +289,23 @@ def range_from_round_trip(
     return 0.5 * c * (t - tau)
 
 
-def _direction_cosines(dphi: ArrayLike, K: float) -> tuple[FloatArray, FloatArray, FloatArray]:
+def _direction_cosines(
+    dphi: ArrayLike, K: float | FloatArray
+) -> tuple[FloatArray, FloatArray, FloatArray]:
     d = check_last_axis("dphi", as_float_array("dphi", dphi), 2)
     a = d[..., 0] / K
     b = d[..., 1] / K
     return a, b, a * a + b * b
+
+
+def _array_direction(
+    dphi: ArrayLike, K: float | FloatArray
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """Direction cosines a = dphi_x/K, b = dphi_y/K of the array frame, c = sqrt(1 - a² - b²)
+    (0 where noise makes a² + b² > 1) and a² + b²: the inversion of Eqs. (13)-(14) shared by
+    the paper's fix and the fix at sea."""
+    a, b, r2 = _direction_cosines(dphi, K)
+    return a, b, np.sqrt(np.clip(1.0 - r2, 0.0, None)), r2
 
 
 def _bad_direction_message(r2: FloatArray) -> str:
@@ -302,9 +321,7 @@ def position_from_phases_and_range(
     dphi: ArrayLike,
     slant_range: ArrayLike,
     *,
-    frequency: float,
-    spacing: float,
-    sound_speed: float,
+    array: UsblArray,
     invalid: InvalidPolicy = "raise",
 ) -> FloatArray:
     """AUV position relative to the USV from phases and slant range, Eqs. (10)-(12) of [1].
@@ -322,8 +339,8 @@ def position_from_phases_and_range(
         Measured (Delta phi_x, Delta phi_y) [rad], array axes along x, y.
     slant_range : array_like, shape (...)
         S [m], >= 0; broadcast against ``dphi[..., 0]``.
-    frequency, spacing, sound_speed : float
-        Array parameters [Hz], [m], [m/s] assumed by the processor.
+    array : UsblArray
+        The array (f [Hz], d [m], c [m/s]) the processor assumes.
     invalid : {"raise", "nan", "clip"}
         What to do where noise makes a² + b² > 1: raise ``ValueError``, return NaN for z, or
         clip z to 0 (x, y are kept).
@@ -333,16 +350,15 @@ def position_from_phases_and_range(
     ndarray, shape (..., 3)
         (x, y, z) of the AUV relative to the USV array [m], z positive down.
     """
-    K = wavenumber_spacing(frequency=frequency, spacing=spacing, sound_speed=sound_speed)
+    K = array.wavenumber_spacing
     S = check_nonnegative("slant_range", slant_range, unit="m")
-    a, b, r2 = _direction_cosines(dphi, K)
+    a, b, c, r2 = _array_direction(dphi, K)
     bad = r2 > 1.0
     if np.any(bad):
         if invalid == "raise":
             raise ValueError(_bad_direction_message(r2))
         if invalid not in ("nan", "clip"):
             raise ValueError(f"invalid must be one of 'raise', 'nan', 'clip'; got {invalid!r}")
-    c = np.sqrt(np.clip(1.0 - r2, 0.0, None))
     if invalid == "nan":
         c = np.where(bad, np.nan, c)
     a, b, c, S = np.broadcast_arrays(a, b, c, S)
@@ -353,9 +369,7 @@ def position_from_phases_and_depth(
     dphi: ArrayLike,
     depth: ArrayLike,
     *,
-    frequency: float,
-    spacing: float,
-    sound_speed: float,
+    array: UsblArray,
     invalid: Literal["raise", "nan"] = "raise",
 ) -> FloatArray:
     """Horizontal AUV offset from the phases and a known depth (no range) [m].
@@ -373,8 +387,8 @@ def position_from_phases_and_depth(
         (Delta phi_x, Delta phi_y) [rad].
     depth : array_like, shape (...)
         Depth z of the AUV below the array [m], >= 0.
-    frequency, spacing, sound_speed : float
-        [Hz], [m], [m/s].
+    array : UsblArray
+        f [Hz], d [m], c [m/s].
     invalid : {"raise", "nan"}
         Where a² + b² >= 1 (direction at or above the horizon: no finite solution) raise
         ``ValueError`` or return NaN.
@@ -384,7 +398,7 @@ def position_from_phases_and_depth(
     ndarray, shape (..., 2)
         (x, y) of the AUV relative to the USV [m].
     """
-    K = wavenumber_spacing(frequency=frequency, spacing=spacing, sound_speed=sound_speed)
+    K = array.wavenumber_spacing
     z = check_nonnegative("depth", depth, unit="m")
     a, b, r2 = _direction_cosines(dphi, K)
     bad = r2 >= 1.0
@@ -492,9 +506,7 @@ def simulate_measurements(
     *,
     noise: MeasurementNoise,
     rng: np.random.Generator,
-    frequency: float,
-    spacing: float,
-    sound_speed: float,
+    array: UsblArray,
     heading: ArrayLike = 0.0,
     turnaround_delay: float = 0.0,
     size: int | tuple[int, ...] | None = None,
@@ -522,8 +534,8 @@ def simulate_measurements(
         Noise levels; all zero gives the noise-free model.
     rng : numpy.random.Generator
         Source of randomness.
-    frequency, spacing, sound_speed : float
-        Array parameters [Hz], [m], and the sound speed assumed by the processor [m/s].
+    array : UsblArray
+        f [Hz], d [m], and the sound speed c assumed by the processor [m/s].
     heading : array_like, shape (...)
         True USV heading psi [rad], CCW from +x; broadcast against the batch shape.
     turnaround_delay : float
@@ -536,18 +548,11 @@ def simulate_measurements(
     Measurements
     """
     _check_noise_and_rng(noise, rng)
-    array = UsblArray(frequency, spacing, sound_speed)
-    c_true = _true_sound_speed(noise, sound_speed)
-    tau = float(check_nonnegative("turnaround_delay", turnaround_delay, unit="s"))
+    consts = MeasurementConstants.checked(
+        noise=noise, array=array, turnaround_delay=turnaround_delay
+    )
     psi = as_float_array("heading", heading)
     u, v, z, S, psi_b, usv_b = _batched_geometry(usv_xy, auv_xyz, psi)
-    consts = MeasurementConstants(
-        K_true=2.0 * math.pi * array.frequency * array.spacing / c_true,
-        c_true=c_true,
-        sound_speed=array.sound_speed,
-        turnaround_delay=tau,
-        noise=noise,
-    )
     return _measure(consts, u, v, z, S, psi_b, usv_b, noise.phase, _sample_shape(size), rng)
 
 
@@ -570,18 +575,17 @@ class MeasurementConstants:
         cls,
         *,
         noise: MeasurementNoise,
-        frequency: float,
-        spacing: float,
-        sound_speed: float,
+        array: UsblArray,
         turnaround_delay: float = 0.0,
     ) -> MeasurementConstants:
         """Validate the arguments of :func:`simulate_measurements` once."""
         if not isinstance(noise, MeasurementNoise):
             raise ValueError(f"noise must be a MeasurementNoise; got {type(noise).__name__}")
-        array = UsblArray(frequency, spacing, sound_speed)
-        c_true = _true_sound_speed(noise, sound_speed)
+        if not isinstance(array, UsblArray):
+            raise ValueError(f"array must be a UsblArray; got {type(array).__name__}")
+        c_true = _true_sound_speed(noise, array.sound_speed)
         return cls(
-            K_true=2.0 * math.pi * array.frequency * array.spacing / c_true,
+            K_true=float(array.wavenumber_spacing_at(c_true)),
             c_true=c_true,
             sound_speed=array.sound_speed,
             turnaround_delay=float(
@@ -811,6 +815,29 @@ class Installation:
             )
 
 
+@dataclass(frozen=True, eq=False)
+class Attitude:
+    """The vessel's attitude at each ping (batch shapes broadcast), marine conventions.
+
+    Attributes
+    ----------
+    roll : array_like, shape (...)
+        phi [rad], positive starboard side down.
+    pitch : array_like, shape (...)
+        theta [rad], positive bow up.
+    heading : array_like, shape (...)
+        psi [rad], positive bow to port (CCW from +x seen from above; the project's heading).
+    """
+
+    roll: ArrayLike = 0.0
+    pitch: ArrayLike = 0.0
+    heading: ArrayLike = 0.0
+
+    def __post_init__(self) -> None:
+        for name in ("roll", "pitch", "heading"):
+            object.__setattr__(self, name, as_float_array(name, getattr(self, name)))
+
+
 @dataclass(frozen=True)
 class ArrayPose:
     """Where the array is and how it is oriented at one ping (batch shapes broadcast).
@@ -830,9 +857,7 @@ class ArrayPose:
 def array_pose(
     antenna_xyz: ArrayLike,
     *,
-    roll: ArrayLike = 0.0,
-    pitch: ArrayLike = 0.0,
-    heading: ArrayLike = 0.0,
+    attitude: Attitude | None = None,
     installation: Installation | None = None,
 ) -> ArrayPose:
     """Array position antenna + F R(att) l and orientation R(att) R(misalignment).
@@ -841,14 +866,16 @@ def array_pose(
     ----------
     antenna_xyz : array_like, shape (..., 3)
         GNSS antenna position (east, north, depth) [m]; its depth is negative above water.
-    roll, pitch, heading : array_like, shape (...)
-        Vessel attitude [rad] (conventions in the section comment of this module).
+    attitude : Attitude, optional
+        Vessel attitude [rad] (conventions in the section comment of this module; default
+        level, heading 0).
     installation : Installation, optional
         Misalignment and lever arm (default: none).
     """
+    att = attitude or Attitude()
     inst = installation or Installation()
     ant = check_last_axis("antenna_xyz", as_float_array("antenna_xyz", antenna_xyz), 3)
-    R_wb = rotation_matrix(roll=roll, pitch=pitch, yaw=heading)
+    R_wb = rotation_matrix(roll=att.roll, pitch=att.pitch, yaw=att.heading)
     R_ba = rotation_matrix(
         roll=inst.misalignment[0], pitch=inst.misalignment[1], yaw=inst.misalignment[2]
     )
@@ -915,33 +942,21 @@ class SeaMeasurement:
 
 
 def _wavenumber_at(
-    profile: ocean.SoundSpeedProfile,
-    depth: FloatArray,
-    frequency: float,
-    spacing: float,
-    offset: ArrayLike = 0.0,
+    array: UsblArray, profile: ocean.SoundSpeedProfile, depth: ArrayLike, offset: ArrayLike
 ) -> FloatArray:
-    c = profile.speed_at(depth) + np.asarray(offset, dtype=float)
-    f = float(check_positive("frequency", frequency, unit="Hz"))
-    d = float(check_positive("spacing", spacing, unit="m"))
-    if np.any(d >= c / (2.0 * f)):
-        raise ValueError(
-            f"spacing must be in (0, {float(np.min(c)) / (2 * f):g}) m (half a wavelength at "
-            f"the array) to avoid phase ambiguity; got {d:g}"
-        )
-    return 2.0 * math.pi * f * d / c
+    """K = 2 pi f d / (c(z_a) + c0) of the array at depth z_a in ``profile`` [rad]."""
+    if not isinstance(array, UsblArray):
+        raise ValueError(f"array must be a UsblArray; got {type(array).__name__}")
+    return array.wavenumber_spacing_at(profile.speed_at(depth) + np.asarray(offset, dtype=float))
 
 
 def sea_measurements(
     antenna_xyz: ArrayLike,
     auv_xyz: ArrayLike,
     *,
-    frequency: float,
-    spacing: float,
+    array: UsblArray,
     profile: ocean.SoundSpeedProfile,
-    roll: ArrayLike = 0.0,
-    pitch: ArrayLike = 0.0,
-    heading: ArrayLike = 0.0,
+    attitude: Attitude | None = None,
     installation: Installation | None = None,
     speed_offset: ArrayLike = 0.0,
 ) -> SeaMeasurement:
@@ -962,12 +977,13 @@ def sea_measurements(
         GNSS antenna (east, north, depth) [m].
     auv_xyz : array_like, shape (..., m, 3)
         AUV positions [m], deeper than the array.
-    frequency, spacing : float
-        f [Hz], d [m] (d < lambda/2 at the array).
+    array : UsblArray
+        f [Hz] and d [m] (d < lambda/2 at the array). Its nominal ``sound_speed`` is not used
+        at sea: K = 2 pi f d / c(z_a) with c from ``profile`` at the array's depth.
     profile : SoundSpeedProfile
         The water the sound travels through (also sets c at the array).
-    roll, pitch, heading : array_like, shape (...)
-        Vessel attitude [rad].
+    attitude : Attitude, optional
+        Vessel attitude (roll, pitch, heading) [rad], shape (...) each; default level.
     installation : Installation, optional
     speed_offset : array_like, shape (...)
         Uniform offset added to the profile's speeds [m/s] (one per ping): a sound-speed error.
@@ -976,12 +992,9 @@ def sea_measurements(
     -------
     SeaMeasurement
     """
-    pose = array_pose(
-        antenna_xyz, roll=roll, pitch=pitch, heading=heading, installation=installation
-    )
+    pose = array_pose(antenna_xyz, attitude=attitude, installation=installation)
     return measurements_from_pose(
-        pose, auv_xyz, frequency=frequency, spacing=spacing, profile=profile,
-        speed_offset=speed_offset,
+        pose, auv_xyz, array=array, profile=profile, speed_offset=speed_offset,
     )  # fmt: skip
 
 
@@ -989,8 +1002,7 @@ def measurements_from_pose(
     pose: ArrayPose,
     auv_xyz: ArrayLike,
     *,
-    frequency: float,
-    spacing: float,
+    array: UsblArray,
     profile: ocean.SoundSpeedProfile,
     speed_offset: ArrayLike = 0.0,
 ) -> SeaMeasurement:
@@ -1000,7 +1012,7 @@ def measurements_from_pose(
     misalignment error per sample: ``ArrayPose(position, R_wb @ rotation_matrix(...))``.
     """
     ray, _, _, _, n = _sea_geometry(pose, auv_xyz, profile, speed_offset)
-    K = _wavenumber_at(profile, pose.position[..., 2], frequency, spacing, speed_offset)
+    K = _wavenumber_at(array, profile, pose.position[..., 2], speed_offset)
     n_a = np.einsum("...ji,...kj->...ki", pose.rotation, _FLIP * n)
     dphi = K[..., None, None] * n_a[..., :2]
     return SeaMeasurement(
@@ -1051,12 +1063,9 @@ def sea_jacobian(
     antenna_xyz: ArrayLike,
     auv_xyz: ArrayLike,
     *,
-    frequency: float,
-    spacing: float,
+    array: UsblArray,
     profile: ocean.SoundSpeedProfile,
-    roll: ArrayLike = 0.0,
-    pitch: ArrayLike = 0.0,
-    heading: ArrayLike = 0.0,
+    attitude: Attitude | None = None,
     installation: Installation | None = None,
     speed_offset: ArrayLike = 0.0,
 ) -> SeaJacobian:
@@ -1085,11 +1094,12 @@ def sea_jacobian(
     SeaJacobian
     """
     inst = installation or Installation()
-    pose = array_pose(antenna_xyz, roll=roll, pitch=pitch, heading=heading, installation=inst)
+    att = attitude or Attitude()
+    pose = array_pose(antenna_xyz, attitude=att, installation=inst)
     ray, p, cb, sb, n = _sea_geometry(pose, auv_xyz, profile, speed_offset)
     der = ocean.eigenray_derivatives(profile, ray)
     za = pose.position[..., 2]
-    K = _wavenumber_at(profile, za, frequency, spacing, speed_offset)[..., None]  # (..., 1)
+    K = _wavenumber_at(array, profile, za, speed_offset)[..., None]  # (..., 1)
     ca = (profile.speed_at(za) + np.asarray(speed_offset, dtype=float))[..., None]
     ga = ocean.source_side_gradient(profile, za, down=True)[..., None]
     th = ray.launch_angle
@@ -1125,9 +1135,7 @@ def sea_jacobian(
     H_ant[..., 2] = dH_dzs  # vertical: a deeper array (not a shallower AUV: c(z) differs)
 
     # attitude: rotation of the array frame and the lever arm's motion of the array
-    r = as_float_array("roll", roll)
-    pt = as_float_array("pitch", pitch)
-    hd = as_float_array("heading", heading)
+    r, pt, hd = att.roll, att.pitch, att.heading
     dR_wb = _rotation_derivatives(*np.broadcast_arrays(r, pt, hd))  # (..., 3, 3, 3)
     R_ba = rotation_matrix(
         roll=inst.misalignment[0], pitch=inst.misalignment[1], yaw=inst.misalignment[2]
@@ -1169,12 +1177,9 @@ def position_from_phases_and_time_at_sea(
     travel_time: ArrayLike,
     *,
     antenna_xyz: ArrayLike,
-    frequency: float,
-    spacing: float,
+    array: UsblArray,
     profile: ocean.SoundSpeedProfile,
-    roll: ArrayLike = 0.0,
-    pitch: ArrayLike = 0.0,
-    heading: ArrayLike = 0.0,
+    attitude: Attitude | None = None,
     installation: Installation | None = None,
     speed_offset: ArrayLike = 0.0,
     straight_rays: bool = False,
@@ -1193,7 +1198,7 @@ def position_from_phases_and_time_at_sea(
         Measured phases [rad].
     travel_time : array_like, shape (..., m)
         One-way time T [s] (the round trip minus the turnaround, halved).
-    antenna_xyz, frequency, spacing, profile, roll, pitch, heading, installation
+    antenna_xyz, array, profile, attitude, installation
         As :func:`sea_measurements`: what the processor believes.
     speed_offset : array_like, shape (...)
         Offset the processor adds to the profile's speeds [m/s].
@@ -1206,16 +1211,12 @@ def position_from_phases_and_time_at_sea(
         AUV (east, north, depth) [m]; NaN where the direction is not below the horizon or the
         ray turns before the travel time is used up.
     """
-    pose = array_pose(
-        antenna_xyz, roll=roll, pitch=pitch, heading=heading, installation=installation
-    )
+    pose = array_pose(antenna_xyz, attitude=attitude, installation=installation)
     za = pose.position[..., 2]
-    K = _wavenumber_at(profile, za, frequency, spacing, speed_offset)[..., None]
+    K = _wavenumber_at(array, profile, za, speed_offset)[..., None]
     off = np.asarray(speed_offset, dtype=float)
-    d = check_last_axis("dphi", as_float_array("dphi", dphi), 2)
+    a, b, c_a, _ = _array_direction(dphi, K)  # as the paper's fix (Eqs. 10-12)
     T = check_nonnegative("travel_time", travel_time, unit="s")
-    a, b = d[..., 0] / K, d[..., 1] / K
-    c_a = np.sqrt(np.clip(1.0 - a * a - b * b, 0.0, None))
     n_a = np.stack([a, b, -c_a], axis=-1)
     n_enu = np.einsum("...ij,...kj->...ki", pose.rotation, n_a)
     n = _FLIP * n_enu  # END

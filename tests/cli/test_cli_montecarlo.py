@@ -12,7 +12,7 @@ import pytest
 from numpy.testing import assert_allclose
 
 from usblkit import montecarlo
-from usblkit.usbl import MeasurementNoise, UsblArray
+from usblkit.usbl import MeasurementNoise
 
 
 def test_montecarlo_json_matches_library_and_is_seeded(
@@ -49,10 +49,9 @@ def test_montecarlo_json_matches_library_and_is_seeded(
         (3, 0.0),
         (3, 1500.0),
     ]
-    arr = {k: v for k, v in paper_array_sigma.items() if k != "phase_noise"}
     ref = montecarlo.run_trials(
         montecarlo.TrialGeometry.ring([0.0, 1500.0], 800.0, n_auv=3),
-        array=UsblArray(**arr),
+        array=paper_array_sigma["array"],
         noise=MeasurementNoise(phase=paper_array_sigma["phase_noise"]),
         estimator="shared-offset",
         design=montecarlo.TrialDesign(n_samples=400, seed=11),

@@ -178,12 +178,9 @@ def initial_state(records: CalibrationRecords, *, depth: float | None = None) ->
         records.phase_differences[:, None, :],
         records.travel_time[:, None],
         antenna_xyz=records.antenna,
-        frequency=s.frequency,
-        spacing=s.spacing,
+        array=s.array,
         profile=s.profile,
-        roll=att[:, 0],
-        pitch=att[:, 1],
-        heading=att[:, 2],
+        attitude=usbl.Attitude(roll=att[:, 0], pitch=att[:, 1], heading=att[:, 2]),
         installation=usbl.Installation(lever_arm=s.lever_arm),
     )[:, 0]
     good = np.all(np.isfinite(fix), axis=-1)

@@ -30,7 +30,7 @@ import numpy as np
 from usblkit import acoustics, analysis, fisher, montecarlo
 from usblkit._types import FloatArray
 from usblkit.scenario import Scenario, build, load_scenario, loads
-from usblkit.usbl import MeasurementNoise, UsblArray
+from usblkit.usbl import MeasurementNoise
 
 __all__ = [
     "Cancelled",
@@ -69,17 +69,7 @@ def _phase_noise(sc: Scenario) -> float | fisher.SnrPhaseNoise:
     """sigma of the scenario: the constant [usbl].phase_noise_rad or the link-budget model."""
     if sc.usbl.sigma_model != "snr":
         return sc.usbl.phase_noise
-    kw = sc.link_budget_kwargs()
-    return fisher.SnrPhaseNoise(
-        source_level=kw["source_level"],
-        target_strength=kw["target_strength"],
-        n_transducers=kw["n_transducers"],
-        wind_speed=kw["wind_speed"],
-        shipping=kw["shipping"],
-        n_samples=sc.usbl.snr_samples,
-        bandwidth=kw["bandwidth"],
-        spreading=kw["spreading"],
-    )
+    return fisher.SnrPhaseNoise(link=sc.link_budget(), n_samples=sc.usbl.snr_samples)
 
 
 # -- edits: each returns a new, re-validated scenario --------------------------------------------
@@ -162,7 +152,7 @@ def plan_view(sc: Scenario) -> PlanView:
     t0 = time.perf_counter()
     route, r_m = analysis.plan_scenario(sc)
     poses = route.sample(sc.planner.sample_step)
-    rc = float(acoustics.detection_range(**sc.link_budget_kwargs()))
+    rc = sc.link_budget().detection_range()
     return PlanView(
         route_x=poses[:, 0],
         route_y=poses[:, 1],
@@ -257,14 +247,13 @@ def usv_map(sc: Scenario, *, n_points: int = 121, half_width: float | None = Non
     y = cy + np.linspace(-w, w, int(n_points))
     X, Y = np.meshgrid(x, y)
     sigma = _phase_noise(sc)
+    array = sc.array()
 
     def info(usv_xy: FloatArray) -> FloatArray:
         return fisher.fisher_information(
             usv_xy,
             auv,
-            frequency=sc.sonar.frequency,
-            spacing=sc.usbl.spacing,
-            sound_speed=sc.environment.sound_speed,
+            array=array,
             phase_noise=sigma,
         )
 
@@ -294,17 +283,15 @@ class FormationView:
 def formation_view(sc: Scenario) -> FormationView:
     """F, det J_m and ε_p of the [formation] ring and of the optimal ring (SPEC §4)."""
     f = sc.formation
-    kw = {
-        "horizontal_distance": f.horizontal_distance,
-        "depth": f.depth,
-        **sc.array_kwargs(),
-        "phase_noise": sc.usbl.phase_noise,
-    }
     phi = analysis.azimuths_from_step(f.m, f.azimuth_step)
-    return FormationView(
-        current=analysis.formation_summary(f.m, azimuths=phi, **kw),
-        optimum=analysis.formation_summary(f.m, **kw),
-    )
+
+    def summary(azimuths: FloatArray | None) -> analysis.FormationSummary:
+        return analysis.formation_summary(
+            f.m, horizontal_distance=f.horizontal_distance, depth=f.depth, array=sc.array(),
+            phase_noise=sc.usbl.phase_noise, azimuths=azimuths,
+        )  # fmt: skip
+
+    return FormationView(current=summary(phi), optimum=summary(None))
 
 
 @dataclass(frozen=True)
@@ -320,13 +307,8 @@ class LinkView:
 
 def link_view(sc: Scenario) -> LinkView:
     """r_c, NL and sigma_phi = sqrt(2 / (N 10^(SNR/10))) at the formation's slant range."""
-    kw = sc.link_budget_kwargs()
     S = math.hypot(sc.formation.horizontal_distance, sc.formation.depth)
-    snr = float(
-        acoustics.signal_to_noise_ratio(
-            max(S, 1e-9), **{k: v for k, v in kw.items() if k != "detection_threshold"}
-        )
-    )
+    snr = float(sc.link_budget().signal_to_noise_ratio(max(S, 1e-9)))
     try:
         sigma: float | None = float(
             acoustics.phase_noise_from_snr(snr, n_samples=sc.usbl.snr_samples)
@@ -385,7 +367,7 @@ def monte_carlo(
             f.depth,
             azimuths=analysis.azimuths_from_step(f.m, f.azimuth_step),
         ),
-        array=UsblArray(**sc.array_kwargs()),
+        array=sc.array(),
         noise=MeasurementNoise(phase=sc.usbl.phase_noise),
         estimator=mc.estimator,  # type: ignore[arg-type]
         design=montecarlo.TrialDesign(n_samples=mc.samples, seed=mc.seed, chunk_size=chunk_size),

@@ -49,9 +49,7 @@ def _curve(result: TrialResult, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     C = bound_covariance(
         xyz,
         estimator=result.estimator,  # type: ignore[arg-type]
-        frequency=result.array.frequency,
-        spacing=result.array.spacing,
-        sound_speed=result.array.sound_speed,
+        array=result.array,
         phase_noise=result.phase_noise,
         timing_noise=result.timing_noise,
     )

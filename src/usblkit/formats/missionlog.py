@@ -78,9 +78,7 @@ def _interp_rows(t: FloatArray, times: FloatArray, values: FloatArray) -> FloatA
 def mission_fixes(
     result: Any,
     *,
-    frequency: float,
-    spacing: float,
-    sound_speed: float,
+    array: UsblArray,
     range_noise: float | None,
     rng: np.random.Generator,
 ) -> MissionFixes:
@@ -89,8 +87,8 @@ def mission_fixes(
     Parameters
     ----------
     result : usblkit.mission.MissionResult
-    frequency, spacing, sound_speed : float
-        Array parameters [Hz, m, m/s].
+    array : UsblArray
+        f [Hz], d [m], c [m/s].
     range_noise : float or None
         σ of the slant range [m] (None: phases only, the depth known).
     rng : numpy.random.Generator
@@ -109,8 +107,7 @@ def mission_fixes(
     usv = _interp_rows(t, times, pose)
     _, H, R = usbl_measurement_model(
         auv[:, :2], usv_xy=usv[:, :2], heading=usv[:, 2], depth=auv[:, 2],
-        array=UsblArray(frequency, spacing, sound_speed),
-        phase_noise=np.asarray(result.slot_sigma)[ok], range_noise=range_noise,
+        array=array, phase_noise=np.asarray(result.slot_sigma)[ok], range_noise=range_noise,
     )  # fmt: skip
     HtRinv = np.swapaxes(np.linalg.solve(R, H), -1, -2)  # Hᵀ R⁻¹
     C0 = np.linalg.inv(HtRinv @ H)

@@ -286,8 +286,8 @@ class MissionSetup:
                 tuple(a.name or f"AUV {k + 1}" for k, a in enumerate(scenario.auvs)),
             ),
             usv=Vessel(start, v.turning_radius, v.speed, scenario.planner.mode),
-            array=usbl.UsblArray(**scenario.array_kwargs()),
-            link=LinkBudget(**scenario.link_budget_kwargs()),
+            array=scenario.array(),
+            link=scenario.link_budget(),
             noise=usbl.MeasurementNoise(
                 phase=u.phase_noise,
                 timing=u.timing_noise,

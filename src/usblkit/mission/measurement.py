@@ -308,9 +308,7 @@ class FixSensor:
         """The validated constants of the fixes (checked once, not per fix)."""
         return usbl.MeasurementConstants.checked(
             noise=self.noise,
-            frequency=self.array.frequency,
-            spacing=self.array.spacing,
-            sound_speed=self.array.sound_speed,
+            array=self.array,
             turnaround_delay=self.turnaround_delay,
         )
 

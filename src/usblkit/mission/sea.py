@@ -23,6 +23,7 @@ roll and pitch, depth) enter the model's covariance to first order through the e
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, replace
 
@@ -97,11 +98,10 @@ class SeaFixSensor:
         """sigma_S = c_r sigma_t / 2 [m] of the measured c_r T, None: phases only."""
         return 0.5 * self.range_speed * self.noise.timing if self.use_range else None
 
-    @property
+    @functools.cached_property
     def _kw(self) -> dict[str, object]:
         return {
-            "frequency": self.array.frequency,
-            "spacing": self.array.spacing,
+            "array": self.array,
             "installation": self.sea.installation,
         }
 
@@ -117,8 +117,8 @@ class SeaFixSensor:
         u = rng.uniform(0.0, 2.0 * math.pi, 2)
         roll, pitch = sea.roll_amplitude * math.sin(u[0]), sea.pitch_amplitude * math.sin(u[1])
         truth = usbl.sea_measurements(
-            _antenna(usv_pose[:2]), auv_xyz[None, :], roll=roll, pitch=pitch,
-            heading=float(usv_pose[2]), profile=sea.profile,
+            _antenna(usv_pose[:2]), auv_xyz[None, :],
+            attitude=usbl.Attitude(roll, pitch, float(usv_pose[2])), profile=sea.profile,
             speed_offset=nz.sound_speed_error, **self._kw,  # type: ignore[arg-type]
         )  # fmt: skip
         std = rng.standard_normal(10)
@@ -140,8 +140,8 @@ class SeaFixSensor:
         roll = getattr(fix, "roll", 0.0)
         pitch = getattr(fix, "pitch", 0.0)
         jac = usbl.sea_jacobian(
-            _antenna(fix.usv_xy), [[float(x[0]), float(x[1]), fix.depth]], roll=roll,
-            pitch=pitch, heading=fix.heading, profile=self.model_profile,
+            _antenna(fix.usv_xy), [[float(x[0]), float(x[1]), fix.depth]],
+            attitude=usbl.Attitude(roll, pitch, fix.heading), profile=self.model_profile,
             **self._kw,  # type: ignore[arg-type]
         )  # fmt: skip
         sigma_S = self.range_noise
@@ -177,8 +177,8 @@ def sea_link_information(
     T = true_position.shape[0]
     ant = np.concatenate([usv_pose[:, :2], np.zeros((T, 1))], axis=-1)
     jac = usbl.sea_jacobian(
-        ant, true_position, heading=usv_pose[:, 2], profile=sensor.sea.profile,
-        frequency=sensor.array.frequency, spacing=sensor.array.spacing,
+        ant, true_position, attitude=usbl.Attitude(heading=usv_pose[:, 2]),
+        profile=sensor.sea.profile, array=sensor.array,
         installation=sensor.sea.installation,
     )  # fmt: skip
     p = 2 if sensor.range_noise is None else 3

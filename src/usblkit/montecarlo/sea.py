@@ -50,8 +50,7 @@ class SeaInputs:
     installation: usbl.Installation  #: nominal misalignment and lever arm
     noise: SeaNoise
     profile: ocean.SoundSpeedProfile  #: the nominal water
-    frequency: float  #: f [Hz]
-    spacing: float  #: d [m]
+    array: usbl.UsblArray  #: f [Hz], d [m] (K from c at the array's depth)
     straight: bool  #: the processor's rays: straight (the paper's) or traced
 
 
@@ -78,8 +77,7 @@ def prepare(trial: Trial, *, straight: bool) -> SeaInputs:
         installation=sea.installation,
         noise=trial.noise,
         profile=trial.profile,
-        frequency=trial.array.frequency,
-        spacing=trial.array.spacing,
+        array=trial.array,
         straight=straight,
     )
 
@@ -116,16 +114,15 @@ def errors(inputs: SeaInputs, d: SeaDraws, p0: int) -> FloatArray:
     lever = np.asarray(inputs.installation.lever_arm)
     position = antenna + np.array([1.0, 1.0, -1.0]) * (R_wb @ lever)
     pose = usbl.ArrayPose(position=position, rotation=R_wb @ R_ba)
-    f, d_m, water = inputs.frequency, inputs.spacing, inputs.profile
     true = usbl.measurements_from_pose(
-        pose, auv, speed_offset=d_c, frequency=f, spacing=d_m, profile=water
+        pose, auv, speed_offset=d_c, array=inputs.array, profile=inputs.profile
     )
     dphi = true.phase_differences + noise.phase * d.phase.transpose(3, 2, 1, 0)
     T = true.travel_time + 0.5 * noise.timing * d.range.transpose(2, 1, 0)
     fix = usbl.position_from_phases_and_time_at_sea(
-        dphi, np.maximum(T, 0.0), antenna_xyz=antenna, roll=roll, pitch=pitch, heading=heading,
-        installation=inputs.installation, straight_rays=inputs.straight, frequency=f,
-        spacing=d_m, profile=water,
+        dphi, np.maximum(T, 0.0), antenna_xyz=antenna,
+        attitude=usbl.Attitude(roll, pitch, heading), installation=inputs.installation,
+        straight_rays=inputs.straight, array=inputs.array, profile=inputs.profile,
     )  # fmt: skip
     return np.ascontiguousarray((fix - auv).transpose(3, 2, 1, 0))  # (s, k, m, 3) -> (3, m, k, s)
 
@@ -150,8 +147,7 @@ def bound(trial: Trial) -> FloatArray:
     sea = trial.sea
     inputs = prepare(trial, straight=False)
     J = sea_per_auv_fisher_information(
-        inputs.antenna, inputs.auv, frequency=trial.array.frequency,
-        spacing=trial.array.spacing, profile=trial.profile, noise=trial.noise, roll=sea.roll,
-        pitch=sea.pitch, heading=sea.heading, installation=sea.installation,
+        inputs.antenna, inputs.auv, array=trial.array, profile=trial.profile, noise=trial.noise,
+        attitude=usbl.Attitude(sea.roll, sea.pitch, sea.heading), installation=sea.installation,
     )  # fmt: skip
     return np.asarray(np.linalg.inv(J), dtype=float)

@@ -45,7 +45,7 @@ def _bound_columns(spec: SweepSpec, par: Mapping[str, np.ndarray]) -> dict[str, 
     n = par["m"].size
     out = {k: np.empty(n) for k in ("crlb_trace_m2", "point_error_bound_m", "log10_det_fim_per_m4")}
     step_key = np.where(np.isnan(par["azimuth_step"]), -1.0, par["azimuth_step"])
-    kw = spec.scenario.array_kwargs()
+    array = spec.scenario.array()
     groups = np.unique(np.stack([par["m"].astype(float), step_key]), axis=1)
     for m_f, key in groups.T:
         sel = np.flatnonzero((par["m"] == m_f) & (step_key == key))
@@ -59,9 +59,7 @@ def _bound_columns(spec: SweepSpec, par: Mapping[str, np.ndarray]) -> dict[str, 
         J = fisher.fisher_information(
             np.zeros((sel.size, 2)),
             auv,
-            frequency=kw["frequency"],
-            spacing=kw["spacing"],
-            sound_speed=kw["sound_speed"],
+            array=array,
             phase_noise=par["phase_noise"][sel, None],
         )  # (g, 2, 2)
         C = fisher.crlb(J)
@@ -79,13 +77,13 @@ def _monte_carlo_columns(
 ) -> dict[str, FloatArray]:
     """One :func:`usblkit.montecarlo.run_trials` per cell, seeded by :func:`cell_seed`."""
     from usblkit.montecarlo import TrialDesign, TrialGeometry, run_trials
-    from usblkit.usbl import MeasurementNoise, UsblArray
+    from usblkit.usbl import MeasurementNoise
 
     call: Callable[..., Any] = run_trials if trials is None else trials
     n = cells.size
     names = [r.csv for r in RESULTS if r.monte_carlo]
     out = {k: np.empty(n) for k in names}
-    array = UsblArray(**spec.scenario.array_kwargs())
+    array = spec.scenario.array()
     for j, i in enumerate(cells):
         m, step = int(par["m"][j]), float(par["azimuth_step"][j])
         res = call(
