@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-from collections.abc import Mapping
-
 from usblkit import usbl
 from usblkit.montecarlo import TrialDesign, TrialGeometry, TrialResult, run_trials
 from usblkit.montecarlo.geometry import resolve_geometry
@@ -12,7 +10,7 @@ SIGMA = 0.01  # rad, SPEC default
 
 
 def call_trials(
-    array: Mapping[str, float],
+    array: usbl.UsblArray,
     horizontal_distance=None,
     depth=None,
     *,
@@ -33,7 +31,7 @@ def call_trials(
     geo = TrialGeometry(xyz, usv)
     return run_trials(
         geo,
-        array=usbl.UsblArray(**array),
+        array=array,
         noise=usbl.MeasurementNoise(phase=phase_noise, timing=timing_noise),
         estimator=estimator,  # type: ignore[arg-type]
         design=TrialDesign(**design),

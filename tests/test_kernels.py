@@ -24,11 +24,11 @@ from numpy.testing import assert_array_equal
 
 from _montecarlo_helpers import call_trials
 from oracles.montecarlo_numpy import oracle_sums
-from usblkit import _kernels
+from usblkit import _kernels, usbl
 from usblkit import montecarlo as mc
 from usblkit.montecarlo import trials
 
-PAPER = {"frequency": 10e3, "spacing": 0.04, "sound_speed": 1500.0}
+PAPER = usbl.UsblArray(10e3, 0.04, 1500.0)
 FIELDS = [f.name for f in dataclasses.fields(mc.TrialResult)]
 
 

@@ -27,7 +27,9 @@ INST = usbl.Installation(lever_arm=(1.0, 0.5, -3.0))
 
 
 def test_ray_traced_fix_meets_the_bound_with_every_nuisance() -> None:
-    sea = SeaSetup(profile=MUNK, installation=INST, heading=0.3, antenna_depth=-1.0)
+    sea = SeaSetup(
+        profile=MUNK, attitude=usbl.Attitude(heading=0.3), installation=INST, antenna_depth=-1.0
+    )
     r = run_trials(TrialGeometry.of(AUV), array=ARRAY, noise=NOISE, estimator="sea-ray-traced",
                    sea=sea, design=TrialDesign(n_samples=2000, seed=1))  # fmt: skip
     assert r.dims == 3
@@ -78,5 +80,8 @@ def test_seed_and_block_size_define_the_draws() -> None:
     assert not np.allclose(a.covariance, c.covariance)
     with pytest.raises(ValueError, match="noise.phase and noise.timing must be > 0"):
         run_trials(geo, array=ARRAY, noise=SeaNoise(phase=0.01), estimator="sea-straight")
+    bad = SeaSetup(attitude=usbl.Attitude(heading=[0.0, 0.1]))
+    with pytest.raises(ValueError, match=r"sea.attitude.heading must be a scalar.*shape \(2,\)"):
+        run_trials(geo, array=ARRAY, noise=NOISE, estimator="sea-straight", sea=bad)
     with pytest.raises(ValueError, match="estimator must be one of"):
         run_trials(geo, array=ARRAY, noise=NOISE, estimator="sea-bent")  # type: ignore[arg-type]

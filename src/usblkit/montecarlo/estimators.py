@@ -191,13 +191,10 @@ def draw_phases_and_ranges(rng: np.random.Generator, inputs: KernelInputs, block
 
 def paper_bound(trial: Trial) -> FloatArray:
     """The CRLB of the paper's estimator ``trial.model`` (:func:`bounds.bound_covariance`)."""
-    a = trial.array
     return bound_covariance(
         trial.geometry.auv_xyz,
         estimator=trial.model,  # type: ignore[arg-type]
-        frequency=a.frequency,
-        spacing=a.spacing,
-        sound_speed=a.sound_speed,
+        array=trial.array,
         phase_noise=trial.noise.phase,
         timing_noise=trial.noise.timing,
         usv_xy=trial.geometry.usv_xy,

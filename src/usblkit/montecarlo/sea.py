@@ -46,7 +46,7 @@ class SeaInputs:
 
     antenna: FloatArray  #: (P, 3) GNSS antenna [m]
     auv: FloatArray  #: (P, m, 3) true AUV positions [m]
-    attitude: tuple[float, float, float]  #: reported roll, pitch, heading [rad]
+    attitude: usbl.Attitude  #: reported roll, pitch, heading [rad] (scalars)
     installation: usbl.Installation  #: nominal misalignment and lever arm
     noise: SeaNoise
     profile: ocean.SoundSpeedProfile  #: the nominal water
@@ -73,7 +73,7 @@ def prepare(trial: Trial, *, straight: bool) -> SeaInputs:
     return SeaInputs(
         antenna=antenna,
         auv=g.auv_xyz,
-        attitude=(float(sea.roll), float(sea.pitch), float(sea.heading)),
+        attitude=sea.attitude,
         installation=sea.installation,
         noise=trial.noise,
         profile=trial.profile,
@@ -101,13 +101,15 @@ def errors(inputs: SeaInputs, d: SeaDraws, p0: int) -> FloatArray:
     k = d.sound_speed.shape[0]
     sl = slice(p0, p0 + k)
     antenna, auv, noise = inputs.antenna[sl], inputs.auv[sl], inputs.noise
-    roll, pitch, heading = inputs.attitude
+    att = inputs.attitude
     sd = np.array([noise.roll_pitch, noise.roll_pitch, noise.heading])
     d_att = d.attitude.transpose(2, 1, 0) * sd  # (s, k, 3)
     d_mis = d.misalignment.transpose(2, 1, 0) * noise.misalignment
     d_c = d.sound_speed.T * noise.sound_speed  # (s, k)
     R_wb = usbl.rotation_matrix(
-        roll=roll + d_att[..., 0], pitch=pitch + d_att[..., 1], yaw=heading + d_att[..., 2]
+        roll=np.asarray(att.roll) + d_att[..., 0],
+        pitch=np.asarray(att.pitch) + d_att[..., 1],
+        yaw=np.asarray(att.heading) + d_att[..., 2],
     )
     mis = np.asarray(inputs.installation.misalignment) + d_mis
     R_ba = usbl.rotation_matrix(roll=mis[..., 0], pitch=mis[..., 1], yaw=mis[..., 2])
@@ -121,7 +123,7 @@ def errors(inputs: SeaInputs, d: SeaDraws, p0: int) -> FloatArray:
     T = true.travel_time + 0.5 * noise.timing * d.range.transpose(2, 1, 0)
     fix = usbl.position_from_phases_and_time_at_sea(
         dphi, np.maximum(T, 0.0), antenna_xyz=antenna,
-        attitude=usbl.Attitude(roll, pitch, heading), installation=inputs.installation,
+        attitude=att, installation=inputs.installation,
         straight_rays=inputs.straight, array=inputs.array, profile=inputs.profile,
     )  # fmt: skip
     return np.ascontiguousarray((fix - auv).transpose(3, 2, 1, 0))  # (s, k, m, 3) -> (3, m, k, s)
@@ -144,10 +146,9 @@ def sums(inputs: SeaInputs, d: SeaDraws, p0: int) -> FloatArray:
 
 def bound(trial: Trial) -> FloatArray:
     """J⁻¹ (P, m, 3, 3) [m²] of each AUV's 3-D position with the nuisance terms."""
-    sea = trial.sea
     inputs = prepare(trial, straight=False)
     J = sea_per_auv_fisher_information(
-        inputs.antenna, inputs.auv, array=trial.array, profile=trial.profile, noise=trial.noise,
-        attitude=usbl.Attitude(sea.roll, sea.pitch, sea.heading), installation=sea.installation,
+        inputs.antenna, inputs.auv, array=inputs.array, profile=inputs.profile,
+        noise=inputs.noise, attitude=inputs.attitude, installation=inputs.installation,
     )  # fmt: skip
     return np.asarray(np.linalg.inv(J), dtype=float)

@@ -18,7 +18,7 @@ from usblkit.fisher import SeaNoise
 from usblkit.montecarlo.geometry import TrialGeometry
 from usblkit.montecarlo.streams import TrialDesign
 from usblkit.ocean import SoundSpeedProfile
-from usblkit.usbl import Installation, MeasurementNoise, UsblArray
+from usblkit.usbl import Attitude, Installation, MeasurementNoise, UsblArray
 from usblkit.vocab import ESTIMATORS, TRIAL_MODELS, TrialModel, check_choice
 
 __all__ = ["Estimates", "SeaSetup", "Trial", "trial"]
@@ -47,8 +47,8 @@ class SeaSetup:
     profile : usblkit.ocean.SoundSpeedProfile, optional
         The nominal water (the truth is nominal + a drawn uniform offset); default isovelocity
         at the array's sound speed (the paper's water).
-    roll, pitch, heading : float
-        The vessel's reported attitude [rad].
+    attitude : usblkit.usbl.Attitude
+        The vessel's reported roll, pitch and heading [rad], scalars (default level, heading 0).
     installation : usblkit.usbl.Installation
         Nominal misalignment and lever arm (default none).
     antenna_depth : float
@@ -56,9 +56,7 @@ class SeaSetup:
     """
 
     profile: SoundSpeedProfile | None = None
-    roll: float = 0.0
-    pitch: float = 0.0
-    heading: float = 0.0
+    attitude: Attitude = field(default_factory=Attitude)
     installation: Installation = field(default_factory=Installation)
     antenna_depth: float = 0.0
 
@@ -130,5 +128,11 @@ def trial(
             f"got phase={sn.phase:g}, timing={sn.timing:g}"
         )
     setup = SeaSetup() if sea is None else sea
+    shaped = [n for n in ("roll", "pitch", "heading") if np.ndim(getattr(setup.attitude, n))]
+    if shaped:
+        raise ValueError(
+            f"sea.attitude.{shaped[0]} must be a scalar (one reported attitude per run); got "
+            f"shape {np.shape(getattr(setup.attitude, shaped[0]))}"
+        )
     water = setup.profile or SoundSpeedProfile.isovelocity(array.sound_speed)
     return Trial(model, geometry, array, sn, design, setup, water)  # type: ignore[arg-type]
