@@ -394,3 +394,23 @@ def test_one_mission_prints_means_without_a_standard_error(tmp_path: Path) -> No
     assert "| tour/fixed |" in res.stdout
     assert "±" not in res.stdout
     assert "(one mission per policy: no standard errors)" in res.stdout
+
+
+def test_usv_distance_is_the_arc_length_not_the_sum_of_chords() -> None:
+    # independent: a circle of radius r run for a known angle, and a straight line, sampled at
+    # the survey preset's 5 m steps on its 15 m turning circle (Δψ = 1/3 rad per step: the
+    # chords alone fall 0.46 % short, which made a circling station keeper look 10 m shorter)
+    from usblkit.sweep.missions import _track_distance
+
+    r, step = 15.0, 5.0
+    psi = np.arange(0.0, 40.0) * step / r  # 39 steps, just over two turns
+    circle = np.column_stack([r * np.sin(psi), r * (1.0 - np.cos(psi)), psi])
+    assert _track_distance(circle) == pytest.approx(39 * step, rel=1e-12)
+    chords = np.sum(np.hypot(*np.diff(circle[:, :2], axis=0).T))
+    assert chords == pytest.approx(39 * step * (1.0 - (step / r) ** 2 / 24.0), rel=1e-4)  # chords
+    line = np.column_stack([np.arange(10.0) * 3.0, np.zeros(10), np.full(10, 0.0)])
+    assert _track_distance(line) == pytest.approx(27.0, rel=1e-15)
+    # a Dubins path (arc, straight, arc) sampled at 5 m: within 1e-3 of its exact length
+    path = dubins.DubinsPath("LSR", (30.0, 100.0, 40.0), r, (0.0, 0.0, 0.3))
+    poses = np.asarray(path.sample(step))
+    assert _track_distance(poses) == pytest.approx(path.length, rel=1e-3)

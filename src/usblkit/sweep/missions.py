@@ -83,10 +83,25 @@ def mission_metrics(result: MissionResult) -> dict[str, np.ndarray]:
     for name, v in per_auv.items():
         out[name] = np.asarray(float(np.max(v) if name == "longest_gap_s" else np.mean(v)))
     out["fix_rate"] = np.asarray(float(np.mean(result.slot_outcome == FIX)))
-    steps = np.diff(result.usv_pose[:, :2], axis=0)
-    out["usv_distance_m"] = np.asarray(float(np.sum(np.hypot(steps[:, 0], steps[:, 1]))))
+    out["usv_distance_m"] = np.asarray(_track_distance(result.usv_pose))
     out["error_time_m"] = err.mean(axis=1)
     return out
+
+
+def _track_distance(pose: np.ndarray) -> float:
+    """The distance run along a track of poses (x, y, heading) [m, m, rad], shape (T, 3) [m].
+
+    Between two poses the USV (a Dubins car) runs an arc of constant curvature, or a straight
+    line: with chord c and heading change Δψ the arc is c (Δψ/2) / sin(Δψ/2). The sum of the
+    chords alone falls short by about (Δψ)²/24 of every circling step: 0.46 % on the survey
+    preset (5 m steps on a 15 m turning circle). A step that joins an arc to a straight line is
+    between the two.
+    """
+    pose = np.asarray(pose, dtype=float)
+    step = np.diff(pose, axis=0)
+    chord = np.hypot(step[:, 0], step[:, 1])
+    half_turn = 0.5 * np.angle(np.exp(1j * step[:, 2]))  # Δψ/2, Δψ wrapped to (-π, π]
+    return float(np.sum(chord / np.sinc(half_turn / np.pi)))  # sinc(x/π) = sin(x)/x
 
 
 @dataclass(frozen=True)
