@@ -18,11 +18,8 @@ from typer.testing import CliRunner
 from usblkit import mission, vocab
 from usblkit.cli import app
 from usblkit.mission.simulate import guidance_for, tour_planner
-from usblkit.policy_registry import (
-    FORMATION_POLICY_REGISTRY,
-    GUIDANCE_REGISTRY,
-    PolicyRegistry,
-)
+from usblkit.policy_registry import FORMATION_POLICY_REGISTRY, GUIDANCE_REGISTRY
+from usblkit.registry import Ref, Registry, load
 from usblkit.scenario import ScenarioError, field_rule, loads, preset_text
 
 CALLS: list[str] = []
@@ -41,14 +38,14 @@ def _dummy_formation(setup: Any) -> None:
 
 @pytest.fixture
 def dummies() -> Iterator[None]:
-    GUIDANCE_REGISTRY.register("dummy", _dummy_guidance, description="a test's tours")
-    FORMATION_POLICY_REGISTRY.register("still", _dummy_formation, description="a test's fixed")
+    GUIDANCE_REGISTRY.add("dummy", _dummy_guidance, description="a test's tours")
+    FORMATION_POLICY_REGISTRY.add("still", _dummy_formation, description="a test's fixed")
     CALLS.clear()
     try:
         yield
     finally:
-        GUIDANCE_REGISTRY.unregister("dummy")
-        FORMATION_POLICY_REGISTRY.unregister("still")
+        GUIDANCE_REGISTRY.remove("dummy")
+        FORMATION_POLICY_REGISTRY.remove("still")
 
 
 def _scenario(**overrides: Any) -> Any:
@@ -66,8 +63,9 @@ def test_builtin_policies_and_their_factories() -> None:
     assert tuple(vocab.GUIDANCES) == ("tour", "station", "info")
     assert tuple(vocab.FORMATION_POLICIES) == ("fixed", "adaptive")
     for registry in (GUIDANCE_REGISTRY, FORMATION_POLICY_REGISTRY):
-        for entry in registry:
-            assert callable(entry.load()), entry.name  # every import path resolves
+        assert isinstance(registry, Registry)  # the project's one registry type
+        for entry in registry.entries():
+            assert callable(load(entry.value)), entry.name  # every reference resolves
             assert entry.description
     assert isinstance(guidance_for(mission.MissionSetup.from_scenario(_scenario())),
                       mission.TourPlanner)  # fmt: skip
@@ -104,8 +102,8 @@ def test_a_registered_policy_is_seen_everywhere_then_gone(dummies: None) -> None
 
 
 def test_an_unregistered_policy_is_rejected_everywhere() -> None:
-    GUIDANCE_REGISTRY.register("dummy", _dummy_guidance, description="a test's tours")
-    GUIDANCE_REGISTRY.unregister("dummy")
+    GUIDANCE_REGISTRY.add("dummy", _dummy_guidance, description="a test's tours")
+    GUIDANCE_REGISTRY.remove("dummy")
     assert "dummy" not in vocab.GUIDANCES
     assert "dummy" not in _help("simulate")
     assert "dummy" not in _help("compare-guidance")
@@ -117,22 +115,24 @@ def test_an_unregistered_policy_is_rejected_everywhere() -> None:
 
 
 def test_registry_rules() -> None:
-    reg = PolicyRegistry("guidance")
-    reg.register("a", "usblkit.mission.simulate:tour_planner", description="first")
-    reg.register("b", _dummy_guidance, description="second")
-    assert tuple(reg.names) == ("a", "b")
-    assert reg.summary() == "a (first), b (second)"
-    assert reg["a"].load() is tour_planner
-    assert reg["b"].load() is _dummy_guidance
-    with pytest.raises(ValueError, match="already registered"):
-        reg.register("a", _dummy_guidance, description="again")
-    for bad in ("", "Tour", "two words"):
-        with pytest.raises(ValueError, match="lower-case word"):
-            reg.register(bad, _dummy_guidance, description="bad")
+    reg: Registry[Any] = Registry("guidance")
+    reg.add("a", Ref("usblkit.mission.simulate:tour_planner"), description="first")
+    reg.add("b", _dummy_guidance, description="second")
+    names = reg.view()
+    assert tuple(names) == ("a", "b")
+    assert reg.describe() == "a (first) or b (second)"
+    assert reg.get("a") is tour_planner
+    assert reg.get("b") is _dummy_guidance
+    with pytest.raises(ValueError, match="registered already"):
+        reg.add("a", _dummy_guidance, description="again")
+    for bad in ("", " a"):
+        with pytest.raises(ValueError, match="non-empty word"):
+            reg.add(bad, _dummy_guidance, description="bad")
     with pytest.raises(ValueError, match="guidance must be one of 'a', 'b'; got 'c'"):
-        reg["c"]
-    names = reg.names
-    reg.unregister("a")
+        reg.get("c")
+    reg.remove("a")
     assert tuple(names) == ("b",)  # a live view
-    with pytest.raises(KeyError):
-        reg.unregister("a")
+    assert names[0] == "b"
+    assert len(names) == 1
+    with pytest.raises(ValueError, match="guidance must be one of 'b'; got 'a'"):
+        reg.remove("a")

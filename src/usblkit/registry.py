@@ -15,6 +15,8 @@ docs/architecture.md, "How to add a ..."):
 * :data:`usblkit.vocab.PROFILE_SOURCES` and :data:`usblkit.vocab.PROFILE_FILES`,
   :data:`usblkit.vocab.LOG_FORMATS`, :data:`usblkit.vocab.EXPORT_FORMATS` (names and
   references, standard library only);
+* :data:`usblkit.policy_registry.GUIDANCE_REGISTRY` and
+  :data:`usblkit.policy_registry.FORMATION_POLICY_REGISTRY` (the mission's policies);
 * :data:`usblkit.reproduce.REPORT_STAGES` (the report's stages);
 * :data:`usblkit.cli.COMMANDS` (the CLI's commands).
 
@@ -24,12 +26,12 @@ Imports only the standard library.
 from __future__ import annotations
 
 import importlib
-from collections.abc import Callable, Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass
-from typing import Any, Generic, TypeVar, cast
+from typing import Any, Generic, TypeVar, cast, overload
 
-__all__ = ["Entry", "Ref", "Registry", "load"]
+__all__ = ["Entry", "Names", "Ref", "Registry", "load"]
 
 T = TypeVar("T")
 F = TypeVar("F", bound=Callable[..., Any])
@@ -133,6 +135,11 @@ class Registry(Generic[T]):
         """The registered names, in order."""
         return tuple(self._entries)
 
+    def view(self) -> Names:
+        """The registered names as a live sequence (it follows later additions and removals):
+        what a vocabulary constant such as :data:`usblkit.vocab.GUIDANCES` holds."""
+        return Names(self)
+
     def entries(self) -> tuple[Entry[T], ...]:
         """The entries, in order."""
         return tuple(self._entries.values())
@@ -157,3 +164,25 @@ class Registry(Generic[T]):
 
     def __repr__(self) -> str:
         return f"Registry({self.kind!r}: {', '.join(self._entries)})"
+
+
+class Names(Sequence[str]):
+    """The names of a :class:`Registry` in order, read live (a view, not a copy)."""
+
+    def __init__(self, registry: Registry[Any]) -> None:
+        self._registry = registry
+
+    @overload
+    def __getitem__(self, i: int) -> str: ...
+
+    @overload
+    def __getitem__(self, i: slice) -> Sequence[str]: ...
+
+    def __getitem__(self, i: int | slice) -> str | Sequence[str]:
+        return self._registry.names()[i]
+
+    def __len__(self) -> int:
+        return len(self._registry)
+
+    def __repr__(self) -> str:
+        return f"Names({self._registry.names()!r})"

@@ -91,11 +91,11 @@ RM_POLICIES: tuple[RmPolicy, ...] = get_args(RmPolicy)
 #: USV guidance of a mission (docs/guidance.md): the names of the guidance registry (the
 #: paper's tours, station keeping at the summed-FIM optimum, information seeking, and any
 #: policy registered since), read live.
-GUIDANCES: Sequence[str] = GUIDANCE_REGISTRY.names
+GUIDANCES: Sequence[str] = GUIDANCE_REGISTRY.view()
 
 #: The formation's side of the loop: the names of the formation-policy registry (fixed
 #: task-point bearings, or rotated toward the optimal formation for the USV's position).
-FORMATION_POLICIES: Sequence[str] = FORMATION_POLICY_REGISTRY.names
+FORMATION_POLICIES: Sequence[str] = FORMATION_POLICY_REGISTRY.view()
 
 #: AUV depth in the Fisher information: known (depth sensor) or estimated.
 DepthMode = Literal["known", "unknown"]

@@ -116,9 +116,9 @@ KNOBS: dict[str, Knob] = {
         Knob("--ekf-ray-model", "mission.ekf_ray_model",
              "The EKF's rays at sea: ray-traced, or straight (the paper's)", "", "", "ray-traced"),
         Knob("--guidance", "mission.guidance",
-             "USV guidance: " + GUIDANCE_REGISTRY.summary(), "", "", "tour"),
+             "USV guidance: " + GUIDANCE_REGISTRY.describe(), "", "", "tour"),
         Knob("--formation-policy", "mission.formation_policy",
-             "Formation: " + FORMATION_POLICY_REGISTRY.summary(), "", "", "fixed"),
+             "Formation: " + FORMATION_POLICY_REGISTRY.describe(), "", "", "fixed"),
         Knob("--timing-noise-s", "usbl.timing_noise_s", "Round-trip time σ", "s", "[0, 1]", "0"),
         Knob("--heading-noise-deg", "usbl.heading_noise_deg", "Heading σ", "deg", "[0, 180]",
              "0"),
@@ -194,7 +194,7 @@ _OPEN_CHOICES: dict[str, Callable[[], Any]] = {
         typer.Option(
             "--guidance",
             help="Guidance policies compared (repeatable; default: every registered one: "
-            + GUIDANCE_REGISTRY.summary()
+            + GUIDANCE_REGISTRY.describe()
             + ").",
             show_default=False,
         ),
@@ -204,7 +204,7 @@ _OPEN_CHOICES: dict[str, Callable[[], Any]] = {
         typer.Option(
             "--formation-policy",
             help="Formation policies (repeatable; default: every registered one on the first "
-            "scenario, fixed on the others): " + FORMATION_POLICY_REGISTRY.summary() + ".",
+            "scenario, fixed on the others): " + FORMATION_POLICY_REGISTRY.describe() + ".",
             show_default=False,
         ),
     ],

@@ -121,7 +121,7 @@ def guidance_for(setup: MissionSetup) -> Guidance:
     :data:`usblkit.policy_registry.GUIDANCE_REGISTRY` ("tour": :func:`tour_planner`,
     "station": :func:`station_keeper`, "info": :func:`info_seeker`, and any registered since).
     """
-    factory = GUIDANCE_REGISTRY[setup.config.guidance].load()
+    factory = GUIDANCE_REGISTRY.get(setup.config.guidance)
     policy: Guidance = factory(setup)
     return policy
 
@@ -132,7 +132,7 @@ def formation_policy_for(setup: MissionSetup) -> FormationResponse | None:
     :data:`usblkit.policy_registry.FORMATION_POLICY_REGISTRY` ("fixed":
     :func:`fixed_formation`, "adaptive": :func:`adaptive_formation`).
     """
-    factory = FORMATION_POLICY_REGISTRY[setup.config.formation_policy].load()
+    factory = FORMATION_POLICY_REGISTRY.get(setup.config.formation_policy)
     response: FormationResponse | None = factory(setup)
     return response
 
