@@ -24,7 +24,7 @@ import numpy as np
 
 from _report import write_section
 from usblkit import _kernels
-from usblkit.sweep import compute_cells, loads_sweep, monte_carlo_trials, run_sweep
+from usblkit.sweep import compute_cells, loads_sweep, monte_carlo_engine, run_sweep
 
 SAMPLES = 100_000
 ROUNDS = 3
@@ -165,7 +165,7 @@ def main() -> None:
     spec = loads_sweep(BIG)
     n_samples = spec.n_cells * SAMPLES
     n_auv_samples = SAMPLES * sum(int(m) for m in spec.cell_values(range(spec.n_cells))["m"])
-    engine = "compiled" if monte_carlo_trials(spec) is not None else "numpy (auto)"
+    engine = "compiled" if monte_carlo_engine(spec) == "compiled" else "numpy (auto)"
     print(f"{spec.n_cells} cells, {len(spec.tasks())} tasks of {spec.cells_per_task} cells")
 
     load0 = os.getloadavg()[0]
@@ -263,7 +263,7 @@ def main() -> None:
 samples** ({n_samples:.1e} samples; m = 1…4 AUVs × 25 horizontal distances, z = 800 m,
 shared-offset Gauss-Newton estimator with its bound J_m⁻¹), {len(spec.tasks())} tasks of
 {spec.cells_per_task} cells (automatic batching); the cells run the **{engine}** kernels
-(`sweep.monte_carlo_trials`: a sweep of >= 2²² AUV-samples in all). {ROUNDS} rounds, each
+(`sweep.monte_carlo_engine`: a sweep of >= 2²² AUV-samples in all). {ROUNDS} rounds, each
 timing in turn the machine's capacity (2 processes running a pure NumPy loop, no Dask, no
 usblkit: throughput relative to one), `synchronous`, `threads` ({cores}) and `processes`
 ({cores}, pool start included); the speed-ups are per round (so each is compared with the

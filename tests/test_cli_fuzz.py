@@ -119,7 +119,7 @@ WRITERS: dict[str, list[str]] = {
         "--scheduler",
         "synchronous",
     ],  # fmt: skip
-    "calibrate": ["calibrate", "--plan", "circle", "--radius", "100", "--depth", "90"],
+    "calibrate": ["calibrate", "--plan", "circle", "--radius-m", "100", "--depth-m", "90"],
 }
 
 
@@ -151,7 +151,7 @@ ISSUE_CASES: list[tuple[str, list[str]]] = [
     ("montecarlo --n-jobs 0", ["montecarlo", "--n-jobs", "0"]),
     ("montecarlo --estimator magic", ["montecarlo", "--estimator", "magic"]),
     ("montecarlo --m 65", ["montecarlo", "--m", "65"]),
-    ("montecarlo old --depth -5", ["montecarlo", "--depth", "-5"]),
+    ("montecarlo removed spelling --depth", ["montecarlo", "--depth", "-5"]),
     ("sweep samples = [1e10]", ["sweep", "{spec_huge}", "--out", "{new}"]),
     ("simulate --duration-s 1e7", ["simulate", "--duration-s", "1e7", "--out", "{new}"]),
     ("simulate 0.001 s steps", ["simulate", "--scenario", "{fine_steps}", "--out", "{new}"]),
@@ -205,7 +205,7 @@ ISSUE_CASES: list[tuple[str, list[str]]] = [
     ("error-budget --array-depth-m -1", ["error-budget", "--array-depth-m", "-1"]),
     ("error-budget --array-depth-m 1e9", ["error-budget", "--array-depth-m", "1e9"]),
     ("error-budget --sound-speed-profile nope", ["error-budget", "--sound-speed-profile", "nope"]),
-    ("error-budget old --profile nope", ["error-budget", "--profile", "nope"]),
+    ("error-budget removed spelling --profile", ["error-budget", "--profile", "nope"]),
     ("error-budget --plot user file", ["error-budget", "--plot", "{user_png}"]),
     ("error-budget --plot .txt", ["error-budget", "--plot", "{new}.txt"]),
     ("simulate --sound-speed-profile nope", ["simulate", "--sound-speed-profile", "nope"]),

@@ -3,7 +3,7 @@
 * every scenario flag's range and quoted default agree with the scenario rules and the paper
   preset (one source of truth, checked here);
 * every numeric option's ``--help`` shows a range and a default, enumerations are choices;
-* the old spellings still work and are hidden;
+* every option with a unit has it in its name, and the old spellings are refused;
 * the README's table of options is the app's;
 * ``usblkit --help`` does not import NumPy, SciPy, Matplotlib, Rich or Dask, and starts far
   inside any budget (the real figure is in docs/performance.md, benchmarks/bench_cli.py).
@@ -25,7 +25,7 @@ from typer.main import get_command
 from typer.testing import CliRunner
 
 from usblkit.cli import app
-from usblkit.cli._options import ALIASES, KNOBS
+from usblkit.cli._options import KNOBS
 from usblkit.scenario import field_rule, load_scenario
 
 runner = CliRunner()
@@ -120,27 +120,50 @@ def test_enumerations_are_choices() -> None:
         assert "is not one of" in res.stderr
 
 
+#: Spellings that earlier versions accepted; each is refused now, and the error names the flag.
+REMOVED = [
+    ("montecarlo", "--depth", "--depth-m"),
+    ("montecarlo", "--horizontal-distance", "--horizontal-distance-m"),
+    ("simulate", "--duration", "--duration-s"),
+    ("link-budget", "--source-level", "--source-level-db"),
+    ("link-budget", "--wind-speed", "--wind-speed-m-s"),
+    ("error-budget", "--profile", "--sound-speed-profile"),
+    ("error-budget", "--sound-speed-error-m-s", "--sound-speed-uncertainty-m-s"),
+    ("calibrate", "--radius", "--radius-m"),
+    ("calibrate", "--depth", "--depth-m"),
+    ("calibrate", "--profile", "--sound-speed-profile"),
+]
+
+
 @pytest.mark.parametrize(
-    ("command", "old", "new", "value", "extra"),
-    [(cmd, old, new, v, x) for cmd, table in ALIASES.items() for old, new in table.items()
-     for v, x in [({"--depth": "900", "--horizontal-distance": "700", "--duration": "15",
-                    "--source-level": "180", "--wind-speed": "3", "--profile": "munk",
-                    "--sound-speed-error-m-s": "2"}[old],
-                   {"montecarlo": ["--samples", "10", "--m", "1"]}.get(cmd, []))]],
-)  # fmt: skip
-def test_old_spellings_are_hidden_aliases(
-    command: str, old: str, new: str, value: str, extra: list[str]
-) -> None:
-    if command == "montecarlo" and old == "--depth":
-        extra = [*extra, "--horizontal-distance-m", "100"]
-    a = runner.invoke(app, [command, old, value, *extra, "-f", "json"])
-    b = runner.invoke(app, [command, new, value, *extra, "-f", "json"])
-    assert a.exit_code == 0, a.stderr
-    assert b.exit_code == 0, b.stderr
-    strip = re.compile(r'"(created_utc|argv|elapsed_s)": [^\n]*')
-    assert strip.sub("", a.stdout) == strip.sub("", b.stdout)
-    shown = runner.invoke(app, [command, "--help"]).stdout
-    assert re.search(re.escape(old) + r"(?![-\w])", shown) is None
+    ("command", "old", "new"), REMOVED, ids=[f"{c} {o}" for c, o, _ in REMOVED]
+)
+def test_old_spellings_are_refused(command: str, old: str, new: str) -> None:
+    res = runner.invoke(app, [command, old, "1"])
+    assert res.exit_code == 2
+    assert f"No such option: {old}" in res.stderr
+    assert new in res.stderr  # the error suggests the current flag
+    assert new in runner.invoke(app, [command, "--help"]).stdout
+
+
+#: Flag suffix of each unit shown in a help text (``[m]`` -> ``--...-m``).
+UNIT_SUFFIX = {"m": "-m", "s": "-s", "m/s": "-m-s", "deg": "-deg", "rad": "-rad", "Hz": "-hz",
+               "kHz": "-khz"}  # fmt: skip
+
+
+def test_every_option_with_a_unit_names_it() -> None:
+    checked = 0
+    for name, cmd in _commands().items():
+        for p in cmd.params:  # type: ignore[attr-defined]
+            if p.param_type_name != "option" or p.is_flag:
+                continue
+            unit = re.search(r"\[([^\]]+)\]", p.help or "")
+            if unit is None or unit.group(1) not in UNIT_SUFFIX:
+                continue
+            checked += 1
+            flag = max(p.opts, key=len)
+            assert flag.endswith(UNIT_SUFFIX[unit.group(1)]), (name, flag, unit.group(1))
+    assert checked >= 40, checked
 
 
 def test_link_budget_does_not_depend_on_the_array_spacing() -> None:

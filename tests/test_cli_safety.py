@@ -68,7 +68,7 @@ WRITERS: dict[str, list[str]] = {
     "track": ["track", str(EXAMPLES / "field_survey.nmea")],
     "compare-guidance": ["compare-guidance", "-s", "paper", "--missions", "1", "--duration-s",
                          "20", "--formation-policy", "fixed", "--scheduler", "synchronous"],
-    "calibrate": ["calibrate", "--plan", "circle", "--radius", "100", "--depth", "90"],
+    "calibrate": ["calibrate", "--plan", "circle", "--radius-m", "100", "--depth-m", "90"],
 }  # fmt: skip
 
 # where each command does its work (patched to raise KeyboardInterrupt "mid-run")

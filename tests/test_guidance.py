@@ -383,7 +383,7 @@ def test_survey_preset_values():
 def test_cli_simulate_guidance_info_and_a_bad_name():
     runner = CliRunner()
     res = runner.invoke(
-        app, ["simulate", "-s", "survey", "--guidance", "info", "--duration", "60", "-f", "json"]
+        app, ["simulate", "-s", "survey", "--guidance", "info", "--duration-s", "60", "-f", "json"]
     )
     assert res.exit_code == 0, res.output
     assert '"guidance": "info"' in res.stdout or "info" in res.stdout

@@ -373,7 +373,7 @@ def test_cli_simulate(tmp_path):
             "simulate",
             "--scenario",
             "paper-realistic-sl",
-            "--duration",
+            "--duration-s",
             "90",
             "--seed",
             "3",
@@ -406,10 +406,10 @@ def test_cli_simulate(tmp_path):
 
 def test_cli_simulate_table_and_errors(tmp_path):
     runner = CliRunner()
-    ok = runner.invoke(app, ["simulate", "--duration", "30", "--format", "table"])
+    ok = runner.invoke(app, ["simulate", "--duration-s", "30", "--format", "table"])
     assert ok.exit_code == 0, ok.output
     assert "RMS error" in ok.stdout
-    bad = runner.invoke(app, ["simulate", "--duration", "-3"])
+    bad = runner.invoke(app, ["simulate", "--duration-s", "-3"])
     assert bad.exit_code == 2
     assert "duration" in bad.stderr
 

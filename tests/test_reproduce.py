@@ -409,7 +409,8 @@ def test_claims_link_budget(paper_scenario, claims: tuple[dict, str]) -> None:
         f"$10^{{{fmt(excess / 10)}}}$ in intensity ($10^{{{fmt(excess / 20)}}}$ in pressure)"
         in text
     )
-    assert "10³¹" not in text or "10¹⁵" not in text
+    assert "10³¹" not in text
+    assert "10¹⁵" not in text  # the powers are written in LaTeX, as asserted above
     # every r_c in the text names its bandwidth within the same clause
     for m in re.finditer(r"\$r_c\$ = (.*?)(?:;|\. |\n)", text):
         assert "$B$" in m.group(1), m.group(0)

@@ -35,12 +35,10 @@ def test_large_sweeps_take_the_compiled_kernels():
     pytest.importorskip("numba")
     small = sweep.loads_sweep("[axes]\nm = [1, 2]\n[run]\nmonte_carlo = true\nsamples = 100\n")
     assert sweep.monte_carlo_work(small) == 300
-    assert sweep.monte_carlo_trials(small) is None
+    assert sweep.monte_carlo_engine(small) == "auto"
     n = COMPILED_MIN_WORK // 3 + 1
     big = sweep.loads_sweep(f"[axes]\nm = [1, 2]\n[run]\nmonte_carlo = true\nsamples = {n}\n")
-    trials = sweep.monte_carlo_trials(big)
-    assert trials is not None
-    assert trials.keywords == {"engine": "compiled"}  # type: ignore[attr-defined]
+    assert sweep.monte_carlo_engine(big) == "compiled"
     bound_only = sweep.loads_sweep("[axes]\nm = [1, 2]\n")
     assert sweep.monte_carlo_work(bound_only) == 0
 
@@ -51,8 +49,8 @@ def test_auto_scheduler_threads_only_for_compiled_monte_carlo():
     big = sweep.loads_sweep(f"[axes]\nm = [1, 2]\n[run]\nmonte_carlo = true\nsamples = {n}\n")
     small = sweep.loads_sweep("[axes]\nm = [1, 2]\n[run]\nmonte_carlo = true\nsamples = 100\n")
     bound_only = sweep.loads_sweep("[axes]\nm = [1, 2]\n")
-    assert sweep.auto_scheduler(big, sweep.monte_carlo_trials(big)) == "threads"
-    assert sweep.auto_scheduler(small, sweep.monte_carlo_trials(small)) == "synchronous"
-    assert sweep.auto_scheduler(bound_only, None) == "synchronous"
+    assert sweep.auto_scheduler(big, sweep.monte_carlo_engine(big)) == "threads"
+    assert sweep.auto_scheduler(small, sweep.monte_carlo_engine(small)) == "synchronous"
+    assert sweep.auto_scheduler(bound_only, "auto") == "synchronous"
     res = sweep.run_sweep(bound_only)  # the default scheduler is "auto"
     assert res.scheduler == "synchronous"

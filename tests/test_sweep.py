@@ -27,7 +27,7 @@ import pytest
 from numpy.testing import assert_allclose, assert_array_equal
 from typer.testing import CliRunner
 
-from usblkit import sweep
+from usblkit import montecarlo, sweep
 from usblkit.cli import app
 from usblkit.montecarlo import run_trials
 from usblkit.sweep import SweepSpecError, cell_seed, compute_cells, loads_sweep, run_sweep
@@ -328,6 +328,16 @@ def test_seed_changes_the_monte_carlo_only(
     )
 
 
+def test_every_engine_gives_the_same_sweep(
+    mc_spec: sweep.SweepSpec, serial: sweep.SweepResult
+) -> None:
+    pytest.importorskip("numba")
+    for engine in ("numpy", "compiled"):
+        assert_same_results(run_sweep(mc_spec, scheduler="synchronous", engine=engine), serial)
+    with pytest.raises(ValueError, match="engine must be one of"):
+        run_sweep(mc_spec, engine="gpu")  # type: ignore[arg-type]
+
+
 def test_unknown_scheduler_is_rejected(mc_spec: sweep.SweepSpec) -> None:
     with pytest.raises(ValueError, match="scheduler must be one of auto, threads, processes"):
         run_sweep(mc_spec, scheduler="gpu")
@@ -353,7 +363,11 @@ def test_progress_reports_every_task(mc_spec: sweep.SweepSpec) -> None:
 # Checkpoints and resume
 # ---------------------------------------------------------------------------------------------
 class CountingTrials:
-    """run_trials that counts its calls and can simulate Ctrl-C after a number of cells."""
+    """run_trials that counts its calls and can simulate Ctrl-C after a number of cells.
+
+    :func:`count_trials` puts it in place of ``usblkit.montecarlo.run_trials`` (what the cells
+    call) for one test; the schedulers used with it run the cells in this process.
+    """
 
     def __init__(self, interrupt_after: int | None = None) -> None:
         self.calls = 0
@@ -366,34 +380,46 @@ class CountingTrials:
         return run_trials(**kwargs)
 
 
+def count_trials(monkeypatch: pytest.MonkeyPatch, interrupt_after: int | None = None) -> Any:
+    """Count the cells' ``run_trials`` calls from here on (a fresh counter each time)."""
+    counter = CountingTrials(interrupt_after)
+    monkeypatch.setattr(montecarlo, "run_trials", counter)
+    return counter
+
+
 def test_resume_recomputes_only_missing_tasks(
-    tmp_path: Path, mc_spec: sweep.SweepSpec, serial: sweep.SweepResult
+    tmp_path: Path,
+    mc_spec: sweep.SweepSpec,
+    serial: sweep.SweepResult,
+    monkeypatch: pytest.MonkeyPatch,
 ) -> None:
     # an interrupted run: Ctrl-C in the 4th task (its 2nd cell), after 3 tasks were written
     # (Dask picks the order of the tasks)
-    first = CountingTrials(interrupt_after=7)
+    count_trials(monkeypatch, interrupt_after=7)
     with pytest.raises(KeyboardInterrupt):
-        run_sweep(mc_spec, scheduler="synchronous", out_dir=tmp_path, trials=first)
+        run_sweep(mc_spec, scheduler="synchronous", out_dir=tmp_path)
     written = sorted((tmp_path / "tasks").glob("task-*.npz"))
     assert len(written) == 3
     # lose one more checkpoint, then resume: 4 tasks (8 cells) are recomputed
     written[1].unlink()
-    again = CountingTrials()
-    res = run_sweep(mc_spec, scheduler="synchronous", out_dir=tmp_path, resume=True, trials=again)
+    again = count_trials(monkeypatch)
+    res = run_sweep(mc_spec, scheduler="synchronous", out_dir=tmp_path, resume=True)
     assert (res.tasks_computed, res.tasks_reused) == (4, 2)
     assert again.calls == 8
     assert_same_results(res, serial)
     # resuming a complete sweep computes nothing
-    idle = CountingTrials()
-    res = run_sweep(mc_spec, out_dir=tmp_path, resume=True, trials=idle)
+    idle = count_trials(monkeypatch)
+    res = run_sweep(mc_spec, out_dir=tmp_path, resume=True)
     assert (res.tasks_computed, res.tasks_reused, idle.calls) == (0, 6, 0)
     assert_same_results(res, serial)
 
 
-def test_without_resume_old_tasks_are_discarded(tmp_path: Path, mc_spec: sweep.SweepSpec) -> None:
+def test_without_resume_old_tasks_are_discarded(
+    tmp_path: Path, mc_spec: sweep.SweepSpec, monkeypatch: pytest.MonkeyPatch
+) -> None:
     run_sweep(mc_spec, out_dir=tmp_path)
-    counter = CountingTrials()
-    res = run_sweep(mc_spec, out_dir=tmp_path, trials=counter)
+    counter = count_trials(monkeypatch)
+    res = run_sweep(mc_spec, out_dir=tmp_path)
     assert (res.tasks_computed, res.tasks_reused, counter.calls) == (6, 0, 12)
 
 
@@ -414,9 +440,9 @@ def test_assembly_detects_lost_and_duplicated_cells(mc_spec: sweep.SweepSpec) ->
     with pytest.raises(
         ValueError, match=r"1 missing \(first \[11\]\), 1 duplicated \(first \[0\]\)"
     ):
-        sweep._assemble(mc_spec, [*parts[:-1], bad])
+        sweep.assemble(mc_spec, [*parts[:-1], bad])
     with pytest.raises(ValueError, match="2 missing"):
-        sweep._assemble(mc_spec, parts[:-1])
+        sweep.assemble(mc_spec, parts[:-1])
 
 
 # ---------------------------------------------------------------------------------------------

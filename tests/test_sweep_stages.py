@@ -53,7 +53,7 @@ def test_sink_keeps_the_first_delivery_and_reports(tmp_path: Path) -> None:
     spec = loads_sweep(SPEC)
     calls: list[tuple[int, int]] = []
     sink = TaskSink(3, 1, TaskStore(tmp_path), lambda d, n: calls.append((d, n)))
-    first = run_task(spec, 2, range(4, 6), None)
+    first = run_task(spec, 2, range(4, 6), "auto")
     sink(*first)
     sink(2, {k: v * 0 for k, v in first[1].items()})  # a retried task's second delivery
     assert calls == [(2, 3)]

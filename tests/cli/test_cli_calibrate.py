@@ -67,8 +67,8 @@ def test_calibrate_table_shows_estimate_sigma_and_crlb(run_cli, records_csv) -> 
 
 
 def test_plan_matches_pattern_bound(run_cli, paper_scenario) -> None:
-    args = ["calibrate", "--plan", "box", "--radius", "120", "--depth", "80",
-            "--profile", "baltic-ctd", "--format", "json"]  # fmt: skip
+    args = ["calibrate", "--plan", "box", "--radius-m", "120", "--depth-m", "80",
+            "--sound-speed-profile", "baltic-ctd", "--format", "json"]  # fmt: skip
     result = run_cli(args)
     assert result.exit_code == 0, result.output
     data = json.loads(result.stdout)
@@ -85,7 +85,7 @@ def test_plan_matches_pattern_bound(run_cli, paper_scenario) -> None:
 def test_plan_unobservable_is_one_line_exit_2(run_cli) -> None:
     # one direction around the circle: the transponder always abeam on the same side, so the
     # elevation and the time cannot separate depth, sound-speed scale (and roll)
-    args = ["calibrate", "--plan", "circle-ccw", "--radius", "1000", "--depth", "1000"]
+    args = ["calibrate", "--plan", "circle-ccw", "--radius-m", "1000", "--depth-m", "1000"]
     result = run_cli([*args, "--solve-depth", "--solve-sound-speed", "--ping-interval-s", "40"])
     assert result.exit_code == 2
     assert result.stderr.count("\n") == 1
@@ -128,9 +128,9 @@ def test_bad_records_one_line_exit_2(run_cli, records_csv, tmp_path, edit, needl
     "args",
     [
         ["calibrate"],
-        ["calibrate", "--plan", "spiral", "--radius", "100", "--depth", "50"],
-        ["calibrate", "--plan", "circle", "--radius", "-1", "--depth", "50"],
-        ["calibrate", "--plan", "circle", "--depth", "50"],
+        ["calibrate", "--plan", "spiral", "--radius-m", "100", "--depth-m", "50"],
+        ["calibrate", "--plan", "circle", "--radius-m", "-1", "--depth-m", "50"],
+        ["calibrate", "--plan", "circle", "--depth-m", "50"],
         ["calibrate", "missing.csv"],
     ],
 )

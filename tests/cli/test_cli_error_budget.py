@@ -31,7 +31,16 @@ def test_cli_error_budget_paper_and_munk(tmp_path: Path) -> None:
     )  # nearest grid point: S = 1000 exactly, e = 30 deg exactly
     out = tmp_path / "eb"
     res = runner.invoke(
-        app, ["error-budget", "--profile", "munk", "--array-depth-m", "5", "--out", str(out)]
+        app,
+        [
+            "error-budget",
+            "--sound-speed-profile",
+            "munk",
+            "--array-depth-m",
+            "5",
+            "--out",
+            str(out),
+        ],
     )
     assert res.exit_code == 0, res.output
     assert "refraction ignored" in res.stdout
@@ -73,7 +82,7 @@ def test_cli_error_budget_reads_the_scenarios_at_sea_keys(tmp_path: Path) -> Non
             "[usbl].heading_noise_deg = -1.0 is invalid: expected a number in [0, 180] deg",
         ),
         (["--array-depth-m", "-3"], "array_depth must be in [0, 12000] m; got -3"),
-        (["--profile", "nowhere"], "not a named profile"),
+        (["--sound-speed-profile", "nowhere"], "not a named profile"),
         (["--elevation-deg", "95"], "--elevation-deg must be in (0, 90] deg; got 95"),
         (["--plot", "x.txt"], "must end in .png"),
     ],

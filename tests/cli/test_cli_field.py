@@ -78,7 +78,7 @@ EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
 
 
 def test_simulate_geojson_layers_from_a_latlon_scenario(run_cli) -> None:
-    res = run_cli(["simulate", "-s", EXAMPLES / "field_marseille.toml", "--duration", "120",
+    res = run_cli(["simulate", "-s", EXAMPLES / "field_marseille.toml", "--duration-s", "120",
                    "-f", "geojson"])  # fmt: skip
     assert res.exit_code == 0, res.output
     fc = json.loads(res.stdout)
@@ -102,10 +102,10 @@ def test_simulate_geojson_layers_from_a_latlon_scenario(run_cli) -> None:
 
 
 def test_simulate_log_needs_out_and_origin(run_cli, tmp_path: Path) -> None:
-    res = run_cli(["simulate", "--duration", "60", "--log-format", "nmea"])
+    res = run_cli(["simulate", "--duration-s", "60", "--log-format", "nmea"])
     assert res.exit_code == 2
     assert "needs the local frame's origin" in res.stderr
-    res = run_cli(["simulate", "-s", EXAMPLES / "field_marseille.toml", "--duration", "60",
+    res = run_cli(["simulate", "-s", EXAMPLES / "field_marseille.toml", "--duration-s", "60",
                    "--log-format", "nmea"])  # fmt: skip
     assert res.exit_code == 2
     assert "give --out" in res.stderr

@@ -39,7 +39,7 @@ def test_link_budget_flags_override_scenario(run_cli) -> None:
         run_cli,
         [
             "link-budget",
-            "--source-level",
+            "--source-level-db",
             "190",
             "--frequency-khz",
             "15",
@@ -47,7 +47,7 @@ def test_link_budget_flags_override_scenario(run_cli) -> None:
             "100",
             "--spreading",
             "1.5",
-            "--wind-speed",
+            "--wind-speed-m-s",
             "5",
             "--shipping",
             "0.2",

@@ -56,7 +56,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
         "--scheduler synchronous --out {tmp}/out",
         "compare-guidance",
     ),
-    "calibrate-plan": ("calibrate --plan box --radius 120 --depth 80 --out {tmp}/out", ""),
+    "calibrate-plan": ("calibrate --plan box --radius-m 120 --depth-m 80 --out {tmp}/out", ""),
     "track": ("track {examples}/field_survey.nmea --out {tmp}/out", ""),
 }
 
@@ -156,7 +156,7 @@ def test_progress_lines_in_a_pipe(tmp_path: Path) -> None:
 
 
 def test_no_progress_line_for_short_work_in_a_pipe(tmp_path: Path) -> None:
-    args = ["calibrate", "--plan", "box", "--radius", "120", "--depth", "80"]
+    args = ["calibrate", "--plan", "box", "--radius-m", "120", "--depth-m", "80"]
     res = subprocess.run([*_usblkit(), *args], cwd=tmp_path, capture_output=True, text=True,
                          env=_env(), timeout=240)  # fmt: skip
     assert res.returncode == 0, res.stderr

@@ -67,7 +67,7 @@ seed = 7
 cells_per_task = 4
 """
 
-SIMULATE_ARGS = ["--duration", "600", "--seed", "3", "--frames", "2"]
+SIMULATE_ARGS = ["--duration-s", "600", "--seed", "3", "--frames", "2"]
 
 
 def _version(module: str) -> str | None:

@@ -4,8 +4,7 @@ The same quantity has the same flag in every command (``--depth-m``, ``--horizon
 ``--phase-noise-rad`` ...): the flag is the scenario key with its unit suffix. Each help text
 shows the unit, the allowed range and the default (the scenario's value; the ``paper`` preset's
 is quoted). The ranges are the scenario's own rules (:func:`usblkit.scenario.field_rule`),
-which validate the value; ``tests/test_cli_grammar.py`` checks that the two agree. Older
-spellings are accepted as hidden aliases for one release (:data:`ALIASES`).
+which validate the value; ``tests/test_cli_grammar.py`` checks that the two agree.
 
 Enumerations are the ``Literal`` types of :mod:`usblkit.vocab`, which Typer turns into choices.
 
@@ -14,19 +13,16 @@ Standard library and Typer only: imported at start-up.
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Annotated, Any
 
 import typer
-from typer.core import TyperCommand
 
 from usblkit.vocab import Estimator, FormationPolicy, GuidanceName, PlannerMode, RayModel, RmPolicy
 
 __all__ = [
-    "ALIASES",
     "KNOBS",
-    "AliasCommand",
     "Knob",
     "flag_for_key",
     "overrides",
@@ -157,33 +153,3 @@ GuidanceOpt = Annotated[GuidanceName | None, opt("--guidance", "mission.guidance
 FormationPolicyOpt = Annotated[
     FormationPolicy | None, opt("--formation-policy", "mission.formation_policy")
 ]
-
-#: Old spellings, per command, accepted for one release (hidden from --help).
-ALIASES: dict[str, dict[str, str]] = {
-    "montecarlo": {"--depth": "--depth-m", "--horizontal-distance": "--horizontal-distance-m"},
-    "simulate": {"--duration": "--duration-s"},
-    "link-budget": {"--source-level": "--source-level-db", "--wind-speed": "--wind-speed-m-s"},
-    "error-budget": {
-        "--profile": "--sound-speed-profile",
-        "--sound-speed-error-m-s": "--sound-speed-uncertainty-m-s",
-    },
-}
-
-
-def _rewrite(args: Sequence[str], table: Mapping[str, str]) -> list[str]:
-    out: list[str] = []
-    for a in args:
-        name, eq, value = a.partition("=")
-        if a == "--":
-            out.extend(args[len(out) :])
-            break
-        out.append(table[name] + eq + value if name in table else a)
-    return out
-
-
-class AliasCommand(TyperCommand):
-    """A command that maps the old spellings of :data:`ALIASES` onto the current flags."""
-
-    def parse_args(self, ctx: Any, args: list[str]) -> list[str]:
-        table = ALIASES.get(ctx.info_name or "", {})
-        return super().parse_args(ctx, _rewrite(args, table) if table else args)

@@ -113,7 +113,7 @@ def _run_plan(
     from usblkit.profiles import load_profile
 
     if radius is None or depth is None:
-        raise ValueError("--plan needs --radius and --depth")
+        raise ValueError("--plan needs --radius-m and --depth-m")
     ssp = load_profile(profile or "munk")
     setup = RunSetup(
         frequency=sc.sonar.frequency, spacing=sc.usbl.spacing, profile=ssp,
@@ -148,8 +148,8 @@ def calibrate_cmd(
     plan: Annotated[
         Pattern | None, typer.Option("--plan", help="Print the bound this pattern would give.")
     ] = None,
-    radius: Annotated[float | None, _num("--plan: pattern radius", 0, 1e5, "m", None)] = None,
-    depth: Annotated[
+    radius_m: Annotated[float | None, _num("--plan: pattern radius", 0, 1e5, "m", None)] = None,
+    depth_m: Annotated[
         float | None, _num("Transponder depth (known unless solved)", 0, 12000, "m", None)
     ] = None,
     solve_depth: Annotated[bool, typer.Option("--solve-depth", help="Estimate the depth.")] = False,
@@ -159,10 +159,10 @@ def calibrate_cmd(
     solve_lever_arm: Annotated[
         bool, typer.Option("--solve-lever-arm", help="Estimate a lever-arm correction.")
     ] = False,
-    profile: Annotated[
+    sound_speed_profile: Annotated[
         str | None,
         typer.Option(
-            "--profile",
+            "--sound-speed-profile",
             help="Sound-speed profile: munk, baltic-ctd, isovelocity-<speed m/s> or a CSV file "
             "(records: overrides the file's; plan: default munk).",
         ),
@@ -184,8 +184,8 @@ def calibrate_cmd(
     """Calibrate the array's installation from records, or print the bound a pattern gives."""
     if (records is None) == (plan is None):
         raise ValueError("give either RECORDS.csv or --plan PATTERN (exactly one)")
-    _check("--radius", radius, 0.0, 1e5, "m")
-    _check("--depth", depth, 0.0, 12000.0, "m")
+    _check("--radius-m", radius_m, 0.0, 1e5, "m")
+    _check("--depth-m", depth_m, 0.0, 12000.0, "m")
     _check("--ship-time-s", ship_time_s, 0.0, 1e6, "s")
     _check("--speed-m-s", speed_m_s, 0.0, 50.0, "m/s")
     _check("--ping-interval-s", ping_interval_s, 0.0, 3600.0, "s")
@@ -197,7 +197,7 @@ def calibrate_cmd(
     unk = _unknowns(solve_depth, solve_sound_speed, solve_lever_arm)
     if records is not None:
         with working("calibrating"):
-            data, res, rows = _run_records(records, unk, depth, profile, loss.value)
+            data, res, rows = _run_records(records, unk, depth_m, sound_speed_profile, loss.value)
         title = f"Calibration of {records.name}: estimate ± 1σ (CRLB)"
     else:
         from usblkit.calibration.patterns import VesselMotion
@@ -205,9 +205,10 @@ def calibrate_cmd(
         motion = VesselMotion(speed=speed_m_s, ping_interval=ping_interval_s)
         pattern = plan.value if plan else ""
         with working(f"bound of the {pattern} pattern"):
-            data, rows = _run_plan(pattern, radius, depth, unk, profile, sc, motion, ship_time_s,
-                                   turning_radius_m)  # fmt: skip
-        res, title = None, f"Bound of the {plan} pattern (R = {radius:g} m, depth {depth:g} m)"
+            data, rows = _run_plan(pattern, radius_m, depth_m, unk, sound_speed_profile, sc,
+                                   motion, ship_time_s, turning_radius_m)  # fmt: skip
+        res = None
+        title = f"Bound of the {plan} pattern (R = {radius_m:g} m, depth {depth_m:g} m)"
     data["provenance"] = provenance(sc, seed=None, command="calibrate")
     if target is not None:
         with working("writing the outputs"), target.staging() as tmp:

@@ -28,7 +28,7 @@ from usblkit.cli._common import (
     provenance,
     scenario_with,
 )
-from usblkit.cli._options import AliasCommand, PhaseNoiseOpt, ProfileOpt, opt, overrides
+from usblkit.cli._options import PhaseNoiseOpt, ProfileOpt, opt, overrides
 from usblkit.cli._progress import working
 
 if TYPE_CHECKING:
@@ -112,7 +112,7 @@ def _table(sc: Scenario, data: dict[str, Any]) -> None:
     )
 
 
-@app.command("error-budget", cls=AliasCommand)
+@app.command("error-budget")
 @guarded
 def error_budget_cmd(
     scenario: ScenarioOpt = "paper",

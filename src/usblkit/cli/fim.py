@@ -23,7 +23,7 @@ from usblkit.cli._common import (
     provenance,
     scenario_with,
 )
-from usblkit.cli._options import AliasCommand, MOpt, PhaseNoiseOpt, opt, overrides
+from usblkit.cli._options import MOpt, PhaseNoiseOpt, opt, overrides
 from usblkit.cli._progress import working
 
 if TYPE_CHECKING:
@@ -113,7 +113,7 @@ def _fim_table(sc: Scenario, summary: dict[str, Any]) -> None:
 FIM_FILES = ("fim_map.png", "fim_map.svg", "fim_map.csv", "fim_map.json")
 
 
-@app.command("fim-map", cls=AliasCommand)
+@app.command("fim-map")
 @guarded
 def fim_map(
     scenario: ScenarioOpt = "paper",
@@ -173,7 +173,7 @@ def _write_formation(folder: Path, m: int, azimuths: Any, summary: dict[str, Any
     atomic_write_text(folder / "formation.json", dumps(summary) + "\n")
 
 
-@app.command("formation", cls=AliasCommand)
+@app.command("formation")
 @guarded
 def formation_cmd(
     scenario: ScenarioOpt = "paper",

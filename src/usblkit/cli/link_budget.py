@@ -25,7 +25,7 @@ from usblkit.cli._common import (
     provenance,
     scenario_with,
 )
-from usblkit.cli._options import AliasCommand, SpacingOpt, opt, overrides
+from usblkit.cli._options import SpacingOpt, opt, overrides
 
 if TYPE_CHECKING:
     from usblkit.scenario import Scenario
@@ -70,7 +70,7 @@ def _table(summary: dict[str, Any]) -> None:
     print_table("USBL link budget (Eqs. 1-9)", rows)
 
 
-@app.command("link-budget", cls=AliasCommand)
+@app.command("link-budget")
 @guarded
 def link_budget(
     scenario: ScenarioOpt = "paper",

@@ -28,7 +28,7 @@ from usblkit.cli._common import (
     stderr,
     stdout,
 )
-from usblkit.cli._options import AliasCommand, EstimatorOpt, opt, overrides
+from usblkit.cli._options import EstimatorOpt, opt, overrides
 from usblkit.cli._progress import working
 
 if TYPE_CHECKING:
@@ -94,7 +94,7 @@ def check_cost(sc: Scenario, *, force: bool, knob: str = "--samples") -> None:
     budget.check(cost, force=force)
 
 
-@app.command("montecarlo", cls=AliasCommand)
+@app.command("montecarlo")
 @guarded
 def montecarlo_cmd(
     scenario: ScenarioOpt = "paper",

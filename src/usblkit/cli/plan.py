@@ -36,7 +36,7 @@ from usblkit.cli._field import (
     require_origin,
     resolve_origin,
 )
-from usblkit.cli._options import AliasCommand, ModeOpt, RmPolicyOpt, opt, overrides
+from usblkit.cli._options import ModeOpt, RmPolicyOpt, opt, overrides
 from usblkit.cli._progress import working
 
 if TYPE_CHECKING:
@@ -141,7 +141,7 @@ def _table(sc: Scenario, route: Route, r_m: float) -> None:
     stdout.print(table)
 
 
-@app.command("plan", cls=AliasCommand)
+@app.command("plan")
 @guarded
 def plan(
     scenario: ScenarioOpt = "paper",

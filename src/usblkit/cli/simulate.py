@@ -36,7 +36,6 @@ from usblkit.cli._field import (
     write_mission_log,
 )
 from usblkit.cli._options import (
-    AliasCommand,
     FormationPolicyOpt,
     GuidanceOpt,
     ProfileOpt,
@@ -153,7 +152,7 @@ def _write(
     atomic_write_text(folder / "mission.json", dumps(data) + "\n")
 
 
-@app.command("simulate", cls=AliasCommand)
+@app.command("simulate")
 @guarded
 def simulate(
     scenario: ScenarioOpt = "paper",

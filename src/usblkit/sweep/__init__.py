@@ -52,7 +52,7 @@ from usblkit.sweep.result import SweepResult, assemble
 from usblkit.sweep.run import (
     LOCAL_SCHEDULERS,
     auto_scheduler,
-    monte_carlo_trials,
+    monte_carlo_engine,
     monte_carlo_work,
     run_sweep,
 )
@@ -68,8 +68,6 @@ from usblkit.sweep.spec import (
     SweepSpecError,
 )
 from usblkit.vocab import ESTIMATORS
-
-_assemble = assemble  # the pre-package private name, kept for existing callers
 
 __all__ = [
     "AXES",
@@ -91,7 +89,7 @@ __all__ = [
     "compute_cells",
     "load_sweep",
     "loads_sweep",
-    "monte_carlo_trials",
+    "monte_carlo_engine",
     "monte_carlo_work",
     "run_sweep",
 ]

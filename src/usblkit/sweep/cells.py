@@ -8,13 +8,14 @@ The bound is vectorized over the cells of a task (one batched
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Iterable, Mapping
-from typing import Any
+from collections.abc import Iterable, Mapping
+from typing import cast
 
 import numpy as np
 
 from usblkit._types import FloatArray
 from usblkit.sweep.spec import RESULTS, SweepSpec
+from usblkit.vocab import Engine, Estimator
 
 __all__ = ["cell_seed", "compute_cells", "run_task"]
 
@@ -75,29 +76,31 @@ def _monte_carlo_columns(
     spec: SweepSpec,
     par: Mapping[str, np.ndarray],
     cells: np.ndarray,
-    trials: Callable[..., Any] | None,
+    engine: Engine,
 ) -> dict[str, FloatArray]:
     """One :func:`usblkit.montecarlo.run_trials` per cell, seeded by :func:`cell_seed`."""
-    from usblkit.montecarlo import run_trials
+    from usblkit import montecarlo
 
-    call: Callable[..., Any] = run_trials if trials is None else trials
     n = cells.size
     names = [r.csv for r in RESULTS if r.monte_carlo]
     out = {k: np.empty(n) for k in names}
     kw = spec.scenario.array_kwargs()
     for j, i in enumerate(cells):
         m, step = int(par["m"][j]), float(par["azimuth_step"][j])
-        res = call(
+        res = montecarlo.run_trials(
             horizontal_distance=float(par["horizontal_distance"][j]),
             depth=float(par["depth"][j]),
-            **kw,
+            frequency=kw["frequency"],
+            spacing=kw["spacing"],
+            sound_speed=kw["sound_speed"],
             phase_noise=float(par["phase_noise"][j]),
-            estimator=str(par["estimator"][j]),
+            estimator=cast(Estimator, str(par["estimator"][j])),
             n_auv=m,
             azimuths=None if math.isnan(step) else _azimuths(m, step),
             timing_noise=float(par["timing_noise"][j]),
             n_samples=int(par["samples"][j]),
             seed=cell_seed(spec.seed, int(i)),
+            engine=engine,
         )
         eps2 = float(res.point_error_sq[0])
         bound = float(res.bound[0])
@@ -112,22 +115,22 @@ def _monte_carlo_columns(
 
 
 def compute_cells(
-    spec: SweepSpec, cells: Iterable[int], *, trials: Callable[..., Any] | None = None
+    spec: SweepSpec, cells: Iterable[int], *, engine: Engine = "auto"
 ) -> dict[str, np.ndarray]:
     """Results of the given cells: ``cell_index`` and one array per result column.
 
     This is the body of a task. The bound is vectorized over the cells; the Monte Carlo (when
-    ``spec.monte_carlo``) is one ``trials`` call per cell with the seed :func:`cell_seed`.
+    ``spec.monte_carlo``) is one :func:`usblkit.montecarlo.run_trials` call per cell with the
+    seed :func:`cell_seed`.
 
     Parameters
     ----------
     spec : SweepSpec
     cells : iterable of int
         Cell indices in [0, spec.n_cells).
-    trials : callable, optional
-        Stand-in for :func:`usblkit.montecarlo.run_trials` (same keywords, returns an object
-        with ``point_error_sq``, ``bound``, ``ratio``, ``ratio_std_error``, ``n_failed``
-        arrays of shape (1,)); default the real one.
+    engine : {"auto", "numpy", "compiled"}
+        The Monte Carlo engine of each cell (``run_trials``'s ``engine``; the results are the
+        same, bit for bit).
     """
     idx = np.asarray(list(cells) if not isinstance(cells, np.ndarray) else cells, dtype=np.int64)
     if idx.size and (idx.min() < 0 or idx.max() >= spec.n_cells):
@@ -136,12 +139,12 @@ def compute_cells(
     out: dict[str, np.ndarray] = {"cell_index": idx}
     out.update(_bound_columns(spec, par))
     if spec.monte_carlo:
-        out.update(_monte_carlo_columns(spec, par, idx, trials))
+        out.update(_monte_carlo_columns(spec, par, idx, engine))
     return out
 
 
 def run_task(
-    spec: SweepSpec, task_id: int, cells: range, trials: Callable[..., Any] | None
+    spec: SweepSpec, task_id: int, cells: range, engine: Engine
 ) -> tuple[int, dict[str, np.ndarray]]:
     """One task: ``(task_id, compute_cells(spec, cells))`` (what a Dask worker runs)."""
-    return task_id, compute_cells(spec, np.arange(cells.start, cells.stop), trials=trials)
+    return task_id, compute_cells(spec, np.arange(cells.start, cells.stop), engine=engine)

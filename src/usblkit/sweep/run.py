@@ -10,7 +10,6 @@ writes the checkpoint and reports progress.
 
 from __future__ import annotations
 
-import functools
 import os
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
@@ -23,13 +22,14 @@ from usblkit.sweep.cells import run_task
 from usblkit.sweep.result import SweepResult, assemble
 from usblkit.sweep.spec import SweepSpec
 from usblkit.sweep.store import TaskStore, open_store
+from usblkit.vocab import ENGINES, Engine, check_choice
 
 __all__ = [
     "LOCAL_SCHEDULERS",
     "TaskSink",
     "auto_scheduler",
     "map_tasks",
-    "monte_carlo_trials",
+    "monte_carlo_engine",
     "monte_carlo_work",
     "run_sweep",
 ]
@@ -105,7 +105,7 @@ def _execute(
     scheduler: str,
     is_cluster: bool,
     client: Any,
-    trials: Callable[..., Any] | None,
+    engine: Engine,
     num_workers: int | None,
 ) -> tuple[str, str]:
     """Run the tasks ``todo``, handing each to ``sink``; return (what ran it, a note)."""
@@ -113,12 +113,12 @@ def _execute(
     if not todo:
         return scheduler, ""
     if is_cluster:
-        return _run_distributed(spec, tasks, todo, sink, scheduler, client, trials), ""
+        return _run_distributed(spec, tasks, todo, sink, scheduler, client, engine), ""
     if _dask_available():
-        _run_local_dask(spec, tasks, todo, sink, scheduler, trials, num_workers)
+        _run_local_dask(spec, tasks, todo, sink, scheduler, engine, num_workers)
         return scheduler, ""
     for t in todo:
-        sink(*run_task(spec, t, tasks[t], trials))
+        sink(*run_task(spec, t, tasks[t], engine))
     return "serial", "dask is not installed (pip install 'usblkit[dask]'): running serially"
 
 
@@ -130,7 +130,7 @@ def run_sweep(
     resume: bool = False,
     progress: Callable[[int, int], None] | None = None,
     client: Any = None,
-    trials: Callable[..., Any] | None = None,
+    engine: Engine = "auto",
     num_workers: int | None = None,
 ) -> SweepResult:
     """Run a sweep on Dask (or serially) and assemble its results.
@@ -154,9 +154,10 @@ def run_sweep(
         once at the start with the reused ones).
     client : distributed.Client, optional
         An existing client to use instead of ``scheduler``.
-    trials : callable, optional
-        Stand-in for :func:`usblkit.montecarlo.run_trials` (see
-        :func:`~usblkit.sweep.cells.compute_cells`); default :func:`monte_carlo_trials`.
+    engine : {"auto", "numpy", "compiled"}
+        The Monte Carlo engine of the cells (the results are the same, bit for bit):
+        ``"auto"`` (default) is :func:`monte_carlo_engine`, the compiled kernels when the sweep
+        as a whole is large; ``"numpy"`` or ``"compiled"`` for every cell.
     num_workers : int, optional
         Threads or processes of the local Dask schedulers (default: Dask's, the CPU count).
 
@@ -165,10 +166,11 @@ def run_sweep(
     SweepResult
     """
     is_cluster = _check_scheduler(scheduler, client)
-    if trials is None:
-        trials = monte_carlo_trials(spec)
+    check_choice("engine", engine, ENGINES)
+    if engine == "auto":
+        engine = monte_carlo_engine(spec)
     if scheduler == "auto":
-        scheduler = auto_scheduler(spec, trials)
+        scheduler = auto_scheduler(spec, engine)
     n_tasks = len(spec.tasks())
     store, reused = _open(spec, out_dir, resume)
     todo = [t for t in range(n_tasks) if t not in reused]
@@ -181,7 +183,7 @@ def run_sweep(
         scheduler=scheduler,
         is_cluster=is_cluster,
         client=client,
-        trials=trials,
+        engine=engine,
         num_workers=num_workers,
     )
     parts = [sink.results[t] if t in sink.results else _read(store, t) for t in range(n_tasks)]
@@ -204,25 +206,25 @@ def monte_carlo_work(spec: SweepSpec) -> int:
     return int(np.sum(par["samples"].astype(np.int64) * par["m"]))
 
 
-def monte_carlo_trials(spec: SweepSpec) -> Callable[..., Any] | None:
-    """The ``run_trials`` of the sweep's cells: the compiled kernels for a large sweep.
+def monte_carlo_engine(spec: SweepSpec) -> Engine:
+    """The ``run_trials`` engine of the sweep's cells: the compiled kernels for a large sweep.
 
     A sweep's cells are small Monte Carlo runs (below ``montecarlo.COMPILED_MIN_WORK`` each,
     so ``engine="auto"`` would run them in NumPy, holding the GIL between NumPy calls), but the
     sweep as a whole is large: from ``COMPILED_MIN_WORK`` AUV-samples over all its cells the
     cells run ``engine="compiled"`` (same results, bit for bit): the kernels are loaded once
-    per worker and release the GIL, so the ``threads`` scheduler scales. None (the default
-    ``run_trials``) otherwise.
+    per worker and release the GIL, so the ``threads`` scheduler scales. ``"auto"`` (each
+    cell's own choice) otherwise.
     """
     from usblkit import _kernels
-    from usblkit.montecarlo import COMPILED_MIN_WORK, run_trials
+    from usblkit.montecarlo import COMPILED_MIN_WORK
 
     if not _kernels.available() or monte_carlo_work(spec) < COMPILED_MIN_WORK:
-        return None
-    return functools.partial(run_trials, engine="compiled")
+        return "auto"
+    return "compiled"
 
 
-def auto_scheduler(spec: SweepSpec, trials: Callable[..., Any] | None) -> str:
+def auto_scheduler(spec: SweepSpec, engine: Engine) -> str:
     """``"threads"`` when the cells run the compiled Monte Carlo, else ``"synchronous"``.
 
     Threads only pay where the work releases the GIL: the compiled kernels do (and hold
@@ -230,8 +232,7 @@ def auto_scheduler(spec: SweepSpec, trials: Callable[..., Any] | None) -> str:
     hold it between short NumPy calls, so there threads add their overhead (~0.2 ms per task)
     and contention without a gain (benchmarks/bench_sweep.py).
     """
-    compiled = isinstance(trials, functools.partial) and trials.keywords.get("engine") == "compiled"
-    return "threads" if spec.monte_carlo and compiled else "synchronous"
+    return "threads" if spec.monte_carlo and engine == "compiled" else "synchronous"
 
 
 def _read(store: TaskStore | None, task_id: int) -> dict[str, np.ndarray]:
@@ -245,11 +246,11 @@ def _run_local_dask(
     todo: list[int],
     sink: _Sink,
     scheduler: str,
-    trials: Callable[..., Any] | None,
+    engine: Engine,
     num_workers: int | None,
 ) -> None:
     """Dask's local schedulers; a callback hands each finished task to ``sink`` in this thread."""
-    argsets = {t: (spec, t, tasks[t], trials) for t in todo}
+    argsets = {t: (spec, t, tasks[t], engine) for t in todo}
     _compute_local(run_task, argsets, "usblkit-sweep-task-{}", sink, scheduler, num_workers)
 
 
@@ -260,13 +261,13 @@ def _run_distributed(
     sink: _Sink,
     address: str,
     client: Any,
-    trials: Callable[..., Any] | None,
+    engine: Engine,
 ) -> str:
     """dask.distributed: submit every task, collect them with ``as_completed``."""
     fp = spec.fingerprint()[:12]
     # the spec (~5 kB pickled) travels inside every task rather than scattered once: data
     # scattered to a worker that dies is lost for good, and its dependents are cancelled
-    argsets = {t: (spec, t, tasks[t], trials) for t in todo}
+    argsets = {t: (spec, t, tasks[t], engine) for t in todo}
     return _compute_distributed(
         run_task, argsets, f"usblkit-sweep-{fp}-{{}}", sink, address, client
     )
