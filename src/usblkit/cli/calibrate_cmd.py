@@ -1,6 +1,6 @@
 """``usblkit calibrate``: estimate a USBL installation from records, or the bound of a pattern.
 
-Command modules import only Typer and the standard library at start-up (issue 12): the
+Command modules import only Typer and the standard library at start-up: the
 calibration models, NumPy and SciPy load inside the command.
 """
 
