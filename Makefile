@@ -7,13 +7,13 @@ BIN     := $(VENV)/bin
 STAMP   := $(VENV)/.installed
 OUT     ?= out
 LOCK    := requirements/lock.txt
-EXTRAS  := dev,dask,xarray,explore
+EXTRAS  := dev,dask,xarray,explore,docs
 comma   := ,
 UV      := uv==0.13.15
 # The lock's scope: exit 0 on CPython 3.11 on Linux x86_64 (the interpreter given as $(1)).
 IN_LOCK_SCOPE = $(1) -c 'import platform as p, sys; sys.exit(not (p.python_implementation() == "CPython" and sys.version_info[:2] == (3, 11) and sys.platform == "linux" and p.machine() == "x86_64"))'
 
-.PHONY: demo test test-emulated test-fast test-slow check lint format bench clean lock
+.PHONY: demo test test-emulated test-fast test-slow check lint format bench clean lock docs
 
 $(STAMP): pyproject.toml $(LOCK)
 	@echo "usblkit: setting up $(VENV)/ and installing usblkit with its dependencies (quiet; a few minutes on a fresh machine)..."
@@ -52,8 +52,8 @@ demo: $(STAMP)
 	@echo "Run usblkit yourself: $(BIN)/usblkit --help (or: source $(BIN)/activate, then usblkit --help)"
 
 check: $(STAMP)
-	$(BIN)/ruff check src tests benchmarks
-	$(BIN)/ruff format --check src tests benchmarks
+	$(BIN)/ruff check src tests benchmarks docs/conf.py
+	$(BIN)/ruff format --check src tests benchmarks docs/conf.py
 	$(BIN)/mypy
 	$(BIN)/lint-imports
 
@@ -69,6 +69,12 @@ test-emulated: $(STAMP)
 
 test-slow: $(STAMP)
 	$(BIN)/python -m pytest -m slow
+
+# The docs pages, the figure gallery and the API reference (Sphinx), warnings as errors, into
+# $(OUT)/docs/index.html; tests/test_docs.py builds the same in the test tier.
+docs: $(STAMP)
+	$(BIN)/sphinx-build -W --keep-going -q -b html docs $(OUT)/docs -d $(OUT)/docs/.doctrees
+	@echo "Docs: $(OUT)/docs/index.html"
 
 format: $(STAMP)
 	$(BIN)/ruff format src tests benchmarks

@@ -14,8 +14,10 @@ All functions broadcast over array arguments.
 References
 ----------
 [1] Fisher-Information-Matrix-Based USBL Cooperative Location in USV-AUV Networks (shared/seed).
+
 [2] M. Stojanovic, "On the relationship between capacity and distance in an underwater acoustic
     communication channel", ACM SIGMOBILE MC2R 11(4), 2007. doi:10.1145/1347364.1347373
+
 [3] W. H. Thorp, "Analytic description of the low-frequency attenuation coefficient",
     J. Acoust. Soc. Am. 42(1), 1967. doi:10.1121/1.1910566
 """

@@ -363,7 +363,7 @@ def paired_power(a: Any, b: Any, *, threshold: float = 2.0) -> dict[str, float |
 
     ``a``, ``b`` (n,): one metric of two policies on the same n missions (common random
     numbers). With the differences d_i = a_i − b_i, their sample standard deviation s_d
-    (ddof 1) and SE = s_d / √n, the comparison resolves |mean d| ≥ ``threshold`` · SE.
+    (ddof 1) and SE = s_d / √n, the comparison resolves abs(mean d) ≥ ``threshold`` · SE.
     ``mdd`` = threshold · SE is the smallest difference that reaches the threshold (detected
     half the time), ``mdd_80`` = (threshold + 0.84) · SE the one detected 80 % of the time;
     both also as a fraction of mean(b). ``p_value``: two-sided Student-t (n − 1 degrees of

@@ -199,7 +199,7 @@ def nees_interval(nees: ArrayLike, *, dof: int, confidence: float = 0.95) -> Nee
 
 
 def ar1_integrated_time(coefficient: float) -> float:
-    """τ = (1 + φ)/(1 − φ) of the AR(1) process x_t = φ x_{t−1} + w_t, |φ| < 1 (closed form).
+    """τ = (1 + φ)/(1 − φ) of the AR(1) process x_t = φ x_{t−1} + w_t, abs(φ) < 1 (closed form).
 
     ρ(k) = φ^k, so 1 + 2 Σ_{k≥1} φ^k = 1 + 2φ/(1 − φ).
     """

@@ -12,7 +12,7 @@ position error of that fix is
   equal to sqrt(trace J⁻¹) of :func:`usblkit.fisher.sea_per_auv_fisher_information`);
 - a bias: "refraction ignored" is the fix of a processor that assumes straight rays at the
   sound speed of the array (the paper's model) evaluated against ray-traced truth, exactly
-  (no linearisation): |X_straight - X_true|.
+  (no linearisation): ‖X_straight - X_true‖.
 
 Sources: phase noise (the paper's sigma), timing noise (range), heading, roll/pitch,
 misalignment residual (after calibration), sound-speed error (a uniform offset of the

@@ -32,6 +32,7 @@ grid's shape, and determinants and inverses are the explicit 2×2 / 3×3 formula
 References
 ----------
 [1] Fisher-Information-Matrix-Based USBL Cooperative Location in USV-AUV Networks (shared/seed).
+
 [2] S. M. Kay, Fundamentals of Statistical Signal Processing: Estimation Theory, Prentice Hall,
     1993, §3.9 (Fisher information of a Gaussian model with parameter-free covariance).
 """
@@ -751,7 +752,7 @@ def per_auv_fisher_polar(
     Parameters
     ----------
     horizontal_distance : array_like
-        p = |(u, v)| [m], >= 0.
+        p = ‖(u, v)‖ [m], >= 0.
     depth : array_like
         z [m], >= 0.
     azimuth : array_like

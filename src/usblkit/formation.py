@@ -90,7 +90,7 @@ def spread(azimuths: ArrayLike) -> FloatArray:
 
     .. math:: F = \frac{m^2}{4} - \frac{1}{4}\Big|\sum_k e^{2i\varphi_k}\Big|^2
 
-    (from sin²x = (1 - cos 2x)/2 and |sum e^{2i phi}|² = m + 2 sum_{i<j} cos 2(phi_i - phi_j)).
+    (from sin²x = (1 - cos 2x)/2 and abs(sum e^{2i phi})² = m + 2 sum_{i<j} cos 2(phi_i - phi_j)).
     In [0, m²/4].
     """
     phi = as_float_array("azimuths", azimuths)

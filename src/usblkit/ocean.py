@@ -6,7 +6,7 @@ depth and rays bend (Snell's law). This module holds
 - :class:`SoundSpeedProfile`: a piecewise-linear table c(z) (validated), with the canonical
   Munk profile, an isovelocity profile and a profile from a CTD cast through TEOS-10 (``gsw``);
 - the direct ray between two depths in closed form: in a layer of constant gradient g a ray is
-  a circular arc of radius 1/(|g| xi) (Snell's invariant xi = cos(theta)/c, theta the grazing
+  a circular arc of radius 1/(abs(g) xi) (Snell's invariant xi = cos(theta)/c, theta the grazing
   angle, positive downward), and horizontal distance, travel time and their derivatives are
   closed forms of the layer's end speeds; an isovelocity layer (g = 0) is a straight line,
   obtained from the same formulas written in a form without 1/g;
@@ -18,7 +18,7 @@ Frame: z is depth [m], positive down; angles are grazing angles [rad] of the dir
 propagation, positive downward; horizontal distance is measured along the ray's (fixed)
 azimuth.
 
-Layer closed forms (s = sqrt(1 - xi² c²) = |sin theta|, a layer from speed c_a to c_b over a
+Layer closed forms (s = sqrt(1 - xi² c²) = abs(sin theta), a layer from speed c_a to c_b over a
 thickness dz, g = (c_b - c_a)/dz):
 
 .. math::
@@ -698,7 +698,7 @@ class Eigenray:
     distance_slope : ndarray
         dx/dxi at fixed depths [m²/s] (for derivatives, :func:`eigenray_derivatives`).
     reference_speed, reference_sine : ndarray
-        The largest speed on the path c_ref [m/s] and |sin theta| there [-]: xi = cos/c_ref
+        The largest speed on the path c_ref [m/s] and abs(sin theta) there [-]: xi = cos/c_ref
         kept in a form without cancellation for near-horizontal rays.
     speed_offset : ndarray
         The offset added to the profile's speeds [m/s].
@@ -735,8 +735,8 @@ def eigenray(
     Solves x(xi) = X for Snell's invariant by Newton's method in u = cot(theta_ref), theta_ref
     the grazing angle where the path's speed is largest (c_ref): xi = u / (c_ref sqrt(1+u²)).
     x(u) is a sum of terms r u / sqrt(1 + (1 - r²) u²), r = c/c_ref <= 1, so it is increasing
-    and concave; Newton from the straight-line guess u = X/|dz| (clipped at 0) then converges
-    monotonically from below, and exactly in one step in isovelocity water (x = u |dz|).
+    and concave; Newton from the straight-line guess u = X/abs(dz) (clipped at 0) then converges
+    monotonically from below, and exactly in one step in isovelocity water (x = u abs(dz)).
     The largest reachable distance is x(xi = 1/c_ref) (the ray horizontal at c_ref); beyond it
     there is no direct ray: a SHADOW zone (NaN outputs).
 
@@ -751,7 +751,7 @@ def eigenray(
         Added to the profile's speeds [m/s] (a uniform error of the table), one per ray or
         one for all; the speeds stay positive.
     rtol : float
-        Stop when |x - X| <= rtol max(X, |dz|).
+        Stop when abs(x - X) <= rtol max(X, abs(dz)).
     max_iter : int
         Newton iterations at most (raises RuntimeError if not converged: a bug, not an input).
 

@@ -43,8 +43,10 @@ References
 ----------
 [1] H. E. Rauch, F. Tung, C. T. Striebel, "Maximum likelihood estimates of linear dynamic
     systems", AIAA Journal 3(8), 1445-1450, 1965. doi:10.2514/3.3166
+
 [2] Y. Bar-Shalom, X. R. Li, T. Kirubarajan, Estimation with Applications to Tracking and
     Navigation, Wiley, 2001.
+
 [3] S. Särkkä, Bayesian Filtering and Smoothing, Cambridge University Press, 2013.
 """
 

@@ -17,7 +17,7 @@ far-field phase differences across the X and Y element pairs (spacing d) are
 The array is body-fixed; with the USV heading psi (radians CCW from +x, SPEC §0) the phases are
 measured in the array frame, i.e. of the direction rotated by -psi. All functions here except
 :func:`simulate_measurements` take the array axes aligned with x and y (psi = 0), as the paper
-does. No phase unwrapping is modelled: with d < lambda/2, |K u/S| <= K < pi (validated).
+does. No phase unwrapping is modelled: with d < lambda/2, abs(K u/S) <= K < pi (validated).
 
 References
 ----------
@@ -76,7 +76,7 @@ class UsblArray:
     """The five-element orthogonal array of Fig. 2 of [1].
 
     Elements O at the origin, Xa = (d/2, 0, 0), Xb = (-d/2, 0, 0), Ya = (0, d/2, 0) and
-    Yb = (0, -d/2, 0): |XaXb| = |YaYb| = d (the paper's "OXa = OXb = OYb = d/2" omits OYa).
+    Yb = (0, -d/2, 0): ‖XaXb‖ = ‖YaYb‖ = d (the paper's "OXa = OXb = OYb = d/2" omits OYa).
 
     Parameters
     ----------
@@ -90,7 +90,7 @@ class UsblArray:
     Raises
     ------
     ValueError
-        If a parameter is not positive, or d >= c/(2f): then |Delta phi| can exceed pi and the
+        If a parameter is not positive, or d >= c/(2f): then abs(Delta phi) can exceed pi and the
         measured phase difference is ambiguous.
     """
 
@@ -428,7 +428,7 @@ class MeasurementNoise:
         Standard deviation of the USV's reported heading [rad].
     sound_speed_error : float
         Deterministic bias delta c [m/s]: the true sound speed is c + delta c while the
-        processor assumes c. |delta c| < c.
+        processor assumes c. abs(delta c) < c.
     """
 
     phase: float = 0.0
@@ -456,17 +456,17 @@ class Measurements:
 
     Attributes
     ----------
-    phase_differences : ndarray, shape (*sample, *batch, m, 2)
+    phase_differences : ndarray, shape ``(*sample, *batch, m, 2)``
         Measured (Delta phi_x, Delta phi_y) in the ARRAY frame [rad].
-    round_trip_time : ndarray, shape (*sample, *batch, m)
+    round_trip_time : ndarray, shape ``(*sample, *batch, m)``
         Measured round-trip time [s].
-    slant_range : ndarray, shape (*sample, *batch, m)
+    slant_range : ndarray, shape ``(*sample, *batch, m)``
         The processor's slant range c (t - tau)/2 with its assumed c [m].
-    depth : ndarray, shape (*sample, *batch, m)
+    depth : ndarray, shape ``(*sample, *batch, m)``
         Depths reported by the AUVs' depth sensors [m].
-    usv_position : ndarray, shape (*sample, *batch, 2)
+    usv_position : ndarray, shape ``(*sample, *batch, 2)``
         The USV's GPS fix [m].
-    usv_heading : ndarray, shape (*sample, *batch)
+    usv_heading : ndarray, shape ``(*sample, *batch)``
         The USV's reported heading [rad], CCW from +x.
     """
 

@@ -109,3 +109,24 @@ scenario_app = typer.Typer(
     help="List, show and validate scenario files.", no_args_is_help=True, rich_markup_mode=None
 )
 app.add_typer(scenario_app, name="scenario")
+
+
+def _print_version(value: bool) -> None:
+    if value:
+        from usblkit import __version__  # the installed distribution's (pyproject.toml)
+
+        sys.stdout.write(f"usblkit {__version__}\n")
+        raise typer.Exit()
+
+
+@app.callback()
+def _root(
+    version: bool = typer.Option(
+        False,
+        "--version",
+        callback=_print_version,
+        is_eager=True,
+        help="Print the version of usblkit and exit.",
+    ),
+) -> None:
+    """The options of ``usblkit`` itself, before the command (the help text is the app's)."""

@@ -232,7 +232,7 @@ def animate_mission(
     Left: a fixed-size window that follows the formation, with a scale bar; the AUVs (true:
     dots, EKF: crosses with their 2σ circle scaled ×10 for visibility), their task circles
     (dotted) and the USV with its recent trail; every symbol is in the legend. Right: each
-    AUV's horizontal error |e| [m] and the EKF's 2σ up to the frame's time. 1280 px wide at
+    AUV's horizontal error ‖e‖ [m] and the EKF's 2σ up to the frame's time. 1280 px wide at
     the default dpi.
     """
     # over 80 lines (a figure): the artists are made once and updated per frame in one loop

@@ -77,9 +77,9 @@ def usbl_measurement_model(
 
     Parameters
     ----------
-    auv_xy : array_like, shape (*B, 2)
+    auv_xy : array_like, shape ``(*B, 2)``
         AUV horizontal position where the model is evaluated [m].
-    usv_xy : array_like, shape (*B, 2)
+    usv_xy : array_like, shape ``(*B, 2)``
         USV position [m].
     heading : array_like, shape B
         USV heading ψ [rad], CCW from +x.
@@ -96,11 +96,11 @@ def usbl_measurement_model(
 
     Returns
     -------
-    h : ndarray, shape (*B, p)
+    h : ndarray, shape ``(*B, p)``
         Predicted measurement ([rad, rad] or [rad, rad, m]), p = 2 or 3.
-    H : ndarray, shape (*B, p, 2)
+    H : ndarray, shape ``(*B, p, 2)``
         ∂h/∂(x, y) of the AUV [rad/m; -].
-    R : ndarray, shape (*B, p, p)
+    R : ndarray, shape ``(*B, p, p)``
         Effective measurement covariance.
     """
     K = _wavenumber_spacing(frequency=frequency, spacing=spacing, sound_speed=sound_speed)

@@ -217,7 +217,7 @@ def primitive_poses(
     """Poses (C, J, 3) at ``arclength`` (J,) [m] along the primitives of turn angles θ (C,).
 
     The same curves as :func:`dubins_primitives` in closed form (vectorized over candidates):
-    on the arc (s ≤ |θ| r_s) h = h0 + σ s/r_s, x = x0 + σ r_s (sin h - sin h0),
+    on the arc (s ≤ abs(θ) r_s) h = h0 + σ s/r_s, x = x0 + σ r_s (sin h - sin h0),
     y = y0 - σ r_s (cos h - cos h0), σ = sign θ; then straight on at the final heading.
     """
     rho = float(turning_radius)

@@ -101,7 +101,7 @@ class TrialResult:
 
     @property
     def bias_norm(self) -> FloatArray:
-        """Largest |bias| over the E estimates, shape (P,) [m]."""
+        """Largest ‖bias‖ over the E estimates, shape (P,) [m]."""
         return np.hypot(self.bias[..., 0], self.bias[..., 1]).max(axis=-1)
 
     @property
@@ -140,7 +140,7 @@ class TrialResult:
         """One JSON-ready dict per point.
 
         Keys: ``horizontal_distance_m``, ``depth_m``, ``n_auv``, ``point_error_sq_m2``,
-        ``bound_m2``, ``ratio``, ``ratio_std_error``, ``bias_m`` (largest |bias| over the
+        ``bound_m2``, ``ratio``, ``ratio_std_error``, ``bias_m`` (largest ‖bias‖ over the
         estimates), ``n_failed``. Statistics without valid samples are None.
         """
         p, z, b = self.horizontal_distance, self.depth, self.bias_norm

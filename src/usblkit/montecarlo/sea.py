@@ -19,7 +19,7 @@ rays (``"straight"``, the paper's model: biased by refraction).
 
 Statistics per point and AUV: bias, covariance, and the ratio of the mean squared deviation
 from the mean, averaged over the AUVs, to the bound's trace; its standard error from the
-sample of |e - mean|² (the same estimator as :mod:`usblkit.montecarlo`). The mean squared
+sample of ‖e - mean‖² (the same estimator as :mod:`usblkit.montecarlo`). The mean squared
 error including the bias is reported too (what a straight-ray processor pays).
 """
 

@@ -1,7 +1,7 @@
 r"""Streaming error statistics of the Monte Carlo: named power sums and the moments from them.
 
 Each (block, point) cell contributes power sums of the error e = estimate - truth, i.e. moments
-shifted by the true value: count, sum e, sum e e^T, sum |e|² e, sum |e|⁴ (:class:`PowerSums`).
+shifted by the true value: count, sum e, sum e e^T, sum ‖e‖² e, sum ‖e‖⁴ (:class:`PowerSums`).
 Sums merge by addition in a fixed order (bitwise reproducible), which a Welford update would
 not make any more exact: what makes naive power sums fragile is a mean far from zero, and the
 shift by the truth leaves a mean (the bias) far below the spread, so the central moments lose

@@ -20,12 +20,12 @@ Method (SPEC §6)
    cheap and exact: a coarse pass (every ``angle_samples // 12``-th angle, all orders) and the
    full grid along its best order give a feasible full-grid route of length U; the full grid
    then skips every leg that cannot lie on a route shorter than U — first by
-   (Dubins s → a) + |ab| + (Dubins b → g) > U (the Dubins curve is the shortest
+   (Dubins s → a) + ‖ab‖ + (Dubins b → g) > U (the Dubins curve is the shortest
    bounded-curvature path), and in avoid mode by the exact Held–Karp bound over the leg lengths
    that ignore the circles (best route through the leg, forward from the start over the circles
    before it and backward from the goal over the rest), so the collision checks are only run
    where they can matter. The exact distance is only evaluated for (leg, circle) pairs that
-   pass the ellipse test |c − a| + |c − b| − 2r ≤ L. ``tests/test_planning.py`` checks that the
+   pass the ellipse test ‖c − a‖ + ‖c − b‖ − 2r ≤ L. ``tests/test_planning.py`` checks that the
    pruned search returns exactly the unpruned grid optimum.
 3. *Exact search over orders* (m ≤ ``exact_limit`` = 7 by default): Held–Karp dynamic programming
    over (visited set, last circle, contact pose). It is exact over all visiting orders and all
@@ -71,8 +71,10 @@ path through given contact poses is a chain of shortest Dubins legs.
 References
 ----------
 [1] Fisher-Information-Matrix-Based USBL Cooperative Location in USV-AUV Networks (shared/seed).
+
 [2] L. E. Dubins, "On curves of minimal length with a constraint on average curvature...",
     Amer. J. Math. 79(3), 1957. doi:10.2307/2372560
+
 [3] M. Held, R. M. Karp, "A dynamic programming approach to sequencing problems",
     J. SIAM 10(1), 1962. doi:10.1137/0110015
 """

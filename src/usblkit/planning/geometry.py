@@ -159,11 +159,11 @@ def leg_clearance(
     centres: ArrayLike,
     radii: ArrayLike,
 ) -> FloatArray:
-    """Exact clearance of Dubins legs from circles: min over the leg of |p − c_k| − r_k.
+    """Exact clearance of Dubins legs from circles: min over the leg of ‖p − c_k‖ − r_k.
 
     Each leg is three segments (arc, line or arc, arc); the minimum distance from a point q to a
     line segment is the distance to its clamped projection, and to an arc of centre o and radius
-    ρ it is | |q − o| − ρ | when the polar angle of q seen from o lies inside the arc's sweep,
+    ρ it is abs(‖q − o‖ − ρ) when the polar angle of q seen from o lies inside the arc's sweep,
     else the distance to the nearer arc end.
 
     Parameters
@@ -215,8 +215,8 @@ def leg_lengths(
     One vectorized :func:`usblkit.dubins.all_word_lengths` call; when circles are given, the
     words are collision-checked shortest first and the shortest word that keeps a clearance
     ≥ −``tolerance`` from every circle is kept. A circle k can only be hit by a leg of length L
-    from a to b if |c_k − a| + |c_k − b| − 2 r_k ≤ L (every point q of the leg has
-    |q − a| + |q − b| ≤ L), so the exact distance (:func:`leg_clearance`) is only evaluated for
+    from a to b if ‖c_k − a‖ + ‖c_k − b‖ − 2 r_k ≤ L (every point q of the leg has
+    ‖q − a‖ + ‖q − b‖ ≤ L), so the exact distance (:func:`leg_clearance`) is only evaluated for
     the (leg, circle) pairs that pass this test.
 
     Parameters

@@ -26,10 +26,10 @@ class TangentPath:
     the origin O heading +y, turns right on a circle of radius r₁ centred at (r₁, 0).
     """
 
-    length: FloatArray  #: total length r₁φ₁ + |AB| + r₂φ₂ [m]
+    length: FloatArray  #: total length r₁φ₁ + ‖AB‖ + r₂φ₂ [m]
     phi1: FloatArray  #: centre angle of the arc OA [rad], in [0, 2π)
     phi2: FloatArray  #: centre angle of the arc B T_d [rad], in [0, 2π)
-    tangent_length: FloatArray  #: |AB| [m]
+    tangent_length: FloatArray  #: ‖AB‖ [m]
     point_a: FloatArray  #: A, (..., 2) [m], Eq. (34)
     point_b: FloatArray  #: B, (..., 2) [m], Eq. (36) corrected
     target: FloatArray  #: T_d, (..., 2) [m], Eq. (35)
@@ -68,7 +68,7 @@ def tangent_path(
        term; the second circle's centre lies on the ray from the AUV through T_d, so it must be
        sin(β − δ) as in Eq. (35). The printed length (C + (r₁ + r₂) sin φ₁)/cos φ₁ has the wrong
        sign: the tangency condition C sin φ₁ − D cos φ₁ = r₁ + r₂ gives
-       |AB| = D sin φ₁ + C cos φ₁ = (C − (r₁ + r₂) sin φ₁)/cos φ₁ = √(C² + D² − (r₁ + r₂)²).
+       ‖AB‖ = D sin φ₁ + C cos φ₁ = (C − (r₁ + r₂) sin φ₁)/cos φ₁ = √(C² + D² − (r₁ + r₂)²).
        Checked in ``tests/test_planning.py`` against the Dubins RSL word (r₁ = r₂) and by
        constructing the path (tangency at A and B) for r₁ ≠ r₂.
 

@@ -11,11 +11,11 @@ re-validates. Presets ship as package data in ``usblkit/presets/*.toml``.
 
 Layout
 ------
-``rules``   :class:`FieldRule` (kind, default, range, choices, unit) and the checks applying it.
-``fields``  how a dataclass field names its key(s): ``key``, ``keys``, ``one_of``, ``table``,
-            ``tables``, ``section``.
-``model``   the frozen SI dataclasses; their fields *are* the field table.
-``load``    validate -> cross-checks (:data:`~usblkit.scenario.load.CHECKS`) -> convert.
+- ``rules``: :class:`FieldRule` (kind, default, range, choices, unit) and the checks applying it.
+- ``fields``: how a dataclass field names its key(s): ``key``, ``keys``, ``one_of``, ``table``,
+  ``tables``, ``section``.
+- ``model``: the frozen SI dataclasses; their fields *are* the field table.
+- ``load``: validate -> cross-checks (:data:`~usblkit.scenario.load.CHECKS`) -> convert.
 
 Adding a key
 ------------
