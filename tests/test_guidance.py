@@ -1,4 +1,4 @@
-"""Tests of the guidance policies beyond the paper (issue 18), each against an independent source.
+"""Tests of the guidance policies beyond the paper, each against an independent source.
 
 - CachedLink vs LinkBudget.echo_margin; primitive_poses vs usblkit.dubins.DubinsPath.pose_at;
 - FixPredictor vs usblkit.fisher.per_auv_fisher_information (Eq. 27) and Φ(EM/σ_f);
@@ -54,18 +54,18 @@ LINK = LinkBudget(
     bandwidth=1000.0,
 )
 ARRAY = {"frequency": 15e3, "spacing": 0.04, "sound_speed": 1500.0}
+ARR = usbl.UsblArray(**ARRAY)
 
 
 def _predictor(r_c: float = 1e9, fading: float = 0.0, **noise: float) -> FixPredictor:
     return FixPredictor(
         link=CachedLink.of(LINK),
         noise=usbl.MeasurementNoise(phase=0.01, **noise),
-        sigma_model="constant",
-        snr_samples=100,
+        fix=mission.FixModel("constant", 100),
         range_noise=None,
         communication_range=r_c,
         fading=fading,
-        **ARRAY,
+        array=ARR,
     )
 
 
@@ -159,29 +159,7 @@ def test_station_converges_to_the_fim_optimum_for_a_static_formation():
 
 
 def _setup(sc: Any, duration: float) -> MissionSetup:
-    auv = np.array([[a.x, a.y, a.depth] for a in sc.auvs])
-    u = sc.usbl
-    return MissionSetup.validated(
-        auv,
-        min_spacing=[a.min_spacing for a in sc.auvs],
-        usv_start=sc.usv.start.as_array(),
-        mission=sc.mission,
-        link=sc.link_budget_kwargs(),
-        noise=usbl.MeasurementNoise(
-            phase=u.phase_noise,
-            timing=u.timing_noise,
-            depth=u.depth_noise,
-            gps=u.gps_noise,
-            heading=u.heading_noise,
-        ),
-        sigma_model=u.sigma_model,
-        snr_samples=u.snr_samples,
-        turnaround_delay=u.turnaround_delay,
-        turning_radius=sc.usv.turning_radius,
-        usv_speed=sc.usv.speed,
-        duration=duration,
-        **sc.array_kwargs(),
-    )
+    return MissionSetup.from_scenario(sc, duration=duration)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -389,7 +367,7 @@ def test_cli_simulate_guidance_info_and_a_bad_name():
     assert '"guidance": "info"' in res.stdout or "info" in res.stdout
     bad = runner.invoke(app, ["simulate", "-s", "survey", "--guidance", "greedy"])
     assert bad.exit_code == 2
-    assert bad.stderr.strip() == (  # a choice of the issue-12 CLI grammar
+    assert bad.stderr.strip() == (  # a choice of the CLI grammar
         "usblkit: error: Invalid value for '--guidance': 'greedy' is not one of 'tour', "
         "'station', 'info'. (see 'usblkit simulate --help')"
     )

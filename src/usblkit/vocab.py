@@ -4,17 +4,37 @@ Scenario rules, CLI options (``click.Choice``) and the models import these inste
 their own copies of the lists. Each ``Literal`` type has its tuple of values next to it, in the
 order shown to users; :func:`check_choice` gives the one error message all layers use.
 
+The extension points that read files are registries (:class:`usblkit.registry.Registry`):
+:data:`PROFILE_SOURCES` (and the file layouts :data:`PROFILE_FILES`), :data:`LOG_FORMATS` and
+:data:`EXPORT_FORMATS`. Their entries name
+the implementing functions by :class:`~usblkit.registry.Ref` (imported on first use), so the
+CLI derives its choices and help texts from them at start-up without importing NumPy; the
+readers and writers dispatch through them. A new entry is one ``add`` call (docs/architecture.md,
+"How to add a ...").
+
+The guidance and formation policies are open registries (:mod:`usblkit.policy_registry`):
+:data:`GUIDANCES` and :data:`FORMATION_POLICIES` are live views of their names.
+
 Imports only the standard library (import-linter: models, scenario and CLI all depend on it).
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+from dataclasses import dataclass
 from typing import Any, Literal, get_args
+
+from usblkit.policy_registry import FORMATION_POLICY_REGISTRY, GUIDANCE_REGISTRY
+from usblkit.registry import Ref, Registry
 
 __all__ = [
     "DEPTH_MODES",
     "ENGINES",
     "ESTIMATORS",
+    "EXPORT_FORMATS",
+    "LOG_FORMATS",
+    "PROFILE_FILES",
+    "PROFILE_SOURCES",
     "FORMATION_POLICIES",
     "GUIDANCES",
     "PLANNER_MODES",
@@ -25,14 +45,21 @@ __all__ = [
     "DepthMode",
     "Engine",
     "Estimator",
-    "FormationPolicy",
-    "GuidanceName",
     "PlannerMode",
     "PlannerSearch",
     "RayModel",
     "RmPolicy",
     "SigmaModel",
+    "ExportFormat",
+    "LogFormat",
+    "ProfileFile",
+    "ProfileSource",
     "check_choice",
+    "export_suffixes",
+    "profile_help",
+    "profile_spellings",
+    "readable_log_formats",
+    "writable_log_formats",
 ]
 
 #: Position estimators of the Monte Carlo (§4.2): horizontal fix with known depth, the
@@ -56,15 +83,14 @@ SIGMA_MODELS: tuple[SigmaModel, ...] = get_args(SigmaModel)
 RmPolicy = Literal["argmax", "det_fraction", "crlb_limit"]
 RM_POLICIES: tuple[RmPolicy, ...] = get_args(RmPolicy)
 
-#: USV guidance of a mission (docs/guidance.md): the paper's tours, station keeping at the
-#: summed-FIM optimum, receding-horizon information seeking.
-GuidanceName = Literal["tour", "station", "info"]
-GUIDANCES: tuple[GuidanceName, ...] = get_args(GuidanceName)
+#: USV guidance of a mission (docs/guidance.md): the names of the guidance registry (the
+#: paper's tours, station keeping at the summed-FIM optimum, information seeking, and any
+#: policy registered since), read live.
+GUIDANCES: Sequence[str] = GUIDANCE_REGISTRY.names
 
-#: The formation's side of the loop: fixed task-point bearings, or rotated toward the optimal
-#: formation for the USV's position.
-FormationPolicy = Literal["fixed", "adaptive"]
-FORMATION_POLICIES: tuple[FormationPolicy, ...] = get_args(FormationPolicy)
+#: The formation's side of the loop: the names of the formation-policy registry (fixed
+#: task-point bearings, or rotated toward the optimal formation for the USV's position).
+FORMATION_POLICIES: Sequence[str] = FORMATION_POLICY_REGISTRY.names
 
 #: AUV depth in the Fisher information: known (depth sensor) or estimated.
 DepthMode = Literal["known", "unknown"]
@@ -82,7 +108,202 @@ Engine = Literal["auto", "numpy", "compiled"]
 ENGINES: tuple[Engine, ...] = get_args(Engine)
 
 
-def check_choice(name: str, value: Any, choices: tuple[str, ...]) -> None:
+@dataclass(frozen=True)
+class ProfileSource:
+    """A named sound-speed profile of :func:`usblkit.profiles.load_profile`.
+
+    Attributes
+    ----------
+    loader : callable or Ref
+        ``loader(argument: str) -> SoundSpeedProfile``; ``argument`` is ``""`` for a source
+        without one, else the text after ``"<name>-"`` (``isovelocity-1500``: ``"1500"``).
+    argument : str
+        What the argument is, for help texts (``"speed m/s"``); ``""``: the name alone.
+    """
+
+    loader: Any
+    argument: str = ""
+
+    def spelling(self, name: str) -> str:
+        """How a user writes it: ``munk``, ``isovelocity-<speed m/s>``."""
+        return f"{name}-<{self.argument}>" if self.argument else name
+
+
+#: Sound-speed profiles by name (``[environment].sound_speed_profile``,
+#: ``--sound-speed-profile``); a value that is none of them is read as a CSV file.
+PROFILE_SOURCES: Registry[ProfileSource] = Registry("sound-speed profile")
+PROFILE_SOURCES.add(
+    "munk",
+    ProfileSource(Ref("usblkit.profiles:munk_source")),
+    description="Munk's canonical deep-water profile, 0-5000 m",
+)
+PROFILE_SOURCES.add(
+    "baltic-ctd",
+    ProfileSource(Ref("usblkit.profiles:baltic_ctd_source")),
+    description="a shallow Baltic CTD cast shipped with usblkit",
+)
+PROFILE_SOURCES.add(
+    "isovelocity",
+    ProfileSource(Ref("usblkit.profiles:isovelocity_source"), argument="speed m/s"),
+    description="one sound speed at every depth",
+)
+
+
+@dataclass(frozen=True)
+class ProfileFile:
+    """A CSV layout of sound-speed profile files (:func:`usblkit.profiles.load_profile`).
+
+    Attributes
+    ----------
+    parser : callable or Ref
+        ``parser(text, *, source, name) -> SoundSpeedProfile``.
+    marker : str
+        Text that identifies the layout (a column name); ``""``: any file (the last resort).
+    """
+
+    parser: Any
+    marker: str = ""
+
+
+#: The CSV layouts a profile file may have, tried in order (those without a marker last): the
+#: first whose marker is in the file reads it.
+PROFILE_FILES: Registry[ProfileFile] = Registry("sound-speed profile file")
+PROFILE_FILES.add(
+    "ctd",
+    ProfileFile(Ref("usblkit.profiles:parse_ctd_csv"), marker="temperature_degC"),
+    description="a CTD cast of temperature and salinity",
+)
+PROFILE_FILES.add(
+    "table",
+    ProfileFile(Ref("usblkit.profiles:parse_profile_csv")),
+    description="a depth/speed table",
+)
+
+
+def profile_spellings() -> tuple[str, ...]:
+    """How the registered sources are written (``munk``, ``isovelocity-<speed m/s>``, ...)."""
+    return tuple(PROFILE_SOURCES.get(n).spelling(n) for n in PROFILE_SOURCES)
+
+
+def profile_help() -> str:
+    """``munk, baltic-ctd, isovelocity-<speed m/s> or a CSV file (a CTD cast ..., or ...)``."""
+    files = ", or ".join(PROFILE_FILES.entry(n).description for n in PROFILE_FILES)
+    return f"{', '.join(profile_spellings())} or a CSV file ({files})"
+
+
+@dataclass(frozen=True)
+class LogFormat:
+    """A field-log format: how it is read (``usblkit track``) and written (``simulate``).
+
+    Attributes
+    ----------
+    reader : callable, Ref or None
+        ``reader(lines, *, clock_offset) -> usblkit.formats.fieldlog.FieldLog``; None: not read.
+    writer : callable, Ref or None
+        ``writer(fix, context) -> (time, line)``: the line of one
+        :class:`usblkit.formats.logwriter.LoggedFix` and when it is logged [s]
+        (:class:`~usblkit.formats.logwriter.LogContext`: clock and names); None: not written.
+    file_name : str
+        The file a simulated log is written to (``""`` when not written).
+    target : str
+        The transponder's name in the log, a format string of ``address`` (``B{address:02d}``).
+    """
+
+    reader: Any = None
+    writer: Any = None
+    file_name: str = ""
+    target: str = "{address}"
+
+
+#: Field-log formats: ``usblkit track --format`` reads those with a reader, ``usblkit simulate
+#: --log-format`` writes those with a writer.
+LOG_FORMATS: Registry[LogFormat] = Registry("log format")
+LOG_FORMATS.add(
+    "nmea",
+    LogFormat(
+        reader=Ref("usblkit.formats.fieldlog:read_nmea"),
+        writer=Ref("usblkit.formats.logwriter:nmea_fix_line"),
+        file_name="mission.nmea",
+        target="B{address:02d}",
+    ),
+    description="NMEA 0183: GGA/RMC, HDT/THS and $PSIMSSB fixes",
+)
+LOG_FORMATS.add(
+    "evologics",
+    LogFormat(
+        reader=Ref("usblkit.formats.fieldlog:read_evologics"),
+        writer=Ref("usblkit.formats.logwriter:evologics_fix_line"),
+        file_name="mission_evologics.log",
+    ),
+    description="EvoLogics S2C USBLLONG fixes mixed with NMEA GNSS and heading",
+)
+LOG_FORMATS.add(
+    "csv",
+    LogFormat(reader=Ref("usblkit.formats.fieldlog:read_csv")),
+    description="a table of fixes, one per row",
+)
+
+
+def readable_log_formats() -> tuple[str, ...]:
+    """The log formats with a reader, in order."""
+    return tuple(e.name for e in LOG_FORMATS.entries() if _value(e).reader is not None)
+
+
+def writable_log_formats() -> tuple[str, ...]:
+    """The log formats with a writer, in order."""
+    return tuple(e.name for e in LOG_FORMATS.entries() if _value(e).writer is not None)
+
+
+def _value(entry: Any) -> Any:
+    return entry.value.load() if isinstance(entry.value, Ref) else entry.value
+
+
+@dataclass(frozen=True)
+class ExportFormat:
+    """A file format of a planned route (``usblkit plan --export FILE``).
+
+    Attributes
+    ----------
+    writer : callable or Ref
+        ``writer(export: usblkit.formats.exports.RouteExport) -> str``.
+    suffixes : tuple of str
+        File suffixes that select it (lower case, with the dot).
+    """
+
+    writer: Any
+    suffixes: tuple[str, ...]
+
+
+#: Route export formats, chosen by the file suffix of ``usblkit plan --export``.
+EXPORT_FORMATS: Registry[ExportFormat] = Registry("route export format")
+EXPORT_FORMATS.add(
+    "qgc-plan",
+    ExportFormat(Ref("usblkit.formats.exports:qgc_plan_text"), (".plan",)),
+    description="QGroundControl mission",
+)
+EXPORT_FORMATS.add(
+    "qgc-wpl",
+    ExportFormat(Ref("usblkit.formats.exports:qgc_wpl_text"), (".waypoints", ".txt")),
+    description="QGC WPL 110 waypoint list",
+)
+EXPORT_FORMATS.add(
+    "geojson",
+    ExportFormat(Ref("usblkit.formats.exports:geojson_text"), (".geojson",)),
+    description="GeoJSON layers, RFC 7946",
+)
+EXPORT_FORMATS.add(
+    "kml",
+    ExportFormat(Ref("usblkit.formats.exports:kml_text"), (".kml",)),
+    description="KML 2.2 layers",
+)
+
+
+def export_suffixes() -> dict[str, str]:
+    """File suffix -> route export format, in registry order."""
+    return {suffix: e.name for e in EXPORT_FORMATS.entries() for suffix in _value(e).suffixes}
+
+
+def check_choice(name: str, value: Any, choices: Sequence[str]) -> None:
     """Raise ``ValueError`` naming ``name``, ``value`` and the allowed ``choices``."""
     if value not in choices:
         raise ValueError(f"{name} must be one of {', '.join(map(repr, choices))}; got {value!r}")

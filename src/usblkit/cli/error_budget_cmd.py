@@ -10,7 +10,6 @@ from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
 
-from usblkit.cli._app import app
 from usblkit.cli._common import (
     ForceOpt,
     FormatOpt,
@@ -112,7 +111,6 @@ def _table(sc: Scenario, data: dict[str, Any]) -> None:
     )
 
 
-@app.command("error-budget")
 @guarded
 def error_budget_cmd(
     scenario: ScenarioOpt = "paper",

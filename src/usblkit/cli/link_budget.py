@@ -7,7 +7,6 @@ from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
 
-from usblkit.cli._app import app
 from usblkit.cli._common import (
     ForceOpt,
     FormatOpt,
@@ -70,7 +69,6 @@ def _table(summary: dict[str, Any]) -> None:
     print_table("USBL link budget (Eqs. 1-9)", rows)
 
 
-@app.command("link-budget")
 @guarded
 def link_budget(
     scenario: ScenarioOpt = "paper",

@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, replace
+from typing import Protocol
 
 import numpy as np
 
@@ -35,20 +36,36 @@ from usblkit._types import FloatArray
 from usblkit.mission.config import MissionSetup
 from usblkit.mission.estimation import FilterBank
 from usblkit.mission.guidance import Belief, FormationPlan, Guidance, Pilot, UsvTrack
-from usblkit.mission.measurement import LinkGeometry, link_geometry
+from usblkit.mission.measurement import LinkGeometry
 from usblkit.mission.policies import CachedLink, FixPredictor
-from usblkit.mission.sea import SeaFixSensor, sea_link_information
+from usblkit.mission.sea import SeaFixSensor, mission_link_geometry
 from usblkit.mission.truth import Truth
 
-__all__ = ["AdaptiveFormation", "ClosedLoop", "needs_closed_loop"]
+__all__ = ["AdaptiveFormation", "ClosedLoop", "FormationResponse", "needs_closed_loop"]
 
 
-def needs_closed_loop(guidance: Guidance, setup: MissionSetup) -> bool:
+class FormationResponse(Protocol):
+    """What the closed loop needs of a formation policy that reacts to the USV.
+
+    A formation-policy factory (:data:`usblkit.policy_registry.FORMATION_POLICY_REGISTRY`)
+    returns one of these, or None for fixed bearings.
+    """
+
+    def best_rotation(
+        self, usv_xy: FloatArray, centre: FloatArray, shape: FloatArray, depth: FloatArray
+    ) -> float:
+        """φ* [rad] of the shape (m, 2) about ``centre`` for the USV at ``usv_xy`` (NaN: keep)."""
+        ...
+
+    def turn(self, phi: float, target: float) -> float:
+        """φ moved toward ``target`` [rad] by one step of the policy's rate."""
+        ...
+
+
+def needs_closed_loop(guidance: Guidance, formation: FormationResponse | None) -> bool:
     """Whether the mission must run step-wise (the policy reads the filter, or the formation
-    adapts)."""
-    return bool(getattr(guidance, "reads_estimate", False)) or (
-        setup.config.formation_policy == "adaptive"
-    )
+    responds to the USV)."""
+    return bool(getattr(guidance, "reads_estimate", False)) or formation is not None
 
 
 def _wrap(a: float) -> float:
@@ -110,8 +127,8 @@ class ClosedLoop:
     guidance : Guidance
     formation : FormationPlan
         The plan the USV knows (its task points are updated when the formation adapts).
-    adaptive : AdaptiveFormation or None
-        The formation's policy (None: fixed bearings).
+    adaptive : FormationResponse or None
+        The formation's policy (e.g. :class:`AdaptiveFormation`; None: fixed bearings).
     decision_interval : float
         How often the formation recomputes its target rotation [s].
     sea : SeaFixSensor or None
@@ -125,7 +142,7 @@ class ClosedLoop:
         truth: Truth,
         guidance: Guidance,
         formation: FormationPlan,
-        adaptive: AdaptiveFormation | None,
+        adaptive: FormationResponse | None,
         decision_interval: float,
         sea: SeaFixSensor | None = None,
     ) -> None:
@@ -144,7 +161,7 @@ class ClosedLoop:
         self.setup, self.adaptive, self.sea = setup, adaptive, sea
         self.link_budget = CachedLink.of(setup.link)
         self.every = max(1, int(round(decision_interval / setup.config.time_step)))
-        self.pilot = Pilot(guidance, self.formation, setup.usv_speed * setup.config.time_step)
+        self.pilot = Pilot(guidance, self.formation, setup.usv.speed * setup.config.time_step)
         self.reads = bool(getattr(guidance, "reads_estimate", False))
         self.poses = np.empty((T, 3))
         p = 3 if setup.range_noise is not None else 2
@@ -170,22 +187,13 @@ class ClosedLoop:
         self._link(n)
 
     def _link(self, n: int) -> None:
-        s = self.setup
-        row = link_geometry(
+        row = mission_link_geometry(
+            self.setup,
             self.truth.position[n : n + 1],
             self.poses[n : n + 1],
             link=self.link_budget,
-            noise=s.noise,
-            sigma_model=s.sigma_model,
-            snr_samples=s.snr_samples,
-            range_noise=s.range_noise,
-            **s.array,
+            sea=self.sea,
         )
-        if self.sea is not None:
-            H, R = sea_link_information(
-                self.truth.position[n : n + 1], self.poses[n : n + 1], self.sea
-            )
-            row = replace(row, jacobian=H, noise=R)
         for name in ("slant_range", "echo_margin", "sigma", "jacobian", "noise"):
             getattr(self.link, name)[n] = getattr(row, name)[0]
 
@@ -199,7 +207,7 @@ class ClosedLoop:
                 self.poses[n - 1, :2],
                 centre,
                 base.task_point[n - 1] - centre,
-                self.setup.auv_xyz[:, 2],
+                self.setup.fleet.xyz[:, 2],
             )
         phi = self.adaptive.turn(float(self.phi[n - 1]), self.target)
         self.phi[n] = phi
