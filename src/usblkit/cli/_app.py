@@ -4,9 +4,7 @@ A command is a function in a command module (``cli/<name>.py``, importing only T
 standard library and :mod:`usblkit.vocab` at module level); :data:`COMMANDS` names it with a
 one-line description (the line ``usblkit --help`` lists) and :func:`install` puts the
 registered commands on :data:`app`, in order. A name ``"scenario list"`` is the command
-``list`` of the group ``scenario`` (:data:`GROUPS`). A command with old flag spellings in
-:data:`usblkit.cli._options.ALIASES` gets the :class:`~usblkit.cli._options.AliasCommand` class
-that maps them.
+``list`` of the group ``scenario`` (:data:`GROUPS`).
 """
 
 from __future__ import annotations
@@ -18,7 +16,6 @@ from typing import Any
 import typer
 from typer.core import TyperGroup
 
-from usblkit.cli._options import ALIASES, AliasCommand
 from usblkit.registry import Ref, Registry
 
 try:  # Typer >= 0.20 vendors its own copy of click
@@ -167,6 +164,26 @@ def install() -> None:
     for name in COMMANDS:
         group, _, command = name.rpartition(" ")
         target = GROUPS[group] if group else app
-        cls = AliasCommand if command in ALIASES and not group else None
         short = COMMANDS.entry(name).description + "."
-        target.command(command, cls=cls, short_help=short)(COMMANDS.get(name))
+        target.command(command, short_help=short)(COMMANDS.get(name))
+
+
+def _print_version(value: bool) -> None:
+    if value:
+        from usblkit import __version__  # the installed distribution's (pyproject.toml)
+
+        sys.stdout.write(f"usblkit {__version__}\n")
+        raise typer.Exit()
+
+
+@app.callback()
+def _root(
+    version: bool = typer.Option(
+        False,
+        "--version",
+        callback=_print_version,
+        is_eager=True,
+        help="Print the version of usblkit and exit.",
+    ),
+) -> None:
+    """The options of ``usblkit`` itself, before the command (the help text is the app's)."""

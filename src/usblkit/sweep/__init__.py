@@ -69,8 +69,6 @@ from usblkit.sweep.spec import (
 )
 from usblkit.vocab import ESTIMATORS
 
-_assemble = assemble  # the pre-package private name, kept for existing callers
-
 __all__ = [
     "AXES",
     "ESTIMATORS",
