@@ -41,7 +41,7 @@ __all__ = ["FIELDS", "ErrorMoments", "PowerSums", "error_moments", "field_names"
 def field_names(dims: int) -> tuple[str, ...]:
     """Names of the power sums of D-component errors, in the order of :attr:`PowerSums.data`.
 
-    count, sum e_i (i < D), sum e_i e_j (i <= j, row by row), sum r e_i, sum r² (r = |e|²);
+    count, sum e_i (i < D), sum e_i e_j (i <= j, row by row), sum r e_i, sum r² (r = ‖e‖²);
     for D = 2: :data:`FIELDS`.
     """
     axes = "xyz"[:dims]
@@ -61,7 +61,7 @@ FIELDS = field_names(2)
 
 @dataclass(frozen=True)
 class PowerSums:
-    """Power sums of the errors e (D components), r = |e|², one per field of
+    """Power sums of the errors e (D components), r = ‖e‖², one per field of
     :func:`field_names` (for D = 2: :data:`FIELDS`).
 
     ``data`` holds them stacked on its leading axis, shape (F, ...): one addition merges all
