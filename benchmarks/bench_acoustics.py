@@ -47,7 +47,7 @@ def main() -> None:
         / 20
     )
     t_loop = min(timeit.repeat(lambda: brentq_loop(freqs), number=1, repeat=3))
-    md = f"""## Link budget: detection range r_c (issue 2)
+    md = f"""## Link budget: detection range r_c
 
 r_c for 1000 frequencies (1-100 kHz, SL = 190 dB), one run:
 

@@ -1,4 +1,4 @@
-"""Benchmark: CLI start-up (issue 12) and the rates behind the cost estimates of usblkit.budget.
+"""Benchmark: CLI start-up and the rates behind the cost estimates of usblkit.budget.
 
 Start-up: wall time of ``usblkit --help`` and ``usblkit scenario list`` as a fresh process,
 best of several runs (target < 0.5 s), next to a bare ``python -c pass``. Rates: a short run of
@@ -70,7 +70,7 @@ def main() -> None:
     helps = best_wall([*usblkit, "--help"])
     lists = best_wall([*usblkit, "scenario", "list"])
     lines = [
-        "## CLI start-up and cost estimates (issue 12)",
+        "## CLI start-up and cost estimates",
         "",
         "Fresh process, wall clock, best of 7 (target: < 0.5 s). Models, NumPy, SciPy,",
         "Matplotlib, Rich and Dask are imported only inside the commands that need them.",

@@ -3,8 +3,8 @@
 Each run is a fresh process, as a user starts it, into a new temporary folder: wall clock and
 CPU time (user + sys of the process and of the guidance study's worker processes), with the
 load average before and after each run (the machine may be shared: CPU time moves less with
-the load than wall time, and the quick / default ratio less than either). Target (issue "two
-commands on any fresh machine"): the default run <= 30 s wall on an idle 2-core machine.
+the load than wall time, and the quick / default ratio less than either). Target (two
+commands on any fresh machine): the default run <= 30 s wall on an idle 2-core machine.
 ``--full`` (20 missions per guidance policy pair) is not timed here: minutes.
 """
 

@@ -9,7 +9,7 @@ Measures, in one run, with the competitors interleaved and the best of several r
 
 Two pair sets: "spread" (goal uniform in a 40 rho box around the start) and "close"
 (d < 4 rho, where the CCC words are feasible and are evaluated too).
-Targets (issue 5): batch >= 2x faster per pair than the OMPL loop; scalar within 10x of OMPL.
+Targets: batch >= 2x faster per pair than the OMPL loop; scalar within 10x of OMPL.
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""Latency of the explorer (issue 20): model time of a re-plan and a map, and drag -> new route.
+"""Latency of the explorer: model time of a re-plan and a map, and drag -> new route.
 
 Model part (no browser): ``state.plan_view`` and ``state.usv_map`` on the paper scenario.
 Browser part (needs Chromium + chromedriver + selenium): starts ``usblkit explore`` on a free

@@ -1,4 +1,4 @@
-"""Benchmark: det J maps (issues 3 and 19).
+"""Benchmark: det J maps.
 
 * det J_4 of a fixed 4-AUV formation on a 1000 x 1000 grid of USV positions: the matrix path
   ``determinant(fisher_information(...))``, :func:`usblkit.fisher.information_determinant`
@@ -117,7 +117,7 @@ def main() -> None:
         f"{'**yes**' if ns(t) <= TARGET_NS else 'no'} |"
         for g, name, t in rows
     )
-    md = f"""## Fisher information maps: det J_4 on 10⁶ points (issues 3 and 19)
+    md = f"""## Fisher information maps: det J_4 on 10⁶ points
 
 det J_4 of a fixed 4-AUV formation (optimal, p = 300 m, z = 800 m) at a 1000 x 1000 grid of
 USV positions, and lg det J_4 of the ring formation on a 1000 x 1000 (p, z) grid. Paths timed

@@ -1,8 +1,8 @@
 """Benchmark: mission simulation speed, 4 AUVs over a 2-hour mission at 1 s steps.
 
-Target (issue 9): >= 1000 simulated seconds per wall second. Also reports how the wall time
+Target: >= 1000 simulated seconds per wall second. Also reports how the wall time
 splits between the route planner (the re-plans) and the rest, and the accuracy headline; and
-(issue 19) ``usblkit simulate --out`` on the 2-hour ``paper`` preset with its PNG and GIF, in a
+``usblkit simulate --out`` on the 2-hour ``paper`` preset with its PNG and GIF, in a
 fresh process as a user runs it, split into simulation / PNG / GIF in this process, with the
 GIF also written the previous way (matplotlib's ``PillowWriter``, a ``savefig`` per frame) as
 the anchor.
@@ -163,7 +163,7 @@ def main() -> None:
         "| speed (sim s / wall s) | plans | fixes | RMS error [m] | PCRLB RMS [m] |\n"
         "|---|---|---|---|---|---|---|---|---|"
     )
-    md = f"""## Mission simulation (issue 9)
+    md = f"""## Mission simulation
 
 `usblkit.mission.simulate_scenario`: 4 AUVs (the `paper-realistic-sl` preset plus a fourth AUV),
 a 2-hour mission at 1 s steps (7201 steps), GPS 0.5 m, heading 0.1°, depth 0.2 m noise; best of
@@ -172,7 +172,7 @@ a 2-hour mission at 1 s steps (7201 steps), GPS 0.5 m, heading 0.1°, depth 0.2 
 {header}
 {table}
 
-### `usblkit simulate --out` (issue 19)
+### `usblkit simulate --out`
 
 The 2-hour `paper` preset (7200 s) with every output (CSVs, JSON, PNG, 60-frame GIF), as a
 user runs it (fresh process, imports included): **{t_cli:.2f} s, {7200.0 / t_cli:.0f}×

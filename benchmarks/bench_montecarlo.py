@@ -1,4 +1,4 @@
-"""Benchmark: Monte Carlo throughput, 500 samples x 10^4 points (issues 4 and 19).
+"""Benchmark: Monte Carlo throughput, 500 samples x 10^4 points.
 
 Measures :func:`usblkit.montecarlo.run_trials` for each estimator, with its compiled kernels
 (:mod:`usblkit._kernels`, the library's) and with the whole-array NumPy oracles of the tests
@@ -228,7 +228,7 @@ def main() -> None:
     met = all(t_c / fl <= target[e] for e, _, _, t_c, fl, *_ in rows)
 
     lines = [
-        "## Monte Carlo (issues 4 and 19)",
+        "## Monte Carlo",
         "",
         f"`run_trials`: {N_SAMPLES} samples x {N_POINTS} points = {TOTAL / 1e6:g} M samples "
         f"(p in [0, 3000] m, z = {DEPTH:g} m, paper settings, sigma = {SIGMA} rad), one "

@@ -1,4 +1,4 @@
-"""Benchmark: direct eigenrays in a 50-layer profile (issue 15 goal: >= 1e5 per second)."""
+"""Benchmark: direct eigenrays in a 50-layer profile (goal: >= 1e5 per second)."""
 
 from __future__ import annotations
 
@@ -34,7 +34,7 @@ def main() -> None:
     err = float(np.max(np.abs(x - X)))
     t1 = min(timeit.repeat(one_pair, number=1, repeat=5))
     t2 = min(timeit.repeat(per_ray_depths, number=1, repeat=3))
-    md = f"""## Ocean: eigenrays in a 50-layer profile (issue 15)
+    md = f"""## Ocean: eigenrays in a 50-layer profile
 
 Direct eigenrays (launch angle, arrival angle, travel time) in the Munk profile sampled as 50
 linear layers (0-1000 m), array at 5 m, AUV at 800 m, horizontal distances uniform in

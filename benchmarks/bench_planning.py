@@ -1,4 +1,4 @@
-"""Benchmark of the route planner (issue 6): the §4.1 example and random instances.
+"""Benchmark of the route planner: the §4.1 example and random instances.
 
 Measures, in one run, for ``plan_route`` with its defaults (72 contact angles × 2 directions per
 circle, exact Held–Karp search over orders for m ≤ 7, windowed-DP refinement):
@@ -11,7 +11,7 @@ circle, exact Held–Karp search over orders for m ≤ 7, windowed-DP refinement
   per-order DP);
 * the order heuristic (nearest neighbour + 2-opt/or-opt) against the exact search, m = 5…7.
 
-Targets (issue 6): §4.1 in under 100 ms, m = 7 in under 5 s, length within 0.1 % of the
+Targets: §4.1 in under 100 ms, m = 7 in under 5 s, length within 0.1 % of the
 brute-force optimum. Run: ``.venv/bin/python benchmarks/bench_planning.py``.
 """
 
@@ -152,7 +152,7 @@ def cpu_rows(pb) -> list[str]:  # type: ignore[no-untyped-def]
 
 
 def main() -> None:
-    lines = ["## Route planning (issue 6, `usblkit.planning.plan_route`)", ""]
+    lines = ["## Route planning (`usblkit.planning.plan_route`)", ""]
     pb = paper_example()
     lines += cpu_rows(pb)
     lines += [

@@ -1,4 +1,4 @@
-"""Benchmark: a 100-cell x 10^5-sample Monte Carlo sweep on every local scheduler (issues 8, 19).
+"""Benchmark: a 100-cell x 10^5-sample Monte Carlo sweep on every local scheduler.
 
 In one run, interleaved over rounds: the machine's parallel capacity (2 processes running a
 pure NumPy loop, no Dask, no usblkit), then the sweep with Dask's ``synchronous``, ``threads``
@@ -257,7 +257,7 @@ def main() -> None:
 
     md = (
         f"""
-## Parameter sweeps on Dask (issues 8 and 19)
+## Parameter sweeps on Dask
 
 `benchmarks/bench_sweep.py`: a sweep of **{spec.n_cells} cells × {SAMPLES:.0e} Monte Carlo
 samples** ({n_samples:.1e} samples; m = 1…4 AUVs × 25 horizontal distances, z = 800 m,

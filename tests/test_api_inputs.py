@@ -1,4 +1,4 @@
-"""API entry checks (issue 12): empty arrays, non-finite values and unbounded sampling steps
+"""API entry checks: empty arrays, non-finite values and unbounded sampling steps
 raise a ValueError that names the argument, instead of a silent zero or a huge allocation."""
 
 from __future__ import annotations

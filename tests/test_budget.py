@@ -1,4 +1,4 @@
-"""usblkit.budget (issue 12): cost estimates and the one-line refusal, and the bounded-memory
+"""usblkit.budget: cost estimates and the one-line refusal, and the bounded-memory
 block computation of the lg det map that keeps every allowed grid size within them."""
 
 from __future__ import annotations

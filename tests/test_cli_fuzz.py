@@ -1,4 +1,4 @@
-"""Table-driven fuzz suite of the CLI (issue 12): bad input never costs the user anything.
+"""Table-driven fuzz suite of the CLI: bad input never costs the user anything.
 
 Every case is a command line that must be refused. Each one asserts: exit status 2, exactly one
 line on stderr (``usblkit: error: ...``), no traceback, nothing on stdout, and an unchanged work
@@ -210,7 +210,7 @@ ISSUE_CASES: list[tuple[str, list[str]]] = [
     ("error-budget --plot .txt", ["error-budget", "--plot", "{new}.txt"]),
     ("simulate --sound-speed-profile nope", ["simulate", "--sound-speed-profile", "nope"]),
     ("simulate --ekf-ray-model bent", ["simulate", "--ekf-ray-model", "bent"]),
-    # the field commands (issue 17)
+    # the field commands
     ("plan --export .shp", ["plan", "--export", "{new}.shp", *ORIGIN]),
     ("plan --export without origin", ["plan", "--export", "{new}.plan"]),
     ("plan --export user file", ["plan", "--export", "{user_plan}", *ORIGIN]),

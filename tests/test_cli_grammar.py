@@ -1,4 +1,4 @@
-"""One CLI grammar, honest help, fast start (issue 12).
+"""One CLI grammar, honest help, fast start.
 
 * every scenario flag's range and quoted default agree with the scenario rules and the paper
   preset (one source of truth, checked here);

@@ -507,7 +507,7 @@ def test_path_word_errors():
 
 
 def test_flat_batch_entries_are_bitwise_all_word_lengths():
-    # the planner's unchecked entries: same segments and totals, bit for bit (issue 19)
+    # the planner's unchecked entries: same segments and totals, bit for bit
     rng = np.random.default_rng(11)
     n = 20_000  # > one block; spread and close pairs (CCC feasible, LSR/RSL infeasible)
     s = np.column_stack([rng.uniform(-8, 8, (n, 2)), rng.uniform(-np.pi, np.pi, n)])

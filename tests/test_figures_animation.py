@@ -1,4 +1,4 @@
-"""Tests of usblkit.figures._animation.BlitGifWriter (issue 19).
+"""Tests of usblkit.figures._animation.BlitGifWriter.
 
 Oracle: a full Agg draw of the same figure state (what ``PillowWriter`` would save) and
 Pillow as the independent GIF reader.

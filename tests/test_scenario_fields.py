@@ -84,6 +84,6 @@ def test_cross_checks_run_on_edge_units() -> None:
 
 
 def test_an_auv_key_cannot_be_overridden(paper_scenario: Scenario) -> None:
-    # before issue 14 this raised a bare TypeError (list indices must be integers)
+    # this once raised a bare TypeError (list indices must be integers)
     with pytest.raises(ScenarioError, match=r"^unknown override 'auv.x_m'$"):
         paper_scenario.with_overrides({"auv.x_m": 1.0})

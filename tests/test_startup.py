@@ -1,4 +1,4 @@
-"""Import-time properties (issue 19): what start-up and sweep workers do not pay for.
+"""Import-time properties: what start-up and sweep workers do not pay for.
 
 Each check runs in a fresh interpreter (``sys.modules`` of the test process is shared).
 """

@@ -461,7 +461,7 @@ def _shortest(
     far, so the search stays exhaustive. The math functions are bound as default arguments
     (local lookups) for speed.
 
-    Why one long function (issue 14 allows it with a reason): it is the scalar hot path of the
+    Why one long function (allowed with a reason): it is the scalar hot path of the
     exact planner (millions of calls per plan); per-word helpers would add six Python calls
     and tuple packings per call and defeat the pruning, which reads ``best`` between words.
     The six word blocks are marked by comments in :data:`WORDS` order.

@@ -952,7 +952,7 @@ def log10_det_ring(
 
 # --------------------------------------------------------------------------------------------
 # At sea: nuisance parameters (attitude, installation, sound speed) as Gaussian terms
-# (beyond the paper; issue 15). Built on usblkit.usbl.sea_jacobian.
+# (beyond the paper). Built on usblkit.usbl.sea_jacobian.
 
 
 def fisher_information_with_nuisance(

@@ -701,7 +701,7 @@ def _noisy(
 
 
 # ==========================================================================================
-# At sea: attitude, installation and refraction (beyond the paper; issue 15)
+# At sea: attitude, installation and refraction (beyond the paper)
 # ==========================================================================================
 #
 # Frames (all right-handed where rotations act; see docs/equations.md §"At sea")

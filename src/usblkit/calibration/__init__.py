@@ -1,4 +1,4 @@
-"""Calibration of a USBL installation from a calibration run (beyond the paper; issue 16).
+"""Calibration of a USBL installation from a calibration run (beyond the paper).
 
 A vessel sails a pattern around a seabed transponder; from the pings (GNSS antenna, attitude,
 array phases, travel time) this package estimates the transponder position, the mounting

@@ -1,6 +1,6 @@
 """Safe output folders: every writing command writes only its own files, atomically.
 
-The rule (issue 12), in one place:
+The rule, in one place:
 
 * A command writes into ``--out DIR`` only the files it produces. They are first written into a
   hidden staging folder (``DIR/.usblkit-staging-*``, or a sibling of ``DIR`` when ``DIR`` does

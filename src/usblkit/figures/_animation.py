@@ -1,4 +1,4 @@
-"""GIF frames drawn by blitting: the layout once, then only what moves (issue 19).
+"""GIF frames drawn by blitting: the layout once, then only what moves.
 
 Matplotlib's ``PillowWriter`` saves every frame with ``savefig``: with a constrained layout
 that is two full draws per frame (one to lay out, one to render) plus the layout solve, ~90 %
