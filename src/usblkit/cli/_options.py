@@ -4,8 +4,7 @@ The same quantity has the same flag in every command (``--depth-m``, ``--horizon
 ``--phase-noise-rad`` ...): the flag is the scenario key with its unit suffix. Each help text
 shows the unit, the allowed range and the default (the scenario's value; the ``paper`` preset's
 is quoted). The ranges are the scenario's own rules (:func:`usblkit.scenario.field_rule`),
-which validate the value; ``tests/test_cli_grammar.py`` checks that the two agree. Older
-spellings are accepted as hidden aliases for one release (:data:`ALIASES`).
+which validate the value; ``tests/test_cli_grammar.py`` checks that the two agree.
 
 Enumerations are the ``Literal`` types of :mod:`usblkit.vocab`, which Typer turns into choices;
 the open ones (guidance and formation policies) are built from their registries' names when a
@@ -22,7 +21,6 @@ from enum import StrEnum
 from typing import TYPE_CHECKING, Annotated, Any, Literal
 
 import typer
-from typer.core import TyperCommand
 
 from usblkit.policy_registry import FORMATION_POLICY_REGISTRY, GUIDANCE_REGISTRY
 from usblkit.vocab import (
@@ -36,9 +34,7 @@ from usblkit.vocab import (
 )
 
 __all__ = [
-    "ALIASES",
     "KNOBS",
-    "AliasCommand",
     "Knob",
     "flag_for_key",
     "overrides",
@@ -223,34 +219,3 @@ def __getattr__(name: str) -> Any:
         return _OPEN_CHOICES[name]()
     except KeyError:
         raise AttributeError(f"module {__name__!r} has no attribute {name!r}") from None
-
-
-#: Old spellings, per command, accepted for one release (hidden from --help).
-ALIASES: dict[str, dict[str, str]] = {
-    "montecarlo": {"--depth": "--depth-m", "--horizontal-distance": "--horizontal-distance-m"},
-    "simulate": {"--duration": "--duration-s"},
-    "link-budget": {"--source-level": "--source-level-db", "--wind-speed": "--wind-speed-m-s"},
-    "error-budget": {
-        "--profile": "--sound-speed-profile",
-        "--sound-speed-error-m-s": "--sound-speed-uncertainty-m-s",
-    },
-}
-
-
-def _rewrite(args: Sequence[str], table: Mapping[str, str]) -> list[str]:
-    out: list[str] = []
-    for a in args:
-        name, eq, value = a.partition("=")
-        if a == "--":
-            out.extend(args[len(out) :])
-            break
-        out.append(table[name] + eq + value if name in table else a)
-    return out
-
-
-class AliasCommand(TyperCommand):
-    """A command that maps the old spellings of :data:`ALIASES` onto the current flags."""
-
-    def parse_args(self, ctx: Any, args: list[str]) -> list[str]:
-        table = ALIASES.get(ctx.info_name or "", {})
-        return super().parse_args(ctx, _rewrite(args, table) if table else args)

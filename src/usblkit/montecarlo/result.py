@@ -119,7 +119,7 @@ class TrialResult:
 
     @property
     def bias_norm(self) -> FloatArray:
-        """Largest |bias| over the E estimates, shape (P,) [m]."""
+        """Largest ‖bias‖ over the E estimates, shape (P,) [m]."""
         b = self.bias
         if self.dims == 2:
             return np.hypot(b[..., 0], b[..., 1]).max(axis=-1)
@@ -127,7 +127,7 @@ class TrialResult:
 
     @property
     def mean_square_error(self) -> FloatArray:
-        """E|e|² (bias included), averaged over the E estimates, shape (P,) [m²].
+        """E‖e‖² (bias included), averaged over the E estimates, shape (P,) [m²].
 
         What a biased processor pays (e.g. ``"sea-straight"`` in refracting water).
         """
@@ -169,7 +169,7 @@ class TrialResult:
         """One JSON-ready dict per point.
 
         Keys: ``horizontal_distance_m``, ``depth_m``, ``n_auv``, ``point_error_sq_m2``,
-        ``bound_m2``, ``ratio``, ``ratio_std_error``, ``bias_m`` (largest |bias| over the
+        ``bound_m2``, ``ratio``, ``ratio_std_error``, ``bias_m`` (largest ‖bias‖ over the
         estimates), ``n_failed``. Statistics without valid samples are None.
         """
         p, z, b = self.horizontal_distance, self.depth, self.bias_norm

@@ -1,7 +1,7 @@
 r"""Streaming error statistics of the Monte Carlo: named power sums and the moments from them.
 
 Each (block, point) cell contributes power sums of the error e = estimate - truth, i.e. moments
-shifted by the true value: count, sum e, sum e e^T, sum |e|² e, sum |e|⁴ (:class:`PowerSums`).
+shifted by the true value: count, sum e, sum e e^T, sum ‖e‖² e, sum ‖e‖⁴ (:class:`PowerSums`).
 Sums merge by addition in a fixed order (bitwise reproducible), which a Welford update would
 not make any more exact: what makes naive power sums fragile is a mean far from zero, and the
 shift by the truth leaves a mean (the bias) far below the spread, so the central moments lose
@@ -41,7 +41,7 @@ __all__ = ["FIELDS", "ErrorMoments", "PowerSums", "error_moments", "field_names"
 def field_names(dims: int) -> tuple[str, ...]:
     """Names of the power sums of D-component errors, in the order of :attr:`PowerSums.data`.
 
-    count, sum e_i (i < D), sum e_i e_j (i <= j, row by row), sum r e_i, sum r² (r = |e|²);
+    count, sum e_i (i < D), sum e_i e_j (i <= j, row by row), sum r e_i, sum r² (r = ‖e‖²);
     for D = 2: :data:`FIELDS`.
     """
     axes = "xyz"[:dims]
@@ -61,7 +61,7 @@ FIELDS = field_names(2)
 
 @dataclass(frozen=True)
 class PowerSums:
-    """Power sums of the errors e (D components), r = |e|², one per field of
+    """Power sums of the errors e (D components), r = ‖e‖², one per field of
     :func:`field_names` (for D = 2: :data:`FIELDS`).
 
     ``data`` holds them stacked on its leading axis, shape (F, ...): one addition merges all

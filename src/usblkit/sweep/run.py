@@ -104,7 +104,6 @@ def _execute(
     scheduler: str,
     is_cluster: bool,
     client: Any,
-    trials: Callable[..., Any] | None,
     num_workers: int | None,
 ) -> tuple[str, str]:
     """Run the tasks ``todo``, handing each to ``sink``; return (what ran it, a note)."""
@@ -112,12 +111,12 @@ def _execute(
     if not todo:
         return scheduler, ""
     if is_cluster:
-        return _run_distributed(spec, tasks, todo, sink, scheduler, client, trials), ""
+        return _run_distributed(spec, tasks, todo, sink, scheduler, client), ""
     if _dask_available():
-        _run_local_dask(spec, tasks, todo, sink, scheduler, trials, num_workers)
+        _run_local_dask(spec, tasks, todo, sink, scheduler, num_workers)
         return scheduler, ""
     for t in todo:
-        sink(*run_task(spec, t, tasks[t], trials))
+        sink(*run_task(spec, t, tasks[t]))
     return "serial", "dask is not installed (pip install 'usblkit[dask]'): running serially"
 
 
@@ -129,7 +128,6 @@ def run_sweep(
     resume: bool = False,
     progress: Callable[[int, int], None] | None = None,
     client: Any = None,
-    trials: Callable[..., Any] | None = None,
     num_workers: int | None = None,
 ) -> SweepResult:
     """Run a sweep on Dask (or serially) and assemble its results.
@@ -153,9 +151,6 @@ def run_sweep(
         once at the start with the reused ones).
     client : distributed.Client, optional
         An existing client to use instead of ``scheduler``.
-    trials : callable, optional
-        Stand-in for :func:`usblkit.montecarlo.run_trials` (see
-        :func:`~usblkit.sweep.cells.compute_cells`).
     num_workers : int, optional
         Threads or processes of the local Dask schedulers (default: Dask's, the CPU count).
 
@@ -178,7 +173,6 @@ def run_sweep(
         scheduler=scheduler,
         is_cluster=is_cluster,
         client=client,
-        trials=trials,
         num_workers=num_workers,
     )
     parts = [sink.results[t] if t in sink.results else _read(store, t) for t in range(n_tasks)]
@@ -229,11 +223,10 @@ def _run_local_dask(
     todo: list[int],
     sink: _Sink,
     scheduler: str,
-    trials: Callable[..., Any] | None,
     num_workers: int | None,
 ) -> None:
     """Dask's local schedulers; a callback hands each finished task to ``sink`` in this thread."""
-    argsets = {t: (spec, t, tasks[t], trials) for t in todo}
+    argsets = {t: (spec, t, tasks[t]) for t in todo}
     _compute_local(run_task, argsets, "usblkit-sweep-task-{}", sink, scheduler, num_workers)
 
 
@@ -244,13 +237,12 @@ def _run_distributed(
     sink: _Sink,
     address: str,
     client: Any,
-    trials: Callable[..., Any] | None,
 ) -> str:
     """dask.distributed: submit every task, collect them with ``as_completed``."""
     fp = spec.fingerprint()[:12]
     # the spec (~5 kB pickled) travels inside every task rather than scattered once: data
     # scattered to a worker that dies is lost for good, and its dependents are cancelled
-    argsets = {t: (spec, t, tasks[t], trials) for t in todo}
+    argsets = {t: (spec, t, tasks[t]) for t in todo}
     return _compute_distributed(
         run_task, argsets, f"usblkit-sweep-{fp}-{{}}", sink, address, client
     )
