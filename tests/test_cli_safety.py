@@ -305,6 +305,51 @@ def test_ctrl_c_mid_run_keeps_previous_output(
     assert snapshot(tmp_path) == before
 
 
+def _disguised_interrupt(*args: Any, **kwargs: Any) -> Any:
+    """A Ctrl-C as Python sometimes delivers it: inside a class body's ``__set_name__`` it
+    becomes "RuntimeError: Error calling __set_name__" (seen when a SIGINT landed while Typer
+    imported pydantic), in a C extension's module init an ImportError."""
+    try:
+        raise KeyboardInterrupt
+    except KeyboardInterrupt as exc:
+        raise RuntimeError("Error calling __set_name__ on 'Field' instance") from exc
+
+
+def test_a_ctrl_c_disguised_as_another_error_in_a_command_is_a_ctrl_c(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, previous: Path
+) -> None:
+    out = copy_previous(previous, tmp_path)
+    before = snapshot(tmp_path)
+    monkeypatch.setattr(COMPUTE[CHEAP], _disguised_interrupt)
+    res = run(CHEAP, out)
+    assert res.exit_code == 130, (res.stdout, res.stderr)
+    assert res.stderr == "usblkit: interrupted; the previous output is unchanged\n"
+    assert snapshot(tmp_path) == before
+
+
+def test_a_ctrl_c_disguised_as_another_error_while_parsing_is_a_ctrl_c(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    from typer.core import TyperGroup
+
+    monkeypatch.setattr(TyperGroup, "main", _disguised_interrupt)
+    res = runner.invoke(app, ["formation", "--help"])
+    assert res.exit_code == 130, (res.stdout, res.stderr, res.exception)
+    assert res.stderr == "usblkit: interrupted\n"
+
+
+def test_an_internal_error_is_still_an_internal_error(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    def broken(*args: Any, **kwargs: Any) -> Any:
+        raise RuntimeError("a bug")
+
+    monkeypatch.setattr(COMPUTE[CHEAP], broken)
+    res = run(CHEAP, tmp_path / "out")
+    assert res.exit_code == 2
+    assert "internal error (RuntimeError: a bug)" in res.stderr
+
+
 @pytest.mark.filterwarnings("ignore::pytest.PytestUnraisableExceptionWarning")  # it is the point
 def test_a_ctrl_c_lost_in_a_finalizer_still_keeps_the_output_out(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch, previous: Path

@@ -55,7 +55,15 @@ def _leave(code: int) -> None:
 
 def _unraisable(info: sys.UnraisableHookArgs) -> None:
     """``sys.unraisablehook``: a Ctrl-C raised inside a finalizer is not printed (it was
-    counted, and the run stops before its output is committed); anything else is."""
+    counted, and the run stops before its output is committed), nor an error it caused there;
+    anything else is."""
+    link: BaseException | None = info.exc_value
+    for _ in range(16):  # the chain of causes, to a depth no real chain reaches
+        if link is None:
+            break
+        if isinstance(link, KeyboardInterrupt):
+            return
+        link = link.__cause__ or link.__context__
     if info.exc_type is not None and issubclass(info.exc_type, KeyboardInterrupt):
         return
     sys.__unraisablehook__(info)

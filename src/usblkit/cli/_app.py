@@ -9,6 +9,8 @@ from typing import Any
 import typer
 from typer.core import TyperGroup
 
+from usblkit.cli import _output
+
 try:  # Typer >= 0.20 vendors its own copy of click
     from typer._click import exceptions as _cx
 except ImportError:  # pragma: no cover - older Typer on real click
@@ -69,6 +71,13 @@ class _OneLineErrors(TyperGroup):
             sys.stderr.write(f"usblkit: error: {message}{hint}\n")
             sys.exit(exc.exit_code)
         except (typer.Abort, KeyboardInterrupt):
+            say_interrupted()
+            sys.exit(EXIT_INTERRUPTED)
+        except Exception as exc:
+            # a Ctrl-C while Typer parses (it may import pydantic then) can come out as another
+            # error: "Error calling __set_name__" (RuntimeError), a module's ImportError
+            if not _output.caused_by_interrupt(exc):
+                raise
             say_interrupted()
             sys.exit(EXIT_INTERRUPTED)
         finally:

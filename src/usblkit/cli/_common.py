@@ -158,7 +158,14 @@ def guarded(func: Callable[P, R]) -> Callable[P, R]:
     def wrapper(*args: P.args, **kwargs: P.kwargs) -> R:
         commits_before = _output.commits()
         try:
-            return func(*args, **kwargs)
+            try:
+                return func(*args, **kwargs)
+            except (typer.Exit, KeyboardInterrupt):
+                raise
+            except Exception as exc:  # a Ctrl-C turned into another error is a Ctrl-C
+                if _output.caused_by_interrupt(exc):
+                    raise KeyboardInterrupt from exc
+                raise
         except (ValueError, OSError) as exc:
             raise fail(str(exc)) from None
         except MemoryError:

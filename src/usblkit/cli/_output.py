@@ -89,6 +89,21 @@ def interrupts() -> int:
     return _SIGINTS[0]
 
 
+def caused_by_interrupt(exc: BaseException) -> bool:
+    """Whether ``exc`` is a Ctrl-C in disguise: a KeyboardInterrupt is in its chain of causes
+    (Python turns one raised while a class body runs ``__set_name__`` into a RuntimeError, and
+    a C extension's module init into an ImportError), or a Ctrl-C was counted in this process
+    (:func:`raise_interrupt`)."""
+    seen: set[int] = set()
+    link: BaseException | None = exc
+    while link is not None and id(link) not in seen:
+        if isinstance(link, KeyboardInterrupt):
+            return True
+        seen.add(id(link))
+        link = link.__cause__ or link.__context__
+    return _SIGINTS[0] > 0
+
+
 def _not_interrupted() -> None:
     """Raise KeyboardInterrupt if a Ctrl-C arrived that the run did not stop for (see
     ``_SIGINTS``): nothing is committed after a Ctrl-C."""
