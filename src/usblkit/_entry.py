@@ -55,8 +55,13 @@ def _leave(code: int) -> None:
 
 def _unraisable(info: sys.UnraisableHookArgs) -> None:
     """``sys.unraisablehook``: a Ctrl-C raised inside a finalizer is not printed (it was
-    counted, and the run stops before its output is committed), nor an error it caused there;
-    anything else is."""
+    counted, and the run stops before its output is committed), nor an error it caused there,
+    nor any finalizer's error once a Ctrl-C has arrived (an object whose ``__init__`` the
+    interrupt cut short fails in its ``__del__``: pyparsing's ``Forward``, say); anything else
+    is."""
+    output = sys.modules.get("usblkit.cli._output")
+    if output is not None and output.interrupts():
+        return
     link: BaseException | None = info.exc_value
     for _ in range(16):  # the chain of causes, to a depth no real chain reaches
         if link is None:
