@@ -16,6 +16,7 @@ from typing import Any
 import typer
 from typer.core import TyperGroup
 
+from usblkit.cli import _output
 from usblkit.registry import Ref, Registry
 
 try:  # Typer >= 0.20 vendors its own copy of click
@@ -78,6 +79,13 @@ class _OneLineErrors(TyperGroup):
             sys.stderr.write(f"usblkit: error: {message}{hint}\n")
             sys.exit(exc.exit_code)
         except (typer.Abort, KeyboardInterrupt):
+            say_interrupted()
+            sys.exit(EXIT_INTERRUPTED)
+        except Exception as exc:
+            # a Ctrl-C while Typer parses (it may import pydantic then) can come out as another
+            # error: "Error calling __set_name__" (RuntimeError), a module's ImportError
+            if not _output.caused_by_interrupt(exc):
+                raise
             say_interrupted()
             sys.exit(EXIT_INTERRUPTED)
         finally:
