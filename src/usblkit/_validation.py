@@ -7,6 +7,8 @@ the offending value, so that the CLI can print it as a single line.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
+from typing import Any
 
 import numpy as np
 
@@ -64,6 +66,25 @@ def check_positive(name: str, value: ArrayLike, *, unit: str = "") -> FloatArray
 def check_nonnegative(name: str, value: ArrayLike, *, unit: str = "") -> FloatArray:
     """Non-negative, finite."""
     return check_range(name, value, lo=0.0, unit=unit)
+
+
+def freeze_checked(
+    obj: object, checks: Mapping[str, Mapping[str, Any]], *, prefix: str = ""
+) -> None:
+    """Store each named field of the frozen dataclass ``obj`` as a float checked on its range.
+
+    ``checks`` maps a field name to the keywords of :func:`check_range` (``lo``, ``hi``,
+    ``unit``, ...); an error names the field ``prefix + name``. For ``__post_init__``.
+    """
+    for name, kw in checks.items():
+        value = float(check_range(f"{prefix}{name}", getattr(obj, name), **kw))
+        object.__setattr__(obj, name, value)
+
+
+def freeze_nonnegative(obj: object, units: Mapping[str, str], *, prefix: str = "") -> None:
+    """:func:`freeze_checked` with every named field non-negative; ``units`` maps name to unit."""
+    checks = {name: {"lo": 0.0, "unit": unit} for name, unit in units.items()}
+    freeze_checked(obj, checks, prefix=prefix)
 
 
 def check_last_axis(name: str, arr: FloatArray, size: int) -> FloatArray:

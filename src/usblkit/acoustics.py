@@ -29,7 +29,7 @@ from typing import Any
 import numpy as np
 
 from usblkit._types import ArrayLike, FloatArray
-from usblkit._validation import check_positive, check_range
+from usblkit._validation import check_positive, check_range, freeze_checked
 
 __all__ = [
     "LinkBudget",
@@ -477,8 +477,7 @@ class LinkBudget:
             "bandwidth": {"lo": 0.0, "lo_open": True, "unit": "Hz"},
             "spreading": {"lo": 0.0, "hi": 4.0, "lo_open": True},
         }
-        for name, kw in checks.items():
-            object.__setattr__(self, name, float(check_range(name, getattr(self, name), **kw)))
+        freeze_checked(self, checks)
 
     def _inputs(self, *, spreading: bool = True) -> dict[str, Any]:
         kw = asdict(self)

@@ -44,7 +44,13 @@ import numpy as np
 
 from usblkit import acoustics, ocean
 from usblkit._types import ArrayLike, FloatArray
-from usblkit._validation import as_float_array, check_last_axis, check_positive, check_range
+from usblkit._validation import (
+    as_float_array,
+    check_last_axis,
+    check_positive,
+    check_range,
+    freeze_nonnegative,
+)
 from usblkit.usbl import (
     Attitude,
     Installation,
@@ -1025,9 +1031,7 @@ class SeaNoise:
     def __post_init__(self) -> None:
         units = {"phase": "rad", "timing": "s", "roll_pitch": "rad", "heading": "rad",
                  "misalignment": "rad", "sound_speed": "m/s"}  # fmt: skip
-        for name, unit in units.items():
-            val = float(check_range(f"noise.{name}", getattr(self, name), lo=0.0, unit=unit))
-            object.__setattr__(self, name, val)
+        freeze_nonnegative(self, units, prefix="noise.")
 
     def measurement_covariance(self, *, with_time: bool) -> FloatArray:
         """R of one AUV's (Delta phi_x, Delta phi_y[, T]) [rad², s²]."""

@@ -41,6 +41,7 @@ from usblkit._validation import (
     check_nonnegative,
     check_positive,
     check_range,
+    freeze_nonnegative,
 )
 
 __all__ = [
@@ -454,9 +455,7 @@ class MeasurementNoise:
 
     def __post_init__(self) -> None:
         units = {"phase": "rad", "timing": "s", "depth": "m", "gps": "m", "heading": "rad"}
-        for name, unit in units.items():
-            val = float(check_nonnegative(f"noise.{name}", getattr(self, name), unit=unit))
-            object.__setattr__(self, name, val)
+        freeze_nonnegative(self, units, prefix="noise.")
         dc = float(as_float_array("noise.sound_speed_error", self.sound_speed_error))
         object.__setattr__(self, "sound_speed_error", dc)
 

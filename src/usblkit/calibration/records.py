@@ -26,6 +26,7 @@ from typing import Any
 import numpy as np
 
 from usblkit._types import FloatArray
+from usblkit._validation import freeze_checked
 from usblkit.ocean import SoundSpeedProfile
 from usblkit.profiles import load_profile, split_commented_csv
 from usblkit.usbl import Attitude, Installation, UsblArray, array_pose
@@ -71,16 +72,12 @@ class CalibrationNoise:
     gnss_vertical: float = 0.04
 
     def __post_init__(self) -> None:
-        for name in ("phase", "travel_time"):
-            v = float(getattr(self, name))
-            if not (math.isfinite(v) and v > 0.0):
-                raise ValueError(f"noise.{name} must be in (0, inf); got {v:g}")
-            object.__setattr__(self, name, v)
-        for name in ("roll_pitch", "heading", "gnss_horizontal", "gnss_vertical"):
-            v = float(getattr(self, name))
-            if not (math.isfinite(v) and v >= 0.0):
-                raise ValueError(f"noise.{name} must be in [0, inf); got {v:g}")
-            object.__setattr__(self, name, v)
+        positive, nonnegative = {"lo": 0.0, "lo_open": True}, {"lo": 0.0}
+        checks = {"phase": positive, "travel_time": positive}
+        checks |= dict.fromkeys(
+            ("roll_pitch", "heading", "gnss_horizontal", "gnss_vertical"), nonnegative
+        )
+        freeze_checked(self, checks, prefix="noise.")
 
 
 @dataclass(frozen=True)
@@ -110,11 +107,7 @@ class RunSetup:
     transponder_depth: float | None = None
 
     def __post_init__(self) -> None:
-        for name in ("frequency", "spacing"):
-            v = float(getattr(self, name))
-            if not (math.isfinite(v) and v > 0.0):
-                raise ValueError(f"{name} must be in (0, inf); got {v:g}")
-            object.__setattr__(self, name, v)
+        freeze_checked(self, dict.fromkeys(("frequency", "spacing"), {"lo": 0.0, "lo_open": True}))
         lever = np.asarray(self.lever_arm, dtype=float)
         if lever.shape != (3,) or not np.all(np.isfinite(lever)):
             raise ValueError(f"lever_arm must be 3 finite numbers [m]; got {self.lever_arm!r}")
