@@ -215,8 +215,24 @@ class Origin:
         return GeodeticOrigin(self.latitude, self.longitude, self.height)
 
 
+class _Located:
+    """``x`` and ``y`` of the ``position`` (x, y) [m] of a :data:`POSITION` table."""
+
+    position: tuple[float, float]
+
+    @property
+    def x(self) -> float:
+        """East [m]."""
+        return self.position[0]
+
+    @property
+    def y(self) -> float:
+        """North [m]."""
+        return self.position[1]
+
+
 @dataclass(frozen=True, kw_only=True)
-class Pose:
+class Pose(_Located):
     """A planar pose: position (x, y) [m], heading [rad] counter-clockwise from +x (math yaw).
 
     The position is given as ``x_m, y_m`` or as ``lat_deg, lon_deg`` (:data:`POSITION`).
@@ -229,16 +245,6 @@ class Pose:
             (("course_deg", _ANGLE_DEG),), _course_to_heading, "compass, clockwise from north"
         ),
     )
-
-    @property
-    def x(self) -> float:
-        """East [m]."""
-        return self.position[0]
-
-    @property
-    def y(self) -> float:
-        """North [m]."""
-        return self.position[1]
 
     def as_array(self) -> FloatArray:
         """(3,) array (x, y, heading)."""
@@ -270,7 +276,7 @@ class Usv:
 
 
 @dataclass(frozen=True, kw_only=True)
-class Auv:
+class Auv(_Located):
     """One AUV: position (x, y) [m] (``x_m, y_m`` or ``lat_deg, lon_deg``), depth [m] (positive
     down), mission minimum spacing r̂ [m]."""
 
@@ -278,16 +284,6 @@ class Auv:
     position: tuple[float, float] = one_of(*POSITION)
     depth: float = key("depth_m", _F("float", REQUIRED, 0.0, 12000.0, unit="m"))
     min_spacing: float = key("min_spacing_m", _F("float", 0.0, 0.0, 1e5, unit="m"))
-
-    @property
-    def x(self) -> float:
-        """East [m]."""
-        return self.position[0]
-
-    @property
-    def y(self) -> float:
-        """North [m]."""
-        return self.position[1]
 
 
 @dataclass(frozen=True, kw_only=True)
