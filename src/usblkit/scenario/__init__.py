@@ -47,7 +47,14 @@ that needs another section is best done as a property or method of :class:`Scena
 """
 
 from usblkit.scenario.fields import Alternative, key, keys, one_of, section, table, tables
-from usblkit.scenario.load import build, list_presets, load_scenario, loads, preset_text
+from usblkit.scenario.load import (
+    build,
+    list_presets,
+    load_scenario,
+    loads,
+    preset_text,
+    read_text_file,
+)
 from usblkit.scenario.model import (
     SECTIONS,
     Auv,
@@ -90,6 +97,7 @@ __all__ = [
     "loads",
     "one_of",
     "preset_text",
+    "read_text_file",
     "section",
     "table",
     "tables",

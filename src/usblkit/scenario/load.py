@@ -27,6 +27,7 @@ __all__ = [
     "load_scenario",
     "loads",
     "preset_text",
+    "read_text_file",
     "resolve_positions",
 ]
 
@@ -303,16 +304,24 @@ def preset_text(name: str) -> str:
     return (resources.files("usblkit") / "presets" / f"{name}.toml").read_text(encoding="utf-8")
 
 
+def read_text_file(path: Path, *, kind: str, error: type[ValueError] = ScenarioError) -> str:
+    """The UTF-8 text of the ``kind`` file at ``path`` (``kind``: "scenario", "sweep", ...).
+
+    Raises ``error`` (a :class:`ValueError`) naming the file when it does not exist or cannot
+    be read.
+    """
+    if not path.is_file():
+        raise error(f"{kind} file {str(path)!r} does not exist")
+    try:
+        return path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise error(f"cannot read {kind} file {str(path)!r}: {exc}") from None
+
+
 def load_scenario(name_or_path: str | Path = "paper") -> Scenario:
     """Load a preset by name, or a TOML file by path, and validate it."""
     path = Path(name_or_path)
     if path.suffix == ".toml" or path.exists():
-        if not path.is_file():
-            raise ScenarioError(f"scenario file {str(path)!r} does not exist")
-        try:
-            text = path.read_text(encoding="utf-8")
-        except (OSError, UnicodeDecodeError) as exc:
-            raise ScenarioError(f"cannot read scenario file {str(path)!r}: {exc}") from None
-        return loads(text, source=str(path))
+        return loads(read_text_file(path, kind="scenario"), source=str(path))
     name = str(name_or_path)
     return loads(preset_text(name), source=f"preset:{name}")

@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from usblkit.scenario import Scenario, load_scenario
+from usblkit.scenario import Scenario, load_scenario, read_text_file
 from usblkit.sweep.spec import (
     AXES,
     MAX_AXIS_VALUES,
@@ -249,10 +249,5 @@ def loads_sweep(text: str, *, source: str = "<string>", base_dir: Path | None = 
 def load_sweep(path: str | os.PathLike[str]) -> SweepSpec:
     """Load and validate a sweep file; a relative ``scenario`` path is relative to the file."""
     p = Path(path)
-    if not p.is_file():
-        raise SweepSpecError(f"sweep file {str(p)!r} does not exist")
-    try:
-        text = p.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise SweepSpecError(f"cannot read sweep file {str(p)!r}: {exc}") from None
+    text = read_text_file(p, kind="sweep", error=SweepSpecError)
     return loads_sweep(text, source=str(p), base_dir=p.parent)
