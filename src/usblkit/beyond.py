@@ -178,18 +178,29 @@ def _budget_quantities(
     )
 
 
+def _stage_budget(
+    ctx: Context,
+    profile: SoundSpeedProfile,
+    noise: SeaNoise,
+    *,
+    slant_range: tuple[float, float],
+    array_depth: float,
+) -> ErrorBudget:
+    """The stage's error budget of ``profile``: a grid of slant ranges [m] and 5-90° elevation."""
+    n = 12 if ctx.quick else 30
+    return error_budget(
+        slant_range=np.linspace(*slant_range, n),
+        elevation=np.radians(np.linspace(5.0, 90.0, 18 if not ctx.quick else 10)),
+        profile=profile, noise=noise, array_depth=array_depth, array=ctx.scenario.array(),
+    )  # fmt: skip
+
+
 def stage_error_budget(ctx: Context) -> StageResult:
     """Error budget for the Munk profile and the shallow Baltic CTD cast."""
     sc = ctx.scenario
     noise = SeaNoise(phase=sc.usbl.phase_noise, **ILLUSTRATIVE_NOISE)
-    arr: dict[str, Any] = {"array": sc.array()}
-    n = 12 if ctx.quick else 30
     munk = SoundSpeedProfile.munk()
-    b_munk = error_budget(
-        slant_range=np.linspace(100.0, 3000.0, n),
-        elevation=np.radians(np.linspace(5.0, 90.0, 18 if not ctx.quick else 10)),
-        profile=munk, noise=noise, array_depth=5.0, **arr,
-    )  # fmt: skip
+    b_munk = _stage_budget(ctx, munk, noise, slant_range=(100.0, 3000.0), array_depth=5.0)
     e_munk, n_munk = _budget_entry(
         ctx, b_munk, key="error-budget-munk", stem="beyond_error_budget_munk",
         elevation=math.radians(30.0), slant_range=1000.0,
@@ -197,7 +208,7 @@ def stage_error_budget(ctx: Context) -> StageResult:
     )  # fmt: skip
     bias = refraction_bias(
         munk, depth=800.0, horizontal_distance=[500.0, 1000.0, 2000.0, 3000.0],
-        array_depth=0.0, **arr,
+        array_depth=0.0, array=sc.array(),
     )  # fmt: skip
     n_munk["refraction_bias_at_800_m_depth"] = bias
     h1, h3 = bias["horizontal_bias_m"][1], bias["horizontal_bias_m"][3]
@@ -211,11 +222,7 @@ def stage_error_budget(ctx: Context) -> StageResult:
         f"{sc.usbl.phase_noise:g} rad the phase noise is still the largest random term.",
     )
     baltic = load_profile("baltic-ctd")
-    b_balt = error_budget(
-        slant_range=np.linspace(20.0, 500.0, n),
-        elevation=np.radians(np.linspace(5.0, 90.0, 18 if not ctx.quick else 10)),
-        profile=baltic, noise=noise, array_depth=2.0, **arr,
-    )  # fmt: skip
+    b_balt = _stage_budget(ctx, baltic, noise, slant_range=(20.0, 500.0), array_depth=2.0)
     e_balt, n_balt = _budget_entry(
         ctx, b_balt, key="error-budget-baltic", stem="beyond_error_budget_baltic",
         elevation=math.radians(10.0), slant_range=200.0,
