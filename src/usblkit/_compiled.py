@@ -304,6 +304,22 @@ def per_auv_errors(W, Ws, has_ws, estimator, sigma_a, sigma_S, gx, gy, qx, qy, z
 # Monte Carlo: shared offset (chord Gauss-Newton in lock-step over the unconverged samples)
 # ---------------------------------------------------------------------------------------------
 @jit
+def _chord_term(ux, uy, z2, zx, zy):
+    """One AUV's H_k^T r_k of the chord Gauss-Newton: H = (I - g g^T)/S, r = (zx, zy) - g.
+
+    (ux, uy) the AUV's horizontal offset from the USV iterate [m], z2 its depth squared [m²],
+    (zx, zy) its measured direction cosines [-]; g = (ux, uy)/S, S² = ux² + uy² + z2.
+    """
+    inv_S = 1.0 / math.sqrt(ux * ux + uy * uy + z2)
+    gx = ux * inv_S
+    gy = uy * inv_S
+    rx = zx - gx
+    ry = zy - gy
+    c = gx * rx + gy * ry
+    return (rx - gx * c) * inv_S, (ry - gy * c) * inv_S
+
+
+@jit
 def shared_offset_row(W, i, sigma_a, G, ixx, ixy, iyy, tol2, max_iter, dx, dy, good, R):
     """Shared-offset ML of the s samples of point i of a block W (2, m, k, s).
 
@@ -396,28 +412,12 @@ def shared_offset_row(W, i, sigma_a, G, ixx, ixy, iyy, tol2, max_iter, dx, dy, g
             cZxa, cZya = cZx[a], cZy[a]
             if a == 0:
                 for t in range(na):
-                    ux = qxa + cdx[t]
-                    uy = qya + cdy[t]
-                    inv_S = 1.0 / math.sqrt(ux * ux + uy * uy + z2a)
-                    gx = ux * inv_S
-                    gy = uy * inv_S
-                    rx = cZxa[t] - gx
-                    ry = cZya[t] - gy
-                    c = gx * rx + gy * ry
-                    Sx[t] = (rx - gx * c) * inv_S
-                    Sy[t] = (ry - gy * c) * inv_S
+                    Sx[t], Sy[t] = _chord_term(qxa + cdx[t], qya + cdy[t], z2a, cZxa[t], cZya[t])
             else:
                 for t in range(na):
-                    ux = qxa + cdx[t]
-                    uy = qya + cdy[t]
-                    inv_S = 1.0 / math.sqrt(ux * ux + uy * uy + z2a)
-                    gx = ux * inv_S
-                    gy = uy * inv_S
-                    rx = cZxa[t] - gx
-                    ry = cZya[t] - gy
-                    c = gx * rx + gy * ry
-                    Sx[t] += (rx - gx * c) * inv_S
-                    Sy[t] += (ry - gy * c) * inv_S
+                    hx, hy = _chord_term(qxa + cdx[t], qya + cdy[t], z2a, cZxa[t], cZya[t])
+                    Sx[t] += hx
+                    Sy[t] += hy
         w = 0
         for t in range(na):
             sx = ixx * Sx[t] + ixy * Sy[t]
