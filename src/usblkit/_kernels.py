@@ -84,6 +84,24 @@ def _block_shape(W: FloatArray) -> tuple[int, int, int]:
     return W.shape[1], W.shape[2], W.shape[3]
 
 
+def _per_auv_args(
+    noise: FloatArray,
+    range_noise: FloatArray | None,
+    estimator: int,
+    sigma_a: float,
+    sigma_S: float,
+    geometry: Mapping[str, FloatArray],
+    p0: int,
+) -> tuple[Any, ...]:
+    """The leading arguments of the compiled per-AUV kernels (all but the outputs)."""
+    g = geometry
+    ws = noise[0] if range_noise is None else range_noise
+    return (
+        noise, ws, range_noise is not None, estimator, sigma_a, sigma_S,
+        g["gx"], g["gy"], g["qx"], g["qy"], g["z"], g["S"], p0,
+    )  # fmt: skip
+
+
 def per_auv_sums(
     noise: FloatArray,
     range_noise: FloatArray | None,
@@ -124,12 +142,8 @@ def per_auv_sums(
     """
     m, k, _ = _block_shape(noise)
     out = np.empty((9, m, k))
-    g = geometry
-    ws = noise[0] if range_noise is None else range_noise
-    _jit().per_auv_sums(
-        noise, ws, range_noise is not None, estimator, sigma_a, sigma_S,
-        g["gx"], g["gy"], g["qx"], g["qy"], g["z"], g["S"], p0, out,
-    )  # fmt: skip
+    args = _per_auv_args(noise, range_noise, estimator, sigma_a, sigma_S, geometry, p0)
+    _jit().per_auv_sums(*args, out)
     return out
 
 
@@ -150,12 +164,9 @@ def per_auv_errors(
     """
     m, k, s = _block_shape(noise)
     ex, ey = np.empty((m, k, s)), np.empty((m, k, s))
+    args = _per_auv_args(noise, range_noise, estimator, sigma_a, sigma_S, geometry, p0)
+    _jit().per_auv_errors(*args, ex, ey)
     g = geometry
-    ws = noise[0] if range_noise is None else range_noise
-    _jit().per_auv_errors(
-        noise, ws, range_noise is not None, estimator, sigma_a, sigma_S,
-        g["gx"], g["gy"], g["qx"], g["qy"], g["z"], g["S"], p0, ex, ey,
-    )  # fmt: skip
     if estimator == KNOWN_DEPTH:
         a = noise * sigma_a + np.stack([g["gx"], g["gy"]])[:, :, p0 : p0 + k, None]
         valid = a[0] * a[0] + a[1] * a[1] < 1.0
