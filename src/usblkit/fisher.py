@@ -815,6 +815,20 @@ def det_equal_range(
     return (K / sig) ** 4 / (S2 * S2) * (m * m * s + (1.0 - s) ** 2 * F)
 
 
+def _ring(
+    horizontal_distance: ArrayLike, depth: ArrayLike, azimuths: ArrayLike
+) -> tuple[FloatArray, FloatArray, FloatArray, float, float]:
+    """Checked p [m], z [m], bearings phi_k [rad] of a ring and C = sum cos 2phi_k, D = sum
+    sin 2phi_k."""
+    p = check_range("horizontal_distance", horizontal_distance, lo=0.0, unit="m")
+    z = check_range("depth", depth, lo=0.0, unit="m")
+    phi = as_float_array("azimuths", azimuths)
+    if phi.ndim != 1 or phi.size == 0:
+        raise ValueError(f"azimuths must have shape (m,), m >= 1; got shape {phi.shape}")
+    C, D = float(np.sum(np.cos(2.0 * phi))), float(np.sum(np.sin(2.0 * phi)))
+    return p, z, phi, C, D
+
+
 def fisher_information_ring(
     horizontal_distance: ArrayLike,
     depth: ArrayLike,
@@ -853,13 +867,8 @@ def fisher_information_ring(
         J_m [1/m²].
     """
     K = array.wavenumber_spacing
-    p = check_range("horizontal_distance", horizontal_distance, lo=0.0, unit="m")
-    z = check_range("depth", depth, lo=0.0, unit="m")
-    phi = as_float_array("azimuths", azimuths)
-    if phi.ndim != 1 or phi.size == 0:
-        raise ValueError(f"azimuths must have shape (m,), m >= 1; got shape {phi.shape}")
+    p, z, phi, C, D = _ring(horizontal_distance, depth, azimuths)
     m = phi.size
-    C, D = float(np.sum(np.cos(2.0 * phi))), float(np.sum(np.sin(2.0 * phi)))
     S2, s = _sin4(p, z)
     sig = _sigma(phase_noise, np.sqrt(S2))
     a = (K / sig) ** 2 / S2
@@ -892,11 +901,7 @@ def log10_det_ring(
         lg det J_m [lg(1/m⁴)]; -inf where det J_m = 0.
     """
     K = array.wavenumber_spacing
-    p = check_range("horizontal_distance", horizontal_distance, lo=0.0, unit="m")
-    z = check_range("depth", depth, lo=0.0, unit="m")
-    phi = as_float_array("azimuths", azimuths)
-    if phi.ndim != 1 or phi.size == 0:
-        raise ValueError(f"azimuths must have shape (m,), m >= 1; got shape {phi.shape}")
+    p, z, phi, C, D = _ring(horizontal_distance, depth, azimuths)
     if isinstance(phase_noise, SnrPhaseNoise):
         J = fisher_information_ring(
             p,
@@ -908,7 +913,6 @@ def log10_det_ring(
         return log10_det(J)
     sig = check_positive("phase_noise", phase_noise, unit="rad")
     m = phi.size
-    C, D = float(np.sum(np.cos(2.0 * phi))), float(np.sum(np.sin(2.0 * phi)))
     P, Z, SIG = np.broadcast_arrays(p, z, sig)
     shape = P.shape
     Pf, Zf, Sf = (np.ascontiguousarray(a).reshape(-1) for a in (P, Z, SIG))
