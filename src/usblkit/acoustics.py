@@ -47,8 +47,28 @@ __all__ = [
 ]
 
 
+#: The ranges of the sonar equation's inputs (keywords of ``check_range``): checked by the
+#: functions of this module and by :class:`LinkBudget` alike.
+_RANGES: dict[str, dict[str, Any]] = {
+    "source_level": {"lo": -100.0, "hi": 1000.0, "unit": "dB"},
+    "target_strength": {"lo": -200.0, "hi": 200.0, "unit": "dB"},
+    "n_transducers": {"lo": 1.0},
+    "detection_threshold": {"lo": -200.0, "hi": 200.0, "unit": "dB"},
+    "frequency": {"lo": 0.0, "lo_open": True, "unit": "Hz"},
+    "wind_speed": {"lo": 0.0, "unit": "m/s"},
+    "shipping": {"lo": 0.0, "hi": 1.0},
+    "bandwidth": {"lo": 0.0, "lo_open": True, "unit": "Hz"},
+    "spreading": {"lo": 0.0, "hi": 4.0, "lo_open": True},
+}
+
+
+def _checked(name: str, value: ArrayLike) -> FloatArray:
+    """``value`` of the input ``name`` as a float array, checked on its range (:data:`_RANGES`)."""
+    return check_range(name, value, **_RANGES[name])
+
+
 def _khz(frequency: ArrayLike) -> FloatArray:
-    return check_positive("frequency", frequency, unit="Hz") / 1000.0
+    return _checked("frequency", frequency) / 1000.0
 
 
 def thorp_absorption(frequency: ArrayLike) -> FloatArray:
@@ -109,8 +129,8 @@ def noise_components(
        is ``(40 + 20(s - 0.5)) / 10``. Checked against [2] by hand-evaluated values.
     """
     f = _khz(frequency)
-    w = check_range("wind_speed", wind_speed, lo=0.0, unit="m/s")
-    s = check_range("shipping", shipping, lo=0.0, hi=1.0)
+    w = _checked("wind_speed", wind_speed)
+    s = _checked("shipping", shipping)
     lf = np.log10(f)
     turbulence = 17.0 - 30.0 * lf
     ships = 40.0 + 20.0 * (s - 0.5) + 26.0 * lf - 60.0 * np.log10(f + 0.03)
@@ -180,13 +200,13 @@ def transmission_loss(
        dimensional analysis and against [2], Eq. (1).
     """
     l = check_positive("distance", distance, unit="m")
-    k = float(check_range("spreading", spreading, lo=0.0, hi=4.0, lo_open=True))
+    k = float(_checked("spreading", spreading))
     return 10.0 * k * np.log10(l) + thorp_absorption(frequency) * l / 1000.0
 
 
 def directivity_index(n_transducers: ArrayLike) -> FloatArray:
     r"""Directivity index of the array, DI = 10 log10(n_tr) [dB], Eq. (1) of [1]."""
-    n = check_range("n_transducers", n_transducers, lo=1.0)
+    n = _checked("n_transducers", n_transducers)
     return 10.0 * np.log10(n)
 
 
@@ -202,10 +222,10 @@ def _link_terms(
     bandwidth: ArrayLike,
 ) -> FloatArray:
     """SL + TS + DI - NL_band - DT [dB]: everything of Eq. (1) but the 2 TL."""
-    sl = check_range("source_level", source_level, lo=-100.0, hi=1000.0, unit="dB")
-    ts = check_range("target_strength", target_strength, lo=-200.0, hi=200.0, unit="dB")
-    dt = check_range("detection_threshold", detection_threshold, lo=-200.0, hi=200.0, unit="dB")
-    b = check_positive("bandwidth", bandwidth, unit="Hz")
+    sl = _checked("source_level", source_level)
+    ts = _checked("target_strength", target_strength)
+    dt = _checked("detection_threshold", detection_threshold)
+    b = _checked("bandwidth", bandwidth)
     nl = noise_spectrum_level(frequency, wind_speed=wind_speed, shipping=shipping)
     return sl + ts + directivity_index(n_transducers) - (nl + 10.0 * np.log10(b)) - dt
 
@@ -349,7 +369,7 @@ def detection_range(
     .. note:: Erratum Eq. (9). ``argmax_l {EM(l, f) >= 0}`` maximises an indicator; what is meant
        is ``sup {l : EM(l) >= 0}``. The closed form is checked against ``brentq`` in the tests.
     """
-    k = float(check_range("spreading", spreading, lo=0.0, hi=4.0, lo_open=True))
+    k = float(_checked("spreading", spreading))
     tl_max = max_transmission_loss(
         source_level=source_level,
         target_strength=target_strength,
@@ -466,18 +486,7 @@ class LinkBudget:
     spreading: float = 2.0
 
     def __post_init__(self) -> None:
-        checks: dict[str, dict[str, Any]] = {
-            "source_level": {"lo": -100.0, "hi": 1000.0, "unit": "dB"},
-            "target_strength": {"lo": -200.0, "hi": 200.0, "unit": "dB"},
-            "n_transducers": {"lo": 1.0},
-            "detection_threshold": {"lo": -200.0, "hi": 200.0, "unit": "dB"},
-            "frequency": {"lo": 0.0, "lo_open": True, "unit": "Hz"},
-            "wind_speed": {"lo": 0.0, "unit": "m/s"},
-            "shipping": {"lo": 0.0, "hi": 1.0},
-            "bandwidth": {"lo": 0.0, "lo_open": True, "unit": "Hz"},
-            "spreading": {"lo": 0.0, "hi": 4.0, "lo_open": True},
-        }
-        freeze_checked(self, checks)
+        freeze_checked(self, _RANGES)
 
     def _inputs(self, *, spreading: bool = True) -> dict[str, Any]:
         kw = asdict(self)
