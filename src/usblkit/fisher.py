@@ -45,7 +45,13 @@ import numpy as np
 
 from usblkit import acoustics, ocean
 from usblkit._types import ArrayLike, FloatArray
-from usblkit._validation import as_float_array, check_last_axis, check_positive, check_range
+from usblkit._validation import (
+    as_float_array,
+    check_last_axis,
+    check_positive,
+    check_range,
+    freeze_nonnegative,
+)
 from usblkit.usbl import (
     Attitude,
     Installation,
@@ -810,6 +816,20 @@ def det_equal_range(
     return (K / sig) ** 4 / (S2 * S2) * (m * m * s + (1.0 - s) ** 2 * F)
 
 
+def _ring(
+    horizontal_distance: ArrayLike, depth: ArrayLike, azimuths: ArrayLike
+) -> tuple[FloatArray, FloatArray, FloatArray, float, float]:
+    """Checked p [m], z [m], bearings phi_k [rad] of a ring and C = sum cos 2phi_k, D = sum
+    sin 2phi_k."""
+    p = check_range("horizontal_distance", horizontal_distance, lo=0.0, unit="m")
+    z = check_range("depth", depth, lo=0.0, unit="m")
+    phi = as_float_array("azimuths", azimuths)
+    if phi.ndim != 1 or phi.size == 0:
+        raise ValueError(f"azimuths must have shape (m,), m >= 1; got shape {phi.shape}")
+    C, D = float(np.sum(np.cos(2.0 * phi))), float(np.sum(np.sin(2.0 * phi)))
+    return p, z, phi, C, D
+
+
 def fisher_information_ring(
     horizontal_distance: ArrayLike,
     depth: ArrayLike,
@@ -848,13 +868,8 @@ def fisher_information_ring(
         J_m [1/m²].
     """
     K = array.wavenumber_spacing
-    p = check_range("horizontal_distance", horizontal_distance, lo=0.0, unit="m")
-    z = check_range("depth", depth, lo=0.0, unit="m")
-    phi = as_float_array("azimuths", azimuths)
-    if phi.ndim != 1 or phi.size == 0:
-        raise ValueError(f"azimuths must have shape (m,), m >= 1; got shape {phi.shape}")
+    p, z, phi, C, D = _ring(horizontal_distance, depth, azimuths)
     m = phi.size
-    C, D = float(np.sum(np.cos(2.0 * phi))), float(np.sum(np.sin(2.0 * phi)))
     S2, s = _sin4(p, z)
     sig = _sigma(phase_noise, np.sqrt(S2))
     a = (K / sig) ** 2 / S2
@@ -887,11 +902,7 @@ def log10_det_ring(
         lg det J_m [lg(1/m⁴)]; -inf where det J_m = 0.
     """
     K = array.wavenumber_spacing
-    p = check_range("horizontal_distance", horizontal_distance, lo=0.0, unit="m")
-    z = check_range("depth", depth, lo=0.0, unit="m")
-    phi = as_float_array("azimuths", azimuths)
-    if phi.ndim != 1 or phi.size == 0:
-        raise ValueError(f"azimuths must have shape (m,), m >= 1; got shape {phi.shape}")
+    p, z, phi, C, D = _ring(horizontal_distance, depth, azimuths)
     if isinstance(phase_noise, SnrPhaseNoise):
         J = fisher_information_ring(
             p,
@@ -903,7 +914,6 @@ def log10_det_ring(
         return log10_det(J)
     sig = check_positive("phase_noise", phase_noise, unit="rad")
     m = phi.size
-    C, D = float(np.sum(np.cos(2.0 * phi))), float(np.sum(np.sin(2.0 * phi)))
     P, Z, SIG = np.broadcast_arrays(p, z, sig)
     shape = P.shape
     Pf, Zf, Sf = (np.ascontiguousarray(a).reshape(-1) for a in (P, Z, SIG))
@@ -1026,9 +1036,7 @@ class SeaNoise:
     def __post_init__(self) -> None:
         units = {"phase": "rad", "timing": "s", "roll_pitch": "rad", "heading": "rad",
                  "misalignment": "rad", "sound_speed": "m/s"}  # fmt: skip
-        for name, unit in units.items():
-            val = float(check_range(f"noise.{name}", getattr(self, name), lo=0.0, unit=unit))
-            object.__setattr__(self, name, val)
+        freeze_nonnegative(self, units, prefix="noise.")
 
     def measurement_covariance(self, *, with_time: bool) -> FloatArray:
         """R of one AUV's (Delta phi_x, Delta phi_y[, T]) [rad², s²]."""
