@@ -36,10 +36,12 @@ from usblkit.formation import optimal_azimuths, ring
 from usblkit.montecarlo import trials
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
-from oracles.montecarlo_numpy import oracle_sums  # noqa: E402
+from oracles.montecarlo_numpy import NUMPY_KERNELS, oracle_sums  # noqa: E402
 
+#: The registry with the NumPy oracle of each paper estimator in place of its compiled sums
+#: (the at-sea models have no NumPy oracle and are not timed here).
 ORACLE_MODELS = {
-    name: dataclasses.replace(model, sums=oracle_sums(name))
+    name: dataclasses.replace(model, sums=oracle_sums(name)) if name in NUMPY_KERNELS else model
     for name, model in mc.ESTIMATOR_MODELS.items()
 }
 
