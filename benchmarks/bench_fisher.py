@@ -24,8 +24,9 @@ import numpy as np
 
 from _report import write_section
 from usblkit import fisher, formation
+from usblkit.usbl import UsblArray
 
-PAPER = {"frequency": 10e3, "spacing": 0.04, "sound_speed": 1500.0, "phase_noise": 0.01}
+PAPER = {"array": UsblArray(frequency=10e3, spacing=0.04, sound_speed=1500.0), "phase_noise": 0.01}
 K = 2 * math.pi * 10e3 * 0.04 / 1500.0
 N = 1000
 N_LOOP = 20_000

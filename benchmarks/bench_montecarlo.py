@@ -167,19 +167,20 @@ def loop_per_auv(estimator: str, n_points: int) -> float:
 def loop_least_squares(m: int, n_samples: int) -> float:
     """scipy.optimize.least_squares per sample (analytic Jacobian) at p = 1500 m."""
     rng = np.random.default_rng(0)
+    array = usbl.UsblArray(**PAPER)
     xyz = ring(azimuths=optimal_azimuths(m), horizontal_distance=1500.0, depth=DEPTH)
-    dphi = usbl.phase_differences(np.zeros(2), xyz, **PAPER)
+    dphi = usbl.phase_differences(np.zeros(2), xyz, array=array)
     t0 = time.perf_counter()
     for _ in range(n_samples):
         Z = dphi + SIGMA * rng.standard_normal(dphi.shape)
 
         def resid(d, Z=Z):
             moved = xyz + np.array([d[0], d[1], 0.0])
-            return (usbl.phase_differences(np.zeros(2), moved, **PAPER) - Z).ravel()
+            return (usbl.phase_differences(np.zeros(2), moved, array=array) - Z).ravel()
 
         def jac(d):
             moved = xyz + np.array([d[0], d[1], 0.0])
-            return -fisher.measurement_jacobian(np.zeros(2), moved, **PAPER).reshape(-1, 2)
+            return -fisher.measurement_jacobian(np.zeros(2), moved, array=array).reshape(-1, 2)
 
         least_squares(resid, np.zeros(2), jac=jac, method="lm")
     return time.perf_counter() - t0
