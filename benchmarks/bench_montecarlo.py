@@ -2,7 +2,7 @@
 
 Measures :func:`usblkit.montecarlo.run_trials` for each estimator, with its compiled kernels
 (:mod:`usblkit._kernels`, the library's) and with the whole-array NumPy oracles of the tests
-(``tests/oracles/montecarlo_numpy.py``, swapped into the registry), against
+(``tests/oracles/montecarlo_numpy.py``, swapped into the driver), against
 
 * the floor: drawing the same number of standard normal variates alone, from one Generator,
   into a reused buffer of one block (the least work any implementation must do);
@@ -36,13 +36,13 @@ from usblkit.formation import optimal_azimuths, ring
 from usblkit.montecarlo import trials
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
-from oracles.montecarlo_numpy import NUMPY_KERNELS, oracle_sums  # noqa: E402
+from oracles.montecarlo_numpy import oracle_sums  # noqa: E402
 
-#: The registry with the NumPy oracle of each paper estimator in place of its compiled sums
-#: (the at-sea models have no NumPy oracle and are not timed here).
+#: The paper estimators with their NumPy oracle in place of the compiled sums (the at-sea
+#: models have no NumPy oracle and are not timed here).
 ORACLE_MODELS = {
-    name: dataclasses.replace(model, sums=oracle_sums(name)) if name in NUMPY_KERNELS else model
-    for name, model in mc.ESTIMATOR_MODELS.items()
+    name: dataclasses.replace(mc.estimator_model(name), sums=oracle_sums(name))
+    for name in mc.ESTIMATORS
 }
 
 PAPER = {"frequency": 10e3, "spacing": 0.04, "sound_speed": 1500.0}
@@ -66,13 +66,13 @@ def best(fn, repeat: int = 3) -> float:
 
 def run(estimator: str, m: int, n_jobs: int = 1, engine: str = "numpy") -> mc.TrialResult:
     """The run with the compiled kernels (``engine="compiled"``) or the NumPy oracles."""
-    models = trials.ESTIMATOR_MODELS
+    library = trials.estimator_model
     if engine == "numpy":
-        trials.ESTIMATOR_MODELS = ORACLE_MODELS  # type: ignore[assignment]
+        trials.estimator_model = ORACLE_MODELS.__getitem__  # type: ignore[assignment]
     try:
         return _run(estimator, m, n_jobs)
     finally:
-        trials.ESTIMATOR_MODELS = models  # type: ignore[misc]
+        trials.estimator_model = library  # type: ignore[assignment]
 
 
 def _run(estimator: str, m: int, n_jobs: int) -> mc.TrialResult:

@@ -33,16 +33,15 @@ FIELDS = [f.name for f in dataclasses.fields(mc.TrialResult)]
 
 
 ORACLE_MODELS = {
-    name: dataclasses.replace(model, sums=oracle_sums(name))
-    for name, model in mc.ESTIMATOR_MODELS.items()
-    if name in mc.ESTIMATORS
+    name: dataclasses.replace(mc.estimator_model(name), sums=oracle_sums(name))
+    for name in mc.ESTIMATORS
 }
 
 
 def both(**kw) -> tuple[mc.TrialResult, mc.TrialResult]:
     """The run with the NumPy oracles and the library's run (compiled kernels)."""
     with pytest.MonkeyPatch.context() as mp:
-        mp.setattr(trials, "ESTIMATOR_MODELS", ORACLE_MODELS)
+        mp.setattr(trials, "estimator_model", ORACLE_MODELS.__getitem__)
         a = call_trials(PAPER, **kw)
     b = call_trials(PAPER, **kw)
     return a, b

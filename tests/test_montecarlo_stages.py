@@ -21,6 +21,8 @@ from usblkit.montecarlo import (
     ESTIMATOR_MODELS,
     ESTIMATORS,
     TRIAL_MODELS,
+    EstimatorModel,
+    estimator_model,
     ring_geometry,
 )
 from usblkit.montecarlo.estimators import Estimates, KernelInputs, kernel_arrays
@@ -41,13 +43,15 @@ K = 2 * math.pi * 10e3 * 0.04 / 1500.0
 
 
 def test_registry_covers_the_vocabulary():
-    assert tuple(ESTIMATOR_MODELS) == TRIAL_MODELS
-    assert tuple(BOUND_MODELS) == ESTIMATORS
-    for name, model in ESTIMATOR_MODELS.items():
-        assert model.name == name
-        assert model.dims == (2 if name in ESTIMATORS else 3)
-    assert ESTIMATOR_MODELS["shared-offset"].n_estimates(4) == 1
-    assert ESTIMATOR_MODELS["known-depth"].n_estimates(4) == 4
+    assert tuple(ESTIMATOR_MODELS) == tuple(TRIAL_MODELS)
+    assert tuple(BOUND_MODELS) == tuple(ESTIMATORS)
+    for name in ESTIMATOR_MODELS:
+        model = estimator_model(name)
+        assert isinstance(model, EstimatorModel)
+        assert model.dims == (3 if ESTIMATOR_MODELS.get(name).at_sea else 2)
+        assert (name in ESTIMATORS) is not ESTIMATOR_MODELS.get(name).at_sea
+    assert estimator_model("shared-offset").n_estimates(4) == 1
+    assert estimator_model("known-depth").n_estimates(4) == 4
 
 
 def test_nominal_geometry_information_is_fishers():
@@ -86,7 +90,7 @@ def test_kernels_are_pure_and_match_the_usbl_inverses(name):
     phase = rng.standard_normal((2, 3, 2, 50))
     draws = Draws(phase=phase.copy(), range=rng.standard_normal((3, 2, 50)))
     geo_before = {k: v.copy() for k, v in inputs.arrays.items()}
-    model = ESTIMATOR_MODELS[name]
+    model = estimator_model(name)
     est = model.kernel(inputs, draws, 0)
     sums = model.sums(inputs, draws, 0)
     assert_array_equal(draws.phase, phase)  # the draws are not consumed

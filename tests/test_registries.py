@@ -290,6 +290,79 @@ def test_a_new_export_format_is_written_by_plan(tmp_path: Path) -> None:
     assert all(len(r) == 2 for r in rows)
 
 
+# -------------------------------------------------------------------------------- estimators
+ESTIMATOR_SETUP = """
+import dataclasses
+from usblkit.montecarlo.estimators import RANGE, paper_bound
+from usblkit.vocab import ESTIMATOR_MODELS, MonteCarloModel
+
+def range_bound(trial):
+    return paper_bound(dataclasses.replace(trial, model="range"))
+
+ESTIMATOR_MODELS.add("range-copy", MonteCarloModel(dataclasses.replace(RANGE, bound=range_bound)),
+                     description="a test estimator")
+"""
+
+
+def test_a_new_estimator_is_in_the_vocabulary_and_runs() -> None:
+    import dataclasses
+
+    import numpy as np
+
+    from usblkit import montecarlo as mc
+    from usblkit.montecarlo.estimators import paper_bound
+    from usblkit.scenario import load_scenario
+    from usblkit.usbl import MeasurementNoise, UsblArray
+
+    def range_bound(trial: Any) -> Any:
+        return paper_bound(dataclasses.replace(trial, model="range"))
+
+    model = dataclasses.replace(mc.estimator_model("range"), bound=range_bound)
+
+    def run(name: str) -> mc.TrialResult:
+        return mc.run_trials(
+            mc.TrialGeometry.ring(np.array([0.0, 500.0, 2500.0]), 800.0, n_auv=2),
+            array=UsblArray(10e3, 0.04, 1500.0),
+            noise=MeasurementNoise(phase=0.01, timing=1e-4),
+            estimator=name,
+            design=mc.TrialDesign(n_samples=50, seed=3),
+        )
+
+    spec = vocab.MonteCarloModel(model)
+    with vocab.ESTIMATOR_MODELS.added("range-copy", spec, description="a test estimator"):
+        assert vocab.ESTIMATORS[-1] == vocab.TRIAL_MODELS[-1] == "range-copy"
+        assert "range-copy" in mc.ESTIMATORS
+        sc = load_scenario("paper").with_overrides({"montecarlo.estimator": "range-copy"})
+        assert sc.montecarlo.estimator == "range-copy"
+        copy, ref = run("range-copy"), run("range")
+        assert copy.estimator == "range-copy"
+        for f in dataclasses.fields(mc.TrialResult):
+            if f.name != "estimator":
+                a, b = getattr(copy, f.name), getattr(ref, f.name)
+                assert np.array_equal(a, b) if isinstance(a, np.ndarray) else a == b, f.name
+    assert "range-copy" not in vocab.ESTIMATORS
+    assert "range-copy" not in vocab.TRIAL_MODELS
+    with pytest.raises(ValueError, match="estimator must be one of 'known-depth', 'range'"):
+        run("range-copy")
+
+
+def test_a_new_estimator_is_a_choice_of_montecarlo(tmp_path: Path) -> None:
+    res = run_cli(ESTIMATOR_SETUP, ["montecarlo", "--help"], tmp_path)
+    assert res.returncode == 0, res.stderr
+    assert "<known-depth|range|shared-offset|range-copy>" in res.stdout
+    assert "range-copy (a test estimator)" in " ".join(res.stdout.split())
+    args = ["montecarlo", "--estimator", "range-copy", "--samples", "20", "--m", "1",
+            "--horizontal-distance-m", "500", "-f", "json"]  # fmt: skip
+    res = run_cli(ESTIMATOR_SETUP, args, tmp_path)
+    assert res.returncode == 0, res.stderr
+    data = json.loads(res.stdout)
+    assert data["estimator"] == "range-copy"
+    assert data["points"][0]["ratio"] > 0.0
+    res = run_cli("", args, tmp_path)
+    assert res.returncode == 2
+    assert "range-copy" in res.stderr
+
+
 # ------------------------------------------------------------------------------ report stages
 @pytest.fixture
 def only_cheap_stages() -> Iterator[Registry[Any]]:
@@ -426,6 +499,7 @@ def test_the_recipes_name_real_files_and_functions() -> None:
         "vocab.PROFILE_SOURCES": vocab.PROFILE_SOURCES,
         "vocab.LOG_FORMATS": vocab.LOG_FORMATS,
         "vocab.EXPORT_FORMATS": vocab.EXPORT_FORMATS,
+        "vocab.ESTIMATOR_MODELS": vocab.ESTIMATOR_MODELS,
         "reproduce.REPORT_STAGES": importlib.import_module("usblkit.reproduce").REPORT_STAGES,
         "cli.COMMANDS": _app.COMMANDS,
     }

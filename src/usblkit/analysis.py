@@ -325,7 +325,7 @@ def run_scenario_trials(
         depth=mc.depth,
         horizontal_distance=mc.horizontal_distances,
         n_auv=mc.m_values,
-        estimator=mc.estimator,  # type: ignore[arg-type]
+        estimator=mc.estimator,
         design=montecarlo.TrialDesign(n_samples=mc.samples, seed=seed, n_jobs=n_jobs),
         progress=progress,
     )

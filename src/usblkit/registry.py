@@ -13,8 +13,9 @@ The extension points and where their registries live (each has a recipe in
 docs/architecture.md, "How to add a ..."):
 
 * :data:`usblkit.vocab.PROFILE_SOURCES` and :data:`usblkit.vocab.PROFILE_FILES`,
-  :data:`usblkit.vocab.LOG_FORMATS`, :data:`usblkit.vocab.EXPORT_FORMATS` (names and
-  references, standard library only);
+  :data:`usblkit.vocab.LOG_FORMATS`, :data:`usblkit.vocab.EXPORT_FORMATS` and
+  :data:`usblkit.vocab.ESTIMATOR_MODELS` (the Monte Carlo's models) (names and references,
+  standard library only);
 * :data:`usblkit.policy_registry.GUIDANCE_REGISTRY` and
   :data:`usblkit.policy_registry.FORMATION_POLICY_REGISTRY` (the mission's policies);
 * :data:`usblkit.reproduce.REPORT_STAGES` (the report's stages);
@@ -135,10 +136,12 @@ class Registry(Generic[T]):
         """The registered names, in order."""
         return tuple(self._entries)
 
-    def view(self) -> Names:
+    def view(self, where: Callable[[Entry[T]], bool] | None = None) -> Names:
         """The registered names as a live sequence (it follows later additions and removals):
-        what a vocabulary constant such as :data:`usblkit.vocab.GUIDANCES` holds."""
-        return Names(self)
+        what a vocabulary constant such as :data:`usblkit.vocab.GUIDANCES` holds. With
+        ``where``, only the names of the entries it accepts (it reads the entry as registered:
+        a :class:`Ref` is not imported)."""
+        return Names(self, where)
 
     def entries(self) -> tuple[Entry[T], ...]:
         """The entries, in order."""
@@ -169,8 +172,16 @@ class Registry(Generic[T]):
 class Names(Sequence[str]):
     """The names of a :class:`Registry` in order, read live (a view, not a copy)."""
 
-    def __init__(self, registry: Registry[Any]) -> None:
+    def __init__(
+        self, registry: Registry[Any], where: Callable[[Entry[Any]], bool] | None = None
+    ) -> None:
         self._registry = registry
+        self._where = where
+
+    def _names(self) -> tuple[str, ...]:
+        if self._where is None:
+            return self._registry.names()
+        return tuple(e.name for e in self._registry.entries() if self._where(e))
 
     @overload
     def __getitem__(self, i: int) -> str: ...
@@ -179,10 +190,16 @@ class Names(Sequence[str]):
     def __getitem__(self, i: slice) -> Sequence[str]: ...
 
     def __getitem__(self, i: int | slice) -> str | Sequence[str]:
-        return self._registry.names()[i]
+        return self._names()[i]
 
     def __len__(self) -> int:
-        return len(self._registry)
+        return len(self._names())
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._names())
+
+    def __contains__(self, name: object) -> bool:
+        return name in self._names()
 
     def __repr__(self) -> str:
-        return f"Names({self._registry.names()!r})"
+        return f"Names({self._names()!r})"

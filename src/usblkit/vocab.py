@@ -6,7 +6,8 @@ order shown to users; :func:`check_choice` gives the one error message all layer
 
 The extension points that read files are registries (:class:`usblkit.registry.Registry`):
 :data:`PROFILE_SOURCES` (and the file layouts :data:`PROFILE_FILES`), :data:`LOG_FORMATS` and
-:data:`EXPORT_FORMATS`. Their entries name
+:data:`EXPORT_FORMATS`; so are the models of the Monte Carlo, :data:`ESTIMATOR_MODELS`
+(:data:`ESTIMATORS` and :data:`TRIAL_MODELS` are live views of its names). Their entries name
 the implementing functions by :class:`~usblkit.registry.Ref` (imported on first use), so the
 CLI derives its choices and help texts from them at start-up without importing NumPy; the
 readers and writers dispatch through them. A new entry is one ``add`` call (docs/architecture.md,
@@ -30,6 +31,7 @@ from usblkit.registry import Ref, Registry
 __all__ = [
     "DEPTH_MODES",
     "ESTIMATORS",
+    "ESTIMATOR_MODELS",
     "EXPORT_FORMATS",
     "LOG_FORMATS",
     "PROFILE_FILES",
@@ -52,6 +54,7 @@ __all__ = [
     "TrialModel",
     "ExportFormat",
     "LogFormat",
+    "MonteCarloModel",
     "ProfileFile",
     "ProfileSource",
     "check_choice",
@@ -62,15 +65,67 @@ __all__ = [
     "writable_log_formats",
 ]
 
-#: Position estimators of the Monte Carlo (§4.2): horizontal fix with known depth, the
-#: range/phase estimator, and the Gauss–Newton ML fix of a shared 3-D offset.
-Estimator = Literal["known-depth", "range", "shared-offset"]
-ESTIMATORS: tuple[Estimator, ...] = get_args(Estimator)
 
-#: Every model of the Monte Carlo driver: the paper's estimators and the at-sea fix (attitude,
-#: installation, refraction; beyond the paper) with a ray-traced or a straight-ray processor.
-TrialModel = Literal["known-depth", "range", "shared-offset", "sea-ray-traced", "sea-straight"]
-TRIAL_MODELS: tuple[TrialModel, ...] = get_args(TrialModel)
+@dataclass(frozen=True)
+class MonteCarloModel:
+    """A model of the Monte Carlo driver (:func:`usblkit.montecarlo.run_trials`).
+
+    Attributes
+    ----------
+    model : EstimatorModel or Ref
+        What it draws, its compiled kernels and its bound
+        (:class:`usblkit.montecarlo.EstimatorModel`).
+    at_sea : bool
+        False: an estimator of phase (and timing) noise only, a choice of the scenario's
+        ``[montecarlo] estimator`` and of ``--estimator`` (:data:`ESTIMATORS`). True: it also
+        reads the at-sea nuisances of a :class:`usblkit.fisher.SeaNoise` and a
+        :class:`usblkit.montecarlo.SeaSetup` (a model of ``run_trials`` only).
+    """
+
+    model: Any
+    at_sea: bool = False
+
+
+#: The models of the Monte Carlo by name (``run_trials(estimator=...)``): the paper's position
+#: estimators (§4.2) and the at-sea fix (attitude, installation, refraction; beyond the paper)
+#: with a ray-traced or a straight-ray processor. A new model is one ``add`` call
+#: (docs/architecture.md, "How to add an estimator").
+ESTIMATOR_MODELS: Registry[MonteCarloModel] = Registry("estimator")
+ESTIMATOR_MODELS.add(
+    "known-depth",
+    MonteCarloModel(Ref("usblkit.montecarlo.estimators:KNOWN_DEPTH")),
+    description="horizontal fix from the phases and the known depth",
+)
+ESTIMATOR_MODELS.add(
+    "range",
+    MonteCarloModel(Ref("usblkit.montecarlo.estimators:RANGE")),
+    description="fix from the phases and the measured slant range",
+)
+ESTIMATOR_MODELS.add(
+    "shared-offset",
+    MonteCarloModel(Ref("usblkit.montecarlo.estimators:SHARED_OFFSET")),
+    description="Gauss-Newton ML fix of the offset shared by all AUVs",
+)
+ESTIMATOR_MODELS.add(
+    "sea-ray-traced",
+    MonteCarloModel(Ref("usblkit.montecarlo.estimators:SEA_RAY_TRACED"), at_sea=True),
+    description="3-D fix at sea, rays traced through the sound-speed profile",
+)
+ESTIMATOR_MODELS.add(
+    "sea-straight",
+    MonteCarloModel(Ref("usblkit.montecarlo.estimators:SEA_STRAIGHT"), at_sea=True),
+    description="3-D fix at sea, straight rays at the array's sound speed",
+)
+
+#: A name of :data:`ESTIMATOR_MODELS` (every model of the Monte Carlo driver).
+TrialModel = str
+#: The names of :data:`ESTIMATOR_MODELS`, read live.
+TRIAL_MODELS: Sequence[str] = ESTIMATOR_MODELS.view()
+
+#: A position estimator: a model of :data:`ESTIMATOR_MODELS` that is not at sea.
+Estimator = str
+#: The estimators of :data:`ESTIMATOR_MODELS` (the scenario's and the CLI's choices), read live.
+ESTIMATORS: Sequence[str] = ESTIMATOR_MODELS.view(where=lambda e: not _value(e).at_sea)
 
 #: Route planner (§3.4): never enter an AUV circle, or only touch each tangentially.
 PlannerMode = Literal["avoid", "touch"]

@@ -7,14 +7,15 @@ is quoted). The ranges are the scenario's own rules (:func:`usblkit.scenario.fie
 which validate the value; ``tests/test_cli_grammar.py`` checks that the two agree.
 
 Enumerations are the ``Literal`` types of :mod:`usblkit.vocab`, which Typer turns into choices;
-the open ones (guidance and formation policies) are built from their registries' names when a
-command is built (:data:`_OPEN_CHOICES`).
+the open ones (estimators, guidance and formation policies) are built from their registries'
+names when a command is built (:data:`_OPEN_CHOICES`).
 
 Standard library and Typer only: imported at start-up.
 """
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from enum import StrEnum
@@ -24,9 +25,10 @@ import typer
 
 from usblkit.policy_registry import FORMATION_POLICY_REGISTRY, GUIDANCE_REGISTRY
 from usblkit.vocab import (
+    ESTIMATOR_MODELS,
+    ESTIMATORS,
     FORMATION_POLICIES,
     GUIDANCES,
-    Estimator,
     PlannerMode,
     RayModel,
     RmPolicy,
@@ -154,7 +156,6 @@ def overrides(values: Mapping[str, Any]) -> dict[str, Any]:
 MOpt = Annotated[int | None, opt("--m", "formation.m")]
 PhaseNoiseOpt = Annotated[float | None, opt("--phase-noise-rad", "usbl.phase_noise_rad")]
 SpacingOpt = Annotated[float | None, opt("--spacing-m", "usbl.spacing_m")]
-EstimatorOpt = Annotated[Estimator | None, opt("--estimator", "montecarlo.estimator")]
 ModeOpt = Annotated[PlannerMode | None, opt("--mode", "planner.mode")]
 RmPolicyOpt = Annotated[RmPolicy | None, opt("--r-m-policy", "planner.r_m_policy")]
 ProfileOpt = Annotated[str | None, opt("--sound-speed-profile", "environment.sound_speed_profile")]
@@ -172,12 +173,23 @@ def _choice_enum(kind: str, names: Sequence[str]) -> Any:
     return StrEnum(kind, {name: name for name in names})
 
 
-#: The option types whose choices are a registry's names (guidance and formation policies):
-#: built when a command reads them (PEP 562 ``__getattr__``; Typer reads a command's annotations
-#: each time it builds the command), so a policy registered after start-up is a valid choice
-#: and shows in ``--help``. A command annotates with ``_options.GuidanceOpt`` (attribute
-#: access, so that the lookup reaches this module).
+def _estimator_help() -> str:
+    """The ``--estimator`` knob's help with the registered estimators and what each is."""
+    knob = _knob("--estimator", "montecarlo.estimator")
+    text = f"{knob.text}: {ESTIMATOR_MODELS.describe(ESTIMATORS)}"
+    return dataclasses.replace(knob, text=text).help()
+
+
+#: The option types whose choices are a registry's names (estimators, guidance and formation
+#: policies): built when a command reads them (PEP 562 ``__getattr__``; Typer reads a
+#: command's annotations each time it builds the command), so an entry registered after
+#: start-up is a valid choice and shows in ``--help``. A command annotates with
+#: ``_options.GuidanceOpt`` (attribute access, so that the lookup reaches this module).
 _OPEN_CHOICES: dict[str, Callable[[], Any]] = {
+    "EstimatorOpt": lambda: Annotated[
+        _choices(ESTIMATORS) | None,
+        typer.Option("--estimator", help=_estimator_help(), show_default=False),
+    ],
     "GuidanceOpt": lambda: Annotated[
         _choices(GUIDANCES) | None, opt("--guidance", "mission.guidance")
     ],
@@ -207,6 +219,7 @@ _OPEN_CHOICES: dict[str, Callable[[], Any]] = {
 }
 
 if TYPE_CHECKING:
+    EstimatorOpt = Annotated[str | None, typer.Option()]
     GuidanceOpt = Annotated[str | None, typer.Option()]
     FormationPolicyOpt = Annotated[str | None, typer.Option()]
     GuidancesOpt = Annotated[list[str] | None, typer.Option()]

@@ -10,6 +10,7 @@ from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
 
+from usblkit.cli import _options
 from usblkit.cli._common import (
     ForceOpt,
     FormatOpt,
@@ -27,7 +28,7 @@ from usblkit.cli._common import (
     stderr,
     stdout,
 )
-from usblkit.cli._options import EstimatorOpt, opt, overrides
+from usblkit.cli._options import opt, overrides
 from usblkit.cli._progress import working
 
 if TYPE_CHECKING:
@@ -96,7 +97,7 @@ def check_cost(sc: Scenario, *, force: bool, knob: str = "--samples") -> None:
 @guarded
 def montecarlo_cmd(
     scenario: ScenarioOpt = "paper",
-    estimator: EstimatorOpt = None,
+    estimator: _options.EstimatorOpt = None,
     m: Annotated[list[int] | None, opt("--m", "montecarlo.m_values")] = None,
     depth_m: Annotated[float | None, opt("--depth-m", "montecarlo.depth_m")] = None,
     horizontal_distance_m: Annotated[

@@ -369,7 +369,7 @@ def monte_carlo(
         ),
         array=sc.array(),
         noise=MeasurementNoise(phase=sc.usbl.phase_noise),
-        estimator=mc.estimator,  # type: ignore[arg-type]
+        estimator=mc.estimator,
         design=montecarlo.TrialDesign(n_samples=mc.samples, seed=mc.seed, chunk_size=chunk_size),
         progress=relay,
     )

@@ -48,7 +48,7 @@ def _curve(result: TrialResult, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     xyz[..., 2] = z
     C = bound_covariance(
         xyz,
-        estimator=result.estimator,  # type: ignore[arg-type]
+        estimator=result.estimator,
         array=result.array,
         phase_noise=result.phase_noise,
         timing_noise=result.timing_noise,

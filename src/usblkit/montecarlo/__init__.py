@@ -73,7 +73,12 @@ References
 from __future__ import annotations
 
 from usblkit.montecarlo.bounds import BOUND_MODELS, bound_covariance
-from usblkit.montecarlo.estimators import ESTIMATOR_MODELS, EstimatorModel, KernelInputs
+from usblkit.montecarlo.estimators import (
+    ESTIMATOR_MODELS,
+    EstimatorModel,
+    KernelInputs,
+    estimator_model,
+)
 from usblkit.montecarlo.geometry import TrialGeometry, ring_geometry
 from usblkit.montecarlo.result import TrialResult
 from usblkit.montecarlo.setup import Estimates, SeaSetup
@@ -94,6 +99,7 @@ __all__ = [
     "TrialGeometry",
     "TrialResult",
     "bound_covariance",
+    "estimator_model",
     "ring_geometry",
     "run_trials",
     "trials_by_formation_size",

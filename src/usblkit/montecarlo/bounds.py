@@ -1,7 +1,8 @@
 r"""The Cramér–Rao bound each estimator of the Monte Carlo should meet (SPEC §3).
 
 One function per estimator, all with the signature of :data:`BoundModel`, collected in
-:data:`BOUND_MODELS` (name -> function, names from :data:`usblkit.vocab.ESTIMATORS`);
+:data:`BOUND_MODELS` (name -> function, for the paper's estimators of
+:data:`usblkit.vocab.ESTIMATORS`; a model registered since brings its own bound);
 :func:`bound_covariance` validates its arguments and dispatches through that table.
 """
 
@@ -18,7 +19,7 @@ from usblkit._types import ArrayLike, FloatArray
 from usblkit._validation import check_nonnegative, check_positive
 from usblkit.montecarlo.geometry import relative
 from usblkit.usbl import UsblArray
-from usblkit.vocab import ESTIMATORS, Estimator
+from usblkit.vocab import Estimator
 
 __all__ = ["BOUND_MODELS", "BoundModel", "bound_covariance", "check_estimator"]
 
@@ -38,9 +39,11 @@ class BoundModel(Protocol):
 
 
 def check_estimator(estimator: str) -> None:
-    """``ValueError`` unless ``estimator`` is one of :data:`usblkit.vocab.ESTIMATORS`."""
-    if estimator not in ESTIMATORS:
-        raise ValueError(f"estimator must be one of {', '.join(ESTIMATORS)}; got {estimator!r}")
+    """``ValueError`` unless ``estimator`` is one of the paper's estimators (those with a bound
+    here, :data:`BOUND_MODELS`; an estimator registered since brings its own bound)."""
+    if estimator not in BOUND_MODELS:
+        names = ", ".join(BOUND_MODELS)
+        raise ValueError(f"estimator must be one of {names}; got {estimator!r}")
 
 
 def _fisher_geometry(q: FloatArray, z: FloatArray) -> tuple[FloatArray, FloatArray]:

@@ -1,4 +1,4 @@
-"""Models of the Monte Carlo and the registry: name -> (draws, kernels, bound).
+"""Models of the Monte Carlo: what each draws, its compiled kernels and its bound.
 
 Each estimator is one compiled kernel (:mod:`usblkit._kernels`, Numba, loaded on the first
 call) with two outputs: ``sums(inputs, draws, p0)``, the power sums of a block's errors (9, E, k)
@@ -10,11 +10,14 @@ the block's points ``p0 .. p0 + k - 1`` and a block's standard normal draws
 (:class:`usblkit.montecarlo.streams.Draws`, laid out (component, AUV, point, sample)); they never
 write their inputs.
 
-The at-sea models (``"sea-ray-traced"``, ``"sea-straight"``: attitude, installation and
-refraction, beyond the paper) are entries of the same registry, with their own draws and 3-D
-errors (:mod:`usblkit.montecarlo.sea`). To add a model: its name in
-:data:`usblkit.vocab.TRIAL_MODELS`, its functions (``prepare``, ``draw``, ``sums``, ``kernel``,
-``bound``) and an :class:`EstimatorModel` entry in :data:`ESTIMATOR_MODELS`.
+Each model is an :class:`EstimatorModel` registered by name in
+:data:`usblkit.vocab.ESTIMATOR_MODELS` (the built-in ones by reference to the constants here,
+so that the vocabulary and the CLI read the names without importing NumPy); the driver finds
+a run's model with :func:`estimator_model`. The at-sea models (``"sea-ray-traced"``,
+``"sea-straight"``: attitude, installation and refraction, beyond the paper) are entries of the
+same registry, with their own draws and 3-D errors (:mod:`usblkit.montecarlo.sea`). A new model
+is its functions (``prepare``, ``draw``, ``sums``, ``kernel``, ``bound``) and one
+``ESTIMATOR_MODELS.add`` call (docs/architecture.md, "How to add an estimator").
 ``tests/oracles/montecarlo_numpy.py`` holds NumPy versions of the three paper estimators that
 the tests compare with the compiled ones, bit for bit.
 """
@@ -25,7 +28,7 @@ import functools
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from types import MappingProxyType
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 import numpy.typing as npt
@@ -37,10 +40,16 @@ from usblkit.montecarlo.bounds import bound_covariance
 from usblkit.montecarlo.geometry import NominalGeometry, nominal_geometry
 from usblkit.montecarlo.setup import Estimates, Trial
 from usblkit.montecarlo.streams import Block, Draws, draw
-from usblkit.vocab import Estimator, TrialModel
+from usblkit.registry import load
+from usblkit.vocab import ESTIMATOR_MODELS, Estimator, TrialModel
 
 __all__ = [
     "ESTIMATOR_MODELS",
+    "KNOWN_DEPTH",
+    "RANGE",
+    "SEA_RAY_TRACED",
+    "SEA_STRAIGHT",
+    "SHARED_OFFSET",
     "EstimatorModel",
     "Estimates",
     "Kernel",
@@ -48,6 +57,7 @@ __all__ = [
     "Sums",
     "draw_phases",
     "draw_phases_and_ranges",
+    "estimator_model",
     "kernel_arrays",
     "paper_bound",
     "prepare",
@@ -193,7 +203,7 @@ def paper_bound(trial: Trial) -> FloatArray:
     """The CRLB of the paper's estimator ``trial.model`` (:func:`bounds.bound_covariance`)."""
     return bound_covariance(
         trial.geometry.auv_xyz,
-        estimator=trial.model,  # type: ignore[arg-type]
+        estimator=trial.model,
         array=trial.array,
         phase_noise=trial.noise.phase,
         timing_noise=trial.noise.timing,
@@ -212,7 +222,6 @@ class EstimatorModel:
     every sample of a block (:class:`Estimates`).
     """
 
-    name: TrialModel
     prepare: Callable[[Trial], Any]  #: the kernels' inputs of a run
     draw: Callable[[np.random.Generator, Any, Block], Any]  #: a block's draws
     sums: Callable[[Any, Any, int], FloatArray]  #: power sums of a block (what the driver runs)
@@ -228,27 +237,30 @@ class EstimatorModel:
 
 def _paper(name: Estimator, kernel: Kernel, sums: Sums, per_auv: bool) -> EstimatorModel:
     drawer = draw_phases_and_ranges if name == "range" else draw_phases
-    return EstimatorModel(name, prepare, drawer, sums, kernel, paper_bound, per_auv)
+    return EstimatorModel(prepare, drawer, sums, kernel, paper_bound, per_auv)
 
 
-#: Model name (:data:`usblkit.vocab.TRIAL_MODELS`) -> model.
-ESTIMATOR_MODELS: Mapping[TrialModel, EstimatorModel] = MappingProxyType(
-    {
-        "known-depth": _paper("known-depth", known_depth_kernel, known_depth_sums, True),
-        "range": _paper("range", range_kernel, range_sums, True),
-        "shared-offset": _paper("shared-offset", shared_offset_kernel, shared_offset_sums, False),
-        **{
-            name: EstimatorModel(
-                name,
-                functools.partial(sea.prepare, straight=name == "sea-straight"),
-                sea.draw,
-                sea.sums,
-                sea.kernel,
-                sea.bound,
-                per_auv=True,
-                dims=3,
-            )
-            for name in ("sea-ray-traced", "sea-straight")
-        },
-    }
-)
+def _sea(*, straight: bool) -> EstimatorModel:
+    return EstimatorModel(
+        functools.partial(sea.prepare, straight=straight),
+        sea.draw,
+        sea.sums,
+        sea.kernel,
+        sea.bound,
+        per_auv=True,
+        dims=3,
+    )
+
+
+# The built-in models, registered by reference in :data:`usblkit.vocab.ESTIMATOR_MODELS`.
+KNOWN_DEPTH = _paper("known-depth", known_depth_kernel, known_depth_sums, True)
+RANGE = _paper("range", range_kernel, range_sums, True)
+SHARED_OFFSET = _paper("shared-offset", shared_offset_kernel, shared_offset_sums, False)
+SEA_RAY_TRACED = _sea(straight=False)
+SEA_STRAIGHT = _sea(straight=True)
+
+
+def estimator_model(name: TrialModel) -> EstimatorModel:
+    """The model registered as ``name`` in :data:`usblkit.vocab.ESTIMATOR_MODELS` (imported on
+    first use); a ``ValueError`` naming the choices if there is none."""
+    return cast(EstimatorModel, load(ESTIMATOR_MODELS.get(name).model))

@@ -135,4 +135,4 @@ def trial(
             f"shape {np.shape(getattr(setup.attitude, shaped[0]))}"
         )
     water = setup.profile or SoundSpeedProfile.isovelocity(array.sound_speed)
-    return Trial(model, geometry, array, sn, design, setup, water)  # type: ignore[arg-type]
+    return Trial(model, geometry, array, sn, design, setup, water)

@@ -3,7 +3,7 @@
 validate (:func:`~usblkit.montecarlo.setup.trial`) -> the model's inputs (``prepare``) -> per
 block: draw
 (:mod:`~usblkit.montecarlo.streams`), estimate and reduce to power sums (the compiled ``sums``
-of :data:`~usblkit.montecarlo.estimators.ESTIMATOR_MODELS`, see
+of the run's model in :data:`usblkit.vocab.ESTIMATOR_MODELS`, see
 :mod:`~usblkit.montecarlo.statistics`) -> merge per point in block order -> moments, bound
 and :class:`~usblkit.montecarlo.result.TrialResult`. Threads run whole chunks of blocks;
 results are merged in block order, so the numbers do not depend on ``chunk_size`` or
@@ -22,7 +22,7 @@ import numpy as np
 from usblkit._types import ArrayLike, FloatArray
 from usblkit._validation import check_nonnegative
 from usblkit.fisher import SeaNoise
-from usblkit.montecarlo.estimators import ESTIMATOR_MODELS, EstimatorModel
+from usblkit.montecarlo.estimators import EstimatorModel, estimator_model
 from usblkit.montecarlo.geometry import TrialGeometry, as_int
 from usblkit.montecarlo.result import TrialResult
 from usblkit.montecarlo.setup import SeaSetup, Trial, trial
@@ -73,8 +73,10 @@ def run_trials(
         ``phase`` sigma [rad] > 0 (SPEC default 0.01) and ``timing`` sigma_t [s] (used by
         ``"range"``, sigma_S = c sigma_t/2, and the ``"sea-*"`` models, where it must be
         > 0); the at-sea nuisances of a ``SeaNoise`` for the ``"sea-*"`` models only.
-    estimator : {"known-depth", "range", "shared-offset", "sea-ray-traced", "sea-straight"}
-        The model (:data:`usblkit.montecarlo.ESTIMATOR_MODELS`).
+    estimator : str
+        The model: ``"known-depth"``, ``"range"``, ``"shared-offset"`` (the paper's
+        estimators), ``"sea-ray-traced"``, ``"sea-straight"`` (at sea) or any other name of
+        :data:`usblkit.vocab.ESTIMATOR_MODELS`.
     design : TrialDesign
         Samples per point, seed, block and chunk sizes, threads, Gauss-Newton settings.
     sea : SeaSetup, optional
@@ -89,7 +91,7 @@ def run_trials(
         See :mod:`usblkit.montecarlo.statistics` for the point error and its standard error.
     """
     t = trial(estimator, geometry, array=array, noise=noise, design=design, sea=sea)
-    model = ESTIMATOR_MODELS[t.model]
+    model = estimator_model(t.model)
     inputs = model.prepare(t)
     layout = block_layout(geometry.auv_xyz.shape[0], design.n_samples, design.block_size)
     sums = _accumulate(t, model, inputs, layout, progress)

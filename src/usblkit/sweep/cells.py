@@ -9,13 +9,11 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterable, Mapping
-from typing import cast
 
 import numpy as np
 
 from usblkit._types import FloatArray
 from usblkit.sweep.spec import RESULTS, SweepSpec
-from usblkit.vocab import TrialModel
 
 __all__ = ["cell_seed", "compute_cells", "run_task"]
 
@@ -96,7 +94,7 @@ def _monte_carlo_columns(
             noise=MeasurementNoise(
                 phase=float(par["phase_noise"][j]), timing=float(par["timing_noise"][j])
             ),
-            estimator=cast(TrialModel, str(par["estimator"][j])),
+            estimator=str(par["estimator"][j]),
             design=montecarlo.TrialDesign(
                 n_samples=int(par["samples"][j]), seed=cell_seed(spec.seed, int(i))
             ),
