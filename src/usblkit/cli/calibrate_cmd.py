@@ -13,21 +13,7 @@ from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
 
-from usblkit.cli._common import (
-    ForceOpt,
-    FormatOpt,
-    OutOpt,
-    OutputFormat,
-    ScenarioOpt,
-    atomic_write_text,
-    dumps,
-    emit,
-    guarded,
-    prepare_output,
-    print_table,
-    provenance,
-    scenario_with,
-)
+from usblkit.cli import _common as c
 from usblkit.cli._progress import working
 
 if TYPE_CHECKING:
@@ -138,7 +124,7 @@ def _run_plan(
     return data, rows
 
 
-@guarded
+@c.guarded
 def calibrate_cmd(
     records: Annotated[
         Path | None, typer.Argument(help="Calibration records CSV (docs/calibration.md).")
@@ -174,10 +160,10 @@ def calibrate_cmd(
     turning_radius_m: Annotated[
         float, _num("--plan: USV turning radius", 0, 1e5, "m", 20.0)
     ] = 20.0,
-    scenario: ScenarioOpt = "paper",
-    fmt: FormatOpt = OutputFormat.table,
-    out: OutOpt = None,
-    force: ForceOpt = False,
+    scenario: c.ScenarioOpt = "paper",
+    fmt: c.FormatOpt = c.OutputFormat.table,
+    out: c.OutOpt = None,
+    force: c.ForceOpt = False,
 ) -> None:
     """Calibrate the array's installation from records, or print the bound a pattern gives."""
     if (records is None) == (plan is None):
@@ -188,10 +174,10 @@ def calibrate_cmd(
     _check("--speed-m-s", speed_m_s, 0.0, 50.0, "m/s")
     _check("--ping-interval-s", ping_interval_s, 0.0, 3600.0, "s")
     _check("--turning-radius-m", turning_radius_m, 0.0, 1e5, "m")
-    sc = scenario_with(scenario)
+    sc = c.scenario_with(scenario)
     if records is not None and not records.is_file():
         raise ValueError(f"RECORDS {str(records)!r}: no such file")
-    target = prepare_output(out, command="calibrate", force=force, expected=CAL_FILES)
+    target = c.prepare_output(out, command="calibrate", force=force, expected=CAL_FILES)
     unk = _unknowns(solve_depth, solve_sound_speed, solve_lever_arm)
     if records is not None:
         with working("calibrating"):
@@ -207,7 +193,7 @@ def calibrate_cmd(
                                    motion, ship_time_s, turning_radius_m)  # fmt: skip
         res = None
         title = f"Bound of the {plan} pattern (R = {radius_m:g} m, depth {depth_m:g} m)"
-    data["provenance"] = provenance(sc, seed=None, command="calibrate")
+    data["provenance"] = c.provenance(sc, seed=None, command="calibrate")
     if target is not None:
         with working("writing the outputs"), target.staging() as tmp:
             if res is not None:
@@ -215,9 +201,9 @@ def calibrate_cmd(
                 from usblkit.figures.calibration import plot_residuals
 
                 save_figure(plot_residuals(res), tmp / "calibration_residuals", formats=("png",))
-            atomic_write_text(tmp / "calibration.json", dumps(data) + "\n")
+            c.atomic_write_text(tmp / "calibration.json", c.dumps(data) + "\n")
 
     def table() -> None:
-        print_table(title, rows, headers=("parameter", "value"))
+        c.print_table(title, rows, headers=("parameter", "value"))
 
-    emit(data, fmt, table)
+    c.emit(data, fmt, table)

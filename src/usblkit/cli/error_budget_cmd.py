@@ -10,23 +10,7 @@ from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
 
-from usblkit.cli._common import (
-    ForceOpt,
-    FormatOpt,
-    OutOpt,
-    OutputFormat,
-    ScenarioOpt,
-    SeedOpt,
-    atomic_write_text,
-    dumps,
-    emit,
-    guarded,
-    prepare_output,
-    prepare_plot,
-    print_table,
-    provenance,
-    scenario_with,
-)
+from usblkit.cli import _common as c
 from usblkit.cli._options import PhaseNoiseOpt, ProfileOpt, opt, overrides
 from usblkit.cli._progress import working
 
@@ -75,7 +59,7 @@ def _data(sc: Scenario, budget: Any, at: Any, noise: Any, ref: dict[str, float],
         "reference_point": ref,
         "at_reference_point": at,
         "budget": budget.to_dict(),
-        "provenance": provenance(sc, seed=seed, command="error-budget"),
+        "provenance": c.provenance(sc, seed=seed, command="error-budget"),
     }
 
 
@@ -88,8 +72,8 @@ def _write(folder: Path, fig: Any, budget: Any, data: dict[str, Any]) -> None:
     writer = csv.DictWriter(buf, fieldnames=list(rows[0]), lineterminator="\n")
     writer.writeheader()
     writer.writerows(rows)
-    atomic_write_text(folder / "error_budget.csv", buf.getvalue())
-    atomic_write_text(folder / "error_budget.json", dumps(data) + "\n")
+    c.atomic_write_text(folder / "error_budget.csv", buf.getvalue())
+    c.atomic_write_text(folder / "error_budget.json", c.dumps(data) + "\n")
 
 
 def _table(sc: Scenario, data: dict[str, Any]) -> None:
@@ -103,7 +87,7 @@ def _table(sc: Scenario, data: dict[str, Any]) -> None:
         )
         for name, v in at.items()
     ]
-    print_table(
+    c.print_table(
         f"USBL error budget ({sc.name}, {data['profile']}) at S = {ref['slant_range_m']:g} m, "
         f"{ref['elevation_deg']:g}° below the horizontal",
         rows,
@@ -111,9 +95,9 @@ def _table(sc: Scenario, data: dict[str, Any]) -> None:
     )
 
 
-@guarded
+@c.guarded
 def error_budget_cmd(
-    scenario: ScenarioOpt = "paper",
+    scenario: c.ScenarioOpt = "paper",
     profile: ProfileOpt = None,
     array_depth_m: Annotated[
         float | None,
@@ -146,13 +130,13 @@ def error_budget_cmd(
     slant_range_m: Annotated[
         float, _number("Slant range of panel (b) and the table", 0.0, 20000.0, "m", 1000.0)
     ] = 1000.0,
-    fmt: FormatOpt = OutputFormat.table,
+    fmt: c.FormatOpt = c.OutputFormat.table,
     plot: Annotated[
         Path | None, typer.Option("--plot", help="Also write the figure (.png, .svg or .pdf).")
     ] = None,
-    out: OutOpt = None,
-    force: ForceOpt = False,
-    seed: SeedOpt = None,
+    out: c.OutOpt = None,
+    force: c.ForceOpt = False,
+    seed: c.SeedOpt = None,
 ) -> None:
     """Position error (1σ and bias) per source, also as % of slant range (beyond the paper).
 
@@ -168,15 +152,15 @@ def error_budget_cmd(
         "environment.sound_speed_uncertainty_m_s": sound_speed_uncertainty_m_s,
         "environment.sound_speed_profile": profile,
     }
-    sc = scenario_with(scenario, overrides(values))
+    sc = c.scenario_with(scenario, overrides(values))
     if plot is not None and plot.suffix.lower() not in (".png", ".svg", ".pdf"):
         raise ValueError(f"--plot {str(plot)!r}: the file must end in .png, .svg or .pdf")
     _check("--max-slant-range-m", max_slant_range_m, 10.0, 20000.0, "m")
     _check("--elevation-deg", elevation_deg, 0.0, 90.0, "deg", lo_open=True)
     _check("--slant-range-m", slant_range_m, 0.0, max_slant_range_m, "m", lo_open=True)
     ssp = sc.sound_speed_profile()
-    plot_target = prepare_plot(plot)
-    target = prepare_output(out, command="error-budget", force=force, expected=EB_FILES)
+    plot_target = c.prepare_plot(plot)
+    target = c.prepare_output(out, command="error-budget", force=force, expected=EB_FILES)
 
     import numpy as np
 
@@ -214,4 +198,4 @@ def error_budget_cmd(
                 _write(tmp, fig, budget, data)
         if plot_target is not None:
             plot_target.write(lambda path: save_figure(fig, path))
-    emit(data, fmt, lambda: _table(sc, data))
+    c.emit(data, fmt, lambda: _table(sc, data))

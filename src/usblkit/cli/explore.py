@@ -10,14 +10,14 @@ from typing import Annotated
 
 import typer
 
-from usblkit.cli._common import ScenarioOpt, guarded
+from usblkit.cli import _common as c
 
 _LOCAL = ("127.0.0.1", "localhost", "::1")
 
 
-@guarded
+@c.guarded
 def explore(
-    scenario: ScenarioOpt = "paper",
+    scenario: c.ScenarioOpt = "paper",
     port: Annotated[
         int, typer.Option("--port", min=0, max=65535, help="TCP port, 0..65535 (0: a free one).")
     ] = 5006,

@@ -6,22 +6,8 @@ import math
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated, Any
 
-from usblkit.cli._common import (
-    ForceOpt,
-    FormatOpt,
-    OutOpt,
-    OutputFormat,
-    ScenarioOpt,
-    SeedOpt,
-    atomic_write_text,
-    dumps,
-    emit,
-    guarded,
-    prepare_output,
-    print_table,
-    provenance,
-    scenario_with,
-)
+from usblkit.cli import _common as c
+from usblkit.cli._common import emit
 from usblkit.cli._options import MOpt, PhaseNoiseOpt, opt, overrides
 from usblkit.cli._progress import working
 
@@ -47,7 +33,7 @@ def _fim_summary(sc: Scenario, result: FimMap, seed: int | None) -> dict[str, An
         "lg_det_max": float(np.fmax.reduce(flat)),
         "lg_det_at_far_corner": float(result.lg_det[-1, -1]),
         "phase_noise_rad": sc.usbl.phase_noise,
-        "provenance": provenance(sc, seed=seed, command="fim-map"),
+        "provenance": c.provenance(sc, seed=seed, command="fim-map"),
     }
 
 
@@ -71,7 +57,7 @@ def _write_fim(folder: Path, sc: Scenario, result: FimMap, summary: dict[str, An
         ax=fig.subplots(),
     )
     save_figure(fig, folder / "fim_map")
-    atomic_write_text(folder / "fim_map.json", dumps(summary) + "\n")
+    c.atomic_write_text(folder / "fim_map.json", c.dumps(summary) + "\n")
 
 
 FIGURE_POINTS = 1001  # grid points per axis drawn at most
@@ -93,7 +79,7 @@ def _write_fim_csv(path: Path, result: FimMap, rows_per_block: int = 1 << 18) ->
 
 def _fim_table(sc: Scenario, summary: dict[str, Any]) -> None:
     f, s = sc.formation, summary
-    print_table(
+    c.print_table(
         f"lg det J_m over p ≤ {f.map_max_distance:g} m, z ≤ {f.map_max_depth:g} m",
         [
             ("m", str(f.m)),
@@ -108,9 +94,9 @@ def _fim_table(sc: Scenario, summary: dict[str, Any]) -> None:
 FIM_FILES = ("fim_map.png", "fim_map.svg", "fim_map.csv", "fim_map.json")
 
 
-@guarded
+@c.guarded
 def fim_map(
-    scenario: ScenarioOpt = "paper",
+    scenario: c.ScenarioOpt = "paper",
     m: MOpt = None,
     alpha_deg: Annotated[float | None, opt("--alpha-deg", "formation.azimuth_step_deg")] = None,
     max_distance_m: Annotated[
@@ -119,10 +105,10 @@ def fim_map(
     max_depth_m: Annotated[float | None, opt("--max-depth-m", "formation.map_max_depth_m")] = None,
     points: Annotated[int | None, opt("--points", "formation.map_points")] = None,
     phase_noise_rad: PhaseNoiseOpt = None,
-    fmt: FormatOpt = OutputFormat.table,
-    out: OutOpt = None,
-    force: ForceOpt = False,
-    seed: SeedOpt = None,
+    fmt: c.FormatOpt = c.OutputFormat.table,
+    out: c.OutOpt = None,
+    force: c.ForceOpt = False,
+    seed: c.SeedOpt = None,
 ) -> None:
     """lg det J_m of a ring formation over horizontal distance p and depth z (Fig. 5)."""
     from usblkit import analysis, budget
@@ -135,11 +121,11 @@ def fim_map(
         "formation.map_points": points,
         "usbl.phase_noise_rad": phase_noise_rad,
     }
-    sc = scenario_with(scenario, overrides(values))
+    sc = c.scenario_with(scenario, overrides(values))
     f = sc.formation
     cost = budget.fim_map_cost(points=f.map_points, m=f.m, rows_written=out is not None)
     budget.check(cost, force=force)
-    target = prepare_output(out, command="fim-map", force=force, expected=FIM_FILES)
+    target = c.prepare_output(out, command="fim-map", force=force, expected=FIM_FILES)
     phi = analysis.azimuths_from_step(f.m, f.azimuth_step)
     with working("lg det map", unit="rows") as bar:
         result = analysis.fim_map(
@@ -167,22 +153,22 @@ def _write_formation(folder: Path, m: int, azimuths: Any, summary: dict[str, Any
         ]
     fig = plot_formations(panels, title=f"Optimal formation, m = {m}")
     save_figure(fig, folder / "formation")
-    atomic_write_text(folder / "formation.json", dumps(summary) + "\n")
+    c.atomic_write_text(folder / "formation.json", c.dumps(summary) + "\n")
 
 
-@guarded
+@c.guarded
 def formation_cmd(
-    scenario: ScenarioOpt = "paper",
+    scenario: c.ScenarioOpt = "paper",
     m: MOpt = None,
     depth_m: Annotated[float | None, opt("--depth-m", "formation.depth_m")] = None,
     horizontal_distance_m: Annotated[
         float | None, opt("--horizontal-distance-m", "formation.horizontal_distance_m")
     ] = None,
     phase_noise_rad: PhaseNoiseOpt = None,
-    fmt: FormatOpt = OutputFormat.table,
-    out: OutOpt = None,
-    force: ForceOpt = False,
-    seed: SeedOpt = None,
+    fmt: c.FormatOpt = c.OutputFormat.table,
+    out: c.OutOpt = None,
+    force: c.ForceOpt = False,
+    seed: c.SeedOpt = None,
 ) -> None:
     """Optimal formation of m AUVs: bearings, spread F, det J_m and ε_p (§3.3, Fig. 3)."""
     import numpy as np
@@ -195,15 +181,15 @@ def formation_cmd(
         "formation.horizontal_distance_m": horizontal_distance_m,
         "usbl.phase_noise_rad": phase_noise_rad,
     }
-    sc = scenario_with(scenario, overrides(values))
+    sc = c.scenario_with(scenario, overrides(values))
     files = ("formation.png", "formation.svg", "formation.json")
-    target = prepare_output(out, command="formation", force=force, expected=files)
+    target = c.prepare_output(out, command="formation", force=force, expected=files)
     f = sc.formation
     s = analysis.formation_summary(
         f.m, horizontal_distance=f.horizontal_distance, depth=f.depth, array=sc.array(),
         phase_noise=sc.usbl.phase_noise,
     )  # fmt: skip
-    summary = {**s.to_dict(), "provenance": provenance(sc, seed=seed, command="formation")}
+    summary = {**s.to_dict(), "provenance": c.provenance(sc, seed=seed, command="formation")}
     if f.m == 3:
         alt = formation.azimuths_m3(math.radians(120.0))
         summary["alternative_optimum_deg"] = np.degrees(alt).tolist()
@@ -212,7 +198,7 @@ def formation_cmd(
             _write_formation(tmp, f.m, s.azimuths, summary)
 
     def table() -> None:
-        print_table(
+        c.print_table(
             f"Optimal formation of m = {f.m} AUVs at p = {f.horizontal_distance:g} m, "
             f"z = {f.depth:g} m",
             [

@@ -13,23 +13,15 @@ from typing import Annotated, Any
 
 import typer
 
+from usblkit.cli import _common as c
 from usblkit.cli import _options
-from usblkit.cli._common import (
-    ForceOpt,
-    atomic_write_text,
-    guarded,
-    prepare_output,
-    provenance,
-    scenario_with,
-    stdout,
-)
 from usblkit.cli._progress import working
 from usblkit.vocab import FORMATION_POLICIES, GUIDANCES
 
 GUIDANCE_FILES = ("results.json",)
 
 
-@guarded
+@c.guarded
 def compare_guidance(
     out: Annotated[
         Path,
@@ -41,7 +33,7 @@ def compare_guidance(
             show_default=False,
         ),
     ] = Path("out/guidance"),
-    force: ForceOpt = False,
+    force: c.ForceOpt = False,
     scenarios: Annotated[
         list[str] | None,
         typer.Option(
@@ -91,11 +83,11 @@ def compare_guidance(
         raise ValueError(f"--duration-s must be in (0, 1e+07] s; got {duration_s:g}")
     defaults = {"survey": 1800.0, "paper": 600.0}  # usblkit.beyond.STUDY_SCENARIOS
     names = scenarios or list(defaults)
-    loaded = [scenario_with(name) for name in names]  # every scenario checked before any work
+    loaded = [c.scenario_with(name) for name in names]  # every scenario checked before any work
     check_scheduler(scheduler)
     stems = [f"guidance_{sc.name}.{ext}" for sc in loaded for ext in ("png", "svg")]
     tables = [f"table_{sc.name}.md" for sc in loaded]
-    target = prepare_output(
+    target = c.prepare_output(
         out, command="compare-guidance", force=force,
         expected=(*GUIDANCE_FILES, *stems, *tables),
     )  # fmt: skip
@@ -131,19 +123,19 @@ def compare_guidance(
             fig = plot_guidance(study.sweep, study.tracks)
             save_figure(fig, tmp / f"guidance_{sc.name}", formats=("png", "svg"))
             table = guidance_table(study)
-            atomic_write_text(tmp / f"table_{sc.name}.md", table)
+            c.atomic_write_text(tmp / f"table_{sc.name}.md", table)
             results["scenarios"][sc.name] = {
                 "duration_s": length if length is not None else sc.mission.duration,
                 "stats": study.stats(),
                 "margin_vs_tour": study.margin(),
                 "scheduler": study.sweep.scheduler,
-                "provenance": provenance(sc, seed=seed, command="compare-guidance"),
+                "provenance": c.provenance(sc, seed=seed, command="compare-guidance"),
             }
             printed.append(f"\n{sc.name} ({missions} missions per policy)\n{table}")
-        atomic_write_text(tmp / "results.json", json.dumps(results, indent=2, default=str) + "\n")
+        c.atomic_write_text(tmp / "results.json", json.dumps(results, indent=2, default=str) + "\n")
     for text in printed:
-        stdout.print(text, markup=False)
-    stdout.print(f"Wrote {out}/results.json, table_*.md and guidance_*.png.")
+        c.stdout.print(text, markup=False)
+    c.stdout.print(f"Wrote {out}/results.json, table_*.md and guidance_*.png.")
 
 
 __all__ = ["compare_guidance"]

@@ -7,23 +7,7 @@ from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
 
-from usblkit.cli._common import (
-    ForceOpt,
-    FormatOpt,
-    OutOpt,
-    OutputFormat,
-    ScenarioOpt,
-    SeedOpt,
-    atomic_write_text,
-    dumps,
-    emit,
-    guarded,
-    prepare_output,
-    prepare_plot,
-    print_table,
-    provenance,
-    scenario_with,
-)
+from usblkit.cli import _common as c
 from usblkit.cli._options import SpacingOpt, opt, overrides
 
 if TYPE_CHECKING:
@@ -39,14 +23,14 @@ def link_scenario(name: str, values: dict[str, Any], spacing_m: float | None) ->
     scaled with the wavelength (d/λ kept) so that the scenario's rule d < λ/2 still holds;
     ``--spacing-m`` sets it explicitly.
     """
-    sc = scenario_with(name)
+    sc = c.scenario_with(name)
     new = overrides(values)
     if spacing_m is not None:
         new["usbl.spacing_m"] = spacing_m
     elif "sonar.frequency_khz" in new and 0.0 < new["sonar.frequency_khz"] < float("inf"):
         ratio = sc.sonar.frequency / (1e3 * float(new["sonar.frequency_khz"]))
         new["usbl.spacing_m"] = sc.usbl.spacing * ratio
-    return scenario_with(name, new)
+    return c.scenario_with(name, new)
 
 
 def _table(summary: dict[str, Any]) -> None:
@@ -66,12 +50,12 @@ def _table(summary: dict[str, Any]) -> None:
         ("detection range r_c", f"{s['detection_range_m']:.1f} m"),
         ("TL at r_c", f"{s['transmission_loss_at_detection_range_db']:.3f} dB"),
     ]
-    print_table("USBL link budget (Eqs. 1-9)", rows)
+    c.print_table("USBL link budget (Eqs. 1-9)", rows)
 
 
-@guarded
+@c.guarded
 def link_budget(
-    scenario: ScenarioOpt = "paper",
+    scenario: c.ScenarioOpt = "paper",
     source_level_db: Annotated[
         float | None, opt("--source-level-db", "sonar.source_level_db")
     ] = None,
@@ -83,14 +67,14 @@ def link_budget(
     ] = None,
     shipping: Annotated[float | None, opt("--shipping", "environment.shipping")] = None,
     spacing_m: SpacingOpt = None,
-    fmt: FormatOpt = OutputFormat.table,
+    fmt: c.FormatOpt = c.OutputFormat.table,
     plot: Annotated[
         Path | None,
         typer.Option("--plot", help="Also write the figure to this file (.png, .svg or .pdf)."),
     ] = None,
-    out: OutOpt = None,
-    force: ForceOpt = False,
-    seed: SeedOpt = None,
+    out: c.OutOpt = None,
+    force: c.ForceOpt = False,
+    seed: c.SeedOpt = None,
 ) -> None:
     """Detection range, noise level and losses of the USBL link (paper Eqs. 1-9)."""
     values = {
@@ -104,14 +88,14 @@ def link_budget(
     sc = link_scenario(scenario, values, spacing_m)
     if plot is not None and plot.suffix.lower() not in PLOT_SUFFIXES:
         raise ValueError(f"--plot {str(plot)!r}: the file must end in .png, .svg or .pdf")
-    plot_target = prepare_plot(plot)
+    plot_target = c.prepare_plot(plot)
     files = ("link_budget.png", "link_budget.svg", "link_budget.json")
-    target = prepare_output(out, command="link-budget", force=force, expected=files)
+    target = c.prepare_output(out, command="link-budget", force=force, expected=files)
 
     from usblkit.analysis import link_budget_summary
 
     summary = link_budget_summary(sc)
-    summary["provenance"] = provenance(sc, seed=seed, command="link-budget")
+    summary["provenance"] = c.provenance(sc, seed=seed, command="link-budget")
     if plot_target is not None or target is not None:
         from usblkit.figures._common import save_figure
         from usblkit.figures.link_budget import plot_link_budget
@@ -124,7 +108,7 @@ def link_budget(
         if target is not None:
             with target.staging() as tmp:
                 save_figure(fig, tmp / "link_budget")
-                atomic_write_text(tmp / "link_budget.json", dumps(summary) + "\n")
+                c.atomic_write_text(tmp / "link_budget.json", c.dumps(summary) + "\n")
         if plot_target is not None:
             plot_target.write(lambda path: save_figure(fig, path))
-    emit(summary, fmt, lambda: _table(summary))
+    c.emit(summary, fmt, lambda: _table(summary))

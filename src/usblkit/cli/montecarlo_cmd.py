@@ -10,23 +10,7 @@ from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
 
-from usblkit.cli._common import (
-    ForceOpt,
-    FormatOpt,
-    OutOpt,
-    OutputFormat,
-    ScenarioOpt,
-    SeedOpt,
-    atomic_write_text,
-    dumps,
-    emit,
-    guarded,
-    prepare_output,
-    provenance,
-    scenario_with,
-    stderr,
-    stdout,
-)
+from usblkit.cli import _common as c
 from usblkit.cli._options import EstimatorOpt, opt, overrides
 from usblkit.cli._progress import working
 
@@ -50,8 +34,8 @@ def _write(folder: Path, results: dict[int, Any], summary: dict[str, Any]) -> No
     w.writeheader()
     w.writerows(records)
     save_figure(plot_fig7(results), folder / "montecarlo")
-    atomic_write_text(folder / "montecarlo.csv", buf.getvalue())
-    atomic_write_text(folder / "montecarlo.json", dumps(summary) + "\n")
+    c.atomic_write_text(folder / "montecarlo.csv", buf.getvalue())
+    c.atomic_write_text(folder / "montecarlo.json", c.dumps(summary) + "\n")
 
 
 def _table(sc: Scenario, summary: dict[str, Any]) -> None:
@@ -75,7 +59,7 @@ def _table(sc: Scenario, summary: dict[str, Any]) -> None:
             f"{r['ratio_std_error']:.3f}",
             f"{r['bias_m']:.3g}",
         )
-    stdout.print(t)
+    c.stdout.print(t)
 
 
 def check_cost(sc: Scenario, *, force: bool, knob: str = "--samples") -> None:
@@ -93,9 +77,9 @@ def check_cost(sc: Scenario, *, force: bool, knob: str = "--samples") -> None:
     budget.check(cost, force=force)
 
 
-@guarded
+@c.guarded
 def montecarlo_cmd(
-    scenario: ScenarioOpt = "paper",
+    scenario: c.ScenarioOpt = "paper",
     estimator: EstimatorOpt = None,
     m: Annotated[list[int] | None, opt("--m", "montecarlo.m_values")] = None,
     depth_m: Annotated[float | None, opt("--depth-m", "montecarlo.depth_m")] = None,
@@ -106,10 +90,10 @@ def montecarlo_cmd(
     n_jobs: Annotated[
         int, typer.Option("--n-jobs", min=1, max=256, help="Worker threads, 1..256.")
     ] = 1,
-    fmt: FormatOpt = OutputFormat.table,
-    out: OutOpt = None,
-    force: ForceOpt = False,
-    seed: SeedOpt = None,
+    fmt: c.FormatOpt = c.OutputFormat.table,
+    out: c.OutOpt = None,
+    force: c.ForceOpt = False,
+    seed: c.SeedOpt = None,
 ) -> None:
     """Point error ε_p² of a USBL estimator next to the bound it should meet (Fig. 7)."""
     values = {
@@ -119,9 +103,9 @@ def montecarlo_cmd(
         "montecarlo.horizontal_distances_m": horizontal_distance_m,
         "montecarlo.samples": samples,
     }
-    sc = scenario_with(scenario, overrides(values))
+    sc = c.scenario_with(scenario, overrides(values))
     check_cost(sc, force=force)
-    target = prepare_output(out, command="montecarlo", force=force, expected=MC_FILES)
+    target = c.prepare_output(out, command="montecarlo", force=force, expected=MC_FILES)
     seed_value = sc.montecarlo.seed if seed is None else seed
 
     from usblkit.analysis import run_scenario_trials
@@ -140,14 +124,14 @@ def montecarlo_cmd(
         "elapsed_s": time.perf_counter() - t0,
         "n_failed": failed,
         "points": _records(results),
-        "provenance": provenance(sc, seed=seed_value, command="montecarlo"),
+        "provenance": c.provenance(sc, seed=seed_value, command="montecarlo"),
     }
     if failed:
-        stderr.print(
+        c.stderr.print(
             f"[yellow]warning:[/yellow] {failed} samples failed (direction at/above the horizon, "
             "or Gauss-Newton not converged) and were dropped from the statistics"
         )
     if target is not None:
         with target.staging() as tmp:
             _write(tmp, results, summary)
-    emit(summary, fmt, lambda: _table(sc, summary))
+    c.emit(summary, fmt, lambda: _table(sc, summary))

@@ -10,32 +10,8 @@ from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
 
-from usblkit.cli._common import (
-    ForceOpt,
-    OutOpt,
-    OutputFormat,
-    ScenarioOpt,
-    SeedOpt,
-    atomic_write_text,
-    dumps,
-    emit,
-    guarded,
-    prepare_output,
-    print_table,
-    provenance,
-    scenario_with,
-    stdout,
-)
-from usblkit.cli._field import (
-    ChordToleranceOpt,
-    OriginLatOpt,
-    OriginLonOpt,
-    commit_text,
-    export_help,
-    prepare_file,
-    require_origin,
-    resolve_origin,
-)
+from usblkit.cli import _common as c
+from usblkit.cli import _field
 from usblkit.cli._options import ModeOpt, RmPolicyOpt, opt, overrides
 from usblkit.cli._progress import working
 
@@ -108,8 +84,8 @@ def _write(folder: Path, sc: Scenario, route: Route, summary: dict[str, Any]) ->
     step = max(route.turning_radius / 20.0, route.length / FIGURE_POSES)
     fig = plot_route(route, sc.circles(), route.start, route.goal, step=step)
     save_figure(fig, folder / "route")
-    atomic_write_text(folder / "route.csv", buf.getvalue())
-    atomic_write_text(folder / "plan.json", dumps(summary) + "\n")
+    c.atomic_write_text(folder / "route.csv", buf.getvalue())
+    c.atomic_write_text(folder / "plan.json", c.dumps(summary) + "\n")
 
 
 def _table(sc: Scenario, route: Route, r_m: float) -> None:
@@ -117,7 +93,7 @@ def _table(sc: Scenario, route: Route, r_m: float) -> None:
     from rich.table import Table
 
     names = [a.name or f"AUV {i + 1}" for i, a in enumerate(sc.auvs)]
-    print_table(
+    c.print_table(
         f"USV route ({sc.planner.mode} mode, r_s = {sc.usv.turning_radius:g} m)",
         [
             ("length", f"{route.length:.4f} m"),
@@ -138,32 +114,32 @@ def _table(sc: Scenario, route: Route, r_m: float) -> None:
             "ccw" if d > 0 else "cw",
             f"{route.min_clearance[k]:+.1e}",
         )
-    stdout.print(table)
+    c.stdout.print(table)
 
 
-@guarded
+@c.guarded
 def plan(
-    scenario: ScenarioOpt = "paper",
+    scenario: c.ScenarioOpt = "paper",
     mode: ModeOpt = None,
     angle_samples: Annotated[int | None, opt("--angle-samples", "planner.angle_samples")] = None,
     r_m_policy: RmPolicyOpt = None,
     fmt: Annotated[
         PlanFormat, typer.Option("--format", "-f", help="Print a table, JSON or GeoJSON.")
     ] = PlanFormat.table,
-    out: OutOpt = None,
-    force: ForceOpt = False,
-    seed: SeedOpt = None,
+    out: c.OutOpt = None,
+    force: c.ForceOpt = False,
+    seed: c.SeedOpt = None,
     export: Annotated[
         Path | None,
         typer.Option(
             "--export",
             help="Write the route as an autopilot mission or GIS layer, by suffix: "
-            f"{export_help()}.",
+            f"{_field.export_help()}.",
         ),
     ] = None,
-    chord_tolerance: ChordToleranceOpt = 1.0,
-    origin_latitude: OriginLatOpt = None,
-    origin_longitude: OriginLonOpt = None,
+    chord_tolerance: _field.ChordToleranceOpt = 1.0,
+    origin_latitude: _field.OriginLatOpt = None,
+    origin_longitude: _field.OriginLonOpt = None,
 ) -> None:
     """Shortest Dubins route from start to goal passing every AUV at its circle (Fig. 6)."""
     values = {
@@ -171,11 +147,11 @@ def plan(
         "planner.angle_samples": angle_samples,
         "planner.r_m_policy": r_m_policy,
     }
-    sc = scenario_with(scenario, overrides(values))
-    origin = resolve_origin(sc, origin_latitude, origin_longitude)
+    sc = c.scenario_with(scenario, overrides(values))
+    origin = _field.resolve_origin(sc, origin_latitude, origin_longitude)
     geo = export is not None or fmt is PlanFormat.geojson
     if geo:
-        require_origin(origin, "a geodetic export")
+        _field.require_origin(origin, "a geodetic export")
     export_fmt = None
     if export is not None:
         from usblkit.formats.exports import route_format
@@ -183,8 +159,8 @@ def plan(
         export_fmt = route_format(export)
     sampled = out is not None or geo  # the route is sampled at [planner].sample_step_m
     check_cost(sc, force=force, length=None if sampled else 0.0)
-    export_target = prepare_file(export, flag="--export", command="plan")
-    target = prepare_output(out, command="plan", force=force, expected=PLAN_FILES)
+    export_target = _field.prepare_file(export, flag="--export", command="plan")
+    target = c.prepare_output(out, command="plan", force=force, expected=PLAN_FILES)
 
     from usblkit.analysis import plan_scenario
 
@@ -197,7 +173,7 @@ def plan(
         "r_m_m": r_m,
         "r_m_policy": sc.planner.r_m_policy,
         "method": route.info.get("method"),
-        "provenance": provenance(sc, seed=seed, command="plan"),
+        "provenance": c.provenance(sc, seed=seed, command="plan"),
     }
     geo_text: dict[str, str] = {}
     if geo:
@@ -219,13 +195,13 @@ def plan(
         with target.staging() as tmp:
             _write(tmp, sc, route, summary)
     if export_target is not None and export_fmt is not None:
-        commit_text(export_target, geo_text[export_fmt])
+        _field.commit_text(export_target, geo_text[export_fmt])
     if fmt is PlanFormat.geojson:
         typer.echo(geo_text["geojson"], nl=False)
         return
-    emit(summary, OutputFormat(fmt.value), lambda: _table(sc, route, r_m))
+    c.emit(summary, c.OutputFormat(fmt.value), lambda: _table(sc, route, r_m))
     if fmt is PlanFormat.table:
         if target is not None:
-            stdout.print(f"Wrote {out}/route.png, route.svg, route.csv, plan.json")
+            c.stdout.print(f"Wrote {out}/route.png, route.svg, route.csv, plan.json")
         if export is not None:
-            stdout.print(f"Wrote {export}")
+            c.stdout.print(f"Wrote {export}")

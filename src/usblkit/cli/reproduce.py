@@ -8,18 +8,7 @@ from typing import Annotated, Any
 
 import typer
 
-from usblkit.cli._common import (
-    ForceOpt,
-    FormatOpt,
-    OutputFormat,
-    ScenarioOpt,
-    SeedOpt,
-    dumps,
-    guarded,
-    prepare_output,
-    scenario_with,
-    stdout,
-)
+from usblkit.cli import _common as c
 
 
 def stages() -> list[Any]:
@@ -36,9 +25,9 @@ def all_stages() -> list[Any]:
     return _all_stages()
 
 
-@guarded
+@c.guarded
 def reproduce(
-    scenario: ScenarioOpt = "paper",
+    scenario: c.ScenarioOpt = "paper",
     out: Annotated[
         Path,
         typer.Option(
@@ -48,8 +37,8 @@ def reproduce(
             show_default=False,
         ),
     ] = Path("out"),
-    force: ForceOpt = False,
-    seed: SeedOpt = None,
+    force: c.ForceOpt = False,
+    seed: c.SeedOpt = None,
     quick: Annotated[
         bool, typer.Option("--quick", help="Coarse grids and few samples (seconds, for tests).")
     ] = False,
@@ -60,14 +49,14 @@ def reproduce(
             help="The full guidance study: 20 paired missions per policy pair, not 4 (minutes).",
         ),
     ] = False,
-    fmt: FormatOpt = OutputFormat.table,
+    fmt: c.FormatOpt = c.OutputFormat.table,
 ) -> None:
     """Recompute every figure of the paper into DIR with results.json and report.html."""
     if quick and full:
         raise ValueError("--quick and --full exclude each other; give one of them")
     from usblkit.cli import montecarlo_cmd, plan
 
-    sc = scenario_with(scenario)
+    sc = c.scenario_with(scenario)
     if not sc.auvs:
         raise ValueError(
             f"scenario {sc.name!r} has no [[auv]] entries; reproduce needs them for the route "
@@ -76,7 +65,7 @@ def reproduce(
     if not quick:
         montecarlo_cmd.check_cost(sc, force=force, knob="[montecarlo].samples")
         plan.check_cost(sc, force=force)
-    target = prepare_output(
+    target = c.prepare_output(
         out, command="reproduce", force=force, expected=("report.html", "results.json")
     )
     assert target is not None
@@ -95,10 +84,10 @@ def reproduce(
         )
         bar.begin("writing the outputs")
     elapsed = time.perf_counter() - t0
-    if fmt is OutputFormat.json:
-        typer.echo(dumps({"out": str(out), "elapsed_s": elapsed, "results": results}))
+    if fmt is c.OutputFormat.json:
+        typer.echo(c.dumps({"out": str(out), "elapsed_s": elapsed, "results": results}))
     else:
-        stdout.print(
+        c.stdout.print(
             f"Wrote {out}/report.html, report.md, results.json, provenance.json and the figures "
             f"({elapsed:.1f} s)."
         )

@@ -7,40 +7,42 @@ from typing import Annotated
 
 import typer
 
-from usblkit.cli._common import FormatOpt, OutputFormat, dumps, guarded, stdout
+from usblkit.cli import _common as c
 
 
-@guarded
-def scenario_list(fmt: FormatOpt = OutputFormat.table) -> None:
+@c.guarded
+def scenario_list(fmt: c.FormatOpt = c.OutputFormat.table) -> None:
     """List the scenario presets shipped with usblkit."""
     from usblkit.scenario import list_presets, load_scenario
 
     names = list_presets()
-    if fmt is OutputFormat.json:
-        typer.echo(dumps([{"name": n, "description": load_scenario(n).description} for n in names]))
+    if fmt is c.OutputFormat.json:
+        typer.echo(
+            c.dumps([{"name": n, "description": load_scenario(n).description} for n in names])
+        )
         return
     for n in names:
-        stdout.print(f"[bold]{n}[/bold]  {load_scenario(n).description}")
+        c.stdout.print(f"[bold]{n}[/bold]  {load_scenario(n).description}")
 
 
-@guarded
+@c.guarded
 def scenario_show(
     name: Annotated[str, typer.Argument(help="Preset name or TOML file.")],
-    fmt: FormatOpt = OutputFormat.table,
+    fmt: c.FormatOpt = c.OutputFormat.table,
 ) -> None:
     """Print a scenario: the preset's TOML with its comments, or the validated content as JSON."""
     from usblkit.scenario import list_presets, load_scenario, preset_text
 
     sc = load_scenario(name)
-    if fmt is OutputFormat.json:
-        typer.echo(dumps(sc.to_dict()))
+    if fmt is c.OutputFormat.json:
+        typer.echo(c.dumps(sc.to_dict()))
     elif name in list_presets() and not Path(name).exists():
         typer.echo(preset_text(name), nl=False)
     else:
         typer.echo(Path(name).read_text(encoding="utf-8"), nl=False)
 
 
-@guarded
+@c.guarded
 def scenario_validate(
     file: Annotated[Path, typer.Argument(help="Scenario TOML file to check.")],
 ) -> None:
@@ -48,7 +50,7 @@ def scenario_validate(
     from usblkit.scenario import load_scenario
 
     sc = load_scenario(file if file.suffix == ".toml" or file.exists() else str(file))
-    stdout.print(
+    c.stdout.print(
         f"{file}: valid ({len(sc.auvs)} AUVs, SL = {sc.sonar.source_level:g} dB, "
         f"f = {sc.sonar.frequency / 1e3:g} kHz)"
     )

@@ -11,37 +11,8 @@ from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
 
-from usblkit.cli import _options
-from usblkit.cli._common import (
-    ForceOpt,
-    OutOpt,
-    OutputFormat,
-    ScenarioOpt,
-    SeedOpt,
-    atomic_write_text,
-    dumps,
-    emit,
-    guarded,
-    prepare_output,
-    print_table,
-    provenance,
-    scenario_with,
-)
-from usblkit.cli._field import (
-    LogWriteChoice,
-    OriginLatOpt,
-    OriginLonOpt,
-    log_file_name,
-    require_origin,
-    resolve_origin,
-    write_mission_log,
-)
-from usblkit.cli._options import (
-    ProfileOpt,
-    RayModelOpt,
-    opt,
-    overrides,
-)
+from usblkit.cli import _common as c
+from usblkit.cli import _field, _options
 from usblkit.cli._progress import working
 from usblkit.vocab import LOG_FORMATS, writable_log_formats
 
@@ -136,40 +107,40 @@ def _write(
     from usblkit.figures._common import save_figure
     from usblkit.figures.mission import animate_mission, plot_mission
 
-    atomic_write_text(folder / "mission_tracks.csv", tracks_csv(result))
-    atomic_write_text(folder / "mission_slots.csv", slots_csv(result))
-    atomic_write_text(folder / "mission_usv.csv", usv_csv(result))
+    c.atomic_write_text(folder / "mission_tracks.csv", tracks_csv(result))
+    c.atomic_write_text(folder / "mission_slots.csv", slots_csv(result))
+    c.atomic_write_text(folder / "mission_usv.csv", usv_csv(result))
     fig = plot_mission(result, title=title)
     save_figure(fig, folder / "mission.png")
     animate_mission(result, folder / "mission.gif", frames=frames)
-    atomic_write_text(folder / "mission.json", dumps(data) + "\n")
+    c.atomic_write_text(folder / "mission.json", c.dumps(data) + "\n")
 
 
-@guarded
+@c.guarded
 def simulate(
-    scenario: ScenarioOpt = "paper",
-    duration_s: Annotated[float | None, opt("--duration-s", "mission.duration_s")] = None,
-    seed: SeedOpt = None,
-    out: OutOpt = None,
-    force: ForceOpt = False,
+    scenario: c.ScenarioOpt = "paper",
+    duration_s: Annotated[float | None, _options.opt("--duration-s", "mission.duration_s")] = None,
+    seed: c.SeedOpt = None,
+    out: c.OutOpt = None,
+    force: c.ForceOpt = False,
     fmt: Annotated[
         SimulateFormat, typer.Option("--format", "-f", help="Print a table, JSON or GeoJSON.")
     ] = SimulateFormat.table,
     frames: Annotated[
         int, typer.Option("--frames", min=2, max=2000, help="Frames of the GIF animation, 2..2000.")
     ] = 60,
-    sound_speed_profile: ProfileOpt = None,
-    ekf_ray_model: RayModelOpt = None,
+    sound_speed_profile: _options.ProfileOpt = None,
+    ekf_ray_model: _options.RayModelOpt = None,
     log_format: Annotated[
-        LogWriteChoice | None,
+        _field.LogWriteChoice | None,
         typer.Option(
             "--log-format",
             help="Also write the mission as a field log (needs --out), with its truth table: "
             f"{LOG_FORMATS.describe(writable_log_formats())}.",
         ),
     ] = None,
-    origin_latitude: OriginLatOpt = None,
-    origin_longitude: OriginLonOpt = None,
+    origin_latitude: _field.OriginLatOpt = None,
+    origin_longitude: _field.OriginLonOpt = None,
     guidance: _options.GuidanceOpt = None,
     formation_policy: _options.FormationPolicyOpt = None,
 ) -> None:
@@ -183,7 +154,7 @@ def simulate(
         "mission.guidance": guidance,
         "mission.formation_policy": formation_policy,
     }
-    sc = scenario_with(scenario, overrides(values))
+    sc = c.scenario_with(scenario, _options.overrides(values))
     if not sc.auvs:
         raise ValueError(f"scenario {sc.name!r} has no [[auv]] entries; a mission needs them")
     m = sc.mission
@@ -192,19 +163,19 @@ def simulate(
         knob="--duration-s (or [mission].time_step_s)",
     )  # fmt: skip
     budget.check(cost, force=force)
-    origin = resolve_origin(sc, origin_latitude, origin_longitude)
+    origin = _field.resolve_origin(sc, origin_latitude, origin_longitude)
     if fmt is SimulateFormat.geojson:
-        require_origin(origin, "--format geojson")
+        _field.require_origin(origin, "--format geojson")
     if log_format is not None:
-        require_origin(origin, "--log-format")
+        _field.require_origin(origin, "--log-format")
         if out is None:
             raise ValueError("--log-format writes a file: give --out")
     files = list(SIM_FILES)
     if origin is not None:
         files += GEO_FILES
     if log_format is not None:
-        files += [log_file_name(log_format.value), "mission_log_truth.csv"]
-    target = prepare_output(out, command="simulate", force=force, expected=files)
+        files += [_field.log_file_name(log_format.value), "mission_log_truth.csv"]
+    target = c.prepare_output(out, command="simulate", force=force, expected=files)
     used_seed = sc.mission.seed if seed is None else seed
 
     from usblkit import mission
@@ -215,7 +186,7 @@ def simulate(
     data: dict[str, Any] = {
         "scenario": sc.name,
         "summary": summary,
-        "provenance": provenance(sc, seed=used_seed, command="simulate"),
+        "provenance": c.provenance(sc, seed=used_seed, command="simulate"),
     }
     geo_text = kml_text = None
     if origin is not None and (out is not None or fmt is SimulateFormat.geojson):
@@ -231,10 +202,10 @@ def simulate(
         with working("writing the outputs"), target.staging() as tmp:
             _write(tmp, result, data, frames=frames, title=f"Mission: {sc.name}, seed {used_seed}")
             if geo_text is not None and kml_text is not None:
-                atomic_write_text(tmp / "mission.geojson", geo_text)
-                atomic_write_text(tmp / "mission.kml", kml_text)
+                c.atomic_write_text(tmp / "mission.geojson", geo_text)
+                c.atomic_write_text(tmp / "mission.kml", kml_text)
             if log_format is not None:
-                write_mission_log(
+                _field.write_mission_log(
                     tmp, result, sc, origin=origin, fmt=log_format.value, seed=used_seed
                 )
 
@@ -271,12 +242,12 @@ def simulate(
             )
         if out is not None:
             rows.append(("outputs", str(out)))
-        print_table("Mission simulation", rows)
+        c.print_table("Mission simulation", rows)
 
     if fmt is SimulateFormat.geojson and geo_text is not None:
         typer.echo(geo_text, nl=False)
         return
-    emit(data, OutputFormat(fmt.value), table)
+    c.emit(data, c.OutputFormat(fmt.value), table)
 
 
 __all__ = ["simulate", "slots_csv", "tracks_csv", "usv_csv"]

@@ -12,24 +12,7 @@ from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
 
-from usblkit.cli._common import (
-    ForceOpt,
-    FormatOpt,
-    InterruptedAfterWrite,
-    OutOpt,
-    OutputFormat,
-    SeedOpt,
-    atomic_write_text,
-    dumps,
-    emit,
-    guarded,
-    interrupted,
-    prepare_output,
-    print_table,
-    provenance,
-    public_mode,
-    stderr,
-)
+from usblkit.cli import _common as c
 from usblkit.cli._progress import Working
 
 if TYPE_CHECKING:
@@ -40,7 +23,7 @@ SWEEP_FILES = ("results.csv", "results.nc", "provenance.json")
 
 def sweep_provenance(spec: SweepSpec, result: SweepResult) -> dict[str, Any]:
     """Package version, sweep spec, scenario and seed of a sweep's outputs."""
-    prov = provenance(spec.scenario, seed=spec.seed, command="sweep")
+    prov = c.provenance(spec.scenario, seed=spec.seed, command="sweep")
     prov.update(
         {
             "sweep_source": spec.source,
@@ -89,7 +72,7 @@ def summary(result: SweepResult, elapsed: float) -> dict[str, Any]:
 
 def write_outputs(result: SweepResult, out: Path, prov: dict[str, Any]) -> list[Path]:
     """results.csv, results.nc (with the xarray extra), provenance.json and the figures."""
-    written = [atomic_write_text(out / "results.csv", result.to_csv_text())]
+    written = [c.atomic_write_text(out / "results.csv", result.to_csv_text())]
     if importlib.util.find_spec("xarray") is not None and importlib.util.find_spec("h5netcdf"):
         import os
         import tempfile
@@ -100,15 +83,15 @@ def write_outputs(result: SweepResult, out: Path, prov: dict[str, Any]) -> list[
         try:
             with _no_dask_client():
                 ds.to_netcdf(tmp, engine="h5netcdf")
-            os.chmod(tmp, public_mode())
+            os.chmod(tmp, c.public_mode())
             os.replace(tmp, out / "results.nc")
         except BaseException:
             Path(tmp).unlink(missing_ok=True)
             raise
         written.append(out / "results.nc")
     else:
-        stderr.print("usblkit: note: xarray/h5netcdf not installed: no results.nc")
-    written.append(atomic_write_text(out / "provenance.json", dumps(prov) + "\n"))
+        c.stderr.print("usblkit: note: xarray/h5netcdf not installed: no results.nc")
+    written.append(c.atomic_write_text(out / "provenance.json", c.dumps(prov) + "\n"))
 
     from usblkit.figures._common import save_figure
     from usblkit.figures.sweep import sweep_figures
@@ -220,10 +203,10 @@ def _table(spec: SweepSpec, result: SweepResult, info: dict[str, Any], out: Path
         rows.append((name, f"{r['min']:.4g} … {r['max']:.4g}"))
     if out is not None:
         rows.append(("outputs", str(out)))
-    print_table("Parameter sweep", rows)
+    c.print_table("Parameter sweep", rows)
 
 
-@guarded
+@c.guarded
 def sweep(
     spec_file: Annotated[Path, typer.Argument(help="Sweep spec TOML (see docs/sweeps.md).")],
     scheduler: Annotated[
@@ -236,18 +219,18 @@ def sweep(
             ),
         ),
     ] = "auto",
-    out: OutOpt = None,
-    force: ForceOpt = False,
+    out: c.OutOpt = None,
+    force: c.ForceOpt = False,
     resume: Annotated[
         bool, typer.Option("--resume", help="Recompute only the tasks missing from DIR/tasks.")
     ] = False,
-    seed: SeedOpt = None,
+    seed: c.SeedOpt = None,
     workers: Annotated[
         int | None,
         typer.Option("--workers", min=1, max=1024, help="Threads/processes of the local "
                      "schedulers, 1..1024 (default: the CPU count)."),
     ] = None,
-    fmt: FormatOpt = OutputFormat.table,
+    fmt: c.FormatOpt = c.OutputFormat.table,
 ) -> None:  # fmt: skip
     """Sweep the bound (and Monte Carlo) over the axes of SPEC_FILE on Dask."""
     from usblkit.sweep import load_sweep
@@ -257,7 +240,7 @@ def sweep(
         raise ValueError("--resume needs --out DIR (the folder of the interrupted run)")
     check_cost(spec, force=force)
     check_scheduler(scheduler)
-    target = prepare_output(out, command="sweep", force=force, expected=SWEEP_FILES)
+    target = c.prepare_output(out, command="sweep", force=force, expected=SWEEP_FILES)
     t0 = time.perf_counter()
     bar = Working("sweep", unit="tasks")
     try:
@@ -265,19 +248,19 @@ def sweep(
         result = _run(spec, scheduler, target, resume, workers, bar)
         bar.close()
         if result.note:
-            stderr.print(f"usblkit: note: {result.note}")
+            c.stderr.print(f"usblkit: note: {result.note}")
         info = summary(result, time.perf_counter() - t0)
         if target is not None:
             prov = sweep_provenance(spec, result)
             with target.staging() as tmp:
                 written = write_outputs(result, tmp, prov)
             info["outputs"] = [str(target.folder / p.relative_to(tmp)) for p in written]
-    except InterruptedAfterWrite:
+    except c.InterruptedAfterWrite:
         raise  # the outputs are complete: guarded says so
     except KeyboardInterrupt:
         where = f"; finished tasks are kept in {out / 'tasks'}: re-run with --resume" if out else ""
         total = bar.total or len(spec.tasks())
-        raise interrupted(f"interrupted after {bar.done} of {total} tasks{where}") from None
+        raise c.interrupted(f"interrupted after {bar.done} of {total} tasks{where}") from None
     finally:
         bar.close()
-    emit(info, fmt, lambda: _table(spec, result, info, out))
+    c.emit(info, fmt, lambda: _table(spec, result, info, out))

@@ -11,18 +11,7 @@ from typing import Annotated, Any
 
 import typer
 
-from usblkit.cli._common import (
-    ForceOpt,
-    OutOpt,
-    OutputFormat,
-    atomic_write_text,
-    dumps,
-    emit,
-    guarded,
-    prepare_output,
-    print_table,
-    provenance,
-)
+from usblkit.cli import _common as c
 from usblkit.cli._field import LOG_READ_DEFAULT, LogReadChoice
 from usblkit.cli._progress import working
 from usblkit.vocab import LOG_FORMATS, readable_log_formats
@@ -102,18 +91,18 @@ def _summary(tracks: list[Any]) -> list[dict[str, Any]]:
     return out
 
 
-@guarded
+@c.guarded
 def track(
     log: Annotated[Path, typer.Argument(help="The log file (text).")],
     log_format: Annotated[
         LogReadChoice,
         typer.Option("--format", help=f"{LOG_FORMATS.describe(readable_log_formats())}."),
     ] = LOG_READ_DEFAULT,
-    out: OutOpt = None,
-    force: ForceOpt = False,
+    out: c.OutOpt = None,
+    force: c.ForceOpt = False,
     fmt: Annotated[
-        OutputFormat, typer.Option("--print", help="Print a table or JSON.")
-    ] = OutputFormat.table,
+        c.OutputFormat, typer.Option("--print", help="Print a table or JSON.")
+    ] = c.OutputFormat.table,
     acceleration_psd: Annotated[
         float,
         typer.Option(
@@ -200,7 +189,7 @@ def track(
     series, origin, _, usv = fieldlog.usbl_fixes(flog, origin=origin, default_sigma=default_sigma)
     if not series:
         raise ValueError(f"{log}: no USBL fix could be placed ({flog.summary()})")
-    target = prepare_output(out, command="track", force=force, expected=TRACK_FILES)
+    target = c.prepare_output(out, command="track", force=force, expected=TRACK_FILES)
     with working("filtering and smoothing the tracks"):
         tracks = tracking.track_series(
             series, acceleration_psd=acceleration_psd, speed_sigma=speed_sigma
@@ -216,7 +205,7 @@ def track(
             "longitude_deg": math.degrees(origin.longitude),
         },
         "targets": _summary(tracks),
-        "provenance": provenance(None, seed=None, command="track"),
+        "provenance": c.provenance(None, seed=None, command="track"),
     }
     if target is not None and out is not None:
         from usblkit.figures._common import save_figure
@@ -226,17 +215,17 @@ def track(
 
         data["files"] = [str(out / f) for f in TRACK_FILES]
         with target.staging() as tmp:
-            atomic_write_text(
+            c.atomic_write_text(
                 tmp / "track.csv", tracks_csv(tracks, origin, date_known=flog.date_known)
             )
             feats = track_features(tracks, origin=origin, usv_east_north=usv)
-            atomic_write_text(
+            c.atomic_write_text(
                 tmp / "track.geojson", geojson.dumps(feats, metadata=data["provenance"])
             )
             save_figure(
                 plot_tracks(tracks, usv_east_north=usv, title=f"{log.name}"), tmp / "track.png"
             )
-            atomic_write_text(tmp / "track.json", dumps(data) + "\n")
+            c.atomic_write_text(tmp / "track.json", c.dumps(data) + "\n")
 
     def table() -> None:
         rows = [("log", str(log)), ("read", flog.summary())]
@@ -250,6 +239,6 @@ def track(
             )
         if out is not None:
             rows.append(("outputs", str(out)))
-        print_table("USBL track post-processing", rows)
+        c.print_table("USBL track post-processing", rows)
 
-    emit(data, fmt, table)
+    c.emit(data, fmt, table)
