@@ -18,7 +18,7 @@ from __future__ import annotations
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from enum import StrEnum
-from typing import TYPE_CHECKING, Annotated, Any, Literal
+from typing import TYPE_CHECKING, Annotated, Any, Literal, get_type_hints
 
 import typer
 
@@ -37,6 +37,7 @@ __all__ = [
     "KNOBS",
     "Knob",
     "flag_for_key",
+    "given",
     "overrides",
 ]
 
@@ -133,8 +134,29 @@ def _knob(flag: str, key: str) -> Knob:
 
 
 def opt(flag: str, key: str, **kw: Any) -> Any:
-    """The ``typer.Option`` of a knob (its flag, help text with unit, range and default)."""
-    return typer.Option(flag, help=_knob(flag, key).help(), show_default=False, **kw)
+    """The ``typer.Option`` of a knob (its flag, help text with unit, range and default).
+
+    The option carries its scenario key (``scenario_key``), which :func:`given` reads.
+    """
+    option = typer.Option(flag, help=_knob(flag, key).help(), show_default=False, **kw)
+    option.scenario_key = key
+    return option
+
+
+def given(command: Callable[..., Any], arguments: Mapping[str, Any]) -> dict[str, Any]:
+    """The scenario overrides of a call of ``command``: ``{"section.key": value}``.
+
+    The knobs are the parameters of ``command`` annotated with :func:`opt`, so that each is
+    declared once, in the signature; ``arguments`` are the call's (a command passes its
+    ``locals()`` before it assigns any). The knobs the user did not give are dropped.
+    """
+    values = {}
+    for name, hint in get_type_hints(command, include_extras=True).items():
+        for meta in getattr(hint, "__metadata__", ()):
+            key = getattr(meta, "scenario_key", None)
+            if key is not None and name in arguments:
+                values[key] = arguments[name]
+    return overrides(values)
 
 
 def flag_for_key(key: str) -> str | None:

@@ -11,7 +11,7 @@ from typing import TYPE_CHECKING, Annotated, Any
 import typer
 
 from usblkit.cli import _common as c
-from usblkit.cli._options import PhaseNoiseOpt, ProfileOpt, opt, overrides
+from usblkit.cli._options import PhaseNoiseOpt, ProfileOpt, given, opt
 from usblkit.cli._progress import working
 
 if TYPE_CHECKING:
@@ -143,16 +143,7 @@ def error_budget_cmd(
     Each source's σ is the option's, else the scenario's at-sea key when it is set (> 0),
     else an illustrative survey-grade value (usblkit.error_budget.ILLUSTRATIVE_NOISE).
     """
-    values = {
-        "usbl.phase_noise_rad": phase_noise_rad,
-        "usbl.timing_noise_s": timing_noise_s,
-        "usbl.heading_noise_deg": heading_noise_deg,
-        "usv.roll_pitch_noise_deg": roll_pitch_noise_deg,
-        "usbl.misalignment_residual_deg": misalignment_residual_deg,
-        "environment.sound_speed_uncertainty_m_s": sound_speed_uncertainty_m_s,
-        "environment.sound_speed_profile": profile,
-    }
-    sc = c.scenario_with(scenario, overrides(values))
+    sc = c.scenario_with(scenario, given(error_budget_cmd, locals()))
     if plot is not None and plot.suffix.lower() not in (".png", ".svg", ".pdf"):
         raise ValueError(f"--plot {str(plot)!r}: the file must end in .png, .svg or .pdf")
     _check("--max-slant-range-m", max_slant_range_m, 10.0, 20000.0, "m")

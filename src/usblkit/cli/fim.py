@@ -8,7 +8,7 @@ from typing import TYPE_CHECKING, Annotated, Any
 
 from usblkit.cli import _common as c
 from usblkit.cli._common import emit
-from usblkit.cli._options import MOpt, PhaseNoiseOpt, opt, overrides
+from usblkit.cli._options import MOpt, PhaseNoiseOpt, given, opt
 from usblkit.cli._progress import working
 
 if TYPE_CHECKING:
@@ -113,15 +113,7 @@ def fim_map(
     """lg det J_m of a ring formation over horizontal distance p and depth z (Fig. 5)."""
     from usblkit import analysis, budget
 
-    values = {
-        "formation.m": m,
-        "formation.azimuth_step_deg": alpha_deg,
-        "formation.map_max_distance_m": max_distance_m,
-        "formation.map_max_depth_m": max_depth_m,
-        "formation.map_points": points,
-        "usbl.phase_noise_rad": phase_noise_rad,
-    }
-    sc = c.scenario_with(scenario, overrides(values))
+    sc = c.scenario_with(scenario, given(fim_map, locals()))
     f = sc.formation
     cost = budget.fim_map_cost(points=f.map_points, m=f.m, rows_written=out is not None)
     budget.check(cost, force=force)
@@ -175,13 +167,7 @@ def formation_cmd(
 
     from usblkit import analysis, formation
 
-    values = {
-        "formation.m": m,
-        "formation.depth_m": depth_m,
-        "formation.horizontal_distance_m": horizontal_distance_m,
-        "usbl.phase_noise_rad": phase_noise_rad,
-    }
-    sc = c.scenario_with(scenario, overrides(values))
+    sc = c.scenario_with(scenario, given(formation_cmd, locals()))
     files = ("formation.png", "formation.svg", "formation.json")
     target = c.prepare_output(out, command="formation", force=force, expected=files)
     f = sc.formation

@@ -8,7 +8,7 @@ from typing import TYPE_CHECKING, Annotated, Any
 import typer
 
 from usblkit.cli import _common as c
-from usblkit.cli._options import SpacingOpt, opt, overrides
+from usblkit.cli._options import SpacingOpt, given, opt
 
 if TYPE_CHECKING:
     from usblkit.scenario import Scenario
@@ -16,19 +16,18 @@ if TYPE_CHECKING:
 PLOT_SUFFIXES = (".png", ".svg", ".pdf")
 
 
-def link_scenario(name: str, values: dict[str, Any], spacing_m: float | None) -> Scenario:
-    """The scenario with link-budget overrides.
+def link_scenario(name: str, new: dict[str, Any]) -> Scenario:
+    """The scenario with link-budget overrides ``{"section.key": value}``.
 
     The link budget does not use the array spacing d. When only the frequency changes, d is
     scaled with the wavelength (d/λ kept) so that the scenario's rule d < λ/2 still holds;
-    ``--spacing-m`` sets it explicitly.
+    ``--spacing-m`` (``usbl.spacing_m``) sets it explicitly.
     """
     sc = c.scenario_with(name)
-    new = overrides(values)
-    if spacing_m is not None:
-        new["usbl.spacing_m"] = spacing_m
-    elif "sonar.frequency_khz" in new and 0.0 < new["sonar.frequency_khz"] < float("inf"):
-        ratio = sc.sonar.frequency / (1e3 * float(new["sonar.frequency_khz"]))
+    new = dict(new)
+    khz = new.get("sonar.frequency_khz")
+    if "usbl.spacing_m" not in new and khz is not None and 0.0 < khz < float("inf"):
+        ratio = sc.sonar.frequency / (1e3 * float(khz))
         new["usbl.spacing_m"] = sc.usbl.spacing * ratio
     return c.scenario_with(name, new)
 
@@ -77,15 +76,7 @@ def link_budget(
     seed: c.SeedOpt = None,
 ) -> None:
     """Detection range, noise level and losses of the USBL link (paper Eqs. 1-9)."""
-    values = {
-        "sonar.source_level_db": source_level_db,
-        "sonar.frequency_khz": frequency_khz,
-        "sonar.bandwidth_hz": bandwidth_hz,
-        "sonar.spreading": spreading,
-        "environment.wind_speed_m_s": wind_speed_m_s,
-        "environment.shipping": shipping,
-    }
-    sc = link_scenario(scenario, values, spacing_m)
+    sc = link_scenario(scenario, given(link_budget, locals()))
     if plot is not None and plot.suffix.lower() not in PLOT_SUFFIXES:
         raise ValueError(f"--plot {str(plot)!r}: the file must end in .png, .svg or .pdf")
     plot_target = c.prepare_plot(plot)

@@ -11,7 +11,7 @@ from typing import TYPE_CHECKING, Annotated, Any
 import typer
 
 from usblkit.cli import _common as c
-from usblkit.cli._options import EstimatorOpt, opt, overrides
+from usblkit.cli._options import EstimatorOpt, given, opt
 from usblkit.cli._progress import working
 
 if TYPE_CHECKING:
@@ -96,14 +96,7 @@ def montecarlo_cmd(
     seed: c.SeedOpt = None,
 ) -> None:
     """Point error ε_p² of a USBL estimator next to the bound it should meet (Fig. 7)."""
-    values = {
-        "montecarlo.estimator": estimator,
-        "montecarlo.m_values": m,
-        "montecarlo.depth_m": depth_m,
-        "montecarlo.horizontal_distances_m": horizontal_distance_m,
-        "montecarlo.samples": samples,
-    }
-    sc = c.scenario_with(scenario, overrides(values))
+    sc = c.scenario_with(scenario, given(montecarlo_cmd, locals()))
     check_cost(sc, force=force)
     target = c.prepare_output(out, command="montecarlo", force=force, expected=MC_FILES)
     seed_value = sc.montecarlo.seed if seed is None else seed

@@ -12,7 +12,7 @@ import typer
 
 from usblkit.cli import _common as c
 from usblkit.cli import _field
-from usblkit.cli._options import ModeOpt, RmPolicyOpt, opt, overrides
+from usblkit.cli._options import ModeOpt, RmPolicyOpt, given, opt
 from usblkit.cli._progress import working
 
 if TYPE_CHECKING:
@@ -142,12 +142,7 @@ def plan(
     origin_longitude: _field.OriginLonOpt = None,
 ) -> None:
     """Shortest Dubins route from start to goal passing every AUV at its circle (Fig. 6)."""
-    values = {
-        "planner.mode": mode,
-        "planner.angle_samples": angle_samples,
-        "planner.r_m_policy": r_m_policy,
-    }
-    sc = c.scenario_with(scenario, overrides(values))
+    sc = c.scenario_with(scenario, given(plan, locals()))
     origin = _field.resolve_origin(sc, origin_latitude, origin_longitude)
     geo = export is not None or fmt is PlanFormat.geojson
     if geo:

@@ -147,14 +147,7 @@ def simulate(
     """Simulate a mission in time: moving formation, USV guidance, TDMA USBL fixes, EKF, PCRLB."""
     from usblkit import budget
 
-    values = {
-        "mission.duration_s": duration_s,
-        "environment.sound_speed_profile": sound_speed_profile,
-        "mission.ekf_ray_model": ekf_ray_model,
-        "mission.guidance": guidance,
-        "mission.formation_policy": formation_policy,
-    }
-    sc = c.scenario_with(scenario, _options.overrides(values))
+    sc = c.scenario_with(scenario, _options.given(simulate, locals()))
     if not sc.auvs:
         raise ValueError(f"scenario {sc.name!r} has no [[auv]] entries; a mission needs them")
     m = sc.mission
