@@ -13,13 +13,15 @@ the commands that use them, so ``usblkit --help`` starts in a fraction of a seco
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import json
 import math
 import os
 import sys
 import tempfile
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Iterable, Mapping
+from dataclasses import dataclass
 from enum import StrEnum
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated, Any, ParamSpec, TypeVar
@@ -46,6 +48,7 @@ __all__ = [
     "OutputFormat",
     "OutputTarget",
     "PlotTarget",
+    "Run",
     "ScenarioOpt",
     "SeedOpt",
     "atomic_write_text",
@@ -214,6 +217,48 @@ def provenance(scenario: Scenario | None, *, seed: int | None, command: str) -> 
     from usblkit.report import provenance as _provenance
 
     return _provenance(scenario, seed=seed, command=command)
+
+
+@dataclass(frozen=True)
+class Run:
+    """The outputs of one command: its name and the ``--out`` folder, checked before any work.
+
+    Every command that writes an output folder does the same steps: check the folder
+    (:func:`prepare_output`), stamp its summary with the provenance, then write the files and
+    the JSON summary into the folder, all or none (:meth:`write`).
+    """
+
+    command: str
+    target: OutputTarget | None
+
+    @classmethod
+    def prepare(cls, command: str, out: Path | None, *, force: bool, files: Iterable[str]) -> Run:
+        """Check ``--out`` (``None``: the command writes no files) for the ``files`` it writes."""
+        return cls(command, prepare_output(out, command=command, force=force, expected=files))
+
+    def provenance(self, scenario: Scenario | None, *, seed: int | None) -> dict[str, Any]:
+        """The provenance of this command's output (:func:`provenance`)."""
+        return provenance(scenario, seed=seed, command=self.command)
+
+    def write(
+        self,
+        files: Callable[[Path], object],
+        json_name: str,
+        data: Any,
+        *,
+        label: str | None = None,
+    ) -> None:
+        """Write ``files(folder)`` and ``data`` as ``json_name`` into the folder, all or none.
+
+        Nothing without ``--out``; ``label`` shows the writing on stderr (``working``).
+        """
+        if self.target is None:
+            return
+        from usblkit.cli._progress import working
+
+        with working(label) if label else contextlib.nullcontext(), self.target.staging() as tmp:
+            files(tmp)
+            atomic_write_text(tmp / json_name, dumps(data) + "\n")
 
 
 def to_jsonable(value: Any) -> Any:

@@ -177,7 +177,7 @@ def calibrate_cmd(
     sc = c.scenario_with(scenario)
     if records is not None and not records.is_file():
         raise ValueError(f"RECORDS {str(records)!r}: no such file")
-    target = c.prepare_output(out, command="calibrate", force=force, expected=CAL_FILES)
+    run = c.Run.prepare("calibrate", out, force=force, files=CAL_FILES)
     unk = _unknowns(solve_depth, solve_sound_speed, solve_lever_arm)
     if records is not None:
         with working("calibrating"):
@@ -193,15 +193,16 @@ def calibrate_cmd(
                                    motion, ship_time_s, turning_radius_m)  # fmt: skip
         res = None
         title = f"Bound of the {plan} pattern (R = {radius_m:g} m, depth {depth_m:g} m)"
-    data["provenance"] = c.provenance(sc, seed=None, command="calibrate")
-    if target is not None:
-        with working("writing the outputs"), target.staging() as tmp:
-            if res is not None:
-                from usblkit.figures._common import save_figure
-                from usblkit.figures.calibration import plot_residuals
+    data["provenance"] = run.provenance(sc, seed=None)
 
-                save_figure(plot_residuals(res), tmp / "calibration_residuals", formats=("png",))
-            c.atomic_write_text(tmp / "calibration.json", c.dumps(data) + "\n")
+    def write(tmp: Path) -> None:
+        if res is not None:
+            from usblkit.figures._common import save_figure
+            from usblkit.figures.calibration import plot_residuals
+
+            save_figure(plot_residuals(res), tmp / "calibration_residuals", formats=("png",))
+
+    run.write(write, "calibration.json", data, label="writing the outputs")
 
     def table() -> None:
         c.print_table(title, rows, headers=("parameter", "value"))

@@ -36,14 +36,15 @@ def _noise(sc: Scenario) -> Any:
     from usblkit.error_budget import ILLUSTRATIVE_NOISE
     from usblkit.fisher import SeaNoise
 
-    given = sc.sea_noise()
+    sea = sc.sea_noise()
     return SeaNoise(
-        phase=given.phase, **{k: getattr(given, k) or v for k, v in ILLUSTRATIVE_NOISE.items()}
+        phase=sea.phase, **{k: getattr(sea, k) or v for k, v in ILLUSTRATIVE_NOISE.items()}
     )
 
 
 def _data(sc: Scenario, budget: Any, at: Any, noise: Any, ref: dict[str, float],
-          seed: int | None, array_depth_m: float, profile: str) -> dict[str, Any]:  # fmt: skip
+          provenance: dict[str, Any], array_depth_m: float,
+          profile: str) -> dict[str, Any]:  # fmt: skip
     return {
         "scenario": sc.name,
         "profile": profile,
@@ -59,11 +60,11 @@ def _data(sc: Scenario, budget: Any, at: Any, noise: Any, ref: dict[str, float],
         "reference_point": ref,
         "at_reference_point": at,
         "budget": budget.to_dict(),
-        "provenance": c.provenance(sc, seed=seed, command="error-budget"),
+        "provenance": provenance,
     }
 
 
-def _write(folder: Path, fig: Any, budget: Any, data: dict[str, Any]) -> None:
+def _write(folder: Path, fig: Any, budget: Any) -> None:
     from usblkit.figures._common import save_figure
 
     save_figure(fig, folder / "error_budget")
@@ -73,7 +74,6 @@ def _write(folder: Path, fig: Any, budget: Any, data: dict[str, Any]) -> None:
     writer.writeheader()
     writer.writerows(rows)
     c.atomic_write_text(folder / "error_budget.csv", buf.getvalue())
-    c.atomic_write_text(folder / "error_budget.json", c.dumps(data) + "\n")
 
 
 def _table(sc: Scenario, data: dict[str, Any]) -> None:
@@ -151,7 +151,7 @@ def error_budget_cmd(
     _check("--slant-range-m", slant_range_m, 0.0, max_slant_range_m, "m", lo_open=True)
     ssp = sc.sound_speed_profile()
     plot_target = c.prepare_plot(plot)
-    target = c.prepare_output(out, command="error-budget", force=force, expected=EB_FILES)
+    run = c.Run.prepare("error-budget", out, force=force, files=EB_FILES)
 
     import numpy as np
 
@@ -173,8 +173,9 @@ def error_budget_cmd(
         )
     at = budget.at(slant_range=slant_range_m, elevation=math.radians(elevation_deg))
     ref = {"slant_range_m": slant_range_m, "elevation_deg": elevation_deg}
-    data = _data(sc, budget, at, noise, ref, seed, array_depth_m, ssp.name)
-    if plot_target is not None or target is not None:
+    prov = run.provenance(sc, seed=seed)
+    data = _data(sc, budget, at, noise, ref, prov, array_depth_m, ssp.name)
+    if plot_target is not None or run.target is not None:
         from usblkit.figures._common import save_figure
         from usblkit.figures.error_budget import plot_error_budget
 
@@ -184,9 +185,7 @@ def error_budget_cmd(
             slant_range=slant_range_m,
             title=f"USBL error budget: {sc.name}, profile {ssp.name}, array at {array_depth_m:g} m",
         )
-        if target is not None:
-            with target.staging() as tmp:
-                _write(tmp, fig, budget, data)
+        run.write(lambda tmp: _write(tmp, fig, budget), "error_budget.json", data)
         if plot_target is not None:
             plot_target.write(lambda path: save_figure(fig, path))
     c.emit(data, fmt, lambda: _table(sc, data))

@@ -16,7 +16,7 @@ if TYPE_CHECKING:
     from usblkit.scenario import Scenario
 
 
-def _fim_summary(sc: Scenario, result: FimMap, seed: int | None) -> dict[str, Any]:
+def _fim_summary(sc: Scenario, result: FimMap, provenance: dict[str, Any]) -> dict[str, Any]:
     import numpy as np
 
     f = sc.formation
@@ -33,12 +33,12 @@ def _fim_summary(sc: Scenario, result: FimMap, seed: int | None) -> dict[str, An
         "lg_det_max": float(np.fmax.reduce(flat)),
         "lg_det_at_far_corner": float(result.lg_det[-1, -1]),
         "phase_noise_rad": sc.usbl.phase_noise,
-        "provenance": c.provenance(sc, seed=seed, command="fim-map"),
+        "provenance": provenance,
     }
 
 
-def _write_fim(folder: Path, sc: Scenario, result: FimMap, summary: dict[str, Any]) -> None:
-    """fim_map.png/.svg (the figure), fim_map.csv (p, z, lg det J) and fim_map.json."""
+def _write_fim(folder: Path, sc: Scenario, result: FimMap) -> None:
+    """fim_map.png/.svg (the figure) and fim_map.csv (p, z, lg det J)."""
 
     from usblkit.figures._common import new_figure, save_figure
     from usblkit.figures.fim import plot_fim_map
@@ -57,7 +57,6 @@ def _write_fim(folder: Path, sc: Scenario, result: FimMap, summary: dict[str, An
         ax=fig.subplots(),
     )
     save_figure(fig, folder / "fim_map")
-    c.atomic_write_text(folder / "fim_map.json", c.dumps(summary) + "\n")
 
 
 FIGURE_POINTS = 1001  # grid points per axis drawn at most
@@ -117,7 +116,7 @@ def fim_map(
     f = sc.formation
     cost = budget.fim_map_cost(points=f.map_points, m=f.m, rows_written=out is not None)
     budget.check(cost, force=force)
-    target = c.prepare_output(out, command="fim-map", force=force, expected=FIM_FILES)
+    run = c.Run.prepare("fim-map", out, force=force, files=FIM_FILES)
     phi = analysis.azimuths_from_step(f.m, f.azimuth_step)
     with working("lg det map", unit="rows") as bar:
         result = analysis.fim_map(
@@ -125,14 +124,12 @@ def fim_map(
             n_points=f.map_points, array=sc.array(), phase_noise=sc.usbl.phase_noise,
             progress=bar,
         )  # fmt: skip
-    summary = _fim_summary(sc, result, seed)
-    if target is not None:
-        with working("writing"), target.staging() as tmp:
-            _write_fim(tmp, sc, result, summary)
+    summary = _fim_summary(sc, result, run.provenance(sc, seed=seed))
+    run.write(lambda tmp: _write_fim(tmp, sc, result), "fim_map.json", summary, label="writing")
     emit(summary, fmt, lambda: _fim_table(sc, summary))
 
 
-def _write_formation(folder: Path, m: int, azimuths: Any, summary: dict[str, Any]) -> None:
+def _write_formation(folder: Path, m: int, azimuths: Any) -> None:
     from usblkit import formation
     from usblkit.figures._common import save_figure
     from usblkit.figures.fim import plot_formations
@@ -145,7 +142,6 @@ def _write_formation(folder: Path, m: int, azimuths: Any, summary: dict[str, Any
         ]
     fig = plot_formations(panels, title=f"Optimal formation, m = {m}")
     save_figure(fig, folder / "formation")
-    c.atomic_write_text(folder / "formation.json", c.dumps(summary) + "\n")
 
 
 @c.guarded
@@ -169,19 +165,17 @@ def formation_cmd(
 
     sc = c.scenario_with(scenario, given(formation_cmd, locals()))
     files = ("formation.png", "formation.svg", "formation.json")
-    target = c.prepare_output(out, command="formation", force=force, expected=files)
+    run = c.Run.prepare("formation", out, force=force, files=files)
     f = sc.formation
     s = analysis.formation_summary(
         f.m, horizontal_distance=f.horizontal_distance, depth=f.depth, array=sc.array(),
         phase_noise=sc.usbl.phase_noise,
     )  # fmt: skip
-    summary = {**s.to_dict(), "provenance": c.provenance(sc, seed=seed, command="formation")}
+    summary = {**s.to_dict(), "provenance": run.provenance(sc, seed=seed)}
     if f.m == 3:
         alt = formation.azimuths_m3(math.radians(120.0))
         summary["alternative_optimum_deg"] = np.degrees(alt).tolist()
-    if target is not None:
-        with target.staging() as tmp:
-            _write_formation(tmp, f.m, s.azimuths, summary)
+    run.write(lambda tmp: _write_formation(tmp, f.m, s.azimuths), "formation.json", summary)
 
     def table() -> None:
         c.print_table(

@@ -81,13 +81,13 @@ def link_budget(
         raise ValueError(f"--plot {str(plot)!r}: the file must end in .png, .svg or .pdf")
     plot_target = c.prepare_plot(plot)
     files = ("link_budget.png", "link_budget.svg", "link_budget.json")
-    target = c.prepare_output(out, command="link-budget", force=force, expected=files)
+    run = c.Run.prepare("link-budget", out, force=force, files=files)
 
     from usblkit.analysis import link_budget_summary
 
     summary = link_budget_summary(sc)
-    summary["provenance"] = c.provenance(sc, seed=seed, command="link-budget")
-    if plot_target is not None or target is not None:
+    summary["provenance"] = run.provenance(sc, seed=seed)
+    if plot_target is not None or run.target is not None:
         from usblkit.figures._common import save_figure
         from usblkit.figures.link_budget import plot_link_budget
 
@@ -96,10 +96,7 @@ def link_budget(
             title=f"Link budget: {sc.name}",
             region=sc.formation.map_max_distance,
         )
-        if target is not None:
-            with target.staging() as tmp:
-                save_figure(fig, tmp / "link_budget")
-                c.atomic_write_text(tmp / "link_budget.json", c.dumps(summary) + "\n")
+        run.write(lambda tmp: save_figure(fig, tmp / "link_budget"), "link_budget.json", summary)
         if plot_target is not None:
             plot_target.write(lambda path: save_figure(fig, path))
     c.emit(summary, fmt, lambda: _table(summary))

@@ -24,18 +24,16 @@ def _records(results: dict[int, Any]) -> list[dict[str, Any]]:
     return [{"m": mm, **rec} for mm, res in results.items() for rec in res.to_records()]
 
 
-def _write(folder: Path, results: dict[int, Any], summary: dict[str, Any]) -> None:
+def _write(folder: Path, results: dict[int, Any], records: list[dict[str, Any]]) -> None:
     from usblkit.figures._common import save_figure
     from usblkit.figures.montecarlo import plot_fig7
 
-    records = summary["points"]
     buf = io.StringIO()
     w = csv.DictWriter(buf, fieldnames=list(records[0].keys()))
     w.writeheader()
     w.writerows(records)
     save_figure(plot_fig7(results), folder / "montecarlo")
     c.atomic_write_text(folder / "montecarlo.csv", buf.getvalue())
-    c.atomic_write_text(folder / "montecarlo.json", c.dumps(summary) + "\n")
 
 
 def _table(sc: Scenario, summary: dict[str, Any]) -> None:
@@ -98,7 +96,7 @@ def montecarlo_cmd(
     """Point error ε_p² of a USBL estimator next to the bound it should meet (Fig. 7)."""
     sc = c.scenario_with(scenario, given(montecarlo_cmd, locals()))
     check_cost(sc, force=force)
-    target = c.prepare_output(out, command="montecarlo", force=force, expected=MC_FILES)
+    run = c.Run.prepare("montecarlo", out, force=force, files=MC_FILES)
     seed_value = sc.montecarlo.seed if seed is None else seed
 
     from usblkit.analysis import run_scenario_trials
@@ -108,7 +106,7 @@ def montecarlo_cmd(
         results = run_scenario_trials(sc, seed=seed_value, n_jobs=n_jobs, progress=bar)
     mc = sc.montecarlo
     failed = sum(int(r.n_failed.sum()) for r in results.values())
-    summary = {
+    summary: dict[str, Any] = {
         "estimator": mc.estimator,
         "depth_m": mc.depth,
         "samples": mc.samples,
@@ -117,14 +115,12 @@ def montecarlo_cmd(
         "elapsed_s": time.perf_counter() - t0,
         "n_failed": failed,
         "points": _records(results),
-        "provenance": c.provenance(sc, seed=seed_value, command="montecarlo"),
+        "provenance": run.provenance(sc, seed=seed_value),
     }
     if failed:
         c.stderr.print(
             f"[yellow]warning:[/yellow] {failed} samples failed (direction at/above the horizon, "
             "or Gauss-Newton not converged) and were dropped from the statistics"
         )
-    if target is not None:
-        with target.staging() as tmp:
-            _write(tmp, results, summary)
+    run.write(lambda tmp: _write(tmp, results, summary["points"]), "montecarlo.json", summary)
     c.emit(summary, fmt, lambda: _table(sc, summary))

@@ -71,7 +71,7 @@ def _length_lower_bound(sc: Scenario) -> float:
     return best
 
 
-def _write(folder: Path, sc: Scenario, route: Route, summary: dict[str, Any]) -> None:
+def _write(folder: Path, sc: Scenario, route: Route) -> None:
     import numpy as np
 
     from usblkit.figures._common import save_figure
@@ -85,7 +85,6 @@ def _write(folder: Path, sc: Scenario, route: Route, summary: dict[str, Any]) ->
     fig = plot_route(route, sc.circles(), route.start, route.goal, step=step)
     save_figure(fig, folder / "route")
     c.atomic_write_text(folder / "route.csv", buf.getvalue())
-    c.atomic_write_text(folder / "plan.json", c.dumps(summary) + "\n")
 
 
 def _table(sc: Scenario, route: Route, r_m: float) -> None:
@@ -155,7 +154,7 @@ def plan(
     sampled = out is not None or geo  # the route is sampled at [planner].sample_step_m
     check_cost(sc, force=force, length=None if sampled else 0.0)
     export_target = _field.prepare_file(export, flag="--export", command="plan")
-    target = c.prepare_output(out, command="plan", force=force, expected=PLAN_FILES)
+    run = c.Run.prepare("plan", out, force=force, files=PLAN_FILES)
 
     from usblkit.analysis import plan_scenario
 
@@ -168,7 +167,7 @@ def plan(
         "r_m_m": r_m,
         "r_m_policy": sc.planner.r_m_policy,
         "method": route.info.get("method"),
-        "provenance": c.provenance(sc, seed=seed, command="plan"),
+        "provenance": run.provenance(sc, seed=seed),
     }
     geo_text: dict[str, str] = {}
     if geo:
@@ -186,9 +185,7 @@ def plan(
         )
         for kind in {export_fmt, "geojson" if fmt is PlanFormat.geojson else None} - {None}:
             geo_text[str(kind)] = route_text(export_of, str(kind))
-    if target is not None:
-        with target.staging() as tmp:
-            _write(tmp, sc, route, summary)
+    run.write(lambda tmp: _write(tmp, sc, route), "plan.json", summary)
     if export_target is not None and export_fmt is not None:
         _field.commit_text(export_target, geo_text[export_fmt])
     if fmt is PlanFormat.geojson:
@@ -196,7 +193,7 @@ def plan(
         return
     c.emit(summary, c.OutputFormat(fmt.value), lambda: _table(sc, route, r_m))
     if fmt is PlanFormat.table:
-        if target is not None:
+        if run.target is not None:
             c.stdout.print(f"Wrote {out}/route.png, route.svg, route.csv, plan.json")
         if export is not None:
             c.stdout.print(f"Wrote {export}")

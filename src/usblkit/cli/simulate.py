@@ -101,9 +101,7 @@ class SimulateFormat(StrEnum):
     geojson = "geojson"
 
 
-def _write(
-    folder: Path, result: mission.MissionResult, data: dict[str, Any], *, frames: int, title: str
-) -> None:
+def _write(folder: Path, result: mission.MissionResult, *, frames: int, title: str) -> None:
     from usblkit.figures._common import save_figure
     from usblkit.figures.mission import animate_mission, plot_mission
 
@@ -113,7 +111,6 @@ def _write(
     fig = plot_mission(result, title=title)
     save_figure(fig, folder / "mission.png")
     animate_mission(result, folder / "mission.gif", frames=frames)
-    c.atomic_write_text(folder / "mission.json", c.dumps(data) + "\n")
 
 
 @c.guarded
@@ -168,7 +165,7 @@ def simulate(
         files += GEO_FILES
     if log_format is not None:
         files += [_field.log_file_name(log_format.value), "mission_log_truth.csv"]
-    target = c.prepare_output(out, command="simulate", force=force, expected=files)
+    run = c.Run.prepare("simulate", out, force=force, files=files)
     used_seed = sc.mission.seed if seed is None else seed
 
     from usblkit import mission
@@ -179,7 +176,7 @@ def simulate(
     data: dict[str, Any] = {
         "scenario": sc.name,
         "summary": summary,
-        "provenance": c.provenance(sc, seed=used_seed, command="simulate"),
+        "provenance": run.provenance(sc, seed=used_seed),
     }
     geo_text = kml_text = None
     if origin is not None and (out is not None or fmt is SimulateFormat.geojson):
@@ -190,17 +187,20 @@ def simulate(
         geo_text = geojson.dumps(feats, metadata=data["provenance"])
         if out is not None:
             kml_text = kml.dumps(feats, name=f"Mission: {sc.name}, seed {used_seed}")
-    if target is not None:
-        data["files"] = [str(out / f) for f in files] if out is not None else []
-        with working("writing the outputs"), target.staging() as tmp:
-            _write(tmp, result, data, frames=frames, title=f"Mission: {sc.name}, seed {used_seed}")
-            if geo_text is not None and kml_text is not None:
-                c.atomic_write_text(tmp / "mission.geojson", geo_text)
-                c.atomic_write_text(tmp / "mission.kml", kml_text)
-            if log_format is not None:
-                _field.write_mission_log(
-                    tmp, result, sc, origin=origin, fmt=log_format.value, seed=used_seed
-                )
+    if out is not None:
+        data["files"] = [str(out / f) for f in files]
+
+    def write(tmp: Path) -> None:
+        _write(tmp, result, frames=frames, title=f"Mission: {sc.name}, seed {used_seed}")
+        if geo_text is not None and kml_text is not None:
+            c.atomic_write_text(tmp / "mission.geojson", geo_text)
+            c.atomic_write_text(tmp / "mission.kml", kml_text)
+        if log_format is not None:
+            _field.write_mission_log(
+                tmp, result, sc, origin=origin, fmt=log_format.value, seed=used_seed
+            )
+
+    run.write(write, "mission.json", data, label="writing the outputs")
 
     def table() -> None:
         s = summary

@@ -189,7 +189,7 @@ def track(
     series, origin, _, usv = fieldlog.usbl_fixes(flog, origin=origin, default_sigma=default_sigma)
     if not series:
         raise ValueError(f"{log}: no USBL fix could be placed ({flog.summary()})")
-    target = c.prepare_output(out, command="track", force=force, expected=TRACK_FILES)
+    run = c.Run.prepare("track", out, force=force, files=TRACK_FILES)
     with working("filtering and smoothing the tracks"):
         tracks = tracking.track_series(
             series, acceleration_psd=acceleration_psd, speed_sigma=speed_sigma
@@ -205,27 +205,26 @@ def track(
             "longitude_deg": math.degrees(origin.longitude),
         },
         "targets": _summary(tracks),
-        "provenance": c.provenance(None, seed=None, command="track"),
+        "provenance": run.provenance(None, seed=None),
     }
-    if target is not None and out is not None:
+    if out is not None:
+        data["files"] = [str(out / f) for f in TRACK_FILES]
+
+    def write(tmp: Path) -> None:
         from usblkit.figures._common import save_figure
         from usblkit.figures.track import plot_tracks
         from usblkit.formats import geojson
         from usblkit.formats.layers import track_features
 
-        data["files"] = [str(out / f) for f in TRACK_FILES]
-        with target.staging() as tmp:
-            c.atomic_write_text(
-                tmp / "track.csv", tracks_csv(tracks, origin, date_known=flog.date_known)
-            )
-            feats = track_features(tracks, origin=origin, usv_east_north=usv)
-            c.atomic_write_text(
-                tmp / "track.geojson", geojson.dumps(feats, metadata=data["provenance"])
-            )
-            save_figure(
-                plot_tracks(tracks, usv_east_north=usv, title=f"{log.name}"), tmp / "track.png"
-            )
-            c.atomic_write_text(tmp / "track.json", c.dumps(data) + "\n")
+        csv_text = tracks_csv(tracks, origin, date_known=flog.date_known)
+        c.atomic_write_text(tmp / "track.csv", csv_text)
+        feats = track_features(tracks, origin=origin, usv_east_north=usv)
+        c.atomic_write_text(
+            tmp / "track.geojson", geojson.dumps(feats, metadata=data["provenance"])
+        )
+        save_figure(plot_tracks(tracks, usv_east_north=usv, title=f"{log.name}"), tmp / "track.png")
+
+    run.write(write, "track.json", data)
 
     def table() -> None:
         rows = [("log", str(log)), ("read", flog.summary())]
