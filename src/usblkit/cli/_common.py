@@ -4,7 +4,10 @@ Every command body runs inside :func:`guarded`: a :class:`ValueError` (which inc
 :class:`usblkit.scenario.ScenarioError`) or :class:`OSError` becomes one line on stderr and exit
 status 2, never a traceback; Ctrl-C becomes one line and exit status 130. Output folders follow
 the one rule of :mod:`usblkit.cli._output` (only usblkit's own files, atomically, never over a
-file it did not write), checked by :func:`prepare_output` before any work.
+file it did not write), checked by :func:`prepare_output` before any work. :class:`Run` is the
+output step every such command shares: the folder checked, the provenance stamped, the files and
+the JSON summary written all or none. A command module imports this module whole
+(``from usblkit.cli import _common as c``) and names what it uses (``c.ScenarioOpt``, ``c.Run``).
 
 Start-up time: this module and the command modules import only the standard library, Typer and
 :mod:`usblkit.vocab` at module level; NumPy, SciPy, Matplotlib, Rich and Dask are imported inside

@@ -4,7 +4,9 @@ The same quantity has the same flag in every command (``--depth-m``, ``--horizon
 ``--phase-noise-rad`` ...): the flag is the scenario key with its unit suffix. Each help text
 shows the unit, the allowed range and the default (the scenario's value; the ``paper`` preset's
 is quoted). The ranges are the scenario's own rules (:func:`usblkit.scenario.field_rule`),
-which validate the value; ``tests/test_cli_grammar.py`` checks that the two agree.
+which validate the value; ``tests/test_cli_grammar.py`` checks that the two agree. A command
+declares each knob once, as a parameter annotated with :func:`opt`; :func:`given` reads the
+overrides of a call off those annotations.
 
 Enumerations are the ``Literal`` types of :mod:`usblkit.vocab`, which Typer turns into choices;
 the open ones (guidance and formation policies) are built from their registries' names when a
