@@ -4,7 +4,9 @@ The same quantity has the same flag in every command (``--depth-m``, ``--horizon
 ``--phase-noise-rad`` ...): the flag is the scenario key with its unit suffix. Each help text
 shows the unit, the allowed range and the default (the scenario's value; the ``paper`` preset's
 is quoted). The ranges are the scenario's own rules (:func:`usblkit.scenario.field_rule`),
-which validate the value; ``tests/test_cli_grammar.py`` checks that the two agree.
+which validate the value; ``tests/test_cli_grammar.py`` checks that the two agree. A command
+declares each knob once, as a parameter annotated with :func:`opt`; :func:`given` reads the
+overrides of a call off those annotations.
 
 Enumerations are the ``Literal`` types of :mod:`usblkit.vocab`, which Typer turns into choices;
 the open ones (estimators, guidance and formation policies) are built from their registries'
@@ -19,7 +21,7 @@ import dataclasses
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from enum import StrEnum
-from typing import TYPE_CHECKING, Annotated, Any, Literal
+from typing import TYPE_CHECKING, Annotated, Any, Literal, get_type_hints
 
 import typer
 
@@ -39,6 +41,7 @@ __all__ = [
     "KNOBS",
     "Knob",
     "flag_for_key",
+    "given",
     "overrides",
 ]
 
@@ -135,8 +138,29 @@ def _knob(flag: str, key: str) -> Knob:
 
 
 def opt(flag: str, key: str, **kw: Any) -> Any:
-    """The ``typer.Option`` of a knob (its flag, help text with unit, range and default)."""
-    return typer.Option(flag, help=_knob(flag, key).help(), show_default=False, **kw)
+    """The ``typer.Option`` of a knob (its flag, help text with unit, range and default).
+
+    The option carries its scenario key (``scenario_key``), which :func:`given` reads.
+    """
+    option = typer.Option(flag, help=_knob(flag, key).help(), show_default=False, **kw)
+    option.scenario_key = key
+    return option
+
+
+def given(command: Callable[..., Any], arguments: Mapping[str, Any]) -> dict[str, Any]:
+    """The scenario overrides of a call of ``command``: ``{"section.key": value}``.
+
+    The knobs are the parameters of ``command`` annotated with :func:`opt`, so that each is
+    declared once, in the signature; ``arguments`` are the call's (a command passes its
+    ``locals()`` before it assigns any). The knobs the user did not give are dropped.
+    """
+    values = {}
+    for name, hint in get_type_hints(command, include_extras=True).items():
+        for meta in getattr(hint, "__metadata__", ()):
+            key = getattr(meta, "scenario_key", None)
+            if key is not None and name in arguments:
+                values[key] = arguments[name]
+    return overrides(values)
 
 
 def flag_for_key(key: str) -> str | None:
@@ -173,11 +197,15 @@ def _choice_enum(kind: str, names: Sequence[str]) -> Any:
     return StrEnum(kind, {name: name for name in names})
 
 
-def _estimator_help() -> str:
-    """The ``--estimator`` knob's help with the registered estimators and what each is."""
+def _estimator_option() -> Any:
+    """The ``--estimator`` knob, its help naming the registered estimators and what each is."""
     knob = _knob("--estimator", "montecarlo.estimator")
     text = f"{knob.text}: {ESTIMATOR_MODELS.describe(ESTIMATORS)}"
-    return dataclasses.replace(knob, text=text).help()
+    option = typer.Option(
+        knob.flag, help=dataclasses.replace(knob, text=text).help(), show_default=False
+    )
+    option.scenario_key = knob.key
+    return option
 
 
 #: The option types whose choices are a registry's names (estimators, guidance and formation
@@ -186,10 +214,7 @@ def _estimator_help() -> str:
 #: start-up is a valid choice and shows in ``--help``. A command annotates with
 #: ``_options.GuidanceOpt`` (attribute access, so that the lookup reaches this module).
 _OPEN_CHOICES: dict[str, Callable[[], Any]] = {
-    "EstimatorOpt": lambda: Annotated[
-        _choices(ESTIMATORS) | None,
-        typer.Option("--estimator", help=_estimator_help(), show_default=False),
-    ],
+    "EstimatorOpt": lambda: Annotated[_choices(ESTIMATORS) | None, _estimator_option()],
     "GuidanceOpt": lambda: Annotated[
         _choices(GUIDANCES) | None, opt("--guidance", "mission.guidance")
     ],

@@ -10,24 +10,8 @@ from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
 
-from usblkit.cli._common import (
-    ForceOpt,
-    FormatOpt,
-    OutOpt,
-    OutputFormat,
-    ScenarioOpt,
-    SeedOpt,
-    atomic_write_text,
-    dumps,
-    emit,
-    guarded,
-    prepare_output,
-    prepare_plot,
-    print_table,
-    provenance,
-    scenario_with,
-)
-from usblkit.cli._options import PhaseNoiseOpt, ProfileOpt, opt, overrides
+from usblkit.cli import _common as c
+from usblkit.cli._options import PhaseNoiseOpt, ProfileOpt, given, opt
 from usblkit.cli._progress import working
 
 if TYPE_CHECKING:
@@ -52,14 +36,15 @@ def _noise(sc: Scenario) -> Any:
     from usblkit.error_budget import ILLUSTRATIVE_NOISE
     from usblkit.fisher import SeaNoise
 
-    given = sc.sea_noise()
+    sea = sc.sea_noise()
     return SeaNoise(
-        phase=given.phase, **{k: getattr(given, k) or v for k, v in ILLUSTRATIVE_NOISE.items()}
+        phase=sea.phase, **{k: getattr(sea, k) or v for k, v in ILLUSTRATIVE_NOISE.items()}
     )
 
 
 def _data(sc: Scenario, budget: Any, at: Any, noise: Any, ref: dict[str, float],
-          seed: int | None, array_depth_m: float, profile: str) -> dict[str, Any]:  # fmt: skip
+          provenance: dict[str, Any], array_depth_m: float,
+          profile: str) -> dict[str, Any]:  # fmt: skip
     return {
         "scenario": sc.name,
         "profile": profile,
@@ -75,11 +60,11 @@ def _data(sc: Scenario, budget: Any, at: Any, noise: Any, ref: dict[str, float],
         "reference_point": ref,
         "at_reference_point": at,
         "budget": budget.to_dict(),
-        "provenance": provenance(sc, seed=seed, command="error-budget"),
+        "provenance": provenance,
     }
 
 
-def _write(folder: Path, fig: Any, budget: Any, data: dict[str, Any]) -> None:
+def _write(folder: Path, fig: Any, budget: Any) -> None:
     from usblkit.figures._common import save_figure
 
     save_figure(fig, folder / "error_budget")
@@ -88,8 +73,7 @@ def _write(folder: Path, fig: Any, budget: Any, data: dict[str, Any]) -> None:
     writer = csv.DictWriter(buf, fieldnames=list(rows[0]), lineterminator="\n")
     writer.writeheader()
     writer.writerows(rows)
-    atomic_write_text(folder / "error_budget.csv", buf.getvalue())
-    atomic_write_text(folder / "error_budget.json", dumps(data) + "\n")
+    c.atomic_write_text(folder / "error_budget.csv", buf.getvalue())
 
 
 def _table(sc: Scenario, data: dict[str, Any]) -> None:
@@ -103,7 +87,7 @@ def _table(sc: Scenario, data: dict[str, Any]) -> None:
         )
         for name, v in at.items()
     ]
-    print_table(
+    c.print_table(
         f"USBL error budget ({sc.name}, {data['profile']}) at S = {ref['slant_range_m']:g} m, "
         f"{ref['elevation_deg']:g}° below the horizontal",
         rows,
@@ -111,9 +95,9 @@ def _table(sc: Scenario, data: dict[str, Any]) -> None:
     )
 
 
-@guarded
+@c.guarded
 def error_budget_cmd(
-    scenario: ScenarioOpt = "paper",
+    scenario: c.ScenarioOpt = "paper",
     profile: ProfileOpt = None,
     array_depth_m: Annotated[
         float | None,
@@ -146,37 +130,28 @@ def error_budget_cmd(
     slant_range_m: Annotated[
         float, _number("Slant range of panel (b) and the table", 0.0, 20000.0, "m", 1000.0)
     ] = 1000.0,
-    fmt: FormatOpt = OutputFormat.table,
+    fmt: c.FormatOpt = c.OutputFormat.table,
     plot: Annotated[
         Path | None, typer.Option("--plot", help="Also write the figure (.png, .svg or .pdf).")
     ] = None,
-    out: OutOpt = None,
-    force: ForceOpt = False,
-    seed: SeedOpt = None,
+    out: c.OutOpt = None,
+    force: c.ForceOpt = False,
+    seed: c.SeedOpt = None,
 ) -> None:
     """Position error (1σ and bias) per source, also as % of slant range (beyond the paper).
 
     Each source's σ is the option's, else the scenario's at-sea key when it is set (> 0),
     else an illustrative survey-grade value (usblkit.error_budget.ILLUSTRATIVE_NOISE).
     """
-    values = {
-        "usbl.phase_noise_rad": phase_noise_rad,
-        "usbl.timing_noise_s": timing_noise_s,
-        "usbl.heading_noise_deg": heading_noise_deg,
-        "usv.roll_pitch_noise_deg": roll_pitch_noise_deg,
-        "usbl.misalignment_residual_deg": misalignment_residual_deg,
-        "environment.sound_speed_uncertainty_m_s": sound_speed_uncertainty_m_s,
-        "environment.sound_speed_profile": profile,
-    }
-    sc = scenario_with(scenario, overrides(values))
+    sc = c.scenario_with(scenario, given(error_budget_cmd, locals()))
     if plot is not None and plot.suffix.lower() not in (".png", ".svg", ".pdf"):
         raise ValueError(f"--plot {str(plot)!r}: the file must end in .png, .svg or .pdf")
     _check("--max-slant-range-m", max_slant_range_m, 10.0, 20000.0, "m")
     _check("--elevation-deg", elevation_deg, 0.0, 90.0, "deg", lo_open=True)
     _check("--slant-range-m", slant_range_m, 0.0, max_slant_range_m, "m", lo_open=True)
     ssp = sc.sound_speed_profile()
-    plot_target = prepare_plot(plot)
-    target = prepare_output(out, command="error-budget", force=force, expected=EB_FILES)
+    plot_target = c.prepare_plot(plot)
+    run = c.Run.prepare("error-budget", out, force=force, files=EB_FILES)
 
     import numpy as np
 
@@ -198,8 +173,9 @@ def error_budget_cmd(
         )
     at = budget.at(slant_range=slant_range_m, elevation=math.radians(elevation_deg))
     ref = {"slant_range_m": slant_range_m, "elevation_deg": elevation_deg}
-    data = _data(sc, budget, at, noise, ref, seed, array_depth_m, ssp.name)
-    if plot_target is not None or target is not None:
+    prov = run.provenance(sc, seed=seed)
+    data = _data(sc, budget, at, noise, ref, prov, array_depth_m, ssp.name)
+    if plot_target is not None or run.target is not None:
         from usblkit.figures._common import save_figure
         from usblkit.figures.error_budget import plot_error_budget
 
@@ -209,9 +185,7 @@ def error_budget_cmd(
             slant_range=slant_range_m,
             title=f"USBL error budget: {sc.name}, profile {ssp.name}, array at {array_depth_m:g} m",
         )
-        if target is not None:
-            with target.staging() as tmp:
-                _write(tmp, fig, budget, data)
+        run.write(lambda tmp: _write(tmp, fig, budget), "error_budget.json", data)
         if plot_target is not None:
             plot_target.write(lambda path: save_figure(fig, path))
-    emit(data, fmt, lambda: _table(sc, data))
+    c.emit(data, fmt, lambda: _table(sc, data))

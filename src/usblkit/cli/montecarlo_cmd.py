@@ -10,25 +10,9 @@ from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
 
+from usblkit.cli import _common as c
 from usblkit.cli import _options
-from usblkit.cli._common import (
-    ForceOpt,
-    FormatOpt,
-    OutOpt,
-    OutputFormat,
-    ScenarioOpt,
-    SeedOpt,
-    atomic_write_text,
-    dumps,
-    emit,
-    guarded,
-    prepare_output,
-    provenance,
-    scenario_with,
-    stderr,
-    stdout,
-)
-from usblkit.cli._options import opt, overrides
+from usblkit.cli._options import given, opt
 from usblkit.cli._progress import working
 
 if TYPE_CHECKING:
@@ -41,18 +25,16 @@ def _records(results: dict[int, Any]) -> list[dict[str, Any]]:
     return [{"m": mm, **rec} for mm, res in results.items() for rec in res.to_records()]
 
 
-def _write(folder: Path, results: dict[int, Any], summary: dict[str, Any]) -> None:
+def _write(folder: Path, results: dict[int, Any], records: list[dict[str, Any]]) -> None:
     from usblkit.figures._common import save_figure
     from usblkit.figures.montecarlo import plot_fig7
 
-    records = summary["points"]
     buf = io.StringIO()
     w = csv.DictWriter(buf, fieldnames=list(records[0].keys()))
     w.writeheader()
     w.writerows(records)
     save_figure(plot_fig7(results), folder / "montecarlo")
-    atomic_write_text(folder / "montecarlo.csv", buf.getvalue())
-    atomic_write_text(folder / "montecarlo.json", dumps(summary) + "\n")
+    c.atomic_write_text(folder / "montecarlo.csv", buf.getvalue())
 
 
 def _table(sc: Scenario, summary: dict[str, Any]) -> None:
@@ -76,7 +58,7 @@ def _table(sc: Scenario, summary: dict[str, Any]) -> None:
             f"{r['ratio_std_error']:.3f}",
             f"{r['bias_m']:.3g}",
         )
-    stdout.print(t)
+    c.stdout.print(t)
 
 
 def check_cost(sc: Scenario, *, force: bool, knob: str = "--samples") -> None:
@@ -94,9 +76,9 @@ def check_cost(sc: Scenario, *, force: bool, knob: str = "--samples") -> None:
     budget.check(cost, force=force)
 
 
-@guarded
+@c.guarded
 def montecarlo_cmd(
-    scenario: ScenarioOpt = "paper",
+    scenario: c.ScenarioOpt = "paper",
     estimator: _options.EstimatorOpt = None,
     m: Annotated[list[int] | None, opt("--m", "montecarlo.m_values")] = None,
     depth_m: Annotated[float | None, opt("--depth-m", "montecarlo.depth_m")] = None,
@@ -107,22 +89,15 @@ def montecarlo_cmd(
     n_jobs: Annotated[
         int, typer.Option("--n-jobs", min=1, max=256, help="Worker threads, 1..256.")
     ] = 1,
-    fmt: FormatOpt = OutputFormat.table,
-    out: OutOpt = None,
-    force: ForceOpt = False,
-    seed: SeedOpt = None,
+    fmt: c.FormatOpt = c.OutputFormat.table,
+    out: c.OutOpt = None,
+    force: c.ForceOpt = False,
+    seed: c.SeedOpt = None,
 ) -> None:
     """Point error ε_p² of a USBL estimator next to the bound it should meet (Fig. 7)."""
-    values = {
-        "montecarlo.estimator": estimator,
-        "montecarlo.m_values": m,
-        "montecarlo.depth_m": depth_m,
-        "montecarlo.horizontal_distances_m": horizontal_distance_m,
-        "montecarlo.samples": samples,
-    }
-    sc = scenario_with(scenario, overrides(values))
+    sc = c.scenario_with(scenario, given(montecarlo_cmd, locals()))
     check_cost(sc, force=force)
-    target = prepare_output(out, command="montecarlo", force=force, expected=MC_FILES)
+    run = c.Run.prepare("montecarlo", out, force=force, files=MC_FILES)
     seed_value = sc.montecarlo.seed if seed is None else seed
 
     from usblkit.analysis import run_scenario_trials
@@ -132,7 +107,7 @@ def montecarlo_cmd(
         results = run_scenario_trials(sc, seed=seed_value, n_jobs=n_jobs, progress=bar)
     mc = sc.montecarlo
     failed = sum(int(r.n_failed.sum()) for r in results.values())
-    summary = {
+    summary: dict[str, Any] = {
         "estimator": mc.estimator,
         "depth_m": mc.depth,
         "samples": mc.samples,
@@ -141,14 +116,12 @@ def montecarlo_cmd(
         "elapsed_s": time.perf_counter() - t0,
         "n_failed": failed,
         "points": _records(results),
-        "provenance": provenance(sc, seed=seed_value, command="montecarlo"),
+        "provenance": run.provenance(sc, seed=seed_value),
     }
     if failed:
-        stderr.print(
+        c.stderr.print(
             f"[yellow]warning:[/yellow] {failed} samples failed (direction at/above the horizon, "
             "or Gauss-Newton not converged) and were dropped from the statistics"
         )
-    if target is not None:
-        with target.staging() as tmp:
-            _write(tmp, results, summary)
-    emit(summary, fmt, lambda: _table(sc, summary))
+    run.write(lambda tmp: _write(tmp, results, summary["points"]), "montecarlo.json", summary)
+    c.emit(summary, fmt, lambda: _table(sc, summary))
