@@ -71,15 +71,20 @@ def test_exact_search_over_many_circles_is_refused_quickly() -> None:
     t0 = time.perf_counter()
     with pytest.raises(ValueError, match=r"search='exact' over 16 circles"):
         planning.plan_route(
-            [-50.0, -50.0, 0.0], [400.0, 400.0, 0.0], circles, turning_radius=3.0, search="exact"
+            [-50.0, -50.0, 0.0],
+            [400.0, 400.0, 0.0],
+            circles,
+            turning_radius=3.0,
+            options=planning.PlannerOptions(search="exact"),
         )
     assert time.perf_counter() - t0 < 1.0
     # within the bound the exact search still runs (and agrees with auto, which is exact here)
     few = circles[:4]
-    exact = planning.plan_route([-50.0, -50.0, 0.0], [400.0, 400.0, 0.0], few,
-                                turning_radius=3.0, search="exact", angle_samples=12)  # fmt: skip
-    auto = planning.plan_route([-50.0, -50.0, 0.0], [400.0, 400.0, 0.0], few,
-                               turning_radius=3.0, angle_samples=12)  # fmt: skip
+    ends = ([-50.0, -50.0, 0.0], [400.0, 400.0, 0.0])
+    grid = planning.PlannerOptions(search="exact", angle_samples=12)
+    exact = planning.plan_route(*ends, few, turning_radius=3.0, options=grid)
+    auto_grid = planning.PlannerOptions(angle_samples=12)
+    auto = planning.plan_route(*ends, few, turning_radius=3.0, options=auto_grid)
     assert exact.length == pytest.approx(auto.length, rel=1e-12)
 
 
@@ -88,6 +93,7 @@ def test_long_route_clearance_check_is_bounded() -> None:
     from usblkit import planning
 
     circles = np.array([[1e6, 0.0, 3.0]])
+    coarse = planning.PlannerOptions(angle_samples=8)
     route = planning.plan_route([0.0, 0.0, 0.0], [0.0, 10.0, math.pi], circles,
-                                turning_radius=3.0, angle_samples=8)  # fmt: skip
+                                turning_radius=3.0, options=coarse)  # fmt: skip
     assert route.length > 1.99e6

@@ -59,7 +59,7 @@ def test_optimal_vs_brute_force_m3(seed, mode):
 def test_fixed_order():
     pb = paper_example()
     best = pb.plan(mode="touch")
-    r = pb.plan(mode="touch", fixed_order=(2, 0, 1))
+    r = pb.plan(mode="touch", options=P.PlannerOptions(fixed_order=(2, 0, 1)))
     assert r.order == (2, 0, 1)
     assert r.info["method"] == "fixed order"
     assert r.length > best.length
@@ -86,7 +86,7 @@ def test_no_circles_is_one_dubins_leg():
 def test_scaling_and_rotation_invariance(scale, quarter):
     """L(k·problem) = k·L(problem); a rotation by a multiple of 90° (grid-aligned) keeps L."""
     pb = paper_example()
-    base = pb.plan(mode="touch", angle_samples=24).length
+    base = pb.plan(mode="touch", options=P.PlannerOptions(angle_samples=24)).length
     a = quarter * np.pi / 2
     rot = np.array([[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]])
 
@@ -101,7 +101,7 @@ def test_scaling_and_rotation_invariance(scale, quarter):
         circ,
         turning_radius=scale * RS,
         mode="touch",
-        angle_samples=24,
+        options=P.PlannerOptions(angle_samples=24),
     )
     assert_allclose(r.length, scale * base, rtol=1e-6)
 
@@ -148,11 +148,11 @@ def test_circle_covered_by_others_raises():
         ({"turning_radius": -1.0}, "turning_radius"),
         ({"turning_radius": float("nan")}, "turning_radius"),
         ({"turning_radius": RS, "mode": "fly"}, "mode"),
-        ({"turning_radius": RS, "search": "dfs"}, "search"),
-        ({"turning_radius": RS, "angle_samples": 2}, "angle_samples"),
+        ({"turning_radius": RS, "options": P.PlannerOptions(search="dfs")}, "search"),  # type: ignore[arg-type]
+        ({"turning_radius": RS, "options": P.PlannerOptions(angle_samples=2)}, "angle_samples"),
         ({"turning_radius": RS, "r_m": -1.0}, "r_m"),
-        ({"turning_radius": RS, "fixed_order": (0, 1)}, "fixed_order"),
-        ({"turning_radius": RS, "fixed_order": (0, 1, 1)}, "fixed_order"),
+        ({"turning_radius": RS, "options": P.PlannerOptions(fixed_order=(0, 1))}, "fixed_order"),
+        ({"turning_radius": RS, "options": P.PlannerOptions(fixed_order=(0, 1, 1))}, "fixed_order"),
     ],
 )
 def test_bad_arguments(kwargs, match):
@@ -178,7 +178,9 @@ def test_bad_arrays():
 def test_auto_search_switches_to_heuristic_beyond_exact_limit():
     rng = np.random.default_rng(13)
     s, g, c = random_instance(rng, 4)
-    auto = P.plan_route(s, g, c, turning_radius=RS, mode="touch", exact_limit=3)
+    auto = P.plan_route(
+        s, g, c, turning_radius=RS, mode="touch", options=P.PlannerOptions(exact_limit=3)
+    )
     assert auto.info["method"].startswith("heuristic")
     exact = P.plan_route(s, g, c, turning_radius=RS, mode="touch")
     assert exact.info["method"].startswith("exact")
@@ -193,7 +195,8 @@ def test_pruned_search_equals_brute_force_on_the_same_grid(seed, mode, m):
     """Coarse bound + leg pruning + Held–Karp give exactly the unpruned grid optimum."""
     rng = np.random.default_rng(seed)
     s, g, c = random_instance(rng, m)
-    route = P.plan_route(s, g, c, turning_radius=RS, mode=mode, refine=False, angle_samples=72)
+    grid = P.PlannerOptions(refine=False, angle_samples=72)
+    route = P.plan_route(s, g, c, turning_radius=RS, mode=mode, options=grid)
     best, order = brute_force(s, g, c, mode=mode, samples=72)
     assert_allclose(route.length, best, rtol=1e-12)
     assert route.order == order
@@ -212,12 +215,9 @@ def test_planner_stages_coarse_bound_full(mode, search):
         turning_radius=pb.turning_radius,
         mode=mode,
         r_m=0.0,
-        angle_samples=72,
-        fixed_order=None,
-        search=search,
-        exact_limit=7,
-        refine=False,
-        candidate_margin=0.0,
+        options=P.PlannerOptions(
+            angle_samples=72, search=search, exact_limit=7, refine=False, candidate_margin=0.0
+        ),
     )
     assert grid.coarse_stride == 6
     coarse = planner._coarse(sp, grid)
@@ -226,7 +226,12 @@ def test_planner_stages_coarse_bound_full(mode, search):
     best = planner._best(sp, plans)
     assert coarse[0].length >= bound >= best.discrete_length * (1 - 1e-12)
     ref = P.plan_route(
-        pb.start, pb.goal, pb.circles, turning_radius=3.0, mode=mode, search=search, refine=False
+        pb.start,
+        pb.goal,
+        pb.circles,
+        turning_radius=3.0,
+        mode=mode,
+        options=P.PlannerOptions(search=search, refine=False),
     )
     assert best.length == ref.length
     with pytest.raises(ValueError, match="no route"):

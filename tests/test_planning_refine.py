@@ -11,7 +11,7 @@ from usblkit.reproduce import paper_example
 
 def test_refinement_never_worse_than_grid():
     pb = paper_example()
-    coarse = pb.plan(refine=False)
+    coarse = pb.plan(options=P.PlannerOptions(refine=False))
     fine = pb.plan()
     assert fine.length <= coarse.length + 1e-12
     assert_allclose(coarse.length, coarse.info["discrete_length_m"], rtol=1e-12)
@@ -19,6 +19,7 @@ def test_refinement_never_worse_than_grid():
 
 def test_refine_angles_from_a_grid_point_never_lengthens():
     """refine_angles called alone: its result is <= the length at its starting angles."""
+    from usblkit.planning.graph import SearchProblem
     from usblkit.planning.refine import refine_angles
 
     pb = paper_example()
@@ -34,13 +35,17 @@ def test_refine_angles_from_a_grid_point_never_lengthens():
         order,
         th0,
         dirs,
-        start=np.asarray(pb.start),
-        goal=np.asarray(pb.goal),
-        centres=c[:, :2],
-        radii=radii,
-        rho=pb.turning_radius,
-        avoid=False,
-        tol=0.0,
+        problem=SearchProblem(
+            start=np.asarray(pb.start),
+            goal=np.asarray(pb.goal),
+            centres=c[:, :2],
+            radii=radii,
+            rho=pb.turning_radius,
+            avoid=False,
+            tol=0.0,
+            fixed_order=None,
+            exact=True,
+        ),
         half_width=0.3,
     )
     assert length <= start_len + 1e-12

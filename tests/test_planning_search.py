@@ -19,10 +19,12 @@ def test_held_karp_equals_per_order_dp(mode):
     rng = np.random.default_rng(11)
     m = 3 if mode == "avoid" else 4
     s, g, c = random_instance(rng, m)
-    kw = {"turning_radius": RS, "mode": mode, "refine": False, "angle_samples": 24}
-    exact = P.plan_route(s, g, c, **kw)
+    kw = {"turning_radius": RS, "mode": mode}
+    grid = {"refine": False, "angle_samples": 24}
+    exact = P.plan_route(s, g, c, options=P.PlannerOptions(**grid), **kw)
     per_order = [
-        P.plan_route(s, g, c, fixed_order=o, **kw).length for o in itertools.permutations(range(m))
+        P.plan_route(s, g, c, options=P.PlannerOptions(fixed_order=o, **grid), **kw).length
+        for o in itertools.permutations(range(m))
     ]
     assert_allclose(exact.length, min(per_order), rtol=1e-12)
     assert exact.info["method"].startswith("exact")
@@ -31,8 +33,12 @@ def test_held_karp_equals_per_order_dp(mode):
 def test_heuristic_matches_exact_small():
     rng = np.random.default_rng(12)
     s, g, c = random_instance(rng, 5)
-    ex = P.plan_route(s, g, c, turning_radius=RS, mode="touch", search="exact")
-    he = P.plan_route(s, g, c, turning_radius=RS, mode="touch", search="heuristic")
+    ex = P.plan_route(
+        s, g, c, turning_radius=RS, mode="touch", options=P.PlannerOptions(search="exact")
+    )
+    he = P.plan_route(
+        s, g, c, turning_radius=RS, mode="touch", options=P.PlannerOptions(search="heuristic")
+    )
     assert he.info["method"].startswith("heuristic")
     assert he.length >= ex.length * (1 - 1e-6)
     assert he.length <= ex.length * 1.02

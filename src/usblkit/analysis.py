@@ -309,7 +309,7 @@ def plan_scenario(sc: Scenario) -> tuple[planning.Route, float]:
         turning_radius=sc.usv.turning_radius,
         mode=sc.planner.mode,  # type: ignore[arg-type]
         r_m=r_m,
-        angle_samples=sc.planner.angle_samples,
+        options=planning.PlannerOptions(angle_samples=sc.planner.angle_samples),
     )
     return route, r_m
 

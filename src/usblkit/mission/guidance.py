@@ -310,8 +310,7 @@ class TourPlanner:
                     turning_radius=self.turning_radius,
                     mode=md,
                     r_m=self.standoff,
-                    angle_samples=self.angle_samples,
-                    refine=False,
+                    options=planning.PlannerOptions(angle_samples=self.angle_samples, refine=False),
                 )
             except ValueError:
                 continue

@@ -84,12 +84,13 @@ from __future__ import annotations
 import math
 
 from usblkit.planning.geometry import circle_radii, contact_poses, leg_clearance, leg_lengths
-from usblkit.planning.planner import PlanningProblem, plan_route
+from usblkit.planning.planner import PlannerOptions, PlanningProblem, plan_route
 from usblkit.planning.route import Route
 from usblkit.planning.tangent import TangentPath, tangent_path
 
 __all__ = [
     "PAPER_EXAMPLE",
+    "PlannerOptions",
     "PlanningProblem",
     "Route",
     "TangentPath",

@@ -24,9 +24,42 @@ from usblkit.planning.route import Route, RoutePlan, build_route, verify_route
 from usblkit.planning.search import chain_dp, held_karp, heuristic_orders
 from usblkit.vocab import PLANNER_MODES, PLANNER_SEARCHES
 
-__all__ = ["PlanningProblem", "plan_route"]
+__all__ = ["PlannerOptions", "PlanningProblem", "plan_route"]
 
 _COARSE_SAMPLES = 12
+
+
+@dataclass(frozen=True)
+class PlannerOptions:
+    """How :func:`plan_route` searches: angle grid, order search and refinement.
+
+    Attributes
+    ----------
+    angle_samples : int
+        Contact angles per circle of the discrete search (≥ 4); times two directions.
+    fixed_order : tuple of int, optional
+        Visit the circles in this order (a permutation of ``range(k)``) instead of searching.
+    search : {"auto", "exact", "heuristic"}
+        Order search: ``"exact"`` Held–Karp over all orders, ``"heuristic"`` nearest neighbour +
+        2-opt/or-opt, ``"auto"`` exact when k ≤ ``exact_limit``.
+    exact_limit : int
+        Largest k searched exactly by ``search="auto"``.
+    refine : bool
+        Refine the contact angles continuously after the discrete search.
+    candidate_margin : float
+        Discrete candidates (the best route ending at each circle) within this relative margin
+        of the best are refined too; the shortest refined route is returned.
+    """
+
+    angle_samples: int = 72
+    fixed_order: tuple[int, ...] | list[int] | None = None
+    search: Literal["auto", "exact", "heuristic"] = "auto"
+    exact_limit: int = 7
+    refine: bool = True
+    candidate_margin: float = 0.02
+
+
+_DEFAULT_OPTIONS = PlannerOptions()
 
 
 @dataclass(frozen=True)
@@ -67,14 +100,8 @@ def plan_route(
     turning_radius: float,
     mode: Literal["avoid", "touch"] = "avoid",
     r_m: float = 0.0,
-    angle_samples: int = 72,
-    fixed_order: tuple[int, ...] | list[int] | None = None,
-    search: Literal["auto", "exact", "heuristic"] = "auto",
-    exact_limit: int = 7,
-    refine: bool = True,
-    candidate_margin: float = 0.02,
+    options: PlannerOptions = _DEFAULT_OPTIONS,
 ) -> Route:
-    # Over 80 lines only by its numpydoc of 12 parameters; the body names the six steps.
     """Shortest USV route from ``start`` to ``goal`` touching every AUV circle (§3.4 of [1]).
 
     Parameters
@@ -92,20 +119,9 @@ def plan_route(
     r_m : float
         Optimal horizontal distance from the Fisher information [m], ≥ 0 (SPEC §4: exactly 0
         for the paper's argmax definition; other policies in :mod:`usblkit.formation`).
-    angle_samples : int
-        Contact angles per circle of the discrete search (≥ 4); times two directions.
-    fixed_order : sequence of int, optional
-        Visit the circles in this order (a permutation of ``range(k)``) instead of searching.
-    search : {"auto", "exact", "heuristic"}
-        Order search: ``"exact"`` Held–Karp over all orders, ``"heuristic"`` nearest neighbour +
-        2-opt/or-opt, ``"auto"`` exact when k ≤ ``exact_limit``.
-    exact_limit : int
-        Largest k searched exactly by ``search="auto"``.
-    refine : bool
-        Refine the contact angles continuously after the discrete search.
-    candidate_margin : float
-        Discrete candidates (the best route ending at each circle) within this relative margin
-        of the best are refined too; the shortest refined route is returned.
+    options : PlannerOptions
+        Angle grid, order search and refinement (:class:`PlannerOptions`; defaults: 72 angles,
+        ``search="auto"`` exact up to 7 circles, refined, 2 % candidate margin).
 
     Returns
     -------
@@ -118,18 +134,7 @@ def plan_route(
         boundary lies inside other circles, or no route that avoids every circle.
     """
     pb, grid = _validate(
-        start,
-        goal,
-        circles,
-        turning_radius=turning_radius,
-        mode=mode,
-        r_m=r_m,
-        angle_samples=angle_samples,
-        fixed_order=fixed_order,
-        search=search,
-        exact_limit=exact_limit,
-        refine=refine,
-        candidate_margin=candidate_margin,
+        start, goal, circles, turning_radius=turning_radius, mode=mode, r_m=r_m, options=options
     )
     if pb.n_circles == 0:
         empty = RoutePlan(0.0, (), np.empty(0), (), math.nan)
@@ -154,14 +159,11 @@ def _validate(
     turning_radius: float,
     mode: str,
     r_m: float,
-    angle_samples: int,
-    fixed_order: tuple[int, ...] | list[int] | None,
-    search: str,
-    exact_limit: int,
-    refine: bool,
-    candidate_margin: float,
+    options: PlannerOptions,
 ) -> tuple[SearchProblem, GridSettings]:
     """Check the arguments (``ValueError`` naming the first bad one) into a SearchProblem."""
+    angle_samples, fixed_order, search = options.angle_samples, options.fixed_order, options.search
+    exact_limit = options.exact_limit
     s = check_last_axis("start", as_float_array("start", start), 3)
     gl = check_last_axis("goal", as_float_array("goal", goal), 3)
     if s.shape != (3,) or gl.shape != (3,):
@@ -207,7 +209,8 @@ def _validate(
     )
     if pb.exact and fixed_order is None:
         _check_exact_cost(m, int(angle_samples))
-    return pb, GridSettings(int(angle_samples), bool(refine), float(candidate_margin))
+    grid = GridSettings(int(angle_samples), bool(options.refine), float(options.candidate_margin))
+    return pb, grid
 
 
 def _check_exact_cost(n_circles: int, angle_samples: int) -> None:
@@ -316,17 +319,7 @@ def _solve(
         dr = np.array([g.dirs[k][n] for k, n in zip(order, nodes, strict=True)])
         if refine:
             length, th = refine_angles(
-                order,
-                th,
-                dr,
-                start=pb.start,
-                goal=pb.goal,
-                centres=pb.centres,
-                radii=pb.radii,
-                rho=pb.rho,
-                avoid=pb.avoid,
-                tol=pb.tol,
-                half_width=TWO_PI * stride / samples,
+                order, th, dr, problem=pb, half_width=TWO_PI * stride / samples
             )
         out.append(RoutePlan(length, order, th, tuple(int(d) for d in dr), best_disc))
     return out

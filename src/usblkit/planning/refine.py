@@ -9,6 +9,7 @@ import numpy as np
 
 from usblkit._types import FloatArray
 from usblkit.planning.geometry import TWO_PI, contact_poses, leg_lengths
+from usblkit.planning.graph import SearchProblem
 from usblkit.planning.search import chain_dp
 
 __all__ = ["refine_angles"]
@@ -19,28 +20,28 @@ def refine_angles(
     angles: FloatArray,
     dirs: FloatArray,
     *,
-    start: FloatArray,
-    goal: FloatArray,
-    centres: FloatArray,
-    radii: FloatArray,
-    rho: float,
-    avoid: bool,
-    tol: float,
+    problem: SearchProblem,
     half_width: float,
     points: int = 17,
     min_width: float = 1e-8,
     max_iter: int = 60,
 ) -> tuple[float, FloatArray]:
-    """Shrinking-window DP over the contact angles of one order (directions kept)."""
+    """Shrinking-window DP over the contact angles of one order (directions kept).
+
+    ``problem`` gives the start and goal poses, the circles (centres [m], radii [m]), the
+    turning radius [m] and, in avoid mode, the allowed penetration [m]; ``half_width`` is the
+    initial half-width of every angle's window [rad].
+    """
+    start, goal, centres, radii = problem.start, problem.goal, problem.centres, problem.radii
     m = len(order)
     ctr = centres[list(order)]
     rad = radii[list(order)]
     dirs = np.asarray(dirs, dtype=float)
     theta = np.asarray(angles, dtype=float).copy()
     offsets = np.linspace(-1.0, 1.0, points)
-    kw: dict[str, Any] = {"turning_radius": rho}
-    if avoid:
-        kw.update(centres=centres, radii=radii, tolerance=tol)
+    kw: dict[str, Any] = {"turning_radius": problem.rho}
+    if problem.avoid:
+        kw.update(centres=centres, radii=radii, tolerance=problem.tol)
     w = np.full(m, float(half_width))  # per-angle half-width of the window [rad]
     best = math.inf
     for _ in range(max_iter):
