@@ -22,6 +22,7 @@ from usblkit import filtering, geodesy, mission, tracking
 from usblkit.cli import app
 from usblkit.cli._field import LOG_START, log_rng
 from usblkit.formats import fieldlog, missionlog
+from usblkit.formats.logwriter import LogSettings
 from usblkit.scenario import load_scenario
 
 runner = CliRunner()
@@ -117,8 +118,9 @@ def consistency(seeds: range, duration: float) -> dict[str, np.ndarray]:
         res = mission.simulate_scenario(sc, seed=seed)
         rng = log_rng(seed)
         fx = missionlog.mission_fixes(res, array=arr, range_noise=None, rng=rng)
+        log = LogSettings("nmea", LOG_START, corrupt_fraction=missionlog.CORRUPT_FRACTION)
         lines = missionlog.mission_log(
-            res, fx, fmt="nmea", origin=ORIGIN, start=LOG_START, usv_speed=sc.usv.speed, rng=rng
+            res, fx, settings=log, origin=ORIGIN, usv_speed=sc.usv.speed, rng=rng
         )
         series, *_ = fieldlog.usbl_fixes(fieldlog.read_log(lines, fmt="nmea"), origin=ORIGIN)
         for k, s in enumerate(series):

@@ -12,7 +12,7 @@ from numpy.testing import assert_allclose
 
 from usblkit import geodesy
 from usblkit.formats import evologics, fieldlog, nmea
-from usblkit.formats.logwriter import LoggedFix, write_log
+from usblkit.formats.logwriter import LoggedFix, LogSettings, UsvTrack, write_log
 
 # The classic examples of the NMEA 0183 GGA and RMC sentences (NMEA reference manuals, gpsd's
 # "NMEA 0183 revealed"): 12:35:19 UTC, 48°07.038' N 11°31.000' E, 23 March 1994.
@@ -187,8 +187,8 @@ def test_written_log_reads_back(fmt):
     ]
     start = dt.datetime(2026, 5, 4, 23, 59, 30, tzinfo=dt.UTC)
     lines = write_log(
-        fmt=fmt, start=start, usv_time=t, usv_latlon=ll[:, :2], usv_heading=heading,
-        usv_speed=2.06, fixes=fixes, rng=rng, drop_fraction=0.0, corrupt_fraction=0.0,
+        settings=LogSettings(fmt, start, drop_fraction=0.0, corrupt_fraction=0.0),
+        usv=UsvTrack(t, ll[:, :2], heading, 2.06), fixes=fixes, rng=rng,
     )  # fmt: skip
     log = fieldlog.read_log(lines, fmt=fmt)
     assert log.date_known
@@ -211,14 +211,12 @@ def test_faults_are_drawn_from_the_generator():
     t = np.arange(0.0, 200.0, 1.0)
     ll = np.column_stack([np.full(t.size, 0.75), np.full(t.size, 0.09)])
     fixes = [LoggedFix(float(ti) + 0.2, 1, 1.0, 1.0, 50.0, 1.0, 50.0) for ti in t]
-    args = dict(
-        start=dt.datetime(2026, 1, 1, tzinfo=dt.UTC), usv_time=t, usv_latlon=ll,
-        usv_heading=np.zeros(t.size), usv_speed=1.0, fixes=fixes, drop_fraction=0.05,
-        corrupt_fraction=0.05,
-    )  # fmt: skip
+    start = dt.datetime(2026, 1, 1, tzinfo=dt.UTC)
+    usv = UsvTrack(t, ll, np.zeros(t.size), 1.0)
     for fmt in ("nmea", "evologics"):
-        a = write_log(fmt=fmt, rng=np.random.default_rng(9), **args)
-        b = write_log(fmt=fmt, rng=np.random.default_rng(9), **args)
+        log = LogSettings(fmt, start, drop_fraction=0.05, corrupt_fraction=0.05)
+        a = write_log(settings=log, usv=usv, fixes=fixes, rng=np.random.default_rng(9))
+        b = write_log(settings=log, usv=usv, fixes=fixes, rng=np.random.default_rng(9))
         assert a == b
         n_total = 4 * t.size
         assert 0.9 * n_total < len(a) < n_total

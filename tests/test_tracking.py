@@ -15,7 +15,7 @@ from typer.testing import CliRunner
 from _format_checks import check_rfc7946, geojson_errors
 from usblkit import filtering, geodesy, smoothing, tracking
 from usblkit.cli import app
-from usblkit.formats.logwriter import LoggedFix, write_log
+from usblkit.formats.logwriter import LoggedFix, LogSettings, UsvTrack, write_log
 
 runner = CliRunner()
 
@@ -67,8 +67,8 @@ def _log(tmp_path: Path, fmt: str, rng) -> tuple[Path, np.ndarray, float]:
         for ti, p, u in zip(tf, noisy, usv_f, strict=True)
     ]
     lines = write_log(
-        fmt=fmt, start=dt.datetime(2026, 6, 1, 8, tzinfo=dt.UTC), usv_time=t,
-        usv_latlon=ll[:, :2], usv_heading=heading, usv_speed=0.83, fixes=fixes, rng=rng,
+        settings=LogSettings(fmt, dt.datetime(2026, 6, 1, 8, tzinfo=dt.UTC)),
+        usv=UsvTrack(t, ll[:, :2], heading, 0.83), fixes=fixes, rng=rng,
     )  # fmt: skip
     path = tmp_path / f"survey.{fmt}"
     path.write_text("\n".join(lines) + "\n")

@@ -152,7 +152,8 @@ def write_mission_log(
     folder: Path, result: Any, scenario: Any, *, origin: Any, fmt: str, seed: int
 ) -> list[str]:
     """Write the simulated field log and its truth table into ``folder``; return the names."""
-    from usblkit.formats.missionlog import mission_fixes, mission_log
+    from usblkit.formats.logwriter import LogSettings
+    from usblkit.formats.missionlog import CORRUPT_FRACTION, mission_fixes, mission_log
 
     array = scenario.array()
     c = array.sound_speed
@@ -164,10 +165,10 @@ def write_mission_log(
         range_noise=0.5 * c * timing if timing > 0 else None,
         rng=rng,
     )
+    settings = LogSettings(fmt, LOG_START, corrupt_fraction=CORRUPT_FRACTION, sound_speed=c)
     lines = mission_log(
-        result, fixes, fmt=fmt, origin=origin, start=LOG_START, usv_speed=scenario.usv.speed,
-        rng=rng, sound_speed=c,
-    )  # fmt: skip
+        result, fixes, settings=settings, origin=origin, usv_speed=scenario.usv.speed, rng=rng
+    )
     name = log_file_name(fmt)
     atomic_write_text(folder / name, "\r\n".join(lines) + "\r\n")
     buf = io.StringIO()

@@ -24,7 +24,61 @@ from usblkit.formats import evologics, nmea
 from usblkit.registry import load
 from usblkit.vocab import LOG_FORMATS, writable_log_formats
 
-__all__ = ["LogContext", "LoggedFix", "evologics_fix_line", "nmea_fix_line", "write_log"]
+__all__ = [
+    "LogContext",
+    "LogSettings",
+    "LoggedFix",
+    "UsvTrack",
+    "evologics_fix_line",
+    "nmea_fix_line",
+    "write_log",
+]
+
+
+@dataclass(frozen=True)
+class LogSettings:
+    """How a synthetic log is written: its format, its start time and its line faults.
+
+    Attributes
+    ----------
+    fmt : str
+        A log format with a writer (:data:`usblkit.vocab.LOG_FORMATS`): ``nmea``
+        (:func:`nmea_fix_line`), ``evologics`` (:func:`evologics_fix_line`).
+    start : datetime
+        UTC time of ``usv_time = 0`` (timezone-aware).
+    drop_fraction, corrupt_fraction : float
+        Fractions of the lines dropped and corrupted, in [0, 1).
+    sound_speed : float
+        For the EvoLogics propagation time [m/s].
+    """
+
+    fmt: str
+    start: dt.datetime
+    drop_fraction: float = 0.01
+    corrupt_fraction: float = 0.01
+    sound_speed: float = 1500.0
+
+
+@dataclass(frozen=True)
+class UsvTrack:
+    """The USV's logged GNSS track and heading, one row per sample.
+
+    Attributes
+    ----------
+    time : (N,) ndarray
+        Sample times [s from the log's start].
+    latlon : (N, 2) ndarray
+        Geodetic latitude and longitude [rad].
+    heading : (N,) ndarray
+        True heading [rad].
+    speed : float
+        Speed over ground written in RMC [m/s].
+    """
+
+    time: FloatArray
+    latlon: FloatArray
+    heading: FloatArray
+    speed: float
 
 
 @dataclass(frozen=True)
@@ -110,41 +164,28 @@ def _corrupt(line: str, rng: np.random.Generator) -> str:
 
 def write_log(
     *,
-    fmt: str,
-    start: dt.datetime,
-    usv_time: FloatArray,
-    usv_latlon: FloatArray,
-    usv_heading: FloatArray,
-    usv_speed: float,
+    settings: LogSettings,
+    usv: UsvTrack,
     fixes: Sequence[LoggedFix],
     rng: np.random.Generator,
-    drop_fraction: float = 0.01,
-    corrupt_fraction: float = 0.01,
-    sound_speed: float = 1500.0,
 ) -> list[str]:
     """The lines of a synthetic log (module docstring).
 
     Parameters
     ----------
-    fmt : str
-        A log format with a writer (:data:`usblkit.vocab.LOG_FORMATS`): ``nmea``
-        (:func:`nmea_fix_line`), ``evologics`` (:func:`evologics_fix_line`).
-    start : datetime
-        UTC time of ``usv_time = 0`` (timezone-aware).
-    usv_time : (N,) [s]
-    usv_latlon : (N, 2) [rad]
-    usv_heading : (N,)
-        True heading [rad].
-    usv_speed : float
-        Written in RMC [m/s].
+    settings : LogSettings
+        Format, start time (UTC of ``usv.time = 0``), dropped and corrupted fractions and the
+        sound speed of the EvoLogics propagation time [m/s].
+    usv : UsvTrack
+        The USV's GNSS track [rad], true heading [rad] and speed [m/s].
     fixes : sequence of LoggedFix
     rng : numpy.random.Generator
         Draws the dropped and corrupted lines.
-    drop_fraction, corrupt_fraction : float
-        In [0, 1).
-    sound_speed : float
-        For the EvoLogics propagation time [m/s].
     """
+    fmt, start = settings.fmt, settings.start
+    usv_time, usv_latlon, usv_heading, usv_speed = usv.time, usv.latlon, usv.heading, usv.speed
+    drop_fraction, corrupt_fraction = settings.drop_fraction, settings.corrupt_fraction
+    sound_speed = settings.sound_speed
     writable = writable_log_formats()
     if fmt not in writable:
         allowed = ", ".join(map(repr, writable))

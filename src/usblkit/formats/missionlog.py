@@ -21,7 +21,6 @@ AUV's true, estimated and dead-reckoned tracks, its EKF estimates at the fix ste
 
 from __future__ import annotations
 
-import datetime as dt
 import math
 from dataclasses import dataclass
 from typing import Any
@@ -31,13 +30,15 @@ import numpy as np
 from usblkit import geodesy
 from usblkit._types import FloatArray
 from usblkit.formats.features import GeoFeature, circle_ring, ellipse_ring, local_feature
-from usblkit.formats.logwriter import LoggedFix, write_log
+from usblkit.formats.logwriter import LoggedFix, LogSettings, UsvTrack, write_log
 from usblkit.usbl import UsblArray
 
-__all__ = ["MissionFixes", "mission_features", "mission_fixes", "mission_log"]
+__all__ = ["CORRUPT_FRACTION", "MissionFixes", "mission_features", "mission_fixes", "mission_log"]
 
 #: Spawn key of the log's random stream under the run's seed (distinct from the mission's).
 LOG_SPAWN_KEY = (0x1057,)
+#: Fraction of a simulated mission log's lines corrupted (half the writer's default).
+CORRUPT_FRACTION = 0.005
 
 
 @dataclass(frozen=True, eq=False)
@@ -122,18 +123,16 @@ def mission_log(
     result: Any,
     fixes: MissionFixes,
     *,
-    fmt: str,
+    settings: LogSettings,
     origin: geodesy.GeodeticOrigin,
-    start: dt.datetime,
     usv_speed: float,
     rng: np.random.Generator,
-    drop_fraction: float = 0.01,
-    corrupt_fraction: float = 0.005,
-    sound_speed: float = 1500.0,
 ) -> list[str]:
     """The log lines of a mission (``nmea``: ``$PSIMSSB``, ``evologics``: ``USBLLONG``).
 
-    The transponder addresses are 1, 2, ... (``B01``, ``B02``, ...) in the AUV order.
+    The transponder addresses are 1, 2, ... (``B01``, ``B02``, ...) in the AUV order;
+    ``settings`` gives the format, start time, line faults (a mission log:
+    :data:`CORRUPT_FRACTION`) and sound speed [m/s]; ``usv_speed`` [m/s] is written in RMC.
     """
     times = np.asarray(result.times, dtype=float)
     pose = np.asarray(result.usv_pose, dtype=float)
@@ -152,11 +151,8 @@ def mission_log(
             strict=True,
         )
     ]  # fmt: skip
-    return write_log(
-        fmt=fmt, start=start, usv_time=times, usv_latlon=llh[:, :2], usv_heading=true_heading,
-        usv_speed=usv_speed, fixes=logged, rng=rng, drop_fraction=drop_fraction,
-        corrupt_fraction=corrupt_fraction, sound_speed=sound_speed,
-    )  # fmt: skip
+    usv = UsvTrack(times, llh[:, :2], true_heading, usv_speed)
+    return write_log(settings=settings, usv=usv, fixes=logged, rng=rng)
 
 
 def _every(n: int, most: int) -> np.ndarray:
