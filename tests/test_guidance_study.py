@@ -13,17 +13,18 @@ import pytest
 
 from usblkit.beyond import STUDY_SCENARIOS, guidance_study
 from usblkit.scenario import load_scenario
+from usblkit.sweep.missions import MissionSweep
 
 
 @pytest.mark.slow
 def test_info_beats_tour_on_the_survey() -> None:
-    study = guidance_study(
+    spec = MissionSweep(
         load_scenario("survey"),
         n_missions=20,
         duration=STUDY_SCENARIOS["survey"],
         formation_policies=("fixed",),
-        scheduler="processes",
     )
+    study = guidance_study(spec, scheduler="processes")
     margin, se = study.margin()["info/fixed"]
     assert margin > 2.0 * se
     dist = study.sweep.columns["usv_distance_m"]

@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import math
 import os
-from collections.abc import Callable, Iterator, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping
 from contextlib import contextmanager
 from dataclasses import dataclass
 from typing import Any
@@ -45,7 +45,7 @@ from usblkit.ocean import SoundSpeedProfile
 from usblkit.profiles import load_profile
 from usblkit.report import FigureEntry, Quantity, Table
 from usblkit.reproduce import Context, StageResult, save_stage_figure
-from usblkit.scenario import Scenario, load_scenario
+from usblkit.scenario import load_scenario
 from usblkit.sweep.missions import (
     METRICS,
     MissionSweep,
@@ -465,13 +465,8 @@ class GuidanceStudy:
 
 
 def guidance_study(
-    scenario: Scenario,
+    spec: MissionSweep,
     *,
-    n_missions: int,
-    seed: int = 0,
-    duration: float | None = None,
-    guidances: Sequence[str] = GUIDANCES,
-    formation_policies: Sequence[str] = FORMATION_POLICIES,
     scheduler: str = "threads",
     num_workers: int | None = None,
     client: Any = None,
@@ -481,19 +476,13 @@ def guidance_study(
     """Run the missions of one scenario (:func:`usblkit.sweep.missions.run_mission_sweep`)
     and one mission (the first seed, first formation policy) per guidance for the track figure.
 
-    ``executor`` (a :class:`concurrent.futures.Executor`, e.g. the process pool the sweep runs
-    on) runs the track missions next to the sweep; None: after it, in this process.
+    ``spec`` names the scenario, the guidances and formation policies compared, the missions
+    per pair, the root seed and the mission length [s]. ``executor`` (a
+    :class:`concurrent.futures.Executor`, e.g. the process pool the sweep runs on) runs the track
+    missions next to the sweep; None: after it, in this process.
     """
-    spec = MissionSweep(
-        scenario,
-        guidances=guidances,
-        formation_policies=formation_policies,
-        n_missions=n_missions,
-        seed=seed,
-        duration=duration,
-    )
     first = {spec.cell(i)[:2]: i for i in reversed(range(spec.n_cells))}
-    cells = {g: first[(g, formation_policies[0])] for g in guidances}
+    cells = {g: first[(g, spec.formation_policies[0])] for g in spec.guidances}
     pending = {g: executor.submit(spec.run_cell, i) for g, i in cells.items()} if executor else {}
     sweep = run_mission_sweep(
         spec, scheduler=scheduler, num_workers=num_workers, client=client, progress=progress

@@ -96,6 +96,7 @@ def compare_guidance(
     from usblkit.beyond import STUDY_SCENARIOS, guidance_study, guidance_table
     from usblkit.figures._common import save_figure
     from usblkit.figures.guidance import plot_guidance
+    from usblkit.sweep.missions import MissionSweep
 
     assert STUDY_SCENARIOS == defaults
     results: dict[str, Any] = {"missions": missions, "seed": seed, "scenarios": {}}
@@ -109,13 +110,16 @@ def compare_guidance(
                 else (tuple(FORMATION_POLICIES) if name == names[0] else ("fixed",))
             )
             with working(f"compare-guidance {sc.name}", unit="missions") as step:
-                study = guidance_study(
+                spec = MissionSweep(
                     sc,
                     guidances=tuple(map(str, guidances or GUIDANCES)),
                     formation_policies=policies,
                     n_missions=missions,
                     seed=seed,
                     duration=length,
+                )
+                study = guidance_study(
+                    spec,
                     scheduler=scheduler,
                     num_workers=workers,
                     progress=step,
