@@ -552,7 +552,7 @@ def simulate_measurements(
     )
     psi = as_float_array("heading", heading)
     u, v, z, S, psi_b, usv_b = _batched_geometry(usv_xy, auv_xyz, psi)
-    return _measure(consts, u, v, z, S, psi_b, usv_b, noise.phase, _sample_shape(size), rng)
+    return _measure(consts, (u, v, z, S), psi_b, usv_b, noise.phase, _sample_shape(size), rng)
 
 
 @dataclass(frozen=True)
@@ -614,22 +614,23 @@ def measure_one(
     z = auv_xyz[2:3]
     S = np.sqrt(u * u + v * v + z * z)
     psi = np.asarray(heading, dtype=float)
-    return _measure(consts, u, v, z, S, psi, usv_xy, phase_noise, (), rng)
+    return _measure(consts, (u, v, z, S), psi, usv_xy, phase_noise, (), rng)
 
 
 def _measure(
     consts: MeasurementConstants,
-    u: FloatArray,
-    v: FloatArray,
-    z: FloatArray,
-    S: FloatArray,
+    geometry: tuple[FloatArray, FloatArray, FloatArray, FloatArray],
     psi_b: FloatArray,
     usv_b: FloatArray,
     phase_noise: float,
     sample: tuple[int, ...],
     rng: np.random.Generator,
 ) -> Measurements:
-    """The measurement model and its draws on validated, broadcast geometry (see above)."""
+    """The measurement model and its draws on validated, broadcast geometry (see above).
+
+    ``geometry`` is (u, v, z, S) [m] of :func:`relative_geometry`, broadcast to the batch.
+    """
+    u, v, z, S = geometry
     noise, K_true, c_true, tau = consts.noise, consts.K_true, consts.c_true, consts.turnaround_delay
     # true direction in the array frame: rotate the world offset by -psi
     cos_psi, sin_psi = np.cos(psi_b)[..., None], np.sin(psi_b)[..., None]
