@@ -69,13 +69,9 @@ def run(pr):
     f = smoothing.kalman_filter(
         pr["z"],
         available=pr["ok"],
-        transition=pr["F"],
-        process_noise=pr["Q"],
-        observation=pr["H"],
-        measurement_noise=pr["R"],
+        model=smoothing.StateSpaceModel(pr["F"], pr["Q"], pr["H"], pr["R"], control=pr["u"]),
         prior_mean=pr["m0"],
         prior_covariance=pr["P0"],
-        control=pr["u"],
     )
     return f, smoothing.rts_smoother(f)
 
@@ -120,9 +116,9 @@ def test_bad_shapes_are_one_line_errors():
     pr = random_problem(np.random.default_rng(8))
     with pytest.raises(ValueError, match="transition and process_noise must have shape"):
         smoothing.kalman_filter(
-            pr["z"], available=pr["ok"], transition=pr["F"][1:], process_noise=pr["Q"],
-            observation=pr["H"], measurement_noise=pr["R"], prior_mean=pr["m0"],
-            prior_covariance=pr["P0"],
+            pr["z"], available=pr["ok"],
+            model=smoothing.StateSpaceModel(pr["F"][1:], pr["Q"], pr["H"], pr["R"]),
+            prior_mean=pr["m0"], prior_covariance=pr["P0"],
         )  # fmt: skip
 
 

@@ -63,10 +63,36 @@ from usblkit._validation import as_float_array, check_nonnegative
 __all__ = [
     "FilterResult",
     "SmootherResult",
+    "StateSpaceModel",
     "constant_velocity",
     "kalman_filter",
     "rts_smoother",
 ]
+
+
+@dataclass(frozen=True, eq=False)
+class StateSpaceModel:
+    """The linear-Gaussian model of one track: x_{k+1} = F_k x_k + u_k + w_k, z_k = H_k x_k + v_k.
+
+    Attributes
+    ----------
+    transition : array_like, shape (T - 1, n, n)
+        F_k from step k to k + 1.
+    process_noise : array_like, shape (T - 1, n, n)
+        Q_k, the covariance of w_k.
+    observation : array_like, shape (T, p, n) or (p, n)
+        H_k.
+    measurement_noise : array_like, shape (T, p, p)
+        R_k, the covariance of v_k (symmetric positive definite where a measurement exists).
+    control : array_like, shape (T - 1, n), optional
+        Known input u_k.
+    """
+
+    transition: ArrayLike
+    process_noise: ArrayLike
+    observation: ArrayLike
+    measurement_noise: ArrayLike
+    control: ArrayLike | None = None
 
 
 @dataclass(frozen=True, eq=False)
@@ -141,13 +167,9 @@ def kalman_filter(
     measurements: ArrayLike,
     *,
     available: ArrayLike,
-    transition: ArrayLike,
-    process_noise: ArrayLike,
-    observation: ArrayLike,
-    measurement_noise: ArrayLike,
+    model: StateSpaceModel,
     prior_mean: ArrayLike,
     prior_covariance: ArrayLike,
-    control: ArrayLike | None = None,
 ) -> FilterResult:
     """Forward Kalman filter of one track (module docstring), on :mod:`usblkit.filtering`.
 
@@ -162,25 +184,19 @@ def kalman_filter(
         z_k (any value, NaN included, where ``available`` is False).
     available : array_like of bool, shape (T,)
         Whether step k has a measurement.
-    transition : array_like, shape (T - 1, n, n)
-        F_k from step k to k + 1.
-    process_noise : array_like, shape (T - 1, n, n)
-        Q_k.
-    observation : array_like, shape (T, p, n) or (p, n)
-        H_k.
-    measurement_noise : array_like, shape (T, p, p)
-        R_k (symmetric positive definite where a measurement exists).
+    model : StateSpaceModel
+        F_k, Q_k, H_k, R_k and the optional control input u_k.
     prior_mean : array_like, shape (n,)
         m_0, the state at step 0 before its measurement.
     prior_covariance : array_like, shape (n, n)
         P_0.
-    control : array_like, shape (T - 1, n), optional
-        Known input u_k.
 
     Returns
     -------
     FilterResult
     """
+    transition, process_noise, control = model.transition, model.process_noise, model.control
+    observation, measurement_noise = model.observation, model.measurement_noise
     ok = np.asarray(available, dtype=bool)
     z = np.asarray(measurements, dtype=float)
     if z.ndim != 2 or ok.shape != z.shape[:1]:

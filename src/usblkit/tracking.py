@@ -98,10 +98,7 @@ def track_fixes(
     f = smoothing.kalman_filter(
         z,
         available=ok,
-        transition=F,
-        process_noise=Q,
-        observation=_H,
-        measurement_noise=R,
+        model=smoothing.StateSpaceModel(F, Q, _H, R),
         prior_mean=m0,
         prior_covariance=P0,
     )
