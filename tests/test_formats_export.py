@@ -201,15 +201,11 @@ def test_qgc_plan_round_trip(route):
 def _features(route):
     wp = route_waypoints(route.legs, chord_tolerance=1.0)
     return route_features(
-        route.sample(0.1),
+        route,
         origin=ORIGIN,
-        start=route.start,
-        goal=route.goal,
-        centres=route.centres,
-        radii=route.radii,
+        sample_step=0.1,
         depths=[800.0] * 3,
         names=["AUV 1", "AUV 2", "AUV 3"],
-        turning_radius=route.turning_radius,
         waypoints=wp,
     )
 

@@ -85,17 +85,12 @@ class RouteExport:
 
     def features(self) -> list[Any]:
         """The route's GIS layers (:func:`usblkit.formats.layers.route_features`)."""
-        r = self.route
         return route_features(
-            r.sample(self.sample_step),
+            self.route,
             origin=self.origin,
-            start=r.start,
-            goal=r.goal,
-            centres=r.centres,
-            radii=r.radii,
+            sample_step=self.sample_step,
             depths=self.depths,
             names=self.names,
-            turning_radius=r.turning_radius,
             waypoints=self.waypoints(),
         )
 

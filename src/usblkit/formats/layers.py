@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -17,40 +17,39 @@ from usblkit._types import FloatArray
 from usblkit.formats.features import GeoFeature, circle_ring, ellipse_ring, local_feature
 from usblkit.formats.waypoints import Waypoints
 
+if TYPE_CHECKING:
+    from usblkit.planning import Route
+
 __all__ = ["route_features", "track_features"]
 
 
 def route_features(
-    route_poses: FloatArray,
+    route: Route,
     *,
     origin: geodesy.GeodeticOrigin,
-    start: FloatArray,
-    goal: FloatArray,
-    centres: FloatArray,
-    radii: FloatArray,
+    sample_step: float,
     depths: Sequence[float],
     names: Sequence[str],
-    turning_radius: float,
     waypoints: Waypoints | None = None,
 ) -> list[GeoFeature]:
     """Features of a route.
 
     Parameters
     ----------
-    route_poses : ndarray, (N, 3)
-        The route sampled densely (x [m], y [m], yaw [rad]).
+    route : usblkit.planning.Route
+        The planned route: its start and goal poses [m, m, rad], AUV circles (centres [m] on
+        the surface, radii r_k [m]) and turning radius r_s [m].
     origin : GeodeticOrigin
-    start, goal : ndarray, (3,)
-        USV poses [m, m, rad].
-    centres : ndarray, (k, 2)
-        AUV positions on the surface [m]; ``radii`` (k,) their circles r_k [m].
+    sample_step : float
+        Spacing of the route line's samples [m].
     depths : sequence of float
         AUV depths [m]; ``names`` their names.
-    turning_radius : float
-        r_s [m].
     waypoints : Waypoints, optional
         The autopilot waypoints, as a MultiPoint layer.
     """
+    route_poses = route.sample(sample_step)
+    start, goal, centres, radii = route.start, route.goal, route.centres, route.radii
+    turning_radius = route.turning_radius
     length = float(np.sum(np.hypot(*np.diff(route_poses[:, :2], axis=0).T)))
     feats = [
         local_feature(
