@@ -130,6 +130,10 @@ def usbllong(
 ) -> str:
     """A ``USBLLONG`` line; X, Y, Z are the ENU offset rotated into the transceiver's frame.
 
+    The keywords are the fields of the S2C ``USBLLONG`` notification in the order of the
+    EvoLogics manual (the rotated X, Y, Z and the attitude are derived from ``enu`` and
+    ``heading``), so they stay one keyword per field rather than a grouping of this module's.
+
     The transceiver is taken level (roll = pitch = 0) with yaw = the heading [rad], X forward,
     Y to port, Z up: :math:`X = E\\sin H + N\\cos H`, :math:`Y = -E\\cos H + N\\sin H`.
     """
