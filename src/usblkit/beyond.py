@@ -70,7 +70,6 @@ __all__ = [
     "stage_error_budget",
     "stage_guidance",
     "stages",
-    "study_mode",
 ]
 
 
@@ -386,7 +385,7 @@ def paired_power(a: Any, b: Any, *, threshold: float = 2.0) -> dict[str, float |
     verdict = "not resolved" if not resolved else ("lower" if mean_d < 0.0 else "higher")
     dof = n - 1
     p_value = float(2.0 * student_t.sf(abs(mean_d) / se, dof)) if n > 1 and se > 0.0 else 1.0
-    false_alarm = float(2.0 * student_t.sf(threshold, dof)) if n > 1 else 1.0
+    false_alarm = _false_alarm(n, threshold)
     return {
         "n_missions": n,
         "mean_difference": mean_d,
@@ -401,6 +400,12 @@ def paired_power(a: Any, b: Any, *, threshold: float = 2.0) -> dict[str, float |
         "false_alarm": false_alarm,
         "verdict": verdict,
     }
+
+
+def _false_alarm(n: int, threshold: float = 2.0) -> float:
+    """The chance that the ``threshold``-SE rule calls a zero paired difference of ``n``
+    missions a gain or loss: 2 P(T > threshold), T Student-t with n − 1 degrees of freedom."""
+    return float(2.0 * student_t.sf(threshold, n - 1)) if n > 1 else 1.0
 
 
 @dataclass(frozen=True)
@@ -468,13 +473,9 @@ def guidance_study(
     num_workers: int | None = None,
     client: Any = None,
     progress: Callable[[int, int], None] | None = None,
-    executor: Any = None,
 ) -> GuidanceStudy:
     """Run the missions of one scenario (:func:`usblkit.sweep.missions.run_mission_sweep`)
     and one mission (the first seed, first formation policy) per guidance for the track figure.
-
-    ``executor`` (a :class:`concurrent.futures.Executor`, e.g. the process pool the sweep runs
-    on) runs the track missions next to the sweep; None: after it, in this process.
     """
     spec = MissionSweep(
         scenario,
@@ -484,13 +485,10 @@ def guidance_study(
         seed=seed,
         duration=duration,
     )
-    first = {spec.cell(i)[:2]: i for i in reversed(range(spec.n_cells))}
-    cells = {g: first[(g, formation_policies[0])] for g in guidances}
-    pending = {g: executor.submit(spec.run_cell, i) for g, i in cells.items()} if executor else {}
     sweep = run_mission_sweep(
         spec, scheduler=scheduler, num_workers=num_workers, client=client, progress=progress
     )
-    tracks = {g: pending[g].result() if pending else spec.run_cell(i) for g, i in cells.items()}
+    tracks = {g: spec.run_cell(i) for g, i in _track_cells(spec).items()}
     return GuidanceStudy(sweep, tracks)
 
 
@@ -520,7 +518,7 @@ def _study_parts(ctx: Context) -> list[_StudyPart]:
     """The stage's sweeps: every policy pair on the survey, the fixed formation on the paper
     (the survey alone, 10 min, fixed formation, with ``quick``); one task per policy pair
     (its missions in one process: the station search is done once per formation shape)."""
-    n_missions = STUDY_MISSIONS[study_mode(ctx)]
+    n_missions = STUDY_MISSIONS[ctx.mode]
     parts = []
     for name, duration in STUDY_SCENARIOS.items():
         if ctx.quick and name != "survey":
@@ -659,10 +657,12 @@ def _verdict_text(p: Mapping[str, Any]) -> str:
     return f"{word}: {d:+.3f} ± {se:.3f} m (≥ {p['threshold_se']:g} SE)"
 
 
-def _guidance_report_table(study: GuidanceStudy, n_missions: int) -> Table:
+def _guidance_report_table(
+    study: GuidanceStudy, n_missions: int, power: Mapping[str, Any]
+) -> Table:
     """The report's table of mean ± SE per policy pair (the rows of :func:`guidance_table`)
     with the paired difference of the time-mean error to tour/fixed and its verdict."""
-    stats, margin, power = study.stats(), study.margin(), study.power()
+    stats, margin = study.stats(), study.margin()
     n = study.sweep.spec.n_missions
     rows = []
     for key, s in stats.items():
@@ -697,32 +697,26 @@ def _guidance_report_table(study: GuidanceStudy, n_missions: int) -> Table:
     )  # fmt: skip
 
 
-def _power_finding(study: GuidanceStudy) -> str:
-    """The comparisons of the time-mean error this run resolves (≥ 2 SE) and those it does not,
-    with the smallest difference it could resolve, in words."""
+def _power_finding(n: int, power: Mapping[str, Any]) -> str:
+    """The comparisons of the time-mean error this run of ``n`` paired missions resolves
+    (≥ 2 SE) and those it does not, with the smallest difference it could resolve, in words."""
     res, unres = [], []
-    for name, p in study.power().items():
+    for name, p in power.items():
         q = p["error_mean_m"]
         if q["verdict"] == "not resolved":
             unres.append(f"{name} (resolves ≥ {q['mdd']:.3f} m, {100 * q['mdd_fraction']:.1f} %)")
         else:
             word = "lower" if q["verdict"] == "lower" else "higher"
             res.append(f"{name} {q['mean_difference']:+.3f} ± {q['se_difference']:.3f} m ({word})")
-    n = study.sweep.spec.n_missions
     if n < 2:
         return "One mission per policy pair: no standard errors, no comparison is resolved."
-    alarm = 2.0 * float(student_t.sf(2.0, n - 1))
+    alarm = _false_alarm(n)
     return (
         f"With {n} paired missions, resolved at ≥ 2 SE of the paired differences: "
         f"{'; '.join(res) or 'none'}. Not resolved: {'; '.join(unres) or 'none'}. "
         f"At n = {n} the 2 SE rule calls a zero difference a gain or loss with probability "
         f"{alarm:.2f} (Student t, {n - 1} degrees of freedom)."
     )
-
-
-def study_mode(ctx: Context) -> str:
-    """The guidance study's size: "quick", "full" or "default" (:data:`STUDY_MISSIONS`)."""
-    return "quick" if ctx.quick else "full" if ctx.full else "default"
 
 
 def stage_guidance(ctx: Context) -> StageResult:
@@ -739,7 +733,7 @@ def stage_guidance(ctx: Context) -> StageResult:
 
 def _collect_guidance(ctx: Context, pending: Mapping[str, Any] | None) -> StageResult:
     """The stage's entries and numbers from the pending sweeps (None: run them here, serially)."""
-    mode = study_mode(ctx)
+    mode = ctx.mode
     parts = _study_parts(ctx)
     total = sum(len(p.spec.tasks()) for p in parts)
     offset = 0
@@ -802,7 +796,7 @@ def _guidance_entry(
         finding=(
             f"info's time-mean error is {100 * info[0]:.1f} % ± {100 * info[1]:.1f} % "
             f"lower than tour's (paired missions; negative: higher){said}. "
-            f"{_power_finding(study)}{more}"
+            f"{_power_finding(n_missions, power)}{more}"
         ),
         verdict="new",
         headline=(
@@ -813,7 +807,7 @@ def _guidance_entry(
             Quantity(f"time-mean error, {key}", s["error_mean_m"][0], "m", "measured")
             for key, s in stats.items()
         ),
-        tables=(_guidance_report_table(study, n_missions),),
+        tables=(_guidance_report_table(study, n_missions, power),),
         section="Beyond the paper",
     )
     return entry, numbers

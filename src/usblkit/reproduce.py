@@ -144,6 +144,12 @@ class Context:
     #: runs); None: no hook, or the stage is called on its own.
     prepared: Any = field(default=None, repr=False)
 
+    @property
+    def mode(self) -> str:
+        """The run's size: ``"quick"``, ``"full"`` or ``"default"`` (e.g. the guidance study's
+        :data:`usblkit.beyond.STUDY_MISSIONS`)."""
+        return "quick" if self.quick else "full" if self.full else "default"
+
 
 @dataclass(frozen=True)
 class StageResult:
@@ -1055,12 +1061,11 @@ def reproduce(
     if tick is not None:
         ctx = replace(ctx, tick=tick)
     figures: list[FigureEntry] = []
-    mode = "quick" if quick else "full" if full else "default"
     results: dict[str, Any] = {
         "scenario": scenario.name,
         "seed": seed,
         "quick": quick,
-        "mode": mode,
+        "mode": ctx.mode,
     }
     run = [*all_stages(), *extra_stages]
     with ExitStack() as hooks:

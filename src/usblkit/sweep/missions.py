@@ -155,21 +155,31 @@ def run_mission_task(
     spec: MissionSweep, task_id: int, cells: range
 ) -> tuple[int, dict[str, np.ndarray]]:
     """One task: the metrics of its cells, stacked (what a Dask worker runs)."""
-    rows = [mission_metrics(spec.run_cell(i)) for i in cells]
-    out = {name: np.stack([r[name] for r in rows]) for name in rows[0]}
-    out["cell_index"] = np.arange(cells.start, cells.stop)
-    return task_id, out
+    return task_id, _task_columns(spec, cells, ())[0]
 
 
 def run_mission_task_keeping(
     spec: MissionSweep, task_id: int, cells: range, keep: Collection[int]
 ) -> tuple[int, dict[str, np.ndarray], dict[int, MissionResult]]:
     """:func:`run_mission_task`, also returning the whole result of the cells in ``keep``."""
-    results = {i: spec.run_cell(i) for i in cells}
-    rows = [mission_metrics(results[i]) for i in cells]
+    columns, kept = _task_columns(spec, cells, keep)
+    return task_id, columns, kept
+
+
+def _task_columns(
+    spec: MissionSweep, cells: range, keep: Collection[int]
+) -> tuple[dict[str, np.ndarray], dict[int, MissionResult]]:
+    """The stacked metrics of ``cells`` (one mission each) and the results of those in ``keep``
+    (the others are dropped as soon as their metrics are taken)."""
+    rows, kept = [], {}
+    for i in cells:
+        result = spec.run_cell(i)
+        rows.append(mission_metrics(result))
+        if i in keep:
+            kept[i] = result
     out = {name: np.stack([r[name] for r in rows]) for name in rows[0]}
     out["cell_index"] = np.arange(cells.start, cells.stop)
-    return task_id, out, {i: r for i, r in results.items() if i in keep}
+    return out, kept
 
 
 def _assemble(spec: MissionSweep, parts: Sequence[Mapping[str, np.ndarray]]) -> dict[str, Any]:
