@@ -211,6 +211,21 @@ def test_fix_round_trip(profile: ocean.SoundSpeedProfile) -> None:
         assert np.max(np.linalg.norm(straight - AUVS, axis=-1)) > 1.0
 
 
+@pytest.mark.parametrize("pitch", [0.0, 0.02, -0.02])
+@pytest.mark.parametrize("straight", [False, True])
+def test_phases_without_a_direction_give_no_fix_on_a_tilted_array(pitch, straight) -> None:
+    """(dphi_x² + dphi_y²)/K² > 1 is no direction: no fix whatever the attitude (a bow-down
+    array used to turn the clipped vector (a, b, 0) below the horizon and return a fix)."""
+    K = SEA_ARRAY.wavenumber_spacing_at(1500.0)
+    dphi = np.array([[[1.05 * K, 0.0], [0.6 * K, 0.0]]])
+    fix = usbl.position_from_phases_and_time_at_sea(
+        dphi, np.array([[0.5, 0.5]]), antenna_xyz=[0.0, 0.0, 0.0], array=SEA_ARRAY,
+        profile=ISO, attitude=usbl.Attitude(pitch=pitch), straight_rays=straight,
+    )  # fmt: skip
+    assert np.all(np.isnan(fix[0, 0]))
+    assert np.all(np.isfinite(fix[0, 1]))  # a = 0.6: 53° below the array plane
+
+
 def test_speed_offset_per_ping_equals_shifted_profiles() -> None:
     offs = np.array([-2.0, 0.0, 3.0])
     m = usbl.sea_measurements(ANT, AUVS, profile=MUNK, installation=INST, speed_offset=offs,

@@ -1208,20 +1208,21 @@ def position_from_phases_and_time_at_sea(
     Returns
     -------
     ndarray, shape (..., m, 3)
-        AUV (east, north, depth) [m]; NaN where the direction is not below the horizon or the
-        ray turns before the travel time is used up.
+        AUV (east, north, depth) [m]; NaN where the phases give no direction
+        ((dphi_x² + dphi_y²)/K² >= 1, whatever the attitude), the direction is not below the
+        horizon or the ray turns before the travel time is used up.
     """
     pose = array_pose(antenna_xyz, attitude=attitude, installation=installation)
     za = pose.position[..., 2]
     K = _wavenumber_at(array, profile, za, speed_offset)[..., None]
     off = np.asarray(speed_offset, dtype=float)
-    a, b, c_a, _ = _array_direction(dphi, K)  # as the paper's fix (Eqs. 10-12)
+    a, b, c_a, r2 = _array_direction(dphi, K)  # as the paper's fix (Eqs. 10-12)
     T = check_nonnegative("travel_time", travel_time, unit="s")
     n_a = np.stack([a, b, -c_a], axis=-1)
     n_enu = np.einsum("...ij,...kj->...ki", pose.rotation, n_a)
     n = _FLIP * n_enu  # END
     horiz = np.hypot(n[..., 0], n[..., 1])
-    down = n[..., 2] > 0.0
+    down = (n[..., 2] > 0.0) & (r2 < 1.0)  # a² + b² >= 1 is no direction, tilted or not
     az = np.arctan2(n[..., 1], n[..., 0])
     theta = np.arctan2(n[..., 2], horiz)
     origin = pose.position[..., None, :]
