@@ -39,7 +39,13 @@ from usblkit.calibration import (
     compare_patterns,
     pattern_track,
 )
-from usblkit.error_budget import ILLUSTRATIVE_NOISE, ErrorBudget, error_budget
+from usblkit.error_budget import (
+    ILLUSTRATIVE_NOISE,
+    STATUS,
+    ErrorBudget,
+    LinearityCheck,
+    error_budget,
+)
 from usblkit.fisher import SeaNoise
 from usblkit.ocean import SoundSpeedProfile
 from usblkit.profiles import load_profile
@@ -128,24 +134,38 @@ def _budget_entry(
     )
     files = save_stage_figure(ctx, fig, stem)
     at = budget.at(slant_range=slant_range, elevation=elevation)
+    src = at["sources"]
     numbers: dict[str, Any] = {
         "profile": budget.profile_name,
         "array_depth_m": budget.array_depth,
         "reference_slant_range_m": slant_range,
         "reference_elevation_deg": math.degrees(elevation),
-        **{f"{name} [m]": round(v["bias_m" if name == "refraction ignored" else "sigma_m"], 4)
-           for name, v in at.items()},
+        "reference_status": at["status"],
+        **{f"{name} [m]": round(v["bias_m" if v["kind"] == "model" else "sigma_m"], 4)
+           for name, v in src.items()},
+        "total [m]": round(at["totals"]["sigma_m"], 4),
+        "DRMS [m]": round(at["totals"]["drms_m"], 4),
+        "2DRMS [m]": round(at["totals"]["twice_drms_m"], 4),
+        "points by status": {
+            name: int(np.count_nonzero(budget.status == k)) for k, name in enumerate(STATUS)
+        },
+        "monte_carlo_samples": budget.check.samples,
     }  # fmt: skip
     entry = FigureEntry(
         key=key,
         title=f"Beyond the paper: error budget, {description}",
         caption=(
-            "3-D position error of a one-AUV USBL fix (phases + travel time, ray-traced) per "
-            "source, as % of slant range: 1σ of phase noise (the paper's σ), timing, heading, "
-            "roll/pitch, misalignment residual and a sound-speed offset (propagated through the "
-            "exact at-sea Jacobian), and the bias of a straight-ray fix that ignores refraction "
-            "(dashed, exact). (a) vs slant range at one elevation, (b) vs elevation at one "
-            "slant range; gaps are shadow zones or below the profile."
+            "Position error of a one-AUV USBL fix (phases + travel time, ray-traced) per "
+            "source, as % of slant range: 1σ of phase noise (the paper's σ), timing, heading "
+            "and roll/pitch (noise: redrawn every ping), the misalignment residual and a "
+            "sound-speed offset (biases: fixed over a mission), and the bias of a straight-ray "
+            "fix that ignores refraction (dashed, exact). Each point is checked: where the "
+            "first order (the exact at-sea Jacobian) fails, the value is a Monte Carlo's "
+            f"({budget.check.samples} draws; hollow markers) with its share of fixes without "
+            "a solution. (a) vs slant range at one elevation, (b) vs elevation at one slant "
+            "range, the total 3-D (grey) and horizontal DRMS (dotted); (c) the total on the "
+            "grid, hatched where there is no fix (shadow, below the cast); (d) the mean of N "
+            "fixes: the noise averages down, the biases do not."
         ),
         files=files,
         numbers=numbers,
@@ -153,28 +173,29 @@ def _budget_entry(
         finding="",
         verdict="new",
         headline=f"error budget, {description}",
-        quantities=_budget_quantities(budget, at, slant_range=slant_range, elevation=elevation),
+        quantities=_budget_quantities(budget, at),
         section="Beyond the paper",
     )
     return entry, numbers
 
 
-def _budget_quantities(
-    budget: ErrorBudget, at: dict[str, dict[str, float]], *, slant_range: float, elevation: float
-) -> tuple[Quantity, ...]:
-    """Each source's 1σ (or, for ignored refraction, its bias) at the grid point ``at`` used."""
-    S = float(budget.slant_range[np.argmin(np.abs(budget.slant_range - slant_range))])
-    e = float(budget.elevation[np.argmin(np.abs(budget.elevation - elevation))])
-    where = f"at $S$ = {S:.4g} m, elevation {math.degrees(e):.3g}°"
-    return tuple(
-        Quantity(
-            f"{name} ({'bias' if name == 'refraction ignored' else '1σ'}) {where}",
-            v["bias_m" if name == "refraction ignored" else "sigma_m"],
-            "m",
-            "model (bias)" if name == "refraction ignored" else "model (1σ)",
-        )
-        for name, v in at.items()
-    )
+def _budget_quantities(budget: ErrorBudget, at: dict[str, Any]) -> tuple[Quantity, ...]:
+    """Each source's 1σ (or, for ignored refraction, its bias) and the totals at ``at``."""
+    where = f"at $S$ = {at['slant_range_m']:.4g} m, elevation {at['elevation_deg']:.3g}°"
+    out = []
+    for name, v in at["sources"].items():
+        model = v["kind"] == "model"
+        first = not model and v["value_from"] == "first order"
+        how = "model (bias)" if model else "model (1σ)" if first else "measured (Monte Carlo)"
+        label = "bias" if model else f"1σ, {v['kind']}"
+        out.append(Quantity(f"{name} ({label}) {where}",
+                            v["bias_m" if model else "sigma_m"], "m", how))  # fmt: skip
+    t = at["totals"]
+    how = "model" if at["status"] == "linear" else "measured (Monte Carlo)"
+    out += [Quantity(f"total 1σ 3-D {where}", t["sigma_m"], "m", how),
+            Quantity(f"DRMS (horizontal) {where}", t["drms_m"], "m", how),
+            Quantity(f"2DRMS {where}", t["twice_drms_m"], "m", how)]  # fmt: skip
+    return tuple(out)
 
 
 def _stage_budget(
@@ -182,15 +203,17 @@ def _stage_budget(
     profile: SoundSpeedProfile,
     noise: SeaNoise,
     *,
-    slant_range: tuple[float, float],
+    slant_range: tuple[float, float, int],
     array_depth: float,
 ) -> ErrorBudget:
-    """The stage's error budget of ``profile``: a grid of slant ranges [m] and 5-90° elevation."""
-    n = 12 if ctx.quick else 30
+    """The stage's error budget of ``profile``: a grid of slant ranges (first, last [m],
+    number) and 5-90° elevation, with a small Monte Carlo where the first order fails."""
+    first, last, n = slant_range
     return error_budget(
-        slant_range=np.linspace(*slant_range, n),
+        slant_range=np.linspace(first, last, 12 if ctx.quick else n),
         elevation=np.radians(np.linspace(5.0, 90.0, 18 if not ctx.quick else 10)),
         profile=profile, noise=noise, array_depth=array_depth, array=ctx.scenario.array(),
+        check=LinearityCheck(samples=200 if ctx.quick else 300, seed=ctx.seed),
     )  # fmt: skip
 
 
@@ -199,7 +222,7 @@ def stage_error_budget(ctx: Context) -> StageResult:
     sc = ctx.scenario
     noise = SeaNoise(phase=sc.usbl.phase_noise, **ILLUSTRATIVE_NOISE)
     munk = SoundSpeedProfile.munk()
-    b_munk = _stage_budget(ctx, munk, noise, slant_range=(100.0, 3000.0), array_depth=5.0)
+    b_munk = _stage_budget(ctx, munk, noise, slant_range=(200.0, 3000.0, 15), array_depth=5.0)
     e_munk, n_munk = _budget_entry(
         ctx, b_munk, key="error-budget-munk", stem="beyond_error_budget_munk",
         elevation=math.radians(30.0), slant_range=1000.0,
@@ -218,10 +241,12 @@ def stage_error_budget(ctx: Context) -> StageResult:
         f"an AUV at 800 m depth by {t1:.0f} m at 1 km horizontal distance and {t3:.0f} m at "
         f"3 km (horizontal part {h1:.0f} m and {h3:.0f} m; the rest is depth): an order of "
         "magnitude above the attitude and installation terms. With the paper's σ = "
-        f"{sc.usbl.phase_noise:g} rad the phase noise is still the largest random term.",
+        f"{sc.usbl.phase_noise:g} rad the phase noise is still the largest random term. "
+        + _low_elevation_finding(b_munk, slant_range=2000.0),
     )
+    n_munk["low_elevation"] = _low_elevation_numbers(b_munk, slant_range=2000.0)
     baltic = load_profile("baltic-ctd")
-    b_balt = _stage_budget(ctx, baltic, noise, slant_range=(20.0, 500.0), array_depth=2.0)
+    b_balt = _stage_budget(ctx, baltic, noise, slant_range=(20.0, 500.0, 25), array_depth=2.0)
     e_balt, n_balt = _budget_entry(
         ctx, b_balt, key="error-budget-baltic", stem="beyond_error_budget_baltic",
         elevation=math.radians(10.0), slant_range=200.0,
@@ -236,6 +261,41 @@ def stage_error_budget(ctx: Context) -> StageResult:
         "bias in shallow water even at short range.",
     )
     return StageResult((e_munk, e_balt), {"error_budget": {"munk": n_munk, "baltic": n_balt}})
+
+
+def _low_elevation_numbers(budget: ErrorBudget, *, slant_range: float) -> dict[str, Any]:
+    """The phase term at the lowest elevation and ``slant_range`` (nearest grid point): first
+    order, Monte Carlo, share without a fix; the lowest elevation where every slant range
+    passes the check."""
+    at = budget.at(slant_range=slant_range, elevation=float(budget.elevation[0]))
+    phase = at["sources"]["phase noise"]
+    fine = np.all(budget.point_linear | (budget.status >= STATUS.index("shadow")), axis=1)
+    ok = np.flatnonzero(fine & np.all(np.isfinite(budget.linear_sigma[0]), axis=1))
+    return {
+        "elevation_deg": at["elevation_deg"],
+        "slant_range_m": at["slant_range_m"],
+        "phase_first_order_m": phase["linear_sigma_m"],
+        "phase_m": phase["sigma_m"],
+        "phase_value_from": phase["value_from"],
+        "phase_no_solution_share": phase["monte_carlo_no_solution_share"],
+        "first_order_holds_from_deg": float(np.degrees(budget.elevation[ok[0]]))
+        if ok.size
+        else math.nan,
+    }
+
+
+def _low_elevation_finding(budget: ErrorBudget, *, slant_range: float) -> str:
+    n = _low_elevation_numbers(budget, slant_range=slant_range)
+    where = f"at {n['elevation_deg']:.3g}° and {n['slant_range_m']:.4g} m"
+    if n["phase_value_from"] == "first order":
+        return f"The first order holds {where}."
+    return (
+        f"The first order is wrong near the horizon: {where} it gives a phase term of "
+        f"{n['phase_first_order_m']:.3g} m, while a Monte Carlo finds "
+        f"{100 * n['phase_no_solution_share']:.2g} % of the fixes without a solution (the "
+        f"measured direction above the horizon) and {n['phase_m']:.3g} m RMS for the rest; "
+        f"it holds at every slant range from {n['first_order_holds_from_deg']:.3g}° up."
+    )
 
 
 def _with_finding(entry: FigureEntry, finding: str) -> FigureEntry:

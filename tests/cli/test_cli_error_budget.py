@@ -1,5 +1,6 @@
 """CLI: ``usblkit error-budget`` through Typer's CliRunner (closed forms for the numbers, an
-independent CSV reader for the table, one-line errors and no partial output)."""
+independent CSV reader for the table, one-line errors and no partial output, a profile that
+does not reach the geometry refused or its points labelled)."""
 
 from __future__ import annotations
 
@@ -26,9 +27,17 @@ def test_cli_error_budget_paper_and_munk(tmp_path: Path) -> None:
     assert data["provenance"]["command"] == "error-budget"
     at = data["at_reference_point"]
     s, e = 1000.0, math.radians(30.0)
+    phase = at["sources"]["phase noise"]
     assert_allclose(
-        at["phase noise"]["sigma_m"], s * 0.01 / K * math.sqrt(2 + 1 / math.tan(e) ** 2), rtol=2e-2
+        phase["sigma_m"], s * 0.01 / K * math.sqrt(2 + 1 / math.tan(e) ** 2), rtol=2e-2
     )  # nearest grid point: S = 1000 exactly, e = 30 deg exactly
+    assert_allclose(phase["horizontal_sigma_m"], s * 0.01 / K * math.sqrt(2), rtol=1e-9)
+    assert at["status"] == "linear"
+    assert phase["value_from"] == "first order"
+    assert phase["kind"] == "noise"
+    assert at["sources"]["sound-speed error"]["kind"] == "bias"
+    assert_allclose(at["totals"]["twice_drms_m"], 2 * at["totals"]["drms_m"], rtol=1e-15)
+    assert data["budget"]["status"][0][0] == "monte-carlo"  # 5° below the horizontal
     out = tmp_path / "eb"
     res = runner.invoke(
         app,
@@ -38,6 +47,8 @@ def test_cli_error_budget_paper_and_munk(tmp_path: Path) -> None:
             "munk",
             "--array-depth-m",
             "5",
+            "--mc-samples",
+            "100",
             "--out",
             str(out),
         ],
@@ -70,7 +81,7 @@ def test_cli_error_budget_reads_the_scenarios_at_sea_keys(tmp_path: Path) -> Non
     assert data["array_depth_m"] == pytest.approx(4.0)
     assert data["noise"]["heading_deg"] == pytest.approx(0.5)
     # heading term = sigma_psi * p, p = S cos(e) (the array's own depth does not matter)
-    at = data["at_reference_point"]["heading"]["sigma_m"]
+    at = data["at_reference_point"]["sources"]["heading"]["sigma_m"]
     assert_allclose(at, math.radians(0.5) * 1000.0 * math.cos(math.radians(30.0)), rtol=1e-6)
 
 
@@ -85,6 +96,8 @@ def test_cli_error_budget_reads_the_scenarios_at_sea_keys(tmp_path: Path) -> Non
         (["--sound-speed-profile", "nowhere"], "not a named profile"),
         (["--elevation-deg", "95"], "--elevation-deg must be in (0, 90] deg; got 95"),
         (["--plot", "x.txt"], "must end in .png"),
+        (["--mc-samples", "10"], "--mc-samples must be in [100, 20000] draws; got 10"),
+        (["--linearity-tolerance", "0"], "--linearity-tolerance must be in (0, 1]; got 0"),
     ],
 )
 def test_cli_error_budget_bad_input(args: list[str], message: str, tmp_path: Path) -> None:
@@ -93,3 +106,52 @@ def test_cli_error_budget_bad_input(args: list[str], message: str, tmp_path: Pat
     assert message in res.stderr
     assert "Traceback" not in res.stderr
     assert not (tmp_path / "o").exists()
+
+
+def test_cli_error_budget_table_reports_drms_and_the_monte_carlo(tmp_path: Path) -> None:
+    res = runner.invoke(app, ["error-budget", "--elevation-deg", "5", "--slant-range-m", "2000",
+                              "--mc-samples", "300"])  # fmt: skip
+    assert res.exit_code == 0, res.output
+    for word in ("DRMS", "2DRMS", "no fix", "Monte Carlo of 300 draws", "bias total"):
+        assert word in res.stdout, res.stdout
+    res = runner.invoke(app, ["error-budget", "--format", "json"])
+    assert "Mean of N fixes" not in res.stdout
+    res = runner.invoke(app, ["error-budget"])
+    assert "Mean of N fixes (3-D)" in res.stdout
+    assert "do not average down" in res.stdout
+
+
+def _short_cast(tmp_path: Path) -> Path:
+    path = tmp_path / "cast.csv"
+    path.write_text("depth_m,speed_m_s\n0,1500\n50,1495\n100,1490\n")
+    return path
+
+
+def test_cli_error_budget_refuses_a_profile_that_misses_the_reference(tmp_path: Path) -> None:
+    """A profile ending at 100 m: the default reference point (1 km, 30°) needs 505 m."""
+    out = tmp_path / "o"
+    res = runner.invoke(app, ["error-budget", "--sound-speed-profile", str(_short_cast(tmp_path)),
+                              "--array-depth-m", "5", "--out", str(out)])  # fmt: skip
+    assert res.exit_code == 2, res.output
+    assert res.stderr.count("\n") == 1, res.stderr
+    assert "puts the AUV at 505 m" in res.stderr, res.stderr
+    assert "(0-100 m)" in res.stderr, res.stderr
+    assert "nan" not in res.stdout + res.stderr
+    assert not out.exists()
+
+
+def test_cli_error_budget_labels_the_points_below_a_short_cast(tmp_path: Path) -> None:
+    res = runner.invoke(app, ["error-budget", "--sound-speed-profile", str(_short_cast(tmp_path)),
+                              "--array-depth-m", "5", "--slant-range-m", "300", "--elevation-deg",
+                              "10", "--max-slant-range-m", "600", "--format", "json"])  # fmt: skip
+    assert res.exit_code == 0, res.output
+    data = json.loads(res.stdout)
+    status = [s for row in data["budget"]["status"] for s in row]
+    assert "out-of-cast" in status
+    assert "linear" in status
+    b = data["budget"]
+    i = b["elevation_deg"].index(90.0)
+    assert b["status"][i][-1] == "out-of-cast"
+    assert b["total_sigma_m"][i][-1] is None
+    assert data["at_reference_point"]["status"] in ("linear", "monte-carlo")
+    assert data["at_reference_point"]["totals"]["sigma_m"] > 0

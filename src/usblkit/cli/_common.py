@@ -23,7 +23,7 @@ import math
 import os
 import sys
 import tempfile
-from collections.abc import Callable, Iterable, Mapping
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from enum import StrEnum
 from pathlib import Path
@@ -304,17 +304,28 @@ def atomic_write_text(path: Path, text: str) -> Path:
 
 
 def print_table(
-    title: str, rows: list[tuple[str, str]], *, headers: tuple[str, str] = ("quantity", "value")
+    title: str,
+    rows: Sequence[tuple[str, ...]],
+    *,
+    headers: tuple[str, ...] = ("quantity", "value"),
+    caption: str | None = None,
 ) -> None:
-    """Print a two-column Rich table."""
+    """Print a Rich table: the first column bold, the others right-aligned; ``caption``
+    (lines of text) below it."""
     from rich.markup import escape
     from rich.table import Table
 
-    table = Table(title=escape(title), title_justify="left")
+    table = Table(
+        title=escape(title),
+        title_justify="left",
+        caption=escape(caption) if caption else None,
+        caption_justify="left",
+    )
     table.add_column(escape(headers[0]), style="bold")
-    table.add_column(escape(headers[1]), justify="right")
-    for key, value in rows:
-        table.add_row(escape(key), escape(value))
+    for h in headers[1:]:
+        table.add_column(escape(h), justify="right")
+    for row in rows:
+        table.add_row(*(escape(v) for v in row))
     stdout.print(table)
 
 

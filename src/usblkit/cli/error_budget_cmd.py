@@ -29,7 +29,8 @@ def _check(flag: str, value: float, lo: float, hi: float, unit: str, lo_open: bo
     bad = not math.isfinite(value) or value > hi or (value <= lo if lo_open else value < lo)
     if bad:
         left = "(" if lo_open else "["
-        raise ValueError(f"{flag} must be in {left}{lo:g}, {hi:g}] {unit}; got {value:g}")
+        unit = f" {unit}" if unit else ""
+        raise ValueError(f"{flag} must be in {left}{lo:g}, {hi:g}]{unit}; got {value:g}")
 
 
 def _noise(sc: Scenario) -> Any:
@@ -76,23 +77,87 @@ def _write(folder: Path, fig: Any, budget: Any) -> None:
     c.atomic_write_text(folder / "error_budget.csv", buf.getvalue())
 
 
+def _m(v: float) -> str:
+    if not math.isfinite(v):
+        return "-"
+    return f"{v:.3g} m" if abs(v) >= 1e-6 else "0 m"  # below a micrometre: round-off
+
+
+def _pct(v: float, S: float) -> str:
+    if not math.isfinite(v):
+        return "-"
+    return f"{100.0 * v / S:.3g}" if abs(v) >= 1e-6 else "0"
+
+
+def _share(v: dict[str, Any], key: str = "monte_carlo_no_solution_share") -> str:
+    share = v.get(key, math.nan)
+    return f"{100.0 * share:.3g} %" if math.isfinite(share) else "-"
+
+
 def _table(sc: Scenario, data: dict[str, Any]) -> None:
     at, ref = data["at_reference_point"], data["reference_point"]
-    rows = [
-        (
-            name,
-            f"bias {v['bias_m']:.3g} m ({v['bias_percent']:.3g} %)"
-            if name == "refraction ignored"
-            else f"{v['sigma_m']:.3g} m ({v['sigma_percent']:.3g} %)",
-        )
-        for name, v in at.items()
-    ]
-    c.print_table(
+    S = at["slant_range_m"]
+    title = (
         f"USBL error budget ({sc.name}, {data['profile']}) at S = {ref['slant_range_m']:g} m, "
-        f"{ref['elevation_deg']:g}° below the horizontal",
-        rows,
-        headers=("source", "1σ 3-D error (bias)"),
+        f"{ref['elevation_deg']:g}° below the horizontal"
     )
+    headers = ("source", "kind", "1σ 3-D", "% of S", "horiz.", "no fix")
+    if at["status"] == "shadow":
+        rows = [("no fix", "", "-", "-", "-", "100 %")]
+        caption = "shadow: no direct ray from the array reaches the AUV at this point"
+        c.print_table(title, rows, headers=headers, caption=caption)
+        return
+    rows = []
+    first = []
+    for name, v in at["sources"].items():
+        if v["kind"] == "model":
+            rows.append((name, "model", _m(v["bias_m"]), _pct(v["bias_m"], S),
+                         _m(v["horizontal_bias_m"]), "-"))  # fmt: skip
+            continue
+        if v["value_from"] != "first order":
+            first.append(f"{name} {_m(v['linear_sigma_m'])}")
+        rows.append((name, v["kind"], _m(v["sigma_m"]), _pct(v["sigma_m"], S),
+                     _m(v["horizontal_sigma_m"]), _share(v)))  # fmt: skip
+    t = at["totals"]
+    rows.append(("noise total", "noise", _m(t["noise_sigma_m"]), _pct(t["noise_sigma_m"], S),
+                 "", ""))  # fmt: skip
+    rows.append(("bias total", "bias", _m(t["bias_sigma_m"]), _pct(t["bias_sigma_m"], S),
+                 "", ""))  # fmt: skip
+    rows.append(("total", "", _m(t["sigma_m"]), _pct(t["sigma_m"], S), _m(t["drms_m"]),
+                 _share(t)))  # fmt: skip
+    avg = at["mean_of_n_fixes"]
+    lines = [
+        "Noise is redrawn every ping, the biases stay for a mission; refraction ignored: the "
+        "exact bias of a straight-ray processor (not in the total).",
+        f"Total: ray-traced fix; DRMS {_m(t['drms_m'])}, 2DRMS {_m(t['twice_drms_m'])} "
+        "(horizontal).",
+    ]
+    if at["status"] == "linear":
+        means = ", ".join(
+            f"{n:g}: {_m(s)}" for n, s in zip(avg["n_fixes"][1:], avg["sigma_m"][1:], strict=True)
+        )
+        lines.append(f"Mean of N fixes (3-D): {means}; the biases do not average down "
+                     f"(floor {_m(avg['bias_floor_m'])}).")  # fmt: skip
+    else:
+        check = data["budget"]["check"]
+        lines.append(
+            f"The first order fails here: values from a Monte Carlo of "
+            f"{check['monte_carlo_samples']} draws per source (RMS of the fixes with a "
+            f"solution); first order (not valid): {'; '.join(first)}. The mean of N fixes is "
+            "not modelled here."
+        )
+    c.print_table(title, rows, headers=headers, caption="\n".join(lines))
+
+
+def _check_reference(ssp: Any, depth: float, ref: dict[str, float], za: float) -> None:
+    """Refuse a reference point below the profile (its numbers would not exist)."""
+    if depth > ssp.depth[-1]:
+        raise ValueError(
+            f"--slant-range-m {ref['slant_range_m']:g} at --elevation-deg "
+            f"{ref['elevation_deg']:g} puts the AUV at {depth:.6g} m (array at {za:g} m), below "
+            f"the sound-speed profile {ssp.name} ({ssp.depth[0]:g}-{ssp.depth[-1]:g} m): "
+            f"choose a point above {ssp.depth[-1]:g} m or a profile that reaches {depth:.6g} m"
+        )
 
 
 @c.guarded
@@ -130,6 +195,18 @@ def error_budget_cmd(
     slant_range_m: Annotated[
         float, _number("Slant range of panel (b) and the table", 0.0, 20000.0, "m", 1000.0)
     ] = 1000.0,
+    mc_samples: Annotated[
+        int,
+        typer.Option(
+            help="Monte Carlo draws per source at each grid point where the linearisation "
+            "fails, 100..20000 (default 500).",
+            show_default=False,
+        ),
+    ] = 500,
+    linearity_tolerance: Annotated[
+        float,
+        _number("Largest nonlinearity for the first-order value", 0.0, 1.0, "1", 0.07),
+    ] = 0.07,
     fmt: c.FormatOpt = c.OutputFormat.table,
     plot: Annotated[
         Path | None, typer.Option("--plot", help="Also write the figure (.png, .svg or .pdf).")
@@ -138,10 +215,11 @@ def error_budget_cmd(
     force: c.ForceOpt = False,
     seed: c.SeedOpt = None,
 ) -> None:
-    """Position error (1σ and bias) per source, also as % of slant range (beyond the paper).
+    """Position error per source (1σ noise, biases), 3-D and horizontal, also as % of S.
 
     Each source's σ is the option's, else the scenario's at-sea key when it is set (> 0),
-    else an illustrative survey-grade value (usblkit.error_budget.ILLUSTRATIVE_NOISE).
+    else an illustrative survey-grade value (usblkit.error_budget.ILLUSTRATIVE_NOISE). Where
+    the first order does not hold (low elevations) the value is a Monte Carlo's.
     """
     sc = c.scenario_with(scenario, given(error_budget_cmd, locals()))
     if plot is not None and plot.suffix.lower() not in (".png", ".svg", ".pdf"):
@@ -149,6 +227,8 @@ def error_budget_cmd(
     _check("--max-slant-range-m", max_slant_range_m, 10.0, 20000.0, "m")
     _check("--elevation-deg", elevation_deg, 0.0, 90.0, "deg", lo_open=True)
     _check("--slant-range-m", slant_range_m, 0.0, max_slant_range_m, "m", lo_open=True)
+    _check("--mc-samples", mc_samples, 100, 20000, "draws")
+    _check("--linearity-tolerance", linearity_tolerance, 0.0, 1.0, "", lo_open=True)
     ssp = sc.sound_speed_profile()
     plot_target = c.prepare_plot(plot)
     run = c.Run.prepare("error-budget", out, force=force, files=EB_FILES)
@@ -156,24 +236,26 @@ def error_budget_cmd(
     import numpy as np
 
     from usblkit import usbl
-    from usblkit.error_budget import error_budget
+    from usblkit.error_budget import LinearityCheck, error_budget
 
     noise, inst = _noise(sc), sc.installation()
     if array_depth_m is None:
         array_depth_m = float(usbl.array_pose(np.zeros(3), installation=inst).position[2])
-    with working("computing the error budget"):
-        budget = error_budget(
-            slant_range=np.linspace(max_slant_range_m / 30.0, max_slant_range_m, 30),
-            elevation=np.radians(np.arange(5.0, 90.1, 5.0)),
-            profile=ssp,
-            noise=noise,
-            array=sc.array(),
-            array_depth=array_depth_m,
-            installation=inst,
-        )
-    at = budget.at(slant_range=slant_range_m, elevation=math.radians(elevation_deg))
+    slant = np.linspace(max_slant_range_m / 30.0, max_slant_range_m, 30)
+    elev = np.radians(np.arange(5.0, 90.1, 5.0))
     ref = {"slant_range_m": slant_range_m, "elevation_deg": elevation_deg}
-    prov = run.provenance(sc, seed=seed)
+    Sr = float(slant[np.argmin(np.abs(slant - slant_range_m))])
+    er = float(elev[np.argmin(np.abs(elev - math.radians(elevation_deg)))])
+    _check_reference(ssp, array_depth_m + Sr * math.sin(er), ref, array_depth_m)
+    seed_value = sc.montecarlo.seed if seed is None else seed
+    check = LinearityCheck(tolerance=linearity_tolerance, samples=mc_samples, seed=seed_value)
+    with working("computing the error budget", unit="fixes") as progress:
+        budget = error_budget(
+            slant_range=slant, elevation=elev, profile=ssp, noise=noise, array=sc.array(),
+            array_depth=array_depth_m, installation=inst, check=check, progress=progress,
+        )  # fmt: skip
+    at = budget.at(slant_range=slant_range_m, elevation=math.radians(elevation_deg))
+    prov = run.provenance(sc, seed=seed_value)
     data = _data(sc, budget, at, noise, ref, prov, array_depth_m, ssp.name)
     if plot_target is not None or run.target is not None:
         from usblkit.figures._common import save_figure
