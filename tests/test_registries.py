@@ -11,6 +11,7 @@ registers the entry first, as a plug-in would.
 from __future__ import annotations
 
 import json
+import math
 import re
 import subprocess
 import sys
@@ -109,6 +110,8 @@ def test_every_reference_of_the_built_in_registries_loads() -> None:
             assert fn is None or callable(load(fn))
     for name in vocab.EXPORT_FORMATS:
         assert callable(load(vocab.EXPORT_FORMATS.get(name).writer))
+    for name in vocab.CALIBRATION_PATTERNS:
+        assert callable(vocab.CALIBRATION_PATTERNS.get(name))
     for name in REPORT_STAGES:
         assert callable(load(REPORT_STAGES.get(name).run))
     for name in COMMANDS:
@@ -467,7 +470,55 @@ def test_the_app_has_exactly_the_registered_commands() -> None:
 
 # ----------------------------------------------------------------------------------- the docs
 ARCH = (ROOT / "docs" / "architecture.md").read_text()
+# ----------------------------------------------------------------------- calibration patterns
+PATTERN_SETUP = """
+import math
+from usblkit import dubins
+from usblkit.vocab import CALIBRATION_PATTERNS
+
+def triangle(radius, turning_radius):
+    poses = [(radius * math.cos(a), radius * math.sin(a), a + math.pi / 2)
+             for a in (0.0, 2 * math.pi / 3, 4 * math.pi / 3, 0.0)]
+    return [dubins.shortest_path(p, q, turning_radius=turning_radius)
+            for p, q in zip(poses, poses[1:])]
+
+CALIBRATION_PATTERNS.add("triangle", triangle, description="a test pattern")
+"""
+
+
+def _triangle(radius: float, turning_radius: float) -> list[Any]:
+    from usblkit import dubins
+
+    poses = [(radius * math.cos(a), radius * math.sin(a), a + math.pi / 2)
+             for a in (0.0, 2 * math.pi / 3, 4 * math.pi / 3, 0.0)]  # fmt: skip
+    return [dubins.shortest_path(p, q, turning_radius=turning_radius)
+            for p, q in zip(poses, poses[1:], strict=False)]  # fmt: skip
+
+
+def test_a_new_calibration_pattern_is_a_track_and_a_bound() -> None:
+    from usblkit.calibration import PATTERNS, pattern_track
+
+    with vocab.CALIBRATION_PATTERNS.added("triangle", _triangle, description="a test pattern"):
+        assert "triangle" in PATTERNS
+        tr = pattern_track("triangle", radius=100.0, turning_radius=20.0, center=(1.0, 2.0))
+        assert len(tr.paths) == 3
+        assert tr.length > 3 * math.sqrt(3) * 100.0
+    assert "triangle" not in PATTERNS
+
+
+def test_a_new_calibration_pattern_is_a_choice_of_calibrate_plan(tmp_path: Path) -> None:
+    res = run_cli(PATTERN_SETUP, ["calibrate", "--help"], tmp_path)
+    assert res.returncode == 0, res.stderr
+    assert "triangle (a test pattern)" in " ".join(res.stdout.split())
+    args = ["calibrate", "--plan", "triangle", "--radius-m", "80", "--depth-m", "200",
+            "--sound-speed-profile", "isovelocity-1500", "--format", "json"]  # fmt: skip
+    res = run_cli(PATTERN_SETUP, args, tmp_path)
+    assert res.returncode == 0, res.stderr
+    assert json.loads(res.stdout)["pattern"] == "triangle"
+
+
 RECIPES = (
+    "calibration pattern",
     "sound-speed profile source",
     "log format",
     "route export format",
@@ -500,6 +551,7 @@ def test_the_recipes_name_real_files_and_functions() -> None:
         "vocab.LOG_FORMATS": vocab.LOG_FORMATS,
         "vocab.EXPORT_FORMATS": vocab.EXPORT_FORMATS,
         "vocab.ESTIMATOR_MODELS": vocab.ESTIMATOR_MODELS,
+        "vocab.CALIBRATION_PATTERNS": vocab.CALIBRATION_PATTERNS,
         "reproduce.REPORT_STAGES": importlib.import_module("usblkit.reproduce").REPORT_STAGES,
         "cli.COMMANDS": _app.COMMANDS,
     }

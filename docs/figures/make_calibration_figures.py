@@ -1,8 +1,8 @@
 """Figures of docs/calibration.md: residuals, Monte Carlo vs CRLB, pattern comparison.
 
 Run: ``.venv/bin/python docs/figures/make_calibration_figures.py [--trials N]``. Writes
-``calibration_residuals.png``, ``calibration_mc.png`` and ``calibration_patterns.png`` next to
-this script and prints the Monte Carlo numbers (JSON). The run: the Baltic CTD cast, a seabed
+``calibration_residuals.png``, ``calibration_quality.png``, ``calibration_mc.png`` and
+``calibration_patterns.png`` next to this script and prints the Monte Carlo numbers (JSON). The run: the Baltic CTD cast, a seabed
 transponder at 90 m, a circle of R = 100 m sailed both ways (Dubins turns of 15 m), the
 paper's array (10 kHz, 4 cm, σ = 0.01 rad), installation misalignment (0.5°, -0.3°, 2.0°).
 """
@@ -23,12 +23,13 @@ from usblkit.calibration import (
     RunSetup,
     Unknowns,
     calibrate,
+    calibration_quality,
     pattern_track,
     run_calibration_trials,
     simulate_run,
 )
 from usblkit.figures._common import save_figure
-from usblkit.figures.calibration import plot_mc_consistency, plot_residuals
+from usblkit.figures.calibration import plot_mc_consistency, plot_quality, plot_residuals
 from usblkit.profiles import load_profile
 from usblkit.reproduce import Context
 from usblkit.scenario import load_scenario
@@ -53,6 +54,9 @@ def main() -> None:
     res = calibrate(rec, unk)
     save_figure(plot_residuals(res, title="Circle calibration run (Baltic cast, 90 m): residuals"),
                 HERE / "calibration_residuals.png")  # fmt: skip
+    save_figure(plot_quality(calibration_quality(rec, res),
+                             title="Circle calibration run (Baltic cast, 90 m): quality"),
+                HERE / "calibration_quality.png")  # fmt: skip
     trials = run_calibration_trials(
         track, truth=TRUTH, setup=setup, unknowns=unk, n_trials=args.trials, rng=rng
     )

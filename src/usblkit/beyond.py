@@ -30,6 +30,7 @@ from usblkit import mission, usbl
 from usblkit.calibration import (
     PARAMETER_NAMES,
     PARAMETER_UNITS,
+    PATTERNS,
     CalibrationNoise,
     CalibrationState,
     PatternBound,
@@ -355,8 +356,8 @@ def stage_calibration_patterns(ctx: Context) -> StageResult:
     unknowns = Unknowns(depth=True, sound_speed=True)
     ship_time = pattern_track("circle", radius=radius).length / motion.speed
     bounds = compare_patterns(
-        ("circle", "circle-ccw", "box", "cross", "star", "line"), radius=radius, truth=truth,
-        setup=setup, unknowns=unknowns, ship_time=ship_time, motion=motion,
+        tuple(PATTERNS), radius=radius, truth=truth, setup=setup, unknowns=unknowns,
+        ship_time=ship_time, motion=motion,
     )  # fmt: skip
     fig = plot_pattern_comparison(
         bounds,
@@ -366,7 +367,9 @@ def stage_calibration_patterns(ctx: Context) -> StageResult:
     files = save_stage_figure(ctx, fig, "beyond_calibration_patterns")
     table = calibration_pattern_table(bounds)
     circ, box, star, line = (table[k] for k in ("circle", "box", "star", "line"))
+    clover, boxx = table["cloverleaf"], table["box-and-cross"]
     ccw = next(b for b in bounds if b.pattern == "circle-ccw").observability
+    spin = next(b for b in bounds if b.pattern == "spin").observability
     numbers: dict[str, Any] = {
         "ship_time_s": ship_time,
         "depth_m": depth,
@@ -380,7 +383,8 @@ def stage_calibration_patterns(ctx: Context) -> StageResult:
         title="Beyond the paper: which calibration pattern calibrates what",
         caption=(
             "Cramér-Rao bound (1σ) of each calibration parameter (transponder east, north, "
-            "depth; misalignment roll, pitch, yaw; sound-speed scale) for six patterns sailed "
+            "depth; misalignment roll, pitch, yaw; sound-speed scale) for every registered "
+            "pattern (the vendors' cloverleaf, box with crossing lines and spin included) sailed "
             "for the same ship time by a USV (Dubins turns, 2 m/s, a ping every "
             f"{motion.ping_interval:g} s, 2°/1° roll/pitch wave motion), ray-traced in the Munk "
             "profile with the at-sea measurement model, phase σ of the paper, 20 µs travel "
@@ -403,7 +407,14 @@ def stage_calibration_patterns(ctx: Context) -> StageResult:
             f"(rank {ccw.rank} of {len(ccw.names)}): the transponder stays on one side of the "
             "array. A straight line hardly separates roll from the across-track position "
             f"(north to {_v(line['north [m]'])} m): to first order a roll tilt moves the "
-            "bearing as an across-track offset does."
+            "bearing as an across-track offset does. The vendors' cloverleaf and box with "
+            f"crossing lines give depth to {_v(clover['depth [m]'])} and "
+            f"{_v(boxx['depth [m]'])} m and yaw to {_v(clover['yaw [deg]'])} and "
+            f"{_v(boxx['yaw [deg]'])}°; a spin on the spot alone cannot observe "
+            f"{'; '.join(' + '.join(g) for g in spin.unobservable)} (rank {spin.rank} of "
+            f"{len(spin.names)}): seen from one place the range and the elevation never change "
+            "and the transponder's bearing moves with the yaw misalignment, so a spin checks "
+            "the heading against a transponder already known."
         ),
     )
     return StageResult((entry,), {"calibration_patterns": numbers})

@@ -724,20 +724,29 @@ def _scatter(values: np.ndarray, where: np.ndarray, fill: Any = np.nan) -> np.nd
 def _monte_carlo(
     g: _Geometry, noise: SeaNoise, linear: np.ndarray, check: LinearityCheck, tick: Any
 ) -> MonteCarloCheck:
-    """The Monte Carlo of each source that fails the check, and of all together, there."""
+    """The Monte Carlo of each source that fails the check, and of all together, there.
+
+    Common random numbers: one standard normal draw (k, n, 10) for the points where any
+    source fails; a source's run uses its axes of the same draws at its points, the total all
+    of them, so the sources and the total are compared on the same noise.
+    """
     shape = (len(_RANDOM) + 1, *g.status.shape)
     stats = {name: np.full(shape, np.nan) for name in ("fail", "rms", "hrms", "se")}
+    any_fails = (~np.all(linear, axis=0)) & g.fixed
+    if not np.any(any_fails):
+        return MonteCarloCheck(stats["fail"], stats["rms"], stats["hrms"], stats["se"],
+                               samples=check.samples, seed=check.seed)  # fmt: skip
+    n = check.samples
+    W = np.random.default_rng(check.seed).standard_normal((int(any_fails.sum()), n, _N_AXES))
     runs = [(r, (~linear[r]) & g.fixed, _AXES[s]) for r, s in enumerate(_RANDOM)]
-    runs.append((len(_RANDOM), (~np.all(linear, axis=0)) & g.fixed, tuple(range(_N_AXES))))
-    seeds = np.random.SeedSequence(check.seed).spawn(len(runs))
-    for (r, where, axes), seed in zip(runs, seeds, strict=True):  # 7 runs, each vectorized
+    runs.append((len(_RANDOM), any_fails, tuple(range(_N_AXES))))
+    for r, where, axes in runs:  # 7 runs, each vectorized over its points and draws
         if not np.any(where):
             continue
-        inputs = g.kernel_inputs(noise, where)
-        k, n = inputs.auv.shape[0], check.samples
-        w = np.zeros((k, n, _N_AXES))
-        w[..., list(axes)] = np.random.default_rng(seed).standard_normal((k, n, len(axes)))
-        err = _evaluate(inputs, w, tick)
+        rows = where[any_fails]  # the run's points among those drawn
+        w = np.zeros((int(rows.sum()), n, _N_AXES))
+        w[..., list(axes)] = W[rows][..., list(axes)]
+        err = _evaluate(g.kernel_inputs(noise, where), w, tick)
         ok = np.all(np.isfinite(err), axis=-1)
         n_ok = ok.sum(axis=1)
         q3 = np.where(ok, np.sum(np.where(ok[..., None], err, 0.0) ** 2, axis=-1), 0.0)

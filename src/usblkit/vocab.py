@@ -13,6 +13,9 @@ CLI derives its choices and help texts from them at start-up without importing N
 readers and writers dispatch through them. A new entry is one ``add`` call (docs/architecture.md,
 "How to add a ...").
 
+The calibration patterns are a registry too, :data:`CALIBRATION_PATTERNS` (the vessel's
+tracks around a seabed transponder, :mod:`usblkit.calibration.patterns`).
+
 The guidance and formation policies are open registries (:mod:`usblkit.policy_registry`):
 :data:`GUIDANCES` and :data:`FORMATION_POLICIES` are live views of their names.
 
@@ -29,6 +32,7 @@ from usblkit.policy_registry import FORMATION_POLICY_REGISTRY, GUIDANCE_REGISTRY
 from usblkit.registry import Ref, Registry
 
 __all__ = [
+    "CALIBRATION_PATTERNS",
     "DEPTH_MODES",
     "ESTIMATORS",
     "ESTIMATOR_MODELS",
@@ -349,6 +353,57 @@ EXPORT_FORMATS.add(
     "kml",
     ExportFormat(Ref("usblkit.formats.exports:kml_text"), (".kml",)),
     description="KML 2.2 layers",
+)
+
+
+#: Calibration patterns (``usblkit.calibration.pattern_track``, ``usblkit calibrate --plan``):
+#: name -> ``legs(radius [m], turning_radius [m])``, the vessel's legs (Dubins paths and spins)
+#: around a transponder at the origin. A new pattern is one ``add`` call.
+CALIBRATION_PATTERNS: Registry[Any] = Registry("calibration pattern")
+CALIBRATION_PATTERNS.add(
+    "circle",
+    Ref("usblkit.calibration.patterns:circle_both_ways"),
+    description="circle of radius R counter-clockwise, then clockwise",
+)
+CALIBRATION_PATTERNS.add(
+    "circle-ccw",
+    Ref("usblkit.calibration.patterns:circle_one_way"),
+    description="circle of radius R counter-clockwise only",
+)
+CALIBRATION_PATTERNS.add(
+    "box",
+    Ref("usblkit.calibration.patterns:box_both_ways"),
+    description="square of side 2R counter-clockwise, then clockwise",
+)
+CALIBRATION_PATTERNS.add(
+    "cross",
+    Ref("usblkit.calibration.patterns:cross"),
+    description="two lines through the transponder (east, north), each both ways",
+)
+CALIBRATION_PATTERNS.add(
+    "star",
+    Ref("usblkit.calibration.patterns:star"),
+    description="four lines through the transponder at 45° steps, each both ways",
+)
+CALIBRATION_PATTERNS.add(
+    "line",
+    Ref("usblkit.calibration.patterns:line"),
+    description="one pass over the transponder, always eastwards",
+)
+CALIBRATION_PATTERNS.add(
+    "cloverleaf",
+    Ref("usblkit.calibration.patterns:cloverleaf"),
+    description="four passes over the transponder, heading N, W, S and E, joined by loops",
+)
+CALIBRATION_PATTERNS.add(
+    "box-and-cross",
+    Ref("usblkit.calibration.patterns:box_and_cross"),
+    description="square of side 2R counter-clockwise, then the two crossing lines both ways",
+)
+CALIBRATION_PATTERNS.add(
+    "spin",
+    Ref("usblkit.calibration.patterns:spin"),
+    description="holding station R east of the transponder, a full turn each way",
 )
 
 

@@ -20,6 +20,7 @@ from usblkit.calibration import (
     pattern_track,
     read_records_csv,
     simulate_run,
+    site_warnings,
 )
 from usblkit.calibration.records import CalibrationNoise
 from usblkit.profiles import load_profile
@@ -138,3 +139,84 @@ def test_bad_arguments_one_line_exit_2(run_cli, args) -> None:
     result = run_cli(args)
     assert result.exit_code == 2
     assert result.stderr.count("\n") == 1, result.stderr
+
+
+PLAN_FLAGS = ["--heading-noise-deg", "0.1", "--roll-pitch-noise-deg", "0.03",
+              "--gnss-horizontal-noise-m", "0.05", "--gnss-vertical-noise-m", "0.1",
+              "--travel-time-noise-s", "3e-5", "--lever-arm-m", "1.5,-0.4,-3"]  # fmt: skip
+
+
+@pytest.mark.parametrize("pattern", ["cloverleaf", "box-and-cross", "spin"])
+def test_plan_takes_the_noise_and_the_lever_arm(run_cli, paper_scenario, pattern) -> None:
+    args = ["calibrate", "--plan", pattern, "--radius-m", "120", "--depth-m", "300",
+            "--sound-speed-profile", "isovelocity-1500", *PLAN_FLAGS,
+            "--format", "json"]  # fmt: skip
+    result = run_cli(args)
+    assert result.exit_code == 0, result.output
+    data = json.loads(result.stdout)
+    noise = CalibrationNoise(
+        phase=paper_scenario.usbl.phase_noise, travel_time=3e-5, roll_pitch=np.radians(0.03),
+        heading=np.radians(0.1), gnss_horizontal=0.05, gnss_vertical=0.1,
+    )  # fmt: skip
+    setup = RunSetup(
+        frequency=paper_scenario.sonar.frequency, spacing=paper_scenario.usbl.spacing,
+        profile=load_profile("isovelocity-1500"), lever_arm=(1.5, -0.4, -3.0), noise=noise,
+        transponder_depth=300.0,
+    )  # fmt: skip
+    b = pattern_bound(pattern, radius=120.0, truth=CalibrationState((0.0, 0.0, 300.0)),
+                      setup=setup, unknowns=Unknowns())  # fmt: skip
+    assert_allclose(list(data["crlb_sigma"].values()), b.sigma, rtol=1e-12)
+    assert data["lever_arm_m"] == [1.5, -0.4, -3.0]
+    assert data["noise"]["heading_deg"] == pytest.approx(0.1)
+    # the box's corners reach 170 m of a 300 m depth: farther than half; the others do not
+    assert data["warnings"] == list(site_warnings(farthest=b.farthest, depth=300.0))
+    assert bool(data["warnings"]) == (pattern == "box-and-cross")
+    # the same without the flags is a different bound: the flags are used
+    plain = json.loads(run_cli(args[: args.index(PLAN_FLAGS[0])] + ["--format", "json"]).stdout)
+    assert plain["crlb_sigma"] != data["crlb_sigma"]
+
+
+def test_plan_warns_about_long_lines_and_shallow_water(run_cli) -> None:
+    result = run_cli(["calibrate", "--plan", "circle", "--radius-m", "100", "--depth-m", "40",
+                      "--sound-speed-profile", "isovelocity-1500", "--format", "json"])  # fmt: skip
+    assert result.exit_code == 0, result.output
+    data = json.loads(result.stdout)
+    assert len(data["warnings"]) == 2
+    lines = result.stderr.splitlines()
+    assert len(lines) == 2
+    assert lines[0].startswith("usblkit: warning: the vessel goes 125.8 m from the transponder")
+    assert "shallower than 50 m" in lines[1]
+
+
+def test_records_report_quality_by_heading_cluster(run_cli, records_csv, tmp_path) -> None:
+    out = tmp_path / "out"
+    result = run_cli(["calibrate", records_csv, "--format", "json", "--out", out,
+                      "--heading-noise-deg", "0.05"])  # fmt: skip
+    assert result.exit_code == 0, result.output
+    data = json.loads(result.stdout)
+    sectors = [c["sector"] for c in data["heading_clusters"]]
+    assert sectors == ["N", "NE", "E", "SE", "S", "SW", "W", "NW"]  # a circle each way
+    assert sum(c["n_pings"] for c in data["heading_clusters"]) == data["n_pings"]
+    assert data["residuals"]["share_beyond_3"] < 0.02
+    assert (out / "calibration_quality.png").stat().st_size > 10_000
+    table = run_cli(["calibrate", records_csv])
+    assert "Quality by heading cluster" in table.stdout
+    assert "Whitened residuals" in table.stdout
+
+
+@pytest.mark.parametrize(
+    ("flag", "value", "needle"),
+    [("--lever-arm-m", "1,2", "--lever-arm-m must be three numbers forward,port,up [m]"),
+     ("--lever-arm-m", "0,0,-99", "each in [-50, 50]"),
+     ("--heading-noise-deg", "-1", "--heading-noise-deg must be in [0, 10] deg; got -1"),
+     ("--phase-noise-rad", "0", "--phase-noise-rad must be in (0, 3.14159] rad; got 0"),
+     ("--yaw-rate-deg-s", "0", "--yaw-rate-deg-s must be in (0, 10] deg/s; got 0")],
+)  # fmt: skip
+def test_plan_flags_one_line_exit_2(run_cli, tmp_path, flag, value, needle) -> None:
+    out = tmp_path / "o"
+    result = run_cli(["calibrate", "--plan", "spin", "--radius-m", "50", "--depth-m", "200",
+                      flag, value, "--out", out])  # fmt: skip
+    assert result.exit_code == 2, result.output
+    assert result.stderr.count("\n") == 1, result.stderr
+    assert needle in result.stderr, result.stderr
+    assert not out.exists()

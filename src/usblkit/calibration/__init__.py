@@ -14,8 +14,13 @@ Modules, bottom up:
   (attitude and GNSS noise propagated), the Fisher information and its rank.
 * :mod:`~usblkit.calibration.solve` — :func:`calibrate`: weighted nonlinear least squares with
   :func:`scipy.optimize.least_squares`.
-* :mod:`~usblkit.calibration.patterns` — circle, box, cross, star and line as Dubins tracks,
-  simulated runs (ray-traced truth, wave motion, sensor noise) and the bound of a pattern.
+* :mod:`~usblkit.calibration.patterns` — the patterns of the registry
+  :data:`usblkit.vocab.CALIBRATION_PATTERNS` (circle, box, cross, star, line, cloverleaf,
+  box-and-cross, spin) as tracks of Dubins paths and turns on the spot, simulated runs
+  (ray-traced truth, wave motion, sensor noise) and the bound of a pattern.
+* :mod:`~usblkit.calibration.quality` — quality by heading cluster, the residual scatter and
+  the vendors' site warnings (lines within ½ the water depth, no calibration shallower than
+  50 m).
 * :mod:`~usblkit.calibration.trials` — Monte Carlo of many simulated runs against the CRLB.
 """
 
@@ -39,11 +44,20 @@ from usblkit.calibration.patterns import (
     CalibrationTruth,
     PatternBound,
     PatternTrack,
+    Spin,
     VesselMotion,
     compare_patterns,
     pattern_bound,
     pattern_track,
     simulate_run,
+)
+from usblkit.calibration.quality import (
+    CalibrationQuality,
+    HeadingCluster,
+    ResidualReport,
+    calibration_quality,
+    farthest_distance,
+    site_warnings,
 )
 from usblkit.calibration.records import (
     MIN_PINGS,
@@ -63,21 +77,27 @@ __all__ = [
     "PARAMETER_UNITS",
     "PATTERNS",
     "CalibrationNoise",
+    "CalibrationQuality",
     "CalibrationRecords",
     "CalibrationResult",
     "CalibrationState",
     "CalibrationTrials",
     "CalibrationTruth",
+    "HeadingCluster",
     "Observability",
     "PatternBound",
     "PatternTrack",
+    "ResidualReport",
     "RunSetup",
+    "Spin",
     "UnobservableError",
     "Unknowns",
     "VesselMotion",
     "calibrate",
+    "calibration_quality",
     "check_observable",
     "compare_patterns",
+    "farthest_distance",
     "fisher_information",
     "format_records_csv",
     "initial_state",
@@ -91,4 +111,5 @@ __all__ = [
     "read_records_csv",
     "run_calibration_trials",
     "simulate_run",
+    "site_warnings",
 ]

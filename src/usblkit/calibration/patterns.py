@@ -1,7 +1,9 @@
 """Calibration patterns as USV tracks, simulated calibration runs and the bound of a pattern.
 
-Patterns (centred on the transponder's horizontal position, ``radius`` R, Dubins turns of
-radius rho <= R between the legs, :mod:`usblkit.dubins`):
+Patterns are the entries of :data:`usblkit.vocab.CALIBRATION_PATTERNS` (a registry: a new
+pattern is one ``add`` call naming its legs function), each centred on the transponder's
+horizontal position, ``radius`` R, Dubins turns of radius rho <= R between the legs
+(:mod:`usblkit.dubins`):
 
 * ``circle``: the circle of radius R sailed counter-clockwise, then clockwise;
 * ``circle-ccw``: the counter-clockwise circle only (one direction);
@@ -10,14 +12,21 @@ radius rho <= R between the legs, :mod:`usblkit.dubins`):
   (length 2R each);
 * ``star``: four lines at 45° steps, each sailed both ways;
 * ``line``: one pass through the transponder along x (length 2R), always in the same
-  direction: repeated passes, the run back to the start neither logged nor counted.
+  direction: repeated passes, the run back to the start neither logged nor counted;
+* ``cloverleaf``: four passes over the transponder heading north, west, south and east (2R
+  each), joined by loops outside (the vendors' over-the-top lines);
+* ``box-and-cross``: the square counter-clockwise, then the cross (a box with crossing
+  lines);
+* ``spin``: the vessel holds station R east of the transponder (dynamic positioning) and turns
+  a full circle counter-clockwise, then one clockwise, at the motion's yaw rate (the spin test
+  of the heading and the yaw misalignment).
 
 A closed pattern is sailed repeatedly (or cut) to fill the ship time; pings every
-``ping_interval`` seconds at constant speed. A calibration run is simulated with the at-sea
-model of :mod:`usblkit.usbl`: true antenna on the track, true roll and pitch from wave motion
-(sinusoids), heading along the track, the true installation, the true water (the profile's
-speeds times the true scale, ray-traced); the records get phase, travel-time, attitude and GNSS
-noise drawn from an explicit generator.
+``ping_interval`` seconds at constant speed (and yaw rate, on the spot). A calibration run is
+simulated with the at-sea model of :mod:`usblkit.usbl`: true antenna on the track, true roll
+and pitch from wave motion (sinusoids), heading along the track, the true installation, the
+true water (the profile's speeds times the true scale, ray-traced); the records get phase,
+travel-time, attitude and GNSS noise drawn from an explicit generator.
 
 Why not the mission simulator (:mod:`usblkit.mission`): it flies a USV that tracks a moving
 AUV formation and feeds EKF fixes (its at-sea sensor draws the vessel motion at a random phase
@@ -44,12 +53,14 @@ from usblkit.calibration.model import (
 )
 from usblkit.calibration.records import CalibrationRecords, RunSetup
 from usblkit.ocean import SoundSpeedProfile
+from usblkit.vocab import CALIBRATION_PATTERNS
 
 __all__ = [
     "PATTERNS",
     "CalibrationTruth",
     "PatternBound",
     "PatternTrack",
+    "Spin",
     "VesselMotion",
     "compare_patterns",
     "pattern_bound",
@@ -57,53 +68,109 @@ __all__ = [
     "simulate_run",
 ]
 
-PATTERNS = ("circle", "circle-ccw", "box", "cross", "star", "line")
+#: The names of :data:`usblkit.vocab.CALIBRATION_PATTERNS`, read live.
+PATTERNS = CALIBRATION_PATTERNS.view()
+
+
+@dataclass(frozen=True)
+class Spin:
+    """A leg on which the vessel turns on the spot (a spin test; dynamic positioning).
+
+    Attributes
+    ----------
+    position : tuple of float
+        (east, north) of the vessel [m].
+    start_heading : float
+        [rad], CCW from east.
+    turn : float
+        Signed heading change [rad] (positive counter-clockwise).
+    """
+
+    position: tuple[float, float]
+    start_heading: float
+    turn: float
+
+    @property
+    def length(self) -> float:
+        """Distance sailed [m]: none."""
+        return 0.0
+
+    def moved(self, dx: float, dy: float) -> Spin:
+        """The same leg ``(dx, dy)`` [m] away."""
+        return Spin((self.position[0] + dx, self.position[1] + dy), self.start_heading, self.turn)
+
+
+Leg = dubins.DubinsPath | Spin
 
 
 @dataclass(frozen=True)
 class PatternTrack:
-    """A pattern as a chain of Dubins paths.
+    """A pattern as a chain of legs: Dubins paths and spins on the spot.
 
     Attributes
     ----------
     name : str
-    paths : tuple of DubinsPath
-        Consecutive paths (each ends where the next starts).
+    paths : tuple of DubinsPath or Spin
+        Consecutive legs (each ends where the next starts).
     closed : bool
         Whether the chain ends at its start pose (then it can be sailed repeatedly).
     """
 
     name: str
-    paths: tuple[dubins.DubinsPath, ...]
+    paths: tuple[Leg, ...]
     closed: bool
 
     @property
     def length(self) -> float:
-        """Length of one cycle [m]."""
+        """Distance sailed in one cycle [m] (a spin sails none)."""
         return float(sum(p.length for p in self.paths))
 
-    def poses_at(self, arclength: ArrayLike) -> FloatArray:
-        """Poses (x [m], y [m], heading [rad]) at arc lengths [m], shape (n, 3).
+    def _durations(self, speed: float, yaw_rate: float) -> FloatArray:
+        return np.array(
+            [abs(p.turn) / yaw_rate if isinstance(p, Spin) else p.length / speed
+             for p in self.paths]
+        )  # fmt: skip
+
+    def duration(self, *, speed: float, yaw_rate: float) -> float:
+        """Time of one cycle [s] at ``speed`` [m/s] and, on the spot, ``yaw_rate`` [rad/s]."""
+        return float(np.sum(self._durations(speed, yaw_rate)))
+
+    def poses_at_time(self, time: ArrayLike, *, speed: float, yaw_rate: float) -> FloatArray:
+        """Poses (x [m], y [m], heading [rad]) at times [s] from the start, shape (n, 3).
 
         A closed pattern wraps around (sailed again); an open one must not be exceeded.
         """
-        s = np.atleast_1d(np.asarray(arclength, dtype=float))
-        total = self.length
+        t = np.atleast_1d(np.asarray(time, dtype=float))
+        d = self._durations(speed, yaw_rate)
+        total = float(d.sum())
         if self.closed:
-            s = np.mod(s, total)
-        elif np.any(s > total * (1.0 + 1e-12)):
+            t = np.mod(t, total)
+        elif np.any(t > total * (1.0 + 1e-12)):
             raise ValueError(
-                f"ship time too long for the open pattern {self.name!r}: arclength up to "
-                f"{float(np.max(s)):g} m, pattern length {total:g} m"
+                f"ship time too long for the open pattern {self.name!r}: up to "
+                f"{float(np.max(t)):g} s, one pass takes {total:g} s"
             )
-        bounds = np.cumsum([0.0, *(p.length for p in self.paths)])
-        idx = np.clip(np.searchsorted(bounds, s, side="right") - 1, 0, len(self.paths) - 1)
-        out = np.empty((s.size, 3))
+        bounds = np.cumsum([0.0, *d])
+        idx = np.clip(np.searchsorted(bounds, t, side="right") - 1, 0, len(self.paths) - 1)
+        out = np.empty((t.size, 3))
         for k, p in enumerate(self.paths):  # a handful of legs, not pings
             sel = idx == k
-            if np.any(sel):
-                out[sel] = p.pose_at(np.clip(s[sel] - bounds[k], 0.0, p.length))
+            if not np.any(sel):
+                continue
+            dt = np.clip(t[sel] - bounds[k], 0.0, d[k])
+            if isinstance(p, Spin):
+                out[sel, 0], out[sel, 1] = p.position
+                out[sel, 2] = p.start_heading + math.copysign(yaw_rate, p.turn) * dt
+            else:
+                out[sel] = p.pose_at(np.clip(speed * dt, 0.0, p.length))
         return out
+
+    def poses_at(self, arclength: ArrayLike) -> FloatArray:
+        """Poses (x [m], y [m], heading [rad]) at arc lengths [m], shape (n, 3), of a pattern
+        without spins (:meth:`poses_at_time` for any)."""
+        if any(isinstance(p, Spin) for p in self.paths):
+            raise ValueError(f"pattern {self.name!r} turns on the spot: use poses_at_time")
+        return self.poses_at_time(arclength, speed=1.0, yaw_rate=1.0)
 
 
 def _chain(poses: list[tuple[float, float, float]], rho: float) -> list[dubins.DubinsPath]:
@@ -152,6 +219,73 @@ def _lines(R: float, angles: list[float]) -> list[tuple[float, float, float]]:
     return out
 
 
+# -- the patterns' legs: the entries of usblkit.vocab.CALIBRATION_PATTERNS ------------------
+def circle_one_way(radius: float, turning_radius: float) -> list[Leg]:
+    """The counter-clockwise circle of radius R around the origin."""
+    return list(_circle_loop(radius, True))
+
+
+def circle_both_ways(radius: float, turning_radius: float) -> list[Leg]:
+    """The circle counter-clockwise, a turn, the circle clockwise, a turn back."""
+    R, rho = radius, turning_radius
+    up, down = (R, 0.0, math.pi / 2), (R, 0.0, -math.pi / 2)
+    return [*_circle_loop(R, True), *_chain([up, down], rho), *_circle_loop(R, False),
+            *_chain([down, up], rho)]  # fmt: skip
+
+
+def box_both_ways(radius: float, turning_radius: float) -> list[Leg]:
+    """The square of side 2R counter-clockwise, then clockwise (corners rounded by rho)."""
+    rho = turning_radius
+    loop = _box_loop(radius, rho)
+    paths = _chain(loop, rho) + _chain([loop[-1], _mirror(loop)[0]], rho)
+    return [*paths, *_chain(_mirror(loop), rho), *_chain([_mirror(loop)[-1], loop[0]], rho)]
+
+
+def line(radius: float, turning_radius: float) -> list[Leg]:
+    """One pass over the origin along x, eastwards (repeated; the way back not logged)."""
+    return list(_chain([(-radius, 0.0, 0.0), (radius, 0.0, 0.0)], turning_radius))
+
+
+def _through(radius: float, turning_radius: float, angles: list[float]) -> list[Leg]:
+    ends = _lines(radius, angles)
+    return list(_chain([*ends, ends[0]], turning_radius))
+
+
+def cross(radius: float, turning_radius: float) -> list[Leg]:
+    """The lines through the origin along x and y, each sailed both ways."""
+    return _through(radius, turning_radius, [0.0, math.pi / 2])
+
+
+def star(radius: float, turning_radius: float) -> list[Leg]:
+    """Four lines through the origin at 45° steps, each sailed both ways."""
+    return _through(radius, turning_radius, [k * math.pi / 4 for k in range(4)])
+
+
+def cloverleaf(radius: float, turning_radius: float) -> list[Leg]:
+    """Passes over the origin heading north, west, south and east (2R each), joined by the
+    shortest Dubins loops (each in one quadrant: the leaves)."""
+    R = radius
+    ends = []
+    for head in (math.pi / 2, math.pi, -math.pi / 2, 0.0):  # N, W, S, E
+        u = (math.cos(head), math.sin(head))
+        ends += [(-R * u[0], -R * u[1], head), (R * u[0], R * u[1], head)]
+    return list(_chain([*ends, ends[0]], turning_radius))
+
+
+def box_and_cross(radius: float, turning_radius: float) -> list[Leg]:
+    """The square counter-clockwise, then the cross through the origin (each line both ways)."""
+    rho = turning_radius
+    loop = _box_loop(radius, rho)
+    return list(_chain([*loop, *_lines(radius, [0.0, math.pi / 2]), loop[0]], rho))
+
+
+def spin(radius: float, turning_radius: float) -> list[Leg]:
+    """Station R east of the origin, heading north: a full turn counter-clockwise, then one
+    clockwise (on the spot: the turning radius does not apply)."""
+    at = (radius, 0.0)
+    return [Spin(at, math.pi / 2, 2 * math.pi), Spin(at, math.pi / 2 + 2 * math.pi, -2 * math.pi)]
+
+
 def pattern_track(
     pattern: str,
     *,
@@ -164,7 +298,7 @@ def pattern_track(
     Parameters
     ----------
     pattern : str
-        One of :data:`PATTERNS`.
+        A name of :data:`usblkit.vocab.CALIBRATION_PATTERNS` (:data:`PATTERNS`).
     radius : float
         R [m]: circle radius, half side of the box, half length of the lines; > 0.
     turning_radius : float
@@ -177,31 +311,15 @@ def pattern_track(
         raise ValueError(f"radius must be in (0, inf) m; got {R:g}")
     if not (math.isfinite(rho) and 0.0 < rho <= R):
         raise ValueError(f"turning_radius must be in (0, radius = {R:g}] m; got {rho:g}")
-    if pattern not in PATTERNS:
-        raise ValueError(f"pattern must be one of {', '.join(PATTERNS)}; got {pattern!r}")
-    closed = True  # the line repeats its one pass (see the module docstring)
-    if pattern in ("circle", "circle-ccw"):
-        paths = _circle_loop(R, True)
-        if pattern == "circle":
-            up, down = (R, 0.0, math.pi / 2), (R, 0.0, -math.pi / 2)
-            paths += _chain([up, down], rho) + _circle_loop(R, False) + _chain([down, up], rho)
-    elif pattern == "box":
-        loop = _box_loop(R, rho)
-        paths = _chain(loop, rho) + _chain([loop[-1], _mirror(loop)[0]], rho)
-        paths += _chain(_mirror(loop), rho) + _chain([_mirror(loop)[-1], loop[0]], rho)
-    elif pattern == "line":
-        paths = _chain([(-R, 0.0, 0.0), (R, 0.0, 0.0)], rho)
-    else:
-        n = 2 if pattern == "cross" else 4
-        ends = _lines(R, [k * math.pi / n for k in range(n)])
-        paths = _chain([*ends, ends[0]], rho)
+    legs = CALIBRATION_PATTERNS.get(pattern)(R, rho)  # an unknown name: one line, the choices
     cx, cy = (float(c) for c in center)
     moved = tuple(
-        dubins.DubinsPath(p.word, p.segment_lengths, p.turning_radius,
-                          (p.start[0] + cx, p.start[1] + cy, p.start[2]))
-        for p in paths
+        p.moved(cx, cy) if isinstance(p, Spin)
+        else dubins.DubinsPath(p.word, p.segment_lengths, p.turning_radius,
+                               (p.start[0] + cx, p.start[1] + cy, p.start[2]))
+        for p in legs
     )  # fmt: skip
-    return PatternTrack(pattern, moved, closed)
+    return PatternTrack(pattern, moved, closed=True)  # the line repeats its one pass
 
 
 @dataclass(frozen=True)
@@ -222,6 +340,8 @@ class VesselMotion:
         Periods [s], > 0.
     roll_phase, pitch_phase : float
         Phases at t = 0 [rad].
+    yaw_rate : float
+        Rate of a turn on the spot (a spin) [rad/s], in (0, 0.175] (10°/s).
     """
 
     speed: float = 2.0
@@ -233,6 +353,7 @@ class VesselMotion:
     pitch_period: float = 6.3
     roll_phase: float = 0.0
     pitch_phase: float = 1.0
+    yaw_rate: float = math.radians(1.0)
 
     def __post_init__(self) -> None:
         for name in ("speed", "ping_interval", "roll_period", "pitch_period"):
@@ -243,6 +364,9 @@ class VesselMotion:
             v = float(getattr(self, name))
             if not (math.isfinite(v) and 0.0 <= v <= math.radians(20.0)):
                 raise ValueError(f"motion.{name} must be in [0, 0.349] rad; got {v:g}")
+        v = float(self.yaw_rate)
+        if not (math.isfinite(v) and 0.0 < v <= math.radians(10.0)):
+            raise ValueError(f"motion.yaw_rate must be in (0, 0.174533] rad/s; got {v:g}")
 
     def attitude(self, time: FloatArray, heading: FloatArray) -> FloatArray:
         """True (roll, pitch, heading) [rad] at the ping times, (n, 3)."""
@@ -270,7 +394,8 @@ class CalibrationTruth:
 
 
 def _ping_times(track: PatternTrack, motion: VesselMotion, ship_time: float | None) -> FloatArray:
-    T = track.length / motion.speed if ship_time is None else float(ship_time)
+    one = track.duration(speed=motion.speed, yaw_rate=motion.yaw_rate)
+    T = one if ship_time is None else float(ship_time)
     if not (math.isfinite(T) and T > 0.0):
         raise ValueError(f"ship_time must be in (0, inf) s; got {T:g}")
     return np.arange(0.0, T - 1e-9, motion.ping_interval)
@@ -306,7 +431,7 @@ def simulate_run(
     """
     mo = motion or VesselMotion()
     t = _ping_times(track, mo, ship_time)
-    poses = track.poses_at(mo.speed * t)
+    poses = track.poses_at_time(t, speed=mo.speed, yaw_rate=mo.yaw_rate)
     att = mo.attitude(t, np.unwrap(poses[:, 2]))
     ant = np.column_stack([poses[:, :2], np.full(t.size, mo.antenna_depth)])
     st = truth.state
@@ -352,6 +477,8 @@ class PatternBound:
         [s].
     track_length : float
         One cycle of the pattern [m].
+    farthest : float
+        Largest horizontal distance of the GNSS antenna from the transponder [m].
     """
 
     pattern: str
@@ -361,6 +488,7 @@ class PatternBound:
     n_pings: int
     ship_time: float
     track_length: float
+    farthest: float
 
     @property
     def sigma(self) -> FloatArray:
@@ -407,6 +535,7 @@ def pattern_bound(
         n_pings=rec.n_pings,
         ship_time=float(rec.time[-1] + mo.ping_interval),
         track_length=track.length,
+        farthest=float(np.max(np.hypot(*(rec.antenna[:, :2] - truth.transponder[:2]).T))),
     )
 
 

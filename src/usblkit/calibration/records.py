@@ -209,7 +209,11 @@ class CalibrationRecords:
 # ------------------------------------------------------------------------------------------
 # CSV
 # ------------------------------------------------------------------------------------------
-_ANGLE_COLUMNS = ("roll", "pitch", "heading")
+_ANGLE_COLUMNS = ("roll", "pitch")
+#: heading columns: counter-clockwise from east (the project's) or clockwise from north (a
+#: gyro compass, a course); the name says which, one of them per file
+_HEADING_CCW = ("heading_rad", "heading_deg")
+_HEADING_CW = ("gyro_heading_deg", "course_deg")
 _REQUIRED = ("antenna_east_m", "antenna_north_m", "antenna_depth_m", "travel_time_s")
 _META_FLOATS = {
     "frequency_hz": "frequency",
@@ -292,6 +296,26 @@ def _angle(cols: dict[str, list[str]], name: str, source: str) -> FloatArray:
     )
 
 
+def _heading(cols: dict[str, list[str]], source: str) -> FloatArray:
+    """The heading [rad, CCW from east] from whichever heading column the file has."""
+    given = [c for c in (*_HEADING_CCW, *_HEADING_CW) if c in cols]
+    if len(given) > 1:
+        raise ValueError(
+            f"{source}: columns {' and '.join(map(repr, given))} both give the heading; keep one "
+            "(heading_rad/heading_deg: counter-clockwise from east; gyro_heading_deg/course_deg: "
+            "clockwise from north)"
+        )
+    if not given:
+        names = ", ".join(map(repr, (*_HEADING_CCW, *_HEADING_CW)))
+        raise ValueError(f"{source}: missing a heading column, one of {names} "
+                         f"(have {', '.join(cols)})")  # fmt: skip
+    name = given[0]
+    values = _numbers(cols, name, source)
+    if name in _HEADING_CW:
+        return np.radians(90.0 - values)  # compass (clockwise from north) -> CCW from east
+    return values if name.endswith("_rad") else np.radians(values)
+
+
 def _setup(meta: dict[str, str], source: str, profile: SoundSpeedProfile | None) -> RunSetup:
     def num(key: str) -> float:
         try:
@@ -332,7 +356,9 @@ def parse_records_csv(
 
     Columns: ``time_s`` (seconds) or ``time`` (ISO 8601); ``antenna_east_m``,
     ``antenna_north_m``, ``antenna_depth_m``; ``roll_rad|roll_deg``, ``pitch_rad|pitch_deg``,
-    ``heading_rad|heading_deg``; either ``phase_x_rad`` and ``phase_y_rad`` or ``dcos_x`` and
+    one heading column: ``heading_rad|heading_deg`` (counter-clockwise from east) or
+    ``gyro_heading_deg|course_deg`` (clockwise from north, as a gyro compass); either
+    ``phase_x_rad`` and ``phase_y_rad`` or ``dcos_x`` and
     ``dcos_y`` (direction cosines, converted with K at the array of the nominal profile);
     ``travel_time_s`` (one-way). Comments: ``frequency_hz``, ``spacing_m``, ``profile``
     (a name or a CSV path, unless ``profile`` is passed), optional ``lever_arm_m`` (three
@@ -355,7 +381,7 @@ def parse_records_csv(
     else:
         raise ValueError(f"{source}: missing column 'time_s' or 'time' (have {', '.join(cols)})")
     ant = np.stack([_numbers(cols, c, source) for c in _REQUIRED[:3]], axis=-1)
-    att = np.stack([_angle(cols, c, source) for c in _ANGLE_COLUMNS], axis=-1)
+    att = np.stack([*(_angle(cols, c, source) for c in _ANGLE_COLUMNS), _heading(cols, source)], -1)
     if "phase_x_rad" in cols or "phase_y_rad" in cols:
         dphi = np.stack([_numbers(cols, c, source) for c in ("phase_x_rad", "phase_y_rad")], -1)
     elif "dcos_x" in cols or "dcos_y" in cols:

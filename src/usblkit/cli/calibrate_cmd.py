@@ -7,6 +7,8 @@ calibration models, NumPy and SciPy load inside the command.
 from __future__ import annotations
 
 import math
+import sys
+from dataclasses import dataclass
 from enum import StrEnum
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated, Any
@@ -15,23 +17,17 @@ import typer
 
 from usblkit.cli import _common as c
 from usblkit.cli._progress import working
+from usblkit.vocab import CALIBRATION_PATTERNS
 
 if TYPE_CHECKING:
-    from usblkit.calibration import Unknowns
+    from usblkit.calibration import CalibrationNoise, Unknowns
     from usblkit.calibration.patterns import VesselMotion
 
-CAL_FILES = ("calibration.json", "calibration_residuals.png")
+CAL_FILES = ("calibration.json", "calibration_residuals.png", "calibration_quality.png")
 
-
-class Pattern(StrEnum):
-    """Calibration patterns (usblkit.calibration.PATTERNS; a test keeps the two equal)."""
-
-    circle = "circle"
-    circle_ccw = "circle-ccw"
-    box = "box"
-    cross = "cross"
-    star = "star"
-    line = "line"
+#: ``--plan`` choices: the registered calibration patterns when the CLI is built
+#: (:data:`usblkit.vocab.CALIBRATION_PATTERNS`).
+Pattern = StrEnum("Pattern", {n: n for n in CALIBRATION_PATTERNS})  # type: ignore[misc]
 
 
 class Loss(StrEnum):
@@ -50,6 +46,13 @@ def _num(text: str, lo: float, hi: float, unit: str, default: float | None) -> A
                         show_default=False)  # fmt: skip
 
 
+def _noise_opt(text: str, bounds: str, unit: str, default: str) -> Any:
+    return typer.Option(
+        help=f"{text} [{unit}], {bounds} (default {default}; records: overrides the file's).",
+        show_default=False,
+    )
+
+
 def _shown(name: str, value: float) -> str:
     if name in ("roll", "pitch", "yaw"):
         return f"{math.degrees(value):.5f}°"
@@ -63,47 +66,121 @@ def _check(flag: str, value: float | None, lo: float, hi: float, unit: str) -> N
         raise ValueError(f"{flag} must be in ({lo:g}, {hi:g}] {unit}; got {value:g}")
 
 
+def _lever_arm(text: str | None) -> tuple[float, float, float] | None:
+    """``--lever-arm-m forward,port,up`` [m], each in [-50, 50]."""
+    if text is None:
+        return None
+    try:
+        v = tuple(float(x) for x in text.split(","))
+    except ValueError:
+        v = ()
+    if len(v) != 3 or not all(math.isfinite(x) and abs(x) <= 50.0 for x in v):
+        raise ValueError(
+            f"--lever-arm-m must be three numbers forward,port,up [m], each in [-50, 50] "
+            f"(e.g. 1.5,0,-3); got {text!r}"
+        )
+    return (v[0], v[1], v[2])
+
+
+#: the noise flags: flag -> (CalibrationNoise field, factor to SI, allowed range in the flag's
+#: unit, unit)
+_NOISE_FLAGS = {
+    "--phase-noise-rad": ("phase", 1.0, (0.0, math.pi), "rad"),
+    "--travel-time-noise-s": ("travel_time", 1.0, (0.0, 1.0), "s"),
+    "--roll-pitch-noise-deg": ("roll_pitch", math.pi / 180.0, (0.0, 10.0), "deg"),
+    "--heading-noise-deg": ("heading", math.pi / 180.0, (0.0, 10.0), "deg"),
+    "--gnss-horizontal-noise-m": ("gnss_horizontal", 1.0, (0.0, 100.0), "m"),
+    "--gnss-vertical-noise-m": ("gnss_vertical", 1.0, (0.0, 100.0), "m"),
+}
+
+
+def _noise(base: CalibrationNoise, given: dict[str, float | None]) -> CalibrationNoise:
+    """``base`` with the noise flags that were given (in the flags' units) replaced."""
+    from dataclasses import replace
+
+    kw = {}
+    for flag, value in given.items():
+        if value is None:
+            continue
+        field, factor, (lo, hi), unit = _NOISE_FLAGS[flag]
+        positive = field in ("phase", "travel_time")
+        bad = not math.isfinite(value) or value > hi or (value <= lo if positive else value < lo)
+        if bad:
+            left = "(" if positive else "["
+            raise ValueError(f"{flag} must be in {left}{lo:g}, {hi:g}] {unit}; got {value:g}")
+        kw[field] = value * factor
+    return replace(base, **kw)
+
+
 def _unknowns(solve_depth: bool, solve_sound_speed: bool, solve_lever_arm: bool) -> Unknowns:
     from usblkit.calibration import Unknowns
 
     return Unknowns(depth=solve_depth, sound_speed=solve_sound_speed, lever_arm=solve_lever_arm)
 
 
+@dataclass(frozen=True)
+class _Overrides:
+    """What the flags set for a run's set-up (None: the records' header or the default)."""
+
+    noise: dict[str, float | None]
+    lever_arm: tuple[float, float, float] | None
+
+
 def _run_records(
-    records_path: Path, unk: Unknowns, depth: float | None, profile: str | None, loss: str
-) -> tuple[dict[str, Any], Any, list[tuple[str, str]]]:
-    from usblkit.calibration import calibrate, read_records_csv
+    records_path: Path, unk: Unknowns, depth: float | None, profile: str | None, loss: str,
+    over: _Overrides,
+) -> tuple[dict[str, Any], Any, list[tuple[str, str]]]:  # fmt: skip
+    from dataclasses import replace
+
+    from usblkit.calibration import (
+        calibrate,
+        calibration_quality,
+        farthest_distance,
+        read_records_csv,
+        site_warnings,
+    )
     from usblkit.calibration.solve import with_depth
     from usblkit.profiles import load_profile
 
     rec = read_records_csv(records_path, profile=load_profile(profile) if profile else None)
+    setup = replace(rec.setup, noise=_noise(rec.setup.noise, over.noise))
+    if over.lever_arm is not None:
+        setup = replace(setup, lever_arm=over.lever_arm)
+    rec = replace(rec, setup=setup)
     if depth is not None:
         rec = with_depth(rec, depth)
     res = calibrate(rec, unk, loss=loss)  # type: ignore[arg-type]
+    quality = calibration_quality(rec, res)
     rows = [
         (n, f"{_shown(n, v)} ± {_shown(n, s).rstrip(' m°')}   (CRLB {_shown(n, b).rstrip(' m°')})")
         for n, v, s, b in zip(res.names, res.estimate, res.sigma, res.crlb_sigma, strict=True)
     ]
     rows.append(("reduced chi-square", f"{res.chi2_reduced:.3f}"))
     rows.append(("pings", str(res.n_pings)))
-    return {"records": str(records_path), "loss": loss, **res.to_dict()}, res, rows
+    tx = res.state.transponder
+    warnings = site_warnings(farthest=farthest_distance(rec.antenna, tx), depth=tx[2])
+    data = {"records": str(records_path), "loss": loss, **res.to_dict(), **quality.to_dict(),
+            "warnings": list(warnings)}  # fmt: skip
+    return data, (res, quality), rows
 
 
 def _run_plan(
     plan: str, radius: float | None, depth: float | None, unk: Unknowns, profile: str | None,
     sc: Any, motion: VesselMotion, ship_time: float | None, turning_radius: float,
+    over: _Overrides,
 ) -> tuple[dict[str, Any], list[tuple[str, str]]]:  # fmt: skip
-    from usblkit.calibration import CalibrationNoise, CalibrationState, pattern_bound
+    from usblkit.calibration import CalibrationNoise, CalibrationState, pattern_bound, site_warnings
     from usblkit.calibration.records import RunSetup
     from usblkit.profiles import load_profile
 
     if radius is None or depth is None:
         raise ValueError("--plan needs --radius-m and --depth-m")
     ssp = load_profile(profile or "munk")
+    noise = _noise(CalibrationNoise(phase=sc.usbl.phase_noise), over.noise)
+    lever = over.lever_arm or (0.0, 0.0, -3.0)  # antenna 1 m above the water, array 2 m below
     setup = RunSetup(
         frequency=sc.sonar.frequency, spacing=sc.usbl.spacing, profile=ssp,
-        noise=CalibrationNoise(phase=sc.usbl.phase_noise), transponder_depth=depth,
-        lever_arm=(0.0, 0.0, -3.0),  # antenna 1 m above the water, array 2 m below
+        noise=noise, transponder_depth=depth, lever_arm=lever,
     )  # fmt: skip
     truth = CalibrationState((0.0, 0.0, depth))
     b = pattern_bound(
@@ -117,11 +194,45 @@ def _run_plan(
     rows.append(("condition of the scaled information", f"{b.observability.condition:.3g}"))
     data = {
         "pattern": plan, "radius_m": radius, "depth_m": depth, "profile": ssp.name,
+        "lever_arm_m": list(lever), "noise": _noise_dict(noise),
         "n_pings": b.n_pings, "ship_time_s": b.ship_time, "track_length_m": b.track_length,
+        "farthest_m": b.farthest,
         "crlb_sigma": dict(zip(b.names, b.sigma.tolist(), strict=True)), "crlb": b.crlb,
         "condition": b.observability.condition,
+        "warnings": list(site_warnings(farthest=b.farthest, depth=depth)),
     }  # fmt: skip
     return data, rows
+
+
+def _noise_dict(n: CalibrationNoise) -> dict[str, float]:
+    return {
+        "phase_rad": n.phase, "travel_time_s": n.travel_time,
+        "roll_pitch_deg": math.degrees(n.roll_pitch), "heading_deg": math.degrees(n.heading),
+        "gnss_horizontal_m": n.gnss_horizontal, "gnss_vertical_m": n.gnss_vertical,
+    }  # fmt: skip
+
+
+def _quality_table(quality: Any) -> None:
+    rows = [
+        (cl.name, str(cl.n_pings), f"{cl.horizontal_offset_before:.3g} m",
+         f"{cl.horizontal_offset_after:.3g} m",
+         f"{math.hypot(*cl.spread_after[:2]):.3g} m",
+         " ".join(f"{v:.2f}" for v in cl.rms_whitened))
+        for cl in quality.clusters
+    ]  # fmt: skip
+    r = quality.residuals
+    caption = (
+        f"Whitened residuals: mean {', '.join(f'{v:+.2f}' for v in r.whitened_mean)}, std "
+        f"{', '.join(f'{v:.2f}' for v in r.whitened_std)} (phase x, phase y, time; 0 and 1 if "
+        f"the model and the noise are right), |z| > 3 in {100 * r.share_beyond_3:.2g} % "
+        f"(0.27 % for Gaussian noise). Per-ping fixes after: DRMS {r.drms:.3g} m."
+    )
+    c.print_table(
+        "Quality by heading cluster: the transponder as each heading's pings fix it",
+        rows,
+        headers=("heading", "pings", "offset before", "offset after", "spread", "RMS z"),
+        caption=caption,
+    )
 
 
 @c.guarded
@@ -130,7 +241,11 @@ def calibrate_cmd(
         Path | None, typer.Argument(help="Calibration records CSV (docs/calibration.md).")
     ] = None,
     plan: Annotated[
-        Pattern | None, typer.Option("--plan", help="Print the bound this pattern would give.")
+        Pattern | None,
+        typer.Option(
+            "--plan",
+            help=f"Print the bound this pattern would give: {CALIBRATION_PATTERNS.describe()}.",
+        ),
     ] = None,
     radius_m: Annotated[float | None, _num("--plan: pattern radius", 0, 1e5, "m", None)] = None,
     depth_m: Annotated[
@@ -160,6 +275,36 @@ def calibrate_cmd(
     turning_radius_m: Annotated[
         float, _num("--plan: USV turning radius", 0, 1e5, "m", 20.0)
     ] = 20.0,
+    yaw_rate_deg_s: Annotated[
+        float, _num("--plan: rate of the turns on the spot (spin)", 0, 10, "deg/s", 1.0)
+    ] = 1.0,
+    lever_arm_m: Annotated[
+        str | None,
+        typer.Option(
+            "--lever-arm-m",
+            help="Nominal lever arm antenna -> array, forward,port,up [m] (plan default "
+            "0,0,-3; records: overrides the file's).",
+            show_default=False,
+        ),
+    ] = None,
+    phase_noise_rad: Annotated[
+        float | None, _noise_opt("Phase σ", "0..3.14159", "rad", "the scenario's")
+    ] = None,
+    travel_time_noise_s: Annotated[
+        float | None, _noise_opt("One-way travel-time σ", "0..1", "s", "2e-05")
+    ] = None,
+    roll_pitch_noise_deg: Annotated[
+        float | None, _noise_opt("Roll and pitch σ of the AHRS", "0..10", "deg", "0.02")
+    ] = None,
+    heading_noise_deg: Annotated[
+        float | None, _noise_opt("Heading σ", "0..10", "deg", "0.05")
+    ] = None,
+    gnss_horizontal_noise_m: Annotated[
+        float | None, _noise_opt("GNSS σ per horizontal axis", "0..100", "m", "0.02")
+    ] = None,
+    gnss_vertical_noise_m: Annotated[
+        float | None, _noise_opt("GNSS vertical σ", "0..100", "m", "0.04")
+    ] = None,
     scenario: c.ScenarioOpt = "paper",
     fmt: c.FormatOpt = c.OutputFormat.table,
     out: c.OutOpt = None,
@@ -174,37 +319,58 @@ def calibrate_cmd(
     _check("--speed-m-s", speed_m_s, 0.0, 50.0, "m/s")
     _check("--ping-interval-s", ping_interval_s, 0.0, 3600.0, "s")
     _check("--turning-radius-m", turning_radius_m, 0.0, 1e5, "m")
+    _check("--yaw-rate-deg-s", yaw_rate_deg_s, 0.0, 10.0, "deg/s")
+    over = _Overrides(
+        noise={"--phase-noise-rad": phase_noise_rad, "--travel-time-noise-s": travel_time_noise_s,
+               "--roll-pitch-noise-deg": roll_pitch_noise_deg,
+               "--heading-noise-deg": heading_noise_deg,
+               "--gnss-horizontal-noise-m": gnss_horizontal_noise_m,
+               "--gnss-vertical-noise-m": gnss_vertical_noise_m},
+        lever_arm=_lever_arm(lever_arm_m),
+    )  # fmt: skip
+    from usblkit.calibration import CalibrationNoise
+
+    _noise(CalibrationNoise(), over.noise)  # every flag checked before any work
     sc = c.scenario_with(scenario)
     if records is not None and not records.is_file():
         raise ValueError(f"RECORDS {str(records)!r}: no such file")
     run = c.Run.prepare("calibrate", out, force=force, files=CAL_FILES)
     unk = _unknowns(solve_depth, solve_sound_speed, solve_lever_arm)
+    quality = None
     if records is not None:
         with working("calibrating"):
-            data, res, rows = _run_records(records, unk, depth_m, sound_speed_profile, loss.value)
+            data, (res, quality), rows = _run_records(
+                records, unk, depth_m, sound_speed_profile, loss.value, over
+            )
         title = f"Calibration of {records.name}: estimate ± 1σ (CRLB)"
     else:
         from usblkit.calibration.patterns import VesselMotion
 
-        motion = VesselMotion(speed=speed_m_s, ping_interval=ping_interval_s)
+        motion = VesselMotion(speed=speed_m_s, ping_interval=ping_interval_s,
+                              yaw_rate=math.radians(yaw_rate_deg_s))  # fmt: skip
         pattern = plan.value if plan else ""
         with working(f"bound of the {pattern} pattern"):
             data, rows = _run_plan(pattern, radius_m, depth_m, unk, sound_speed_profile, sc,
-                                   motion, ship_time_s, turning_radius_m)  # fmt: skip
+                                   motion, ship_time_s, turning_radius_m, over)  # fmt: skip
         res = None
-        title = f"Bound of the {plan} pattern (R = {radius_m:g} m, depth {depth_m:g} m)"
+        title = f"Bound of the {pattern} pattern (R = {radius_m:g} m, depth {depth_m:g} m)"
     data["provenance"] = run.provenance(sc, seed=None)
 
     def write(tmp: Path) -> None:
-        if res is not None:
+        if res is not None and quality is not None:
             from usblkit.figures._common import save_figure
-            from usblkit.figures.calibration import plot_residuals
+            from usblkit.figures.calibration import plot_quality, plot_residuals
 
             save_figure(plot_residuals(res), tmp / "calibration_residuals", formats=("png",))
+            save_figure(plot_quality(quality), tmp / "calibration_quality", formats=("png",))
 
     run.write(write, "calibration.json", data, label="writing the outputs")
 
     def table() -> None:
         c.print_table(title, rows, headers=("parameter", "value"))
+        if quality is not None:
+            _quality_table(quality)
 
     c.emit(data, fmt, table)
+    for line in data["warnings"]:
+        sys.stderr.write(f"usblkit: warning: {line}\n")

@@ -10,10 +10,17 @@ from matplotlib.figure import Figure
 from matplotlib.ticker import FuncFormatter, NullFormatter
 
 from usblkit._types import FloatArray
-from usblkit.calibration import PARAMETER_NAMES, PARAMETER_UNITS, CalibrationResult, PatternBound
+from usblkit.calibration import (
+    PARAMETER_NAMES,
+    PARAMETER_UNITS,
+    CalibrationQuality,
+    CalibrationResult,
+    PatternBound,
+)
+from usblkit.calibration.quality import SECTORS
 from usblkit.figures._common import new_figure
 
-__all__ = ["plot_mc_consistency", "plot_pattern_comparison", "plot_residuals"]
+__all__ = ["plot_mc_consistency", "plot_pattern_comparison", "plot_quality", "plot_residuals"]
 
 _UNITS = dict(zip(PARAMETER_NAMES, PARAMETER_UNITS, strict=True))
 
@@ -51,6 +58,73 @@ def plot_residuals(result: CalibrationResult, *, title: str = "") -> Figure:
         ax.grid(alpha=0.3)
     axes[0].legend(loc="best", fontsize=8, markerscale=4)
     fig.suptitle(title or f"Calibration residuals, {result.n_pings} pings")
+    return fig
+
+
+#: colour (Okabe-Ito, safe for colour-blind readers) and marker of each compass sector
+_SECTOR_COLORS = ("#0072B2", "#E69F00", "#009E73", "#CC79A7", "#D55E00", "#56B4E9", "#000000",
+                  "#999933")  # fmt: skip
+_SECTOR_MARKERS = ("o", "s", "^", "v", "D", "P", "X", "*")
+_SECTOR_STYLE: dict[str, tuple[str, str]] = {
+    s: (c, m) for s, c, m in zip(SECTORS, _SECTOR_COLORS, _SECTOR_MARKERS, strict=True)
+}
+_FS = 7.0  # the smallest text [pt]
+
+
+def plot_quality(quality: CalibrationQuality, *, title: str = "") -> Figure:
+    """The calibration's quality by heading cluster (7.0 in wide, text >= 7 pt).
+
+    (a) Plan view of the per-ping fixes of the transponder minus the estimate: grey with the
+    nominal installation (before), coloured by the vessel's heading sector after the
+    calibration. (b) Per sector, the horizontal offset of its mean fix from the estimate,
+    before (hollow) and after (filled): the same everywhere when the installation is right.
+    (c) The whitened residuals after the calibration against the standard normal density.
+    """
+    fig = new_figure(width=7.0, height=3.3)
+    ax_p, ax_s, ax_z = fig.subplots(1, 3, width_ratios=(1.15, 1.0, 1.0))
+    b, a = quality.fixes_before, quality.fixes_after
+    ax_p.plot(b[:, 0], b[:, 1], ".", ms=1.5, color="0.7", label="before", zorder=1)
+    for k in np.unique(quality.sector):  # eight sectors at most
+        color, marker = _SECTOR_STYLE[SECTORS[k]]
+        on = quality.sector == k
+        ax_p.plot(a[on, 0], a[on, 1], ls="none", marker=marker, ms=2.2, color=color,
+                  label=SECTORS[k], zorder=2)  # fmt: skip
+    ax_p.plot(0.0, 0.0, "k+", ms=8, mew=1.2, zorder=3)
+    ax_p.set_aspect("equal", adjustable="datalim")
+    ax_p.set_xlabel("fix − estimate, east [m]", fontsize=_FS + 1)
+    ax_p.set_ylabel("north [m]", fontsize=_FS + 1)
+    ax_p.set_title("(a) per-ping fixes", fontsize=_FS + 1)
+    fig.legend(*ax_p.get_legend_handles_labels(), loc="outside lower center", ncol=9,
+               fontsize=_FS, markerscale=2, frameon=False, handletextpad=0.2,
+               columnspacing=0.8, title="per-ping fixes: before, and after by heading sector",
+               title_fontsize=_FS)  # fmt: skip
+    x = np.arange(len(quality.clusters))
+    for i, c in enumerate(quality.clusters):
+        color, marker = _SECTOR_STYLE[c.name]
+        ax_s.plot(i, c.horizontal_offset_before, ls="none", marker=marker, ms=6, mfc="white",
+                  color=color)  # fmt: skip
+        ax_s.plot(i, c.horizontal_offset_after, ls="none", marker=marker, ms=6, color=color)
+    ax_s.set_yscale("log")
+    ax_s.set_xticks(x, [c.name for c in quality.clusters])
+    ax_s.set_xlabel("vessel heading sector", fontsize=_FS + 1)
+    ax_s.set_ylabel("horizontal offset of the mean fix [m]", fontsize=_FS + 1)
+    ax_s.set_title("(b) hollow before, filled after", fontsize=_FS + 1)
+    z = quality.whitened.ravel()
+    lim = max(4.0, float(np.max(np.abs(z))))
+    r = quality.residuals
+    ax_z.hist(z, bins=np.linspace(-lim, lim, 41), density=True, color="#0072B2", alpha=0.6,
+              label=f"|z| > 3: {100 * r.share_beyond_3:.2g} %")  # fmt: skip
+    u = np.linspace(-lim, lim, 200)
+    ax_z.plot(u, np.exp(-0.5 * u * u) / math.sqrt(2 * math.pi), "k-", lw=1.0,
+              label="N(0, 1): 0.27 %")  # fmt: skip
+    ax_z.set_title("(c) whitened residuals after", fontsize=_FS + 1)
+    ax_z.set_xlabel("whitened residual z", fontsize=_FS + 1)
+    ax_z.legend(fontsize=_FS, frameon=False, loc="upper right")
+    for ax in (ax_p, ax_s, ax_z):
+        ax.tick_params(labelsize=_FS)
+        ax.grid(alpha=0.3, lw=0.5)
+    if title:
+        fig.suptitle(title, fontsize=_FS + 2)
     return fig
 
 
