@@ -338,3 +338,14 @@ def test_refraction_bias_vs_distance_and_depth() -> None:
     assert_allclose(b["horizontal_bias_m"][1], [36.9, 104.6], atol=0.1)
     assert_allclose(b["vertical_bias_m"][1], [-9.0, -209.0], atol=0.1)
     assert b["bias_3d_m"][0][1] > b["bias_3d_m"][0][0]  # grows with distance at 300 m too
+
+
+def test_a_monte_carlo_above_max_fixes_is_refused_before_any_draw() -> None:
+    from usblkit.error_budget import MonteCarloTooLarge
+
+    kw = {"slant_range": [1000.0], "elevation": np.radians([3.0, 45.0]), "profile": ISO,
+          "noise": PHASE, "array": SEA_ARRAY}  # fmt: skip
+    with pytest.raises(MonteCarloTooLarge, match=r"at the 1 grid points .* needs 1,000 fixes"):
+        error_budget(**kw, check=LinearityCheck(samples=500, max_fixes=999))  # type: ignore[arg-type]
+    b = error_budget(**kw, check=LinearityCheck(samples=500, max_fixes=1000))  # type: ignore[arg-type]
+    assert b.status_names().tolist() == [["monte-carlo"], ["linear"]]

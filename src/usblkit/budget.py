@@ -25,6 +25,7 @@ __all__ = [
     "BudgetError",
     "Cost",
     "check",
+    "error_budget_cost",
     "fim_map_cost",
     "mission_cost",
     "montecarlo_cost",
@@ -44,6 +45,10 @@ RATE_FIM = 4.0e6  # grid points per second (independent of m: the ring's sums ov
 RATE_CSV = 1.0e6  # CSV rows per second (np.savetxt)
 RATE_PLAN_EXACT = 3.5e7  # 2^n n² A² per second (Held–Karp over orders and contact angles)
 RATE_PLAN_HEURISTIC = 8.0e6  # n⁴ A² per second (nearest neighbour + 2-opt, exact chain DP)
+#: one at-sea fix of the error budget's check and Monte Carlo (the truth's eigenray and the
+#: ray-traced fix): seconds per fix, plus per fix and profile layer (the rays are summed layer
+#: by layer); ~2 µs in isovelocity water, ~100 µs in the 500-layer Munk table at 1-3 km
+SECONDS_PER_FIX = (2.0e-6, 2.0e-7)
 
 
 class BudgetError(ValueError):
@@ -161,6 +166,15 @@ def plan_cost(
         return Cost(knob, work, unit, work / RATE_PLAN_EXACT, memory)
     work = n**4 * a * a
     return Cost(knob, work, "heuristic search units", work / RATE_PLAN_HEURISTIC, memory)
+
+
+def error_budget_cost(*, fixes: float, layers: int, knob: str = "--mc-samples") -> Cost:
+    """The error budget's fixes (its check and its Monte Carlo) at :data:`SECONDS_PER_FIX`.
+
+    Long rays (tens of km) take more Newton steps: up to ten times the rate.
+    """
+    a, b = SECONDS_PER_FIX
+    return Cost(knob, float(fixes), "at-sea fixes", float(fixes) * (a + b * max(layers, 1)))
 
 
 def sweep_cost(*, bound_cells: int, mc_auv_samples: float, estimator: str) -> Cost:

@@ -76,6 +76,7 @@ __all__ = [
     "ErrorBudget",
     "LinearityCheck",
     "MonteCarloCheck",
+    "MonteCarloTooLarge",
     "error_budget",
 ]
 
@@ -145,8 +146,9 @@ class LinearityCheck:
     ----------
     tolerance : float
         Largest nonlinearity (the part of the error the linear term misses, relative to the
-        linear σ; module docstring) for which the linear σ is used, in (0, 1]. The default
-        0.1 changes the RMS by 0.5 % to second order.
+        linear σ; module docstring) for which the linear σ is used, in (0, 1]. Below the
+        default 0.07 a Monte Carlo finds the RMS within about 1 % of the first order
+        (docs/ocean.md).
     probe : float
         The fix must have a solution at ±probe σ along every axis and diagonal of the
         source's whitened noise [σ], in [1, 6].
@@ -154,12 +156,16 @@ class LinearityCheck:
         Monte Carlo draws per source at each point that fails the check, in [100, 10⁶].
     seed : int
         Seed of the Monte Carlo (:class:`numpy.random.SeedSequence`), >= 0.
+    max_fixes : int, optional
+        Refuse (:class:`MonteCarloTooLarge`) a Monte Carlo of more fixes, counted once the
+        check has found where the first order fails (default: no limit).
     """
 
-    tolerance: float = 0.1
+    tolerance: float = 0.07
     probe: float = 3.0
-    samples: int = 2000
+    samples: int = 500
     seed: int = 0
+    max_fixes: int | None = None
 
     def __post_init__(self) -> None:
         check_range("check.tolerance", self.tolerance, lo=0.0, hi=1.0, lo_open=True)
@@ -171,6 +177,20 @@ class LinearityCheck:
             object.__setattr__(self, name, int(v))
         object.__setattr__(self, "tolerance", float(self.tolerance))
         object.__setattr__(self, "probe", float(self.probe))
+        m = self.max_fixes
+        if m is not None and (isinstance(m, bool) or not isinstance(m, int | np.integer) or m < 0):
+            raise ValueError(f"check.max_fixes must be None or an integer >= 0; got {m!r}")
+
+
+class MonteCarloTooLarge(ValueError):
+    """The Monte Carlo where the first order fails needs more fixes than ``max_fixes``."""
+
+    def __init__(self, fixes: int, points: int, limit: int) -> None:
+        self.fixes, self.points, self.limit = fixes, points, limit
+        super().__init__(
+            f"the Monte Carlo at the {points} grid points where the first order fails needs "
+            f"{fixes:,} fixes, above the limit of {limit:,}: fewer samples or a smaller grid"
+        )
 
 
 @dataclass(frozen=True)
@@ -822,6 +842,9 @@ def error_budget(
     ValueError
         A bad argument, or a grid with every AUV deeper than the profile (naming the
         profile's depths and the depths the grid needs).
+    MonteCarloTooLarge
+        The Monte Carlo would need more than ``check.max_fixes`` fixes (raised after the
+        check, before any draw).
     """
     S = check_range("slant_range", slant_range, lo=0.0, lo_open=True, unit="m").reshape(-1)
     e = check_range("elevation", elevation, lo=0.0, hi=np.pi / 2, lo_open=True, unit="rad")
@@ -835,7 +858,7 @@ def error_budget(
     first = _first_order(g, noise)
     counter = _Counter(progress, g, noise, chk)
     sec = _second_order(g, noise, first, chk, counter.tick)
-    counter.monte_carlo(sec.linear)
+    counter.monte_carlo(sec.linear, chk.max_fixes)
     mc = _monte_carlo(g, noise, sec.linear, chk, counter.tick)
     none = ~g.fixed
     status = np.where(g.fixed & ~np.all(sec.linear, axis=0), _MONTE_CARLO, g.status)
@@ -878,9 +901,13 @@ class _Counter:
         self.done = 0
         self.total = int(np.count_nonzero(g.fixed)) * n_probe
 
-    def monte_carlo(self, linear: np.ndarray) -> None:
-        runs = int(np.count_nonzero(~linear)) + int(np.count_nonzero(~np.all(linear, axis=0)))
-        self.total = self.done + runs * self.samples
+    def monte_carlo(self, linear: np.ndarray, limit: int | None) -> None:
+        """Count the Monte Carlo's fixes; refuse more than ``limit``."""
+        points = int(np.count_nonzero(~np.all(linear, axis=0)))
+        fixes = (int(np.count_nonzero(~linear)) + points) * self.samples
+        if limit is not None and fixes > limit:
+            raise MonteCarloTooLarge(fixes, points, limit)
+        self.total = self.done + fixes
 
     def tick(self, n: int) -> None:
         self.done += n

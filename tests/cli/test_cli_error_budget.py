@@ -155,3 +155,16 @@ def test_cli_error_budget_labels_the_points_below_a_short_cast(tmp_path: Path) -
     assert b["total_sigma_m"][i][-1] is None
     assert data["at_reference_point"]["status"] in ("linear", "monte-carlo")
     assert data["at_reference_point"]["totals"]["sigma_m"] > 0
+
+
+def test_cli_error_budget_refuses_a_monte_carlo_above_the_time_limit(tmp_path: Path) -> None:
+    """Munk (500 layers), 20,000 draws: the check runs, then the Monte Carlo it would need
+    (about 4e6 fixes) is refused before any draw, naming --mc-samples and --force."""
+    out = tmp_path / "o"
+    res = runner.invoke(app, ["error-budget", "--sound-speed-profile", "munk", "--array-depth-m",
+                              "5", "--mc-samples", "20000", "--out", str(out)])  # fmt: skip
+    assert res.exit_code == 2, res.output
+    assert res.stderr.count("\n") == 1, res.stderr
+    assert "--mc-samples: about" in res.stderr, res.stderr
+    assert "lower --mc-samples or add --force" in res.stderr
+    assert not out.exists()

@@ -236,7 +236,7 @@ def error_budget_cmd(
     import numpy as np
 
     from usblkit import usbl
-    from usblkit.error_budget import LinearityCheck, error_budget
+    from usblkit.error_budget import LinearityCheck, MonteCarloTooLarge, error_budget
 
     noise, inst = _noise(sc), sc.installation()
     if array_depth_m is None:
@@ -248,12 +248,21 @@ def error_budget_cmd(
     er = float(elev[np.argmin(np.abs(elev - math.radians(elevation_deg)))])
     _check_reference(ssp, array_depth_m + Sr * math.sin(er), ref, array_depth_m)
     seed_value = sc.montecarlo.seed if seed is None else seed
-    check = LinearityCheck(tolerance=linearity_tolerance, samples=mc_samples, seed=seed_value)
-    with working("computing the error budget", unit="fixes") as progress:
-        budget = error_budget(
-            slant_range=slant, elevation=elev, profile=ssp, noise=noise, array=sc.array(),
-            array_depth=array_depth_m, installation=inst, check=check, progress=progress,
-        )  # fmt: skip
+    from usblkit import budget as cost
+
+    per_fix = cost.error_budget_cost(fixes=1.0, layers=ssp.n_layers).seconds
+    limit = None if force else int(cost.DEFAULT_LIMIT_S / per_fix)
+    check = LinearityCheck(tolerance=linearity_tolerance, samples=mc_samples, seed=seed_value,
+                           max_fixes=limit)  # fmt: skip
+    try:
+        with working("computing the error budget", unit="fixes") as progress:
+            budget = error_budget(
+                slant_range=slant, elevation=elev, profile=ssp, noise=noise, array=sc.array(),
+                array_depth=array_depth_m, installation=inst, check=check, progress=progress,
+            )  # fmt: skip
+    except MonteCarloTooLarge as exc:  # the work of the check is done: refuse the rest
+        cost.check(cost.error_budget_cost(fixes=exc.fixes, layers=ssp.n_layers))
+        raise
     at = budget.at(slant_range=slant_range_m, elevation=math.radians(elevation_deg))
     prov = run.provenance(sc, seed=seed_value)
     data = _data(sc, budget, at, noise, ref, prov, array_depth_m, ssp.name)
