@@ -143,8 +143,8 @@ def test_bad_lines_are_counted_not_raised():
         checksum("GPXYZ,1,2,3"),  # unknown type
         "garbage \x00\x01",
         checksum("PSIMSSB,123520.00,B01,V,,C,N,M,1.0,2.0,3.0,,N,,"),  # status V
-        checksum("PSIMSSB,123520.00,B01,A,,C,N,F,1.0,2.0,3.0,,N,,"),  # filtered output
-        checksum("PSIMSSB,123520.00,B01,A,,P,N,M,1.0,2.0,3.0,,N,,"),  # polar: unsupported
+        checksum("PSIMSSB,123520.00,B01,A,,C,N,P,1.0,2.0,3.0,,N,,"),  # predicted output
+        checksum("PSIMSSB,123520.00,B01,A,,R,G,M,1.0,2.0,3.0,,N,,"),  # radians: unsupported
         "",
     ]
     log = fieldlog.read_log(lines, fmt="nmea")
@@ -152,13 +152,14 @@ def test_bad_lines_are_counted_not_raised():
     assert c["lines"] == 9
     assert c["used:GGA"] == 1
     assert c["skipped:checksum"] == 2
-    assert c["skipped:unknown"] == 1
-    assert c["skipped:malformed"] == 1
-    assert c["skipped:invalid"] == 2
+    assert c["skipped:unused"] == 1  # a well-formed sentence of a type not read
+    assert c["skipped:malformed"] == 2  # the truncated GGA and the garbage
+    assert c["skipped:invalid"] == 1
     assert c["skipped:not measured"] == 1
     assert c["skipped:unsupported"] == 1
     assert not log.fixes
     assert "skipped 2 checksum" in log.summary()
+    assert log.examples["checksum"].startswith("line 2: GPGGA: checksum")
 
 
 def test_midnight_rollover():

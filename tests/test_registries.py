@@ -104,8 +104,8 @@ def test_every_reference_of_the_built_in_registries_loads() -> None:
         assert callable(load(vocab.PROFILE_SOURCES.get(name).loader))
     for name in vocab.LOG_FORMATS:
         spec = vocab.LOG_FORMATS.get(name)
-        assert spec.reader is not None or spec.writer is not None
-        for fn in (spec.reader, spec.writer):
+        assert spec.reader is not None or spec.writer is not None or spec.line is not None
+        for fn in (spec.reader, spec.writer, spec.line):
             assert fn is None or callable(load(fn))
     for name in vocab.EXPORT_FORMATS:
         assert callable(load(vocab.EXPORT_FORMATS.get(name).writer))

@@ -28,6 +28,18 @@ Conventions
   point :math:`(x, y, -\text{depth})`. The tangent plane rises above the curved sea surface by
   :math:`d^2 / 2R` at a distance d from the origin (8 cm at 1 km, 0.7 m at 3 km), which is the
   difference between this depth and the depth below the sea surface there.
+* **Local horizontal coordinates** (:func:`local_from_geodetic`, :func:`geodetic_from_local`):
+  a point of the sea surface (ellipsoidal height :math:`h`, by default :math:`h_0`) is given in
+  the local frame by the east and north of its ENU coordinates; its up coordinate is the
+  surface's drop below the tangent plane (:math:`\approx -d^2/2R`). The inverse solves the
+  3-D transform for the up coordinate that puts the point back at height :math:`h`, so the
+  round trip is exact (to PROJ's precision, 1e-9 m) at any distance from the origin. Dropping
+  that up coordinate (taking u = 0) would put the point :math:`d^2/2R` above the surface and
+  move it horizontally by :math:`\approx d^3/2R^2`: 1.2 cm at 10 km, 12 m at 100 km.
+* **Offsets at a vehicle** (:func:`geodetic_offset`): an east-north-up offset measured at a
+  point (a USBL fix against true north at the USV) is applied in that point's own topocentric
+  frame, through Earth-centred coordinates, not added in the origin's frame (whose axes turn by
+  :math:`d/R` away from the origin).
 * **Yaw and heading**: the simulation's yaw :math:`\psi` is counter-clockwise from +x (east);
   a navigation heading :math:`H` is clockwise from north: :math:`H = \pi/2 - \psi`
   (:func:`heading_from_yaw`). GNSS/gyro headings (NMEA ``HDT``/``THS``) are *true* headings,
@@ -64,8 +76,11 @@ __all__ = [
     "enu_convergence",
     "enu_from_geodetic",
     "geodetic_from_enu",
+    "geodetic_from_local",
+    "geodetic_offset",
     "geodetic_from_utm",
     "heading_from_yaw",
+    "local_from_geodetic",
     "true_to_frame",
     "utm_convergence",
     "utm_epsg",
@@ -181,6 +196,135 @@ def geodetic_from_enu(enu: ArrayLike, *, origin: GeodeticOrigin) -> FloatArray:
         direction=pyproj.enums.TransformDirection.INVERSE,
     )
     return np.stack(np.broadcast_arrays(lat, lon, h), axis=-1).astype(float)
+
+
+def _enu_rotation(latitude: FloatArray, longitude: FloatArray) -> FloatArray:
+    """The rotation ECEF -> ENU at points (rows e, n, u; module docstring), shape (..., 3, 3)."""
+    sp, cp = np.sin(latitude), np.cos(latitude)
+    sl, cl = np.sin(longitude), np.cos(longitude)
+    z = np.zeros_like(sp)
+    return np.stack(
+        [
+            np.stack([-sl, cl, z], axis=-1),
+            np.stack([-sp * cl, -sp * sl, cp], axis=-1),
+            np.stack([cp * cl, cp * sl, sp], axis=-1),
+        ],
+        axis=-2,
+    )
+
+
+@functools.lru_cache(maxsize=1)
+def _cart() -> pyproj.Transformer:
+    """Geodetic (lon, lat [rad], h [m]) -> Earth-centred Cartesian (WGS-84) [m]."""
+    return pyproj.Transformer.from_pipeline("+proj=pipeline +step +proj=cart +ellps=WGS84")
+
+
+def local_from_geodetic(
+    latitude: ArrayLike, longitude: ArrayLike, *, origin: GeodeticOrigin
+) -> FloatArray:
+    """Local horizontal coordinates (east, north) of sea-surface points (module docstring).
+
+    The east and north of :func:`enu_from_geodetic` at the origin's height h_0.
+
+    Parameters
+    ----------
+    latitude, longitude : array_like, shape (...)
+        [rad].
+    origin : GeodeticOrigin
+
+    Returns
+    -------
+    ndarray, shape (..., 2)
+        (east, north) [m].
+    """
+    return enu_from_geodetic(latitude, longitude, origin.height, origin=origin)[..., :2]
+
+
+def geodetic_from_local(
+    east_north: ArrayLike, *, origin: GeodeticOrigin, height: ArrayLike | None = None
+) -> FloatArray:
+    r"""Geodetic coordinates of local horizontal coordinates, exactly (module docstring).
+
+        The sea-surface point (ellipsoidal height :math:`h_0`) whose ENU east and north are
+        ``east_north``: Newton's iteration on the up coordinate u of the 3-D topocentric transform
+        from :math:`u_0 = -(e^2 + n^2)/2R`, with :math:`\partial h / \partial u = \hat u_0 \cdot
+        \hat
+    u` (the cosine between the origin's up and the point's normal), until every height
+        is within 1e-7 m of :math:`h_0` (three steps at 300 km). The inverse of
+        :func:`local_from_geodetic`. A point at depth d below that surface point has the same
+        latitude and longitude and the height :math:`h_0 - d` (``height``).
+
+        Parameters
+        ----------
+        east_north : array_like, shape (..., 2)
+            (east, north) [m] in the frame at ``origin``.
+        origin : GeodeticOrigin
+        height : array_like, shape (...), optional
+            Ellipsoidal height [m] written for the points; default the origin's (the surface).
+
+        Returns
+        -------
+        ndarray, shape (..., 3)
+            (latitude [rad], longitude [rad], ellipsoidal height [m]).
+    """
+    en = check_last_axis("east_north", as_float_array("east_north", east_north), 2)
+    e, n = en[..., 0], en[..., 1]
+    h0 = origin.height
+    u = -(e * e + n * n) / (2.0 * 6371008.8)
+    t = _topocentric(origin.latitude, origin.longitude, h0)
+    inv = pyproj.enums.TransformDirection.INVERSE
+    up0 = _enu_rotation(np.asarray(origin.latitude), np.asarray(origin.longitude))[2]
+    for _ in range(8):
+        lon, lat, h = (
+            np.asarray(v, dtype=float) for v in t.transform(e, n, u, radians=True, direction=inv)
+        )
+        err = h - h0
+        if not np.any(np.abs(err) > 1e-7):
+            break
+        normal = _enu_rotation(lat, lon)[..., 2, :]
+        u = u - err / (normal @ up0)
+    hh = np.broadcast_to(as_float_array("height", h0 if height is None else height), lat.shape)
+    return np.stack(np.broadcast_arrays(lat, lon, hh), axis=-1).astype(float)
+
+
+def geodetic_offset(
+    latitude: ArrayLike, longitude: ArrayLike, height: ArrayLike, offset: ArrayLike
+) -> FloatArray:
+    r"""The point at an east-north-up offset from a station, in the station's own frame.
+
+    :math:`\mathbf X = \mathbf X(arphi, \lambda, h) + R(arphi, \lambda)^\mathsf T
+    (e, n, u)`, with R the rotation of the module docstring at the station, through PROJ's
+    Earth-centred Cartesian conversion both ways (exact in 3-D; batched: one station per
+    offset).
+
+    Parameters
+    ----------
+    latitude, longitude : array_like, shape (...)
+        Stations [rad].
+    height : array_like, shape (...)
+        Their ellipsoidal heights [m].
+    offset : array_like, shape (..., 3)
+        (east, north, up) [m] against true north at each station.
+
+    Returns
+    -------
+    ndarray, shape (..., 3)
+        (latitude [rad], longitude [rad], ellipsoidal height [m]) of the offset points.
+    """
+    lat = _check_latitude("latitude", latitude)
+    lon = _check_longitude("longitude", longitude)
+    h = as_float_array("height", height)
+    d = check_last_axis("offset", as_float_array("offset", offset), 3)
+    lat, lon, h = np.broadcast_arrays(lat, lon, h)
+    c = _cart()
+    x, y, z = (np.asarray(v, dtype=float) for v in c.transform(lon, lat, h, radians=True))
+    rot = _enu_rotation(lat, lon)
+    dx = np.einsum("...ji,...j->...i", rot, d)
+    lo, la, hh = c.transform(
+        x + dx[..., 0], y + dx[..., 1], z + dx[..., 2], radians=True,
+        direction=pyproj.enums.TransformDirection.INVERSE,
+    )  # fmt: skip
+    return np.stack(np.broadcast_arrays(la, lo, hh), axis=-1).astype(float)
 
 
 def enu_convergence(

@@ -109,6 +109,10 @@ class FilterResult:
     filtered_mean: FloatArray
     filtered_covariance: FloatArray
     transition: FloatArray
+    #: Normalised innovation squared :math:`\nu^\mathsf{T} S^{-1} \nu` at each step (NaN
+    #: without a measurement), and the steps whose measurement the gate rejected.
+    innovation_nis: FloatArray | None = None
+    rejected: np.ndarray | None = None
 
 
 @dataclass(frozen=True, eq=False)
@@ -170,8 +174,9 @@ def kalman_filter(
     model: StateSpaceModel,
     prior_mean: ArrayLike,
     prior_covariance: ArrayLike,
+    gate: float | None = None,
 ) -> FilterResult:
-    """Forward Kalman filter of one track (module docstring), on :mod:`usblkit.filtering`.
+    r"""Forward Kalman filter of one track (module docstring), on :mod:`usblkit.filtering`.
 
     Each step is :func:`usblkit.filtering.kf_predict` (plus the control input) and, where a
     measurement exists, :func:`usblkit.filtering.kf_update` (Joseph form). One track at a time:
@@ -190,6 +195,12 @@ def kalman_filter(
         m_0, the state at step 0 before its measurement.
     prior_covariance : array_like, shape (n, n)
         P_0.
+    gate : float, optional
+        Innovation gate: a measurement whose normalised innovation squared
+        :math:`\nu^\mathsf{T} S^{-1} \nu`, :math:`S = H P^- H^\mathsf{T} + R`, exceeds it is not
+        used (the step is a prediction only) and is flagged in ``rejected``; ``None``: every
+        measurement is used. For a χ² gate of probability p on p-dimensional measurements,
+        ``scipy.stats.chi2.ppf(p, p_dim)``.
 
     Returns
     -------
@@ -219,15 +230,23 @@ def kalman_filter(
     u = np.zeros((T - 1, n)) if control is None else as_float_array("control", control)
     xp, xf = np.empty((T, n)), np.empty((T, n))
     Pp, Pf = np.empty((T, n, n)), np.empty((T, n, n))
+    nis = np.full(T, np.nan)
+    rejected = np.zeros(T, dtype=bool)
     for k in range(T):
         if k > 0:
             x, P = filtering.kf_predict(x, P, F[k - 1], Q[k - 1])
             x = x + u[k - 1]
         xp[k], Pp[k] = x, P
         if ok[k]:
-            x, P = filtering.kf_update(x, P, z[k] - H[k] @ x, H[k], R[k])
+            y = z[k] - H[k] @ x
+            S = H[k] @ P @ H[k].T + R[k]
+            nis[k] = float(y @ np.linalg.solve(S, y))
+            if gate is not None and not nis[k] <= gate:
+                rejected[k] = True
+            else:
+                x, P = filtering.kf_update(x, P, y, H[k], R[k])
         xf[k], Pf[k] = x, P
-    return FilterResult(xp, Pp, xf, Pf, F)
+    return FilterResult(xp, Pp, xf, Pf, F, nis, rejected)
 
 
 def rts_smoother(result: FilterResult) -> SmootherResult:

@@ -61,6 +61,7 @@ __all__ = [
     "export_suffixes",
     "profile_help",
     "profile_spellings",
+    "line_log_formats",
     "readable_log_formats",
     "writable_log_formats",
 ]
@@ -261,12 +262,31 @@ class LogFormat:
         The file a simulated log is written to (``""`` when not written).
     target : str
         The transponder's name in the log, a format string of ``address`` (``B{address:02d}``).
+    line : callable, Ref or None
+        A line reader (:mod:`usblkit.formats.sentences`): ``line(fields, source) -> record``
+        for an NMEA sentence (the fields after the address), ``line(text, source)`` for a
+        device's own line; None: not a line format.
+    sentence : str
+        The keys the line reader is dispatched on, ``|``-separated: the sentence formatter
+        after any talker (``GGA``), a proprietary address (``PSIMSSB``) or a device line's
+        first word (``USBLLONG``).
+    nmea : bool
+        Whether the line is an NMEA 0183 sentence (``$``, fields, checksum).
+    checksum : str
+        ``"required"`` or ``"optional"`` (accepted when absent or empty, rejected when wrong).
+    source : str
+        The document the format is read from.
     """
 
     reader: Any = None
     writer: Any = None
     file_name: str = ""
     target: str = "{address}"
+    line: Any = None
+    sentence: str = ""
+    nmea: bool = True
+    checksum: str = "required"
+    source: str = ""
 
 
 #: Field-log formats: ``usblkit track --format`` reads those with a reader, ``usblkit simulate
@@ -296,6 +316,65 @@ LOG_FORMATS.add(
     LogFormat(reader=Ref("usblkit.formats.fieldlog:read_csv")),
     description="a table of fixes, one per row",
 )
+
+
+_NMEA_DOC = "NMEA 0183 v4.10"
+for _key, _desc in (
+    ("GGA", "GNSS fix: time of day, latitude, longitude, quality (any talker)"),
+    ("RMC", "GNSS fix with status and date (any talker)"),
+    ("HDT", "true heading (any talker)"),
+    ("THS", "true heading and mode (any talker)"),
+    ("VTG", "course and speed over ground (any talker; read, not used by track)"),
+):
+    LOG_FORMATS.add(
+        _key.lower(),
+        LogFormat(line=Ref(f"usblkit.formats.sentences:{_key.lower()}"), sentence=_key,
+                  source=_NMEA_DOC),
+        description=f"$--{_key}: {_desc}",
+    )  # fmt: skip
+LOG_FORMATS.add(
+    "psimssb",
+    LogFormat(
+        line=Ref("usblkit.formats.sentences:psimssb"),
+        sentence="PSIMSSB",
+        checksum="optional",
+        source="Kongsberg HiPAP/HPR NMEA 0183 sentences, doc. 850-160045",
+    ),
+    description="$PSIMSSB: Kongsberg HiPAP/HPR USBL fix, C/U/P coordinates, M/F filter",
+)
+LOG_FORMATS.add(
+    "psonlld",
+    LogFormat(
+        line=Ref("usblkit.formats.sentences:psonlld"),
+        sentence="PSONLLD",
+        source="Sonardyne Ranger 2 LLD telegram",
+    ),
+    description="$PSONLLD: Sonardyne Ranger 2 beacon latitude, longitude, depth, error ellipse",
+)
+LOG_FORMATS.add(
+    "ptsag",
+    LogFormat(
+        line=Ref("usblkit.formats.sentences:ptsag"),
+        sentence="PTSAG",
+        source="iXblue GAPS User Guide MU-GAPS-AN-005-H, DATA STANDARD protocol",
+    ),
+    description="$PTSAG: iXblue GAPS transponder latitude, longitude, depth (0: the ship)",
+)
+LOG_FORMATS.add(
+    "usbllong",
+    LogFormat(
+        line=Ref("usblkit.formats.sentences:usbl_notification"),
+        sentence="USBLLONG|USBLANGLES",
+        nmea=False,
+        source="EvoLogics S2C Communication Protocol Guide (AT notifications)",
+    ),
+    description="USBLLONG/USBLANGLES: EvoLogics S2C USBL notifications, bare or +++AT framed",
+)
+
+
+def line_log_formats() -> tuple[str, ...]:
+    """The log formats with a line reader (the sentences every text log is read with)."""
+    return tuple(e.name for e in LOG_FORMATS.entries() if _value(e).line is not None)
 
 
 def readable_log_formats() -> tuple[str, ...]:

@@ -1,27 +1,50 @@
-r"""Field logs in: NMEA 0183 (GNSS, heading, ``$PSIMSSB``), EvoLogics S2C or CSV -> USBL fixes.
+r"""Field logs in: NMEA 0183, vendor USBL sentences, EvoLogics notifications or CSV -> fixes.
 
-:func:`read_log` reads a text log line by line. Every line is either used, or skipped and
-counted under a reason (``checksum``, ``malformed``, ``unknown``, ``length``, ``invalid``: a fix
-flagged not OK, ``not measured``: a HiPAP filtered/predicted output, ``unsupported``: a
-coordinate system this reader does not convert); a bad line never stops the reading.
-:func:`usbl_fixes` then puts the fixes in the local east-north frame:
+:func:`read_log` reads a log line by line (streaming: an open file, any iterable of lines,
+its whole text or its bytes) with :func:`usblkit.formats.sentences.parse_line`, which reads
+every line format registered in :data:`usblkit.vocab.LOG_FORMATS` (``usblkit track
+--list-formats``). Every line is either used or skipped and counted under a reason, with the
+first example of each reason kept for the summary (:attr:`FieldLog.examples`); a bad line
+never stops the reading and never reaches the filter:
 
-* relative fixes (``$PSIMSSB`` ``C`` with orientation ``N``/``E``/``H``, EvoLogics ``USBLLONG``
-  E/N) are added to the USV's GNSS position interpolated (linearly, in the local frame) at the
-  fix time. Orientation ``H`` (starboard, forward) is first rotated by the true heading
-  (``HDT``/``THS``, interpolated the same way): :math:`e = x\cos H + y\sin H`,
-  :math:`n = -x\sin H + y\cos H`. Every relative offset is against true north at the USV; it
-  is turned into the frame's axes by the convergence γ there
-  (:func:`usblkit.geodesy.true_to_frame`, :func:`usblkit.geodesy.enu_convergence`; 1.6e-4 rad
-  1 km east of an origin at 45° N). The transducer lever arm and the GNSS antenna offset are
-  taken as zero (not in the logs).
-* ``$PSIMSSB`` ``U`` fixes (UTM easting, northing) are converted with the UTM zone of the USV's
-  first GNSS position.
+* the line's own problems (:mod:`~usblkit.formats.sentences`): ``checksum``, ``malformed``,
+  ``non-finite``, ``out of range`` (a latitude beyond 90°, minutes of 60 or more, an accuracy
+  of 1e300 m ...), ``invalid`` (a fix its system flags not valid), ``not measured``,
+  ``unsupported``, ``unused``, ``unknown``, ``length``;
+* ``duplicate``: a record equal to one already read (same kind, time and values), as when a
+  logger writes a line twice;
+* ``jump``: a GNSS position that no USV can reach from both its neighbours (a speed over
+  :data:`MAX_USV_SPEED` from the previous and to the next position while these two agree with
+  each other), and the same for each target's fixes in :func:`usbl_fixes` (
+  :data:`MAX_TARGET_SPEED` plus four standard deviations of the two fixes);
+* ``filtered (measured present)``: a system's filtered fix (``$PSIMSSB`` filter ``F``) of a
+  target that also has measured fixes (the measured ones are used; a target with only filtered
+  fixes keeps them).
 
-Times: NMEA sentences carry the UTC time of day; the date comes from the first ``RMC``, else
-from an EvoLogics clock that counts Unix seconds, else the times are seconds since midnight of
-the first day. A time of day that falls back by more than 12 h starts a new day. EvoLogics fixes
-are at their measurement time (plus ``clock_offset``).
+:func:`usbl_fixes` then puts the fixes in the local east-north frame, exactly
+(:mod:`usblkit.geodesy`: every conversion keeps the 3-D topocentric transform):
+
+* a relative fix (``$PSIMSSB`` ``C``/``P``, EvoLogics ``USBLLONG`` E/N) is an offset against
+  true north at the USV, whose GNSS position is interpolated (linearly in latitude and
+  longitude) at the fix time; the offset is applied in the USV's own topocentric frame
+  (:func:`usblkit.geodesy.geodetic_offset`) and the result is put in the local frame
+  (:func:`usblkit.geodesy.local_from_geodetic`). Head-up forms (``C,H`` starboard/forward,
+  ``P,H`` bearing from the bow) are first turned by the true heading (``HDT``/``THS``,
+  interpolated the same way): :math:`e = x\cos H + y\sin H`, :math:`n = -x\sin H + y\cos H`;
+  polar forms are :math:`(e, n) = r(\sin\beta, \cos\beta)`. With ``heading="ship"`` the
+  EvoLogics fixes are rebuilt from the transceiver-frame X (forward), Y (port) and the ship's
+  true heading instead of the device's own AHRS: :math:`e = X\sin H - Y\cos H`,
+  :math:`n = X\cos H + Y\sin H` (the transceiver taken level). The transducer lever arm and the
+  GNSS antenna offset are zero (not in the logs).
+* UTM fixes (``$PSIMSSB`` ``U``, either axis order) are converted in the UTM zone of the USV's
+  first GNSS position; absolute fixes (``$PSONLLD``, ``$PTSAG``, CSV latitude/longitude) are
+  put in the frame directly.
+
+Times: NMEA sentences carry the UTC time of day; the date comes from the first sentence with a
+date (``RMC``, ``$PTSAG``) or a logger prefix time stamp, else from an EvoLogics clock that
+counts Unix seconds; otherwise the times are seconds since midnight of the first day. A time of
+day that falls back by more than 12 h starts a new day. The EvoLogics device clock is paired to
+GNSS time automatically (:func:`pair_clock`) unless ``clock_offset`` is given.
 
 The CSV form has a header ``time_s,target,east_m,north_m,depth_m,sigma_m`` (local frame) or
 ``time_s,target,latitude_deg,longitude_deg,depth_m,sigma_m``.
@@ -30,11 +53,10 @@ The CSV form has a header ``time_s,target,east_m,north_m,depth_m,sigma_m`` (loca
 from __future__ import annotations
 
 import csv
-import datetime as dt
-import io
 import math
+import os
 from collections import Counter
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -42,13 +64,17 @@ import numpy as np
 
 from usblkit import geodesy
 from usblkit._types import FloatArray
-from usblkit.formats import evologics, nmea
+from usblkit.formats import sentences as sn
 from usblkit.registry import load
 from usblkit.vocab import LOG_FORMATS, readable_log_formats
 
 __all__ = [
+    "MAX_TARGET_SPEED",
+    "MAX_USV_SPEED",
+    "ClockPairing",
     "FieldLog",
     "FixSeries",
+    "pair_clock",
     "read_csv",
     "read_evologics",
     "read_log",
@@ -57,17 +83,54 @@ __all__ = [
 ]
 
 _DAY = 86400.0
+#: Fastest USV [m/s] (30 m/s, 58 kn): a GNSS position needing more from both neighbours is a jump.
+MAX_USV_SPEED = 30.0
+#: Fastest target [m/s] for the jump test of the fixes (plus 4 σ of the two fixes).
+MAX_TARGET_SPEED = 10.0
+#: Widest spread [s] of a clock pairing that is still used (:func:`pair_clock`).
+MAX_CLOCK_SPREAD = 1.0
 
 
-@dataclass
+@dataclass(slots=True)
 class _Fix:
     time: float
     target: str
-    frame: str  # "NE", "EN", "SF" (starboard, forward), "UTM", "LOCAL", "LATLON"
+    frame: str  # sentences.Fix frames, "EN" (EvoLogics, against true north), "LOCAL", "LATLON"
     a: float
     b: float
     depth: float
     accuracy: float
+    measured: bool = True
+    device_xy: tuple[float, float] | None = None  # EvoLogics X forward, Y port [m]
+
+
+@dataclass(frozen=True)
+class ClockPairing:
+    """The offset from a device clock to UTC, ``utc = device + offset`` [s].
+
+    Attributes
+    ----------
+    offset, spread : float
+        The estimate and its half-width [s] (:func:`pair_clock`).
+    notifications : int
+        Notifications used.
+    method : str
+        ``"given"`` (the user's), ``"bracket"`` or ``"median"`` (:func:`pair_clock`).
+    """
+
+    offset: float
+    spread: float
+    notifications: int
+    method: str
+
+    def describe(self) -> str:
+        """One line for the summary."""
+        if self.method == "given":
+            return f"device clock offset {self.offset:+.3f} s (given)"
+        return (
+            f"device clock offset {self.offset:+.3f} s ± {self.spread:.3f} s "
+            f"(paired to GNSS time from {self.notifications} notifications, {self.method})"
+        )
 
 
 @dataclass
@@ -88,6 +151,10 @@ class FieldLog:
         Whether the times are absolute (a date was found).
     angles : int
         EvoLogics ``USBLANGLES`` notifications (direction only; read, not used as fixes).
+    examples : dict
+        The first line of each skip reason, ``"line N: detail"``.
+    clock : ClockPairing or None
+        How the EvoLogics device clock was put on UTC (None: no device fixes).
     """
 
     gnss_time: FloatArray
@@ -98,6 +165,15 @@ class FieldLog:
     counts: Counter[str] = field(default_factory=Counter)
     date_known: bool = False
     angles: int = 0
+    examples: dict[str, str] = field(default_factory=dict)
+    clock: ClockPairing | None = None
+
+    def skip(self, reason: str, n: int = 1, example: str = "") -> None:
+        """Count ``n`` skipped records under ``reason`` (and keep the first example)."""
+        if n:
+            self.counts[f"skipped:{reason}"] += n
+            if example:
+                self.examples.setdefault(reason, example)
 
     def summary(self) -> str:
         """One line: lines read, used by type, skipped by reason."""
@@ -107,10 +183,19 @@ class FieldLog:
         s = ", ".join(f"{v} {k}" for k, v in skipped.items()) or "none"
         return f"{self.counts['lines']} lines: used {u}; skipped {s}"
 
+    def skipped_lines(self) -> list[str]:
+        """One line per skip reason: its count and its first example."""
+        out = []
+        for k, v in sorted(self.counts.items()):
+            if k.startswith("skipped:"):
+                reason = k[8:]
+                ex = self.examples.get(reason, "")
+                out.append(f"{v} {reason}" + (f" (first: {ex})" if ex else ""))
+        return out
+
 
 class _Clock:
-    """NMEA time of day -> seconds since midnight of the first day, with day roll-over (the
-    first day's date is added once it is known)."""
+    """NMEA time of day -> seconds since midnight of the first day, with day roll-over."""
 
     def __init__(self) -> None:
         self.day = 0
@@ -120,85 +205,323 @@ class _Clock:
         if self.last is not None and sod < self.last - 0.5 * _DAY:
             self.day += 1
         self.last = sod
-        return self.day * _DAY + sod  # + base, added at the end
+        return self.day * _DAY + sod
 
 
-def _nmea_line(text: str, clock: _Clock, out: dict[str, Any], counts: Counter[str]) -> None:
-    s = nmea.parse(text)
-    kind = type(s).__name__
-    if kind == "GGA":
-        if not s.gps_qual or not s.lat or not s.lon or s.timestamp is None:
-            counts["skipped:invalid"] += 1
+def _midnight(t: float) -> float:
+    return math.floor(t / _DAY) * _DAY
+
+
+class _Reader:
+    """The state of one reading: the records so far, the clocks and the counts."""
+
+    def __init__(self) -> None:
+        self.counts: Counter[str] = Counter()
+        self.examples: dict[str, str] = {}
+        self.clock = _Clock()
+        self.base: float | None = None  # epoch of midnight of day 0 of the relative times
+        self.first_abs: float | None = None
+        self.last: tuple[float, bool] | None = None  # (time, absolute)
+        self.gnss: list[tuple[float, bool, float, float]] = []
+        self.heading: list[tuple[float, bool, float]] = []
+        self.fixes: list[tuple[float, bool, _Fix]] = []
+        self.device: list[
+            tuple[_Fix, float, int, float | None]
+        ] = []  # fix, current, gnss index, prefix
+        self.angles = 0
+        self.seen: set[tuple[Any, ...]] = set()
+
+    # time of a record -------------------------------------------------------------------
+    def _time(self, rec: Any, prefix: float | None) -> tuple[float, bool]:
+        clock = rec.clock
+        if clock == "day":
+            rel = self.clock(rec.time)
+            if prefix is not None:  # the prefix's date, the day nearest the prefix time
+                return _midnight(prefix - rec.time + 0.5 * _DAY) + rec.time, True
+            return rel, False
+        if clock == "utc":
+            sod = rec.time - _midnight(rec.time)
+            self.clock(sod)
+            if self.base is None:
+                self.base = _midnight(rec.time) - self.clock.day * _DAY
+            return rec.time, True
+        if prefix is not None:
+            return prefix, True
+        if self.last is None:
+            return math.nan, False
+        return self.last
+
+    def _new(self, key: tuple[Any, ...], line: int) -> bool:
+        if key in self.seen:
+            self.skip("duplicate", f"line {line}: the same {key[0]} as an earlier line")
+            return False
+        self.seen.add(key)
+        return True
+
+    def skip(self, reason: str, example: str) -> None:
+        self.counts[f"skipped:{reason}"] += 1
+        self.examples.setdefault(reason, example)
+
+    def _note_abs(self, t: float, absolute: bool) -> None:
+        if absolute and self.first_abs is None:
+            self.first_abs = t
+        self.last = (t, absolute)
+
+    # record handlers ----------------------------------------------------------------------
+    def position(self, rec: sn.Position, prefix: float | None, line: int) -> None:
+        t, a = self._time(rec, prefix)
+        if not self._new(("GNSS position", t, a, rec.latitude, rec.longitude), line):
             return
-        t = clock(nmea.seconds_of_day(s.timestamp))
-        out["gnss"].append((t, math.radians(s.latitude), math.radians(s.longitude)))
-    elif kind == "RMC":
-        if s.status != "A" or not s.lat or s.timestamp is None or s.datestamp is None:
-            counts["skipped:invalid"] += 1
+        self._note_abs(t, a)
+        self.gnss.append((t, a, rec.latitude, rec.longitude))
+        self.counts[f"used:{rec.source}"] += 1
+
+    def heading_(self, rec: sn.Heading, prefix: float | None, line: int) -> None:
+        t, a = self._time(rec, prefix)
+        if math.isnan(t):  # a heading before any time stamp cannot be placed
+            self.skip("untimed", f"line {line}: {rec.source} before any time")
             return
-        t = clock(nmea.seconds_of_day(s.timestamp))
-        if out["date"] is None:
-            day0 = dt.datetime.combine(s.datestamp, dt.time(), tzinfo=dt.UTC).timestamp()
-            out["date"] = day0 - clock.day * _DAY
-        out["gnss"].append((t, math.radians(s.latitude), math.radians(s.longitude)))
-    elif kind in ("HDT", "THS"):
-        if s.heading is None or (kind == "THS" and s.mode == "V"):
-            counts["skipped:invalid"] += 1
+        if not self._new(("heading", t, a, rec.heading), line):
             return
-        if clock.last is None:  # a heading before any time stamp cannot be placed
-            counts["skipped:untimed"] += 1
+        self.heading.append((t, a, rec.heading))
+        self.counts[f"used:{rec.source}"] += 1
+
+    def course(self, rec: sn.Course, prefix: float | None, line: int) -> None:
+        self.counts[f"read:{rec.source}"] += 1  # course and speed are not used by the tracks
+
+    def fix(self, rec: sn.Fix, prefix: float | None, line: int) -> None:
+        t, a = self._time(rec, prefix)
+        if not self._new(("fix", rec.target, t, a, rec.frame, rec.a, rec.b), line):
             return
-        out["heading"].append((clock.day * _DAY + clock.last, math.radians(float(s.heading))))
-    elif kind == "SIMSSB":
-        _ssb(s, clock, out, counts)
-        return
+        self._note_abs(t, a)
+        f = _Fix(t, rec.target, rec.frame, rec.a, rec.b, rec.depth, rec.accuracy, rec.measured)
+        self.fixes.append((t, a, f))
+        self.counts[f"used:{rec.source}"] += 1
+
+    def device_fix(self, rec: sn.DeviceFix, prefix: float | None, line: int) -> None:
+        if not self._new(("fix", rec.target, rec.time, rec.current_time, rec.enu), line):
+            return
+        e, n, u = rec.enu
+        f = _Fix(rec.time, rec.target, "EN", e, n, -u, rec.accuracy, True, rec.xyz[:2])
+        self.device.append((f, rec.current_time, len(self.gnss), prefix))
+        self.counts["used:USBLLONG"] += 1
+
+    def device_angles(self, rec: sn.DeviceAngles, prefix: float | None, line: int) -> None:
+        self.angles += 1
+        self.counts["used:USBLANGLES"] += 1
+
+
+_HANDLERS: dict[type, Callable[[_Reader, Any, float | None, int], None]] = {
+    sn.Position: _Reader.position,
+    sn.Heading: _Reader.heading_,
+    sn.Course: _Reader.course,
+    sn.Fix: _Reader.fix,
+    sn.DeviceFix: _Reader.device_fix,
+    sn.DeviceAngles: _Reader.device_angles,
+}
+
+
+def pair_clock(current_time: FloatArray, earliest: FloatArray, latest: FloatArray) -> ClockPairing:
+    r"""The offset from a device clock to UTC from notifications placed among GNSS sentences.
+
+    A notification printed by the device at its time :math:`c_i` was logged after the GNSS
+    sentence before it (UTC :math:`a_i`) and before the one after it (:math:`b_i`), so the
+    offset lies in :math:`[a_i - c_i, b_i - c_i]` for every i. If these intervals share a
+    common part :math:`[\max_i(a_i - c_i), \min_i(b_i - c_i)]`, the estimate is its middle
+    and the spread its half-width (``bracket``), or 0 when that part contains 0 and the device
+    times are Unix seconds (a modem clock set to UTC, the usual set-up); if they do not (a logger's latency, a clock
+    that drifts), the estimate is the median of the intervals' middles and the spread
+    1.4826 × their median absolute deviation (``median``).
+
+    Parameters
+    ----------
+    current_time : (K,)
+        The notifications' device times [s].
+    earliest, latest : (K,)
+        UTC [s] of the GNSS sentences before and after each (``-inf``/``inf`` when none).
+
+    Returns
+    -------
+    ClockPairing
+
+    Raises
+    ------
+    ValueError
+        When no notification is between GNSS sentences, or the spread exceeds
+        :data:`MAX_CLOCK_SPREAD` (ambiguous): the line names ``--clock-offset-s``.
+    """
+    c = np.asarray(current_time, dtype=float)
+    lo, hi = np.asarray(earliest, dtype=float) - c, np.asarray(latest, dtype=float) - c
+    both = np.isfinite(lo) & np.isfinite(hi)
+    if not np.any(both):
+        raise ValueError(
+            "cannot pair the EvoLogics device clock with GNSS time: no notification lies "
+            "between two GNSS sentences; give --clock-offset-s"
+        )
+    lo, hi = lo[both], hi[both]
+    a, b = float(np.max(lo)), float(np.min(hi))
+    if a <= b:
+        utc = a <= 0.0 <= b and float(np.min(c)) > 1e8  # a clock set to UTC: no offset
+        pairing = ClockPairing(
+            0.0 if utc else 0.5 * (a + b), 0.5 * (b - a), int(lo.size),
+            "bracket, device clock on UTC" if utc else "bracket",
+        )  # fmt: skip
     else:
-        counts["skipped:unused"] += 1
-        return
-    counts[f"used:{kind}"] += 1
+        mid = 0.5 * (lo + hi)
+        med = float(np.median(mid))
+        pairing = ClockPairing(
+            med, 1.4826 * float(np.median(np.abs(mid - med))), int(lo.size), "median"
+        )
+    if not pairing.spread <= MAX_CLOCK_SPREAD:
+        raise ValueError(
+            f"cannot pair the EvoLogics device clock with GNSS time: the offset "
+            f"{pairing.offset:+.3f} s is ambiguous (spread ± {pairing.spread:.3f} s over "
+            f"{pairing.notifications} notifications, more than {MAX_CLOCK_SPREAD:g} s; a clock "
+            "reset or a logger delay?); give --clock-offset-s"
+        )
+    return pairing
 
 
-def _ssb(s: nmea.SIMSSB, clock: _Clock, out: dict[str, Any], counts: Counter[str]) -> None:
-    if s.status != "A" or s.timestamp is None or s.x is None or s.y is None:
-        counts["skipped:invalid"] += 1
-        return
-    if s.sw_filter not in ("M", ""):
-        counts["skipped:not measured"] += 1
-        return
-    system, orient = s.coordinate_system, s.orientation
-    frame = {("C", "N"): "NE", ("C", "E"): "EN", ("C", "H"): "SF", ("U", "E"): "UTM"}.get(
-        (system, orient)
+def _spikes(
+    t: FloatArray, xy: FloatArray, limit: Callable[[FloatArray, np.ndarray, np.ndarray], FloatArray]
+) -> np.ndarray:
+    """Isolated points no vehicle can reach from both neighbours (module docstring)."""
+    n = t.size
+    bad = np.zeros(n, dtype=bool)
+    if n < 3:
+        return bad
+    for _ in range(2):  # twice: a second pass sees the neighbours of a removed point
+        idx = np.flatnonzero(~bad)
+        if idx.size < 3:
+            break
+        tt, pp = t[idx], xy[idx]
+        d = np.hypot(*(pp[1:] - pp[:-1]).T)
+        dt = np.diff(tt)
+        far = d > limit(dt, idx[:-1], idx[1:])
+        d2 = np.hypot(*(pp[2:] - pp[:-2]).T)
+        near2 = d2 <= limit(tt[2:] - tt[:-2], idx[:-2], idx[2:])
+        inner = far[:-1] & far[1:] & near2
+        new = np.zeros(idx.size, dtype=bool)
+        new[1:-1] = inner
+        new[0] = far[0] and not far[1]
+        new[-1] = far[-1] and not far[-2]
+        if not np.any(new):
+            break
+        bad[idx[new]] = True
+    return bad
+
+
+def _read_lines(
+    lines: Iterable[str | bytes], *, clock_offset: float | None, heading: str = "device"
+) -> FieldLog:
+    """Every line through :func:`usblkit.formats.sentences.parse_line` (module docstring)."""
+    st = _Reader()
+    counts = st.counts
+    parse = sn.parse_line
+    skip_type = sn.Skip
+    handlers = _HANDLERS
+    for i, raw in enumerate(lines, 1):
+        text = raw.decode("utf-8", "replace") if isinstance(raw, bytes) else raw
+        prefix, rec = parse(text)
+        if type(rec) is skip_type:
+            if rec.reason == "empty":
+                continue
+            counts["lines"] += 1
+            counts[f"skipped:{rec.reason}"] += 1
+            if rec.reason not in st.examples:
+                st.examples[rec.reason] = f"line {i}: {rec.detail}"
+            continue
+        counts["lines"] += 1
+        handlers[type(rec)](st, rec, prefix, i)
+    return _finish(st, clock_offset=clock_offset)
+
+
+def _finish(st: _Reader, *, clock_offset: float | None) -> FieldLog:
+    base = st.base
+    if base is None and st.first_abs is not None:
+        base = _midnight(st.first_abs)
+    dev_times = [f.time for f, *_ in st.device]
+    if (
+        base is None
+        and dev_times
+        and clock_offset is not None
+        and min(dev_times) + clock_offset > 1e8
+    ):
+        base = _midnight(min(dev_times) + clock_offset)
+    shift = float(base) if base is not None else 0.0
+
+    def resolve(t: float, absolute: bool) -> float:
+        return t if absolute else t + shift
+
+    g = np.array([(resolve(t, a), la, lo) for t, a, la, lo in st.gnss], dtype=float).reshape(-1, 3)
+    h = np.array([(resolve(t, a), v) for t, a, v in st.heading], dtype=float).reshape(-1, 2)
+    log = FieldLog(
+        gnss_time=g[:, 0],
+        gnss_latlon=g[:, 1:],
+        heading_time=h[:, 0],
+        heading=h[:, 1],
+        fixes=[],
+        counts=st.counts,
+        date_known=base is not None,
+        angles=st.angles,
+        examples=st.examples,
     )
-    if frame is None:
-        counts["skipped:unsupported"] += 1
-        return
-    try:
-        acc = float(s.accuracy) if s.accuracy else math.nan
-        depth = float(s.depth) if s.depth is not None else math.nan
-    except ValueError:
-        counts["skipped:malformed"] += 1
-        return
-    t = clock(nmea.seconds_of_day(s.timestamp))
-    out["fixes"].append(_Fix(t, s.tp_code, frame, float(s.x), float(s.y), depth, acc))
-    counts["used:PSIMSSB"] += 1
+    # GNSS jumps
+    if g.shape[0] >= 3:
+        order = np.argsort(g[:, 0], kind="stable")
+        o = geodesy.GeodeticOrigin(float(g[order[0], 1]), float(g[order[0], 2]))
+        en = geodesy.local_from_geodetic(g[order, 1], g[order, 2], origin=o)
+        bad = _spikes(g[order, 0], en, lambda dt, i, j: MAX_USV_SPEED * dt + 5.0)
+        if np.any(bad):
+            k = int(order[np.flatnonzero(bad)[0]])
+            log.skip(
+                "jump",
+                int(np.sum(bad)),
+                f"GNSS position at {g[k, 1] * 180 / math.pi:.6f}°, "
+                f"{g[k, 2] * 180 / math.pi:.6f}° (faster than {MAX_USV_SPEED:g} m/s)",
+            )
+            keep = np.ones(g.shape[0], dtype=bool)
+            keep[order[bad]] = False
+            log.gnss_time, log.gnss_latlon = log.gnss_time[keep], log.gnss_latlon[keep]
+    fixes = [
+        _Fix(resolve(t, a), f.target, f.frame, f.a, f.b, f.depth, f.accuracy, f.measured)
+        for t, a, f in st.fixes
+    ]
+    if st.device:
+        log.clock = _device_clock(st, g[:, 0], clock_offset)
+        for f, *_ in st.device:
+            f.time += log.clock.offset
+            fixes.append(f)
+        if base is None and min(f.time for f, *_ in st.device) > 1e8:
+            log.date_known = True
+    # filtered fixes of targets that have measured ones
+    measured = {f.target for f in fixes if f.measured}
+    dropped = [f for f in fixes if not f.measured and f.target in measured]
+    if dropped:
+        log.skip(
+            "filtered (measured present)",
+            len(dropped),
+            f"target {dropped[0].target}: its measured fixes are used",
+        )
+        fixes = [f for f in fixes if f.measured or f.target not in measured]
+    log.fixes = fixes
+    return log
 
 
-def _evologics_line(
-    text: str, out: dict[str, Any], counts: Counter[str], clock_offset: float
-) -> int:
-    n = evologics.parse(text)
-    if isinstance(n, evologics.UsblAngles):
-        counts["used:USBLANGLES"] += 1
-        return 1
-    e, nn, u = n.enu
-    t = n.measurement_time + clock_offset
-    out["fixes"].append(_Fix(t, f"{n.remote_address}", "EN_ABS_TIME", e, nn, -u, n.accuracy))
-    counts["used:USBLLONG"] += 1
-    return 0
+def _device_clock(st: _Reader, gnss_time: FloatArray, clock_offset: float | None) -> ClockPairing:
+    if clock_offset is not None:
+        return ClockPairing(float(clock_offset), 0.0, len(st.device), "given")
+    cur = np.array([c for _, c, _, _ in st.device], dtype=float)
+    k = np.array([j for _, _, j, _ in st.device], dtype=int)
+    # the GNSS sentences before (k - 1) and after (k) each notification, in reading order
+    gt = np.concatenate([[-np.inf], gnss_time, [np.inf]])
+    before = np.maximum.accumulate(gt)[k]  # times of day roll over: the latest so far
+    after = np.minimum.accumulate(gt[::-1])[::-1][k + 1]
+    return pair_clock(cur, before, after)
 
 
-def _csv_log(text: str, counts: Counter[str]) -> FieldLog:
-    reader = csv.reader(io.StringIO(text))
+def _csv_log(lines: Iterable[str], counts: Counter[str]) -> FieldLog:
+    reader = csv.reader(lines)
     header = next(reader, None)
     local = ["time_s", "target", "east_m", "north_m", "depth_m", "sigma_m"]
     geo = ["time_s", "target", "latitude_deg", "longitude_deg", "depth_m", "sigma_m"]
@@ -208,138 +531,130 @@ def _csv_log(text: str, counts: Counter[str]) -> FieldLog:
             f"CSV log header must be {','.join(local)} or {','.join(geo)}; got {','.join(cols)!r}"
         )
     frame = "LOCAL" if cols == local else "LATLON"
+    empty = np.zeros(0)
+    log = FieldLog(empty, np.zeros((0, 2)), empty, empty, [], counts, False)
     fixes = []
+    seen: set[tuple[Any, ...]] = set()
     counts["lines"] += 1
-    for row in reader:
+    for i, row in enumerate(reader, 2):
         counts["lines"] += 1
         if not row:
             continue
         try:
             t, a, b, d, sg = (float(row[i]) for i in (0, 2, 3, 4, 5))
-            ok = all(math.isfinite(v) for v in (t, a, b, d, sg)) and sg > 0 and len(row) == 6
+            ok = len(row) == 6
         except (ValueError, IndexError):
             ok = False
         if not ok:
-            counts["skipped:malformed"] += 1
+            log.skip("malformed", 1, f"line {i}: not 6 numbers and a name")
+            continue
+        if not all(math.isfinite(v) for v in (t, a, b, d, sg)):
+            log.skip("non-finite", 1, f"line {i}: a value is not finite")
+            continue
+        if not 0.0 < sg <= sn.MAX_ACCURACY_M:
+            log.skip(
+                "out of range",
+                1,
+                f"line {i}: sigma_m {row[5].strip()} m is outside (0, {sn.MAX_ACCURACY_M:g}] m",
+            )
             continue
         if frame == "LATLON":
             if not (-90 <= a <= 90 and -180 <= b <= 180):
-                counts["skipped:malformed"] += 1
+                log.skip(
+                    "out of range",
+                    1,
+                    f"line {i}: latitude/longitude {a:g}°, {b:g}° outside ±90°, ±180°",
+                )
                 continue
             a, b = math.radians(a), math.radians(b)
+        key = (row[1].strip(), t, a, b)
+        if key in seen:
+            log.skip("duplicate", 1, f"line {i}: the same fix as an earlier line")
+            continue
+        seen.add(key)
         fixes.append(_Fix(t, row[1].strip(), frame, a, b, d, sg))
         counts["used:csv"] += 1
-    empty = np.zeros(0)
-    return FieldLog(empty, np.zeros((0, 2)), empty, empty, fixes, counts, False)
+    log.fixes = fixes
+    return log
 
 
-def read_log(lines: Iterable[str] | str, *, fmt: str, clock_offset: float = 0.0) -> FieldLog:
+def _lines(source: Any) -> Iterator[str | bytes]:
+    """The lines of ``source``: text, bytes, or an iterable of str/bytes lines."""
+    if isinstance(source, str):
+        return iter(source.splitlines())
+    if isinstance(source, (bytes, bytearray, memoryview)):
+        return iter(bytes(source).decode("utf-8", "replace").splitlines())
+    if isinstance(source, os.PathLike):
+        raise TypeError(
+            "read_log reads a log's text, bytes or lines, not a path; "
+            "pass open(path, encoding='utf-8', errors='replace') or Path(path).read_text()"
+        )
+    if isinstance(source, Iterable):
+        return iter(source)
+    raise TypeError(
+        f"read_log reads a log's text (str), bytes or an iterable of lines; "
+        f"got {type(source).__name__}"
+    )
+
+
+def read_log(
+    lines: Iterable[str | bytes] | str | bytes,
+    *,
+    fmt: str,
+    clock_offset: float | None = None,
+) -> FieldLog:
     """Read a log (module docstring) with the reader of ``fmt``.
 
     Parameters
     ----------
-    lines : iterable of str, or str
-        The log's lines (or its whole text).
+    lines : str, bytes, or iterable of str or bytes
+        The log's whole text or bytes (UTF-8, undecodable bytes replaced), or its lines (an
+        open file: read as it streams).
     fmt : str
         A log format with a reader (:data:`usblkit.vocab.LOG_FORMATS`): ``nmea``
         (:func:`read_nmea`), ``evologics`` (:func:`read_evologics`), ``csv`` (:func:`read_csv`).
-    clock_offset : float
-        Seconds added to device times (EvoLogics) to make them UTC since the epoch [s].
+    clock_offset : float, optional
+        Seconds added to device times (EvoLogics) to make them UTC since the epoch [s];
+        default: paired to GNSS time automatically (:func:`pair_clock`).
 
     Returns
     -------
     FieldLog
+
+    Raises
+    ------
+    TypeError
+        ``lines`` is none of these (the message says what is read).
     """
     readable = readable_log_formats()
     if fmt not in readable:
         raise ValueError(f"log format must be one of {', '.join(readable)}; got {fmt!r}")
+    source = _lines(lines)
     reader = load(LOG_FORMATS.get(fmt).reader)
-    log: FieldLog = reader(lines, clock_offset=clock_offset)
+    log: FieldLog = reader(source, clock_offset=clock_offset)
     return log
 
 
-def read_csv(lines: Iterable[str] | str, *, clock_offset: float = 0.0) -> FieldLog:
+def read_csv(lines: Iterable[str | bytes] | str, *, clock_offset: float | None = None) -> FieldLog:
     """A CSV table of fixes (module docstring); ``clock_offset`` is not used."""
-    text = lines if isinstance(lines, str) else "".join(lines)
+    it = _lines(lines)
+    text = (r.decode("utf-8", "replace") if isinstance(r, bytes) else r for r in it)
     return _csv_log(text, Counter())
 
 
-def read_nmea(lines: Iterable[str] | str, *, clock_offset: float = 0.0) -> FieldLog:
-    """NMEA 0183 sentences only; ``clock_offset`` is not used (NMEA times are UTC)."""
-    return _read_sentences(lines, device=None, clock_offset=clock_offset)
+def read_nmea(lines: Iterable[str | bytes] | str, *, clock_offset: float | None = None) -> FieldLog:
+    """A text log of the registered line formats (NMEA sentences, vendor sentences and device
+    notifications, each line with an optional prefix)."""
+    return _read_lines(_lines(lines), clock_offset=clock_offset)
 
 
-def read_evologics(lines: Iterable[str] | str, *, clock_offset: float = 0.0) -> FieldLog:
-    """EvoLogics notifications mixed with NMEA GNSS/heading sentences; other AT output is
-    counted as unused. ``clock_offset`` is added to the device times [s]."""
-    return _read_sentences(lines, device=_evologics_device, clock_offset=clock_offset)
-
-
-#: A reader of a device's own (non-NMEA) lines: ``device(text, out, counts, clock_offset)``
-#: returns the number of direction-only notifications, or None if the line is not its own.
-_Device = Callable[[str, dict[str, Any], Counter[str], float], "int | None"]
-
-
-def _evologics_device(
-    text: str, out: dict[str, Any], counts: Counter[str], clock_offset: float
-) -> int | None:
-    if "USBLLONG" in text or "USBLANGLES" in text:
-        return _evologics_line(text, out, counts, clock_offset)
-    if text.startswith(("+++AT", "RECV", "SEND", "DELIVERED")):
-        counts["skipped:unused"] += 1
-        return 0
-    return None
-
-
-def _read_sentences(
-    lines: Iterable[str] | str, *, device: _Device | None, clock_offset: float
+def read_evologics(
+    lines: Iterable[str | bytes] | str, *, clock_offset: float | None = None
 ) -> FieldLog:
-    """NMEA sentences, and the lines of ``device`` (others are counted malformed)."""
-    counts: Counter[str] = Counter()
-    it = lines.splitlines() if isinstance(lines, str) else lines
-    clock = _Clock()
-    out: dict[str, Any] = {"gnss": [], "heading": [], "fixes": [], "date": None}
-    angles = 0
-    for raw in it:
-        text = raw.strip()
-        if not text:
-            continue
-        counts["lines"] += 1
-        try:
-            if text.startswith("$"):
-                _nmea_line(text, clock, out, counts)
-                continue
-            own = device(text, out, counts, clock_offset) if device is not None else None
-            if own is None:
-                counts["skipped:malformed"] += 1
-            else:
-                angles += own
-        except nmea.SentenceError as exc:
-            counts[f"skipped:{exc.reason}"] += 1
-    base = out["date"]
-    evo_times = [f.time for f in out["fixes"] if f.frame == "EN_ABS_TIME"]
-    if base is None and evo_times and min(evo_times) > 1e8:
-        first = dt.datetime.fromtimestamp(min(evo_times), tz=dt.UTC)
-        base = dt.datetime.combine(first.date(), dt.time(), tzinfo=dt.UTC).timestamp()
-    shift = float(base) if base is not None else 0.0
-    g = np.array(out["gnss"], dtype=float).reshape(-1, 3)
-    h = np.array(out["heading"], dtype=float).reshape(-1, 2)
-    fixes = []
-    for f in out["fixes"]:
-        if f.frame == "EN_ABS_TIME":  # the device clock: epoch seconds (+ clock_offset)
-            fixes.append(_Fix(f.time, f.target, "EN", f.a, f.b, f.depth, f.accuracy))
-        else:
-            fixes.append(_Fix(f.time + shift, f.target, f.frame, f.a, f.b, f.depth, f.accuracy))
-    return FieldLog(
-        gnss_time=g[:, 0] + shift,
-        gnss_latlon=g[:, 1:],
-        heading_time=h[:, 0] + shift,
-        heading=h[:, 1],
-        fixes=fixes,
-        counts=counts,
-        date_known=base is not None,
-        angles=angles,
-    )
+    """The same reader as :func:`read_nmea`, for a log written by an EvoLogics set-up
+    (``USBLLONG`` with NMEA GNSS/heading); ``clock_offset`` [s] is added to the device times
+    (default: paired automatically)."""
+    return _read_lines(_lines(lines), clock_offset=clock_offset)
 
 
 @dataclass(frozen=True, eq=False)
@@ -373,12 +688,27 @@ def _interp(
     return out, ok
 
 
+_RELATIVE = ("NE", "EN", "SF", "POLAR_N", "POLAR_H")
+_HEAD_UP = ("SF", "POLAR_H")
+
+
+def _default_origin(log: FieldLog) -> geodesy.GeodeticOrigin:
+    if log.gnss_latlon.shape[0]:
+        lat0, lon0 = log.gnss_latlon[np.argmin(log.gnss_time)]
+        return geodesy.GeodeticOrigin(float(lat0), float(lon0))
+    f0 = next((f for f in log.fixes if f.frame == "LATLON"), None)
+    if f0 is None:
+        raise ValueError("the log has no GNSS position; give the origin (--origin-*)")
+    return geodesy.GeodeticOrigin(f0.a, f0.b)
+
+
 def usbl_fixes(
     log: FieldLog,
     *,
     origin: geodesy.GeodeticOrigin | None = None,
     default_sigma: float = 2.0,
     max_gap: float = 5.0,
+    heading: str = "device",
 ) -> tuple[list[FixSeries], geodesy.GeodeticOrigin, FloatArray, FloatArray]:
     """The USBL fixes of ``log`` per target in the local frame (module docstring).
 
@@ -386,11 +716,14 @@ def usbl_fixes(
     ----------
     log : FieldLog
     origin : GeodeticOrigin, optional
-        The local frame's origin; default the first GNSS fix.
+        The local frame's origin; default the first GNSS fix (else the first absolute fix).
     default_sigma : float
         Standard deviation per axis [m] of fixes without an accuracy field.
     max_gap : float
         Largest distance in time [s] from a fix to the GNSS (and heading) samples.
+    heading : {"device", "ship"}
+        EvoLogics fixes: the device's own AHRS-compensated east/north (``device``) or its
+        transceiver-frame X, Y turned by the ship's true heading (``ship``).
 
     Returns
     -------
@@ -400,67 +733,75 @@ def usbl_fixes(
     usv_time, usv_east_north : (N,), (N, 2)
         The USV's GNSS track in the frame.
     """
+    if heading not in ("device", "ship"):
+        raise ValueError(f"heading must be 'device' or 'ship'; got {heading!r}")
     if origin is None:
-        if log.gnss_latlon.shape[0]:
-            lat0, lon0 = log.gnss_latlon[0]
-            origin = geodesy.GeodeticOrigin(float(lat0), float(lon0))
-        elif any(f.frame == "LATLON" for f in log.fixes):
-            f0 = next(f for f in log.fixes if f.frame == "LATLON")
-            origin = geodesy.GeodeticOrigin(f0.a, f0.b)
-        else:
-            raise ValueError("the log has no GNSS position; give the origin (--origin-*)")
+        origin = _default_origin(log)
     usv = np.zeros((0, 2))
     if log.gnss_latlon.shape[0]:
-        usv = geodesy.enu_from_geodetic(
-            log.gnss_latlon[:, 0], log.gnss_latlon[:, 1], origin.height, origin=origin
-        )[:, :2]
-    counts = log.counts
+        usv = geodesy.local_from_geodetic(
+            log.gnss_latlon[:, 0], log.gnss_latlon[:, 1], origin=origin
+        )
     fx = log.fixes
     t = np.array([f.time for f in fx], dtype=float)
     frame = np.array([f.frame for f in fx], dtype=object)
     ab = np.array([[f.a, f.b] for f in fx], dtype=float).reshape(-1, 2)
     en = np.full_like(ab, np.nan)
-    relative = np.isin(frame, ["NE", "EN", "SF"])
+    if heading == "ship":
+        dev = np.array([f.device_xy is not None for f in fx], dtype=bool)
+        xy = np.array([f.device_xy or (math.nan, math.nan) for f in fx], dtype=float).reshape(-1, 2)
+        frame = np.where(dev, "XY_DEVICE", frame)
+        ab = np.where(dev[:, None], xy, ab)
+    relative = np.isin(frame, [*_RELATIVE, "XY_DEVICE"])
     if np.any(relative):
         if usv.shape[0] == 0:
             raise ValueError("the log's USBL fixes are relative to the USV but it has no GNSS fix")
-        pos, ok = _interp(t, log.gnss_time, usv, max_gap)
-        ll, _ = _interp(t, log.gnss_time, log.gnss_latlon, max_gap)
-        gamma = geodesy.enu_convergence(ll[:, 0], ll[:, 1], origin=origin)  # at the USV
-        off = np.where((frame == "NE")[:, None], ab[:, ::-1], ab)  # (east, north), true north
-        sf = frame == "SF"
-        if np.any(sf):
+        ll, ok = _interp(t, log.gnss_time, log.gnss_latlon, max_gap)
+        x, y = ab[:, 0], ab[:, 1]
+        polar = np.isin(frame, ["POLAR_N", "POLAR_H"])
+        # (east, north) against true north, or against the bow for the head-up forms
+        off = np.where((frame == "NE")[:, None], ab[:, ::-1], ab)
+        off = np.where(polar[:, None], np.stack([y * np.sin(x), y * np.cos(x)], -1), off)
+        head_up = np.isin(frame, [*_HEAD_UP, "XY_DEVICE"])
+        if np.any(head_up):
             if log.heading.size == 0:
-                raise ValueError("head-up PSIMSSB fixes need a heading (HDT/THS); the log has none")
+                raise ValueError(
+                    "head-up fixes (PSIMSSB H, or --heading ship) need a true heading (HDT/THS); "
+                    "the log has none"
+                )
             hdg, ok_h = _interp(t, log.heading_time, np.unwrap(log.heading)[:, None], max_gap)
-            H = hdg[:, 0]  # true heading: (starboard, forward) -> (east, north) of true north
-            x, y = ab[:, 0], ab[:, 1]
-            off = np.where(
-                sf[:, None],
-                np.stack([x * np.cos(H) + y * np.sin(H), -x * np.sin(H) + y * np.cos(H)], -1),
-                off,
-            )
-            ok &= ~sf | ok_h
-        off = geodesy.true_to_frame(off, gamma)
-        en = np.where(relative[:, None], pos + off, en)
+            H = hdg[:, 0]
+            c, s = np.cos(H), np.sin(H)
+            # (starboard, forward) -> (east, north); the polar head-up form is one already
+            sf = np.where((frame == "POLAR_H")[:, None], off, np.stack([x, y], -1))
+            sf = np.where((frame == "XY_DEVICE")[:, None], np.stack([-y, x], -1), sf)
+            turned = np.stack([sf[:, 0] * c + sf[:, 1] * s, -sf[:, 0] * s + sf[:, 1] * c], -1)
+            off = np.where(head_up[:, None], turned, off)
+            ok &= ~head_up | ok_h
+        idx = np.flatnonzero(relative & ok)
+        if idx.size:
+            off3 = np.column_stack([off[idx], np.zeros(idx.size)])
+            llh = geodesy.geodetic_offset(ll[idx, 0], ll[idx, 1], origin.height, off3)
+            en[idx] = geodesy.local_from_geodetic(llh[:, 0], llh[:, 1], origin=origin)
         gap = relative & ~ok
-        if np.any(gap):
-            counts["skipped:no GNSS at fix time"] += int(np.sum(gap))
-        en[gap] = np.nan
-    utm = frame == "UTM"
+        log.skip(
+            "no GNSS at fix time",
+            int(np.sum(gap)),
+            f"a relative fix more than {max_gap:g} s from the GNSS (or heading) samples",
+        )
+    utm = np.isin(frame, ["UTM_EN", "UTM_NE"])
     if np.any(utm):
         if log.gnss_latlon.shape[0] == 0:
             raise ValueError("UTM PSIMSSB fixes need a GNSS position to know the zone")
-        epsg = geodesy.utm_epsg(*log.gnss_latlon[0])
-        ll = geodesy.geodetic_from_utm(ab[utm], epsg=epsg)
-        en[utm] = geodesy.enu_from_geodetic(ll[:, 0], ll[:, 1], origin.height, origin=origin)[:, :2]
+        epsg = geodesy.utm_epsg(*log.gnss_latlon[np.argmin(log.gnss_time)])
+        enu_utm = np.where((frame == "UTM_NE")[:, None], ab[:, ::-1], ab)[utm]
+        ll = geodesy.geodetic_from_utm(enu_utm, epsg=epsg)
+        en[utm] = geodesy.local_from_geodetic(ll[:, 0], ll[:, 1], origin=origin)
     local = frame == "LOCAL"
     en[local] = ab[local]
     geo = frame == "LATLON"
     if np.any(geo):
-        en[geo] = geodesy.enu_from_geodetic(ab[geo, 0], ab[geo, 1], origin.height, origin=origin)[
-            :, :2
-        ]
+        en[geo] = geodesy.local_from_geodetic(ab[geo, 0], ab[geo, 1], origin=origin)
     acc = np.array([f.accuracy for f in fx], dtype=float)
     sigma = np.where(np.isfinite(acc) & (acc > 0), acc, default_sigma)
     depth = np.array([f.depth for f in fx], dtype=float)
@@ -470,5 +811,19 @@ def usbl_fixes(
     for name in sorted({str(v) for v in target[placed]}):  # a short loop over the targets
         idx = np.flatnonzero(placed & (target == name))
         idx = idx[np.argsort(t[idx], kind="stable")]
+        sg = sigma[idx]
+
+        def limit(dt: FloatArray, i: np.ndarray, j: np.ndarray, sg: FloatArray = sg) -> FloatArray:
+            return MAX_TARGET_SPEED * dt + 4.0 * np.hypot(sg[i], sg[j]) * math.sqrt(2.0)
+
+        bad = _spikes(t[idx], en[idx], limit)
+        if np.any(bad):
+            log.skip(
+                "jump",
+                int(np.sum(bad)),
+                f"target {name}: a fix farther than {MAX_TARGET_SPEED:g} m/s + 4σ from both "
+                "neighbours",
+            )
+            idx = idx[~bad]
         series.append(FixSeries(name, t[idx], en[idx], depth[idx], sigma[idx]))
     return series, origin, log.gnss_time, usv
