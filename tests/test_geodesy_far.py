@@ -43,7 +43,9 @@ def _reference_enu(lat_deg, lon_deg, h, origin):
 def _surface_points(distance_km):
     lat0, lon0 = math.degrees(ORIGIN.latitude), math.degrees(ORIGIN.longitude)
     n = AZIMUTHS.size
-    lon, lat, _ = GEOD.fwd(np.full(n, lon0), np.full(n, lat0), AZIMUTHS, np.full(n, distance_km * 1e3))
+    lon, lat, _ = GEOD.fwd(
+        np.full(n, lon0), np.full(n, lat0), AZIMUTHS, np.full(n, distance_km * 1e3)
+    )
     return np.asarray(lat), np.asarray(lon)
 
 

@@ -30,6 +30,7 @@ __all__ = [
     "montecarlo_cost",
     "plan_cost",
     "sweep_cost",
+    "track_cost",
 ]
 
 #: Largest estimated wall time [s] a command starts without ``--force``.
@@ -43,6 +44,8 @@ RATE_MISSION = 9.0e3  # AUV-steps/s, fixes, EKF, PCRLB and re-plans included
 RATE_FIM = 4.0e6  # grid points per second (independent of m: the ring's sums over AUVs)
 RATE_CSV = 1.0e6  # CSV rows per second (np.savetxt)
 RATE_PLAN_EXACT = 3.5e7  # 2^n n² A² per second (Held–Karp over orders and contact angles)
+RATE_TRACK = 4.0e6  # log bytes per second: reading, ML q, filter, smoother and outputs
+MEMORY_TRACK = 6.0  # peak bytes of memory per byte of log
 RATE_PLAN_HEURISTIC = 8.0e6  # n⁴ A² per second (nearest neighbour + 2-opt, exact chain DP)
 
 
@@ -168,3 +171,10 @@ def sweep_cost(*, bound_cells: int, mc_auv_samples: float, estimator: str) -> Co
     seconds = bound_cells / 1e6 + mc_auv_samples / RATE_MC.get(estimator, min(RATE_MC.values()))
     return Cost("the sweep's axes or samples", mc_auv_samples + bound_cells, "cell AUV-samples",
                 seconds)  # fmt: skip
+
+
+def track_cost(*, log_bytes: int, knob: str = "the log's size") -> Cost:
+    """``usblkit track``: the log's bytes at :data:`RATE_TRACK`, memory
+    :data:`MEMORY_TRACK` per byte (the records kept for the smoother)."""
+    work = float(log_bytes)
+    return Cost(knob, work / 1e6, "MB of log", work / RATE_TRACK, MEMORY_TRACK * work)

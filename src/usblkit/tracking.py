@@ -7,18 +7,30 @@ spectral density q) at the fix times, with the fix as a direct position measurem
 with the RTS smoother (:func:`usblkit.smoothing.rts_smoother`). The prior is the first fix with
 its covariance and a zero velocity of standard deviation ``speed_sigma``.
 
-**Process noise q, by maximum likelihood over the innovations** (:func:`estimate_acceleration_psd`):
-by default q is the maximiser of the log-likelihood of the fixes given q, by the
-prediction-error decomposition of the Kalman filter ([1] §5.2.6, [2] §12.3),
+**Process noise q, estimated per target** (:func:`estimate_acceleration_psd`), on a log grid
+(:data:`Q_GRID`, 1e-6..1e2 m²/s³, four values per decade; the filter and the RTS smoother run
+once, batched over the grid) refined by the vertex of the parabola in :math:`\log_{10} q`
+through the best grid value and its two neighbours. Two criteria:
 
-.. math::
-    \ell(q) = -\tfrac12 \sum_{k \ge 1} \bigl(\log\det(2\pi S_k) + \nu_k^\mathsf{T} S_k^{-1}
-    \nu_k\bigr), \quad S_k = H P_k^- H^\mathsf{T} + R_k,
+* ``cv`` (the default): leave-one-out cross-validation of the smoother, the q that minimises
+  the mean squared prediction error of each fix from all the others,
+  :math:`\frac1N\sum_k \|e_k\|^2`, :math:`e_k = z_k - H\hat x_{k|-k} = R_k C_k^{-1} r_k`,
+  :math:`r_k = z_k - H\hat x^s_k`, :math:`C_k = R_k - H P^s_k H^\mathsf{T}` (the deletion
+  identity of the linear-Gaussian smoother, [3]; tested against re-running the smoother without
+  the fix), among the q whose held-out fixes are consistent with the model: the mean of
+  :math:`e_k^\mathsf{T} \operatorname{cov}(e_k)^{-1} e_k = r_k^\mathsf{T} C_k^{-1} r_k` not
+  above the upper end of its 95 % interval (:func:`nis_interval`).
+* ``ml``: maximum likelihood over the innovations, by the prediction-error decomposition of the
+  Kalman filter ([1] §5.2.6, [2] §12.3),
+  :math:`\ell(q) = -\tfrac12 \sum_{k \ge 1} (\log\det(2\pi S_k) + \nu_k^\mathsf{T}
+  S_k^{-1}\nu_k)`, :math:`S_k = H P_k^- H^\mathsf{T} + R_k`.
 
-evaluated for 33 values of q on a log grid (:data:`Q_GRID`, 1e-6..1e2 m²/s³, four per decade)
-in one run batched over the grid, then refined by the vertex of the parabola in
-:math:`\log_{10} q` through the best grid point and its two neighbours. (Not EM: the one
-parameter makes the direct maximisation cheaper and exact to the grid's refinement.)
+Both find q when the constant-velocity model is right (tests: within a factor 1.6 of the true q
+on 400 fixes). When it is wrong they differ: on AUVs circling 5 m at 1 m/s seen through 4.8 m
+fixes (the shipped example) the likelihood prefers a straight line through the circle (q →
+1e-6, smoothed NEES ≈ 50), while the cross-validation follows the turn (q ≈ 0.3-0.6, NEES ≈ 1.8,
+within its 95 % interval); hence the default. (Not EM: with one parameter the direct search over
+the grid is cheaper and exact to its refinement.)
 
 **Outliers: an innovation gate.** The filter rejects a fix whose normalised innovation squared
 :math:`\nu^\mathsf{T} S^{-1} \nu` exceeds the χ²(2) quantile of probability :data:`GATE_PROBABILITY`
@@ -39,6 +51,8 @@ References
 [1] Y. Bar-Shalom, X. R. Li, T. Kirubarajan, Estimation with Applications to Tracking and
     Navigation, Wiley, 2001.
 [2] S. Särkkä, Bayesian Filtering and Smoothing, Cambridge University Press, 2013.
+[3] P. de Jong, "A cross-validation filter for time series models", Biometrika 75(3),
+    594-600, 1988. doi:10.1093/biomet/75.3.594
 """
 
 from __future__ import annotations
@@ -131,43 +145,88 @@ def _prior(z: FloatArray, sg: FloatArray, speed_sigma: float) -> tuple[FloatArra
     return m0, P0
 
 
-def _log_likelihood(
+def _batched_filter(
     t: FloatArray, z: FloatArray, sg: FloatArray, use: np.ndarray, q: FloatArray,
     speed_sigma: float,
-) -> FloatArray:  # fmt: skip
-    """ℓ(q) of the module docstring for every q at once (the filter batched over q)."""
+) -> tuple[FloatArray, smoothing.FilterResult]:  # fmt: skip
+    """The filter for every q at once (batched over the grid): ℓ(q) of the module docstring
+    and the FilterResult with a leading q axis (for the batched RTS smoother)."""
     m0, P0 = _prior(z, sg, speed_sigma)
     F, Q1 = smoothing.constant_velocity(np.diff(t), acceleration_psd=1.0)
-    nq = q.size
+    nq, T = q.size, t.size
     x = np.broadcast_to(m0, (nq, 4)).copy()
     P = np.broadcast_to(P0, (nq, 4, 4)).copy()
+    xp, xf = np.empty((nq, T, 4)), np.empty((nq, T, 4))
+    Pp, Pf = np.empty((nq, T, 4, 4)), np.empty((nq, T, 4, 4))
+    xp[:, 0] = xf[:, 0] = x
+    Pp[:, 0] = Pf[:, 0] = P
     ll = np.zeros(nq)
     qq = q[:, None, None]
-    for k in range(1, t.size):  # the filter's recursion; batched over the q grid
+    eye = np.eye(2)
+    for k in range(1, T):  # the filter's recursion; batched over the q grid
         Fk = F[k - 1]
         x = x @ Fk.T
         P = Fk @ P @ Fk.T + qq * Q1[k - 1]
-        if not use[k]:
-            continue
-        S = P[:, :2, :2] + sg[k] ** 2 * np.eye(2)
-        nu = z[k] - x[:, :2]
-        det = S[:, 0, 0] * S[:, 1, 1] - S[:, 0, 1] * S[:, 1, 0]
-        Si = np.stack([np.stack([S[:, 1, 1], -S[:, 0, 1]], -1),
-                       np.stack([-S[:, 1, 0], S[:, 0, 0]], -1)], -2) / det[:, None, None]  # fmt: skip
-        w = np.einsum("qij,qj->qi", Si, nu)
-        ll -= 0.5 * (np.log(det) + np.einsum("qi,qi->q", nu, w) + 2.0 * math.log(2.0 * math.pi))
-        K = np.einsum("qij,qjk->qik", P[:, :, :2], Si)  # P Hᵀ S⁻¹, (q, 4, 2)
-        x = x + np.einsum("qij,qj->qi", K, nu)
-        P = P - K @ P[:, :2, :]
-        P = 0.5 * (P + np.swapaxes(P, -1, -2))
-    return ll
+        xp[:, k], Pp[:, k] = x, P
+        if use[k]:
+            S = P[:, :2, :2] + sg[k] ** 2 * eye
+            nu = z[k] - x[:, :2]
+            det = S[:, 0, 0] * S[:, 1, 1] - S[:, 0, 1] * S[:, 1, 0]
+            adj = np.stack(
+                [np.stack([S[:, 1, 1], -S[:, 0, 1]], -1), np.stack([-S[:, 1, 0], S[:, 0, 0]], -1)],
+                -2,
+            )
+            Si = adj / det[:, None, None]
+            w = np.einsum("qij,qj->qi", Si, nu)
+            ll -= 0.5 * (np.log(det) + np.einsum("qi,qi->q", nu, w) + 2.0 * math.log(2.0 * math.pi))
+            K = np.einsum("qij,qjk->qik", P[:, :, :2], Si)  # P Hᵀ S⁻¹, (q, 4, 2)
+            x = x + np.einsum("qij,qj->qi", K, nu)
+            P = P - K @ P[:, :2, :]
+            P = 0.5 * (P + np.swapaxes(P, -1, -2))
+        xf[:, k], Pf[:, k] = x, P
+    Fb = np.broadcast_to(F, (nq, *F.shape))
+    return ll, smoothing.FilterResult(xp, Pp, xf, Pf, Fb)
+
+
+def _cv_score(
+    z: FloatArray, sg: FloatArray, use: np.ndarray, sm: smoothing.SmootherResult
+) -> tuple[FloatArray, FloatArray]:
+    r"""Mean squared leave-one-out residual of the fixes used and their mean normalised square
+    :math:`r^\mathsf{T} C^{-1} r`, for every q (module docstring)."""
+    r = z - sm.mean[..., :2]  # (q, T, 2)
+    R = sg[:, None, None] ** 2 * np.eye(2)
+    C = R - sm.covariance[..., :2, :2]  # covariance of the smoothed residual
+    w = np.linalg.solve(C, r[..., None])[..., 0]
+    e = np.einsum("tij,qtj->qti", R, w)
+    k = np.flatnonzero(use)
+    k = k[k > 0]  # the first fix is the prior, not a measurement
+    mse = np.mean(np.sum(e[:, k] ** 2, axis=-1), axis=-1)
+    nis = np.mean(np.sum(r[:, k] * w[:, k], axis=-1), axis=-1)
+    return np.asarray(mse, dtype=float), np.asarray(nis, dtype=float)
+
+
+def _refine(grid: FloatArray, score: FloatArray) -> float:
+    """The vertex of the parabola in log10 q through the best grid point and its neighbours."""
+    lg = np.log10(grid)
+    i = int(np.argmax(score))
+    if i == 0 or i == lg.size - 1:
+        return float(grid[i])
+    y0, y1, y2 = score[i - 1], score[i], score[i + 1]
+    h = lg[1] - lg[0]
+    denom = y0 - 2.0 * y1 + y2
+    shift = 0.5 * h * (y0 - y2) / denom if denom < 0 else 0.0
+    return float(10.0 ** (lg[i] + np.clip(shift, -h, h)))
+
+
+#: Largest number of (q, fix) pairs filtered at once (memory: ~0.8 kB each).
+_BATCH = 200_000
 
 
 def estimate_acceleration_psd(
     time: ArrayLike, fixes: ArrayLike, sigma: ArrayLike, *, speed_sigma: float = 2.0,
-    use: ArrayLike | None = None,
+    use: ArrayLike | None = None, method: str = "cv",
 ) -> float:  # fmt: skip
-    """The maximum-likelihood q [m²/s³] of one target's fixes (module docstring).
+    """The process noise q [m²/s³] of one target's fixes (module docstring).
 
     Parameters
     ----------
@@ -176,30 +235,46 @@ def estimate_acceleration_psd(
     speed_sigma : float
         Prior σ of each velocity component [m/s].
     use : array_like of bool, shape (N,), optional
-        The fixes that enter the likelihood (default all).
+        The fixes that enter the score (default all).
+    method : {"cv", "ml"}
+        ``cv``: the smallest leave-one-out prediction error of the smoother; ``ml``: the
+        largest likelihood of the innovations.
 
     Returns
     -------
     float
-        q̂ in [1e-6, 1e2]; the grid's end when the maximum is there (fewer than 3 fixes:
-        the grid's geometric middle, 1e-2).
+        q̂ in [1e-6, 1e2]; the grid's end when the optimum is there (fewer than 3 fixes:
+        1e-2).
     """
+    if method not in ("cv", "ml"):
+        raise ValueError(f"method must be 'cv' or 'ml'; got {method!r}")
     t = np.asarray(time, dtype=float)
     z = np.asarray(fixes, dtype=float)
     sg = check_positive("sigma", sigma, unit="m")
     u = np.ones(t.size, dtype=bool) if use is None else np.asarray(use, dtype=bool)
     if int(np.sum(u[1:])) < 2:
         return 1e-2
-    lg = np.log10(Q_GRID)
-    ll = _log_likelihood(t, z, sg, u, Q_GRID, speed_sigma)
-    i = int(np.argmax(ll))
-    if i == 0 or i == lg.size - 1:
-        return float(Q_GRID[i])
-    y0, y1, y2 = ll[i - 1], ll[i], ll[i + 1]
-    h = lg[1] - lg[0]
-    denom = y0 - 2.0 * y1 + y2
-    shift = 0.5 * h * (y0 - y2) / denom if denom < 0 else 0.0
-    return float(10.0 ** (lg[i] + np.clip(shift, -h, h)))
+    chunk = max(1, _BATCH // max(t.size, 1))
+    score = np.empty(Q_GRID.size)
+    cv_nis = np.empty(Q_GRID.size)
+    for j in range(0, Q_GRID.size, chunk):  # chunks of the grid: bounded memory
+        qs = Q_GRID[j : j + chunk]
+        ll, f = _batched_filter(t, z, sg, u, qs, speed_sigma)
+        if method == "ml":
+            score[j : j + chunk] = ll
+        else:
+            mse, nis = _cv_score(z, sg, u, smoothing.rts_smoother(f))
+            score[j : j + chunk], cv_nis[j : j + chunk] = -mse, nis
+    if method == "cv":
+        # only the q under which the held-out fixes are consistent are candidates
+        upper = nis_interval(int(np.sum(u[1:])))[1]
+        ok = cv_nis <= upper
+        if np.any(ok) and not np.all(ok):
+            score = np.where(ok, score, -np.inf)
+            first = int(np.argmax(ok))
+            if first > 0 and score[first] >= np.max(score):
+                return float(Q_GRID[first])  # the optimum is at the boundary of the candidates
+    return _refine(Q_GRID, score)
 
 
 def track_fixes(
@@ -262,18 +337,21 @@ def track_series(
     acceleration_psd: float | None = None,
     speed_sigma: float = 2.0,
     gate: float | None = GATE,
+    method: str = "cv",
 ) -> list[Track]:
     """:func:`track_fixes` on every target's fix series.
 
-    ``acceleration_psd`` None (the default) estimates q per target (module docstring), else
-    uses the given q for all; ``gate`` is the NIS gate (default the χ²(2) quantile of
-    :data:`GATE_PROBABILITY`; None: no gate).
+    ``acceleration_psd`` None (the default) estimates q per target by ``method`` (module
+    docstring), else uses the given q for all; ``gate`` is the NIS gate (default the χ²(2)
+    quantile of :data:`GATE_PROBABILITY`; None: no gate).
     """
     out = []
     for s in series:  # a short loop over the targets
         q = acceleration_psd
         if q is None:
-            q = estimate_acceleration_psd(s.time, s.east_north, s.sigma, speed_sigma=speed_sigma)
+            q = estimate_acceleration_psd(
+                s.time, s.east_north, s.sigma, speed_sigma=speed_sigma, method=method
+            )
         f, sm = track_fixes(
             s.time, s.east_north, s.sigma, acceleration_psd=q, speed_sigma=speed_sigma,
             gate=gate,
@@ -281,7 +359,7 @@ def track_series(
         if acceleration_psd is None and f.rejected is not None and np.any(f.rejected):
             use = ~f.rejected
             q = estimate_acceleration_psd(
-                s.time, s.east_north, s.sigma, speed_sigma=speed_sigma, use=use
+                s.time, s.east_north, s.sigma, speed_sigma=speed_sigma, use=use, method=method
             )
             f, sm = track_fixes(
                 s.time, s.east_north, s.sigma, acceleration_psd=q, speed_sigma=speed_sigma,

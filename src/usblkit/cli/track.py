@@ -6,6 +6,7 @@ import csv
 import datetime as dt
 import io
 import math
+from enum import StrEnum
 from pathlib import Path
 from typing import Annotated, Any
 
@@ -44,8 +45,7 @@ def tracks_csv(tracks: list[Any], origin: Any, *, date_known: bool) -> str:
     w = csv.writer(buf, lineterminator="\n")
     w.writerow(header)
     for tr in tracks:
-        enu = np.column_stack([tr.smoothed[:, :2], np.zeros(len(tr.time))])
-        llr = geodesy.geodetic_from_enu(enu, origin=origin)[:, :2]
+        llr = geodesy.geodetic_from_local(tr.smoothed[:, :2], origin=origin)[:, :2]
         ll = np.degrees(llr)
         utm = geodesy.utm_from_geodetic(llr[:, 0], llr[:, 1], epsg=epsg)
         for i, t in enumerate(tr.time):
@@ -77,6 +77,7 @@ def _summary(tracks: list[Any]) -> list[dict[str, Any]]:
         sf = np.sqrt(np.trace(tr.filtered_covariance[:, :2, :2], axis1=-2, axis2=-1))
         ss = np.sqrt(np.trace(tr.smoothed_covariance[:, :2, :2], axis1=-2, axis2=-1))
         resid = np.hypot(*(tr.fixes - tr.smoothed[:, :2]).T)
+        nis, (lo, hi), n_nis = tr.mean_nis()
         out.append(
             {
                 "target": tr.target,
@@ -86,14 +87,63 @@ def _summary(tracks: list[Any]) -> list[dict[str, Any]]:
                 "rms_filtered_sigma_m": float(np.sqrt(np.mean(sf**2))),
                 "rms_smoothed_sigma_m": float(np.sqrt(np.mean(ss**2))),
                 "rms_fix_minus_smoothed_m": float(np.sqrt(np.mean(resid**2))),
+                "acceleration_psd_m2_s3": tr.acceleration_psd,
+                "acceleration_psd_estimated": tr.q_estimated,
+                "gate_rejected_fixes": int(np.sum(tr.rejected)) if tr.rejected is not None else 0,
+                "mean_nis": nis,
+                "mean_nis_95_interval": [lo, hi],
+                "nis_fixes": n_nis,
+                "nis_consistent": bool(lo <= nis <= hi),
             }
         )
     return out
 
 
+class HeadingSource(StrEnum):
+    """Where the EvoLogics fixes get their north from."""
+
+    device = "device"
+    ship = "ship"
+
+
+def list_formats() -> str:
+    """The text of ``usblkit track --list-formats``: every log format read, with its source."""
+    from usblkit.vocab import line_log_formats
+
+    files = readable_log_formats()
+    rows = [f"  {n:<10} {LOG_FORMATS.entry(n).description}" for n in files]
+    lines = [
+        "Log files (--format):",
+        *rows,
+        "",
+        "Lines read in every text log (an optional counter, ISO or epoch time stamp may "
+        "precede each line):",
+    ]
+    for n in line_log_formats():
+        spec = LOG_FORMATS.get(n)
+        lines.append(f"  {n:<10} {LOG_FORMATS.entry(n).description}")
+        lines.append(f"  {'':<10} source: {spec.source}; checksum {spec.checksum}"
+                     if spec.nmea else f"  {'':<10} source: {spec.source}")  # fmt: skip
+    return "\n".join(lines) + "\n"
+
+
+def _lines(path: Path, progress: Any) -> Any:
+    """The log's lines as bytes, streamed, with the progress in bytes."""
+    total = path.stat().st_size
+    done = 0
+    progress(0, total)
+    with path.open("rb") as fh:
+        for i, raw in enumerate(fh):
+            done += len(raw)
+            if not i & 0x3FFF:
+                progress(done, total)
+            yield raw
+    progress(total, total)
+
+
 @c.guarded
 def track(
-    log: Annotated[Path, typer.Argument(help="The log file (text).")],
+    log: Annotated[Path | None, typer.Argument(help="The log file (text).")] = None,
     log_format: Annotated[
         LogReadChoice,
         typer.Option("--format", help=f"{LOG_FORMATS.describe(readable_log_formats())}."),
@@ -104,16 +154,15 @@ def track(
         c.OutputFormat, typer.Option("--print", help="Print a table or JSON.")
     ] = c.OutputFormat.table,
     acceleration_psd: Annotated[
-        float,
+        float | None,
         typer.Option(
             "--acceleration-psd",
             min=0.0,
             max=100.0,
-            show_default=True,
             help="Target acceleration spectral density q of the constant-velocity model "
-            "[m²/s³], 0..100.",
+            "[m²/s³], 0..100. Default: estimated per target by maximum likelihood.",
         ),
-    ] = 1e-3,
+    ] = None,
     speed_sigma: Annotated[
         float,
         typer.Option(
@@ -135,15 +184,23 @@ def track(
         ),
     ] = 2.0,
     clock_offset: Annotated[
-        float,
+        float | None,
         typer.Option(
             "--clock-offset-s",
             min=-1e10,
             max=1e10,
-            show_default=True,
-            help="Added to EvoLogics device times to get UTC seconds [s], -1e10..1e10.",
+            help="Added to EvoLogics device times to get UTC seconds [s], -1e10..1e10. "
+            "Default: paired to the GNSS time automatically.",
         ),
-    ] = 0.0,
+    ] = None,
+    heading_source: Annotated[
+        HeadingSource,
+        typer.Option(
+            "--heading-source",
+            help="EvoLogics fixes: the device's own AHRS east/north (device) or its "
+            "transceiver X/Y turned by the ship's true heading (ship).",
+        ),
+    ] = HeadingSource.device,
     origin_latitude: Annotated[
         float | None,
         typer.Option(
@@ -164,9 +221,17 @@ def track(
             "GNSS fix.",
         ),
     ] = None,
+    formats: Annotated[
+        bool, typer.Option("--list-formats", help="List the log formats read and exit.")
+    ] = False,
 ) -> None:
     """Read a USBL/GNSS log, filter and RTS-smooth every target: CSV, GeoJSON and a figure."""
-    from usblkit import tracking
+    if formats:
+        c.stdout.print(list_formats(), end="", markup=False, highlight=False)
+        return
+    if log is None:
+        raise ValueError("give the log file (usblkit track LOG; --list-formats lists the formats)")
+    from usblkit import budget, tracking
     from usblkit.formats import fieldlog
     from usblkit.geodesy import GeodeticOrigin
 
@@ -178,32 +243,54 @@ def track(
         else None
     )
     try:
-        text = log.read_text(encoding="utf-8", errors="replace")
+        size = log.stat().st_size
+        if not log.is_file():
+            raise IsADirectoryError(21, "not a file")
     except OSError as exc:
         raise ValueError(f"cannot read log {str(log)!r}: {exc.strerror or exc}") from None
-    flog = fieldlog.read_log(text, fmt=log_format.value, clock_offset=clock_offset)
+    budget.check(budget.track_cost(log_bytes=size), force=force)
+    run = c.Run.prepare("track", out, force=force, files=TRACK_FILES)
+    with working("reading the log", "bytes") as w:
+        try:
+            flog = fieldlog.read_log(
+                _lines(log, w), fmt=log_format.value, clock_offset=clock_offset
+            )
+        except OSError as exc:
+            raise ValueError(f"cannot read log {str(log)!r}: {exc.strerror or exc}") from None
     if not flog.fixes:
         raise ValueError(f"{log}: no usable USBL fix ({flog.summary()})")
     if origin is None and flog.fixes[0].frame == "LOCAL":
         raise ValueError("a CSV log in east_m/north_m needs --origin-latitude-deg/-longitude-deg")
-    series, origin, _, usv = fieldlog.usbl_fixes(flog, origin=origin, default_sigma=default_sigma)
+    series, origin, _, usv = fieldlog.usbl_fixes(
+        flog, origin=origin, default_sigma=default_sigma, heading=heading_source.value
+    )
     if not series:
         raise ValueError(f"{log}: no USBL fix could be placed ({flog.summary()})")
-    run = c.Run.prepare("track", out, force=force, files=TRACK_FILES)
-    with working("filtering and smoothing the tracks"):
-        tracks = tracking.track_series(
-            series, acceleration_psd=acceleration_psd, speed_sigma=speed_sigma
-        )
+    with working("filtering and smoothing the tracks", "targets") as w:
+        tracks = []
+        for k, s in enumerate(series):  # one target at a time, for the progress
+            w(k, len(series))
+            tracks += tracking.track_series(
+                [s], acceleration_psd=acceleration_psd, speed_sigma=speed_sigma
+            )
+        w(len(series), len(series))
     data: dict[str, Any] = {
-        "log": str(log),
+        "log": log.name,
         "format": log_format.value,
         "reading": flog.summary(),
         "counts": dict(flog.counts),
+        "skipped": flog.skipped_lines(),
         "angles_notifications": flog.angles,
+        "clock": None if flog.clock is None else flog.clock.describe(),
         "origin": {
             "latitude_deg": math.degrees(origin.latitude),
             "longitude_deg": math.degrees(origin.longitude),
         },
+        "process_noise": "estimated per target: maximum likelihood over the innovations"
+        if acceleration_psd is None
+        else f"given: {acceleration_psd:g} m²/s³",
+        "innovation_gate": f"χ²(2) at probability {tracking.GATE_PROBABILITY:g} "
+        f"(NIS > {tracking.GATE:.2f} rejected)",
         "targets": _summary(tracks),
         "provenance": run.provenance(None, seed=None),
     }
@@ -228,12 +315,25 @@ def track(
 
     def table() -> None:
         rows = [("log", str(log)), ("read", flog.summary())]
+        rows += [("skipped", line) for line in data["skipped"]]
+        if data["clock"]:
+            rows.append(("clock", data["clock"]))
         for s in data["targets"]:
+            q_how = "ML" if s["acceleration_psd_estimated"] else "given"
+            lo, hi = s["mean_nis_95_interval"]
+            flag = "" if s["nis_consistent"] else "  (outside: the model does not fit)"
             rows.append(
                 (
                     f"target {s['target']}: fixes / filter σ / smoother σ",
                     f"{s['fixes']} / {s['rms_filtered_sigma_m']:.3f} / "
                     f"{s['rms_smoothed_sigma_m']:.3f} m",
+                )
+            )
+            rows.append(
+                (
+                    f"target {s['target']}: q ({q_how}) / mean NIS [95 %] / gated",
+                    f"{s['acceleration_psd_m2_s3']:.3g} m²/s³ / {s['mean_nis']:.2f} "
+                    f"[{lo:.2f}, {hi:.2f}]{flag} / {s['gate_rejected_fixes']}",
                 )
             )
         if out is not None:

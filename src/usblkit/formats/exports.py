@@ -79,8 +79,7 @@ class RouteExport:
     def latlon(self) -> np.ndarray:
         """The waypoints' (latitude, longitude) [rad]."""
         wp = self.waypoints()
-        enu = np.column_stack([wp.xy, np.zeros(len(wp))])
-        latlon: np.ndarray = geodesy.geodetic_from_enu(enu, origin=self.origin)[:, :2]
+        latlon: np.ndarray = geodesy.geodetic_from_local(wp.xy, origin=self.origin)[:, :2]
         return latlon
 
     def features(self) -> list[Any]:

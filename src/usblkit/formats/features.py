@@ -136,17 +136,15 @@ def local_feature(
     origin : GeodeticOrigin
         The local frame's origin.
     depth : array_like, shape (N,) or scalar
-        Depth below the frame's origin height [m] (positive down; 0 on the surface). The
-        latitude and longitude are those of the ENU point (east, north, -depth); the height is
-        written as origin height - depth.
+        Depth below the sea surface [m] (positive down; 0 on the surface). The latitude and
+        longitude are those of the surface point at the local (east, north)
+        (:func:`usblkit.geodesy.geodetic_from_local`, exact); the height is written as origin
+        height - depth.
     properties : mapping, optional
     """
     en = check_last_axis("east_north", as_float_array("east_north", east_north), 2).reshape(-1, 2)
     d = np.broadcast_to(as_float_array("depth", depth), en.shape[:1])
-    llh = geodesy.geodetic_from_enu(np.column_stack([en, -d]), origin=origin)
-    # the height written is the nominal one, origin height - depth: the tangent plane's rise
-    # above the ellipsoid (d^2 / 2R, 0.2 mm at 50 m) is not a height of the vehicle
-    llh[:, 2] = origin.height - d
+    llh = geodesy.geodetic_from_local(en, origin=origin, height=origin.height - d)
     if kind == "Polygon":
         llh[-1] = llh[0]  # exact closure after the round trip through PROJ
     return GeoFeature(name, kind, llh, dict(properties or {}))

@@ -329,8 +329,8 @@ def pair_clock(current_time: FloatArray, earliest: FloatArray, latest: FloatArra
     offset lies in :math:`[a_i - c_i, b_i - c_i]` for every i. If these intervals share a
     common part :math:`[\max_i(a_i - c_i), \min_i(b_i - c_i)]`, the estimate is its middle
     and the spread its half-width (``bracket``), or 0 when that part contains 0 and the device
-    times are Unix seconds (a modem clock set to UTC, the usual set-up); if they do not (a logger's latency, a clock
-    that drifts), the estimate is the median of the intervals' middles and the spread
+    times are Unix seconds (a modem clock set to UTC, the usual set-up); if they do not (a
+    logger's latency, a clock that drifts), the estimate is the median of the intervals' middles and the spread
     1.4826 × their median absolute deviation (``median``).
 
     Parameters
@@ -353,7 +353,7 @@ def pair_clock(current_time: FloatArray, earliest: FloatArray, latest: FloatArra
     c = np.asarray(current_time, dtype=float)
     lo, hi = np.asarray(earliest, dtype=float) - c, np.asarray(latest, dtype=float) - c
     both = np.isfinite(lo) & np.isfinite(hi)
-    if not np.any(both):
+    if not np.any(both):  # no bracket at all
         raise ValueError(
             "cannot pair the EvoLogics device clock with GNSS time: no notification lies "
             "between two GNSS sentences; give --clock-offset-s"

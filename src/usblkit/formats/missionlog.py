@@ -136,9 +136,7 @@ def mission_log(
     """
     times = np.asarray(result.times, dtype=float)
     pose = np.asarray(result.usv_pose, dtype=float)
-    llh = geodesy.geodetic_from_enu(
-        np.column_stack([pose[:, :2], np.zeros(times.size)]), origin=origin
-    )
+    llh = geodesy.geodetic_from_local(pose[:, :2], origin=origin)
     gamma = geodesy.enu_convergence(llh[:, 0], llh[:, 1], origin=origin)
     true_heading = np.mod(geodesy.heading_from_yaw(pose[:, 2]) + gamma, 2.0 * math.pi)
     # the box reports its offsets against true north at the USV: the frame's axes turned by -γ
