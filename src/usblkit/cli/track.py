@@ -286,7 +286,7 @@ def track(
             "latitude_deg": math.degrees(origin.latitude),
             "longitude_deg": math.degrees(origin.longitude),
         },
-        "process_noise": "estimated per target: maximum likelihood over the innovations"
+        "process_noise": "estimated per target: leave-one-out cross-validation of the smoother"
         if acceleration_psd is None
         else f"given: {acceleration_psd:g} m²/s³",
         "innovation_gate": f"χ²(2) at probability {tracking.GATE_PROBABILITY:g} "
