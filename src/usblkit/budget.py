@@ -44,7 +44,7 @@ RATE_MISSION = 9.0e3  # AUV-steps/s, fixes, EKF, PCRLB and re-plans included
 RATE_FIM = 4.0e6  # grid points per second (independent of m: the ring's sums over AUVs)
 RATE_CSV = 1.0e6  # CSV rows per second (np.savetxt)
 RATE_PLAN_EXACT = 3.5e7  # 2^n n² A² per second (Held–Karp over orders and contact angles)
-RATE_TRACK = 4.0e6  # log bytes per second: reading, ML q, filter, smoother and outputs
+RATE_TRACK = 3.0e6  # log bytes per second: reading, ML q, filter, smoother and outputs
 MEMORY_TRACK = 6.0  # peak bytes of memory per byte of log
 RATE_PLAN_HEURISTIC = 8.0e6  # n⁴ A² per second (nearest neighbour + 2-opt, exact chain DP)
 
