@@ -3,6 +3,7 @@ back with an independent reader (json + RFC 7946 checks, xml.etree, a WPL gramma
 
 from __future__ import annotations
 
+import datetime as dt
 import json
 import math
 import re
@@ -162,7 +163,11 @@ def test_wpl_round_trip_and_tolerance(route):
     lat = np.array([rows[0][8]] + [r[8] for r in nav])
     lon = np.array([rows[0][9]] + [r[9] for r in nav])
     xy = enu_of(lat, lon)
-    assert_allclose(xy, wp.xy, atol=1e-4)  # 10 decimals of a degree
+    # consecutive waypoints that round to the same 1e-7° point are merged (a joint of two legs)
+    r = np.round(np.degrees(_latlon(wp)) * 1e7)
+    kept = np.concatenate([[True], np.any(r[1:] != r[:-1], axis=-1)])
+    assert_allclose(xy, wp.xy[kept], atol=1e-4)  # 10 decimals of a degree
+    assert all(r[5] == 0.0 for r in nav)  # acceptance radius not given: the autopilot's
     dense = route.sample(0.01)[:, :2]
     assert distance_to_polyline(dense, xy).max() <= 0.5 + 1e-3
 
@@ -293,3 +298,67 @@ def test_kml_validates_against_the_ogc_schema(route):
 
 def test_geojson_validates_with_python_geojson(route):
     geojson_errors(geojson.dumps(_features(route), metadata={"seed": 0}))
+
+
+# ------------------------------------------------------------------ exports an autopilot can fly
+
+
+def _export(route, chord_tolerance=0.5, metadata=None):
+    from usblkit.formats.exports import RouteExport
+
+    return RouteExport(route=route, origin=ORIGIN, speed=2.0, chord_tolerance=chord_tolerance,
+                       sample_step=0.5, depths=[50.0] * len(route.radii),
+                       names=[f"AUV {k + 1}" for k in range(len(route.radii))],
+                       metadata=metadata)  # fmt: skip
+
+
+def test_missions_carry_the_acceptance_radius_and_no_duplicate_points(route):
+    from usblkit.formats.exports import qgc_plan_text, qgc_wpl_text
+
+    x = _export(route, chord_tolerance=0.5)
+    rows = parse_wpl(qgc_wpl_text(x))
+    nav = [r for r in rows[2:] if r[3] == 16]
+    assert all(r[4] == 0.0 and r[5] == 0.5 and r[6] == 0.0 for r in nav)  # hold, accept, pass
+    pts = np.round(np.array([[r[8], r[9]] for r in [rows[0], *nav]]) * 1e7)
+    assert np.all(np.any(pts[1:] != pts[:-1], axis=-1))  # no two consecutive equal in degE7
+    plan = json.loads(qgc_plan_text(x))
+    items = [it for it in plan["mission"]["items"] if it["command"] == 16]
+    assert all(it["params"][1] == 0.5 for it in items)
+
+
+def test_sub_centimetre_arcs_are_merged():
+    deg = np.array([[43.1, 5.4], [43.1, 5.4 + 2e-9], [43.1, 5.4 + 4e-9], [43.1001, 5.4]])
+    # 0.27 mm apart: the three first round to one degE7 point
+    text = mavlink.qgc_wpl(np.radians(deg), speed=1.0)
+    rows = parse_wpl(text)
+    assert [r[8] for r in rows if r[3] == 16] == pytest.approx([43.1, 43.1001])
+
+
+def test_kml_replays_in_time_and_validates(route):
+    import xml.etree.ElementTree as ET
+
+    from usblkit.formats.exports import kml_text
+
+    x = _export(route, metadata={"created_utc": "2026-01-01T06:00:00+00:00"})
+    text = kml_text(x)
+    assert kml_schema_errors(text) == ""
+    ns = {"k": "http://www.opengis.net/kml/2.2"}
+    root = ET.fromstring(text)
+    whens = [dt.datetime.fromisoformat(w.text.replace("Z", "+00:00")).timestamp()
+             for w in root.iterfind(".//k:TimeStamp/k:when", ns)]  # fmt: skip
+    wp = x.waypoints().xy
+    assert len(whens) == len(wp)
+    arrive = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(wp, axis=0).T))]) / 2.0
+    assert_allclose(np.array(whens) - whens[0], arrive, atol=1e-3)
+    assert root.find(".//k:TimeSpan/k:begin", ns) is not None
+
+
+def test_provenance_paths_are_relative(tmp_path, monkeypatch):
+    from usblkit.formats.exports import portable_metadata
+
+    monkeypatch.chdir(tmp_path)
+    meta = {"argv": ["plan", "--scenario", str(tmp_path / "a" / "s.toml"), "--export",
+                     "/elsewhere/mission.plan"], "scenario_source": str(tmp_path / "a" / "s.toml")}  # fmt: skip
+    out = portable_metadata(meta)
+    assert out["argv"] == ["plan", "--scenario", "a/s.toml", "--export", "mission.plan"]
+    assert out["scenario_source"] == "a/s.toml"

@@ -30,7 +30,9 @@ def test_plan_export_by_suffix(tmp_path: Path, suffix: str) -> None:
         assert plan["fileType"] == "Plan"
         nav = [it for it in plan["mission"]["items"] if it["command"] == 16]
         route = planning.paper_example().plan()
-        assert len(nav) == len(route_waypoints(route.legs, chord_tolerance=1.0)) - 1
+        wp = route_waypoints(route.legs, chord_tolerance=1.0)
+        assert len(nav) <= len(wp) - 1  # minus the merged duplicates (1e-7° rounding)
+        assert all(item["params"][1] == 1.0 for item in nav)  # acceptance radius = ε
         assert plan["usblkit"]["command"] == "plan"
         assert plan["usblkit"]["scenario_name"] == "paper"
     elif suffix == ".waypoints":

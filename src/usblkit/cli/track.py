@@ -301,13 +301,15 @@ def track(
         from usblkit.figures._common import save_figure
         from usblkit.figures.track import plot_tracks
         from usblkit.formats import geojson
+        from usblkit.formats.exports import portable_metadata
         from usblkit.formats.layers import track_features
 
         csv_text = tracks_csv(tracks, origin, date_known=flog.date_known)
         c.atomic_write_text(tmp / "track.csv", csv_text)
         feats = track_features(tracks, origin=origin, usv_east_north=usv)
         c.atomic_write_text(
-            tmp / "track.geojson", geojson.dumps(feats, metadata=data["provenance"])
+            tmp / "track.geojson",
+            geojson.dumps(feats, metadata=portable_metadata(data["provenance"])),
         )
         save_figure(plot_tracks(tracks, usv_east_north=usv, title=f"{log.name}"), tmp / "track.png")
 

@@ -52,12 +52,16 @@ class GeoFeature:
         (exterior) ring is closed (first row = last row) and counter-clockwise.
     properties : mapping
         JSON-ready values; numeric keys carry their unit (``depth_m``).
+    times : ndarray, (N,), optional
+        UTC [s since the Unix epoch] of each vertex (KML ``TimeStamp``/``TimeSpan``: the
+        layer replays in time in Google Earth); None: timeless.
     """
 
     name: str
     kind: str
     coordinates: FloatArray
     properties: Mapping[str, Any] = field(default_factory=dict)
+    times: FloatArray | None = None
 
     def __post_init__(self) -> None:
         if self.kind not in KINDS:

@@ -330,8 +330,8 @@ def pair_clock(current_time: FloatArray, earliest: FloatArray, latest: FloatArra
     common part :math:`[\max_i(a_i - c_i), \min_i(b_i - c_i)]`, the estimate is its middle
     and the spread its half-width (``bracket``), or 0 when that part contains 0 and the device
     times are Unix seconds (a modem clock set to UTC, the usual set-up); if they do not (a
-    logger's latency, a clock that drifts), the estimate is the median of the intervals' middles and the spread
-    1.4826 × their median absolute deviation (``median``).
+    logger's latency, a clock that drifts), the estimate is the median of the intervals'
+    middles and the spread 1.4826 × their median absolute deviation (``median``).
 
     Parameters
     ----------

@@ -6,6 +6,11 @@ coordinates ``longitude,latitude,height`` in decimal degrees and metres. Heights
 with ``altitudeMode`` ``absolute`` (the AUV tracks under water, as minus the depth) when a
 geometry has one, otherwise the geometry is clamped to the sea surface. The properties become
 ``ExtendedData``/``Data`` elements (name = the key with its unit, value = the text).
+
+A feature with vertex times (:attr:`GeoFeature.times`) gets the KML time primitives of the OGC
+schema, so that Google Earth's time slider replays it: a ``Point`` a ``TimeStamp``, a line or
+polygon a ``TimeSpan`` from its first to its last time, and a ``MultiPoint`` (the autopilot
+waypoints) one ``Placemark`` per point with its ``TimeStamp`` (``when`` in ISO 8601 UTC).
 """
 
 from __future__ import annotations
@@ -14,6 +19,7 @@ import io
 import json
 import xml.etree.ElementTree as ET
 from collections.abc import Mapping, Sequence
+from datetime import UTC, datetime
 from typing import Any
 
 import numpy as np
@@ -64,6 +70,36 @@ def _geometry(parent: ET.Element, f: GeoFeature) -> None:
         ET.SubElement(ring, "coordinates").text = _coords(c)
 
 
+def _when(t: float) -> str:
+    return (
+        datetime.fromtimestamp(float(t), tz=UTC)
+        .isoformat(timespec="milliseconds")
+        .replace("+00:00", "Z")
+    )
+
+
+def _time(pm: ET.Element, times: FloatArray) -> None:
+    if times.size == 1:
+        ET.SubElement(ET.SubElement(pm, "TimeStamp"), "when").text = _when(times[0])
+    else:
+        span = ET.SubElement(pm, "TimeSpan")
+        ET.SubElement(span, "begin").text = _when(float(np.min(times)))
+        ET.SubElement(span, "end").text = _when(float(np.max(times)))
+
+
+def _placemark(doc: ET.Element, f: GeoFeature, name: str) -> ET.Element:
+    pm = ET.SubElement(doc, "Placemark")
+    ET.SubElement(pm, "name").text = name
+    if f.times is not None and f.kind != "MultiPoint":
+        _time(pm, np.asarray(f.times, dtype=float))
+    ET.SubElement(pm, "styleUrl").text = f"#{f.kind}"
+    if f.properties:
+        ext = ET.SubElement(pm, "ExtendedData")
+        for k, v in f.properties.items():
+            ET.SubElement(ET.SubElement(ext, "Data", name=str(k)), "value").text = _text(v)
+    return pm
+
+
 def _text(value: Any) -> str:
     if isinstance(value, float | np.floating):
         return f"{float(value):.10g}"
@@ -108,14 +144,13 @@ def dumps(
         for k, v in metadata.items():
             ET.SubElement(ET.SubElement(ext, "Data", name=str(k)), "value").text = _text(v)
     for f in features:
-        pm = ET.SubElement(doc, "Placemark")
-        ET.SubElement(pm, "name").text = f.name
-        ET.SubElement(pm, "styleUrl").text = f"#{f.kind}"
-        if f.properties:
-            ext = ET.SubElement(pm, "ExtendedData")
-            for k, v in f.properties.items():
-                ET.SubElement(ET.SubElement(ext, "Data", name=str(k)), "value").text = _text(v)
-        _geometry(pm, f)
+        if f.kind == "MultiPoint" and f.times is not None:  # one timed Placemark per point
+            c = np.asarray(f.coordinates, dtype=float)
+            for i, (row, t) in enumerate(zip(c, np.asarray(f.times, dtype=float), strict=True)):
+                point = GeoFeature(f.name, "Point", row[None, :], f.properties, np.array([t]))
+                _geometry(_placemark(doc, point, f"{f.name} {i}"), point)
+            continue
+        _geometry(_placemark(doc, f, f.name), f)
     buf = io.BytesIO()
     ET.ElementTree(root).write(buf, encoding="UTF-8", xml_declaration=True)
     return buf.getvalue().decode("utf-8") + "\n"

@@ -16,8 +16,15 @@ Both carry MAVLink mission items (``MAV_CMD`` commands with seven parameters); A
 The mission is the home item, one ``MAV_CMD_DO_CHANGE_SPEED`` (178: ground speed = the USV
 speed) and one ``MAV_CMD_NAV_WAYPOINT`` (16) per waypoint after the start, in
 ``MAV_FRAME_GLOBAL_RELATIVE_ALT`` (3) at altitude 0 (a surface vehicle). ``NAV_WAYPOINT``'s
-parameters: hold 0 s, acceptance radius 0 (the autopilot's ``WP_RADIUS``), pass radius 0, yaw
-0 (ignored by Rover), latitude and longitude in degrees, altitude [m].
+parameters: hold 0 s (the USV does not stop), acceptance radius (param 2) = the chord tolerance ε
+of the waypoints (without it ArduPilot Rover uses its ``WP_RADIUS``, 2 m by default, larger than
+a fine ε: the vehicle would turn for the next chord up to 2 m early and leave the route by more
+than ε), pass radius 0 (pass through the waypoint), yaw 0 (ignored by Rover), latitude and
+longitude in degrees, altitude [m].
+
+MAVLink carries latitude and longitude as integers of 1e-7° (``degE7``, 1.1 cm): consecutive
+waypoints that round to the same degE7 point (arcs shorter than that) are merged into one
+(:func:`merge_rounded`), so an autopilot never gets a zero-length leg.
 """
 
 from __future__ import annotations
@@ -39,6 +46,7 @@ __all__ = [
     "MAV_FRAME_GLOBAL",
     "MAV_FRAME_GLOBAL_RELATIVE_ALT",
     "MAV_TYPE_SURFACE_BOAT",
+    "merge_rounded",
     "qgc_plan",
     "qgc_wpl",
 ]
@@ -60,10 +68,20 @@ def _latlon_deg(latlon: ArrayLike) -> np.ndarray:
         raise ValueError(f"a mission needs >= 2 waypoints (start and goal); got {p.shape[0]}")
     if np.any(np.abs(p[:, 0]) > 0.5 * math.pi) or np.any(np.abs(p[:, 1]) > math.pi):
         raise ValueError("waypoints must be (latitude, longitude) in radians within range")
-    return np.degrees(p)
+    return merge_rounded(np.degrees(p))
 
 
-def _items(latlon_deg: np.ndarray, speed: float) -> list[tuple[int, int, list[float]]]:
+def merge_rounded(latlon_deg: np.ndarray) -> np.ndarray:
+    """Drop each waypoint [deg] that rounds to the same 1e-7° point as the one before it."""
+    r = np.round(np.asarray(latlon_deg, dtype=float) * 1e7)
+    keep = np.ones(r.shape[0], dtype=bool)
+    keep[1:] = np.any(r[1:] != r[:-1], axis=-1)
+    return np.asarray(latlon_deg)[keep]
+
+
+def _items(
+    latlon_deg: np.ndarray, speed: float, acceptance_radius: float = 0.0
+) -> list[tuple[int, int, list[float]]]:
     """(command, frame, 7 params) of the mission after home."""
     items = [
         (
@@ -77,13 +95,13 @@ def _items(latlon_deg: np.ndarray, speed: float) -> list[tuple[int, int, list[fl
             (
                 MAV_CMD_NAV_WAYPOINT,
                 MAV_FRAME_GLOBAL_RELATIVE_ALT,
-                [0.0, 0.0, 0.0, 0.0, float(lat), float(lon), 0.0],
+                [0.0, float(acceptance_radius), 0.0, 0.0, float(lat), float(lon), 0.0],
             )
         )
     return items
 
 
-def qgc_wpl(latlon: ArrayLike, *, speed: float) -> str:
+def qgc_wpl(latlon: ArrayLike, *, speed: float, acceptance_radius: float = 0.0) -> str:
     """``QGC WPL 110`` text of a waypoint mission.
 
     Parameters
@@ -92,6 +110,8 @@ def qgc_wpl(latlon: ArrayLike, *, speed: float) -> str:
         Waypoints (latitude, longitude) [rad], the first the start (home).
     speed : float
         Ground speed [m/s] for ``MAV_CMD_DO_CHANGE_SPEED``, > 0.
+    acceptance_radius : float
+        ``NAV_WAYPOINT`` param 2 [m] (module docstring; 0: the autopilot's default).
 
     Returns
     -------
@@ -113,14 +133,20 @@ def qgc_wpl(latlon: ArrayLike, *, speed: float) -> str:
             + ["1"]
         )
     )
-    for i, (cmd, frame, params) in enumerate(_items(deg, v), start=1):
+    for i, (cmd, frame, params) in enumerate(_items(deg, v, acceptance_radius), start=1):
         lines.append(
             "\t".join([str(i), "0", str(frame), str(cmd)] + [fmt(p) for p in params] + ["1"])
         )
     return "\n".join(lines) + "\n"
 
 
-def qgc_plan(latlon: ArrayLike, *, speed: float, metadata: Mapping[str, Any] | None = None) -> str:
+def qgc_plan(
+    latlon: ArrayLike,
+    *,
+    speed: float,
+    acceptance_radius: float = 0.0,
+    metadata: Mapping[str, Any] | None = None,
+) -> str:
     """QGroundControl ``.plan`` JSON text of a waypoint mission (module docstring).
 
     Parameters
@@ -129,6 +155,8 @@ def qgc_plan(latlon: ArrayLike, *, speed: float, metadata: Mapping[str, Any] | N
         Waypoints (latitude, longitude) [rad], the first the planned home position.
     speed : float
         Cruise speed [m/s], > 0.
+    acceptance_radius : float
+        ``NAV_WAYPOINT`` param 2 [m] (module docstring; 0: the autopilot's default).
     metadata : mapping, optional
         Provenance, kept under the key ``usblkit`` (QGroundControl ignores unknown keys).
     """
@@ -143,7 +171,7 @@ def qgc_plan(latlon: ArrayLike, *, speed: float, metadata: Mapping[str, Any] | N
             "params": params,
             "type": "SimpleItem",
         }
-        for i, (cmd, frame, params) in enumerate(_items(deg, v), start=1)
+        for i, (cmd, frame, params) in enumerate(_items(deg, v, acceptance_radius), start=1)
     ]
     plan: dict[str, Any] = {
         "fileType": "Plan",
