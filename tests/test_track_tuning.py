@@ -13,22 +13,12 @@ import pyproj
 import pytest
 from typer.testing import CliRunner
 
+from test_tracking import simulate_cv
 from usblkit import filtering, geodesy, smoothing, tracking
 from usblkit.cli import app
 
 runner = CliRunner()
 ROOT = Path(__file__).resolve().parents[1]
-
-
-def simulate_cv(rng, n, q, sigma):
-    t = np.cumsum(rng.uniform(2.0, 6.0, n))
-    F, Q = smoothing.constant_velocity(np.diff(t), acceleration_psd=q)
-    x = np.zeros((n, 4))
-    x[0] = [0.0, 0.0, *rng.normal(0.0, 1.0, 2)]
-    L = np.linalg.cholesky(Q + 1e-15 * np.eye(4))
-    for k in range(n - 1):
-        x[k + 1] = F[k] @ x[k] + L[k] @ rng.normal(size=4)
-    return t, x, x[:, :2] + sigma * rng.normal(size=(n, 2))
 
 
 def test_leave_one_out_identity_against_rerunning_the_smoother():
@@ -137,8 +127,9 @@ def test_far_origin_track_agrees_with_pyproj(tmp_path, distance_km):
 def test_far_relative_fix_against_an_independent_pipeline():
     """A relative PSIMSSB offset at a ship 100 km from the origin: the fix is the point at that
     east-north offset in the ship's own frame (EPSG:4978 + a hand-written rotation)."""
-    from usblkit.formats import fieldlog
     from functools import reduce
+
+    from usblkit.formats import fieldlog
 
     def ck(b):
         return f"${b}*{reduce(lambda a, c: a ^ ord(c), b, 0):02X}"
