@@ -24,7 +24,9 @@ def brentq_loop(freqs: np.ndarray) -> np.ndarray:
     out = np.empty_like(freqs)
     for i, f in enumerate(freqs):
         out[i] = brentq(
-            lambda l, f=f: float(acoustics.echo_margin(l, frequency=f, **KW)),
+            lambda l, f=f: float(
+                acoustics.echo_margin(l, link=acoustics.LinkBudget(frequency=f, **KW))
+            ),
             1e-6,
             1e7,
             xtol=1e-9,
@@ -35,13 +37,15 @@ def brentq_loop(freqs: np.ndarray) -> np.ndarray:
 
 def main() -> None:
     freqs = np.linspace(1e3, 100e3, 1000)
-    closed = acoustics.detection_range(frequency=freqs, **KW)
+    closed = acoustics.detection_range(link=acoustics.LinkBudget(frequency=freqs, **KW))
     ref = brentq_loop(freqs)
     err = float(np.max(np.abs(closed / ref - 1)))
     t_closed = (
         min(
             timeit.repeat(
-                lambda: acoustics.detection_range(frequency=freqs, **KW), number=20, repeat=5
+                lambda: acoustics.detection_range(link=acoustics.LinkBudget(frequency=freqs, **KW)),
+                number=20,
+                repeat=5,
             )
         )
         / 20

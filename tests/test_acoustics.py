@@ -92,9 +92,13 @@ def test_transmission_loss_hand_value() -> None:
 def test_echo_margin_hand_value() -> None:
     tl = 20 * math.log10(2000.0) + 1.1870299387081567 * 2.0
     expected = 500 + 3 + 10 * math.log10(5) - 32.68945272596227 - 10 - 2 * tl
-    assert_allclose(ac.echo_margin(2000.0, **PAPER), expected, rtol=1e-12)
+    assert_allclose(ac.echo_margin(2000.0, link=ac.LinkBudget(**PAPER)), expected, rtol=1e-12)
     # a bandwidth of B Hz raises the in-band noise by 10 log10 B
-    assert_allclose(ac.echo_margin(2000.0, **PAPER, bandwidth=1000.0), expected - 30.0, rtol=1e-12)
+    assert_allclose(
+        ac.echo_margin(2000.0, link=ac.LinkBudget(**PAPER, bandwidth=1000.0)),
+        expected - 30.0,
+        rtol=1e-12,
+    )
 
 
 def test_directivity_index() -> None:
@@ -104,7 +108,7 @@ def test_directivity_index() -> None:
 # ---- Eq. (9) corrected: closed form vs a bracketing root finder -------------------------------
 def _brentq_range(**kw: float) -> float:
     def em(l: float) -> float:
-        return float(ac.echo_margin(l, **kw))
+        return float(ac.echo_margin(l, link=ac.LinkBudget(**kw)))
 
     lo, hi = 1e-9, 1.0
     while em(hi) > 0:
@@ -113,11 +117,11 @@ def _brentq_range(**kw: float) -> float:
 
 
 def test_detection_range_paper_values() -> None:
-    rc = ac.detection_range(**PAPER)
+    rc = ac.detection_range(link=ac.LinkBudget(**PAPER))
     assert_allclose(rc, _brentq_range(**PAPER), rtol=1e-12)
     assert_allclose(rc, 111777.339, rtol=1e-8)
     realistic = {**PAPER, "source_level": 190.0}
-    assert_allclose(ac.detection_range(**realistic), 4578.77325, rtol=1e-8)
+    assert_allclose(ac.detection_range(link=ac.LinkBudget(**realistic)), 4578.77325, rtol=1e-8)
 
 
 @settings(max_examples=60, deadline=None)
@@ -129,10 +133,10 @@ def test_detection_range_paper_values() -> None:
 )
 def test_detection_range_matches_root_finder(sl: float, f_khz: float, k: float, b: float) -> None:
     kw = {**PAPER, "source_level": sl, "frequency": f_khz * 1e3, "bandwidth": b}
-    rc = float(ac.detection_range(**kw, spreading=k))
+    rc = float(ac.detection_range(link=ac.LinkBudget(**kw, spreading=k)))
     ref = _brentq_range(**kw, spreading=k)
     assert_allclose(rc, ref, rtol=1e-9)
-    assert abs(float(ac.echo_margin(rc, **kw, spreading=k))) < 1e-7
+    assert abs(float(ac.echo_margin(rc, link=ac.LinkBudget(**kw, spreading=k)))) < 1e-7
 
 
 @settings(max_examples=50, deadline=None)
@@ -153,7 +157,7 @@ def test_transmission_loss_increases_with_range(
 def test_detection_range_vectorized() -> None:
     f = np.linspace(1e3, 50e3, 7)
     sl = np.array([[180.0], [200.0], [500.0]])
-    rc = ac.detection_range(**{**PAPER, "frequency": f, "source_level": sl})
+    rc = ac.detection_range(link=ac.LinkBudget(**{**PAPER, "frequency": f, "source_level": sl}))
     assert rc.shape == (3, 7)
     for i in range(3):
         for j in range(7):
@@ -208,8 +212,11 @@ def test_phase_noise_from_snr_matches_simulated_ml_phase() -> None:
         (lambda: ac.noise_spectrum_level(1e4, wind_speed=1, shipping=1.5), r"shipping .*\[0, 1\]"),
         (lambda: ac.transmission_loss(0.0, frequency=1e4), "distance"),
         (lambda: ac.transmission_loss(10.0, frequency=1e4, spreading=0.0), "spreading"),
-        (lambda: ac.echo_margin(10.0, **{**PAPER, "n_transducers": 0}), "n_transducers"),
-        (lambda: ac.detection_range(**PAPER, bandwidth=0.0), "bandwidth"),
+        (
+            lambda: ac.echo_margin(10.0, link=ac.LinkBudget(**{**PAPER, "n_transducers": 0})),
+            "n_transducers",
+        ),
+        (lambda: ac.detection_range(link=ac.LinkBudget(**PAPER, bandwidth=0.0)), "bandwidth"),
         (lambda: ac.phase_noise_from_snr(10.0, n_samples=0), "n_samples"),
     ],
 )

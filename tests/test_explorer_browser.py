@@ -227,7 +227,9 @@ def test_slider_sets_rc_to_the_library_value(page: Any) -> None:
     )
     assert sl < 500.0
     kw = asdict(st.load_state("paper").link_budget()) | {"source_level": sl}
-    assert float(rc_text) == pytest.approx(float(acoustics.detection_range(**kw)), abs=0.051)
+    assert float(rc_text) == pytest.approx(
+        float(acoustics.detection_range(link=acoustics.LinkBudget(**kw))), abs=0.051
+    )
 
 
 def test_invalid_depth_shows_the_cli_message_and_recovers(page: Any) -> None:

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import math
 import threading
-from dataclasses import asdict
 
 import numpy as np
 import pytest
@@ -32,9 +31,7 @@ def test_plan_view_is_the_planner_route(paper: st.Scenario) -> None:
     # the sampled polyline is the route: its length matches the reported one
     seg = np.hypot(np.diff(v.route_x), np.diff(v.route_y)).sum()
     assert seg == pytest.approx(v.length, rel=2e-3)
-    assert v.detection_range == pytest.approx(
-        acoustics.detection_range(**asdict(paper.link_budget()))
-    )
+    assert v.detection_range == pytest.approx(acoustics.detection_range(link=paper.link_budget()))
 
 
 def test_dragging_an_auv_changes_the_route(paper: st.Scenario) -> None:
@@ -76,13 +73,12 @@ def test_link_view_sigma_from_snr() -> None:
     sc = load_scenario("paper-realistic-sl")
     v = st.link_view(sc)
     S = math.hypot(sc.formation.horizontal_distance, sc.formation.depth)
-    kw = {k: val for k, val in asdict(sc.link_budget()).items() if k != "detection_threshold"}
-    snr = float(acoustics.signal_to_noise_ratio(S, **kw))
+    snr = float(acoustics.signal_to_noise_ratio(S, link=sc.link_budget()))
     assert v.snr_db == pytest.approx(snr)
     # σ = sqrt(2 / (N 10^(SNR/10))), evaluated by hand
     assert v.phase_noise == pytest.approx(math.sqrt(2.0 / (sc.usbl.snr_samples * 10 ** (snr / 10))))
     assert v.summary["detection_range_m"] == pytest.approx(
-        acoustics.detection_range(**asdict(sc.link_budget()))
+        acoustics.detection_range(link=sc.link_budget())
     )
 
 

@@ -8,8 +8,6 @@
 
 from __future__ import annotations
 
-from dataclasses import asdict
-
 import numpy as np
 import pytest
 from numpy.testing import assert_allclose
@@ -140,7 +138,7 @@ def test_link_geometry_is_the_link_budget_at_the_slant_range(sigma_model):
     )  # fmt: skip
     S = np.sqrt(np.sum((pos[..., :2] - usv[:, None, :2]) ** 2, axis=-1) + pos[..., 2] ** 2)
     assert_allclose(g.slant_range, S, rtol=1e-14)
-    assert_allclose(g.echo_margin, acoustics.echo_margin(S, **asdict(LINK)), rtol=1e-14)
+    assert_allclose(g.echo_margin, acoustics.echo_margin(S, link=LINK), rtol=1e-14)
     expect = (
         acoustics.phase_noise_from_snr(g.echo_margin + 10.0, n_samples=50)
         if sigma_model == "snr"

@@ -11,7 +11,6 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
-from dataclasses import asdict
 
 import numpy as np
 import pytest
@@ -139,7 +138,7 @@ def test_negative_echo_margin_misses():
     assert np.all(r.slot_echo_margin[neg] < 0.0)
     assert np.all(r.slot_echo_margin[r.slot_outcome == mission.FIX] >= 0.0)
     # EM of a slot = the link budget at its range + the fading draw
-    em = acoustics.echo_margin(r.slot_range, **asdict(sc.link_budget()))
+    em = acoustics.echo_margin(r.slot_range, link=sc.link_budget())
     fade = r.slot_echo_margin - em
     assert abs(np.std(fade) - 3.0) < 4 * 3.0 / math.sqrt(2 * fade.size)
 

@@ -53,7 +53,11 @@ def test_results_agree_with_library(paper_scenario, report_dir: Path) -> None:
     results = json.loads((report_dir / "results.json").read_text())
     kw = asdict(paper_scenario.link_budget())
     lb = results["link_budget"]
-    assert_allclose(lb["detection_range_m"], acoustics.detection_range(**kw), rtol=1e-12)
+    assert_allclose(
+        lb["detection_range_m"],
+        acoustics.detection_range(link=acoustics.LinkBudget(**kw)),
+        rtol=1e-12,
+    )
     assert_allclose(lb["noise_level_db"], 32.689453, atol=5e-7)
     assert_allclose(lb["absorption_db_per_km"], 1.187030, atol=5e-7)
     sc = paper_scenario
@@ -392,7 +396,9 @@ def test_claims_link_budget(paper_scenario, claims: tuple[dict, str]) -> None:
     region = lb["region_m"]
     for sl, row in zip(table["source_level_db"], table["detection_range_m"], strict=True):
         for b, r in zip(table["bandwidth_hz"], row, strict=True):
-            ref = acoustics.detection_range(**{**kw, "source_level": sl, "bandwidth": b})
+            ref = acoustics.detection_range(
+                link=acoustics.LinkBudget(**{**kw, "source_level": sl, "bandwidth": b})
+            )
             assert_allclose(r, ref, rtol=1e-12)
             assert f"{_km(r)} at $B$ = {_bw(b)}" in text  # r_c always with its bandwidth
     real = dict(zip(table["source_level_db"], table["detection_range_m"], strict=True))[190.0]

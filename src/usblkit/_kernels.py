@@ -44,16 +44,6 @@ import numpy as np
 
 from usblkit._types import FloatArray
 
-__all__ = [
-    "compile_all",
-    "error_sums",
-    "loaded",
-    "per_auv_errors",
-    "per_auv_sums",
-    "shared_offset_errors",
-    "shared_offset_sums",
-]
-
 #: Estimator codes of the per-AUV kernels.
 KNOWN_DEPTH, RANGE = 0, 1
 

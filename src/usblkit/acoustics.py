@@ -25,13 +25,13 @@ References
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
 
 from usblkit._types import ArrayLike, FloatArray
-from usblkit._validation import check_positive, check_range, freeze_checked
+from usblkit._validation import check_positive, check_range
 
 __all__ = [
     "LinkBudget",
@@ -212,39 +212,19 @@ def directivity_index(n_transducers: ArrayLike) -> FloatArray:
     return 10.0 * np.log10(n)
 
 
-def _link_terms(
-    *,
-    source_level: ArrayLike,
-    target_strength: ArrayLike,
-    n_transducers: ArrayLike,
-    detection_threshold: ArrayLike,
-    frequency: ArrayLike,
-    wind_speed: ArrayLike,
-    shipping: ArrayLike,
-    bandwidth: ArrayLike,
-) -> FloatArray:
+def _link_terms(link: LinkBudget) -> FloatArray:
     """SL + TS + DI - NL_band - DT [dB]: everything of Eq. (1) but the 2 TL."""
-    sl = _checked("source_level", source_level)
-    ts = _checked("target_strength", target_strength)
-    dt = _checked("detection_threshold", detection_threshold)
-    b = _checked("bandwidth", bandwidth)
-    nl = noise_spectrum_level(frequency, wind_speed=wind_speed, shipping=shipping)
-    return sl + ts + directivity_index(n_transducers) - (nl + 10.0 * np.log10(b)) - dt
+    nl = noise_spectrum_level(link.frequency, wind_speed=link.wind_speed, shipping=link.shipping)
+    return (
+        link.source_level
+        + link.target_strength
+        + directivity_index(link.n_transducers)
+        - (nl + 10.0 * np.log10(link.bandwidth))
+        - link.detection_threshold
+    )
 
 
-def echo_margin(
-    distance: ArrayLike,
-    *,
-    source_level: ArrayLike,
-    target_strength: ArrayLike,
-    n_transducers: ArrayLike,
-    detection_threshold: ArrayLike,
-    frequency: ArrayLike,
-    wind_speed: ArrayLike,
-    shipping: ArrayLike,
-    bandwidth: ArrayLike = 1.0,
-    spreading: float = 2.0,
-) -> FloatArray:
+def echo_margin(distance: ArrayLike, *, link: LinkBudget) -> FloatArray:
     r"""Echo margin of the active sonar equation, Eq. (1) of [1].
 
     .. math:: EM = SL + TS + DI - (NL + 10\log_{10} B) - DT - 2\,TL(l)
@@ -253,66 +233,22 @@ def echo_margin(
     ----------
     distance : array_like
         One-way range l [m], > 0.
-    source_level : array_like
-        SL [dB re 1 uPa at 1 m].
-    target_strength : array_like
-        TS, the transponder's return strength [dB].
-    n_transducers : array_like
-        Number of transducer elements n_tr (DI = 10 log10 n_tr) [-], >= 1.
-    detection_threshold : array_like
-        DT [dB].
-    frequency : array_like
-        Centre frequency [Hz].
-    wind_speed : array_like
-        [m/s].
-    shipping : array_like
-        Shipping activity [-], in [0, 1].
-    bandwidth : array_like
-        Receiver noise bandwidth B [Hz]; 1 Hz (the paper's implicit choice) compares against
-        the spectral level.
-    spreading : float
-        Spreading factor k of :func:`transmission_loss`.
+    link : LinkBudget
+        SL, TS, n_tr, DT, f, wind speed, shipping, bandwidth B and spreading k (its attributes,
+        SI and dB); fields given as arrays broadcast against ``distance``.
 
     Returns
     -------
     ndarray
         EM [dB]; the link closes where EM >= 0.
     """
-    budget = _link_terms(
-        source_level=source_level,
-        target_strength=target_strength,
-        n_transducers=n_transducers,
-        detection_threshold=detection_threshold,
-        frequency=frequency,
-        wind_speed=wind_speed,
-        shipping=shipping,
-        bandwidth=bandwidth,
-    )
-    return budget - 2.0 * transmission_loss(distance, frequency=frequency, spreading=spreading)
+    tl = transmission_loss(distance, frequency=link.frequency, spreading=link.spreading)
+    return _link_terms(link) - 2.0 * tl
 
 
-def max_transmission_loss(
-    *,
-    source_level: ArrayLike,
-    target_strength: ArrayLike,
-    n_transducers: ArrayLike,
-    detection_threshold: ArrayLike,
-    frequency: ArrayLike,
-    wind_speed: ArrayLike,
-    shipping: ArrayLike,
-    bandwidth: ArrayLike = 1.0,
-) -> FloatArray:
+def max_transmission_loss(*, link: LinkBudget) -> FloatArray:
     """TL_max = (SL + TS + DI - NL_band - DT) / 2 [dB]: the one-way loss at which EM = 0."""
-    return 0.5 * _link_terms(
-        source_level=source_level,
-        target_strength=target_strength,
-        n_transducers=n_transducers,
-        detection_threshold=detection_threshold,
-        frequency=frequency,
-        wind_speed=wind_speed,
-        shipping=shipping,
-        bandwidth=bandwidth,
-    )
+    return 0.5 * _link_terms(link)
 
 
 def _w_of_exp(x: FloatArray) -> FloatArray:
@@ -336,18 +272,7 @@ def _w_of_exp(x: FloatArray) -> FloatArray:
     return out
 
 
-def detection_range(
-    *,
-    source_level: ArrayLike,
-    target_strength: ArrayLike,
-    n_transducers: ArrayLike,
-    detection_threshold: ArrayLike,
-    frequency: ArrayLike,
-    wind_speed: ArrayLike,
-    shipping: ArrayLike,
-    bandwidth: ArrayLike = 1.0,
-    spreading: float = 2.0,
-) -> FloatArray:
+def detection_range(*, link: LinkBudget) -> FloatArray:
     r"""Effective detection range r_c of the USBL link, Eq. (9) of [1] (corrected).
 
     EM(l) decreases strictly in l, so the largest range with EM >= 0 is the unique root of
@@ -359,9 +284,8 @@ def detection_range(
 
     Parameters
     ----------
-    source_level, target_strength, n_transducers, detection_threshold, frequency, wind_speed,
-    shipping, bandwidth, spreading
-        As in :func:`echo_margin`.
+    link : LinkBudget
+        The sonar equation's inputs, as in :func:`echo_margin`.
 
     Returns
     -------
@@ -371,18 +295,9 @@ def detection_range(
     .. note:: Erratum Eq. (9). ``argmax_l {EM(l, f) >= 0}`` maximises an indicator; what is meant
        is ``sup {l : EM(l) >= 0}``. The closed form is checked against ``brentq`` in the tests.
     """
-    k = float(_checked("spreading", spreading))
-    tl_max = max_transmission_loss(
-        source_level=source_level,
-        target_strength=target_strength,
-        n_transducers=n_transducers,
-        detection_threshold=detection_threshold,
-        frequency=frequency,
-        wind_speed=wind_speed,
-        shipping=shipping,
-        bandwidth=bandwidth,
-    )
-    a = thorp_absorption(frequency) / 1000.0
+    k = link.spreading
+    tl_max = max_transmission_loss(link=link)
+    a = thorp_absorption(link.frequency) / 1000.0
     g = math.log(10.0) / (10.0 * k)
     a, tl_max = np.broadcast_arrays(a, tl_max)
     # W(a g e^{gT}) = W(exp(ln(a g) + g T))
@@ -390,31 +305,9 @@ def detection_range(
     return _w_of_exp(x) / (a * g)
 
 
-def signal_to_noise_ratio(
-    distance: ArrayLike,
-    *,
-    source_level: ArrayLike,
-    target_strength: ArrayLike,
-    n_transducers: ArrayLike,
-    frequency: ArrayLike,
-    wind_speed: ArrayLike,
-    shipping: ArrayLike,
-    bandwidth: ArrayLike = 1.0,
-    spreading: float = 2.0,
-) -> FloatArray:
+def signal_to_noise_ratio(distance: ArrayLike, *, link: LinkBudget) -> FloatArray:
     """Received SNR of the transponder echo [dB]: the echo margin with DT = 0, Eq. (1) of [1]."""
-    return echo_margin(
-        distance,
-        source_level=source_level,
-        target_strength=target_strength,
-        n_transducers=n_transducers,
-        detection_threshold=0.0,
-        frequency=frequency,
-        wind_speed=wind_speed,
-        shipping=shipping,
-        bandwidth=bandwidth,
-        spreading=spreading,
-    )
+    return echo_margin(distance, link=replace(link, detection_threshold=0.0))
 
 
 def phase_noise_from_snr(snr_db: ArrayLike, *, n_samples: ArrayLike) -> FloatArray:
@@ -450,10 +343,13 @@ def phase_noise_from_snr(snr_db: ArrayLike, *, n_samples: ArrayLike) -> FloatArr
 class LinkBudget:
     """The inputs of the active sonar equation, Eq. (1) of [1], as one frozen value (SI, dB).
 
-    The functions of this module are the closed forms, of scalars and arrays; this object
-    carries their inputs and its methods call them (pvlib's ``PVSystem`` over its functions):
-    the rest of usblkit passes a ``LinkBudget`` (built once by ``Scenario.link_budget()``),
-    never the nine keywords. Validated on construction (the ranges of the functions).
+    The closed forms of Eqs. (1) and (9) (:func:`echo_margin`, :func:`signal_to_noise_ratio`,
+    :func:`max_transmission_loss`, :func:`detection_range`) take it as ``link=``, and its
+    methods call them (pvlib's ``PVSystem`` over its functions): usblkit passes a
+    ``LinkBudget`` (built once by ``Scenario.link_budget()``), never the nine values. Validated
+    on construction. A field other than ``spreading`` may be an array: a batch of links,
+    broadcast against the other fields and the distance (e.g. r_c over 1000 frequencies in one
+    call); the scalar fields are stored as float, the arrays read-only.
 
     Attributes
     ----------
@@ -488,31 +384,27 @@ class LinkBudget:
     spreading: float = 2.0
 
     def __post_init__(self) -> None:
-        freeze_checked(self, _RANGES)
-
-    def _inputs(self, *, spreading: bool = True) -> dict[str, Any]:
-        kw = asdict(self)
-        if not spreading:
-            del kw["spreading"]
-        return kw
+        for name, kw in _RANGES.items():
+            value = check_range(name, getattr(self, name), **kw)
+            value.setflags(write=False)
+            scalar = name == "spreading" or value.ndim == 0  # k is one number for all links
+            object.__setattr__(self, name, float(value) if scalar else value)
 
     def echo_margin(self, distance: ArrayLike) -> FloatArray:
         """EM at one-way range ``distance`` [m], :func:`echo_margin` [dB]."""
-        return echo_margin(distance, **self._inputs())
+        return echo_margin(distance, link=self)
 
     def signal_to_noise_ratio(self, distance: ArrayLike) -> FloatArray:
         """SNR of the echo at one-way range ``distance`` [m] (EM with DT = 0) [dB]."""
-        kw = self._inputs()
-        del kw["detection_threshold"]
-        return signal_to_noise_ratio(distance, **kw)
+        return signal_to_noise_ratio(distance, link=self)
 
     def max_transmission_loss(self) -> FloatArray:
         """TL_max [dB], :func:`max_transmission_loss`."""
-        return max_transmission_loss(**self._inputs(spreading=False))
+        return max_transmission_loss(link=self)
 
     def detection_range(self) -> float:
-        """r_c [m], :func:`detection_range` (Eq. 9)."""
-        return float(detection_range(**self._inputs()))
+        """r_c [m] of a scalar link, :func:`detection_range` (Eq. 9)."""
+        return float(detection_range(link=self))
 
     def noise_level(self) -> float:
         """NL, the ambient-noise spectrum level at the frequency [dB re 1 uPa²/Hz] (Eq. 8)."""

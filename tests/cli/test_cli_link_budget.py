@@ -23,7 +23,11 @@ def _json(run_cli: Callable[..., Result], args: list[str]) -> dict:  # type: ign
 def test_link_budget_json_matches_library(paper_scenario, run_cli) -> None:
     data = _json(run_cli, ["link-budget", "--format", "json"])
     kw = asdict(paper_scenario.link_budget())
-    assert_allclose(data["detection_range_m"], acoustics.detection_range(**kw), rtol=1e-12)
+    assert_allclose(
+        data["detection_range_m"],
+        acoustics.detection_range(link=acoustics.LinkBudget(**kw)),
+        rtol=1e-12,
+    )
     assert_allclose(data["noise_level_db"], 32.689453, atol=5e-7)
     assert_allclose(data["absorption_db_per_km"], 1.187030, atol=5e-7)
     assert_allclose(data["directivity_index_db"], 6.989700, atol=5e-7)
@@ -67,7 +71,11 @@ def test_link_budget_flags_override_scenario(run_cli) -> None:
         "bandwidth": 100.0,
         "spreading": 1.5,
     }
-    assert_allclose(data["detection_range_m"], acoustics.detection_range(**kw), rtol=1e-12)
+    assert_allclose(
+        data["detection_range_m"],
+        acoustics.detection_range(link=acoustics.LinkBudget(**kw)),
+        rtol=1e-12,
+    )
 
 
 def test_link_budget_table_output(run_cli) -> None:

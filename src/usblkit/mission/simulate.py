@@ -137,31 +137,32 @@ def formation_policy_for(setup: MissionSetup) -> FormationResponse | None:
     return response
 
 
+def _scored_policy_inputs(setup: MissionSetup) -> dict[str, Any]:
+    """What every scored Dubins policy takes from the setup: its fix predictor, the USV's
+    turning radius and speed, the time step and the decision interval."""
+    return {
+        "predictor": fix_predictor(setup),
+        "turning_radius": setup.usv.turning_radius,
+        "usv_speed": setup.usv.speed,
+        "time_step": setup.config.time_step,
+        "decision_interval": setup.config.decision_interval,
+    }
+
+
 def station_keeper(setup: MissionSetup) -> StationKeeper:
     """``guidance = "station"``: hold the summed-FIM optimum relative to the formation."""
-    cfg = setup.config
-    return StationKeeper(
-        fix_predictor(setup),
-        turning_radius=setup.usv.turning_radius,
-        usv_speed=setup.usv.speed,
-        time_step=cfg.time_step,
-        decision_interval=cfg.decision_interval,
-    )
+    return StationKeeper(**_scored_policy_inputs(setup))
 
 
 def info_seeker(setup: MissionSetup) -> InfoSeeker:
     """``guidance = "info"``: receding-horizon information seeking over Dubins primitives."""
     cfg = setup.config
     return InfoSeeker(
-        fix_predictor(setup),
-        turning_radius=setup.usv.turning_radius,
-        usv_speed=setup.usv.speed,
-        time_step=cfg.time_step,
+        **_scored_policy_inputs(setup),
         cycle_time=cycle_time(setup),
         random_walk=cfg.dr_random_walk,
         bias_walk=cfg.dvl_bias_walk,
         horizon=cfg.horizon,
-        decision_interval=cfg.decision_interval,
     )
 
 
