@@ -357,8 +357,9 @@ def test_provenance_paths_are_relative(tmp_path, monkeypatch):
     from usblkit.formats.exports import portable_metadata
 
     monkeypatch.chdir(tmp_path)
-    meta = {"argv": ["plan", "--scenario", str(tmp_path / "a" / "s.toml"), "--export",
-                     "/elsewhere/mission.plan"], "scenario_source": str(tmp_path / "a" / "s.toml")}  # fmt: skip
+    scen = str(tmp_path / "a" / "s.toml")
+    argv = ["plan", "--scenario", scen, "--export", "/elsewhere/mission.plan"]
+    meta = {"argv": argv, "scenario_source": scen}
     out = portable_metadata(meta)
     assert out["argv"] == ["plan", "--scenario", "a/s.toml", "--export", "mission.plan"]
     assert out["scenario_source"] == "a/s.toml"

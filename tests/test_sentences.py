@@ -37,7 +37,9 @@ def test_gga_vtg_from_any_talker():
     # the classic NMEA 0183 GGA and VTG examples (NMEA 0183 v2.30 reference texts)
     gga = "$GPGGA,123519,4807.038,N,01131.000,E,1,08,0.9,545.4,M,46.9,M,,*47"
     r = rec(gga)
-    assert isinstance(r, sn.Position) and r.clock == "day" and r.time == 12 * 3600 + 35 * 60 + 19
+    assert isinstance(r, sn.Position)
+    assert r.clock == "day"
+    assert r.time == 12 * 3600 + 35 * 60 + 19
     assert r.latitude == pytest.approx(math.radians(48 + 7.038 / 60), abs=1e-12)
     assert r.longitude == pytest.approx(math.radians(11 + 31.0 / 60), abs=1e-12)
     for talker in ("GN", "IN", "II", "GL"):
@@ -65,7 +67,8 @@ def test_psimssb_checksum_rule():
     body = SSB.format(cs="C", o="N", f="M", x="10.0", y="20.0")
     for line in (ck(body), "$" + body, "$" + body + "*"):  # checksum, none, empty
         r = rec(line)
-        assert isinstance(r, sn.Fix) and (r.a, r.b, r.frame) == (10.0, 20.0, "NE")
+        assert isinstance(r, sn.Fix)
+        assert (r.a, r.b, r.frame) == (10.0, 20.0, "NE")
     bad = ck(body)[:-2] + ("00" if not ck(body).endswith("00") else "11")
     assert rec(bad).reason == "checksum"  # present and wrong: rejected
     # the sentences whose standard requires it still need one
@@ -98,7 +101,9 @@ def test_psimssb_filter_flags():
     m = rec(ck(SSB.format(cs="C", o="N", f="M", x="1", y="2")))
     f = rec(ck(SSB.format(cs="C", o="N", f="F", x="1", y="2")))
     p = rec(ck(SSB.format(cs="C", o="N", f="P", x="1", y="2")))
-    assert m.measured and not f.measured and p.reason == "not measured"
+    assert m.measured
+    assert not f.measured
+    assert p.reason == "not measured"
     assert rec(ck(SSB.format(cs="R", o="G", f="M", x="1", y="2"))).reason == "unsupported"
 
 
@@ -141,7 +146,7 @@ def test_polar_and_utm_fixes_placed():
             SSB.format(cs="U", o="N", f="M", x=f"{utm[1]:.2f}", y=f"{utm[0]:.2f}").replace(
                 "B01", "B03"
             )
-        ),  # fmt: skip
+        ),
     )
     series, *_ = fieldlog.usbl_fixes(fieldlog.read_log(lines, fmt="nmea"), origin=o)
     for s in series:
@@ -152,12 +157,17 @@ def test_sonardyne_psonlld():
     # lines printed in a public Ranger 2 driver (jrenken, ranger2gapsprocessor.cpp) and in the
     # PosiView protocol description; their checksums are the vendor's
     a = rec("$PSONLLD,133707.52,2401,A,51.3315406,-0.83563975,999.916,5.33,5.33,0.00,0.62,,,,*2A")
-    assert isinstance(a, sn.Fix) and a.target == "2401" and a.frame == "LATLON"
+    assert isinstance(a, sn.Fix)
+    assert a.target == "2401"
+    assert a.frame == "LATLON"
     assert (a.a, a.b) == pytest.approx((math.radians(51.3315406), math.radians(-0.83563975)))
-    assert a.depth == 999.916 and a.accuracy == pytest.approx(5.33)
+    assert a.depth == 999.916
+    assert a.accuracy == pytest.approx(5.33)
     assert a.time == pytest.approx(13 * 3600 + 37 * 60 + 7.52)
     b = rec("$PSONLLD,153005.253,24,A,50.02495,8.873323,425.3,,,,,,,,*3e")
-    assert b.target == "24" and math.isnan(b.accuracy) and b.depth == 425.3
+    assert b.target == "24"
+    assert math.isnan(b.accuracy)
+    assert b.depth == 425.3
     assert rec(ck("PSONLLD,153005.253,24,V,50.02495,8.873323,425.3,,,,,,,,")).reason == "invalid"
 
 
@@ -167,13 +177,16 @@ def test_ixblue_ptsag():
     s = rec(
         "$PTSAG,#2374110,055648.831,05,04,2018,0,2718.19917,N,01747.61373,W,F,0005.8,1,9999.0*39"
     )
-    assert isinstance(s, sn.Position) and s.clock == "utc"
+    assert isinstance(s, sn.Position)
+    assert s.clock == "utc"
     assert s.time == pytest.approx(calendar.timegm((2018, 4, 5, 5, 56, 48)) + 0.831)
     assert s.latitude == pytest.approx(math.radians(27 + 18.19917 / 60))
     assert s.longitude == pytest.approx(-math.radians(17 + 47.61373 / 60))
     # a transponder, written from the field table (depth validity 1: calculated)
     t = rec(ck("PTSAG,#16069,124544.449,18,12,2017,3,4306.00000,N,00524.00000,E,F,1013.1,1,9999.0"))
-    assert isinstance(t, sn.Fix) and t.target == "3" and t.depth == 1013.1
+    assert isinstance(t, sn.Fix)
+    assert t.target == "3"
+    assert t.depth == 1013.1
     assert rec(
         ck("PTSAG,#1,124544.449,18,12,2017,-3,4306.0,N,00524.0,E,F,1.0,1,9999.0")
     ).reason == ("invalid")
@@ -226,8 +239,12 @@ def _clean_log(n: int = 120) -> list[str]:
         if k == 0:
             out.append(ck(f"GPRMC,060000.00,A,{lat},N,00524.000000,E,0.1,0.0,010126,,,D"))
         if k % 4 == 1:
-            out.append(ck(f"PSIMSSB,{hh:02d}{mm:02d}{ss:02d}.50,B01,A,,C,N,M,"
-                          f"{100 + 0.3 * math.sin(k):.2f},{0.2 * math.cos(3 * k):.2f},800.00,1.00,N,,"))  # fmt: skip
+            out.append(
+                ck(
+                    f"PSIMSSB,{hh:02d}{mm:02d}{ss:02d}.50,B01,A,,C,N,M,"
+                    f"{100 + 0.3 * math.sin(k):.2f},{0.2 * math.cos(3 * k):.2f},800.00,1.00,N,,"
+                )
+            )
     return out
 
 
@@ -334,13 +351,15 @@ def _evo_log(offset: float, n: int = 40, jitter: bool = True) -> list[str]:
     right after the notification (its position among the GNSS lines is its UTC)."""
     rng = np.random.default_rng(3)
     out = [ck("GPRMC,060000.00,A,4306.000000,N,00524.000000,E,0.1,0.0,010126,,,D")]
-    utc0 = calendar.timegm((2026, 1, 1, 6, 0, 0))
+    calendar.timegm((2026, 1, 1, 6, 0, 0))
     evo = []
     for k in range(n):
         t_meas = 2.0 + 3.7 * k + (rng.uniform(0, 1) if jitter else 0.3)
         cur = t_meas + 0.35
-        p = (f"USBLLONG,{cur - offset:.6f},{t_meas - offset:.6f},1,"
-             "0.0,0.0,-800.0,10.0,20.0,-800.0,0.0,0.0,0.0,540000,-40,300,1.5")  # fmt: skip
+        p = (
+            f"USBLLONG,{cur - offset:.6f},{t_meas - offset:.6f},1,"
+            "0.0,0.0,-800.0,10.0,20.0,-800.0,0.0,0.0,0.0,540000,-40,300,1.5"
+        )
         evo.append((cur, f"+++AT:{len(p)}:{p}"))
     for s in range(int(3.7 * n) + 5):
         gga = (
@@ -355,7 +374,8 @@ def test_boot_clock_paired_to_gnss_time():
     # a device clock counting from power-on, 40 s before 06:00:00 UTC
     true_offset = calendar.timegm((2026, 1, 1, 6, 0, 0)) - 40.0
     log = fieldlog.read_log(_evo_log(-40.0), fmt="evologics")
-    assert log.clock is not None and log.clock.method == "bracket"
+    assert log.clock is not None
+    assert log.clock.method == "bracket"
     assert abs(log.clock.offset - true_offset) <= log.clock.spread + 1e-6
     assert log.clock.spread < 0.1
     assert "± " in log.clock.describe()

@@ -1,4 +1,4 @@
-"""Self-tuned process noise, the cross-validation identity, far-origin tracks, the example's NEES."""
+"""Self-tuned process noise, the cross-validation identity, far-origin tracks, example NEES."""
 
 from __future__ import annotations
 
@@ -37,8 +37,13 @@ def test_leave_one_out_identity_against_rerunning_the_smoother():
     for k in (1, 7, 15, 29):
         ok = np.ones(t.size, bool)
         ok[0] = ok[k] = False
-        fk = smoothing.kalman_filter(z, available=ok, model=smoothing.StateSpaceModel(
-            F, Q, tracking._H, R), prior_mean=m0, prior_covariance=P0)  # fmt: skip
+        fk = smoothing.kalman_filter(
+            z,
+            available=ok,
+            model=smoothing.StateSpaceModel(F, Q, tracking._H, R),
+            prior_mean=m0,
+            prior_covariance=P0,
+        )
         held_out = z[k] - smoothing.rts_smoother(fk).mean[k, :2]
         np.testing.assert_allclose(e[k], held_out, atol=1e-8)
 
@@ -74,9 +79,15 @@ def _nees_of_track_csv(path: Path) -> tuple[float, int]:
     est = geodesy.local_from_geodetic(lat, lon, origin=o)
     tt = np.array([float(r["time_s"]) for r in rows])
     tg = np.array([r["target"] for r in rows])
-    P = np.array([[[float(r["smoothed_sigma_east_m"]) ** 2, float(r["smoothed_cov_en_m2"])],
-                   [float(r["smoothed_cov_en_m2"]), float(r["smoothed_sigma_north_m"]) ** 2]]
-                  for r in rows])  # fmt: skip
+    P = np.array(
+        [
+            [
+                [float(r["smoothed_sigma_east_m"]) ** 2, float(r["smoothed_cov_en_m2"])],
+                [float(r["smoothed_cov_en_m2"]), float(r["smoothed_sigma_north_m"]) ** 2],
+            ]
+            for r in rows
+        ]
+    )
     T = np.array([float(r["time_s"]) for r in truth])
     G = np.array([r["target"] for r in truth])
     X = np.array([[float(r["true_east_m"]), float(r["true_north_m"])] for r in truth])
@@ -91,8 +102,17 @@ def _nees_of_track_csv(path: Path) -> tuple[float, int]:
 
 def test_shipped_example_is_nees_consistent_with_the_defaults(tmp_path):
     """The docs' command `usblkit track examples/field_survey.nmea --out track/`, defaults."""
-    res = runner.invoke(app, ["track", str(ROOT / "examples" / "field_survey.nmea"),
-                              "--out", str(tmp_path / "track"), "--print", "json"])  # fmt: skip
+    res = runner.invoke(
+        app,
+        [
+            "track",
+            str(ROOT / "examples" / "field_survey.nmea"),
+            "--out",
+            str(tmp_path / "track"),
+            "--print",
+            "json",
+        ],
+    )
     assert res.exit_code == 0, res.output
     mean, n = _nees_of_track_csv(tmp_path / "track" / "track.csv")
     lo, hi = tracking.nis_interval(n)
@@ -113,9 +133,23 @@ def test_far_origin_track_agrees_with_pyproj(tmp_path, distance_km):
     rows += [f"{k * 4.0:.1f},T1,{lat:.12f},{lon:.12f},800,3" for k in range(20)]
     log = tmp_path / "far.csv"
     log.write_text("\n".join(rows) + "\n")
-    res = runner.invoke(app, ["track", str(log), "--format", "csv", "--out", str(tmp_path / "o"),
-                              "--origin-latitude-deg", str(lat0), "--origin-longitude-deg",
-                              str(lon0), "--acceleration-psd", "0.01"])  # fmt: skip
+    res = runner.invoke(
+        app,
+        [
+            "track",
+            str(log),
+            "--format",
+            "csv",
+            "--out",
+            str(tmp_path / "o"),
+            "--origin-latitude-deg",
+            str(lat0),
+            "--origin-longitude-deg",
+            str(lon0),
+            "--acceleration-psd",
+            "0.01",
+        ],
+    )
     assert res.exit_code == 0, res.output
     out = list(csv.DictReader(io.StringIO((tmp_path / "o" / "track.csv").read_text())))
     la = np.array([float(r["smoothed_latitude_deg"]) for r in out])
@@ -141,8 +175,10 @@ def test_far_relative_fix_against_an_independent_pipeline():
         d = int(abs(v))
         return f"{d:0{w}d}{(abs(v) - d) * 60:09.6f}"
 
-    lines = [ck(f"GPGGA,1200{s:02d}.00,{dm(lat_s, 2)},N,{dm(lon_s, 3)},E,4,12,0.8,0.0,M,,M,,")
-             for s in range(3)]  # fmt: skip
+    lines = [
+        ck(f"GPGGA,1200{s:02d}.00,{dm(lat_s, 2)},N,{dm(lon_s, 3)},E,4,12,0.8,0.0,M,,M,,")
+        for s in range(3)
+    ]
     lines.insert(2, ck("PSIMSSB,120001.00,B01,A,,C,N,M,300.00,400.00,800.00,1.00,N,,"))
     log = fieldlog.read_log(lines, fmt="nmea")
     o = geodesy.GeodeticOrigin.from_degrees(43.1, 5.4)
@@ -150,9 +186,13 @@ def test_far_relative_fix_against_an_independent_pipeline():
     ll_ship = log.gnss_latlon[0]
     to_ecef = pyproj.Transformer.from_crs("EPSG:4979", "EPSG:4978", always_xy=True)
     p, l = ll_ship
-    rot = np.array([[-math.sin(l), math.cos(l), 0.0],
-                    [-math.sin(p) * math.cos(l), -math.sin(p) * math.sin(l), math.cos(p)],
-                    [math.cos(p) * math.cos(l), math.cos(p) * math.sin(l), math.sin(p)]])  # fmt: skip
+    rot = np.array(
+        [
+            [-math.sin(l), math.cos(l), 0.0],
+            [-math.sin(p) * math.cos(l), -math.sin(p) * math.sin(l), math.cos(p)],
+            [math.cos(p) * math.cos(l), math.cos(p) * math.sin(l), math.sin(p)],
+        ]
+    )
     x0 = np.array(to_ecef.transform(math.degrees(l), math.degrees(p), 0.0))
     xt = x0 + rot.T @ np.array([400.0, 300.0, 0.0])
     lon_t, lat_t, _ = to_ecef.transform(*xt, direction="INVERSE")

@@ -245,16 +245,20 @@ def geodetic_from_local(
 ) -> FloatArray:
     r"""Geodetic coordinates of local horizontal coordinates, exactly (module docstring).
 
-        The sea-surface point (ellipsoidal height :math:`h_0`) whose ENU east and north are
-        ``east_north``: Newton's iteration on the up coordinate u of the 3-D topocentric transform
-        from :math:`u_0 = -(e^2 + n^2)/2R`, with :math:`\partial h / \partial u = \hat u_0 \cdot
-        \hat
-    u` (the cosine between the origin's up and the point's normal), until every height
-        is within 1e-7 m of :math:`h_0` (three steps at 300 km). The inverse of
-        :func:`local_from_geodetic`. A point at depth d below that surface point has the same
-        latitude and longitude and the height :math:`h_0 - d` (``height``).
+    The sea-surface point (ellipsoidal height :math:`h_0`) whose ENU east and north are
+    ``east_north``, by Newton's iteration on the up coordinate u of the 3-D topocentric
+    transform,
 
-        Parameters
+    .. math::
+        u_0 = -\frac{e^2 + n^2}{2R}, \quad
+        u_{i+1} = u_i - \frac{h(e, n, u_i) - h_0}{\hat u_0 \cdot \hat\nu_i},
+
+    with :math:`\hat\nu_i` the ellipsoid normal at the current point, until every height is
+    within 1e-7 m of :math:`h_0` (three steps at 300 km). The inverse of
+    :func:`local_from_geodetic`. A point at depth d below that surface point has the same
+    latitude and longitude and the height :math:`h_0 - d` (``height``).
+
+    Parameters
         ----------
         east_north : array_like, shape (..., 2)
             (east, north) [m] in the frame at ``origin``.
@@ -292,10 +296,11 @@ def geodetic_offset(
 ) -> FloatArray:
     r"""The point at an east-north-up offset from a station, in the station's own frame.
 
-    :math:`\mathbf X = \mathbf X(arphi, \lambda, h) + R(arphi, \lambda)^\mathsf T
-    (e, n, u)`, with R the rotation of the module docstring at the station, through PROJ's
-    Earth-centred Cartesian conversion both ways (exact in 3-D; batched: one station per
-    offset).
+    .. math::
+        \mathbf X = \mathbf X(\varphi, \lambda, h) + R(\varphi, \lambda)^\mathsf{T} (e, n, u),
+
+    with R the rotation of the module docstring at the station, through PROJ's Earth-centred
+    Cartesian conversion both ways (exact in 3-D; batched: one station per offset).
 
     Parameters
     ----------

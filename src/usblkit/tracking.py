@@ -50,7 +50,8 @@ References
 ----------
 [1] Y. Bar-Shalom, X. R. Li, T. Kirubarajan, Estimation with Applications to Tracking and
     Navigation, Wiley, 2001.
-[2] S. Särkkä, Bayesian Filtering and Smoothing, Cambridge University Press, 2013.
+[2] S. Särkkä, Bayesian Filtering and Smoothing, Cambridge University Press,
+    2013.
 [3] P. de Jong, "A cross-validation filter for time series models", Biometrika 75(3),
     594-600, 1988. doi:10.1093/biomet/75.3.594
 """
@@ -125,11 +126,15 @@ class Track:
 
     def mean_nis(self) -> tuple[float, tuple[float, float], int]:
         """(mean NIS of the fixes used, its 95 % interval, their number) (module docstring)."""
-        used = np.isfinite(self.nis) & ~self.rejected if self.nis is not None else None
-        if used is None or not np.any(used):
+        if self.nis is None:
+            return math.nan, (math.nan, math.nan), 0
+        nis = np.asarray(self.nis, dtype=float)
+        rejected = np.zeros(nis.shape, bool) if self.rejected is None else self.rejected
+        used = np.isfinite(nis) & ~rejected
+        if not np.any(used):
             return math.nan, (math.nan, math.nan), 0
         n = int(np.sum(used))
-        return float(np.mean(self.nis[used])), nis_interval(n), n
+        return float(np.mean(nis[used])), nis_interval(n), n
 
 
 def nis_interval(n: int, dim: int = 2, probability: float = 0.95) -> tuple[float, float]:

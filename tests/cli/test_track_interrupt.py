@@ -44,24 +44,35 @@ def big_log(tmp_path_factory: pytest.TempPathFactory) -> Path:
 def _tries(n: int, big_log: Path, tmp_path: Path) -> None:
     out = tmp_path / "out"
     small = ROOT / "examples" / "field_survey.nmea"
-    done = subprocess.run([*_usblkit(), "track", str(small), "--out", str(out)],
-                          capture_output=True, text=True, timeout=120)  # fmt: skip
+    done = subprocess.run(
+        [*_usblkit(), "track", str(small), "--out", str(out)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert done.returncode == 0, done.stderr
     before = _snapshot(out)
     rng = np.random.default_rng(2024)
     env = {**os.environ, "USBLKIT_PROGRESS_DELAY_S": "0"}
     for _ in range(n):
         delay = float(rng.uniform(0.05, 2.5))
-        proc = subprocess.Popen([*_usblkit(), "track", str(big_log), "--out", str(out), "--force"],
-                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                                env=env, start_new_session=True)  # fmt: skip
+        proc = subprocess.Popen(
+            [*_usblkit(), "track", str(big_log), "--out", str(out), "--force"],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+            env=env,
+            start_new_session=True,
+        )
         time.sleep(delay)
         proc.send_signal(signal.SIGINT)
         try:
             _, err = proc.communicate(timeout=60)
         except subprocess.TimeoutExpired:
             proc.kill()
-            raise AssertionError(f"track did not stop within 60 s of a SIGINT at {delay:.2f} s")
+            raise AssertionError(
+                f"track did not stop within 60 s of a SIGINT at {delay:.2f} s"
+            ) from None
         assert proc.returncode == 130, (delay, err)
         assert "Traceback" not in err
         assert err.strip().splitlines()[-1].startswith("usblkit: interrupted"), err

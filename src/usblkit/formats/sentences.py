@@ -10,7 +10,7 @@ reason and a one-line detail in the units of the input (``latitude 91°00.0000' 
 0..90°``). It never raises on a bad line. Written here rather than through pynmea2 because
 pynmea2 1.19's field access has a bare ``except:`` that swallows ``KeyboardInterrupt``
 (a Ctrl-C during a large log was lost in about a quarter of the tries) and because the
-range checks (minutes < 60, |latitude| <= 90°, finite accuracies) have to be made on the
+range checks (minutes below 60, latitudes within ±90°, finite accuracies) have to be made on the
 fields as written anyway; it is also about three times faster per line than
 ``pynmea2.parse`` (benchmarks/).
 
