@@ -156,7 +156,8 @@ def test_progress_lines_in_a_pipe(tmp_path: Path) -> None:
 
 
 def test_no_progress_line_for_short_work_in_a_pipe(tmp_path: Path) -> None:
-    args = ["calibrate", "--plan", "box", "--radius-m", "120", "--depth-m", "80"]
+    # a box within half the water depth (in shallower water the vendors' warning is printed)
+    args = ["calibrate", "--plan", "box", "--radius-m", "120", "--depth-m", "400"]
     res = subprocess.run([*_usblkit(), *args], cwd=tmp_path, capture_output=True, text=True,
                          env=_env(), timeout=240)  # fmt: skip
     assert res.returncode == 0, res.stderr
