@@ -49,7 +49,7 @@ References
 from __future__ import annotations
 
 from collections.abc import Iterator
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from enum import IntEnum
 from typing import Any
 
@@ -57,10 +57,16 @@ import numpy as np
 
 from usblkit._types import ArrayLike, FloatArray
 from usblkit._validation import as_float_array, check_nonnegative, check_range
+from usblkit.registry import load
+from usblkit.vocab import ARRIVALS, check_choice
 
 __all__ = [
     "Eigenray",
     "EigenrayDerivatives",
+    "Eigenrays",
+    "arrival",
+    "eigenrays",
+    "first_arrival",
     "Ray",
     "RayStatus",
     "RayTable",
@@ -106,6 +112,15 @@ class SoundSpeedProfile:
         Sound speed at the nodes [m/s], finite and in (0, 1e4).
     name : str
         A label for reports.
+    bottom_depth : float, optional
+        Depth of a flat seabed [m], in (depth[0], depth[-1]]: rays reflect there (the table
+        below it is not used). None: no bottom; a ray that reaches the end of the table is
+        lost.
+    arrival : str
+        Which eigenray a USBL processor in this water measures, a name of
+        :data:`usblkit.vocab.ARRIVALS`: ``"first"`` (the earliest of :func:`eigenrays`, the
+        one a detector locks onto) or ``"direct"`` (the direct ray only). The surface
+        reflects when the table starts at 0 m.
 
     Raises
     ------
@@ -116,6 +131,8 @@ class SoundSpeedProfile:
     depth: FloatArray
     speed: FloatArray
     name: str = ""
+    bottom_depth: float | None = None
+    arrival: str = "first"
 
     def __post_init__(self) -> None:
         z = as_float_array("profile depth", self.depth).reshape(-1).copy()
@@ -135,6 +152,15 @@ class SoundSpeedProfile:
                 f"{z[i]:g} m followed by {z[i + 1]:g} m"
             )
         check_range("profile speed", c, lo=0.0, hi=1e4, lo_open=True, unit="m/s")
+        if self.bottom_depth is not None:
+            bottom = float(
+                check_range(
+                    "bottom_depth", self.bottom_depth, lo=float(z[0]), hi=float(z[-1]),
+                    lo_open=True, unit="m",
+                )
+            )  # fmt: skip
+            object.__setattr__(self, "bottom_depth", bottom)
+        check_choice("arrival", self.arrival, ARRIVALS.names())
         z.flags.writeable = False
         c.flags.writeable = False
         object.__setattr__(self, "depth", z)
@@ -288,7 +314,15 @@ class SoundSpeedProfile:
 
     def shifted(self, offset: float) -> SoundSpeedProfile:
         """The same profile with every speed offset by ``offset`` [m/s] (a calibration bias)."""
-        return SoundSpeedProfile(self.depth, self.speed + float(offset), name=self.name)
+        return replace(self, speed=self.speed + float(offset))
+
+    def with_arrival(self, arrival: str) -> SoundSpeedProfile:
+        """The same water measured on another arrival (a name of :data:`vocab.ARRIVALS`)."""
+        return replace(self, arrival=arrival)
+
+    def with_bottom(self, bottom_depth: float | None) -> SoundSpeedProfile:
+        """The same water with a reflecting seabed at ``bottom_depth`` [m] (None: none)."""
+        return replace(self, bottom_depth=bottom_depth)
 
     def harmonic_mean_speed(self, top: float, bottom: float) -> float:
         """Depth-averaged slowness inverted, (bottom - top) / int dz/c [m/s] (vertical ray)."""
@@ -704,6 +738,14 @@ class Eigenray:
         The offset added to the profile's speeds [m/s].
     status : ndarray of int
         :class:`RayStatus`: OK, or SHADOW where no direct ray reaches the distance.
+    launch_sign, arrival_sign : ndarray or None
+        +1 where the ray leaves (arrives) going down, -1 going up; None for direct rays
+        (the sign of receiver_depth - source_depth). Set by :meth:`Eigenrays.arrival`.
+    distance_offset_slope, time_offset_slope : ndarray or None
+        dx/dc0 [s] and dt/dc0 [s²/m] at fixed xi along the whole path (None: the direct
+        path's, computed by :func:`eigenray_derivatives`).
+    turning_points, reflections : ndarray of int or None
+        Number of turning points and of surface and bottom reflections (None: direct, 0).
     """
 
     source_depth: FloatArray
@@ -718,6 +760,12 @@ class Eigenray:
     reference_sine: FloatArray
     speed_offset: FloatArray
     status: np.ndarray
+    launch_sign: FloatArray | None = None
+    arrival_sign: FloatArray | None = None
+    distance_offset_slope: FloatArray | None = None
+    time_offset_slope: FloatArray | None = None
+    turning_points: np.ndarray | None = None
+    reflections: np.ndarray | None = None
 
 
 def eigenray(
@@ -897,6 +945,8 @@ def eigenray_derivatives(profile: SoundSpeedProfile, ray: Eigenray) -> EigenrayD
     -------
     EigenrayDerivatives
     """
+    if ray.launch_sign is not None:
+        return _general_derivatives(profile, ray)
     xi, zs, zr = ray.ray_parameter, ray.source_depth, ray.receiver_depth
     sign = np.where(zr > zs, 1.0, -1.0)
     z_lo, z_hi = np.minimum(zs, zr), np.maximum(zs, zr)
@@ -928,6 +978,39 @@ def eigenray_derivatives(profile: SoundSpeedProfile, ray: Eigenray) -> EigenrayD
             travel_time_speed_offset=dt_dc - xi * dx_dc,
             launch_angle_source_depth=k * (cs * dxi_dzs + xi * gs),
             travel_time_source_depth=-sign * ss / cs,
+        )
+
+
+def _general_derivatives(profile: SoundSpeedProfile, ray: Eigenray) -> EigenrayDerivatives:
+    """:func:`eigenray_derivatives` of any eigenray (turned or reflected): the same implicit
+    differentiation of x(xi; z_s, z_r, c0) = X with the path's own sums, moving the source
+    along the direction it leaves in (sign_s) and the receiver along the one it arrives in."""
+    assert ray.launch_sign is not None and ray.arrival_sign is not None
+    assert ray.distance_offset_slope is not None and ray.time_offset_slope is not None
+    xi, zs, zr = ray.ray_parameter, ray.source_depth, ray.receiver_depth
+    sgn_s, sgn_r = ray.launch_sign, ray.arrival_sign
+    off = ray.speed_offset
+    cs = np.interp(zs, profile.depth, profile.speed) + off
+    cr = np.interp(zr, profile.depth, profile.speed) + off
+    param = _Param(ray.reference_speed, xi * ray.reference_speed, ray.reference_sine)
+    ss, sr = param.s(cs), param.s(cr)
+    x_xi, dx_dc, dt_dc = ray.distance_slope, ray.distance_offset_slope, ray.time_offset_slope
+    with np.errstate(divide="ignore", invalid="ignore"):
+        dxi_dX = 1.0 / x_xi
+        dxi_dzr = -sgn_r * (xi * cr / sr) / x_xi
+        dxi_dc = -dx_dc / x_xi
+        dxi_dzs = sgn_s * (xi * cs / ss) / x_xi
+        gs = source_side_gradient(profile, zs, down=sgn_s > 0)
+        k = -sgn_s / ss
+        return EigenrayDerivatives(
+            launch_angle_distance=k * cs * dxi_dX,
+            launch_angle_receiver_depth=k * cs * dxi_dzr,
+            launch_angle_speed_offset=k * (cs * dxi_dc + xi),
+            travel_time_distance=xi,
+            travel_time_receiver_depth=sgn_r * sr / cr,
+            travel_time_speed_offset=dt_dc - xi * dx_dc,
+            launch_angle_source_depth=k * (cs * dxi_dzs + xi * gs),
+            travel_time_source_depth=-sgn_s * ss / cs,
         )
 
 
@@ -1134,3 +1217,891 @@ class RayTable:
             out.extend([val, der])
         theta, dtheta, T, dT = out
         return theta, T, dtheta, dT
+
+
+# ------------------------------------------------------------------------------------------
+# Every eigenray: turning points and reflections
+# ------------------------------------------------------------------------------------------
+#
+# A ray of Snell invariant xi oscillates between an upper and a lower bound around its
+# source: a turning point (c(z) = 1/xi) or a reflecting boundary (the surface when the table
+# starts at 0 m, the bottom when one is given). With P, Q and R the sums over
+# [z_up, z_lo], [z_lo, z_hi] and [z_hi, z_dn] (z_lo, z_hi the shallower and deeper of source
+# and receiver), a ray that leaves in direction d and meets k bounds on the way has
+#
+#     x = alpha P + beta Q + gamma R,   k odd:  (k-1, k, k+1) leaving down, (k+1, k, k-1) up;
+#                                       k even: (k, k+1, k) toward the receiver, (k, k-1, k)
+#                                               away from it,
+#
+# and the same for t and every derivative (all are sums over the path). Each bound crossed
+# down is a lower turning point or a bottom reflection, each crossed up an upper turning point
+# or a surface reflection. The rays are parametrized by phi, the grazing angle they would have
+# where the speed is c_* = max c over [z_lo, z_hi]: xi = cos(phi)/c_*, phi in (0, pi/2). The
+# bounds jump (x is discontinuous in phi) where 1/xi passes a running maximum of c(z) that is
+# a local maximum ("a breakpoint": the shadow edge of a duct); between breakpoints x(phi) is
+# continuous. The search tabulates every family on a grid of phi with the breakpoints and the
+# extrema of x(phi) (its caustics) inserted, so that each cell is monotone, and refines each
+# cell that brackets X by a safeguarded Newton iteration, all cells of all rays at once.
+
+#: at most this many (ray, node) entries in one block of the layer arrays
+_BLOCK = 1 << 20
+#: the grid of phi in each family's table (plus breakpoints and extrema)
+_GRID = 64
+#: kinds of a ray's bound
+_OPEN, _TURN, _REFLECT = 0, 1, 2
+
+
+@dataclass(frozen=True)
+class _Water:
+    """The nodes a ray can use (down to the bottom, if given) and which ends reflect."""
+
+    z: FloatArray
+    c: FloatArray
+    g: FloatArray
+    top_reflects: bool
+    bottom_reflects: bool
+
+
+def _water(profile: SoundSpeedProfile) -> _Water:
+    z, c = profile.depth, profile.speed
+    if profile.bottom_depth is not None:
+        zb = float(profile.bottom_depth)
+        keep = z < zb
+        z = np.concatenate([z[keep], [zb]])
+        c = np.concatenate([c[keep], [np.interp(zb, profile.depth, profile.speed)]])
+    return _Water(
+        z, c, np.diff(c) / np.diff(z), bool(z[0] == 0.0), profile.bottom_depth is not None
+    )
+
+
+def _layer_terms(
+    ca: Any, cb: Any, sa: Any, sb: Any, dz: Any, g: Any, xi: Any, full: bool = True
+) -> FloatArray:
+    """(x, t, dx/dxi, dx/dc0, dt/dc0) of a pass through a layer part from speed ca to cb over dz
+    (s = abs(sin theta) at its ends; the module docstring's closed forms), stacked first; only
+    (x, dx/dxi) unless ``full``."""
+    w = (ca + cb) * dz
+    q = sa + sb
+    x = xi * w / q
+    if not full:
+        return np.stack(np.broadcast_arrays(x, w / (q * sa * sb)))
+    k = xi * xi * w / (q * (1.0 + sb))
+    t = dz / ca * _log1p_ratio(g * dz / ca) + k * _log1p_ratio(k * g)
+    dxi = w / (q * sa * sb)
+    dxc = xi * w / (sa * sb * (cb * sa + ca * sb))
+    dtc = -w * (1.0 - xi * xi * (ca * ca + cb * cb)) / ((ca * sa + cb * sb) * ca * sa * cb * sb)
+    return np.stack(np.broadcast_arrays(x, t, dxi, dxc, dtc))
+
+
+def _turn_terms(ca: Any, sa: Any, cv: Any, g_abs: Any, xi: Any, full: bool = True) -> FloatArray:
+    """(x, t, dx/dxi, dx/dc0, dt/dc0) from speed ca to the turning point (c = cv = 1/xi) in a
+    layer of gradient magnitude g_abs: x = s_a/(g xi), t = ln(c_v (1 + s_a)/c_a)/g [2, §3.3];
+    dx/dxi = -1/(g xi² s_a), dx/dc0 = -xi c_a/(g s_a), dt/dc0 = -(xi² c_a/(s_a (1 + s_a))
+    + 1/c_a)/g."""
+    x = sa / (g_abs * xi)
+    if not full:
+        return np.stack(np.broadcast_arrays(x, -1.0 / (g_abs * xi * xi * sa)))
+    dcv = cv * cv * sa * sa / (cv + ca)  # c_v - c_a without cancellation
+    t = np.log1p((dcv + cv * sa) / ca) / g_abs
+    dxi = -1.0 / (g_abs * xi * xi * sa)
+    dxc = -xi * ca / (g_abs * sa)
+    dtc = -(xi * xi * ca / (sa * (1.0 + sa)) + 1.0 / ca) / g_abs
+    return np.stack(np.broadcast_arrays(x, t, dxi, dxc, dtc))
+
+
+@dataclass(frozen=True)
+class _Bounds:
+    """The path sums of rays (each array's last axis is the ray) and their two bounds."""
+
+    P: FloatArray  # (5, M): x, t, dx/dxi, dx/dc0, dt/dc0 over [z_up, z_lo]
+    Q: FloatArray  # over [z_lo, z_hi]
+    R: FloatArray  # over [z_hi, z_dn]
+    upper: np.ndarray  # kind of the upper bound: _OPEN, _TURN or _REFLECT
+    lower: np.ndarray
+    upper_depth: FloatArray  # turning depth, or the boundary's depth
+    lower_depth: FloatArray
+
+
+class _Rays:
+    """Rays (c0, cos0, sin0) with per-ray speed offsets: the layer terms at every node."""
+
+    def __init__(self, w: _Water, c0: FloatArray, cos0: FloatArray, sin0: FloatArray,
+                 off: FloatArray, full: bool = True) -> None:  # fmt: skip
+        self.w, self.c0, self.cos0, self.sin0, self.off = w, c0, cos0, sin0, off
+        self.full = full
+        with np.errstate(divide="ignore", invalid="ignore"):
+            self.xi = cos0 / c0
+            self.cv = c0 / cos0
+        C = w.c[None, :] + off[:, None]
+        A = (c0[:, None] - C) * (c0[:, None] + C) + (C * sin0[:, None]) ** 2
+        S = np.sqrt(np.maximum(A, 0.0)) / c0[:, None]
+        ok = (A[:, :-1] > 0.0) & (A[:, 1:] > 0.0)
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            terms = _layer_terms(
+                C[:, :-1], C[:, 1:], S[:, :-1], S[:, 1:], np.diff(w.z), w.g, self.xi[:, None],
+                full,
+            )  # fmt: skip
+        terms = np.where(ok, terms, 0.0)
+        self.C, self.A, self.S = C, A, S
+        n_t = terms.shape[0]
+        self.K = np.concatenate([np.zeros((n_t, c0.size, 1)), np.cumsum(terms, axis=2)], axis=2)
+
+    def speed(self, z: FloatArray) -> FloatArray:
+        return np.interp(z, self.w.z, self.w.c) + self.off
+
+    def s(self, c: FloatArray) -> FloatArray:
+        c0 = self.c0
+        return np.sqrt(np.maximum((c0 - c) * (c0 + c) + (c * self.sin0) ** 2, 0.0)) / c0
+
+    def segment(self, za: FloatArray, zb: FloatArray) -> FloatArray:
+        """Sums over [za, zb] (per ray, za <= zb, no turning point inside), shape (5, M)."""
+        z, n, rows = self.w.z, self.w.z.size, np.arange(za.size)
+        ia = np.clip(np.searchsorted(z, za, side="right") - 1, 0, n - 2)
+        ib = np.clip(np.searchsorted(z, zb, side="left") - 1, 0, n - 2)
+        ca, cb = self.speed(za), self.speed(zb)
+        sa, sb = self.s(ca), self.s(cb)
+        xi, g = self.xi, self.w.g
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            f = self.full
+            one = _layer_terms(ca, cb, sa, sb, zb - za, g[ia], xi, f)
+            head = _layer_terms(ca, self.C[rows, ia + 1], sa, self.S[rows, ia + 1],
+                                z[ia + 1] - za, g[ia], xi, f)  # fmt: skip
+            tail = _layer_terms(self.C[rows, ib], cb, self.S[rows, ib], sb, zb - z[ib], g[ib], xi,
+                                f)  # fmt: skip
+            mid = self.K[:, rows, ib] - self.K[:, rows, ia + 1]
+            out = np.where(ia >= ib, one, head + mid + tail)
+        return np.where(zb > za, out, 0.0)
+
+    def bounds(self, z_lo: FloatArray, z_hi: FloatArray) -> _Bounds:
+        """P, Q, R and the bounds of rays between z_lo <= z_hi (1/xi >= c on [z_lo, z_hi])."""
+        w, n = self.w, self.w.z.size
+        z = w.z
+        nan = np.full(z_lo.shape, np.nan)
+        # lower bound: the first node below z_hi that the ray cannot reach
+        hit = (z[None, :] > z_hi[:, None]) & (self.A <= 0.0)
+        has = hit.any(axis=1)
+        j = np.maximum(np.argmax(hit, axis=1) - 1, 0)  # the turning layer
+        zt0 = np.maximum(z_hi, z[j])
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            ct = self.speed(zt0)
+            st = self.s(ct)
+            gl = np.abs(w.g[j])
+            turn = self.segment(z_hi, zt0) + _turn_terms(ct, st, self.cv, gl, self.xi, self.full)
+            z_turn = zt0 + self.cv * self.cv * st * st / ((self.cv + ct) * gl)
+        if w.bottom_reflects:
+            floor, kind, depth = self.segment(z_hi, np.full(z_hi.shape, z[-1])), _REFLECT, z[-1]
+        else:
+            floor, kind, depth = np.full((self.K.shape[0], z_hi.size), np.nan), _OPEN, np.nan
+        R = np.where(has, turn, floor)
+        lower = np.where(has, _TURN, kind).astype(np.int8)
+        lower_depth = np.where(has, z_turn, depth + nan * 0.0)
+        # upper bound: the first node above z_lo that the ray cannot reach
+        hit = (z[None, :] < z_lo[:, None]) & (self.A <= 0.0)
+        has = hit.any(axis=1)
+        k = np.minimum(n - 1 - np.argmax(hit[:, ::-1], axis=1), n - 2)  # the turning layer
+        zt0 = np.minimum(z_lo, z[k + 1])
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            ct = self.speed(zt0)
+            st = self.s(ct)
+            gu = np.abs(w.g[k])
+            turn = self.segment(zt0, z_lo) + _turn_terms(ct, st, self.cv, gu, self.xi, self.full)
+            z_turn = zt0 - self.cv * self.cv * st * st / ((self.cv + ct) * gu)
+        if w.top_reflects:
+            roof, kind, depth = self.segment(np.full(z_lo.shape, z[0]), z_lo), _REFLECT, z[0]
+        else:
+            roof, kind, depth = np.full((self.K.shape[0], z_lo.size), np.nan), _OPEN, np.nan
+        P = np.where(has, turn, roof)
+        upper = np.where(has, _TURN, kind).astype(np.int8)
+        upper_depth = np.where(has, z_turn, depth + nan * 0.0)
+        return _Bounds(P, self.segment(z_lo, z_hi), R, upper, lower, upper_depth, lower_depth)
+
+
+@dataclass(frozen=True)
+class _Family:
+    """Rays that leave down (or up) and meet ``k`` >= 1 bounds before the receiver."""
+
+    down: bool
+    k: int
+
+    @property
+    def n_lower(self) -> int:
+        return (self.k + 1) // 2 if self.down else self.k // 2
+
+    @property
+    def n_upper(self) -> int:
+        return self.k - self.n_lower
+
+    @property
+    def launch_sign(self) -> float:
+        return 1.0 if self.down else -1.0
+
+    @property
+    def arrival_sign(self) -> float:
+        return self.launch_sign * (1.0 if self.k % 2 == 0 else -1.0)
+
+    def coefficients(self, source_above: np.ndarray) -> FloatArray:
+        """(alpha, beta, gamma) on (P, Q, R), shape (3, M)."""
+        k = float(self.k)
+        if self.k % 2:
+            c = (k - 1, k, k + 1) if self.down else (k + 1, k, k - 1)
+            return np.broadcast_to(np.array(c)[:, None], (3, source_above.size))
+        toward = source_above == self.down
+        return np.stack([np.full(source_above.shape, k), np.where(toward, k + 1, k - 1),
+                         np.full(source_above.shape, k)])  # fmt: skip
+
+    def valid(self, b: _Bounds) -> np.ndarray:
+        ok = np.ones(b.upper.shape, dtype=bool)
+        if self.n_lower:
+            ok &= b.lower != _OPEN
+        if self.n_upper:
+            ok &= b.upper != _OPEN
+        return ok
+
+
+def _families(max_events: int) -> tuple[_Family, ...]:
+    return tuple(_Family(d, k) for k in range(1, max_events + 1) for d in (True, False))
+
+
+@dataclass(frozen=True)
+class _Pairs:
+    """Depth pairs (with a speed offset) of a search: the rays' reference speed c_* and the
+    source's side."""
+
+    z_lo: FloatArray
+    z_hi: FloatArray
+    off: FloatArray
+    c_star: FloatArray
+    source_above: np.ndarray
+
+
+def _rays_at(
+    w: _Water, pairs: _Pairs, idx: np.ndarray, phi: FloatArray, full: bool = True
+) -> _Rays:
+    return _Rays(w, pairs.c_star[idx], np.cos(phi), np.sin(phi), pairs.off[idx], full)
+
+
+def _evaluate(
+    w: _Water, pairs: _Pairs, idx: np.ndarray, phi: FloatArray, fams: tuple[_Family, ...]
+) -> tuple[FloatArray, FloatArray, np.ndarray, _Bounds, _Rays]:
+    """x and dx/dphi of every family at rays (pairs[idx], phi), shape (F, M); and validity."""
+    rays = _rays_at(w, pairs, idx, phi, full=False)
+    b = rays.bounds(pairs.z_lo[idx], pairs.z_hi[idx])
+    dxi_dphi = -np.sin(phi) / pairs.c_star[idx]
+    x = np.empty((len(fams), idx.size))
+    dx = np.empty_like(x)
+    ok = np.empty(x.shape, dtype=bool)
+    terms = np.stack([b.P, b.Q, b.R])  # (3, 5, M)
+    for f, fam in enumerate(fams):
+        co = fam.coefficients(pairs.source_above[idx])
+        x[f] = np.einsum("jm,jm->m", co, terms[:, 0])
+        dx[f] = np.einsum("jm,jm->m", co, terms[:, 1]) * dxi_dphi
+        ok[f] = fam.valid(b) & np.isfinite(x[f])
+    return x, dx, ok, b, rays
+
+
+def _blocked(
+    w: _Water, pairs: _Pairs, idx: np.ndarray, phi: FloatArray, fams: tuple[_Family, ...]
+) -> tuple[FloatArray, FloatArray, np.ndarray]:
+    """:func:`_evaluate` (x, dx/dphi, valid) over blocks of rays (bounded memory)."""
+    step = max(1, _BLOCK // w.z.size)
+    x = np.empty((len(fams), idx.size))
+    dx = np.empty_like(x)
+    ok = np.empty(x.shape, dtype=bool)
+    for a in range(0, idx.size, step):
+        sl = slice(a, a + step)
+        x[:, sl], dx[:, sl], ok[:, sl], _, _ = _evaluate(w, pairs, idx[sl], phi[sl], fams)
+    return x, dx, ok
+
+
+def _breakpoints(w: _Water, pairs: _Pairs) -> FloatArray:
+    """phi of each pair's breakpoints (running maxima of c below z_hi and above z_lo that are
+    local maxima), shape (Mp, B) padded with NaN, sorted."""
+    C = w.c[None, :] + pairs.off[:, None]
+    cs = pairs.c_star[:, None]
+    below = w.z[None, :] > pairs.z_hi[:, None]
+    above = w.z[None, :] < pairs.z_lo[:, None]
+    run_dn = np.maximum.accumulate(np.where(below, C, -np.inf), axis=1)
+    prev_dn = np.concatenate([np.full((C.shape[0], 1), -np.inf), run_dn[:, :-1]], axis=1)
+    nxt = np.concatenate([C[:, 1:], np.full((C.shape[0], 1), -np.inf)], axis=1)
+    rec_dn = below & (C > np.maximum(prev_dn, cs)) & (nxt <= C)
+    run_up = np.maximum.accumulate(np.where(above, C, -np.inf)[:, ::-1], axis=1)[:, ::-1]
+    prev_up = np.concatenate([run_up[:, 1:], np.full((C.shape[0], 1), -np.inf)], axis=1)
+    prv = np.concatenate([np.full((C.shape[0], 1), -np.inf), C[:, :-1]], axis=1)
+    rec_up = above & (C > np.maximum(prev_up, cs)) & (prv <= C)
+    rec = rec_dn | rec_up
+    width = max(int(rec.sum(axis=1).max(initial=0)), 1)
+    phi = np.where(rec, np.arctan2(np.sqrt(np.maximum((C - cs) * (C + cs), 0.0)), cs), np.nan)
+    return np.sort(phi, axis=1)[:, :width]
+
+
+def _phi_of_speed(cv: FloatArray, c_star: FloatArray) -> FloatArray:
+    return np.arctan2(np.sqrt(np.maximum((cv - c_star) * (cv + c_star), 0.0)), c_star)
+
+
+def _tables(
+    w: _Water, pairs: _Pairs, fams: tuple[_Family, ...]
+) -> tuple[FloatArray, FloatArray, np.ndarray]:
+    """Each family's table of x over phi for each pair, monotone between consecutive entries.
+
+    Returns phi and x, shape (F, Mp, G), sorted by phi (NaN padding last), and ``cut`` (F, Mp,
+    G): True where the cell from this entry to the next is not continuous (a breakpoint).
+    """
+    Mp = pairs.z_lo.size
+    eps = 1e-12
+    base = np.concatenate([[1e-9], 0.5 * np.pi * np.arange(1, _GRID) / _GRID, [0.5 * np.pi - 1e-9]])
+    bp = _breakpoints(w, pairs)  # (Mp, B)
+    cb = pairs.c_star[:, None] / np.cos(bp)
+    with np.errstate(invalid="ignore"):
+        left = _phi_of_speed(cb * (1.0 - eps), pairs.c_star[:, None])
+        right = _phi_of_speed(cb * (1.0 + eps), pairs.c_star[:, None])
+    left, right = np.where(np.isnan(bp), np.nan, left), np.where(np.isnan(bp), np.nan, right)
+    phi = np.concatenate([np.broadcast_to(base, (Mp, base.size)), left, right], axis=1)
+    cut = np.concatenate([np.zeros((Mp, base.size), bool), ~np.isnan(bp), np.zeros(bp.shape, bool)],
+                         axis=1)  # fmt: skip
+    order = np.argsort(phi, axis=1)  # NaN last
+    phi = np.take_along_axis(phi, order, axis=1)
+    cut = np.take_along_axis(cut, order, axis=1)
+    G = phi.shape[1]
+    idx = np.repeat(np.arange(Mp), G)
+    flat = np.nan_to_num(phi.reshape(-1), nan=0.25 * np.pi)
+    x, dx, ok = _blocked(w, pairs, idx, flat, fams)
+    F = len(fams)
+    x = np.where(ok & ~np.isnan(phi.reshape(-1)), x, np.nan).reshape(F, Mp, G)
+    dx = np.where(ok, dx, np.nan).reshape(F, Mp, G)
+    phi = np.broadcast_to(phi, (F, Mp, G))
+    cut = np.broadcast_to(cut, (F, Mp, G))
+    # the extrema of x(phi) (caustics): a sign change of dx/dphi in a continuous cell
+    ext = ~cut[..., :-1] & (dx[..., :-1] * dx[..., 1:] < 0.0)
+    f_i, p_i, j_i = np.nonzero(ext)
+    if f_i.size:
+        pe = _extrema(w, pairs, fams, p_i, f_i, phi[f_i, p_i, j_i], phi[f_i, p_i, j_i + 1],
+                      dx[f_i, p_i, j_i], dx[f_i, p_i, j_i + 1])  # fmt: skip
+        xe, _, oke = _blocked_one(w, pairs, p_i, pe, fams, f_i)
+        # append the extrema to their family's table and sort again
+        count = np.zeros((F, Mp), dtype=int)
+        np.add.at(count, (f_i, p_i), 1)
+        E = int(count.max())
+        slot = np.zeros(f_i.size, dtype=int)
+        key = f_i * Mp + p_i
+        order_e = np.argsort(key, kind="stable")
+        ks = key[order_e]
+        first = np.searchsorted(ks, ks, side="left")
+        slot[order_e] = np.arange(ks.size) - first
+        ephi = np.full((F, Mp, E), np.nan)
+        ex = np.full((F, Mp, E), np.nan)
+        ephi[f_i, p_i, slot] = pe
+        ex[f_i, p_i, slot] = np.where(oke, xe, np.nan)
+        phi = np.concatenate([phi, ephi], axis=2)
+        x = np.concatenate([x, ex], axis=2)
+        cut = np.concatenate([cut, np.zeros(ephi.shape, bool)], axis=2)
+        order = np.argsort(phi, axis=2)
+        phi = np.take_along_axis(phi, order, axis=2)
+        x = np.take_along_axis(x, order, axis=2)
+        cut = np.take_along_axis(cut, order, axis=2)
+    return np.asarray(phi), x, np.asarray(cut)
+
+
+def _extrema(
+    w: _Water,
+    pairs: _Pairs,
+    fams: tuple[_Family, ...],
+    p_i: np.ndarray,
+    f_i: np.ndarray,
+    lo: FloatArray,
+    hi: FloatArray,
+    d_lo: FloatArray,
+    d_hi: FloatArray,
+    iterations: int = 24,
+) -> FloatArray:
+    """The zero of dx/dphi in each cell (an extremum of x: a caustic) by the Illinois variant
+    of regula falsi: to ~1e-12 of the cell, which only decides which side a root is on."""
+    lo, hi, d_lo, d_hi = lo.copy(), hi.copy(), d_lo.copy(), d_hi.copy()
+    side = np.zeros(lo.shape, dtype=np.int8)
+    active = np.arange(lo.size)
+    width = hi - lo
+    for _ in range(iterations):
+        if active.size == 0:
+            break
+        a, b, fa, fb = lo[active], hi[active], d_lo[active], d_hi[active]
+        m = b - fb * (b - a) / (fb - fa)
+        m = np.where((m > a) & (m < b), m, 0.5 * (a + b))
+        _, dm, _ = _blocked_one(w, pairs, p_i[active], m, fams, f_i[active])
+        left = np.sign(dm) == np.sign(fa)  # the root is right of m
+        sd = side[active]
+        lo[active] = np.where(left, m, a)
+        d_lo[active] = np.where(left, dm, np.where(sd == -1, 0.5 * fa, fa))
+        hi[active] = np.where(left, b, m)
+        d_hi[active] = np.where(left, np.where(sd == 1, 0.5 * fb, fb), dm)
+        side[active] = np.where(left, 1, -1)
+        done = (hi[active] - lo[active] <= 1e-12 * width[active]) | (dm == 0.0)
+        active = active[~done]
+    return 0.5 * (lo + hi)
+
+
+def _blocked_one(
+    w: _Water,
+    pairs: _Pairs,
+    idx: np.ndarray,
+    phi: FloatArray,
+    fams: tuple[_Family, ...],
+    fam_idx: np.ndarray,
+) -> tuple[FloatArray, FloatArray, np.ndarray]:
+    """x, dx/dphi and validity of family ``fams[fam_idx[m]]`` at ray m (one family per ray)."""
+    x, dx, ok = _blocked(w, pairs, idx, phi, fams)
+    m = np.arange(idx.size)
+    return x[fam_idx, m], dx[fam_idx, m], ok[fam_idx, m]
+
+
+def _refine(
+    w: _Water,
+    pairs: _Pairs,
+    fams: tuple[_Family, ...],
+    cells: tuple[np.ndarray, np.ndarray, FloatArray, FloatArray, FloatArray, FloatArray],
+    X: FloatArray,
+    tol: FloatArray,
+    max_iter: int = 100,
+) -> FloatArray:
+    """The root phi of x_f(phi) = X in each bracket (pair, family, lo, hi, f(lo), f(hi)) by
+    Newton's method safeguarded by bisection (a Newton step must stay in the bracket and at
+    most halve it, else the bracket is halved)."""
+    p_i, f_i, lo, hi, f_lo, f_hi = cells
+    lo, hi = lo.copy(), hi.copy()
+    with np.errstate(divide="ignore", invalid="ignore"):
+        phi = np.where(f_hi != f_lo, lo - f_lo * (hi - lo) / (f_hi - f_lo), 0.5 * (lo + hi))
+    phi = np.where((phi > lo) & (phi < hi), phi, 0.5 * (lo + hi))
+    active = np.arange(phi.size)
+    for _ in range(max_iter):
+        if active.size == 0:
+            break
+        x, dx, _ = _blocked_one(w, pairs, p_i[active], phi[active], fams, f_i[active])
+        r = x - X[active]
+        a_lo, a_hi = lo[active], hi[active]
+        done = (np.abs(r) <= tol[active]) | (a_hi - a_lo <= 4e-16 * a_hi)
+        same = np.sign(r) == np.sign(f_lo[active])
+        a_lo = np.where(same, phi[active], a_lo)
+        a_hi = np.where(same, a_hi, phi[active])
+        lo[active], hi[active] = a_lo, a_hi
+        with np.errstate(divide="ignore", invalid="ignore"):
+            step = r / dx
+        newton = phi[active] - step
+        good = np.isfinite(newton) & (newton > a_lo) & (newton < a_hi)
+        good &= np.abs(step) <= 0.5 * (a_hi - a_lo)
+        new = np.where(good, newton, 0.5 * (a_lo + a_hi))
+        phi[active] = np.where(done, phi[active], new)
+        active = active[~done]
+    return phi
+
+
+@dataclass(frozen=True)
+class Eigenrays:
+    """Every eigenray between two depths at a horizontal distance (:func:`eigenrays`).
+
+    Arrays have the inputs' broadcast shape (...) and, for the rays, a last axis of length
+    n = the largest count, sorted by travel time (padding: NaN, and -1 for the counts).
+
+    Attributes
+    ----------
+    source_depth, receiver_depth, horizontal_distance : ndarray, shape (...)
+        The inputs [m].
+    count : ndarray of int, shape (...)
+        Number of eigenrays found.
+    travel_time : ndarray, shape (..., n)
+        One-way travel time [s].
+    launch_angle, arrival_angle : ndarray, shape (..., n)
+        Grazing angles at the source and at the receiver [rad], positive downward.
+    ray_parameter : ndarray, shape (..., n)
+        Snell's invariant xi = cos(theta)/c [s/m].
+    turning_points : ndarray of int, shape (..., n)
+        Number of turning points (upper and lower) on the path.
+    surface_reflections, bottom_reflections : ndarray of int, shape (..., n)
+        Number of reflections at the surface and at the bottom.
+    upper_turning_depth, lower_turning_depth : ndarray, shape (..., n)
+        Depth of the ray's upper (lower) turning points [m]; NaN if it has none.
+    direct : ndarray of bool, shape (..., n)
+        True for the direct ray (:func:`eigenray`).
+    """
+
+    source_depth: FloatArray
+    receiver_depth: FloatArray
+    horizontal_distance: FloatArray
+    count: np.ndarray
+    travel_time: FloatArray
+    launch_angle: FloatArray
+    arrival_angle: FloatArray
+    ray_parameter: FloatArray
+    turning_points: np.ndarray
+    surface_reflections: np.ndarray
+    bottom_reflections: np.ndarray
+    upper_turning_depth: FloatArray
+    lower_turning_depth: FloatArray
+    direct: np.ndarray
+    #: for :meth:`arrival`: dx/dxi, c_*, sin(phi), dx/dc0 and dt/dc0 at fixed xi, offset
+    distance_slope: FloatArray
+    reference_speed: FloatArray
+    reference_sine: FloatArray
+    distance_offset_slope: FloatArray
+    time_offset_slope: FloatArray
+    speed_offset: FloatArray
+
+    def arrival(self, i: int = 0) -> Eigenray:
+        """The ``i``-th arrival (0: the first) as an :class:`Eigenray`, SHADOW where absent.
+
+        It carries the launch and arrival directions and the offset sensitivities, so that
+        :func:`eigenray_derivatives` differentiates it as it does a direct ray.
+        """
+        shape = self.count.shape
+        n = self.travel_time.shape[-1]
+        if i >= n:
+            pick = np.full(shape, np.nan)
+
+            def col(a: np.ndarray, fill: float = np.nan) -> np.ndarray:
+                return np.full(shape, fill)
+
+        else:
+
+            def col(a: np.ndarray, fill: float = np.nan) -> np.ndarray:
+                return a[..., i].copy()
+
+            pick = col(self.travel_time)
+        found = np.isfinite(pick)
+        la, ar = col(self.launch_angle), col(self.arrival_angle)
+        if i < n and np.all(self.direct[..., i] | ~found):  # direct rays: eigenray's record
+            return Eigenray(
+                source_depth=self.source_depth,
+                receiver_depth=self.receiver_depth,
+                horizontal_distance=self.horizontal_distance,
+                ray_parameter=col(self.ray_parameter),
+                travel_time=pick,
+                launch_angle=la,
+                arrival_angle=ar,
+                distance_slope=col(self.distance_slope),
+                reference_speed=col(self.reference_speed),
+                reference_sine=col(self.reference_sine),
+                speed_offset=self.speed_offset,
+                status=np.where(found, RayStatus.OK, RayStatus.SHADOW).astype(np.int8),
+            )
+        return Eigenray(
+            source_depth=self.source_depth,
+            receiver_depth=self.receiver_depth,
+            horizontal_distance=self.horizontal_distance,
+            ray_parameter=col(self.ray_parameter),
+            travel_time=pick,
+            launch_angle=la,
+            arrival_angle=ar,
+            distance_slope=col(self.distance_slope),
+            reference_speed=col(self.reference_speed),
+            reference_sine=col(self.reference_sine),
+            speed_offset=self.speed_offset,
+            status=np.where(found, RayStatus.OK, RayStatus.SHADOW).astype(np.int8),
+            launch_sign=np.where(la < 0.0, -1.0, 1.0),
+            arrival_sign=np.where(ar < 0.0, -1.0, 1.0),
+            distance_offset_slope=col(self.distance_offset_slope),
+            time_offset_slope=col(self.time_offset_slope),
+            turning_points=np.where(found, col(self.turning_points, -1), -1).astype(int),
+            reflections=np.where(
+                found, col(self.surface_reflections, -1) + col(self.bottom_reflections, -1), -1
+            ).astype(int),
+        )
+
+
+def eigenrays(
+    profile: SoundSpeedProfile,
+    *,
+    source_depth: ArrayLike,
+    receiver_depth: ArrayLike,
+    horizontal_distance: ArrayLike,
+    speed_offset: ArrayLike = 0.0,
+    max_events: int = 4,
+    rtol: float = 1e-12,
+) -> Eigenrays:
+    """Every eigenray from ``source_depth`` to ``receiver_depth`` at ``horizontal_distance``.
+
+    The direct ray (:func:`eigenray`) and every ray with up to ``max_events`` turning points
+    and reflections: turned at c(z) = 1/xi below or above the source, reflected at the
+    surface (when the table starts at 0 m) and at the bottom (when
+    ``profile.bottom_depth`` is given; else a ray that reaches the end of the table is lost).
+    Each family's distance x = alpha P + beta Q + gamma R of the path sums (module comment
+    above :class:`_Water`) is tabulated over the rays' grazing angle at the path's fastest
+    point, with the breakpoints (shadow edges) and the extrema (caustics) of x inserted, and
+    each monotone cell that brackets X is solved by safeguarded Newton, vectorized over every
+    cell of every input. A ray is not a reflection loss model: amplitudes are not computed.
+
+    Parameters
+    ----------
+    profile : SoundSpeedProfile
+    source_depth, receiver_depth : array_like
+        [m], inside the table (above the bottom), different from each other; broadcast with
+        the distance.
+    horizontal_distance : array_like
+        X [m], >= 0.
+    speed_offset : array_like
+        Added to the profile's speeds [m/s] (one per ray or one for all).
+    max_events : int
+        Turning points plus reflections per ray at most, in [0, 20].
+    rtol : float
+        Stop when abs(x - X) <= rtol max(X, abs(dz)).
+
+    Returns
+    -------
+    Eigenrays
+        Sorted by travel time; ``eigenrays(...).arrival(0)`` is :func:`first_arrival`.
+    """
+    zs = profile.check_depth("source_depth", source_depth)
+    zr = profile.check_depth("receiver_depth", receiver_depth)
+    X = check_nonnegative("horizontal_distance", horizontal_distance, unit="m")
+    off = _check_offset(profile, speed_offset)
+    n_ev = int(check_range("max_events", max_events, lo=0, hi=20))
+    if profile.bottom_depth is not None:
+        for name, v in (("source_depth", zs), ("receiver_depth", zr)):
+            check_range(name, v, lo=float(profile.depth[0]), hi=profile.bottom_depth, unit="m")
+    direct = eigenray(
+        profile, source_depth=zs, receiver_depth=zr, horizontal_distance=X, speed_offset=off
+    )
+    shape = direct.travel_time.shape
+    zs_f = np.broadcast_to(zs, shape).reshape(-1)
+    zr_f = np.broadcast_to(zr, shape).reshape(-1)
+    X_f = np.broadcast_to(X, shape).reshape(-1)
+    off_f = np.broadcast_to(np.asarray(off, dtype=float), shape).reshape(-1)
+    Q = X_f.size
+    w = _water(profile)
+    z_lo, z_hi = np.minimum(zs_f, zr_f), np.maximum(zs_f, zr_f)
+
+    # the direct ray and its offset sensitivities
+    ok_d = direct.status.reshape(-1) == RayStatus.OK
+    d_ref = direct.reference_speed.reshape(-1)
+    d_sin = direct.reference_sine.reshape(-1)
+    d_par = _Param(d_ref, np.nan_to_num(direct.ray_parameter.reshape(-1)) * d_ref, d_sin)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        d_dxc, d_dtc = _offset_sensitivity(profile, d_par, z_lo, z_hi, off_f)
+    rows: list[dict[str, FloatArray]] = [
+        {
+            "q": np.arange(Q)[ok_d],
+            "t": direct.travel_time.reshape(-1)[ok_d],
+            "launch": direct.launch_angle.reshape(-1)[ok_d],
+            "arrive": direct.arrival_angle.reshape(-1)[ok_d],
+            "xi": direct.ray_parameter.reshape(-1)[ok_d],
+            "turns": np.zeros(int(ok_d.sum())),
+            "surface": np.zeros(int(ok_d.sum())),
+            "bottom": np.zeros(int(ok_d.sum())),
+            "z_up": np.full(int(ok_d.sum()), np.nan),
+            "z_dn": np.full(int(ok_d.sum()), np.nan),
+            "direct": np.ones(int(ok_d.sum())),
+            "dxdxi": direct.distance_slope.reshape(-1)[ok_d],
+            "c_ref": d_ref[ok_d],
+            "sin_ref": d_sin[ok_d],
+            "dxc": d_dxc[ok_d],
+            "dtc": d_dtc[ok_d],
+        }
+    ]
+    fams = _families(n_ev)
+    if fams and Q:
+        rows.extend(_other_families(w, profile, fams, zs_f, zr_f, X_f, off_f, rtol))
+    return _collect(rows, shape, zs_f, zr_f, X_f, off_f)
+
+
+def _other_families(
+    w: _Water,
+    profile: SoundSpeedProfile,
+    fams: tuple[_Family, ...],
+    zs: FloatArray,
+    zr: FloatArray,
+    X: FloatArray,
+    off: FloatArray,
+    rtol: float,
+) -> list[dict[str, FloatArray]]:
+    """The turned and reflected eigenrays of flat inputs, as rows for :func:`_collect`."""
+    z_lo, z_hi = np.minimum(zs, zr), np.maximum(zs, zr)
+    key = np.stack([z_lo, z_hi, off, (zs <= zr).astype(float)], axis=1)
+    uniq, inverse = np.unique(key, axis=0, return_inverse=True)
+    inverse = inverse.reshape(-1)
+    c_star = _max_speed(profile, uniq[:, 0], uniq[:, 1], uniq[:, 2])
+    pairs = _Pairs(uniq[:, 0], uniq[:, 1], uniq[:, 2], np.asarray(c_star), uniq[:, 3] > 0.5)
+    phi_t, x_t, cut_t = _tables(w, pairs, fams)
+    tol = rtol * np.maximum(X, z_hi - z_lo)
+    out: list[dict[str, FloatArray]] = []
+    G = phi_t.shape[2]
+    step = max(1, (1 << 22) // max(len(fams) * G, 1))
+    for a in range(0, X.size, step):
+        q = np.arange(a, min(a + step, X.size))
+        p = inverse[q]
+        f = x_t[:, p, :] - X[None, q, None]  # (F, q, G)
+        lo_neg = f[..., :-1] < 0.0
+        hi_neg = f[..., 1:] < 0.0
+        bracket = (lo_neg != hi_neg) & np.isfinite(f[..., :-1]) & np.isfinite(f[..., 1:])
+        bracket &= ~cut_t[:, p, :-1]
+        f_i, q_i, j_i = np.nonzero(bracket)
+        if f_i.size == 0:
+            continue
+        p_i = p[q_i]
+        cells = (
+            p_i,
+            f_i,
+            phi_t[f_i, p_i, j_i],
+            phi_t[f_i, p_i, j_i + 1],
+            f[f_i, q_i, j_i],
+            f[f_i, q_i, j_i + 1],
+        )
+        qq = q[q_i]
+        phi = _refine(w, pairs, fams, cells, X[qq], tol[qq])
+        out.append(_describe(w, pairs, fams, p_i, f_i, phi, qq, zs[qq], zr[qq]))
+    return out
+
+
+def _describe(
+    w: _Water,
+    pairs: _Pairs,
+    fams: tuple[_Family, ...],
+    p_i: np.ndarray,
+    f_i: np.ndarray,
+    phi: FloatArray,
+    q: np.ndarray,
+    zs: FloatArray,
+    zr: FloatArray,
+) -> dict[str, FloatArray]:
+    """Travel time, angles, events and sensitivities of solved rays (family f_i at phi)."""
+    rays = _rays_at(w, pairs, p_i, phi)
+    b = rays.bounds(pairs.z_lo[p_i], pairs.z_hi[p_i])
+    terms = np.stack([b.P, b.Q, b.R])
+    n = p_i.size
+    co = np.empty((3, n))
+    ls, rs = np.empty(n), np.empty(n)
+    nl, nu = np.empty(n), np.empty(n)
+    for f, fam in enumerate(fams):
+        m = f_i == f
+        co[:, m] = fam.coefficients(pairs.source_above[p_i[m]])
+        ls[m], rs[m], nl[m], nu[m] = fam.launch_sign, fam.arrival_sign, fam.n_lower, fam.n_upper
+    tot = np.einsum("jm,jkm->km", co, terms)
+    cs, cr = rays.speed(zs), rays.speed(zr)
+    xi = rays.xi
+    lturn, uturn = b.lower == _TURN, b.upper == _TURN
+    return {
+        "q": q,
+        "t": tot[1],
+        "launch": ls * np.arctan2(rays.s(cs), xi * cs),
+        "arrive": rs * np.arctan2(rays.s(cr), xi * cr),
+        "xi": xi,
+        "turns": np.where(lturn, nl, 0) + np.where(uturn, nu, 0),
+        "surface": np.where(b.upper == _REFLECT, nu, 0),
+        "bottom": np.where(b.lower == _REFLECT, nl, 0),
+        "z_up": np.where(uturn & (nu > 0), b.upper_depth, np.nan),
+        "z_dn": np.where(lturn & (nl > 0), b.lower_depth, np.nan),
+        "direct": np.zeros(n),
+        "dxdxi": tot[2],
+        "c_ref": pairs.c_star[p_i],
+        "sin_ref": np.sin(phi),
+        "dxc": tot[3],
+        "dtc": tot[4],
+    }
+
+
+def _collect(
+    rows: list[dict[str, FloatArray]],
+    shape: tuple[int, ...],
+    zs: FloatArray,
+    zr: FloatArray,
+    X: FloatArray,
+    off: FloatArray,
+) -> Eigenrays:
+    """Rows of solved rays (query index "q") into padded arrays sorted by travel time."""
+    cat = {k: np.concatenate([r[k] for r in rows]) for k in rows[0]}
+    q = cat["q"].astype(np.intp)
+    Q = X.size
+    # sort by query, then time; drop duplicates (one ray found in two degenerate families)
+    order = np.lexsort((cat["t"], q))
+    cat = {k: v[order] for k, v in cat.items()}
+    q = q[order]
+    same_q = np.r_[False, q[1:] == q[:-1]]
+    t, xi = cat["t"], cat["xi"]
+    dup = same_q & (np.abs(np.diff(t, prepend=np.nan)) <= 1e-12 * t)
+    dup &= np.abs(np.diff(xi, prepend=np.nan)) <= 1e-10 * np.abs(xi)
+    keep = ~dup & np.isfinite(t)
+    cat = {k: v[keep] for k, v in cat.items()}
+    q = q[keep]
+    count = np.bincount(q, minlength=Q)
+    n = max(int(count.max(initial=0)), 1)
+    start = np.concatenate([[0], np.cumsum(count)[:-1]])
+    slot = np.arange(q.size) - start[q]
+
+    def grid(k: str, fill: float = np.nan) -> np.ndarray:
+        a = np.full((Q, n), fill)
+        a[q, slot] = cat[k]
+        return a.reshape(*shape, n)
+
+    ints = {k: grid(k, -1).astype(int) for k in ("turns", "surface", "bottom")}
+    return Eigenrays(
+        source_depth=zs.reshape(shape),
+        receiver_depth=zr.reshape(shape),
+        horizontal_distance=X.reshape(shape),
+        count=count.reshape(shape),
+        travel_time=grid("t"),
+        launch_angle=grid("launch"),
+        arrival_angle=grid("arrive"),
+        ray_parameter=grid("xi"),
+        turning_points=ints["turns"],
+        surface_reflections=ints["surface"],
+        bottom_reflections=ints["bottom"],
+        upper_turning_depth=grid("z_up"),
+        lower_turning_depth=grid("z_dn"),
+        direct=grid("direct", 0.0).astype(bool),
+        distance_slope=grid("dxdxi"),
+        reference_speed=grid("c_ref"),
+        reference_sine=grid("sin_ref"),
+        distance_offset_slope=grid("dxc"),
+        time_offset_slope=grid("dtc"),
+        speed_offset=off.reshape(shape),
+    )
+
+
+def first_arrival(
+    profile: SoundSpeedProfile,
+    *,
+    source_depth: ArrayLike,
+    receiver_depth: ArrayLike,
+    horizontal_distance: ArrayLike,
+    speed_offset: ArrayLike = 0.0,
+    max_events: int = 4,
+) -> Eigenray:
+    """The earliest of :func:`eigenrays` (the arrival a USBL detector locks onto).
+
+    Where the direct ray is the first arrival the result is :func:`eigenray`'s, bit for bit;
+    in water of one sound speed it always is (a straight line is the fastest path), and
+    :func:`eigenray` is returned as it is. SHADOW where no ray reaches the receiver.
+    """
+    if np.all(profile.speed == profile.speed[0]):
+        return eigenray(
+            profile,
+            source_depth=source_depth,
+            receiver_depth=receiver_depth,
+            horizontal_distance=horizontal_distance,
+            speed_offset=speed_offset,
+        )
+    rays = eigenrays(
+        profile,
+        source_depth=source_depth,
+        receiver_depth=receiver_depth,
+        horizontal_distance=horizontal_distance,
+        speed_offset=speed_offset,
+        max_events=max_events,
+    )
+    return rays.arrival(0)
+
+
+def arrival(
+    profile: SoundSpeedProfile,
+    *,
+    source_depth: ArrayLike,
+    receiver_depth: ArrayLike,
+    horizontal_distance: ArrayLike,
+    speed_offset: ArrayLike = 0.0,
+) -> Eigenray:
+    """The ray ``profile.arrival`` names (:data:`usblkit.vocab.ARRIVALS`): what the USBL
+    models measure. ``"first"``: :func:`first_arrival`; ``"direct"``: :func:`eigenray`."""
+    fn = load(ARRIVALS.get(profile.arrival).ray)
+    ray: Eigenray = fn(
+        profile,
+        source_depth=source_depth,
+        receiver_depth=receiver_depth,
+        horizontal_distance=horizontal_distance,
+        speed_offset=speed_offset,
+    )
+    return ray

@@ -29,6 +29,8 @@ from usblkit.policy_registry import FORMATION_POLICY_REGISTRY, GUIDANCE_REGISTRY
 from usblkit.registry import Ref, Registry
 
 __all__ = [
+    "ARRIVALS",
+    "Arrival",
     "DEPTH_MODES",
     "ESTIMATORS",
     "ESTIMATOR_MODELS",
@@ -160,6 +162,40 @@ DEPTH_MODES: tuple[DepthMode, ...] = get_args(DepthMode)
 #: lines at the sound speed of the array (the paper's model).
 RayModel = Literal["ray-traced", "straight"]
 RAY_MODELS: tuple[RayModel, ...] = get_args(RayModel)
+
+
+@dataclass(frozen=True)
+class Arrival:
+    """Which eigenray a USBL processor measures (``SoundSpeedProfile.arrival``).
+
+    Attributes
+    ----------
+    ray : callable or Ref
+        ``ray(profile, *, source_depth, receiver_depth, horizontal_distance, speed_offset)
+        -> usblkit.ocean.Eigenray``: the forward model's ray (status SHADOW where none).
+    follows_turns : bool
+        Whether the inverse (:func:`usblkit.ocean.ray_endpoint_at_time`) follows the ray
+        through turning points and reflections (True), or stops at the first (False).
+    """
+
+    ray: Any
+    follows_turns: bool
+
+
+#: The arrival a USBL detector locks onto (``[environment] arrival``): the earliest eigenray,
+#: or the direct ray only (the model before turned and reflected rays were traced). A new
+#: choice is one ``add`` call (docs/architecture.md).
+ARRIVALS: Registry[Arrival] = Registry("arrival")
+ARRIVALS.add(
+    "first",
+    Arrival(Ref("usblkit.ocean:first_arrival"), follows_turns=True),
+    description="the earliest eigenray: direct, turned or reflected",
+)
+ARRIVALS.add(
+    "direct",
+    Arrival(Ref("usblkit.ocean:eigenray"), follows_turns=False),
+    description="the direct ray only, a shadow zone where it does not reach",
+)
 
 
 @dataclass(frozen=True)
