@@ -415,10 +415,28 @@ def test_endpoint_statuses() -> None:
     th0 = math.radians(10.0)
     turn = ocean.trace_ray(prof, source_depth=0.0, launch_angle=th0, receiver_depth=2000.0)
     late = ocean.ray_endpoint_at_time(
-        prof, source_depth=0.0, launch_angle=th0, travel_time=float(turn.travel_time) * 1.01
-    )
+        prof, source_depth=0.0, launch_angle=th0, travel_time=float(turn.travel_time) * 1.01,
+        follow_turns=False,
+    )  # fmt: skip
     assert late.status == RayStatus.TURNED
     assert np.isnan(late.depth)
+    direct = ocean.ray_endpoint_at_time(
+        prof.with_arrival("direct"), source_depth=0.0, launch_angle=th0,
+        travel_time=float(turn.travel_time) * 1.01,
+    )  # fmt: skip
+    assert direct.status == RayStatus.TURNED  # the direct model's inverse stops there
+    # followed past the turning point: back up along the mirror image of the way down
+    back = ocean.ray_endpoint_at_time(
+        prof, source_depth=0.0, launch_angle=th0, travel_time=float(turn.travel_time) * 1.5
+    )
+    down = ocean.ray_endpoint_at_time(
+        prof, source_depth=0.0, launch_angle=th0, travel_time=float(turn.travel_time) * 0.5
+    )
+    assert back.status == RayStatus.OK
+    assert_allclose(back.depth, down.depth, rtol=1e-10)
+    assert_allclose(
+        back.horizontal_distance, 2 * turn.horizontal_distance - down.horizontal_distance, rtol=1e-10
+    )
     deep = ocean.ray_endpoint_at_time(
         prof, source_depth=0.0, launch_angle=math.pi / 2, travel_time=10.0
     )

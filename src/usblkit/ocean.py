@@ -1054,11 +1054,21 @@ def ray_endpoint_at_time(
     speed_offset: ArrayLike = 0.0,
     rtol: float = 1e-13,
     max_iter: int = 100,
+    follow_turns: bool | None = None,
 ) -> RayEndpoint:
-    """Depth and horizontal distance of a direct ray after ``travel_time`` (the fix's inverse).
+    """Depth and horizontal distance of a ray after ``travel_time`` (the fix's inverse).
 
     Solves t(xi; z_s -> z) = T for z by a safeguarded Newton iteration (dt/dz = 1/(c s),
-    bisection whenever a step leaves the bracket), then x follows in closed form.
+    bisection whenever a step leaves the bracket), then x follows in closed form. With
+    ``follow_turns`` the ray goes on through its turning points and reflections (surface,
+    bottom): a ray between its bounds z_up and z_dn repeats legs of time and distance
+    t(z_up -> z_dn) and x(z_up -> z_dn), so the leg that holds T is found from the first
+    leg's time and whole traverses, and z is solved inside it. Without it a ray past its
+    first turning point is TURNED (the direct model).
+
+    ``follow_turns`` None: the profile's arrival decides (:data:`usblkit.vocab.ARRIVALS`,
+    ``"first"`` follows, ``"direct"`` does not). A ray that leaves the table (no bottom) is
+    OUTSIDE.
 
     Parameters
     ----------
@@ -1118,9 +1128,99 @@ def ray_endpoint_at_time(
         z = np.where(done, z, np.where(inside, znew, 0.5 * (lo + hi)))
     ok = status == 0
     x, _ = _distance_and_slope(profile, ray, np.minimum(zs, z), np.maximum(zs, z), off)
+    if follow_turns is None:
+        follow_turns = ARRIVALS.get(profile.arrival).follows_turns
+    if follow_turns:
+        redo = ~ok | (profile.bottom_depth is not None)
+        if np.any(redo):
+            z_f, x_f, st_f = _follow(profile, zs[redo], th[redo], T[redo], np.broadcast_to(
+                np.asarray(off, dtype=float), zs.shape)[redo], rtol, max_iter)  # fmt: skip
+            z, x, status = np.array(z, dtype=float), np.array(x, dtype=float), status.copy()
+            z[redo], x[redo], status[redo] = z_f, x_f, st_f
+            ok = status == 0
     return RayEndpoint(
         depth=np.where(ok, z, np.nan), horizontal_distance=np.where(ok, x, np.nan), status=status
     )
+
+
+def _follow(
+    profile: SoundSpeedProfile,
+    zs: FloatArray,
+    th: FloatArray,
+    T: FloatArray,
+    off: FloatArray,
+    rtol: float,
+    max_iter: int,
+) -> tuple[FloatArray, FloatArray, np.ndarray]:
+    """Depth, distance and status after T of rays followed through turning points and
+    reflections (:func:`ray_endpoint_at_time`)."""
+    w = _water(profile)
+    if profile.bottom_depth is not None:
+        check_range("source_depth", zs, lo=float(w.z[0]), hi=float(w.z[-1]), unit="m")
+    cs = np.interp(zs, w.z, w.c) + off
+    rays = _Rays(w, cs, np.cos(th), np.abs(np.sin(th)), off)
+    b = rays.bounds(zs, zs)
+    down = th > 0.0
+    W = b.P + b.R  # one traverse between the bounds
+    first = np.where(down, b.R, b.P)  # source to the first bound
+    first_open = np.where(down, b.lower, b.upper) == _OPEN
+    other_open = np.where(down, b.upper, b.lower) == _OPEN
+    t1 = first[1]
+    past = T > t1
+    closed = np.isfinite(W[1])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        m = np.where(past & closed, np.floor((T - t1) / np.where(closed, W[1], 1.0)), 0.0)
+        tau = np.where(past, T - t1 - np.where(closed, m * W[1], 0.0), T)
+        m = np.where(past & closed & (tau > W[1]), m + 1, m)  # rounding
+        tau = np.clip(np.where(past, T - t1 - np.where(closed, m * W[1], 0.0), T), 0.0, None)
+    outside = past & (first_open | ((m >= 1) & other_open))
+    outside |= ~np.isfinite(tau)
+    # the leg that holds T: from the source in the launch direction, or from a bound
+    leg_down = np.where(past, ~down ^ (m % 2 == 1), down)
+    at_lower = leg_down == False  # noqa: E712  (an up leg starts at the lower bound)
+    start = np.where(past, np.where(at_lower, b.lower_depth, b.upper_depth), zs)
+    stop = np.where(leg_down, b.lower_depth, b.upper_depth)
+    stop = np.where(np.isnan(stop), np.where(leg_down, w.z[-1], w.z[0]), stop)
+    start = np.where(outside, zs, start)
+    tau = np.where(outside, 0.0, tau)
+    lo, hi = np.minimum(start, stop), np.maximum(start, stop)
+
+    from_bound = past & ~outside
+
+    def along(zz: FloatArray) -> FloatArray:
+        """(x, t) from the leg's start to zz: a bound's own sums (exact at a turning point,
+        where a layer sum to an interpolated end speed would lose digits), else a segment."""
+        seg = rays.segment(np.minimum(start, zz), np.maximum(start, zz))
+        if np.any(from_bound):
+            own = rays.bounds(zz, zz)
+            seg = np.where(from_bound, np.where(at_lower, own.R, own.P), seg)
+        return seg[:2]
+
+    def time_to(zz: FloatArray) -> FloatArray:
+        return along(zz)[1]
+
+    t_leg = time_to(stop)
+    outside |= tau > t_leg * (1.0 + 1e-12) + 1e-15
+    z = np.clip(start + np.where(leg_down, 1.0, -1.0) * tau * cs * 0.5, lo, hi)
+    sgn = np.where(leg_down, 1.0, -1.0)
+    a, bnd = start.copy(), stop.copy()  # bracket along the leg
+    for _ in range(max_iter):
+        f = time_to(z) - tau
+        done = np.abs(f) <= rtol * np.maximum(T, 1e-300)
+        if np.all(done | outside):
+            break
+        before = f < 0.0
+        a = np.where(before, z, a)
+        bnd = np.where(before, bnd, z)
+        c = np.interp(z, w.z, w.c) + off
+        with np.errstate(divide="ignore", invalid="ignore"):
+            znew = z - sgn * f * c * rays.s(c)
+        inside = (znew - a) * (znew - bnd) < 0.0
+        z = np.where(done, z, np.where(inside, znew, 0.5 * (a + bnd)))
+    x_leg = along(z)[0]
+    x = np.where(past, first[0] + np.where(closed, m * W[0], 0.0), 0.0) + x_leg
+    status = np.where(outside, RayStatus.OUTSIDE, RayStatus.OK).astype(np.int8)
+    return np.where(outside, np.nan, z), np.where(outside, np.nan, x), status
 
 
 @dataclass(frozen=True)
@@ -1376,7 +1476,6 @@ class _Rays:
         """P, Q, R and the bounds of rays between z_lo <= z_hi (1/xi >= c on [z_lo, z_hi])."""
         w, n = self.w, self.w.z.size
         z = w.z
-        nan = np.full(z_lo.shape, np.nan)
         # lower bound: the first node below z_hi that the ray cannot reach
         hit = (z[None, :] > z_hi[:, None]) & (self.A <= 0.0)
         has = hit.any(axis=1)
@@ -1394,7 +1493,7 @@ class _Rays:
             floor, kind, depth = np.full((self.K.shape[0], z_hi.size), np.nan), _OPEN, np.nan
         R = np.where(has, turn, floor)
         lower = np.where(has, _TURN, kind).astype(np.int8)
-        lower_depth = np.where(has, z_turn, depth + nan * 0.0)
+        lower_depth = np.where(has, z_turn, np.full(z_hi.shape, depth))
         # upper bound: the first node above z_lo that the ray cannot reach
         hit = (z[None, :] < z_lo[:, None]) & (self.A <= 0.0)
         has = hit.any(axis=1)
@@ -1412,7 +1511,7 @@ class _Rays:
             roof, kind, depth = np.full((self.K.shape[0], z_lo.size), np.nan), _OPEN, np.nan
         P = np.where(has, turn, roof)
         upper = np.where(has, _TURN, kind).astype(np.int8)
-        upper_depth = np.where(has, z_turn, depth + nan * 0.0)
+        upper_depth = np.where(has, z_turn, np.full(z_lo.shape, depth))
         return _Bounds(P, self.segment(z_lo, z_hi), R, upper, lower, upper_depth, lower_depth)
 
 

@@ -899,13 +899,13 @@ def _sea_geometry(
     p = np.hypot(u, v)
     off = np.asarray(offset, dtype=float)
     off = off if off.ndim == 0 else off[..., None]  # one offset per ping, shared by the AUVs
-    ray = ocean.eigenray(
+    ray = ocean.arrival(
         profile, source_depth=za, receiver_depth=zr, horizontal_distance=p, speed_offset=off
     )
     if np.any(ray.status != ocean.RayStatus.OK):
         raise ValueError(
-            "an AUV is in a shadow zone of the array (no direct ray reaches it); "
-            f"first at horizontal distance {float(p[ray.status != 0].flat[0]):g} m"
+            f"an AUV is in a shadow zone of the array (no {profile.arrival} arrival reaches "
+            f"it); first at horizontal distance {float(p[ray.status != 0].flat[0]):g} m"
         )
     safe = np.where(p > 0.0, p, 1.0)
     cb, sb = np.where(p > 0.0, u / safe, 1.0), np.where(p > 0.0, v / safe, 0.0)
