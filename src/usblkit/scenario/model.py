@@ -12,7 +12,7 @@ from __future__ import annotations
 import copy
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -34,6 +34,7 @@ from usblkit.scenario.fields import (
 from usblkit.scenario.rules import REQUIRED, FieldRule, ScenarioError
 from usblkit.usbl import Installation, UsblArray
 from usblkit.vocab import (
+    ARRIVALS,
     ESTIMATORS,
     FORMATION_POLICIES,
     GUIDANCES,
@@ -99,6 +100,11 @@ class Environment:
     sound_speed_uncertainty: float = key(
         "sound_speed_uncertainty_m_s", _F("float", 0.0, 0.0, 100.0, unit="m/s")
     )
+    #: the arrival a USBL detector locks onto: the earliest eigenray (direct, turned or
+    #: reflected) or the direct ray only (usblkit.vocab.ARRIVALS)
+    arrival: str = key("arrival", _F("str", "first", choices=ARRIVALS.view()))
+    #: depth of a flat, reflecting seabed (0: none; rays leaving the profile are lost)
+    bottom_depth: float = key("bottom_depth_m", _F("float", 0.0, 0.0, 12000.0, unit="m"))
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -455,10 +461,13 @@ class Scenario:
         """The water: ``[environment].sound_speed_profile``, or isovelocity at sound_speed."""
         from usblkit.profiles import load_profile
 
-        spec = self.environment.sound_speed_profile
-        if not spec:
-            return SoundSpeedProfile.isovelocity(self.environment.sound_speed)
-        return load_profile(spec)
+        env = self.environment
+        spec = env.sound_speed_profile
+        water = load_profile(spec) if spec else SoundSpeedProfile.isovelocity(env.sound_speed)
+        try:
+            return replace(water, arrival=env.arrival, bottom_depth=env.bottom_depth or None)
+        except ValueError as exc:
+            raise ScenarioError(f"[environment] bottom_depth_m: {exc}") from None
 
     def installation(self) -> Installation:
         """The array's mounting: ``[usbl]`` misalignment and lever arm."""
