@@ -1557,6 +1557,12 @@ class _Family:
         return ok
 
 
+def _combine(co: FloatArray, terms: FloatArray) -> FloatArray:
+    """sum_j co_j terms_j over (P, Q, R), a part the ray never visits (co = 0) not counted
+    (it is NaN when that side of the table is open)."""
+    return np.sum(np.where(co == 0.0, 0.0, co * terms), axis=0)
+
+
 def _families(max_events: int) -> tuple[_Family, ...]:
     return tuple(_Family(d, k) for k in range(1, max_events + 1) for d in (True, False))
 
@@ -1592,8 +1598,8 @@ def _evaluate(
     terms = np.stack([b.P, b.Q, b.R])  # (3, 5, M)
     for f, fam in enumerate(fams):
         co = fam.coefficients(pairs.source_above[idx])
-        x[f] = np.einsum("jm,jm->m", co, terms[:, 0])
-        dx[f] = np.einsum("jm,jm->m", co, terms[:, 1]) * dxi_dphi
+        x[f] = _combine(co, terms[:, 0])
+        dx[f] = _combine(co, terms[:, 1]) * dxi_dphi
         ok[f] = fam.valid(b) & np.isfinite(x[f])
     return x, dx, ok, b, rays
 
@@ -2069,7 +2075,7 @@ def _describe(
         m = f_i == f
         co[:, m] = fam.coefficients(pairs.source_above[p_i[m]])
         ls[m], rs[m], nl[m], nu[m] = fam.launch_sign, fam.arrival_sign, fam.n_lower, fam.n_upper
-    tot = np.einsum("jm,jkm->km", co, terms)
+    tot = np.stack([_combine(co, terms[:, i]) for i in range(terms.shape[1])])
     cs, cr = rays.speed(zs), rays.speed(zr)
     xi = rays.xi
     lturn, uturn = b.lower == _TURN, b.upper == _TURN

@@ -63,7 +63,10 @@ def shoot(
     events = ""
     top_reflects = z_nodes[0] == 0.0
     for _ in range(10_000):
-        down = y[2] > 0.0 or (y[2] == 0.0 and False)
+        # restart on the invariant: zeta² = 1/c(z)² - xi² at the node (no drift across nodes)
+        c_here = float(np.interp(y[1], z_nodes, c_nodes))
+        y[2] = math.copysign(math.sqrt(max(1.0 / c_here**2 - xi * xi, 0.0)), y[2])
+        down = y[2] > 0.0
         z = y[1]
         # the layer the ray is in, given its direction at a node
         i = int(np.searchsorted(z_nodes, z, side="right" if down else "left")) - 1
@@ -92,10 +95,19 @@ def shoot(
             ev.terminal = True  # type: ignore[attr-defined]
         top.direction, bot.direction, far.direction = -1.0, 1.0, 1.0  # type: ignore[attr-defined]
         turn.terminal = False  # type: ignore[attr-defined]
-        sol = solve_ivp(
-            rhs, (0.0, 1e7), y, method="DOP853", rtol=1e-13, atol=1e-12,
-            events=(top, bot, far, turn),
-        )  # fmt: skip
+        step = math.inf
+        for _attempt in range(6):
+            sol = solve_ivp(
+                rhs, (0.0, 1e7), y, method="DOP853", rtol=1e-13,
+                atol=[1e-10, 1e-10, 1e-19, 1e-14], events=(top, bot, far, turn), max_step=step,
+            )  # fmt: skip
+            # a turning point outside the layer: a grazing ray crossed a node and came back
+            # within one step (the crossing was missed); again with shorter steps
+            zt = [q[1] for q in sol.y_events[3]]
+            if all(za - 1e-12 <= v <= zb + 1e-12 for v in zt):
+                break
+            depth_out = max(max(v - zb, za - v) for v in zt)
+            step = 0.5 * math.sqrt(2.0 * (ca / abs(g) if g else 1e9) * depth_out) + 1e-6
         for yt in sol.y_events[3]:
             turns.append(float(yt[1]))
             events += "L" if g > 0 else "U"
