@@ -249,10 +249,14 @@ class ProfileFile:
         ``parser(text, *, source, name) -> SoundSpeedProfile``.
     marker : str
         Text that identifies the layout (a column name); ``""``: any file (the last resort).
+    describe : callable, Ref or None
+        ``describe(text, *, source) -> [(label, value), ...]``: what was read and done, for
+        ``usblkit profile show`` (None: the profile's depth and speed range only).
     """
 
     parser: Any
     marker: str = ""
+    describe: Any = None
 
 
 #: The CSV layouts a profile file may have, tried in order (those without a marker last): the
@@ -263,6 +267,14 @@ PROFILE_FILES.add(
     ProfileFile(Ref("usblkit.profiles:parse_ctd_csv"), marker="temperature_degC"),
     description="a CTD cast of temperature and salinity",
 )
+PROFILE_FILES.add(
+    "cnv",
+    ProfileFile(
+        Ref("usblkit.profiles:parse_cnv"), marker="*END*",
+        describe=Ref("usblkit.profiles:describe_cnv"),
+    ),
+    description="a Sea-Bird .cnv cast (downcast, reversals removed, 1 dbar bins)",
+)  # fmt: skip
 PROFILE_FILES.add(
     "table",
     ProfileFile(Ref("usblkit.profiles:parse_profile_csv")),

@@ -126,9 +126,14 @@ scenario_app = typer.Typer(
     help="List, show and validate scenario files.", no_args_is_help=True, rich_markup_mode=None
 )
 app.add_typer(scenario_app, name="scenario")
+profile_app = typer.Typer(
+    help="Show sound-speed profiles as usblkit reads them.", no_args_is_help=True,
+    rich_markup_mode=None,
+)  # fmt: skip
+app.add_typer(profile_app, name="profile")
 
-#: Command groups by name: ``usblkit scenario ...``.
-GROUPS: dict[str, typer.Typer] = {"scenario": scenario_app}
+#: Command groups by name: ``usblkit scenario ...``, ``usblkit profile ...``.
+GROUPS: dict[str, typer.Typer] = {"scenario": scenario_app, "profile": profile_app}
 
 #: The CLI's commands, in the order ``usblkit --help`` lists them (module docstring).
 COMMANDS: Registry[Callable[..., Any]] = Registry("command")
@@ -156,6 +161,8 @@ for _name, _target, _text in (
      "List the scenario presets shipped with usblkit"),
     ("scenario show", "scenario_cmd:scenario_show", "Print a scenario (TOML, or validated JSON)"),
     ("scenario validate", "scenario_cmd:scenario_validate", "Check a scenario file"),
+    ("profile show", "profile_cmd:profile_show",
+     "Print and plot a sound-speed profile or CTD cast as read"),
 ):  # fmt: skip
     COMMANDS.add(_name, Ref(f"usblkit.cli.{_target}"), description=_text)
 del _name, _target, _text
