@@ -511,6 +511,10 @@ def read_cnv(
     t90, t68 = _first(cols, _CNV_TEMPERATURE_90), _first(cols, _CNV_TEMPERATURE_68)
     if t90 is None and t68 is None:
         raise _cnv_error(source, "no temperature column (t090C, t068C, ...)")
+    skey = _first(cols, _CNV_SALINITY)
+    ckey = _first(cols, tuple(_CNV_CONDUCTIVITY))
+    if skey is None and ckey is None:
+        raise _cnv_error(source, "no salinity (sal00) nor conductivity (c0S/m, c0mS/cm) column")
     lat, lon, where = _cnv_position(lines[:end], cols, source)
     if latitude is not None:
         lat, where = float(latitude), "given"
@@ -534,16 +538,13 @@ def read_cnv(
     else:
         assert t68 is not None
         t, used["temperature"] = cols[t68] / 1.00024, t68 + " (to ITS-90)"
-    skey = _first(cols, _CNV_SALINITY)
-    ckey = _first(cols, tuple(_CNV_CONDUCTIVITY))
     from_c = skey is None
     if skey is not None:
         sp, used["salinity"] = cols[skey], skey
-    elif ckey is not None:
+    else:
+        assert ckey is not None
         sp = np.asarray(gsw.SP_from_C(cols[ckey] * _CNV_CONDUCTIVITY[ckey], t, p), dtype=float)
         used["conductivity"] = ckey
-    else:
-        raise _cnv_error(source, "no salinity (sal00) nor conductivity (c0S/m, c0mS/cm) column")
     good = np.isfinite(p) & np.isfinite(t) & np.isfinite(sp)
     p, t, sp = p[good], t[good], sp[good]
     if p.size < 2:
