@@ -435,7 +435,9 @@ def test_endpoint_statuses() -> None:
     assert back.status == RayStatus.OK
     assert_allclose(back.depth, down.depth, rtol=1e-10)
     assert_allclose(
-        back.horizontal_distance, 2 * turn.horizontal_distance - down.horizontal_distance, rtol=1e-10
+        back.horizontal_distance,
+        2 * turn.horizontal_distance - down.horizontal_distance,
+        rtol=1e-10,
     )
     deep = ocean.ray_endpoint_at_time(
         prof, source_depth=0.0, launch_angle=math.pi / 2, travel_time=10.0

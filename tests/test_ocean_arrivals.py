@@ -14,8 +14,8 @@ import math
 import numpy as np
 import pytest
 from numpy.testing import assert_allclose
-
 from tests.oracles import rays_ode
+
 from usblkit import ocean
 from usblkit.ocean import RayStatus, SoundSpeedProfile
 
@@ -81,7 +81,8 @@ def test_steep_gradient_three_eigenrays_turned_one_first_by_milliseconds() -> No
     oracle = _oracle(STEEP, 10.0, 60.0, X, angles=np.radians(np.sort(grid)))
     _same_rays(rays, oracle)
     assert rays.count == 3
-    assert not rays.direct[0] and rays.turning_points[0] == 1
+    assert not rays.direct[0]
+    assert rays.turning_points[0] == 1
     lead = float(rays.travel_time[rays.direct][0] - rays.travel_time[0])
     assert 1e-3 < lead < 3e-3  # the detector's lock is ~2 ms before the direct ray
     direct = ocean.eigenray(STEEP, source_depth=10.0, receiver_depth=60.0, horizontal_distance=X)
@@ -107,7 +108,8 @@ def test_shadow_edge_and_two_near_equal_arrivals() -> None:
                            max_events=1)  # fmt: skip
     turned = np.sum(rays.turning_points == 1, axis=-1)
     j = int(np.argmax(turned == 2))  # the first distance past the caustic
-    assert j > 0 and turned[j - 1] == 0
+    assert j > 0
+    assert turned[j - 1] == 0
     lo = float(X[j - 1])
     fine = np.linspace(lo, float(X[j]), 41)
     r2 = ocean.eigenrays(water, source_depth=30.0, receiver_depth=80.0, horizontal_distance=fine,
@@ -172,13 +174,19 @@ def test_first_arrival_derivatives_by_finite_differences() -> None:
     ray = at()
     assert ray.turning_points == 1
     d = ocean.eigenray_derivatives(DUCT, ray)
-    for name, key, h in (("distance", "horizontal_distance", 0.5),
-                         ("receiver_depth", "receiver_depth", 1e-3),
-                         ("source_depth", "source_depth", 1e-3), ("speed_offset", "off", 1e-3)):
+    for name, key, h in (
+        ("distance", "horizontal_distance", 0.5),
+        ("receiver_depth", "receiver_depth", 1e-3),
+        ("source_depth", "source_depth", 1e-3),
+        ("speed_offset", "off", 1e-3),
+    ):
         up, dn = at(**{key: base.get(key, 0.0) + h}), at(**{key: base.get(key, 0.0) - h})
         assert up.turning_points == dn.turning_points == 1
-        assert_allclose(getattr(d, "launch_angle_" + name),
-                        (up.launch_angle - dn.launch_angle) / (2 * h), rtol=2e-4)
+        assert_allclose(
+            getattr(d, "launch_angle_" + name),
+            (up.launch_angle - dn.launch_angle) / (2 * h),
+            rtol=2e-4,
+        )
         assert_allclose(getattr(d, "travel_time_" + name),
                         (up.travel_time - dn.travel_time) / (2 * h), rtol=2e-5)  # fmt: skip
 
@@ -200,7 +208,8 @@ def test_inverse_follows_the_turned_first_arrival() -> None:
     end = ocean.ray_endpoint_at_time(DUCT, source_depth=5.0, launch_angle=th, travel_time=T)
     ode = rays_ode.shoot(DUCT.depth, DUCT.speed, source_depth=5.0, launch_angle=th,
                          distance=float(end.horizontal_distance), max_events=50)  # fmt: skip
-    assert ode is not None and len(ode.events) >= 4
+    assert ode is not None
+    assert len(ode.events) >= 4
     assert_allclose(ode.depth, end.depth, atol=1e-6)
     assert_allclose(ode.time, T, atol=T_TOL)
 

@@ -240,7 +240,8 @@ def test_sbe9_binned_position_from_nmea_its68_and_salinity_column() -> None:
     assert cast.columns["temperature"] == "t068C (to ITS-90)"
     assert cast.columns["salinity"] == "sal00"
     assert not cast.salinity_from_conductivity
-    assert cast.bins == 0 and cast.reversals == 0
+    assert cast.bins == 0
+    assert cast.reversals == 0
 
 
 def test_load_profile_dispatches_cnv_and_keeps_the_csv_layouts(tmp_path) -> None:  # type: ignore[no-untyped-def]
@@ -258,8 +259,10 @@ def test_load_profile_dispatches_cnv_and_keeps_the_csv_layouts(tmp_path) -> None
     ("text", "message"),
     [
         (SBE19.replace("*END*", "*NOT END*"), "no '[*]END[*]' line ends the header"),
-        (SBE19.replace("# file_type = ascii", "# file_type = binary"),
-         "file_type = binary [(]only ascii files are read[)]"),
+        (
+            SBE19.replace("# file_type = ascii", "# file_type = binary"),
+            "file_type = binary [(]only ascii files are read[)]",
+        ),
         (SBE19, "no position: no '[*] NMEA Latitude/Longitude' header lines"),
         (SBE19.replace("prDE:", "xxDE:"), "no pressure column"),
         (SBE19.replace("c0mS/cm:", "c9xx:"), "no salinity [(]sal00[)] nor conductivity"),
@@ -288,7 +291,8 @@ def test_profile_show_prints_and_plots(tmp_path) -> None:  # type: ignore[no-unt
     runner = CliRunner()
     res = runner.invoke(app, ["profile", "show", str(f), "--plot", str(tmp_path / "c.png")])
     assert res.exit_code == 0, res.output
-    assert "NMEA header" in res.output and "sal00" in res.output
+    assert "NMEA header" in res.output
+    assert "sal00" in res.output
     assert (tmp_path / "c.png").stat().st_size > 1000
     res = runner.invoke(app, ["profile", "show", str(f), "--format", "json"])
     data = json.loads(res.output)

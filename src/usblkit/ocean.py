@@ -985,8 +985,10 @@ def _general_derivatives(profile: SoundSpeedProfile, ray: Eigenray) -> EigenrayD
     """:func:`eigenray_derivatives` of any eigenray (turned or reflected): the same implicit
     differentiation of x(xi; z_s, z_r, c0) = X with the path's own sums, moving the source
     along the direction it leaves in (sign_s) and the receiver along the one it arrives in."""
-    assert ray.launch_sign is not None and ray.arrival_sign is not None
-    assert ray.distance_offset_slope is not None and ray.time_offset_slope is not None
+    assert ray.launch_sign is not None
+    assert ray.arrival_sign is not None
+    assert ray.distance_offset_slope is not None
+    assert ray.time_offset_slope is not None
     xi, zs, zr = ray.ray_parameter, ray.source_depth, ray.receiver_depth
     sgn_s, sgn_r = ray.launch_sign, ray.arrival_sign
     off = ray.speed_offset

@@ -51,8 +51,8 @@ from pathlib import Path
 import numpy as np
 
 from usblkit.ocean import SoundSpeedProfile
-from usblkit.registry import load
-from usblkit.vocab import PROFILE_FILES, PROFILE_SOURCES, profile_spellings
+from usblkit.registry import Entry, load
+from usblkit.vocab import PROFILE_FILES, PROFILE_SOURCES, ProfileFile, profile_spellings
 
 __all__ = [
     "CnvCast",
@@ -250,8 +250,7 @@ def _profile_file(spec: str) -> tuple[Path, str, str]:
     path = Path(spec.strip())
     if not path.is_file():
         raise ValueError(
-            f"profile {spec!r}: not a named profile ({', '.join(profile_spellings())}) "
-            "nor a file"
+            f"profile {spec!r}: not a named profile ({', '.join(profile_spellings())}) nor a file"
         )
     try:
         raw = path.read_bytes()
@@ -266,9 +265,9 @@ def _profile_file(spec: str) -> tuple[Path, str, str]:
     raise ValueError(f"profile {spec!r}: no file layout matches ({', '.join(PROFILE_FILES)})")
 
 
-def _marker(entry: object) -> str:
-    value = load(getattr(entry, "value"))
-    return str(value.marker)
+def _marker(entry: Entry[ProfileFile]) -> str:
+    value: ProfileFile = load(entry.value)
+    return value.marker
 
 
 def describe_profile(spec: str) -> tuple[SoundSpeedProfile, list[tuple[str, str]]]:
@@ -353,10 +352,17 @@ class CnvCast:
             ("position", f"{self.latitude:.5f}°, {self.longitude:.5f}° ({self.position_source})"),
             ("columns", ", ".join(f"{k} = {v}" for k, v in self.columns.items())),
             ("scans", f"{self.scans} in the file, {self.downcast_scans} in the downcast"),
-            ("pressure reversals", f"{self.reversals_in_file} in the file; {self.reversals} "
-             "downcast scans removed (not deeper than an earlier scan)"),  # fmt: skip
-            ("salinity", "from conductivity (gsw.SP_from_C)" if self.salinity_from_conductivity
-             else "from the file"),  # fmt: skip
+            (
+                "pressure reversals",
+                f"{self.reversals_in_file} in the file; {self.reversals} "
+                "downcast scans removed (not deeper than an earlier scan)",
+            ),  # fmt: skip
+            (
+                "salinity",
+                "from conductivity (gsw.SP_from_C)"
+                if self.salinity_from_conductivity
+                else "from the file",
+            ),  # fmt: skip
             ("bins", f"{self.bins} of {self.bin_size:g} dbar" if self.bin_size else "not binned"),
         ]
         return rows + profile_summary(p)
@@ -454,7 +460,11 @@ def _cnv_position(
         lat, lon = cols["latitude"], cols["longitude"]
         ok = np.isfinite(lat) & np.isfinite(lon)
         if ok.any():
-            return float(np.median(lat[ok])), float(np.median(lon[ok])), "latitude/longitude columns"
+            return (
+                float(np.median(lat[ok])),
+                float(np.median(lon[ok])),
+                "latitude/longitude columns",
+            )
     return None, None, ""
 
 
