@@ -1,4 +1,5 @@
-"""Benchmark: direct eigenrays in a 50-layer profile (goal: >= 1e5 per second)."""
+"""Benchmark: eigenrays in a 50-layer profile (direct: goal >= 1e5 per second; every arrival
+as a ratio to the direct ray)."""
 
 from __future__ import annotations
 
@@ -27,6 +28,16 @@ def main() -> None:
             prof, source_depth=5.0, receiver_depth=depths, horizontal_distance=X[: n // 10]
         )
 
+    m1, m2 = n // 100, n // 1000
+
+    def all_one_pair() -> ocean.Eigenrays:
+        return ocean.eigenrays(prof, source_depth=5.0, receiver_depth=800.0,
+                               horizontal_distance=X[:m1])  # fmt: skip
+
+    def all_random_pairs() -> ocean.Eigenrays:
+        return ocean.eigenrays(prof, source_depth=5.0, receiver_depth=depths[:m2],
+                               horizontal_distance=X[:m2])  # fmt: skip
+
     r = one_pair()
     x = ocean.trace_ray(
         prof, source_depth=5.0, launch_angle=r.launch_angle, receiver_depth=800.0
@@ -34,6 +45,8 @@ def main() -> None:
     err = float(np.max(np.abs(x - X)))
     t1 = min(timeit.repeat(one_pair, number=1, repeat=5))
     t2 = min(timeit.repeat(per_ray_depths, number=1, repeat=3))
+    t3 = min(timeit.repeat(all_one_pair, number=1, repeat=3))
+    t4 = min(timeit.repeat(all_random_pairs, number=1, repeat=3))
     md = f"""## Ocean: eigenrays in a 50-layer profile
 
 Direct eigenrays (launch angle, arrival angle, travel time) in the Munk profile sampled as 50
@@ -44,6 +57,12 @@ linear layers (0-1000 m), array at 5 m, AUV at 800 m, horizontal distances unifo
 |---|---:|---:|---:|
 | one depth pair, vector of distances | {n} | {t1 * 1e3:.0f} ms | {n / t1:.3g} |
 | a depth per ray (general path) | {n // 10} | {t2 * 1e3:.0f} ms | {n // 10 / t2:.3g} |
+| every arrival (`eigenrays`), one depth pair | {m1} | {t3 * 1e3:.0f} ms | {m1 / t3:.3g} |
+| every arrival, a depth per ray | {m2} | {t4 * 1e3:.0f} ms | {m2 / t4:.3g} |
+
+Every arrival costs {(t3 / m1) / (t1 / n):.0f}x a direct ray for one depth pair and
+{(t4 / m2) / (t2 / (n // 10)):.0f}x for a depth per ray (the family tables are built per depth
+pair: ~70 grazing angles x the nodes, then the caustics and the roots).
 
 Goal >= 1e5 eigenrays per second (load average while measuring: {os.getloadavg()[0]:.1f} on
 {os.cpu_count()} cores). Largest |x(launch angle) - X| on re-tracing the rays:

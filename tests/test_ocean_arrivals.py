@@ -229,3 +229,29 @@ def test_arrival_registry_and_bad_input() -> None:
     with pytest.raises(ValueError, match="receiver_depth must be in"):
         ocean.eigenrays(DUCT.with_bottom(100.0), source_depth=5.0, receiver_depth=150.0,
                         horizontal_distance=1.0)  # fmt: skip
+
+
+def test_a_registered_arrival_reaches_the_scenario_and_the_usbl_model() -> None:
+    from usblkit import usbl
+    from usblkit.scenario import load_scenario
+    from usblkit.vocab import ARRIVALS, Arrival
+
+    calls: list[int] = []
+
+    def last(profile: SoundSpeedProfile, **kw: object) -> ocean.Eigenray:
+        calls.append(1)
+        rays = ocean.eigenrays(profile, **kw)  # type: ignore[arg-type]
+        return rays.arrival(int(rays.count.max()) - 1)  # the latest (one input here)
+
+    with ARRIVALS.added("latest", Arrival(last, follows_turns=True), description="the latest"):
+        sc = load_scenario("paper").with_overrides({"environment.arrival": "latest"})
+        water = sc.sound_speed_profile()
+        assert water.arrival == "latest"
+        m = usbl.sea_measurements([0.0, 0.0, 0.0], [[300.0, 0.0, 40.0]], array=sc.array(),
+                                  profile=DUCT.with_arrival("latest"))  # fmt: skip
+        assert calls
+        late = ocean.eigenrays(DUCT, source_depth=0.0, receiver_depth=40.0,
+                               horizontal_distance=300.0)  # fmt: skip
+        assert_allclose(m.travel_time[0], late.travel_time[int(late.count) - 1], rtol=1e-12)
+    with pytest.raises(ValueError, match=r"\[environment\].arrival = 'latest' is invalid"):
+        load_scenario("paper").with_overrides({"environment.arrival": "latest"})
