@@ -932,8 +932,10 @@ def eigenray_derivatives(profile: SoundSpeedProfile, ray: Eigenray) -> EigenrayD
     d theta_0 = -(c_s dxi + xi dc0)/sin(theta_0); moving the source changes x by -cot(theta_0)
     dz_s and c_s by g_s dz_s. The time obeys dt/dxi = xi dx/dxi, hence
     dT/dX = xi, dT/dz_r = sin(theta_r)/c_r and dT/dc0 = dt/dc0 - xi dx/dc0 (at fixed xi).
-    Signs: derivatives are those of the signed angles (positive downward) of a ray from the
-    source toward the receiver; ``receiver_depth`` derivatives move the receiver.
+    Signs: derivatives are those of the signed angles (positive downward); ``receiver_depth``
+    derivatives move the receiver. A direct ray goes from the source toward the receiver; any
+    other eigenray (:meth:`Eigenrays.arrival`) carries the directions it leaves and arrives in
+    and its path's dx/dc0 and dt/dc0, and is differentiated the same way.
 
     Parameters
     ----------
@@ -945,60 +947,31 @@ def eigenray_derivatives(profile: SoundSpeedProfile, ray: Eigenray) -> EigenrayD
     -------
     EigenrayDerivatives
     """
-    if ray.launch_sign is not None:
-        return _general_derivatives(profile, ray)
     xi, zs, zr = ray.ray_parameter, ray.source_depth, ray.receiver_depth
-    sign = np.where(zr > zs, 1.0, -1.0)
-    z_lo, z_hi = np.minimum(zs, zr), np.maximum(zs, zr)
     off = ray.speed_offset
+    param = _Param(ray.reference_speed, xi * ray.reference_speed, ray.reference_sine)
+    if ray.launch_sign is not None:  # any eigenray: its path's own sums and directions
+        assert ray.arrival_sign is not None
+        assert ray.distance_offset_slope is not None
+        assert ray.time_offset_slope is not None
+        sgn_s, sgn_r = ray.launch_sign, ray.arrival_sign
+        dx_dc, dt_dc = ray.distance_offset_slope, ray.time_offset_slope
+    else:  # a direct ray: from the source toward the receiver
+        sgn_s = sgn_r = np.where(zr > zs, 1.0, -1.0)
+        z_lo, z_hi = np.minimum(zs, zr), np.maximum(zs, zr)
+        if _is_uniform(z_lo) and _is_uniform(z_hi):
+            lo, hi = float(np.asarray(z_lo).flat[0]), float(np.asarray(z_hi).flat[0])
+            dx_dc, dt_dc = _offset_sensitivity(profile, param, lo, hi, _uniform(off))
+        else:
+            dx_dc, dt_dc = _offset_sensitivity(profile, param, z_lo, z_hi, off)
     cs = np.interp(zs, profile.depth, profile.speed) + off
     cr = np.interp(zr, profile.depth, profile.speed) + off
-    param = _Param(ray.reference_speed, xi * ray.reference_speed, ray.reference_sine)
     ss, sr = param.s(cs), param.s(cr)
     x_xi = ray.distance_slope
-    if _is_uniform(z_lo) and _is_uniform(z_hi):
-        lo, hi = float(np.asarray(z_lo).flat[0]), float(np.asarray(z_hi).flat[0])
-        dx_dc, dt_dc = _offset_sensitivity(profile, param, lo, hi, _uniform(off))
-    else:
-        dx_dc, dt_dc = _offset_sensitivity(profile, param, z_lo, z_hi, off)
     with np.errstate(divide="ignore", invalid="ignore"):
         dxi_dX = 1.0 / x_xi
-        # moving a deeper receiver down lengthens x by cot(theta_r); a shallower one, the reverse
-        dxi_dzr = -sign * (xi * cr / sr) / x_xi
-        dxi_dc = -dx_dc / x_xi
-        dxi_dzs = sign * (xi * cs / ss) / x_xi
-        gs = source_side_gradient(profile, zs, down=sign > 0)
-        k = -sign / ss
-        return EigenrayDerivatives(
-            launch_angle_distance=k * cs * dxi_dX,
-            launch_angle_receiver_depth=k * cs * dxi_dzr,
-            launch_angle_speed_offset=k * (cs * dxi_dc + xi),
-            travel_time_distance=xi,
-            travel_time_receiver_depth=sign * sr / cr,
-            travel_time_speed_offset=dt_dc - xi * dx_dc,
-            launch_angle_source_depth=k * (cs * dxi_dzs + xi * gs),
-            travel_time_source_depth=-sign * ss / cs,
-        )
-
-
-def _general_derivatives(profile: SoundSpeedProfile, ray: Eigenray) -> EigenrayDerivatives:
-    """:func:`eigenray_derivatives` of any eigenray (turned or reflected): the same implicit
-    differentiation of x(xi; z_s, z_r, c0) = X with the path's own sums, moving the source
-    along the direction it leaves in (sign_s) and the receiver along the one it arrives in."""
-    assert ray.launch_sign is not None
-    assert ray.arrival_sign is not None
-    assert ray.distance_offset_slope is not None
-    assert ray.time_offset_slope is not None
-    xi, zs, zr = ray.ray_parameter, ray.source_depth, ray.receiver_depth
-    sgn_s, sgn_r = ray.launch_sign, ray.arrival_sign
-    off = ray.speed_offset
-    cs = np.interp(zs, profile.depth, profile.speed) + off
-    cr = np.interp(zr, profile.depth, profile.speed) + off
-    param = _Param(ray.reference_speed, xi * ray.reference_speed, ray.reference_sine)
-    ss, sr = param.s(cs), param.s(cr)
-    x_xi, dx_dc, dt_dc = ray.distance_slope, ray.distance_offset_slope, ray.time_offset_slope
-    with np.errstate(divide="ignore", invalid="ignore"):
-        dxi_dX = 1.0 / x_xi
+        # moving the receiver along its arrival direction lengthens x by cot(theta_r); moving
+        # the source along its launch direction shortens it by cot(theta_0)
         dxi_dzr = -sgn_r * (xi * cr / sr) / x_xi
         dxi_dc = -dx_dc / x_xi
         dxi_dzs = sgn_s * (xi * cs / ss) / x_xi
