@@ -1401,7 +1401,8 @@ class _Rays:
     """Rays (c0, cos0, sin0) with per-ray speed offsets: the layer terms at every node."""
 
     def __init__(self, w: _Water, c0: FloatArray, cos0: FloatArray, sin0: FloatArray,
-                 off: FloatArray, full: bool = True) -> None:  # fmt: skip
+                 off: FloatArray, full: bool = True,
+                 span: tuple[FloatArray, FloatArray] | None = None) -> None:  # fmt: skip
         self.w, self.c0, self.cos0, self.sin0, self.off = w, c0, cos0, sin0, off
         self.full = full
         with np.errstate(divide="ignore", invalid="ignore"):
@@ -1410,16 +1411,41 @@ class _Rays:
         C = w.c[None, :] + off[:, None]
         A = (c0[:, None] - C) * (c0[:, None] + C) + (C * sin0[:, None]) ** 2
         S = np.sqrt(np.maximum(A, 0.0)) / c0[:, None]
-        ok = (A[:, :-1] > 0.0) & (A[:, 1:] > 0.0)
+        self.C, self.A, self.S = C, A, S
+        # the running sums are needed only over the nodes the rays can use (``span``: the
+        # rays' source-receiver interval, for :meth:`bounds` of that interval only)
+        a, b = (0, w.z.size - 1) if span is None else self._needed(*span)
+        self.col0 = a
+        sl = slice(a, b + 1)
+        ok = (A[:, sl][:, :-1] > 0.0) & (A[:, sl][:, 1:] > 0.0)
+        Cs, Ss = C[:, sl], S[:, sl]
         with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
             terms = _layer_terms(
-                C[:, :-1], C[:, 1:], S[:, :-1], S[:, 1:], np.diff(w.z), w.g, self.xi[:, None],
-                full,
+                Cs[:, :-1], Cs[:, 1:], Ss[:, :-1], Ss[:, 1:], np.diff(w.z[sl]), w.g[a:b],
+                self.xi[:, None], full,
             )  # fmt: skip
         terms = np.where(ok, terms, 0.0)
-        self.C, self.A, self.S = C, A, S
-        n_t = terms.shape[0]
-        self.K = np.concatenate([np.zeros((n_t, c0.size, 1)), np.cumsum(terms, axis=2)], axis=2)
+        K = np.zeros((terms.shape[0], c0.size, b - a + 1))
+        np.cumsum(terms, axis=2, out=K[:, :, 1:])
+        self.K = K
+
+    def _needed(self, z_lo: FloatArray, z_hi: FloatArray) -> tuple[int, int]:
+        """First and last node any ray uses between its bounds (an open side: none beyond)."""
+        z, n, blocked = self.w.z, self.w.z.size, self.A <= 0.0
+        hit = (z[None, :] > z_hi[:, None]) & blocked
+        far = n - 1 if self.w.bottom_reflects else np.searchsorted(z, z_hi, side="left")
+        last = np.where(hit.any(axis=1), np.argmax(hit, axis=1), far)
+        hit = (z[None, :] < z_lo[:, None]) & blocked
+        near = 0 if self.w.top_reflects else np.searchsorted(z, z_lo, side="right") - 1
+        first = np.where(hit.any(axis=1), n - 1 - np.argmax(hit[:, ::-1], axis=1), near)
+        a = int(np.clip(np.min(first, initial=n - 2), 0, n - 2))
+        b = int(np.clip(np.max(last, initial=1), a + 1, n - 1))
+        return a, b
+
+    def _sums(self, rows: np.ndarray, node: np.ndarray) -> FloatArray:
+        """The running sums from the first used node to ``node`` (per ray), shape (n_t, M)."""
+        j = np.clip(node - self.col0, 0, self.K.shape[2] - 1)
+        return self.K[:, rows, j]
 
     def speed(self, z: FloatArray) -> FloatArray:
         return np.interp(z, self.w.z, self.w.c) + self.off
@@ -1443,7 +1469,7 @@ class _Rays:
                                 z[ia + 1] - za, g[ia], xi, f)  # fmt: skip
             tail = _layer_terms(self.C[rows, ib], cb, self.S[rows, ib], sb, zb - z[ib], g[ib], xi,
                                 f)  # fmt: skip
-            mid = self.K[:, rows, ib] - self.K[:, rows, ia + 1]
+            mid = self._sums(rows, ib) - self._sums(rows, ia + 1)
             out = np.where(ia >= ib, one, head + mid + tail)
         return np.where(zb > za, out, 0.0)
 
@@ -1557,7 +1583,8 @@ class _Pairs:
 def _rays_at(
     w: _Water, pairs: _Pairs, idx: np.ndarray, phi: FloatArray, full: bool = True
 ) -> _Rays:
-    return _Rays(w, pairs.c_star[idx], np.cos(phi), np.sin(phi), pairs.off[idx], full)
+    span = (pairs.z_lo[idx], pairs.z_hi[idx])
+    return _Rays(w, pairs.c_star[idx], np.cos(phi), np.sin(phi), pairs.off[idx], full, span)
 
 
 def _evaluate(
@@ -1587,8 +1614,10 @@ def _blocked(
     x = np.empty((len(fams), idx.size))
     dx = np.empty_like(x)
     ok = np.empty(x.shape, dtype=bool)
+    # blocks of similar rays (by grazing angle) use similar spans of nodes
+    order = np.argsort(phi, kind="stable")
     for a in range(0, idx.size, step):
-        sl = slice(a, a + step)
+        sl = order[a : a + step]
         x[:, sl], dx[:, sl], ok[:, sl], _, _ = _evaluate(w, pairs, idx[sl], phi[sl], fams)
     return x, dx, ok
 
@@ -1692,9 +1721,11 @@ def _extrema(
     d_lo: FloatArray,
     d_hi: FloatArray,
     iterations: int = 24,
+    rtol: float = 1e-7,
 ) -> FloatArray:
     """The zero of dx/dphi in each cell (an extremum of x: a caustic) by the Illinois variant
-    of regula falsi: to ~1e-12 of the cell, which only decides which side a root is on."""
+    of regula falsi, to ``rtol`` of the cell: it only splits the cell in two monotone parts
+    (an error d in phi changes x at the extremum by x'' d²/2, ~1e-9 m here)."""
     lo, hi, d_lo, d_hi = lo.copy(), hi.copy(), d_lo.copy(), d_hi.copy()
     side = np.zeros(lo.shape, dtype=np.int8)
     active = np.arange(lo.size)
@@ -1713,7 +1744,7 @@ def _extrema(
         hi[active] = np.where(left, b, m)
         d_hi[active] = np.where(left, np.where(sd == 1, 0.5 * fb, fb), dm)
         side[active] = np.where(left, 1, -1)
-        done = (hi[active] - lo[active] <= 1e-12 * width[active]) | (dm == 0.0)
+        done = (hi[active] - lo[active] <= rtol * width[active]) | (dm == 0.0)
         active = active[~done]
     return 0.5 * (lo + hi)
 
