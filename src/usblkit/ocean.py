@@ -1607,9 +1607,15 @@ def _evaluate(
 
 
 def _blocked(
-    w: _Water, pairs: _Pairs, idx: np.ndarray, phi: FloatArray, fams: tuple[_Family, ...]
+    w: _Water,
+    pairs: _Pairs,
+    idx: np.ndarray,
+    phi: FloatArray,
+    fams: tuple[_Family, ...],
+    direct: FloatArray | None = None,
 ) -> tuple[FloatArray, FloatArray, np.ndarray]:
-    """:func:`_evaluate` (x, dx/dphi, valid) over blocks of rays (bounded memory)."""
+    """:func:`_evaluate` (x, dx/dphi, valid) over blocks of rays (bounded memory); the direct
+    part's distance x_Q goes into ``direct`` if given."""
     step = max(1, _BLOCK // w.z.size)
     x = np.empty((len(fams), idx.size))
     dx = np.empty_like(x)
@@ -1618,7 +1624,9 @@ def _blocked(
     order = np.argsort(phi, kind="stable")
     for a in range(0, idx.size, step):
         sl = order[a : a + step]
-        x[:, sl], dx[:, sl], ok[:, sl], _, _ = _evaluate(w, pairs, idx[sl], phi[sl], fams)
+        x[:, sl], dx[:, sl], ok[:, sl], b, _ = _evaluate(w, pairs, idx[sl], phi[sl], fams)
+        if direct is not None:
+            direct[sl] = b.Q[0]
     return x, dx, ok
 
 
@@ -1648,9 +1656,17 @@ def _phi_of_speed(cv: FloatArray, c_star: FloatArray) -> FloatArray:
 
 
 def _tables(
-    w: _Water, pairs: _Pairs, fams: tuple[_Family, ...]
+    w: _Water,
+    pairs: _Pairs,
+    fams: tuple[_Family, ...],
+    reach: tuple[FloatArray, FloatArray] | None = None,
 ) -> tuple[FloatArray, FloatArray, np.ndarray]:
-    """Each family's table of x over phi for each pair, monotone between consecutive entries.
+    """Each family's table of x over phi for each pair, monotone between consecutive entries
+    wherever a distance of the pair's queries can be.
+
+    ``reach``: the smallest and largest query distance of each pair [m]. A maximum of x in a
+    cell is located only if a query lies beyond both ends' x (else no root is near it), a
+    minimum only if one lies below both (without ``reach``: every extremum).
 
     Returns phi and x, shape (F, Mp, G), sorted by phi (NaN padding last), and ``cut`` (F, Mp,
     G): True where the cell from this entry to the next is not continuous (a breakpoint).
@@ -1673,7 +1689,8 @@ def _tables(
     G = phi.shape[1]
     idx = np.repeat(np.arange(Mp), G)
     flat = np.nan_to_num(phi.reshape(-1), nan=0.25 * np.pi)
-    x, dx, ok = _blocked(w, pairs, idx, flat, fams)
+    x_q = np.empty(flat.size)
+    x, dx, ok = _blocked(w, pairs, idx, flat, fams, direct=x_q)
     F = len(fams)
     x = np.where(ok & ~np.isnan(phi.reshape(-1)), x, np.nan).reshape(F, Mp, G)
     dx = np.where(ok, dx, np.nan).reshape(F, Mp, G)
@@ -1681,6 +1698,16 @@ def _tables(
     cut = np.broadcast_to(cut, (F, Mp, G))
     # the extrema of x(phi) (caustics): a sign change of dx/dphi in a continuous cell
     ext = ~cut[..., :-1] & (dx[..., :-1] * dx[..., 1:] < 0.0)
+    if reach is not None:
+        x_lo, x_hi = np.fmin(x[..., :-1], x[..., 1:]), np.fmax(x[..., :-1], x[..., 1:])
+        rising = dx[..., :-1] > 0.0  # a maximum inside the cell
+        ext &= np.where(rising, reach[1][None, :, None] > x_hi,
+                        reach[0][None, :, None] < x_lo)  # fmt: skip
+        # every family crosses [z_lo, z_hi] beta >= 1 times, and x_Q decreases with phi: in a
+        # cell x >= beta x_Q(right end), so a cell beyond every query has no root
+        q_right = x_q.reshape(Mp, G)[:, 1:]
+        beta = np.stack([f.coefficients(pairs.source_above)[1] for f in fams])  # (F, Mp)
+        ext &= beta[:, :, None] * q_right[None] <= reach[1][None, :, None]
     f_i, p_i, j_i = np.nonzero(ext)
     if f_i.size:
         pe = _extrema(w, pairs, fams, p_i, f_i, phi[f_i, p_i, j_i], phi[f_i, p_i, j_i + 1],
@@ -2027,7 +2054,10 @@ def _other_families(
     inverse = inverse.reshape(-1)
     c_star = _max_speed(profile, uniq[:, 0], uniq[:, 1], uniq[:, 2])
     pairs = _Pairs(uniq[:, 0], uniq[:, 1], uniq[:, 2], np.asarray(c_star), uniq[:, 3] > 0.5)
-    phi_t, x_t, cut_t = _tables(w, pairs, fams)
+    reach = (np.full(uniq.shape[0], np.inf), np.full(uniq.shape[0], -np.inf))
+    np.minimum.at(reach[0], inverse, X)
+    np.maximum.at(reach[1], inverse, X)
+    phi_t, x_t, cut_t = _tables(w, pairs, fams, reach)
     tol = rtol * np.maximum(X, z_hi - z_lo)
     out: list[dict[str, FloatArray]] = []
     G = phi_t.shape[2]
