@@ -32,6 +32,8 @@ from usblkit.policy_registry import FORMATION_POLICY_REGISTRY, GUIDANCE_REGISTRY
 from usblkit.registry import Ref, Registry
 
 __all__ = [
+    "ARRIVALS",
+    "Arrival",
     "CALIBRATION_PATTERNS",
     "DEPTH_MODES",
     "ESTIMATORS",
@@ -168,6 +170,40 @@ RAY_MODELS: tuple[RayModel, ...] = get_args(RayModel)
 
 
 @dataclass(frozen=True)
+class Arrival:
+    """Which eigenray a USBL processor measures (``SoundSpeedProfile.arrival``).
+
+    Attributes
+    ----------
+    ray : callable or Ref
+        ``ray(profile, *, source_depth, receiver_depth, horizontal_distance, speed_offset)
+        -> usblkit.ocean.Eigenray``: the forward model's ray (status SHADOW where none).
+    follows_turns : bool
+        Whether the inverse (:func:`usblkit.ocean.ray_endpoint_at_time`) follows the ray
+        through turning points and reflections (True), or stops at the first (False).
+    """
+
+    ray: Any
+    follows_turns: bool
+
+
+#: The arrival a USBL detector locks onto (``[environment] arrival``): the earliest eigenray,
+#: or the direct ray only (the model before turned and reflected rays were traced). A new
+#: choice is one ``add`` call (docs/architecture.md).
+ARRIVALS: Registry[Arrival] = Registry("arrival")
+ARRIVALS.add(
+    "first",
+    Arrival(Ref("usblkit.ocean:first_arrival"), follows_turns=True),
+    description="the earliest eigenray: direct, turned or reflected",
+)
+ARRIVALS.add(
+    "direct",
+    Arrival(Ref("usblkit.ocean:eigenray"), follows_turns=False),
+    description="the direct ray only, a shadow zone where it does not reach",
+)
+
+
+@dataclass(frozen=True)
 class ProfileSource:
     """A named sound-speed profile of :func:`usblkit.profiles.load_profile`.
 
@@ -218,10 +254,14 @@ class ProfileFile:
         ``parser(text, *, source, name) -> SoundSpeedProfile``.
     marker : str
         Text that identifies the layout (a column name); ``""``: any file (the last resort).
+    describe : callable, Ref or None
+        ``describe(text, *, source) -> [(label, value), ...]``: what was read and done, for
+        ``usblkit profile show`` (None: the profile's depth and speed range only).
     """
 
     parser: Any
     marker: str = ""
+    describe: Any = None
 
 
 #: The CSV layouts a profile file may have, tried in order (those without a marker last): the
@@ -232,6 +272,14 @@ PROFILE_FILES.add(
     ProfileFile(Ref("usblkit.profiles:parse_ctd_csv"), marker="temperature_degC"),
     description="a CTD cast of temperature and salinity",
 )
+PROFILE_FILES.add(
+    "cnv",
+    ProfileFile(
+        Ref("usblkit.profiles:parse_cnv"), marker="*END*",
+        describe=Ref("usblkit.profiles:describe_cnv"),
+    ),
+    description="a Sea-Bird .cnv cast (downcast, reversals removed, 1 dbar bins)",
+)  # fmt: skip
 PROFILE_FILES.add(
     "table",
     ProfileFile(Ref("usblkit.profiles:parse_profile_csv")),
