@@ -349,3 +349,24 @@ def test_a_monte_carlo_above_max_fixes_is_refused_before_any_draw() -> None:
         error_budget(**kw, check=LinearityCheck(samples=500, max_fixes=999))  # type: ignore[arg-type]
     b = error_budget(**kw, check=LinearityCheck(samples=500, max_fixes=1000))  # type: ignore[arg-type]
     assert b.status_names().tolist() == [["monte-carlo"], ["linear"]]
+
+
+def test_shadow_means_no_arrival_of_the_profiles_choice() -> None:
+    """Beyond the direct ray's shadow edge a surface duct still carries a turned ray (the
+    first arrival, checked against an ODE oracle in test_ocean_arrivals.py): the point is in
+    shadow only for ``arrival = "direct"``."""
+    duct = ocean.SoundSpeedProfile(
+        depth=[0.0, 55.0, 60.0, 100.0, 300.0, 1000.0],
+        speed=[1541.34, 1542.24, 1538.0, 1533.0, 1510.0, 1482.0],
+    )
+    X, dz = 3305.0, 35.0  # array at 5 m, AUV at 40 m
+    grid = {"slant_range": [math.hypot(X, dz)], "elevation": [math.atan2(dz, X)]}
+    assert ocean.eigenray(duct, source_depth=5.0, receiver_depth=40.0,
+                          horizontal_distance=X).status == ocean.RayStatus.SHADOW  # fmt: skip
+    check = LinearityCheck(samples=100)
+    first = error_budget(**grid, profile=duct, noise=NOISE, array=SEA_ARRAY, array_depth=5.0,
+                         check=check)  # fmt: skip
+    direct = error_budget(**grid, profile=duct.with_arrival("direct"), noise=NOISE,
+                          array=SEA_ARRAY, array_depth=5.0, check=check)  # fmt: skip
+    assert first.status_names()[0, 0] != "shadow"
+    assert direct.status_names()[0, 0] == "shadow"

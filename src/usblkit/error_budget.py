@@ -585,7 +585,8 @@ def _geometry(S: FloatArray, e: FloatArray, za: float, kw: dict[str, Any]) -> _G
             "shorter slant ranges"
         )
     zz = np.where(outside, za + 1.0, z)
-    ray = ocean.eigenray(profile, source_depth=za, receiver_depth=zz, horizontal_distance=p)
+    # shadow: no ray of the profile's arrival (``"first"``: no eigenray of any family)
+    ray = ocean.arrival(profile, source_depth=za, receiver_depth=zz, horizontal_distance=p)
     shadow = ~outside & (ray.status != ocean.RayStatus.OK)
     status = np.where(outside, _OUT, np.where(shadow, _SHADOW, _LINEAR)).astype(np.int8)
     none = status >= _SHADOW
@@ -714,7 +715,9 @@ def _second_order(
         single, pair, far = sets[s]
         n = len(_AXES[s])
         fs = f[:, row : row + len(single)].reshape(k, n, 2, 3)
-        fp = f[:, row + len(single) : row + len(single) + len(pair)].reshape(k, -1, 2, 3)
+        fp = f[:, row + len(single) : row + len(single) + len(pair)].reshape(
+            k, len(pair) // 2, 2, 3
+        )
         ff = f[:, row + len(single) + len(pair) : row + len(single) + len(pair) + len(far)]
         row += len(single) + len(pair) + len(far)
         A = np.empty((k, 3, n, n))  # f(±u) summed, less 2 f0: uᵀ A u (central, O(h⁴))
