@@ -86,10 +86,15 @@ def test_link_view_sigma_from_snr() -> None:
     )
 
 
-def test_link_view_says_why_sigma_is_missing(paper: st.Scenario) -> None:
+def test_link_view_beyond_the_sigma_model_is_a_bound_not_an_error(paper: st.Scenario) -> None:
     v = st.link_view(paper)  # SL = 500 dB: SNR > 300 dB, outside the phase-noise model
     assert v.phase_noise is None
-    assert "snr_db must be in [-300, 300] dB" in v.phase_noise_message
+    assert v.snr_db > 300.0
+    # below its value at the model's upper end, 300 dB: sqrt(2 / (100 * 1e30)) by hand
+    bound = math.sqrt(2.0 / (100 * 1e30))
+    assert v.phase_noise_note.startswith(f"< {bound:.2g} rad")
+    assert "above the σ model's 300 dB" in v.phase_noise_note
+    assert "must be in" not in v.phase_noise_note  # no internal error text
 
 
 def test_bad_edits_raise_the_cli_message(paper: st.Scenario) -> None:
@@ -136,7 +141,9 @@ def test_monte_carlo_cancel(paper: st.Scenario) -> None:
 
 def test_saved_toml_round_trips_and_validates(paper: st.Scenario, tmp_path) -> None:
     sc = st.set_pose_heading(st.move_vehicles(paper, goal_xy=(50.0, 25.0)), "goal", 30.0)
-    path = st.save_state(sc, tmp_path / "saved.toml")
+    text = st.scenario_toml(sc)
+    path = tmp_path / "saved.toml"
+    path.write_text(text)
     back = st.load_state(path)
     assert back.to_dict() == sc.to_dict()
     assert back.usv.goal is not None
@@ -145,9 +152,15 @@ def test_saved_toml_round_trips_and_validates(paper: st.Scenario, tmp_path) -> N
     assert result.exit_code == 0
     assert "valid (3 AUVs" in result.stdout
     assert st.load_state(text=path.read_text()).to_dict() == sc.to_dict()
-    with pytest.raises(ValueError, match=r"must end in \.toml"):
-        st.save_state(sc, tmp_path / "saved.txt")
-    assert not (tmp_path / "saved.txt").exists()
+
+
+def test_a_scenario_the_loader_would_refuse_is_not_turned_into_text(paper: st.Scenario) -> None:
+    # the page skips the whole-file checks while editing (AUVs may go beyond the link range);
+    # saving runs them: an AUV deeper than the link reaches from its circle cannot be saved
+    deep = st.edit(paper, {"sonar.source_level_db": 160.0})
+    deep = st.set_vehicle(deep, 0, depth_m=11000.0)
+    with pytest.raises(ScenarioError, match=r"\[\[auv\]\] #1.depth_m = 11000.0 is invalid"):
+        st.scenario_toml(deep)
 
 
 def test_the_cli_does_not_import_bokeh_until_explore_runs() -> None:

@@ -36,7 +36,7 @@ References
 from __future__ import annotations
 
 import time
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from types import ModuleType
 from typing import Any
 
@@ -260,9 +260,38 @@ def error_sums(errors: FloatArray, valid: np.ndarray) -> FloatArray:
     return out
 
 
-def compile_all() -> float:
-    """Load (or compile, on the first run after install) every kernel; returns seconds taken."""
+def compile_all(on_compile: Callable[[], None] | None = None) -> float:
+    """Load (or compile, on the first run after install) every kernel; returns seconds taken.
+
+    ``on_compile`` is called once, when Numba starts compiling a kernel that its cache does
+    not hold (Numba's ``numba:compile`` event, which a cache hit never sends): a caller can say
+    "compiling" exactly when it happens, not when loading is merely slow.
+    """
     t0 = time.perf_counter()
+    if on_compile is not None:
+        import numba.core.event as ev
+
+        notify = on_compile
+
+        class _FirstCompile(ev.Listener):
+            called = False
+
+            def on_start(self, event: ev.Event) -> None:
+                if not self.called:
+                    self.called = True
+                    notify()
+
+            def on_end(self, event: ev.Event) -> None:
+                pass
+
+        with ev.install_listener("numba:compile", _FirstCompile()):
+            _compile_each()
+    else:
+        _compile_each()
+    return time.perf_counter() - t0
+
+
+def _compile_each() -> None:
     m, P, s = 2, 2, 8
     W = np.zeros((2, m, P, s))
     one: FloatArray = np.full((m, P), 0.5)
@@ -275,4 +304,3 @@ def compile_all() -> float:
     shared_offset_sums(W, sigma_a=0.1, geometry=geo, max_iter=2)
     shared_offset_errors(W, sigma_a=0.1, geometry=geo, max_iter=2)
     error_sums(np.zeros((3, m, P, s)), np.ones((m, P, s), dtype=bool))
-    return time.perf_counter() - t0

@@ -1,12 +1,26 @@
 """The explorer's Bokeh layout: widgets and plots wired to :mod:`usblkit.explorer.state`.
 
 Thin on purpose: every number comes from :mod:`usblkit.explorer.state` (the package's models);
-this module only turns widget events into state edits and the returned views into data sources.
-Work runs off the Bokeh event loop in worker threads: re-planning and the map in one
-"latest wins" worker (a drag that arrives while a plan runs replaces the queued request, so the
-screen always converges on the last position), the Monte Carlo in its own thread with a
-progress bar and a cancel event. Results come back through ``doc.add_next_tick_callback``
-(Bokeh's thread-safe way to touch a document).
+this module turns widget events into state edits and the returned views into data sources.
+
+* **One state, with history.** The page shows one :class:`~usblkit.scenario.Scenario`; every
+  accepted edit (a drag, a typed value, a slider, a load) is pushed on a
+  :class:`~usblkit.explorer.history.History`, so Undo / Redo (buttons, Ctrl-Z / Ctrl-Shift-Z)
+  walk back and forth over the last :data:`~usblkit.explorer.history.DEFAULT_LIMIT` edits.
+* **Honest drawing.** What is drawn is always the current state: the vehicles, their circles
+  (computed from the inputs, not from the last route), the route once planned. A planning
+  failure removes the route and says why in the status line (the AUV numbered from 1, the
+  page's controls named); a value the page refuses stays out of the state, its field is
+  marked and the panel's message line gives the allowed range. AUVs beyond the link range
+  are marked ✕ on the plan and the map and named in the status line.
+* **Off the UI thread.** Re-planning and the map run in one "latest wins" worker (a drag that
+  arrives while a plan runs replaces the queued request, so the screen converges on the last
+  position), the Monte Carlo in its own thread with a progress bar and a cancel event. Results
+  come back through ``doc.add_next_tick_callback`` (Bokeh's thread-safe way to touch a
+  document); a result whose state was superseded is dropped.
+* **Files through the CLI's rule.** Save and the route exports go through a
+  :class:`~usblkit.explorer.files.Workspace` (the explorer's folder and the CLI's writer): a
+  file usblkit wrote is replaced only after a confirmation dialog, anything else is refused.
 """
 
 from __future__ import annotations
@@ -17,6 +31,7 @@ import threading
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 from functools import partial
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -26,14 +41,15 @@ from bokeh.models import (
     Button,
     ColorBar,
     ColumnDataSource,
+    CustomJSTickFormatter,
     Div,
     FileInput,
+    LabelSet,
     LinearColorMapper,
-    PointDrawTool,
     RadioButtonGroup,
     Range1d,
+    Select,
     Slider,
-    Spinner,
     TextInput,
     Whisker,
 )
@@ -41,19 +57,54 @@ from bokeh.palettes import Viridis256
 from bokeh.plotting import figure
 
 from usblkit.explorer import state as st
+from usblkit.explorer.files import Workspace
+from usblkit.explorer.history import History
+from usblkit.explorer.widgets import PICK_PX, NumberField, install_page_scripts
 from usblkit.scenario import Scenario
+from usblkit.vocab import EXPORT_FORMATS
 
 HEAVY_PLAN = 6  #: plan in a cancellable process from this many AUVs on
 MAP_AFTER_ROUTE_MS = 60  #: the map follows the route by this much [ms] (its budget: 500 ms)
 PLANNING_NOTE_MS = 250  #: show "planning…" only for re-plans slower than this [ms]
 _OK = "color:#1a5e20"
+_WARN = "color:#8a4b00;font-weight:bold"
 _ERR = "color:#b00020;font-weight:bold"
+_TICKS_JS = """
+const big = Math.max(...ticks.map((t) => Math.abs(t))) >= 5000;
+const v = big ? tick / 1000 : tick;
+return `${Number(v.toPrecision(6))} ${big ? 'km' : 'm'}`;
+"""
+
+
+def _ticks_m_km() -> CustomJSTickFormatter:
+    """Axis ticks in m, or in km once the axis spans kilometres (a model per document)."""
+    return CustomJSTickFormatter(code=_TICKS_JS)
+
+
+#: Vehicle table columns: (header, scenario table and key of the rule, set_vehicle keyword).
+_CELLS = {
+    "east": ("east [m]", "pose", "x_m", "east_m"),
+    "north": ("north [m]", "pose", "y_m", "north_m"),
+    "lat": ("latitude [°]", "pose", "lat_deg", "latitude_deg"),
+    "lon": ("longitude [°]", "pose", "lon_deg", "longitude_deg"),
+    "depth": ("depth [m]", "auv", "depth_m", "depth_m"),
+    "heading": ("heading [°]", "pose", "heading_deg", "heading_deg"),
+}
+
+
+def _span(style: str, text: str, ident: str = "") -> str:
+    tag = f" id='{ident}'" if ident else ""
+    return f"<span style='{style}'{tag}>{text}</span>"
 
 
 def _fmt(value: float | None, unit: str, digits: int = 4) -> str:
     if value is None or not math.isfinite(value):
         return "n/a"
     return f"{value:.{digits}g} {unit}".strip()
+
+
+def _same(a: Scenario, b: Scenario) -> bool:
+    return a.to_dict() == b.to_dict()
 
 
 class LatestWins:
@@ -80,6 +131,13 @@ class LatestWins:
             self._busy = True
         self._pool.submit(self._drain)
 
+    def close(self) -> None:
+        """Cancel the running request, drop the queued one, let the thread end."""
+        with self._lock:
+            self._pending = None
+            self.cancel.set()
+        self._pool.shutdown(wait=False, cancel_futures=True)
+
     def _drain(self) -> None:
         while True:
             with self._lock:
@@ -93,11 +151,23 @@ class LatestWins:
 
 
 class Explorer:
-    """One browser session: the scenario state, the widgets, the plots and their callbacks."""
+    """One browser session: the scenario state, its history, the widgets and their callbacks.
 
-    def __init__(self, doc: Document, scenario: Scenario, map_points: int = 121) -> None:
+    ``workspace`` is where Save and the exports write (None: the page cannot write files).
+    """
+
+    def __init__(
+        self,
+        doc: Document,
+        scenario: Scenario,
+        *,
+        workspace: Workspace | None = None,
+        map_points: int = 121,
+    ) -> None:
         self.doc = doc
         self.sc = scenario
+        self.history: History[Scenario] = History(scenario, same=_same)
+        self.workspace = workspace
         self.map_points = map_points
         self.cancel = threading.Event()
         self.mc_pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="usblkit-mc")
@@ -105,160 +175,254 @@ class Explorer:
         self._syncing = False
         self._plan_token = 0  #: counts re-plans; the "planning…" note is for the newest only
         self._shown_token = -1  #: the re-plan whose route is on the page
+        self._plan: tuple[Scenario, st.PlanView] | None = None  #: the route on the page
+        self._errors: dict[str, str] = {}  #: "plan" / "map": the message of a failed view
+        self._pending_write: tuple[Path, str, str] | None = None  #: awaiting "Replace"
+        self._map_extent: tuple[float, float, float] | None = None
+        self._origin_typed: dict[str, float | None] = {}
+        self._flags: tuple[st.RangeFlag, ...] = ()
+        self._rev = 0
         self._build_plan()
         self._build_map()
+        self._build_vehicles()
         self._build_formation()
         self._build_link()
         self._build_montecarlo()
         self._build_files()
-        self.status = Div(name="status", text="", width=1200, height=44)
-        self.timing = Div(name="timing", text="", width=1200, height=24)
+        self.undo_btn = Button(label="↶ Undo", width=90, name="undo", disabled=True)
+        self.redo_btn = Button(label="↷ Redo", width=90, name="redo", disabled=True)
+        self.undo_btn.on_click(self._on_undo)
+        self.redo_btn.on_click(self._on_redo)
+        self.history_info = Div(name="history_info", width=360, height=30)
+        self.status = Div(name="status", text="", width=1220, height=44)
+        self.timing = Div(name="timing", text="", width=1220, height=24)
+        title = Div(text=f"<h2 style='margin:4px 0'>usblkit explore: "
+                         f"{scenario.name or scenario.source}</h2>", width=560)  # fmt: skip
         doc.title = "usblkit explore"
+        self._rebuild_table()  # before the root is added: one pass over the models, not two
+        # the drop and key sources reach the browser as references of the plan figure
+        self.plan_fig.tags = [self.move_src, self.command_src]
         doc.add_root(
             column(
-                Div(text=f"<h2>usblkit explore: {scenario.name or scenario.source}</h2>"),
+                row(title, self.undo_btn, self.redo_btn, self.history_info),
                 self.status,
                 row(
-                    column(self.plan_fig, row(self.route_info, self.plan_cancel), self.pose_row),
-                    column(self.map_fig, self.map_choice, self.map_info),
+                    column(self.plan_fig, self.route_info, self.plan_controls),
+                    column(self.map_fig, self.map_controls, self.map_info),
                 ),
-                row(self.formation_box, self.link_box, self.mc_box),
-                self.files_box,
+                row(self.vehicles_box, self.formation_box, self.link_box),
+                row(self.mc_box, self.files_box),
                 self.timing,
             )
         )
+        install_page_scripts(
+            doc, plan=self.plan_fig, auv=self.auv_src, usv=self.usv_src, move=self.move_src,
+            command=self.command_src,
+        )  # fmt: skip
+        doc.on_session_destroyed(lambda _ctx: self.close())
+        self._frame_plan()
         self.refresh()
+
+    def close(self) -> None:
+        """Stop the session's work (the page was closed or the server stops)."""
+        self.cancel.set()
+        self.worker.close()
+        self.mc_pool.shutdown(wait=False, cancel_futures=True)
 
     # -- layout -----------------------------------------------------------------------------
     def _build_plan(self) -> None:
-        self.auv_src = ColumnDataSource(data={"x": [], "y": [], "name": []}, name="auv_source")
-        self.usv_src = ColumnDataSource(
-            data={"x": [], "y": [], "label": [], "hx": [], "hy": []}, name="usv_source"
+        self.auv_src = ColumnDataSource(
+            data={"x": [], "y": [], "key": [], "label": [], "lx": [], "ly": [], "rev": []},
+            name="auv_source",
         )
-        self.circ_src = ColumnDataSource(data={"x": [], "y": [], "r": []})
+        self.usv_src = ColumnDataSource(
+            data={"x": [], "y": [], "key": [], "label": [], "hx": [], "hy": [], "rev": []},
+            name="usv_source",
+        )
+        self.flag_src = ColumnDataSource(data={"x": [], "y": []}, name="flag_source")
+        self.circ_src = ColumnDataSource(data={"x": [], "y": [], "r": []}, name="circle_source")
         self.route_src = ColumnDataSource(data={"x": [], "y": []}, name="route_source")
-        self.rc_src = ColumnDataSource(data={"x": [], "y": [], "r": []})
+        self.rc_src = ColumnDataSource(data={"x": [], "y": [], "r": []}, name="rc_source")
+        self.move_src = ColumnDataSource(data={}, name="move_source")
+        self.command_src = ColumnDataSource(data={}, name="command_source")
+        self.move_src.on_change("data", self._on_move)
+        self.command_src.on_change("data", self._on_command)
         f = figure(
             name="plan",
-            title="Plan view: drag the AUVs (dots) or the USV start/goal (squares)",
-            frame_width=480,
-            frame_height=480,
+            title="Plan view: drag a vehicle (AUV dot, USV start/goal square); drag elsewhere pans",
+            frame_width=470,
+            frame_height=470,
             x_range=Range1d(0, 1),
             y_range=Range1d(0, 1),
-            x_axis_label="x (east) [m]",
-            y_axis_label="y (north) [m]",
+            x_axis_label="east",
+            y_axis_label="north",
             tools="pan,wheel_zoom,reset,save",
         )
-        f.circle("x", "y", radius="r", source=self.circ_src, fill_alpha=0.12, line_width=1.5)
+        f.xaxis.formatter = f.yaxis.formatter = _ticks_m_km()
+        f.circle("x", "y", radius="r", source=self.circ_src, fill_alpha=0.12, line_width=1.5,
+                 legend_label="AUV circle r_k")  # fmt: skip
         f.circle(
             "x", "y", radius="r", source=self.rc_src, fill_alpha=0.0,
-            line_dash="dashed", line_color="#c0392b", legend_label="r_c (link range)",
+            line_dash="dashed", line_color="#c0392b", legend_label="link range r_c",
         )  # fmt: skip
-        f.line(
+        self.route_line = f.line(
             "x", "y", source=self.route_src, line_width=2.5, color="#e67e22", legend_label="route"
         )
-        auv_r = f.scatter(
-            "x", "y", source=self.auv_src, size=12, color="#1f77b4", legend_label="AUV"
+        f.scatter("x", "y", source=self.auv_src, size=12, color="#1f77b4", legend_label="AUV")
+        f.add_layout(
+            LabelSet(
+                x="lx",
+                y="ly",
+                text="label",
+                source=self.auv_src,
+                text_font_size="11px",
+                x_offset=8,
+                y_offset=6,
+                text_color="#1f4e79",
+            )  # fmt: skip
         )
-        usv_r = f.scatter(
+        f.scatter(
+            "x", "y", source=self.flag_src, marker="x", size=24, line_width=3,
+            color="#b00020", legend_label="beyond r_c",
+        )  # fmt: skip
+        f.scatter(
             "x", "y", source=self.usv_src, marker="square", size=12, color="#2c3e50",
-            legend_label="USV start / goal (heading)",
+            legend_label="USV start / goal",
         )  # fmt: skip
         f.segment("x", "y", "hx", "hy", source=self.usv_src, line_width=3, color="#2c3e50")
-        tool = PointDrawTool(renderers=[auv_r, usv_r], add=False, drag=True)
-        f.add_tools(tool)
-        f.toolbar.active_tap = tool
-        f.toolbar.active_drag = tool
+        f.add_layout(
+            LabelSet(
+                x="x",
+                y="y",
+                text="label",
+                source=self.usv_src,
+                text_font_size="11px",
+                x_offset=8,
+                y_offset=-16,
+                text_color="#2c3e50",
+            )  # fmt: skip
+        )
         f.legend.location = "bottom_right"
         f.legend.background_fill_alpha = 0.6
+        f.legend.label_text_font_size = "11px"
         self.plan_fig = f
-        self._frame_plan()
-        self.route_info = Div(name="route_info", width=520, height=64)  # fixed: no re-layout
+        self.route_info = Div(name="route_info", width=580, height=62)  # fixed: no re-layout
+        self.fit_plan = Button(label="Fit plan", width=80, name="fit_plan")
+        self.fit_plan.on_click(lambda: self._frame_plan(route=True))
         self.plan_cancel = Button(label="Cancel plan", width=100, name="plan_cancel")
         self.plan_cancel.on_click(lambda: self.worker.cancel.set())
-        self.auv_src.on_change("data", self._on_drag)
-        self.usv_src.on_change("data", self._on_drag)
-        self.start_heading = Spinner(title="start heading [deg, CCW from +x]", step=5, width=200)
-        self.goal_heading = Spinner(title="goal heading [deg, CCW from +x]", step=5, width=200)
-        self.turning = Spinner(title="USV turning radius r_s [m]", step=0.5, width=200)
-        for w, key in (
-            (self.start_heading, "start"),
-            (self.goal_heading, "goal"),
-        ):
-            w.on_change("value", partial(self._on_heading, key))
-        self.turning.on_change("value", self._edit_cb("usv.turning_radius_m"))
-        self.pose_row = row(self.start_heading, self.goal_heading, self.turning)
+        self.mode_in = RadioButtonGroup(labels=["avoid", "touch"], active=0, name="mode")
+        self.mode_in.on_change("active", self._on_mode)
+        self.turning = NumberField(
+            st.CONTROL_TURNING, name="turning_radius", width=150,
+            on_commit=self._field_cb("usv", "turning_radius_m", st.CONTROL_TURNING,
+                                     self._plan_msg_target),
+        )  # fmt: skip
+        self.plan_msg = Div(name="plan_msg", width=580, height=20)
+        self.plan_controls = column(
+            row(
+                self.fit_plan,
+                column(Div(text=f"{st.CONTROL_MODE}:", height=16), self.mode_in),
+                self.turning.input,
+                self.plan_cancel,
+            ),
+            self.plan_msg,
+        )
 
-    def _frame_plan(self) -> None:
-        """Fixed, equal-aspect plan ranges around the vehicles (a drag must not move the axes)."""
-        sc = self.sc
-        pts = [(a.x, a.y, a.min_spacing) for a in sc.auvs]
-        pts += [(p.x, p.y, 0.0) for p in (sc.usv.start, sc.usv.goal) if p is not None]
-        xyr = np.array(pts, dtype=float).reshape(-1, 3)
-        r = np.maximum(xyr[:, 2], sc.usv.turning_radius)
-        lo = (xyr[:, :2] - r[:, None]).min(axis=0)
-        hi = (xyr[:, :2] + r[:, None]).max(axis=0)
-        half = 0.6 * float(np.max(hi - lo)) + 2.0 * sc.usv.turning_radius
-        cx, cy = (lo + hi) / 2.0
-        x_range, y_range = self.plan_fig.x_range, self.plan_fig.y_range
-        x_range.start, x_range.end = x_range.reset_start, x_range.reset_end = cx - half, cx + half
-        y_range.start, y_range.end = y_range.reset_start, y_range.reset_end = cy - half, cy + half
+    def _plan_msg_target(self) -> Div:
+        return self.plan_msg
 
     def _build_map(self) -> None:
         self.map_src = ColumnDataSource(data={"image": [], "x": [], "y": [], "dw": [], "dh": []})
+        self.map_mask = ColumnDataSource(
+            data={"image": [], "x": [], "y": [], "dw": [], "dh": []}, name="map_mask"
+        )
         self.map_usv = ColumnDataSource(data={"x": [], "y": []})
-        self.map_auv = ColumnDataSource(data={"x": [], "y": []})
         self.mapper = LinearColorMapper(palette=Viridis256)
         f = figure(
             name="map",
-            title="Bound over USV positions for the AUVs of the plan view",
-            width=620,
-            height=560,
-            match_aspect=True,
-            x_axis_label="USV x [m]",
-            y_axis_label="USV y [m]",
+            title="Bound over USV positions, for the AUVs of the plan view",
+            frame_width=440,
+            frame_height=440,
+            x_range=Range1d(0, 1),
+            y_range=Range1d(0, 1),
+            x_axis_label="USV east",
+            y_axis_label="USV north",
             tools="pan,wheel_zoom,reset,save,hover",
         )
+        f.xaxis.formatter = f.yaxis.formatter = _ticks_m_km()
         f.image(
             "image", x="x", y="y", dw="dw", dh="dh", source=self.map_src, color_mapper=self.mapper
         )
-        f.scatter("x", "y", source=self.map_auv, size=8, color="white", line_color="black")
+        f.image_rgba("image", x="x", y="y", dw="dw", dh="dh", source=self.map_mask)
+        f.line("x", "y", source=self.route_src, line_width=1.5, color="#e67e22")
+        f.scatter("x", "y", source=self.auv_src, size=8, color="white", line_color="black")
+        f.scatter("x", "y", source=self.flag_src, marker="x", size=20, line_width=3,
+                  color="#ff5252")  # fmt: skip
         f.scatter(
             "x", "y", source=self.map_usv, marker="triangle", size=16, color="#e74c3c",
-            line_color="white", legend_label="USV (start)",
+            line_color="white", legend_label="USV start",
         )  # fmt: skip
         f.circle("x", "y", radius="r", source=self.rc_src, fill_alpha=0.0, line_dash="dashed",
                  line_color="#e74c3c")  # fmt: skip
-        self.colorbar = ColorBar(color_mapper=self.mapper, title="lg det J_m [lg(1/m⁴)]")
+        f.legend.location = "top_left"
+        f.legend.background_fill_alpha = 0.6
+        self.colorbar = ColorBar(color_mapper=self.mapper, title="lg det J_m [lg(1/m⁴)]", width=12)
         f.add_layout(self.colorbar, "right")
-        f.x_range.renderers = f.y_range.renderers = [f.renderers[0]]
         self.map_fig = f
         self.map_choice = RadioButtonGroup(labels=["lg det J_m", "ε_p [m]"], active=0)
         self.map_choice.on_change("active", lambda _a, _o, _n: self._draw_map())
-        self.map_info = Div(name="map_info", width=620, height=44)
+        self.extent_in = RadioButtonGroup(
+            labels=["plan area", "±map_max_distance", "±r_c"], active=0, name="map_extent"
+        )
+        self.extent_in.on_change("active", lambda _a, _o, _n: self.refresh(map_only=True))
+        self.fit_map = Button(label="Fit map", width=80, name="fit_map")
+        self.fit_map.on_click(self._fit_map)
+        self.map_controls = row(self.map_choice, self.extent_in, self.fit_map)
+        self.map_info = Div(name="map_info", width=600, height=44)
         self._map: st.UsvMap | None = None
 
+    def _build_vehicles(self) -> None:
+        self.coords_in = RadioButtonGroup(
+            labels=["east / north [m]", "latitude / longitude [°]"], active=0, name="coords"
+        )
+        self.coords_in.on_change("active", lambda _a, _o, _n: self._rebuild_table())
+        self.coords_note = Div(width=200, height=20)
+        self.vehicles_msg = Div(name="vehicles_msg", width=480, height=40)
+        self.table = column()
+        self._table_keys: list[st.VehicleKey] = []
+        self._table_fields: dict[tuple[st.VehicleKey, str], NumberField] = {}
+        self.vehicles_box = column(
+            Div(text="<b>Vehicles</b> (type a value, Enter applies)", height=18),
+            row(self.coords_in, self.coords_note),
+            self.table,
+            self.vehicles_msg,
+            width=490,
+        )
+
     def _build_formation(self) -> None:
-        f = self.sc.formation
-        self.m_in = Spinner(title="AUVs m [-]", low=1, high=64, step=1, value=f.m, width=140)
-        self.step_in = Spinner(
-            title="azimuth step [deg] (empty: optimal)", low=0, high=360, step=5, width=220,
-            value=None if f.azimuth_step is None else math.degrees(f.azimuth_step),
-        )  # fmt: skip
-        self.depth_in = Spinner(
-            title="depth z [m]", step=50, value=f.depth, width=140, name="depth"
-        )
-        self.dist_in = Spinner(
-            title="horizontal distance p [m]", step=50, value=f.horizontal_distance, width=180
-        )
-        for w in (self.m_in, self.step_in, self.depth_in, self.dist_in):
-            w.on_change("value", lambda _a, _o, _n: self._on_formation())
-        self.formation_info = Div(name="formation_info", width=420)
+        def field(title: str, key: str, name: str, optional: bool = False) -> NumberField:
+            return NumberField(
+                title, name=name, width=130,
+                on_commit=self._field_cb("formation", key, title, lambda: self.formation_msg,
+                                         optional=optional),
+            )  # fmt: skip
+
+        self.m_in = field("AUVs m [-]", "m", "m")
+        self.step_in = field("azimuth step [deg] (empty: optimal)", "azimuth_step_deg", "step",
+                             optional=True)  # fmt: skip
+        self.depth_in = field("depth z [m]", "depth_m", "depth")
+        self.dist_in = field("horizontal distance p [m]", "horizontal_distance_m", "distance")
+        self.step_in.input.width = 200
+        self.formation_info = Div(name="formation_info", width=330)
+        self.formation_msg = Div(name="formation_msg", width=330, height=40)
         self.formation_box = column(
-            Div(text="<b>Formation (§3.3)</b>"),
-            row(self.m_in, self.step_in),
-            row(self.depth_in, self.dist_in),
+            Div(text="<b>Formation (§3.3)</b>", height=18),
+            row(self.m_in.input, self.step_in.input),
+            row(self.depth_in.input, self.dist_in.input),
+            self.formation_msg,
             self.formation_info,
+            width=350,
         )
 
     def _build_link(self) -> None:
@@ -276,35 +440,42 @@ class Explorer:
             name = key.split(".")[1]
             w = Slider(
                 title=title, start=lo, end=hi, step=step, value=min(max(value, lo), hi),
-                width=330, name=name, css_classes=[f"slider-{name}"],
+                width=340, name=name, css_classes=[f"slider-{name}"],
             )  # fmt: skip
-            w.on_change("value_throttled", self._edit_cb(key))
+            w.on_change("value_throttled", self._slider_cb(key, title))
             self.sliders[key] = w
         self.link_info = Div(name="link_info", width=360)
+        self.link_msg = Div(name="link_msg", width=360, height=20)
         self.link_box = column(
-            Div(text="<b>Link budget (Eqs. 1-9)</b>"), *self.sliders.values(), self.link_info
+            Div(text="<b>Link budget (Eqs. 1-9)</b>", height=18),
+            *self.sliders.values(),
+            self.link_msg,
+            self.link_info,
+            width=370,
         )
 
     def _build_montecarlo(self) -> None:
         self.mc_run = Button(
-            label="Run Monte Carlo", button_type="primary", width=160, name="mc_run"
+            label="Run Monte Carlo", button_type="primary", width=150, name="mc_run"
         )
-        self.mc_cancel = Button(label="Cancel", button_type="warning", width=100, disabled=True)
-        self.mc_samples = Spinner(
-            title="samples per point [-]", low=2, step=500, value=self.sc.montecarlo.samples,
-            width=160,
+        self.mc_cancel = Button(label="Cancel", button_type="warning", width=80, disabled=True)
+        self.mc_samples = NumberField(
+            "samples per point [-]", name="mc_samples", width=150,
+            on_commit=self._field_cb("montecarlo", "samples", "samples per point [-]",
+                                     lambda: self.mc_progress),
         )  # fmt: skip
-        self.mc_progress = Div(name="mc_progress", width=420, text="")
+        self.mc_progress = Div(name="mc_progress", width=560, text="", height=40)
         self.mc_src = ColumnDataSource(data={"p": [], "eps": [], "lo": [], "hi": [], "bound": []})
         f = figure(
             name="mc",
             title="Monte Carlo ε̂_p (±1 SE) vs the bound",
-            width=440,
+            width=580,
             height=300,
-            x_axis_label="horizontal distance p [m]",
+            x_axis_label="horizontal distance p",
             y_axis_label="ε_p [m]",
             tools="pan,wheel_zoom,reset,save",
         )
+        f.xaxis.formatter = _ticks_m_km()
         f.line("p", "bound", source=self.mc_src, color="black", legend_label="bound √tr J⁻¹")
         f.scatter("p", "eps", source=self.mc_src, size=7, color="#d35400", legend_label="ε̂_p")
         f.add_layout(Whisker(source=self.mc_src, base="p", lower="lo", upper="hi"))
@@ -313,97 +484,372 @@ class Explorer:
         self.mc_run.on_click(self._on_mc_run)
         self.mc_cancel.on_click(lambda: self.cancel.set())
         self.mc_box = column(
-            Div(text="<b>Monte Carlo (§4.2)</b>"),
-            row(self.mc_samples, self.mc_run, self.mc_cancel),
+            Div(text="<b>Monte Carlo (§4.2)</b>", height=18),
+            row(self.mc_samples.input, column(Div(height=14), row(self.mc_run, self.mc_cancel))),
             self.mc_progress,
             self.mc_fig,
+            width=600,
         )
 
     def _build_files(self) -> None:
-        self.path_in = TextInput(
-            title="scenario file (.toml)", value="explore.toml", width=400, name="scenario_path"
+        root = self.workspace.root if self.workspace is not None else None
+        where = (
+            f"Files are read and written in <code>{root}</code> (names relative to it); a file "
+            "usblkit did not write is never replaced."
+            if root is not None
+            else "This server cannot write files."
         )
-        save = Button(label="Save scenario", width=140, name="save")
-        load = Button(label="Load scenario", width=140)
-        upload = FileInput(accept=".toml", title="or upload a TOML file")
-        self.file_info = Div(name="file_info", width=600)
+        self.path_in = TextInput(
+            title="scenario file (.toml)", value="explore.toml", width=300, name="scenario_path"
+        )
+        save = Button(label="Save scenario", width=130, name="save")
+        load = Button(label="Load", width=70, name="load")
+        upload = FileInput(accept=".toml", title="or upload a TOML file", name="upload")
+        self.origin_lat = NumberField(
+            "origin latitude [°]", name="origin_lat", width=140,
+            on_commit=self._origin_cb("latitude_deg"),
+        )  # fmt: skip
+        self.origin_lon = NumberField(
+            "origin longitude [°]", name="origin_lon", width=140,
+            on_commit=self._origin_cb("longitude_deg"),
+        )  # fmt: skip
+        names = list(EXPORT_FORMATS)
+        self._export_formats = names
+        self.export_fmt = Select(
+            title="export the route as",
+            value=names[0],
+            options=[(n, f"{EXPORT_FORMATS.entry(n).description} "
+                         f"({EXPORT_FORMATS.get(n).suffixes[0]})") for n in names],
+            width=260,
+            name="export_format",
+        )  # fmt: skip
+        self.export_path = TextInput(
+            title="file", value=self._export_name(names[0]), width=180, name="export_path"
+        )
+        self.export_fmt.on_change(
+            "value", lambda _a, _o, n: setattr(self.export_path, "value", self._export_name(n))
+        )
+        export = Button(label="Export route", width=110, name="export")
+        self.file_info = Div(name="file_info", width=580, height=40)
+        self.confirm_text = Div(name="confirm_text", width=360)
+        self.confirm_replace = Button(
+            label="Replace", button_type="danger", width=80, name="confirm_replace"
+        )
+        self.confirm_keep = Button(label="Keep it", width=80, name="confirm_keep")
+        self.confirm_box = row(
+            self.confirm_text, self.confirm_replace, self.confirm_keep, visible=False,
+            name="confirm", styles={"background": "#fff4e5", "padding": "4px",
+                                    "border": "1px solid #c77700"},
+        )  # fmt: skip
         save.on_click(self._on_save)
         load.on_click(self._on_load)
+        export.on_click(self._on_export)
         upload.on_change("value", self._on_upload)
-        self.files_box = row(self.path_in, save, load, upload, self.file_info)
+        self.confirm_replace.on_click(self._on_replace)
+        self.confirm_keep.on_click(self._on_keep)
+        self.files_box = column(
+            Div(text="<b>Files</b>", height=18),
+            Div(text=where, width=580),
+            row(self.path_in, column(Div(height=14), row(save, load))),
+            upload,
+            row(self.origin_lat.input, self.origin_lon.input),
+            row(self.export_fmt, self.export_path, column(Div(height=14), export)),
+            self.confirm_box,
+            self.file_info,
+            width=600,
+        )
 
-    # -- events -----------------------------------------------------------------------------
-    def _error(self, exc: BaseException) -> None:
-        self.status.text = f"<span style='{_ERR}'>{st.error_line(exc)}</span>"
+    def _export_name(self, fmt: str) -> str:
+        return "route" + EXPORT_FORMATS.get(fmt).suffixes[0]
 
-    def _apply(self, edit: Callable[[Scenario], Scenario], *, moved_only: bool = False) -> None:
-        """Apply an edit; on a bad value show the CLI's message and keep the last state."""
-        try:
-            self.sc = edit(self.sc)
-        except ValueError as exc:
-            self._error(exc)
+    # -- the vehicle table --------------------------------------------------------------------
+    def _rebuild_table(self) -> None:
+        """One row per vehicle: position (east/north or latitude/longitude), depth or heading."""
+        sc = self.sc
+        geo = self.coords_in.active == 1 and sc.geodetic_origin is not None
+        if self.coords_in.active == 1 and not geo:
+            self.coords_in.active = 0
             return
-        self.refresh(moved_only=moved_only)
+        a, b = ("latitude [°]", "longitude [°]") if geo else ("east [m]", "north [m]")
+        head = row(
+            *(Div(text=f"<b>{t}</b>", width=w, height=18)
+              for t, w in (("vehicle", 76), (a, 104), (b, 104), ("depth [m]", 72),
+                           ("heading [°]", 72))),
+        )  # fmt: skip
+        rows: list[Any] = [head]
+        self._table_fields = {}
+        self._table_keys = st.vehicle_keys(sc)
+        for key in self._table_keys:
+            label = st.vehicle_label(sc, key)
+            cells: list[Any] = [Div(text=label, width=76, height=30)]
+            cols: tuple[str, ...] = ("lat", "lon") if geo else ("east", "north")
+            cols += ("depth",) if not isinstance(key, str) else ("heading",)
+            for col in cols:
+                name = f"cell-{key}-{col}"
+                f = NumberField(
+                    "", name=name, width=104 if col in ("east", "north", "lat", "lon") else 72,
+                    on_commit=partial(self._on_cell, key, col), digits=10,
+                )  # fmt: skip
+                self._table_fields[(key, col)] = f
+                if col == "heading":
+                    cells.append(Div(text="—", width=72, height=30, styles={"color": "#888"}))
+                cells.append(f.input)
+            if not isinstance(key, str):
+                cells.append(Div(text="", width=72, height=30))
+            rows.append(row(*cells, height=34))
+        self.table.children = rows
+        self.coords_note.text = (
+            "" if sc.geodetic_origin is not None else "<i>lat/lon: set an origin (files)</i>"
+        )
+        self._sync_table()
 
-    def _edit_cb(self, key: str) -> Callable[[str, Any, Any], None]:
-        def cb(_attr: str, _old: Any, new: Any) -> None:
-            if not self._syncing and new is not None:
-                self._apply(lambda sc: st.edit(sc, {key: new}))
+    def _sync_table(self) -> None:
+        sc = self.sc
+        if self._table_keys != st.vehicle_keys(sc):
+            self._rebuild_table()
+            return
+        geo = self.coords_in.active == 1 and sc.geodetic_origin is not None
+        xy = np.array([st.vehicle_xy(sc, k) for k in self._table_keys], dtype=float)
+        latlon = st.vehicle_latlon(sc, xy) if geo else None
+        for i, key in enumerate(self._table_keys):
+            values: dict[str, float] = {}
+            if latlon is not None:
+                values.update(lat=float(latlon[i, 0]), lon=float(latlon[i, 1]))
+            else:
+                values.update(east=float(xy[i, 0]), north=float(xy[i, 1]))
+            if isinstance(key, str):
+                pose = getattr(sc.usv, key)
+                values["heading"] = round(math.degrees(pose.heading), 9)
+            else:
+                values["depth"] = sc.auvs[key].depth
+            for col, v in values.items():
+                field = self._table_fields.get((key, col))
+                if field is not None:
+                    field.show(v)
+
+    def _on_cell(self, key: st.VehicleKey, col: str, text: str) -> None:
+        sc = self.sc
+        label = st.vehicle_label(sc, key)
+        what, section, rule_key, kw = _CELLS[col]
+        field = self._table_fields[(key, col)]
+        try:
+            value = st.parse_field(text, label=f"{label} {what}", section=section, key=rule_key)
+            new = st.set_vehicle(sc, key, **{kw: value})
+            if col in ("east", "north", "lat", "lon"):
+                xy = st.vehicle_xy(new, key)
+                gap = self._pick_gap()
+                near = st.crowding(new, key, xy, gap)
+                if near is not None:
+                    raise st.FieldRefused(
+                        f"{label} {what}: {text.strip()} refused: it would put {label} "
+                        f"{st.fmt_length(near[1])} from {near[0]}; vehicles stay at least "
+                        f"{st.fmt_length(gap)} apart at this zoom (zoom in to place them closer)"
+                    )
+        except ValueError as exc:
+            field.refuse()
+            self.vehicles_msg.text = _span(_ERR, " ".join(str(exc).split()))
+            return
+        self.vehicles_msg.text = ""
+        self._commit(new, f"set {label} {what.split(' [')[0]}")
+        if col in ("east", "north", "lat", "lon") and not self._in_view(st.vehicle_xy(new, key)):
+            self._frame_plan(route=False)
+
+    def _pick_gap(self) -> float:
+        """:data:`PICK_PX` in metres at the plan view's current zoom."""
+        r = self.plan_fig.x_range
+        return PICK_PX * abs(float(r.end) - float(r.start)) / float(self.plan_fig.frame_width)
+
+    def _in_view(self, xy: tuple[float, float]) -> bool:
+        xr, yr = self.plan_fig.x_range, self.plan_fig.y_range
+        return bool(xr.start <= xy[0] <= xr.end and yr.start <= xy[1] <= yr.end)
+
+    # -- edits ----------------------------------------------------------------------------------
+    def _commit(self, new: Scenario, label: str, *, moved: bool = False) -> None:
+        """Make ``new`` the page's state (an undoable edit called ``label``) and redraw."""
+        if self.history.push(new, label):
+            self.sc = new
+        self._history_buttons(f"last edit: {label}")
+        self.refresh(moved=moved)
+
+    def _history_buttons(self, note: str = "") -> None:
+        h = self.history
+        self.undo_btn.disabled, self.redo_btn.disabled = not h.can_undo, not h.can_redo
+        if note:
+            self.history_info.text = f"<span style='color:#555'>{note}</span>"
+
+    def _on_undo(self) -> None:
+        step = self.history.undo()
+        if step is None:
+            self.history_info.text = "<span style='color:#555'>nothing to undo</span>"
+            return
+        self.sc = step.state
+        self._history_buttons(f"undid: {step.label}")
+        self._after_jump()
+
+    def _on_redo(self) -> None:
+        step = self.history.redo()
+        if step is None:
+            self.history_info.text = "<span style='color:#555'>nothing to redo</span>"
+            return
+        self.sc = step.state
+        self._history_buttons(f"redid: {step.label}")
+        self._after_jump()
+
+    def _after_jump(self) -> None:
+        self.refresh()
+        if not all(self._in_view(st.vehicle_xy(self.sc, k)) for k in st.vehicle_keys(self.sc)):
+            self._frame_plan()
+
+    def _on_command(self, _attr: str, _old: Any, new: Any) -> None:
+        command = (new.get("command") or [None])[0]
+        if command == "undo":
+            self._on_undo()
+        elif command == "redo":
+            self._on_redo()
+
+    def _on_move(self, _attr: str, _old: Any, new: Any) -> None:
+        """A vehicle dropped at (x, y): snapped apart from any vehicle it would hide."""
+        if not new.get("key"):
+            return
+        raw = str(new["key"][0])
+        key: st.VehicleKey = raw if raw in ("start", "goal") else int(raw)
+        xy = (float(new["x"][0]), float(new["y"][0]))
+        gap = float(new["gap"][0])
+        sc = self.sc
+        label = st.vehicle_label(sc, key)
+        try:
+            near = st.crowding(sc, key, xy, gap)
+            if near is not None:
+                xy = st.snap_apart(sc, key, xy, gap)
+            moved = st.move_vehicle(sc, key, xy)
+        except ValueError as exc:
+            self.plan_msg.text = _span(_ERR, f"{label} not moved: {' '.join(str(exc).split())}")
+            self._sync_vehicles()  # back to where the state has it
+            return
+        self.plan_msg.text = (
+            _span(
+                _WARN,
+                f"{label} was dropped onto {near[0]}: moved beside it (vehicles cannot be stacked)",
+            )  # fmt: skip
+            if near is not None
+            else ""
+        )
+        self._commit(moved, f"move {label}", moved=True)
+
+    def _field_cb(
+        self,
+        section: str,
+        key: str,
+        label: str,
+        message: Callable[[], Div],
+        *,
+        optional: bool = False,
+    ) -> Callable[[str], None]:
+        def cb(text: str) -> None:
+            field = self._field_of(section, key)
+            try:
+                value = st.parse_field(
+                    text, label=label, section=section, key=key, optional=optional
+                )
+                if value is None:
+                    new = st.edit(self.sc, {}, remove=[f"{section}.{key}"])
+                else:
+                    new = st.edit(self.sc, {f"{section}.{key}": value})
+            except ValueError as exc:
+                if field is not None:
+                    field.refuse()
+                message().text = _span(_ERR, " ".join(str(exc).split()))
+                return
+            if field is not None:
+                field.accept()
+            message().text = ""
+            self._commit(new, f"set {label.split(' [')[0]}")
 
         return cb
 
-    def _on_heading(self, name: str, _attr: str, _old: Any, new: Any) -> None:
-        if not self._syncing and new is not None:
-            self._apply(lambda sc: st.set_pose_heading(sc, name, float(new)))
+    def _field_of(self, section: str, key: str) -> NumberField | None:
+        return {
+            ("usv", "turning_radius_m"): self.turning,
+            ("formation", "m"): self.m_in,
+            ("formation", "azimuth_step_deg"): self.step_in,
+            ("formation", "depth_m"): self.depth_in,
+            ("formation", "horizontal_distance_m"): self.dist_in,
+            ("montecarlo", "samples"): self.mc_samples,
+        }.get((section, key))
 
-    def _on_formation(self) -> None:
+    def _slider_cb(self, key: str, label: str) -> Callable[[str, Any, Any], None]:
+        def cb(_attr: str, _old: Any, new: Any) -> None:
+            if self._syncing or new is None:
+                return
+            try:
+                sc = st.edit(self.sc, {key: new})
+            except ValueError as exc:
+                self.link_msg.text = _span(_ERR, st.error_line(exc))
+                self._sync_widgets()
+                return
+            self.link_msg.text = ""
+            self._commit(sc, f"set {label.split(' [')[0]}")
+
+        return cb
+
+    def _origin_cb(self, key: str) -> Callable[[str], None]:
+        label = {"latitude_deg": "origin latitude [°]", "longitude_deg": "origin longitude [°]"}[
+            key
+        ]
+
+        def cb(text: str) -> None:
+            field = self.origin_lat if key == "latitude_deg" else self.origin_lon
+            other = self.origin_lon if key == "latitude_deg" else self.origin_lat
+            try:
+                value = st.parse_field(text, label=label, section="origin", key=key, optional=True)
+            except ValueError as exc:
+                field.refuse()
+                self.file_info.text = _span(_ERR, " ".join(str(exc).split()))
+                return
+            self._origin_typed[key] = value
+            o = self.sc.origin
+            lat = self._origin_typed.get("latitude_deg", _deg(o.latitude))
+            lon = self._origin_typed.get("longitude_deg", _deg(o.longitude))
+            field.accept()
+            if (lat is None) != (lon is None):  # wait for the other coordinate
+                self.file_info.text = _span(_WARN, f"{label} noted: give the other one too")
+                return
+            try:
+                new = st.set_origin(self.sc, lat, lon)
+            except ValueError as exc:
+                field.refuse()
+                self.file_info.text = _span(_ERR, " ".join(str(exc).split()))
+                return
+            self._origin_typed.clear()
+            other.accept()
+            self.file_info.text = ""
+            self._commit(new, "set the origin")
+
+        return cb
+
+    def _on_mode(self, _attr: str, _old: Any, new: Any) -> None:
         if self._syncing:
             return
-        step = self.step_in.value
-        self._apply(
-            lambda sc: st.set_formation(
-                sc,
-                m=int(self.m_in.value if self.m_in.value is not None else 0),
-                azimuth_step_deg=None if step in (None, 0) else float(step),
-                depth_m=float(self.depth_in.value if self.depth_in.value is not None else -1),
-                horizontal_distance_m=float(
-                    self.dist_in.value if self.dist_in.value is not None else -1
-                ),
-            )
-        )
-
-    def _on_drag(self, _attr: str, _old: Any, _new: Any) -> None:
-        if self._syncing:
-            return
-        auv = np.column_stack([self.auv_src.data["x"], self.auv_src.data["y"]])
-        u = self.usv_src.data
-        self._apply(
-            lambda sc: st.move_vehicles(
-                sc,
-                auv_xy=auv,
-                start_xy=(float(u["x"][0]), float(u["y"][0])),
-                goal_xy=(float(u["x"][1]), float(u["y"][1])),
-            ),
-            moved_only=True,
-        )
+        mode = ["avoid", "touch"][int(new)]
+        self._commit(st.edit(self.sc, {"planner.mode": mode}), f"planner mode {mode}")
 
     # -- recompute and redraw ----------------------------------------------------------------
-    def refresh(self, *, moved_only: bool = False) -> None:
-        """Re-plan and re-map in the worker thread, then redraw the cheap panels.
+    def refresh(self, *, moved: bool = False, map_only: bool = False) -> None:
+        """Redraw what the inputs give at once, re-plan and re-map in the worker thread.
 
-        ``moved_only`` (a drag): the formation and link panels do not depend on positions and
-        the browser already shows the dragged points, so only the USV heading ticks follow. The
-        "planning…" note appears only when a plan takes longer than :data:`PLANNING_NOTE_MS`:
-        each text change re-lays out the page in the browser, which a fast re-plan should not
-        pay for twice.
+        ``moved`` (a drag): the formation and link panels do not depend on positions, so only
+        the vehicles, circles, flags and the table follow. The "planning…" note appears only
+        when a plan takes longer than :data:`PLANNING_NOTE_MS` (each text change re-lays out
+        the page in the browser, which a fast re-plan should not pay for twice).
         """
-        self.worker.submit(self.sc)
+        self.worker.submit((self.sc, map_only))
+        if map_only:
+            return
         self._plan_token += 1
         token = self._plan_token
         self.doc.add_timeout_callback(lambda: self._planning_note(token), PLANNING_NOTE_MS)
-        self.status.text = f"<span style='{_OK}'>ok</span>"
-        if moved_only:
-            self._sync_usv()
+        self._draw_inputs()
+        if moved:
             return
         self._sync_widgets()
         self._draw_formation()
@@ -411,114 +857,177 @@ class Explorer:
 
     def _planning_note(self, token: int) -> None:
         if token == self._plan_token and self._shown_token != token:
-            self.route_info.text = "<i>planning…</i>"
+            self.route_info.text = "<i>planning… (the route drawn dashed is the previous one)</i>"
+            self.route_line.glyph.line_dash = "dashed"
+            self.route_line.glyph.line_alpha = 0.5
 
-    def _compute(self, sc: Scenario, cancel: threading.Event) -> None:
+    def _draw_inputs(self) -> None:
+        """Vehicles, circles, r_c, the out-of-range flags and the table: from the inputs."""
+        sc = self.sc
+        self._sync_vehicles()
+        try:
+            c = st.circles_view(sc)
+            self.circ_src.data = {"x": c.centres[:, 0], "y": c.centres[:, 1], "r": c.radii}
+        except ValueError:
+            self.circ_src.data = {"x": [], "y": [], "r": []}
+        rc = st.detection_range(sc)
+        s = sc.usv.start
+        self.rc_src.data = (
+            {"x": [s.x], "y": [s.y], "r": [rc]} if s is not None else {"x": [], "y": [], "r": []}
+        )
+        self._flags = st.range_flags(sc)
+        self.flag_src.data = {
+            "x": [sc.auvs[f.auv].x for f in self._flags],
+            "y": [sc.auvs[f.auv].y for f in self._flags],
+        }
+        self._sync_table()
+        self._render_status()
+
+    def _render_status(self) -> None:
+        errors = [m for m in (self._errors.get("plan"), self._errors.get("map")) if m]
+        if errors:
+            self.status.text = "<br>".join(_span(_ERR, m) for m in errors)
+            return
+        warning = st.range_message(self.sc, self._flags)
+        self.status.text = (
+            _span(_WARN, "warning: " + warning, "status-warning") if warning else _span(_OK, "ok")
+        )
+
+    def _compute(self, request: tuple[Scenario, bool], cancel: threading.Event) -> None:
         """Plan, show the route at once (the drag budget), then the map (its own budget)."""
+        sc, map_only = request
+        plan: st.PlanView | Exception | None = None
+        if not map_only:
+            try:
+                # m >= 6: a process that Cancel (or the next edit) terminates; else this thread
+                heavy = len(sc.auvs) >= HEAVY_PLAN
+                plan = st.plan_in_process(sc, cancel) if heavy else st.plan_view(sc)
+            except st.Cancelled:
+                if self.worker.cancel is cancel:  # the Cancel button, not a newer edit
+                    self.doc.add_next_tick_callback(self._plan_cancelled)
+                return
+            except (ValueError, RuntimeError) as exc:
+                plan = exc
+            self.doc.add_next_tick_callback(partial(self._show_plan, sc, plan))
+            if cancel.is_set():  # a newer edit is waiting: its map supersedes this one
+                return
         try:
-            # m >= 6: a process that Cancel (or the next edit) terminates; else this thread
-            heavy = len(sc.auvs) >= HEAVY_PLAN
-            plan: st.PlanView | Exception = (
-                st.plan_in_process(sc, cancel) if heavy else st.plan_view(sc)
+            cx, cy, half = st.map_extent(sc, st.MAP_EXTENTS[self.extent_in.active])
+            umap: st.UsvMap | Exception = st.usv_map(
+                sc, n_points=self.map_points, half_width=half, centre=(cx, cy)
             )
-        except st.Cancelled:
-            if self.worker.cancel is cancel:  # the Cancel button, not a newer edit
-                self.doc.add_next_tick_callback(self._plan_cancelled)
-            return
-        except (ValueError, RuntimeError) as exc:
-            plan = exc
-        self.doc.add_next_tick_callback(partial(self._show_plan, sc, plan))
-        if cancel.is_set():  # a newer edit is waiting: its map supersedes this one
-            return
-        try:
-            umap: st.UsvMap | Exception = st.usv_map(sc, n_points=self.map_points)
         except ValueError as exc:
             umap = exc
         # one frame after the route: the browser draws the route before it re-colours the map
         later = partial(self.doc.add_timeout_callback, partial(self._show_map, sc, plan, umap))
-        self.doc.add_next_tick_callback(partial(later, MAP_AFTER_ROUTE_MS))
+        self.doc.add_next_tick_callback(partial(later, 0 if map_only else MAP_AFTER_ROUTE_MS))
 
     def _show_plan(self, sc: Scenario, plan: st.PlanView | Exception) -> None:
         if sc is not self.sc:
             return  # superseded by a newer edit; its own result follows
         self._shown_token = self._plan_token
+        self.route_line.glyph.line_dash = "solid"
+        self.route_line.glyph.line_alpha = 1.0
         if isinstance(plan, Exception):
-            self._error(plan)
+            self._plan = None
+            self._errors["plan"] = st.plan_message(sc, plan)
             self.route_src.data = {"x": [], "y": []}
-            self.route_info.text = "route length: n/a (see the error above)"
+            self.route_info.text = "no route for these inputs: see the message at the top"
         else:
+            self._plan = (sc, plan)
+            self._errors.pop("plan", None)
             self._draw_plan(plan)
+        self._render_status()
 
     def _show_map(
-        self, sc: Scenario, plan: st.PlanView | Exception, umap: st.UsvMap | Exception
+        self, sc: Scenario, plan: st.PlanView | Exception | None, umap: st.UsvMap | Exception
     ) -> None:
         if sc is not self.sc:
             return
         if isinstance(umap, Exception):
-            self._error(umap)
+            self._map = None
+            self._errors["map"] = "usblkit: error: the bound map: " + " ".join(str(umap).split())
+            for src in (self.map_src, self.map_mask):
+                src.data = {"image": [], "x": [], "y": [], "dw": [], "dh": []}
+            self.map_info.text = "no map for these inputs: see the message at the top"
         else:
+            self._errors.pop("map", None)
             self._map = umap
             self._draw_map()
-        t_plan = "" if isinstance(plan, Exception) else f"plan {plan.elapsed_ms:.0f} ms"
+        self._render_status()
+        t_plan = f"plan {plan.elapsed_ms:.0f} ms" if isinstance(plan, st.PlanView) else ""
         t_map = "" if isinstance(umap, Exception) else f"map {umap.elapsed_ms:.0f} ms"
-        self.timing.text = f"model time: {t_plan}  {t_map}"
+        if t_plan or t_map:
+            self.timing.text = f"model time: {t_plan}  {t_map}"
 
     def _plan_cancelled(self) -> None:
-        self.route_info.text = "planning cancelled: edit to re-plan"
+        self.route_src.data = {"x": [], "y": []}
+        self._plan = None
+        self.route_info.text = "planning cancelled: no route drawn; edit to re-plan"
 
-    def _sync_usv(self) -> None:
-        """The USV start/goal points and their heading ticks (1.5 r_s long) from the state."""
+    def _sync_vehicles(self) -> None:
+        """The AUV and USV points, heading ticks (1.5 r_s long) and labels from the state.
+
+        Sent even when unchanged (``rev``): a drag the state refused must snap back.
+        """
         sc = self.sc
-        poses = [p for p in (sc.usv.start, sc.usv.goal) if p is not None]
-        self._syncing, syncing = True, self._syncing
-        try:
-            self.usv_src.data = {
-                "x": [p.x for p in poses],
-                "y": [p.y for p in poses],
-                "label": ["start", "goal"][: len(poses)],
-                "hx": [p.x + 1.5 * sc.usv.turning_radius * math.cos(p.heading) for p in poses],
-                "hy": [p.y + 1.5 * sc.usv.turning_radius * math.sin(p.heading) for p in poses],
-            }
-        finally:
-            self._syncing = syncing
+        self._rev += 1
+        poses = [(k, getattr(sc.usv, k)) for k in ("start", "goal") if getattr(sc.usv, k)]
+        r = 1.5 * sc.usv.turning_radius
+        labels = [
+            f"{st.auv_label(sc, k)} · z {st.fmt_length(a.depth)}" for k, a in enumerate(sc.auvs)
+        ]
+        self.auv_src.data = {
+            "x": [a.x for a in sc.auvs],
+            "y": [a.y for a in sc.auvs],
+            "key": [str(k) for k in range(len(sc.auvs))],
+            "label": labels,
+            "lx": [a.x for a in sc.auvs],
+            "ly": [a.y for a in sc.auvs],
+            "rev": [self._rev] * len(sc.auvs),
+        }
+        self.usv_src.data = {
+            "x": [p.x for _, p in poses],
+            "y": [p.y for _, p in poses],
+            "key": [k for k, _ in poses],
+            "label": [k for k, _ in poses],
+            "hx": [p.x + r * math.cos(p.heading) for _, p in poses],
+            "hy": [p.y + r * math.sin(p.heading) for _, p in poses],
+            "rev": [self._rev] * len(poses),
+        }
 
     def _sync_widgets(self) -> None:
         """Put the state's values into the widgets (without re-triggering the edits)."""
         sc = self.sc
         self._syncing = True
         try:
-            self.auv_src.data = {
-                "x": [a.x for a in sc.auvs],
-                "y": [a.y for a in sc.auvs],
-                "name": [a.name or f"AUV {i + 1}" for i, a in enumerate(sc.auvs)],
-            }
-            self._sync_usv()
-            if sc.usv.start is not None:
-                self.start_heading.value = round(math.degrees(sc.usv.start.heading), 6)
-            if sc.usv.goal is not None:
-                self.goal_heading.value = round(math.degrees(sc.usv.goal.heading), 6)
-            self.turning.value = sc.usv.turning_radius
+            self.turning.show(sc.usv.turning_radius)
+            self.mode_in.active = ["avoid", "touch"].index(sc.planner.mode)
             for key, w in self.sliders.items():
                 section, name = key.split(".")
                 w.value = min(max(float(sc.data[section][name]), w.start), w.end)
             f = sc.formation
-            self.m_in.value, self.depth_in.value = f.m, f.depth
-            self.dist_in.value = f.horizontal_distance
-            self.step_in.value = None if f.azimuth_step is None else math.degrees(f.azimuth_step)
-            self.mc_samples.value = sc.montecarlo.samples
+            self.m_in.show(f.m)
+            self.depth_in.show(f.depth)
+            self.dist_in.show(f.horizontal_distance)
+            self.step_in.show(None if f.azimuth_step is None else math.degrees(f.azimuth_step))
+            self.mc_samples.show(sc.montecarlo.samples)
+            self.origin_lat.show(_deg(sc.origin.latitude))
+            self.origin_lon.show(_deg(sc.origin.longitude))
         finally:
             self._syncing = False
 
     def _draw_plan(self, plan: st.PlanView) -> None:
         self.route_src.data = {"x": plan.route_x, "y": plan.route_y}
         self.circ_src.data = {"x": plan.centres[:, 0], "y": plan.centres[:, 1], "r": plan.radii}
-        self.rc_src.data = {"x": [plan.start[0]], "y": [plan.start[1]], "r": [plan.detection_range]}
-        names = [a.name or f"AUV {i + 1}" for i, a in enumerate(self.sc.auvs)]
-        radii = ", ".join(f"{names[k]}: {plan.radii[k]:.3g} m" for k in range(len(names)))
+        sc = self.sc
+        names = [st.auv_label(sc, k) for k in range(len(sc.auvs))]
+        radii = ", ".join(f"{names[k]} {st.fmt_length(plan.radii[k])}" for k in plan.order)
         self.route_info.text = (
-            f"route length: <b id='route-length'>{plan.length:.3f} m</b> · order "
-            f"{' → '.join(names[k] for k in plan.order)} · r_k {radii} · r_m = "
-            f"{plan.r_m:.3g} m ({self.sc.planner.r_m_policy}) · r_c = {plan.detection_range:.1f} m"
+            f"route length: <b id='route-length'>{st.fmt_length(plan.length, 7)}</b> · order "
+            f"{' → '.join(names[k] for k in plan.order)}<br>circles r_k: {radii} · r_m = "
+            f"{st.fmt_length(plan.r_m)} ({sc.planner.r_m_policy}) · r_c = "
+            f"{st.fmt_length(plan.detection_range)}"
         )
 
     def _draw_map(self) -> None:
@@ -529,65 +1038,94 @@ class Explorer:
         img = np.log10(m.point_error) if eps else m.lg_det
         self.colorbar.title = "lg ε_p [lg m]" if eps else "lg det J_m [lg(1/m⁴)]"
         dx, dy = m.x[1] - m.x[0], m.y[1] - m.y[0]
-        self.map_src.data = {
-            "image": [img],
+        frame = {
             "x": [m.x[0] - dx / 2],
             "y": [m.y[0] - dy / 2],
             "dw": [m.x[-1] - m.x[0] + dx],
             "dh": [m.y[-1] - m.y[0] + dy],
         }
+        self.map_src.data = {"image": [img], **frame}
+        mask = np.zeros(m.out_of_range.shape, dtype=np.uint32)
+        mask[m.out_of_range] = 0x99000000 | 0x202020  # grey at 60 % (ABGR, little-endian)
+        self.map_mask.data = {"image": [mask], **frame}
         finite = img[np.isfinite(img)]
         if finite.size:
-            self.mapper.low, self.mapper.high = float(finite.min()), float(finite.max())
+            lo, hi = float(finite.min()), float(finite.max())
+            self.mapper.low, self.mapper.high = lo, hi if hi > lo else lo + 1e-12
         self.map_usv.data = {"x": [m.usv_xy[0]], "y": [m.usv_xy[1]]}
-        self.map_auv.data = {"x": [a.x for a in self.sc.auvs], "y": [a.y for a in self.sc.auvs]}
-        self.map_info.text = (
-            f"at the USV ({m.usv_xy[0]:.1f} m, {m.usv_xy[1]:.1f} m): lg det J_m = "
-            f"{m.usv_lg_det:.4f} lg(1/m⁴), ε_p = {_fmt(m.usv_point_error, 'm')} "
-            f"({m.x.size}×{m.y.size} grid, σ model {self.sc.usbl.sigma_model!r})"
+        extent = (float(m.x.mean()), float(m.y.mean()), float(m.x[-1] - m.x[0]) / 2)
+        if extent != self._map_extent:
+            self._map_extent = extent
+            self._fit_map()
+        shaded = (
+            f" · grey: some AUV beyond r_c ({100 * m.out_of_range.mean():.0f} % of the map)"
+            if m.out_of_range.any()
+            else ""
         )
+        self.map_info.text = (
+            f"at the USV start ({st.fmt_length(m.usv_xy[0])}, {st.fmt_length(m.usv_xy[1])}): "
+            f"lg det J_m = {m.usv_lg_det:.4f} lg(1/m⁴), ε_p = {st.fmt_length(m.usv_point_error)}"
+            f"<br>{m.x.size}×{m.y.size} grid over ±{st.fmt_length(extent[2])}, σ model "
+            f"{self.sc.usbl.sigma_model!r}{shaded}"
+        )
+
+    def _fit_map(self) -> None:
+        m = self._map
+        if m is None:
+            return
+        half = 0.5 * float(m.x[-1] - m.x[0]) * 1.02
+        cx, cy = float(m.x.mean()), float(m.y.mean())
+        for rng, c in ((self.map_fig.x_range, cx), (self.map_fig.y_range, cy)):
+            rng.start, rng.end = rng.reset_start, rng.reset_end = c - half, c + half
+
+    def _frame_plan(self, route: bool = False) -> None:
+        """Equal-aspect plan ranges around the vehicles (and the route): "Fit plan"."""
+        route_xy = None
+        if route and self._plan is not None and self._plan[0] is self.sc:
+            p = self._plan[1]
+            route_xy = np.column_stack([p.route_x, p.route_y])
+        cx, cy, half = st.plan_frame(self.sc, route_xy)
+        for rng, c in ((self.plan_fig.x_range, cx), (self.plan_fig.y_range, cy)):
+            rng.start, rng.end = rng.reset_start, rng.reset_end = c - half, c + half
 
     def _draw_formation(self) -> None:
         try:
             v = st.formation_view(self.sc)
         except ValueError as exc:
-            self.formation_info.text = f"<span style='{_ERR}'>{st.error_line(exc)}</span>"
+            self.formation_info.text = _span(_ERR, st.error_line(exc))
             return
         c, o = v.current, v.optimum
         bearings = ", ".join(f"{d:.1f}°" for d in np.degrees(c.azimuths))
         self.formation_info.text = (
-            f"ring at (p = {c.horizontal_distance:g} m, z = {c.depth:g} m)<br>"
-            f"bearings: {bearings}<br>spread F = {c.spread:.4f} [-] (max m²/4 = "
+            f"ring at p = {st.fmt_length(c.horizontal_distance)}, z = {st.fmt_length(c.depth)}"
+            f"<br>bearings: {bearings}<br>spread F = {c.spread:.4f} [-] (max m²/4 = "
             f"{c.spread_max:g})<br>det J_m = {c.determinant:.4g} 1/m⁴ · lg det J_m = "
-            f"{c.lg_det:.4f}<br>ε_p = <b>{_fmt(c.point_error_bound, 'm')}</b><br>optimum "
-            f"(bearings k·180°/m): F = {o.spread:.4f}, ε_p = {_fmt(o.point_error_bound, 'm')}"
+            f"{c.lg_det:.4f}<br>ε_p = <b>{st.fmt_length(c.point_error_bound)}</b><br>optimum "
+            f"(bearings k·180°/m): F = {o.spread:.4f}, ε_p = "
+            f"{st.fmt_length(o.point_error_bound)}"
         )
 
     def _draw_link(self) -> None:
         v = st.link_view(self.sc)
         s = v.summary
-        sigma = (
-            f"{v.phase_noise:.4g} rad"
-            if v.phase_noise is not None
-            else f"n/a ({v.phase_noise_message})"
+        used = self.sc.usbl
+        sigma_used = (
+            f"{used.phase_noise:.4g} rad (constant, [usbl].sigma_model)"
+            if used.sigma_model != "snr"
+            else "from the SNR at each USV position ([usbl].sigma_model = 'snr')"
         )
         self.link_info.text = (
-            f"r_c = <b><span id='rc'>{s['detection_range_m']:.1f}</span> m</b><br>NL = "
-            f"{s['noise_level_db']:.2f} dB re 1 µPa²/Hz (in band: "
-            f"{s['noise_level_in_band_db']:.2f} dB)<br>α = {s['absorption_db_per_km']:.4f} dB/km"
-            f"<br>SNR at S = {v.slant_range:.1f} m: {v.snr_db:.1f} dB<br>σ_φ from SNR "
-            f"(N = {self.sc.usbl.snr_samples}): {sigma}"
+            f"r_c = <b><span id='rc'>{s['detection_range_m']:.1f}</span> m</b> "
+            f"({st.fmt_length(s['detection_range_m'])})<br>NL = {s['noise_level_db']:.2f} dB "
+            f"re 1 µPa²/Hz (in band: {s['noise_level_in_band_db']:.2f} dB)<br>α = "
+            f"{s['absorption_db_per_km']:.4f} dB/km<br>SNR at S = {st.fmt_length(v.slant_range)}:"
+            f" {v.snr_db:.1f} dB<br>σ_φ from that SNR (N = {used.snr_samples}): "
+            f"{v.phase_noise_note}<br>σ_φ used by the maps: {sigma_used}"
         )
 
     # -- Monte Carlo --------------------------------------------------------------------------
     def _on_mc_run(self) -> None:
-        samples = self.mc_samples.value
-        try:
-            sc = st.edit(self.sc, {"montecarlo.samples": int(samples or 0)})
-        except ValueError as exc:
-            self._error(exc)
-            return
-        self.sc = sc
+        sc = self.sc
         self.cancel.clear()
         self.mc_run.disabled, self.mc_cancel.disabled = True, False
         self.mc_progress.text = "starting…"
@@ -618,8 +1156,7 @@ class Explorer:
             self.mc_progress.text = "cancelled"
             return
         if isinstance(result, BaseException):
-            self._error(result)
-            self.mc_progress.text = "failed (see the error above)"
+            self.mc_progress.text = _span(_ERR, st.error_line(result))
             return
         r = result
         self.mc_src.data = {
@@ -630,37 +1167,132 @@ class Explorer:
             "bound": r.bound,
         }
         self.mc_fig.title.text = (
-            f"m = {r.m}, z = {r.depth:g} m, {r.estimator}, {r.samples} samples/point"
+            f"m = {r.m}, z = {st.fmt_length(r.depth)}, {r.estimator}, {r.samples} samples/point"
         )
         self.mc_progress.text = (
             f"done in {r.elapsed_ms / 1e3:.2f} s; {r.n_failed} failed samples dropped"
         )
 
     # -- files ----------------------------------------------------------------------------------
-    def _on_save(self) -> None:
-        try:
-            path = st.save_state(self.sc, self.path_in.value)
-        except (ValueError, OSError) as exc:
-            self._error(exc)
+    def _file_error(self, exc: BaseException) -> None:
+        self.file_info.text = _span(_ERR, st.error_line(exc), "file-error")
+
+    def _offer_write(self, path: Path, text: str, what: str) -> None:
+        """Write ``text`` to ``path``, asking first if it replaces a file usblkit wrote."""
+        ws = self.workspace
+        if ws is None:
+            self._file_error(ValueError("this server cannot write files"))
             return
-        self.file_info.text = f"saved <span id='saved-path'>{path}</span>"
+        try:
+            exists = ws.exists_as_ours(path)
+        except ValueError as exc:
+            self._file_error(exc)
+            return
+        if exists:
+            self._pending_write = (path, text, what)
+            self.confirm_text.text = (
+                f"<b>{path.name}</b> exists (usblkit wrote it, unchanged since). Replace it "
+                f"with the current {what}?"
+            )
+            self.confirm_box.visible = True
+            self.file_info.text = _span(_WARN, f"waiting: replace {path}?")
+            return
+        self._write(path, text, what)
+
+    def _write(self, path: Path, text: str, what: str) -> None:
+        assert self.workspace is not None
+        try:
+            self.workspace.write(path, text)
+        except ValueError as exc:  # OSError too: ValueError is what the sink raises
+            self._file_error(exc)
+            return
+        except OSError as exc:
+            self._file_error(ValueError(f"{path}: {exc.strerror or exc}"))
+            return
+        self.file_info.text = _span(_OK, f"saved {what} <span id='saved-path'>{path}</span>")
+
+    def _on_replace(self) -> None:
+        pending, self._pending_write = self._pending_write, None
+        self.confirm_box.visible = False
+        if pending is not None:
+            self._write(*pending)
+
+    def _on_keep(self) -> None:
+        pending, self._pending_write = self._pending_write, None
+        self.confirm_box.visible = False
+        if pending is not None:
+            self.file_info.text = _span(_OK, f"kept {pending[0]} as it was; nothing written")
+
+    def _resolve(self, typed: str, suffixes: tuple[str, ...], what: str) -> Path | None:
+        if self.workspace is None:
+            self._file_error(ValueError("this server cannot read or write files"))
+            return None
+        try:
+            return self.workspace.resolve(typed, suffixes=suffixes, what=what)
+        except ValueError as exc:
+            self._file_error(exc)
+            return None
+
+    def _on_save(self) -> None:
+        path = self._resolve(self.path_in.value, (".toml",), "scenario file")
+        if path is None:
+            return
+        try:
+            text = st.scenario_toml(self.sc)
+        except ValueError as exc:
+            self._file_error(ValueError(f"not saved: {exc}"))
+            return
+        self._offer_write(path, text, "scenario")
+
+    def _on_export(self) -> None:
+        fmt = self.export_fmt.value
+        suffixes = tuple(EXPORT_FORMATS.get(fmt).suffixes)
+        path = self._resolve(self.export_path.value, suffixes, "route file")
+        if path is None:
+            return
+        sc = self.sc
+        try:
+            plan = self._plan[1] if self._plan is not None and self._plan[0] is sc else None
+            if plan is None:
+                plan = st.plan_view(sc)  # the route of the current inputs, now
+            text = st.route_export_text(sc, plan, fmt)
+        except ValueError as exc:
+            message = st.plan_message(sc, exc)
+            self._file_error(
+                ValueError("not exported: " + message.removeprefix("usblkit: error: "))
+            )
+            return
+        self._offer_write(path, text, f"route ({EXPORT_FORMATS.entry(fmt).description})")
 
     def _on_load(self) -> None:
+        typed = self.path_in.value.strip()
+        from usblkit.scenario import list_presets
+
         try:
-            self.sc = st.load_state(self.path_in.value)
+            if typed in list_presets():
+                sc = st.load_state(typed)
+            else:
+                path = self._resolve(typed, (".toml",), "scenario file")
+                if path is None:
+                    return
+                sc = st.load_state(path)
         except (ValueError, OSError) as exc:
-            self._error(exc)
+            self._file_error(exc)
             return
-        self.file_info.text = f"loaded {self.path_in.value}"
+        self.file_info.text = _span(_OK, f"loaded {typed}")
+        self._commit(sc, f"load {typed}")
         self._frame_plan()
-        self.refresh()
 
     def _on_upload(self, _attr: str, _old: Any, new: str) -> None:
         try:
-            self.sc = st.load_state(text=base64.b64decode(new).decode("utf-8"))
+            sc = st.load_state(text=base64.b64decode(new).decode("utf-8"))
         except (ValueError, UnicodeDecodeError) as exc:
-            self._error(exc)
+            self._file_error(exc)
             return
-        self.file_info.text = "loaded the uploaded file"
+        self.file_info.text = _span(_OK, "loaded the uploaded file")
+        self._commit(sc, "upload a scenario")
         self._frame_plan()
-        self.refresh()
+
+
+def _deg(rad: float | None) -> float | None:
+    return None if rad is None else math.degrees(rad)

@@ -83,7 +83,13 @@ from __future__ import annotations
 
 import math
 
-from usblkit.planning.geometry import circle_radii, contact_poses, leg_clearance, leg_lengths
+from usblkit.planning.geometry import (
+    PlanningError,
+    circle_radii,
+    contact_poses,
+    leg_clearance,
+    leg_lengths,
+)
 from usblkit.planning.planner import PlannerOptions, PlanningProblem, plan_route
 from usblkit.planning.route import Route
 from usblkit.planning.tangent import TangentPath, tangent_path
@@ -91,6 +97,7 @@ from usblkit.planning.tangent import TangentPath, tangent_path
 __all__ = [
     "PAPER_EXAMPLE",
     "PlannerOptions",
+    "PlanningError",
     "PlanningProblem",
     "Route",
     "TangentPath",

@@ -18,6 +18,7 @@ from usblkit._validation import check_nonnegative, check_positive
 
 __all__ = [
     "TWO_PI",
+    "PlanningError",
     "circle_radii",
     "contact_poses",
     "distance",
@@ -31,6 +32,34 @@ TWO_PI = 2.0 * math.pi
 _SIGN = {"L": 1, "S": 0, "R": -1}
 # (6, 3) turn sign of each segment of each word: +1 left (CCW), 0 straight, -1 right (CW).
 _WORD_TURNS = np.array([[_SIGN[c] for c in w] for w in dubins.WORDS], dtype=np.int8)
+
+
+class PlanningError(ValueError):
+    """No route exists for these inputs (a ``ValueError`` whose message says why).
+
+    The attributes say it without parsing the message, for callers that word it for their own
+    users (the explorer names the AUV and its controls):
+
+    Attributes
+    ----------
+    kind : str
+        ``"inside"`` (``pose`` lies inside ``circle``, avoid mode), ``"enclosed"`` (``circle``
+        lies entirely inside other circles), ``"blocked-end"`` (no leg leaves ``pose`` "start"
+        or reaches ``pose`` "goal" without entering a circle), ``"blocked"`` (no route touches
+        every circle without entering one), ``"refined-infeasible"``.
+    circle : int or None
+        Index of the circle concerned (0-based, the order of the ``circles`` argument).
+    pose : {"start", "goal"} or None
+        The end concerned.
+    """
+
+    def __init__(
+        self, message: str, *, kind: str, circle: int | None = None, pose: str | None = None
+    ) -> None:
+        super().__init__(message)
+        self.kind = kind
+        self.circle = circle
+        self.pose = pose
 
 
 def distance(dx: FloatArray, dy: FloatArray) -> FloatArray:

@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 
 from usblkit._types import FloatArray
-from usblkit.planning.geometry import TWO_PI, contact_poses, leg_lengths
+from usblkit.planning.geometry import TWO_PI, PlanningError, contact_poses, leg_lengths
 
 __all__ = ["Graph", "SearchProblem", "build_graph", "subset_tables"]
 
@@ -110,10 +110,12 @@ def _layer(pb: SearchProblem, k: int, base: FloatArray, with_bounds: bool) -> _L
         gap[:, k] = 0.0
         keep = np.all(gap >= -tol, axis=1)
         if not keep.any():
-            raise ValueError(
+            raise PlanningError(
                 f"circle {k} (centre ({centres[k, 0]:g}, {centres[k, 1]:g}), radius "
                 f"{radii[k]:g} m) lies entirely inside other circles: no contact point "
-                f"avoids them"
+                f"avoids them",
+                kind="enclosed",
+                circle=k,
             )
         th, dr, poses = th[keep], dr[keep], poses[keep]
     kw = pb.leg_kwargs()

@@ -17,7 +17,7 @@ import numpy as np
 from usblkit import budget
 from usblkit._types import ArrayLike, FloatArray
 from usblkit._validation import as_float_array, check_last_axis, check_positive
-from usblkit.planning.geometry import TWO_PI, circle_radii, wrap_angle
+from usblkit.planning.geometry import TWO_PI, PlanningError, circle_radii, wrap_angle
 from usblkit.planning.graph import Graph, SearchProblem, build_graph
 from usblkit.planning.refine import refine_angles
 from usblkit.planning.route import Route, RoutePlan, build_route, verify_route
@@ -237,10 +237,13 @@ def _check_outside(
     gap = np.hypot(p[0] - centres[:, 0], p[1] - centres[:, 1]) - radii
     if np.any(gap < -tol):
         k = int(np.argmin(gap))
-        raise ValueError(
+        raise PlanningError(
             f"{name} ({p[0]:g}, {p[1]:g}) lies inside circle {k} (centre "
             f"({centres[k, 0]:g}, {centres[k, 1]:g}), radius {radii[k]:g} m) in avoid "
-            f"mode; move it outside or use mode='touch'"
+            f"mode; move it outside or use mode='touch'",
+            kind="inside",
+            circle=k,
+            pose=name,
         )
 
 
@@ -287,12 +290,13 @@ def _full(
 def _best(pb: SearchProblem, plans: list[RoutePlan]) -> RoutePlan:
     """The shortest plan, or ``ValueError`` when there is none."""
     if not plans:
-        raise ValueError(
+        raise PlanningError(
             "no route touches every circle without entering one (avoid mode): the circles block "
             "every Dubins leg between contact poses; try mode='touch', a smaller r_m or "
             "turning_radius, or more angle_samples"
             if pb.avoid
-            else "no route found (every leg infeasible)"
+            else "no route found (every leg infeasible)",
+            kind="blocked",
         )
     return sorted(plans, key=lambda p: p.length)[0]
 
@@ -338,15 +342,19 @@ def _search(pb: SearchProblem, g: Graph) -> list[tuple[float, tuple[int, ...], l
 def _explain_no_route(pb: SearchProblem, g: Graph) -> None:
     """``ValueError`` naming the blocked end when no contact pose reaches the goal or start."""
     if pb.avoid and all(not np.isfinite(v).any() for v in g.G):
-        raise ValueError(
+        raise PlanningError(
             f"goal ({pb.goal[0]:g}, {pb.goal[1]:g}, {pb.goal[2]:g} rad) cannot be reached by a "
             "Dubins leg from any contact pose without entering a circle (avoid mode): it is "
-            "too close to a circle for its heading; move it away or use mode='touch'"
+            "too close to a circle for its heading; move it away or use mode='touch'",
+            kind="blocked-end",
+            pose="goal",
         )
     if pb.avoid and all(not np.isfinite(v).any() for v in g.S0):
-        raise ValueError(
+        raise PlanningError(
             f"start ({pb.start[0]:g}, {pb.start[1]:g}, {pb.start[2]:g} rad) cannot leave "
             "towards any contact pose by a Dubins leg without entering a circle (avoid "
             "mode): it is too close to a circle for its heading; move it away or use "
-            "mode='touch'"
+            "mode='touch'",
+            kind="blocked-end",
+            pose="start",
         )

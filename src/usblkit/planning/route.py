@@ -13,7 +13,13 @@ import numpy as np
 from usblkit import dubins
 from usblkit._types import FloatArray
 from usblkit._validation import check_positive
-from usblkit.planning.geometry import contact_poses, leg_clearance, leg_lengths, wrap_angle
+from usblkit.planning.geometry import (
+    PlanningError,
+    contact_poses,
+    leg_clearance,
+    leg_lengths,
+    wrap_angle,
+)
 from usblkit.planning.graph import SearchProblem
 
 __all__ = ["Route", "RoutePlan", "build_route", "verify_route"]
@@ -134,7 +140,10 @@ def build_route(pb: SearchProblem, plan: RoutePlan, info: Mapping[str, Any]) -> 
         waypoints[:-1], waypoints[1:], **pb.leg_kwargs(pb.avoid and bool(len(radii)))
     )
     if np.any(words < 0):
-        raise ValueError("no route avoids every circle (a refined leg became infeasible)")
+        raise PlanningError(
+            "no route avoids every circle (a refined leg became infeasible)",
+            kind="refined-infeasible",
+        )
     legs = tuple(
         dubins.path(
             waypoints[i], waypoints[i + 1], turning_radius=rho, word=dubins.WORDS[int(words[i])]
