@@ -907,7 +907,18 @@ def word_totals_flat(starts: FloatArray, goals: FloatArray, turning_radius: floa
     dy = goals[:, 1] - starts[:, 1]
     th = np.arctan2(dy, dx)
     d = np.sqrt(dx * dx + dy * dy) / turning_radius
-    alpha, beta = starts[:, 2] - th, goals[:, 2] - th
+    return word_totals_normalised(d, starts[:, 2] - th, goals[:, 2] - th, turning_radius)
+
+
+def word_totals_normalised(
+    d: FloatArray, alpha: FloatArray, beta: FloatArray, turning_radius: float
+) -> FloatArray:
+    """:func:`word_totals_flat` from the normalised inputs (n,): d = ‖goal − start‖ / ρ,
+    alpha, beta = the headings minus the direction start -> goal [rad]; totals (n, 6) [m].
+
+    For callers that form d, alpha and beta from broadcast pose batches without copying the
+    poses (the planner's leg matrices); the same numbers, bit for bit.
+    """
     n = d.shape[0]
     total = np.empty((n, 6))
     for i in range(0, n, _BLOCK):

@@ -25,7 +25,11 @@ Method (SPEC §6)
    that ignore the circles (best route through the leg, forward from the start over the circles
    before it and backward from the goal over the rest), so the collision checks are only run
    where they can matter. The exact distance is only evaluated for (leg, circle) pairs that
-   pass the ellipse test ‖c − a‖ + ‖c − b‖ − 2r ≤ L. ``tests/test_planning.py`` checks that the
+   pass the ellipse test ‖c − a‖ + ‖c − b‖ − 2r ≤ L, each leg's segments computed once for
+   all its circles. The bound's matrices use each circle pair once: a Dubins leg driven
+   backwards (headings turned by π) is a leg of the same length, so the matrix of (j, i) is
+   that of (i, j) with both node orders reversed (CCW ↔ CW at the same angle); the legs a
+   route uses are always evaluated directly. ``tests/test_planning.py`` checks that the
    pruned search returns exactly the unpruned grid optimum.
 3. *Exact search over orders* (m ≤ ``exact_limit`` = 7 by default): Held–Karp dynamic programming
    over (visited set, last circle, contact pose). It is exact over all visiting orders and all

@@ -7,6 +7,7 @@ Dubins leg is costed (and, in avoid mode, collision-checked) for the whole plann
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -123,60 +124,121 @@ def contact_poses(
     return np.stack([x, y, h], axis=-1)
 
 
-def _min_distance(
-    s: FloatArray, turns: Any, seg: FloatArray, rho: float, qx: FloatArray, qy: FloatArray
-) -> FloatArray:
-    """Minimum distance from points (qx, qy), (N or 1, K), to each of N Dubins legs; (N, K)."""
-    straight_mid = turns[:, 1] == 0  # CSC words; CCC otherwise (first and last are arcs)
-    if straight_mid.all() or not straight_mid.any():
-        return _min_distance_uniform(s, turns, seg, rho, qx, qy)
-    out = np.empty((s.shape[0], qx.shape[1]))
-    per_row = qx.shape[0] > 1
-    for sel in (straight_mid, ~straight_mid):
-        px, py = (qx[sel], qy[sel]) if per_row else (qx, qy)
-        out[sel] = _min_distance_uniform(s[sel], turns[sel], seg[sel], rho, px, py)
-    return out
+def _segments(s: FloatArray, turns: Any, seg: FloatArray, rho: float) -> list[tuple[Any, ...]]:
+    """The three segments of N Dubins legs whose middle segments are all straight or all arcs.
 
-
-def _min_distance_uniform(
-    s: FloatArray, turns: Any, seg: FloatArray, rho: float, qx: FloatArray, qy: FloatArray
-) -> FloatArray:
-    """:func:`_min_distance` for legs whose middle segments are all straight or all arcs."""
+    Per leg (arrays (N,)): the leg start first, then per segment ``("line", x, y, cos h, sin h,
+    length, x1, y1)`` or ``("arc", cos h, sin h, k, ox, oy, sweep, x1, y1)`` (k = +1 left / -1
+    right, (ox, oy) the turning centre, sweep the turned angle [rad], (x1, y1) the end). The
+    trigonometry of a leg is done here once, however many points its distance is taken from.
+    """
     x, y, h = s[:, 0], s[:, 1], s[:, 2]
     cos_h, sin_h = np.cos(h), np.sin(h)
-    # The minimum over a segment is either interior (the radial foot on an arc, the
-    # perpendicular foot on a line) or at an end; the ends are shared between consecutive
-    # segments, so they are counted once: the leg start here and every segment end below.
-    dist = distance(qx - x[:, None], qy - y[:, None])  # (N, K)
+    out: list[tuple[Any, ...]] = [("start", x, y)]
     for j in range(3):
         ell = seg[:, j]
         if turns.shape[0] and turns[0, j] == 0:  # straight segment
             x1, y1, h1, c1, s1 = x + ell * cos_h, y + ell * sin_h, h, cos_h, sin_h
-            ux, uy = qx - x[:, None], qy - y[:, None]
-            t = ux * cos_h[:, None] + uy * sin_h[:, None]
-            d = np.abs(uy * cos_h[:, None] - ux * sin_h[:, None])  # distance to the line
-            d[(t <= 0.0) | (t >= ell[:, None])] = np.inf
+            out.append(("line", x, y, cos_h, sin_h, ell, x1, y1))
         else:
             k = turns[:, j].astype(float)
             h1 = h + k * ell / rho
             c1, s1 = np.cos(h1), np.sin(h1)
             ox, oy = x - k * rho * sin_h, y + k * rho * cos_h  # turning centre
             x1, y1 = ox + k * rho * s1, oy - k * rho * c1
-            vx, vy = qx - ox[:, None], qy - oy[:, None]
+            out.append(("arc", cos_h, sin_h, k, ox, oy, ell / rho, x1, y1))
+        x, y, h, cos_h, sin_h = x1, y1, h1, c1, s1
+    return out
+
+
+def _distances(
+    segments: list[tuple[Any, ...]],
+    rho: float,
+    qx: FloatArray,
+    qy: FloatArray,
+    take: Callable[[FloatArray], FloatArray],
+) -> FloatArray:
+    """Minimum distance from points (qx, qy) to legs (:func:`_segments`); ``take`` maps a
+    per-leg array to the points' shape (``a[rows]`` for pairs, ``a[:, None]`` for a grid).
+
+    The minimum over a segment is either interior (the radial foot on an arc, the perpendicular
+    foot on a line) or at an end; the ends are shared between consecutive segments, so they
+    are counted once: the leg start and every segment end.
+    """
+    _, x0, y0 = segments[0]
+    dist = distance(qx - take(x0), qy - take(y0))
+    for part in segments[1:]:
+        if part[0] == "line":
+            _, x, y, c, sn, ell, x1, y1 = part
+            ux, uy = qx - take(x), qy - take(y)
+            cg, sg = take(c), take(sn)
+            t = ux * cg + uy * sg
+            d = np.abs(uy * cg - ux * sg)  # distance to the line
+            d[(t <= 0.0) | (t >= take(ell))] = np.inf
+        else:
+            _, c, sn, k, ox, oy, sweep, x1, y1 = part
+            vx, vy = qx - take(ox), qy - take(oy)
             # polar angle of v = q - o from the arc start direction e0 = k (sin h, -cos h),
             # counted in the turning sense: atan2(k e0 x v, e0 . v) in (-pi, pi]
-            rel = np.arctan2(
-                cos_h[:, None] * vx + sin_h[:, None] * vy,
-                k[:, None] * (sin_h[:, None] * vx - cos_h[:, None] * vy),
-            )
-            sweep = (ell / rho)[:, None]
-            interior = rel <= sweep - TWO_PI * (rel < 0.0)
+            cg, sg = take(c), take(sn)
+            rel = np.arctan2(cg * vx + sg * vy, take(k) * (sg * vx - cg * vy))
+            interior = rel <= take(sweep) - TWO_PI * (rel < 0.0)
             d = np.abs(np.sqrt(vx * vx + vy * vy) - rho)
             d[~interior] = np.inf
         dist = np.minimum(dist, d)
-        dist = np.minimum(dist, distance(qx - x1[:, None], qy - y1[:, None]))
-        x, y, h, cos_h, sin_h = x1, y1, h1, c1, s1
+        dist = np.minimum(dist, distance(qx - take(x1), qy - take(y1)))
     return dist
+
+
+def _column(a: FloatArray) -> FloatArray:
+    return a[:, None]
+
+
+def _min_distance(
+    s: FloatArray, turns: Any, seg: FloatArray, rho: float, qx: FloatArray, qy: FloatArray
+) -> FloatArray:
+    """Minimum distance from points (qx, qy), (1, K), to each of N Dubins legs; (N, K)."""
+    straight_mid = turns[:, 1] == 0  # CSC words; CCC otherwise (first and last are arcs)
+    out = np.empty((s.shape[0], qx.shape[1]))
+    for sel in (straight_mid, ~straight_mid):
+        if sel.any():
+            parts = _segments(s[sel], turns[sel], seg[sel], rho)
+            out[sel] = _distances(parts, rho, qx, qy, _column)
+    return out
+
+
+def _pair_entry(
+    s: FloatArray,
+    turns: Any,
+    seg: FloatArray,
+    rho: float,
+    rows: Any,
+    circles: tuple[FloatArray, FloatArray, FloatArray],
+    tolerance: float,
+) -> Any:
+    """Whether leg ``rows[p]`` of N legs enters circle p (P,): distance − r < −tolerance.
+
+    ``circles`` = (x, y, r) per pair (P,). Each leg's segments are computed once
+    (:func:`_segments`), the points gathered per leg.
+    """
+    qx, qy, r = circles
+    out = np.empty(rows.shape[0], dtype=bool)
+    straight_mid = turns[:, 1] == 0
+    group = np.empty(s.shape[0], dtype=np.intp)  # a leg's index within its group
+    for sel in (straight_mid, ~straight_mid):
+        legs = np.flatnonzero(sel)
+        if legs.size == 0:
+            continue
+        group[legs] = np.arange(legs.size)
+        mine = np.flatnonzero(sel[rows])
+        if mine.size == 0:
+            continue
+        local = group[rows[mine]]
+        parts = _segments(s[legs], turns[legs], seg[legs], rho)
+        rk = r[mine]
+        d = _distances(parts, rho, qx[mine], qy[mine], lambda a, i=local: a[i])
+        out[mine] = d - rk < -tolerance
+    return out
 
 
 def leg_clearance(
@@ -274,6 +336,9 @@ def leg_lengths(
     if a.shape[-1:] != (3,):
         raise ValueError(f"starts and goals must have shape (..., 3); got {a.shape}")
     shape = a.shape[:-1]
+    check = not (centres is None or radii is None or np.size(radii) == 0)
+    if not check:
+        return _shaped(*_free_lengths(a, b, rho, max_length, shape), shape)
     a2, b2 = a.reshape(-1, 3), b.reshape(-1, 3)
     n = a2.shape[0]
     cost = np.full(n, np.inf)
@@ -288,23 +353,51 @@ def leg_lengths(
     if live.size == 0:
         return _shaped(cost, word, shape)
     A, B, capl = a2[live], b2[live], cap[live]
-    check = not (centres is None or radii is None or np.size(radii) == 0)
-    if check:
-        segs, totals = dubins.all_word_lengths_flat(A, B, rho)
-    else:  # no collision check: the lengths alone (bitwise the same totals)
-        totals = dubins.word_totals_flat(A, B, rho)
+    segs, totals = dubins.all_word_lengths_flat(A, B, rho)
     totals = np.where(np.isfinite(totals) & (totals <= capl[:, None]), totals, np.inf)
-    nl = live.size
-    if centres is None or radii is None or not check:
-        w = np.argmin(totals, axis=1)
-        c = totals[np.arange(nl), w]
-        cost[live] = c
-        word[live] = np.where(np.isfinite(c), w, -1)
-        return _shaped(cost, word, shape)
     cost[live], word[live] = _shortest_clear_words(
         A, B, segs, totals, centres, radii, rho=rho, tolerance=tolerance
     )
     return _shaped(cost, word, shape)
+
+
+def _free_lengths(
+    a: FloatArray, b: FloatArray, rho: float, max_length: ArrayLike | None, shape: tuple[int, ...]
+) -> tuple[FloatArray, IntArray]:
+    """Shortest Dubins lengths (flat) of broadcast pose batches, no collision check.
+
+    The normalised inputs are formed from the broadcast views (the poses are never copied out
+    to (n, 3)); legs whose chord exceeds ``max_length`` are +inf, and are not evaluated when
+    that skips a quarter of them or more. The same numbers as :func:`usblkit.dubins.
+    word_totals_flat` of the copied poses, bit for bit.
+    """
+    dx = (b[..., 0] - a[..., 0]).reshape(-1)
+    dy = (b[..., 1] - a[..., 1]).reshape(-1)
+    n = dx.shape[0]
+    chord = distance(dx, dy)
+    cap = None
+    live: Any = slice(None)
+    if max_length is not None:
+        cap = np.broadcast_to(np.asarray(max_length, dtype=float), shape).reshape(-1)
+        ok = chord <= cap
+        count = int(np.count_nonzero(ok))
+        if count == 0:
+            return np.full(n, np.inf), np.full(n, -1, dtype=np.int8)
+        if count <= 0.75 * n:
+            live = np.flatnonzero(ok)
+    th = np.arctan2(dy[live], dx[live])
+    alpha = a[..., 2].reshape(-1)[live] - th
+    beta = b[..., 2].reshape(-1)[live] - th
+    totals = dubins.word_totals_normalised(chord[live] / rho, alpha, beta, rho)
+    w = np.argmin(totals, axis=1)
+    c = totals[np.arange(w.size), w]
+    if cap is not None:
+        c[~(c <= cap[live])] = np.inf  # over the cap (or infeasible): pruned
+    cost = np.full(n, np.inf)
+    word = np.full(n, -1, dtype=np.int8)
+    cost[live] = c
+    word[live] = np.where(np.isfinite(c), w, -1)
+    return cost, word
 
 
 def _shortest_clear_words(
@@ -320,7 +413,7 @@ def _shortest_clear_words(
 ) -> tuple[FloatArray, IntArray]:
     """Per leg A -> B, the shortest word (of ``totals``, (n, 6)) clear of every circle.
 
-    Words are tried shortest first; a circle is checked exactly (:func:`_min_distance`) only
+    Words are tried shortest first; a circle is checked exactly (:func:`_pair_entry`) only
     when the leg passes its ellipse test. Returns (length, word), +inf and -1 where none is.
     """
     nl = A.shape[0]
@@ -335,6 +428,18 @@ def _shortest_clear_words(
         - 2.0 * rad[None, :]
     )  # (nl, m)
     rank = np.argsort(totals, axis=1, kind="stable")
+
+    def collides(legs: Any, words: Any, lengths: FloatArray) -> Any:
+        """Whether each leg flown with its word enters a circle (the ellipse test first)."""
+        near = focal[legs] <= lengths[:, None] + tolerance  # (n, m)
+        li, ci = np.nonzero(near)
+        enters = _pair_entry(
+            A[legs], _WORD_TURNS[words], segs[legs, words], rho, li,
+            (ctr[ci, 0], ctr[ci, 1], rad[ci]), tolerance,
+        )  # fmt: skip
+        return np.bincount(li[enters], minlength=legs.size) > 0
+
+    # words in length order: the first clear one wins (most legs: the shortest)
     pending = np.arange(nl)
     for r in range(totals.shape[1]):
         w = rank[pending, r]
@@ -343,17 +448,7 @@ def _shortest_clear_words(
         pending, w, L = pending[fin], w[fin], L[fin]
         if pending.size == 0:
             break
-        near = focal[pending] <= L[:, None] + tolerance  # (np, m)
-        li, ci = np.nonzero(near)
-        dmin = _min_distance(
-            A[pending[li]],
-            _WORD_TURNS[w[li]],
-            segs[pending[li], w[li]],
-            rho,
-            ctr[ci, 0][:, None],
-            ctr[ci, 1][:, None],
-        )[:, 0]
-        bad = np.bincount(li[dmin - rad[ci] < -tolerance], minlength=pending.size) > 0
+        bad = collides(pending, w, L)
         ok = ~bad
         cost[pending[ok]] = L[ok]
         word[pending[ok]] = w[ok]

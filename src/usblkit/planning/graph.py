@@ -20,7 +20,7 @@ import numpy as np
 from usblkit._types import FloatArray
 from usblkit.planning.geometry import TWO_PI, PlanningError, contact_poses, leg_lengths
 
-__all__ = ["Graph", "SearchProblem", "build_graph", "subset_tables"]
+__all__ = ["Graph", "SearchProblem", "build_graph", "reversed_nodes", "subset_tables"]
 
 LegMatrices = dict[tuple[int, int], FloatArray]
 
@@ -94,8 +94,13 @@ class _Layer:
     lb_out: FloatArray | None
 
 
-def _layer(pb: SearchProblem, k: int, base: FloatArray, with_bounds: bool) -> _Layer:
-    """Contact nodes of circle k on the angle grid ``base`` (both directions), with end legs."""
+def _nodes(pb: SearchProblem, k: int, base: FloatArray) -> tuple[FloatArray, ...]:
+    """Contact nodes of circle k on the angle grid ``base``: (angles, dirs, poses).
+
+    Both directions of every kept angle, CCW first: node n and node (n + K/2) mod K are the same
+    point with opposite headings (the reversal :func:`reversed_nodes` uses). In avoid mode the
+    angles whose point lies inside another circle are dropped (both directions together).
+    """
     centres, radii, tol = pb.centres, pb.radii, pb.tol
     th = np.concatenate([base, base])
     dr = np.concatenate([np.ones(base.size), -np.ones(base.size)])
@@ -118,17 +123,40 @@ def _layer(pb: SearchProblem, k: int, base: FloatArray, with_bounds: bool) -> _L
                 circle=k,
             )
         th, dr, poses = th[keep], dr[keep], poses[keep]
+    return th, dr, poses
+
+
+def reversed_nodes(n: int) -> Any:
+    """Index of each node's reversal (same point, heading + π) among ``n`` nodes of a circle.
+
+    A Dubins leg reversed (driven backwards, headings turned by π) is a Dubins leg of the same
+    length, clearance and curvature, so ℓ(j_b → i_a) = ℓ(rev i_a → rev j_b): a leg matrix of
+    (j, i) is the transposed matrix of (i, j) with both node orders reversed.
+    """
+    return (np.arange(n) + n // 2) % n
+
+
+def _layers(pb: SearchProblem, base: FloatArray, with_bounds: bool) -> list[_Layer]:
+    """Every circle's nodes and their end legs (start -> node, node -> goal) in one call each."""
+    nodes = [_nodes(pb, k, base) for k in range(pb.n_circles)]
+    poses = np.concatenate([p for _, _, p in nodes])
+    split = np.cumsum([len(p) for _, _, p in nodes])[:-1]
     kw = pb.leg_kwargs()
-    s0 = leg_lengths(pb.start[None, :], poses, **kw)[0]
-    g = leg_lengths(poses, pb.goal[None, :], **kw)[0]
-    lb_in = lb_out = None
+    ends = np.concatenate([np.broadcast_to(pb.start, poses.shape), poses])
+    to = np.concatenate([poses, np.broadcast_to(pb.goal, poses.shape)])
+    n = len(poses)
+    legs = leg_lengths(ends, to, **kw)[0]
+    s0, g = np.split(legs[:n], split), np.split(legs[n:], split)
+    lb_in = lb_out = [None] * len(nodes)
     if with_bounds:
         if pb.avoid:
-            lb_in = leg_lengths(pb.start[None, :], poses, turning_radius=pb.rho)[0]
-            lb_out = leg_lengths(poses, pb.goal[None, :], turning_radius=pb.rho)[0]
+            free = leg_lengths(ends, to, turning_radius=pb.rho)[0]
+            lb_in, lb_out = np.split(free[:n], split), np.split(free[n:], split)
         else:
             lb_in, lb_out = s0, g
-    return _Layer(th, dr, poses, s0, g, lb_in, lb_out)
+    return [
+        _Layer(th, dr, p, s0[k], g[k], lb_in[k], lb_out[k]) for k, (th, dr, p) in enumerate(nodes)
+    ]
 
 
 def build_graph(pb: SearchProblem, samples: int, stride: int, bound: float) -> Graph:
@@ -138,10 +166,9 @@ def build_graph(pb: SearchProblem, samples: int, stride: int, bound: float) -> G
     a → b is at least (shortest Dubins s → a) + (leg) + (shortest Dubins b → g), because the
     Dubins curve is the shortest curvature-bounded path between two poses (Dubins 1957).
     """
-    m = pb.n_circles
     base = TWO_PI * np.arange(0, samples, stride) / samples
     finite = math.isfinite(bound)
-    layers = [_layer(pb, k, base, finite) for k in range(m)]
+    layers = _layers(pb, base, finite)
     poses = tuple(ly.poses for ly in layers)
     S0 = tuple(ly.from_start for ly in layers)
     G = tuple(ly.to_goal for ly in layers)
@@ -170,7 +197,11 @@ def _leg_matrices(
     lb_in: list[FloatArray],
     lb_out: list[FloatArray],
 ) -> LegMatrices:
-    """Leg matrices of the needed circle pairs, capped by ``cap_total`` minus the end bounds."""
+    """Leg matrices of the needed circle pairs, capped by ``cap_total`` minus the end bounds.
+
+    Each entry is :func:`leg_lengths` of its own pose pair, bit for bit (the search's route
+    lengths are sums of them); only the pruning bounds use the reversal symmetry.
+    """
     m = pb.n_circles
     needed = (
         list(itertools.pairwise(pb.fixed_order))
@@ -180,8 +211,46 @@ def _leg_matrices(
     kw = pb.leg_kwargs()
     M: LegMatrices = {}
     for i, j in needed:
-        cap = cap_total - lb_in[i][:, None] - lb_out[j][None, :] if cap_total is not None else None
+        cap = None if cap_total is None else _cap(cap_total, lb_in[i], lb_out[j])
         M[(i, j)] = leg_lengths(poses[i][:, None, :], poses[j][None, :, :], max_length=cap, **kw)[0]
+    return M
+
+
+def _cap(total: float, lb_in: FloatArray, lb_out: FloatArray) -> FloatArray:
+    out: FloatArray = total - lb_in[:, None] - lb_out[None, :]
+    return out
+
+
+def _symmetric_pairs(
+    poses: tuple[FloatArray, ...],
+    m: int,
+    cap_total: float | None,
+    lb_in: list[FloatArray],
+    lb_out: list[FloatArray],
+    kw: Mapping[str, Any],
+) -> LegMatrices:
+    """Every ordered pair's leg matrix, each unordered pair evaluated once: (j, i) is (i, j)
+    reversed (:func:`reversed_nodes`), each direction capped by its own bound.
+
+    For the pruning bounds: a reversed leg's length is the same number evaluated in another
+    order (equal to ~1e-15 relative, not bit for bit), which the pruning's slack of 1e-9 of
+    the bound covers; the legs a route uses are evaluated directly (:func:`_leg_matrices`).
+    """
+    M: LegMatrices = {}
+    for i in range(m):
+        for j in range(i + 1, m):
+            ri, rj = reversed_nodes(len(poses[i])), reversed_nodes(len(poses[j]))
+            if cap_total is None:
+                both = leg_lengths(poses[i][:, None, :], poses[j][None, :, :], **kw)[0]
+                M[(i, j)], M[(j, i)] = both, both[ri][:, rj].T
+                continue
+            cap_ij = _cap(cap_total, lb_in[i], lb_out[j])
+            cap_ji = _cap(cap_total, lb_in[j], lb_out[i])
+            cap = np.maximum(cap_ij, cap_ji[rj][:, ri].T)
+            both = leg_lengths(poses[i][:, None, :], poses[j][None, :, :], max_length=cap, **kw)[0]
+            back = both[ri][:, rj].T
+            M[(i, j)] = np.where(both <= cap_ij, both, np.inf)
+            M[(j, i)] = np.where(back <= cap_ji, back, np.inf)
     return M
 
 
@@ -227,17 +296,7 @@ def _pruned_avoid_matrices(
     the bound.
     """
     m = pb.n_circles
-    Mt: LegMatrices = {}
-    for i in range(m):
-        for j in range(m):
-            if i != j:
-                cap = bound - lb_in[i][:, None] - lb_out[j][None, :]
-                Mt[(i, j)] = leg_lengths(
-                    poses[i][:, None, :],
-                    poses[j][None, :, :],
-                    turning_radius=pb.rho,
-                    max_length=cap,
-                )[0]
+    Mt = _symmetric_pairs(poses, m, bound, lb_in, lb_out, {"turning_radius": pb.rho})
     F = subset_tables(S0, Mt, m)
     Mr = {(j, i): v.T for (i, j), v in Mt.items()}
     B = subset_tables(G, Mr, m)  # B[(mask, k)]: from k through mask (k first) to the goal
