@@ -236,7 +236,12 @@ def _pair_entry(
         local = group[rows[mine]]
         parts = _segments(s[legs], turns[legs], seg[legs], rho)
         rk = r[mine]
-        d = _distances(parts, rho, qx[mine], qy[mine], lambda a, i=local: a[i])
+
+        def gather(a: FloatArray, at: Any = local) -> FloatArray:
+            out_: FloatArray = a[at]
+            return out_
+
+        d = _distances(parts, rho, qx[mine], qy[mine], gather)
         out[mine] = d - rk < -tolerance
     return out
 
@@ -336,8 +341,7 @@ def leg_lengths(
     if a.shape[-1:] != (3,):
         raise ValueError(f"starts and goals must have shape (..., 3); got {a.shape}")
     shape = a.shape[:-1]
-    check = not (centres is None or radii is None or np.size(radii) == 0)
-    if not check:
+    if centres is None or radii is None or np.size(radii) == 0:
         return _shaped(*_free_lengths(a, b, rho, max_length, shape), shape)
     a2, b2 = a.reshape(-1, 3), b.reshape(-1, 3)
     n = a2.shape[0]

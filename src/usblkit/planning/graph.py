@@ -147,7 +147,8 @@ def _layers(pb: SearchProblem, base: FloatArray, with_bounds: bool) -> list[_Lay
     n = len(poses)
     legs = leg_lengths(ends, to, **kw)[0]
     s0, g = np.split(legs[:n], split), np.split(legs[n:], split)
-    lb_in = lb_out = [None] * len(nodes)
+    lb_in: Sequence[FloatArray | None] = [None] * len(nodes)
+    lb_out: Sequence[FloatArray | None] = lb_in
     if with_bounds:
         if pb.avoid:
             free = leg_lengths(ends, to, turning_radius=pb.rho)[0]
