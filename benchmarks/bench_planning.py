@@ -230,10 +230,14 @@ def main() -> None:
         for _ in range(HEUR_INSTANCES):
             s, g, c = random_instance(rng, m)
             t1, ex = timed(
-                lambda s=s, g=g, c=c: P.plan_route(s, g, c, turning_radius=RS, search="exact")
+                lambda s=s, g=g, c=c: P.plan_route(
+                    s, g, c, turning_radius=RS, options=P.PlannerOptions(search="exact")
+                )
             )
             t2, he = timed(
-                lambda s=s, g=g, c=c: P.plan_route(s, g, c, turning_radius=RS, search="heuristic")
+                lambda s=s, g=g, c=c: P.plan_route(
+                    s, g, c, turning_radius=RS, options=P.PlannerOptions(search="heuristic")
+                )
             )
             gaps.append(he.length / ex.length - 1)
             eq += he.order == ex.order

@@ -44,6 +44,7 @@ from bokeh.models import (
     CustomJSTickFormatter,
     Div,
     FileInput,
+    Label,
     LabelSet,
     LinearColorMapper,
     RadioButtonGroup,
@@ -195,7 +196,6 @@ class Explorer:
         self.redo_btn.on_click(self._on_redo)
         self.history_info = Div(name="history_info", width=360, height=30)
         self.status = Div(name="status", text="", width=1220, height=44)
-        self.timing = Div(name="timing", text="", width=1220, height=24)
         title = Div(text=f"<h2 style='margin:4px 0'>usblkit explore: "
                          f"{scenario.name or scenario.source}</h2>", width=560)  # fmt: skip
         doc.title = "usblkit explore"
@@ -212,7 +212,6 @@ class Explorer:
                 ),
                 row(self.vehicles_box, self.formation_box, self.link_box),
                 row(self.mc_box, self.files_box),
-                self.timing,
             )
         )
         install_page_scripts(
@@ -305,6 +304,12 @@ class Explorer:
         f.legend.location = "bottom_right"
         f.legend.background_fill_alpha = 0.6
         f.legend.label_text_font_size = "11px"
+        self.route_label = Label(
+            x=8, y=8, x_units="screen", y_units="screen", text="", text_font_size="13px",
+            text_font_style="bold", text_color="#b35900", background_fill_color="white",
+            background_fill_alpha=0.75, name="route_label",
+        )  # fmt: skip
+        f.add_layout(self.route_label)
         self.plan_fig = f
         self.route_info = Div(name="route_info", width=580, height=62)  # fixed: no re-layout
         self.fit_plan = Button(label="Fit plan", width=80, name="fit_plan")
@@ -932,6 +937,7 @@ class Explorer:
             self._plan = None
             self._errors["plan"] = st.plan_message(sc, plan)
             self.route_src.data = {"x": [], "y": []}
+            self.route_label.text = "no route"
             self.route_info.text = "no route for these inputs: see the message at the top"
         else:
             self._plan = (sc, plan)
@@ -954,14 +960,13 @@ class Explorer:
             self._errors.pop("map", None)
             self._map = umap
             self._draw_map()
+        if isinstance(plan, st.PlanView) and self._plan is not None and self._plan[1] is plan:
+            self._draw_route_info(plan)  # one re-layout of the page, after the route is drawn
         self._render_status()
-        t_plan = f"plan {plan.elapsed_ms:.0f} ms" if isinstance(plan, st.PlanView) else ""
-        t_map = "" if isinstance(umap, Exception) else f"map {umap.elapsed_ms:.0f} ms"
-        if t_plan or t_map:
-            self.timing.text = f"model time: {t_plan}  {t_map}"
 
     def _plan_cancelled(self) -> None:
         self.route_src.data = {"x": [], "y": []}
+        self.route_label.text = "no route (cancelled)"
         self._plan = None
         self.route_info.text = "planning cancelled: no route drawn; edit to re-plan"
 
@@ -1018,8 +1023,12 @@ class Explorer:
             self._syncing = False
 
     def _draw_plan(self, plan: st.PlanView) -> None:
+        """The route and its length on the plan (canvas only: the browser re-paints the plot,
+        no re-layout of the page; the details below follow with the map)."""
         self.route_src.data = {"x": plan.route_x, "y": plan.route_y}
-        self.circ_src.data = {"x": plan.centres[:, 0], "y": plan.centres[:, 1], "r": plan.radii}
+        self.route_label.text = f"route {st.fmt_length(plan.length, 7)}"
+
+    def _draw_route_info(self, plan: st.PlanView) -> None:
         sc = self.sc
         names = [st.auv_label(sc, k) for k in range(len(sc.auvs))]
         radii = ", ".join(f"{names[k]} {st.fmt_length(plan.radii[k])}" for k in plan.order)
@@ -1027,7 +1036,7 @@ class Explorer:
             f"route length: <b id='route-length'>{st.fmt_length(plan.length, 7)}</b> · order "
             f"{' → '.join(names[k] for k in plan.order)}<br>circles r_k: {radii} · r_m = "
             f"{st.fmt_length(plan.r_m)} ({sc.planner.r_m_policy}) · r_c = "
-            f"{st.fmt_length(plan.detection_range)}"
+            f"{st.fmt_length(plan.detection_range)} · planned in {plan.elapsed_ms:.0f} ms"
         )
 
     def _draw_map(self) -> None:
@@ -1065,8 +1074,8 @@ class Explorer:
         self.map_info.text = (
             f"at the USV start ({st.fmt_length(m.usv_xy[0])}, {st.fmt_length(m.usv_xy[1])}): "
             f"lg det J_m = {m.usv_lg_det:.4f} lg(1/m⁴), ε_p = {st.fmt_length(m.usv_point_error)}"
-            f"<br>{m.x.size}×{m.y.size} grid over ±{st.fmt_length(extent[2])}, σ model "
-            f"{self.sc.usbl.sigma_model!r}{shaded}"
+            f"<br>{m.x.size}×{m.y.size} grid over ±{st.fmt_length(extent[2])} in "
+            f"{m.elapsed_ms:.0f} ms, σ model {self.sc.usbl.sigma_model!r}{shaded}"
         )
 
     def _fit_map(self) -> None:
