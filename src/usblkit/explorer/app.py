@@ -59,7 +59,7 @@ from bokeh.plotting import figure
 
 from usblkit.explorer import state as st
 from usblkit.explorer.files import Workspace
-from usblkit.explorer.history import History
+from usblkit.explorer.history import History, Step
 from usblkit.explorer.widgets import PICK_PX, NumberField, install_page_scripts
 from usblkit.scenario import Scenario
 from usblkit.vocab import EXPORT_FORMATS
@@ -683,21 +683,18 @@ class Explorer:
             self.history_info.text = f"<span style='color:#555'>{note}</span>"
 
     def _on_undo(self) -> None:
-        step = self.history.undo()
-        if step is None:
-            self.history_info.text = "<span style='color:#555'>nothing to undo</span>"
-            return
-        self.sc = step.state
-        self._history_buttons(f"undid: {step.label}")
-        self._after_jump()
+        self._jump(self.history.undo(), "undid", "nothing to undo")
 
     def _on_redo(self) -> None:
-        step = self.history.redo()
+        self._jump(self.history.redo(), "redid", "nothing to redo")
+
+    def _jump(self, step: Step[Scenario] | None, done: str, nothing: str) -> None:
+        """Show the state an undo or redo moved to (``step``, or None at an end)."""
         if step is None:
-            self.history_info.text = "<span style='color:#555'>nothing to redo</span>"
+            self.history_info.text = f"<span style='color:#555'>{nothing}</span>"
             return
         self.sc = step.state
-        self._history_buttons(f"redid: {step.label}")
+        self._history_buttons(f"{done}: {step.label}")
         self._after_jump()
 
     def _after_jump(self) -> None:
