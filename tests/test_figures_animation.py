@@ -1,52 +1,78 @@
 """Tests of usblkit.figures._animation.BlitGifWriter.
 
-Oracle: a full Agg draw of the same figure state (what ``PillowWriter`` would save) and
-Pillow as the independent GIF reader.
+Oracle: a full Agg draw of the same figure state (what ``PillowWriter`` would save, every
+artist drawn by ``Figure.draw`` in its order) and Pillow as the independent GIF reader.
 """
 
 from __future__ import annotations
 
+import matplotlib as mpl
 import numpy as np
+import pytest
+from matplotlib.lines import Line2D
 from PIL import Image, ImageSequence
 
 from usblkit.figures._animation import BlitGifWriter
 from usblkit.figures._common import new_figure
 
 
-def test_blitted_frames_match_full_draws_and_the_gif_reads_back(tmp_path):
+def full_draw(writer: BlitGifWriter) -> np.ndarray:
+    """The oracle: the figure drawn whole in its current state (RGB, int)."""
+    animated = [a for a in writer.fig.findobj() if a.get_animated()]
+    for a in animated:
+        a.set_animated(False)
+    writer.canvas.draw()
+    full = np.asarray(writer.canvas.buffer_rgba())[..., :3].astype(int)
+    for a in animated:
+        a.set_animated(True)
+    return full
+
+
+def scene():
+    """Left: a point followed by the axes (new ticks every frame) under a legend, a line
+    crossing the frame; right: a curve that grows in fixed limits, under a legend."""
     fig = new_figure(width=6.0, height=3.0)
     ax, ax_r = fig.subplots(1, 2)
-    (dot,) = ax.plot([], [], "o", color="C1")
+    (dot,) = ax.plot([], [], "o", color="C1", ms=12, label="point")
+    (sweep,) = ax.plot([], [], color="C2", lw=3)
+    ax.legend(loc="upper right", framealpha=0.9)
     (curve,) = ax_r.plot([], [], color="C0", label="error")
+    (dashed,) = ax_r.plot([], [], color="C3", ls="--", label="bound")
     ax_r.set_xlim(0.0, 10.0)
     ax_r.set_ylim(-1.5, 1.5)
-    legend = ax_r.legend(loc="upper right")
+    ax_r.legend(loc="upper right")
+    title = ax.set_title("")
+    return fig, ax, dict(dot=dot, sweep=sweep, curve=curve, dashed=dashed, title=title)
+
+
+def update(ax, a, t, n):
+    ax.set_xlim(t[n] - 2.0, t[n] + 2.0)  # the left axes follow the point: new ticks
+    ax.set_ylim(-2.0, 2.0)
+    a["dot"].set_data([t[n]], [np.sin(t[n])])
+    a["sweep"].set_data([t[n] - 3.0, t[n] + 3.0], [1.5, -1.5])  # under the legend
+    a["curve"].set_data(t[: n + 1], np.sin(t[: n + 1]))
+    a["dashed"].set_data(t[: n + 1], 0.5 * np.cos(t[: n + 1]))
+    a["title"].set_text(f"t = {t[n]:.2f}")
+
+
+def test_frames_are_the_full_draws_and_the_gif_reads_back(tmp_path):
+    fig, ax, a = scene()
     t = np.linspace(0.0, 10.0, 200)
     path = tmp_path / "a.gif"
-    mismatch = []
-    with BlitGifWriter(
-        fig, path, fps=5, dpi=60, moving=[curve, legend], redrawn_axes=[ax]
-    ) as writer:
+    moving = [ax.xaxis, ax.yaxis, a["dot"], a["sweep"], a["curve"], a["dashed"], a["title"]]
+    with BlitGifWriter(fig, path, fps=5, dpi=60, moving=moving) as writer:
         for n in (10, 80, 150, 199):
-            ax.set_xlim(t[n] - 2.0, t[n] + 2.0)  # the left axes follow the point: new ticks
-            ax.set_ylim(-2.0, 2.0)
-            dot.set_data([t[n]], [np.sin(t[n])])
-            curve.set_data(t[: n + 1], np.sin(t[: n + 1]))
+            update(ax, a, t, n)
             writer.grab_frame()
-            blitted = np.asarray(writer.frames[-1])
-            for a in (curve, legend):
-                a.set_animated(False)
-            writer.canvas.draw()  # the oracle: a full draw of the same state
-            full = np.asarray(writer.canvas.buffer_rgba())[..., :3]
-            for a in (curve, legend):
-                a.set_animated(True)
+            blitted = np.asarray(writer.frames[-1]).astype(int)
+            full = full_draw(writer)
             assert blitted.shape == full.shape
-            mismatch.append(np.mean(np.any(blitted != full, axis=-1)))
+            # the overlays (legends over the moving line, spines) are blended as Agg blends,
+            # to rounding: every pixel within 2 levels of 255 of the full draw
+            assert np.abs(blitted - full).max() <= 2
             # the moving curve is there: its colour appears in the right half
             c0 = np.array([31, 119, 180])
             assert np.any(np.all(np.abs(blitted[:, blitted.shape[1] // 2 :] - c0) < 40, -1))
-    # identical but where the curve crosses the frame and ticks (drawn after them here)
-    assert max(mismatch) < 0.01
     with Image.open(path) as gif:
         frames = [f.copy() for f in ImageSequence.Iterator(gif)]
         assert gif.info["duration"] == 200
@@ -56,6 +82,92 @@ def test_blitted_frames_match_full_draws_and_the_gif_reads_back(tmp_path):
     assert not np.array_equal(
         np.asarray(frames[0].convert("RGB")), np.asarray(frames[-1].convert("RGB"))
     )
+
+
+def grown_and_full(tmp_path, *, simplify: bool):
+    """The last frame with the right curve growing over 4 frames, the full draw, the points
+    the curve was drawn with each time."""
+    with mpl.rc_context({"path.simplify": simplify}):
+        fig, ax, a = scene()
+        t = np.linspace(0.0, 10.0, 2000)
+        moving = [ax.xaxis, ax.yaxis, a["dot"], a["sweep"], a["dashed"], a["title"]]
+        drawn = []
+        original = Line2D.draw
+
+        def counting_draw(self, renderer):  # the points the growing curve is drawn with
+            if self is a["curve"]:
+                drawn.append(len(self.get_xdata()))
+            return original(self, renderer)
+
+        Line2D.draw = counting_draw  # type: ignore[method-assign]
+        try:
+            with BlitGifWriter(
+                fig, tmp_path / "g.gif", fps=5, dpi=60, moving=moving, growing=[a["curve"]]
+            ) as writer:
+                for n in (100, 700, 1300, 1999):
+                    update(ax, a, t, n)
+                    writer.grab_frame()
+                blitted = np.asarray(writer.frames[-1]).astype(int)
+                full = full_draw(writer)
+        finally:
+            Line2D.draw = original  # type: ignore[method-assign]
+        assert len(a["curve"].get_xdata()) == 2000  # its data is left whole
+    return blitted, full, drawn
+
+
+def test_growing_lines_draw_their_new_points_only(tmp_path):
+    blitted, full, drawn = grown_and_full(tmp_path, simplify=False)
+    # the layout draw (whole), then each frame from the last drawn point on, then the oracle
+    assert drawn == [101, 101, 601, 601, 700, 2000]
+    d = np.abs(blitted - full).max(-1)
+    half = d.shape[1] // 2
+    assert d[:, :half].max() <= 2  # the left panel as before
+    # right: the same pixels but at the 3 joints between frames (blended twice there)
+    assert (d[:, half:] > 2).sum() <= 3 * 8
+
+
+def test_growing_lines_simplified_differ_below_a_pixel(tmp_path):
+    # Agg simplifies a path within 1/9 px: the pieces are simplified as the whole is not, so
+    # antialiased edge pixels of the curve differ (never a pixel away from the curve)
+    blitted, full, _ = grown_and_full(tmp_path, simplify=True)
+    d = np.abs(blitted - full).max(-1)
+    half = d.shape[1] // 2
+    assert d[:, :half].max() <= 2
+    ink = np.any(full[:, half:] < 250, axis=-1)
+    near = ink.copy()
+    for axis in (0, 1):  # within one pixel of the drawn curve
+        near |= np.roll(ink, 1, axis) | np.roll(ink, -1, axis)
+    assert not np.any((d[:, half:] > 2) & ~near)
+    assert d[:, half:].max() <= 128
+
+
+def test_growing_lines_may_only_get_longer(tmp_path):
+    fig, ax, a = scene()
+    t = np.linspace(0.0, 10.0, 200)
+
+    def shrinking() -> None:
+        with BlitGifWriter(fig, tmp_path / "s.gif", fps=5, dpi=50, growing=[a["curve"]]) as w:
+            for n in (100, 50):
+                update(ax, a, t, n)
+                w.grab_frame()
+
+    with pytest.raises(ValueError, match="only get longer"):
+        shrinking()
+    assert not (tmp_path / "s.gif").exists()
+    with pytest.raises(ValueError, match="solid"):
+        BlitGifWriter(fig, tmp_path / "d.gif", fps=5, dpi=50, growing=[a["dashed"]])
+    with pytest.raises(ValueError, match="belong to an axes"):
+        BlitGifWriter(fig, tmp_path / "f.gif", fps=5, dpi=50, moving=[fig.suptitle("x")])
+
+
+def test_a_growing_line_above_a_moving_artist_is_refused(tmp_path):
+    fig, ax, a = scene()
+    a["curve"].set_zorder(5)  # over the dashed curve, which moves
+    w = BlitGifWriter(
+        fig, tmp_path / "z.gif", fps=5, dpi=50, moving=[a["dashed"]], growing=[a["curve"]]
+    )
+    with pytest.raises(ValueError, match="below every moving artist"):
+        w.grab_frame()
 
 
 def test_nothing_is_written_when_the_frames_fail(tmp_path):

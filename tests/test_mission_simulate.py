@@ -471,3 +471,45 @@ def test_summary_nees_interval_uses_the_effective_sample_size():
     # correlated steps: far fewer effective samples than steps
     assert s["nees_effective_samples"] < 0.5 * s["nees_samples"]
     assert "nees_chi2_95_interval_independent" not in s
+
+
+def test_mission_csvs_read_back_with_the_csv_module():
+    # the CSVs are written column-wise; the oracle is the stdlib's reader and the result's
+    # arrays (9 significant digits), a name with a comma and a quote, a NaN written empty
+    import csv
+    import dataclasses
+    import io
+
+    from usblkit.cli.simulate import slots_csv, tracks_csv, usv_csv
+
+    r = mission.simulate_scenario(_scenario(), seed=1, duration=40.0)
+    names = ('AUV "1", lead', *r.names[1:])
+    estimate = r.estimate.copy()
+    estimate[3, 1, 0] = np.nan
+    r = dataclasses.replace(r, names=names, estimate=estimate)
+    rows = list(csv.DictReader(io.StringIO(tracks_csv(r))))
+    T, m = r.status.shape
+    nees = r.nees()
+    assert len(rows) == T * m
+    for row, (n, k) in zip(rows, np.ndindex(T, m), strict=True):
+        assert float(row["time_s"]) == pytest.approx(r.times[n], rel=1e-8, abs=1e-12)
+        assert int(row["auv"]) == k
+        assert row["name"] == names[k]
+        expected = {
+            "true_y_m": r.true_position[n, k, 1],
+            "dr_x_m": r.dr_position[n, k, 0],
+            "sigma_y_m": np.sqrt(r.covariance[n, k, 1, 1]),
+            "cov_xy_m2": r.covariance[n, k, 0, 1],
+            "nees": nees[n, k],
+        }
+        for col, v in expected.items():
+            got = float(row[col]) if row[col] else math.nan  # empty: not finite
+            assert got == pytest.approx(v, rel=1e-8, abs=1e-300, nan_ok=True), col
+        assert row["status"] == mission.STATUS_NAMES[int(r.status[n, k])]
+    assert rows[3 * m + 1]["est_x_m"] == ""
+    slots = list(csv.DictReader(io.StringIO(slots_csv(r))))
+    assert [s["name"] for s in slots] == [names[k] for k in r.slot_auv]
+    assert [float(s["slant_range_m"]) for s in slots] == pytest.approx(r.slot_range, rel=1e-8)
+    usv = list(csv.reader(io.StringIO(usv_csv(r))))
+    assert usv[0] == ["time_s", "x_m", "y_m", "heading_rad"]
+    assert [float(u[3]) for u in usv[1:]] == pytest.approx(r.usv_pose[:, 2], rel=1e-8, abs=1e-12)

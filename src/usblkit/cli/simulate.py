@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import csv
 import io
-import math
 from enum import StrEnum
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated, Any
@@ -20,20 +19,43 @@ if TYPE_CHECKING:
     from usblkit import mission
 
 
-def _csv(header: list[str], rows: Any) -> str:
+def _csv(header: list[str], columns: list[list[str]]) -> str:
+    """CSV text (``\\n`` line ends) of equal-length columns of fields, a row per entry."""
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
     w.writerow(header)
-    w.writerows(rows)
+    w.writerows(zip(*columns, strict=True))
     return buf.getvalue()
 
 
-def _g(v: float) -> str:
-    return "" if not math.isfinite(v) else f"{v:.9g}"
+def _g(values: Any) -> list[str]:
+    """The fields of ``values`` (flattened): ``{:.9g}``, empty where not finite."""
+    import numpy as np
+
+    v = np.asarray(values, dtype=float).ravel()
+    out = list(map("{:.9g}".format, v.tolist()))
+    for i in np.flatnonzero(~np.isfinite(v)).tolist():
+        out[i] = ""
+    return out
+
+
+def _names(names: Any, index: Any) -> list[str]:
+    """``names[index]`` for every entry of ``index`` (flattened)."""
+    import numpy as np
+
+    return [str(names[i]) for i in np.asarray(index, dtype=int).ravel().tolist()]
+
+
+def _ints(values: Any) -> list[str]:
+    import numpy as np
+
+    return [str(v) for v in np.asarray(values, dtype=int).ravel().tolist()]
 
 
 def tracks_csv(r: mission.MissionResult) -> str:
     """One row per step and AUV: truth, estimate, covariance, PCRLB, dead reckoning, status."""
+    import numpy as np
+
     from usblkit import mission
 
     header = [
@@ -41,22 +63,20 @@ def tracks_csv(r: mission.MissionResult) -> str:
         "est_drift_x_m_s", "est_drift_y_m_s", "sigma_x_m", "sigma_y_m", "cov_xy_m2",
         "pcrlb_sigma_x_m", "pcrlb_sigma_y_m", "dr_x_m", "dr_y_m", "nees", "status",
     ]  # fmt: skip
-    nees = r.nees()
-    rows = []
-    for n, t in enumerate(r.times):
-        for k, name in enumerate(r.names):
-            P, B = r.covariance[n, k], r.pcrlb[n, k]
-            rows.append(
-                [
-                    _g(t), k, name, *(_g(v) for v in r.true_position[n, k]),
-                    *(_g(v) for v in r.estimate[n, k]),
-                    _g(math.sqrt(P[0, 0])), _g(math.sqrt(P[1, 1])), _g(P[0, 1]),
-                    _g(math.sqrt(B[0, 0])), _g(math.sqrt(B[1, 1])),
-                    *(_g(v) for v in r.dr_position[n, k]), _g(nees[n, k]),
-                    mission.STATUS_NAMES[int(r.status[n, k])],
-                ]
-            )  # fmt: skip
-    return _csv(header, rows)
+    T, m = r.status.shape
+    auv = np.broadcast_to(np.arange(m), (T, m))
+    P, B = r.covariance, r.pcrlb
+    with np.errstate(invalid="ignore"):  # a negative variance is written empty, as NaN
+        columns = [
+            _g(np.broadcast_to(r.times[:, None], (T, m))), _ints(auv), _names(r.names, auv),
+            *(_g(r.true_position[..., i]) for i in range(r.true_position.shape[-1])),
+            *(_g(r.estimate[..., i]) for i in range(r.estimate.shape[-1])),
+            _g(np.sqrt(P[..., 0, 0])), _g(np.sqrt(P[..., 1, 1])), _g(P[..., 0, 1]),
+            _g(np.sqrt(B[..., 0, 0])), _g(np.sqrt(B[..., 1, 1])),
+            *(_g(r.dr_position[..., i]) for i in range(r.dr_position.shape[-1])),
+            _g(r.nees()), _names(mission.STATUS_NAMES, r.status),
+        ]  # fmt: skip
+    return _csv(header, columns)
 
 
 def slots_csv(r: mission.MissionResult) -> str:
@@ -67,23 +87,18 @@ def slots_csv(r: mission.MissionResult) -> str:
         "auv", "name", "step", "start_s", "reply_s", "end_s", "outcome", "slant_range_m",
         "echo_margin_db", "phase_sigma_rad",
     ]  # fmt: skip
-    rows = [
-        [
-            int(k), r.names[int(k)], int(n), _g(a), _g(b), _g(e), mission.STATUS_NAMES[int(o)],
-            _g(s), _g(em), _g(sg),
-        ]
-        for k, n, a, b, e, o, s, em, sg in zip(
-            r.slot_auv, r.slot_step, r.slot_start, r.slot_reply, r.slot_end, r.slot_outcome,
-            r.slot_range, r.slot_echo_margin, r.slot_sigma, strict=True,
-        )
+    columns = [
+        _ints(r.slot_auv), _names(r.names, r.slot_auv), _ints(r.slot_step), _g(r.slot_start),
+        _g(r.slot_reply), _g(r.slot_end), _names(mission.STATUS_NAMES, r.slot_outcome),
+        _g(r.slot_range), _g(r.slot_echo_margin), _g(r.slot_sigma),
     ]  # fmt: skip
-    return _csv(header, rows)
+    return _csv(header, columns)
 
 
 def usv_csv(r: mission.MissionResult) -> str:
     """The USV's pose per step."""
-    rows = [[_g(t), _g(x), _g(y), _g(h)] for t, (x, y, h) in zip(r.times, r.usv_pose, strict=True)]
-    return _csv(["time_s", "x_m", "y_m", "heading_rad"], rows)
+    columns = [_g(r.times), *(_g(r.usv_pose[:, i]) for i in range(3))]
+    return _csv(["time_s", "x_m", "y_m", "heading_rad"], columns)
 
 
 SIM_FILES = (

@@ -1,4 +1,4 @@
-"""GIF frames drawn by blitting: the layout once, then only what moves.
+"""GIF frames drawn by blitting: the layout once, the static artists once, then only what moves.
 
 Matplotlib's ``PillowWriter`` saves every frame with ``savefig``: with a constrained layout
 that is two full draws per frame (one to lay out, one to render) plus the layout solve, ~90 %
@@ -6,35 +6,160 @@ of a mission GIF's time. :class:`BlitGifWriter` instead
 
 1. draws the figure once with its layout engine and then freezes the layout (the axes keep
    the positions of that draw; no re-layout, no jitter between frames);
-2. renders a background once: the figure without the *moving* artists and without the axes
-   that are redrawn every frame (those whose limits change, so whose ticks change);
-3. per frame restores that background, draws the redrawn axes and the moving artists
-   (``Axes.draw``, ``Axes.draw_artist``) and copies the Agg buffer straight into a Pillow
-   image: no ``savefig``, no second draw;
+2. walks each axes' artists in the order ``Axes.draw`` draws them (by zorder, the axes patch
+   first) and sorts them into three kinds. *Moving* artists (lines, patches, texts, and the
+   ``Axis`` objects of axes whose limits change: their ticks move) are drawn every frame.
+   *Growing* lines (a curve whose data only gets longer, in fixed limits) draw only their new
+   points each frame, onto the background, which keeps them. *Static* artists are drawn once:
+   into the background if nothing drawn before them can reach them, else (a legend or a scale
+   bar over moving data, the spines over clipped lines) into a transparent *overlay layer*,
+   one per run of consecutive static artists, composited each frame where ``Axes.draw``
+   would draw it (only its non-transparent pixels, "over" with its alpha as Agg blends, to
+   one level of 255);
+3. per frame restores the background, adds the growing lines' new points (and keeps them in
+   the background), draws the moving artists and composites the layers in drawing order, and
+   copies the Agg buffer into a Pillow image: no ``savefig``, no second draw, no legend or
+   static text laid out again, no curve drawn again;
 4. writes the GIF with Pillow as ``PillowWriter`` does (``save_all``, ``duration = 1000 /
    fps`` ms, ``loop = 0``), but quantized against one 256-colour palette taken from the last
    frame instead of an adaptive palette per frame (~20x faster; no colour flicker).
 
-Hand-written because Matplotlib's own blitting lives in ``FuncAnimation`` (``blit=True``),
-which still saves each frame through the writer's ``savefig`` and so keeps the per-frame
-layout and double draw.
+A frame is the full draw of the same state to rounding (the growing lines' joints between
+frames are blended twice: a slightly darker edge pixel); tests/test_figures_animation.py
+compares them. Axes must not overlap (each axes' artists are ordered within it). Hand-written
+because Matplotlib's own blitting lives in ``FuncAnimation`` (``blit=True``), which still
+saves each frame through the writer's ``savefig`` (per-frame layout, double draw) and redraws
+its artists over a static background only (a legend over moving data would be covered).
 """
 
 from __future__ import annotations
 
 import os
 from collections.abc import Sequence
+from dataclasses import dataclass
+from operator import attrgetter
 from pathlib import Path
 from types import TracebackType
 
 import numpy as np
 from matplotlib.artist import Artist
 from matplotlib.axes import Axes
+from matplotlib.backend_bases import RendererBase
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
+from matplotlib.transforms import Bbox, BboxBase, TransformedPath
 from PIL import Image
 
 __all__ = ["BlitGifWriter"]
+
+
+@dataclass(frozen=True)
+class _Layer:
+    """Static artists rendered once: their opaque pixels and their partly transparent ones."""
+
+    opaque: np.ndarray  # (P,) flat pixel indices into the (H * W) buffer, alpha = 1
+    opaque_rgb: np.ndarray  # (P, 3) uint8
+    blended: np.ndarray  # (Q,) flat pixel indices, 0 < alpha < 1
+    blended_rgb: np.ndarray  # (Q, 3) float, premultiplied: 0..255 times alpha
+    blended_alpha: np.ndarray  # (Q, 1) float
+
+    @classmethod
+    def of(cls, rgba: np.ndarray) -> _Layer:
+        """The layer of an RGBA image (H, W, 4) uint8 drawn on a transparent canvas."""
+        flat = rgba.reshape(-1, 4)
+        a = flat[:, 3]
+        opaque, blended = np.flatnonzero(a == 255), np.flatnonzero((a > 0) & (a < 255))
+        alpha = flat[blended, 3:4].astype(float) / 255.0
+        return cls(opaque, flat[opaque, :3].copy(), blended, flat[blended, :3] * alpha, alpha)
+
+    def composite(self, buffer: np.ndarray) -> None:
+        """Blend the layer over the RGBA ``buffer`` (H, W, 4) uint8 in place ("over")."""
+        flat = buffer.reshape(-1, 4)
+        flat[self.opaque, :3] = self.opaque_rgb
+        dst = flat[self.blended, :3]
+        out = self.blended_rgb + dst * (1.0 - self.blended_alpha)
+        flat[self.blended, :3] = np.rint(out).astype(np.uint8)
+
+
+class _Growing:
+    """A line whose data only gets longer: draws the points added since the last frame."""
+
+    def __init__(self, line: Line2D) -> None:
+        if line.get_linestyle() not in ("-", "solid") or line.get_marker() not in (
+            "None",
+            "none",
+            "",
+            " ",
+            None,
+        ):
+            raise ValueError("a growing line must be solid and without markers")
+        self.line = line
+        self.drawn = 0  # points drawn so far
+        self.last: tuple[float, float] | None = None
+
+    def draw_new(self, renderer: RendererBase) -> None:
+        """Draw from the last drawn point to the end (the segment joining them included)."""
+        x = np.asarray(self.line.get_xdata(orig=True))
+        y = np.asarray(self.line.get_ydata(orig=True))
+        n = x.size
+        if n < self.drawn or (self.last is not None and (x[self.drawn - 1], y[self.drawn - 1])
+                              != self.last):  # fmt: skip
+            raise ValueError("a growing line may only get longer (its drawn points changed)")
+        start = max(self.drawn - 1, 0)
+        if n - start >= 2:
+            self.line.set_data(x[start:], y[start:])
+            self.line.draw(renderer)
+            self.line.set_data(x, y)
+        if n:
+            self.drawn, self.last = n, (float(x[-1]), float(y[-1]))
+
+
+def _draw_order(ax: Axes) -> list[Artist]:
+    """The artists of ``ax`` in the order ``Axes.draw`` draws them (patch first, by zorder)."""
+    artists = ax.get_children()
+    artists.remove(ax.patch)
+    if not (ax.axison and ax.get_frame_on()):
+        for spine in ax.spines.values():
+            artists.remove(spine)
+    if not ax.axison:
+        for axis in (ax.xaxis, ax.yaxis):
+            artists.remove(axis)
+    artists = sorted(artists, key=attrgetter("zorder"))
+    if ax.axison and ax.get_frame_on():
+        artists = [ax.patch, *artists]
+    return artists
+
+
+def _reach(a: Artist, figure_box: BboxBase) -> BboxBase:
+    """Where a moving artist may draw: inside its clip box and clip path, else anywhere."""
+    if not a.get_clip_on():
+        return figure_box
+    boxes: list[BboxBase] = [figure_box]
+    clip_box = a.get_clip_box()
+    if clip_box is not None:
+        boxes.append(clip_box)
+    clip_path = a.get_clip_path()
+    if isinstance(clip_path, TransformedPath):  # Artist.set_clip_path stores one
+        path, transform = clip_path.get_transformed_path_and_affine()
+        boxes.append(path.get_extents(transform))
+    box: BboxBase | None = boxes[0]
+    for b in boxes[1:]:
+        box = Bbox.intersection(box, b) if box is not None else None
+    return box if box is not None else Bbox.null()
+
+
+def _extent(a: Artist, renderer: RendererBase, dpi: float) -> BboxBase | None:
+    """Where a static artist draws (None: nothing): its extent grown by its line width and
+    the antialiasing (a line's extent has no width; a horizontal spine's has no height)."""
+    if not a.get_visible():
+        return None
+    box = a.get_tightbbox(renderer)
+    if box is None:
+        return None
+    width = getattr(a, "get_linewidth", lambda: 0.0)()
+    pad = float(np.max(width, initial=0.0)) * dpi / 72.0 + 2.0  # points to pixels
+    return box.padded(pad)
 
 
 class BlitGifWriter:
@@ -51,11 +176,17 @@ class BlitGifWriter:
     dpi : float
         Resolution of the frames.
     moving : sequence of Artist
-        Artists that change between frames in axes whose limits do not (drawn alone).
-    redrawn_axes : sequence of Axes
-        Axes drawn completely each frame (their limits, ticks or titles change).
+        Artists of axes of ``fig`` that change between frames: lines, collections, patches,
+        texts (a title), and ``ax.xaxis`` / ``ax.yaxis`` of axes whose limits change (their
+        ticks do).
+    growing : sequence of Line2D
+        Solid lines without markers whose data only gets longer between frames, in axes whose
+        limits do not change, drawn below every moving artist and overlay of their axes: each
+        frame draws only their new points.
 
-    Use as a context manager: update the artists, call :meth:`grab_frame`, repeat.
+    Everything else is drawn once (the static artists over moving ones, such as a legend over
+    moving data, as overlay layers composited each frame). Use as a context manager: update
+    the artists, call :meth:`grab_frame`, repeat.
     """
 
     def __init__(
@@ -66,33 +197,100 @@ class BlitGifWriter:
         fps: int,
         dpi: float,
         moving: Sequence[Artist] = (),
-        redrawn_axes: Sequence[Axes] = (),
+        growing: Sequence[Line2D] = (),
     ) -> None:
         self.fig = fig
         self.path = Path(path)
         self.fps = int(fps)
         self.moving = list(moving)
-        self.redrawn_axes = list(redrawn_axes)
+        self.growing = [_Growing(line) for line in growing]
+        dynamic = [*self.moving, *growing]
+        if any(a.axes is None or a.axes.get_figure(root=True) is not fig for a in dynamic):
+            raise ValueError("every moving or growing artist must belong to an axes of the figure")
         self.frames: list[Image.Image] = []
         fig.set_dpi(dpi)
         self.canvas = FigureCanvasAgg(fig)
         self._background: object | None = None
+        self._grown: object | None = None  # the growing lines' region, with the lines so far
+        self._grown_box: BboxBase | None = None
+        # per axes with moving artists: the artists drawn and the overlay layers composited
+        # each frame after the background, in drawing order
+        self._steps: list[tuple[Axes, list[Artist | _Layer]]] = []
+        self._animated: list[Artist] = []  # set animated here, reset on exit
 
     def __enter__(self) -> BlitGifWriter:
         return self
 
+    def _plan(self, renderer: RendererBase) -> list[tuple[Axes, list[Artist | list[Artist]]]]:
+        """Per axes with moving or growing artists: those and the runs of static artists that
+        must be drawn over the background (the others stay in it), in drawing order."""
+        moving = {id(a) for a in self.moving}
+        growing = {id(g.line) for g in self.growing}
+        dynamic = moving | growing
+        plan: list[tuple[Axes, list[Artist | list[Artist]]]] = []
+        for ax in self.fig.axes:
+            order = _draw_order(ax)
+            first = next((i for i, a in enumerate(order) if id(a) in dynamic), None)
+            if first is None:
+                continue
+            covered: list[BboxBase] = []  # where the dynamic artists or layers so far may draw
+            steps: list[Artist | list[Artist]] = []
+            for a in order[first:]:
+                if id(a) in dynamic:
+                    if id(a) in growing and any(id(s) not in growing for s in steps):
+                        raise ValueError(
+                            "growing lines must be drawn below every moving artist and overlay "
+                            "of their axes (a lower zorder)"
+                        )
+                    covered.append(_reach(a, self.fig.bbox))
+                    steps.append(a)
+                    continue
+                box = _extent(a, renderer, self.fig.dpi)
+                if box is None or not any(box.overlaps(c) for c in covered):
+                    continue  # in the background: nothing drawn before it reaches it
+                covered.append(box)
+                if steps and isinstance(steps[-1], list):
+                    steps[-1].append(a)
+                else:
+                    steps.append([a])
+            plan.append((ax, steps))
+        return plan
+
     def _prepare(self) -> None:
-        """Lay out once (with the first frame's content), freeze, render the background."""
+        """Lay out once (with the first frame's content), freeze, render background and layers."""
         self.canvas.draw()  # the layout engine runs here, once
         self.fig.set_layout_engine("none")
-        for a in self.moving:
-            a.set_animated(True)
-        for ax in self.redrawn_axes:
-            ax.set_visible(False)
+        renderer = self.canvas.get_renderer()
+        plan = self._plan(renderer)
+        drawn = [a for _, steps in plan for s in steps for a in (s if isinstance(s, list) else [s])]
+        self._animated = [a for a in drawn if not a.get_animated()]
+        for a in self._animated:
+            a.set_animated(True)  # Axes.draw skips animated artists: not in the background
         self.canvas.draw()
         self._background = self.canvas.copy_from_bbox(self.fig.bbox)
-        for ax in self.redrawn_axes:
-            ax.set_visible(True)
+        if self.growing:
+            reach = Bbox.union([_reach(g.line, self.fig.bbox) for g in self.growing])
+            x0, y0, x1, y1 = reach.extents
+            # whole pixels, one more on every side for the antialiased edges
+            self._grown_box = Bbox.from_extents(
+                max(np.floor(x0) - 1, 0), max(np.floor(y0) - 1, 0),
+                min(np.ceil(x1) + 1, self.fig.bbox.x1), min(np.ceil(y1) + 1, self.fig.bbox.y1),
+            )  # fmt: skip
+            self._grown = self.canvas.copy_from_bbox(self._grown_box)
+        buffer = np.asarray(self.canvas.buffer_rgba())
+        growing = {id(g.line) for g in self.growing}
+        for ax, steps in plan:
+            out: list[Artist | _Layer] = []
+            for s in steps:
+                if not isinstance(s, list):
+                    if id(s) not in growing:
+                        out.append(s)
+                    continue
+                renderer.clear()  # transparent
+                for a in s:
+                    a.draw(renderer)
+                out.append(_Layer.of(buffer))
+            self._steps.append((ax, out))
 
     def grab_frame(self) -> None:
         """Render the current state of the figure as the next frame."""
@@ -100,12 +298,22 @@ class BlitGifWriter:
             self._prepare()
         renderer = self.canvas.get_renderer()
         self.canvas.restore_region(self._background)
-        for ax in self.redrawn_axes:
-            ax.draw(renderer)
-        for a in self.moving:
-            a.draw(renderer)
-        rgba = np.asarray(self.canvas.buffer_rgba())
-        self.frames.append(Image.fromarray(rgba[..., :3].copy(), mode="RGB"))
+        if self._grown is not None:
+            self.canvas.restore_region(self._grown)
+            for g in self.growing:
+                g.draw_new(renderer)
+            self._grown = self.canvas.copy_from_bbox(self._grown_box)  # keeps the lines
+        buffer = np.asarray(self.canvas.buffer_rgba())
+        for ax, steps in self._steps:
+            ax.apply_aspect()
+            for s in steps:
+                if isinstance(s, _Layer):
+                    s.composite(buffer)
+                else:
+                    s.draw(renderer)
+        h, w = buffer.shape[:2]
+        frame = Image.frombuffer("RGBA", (w, h), buffer, "raw", "RGBA", 0, 1).convert("RGB")
+        self.frames.append(frame)
 
     def __exit__(
         self,
@@ -113,6 +321,8 @@ class BlitGifWriter:
         exc: BaseException | None,
         tb: TracebackType | None,
     ) -> None:
+        for a in self._animated:
+            a.set_animated(False)
         if exc_type is None and self.frames:
             # one palette for every frame, from the last one (it holds every artist at its
             # full extent): quantizing against a given palette is ~20x faster than an adaptive

@@ -294,11 +294,13 @@ def animate_mission(
 
     out = Path(path)
     out.parent.mkdir(parents=True, exist_ok=True)
-    legend_e = ax_e.get_legend()
-    # the left panel follows the formation (its limits and ticks change): redrawn whole; on the
-    # right only the growing curves move (and the legend, drawn over them as before)
-    moving = [*lines, *bands, *([legend_e] if legend_e is not None else [])]
-    with BlitGifWriter(fig, out, fps=fps, dpi=dpi, moving=moving, redrawn_axes=[ax]) as writer:
+    # the left panel follows the formation (its ticks move with its data); on the right the
+    # error curves grow (only their new points are drawn) and the dashed 2σ curves are redrawn;
+    # legends, labels, the scale bar and the right panel's axes are drawn once
+    moving = [
+        ax.xaxis, ax.yaxis, usv_trail, usv_dot, truth, est_pts, *rings, *tasks, title, *bands,
+    ]  # fmt: skip
+    with BlitGifWriter(fig, out, fps=fps, dpi=dpi, moving=moving, growing=lines) as writer:
         for n in idx:
             cx, cy = centre[n]
             ax.set_xlim(cx - window, cx + window)
