@@ -25,6 +25,7 @@ from typer.testing import CliRunner
 from usblkit import dubins, fisher, mission, usbl
 from usblkit.acoustics import LinkBudget
 from usblkit.cli import app
+from usblkit.mission import policies
 from usblkit.mission.closed_loop import AdaptiveFormation
 from usblkit.mission.config import MissionSetup
 from usblkit.mission.policies import (
@@ -142,6 +143,85 @@ def test_station_optimum_beats_a_brute_force_grid_of_the_summed_fim():
     best = grid[int(np.argmax(det))]
     assert np.linalg.det(_expected_fim(u)) >= det.max() * (1.0 - 1e-9)
     assert np.hypot(*(u - best)) < 3.0
+
+
+def _counting(keeper: StationKeeper, calls: list[int]) -> StationKeeper:
+    """``keeper`` whose log_det counts its calls (a subclass: the dataclass is frozen)."""
+
+    class Counting(StationKeeper):
+        def log_det(self, offsets, shape, depth):  # type: ignore[no-untyped-def]
+            calls.append(np.asarray(offsets).size // 2)
+            return super().log_det(offsets, shape, depth)
+
+    return Counting(**{f.name: getattr(keeper, f.name) for f in dataclasses.fields(keeper)})
+
+
+def test_station_optimum_is_scipys_nelder_mead_with_5x_fewer_objective_calls():
+    # oracle: the optimum as computed before (a scipy.optimize.minimize Nelder-Mead per start,
+    # a scalar call per vertex move), on the test formation and the survey's adaptive shapes
+    from oracles.station_optimum import scipy_optimum
+
+    sc = _survey(**{"mission.guidance": "station"})
+    survey = guidance_for(_setup(sc, 60.0))
+    assert isinstance(survey, StationKeeper)
+    task = np.array([[a.x, a.y] for a in sc.auvs])
+    depth = np.array([a.depth for a in sc.auvs])
+    rot = np.array([[np.cos(0.3), -np.sin(0.3)], [np.sin(0.3), np.cos(0.3)]])
+    cases = [
+        (_keeper(_predictor()), SHAPE, DEPTH),
+        (_keeper(_predictor(r_c=1000.0, fading=3.0)), SHAPE, DEPTH),
+        (survey, task - task.mean(axis=0), depth),
+        (survey, (task - task.mean(axis=0)) @ rot.T * 0.8, depth),
+    ]
+    batched, scalar = {}, {}
+    for n, (keeper, shape, dep) in enumerate(cases):
+        calls: list[int] = []
+        policies._OPTIMA.clear()
+        u = _counting(keeper, calls).optimum(shape, dep)
+        ref, nfev = scipy_optimum(keeper, shape, dep)
+        assert np.max(np.abs(u - ref)) <= 1e-6
+        batched[n], scalar[n] = len(calls) - 1, nfev  # the grid is one call in both
+    # the survey's shapes (the missions' searches): >= 5x fewer calls; on the test formation
+    # one search from a zero coordinate runs SciPy's 4000 iterations alone (two steps a call)
+    assert scalar[2] + scalar[3] >= 5 * (batched[2] + batched[3])
+    assert scalar[0] >= 4 * batched[0]
+
+
+def test_nelder_mead_batch_takes_scipys_steps():
+    # oracle: scipy.optimize.minimize(method="Nelder-Mead") one start at a time, on Rosenbrock
+    # (shrinks and long valleys), a start with a zero coordinate (SciPy's 0.00025 simplex),
+    # and a function that is +inf on part of the plane (ties between infinite vertices)
+    from scipy import optimize
+
+    def rosen(v):
+        v = np.asarray(v, dtype=float)
+        return 100.0 * (v[..., 1] - v[..., 0] ** 2) ** 2 + (1.0 - v[..., 0]) ** 2
+
+    def walled(v):
+        v = np.asarray(v, dtype=float)
+        f = (v[..., 0] - 0.3) ** 2 + 2.0 * (v[..., 1] + 0.2) ** 2
+        return np.where(v[..., 0] > 1.0, np.inf, f)
+
+    rng = np.random.default_rng(5)
+    starts = np.vstack([rng.uniform(-2.0, 2.0, (6, 2)), [[0.0, 1.5], [0.99, 0.0]]])
+    for f in (rosen, walled):
+        calls: list[int] = []
+
+        def counted(v, f=f, calls=calls):  # type: ignore[no-untyped-def]
+            calls.append(len(v))
+            return f(v)
+
+        x, fun = policies.nelder_mead_batch(counted, starts, xatol=1e-6, fatol=1e-12, max_iter=4000)
+        nfev = 0
+        for s, x0 in enumerate(starts):
+            opts = {"xatol": 1e-6, "fatol": 1e-12, "maxiter": 4000}
+            with np.errstate(invalid="ignore"):  # SciPy's inf - inf between walled vertices
+                ref = optimize.minimize(lambda v, f=f: float(f(v)), x0, method="Nelder-Mead",
+                                        options=opts)  # fmt: skip
+            nfev += ref.nfev
+            assert_array_equal(x[s], ref.x)
+            assert fun[s] == ref.fun
+        assert len(calls) < nfev / 3  # one call per step of them all (and per shrink)
 
 
 def test_station_converges_to_the_fim_optimum_for_a_static_formation():

@@ -47,11 +47,13 @@ from __future__ import annotations
 
 import functools
 import math
+from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from typing import Any, ClassVar
 
 import numpy as np
-from scipy import optimize, special
+import numpy.typing as npt
+from scipy import special
 
 from usblkit import acoustics, dubins, usbl
 from usblkit._types import ArrayLike, FloatArray
@@ -67,6 +69,7 @@ __all__ = [
     "InfoSeeker",
     "StationKeeper",
     "dubins_primitives",
+    "nelder_mead_batch",
     "primitive_poses",
 ]
 
@@ -223,6 +226,150 @@ def primitive_poses(
     return out
 
 
+#: SciPy's Nelder-Mead coefficients (not adaptive): reflection, expansion, contraction, shrink.
+_RHO, _CHI, _PSI, _SIGMA = 1, 2, 0.5, 0.5
+
+
+def _nm_candidates(sim: FloatArray) -> FloatArray:
+    """The candidate vertices (..., 4, N) of sorted simplices (..., N + 1, N): reflection,
+    expansion, outside and inside contraction, in SciPy's expressions."""
+    n = sim.shape[-1]
+    worst = sim[..., -1, :]
+    xbar = np.add.reduce(sim[..., :-1, :], -2) / n
+    return np.stack(
+        [
+            (1 + _RHO) * xbar - _RHO * worst,
+            (1 + _RHO * _CHI) * xbar - _RHO * _CHI * worst,
+            (1 + _PSI * _RHO) * xbar - _PSI * _RHO * worst,
+            (1 - _PSI) * xbar + _PSI * worst,
+        ],
+        axis=-2,
+    )
+
+
+def _next_candidates(sim: FloatArray, cand: FloatArray) -> FloatArray:
+    """The candidates (4 N, 4, N) of the step after this one, whichever of ``cand`` (4, N)
+    replaces the worst vertex of ``sim`` (N + 1, N) and wherever its value ranks it: the
+    simplex sorted with the new vertex at rank 1 ... N (rank 0 gives the same candidates, bit
+    for bit, as rank 1: the centroid adds the same two vertices first, a + b = b + a)."""
+    n = sim.shape[-1]
+    ext = np.concatenate([np.broadcast_to(sim[:-1], (4, n, n)), cand[:, None, :]], axis=1)
+    ranks = [[*range(r), n, *range(r, n)] for r in range(1, n + 1)]  # row n (new) at rank r
+    return _nm_candidates(ext[:, ranks].reshape(-1, n + 1, n))
+
+
+def nelder_mead_batch(
+    objective: Callable[[FloatArray], FloatArray],
+    x0: FloatArray,
+    *,
+    xatol: float,
+    fatol: float,
+    max_iter: int,
+) -> tuple[FloatArray, FloatArray]:
+    """Nelder-Mead minimisations from each row of ``x0`` (S, N), run side by side.
+
+    Each search takes the steps of ``scipy.optimize.minimize(fun, x0[s],
+    method="Nelder-Mead", options={"xatol", "fatol", "maxiter"})`` (SciPy 1.17's
+    ``_minimize_neldermead``, not adaptive, no bounds): the same initial simplex (coordinate k
+    of vertex k + 1 scaled by 1.05, or 0.00025 where it is 0), the coefficients ρ = 1, χ = 2,
+    ψ = σ = 1/2 in the same expressions, the same choice of reflection, expansion, outside or
+    inside contraction and shrink, the same ordering of the vertices (``np.argsort``) and the
+    same stopping rule (max |x_i - x_0| <= ``xatol`` and max |f_i - f_0| <= ``fatol``, or
+    ``max_iter`` iterations). The objective is called on batches instead of points: once for
+    the initial simplices, then once per step with the four candidates (reflection,
+    expansion, both contractions) of every search not yet converged, and once more in the
+    steps where a search shrinks. When one search is left, each call also evaluates the
+    candidates of its next step for every outcome of this one (32 more points for N = 2), so
+    that the next step needs no call unless this one shrinks. Each search ends where SciPy's would,
+    given an objective whose value at a point does not depend on the batch it is computed
+    in (vectorized NumPy: tests/test_guidance.py).
+
+    Why hand-written: SciPy's Nelder-Mead minimises one point at a time (one scalar call per
+    vertex move); this runs S searches with one vectorized call per step.
+
+    Parameters
+    ----------
+    objective : callable
+        (P, N) points to (P,) values, to be minimised.
+    x0 : ndarray, (S, N)
+        Start points.
+    xatol, fatol : float
+        Stopping tolerances on the simplex size and on the spread of its values.
+    max_iter : int
+        SciPy's ``maxiter`` (at most ``max_iter - 1`` steps).
+
+    Returns
+    -------
+    x : ndarray, (S, N)
+        The best vertex of each search.
+    fun : ndarray, (S,)
+        Its value.
+    """
+    x0 = np.asarray(x0, dtype=float)
+    S, N = x0.shape
+    sim = np.repeat(x0[:, None, :], N + 1, axis=1)  # (S, N + 1, N)
+    for k in range(N):
+        y = sim[:, k + 1, k]
+        sim[:, k + 1, k] = np.where(y != 0, (1 + 0.05) * y, 0.00025)
+    fsim = np.asarray(objective(sim.reshape(-1, N)), dtype=float).reshape(S, N + 1)
+
+    def order(rows: npt.NDArray[np.intp]) -> None:
+        for s in rows.tolist():  # SciPy's np.argsort of each simplex's values
+            ind = np.argsort(fsim[s])
+            sim[s], fsim[s] = sim[s, ind], fsim[s, ind]
+
+    order(np.arange(S))
+    live = np.arange(S)
+    ahead: tuple[FloatArray, FloatArray] | None = None  # the last search's next candidates
+    iterations = 1
+    while live.size and iterations < max_iter:
+        spread_x = np.max(np.abs(sim[live, 1:] - sim[live, :1]).reshape(live.size, -1), axis=1)
+        with np.errstate(invalid="ignore"):  # inf - inf: NaN, not converged (as SciPy)
+            spread_f = np.max(np.abs(fsim[live, :1] - fsim[live, 1:]), axis=1)
+        live = live[~((spread_x <= xatol) & (spread_f <= fatol))]
+        if live.size == 0:
+            break
+        sl, fl = sim[live], fsim[live]
+        cand = _nm_candidates(sl)  # (L, 4, N)
+        hit = None
+        if ahead is not None:  # the same points, bit for bit (0.0 and -0.0 are two points)
+            same = np.all(ahead[0].view(np.int64) == cand[0].view(np.int64), axis=(1, 2))
+            hit = np.flatnonzero(same)
+        if ahead is not None and hit is not None and hit.size:
+            fc = ahead[1][hit[:1]]  # evaluated with the last step (kept for one search only)
+        else:
+            points = cand.reshape(-1, N)
+            if live.size == 1:
+                nxt = _next_candidates(sl[0], cand[0])
+                points = np.concatenate([points, nxt.reshape(-1, N)])
+            values = np.asarray(objective(points), dtype=float)
+            fc = values[: cand.shape[0] * 4].reshape(-1, 4)
+            if live.size == 1:
+                ahead = (nxt, values[4:].reshape(-1, 4))
+        fr, fe, foc, fic = fc.T
+        f0, f_second, f_worst = fl[:, 0], fl[:, -2], fl[:, -1]
+        expand = fr < f0
+        outside = ~expand & ~(fr < f_second) & (fr < f_worst)
+        inside = ~expand & ~(fr < f_second) & ~(fr < f_worst)
+        pick = np.where(expand & (fe < fr), 1, 0)  # reflection unless expanded
+        pick = np.where(outside, 2, pick)
+        pick = np.where(inside, 3, pick)
+        taken = ~((outside & ~(foc <= fr)) | (inside & ~(fic < f_worst)))  # else: shrink
+        rows = np.arange(live.size)
+        sim[live[taken], -1] = cand[rows[taken], pick[taken]]
+        fsim[live[taken], -1] = fc[rows[taken], pick[taken]]
+        shrink = live[~taken]
+        if shrink.size:
+            best = sim[shrink, :1]
+            sim[shrink, 1:] = best + _SIGMA * (sim[shrink, 1:] - best)
+            fsim[shrink, 1:] = np.asarray(
+                objective(sim[shrink, 1:].reshape(-1, N)), dtype=float
+            ).reshape(shrink.size, N)
+        iterations += 1
+        order(live)
+    return sim[:, 0].copy(), np.min(fsim, axis=1)
+
+
 #: :meth:`StationKeeper.optimum` per (predictor, grid points, starts, formation shape), in the
 #: process; cleared when it reaches :data:`_OPTIMA_MAX` entries.
 _OPTIMA: dict[tuple[Any, int, int, bytes], FloatArray] = {}
@@ -290,10 +437,13 @@ class StationKeeper(_ScoredDubinsPolicy):
         """The offset u* (2,) [m] from the centroid maximising :meth:`log_det`.
 
         Grid search over the square of half-side max|shape| + max depth, then Nelder-Mead
-        from the ``starts`` best grid points. Memoised in the process per (predictor, search
-        settings, formation shape): the adaptive formation's shapes follow its plan, the same
-        in every mission of a sweep, so each is searched once per process (the same inputs
-        give the same optimum, bit for bit).
+        from the ``starts`` best grid points (det J may have several local maxima), the
+        searches run side by side (:func:`nelder_mead_batch`: one :meth:`log_det` call per
+        step of all of them, the steps of ``scipy.optimize.minimize(method="Nelder-Mead")``
+        with ``xatol`` 0.01 m, ``fatol`` 1e-12). Memoised in the process per (predictor,
+        search settings, formation shape): the adaptive formation's shapes follow its plan,
+        the same in every mission of a sweep, so each is searched once per process (the same
+        inputs give the same optimum, bit for bit).
         """
         shape_key = np.round(np.concatenate([shape.ravel(), depth]), 6).tobytes()
         key = (self.predictor, self.grid_points, self.starts, shape_key)
@@ -306,16 +456,17 @@ class StationKeeper(_ScoredDubinsPolicy):
         ld = self.log_det(grid, shape, depth)
         best, best_ld = grid[int(np.argmax(ld))], float(np.max(ld))
         if np.isfinite(best_ld):
-            # Nelder-Mead from the best few grid points (det J may have several local maxima)
-            for i in np.argsort(ld)[::-1][: self.starts]:
-                res = optimize.minimize(
-                    lambda v: -float(self.log_det(v, shape, depth)),
-                    grid[i],
-                    method="Nelder-Mead",
-                    options={"xatol": 0.01, "fatol": 1e-12, "maxiter": 4000},
-                )
-                if -res.fun > best_ld:
-                    best, best_ld = res.x, -float(res.fun)
+            starts = np.argsort(ld)[::-1][: self.starts]
+            x, fun = nelder_mead_batch(
+                lambda v: -self.log_det(v, shape, depth),
+                grid[starts],
+                xatol=0.01,
+                fatol=1e-12,
+                max_iter=4000,
+            )
+            for xs, fs in zip(x, fun, strict=True):  # the best start wins, the first on a tie
+                if -fs > best_ld:
+                    best, best_ld = xs, -float(fs)
         if len(_OPTIMA) >= _OPTIMA_MAX:
             _OPTIMA.clear()  # a long-running process (the explorer) never grows it unbounded
         _OPTIMA[key] = np.array(best, dtype=float)
