@@ -546,3 +546,128 @@ def error_sums(X, valid, out):
             out[0, e, i] = nv
             for c in range(F - 1):
                 out[1 + c, e, i] = sums[c]
+
+
+# ---------------------------------------------------------------------------------------------
+# Planner: the exact clearance of Dubins legs from circles, and the shortest clear word
+# ---------------------------------------------------------------------------------------------
+@jit
+def _minimum(a, b):
+    """``np.minimum`` of two floats (a NaN wins)."""
+    if a != a:
+        return a
+    if b != b:
+        return b
+    return a if a <= b else b
+
+
+@jit
+def leg_distance(x, y, h, turns, seg, rho, qx, qy):
+    """Minimum distance from (qx, qy) to one Dubins leg (start x, y, h; turns (3,), seg (3,)).
+
+    Each segment's minimum is interior (the radial foot on an arc, the perpendicular foot on a
+    line) or at an end; the ends are shared between consecutive segments, so they are counted
+    once: the leg start, then every segment end (``planning.geometry.leg_clearance``).
+    """
+    cos_h = np.cos(h)
+    sin_h = np.sin(h)
+    dx = qx - x
+    dy = qy - y
+    dist = np.sqrt(dx * dx + dy * dy)
+    for j in range(3):
+        ell = seg[j]
+        k = turns[j]
+        if k == 0:  # straight segment
+            x1 = x + ell * cos_h
+            y1 = y + ell * sin_h
+            h1, c1, s1 = h, cos_h, sin_h
+            ux = qx - x
+            uy = qy - y
+            t = ux * cos_h + uy * sin_h
+            d = np.abs(uy * cos_h - ux * sin_h)  # distance to the line
+            if t <= 0.0 or t >= ell:
+                d = np.inf
+        else:
+            kf = float(k)
+            h1 = h + kf * ell / rho
+            c1 = np.cos(h1)
+            s1 = np.sin(h1)
+            ox = x - kf * rho * sin_h  # turning centre
+            oy = y + kf * rho * cos_h
+            x1 = ox + kf * rho * s1
+            y1 = oy - kf * rho * c1
+            vx = qx - ox
+            vy = qy - oy
+            # polar angle of v = q - o from the arc start direction e0 = k (sin h, -cos h),
+            # counted in the turning sense, in (-pi, pi]
+            rel = np.arctan2(cos_h * vx + sin_h * vy, kf * (sin_h * vx - cos_h * vy))
+            sweep = ell / rho
+            lim = sweep - 2.0 * np.pi if rel < 0.0 else sweep - 0.0
+            d = np.abs(np.sqrt(vx * vx + vy * vy) - rho)
+            if not rel <= lim:
+                d = np.inf
+        dist = _minimum(dist, d)
+        ex = qx - x1
+        ey = qy - y1
+        dist = _minimum(dist, np.sqrt(ex * ex + ey * ey))
+        x, y, h, cos_h, sin_h = x1, y1, h1, c1, s1
+    return dist
+
+
+@jit
+def leg_distances(S, turns, seg, rho, cx, cy, out):
+    """out[i, c]: minimum distance from circle centre c (cx, cy (m,)) to leg i (S (n, 3),
+    turns (n, 3) int8, seg (n, 3))."""
+    for i in range(S.shape[0]):
+        for c in range(cx.shape[0]):
+            out[i, c] = leg_distance(S[i, 0], S[i, 1], S[i, 2], turns[i], seg[i], rho, cx[c], cy[c])
+
+
+@jit
+def shortest_clear_words(A, B, segs, totals, ctr, rad, turns, rho, tol, cost, word):
+    """Per leg A[i] -> B[i], the shortest word (``totals`` (n, 6)) clear of every circle.
+
+    Words in stable order of length; a circle is checked exactly only when the leg passes its
+    ellipse test |c - a| + |c - b| - 2 r <= L + tol; the first word with every clearance
+    >= -tol wins. ``cost`` (n,) and ``word`` (n,) int8 are filled (+inf and -1 where none is).
+    """
+    n = A.shape[0]
+    m = ctr.shape[0]
+    nw = totals.shape[1]
+    rank = np.empty(nw, dtype=np.int64)
+    focal = np.empty(m)
+    for i in range(n):
+        ax, ay, ah = A[i, 0], A[i, 1], A[i, 2]
+        for c in range(m):
+            ux = ctr[c, 0] - ax
+            uy = ctr[c, 1] - ay
+            vx = ctr[c, 0] - B[i, 0]
+            vy = ctr[c, 1] - B[i, 1]
+            focal[c] = np.sqrt(ux * ux + uy * uy) + np.sqrt(vx * vx + vy * vy) - 2.0 * rad[c]
+        for r in range(nw):  # stable insertion sort of the word lengths
+            rank[r] = r
+        for r in range(1, nw):
+            key = rank[r]
+            q = r - 1
+            while q >= 0 and totals[i, rank[q]] > totals[i, key]:
+                rank[q + 1] = rank[q]
+                q -= 1
+            rank[q + 1] = key
+        cost[i] = np.inf
+        word[i] = -1
+        for r in range(nw):
+            w = rank[r]
+            L = totals[i, w]
+            if not np.isfinite(L):
+                break
+            clear = True
+            for c in range(m):
+                if focal[c] <= L + tol:
+                    d = leg_distance(ax, ay, ah, turns[w], segs[i, w], rho, ctr[c, 0], ctr[c, 1])
+                    if d - rad[c] < -tol:
+                        clear = False
+                        break
+            if clear:
+                cost[i] = L
+                word[i] = w
+                break

@@ -1,4 +1,16 @@
-r"""Compiled Monte Carlo kernels: pure functions of (setup arrays, noise draws) -> estimates.
+r"""Compiled kernels: the Monte Carlo estimators and the route planner's clearance checks.
+
+Planner: :func:`leg_distances` (the exact minimum distance from points to Dubins legs, behind
+``planning.leg_clearance``) and :func:`shortest_clear_words` (per leg, the shortest Dubins word
+clear of every circle, behind ``planning.leg_lengths`` in avoid mode) are the planner's only
+implementation of its clearance checks. Why compiled: in NumPy a leg's checks are ~30 array
+operations per word and segment kind, on the legs still pending after each shorter word, so a
+plan made thousands of calls on arrays of a few hundred elements (call overhead, not
+arithmetic: the §4.1 avoid plan took 44 ms CPU, 25 ms with this loop, docs/performance.md).
+The NumPy version is a test oracle (``tests/oracles/planning_clearance.py``); the loop follows
+its order of operations (tests/test_planning_compiled.py: the same words and routes).
+
+Monte Carlo: pure functions of (setup arrays, noise draws) -> estimates.
 
 The estimators of :mod:`usblkit.montecarlo` (§4.2 of [1]) as fused loops compiled by Numba
 (:mod:`usblkit._compiled`, imported on the first call so that ``import usblkit`` and the CLI's
@@ -265,4 +277,67 @@ def compile_all() -> float:
     shared_offset_sums(W, sigma_a=0.1, geometry=geo, max_iter=2)
     shared_offset_errors(W, sigma_a=0.1, geometry=geo, max_iter=2)
     error_sums(np.zeros((3, m, P, s)), np.ones((m, P, s), dtype=bool))
+    ends = np.zeros((1, 3))
+    turns = np.zeros((6, 3), dtype=np.int8)
+    leg_distances(ends, turns[:1], np.ones((1, 3)), rho=1.0, centres=np.ones((1, 2)))
+    shortest_clear_words(
+        ends, ends + 1.0, np.ones((1, 6, 3)), np.ones((1, 6)), np.ones((1, 2)), np.ones(1),
+        turns, rho=1.0, tolerance=0.0,
+    )  # fmt: skip
     return time.perf_counter() - t0
+
+
+def _floats(a: Any, *shape: int) -> FloatArray:
+    return np.ascontiguousarray(a, dtype=np.float64).reshape(shape)
+
+
+def leg_distances(
+    starts: FloatArray, turns: Any, segments: FloatArray, *, rho: float, centres: FloatArray
+) -> FloatArray:
+    """Minimum distance (n, m) [m] from each circle centre to each Dubins leg.
+
+    ``starts`` (n, 3) leg start poses [m, m, rad]; ``turns`` (n, 3) int8 turn sign of each
+    segment (+1 left, 0 straight, -1 right); ``segments`` (n, 3) segment lengths [m];
+    ``rho`` the turning radius [m]; ``centres`` (m, 2) [m].
+    """
+    n = np.shape(starts)[0]
+    ctr = _floats(centres, -1, 2)
+    out = np.empty((n, ctr.shape[0]))
+    _jit().leg_distances(
+        _floats(starts, n, 3), np.ascontiguousarray(turns, dtype=np.int8).reshape(n, 3),
+        _floats(segments, n, 3), float(rho), ctr[:, 0].copy(), ctr[:, 1].copy(), out,
+    )  # fmt: skip
+    return out
+
+
+def shortest_clear_words(
+    A: FloatArray,
+    B: FloatArray,
+    segs: FloatArray,
+    totals: FloatArray,
+    centres: FloatArray,
+    radii: FloatArray,
+    turns: Any,
+    *,
+    rho: float,
+    tolerance: float,
+) -> tuple[FloatArray, Any]:
+    """Per leg A -> B, the shortest Dubins word clear of every circle, and its length.
+
+    ``A``, ``B`` (n, 3) leg ends [m, m, rad]; ``segs`` (n, 6, 3) and ``totals`` (n, 6) segment
+    and word lengths [m] (+inf: not a candidate); ``centres`` (m, 2), ``radii`` (m,) [m];
+    ``turns`` (6, 3) int8 turn signs of the words. Words are tried shortest first (stable); a
+    circle is checked exactly only when the leg passes its ellipse test; a word is clear when
+    every clearance is >= -``tolerance`` [m]. Returns (length [m], word index) per leg, +inf
+    and -1 where none is clear.
+    """
+    n = np.shape(A)[0]
+    cost = np.empty(n)
+    word = np.empty(n, dtype=np.int8)
+    _jit().shortest_clear_words(
+        _floats(A, n, 3), _floats(B, n, 3), _floats(segs, n, 6, 3), _floats(totals, n, 6),
+        _floats(centres, -1, 2), _floats(radii, -1),
+        np.ascontiguousarray(turns, dtype=np.int8).reshape(6, 3), float(rho), float(tolerance),
+        cost, word,
+    )  # fmt: skip
+    return cost, word

@@ -1,7 +1,10 @@
 """Geometry of the planner: circle radii, contact poses, exact leg clearance, batched leg costs.
 
 Every function is vectorized over legs and circles; :func:`leg_lengths` is the one place where a
-Dubins leg is costed (and, in avoid mode, collision-checked) for the whole planner.
+Dubins leg is costed (and, in avoid mode, collision-checked) for the whole planner. The exact
+clearance of a leg from a circle (:func:`leg_clearance`) and the choice of the shortest clear
+word are compiled loops (:mod:`usblkit._kernels`: loaded on the first avoid-mode leg of the
+process, ~0.2 s once); the Dubins word lengths are NumPy (:mod:`usblkit.dubins`).
 """
 
 from __future__ import annotations
@@ -12,7 +15,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from usblkit import dubins
+from usblkit import _kernels, dubins
 from usblkit._types import ArrayLike, FloatArray
 from usblkit._validation import check_nonnegative, check_positive
 
@@ -94,62 +97,6 @@ def contact_poses(
     return np.stack([x, y, h], axis=-1)
 
 
-def _min_distance(
-    s: FloatArray, turns: Any, seg: FloatArray, rho: float, qx: FloatArray, qy: FloatArray
-) -> FloatArray:
-    """Minimum distance from points (qx, qy), (N or 1, K), to each of N Dubins legs; (N, K)."""
-    straight_mid = turns[:, 1] == 0  # CSC words; CCC otherwise (first and last are arcs)
-    if straight_mid.all() or not straight_mid.any():
-        return _min_distance_uniform(s, turns, seg, rho, qx, qy)
-    out = np.empty((s.shape[0], qx.shape[1]))
-    per_row = qx.shape[0] > 1
-    for sel in (straight_mid, ~straight_mid):
-        px, py = (qx[sel], qy[sel]) if per_row else (qx, qy)
-        out[sel] = _min_distance_uniform(s[sel], turns[sel], seg[sel], rho, px, py)
-    return out
-
-
-def _min_distance_uniform(
-    s: FloatArray, turns: Any, seg: FloatArray, rho: float, qx: FloatArray, qy: FloatArray
-) -> FloatArray:
-    """:func:`_min_distance` for legs whose middle segments are all straight or all arcs."""
-    x, y, h = s[:, 0], s[:, 1], s[:, 2]
-    cos_h, sin_h = np.cos(h), np.sin(h)
-    # The minimum over a segment is either interior (the radial foot on an arc, the
-    # perpendicular foot on a line) or at an end; the ends are shared between consecutive
-    # segments, so they are counted once: the leg start here and every segment end below.
-    dist = distance(qx - x[:, None], qy - y[:, None])  # (N, K)
-    for j in range(3):
-        ell = seg[:, j]
-        if turns.shape[0] and turns[0, j] == 0:  # straight segment
-            x1, y1, h1, c1, s1 = x + ell * cos_h, y + ell * sin_h, h, cos_h, sin_h
-            ux, uy = qx - x[:, None], qy - y[:, None]
-            t = ux * cos_h[:, None] + uy * sin_h[:, None]
-            d = np.abs(uy * cos_h[:, None] - ux * sin_h[:, None])  # distance to the line
-            d[(t <= 0.0) | (t >= ell[:, None])] = np.inf
-        else:
-            k = turns[:, j].astype(float)
-            h1 = h + k * ell / rho
-            c1, s1 = np.cos(h1), np.sin(h1)
-            ox, oy = x - k * rho * sin_h, y + k * rho * cos_h  # turning centre
-            x1, y1 = ox + k * rho * s1, oy - k * rho * c1
-            vx, vy = qx - ox[:, None], qy - oy[:, None]
-            # polar angle of v = q - o from the arc start direction e0 = k (sin h, -cos h),
-            # counted in the turning sense: atan2(k e0 x v, e0 . v) in (-pi, pi]
-            rel = np.arctan2(
-                cos_h[:, None] * vx + sin_h[:, None] * vy,
-                k[:, None] * (sin_h[:, None] * vx - cos_h[:, None] * vy),
-            )
-            sweep = (ell / rho)[:, None]
-            interior = rel <= sweep - TWO_PI * (rel < 0.0)
-            d = np.abs(np.sqrt(vx * vx + vy * vy) - rho)
-            d[~interior] = np.inf
-        dist = np.minimum(dist, d)
-        dist = np.minimum(dist, distance(qx - x1[:, None], qy - y1[:, None]))
-        x, y, h, cos_h, sin_h = x1, y1, h1, c1, s1
-    return dist
-
-
 def leg_clearance(
     starts: ArrayLike,
     words: ArrayLike,
@@ -189,11 +136,10 @@ def leg_clearance(
     s = np.asarray(starts, dtype=float).reshape(-1, 3)
     turns = _WORD_TURNS[np.asarray(words, dtype=np.intp).reshape(-1)]
     seg = np.asarray(segment_lengths, dtype=float).reshape(-1, 3)
-    c = np.asarray(centres, dtype=float).reshape(-1, 2)
     r = np.asarray(radii, dtype=float).reshape(-1)
-    dist = _min_distance(s, turns, seg, float(turning_radius), c[None, :, 0], c[None, :, 1])
-    clear = dist - r[None, :]
-    return clear
+    c = np.asarray(centres, dtype=float).reshape(-1, 2)
+    dist = _kernels.leg_distances(s, turns, seg, rho=float(turning_radius), centres=c)
+    return dist - r[None, :]
 
 
 def _shaped(cost: FloatArray, word: Any, shape: tuple[int, ...]) -> tuple[FloatArray, IntArray]:
@@ -291,42 +237,12 @@ def _shortest_clear_words(
 ) -> tuple[FloatArray, IntArray]:
     """Per leg A -> B, the shortest word (of ``totals``, (n, 6)) clear of every circle.
 
-    Words are tried shortest first; a circle is checked exactly (:func:`_min_distance`) only
-    when the leg passes its ellipse test. Returns (length, word), +inf and -1 where none is.
+    Words are tried shortest first; a circle is checked exactly only when the leg passes its
+    ellipse test (:func:`usblkit._kernels.shortest_clear_words`, compiled). Returns (length,
+    word), +inf and -1 where none is.
     """
-    nl = A.shape[0]
-    cost = np.full(nl, np.inf)
-    word = np.full(nl, -1, dtype=np.int8)
-    ctr = np.asarray(centres, dtype=float).reshape(-1, 2)
-    rad = np.asarray(radii, dtype=float).reshape(-1)
-    # ellipse test: sum of distances from each circle centre to the leg's two ends
-    focal = (
-        distance(ctr[None, :, 0] - A[:, None, 0], ctr[None, :, 1] - A[:, None, 1])
-        + distance(ctr[None, :, 0] - B[:, None, 0], ctr[None, :, 1] - B[:, None, 1])
-        - 2.0 * rad[None, :]
-    )  # (nl, m)
-    rank = np.argsort(totals, axis=1, kind="stable")
-    pending = np.arange(nl)
-    for r in range(totals.shape[1]):
-        w = rank[pending, r]
-        L = totals[pending, w]
-        fin = np.isfinite(L)
-        pending, w, L = pending[fin], w[fin], L[fin]
-        if pending.size == 0:
-            break
-        near = focal[pending] <= L[:, None] + tolerance  # (np, m)
-        li, ci = np.nonzero(near)
-        dmin = _min_distance(
-            A[pending[li]],
-            _WORD_TURNS[w[li]],
-            segs[pending[li], w[li]],
-            rho,
-            ctr[ci, 0][:, None],
-            ctr[ci, 1][:, None],
-        )[:, 0]
-        bad = np.bincount(li[dmin - rad[ci] < -tolerance], minlength=pending.size) > 0
-        ok = ~bad
-        cost[pending[ok]] = L[ok]
-        word[pending[ok]] = w[ok]
-        pending = pending[bad]
-    return cost, word
+    cost, word = _kernels.shortest_clear_words(
+        A, B, segs, totals, np.asarray(centres, dtype=float), np.asarray(radii, dtype=float),
+        _WORD_TURNS, rho=rho, tolerance=tolerance,
+    )  # fmt: skip
+    return cost, np.asarray(word, dtype=np.int8)
