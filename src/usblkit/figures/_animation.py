@@ -258,7 +258,7 @@ class BlitGifWriter:
 
     def _prepare(self) -> None:
         """Lay out once (with the first frame's content), freeze, render background and layers."""
-        self.canvas.draw()  # the layout engine runs here, once
+        self.fig.draw_without_rendering()  # the layout engine runs here, once (no pixels)
         self.fig.set_layout_engine("none")
         renderer = self.canvas.get_renderer()
         plan = self._plan(renderer)
