@@ -40,3 +40,21 @@ def test_auto_scheduler_threads_only_for_large_monte_carlo_sweeps():
     assert sweep.auto_scheduler(bound_only) == "synchronous"
     res = sweep.run_sweep(bound_only)  # the default scheduler is "auto"
     assert res.scheduler == "synchronous"
+
+
+def test_scenario_list_imports_neither_numpy_nor_the_models():
+    # the presets' names and descriptions come from their TOML alone (usblkit.scenario.presets)
+    code = (
+        "import contextlib, io; from usblkit.cli._app import app, run_app; "
+        "out = io.StringIO(); ctx = contextlib.redirect_stdout(out); ctx.__enter__(); "
+        "code = run_app(app, ['scenario', 'list']); ctx.__exit__(None, None, None); "
+        "assert code == 0 and 'survey' in out.getvalue(), (code, out.getvalue())"
+    )
+    assert imported_after(code, ("numpy", "usblkit.scenario.model", "usblkit.fisher")) == []
+
+
+def test_preset_descriptions_are_the_scenarios():
+    from usblkit.scenario import list_presets, load_scenario, preset_description
+
+    for name in list_presets():
+        assert preset_description(name) == load_scenario(name).description

@@ -13,16 +13,14 @@ from usblkit.cli import _common as c
 @c.guarded
 def scenario_list(fmt: c.FormatOpt = c.OutputFormat.table) -> None:
     """List the scenario presets shipped with usblkit."""
-    from usblkit.scenario import list_presets, load_scenario
+    from usblkit.scenario.presets import list_presets, preset_description
 
     names = list_presets()
     if fmt is c.OutputFormat.json:
-        typer.echo(
-            c.dumps([{"name": n, "description": load_scenario(n).description} for n in names])
-        )
+        typer.echo(c.dumps([{"name": n, "description": preset_description(n)} for n in names]))
         return
     for n in names:
-        c.stdout.print(f"[bold]{n}[/bold]  {load_scenario(n).description}")
+        c.stdout.print(f"[bold]{n}[/bold]  {preset_description(n)}")
 
 
 @c.guarded

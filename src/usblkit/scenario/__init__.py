@@ -46,31 +46,55 @@ function of the validated data appended to :data:`~usblkit.scenario.load.CHECKS`
 that needs another section is best done as a property or method of :class:`Scenario`.
 """
 
-from usblkit.scenario.fields import Alternative, key, keys, one_of, section, table, tables
-from usblkit.scenario.load import (
-    build,
-    list_presets,
-    load_scenario,
-    loads,
-    preset_text,
-    read_text_file,
-)
-from usblkit.scenario.model import (
-    SECTIONS,
-    Auv,
-    Environment,
-    Formation,
-    Mission,
-    MonteCarlo,
-    Planner,
-    Pose,
-    Scenario,
-    Sonar,
-    Usbl,
-    Usv,
-    field_rule,
-)
-from usblkit.scenario.rules import FieldRule, ScenarioError
+import importlib
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from usblkit.scenario.fields import Alternative, key, keys, one_of, section, table, tables
+    from usblkit.scenario.load import build, load_scenario, loads, read_text_file
+    from usblkit.scenario.model import (
+        SECTIONS,
+        Auv,
+        Environment,
+        Formation,
+        Mission,
+        MonteCarlo,
+        Planner,
+        Pose,
+        Scenario,
+        Sonar,
+        Usbl,
+        Usv,
+        field_rule,
+    )
+    from usblkit.scenario.presets import list_presets, preset_description, preset_text
+    from usblkit.scenario.rules import FieldRule, ScenarioError
+
+#: Where each public name lives: imported on first use (PEP 562), so that importing a light
+#: part (``usblkit.scenario.presets``: the preset names and descriptions) does not import the
+#: models and NumPy.
+_HOME = {
+    **dict.fromkeys(["Alternative", "key", "keys", "one_of", "section", "table", "tables"],
+                    "fields"),
+    **dict.fromkeys(["build", "load_scenario", "loads", "read_text_file"], "load"),
+    **dict.fromkeys(
+        ["SECTIONS", "Auv", "Environment", "Formation", "Mission", "MonteCarlo", "Planner",
+         "Pose", "Scenario", "Sonar", "Usbl", "Usv", "field_rule"],
+        "model",
+    ),
+    **dict.fromkeys(["list_presets", "preset_description", "preset_text"], "presets"),
+    **dict.fromkeys(["FieldRule", "ScenarioError"], "rules"),
+}  # fmt: skip
+
+
+def __getattr__(name: str) -> Any:
+    home = _HOME.get(name)
+    if home is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(f"{__name__}.{home}"), name)
+    globals()[name] = value
+    return value
+
 
 __all__ = [
     "SECTIONS",
@@ -96,6 +120,7 @@ __all__ = [
     "load_scenario",
     "loads",
     "one_of",
+    "preset_description",
     "preset_text",
     "read_text_file",
     "section",

@@ -12,12 +12,12 @@ import copy
 import math
 import tomllib
 from collections.abc import Callable, Mapping
-from importlib import resources
 from pathlib import Path
 from typing import Any
 
 from usblkit.scenario.fields import Alternative, Spec, specs
 from usblkit.scenario.model import MAX_COORDINATE, Scenario
+from usblkit.scenario.presets import list_presets, preset_text
 from usblkit.scenario.rules import FieldRule, ScenarioError, check_value, validate_keys
 
 __all__ = [
@@ -286,22 +286,6 @@ def loads(text: str, *, source: str = "<string>") -> Scenario:
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(f"{source} is not valid TOML: {exc}") from None
     return build(raw, source=source)
-
-
-def list_presets() -> list[str]:
-    """Names of the scenario presets shipped with the package."""
-    root = resources.files("usblkit") / "presets"
-    return sorted(p.name[: -len(".toml")] for p in root.iterdir() if p.name.endswith(".toml"))
-
-
-def preset_text(name: str) -> str:
-    """The TOML text of a preset (with its comments)."""
-    if name not in list_presets():
-        raise ScenarioError(
-            f"unknown scenario {name!r}: not a file and not a preset; presets: "
-            + ", ".join(list_presets())
-        )
-    return (resources.files("usblkit") / "presets" / f"{name}.toml").read_text(encoding="utf-8")
 
 
 def read_text_file(path: Path, *, kind: str, error: type[ValueError] = ScenarioError) -> str:
