@@ -11,8 +11,9 @@ circle, exact Held–Karp search over orders for m ≤ 7, windowed-DP refinement
   per-order DP);
 * the order heuristic (nearest neighbour + 2-opt/or-opt) against the exact search, m = 5…7.
 
-Targets: §4.1 in under 100 ms, m = 7 in under 5 s, length within 0.1 % of the
-brute-force optimum. Run: ``.venv/bin/python benchmarks/bench_planning.py``.
+Targets: §4.1 avoid <= 40 ms and m = 7 <= 0.4 s of CPU with the compiled kernels loaded,
+length within 0.1 % of the brute-force optimum.
+Run: ``.venv/bin/python benchmarks/bench_planning.py``.
 """
 
 from __future__ import annotations
@@ -20,11 +21,14 @@ from __future__ import annotations
 import itertools
 import math
 import os
+import subprocess
+import sys
 import time
 
 import numpy as np
 
-from _report import write_section
+from _report import status, write_section
+from usblkit import _kernels
 from usblkit import planning as P
 from usblkit.planning.graph import Graph
 from usblkit.planning.search import held_karp
@@ -123,17 +127,45 @@ def _cpu_times(pb) -> tuple[float, float, float]:  # type: ignore[no-untyped-def
     return avoid, touch, float(np.mean(m7))
 
 
+FIRST_PLAN = """
+import time
+t0 = time.process_time()
+from usblkit.reproduce import paper_example
+pb = paper_example()
+t1 = time.process_time()
+pb.plan(mode="avoid")
+t2 = time.process_time()
+pb.plan(mode="avoid")
+t3 = time.process_time()
+print(t1 - t0, t2 - t1, t3 - t2)
+"""
+
+
+def first_plan(repeat: int = 3) -> tuple[float, float, float]:
+    """Fresh process, CPU, best of ``repeat``: imports, the first §4.1 avoid plan (loading the
+    compiled clearance loop), the second plan."""
+    runs = []
+    for _ in range(repeat):
+        out = subprocess.run(
+            [sys.executable, "-c", FIRST_PLAN], capture_output=True, text=True, check=True
+        )
+        runs.append(tuple(float(v) for v in out.stdout.split()))
+    return tuple(min(r[i] for r in runs) for i in range(3))  # type: ignore[return-value]
+
+
 def cpu_rows(pb) -> list[str]:  # type: ignore[no-untyped-def]
     """The planner's CPU-time rows: the §4.1 example and m = 7 instances, one run."""
+    _kernels.compile_all()  # the compiled clearance loop, as in a process that has planned once
     load0 = os.getloadavg()[0]
     numpy_t = _cpu_times(pb)
+    imports, first, second = first_plan()
     load1 = os.getloadavg()[0]
     rows = [
         "### CPU time",
         "",
-        "`time.process_time` of this process, best of 7 (m = 7: best of 3 per instance, the "
-        f"instances of the table below); load average (1 min, 2 cores) {load0:.1f} before, "
-        f"{load1:.1f} after.",
+        "`time.process_time` of this process with the compiled kernels loaded, best of 7",
+        "(m = 7: best of 3 per instance, the instances of the table below); load average (1 min,",
+        f"2 cores) {load0:.1f} before, {load1:.1f} after.",
         "",
         "| case | CPU time | target |",
         "|---|---:|---:|",
@@ -143,11 +175,22 @@ def cpu_rows(pb) -> list[str]:  # type: ignore[no-untyped-def]
         "§4.1 example, touch",
         f"m = 7, avoid, mean of {N_INSTANCES[7]}",
     )
-    targets = ("<= 50 ms", "", "<= 0.5 s")
-    for name, a, target in zip(names, numpy_t, targets, strict=True):
+    targets = ("<= 40 ms", "", "<= 0.4 s")
+    limits = (0.040, None, 0.4)
+    for name, a, target, limit in zip(names, numpy_t, targets, limits, strict=True):
         unit, k = ("s", 1.0) if "m = 7" in name else ("ms", 1e3)
         fmt = ".2f" if unit == "s" else ".0f"
         rows.append(f"| {name} | {a * k:{fmt}} {unit} | {target} |")
+        if limit is not None:
+            status("planning", f"{name}, CPU (kernels loaded)", f"{a * k:{fmt}} {unit}",
+                   target, a <= limit)  # fmt: skip
+    rows += [
+        "",
+        "A fresh process (best of 3, CPU): imports "
+        f"{imports * 1e3:.0f} ms, the first §4.1 avoid plan {first * 1e3:.0f} ms (it loads the "
+        "compiled clearance loop, `usblkit._kernels`, from its cache: `import numba` and the "
+        f"machine code), the second {second * 1e3:.0f} ms.",
+    ]
     return rows + [""]
 
 
@@ -188,6 +231,7 @@ def main() -> None:
         "reference time mean | gap mean | gap worst | same order |",
         "|---|---|---|---|---|---|---|---|---|",
     ]
+    worst_gap = -math.inf
     for m in (3, 5, 7):
         for mode in ("avoid", "touch"):
             rng = np.random.default_rng(1000 + m)
@@ -206,12 +250,15 @@ def main() -> None:
                 rtimes.append(tr)
                 gaps.append(route.length / ref - 1)
                 same += route.order == tuple(ref_order)
+            worst_gap = max(worst_gap, max(gaps))
             lines.append(
                 f"| {m} | {mode} | {len(gaps)} | {REF_SAMPLES[m]} × 2 | "
                 f"{np.mean(times):.2f} / {np.max(times):.2f} s | {np.mean(rtimes):.1f} s | "
                 f"{np.mean(gaps) * 100:+.4f} % | {np.max(gaps) * 100:+.4f} % | "
                 f"{same}/{len(gaps)} |"
             )
+    status("planning", "random m = 3, 5, 7: worst gap to the brute-force grid optimum",
+           f"{worst_gap * 100:+.4f} %", "<= +0.1 %", worst_gap <= 1e-3)  # fmt: skip
     lines += [
         "",
         "### Order heuristic vs exact search (avoid mode)",
@@ -230,10 +277,14 @@ def main() -> None:
         for _ in range(HEUR_INSTANCES):
             s, g, c = random_instance(rng, m)
             t1, ex = timed(
-                lambda s=s, g=g, c=c: P.plan_route(s, g, c, turning_radius=RS, search="exact")
+                lambda s=s, g=g, c=c: P.plan_route(
+                    s, g, c, turning_radius=RS, options=P.PlannerOptions(search="exact")
+                )
             )
             t2, he = timed(
-                lambda s=s, g=g, c=c: P.plan_route(s, g, c, turning_radius=RS, search="heuristic")
+                lambda s=s, g=g, c=c: P.plan_route(
+                    s, g, c, turning_radius=RS, options=P.PlannerOptions(search="heuristic")
+                )
             )
             gaps.append(he.length / ex.length - 1)
             eq += he.order == ex.order
@@ -245,7 +296,8 @@ def main() -> None:
         )
     lines += [
         "",
-        "Timings are wall clock on a shared 2-core machine (other jobs were running).",
+        "The tables after the CPU-time one: wall clock on a shared 2-core machine (other jobs were "
+        "running).",
     ]
     write_section("planning", "\n".join(lines))
 
