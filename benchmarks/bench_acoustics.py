@@ -7,7 +7,7 @@ import timeit
 import numpy as np
 from scipy.optimize import brentq
 
-from _report import write_section
+from _report import status, write_section
 from usblkit import acoustics
 
 KW = {
@@ -62,6 +62,11 @@ r_c for 1000 frequencies (1-100 kHz, SL = 190 dB), one run:
 
 Speed-up **{t_loop / t_closed:.0f}×**; largest relative difference between the two:
 {err:.1e}."""
+    status(
+        "acoustics",
+        "r_c: Lambert-W closed form / `brentq` loop",
+        f"{t_loop / t_closed:.0f}× faster",
+    )
     write_section("acoustics", md)
 
 

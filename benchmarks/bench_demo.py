@@ -18,7 +18,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from _report import write_section
+from _report import status, write_section
 from usblkit.beyond import STUDY_MISSIONS
 
 SCRIPT = Path(sys.executable).with_name("usblkit")
@@ -77,6 +77,9 @@ def main() -> None:
         "figure's constrained layout is computed once for its PNG and SVG. `reproduce` never",
         "compiles the kernels (`make`'s set-up builds them).",
     ]
+    status("demo", "`make demo` (`reproduce`, default), fresh process, wall / CPU",
+           f"{dw:.1f} s / {dc:.1f} s (load {rows['default'][2]:.1f})", "<= 30 s wall, idle",
+           dw <= 30.0)  # fmt: skip
     write_section("demo", "\n".join(lines))
 
 

@@ -21,7 +21,7 @@ import timeit
 import numpy as np
 from ompl import base as ob
 
-from _report import write_section
+from _report import status, write_section
 from usblkit.dubins import all_word_lengths, shortest_lengths, shortest_path
 
 RHO = 1.5
@@ -142,6 +142,13 @@ def main() -> None:
         f"Agreement on the benchmark pairs: max relative difference to OMPL "
         f"{max(sp['maxrel'], cl['maxrel']):.1e} over {2 * N:,} pairs.",
     ]
+    batch = min(sp["ompl"] / sp["batch"], cl["ompl"] / cl["batch"])
+    status("dubins", "batch `shortest_lengths` / OMPL loop (worst of spread, close)",
+           f"{batch:.2f}× faster", ">= 2×", batch >= 2.0)  # fmt: skip
+    status("dubins", "scalar `shortest_path` / OMPL `distance`", f"{ours_s / ompl_s:.1f}× slower",
+           "within 10×", ours_s / ompl_s <= 10.0)  # fmt: skip
+    lines.insert(0, "## Dubins curves")
+    lines.insert(1, "")
     write_section("dubins", "\n".join(lines))
 
 

@@ -22,7 +22,7 @@ import time
 
 import numpy as np
 
-from _report import write_section
+from _report import status, write_section
 from usblkit import fisher, formation
 from usblkit.usbl import UsblArray
 
@@ -136,11 +136,15 @@ paths: USV grid {"yes" if same_grid else "NO"}, ring map {"yes" if same_ring els
 Plain Python loop: {ns_loop:.0f} ns per point ({ns_loop / ns(t_grid["fused"]):.0f}x the
 fused blocks); largest relative difference to it {err:.1e}.
 
-Both maps are NumPy only (one implementation each).
-The ring map stays in NumPy: its lg det needs a logarithm per point, and NumPy's `log10`
-is vectorized (SIMD, ~3 ns) where Numba's is a scalar libm call (~10x slower, and one ulp
-off NumPy's in places, which would change the pinned golden values); a compiled loop would
-also add its compile cost to `make demo`."""
+Both maps are NumPy only (one implementation each). The ring map stays in NumPy: its lg det
+needs a logarithm per point, which NumPy vectorizes where a compiled loop calls libm per point
+(and rounds differently in places, which would change the pinned golden values)."""
+    status("fisher", "det J₄ USV grid: blocked accumulators / matrix path",
+           f"{t_grid['fused'] / t_grid['matrix']:.2f}× ({ns(t_grid['fused']):.1f} ns/point)",
+           f"<= {TARGET_NS:g} ns/point", ns(t_grid["fused"]) <= TARGET_NS)  # fmt: skip
+    status("fisher", "lg det ring map: fused / its closed-form floor",
+           f"{t_ring['fused'] / t_ring['floor']:.2f}× ({ns(t_ring['fused']):.1f} ns/point)",
+           f"<= {TARGET_NS:g} ns/point", ns(t_ring["fused"]) <= TARGET_NS)  # fmt: skip
     write_section("fisher", md)
 
 

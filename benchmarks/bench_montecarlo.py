@@ -29,7 +29,7 @@ from pathlib import Path
 import numpy as np
 from scipy.optimize import least_squares
 
-from _report import write_section
+from _report import status, write_section
 from usblkit import fisher, usbl
 from usblkit import montecarlo as mc
 from usblkit.formation import optimal_azimuths, ring
@@ -277,6 +277,9 @@ def main() -> None:
         "",
         f"Gauss-Newton failures in the shared-offset m = 4 run: {int(res.n_failed.sum())}.",
     ]
+    for estimator, m, _t_np, t_c, fl, *_ in rows:
+        status("montecarlo", f"{estimator}, m = {m}: compiled / RNG floor", f"{t_c / fl:.2f}×",
+               f"<= {target[estimator]}×", t_c / fl <= target[estimator])  # fmt: skip
     write_section("montecarlo", "\n".join(lines))
 
 

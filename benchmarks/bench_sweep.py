@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from _report import write_section
+from _report import status, write_section
 from usblkit import _kernels
 from usblkit.sweep import auto_scheduler, compute_cells, loads_sweep, run_sweep
 
@@ -335,6 +335,10 @@ hundred bytes, so the network is not a limit), and a scheduler throughput of ~10
 far above what these task sizes need; cluster start-up and worker imports (seconds) come on top.
 """.replace("{cores}", str(cores))
     )
+    status("sweep", "`threads` speed-up / machine capacity (median of 3 rounds)", f"{med:.2f}",
+           ">= 0.9", med >= 0.9)  # fmt: skip
+    status("sweep", "`processes` worker start-up (fresh worker, CPU)", f"{startup_cpu:.2f} s",
+           "<= 0.5 s", startup_cpu <= 0.5)  # fmt: skip
     write_section("sweep", md)
 
 
