@@ -139,8 +139,8 @@ fused blocks); largest relative difference to it {err:.1e}.
 Both maps are NumPy only (one implementation each). The ring map stays in NumPy: its lg det
 needs a logarithm per point, which NumPy vectorizes where a compiled loop calls libm per point
 (and rounds differently in places, which would change the pinned golden values)."""
-    status("fisher", "det J₄ USV grid: blocked accumulators / matrix path",
-           f"{t_grid['fused'] / t_grid['matrix']:.2f}× ({ns(t_grid['fused']):.1f} ns/point)",
+    status("fisher", "det J₄ USV grid: blocked accumulators vs the matrix path",
+           f"{t_grid['matrix'] / t_grid['fused']:.2f}× faster ({ns(t_grid['fused']):.1f} ns/point)",
            f"<= {TARGET_NS:g} ns/point", ns(t_grid["fused"]) <= TARGET_NS)  # fmt: skip
     status("fisher", "lg det ring map: fused / its closed-form floor",
            f"{t_ring['fused'] / t_ring['floor']:.2f}× ({ns(t_ring['fused']):.1f} ns/point)",

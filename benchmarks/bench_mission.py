@@ -192,8 +192,8 @@ def main() -> None:
            ">= 1000×", rows[0][3] >= 1000.0)  # fmt: skip
     status("mission", "`simulate --out` / `simulate` (fresh processes, CPU)",
            f"{ratio_cpu:.2f}× (wall {ratio_wall:.2f}×)", "<= 1.5×", ratio_cpu <= 1.5)  # fmt: skip
-    status("mission", "GIF: `BlitGifWriter` / `PillowWriter` (CPU)",
-           f"{st['gif'] / st['gif_pillow']:.2f}×")  # fmt: skip
+    status("mission", "GIF, 60 frames: `BlitGifWriter` vs `PillowWriter` (CPU)",
+           f"{st['gif_pillow'] / st['gif']:.1f}× less ({st['gif']:.2f} s)")  # fmt: skip
     md = f"""## Mission simulation
 
 `usblkit.mission.simulate_scenario`: 4 AUVs (the `paper-realistic-sl` preset plus a fourth AUV),
