@@ -13,6 +13,9 @@ CLI derives its choices and help texts from them at start-up without importing N
 readers and writers dispatch through them. A new entry is one ``add`` call (docs/architecture.md,
 "How to add a ...").
 
+The calibration patterns are a registry too, :data:`CALIBRATION_PATTERNS` (the vessel's
+tracks around a seabed transponder, :mod:`usblkit.calibration.patterns`).
+
 The guidance and formation policies are open registries (:mod:`usblkit.policy_registry`):
 :data:`GUIDANCES` and :data:`FORMATION_POLICIES` are live views of their names.
 
@@ -29,6 +32,9 @@ from usblkit.policy_registry import FORMATION_POLICY_REGISTRY, GUIDANCE_REGISTRY
 from usblkit.registry import Ref, Registry
 
 __all__ = [
+    "ARRIVALS",
+    "Arrival",
+    "CALIBRATION_PATTERNS",
     "DEPTH_MODES",
     "ESTIMATORS",
     "ESTIMATOR_MODELS",
@@ -164,6 +170,40 @@ RAY_MODELS: tuple[RayModel, ...] = get_args(RayModel)
 
 
 @dataclass(frozen=True)
+class Arrival:
+    """Which eigenray a USBL processor measures (``SoundSpeedProfile.arrival``).
+
+    Attributes
+    ----------
+    ray : callable or Ref
+        ``ray(profile, *, source_depth, receiver_depth, horizontal_distance, speed_offset)
+        -> usblkit.ocean.Eigenray``: the forward model's ray (status SHADOW where none).
+    follows_turns : bool
+        Whether the inverse (:func:`usblkit.ocean.ray_endpoint_at_time`) follows the ray
+        through turning points and reflections (True), or stops at the first (False).
+    """
+
+    ray: Any
+    follows_turns: bool
+
+
+#: The arrival a USBL detector locks onto (``[environment] arrival``): the earliest eigenray,
+#: or the direct ray only (the model before turned and reflected rays were traced). A new
+#: choice is one ``add`` call (docs/architecture.md).
+ARRIVALS: Registry[Arrival] = Registry("arrival")
+ARRIVALS.add(
+    "first",
+    Arrival(Ref("usblkit.ocean:first_arrival"), follows_turns=True),
+    description="the earliest eigenray: direct, turned or reflected",
+)
+ARRIVALS.add(
+    "direct",
+    Arrival(Ref("usblkit.ocean:eigenray"), follows_turns=False),
+    description="the direct ray only, a shadow zone where it does not reach",
+)
+
+
+@dataclass(frozen=True)
 class ProfileSource:
     """A named sound-speed profile of :func:`usblkit.profiles.load_profile`.
 
@@ -214,10 +254,14 @@ class ProfileFile:
         ``parser(text, *, source, name) -> SoundSpeedProfile``.
     marker : str
         Text that identifies the layout (a column name); ``""``: any file (the last resort).
+    describe : callable, Ref or None
+        ``describe(text, *, source) -> [(label, value), ...]``: what was read and done, for
+        ``usblkit profile show`` (None: the profile's depth and speed range only).
     """
 
     parser: Any
     marker: str = ""
+    describe: Any = None
 
 
 #: The CSV layouts a profile file may have, tried in order (those without a marker last): the
@@ -228,6 +272,14 @@ PROFILE_FILES.add(
     ProfileFile(Ref("usblkit.profiles:parse_ctd_csv"), marker="temperature_degC"),
     description="a CTD cast of temperature and salinity",
 )
+PROFILE_FILES.add(
+    "cnv",
+    ProfileFile(
+        Ref("usblkit.profiles:parse_cnv"), marker="*END*",
+        describe=Ref("usblkit.profiles:describe_cnv"),
+    ),
+    description="a Sea-Bird .cnv cast (downcast, reversals removed, 1 dbar bins)",
+)  # fmt: skip
 PROFILE_FILES.add(
     "table",
     ProfileFile(Ref("usblkit.profiles:parse_profile_csv")),
@@ -428,6 +480,57 @@ EXPORT_FORMATS.add(
     "kml",
     ExportFormat(Ref("usblkit.formats.exports:kml_text"), (".kml",)),
     description="KML 2.2 layers",
+)
+
+
+#: Calibration patterns (``usblkit.calibration.pattern_track``, ``usblkit calibrate --plan``):
+#: name -> ``legs(radius [m], turning_radius [m])``, the vessel's legs (Dubins paths and spins)
+#: around a transponder at the origin. A new pattern is one ``add`` call.
+CALIBRATION_PATTERNS: Registry[Any] = Registry("calibration pattern")
+CALIBRATION_PATTERNS.add(
+    "circle",
+    Ref("usblkit.calibration.patterns:circle_both_ways"),
+    description="circle of radius R counter-clockwise, then clockwise",
+)
+CALIBRATION_PATTERNS.add(
+    "circle-ccw",
+    Ref("usblkit.calibration.patterns:circle_one_way"),
+    description="circle of radius R counter-clockwise only",
+)
+CALIBRATION_PATTERNS.add(
+    "box",
+    Ref("usblkit.calibration.patterns:box_both_ways"),
+    description="square of side 2R counter-clockwise, then clockwise",
+)
+CALIBRATION_PATTERNS.add(
+    "cross",
+    Ref("usblkit.calibration.patterns:cross"),
+    description="two lines through the transponder (east, north), each both ways",
+)
+CALIBRATION_PATTERNS.add(
+    "star",
+    Ref("usblkit.calibration.patterns:star"),
+    description="four lines through the transponder at 45° steps, each both ways",
+)
+CALIBRATION_PATTERNS.add(
+    "line",
+    Ref("usblkit.calibration.patterns:line"),
+    description="one pass over the transponder, always eastwards",
+)
+CALIBRATION_PATTERNS.add(
+    "cloverleaf",
+    Ref("usblkit.calibration.patterns:cloverleaf"),
+    description="four passes over the transponder, heading N, W, S and E, joined by loops",
+)
+CALIBRATION_PATTERNS.add(
+    "box-and-cross",
+    Ref("usblkit.calibration.patterns:box_and_cross"),
+    description="square of side 2R counter-clockwise, then the two crossing lines both ways",
+)
+CALIBRATION_PATTERNS.add(
+    "spin",
+    Ref("usblkit.calibration.patterns:spin"),
+    description="holding station R east of the transponder, a full turn each way",
 )
 
 
