@@ -274,7 +274,7 @@ def nelder_mead_batch(
     of vertex k + 1 scaled by 1.05, or 0.00025 where it is 0), the coefficients ρ = 1, χ = 2,
     ψ = σ = 1/2 in the same expressions, the same choice of reflection, expansion, outside or
     inside contraction and shrink, the same ordering of the vertices (``np.argsort``) and the
-    same stopping rule (max |x_i - x_0| <= ``xatol`` and max |f_i - f_0| <= ``fatol``, or
+    same stopping rule (max abs(x_i - x_0) <= ``xatol`` and max abs(f_i - f_0) <= ``fatol``, or
     ``max_iter`` iterations). The objective is called on batches instead of points: once for
     the initial simplices, then once per step with the four candidates (reflection,
     expansion, both contractions) of every search not yet converged, and once more in the
