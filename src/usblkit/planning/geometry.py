@@ -1,19 +1,21 @@
 """Geometry of the planner: circle radii, contact poses, exact leg clearance, batched leg costs.
 
 Every function is vectorized over legs and circles; :func:`leg_lengths` is the one place where a
-Dubins leg is costed (and, in avoid mode, collision-checked) for the whole planner.
+Dubins leg is costed (and, in avoid mode, collision-checked) for the whole planner. The exact
+clearance of a leg from a circle (:func:`leg_clearance`) and the choice of the shortest clear
+word are compiled loops (:mod:`usblkit._kernels`: loaded on the first avoid-mode leg of the
+process, ~0.2 s once); the Dubins word lengths are NumPy (:mod:`usblkit.dubins`).
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
 from typing import Any
 
 import numpy as np
 import numpy.typing as npt
 
-from usblkit import dubins
+from usblkit import _kernels, dubins
 from usblkit._types import ArrayLike, FloatArray
 from usblkit._validation import check_nonnegative, check_positive
 
@@ -124,128 +126,6 @@ def contact_poses(
     return np.stack([x, y, h], axis=-1)
 
 
-def _segments(s: FloatArray, turns: Any, seg: FloatArray, rho: float) -> list[tuple[Any, ...]]:
-    """The three segments of N Dubins legs whose middle segments are all straight or all arcs.
-
-    Per leg (arrays (N,)): the leg start first, then per segment ``("line", x, y, cos h, sin h,
-    length, x1, y1)`` or ``("arc", cos h, sin h, k, ox, oy, sweep, x1, y1)`` (k = +1 left / -1
-    right, (ox, oy) the turning centre, sweep the turned angle [rad], (x1, y1) the end). The
-    trigonometry of a leg is done here once, however many points its distance is taken from.
-    """
-    x, y, h = s[:, 0], s[:, 1], s[:, 2]
-    cos_h, sin_h = np.cos(h), np.sin(h)
-    out: list[tuple[Any, ...]] = [("start", x, y)]
-    for j in range(3):
-        ell = seg[:, j]
-        if turns.shape[0] and turns[0, j] == 0:  # straight segment
-            x1, y1, h1, c1, s1 = x + ell * cos_h, y + ell * sin_h, h, cos_h, sin_h
-            out.append(("line", x, y, cos_h, sin_h, ell, x1, y1))
-        else:
-            k = turns[:, j].astype(float)
-            h1 = h + k * ell / rho
-            c1, s1 = np.cos(h1), np.sin(h1)
-            ox, oy = x - k * rho * sin_h, y + k * rho * cos_h  # turning centre
-            x1, y1 = ox + k * rho * s1, oy - k * rho * c1
-            out.append(("arc", cos_h, sin_h, k, ox, oy, ell / rho, x1, y1))
-        x, y, h, cos_h, sin_h = x1, y1, h1, c1, s1
-    return out
-
-
-def _distances(
-    segments: list[tuple[Any, ...]],
-    rho: float,
-    qx: FloatArray,
-    qy: FloatArray,
-    take: Callable[[FloatArray], FloatArray],
-) -> FloatArray:
-    """Minimum distance from points (qx, qy) to legs (:func:`_segments`); ``take`` maps a
-    per-leg array to the points' shape (``a[rows]`` for pairs, ``a[:, None]`` for a grid).
-
-    The minimum over a segment is either interior (the radial foot on an arc, the perpendicular
-    foot on a line) or at an end; the ends are shared between consecutive segments, so they
-    are counted once: the leg start and every segment end.
-    """
-    _, x0, y0 = segments[0]
-    dist = distance(qx - take(x0), qy - take(y0))
-    for part in segments[1:]:
-        if part[0] == "line":
-            _, x, y, c, sn, ell, x1, y1 = part
-            ux, uy = qx - take(x), qy - take(y)
-            cg, sg = take(c), take(sn)
-            t = ux * cg + uy * sg
-            d = np.abs(uy * cg - ux * sg)  # distance to the line
-            d[(t <= 0.0) | (t >= take(ell))] = np.inf
-        else:
-            _, c, sn, k, ox, oy, sweep, x1, y1 = part
-            vx, vy = qx - take(ox), qy - take(oy)
-            # polar angle of v = q - o from the arc start direction e0 = k (sin h, -cos h),
-            # counted in the turning sense: atan2(k e0 x v, e0 . v) in (-pi, pi]
-            cg, sg = take(c), take(sn)
-            rel = np.arctan2(cg * vx + sg * vy, take(k) * (sg * vx - cg * vy))
-            interior = rel <= take(sweep) - TWO_PI * (rel < 0.0)
-            d = np.abs(np.sqrt(vx * vx + vy * vy) - rho)
-            d[~interior] = np.inf
-        dist = np.minimum(dist, d)
-        dist = np.minimum(dist, distance(qx - take(x1), qy - take(y1)))
-    return dist
-
-
-def _column(a: FloatArray) -> FloatArray:
-    return a[:, None]
-
-
-def _min_distance(
-    s: FloatArray, turns: Any, seg: FloatArray, rho: float, qx: FloatArray, qy: FloatArray
-) -> FloatArray:
-    """Minimum distance from points (qx, qy), (1, K), to each of N Dubins legs; (N, K)."""
-    straight_mid = turns[:, 1] == 0  # CSC words; CCC otherwise (first and last are arcs)
-    out = np.empty((s.shape[0], qx.shape[1]))
-    for sel in (straight_mid, ~straight_mid):
-        if sel.any():
-            parts = _segments(s[sel], turns[sel], seg[sel], rho)
-            out[sel] = _distances(parts, rho, qx, qy, _column)
-    return out
-
-
-def _pair_entry(
-    s: FloatArray,
-    turns: Any,
-    seg: FloatArray,
-    rho: float,
-    rows: Any,
-    circles: tuple[FloatArray, FloatArray, FloatArray],
-    tolerance: float,
-) -> Any:
-    """Whether leg ``rows[p]`` of N legs enters circle p (P,): distance − r < −tolerance.
-
-    ``circles`` = (x, y, r) per pair (P,). Each leg's segments are computed once
-    (:func:`_segments`), the points gathered per leg.
-    """
-    qx, qy, r = circles
-    out = np.empty(rows.shape[0], dtype=bool)
-    straight_mid = turns[:, 1] == 0
-    group = np.empty(s.shape[0], dtype=np.intp)  # a leg's index within its group
-    for sel in (straight_mid, ~straight_mid):
-        legs = np.flatnonzero(sel)
-        if legs.size == 0:
-            continue
-        group[legs] = np.arange(legs.size)
-        mine = np.flatnonzero(sel[rows])
-        if mine.size == 0:
-            continue
-        local = group[rows[mine]]
-        parts = _segments(s[legs], turns[legs], seg[legs], rho)
-        rk = r[mine]
-
-        def gather(a: FloatArray, at: Any = local) -> FloatArray:
-            out_: FloatArray = a[at]
-            return out_
-
-        d = _distances(parts, rho, qx[mine], qy[mine], gather)
-        out[mine] = d - rk < -tolerance
-    return out
-
-
 def leg_clearance(
     starts: ArrayLike,
     words: ArrayLike,
@@ -285,11 +165,10 @@ def leg_clearance(
     s = np.asarray(starts, dtype=float).reshape(-1, 3)
     turns = _WORD_TURNS[np.asarray(words, dtype=np.intp).reshape(-1)]
     seg = np.asarray(segment_lengths, dtype=float).reshape(-1, 3)
-    c = np.asarray(centres, dtype=float).reshape(-1, 2)
     r = np.asarray(radii, dtype=float).reshape(-1)
-    dist = _min_distance(s, turns, seg, float(turning_radius), c[None, :, 0], c[None, :, 1])
-    clear = dist - r[None, :]
-    return clear
+    c = np.asarray(centres, dtype=float).reshape(-1, 2)
+    dist = _kernels.leg_distances(s, turns, seg, rho=float(turning_radius), centres=c)
+    return dist - r[None, :]
 
 
 def _shaped(cost: FloatArray, word: Any, shape: tuple[int, ...]) -> tuple[FloatArray, IntArray]:
@@ -417,44 +296,12 @@ def _shortest_clear_words(
 ) -> tuple[FloatArray, IntArray]:
     """Per leg A -> B, the shortest word (of ``totals``, (n, 6)) clear of every circle.
 
-    Words are tried shortest first; a circle is checked exactly (:func:`_pair_entry`) only
-    when the leg passes its ellipse test. Returns (length, word), +inf and -1 where none is.
+    Words are tried shortest first; a circle is checked exactly only when the leg passes its
+    ellipse test (:func:`usblkit._kernels.shortest_clear_words`, compiled). Returns (length,
+    word), +inf and -1 where none is.
     """
-    nl = A.shape[0]
-    cost = np.full(nl, np.inf)
-    word = np.full(nl, -1, dtype=np.int8)
-    ctr = np.asarray(centres, dtype=float).reshape(-1, 2)
-    rad = np.asarray(radii, dtype=float).reshape(-1)
-    # ellipse test: sum of distances from each circle centre to the leg's two ends
-    focal = (
-        distance(ctr[None, :, 0] - A[:, None, 0], ctr[None, :, 1] - A[:, None, 1])
-        + distance(ctr[None, :, 0] - B[:, None, 0], ctr[None, :, 1] - B[:, None, 1])
-        - 2.0 * rad[None, :]
-    )  # (nl, m)
-    rank = np.argsort(totals, axis=1, kind="stable")
-
-    def collides(legs: Any, words: Any, lengths: FloatArray) -> Any:
-        """Whether each leg flown with its word enters a circle (the ellipse test first)."""
-        near = focal[legs] <= lengths[:, None] + tolerance  # (n, m)
-        li, ci = np.nonzero(near)
-        enters = _pair_entry(
-            A[legs], _WORD_TURNS[words], segs[legs, words], rho, li,
-            (ctr[ci, 0], ctr[ci, 1], rad[ci]), tolerance,
-        )  # fmt: skip
-        return np.bincount(li[enters], minlength=legs.size) > 0
-
-    # words in length order: the first clear one wins (most legs: the shortest)
-    pending = np.arange(nl)
-    for r in range(totals.shape[1]):
-        w = rank[pending, r]
-        L = totals[pending, w]
-        fin = np.isfinite(L)
-        pending, w, L = pending[fin], w[fin], L[fin]
-        if pending.size == 0:
-            break
-        bad = collides(pending, w, L)
-        ok = ~bad
-        cost[pending[ok]] = L[ok]
-        word[pending[ok]] = w[ok]
-        pending = pending[bad]
-    return cost, word
+    cost, word = _kernels.shortest_clear_words(
+        A, B, segs, totals, np.asarray(centres, dtype=float), np.asarray(radii, dtype=float),
+        _WORD_TURNS, rho=rho, tolerance=tolerance,
+    )  # fmt: skip
+    return cost, np.asarray(word, dtype=np.int8)
