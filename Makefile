@@ -7,7 +7,7 @@ BIN     := $(VENV)/bin
 STAMP   := $(VENV)/.installed
 OUT     ?= out
 LOCK    := requirements/lock.txt
-EXTRAS  := dev,dask,xarray,explore,docs
+EXTRAS  := dev,dask,xarray,explore,live,docs
 comma   := ,
 UV      := uv==0.13.15
 # The lock's scope: exit 0 on CPython 3.11 on Linux x86_64 (the interpreter given as $(1)).
