@@ -233,7 +233,7 @@ def straight_scenario(tmp_path: Path, duration: float) -> Path:
 def test_a_new_log_format_goes_through_simulate_and_track(tmp_path: Path) -> None:
     res = run_cli(LOG_SETUP, ["track", "--help"], tmp_path)
     assert res.returncode == 0, res.stderr
-    assert "<nmea|evologics|csv|dummy>" in res.stdout
+    assert "<nmea|evologics|csv|recording|dummy>" in res.stdout
     assert "dummy (a test format)" in " ".join(res.stdout.split())
     sim = tmp_path / "sim"
     args = ["simulate", "-s", str(straight_scenario(tmp_path, 120.0)), "--seed", "3",

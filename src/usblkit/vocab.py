@@ -61,6 +61,7 @@ __all__ = [
     "export_suffixes",
     "profile_help",
     "profile_spellings",
+    "line_log_formats",
     "readable_log_formats",
     "writable_log_formats",
 ]
@@ -261,12 +262,17 @@ class LogFormat:
         The file a simulated log is written to (``""`` when not written).
     target : str
         The transponder's name in the log, a format string of ``address`` (``B{address:02d}``).
+    lines : callable, Ref or None
+        ``lines(reader, text) -> count key``: the format read one line at a time into a
+        :class:`usblkit.formats.fieldlog.LineReader` (what ``usblkit live`` reads a stream
+        with, and ``reader`` loops over); None: read as a whole file only.
     """
 
     reader: Any = None
     writer: Any = None
     file_name: str = ""
     target: str = "{address}"
+    lines: Any = None
 
 
 #: Field-log formats: ``usblkit track --format`` reads those with a reader, ``usblkit simulate
@@ -279,6 +285,7 @@ LOG_FORMATS.add(
         writer=Ref("usblkit.formats.logwriter:nmea_fix_line"),
         file_name="mission.nmea",
         target="B{address:02d}",
+        lines=Ref("usblkit.formats.fieldlog:nmea_line"),
     ),
     description="NMEA 0183: GGA/RMC, HDT/THS and $PSIMSSB fixes",
 )
@@ -288,6 +295,7 @@ LOG_FORMATS.add(
         reader=Ref("usblkit.formats.fieldlog:read_evologics"),
         writer=Ref("usblkit.formats.logwriter:evologics_fix_line"),
         file_name="mission_evologics.log",
+        lines=Ref("usblkit.formats.fieldlog:evologics_line"),
     ),
     description="EvoLogics S2C USBLLONG fixes mixed with NMEA GNSS and heading",
 )
@@ -296,11 +304,21 @@ LOG_FORMATS.add(
     LogFormat(reader=Ref("usblkit.formats.fieldlog:read_csv")),
     description="a table of fixes, one per row",
 )
+LOG_FORMATS.add(
+    "recording",
+    LogFormat(reader=Ref("usblkit.formats.recording:read_recording")),
+    description="a raw recording of usblkit live: each line with its receive time and input",
+)
 
 
 def readable_log_formats() -> tuple[str, ...]:
     """The log formats with a reader, in order."""
     return tuple(e.name for e in LOG_FORMATS.entries() if _value(e).reader is not None)
+
+
+def line_log_formats() -> tuple[str, ...]:
+    """The log formats read line by line (a stream of ``usblkit live``), in order."""
+    return tuple(e.name for e in LOG_FORMATS.entries() if _value(e).lines is not None)
 
 
 def writable_log_formats() -> tuple[str, ...]:

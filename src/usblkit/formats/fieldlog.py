@@ -36,7 +36,6 @@ import math
 from collections import Counter
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
-from typing import Any
 
 import numpy as np
 
@@ -44,11 +43,16 @@ from usblkit import geodesy
 from usblkit._types import FloatArray
 from usblkit.formats import evologics, nmea
 from usblkit.registry import load
-from usblkit.vocab import LOG_FORMATS, readable_log_formats
+from usblkit.vocab import LOG_FORMATS, line_log_formats, readable_log_formats
 
 __all__ = [
     "FieldLog",
     "FixSeries",
+    "LineHandler",
+    "LineReader",
+    "evologics_line",
+    "line_handler",
+    "nmea_line",
     "read_csv",
     "read_evologics",
     "read_log",
@@ -108,93 +112,300 @@ class FieldLog:
         return f"{self.counts['lines']} lines: used {u}; skipped {s}"
 
 
+_Gnss = tuple[float, float, float]  # (time as read [s], latitude, longitude [rad])
+_Heading = tuple[float, float]  # (time as read [s], true heading [rad])
+
+
 class _Clock:
     """NMEA time of day -> seconds since midnight of the first day, with day roll-over (the
-    first day's date is added once it is known)."""
+    first day's date is added once it is known). The clock never runs back within a day: a
+    time of day earlier than the last (an out-of-order line) is placed on the same day and
+    leaves the clock where it was."""
 
     def __init__(self) -> None:
         self.day = 0
         self.last: float | None = None
 
+    def time(self, sod: float) -> float:
+        """The time a time of day ``sod`` [s] maps to, without moving the clock."""
+        rolls = self.last is not None and sod < self.last - 0.5 * _DAY
+        return (self.day + rolls) * _DAY + sod
+
     def __call__(self, sod: float) -> float:
         if self.last is not None and sod < self.last - 0.5 * _DAY:
             self.day += 1
-        self.last = sod
+            self.last = sod
+        else:
+            self.last = sod if self.last is None else max(self.last, sod)
         return self.day * _DAY + sod  # + base, added at the end
 
+    def now(self) -> float:
+        """The clock's time (the last time of day seen, on its day)."""
+        assert self.last is not None
+        return self.day * _DAY + self.last
 
-def _nmea_line(text: str, clock: _Clock, out: dict[str, Any], counts: Counter[str]) -> None:
+
+class LineReader:
+    """A log read one line at a time: the state every reader of NMEA-based formats shares.
+
+    :meth:`feed` reads one line with a format's line handler (``LOG_FORMATS.get(fmt).lines``:
+    :func:`nmea_line`, :func:`evologics_line`) and returns its count key (``used:<type>`` or
+    ``skipped:<reason>``, also added to :attr:`counts`); :meth:`finish` gives the
+    :class:`FieldLog` of everything read. :func:`read_log` is a loop over :meth:`feed`, and so
+    is the live reader (:mod:`usblkit.live`), which takes each line's records with
+    :meth:`take` as they come: both read the same lines into the same records.
+
+    Lines are admitted in the order they arrive (the rules make a stream and its file agree):
+
+    * a GNSS fix earlier than the last one is ``skipped:out of order``; one of the same type at
+      the same time as the last of its type is ``skipped:duplicate``;
+    * a USBL fix waits (pending) until the GNSS (and, for a head-up fix, the heading) has a
+      sample later than the fix, which fixes its interpolation; it is then *released*. A fix
+      of a target at or before the last released fix of that target is ``skipped:duplicate``
+      (same time) or ``skipped:out of order`` (earlier), as is one at the time of a pending fix
+      of its target. At the end of the log every pending fix is released.
+
+    Parameters
+    ----------
+    clock_offset : float
+        Seconds added to device times (EvoLogics) to make them UTC since the epoch [s].
+    keep : bool
+        Keep every record for :meth:`finish` (a file); False: only until :meth:`take` (a
+        stream, bounded memory).
+    """
+
+    def __init__(self, *, clock_offset: float = 0.0, keep: bool = True) -> None:
+        self.clock_offset = float(clock_offset)
+        self.keep = keep
+        self.clock = _Clock()
+        self.counts: Counter[str] = Counter()
+        self.angles = 0
+        self.date: float | None = None  # the first day's midnight, from the first RMC
+        self.gnss: list[_Gnss] = []
+        self.heading: list[_Heading] = []
+        self.fixes: list[_Fix] = []  # released, in release order
+        self._taken = [0, 0, 0]
+        self._pending: list[_Fix] = []
+        self._released: dict[str, float] = {}
+        self._last_of: dict[str, float] = {}
+        self._gnss_last: float | None = None
+        self._heading_last: float | None = None
+        self._evo_min = math.inf
+        self._assumed: float | None = None
+
+    # ---- lines --------------------------------------------------------------------------
+
+    def feed(self, raw: str, handler: LineHandler) -> str | None:
+        """Read one line with ``handler``; its count key (None for a blank line)."""
+        text = raw.strip()
+        if not text:
+            return None
+        self.counts["lines"] += 1
+        try:
+            key = handler(self, text)
+        except nmea.SentenceError as exc:
+            key = f"skipped:{exc.reason}"
+        self.counts[key] += 1
+        return key
+
+    # ---- records (called by the line handlers) -------------------------------------------
+
+    def add_gnss(self, kind: str, sod: float, latitude: float, longitude: float) -> str:
+        """A GNSS fix at time of day ``sod`` [s] (latitude, longitude [rad])."""
+        t = self.clock.time(sod)
+        if self._gnss_last is not None and t < self._gnss_last:
+            return "skipped:out of order"
+        if self._last_of.get(kind) == t:
+            return "skipped:duplicate"
+        self.clock(sod)
+        self._gnss_last = self._last_of[kind] = t
+        self.gnss.append((t, latitude, longitude))
+        self._release()
+        return f"used:{kind}"
+
+    def add_date(self, date: dt.date) -> None:
+        """The UTC date of the last GNSS fix (the first one given fixes the time base)."""
+        if self.date is None:
+            day0 = dt.datetime.combine(date, dt.time(), tzinfo=dt.UTC).timestamp()
+            self.date = day0 - self.clock.day * _DAY
+            self._release()
+
+    def add_heading(self, kind: str, heading: float) -> str:
+        """A true heading [rad], placed at the clock's time."""
+        if self.clock.last is None:  # a heading before any time stamp cannot be placed
+            return "skipped:untimed"
+        self._heading_last = t = self.clock.now()
+        self.heading.append((t, heading))
+        self._release()
+        return f"used:{kind}"
+
+    def add_fix(self, kind: str, fix: _Fix) -> str:
+        """A USBL fix (admitted, then pending until released; class docstring)."""
+        last = self._released.get(fix.target)
+        if last is not None and fix.time <= last:
+            return "skipped:duplicate" if fix.time == last else "skipped:out of order"
+        if any(p.target == fix.target and p.time == fix.time for p in self._pending):
+            return "skipped:duplicate"
+        if fix.frame == "EN_ABS_TIME":
+            self._evo_min = min(self._evo_min, fix.time)
+        self._pending.append(fix)
+        self._release()
+        return f"used:{kind}"
+
+    # ---- release, time base ---------------------------------------------------------------
+
+    @property
+    def base(self) -> float | None:
+        """The time base added to NMEA times [s since the epoch]: midnight of the first day
+        (from the first RMC; :meth:`assume_base` when a stream never gives one), None while
+        unknown."""
+        return self.date if self.date is not None else self._assumed
+
+    def _fallback_base(self) -> float | None:
+        """Without an RMC date: midnight of the day of the earliest EvoLogics Unix time."""
+        if math.isfinite(self._evo_min) and self._evo_min > 1e8:
+            first = dt.datetime.fromtimestamp(self._evo_min, tz=dt.UTC)
+            return dt.datetime.combine(first.date(), dt.time(), tzinfo=dt.UTC).timestamp()
+        return None
+
+    def assume_base(self) -> float:
+        """Fix the time base now, as :meth:`finish` would without an RMC: the day of the
+        earliest EvoLogics Unix time so far, else 0 (times of day). For a stream that gives
+        no date; a later RMC is then not used."""
+        if self.base is None:
+            fallback = self._fallback_base()
+            self._assumed = 0.0 if fallback is None else fallback
+            self._release()
+        base = self.base
+        assert base is not None
+        return base
+
+    def _ready(self, fix: _Fix) -> bool:
+        if self._gnss_last is None:
+            return False
+        shift = 0.0
+        if fix.frame == "EN_ABS_TIME":  # device time against the GNSS: needs the date
+            if self.base is None:
+                return False
+            shift = self.base
+        if not self._gnss_last + shift > fix.time:
+            return False
+        if fix.frame == "SF":
+            return self._heading_last is not None and self._heading_last > fix.time
+        return True
+
+    def _release(self, everything: bool = False) -> None:
+        if not self._pending:
+            return
+        out = [f for f in self._pending if everything or self._ready(f)]
+        if not out:
+            return
+        self._pending = [f for f in self._pending if not (everything or self._ready(f))]
+        out.sort(key=lambda f: f.time)
+        for f in out:
+            self._released[f.target] = max(self._released.get(f.target, -math.inf), f.time)
+        self.fixes.extend(out)
+
+    def absolute(self, fix: _Fix, base: float) -> _Fix:
+        """A released fix at its time since the epoch (device times carry their own)."""
+        if fix.frame == "EN_ABS_TIME":  # the device clock: epoch seconds (+ clock_offset)
+            return _Fix(fix.time, fix.target, "EN", fix.a, fix.b, fix.depth, fix.accuracy)
+        return _Fix(fix.time + base, fix.target, fix.frame, fix.a, fix.b, fix.depth, fix.accuracy)
+
+    def take(self) -> tuple[list[_Gnss], list[_Heading], list[_Fix]]:
+        """The GNSS fixes, headings and released USBL fixes since the last call (times as
+        read: add :attr:`base` to the NMEA times, or use :meth:`absolute`). Without ``keep``
+        they are dropped here."""
+        i, j, k = self._taken
+        out = (self.gnss[i:], self.heading[j:], self.fixes[k:])
+        if self.keep:
+            self._taken = [len(self.gnss), len(self.heading), len(self.fixes)]
+        else:
+            self.gnss, self.heading, self.fixes = [], [], []
+        return out
+
+    def end(self) -> None:
+        """The end of the log: release every pending fix."""
+        self._release(everything=True)
+
+    def finish(self) -> FieldLog:
+        """The end of the log: every pending fix released, the times made absolute."""
+        self.end()
+        base = self.base if self.base is not None else self._fallback_base()
+        shift = float(base) if base is not None else 0.0
+        g = np.array(self.gnss, dtype=float).reshape(-1, 3)
+        h = np.array(self.heading, dtype=float).reshape(-1, 2)
+        return FieldLog(
+            gnss_time=g[:, 0] + shift,
+            gnss_latlon=g[:, 1:],
+            heading_time=h[:, 0] + shift,
+            heading=h[:, 1],
+            fixes=[self.absolute(f, shift) for f in self.fixes],
+            counts=self.counts,
+            date_known=base is not None,
+            angles=self.angles,
+        )
+
+
+#: A format's reader of one line: ``handler(reader, text) -> count key`` (the records go to
+#: the :class:`LineReader`); may raise :class:`usblkit.formats.nmea.SentenceError`.
+LineHandler = Callable[[LineReader, str], str]
+
+
+def _nmea_sentence(text: str, r: LineReader) -> str:
     s = nmea.parse(text)
     kind = type(s).__name__
-    if kind == "GGA":
-        if not s.gps_qual or not s.lat or not s.lon or s.timestamp is None:
-            counts["skipped:invalid"] += 1
-            return
-        t = clock(nmea.seconds_of_day(s.timestamp))
-        out["gnss"].append((t, math.radians(s.latitude), math.radians(s.longitude)))
-    elif kind == "RMC":
-        if s.status != "A" or not s.lat or s.timestamp is None or s.datestamp is None:
-            counts["skipped:invalid"] += 1
-            return
-        t = clock(nmea.seconds_of_day(s.timestamp))
-        if out["date"] is None:
-            day0 = dt.datetime.combine(s.datestamp, dt.time(), tzinfo=dt.UTC).timestamp()
-            out["date"] = day0 - clock.day * _DAY
-        out["gnss"].append((t, math.radians(s.latitude), math.radians(s.longitude)))
-    elif kind in ("HDT", "THS"):
+    if kind in ("GGA", "RMC"):
+        if kind == "GGA" and (not s.gps_qual or not s.lat or not s.lon or s.timestamp is None):
+            return "skipped:invalid"
+        if kind == "RMC" and (
+            s.status != "A" or not s.lat or s.timestamp is None or s.datestamp is None
+        ):
+            return "skipped:invalid"
+        sod = nmea.seconds_of_day(s.timestamp)
+        key = r.add_gnss(kind, sod, math.radians(s.latitude), math.radians(s.longitude))
+        if kind == "RMC" and key.startswith("used:"):
+            r.add_date(s.datestamp)
+        return key
+    if kind in ("HDT", "THS"):
         if s.heading is None or (kind == "THS" and s.mode == "V"):
-            counts["skipped:invalid"] += 1
-            return
-        if clock.last is None:  # a heading before any time stamp cannot be placed
-            counts["skipped:untimed"] += 1
-            return
-        out["heading"].append((clock.day * _DAY + clock.last, math.radians(float(s.heading))))
-    elif kind == "SIMSSB":
-        _ssb(s, clock, out, counts)
-        return
-    else:
-        counts["skipped:unused"] += 1
-        return
-    counts[f"used:{kind}"] += 1
+            return "skipped:invalid"
+        return r.add_heading(kind, math.radians(float(s.heading)))
+    if kind == "SIMSSB":
+        return _ssb(s, r)
+    return "skipped:unused"
 
 
-def _ssb(s: nmea.SIMSSB, clock: _Clock, out: dict[str, Any], counts: Counter[str]) -> None:
+def _ssb(s: nmea.SIMSSB, r: LineReader) -> str:
     if s.status != "A" or s.timestamp is None or s.x is None or s.y is None:
-        counts["skipped:invalid"] += 1
-        return
+        return "skipped:invalid"
     if s.sw_filter not in ("M", ""):
-        counts["skipped:not measured"] += 1
-        return
+        return "skipped:not measured"
     system, orient = s.coordinate_system, s.orientation
     frame = {("C", "N"): "NE", ("C", "E"): "EN", ("C", "H"): "SF", ("U", "E"): "UTM"}.get(
         (system, orient)
     )
     if frame is None:
-        counts["skipped:unsupported"] += 1
-        return
+        return "skipped:unsupported"
     try:
         acc = float(s.accuracy) if s.accuracy else math.nan
         depth = float(s.depth) if s.depth is not None else math.nan
     except ValueError:
-        counts["skipped:malformed"] += 1
-        return
-    t = clock(nmea.seconds_of_day(s.timestamp))
-    out["fixes"].append(_Fix(t, s.tp_code, frame, float(s.x), float(s.y), depth, acc))
-    counts["used:PSIMSSB"] += 1
+        return "skipped:malformed"
+    t = r.clock(nmea.seconds_of_day(s.timestamp))
+    return r.add_fix("PSIMSSB", _Fix(t, s.tp_code, frame, float(s.x), float(s.y), depth, acc))
 
 
-def _evologics_line(
-    text: str, out: dict[str, Any], counts: Counter[str], clock_offset: float
-) -> int:
+def _evologics_notification(text: str, r: LineReader) -> str:
     n = evologics.parse(text)
     if isinstance(n, evologics.UsblAngles):
-        counts["used:USBLANGLES"] += 1
-        return 1
+        r.angles += 1
+        return "used:USBLANGLES"
     e, nn, u = n.enu
-    t = n.measurement_time + clock_offset
-    out["fixes"].append(_Fix(t, f"{n.remote_address}", "EN_ABS_TIME", e, nn, -u, n.accuracy))
-    counts["used:USBLLONG"] += 1
-    return 0
+    t = n.measurement_time + r.clock_offset
+    return r.add_fix(
+        "USBLLONG", _Fix(t, f"{n.remote_address}", "EN_ABS_TIME", e, nn, -u, n.accuracy)
+    )
 
 
 def _csv_log(text: str, counts: Counter[str]) -> FieldLog:
@@ -242,7 +453,8 @@ def read_log(lines: Iterable[str] | str, *, fmt: str, clock_offset: float = 0.0)
         The log's lines (or its whole text).
     fmt : str
         A log format with a reader (:data:`usblkit.vocab.LOG_FORMATS`): ``nmea``
-        (:func:`read_nmea`), ``evologics`` (:func:`read_evologics`), ``csv`` (:func:`read_csv`).
+        (:func:`read_nmea`), ``evologics`` (:func:`read_evologics`), ``csv`` (:func:`read_csv`),
+        ``recording`` (:func:`usblkit.formats.recording.read_recording`).
     clock_offset : float
         Seconds added to device times (EvoLogics) to make them UTC since the epoch [s].
 
@@ -258,88 +470,57 @@ def read_log(lines: Iterable[str] | str, *, fmt: str, clock_offset: float = 0.0)
     return log
 
 
+def line_handler(fmt: str) -> LineHandler:
+    """The line handler of a format read line by line (``LOG_FORMATS.get(fmt).lines``)."""
+    names = line_log_formats()
+    if fmt not in names:
+        raise ValueError(f"a log read line by line must be one of {', '.join(names)}; got {fmt!r}")
+    handler: LineHandler = load(LOG_FORMATS.get(fmt).lines)
+    return handler
+
+
 def read_csv(lines: Iterable[str] | str, *, clock_offset: float = 0.0) -> FieldLog:
     """A CSV table of fixes (module docstring); ``clock_offset`` is not used."""
     text = lines if isinstance(lines, str) else "".join(lines)
     return _csv_log(text, Counter())
 
 
+def _read_lines(
+    lines: Iterable[str] | str, handler: LineHandler, *, clock_offset: float
+) -> FieldLog:
+    reader = LineReader(clock_offset=clock_offset)
+    for raw in lines.splitlines() if isinstance(lines, str) else lines:
+        reader.feed(raw, handler)
+    return reader.finish()
+
+
 def read_nmea(lines: Iterable[str] | str, *, clock_offset: float = 0.0) -> FieldLog:
     """NMEA 0183 sentences only; ``clock_offset`` is not used (NMEA times are UTC)."""
-    return _read_sentences(lines, device=None, clock_offset=clock_offset)
+    return _read_lines(lines, nmea_line, clock_offset=clock_offset)
 
 
 def read_evologics(lines: Iterable[str] | str, *, clock_offset: float = 0.0) -> FieldLog:
     """EvoLogics notifications mixed with NMEA GNSS/heading sentences; other AT output is
     counted as unused. ``clock_offset`` is added to the device times [s]."""
-    return _read_sentences(lines, device=_evologics_device, clock_offset=clock_offset)
+    return _read_lines(lines, evologics_line, clock_offset=clock_offset)
 
 
-#: A reader of a device's own (non-NMEA) lines: ``device(text, out, counts, clock_offset)``
-#: returns the number of direction-only notifications, or None if the line is not its own.
-_Device = Callable[[str, dict[str, Any], Counter[str], float], "int | None"]
+def nmea_line(reader: LineReader, text: str) -> str:
+    """The line handler of ``nmea``: an NMEA sentence (anything else is malformed)."""
+    if text.startswith("$"):
+        return _nmea_sentence(text, reader)
+    return "skipped:malformed"
 
 
-def _evologics_device(
-    text: str, out: dict[str, Any], counts: Counter[str], clock_offset: float
-) -> int | None:
+def evologics_line(reader: LineReader, text: str) -> str:
+    """The line handler of ``evologics``: NMEA sentences and the modem's notifications."""
+    if text.startswith("$"):
+        return _nmea_sentence(text, reader)
     if "USBLLONG" in text or "USBLANGLES" in text:
-        return _evologics_line(text, out, counts, clock_offset)
+        return _evologics_notification(text, reader)
     if text.startswith(("+++AT", "RECV", "SEND", "DELIVERED")):
-        counts["skipped:unused"] += 1
-        return 0
-    return None
-
-
-def _read_sentences(
-    lines: Iterable[str] | str, *, device: _Device | None, clock_offset: float
-) -> FieldLog:
-    """NMEA sentences, and the lines of ``device`` (others are counted malformed)."""
-    counts: Counter[str] = Counter()
-    it = lines.splitlines() if isinstance(lines, str) else lines
-    clock = _Clock()
-    out: dict[str, Any] = {"gnss": [], "heading": [], "fixes": [], "date": None}
-    angles = 0
-    for raw in it:
-        text = raw.strip()
-        if not text:
-            continue
-        counts["lines"] += 1
-        try:
-            if text.startswith("$"):
-                _nmea_line(text, clock, out, counts)
-                continue
-            own = device(text, out, counts, clock_offset) if device is not None else None
-            if own is None:
-                counts["skipped:malformed"] += 1
-            else:
-                angles += own
-        except nmea.SentenceError as exc:
-            counts[f"skipped:{exc.reason}"] += 1
-    base = out["date"]
-    evo_times = [f.time for f in out["fixes"] if f.frame == "EN_ABS_TIME"]
-    if base is None and evo_times and min(evo_times) > 1e8:
-        first = dt.datetime.fromtimestamp(min(evo_times), tz=dt.UTC)
-        base = dt.datetime.combine(first.date(), dt.time(), tzinfo=dt.UTC).timestamp()
-    shift = float(base) if base is not None else 0.0
-    g = np.array(out["gnss"], dtype=float).reshape(-1, 3)
-    h = np.array(out["heading"], dtype=float).reshape(-1, 2)
-    fixes = []
-    for f in out["fixes"]:
-        if f.frame == "EN_ABS_TIME":  # the device clock: epoch seconds (+ clock_offset)
-            fixes.append(_Fix(f.time, f.target, "EN", f.a, f.b, f.depth, f.accuracy))
-        else:
-            fixes.append(_Fix(f.time + shift, f.target, f.frame, f.a, f.b, f.depth, f.accuracy))
-    return FieldLog(
-        gnss_time=g[:, 0] + shift,
-        gnss_latlon=g[:, 1:],
-        heading_time=h[:, 0] + shift,
-        heading=h[:, 1],
-        fixes=fixes,
-        counts=counts,
-        date_known=base is not None,
-        angles=angles,
-    )
+        return "skipped:unused"
+    return "skipped:malformed"
 
 
 @dataclass(frozen=True, eq=False)
