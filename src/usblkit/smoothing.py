@@ -66,6 +66,7 @@ __all__ = [
     "StateSpaceModel",
     "constant_velocity",
     "kalman_filter",
+    "kalman_step",
     "rts_smoother",
 ]
 
@@ -220,14 +221,43 @@ def kalman_filter(
     xp, xf = np.empty((T, n)), np.empty((T, n))
     Pp, Pf = np.empty((T, n, n)), np.empty((T, n, n))
     for k in range(T):
-        if k > 0:
-            x, P = filtering.kf_predict(x, P, F[k - 1], Q[k - 1])
-            x = x + u[k - 1]
-        xp[k], Pp[k] = x, P
-        if ok[k]:
-            x, P = filtering.kf_update(x, P, z[k] - H[k] @ x, H[k], R[k])
+        step = (F[k - 1], Q[k - 1], u[k - 1]) if k > 0 else None
+        xp[k], Pp[k], x, P = kalman_step(x, P, step, (z[k], H[k], R[k]) if ok[k] else None)
         xf[k], Pf[k] = x, P
     return FilterResult(xp, Pp, xf, Pf, F)
+
+
+def kalman_step(
+    x: FloatArray,
+    P: FloatArray,
+    transition: tuple[FloatArray, FloatArray, FloatArray] | None,
+    measurement: tuple[FloatArray, FloatArray, FloatArray] | None,
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """One step of :func:`kalman_filter`: predict, then update (the filter one fix at a time).
+
+    Parameters
+    ----------
+    x, P : ndarray, shapes (n,), (n, n)
+        The estimate after the previous step.
+    transition : (F, Q, u) or None
+        The step's transition (n, n), process noise (n, n) and control (n,); None: no
+        prediction (the first step).
+    measurement : (z, H, R) or None
+        The step's measurement (p,), observation (p, n) and noise (p, p); None: no fix.
+
+    Returns
+    -------
+    x⁻, P⁻, x, P : the prediction and the estimate after the step's fix.
+    """
+    if transition is not None:
+        F, Q, u = transition
+        x, P = filtering.kf_predict(x, P, F, Q)
+        x = x + u
+    xp, Pp = x, P
+    if measurement is not None:
+        z, H, R = measurement
+        x, P = filtering.kf_update(x, P, z - H @ x, H, R)
+    return xp, Pp, x, P
 
 
 def rts_smoother(result: FilterResult) -> SmootherResult:

@@ -61,6 +61,9 @@ __all__ = [
 ]
 
 _DAY = 86400.0
+#: A USBL fix this much older than the last GNSS fix when it arrives is ``skipped:late`` [s]
+#: (a stream keeps this much GNSS history to place a fix, and a file is read the same way).
+LATE_S = 60.0
 
 
 @dataclass
@@ -192,6 +195,8 @@ class LineReader:
         self._heading_last: float | None = None
         self._evo_min = math.inf
         self._assumed: float | None = None
+        #: The time of the last line's record as read, and whether it is a device (epoch) time.
+        self.line_time: tuple[float, bool] | None = None
 
     # ---- lines --------------------------------------------------------------------------
 
@@ -201,6 +206,7 @@ class LineReader:
         if not text:
             return None
         self.counts["lines"] += 1
+        self.line_time = None
         try:
             key = handler(self, text)
         except nmea.SentenceError as exc:
@@ -219,6 +225,7 @@ class LineReader:
             return "skipped:duplicate"
         self.clock(sod)
         self._gnss_last = self._last_of[kind] = t
+        self.line_time = (t, False)
         self.gnss.append((t, latitude, longitude))
         self._release()
         return f"used:{kind}"
@@ -235,12 +242,19 @@ class LineReader:
         if self.clock.last is None:  # a heading before any time stamp cannot be placed
             return "skipped:untimed"
         self._heading_last = t = self.clock.now()
+        self.line_time = (t, False)
         self.heading.append((t, heading))
         self._release()
         return f"used:{kind}"
 
     def add_fix(self, kind: str, fix: _Fix) -> str:
         """A USBL fix (admitted, then pending until released; class docstring)."""
+        absolute = fix.frame == "EN_ABS_TIME"
+        self.line_time = (fix.time, absolute)
+        shift = (self.base if absolute else 0.0) if self._gnss_last is not None else None
+        if shift is not None and self._gnss_last is not None:
+            if fix.time < self._gnss_last + shift - LATE_S:
+                return "skipped:late"
         last = self._released.get(fix.target)
         if last is not None and fix.time <= last:
             return "skipped:duplicate" if fix.time == last else "skipped:out of order"
@@ -323,6 +337,21 @@ class LineReader:
         else:
             self.gnss, self.heading, self.fixes = [], [], []
         return out
+
+    def pending_since(self) -> float | None:
+        """The earliest pending fix's time on the NMEA clock (as read) [s]; -inf when a device
+        time cannot be placed on it yet (no time base), None without a pending fix."""
+        if not self._pending:
+            return None
+        times = []
+        for f in self._pending:
+            if f.frame != "EN_ABS_TIME":
+                times.append(f.time)
+            elif self.base is None:
+                return -math.inf
+            else:
+                times.append(f.time - self.base)
+        return min(times)
 
     def end(self) -> None:
         """The end of the log: release every pending fix."""
