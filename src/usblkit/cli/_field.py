@@ -21,7 +21,14 @@ from usblkit.vocab import (
 )
 
 __all__ = [
+    "AccelerationPsdOpt",
+    "ClockOffsetOpt",
+    "DefaultSigmaOpt",
     "LOG_READ_DEFAULT",
+    "LogOriginLatOpt",
+    "LogOriginLonOpt",
+    "SpeedSigmaOpt",
+    "log_origin",
     "LogReadChoice",
     "LogWriteChoice",
     "log_file_name",
@@ -57,6 +64,80 @@ OriginLonOpt = Annotated[
         "Default: the scenario's [origin].longitude_deg (paper: none).",
     ),
 ]
+
+#: The options of the field-log filter (``usblkit track`` and ``usblkit live``).
+AccelerationPsdOpt = Annotated[
+    float,
+    typer.Option(
+        "--acceleration-psd",
+        min=0.0,
+        max=100.0,
+        show_default=True,
+        help="Target acceleration spectral density q of the constant-velocity model "
+        "[m²/s³], 0..100.",
+    ),
+]
+SpeedSigmaOpt = Annotated[
+    float,
+    typer.Option(
+        "--speed-sigma-m-s",
+        min=0.0,
+        max=100.0,
+        show_default=True,
+        help="Prior σ of each velocity component [m/s], 0..100.",
+    ),
+]
+DefaultSigmaOpt = Annotated[
+    float,
+    typer.Option(
+        "--default-sigma-m",
+        min=1e-6,
+        max=1e4,
+        show_default=True,
+        help="σ per axis of fixes without an accuracy field [m], 1e-06..10000.",
+    ),
+]
+ClockOffsetOpt = Annotated[
+    float,
+    typer.Option(
+        "--clock-offset-s",
+        min=-1e10,
+        max=1e10,
+        show_default=True,
+        help="Added to EvoLogics device times to get UTC seconds [s], -1e10..1e10.",
+    ),
+]
+LogOriginLatOpt = Annotated[
+    float | None,
+    typer.Option(
+        "--origin-latitude-deg",
+        min=-90.0,
+        max=90.0,
+        help="Latitude of the local frame's origin [deg], -90..90. Default: the first GNSS fix.",
+    ),
+]
+LogOriginLonOpt = Annotated[
+    float | None,
+    typer.Option(
+        "--origin-longitude-deg",
+        min=-180.0,
+        max=180.0,
+        help="Longitude of the local frame's origin [deg], -180..180. Default: the first GNSS fix.",
+    ),
+]
+
+
+def log_origin(latitude_deg: float | None, longitude_deg: float | None) -> Any:
+    """The origin of ``--origin-latitude-deg``/``--origin-longitude-deg`` (None: the log's first
+    GNSS fix)."""
+    from usblkit.geodesy import GeodeticOrigin
+
+    if (latitude_deg is None) != (longitude_deg is None):
+        raise ValueError("--origin-latitude-deg and --origin-longitude-deg go together; got one")
+    if latitude_deg is None or longitude_deg is None:
+        return None
+    return GeodeticOrigin.from_degrees(latitude_deg, longitude_deg)
+
 
 ChordToleranceOpt = Annotated[
     float,

@@ -318,6 +318,34 @@ class OutputTarget:
         path.mkdir(exist_ok=True)
         return path
 
+    def open_stream(self, rel: str) -> Any:
+        """Create ``folder/rel`` (which must not exist) for appending as the run goes (a live
+        recording), in a folder that :meth:`check` accepted; :meth:`adopt` lists it in the
+        manifest when it is complete. A file left unlisted (the run was killed) is then the
+        user's: never replaced, and the folder is refused for another recording."""
+        path = self.folder / rel
+        if path.exists() or path.is_symlink():
+            raise ValueError(
+                f"{self.flag} {self.shown} already holds {rel!r}; choose a new or empty folder"
+            )
+        created = not self.folder.exists()
+        self._makedirs(self.folder)
+        manifest = None if created else _read_manifest(self.folder)
+        if manifest is None:
+            _write_manifest(self.folder, _new_manifest(created))
+        fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL | os.O_APPEND, public_mode())
+        return os.fdopen(fd, "w", encoding="utf-8", buffering=1)
+
+    def adopt(self, rel: str) -> None:
+        """List the finished file ``folder/rel`` (written by :meth:`open_stream`) in the
+        manifest as this command's."""
+        path = self.folder / rel
+        manifest = _read_manifest(self.folder) or _new_manifest(created=False)
+        entry = {"bytes": path.stat().st_size, "sha256": _sha256(path), "command": self.command}
+        with defer_sigint():
+            manifest["files"][rel] = entry
+            _write_manifest(self.folder, manifest)
+
     def _makedirs(self, path: Path) -> None:
         missing = [p for p in [path, *path.parents] if not p.exists()]
         for p in reversed(missing):

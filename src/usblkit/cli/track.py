@@ -12,6 +12,7 @@ from typing import Annotated, Any
 import typer
 
 from usblkit.cli import _common as c
+from usblkit.cli import _field
 from usblkit.cli._field import LOG_READ_DEFAULT, LogReadChoice
 from usblkit.cli._progress import working
 from usblkit.vocab import LOG_FORMATS, readable_log_formats
@@ -103,80 +104,18 @@ def track(
     fmt: Annotated[
         c.OutputFormat, typer.Option("--print", help="Print a table or JSON.")
     ] = c.OutputFormat.table,
-    acceleration_psd: Annotated[
-        float,
-        typer.Option(
-            "--acceleration-psd",
-            min=0.0,
-            max=100.0,
-            show_default=True,
-            help="Target acceleration spectral density q of the constant-velocity model "
-            "[m²/s³], 0..100.",
-        ),
-    ] = 1e-3,
-    speed_sigma: Annotated[
-        float,
-        typer.Option(
-            "--speed-sigma-m-s",
-            min=0.0,
-            max=100.0,
-            show_default=True,
-            help="Prior σ of each velocity component [m/s], 0..100.",
-        ),
-    ] = 2.0,
-    default_sigma: Annotated[
-        float,
-        typer.Option(
-            "--default-sigma-m",
-            min=1e-6,
-            max=1e4,
-            show_default=True,
-            help="σ per axis of fixes without an accuracy field [m], 1e-06..10000.",
-        ),
-    ] = 2.0,
-    clock_offset: Annotated[
-        float,
-        typer.Option(
-            "--clock-offset-s",
-            min=-1e10,
-            max=1e10,
-            show_default=True,
-            help="Added to EvoLogics device times to get UTC seconds [s], -1e10..1e10.",
-        ),
-    ] = 0.0,
-    origin_latitude: Annotated[
-        float | None,
-        typer.Option(
-            "--origin-latitude-deg",
-            min=-90.0,
-            max=90.0,
-            help="Latitude of the local frame's origin [deg], -90..90. Default: the first GNSS "
-            "fix.",
-        ),
-    ] = None,
-    origin_longitude: Annotated[
-        float | None,
-        typer.Option(
-            "--origin-longitude-deg",
-            min=-180.0,
-            max=180.0,
-            help="Longitude of the local frame's origin [deg], -180..180. Default: the first "
-            "GNSS fix.",
-        ),
-    ] = None,
+    acceleration_psd: _field.AccelerationPsdOpt = 1e-3,
+    speed_sigma: _field.SpeedSigmaOpt = 2.0,
+    default_sigma: _field.DefaultSigmaOpt = 2.0,
+    clock_offset: _field.ClockOffsetOpt = 0.0,
+    origin_latitude: _field.LogOriginLatOpt = None,
+    origin_longitude: _field.LogOriginLonOpt = None,
 ) -> None:
     """Read a USBL/GNSS log, filter and RTS-smooth every target: CSV, GeoJSON and a figure."""
     from usblkit import tracking
     from usblkit.formats import fieldlog
-    from usblkit.geodesy import GeodeticOrigin
 
-    if (origin_latitude is None) != (origin_longitude is None):
-        raise ValueError("--origin-latitude-deg and --origin-longitude-deg go together; got one")
-    origin = (
-        GeodeticOrigin.from_degrees(origin_latitude, origin_longitude)
-        if origin_latitude is not None and origin_longitude is not None
-        else None
-    )
+    origin = _field.log_origin(origin_latitude, origin_longitude)
     try:
         text = log.read_text(encoding="utf-8", errors="replace")
     except OSError as exc:

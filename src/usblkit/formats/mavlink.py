@@ -39,6 +39,7 @@ __all__ = [
     "MAV_FRAME_GLOBAL",
     "MAV_FRAME_GLOBAL_RELATIVE_ALT",
     "MAV_TYPE_SURFACE_BOAT",
+    "mission_items",
     "qgc_plan",
     "qgc_wpl",
 ]
@@ -164,3 +165,13 @@ def qgc_plan(latlon: ArrayLike, *, speed: float, metadata: Mapping[str, Any] | N
     if metadata:
         plan["usblkit"] = dict(metadata)
     return json.dumps(plan, indent=2, allow_nan=False) + "\n"
+
+
+def mission_items(latlon: ArrayLike, *, speed: float) -> list[tuple[int, int, list[float]]]:
+    """The items of a waypoint mission as an autopilot is sent them (MISSION_ITEM_INT):
+    ``(command, frame, 7 params)``, item 0 the home position (``MAV_FRAME_GLOBAL``), then the
+    items of :func:`qgc_wpl` (latitude and longitude in degrees in params 5 and 6)."""
+    v = float(check_positive("speed", speed, unit="m/s"))
+    deg = _latlon_deg(latlon)
+    home = (MAV_CMD_NAV_WAYPOINT, MAV_FRAME_GLOBAL, [0.0, 0.0, 0.0, 0.0, *map(float, deg[0]), 0.0])
+    return [home, *_items(deg, v)]

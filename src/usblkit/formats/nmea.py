@@ -7,6 +7,10 @@ Sentences (field lists from NMEA 0183 v4.10 and the manufacturers' public docume
   own sentence classes.
 * ``$--HDT`` (true heading, degrees) and ``$--THS`` (true heading and mode indicator A/E/M/S/V,
   NMEA 0183 v3.0+, not in pynmea2: a custom :class:`THS` sentence type here).
+* ``$--TTM`` (tracked target: number, distance and bearing from own ship, speed and course,
+  name, status, UTC time, acquisition) and ``$--TLL`` (target number, latitude, longitude,
+  name, UTC time, status): the ARPA target sentences a chart plotter shows (NMEA 0183 v4.10;
+  pynmea2's own classes); written by ``usblkit live`` for the AUVs.
 * ``$PSIMSSB`` (Kongsberg/Simrad HiPAP/HPR "SSB" USBL position, Kongsberg doc. 850-160045):
   ``hhmmss.ss, Tp code (B01..), status A/V, error code, coordinate system (C Cartesian,
   P polar, U UTM, R radians), orientation (H vessel head-up, N north, E east), SW filter
@@ -40,7 +44,13 @@ __all__ = [
     "rmc",
     "seconds_of_day",
     "ths",
+    "tll",
+    "ttm",
 ]
+
+#: Metres per international nautical mile, and metres per second per knot.
+NAUTICAL_MILE = 1852.0
+KNOT = NAUTICAL_MILE / 3600.0
 
 
 class SentenceError(ValueError):
@@ -191,3 +201,29 @@ def psimssb(
     data = ["SSB", _hhmmss(seconds), code, "A", "", "C", "N", "M", f"{north:.2f}", f"{east:.2f}",
             f"{depth:.2f}", f"{accuracy:.2f}", "N", "", ""]  # fmt: skip
     return str(SIM("SIM", data))
+
+
+def ttm(
+    talker: str, number: int, seconds: float, *, distance: float, bearing: float, speed: float,
+    course: float, name: str, status: str = "T",
+) -> str:  # fmt: skip
+    """A ``$--TTM`` tracked target: ``distance`` [m] (written in nautical miles) and true
+    ``bearing`` [rad] from own ship, ``speed`` [m/s] (knots) and true ``course`` [rad] over
+    ground, ``status`` T (tracking), Q (acquiring) or L (lost); acquisition A (automatic), the
+    CPA fields empty. ``seconds`` of the UTC day."""
+    data = [f"{int(number):02d}", f"{distance / NAUTICAL_MILE:.4f}",
+            f"{math.degrees(bearing) % 360.0:.1f}", "T", f"{speed / KNOT:.2f}",
+            f"{math.degrees(course) % 360.0:.1f}", "T", "", "", "N", name, status, "",
+            _hhmmss(seconds), "A"]  # fmt: skip
+    return str(pynmea2.TTM(talker, "TTM", data))
+
+
+def tll(
+    talker: str, number: int, seconds: float, *, latitude: float, longitude: float, name: str,
+    status: str = "T",
+) -> str:  # fmt: skip
+    """A ``$--TLL`` target position: latitude, longitude [rad], name, UTC time, status."""
+    la, ns = _lat(math.degrees(latitude))
+    lo, ew = _lon(math.degrees(longitude))
+    data = [f"{int(number):02d}", la, ns, lo, ew, name, _hhmmss(seconds), status, ""]
+    return str(pynmea2.TLL(talker, "TLL", data))

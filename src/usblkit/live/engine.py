@@ -27,6 +27,7 @@ import math
 from collections import Counter, deque
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -141,6 +142,7 @@ class LiveTracker:
         self.usv_heading: float = math.nan
         self.usv_previous: tuple[float, float, float] | None = None
         self.last_fix_receive: dict[str, float] = {}
+        self.gnss_receive = math.nan  # receive time of the last GNSS fix [s]
 
     # ---- input ----------------------------------------------------------------------------
 
@@ -188,6 +190,8 @@ class LiveTracker:
 
     def _advance(self, receive_time: float) -> list[str]:
         gnss, heading, fixes = self.reader.take()
+        if gnss:
+            self.gnss_receive = receive_time
         for g in gnss:
             if self._first is None:
                 self._first = g
@@ -236,7 +240,9 @@ class LiveTracker:
                 tr.update(
                     float(fs.time[i]), fs.east_north[i], float(fs.sigma[i]), float(fs.depth[i])
                 )
-                self.history[fs.target].append((float(fs.time[i]), *map(float, tr.mean[:2])))
+                self.history[fs.target].append(
+                    (float(fs.time[i]), float(tr.mean[0]), float(tr.mean[1]))
+                )
             self.last_fix_receive[fs.target] = receive_time
             moved.append(fs.target)
         return moved
@@ -271,7 +277,7 @@ class LiveTracker:
         return self.usv[0] + base
 
 
-def _since(rows: list, horizon: float) -> list:  # type: ignore[type-arg]
+def _since(rows: list[Any], horizon: float) -> list[Any]:
     """``rows`` (time-sorted) from the last one at or before ``horizon`` on."""
     i = 0
     for k in range(len(rows) - 1, -1, -1):

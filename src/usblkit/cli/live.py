@@ -1,0 +1,449 @@
+"""``usblkit live`` (streams in; tracks, plotter sentences and guidance out) and ``usblkit
+replay`` (a log out to UDP or TCP, paced).
+
+``live`` checks every input and output before it opens anything (bad input: one line, exit 2),
+warns in one line for every address that is not a loopback one, then runs
+:class:`usblkit.live.session.Session` until every input has ended (``file://`` inputs),
+``--duration-s`` has passed, or Ctrl-C: then it releases the last fixes, flushes the recording,
+writes the summary (``live.json`` in ``--record DIR``, and on stdout) and exits (130 after
+Ctrl-C, with one line). The recording, the decisions and the MAVLink log in ``--record DIR`` are
+streamed files of :meth:`usblkit.cli._output.OutputTarget.open_stream` (listed in the folder's
+manifest when the run ends); ``--geojson FILE`` is replaced atomically every second
+(:class:`usblkit.cli._output.PlotTarget`).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import shlex
+import sys
+import time
+from enum import StrEnum
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+
+from usblkit.cli import _common as c
+from usblkit.cli import _field
+from usblkit.policy_registry import GUIDANCE_REGISTRY
+from usblkit.vocab import LOG_FORMATS, line_log_formats, readable_log_formats
+
+__all__ = ["live", "replay"]
+
+RECORD_FILES = ("live.log", "live.json", "decisions.jsonl", "mavlink.jsonl")
+
+LineFormat = StrEnum("LineFormat", {n: n for n in line_log_formats()})  # type: ignore[misc]
+ReplayFormat = StrEnum(  # type: ignore[misc]
+    "ReplayFormat", {n: n for n in readable_log_formats() if n != "csv"}
+)
+LINE_DEFAULT = LineFormat("nmea")
+REPLAY_DEFAULT = ReplayFormat("nmea")
+GuidanceChoice = StrEnum("GuidanceChoice", {n: n for n in GUIDANCE_REGISTRY})  # type: ignore[misc]
+
+
+class MavlinkMode(StrEnum):
+    """How the goals go to the autopilot."""
+
+    position = "position"
+    mission = "mission"
+
+
+def _warn(line: str | None) -> None:
+    if line is not None:
+        sys.stderr.write(line + "\n")
+        sys.stderr.flush()
+
+
+@c.guarded
+def live(
+    inputs: Annotated[
+        list[str],
+        typer.Option(
+            "--input",
+            "-i",
+            help="A stream: udp://HOST:PORT, tcp://HOST:PORT (a device's server), "
+            "serial:///dev/ttyUSB0?baud=115200, file://LOG?rate=R (replay); #format=NAME after "
+            "it overrides --format. Repeat for several streams.",
+        ),
+    ],
+    log_format: Annotated[
+        LineFormat,
+        typer.Option("--format", help=f"{LOG_FORMATS.describe(line_log_formats())}."),
+    ] = LINE_DEFAULT,
+    record: Annotated[
+        Path | None,
+        typer.Option(
+            "--record",
+            help="Folder for the raw recording (live.log: every line with its receive time), "
+            "the decisions and the summary: new or empty (see --force).",
+        ),
+    ] = None,
+    force: c.ForceOpt = False,
+    acceleration_psd: _field.AccelerationPsdOpt = 1e-3,
+    speed_sigma: _field.SpeedSigmaOpt = 2.0,
+    default_sigma: _field.DefaultSigmaOpt = 2.0,
+    clock_offset: _field.ClockOffsetOpt = 0.0,
+    origin_latitude: _field.LogOriginLatOpt = None,
+    origin_longitude: _field.LogOriginLonOpt = None,
+    lag: Annotated[
+        float,
+        typer.Option(
+            "--lag-s",
+            min=0.0,
+            max=3600.0,
+            show_default=True,
+            help="Fixed-lag smoother window [s], 0..3600 (0: the filter only).",
+        ),
+    ] = 0.0,
+    nmea_out: Annotated[
+        str | None,
+        typer.Option(
+            "--nmea-out",
+            help="Send the targets to a chart plotter: udp://HOST:PORT.",
+        ),
+    ] = None,
+    sentences: Annotated[
+        str,
+        typer.Option(
+            "--sentences",
+            show_default=True,
+            help="Sentences of --nmea-out, comma-separated: ttm, tll, psimssb.",
+        ),
+    ] = "ttm,tll",
+    geojson: Annotated[
+        Path | None,
+        typer.Option("--geojson", help="A GeoJSON file of the live map, replaced every second."),
+    ] = None,
+    guidance: Annotated[
+        GuidanceChoice | None,
+        typer.Option(
+            "--guidance",
+            help=f"Steer the USV: {GUIDANCE_REGISTRY.describe()} (needs --mavlink or --dry-run).",
+        ),
+    ] = None,
+    scenario: Annotated[
+        str,
+        typer.Option(
+            "--scenario",
+            "-s",
+            help="Preset or TOML file of the guidance's USV, array, link and [mission].",
+        ),
+    ] = "survey",
+    mavlink: Annotated[
+        str | None,
+        typer.Option(
+            "--mavlink",
+            help="The autopilot: udp://HOST:PORT, tcp://HOST:PORT or serial:///dev/X?baud=B.",
+        ),
+    ] = None,
+    mavlink_mode: Annotated[
+        MavlinkMode,
+        typer.Option(
+            "--mavlink-mode",
+            help="position: SET_POSITION_TARGET_GLOBAL_INT (GUIDED); mission: upload the next leg.",
+        ),
+    ] = MavlinkMode.position,
+    dry_run: Annotated[
+        bool, typer.Option("--dry-run", help="Log the MAVLink messages; send nothing.")
+    ] = False,
+    goal_rate: Annotated[
+        float,
+        typer.Option(
+            "--goal-rate-hz",
+            min=0.01,
+            max=50.0,
+            show_default=True,
+            help="Most goal messages per second, 0.01..50.",
+        ),
+    ] = 1.0,
+    stale: Annotated[
+        float,
+        typer.Option(
+            "--stale-s",
+            min=1.0,
+            max=86400.0,
+            show_default=True,
+            help="Hold position when no target has a fix younger than this [s], 1..86400.",
+        ),
+    ] = 60.0,
+    stall: Annotated[
+        float,
+        typer.Option(
+            "--stall-s",
+            min=0.1,
+            max=3600.0,
+            show_default=True,
+            help="Show an input stalled after this long without a line [s], 0.1..3600.",
+        ),
+    ] = 5.0,
+    reconnect_max: Annotated[
+        float,
+        typer.Option(
+            "--reconnect-max-s",
+            min=0.1,
+            max=600.0,
+            show_default=True,
+            help="Longest wait between two TCP connection attempts [s], 0.1..600.",
+        ),
+    ] = 10.0,
+    duration: Annotated[
+        float | None,
+        typer.Option(
+            "--duration-s",
+            min=0.0,
+            max=1e7,
+            help="Stop after this long [s] (default: when every input has ended, or Ctrl-C).",
+        ),
+    ] = None,
+    status_interval: Annotated[
+        float,
+        typer.Option(
+            "--status-interval-s",
+            min=0.1,
+            max=3600.0,
+            show_default=True,
+            help="Time between two status blocks on stderr [s], 0.1..3600.",
+        ),
+    ] = 1.0,
+    fmt: Annotated[
+        c.OutputFormat, typer.Option("--print", help="Print the summary as a table or JSON.")
+    ] = c.OutputFormat.table,
+) -> None:
+    """Read live streams: per-target tracks, a recording, plotter sentences, guidance out."""
+    from usblkit.live import streams
+
+    formats = line_log_formats()
+    if not inputs:
+        raise ValueError("give at least one --input URL")
+    urls = [
+        streams.parse_input(u, default_format=log_format.value, formats=formats) for u in inputs
+    ]
+    for u in urls:
+        if u.scheme in ("udp", "tcp"):
+            _warn(
+                streams.loopback_warning(
+                    u.name, u.host, "listens on" if u.scheme == "udp" else "connects to"
+                )
+            )
+    origin = _field.log_origin(origin_latitude, origin_longitude)
+    wanted = [s.strip().lower() for s in sentences.split(",") if s.strip()]
+    from usblkit.live.outputs import SENTENCES
+
+    bad = [s for s in wanted if s not in SENTENCES]
+    if bad or not wanted:
+        raise ValueError(
+            f"--sentences must be a comma list of {', '.join(SENTENCES)}; got {sentences!r}"
+        )
+    plot_to = None
+    if nmea_out is not None:
+        plot_to = streams.parse_input(nmea_out, default_format=formats[0], formats=formats)
+        if plot_to.scheme != "udp":
+            raise ValueError(f"--nmea-out {nmea_out!r}: give udp://HOST:PORT")
+        _warn(streams.loopback_warning(plot_to.name, plot_to.host, "sends to"))
+    address = None
+    if guidance is None and (mavlink is not None or dry_run):
+        raise ValueError("--mavlink and --dry-run go with --guidance")
+    if guidance is not None:
+        if mavlink is None and not dry_run:
+            raise ValueError("--guidance needs --mavlink URL (the autopilot) or --dry-run")
+        from usblkit.live.autopilot import mavlink_address
+
+        if mavlink is not None:
+            address, host = mavlink_address(mavlink)
+            if host:
+                _warn(streams.loopback_warning(mavlink, host, "sends to"))
+    setup = None
+    if guidance is not None:
+        from usblkit.mission.config import MissionSetup
+
+        setup = MissionSetup.from_scenario(c.scenario_with(scenario))
+    target = None
+    if record is not None:
+        target = c.prepare_output(record, command="live", force=force, expected=RECORD_FILES)
+        assert target is not None
+        if (target.folder / "live.log").exists():
+            raise ValueError(
+                f"--record {str(record)!r} already holds a recording (live.log); choose a new "
+                "or empty folder"
+            )
+    plot_target = c.prepare_plot(geojson)
+    if plot_target is not None:
+        plot_target.flag, plot_target.command = "--geojson", "live"
+        plot_target.check()
+
+    from usblkit.live.engine import LiveTracker, TrackSettings
+    from usblkit.live.outputs import PlotterOutput
+    from usblkit.live.session import Session, TerminalStatus
+
+    settings = TrackSettings(
+        acceleration_psd=acceleration_psd, speed_sigma=speed_sigma, default_sigma=default_sigma,
+        clock_offset=clock_offset, origin=origin, lag=lag,
+    )  # fmt: skip
+    tracker = LiveTracker([(u.name, u.fmt) for u in urls], settings)
+    provenance = c.provenance(None, seed=None, command="live")
+    session = Session(tracker, urls, stall=stall, reconnect_max=reconnect_max)
+    session.status = TerminalStatus()
+    session.status_interval = status_interval
+    streams_open: list[Any] = []
+
+    def stream(rel: str) -> Any:
+        assert target is not None
+        fh = target.open_stream(rel)
+        streams_open.append((rel, fh))
+        return fh
+
+    if target is not None:
+        session.record = stream("live.log")
+    if plot_to is not None:
+        session.plotter = PlotterOutput(plot_to.host, plot_to.port, sentences=wanted, stale=stale)
+    if plot_target is not None:
+        from usblkit.formats import geojson as gj
+        from usblkit.live.outputs import live_features
+
+        def write_geojson(tr: Any, goal: Any) -> None:
+            feats = live_features(tr, goal=goal)
+            text = gj.dumps(feats, metadata=provenance)
+            plot_target.write(lambda p: p.write_text(text, encoding="utf-8"))
+
+        session.geojson = write_geojson
+    if guidance is not None and setup is not None:
+        from usblkit.live.autopilot import Autopilot, LiveGuidance
+
+        policy = GUIDANCE_REGISTRY.get(guidance.value)(setup)
+        session.guidance = LiveGuidance(guidance.value, policy, setup, stale=stale)
+        decisions = stream("decisions.jsonl") if target is not None else None
+        messages = stream("mavlink.jsonl") if target is not None else None
+
+        def log_decision(rec: dict[str, Any]) -> None:
+            if decisions is not None:
+                decisions.write(json.dumps(c.to_jsonable(rec)) + "\n")
+
+        def log_message(rec: dict[str, Any]) -> None:
+            if messages is not None:
+                messages.write(json.dumps(c.to_jsonable(rec)) + "\n")
+            if dry_run:
+                sys.stderr.write(f"usblkit: dry run, not sent: {rec.get('mavpackettype', rec)}\n")
+
+        session.decisions = log_decision
+        session.autopilot = Autopilot(
+            address, log=log_message, dry_run=dry_run, mode=mavlink_mode.value, rate=goal_rate,
+            speed=setup.usv.speed,
+        )  # fmt: skip
+
+    end = None if duration is None else time.monotonic() + duration
+    interrupted = False
+    try:
+        session.run(until=None if end is None else (lambda: time.monotonic() >= end))
+    except KeyboardInterrupt:
+        interrupted = True
+    finally:
+        if session.plotter is not None:
+            session.plotter.close()
+        if session.autopilot is not None:
+            session.autopilot.close()
+    data = session.summary()
+    data["provenance"] = provenance
+    data["settings"] = {
+        "acceleration_psd_m2_s3": acceleration_psd, "speed_sigma_m_s": speed_sigma,
+        "default_sigma_m": default_sigma, "clock_offset_s": clock_offset, "lag_s": lag,
+    }  # fmt: skip
+    if target is not None:
+        log_path = target.folder / "live.log"
+        data["recording"] = str(log_path)
+        data["track_command"] = " ".join(
+            ["usblkit", "track", shlex.quote(str(log_path)), "--format", "recording",
+             "--acceleration-psd", repr(acceleration_psd), "--speed-sigma-m-s", repr(speed_sigma),
+             "--default-sigma-m", repr(default_sigma), "--clock-offset-s", repr(clock_offset)]
+            + ([] if origin is None else ["--origin-latitude-deg", repr(origin_latitude),
+                                          "--origin-longitude-deg", repr(origin_longitude)])
+        )  # fmt: skip
+        for rel, fh in streams_open:
+            fh.flush()
+            fh.close()
+            target.adopt(rel)
+        c.atomic_write_text(target.folder / "live.json", c.dumps(data) + "\n")
+        target.adopt("live.json")
+    if interrupted:
+        where = f"; the recording {data['recording']} is complete" if target is not None else ""
+        raise c.interrupted(f"interrupted{where}")
+
+    def table() -> None:
+        rows = [("read", data["reading"])]
+        for s in data["inputs"]:
+            rows.append((f"input {s['url']}", f"{s['lines']} lines"))
+        for t in data["targets"]:
+            rows.append(
+                (f"target {t['target']}: fixes / σ", f"{t['fixes']} / {t['sigma_m']:.3f} m")
+            )
+        p = data["processing_ms"]
+        if p["median"] is not None:
+            rows.append(("per line: median / p99", f"{p['median']:.3f} / {p['p99']:.3f} ms"))
+        if target is not None:
+            rows.append(("recording", data["recording"]))
+        c.print_table("usblkit live", rows)
+
+    c.emit(data, fmt, table)
+
+
+@c.guarded
+def replay(
+    log: Annotated[Path, typer.Argument(help="The log file (text).")],
+    to: Annotated[
+        str,
+        typer.Option(
+            "--to",
+            help="udp://HOST:PORT (a datagram per line) or tcp://HOST:PORT (a server that "
+            "streams to each client that connects, as a device does).",
+        ),
+    ],
+    rate: Annotated[
+        float,
+        typer.Option(
+            "--rate",
+            min=0.0,
+            max=1e6,
+            show_default=True,
+            help="Speed-up over real time, by the times in the lines, 0..1e6 (0: at once).",
+        ),
+    ] = 1.0,
+    log_format: Annotated[
+        ReplayFormat,
+        typer.Option("--format", help="The log's format (for its times)."),
+    ] = REPLAY_DEFAULT,
+    wait: Annotated[
+        float,
+        typer.Option(
+            "--wait-s",
+            min=0.0,
+            max=3600.0,
+            show_default=True,
+            help="tcp: how long to wait for a client [s], 0..3600.",
+        ),
+    ] = 60.0,
+) -> None:
+    """Send a log to UDP or TCP at R times real time (to drive usblkit live)."""
+    from usblkit.live import replay as rp
+    from usblkit.live import streams
+
+    if rate != 0.0 and rate < 1e-3:
+        raise ValueError(f"--rate must be 0 or in 0.001..1e6; got {rate:g}")
+    url = streams.parse_input(to, default_format="nmea", formats=line_log_formats())
+    if url.scheme not in ("udp", "tcp"):
+        raise ValueError(f"--to {to!r}: give udp://HOST:PORT or tcp://HOST:PORT")
+    _warn(
+        streams.loopback_warning(
+            url.name, url.host, "sends to" if url.scheme == "udp" else "listens on"
+        )
+    )
+    if not log.is_file():
+        raise ValueError(f"cannot read log {str(log)!r}: no such file")
+    started = time.monotonic()
+    sent = rp.replay(log, url, fmt=log_format.value, rate=rate, wait=wait)
+    took = time.monotonic() - started
+    sys.stderr.write(
+        f"usblkit: replay: {sent} lines to {url.name} in {took:.1f} s"
+        + (f" ({sent / took:.0f} lines/s)" if took > 0 and math.isfinite(took) else "")
+        + "\n"
+    )
