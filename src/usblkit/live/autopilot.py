@@ -253,6 +253,9 @@ class LiveGuidance:
             "targets": list(self.targets),
             "belief_x": belief.x.tolist(),
             "task_point_now": plan.task_point[step].tolist(),
+            "velocity": [self._velocity(tracker, n).tolist() for n in self.targets],
+            "depth_m": np.asarray(plan.depth).tolist(),
+            "min_spacing_m": plan.min_spacing.tolist(),
         }
         return self._decision(tracker, now, "goal", goal, "policy", self.leg, inputs)
 
