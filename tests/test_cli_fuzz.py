@@ -95,6 +95,8 @@ def _knob_cases() -> list[tuple[str, list[str]]]:
     return cases
 
 
+LIVE_LOG = EXAMPLES / "field_survey.nmea"
+
 WRITERS: dict[str, list[str]] = {
     "reproduce": ["reproduce", "--quick"],
     "simulate": ["simulate", "--duration-s", "10"],
@@ -242,6 +244,37 @@ ISSUE_CASES: list[tuple[str, list[str]]] = [
                                    "--default-sigma-m", "0"]),
     ("track latitude without longitude", ["track", str(EXAMPLES / "field_survey.nmea"),
                                           "--origin-latitude-deg", "43"]),
+    # live and replay
+    ("live without --input", ["live"]),
+    ("live --input ftp://", ["live", "-i", "ftp://127.0.0.1:21"]),
+    ("live --input udp without port", ["live", "-i", "udp://127.0.0.1"]),
+    ("live --input udp port 70000", ["live", "-i", "udp://127.0.0.1:70000"]),
+    ("live --input no such file", ["live", "-i", "file://{new}.nmea"]),
+    ("live --input rate -1", ["live", "-i", f"file://{LIVE_LOG}?rate=-1"]),
+    ("live --input unknown parameter", ["live", "-i", f"file://{LIVE_LOG}?speed=2"]),
+    ("live --input #format=csv", ["live", "-i", "udp://127.0.0.1:10110#format=csv"]),
+    ("live --input #fmt=nmea", ["live", "-i", "udp://127.0.0.1:10110#fmt=nmea"]),
+    ("live --input serial baud 9", ["live", "-i", "serial:///dev/ttyUSB0?baud=9"]),
+    ("live --record user folder", ["live", "-i", f"file://{LIVE_LOG}", "--record", "{user}"]),
+    ("live --record FILE", ["live", "-i", f"file://{LIVE_LOG}", "--record", "{file}"]),
+    ("live --geojson user file", ["live", "-i", f"file://{LIVE_LOG}", "--geojson",
+                                  "{user_plan}"]),
+    ("live --guidance without autopilot", ["live", "-i", f"file://{LIVE_LOG}", "--guidance",
+                                           "info"]),
+    ("live --dry-run without --guidance", ["live", "-i", f"file://{LIVE_LOG}", "--dry-run"]),
+    ("live --guidance nope", ["live", "-i", f"file://{LIVE_LOG}", "--guidance", "nope"]),
+    ("live --mavlink ftp", ["live", "-i", f"file://{LIVE_LOG}", "--guidance", "station",
+                            "--mavlink", "ftp://127.0.0.1:1"]),
+    ("live --sentences gga", ["live", "-i", f"file://{LIVE_LOG}", "--sentences", "gga"]),
+    ("live --nmea-out tcp", ["live", "-i", f"file://{LIVE_LOG}", "--nmea-out",
+                             "tcp://127.0.0.1:10111"]),
+    ("live --lag-s -1", ["live", "-i", f"file://{LIVE_LOG}", "--lag-s", "-1"]),
+    ("live --format csv", ["live", "-i", f"file://{LIVE_LOG}", "--format", "csv"]),
+    ("replay missing log", ["replay", "{new}.nmea", "--to", "udp://127.0.0.1:10110"]),
+    ("replay --to file", ["replay", str(LIVE_LOG), "--to", "file://{new}"]),
+    ("replay --to udp without port", ["replay", str(LIVE_LOG), "--to", "udp://127.0.0.1"]),
+    ("replay --rate -1", ["replay", str(LIVE_LOG), "--to", "udp://127.0.0.1:10110", "--rate",
+                          "-1"]),
 ]  # fmt: skip
 
 CASES = _knob_cases() + _out_cases() + ISSUE_CASES

@@ -648,3 +648,34 @@ def test_real_ctrl_c_mid_run(kernels: str, tmp_path: Path) -> None:
     assert "interrupted" in res.stderr
     assert not out.exists()
     assert list(tmp_path.iterdir()) == []
+
+
+def test_live_record_and_geojson_follow_the_output_rules(tmp_path: Path) -> None:
+    """``usblkit live --record DIR --force`` streams its files next to the user's (untouched),
+    lists them in the manifest when the run ends, and refuses a second recording there; its
+    ``--geojson FILE`` replaces only a file usblkit wrote."""
+    user = tmp_path / "mine"
+    user.mkdir()
+    (user / "notes.txt").write_text("mine\n")
+    before = snapshot(user)
+    args = ["live", "-i", f"file://{EXAMPLES / 'field_survey.nmea'}?rate=0", "--print", "json"]
+    res = runner.invoke(app, [*args, "--record", str(user), "--force", "--geojson",
+                              str(tmp_path / "map.geojson")])  # fmt: skip
+    assert res.exit_code == 0, res.stderr
+    after = snapshot(user)
+    assert {k: v for k, v in after.items() if k in before} == before
+    manifest = json.loads((user / MANIFEST).read_text())
+    assert set(manifest["files"]) == {"live.log", "live.json"}
+    for rel, entry in manifest["files"].items():
+        assert entry["sha256"] == hashlib.sha256((user / rel).read_bytes()).hexdigest()
+        assert entry["command"] == "live"
+    res = runner.invoke(app, [*args, "--record", str(user), "--force"])
+    assert res.exit_code == 2 and "already holds a recording" in res.stderr
+    assert snapshot(user) == after
+    # the GeoJSON: usblkit's own is replaced, a user's edit of it is refused
+    res = runner.invoke(app, [*args, "--geojson", str(tmp_path / "map.geojson")])
+    assert res.exit_code == 0, res.stderr
+    (tmp_path / "map.geojson").write_text("{}\n")
+    res = runner.invoke(app, [*args, "--geojson", str(tmp_path / "map.geojson")])
+    assert res.exit_code == 2 and "not written by usblkit" in res.stderr
+    assert (tmp_path / "map.geojson").read_text() == "{}\n"

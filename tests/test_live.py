@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
 import signal
 import socket
 import subprocess
@@ -145,7 +144,8 @@ def test_line_reader_admits_in_arrival_order_and_skips_by_reason() -> None:
     assert [(f.target, round(f.time, 3)) for f in log.fixes] == [
         ("B01", 100.5), ("B02", 100.7), ("B01", 101.5)
     ]  # fmt: skip
-    assert log.counts["skipped:duplicate"] == 2 and log.counts["skipped:out of order"] == 2
+    assert log.counts["skipped:duplicate"] == 2
+    assert log.counts["skipped:out of order"] == 2
 
 
 def test_incremental_unwrap_is_numpy_unwrap_bit_for_bit() -> None:
@@ -173,7 +173,8 @@ def test_online_track_is_track_fixes_and_its_fixed_lag_is_rts_on_the_data_so_far
             _, sm = tracking.track_fixes(t[: k + 1], z[: k + 1], s[: k + 1], acceleration_psd=0.05)
             assert np.allclose(m_lag, sm.mean[j], atol=1e-9, rtol=0)
     mean, lo, hi = tr.consistency()
-    assert lo < 2.0 < hi and math.isfinite(mean)
+    assert lo < 2.0 < hi
+    assert math.isfinite(mean)
 
 
 @pytest.mark.parametrize("fmt", ["nmea", "evologics"])
@@ -259,7 +260,8 @@ def test_track_on_the_recording_reproduces_the_live_run(tmp_path: Path) -> None:
         usblkit("live", "-i", f"file://{EVO}?rate=0#format=evologics", "--record", "rec"),
         cwd=tmp_path, capture_output=True, text=True, timeout=60,
     )  # fmt: skip
-    assert res.returncode == 2 and "already holds a recording" in res.stderr
+    assert res.returncode == 2
+    assert "already holds a recording" in res.stderr
 
 
 # ---- faults -----------------------------------------------------------------------------------
@@ -328,11 +330,13 @@ def test_garbage_duplicates_reordering_and_a_stall(tmp_path: Path) -> None:
     assert code == 130
     blocks = "".join(live.err).split("usblkit: udp://127.0.0.1:" + str(gnss_port))
     stalled = [b for b in blocks if f"STALLED udp://127.0.0.1:{usbl_port}" in b]
-    assert stalled and any("STALLED" not in b.split("\n")[0] for b in stalled)
+    assert stalled
+    assert any("STALLED" not in b.split("\n")[0] for b in stalled)
     data = json.loads((tmp_path / "rec" / "live.json").read_text())
     skipped = data["inputs"][1]["skipped"]
     n = len([p for p in plan if not isinstance(p, float) and p[0] == usbl_port])
-    assert skipped["duplicate"] >= 20 and skipped["checksum"] >= 30
+    assert skipped["duplicate"] >= 20
+    assert skipped["checksum"] >= 30
     assert skipped["out of order"] >= 3
     assert data["inputs"][1]["lines"] == n
     rec = recording.read_recording((tmp_path / "rec" / "live.log").read_text())
@@ -375,7 +379,8 @@ def test_tcp_device_that_drops_twice(tmp_path: Path) -> None:
         time.sleep(0.1)
     time.sleep(1.0)
     code, _ = live.stop()
-    assert code == 130 and len(accepted) == 3
+    assert code == 130
+    assert len(accepted) == 3
     data = json.loads((tmp_path / "rec" / "live.json").read_text())
     assert data["inputs"][0]["events"]["dropped"] >= 2
     assert data["lines"] == len(lines) + 1  # every line, and the cut one
@@ -412,7 +417,8 @@ def test_sigkill_keeps_every_line_received_a_second_before(tmp_path: Path) -> No
     res = subprocess.run(usblkit("live", "-i", f"udp://127.0.0.1:{port}", "--record", "rec",
                                  "--duration-s", "0"), cwd=tmp_path, capture_output=True,
                          text=True, timeout=60)  # fmt: skip
-    assert res.returncode == 2 and "rec" in res.stderr
+    assert res.returncode == 2
+    assert "rec" in res.stderr
 
 
 # ---- outputs ----------------------------------------------------------------------------------
@@ -465,7 +471,8 @@ def test_plotter_sentences_parse_with_pynmea2_and_place_the_targets(tmp_path: Pa
         m = last_tll[t["target"]]
         e, n, _ = enu.transform(m.longitude, m.latitude, 0.0)
         assert math.hypot(e - t["east_m"], n - t["north_m"]) < 0.01  # ddmm.mmmmmm: 2 mm
-        assert m.target_status == "T" and last_ttm[t["target"]].status == "T"
+        assert m.target_status == "T"
+        assert last_ttm[t["target"]].status == "T"
         assert float(last_ttm[t["target"]].distance) > 0
     # the GeoJSON parses with an independent reader
     import geojson
@@ -552,17 +559,20 @@ def test_fake_autopilot_receives_the_policys_goals(tmp_path: Path) -> None:
     finally:
         ap.close()
     decisions = _jsonl(tmp_path / "rec" / "decisions.jsonl")
-    assert decisions and data["mavlink_messages"] >= 1
+    assert decisions
+    assert data["mavlink_messages"] >= 1
     targets = [m for m in ap.received if m.get_type() == "SET_POSITION_TARGET_GLOBAL_INT"]
     beats = [m for m in ap.received if m.get_type() == "HEARTBEAT"]
-    assert beats and all(b.type == 6 for b in beats)  # a ground station
+    assert beats
+    assert all(b.type == 6 for b in beats)
     assert targets
     goals = {(round(d["goal_latitude_deg"] * 1e7), round(d["goal_longitude_deg"] * 1e7))
              for d in decisions}  # fmt: skip
     for m in targets:
         assert (m.lat_int, m.lon_int) in goals
-        assert m.type_mask == 0x0DF8 and m.coordinate_frame == 6
-        assert m.target_system == 1 or m.target_system == 0 or m.target_system >= 1
+        assert m.type_mask == 0x0DF8
+        assert m.coordinate_frame == 6
+        assert m.target_system == 1  # the fake vehicle's system id, from its heartbeat
     # the first goal is the policy's own choice from the logged inputs
     first = next(d for d in decisions if d["kind"] == "goal")
     assert _station_goal(first) == pytest.approx(
@@ -584,8 +594,8 @@ def _station_goal(d: dict) -> list[float]:
     J = int(round(max(600.0, 2 * setup.config.decision_interval, setup.config.horizon)
                   / setup.config.time_step))  # fmt: skip
     rows = now + vel * (np.arange(J + 1)[:, None, None] * setup.config.time_step)
-    plan = FormationPlan(rows, np.resize(setup.fleet.min_spacing, len(now)), np.array(d["usv_pose"]),
-                         np.array(d["depth_m"]))  # fmt: skip
+    spacing = np.resize(setup.fleet.min_spacing, len(now))
+    plan = FormationPlan(rows, spacing, np.array(d["usv_pose"]), np.array(d["depth_m"]))
     leg = policy.start(plan)
     return list(
         leg.track.pose(min(setup.usv.speed * setup.config.decision_interval, leg.track.length))[:2]
@@ -602,7 +612,8 @@ def test_dry_run_sends_nothing(tmp_path: Path) -> None:
         ap.close()
     assert ap.received == []
     logged = _jsonl(tmp_path / "rec" / "mavlink.jsonl")
-    assert logged and all(r["dry_run"] for r in logged)
+    assert logged
+    assert all(r["dry_run"] for r in logged)
     assert data["mavlink_messages"] == len(logged)
 
 
@@ -617,7 +628,8 @@ def test_mission_upload_of_the_next_leg(tmp_path: Path) -> None:
     assert ap.items, [m.get_type() for m in ap.received]
     n = max(ap.items) + 1
     assert sorted(ap.items) == list(range(n))
-    assert ap.items[0].command == 16 and ap.items[1].command == 178
+    assert ap.items[0].command == 16
+    assert ap.items[1].command == 178
     assert all(ap.items[k].command == 16 for k in range(2, n))
     # the leg from the USV (home), a speed item, then waypoints along the leg
     import pyproj

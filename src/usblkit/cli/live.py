@@ -50,6 +50,43 @@ class MavlinkMode(StrEnum):
     mission = "mission"
 
 
+class _Terminated(KeyboardInterrupt):
+    """SIGTERM or SIGHUP: the run ends as after Ctrl-C (flushed), with the signal's status."""
+
+
+class _EndSignals:
+    """SIGTERM (a service stopped) and SIGHUP (the terminal closed) end a live run as Ctrl-C
+    does: the last fixes released, the recording flushed, the summary written; exit 128 + the
+    signal's number (SIGINT: 130)."""
+
+    def __init__(self) -> None:
+        self.name: str | None = None
+        self.code = c.EXIT_INTERRUPTED
+        self.previous: dict[int, Any] = {}
+
+    def _handler(self, signum: int, frame: object) -> None:
+        import signal
+
+        self.name = "terminated" if signum == signal.SIGTERM else "hung up"
+        self.code = 128 + signum
+        raise _Terminated
+
+    def __enter__(self) -> _EndSignals:
+        import signal
+        import threading
+
+        if threading.current_thread() is threading.main_thread():
+            for sig in (signal.SIGTERM, signal.SIGHUP):
+                self.previous[sig] = signal.signal(sig, self._handler)
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        import signal
+
+        for sig, handler in self.previous.items():
+            signal.signal(sig, handler)
+
+
 def _warn(line: str | None) -> None:
     if line is not None:
         sys.stderr.write(line + "\n")
@@ -194,7 +231,8 @@ def live(
             "--duration-s",
             min=0.0,
             max=1e7,
-            help="Stop after this long [s] (default: when every input has ended, or Ctrl-C).",
+            help="Stop after this long [s], 0..1e7 (default: when every input has ended, or "
+            "Ctrl-C).",
         ),
     ] = None,
     status_interval: Annotated[
@@ -284,7 +322,8 @@ def live(
     tracker = LiveTracker([(u.name, u.fmt) for u in urls], settings)
     provenance = c.provenance(None, seed=None, command="live")
     session = Session(tracker, urls, stall=stall, reconnect_max=reconnect_max)
-    session.status = TerminalStatus()
+    status = TerminalStatus()
+    session.status = status
     session.status_interval = status_interval
     streams_open: list[Any] = []
 
@@ -304,8 +343,9 @@ def live(
 
         def write_geojson(tr: Any, goal: Any) -> None:
             feats = live_features(tr, goal=goal)
-            text = gj.dumps(feats, metadata=provenance)
-            plot_target.write(lambda p: p.write_text(text, encoding="utf-8"))
+            if feats:  # nothing to map before the first GNSS fix
+                text = gj.dumps(feats, metadata=provenance)
+                plot_target.write(lambda p: p.write_text(text, encoding="utf-8"))
 
         session.geojson = write_geojson
     if guidance is not None and setup is not None:
@@ -323,8 +363,8 @@ def live(
         def log_message(rec: dict[str, Any]) -> None:
             if messages is not None:
                 messages.write(json.dumps(c.to_jsonable(rec)) + "\n")
-            if dry_run:
-                sys.stderr.write(f"usblkit: dry run, not sent: {rec.get('mavpackettype', rec)}\n")
+            if dry_run and messages is None and "mavpackettype" in rec:
+                status.note(f"dry run, not sent: {json.dumps(c.to_jsonable(rec))}")
 
         session.decisions = log_decision
         session.autopilot = Autopilot(
@@ -333,11 +373,13 @@ def live(
         )  # fmt: skip
 
     end = None if duration is None else time.monotonic() + duration
-    interrupted = False
+    interrupted: str | None = None
+    ended_by = _EndSignals()
     try:
-        session.run(until=None if end is None else (lambda: time.monotonic() >= end))
+        with ended_by:
+            session.run(until=None if end is None else (lambda: time.monotonic() >= end))
     except KeyboardInterrupt:
-        interrupted = True
+        interrupted = ended_by.name or "interrupted"
     finally:
         if session.plotter is not None:
             session.plotter.close()
@@ -365,9 +407,12 @@ def live(
             target.adopt(rel)
         c.atomic_write_text(target.folder / "live.json", c.dumps(data) + "\n")
         target.adopt("live.json")
-    if interrupted:
+    if interrupted is not None:
         where = f"; the recording {data['recording']} is complete" if target is not None else ""
-        raise c.interrupted(f"interrupted{where}")
+        if ended_by.code == c.EXIT_INTERRUPTED:
+            raise c.interrupted(f"{interrupted}{where}")
+        sys.stderr.write(f"usblkit: {interrupted}{where}\n")
+        raise typer.Exit(ended_by.code)
 
     def table() -> None:
         rows = [("read", data["reading"])]

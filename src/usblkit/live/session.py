@@ -92,6 +92,7 @@ class Session:
     events: Counter[str] = field(default_factory=Counter)
     state: dict[int, str] = field(default_factory=dict)
     decision: Decision | None = None
+    errors: dict[str, int] = field(default_factory=dict)
     lines: int = 0
     started: float = field(default_factory=time.time)
 
@@ -131,10 +132,10 @@ class Session:
                     self._sync()
                     last_sync = mono
                 if self.plotter is not None:
-                    self.plotter.publish(self.tracker, wall)
-                self._guide(wall)
+                    self._output("nmea-out", self.plotter.publish, self.tracker, wall)
+                self._output("guidance", self._guide, wall)
                 if self.geojson is not None and mono - last_geojson >= self.geojson_interval:
-                    self.geojson(self.tracker, self._goal())
+                    self._output("geojson", self.geojson, self.tracker, self._goal())
                     last_geojson = mono
                 if self.status is not None and mono - last_status >= self.status_interval:
                     self.status(status_lines(self, wall, stall=self.stall))
@@ -143,6 +144,19 @@ class Session:
             for s in sources:
                 s.stop.set()
             self.close()
+
+    def _output(self, name: str, write: Callable[..., object], *args: Any) -> None:
+        """Run one output; its error goes to the status (once per kind), never stops the run
+        (the recording's does: it is written in :meth:`_line`)."""
+        try:
+            write(*args)
+        except (OSError, ValueError) as exc:
+            key = f"{name}: {type(exc).__name__}: {exc}"
+            if key not in self.errors:
+                self.errors[key] = 0
+                if self.status is not None:
+                    self.status([f"error in {key} (the run goes on)"])
+            self.errors[key] += 1
 
     def _line(self, index: int, text: str, received: float) -> None:
         if not text.strip():
@@ -194,7 +208,7 @@ class Session:
         if self.plotter is not None:
             self.plotter.publish(self.tracker, math.inf)
         if self.geojson is not None:
-            self.geojson(self.tracker, self._goal())
+            self._output("geojson", self.geojson, self.tracker, self._goal())
 
     def summary(self) -> dict[str, Any]:
         """Lines, inputs, targets and the per-line processing time (JSON-ready)."""
@@ -231,6 +245,7 @@ class Session:
                 }  # fmt: skip
                 for name, t in sorted(tr.tracks.items())
             ],
+            "output_errors": dict(self.errors),
             "processing_ms": {
                 "median": float(np.median(lat)) if lat.size else None,
                 "p99": float(np.percentile(lat, 99)) if lat.size else None,
@@ -267,14 +282,16 @@ def status_lines(session: Session, wall: float, *, stall: float) -> list[str]:
     tr = session.tracker
     out = []
     for i, s in enumerate(tr.inputs):
-        quiet = wall - s.last_receive if math.isfinite(s.last_receive) else math.inf
+        quiet = wall - (s.last_receive if math.isfinite(s.last_receive) else session.started)
         state = session.state.get(i, "starting")
         flag = "STALLED " if quiet > stall and state not in ("end of file", "ended") else ""
         skipped = ", ".join(f"{v} {k}" for k, v in s.skipped.most_common(3))
         offset = s.clock_offset
         clock = f", clock {offset:+.2f} s" if math.isfinite(offset) else ""
         out.append(
-            f"{flag}{s.url} [{s.fmt}] {state}: {s.lines} lines, last {_age(quiet)} ago{clock}"
+            f"{flag}{s.url} [{s.fmt}] {state}: {s.lines} lines"
+            + (f", last {_age(quiet)} ago" if s.lines else "")
+            + clock
             + (f"; skipped {sum(s.skipped.values())} ({skipped})" if skipped else "")
         )
     now = tr.data_time()
@@ -298,9 +315,25 @@ def status_lines(session: Session, wall: float, *, stall: float) -> list[str]:
         out.append(f"{name}: age {_age(age)}, σ {sigma:.2f} m, {cons}, {t.fixes} fixes")
     if session.decision is not None:
         d = session.decision
+        ap = session.autopilot
+        sent = (
+            ""
+            if ap is None
+            else f"; {ap.sent} messages "
+            + ("logged, none sent (dry run)" if ap.dry_run else "sent")
+        )
+        seen = (
+            ""
+            if ap is None or ap.dry_run
+            else (
+                f"; autopilot {ap.target[0]} in mode {ap.autopilot_mode}"
+                if ap.autopilot_seen
+                else "; no autopilot heartbeat yet"
+            )
+        )
         out.append(
             f"guidance {d.policy}: {d.kind} ({d.reason}) at {math.degrees(d.latitude):.6f}, "
-            f"{math.degrees(d.longitude):.6f}"
+            f"{math.degrees(d.longitude):.6f}{sent}{seen}"
         )
     return out
 
@@ -312,6 +345,14 @@ class TerminalStatus:
         self.stream = stream or sys.stderr
         self.tty = self.stream.isatty()
         self.drawn = 0
+
+    def note(self, line: str) -> None:
+        """One line above the status block (which is drawn again at the next update)."""
+        if self.tty and self.drawn:
+            self.stream.write(f"\x1b[{self.drawn}F\x1b[J")
+            self.drawn = 0
+        self.stream.write(f"usblkit: {line}\n")
+        self.stream.flush()
 
     def __call__(self, lines: list[str]) -> None:
         text = "\n".join(lines) + "\n"

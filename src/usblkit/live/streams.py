@@ -298,9 +298,7 @@ def start_source(source: Source) -> Source:
     return source
 
 
-def paced_lines(
-    lines: Iterable[str], *, fmt: str, rate: float
-) -> Iterator[tuple[str, float]]:
+def paced_lines(lines: Iterable[str], *, fmt: str, rate: float) -> Iterator[tuple[str, float]]:
     """The lines of a log with how long to wait before each one [s] at ``rate`` × real time.
 
     The times are those the log's own reader finds in each line (GNSS, heading and fix times,
@@ -348,11 +346,16 @@ def paced_lines(
         yield text, max(wait, 0.0)
 
 
+#: Lines the queue holds at most: a source that reads faster than the lines are processed (a
+#: file replayed at once) waits, so the memory stays bounded; a network source never gets near.
+QUEUE_LINES = 10_000
+
+
 class LineQueue:
-    """The one queue every source puts its lines and events on."""
+    """The one queue every source puts its lines and events on (bounded: :data:`QUEUE_LINES`)."""
 
     def __init__(self) -> None:
-        self.q: queue.Queue[tuple[str, int, str, float]] = queue.Queue()
+        self.q: queue.Queue[tuple[str, int, str, float]] = queue.Queue(maxsize=QUEUE_LINES)
 
     def put(self, item: tuple[str, int, str, float]) -> None:
         self.q.put(item)
