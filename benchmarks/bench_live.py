@@ -149,6 +149,14 @@ def main() -> None:
     flat_from = (full[0][0] - start) / 3600 if full else float("nan")
     growth = (max(m for _, m in full) - min(m for _, m in full)) if full else float("nan")
     day_lat = np.array(day.latencies) * 1e3
+    row_processing = (
+        f"| processing (record + read + filter) | **{np.median(lat):.3f} ms** | "
+        f"**{np.percentile(lat, 99):.2f} ms** | {lat.max():.1f} ms | ≤ 5 ms median, ≤ 50 ms p99 |"
+    )
+    row_delay = (
+        f"| receive → processed (queue included) | {np.median(delay):.3f} ms | "
+        f"{np.percentile(delay, 99):.2f} ms | {delay.max():.1f} ms | |"
+    )
     md = f"""
 ## Live streams (`usblkit live`)
 
@@ -158,8 +166,8 @@ thread, queue, recording with fsync every 0.5 s, reader, placement, filter):
 
 | per line | median | p99 | max | target |
 |---|---|---|---|---|
-| processing (record + read + filter) | **{np.median(lat):.3f} ms** | **{np.percentile(lat, 99):.2f} ms** | {lat.max():.1f} ms | ≤ 5 ms median, ≤ 50 ms p99 |
-| receive → processed (queue included) | {np.median(delay):.3f} ms | {np.percentile(delay, 99):.2f} ms | {delay.max():.1f} ms | |
+{row_processing}
+{row_delay}
 | anchor: `track`'s batch reading + filter, per line | {anchor * 1e3:.3f} ms | | | |
 
 Processing / anchor (median): **{np.median(lat) / (anchor * 1e3):.1f}x**. The 99th percentile
