@@ -31,6 +31,7 @@ EVO = ROOT / "examples" / "field_survey_evologics.log"
 EXAMPLES = {"nmea": NMEA, "evologics": EVO}
 SCENARIO = ROOT / "examples" / "field_marseille.toml"
 RATE = 100.0  # ≥ 20× real time: the NMEA example's 5 min in ~3 s
+Q = TrackSettings().acceleration_psd  # live's default q, given to track too
 
 
 def usblkit(*args: str) -> list[str]:
@@ -47,7 +48,7 @@ def track_reference(path: Path, fmt: str) -> dict[str, tracking.Track]:
     """``usblkit track``'s filtered tracks of a file (its own functions)."""
     flog = fieldlog.read_log(path.read_text(encoding="utf-8"), fmt=fmt)
     series, _, _, _ = fieldlog.usbl_fixes(flog)
-    return {t.target: t for t in tracking.track_series(series, acceleration_psd=1e-3)}
+    return {t.target: t for t in tracking.track_series(series, acceleration_psd=Q)}
 
 
 def assert_equals_track(targets: list[dict], reference: dict[str, tracking.Track]) -> None:
@@ -121,9 +122,10 @@ def _ssb(sod: float, code: str = "B01", north: float = 10.0) -> str:
 
 def test_line_reader_admits_in_arrival_order_and_skips_by_reason() -> None:
     """Hand-built lines: a fix waits for a later GNSS fix; duplicates, reordered and late lines
-    are counted by reason; a file read whole gives the same fixes."""
+    are counted by reason (``read_log``, which sees the whole file, sorts the reordered and the
+    late fix in instead)."""
     lines = [
-        _gga(100.0), _ssb(100.5), _ssb(100.5),  # duplicate while pending
+        _gga(100.0), _ssb(100.5), _ssb(100.5),  # duplicate
         _gga(101.0),  # releases 100.5
         _ssb(100.2),  # out of order: before the released 100.5 of B01
         _ssb(100.7, "B02"),  # another target may be earlier than B01's last: admitted
@@ -133,19 +135,33 @@ def test_line_reader_admits_in_arrival_order_and_skips_by_reason() -> None:
         _ssb(130.0),  # more than LATE_S before the last GNSS: late
         "garbage", "$GNGGA,bad*00",
     ]  # fmt: skip
-    r = fieldlog.LineReader(keep=False)
-    keys = [r.feed(line, fieldlog.nmea_line) for line in lines]
+    r = fieldlog.LineReader(keep=True)
+    keys = [r.feed(line) for line in lines]
     assert keys == [
         "used:GGA", "used:PSIMSSB", "skipped:duplicate", "used:GGA", "skipped:out of order",
         "used:PSIMSSB", "skipped:out of order", "skipped:duplicate", "used:GGA", "used:PSIMSSB",
         "used:GGA", "skipped:late", "skipped:malformed", "skipped:checksum",
     ]  # fmt: skip
-    log = fieldlog.read_log("\n".join(lines), fmt="nmea")
+    log = r.finish()
     assert [(f.target, round(f.time, 3)) for f in log.fixes] == [
         ("B01", 100.5), ("B02", 100.7), ("B01", 101.5)
     ]  # fmt: skip
-    assert log.counts["skipped:duplicate"] == 2
-    assert log.counts["skipped:out of order"] == 2
+    assert not log.jump_test
+    whole = fieldlog.read_log("\n".join(lines), fmt="nmea")
+    assert [(f.target, round(f.time, 3)) for f in whole.fixes] == [
+        ("B01", 100.5), ("B01", 100.2), ("B02", 100.7), ("B01", 101.5), ("B01", 130.0)
+    ]  # fmt: skip
+    # in time order, the streaming reader reads what read_log reads
+    ordered = [x for x, k in zip(lines, keys, strict=True) if k.startswith("used:")]
+    a, b = fieldlog.LineReader(keep=True), None
+    for x in ordered:
+        a.feed(x)
+    b = fieldlog.read_log("\n".join(ordered), fmt="nmea")
+    fa, fb = a.finish(), b
+    assert [(f.target, f.time, f.a, f.b) for f in fa.fixes] == [
+        (f.target, f.time, f.a, f.b) for f in sorted(fb.fixes, key=lambda f: f.time)
+    ]
+    assert np.array_equal(fa.gnss_time, fb.gnss_time)
 
 
 def test_incremental_unwrap_is_numpy_unwrap_bit_for_bit() -> None:
@@ -160,8 +176,11 @@ def test_online_track_is_track_fixes_and_its_fixed_lag_is_rts_on_the_data_so_far
     rng = np.random.default_rng(7)
     t = np.cumsum(rng.uniform(0.5, 4.0, 60))
     z = np.column_stack([np.cos(t / 30), np.sin(t / 30)]) * 40 + rng.normal(0, 1.5, (60, 2))
+    z[33] += 60.0  # an outlier: the gate rejects it in both
     s = rng.uniform(0.5, 3.0, 60)
-    f, _ = tracking.track_fixes(t, z, s, acceleration_psd=0.05)
+    f, _ = tracking.track_fixes(t, z, s, acceleration_psd=0.05, gate=tracking.GATE)
+    assert f.rejected is not None
+    assert f.rejected[33]
     tr = tracking.OnlineTrack("x", 0.05, lag=20.0)
     for k in range(60):
         tr.update(t[k], z[k], s[k])
@@ -170,8 +189,10 @@ def test_online_track_is_track_fixes_and_its_fixed_lag_is_rts_on_the_data_so_far
             t_lag, m_lag, _ = tr.smoothed()
             j = int(np.searchsorted(t, t[k] - 20.0))  # oldest fix within the lag
             assert t_lag == t[j]
-            _, sm = tracking.track_fixes(t[: k + 1], z[: k + 1], s[: k + 1], acceleration_psd=0.05)
+            _, sm = tracking.track_fixes(t[: k + 1], z[: k + 1], s[: k + 1], acceleration_psd=0.05,
+                                         gate=tracking.GATE)  # fmt: skip
             assert np.allclose(m_lag, sm.mean[j], atol=1e-9, rtol=0)
+    assert tr.rejected == 1
     mean, lo, hi = tr.consistency()
     assert lo < 2.0 < hi
     assert math.isfinite(mean)
@@ -230,7 +251,7 @@ def test_replay_through_udp_and_tcp_gives_tracks_final_track(
     # the recording read by track is the live track too
     rec = recording.read_recording((tmp_path / "rec" / "live.log").read_text())
     series, _, _, _ = fieldlog.usbl_fixes(rec)
-    again = {t.target: t for t in tracking.track_series(series, acceleration_psd=1e-3)}
+    again = {t.target: t for t in tracking.track_series(series, acceleration_psd=Q)}
     assert_equals_track(data["targets"], again)
     manifest = json.loads((tmp_path / "rec" / ".usblkit-manifest.json").read_text())
     assert {"live.log", "live.json"} <= set(manifest["files"])
@@ -336,13 +357,13 @@ def test_garbage_duplicates_reordering_and_a_stall(tmp_path: Path) -> None:
     skipped = data["inputs"][1]["skipped"]
     n = len([p for p in plan if not isinstance(p, float) and p[0] == usbl_port])
     assert skipped["duplicate"] >= 20
-    assert skipped["checksum"] >= 30
+    assert skipped["checksum"] + skipped.get("malformed", 0) >= 30
     assert skipped["out of order"] >= 3
     assert data["inputs"][1]["lines"] == n
     rec = recording.read_recording((tmp_path / "rec" / "live.log").read_text())
     assert rec.counts == data["counts"]
     series, _, _, _ = fieldlog.usbl_fixes(rec)
-    reference = {t.target: t for t in tracking.track_series(series, acceleration_psd=1e-3)}
+    reference = {t.target: t for t in tracking.track_series(series, acceleration_psd=Q)}
     assert_equals_track(data["targets"], reference)
 
 

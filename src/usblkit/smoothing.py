@@ -52,6 +52,7 @@ References
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -110,6 +111,10 @@ class FilterResult:
     filtered_mean: FloatArray
     filtered_covariance: FloatArray
     transition: FloatArray
+    #: Normalised innovation squared :math:`\nu^\mathsf{T} S^{-1} \nu` at each step (NaN
+    #: without a measurement), and the steps whose measurement the gate rejected.
+    innovation_nis: FloatArray | None = None
+    rejected: np.ndarray | None = None
 
 
 @dataclass(frozen=True, eq=False)
@@ -171,8 +176,9 @@ def kalman_filter(
     model: StateSpaceModel,
     prior_mean: ArrayLike,
     prior_covariance: ArrayLike,
+    gate: float | None = None,
 ) -> FilterResult:
-    """Forward Kalman filter of one track (module docstring), on :mod:`usblkit.filtering`.
+    r"""Forward Kalman filter of one track (module docstring), on :mod:`usblkit.filtering`.
 
     Each step is :func:`usblkit.filtering.kf_predict` (plus the control input) and, where a
     measurement exists, :func:`usblkit.filtering.kf_update` (Joseph form). One track at a time:
@@ -191,6 +197,12 @@ def kalman_filter(
         m_0, the state at step 0 before its measurement.
     prior_covariance : array_like, shape (n, n)
         P_0.
+    gate : float, optional
+        Innovation gate: a measurement whose normalised innovation squared
+        :math:`\nu^\mathsf{T} S^{-1} \nu`, :math:`S = H P^- H^\mathsf{T} + R`, exceeds it is not
+        used (the step is a prediction only) and is flagged in ``rejected``; ``None``: every
+        measurement is used. For a χ² gate of probability p on p-dimensional measurements,
+        ``scipy.stats.chi2.ppf(p, p_dim)``.
 
     Returns
     -------
@@ -220,11 +232,14 @@ def kalman_filter(
     u = np.zeros((T - 1, n)) if control is None else as_float_array("control", control)
     xp, xf = np.empty((T, n)), np.empty((T, n))
     Pp, Pf = np.empty((T, n, n)), np.empty((T, n, n))
+    nis = np.full(T, np.nan)
+    rejected = np.zeros(T, dtype=bool)
     for k in range(T):
         step = (F[k - 1], Q[k - 1], u[k - 1]) if k > 0 else None
-        xp[k], Pp[k], x, P = kalman_step(x, P, step, (z[k], H[k], R[k]) if ok[k] else None)
+        fix = (z[k], H[k], R[k]) if ok[k] else None
+        xp[k], Pp[k], x, P, nis[k], rejected[k] = kalman_step(x, P, step, fix, gate=gate)
         xf[k], Pf[k] = x, P
-    return FilterResult(xp, Pp, xf, Pf, F)
+    return FilterResult(xp, Pp, xf, Pf, F, nis, rejected)
 
 
 def kalman_step(
@@ -232,7 +247,9 @@ def kalman_step(
     P: FloatArray,
     transition: tuple[FloatArray, FloatArray, FloatArray] | None,
     measurement: tuple[FloatArray, FloatArray, FloatArray] | None,
-) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    *,
+    gate: float | None = None,
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, float, bool]:
     """One step of :func:`kalman_filter`: predict, then update (the filter one fix at a time).
 
     Parameters
@@ -244,20 +261,31 @@ def kalman_step(
         prediction (the first step).
     measurement : (z, H, R) or None
         The step's measurement (p,), observation (p, n) and noise (p, p); None: no fix.
+    gate : float, optional
+        The innovation gate of :func:`kalman_filter`.
 
     Returns
     -------
-    x⁻, P⁻, x, P : the prediction and the estimate after the step's fix.
+    x⁻, P⁻, x, P, nis, rejected
+        The prediction, the estimate after the step's fix, its normalised innovation squared
+        (NaN without a fix) and whether the gate rejected it.
     """
     if transition is not None:
         F, Q, u = transition
         x, P = filtering.kf_predict(x, P, F, Q)
         x = x + u
     xp, Pp = x, P
+    nis, rejected = math.nan, False
     if measurement is not None:
         z, H, R = measurement
-        x, P = filtering.kf_update(x, P, z - H @ x, H, R)
-    return xp, Pp, x, P
+        y = z - H @ x
+        S = H @ P @ H.T + R
+        nis = float(y @ np.linalg.solve(S, y))
+        if gate is not None and not nis <= gate:
+            rejected = True
+        else:
+            x, P = filtering.kf_update(x, P, y, H, R)
+    return xp, Pp, x, P, nis, rejected
 
 
 def rts_smoother(result: FilterResult) -> SmootherResult:

@@ -63,6 +63,7 @@ __all__ = [
     "profile_spellings",
     "line_log_formats",
     "readable_log_formats",
+    "stream_log_formats",
     "writable_log_formats",
 ]
 
@@ -262,17 +263,35 @@ class LogFormat:
         The file a simulated log is written to (``""`` when not written).
     target : str
         The transponder's name in the log, a format string of ``address`` (``B{address:02d}``).
-    lines : callable, Ref or None
-        ``lines(reader, text) -> count key``: the format read one line at a time into a
-        :class:`usblkit.formats.fieldlog.LineReader` (what ``usblkit live`` reads a stream
-        with, and ``reader`` loops over); None: read as a whole file only.
+    line : callable, Ref or None
+        A line reader (:mod:`usblkit.formats.sentences`): ``line(fields, source) -> record``
+        for an NMEA sentence (the fields after the address), ``line(text, source)`` for a
+        device's own line; None: not a line format.
+    sentence : str
+        The keys the line reader is dispatched on, ``|``-separated: the sentence formatter
+        after any talker (``GGA``), a proprietary address (``PSIMSSB``) or a device line's
+        first word (``USBLLONG``).
+    nmea : bool
+        Whether the line is an NMEA 0183 sentence (``$``, fields, checksum).
+    checksum : str
+        ``"required"`` or ``"optional"`` (accepted when absent or empty, rejected when wrong).
+    source : str
+        The document the format is read from.
+    stream : bool
+        A log of lines that ``usblkit live`` also reads as a stream, line by line
+        (:class:`usblkit.formats.fieldlog.LineReader`).
     """
 
     reader: Any = None
     writer: Any = None
     file_name: str = ""
     target: str = "{address}"
-    lines: Any = None
+    line: Any = None
+    sentence: str = ""
+    nmea: bool = True
+    checksum: str = "required"
+    source: str = ""
+    stream: bool = False
 
 
 #: Field-log formats: ``usblkit track --format`` reads those with a reader, ``usblkit simulate
@@ -285,7 +304,7 @@ LOG_FORMATS.add(
         writer=Ref("usblkit.formats.logwriter:nmea_fix_line"),
         file_name="mission.nmea",
         target="B{address:02d}",
-        lines=Ref("usblkit.formats.fieldlog:nmea_line"),
+        stream=True,
     ),
     description="NMEA 0183: GGA/RMC, HDT/THS and $PSIMSSB fixes",
 )
@@ -295,7 +314,7 @@ LOG_FORMATS.add(
         reader=Ref("usblkit.formats.fieldlog:read_evologics"),
         writer=Ref("usblkit.formats.logwriter:evologics_fix_line"),
         file_name="mission_evologics.log",
-        lines=Ref("usblkit.formats.fieldlog:evologics_line"),
+        stream=True,
     ),
     description="EvoLogics S2C USBLLONG fixes mixed with NMEA GNSS and heading",
 )
@@ -311,14 +330,73 @@ LOG_FORMATS.add(
 )
 
 
-def readable_log_formats() -> tuple[str, ...]:
-    """The log formats with a reader, in order."""
-    return tuple(e.name for e in LOG_FORMATS.entries() if _value(e).reader is not None)
+_NMEA_DOC = "NMEA 0183 v4.10"
+for _key, _desc in (
+    ("GGA", "GNSS fix: time of day, latitude, longitude, quality (any talker)"),
+    ("RMC", "GNSS fix with status and date (any talker)"),
+    ("HDT", "true heading (any talker)"),
+    ("THS", "true heading and mode (any talker)"),
+    ("VTG", "course and speed over ground (any talker; read, not used by track)"),
+):
+    LOG_FORMATS.add(
+        _key.lower(),
+        LogFormat(line=Ref(f"usblkit.formats.sentences:{_key.lower()}"), sentence=_key,
+                  source=_NMEA_DOC),
+        description=f"$--{_key}: {_desc}",
+    )  # fmt: skip
+LOG_FORMATS.add(
+    "psimssb",
+    LogFormat(
+        line=Ref("usblkit.formats.sentences:psimssb"),
+        sentence="PSIMSSB",
+        checksum="optional",
+        source="Kongsberg HiPAP/HPR NMEA 0183 sentences, doc. 850-160045",
+    ),
+    description="$PSIMSSB: Kongsberg HiPAP/HPR USBL fix, C/U/P coordinates, M/F filter",
+)
+LOG_FORMATS.add(
+    "psonlld",
+    LogFormat(
+        line=Ref("usblkit.formats.sentences:psonlld"),
+        sentence="PSONLLD",
+        source="Sonardyne Ranger 2 LLD telegram",
+    ),
+    description="$PSONLLD: Sonardyne Ranger 2 beacon latitude, longitude, depth, error ellipse",
+)
+LOG_FORMATS.add(
+    "ptsag",
+    LogFormat(
+        line=Ref("usblkit.formats.sentences:ptsag"),
+        sentence="PTSAG",
+        source="iXblue GAPS User Guide MU-GAPS-AN-005-H, DATA STANDARD protocol",
+    ),
+    description="$PTSAG: iXblue GAPS transponder latitude, longitude, depth (0: the ship)",
+)
+LOG_FORMATS.add(
+    "usbllong",
+    LogFormat(
+        line=Ref("usblkit.formats.sentences:usbl_notification"),
+        sentence="USBLLONG|USBLANGLES",
+        nmea=False,
+        source="EvoLogics S2C Communication Protocol Guide (AT notifications)",
+    ),
+    description="USBLLONG/USBLANGLES: EvoLogics S2C USBL notifications, bare or +++AT framed",
+)
 
 
 def line_log_formats() -> tuple[str, ...]:
-    """The log formats read line by line (a stream of ``usblkit live``), in order."""
-    return tuple(e.name for e in LOG_FORMATS.entries() if _value(e).lines is not None)
+    """The log formats with a line reader (the sentences every text log is read with)."""
+    return tuple(e.name for e in LOG_FORMATS.entries() if _value(e).line is not None)
+
+
+def stream_log_formats() -> tuple[str, ...]:
+    """The log formats ``usblkit live`` reads as streams (``--format``, ``#format=``)."""
+    return tuple(e.name for e in LOG_FORMATS.entries() if _value(e).stream)
+
+
+def readable_log_formats() -> tuple[str, ...]:
+    """The log formats with a reader, in order."""
+    return tuple(e.name for e in LOG_FORMATS.entries() if _value(e).reader is not None)
 
 
 def writable_log_formats() -> tuple[str, ...]:

@@ -21,7 +21,6 @@ from usblkit.vocab import (
 )
 
 __all__ = [
-    "AccelerationPsdOpt",
     "ClockOffsetOpt",
     "DefaultSigmaOpt",
     "LOG_READ_DEFAULT",
@@ -66,17 +65,6 @@ OriginLonOpt = Annotated[
 ]
 
 #: The options of the field-log filter (``usblkit track`` and ``usblkit live``).
-AccelerationPsdOpt = Annotated[
-    float,
-    typer.Option(
-        "--acceleration-psd",
-        min=0.0,
-        max=100.0,
-        show_default=True,
-        help="Target acceleration spectral density q of the constant-velocity model "
-        "[m²/s³], 0..100.",
-    ),
-]
 SpeedSigmaOpt = Annotated[
     float,
     typer.Option(
@@ -98,13 +86,13 @@ DefaultSigmaOpt = Annotated[
     ),
 ]
 ClockOffsetOpt = Annotated[
-    float,
+    float | None,
     typer.Option(
         "--clock-offset-s",
         min=-1e10,
         max=1e10,
-        show_default=True,
-        help="Added to EvoLogics device times to get UTC seconds [s], -1e10..1e10.",
+        help="Added to EvoLogics device times to get UTC seconds [s], -1e10..1e10. "
+        "Default: paired to the GNSS time automatically.",
     ),
 ]
 LogOriginLatOpt = Annotated[

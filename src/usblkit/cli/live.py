@@ -28,13 +28,13 @@ import typer
 from usblkit.cli import _common as c
 from usblkit.cli import _field
 from usblkit.policy_registry import GUIDANCE_REGISTRY
-from usblkit.vocab import LOG_FORMATS, line_log_formats, readable_log_formats
+from usblkit.vocab import LOG_FORMATS, readable_log_formats, stream_log_formats
 
 __all__ = ["live", "replay"]
 
 RECORD_FILES = ("live.log", "live.json", "decisions.jsonl", "mavlink.jsonl")
 
-LineFormat = StrEnum("LineFormat", {n: n for n in line_log_formats()})  # type: ignore[misc]
+LineFormat = StrEnum("LineFormat", {n: n for n in stream_log_formats()})  # type: ignore[misc]
 ReplayFormat = StrEnum(  # type: ignore[misc]
     "ReplayFormat", {n: n for n in readable_log_formats() if n != "csv"}
 )
@@ -107,7 +107,7 @@ def live(
     ],
     log_format: Annotated[
         LineFormat,
-        typer.Option("--format", help=f"{LOG_FORMATS.describe(line_log_formats())}."),
+        typer.Option("--format", help=f"{LOG_FORMATS.describe(stream_log_formats())}."),
     ] = LINE_DEFAULT,
     record: Annotated[
         Path | None,
@@ -118,10 +118,21 @@ def live(
         ),
     ] = None,
     force: c.ForceOpt = False,
-    acceleration_psd: _field.AccelerationPsdOpt = 1e-3,
+    acceleration_psd: Annotated[
+        float,
+        typer.Option(
+            "--acceleration-psd",
+            min=0.0,
+            max=100.0,
+            show_default=True,
+            help="Target acceleration spectral density q of the constant-velocity model "
+            "[m²/s³], 0..100 (a real-time filter takes it given: `usblkit track` estimates it "
+            "from a previous log).",
+        ),
+    ] = 0.3,
     speed_sigma: _field.SpeedSigmaOpt = 2.0,
     default_sigma: _field.DefaultSigmaOpt = 2.0,
-    clock_offset: _field.ClockOffsetOpt = 0.0,
+    clock_offset: _field.ClockOffsetOpt = None,
     origin_latitude: _field.LogOriginLatOpt = None,
     origin_longitude: _field.LogOriginLonOpt = None,
     lag: Annotated[
@@ -252,7 +263,7 @@ def live(
     """Read live streams: per-target tracks, a recording, plotter sentences, guidance out."""
     from usblkit.live import streams
 
-    formats = line_log_formats()
+    formats = stream_log_formats()
     if not inputs:
         raise ValueError("give at least one --input URL")
     urls = [
@@ -387,17 +398,24 @@ def live(
             session.autopilot.close()
     data = session.summary()
     data["provenance"] = provenance
+    pairing = tracker.reader.pairing
+    offset = None if pairing is None else pairing.offset
     data["settings"] = {
         "acceleration_psd_m2_s3": acceleration_psd, "speed_sigma_m_s": speed_sigma,
-        "default_sigma_m": default_sigma, "clock_offset_s": clock_offset, "lag_s": lag,
+        "default_sigma_m": default_sigma, "clock_offset_s": offset, "lag_s": lag,
     }  # fmt: skip
+    if pairing is not None:
+        data["device_clock"] = pairing.describe()
+    if tracker.errors:
+        data["errors"] = list(tracker.errors)
     if target is not None:
         log_path = target.folder / "live.log"
         data["recording"] = str(log_path)
         data["track_command"] = " ".join(
             ["usblkit", "track", shlex.quote(str(log_path)), "--format", "recording",
              "--acceleration-psd", repr(acceleration_psd), "--speed-sigma-m-s", repr(speed_sigma),
-             "--default-sigma-m", repr(default_sigma), "--clock-offset-s", repr(clock_offset)]
+             "--default-sigma-m", repr(default_sigma)]
+            + ([] if offset is None else ["--clock-offset-s", repr(offset)])
             + ([] if origin is None else ["--origin-latitude-deg", repr(origin_latitude),
                                           "--origin-longitude-deg", repr(origin_longitude)])
         )  # fmt: skip
@@ -474,7 +492,7 @@ def replay(
 
     if rate != 0.0 and rate < 1e-3:
         raise ValueError(f"--rate must be 0 or in 0.001..1e6; got {rate:g}")
-    url = streams.parse_input(to, default_format="nmea", formats=line_log_formats())
+    url = streams.parse_input(to, default_format="nmea", formats=stream_log_formats())
     if url.scheme not in ("udp", "tcp"):
         raise ValueError(f"--to {to!r}: give udp://HOST:PORT or tcp://HOST:PORT")
     _warn(

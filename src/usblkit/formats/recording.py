@@ -13,16 +13,19 @@ The first field is the receive time (Unix seconds, UTC, six decimals: the comput
 the line arrived), the second the input's number in the header, the rest the line exactly as
 received (without its line end). ``cut -f3- live.log`` gives the raw log back.
 
-:func:`read_recording` (``usblkit track --format recording``) reads it with one
-:class:`usblkit.formats.fieldlog.LineReader` and each input's own line handler, in the recorded
-order: the same reader, the same records and the same order as the live run that wrote it.
+:func:`read_recording` (``usblkit track --format recording``) reads the recorded lines with one
+:class:`usblkit.formats.fieldlog.LineReader`, in the recorded order: the same reader, the same
+records and the same order as the live run that wrote it (every input's lines go through the
+same reader, which reads every registered line format; the formats in the header are the
+inputs' as given).
 """
 
 from __future__ import annotations
 
 from collections.abc import Iterable, Sequence
 
-from usblkit.formats.fieldlog import FieldLog, LineHandler, LineReader, line_handler
+from usblkit.formats.fieldlog import FieldLog, LineReader
+from usblkit.vocab import stream_log_formats
 
 __all__ = ["MAGIC", "header", "line", "read_recording", "split"]
 
@@ -52,18 +55,21 @@ def split(text: str) -> tuple[float, int, str] | None:
         return None
 
 
-def read_recording(lines: Iterable[str] | str, *, clock_offset: float = 0.0) -> FieldLog:
-    """Read a recording (module docstring) with each input's line handler.
+def read_recording(
+    lines: Iterable[str | bytes] | str, *, clock_offset: float | None = None
+) -> FieldLog:
+    """Read a recording (module docstring), as ``usblkit live`` read its lines.
 
     A line that is not ``time<TAB>input<TAB>line`` of a declared input (a last line cut by a
-    crash) is counted ``skipped:malformed``. ``clock_offset`` as for the inputs' formats [s].
+    crash) is counted ``skipped:malformed``. ``clock_offset`` [s] as for ``track``'s readers
+    (default: paired, :class:`~usblkit.formats.fieldlog.LineReader`).
     """
     it = lines.splitlines() if isinstance(lines, str) else lines
-    reader = LineReader(clock_offset=clock_offset)
-    handlers: dict[int, LineHandler] = {}
+    reader = LineReader(clock_offset=clock_offset, keep=True)
+    inputs: set[int] = set()
     first = True
     for raw in it:
-        text = raw.rstrip("\r\n")
+        text = (raw.decode("utf-8", "replace") if isinstance(raw, bytes) else raw).rstrip("\r\n")
         if first:
             if text != MAGIC:
                 raise ValueError(f"not a usblkit live recording (the first line is not {MAGIC!r})")
@@ -71,19 +77,19 @@ def read_recording(lines: Iterable[str] | str, *, clock_offset: float = 0.0) -> 
             continue
         if text.startswith("# input "):
             number, fmt, _url = (text[len("# input ") :].split(" ", 2) + ["", ""])[:3]
-            try:
-                handlers[int(number)] = line_handler(fmt)
-            except ValueError as exc:
-                raise ValueError(f"recording header {text!r}: {exc}") from None
+            if not number.isdigit() or fmt not in stream_log_formats():
+                raise ValueError(f"recording header {text!r}: not 'input N FORMAT URL'")
+            inputs.add(int(number))
             continue
         if text.startswith("#") or not text.strip():
             continue
         parsed = split(text)
-        if parsed is None or parsed[1] not in handlers:
+        if parsed is None or parsed[1] not in inputs:
+            reader.lines_read += 1
             reader.counts["lines"] += 1
-            reader.counts["skipped:malformed"] += 1
+            reader.skip("malformed", f"line {reader.lines_read}: not time, input and a line")
             continue
-        reader.feed(parsed[2], handlers[parsed[1]])
+        reader.feed(parsed[2])
     if first:
         raise ValueError("the recording is empty (no header)")
     return reader.finish()

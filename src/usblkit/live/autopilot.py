@@ -163,8 +163,8 @@ class LiveGuidance:
         heading = tracker.usv_heading
         if not math.isfinite(heading) and tracker.usv_previous is not None:
             _, lat0, lon0 = tracker.usv_previous
-            d = geodesy.enu_from_geodetic(lat0, lon0, tracker.origin.height, origin=tracker.origin)
-            step = en - np.asarray(d, dtype=float).reshape(3)[:2]
+            d = geodesy.local_from_geodetic(lat0, lon0, origin=tracker.origin)
+            step = en - np.asarray(d, dtype=float).reshape(2)
             if np.hypot(*step) > 0.0:
                 return np.array([en[0], en[1], math.atan2(step[1], step[0])])
         if not math.isfinite(heading):
@@ -264,8 +264,9 @@ class LiveGuidance:
         leg: Leg | None, inputs: dict[str, Any],
     ) -> Decision:  # fmt: skip
         assert tracker.origin is not None
-        enu = np.array([[goal[0], goal[1], 0.0]])
-        lat, lon = geodesy.geodetic_from_enu(enu, origin=tracker.origin)[0, :2]
+        lat, lon = geodesy.geodetic_from_local(np.asarray(goal)[None, :2], origin=tracker.origin)[
+            0, :2
+        ]
         return Decision(now, kind, np.asarray(goal, dtype=float), float(lat), float(lon),
                         self.name, reason, leg, inputs)  # fmt: skip
 
@@ -383,8 +384,7 @@ class Autopilot:
             for s in np.append(np.arange(s0 + step, track.length, step), track.length):
                 pts.append(track.pose(float(s))[:2])
         en = np.array(pts)
-        enu = np.column_stack([en, np.zeros(len(en))])
-        return np.asarray(geodesy.geodetic_from_enu(enu, origin=tracker.origin)[:, :2])
+        return np.asarray(geodesy.geodetic_from_local(en, origin=tracker.origin)[:, :2])
 
     def goal(self, decision: Decision, tracker: LiveTracker, wall: float) -> None:
         """Send a new decision (now, or when the rate allows)."""

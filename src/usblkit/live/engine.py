@@ -1,12 +1,12 @@
 r"""The live estimator: lines in, one after another, per-target tracks out (no I/O).
 
-:class:`LiveTracker` reads every line with the readers of ``usblkit track`` — one
-:class:`usblkit.formats.fieldlog.LineReader` for all inputs, each line through its input's
-format handler (:data:`usblkit.vocab.LOG_FORMATS` ``lines``) — so the lines are admitted,
-skipped (by reason) and released exactly as ``track`` reads the same lines from a file. Each
-released USBL fix is placed in the local frame by :func:`usblkit.formats.fieldlog.usbl_fixes`
-itself, on the GNSS and heading samples around it (the first GNSS fix, which fixes the UTM zone,
-and the last :data:`~usblkit.formats.fieldlog.LATE_S` seconds), and given to its target's
+:class:`LiveTracker` reads every line with ``usblkit track``'s reader, one line at a time:
+one :class:`usblkit.formats.fieldlog.LineReader` for all inputs (the GNSS of one stream places
+the USBL fixes of another), so the lines are parsed, admitted, skipped (by reason) and released
+as ``track`` reads them. Each released USBL fix is placed in the local frame by
+:func:`usblkit.formats.fieldlog.usbl_fixes` itself, on the GNSS and heading samples around it
+(the first GNSS fix, which gives the origin and the UTM zone, and the last
+:data:`~usblkit.formats.fieldlog.LATE_S` seconds), and given to its target's
 :class:`usblkit.tracking.OnlineTrack`, the filter of ``track`` one fix at a time.
 
 Why the placement is ``track``'s to rounding: :func:`numpy.interp` at a fix time t uses the last
@@ -15,10 +15,11 @@ after it has arrived (GNSS samples out of order are skipped), so the window hold
 heading is unwrapped incrementally with :func:`numpy.unwrap`'s own formula
 (:math:`\Delta = \mathrm{mod}(d + \pi, 2\pi) - \pi`, corrected only where :math:`|d| \ge \pi`,
 the corrections summed in order, as its cumulative sum), so every unwrapped value is the one
-``track`` computes over the whole log; the time base (midnight of the first RMC's date) is
-waited for before the first fix is placed. The filter then sees the same fixes, in the same
-order, with the same arithmetic: the final live track equals ``track``'s filtered output
-(tests/test_live.py, to 1e-9 m).
+``track`` computes over the whole log; the fixes wait for the time base (midnight of the first
+dated sentence's day). The filter then sees the same fixes, in the same order, with the same
+arithmetic: the final live track equals ``track``'s filtered output with the same q
+(tests/test_live.py, to 1e-9 m), and ``track --format recording`` on the recording reads it with
+this same reader.
 """
 
 from __future__ import annotations
@@ -35,7 +36,7 @@ from usblkit import geodesy
 from usblkit._types import FloatArray
 from usblkit.formats import fieldlog
 from usblkit.formats.fieldlog import LATE_S, FieldLog, LineReader
-from usblkit.tracking import OnlineTrack
+from usblkit.tracking import GATE, OnlineTrack
 
 __all__ = ["InputStats", "LiveTracker", "TrackSettings"]
 
@@ -52,25 +53,29 @@ class TrackSettings:
     Attributes
     ----------
     acceleration_psd : float
-        q [m²/s³] (``--acceleration-psd``).
+        q [m²/s³] (``--acceleration-psd``; given: a filter in real time cannot estimate it
+        from the whole log, as ``track`` does by default).
     speed_sigma : float
         Prior σ of each velocity component [m/s] (``--speed-sigma-m-s``).
     default_sigma : float
         σ per axis of fixes without an accuracy [m] (``--default-sigma-m``).
-    clock_offset : float
-        Added to EvoLogics device times [s] (``--clock-offset-s``).
+    clock_offset : float, optional
+        Added to EvoLogics device times [s] (``--clock-offset-s``; default: paired).
     origin : GeodeticOrigin, optional
         The local frame's origin (default: the first GNSS fix, as ``track``).
     lag : float
         Fixed-lag smoother L [s] (0: none; ``usblkit live --lag-s``).
+    gate : float or None
+        The innovation gate (``track``'s :data:`usblkit.tracking.GATE`).
     """
 
-    acceleration_psd: float = 1e-3
+    acceleration_psd: float = 0.3
     speed_sigma: float = 2.0
     default_sigma: float = 2.0
-    clock_offset: float = 0.0
+    clock_offset: float | None = None
     origin: geodesy.GeodeticOrigin | None = None
     lag: float = 0.0
+    gate: float | None = GATE
 
 
 @dataclass
@@ -120,29 +125,29 @@ class LiveTracker:
     Parameters
     ----------
     inputs : sequence of (url, format)
-        The inputs, numbered from 0 in :meth:`feed`; each format has a line handler.
+        The inputs, numbered from 0 in :meth:`feed`.
     settings : TrackSettings
     """
 
     def __init__(self, inputs: Sequence[tuple[str, str]], settings: TrackSettings) -> None:
         self.settings = settings
         self.reader = LineReader(clock_offset=settings.clock_offset, keep=False)
-        self.handlers = [fieldlog.line_handler(fmt) for _, fmt in inputs]
         self.inputs = [InputStats(url, fmt) for url, fmt in inputs]
         self.origin = settings.origin
         self.tracks: dict[str, OnlineTrack] = {}
         self.history: dict[str, deque[tuple[float, float, float]]] = {}
         self.placed_counts: Counter[str] = Counter()
-        self._first: tuple[float, float, float] | None = None  # the first GNSS fix (UTM zone)
-        self._gnss: list[tuple[float, float, float]] = []  # the retained GNSS fixes
-        self._heading: list[tuple[float, float]] = []  # unwrapped
+        self.errors: list[str] = []
+        self._first: tuple[float, bool, float, float] | None = None  # the first GNSS fix
+        self._gnss: list[tuple[float, bool, float, float]] = []  # the retained GNSS fixes
+        self._heading: list[tuple[float, bool, float]] = []  # unwrapped
         self._unwrap = _Unwrap()
-        self._queue: list[fieldlog._Fix] = []  # released, not yet placed (no time base)
+        self._queue: list[tuple[float, bool, Any]] = []  # released, not yet placed
         self.usv: tuple[float, float, float] | None = None  # (time [s], lat, lon [rad]) last
         self.usv_heading: float = math.nan
         self.usv_previous: tuple[float, float, float] | None = None
-        self.last_fix_receive: dict[str, float] = {}
         self.gnss_receive = math.nan  # receive time of the last GNSS fix [s]
+        self._usv_raw: tuple[float, bool] | None = None
 
     # ---- input ----------------------------------------------------------------------------
 
@@ -150,7 +155,7 @@ class LiveTracker:
         """Read one line of input ``index`` received at ``receive_time`` [s]; the targets whose
         track moved."""
         stats = self.inputs[index]
-        key = self.reader.feed(text, self.handlers[index])
+        key = self.reader.feed(text)
         if key is None:
             return []
         stats.lines += 1
@@ -158,33 +163,36 @@ class LiveTracker:
         if key.startswith("skipped:"):
             stats.skipped[key[8:]] += 1
         stamp = self.reader.line_time
-        base = self.reader.base
-        if stamp is not None and key.startswith("used:") and (stamp[1] or base is not None):
-            stats.offsets.append(
-                receive_time - (stamp[0] + (0.0 if stamp[1] else float(base or 0)))
-            )
-            while len(stats.offsets) > OFFSET_WINDOW:
-                stats.offsets.popleft()
+        if stamp is not None and key.startswith("used:"):
+            t = self.reader.resolve(*stamp)
+            if t is not None:
+                stats.offsets.append(receive_time - t)
+                while len(stats.offsets) > OFFSET_WINDOW:
+                    stats.offsets.popleft()
         return self._advance(receive_time)
 
     def assume_base(self, receive_time: float) -> list[str]:
-        """Give up waiting for a date (an RMC): times of day, or the EvoLogics clock's day
-        (:meth:`usblkit.formats.fieldlog.LineReader.assume_base`)."""
-        self.reader.assume_base()
+        """Give up waiting for a date: the times of day are taken as of day 0 (as ``track``
+        does for a log without one)."""
+        if self.reader.time_base is None:
+            self.reader.base = 0.0
         return self._advance(receive_time)
 
     def end(self, receive_time: float) -> list[str]:
         """The end of the streams: every pending fix released and placed (as ``track`` at the
-        end of the file; without a date, the time base ``track`` would take)."""
-        self.reader.end()
-        if self.reader.base is None:
-            self.reader.assume_base()
+        end of the file)."""
+        try:
+            self.reader.end()
+        except ValueError as exc:  # the device clock could not be paired: say why
+            self.errors.append(str(exc))
+        if self.reader.time_base is None:
+            self.reader.base = 0.0
         return self._advance(receive_time)
 
     @property
     def waiting_for_date(self) -> bool:
-        """Whether released fixes wait for the time base (the first RMC's date)."""
-        return bool(self._queue) and self.reader.base is None
+        """Whether released fixes wait for the time base (the first dated sentence)."""
+        return bool(self._queue) and self.reader.time_base is None
 
     # ---- the pipeline ---------------------------------------------------------------------
 
@@ -196,33 +204,45 @@ class LiveTracker:
             if self._first is None:
                 self._first = g
             self._gnss.append(g)
-            self.usv_previous, self.usv = self.usv, g
-        for t, h in heading:
-            self._heading.append((t, self._unwrap(h)))
+        for t, a, h in heading:
+            self._heading.append((t, a, self._unwrap(h)))
             self.usv_heading = h
         self._queue.extend(fixes)
+        self._usv_now()
         moved = self._place(receive_time)
         self._prune()
         return moved
 
+    def _usv_now(self) -> None:
+        if not self._gnss:
+            return
+        t, a, lat, lon = self._gnss[-1]
+        rt = self.reader.resolve(t, a)
+        if rt is None or (t, a) == self._usv_raw:
+            return
+        self._usv_raw = (t, a)
+        self.usv_previous, self.usv = self.usv, (rt, lat, lon)
+
     def _place(self, receive_time: float) -> list[str]:
-        base = self.reader.base
+        base = self.reader.time_base
         if base is None or not self._queue or self._first is None:
             return []
         if self.origin is None:
-            _, lat0, lon0 = self._first
+            _, _, lat0, lon0 = self._first
             self.origin = geodesy.GeodeticOrigin(float(lat0), float(lon0))
+
+        def at(t: float, a: bool) -> float:  # LineReader.finish's own resolution
+            return t if a else t + base
+
         rows = self._gnss if self._gnss[0] is self._first else [self._first, *self._gnss]
-        g = np.array(rows, dtype=float).reshape(-1, 3)
-        h = np.array(self._heading, dtype=float).reshape(-1, 2)
+        g = np.array([(at(t, a), la, lo) for t, a, la, lo in rows], float).reshape(-1, 3)
+        h = np.array([(at(t, a), v) for t, a, v in self._heading], float).reshape(-1, 2)
         log = FieldLog(
-            gnss_time=g[:, 0] + base,
-            gnss_latlon=g[:, 1:],
-            heading_time=h[:, 0] + base,
-            heading=h[:, 1],
-            fixes=[self.reader.absolute(f, base) for f in self._queue],
-            counts=self.placed_counts,
-        )
+            gnss_time=g[:, 0], gnss_latlon=g[:, 1:], heading_time=h[:, 0], heading=h[:, 1],
+            fixes=[fieldlog._Fix(at(t, a), f.target, f.frame, f.a, f.b, f.depth, f.accuracy,
+                                 f.measured, f.device_xy) for t, a, f in self._queue],
+            counts=self.placed_counts, jump_test=False,
+        )  # fmt: skip
         self._queue = []
         s = self.settings
         series, _, _, _ = fieldlog.usbl_fixes(
@@ -233,7 +253,7 @@ class LiveTracker:
             tr = self.tracks.get(fs.target)
             if tr is None:
                 tr = self.tracks[fs.target] = OnlineTrack(
-                    fs.target, s.acceleration_psd, s.speed_sigma, lag=s.lag
+                    fs.target, s.acceleration_psd, s.speed_sigma, lag=s.lag, gate=s.gate
                 )
                 self.history[fs.target] = deque(maxlen=HISTORY)
             for i in range(fs.time.size):  # one target's new fixes, in time order
@@ -243,7 +263,6 @@ class LiveTracker:
                 self.history[fs.target].append(
                     (float(fs.time[i]), float(tr.mean[0]), float(tr.mean[1]))
                 )
-            self.last_fix_receive[fs.target] = receive_time
             moved.append(fs.target)
         return moved
 
@@ -251,12 +270,18 @@ class LiveTracker:
         """Keep the GNSS and heading samples a fix still to come may need (module docstring)."""
         if len(self._gnss) < 2 or self._queue:
             return  # (with a queue: waiting for the time base, everything is kept)
-        horizon = self._gnss[-1][0] - LATE_S
+        last = self.reader.resolve(*self._gnss[-1][:2])
+        if last is None:
+            return
+        horizon = last - LATE_S
         pending = self.reader.pending_since()
         if pending is not None:
             horizon = min(horizon, pending)
-        self._gnss = _since(self._gnss, horizon)
-        self._heading = _since(self._heading, horizon)
+        if not math.isfinite(horizon):
+            return
+        base = self.reader.time_base or 0.0
+        self._gnss = _since(self._gnss, horizon, base)
+        self._heading = _since(self._heading, horizon, base)
 
     # ---- views ------------------------------------------------------------------------------
 
@@ -264,24 +289,19 @@ class LiveTracker:
         """The USV's last GNSS position in the local frame [m] (None before one)."""
         if self.usv is None or self.origin is None:
             return None
-        enu = geodesy.enu_from_geodetic(
-            self.usv[1], self.usv[2], self.origin.height, origin=self.origin
-        )
-        return np.asarray(enu, dtype=float).reshape(3)[:2]
+        en = geodesy.local_from_geodetic(self.usv[1], self.usv[2], origin=self.origin)
+        return np.asarray(en, dtype=float).reshape(2)
 
     def data_time(self) -> float:
         """The latest GNSS time since the epoch [s] (NaN before a GNSS fix and a date)."""
-        base = self.reader.base
-        if self.usv is None or base is None:
-            return math.nan
-        return self.usv[0] + base
+        return math.nan if self.usv is None else self.usv[0]
 
 
-def _since(rows: list[Any], horizon: float) -> list[Any]:
-    """``rows`` (time-sorted) from the last one at or before ``horizon`` on."""
-    i = 0
+def _since(rows: list[Any], horizon: float, base: float) -> list[Any]:
+    """``rows`` (time-sorted, ``(time, absolute, ...)``) from the last at or before ``horizon``
+    [s since the epoch] on."""
     for k in range(len(rows) - 1, -1, -1):
-        if rows[k][0] <= horizon:
-            i = k
-            break
-    return rows[i:]
+        t, a = rows[k][0], rows[k][1]
+        if (t if a else t + base) <= horizon:
+            return rows[k:]
+    return rows

@@ -54,8 +54,7 @@ def target_sentences(
     origin, usv = tracker.origin, tracker.usv
     if origin is None or usv is None or tracker.reader.base is None:
         return []
-    enu = np.array([[tr.mean[0], tr.mean[1], 0.0]])
-    lat, lon = geodesy.geodetic_from_enu(enu, origin=origin)[0, :2]
+    lat, lon = geodesy.geodetic_from_local(tr.mean[None, :2], origin=origin)[0, :2]
     sod = tr.time % 86400.0
     status = "L" if now - tr.time > stale else "T"
     out = []

@@ -95,7 +95,7 @@ class InputUrl:
 def parse_input(text: str, *, default_format: str, formats: tuple[str, ...]) -> InputUrl:
     """Parse an input URL; a one-line :class:`ValueError` naming what is wrong.
 
-    ``formats`` are the formats read line by line (:func:`usblkit.vocab.line_log_formats`).
+    ``formats`` are the formats read as streams (:func:`usblkit.vocab.stream_log_formats`).
     """
     shown = f"--input {text!r}"
     parts = urlsplit(text)
@@ -301,41 +301,37 @@ def start_source(source: Source) -> Source:
 def paced_lines(lines: Iterable[str], *, fmt: str, rate: float) -> Iterator[tuple[str, float]]:
     """The lines of a log with how long to wait before each one [s] at ``rate`` × real time.
 
-    The times are those the log's own reader finds in each line (GNSS, heading and fix times,
-    on the date of the first RMC once known; a recording of ``usblkit live``: its receive
-    times); a line without one goes at once. A time earlier than the last one does not wait.
-    ``rate`` 0: no waiting.
+    The times are those ``track``'s reader finds in each line
+    (:class:`usblkit.formats.fieldlog.LineReader`: GNSS, heading and fix times, on the date of
+    the first dated sentence once known; a recording of ``usblkit live``: its receive times);
+    a line without one goes at once. ``fmt`` says whether the log is a recording. A time earlier
+    than the last one does not wait. ``rate`` 0: no waiting.
     """
     from usblkit.formats import fieldlog, recording
 
-    if fmt == "recording" or rate == 0.0:
-        reader = None
-        handler = None
-    else:
-        reader = fieldlog.LineReader(keep=False)
-        handler = fieldlog.line_handler(fmt)
+    reader = None if fmt == "recording" or rate == 0.0 else fieldlog.LineReader()
     start_wall: float | None = None
     start_time = 0.0
     last = -math.inf
-    on_device_clock: bool | None = None  # the clock the pacing follows, set by the first stamp
+    on_utc: bool | None = None  # the clock the pacing follows (UTC or times of day): the first
     for raw in lines:
         text = raw.rstrip("\r\n")
         stamp: float | None = None
         if rate > 0.0 and fmt == "recording":
             parsed = recording.split(text)
             stamp = parsed[0] if parsed is not None else None
-        elif reader is not None and handler is not None:
-            reader.feed(text, handler)
+        elif reader is not None:
+            reader.feed(text)
             reader.take()
             if reader.line_time is not None:
-                t, device = reader.line_time
-                if on_device_clock is None:
-                    on_device_clock = device
-                base = reader.base
-                if device == on_device_clock:
+                t, absolute = reader.line_time
+                if on_utc is None:
+                    on_utc = absolute
+                base = reader.time_base
+                if absolute == on_utc:
                     stamp = t
                 elif base is not None:  # the other clock, through the date
-                    stamp = t - base if device else t + base
+                    stamp = t - base if absolute else t + base
         wait = 0.0
         if stamp is not None:
             if start_wall is None:
