@@ -670,12 +670,14 @@ def test_live_record_and_geojson_follow_the_output_rules(tmp_path: Path) -> None
         assert entry["sha256"] == hashlib.sha256((user / rel).read_bytes()).hexdigest()
         assert entry["command"] == "live"
     res = runner.invoke(app, [*args, "--record", str(user), "--force"])
-    assert res.exit_code == 2 and "already holds a recording" in res.stderr
+    assert res.exit_code == 2
+    assert "already holds a recording" in res.stderr
     assert snapshot(user) == after
     # the GeoJSON: usblkit's own is replaced, a user's edit of it is refused
     res = runner.invoke(app, [*args, "--geojson", str(tmp_path / "map.geojson")])
     assert res.exit_code == 0, res.stderr
     (tmp_path / "map.geojson").write_text("{}\n")
     res = runner.invoke(app, [*args, "--geojson", str(tmp_path / "map.geojson")])
-    assert res.exit_code == 2 and "not written by usblkit" in res.stderr
+    assert res.exit_code == 2
+    assert "not written by usblkit" in res.stderr
     assert (tmp_path / "map.geojson").read_text() == "{}\n"
