@@ -664,3 +664,57 @@ def test_mission_upload_of_the_next_leg(tmp_path: Path) -> None:
     lengths = [d["leg_length_m"] for d in decisions]
     assert np.all(step <= max(5.0, max(lengths) / 20.0) * 1.05 + 0.5)
     assert step.sum() <= max(lengths) + 1.0
+
+
+# ---- the explorer's live view ---------------------------------------------------------------
+
+
+def test_explorer_live_view_reads_the_live_geojson(tmp_path: Path) -> None:
+    pytest.importorskip("bokeh")
+    from usblkit.explorer.live import live_frame
+    from usblkit.formats import geojson
+    from usblkit.live.outputs import live_features
+
+    assert "waiting for" in live_frame(tmp_path / "none.geojson").message
+    lt = LiveTracker([("file", "nmea")], TrackSettings())
+    for line in NMEA.read_text().splitlines():
+        lt.feed(0, line, 0.0)
+    goal = np.array([10.0, 20.0])
+    path = tmp_path / "live.geojson"
+    path.write_text(geojson.dumps(live_features(lt, goal=goal)))
+    fr = live_frame(path)
+    usv = lt.usv_east_north()
+    assert usv is not None
+    assert fr.usv is not None
+    assert fr.goal is not None
+    assert sorted(fr.targets) == sorted(lt.tracks)
+    for name, tr in lt.tracks.items():
+        d_live = tr.mean[:2] - usv
+        d_view = np.subtract(fr.targets[name], fr.usv)
+        assert np.linalg.norm(d_view - d_live) < 1e-4 * np.linalg.norm(d_live) + 0.002
+        assert name in fr.ellipses
+        assert name in fr.tracks
+    assert np.linalg.norm(np.subtract(fr.goal, fr.usv) - (goal - usv)) < 0.05
+
+
+def test_explore_live_serves_the_page(tmp_path: Path) -> None:
+    pytest.importorskip("bokeh")
+    import urllib.request
+
+    proc = subprocess.Popen(
+        usblkit("explore", "--live", str(tmp_path / "live.geojson"), "--port", "0",
+                "--stop-after", "20"),
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    try:
+        assert proc.stdout is not None
+        line = proc.stdout.readline()
+        assert "serving http://127.0.0.1:" in line, line
+        url = line.split("serving ", 1)[1].split()[0]
+        with urllib.request.urlopen(url, timeout=10) as page:
+            html = page.read().decode()
+        assert page.status == 200
+        assert "usblkit live" in html
+    finally:
+        proc.send_signal(signal.SIGINT)
+        proc.communicate(timeout=30)

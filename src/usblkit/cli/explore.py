@@ -6,6 +6,7 @@ Bokeh is imported inside the command only, so ``usblkit --help`` stays fast with
 from __future__ import annotations
 
 import sys
+from pathlib import Path
 from typing import Annotated
 
 import typer
@@ -32,6 +33,14 @@ def explore(
             min=0.0,
             max=1e7,
             help="Stop the server after this many seconds, 0..1e7 (default: run until Ctrl-C).",
+        ),
+    ] = None,
+    live: Annotated[
+        Path | None,
+        typer.Option(
+            "--live",
+            help="Show a live run instead: the GeoJSON file of `usblkit live --geojson FILE`, "
+            "re-read every second (docs/live.md).",
         ),
     ] = None,
 ) -> None:
@@ -61,7 +70,7 @@ def explore(
     try:
         serve(
             scenario, host=host, port=port, stop_after=stop_after, show=show, on_ready=ready,
-            on_slow_start=slow_start,
+            on_slow_start=slow_start, live=live,
         )  # fmt: skip
     except KeyboardInterrupt:
         pass

@@ -5,6 +5,7 @@ from __future__ import annotations
 import socket
 import threading
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any
 
 from bokeh.application import Application
@@ -14,6 +15,7 @@ from bokeh.server.server import Server
 
 from usblkit import _kernels
 from usblkit.explorer.app import Explorer
+from usblkit.explorer.live import LiveView
 from usblkit.explorer.state import load_state
 
 #: Say that the kernels are being compiled when loading them takes longer than this [s].
@@ -37,6 +39,7 @@ def serve(
     show: bool = False,
     on_ready: Callable[[str], None] | None = None,
     on_slow_start: Callable[[], None] | None = None,
+    live: Path | None = None,
 ) -> None:
     """Run the server until interrupted (or ``stop_after`` seconds); ``port=0`` picks a free one.
 
@@ -46,6 +49,12 @@ def serve(
     not pay for them. ``on_slow_start`` is called (from a timer thread) if that takes over
     :data:`SLOW_START_S`, so the first start after an install does not look hung.
     """
+    if live is not None:  # the live view (explorer.live): a page of its own, no kernels
+        _serve(
+            lambda doc: LiveView(doc, live), host=host, port=port, stop_after=stop_after,
+            show=show, on_ready=on_ready,
+        )  # fmt: skip
+        return
     initial = load_state(scenario)
     note = threading.Timer(SLOW_START_S, on_slow_start) if on_slow_start else None
     if note is not None:
@@ -60,6 +69,19 @@ def serve(
     def make(doc: Document) -> None:
         Explorer(doc, initial)
 
+    _serve(make, host=host, port=port, stop_after=stop_after, show=show, on_ready=on_ready)
+
+
+def _serve(
+    make: Callable[[Document], object],
+    *,
+    host: str,
+    port: int,
+    stop_after: float | None,
+    show: bool,
+    on_ready: Callable[[str], None] | None,
+) -> None:
+    """Serve the page ``make`` builds at ``/`` (until interrupted or ``stop_after`` [s])."""
     if port == 0:
         port = free_port(host)
     origins = {f"{h}:{port}" for h in (host, "localhost", "127.0.0.1")}
