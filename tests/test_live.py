@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import signal
 import socket
 import subprocess
@@ -718,3 +719,29 @@ def test_explore_live_serves_the_page(tmp_path: Path) -> None:
     finally:
         proc.send_signal(signal.SIGINT)
         proc.communicate(timeout=30)
+
+
+def test_serial_input_through_a_pty(tmp_path: Path) -> None:
+    """A serial port (pyserial on a pseudo-terminal): the EvoLogics example written into it at
+    4800 baud's pace or faster gives `track`'s filtered output."""
+    pytest.importorskip("serial")
+    import tty
+
+    master, slave = os.openpty()
+    tty.setraw(slave)
+    try:
+        name = os.ttyname(slave)
+        live = Live(["-i", f"serial://{name}?baud=115200#format=evologics", "--record", "rec"],
+                    tmp_path)  # fmt: skip
+        live.wait_for("open")
+        for line in EVO.read_text().splitlines():
+            os.write(master, (line + "\r\n").encode())
+            time.sleep(0.001)
+        time.sleep(1.0)
+        code, _ = live.stop()
+    finally:
+        os.close(master)
+        os.close(slave)
+    assert code == 130, "".join(live.err)[-2000:]
+    data = json.loads((tmp_path / "rec" / "live.json").read_text())
+    assert_equals_track(data["targets"], track_reference(EVO, "evologics"))
