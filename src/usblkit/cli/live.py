@@ -317,6 +317,8 @@ def live(
                 f"--record {str(record)!r} already holds a recording (live.log); choose a new "
                 "or empty folder"
             )
+    for u in urls:
+        streams.check_listen(u)
     plot_target = c.prepare_plot(geojson)
     if plot_target is not None:
         plot_target.flag, plot_target.command = "--geojson", "live"

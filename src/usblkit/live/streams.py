@@ -40,6 +40,7 @@ __all__ = [
     "LINE",
     "InputUrl",
     "Source",
+    "check_listen",
     "is_loopback",
     "loopback_warning",
     "parse_input",
@@ -160,6 +161,22 @@ def _number(
     return number
 
 
+def check_listen(url: InputUrl) -> None:
+    """Bind a ``udp://`` input's address once, to refuse a port in use or a bad host up front
+    (a one-line ValueError); other inputs are not checked here."""
+    if url.scheme != "udp":
+        return
+    family = socket.AF_INET6 if ":" in url.host else socket.AF_INET
+    try:
+        with socket.socket(family, socket.SOCK_DGRAM) as sock:
+            sock.bind((url.host, url.port))
+    except OSError as exc:
+        raise ValueError(
+            f"--input {url.text!r}: cannot listen on {url.host}:{url.port} "
+            f"({exc.strerror or exc}); is another program (or usblkit live) using it?"
+        ) from None
+
+
 def is_loopback(host: str) -> bool:
     """Whether ``host`` is a loopback address (127.0.0.0/8, ::1) or ``localhost``."""
     if host.lower() in ("localhost", "localhost.", "ip6-localhost"):
@@ -223,8 +240,7 @@ class Source:
     def _udp(self) -> None:
         family = socket.AF_INET6 if ":" in self.url.host else socket.AF_INET
         with socket.socket(family, socket.SOCK_DGRAM) as sock:
-            sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
-            sock.bind((self.url.host, self.url.port))
+            sock.bind((self.url.host, self.url.port))  # no SO_REUSEADDR: one listener a port
             sock.settimeout(0.2)
             self.event("listening")
             while not self.stop.is_set():
