@@ -242,7 +242,8 @@ def test_replay_through_udp_and_tcp_gives_tracks_final_track(
     _, rerr = replay.communicate(timeout=60)
     assert replay.returncode == 0, rerr
     assert "lines to" in rerr
-    time.sleep(1.0)  # the last lines
+    n = sum(1 for x in EXAMPLES[fmt].read_text().splitlines() if x.strip())
+    live.wait_for(f" {n} lines")  # the status has seen every line
     code, out = live.stop()
     assert code == 130, "".join(live.err)[-2000:]
     assert sum("interrupted" in line for line in live.err) == 1, "".join(live.err)[-3000:]
@@ -346,7 +347,7 @@ def test_garbage_duplicates_reordering_and_a_stall(tmp_path: Path) -> None:
             while port == usbl_port and time.monotonic() < stall_until:
                 time.sleep(0.01)  # the GNSS lines of the silence go on meanwhile (below)
             sock.sendto((x + "\r\n").encode(), ("127.0.0.1", port))
-            time.sleep(0.02 if time.monotonic() < stall_until else 0.0005)
+            time.sleep(0.02 if time.monotonic() < stall_until else 0.001)
     time.sleep(0.5)
     code, _ = live.stop()
     assert code == 130
@@ -399,7 +400,7 @@ def test_tcp_device_that_drops_twice(tmp_path: Path) -> None:
     end = time.monotonic() + 30
     while len(accepted) < 3 and time.monotonic() < end:
         time.sleep(0.1)
-    time.sleep(1.0)
+    live.wait_for(f" {len(lines) + 1} lines")  # every line, and the cut one
     code, _ = live.stop()
     assert code == 130
     assert len(accepted) == 3
@@ -520,13 +521,14 @@ class FakeAutopilot:
         self.mission = mission
         self.received: list = []
         self.items: dict[int, object] = {}
+        self.uploads: list[dict[int, object]] = []  # the missions acknowledged
         self.stop = threading.Event()
         self.thread = threading.Thread(target=self.run, daemon=True)
         self.thread.start()
 
     def run(self) -> None:
         last_hb = 0.0
-        count = 0
+        count = expected = 0
         while not self.stop.is_set():
             msg = self.conn.recv_match(blocking=True, timeout=0.1)
             now = time.monotonic()
@@ -540,14 +542,17 @@ class FakeAutopilot:
                 continue
             self.received.append(msg)
             if msg.get_type() == "MISSION_COUNT" and self.mission:
-                count = msg.count
+                count, expected = msg.count, 0
+                self.items = {}  # a new upload replaces the mission
                 self.conn.mav.mission_request_int_send(255, 190, 0)
-            elif msg.get_type() == "MISSION_ITEM_INT" and self.mission:
-                self.items[msg.seq] = msg
-                if msg.seq + 1 < count:
-                    self.conn.mav.mission_request_int_send(255, 190, msg.seq + 1)
+            elif msg.get_type() == "MISSION_ITEM_INT" and self.mission and msg.seq == expected:
+                self.items[msg.seq] = msg  # (an item not asked for is ignored, as a vehicle does)
+                expected += 1
+                if expected < count:
+                    self.conn.mav.mission_request_int_send(255, 190, expected)
                 else:
                     self.conn.mav.mission_ack_send(255, 190, 0)
+                    self.uploads.append(dict(self.items))
 
     def close(self) -> None:
         self.stop.set()
@@ -647,19 +652,20 @@ def test_mission_upload_of_the_next_leg(tmp_path: Path) -> None:
         time.sleep(0.3)
     finally:
         ap.close()
-    assert ap.items, [m.get_type() for m in ap.received]
-    n = max(ap.items) + 1
-    assert sorted(ap.items) == list(range(n))
-    assert ap.items[0].command == 16
-    assert ap.items[1].command == 178
-    assert all(ap.items[k].command == 16 for k in range(2, n))
+    assert ap.uploads, [m.get_type() for m in ap.received]
+    items = ap.uploads[-1]
+    n = max(items) + 1
+    assert sorted(items) == list(range(n))
+    assert items[0].command == 16
+    assert items[1].command == 178
+    assert all(items[k].command == 16 for k in range(2, n))
     # the leg from the USV (home), a speed item, then waypoints along the leg
     import pyproj
 
     geod = pyproj.Geod(ellps="WGS84")
-    lat = np.array([ap.items[k].x for k in range(n)]) * 1e-7
-    lon = np.array([ap.items[k].y for k in range(n)]) * 1e-7
-    wp_lat, wp_lon = np.r_[lat[0], lat[2:]], np.r_[lon[0], lon[2:]]
+    lat = np.array([items[k].x for k in range(n)]) * 1e-7
+    lon = np.array([items[k].y for k in range(n)]) * 1e-7
+    wp_lat, wp_lon = lat[2:], lon[2:]  # along the leg (home is the USV, maybe off it)
     _, _, step = geod.inv(wp_lon[:-1], wp_lat[:-1], wp_lon[1:], wp_lat[1:])
     decisions = [d for d in _jsonl(tmp_path / "rec" / "decisions.jsonl") if d["kind"] == "goal"]
     lengths = [d["leg_length_m"] for d in decisions]
@@ -737,7 +743,8 @@ def test_serial_input_through_a_pty(tmp_path: Path) -> None:
         for line in EVO.read_text().splitlines():
             os.write(master, (line + "\r\n").encode())
             time.sleep(0.001)
-        time.sleep(1.0)
+        n = sum(1 for x in EVO.read_text().splitlines() if x.strip())
+        live.wait_for(f" {n} lines")
         code, _ = live.stop()
     finally:
         os.close(master)

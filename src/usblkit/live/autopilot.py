@@ -438,6 +438,7 @@ class Autopilot:
             elif kind in ("MISSION_REQUEST_INT", "MISSION_REQUEST") and self.upload is not None:
                 seq = int(msg.seq)
                 items = self.upload["items"]
+                self.upload["sent_count"] = wall  # the vehicle is answering: no re-send yet
                 if 0 <= seq < len(items):
                     cmd, frame, p = items[seq]
                     item = self.common.MAVLink_mission_item_int_message(

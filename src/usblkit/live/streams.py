@@ -53,6 +53,8 @@ SCHEMES = ("udp", "tcp", "serial", "file")
 LINE, EVENT = "line", "event"
 #: Largest UDP datagram read [bytes].
 DATAGRAM = 65536
+#: Receive buffer asked for a UDP input [bytes].
+RECEIVE_BUFFER = 4 << 20
 
 
 @dataclass(frozen=True)
@@ -240,6 +242,9 @@ class Source:
     def _udp(self) -> None:
         family = socket.AF_INET6 if ":" in self.url.host else socket.AF_INET
         with socket.socket(family, socket.SOCK_DGRAM) as sock:
+            # a large receive buffer rides out a burst while this thread waits for the CPU
+            # (the kernel caps it at net.core.rmem_max)
+            sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, RECEIVE_BUFFER)
             sock.bind((self.url.host, self.url.port))  # no SO_REUSEADDR: one listener a port
             sock.settimeout(0.2)
             self.event("listening")
