@@ -899,13 +899,13 @@ def _sea_geometry(
     p = np.hypot(u, v)
     off = np.asarray(offset, dtype=float)
     off = off if off.ndim == 0 else off[..., None]  # one offset per ping, shared by the AUVs
-    ray = ocean.eigenray(
+    ray = ocean.arrival(
         profile, source_depth=za, receiver_depth=zr, horizontal_distance=p, speed_offset=off
     )
     if np.any(ray.status != ocean.RayStatus.OK):
         raise ValueError(
-            "an AUV is in a shadow zone of the array (no direct ray reaches it); "
-            f"first at horizontal distance {float(p[ray.status != 0].flat[0]):g} m"
+            f"an AUV is in a shadow zone of the array (no {profile.arrival} arrival reaches "
+            f"it); first at horizontal distance {float(p[ray.status != 0].flat[0]):g} m"
         )
     safe = np.where(p > 0.0, p, 1.0)
     cb, sb = np.where(p > 0.0, u / safe, 1.0), np.where(p > 0.0, v / safe, 0.0)
@@ -1208,20 +1208,21 @@ def position_from_phases_and_time_at_sea(
     Returns
     -------
     ndarray, shape (..., m, 3)
-        AUV (east, north, depth) [m]; NaN where the direction is not below the horizon or the
-        ray turns before the travel time is used up.
+        AUV (east, north, depth) [m]; NaN where the phases give no direction
+        ((dphi_x² + dphi_y²)/K² >= 1, whatever the attitude), the direction is not below the
+        horizon or the ray turns before the travel time is used up.
     """
     pose = array_pose(antenna_xyz, attitude=attitude, installation=installation)
     za = pose.position[..., 2]
     K = _wavenumber_at(array, profile, za, speed_offset)[..., None]
     off = np.asarray(speed_offset, dtype=float)
-    a, b, c_a, _ = _array_direction(dphi, K)  # as the paper's fix (Eqs. 10-12)
+    a, b, c_a, r2 = _array_direction(dphi, K)  # as the paper's fix (Eqs. 10-12)
     T = check_nonnegative("travel_time", travel_time, unit="s")
     n_a = np.stack([a, b, -c_a], axis=-1)
     n_enu = np.einsum("...ij,...kj->...ki", pose.rotation, n_a)
     n = _FLIP * n_enu  # END
     horiz = np.hypot(n[..., 0], n[..., 1])
-    down = n[..., 2] > 0.0
+    down = (n[..., 2] > 0.0) & (r2 < 1.0)  # a² + b² >= 1 is no direction, tilted or not
     az = np.arctan2(n[..., 1], n[..., 0])
     theta = np.arctan2(n[..., 2], horiz)
     origin = pose.position[..., None, :]
