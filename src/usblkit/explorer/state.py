@@ -397,11 +397,14 @@ _RC_CACHE: dict[LinkBudget, float] = {}
 def detection_range(sc: Scenario) -> float:
     """r_c [m] of the scenario's link (Eq. 9), cached per link budget (a root search, ~7 ms)."""
     link = sc.link_budget()
-    rc = _RC_CACHE.get(link)
+    try:
+        rc = _RC_CACHE.get(link)
+    except TypeError:  # a link with array fields is not hashable: no cache
+        return float(link.detection_range())
     if rc is None:
         if len(_RC_CACHE) > 256:
             _RC_CACHE.clear()
-        rc = _RC_CACHE[link] = link.detection_range()
+        rc = _RC_CACHE[link] = float(link.detection_range())
     return rc
 
 
