@@ -49,7 +49,7 @@ References
 from __future__ import annotations
 
 from collections.abc import Iterator
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, fields, replace
 from enum import IntEnum
 from typing import Any
 
@@ -2236,8 +2236,27 @@ def arrival(
     speed_offset: ArrayLike = 0.0,
 ) -> Eigenray:
     """The ray ``profile.arrival`` names (:data:`usblkit.vocab.ARRIVALS`): what the USBL
-    models measure. ``"first"``: :func:`first_arrival`; ``"direct"``: :func:`eigenray`."""
+    models measure. ``"first"``: :func:`first_arrival`; ``"direct"``: :func:`eigenray`.
+
+    A batch that repeats its geometry (a Monte Carlo whose draws leave the ray unchanged: phase
+    or timing noise, a misalignment) is solved once per distinct (source depth, receiver
+    depth, horizontal distance, speed offset) and spread back: a ray is a function of its own
+    four inputs (to the solvers' tolerance; a batch equals single calls to 1e-12).
+    """
     fn = load(ARRIVALS.get(profile.arrival).ray)
+    inputs = np.broadcast_arrays(
+        *(np.asarray(a, dtype=float) for a in (source_depth, receiver_depth,
+                                               horizontal_distance, speed_offset))
+    )  # fmt: skip
+    rows = np.stack([a.ravel() for a in inputs], axis=-1)
+    if rows.shape[0] >= _DEDUPE_MIN:
+        distinct, where = np.unique(rows, axis=0, return_inverse=True)
+        if 2 * distinct.shape[0] <= rows.shape[0]:
+            once: Eigenray = fn(
+                profile, source_depth=distinct[:, 0], receiver_depth=distinct[:, 1],
+                horizontal_distance=distinct[:, 2], speed_offset=distinct[:, 3],
+            )  # fmt: skip
+            return _spread(once, where.reshape(inputs[0].shape))
     ray: Eigenray = fn(
         profile,
         source_depth=source_depth,
@@ -2246,3 +2265,16 @@ def arrival(
         speed_offset=speed_offset,
     )
     return ray
+
+
+#: Batches at least this long are searched for repeated geometry by :func:`arrival`.
+_DEDUPE_MIN = 64
+
+
+def _spread(ray: Eigenray, where: np.ndarray) -> Eigenray:
+    """``ray`` (one entry per distinct geometry) taken at the indices ``where``."""
+    taken: dict[str, Any] = {
+        f.name: (None if (v := getattr(ray, f.name)) is None else np.asarray(v)[where])
+        for f in fields(ray)
+    }
+    return Eigenray(**taken)
