@@ -58,6 +58,11 @@ def run_cli() -> Callable[..., Result]:
     return run
 
 
+#: The figures ``reproduce --quick`` saved in the session's run ({file stem: Figure}), for the
+#: print checks of tests/test_figures_print.py.
+REPORT_FIGURES: dict[str, Any] = {}
+
+
 @pytest.fixture(scope="session")
 def reproduce_quick(tmp_path_factory: pytest.TempPathFactory) -> Any:
     """One ``usblkit reproduce --quick`` (the scenario's own seed) per test session, read-only.
@@ -65,10 +70,20 @@ def reproduce_quick(tmp_path_factory: pytest.TempPathFactory) -> Any:
     Returns the output folder (``report.html``, ``report.md``, ``results.json``, the figures).
     Tests that only *read* the main job's outputs use it instead of running ``reproduce``
     again; tests of the command's behaviour (refusals, interrupts) still run their own.
+    The figure objects it saved are kept in :data:`REPORT_FIGURES`.
     """
+    from usblkit import reproduce
     from usblkit.cli import app
 
+    save = reproduce.save_figure
+
+    def keep(fig: Any, path: Any, **kw: Any) -> Any:
+        REPORT_FIGURES[os.path.basename(str(path))] = fig
+        return save(fig, path, **kw)
+
     out = tmp_path_factory.mktemp("reproduce-quick") / "out"
-    result = CliRunner().invoke(app, ["reproduce", "--quick", "--out", str(out)])
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(reproduce, "save_figure", keep)
+        result = CliRunner().invoke(app, ["reproduce", "--quick", "--out", str(out)])
     assert result.exit_code == 0, result.output
     return out

@@ -3,7 +3,9 @@
 Thin compositions of :mod:`usblkit.fisher` and :mod:`usblkit.formation`: the lg det J_m map of a
 ring formation over horizontal distance and depth (Fig. 5 of [1]), lg det J_m over distance and
 formation angle theta (Figs. 8, 9), the summary of an optimal formation (Fig. 3, §3.3) and the
-scenario's planned route with its r_m policy (Fig. 6, §3.4). NumPy only; no plotting.
+scenario's planned route with its r_m policy (Fig. 6, §3.4). Beyond the paper, the rays of a
+sound-speed profile as drawn by :func:`usblkit.figures.rays.plot_rays` (:func:`ray_picture`,
+from :mod:`usblkit.ocean`'s tracer). NumPy only; no plotting.
 """
 
 from __future__ import annotations
@@ -15,7 +17,7 @@ from typing import Any, Literal
 
 import numpy as np
 
-from usblkit import acoustics, fisher, formation, montecarlo, planning
+from usblkit import acoustics, fisher, formation, montecarlo, ocean, planning
 from usblkit._types import ArrayLike, FloatArray
 from usblkit._validation import as_float_array, check_positive, check_range
 from usblkit.scenario import Scenario
@@ -24,12 +26,14 @@ from usblkit.usbl import MeasurementNoise, UsblArray
 __all__ = [
     "FimMap",
     "FormationSummary",
+    "RayPicture",
     "ThetaSweep",
     "azimuths_from_step",
     "fim_map",
     "formation_summary",
     "link_budget_summary",
     "plan_scenario",
+    "ray_picture",
     "run_scenario_trials",
     "scenario_r_m",
     "theta_sweep",
@@ -329,3 +333,234 @@ def run_scenario_trials(
         design=montecarlo.TrialDesign(n_samples=mc.samples, seed=seed, n_jobs=n_jobs),
         progress=progress,
     )
+
+
+# ------------------------------------------------------------------------------------------
+# Rays (beyond the paper)
+# ------------------------------------------------------------------------------------------
+
+#: Launch angles of the fan of :func:`ray_picture` [rad] (grazing, down): 2.5° to 85°.
+FAN_LAUNCH_ANGLES = np.radians(np.concatenate([[2.5], np.arange(5.0, 86.0, 5.0)]))
+
+
+@dataclass(frozen=True)
+class RayPicture:
+    """The rays of a profile from an array to AUVs at one depth, and what straight rays miss.
+
+    Frame: x horizontal distance from the array along the azimuth of the AUV [m], z depth [m]
+    (positive down), angles grazing [rad], positive downward (:mod:`usblkit.ocean`).
+
+    Attributes
+    ----------
+    profile : SoundSpeedProfile
+        The water.
+    array_depth, array_speed : float
+        z_a [m] and c(z_a) [m/s], the speed a straight-ray processor uses.
+    max_depth, max_range : float
+        The extent drawn [m].
+    fan_launch_angle : ndarray, (n_fan,)
+        Launch angles of the fan [rad].
+    fan_path : ndarray, (n_fan, n_pts, 2)
+        Each fan ray as (x, z) points [m] from the array, down to ``max_depth`` or to its
+        turning depth and (the turned ray is symmetric about its turning point) back up to
+        the array's depth; NaN where a ray has no point (drop them to draw).
+    fan_turned : ndarray of bool, (n_fan,)
+        Whether the ray turned above ``max_depth``.
+    auv_depth : float
+        z [m] of the AUVs.
+    auv_horizontal_distance : ndarray, (k,)
+        X [m] of each AUV.
+    eigenray_path : ndarray, (k, n_z, 2)
+        The direct eigenray to each AUV as (x, z) points [m]; NaN in a shadow zone.
+    eigenray_launch_angle, eigenray_travel_time : ndarray, (k,)
+        Its grazing angle at the array (where the phases measure it) [rad] and its one-way
+        travel time [s].
+    line_of_sight_angle : ndarray, (k,)
+        The straight line's angle atan2(z - z_a, X) [rad] (the paper's ray).
+    straight_fix : ndarray, (k, 2)
+        Where a straight-ray processor puts the AUV: c(z_a) T along the measured launch
+        angle, (x, z) [m].
+    range_grid : ndarray, (n_x,)
+        Horizontal distances of the error curves [m].
+    travel_time_error : ndarray, (n_x,)
+        T along the eigenray minus the straight line's length over c(z_a) [s] (NaN in a
+        shadow zone).
+    angle_error : ndarray, (n_x,)
+        Eigenray launch angle minus the line-of-sight angle [rad].
+    """
+
+    profile: ocean.SoundSpeedProfile
+    array_depth: float
+    array_speed: float
+    max_depth: float
+    max_range: float
+    fan_launch_angle: FloatArray
+    fan_path: FloatArray
+    fan_turned: np.ndarray
+    auv_depth: float
+    auv_horizontal_distance: FloatArray
+    eigenray_path: FloatArray
+    eigenray_launch_angle: FloatArray
+    eigenray_travel_time: FloatArray
+    line_of_sight_angle: FloatArray
+    straight_fix: FloatArray
+    range_grid: FloatArray
+    travel_time_error: FloatArray
+    angle_error: FloatArray
+
+    def summary(self) -> dict[str, Any]:
+        """JSON-ready numbers: the set-up and, per AUV, angles [deg], times [s], the errors of
+        straight rays (travel time [ms], angle [deg]) and the straight-ray fix's offset [m]."""
+        X, za, z = self.auv_horizontal_distance, self.array_depth, self.auv_depth
+        S = np.hypot(X, z - za)
+        off = self.straight_fix - np.stack([X, np.full_like(X, z)], axis=-1)
+        return {
+            "profile": self.profile.name,
+            "array_depth_m": za,
+            "array_speed_m_s": self.array_speed,
+            "auv_depth_m": z,
+            "surface_speed_m_s": float(self.profile.speed[0]),
+            "min_speed_m_s": float(np.min(self.profile.speed)),
+            "min_speed_depth_m": float(self.profile.depth[int(np.argmin(self.profile.speed))]),
+            "fan_launch_angle_deg": np.degrees(self.fan_launch_angle).tolist(),
+            "fan_turned": self.fan_turned.tolist(),
+            "auvs": {
+                "horizontal_distance_m": X.tolist(),
+                "slant_range_m": S.tolist(),
+                "eigenray_launch_angle_deg": np.degrees(self.eigenray_launch_angle).tolist(),
+                "line_of_sight_angle_deg": np.degrees(self.line_of_sight_angle).tolist(),
+                "angle_error_deg": np.degrees(
+                    self.eigenray_launch_angle - self.line_of_sight_angle
+                ).tolist(),
+                "travel_time_s": self.eigenray_travel_time.tolist(),
+                "straight_travel_time_s": (S / self.array_speed).tolist(),
+                "travel_time_error_ms": (
+                    1e3 * (self.eigenray_travel_time - S / self.array_speed)
+                ).tolist(),
+                "straight_fix_horizontal_offset_m": off[:, 0].tolist(),
+                "straight_fix_vertical_offset_m": off[:, 1].tolist(),
+                "straight_fix_offset_m": np.hypot(off[:, 0], off[:, 1]).tolist(),
+            },
+        }
+
+
+def _fan(
+    profile: ocean.SoundSpeedProfile, za: float, zmax: float, angles: FloatArray, n_z: int
+) -> tuple[FloatArray, np.ndarray]:
+    """(n_fan, 2 n_z + 1, 2) paths of the fan and whether each turned (:class:`RayPicture`)."""
+    z = np.linspace(za, zmax, n_z + 1)[1:]
+    ray = ocean.trace_ray(
+        profile, source_depth=za, launch_angle=angles[:, None], receiver_depth=z[None, :]
+    )
+    ok = ray.status == ocean.RayStatus.OK
+    x_down = np.where(ok, ray.horizontal_distance, np.nan)
+    turned = ~ok.all(axis=1)
+    first = np.argmax(~ok, axis=1)
+    rows = np.arange(angles.size)
+    x_t = np.where(turned, ray.horizontal_distance[rows, first], np.nan)
+    z_t = np.where(turned, ray.turning_depth[rows, first], np.nan)
+    zz = np.broadcast_to(z, x_down.shape)
+    x_up = np.where(turned[:, None], 2.0 * x_t[:, None] - x_down[:, ::-1], np.nan)
+    n = angles.size
+    start = np.broadcast_to([0.0, za], (n, 1, 2))
+    turn = np.stack([x_t, z_t], axis=-1)[:, None, :]
+    end = np.stack([2.0 * x_t, np.full(n, za)], axis=-1)[:, None, :]
+    path = np.concatenate(
+        [
+            start,
+            np.stack([x_down, np.where(ok, zz, np.nan)], axis=-1),
+            turn,
+            np.stack([x_up, np.where(np.isfinite(x_up), zz[:, ::-1], np.nan)], axis=-1),
+            end,
+        ],
+        axis=1,
+    )
+    return path, turned
+
+
+def ray_picture(
+    profile: ocean.SoundSpeedProfile,
+    *,
+    array_depth: float,
+    auv_depth: float,
+    horizontal_distance: ArrayLike,
+    max_range: float | None = None,
+    max_depth: float | None = None,
+    launch_angles: ArrayLike | None = None,
+    n_points: int = 200,
+) -> RayPicture:
+    """The rays of ``profile`` from an array to AUVs at one depth (:class:`RayPicture`).
+
+    All from :mod:`usblkit.ocean`'s closed-form tracer: the fan by
+    :func:`usblkit.ocean.trace_ray` to ``n_points`` depths (a turned ray mirrored about its
+    turning point), the eigenray to each AUV by :func:`usblkit.ocean.eigenray` and traced to
+    ``n_points`` depths, and the straight-ray errors of the eigenrays to ``n_points`` distances
+    up to ``max_range`` (vectorized; no loop over points).
+
+    Parameters
+    ----------
+    profile : SoundSpeedProfile
+    array_depth : float
+        z_a [m], inside the profile.
+    auv_depth : float
+        z [m] of the AUVs, inside the profile and below the array.
+    horizontal_distance : array_like, (k,)
+        X [m] of each AUV, >= 0.
+    max_range : float, optional
+        Largest horizontal distance drawn and of the error curves [m]; default 1.15 max(X).
+    max_depth : float, optional
+        Deepest point of the fan [m]; default the deeper of 1.3 z and the profile's bottom
+        if that is shallower.
+    launch_angles : array_like, optional
+        The fan's grazing angles [rad], in (0, pi/2]; default :data:`FAN_LAUNCH_ANGLES`.
+    n_points : int
+        Points per path and of the error curves, >= 10.
+    """
+    za = float(profile.check_depth("array_depth", array_depth))
+    z = float(profile.check_depth("auv_depth", auv_depth))
+    if not z > za:
+        raise ValueError(f"auv_depth must be below the array ({za:g} m); got {z:g} m")
+    X = check_range("horizontal_distance", horizontal_distance, lo=0.0, unit="m").reshape(-1)
+    top = float(profile.depth[-1])
+    zmax = min(top, 1.3 * z) if max_depth is None else float(max_depth)
+    check_range("max_depth", zmax, lo=z, hi=top, unit="m")
+    xmax = 1.15 * float(np.max(X, initial=0.0)) if max_range is None else float(max_range)
+    check_range("max_range", xmax, lo=0.0, lo_open=True, unit="m")
+    n = int(n_points)
+    if n < 10:
+        raise ValueError(f"n_points must be >= 10; got {n}")
+    th = (
+        FAN_LAUNCH_ANGLES
+        if launch_angles is None
+        else as_float_array("launch_angles", launch_angles)
+    )
+    check_range("launch_angles", th, lo=0.0, hi=math.pi / 2, lo_open=True, unit="rad")
+    fan, turned = _fan(profile, za, zmax, np.asarray(th, dtype=float).reshape(-1), n)
+    c_a = float(profile.speed_at(za))
+    eig = ocean.eigenray(profile, source_depth=za, receiver_depth=z, horizontal_distance=X)
+    lit = eig.status == ocean.RayStatus.OK
+    theta = np.where(lit, eig.launch_angle, math.pi / 4)
+    zs = np.linspace(za, z, n)
+    path_rays = ocean.trace_ray(
+        profile, source_depth=za, launch_angle=theta[:, None], receiver_depth=zs[None, :]
+    )
+    path = np.stack(
+        [path_rays.horizontal_distance, np.broadcast_to(zs, path_rays.horizontal_distance.shape)],
+        axis=-1,
+    )
+    path = np.where(lit[:, None, None], path, np.nan)
+    T = eig.travel_time
+    fix = np.stack(
+        [c_a * T * np.cos(eig.launch_angle), za + c_a * T * np.sin(eig.launch_angle)], -1
+    )
+    grid = np.linspace(xmax / n, xmax, n)
+    curve = ocean.eigenray(profile, source_depth=za, receiver_depth=z, horizontal_distance=grid)
+    return RayPicture(
+        profile=profile, array_depth=za, array_speed=c_a, max_depth=zmax, max_range=xmax,
+        fan_launch_angle=np.asarray(th, dtype=float).reshape(-1), fan_path=fan, fan_turned=turned,
+        auv_depth=z, auv_horizontal_distance=X, eigenray_path=path,
+        eigenray_launch_angle=eig.launch_angle, eigenray_travel_time=T,
+        line_of_sight_angle=np.arctan2(z - za, X), straight_fix=fix, range_grid=grid,
+        travel_time_error=curve.travel_time - np.hypot(grid, z - za) / c_a,
+        angle_error=curve.launch_angle - np.arctan2(z - za, grid),
+    )  # fmt: skip

@@ -20,7 +20,7 @@ import math
 import os
 from collections.abc import Callable, Iterator, Mapping
 from contextlib import contextmanager
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -43,7 +43,7 @@ from usblkit.error_budget import ILLUSTRATIVE_NOISE, ErrorBudget, error_budget
 from usblkit.fisher import SeaNoise
 from usblkit.ocean import SoundSpeedProfile
 from usblkit.profiles import load_profile
-from usblkit.report import FigureEntry, Quantity, Table
+from usblkit.report import FigureEntry, Quantity, Table, fmt
 from usblkit.reproduce import Context, StageResult, save_stage_figure
 from usblkit.scenario import load_scenario
 from usblkit.sweep.missions import (
@@ -60,6 +60,7 @@ from usblkit.usbl import UsblArray
 from usblkit.vocab import FORMATION_POLICIES, GUIDANCES
 
 __all__ = [
+    "AT_SEA",
     "STUDY_MISSIONS",
     "STUDY_SCENARIOS",
     "GuidanceStudy",
@@ -108,64 +109,130 @@ def refraction_bias(
     }
 
 
-def _budget_entry(
-    ctx: Context,
-    budget: ErrorBudget,
-    *,
-    key: str,
-    stem: str,
-    elevation: float,
-    slant_range: float,
-    description: str,
-) -> tuple[FigureEntry, dict[str, Any]]:
-    from usblkit.figures.error_budget import plot_error_budget
+#: The at-sea section's set-ups: the water (a profile source), the array's depth [m], the error
+#: budget's slant-range span [m] and its reference point (slant range [m], elevation [deg]), and
+#: the ray figure's AUVs (depth [m], horizontal distances [m]). Munk: the refraction sentence's
+#: AUVs at 800 m; Baltic: a 100 m deep cast, AUVs at 40 m.
+AT_SEA: dict[str, dict[str, Any]] = {
+    "munk": {
+        "source": "munk", "label": "Munk profile", "array_depth_m": 5.0,
+        "slant_range_m": (100.0, 3000.0), "reference": (1000.0, 30.0),
+        "auv_depth_m": 800.0, "horizontal_distance_m": (500.0, 1000.0, 2000.0, 3000.0),
+    },
+    "baltic": {
+        "source": "baltic-ctd", "label": "Baltic CTD cast", "array_depth_m": 2.0,
+        "slant_range_m": (20.0, 500.0), "reference": (200.0, 10.0),
+        "auv_depth_m": 40.0, "horizontal_distance_m": (100.0, 200.0, 300.0, 400.0),
+    },
+}  # fmt: skip
 
-    fig = plot_error_budget(
-        budget,
-        elevation=elevation,
-        slant_range=slant_range,
-        title=f"USBL error budget, {description}",
-    )
-    files = save_stage_figure(ctx, fig, stem)
+#: The report section of the at-sea entries (the ray figures and the error budgets).
+AT_SEA_SECTION = "At sea: refraction and the error budget (beyond the paper)"
+
+
+def _budget_numbers(
+    budget: ErrorBudget, noise: SeaNoise, *, slant_range: float, elevation: float
+) -> dict[str, Any]:
+    """The error budget's numbers at its reference point (on the grid: see
+    :func:`_stage_budget`), and which sources are random and which the largest."""
     at = budget.at(slant_range=slant_range, elevation=elevation)
-    numbers: dict[str, Any] = {
+    i = int(np.argmin(np.abs(budget.elevation - elevation)))
+    j = int(np.argmin(np.abs(budget.slant_range - slant_range)))
+    value = {n: v["bias_m" if n == "refraction ignored" else "sigma_m"] for n, v in at.items()}
+    random = {n: v for n, v in value.items() if n not in ("refraction ignored", "phase noise")}
+    random.pop("total (ray-traced fix)")
+    largest_other = max(random, key=random.__getitem__)
+    return {
         "profile": budget.profile_name,
         "array_depth_m": budget.array_depth,
         "reference_slant_range_m": slant_range,
         "reference_elevation_deg": math.degrees(elevation),
-        **{f"{name} [m]": round(v["bias_m" if name == "refraction ignored" else "sigma_m"], 4)
-           for name, v in at.items()},
-    }  # fmt: skip
-    entry = FigureEntry(
-        key=key,
-        title=f"Beyond the paper: error budget, {description}",
-        caption=(
-            "3-D position error of a one-AUV USBL fix (phases + travel time, ray-traced) per "
-            "source, as % of slant range: 1σ of phase noise (the paper's σ), timing, heading, "
-            "roll/pitch, misalignment residual and a sound-speed offset (propagated through the "
-            "exact at-sea Jacobian), and the bias of a straight-ray fix that ignores refraction "
-            "(dashed, exact). (a) vs slant range at one elevation, (b) vs elevation at one "
-            "slant range; gaps are shadow zones or below the profile."
+        **{f"{name} [m]": round(v, 4) for name, v in value.items()},
+        "largest_random_source": max(
+            (n for n in value if n not in ("refraction ignored", "total (ray-traced fix)")),
+            key=value.__getitem__,
         ),
-        files=files,
+        "largest_other_source": largest_other,
+        "refraction_over_largest_other": value["refraction ignored"] / value[largest_other],
+        "refraction_over_phase_noise": value["refraction ignored"] / value["phase noise"],
+        "refraction_percent_of_slant_range": 100.0 * value["refraction ignored"] / slant_range,
+        "noise": {
+            "phase_rad": noise.phase,
+            "timing_s": noise.timing,
+            "heading_deg": math.degrees(noise.heading),
+            "roll_pitch_deg": math.degrees(noise.roll_pitch),
+            "misalignment_residual_deg": math.degrees(noise.misalignment),
+            "sound_speed_error_m_s": noise.sound_speed,
+        },  # fmt: skip
+        # a gap in the figure: an undefined value on the lines it draws (shadow, off the table)
+        "has_gaps": bool(
+            not all(
+                np.all(np.isfinite(a))
+                for a in (
+                    budget.sigma[:, i],
+                    budget.sigma[:, :, j],
+                    budget.bias[:, i],
+                    budget.bias[:, :, j],
+                )
+            )
+        ),  # fmt: skip
+    }
+
+
+def _budget_caption(n: Mapping[str, Any]) -> str:
+    """The error-budget figure's caption, its noise levels from the stage's numbers."""
+    no = n["noise"]
+    gaps = (
+        "; gaps are shadow zones or below the profile" if n["has_gaps"] else ""
+    )  # only when the figure has them
+    return (
+        "3-D position error of a one-AUV USBL fix (phases + travel time, ray-traced) per "
+        f"source, as % of slant range: 1σ of phase noise ({fmt(no['phase_rad'])} rad, the "
+        f"paper's σ), timing ({fmt(no['timing_s'] * 1e3)} ms), heading "
+        f"({fmt(no['heading_deg'])}°), roll/pitch ({fmt(no['roll_pitch_deg'])}°), misalignment "
+        f"residual ({fmt(no['misalignment_residual_deg'])}°) and a sound-speed offset "
+        f"({fmt(no['sound_speed_error_m_s'])} m/s), propagated through the exact at-sea "
+        "Jacobian (illustrative survey-grade values, not the paper's), and the bias of a "
+        "straight-ray fix that ignores refraction (thick dashed, exact). (a) vs slant range at "
+        f"{fmt(n['reference_elevation_deg'])}° elevation, (b) vs elevation at "
+        f"{fmt(n['reference_slant_range_m'])} m slant range{gaps}."
+    )
+
+
+def _budget_entry(
+    ctx: Context, budget: ErrorBudget, noise: SeaNoise, *, name: str, setup: Mapping[str, Any]
+) -> tuple[FigureEntry, dict[str, Any]]:
+    from usblkit.figures.error_budget import plot_error_budget
+
+    S, e_deg = setup["reference"]
+    elevation = math.radians(e_deg)
+    description = f"{setup['label']}, array at {fmt(setup['array_depth_m'])} m"
+    fig = plot_error_budget(
+        budget, elevation=elevation, slant_range=S, title=f"USBL error budget, {description}"
+    )
+    numbers = _budget_numbers(budget, noise, slant_range=S, elevation=elevation)
+    at = budget.at(slant_range=S, elevation=elevation)
+    entry = FigureEntry(
+        key=f"error-budget-{name}",
+        title=f"Beyond the paper: error budget, {description}",
+        caption=_budget_caption(numbers),
+        files=save_stage_figure(ctx, fig, f"beyond_error_budget_{name}"),
         numbers=numbers,
         paper_claim="Not in the paper: straight rays, one sound speed, an array that never moves.",
-        finding="",
         verdict="new",
-        headline=f"error budget, {description}",
-        quantities=_budget_quantities(budget, at, slant_range=slant_range, elevation=elevation),
-        section="Beyond the paper",
+        headline=f"error budget, {description}",  # replaced with the finding's headline
+        quantities=_budget_quantities(at, slant_range=S, elevation_deg=e_deg),
+        section=AT_SEA_SECTION,
+        results_key=f"error_budget.{name}",
     )
     return entry, numbers
 
 
 def _budget_quantities(
-    budget: ErrorBudget, at: dict[str, dict[str, float]], *, slant_range: float, elevation: float
+    at: dict[str, dict[str, float]], *, slant_range: float, elevation_deg: float
 ) -> tuple[Quantity, ...]:
-    """Each source's 1σ (or, for ignored refraction, its bias) at the grid point ``at`` used."""
-    S = float(budget.slant_range[np.argmin(np.abs(budget.slant_range - slant_range))])
-    e = float(budget.elevation[np.argmin(np.abs(budget.elevation - elevation))])
-    where = f"at $S$ = {S:.4g} m, elevation {math.degrees(e):.3g}°"
+    """Each source's 1σ (or, for ignored refraction, its bias) at the reference point."""
+    where = f"at $S$ = {fmt(slant_range)} m, elevation {fmt(elevation_deg)}°"
     return tuple(
         Quantity(
             f"{name} ({'bias' if name == 'refraction ignored' else '1σ'}) {where}",
@@ -178,70 +245,160 @@ def _budget_quantities(
 
 
 def _stage_budget(
-    ctx: Context,
-    profile: SoundSpeedProfile,
-    noise: SeaNoise,
-    *,
-    slant_range: tuple[float, float],
-    array_depth: float,
+    ctx: Context, profile: SoundSpeedProfile, noise: SeaNoise, *, setup: Mapping[str, Any]
 ) -> ErrorBudget:
-    """The stage's error budget of ``profile``: a grid of slant ranges [m] and 5-90° elevation."""
+    """The stage's error budget of ``profile``: slant ranges over the set-up's span and
+    elevations 5-90°, each grid holding the reference point itself (the numbers quoted are
+    read there, not at the nearest node)."""
     n = 12 if ctx.quick else 30
+    S, e_deg = setup["reference"]
     return error_budget(
-        slant_range=np.linspace(*slant_range, n),
-        elevation=np.radians(np.linspace(5.0, 90.0, 18 if not ctx.quick else 10)),
-        profile=profile, noise=noise, array_depth=array_depth, array=ctx.scenario.array(),
+        slant_range=np.union1d(np.linspace(*setup["slant_range_m"], n), [S]),
+        elevation=np.radians(np.union1d(np.linspace(5.0, 90.0, 10 if ctx.quick else 18), [e_deg])),
+        profile=profile, noise=noise, array_depth=setup["array_depth_m"],
+        array=ctx.scenario.array(),
     )  # fmt: skip
+
+
+def _ray_entry(
+    ctx: Context, profile: SoundSpeedProfile, *, name: str, setup: Mapping[str, Any]
+) -> tuple[FigureEntry, dict[str, Any]]:
+    """The ray figure of one profile (:func:`usblkit.analysis.ray_picture`) and its numbers."""
+    from usblkit.analysis import ray_picture
+    from usblkit.figures.rays import plot_rays
+
+    za, z = setup["array_depth_m"], setup["auv_depth_m"]
+    pic = ray_picture(
+        profile, array_depth=za, auv_depth=z, horizontal_distance=setup["horizontal_distance_m"]
+    )
+    n = pic.summary()
+    a = n["auvs"]
+    fig = plot_rays(pic, title=f"Rays in the {setup['label']}: array at {za:g} m, AUVs at {z:g} m")
+    far = -1
+    finding = (
+        f"The sound speed falls from {fmt(n['surface_speed_m_s'], 5)} m/s at the surface to "
+        f"{fmt(n['min_speed_m_s'], 5)} m/s at {fmt(round(n['min_speed_depth_m'], 1))} m, so "
+        "every ray bends down, toward the slower water. To the AUV at "
+        f"{fmt(a['horizontal_distance_m'][far])} m the eigenray leaves the array "
+        f"{fmt(-a['angle_error_deg'][far], 3)}° flatter than the straight line and takes "
+        f"{fmt(a['travel_time_error_ms'][far], 3)} ms longer than the line's length over "
+        f"c(array) = {fmt(n['array_speed_m_s'], 6)} m/s; a straight-ray processor, which puts "
+        "the AUV at c(array)·T along the measured direction, is "
+        f"{fmt(a['straight_fix_offset_m'][far], 3)} m off (at "
+        f"{fmt(a['horizontal_distance_m'][0])} m: {fmt(a['straight_fix_offset_m'][0], 3)} m)."
+    )
+    entry = FigureEntry(
+        key=f"rays-{name}",
+        title=f"Beyond the paper: rays in the {setup['label']}",
+        caption=(
+            f"(a) The sound-speed profile (dashed: the array at {fmt(za)} m; dotted: the AUVs at "
+            f"{fmt(z)} m). (b) A fan of rays from the array (grazing angles "
+            f"{fmt(n['fan_launch_angle_deg'][0])}° to {fmt(n['fan_launch_angle_deg'][-1])}°) "
+            "and, per AUV (one colour and marker each), the eigenray (solid), the straight line "
+            "it replaces (dotted, the paper's ray) and the straight-ray fix (open marker). "
+            "(c) Travel time along the eigenray minus the straight line's length over c(array) "
+            "and (d) the eigenray's launch angle minus the line of sight's, against horizontal "
+            "distance at the AUVs' depth. Rays from usblkit's closed-form tracer."
+        ),
+        files=save_stage_figure(ctx, fig, f"beyond_rays_{name}"),
+        paper_claim="Not in the paper: rays are straight lines in water of one sound speed.",
+        finding=finding,
+        verdict="new",
+        headline=(
+            f"at {fmt(a['horizontal_distance_m'][far])} m the eigenray is "
+            f"{fmt(-a['angle_error_deg'][far], 3)}° flatter and "
+            f"{fmt(a['travel_time_error_ms'][far], 3)} ms longer than the straight line"
+        ),
+        quantities=tuple(
+            Quantity(
+                f"AUV at $x$ = {fmt(x)} m: launch angle, line of sight", (th, los), "°", "model"
+            )
+            for x, th, los in zip(
+                a["horizontal_distance_m"],
+                a["eigenray_launch_angle_deg"],
+                a["line_of_sight_angle_deg"],
+                strict=True,
+            )  # fmt: skip
+        ),
+        section=AT_SEA_SECTION,
+        results_key=f"rays.{name}",
+    )
+    return entry, n
 
 
 def stage_error_budget(ctx: Context) -> StageResult:
-    """Error budget for the Munk profile and the shallow Baltic CTD cast."""
+    """At sea: the rays and the error budget of the Munk profile and the Baltic CTD cast."""
     sc = ctx.scenario
     noise = SeaNoise(phase=sc.usbl.phase_noise, **ILLUSTRATIVE_NOISE)
-    munk = SoundSpeedProfile.munk()
-    b_munk = _stage_budget(ctx, munk, noise, slant_range=(100.0, 3000.0), array_depth=5.0)
-    e_munk, n_munk = _budget_entry(
-        ctx, b_munk, key="error-budget-munk", stem="beyond_error_budget_munk",
-        elevation=math.radians(30.0), slant_range=1000.0,
-        description="Munk profile, array at 5 m",
-    )  # fmt: skip
-    bias = refraction_bias(
-        munk, depth=800.0, horizontal_distance=[500.0, 1000.0, 2000.0, 3000.0],
-        array_depth=0.0, array=sc.array(),
-    )  # fmt: skip
-    n_munk["refraction_bias_at_800_m_depth"] = bias
-    h1, h3 = bias["horizontal_bias_m"][1], bias["horizontal_bias_m"][3]
-    t1, t3 = bias["bias_3d_m"][1], bias["bias_3d_m"][3]
-    e_munk = _with_finding(
-        e_munk,
-        f"Ignoring refraction (straight rays at c(array) = {munk.speed_at(0.0):.1f} m/s) misplaces "
-        f"an AUV at 800 m depth by {t1:.0f} m at 1 km horizontal distance and {t3:.0f} m at "
-        f"3 km (horizontal part {h1:.0f} m and {h3:.0f} m; the rest is depth): an order of "
-        "magnitude above the attitude and installation terms. With the paper's σ = "
-        f"{sc.usbl.phase_noise:g} rad the phase noise is still the largest random term.",
+    entries: list[FigureEntry] = []
+    budgets: dict[str, Any] = {}
+    rays: dict[str, Any] = {}
+    for name, setup in AT_SEA.items():
+        profile = load_profile(setup["source"])
+        ray_entry, rays[name] = _ray_entry(ctx, profile, name=name, setup=setup)
+        budget = _stage_budget(ctx, profile, noise, setup=setup)
+        entry, n = _budget_entry(ctx, budget, noise, name=name, setup=setup)
+        if name == "munk":
+            n["refraction_bias_at_auv_depth"] = refraction_bias(
+                profile, depth=setup["auv_depth_m"],
+                horizontal_distance=list(setup["horizontal_distance_m"]),
+                array_depth=setup["array_depth_m"], array=sc.array(),
+            )  # fmt: skip
+        n["sound_speed"] = {
+            k: rays[name][k]
+            for k in ("surface_speed_m_s", "min_speed_m_s", "min_speed_depth_m", "array_speed_m_s")
+        }
+        n["water_depth_m"] = float(profile.depth[-1])
+        finding, headline = _budget_text(name, n, sc.usbl.phase_noise)
+        entries += [ray_entry, replace(entry, finding=finding, headline=headline)]
+        budgets[name] = n
+    return StageResult(tuple(entries), {"error_budget": budgets, "rays": rays})
+
+
+def _budget_text(name: str, n: Mapping[str, Any], phase_noise: float) -> tuple[str, str]:
+    """(finding, headline) of an error-budget entry, from its numbers."""
+    c = n["sound_speed"]
+    S, e = n["reference_slant_range_m"], n["reference_elevation_deg"]
+    ref = (
+        f"At the reference point ($S$ = {fmt(S)} m, {fmt(e)}° below the horizontal) the "
+        f"straight-ray bias, {fmt(n['refraction ignored [m]'], 4)} m "
+        f"({fmt(n['refraction_percent_of_slant_range'], 2)} % of range), is "
+        f"{fmt(n['refraction_over_largest_other'], 2)} times the largest random term other than "
+        f"the phase noise ({n['largest_other_source']}, "
+        f"{fmt(n[n['largest_other_source'] + ' [m]'], 3)} m 1σ) and "
+        f"{fmt(n['refraction_over_phase_noise'], 2)} times the phase noise's 1σ "
+        f"({fmt(n['phase noise [m]'], 4)} m with the paper's σ = {fmt(phase_noise)} rad"
+        + (", the largest random term)." if n["largest_random_source"] == "phase noise" else ").")
     )
-    baltic = load_profile("baltic-ctd")
-    b_balt = _stage_budget(ctx, baltic, noise, slant_range=(20.0, 500.0), array_depth=2.0)
-    e_balt, n_balt = _budget_entry(
-        ctx, b_balt, key="error-budget-baltic", stem="beyond_error_budget_baltic",
-        elevation=math.radians(10.0), slant_range=200.0,
-        description="Baltic CTD cast (59 N 20 E, 100 m water), array at 2 m",
-    )  # fmt: skip
-    r_b = n_balt["refraction ignored [m]"]
-    e_balt = _with_finding(
-        e_balt,
-        f"In the shallow thermocline (c from {baltic.speed[0]:.1f} to {baltic.speed.min():.1f} "
-        f"m/s in 50 m) a straight-ray fix is off by {r_b:.1f} m at 200 m slant range and 10° "
-        "elevation, a few % of range; steep sound-speed gradients make refraction the dominant "
-        "bias in shallow water even at short range.",
+    if name == "munk":
+        b = n["refraction_bias_at_auv_depth"]
+        X, z = b["horizontal_distance_m"], b["depth_m"]
+        i1, i3 = X.index(1000.0), X.index(3000.0)
+        lead = (
+            f"Ignoring refraction (straight rays at c(array) = {fmt(c['array_speed_m_s'], 6)} m/s, "
+            f"the speed at the array's {fmt(n['array_depth_m'])} m) misplaces an AUV at "
+            f"{fmt(z[i1])} m depth by {fmt(b['bias_3d_m'][i1], 3)} m at {fmt(X[i1] / 1e3)} km "
+            f"horizontal distance and {fmt(b['bias_3d_m'][i3], 3)} m at {fmt(X[i3] / 1e3)} km "
+            f"(horizontal part {fmt(b['horizontal_bias_m'][i1], 3)} m and "
+            f"{fmt(b['horizontal_bias_m'][i3], 3)} m; the rest is depth). "
+        )
+        headline = (
+            f"straight rays misplace an AUV at {fmt(z[i1])} m depth by "
+            f"{fmt(b['bias_3d_m'][i1], 3)} m at {fmt(X[i1] / 1e3)} km, "
+            f"{fmt(b['bias_3d_m'][i3], 3)} m at {fmt(X[i3] / 1e3)} km"
+        )
+        return lead + ref, headline
+    lead = (
+        f"In {fmt(n['water_depth_m'], 3)} m of water with a thermocline (c from "
+        f"{fmt(c['surface_speed_m_s'], 5)} m/s at the surface to {fmt(c['min_speed_m_s'], 5)} m/s "
+        f"at {fmt(round(c['min_speed_depth_m'], 1))} m), refraction matters even at short range. "
     )
-    return StageResult((e_munk, e_balt), {"error_budget": {"munk": n_munk, "baltic": n_balt}})
-
-
-def _with_finding(entry: FigureEntry, finding: str) -> FigureEntry:
-    from dataclasses import replace
-
-    return replace(entry, finding=finding)
+    headline = (
+        f"straight-ray fix {fmt(n['refraction ignored [m]'], 4)} m off "
+        f"({fmt(n['refraction_percent_of_slant_range'], 2)} % of range) at $S$ = {fmt(S)} m, "
+        f"{fmt(e)}°"
+    )
+    return lead + ref, headline
 
 
 def calibration_pattern_table(bounds: list[PatternBound]) -> dict[str, dict[str, float | None]]:

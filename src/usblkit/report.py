@@ -38,6 +38,7 @@ if TYPE_CHECKING:
 
 __all__ = [
     "ERRATA",
+    "Claim",
     "Erratum",
     "FigureEntry",
     "Note",
@@ -50,7 +51,9 @@ __all__ = [
     "write_markdown",
 ]
 
-VERDICTS = ("confirmed", "corrected", "refuted", "new")
+#: A verdict on a claim of the paper: "degenerate" is a claim about an optimum over a quantity
+#: that has no effect at all (every value is optimal).
+VERDICTS = ("confirmed", "corrected", "refuted", "degenerate", "new")
 
 
 def provenance(scenario: Scenario | None, *, seed: int | None, command: str) -> dict[str, Any]:
@@ -220,13 +223,38 @@ class Quantity:
 
 @dataclass(frozen=True)
 class Table:
-    """A table of already formatted cells (text may hold ``$maths$``)."""
+    """A table of already formatted cells (text may hold ``$maths$``); no cell may be empty
+    (write "—" where nothing applies)."""
 
     caption: str
     header: tuple[str, ...]
     rows: tuple[tuple[str, ...], ...]
     #: optional row above ``header``: (label, number of columns it spans)
     groups: tuple[tuple[str, int], ...] = ()
+
+    def __post_init__(self) -> None:
+        cells = [*self.header, *(c for row in self.rows for c in row), *(g for g, _ in self.groups)]
+        if any(not str(c).strip() for c in cells):
+            raise ValueError(f"table {self.caption!r} has an empty cell (write '—')")
+
+
+@dataclass(frozen=True)
+class Claim:
+    """One row of the verdict table: a part of the paper's claim, its verdict, one line.
+
+    A claim of the paper whose parts get different verdicts is split into several (each
+    :class:`FigureEntry` lists its own in :attr:`FigureEntry.claims`).
+    """
+
+    claim: str
+    verdict: str
+    headline: str
+
+    def __post_init__(self) -> None:
+        if self.verdict not in VERDICTS:
+            raise ValueError(f"verdict must be one of {VERDICTS}; got {self.verdict!r}")
+        if not (self.claim.strip() and self.headline.strip()):
+            raise ValueError("a claim needs its text and a one-line headline (no empty cells)")
 
 
 @dataclass(frozen=True)
@@ -243,8 +271,11 @@ class FigureEntry:
     """One figure of the report.
 
     ``files`` are paths relative to the report folder, the PNG first. ``paper_claim`` and
-    ``finding`` are shown side by side; ``verdict`` (one of ``confirmed``, ``corrected``,
-    ``refuted``, ``new``) and ``headline`` (one line) make its row of the verdict table.
+    ``finding`` are shown side by side; ``verdict`` (one of :data:`VERDICTS`) and ``headline``
+    (one line) make its row of the verdict table, or ``claims`` its rows when the claim has
+    parts with different verdicts. ``results_key`` is the dotted path of the stage's numbers
+    in ``results.json`` (e.g. ``"error_budget.munk"``), written on the HTML section so that a
+    reader (and ``tests/test_reproduce.py``) can trace every number of it there.
     ``numbers`` is kept for callers of the first version and not shown.
     """
 
@@ -260,10 +291,25 @@ class FigureEntry:
     quantities: tuple[Quantity, ...] = ()
     tables: tuple[Table, ...] = ()
     section: str = "The paper's figures"
+    claims: tuple[Claim, ...] = ()
+    results_key: str = ""
 
     def __post_init__(self) -> None:
         if self.verdict and self.verdict not in VERDICTS:
             raise ValueError(f"verdict must be one of {VERDICTS}; got {self.verdict!r}")
+        if self.verdict and not self.claims:
+            Claim(self.paper_claim, self.verdict, self.headline)  # the same checks
+
+    def verdict_rows(self) -> tuple[Claim, ...]:
+        """The rows of the verdict table: :attr:`claims`, or the one claim of the entry."""
+        if self.claims:
+            return self.claims
+        return (Claim(self.paper_claim, self.verdict, self.headline),) if self.verdict else ()
+
+    @property
+    def verdict_label(self) -> str:
+        """The verdict(s) shown next to "we find": one, or each part's in order."""
+        return "; ".join(dict.fromkeys(c.verdict for c in self.verdict_rows()))
 
 
 @dataclass(frozen=True)
@@ -287,7 +333,8 @@ def _sections(figures: Sequence[FigureEntry]) -> list[tuple[str, list[FigureEntr
 
 
 def _quantity_rows(fig: FigureEntry) -> list[tuple[str, str, str, str]]:
-    return [(q.name, fmt(q.value, q.sig), q.unit, q.kind) for q in fig.quantities]
+    """Name, value, unit, kind; a number without a unit or kind shows "—" (no empty cell)."""
+    return [(q.name, fmt(q.value, q.sig), q.unit or "—", q.kind or "—") for q in fig.quantities]
 
 
 # ------------------------------------------------------------------------------------------
@@ -316,7 +363,7 @@ def _md_figure(fig: FigureEntry) -> list[str]:
     if len(fig.files) > 1:
         lines += ["Files: " + ", ".join(f"[{f}]({f})" for f in fig.files), ""]
     if fig.paper_claim or fig.finding:
-        verdict = f" ({fig.verdict})" if fig.verdict else ""
+        verdict = f" ({fig.verdict_label})" if fig.verdict_label else ""
         lines += _md_table(
             ("the paper says", f"we find{verdict}"),
             [(fig.paper_claim or "—", fig.finding or "—")],
@@ -336,9 +383,9 @@ def write_markdown(report: Report, path: Path) -> Path:
     """Write ``report.md`` (figures as relative image links, maths as ``$…$``)."""
     lines = [f"# {report.title}", "", report.summary, ""]
     verdicts = [
-        (f.paper_claim, f.verdict, f.headline, f"[{f.title}](#{f.key})")
+        (c.claim, c.verdict, c.headline, f"[{f.title}](#{f.key})")
         for f in report.figures
-        if f.verdict
+        for c in f.verdict_rows()
     ]
     if verdicts:
         lines += ["## Verdicts", ""]
@@ -411,7 +458,7 @@ td.num{text-align:right;font-variant-numeric:tabular-nums;white-space:nowrap}
 .callout{border-left:4px solid #d08a00;background:#fff7e6;padding:.6em 1em;margin:1em 0}
 .note{margin:.8em 0}
 .v-confirmed{background:#e3f4e1}.v-corrected{background:#fff1cc}.v-refuted{background:#fbe0e0}
-.v-new{background:#e6eefb}
+.v-new{background:#e6eefb}.v-degenerate{background:#ececec}
 details{margin-top:2em}summary{cursor:pointer;color:#2a6fb0;font-weight:600}
 .prov{font-size:.85em;color:#555}
 pre{white-space:pre-wrap;word-break:break-all}
@@ -459,7 +506,7 @@ def _html_table(
 
 
 def _html_verdicts(figures: Sequence[FigureEntry]) -> str:
-    rows = [f for f in figures if f.verdict]
+    rows = [(f, c) for f in figures for c in f.verdict_rows()]
     if not rows:
         return ""
     parts = [
@@ -467,11 +514,11 @@ def _html_verdicts(figures: Sequence[FigureEntry]) -> str:
         "<th>in one line</th><th>figure</th></tr>"
     ]
     parts += [
-        f"<tr><td>{inline_html(f.paper_claim)}</td>"
-        f'<td class="v-{html.escape(f.verdict)}">{html.escape(f.verdict)}</td>'
-        f"<td>{inline_html(f.headline)}</td>"
+        f'<tr data-figure="{html.escape(f.key)}"><td>{inline_html(c.claim)}</td>'
+        f'<td class="v-{html.escape(c.verdict)}">{html.escape(c.verdict)}</td>'
+        f"<td>{inline_html(c.headline)}</td>"
         f'<td><a href="#{html.escape(f.key)}">{inline_html(f.title.split(":")[0])}</a></td></tr>'
-        for f in rows
+        for f, c in rows
     ]
     parts.append("</table>")
     return "".join(parts)
@@ -481,19 +528,18 @@ def _html_figure(fig: FigureEntry, folder: Path) -> list[str]:
     esc = html.escape
     data = base64.b64encode((folder / fig.files[0]).read_bytes()).decode("ascii")
     alt = esc(_MATH.sub(lambda m: m.group(1), fig.title))
+    traced = f' data-results="{esc(fig.results_key)}"' if fig.results_key else ""
     parts = [
-        f'<h3 id="{esc(fig.key)}">{inline_html(fig.title)}</h3>',
+        f'<h3 id="{esc(fig.key)}"{traced}>{inline_html(fig.title)}</h3>',
         f'<figure><img alt="{alt}" '
         f'src="data:image/png;base64,{data}">'
         f"<figcaption>{inline_html(fig.caption)}</figcaption></figure>",
         "<p>Files: " + " · ".join(f'<a href="{esc(f)}">{esc(f)}</a>' for f in fig.files) + "</p>",
     ]
     if fig.paper_claim or fig.finding:
-        verdict = (
-            f' <span class="v-{esc(fig.verdict)}">({esc(fig.verdict)})</span>'
-            if fig.verdict
-            else ""
-        )
+        verdict = "".join(
+            f' <span class="v-{esc(v)}">({esc(v)})</span>' for v in fig.verdict_label.split("; ")
+        ) if fig.verdict_label else ""  # fmt: skip
         parts.append(
             '<table class="claims"><tr><th>the paper says</th>'
             f"<th>we find{verdict}</th></tr>"

@@ -30,6 +30,7 @@ from usblkit._types import ArrayLike
 from usblkit.figures._common import save_figure
 from usblkit.registry import Ref, Registry, load
 from usblkit.report import (
+    Claim,
     FigureEntry,
     Note,
     Quantity,
@@ -122,6 +123,9 @@ REALISTIC_SOURCE_LEVEL_DB = 190.0
 REALISTIC_BANDWIDTHS_HZ = (1.0, 1e3, 4e3)
 #: Horizontal distances of the line plots of Figs. 8 and 9 [m].
 THETA_LINE_DISTANCES_M = (400.0, 800.0, 1600.0, 3000.0)
+#: The far end of Figs. 8 and 9's p range [m] (the paper's region) and the θ marked [deg].
+THETA_FAR_DISTANCE_M = 3000.0
+_MARKED_THETA_DEG = (60.0, 90.0, 120.0)
 
 
 @dataclass(frozen=True)
@@ -492,53 +496,65 @@ def _fig5_maps(sc: Scenario, n: int, max_distance: float, max_depth: float) -> l
     ]
 
 
-def stage_fig5(ctx: Context) -> StageResult:
-    """Fig. 5: lg det J_m over (p, z) for four formations, full region and a zoom."""
-    from usblkit.figures.fim import fim_levels, plot_fim_maps
-
-    sc, f = ctx.scenario, ctx.scenario.formation
-    n = 61 if ctx.quick else f.map_points
-    zoom = 500.0
-    maps = _fig5_maps(sc, n, f.map_max_distance, f.map_max_depth)
-    zooms = _fig5_maps(sc, n, zoom, zoom)
-    levels = fim_levels([m.lg_det for m in maps])  # the zooms saturate only next to the USV
-    diff_cd = float(np.nanmax(np.abs(maps[2].lg_det - maps[3].lg_det)))
-    diff_ab = float(np.nanmax(np.abs(maps[0].lg_det - maps[1].lg_det)))
-    fig = plot_fim_maps(
-        [t for t, _, _ in _FIG5_PANELS],
-        maps,
-        zooms,
-        levels=levels,
-        identical={3: f"identical to (c): max |Δ| = {diff_cd:.2g}"},
-        title=r"Fig. 5: $\lg\det J_m$ over horizontal distance and depth "
-        f"(σ = {sc.usbl.phase_noise:g} rad, f = {sc.sonar.frequency / 1e3:g} kHz, "
-        f"d = {sc.usbl.spacing * 100:g} cm)",
-    )
-    numbers: dict[str, Any] = {
+def _fig5_numbers(maps: Sequence[Any], n: int, levels: np.ndarray) -> dict[str, Any]:
+    """Fig. 5's numbers: F, lg det J_m at two points, and where the formations differ."""
+    a, b, c, d = maps
+    z = a.depth
+    p = a.horizontal_distance
+    zmax = float(z[-1])
+    j_z = int(np.argmin(np.abs(z - zmax)))
+    at_p = [0.0, zmax, float(p[-1])]  # p/z = 0, 1 and the region's edge, at the deepest z
+    i_p = [int(np.argmin(np.abs(p - q))) for q in at_p]
+    ab = np.abs(b.lg_det - a.lg_det)
+    return {
         "grid_points": n,
         "spread_F": [m.spread for m in maps],
         "lg_det_at_p0_z800": [float(np.interp(800.0, m.depth, m.lg_det[0])) for m in maps],
         "lg_det_at_p3000_z1000": [float(m.lg_det[-1, -1]) for m in maps],
-        "max_abs_diff_a_b": diff_ab,
-        "max_abs_diff_c_d": diff_cd,
-        "lg_det_max": [float(np.nanmax(m.lg_det)) for m in maps],
-        "lg_det_min": [float(np.nanmin(m.lg_det)) for m in maps],
-        "zoom_max_distance_m": zoom,
+        # where the two lg det J_m values above are read: (p, z) [m]
+        "lg_det_points_m": [[0.0, 800.0], [float(p[-1]), zmax]],
+        "max_abs_diff_a_b": float(np.nanmax(ab)),
+        "max_abs_diff_c_d": float(np.nanmax(np.abs(d.lg_det - c.lg_det))),
+        "abs_diff_a_b_at_depth": {
+            "depth_m": float(z[j_z]),
+            "horizontal_distance_m": [float(p[i]) for i in i_p],
+            "p_over_z": [float(p[i]) / float(z[j_z]) for i in i_p],
+            "abs_diff": [float(ab[i, j_z]) for i in i_p],
+        },
         "colour_levels": [float(levels[0]), float(levels[-1]), float(levels[1] - levels[0])],
     }
-    finding, headline = _fig5_text(numbers)
+
+
+def stage_fig5(ctx: Context) -> StageResult:
+    """Fig. 5: lg det J_m over (p, z) for four formations, with the differences (b)-(a), (d)-(c)."""
+    from usblkit.figures.fim import fim_levels, plot_fim_maps
+
+    sc, f = ctx.scenario, ctx.scenario.formation
+    n = 61 if ctx.quick else f.map_points
+    maps = _fig5_maps(sc, n, f.map_max_distance, f.map_max_depth)
+    levels = fim_levels([m.lg_det for m in maps])
+    fig = plot_fim_maps(
+        [t for t, _, _ in _FIG5_PANELS],
+        maps,
+        pairs=((0, 1), (2, 3)),
+        levels=levels,
+        title=r"Fig. 5: $\lg\det J_m$ over horizontal distance and depth "
+        f"(σ = {sc.usbl.phase_noise:g} rad, f = {sc.sonar.frequency / 1e3:g} kHz, "
+        f"d = {sc.usbl.spacing * 100:g} cm)",
+    )
+    numbers = _fig5_numbers(maps, n, levels)
+    finding, claims = _fig5_text(numbers)
     entry = FigureEntry(
         key="fig5",
         title=r"Fig. 5: $\lg\det J_m$ over horizontal distance and depth",
         caption=(
             r"Contours of $\lg\det J_m$ of the shared 2-D unknown for ring formations at "
             "horizontal distance $p$ and depth $z$, the USV at the top-left corner (corrected "
-            "Eqs. 27-32). Top row: the paper's region; bottom row: zoom on "
-            f"$p, z$ ≤ {fmt(zoom)} m. "
-            f"One colour scale for all eight panels, {fmt(levels[1] - levels[0])} per level "
-            "(the zooms exceed it only at the USV), "
-            r"in $\lg(\det J_m / \mathrm{m}^{-4})$. Information falls monotonically with $p$ at "
-            "every depth, fastest near the surface."
+            "Eqs. 27-32). Each row: two formations on one colour scale "
+            f"({fmt(numbers['colour_levels'][2])} per level, "
+            r"in $\lg(\det J_m / \mathrm{m}^{-4})$) and, right, their difference "
+            r"$\Delta\lg\det J_m$ (the second minus the first), where they differ. "
+            "Information falls monotonically with $p$ at every depth, fastest near the surface."
         ),
         files=_save(ctx, fig, "fig5_fim_maps"),
         paper_claim=(
@@ -547,31 +563,67 @@ def stage_fig5(ctx: Context) -> StageResult:
         ),
         finding=finding,
         verdict="refuted",
-        headline=headline,
+        headline=claims[1].headline,
+        claims=claims,
+        results_key="fig5",
         quantities=tuple(
             q
-            for (title, _, _), mp, hi in zip(_FIG5_PANELS, maps, numbers["lg_det_max"], strict=True)
+            for (title, _, _), mp, v0, v1 in zip(
+                _FIG5_PANELS,
+                maps,
+                numbers["lg_det_at_p0_z800"],
+                numbers["lg_det_at_p3000_z1000"],
+                strict=True,
+            )  # fmt: skip
             for q in (
                 Quantity(f"{title}: spread $F$", mp.spread, "", "derived"),
-                Quantity(f"{title}: largest $\\lg\\det J_m$ on the grid", hi, "lg m⁻⁴", "bound"),
+                *(
+                    Quantity(
+                        f"{title}: $\\lg\\det J_m$ at $p$ = {fmt(pz[0])} m, $z$ = {fmt(pz[1])} m",
+                        v,
+                        "lg m⁻⁴",
+                        "derived",
+                    )  # fmt: skip
+                    for pz, v in zip(numbers["lg_det_points_m"], (v0, v1), strict=True)
+                ),
             )
         ),
     )
     return StageResult((entry,), {"fig5": numbers})
 
 
-def _fig5_text(n: Mapping[str, Any]) -> tuple[str, str]:
+def _fig5_text(n: Mapping[str, Any]) -> tuple[str, tuple[Claim, ...]]:
+    """(finding, the two claims with their verdicts) of Fig. 5, from its results."""
     F = n["spread_F"]
-    finding = (
-        f"(a) and (b) differ by up to {fmt(n['max_abs_diff_a_b'], 3)} in $\\lg\\det$ "
-        f"($F$ = {fmt(F[0])} vs {fmt(F[1])}). (c) and (d) are identical (largest difference "
-        f"{fmt(n['max_abs_diff_c_d'], 2)}): with $\\alpha_{{12}} = \\alpha_{{34}}$ = 90°, "
-        r"$F \equiv 4$ for any $\alpha_{13}$, so $\det J_4$ cannot depend on it. The paper's "
-        f"$m = 4$ claim is refuted. The maps span $\\lg\\det J_m$ = {fmt(min(n['lg_det_min']), 3)} "
-        f"… {fmt(max(n['lg_det_max']), 3)}, the maximum next to the USV."
+    g = n["abs_diff_a_b_at_depth"]
+    z = g["depth_m"]
+    d0, d1, d2 = g["abs_diff"]
+    p2 = g["horizontal_distance_m"][2]
+    grows = (
+        f"$|\\Delta\\lg\\det J_3|$ = {fmt(d0, 3)} at $p$ = 0, {fmt(d1, 3)} at $p = z$ and "
+        f"{fmt(d2, 3)} at $p$ = {fmt(p2)} m ($z$ = {fmt(z)} m)"
     )
-    headline = f"(c) ≡ (d): largest difference {fmt(n['max_abs_diff_c_d'], 2)}"
-    return finding, headline
+    finding = (
+        f"(b) − (a): the two $m = 3$ formations ($F$ = {fmt(F[0])} vs {fmt(F[1])}) differ by up "
+        f"to {fmt(n['max_abs_diff_a_b'], 3)} in $\\lg\\det$, and more as $p/z$ grows: {grows}. "
+        f"(d) − (c) is zero everywhere (largest difference {fmt(n['max_abs_diff_c_d'], 2)}): with "
+        r"$\alpha_{12} = \alpha_{34}$ = 90°, $F \equiv 4$ for any $\alpha_{13}$, so $\det J_4$ "
+        "cannot depend on it. The paper's four different maps are three: its $m = 4$ claim is "
+        "refuted; that the formation matters more as $p/z$ grows is confirmed for $m = 3$."
+    )
+    claims = (
+        Claim(
+            "Formation matters more as $p/z$ grows ((a) vs (b), $m = 3$).",
+            "confirmed",
+            f"confirmed: {grows}",
+        ),
+        Claim(
+            "Four different maps: (c) $m = 4$, α = 45° and (d) α = 90° differ.",
+            "refuted",
+            f"(c) ≡ (d): largest difference {fmt(n['max_abs_diff_c_d'], 2)}",
+        ),
+    )
+    return finding, claims
 
 
 # ------------------------------------------------------------------------------------------
@@ -593,7 +645,7 @@ def _theta_numbers(ctx: Context, family: Literal["m3", "m4"]) -> tuple[dict[str,
             array=sc.array(),
             phase_noise=sc.usbl.phase_noise,
         )
-        for pmax in (z, 3000.0)
+        for pmax in (z, THETA_FAR_DISTANCE_M)
     )
     lines = analysis.theta_sweep(
         family,
@@ -606,6 +658,8 @@ def _theta_numbers(ctx: Context, family: Literal["m3", "m4"]) -> tuple[dict[str,
     best = sorted(float(b) for b in np.degrees(theta[np.argsort(far.lg_det[:, -1])[-2:]]))
     numbers: dict[str, Any] = {
         "depth_m": z,
+        "marked_theta_deg": list(_MARKED_THETA_DEG),
+        "far_horizontal_distance_m": float(far.horizontal_distance[-1]),
         "lg_det_range_over_theta_at_p_eq_z": float(np.ptp(close.lg_det[:, -1])),
         "lg_det_range_over_theta_at_p3000": float(np.ptp(far.lg_det[:, -1])),
         "spread_F_min": float(far.spread.min()),
@@ -618,30 +672,42 @@ def _theta_numbers(ctx: Context, family: Literal["m3", "m4"]) -> tuple[dict[str,
     return numbers, lines
 
 
-def _theta_text(family: str, n: Mapping[str, Any]) -> tuple[str, str, str]:
-    """(claim, finding, headline) of Fig. 8 (m3) or Fig. 9 (m4), from its results."""
+def _theta_text(family: str, n: Mapping[str, Any]) -> tuple[str, str, tuple[Claim, ...]]:
+    """(claim, finding, the claim's parts with their verdicts) of Fig. 8 (m3) or Fig. 9 (m4)."""
     ps = ", ".join(f"{fmt(p)}" for p in n["lines_horizontal_distance_m"])
     spreads = ", ".join(fmt(v, 3) for v in n["lines_lg_det_range_over_theta"])
+    t60, t90, t120 = (fmt(t) for t in n["marked_theta_deg"])
+    far = fmt(n["far_horizontal_distance_m"])
     if family == "m3":
         b0, b1 = n["best_theta_deg_at_p3000"]
-        claim = "Best at θ = 60° and 120°; formation matters more as $p/z$ grows."
-        finding = (
-            f"Confirmed: $F$ peaks at {fmt(n['spread_F_max'])} for θ = 60° and 120° (grid best "
-            f"{b0:.0f}°/{b1:.0f}°); the range of $\\lg\\det J_3$ over θ grows from "
+        claim = f"Best at θ = {t60}° and {t120}°; formation matters more as $p/z$ grows."
+        grows = (
+            f"the range of $\\lg\\det J_3$ over θ grows from "
             f"{fmt(n['lg_det_range_over_theta_at_p_eq_z'], 3)} at $p = z$ to "
-            f"{fmt(n['lg_det_range_over_theta_at_p3000'], 3)} at $p$ = 3000 m "
-            f"({spreads} at $p$ = {ps} m)."
+            f"{fmt(n['lg_det_range_over_theta_at_p3000'], 3)} at $p$ = {far} m"
         )
-        headline = f"confirmed: best θ = {b0:.0f}°, {b1:.0f}°"
-    else:
-        claim = "Optimum at θ = 90°; the formation benefit is smaller than for $m = 3$."
         finding = (
-            f"Refuted: $F$ = {fmt(n['spread_F_min'])} for every θ, so $\\lg\\det J_4$ does not "
-            f"depend on θ at all (range over θ {spreads} at $p$ = {ps} m); every member of "
-            "this family is optimal."
+            f"Confirmed: $F$ peaks at {fmt(n['spread_F_max'])} for θ = {t60}° and {t120}° (grid "
+            f"best {b0:.0f}°/{b1:.0f}°); {grows} ({spreads} at $p$ = {ps} m)."
         )
-        headline = f"refuted: $F$ = {fmt(n['spread_F_min'])} for every θ"
-    return claim, finding, headline
+        claims = (
+            Claim(f"Best at θ = {t60}° and {t120}°.", "confirmed",
+                  f"confirmed: best θ = {b0:.0f}°, {b1:.0f}° (grid)"),
+            Claim("Formation matters more as $p/z$ grows.", "confirmed", f"confirmed: {grows}"),
+        )  # fmt: skip
+    else:
+        claim = f"Optimum at θ = {t90}°; the formation benefit is smaller than for $m = 3$."
+        finding = (
+            f"Degenerate: $F$ = {fmt(n['spread_F_min'])} for every θ, so $\\lg\\det J_4$ does "
+            f"not depend on θ at all (range over θ {spreads} at $p$ = {ps} m): every θ is "
+            f"optimal, {t90}° no more than any other, and the formation has no effect to be "
+            "smaller than $m = 3$'s."
+        )
+        claims = (
+            Claim(claim, "degenerate",
+                  f"degenerate: flat in θ ($F$ = {fmt(n['spread_F_min'])} for every θ)"),
+        )  # fmt: skip
+    return claim, finding, claims
 
 
 def _theta_stage(ctx: Context, family: Literal["m3", "m4"], fig_no: int) -> StageResult:
@@ -656,38 +722,49 @@ def _theta_stage(ctx: Context, family: Literal["m3", "m4"], fig_no: int) -> Stag
     )
     numbers, lines = _theta_numbers(ctx, family)
     fig = plot_theta_lines(
-        lines, title=f"Fig. {fig_no}: $\\lg\\det J_{m}$ against θ ({desc}, $z$ = {z:g} m)"
+        lines, title=f"Fig. {fig_no}: $\\lg\\det J_{m}$ against θ"
+        + ("\n" if family == "m4" else " ") + f"({desc}, $z$ = {z:g} m)",
+        single=family == "m4",
+    )  # fmt: skip
+    claim, finding, claims = _theta_text(family, numbers)
+    ps = ", ".join(fmt(p) for p in numbers["lines_horizontal_distance_m"])
+    marked = "°, ".join(fmt(t) for t in numbers["marked_theta_deg"]) + "°"
+    caption = (
+        f"$m$ = {m} AUVs at depth {fmt(z)} m with {desc}: (a) $\\lg\\det J_{m}$ against θ at "
+        f"$p$ = {ps} m, θ = {marked} marked; (b) the same relative to its best θ (the "
+        r"formation's effect); (c) the angular spread $F(\theta)$ that sets that effect. The "
+        "paper's 3-D surfaces hide these ridges; the lines show them."
+        if family == "m3"
+        else f"$m$ = {m} AUVs at depth {fmt(z)} m with {desc}: $\\lg\\det J_{m}$ against θ at "
+        f"$p$ = {ps} m, θ = {marked} marked. The lines are flat: one panel says all the "
+        "paper's 3-D surface does."
     )
-    claim, finding, headline = _theta_text(family, numbers)
     entry = FigureEntry(
         key=f"fig{fig_no}",
         title=f"Fig. {fig_no}: $\\lg\\det J_{m}$ against θ ($z$ = {fmt(z)} m)",
-        caption=(
-            f"$m$ = {m} AUVs at depth {fmt(z)} m with {desc}: (a) $\\lg\\det J_{m}$ against θ at "
-            f"$p$ = {', '.join(fmt(p) for p in THETA_LINE_DISTANCES_M)} m, θ = 60°, 90°, 120° "
-            "marked; (b) the same relative to its best θ (the formation's effect); (c) the "
-            r"angular spread $F(\theta)$ that sets that effect. The "
-            "paper's 3-D surfaces hide these ridges; the lines show them."
-        ),
+        caption=caption,
         files=_save(ctx, fig, f"fig{fig_no}_theta_m{m}"),
         paper_claim=claim,
         finding=finding,
-        verdict="confirmed" if family == "m3" else "refuted",
-        headline=headline,
+        verdict=claims[0].verdict,
+        headline=claims[0].headline,
+        claims=claims,
+        results_key=f"fig{fig_no}",
         quantities=(
             Quantity("depth $z$", z, "m", "input"),
             Quantity(
                 r"range of $\lg\det J$ over θ at $p = z$",
                 numbers["lg_det_range_over_theta_at_p_eq_z"],
                 "lg m⁻⁴",
-                "bound",
+                "derived",
                 3,
             ),
             Quantity(
-                r"range of $\lg\det J$ over θ at $p$ = 3000 m",
+                r"range of $\lg\det J$ over θ at $p$ = "
+                f"{fmt(numbers['far_horizontal_distance_m'])} m",
                 numbers["lg_det_range_over_theta_at_p3000"],
                 "lg m⁻⁴",
-                "bound",
+                "derived",
                 3,
             ),
             Quantity(
@@ -910,7 +987,7 @@ def _fig7_table(n: Mapping[str, Any]) -> Table:
         ),
         header=tuple(header),
         rows=tuple(rows),
-        groups=(("", 1), *((f"$m$ = {m}", 3) for m in ms)),
+        groups=(("distance", 1), *((f"$m$ = {m}", 3) for m in ms)),
     )
 
 

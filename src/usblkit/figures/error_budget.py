@@ -6,49 +6,61 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from usblkit.error_budget import ErrorBudget
-from usblkit.figures._common import new_figure
+from usblkit.figures._common import DOUBLE_COLUMN, MARKERS, OKABE_ITO, new_figure, styled
 
 __all__ = ["plot_error_budget"]
 
+_COLORS = tuple(OKABE_ITO.values())[:7]
+_STYLES = ("-", "--", "-.", ":", (0, (5, 1)), (0, (3, 1, 1, 1, 1, 1)), (0, (1, 1)))
 
+
+@styled
 def plot_error_budget(
     budget: ErrorBudget, *, elevation: float, slant_range: float, title: str = ""
 ) -> Figure:
-    """Two panels: each source's 1σ (solid) and bias (dashed) as % of S, and the total.
+    """Two panels: each source's 1σ and the bias of ignoring refraction, as % of S, and the total.
 
     (a) against slant range at the grid elevation closest to ``elevation`` [rad];
-    (b) against elevation at the grid slant range closest to ``slant_range`` [m].
+    (b) against elevation at the grid slant range closest to ``slant_range`` [m]. Each source
+    has its own colour, line style and marker; the bias is the thick dashed black line, the
+    total 1σ the wide grey band. Points where a source is undefined (no direct ray: a shadow
+    zone, or outside the profile) are left out of its line.
     """
     i = int(np.argmin(np.abs(budget.elevation - elevation)))
     j = int(np.argmin(np.abs(budget.slant_range - slant_range)))
-    fig = new_figure(width=12.0, height=4.8)
+    fig = new_figure(width=DOUBLE_COLUMN, height=3.3)
     ax_s, ax_e = fig.subplots(1, 2, sharey=True)
     pct_sig, pct_bias = budget.percent_sigma, budget.percent_bias
     total = 100.0 * budget.total_sigma / budget.slant_range
     x_e = np.degrees(budget.elevation)
+    every_s, every_e = max(1, budget.slant_range.size // 5), max(1, x_e.size // 5)
+    k_random = 0
     for k, name in enumerate(budget.sources):
-        color = f"C{k}"
         if name == "refraction ignored":
-            ax_s.plot(
-                budget.slant_range, pct_bias[k, i], "--", color=color, lw=2, label=f"{name} (bias)"
-            )
-            ax_e.plot(x_e, pct_bias[k, :, j], "--", color=color, lw=2)
+            style = {"color": "k", "lw": 1.8, "ls": "--"}
+            ax_s.plot(budget.slant_range, pct_bias[k, i], label=f"{name} (bias)", **style)
+            ax_e.plot(x_e, pct_bias[k, :, j], **style)
             continue
-        ax_s.plot(budget.slant_range, pct_sig[k, i], color=color, lw=1.5, label=f"{name} (1σ)")
-        ax_e.plot(x_e, pct_sig[k, :, j], color=color, lw=1.5)
-    ax_s.plot(budget.slant_range, total[i], color="0.3", lw=5, alpha=0.45, zorder=1,
-              label="total 1σ, ray-traced fix")  # fmt: skip
-    ax_e.plot(x_e, total[:, j], color="0.3", lw=5, alpha=0.45, zorder=1)
+        n = k_random
+        k_random += 1
+        style = {"color": _COLORS[n % 7], "ls": _STYLES[n % 7], "lw": 1.0,
+                 "marker": MARKERS[n % len(MARKERS)], "ms": 3, "mfc": "white"}  # fmt: skip
+        ax_s.plot(budget.slant_range, pct_sig[k, i], label=f"{name} (1σ)",
+                  markevery=(n % every_s, every_s), **style)  # fmt: skip
+        ax_e.plot(x_e, pct_sig[k, :, j], markevery=(n % every_e, every_e), **style)
+    band = {"color": "0.55", "lw": 4.5, "alpha": 0.45, "zorder": 1, "ls": "-"}
+    ax_s.plot(budget.slant_range, total[i], label="total 1σ, ray-traced fix", **band)
+    ax_e.plot(x_e, total[:, j], **band)
     ax_s.set_yscale("log")
-    ax_s.set_xlabel("slant range S [m]")
+    ax_s.set_xlabel("slant range $S$ [m]")
     ax_s.set_ylabel("3-D position error [% of slant range]")
-    ax_s.set_title(f"(a) elevation {x_e[i]:.0f}° below the horizontal", fontsize=10)
-    ax_e.set_xlabel("elevation below the horizontal [deg]")
-    ax_e.set_title(f"(b) slant range {budget.slant_range[j]:.0f} m", fontsize=10)
+    ax_s.set_title(f"(a) elevation {x_e[i]:.3g}° below the horizontal", loc="left")
+    ax_e.set_xlabel("elevation below the horizontal [°]")
+    ax_e.set_title(f"(b) slant range {budget.slant_range[j]:.4g} m", loc="left")
     for ax in (ax_s, ax_e):
-        ax.grid(True, which="major", alpha=0.3)
+        ax.grid(True, which="major")
     ax_s.set_ylim(1e-3, None)
-    fig.legend(*ax_s.get_legend_handles_labels(), loc="outside right center", fontsize=8)
+    fig.legend(*ax_s.get_legend_handles_labels(), loc="outside lower center", ncols=3)
     if title:
         fig.suptitle(title)
     return fig

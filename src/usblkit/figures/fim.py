@@ -19,7 +19,7 @@ from matplotlib.ticker import MaxNLocator
 from usblkit import formation
 from usblkit._types import ArrayLike
 from usblkit.analysis import FimMap
-from usblkit.figures._common import new_figure
+from usblkit.figures._common import DOUBLE_COLUMN, OKABE_ITO, SINGLE_COLUMN, new_figure, styled
 
 __all__ = [
     "default_formation_panels",
@@ -61,6 +61,7 @@ def fim_levels(values: ArrayLike | Sequence[ArrayLike], *, step: float = 0.5) ->
     return np.arange(lo, hi + 0.5 * step, step)
 
 
+@styled
 def plot_fim_map(
     p: ArrayLike,
     z: ArrayLike,
@@ -109,7 +110,7 @@ def plot_fim_map(
             f"got {val.shape}"
         )
     if ax is None:
-        ax = new_figure(width=6.0, height=4.6).subplots()
+        ax = new_figure(width=SINGLE_COLUMN, height=2.9).subplots()
     P, Z = np.meshgrid(p_arr, z_arr, indexing="ij")
     if not np.isfinite(val).any():
         raise ValueError("lg_det must contain finite values; got none")
@@ -120,18 +121,9 @@ def plot_fim_map(
     else:
         lv = np.asarray(levels, dtype=float)
     filled = ax.contourf(P, Z, val, levels=lv, cmap="viridis", extend="both")
-    lines = ax.contour(P, Z, val, levels=lv, colors="k", linewidths=0.5, linestyles="solid")
+    lines = ax.contour(P, Z, val, levels=lv, colors="k", linewidths=0.4, linestyles="solid")
     _label_contours(ax, lines, p_arr, z_arr, val)
-    ax.plot([p_arr.min()], [z_arr.min()], marker="v", ms=10, color="C3", clip_on=False, zorder=6)
-    ax.annotate(
-        "USV",
-        (float(p_arr.min()), float(z_arr.min())),
-        xytext=(-22, 8),
-        textcoords="offset points",
-        color="C3",
-        fontsize=8,
-        annotation_clip=False,
-    )
+    _mark_usv(ax, float(p_arr.min()), float(z_arr.min()))
     if colorbar:
         cb = ax.figure.colorbar(filled, ax=ax)
         cb.set_label(_CBAR_LABEL)
@@ -141,8 +133,17 @@ def plot_fim_map(
     ax.xaxis.set_label_position("top")
     ax.set_xlabel("horizontal distance $p$ [m]")
     ax.set_ylabel("depth $z$ [m]")
-    ax.set_title(title, fontsize=10, pad=8)
+    ax.set_title(title, pad=6)
     return ax
+
+
+def _mark_usv(ax: Axes, p0: float, z0: float) -> None:
+    """The USV's triangle and label at the map's top-left corner."""
+    red = OKABE_ITO["vermillion"]
+    ax.plot([p0], [z0], marker="v", ms=6, color=red, clip_on=False, zorder=6)
+    ax.annotate("USV", (p0, z0), xytext=(5, -4), textcoords="offset points", color=red,
+                fontsize=7, ha="left", va="top", annotation_clip=False,
+                bbox={"fc": "white", "ec": "none", "alpha": 0.8, "pad": 0.6})  # fmt: skip
 
 
 _CBAR_LABEL = r"$\lg(\det J_m\;/\;\mathrm{m}^{-4})$"
@@ -157,7 +158,7 @@ def _label_contours(ax: Axes, lines: object, p: np.ndarray, z: np.ndarray, val: 
     """Label the integer levels whose line passes outside the corner next to the USV.
 
     Levels above the map's value at 12 % of both extents crowd into the corner; they are
-    drawn but not labelled (the zoom panels of Fig. 5 label them).
+    drawn but not labelled.
     """
     i = int(np.searchsorted(p, p.min() + 0.12 * np.ptp(p)))
     j = int(np.searchsorted(z, z.min() + 0.12 * np.ptp(z)))
@@ -167,65 +168,81 @@ def _label_contours(ax: Axes, lines: object, p: np.ndarray, z: np.ndarray, val: 
         ax.clabel(lines, levels=levels, fmt="%.0f", fontsize=7, inline=True)  # type: ignore[arg-type]
 
 
+@styled
 def plot_fim_maps(
     titles: Sequence[str],
     maps: Sequence[FimMap],
-    zooms: Sequence[FimMap] = (),
     *,
+    pairs: Sequence[tuple[int, int]] = ((0, 1), (2, 3)),
     levels: Sequence[float] | np.ndarray | None = None,
-    identical: dict[int, str] | None = None,
     title: str = "",
 ) -> Figure:
-    """Fig. 5 of [1]: one column per formation, the region on top and a zoom below.
+    """Fig. 5 of [1]: per row, two formations' maps and their difference.
 
-    One colour scale for every panel (``levels``, default :func:`fim_levels` of all maps) and
-    one shared colour bar. ``identical`` maps a panel index to a note drawn on that panel
-    (e.g. "identical to (c)").
+    Row ``r`` shows ``maps[i]``, ``maps[j]`` for ``(i, j) = pairs[r]`` on one colour scale
+    (``levels``, default :func:`fim_levels` of all maps) and the difference lg det J(j) -
+    lg det J(i) on a second scale (cividis, shared by the rows), where the two formations
+    differ; a difference that is zero everywhere (below 1e-12) is drawn as such and labelled.
     """
-    if len(titles) != len(maps) or (zooms and len(zooms) != len(maps)):
-        raise ValueError("titles, maps and zooms must have the same length")
-    lv = fim_levels([m.lg_det for m in [*maps, *zooms]]) if levels is None else levels
-    rows = 2 if zooms else 1
-    fig = new_figure(width=4.0 * len(maps) + 1.2, height=4.2 * rows + 0.6)
-    axes = np.atleast_2d(fig.subplots(rows, len(maps), squeeze=False))
-    for c, (name, mp) in enumerate(zip(titles, maps, strict=True)):
-        spread = f"  ($F$ = {mp.spread:.3g})"
-        plot_fim_map(
-            mp.horizontal_distance,
-            mp.depth,
-            mp.lg_det,
-            title=name + spread,
-            ax=axes[0, c],
-            levels=lv,
-            colorbar=False,
-        )
-        if zooms:
-            zm = zooms[c]
+    if len(titles) != len(maps):
+        raise ValueError("titles and maps must have the same length")
+    lv = fim_levels([m.lg_det for m in maps]) if levels is None else levels
+    diffs = [maps[j].lg_det - maps[i].lg_det for i, j in pairs]
+    span = max(float(np.nanmax(np.abs(d))) for d in diffs)
+    d_lv = MaxNLocator(8, symmetric=False).tick_values(
+        min(0.0, *(float(np.nanmin(d)) for d in diffs)),
+        max(0.0, *(float(np.nanmax(d)) for d in diffs)) if span > 1e-12 else 1e-3,
+    )
+    fig = new_figure(width=DOUBLE_COLUMN, height=2.35 * len(pairs) + 0.8)
+    axes = np.atleast_2d(fig.subplots(len(pairs), 3, squeeze=False))
+    d_fill = None
+    for r, ((i, j), d) in enumerate(zip(pairs, diffs, strict=True)):
+        for c, k in enumerate((i, j)):
+            mp = maps[k]
             plot_fim_map(
-                zm.horizontal_distance,
-                zm.depth,
-                zm.lg_det,
-                title=f"{name[:3]} zoom",
-                ax=axes[1, c],
-                levels=lv,
-                colorbar=False,
-            )
-        note = (identical or {}).get(c, "")
-        for note_ax in axes[:, c] if note else ():
-            note_ax.text(
-                0.97,
-                0.97,
-                note,
-                transform=note_ax.transAxes,
-                ha="right",
-                va="top",
-                fontsize=8,
-                bbox={"fc": "white", "ec": "C3", "alpha": 0.9},
-            )
+                mp.horizontal_distance, mp.depth, mp.lg_det, ax=axes[r, c],
+                title=f"{titles[k]} ($F$ = {mp.spread:.3g})", levels=lv, colorbar=False,
+            )  # fmt: skip
+        ax = axes[r, 2]
+        mp = maps[j]
+        P, Z = np.meshgrid(mp.horizontal_distance, mp.depth, indexing="ij")
+        peak = float(np.nanmax(np.abs(d)))
+        if peak > 1e-12:
+            d_fill = ax.contourf(P, Z, d, levels=d_lv, cmap="cividis", extend="both")
+            ax.contour(P, Z, d, levels=d_lv, colors="k", linewidths=0.4, linestyles="solid")
+        else:
+            flat = ax.contourf(P, Z, np.zeros_like(P), levels=d_lv, cmap="cividis")
+            d_fill = d_fill or flat
+        note = f"identical: max |Δ| = {peak:.2g}" if peak <= 1e-12 else f"max |Δ| = {peak:.3g}"
+        ax.text(0.97, 0.05, note, transform=ax.transAxes, ha="right", va="bottom", fontsize=7,
+                bbox={"fc": "white", "ec": "none", "alpha": 0.85, "pad": 1.0})  # fmt: skip
+        _mark_usv(ax, float(mp.horizontal_distance.min()), float(mp.depth.min()))
+        ax.set_xlim(float(P.min()), float(P.max()))
+        ax.set_ylim(float(Z.max()), float(Z.min()))
+        ax.xaxis.set_ticks_position("top")
+        ax.xaxis.set_label_position("top")
+        ax.set_xlabel("horizontal distance $p$ [m]")
+        ax.set_title(f"{titles[j][:3]} − {titles[i][:3]}", pad=6)
     for ax in axes[:, 1:].flat:
         ax.set_ylabel("")
+        ax.tick_params(labelleft=False)
+    for ax in axes[1:, :].flat:
+        ax.set_xlabel("")
     mappable = axes[0, 0].collections[0]
-    fig.colorbar(mappable, ax=axes.ravel().tolist(), label=_CBAR_LABEL, shrink=0.9, pad=0.01)
+    fig.colorbar(mappable, ax=axes[:, :2].ravel().tolist(), label=_CBAR_LABEL, shrink=0.8,
+                 pad=0.02, aspect=40, location="bottom")  # fmt: skip
+    if d_fill is not None:
+        cb = fig.colorbar(
+            d_fill,
+            ax=axes[:, 2].tolist(),
+            shrink=0.9,
+            pad=0.02,
+            aspect=20,
+            label=r"$\Delta\lg\det J_m$ (second − first)",
+            location="bottom",
+        )
+        cb.locator = MaxNLocator(3)
+        cb.update_ticks()
     if title:
         fig.suptitle(title)
     return fig
@@ -244,40 +261,40 @@ def default_formation_panels() -> list[tuple[str, np.ndarray]]:
 def _draw_formation(ax: Axes, azimuths: np.ndarray, title: str, note: str = "") -> None:
     phi = np.asarray(azimuths, dtype=float)
     ax.add_patch(Circle((0.0, 0.0), 1.0, fill=False, ls=":", color="0.6"))
-    ax.plot([0.0], [0.0], marker="s", ms=9, color="C3", zorder=5)
+    ax.plot([0.0], [0.0], marker="s", ms=6, color=OKABE_ITO["vermillion"], zorder=5)
     # the USV label goes into the widest gap between the bearings (never on a ray or an arc)
     srt = np.sort(np.mod(phi, 2 * math.pi))
     gaps = np.diff(np.append(srt, srt[0] + 2 * math.pi))
     mid = float(srt[int(np.argmax(gaps))] + 0.5 * gaps.max())
     ax.text(
-        0.27 * math.cos(mid),
-        0.27 * math.sin(mid),
+        0.24 * math.cos(mid),
+        0.24 * math.sin(mid),
         "USV",
-        color="C3",
+        color=OKABE_ITO["vermillion"],
         ha="center",
         va="center",
-        fontsize=9,
+        fontsize=7,
         zorder=6,
     )
     for k, a in enumerate(phi):
         x, y = math.cos(a), math.sin(a)
-        ax.plot([0.0, x], [0.0, y], color="0.4", lw=0.9)
-        ax.plot([x], [y], "o", ms=9, color="C0", zorder=5)
+        ax.plot([0.0, x], [0.0, y], color="0.4", lw=0.8, ls="-")
+        ax.plot([x], [y], "o", ms=6, color=OKABE_ITO["blue"], zorder=5)
         # the label beyond the marker, on the side away from the centre
         ha = "left" if x > 0.3 else "right" if x < -0.3 else "center"
         va = "bottom" if y > 0.3 else "top" if y < -0.3 else "center"
-        ax.text(1.13 * x, 1.13 * y, f"AUV{k + 1}", ha=ha, va=va, fontsize=8)
+        ax.text(1.13 * x, 1.13 * y, f"AUV{k + 1}", ha=ha, va=va, fontsize=7)
     _draw_gaps(ax, phi)
     F = float(formation.spread(phi))
     m = phi.size
-    ax.set_title(f"{title}\n$F$ = {F:.3g} (max $m^2/4$ = {m * m / 4:.3g})", fontsize=9)
+    ax.set_title(f"{title}\n$F$ = {F:.3g} (max $m^2/4$ = {m * m / 4:.3g})", fontsize=7)
     ax.set_aspect("equal")
     ax.set_xlim(-1.6, 1.6)
     ax.set_ylim(-1.6, 1.6)
     ax.set_xticks([])
     ax.set_yticks([])
     if note:
-        ax.text(0.0, -1.52, note, ha="center", va="bottom", fontsize=8, color="0.2")
+        ax.text(0.0, -1.52, note, ha="center", va="bottom", fontsize=7, color="0.2")
 
 
 def _draw_gaps(ax: Axes, phi: np.ndarray) -> None:
@@ -291,7 +308,7 @@ def _draw_gaps(ax: Axes, phi: np.ndarray) -> None:
     for i, (a0, a1) in enumerate(gaps):
         if a1 - a0 <= 1e-9:
             continue
-        r = 0.42 + 0.07 * (i % 2)
+        r = 0.55 + 0.07 * (i % 2)
         ax.add_patch(
             Arc(
                 (0.0, 0.0),
@@ -299,8 +316,8 @@ def _draw_gaps(ax: Axes, phi: np.ndarray) -> None:
                 2 * r,
                 theta1=math.degrees(a0),
                 theta2=math.degrees(a1),
-                color="C2",
-                lw=1.2,
+                color=OKABE_ITO["green"],
+                lw=1.0,
             )
         )
         mid = 0.5 * (a0 + a1)
@@ -310,11 +327,12 @@ def _draw_gaps(ax: Axes, phi: np.ndarray) -> None:
             f"{math.degrees(a1 - a0):.0f}°",
             ha="center",
             va="center",
-            fontsize=8,
-            color="C2",
+            fontsize=7,
+            color=OKABE_ITO["green"],
         )
 
 
+@styled
 def plot_formations(
     panels: Sequence[tuple[str, ArrayLike]] | None = None,
     *,
@@ -350,12 +368,10 @@ def plot_formations(
         raise ValueError("panels must contain at least one (title, azimuths) pair; got none")
     if notes is None:
         notes = [
-            "45° and 90° spacing both give $F$ = 4:\nthe optimum is not unique"
-            if np.size(phi) == 4
-            else ""
+            "45° or 90° spacing:\nboth $F$ = 4 (not unique)" if np.size(phi) == 4 else ""
             for _, phi in items
         ]
-    fig = new_figure(width=3.1 * len(items), height=4.15)
+    fig = new_figure(width=DOUBLE_COLUMN, height=2.45 if len(items) > 2 else 3.2)
     axes = np.atleast_1d(fig.subplots(1, len(items)))
     for ax, (name, phi), note in zip(axes, items, notes, strict=True):
         _draw_formation(ax, np.asarray(phi, dtype=float), name, note)
@@ -365,7 +381,7 @@ def plot_formations(
     if depth is not None:
         sub.append(f"depth $z$ = {depth:g} m")
     if title:
-        fig.suptitle(title, fontsize=11)
+        fig.suptitle(title)
     if sub:
-        fig.supxlabel(", ".join(sub) + " (circle radius = $p$, not to scale)", fontsize=9)
+        fig.supxlabel(", ".join(sub) + " (circle radius = $p$, not to scale)", fontsize=7)
     return fig

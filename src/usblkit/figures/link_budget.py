@@ -10,7 +10,7 @@ from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
 from usblkit import acoustics
-from usblkit.figures._common import new_figure
+from usblkit.figures._common import DOUBLE_COLUMN, MARKERS, OKABE_ITO, new_figure, styled
 
 __all__ = ["REALISTIC_OVERLAYS", "plot_link_budget"]
 
@@ -21,6 +21,7 @@ REALISTIC_OVERLAYS: tuple[dict[str, float], ...] = (
 )
 
 
+@styled
 def plot_link_budget(
     link: acoustics.LinkBudget,
     *,
@@ -48,7 +49,7 @@ def plot_link_budget(
         overlays = [
             o for o in REALISTIC_OVERLAYS if any(getattr(link, k) != v for k, v in o.items())
         ]
-    fig = new_figure(width=12.0, height=4.8)
+    fig = new_figure(width=DOUBLE_COLUMN, height=3.0)
     ax_em, ax_nl = fig.subplots(1, 2, width_ratios=[1.25, 1.0])
     _plot_echo_margins(ax_em, link, overlays, region)
     _plot_noise(ax_nl, link)
@@ -82,19 +83,21 @@ def _plot_echo_margins(
             label=f"region ≤ {region / 1e3:g} km",
         )
     tops = []
+    colours = list(OKABE_ITO.values())
+    styles = ("-", "--", "-.", ":")
     for i, (kw, rc) in enumerate(zip(curves, ranges, strict=True)):
         em = kw.echo_margin(distance)
         tops.append(float(em.max()))
-        color = f"C{i}"
+        color = colours[i % 7]
         ax.semilogx(
             distance,
             em,
             color=color,
-            lw=2 if i == 0 else 1.5,
-            ls="-" if i == 0 else "--",
+            lw=1.6 if i == 0 else 1.2,
+            ls=styles[i % len(styles)],
             label=_curve_label(kw),
         )
-        ax.plot([rc], [0.0], "o", color=color, zorder=5)
+        ax.plot([rc], [0.0], MARKERS[i % len(MARKERS)], color=color, ms=4.5, zorder=5)
         dist = f"{rc / 1000:.3g} km" if rc >= 1000 else f"{rc:.3g} m"
         text = f"$r_c$ = {dist} ({_curve_label(kw).split(', ')[1]})"  # r_c with its bandwidth
         # labels right of their marker, but left of it near the right edge
@@ -102,11 +105,11 @@ def _plot_echo_margins(
         ax.annotate(
             text,
             xy=(rc, 0.0),
-            xytext=(-4 if right else 4, 8 + 14 * i),
+            xytext=(-4 if right else 4, 6 + 10 * i),
             textcoords="offset points",
             ha="right" if right else "left",
             color=color,
-            fontsize=8,
+            fontsize=7,
         )
     ax.axhline(0.0, color="0.3", lw=0.8)
     top = max(tops)
@@ -116,11 +119,10 @@ def _plot_echo_margins(
     ax.set_ylabel("echo margin EM [dB]")
     ax.set_title(
         f"(a) Eq. (1), f = {link.frequency / 1e3:g} kHz, k = {link.spreading:g}; EM < 0: no fix",
-        fontsize=10,
         loc="left",
     )
-    ax.grid(True, which="both", alpha=0.3)
-    ax.legend(loc="upper right", fontsize=8)
+    ax.grid(True, which="major")
+    ax.legend(loc="upper right")
 
 
 def _plot_noise(ax_nl: Axes, link: acoustics.LinkBudget) -> None:
@@ -132,27 +134,32 @@ def _plot_noise(ax_nl: Axes, link: acoustics.LinkBudget) -> None:
         "waves": "wind waves $N_w$",
         "thermal": "thermal $N_{th}$",
     }
+    colours = [OKABE_ITO[c] for c in ("vermillion", "green", "orange", "purple")]
     for i, (key, label) in enumerate(labels.items()):
-        ax_nl.semilogx(f / 1e3, comps[key], lw=1.2, ls="--", color=f"C{i + 1}", label=label)
+        ax_nl.semilogx(
+            f / 1e3, comps[key], lw=1.0, ls=("--", "-.", ":", (0, (5, 1, 1, 1, 1, 1)))[i],
+            color=colours[i], label=label,
+        )  # fmt: skip
     total = acoustics.noise_spectrum_level(f, wind_speed=link.wind_speed, shipping=link.shipping)
-    ax_nl.semilogx(f / 1e3, total, color="k", lw=2, label="total NL, Eq. (8)")
+    ax_nl.semilogx(f / 1e3, total, color="k", lw=1.6, label="total NL, Eq. (8)")
     nl0 = link.noise_level()
-    ax_nl.plot([link.frequency / 1e3], [nl0], "o", color="C3")
+    ax_nl.plot([link.frequency / 1e3], [nl0], "o", color=OKABE_ITO["blue"], ms=4.5)
     ax_nl.annotate(
         f"NL = {nl0:.2f} dB re 1 µPa²/Hz",
         xy=(link.frequency / 1e3, nl0),
-        xytext=(-6, 12),
+        xytext=(-6, 8),
         textcoords="offset points",
         ha="right",
-        color="C3",
+        color=OKABE_ITO["blue"],
+        fontsize=7,
+        bbox={"fc": "white", "ec": "none", "alpha": 0.85, "pad": 0.5},
     )
     ax_nl.set_xlim(0.1, 100.0)
     ax_nl.set_ylim(float(total.min()) - 40.0, float(total.max()) + 10.0)
     ax_nl.set_xlabel("frequency [kHz]")
     ax_nl.set_ylabel("noise spectral level [dB re 1 µPa²/Hz]")
     ax_nl.set_title(
-        f"(b) Stojanovic noise, w = {link.wind_speed:g} m/s, s = {link.shipping:g}",
-        fontsize=10,
+        f"(b) Stojanovic noise, w = {link.wind_speed:g} m/s, s = {link.shipping:g}", loc="left"
     )
-    ax_nl.grid(True, which="both", alpha=0.3)
-    ax_nl.legend(fontsize=8, loc="upper right")
+    ax_nl.grid(True, which="major")
+    ax_nl.legend(loc="upper right")

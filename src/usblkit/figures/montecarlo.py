@@ -19,13 +19,14 @@ import numpy as np
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 
-from usblkit.figures._common import new_figure
+from usblkit.figures._common import DOUBLE_COLUMN, MARKERS, OKABE_ITO, new_figure, styled
 from usblkit.montecarlo import TrialResult, bound_covariance
 
 __all__ = ["plot_fig7"]
 
-# colour = m: tab10 blue, orange, green, red (distinct in colour and lightness)
-_COLORS = ("#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b")
+# one colour, marker and line style per m (Okabe-Ito; never colour alone)
+_COLORS = tuple(OKABE_ITO[c] for c in ("blue", "vermillion", "green", "orange", "purple", "sky"))
+_STYLES = ("-", "--", "-.", ":", "-", "--")
 
 _LABELS = {
     "shared-offset": "shared-offset ML vs $J_m^{-1}$",
@@ -58,6 +59,7 @@ def _curve(result: TrialResult, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return eps, -np.log10(det).mean(axis=-1)
 
 
+@styled
 def plot_fig7(
     results: Mapping[int, TrialResult],
     *,
@@ -87,34 +89,22 @@ def plot_fig7(
     first = next(iter(results.values()))
     pmax = distance_max or max(float(r.horizontal_distance.max()) for r in results.values())
     p = np.linspace(0.0, pmax, 301)
-    fig = new_figure(width=11.0, height=4.8)
+    fig = new_figure(width=DOUBLE_COLUMN, height=3.3)
     ax_e, ax_d = fig.subplots(1, 2)
     for i, (_m, res) in enumerate(sorted(results.items())):
-        color = _COLORS[i % len(_COLORS)]
+        color, ls, mk = _COLORS[i % 6], _STYLES[i % 6], MARKERS[i % len(MARKERS)]
         eps, lgdet = _curve(res, p)
         x = res.horizontal_distance
-        ax_e.plot(p, eps, color=color, lw=1.6)
-        ax_e.errorbar(
-            x,
-            res.point_error,
-            yerr=2 * res.point_error_std_error,
-            fmt="o",
-            ms=4.5,
-            mfc="white",
-            color=color,
-            capsize=2.5,
-        )
-        ax_d.plot(p, lgdet, color=color, lw=1.6)
+        ax_e.plot(p, eps, color=color, lw=1.1, ls=ls)
+        ax_e.errorbar(x, res.point_error, yerr=2 * res.point_error_std_error, fmt=mk, ms=3.5,
+                      mfc="white", mew=0.9, color=color, capsize=1.8, elinewidth=0.8)  # fmt: skip
+        ax_d.plot(p, lgdet, color=color, lw=1.1, ls=ls)
         ax_d.errorbar(
             x,
             res.log10_det_information.mean(axis=-1),
             yerr=2 * res.log10_det_information_std_error.mean(axis=-1),
-            fmt="o",
-            ms=4.5,
-            mfc="white",
-            color=color,
-            capsize=2.5,
-        )
+            fmt=mk, ms=3.5, mfc="white", mew=0.9, color=color, capsize=1.8, elinewidth=0.8,
+        )  # fmt: skip
     ax_e.set_yscale("log")
     ax_e.set_xlabel("horizontal distance $p$ [m]")
     ax_e.set_ylabel(r"point error $\varepsilon_p$ [m]")
@@ -122,26 +112,24 @@ def plot_fig7(
     ax_d.set_xlabel("horizontal distance $p$ [m]")
     ax_d.set_ylabel(r"$\lg(\det J\;/\;\mathrm{m}^{-4})$")
     ax_d.set_title(r"(b) Fisher information $\lg\det J_m$", loc="left")
-    colours = [
-        Line2D([], [], color=_COLORS[i % len(_COLORS)], lw=3, label=f"$m$ = {m}")
+    handles = [
+        Line2D([], [], color=_COLORS[i % 6], ls=_STYLES[i % 6], marker=MARKERS[i % len(MARKERS)],
+               mfc="white", ms=3.5, lw=1.1, label=f"$m$ = {m}")
         for i, m in enumerate(sorted(results))
-    ]
-    styles = [
-        Line2D([], [], color="0.2", lw=1.6, label="bound"),
-        Line2D([], [], color="0.2", marker="o", mfc="white", ls="none", label="Monte Carlo ±2 SE"),
-    ]
+    ]  # fmt: skip
     for ax in (ax_e, ax_d):
         ax.set_xlim(-0.02 * pmax, 1.02 * pmax)
-        ax.grid(True, which="both", alpha=0.3)
-    ax_e.legend(handles=colours + styles, fontsize=8, ncols=2, loc="upper left")
+        ax.grid(True, which="major")
+    ax_e.legend(handles=handles, ncols=2, loc="upper left",
+                title="line: bound; markers: Monte Carlo ±2 SE")  # fmt: skip
     ax_d.text(
         0.98,
         0.97,
-        "points: $-\\lg\\det$ of the sample covariance",
+        "markers: $-\\lg\\det$ of the sample covariance",
         transform=ax_d.transAxes,
         ha="right",
         va="top",
-        fontsize=8,
+        fontsize=7,
         color="0.3",
     )
     if title is None:
@@ -154,5 +142,5 @@ def plot_fig7(
             title += (
                 "\nthe paper's Fig. 7(a) is the $m$ = 2 pair of curves, its 7(b) the $m$ = 3 pair"
             )
-    fig.suptitle(title, fontsize=10)
+    fig.suptitle(title)
     return fig
