@@ -147,7 +147,7 @@ def _budget_numbers(
         "array_depth_m": budget.array_depth,
         "reference_slant_range_m": slant_range,
         "reference_elevation_deg": math.degrees(elevation),
-        **{f"{name} [m]": round(v, 4) for name, v in value.items()},
+        **{f"{name} [m]": v for name, v in value.items()},
         "largest_random_source": max(
             (n for n in value if n not in ("refraction ignored", "total (ray-traced fix)")),
             key=value.__getitem__,
@@ -402,13 +402,18 @@ def _budget_text(name: str, n: Mapping[str, Any], phase_noise: float) -> tuple[s
 
 
 def calibration_pattern_table(bounds: list[PatternBound]) -> dict[str, dict[str, float | None]]:
-    """CRLB 1σ per pattern and parameter, display units (m, deg, ppm); None = unobservable."""
+    """CRLB 1σ per pattern and parameter, display units (m, deg, ppm); None = unobservable.
+
+    A rank-deficient pattern still bounds the parameters outside its unobservable
+    combinations (:attr:`usblkit.calibration.PatternBound.bounds`).
+    """
     factor = {"rad": 180.0 / math.pi, "1": 1e6}
+    units = dict(zip(PARAMETER_NAMES, PARAMETER_UNITS, strict=True))
     out: dict[str, dict[str, float | None]] = {}
     for b in bounds:
         row: dict[str, float | None] = {}
         for name, s in zip(b.names, b.sigma, strict=True):
-            unit = dict(zip(PARAMETER_NAMES, PARAMETER_UNITS, strict=True))[name]
+            unit = units[name]
             shown = {"rad": "deg", "1": "ppm"}.get(unit, unit)
             row[f"{name} [{shown}]"] = (
                 float(s * factor.get(unit, 1.0)) if math.isfinite(s) else None
@@ -421,14 +426,120 @@ def _v(x: float | None) -> str:
     return "unobservable" if x is None else f"{x:.3g}"
 
 
-def _pattern_table(table: dict[str, dict[str, float | None]]) -> Table:
-    """The CRLB 1σ of every parameter per pattern, formatted (3 significant figures)."""
+def _pattern_table(
+    table: dict[str, dict[str, float | None]], unseen: Mapping[str, Mapping[str, str]]
+) -> Table:
+    """The CRLB 1σ of every parameter per pattern, formatted (3 significant figures); a
+    parameter the pattern cannot observe names its combination."""
     params = tuple(next(iter(table.values())))
+    names = [k.split(" [")[0] for k in params]
     return Table(
-        caption="CRLB 1σ per parameter and pattern, for the same ship time",
-        header=("pattern", *params),
-        rows=tuple((name, *(_v(row[k]) for k in params)) for name, row in table.items()),
+        caption=(
+            "CRLB 1σ per parameter and pattern, for the same ship time; 'unobservable' names "
+            "the combination of parameters the pattern's Fisher information cannot see (its "
+            "null space)"
+        ),
+        header=("pattern", *(k.replace("sound_speed_scale", "sound-speed scale") for k in params)),
+        rows=tuple(
+            (
+                pattern,
+                *(
+                    f"unobservable ({unseen[pattern][n]})" if row[k] is None else f"{row[k]:.3g}"
+                    for n, k in zip(names, params, strict=True)
+                ),
+            )
+            for pattern, row in table.items()
+        ),
     )
+
+
+#: The calibration stage's patterns, in the order shown.
+CALIBRATION_PATTERNS = (
+    "circle-both-ways", "circle-one-way", "box-both-ways", "cross", "star", "line-one-way",
+)  # fmt: skip
+
+
+def _calibration_numbers(
+    bounds: list[PatternBound], motion: VesselMotion, noise: CalibrationNoise, **given: float
+) -> dict[str, Any]:
+    """The stage's numbers: bounds, ranks, unseen combinations, and the run's settings."""
+    table = calibration_pattern_table(bounds)
+    return {
+        **given,
+        "ship_time_h": given["ship_time_s"] / 3600.0,
+        "n_patterns": len(bounds),
+        "pings": {b.pattern: b.n_pings for b in bounds},
+        "crlb_sigma": table,
+        "rank": {b.pattern: b.observability.rank for b in bounds},
+        "n_unknowns": len(bounds[0].names),
+        "unobservable": {b.pattern: list(b.bounds.combinations) for b in bounds},
+        "condition": {b.pattern: b.observability.condition for b in bounds},
+        "motion": {
+            "speed_m_s": motion.speed,
+            "ping_interval_s": motion.ping_interval,
+            "roll_amplitude_deg": math.degrees(motion.roll_amplitude),
+            "pitch_amplitude_deg": math.degrees(motion.pitch_amplitude),
+        },  # fmt: skip
+        "noise": {
+            "phase_rad": noise.phase,
+            "travel_time_us": noise.travel_time * 1e6,
+            "roll_pitch_deg": math.degrees(noise.roll_pitch),
+            "heading_deg": math.degrees(noise.heading),
+            "gnss_horizontal_cm": noise.gnss_horizontal * 100.0,
+            "gnss_vertical_cm": noise.gnss_vertical * 100.0,
+        },  # fmt: skip
+    }
+
+
+def _calibration_caption(n: Mapping[str, Any]) -> str:
+    mo, no = n["motion"], n["noise"]
+    return (
+        "Cramér-Rao bound (1σ) of each calibration parameter (transponder east, north, depth; "
+        "misalignment roll, pitch, yaw; sound-speed scale) for "
+        f"{n['n_patterns']} patterns sailed for the same ship time "
+        f"({fmt(n['ship_time_h'], 2)} h) by a USV (Dubins turns, "
+        f"{fmt(mo['speed_m_s'])} m/s, a ping every {fmt(mo['ping_interval_s'])} s, "
+        f"{fmt(mo['roll_amplitude_deg'])}°/{fmt(mo['pitch_amplitude_deg'])}° roll/pitch wave "
+        f"motion), transponder at {fmt(n['depth_m'])} m, R = {fmt(n['radius_m'])} m, ray-traced "
+        f"in the Munk profile with the at-sea measurement model; noise: phase "
+        f"{fmt(no['phase_rad'])} rad (the paper's σ), travel time {fmt(no['travel_time_us'])} µs, "
+        f"roll/pitch {fmt(no['roll_pitch_deg'])}°, heading {fmt(no['heading_deg'])}°, GNSS "
+        f"{fmt(no['gnss_horizontal_cm'])} cm horizontal and {fmt(no['gnss_vertical_cm'])} cm "
+        "vertical. A parameter a pattern cannot observe is marked with its combination; the "
+        "pattern still bounds the others."
+    )
+
+
+def _calibration_finding(n: Mapping[str, Any]) -> tuple[str, str]:
+    """(finding, headline) of the calibration stage, from its numbers."""
+    t = n["crlb_sigma"]
+    circ, box, star, line = (t[k] for k in ("circle-both-ways", "box-both-ways", "star",
+                                            "line-one-way"))  # fmt: skip
+    one = t["circle-one-way"]
+    combos = "; ".join(n["unobservable"]["circle-one-way"]) or "nothing"
+    seen = ", ".join(
+        f"{k.split(' [')[0]} {v:.3g} {k.split('[')[1][:-1]}"
+        for k, v in one.items()
+        if v is not None
+    )
+    finding = (
+        f"The circle sailed both ways gives the misalignment to {_v(circ['roll [deg]'])}/"
+        f"{_v(circ['pitch [deg]'])}/{_v(circ['yaw [deg]'])}° (roll/pitch/yaw) but depth only to "
+        f"{_v(circ['depth [m]'])} m: it sees the transponder at one elevation, so depth and "
+        f"sound-speed scale are told apart only weakly; the box (corners at other ranges) gives "
+        f"{_v(box['depth [m]'])} m and the star through the transponder {_v(star['depth [m]'])} m. "
+        f"Sailed one way the circle's Fisher information has rank "
+        f"{n['rank']['circle-one-way']} of {n['n_unknowns']}: its null space is {combos} (the "
+        "transponder stays on one side of the array, where a roll tilt, the depth and the scale "
+        f"all move only the elevation and the time); it still bounds {seen}. A straight line "
+        f"hardly separates roll from the across-track position (north to {_v(line['north [m]'])} "
+        "m): to first order a roll tilt moves the bearing as an across-track offset does."
+    )
+    headline = (
+        f"circle both ways: misalignment to {_v(circ['yaw [deg]'])}° (yaw), depth "
+        f"{_v(circ['depth [m]'])} m; one way: {combos} unobservable"
+    )
+    return finding, headline
 
 
 def stage_calibration_patterns(ctx: Context) -> StageResult:
@@ -442,66 +553,52 @@ def stage_calibration_patterns(ctx: Context) -> StageResult:
     if ctx.quick:  # a 50 m table of the same profile (the ray tracer loops over layers)
         keep &= np.isclose(np.mod(munk.depth, 50.0), 0.0)
     water = SoundSpeedProfile(depth=munk.depth[keep], speed=munk.speed[keep], name="munk")
+    noise = CalibrationNoise(phase=sc.usbl.phase_noise)
     setup = RunSetup(
         frequency=sc.sonar.frequency, spacing=sc.usbl.spacing, profile=water,
-        lever_arm=(0.0, 0.0, -3.0), noise=CalibrationNoise(phase=sc.usbl.phase_noise),
-        transponder_depth=depth,
+        lever_arm=(0.0, 0.0, -3.0), noise=noise, transponder_depth=depth,
     )  # fmt: skip
     motion = VesselMotion(ping_interval=16.0 if ctx.quick else 2.0)
     truth = CalibrationState((0.0, 0.0, depth))
     unknowns = Unknowns(depth=True, sound_speed=True)
-    ship_time = pattern_track("circle", radius=radius).length / motion.speed
+    ship_time = pattern_track("circle-both-ways", radius=radius).length / motion.speed
     bounds = compare_patterns(
-        ("circle", "circle-ccw", "box", "cross", "star", "line"), radius=radius, truth=truth,
-        setup=setup, unknowns=unknowns, ship_time=ship_time, motion=motion,
+        CALIBRATION_PATTERNS, radius=radius, truth=truth, setup=setup, unknowns=unknowns,
+        ship_time=ship_time, motion=motion,
     )  # fmt: skip
+    numbers = _calibration_numbers(
+        bounds, motion, noise, ship_time_s=ship_time, depth_m=depth, radius_m=radius
+    )
     fig = plot_pattern_comparison(
         bounds,
-        title=f"Calibration patterns, CRLB 1σ for the same ship time ({ship_time / 3600:.1f} h); "
-        f"transponder at {depth:g} m, R = {radius:g} m, Munk profile",
+        title=f"Calibration patterns, CRLB 1σ for the same ship time ({ship_time / 3600:.1f} h)"
+        f"\ntransponder at {depth:g} m, R = {radius:g} m, Munk profile",
     )
     files = save_stage_figure(ctx, fig, "beyond_calibration_patterns")
-    table = calibration_pattern_table(bounds)
-    circ, box, star, line = (table[k] for k in ("circle", "box", "star", "line"))
-    ccw = next(b for b in bounds if b.pattern == "circle-ccw").observability
-    numbers: dict[str, Any] = {
-        "ship_time_s": ship_time,
-        "depth_m": depth,
-        "radius_m": radius,
-        "pings": {b.pattern: b.n_pings for b in bounds},
-        "crlb_sigma": table,
-        "condition": {b.pattern: b.observability.condition for b in bounds},
+    unseen = {
+        b.pattern: {
+            n: words
+            for group, words in zip(
+                b.observability.unobservable, b.bounds.combinations, strict=True
+            )
+            for n in group
+        }  # fmt: skip
+        for b in bounds
     }
+    finding, headline = _calibration_finding(numbers)
     entry = FigureEntry(
         key="calibration-patterns",
         title="Beyond the paper: which calibration pattern calibrates what",
-        caption=(
-            "Cramér-Rao bound (1σ) of each calibration parameter (transponder east, north, "
-            "depth; misalignment roll, pitch, yaw; sound-speed scale) for six patterns sailed "
-            "for the same ship time by a USV (Dubins turns, 2 m/s, a ping every "
-            f"{motion.ping_interval:g} s, 2°/1° roll/pitch wave motion), ray-traced in the Munk "
-            "profile with the at-sea measurement model, phase σ of the paper, 20 µs travel "
-            "time, 0.02°/0.05° attitude and 2-4 cm GNSS noise."
-        ),
+        caption=_calibration_caption(numbers),
         files=files,
         numbers=numbers,
         verdict="new",
+        headline=headline,
         section="Beyond the paper",
-        tables=(_pattern_table(table),),
+        tables=(_pattern_table(numbers["crlb_sigma"], unseen),),
         paper_claim="Not in the paper (no installation errors).",
-        finding=(
-            f"The circle sailed both ways gives the misalignment to "
-            f"{_v(circ['roll [deg]'])}/{_v(circ['pitch [deg]'])}/{_v(circ['yaw [deg]'])}° "
-            f"(roll/pitch/yaw) but depth only to {_v(circ['depth [m]'])} m: it sees the "
-            "transponder at one elevation, so depth and sound-speed scale are told apart only "
-            f"weakly; the box (corners at other ranges) gives {_v(box['depth [m]'])} m and the "
-            f"star through the transponder {_v(star['depth [m]'])} m. Sailed in one direction "
-            f"the circle cannot observe {'; '.join(' + '.join(g) for g in ccw.unobservable)} "
-            f"(rank {ccw.rank} of {len(ccw.names)}): the transponder stays on one side of the "
-            "array. A straight line hardly separates roll from the across-track position "
-            f"(north to {_v(line['north [m]'])} m): to first order a roll tilt moves the "
-            "bearing as an across-track offset does."
-        ),
+        finding=finding,
+        results_key="calibration_patterns",
     )
     return StageResult((entry,), {"calibration_patterns": numbers})
 
@@ -605,6 +702,21 @@ class GuidanceStudy:
                     continue
                 r, se = paired_ratio(self.sweep.select(g, f)[metric], base)
                 out[f"{g}/{f}"] = [1.0 - r, se]
+        return out
+
+    def rms_over_pcrlb(self) -> dict[str, list[float]]:
+        """Per policy pair, [R, SE]: R the RMS error over the missions over the PCRLB's, the
+        root of mean(``error_rms_m``²) / mean(``pcrlb_rms_m``²) (the same statistic:
+        E|e|² >= trace PCRLB, so R >= 1 but for chance), SE by the delta method
+        (:func:`usblkit.sweep.missions.paired_ratio` of the squares, halved over R)."""
+        spec = self.sweep.spec
+        out = {}
+        for g in spec.guidances:
+            for f in spec.formation_policies:
+                c = self.sweep.select(g, f)
+                r2, se2 = paired_ratio(c["error_rms_m"] ** 2, c["pcrlb_rms_m"] ** 2)
+                r = math.sqrt(r2)
+                out[f"{g}/{f}"] = [r, se2 / (2.0 * r)]
         return out
 
     def comparisons(self) -> list[tuple[str, str]]:
@@ -770,43 +882,61 @@ def _mean_se(v: list[float], n_missions: int, *, scale: float = 1.0, digits: int
     return f"{v[0] * scale:.{digits}f} ± {v[1] * scale:.{digits}f}"
 
 
+def _margin_text(m: list[float] | None, n: int) -> str:
+    """The time-mean error against tour/fixed in words: "x % ± se lower/higher" when it is at
+    least 2 SE from zero, else "no significant difference (x % ± se)"; "—" for the baseline."""
+    if m is None:
+        return "—"
+    x, se = 100.0 * m[0], 100.0 * m[1]
+    if n < 2:
+        return (
+            f"{x:.1f} % lower (one mission: no SE)"
+            if x >= 0
+            else f"{-x:.1f} % higher (one mission: no SE)"
+        )
+    if abs(x) < 2.0 * se:
+        return f"no significant difference ({x:+.1f} % ± {se:.1f} %)"
+    return f"{x:.1f} % ± {se:.1f} % lower" if x > 0 else f"{-x:.1f} % ± {se:.1f} % higher"
+
+
 def guidance_table(study: GuidanceStudy) -> str:
-    """The Markdown table of mean ± SE per policy (docs/guidance.md); one mission: means only."""
+    """The Markdown table of mean ± SE per policy (docs/guidance.md); one mission: means only.
+
+    The RMS error and the PCRLB are the same statistic (an RMS over time and AUVs), so the
+    error cannot fall below the bound; the time-mean error is a mean (lower than its RMS).
+    """
     stats = study.stats()
     margin = study.margin()
     n = study.sweep.spec.n_missions
     head = (
-        "| guidance / formation | time-mean error [m] | p95 error [m] | PCRLB [m] | fix rate | "
-        "longest gap [s] | USV distance [km] | error vs tour/fixed |\n"
-        "|---|---|---|---|---|---|---|---|\n"
+        "| guidance / formation | time-mean error [m] | RMS error [m] | PCRLB (RMS) [m] | "
+        "p95 error [m] | fix rate | longest gap [s] | USV distance [km] | "
+        "time-mean error vs tour/fixed |\n"
+        "|---|---|---|---|---|---|---|---|---|\n"
     )
     rows = []
     for key, s in stats.items():
-        m = margin.get(key)
-        pm = f" ± {100 * m[1]:.1f} %" if m is not None and n > 1 else ""
-        vs = "—" if m is None else f"{100 * m[0]:.1f} %{pm} lower"
-        if m is not None and m[0] < 0:
-            vs = f"{-100 * m[0]:.1f} %{pm} higher"
         rows.append(
-            f"| {key} | {_mean_se(s['error_mean_m'], n)} | {_mean_se(s['error_p95_m'], n)} "
-            f"| {_mean_se(s['pcrlb_mean_m'], n)} | {_mean_se(s['fix_rate'], n)} "
-            f"| {_mean_se(s['longest_gap_s'], n, digits=0)} "
-            f"| {_mean_se(s['usv_distance_m'], n, scale=1e-3, digits=2)} | {vs} |"
+            f"| {key} | {_mean_se(s['error_mean_m'], n)} | {_mean_se(s['error_rms_m'], n)} "
+            f"| {_mean_se(s['pcrlb_rms_m'], n)} | {_mean_se(s['error_p95_m'], n)} "
+            f"| {_mean_se(s['fix_rate'], n)} | {_mean_se(s['longest_gap_s'], n, digits=0)} "
+            f"| {_mean_se(s['usv_distance_m'], n, scale=1e-3, digits=2)} "
+            f"| {_margin_text(margin.get(key), n)} |"
         )
     note = "" if n > 1 else "\n(one mission per policy: no standard errors)\n"
     return head + "\n".join(rows) + "\n" + note
 
 
 def _verdict_text(p: Mapping[str, Any]) -> str:
-    """A paired comparison of the time-mean error in words: gain/loss at ≥ 2 SE, else the
-    smallest difference this run could resolve."""
+    """A paired comparison of the time-mean error in words: a gain or a loss only at ≥ 2 SE,
+    else "no significant difference (d ± se)" with the smallest difference the run resolves."""
     if p["n_missions"] < 2:
         return "one mission: no standard error"
     d, se = p["mean_difference"], p["se_difference"]
     if p["verdict"] == "not resolved":
         return (
-            f"not resolved ({d:+.3f} ± {se:.3f} m; resolves ≥ {p['mdd']:.3f} m, "
-            f"{100 * p['mdd_fraction']:.1f} %)"
+            f"no significant difference ({d:+.3f} ± {se:.3f} m; this run resolves "
+            f"≥ {p['mdd']:.3f} m, {100 * p['mdd_fraction']:.1f} %)"
         )
     word = "gain" if p["verdict"] == "lower" else "loss"
     return f"{word}: {d:+.3f} ± {se:.3f} m (≥ {p['threshold_se']:g} SE)"
@@ -818,35 +948,37 @@ def _guidance_report_table(
     """The report's table of mean ± SE per policy pair (the rows of :func:`guidance_table`)
     with the paired difference of the time-mean error to tour/fixed and its verdict."""
     stats, margin = study.stats(), study.margin()
+    ratio = study.rms_over_pcrlb()
     n = study.sweep.spec.n_missions
     rows = []
     for key, s in stats.items():
-        m = margin.get(key)
         p = power.get(f"{key} - tour/fixed")
         rows.append(
             (
                 key,
                 _mean_se(s["error_mean_m"], n),
-                _mean_se(s["error_p95_m"], n),
-                _mean_se(s["pcrlb_mean_m"], n),
+                _mean_se(s["error_rms_m"], n),
+                _mean_se(s["pcrlb_rms_m"], n),
+                _mean_se(ratio[key], n),
                 _mean_se(s["fix_rate"], n),
                 _mean_se(s["longest_gap_s"], n, digits=0),
-                "—"
-                if m is None
-                else f"{100 * m[0]:.1f} %" + (f" ± {100 * m[1]:.1f} %" if n > 1 else ""),
+                _margin_text(margin.get(key), n),
                 "—" if p is None else _verdict_text(p["error_mean_m"]),
             )
         )
     return Table(
         caption=(
-            f"Mean ± standard error over {n_missions} paired missions per policy pair; the "
-            "last column is the paired difference of the time-mean error to tour/fixed, a "
-            "gain or loss only at ≥ 2 SE"
+            f"Mean ± standard error over {n_missions} paired missions per policy pair. The RMS "
+            "error and the PCRLB are the same statistic (RMS over time and AUVs): their ratio "
+            "(RMS over the missions of each, ± SE) is 1 for an efficient estimator and not "
+            "below; the time-mean error is a mean and lower than its RMS. The last two columns "
+            "compare the "
+            "time-mean error with tour/fixed: a gain or loss only at ≥ 2 SE"
         ),
         header=(
-            "guidance / formation", "time-mean error [m]", "p95 error [m]", "PCRLB [m]",
-            "fix rate", "longest gap [s]", "error lower than tour/fixed",
-            "paired difference vs tour/fixed",
+            "guidance / formation", "time-mean error [m]", "RMS error [m]", "PCRLB (RMS) [m]",
+            "RMS error / PCRLB", "fix rate", "longest gap [s]",
+            "time-mean error vs tour/fixed", "paired difference vs tour/fixed",
         ),
         rows=tuple(rows),
     )  # fmt: skip
@@ -859,7 +991,10 @@ def _power_finding(n: int, power: Mapping[str, Any]) -> str:
     for name, p in power.items():
         q = p["error_mean_m"]
         if q["verdict"] == "not resolved":
-            unres.append(f"{name} (resolves ≥ {q['mdd']:.3f} m, {100 * q['mdd_fraction']:.1f} %)")
+            unres.append(
+                f"{name} ({q['mean_difference']:+.3f} ± {q['se_difference']:.3f} m; resolves "
+                f"≥ {q['mdd']:.3f} m, {100 * q['mdd_fraction']:.1f} %)"
+            )
         else:
             word = "lower" if q["verdict"] == "lower" else "higher"
             res.append(f"{name} {q['mean_difference']:+.3f} ± {q['se_difference']:.3f} m ({word})")
@@ -868,7 +1003,7 @@ def _power_finding(n: int, power: Mapping[str, Any]) -> str:
     alarm = _false_alarm(n)
     return (
         f"With {n} paired missions, resolved at ≥ 2 SE of the paired differences: "
-        f"{'; '.join(res) or 'none'}. Not resolved: {'; '.join(unres) or 'none'}. "
+        f"{'; '.join(res) or 'none'}. No significant difference: {'; '.join(unres) or 'none'}. "
         f"At n = {n} the 2 SE rule calls a zero difference a gain or loss with probability "
         f"{alarm:.2f} (Student t, {n - 1} degrees of freedom)."
     )
@@ -925,44 +1060,77 @@ def _guidance_entry(
     fig = plot_guidance(study.sweep, study.tracks)
     files = save_stage_figure(ctx, fig, f"guidance_{name}")
     stats, margin, power = study.stats(), study.margin(), study.power()
+    ratio = study.rms_over_pcrlb()
     numbers = {
         "n_missions": n_missions,
         "mode": mode,
         "stats": stats,
         "margin_vs_tour": margin,
         "power": power,
+        "rms_error_over_pcrlb": ratio,
+        "threshold_se": 2.0,
+        "full_missions": STUDY_MISSIONS["full"],
     }
-    info = margin.get("info/fixed", [float("nan"), float("nan")])
+    info = margin.get("info/fixed")
     p_info = power.get("info/fixed - tour/fixed", {}).get("error_mean_m")
     said = "" if p_info is None else f" ({_verdict_text(p_info)})"
-    more = "" if mode == "full" else " `reproduce --full` runs 20 missions per policy pair."
+    more = (
+        ""
+        if mode == "full"
+        else f" `reproduce --full` runs {STUDY_MISSIONS['full']} missions per policy pair."
+    )
+    lo, hi = min(r for r, _ in ratio.values()), max(r for r, _ in ratio.values())
+    below = [k for k, (r, se) in ratio.items() if n_missions > 1 and r + 2.0 * se < 1.0]
+    bound = (
+        f"The RMS error over time and AUVs is {lo:.3f}–{hi:.3f} times the PCRLB (the RMS of its "
+        "√trace, the same statistic) across the policy pairs: "
+        + (
+            "none is below the bound by 2 SE or more."
+            if not below
+            else f"below it by 2 SE or more for {', '.join(below)} (an error below a lower bound: "
+            "check the bound's assumptions)."
+        )
+    )
+    if info is None:
+        compare = "No info/fixed pair in this run."
+        headline = f"'{name}': {n_missions} missions per policy pair"
+    else:
+        compare = (
+            "info/fixed against tour/fixed, time-mean error: "
+            f"{_margin_text(info, n_missions)}{said}."
+        )
+        headline = (
+            f"'{name}': info vs tour guidance, time-mean error: {_margin_text(info, n_missions)}"
+        )
     entry = FigureEntry(
         key=f"guidance_{name}",
         title=f"Beyond the paper: USV guidance on '{name}'",
         caption=(
-            f"Position error vs time (mean over {n_missions} missions ± 2 SE) for the "
-            "USV guidance policies tour (the paper's repeated tours), station (the "
-            "summed-FIM optimum carried with the formation) and info (receding-horizon "
-            "expected information), and one mission's tracks per policy."
+            f"Per USV guidance policy (columns): tour (a closed Dubins tour past every AUV, "
+            "re-planned and sailed again as the formation moves; the paper's USV passes each "
+            "AUV once), station (the summed-FIM optimum carried with the formation) and info "
+            "(receding-horizon expected information). Top: the RMS position error over "
+            f"{n_missions} missions and the AUVs against time ± its standard error, per "
+            "formation policy, and the PCRLB (RMS of √trace, dotted). Bottom: one mission's "
+            "tracks relative to the formation's centre, thinned."
         ),
         files=files,
         numbers={"margin_info_vs_tour": info, "n_missions": n_missions, "mode": mode},
         paper_claim="The USV follows a tour passing every AUV at its optimal distance.",
-        finding=(
-            f"info's time-mean error is {100 * info[0]:.1f} % ± {100 * info[1]:.1f} % "
-            f"lower than tour's (paired missions; negative: higher){said}. "
-            f"{_power_finding(n_missions, power)}{more}"
-        ),
+        finding=f"{compare} {bound} {_power_finding(n_missions, power)}{more}",
         verdict="new",
-        headline=(
-            f"'{name}': info guidance {100 * info[0]:.1f} % ± {100 * info[1]:.1f} % "
-            f"lower time-mean error than the tour{said}"
-        ),
+        headline=headline,
         quantities=tuple(
-            Quantity(f"time-mean error, {key}", s["error_mean_m"][0], "m", "measured")
+            q
             for key, s in stats.items()
+            for q in (
+                Quantity(f"time-mean error, {key}", s["error_mean_m"][0], "m", "measured"),
+                Quantity(f"RMS error, {key}", s["error_rms_m"][0], "m", "measured"),
+                Quantity(f"PCRLB (RMS), {key}", s["pcrlb_rms_m"][0], "m", "bound"),
+            )
         ),
         tables=(_guidance_report_table(study, n_missions, power),),
         section="Beyond the paper",
+        results_key=f"guidance.{name}",
     )
     return entry, numbers

@@ -259,11 +259,13 @@ class Claim:
 
 @dataclass(frozen=True)
 class Note:
-    """A paragraph at the top of the report (``callout`` draws it as a highlighted box)."""
+    """A paragraph at the top of the report (``callout`` draws it as a highlighted box);
+    ``results_key`` is the dotted path of its numbers in ``results.json``, as a figure's."""
 
     title: str
     text: str
     callout: bool = False
+    results_key: str = ""
 
 
 @dataclass(frozen=True)
@@ -566,8 +568,10 @@ def write_html(report: Report, folder: Path, name: str = "report.html") -> Path:
     ]
     for note in report.notes:
         cls = "callout" if note.callout else "note"
+        traced = f' data-results="{esc(note.results_key)}"' if note.results_key else ""
         parts.append(
-            f'<div class="{cls}"><b>{inline_html(note.title)}.</b> {inline_html(note.text)}</div>'
+            f'<div class="{cls}"{traced}><b>{inline_html(note.title)}.</b> '
+            f"{inline_html(note.text)}</div>"
         )
     parts.append("<h2>Contents</h2><ol>")
     for i, (sec, figs) in enumerate(sections):

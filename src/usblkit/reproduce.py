@@ -297,6 +297,7 @@ def stage_link_budget(ctx: Context) -> StageResult:
     finding, headline = _link_budget_text(n)
     entry = FigureEntry(
         key="link-budget",
+        results_key="link_budget",
         title="Link budget (Eqs. 1-9)",
         caption=(
             "(a) Echo margin EM of the active sonar equation (Eq. 1) against one-way range $l$ "
@@ -428,6 +429,7 @@ def stage_fig3(ctx: Context) -> StageResult:
     f45, f90 = n["m4_spread_45_and_90_deg_spacing"]
     entry = FigureEntry(
         key="fig3",
+        results_key="formations",
         title="Fig. 3: optimal formations",
         caption=(
             r"Bearings of the AUVs seen from the USV that maximise $\det J_m$ when all AUVs share "
@@ -511,6 +513,7 @@ def _fig5_numbers(maps: Sequence[Any], n: int, levels: np.ndarray) -> dict[str, 
         "spread_F": [m.spread for m in maps],
         "lg_det_at_p0_z800": [float(np.interp(800.0, m.depth, m.lg_det[0])) for m in maps],
         "lg_det_at_p3000_z1000": [float(m.lg_det[-1, -1]) for m in maps],
+        "alpha_deg": [deg for _, _, deg in _FIG5_PANELS],
         # where the two lg det J_m values above are read: (p, z) [m]
         "lg_det_points_m": [[0.0, 800.0], [float(p[-1]), zmax]],
         "max_abs_diff_a_b": float(np.nanmax(ab)),
@@ -857,6 +860,7 @@ def stage_fig6(ctx: Context) -> StageResult:
     finding, headline = _route_text(n, names)
     entry = FigureEntry(
         key="fig6",
+        results_key="route",
         title="Fig. 6: USV route planning",
         caption=(
             f"Shortest curvature-bounded route ($r_s$ = {fmt(sc.usv.turning_radius)} m) from the "
@@ -983,7 +987,7 @@ def _fig7_table(n: Mapping[str, Any]) -> Table:
         caption=(
             r"Point error: the bound $\sqrt{\mathrm{tr}\,J_m^{-1}}$ and the Monte Carlo "
             r"$\hat\varepsilon_p$, and the ratio $\hat\varepsilon_p^2/\mathrm{bound}^2$ ± its "
-            "standard error (1 = efficient)"
+            "standard error (an efficient estimator gives one)"
         ),
         header=tuple(header),
         rows=tuple(rows),
@@ -1009,6 +1013,7 @@ def stage_fig7(ctx: Context) -> StageResult:
     finding, headline = _fig7_text(n)
     entry = FigureEntry(
         key="fig7",
+        results_key="montecarlo",
         title="Fig. 7: point error and Fisher information vs horizontal distance",
         caption=(
             f"(a) $\\varepsilon_p$ of the {mc.estimator} estimator ({mc.samples} Monte Carlo "
@@ -1070,7 +1075,7 @@ for _key, _label, _fn in (
 ):
     REPORT_STAGES.add(_key, ReportStage(_fn, paper=True), description=_label)
 for _key, _label, _ref in (
-    ("error_budget", "beyond: error budget at sea", "stage_error_budget"),
+    ("error_budget", "beyond: rays and the error budget at sea", "stage_error_budget"),
     ("calibration_patterns", "beyond: calibration patterns", "stage_calibration_patterns"),
     ("guidance", "beyond: USV guidance policies", "stage_guidance"),
 ):
@@ -1114,6 +1119,7 @@ def report_notes(results: Mapping[str, Any]) -> tuple[Note, ...]:
                 f"$\\lg\\det J_m$ changes by {fmt(s['lg_det_shift_for_10x_sigma'])}. The shapes, "
                 "optima and verdicts do not depend on σ.",
                 callout=True,
+                results_key="sigma_scaling",
             )
         )
     notes.append(

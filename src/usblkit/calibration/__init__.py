@@ -14,27 +14,33 @@ Modules, bottom up:
   (attitude and GNSS noise propagated), the Fisher information and its rank.
 * :mod:`~usblkit.calibration.solve` — :func:`calibrate`: weighted nonlinear least squares with
   :func:`scipy.optimize.least_squares`.
-* :mod:`~usblkit.calibration.patterns` — circle, box, cross, star and line as Dubins tracks,
-  simulated runs (ray-traced truth, wave motion, sensor noise) and the bound of a pattern.
+* :mod:`~usblkit.calibration.patterns` — the circle and the box sailed both ways, the circle
+  and a line sailed one way, the cross and the star as Dubins tracks, simulated runs
+  (ray-traced truth, wave motion, sensor noise) and the bound of a pattern (what it observes:
+  :func:`~usblkit.calibration.model.observable_bounds`).
 * :mod:`~usblkit.calibration.trials` — Monte Carlo of many simulated runs against the CRLB.
 """
 
 from __future__ import annotations
 
 from usblkit.calibration.model import (
+    PARAMETER_LABELS,
     PARAMETER_NAMES,
     PARAMETER_UNITS,
     CalibrationState,
     Observability,
+    ObservableBounds,
     Unknowns,
     UnobservableError,
     fisher_information,
     jacobian,
     measurement_covariance,
     observability,
+    observable_bounds,
     predict,
 )
 from usblkit.calibration.patterns import (
+    PATTERN_ALIASES,
     PATTERNS,
     CalibrationTruth,
     PatternBound,
@@ -42,6 +48,7 @@ from usblkit.calibration.patterns import (
     VesselMotion,
     compare_patterns,
     pattern_bound,
+    pattern_name,
     pattern_track,
     simulate_run,
 )
@@ -59,15 +66,18 @@ from usblkit.calibration.trials import CalibrationTrials, run_calibration_trials
 
 __all__ = [
     "MIN_PINGS",
+    "PARAMETER_LABELS",
     "PARAMETER_NAMES",
     "PARAMETER_UNITS",
     "PATTERNS",
+    "PATTERN_ALIASES",
     "CalibrationNoise",
     "CalibrationRecords",
     "CalibrationResult",
     "CalibrationState",
     "CalibrationTrials",
     "CalibrationTruth",
+    "ObservableBounds",
     "Observability",
     "PatternBound",
     "PatternTrack",
@@ -84,8 +94,10 @@ __all__ = [
     "jacobian",
     "measurement_covariance",
     "observability",
+    "observable_bounds",
     "parse_records_csv",
     "pattern_bound",
+    "pattern_name",
     "pattern_track",
     "predict",
     "read_records_csv",

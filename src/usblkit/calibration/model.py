@@ -30,8 +30,13 @@ the Fisher information of the pattern for the unknowns (the same form as
 
 **Rank.** A pattern observes the unknowns when J has full rank. :func:`observability` scales J
 to unit diagonal (so metres, radians and the scale compare) and counts the eigenvalues above
-``rtol`` times the largest; the eigenvectors below name the parameter combinations the pattern
-cannot see.
+``rtol`` times the largest; the eigenvectors below span the null space N, and the parameters
+with weight in it (the diagonal of the projector N Nᵀ) form the combinations the pattern cannot
+see, grouped where the projector couples them (a grouping that does not depend on the basis
+chosen for N). A rank-deficient J still bounds every parameter outside those combinations:
+the unit vector e_i is then in the range of J, and e_iᵀ J⁺ e_i is its CRLB (an estimable
+function of the parameters; Stoica & Marzetta, IEEE Trans. Signal Process. 49(1), 2001);
+:func:`observable_bounds` gives that 1σ, and infinity for the parameters in a combination.
 
 Hand-written: the model is this package's own at-sea measurement, nothing to take from a
 library; the solver is SciPy's (:mod:`usblkit.calibration.solve`).
@@ -51,9 +56,11 @@ from usblkit._types import ArrayLike, FloatArray
 from usblkit.calibration.records import CalibrationRecords
 
 __all__ = [
+    "PARAMETER_LABELS",
     "PARAMETER_NAMES",
     "PARAMETER_UNITS",
     "CalibrationState",
+    "ObservableBounds",
     "Observability",
     "UnobservableError",
     "Unknowns",
@@ -61,6 +68,7 @@ __all__ = [
     "jacobian",
     "measurement_covariance",
     "observability",
+    "observable_bounds",
     "predict",
     "whitening",
 ]
@@ -78,6 +86,15 @@ PARAMETER_NAMES = (
     "lever_up",
 )
 PARAMETER_UNITS = ("m", "m", "m", "rad", "rad", "rad", "1", "m", "m", "m")
+#: The parameters in words (reports, figures).
+PARAMETER_LABELS = dict(
+    zip(
+        PARAMETER_NAMES,
+        ("east", "north", "depth", "roll", "pitch", "yaw", "sound-speed scale",
+         "lever-arm forward", "lever-arm port", "lever-arm up"),
+        strict=True,
+    )
+)  # fmt: skip
 _T = TypeVar("_T")
 
 
@@ -294,6 +311,11 @@ class Observability:
         Unit eigenvectors of the unseen combinations (in the scaled parameters).
     rtol : float
         The rank tolerance relative to the largest eigenvalue.
+    weight_tol : float
+        A parameter is in an unseen combination when its weight in the null space (the root of
+        the projector's diagonal, scaled parameters) exceeds this: 1e-4 sits far above the
+        rounding of the eigenvectors (below 1e-6 here) and far below a parameter that takes part
+        (roll in the one-way circle's combination: 5e-3).
     """
 
     names: tuple[str, ...]
@@ -301,6 +323,7 @@ class Observability:
     eigenvalues: FloatArray
     null_vectors: FloatArray
     rtol: float = field(default=1e-6)
+    weight_tol: float = field(default=1e-4)
 
     @property
     def full_rank(self) -> bool:
@@ -309,11 +332,21 @@ class Observability:
 
     @property
     def unobservable(self) -> tuple[tuple[str, ...], ...]:
-        """Per unseen combination, the parameters in it (weight >= 0.1 in the scaled vector)."""
-        out = []
-        for v in self.null_vectors.T:
-            out.append(tuple(n for n, w in zip(self.names, v, strict=True) if abs(w) >= 0.1))
-        return tuple(out)
+        """The unseen combinations, each the parameters in it (in order).
+
+        The parameters with weight above :attr:`weight_tol` in the null space, grouped where
+        the null-space projector P = N Nᵀ couples them (abs(P_ij) > weight_tol²): two null
+        directions over disjoint parameters are two combinations, whatever basis spans N.
+        """
+        N = self.null_vectors
+        P = N @ N.T
+        inside = np.flatnonzero(np.sqrt(np.clip(np.diag(P), 0.0, None)) > self.weight_tol)
+        groups: list[list[int]] = []
+        for i in inside:  # a handful of parameters: connected components by a short loop
+            linked = [g for g in groups if any(abs(P[i, j]) > self.weight_tol**2 for j in g)]
+            merged = [int(i)] + [j for g in linked for j in g]
+            groups = [g for g in groups if g not in linked] + [sorted(merged)]
+        return tuple(tuple(self.names[j] for j in g) for g in sorted(groups))
 
     @property
     def condition(self) -> float:
@@ -358,3 +391,65 @@ def observability(
         names=tuple(names), rank=int(np.count_nonzero(ok)), eigenvalues=w, null_vectors=null,
         rtol=rtol,
     )  # fmt: skip
+
+
+@dataclass(frozen=True)
+class ObservableBounds:
+    """The CRLB of every parameter a Fisher information bounds (:func:`observable_bounds`).
+
+    Attributes
+    ----------
+    observability : Observability
+        Rank, null space and the unseen combinations.
+    sigma : ndarray, (p,)
+        CRLB 1σ per parameter [units of :data:`PARAMETER_UNITS`]: sqrt of the diagonal of J⁺
+        (J⁻¹ at full rank); infinite for a parameter in an unseen combination.
+    """
+
+    observability: Observability
+    sigma: FloatArray
+
+    @property
+    def combinations(self) -> tuple[str, ...]:
+        """The unseen combinations in words, e.g. ``"depth × roll × sound-speed scale"``."""
+        return tuple(
+            " × ".join(PARAMETER_LABELS.get(n, n) for n in group)
+            for group in self.observability.unobservable
+        )
+
+
+def observable_bounds(
+    information: FloatArray, names: tuple[str, ...], *, rtol: float = 1e-6
+) -> ObservableBounds:
+    """The CRLB 1σ of each parameter that ``information`` bounds, rank-deficient or not.
+
+    A parameter outside every unseen combination (:attr:`Observability.unobservable`) is an
+    estimable function of the parameters, its unit vector in the range of J, and its CRLB is
+    e_iᵀ J⁺ e_i, J⁺ the pseudo-inverse over the eigenvalues above ``rtol`` (module docstring);
+    it equals the CRLB of the problem with any one parameter of each combination held known.
+    A parameter in a combination has no finite bound (infinity).
+
+    Parameters
+    ----------
+    information : ndarray, (p, p)
+        Fisher information J (units of :data:`PARAMETER_UNITS`, inverse squared).
+    names : tuple of str
+        Parameter names, length p.
+    rtol : float
+        The rank tolerance of :func:`observability`.
+    """
+    J = np.asarray(information, dtype=float)
+    obs = observability(J, names, rtol=rtol)
+    if obs.full_rank:
+        return ObservableBounds(obs, np.sqrt(np.diag(np.linalg.inv(J))))
+    d = np.sqrt(np.clip(np.diag(J), 0.0, None))
+    scale = np.where(d > 0.0, 1.0 / np.where(d > 0.0, d, 1.0), 1.0)
+    Js = J * scale[:, None] * scale[None, :]
+    w, V = np.linalg.eigh(0.5 * (Js + Js.T))
+    keep = w > rtol * max(float(w[-1]), 0.0)
+    pinv = (V[:, keep] / w[keep]) @ V[:, keep].T
+    sigma = np.sqrt(np.clip(np.diag(pinv), 0.0, None)) * scale
+    unseen = {n for g in obs.unobservable for n in g}
+    return ObservableBounds(
+        obs, np.array([math.inf if n in unseen else s for n, s in zip(names, sigma, strict=True)])
+    )

@@ -1,16 +1,20 @@
 """Calibration patterns as USV tracks, simulated calibration runs and the bound of a pattern.
 
 Patterns (centred on the transponder's horizontal position, ``radius`` R, Dubins turns of
-radius rho <= R between the legs, :mod:`usblkit.dubins`):
+radius rho <= R between the legs, :mod:`usblkit.dubins`), named by what they are:
 
-* ``circle``: the circle of radius R sailed counter-clockwise, then clockwise;
-* ``circle-ccw``: the counter-clockwise circle only (one direction);
-* ``box``: the square of side 2R (corners rounded by rho), counter-clockwise then clockwise;
+* ``circle-both-ways``: the circle of radius R sailed counter-clockwise, then clockwise;
+* ``circle-one-way``: the counter-clockwise circle only;
+* ``box-both-ways``: the square of side 2R (corners rounded by rho), counter-clockwise then
+  clockwise;
 * ``cross``: the two lines through the transponder along x and y, each sailed both ways
   (length 2R each);
 * ``star``: four lines at 45° steps, each sailed both ways;
-* ``line``: one pass through the transponder along x (length 2R), always in the same
+* ``line-one-way``: one pass through the transponder along x (length 2R), always in the same
   direction: repeated passes, the run back to the start neither logged nor counted.
+
+The first names (``circle``, ``circle-ccw``, ``box``, ``line``) are accepted as aliases
+(:data:`PATTERN_ALIASES`, :func:`pattern_name`) and listed nowhere.
 
 A closed pattern is sailed repeatedly (or cut) to fill the ship time; pings every
 ``ping_interval`` seconds at constant speed. A calibration run is simulated with the at-sea
@@ -38,26 +42,45 @@ from usblkit._types import ArrayLike, FloatArray
 from usblkit.calibration.model import (
     CalibrationState,
     Observability,
+    ObservableBounds,
     Unknowns,
     fisher_information,
     observability,
+    observable_bounds,
 )
 from usblkit.calibration.records import CalibrationRecords, RunSetup
 from usblkit.ocean import SoundSpeedProfile
 
 __all__ = [
     "PATTERNS",
+    "PATTERN_ALIASES",
     "CalibrationTruth",
     "PatternBound",
     "PatternTrack",
     "VesselMotion",
     "compare_patterns",
     "pattern_bound",
+    "pattern_name",
     "pattern_track",
     "simulate_run",
 ]
 
-PATTERNS = ("circle", "circle-ccw", "box", "cross", "star", "line")
+PATTERNS = ("circle-both-ways", "circle-one-way", "box-both-ways", "cross", "star", "line-one-way")
+#: The patterns' former names, still accepted (hidden: no list or help shows them).
+PATTERN_ALIASES = {
+    "circle": "circle-both-ways",
+    "circle-ccw": "circle-one-way",
+    "box": "box-both-ways",
+    "line": "line-one-way",
+}
+
+
+def pattern_name(pattern: str) -> str:
+    """The pattern's name in :data:`PATTERNS` (a former name, :data:`PATTERN_ALIASES`, mapped)."""
+    name = PATTERN_ALIASES.get(pattern, pattern)
+    if name not in PATTERNS:
+        raise ValueError(f"pattern must be one of {', '.join(PATTERNS)}; got {pattern!r}")
+    return name
 
 
 @dataclass(frozen=True)
@@ -177,19 +200,18 @@ def pattern_track(
         raise ValueError(f"radius must be in (0, inf) m; got {R:g}")
     if not (math.isfinite(rho) and 0.0 < rho <= R):
         raise ValueError(f"turning_radius must be in (0, radius = {R:g}] m; got {rho:g}")
-    if pattern not in PATTERNS:
-        raise ValueError(f"pattern must be one of {', '.join(PATTERNS)}; got {pattern!r}")
+    pattern = pattern_name(pattern)
     closed = True  # the line repeats its one pass (see the module docstring)
-    if pattern in ("circle", "circle-ccw"):
+    if pattern in ("circle-both-ways", "circle-one-way"):
         paths = _circle_loop(R, True)
-        if pattern == "circle":
+        if pattern == "circle-both-ways":
             up, down = (R, 0.0, math.pi / 2), (R, 0.0, -math.pi / 2)
             paths += _chain([up, down], rho) + _circle_loop(R, False) + _chain([down, up], rho)
-    elif pattern == "box":
+    elif pattern == "box-both-ways":
         loop = _box_loop(R, rho)
         paths = _chain(loop, rho) + _chain([loop[-1], _mirror(loop)[0]], rho)
         paths += _chain(_mirror(loop), rho) + _chain([_mirror(loop)[-1], loop[0]], rho)
-    elif pattern == "line":
+    elif pattern == "line-one-way":
         paths = _chain([(-R, 0.0, 0.0), (R, 0.0, 0.0)], rho)
     else:
         n = 2 if pattern == "cross" else 4
@@ -352,6 +374,8 @@ class PatternBound:
         [s].
     track_length : float
         One cycle of the pattern [m].
+    information : ndarray, (p, p), optional
+        The Fisher information whose inverse is ``crlb``.
     """
 
     pattern: str
@@ -361,10 +385,22 @@ class PatternBound:
     n_pings: int
     ship_time: float
     track_length: float
+    information: FloatArray | None = None
+
+    @property
+    def bounds(self) -> ObservableBounds:
+        """What the pattern bounds: each parameter's CRLB 1σ, rank-deficient or not, and the
+        unseen combinations in words (:func:`usblkit.calibration.model.observable_bounds`)."""
+        if self.information is None:
+            raise ValueError("this PatternBound carries no Fisher information")
+        return observable_bounds(self.information, self.names, rtol=self.observability.rtol)
 
     @property
     def sigma(self) -> FloatArray:
-        """CRLB 1σ per unknown (inf for a parameter in an unseen combination)."""
+        """CRLB 1σ per unknown; infinite for a parameter in an unseen combination (the others
+        keep their bound when the pattern is rank-deficient: :attr:`bounds`)."""
+        if self.information is not None:
+            return self.bounds.sigma
         s = np.sqrt(np.abs(np.diag(self.crlb)))
         if not self.observability.full_rank:
             seen = {n for g in self.observability.unobservable for n in g}
@@ -400,13 +436,14 @@ def pattern_bound(
     obs = observability(J, unknowns.names)
     crlb = np.asarray(np.linalg.inv(J) if obs.full_rank else np.full(J.shape, np.nan), dtype=float)
     return PatternBound(
-        pattern=pattern,
+        pattern=track.name,
         names=unknowns.names,
         crlb=crlb,
         observability=obs,
         n_pings=rec.n_pings,
         ship_time=float(rec.time[-1] + mo.ping_interval),
         track_length=track.length,
+        information=np.asarray(J, dtype=float),
     )
 
 

@@ -26,12 +26,33 @@ CAL_FILES = ("calibration.json", "calibration_residuals.png")
 class Pattern(StrEnum):
     """Calibration patterns (usblkit.calibration.PATTERNS; a test keeps the two equal)."""
 
-    circle = "circle"
-    circle_ccw = "circle-ccw"
-    box = "box"
+    circle_both_ways = "circle-both-ways"
+    circle_one_way = "circle-one-way"
+    box_both_ways = "box-both-ways"
     cross = "cross"
     star = "star"
-    line = "line"
+    line_one_way = "line-one-way"
+
+
+#: The patterns' former names, accepted and shown nowhere (usblkit.calibration.PATTERN_ALIASES;
+#: a test keeps the two equal).
+PATTERN_ALIASES = {
+    "circle": "circle-both-ways",
+    "circle-ccw": "circle-one-way",
+    "box": "box-both-ways",
+    "line": "line-one-way",
+}
+
+
+def _pattern(value: str | None) -> str | None:
+    """``--plan``'s value as a pattern's name: one of :class:`Pattern`, or a former name."""
+    if value is None:
+        return None
+    name = PATTERN_ALIASES.get(value, value)
+    if name not in {p.value for p in Pattern}:
+        choices = ", ".join(repr(p.value) for p in Pattern)
+        raise typer.BadParameter(f"{value!r} is not one of {choices}.")
+    return name
 
 
 class Loss(StrEnum):
@@ -110,16 +131,23 @@ def _run_plan(
         plan, radius=radius, truth=truth, setup=setup, unknowns=unk, motion=motion,
         ship_time=ship_time, turning_radius=turning_radius,
     )  # fmt: skip
-    if not b.observability.full_rank:
-        raise ValueError(f"--plan {plan}: {b.observability.message()}")
-    rows = [(n, f"CRLB 1σ {_shown(n, s)}") for n, s in zip(b.names, b.sigma, strict=True)]
+    bounds = b.bounds
+    unseen = {n: words for g, words in zip(b.observability.unobservable, bounds.combinations,
+                                           strict=True) for n in g}  # fmt: skip
+    rows = [
+        (n, f"unobservable (in {unseen[n]})" if n in unseen else f"CRLB 1σ {_shown(n, s)}")
+        for n, s in zip(b.names, bounds.sigma, strict=True)
+    ]
     rows += [("pings", str(b.n_pings)), ("ship time", f"{b.ship_time:.0f} s")]
+    rows.append(("rank of the information", f"{b.observability.rank} of {len(b.names)}"))
     rows.append(("condition of the scaled information", f"{b.observability.condition:.3g}"))
     data = {
         "pattern": plan, "radius_m": radius, "depth_m": depth, "profile": ssp.name,
         "n_pings": b.n_pings, "ship_time_s": b.ship_time, "track_length_m": b.track_length,
-        "crlb_sigma": dict(zip(b.names, b.sigma.tolist(), strict=True)), "crlb": b.crlb,
-        "condition": b.observability.condition,
+        "crlb_sigma": {n: (None if n in unseen else float(v))
+                       for n, v in zip(b.names, bounds.sigma, strict=True)},
+        "rank": b.observability.rank, "unobservable": list(bounds.combinations),
+        "crlb": b.crlb, "condition": b.observability.condition,
     }  # fmt: skip
     return data, rows
 
@@ -130,7 +158,14 @@ def calibrate_cmd(
         Path | None, typer.Argument(help="Calibration records CSV (docs/calibration.md).")
     ] = None,
     plan: Annotated[
-        Pattern | None, typer.Option("--plan", help="Print the bound this pattern would give.")
+        str | None,
+        typer.Option(
+            "--plan",
+            callback=_pattern,
+            metavar="[" + "|".join(p.value for p in Pattern) + "]",
+            help="Print the bound this pattern would give (the parameters it cannot observe "
+            "named as combinations).",
+        ),
     ] = None,
     radius_m: Annotated[float | None, _num("--plan: pattern radius", 0, 1e5, "m", None)] = None,
     depth_m: Annotated[
@@ -187,7 +222,7 @@ def calibrate_cmd(
         from usblkit.calibration.patterns import VesselMotion
 
         motion = VesselMotion(speed=speed_m_s, ping_interval=ping_interval_s)
-        pattern = plan.value if plan else ""
+        pattern = plan or ""
         with working(f"bound of the {pattern} pattern"):
             data, rows = _run_plan(pattern, radius_m, depth_m, unk, sound_speed_profile, sc,
                                    motion, ship_time_s, turning_radius_m)  # fmt: skip

@@ -7,11 +7,11 @@ from collections.abc import Sequence
 
 import numpy as np
 from matplotlib.figure import Figure
-from matplotlib.ticker import FuncFormatter, NullFormatter
+from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
 
 from usblkit._types import FloatArray
 from usblkit.calibration import PARAMETER_NAMES, PARAMETER_UNITS, CalibrationResult, PatternBound
-from usblkit.figures._common import new_figure
+from usblkit.figures._common import DOUBLE_COLUMN, OKABE_ITO, new_figure, styled
 
 __all__ = ["plot_mc_consistency", "plot_pattern_comparison", "plot_residuals"]
 
@@ -54,40 +54,55 @@ def plot_residuals(result: CalibrationResult, *, title: str = "") -> Figure:
     return fig
 
 
+@styled
 def plot_pattern_comparison(bounds: Sequence[PatternBound], *, title: str = "") -> Figure:
     """CRLB 1σ of each parameter per pattern (same ship time), one panel per parameter.
 
-    Bars on a log axis from a third of the smallest value; where a pattern is rank-deficient
-    the parameters in an unseen combination are marked "unobservable", the others
-    "rank-deficient" (no finite bound exists for the joint problem).
+    Horizontal bars on a log axis, the patterns named on the left of each row of panels (so
+    no bar is told apart by its colour); a parameter that a pattern cannot observe (in an
+    unseen combination of its Fisher information, :attr:`PatternBound.bounds`) is marked
+    "unobservable" on its bar's row, and the combinations are listed in the last panel.
     """
     names = bounds[0].names
     n = len(names)
-    cols = min(n, 4)
-    rows = math.ceil(n / cols)
-    fig = new_figure(width=3.2 * cols, height=2.9 * rows)
+    cols = min(n + 1, 4)
+    rows = math.ceil((n + 1) / cols)
+    fig = new_figure(width=DOUBLE_COLUMN, height=0.35 + rows * (0.5 + 0.17 * len(bounds)))
     axes = np.atleast_1d(fig.subplots(rows, cols)).ravel()
     labels = [b.pattern for b in bounds]
+    y = np.arange(len(bounds))[::-1]
     for k, name in enumerate(names):
         ax = axes[k]
         f, unit = _display(name)
         vals = np.array([f * b.sigma[k] for b in bounds])
         finite = np.isfinite(vals)
         lo = float(np.min(vals[finite])) / 3.0 if np.any(finite) else 1.0
-        top = float(np.max(vals[finite])) * 1.5 if np.any(finite) else 10.0
-        x = np.arange(len(bounds))
-        ax.bar(x[finite], vals[finite] - lo, bottom=lo, color=[f"C{i}" for i in x[finite]])
-        for i in x[~finite]:
-            text = "unobservable" if np.isinf(vals[i]) else "rank-deficient"
-            ax.text(i, lo * 1.15, text, rotation=90, ha="center", va="bottom", fontsize=7)
-        ax.set_yscale("log")
-        ax.set_ylim(lo, top)
-        ax.yaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
-        ax.yaxis.set_minor_formatter(NullFormatter())
-        ax.set_xticks(np.arange(len(bounds)), labels, rotation=45, ha="right", fontsize=8)
-        ax.set_title(f"{name} [{unit}]", fontsize=9)
-        ax.grid(axis="y", alpha=0.3)
-    for ax in axes[n:]:
+        top = float(np.max(vals[finite])) * 3.0 if np.any(finite) else 10.0
+        ax.barh(y[finite], vals[finite] - lo, left=lo, height=0.7, color=OKABE_ITO["blue"])
+        for i in np.flatnonzero(~finite):
+            ax.text(lo * 1.1, y[i], "unobservable", ha="left", va="center", fontsize=7,
+                    color=OKABE_ITO["vermillion"])  # fmt: skip
+        ax.set_xscale("log")
+        ax.set_xlim(lo, top)
+        if math.log10(top / lo) < 2.0:  # under two decades: label 1, 2 and 5 of each
+            ax.xaxis.set_major_locator(LogLocator(subs=(1.0, 2.0, 5.0)))
+        ax.xaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
+        ax.xaxis.set_minor_formatter(NullFormatter())
+        ax.set_yticks(y, labels if k % cols == 0 else [""] * len(labels))
+        ax.set_ylim(-0.6, len(bounds) - 0.4)
+        ax.set_title(f"{name.replace('_', ' ')} [{unit}]")
+        ax.grid(axis="x")
+    notes = [
+        f"{b.pattern}: {words}"
+        for b in bounds
+        for words in (b.bounds.combinations if b.information is not None else ())
+    ]
+    key = axes[n]
+    key.axis("off")
+    key.text(0.0, 1.0, "unobservable combinations\n(null space of the information):\n"
+             + ("\n".join(notes) if notes else "none"), transform=key.transAxes, ha="left",
+             va="top", fontsize=7, wrap=True)  # fmt: skip
+    for ax in axes[n + 1 :]:
         ax.set_visible(False)
     b0 = bounds[0]
     fig.suptitle(title or f"CRLB 1σ per pattern, same ship time {b0.ship_time:.0f} s")

@@ -45,6 +45,10 @@ METRICS: dict[str, str] = {
     "error_mean_m": "time-mean horizontal position error, mean over AUVs [m]",
     "error_p95_m": "95th percentile over time of the position error, mean over AUVs [m]",
     "pcrlb_mean_m": "time-mean √trace of the PCRLB position block, mean over AUVs [m]",
+    # the RMS pair: E|e|² >= trace PCRLB at every step, so the RMS error (over time and AUVs)
+    # is bounded by the RMS of √trace PCRLB; a mean error is not (E|e| <= RMS)
+    "error_rms_m": "RMS over time and AUVs of the horizontal position error [m]",
+    "pcrlb_rms_m": "RMS over time and AUVs of √trace of the PCRLB position block [m]",
     "fix_rate": "fraction of TDMA slots that gave a fix [-]",
     "longest_gap_s": "longest time without a fix of any one AUV [s]",
     "usv_distance_m": "distance run by the USV [m]",
@@ -84,7 +88,11 @@ def mission_metrics(result: MissionResult) -> dict[str, np.ndarray]:
         out[name] = np.asarray(float(np.max(v) if name == "longest_gap_s" else np.mean(v)))
     out["fix_rate"] = np.asarray(float(np.mean(result.slot_outcome == FIX)))
     out["usv_distance_m"] = np.asarray(_track_distance(result.usv_pose))
+    out["error_rms_m"] = np.asarray(float(np.sqrt(np.mean(err**2))))
+    out["pcrlb_rms_m"] = np.asarray(float(np.sqrt(np.mean(bound**2))))
     out["error_time_m"] = err.mean(axis=1)
+    out["error_sq_time_m2"] = np.mean(err**2, axis=1)  # per step, mean over AUVs of |e|²
+    out["pcrlb_sq_time_m2"] = np.mean(bound**2, axis=1)  # per step, mean over AUVs of trace P
     return out
 
 
@@ -279,8 +287,9 @@ def submit_mission_sweep(
 class MissionSweepResult:
     """The metrics of every cell of a :class:`MissionSweep`, in cell order.
 
-    ``columns[name]`` has the cell axis first: scalars (n,), per AUV (n, m), ``error_time_m``
-    (n, T) (the error vs time, mean over AUVs).
+    ``columns[name]`` has the cell axis first: scalars (n,), per AUV (n, m), and per step
+    (n, T): ``error_time_m`` (the error vs time, mean over AUVs), ``error_sq_time_m2`` and
+    ``pcrlb_sq_time_m2`` (the squared error and the PCRLB's trace, mean over AUVs).
     """
 
     spec: MissionSweep
