@@ -107,17 +107,105 @@ def test_recovers_the_issue_misalignment_within_3_sigma(baltic):
 def test_circle_one_direction_without_waves_cannot_separate_pitch_and_yaw(baltic):
     still = VesselMotion(roll_amplitude=0.0, pitch_amplitude=0.0)
     b = pattern_bound(
-        "circle-ccw", radius=100.0, truth=_truth(), setup=_setup(baltic), unknowns=Unknowns(),
-        motion=still, turning_radius=15.0,
+        "circle-one-way", radius=100.0, truth=_truth(), setup=_setup(baltic),
+        unknowns=Unknowns(), motion=still, turning_radius=15.0,
     )  # fmt: skip
     assert b.observability.rank == 4
-    assert b.observability.unobservable == (("pitch", "yaw"),)
+    # the unseen rotation is about the line of sight to the transponder: pitch and yaw, and a
+    # little roll, since the array sits 0.4 m forward of the antenna (the transponder is not
+    # exactly abeam of it): an exact null vector (eigenvalue at rounding), roll weight ~1e-2
+    assert b.observability.eigenvalues[0] < 1e-12
+    v = dict(zip(b.names, b.observability.null_vectors[:, 0], strict=True))
+    assert 1e-3 < abs(v["roll"]) < 0.05
+    assert b.observability.unobservable == (("roll", "pitch", "yaw"),)
+    assert b.bounds.combinations == ("roll × pitch × yaw",)
+    # east and north keep their bound (the estimable part of the problem)
+    assert np.all(np.isfinite(b.sigma[:2])) and np.all(np.isinf(b.sigma[2:]))
     # both directions separate them (the transponder is on the other side of the array)
     both = pattern_bound(
-        "circle", radius=100.0, truth=_truth(), setup=_setup(baltic), unknowns=Unknowns(),
-        motion=still, turning_radius=15.0,
+        "circle-both-ways", radius=100.0, truth=_truth(), setup=_setup(baltic),
+        unknowns=Unknowns(), motion=still, turning_radius=15.0,
     )  # fmt: skip
     assert both.observability.full_rank
+
+
+def _munk_one_way_circle() -> tuple[object, object, object]:
+    """The report's one-way circle (transponder at 1000 m in the Munk profile, R = 1000 m,
+    depth and sound-speed scale solved), on a 50 m profile table and a ping every 40 s."""
+    from usblkit.calibration import fisher_information
+    from usblkit.calibration.model import measurement_covariance, whitening
+
+    munk = SoundSpeedProfile.munk(max_depth=1100.0, spacing=50.0)
+    setup = RunSetup(frequency=10e3, spacing=0.04, profile=munk, lever_arm=(0.0, 0.0, -3.0),
+                     noise=CalibrationNoise(), transponder_depth=1000.0)  # fmt: skip
+    truth = CalibrationState((0.0, 0.0, 1000.0))
+    unknowns = Unknowns(depth=True, sound_speed=True)
+    track = pattern_track("circle-one-way", radius=1000.0)
+    rec = simulate_run(track, truth=CalibrationTruth(truth), setup=setup,
+                       motion=VesselMotion(ping_interval=40.0))  # fmt: skip
+    H = jacobian(rec, truth)[..., unknowns.mask]
+    WH = (whitening(measurement_covariance(rec, truth)) @ H).reshape(-1, H.shape[-1])
+    return fisher_information(rec, truth, unknowns), WH, unknowns
+
+
+def test_observable_bounds_match_an_independent_null_space() -> None:
+    """The one-way circle's rank, unseen combination and bounds against the SVD of the
+    whitened Jacobian (not the eigenvectors of J) and against reduced problems (inverses)."""
+    from scipy.linalg import null_space
+
+    from usblkit.calibration import observable_bounds
+
+    J, WH, unknowns = _munk_one_way_circle()
+    names = unknowns.names
+    b = observable_bounds(J, names)
+    # the independent null space: singular vectors of the column-scaled whitened Jacobian
+    # (J = WHᵀ WH), its singular values cut at sqrt(rtol) of the largest
+    d = np.linalg.norm(WH, axis=0)
+    N = null_space(WH / d, rcond=math.sqrt(b.observability.rtol))
+    assert N.shape[1] == len(names) - b.observability.rank == 1
+    P_svd, P_eig = N @ N.T, b.observability.null_vectors @ b.observability.null_vectors.T
+    assert_allclose(P_svd, P_eig, atol=1e-6)
+    inside = [n for n, w in zip(names, np.sqrt(np.diag(P_svd)), strict=True) if w > 1e-4]
+    assert inside == ["depth", "roll", "sound_speed_scale"]
+    assert b.observability.unobservable == (tuple(inside),)
+    assert b.combinations == ("depth × roll × sound-speed scale",)  # never "all"
+    # an estimable parameter's bound is the same whichever member of the combination is known
+    for known in inside:
+        keep = [i for i, n in enumerate(names) if n != known]
+        reduced = np.sqrt(np.diag(np.linalg.inv(J[np.ix_(keep, keep)])))
+        for i, r in zip(keep, reduced, strict=True):
+            if names[i] not in inside:
+                assert_allclose(b.sigma[i], r, rtol=1e-6)
+    assert [math.isinf(s) for s in b.sigma] == [n in inside for n in names]
+
+
+def test_unseen_combinations_do_not_depend_on_the_null_space_basis() -> None:
+    """Two null directions over disjoint parameters are two combinations, however the
+    eigen-solver picks the basis of the (degenerate) null space."""
+    rng = np.random.default_rng(1)
+    n1 = np.array([1.0, 1.0, 0.0, 0.0, 0.0]) / math.sqrt(2)
+    n2 = np.array([0.0, 0.0, 1.0, -2.0, 0.0]) / math.sqrt(5)
+    for angle in (0.0, 0.7, 2.1):  # any orthonormal basis of span(n1, n2)
+        a = math.cos(angle) * n1 + math.sin(angle) * n2
+        b_ = -math.sin(angle) * n1 + math.cos(angle) * n2
+        Q, _ = np.linalg.qr(np.column_stack([a, b_, rng.standard_normal((5, 3))]))
+        J = Q[:, 2:] @ np.diag([1.0, 2.0, 3.0]) @ Q[:, 2:].T
+        obs = observability(J, ("a", "b", "c", "d", "e"))
+        assert obs.rank == 3
+        assert obs.unobservable == (("a", "b"), ("c", "d"))
+
+
+def test_former_pattern_names_are_aliases() -> None:
+    from usblkit.calibration import PATTERN_ALIASES, PATTERNS, pattern_name
+
+    for old, new in PATTERN_ALIASES.items():
+        assert new in PATTERNS and old not in PATTERNS
+        assert pattern_name(old) == new
+        a = pattern_track(old, radius=200.0, turning_radius=20.0)
+        b = pattern_track(new, radius=200.0, turning_radius=20.0)
+        assert a == b and a.name == new
+    with pytest.raises(ValueError, match="pattern must be one of circle-both-ways"):
+        pattern_name("circle-cw")
 
 
 def test_straight_line_error_names_rank_and_parameters():
@@ -288,7 +376,8 @@ def test_robust_loss_resists_outlier_pings(baltic):
 
 
 def test_cli_pattern_choices_are_the_library_patterns() -> None:
-    from usblkit.calibration import PATTERNS
-    from usblkit.cli.calibrate_cmd import Pattern
+    from usblkit.calibration import PATTERN_ALIASES, PATTERNS
+    from usblkit.cli import calibrate_cmd
 
-    assert tuple(p.value for p in Pattern) == tuple(PATTERNS)
+    assert tuple(p.value for p in calibrate_cmd.Pattern) == tuple(PATTERNS)
+    assert calibrate_cmd.PATTERN_ALIASES == PATTERN_ALIASES

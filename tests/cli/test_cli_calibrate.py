@@ -67,7 +67,7 @@ def test_calibrate_table_shows_estimate_sigma_and_crlb(run_cli, records_csv) -> 
 
 
 def test_plan_matches_pattern_bound(run_cli, paper_scenario) -> None:
-    args = ["calibrate", "--plan", "box", "--radius-m", "120", "--depth-m", "80",
+    args = ["calibrate", "--plan", "box-both-ways", "--radius-m", "120", "--depth-m", "80",
             "--sound-speed-profile", "baltic-ctd", "--format", "json"]  # fmt: skip
     result = run_cli(args)
     assert result.exit_code == 0, result.output
@@ -77,20 +77,34 @@ def test_plan_matches_pattern_bound(run_cli, paper_scenario) -> None:
         profile=load_profile("baltic-ctd"), lever_arm=(0.0, 0.0, -3.0),
         noise=CalibrationNoise(phase=paper_scenario.usbl.phase_noise), transponder_depth=80.0,
     )  # fmt: skip
-    b = pattern_bound("box", radius=120.0, truth=CalibrationState((0.0, 0.0, 80.0)),
+    b = pattern_bound("box-both-ways", radius=120.0, truth=CalibrationState((0.0, 0.0, 80.0)),
                       setup=setup, unknowns=Unknowns())  # fmt: skip
     assert_allclose(list(data["crlb_sigma"].values()), b.sigma, rtol=1e-12)
 
 
-def test_plan_unobservable_is_one_line_exit_2(run_cli) -> None:
+def test_plan_names_what_a_pattern_cannot_observe_and_bounds_the_rest(run_cli) -> None:
     # one direction around the circle: the transponder always abeam on the same side, so the
-    # elevation and the time cannot separate depth, sound-speed scale (and roll)
-    args = ["calibrate", "--plan", "circle-ccw", "--radius-m", "1000", "--depth-m", "1000"]
-    result = run_cli([*args, "--solve-depth", "--solve-sound-speed", "--ping-interval-s", "40"])
-    assert result.exit_code == 2
-    assert result.stderr.count("\n") == 1
-    assert "rank 6 of 7" in result.stderr, result.stderr
-    assert "depth + sound_speed_scale" in result.stderr
+    # elevation and the time cannot separate depth, sound-speed scale and roll; the others keep
+    # their bound (the former name "circle-ccw" is still accepted)
+    args = ["calibrate", "--plan", "circle-ccw", "--radius-m", "1000", "--depth-m", "1000",
+            "--solve-depth", "--solve-sound-speed", "--ping-interval-s", "40"]  # fmt: skip
+    result = run_cli([*args, "--format", "json"])
+    assert result.exit_code == 0, result.output
+    data = json.loads(result.stdout)
+    assert data["pattern"] == "circle-one-way"
+    assert data["rank"] == 6
+    assert data["unobservable"] == ["depth × roll × sound-speed scale"]
+    sigma = data["crlb_sigma"]
+    assert [k for k, v in sigma.items() if v is None] == ["depth", "roll", "sound_speed_scale"]
+    assert all(v > 0 for k, v in sigma.items() if v is not None)
+    table = run_cli(args)
+    assert table.stdout.count("unobservable (in depth × roll ×") == 3  # the table wraps the rest
+
+
+def test_plan_help_lists_the_patterns_by_their_names_only(run_cli) -> None:
+    text = run_cli(["calibrate", "--help"]).stdout
+    assert "circle-both-ways|circle-one-way|box-both-ways|cross|star|line-one-way" in text
+    assert "circle-ccw" not in text
 
 
 def _nan_in_row(text: str, row: int) -> str:

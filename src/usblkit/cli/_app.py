@@ -147,6 +147,8 @@ for _name, _target, _text in (
     ("montecarlo", "montecarlo_cmd:montecarlo_cmd",
      "Monte Carlo point error next to its bound (Fig. 7)"),
     ("plan", "plan:plan", "Shortest Dubins route past every AUV circle (Fig. 6)"),
+    ("rays", "rays_cmd:rays_cmd",
+     "Rays of the water: profile, ray fan, eigenrays vs straight lines (beyond the paper)"),
     ("reproduce", "reproduce:reproduce", "Every figure of the paper, with the report"),
     ("simulate", "simulate:simulate",
      "A whole mission in time: guidance, TDMA fixes, EKF, PCRLB"),

@@ -40,23 +40,21 @@ def _fim_summary(sc: Scenario, result: FimMap, provenance: dict[str, Any]) -> di
 def _write_fim(folder: Path, sc: Scenario, result: FimMap) -> None:
     """fim_map.png/.svg (the figure) and fim_map.csv (p, z, lg det J)."""
 
-    from usblkit.figures._common import new_figure, save_figure
+    from usblkit.figures._common import save_figure
     from usblkit.figures.fim import plot_fim_map
 
     f = sc.formation
     _write_fim_csv(folder / "fim_map.csv", result)
-    fig = new_figure(width=7.0, height=5.2)
     steps = "optimal" if f.azimuth_step is None else f"α = {math.degrees(f.azimuth_step):g}°"
     k = max(1, -(-result.depth.size // FIGURE_POINTS))  # a big grid is drawn every k-th point
-    plot_fim_map(
+    ax = plot_fim_map(
         result.horizontal_distance[::k],
         result.depth[::k],
         result.lg_det[::k, ::k],
-        title=f"lg det $J_m$, m = {f.m} ({steps}, F = {result.spread:.3g}), "
+        title=f"lg det $J_m$, m = {f.m} ({steps}, F = {result.spread:.3g}),\n"
         f"σ = {sc.usbl.phase_noise:g} rad",
-        ax=fig.subplots(),
     )
-    save_figure(fig, folder / "fim_map")
+    save_figure(ax.figure, folder / "fim_map")
 
 
 FIGURE_POINTS = 1001  # grid points per axis drawn at most

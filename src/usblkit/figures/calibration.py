@@ -11,7 +11,7 @@ from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
 
 from usblkit._types import FloatArray
 from usblkit.calibration import PARAMETER_NAMES, PARAMETER_UNITS, CalibrationResult, PatternBound
-from usblkit.figures._common import DOUBLE_COLUMN, OKABE_ITO, new_figure, styled
+from usblkit.figures._common import DOUBLE_COLUMN, OKABE_ITO, SINGLE_COLUMN, new_figure, styled
 
 __all__ = ["plot_mc_consistency", "plot_pattern_comparison", "plot_residuals"]
 
@@ -28,6 +28,7 @@ def _display(name: str) -> tuple[float, str]:
     return 1.0, unit
 
 
+@styled
 def plot_residuals(result: CalibrationResult, *, title: str = "") -> Figure:
     """Residuals y - h per ping vs the transponder's bearing, before and after calibration.
 
@@ -35,21 +36,21 @@ def plot_residuals(result: CalibrationResult, *, title: str = "") -> Figure:
     nominal installation (zero misalignment, s = 1) at the starting point, colour = the
     estimate.
     """
-    fig = new_figure(width=12.0, height=4.2)
+    fig = new_figure(width=DOUBLE_COLUMN, height=2.8)
     axes = fig.subplots(1, 3, sharex=True)
     b = np.degrees(np.mod(result.bearing, 2 * math.pi))
     labels = ("Δφ_x residual [mrad]", "Δφ_y residual [mrad]", "travel-time residual [µs]")
     scale = (1e3, 1e3, 1e6)
     for k, ax in enumerate(axes):
-        ax.plot(b, scale[k] * result.residuals_before[:, k], ".", ms=2.5, color="0.6",
-                label="before (nominal installation)")  # fmt: skip
-        ax.plot(b, scale[k] * result.residuals_after[:, k], ".", ms=2.5, color="C0",
-                label="after (estimate)")  # fmt: skip
-        ax.set_xlabel("transponder bearing from the vessel [deg, CCW from E]", fontsize=8)
+        ax.plot(b, scale[k] * result.residuals_before[:, k], "x", ms=2, mew=0.5, color="0.6",
+                ls="none", label="before (nominal installation)")  # fmt: skip
+        ax.plot(b, scale[k] * result.residuals_after[:, k], ".", ms=2, color=OKABE_ITO["blue"],
+                ls="none", label="after (estimate)")  # fmt: skip
         ax.set_ylabel(labels[k])
         ax.set_xlim(0.0, 360.0)
-        ax.grid(alpha=0.3)
-    axes[0].legend(loc="best", fontsize=8, markerscale=4)
+        ax.grid(True)
+    axes[0].legend(loc="best", markerscale=3)
+    fig.supxlabel("transponder bearing from the vessel [deg, counter-clockwise from east]")
     fig.suptitle(title or f"Calibration residuals, {result.n_pings} pings")
     return fig
 
@@ -109,19 +110,20 @@ def plot_pattern_comparison(bounds: Sequence[PatternBound], *, title: str = "") 
     return fig
 
 
+@styled
 def plot_mc_consistency(
     names: Sequence[str], ratio: FloatArray, standard_error: FloatArray, *, title: str = ""
 ) -> Figure:
     """Monte Carlo variance / CRLB per parameter with ±4 SE bars (1 = efficient)."""
-    fig = new_figure(width=7.5, height=3.8)
+    fig = new_figure(width=SINGLE_COLUMN, height=2.6)
     ax = fig.subplots()
     x = np.arange(len(names))
-    ax.errorbar(x, ratio, yerr=4.0 * np.asarray(standard_error), fmt="o", capsize=4,
-                label="MC variance / CRLB (±4 SE)")  # fmt: skip
+    ax.errorbar(x, ratio, yerr=4.0 * np.asarray(standard_error), fmt="o", capsize=3, ms=3.5,
+                color=OKABE_ITO["blue"], label="MC variance / CRLB (±4 SE)")  # fmt: skip
     ax.axhline(1.0, color="0.3", lw=1)
     ax.set_xticks(x, list(names), rotation=30, ha="right")
     ax.set_ylabel("variance ratio")
-    ax.grid(alpha=0.3)
-    ax.legend(loc="best", fontsize=8)
-    ax.set_title(title, fontsize=10)
+    ax.grid(True)
+    ax.legend(loc="best")
+    ax.set_title(title)
     return fig

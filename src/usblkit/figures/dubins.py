@@ -14,12 +14,15 @@ from matplotlib.figure import Figure
 from matplotlib.patches import Circle
 
 from usblkit import dubins
-from usblkit.figures._common import new_figure
+from usblkit.figures._common import DOUBLE_COLUMN, new_figure, styled
 
 __all__ = ["plot_dubins_words"]
 
 #: One colour per word (Okabe-Ito, colour-blind safe), in :data:`usblkit.dubins.WORDS` order.
 WORD_COLOURS = ("#0072B2", "#E69F00", "#009E73", "#CC79A7", "#D55E00", "#56B4E9")
+#: And a line style per word (the shortest is drawn solid and thick), so none is told apart
+#: by colour alone.
+_WORD_STYLES = ("--", "-.", ":", (0, (5, 1)), (0, (3, 1, 1, 1)), (0, (1, 1)))
 
 
 def _pose_arrow(ax: Axes, pose: Sequence[float], rho: float, colour: str, label: str) -> None:
@@ -28,13 +31,14 @@ def _pose_arrow(ax: Axes, pose: Sequence[float], rho: float, colour: str, label:
         "",
         xy=(x + 0.8 * rho * math.cos(h), y + 0.8 * rho * math.sin(h)),
         xytext=(x, y),
-        arrowprops={"arrowstyle": "-|>", "color": colour, "lw": 2.0},
+        arrowprops={"arrowstyle": "-|>", "color": colour, "lw": 1.5},
         zorder=5,
     )
-    ax.plot([x], [y], "o", color=colour, ms=6, zorder=6)
+    ax.plot([x], [y], "o", color=colour, ms=4.5, zorder=6)
     ax.annotate(label, (x, y), textcoords="offset points", xytext=(-6, -14), color=colour)
 
 
+@styled
 def plot_dubins_words(
     start: Sequence[float],
     goal: Sequence[float],
@@ -67,7 +71,7 @@ def plot_dubins_words(
     rho = float(turning_radius)
     best = dubins.shortest_path(start, goal, turning_radius=rho)
     if ax is None:
-        fig = new_figure(width=8.5, height=5.5)
+        fig = new_figure(width=DOUBLE_COLUMN, height=4.2)
         ax = fig.add_subplot()
     else:
         fig = ax.get_figure()  # type: ignore[assignment]
@@ -92,8 +96,8 @@ def plot_dubins_words(
             pts[:, 0],
             pts[:, 1],
             color=colour,
-            lw=3.2 if shortest else 1.3,
-            ls="-" if shortest else "--",
+            lw=2.4 if shortest else 1.0,
+            ls="-" if shortest else _WORD_STYLES[code],
             zorder=4 if shortest else 3,
             gid=f"dubins-{word}",
             label=f"{word}: {p.length:.2f} m" + ("  (shortest)" if shortest else ""),
@@ -106,5 +110,5 @@ def plot_dubins_words(
     ax.set_ylabel("y [m]")
     ax.set_title(f"Dubins words, turning radius ρ = {rho:g} m")
     ax.grid(True, lw=0.3, alpha=0.5)
-    ax.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), fontsize="small", frameon=False)
+    ax.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), fontsize=7, frameon=False)
     return fig

@@ -18,20 +18,22 @@ from matplotlib.patches import Circle
 from mpl_toolkits.axes_grid1.anchored_artists import AnchoredSizeBar
 
 from usblkit.figures._animation import BlitGifWriter
-from usblkit.figures._common import new_figure
+from usblkit.figures._common import DOUBLE_COLUMN, OKABE_ITO, new_figure, styled
 from usblkit.mission import FIX, NEGATIVE_MARGIN, OUT_OF_RANGE, MissionResult
 
 __all__ = ["animate_mission", "formation_stop_time", "plot_mission"]
 
 _OUTCOME_STYLE = {
-    FIX: ("tab:green", "fix"),
+    FIX: (OKABE_ITO["green"], "fix"),
     OUT_OF_RANGE: ("0.55", "out of range"),
-    NEGATIVE_MARGIN: ("tab:red", "EM < 0"),
+    NEGATIVE_MARGIN: (OKABE_ITO["vermillion"], "EM < 0"),
 }
+#: Marker per AUV, paired with its colour (never colour alone).
+_MARKERS = ("o", "s", "^", "D", "v", "P")
 
 
 def _colors(m: int) -> list[str]:
-    base = ["tab:blue", "tab:orange", "tab:purple", "tab:brown", "tab:pink", "tab:olive"]
+    base = [OKABE_ITO[c] for c in ("blue", "orange", "purple", "green", "sky", "vermillion")]
     return [base[k % len(base)] for k in range(m)]
 
 
@@ -47,6 +49,7 @@ def formation_stop_time(result: MissionResult) -> float | None:
     return float(r.times[moving[-1] + 1])
 
 
+@styled
 def plot_mission(result: MissionResult, *, title: str = "") -> Figure:
     """Three views of a mission.
 
@@ -61,8 +64,8 @@ def plot_mission(result: MissionResult, *, title: str = "") -> Figure:
     m = len(r.names)
     cols = _colors(m)
     stop = formation_stop_time(r)
-    fig = new_figure(width=13.0, height=4.6 + 1.35 * m + 2.0)
-    gs = fig.add_gridspec(m + 2, 1, height_ratios=[4.4] + [1.35] * m + [1.9])
+    fig = new_figure(width=DOUBLE_COLUMN, height=3.2 + 1.0 * m + 1.5)
+    gs = fig.add_gridspec(m + 2, 1, height_ratios=[3.0] + [1.0] * m + [1.4])
     top = gs[0].subgridspec(1, 2, width_ratios=[2.4, 1.0])
     _map_panel(fig.add_subplot(top[0]), r, cols)
     _truth_zoom(fig.add_subplot(top[1]), r, cols)
@@ -79,10 +82,12 @@ def _map_panel(ax: Axes, r: MissionResult, cols: list[str]) -> None:
     m = len(r.names)
     ax.plot(r.usv_pose[:, 0], r.usv_pose[:, 1], color="k", lw=0.6)
     for k in range(m):
-        ax.plot(*r.true_position[:, k, :2].T, color=cols[k], lw=1.2)
+        ax.plot(*r.true_position[:, k, :2].T, color=cols[k], lw=1.0, ls="-")
         ax.plot(*r.estimate[:, k, :2].T, color=cols[k], lw=0.6, ls="--")
-        ax.plot(*r.dr_position[:, k].T, color=cols[k], lw=0.8, ls=":", alpha=0.8)
-    ax.plot(*r.usv_pose[0, :2], marker="^", color="k", ms=7, ls="none")
+        ax.plot(*r.dr_position[:, k].T, color=cols[k], lw=0.7, ls=":", alpha=0.8)
+        ax.plot(*r.true_position[0, k, :2], marker=_MARKERS[k % 6], color=cols[k], ms=4,
+                ls="none")  # fmt: skip
+    ax.plot(*r.usv_pose[0, :2], marker="^", color="k", ms=5, ls="none")
     pts = np.concatenate(
         [r.usv_pose[:, :2], r.true_position[:, :, :2].reshape(-1, 2), r.dr_position.reshape(-1, 2)]
     )
@@ -93,13 +98,12 @@ def _map_panel(ax: Axes, r: MissionResult, cols: list[str]) -> None:
     ax.set_aspect("equal", adjustable="box")
     ax.set_xlabel("east x [m]")
     ax.set_ylabel("north y [m]")
-    ax.set_title(
-        "tracks: true (solid), EKF (dashed), dead reckoning (dotted); ▲ USV start", fontsize=10
-    )
+    ax.set_title("tracks: true (solid), EKF (dashed), dead reckoning (dotted); ▲ USV start")
     handles = [Line2D([], [], color="k", lw=0.8, label="USV")] + [
-        Line2D([], [], color=cols[k], lw=1.5, label=r.names[k]) for k in range(m)
+        Line2D([], [], color=cols[k], lw=1.0, marker=_MARKERS[k % 6], ms=4, label=r.names[k])
+        for k in range(m)
     ]
-    ax.legend(handles=handles, loc="upper left", fontsize=8, ncols=m + 1)
+    ax.legend(handles=handles, loc="upper left", ncols=m + 1)
 
 
 def _truth_zoom(inset: Axes, r: MissionResult, cols: list[str]) -> None:
@@ -107,7 +111,7 @@ def _truth_zoom(inset: Axes, r: MissionResult, cols: list[str]) -> None:
     n = r.times.size
     lo = max(0, n - int(round(60.0 / max(float(r.times[1] - r.times[0]), 1e-9))) if n > 1 else 0)
     truth, est = r.true_position[lo:, 0, :2], r.estimate[lo:, 0, :2]
-    inset.plot(*truth.T, color=cols[0], lw=1.4, label="true")
+    inset.plot(*truth.T, color=cols[0], lw=1.2, ls="-", label="true")
     inset.plot(*est.T, color="k", lw=0.9, ls="--", label="EKF")
     sig2 = 2.0 * float(np.sqrt(np.trace(r.covariance[-1, 0, :2, :2])))
     inset.add_patch(Circle(tuple(est[-1]), sig2, fill=False, color="k", lw=0.6, ls=":"))
@@ -118,9 +122,9 @@ def _truth_zoom(inset: Axes, r: MissionResult, cols: list[str]) -> None:
     inset.set_aspect("equal")
     inset.set_xlabel("east x [m]")
     inset.set_ylabel("north y [m]")
-    inset.set_title(f"zoom: {r.names[0]}, last minute ({2 * half:.0f} m wide)", fontsize=10)
+    inset.set_title(f"zoom: {r.names[0]}, last minute\n({2 * half:.0f} m wide)")
     inset.plot([], [], color="k", lw=0.6, ls=":", label="EKF 2σ at the end")
-    inset.legend(fontsize=8, loc="best")
+    inset.legend(loc="best")
 
 
 def _error_panels(
@@ -135,24 +139,22 @@ def _error_panels(
     for k in range(m):
         ax = fig.add_subplot(gs[k + 1], sharex=first)
         first = first or ax
-        for i, (lab, shade) in enumerate((("east", cols[k]), ("north", "0.3"))):
+        for i, (lab, shade, ls) in enumerate((("east", cols[k], "-"), ("north", "0.3", "--"))):
             ax.fill_between(
                 t_min, -2 * sig[:, k, i], 2 * sig[:, k, i], color=shade, alpha=0.15, lw=0
             )
-            ax.plot(t_min, err[:, k, i], color=shade, lw=0.7, label=f"{lab} error")
-        ax.plot(t_min, 2 * bnd[:, k, 0], color="k", ls="--", lw=0.7, label="±2σ PCRLB (east)")
-        ax.plot(t_min, -2 * bnd[:, k, 0], color="k", ls="--", lw=0.7)
+            ax.plot(t_min, err[:, k, i], color=shade, lw=0.7, ls=ls, label=f"{lab} error")
+        ax.plot(t_min, 2 * bnd[:, k, 0], color="k", ls=":", lw=0.7, label="±2σ PCRLB (east)")
+        ax.plot(t_min, -2 * bnd[:, k, 0], color="k", ls=":", lw=0.7)
         lim = 4.0 * float(np.percentile(sig[len(t_min) // 10 :, k, :], 99)) + 1e-9
         ax.set_ylim(-lim, lim)
         ax.set_ylabel(f"{r.names[k]}\nerror [m]")
         ax.tick_params(labelbottom=False)
         if stop is not None:
-            ax.axvline(stop / 60.0, color="C3", lw=0.9, ls="-.")
+            ax.axvline(stop / 60.0, color=OKABE_ITO["vermillion"], lw=0.9, ls="-.")
         if k == 0:
-            ax.set_title(
-                "estimation error with EKF ±2σ (shaded) and PCRLB ±2σ (dashed)", fontsize=10
-            )
-            ax.legend(loc="upper right", fontsize=7, ncols=3)
+            ax.set_title("estimation error with EKF ±2σ (shaded) and PCRLB ±2σ (dotted)")
+            ax.legend(loc="upper right", ncols=3)
     assert first is not None
     return first
 
@@ -167,7 +169,8 @@ def _gap_panel(ax: Axes, r: MissionResult, cols: list[str], stop: float | None) 
         gaps = np.diff(t_fix)
         rate = float(np.mean(r.slot_outcome[mine] == FIX)) if np.any(mine) else 0.0
         label = f"{name}: {int(fix.sum())} fixes ({100 * rate:.1f} % of {int(mine.sum())})"
-        ax.plot(t_fix[1:] / 60.0, gaps, ".", ms=2.5, color=cols[k], label=label)
+        ax.plot(t_fix[1:] / 60.0, gaps, _MARKERS[k % 6], ms=2, mfc="none", mew=0.6, color=cols[k],
+                ls="none", label=label)  # fmt: skip
         top = max(top, float(gaps.max()) if gaps.size else 0.0)
     for code, marker in ((OUT_OF_RANGE, "x"), (NEGATIVE_MARGIN, "+")):
         miss = r.slot_outcome == code
@@ -186,7 +189,7 @@ def _gap_panel(ax: Axes, r: MissionResult, cols: list[str], stop: float | None) 
     if stop is not None:
         ax.axvline(
             stop / 60.0,
-            color="C3",
+            color=OKABE_ITO["vermillion"],
             lw=0.9,
             ls="-.",
             label=f"formation stops ({stop / 60.0:.1f} min)",
@@ -195,10 +198,9 @@ def _gap_panel(ax: Axes, r: MissionResult, cols: list[str], stop: float | None) 
     ax.set_xlabel("time [min]")
     ax.set_ylabel("time since\nprevious fix [s]")
     ax.set_title(
-        f"TDMA: time between fixes per AUV; faint lines: {len(r.replan_times)} route plans",
-        fontsize=10,
+        f"TDMA: time between fixes per AUV; faint lines: {len(r.replan_times)} route plans"
     )
-    ax.legend(loc="upper left", fontsize=7, ncols=4, markerscale=3)
+    ax.legend(loc="upper left", ncols=4, markerscale=2)
 
 
 def _gif_legend() -> list[Line2D]:

@@ -48,7 +48,10 @@ def _fan_panel(ax: Axes, pic: RayPicture) -> None:
         col, mk = _COLORS[k % 6], MARKERS[k % len(MARKERS)]
         path = pic.eigenray_path[k]
         if np.all(np.isnan(path)):  # a shadow zone: no direct ray reaches the AUV
-            ax.plot([X], [pic.auv_depth], marker=mk, color=col, mfc="white", ms=4.5, ls="none")
+            ax.plot([X], [pic.auv_depth], marker=mk, color=col, ms=4.5, ls="none", zorder=4)
+            ax.annotate(f"{_km_label(float(X))}: shadow zone", (X, pic.auv_depth), xytext=(0, 5),
+                        fontsize=7, color=col, textcoords="offset points", ha="center",
+                        va="bottom")  # fmt: skip
             continue
         ax.plot(path[:, 0], path[:, 1], color=col, lw=1.3, ls="-", zorder=3)
         ax.plot([0.0, X], [pic.array_depth, pic.auv_depth], color=col, lw=0.8, ls=":", zorder=2)

@@ -22,7 +22,7 @@ from matplotlib.figure import Figure
 from matplotlib.patches import Rectangle
 from matplotlib.ticker import ScalarFormatter
 
-from usblkit.figures._common import new_figure
+from usblkit.figures._common import DOUBLE_COLUMN, OKABE_ITO, new_figure, styled
 from usblkit.sweep import AXES, SweepResult
 
 __all__ = ["plot_sweep_line", "plot_sweep_pair", "sweep_figures", "swept_axes"]
@@ -126,7 +126,7 @@ def _ratio_panel(
         y,
         ratio,
         shading="nearest",
-        cmap="RdBu_r",
+        cmap="cividis",  # colour-blind safe; 1 (efficient) is its middle
         norm=TwoSlopeNorm(vcenter=1.0, vmin=RATIO_RANGE[0], vmax=RATIO_RANGE[1]),
     )
     fig.colorbar(
@@ -149,16 +149,16 @@ def _ratio_panel(
     ax.set_title(
         f"estimator efficiency: {n_off} of {ratio.size} cells > 2 SE from 1 (hatched); "
         f"failed samples: {total}",
-        fontsize=9,
     )
 
 
+@styled
 def plot_sweep_pair(result: SweepResult, x_axis: str, y_axis: str) -> Figure:
     """Bound ε_p and the Monte Carlo ratio (or lg det J_m) over two swept axes."""
     x, xl = _coords(result, x_axis)
     y, yl = _coords(result, y_axis)
     keep = (y_axis, x_axis)
-    fig = new_figure(width=11.0, height=4.6)
+    fig = new_figure(width=DOUBLE_COLUMN, height=3.2)
     ax_b, ax_r = fig.subplots(1, 2)
 
     eps = _slice(result, "point_error_bound_m", keep)
@@ -172,15 +172,15 @@ def plot_sweep_pair(result: SweepResult, x_axis: str, y_axis: str) -> Figure:
     )
     cb.ax.yaxis.set_major_formatter(ScalarFormatter())
     cb.ax.yaxis.set_minor_formatter(ScalarFormatter())
-    ax_b.set_title("Cramér-Rao bound (shared 2-D unknown)", fontsize=10)
+    ax_b.set_title("Cramér-Rao bound (shared 2-D unknown)")
 
     if result.spec.monte_carlo:
         _ratio_panel(fig, ax_r, result, keep, x, y)
     else:
         ld = _slice(result, "log10_det_fim_per_m4", keep)
-        mesh_r = ax_r.pcolormesh(x, y, ld, shading="nearest", cmap="magma")
+        mesh_r = ax_r.pcolormesh(x, y, ld, shading="nearest", cmap="cividis")
         fig.colorbar(mesh_r, ax=ax_r, label=r"$\lg(\det J_m\;/\;\mathrm{m}^{-4})$")
-        ax_r.set_title(r"$\lg\det J_m$ (Figs. 5, 8, 9 of the paper)", fontsize=10)
+        ax_r.set_title(r"$\lg\det J_m$ (Figs. 5, 8, 9 of the paper)")
 
     for ax in (ax_b, ax_r):
         ax.set_xlabel(_LABELS[x_axis])
@@ -189,23 +189,24 @@ def plot_sweep_pair(result: SweepResult, x_axis: str, y_axis: str) -> Figure:
         _set_ticks(ax, "y", y, yl)
     fig.suptitle(
         f"Sweep {result.spec.name}: {_LABELS[y_axis]} × {_LABELS[x_axis]}{_held(result, keep)}",
-        fontsize=11,
     )
     return fig
 
 
+@styled
 def plot_sweep_line(result: SweepResult, axis: str) -> Figure:
     """Bound ε_p (and Monte Carlo ε̂_p ± 2 SE) and lg det J_m along one swept axis."""
     x, xl = _line_coords(result, axis)
-    fig = new_figure(width=11.0, height=4.4)
+    fig = new_figure(width=DOUBLE_COLUMN, height=3.0)
     ax_e, ax_d = fig.subplots(1, 2)
     eps = _slice(result, "point_error_bound_m", (axis,))
     ax_e.plot(
         x,
         eps,
         "o-",
-        color="C0",
-        lw=2,
+        color=OKABE_ITO["blue"],
+        lw=1.4,
+        ms=3.5,
         label=r"bound $\sqrt{\mathrm{tr}\,J_m^{-1}}$ (shared unknown)",
     )
     if result.spec.monte_carlo:
@@ -213,14 +214,15 @@ def plot_sweep_line(result: SweepResult, axis: str) -> Figure:
         se_sq = _slice(result, "mc_point_error_sq_se_m2", (axis,))
         own = np.sqrt(_slice(result, "mc_bound_m2", (axis,)))
         failed = _slice(result, "mc_n_failed", (axis,))
-        ax_e.plot(x, own, "--", color="C2", lw=1.2, label="the estimator's own bound")
+        ax_e.plot(x, own, "--", color=OKABE_ITO["green"], lw=1.0, label="the estimator's own bound")
         ax_e.errorbar(
             x,
             mc_eps,
             yerr=2.0 * se_sq / (2.0 * mc_eps),
-            fmt="o",
-            color="C3",
-            ms=4,
+            fmt="s",
+            color=OKABE_ITO["vermillion"],
+            mfc="white",
+            ms=3.5,
             capsize=2,
             label=r"Monte Carlo $\hat\varepsilon_p$ ± 2 SE",
         )
@@ -234,18 +236,19 @@ def plot_sweep_line(result: SweepResult, axis: str) -> Figure:
                     fontsize=7,
                     ha="center",
                 )
-        ax_e.set_title(f"{int(np.nansum(failed))} failed samples in total", fontsize=9)
+        ax_e.set_title(f"{int(np.nansum(failed))} failed samples in total")
     ax_e.set_yscale("log")
     ax_e.set_ylabel(r"point error $\varepsilon_p$ [m]")
-    ax_e.legend(fontsize=8)
-    ax_d.plot(x, _slice(result, "log10_det_fim_per_m4", (axis,)), "o-", color="C1", lw=2)
+    ax_e.legend()
+    ax_d.plot(x, _slice(result, "log10_det_fim_per_m4", (axis,)), "D-", color=OKABE_ITO["orange"],
+              lw=1.4, ms=3.5)  # fmt: skip
     ax_d.set_ylabel(r"$\lg(\det J_m\;/\;\mathrm{m}^{-4})$")
     for ax in (ax_e, ax_d):
         ax.set_xlabel(_LABELS[axis])
-        ax.grid(True, alpha=0.3)
+        ax.grid(True)
         if xl is not None:
             _set_ticks(ax, "x", x, xl)
-    fig.suptitle(f"Sweep {result.spec.name}: {_LABELS[axis]}{_held(result, (axis,))}", fontsize=11)
+    fig.suptitle(f"Sweep {result.spec.name}: {_LABELS[axis]}{_held(result, (axis,))}")
     return fig
 
 

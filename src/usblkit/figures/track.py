@@ -9,15 +9,16 @@ from matplotlib.figure import Figure
 from matplotlib.patches import Polygon
 
 from usblkit._types import FloatArray
-from usblkit.figures._common import new_figure
+from usblkit.figures._common import DOUBLE_COLUMN, OKABE_ITO, new_figure, styled
 from usblkit.formats.features import ellipse_ring
 from usblkit.tracking import Track
 
 __all__ = ["plot_tracks"]
 
-_COLORS = ["tab:blue", "tab:orange", "tab:purple", "tab:brown", "tab:pink", "tab:olive"]
+_COLORS = [OKABE_ITO[c] for c in ("blue", "orange", "purple", "green", "sky", "vermillion")]
 
 
+@styled
 def plot_tracks(
     tracks: Sequence[Track],
     *,
@@ -35,7 +36,7 @@ def plot_tracks(
     true positions at the fix times) the position error of fixes, filter and smoother.
     """
     n = len(tracks)
-    fig = new_figure(width=12.0, height=max(4.0, 2.2 * n + 0.6))
+    fig = new_figure(width=DOUBLE_COLUMN, height=max(3.0, 1.5 * n + 0.6))
     gs = fig.add_gridspec(max(n, 1), 2, width_ratios=[1.2, 1.0])
     ax = fig.add_subplot(gs[:, 0])
     if usv_east_north is not None and len(usv_east_north):
@@ -56,26 +57,31 @@ def plot_tracks(
             (tr.smoothed_covariance, "smoother 2σ", 1.4),
         ):
             s = 2.0 * np.sqrt(np.linalg.eigvalsh(cov[:, :2, :2])[:, -1])
-            axr.plot(t_min, s, lw=lw, label=label, color=c, alpha=0.6 if lw < 1 else 1.0)
+            axr.plot(t_min, s, lw=lw, ls=":" if lw < 1 else "-", label=label, color=c,
+                     alpha=0.6 if lw < 1 else 1.0)  # fmt: skip
         if truth is not None and truth[k] is not None:
             tk = np.asarray(truth[k])
             for est, label, style in (
                 (tr.fixes, "fix error", dict(ls="none", marker=".", ms=2, color="0.5")),
                 (tr.filtered[:, :2], "filter error", dict(lw=0.6, color="k")),
-                (tr.smoothed[:, :2], "smoother error", dict(lw=1.2, color="tab:red")),
+                (
+                    tr.smoothed[:, :2],
+                    "smoother error",
+                    dict(lw=1.2, ls="--", color=OKABE_ITO["vermillion"]),
+                ),
             ):
                 axr.plot(t_min, np.hypot(*(est - tk).T), label=label, **style)  # type: ignore[arg-type]
         axr.set_ylabel(f"{tr.target} [m]")
         axr.set_ylim(bottom=0.0)
         axr.grid(True, lw=0.3)
         if k == 0:
-            axr.legend(fontsize=7, ncols=2, loc="upper right")
+            axr.legend(ncols=2, loc="upper right")
         if k == n - 1:
             axr.set_xlabel("time since the target's first fix [min]")
     ax.set_xlabel("east [m]")
     ax.set_ylabel("north [m]")
     ax.set_aspect("equal", adjustable="datalim")
     ax.grid(True, lw=0.3)
-    ax.legend(fontsize=8, loc="best")
+    ax.legend(loc="best")
     ax.set_title(title or "USBL tracks: fixes (dots), filter (thin), smoother (thick), 2σ")
     return fig
