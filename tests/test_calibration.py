@@ -120,7 +120,8 @@ def test_circle_one_direction_without_waves_cannot_separate_pitch_and_yaw(baltic
     assert b.observability.unobservable == (("roll", "pitch", "yaw"),)
     assert b.bounds.combinations == ("roll × pitch × yaw",)
     # east and north keep their bound (the estimable part of the problem)
-    assert np.all(np.isfinite(b.sigma[:2])) and np.all(np.isinf(b.sigma[2:]))
+    assert np.all(np.isfinite(b.sigma[:2]))
+    assert np.all(np.isinf(b.sigma[2:]))
     # both directions separate them (the transponder is on the other side of the array)
     both = pattern_bound(
         "circle-both-ways", radius=100.0, truth=_truth(), setup=_setup(baltic),
@@ -199,11 +200,13 @@ def test_former_pattern_names_are_aliases() -> None:
     from usblkit.calibration import PATTERN_ALIASES, PATTERNS, pattern_name
 
     for old, new in PATTERN_ALIASES.items():
-        assert new in PATTERNS and old not in PATTERNS
+        assert new in PATTERNS
+        assert old not in PATTERNS
         assert pattern_name(old) == new
         a = pattern_track(old, radius=200.0, turning_radius=20.0)
         b = pattern_track(new, radius=200.0, turning_radius=20.0)
-        assert a == b and a.name == new
+        assert a == b
+        assert a.name == new
     with pytest.raises(ValueError, match="pattern must be one of circle-both-ways"):
         pattern_name("circle-cw")
 

@@ -105,6 +105,7 @@ WRITERS: dict[str, list[str]] = {
     "link-budget": ["link-budget"],
     "sweep": ["sweep", "{spec}"],
     "error-budget": ["error-budget"],
+    "rays": ["rays", "--sound-speed-profile", "munk", "--array-depth-m", "5"],
     "track": ["track", str(EXAMPLES / "field_survey.nmea")],
     "compare-guidance": [
         "compare-guidance",
@@ -208,6 +209,15 @@ ISSUE_CASES: list[tuple[str, list[str]]] = [
     ("error-budget removed spelling --profile", ["error-budget", "--profile", "nope"]),
     ("error-budget --plot user file", ["error-budget", "--plot", "{user_png}"]),
     ("error-budget --plot .txt", ["error-budget", "--plot", "{new}.txt"]),
+    ("rays --array-depth-m 1e9", ["rays", "--array-depth-m", "1e9", "--out", "{new}"]),
+    ("rays --array-depth-m nan", ["rays", "--array-depth-m", "nan"]),
+    ("rays AUV above the array", ["rays", "--sound-speed-profile", "munk", "--array-depth-m",
+                                  "50", "--depth-m", "10", "--out", "{new}"]),
+    ("rays AUV below the profile", ["rays", "--sound-speed-profile", "baltic-ctd", "--depth-m",
+                                    "200", "--out", "{new}"]),
+    ("rays --horizontal-distance-m -1", ["rays", "--horizontal-distance-m", "-1"]),
+    ("rays --max-range-m 0", ["rays", "--max-range-m", "0", "--out", "{new}"]),
+    ("rays --sound-speed-profile nope", ["rays", "--sound-speed-profile", "nope"]),
     ("simulate --sound-speed-profile nope", ["simulate", "--sound-speed-profile", "nope"]),
     ("simulate --ekf-ray-model bent", ["simulate", "--ekf-ray-model", "bent"]),
     # the field commands

@@ -73,21 +73,32 @@ def test_fim_levels_cover_the_whole_range() -> None:
         fim_levels(np.array([np.nan]))
 
 
-def test_fim_maps_share_one_colour_bar(paper_array_sigma: Mapping[str, float]) -> None:
+def test_fim_maps_show_each_pair_and_its_difference(paper_array_sigma: Mapping[str, float]) -> None:
     from usblkit.analysis import fim_map
 
     maps = [
         fim_map(
-            formation.azimuths_m4(np.radians(a)),
+            azimuths,
             max_distance=3000.0,
             max_depth=1000.0,
             n_points=21,
             **paper_array_sigma,
         )
-        for a in (45.0, 90.0)
+        for azimuths in (
+            formation.azimuths_m3(np.radians(60.0)),
+            formation.azimuths_m3(np.radians(90.0)),
+            formation.azimuths_m4(np.radians(45.0)),
+            formation.azimuths_m4(np.radians(90.0)),
+        )
     ]
-    fig = plot_fim_maps(["(c)", "(d)"], maps, maps, identical={1: "identical to (c)"})
-    assert len(fig.axes) == 2 * 2 + 1  # four maps, one colour bar
-    assert "lg" in fig.axes[-1].get_ylabel()
-    assert "m}^{-4}" in fig.axes[-1].get_ylabel()
-    assert any("identical" in t.get_text() for t in fig.axes[1].texts)
+    fig = plot_fim_maps(["(a)", "(b)", "(c)", "(d)"], maps, pairs=((0, 1), (2, 3)))
+    assert len(fig.axes) == 2 * 3 + 2  # two rows of map, map, difference; two colour bars
+    maps_bar, diff_bar = fig.axes[-2:]
+    assert "m}^{-4}" in maps_bar.get_xlabel()
+    assert "Delta" in diff_bar.get_xlabel()
+    # the difference panel holds (b) - (a): F = 2 against 2.25, so below zero away from p = 0
+    d = np.asarray(maps[1].lg_det - maps[0].lg_det)
+    assert np.nanmax(d) <= 1e-12 < -np.nanmin(d)
+    texts = [t.get_text() for t in fig.axes[5].texts]
+    assert any(t.startswith("identical: max |Δ| = 0") for t in texts)  # (d) - (c)
+    assert fig.axes[2].get_title() == "(b) − (a)"

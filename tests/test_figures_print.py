@@ -81,7 +81,12 @@ def _mc(_: dict) -> object:
 
 def _residuals(_: dict) -> object:
     from usblkit.calibration import (
-        CalibrationState, CalibrationTruth, RunSetup, calibrate, pattern_track, simulate_run,
+        CalibrationState,
+        CalibrationTruth,
+        RunSetup,
+        calibrate,
+        pattern_track,
+        simulate_run,
     )  # fmt: skip
     from usblkit.figures.calibration import plot_residuals
     from usblkit.profiles import load_profile
@@ -132,7 +137,9 @@ def test_styled_figures_keep_their_style_drawn_outside_it(paper_array_sigma: dic
     styled figure drawn with the user's defaults (10 pt) still has 7 pt tick labels."""
     fig = _fim_map(dict(paper_array_sigma))
     FigureCanvasAgg(fig).draw()  # no style context here
-    sizes = {t.get_fontsize() for ax in fig.axes for t in ax.get_xticklabels() + ax.get_yticklabels()}
+    sizes = {
+        t.get_fontsize() for ax in fig.axes for t in ax.get_xticklabels() + ax.get_yticklabels()
+    }
     assert sizes == {7.0}
     assert min(t.get_fontsize() for t in fig.findobj(Text) if t.get_text()) >= MIN_FONT_PT
 

@@ -26,7 +26,9 @@ from _figure_checks import print_problems  # noqa: E402
 
 MUNK = SoundSpeedProfile.munk(max_depth=1500.0, spacing=10.0)
 # speed rising with depth below 100 m: rays launched shallower than ~12° turn inside the table
-RISING = SoundSpeedProfile(depth=[0.0, 100.0, 600.0, 1200.0], speed=[1500.0, 1495.0, 1515.0, 1540.0])
+RISING = SoundSpeedProfile(
+    depth=[0.0, 100.0, 600.0, 1200.0], speed=[1500.0, 1495.0, 1515.0, 1540.0]
+)
 
 
 def _ode_crossings(profile: SoundSpeedProfile, z0: float, theta0: float, depths: np.ndarray,
@@ -187,7 +189,8 @@ def test_ray_figure_is_print_ready_and_draws_every_auv() -> None:
     fig = plot_rays(pic, title="t")
     assert print_problems(fig, name="rays") == []
     ax_c, ax_f, ax_t, ax_a = fig.axes
-    assert ax_f.yaxis_inverted() and ax_c.yaxis_inverted()  # depth down, shared
+    assert ax_f.yaxis_inverted()
+    assert ax_c.yaxis_inverted()
     assert len(pic.fan_path) + 2 * 2 <= len(ax_f.get_lines())  # fan + eigenray and line each
     assert any("shadow zone" in t.get_text() for t in ax_f.texts)  # 40 km: no direct ray
 

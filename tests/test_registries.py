@@ -411,6 +411,7 @@ def test_a_new_report_stage_runs_and_lands_in_the_report(
             paper_claim="None.",
             finding="The dummy number is 42.",
             verdict="new",
+            headline="the dummy number is 42",
             section="Beyond the paper",
         )
         return StageResult((entry,), {"dummy": {"number": 42}})

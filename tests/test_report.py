@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 
 import matplotlib
@@ -57,7 +58,9 @@ def _entry(tmp: Path, key: str, section: str, verdict: str) -> FigureEntry:
         verdict=verdict,
         headline="one line",
         quantities=(Quantity("length", 67.28174609222108, "m", "derived", 5),),
-        tables=(Table("t", ("a", "b", "c"), (("1", "2", "3"),), groups=(("", 1), ("$m$ = 2", 2))),),
+        tables=(
+            Table("t", ("a", "b", "c"), (("1", "2", "3"),), groups=(("p", 1), ("$m$ = 2", 2))),
+        ),
         section=section,
     )
 
@@ -86,6 +89,50 @@ def test_extra_sections_plug_in_without_report_changes(tmp_path: Path) -> None:
     assert "| $m$ = 2 b | $m$ = 2 c |" in md.replace("|  a", "| a")
     with pytest.raises(ValueError, match="verdict"):
         FigureEntry(key="k", title="t", caption="c", files=("x.png",), verdict="maybe")
+
+
+def test_a_claim_with_parts_gets_a_verdict_row_per_part(tmp_path: Path) -> None:
+    from usblkit.report import Claim
+
+    entry = replace(
+        _entry(tmp_path, "fig5", "The paper's figures", "refuted"),
+        claims=(
+            Claim("part one", "confirmed", "one holds"),
+            Claim("part two", "refuted", "two does not"),
+        ),
+        results_key="fig5",
+    )
+    rep = Report(title="T", summary="S", figures=[entry], provenance={"version": "0"})
+    page = write_html(rep, tmp_path).read_text()
+    verdicts = page[
+        page.index('id="verdicts"') : page.index("</table>", page.index('id="verdicts"'))
+    ]
+    assert verdicts.count('<tr data-figure="fig5">') == 2
+    assert "one holds" in verdicts
+    assert "two does not" in verdicts
+    assert 'class="v-confirmed"' in verdicts
+    assert 'class="v-refuted"' in verdicts
+    assert '<h3 id="fig5" data-results="fig5">' in page
+    md = write_markdown(rep, tmp_path / "r.md").read_text()
+    assert "| part one | confirmed | one holds |" in md
+    assert "we find (confirmed; refuted)" in md
+
+
+def test_no_empty_cells() -> None:
+    from usblkit.report import Claim
+
+    with pytest.raises(ValueError, match="empty cell"):
+        Table("t", ("a", "b"), (("1", ""),))
+    with pytest.raises(ValueError, match="headline"):
+        Claim("a claim", "confirmed", "")
+    with pytest.raises(ValueError, match="headline"):
+        FigureEntry(key="k", title="t", caption="c", files=("x.png",), paper_claim="p",
+                    verdict="new")  # fmt: skip
+    e = FigureEntry(key="k", title="t", caption="c", files=("x.png",),
+                    quantities=(Quantity("visiting order", "A → B"),))  # fmt: skip
+    from usblkit.report import _quantity_rows
+
+    assert _quantity_rows(e) == [("visiting order", "A → B", "—", "—")]
 
 
 def test_errata_source_level_arithmetic() -> None:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 import os
 import re
 import shutil
@@ -25,6 +26,8 @@ from usblkit.cli import app
 from usblkit.cli._common import prepare_output
 from usblkit.report import fmt
 from usblkit.reproduce import stages
+
+sys.path.insert(0, str(Path(__file__).parent))
 
 runner = CliRunner()
 
@@ -322,9 +325,16 @@ def test_figures_contain_expected_artists(paper_scenario) -> None:
     fig = plot_theta_lines(sweep, title="t")
     assert [ax.name for ax in fig.axes] == ["rectilinear"] * 3  # no 3-D panels
     ax_d, ax_r, ax_f = fig.axes
-    assert len([ln for ln in ax_d.get_lines() if ln.get_linestyle() == "-"]) == 4
-    rel = [ln.get_ydata() for ln in ax_r.get_lines() if ln.get_linestyle() == "-"]
+    assert len([ln for ln in ax_d.get_lines() if ln.get_label().startswith("$p$")]) == 4
+    rel = [ln.get_ydata() for ln in ax_r.get_lines() if ln.get_label().startswith("$p$")]
+    assert len(rel) == 4
     assert_allclose([float(np.max(r)) for r in rel], 0.0, atol=1e-12)  # 0 = best theta
+    # Fig. 9's family is flat in theta: one panel says so
+    flat = analysis.theta_sweep("m4", theta=np.radians(np.linspace(0, 180, 13)),
+                                horizontal_distance=[400.0, 3000.0], depth=800.0, **kw)  # fmt: skip
+    fig9 = plot_theta_lines(flat, title="t")
+    assert len(fig9.axes) == 1
+    assert any(t.get_text().startswith("flat:") for t in fig9.axes[0].texts)
 
 
 # ------------------------------------------------------------------------------------------
@@ -436,13 +446,20 @@ def test_claims_formations_and_maps(claims: tuple[dict, str]) -> None:
     f5 = results["fig5"]
     assert f"differ by up to {fmt(f5['max_abs_diff_a_b'], 3)} in" in text
     assert (
-        f"(c) and (d) are identical (largest difference {fmt(f5['max_abs_diff_c_d'], 2)})" in text
+        f"(d) − (c) is zero everywhere (largest difference {fmt(f5['max_abs_diff_c_d'], 2)})"
+        in text
     )
     assert f5["max_abs_diff_c_d"] < 1e-12
-    lo, hi = min(f5["lg_det_min"]), max(f5["lg_det_max"])
-    assert f"{fmt(lo, 3)} … {fmt(hi, 3)}" in text
-    assert hi > 1.0  # the colour scale reaches the high-information corner
-    assert f5["colour_levels"][1] >= hi - 1e-12
+    # "formation matters more as p/z grows" (confirmed) is its own verdict row, apart from the
+    # refuted m = 4 claim; |lg det (b) - lg det (a)| depends on p/z only, 0 at p = 0
+    g = f5["abs_diff_a_b_at_depth"]
+    assert g["abs_diff"][0] < 1e-12 < g["abs_diff"][1] < g["abs_diff"][2]
+    assert g["p_over_z"] == [0.0, 1.0, 3.0]
+    rows = [r for r in text.splitlines() if r.endswith("(#fig5) |")]
+    assert [r.split(" | ")[1] for r in rows] == ["confirmed", "refuted"]
+    # no grid artefact is quoted: the lg det values are at named points, labelled derived
+    assert "largest $\\lg\\det J_m$ on the grid" not in text
+    assert "| bound |" not in "\n".join(r for r in text.splitlines() if "lg\\det" in r)
 
 
 def test_claims_route(claims: tuple[dict, str]) -> None:
@@ -476,7 +493,9 @@ def test_claims_theta(paper_scenario, claims: tuple[dict, str]) -> None:
         spreads = ", ".join(fmt(v, 3) for v in n["lines_lg_det_range_over_theta"])
         assert spreads in text
     assert max(results["fig9"]["lines_lg_det_range_over_theta"]) < 1e-12
-    assert "Refuted: $F$ = 4 for every θ" in text
+    assert "Degenerate: $F$ = 4 for every θ" in text
+    row = next(r for r in text.splitlines() if r.endswith("(#fig9) |"))
+    assert " | degenerate | degenerate: flat in θ ($F$ = 4 for every θ) | " in row
 
 
 def test_claims_headlines_and_remaining_numbers(claims: tuple[dict, str]) -> None:
@@ -509,3 +528,129 @@ def test_claims_headlines_and_remaining_numbers(claims: tuple[dict, str]) -> Non
     for m in (1, 2, 3, 4):
         assert f"| $m$ = {m}: bound" in text
         assert f"| {fmt(fo[f'm{m}']['point_error_bound_m'])} | m | bound |" in text
+
+
+# ------------------------------------------------------------------------------------------
+# Every number of report.html, traced to results.json (tests/_report_numbers.py)
+# ------------------------------------------------------------------------------------------
+
+
+def test_every_number_in_the_report_is_in_results_json(report_dir: Path) -> None:
+    from _report_numbers import _numbers, report_sentences, subtree, untraced
+
+    results = json.loads((report_dir / "results.json").read_text())
+    sentences = report_sentences((report_dir / "report.html").read_text())
+    keys = {k for k, _ in sentences}
+    # every figure and the σ note name their part of results.json
+    assert {"link_budget", "formations", "fig5", "route", "montecarlo", "fig8", "fig9",
+            "sigma_scaling", "rays.munk", "rays.baltic", "error_budget.munk",
+            "error_budget.baltic", "calibration_patterns", "guidance.survey"} <= keys  # fmt: skip
+    checked, missing = 0, []
+    for key, text in sentences:
+        values = list(_numbers(subtree(results, key))) if key else []
+        bad = untraced(text, values)
+        checked += len(re.findall(r"\d", text))
+        missing += [f"[{key or 'no key'}] {b} in: {text[:160]}" for b in bad]
+    assert not missing, "\n".join(missing)
+    assert checked > 1500  # the walk reads the whole page (2100 digits in --quick)
+
+
+def test_the_number_walk_catches_an_untraced_number(report_dir: Path) -> None:
+    from _report_numbers import report_sentences, untraced
+
+    page = (report_dir / "report.html").read_text()
+    typed = page.replace(
+        "Ignoring refraction (straight rays at", "Ignoring refraction (1548.5 m/s, at"
+    )
+    assert typed != page
+    key, text = next((k, t) for k, t in report_sentences(typed) if "1548.5 m/s, at" in t)
+    assert key == "error_budget.munk"
+    assert "1548.5" in untraced(text, [1547.9825, 800.0])  # c at 5 m, not at the surface
+    assert untraced("Fig. 5(c), Eqs. 27-32, 2-D, 1σ", []) == []
+
+
+def test_claims_at_sea(claims: tuple[dict, str]) -> None:
+    results, text = claims
+    from usblkit.beyond import AT_SEA
+
+    munk = results["error_budget"]["munk"]
+    # one array depth for the whole Munk section: the refraction sentence's too
+    assert munk["array_depth_m"] == AT_SEA["munk"]["array_depth_m"] == 5.0
+    assert results["rays"]["munk"]["array_depth_m"] == 5.0
+    b = munk["refraction_bias_at_auv_depth"]
+    a = results["rays"]["munk"]["auvs"]
+    assert_allclose(b["bias_3d_m"], a["straight_fix_offset_m"], rtol=1e-9)  # two routes
+    i1, i3 = b["horizontal_distance_m"].index(1000.0), b["horizontal_distance_m"].index(3000.0)
+    assert (
+        f"by {fmt(b['bias_3d_m'][i1], 3)} m at 1 km horizontal distance and "
+        f"{fmt(b['bias_3d_m'][i3], 3)} m at 3 km" in text
+    )
+    c_a = munk["sound_speed"]["array_speed_m_s"]
+    from usblkit.ocean import SoundSpeedProfile
+
+    assert_allclose(c_a, SoundSpeedProfile.munk().speed_at(5.0), rtol=1e-12)
+    assert f"c(array) = {fmt(c_a, 6)} m/s, the speed at the array's 5 m" in text
+    # the quoted values are at the reference point itself (on the grid), named exactly
+    for name in ("munk", "baltic"):
+        n = results["error_budget"][name]
+        S, e = AT_SEA[name]["reference"]
+        assert (n["reference_slant_range_m"], n["reference_elevation_deg"]) == (S, e)
+        assert f"at $S$ = {fmt(S)} m, elevation {fmt(e)}°" in text
+        ratio = n["refraction ignored [m]"] / n[n["largest_other_source"] + " [m]"]
+        assert_allclose(n["refraction_over_largest_other"], ratio, rtol=1e-12)
+        assert f"{fmt(ratio, 2)} times the largest random term other than the phase noise" in text
+    # the caption speaks of gaps only where its figure has them: the Baltic panel (b) ends
+    # where the AUV at 200 m slant range would lie below the 100 m cast
+    assert not results["error_budget"]["munk"]["has_gaps"]
+    assert results["error_budget"]["baltic"]["has_gaps"]
+    assert text.count("a line ends where no direct ray reaches the AUV") == 1
+
+
+def test_claims_calibration(claims: tuple[dict, str]) -> None:
+    results, text = claims
+    cal = results["calibration_patterns"]
+    assert list(cal["crlb_sigma"]) == [
+        "circle-both-ways", "circle-one-way", "box-both-ways", "cross", "star", "line-one-way",
+    ]  # fmt: skip
+    assert cal["rank"]["circle-one-way"] == cal["n_unknowns"] - 1 == 6
+    assert cal["unobservable"]["circle-one-way"] == ["depth × roll × sound-speed scale"]
+    one = cal["crlb_sigma"]["circle-one-way"]
+    assert [k for k, v in one.items() if v is None] == ["depth [m]", "roll [deg]",
+                                                         "sound_speed_scale [ppm]"]  # fmt: skip
+    assert all(v is not None for v in cal["crlb_sigma"]["circle-both-ways"].values())
+    row = next(r for r in text.splitlines() if r.startswith("| circle-one-way |"))
+    assert row.count("unobservable (depth × roll × sound-speed scale)") == 3
+    assert "| unobservable | unobservable |" not in text  # never all
+    # the caption's settings are the run's (results), not typed
+    from usblkit.calibration import CalibrationNoise
+
+    assert cal["noise"]["travel_time_us"] == pytest.approx(CalibrationNoise().travel_time * 1e6)
+    assert f"travel time {fmt(cal['noise']['travel_time_us'])} µs" in text
+    headline = next(r for r in text.splitlines() if r.endswith("(#calibration-patterns) |"))
+    assert "depth × roll × sound-speed scale unobservable" in headline
+
+
+def test_claims_guidance(claims: tuple[dict, str]) -> None:
+    results, text = claims
+    g = results["guidance"]["survey"]
+    n = g["n_missions"]
+    for key, (r, se) in g["rms_error_over_pcrlb"].items():
+        s = g["stats"][key]
+        # RMS error and PCRLB: the same statistic (RMS over time and AUVs)
+        assert_allclose(
+            r, math.sqrt(s["error_rms_m"][0] ** 2 / s["pcrlb_rms_m"][0] ** 2), rtol=0.5
+        )  # the mean of ratios is not the ratio of means: a sanity bound
+        assert se >= 0
+    # a gain only at >= 2 SE; otherwise "no significant difference"
+    for name, p in g["power"].items():
+        q = p["error_mean_m"]
+        resolved = abs(q["mean_difference"]) >= 2.0 * q["se_difference"]
+        assert (q["verdict"] != "not resolved") == resolved, name
+    for row in (r for r in text.splitlines() if r.startswith("| ") and "/" in r.split(" | ")[0]):
+        if "gain:" in row:
+            d, se = (float(v) for v in re.search(r"gain: ([-+.\d]+) ± ([.\d]+)", row).groups())
+            assert abs(d) >= 2 * se, row
+    assert "not resolved" not in text
+    assert "the paper's repeated tours" not in text
+    assert "the paper's USV passes each AUV once" in text
+    assert f"{n} missions" in text or f"{n} paired missions" in text

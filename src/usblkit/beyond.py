@@ -146,7 +146,7 @@ def _budget_numbers(
         "profile": budget.profile_name,
         "array_depth_m": budget.array_depth,
         "reference_slant_range_m": slant_range,
-        "reference_elevation_deg": math.degrees(elevation),
+        "reference_elevation_deg": round(math.degrees(elevation), 9),
         **{f"{name} [m]": v for name, v in value.items()},
         "largest_random_source": max(
             (n for n in value if n not in ("refraction ignored", "total (ray-traced fix)")),
@@ -182,9 +182,12 @@ def _budget_numbers(
 def _budget_caption(n: Mapping[str, Any]) -> str:
     """The error-budget figure's caption, its noise levels from the stage's numbers."""
     no = n["noise"]
-    gaps = (
-        "; gaps are shadow zones or below the profile" if n["has_gaps"] else ""
-    )  # only when the figure has them
+    gaps = (  # only when the figure has them
+        "; a line ends where no direct ray reaches the AUV (a shadow zone) or the AUV would lie "
+        "below the profile"
+        if n["has_gaps"]
+        else ""
+    )
     return (
         "3-D position error of a one-AUV USBL fix (phases + travel time, ray-traced) per "
         f"source, as % of slant range: 1σ of phase noise ({fmt(no['phase_rad'])} rad, the "
@@ -252,8 +255,9 @@ def _stage_budget(
     read there, not at the nearest node)."""
     n = 12 if ctx.quick else 30
     S, e_deg = setup["reference"]
+    s0, s1 = setup["slant_range_m"]
     return error_budget(
-        slant_range=np.union1d(np.linspace(*setup["slant_range_m"], n), [S]),
+        slant_range=np.union1d(np.linspace(float(s0), float(s1), n), [S]),
         elevation=np.radians(np.union1d(np.linspace(5.0, 90.0, 10 if ctx.quick else 18), [e_deg])),
         profile=profile, noise=noise, array_depth=setup["array_depth_m"],
         array=ctx.scenario.array(),

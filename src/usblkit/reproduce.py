@@ -693,7 +693,7 @@ def _theta_text(family: str, n: Mapping[str, Any]) -> tuple[str, str, tuple[Clai
             f"Confirmed: $F$ peaks at {fmt(n['spread_F_max'])} for θ = {t60}° and {t120}° (grid "
             f"best {b0:.0f}°/{b1:.0f}°); {grows} ({spreads} at $p$ = {ps} m)."
         )
-        claims = (
+        claims: tuple[Claim, ...] = (
             Claim(f"Best at θ = {t60}° and {t120}°.", "confirmed",
                   f"confirmed: best θ = {b0:.0f}°, {b1:.0f}° (grid)"),
             Claim("Formation matters more as $p/z$ grows.", "confirmed", f"confirmed: {grows}"),

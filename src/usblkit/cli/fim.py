@@ -54,7 +54,7 @@ def _write_fim(folder: Path, sc: Scenario, result: FimMap) -> None:
         title=f"lg det $J_m$, m = {f.m} ({steps}, F = {result.spread:.3g}),\n"
         f"σ = {sc.usbl.phase_noise:g} rad",
     )
-    save_figure(ax.figure, folder / "fim_map")
+    save_figure(ax.get_figure(root=True), folder / "fim_map")  # type: ignore[arg-type]
 
 
 FIGURE_POINTS = 1001  # grid points per axis drawn at most
