@@ -1091,8 +1091,9 @@ def _guidance_entry(
         + (
             "none is below the bound by 2 SE or more."
             if not below
-            else f"below it by 2 SE or more for {', '.join(below)} (an error below a lower bound: "
-            "check the bound's assumptions)."
+            else f"below it by 2 SE or more for {', '.join(below)}: a lower bound cannot be "
+            "beaten, so on these missions the PCRLB as computed does not bound the filter's error "
+            "(an open question for the mission model, not settled here)."
         )
     )
     if info is None:

@@ -13,6 +13,7 @@ import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
+from matplotlib.ticker import FuncFormatter
 
 from usblkit.figures._common import DOUBLE_COLUMN, MARKERS, OKABE_ITO, new_figure, styled
 from usblkit.mission import MissionResult
@@ -24,6 +25,8 @@ _FORMATION_COLOR = {"fixed": OKABE_ITO["blue"], "adaptive": OKABE_ITO["vermillio
 _FORMATION_STYLE = {"fixed": "-", "adaptive": "--"}
 _AUV_COLORS = tuple(OKABE_ITO[c] for c in ("vermillion", "green", "orange", "purple", "sky"))
 _AUV_STYLES = ("-", "--", "-.", ":", "-")
+#: Minor ticks of the log error axis that get a label [m].
+_MINOR = (0.2, 0.5, 2.0, 5.0, 20.0, 50.0)
 #: The most points a drawn track keeps (tracks are thinned to this).
 TRACK_POINTS = 400
 
@@ -51,6 +54,8 @@ def _error_panel(ax: Axes, sweep: MissionSweepResult, guidance: str) -> None:
         ax.plot(t, rms, color=c, ls=ls, lw=1.0)
         ax.plot(t, bound, color=c, ls=":", lw=1.0)
     ax.set_yscale("log")
+    ax.yaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
+    ax.yaxis.set_minor_formatter(FuncFormatter(lambda v, _: f"{v:g}" if v in _MINOR else ""))
     ax.set_title(f"{guidance}", loc="left")
     ax.set_xlabel("time [min]")
     ax.grid(True, which="major")
