@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
+from usblkit.figures._common import save_figure
 from usblkit.figures.montecarlo import plot_fig7
 from usblkit.montecarlo import TrialDesign
 from usblkit.reproduce import fig7_trials
@@ -39,7 +40,7 @@ def main() -> None:
         )
         print(f"m = {m}: eps_p^2 / tr J_m^-1 = {ratios}")  # noqa: T201
     fig = plot_fig7(results)
-    fig.savefig(args.out, dpi=130)
+    save_figure(fig, args.out)  # the package's style and 300 dpi
     print(f"wrote {args.out}")  # noqa: T201
 
 

@@ -8,7 +8,9 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from usblkit.figures._common import new_figure, save_figure
+import matplotlib.style
+
+from usblkit.figures._common import DOUBLE_COLUMN, STYLE, new_figure, save_figure
 from usblkit.figures.planning import plot_route
 from usblkit.reproduce import paper_example
 
@@ -17,14 +19,13 @@ OUT = Path(__file__).resolve().parent / "route_paper.png"
 
 def main() -> None:
     pb = paper_example()
-    fig = new_figure(width=12.0, height=6.2)
-    axes = fig.subplots(1, 2)
-    for ax, mode in zip(axes, ("avoid", "touch"), strict=True):
-        route = pb.plan(mode=mode)
-        plot_route(route, pb.circles, pb.start, pb.goal, ax=ax)
-    fig.suptitle(
-        "Paper §4.1 example: start (20, 0, 60°), goal (45, 20, 60°), $r_s$ = 3 m", fontsize=11
-    )
+    with matplotlib.style.context(STYLE):  # the package's style for the axes made here
+        fig = new_figure(width=DOUBLE_COLUMN, height=4.6)
+        axes = fig.subplots(1, 2)
+        for ax, mode in zip(axes, ("avoid", "touch"), strict=True):
+            route = pb.plan(mode=mode)
+            plot_route(route, pb.circles, pb.start, pb.goal, ax=ax)
+        fig.suptitle("Paper §4.1 example: start (20, 0, 60°), goal (45, 20, 60°), $r_s$ = 3 m")
     save_figure(fig, OUT)
     print(OUT)  # noqa: T201 - a script reports what it wrote
 

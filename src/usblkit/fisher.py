@@ -39,6 +39,7 @@ References
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -1037,6 +1038,18 @@ class SeaNoise:
         units = {"phase": "rad", "timing": "s", "roll_pitch": "rad", "heading": "rad",
                  "misalignment": "rad", "sound_speed": "m/s"}  # fmt: skip
         freeze_nonnegative(self, units, prefix="noise.")
+
+    def display(self) -> dict[str, float]:
+        """The standard deviations for outputs, in the units people read: phase [rad], timing
+        [s], heading, roll/pitch and misalignment [deg], sound speed [m/s]."""
+        return {
+            "phase_rad": self.phase,
+            "timing_s": self.timing,
+            "heading_deg": math.degrees(self.heading),
+            "roll_pitch_deg": math.degrees(self.roll_pitch),
+            "misalignment_residual_deg": math.degrees(self.misalignment),
+            "sound_speed_error_m_s": self.sound_speed,
+        }
 
     def measurement_covariance(self, *, with_time: bool) -> FloatArray:
         """R of one AUV's (Delta phi_x, Delta phi_y[, T]) [rad², s²]."""

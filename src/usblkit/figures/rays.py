@@ -58,8 +58,8 @@ def _fan_panel(ax: Axes, pic: RayPicture) -> None:
         ax.plot([X], [pic.auv_depth], marker=mk, color=col, ms=4.5, ls="none", zorder=4)
         fx, fz = pic.straight_fix[k]
         ax.plot([fx], [fz], marker=mk, color=col, mfc="white", mew=1.0, ms=4.5, ls="none", zorder=4)
-        ax.annotate(_km_label(float(X)), (X, pic.auv_depth), xytext=(0, 5), fontsize=7, color=col,
-                    textcoords="offset points", ha="center", va="bottom")  # fmt: skip
+        ax.annotate(_km_label(float(X)), (X, pic.auv_depth), xytext=(0, -5), fontsize=7,
+                    color=col, textcoords="offset points", ha="center", va="top")  # fmt: skip
     ax.plot([0.0], [pic.array_depth], marker="v", color=OKABE_ITO["vermillion"], ms=5, ls="none",
             clip_on=False, zorder=5)  # fmt: skip
     ax.set_xlim(0.0, pic.max_range)
