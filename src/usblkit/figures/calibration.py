@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import textwrap
 from collections.abc import Sequence
 
 import numpy as np
@@ -125,5 +126,5 @@ def plot_mc_consistency(
     ax.set_ylabel("variance ratio")
     ax.grid(True)
     ax.legend(loc="best")
-    ax.set_title(title)
+    ax.set_title("\n".join(textwrap.wrap(title, 52)))  # a single column: wrap a long title
     return fig
