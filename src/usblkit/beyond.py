@@ -710,8 +710,8 @@ class GuidanceStudy:
 
     def rms_over_pcrlb(self) -> dict[str, list[float]]:
         """Per policy pair, [R, SE]: R the RMS error over the missions over the PCRLB's, the
-        root of mean(``error_rms_m``²) / mean(``pcrlb_rms_m``²) (the same statistic:
-        E|e|² >= trace PCRLB, so R >= 1 but for chance), SE by the delta method
+        root of the mean square of ``error_rms_m`` over that of ``pcrlb_rms_m`` (the same
+        statistic: E|e|² >= trace PCRLB, so R >= 1 but for chance), SE by the delta method
         (:func:`usblkit.sweep.missions.paired_ratio` of the squares, halved over R)."""
         spec = self.sweep.spec
         out = {}

@@ -20,7 +20,7 @@ def plot_error_budget(
 ) -> Figure:
     """Two panels: each source's 1σ and the bias of ignoring refraction, as % of S, and the total.
 
-    (a) against slant range at the grid elevation closest to ``elevation`` [rad];
+    Panel (a) against slant range at the grid elevation closest to ``elevation`` [rad], panel
     (b) against elevation at the grid slant range closest to ``slant_range`` [m]. Each source
     has its own colour, line style and marker; the bias is the thick dashed black line, the
     total 1σ the wide grey band. Points where a source is undefined (no direct ray: a shadow

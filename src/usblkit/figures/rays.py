@@ -106,11 +106,11 @@ def _error_panels(ax_t: Axes, ax_a: Axes, pic: RayPicture) -> None:
 def plot_rays(picture: RayPicture, *, title: str = "") -> Figure:
     """Four panels of a :class:`usblkit.analysis.RayPicture` (7.0 in wide).
 
-    (a) the sound-speed profile c(z) (dashed: the array's depth, dotted: the AUVs');
-    (b) the fan of rays from the array, and per AUV (one colour and marker each) its eigenray
-    (solid), the straight line of sight it replaces (dotted) and where a straight-ray
-    processor puts it (open marker); (c) the travel-time error of the straight line and (d) its
-    angle error against horizontal distance at the AUVs' depth, the AUVs marked.
+    Panel (a): the sound-speed profile c(z) (dashed: the array's depth, dotted: the AUVs');
+    panel (b): the fan of rays from the array, and per AUV (one colour and marker each) its
+    eigenray (solid), the straight line of sight it replaces (dotted) and where a straight-ray
+    processor puts it (open marker); panels (c) and (d): the travel-time error and the angle
+    error of the straight line against horizontal distance at the AUVs' depth, AUVs marked.
     """
     fig = new_figure(width=DOUBLE_COLUMN, height=4.9)
     gs = fig.add_gridspec(2, 4, height_ratios=[1.6, 1.0], width_ratios=[0.75, 1.0, 1.0, 1.0])
