@@ -30,6 +30,7 @@ from usblkit import mission, usbl
 from usblkit.calibration import (
     PARAMETER_NAMES,
     PARAMETER_UNITS,
+    PATTERNS,
     CalibrationNoise,
     CalibrationState,
     PatternBound,
@@ -39,7 +40,13 @@ from usblkit.calibration import (
     compare_patterns,
     pattern_track,
 )
-from usblkit.error_budget import ILLUSTRATIVE_NOISE, ErrorBudget, error_budget
+from usblkit.error_budget import (
+    ILLUSTRATIVE_NOISE,
+    STATUS,
+    ErrorBudget,
+    LinearityCheck,
+    error_budget,
+)
 from usblkit.fisher import SeaNoise
 from usblkit.ocean import SoundSpeedProfile
 from usblkit.profiles import load_profile
@@ -116,12 +123,12 @@ def refraction_bias(
 AT_SEA: dict[str, dict[str, Any]] = {
     "munk": {
         "source": "munk", "label": "Munk profile", "array_depth_m": 5.0,
-        "slant_range_m": (100.0, 3000.0), "reference": (1000.0, 30.0),
+        "slant_range_m": (200.0, 3000.0, 15), "reference": (1000.0, 30.0),
         "auv_depth_m": 800.0, "horizontal_distance_m": (500.0, 1000.0, 2000.0, 3000.0),
     },
     "baltic": {
         "source": "baltic-ctd", "label": "Baltic CTD cast", "array_depth_m": 2.0,
-        "slant_range_m": (20.0, 500.0), "reference": (200.0, 10.0),
+        "slant_range_m": (20.0, 500.0, 25), "reference": (200.0, 10.0),
         "auv_depth_m": 40.0, "horizontal_distance_m": (100.0, 200.0, 300.0, 400.0),
     },
 }  # fmt: skip
@@ -134,71 +141,56 @@ def _budget_numbers(
     budget: ErrorBudget, noise: SeaNoise, *, slant_range: float, elevation: float
 ) -> dict[str, Any]:
     """The error budget's numbers at its reference point (on the grid: see
-    :func:`_stage_budget`), and which sources are random and which the largest."""
+    :func:`_stage_budget`), which sources are random and which the largest, and how each
+    point of the grid was evaluated (first order, Monte Carlo, no fix)."""
     at = budget.at(slant_range=slant_range, elevation=elevation)
-    i = int(np.argmin(np.abs(budget.elevation - elevation)))
-    j = int(np.argmin(np.abs(budget.slant_range - slant_range)))
-    value = {n: v["bias_m" if n == "refraction ignored" else "sigma_m"] for n, v in at.items()}
-    random = {n: v for n, v in value.items() if n not in ("refraction ignored", "phase noise")}
-    random.pop("total (ray-traced fix)")
-    largest_other = max(random, key=random.__getitem__)
+    src = at["sources"]
+    value = {n: v["bias_m" if v["kind"] == "model" else "sigma_m"] for n, v in src.items()}
+    others = {n: v for n, v in value.items() if n not in ("refraction ignored", "phase noise")}
+    largest_other = max(others, key=others.__getitem__)
+    random = {n: v for n, v in value.items() if n != "refraction ignored"}
     return {
         "profile": budget.profile_name,
         "array_depth_m": budget.array_depth,
         "reference_slant_range_m": slant_range,
         "reference_elevation_deg": round(math.degrees(elevation), 9),
+        "reference_status": at["status"],
         **{f"{name} [m]": v for name, v in value.items()},
-        "largest_random_source": max(
-            (n for n in value if n not in ("refraction ignored", "total (ray-traced fix)")),
-            key=value.__getitem__,
-        ),
+        "total [m]": at["totals"]["sigma_m"],
+        "DRMS [m]": at["totals"]["drms_m"],
+        "2DRMS [m]": at["totals"]["twice_drms_m"],
+        "largest_random_source": max(random, key=random.__getitem__),
         "largest_other_source": largest_other,
         "refraction_over_largest_other": value["refraction ignored"] / value[largest_other],
         "refraction_over_phase_noise": value["refraction ignored"] / value["phase noise"],
         "refraction_percent_of_slant_range": 100.0 * value["refraction ignored"] / slant_range,
-        "noise": {
-            "phase_rad": noise.phase,
-            "timing_s": noise.timing,
-            "heading_deg": math.degrees(noise.heading),
-            "roll_pitch_deg": math.degrees(noise.roll_pitch),
-            "misalignment_residual_deg": math.degrees(noise.misalignment),
-            "sound_speed_error_m_s": noise.sound_speed,
-        },  # fmt: skip
-        # a gap in the figure: an undefined value on the lines it draws (shadow, off the table)
-        "has_gaps": bool(
-            not all(
-                np.all(np.isfinite(a))
-                for a in (
-                    budget.sigma[:, i],
-                    budget.sigma[:, :, j],
-                    budget.bias[:, i],
-                    budget.bias[:, :, j],
-                )
-            )
-        ),  # fmt: skip
+        "points by status": {
+            name: int(np.count_nonzero(budget.status == k)) for k, name in enumerate(STATUS)
+        },
+        "monte_carlo_samples": budget.check.samples,
+        "noise": noise.display(),
     }
 
 
 def _budget_caption(n: Mapping[str, Any]) -> str:
     """The error-budget figure's caption, its noise levels from the stage's numbers."""
     no = n["noise"]
-    gaps = (  # only when the figure has them
-        "; a line ends where no direct ray reaches the AUV (a shadow zone) or the AUV would lie "
-        "below the profile"
-        if n["has_gaps"]
-        else ""
-    )
     return (
-        "3-D position error of a one-AUV USBL fix (phases + travel time, ray-traced) per "
-        f"source, as % of slant range: 1σ of phase noise ({fmt(no['phase_rad'])} rad, the "
-        f"paper's σ), timing ({fmt(no['timing_s'] * 1e3)} ms), heading "
-        f"({fmt(no['heading_deg'])}°), roll/pitch ({fmt(no['roll_pitch_deg'])}°), misalignment "
-        f"residual ({fmt(no['misalignment_residual_deg'])}°) and a sound-speed offset "
-        f"({fmt(no['sound_speed_error_m_s'])} m/s), propagated through the exact at-sea "
-        "Jacobian (illustrative survey-grade values, not the paper's), and the bias of a "
-        "straight-ray fix that ignores refraction (thick dashed, exact). (a) vs slant range at "
-        f"{fmt(n['reference_elevation_deg'])}° elevation, (b) vs elevation at "
-        f"{fmt(n['reference_slant_range_m'])} m slant range{gaps}."
+        "Position error of a one-AUV USBL fix (phases + travel time, ray-traced) per source, "
+        f"as % of slant range: 1σ of phase noise ({fmt(no['phase_rad'])} rad, the paper's σ), "
+        f"timing ({fmt(no['timing_s'] * 1e3)} ms), heading ({fmt(no['heading_deg'])}°) and "
+        f"roll/pitch ({fmt(no['roll_pitch_deg'])}°) (noise: redrawn every ping), the "
+        f"misalignment residual ({fmt(no['misalignment_residual_deg'])}°) and a sound-speed "
+        f"offset ({fmt(no['sound_speed_error_m_s'])} m/s) (biases: fixed over a mission; "
+        "illustrative survey-grade values, not the paper's), and the bias of a straight-ray fix "
+        "that ignores refraction (dashed, exact). Each point is checked: where the first order "
+        "(the exact at-sea Jacobian) fails, the value is a Monte Carlo's "
+        f"({n['monte_carlo_samples']} draws; hollow markers) with its share of fixes without a "
+        f"solution. (a) vs slant range at {fmt(n['reference_elevation_deg'])}° elevation, (b) "
+        f"vs elevation at {fmt(n['reference_slant_range_m'])} m slant range, the total 3-D "
+        "(grey) and horizontal DRMS (dotted); (c) the total on the grid, hatched where there is "
+        "no fix (shadow, below the cast); (d) the mean of N fixes: the noise averages down, the "
+        "biases do not."
     )
 
 
@@ -224,43 +216,47 @@ def _budget_entry(
         paper_claim="Not in the paper: straight rays, one sound speed, an array that never moves.",
         verdict="new",
         headline=f"error budget, {description}",  # replaced with the finding's headline
-        quantities=_budget_quantities(at, slant_range=S, elevation_deg=e_deg),
+        quantities=_budget_quantities(at),
         section=AT_SEA_SECTION,
         results_key=f"error_budget.{name}",
     )
     return entry, numbers
 
 
-def _budget_quantities(
-    at: dict[str, dict[str, float]], *, slant_range: float, elevation_deg: float
-) -> tuple[Quantity, ...]:
-    """Each source's 1σ (or, for ignored refraction, its bias) at the reference point."""
-    where = f"at $S$ = {fmt(slant_range)} m, elevation {fmt(elevation_deg)}°"
-    return tuple(
-        Quantity(
-            f"{name} ({'bias' if name == 'refraction ignored' else '1σ'}) {where}",
-            v["bias_m" if name == "refraction ignored" else "sigma_m"],
-            "m",
-            "model (bias)" if name == "refraction ignored" else "model (1σ)",
-        )
-        for name, v in at.items()
-    )
+def _budget_quantities(at: dict[str, Any]) -> tuple[Quantity, ...]:
+    """Each source's 1σ (or, for ignored refraction, its bias) and the totals at ``at``."""
+    where = f"at $S$ = {fmt(at['slant_range_m'])} m, elevation {fmt(at['elevation_deg'])}°"
+    out = []
+    for name, v in at["sources"].items():
+        model = v["kind"] == "model"
+        first = not model and v["value_from"] == "first order"
+        how = "model (bias)" if model else "model (1σ)" if first else "measured (Monte Carlo)"
+        label = "bias" if model else f"1σ, {v['kind']}"
+        out.append(Quantity(f"{name} ({label}) {where}",
+                            v["bias_m" if model else "sigma_m"], "m", how))  # fmt: skip
+    t = at["totals"]
+    how = "model" if at["status"] == "linear" else "measured (Monte Carlo)"
+    out += [Quantity(f"total 1σ 3-D {where}", t["sigma_m"], "m", how),
+            Quantity(f"DRMS (horizontal) {where}", t["drms_m"], "m", how),
+            Quantity(f"2DRMS {where}", t["twice_drms_m"], "m", how)]  # fmt: skip
+    return tuple(out)
 
 
 def _stage_budget(
     ctx: Context, profile: SoundSpeedProfile, noise: SeaNoise, *, setup: Mapping[str, Any]
 ) -> ErrorBudget:
-    """The stage's error budget of ``profile``: slant ranges over the set-up's span and
-    elevations 5-90°, each grid holding the reference point itself (the numbers quoted are
-    read there, not at the nearest node)."""
-    n = 12 if ctx.quick else 30
+    """The stage's error budget of ``profile``: slant ranges over the set-up's span (first,
+    last [m], number) and elevations 5-90°, each grid holding the reference point itself (the
+    numbers quoted are read there, not at the nearest node), with a small Monte Carlo where
+    the first order fails."""
     S, e_deg = setup["reference"]
-    s0, s1 = setup["slant_range_m"]
+    s0, s1, n = setup["slant_range_m"]
     return error_budget(
-        slant_range=np.union1d(np.linspace(float(s0), float(s1), n), [S]),
+        slant_range=np.union1d(np.linspace(float(s0), float(s1), 12 if ctx.quick else n), [S]),
         elevation=np.radians(np.union1d(np.linspace(5.0, 90.0, 10 if ctx.quick else 18), [e_deg])),
         profile=profile, noise=noise, array_depth=setup["array_depth_m"],
         array=ctx.scenario.array(),
+        check=LinearityCheck(samples=200 if ctx.quick else 300, seed=ctx.seed),
     )  # fmt: skip
 
 
@@ -354,6 +350,9 @@ def stage_error_budget(ctx: Context) -> StageResult:
         }
         n["water_depth_m"] = float(profile.depth[-1])
         finding, headline = _budget_text(name, n, sc.usbl.phase_noise)
+        if name == "munk":
+            n["low_elevation"] = _low_elevation_numbers(budget, slant_range=2000.0)
+            finding += " " + _low_elevation_finding(n["low_elevation"])
         entries += [ray_entry, replace(entry, finding=finding, headline=headline)]
         budgets[name] = n
     return StageResult(tuple(entries), {"error_budget": budgets, "rays": rays})
@@ -403,6 +402,41 @@ def _budget_text(name: str, n: Mapping[str, Any], phase_noise: float) -> tuple[s
         f"{fmt(e)}°"
     )
     return lead + ref, headline
+
+
+def _low_elevation_numbers(budget: ErrorBudget, *, slant_range: float) -> dict[str, Any]:
+    """The phase term at the lowest elevation and ``slant_range`` (nearest grid point): first
+    order, Monte Carlo, share without a fix; the lowest elevation where every slant range
+    passes the check."""
+    at = budget.at(slant_range=slant_range, elevation=float(budget.elevation[0]))
+    phase = at["sources"]["phase noise"]
+    fine = np.all(budget.point_linear | (budget.status >= STATUS.index("shadow")), axis=1)
+    ok = np.flatnonzero(fine & np.all(np.isfinite(budget.linear_sigma[0]), axis=1))
+    return {
+        "elevation_deg": at["elevation_deg"],
+        "slant_range_m": at["slant_range_m"],
+        "phase_first_order_m": phase["linear_sigma_m"],
+        "phase_m": phase["sigma_m"],
+        "phase_value_from": phase["value_from"],
+        "phase_no_solution_share": phase["monte_carlo_no_solution_share"],
+        "phase_no_solution_percent": 100.0 * phase["monte_carlo_no_solution_share"],
+        "first_order_holds_from_deg": float(np.degrees(budget.elevation[ok[0]]))
+        if ok.size
+        else math.nan,
+    }
+
+
+def _low_elevation_finding(n: Mapping[str, Any]) -> str:
+    where = f"at {fmt(n['elevation_deg'], 3)}° and {fmt(n['slant_range_m'], 4)} m"
+    if n["phase_value_from"] == "first order":
+        return f"The first order holds {where}."
+    return (
+        f"The first order is wrong near the horizon: {where} it gives a phase term of "
+        f"{fmt(n['phase_first_order_m'], 3)} m, while a Monte Carlo finds "
+        f"{fmt(n['phase_no_solution_percent'], 2)} % of the fixes without a solution (the "
+        f"measured direction above the horizon) and {fmt(n['phase_m'], 3)} m RMS for the rest; "
+        f"it holds at every slant range from {fmt(n['first_order_holds_from_deg'], 3)}° up."
+    )
 
 
 def calibration_pattern_table(bounds: list[PatternBound]) -> dict[str, dict[str, float | None]]:
@@ -457,12 +491,6 @@ def _pattern_table(
     )
 
 
-#: The calibration stage's patterns, in the order shown.
-CALIBRATION_PATTERNS = (
-    "circle-both-ways", "circle-one-way", "box-both-ways", "cross", "star", "line-one-way",
-)  # fmt: skip
-
-
 def _calibration_numbers(
     bounds: list[PatternBound], motion: VesselMotion, noise: CalibrationNoise, **given: float
 ) -> dict[str, Any]:
@@ -499,8 +527,9 @@ def _calibration_caption(n: Mapping[str, Any]) -> str:
     mo, no = n["motion"], n["noise"]
     return (
         "Cramér-Rao bound (1σ) of each calibration parameter (transponder east, north, depth; "
-        "misalignment roll, pitch, yaw; sound-speed scale) for "
-        f"{n['n_patterns']} patterns sailed for the same ship time "
+        "misalignment roll, pitch, yaw; sound-speed scale) for every registered pattern "
+        f"({n['n_patterns']}: the vendors' cloverleaf, box with crossing lines and spin included) "
+        "sailed for the same ship time "
         f"({fmt(n['ship_time_h'], 2)} h) by a USV (Dubins turns, "
         f"{fmt(mo['speed_m_s'])} m/s, a ping every {fmt(mo['ping_interval_s'])} s, "
         f"{fmt(mo['roll_amplitude_deg'])}°/{fmt(mo['pitch_amplitude_deg'])}° roll/pitch wave "
@@ -539,6 +568,17 @@ def _calibration_finding(n: Mapping[str, Any]) -> tuple[str, str]:
         f"hardly separates roll from the across-track position (north to {_v(line['north [m]'])} "
         "m): to first order a roll tilt moves the bearing as an across-track offset does."
     )
+    if {"cloverleaf", "box-and-cross", "spin"} <= set(t):
+        clover, boxx = t["cloverleaf"], t["box-and-cross"]
+        spin = "; ".join(n["unobservable"]["spin"]) or "nothing"
+        finding += (
+            f" The vendors' cloverleaf and box with crossing lines give depth to "
+            f"{_v(clover['depth [m]'])} and {_v(boxx['depth [m]'])} m and yaw to "
+            f"{_v(clover['yaw [deg]'])} and {_v(boxx['yaw [deg]'])}°; a spin on the spot "
+            f"alone has rank {n['rank']['spin']} of {n['n_unknowns']} and cannot observe "
+            f"{spin}: seen from one place the range and the elevation never change, so a spin "
+            "checks the heading against a transponder already known."
+        )
     headline = (
         f"circle both ways: misalignment to {_v(circ['yaw [deg]'])}° (yaw), depth "
         f"{_v(circ['depth [m]'])} m; one way: {combos} unobservable"
@@ -567,7 +607,7 @@ def stage_calibration_patterns(ctx: Context) -> StageResult:
     unknowns = Unknowns(depth=True, sound_speed=True)
     ship_time = pattern_track("circle-both-ways", radius=radius).length / motion.speed
     bounds = compare_patterns(
-        CALIBRATION_PATTERNS, radius=radius, truth=truth, setup=setup, unknowns=unknowns,
+        tuple(PATTERNS), radius=radius, truth=truth, setup=setup, unknowns=unknowns,
         ship_time=ship_time, motion=motion,
     )  # fmt: skip
     numbers = _calibration_numbers(

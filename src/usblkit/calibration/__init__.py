@@ -14,10 +14,15 @@ Modules, bottom up:
   (attitude and GNSS noise propagated), the Fisher information and its rank.
 * :mod:`~usblkit.calibration.solve` — :func:`calibrate`: weighted nonlinear least squares with
   :func:`scipy.optimize.least_squares`.
-* :mod:`~usblkit.calibration.patterns` — the circle and the box sailed both ways, the circle
-  and a line sailed one way, the cross and the star as Dubins tracks, simulated runs
-  (ray-traced truth, wave motion, sensor noise) and the bound of a pattern (what it observes:
+* :mod:`~usblkit.calibration.patterns` — the patterns of the registry
+  :data:`usblkit.vocab.CALIBRATION_PATTERNS` (circle-both-ways, circle-one-way,
+  box-both-ways, cross, star, line-one-way, cloverleaf, box-and-cross, spin) as tracks of
+  Dubins paths and turns on the spot, simulated runs (ray-traced truth, wave motion, sensor
+  noise) and the bound of a pattern (what it observes:
   :func:`~usblkit.calibration.model.observable_bounds`).
+* :mod:`~usblkit.calibration.quality` — quality by heading cluster, the residual scatter and
+  the vendors' site warnings (lines within ½ the water depth, no calibration shallower than
+  50 m).
 * :mod:`~usblkit.calibration.trials` — Monte Carlo of many simulated runs against the CRLB.
 """
 
@@ -45,12 +50,21 @@ from usblkit.calibration.patterns import (
     CalibrationTruth,
     PatternBound,
     PatternTrack,
+    Spin,
     VesselMotion,
     compare_patterns,
     pattern_bound,
     pattern_name,
     pattern_track,
     simulate_run,
+)
+from usblkit.calibration.quality import (
+    CalibrationQuality,
+    HeadingCluster,
+    ResidualReport,
+    calibration_quality,
+    farthest_distance,
+    site_warnings,
 )
 from usblkit.calibration.records import (
     MIN_PINGS,
@@ -72,22 +86,28 @@ __all__ = [
     "PATTERNS",
     "PATTERN_ALIASES",
     "CalibrationNoise",
+    "CalibrationQuality",
     "CalibrationRecords",
     "CalibrationResult",
     "CalibrationState",
     "CalibrationTrials",
     "CalibrationTruth",
+    "HeadingCluster",
     "ObservableBounds",
     "Observability",
     "PatternBound",
     "PatternTrack",
+    "ResidualReport",
     "RunSetup",
+    "Spin",
     "UnobservableError",
     "Unknowns",
     "VesselMotion",
     "calibrate",
+    "calibration_quality",
     "check_observable",
     "compare_patterns",
+    "farthest_distance",
     "fisher_information",
     "format_records_csv",
     "initial_state",
@@ -103,4 +123,5 @@ __all__ = [
     "read_records_csv",
     "run_calibration_trials",
     "simulate_run",
+    "site_warnings",
 ]
