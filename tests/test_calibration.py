@@ -207,7 +207,7 @@ def test_former_pattern_names_are_aliases() -> None:
         b = pattern_track(new, radius=200.0, turning_radius=20.0)
         assert a == b
         assert a.name == new
-    with pytest.raises(ValueError, match="pattern must be one of circle-both-ways"):
+    with pytest.raises(ValueError, match="calibration pattern must be one of 'circle-both-ways'"):
         pattern_name("circle-cw")
 
 

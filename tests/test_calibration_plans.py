@@ -178,7 +178,7 @@ def test_the_new_patterns_pass_over_the_transponder_and_spin_on_the_spot() -> No
     with pytest.raises(ValueError, match="turns on the spot"):
         spin.poses_at([0.0])
     assert {"cloverleaf", "box-and-cross", "spin"} <= set(PATTERNS)
-    with pytest.raises(ValueError, match="calibration pattern must be one of 'circle'"):
+    with pytest.raises(ValueError, match="calibration pattern must be one of 'circle-both-ways'"):
         pattern_track("spiral", radius=10.0, turning_radius=5.0)
 
 

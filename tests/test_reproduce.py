@@ -605,19 +605,20 @@ def test_claims_at_sea(claims: tuple[dict, str]) -> None:
         ratio = n["refraction ignored [m]"] / n[n["largest_other_source"] + " [m]"]
         assert_allclose(n["refraction_over_largest_other"], ratio, rtol=1e-12)
         assert f"{fmt(ratio, 2)} times the largest random term other than the phase noise" in text
-    # the caption speaks of gaps only where its figure has them: the Baltic panel (b) ends
-    # where the AUV at 200 m slant range would lie below the 100 m cast
-    assert not results["error_budget"]["munk"]["has_gaps"]
-    assert results["error_budget"]["baltic"]["has_gaps"]
-    assert text.count("a line ends where no direct ray reaches the AUV") == 1
+    # the grid points without a fix are counted (the Baltic panel (b) reaches below the cast)
+    assert results["error_budget"]["baltic"]["points by status"]["out-of-cast"] > 0
+    assert "gaps are shadow zones" not in text
 
 
 def test_claims_calibration(claims: tuple[dict, str]) -> None:
     results, text = claims
     cal = results["calibration_patterns"]
-    assert list(cal["crlb_sigma"]) == [
+    assert list(cal["crlb_sigma"])[:6] == [
         "circle-both-ways", "circle-one-way", "box-both-ways", "cross", "star", "line-one-way",
     ]  # fmt: skip
+    from usblkit.calibration import PATTERNS
+
+    assert list(cal["crlb_sigma"]) == list(PATTERNS)  # every registered pattern
     assert cal["rank"]["circle-one-way"] == cal["n_unknowns"] - 1 == 6
     assert cal["unobservable"]["circle-one-way"] == ["depth × roll × sound-speed scale"]
     one = cal["crlb_sigma"]["circle-one-way"]

@@ -86,8 +86,7 @@ PATTERN_ALIASES = CALIBRATION_PATTERN_ALIASES
 def pattern_name(pattern: str) -> str:
     """The pattern's registered name (a former name, :data:`PATTERN_ALIASES`, mapped)."""
     name = PATTERN_ALIASES.get(pattern, pattern)
-    if name not in PATTERNS:
-        raise ValueError(f"pattern must be one of {', '.join(PATTERNS)}; got {pattern!r}")
+    CALIBRATION_PATTERNS.get(name)  # an unknown name: the registry's one line, the choices
     return name
 
 
