@@ -35,6 +35,7 @@ __all__ = [
     "ARRIVALS",
     "Arrival",
     "CALIBRATION_PATTERNS",
+    "CALIBRATION_PATTERN_ALIASES",
     "DEPTH_MODES",
     "ESTIMATORS",
     "ESTIMATOR_MODELS",
@@ -505,17 +506,17 @@ EXPORT_FORMATS.add(
 #: around a transponder at the origin. A new pattern is one ``add`` call.
 CALIBRATION_PATTERNS: Registry[Any] = Registry("calibration pattern")
 CALIBRATION_PATTERNS.add(
-    "circle",
+    "circle-both-ways",
     Ref("usblkit.calibration.patterns:circle_both_ways"),
     description="circle of radius R counter-clockwise, then clockwise",
 )
 CALIBRATION_PATTERNS.add(
-    "circle-ccw",
+    "circle-one-way",
     Ref("usblkit.calibration.patterns:circle_one_way"),
     description="circle of radius R counter-clockwise only",
 )
 CALIBRATION_PATTERNS.add(
-    "box",
+    "box-both-ways",
     Ref("usblkit.calibration.patterns:box_both_ways"),
     description="square of side 2R counter-clockwise, then clockwise",
 )
@@ -530,7 +531,7 @@ CALIBRATION_PATTERNS.add(
     description="four lines through the transponder at 45° steps, each both ways",
 )
 CALIBRATION_PATTERNS.add(
-    "line",
+    "line-one-way",
     Ref("usblkit.calibration.patterns:line"),
     description="one pass over the transponder, always eastwards",
 )
@@ -549,6 +550,15 @@ CALIBRATION_PATTERNS.add(
     Ref("usblkit.calibration.patterns:spin"),
     description="holding station R east of the transponder, a full turn each way",
 )
+
+#: The calibration patterns' former names, still accepted by ``pattern_track`` and
+#: ``calibrate --plan`` and shown nowhere (the patterns are named by what they are).
+CALIBRATION_PATTERN_ALIASES = {
+    "circle": "circle-both-ways",
+    "circle-ccw": "circle-one-way",
+    "box": "box-both-ways",
+    "line": "line-one-way",
+}
 
 
 def export_suffixes() -> dict[str, str]:

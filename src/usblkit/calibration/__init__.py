@@ -15,9 +15,11 @@ Modules, bottom up:
 * :mod:`~usblkit.calibration.solve` — :func:`calibrate`: weighted nonlinear least squares with
   :func:`scipy.optimize.least_squares`.
 * :mod:`~usblkit.calibration.patterns` — the patterns of the registry
-  :data:`usblkit.vocab.CALIBRATION_PATTERNS` (circle, box, cross, star, line, cloverleaf,
-  box-and-cross, spin) as tracks of Dubins paths and turns on the spot, simulated runs
-  (ray-traced truth, wave motion, sensor noise) and the bound of a pattern.
+  :data:`usblkit.vocab.CALIBRATION_PATTERNS` (circle-both-ways, circle-one-way,
+  box-both-ways, cross, star, line-one-way, cloverleaf, box-and-cross, spin) as tracks of
+  Dubins paths and turns on the spot, simulated runs (ray-traced truth, wave motion, sensor
+  noise) and the bound of a pattern (what it observes:
+  :func:`~usblkit.calibration.model.observable_bounds`).
 * :mod:`~usblkit.calibration.quality` — quality by heading cluster, the residual scatter and
   the vendors' site warnings (lines within ½ the water depth, no calibration shallower than
   50 m).
@@ -27,19 +29,23 @@ Modules, bottom up:
 from __future__ import annotations
 
 from usblkit.calibration.model import (
+    PARAMETER_LABELS,
     PARAMETER_NAMES,
     PARAMETER_UNITS,
     CalibrationState,
     Observability,
+    ObservableBounds,
     Unknowns,
     UnobservableError,
     fisher_information,
     jacobian,
     measurement_covariance,
     observability,
+    observable_bounds,
     predict,
 )
 from usblkit.calibration.patterns import (
+    PATTERN_ALIASES,
     PATTERNS,
     CalibrationTruth,
     PatternBound,
@@ -48,6 +54,7 @@ from usblkit.calibration.patterns import (
     VesselMotion,
     compare_patterns,
     pattern_bound,
+    pattern_name,
     pattern_track,
     simulate_run,
 )
@@ -73,9 +80,11 @@ from usblkit.calibration.trials import CalibrationTrials, run_calibration_trials
 
 __all__ = [
     "MIN_PINGS",
+    "PARAMETER_LABELS",
     "PARAMETER_NAMES",
     "PARAMETER_UNITS",
     "PATTERNS",
+    "PATTERN_ALIASES",
     "CalibrationNoise",
     "CalibrationQuality",
     "CalibrationRecords",
@@ -84,6 +93,7 @@ __all__ = [
     "CalibrationTrials",
     "CalibrationTruth",
     "HeadingCluster",
+    "ObservableBounds",
     "Observability",
     "PatternBound",
     "PatternTrack",
@@ -104,8 +114,10 @@ __all__ = [
     "jacobian",
     "measurement_covariance",
     "observability",
+    "observable_bounds",
     "parse_records_csv",
     "pattern_bound",
+    "pattern_name",
     "pattern_track",
     "predict",
     "read_records_csv",

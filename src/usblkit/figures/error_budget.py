@@ -18,7 +18,7 @@ from matplotlib.patches import Patch
 from matplotlib.ticker import FormatStrFormatter
 
 from usblkit.error_budget import STATUS, ErrorBudget
-from usblkit.figures._common import new_figure
+from usblkit.figures._common import new_figure, styled
 
 __all__ = ["SOURCE_STYLE", "plot_error_budget"]
 
@@ -150,6 +150,7 @@ def _averaging(ax: Axes, budget: ErrorBudget, i: int, j: int) -> None:
     ax.legend(fontsize=_FS, loc="lower left", frameon=False)
 
 
+@styled
 def plot_error_budget(
     budget: ErrorBudget, *, elevation: float, slant_range: float, title: str = ""
 ) -> Figure:
