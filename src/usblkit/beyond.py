@@ -242,6 +242,12 @@ def _budget_quantities(at: dict[str, Any]) -> tuple[Quantity, ...]:
     return tuple(out)
 
 
+#: Draws of the error budget's Monte Carlo where the first order fails, per run size: the share
+#: of fixes without a solution to ±5 % (1 SE at a share of 1/2) by default, ±2.9 % with
+#: ``--full`` (every draw is an at-sea fix through the first arrival, ~50-100 µs each).
+BUDGET_SAMPLES = {"quick": 100, "default": 100, "full": 300}
+
+
 def _stage_budget(
     ctx: Context, profile: SoundSpeedProfile, noise: SeaNoise, *, setup: Mapping[str, Any]
 ) -> ErrorBudget:
@@ -256,7 +262,7 @@ def _stage_budget(
         elevation=np.radians(np.union1d(np.linspace(5.0, 90.0, 10 if ctx.quick else 18), [e_deg])),
         profile=profile, noise=noise, array_depth=setup["array_depth_m"],
         array=ctx.scenario.array(),
-        check=LinearityCheck(samples=200 if ctx.quick else 300, seed=ctx.seed),
+        check=LinearityCheck(samples=BUDGET_SAMPLES[ctx.mode], seed=ctx.seed),
     )  # fmt: skip
 
 
