@@ -44,8 +44,8 @@ accuracy, and the total horizontally as DRMS and 2DRMS.
 Geometry: the AUV at slant range S and elevation e (depression angle of the straight line
 below the horizontal) from the array: horizontal distance S cos e, depth z_a + S sin e. Every
 grid point carries a status (:data:`STATUS`): ``linear``, ``monte-carlo`` (some source's
-linearisation fails: its value and the total come from the Monte Carlo), ``shadow`` (no direct
-ray from the array reaches the AUV) or ``out-of-cast`` (the AUV is deeper than the profile's
+linearisation fails: its value and the total come from the Monte Carlo), ``shadow`` (no ray of the
+profile's arrival reaches the AUV: with ``"first"`` no eigenray of any family) or ``out-of-cast`` (the AUV is deeper than the profile's
 last depth); the last two have no value (NaN). A grid with no point inside the profile is
 refused.
 
@@ -413,7 +413,8 @@ class ErrorBudget:
                 "linear": "first-order values (every source's linearisation holds)",
                 "monte-carlo": "a source's linearisation fails: its value and the total are "
                 "Monte Carlo RMS errors of the fixes with a solution",
-                "shadow": "no direct ray from the array reaches the AUV: no fix",
+                "shadow": "no ray of the profile's arrival (first or direct) reaches the AUV: "
+                "no fix",
                 "out-of-cast": "the AUV is deeper than the profile's last depth: not modelled",
             },
             "check": {

@@ -34,7 +34,7 @@ SOURCE_STYLE = {
 }
 _TOTAL = "0.35"
 _NO_FIX = {  # status -> (face colour, hatch, label)
-    STATUS.index("shadow"): ("0.85", "////", "shadow: no direct ray"),
+    STATUS.index("shadow"): ("0.85", "////", "shadow: no ray arrives"),
     STATUS.index("out-of-cast"): ("0.55", "xxxx", "below the cast: not modelled"),
 }
 _FS = 7.0  # the smallest text [pt]
@@ -132,7 +132,7 @@ def _averaging(ax: Axes, budget: ErrorBudget, i: int, j: int) -> None:
         why = {
             "monte-carlo": "the first order fails here\n(values from the Monte Carlo):\n"
             "the mean of N fixes is not modelled",
-            "shadow": "no fix here:\nshadow (no direct ray)",
+            "shadow": "no fix here:\nshadow (no ray arrives)",
             "out-of-cast": "no fix here:\nbelow the cast",
         }[STATUS[int(budget.status[i, j])]]
         ax.text(0.5, 0.5, why, transform=ax.transAxes, ha="center", va="center",
