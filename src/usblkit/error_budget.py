@@ -44,10 +44,10 @@ accuracy, and the total horizontally as DRMS and 2DRMS.
 Geometry: the AUV at slant range S and elevation e (depression angle of the straight line
 below the horizontal) from the array: horizontal distance S cos e, depth z_a + S sin e. Every
 grid point carries a status (:data:`STATUS`): ``linear``, ``monte-carlo`` (some source's
-linearisation fails: its value and the total come from the Monte Carlo), ``shadow`` (no ray of the
-profile's arrival reaches the AUV: with ``"first"`` no eigenray of any family) or ``out-of-cast`` (the AUV is deeper than the profile's
-last depth); the last two have no value (NaN). A grid with no point inside the profile is
-refused.
+linearisation fails: its value and the total come from the Monte Carlo), ``shadow`` (no ray
+of the profile's arrival reaches the AUV: with ``"first"``, no eigenray of any family) or
+``out-of-cast`` (the AUV is deeper than the profile's last depth); the last two have no value
+(NaN). A grid with no point inside the profile is refused.
 
 Hand-written: the error propagation is this package's own at-sea model; the sampling reuses
 the project's Monte Carlo kernel.
