@@ -8,6 +8,7 @@ and frozen (a UsblArray, a read-only mapping), so no test can change another's.
 from __future__ import annotations
 
 import os
+import tempfile
 from collections.abc import Callable, Mapping, Sequence
 from types import MappingProxyType
 from typing import Any
@@ -22,6 +23,11 @@ from usblkit.usbl import UsblArray
 # Tests count the lines on stderr (one per error or Ctrl-C); the plain progress lines a long run
 # prints there when stderr is not a terminal have their own tests, which set their interval.
 os.environ.setdefault("USBLKIT_PROGRESS_INTERVAL_S", "3600")
+# usblkit's record of the single files it wrote (--plot, --export; usblkit.cli._output): the
+# session's own, never the user's (subprocesses inherit it).
+if not os.environ.get("USBLKIT_STATE_DIR"):
+    _STATE = tempfile.TemporaryDirectory(prefix="usblkit-test-state-")
+    os.environ["USBLKIT_STATE_DIR"] = _STATE.name
 
 _ARRAY = UsblArray(frequency=10e3, spacing=0.04, sound_speed=1500.0)
 _PHASE_NOISE = 0.01

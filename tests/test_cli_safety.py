@@ -475,7 +475,7 @@ def test_plan_export_replaces_only_its_own_file(tmp_path: Path) -> None:
     assert res.exit_code == 0, res.stderr
     first = export.read_bytes()
     assert json.loads(first)["fileType"] == "Plan"
-    assert manifest_files(tmp_path)["mission.plan"]["command"] == "plan"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["mission.plan"]  # nothing else
     again = runner.invoke(app, ["plan", "--export", str(export), "--chord-tolerance-m", "0.01",
                                 *origin])  # fmt: skip
     assert again.exit_code == 0, again.stderr
@@ -504,7 +504,186 @@ def test_plot_into_a_new_subfolder(tmp_path: Path) -> None:
     res = runner.invoke(app, ["link-budget", "--plot", str(plot)])
     assert res.exit_code == 0, res.stderr
     assert plot.read_text().lstrip().startswith("<?xml")
-    assert sorted(p.name for p in plot.parent.iterdir()) == [MANIFEST, "lb.svg"]
+    assert sorted(p.name for p in plot.parent.iterdir()) == ["lb.svg"]
+
+
+# --------------------------------------------------------------------------------------------
+# Reserved names are usblkit's only when usblkit wrote them
+# --------------------------------------------------------------------------------------------
+FOREIGN_MANIFESTS: dict[str, Any] = {
+    "text": "mine\n",  # echo mine > .usblkit-manifest.json
+    "other JSON": '{"tool": "somebody else", "files": {}}\n',
+    "half a manifest": '{"tool": "usblkit", "files": {}}\n',
+    "a path out of the folder": json.dumps(
+        {
+            "tool": "usblkit",
+            "format": 1,
+            "version": "0",
+            "created_folder": True,
+            "trees": [],
+            "files": {"../victim.txt": {"bytes": 4, "sha256": "0" * 64, "command": "formation"}},
+        }
+    ),  # fmt: skip
+    "a folder": None,
+}
+
+
+def _foreign_manifest(folder: Path, kind: str) -> None:
+    text = FOREIGN_MANIFESTS[kind]
+    if text is None:
+        (folder / MANIFEST).mkdir()
+        (folder / MANIFEST / "keep.txt").write_text("mine")
+    else:
+        (folder / MANIFEST).write_text(text)
+
+
+@pytest.mark.parametrize("kind", list(FOREIGN_MANIFESTS))
+@pytest.mark.parametrize("force", [False, True], ids=["", "--force"])
+def test_a_manifest_usblkit_did_not_write_is_never_replaced(
+    kind: str, force: bool, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    # repro: echo mine > DIR/.usblkit-manifest.json; usblkit formation --out DIR [--force]
+    # replaced the user's file (without --force too: the folder looked empty)
+    folder = tmp_path / "mine"
+    folder.mkdir()
+    _foreign_manifest(folder, kind)
+    (tmp_path / "victim.txt").write_text("mine")
+    before = snapshot(tmp_path)
+    computed: list[int] = []
+    monkeypatch.setattr(COMPUTE[CHEAP], lambda *a, **k: computed.append(1))
+    res = run(CHEAP, folder, *(["--force"] if force else []))
+    assert res.exit_code == 2, res.stderr
+    assert res.stderr.count("\n") == 1
+    assert f"{MANIFEST!r} there is not a manifest usblkit wrote" in res.stderr
+    assert computed == []
+    assert snapshot(tmp_path) == before
+
+
+@pytest.mark.parametrize("name", list(WRITERS))
+def test_every_writer_refuses_a_users_manifest_with_force(
+    name: str, tmp_path: Path, spec: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    user = _user_folder(tmp_path)
+    (user / MANIFEST).write_text("mine\n")
+    before = snapshot(tmp_path)
+    computed: list[int] = []
+    monkeypatch.setattr(COMPUTE[name], lambda *a, **k: computed.append(1))
+    res = run(name, user, "--force", spec=spec)
+    assert res.exit_code == 2, res.stderr
+    assert res.stderr.count("\n") == 1, res.stderr
+    assert "not a manifest usblkit wrote" in res.stderr
+    assert computed == []
+    assert snapshot(tmp_path) == before
+
+
+SINGLE_FILES = {
+    "link-budget --plot": (["link-budget", "--plot"], "lb.png"),
+    "error-budget --plot": (["error-budget", "--plot"], "eb.svg"),
+    "plan --export": (["plan", "--origin-latitude-deg", "43.2", "--origin-longitude-deg", "5.35",
+                       "--export"], "route.plan"),
+}  # fmt: skip
+
+
+@pytest.mark.parametrize("what", list(SINGLE_FILES))
+def test_a_single_file_output_writes_nothing_else_into_its_folder(
+    what: str, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    # repro: echo mine > .usblkit-manifest.json; usblkit link-budget --plot x.png replaced it;
+    # without it, --plot and --export left a stray .usblkit-manifest.json in the folder
+    args, name = SINGLE_FILES[what]
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / MANIFEST).write_text("mine\n")
+    first = runner.invoke(app, [*args, name])
+    assert first.exit_code == 0, first.stderr
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted([MANIFEST, name])
+    assert (tmp_path / MANIFEST).read_text() == "mine\n"
+    # usblkit recognises its own file (its record lives in its state folder, not here) ...
+    again = runner.invoke(app, [*args, name])
+    assert again.exit_code == 0, again.stderr
+    assert _output.written_by_usblkit(tmp_path / name)
+    # ... and nothing else: an edited file is the user's
+    (tmp_path / name).write_bytes(b"edited by the user")
+    before = snapshot(tmp_path)
+    res = runner.invoke(app, [*args, name])
+    assert res.exit_code == 2
+    assert res.stderr.count("\n") == 1
+    assert "exists and was not written by usblkit" in res.stderr
+    assert snapshot(tmp_path) == before
+    # nor a file that merely has usblkit's name
+    res = runner.invoke(app, [*args, MANIFEST])
+    assert res.exit_code == 2
+    assert snapshot(tmp_path) == before
+
+
+def test_the_record_of_single_files_is_usblkits_own(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    state = tmp_path / "state"
+    monkeypatch.setenv(_output.STATE_ENV, str(state))
+    assert _output.state_dir() == state
+    plot = tmp_path / "lb.png"
+    assert runner.invoke(app, ["link-budget", "--plot", str(plot)]).exit_code == 0
+    record = json.loads((state / "written-files.json").read_text())
+    entry = record["files"][str(plot)]
+    assert entry["sha256"] == hashlib.sha256(plot.read_bytes()).hexdigest()
+    assert entry["command"] == "plot"
+    # a file removed since is forgotten at the next write
+    plot.unlink()
+    other = tmp_path / "lb.svg"
+    assert runner.invoke(app, ["link-budget", "--plot", str(other)]).exit_code == 0
+    assert list(json.loads((state / "written-files.json").read_text())["files"]) == [str(other)]
+    # a state folder that cannot be written: the plot is written, and refused next time
+    monkeypatch.setenv(_output.STATE_ENV, str(tmp_path / "afile" / "state"))
+    (tmp_path / "afile").write_text("x")
+    third = tmp_path / "third.png"
+    assert runner.invoke(app, ["link-budget", "--plot", str(third)]).exit_code == 0
+    assert runner.invoke(app, ["link-budget", "--plot", str(third)]).exit_code == 2
+
+
+def _refused_before_the_work(
+    name: str, folder: Path, monkeypatch: pytest.MonkeyPatch, spec: Path, *extra: str
+) -> Any:
+    computed: list[int] = []
+    with monkeypatch.context() as mp:
+        mp.setattr(COMPUTE[name], lambda *a, **k: computed.append(1))
+        res = run(name, folder, "--force", *extra, spec=spec)
+    assert computed == [], "refused only after the work"
+    assert res.exit_code == 2, res.stderr
+    assert res.stderr.count("\n") == 1, res.stderr
+    assert "Errno" not in res.stderr
+    return res
+
+
+CLASHES = {
+    # repro: a refusal after 52 s (reproduce announced two of its files)
+    "reproduce fig3_formations.png": ("reproduce", "fig3_formations.png", "file"),
+    "reproduce report.md": ("reproduce", "report.md", "file"),
+    # repro: sweep --force: [Errno 17] File exists: '.../figures'
+    "sweep figures a file": ("sweep", "figures", "file"),
+    "sweep figures a link": ("sweep", "figures", "link"),
+    "sweep figures/<figure>.png": ("sweep", "figures/sweep_m__phase_noise_rad.png", "file"),
+    "sweep tasks a file": ("sweep", "tasks", "file"),
+    "simulate-field mission.nmea": ("simulate-field", "mission.nmea", "file"),
+}
+
+
+@pytest.mark.parametrize("case", list(CLASHES))
+def test_every_name_clash_is_refused_before_the_work(
+    case: str, tmp_path: Path, spec: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    name, rel, kind = CLASHES[case]
+    user = _user_folder(tmp_path)
+    path = user / rel
+    path.parent.mkdir(parents=True, exist_ok=True)
+    if kind == "link":
+        (tmp_path / "elsewhere").mkdir()
+        path.symlink_to(tmp_path / "elsewhere")
+    else:
+        path.write_text("the user's")
+    before = snapshot(tmp_path)
+    res = _refused_before_the_work(name, user, monkeypatch, spec)
+    assert repr(rel.split("/")[0] if kind != "file" or rel == "figures" else rel) in res.stderr
+    assert snapshot(tmp_path) == before
 
 
 # --------------------------------------------------------------------------------------------
@@ -540,21 +719,30 @@ def test_each_writer_goes_through_the_shared_helper(
     assert snapshot(user) == before
     # --force: every file arrives through OutputTarget.staging and is listed in the manifest
     seen: list[tuple[str, bool]] = []
+    announced: set[str] = set()
     real_staging = OutputTarget.staging
 
     def spy(self: OutputTarget) -> Any:
         seen.append((self.command, self.force))
+        announced.update(self.expected)
         return real_staging(self)
 
     monkeypatch.setattr(OutputTarget, "staging", spy)
+    cwd = tmp_path / "cwd"  # the working folder: nothing but the output may appear anywhere
+    cwd.mkdir()
+    monkeypatch.chdir(cwd)
     forced = run(name, user, "--force", spec=spec)
     assert forced.exit_code == 0, forced.stderr
     assert seen == [(RECORDED[name], True)]
+    assert list(cwd.iterdir()) == [], "a file written into the working folder"
     after = snapshot(user)
     assert {k: after[k] for k in before} == before, "a user's file changed"
     written = _written_files(user, ignore={"data.csv", "sub/x.bin"})
     assert written, "no output"
     assert written == set(manifest_files(user)), "a file written around the helper"
+    # every name was announced before the work (prepare_output's ``expected``): a clash with
+    # any of them is refused before any computation, never after it
+    assert written <= announced, f"not checked before the work: {sorted(written - announced)}"
     assert_manifest_describes(user)
     assert {e["command"] for e in manifest_files(user).values()} == {RECORDED[name]}
     assert not list(tmp_path.rglob(".usblkit-staging-*"))

@@ -44,7 +44,7 @@ from usblkit.fisher import SeaNoise
 from usblkit.ocean import SoundSpeedProfile
 from usblkit.profiles import load_profile
 from usblkit.report import FigureEntry, Quantity, Table
-from usblkit.reproduce import Context, StageResult, save_stage_figure
+from usblkit.reproduce import Context, StageResult, save_stage_figure, stage_figures
 from usblkit.scenario import load_scenario
 from usblkit.sweep.missions import (
     METRICS,
@@ -194,6 +194,7 @@ def _stage_budget(
     )  # fmt: skip
 
 
+@stage_figures(("beyond_error_budget_munk", "beyond_error_budget_baltic"))
 def stage_error_budget(ctx: Context) -> StageResult:
     """Error budget for the Munk profile and the shallow Baltic CTD cast."""
     sc = ctx.scenario
@@ -274,6 +275,7 @@ def _pattern_table(table: dict[str, dict[str, float | None]]) -> Table:
     )
 
 
+@stage_figures(("beyond_calibration_patterns",))
 def stage_calibration_patterns(ctx: Context) -> StageResult:
     """Which calibration pattern calibrates what: CRLB per parameter for the same ship time."""
     from usblkit.figures.calibration import plot_pattern_comparison
@@ -512,15 +514,25 @@ class _StudyPart:
     track_cells: Mapping[str, int]
 
 
+def _study_names(ctx: Context) -> list[str]:
+    """The scenarios of the stage: those of :data:`STUDY_SCENARIOS` (the survey alone with
+    ``quick``)."""
+    return [name for name in STUDY_SCENARIOS if not (ctx.quick and name != "survey")]
+
+
+def _guidance_stems(ctx: Context) -> list[str]:
+    """The stage's figures, one per scenario (:func:`_guidance_entry`)."""
+    return [f"guidance_{name}" for name in _study_names(ctx)]
+
+
 def _study_parts(ctx: Context) -> list[_StudyPart]:
     """The stage's sweeps: every policy pair on the survey, the fixed formation on the paper
     (the survey alone, 10 min, fixed formation, with ``quick``); one task per policy pair
     (its missions in one process: the station search is done once per formation shape)."""
     n_missions = STUDY_MISSIONS[ctx.mode]
     parts = []
-    for name, duration in STUDY_SCENARIOS.items():
-        if ctx.quick and name != "survey":
-            continue
+    for name in _study_names(ctx):
+        duration = STUDY_SCENARIOS[name]
         policies = ("fixed",) if ctx.quick or name != "survey" else FORMATION_POLICIES
         spec = MissionSweep(
             load_scenario(name),
@@ -717,6 +729,7 @@ def _power_finding(n: int, power: Mapping[str, Any]) -> str:
     )
 
 
+@stage_figures(_guidance_stems)
 def stage_guidance(ctx: Context) -> StageResult:
     """USV guidance policies × formation policies on ``survey`` and ``paper``.
 
@@ -766,7 +779,7 @@ def _guidance_entry(
 
     n_missions = study.sweep.spec.n_missions
     fig = plot_guidance(study.sweep, study.tracks)
-    files = save_stage_figure(ctx, fig, f"guidance_{name}")
+    files = save_stage_figure(ctx, fig, f"guidance_{name}")  # _guidance_stems
     stats, margin, power = study.stats(), study.margin(), study.power()
     numbers = {
         "n_missions": n_missions,

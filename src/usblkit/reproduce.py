@@ -21,7 +21,7 @@ from collections.abc import Callable, Mapping, Sequence
 from contextlib import AbstractContextManager, ExitStack
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any, Literal, TypeVar
 
 import numpy as np
 
@@ -54,11 +54,16 @@ __all__ = [
     "Stage",
     "StageResult",
     "fig4_tangent_path",
+    "REPORT_FILES",
+    "STAGE_FIGURE_FORMATS",
     "fig7_trials",
+    "output_files",
     "paper_example",
     "reproduce",
     "all_stages",
     "save_stage_figure",
+    "stage_figures",
+    "stage_files",
     "stage_prepare",
     "stages",
 ]
@@ -175,10 +180,47 @@ def stage_prepare(
     return hook if callable(hook) else None
 
 
+#: The formats every stage figure is saved in (:func:`save_stage_figure`).
+STAGE_FIGURE_FORMATS = ("png", "svg")
+#: The files of every report, next to the stages' figures (:func:`reproduce`).
+REPORT_FILES = ("report.html", "report.md", "results.json", "provenance.json")
+
+_F = TypeVar("_F", bound=Callable[..., Any])
+
+
 def save_stage_figure(ctx: Context, fig: Any, stem: str) -> tuple[str, ...]:
     """Save a stage's figure as PNG and SVG in the output folder; return the file names."""
-    paths = save_figure(fig, ctx.out / stem, formats=("png", "svg"))
+    paths = save_figure(fig, ctx.out / stem, formats=STAGE_FIGURE_FORMATS)
     return tuple(p.name for p in paths)
+
+
+def stage_figures(stems: Sequence[str] | Callable[[Context], Sequence[str]]) -> Callable[[_F], _F]:
+    """Declare the figure stems a stage function saves (:func:`save_stage_figure`): a tuple, or
+    a function of the :class:`Context` returning one. ``reproduce`` checks every declared name
+    against the output folder before the first stage runs (:func:`output_files`), so that a
+    user's file of that name is refused before any work, not after it."""
+
+    def mark(fn: _F) -> _F:
+        fn.__dict__["files"] = stems
+        return fn
+
+    return mark
+
+
+def stage_files(fn: Callable[[Context], StageResult], ctx: Context) -> tuple[str, ...]:
+    """The figure stems a stage function declared (:func:`stage_figures`; none if it did not)."""
+    declared = getattr(fn, "files", ())
+    return tuple(declared(ctx) if callable(declared) else declared)
+
+
+def output_files(scenario: Scenario, *, quick: bool = False, full: bool = False) -> tuple[str, ...]:
+    """Every file :func:`reproduce` writes for these settings: the report's (:data:`REPORT_FILES`)
+    and each stage's figures, as declared (:func:`stage_figures`)."""
+    ctx = Context(scenario=scenario, out=Path(), seed=0, quick=quick, full=full and not quick)
+    names = list(REPORT_FILES)
+    for _key, _label, fn in all_stages():
+        names += [f"{stem}.{ext}" for stem in stage_files(fn, ctx) for ext in STAGE_FIGURE_FORMATS]
+    return tuple(names)
 
 
 def _km(metres: float) -> str:
@@ -275,6 +317,7 @@ def _link_budget_text(n: Mapping[str, Any]) -> tuple[str, str]:
     return finding, headline
 
 
+@stage_figures(("link_budget",))
 def stage_link_budget(ctx: Context) -> StageResult:
     """Link budget, Eqs. (1)-(9): r_c, NL, alpha, DI; EM vs range and the noise spectrum."""
     from usblkit.figures.link_budget import plot_link_budget
@@ -402,6 +445,7 @@ def _sigma_scaling(sc: Scenario) -> dict[str, Any]:
     }
 
 
+@stage_figures(("fig3_formations",))
 def stage_fig3(ctx: Context) -> StageResult:
     """Fig. 3: optimal formations for m = 2, 3 (two optima), 4 from ``optimal_azimuths``."""
     from usblkit.figures.fim import plot_formations
@@ -492,6 +536,7 @@ def _fig5_maps(sc: Scenario, n: int, max_distance: float, max_depth: float) -> l
     ]
 
 
+@stage_figures(("fig5_fim_maps",))
 def stage_fig5(ctx: Context) -> StageResult:
     """Fig. 5: lg det J_m over (p, z) for four formations, full region and a zoom."""
     from usblkit.figures.fim import fim_levels, plot_fim_maps
@@ -701,11 +746,13 @@ def _theta_stage(ctx: Context, family: Literal["m3", "m4"], fig_no: int) -> Stag
     return StageResult((entry,), {f"fig{fig_no}": numbers})
 
 
+@stage_figures(("fig8_theta_m3",))
 def stage_fig8(ctx: Context) -> StageResult:
     """Fig. 8: m = 3, alpha_12 = alpha_23 = theta."""
     return _theta_stage(ctx, "m3", 8)
 
 
+@stage_figures(("fig9_theta_m4",))
 def stage_fig9(ctx: Context) -> StageResult:
     """Fig. 9: m = 4, alpha_12 = alpha_34 = 90 deg, alpha_13 = theta."""
     return _theta_stage(ctx, "m4", 9)
@@ -760,6 +807,7 @@ def _route_text(n: Mapping[str, Any], names: Sequence[str]) -> tuple[str, str]:
     return finding, f"{fmt(n['length_m'], 5)} m, {order}"
 
 
+@stage_figures(("fig6_route",))
 def stage_fig6(ctx: Context) -> StageResult:
     """Fig. 6: the planned USV route through the AUV circles (§4.1)."""
     from usblkit.figures.planning import plot_route
@@ -914,6 +962,7 @@ def _fig7_table(n: Mapping[str, Any]) -> Table:
     )
 
 
+@stage_figures(("fig7_montecarlo",))
 def stage_fig7(ctx: Context) -> StageResult:
     """Fig. 7: eps_p and lg det J vs p for m = 1..4 at z = 800 m, bound and Monte Carlo."""
     from usblkit.figures.montecarlo import plot_fig7

@@ -65,8 +65,10 @@ def reproduce(
     if not quick:
         montecarlo_cmd.check_cost(sc, force=force, knob="[montecarlo].samples")
         plan.check_cost(sc, force=force)
+    from usblkit.reproduce import output_files
+
     target = c.prepare_output(
-        out, command="reproduce", force=force, expected=("report.html", "results.json")
+        out, command="reproduce", force=force, expected=output_files(sc, quick=quick, full=full)
     )
     assert target is not None
     seed_value = sc.montecarlo.seed if seed is None else seed

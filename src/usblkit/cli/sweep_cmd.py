@@ -70,6 +70,13 @@ def summary(result: SweepResult, elapsed: float) -> dict[str, Any]:
     }
 
 
+def output_files(spec: SweepSpec) -> tuple[str, ...]:
+    """Every file a sweep writes into ``--out``: :data:`SWEEP_FILES` and its figures."""
+    from usblkit.figures.sweep import sweep_figure_axes
+
+    return (*SWEEP_FILES, *(f"figures/{stem}.png" for stem in sweep_figure_axes(spec)))
+
+
 def write_outputs(result: SweepResult, out: Path, prov: dict[str, Any]) -> list[Path]:
     """results.csv, results.nc (with the xarray extra), provenance.json and the figures."""
     written = [c.atomic_write_text(out / "results.csv", result.to_csv_text())]
@@ -240,7 +247,9 @@ def sweep(
         raise ValueError("--resume needs --out DIR (the folder of the interrupted run)")
     check_cost(spec, force=force)
     check_scheduler(scheduler)
-    target = c.prepare_output(out, command="sweep", force=force, expected=SWEEP_FILES)
+    target = c.prepare_output(
+        out, command="sweep", force=force, expected=output_files(spec), trees=("tasks",)
+    )
     t0 = time.perf_counter()
     bar = Working("sweep", unit="tasks")
     try:

@@ -23,9 +23,15 @@ from matplotlib.patches import Rectangle
 from matplotlib.ticker import ScalarFormatter
 
 from usblkit.figures._common import new_figure
-from usblkit.sweep import AXES, SweepResult
+from usblkit.sweep import AXES, SweepResult, SweepSpec
 
-__all__ = ["plot_sweep_line", "plot_sweep_pair", "sweep_figures", "swept_axes"]
+__all__ = [
+    "plot_sweep_line",
+    "plot_sweep_pair",
+    "sweep_figure_axes",
+    "sweep_figures",
+    "swept_axes",
+]
 
 _LABELS = {
     "m": "number of AUVs $m$",
@@ -249,12 +255,21 @@ def plot_sweep_line(result: SweepResult, axis: str) -> Figure:
     return fig
 
 
-def sweep_figures(result: SweepResult) -> dict[str, Figure]:
-    """Figures keyed by a file stem: ``sweep_<y>__<x>`` per swept pair, or one line figure."""
-    names = swept_axes(result)
+def sweep_figure_axes(spec: SweepSpec) -> dict[str, tuple[str, ...]]:
+    """The figures of a sweep by file stem, before it runs: ``sweep_<y>__<x>`` → ``(y, x)``
+    per swept pair of axes, or ``sweep_<x>`` → ``(x,)`` for a single swept axis (the CLI checks
+    these names against ``--out`` before any work)."""
+    names = [a.name for a in spec.axes if len(a.values) > 1]
     if len(names) == 1:
-        return {f"sweep_{names[0]}": plot_sweep_line(result, names[0])}
-    figs = {}
-    for y_axis, x_axis in itertools.combinations(names, 2):
-        figs[f"sweep_{y_axis}__{x_axis}"] = plot_sweep_pair(result, x_axis, y_axis)
-    return figs
+        return {f"sweep_{names[0]}": (names[0],)}
+    return {f"sweep_{y}__{x}": (y, x) for y, x in itertools.combinations(names, 2)}
+
+
+def sweep_figures(result: SweepResult) -> dict[str, Figure]:
+    """Figures keyed by a file stem (:func:`sweep_figure_axes`): a map per swept pair, or one
+    line figure."""
+    return {
+        stem: plot_sweep_line(result, axes[0]) if len(axes) == 1
+        else plot_sweep_pair(result, axes[1], axes[0])
+        for stem, axes in sweep_figure_axes(result.spec).items()
+    }  # fmt: skip
