@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from _report import write_section
-from usblkit import analysis, budget, mission, planning
+from usblkit import analysis, budget, mission, planning, sweep
 from usblkit.scenario import load_scenario
 
 SCRIPT = Path(sys.executable).with_name("usblkit")
@@ -55,12 +55,25 @@ def rates() -> list[tuple[str, float, float]]:
     rng = np.random.default_rng(1)
     for n, exact in ((6, True), (10, False)):
         c = np.column_stack([rng.uniform(0, 200, n), rng.uniform(0, 200, n), np.full(n, 3.0)])
+        opts = planning.PlannerOptions(search="exact" if exact else "heuristic")
         dt = timed(planning.plan_route, [-20.0, -20.0, 0.0], [250.0, 250.0, 0.0], c,
-                   turning_radius=3.0, angle_samples=72)  # fmt: skip
+                   turning_radius=3.0, options=opts)  # fmt: skip
         cost = budget.plan_cost(n_circles=n, angle_samples=72, exact=exact)
         rate = budget.RATE_PLAN_EXACT if exact else budget.RATE_PLAN_HEURISTIC
         rows.append((f"planner, {n} circles, {'exact' if exact else 'heuristic'} [units/s]",
                      cost.work / dt, rate))  # fmt: skip
+    from usblkit.sweep.missions import MissionSweep, run_mission_sweep
+
+    spec = MissionSweep(load_scenario("paper"), n_missions=100, duration=20.0)
+    dt = timed(run_mission_sweep, spec, scheduler="synchronous")
+    per = spec.cost(parallel=1).seconds / spec.n_cells
+    rows.append(("short missions (paper, 20 s) [missions/s]", spec.n_cells / dt, 1.0 / per))
+    tiny = sweep.loads_sweep(
+        "[axes]\nm = [1, 2]\nhorizontal_distance_m = { start = 0.0, "
+        "stop = 3000.0, num = 1000 }\n[run]\ncells_per_task = 1\n"
+    )
+    dt = timed(sweep.run_sweep, tiny, scheduler="synchronous", max_seconds=None)
+    rows.append(("sweep, one-cell tasks [tasks/s]", 2000 / dt, 1.0 / budget.TASK_S))
     return rows
 
 

@@ -97,3 +97,73 @@ def test_long_route_clearance_check_is_bounded() -> None:
     route = planning.plan_route([0.0, 0.0, 0.0], [0.0, 10.0, math.pi], circles,
                                 turning_radius=3.0, options=coarse)  # fmt: skip
     assert route.length > 1.99e6
+
+
+# --------------------------------------------------------------------------------------------
+# The API's long computations are bounded like the CLI's (usblkit.budget, ``max_seconds``)
+# --------------------------------------------------------------------------------------------
+def _quickly(fn: object, match: str) -> None:
+    import time
+
+    from usblkit import budget
+
+    t0 = time.perf_counter()
+    with pytest.raises(budget.BudgetError, match=match) as err:
+        fn()  # type: ignore[operator]
+    assert time.perf_counter() - t0 < 2.0, "refused only after the work"
+    assert "\n" not in str(err.value)
+
+
+def test_run_trials_with_a_trillion_samples_is_refused_before_any_work() -> None:
+    # repro: run_trials(..., design=TrialDesign(n_samples=10**12)) ran past 30 s
+    from usblkit import montecarlo
+    from usblkit.usbl import MeasurementNoise
+
+    geometry = montecarlo.TrialGeometry.ring([100.0, 500.0], 800.0, n_auv=3)
+    kw = dict(array=UsblArray(**ARRAY), noise=MeasurementNoise(phase=0.01))
+    huge = montecarlo.TrialDesign(n_samples=10**12)
+    _quickly(lambda: montecarlo.run_trials(geometry, **kw, design=huge),
+             r"n_samples = 1e\+12: about 6e\+12 AUV-samples .* days .*above the limit of 2 min; "
+             r".*TrialDesign\(max_seconds=None\)")  # fmt: skip
+    _quickly(lambda: montecarlo.trials_by_formation_size(
+        depth=800.0, horizontal_distance=[100.0], n_auv=(1, 2), design=huge, **kw),
+        "above the limit")  # fmt: skip
+    # a lower limit of the caller's own; and the limit checked like every other argument
+    tight = montecarlo.TrialDesign(n_samples=10**6, max_seconds=0.01)
+    _quickly(lambda: montecarlo.run_trials(geometry, **kw, design=tight), "limit of 0 s")
+    for bad in (0.0, -1.0, math.nan, "fast", True):
+        with pytest.raises(ValueError, match="max_seconds = .* expected None or a number > 0"):
+            montecarlo.TrialDesign(max_seconds=bad)  # type: ignore[arg-type]
+    free = montecarlo.TrialDesign(n_samples=100, max_seconds=None)
+    assert montecarlo.run_trials(geometry, **kw, design=free).point_error.shape == (2,)
+
+
+def test_exact_search_obeys_the_callers_limit() -> None:
+    # repro: plan_route(search="exact") over 16 circles at few angles ran past 30 s; the caller
+    # bounds it with PlannerOptions(max_seconds=...), checked before any work
+    from usblkit import planning
+
+    rng = np.random.default_rng(3)
+    circles = np.column_stack([rng.uniform(0, 300, 16), rng.uniform(0, 300, 16), np.full(16, 3.0)])
+    ends = ([-50.0, -50.0, 0.0], [400.0, 400.0, 0.0])
+    opts = planning.PlannerOptions(search="exact", angle_samples=8, max_seconds=5.0)
+    _quickly(lambda: planning.plan_route(*ends, circles, turning_radius=3.0, options=opts),
+             r"search='exact' over 16 circles at 8 angle_samples: about .* ≈ 31 s on a 2-core "
+             r"laptop, above the limit of 5 s; .*PlannerOptions\(max_seconds=None\)")  # fmt: skip
+    with pytest.raises(ValueError, match="max_seconds = -1"):
+        planning.plan_route(*ends, circles[:3], turning_radius=3.0,
+                            options=planning.PlannerOptions(max_seconds=-1))  # fmt: skip
+
+
+def test_a_sweep_of_many_tiny_tasks_is_refused_before_any_work() -> None:
+    # repro: 10^4 one-cell tasks took 33 s against an estimate of 0.01 s (no cost per task);
+    # 10^7 of them would have run for hours and written 10^7 checkpoint files
+    from usblkit import sweep
+
+    spec = sweep.loads_sweep(
+        "[axes]\nm = [1, 2, 3, 4]\nhorizontal_distance_m = { start = 0.0, stop = 3000.0, "
+        "num = 250000 }\n[run]\ncells_per_task = 1\n"
+    )
+    assert sweep.sweep_cost(spec).seconds > 2000.0
+    _quickly(lambda: sweep.run_sweep(spec, scheduler="synchronous"),
+             r"about .* cell AUV-samples ≈ 50 min .*max_seconds=None")  # fmt: skip

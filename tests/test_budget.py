@@ -68,3 +68,38 @@ def test_fim_map_blocks_give_the_same_map(monkeypatch: pytest.MonkeyPatch) -> No
     assert len(seen) == 14
     assert np.isnan(blocks.lg_det[0, 0])
     assert np.isfinite(blocks.lg_det).sum() == 41 * 41 - 1
+
+
+def test_a_mission_study_costs_its_missions_weighted_by_policy() -> None:
+    one = budget.mission_cost(duration=600.0, time_step=1.0, n_auvs=3)
+    kw = dict(mission=one, policies=["fixed"], missions_per_policy=10)
+    a = budget.mission_study_cost(**kw)  # type: ignore[arg-type]
+    assert a.seconds == pytest.approx(10 * (one.seconds * 1.5 + budget.MISSION_S))
+    assert a.work == 10 * one.work
+    b = budget.mission_study_cost(**{**kw, "missions_per_policy": 20})  # type: ignore[arg-type]
+    assert b.seconds == pytest.approx(2 * a.seconds)
+    c = budget.mission_study_cost(**{**kw, "parallel": 2})  # type: ignore[arg-type]
+    assert c.seconds == pytest.approx(a.seconds / 2)
+    d = budget.mission_study_cost(**{**kw, "policies": ["fixed", "adaptive"]})  # type: ignore[arg-type]
+    assert d.seconds == pytest.approx(10 * (one.seconds * 6.0 + 2 * budget.MISSION_S))
+    unknown = budget.mission_study_cost(**{**kw, "policies": ["new"]})  # type: ignore[arg-type]
+    assert unknown.seconds == pytest.approx(10 * (one.seconds * 4.5 + budget.MISSION_S))
+
+
+def test_a_sweep_costs_its_tasks_too() -> None:
+    few = budget.sweep_cost(bound_cells=10**6, mc_work={}, n_tasks=1)
+    many = budget.sweep_cost(bound_cells=10**6, mc_work={}, n_tasks=10**6)
+    assert few.seconds == pytest.approx(1.0 + budget.TASK_S)
+    assert many.seconds - few.seconds == pytest.approx((10**6 - 1) * budget.TASK_S)
+    mixed = budget.sweep_cost(bound_cells=0, mc_work={"known-depth": 1.5e7, "range": 2e7},
+                              n_tasks=0)  # fmt: skip
+    assert mixed.seconds == pytest.approx(2.0)
+    with pytest.raises(budget.BudgetError, match="lower the sweep's axes, samples or cells_per"):
+        budget.check(many)
+
+
+def test_the_api_advice_replaces_the_cli_advice() -> None:
+    cost = budget.mission_cost(duration=1e9, time_step=1.0, n_auvs=3, knob="n")
+    with pytest.raises(budget.BudgetError, match=r"; pass max_seconds=None$"):
+        budget.check(cost, advice="pass max_seconds=None")
+    assert budget.check(cost, limit=None) is cost

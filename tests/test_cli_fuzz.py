@@ -136,6 +136,13 @@ def _out_cases() -> list[tuple[str, list[str]]]:
             (f"{name} --seed 2^64", [*base, "--seed", str(2**64), "--out", "{new}"]),
             (f"{name} --format xml", [*base, "--format", "xml", "--out", "{new}"]),
             (f"{name} unknown option", [*base, "--frobnicate", "--out", "{new}"]),
+            # repro: echo mine > DIR/.usblkit-manifest.json; usblkit <cmd> --out DIR [--force]
+            # replaced the user's file
+            (f"{name} --out a user's manifest", [*base, "--out", "{manifest_only}"]),
+            (
+                f"{name} --out a user's manifest --force",
+                [*base, "--out", "{manifest_user}", "--force"],
+            ),
         ]
         if name not in ("sweep", "track"):  # these two take no scenario
             cases += [
@@ -242,6 +249,24 @@ ISSUE_CASES: list[tuple[str, list[str]]] = [
                                    "--default-sigma-m", "0"]),
     ("track latitude without longitude", ["track", str(EXAMPLES / "field_survey.nmea"),
                                           "--origin-latitude-deg", "43"]),
+    # every long command is bounded (repro: these just started; the default study is ~80 s)
+    ("compare-guidance --missions 100000", ["compare-guidance", "--missions", "100000",
+                                            "--out", "{new}"]),
+    ("compare-guidance --duration-s 1e7", ["compare-guidance", "--duration-s", "1e7",
+                                           "--out", "{new}"]),
+    ("compare-guidance 1e4 missions synchronous", ["compare-guidance", "-s", "paper",
+                                                   "--missions", "10000", "--scheduler",
+                                                   "synchronous"]),
+    ("sweep 10^6 one-cell tasks", ["sweep", "{spec_tasks}", "--out", "{new}"]),
+    # every name clash is refused before any work (repro: after 52 s; a raw [Errno 17])
+    ("reproduce --force a user's fig3_formations.png", ["reproduce", "--out", "{clash_fig3}",
+                                                        "--force"]),
+    ("sweep --force a user's file 'figures'", ["sweep", "{spec}", "--out", "{clash_figures}",
+                                               "--force"]),
+    ("sweep --force a user's file 'tasks'", ["sweep", "{spec}", "--out", "{clash_tasks}",
+                                             "--force"]),
+    ("plan --export a manifest's name", ["plan", "--export", "{manifest_only}/"
+                                         ".usblkit-manifest.json", *ORIGIN]),
 ]  # fmt: skip
 
 CASES = _knob_cases() + _out_cases() + ISSUE_CASES
@@ -353,6 +378,20 @@ def work(tmp_path_factory: pytest.TempPathFactory) -> Path:
     deep["sonar"]["source_level_db"] = 190.0  # r_c = 4.6 km
     deep["auv"][0]["depth_m"] = 9000.0
     (root / "deep.toml").write_text(dump_toml(deep))
+    (root / "spec_tasks.toml").write_text(
+        "[axes]\nm = [1, 2, 3, 4]\nhorizontal_distance_m = { start = 0.0, stop = 3000.0, "
+        "num = 250000 }\n[run]\ncells_per_task = 1\n"
+    )
+    (root / "manifest_only").mkdir()
+    (root / "manifest_only" / ".usblkit-manifest.json").write_text("mine\n")
+    (root / "manifest_user").mkdir()
+    (root / "manifest_user" / ".usblkit-manifest.json").write_text('{"tool": "usblkit"}\n')
+    (root / "manifest_user" / "data.csv").write_text("1,2,3\n")
+    for name, clash in (("clash_fig3", "fig3_formations.png"), ("clash_figures", "figures"),
+                        ("clash_tasks", "tasks")):  # fmt: skip
+        (root / name).mkdir()
+        (root / name / "data.csv").write_text("1,2,3\n")
+        (root / name / clash).write_text("the user's own file\n")
     out = runner.invoke(app, ["formation", "--out", str(root / "previous"), "-f", "json"])
     assert out.exit_code == 0, out.stderr
     return root
@@ -376,6 +415,12 @@ def _fill(arg: str, root: Path) -> str:
         far6=str(root / "far6.toml"),
         far_start=str(root / "far_start.toml"),
         deep=str(root / "deep.toml"),
+        spec_tasks=str(root / "spec_tasks.toml"),
+        manifest_only=str(root / "manifest_only"),
+        manifest_user=str(root / "manifest_user"),
+        clash_fig3=str(root / "clash_fig3"),
+        clash_figures=str(root / "clash_figures"),
+        clash_tasks=str(root / "clash_tasks"),
     )
 
 

@@ -15,7 +15,7 @@ from typing import Any, Literal
 
 import numpy as np
 
-from usblkit import acoustics, fisher, formation, montecarlo, planning
+from usblkit import acoustics, budget, fisher, formation, montecarlo, planning
 from usblkit._types import ArrayLike, FloatArray
 from usblkit._validation import as_float_array, check_positive, check_range
 from usblkit.scenario import Scenario
@@ -295,8 +295,14 @@ def link_budget_summary(sc: Scenario) -> dict[str, Any]:
     return out
 
 
-def plan_scenario(sc: Scenario) -> tuple[planning.Route, float]:
-    """Plan the scenario's route (start, goal, AUV circles, planner settings) -> (route, r_m)."""
+def plan_scenario(
+    sc: Scenario, *, max_seconds: float | None = budget.DEFAULT_LIMIT_S
+) -> tuple[planning.Route, float]:
+    """Plan the scenario's route (start, goal, AUV circles, planner settings) -> (route, r_m).
+
+    ``max_seconds``: the planner's limit (:class:`usblkit.planning.PlannerOptions`; None: a
+    caller that checked the cost already, e.g. the CLI after ``--force``).
+    """
     if sc.usv.start is None or sc.usv.goal is None:
         raise ValueError("the scenario needs [usv.start] and [usv.goal] poses to plan a route")
     if not sc.auvs:
@@ -309,15 +315,23 @@ def plan_scenario(sc: Scenario) -> tuple[planning.Route, float]:
         turning_radius=sc.usv.turning_radius,
         mode=sc.planner.mode,  # type: ignore[arg-type]
         r_m=r_m,
-        options=planning.PlannerOptions(angle_samples=sc.planner.angle_samples),
+        options=planning.PlannerOptions(
+            angle_samples=sc.planner.angle_samples, max_seconds=max_seconds
+        ),
     )
     return route, r_m
 
 
 def run_scenario_trials(
-    sc: Scenario, *, seed: int, n_jobs: int = 1, progress: Callable[[int, int], None] | None = None
+    sc: Scenario,
+    *,
+    seed: int,
+    n_jobs: int = 1,
+    progress: Callable[[int, int], None] | None = None,
+    max_seconds: float | None = budget.DEFAULT_LIMIT_S,
 ) -> dict[int, montecarlo.TrialResult]:
-    """One :func:`montecarlo.run_trials` per formation size of the scenario's [montecarlo]."""
+    """One :func:`montecarlo.run_trials` per formation size of the scenario's [montecarlo]
+    (``max_seconds``: :class:`montecarlo.TrialDesign`'s limit; None: checked by the caller)."""
     mc, array = sc.montecarlo, sc.array()
     return montecarlo.trials_by_formation_size(
         array=array,
@@ -326,6 +340,8 @@ def run_scenario_trials(
         horizontal_distance=mc.horizontal_distances,
         n_auv=mc.m_values,
         estimator=mc.estimator,
-        design=montecarlo.TrialDesign(n_samples=mc.samples, seed=seed, n_jobs=n_jobs),
+        design=montecarlo.TrialDesign(
+            n_samples=mc.samples, seed=seed, n_jobs=n_jobs, max_seconds=max_seconds
+        ),
         progress=progress,
     )

@@ -4,7 +4,10 @@ Every knob that multiplies work (Monte Carlo samples × AUVs × distances, missi
 step × AUVs, planner contact angles and circles, map grid points × AUVs, sweep cells) has an
 estimate here of the wall time it takes on a 2-core laptop. :func:`check` refuses an estimate
 above the limit (default :data:`DEFAULT_LIMIT_S`, two minutes) with one line that names the
-knob, the estimate and the limit; ``force=True`` (the CLI's ``--force``) goes on anyway.
+knob, the estimate and the limit; ``force=True`` (the CLI's ``--force``) goes on anyway. The
+models that can run for hours check their own cost too, with a keyword ``max_seconds``
+(``planning.PlannerOptions``, ``montecarlo.TrialDesign``, ``sweep.run_sweep``; ``None``: no
+limit), so that the Python API is bounded like the CLI.
 
 The rates are measured (``benchmarks/bench_cli.py``, numbers in docs/performance.md): each
 function's docstring gives its work unit and the rate. They are deliberately simple models
@@ -27,6 +30,7 @@ __all__ = [
     "check",
     "fim_map_cost",
     "mission_cost",
+    "mission_study_cost",
     "montecarlo_cost",
     "plan_cost",
     "sweep_cost",
@@ -44,6 +48,11 @@ RATE_FIM = 4.0e6  # grid points per second (independent of m: the ring's sums ov
 RATE_CSV = 1.0e6  # CSV rows per second (np.savetxt)
 RATE_PLAN_EXACT = 3.5e7  # 2^n n² A² per second (Held–Karp over orders and contact angles)
 RATE_PLAN_HEURISTIC = 8.0e6  # n⁴ A² per second (nearest neighbour + 2-opt, exact chain DP)
+#: Time per mission relative to :data:`RATE_MISSION` under each formation policy (the adaptive
+#: one re-solves the formation as the AUVs move); measured on the survey preset's missions.
+FORMATION_POLICY_FACTOR = {"fixed": 1.5, "adaptive": 4.5}
+MISSION_S = 0.015  # set-up per mission [s] (scenario, formation, first plan), on top of its steps
+TASK_S = 3.0e-3  # overhead per sweep task [s]: Dask's scheduling and the task's checkpoint file
 
 
 class BudgetError(ValueError):
@@ -91,24 +100,41 @@ def check(
     cost: Cost,
     *,
     force: bool = False,
-    limit: float = DEFAULT_LIMIT_S,
+    limit: float | None = DEFAULT_LIMIT_S,
     memory_limit: float = DEFAULT_MEMORY_LIMIT,
+    advice: str | None = None,
 ) -> Cost:
-    """Raise :class:`BudgetError` when the time or memory is above its limit, unless ``force``."""
-    if force:
+    """Raise :class:`BudgetError` when the time or memory is above its limit, unless ``force``
+    (or ``limit`` is None). ``advice`` ends the message (default: lower the knob or add
+    ``--force``; the API names its ``max_seconds=None``)."""
+    if force or limit is None:
         return cost
+    tail = advice or f"lower {cost.knob} or add --force"
     if cost.memory > memory_limit:
         raise BudgetError(
             f"{cost.knob}: about {cost.work:.3g} {cost.unit} need about "
             f"{cost.memory / 1e9:.3g} GB of memory, above the limit of {memory_limit / 1e9:g} GB; "
-            f"lower {cost.knob} or add --force"
+            f"{tail}"
         )
     if cost.seconds <= limit:
         return cost
     raise BudgetError(
         f"{cost.knob}: about {cost.work:.3g} {cost.unit} ≈ {_duration(cost.seconds)} on a "
-        f"2-core laptop, above the limit of {_duration(limit)}; lower {cost.knob} or add --force"
+        f"2-core laptop, above the limit of {_duration(limit)}; {tail}"
     )
+
+
+def check_limit(name: str, value: float | None) -> float | None:
+    """A ``max_seconds`` keyword: None (no limit) or a number > 0 [s]; else ``ValueError``."""
+    if value is None:
+        return None
+    try:
+        x = float(value)
+    except (TypeError, ValueError):
+        x = math.nan
+    if isinstance(value, bool) or not x > 0.0:
+        raise ValueError(f"{name} = {value!r} is invalid: expected None or a number > 0 s")
+    return x
 
 
 def montecarlo_cost(
@@ -163,8 +189,28 @@ def plan_cost(
     return Cost(knob, work, "heuristic search units", work / RATE_PLAN_HEURISTIC, memory)
 
 
-def sweep_cost(*, bound_cells: int, mc_auv_samples: float, estimator: str) -> Cost:
-    """Sweep: the Monte Carlo AUV-samples of all cells (the bound cells are ~1e6/s)."""
-    seconds = bound_cells / 1e6 + mc_auv_samples / RATE_MC.get(estimator, min(RATE_MC.values()))
-    return Cost("the sweep's axes or samples", mc_auv_samples + bound_cells, "cell AUV-samples",
-                seconds)  # fmt: skip
+def mission_study_cost(
+    *, mission: Cost, policies: list[str] | tuple[str, ...], missions_per_policy: int,
+    parallel: int = 1, knob: str = "--missions",
+) -> Cost:  # fmt: skip
+    """A batch of missions (the guidance study): ``missions_per_policy`` missions of cost
+    ``mission`` (:func:`mission_cost`) under each of ``policies`` (formation policy names,
+    weighted by :data:`FORMATION_POLICY_FACTOR`, plus :data:`MISSION_S` each), run ``parallel``
+    side by side."""
+    worst = max(FORMATION_POLICY_FACTOR.values())
+    weight = sum(FORMATION_POLICY_FACTOR.get(p, worst) for p in policies)
+    n = float(missions_per_policy) * len(policies)
+    serial = (mission.seconds * weight + MISSION_S * len(policies)) * float(missions_per_policy)
+    return Cost(knob, mission.work * n, mission.unit, serial / max(int(parallel), 1))
+
+
+def sweep_cost(
+    *, bound_cells: int, mc_work: dict[str, float], n_tasks: int,
+    knob: str = "the sweep's axes, samples or cells_per_task",
+) -> Cost:  # fmt: skip
+    """Sweep: the bound cells (~1e6/s), the Monte Carlo AUV-samples of all cells per estimator
+    (``mc_work``, at :data:`RATE_MC`) and :data:`TASK_S` per task."""
+    mc_seconds = sum(w / RATE_MC.get(e, min(RATE_MC.values())) for e, w in mc_work.items())
+    seconds = bound_cells / 1e6 + mc_seconds + n_tasks * TASK_S
+    work = float(sum(mc_work.values())) + bound_cells
+    return Cost(knob, work, "cell AUV-samples", seconds)

@@ -813,7 +813,7 @@ def stage_fig6(ctx: Context) -> StageResult:
     from usblkit.figures.planning import plot_route
 
     sc = ctx.scenario
-    route, r_m = analysis.plan_scenario(sc)
+    route, r_m = analysis.plan_scenario(sc, max_seconds=None)  # reproduce's caller checks
     names = [a.name or f"AUV {i + 1}" for i, a in enumerate(sc.auvs)]
     n = _route_numbers(sc, route, r_m)
     fig = plot_route(
@@ -976,7 +976,9 @@ def stage_fig7(ctx: Context) -> StageResult:
             }
         )
     mc = sc.montecarlo
-    results = analysis.run_scenario_trials(sc, seed=ctx.seed, progress=ctx.tick)
+    results = analysis.run_scenario_trials(
+        sc, seed=ctx.seed, progress=ctx.tick, max_seconds=None
+    )  # reproduce's caller checks the cost (the CLI: before the first stage)
     n = _fig7_numbers(ctx, sc, results)
     finding, headline = _fig7_text(n)
     entry = FigureEntry(

@@ -21,6 +21,22 @@ from usblkit.vocab import FORMATION_POLICIES, GUIDANCES
 GUIDANCE_FILES = ("results.json",)
 
 
+KNOB = "--missions (or --duration-s)"
+
+
+def check_cost(specs: list[Any], *, scheduler: str, workers: int | None, force: bool) -> None:
+    """Refuse a study whose missions would take longer than the budget (:mod:`usblkit.budget`:
+    every mission of every scenario, run two side by side on the reference laptop unless the
+    scheduler is synchronous or ``--workers 1``)."""
+    from usblkit import budget
+
+    parallel = 1 if scheduler == "synchronous" else min(workers or 2, 2)
+    costs = [spec.cost(parallel=parallel, knob=KNOB) for spec in specs]
+    total = budget.Cost(KNOB, sum(x.work for x in costs), costs[0].unit,
+                        sum(x.seconds for x in costs))  # fmt: skip
+    budget.check(total, force=force)
+
+
 @c.guarded
 def compare_guidance(
     out: Annotated[
@@ -85,6 +101,27 @@ def compare_guidance(
     names = scenarios or list(defaults)
     loaded = [c.scenario_with(name) for name in names]  # every scenario checked before any work
     check_scheduler(scheduler)
+
+    from usblkit.sweep.missions import MissionSweep
+
+    specs = []
+    for name, sc in zip(names, loaded, strict=True):
+        policies = (
+            tuple(map(str, formation_policies))
+            if formation_policies
+            else (tuple(FORMATION_POLICIES) if name == names[0] else ("fixed",))
+        )
+        specs.append(
+            MissionSweep(
+                sc,
+                guidances=tuple(map(str, guidances or GUIDANCES)),
+                formation_policies=policies,
+                n_missions=missions,
+                seed=seed,
+                duration=duration_s if duration_s is not None else defaults.get(name),
+            )
+        )
+    check_cost(specs, scheduler=scheduler, workers=workers, force=force)
     stems = [f"guidance_{sc.name}.{ext}" for sc in loaded for ext in ("png", "svg")]
     tables = [f"table_{sc.name}.md" for sc in loaded]
     target = c.prepare_output(
@@ -96,28 +133,13 @@ def compare_guidance(
     from usblkit.beyond import STUDY_SCENARIOS, guidance_study, guidance_table
     from usblkit.figures._common import save_figure
     from usblkit.figures.guidance import plot_guidance
-    from usblkit.sweep.missions import MissionSweep
 
     assert STUDY_SCENARIOS == defaults
     results: dict[str, Any] = {"missions": missions, "seed": seed, "scenarios": {}}
     printed: list[str] = []
     with target.staging() as tmp:
-        for name, sc in zip(names, loaded, strict=True):
-            length = duration_s if duration_s is not None else STUDY_SCENARIOS.get(name)
-            policies = (
-                tuple(map(str, formation_policies))
-                if formation_policies
-                else (tuple(FORMATION_POLICIES) if name == names[0] else ("fixed",))
-            )
+        for sc, spec in zip(loaded, specs, strict=True):
             with working(f"compare-guidance {sc.name}", unit="missions") as step:
-                spec = MissionSweep(
-                    sc,
-                    guidances=tuple(map(str, guidances or GUIDANCES)),
-                    formation_policies=policies,
-                    n_missions=missions,
-                    seed=seed,
-                    duration=length,
-                )
                 study = guidance_study(
                     spec,
                     scheduler=scheduler,
@@ -128,6 +150,7 @@ def compare_guidance(
             save_figure(fig, tmp / f"guidance_{sc.name}", formats=("png", "svg"))
             table = guidance_table(study)
             c.atomic_write_text(tmp / f"table_{sc.name}.md", table)
+            length = spec.duration
             results["scenarios"][sc.name] = {
                 "duration_s": length if length is not None else sc.mission.duration,
                 "stats": study.stats(),

@@ -104,7 +104,9 @@ def montecarlo_cmd(
 
     t0 = time.perf_counter()
     with working("Monte Carlo", unit="samples") as bar:
-        results = run_scenario_trials(sc, seed=seed_value, n_jobs=n_jobs, progress=bar)
+        results = run_scenario_trials(
+            sc, seed=seed_value, n_jobs=n_jobs, progress=bar, max_seconds=None
+        )  # checked above
     mc = sc.montecarlo
     failed = sum(int(r.n_failed.sum()) for r in results.values())
     summary: dict[str, Any] = {

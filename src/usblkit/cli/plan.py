@@ -159,7 +159,7 @@ def plan(
     from usblkit.analysis import plan_scenario
 
     with working("planning the route"):
-        route, r_m = plan_scenario(sc)
+        route, r_m = plan_scenario(sc, max_seconds=None)  # checked above
     if sampled:
         check_cost(sc, force=force, length=route.length)
     summary: dict[str, Any] = {

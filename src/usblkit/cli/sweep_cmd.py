@@ -143,17 +143,12 @@ def _connect_timeout(seconds: str) -> contextlib.AbstractContextManager[Any]:
 
 
 def check_cost(spec: SweepSpec, *, force: bool) -> None:
-    """Refuse a sweep whose Monte Carlo cells would take longer than the budget."""
+    """Refuse a sweep whose estimated time is above the budget (:func:`usblkit.sweep.sweep_cost`:
+    the cells, their Monte Carlo and the tasks' overhead)."""
     from usblkit import budget
+    from usblkit.sweep import sweep_cost
 
-    lengths = {a.name: a.values for a in spec.axes}
-    samples = sum(lengths["samples"]) if "samples" in lengths else spec.samples
-    m = sum(lengths["m"]) if "m" in lengths else spec.scenario.formation.m
-    others = math.prod(len(v) for k, v in lengths.items() if k not in ("samples", "m"))
-    mc_work = float(samples) * float(m) * float(others) if spec.monte_carlo else 0.0
-    worst = "shared-offset" if "estimator" in lengths else spec.scenario.montecarlo.estimator
-    cost = budget.sweep_cost(bound_cells=spec.n_cells, mc_auv_samples=mc_work, estimator=worst)
-    budget.check(cost, force=force)
+    budget.check(sweep_cost(spec), force=force)
 
 
 def check_scheduler(scheduler: str, timeout: float = 5.0) -> None:
@@ -192,7 +187,7 @@ def _run(spec: SweepSpec, scheduler: str, target: Any, resume: bool, workers: in
         limit = _connect_timeout("8s")
     with limit:
         return run_sweep(spec, scheduler=scheduler, out_dir=out_dir, resume=resume,
-                         progress=bar, num_workers=workers)  # fmt: skip
+                         progress=bar, num_workers=workers, max_seconds=None)  # fmt: skip
 
 
 def _table(spec: SweepSpec, result: SweepResult, info: dict[str, Any], out: Path | None) -> None:

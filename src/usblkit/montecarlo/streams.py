@@ -15,6 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from usblkit import budget
 from usblkit._types import FloatArray
 from usblkit._validation import check_positive
 from usblkit.montecarlo.geometry import as_int
@@ -56,6 +57,11 @@ class TrialDesign:
         within ~1e-5 bound-widths of the exact ML (the iteration contracts ~10x per step): at
         the paper's settings epsilon_p² moves by < 1e-6 relative against ``tol=1e-12``, far
         below any Monte Carlo standard error.
+    max_seconds : float or None
+        Largest estimated time [s] of a run (:func:`usblkit.budget.montecarlo_cost`: samples x
+        points x AUVs on a 2-core laptop) that :func:`~usblkit.montecarlo.run_trials` starts;
+        above it the call is refused with a :class:`usblkit.budget.BudgetError` before any
+        work. ``None``: no limit.
     """
 
     n_samples: int = 500
@@ -65,6 +71,7 @@ class TrialDesign:
     n_jobs: int = 1
     max_iter: int = 50
     tol: float = 1e-4
+    max_seconds: float | None = budget.DEFAULT_LIMIT_S
 
     def __post_init__(self) -> None:
         lows = {"n_samples": 2, "seed": 0, "block_size": 1, "chunk_size": 1, "n_jobs": 1}
@@ -72,6 +79,21 @@ class TrialDesign:
         for name, lo in lows.items():
             object.__setattr__(self, name, as_int(name, getattr(self, name), lo))
         object.__setattr__(self, "tol", float(check_positive("tol", self.tol)))
+        object.__setattr__(self, "max_seconds", budget.check_limit("max_seconds", self.max_seconds))
+
+    def check_cost(self, *, auvs: int, estimator: str) -> None:
+        """Refuse runs over ``auvs`` AUV positions in all (points x AUVs) above
+        :attr:`max_seconds` (:class:`usblkit.budget.BudgetError`, one line naming the estimate
+        and the limit)."""
+        cost = budget.montecarlo_cost(
+            samples=self.n_samples, m_values=(int(auvs),), n_distances=1,
+            estimator=estimator, knob=f"n_samples = {self.n_samples:.3g}",
+        )  # fmt: skip
+        budget.check(
+            cost, limit=self.max_seconds,
+            advice="lower n_samples or the points, or set TrialDesign(max_seconds=None) to run "
+            "it anyway",
+        )  # fmt: skip
 
 
 @dataclass(frozen=True)

@@ -78,7 +78,8 @@ def run_trials(
         estimators), ``"sea-ray-traced"``, ``"sea-straight"`` (at sea) or any other name of
         :data:`usblkit.vocab.ESTIMATOR_MODELS`.
     design : TrialDesign
-        Samples per point, seed, block and chunk sizes, threads, Gauss-Newton settings.
+        Samples per point, seed, block and chunk sizes, threads, Gauss-Newton settings, and the
+        largest estimated time it starts (``max_seconds``, default 2 min; ``None``: no limit).
     sea : SeaSetup, optional
         Water, attitude, installation and antenna depth of the ``"sea-*"`` models (default:
         isovelocity water at the array's sound speed, level vessel, no installation error).
@@ -91,6 +92,8 @@ def run_trials(
         See :mod:`usblkit.montecarlo.statistics` for the point error and its standard error.
     """
     t = trial(estimator, geometry, array=array, noise=noise, design=design, sea=sea)
+    design.check_cost(auvs=geometry.auv_xyz.shape[0] * geometry.auv_xyz.shape[1],
+                      estimator=t.model)  # fmt: skip
     model = estimator_model(t.model)
     inputs = model.prepare(t)
     layout = block_layout(geometry.auv_xyz.shape[0], design.n_samples, design.block_size)
@@ -221,6 +224,7 @@ def trials_by_formation_size(
     """
     p = check_nonnegative("horizontal_distance", horizontal_distance, unit="m")
     sizes = [as_int("n_auv", m, 1) for m in n_auv]
+    design.check_cost(auvs=sum(sizes) * p.size, estimator=estimator)  # all the runs together
     n = design.n_samples
     total = len(sizes) * p.size * n
     out: dict[int, TrialResult] = {}

@@ -49,6 +49,10 @@ class PlannerOptions:
     candidate_margin : float
         Discrete candidates (the best route ending at each circle) within this relative margin
         of the best are refined too; the shortest refined route is returned.
+    max_seconds : float or None
+        Largest estimated time [s] of the exact order search (:func:`usblkit.budget.plan_cost`
+        on a 2-core laptop) that :func:`plan_route` starts; above it the call is refused with a
+        :class:`usblkit.budget.BudgetError` before any work. ``None``: no limit.
     """
 
     angle_samples: int = 72
@@ -57,6 +61,7 @@ class PlannerOptions:
     exact_limit: int = 7
     refine: bool = True
     candidate_margin: float = 0.02
+    max_seconds: float | None = budget.DEFAULT_LIMIT_S
 
 
 _DEFAULT_OPTIONS = PlannerOptions()
@@ -207,27 +212,28 @@ def _validate(
         fixed_order=order,
         exact=order is None and (search == "exact" or (search == "auto" and m <= exact_limit)),
     )
+    limit = budget.check_limit("max_seconds", options.max_seconds)
     if pb.exact and fixed_order is None:
-        _check_exact_cost(m, int(angle_samples))
+        _check_exact_cost(m, int(angle_samples), limit)
     grid = GridSettings(int(angle_samples), bool(options.refine), float(options.candidate_margin))
     return pb, grid
 
 
-def _check_exact_cost(n_circles: int, angle_samples: int) -> None:
-    """``ValueError`` when the exact order search would run far beyond minutes.
+def _check_exact_cost(n_circles: int, angle_samples: int, limit: float | None) -> None:
+    """:class:`usblkit.budget.BudgetError` when the exact order search would run beyond
+    ``limit`` seconds (``PlannerOptions.max_seconds``).
 
-    Held–Karp over orders costs ~2ⁿ n² A² leg evaluations (:func:`usblkit.budget.plan_cost`);
-    above :data:`usblkit.budget.DEFAULT_LIMIT_S` of estimated time the call is refused instead
-    of running for hours (16 circles at 72 angles: about 40 min).
+    Held–Karp over orders costs ~2ⁿ n² A² leg evaluations (:func:`usblkit.budget.plan_cost`;
+    16 circles at 72 angles: about 40 min).
     """
     cost = budget.plan_cost(n_circles=n_circles, angle_samples=angle_samples, exact=True)
-    if cost.seconds > budget.DEFAULT_LIMIT_S:
-        raise ValueError(
-            f"search='exact' over {n_circles} circles at {angle_samples} angle_samples: about "
-            f"{cost.work:.3g} Held–Karp evaluations, estimated {cost.seconds:.3g} s, above the "
-            f"bound of {budget.DEFAULT_LIMIT_S:g} s; use search='auto' or 'heuristic', or fewer "
-            "angle_samples"
-        )
+    cost = replace(cost, knob=f"search='exact' over {n_circles} circles at {angle_samples} "
+                   "angle_samples")  # fmt: skip
+    budget.check(
+        cost, limit=limit, memory_limit=math.inf,
+        advice="use search='auto' or 'heuristic', fewer circles or angle_samples, or "
+        "PlannerOptions(max_seconds=None) to run it anyway",
+    )  # fmt: skip
 
 
 def _check_outside(

@@ -55,6 +55,7 @@ from usblkit.sweep.run import (
     auto_scheduler,
     monte_carlo_work,
     run_sweep,
+    sweep_cost,
 )
 from usblkit.sweep.spec import (
     AXES,
@@ -91,5 +92,6 @@ __all__ = [
     "load_sweep",
     "loads_sweep",
     "monte_carlo_work",
+    "sweep_cost",
     "run_sweep",
 ]

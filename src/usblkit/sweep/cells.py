@@ -96,7 +96,9 @@ def _monte_carlo_columns(
             ),
             estimator=str(par["estimator"][j]),
             design=montecarlo.TrialDesign(
-                n_samples=int(par["samples"][j]), seed=cell_seed(spec.seed, int(i))
+                n_samples=int(par["samples"][j]),
+                seed=cell_seed(spec.seed, int(i)),
+                max_seconds=None,  # the sweep's cost is checked as a whole (run.sweep_cost)
             ),
         )
         eps2 = float(res.point_error_sq[0])

@@ -23,7 +23,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from usblkit import mission
+from usblkit import budget, mission
 from usblkit.mission import FIX, MissionResult
 from usblkit.sweep.run import TaskSink, map_tasks
 from usblkit.vocab import FORMATION_POLICIES, GUIDANCES, check_choice
@@ -148,6 +148,20 @@ class MissionSweep:
     def n_cells(self) -> int:
         """Number of missions in the sweep."""
         return len(self.guidances) * len(self.formation_policies) * self.n_missions
+
+    def cost(self, *, parallel: int = 1, knob: str = "n_missions or duration") -> budget.Cost:
+        """The estimated time of the missions (:func:`usblkit.budget.mission_study_cost`), run
+        ``parallel`` side by side."""
+        sc = self.scenario
+        duration = sc.mission.duration if self.duration is None else self.duration
+        one = budget.mission_cost(
+            duration=duration, time_step=sc.mission.time_step, n_auvs=len(sc.auvs), knob=knob
+        )
+        policies = [f for _g in self.guidances for f in self.formation_policies]
+        return budget.mission_study_cost(
+            mission=one, policies=policies, missions_per_policy=self.n_missions,
+            parallel=parallel, knob=knob,
+        )  # fmt: skip
 
     def cell(self, i: int) -> tuple[str, str, int]:
         """(guidance, formation policy, mission index) of cell i (mission fastest)."""

@@ -10,6 +10,7 @@ writes the checkpoint and reports progress.
 
 from __future__ import annotations
 
+import math
 import os
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
@@ -18,6 +19,7 @@ from typing import Any
 
 import numpy as np
 
+from usblkit import budget
 from usblkit.sweep.cells import run_task
 from usblkit.sweep.result import SweepResult, assemble
 from usblkit.sweep.spec import SweepSpec
@@ -31,6 +33,7 @@ __all__ = [
     "map_tasks",
     "monte_carlo_work",
     "run_sweep",
+    "sweep_cost",
 ]
 
 LOCAL_SCHEDULERS: tuple[str, ...] = ("auto", "threads", "processes", "synchronous")
@@ -129,6 +132,7 @@ def run_sweep(
     progress: Callable[[int, int], None] | None = None,
     client: Any = None,
     num_workers: int | None = None,
+    max_seconds: float | None = budget.DEFAULT_LIMIT_S,
 ) -> SweepResult:
     """Run a sweep on Dask (or serially) and assemble its results.
 
@@ -153,11 +157,19 @@ def run_sweep(
         An existing client to use instead of ``scheduler``.
     num_workers : int, optional
         Threads or processes of the local Dask schedulers (default: Dask's, the CPU count).
+    max_seconds : float or None
+        Largest estimated time [s] (:func:`sweep_cost`) the sweep starts; above it
+        :class:`usblkit.budget.BudgetError` is raised before any work. ``None``: no limit.
 
     Returns
     -------
     SweepResult
     """
+    limit = budget.check_limit("max_seconds", max_seconds)
+    budget.check(
+        sweep_cost(spec), limit=limit,
+        advice="lower the axes, samples or cells_per_task, or pass max_seconds=None",
+    )  # fmt: skip
     is_cluster = _check_scheduler(scheduler, client)
     if scheduler == "auto":
         scheduler = auto_scheduler(spec)
@@ -187,12 +199,32 @@ def run_sweep(
     )
 
 
+def monte_carlo_work_by_estimator(spec: SweepSpec) -> dict[str, float]:
+    """AUV-samples of the sweep's Monte Carlo per estimator (sum over the cells of samples x
+    m); empty without. The cells are a Cartesian product, so the sum factorises: (Σ samples)
+    (Σ m) times the lengths of the other axes, for each estimator."""
+    if not spec.monte_carlo:
+        return {}
+    axes = {a.name: a.values for a in spec.axes}
+    samples = sum(axes["samples"]) if "samples" in axes else spec.samples
+    m = sum(axes["m"]) if "m" in axes else spec.scenario.formation.m
+    others = math.prod(len(v) for k, v in axes.items() if k not in ("samples", "m", "estimator"))
+    estimators = axes.get("estimator", [spec.scenario.montecarlo.estimator])
+    return {str(e): float(samples) * float(m) * float(others) for e in estimators}
+
+
 def monte_carlo_work(spec: SweepSpec) -> int:
     """AUV-samples of the sweep's Monte Carlo (sum over the cells of samples x m); 0 without."""
-    if not spec.monte_carlo:
-        return 0
-    par = spec.parameters(np.arange(spec.n_cells))
-    return int(np.sum(par["samples"].astype(np.int64) * par["m"]))
+    return int(sum(monte_carlo_work_by_estimator(spec).values()))
+
+
+def sweep_cost(spec: SweepSpec) -> budget.Cost:
+    """The estimated time of a sweep (:func:`usblkit.budget.sweep_cost`): its bound cells, its
+    Monte Carlo per estimator and the overhead of each of its tasks."""
+    n_tasks = -(-spec.n_cells // spec.cells_per_task)
+    return budget.sweep_cost(
+        bound_cells=spec.n_cells, mc_work=monte_carlo_work_by_estimator(spec), n_tasks=n_tasks
+    )
 
 
 #: AUV-samples of a sweep's Monte Carlo from which its cells run on threads (below, loading the
@@ -281,7 +313,7 @@ def _compute_local(
     if num_workers is not None and scheduler != "synchronous":
         kw["num_workers"] = num_workers
     with _Sink():
-        dask.compute(*graph, **kw)
+        dask.compute(*graph, optimize_graph=False, **kw)  # culling 10⁴ layers is O(n²)
 
 
 def _compute_distributed(
