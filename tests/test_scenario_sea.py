@@ -61,3 +61,35 @@ def test_values_convert_to_si(tmp_path: Path) -> None:
 def test_bad_values_name_the_key(key: str, value: object, message: str) -> None:
     with pytest.raises(ScenarioError, match=message):
         load_scenario("paper").with_overrides({key: value})
+
+
+def test_a_profile_file_named_in_a_scenario_is_relative_to_the_scenario_file(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    # repro: a scenario in survey/ naming "cast.csv" (next to it) was read from the current
+    # folder: "not a named profile ... nor a CSV file" unless run from survey/ (sweep specs
+    # already resolve their scenario against the spec's folder)
+    from usblkit.scenario import load_scenario
+
+    folder = tmp_path / "survey"
+    folder.mkdir()
+    (folder / "cast.csv").write_text("depth_m,speed_m_s\n0,1500\n500,1490\n5000,1530\n")
+    (folder / "s.toml").write_text('[environment]\nsound_speed_profile = "cast.csv"\n')
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    (elsewhere / "cast.csv").write_text("depth_m,speed_m_s\n0,1400\n5000,1400\n")  # a decoy
+    monkeypatch.chdir(elsewhere)
+    sc = load_scenario(Path("..") / "survey" / "s.toml")
+    assert sc.environment.sound_speed_profile == str(folder / "cast.csv")
+    assert sc.sound_speed_profile().speed_at(0.0) == pytest.approx(1500.0)
+    # the path survives overrides, and a named profile or an absolute path is left as it is
+    assert sc.with_overrides({"usbl.phase_noise_rad": 0.02}).sound_speed_profile().speed_at(
+        0.0
+    ) == pytest.approx(1500.0)
+    (folder / "named.toml").write_text('[environment]\nsound_speed_profile = "munk"\n')
+    assert load_scenario(folder / "named.toml").environment.sound_speed_profile == "munk"
+    # text without a file: the current folder, as before
+    from usblkit.scenario import loads
+
+    here = loads('[environment]\nsound_speed_profile = "cast.csv"\n')
+    assert here.sound_speed_profile().speed_at(0.0) == pytest.approx(1400.0)

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import csv
 import io
+import os
 from importlib import resources
 from pathlib import Path
 
@@ -38,6 +39,7 @@ __all__ = [
     "parse_profile_csv",
     "read_ctd_csv",
     "read_profile_csv",
+    "resolve_profile_path",
 ]
 
 
@@ -188,6 +190,16 @@ def _source(key: str) -> tuple[str, str] | None:
         if PROFILE_SOURCES.get(name).argument and key.startswith(name + "-"):
             return name, key.removeprefix(name + "-")
     return None
+
+
+def resolve_profile_path(spec: str, base_dir: str | os.PathLike[str]) -> str:
+    """``spec`` with a relative CSV path made relative to ``base_dir`` (the folder of the
+    scenario file that names it, as a sweep spec's scenario path is); a named profile or an
+    absolute path unchanged."""
+    key = spec.strip()
+    if not key or _source(key) is not None or Path(key).is_absolute():
+        return spec
+    return os.path.join(os.path.abspath(base_dir), key)
 
 
 def load_profile(spec: str) -> SoundSpeedProfile:

@@ -51,6 +51,9 @@ __all__ = [
 DELAY_S = 1.0
 #: Default time between two plain progress lines when stderr is not a terminal [s].
 INTERVAL_S = 5.0
+#: Longest wait [s] for the display thread when the work ends (it never blocks; a bound all
+#: the same, so that nothing keeps a Ctrl-C from ending the run).
+CLOSE_WAIT_S = 2.0
 #: Environment variables that override :data:`DELAY_S` and :data:`INTERVAL_S` [s].
 DELAY_ENV = "USBLKIT_PROGRESS_DELAY_S"
 INTERVAL_ENV = "USBLKIT_PROGRESS_INTERVAL_S"
@@ -314,16 +317,25 @@ class Working:
         self._thread.start()
 
     def close(self) -> None:
-        """Stop the display and erase the bar; safe to call more than once."""
-        with self._lock:
-            self._closed = True
+        """Stop the display and erase the bar; safe to call more than once.
+
+        Every wait is bounded (:data:`CLOSE_WAIT_S`): a display thread that does not answer
+        (it should never block, see ``__init__``) cannot keep a Ctrl-C from ending the run.
+        """
+        locked = self._lock.acquire(timeout=CLOSE_WAIT_S)
+        self._closed = True
+        if locked:
+            self._lock.release()
         self._stop.set()
         if self._thread.is_alive() and self._thread is not threading.current_thread():
-            self._thread.join()
-        with self._lock:
-            if self._bar is not None:
-                bar, self._bar = self._bar, None
-                bar.stop()
+            self._thread.join(timeout=CLOSE_WAIT_S)
+        if self._lock.acquire(timeout=CLOSE_WAIT_S):
+            try:
+                if self._bar is not None:
+                    bar, self._bar = self._bar, None
+                    bar.stop()
+            finally:
+                self._lock.release()
 
 
 @contextmanager

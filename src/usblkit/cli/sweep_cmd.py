@@ -262,6 +262,7 @@ def sweep(
     except c.InterruptedAfterWrite:
         raise  # the outputs are complete: guarded says so
     except KeyboardInterrupt:
+        bar.close()  # erased before the line, so that the line is the last thing on a terminal
         where = f"; finished tasks are kept in {out / 'tasks'}: re-run with --resume" if out else ""
         total = bar.total or len(spec.tasks())
         raise c.interrupted(f"interrupted after {bar.done} of {total} tasks{where}") from None

@@ -265,12 +265,36 @@ SCENARIO_CHECKS: tuple[Callable[[Scenario], None], ...] = (_auvs_within_detectio
 
 
 # -- the pipeline ------------------------------------------------------------------------------
-def build(raw: Mapping[str, Any], *, source: str, whole_file_checks: bool = True) -> Scenario:
+def _relative_to(raw: Mapping[str, Any], base_dir: Path | None) -> Mapping[str, Any]:
+    """``raw`` with the files it names made relative to ``base_dir`` (the scenario file's
+    folder): ``[environment].sound_speed_profile`` when it is a relative CSV path."""
+    env = raw.get("environment")
+    spec = env.get("sound_speed_profile") if isinstance(env, Mapping) else None
+    if base_dir is None or not isinstance(spec, str) or not spec.strip():
+        return raw
+    from usblkit.profiles import resolve_profile_path
+
+    resolved = resolve_profile_path(spec, base_dir)
+    if resolved == spec:
+        return raw
+    assert isinstance(env, Mapping)
+    return {**raw, "environment": {**env, "sound_speed_profile": resolved}}
+
+
+def build(
+    raw: Mapping[str, Any],
+    *,
+    source: str,
+    whole_file_checks: bool = True,
+    base_dir: Path | None = None,
+) -> Scenario:
     """Validate ``raw`` (parsed TOML), run :data:`CHECKS`, convert, run :data:`SCENARIO_CHECKS`.
 
-    ``whole_file_checks=False`` (overrides of a loaded scenario) skips the last stage.
+    ``whole_file_checks=False`` (overrides of a loaded scenario) skips the last stage. A file
+    the scenario names by a relative path is relative to ``base_dir`` (the scenario file's
+    folder; None: the current folder).
     """
-    data = validate(raw)
+    data = validate(_relative_to(raw, base_dir))
     for check in CHECKS:
         check(data)
     scenario: Scenario = convert(Scenario, resolve_positions(data), source=source, data=data)
@@ -279,13 +303,14 @@ def build(raw: Mapping[str, Any], *, source: str, whole_file_checks: bool = True
     return scenario
 
 
-def loads(text: str, *, source: str = "<string>") -> Scenario:
-    """Parse and validate a scenario from TOML text."""
+def loads(text: str, *, source: str = "<string>", base_dir: Path | None = None) -> Scenario:
+    """Parse and validate a scenario from TOML text (relative file paths in it are relative to
+    ``base_dir``, by default the current folder)."""
     try:
         raw = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(f"{source} is not valid TOML: {exc}") from None
-    return build(raw, source=source)
+    return build(raw, source=source, base_dir=base_dir)
 
 
 def list_presets() -> list[str]:
@@ -319,9 +344,14 @@ def read_text_file(path: Path, *, kind: str, error: type[ValueError] = ScenarioE
 
 
 def load_scenario(name_or_path: str | Path = "paper") -> Scenario:
-    """Load a preset by name, or a TOML file by path, and validate it."""
+    """Load a preset by name, or a TOML file by path, and validate it.
+
+    A file that the scenario file names by a relative path (a sound-speed profile CSV) is
+    relative to the scenario file's folder, as a sweep spec's scenario path is to the spec's.
+    """
     path = Path(name_or_path)
     if path.suffix == ".toml" or path.exists():
-        return loads(read_text_file(path, kind="scenario"), source=str(path))
+        text = read_text_file(path, kind="scenario")
+        return loads(text, source=str(path), base_dir=path.parent)
     name = str(name_or_path)
     return loads(preset_text(name), source=f"preset:{name}")

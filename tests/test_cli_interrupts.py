@@ -1,0 +1,104 @@
+"""Ctrl-C at random times to every long command: exit 130, one line, the previous output kept.
+
+Every long command is interrupted at random moments (tests/_interrupts.py: a fresh process
+over a copy of that command's previous output, the SIGINT uniform over about its run time,
+alternately with stderr on a pseudo-terminal and on a pipe): 3 tries each in the default tier,
+20 in the slow tier (``make test-slow``). Every try must exit 130 with one line, leave the
+previous output byte for byte (or the complete new one, when the signal came after the
+renames), never hang, and no thread but the main one may import a module (repro:
+``fim-map --points 21`` hung after a SIGINT at 2.5 s, two threads on the import lock, both
+importing Rich).
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+from pathlib import Path
+
+import pytest
+from typer.testing import CliRunner
+
+from _interrupts import LongCommand, previous_output, run_tries
+from usblkit.cli import app
+
+ROOT = Path(__file__).resolve().parents[1]
+EXAMPLES = ROOT / "examples"
+SEED = int(os.environ.get("USBLKIT_TEST_SIGINT_SEED", "20261224"))
+
+SWEEP_SPEC = """scenario = "paper"
+[axes]
+m = [1, 3]
+horizontal_distance_m = [0.0, 1500.0, 3000.0]
+[run]
+monte_carlo = true
+samples = 4000
+cells_per_task = 1
+"""
+
+#: The long commands with cheap settings (a few seconds each) and the window of the delay.
+#: ``track`` joins once its reader obeys Ctrl-C inside pynmea2 (a bare ``except:`` there):
+#: ``"track": LongCommand(("track", "{examples}/field_survey.nmea"), 2.0)``.
+LONG: dict[str, LongCommand] = {
+    "reproduce": LongCommand(("reproduce", "--quick"), 12.0),
+    "simulate": LongCommand(("simulate", "--duration-s", "300", "--frames", "2"), 3.0),
+    "montecarlo": LongCommand(("montecarlo", "--samples", "50000"), 3.0),
+    "fim-map": LongCommand(("fim-map", "--points", "21"), 2.5),
+    "fim-map-large": LongCommand(("fim-map", "--points", "1001"), 4.0),
+    "plan": LongCommand(("plan", "--angle-samples", "144"), 2.5),
+    "sweep": LongCommand(("sweep", "{spec}"), 4.0),
+    "compare-guidance": LongCommand(("compare-guidance", "-s", "paper", "--missions", "2",
+                                     "--duration-s", "60", "--formation-policy", "fixed"), 5.0),
+    "calibrate": LongCommand(("calibrate", "--plan", "circle", "--radius-m", "100",
+                              "--depth-m", "90"), 1.5),
+    "error-budget": LongCommand(("error-budget",), 2.5),
+}  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def previous(tmp_path_factory: pytest.TempPathFactory, reproduce_quick: Path) -> dict[str, Path]:
+    """Each command's previous output, made once in-process (the tries copy it); reproduce's
+    is the session's (conftest.py)."""
+    root = tmp_path_factory.mktemp("previous")
+    spec = root / "spec.toml"
+    spec.write_text(SWEEP_SPEC)
+    runner = CliRunner()
+    made = {"reproduce": reproduce_quick}
+    for name, command in LONG.items():
+        if name in made:
+            continue
+        args = [a.format(spec=spec) for a in command.args]
+        if name == "compare-guidance":
+            args += ["--scheduler", "synchronous"]  # the same files, made faster
+        made[name] = previous_output(runner, app, args, root / name)
+    return made
+
+
+def _tries(
+    name: str, previous: dict[str, Path], tmp_path: Path, tries: int, window: float | None = None
+) -> None:
+    spec = tmp_path / "spec.toml"
+    spec.write_text(SWEEP_SPEC)
+    command = LONG[name]
+    if window is not None:
+        command = LongCommand(command.args, min(command.window, window))
+    run_tries(name, command, previous[name], tmp_path, tries=tries, seed=SEED,
+              fill={"spec": str(spec), "examples": str(EXAMPLES)})  # fmt: skip
+    shutil.rmtree(tmp_path, ignore_errors=True)
+
+
+DEFAULT_TIER = [n for n in LONG if n != "fim-map-large"]
+
+
+@pytest.mark.parametrize("name", DEFAULT_TIER)
+def test_ctrl_c_at_random_times(name: str, previous: dict[str, Path], tmp_path: Path) -> None:
+    # the default tier: 3 tries, in the first 6 s of the long ones (reproduce's early stages)
+    _tries(name, previous, tmp_path, tries=3, window=6.0)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", list(LONG))
+def test_ctrl_c_at_random_times_many(
+    name: str, previous: dict[str, Path], tmp_path: Path
+) -> None:
+    _tries(name, previous, tmp_path, tries=20)
