@@ -98,7 +98,5 @@ def test_ctrl_c_at_random_times(name: str, previous: dict[str, Path], tmp_path: 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("name", list(LONG))
-def test_ctrl_c_at_random_times_many(
-    name: str, previous: dict[str, Path], tmp_path: Path
-) -> None:
+def test_ctrl_c_at_random_times_many(name: str, previous: dict[str, Path], tmp_path: Path) -> None:
     _tries(name, previous, tmp_path, tries=20)

@@ -48,6 +48,7 @@ __all__ = [
     "ArrayPose",
     "Attitude",
     "Installation",
+    "SeaGeometryError",
     "SeaJacobian",
     "SeaMeasurement",
     "array_pose",
@@ -883,6 +884,45 @@ def array_pose(
     return ArrayPose(position=ant + offset, rotation=R_wb @ R_ba)
 
 
+class SeaGeometryError(ValueError):
+    """A target the at-sea model cannot reach: not below the array, outside the sound-speed
+    profile, or in a shadow zone (no direct ray).
+
+    ``str(error)`` calls the target "an AUV"; :meth:`about` words the same for another target
+    (the calibration says "the transponder"). Depths and distances are in metres.
+    """
+
+    def __init__(self, template: str, **values: Any) -> None:
+        self.template = template
+        self.values = values
+        super().__init__(self.about("an AUV"))
+
+    def about(self, target: str) -> str:
+        """The message with ``target`` ("an AUV", "the transponder") as the target's name."""
+        return self.template.format(target=target, **self.values)
+
+
+def _check_reachable(za: FloatArray, zr: FloatArray, profile: ocean.SoundSpeedProfile) -> None:
+    """:class:`SeaGeometryError` for a target not below the array or outside the profile."""
+    top, bottom = float(profile.depth[0]), float(profile.depth[-1])
+    if np.any(zr <= za):
+        k = np.argmax(zr <= za)
+        raise SeaGeometryError(
+            "{target} at {depth:g} m depth is not below the array ({array:g} m): a USBL fix "
+            "needs the target deeper than the array",
+            depth=float(zr.flat[k]), array=float(za.flat[k]),
+        )  # fmt: skip
+    for name, z in (("array", za), ("target", zr)):
+        out = (z < top) | (z > bottom)
+        if np.any(out):
+            what = "{target}" if name == "target" else "the array"
+            raise SeaGeometryError(
+                what + " at {depth:g} m depth is outside the sound-speed profile {profile!r}, "
+                "which covers {top:g}-{bottom:g} m; give a profile that reaches it",
+                depth=float(z[out].flat[0]), profile=profile.name, top=top, bottom=bottom,
+            )  # fmt: skip
+
+
 def _sea_geometry(
     pose: ArrayPose, auv_xyz: ArrayLike, profile: ocean.SoundSpeedProfile, offset: ArrayLike = 0.0
 ) -> tuple[ocean.Eigenray, FloatArray, FloatArray, FloatArray, FloatArray]:
@@ -894,8 +934,7 @@ def _sea_geometry(
     u, v = d[..., 0], d[..., 1]
     za = np.broadcast_to(pose.position[..., None, 2], u.shape)
     zr = np.broadcast_to(auv[..., 2], u.shape)
-    if np.any(zr <= za):
-        raise ValueError("auv_xyz depth must be below the array (z_auv > z_array)")
+    _check_reachable(za, zr, profile)
     p = np.hypot(u, v)
     off = np.asarray(offset, dtype=float)
     off = off if off.ndim == 0 else off[..., None]  # one offset per ping, shared by the AUVs
@@ -903,9 +942,10 @@ def _sea_geometry(
         profile, source_depth=za, receiver_depth=zr, horizontal_distance=p, speed_offset=off
     )
     if np.any(ray.status != ocean.RayStatus.OK):
-        raise ValueError(
-            "an AUV is in a shadow zone of the array (no direct ray reaches it); "
-            f"first at horizontal distance {float(p[ray.status != 0].flat[0]):g} m"
+        raise SeaGeometryError(
+            "{target} is in a shadow zone of the array (no direct ray reaches it); first at "
+            "horizontal distance {distance:g} m",
+            distance=float(p[ray.status != 0].flat[0]),
         )
     safe = np.where(p > 0.0, p, 1.0)
     cb, sb = np.where(p > 0.0, u / safe, 1.0), np.where(p > 0.0, v / safe, 0.0)

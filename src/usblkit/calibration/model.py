@@ -39,8 +39,9 @@ library; the solver is SciPy's (:mod:`usblkit.calibration.solve`).
 
 from __future__ import annotations
 
+import contextlib
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from typing import TypeVar
 
@@ -175,16 +176,28 @@ def _installation(records: CalibrationRecords, state: CalibrationState) -> usbl.
 
 
 def _at_sea(fn: Callable[..., _T], records: CalibrationRecords, state: CalibrationState) -> _T:
-    """``fn`` (sea_measurements or sea_jacobian) at the records' pings and ``state``."""
+    """``fn`` (sea_measurements or sea_jacobian) at the records' pings and ``state``; a target
+    the model cannot reach is named the transponder (:class:`usblkit.usbl.SeaGeometryError`)."""
     att = records.attitude
-    return fn(
-        records.antenna,
-        np.array([state.transponder]),
-        array=records.setup.array,
-        profile=records.setup.profile,
-        attitude=usbl.Attitude(roll=att[:, 0], pitch=att[:, 1], heading=att[:, 2]),
-        installation=_installation(records, state),
-    )
+    with transponder_named():
+        return fn(
+            records.antenna,
+            np.array([state.transponder]),
+            array=records.setup.array,
+            profile=records.setup.profile,
+            attitude=usbl.Attitude(roll=att[:, 0], pitch=att[:, 1], heading=att[:, 2]),
+            installation=_installation(records, state),
+        )
+
+
+@contextlib.contextmanager
+def transponder_named() -> Iterator[None]:
+    """Inside the block, a target the at-sea model cannot reach is called the transponder
+    (:class:`usblkit.usbl.SeaGeometryError` words it as an AUV)."""
+    try:
+        yield
+    except usbl.SeaGeometryError as exc:
+        raise ValueError(exc.about("the transponder")) from None
 
 
 def predict(records: CalibrationRecords, state: CalibrationState) -> FloatArray:

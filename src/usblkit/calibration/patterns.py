@@ -41,6 +41,7 @@ from usblkit.calibration.model import (
     Unknowns,
     fisher_information,
     observability,
+    transponder_named,
 )
 from usblkit.calibration.records import CalibrationRecords, RunSetup
 from usblkit.ocean import SoundSpeedProfile
@@ -310,16 +311,18 @@ def simulate_run(
     att = mo.attitude(t, np.unwrap(poses[:, 2]))
     ant = np.column_stack([poses[:, :2], np.full(t.size, mo.antenna_depth)])
     st = truth.state
+    scale = st.sound_speed_scale
     water = truth.profile or SoundSpeedProfile(
-        depth=setup.profile.depth, speed=setup.profile.speed * st.sound_speed_scale,
-        name=f"{setup.profile.name} x {st.sound_speed_scale:g}",
+        depth=setup.profile.depth, speed=setup.profile.speed * scale,
+        name=setup.profile.name if scale == 1.0 else f"{setup.profile.name} x {scale:g}",
     )  # fmt: skip
     lever = np.asarray(setup.lever_arm) + np.asarray(st.lever_arm_correction)
-    m = usbl.sea_measurements(
-        ant, np.array([st.transponder]), array=setup.array, profile=water,
-        attitude=usbl.Attitude(roll=att[:, 0], pitch=att[:, 1], heading=att[:, 2]),
-        installation=usbl.Installation(misalignment=st.misalignment, lever_arm=tuple(lever)),
-    )  # fmt: skip
+    with transponder_named():
+        m = usbl.sea_measurements(
+            ant, np.array([st.transponder]), array=setup.array, profile=water,
+            attitude=usbl.Attitude(roll=att[:, 0], pitch=att[:, 1], heading=att[:, 2]),
+            installation=usbl.Installation(misalignment=st.misalignment, lever_arm=tuple(lever)),
+        )  # fmt: skip
     dphi, T = m.phase_differences[:, 0], m.travel_time[:, 0]
     if rng is not None:
         n = setup.noise

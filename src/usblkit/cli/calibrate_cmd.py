@@ -99,6 +99,12 @@ def _run_plan(
 
     if radius is None or depth is None:
         raise ValueError("--plan needs --radius-m and --depth-m")
+    if turning_radius > radius:
+        raise ValueError(
+            f"--turning-radius-m {turning_radius:g} m is larger than --radius-m {radius:g} m: the "
+            "pattern turns within its radius; give a larger --radius-m or a smaller "
+            "--turning-radius-m"
+        )
     ssp = load_profile(profile or "munk")
     setup = RunSetup(
         frequency=sc.sonar.frequency, spacing=sc.usbl.spacing, profile=ssp,

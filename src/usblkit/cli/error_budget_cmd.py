@@ -149,6 +149,8 @@ def error_budget_cmd(
     _check("--max-slant-range-m", max_slant_range_m, 10.0, 20000.0, "m")
     _check("--elevation-deg", elevation_deg, 0.0, 90.0, "deg", lo_open=True)
     _check("--slant-range-m", slant_range_m, 0.0, max_slant_range_m, "m", lo_open=True)
+    if array_depth_m is not None:
+        _check("--array-depth-m", array_depth_m, 0.0, 1000.0, "m")
     ssp = sc.sound_speed_profile()
     plot_target = c.prepare_plot(plot)
     run = c.Run.prepare("error-budget", out, force=force, files=EB_FILES)
