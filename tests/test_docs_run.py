@@ -121,8 +121,8 @@ def test_a_wrong_value_comment_fails(tmp_path: Path) -> None:
 
 
 def test_shell_lines_strip_prompts_and_output() -> None:
-    block = Block(ROOT / "x.md", 1, "console",
-                  "$ usblkit scenario list\npaper\n$ usblkit a \\\n  --b   # c\n", None)  # fmt: skip
+    text = "$ usblkit scenario list\npaper\n$ usblkit a \\\n  --b   # c\n"
+    block = Block(ROOT / "x.md", 1, "console", text, None)
     lines = list(shell_lines(block))
     assert lines == [(2, "usblkit scenario list"), (4, "usblkit a    --b   # c")]
 
