@@ -392,9 +392,28 @@ def work(tmp_path_factory: pytest.TempPathFactory) -> Path:
         (root / name).mkdir()
         (root / name / "data.csv").write_text("1,2,3\n")
         (root / name / clash).write_text("the user's own file\n")
+    _bad_records(root)
     out = runner.invoke(app, ["formation", "--out", str(root / "previous"), "-f", "json"])
     assert out.exit_code == 0, out.stderr
     return root
+
+
+def _bad_records(root: Path) -> None:
+    """The shipped calibration run with its attitude in degrees and a roll of 100 deg in data
+    row 6, and with the antenna 20 m above the water in every row."""
+    lines = (EXAMPLES / "calibration_run.csv").read_text().splitlines()
+    at = next(i for i, x in enumerate(lines) if x.startswith("time_s"))
+    head = lines[at].replace("roll_rad", "roll_deg").replace("pitch_rad", "pitch_deg")
+    rows = [x.split(",") for x in lines[at + 1 :]]
+    deg = [r[:4] + [repr(math.degrees(float(v))) for v in r[4:6]] + r[6:] for r in rows]
+    deg[5][4] = "100.0"
+    (root / "roll_deg_run.csv").write_text(
+        "\n".join([*lines[:at], head, *(",".join(r) for r in deg)]) + "\n"
+    )
+    high = [r[:3] + ["-20.0"] + r[4:] for r in rows]
+    (root / "high_run.csv").write_text(
+        "\n".join([*lines[: at + 1], *(",".join(r) for r in high)]) + "\n"
+    )
 
 
 def _fill(arg: str, root: Path) -> str:
@@ -421,6 +440,8 @@ def _fill(arg: str, root: Path) -> str:
         clash_fig3=str(root / "clash_fig3"),
         clash_figures=str(root / "clash_figures"),
         clash_tasks=str(root / "clash_tasks"),
+        roll_deg_run=str(root / "roll_deg_run.csv"),
+        high_run=str(root / "high_run.csv"),
     )
 
 
@@ -446,6 +467,66 @@ def assert_refused(args: list[str], root: Path) -> None:
 @pytest.mark.parametrize("args", [c[1] for c in CASES], ids=[c[0] for c in CASES])
 def test_bad_input_is_refused_and_harmless(work: Path, args: list[str]) -> None:
     assert_refused([_fill(a, work) for a in args], work)
+
+
+# --------------------------------------------------------------------------------------------
+# Messages in the user's terms: the flag or column, the value in its units, no internal names
+# --------------------------------------------------------------------------------------------
+PLAN = ["calibrate", "--plan", "circle"]
+#: name -> (arguments, texts the line must hold, texts it must not hold); each repro the
+#: message it replaced
+MESSAGE_CASES: dict[str, tuple[list[str], tuple[str, ...], tuple[str, ...]]] = {
+    # was: receiver_depth must be in [0, 5000] m; got 6000
+    "calibrate --depth-m below the profile": (
+        [*PLAN, "--radius-m", "100", "--depth-m", "6000"],
+        ("the transponder at 6000 m depth", "'munk'", "0-5000 m"), ("receiver_depth", "AUV")),
+    # was: an AUV is in a shadow zone of the array ...
+    "calibrate --radius-m in a shadow zone": (
+        [*PLAN, "--radius-m", "50000", "--depth-m", "90"],
+        ("the transponder is in a shadow zone",), ("AUV",)),
+    # was: auv_xyz depth must be below the array (z_auv > z_array)
+    "calibrate --depth-m above the array": (
+        [*PLAN, "--radius-m", "100", "--depth-m", "1"],
+        ("the transponder at 1 m depth is not below the array",), ("auv_xyz", "AUV")),
+    # was: turning_radius must be in (0, radius = 0.5] m; got 20
+    "calibrate --turning-radius-m beyond --radius-m": (
+        [*PLAN, "--radius-m", "0.5", "--depth-m", "90"],
+        ("--turning-radius-m 20 m is larger than --radius-m 0.5 m",), ("turning_radius must",)),
+    # was: array_depth must be in [0, 12000] m; got -1
+    "error-budget --array-depth-m -1 names the flag": (
+        ["error-budget", "--array-depth-m", "-1"], ("--array-depth-m", "[0, 1000] m"),
+        ("array_depth must",)),
+    # was: depth must be in [0, 100.031] m; got -1.48424 (a roll of 100 deg in the records)
+    "calibrate records with a roll of 100 deg": (
+        ["calibrate", "{roll_deg_run}"], ("'roll_deg', data row 6: 100.0 is outside [-45, 45] deg",),
+        ("depth must be", "rad")),
+    "calibrate records with the antenna 20 m up": (
+        ["calibrate", "{high_run}"],
+        ("data row 1: the array (antenna_depth_m -20 m", "'baltic-ctd' (0-100.031 m)"),
+        ("depth must be",)),
+    # was: receiver_depth must be in [0, 100.031] m; got 800
+    "simulate with AUVs below the profile": (
+        ["simulate", "--sound-speed-profile", "baltic-ctd", "--duration-s", "20"],
+        ("an AUV at 800 m depth is outside the sound-speed profile 'baltic-ctd'",),
+        ("receiver_depth",)),
+}  # fmt: skip
+
+
+@pytest.mark.parametrize("name", list(MESSAGE_CASES))
+def test_messages_speak_the_users_terms(work: Path, name: str) -> None:
+    args, must, must_not = MESSAGE_CASES[name]
+    filled = [_fill(a, work) for a in args]
+    assert_refused(filled, work)
+    cwd = os.getcwd()
+    os.chdir(work)
+    try:
+        line = runner.invoke(app, filled).stderr
+    finally:
+        os.chdir(cwd)
+    for text in must:
+        assert text in line, (text, line)
+    for text in must_not:
+        assert text not in line, (text, line)
 
 
 # --------------------------------------------------------------------------------------------

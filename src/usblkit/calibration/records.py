@@ -282,14 +282,53 @@ def _numbers(cols: dict[str, list[str]], name: str, source: str) -> FloatArray:
     return out
 
 
+#: Largest reported roll and pitch [deg] of a record (a vessel that rolls further is not
+#: running a calibration; the scenario's wave motion has the same bound).
+MAX_TILT_DEG = 45.0
+
+
 def _angle(cols: dict[str, list[str]], name: str, source: str) -> FloatArray:
-    if f"{name}_rad" in cols:
-        return _numbers(cols, f"{name}_rad", source)
-    if f"{name}_deg" in cols:
-        return np.radians(_numbers(cols, f"{name}_deg", source))
+    """An attitude column in radians; roll and pitch range-checked in the file's own unit."""
+    for unit, to_rad, bound in (("rad", 1.0, math.radians(MAX_TILT_DEG)),
+                                ("deg", math.pi / 180.0, MAX_TILT_DEG)):  # fmt: skip
+        column = f"{name}_{unit}"
+        if column not in cols:
+            continue
+        values = _numbers(cols, column, source)
+        if name != "heading":
+            bad = np.flatnonzero(np.abs(values) > bound)
+            if bad.size:
+                n = int(bad[0])
+                raise ValueError(
+                    f"{source}: column {column!r}, data row {n + 1}: {cols[column][n]} is "
+                    f"outside [{-bound:.6g}, {bound:.6g}] {unit}"
+                )
+        return values * to_rad
     raise ValueError(
         f"{source}: missing column '{name}_rad' or '{name}_deg' (have {', '.join(cols)})"
     )
+
+
+def _check_array_in_water(
+    setup: RunSetup, antenna: FloatArray, attitude: FloatArray, source: str
+) -> None:
+    """The array of every ping (antenna + lever arm) inside the profile's depths, else a line
+    naming the row."""
+    pose = array_pose(
+        antenna,
+        attitude=Attitude(roll=attitude[:, 0], pitch=attitude[:, 1], heading=attitude[:, 2]),
+        installation=Installation(lever_arm=setup.lever_arm),
+    )
+    z = pose.position[:, 2]
+    top, bottom = float(setup.profile.depth[0]), float(setup.profile.depth[-1])
+    bad = np.flatnonzero((z < top) | (z > bottom))
+    if bad.size:
+        n = int(bad[0])
+        raise ValueError(
+            f"{source}: data row {n + 1}: the array (antenna_depth_m {antenna[n, 2]:g} m and "
+            f"the lever arm) is at {z[n]:.3g} m depth, outside the sound-speed profile "
+            f"{setup.profile.name!r} ({top:g}-{bottom:g} m)"
+        )
 
 
 def _setup(meta: dict[str, str], source: str, profile: SoundSpeedProfile | None) -> RunSetup:
@@ -356,6 +395,7 @@ def parse_records_csv(
         raise ValueError(f"{source}: missing column 'time_s' or 'time' (have {', '.join(cols)})")
     ant = np.stack([_numbers(cols, c, source) for c in _REQUIRED[:3]], axis=-1)
     att = np.stack([_angle(cols, c, source) for c in _ANGLE_COLUMNS], axis=-1)
+    _check_array_in_water(setup, ant, att, source)
     if "phase_x_rad" in cols or "phase_y_rad" in cols:
         dphi = np.stack([_numbers(cols, c, source) for c in ("phase_x_rad", "phase_y_rad")], -1)
     elif "dcos_x" in cols or "dcos_y" in cols:
