@@ -100,3 +100,101 @@ def test_ctrl_c_at_random_times(name: str, previous: dict[str, Path], tmp_path: 
 @pytest.mark.parametrize("name", list(LONG))
 def test_ctrl_c_at_random_times_many(name: str, previous: dict[str, Path], tmp_path: Path) -> None:
     _tries(name, previous, tmp_path, tries=20)
+
+
+# --------------------------------------------------------------------------------------------
+# Worker processes never see a Ctrl-C (repro: compare-guidance, SIGINT at 3.7 s while its pool
+# spawned: "EOFError: Ran out of input" from a child under the one line)
+# --------------------------------------------------------------------------------------------
+def _child_state() -> tuple[bool, object]:
+    """(SIGINT blocked, SIGINT handler) as a process sees them."""
+    import signal
+
+    return signal.SIGINT in signal.pthread_sigmask(signal.SIG_BLOCK, set()), signal.getsignal(
+        signal.SIGINT
+    )
+
+
+def _report(queue: object) -> None:
+    queue.put(_child_state())  # type: ignore[attr-defined]
+
+
+def test_worker_processes_start_with_sigint_blocked_then_ignore_it() -> None:
+    import multiprocessing
+    import signal
+
+    from usblkit.sweep.run import sigint_held_while_spawning, spawn_pool
+
+    ctx = multiprocessing.get_context("spawn")
+    queue = ctx.Queue()
+    with sigint_held_while_spawning():  # a bare spawned process: the mask it is born with
+        child = ctx.Process(target=_report, args=(queue,))
+        child.start()
+    assert queue.get(timeout=60)[0] is True  # blocked from the first instruction
+    child.join(timeout=60)
+    pool = spawn_pool(1)
+    try:
+        blocked, handler = pool.apply(_child_state)
+    finally:
+        pool.terminate()
+        pool.join()
+    assert blocked is False
+    assert handler == signal.SIG_IGN
+    assert signal.SIGINT not in signal.pthread_sigmask(signal.SIG_BLOCK, set())  # restored
+
+
+def test_a_ctrl_c_while_spawning_is_raised_when_the_spawn_is_done() -> None:
+    import signal
+
+    from usblkit.sweep.run import sigint_held_while_spawning
+
+    reached = []
+    with pytest.raises(KeyboardInterrupt):
+        with sigint_held_while_spawning():
+            signal.raise_signal(signal.SIGINT)
+            reached.append("the spawn went on")
+    assert reached == ["the spawn went on"]
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+
+
+# --------------------------------------------------------------------------------------------
+# A Ctrl-C after the command has returned (repro: fim-map exited -2, killed by the signal with
+# no line, when it came while Python was exiting: its finalization resets the handler)
+# --------------------------------------------------------------------------------------------
+LATE = """
+import atexit, os, signal, time
+import usblkit.cli._app as _app
+real = _app.run_app
+def run_app(app, args=None):
+    code = real(app, args)
+    if os.environ["WHEN"] == "early":  # runs before usblkit's own last exit function
+        atexit.register(lambda: (os.kill(os.getpid(), signal.SIGINT), time.sleep(0.2)))
+    return code
+_app.run_app = run_app
+if os.environ["WHEN"] == "last":  # runs after it: Python is finalizing
+    atexit.register(lambda: (os.kill(os.getpid(), signal.SIGINT), time.sleep(0.2)))
+from usblkit._entry import main
+main()
+"""
+
+
+@pytest.mark.parametrize("when", ["early", "last"])
+def test_a_ctrl_c_while_python_exits(when: str, tmp_path: Path) -> None:
+    import subprocess
+    import sys
+
+    from _interrupts import manifest_describes
+
+    out = tmp_path / "out"
+    env = dict(os.environ, WHEN=when)
+    res = subprocess.run([sys.executable, "-c", LATE, "formation", "--out", str(out)],
+                         capture_output=True, text=True, env=env, timeout=120)  # fmt: skip
+    assert manifest_describes(out)  # the command had finished: its output is in place
+    assert "Traceback" not in res.stderr
+    assert "Exception ignored" not in res.stderr
+    if when == "early":
+        assert res.returncode == 130
+        assert res.stderr == "usblkit: interrupted after the output was complete and in place\n"
+    else:  # from the last exit function on, a Ctrl-C is ignored: the run is over
+        assert res.returncode == 0, res.stderr
+        assert res.stderr == ""

@@ -6,7 +6,9 @@ raises :class:`KeyboardInterrupt` (:func:`usblkit.cli._output.raise_interrupt`, 
 counts it, so that a Ctrl-C swallowed by a finalizer still keeps the output out), which the
 commands turn into one line (removing their staging folders on the way) and exit status 130.
 The process then ends with ``os._exit`` so that worker threads still finishing a chunk cannot
-keep it alive (multiprocessing's exit function runs first: see :func:`_leave`).
+keep it alive (multiprocessing's exit function runs first: see :func:`_leave`). A Ctrl-C after
+the command has returned (while Python exits) is one line and exit 130 too
+(:func:`_report_late`).
 
 This module imports only the standard library and imports the CLI inside :func:`main`: the
 installed ``usblkit`` script is the ``__main__`` of the process, and the worker processes that
@@ -17,6 +19,7 @@ whole CLI with Typer, Rich and Matplotlib (~2.5 s of CPU per worker).
 
 from __future__ import annotations
 
+import atexit
 import gc
 import os
 import signal
@@ -74,10 +77,33 @@ def _unraisable(info: sys.UnraisableHookArgs) -> None:
     sys.__unraisablehook__(info)
 
 
+#: Ctrl-C that arrived after the command had returned (recorded by :func:`main`), and the
+#: command's exit status: read by :func:`_report_late`.
+_LATE: list[int] = []
+_CODE = [0]
+
+
+def _report_late() -> None:
+    """The last exit function: a Ctrl-C that came after the command had finished (its output
+    complete) is one line and exit status 130. From here on SIGINT is ignored: Python's
+    finalization resets usblkit's handler to the default action, and a Ctrl-C then would end
+    the process by the signal, without a word (seen: exit -2 after ``fim-map`` had written)."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    if _LATE and _CODE[0] == 0:
+        for stream in (sys.stdout, sys.stderr):
+            try:
+                stream.flush()
+            except (OSError, ValueError):
+                pass
+        os.write(2, b"usblkit: interrupted after the output was complete and in place\n")
+        os._exit(EXIT_INTERRUPTED)
+
+
 def main() -> None:
     """Run the ``usblkit`` command line."""
     signal.signal(signal.SIGINT, _interrupted_at_start)
     sys.unraisablehook = _unraisable
+    atexit.register(_report_late)  # registered first, so it runs last
     from usblkit.cli._app import app, run_app
     from usblkit.cli._output import raise_interrupt
 
@@ -88,6 +114,8 @@ def main() -> None:
         signal.signal(signal.SIGINT, signal.SIG_IGN)
         sys.stderr.write("usblkit: interrupted\n")
         _leave(EXIT_INTERRUPTED)
+    signal.signal(signal.SIGINT, lambda signum, frame: _LATE.append(signum))  # the run is over
+    _CODE[0] = code
     if code == EXIT_INTERRUPTED:
         signal.signal(signal.SIGINT, signal.SIG_IGN)
         _leave(code)

@@ -553,13 +553,6 @@ def _track_cells(spec: MissionSweep) -> dict[str, int]:
     return {g: first[(g, spec.formation_policies[0])] for g in spec.guidances}
 
 
-def _ignore_sigint() -> None:
-    """Worker initializer: Ctrl-C is the parent's to handle (it terminates the pool)."""
-    import signal
-
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-
-
 def _task_costs(spec: MissionSweep) -> list[float]:
     """Estimated CPU time of each task of ``spec`` (relative: :data:`_MISSION_COST` x mission
     length x missions)."""
@@ -593,12 +586,11 @@ def prepare_guidance(ctx: Context) -> Iterator[dict[str, PendingMissionSweep] | 
     if ctx.quick:
         yield None
         return
-    import multiprocessing
+    from usblkit.sweep.run import spawn_pool
 
     parts = sorted(_study_parts(ctx), key=lambda p: -max(_task_costs(p.spec)))
-    mp = multiprocessing.get_context("spawn")
     n_tasks = sum(len(p.spec.tasks()) for p in parts)
-    pool = mp.Pool(min(_pool_workers(), n_tasks), initializer=_ignore_sigint)
+    pool = spawn_pool(min(_pool_workers(), n_tasks))
     try:
         pending = {
             p.name: submit_mission_sweep(

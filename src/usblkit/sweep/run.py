@@ -10,9 +10,12 @@ writes the checkpoint and reports progress.
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
-from collections.abc import Callable, Mapping
+import signal
+import threading
+from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -33,7 +36,9 @@ __all__ = [
     "map_tasks",
     "monte_carlo_work",
     "run_sweep",
+    "spawn_pool",
     "sweep_cost",
+    "worker_ignores_sigint",
 ]
 
 LOCAL_SCHEDULERS: tuple[str, ...] = ("auto", "threads", "processes", "synchronous")
@@ -280,6 +285,56 @@ def _run_distributed(
     )
 
 
+# -- worker processes ---------------------------------------------------------------------------
+def worker_ignores_sigint() -> None:
+    """Initializer of usblkit's worker processes: Ctrl-C is the parent's to handle (it
+    terminates the pool). The workers start with SIGINT blocked (:func:`spawn_pool`), so the
+    terminal's Ctrl-C, sent to every process of the group, cannot interrupt their start-up;
+    from here on they ignore it."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    if hasattr(signal, "pthread_sigmask"):
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
+
+
+@contextlib.contextmanager
+def sigint_held_while_spawning() -> Iterator[None]:
+    """Inside the block SIGINT is blocked in this thread (processes started here inherit the
+    blocked mask) and, in the main thread, recorded instead of raised: a KeyboardInterrupt in
+    the middle of a spawn leaves the child reading a half-written pipe, and it prints a
+    traceback ("EOFError: Ran out of input") under the parent's one line. A Ctrl-C that came
+    is raised again when the block ends."""
+    main = threading.current_thread() is threading.main_thread()
+    got: list[int] = []
+    previous: Any = None
+    if main:
+        previous = signal.signal(signal.SIGINT, lambda signum, frame: got.append(signum))
+    mask = hasattr(signal, "pthread_sigmask")
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT}) if mask else set()
+    try:
+        yield
+    finally:
+        if mask:
+            signal.pthread_sigmask(signal.SIG_SETMASK, old)  # a pending Ctrl-C arrives here
+        if main:
+            signal.signal(signal.SIGINT, previous)
+            if got:
+                signal.raise_signal(signal.SIGINT)
+
+
+def spawn_pool(processes: int | None = None) -> Any:
+    """A ``multiprocessing`` pool of spawned processes (a forked one would inherit this
+    process's threads and locks) that never see a Ctrl-C: started with SIGINT held
+    (:func:`sigint_held_while_spawning`; the pool's own thread that replaces a worker is
+    started there too, with the blocked mask), each worker ignoring it
+    (:func:`worker_ignores_sigint`). Terminate it on an exception, Ctrl-C included."""
+    import multiprocessing
+
+    with sigint_held_while_spawning():
+        return multiprocessing.get_context("spawn").Pool(
+            processes, initializer=worker_ignores_sigint
+        )
+
+
 # -- generic task map (the mission sweeps of usblkit.sweep.missions use it too) -------------
 _TaskFn = Callable[..., tuple[int, Mapping[str, np.ndarray]]]
 
@@ -310,10 +365,21 @@ def _compute_local(
                 sink(*result)
 
     kw: dict[str, Any] = {"scheduler": scheduler}
-    if num_workers is not None and scheduler != "synchronous":
+    if scheduler == "processes":  # usblkit's pool: spawned safely, terminated on Ctrl-C
+        kw["pool"] = spawn_pool(num_workers)
+    elif num_workers is not None and scheduler != "synchronous":
         kw["num_workers"] = num_workers
-    with _Sink():
-        dask.compute(*graph, optimize_graph=False, **kw)  # culling 10⁴ layers is O(n²)
+    try:
+        with _Sink():
+            dask.compute(*graph, optimize_graph=False, **kw)  # culling 10⁴ layers is O(n²)
+    except BaseException:
+        if "pool" in kw:  # no worker outlives the run, nor finishes its task first
+            kw["pool"].terminate()
+            kw["pool"].join()
+        raise
+    if "pool" in kw:
+        kw["pool"].close()
+        kw["pool"].join()
 
 
 def _compute_distributed(
