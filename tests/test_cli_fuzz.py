@@ -498,8 +498,8 @@ MESSAGE_CASES: dict[str, tuple[list[str], tuple[str, ...], tuple[str, ...]]] = {
         ("array_depth must",)),
     # was: depth must be in [0, 100.031] m; got -1.48424 (a roll of 100 deg in the records)
     "calibrate records with a roll of 100 deg": (
-        ["calibrate", "{roll_deg_run}"], ("'roll_deg', data row 6: 100.0 is outside [-45, 45] deg",),
-        ("depth must be", "rad")),
+        ["calibrate", "{roll_deg_run}"],
+        ("'roll_deg', data row 6: 100.0 is outside [-45, 45] deg",), ("depth must be", "rad")),
     "calibrate records with the antenna 20 m up": (
         ["calibrate", "{high_run}"],
         ("data row 1: the array (antenna_depth_m -20 m", "'baltic-ctd' (0-100.031 m)"),

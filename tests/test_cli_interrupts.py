@@ -149,10 +149,14 @@ def test_a_ctrl_c_while_spawning_is_raised_when_the_spawn_is_done() -> None:
     from usblkit.sweep.run import sigint_held_while_spawning
 
     reached = []
-    with pytest.raises(KeyboardInterrupt):
+
+    def spawn() -> None:
         with sigint_held_while_spawning():
             signal.raise_signal(signal.SIGINT)
             reached.append("the spawn went on")
+
+    with pytest.raises(KeyboardInterrupt):
+        spawn()
     assert reached == ["the spawn went on"]
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
 
