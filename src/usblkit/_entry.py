@@ -78,25 +78,30 @@ def _unraisable(info: sys.UnraisableHookArgs) -> None:
 
 
 #: Ctrl-C that arrived after the command had returned (recorded by :func:`main`), and the
-#: command's exit status: read by :func:`_report_late`.
+#: command's exit status once it has returned: read by :func:`_report_late`.
 _LATE: list[int] = []
-_CODE = [0]
+_CODE: list[int] = []
 
 
 def _report_late() -> None:
-    """The last exit function: a Ctrl-C that came after the command had finished (its output
-    complete) is one line and exit status 130. From here on SIGINT is ignored: Python's
-    finalization resets usblkit's handler to the default action, and a Ctrl-C then would end
-    the process by the signal, without a word (seen: exit -2 after ``fim-map`` had written)."""
+    """The last exit function, after the command returned: a Ctrl-C that came meanwhile (the
+    output complete) is one line and exit status 130; then the process ends at once with the
+    command's status. Python's own finalization would reset usblkit's SIGINT handler to the
+    default action, and a Ctrl-C during it (it takes a few hundred ms with Matplotlib loaded)
+    would end the process by the signal without a word (seen: exit -2 after ``fim-map`` had
+    written); every exit function has run by now, and the streams are flushed here."""
+    if not _CODE:  # main did not return normally (an internal error): Python exits as usual
+        return
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):
+            pass
     if _LATE and _CODE[0] == 0:
-        for stream in (sys.stdout, sys.stderr):
-            try:
-                stream.flush()
-            except (OSError, ValueError):
-                pass
         os.write(2, b"usblkit: interrupted after the output was complete and in place\n")
         os._exit(EXIT_INTERRUPTED)
+    os._exit(_CODE[0])
 
 
 def main() -> None:
@@ -115,7 +120,7 @@ def main() -> None:
         sys.stderr.write("usblkit: interrupted\n")
         _leave(EXIT_INTERRUPTED)
     signal.signal(signal.SIGINT, lambda signum, frame: _LATE.append(signum))  # the run is over
-    _CODE[0] = code
+    _CODE.append(code)
     if code == EXIT_INTERRUPTED:
         signal.signal(signal.SIGINT, signal.SIG_IGN)
         _leave(code)
