@@ -150,7 +150,7 @@ def test_docs_field_quotes_what_the_reader_reads() -> None:
     from usblkit.formats import fieldlog
 
     text = (ROOT / "docs" / "field.md").read_text()
-    m = re.search(r"the summary says how many \(`([^`]+)`", text.replace("\n", " "))
+    m = re.search(r"the summary reads \(`([^`]+)`", text.replace("\n", " "))
     assert m is not None
     log = fieldlog.read_log((ROOT / "examples" / "field_survey.nmea").read_text(), fmt="nmea")
     assert " ".join(m.group(1).split()) == log.summary()

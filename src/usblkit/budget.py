@@ -28,12 +28,14 @@ __all__ = [
     "BudgetError",
     "Cost",
     "check",
+    "error_budget_cost",
     "fim_map_cost",
     "mission_cost",
     "mission_study_cost",
     "montecarlo_cost",
     "plan_cost",
     "sweep_cost",
+    "track_cost",
 ]
 
 #: Largest estimated wall time [s] a command starts without ``--force``.
@@ -47,12 +49,18 @@ RATE_MISSION = 9.0e3  # AUV-steps/s, fixes, EKF, PCRLB and re-plans included
 RATE_FIM = 4.0e6  # grid points per second (independent of m: the ring's sums over AUVs)
 RATE_CSV = 1.0e6  # CSV rows per second (np.savetxt)
 RATE_PLAN_EXACT = 3.5e7  # 2^n n² A² per second (Held–Karp over orders and contact angles)
+RATE_TRACK = 3.0e6  # log bytes per second: reading, ML q, filter, smoother and outputs
+MEMORY_TRACK = 6.0  # peak bytes of memory per byte of log
 RATE_PLAN_HEURISTIC = 8.0e6  # n⁴ A² per second (nearest neighbour + 2-opt, exact chain DP)
 #: Time per mission relative to :data:`RATE_MISSION` under each formation policy (the adaptive
 #: one re-solves the formation as the AUVs move); measured on the survey preset's missions.
 FORMATION_POLICY_FACTOR = {"fixed": 1.5, "adaptive": 4.5}
 MISSION_S = 0.015  # set-up per mission [s] (scenario, formation, first plan), on top of its steps
 TASK_S = 3.0e-3  # overhead per sweep task [s]: Dask's scheduling and the task's checkpoint file
+#: one at-sea fix of the error budget's check and Monte Carlo (the truth's eigenray and the
+#: ray-traced fix): seconds per fix, plus per fix and profile layer (the rays are summed layer
+#: by layer); ~2 µs in isovelocity water, ~100 µs in the 500-layer Munk table at 1-3 km
+SECONDS_PER_FIX = (2.0e-6, 2.0e-7)
 
 
 class BudgetError(ValueError):
@@ -187,6 +195,22 @@ def plan_cost(
         return Cost(knob, work, unit, work / RATE_PLAN_EXACT, memory)
     work = n**4 * a * a
     return Cost(knob, work, "heuristic search units", work / RATE_PLAN_HEURISTIC, memory)
+
+
+def error_budget_cost(*, fixes: float, layers: int, knob: str = "--mc-samples") -> Cost:
+    """The error budget's fixes (its check and its Monte Carlo) at :data:`SECONDS_PER_FIX`.
+
+    Long rays (tens of km) take more Newton steps: up to ten times the rate.
+    """
+    a, b = SECONDS_PER_FIX
+    return Cost(knob, float(fixes), "at-sea fixes", float(fixes) * (a + b * max(layers, 1)))
+
+
+def track_cost(*, log_bytes: int, knob: str = "the log's size") -> Cost:
+    """``usblkit track``: the log's bytes at :data:`RATE_TRACK`, memory
+    :data:`MEMORY_TRACK` per byte (the records kept for the smoother)."""
+    work = float(log_bytes)
+    return Cost(knob, work / 1e6, "MB of log", work / RATE_TRACK, MEMORY_TRACK * work)
 
 
 def mission_study_cost(

@@ -13,6 +13,9 @@ CLI derives its choices and help texts from them at start-up without importing N
 readers and writers dispatch through them. A new entry is one ``add`` call (docs/architecture.md,
 "How to add a ...").
 
+The calibration patterns are a registry too, :data:`CALIBRATION_PATTERNS` (the vessel's
+tracks around a seabed transponder, :mod:`usblkit.calibration.patterns`).
+
 The guidance and formation policies are open registries (:mod:`usblkit.policy_registry`):
 :data:`GUIDANCES` and :data:`FORMATION_POLICIES` are live views of their names.
 
@@ -29,6 +32,9 @@ from usblkit.policy_registry import FORMATION_POLICY_REGISTRY, GUIDANCE_REGISTRY
 from usblkit.registry import Ref, Registry
 
 __all__ = [
+    "ARRIVALS",
+    "Arrival",
+    "CALIBRATION_PATTERNS",
     "DEPTH_MODES",
     "ESTIMATORS",
     "ESTIMATOR_MODELS",
@@ -61,6 +67,7 @@ __all__ = [
     "export_suffixes",
     "profile_help",
     "profile_spellings",
+    "line_log_formats",
     "readable_log_formats",
     "writable_log_formats",
 ]
@@ -163,6 +170,40 @@ RAY_MODELS: tuple[RayModel, ...] = get_args(RayModel)
 
 
 @dataclass(frozen=True)
+class Arrival:
+    """Which eigenray a USBL processor measures (``SoundSpeedProfile.arrival``).
+
+    Attributes
+    ----------
+    ray : callable or Ref
+        ``ray(profile, *, source_depth, receiver_depth, horizontal_distance, speed_offset)
+        -> usblkit.ocean.Eigenray``: the forward model's ray (status SHADOW where none).
+    follows_turns : bool
+        Whether the inverse (:func:`usblkit.ocean.ray_endpoint_at_time`) follows the ray
+        through turning points and reflections (True), or stops at the first (False).
+    """
+
+    ray: Any
+    follows_turns: bool
+
+
+#: The arrival a USBL detector locks onto (``[environment] arrival``): the earliest eigenray,
+#: or the direct ray only (the model before turned and reflected rays were traced). A new
+#: choice is one ``add`` call (docs/architecture.md).
+ARRIVALS: Registry[Arrival] = Registry("arrival")
+ARRIVALS.add(
+    "first",
+    Arrival(Ref("usblkit.ocean:first_arrival"), follows_turns=True),
+    description="the earliest eigenray: direct, turned or reflected",
+)
+ARRIVALS.add(
+    "direct",
+    Arrival(Ref("usblkit.ocean:eigenray"), follows_turns=False),
+    description="the direct ray only, a shadow zone where it does not reach",
+)
+
+
+@dataclass(frozen=True)
 class ProfileSource:
     """A named sound-speed profile of :func:`usblkit.profiles.load_profile`.
 
@@ -213,10 +254,14 @@ class ProfileFile:
         ``parser(text, *, source, name) -> SoundSpeedProfile``.
     marker : str
         Text that identifies the layout (a column name); ``""``: any file (the last resort).
+    describe : callable, Ref or None
+        ``describe(text, *, source) -> [(label, value), ...]``: what was read and done, for
+        ``usblkit profile show`` (None: the profile's depth and speed range only).
     """
 
     parser: Any
     marker: str = ""
+    describe: Any = None
 
 
 #: The CSV layouts a profile file may have, tried in order (those without a marker last): the
@@ -227,6 +272,14 @@ PROFILE_FILES.add(
     ProfileFile(Ref("usblkit.profiles:parse_ctd_csv"), marker="temperature_degC"),
     description="a CTD cast of temperature and salinity",
 )
+PROFILE_FILES.add(
+    "cnv",
+    ProfileFile(
+        Ref("usblkit.profiles:parse_cnv"), marker="*END*",
+        describe=Ref("usblkit.profiles:describe_cnv"),
+    ),
+    description="a Sea-Bird .cnv cast (downcast, reversals removed, 1 dbar bins)",
+)  # fmt: skip
 PROFILE_FILES.add(
     "table",
     ProfileFile(Ref("usblkit.profiles:parse_profile_csv")),
@@ -261,12 +314,31 @@ class LogFormat:
         The file a simulated log is written to (``""`` when not written).
     target : str
         The transponder's name in the log, a format string of ``address`` (``B{address:02d}``).
+    line : callable, Ref or None
+        A line reader (:mod:`usblkit.formats.sentences`): ``line(fields, source) -> record``
+        for an NMEA sentence (the fields after the address), ``line(text, source)`` for a
+        device's own line; None: not a line format.
+    sentence : str
+        The keys the line reader is dispatched on, ``|``-separated: the sentence formatter
+        after any talker (``GGA``), a proprietary address (``PSIMSSB``) or a device line's
+        first word (``USBLLONG``).
+    nmea : bool
+        Whether the line is an NMEA 0183 sentence (``$``, fields, checksum).
+    checksum : str
+        ``"required"`` or ``"optional"`` (accepted when absent or empty, rejected when wrong).
+    source : str
+        The document the format is read from.
     """
 
     reader: Any = None
     writer: Any = None
     file_name: str = ""
     target: str = "{address}"
+    line: Any = None
+    sentence: str = ""
+    nmea: bool = True
+    checksum: str = "required"
+    source: str = ""
 
 
 #: Field-log formats: ``usblkit track --format`` reads those with a reader, ``usblkit simulate
@@ -296,6 +368,65 @@ LOG_FORMATS.add(
     LogFormat(reader=Ref("usblkit.formats.fieldlog:read_csv")),
     description="a table of fixes, one per row",
 )
+
+
+_NMEA_DOC = "NMEA 0183 v4.10"
+for _key, _desc in (
+    ("GGA", "GNSS fix: time of day, latitude, longitude, quality (any talker)"),
+    ("RMC", "GNSS fix with status and date (any talker)"),
+    ("HDT", "true heading (any talker)"),
+    ("THS", "true heading and mode (any talker)"),
+    ("VTG", "course and speed over ground (any talker; read, not used by track)"),
+):
+    LOG_FORMATS.add(
+        _key.lower(),
+        LogFormat(line=Ref(f"usblkit.formats.sentences:{_key.lower()}"), sentence=_key,
+                  source=_NMEA_DOC),
+        description=f"$--{_key}: {_desc}",
+    )  # fmt: skip
+LOG_FORMATS.add(
+    "psimssb",
+    LogFormat(
+        line=Ref("usblkit.formats.sentences:psimssb"),
+        sentence="PSIMSSB",
+        checksum="optional",
+        source="Kongsberg HiPAP/HPR NMEA 0183 sentences, doc. 850-160045",
+    ),
+    description="$PSIMSSB: Kongsberg HiPAP/HPR USBL fix, C/U/P coordinates, M/F filter",
+)
+LOG_FORMATS.add(
+    "psonlld",
+    LogFormat(
+        line=Ref("usblkit.formats.sentences:psonlld"),
+        sentence="PSONLLD",
+        source="Sonardyne Ranger 2 LLD telegram",
+    ),
+    description="$PSONLLD: Sonardyne Ranger 2 beacon latitude, longitude, depth, error ellipse",
+)
+LOG_FORMATS.add(
+    "ptsag",
+    LogFormat(
+        line=Ref("usblkit.formats.sentences:ptsag"),
+        sentence="PTSAG",
+        source="iXblue GAPS User Guide MU-GAPS-AN-005-H, DATA STANDARD protocol",
+    ),
+    description="$PTSAG: iXblue GAPS transponder latitude, longitude, depth (0: the ship)",
+)
+LOG_FORMATS.add(
+    "usbllong",
+    LogFormat(
+        line=Ref("usblkit.formats.sentences:usbl_notification"),
+        sentence="USBLLONG|USBLANGLES",
+        nmea=False,
+        source="EvoLogics S2C Communication Protocol Guide (AT notifications)",
+    ),
+    description="USBLLONG/USBLANGLES: EvoLogics S2C USBL notifications, bare or +++AT framed",
+)
+
+
+def line_log_formats() -> tuple[str, ...]:
+    """The log formats with a line reader (the sentences every text log is read with)."""
+    return tuple(e.name for e in LOG_FORMATS.entries() if _value(e).line is not None)
 
 
 def readable_log_formats() -> tuple[str, ...]:
@@ -349,6 +480,57 @@ EXPORT_FORMATS.add(
     "kml",
     ExportFormat(Ref("usblkit.formats.exports:kml_text"), (".kml",)),
     description="KML 2.2 layers",
+)
+
+
+#: Calibration patterns (``usblkit.calibration.pattern_track``, ``usblkit calibrate --plan``):
+#: name -> ``legs(radius [m], turning_radius [m])``, the vessel's legs (Dubins paths and spins)
+#: around a transponder at the origin. A new pattern is one ``add`` call.
+CALIBRATION_PATTERNS: Registry[Any] = Registry("calibration pattern")
+CALIBRATION_PATTERNS.add(
+    "circle",
+    Ref("usblkit.calibration.patterns:circle_both_ways"),
+    description="circle of radius R counter-clockwise, then clockwise",
+)
+CALIBRATION_PATTERNS.add(
+    "circle-ccw",
+    Ref("usblkit.calibration.patterns:circle_one_way"),
+    description="circle of radius R counter-clockwise only",
+)
+CALIBRATION_PATTERNS.add(
+    "box",
+    Ref("usblkit.calibration.patterns:box_both_ways"),
+    description="square of side 2R counter-clockwise, then clockwise",
+)
+CALIBRATION_PATTERNS.add(
+    "cross",
+    Ref("usblkit.calibration.patterns:cross"),
+    description="two lines through the transponder (east, north), each both ways",
+)
+CALIBRATION_PATTERNS.add(
+    "star",
+    Ref("usblkit.calibration.patterns:star"),
+    description="four lines through the transponder at 45° steps, each both ways",
+)
+CALIBRATION_PATTERNS.add(
+    "line",
+    Ref("usblkit.calibration.patterns:line"),
+    description="one pass over the transponder, always eastwards",
+)
+CALIBRATION_PATTERNS.add(
+    "cloverleaf",
+    Ref("usblkit.calibration.patterns:cloverleaf"),
+    description="four passes over the transponder, heading N, W, S and E, joined by loops",
+)
+CALIBRATION_PATTERNS.add(
+    "box-and-cross",
+    Ref("usblkit.calibration.patterns:box_and_cross"),
+    description="square of side 2R counter-clockwise, then the two crossing lines both ways",
+)
+CALIBRATION_PATTERNS.add(
+    "spin",
+    Ref("usblkit.calibration.patterns:spin"),
+    description="holding station R east of the transponder, a full turn each way",
 )
 
 

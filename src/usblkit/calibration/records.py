@@ -209,7 +209,11 @@ class CalibrationRecords:
 # ------------------------------------------------------------------------------------------
 # CSV
 # ------------------------------------------------------------------------------------------
-_ANGLE_COLUMNS = ("roll", "pitch", "heading")
+_ANGLE_COLUMNS = ("roll", "pitch")
+#: heading columns: counter-clockwise from east (the project's) or clockwise from north (a
+#: gyro compass, a course); the name says which, one of them per file
+_HEADING_CCW = ("heading_rad", "heading_deg")
+_HEADING_CW = ("gyro_heading_deg", "course_deg")
 _REQUIRED = ("antenna_east_m", "antenna_north_m", "antenna_depth_m", "travel_time_s")
 _META_FLOATS = {
     "frequency_hz": "frequency",
@@ -288,21 +292,20 @@ MAX_TILT_DEG = 45.0
 
 
 def _angle(cols: dict[str, list[str]], name: str, source: str) -> FloatArray:
-    """An attitude column in radians; roll and pitch range-checked in the file's own unit."""
+    """Roll or pitch in radians, range-checked in the file's own unit."""
     for unit, to_rad, bound in (("rad", 1.0, math.radians(MAX_TILT_DEG)),
                                 ("deg", math.pi / 180.0, MAX_TILT_DEG)):  # fmt: skip
         column = f"{name}_{unit}"
         if column not in cols:
             continue
         values = _numbers(cols, column, source)
-        if name != "heading":
-            bad = np.flatnonzero(np.abs(values) > bound)
-            if bad.size:
-                n = int(bad[0])
-                raise ValueError(
-                    f"{source}: column {column!r}, data row {n + 1}: {cols[column][n]} is "
-                    f"outside [{-bound:.6g}, {bound:.6g}] {unit}"
-                )
+        bad = np.flatnonzero(np.abs(values) > bound)
+        if bad.size:
+            n = int(bad[0])
+            raise ValueError(
+                f"{source}: column {column!r}, data row {n + 1}: {cols[column][n]} is "
+                f"outside [{-bound:.6g}, {bound:.6g}] {unit}"
+            )
         return values * to_rad
     raise ValueError(
         f"{source}: missing column '{name}_rad' or '{name}_deg' (have {', '.join(cols)})"
@@ -329,6 +332,26 @@ def _check_array_in_water(
             f"the lever arm) is at {z[n]:.3g} m depth, outside the sound-speed profile "
             f"{setup.profile.name!r} ({top:g}-{bottom:g} m)"
         )
+
+
+def _heading(cols: dict[str, list[str]], source: str) -> FloatArray:
+    """The heading [rad, CCW from east] from whichever heading column the file has."""
+    given = [c for c in (*_HEADING_CCW, *_HEADING_CW) if c in cols]
+    if len(given) > 1:
+        raise ValueError(
+            f"{source}: columns {' and '.join(map(repr, given))} both give the heading; keep one "
+            "(heading_rad/heading_deg: counter-clockwise from east; gyro_heading_deg/course_deg: "
+            "clockwise from north)"
+        )
+    if not given:
+        names = ", ".join(map(repr, (*_HEADING_CCW, *_HEADING_CW)))
+        raise ValueError(f"{source}: missing a heading column, one of {names} "
+                         f"(have {', '.join(cols)})")  # fmt: skip
+    name = given[0]
+    values = _numbers(cols, name, source)
+    if name in _HEADING_CW:
+        return np.radians(90.0 - values)  # compass (clockwise from north) -> CCW from east
+    return values if name.endswith("_rad") else np.radians(values)
 
 
 def _setup(meta: dict[str, str], source: str, profile: SoundSpeedProfile | None) -> RunSetup:
@@ -371,7 +394,9 @@ def parse_records_csv(
 
     Columns: ``time_s`` (seconds) or ``time`` (ISO 8601); ``antenna_east_m``,
     ``antenna_north_m``, ``antenna_depth_m``; ``roll_rad|roll_deg``, ``pitch_rad|pitch_deg``,
-    ``heading_rad|heading_deg``; either ``phase_x_rad`` and ``phase_y_rad`` or ``dcos_x`` and
+    one heading column: ``heading_rad|heading_deg`` (counter-clockwise from east) or
+    ``gyro_heading_deg|course_deg`` (clockwise from north, as a gyro compass); either
+    ``phase_x_rad`` and ``phase_y_rad`` or ``dcos_x`` and
     ``dcos_y`` (direction cosines, converted with K at the array of the nominal profile);
     ``travel_time_s`` (one-way). Comments: ``frequency_hz``, ``spacing_m``, ``profile``
     (a name or a CSV path, unless ``profile`` is passed), optional ``lever_arm_m`` (three
@@ -394,7 +419,7 @@ def parse_records_csv(
     else:
         raise ValueError(f"{source}: missing column 'time_s' or 'time' (have {', '.join(cols)})")
     ant = np.stack([_numbers(cols, c, source) for c in _REQUIRED[:3]], axis=-1)
-    att = np.stack([_angle(cols, c, source) for c in _ANGLE_COLUMNS], axis=-1)
+    att = np.stack([*(_angle(cols, c, source) for c in _ANGLE_COLUMNS), _heading(cols, source)], -1)
     _check_array_in_water(setup, ant, att, source)
     if "phase_x_rad" in cols or "phase_y_rad" in cols:
         dphi = np.stack([_numbers(cols, c, source) for c in ("phase_x_rad", "phase_y_rad")], -1)
