@@ -37,8 +37,6 @@ cells_per_task = 1
 """
 
 #: The long commands with cheap settings (a few seconds each) and the window of the delay.
-#: ``track`` joins once its reader obeys Ctrl-C inside pynmea2 (a bare ``except:`` there):
-#: ``"track": LongCommand(("track", "{examples}/field_survey.nmea"), 2.0)``.
 LONG: dict[str, LongCommand] = {
     "reproduce": LongCommand(("reproduce", "--quick"), 12.0),
     "simulate": LongCommand(("simulate", "--duration-s", "300", "--frames", "2"), 3.0),
@@ -52,6 +50,7 @@ LONG: dict[str, LongCommand] = {
     "calibrate": LongCommand(("calibrate", "--plan", "circle", "--radius-m", "100",
                               "--depth-m", "90"), 1.5),
     "error-budget": LongCommand(("error-budget",), 2.5),
+    "track": LongCommand(("track", "{examples}/field_survey.nmea"), 3.0),
 }  # fmt: skip
 
 
@@ -67,7 +66,7 @@ def previous(tmp_path_factory: pytest.TempPathFactory, reproduce_quick: Path) ->
     for name, command in LONG.items():
         if name in made:
             continue
-        args = [a.format(spec=spec) for a in command.args]
+        args = [a.format(spec=spec, examples=EXAMPLES) for a in command.args]
         if name == "compare-guidance":
             args += ["--scheduler", "synchronous"]  # the same files, made faster
         made[name] = previous_output(runner, app, args, root / name)

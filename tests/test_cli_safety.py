@@ -581,6 +581,7 @@ SINGLE_FILES = {
     "error-budget --plot": (["error-budget", "--plot"], "eb.svg"),
     "plan --export": (["plan", "--origin-latitude-deg", "43.2", "--origin-longitude-deg", "5.35",
                        "--export"], "route.plan"),
+    "profile show --plot": (["profile", "show", "munk", "--plot"], "c.png"),
 }  # fmt: skip
 
 
