@@ -52,6 +52,7 @@ References
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -66,6 +67,7 @@ __all__ = [
     "StateSpaceModel",
     "constant_velocity",
     "kalman_filter",
+    "kalman_step",
     "rts_smoother",
 ]
 
@@ -233,20 +235,57 @@ def kalman_filter(
     nis = np.full(T, np.nan)
     rejected = np.zeros(T, dtype=bool)
     for k in range(T):
-        if k > 0:
-            x, P = filtering.kf_predict(x, P, F[k - 1], Q[k - 1])
-            x = x + u[k - 1]
-        xp[k], Pp[k] = x, P
-        if ok[k]:
-            y = z[k] - H[k] @ x
-            S = H[k] @ P @ H[k].T + R[k]
-            nis[k] = float(y @ np.linalg.solve(S, y))
-            if gate is not None and not nis[k] <= gate:
-                rejected[k] = True
-            else:
-                x, P = filtering.kf_update(x, P, y, H[k], R[k])
+        step = (F[k - 1], Q[k - 1], u[k - 1]) if k > 0 else None
+        fix = (z[k], H[k], R[k]) if ok[k] else None
+        xp[k], Pp[k], x, P, nis[k], rejected[k] = kalman_step(x, P, step, fix, gate=gate)
         xf[k], Pf[k] = x, P
     return FilterResult(xp, Pp, xf, Pf, F, nis, rejected)
+
+
+def kalman_step(
+    x: FloatArray,
+    P: FloatArray,
+    transition: tuple[FloatArray, FloatArray, FloatArray] | None,
+    measurement: tuple[FloatArray, FloatArray, FloatArray] | None,
+    *,
+    gate: float | None = None,
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, float, bool]:
+    """One step of :func:`kalman_filter`: predict, then update (the filter one fix at a time).
+
+    Parameters
+    ----------
+    x, P : ndarray, shapes (n,), (n, n)
+        The estimate after the previous step.
+    transition : (F, Q, u) or None
+        The step's transition (n, n), process noise (n, n) and control (n,); None: no
+        prediction (the first step).
+    measurement : (z, H, R) or None
+        The step's measurement (p,), observation (p, n) and noise (p, p); None: no fix.
+    gate : float, optional
+        The innovation gate of :func:`kalman_filter`.
+
+    Returns
+    -------
+    x⁻, P⁻, x, P, nis, rejected
+        The prediction, the estimate after the step's fix, its normalised innovation squared
+        (NaN without a fix) and whether the gate rejected it.
+    """
+    if transition is not None:
+        F, Q, u = transition
+        x, P = filtering.kf_predict(x, P, F, Q)
+        x = x + u
+    xp, Pp = x, P
+    nis, rejected = math.nan, False
+    if measurement is not None:
+        z, H, R = measurement
+        y = z - H @ x
+        S = H @ P @ H.T + R
+        nis = float(y @ np.linalg.solve(S, y))
+        if gate is not None and not nis <= gate:
+            rejected = True
+        else:
+            x, P = filtering.kf_update(x, P, y, H, R)
+    return xp, Pp, x, P, nis, rejected
 
 
 def rts_smoother(result: FilterResult) -> SmootherResult:

@@ -42,6 +42,16 @@ used, :math:`\overline{\epsilon} = \frac1N \sum \nu^\mathsf{T} S^{-1} \nu`, is r
 its 95 % interval under the model, :math:`[\chi^2_{2N}(0.025), \chi^2_{2N}(0.975)] / N` ([1]
 §5.4.2): outside it, the model (or the fixes' σ) does not fit.
 
+:class:`OnlineTrack` is the same filter one fix at a time (``usblkit live``): the same prior,
+model, gate and steps (:func:`usblkit.smoothing.kalman_step`, which
+:func:`usblkit.smoothing.kalman_filter` loops over) with a given q, so after the same fixes it
+holds :func:`track_fixes`' filtered estimate; with a lag L it also gives the fixed-lag smoothed
+estimate at the oldest fix of the last L seconds (the RTS pass over that window: exact for the
+data so far), and the NIS of its last N fixes with :func:`nis_interval`. Its covariance is also
+the posterior CRLB of the model: for a linear-Gaussian model the information recursion equals
+the Kalman covariance recursion (Tichavský, Muravchik, Nehorai, IEEE Trans. SP 46(5), 1998), so
+σ of the filter is the PCRLB of the fixes received.
+
 The measurement is linear in the state (the USBL box has already turned its phases and travel
 time into a position), so the EKF of the mission simulation reduces here to the linear filter;
 the nonlinear phase model is in :mod:`usblkit.mission`.
@@ -59,8 +69,9 @@ References
 from __future__ import annotations
 
 import math
+from collections import deque
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from scipy import stats
@@ -71,6 +82,7 @@ from usblkit._validation import check_nonnegative, check_positive
 from usblkit.formats.fieldlog import FixSeries
 
 __all__ = [
+    "OnlineTrack",
     "GATE_PROBABILITY",
     "Q_GRID",
     "Track",
@@ -388,3 +400,92 @@ def track_series(
             )  # fmt: skip
         )
     return out
+
+
+@dataclass
+class OnlineTrack:
+    """:func:`track_fixes`' filter one fix at a time, with a fixed-lag smoother and its NIS
+    (module docstring).
+
+    Attributes
+    ----------
+    target : str
+    acceleration_psd : float
+        q [m²/s³].
+    speed_sigma : float
+        Prior σ of each velocity component [m/s].
+    lag : float
+        L [s] of the fixed-lag smoother (0: none).
+    gate : float or None
+        The innovation gate (:data:`GATE`, as ``track``; None: none).
+    nis_window : int
+        N, the fixes of the consistency check.
+    """
+
+    target: str
+    acceleration_psd: float
+    speed_sigma: float = 2.0
+    lag: float = 0.0
+    gate: float | None = GATE
+    nis_window: int = 50
+    time: float = math.nan
+    mean: FloatArray = field(default_factory=lambda: np.full(4, np.nan))
+    covariance: FloatArray = field(default_factory=lambda: np.full((4, 4), np.nan))
+    fixes: int = 0
+    rejected: int = 0
+    depth: float = math.nan
+    nis: deque[float] = field(default_factory=deque)
+    _window: deque[tuple[float, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]] = (
+        field(default_factory=deque)
+    )
+
+    def update(self, time: float, fix: FloatArray, sigma: float, depth: float = math.nan) -> float:
+        """Take one fix (east, north [m], σ per axis [m]) at ``time`` [s], not earlier than the
+        last; its NIS (NaN for the first fix, which is the prior)."""
+        z = np.asarray(fix, dtype=float)
+        nis, rejected = math.nan, False
+        if self.fixes == 0:
+            x, P = _prior(z[None], np.array([sigma]), self.speed_sigma)
+            xp, Pp, F = x, P, np.eye(4)
+        else:
+            dt = time - self.time
+            if not dt >= 0.0:
+                raise ValueError(f"fix times must be non-decreasing; got {time} after {self.time}")
+            Fs, Qs = smoothing.constant_velocity(dt, acceleration_psd=self.acceleration_psd)
+            F = np.asarray(Fs)
+            R = sigma**2 * np.eye(2)
+            xp, Pp, x, P, nis, rejected = smoothing.kalman_step(
+                self.mean, self.covariance, (F, np.asarray(Qs), np.zeros(4)), (z, _H, R),
+                gate=self.gate,
+            )  # fmt: skip
+            self.rejected += rejected
+            if not rejected:
+                self.nis.append(nis)
+                while len(self.nis) > self.nis_window:
+                    self.nis.popleft()
+        self.time, self.mean, self.covariance = float(time), x, P
+        self.fixes += 1
+        self.depth = float(depth)
+        if self.lag > 0.0:
+            self._window.append((float(time), xp, Pp, x, P, F))
+            while self._window and self._window[0][0] < time - self.lag:
+                self._window.popleft()
+        return nis
+
+    def smoothed(self) -> tuple[float, FloatArray, FloatArray]:
+        """The fixed-lag estimate: (time [s], mean (4,), covariance (4, 4)) at the oldest fix of
+        the last ``lag`` seconds, from every fix so far (the filtered one without a lag)."""
+        if self.lag <= 0.0 or len(self._window) < 2:
+            return self.time, self.mean, self.covariance
+        t, xp, Pp, xf, Pf, F = (np.asarray(a) for a in zip(*self._window, strict=True))
+        sm = smoothing.rts_smoother(smoothing.FilterResult(xp, Pp, xf, Pf, F[1:]))
+        return float(t[0]), sm.mean[0], sm.covariance[0]
+
+    def consistency(self, probability: float = 0.95) -> tuple[float, float, float]:
+        """Mean NIS of the last N fixes used and its interval (:func:`nis_interval`; NaN before
+        one)."""
+        n = len(self.nis)
+        if n == 0:
+            return math.nan, math.nan, math.nan
+        lo, hi = nis_interval(n, 2, probability)
+        return float(np.mean(self.nis)), lo, hi

@@ -69,6 +69,7 @@ __all__ = [
     "profile_spellings",
     "line_log_formats",
     "readable_log_formats",
+    "stream_log_formats",
     "writable_log_formats",
 ]
 
@@ -328,6 +329,9 @@ class LogFormat:
         ``"required"`` or ``"optional"`` (accepted when absent or empty, rejected when wrong).
     source : str
         The document the format is read from.
+    stream : bool
+        A log of lines that ``usblkit live`` also reads as a stream, line by line
+        (:class:`usblkit.formats.fieldlog.LineReader`).
     """
 
     reader: Any = None
@@ -339,6 +343,7 @@ class LogFormat:
     nmea: bool = True
     checksum: str = "required"
     source: str = ""
+    stream: bool = False
 
 
 #: Field-log formats: ``usblkit track --format`` reads those with a reader, ``usblkit simulate
@@ -351,6 +356,7 @@ LOG_FORMATS.add(
         writer=Ref("usblkit.formats.logwriter:nmea_fix_line"),
         file_name="mission.nmea",
         target="B{address:02d}",
+        stream=True,
     ),
     description="NMEA 0183: GGA/RMC, HDT/THS and $PSIMSSB fixes",
 )
@@ -360,6 +366,7 @@ LOG_FORMATS.add(
         reader=Ref("usblkit.formats.fieldlog:read_evologics"),
         writer=Ref("usblkit.formats.logwriter:evologics_fix_line"),
         file_name="mission_evologics.log",
+        stream=True,
     ),
     description="EvoLogics S2C USBLLONG fixes mixed with NMEA GNSS and heading",
 )
@@ -367,6 +374,11 @@ LOG_FORMATS.add(
     "csv",
     LogFormat(reader=Ref("usblkit.formats.fieldlog:read_csv")),
     description="a table of fixes, one per row",
+)
+LOG_FORMATS.add(
+    "recording",
+    LogFormat(reader=Ref("usblkit.formats.recording:read_recording")),
+    description="a raw recording of usblkit live: each line with its receive time and input",
 )
 
 
@@ -427,6 +439,11 @@ LOG_FORMATS.add(
 def line_log_formats() -> tuple[str, ...]:
     """The log formats with a line reader (the sentences every text log is read with)."""
     return tuple(e.name for e in LOG_FORMATS.entries() if _value(e).line is not None)
+
+
+def stream_log_formats() -> tuple[str, ...]:
+    """The log formats ``usblkit live`` reads as streams (``--format``, ``#format=``)."""
+    return tuple(e.name for e in LOG_FORMATS.entries() if _value(e).stream)
 
 
 def readable_log_formats() -> tuple[str, ...]:

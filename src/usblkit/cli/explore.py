@@ -61,6 +61,14 @@ def explore(
             help="Stop the server after this many seconds, 0..1e7 (default: run until Ctrl-C).",
         ),
     ] = None,
+    live: Annotated[
+        Path | None,
+        typer.Option(
+            "--live",
+            help="Show a live run instead: the GeoJSON file of `usblkit live --geojson FILE`, "
+            "re-read every second (docs/live.md).",
+        ),
+    ] = None,
 ) -> None:
     """Interactive explorer in the browser: drag the AUVs, see the route and the bound.
 
@@ -98,6 +106,7 @@ def explore(
         serve(
             scenario, host=host, port=port, stop_after=stop_after, show=show,
             sink=OutputRuleSink(), on_ready=ready, on_compile=compiling, on_compiled=compiled,
+            live=live,
         )  # fmt: skip
     except KeyboardInterrupt:
         raise c.interrupted(

@@ -19,6 +19,7 @@ from bokeh.server.server import Server
 from usblkit import _kernels
 from usblkit.explorer.app import Explorer
 from usblkit.explorer.files import FileSink, Workspace
+from usblkit.explorer.live import LiveView
 from usblkit.explorer.state import load_state
 
 __all__ = ["bind_error", "check_bind", "free_port", "serve"]
@@ -88,6 +89,7 @@ def serve(
     on_ready: Callable[[str], None] | None = None,
     on_compile: Callable[[], None] | None = None,
     on_compiled: Callable[[float], None] | None = None,
+    live: Path | None = None,
 ) -> None:
     """Run the server until interrupted (or ``stop_after`` seconds); ``port=0`` picks a free one.
 
@@ -97,15 +99,22 @@ def serve(
     output rule) the page saves and exports in ``folder`` (default: the current folder). The
     compiled kernels are loaded here once (the Monte Carlo button's): ``on_compile`` is called
     only when Numba really compiles one (the first start after an install), ``on_compiled``
-    then with the seconds it took.
+    then with the seconds it took. ``live``: serve the live view of that GeoJSON file instead
+    (:mod:`usblkit.explorer.live`: no scenario, no kernels).
     """
-    initial = load_state(scenario)
-    root = Path(folder if folder is not None else Path.cwd()).resolve()
-    workspace = Workspace(root, sink) if sink is not None else None
     sessions: weakref.WeakSet[Explorer] = weakref.WeakSet()
+    if live is not None:
 
-    def make(doc: Document) -> None:
-        sessions.add(Explorer(doc, initial, workspace=workspace))
+        def make(doc: Document) -> None:
+            LiveView(doc, live)
+
+    else:
+        initial = load_state(scenario)
+        root = Path(folder if folder is not None else Path.cwd()).resolve()
+        workspace = Workspace(root, sink) if sink is not None else None
+
+        def make(doc: Document) -> None:
+            sessions.add(Explorer(doc, initial, workspace=workspace))
 
     if port == 0:
         try:
@@ -134,7 +143,8 @@ def serve(
             if on_compile is not None:
                 on_compile()
 
-        _kernels.compile_all(on_compile=compiling)
+        if live is None:
+            _kernels.compile_all(on_compile=compiling)
         if compiled and on_compiled is not None:
             on_compiled(time.perf_counter() - t0)
         server.start()

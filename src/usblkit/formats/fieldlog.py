@@ -69,11 +69,13 @@ from usblkit.registry import load
 from usblkit.vocab import LOG_FORMATS, readable_log_formats
 
 __all__ = [
+    "LATE_S",
     "MAX_TARGET_SPEED",
     "MAX_USV_SPEED",
     "ClockPairing",
     "FieldLog",
     "FixSeries",
+    "LineReader",
     "pair_clock",
     "read_csv",
     "read_evologics",
@@ -155,6 +157,8 @@ class FieldLog:
         The first line of each skip reason, ``"line N: detail"``.
     clock : ClockPairing or None
         How the EvoLogics device clock was put on UTC (None: no device fixes).
+    jump_test : bool
+        Whether :func:`usbl_fixes` drops each target's jumps (False: read as a stream).
     """
 
     gnss_time: FloatArray
@@ -167,6 +171,9 @@ class FieldLog:
     angles: int = 0
     examples: dict[str, str] = field(default_factory=dict)
     clock: ClockPairing | None = None
+    #: Whether :func:`usbl_fixes` drops each target's jumps (a test that needs the fixes after
+    #: each one); False for a log read as it streamed (:class:`LineReader`).
+    jump_test: bool = True
 
     def skip(self, reason: str, n: int = 1, example: str = "") -> None:
         """Count ``n`` skipped records under ``reason`` (and keep the first example)."""
@@ -230,6 +237,7 @@ class _Reader:
         ] = []  # fix, current, gnss index, prefix
         self.angles = 0
         self.seen: set[tuple[Any, ...]] = set()
+        self.key: str | None = None  # the count key of the last line read
 
     # time of a record -------------------------------------------------------------------
     def _time(self, rec: Any, prefix: float | None) -> tuple[float, bool]:
@@ -259,8 +267,28 @@ class _Reader:
         return True
 
     def skip(self, reason: str, example: str) -> None:
-        self.counts[f"skipped:{reason}"] += 1
+        self.key = f"skipped:{reason}"
+        self.counts[self.key] += 1
         self.examples.setdefault(reason, example)
+
+    def used(self, source: str) -> None:
+        self.key = f"used:{source}"
+        self.counts[self.key] += 1
+
+    def read_line(self, raw: str | bytes, i: int) -> str | None:
+        """Read line ``i``; its count key (``used:<type>``, ``skipped:<reason>``; None: empty)."""
+        text = raw.decode("utf-8", "replace") if isinstance(raw, bytes) else raw
+        prefix, rec = sn.parse_line(text)
+        if type(rec) is sn.Skip:
+            if rec.reason == "empty":
+                return None
+            self.counts["lines"] += 1
+            self.skip(rec.reason, f"line {i}: {rec.detail}")
+            return self.key
+        self.counts["lines"] += 1
+        self.key = None
+        getattr(self, _HANDLERS[type(rec)])(rec, prefix, i)  # a subclass's handler too
+        return self.key
 
     def _note_abs(self, t: float, absolute: bool) -> None:
         if absolute and self.first_abs is None:
@@ -274,7 +302,7 @@ class _Reader:
             return
         self._note_abs(t, a)
         self.gnss.append((t, a, rec.latitude, rec.longitude))
-        self.counts[f"used:{rec.source}"] += 1
+        self.used(rec.source)
 
     def heading_(self, rec: sn.Heading, prefix: float | None, line: int) -> None:
         t, a = self._time(rec, prefix)
@@ -284,10 +312,11 @@ class _Reader:
         if not self._new(("heading", t, a, rec.heading), line):
             return
         self.heading.append((t, a, rec.heading))
-        self.counts[f"used:{rec.source}"] += 1
+        self.used(rec.source)
 
     def course(self, rec: sn.Course, prefix: float | None, line: int) -> None:
-        self.counts[f"read:{rec.source}"] += 1  # course and speed are not used by the tracks
+        self.key = f"read:{rec.source}"
+        self.counts[self.key] += 1  # course and speed are not used by the tracks
 
     def fix(self, rec: sn.Fix, prefix: float | None, line: int) -> None:
         t, a = self._time(rec, prefix)
@@ -296,7 +325,7 @@ class _Reader:
         self._note_abs(t, a)
         f = _Fix(t, rec.target, rec.frame, rec.a, rec.b, rec.depth, rec.accuracy, rec.measured)
         self.fixes.append((t, a, f))
-        self.counts[f"used:{rec.source}"] += 1
+        self.used(rec.source)
 
     def device_fix(self, rec: sn.DeviceFix, prefix: float | None, line: int) -> None:
         if not self._new(("fix", rec.target, rec.time, rec.current_time, rec.enu), line):
@@ -304,20 +333,21 @@ class _Reader:
         e, n, u = rec.enu
         f = _Fix(rec.time, rec.target, "EN", e, n, -u, rec.accuracy, True, rec.xyz[:2])
         self.device.append((f, rec.current_time, len(self.gnss), prefix))
-        self.counts["used:USBLLONG"] += 1
+        self.used("USBLLONG")
 
     def device_angles(self, rec: sn.DeviceAngles, prefix: float | None, line: int) -> None:
         self.angles += 1
-        self.counts["used:USBLANGLES"] += 1
+        self.used("USBLANGLES")
 
 
-_HANDLERS: dict[type, Callable[[_Reader, Any, float | None, int], None]] = {
-    sn.Position: _Reader.position,
-    sn.Heading: _Reader.heading_,
-    sn.Course: _Reader.course,
-    sn.Fix: _Reader.fix,
-    sn.DeviceFix: _Reader.device_fix,
-    sn.DeviceAngles: _Reader.device_angles,
+#: The handler (a method of :class:`_Reader`) of each record type, by name.
+_HANDLERS: dict[type, str] = {
+    sn.Position: "position",
+    sn.Heading: "heading_",
+    sn.Course: "course",
+    sn.Fix: "fix",
+    sn.DeviceFix: "device_fix",
+    sn.DeviceAngles: "device_angles",
 }
 
 
@@ -416,23 +446,9 @@ def _read_lines(
 ) -> FieldLog:
     """Every line through :func:`usblkit.formats.sentences.parse_line` (module docstring)."""
     st = _Reader()
-    counts = st.counts
-    parse = sn.parse_line
-    skip_type = sn.Skip
-    handlers = _HANDLERS
+    read = st.read_line
     for i, raw in enumerate(lines, 1):
-        text = raw.decode("utf-8", "replace") if isinstance(raw, bytes) else raw
-        prefix, rec = parse(text)
-        if type(rec) is skip_type:
-            if rec.reason == "empty":
-                continue
-            counts["lines"] += 1
-            counts[f"skipped:{rec.reason}"] += 1
-            if rec.reason not in st.examples:
-                st.examples[rec.reason] = f"line {i}: {rec.detail}"
-            continue
-        counts["lines"] += 1
-        handlers[type(rec)](st, rec, prefix, i)
+        read(raw, i)
     return _finish(st, clock_offset=clock_offset)
 
 
@@ -657,6 +673,306 @@ def read_evologics(
     return _read_lines(_lines(lines), clock_offset=clock_offset)
 
 
+#: A USBL fix this much older than the last GNSS fix when it arrives is ``skipped:late`` [s]
+#: (a stream keeps this much GNSS history to place a fix; :class:`LineReader`).
+LATE_S = 60.0
+#: Notifications a stream pairs the EvoLogics device clock with (at the first of these counts
+#: of bracketed notifications at which :func:`pair_clock` is not ambiguous).
+PAIRING_COUNTS = (3, 6, 12, 24, 48, 96)
+_Timed = tuple[float, bool]  # a time as read, and whether it is absolute (UTC)
+
+
+class LineReader(_Reader):
+    """The reader of ``track`` fed one line at a time, lines admitted in arrival order.
+
+    What ``usblkit live`` reads its streams with, and what a recording of it is read back with
+    (:func:`usblkit.formats.recording.read_recording`): :meth:`feed` reads a line with
+    :func:`usblkit.formats.sentences.parse_line` and the records of :func:`read_log`, and
+    returns its count key. A stream cannot wait for the end of the log, so on top of
+    :func:`read_log`'s rules (a record equal to an earlier one is a ``duplicate``, the keys
+    kept for :data:`LATE_S`):
+
+    * a GNSS fix earlier than the last one is ``out of order``;
+    * a USBL fix waits (pending) until the GNSS (and, for a head-up form, the heading) has a
+      sample after it, which fixes its interpolation; it is then *released* (:meth:`take`). A
+      fix of a target at or before the last released fix of that target is ``duplicate``
+      (same time) or ``out of order`` (earlier), as is one at the time of a pending fix of its
+      target; one more than :data:`LATE_S` older than the last GNSS fix is ``late``; a filtered
+      fix of a target that had a measured one is ``filtered (measured present)``;
+    * the EvoLogics device clock is paired with GNSS time (:func:`pair_clock`) on the first
+      notifications that give an unambiguous offset (:data:`PAIRING_COUNTS`), or is
+      ``clock_offset``; the device fixes wait for it;
+    * no GNSS or target jump test (it needs the next fix): :attr:`FieldLog.jump_test` False.
+
+    A log in time order with no jump is read as :func:`read_log` reads it.
+
+    Parameters
+    ----------
+    clock_offset : float, optional
+        Seconds added to the EvoLogics device times [s] (default: paired, above).
+    keep : bool
+        Keep every released record for :meth:`finish` (a file); False: until :meth:`take`.
+    """
+
+    def __init__(self, *, clock_offset: float | None = None, keep: bool = False) -> None:
+        super().__init__()
+        self.clock_offset = clock_offset
+        self.pairing: ClockPairing | None = (
+            None if clock_offset is None else ClockPairing(float(clock_offset), 0.0, 0, "given")
+        )
+        self.keep = keep
+        self.lines_read = 0
+        self.released: list[tuple[float, bool, _Fix]] = []
+        self._taken = [0, 0, 0]
+        self._pending: list[tuple[float, bool, _Fix]] = []
+        self._last_released: dict[str, _Timed] = {}
+        self._tries = 0
+        self._measured: set[str] = set()
+        self._gnss_last: _Timed | None = None
+        self._heading_last: _Timed | None = None
+        self._notes: list[tuple[_Fix, float, float]] = []  # device fix, current, GNSS before
+        self._brackets: list[tuple[float, float, float]] = []  # current, before, after
+        #: The time of the last line's record as read (:data:`_Timed`), None for no record.
+        self.line_time: _Timed | None = None
+
+    # ---- lines and time -----------------------------------------------------------------
+
+    def feed(self, raw: str | bytes) -> str | None:
+        """Read one line; its count key (``used:<type>``, ``skipped:<reason>``; None: empty)."""
+        self.lines_read += 1
+        self.line_time = None
+        return self.read_line(raw, self.lines_read)
+
+    @property
+    def time_base(self) -> float | None:
+        """Midnight of the first day [s since the epoch] (the first dated sentence's, else the
+        first time stamp's), added to the times of day; None while unknown."""
+        if self.base is not None:
+            return self.base
+        return None if self.first_abs is None else _midnight(self.first_abs)
+
+    def resolve(self, t: float, absolute: bool) -> float | None:
+        """A time as read, since the epoch (None: a time of day before the date is known)."""
+        if absolute:
+            return t
+        base = self.time_base
+        return None if base is None else t + base
+
+    def _minus(self, a: _Timed, b: _Timed) -> float | None:
+        """a − b [s] (None: cannot tell yet, one of them is a time of day before the date)."""
+        if a[1] == b[1]:
+            return a[0] - b[0]
+        ra, rb = self.resolve(*a), self.resolve(*b)
+        return None if ra is None or rb is None else ra - rb
+
+    def _later(self, a: _Timed, b: _Timed) -> bool:
+        d = self._minus(a, b)
+        return d is not None and d > 0.0
+
+    # ---- records ------------------------------------------------------------------------
+
+    def position(self, rec: sn.Position, prefix: float | None, line: int) -> None:
+        t, a = self._time(rec, prefix)
+        if self._gnss_last is not None and self._later(self._gnss_last, (t, a)):
+            self.skip("out of order", f"line {line}: a GNSS fix earlier than the last one")
+            return
+        n = len(self.gnss)
+        super().position(rec, prefix, line)
+        if len(self.gnss) > n:
+            self._gnss_last = self.line_time = (t, a)
+            self._bracket()
+            self._release()
+
+    def heading_(self, rec: sn.Heading, prefix: float | None, line: int) -> None:
+        n = len(self.heading)
+        super().heading_(rec, prefix, line)
+        if len(self.heading) > n:
+            t, a, _ = self.heading[-1]
+            self._heading_last = self.line_time = (t, a)
+            self._release()
+
+    def fix(self, rec: sn.Fix, prefix: float | None, line: int) -> None:
+        n = len(self.fixes)
+        t, a = self._time(rec, prefix)
+        why = self._refused(rec.target, (t, a), rec.measured)
+        if why:
+            self.skip(why, f"line {line}: target {rec.target}")
+            return
+        super().fix(rec, prefix, line)
+        if len(self.fixes) > n:
+            self.line_time = (t, a)
+            self._pending.append(self.fixes.pop())
+            self._release()
+
+    def device_fix(self, rec: sn.DeviceFix, prefix: float | None, line: int) -> None:
+        if not self._new(("fix", rec.target, rec.time, rec.current_time, rec.enu), line):
+            return
+        e, n, u = rec.enu
+        f = _Fix(rec.time, rec.target, "EN", e, n, -u, rec.accuracy, True, rec.xyz[:2])
+        self.used("USBLLONG")
+        before = self._gnss_last
+        b = -math.inf if before is None else (self.resolve(*before) or -math.inf)
+        self._notes.append((f, rec.current_time, b))
+        self.line_time = (rec.time, True)
+        self._pair()
+
+    def _refused(self, target: str, t: _Timed, measured: bool) -> str:
+        """Why a fix of ``target`` at ``t`` is not admitted ("" when it is)."""
+        if not measured and target in self._measured:
+            return "filtered (measured present)"
+        if self._gnss_last is not None:
+            d = self._minus(t, self._gnss_last)
+            if d is not None and d < -LATE_S:
+                return "late"
+        last = self._last_released.get(target)
+        if last is not None:
+            d = self._minus(t, last)
+            if d is not None and d <= 0.0:
+                return "duplicate" if d == 0.0 else "out of order"
+        if any(f.target == target and (pt, pa) == t for pt, pa, f in self._pending):
+            return "duplicate"
+        return ""
+
+    # ---- the device clock ---------------------------------------------------------------
+
+    def _bracket(self) -> None:
+        """A GNSS fix arrived: it is the GNSS after the notifications waiting for one."""
+        after = self.resolve(*self._gnss_last) if self._gnss_last is not None else None
+        if after is None:
+            return
+        waiting = [n for n in self._notes if len(n) == 3]
+        for note in waiting:
+            if len(self._brackets) < PAIRING_COUNTS[-1]:
+                self._brackets.append((note[1], note[2], after))
+        self._notes = [(*n, after) if len(n) == 3 else n for n in self._notes]  # type: ignore[misc]
+        self._pair()
+
+    def _pair(self) -> None:
+        if (
+            self.pairing is None
+            and self._tries < len(PAIRING_COUNTS)
+            and len(self._brackets) >= PAIRING_COUNTS[self._tries]
+        ):
+            self._tries += 1
+            cur, lo, hi = (np.array(v, dtype=float) for v in zip(*self._brackets, strict=True))
+            try:
+                self.pairing = pair_clock(cur, lo, hi)
+            except ValueError:
+                pass
+        if self.pairing is None:
+            return
+        for note in self._notes:
+            f = note[0]
+            f.time += self.pairing.offset
+            why = self._refused(f.target, (f.time, True), True)
+            if why:
+                self.counts["used:USBLLONG"] -= 1
+                self.skip(why, f"target {f.target}")
+            else:
+                self._pending.append((f.time, True, f))
+        self._notes = []
+        self._release()
+
+    # ---- release ------------------------------------------------------------------------
+
+    def _ready(self, t: float, a: bool, fix: _Fix) -> bool:
+        if self._gnss_last is None or not self._later(self._gnss_last, (t, a)):
+            return False
+        if fix.frame in _HEAD_UP:
+            return self._heading_last is not None and self._later(self._heading_last, (t, a))
+        return True
+
+    def _release(self, everything: bool = False) -> None:
+        if not self._pending:
+            return
+        go = [p for p in self._pending if everything or self._ready(*p)]
+        if not go:
+            return
+        self._pending = [p for p in self._pending if not (everything or self._ready(*p))]
+        base = self.time_base
+        go.sort(key=lambda p: p[0] if p[1] or base is None else p[0] + base)
+        for t, a, f in go:
+            last = self._last_released.get(f.target)
+            if last is None or self._later((t, a), last):
+                self._last_released[f.target] = (t, a)
+            if f.measured:
+                self._measured.add(f.target)
+        self.released.extend(go)
+
+    def pending_since(self) -> float | None:
+        """The earliest time [s since the epoch] a pending or unpaired fix may still need
+        (-inf: not known yet), None without one."""
+        times = [self.resolve(t, a) for t, a, _ in self._pending]
+        if self._notes:
+            times.append(None)
+        if not times:
+            return None
+        known = [v for v in times if v is not None]
+        return -math.inf if len(known) < len(times) else min(known)
+
+    # ---- records out --------------------------------------------------------------------
+
+    def take(self) -> tuple[
+        list[tuple[float, bool, float, float]], list[tuple[float, bool, float]],
+        list[tuple[float, bool, _Fix]],
+    ]:  # fmt: skip
+        """The GNSS fixes, headings and released USBL fixes since the last call, times as read
+        (:meth:`resolve`); without ``keep`` they are dropped here, and the duplicate keys older
+        than :data:`LATE_S` are forgotten (bounded memory)."""
+        i, j, k = self._taken
+        out = (self.gnss[i:], self.heading[j:], self.released[k:])
+        if self.keep:
+            self._taken = [len(self.gnss), len(self.heading), len(self.released)]
+        else:
+            self.gnss, self.heading, self.released = [], [], []
+            if len(self.seen) > 4096 and self._gnss_last is not None:
+                now = self.resolve(*self._gnss_last)
+                if now is not None:
+                    self.seen = {key for key in self.seen if self._recent(key, now)}
+        return out
+
+    def _recent(self, key: tuple[Any, ...], now: float) -> bool:
+        t = next((v for v in key[1:] if isinstance(v, float)), None)
+        if t is None:
+            return True
+        absolute = next((v for v in key[1:] if isinstance(v, bool)), True)
+        rt = self.resolve(t, absolute)
+        return rt is None or rt >= now - 2.0 * LATE_S
+
+    def end(self) -> None:
+        """The end of the log: every pending fix released (an unpaired device clock is paired
+        on what there is, as :func:`read_log` does)."""
+        if self.pairing is None and self._notes:
+            cur = np.array([n[1] for n in self._notes], dtype=float)
+            lo = np.array([n[2] for n in self._notes], dtype=float)
+            hi = np.array([n[3] if len(n) > 3 else np.inf for n in self._notes], dtype=float)
+            self.pairing = pair_clock(cur, lo, hi)
+            self._pair()
+        self._release(everything=True)
+
+    def finish(self) -> FieldLog:
+        """The end of the log: the :class:`FieldLog` of everything read (``keep``)."""
+        self.end()
+        base = self.time_base
+        shift = 0.0 if base is None else float(base)
+
+        def at(t: float, a: bool) -> float:
+            return t if a else t + shift
+
+        g = np.array([(at(t, a), la, lo) for t, a, la, lo in self.gnss], float).reshape(-1, 3)
+        h = np.array([(at(t, a), v) for t, a, v in self.heading], float).reshape(-1, 2)
+        fixes = [
+            _Fix(at(t, a), f.target, f.frame, f.a, f.b, f.depth, f.accuracy, f.measured,
+                 f.device_xy)
+            for t, a, f in self.released
+        ]  # fmt: skip
+        return FieldLog(
+            gnss_time=g[:, 0], gnss_latlon=g[:, 1:], heading_time=h[:, 0], heading=h[:, 1],
+            fixes=fixes, counts=self.counts, date_known=base is not None, angles=self.angles,
+            examples=self.examples, clock=self.pairing, jump_test=False,
+        )  # fmt: skip
+
+
 @dataclass(frozen=True, eq=False)
 class FixSeries:
     """The USBL fixes of one target in the local frame, time-ordered.
@@ -816,7 +1132,7 @@ def usbl_fixes(
         def limit(dt: FloatArray, i: np.ndarray, j: np.ndarray, sg: FloatArray = sg) -> FloatArray:
             return MAX_TARGET_SPEED * dt + 4.0 * np.hypot(sg[i], sg[j]) * math.sqrt(2.0)
 
-        bad = _spikes(t[idx], en[idx], limit)
+        bad = _spikes(t[idx], en[idx], limit) if log.jump_test else np.zeros(idx.size, bool)
         if np.any(bad):
             log.skip(
                 "jump",
