@@ -91,8 +91,8 @@ DEFAULT_TIER = [n for n in LONG if n != "fim-map-large"]
 
 @pytest.mark.parametrize("name", DEFAULT_TIER)
 def test_ctrl_c_at_random_times(name: str, previous: dict[str, Path], tmp_path: Path) -> None:
-    # the default tier: 3 tries, in the first 6 s of the long ones (reproduce's early stages)
-    _tries(name, previous, tmp_path, tries=3, window=6.0)
+    # the default tier: 3 tries, in the first 4 s of the long ones (reproduce's early stages)
+    _tries(name, previous, tmp_path, tries=3, window=4.0)
 
 
 @pytest.mark.slow

@@ -92,7 +92,7 @@ def test_cli_error_budget_reads_the_scenarios_at_sea_keys(tmp_path: Path) -> Non
             ["--heading-noise-deg", "-1"],
             "[usbl].heading_noise_deg = -1.0 is invalid: expected a number in [0, 180] deg",
         ),
-        (["--array-depth-m", "-3"], "array_depth must be in [0, 12000] m; got -3"),
+        (["--array-depth-m", "-3"], "--array-depth-m must be in [0, 1000] m; got -3"),
         (["--sound-speed-profile", "nowhere"], "not a named profile"),
         (["--elevation-deg", "95"], "--elevation-deg must be in (0, 90] deg; got 95"),
         (["--plot", "x.txt"], "must end in .png"),
