@@ -139,6 +139,13 @@ def _out_cases() -> list[tuple[str, list[str]]]:
             (f"{name} --seed 2^64", [*base, "--seed", str(2**64), "--out", "{new}"]),
             (f"{name} --format xml", [*base, "--format", "xml", "--out", "{new}"]),
             (f"{name} unknown option", [*base, "--frobnicate", "--out", "{new}"]),
+            # repro: echo mine > DIR/.usblkit-manifest.json; usblkit <cmd> --out DIR [--force]
+            # replaced the user's file
+            (f"{name} --out a user's manifest", [*base, "--out", "{manifest_only}"]),
+            (
+                f"{name} --out a user's manifest --force",
+                [*base, "--out", "{manifest_user}", "--force"],
+            ),
         ]
         if name not in ("sweep", "track"):  # these two take no scenario
             cases += [
@@ -267,6 +274,24 @@ ISSUE_CASES: list[tuple[str, list[str]]] = [
                                    "--default-sigma-m", "0"]),
     ("track latitude without longitude", ["track", str(EXAMPLES / "field_survey.nmea"),
                                           "--origin-latitude-deg", "43"]),
+    # every long command is bounded (repro: these just started; the default study is ~80 s)
+    ("compare-guidance --missions 100000", ["compare-guidance", "--missions", "100000",
+                                            "--out", "{new}"]),
+    ("compare-guidance --duration-s 1e7", ["compare-guidance", "--duration-s", "1e7",
+                                           "--out", "{new}"]),
+    ("compare-guidance 1e4 missions synchronous", ["compare-guidance", "-s", "paper",
+                                                   "--missions", "10000", "--scheduler",
+                                                   "synchronous"]),
+    ("sweep 10^6 one-cell tasks", ["sweep", "{spec_tasks}", "--out", "{new}"]),
+    # every name clash is refused before any work (repro: after 52 s; a raw [Errno 17])
+    ("reproduce --force a user's fig3_formations.png", ["reproduce", "--out", "{clash_fig3}",
+                                                        "--force"]),
+    ("sweep --force a user's file 'figures'", ["sweep", "{spec}", "--out", "{clash_figures}",
+                                               "--force"]),
+    ("sweep --force a user's file 'tasks'", ["sweep", "{spec}", "--out", "{clash_tasks}",
+                                             "--force"]),
+    ("plan --export a manifest's name", ["plan", "--export", "{manifest_only}/"
+                                         ".usblkit-manifest.json", *ORIGIN]),
     # live and replay
     ("live without --input", ["live"]),
     ("live --input ftp://", ["live", "-i", "ftp://127.0.0.1:21"]),
@@ -409,9 +434,42 @@ def work(tmp_path_factory: pytest.TempPathFactory) -> Path:
     deep["sonar"]["source_level_db"] = 190.0  # r_c = 4.6 km
     deep["auv"][0]["depth_m"] = 9000.0
     (root / "deep.toml").write_text(dump_toml(deep))
+    (root / "spec_tasks.toml").write_text(
+        "[axes]\nm = [1, 2, 3, 4]\nhorizontal_distance_m = { start = 0.0, stop = 3000.0, "
+        "num = 250000 }\n[run]\ncells_per_task = 1\n"
+    )
+    (root / "manifest_only").mkdir()
+    (root / "manifest_only" / ".usblkit-manifest.json").write_text("mine\n")
+    (root / "manifest_user").mkdir()
+    (root / "manifest_user" / ".usblkit-manifest.json").write_text('{"tool": "usblkit"}\n')
+    (root / "manifest_user" / "data.csv").write_text("1,2,3\n")
+    for name, clash in (("clash_fig3", "fig3_formations.png"), ("clash_figures", "figures"),
+                        ("clash_tasks", "tasks")):  # fmt: skip
+        (root / name).mkdir()
+        (root / name / "data.csv").write_text("1,2,3\n")
+        (root / name / clash).write_text("the user's own file\n")
+    _bad_records(root)
     out = runner.invoke(app, ["formation", "--out", str(root / "previous"), "-f", "json"])
     assert out.exit_code == 0, out.stderr
     return root
+
+
+def _bad_records(root: Path) -> None:
+    """The shipped calibration run with its attitude in degrees and a roll of 100 deg in data
+    row 6, and with the antenna 20 m above the water in every row."""
+    lines = (EXAMPLES / "calibration_run.csv").read_text().splitlines()
+    at = next(i for i, x in enumerate(lines) if x.startswith("time_s"))
+    head = lines[at].replace("roll_rad", "roll_deg").replace("pitch_rad", "pitch_deg")
+    rows = [x.split(",") for x in lines[at + 1 :]]
+    deg = [r[:4] + [repr(math.degrees(float(v))) for v in r[4:6]] + r[6:] for r in rows]
+    deg[5][4] = "100.0"
+    (root / "roll_deg_run.csv").write_text(
+        "\n".join([*lines[:at], head, *(",".join(r) for r in deg)]) + "\n"
+    )
+    high = [r[:3] + ["-20.0"] + r[4:] for r in rows]
+    (root / "high_run.csv").write_text(
+        "\n".join([*lines[: at + 1], *(",".join(r) for r in high)]) + "\n"
+    )
 
 
 def _fill(arg: str, root: Path) -> str:
@@ -432,6 +490,14 @@ def _fill(arg: str, root: Path) -> str:
         far6=str(root / "far6.toml"),
         far_start=str(root / "far_start.toml"),
         deep=str(root / "deep.toml"),
+        spec_tasks=str(root / "spec_tasks.toml"),
+        manifest_only=str(root / "manifest_only"),
+        manifest_user=str(root / "manifest_user"),
+        clash_fig3=str(root / "clash_fig3"),
+        clash_figures=str(root / "clash_figures"),
+        clash_tasks=str(root / "clash_tasks"),
+        roll_deg_run=str(root / "roll_deg_run.csv"),
+        high_run=str(root / "high_run.csv"),
     )
 
 
@@ -457,6 +523,66 @@ def assert_refused(args: list[str], root: Path) -> None:
 @pytest.mark.parametrize("args", [c[1] for c in CASES], ids=[c[0] for c in CASES])
 def test_bad_input_is_refused_and_harmless(work: Path, args: list[str]) -> None:
     assert_refused([_fill(a, work) for a in args], work)
+
+
+# --------------------------------------------------------------------------------------------
+# Messages in the user's terms: the flag or column, the value in its units, no internal names
+# --------------------------------------------------------------------------------------------
+PLAN = ["calibrate", "--plan", "circle"]
+#: name -> (arguments, texts the line must hold, texts it must not hold); each repro the
+#: message it replaced
+MESSAGE_CASES: dict[str, tuple[list[str], tuple[str, ...], tuple[str, ...]]] = {
+    # was: receiver_depth must be in [0, 5000] m; got 6000
+    "calibrate --depth-m below the profile": (
+        [*PLAN, "--radius-m", "100", "--depth-m", "6000"],
+        ("the transponder at 6000 m depth", "'munk'", "0-5000 m"), ("receiver_depth", "AUV")),
+    # was: an AUV is in a shadow zone of the array ...
+    "calibrate --radius-m in a shadow zone": (
+        [*PLAN, "--radius-m", "50000", "--depth-m", "90"],
+        ("the transponder is in a shadow zone",), ("AUV",)),
+    # was: auv_xyz depth must be below the array (z_auv > z_array)
+    "calibrate --depth-m above the array": (
+        [*PLAN, "--radius-m", "100", "--depth-m", "1"],
+        ("the transponder at 1 m depth is not below the array",), ("auv_xyz", "AUV")),
+    # was: turning_radius must be in (0, radius = 0.5] m; got 20
+    "calibrate --turning-radius-m beyond --radius-m": (
+        [*PLAN, "--radius-m", "0.5", "--depth-m", "90"],
+        ("--turning-radius-m 20 m is larger than --radius-m 0.5 m",), ("turning_radius must",)),
+    # was: array_depth must be in [0, 12000] m; got -1
+    "error-budget --array-depth-m -1 names the flag": (
+        ["error-budget", "--array-depth-m", "-1"], ("--array-depth-m", "[0, 1000] m"),
+        ("array_depth must",)),
+    # was: depth must be in [0, 100.031] m; got -1.48424 (a roll of 100 deg in the records)
+    "calibrate records with a roll of 100 deg": (
+        ["calibrate", "{roll_deg_run}"],
+        ("'roll_deg', data row 6: 100.0 is outside [-45, 45] deg",), ("depth must be", "rad")),
+    "calibrate records with the antenna 20 m up": (
+        ["calibrate", "{high_run}"],
+        ("data row 1: the array (antenna_depth_m -20 m", "'baltic-ctd' (0-100.031 m)"),
+        ("depth must be",)),
+    # was: receiver_depth must be in [0, 100.031] m; got 800
+    "simulate with AUVs below the profile": (
+        ["simulate", "--sound-speed-profile", "baltic-ctd", "--duration-s", "20"],
+        ("an AUV at 800 m depth is outside the sound-speed profile 'baltic-ctd'",),
+        ("receiver_depth",)),
+}  # fmt: skip
+
+
+@pytest.mark.parametrize("name", list(MESSAGE_CASES))
+def test_messages_speak_the_users_terms(work: Path, name: str) -> None:
+    args, must, must_not = MESSAGE_CASES[name]
+    filled = [_fill(a, work) for a in args]
+    assert_refused(filled, work)
+    cwd = os.getcwd()
+    os.chdir(work)
+    try:
+        line = runner.invoke(app, filled).stderr
+    finally:
+        os.chdir(cwd)
+    for text in must:
+        assert text in line, (text, line)
+    for text in must_not:
+        assert text not in line, (text, line)
 
 
 # --------------------------------------------------------------------------------------------

@@ -51,7 +51,7 @@ from usblkit.fisher import SeaNoise
 from usblkit.ocean import SoundSpeedProfile
 from usblkit.profiles import load_profile
 from usblkit.report import FigureEntry, Quantity, Table, fmt
-from usblkit.reproduce import Context, StageResult, save_stage_figure
+from usblkit.reproduce import Context, StageResult, save_stage_figure, stage_figures
 from usblkit.scenario import load_scenario
 from usblkit.sweep.missions import (
     METRICS,
@@ -332,6 +332,10 @@ def _ray_entry(
     return entry, n
 
 
+@stage_figures(
+    ("beyond_rays_munk", "beyond_rays_baltic", "beyond_error_budget_munk",
+     "beyond_error_budget_baltic")
+)  # fmt: skip
 def stage_error_budget(ctx: Context) -> StageResult:
     """At sea: the rays and the error budget of the Munk profile and the Baltic CTD cast."""
     sc = ctx.scenario
@@ -592,6 +596,7 @@ def _calibration_finding(n: Mapping[str, Any]) -> tuple[str, str]:
     return finding, headline
 
 
+@stage_figures(("beyond_calibration_patterns",))
 def stage_calibration_patterns(ctx: Context) -> StageResult:
     """Which calibration pattern calibrates what: CRLB per parameter for the same ship time."""
     from usblkit.figures.calibration import plot_pattern_comparison
@@ -831,15 +836,25 @@ class _StudyPart:
     track_cells: Mapping[str, int]
 
 
+def _study_names(ctx: Context) -> list[str]:
+    """The scenarios of the stage: those of :data:`STUDY_SCENARIOS` (the survey alone with
+    ``quick``)."""
+    return [name for name in STUDY_SCENARIOS if not (ctx.quick and name != "survey")]
+
+
+def _guidance_stems(ctx: Context) -> list[str]:
+    """The stage's figures, one per scenario (:func:`_guidance_entry`)."""
+    return [f"guidance_{name}" for name in _study_names(ctx)]
+
+
 def _study_parts(ctx: Context) -> list[_StudyPart]:
     """The stage's sweeps: every policy pair on the survey, the fixed formation on the paper
     (the survey alone, 10 min, fixed formation, with ``quick``); one task per policy pair
     (its missions in one process: the station search is done once per formation shape)."""
     n_missions = STUDY_MISSIONS[ctx.mode]
     parts = []
-    for name, duration in STUDY_SCENARIOS.items():
-        if ctx.quick and name != "survey":
-            continue
+    for name in _study_names(ctx):
+        duration = STUDY_SCENARIOS[name]
         policies = ("fixed",) if ctx.quick or name != "survey" else FORMATION_POLICIES
         spec = MissionSweep(
             load_scenario(name),
@@ -858,13 +873,6 @@ def _track_cells(spec: MissionSweep) -> dict[str, int]:
     """Per guidance, the cell of its track figure: the first mission, first formation policy."""
     first = {spec.cell(i)[:2]: i for i in reversed(range(spec.n_cells))}
     return {g: first[(g, spec.formation_policies[0])] for g in spec.guidances}
-
-
-def _ignore_sigint() -> None:
-    """Worker initializer: Ctrl-C is the parent's to handle (it terminates the pool)."""
-    import signal
-
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 def _task_costs(spec: MissionSweep) -> list[float]:
@@ -900,12 +908,11 @@ def prepare_guidance(ctx: Context) -> Iterator[dict[str, PendingMissionSweep] | 
     if ctx.quick:
         yield None
         return
-    import multiprocessing
+    from usblkit.sweep.run import spawn_pool
 
     parts = sorted(_study_parts(ctx), key=lambda p: -max(_task_costs(p.spec)))
-    mp = multiprocessing.get_context("spawn")
     n_tasks = sum(len(p.spec.tasks()) for p in parts)
-    pool = mp.Pool(min(_pool_workers(), n_tasks), initializer=_ignore_sigint)
+    pool = spawn_pool(min(_pool_workers(), n_tasks))
     try:
         pending = {
             p.name: submit_mission_sweep(
@@ -1059,6 +1066,7 @@ def _power_finding(n: int, power: Mapping[str, Any]) -> str:
     )
 
 
+@stage_figures(_guidance_stems)
 def stage_guidance(ctx: Context) -> StageResult:
     """USV guidance policies × formation policies on ``survey`` and ``paper``.
 
@@ -1108,7 +1116,7 @@ def _guidance_entry(
 
     n_missions = study.sweep.spec.n_missions
     fig = plot_guidance(study.sweep, study.tracks)
-    files = save_stage_figure(ctx, fig, f"guidance_{name}")
+    files = save_stage_figure(ctx, fig, f"guidance_{name}")  # _guidance_stems
     stats, margin, power = study.stats(), study.margin(), study.power()
     ratio = study.rms_over_pcrlb()
     numbers = {

@@ -188,6 +188,12 @@ def _run_plan(
 
     if radius is None or depth is None:
         raise ValueError("--plan needs --radius-m and --depth-m")
+    if turning_radius > radius:
+        raise ValueError(
+            f"--turning-radius-m {turning_radius:g} m is larger than --radius-m {radius:g} m: the "
+            "pattern turns within its radius; give a larger --radius-m or a smaller "
+            "--turning-radius-m"
+        )
     ssp = load_profile(profile or "munk")
     noise = _noise(CalibrationNoise(phase=sc.usbl.phase_noise), over.noise)
     lever = over.lever_arm or (0.0, 0.0, -3.0)  # antenna 1 m above the water, array 2 m below

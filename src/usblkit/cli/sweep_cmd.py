@@ -70,6 +70,13 @@ def summary(result: SweepResult, elapsed: float) -> dict[str, Any]:
     }
 
 
+def output_files(spec: SweepSpec) -> tuple[str, ...]:
+    """Every file a sweep writes into ``--out``: :data:`SWEEP_FILES` and its figures."""
+    from usblkit.figures.sweep import sweep_figure_axes
+
+    return (*SWEEP_FILES, *(f"figures/{stem}.png" for stem in sweep_figure_axes(spec)))
+
+
 def write_outputs(result: SweepResult, out: Path, prov: dict[str, Any]) -> list[Path]:
     """results.csv, results.nc (with the xarray extra), provenance.json and the figures."""
     written = [c.atomic_write_text(out / "results.csv", result.to_csv_text())]
@@ -136,17 +143,12 @@ def _connect_timeout(seconds: str) -> contextlib.AbstractContextManager[Any]:
 
 
 def check_cost(spec: SweepSpec, *, force: bool) -> None:
-    """Refuse a sweep whose Monte Carlo cells would take longer than the budget."""
+    """Refuse a sweep whose estimated time is above the budget (:func:`usblkit.sweep.sweep_cost`:
+    the cells, their Monte Carlo and the tasks' overhead)."""
     from usblkit import budget
+    from usblkit.sweep import sweep_cost
 
-    lengths = {a.name: a.values for a in spec.axes}
-    samples = sum(lengths["samples"]) if "samples" in lengths else spec.samples
-    m = sum(lengths["m"]) if "m" in lengths else spec.scenario.formation.m
-    others = math.prod(len(v) for k, v in lengths.items() if k not in ("samples", "m"))
-    mc_work = float(samples) * float(m) * float(others) if spec.monte_carlo else 0.0
-    worst = "shared-offset" if "estimator" in lengths else spec.scenario.montecarlo.estimator
-    cost = budget.sweep_cost(bound_cells=spec.n_cells, mc_auv_samples=mc_work, estimator=worst)
-    budget.check(cost, force=force)
+    budget.check(sweep_cost(spec), force=force)
 
 
 def check_scheduler(scheduler: str, timeout: float = 5.0) -> None:
@@ -185,7 +187,7 @@ def _run(spec: SweepSpec, scheduler: str, target: Any, resume: bool, workers: in
         limit = _connect_timeout("8s")
     with limit:
         return run_sweep(spec, scheduler=scheduler, out_dir=out_dir, resume=resume,
-                         progress=bar, num_workers=workers)  # fmt: skip
+                         progress=bar, num_workers=workers, max_seconds=None)  # fmt: skip
 
 
 def _table(spec: SweepSpec, result: SweepResult, info: dict[str, Any], out: Path | None) -> None:
@@ -240,7 +242,9 @@ def sweep(
         raise ValueError("--resume needs --out DIR (the folder of the interrupted run)")
     check_cost(spec, force=force)
     check_scheduler(scheduler)
-    target = c.prepare_output(out, command="sweep", force=force, expected=SWEEP_FILES)
+    target = c.prepare_output(
+        out, command="sweep", force=force, expected=output_files(spec), trees=("tasks",)
+    )
     t0 = time.perf_counter()
     bar = Working("sweep", unit="tasks")
     try:
@@ -258,6 +262,7 @@ def sweep(
     except c.InterruptedAfterWrite:
         raise  # the outputs are complete: guarded says so
     except KeyboardInterrupt:
+        bar.close()  # erased before the line, so that the line is the last thing on a terminal
         where = f"; finished tasks are kept in {out / 'tasks'}: re-run with --resume" if out else ""
         total = bar.total or len(spec.tasks())
         raise c.interrupted(f"interrupted after {bar.done} of {total} tasks{where}") from None

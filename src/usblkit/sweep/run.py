@@ -10,14 +10,19 @@ writes the checkpoint and reports progress.
 
 from __future__ import annotations
 
+import contextlib
+import math
 import os
-from collections.abc import Callable, Mapping
+import signal
+import threading
+from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from usblkit import budget
 from usblkit.sweep.cells import run_task
 from usblkit.sweep.result import SweepResult, assemble
 from usblkit.sweep.spec import SweepSpec
@@ -31,6 +36,9 @@ __all__ = [
     "map_tasks",
     "monte_carlo_work",
     "run_sweep",
+    "spawn_pool",
+    "sweep_cost",
+    "worker_ignores_sigint",
 ]
 
 LOCAL_SCHEDULERS: tuple[str, ...] = ("auto", "threads", "processes", "synchronous")
@@ -129,6 +137,7 @@ def run_sweep(
     progress: Callable[[int, int], None] | None = None,
     client: Any = None,
     num_workers: int | None = None,
+    max_seconds: float | None = budget.DEFAULT_LIMIT_S,
 ) -> SweepResult:
     """Run a sweep on Dask (or serially) and assemble its results.
 
@@ -153,11 +162,19 @@ def run_sweep(
         An existing client to use instead of ``scheduler``.
     num_workers : int, optional
         Threads or processes of the local Dask schedulers (default: Dask's, the CPU count).
+    max_seconds : float or None
+        Largest estimated time [s] (:func:`sweep_cost`) the sweep starts; above it
+        :class:`usblkit.budget.BudgetError` is raised before any work. ``None``: no limit.
 
     Returns
     -------
     SweepResult
     """
+    limit = budget.check_limit("max_seconds", max_seconds)
+    budget.check(
+        sweep_cost(spec), limit=limit,
+        advice="lower the axes, samples or cells_per_task, or pass max_seconds=None",
+    )  # fmt: skip
     is_cluster = _check_scheduler(scheduler, client)
     if scheduler == "auto":
         scheduler = auto_scheduler(spec)
@@ -187,12 +204,32 @@ def run_sweep(
     )
 
 
+def monte_carlo_work_by_estimator(spec: SweepSpec) -> dict[str, float]:
+    """AUV-samples of the sweep's Monte Carlo per estimator (sum over the cells of samples x
+    m); empty without. The cells are a Cartesian product, so the sum factorises: (Σ samples)
+    (Σ m) times the lengths of the other axes, for each estimator."""
+    if not spec.monte_carlo:
+        return {}
+    axes = {a.name: a.values for a in spec.axes}
+    samples = sum(axes["samples"]) if "samples" in axes else spec.samples
+    m = sum(axes["m"]) if "m" in axes else spec.scenario.formation.m
+    others = math.prod(len(v) for k, v in axes.items() if k not in ("samples", "m", "estimator"))
+    estimators = axes.get("estimator", [spec.scenario.montecarlo.estimator])
+    return {str(e): float(samples) * float(m) * float(others) for e in estimators}
+
+
 def monte_carlo_work(spec: SweepSpec) -> int:
     """AUV-samples of the sweep's Monte Carlo (sum over the cells of samples x m); 0 without."""
-    if not spec.monte_carlo:
-        return 0
-    par = spec.parameters(np.arange(spec.n_cells))
-    return int(np.sum(par["samples"].astype(np.int64) * par["m"]))
+    return int(sum(monte_carlo_work_by_estimator(spec).values()))
+
+
+def sweep_cost(spec: SweepSpec) -> budget.Cost:
+    """The estimated time of a sweep (:func:`usblkit.budget.sweep_cost`): its bound cells, its
+    Monte Carlo per estimator and the overhead of each of its tasks."""
+    n_tasks = -(-spec.n_cells // spec.cells_per_task)
+    return budget.sweep_cost(
+        bound_cells=spec.n_cells, mc_work=monte_carlo_work_by_estimator(spec), n_tasks=n_tasks
+    )
 
 
 #: AUV-samples of a sweep's Monte Carlo from which its cells run on threads (below, loading the
@@ -248,6 +285,56 @@ def _run_distributed(
     )
 
 
+# -- worker processes ---------------------------------------------------------------------------
+def worker_ignores_sigint() -> None:
+    """Initializer of usblkit's worker processes: Ctrl-C is the parent's to handle (it
+    terminates the pool). The workers start with SIGINT blocked (:func:`spawn_pool`), so the
+    terminal's Ctrl-C, sent to every process of the group, cannot interrupt their start-up;
+    from here on they ignore it."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    if hasattr(signal, "pthread_sigmask"):
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
+
+
+@contextlib.contextmanager
+def sigint_held_while_spawning() -> Iterator[None]:
+    """Inside the block SIGINT is blocked in this thread (processes started here inherit the
+    blocked mask) and, in the main thread, recorded instead of raised: a KeyboardInterrupt in
+    the middle of a spawn leaves the child reading a half-written pipe, and it prints a
+    traceback ("EOFError: Ran out of input") under the parent's one line. A Ctrl-C that came
+    is raised again when the block ends."""
+    main = threading.current_thread() is threading.main_thread()
+    got: list[int] = []
+    previous: Any = None
+    if main:
+        previous = signal.signal(signal.SIGINT, lambda signum, frame: got.append(signum))
+    mask = hasattr(signal, "pthread_sigmask")
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT}) if mask else set()
+    try:
+        yield
+    finally:
+        if mask:
+            signal.pthread_sigmask(signal.SIG_SETMASK, old)  # a pending Ctrl-C arrives here
+        if main:
+            signal.signal(signal.SIGINT, previous)
+            if got:
+                signal.raise_signal(signal.SIGINT)
+
+
+def spawn_pool(processes: int | None = None) -> Any:
+    """A ``multiprocessing`` pool of spawned processes (a forked one would inherit this
+    process's threads and locks) that never see a Ctrl-C: started with SIGINT held
+    (:func:`sigint_held_while_spawning`; the pool's own thread that replaces a worker is
+    started there too, with the blocked mask), each worker ignoring it
+    (:func:`worker_ignores_sigint`). Terminate it on an exception, Ctrl-C included."""
+    import multiprocessing
+
+    with sigint_held_while_spawning():
+        return multiprocessing.get_context("spawn").Pool(
+            processes, initializer=worker_ignores_sigint
+        )
+
+
 # -- generic task map (the mission sweeps of usblkit.sweep.missions use it too) -------------
 _TaskFn = Callable[..., tuple[int, Mapping[str, np.ndarray]]]
 
@@ -278,10 +365,21 @@ def _compute_local(
                 sink(*result)
 
     kw: dict[str, Any] = {"scheduler": scheduler}
-    if num_workers is not None and scheduler != "synchronous":
+    if scheduler == "processes":  # usblkit's pool: spawned safely, terminated on Ctrl-C
+        kw["pool"] = spawn_pool(num_workers)
+    elif num_workers is not None and scheduler != "synchronous":
         kw["num_workers"] = num_workers
-    with _Sink():
-        dask.compute(*graph, **kw)
+    try:
+        with _Sink():
+            dask.compute(*graph, optimize_graph=False, **kw)  # culling 10⁴ layers is O(n²)
+    except BaseException:
+        if "pool" in kw:  # no worker outlives the run, nor finishes its task first
+            kw["pool"].terminate()
+            kw["pool"].join()
+        raise
+    if "pool" in kw:
+        kw["pool"].close()
+        kw["pool"].join()
 
 
 def _compute_distributed(
