@@ -19,7 +19,7 @@ K = 2 * math.pi * 10e3 * 0.04 / 1500.0
 runner = CliRunner()
 
 
-def test_cli_error_budget_paper_and_munk(tmp_path: Path) -> None:
+def test_cli_error_budget_paper() -> None:
     res = runner.invoke(app, ["error-budget", "--format", "json"])
     assert res.exit_code == 0, res.output
     data = json.loads(res.stdout)
@@ -38,6 +38,10 @@ def test_cli_error_budget_paper_and_munk(tmp_path: Path) -> None:
     assert at["sources"]["sound-speed error"]["kind"] == "bias"
     assert_allclose(at["totals"]["twice_drms_m"], 2 * at["totals"]["drms_m"], rtol=1e-15)
     assert data["budget"]["status"][0][0] == "monte-carlo"  # 5° below the horizontal
+
+
+@pytest.mark.slow  # the Munk budget: every probe and draw through the first-arrival search (~15 s)
+def test_cli_error_budget_munk_writes_its_files(tmp_path: Path) -> None:
     out = tmp_path / "eb"
     res = runner.invoke(
         app,

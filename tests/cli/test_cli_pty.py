@@ -124,7 +124,18 @@ def run_on_pty(
     return code, shown.decode("utf-8", "replace"), out_path.read_text(encoding="utf-8")
 
 
-@pytest.mark.parametrize("name", list(COMMANDS))
+#: ``reproduce --quick`` under a terminal takes ~17 s: the slow tier; a pipe's progress lines
+#: and the other long commands keep the default tier's coverage of the terminal display.
+_SLOW_UNDER_A_TERMINAL = {"reproduce"}
+
+
+@pytest.mark.parametrize(
+    "name",
+    [
+        pytest.param(n, marks=pytest.mark.slow) if n in _SLOW_UNDER_A_TERMINAL else n
+        for n in COMMANDS
+    ],
+)
 def test_long_command_under_a_terminal(name: str, tmp_path: Path) -> None:
     (tmp_path / "spec.toml").write_text(textwrap.dedent(SWEEP_SPEC))
     template, label = COMMANDS[name]
