@@ -528,7 +528,7 @@ MESSAGE_CASES: dict[str, tuple[list[str], tuple[str, ...], tuple[str, ...]]] = {
         ("the transponder at 6000 m depth", "'munk'", "0-5000 m"), ("receiver_depth", "AUV")),
     # was: an AUV is in a shadow zone of the array ...
     "calibrate --radius-m in a shadow zone": (
-        [*PLAN, "--radius-m", "50000", "--depth-m", "90"],
+        [*PLAN, "--radius-m", "3000", "--depth-m", "90"],
         ("the transponder is in a shadow zone",), ("AUV",)),
     # was: auv_xyz depth must be below the array (z_auv > z_array)
     "calibrate --depth-m above the array": (

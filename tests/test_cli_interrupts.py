@@ -201,3 +201,37 @@ def test_a_ctrl_c_while_python_exits(when: str, tmp_path: Path) -> None:
     else:  # from the last exit function on, a Ctrl-C is ignored: the run is over
         assert res.returncode == 0, res.stderr
         assert res.stderr == ""
+
+
+LOST = """
+import os, signal
+import usblkit.cli._app as _app
+from usblkit.cli import _output
+real = _app.run_app
+def run_app(app, args=None):
+    code = real(app, args)
+    class Garbage:
+        def __del__(self):
+            _output.raise_interrupt(signal.SIGINT, None)  # the handler, as the signal runs it
+    Garbage()  # freed at once: the KeyboardInterrupt is raised in __del__ and ignored
+    return code
+_app.run_app = run_app
+from usblkit._entry import main
+main()
+"""
+
+
+def test_a_ctrl_c_lost_in_a_finalizer_after_the_output_is_still_a_ctrl_c(tmp_path: Path) -> None:
+    # repro: montecarlo, SIGINT at 1.7 s just as it finished: exit 0 and no line (the
+    # KeyboardInterrupt was raised in a finalizer after the commit and printed nowhere)
+    import subprocess
+    import sys
+
+    from _interrupts import manifest_describes
+
+    out = tmp_path / "out"
+    res = subprocess.run([sys.executable, "-c", LOST, "formation", "--out", str(out)],
+                         capture_output=True, text=True, timeout=120)  # fmt: skip
+    assert manifest_describes(out)
+    assert res.returncode == 130, res.stderr
+    assert res.stderr == "usblkit: interrupted after the output was complete and in place\n"

@@ -110,7 +110,7 @@ def main() -> None:
     sys.unraisablehook = _unraisable
     atexit.register(_report_late)  # registered first, so it runs last
     from usblkit.cli._app import app, run_app
-    from usblkit.cli._output import raise_interrupt
+    from usblkit.cli._output import interrupts, raise_interrupt
 
     try:
         signal.signal(signal.SIGINT, raise_interrupt)
@@ -120,6 +120,10 @@ def main() -> None:
         sys.stderr.write("usblkit: interrupted\n")
         _leave(EXIT_INTERRUPTED)
     signal.signal(signal.SIGINT, lambda signum, frame: _LATE.append(signum))  # the run is over
+    if interrupts() and code == 0:
+        # a Ctrl-C the command never saw: raised inside a finalizer (a figure freed by the
+        # garbage collector) after the output was in place, and printed nowhere (_unraisable)
+        _LATE.append(signal.SIGINT)
     _CODE.append(code)
     if code == EXIT_INTERRUPTED:
         signal.signal(signal.SIGINT, signal.SIG_IGN)
