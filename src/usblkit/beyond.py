@@ -20,7 +20,7 @@ import math
 import os
 from collections.abc import Callable, Iterator, Mapping
 from contextlib import contextmanager
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -50,7 +50,7 @@ from usblkit.error_budget import (
 from usblkit.fisher import SeaNoise
 from usblkit.ocean import SoundSpeedProfile
 from usblkit.profiles import load_profile
-from usblkit.report import FigureEntry, Quantity, Table
+from usblkit.report import FigureEntry, Quantity, Table, fmt
 from usblkit.reproduce import Context, StageResult, save_stage_figure, stage_figures
 from usblkit.scenario import load_scenario
 from usblkit.sweep.missions import (
@@ -67,6 +67,7 @@ from usblkit.usbl import UsblArray
 from usblkit.vocab import FORMATION_POLICIES, GUIDANCES
 
 __all__ = [
+    "AT_SEA",
     "STUDY_MISSIONS",
     "STUDY_SCENARIOS",
     "GuidanceStudy",
@@ -115,74 +116,116 @@ def refraction_bias(
     }
 
 
-def _budget_entry(
-    ctx: Context,
-    budget: ErrorBudget,
-    *,
-    key: str,
-    stem: str,
-    elevation: float,
-    slant_range: float,
-    description: str,
-) -> tuple[FigureEntry, dict[str, Any]]:
-    from usblkit.figures.error_budget import plot_error_budget
+#: The at-sea section's set-ups: the water (a profile source), the array's depth [m], the error
+#: budget's slant-range span [m] and its reference point (slant range [m], elevation [deg]), and
+#: the ray figure's AUVs (depth [m], horizontal distances [m]). Munk: the refraction sentence's
+#: AUVs at 800 m; Baltic: a 100 m deep cast, AUVs at 40 m.
+AT_SEA: dict[str, dict[str, Any]] = {
+    "munk": {
+        "source": "munk", "label": "Munk profile", "array_depth_m": 5.0,
+        "slant_range_m": (200.0, 3000.0, 15), "reference": (1000.0, 30.0),
+        "auv_depth_m": 800.0, "horizontal_distance_m": (500.0, 1000.0, 2000.0, 3000.0),
+    },
+    "baltic": {
+        "source": "baltic-ctd", "label": "Baltic CTD cast", "array_depth_m": 2.0,
+        "slant_range_m": (20.0, 500.0, 25), "reference": (200.0, 10.0),
+        "auv_depth_m": 40.0, "horizontal_distance_m": (100.0, 200.0, 300.0, 400.0),
+    },
+}  # fmt: skip
 
-    fig = plot_error_budget(
-        budget,
-        elevation=elevation,
-        slant_range=slant_range,
-        title=f"USBL error budget, {description}",
-    )
-    files = save_stage_figure(ctx, fig, stem)
+#: The report section of the at-sea entries (the ray figures and the error budgets).
+AT_SEA_SECTION = "At sea: refraction and the error budget (beyond the paper)"
+
+
+def _budget_numbers(
+    budget: ErrorBudget, noise: SeaNoise, *, slant_range: float, elevation: float
+) -> dict[str, Any]:
+    """The error budget's numbers at its reference point (on the grid: see
+    :func:`_stage_budget`), which sources are random and which the largest, and how each
+    point of the grid was evaluated (first order, Monte Carlo, no fix)."""
     at = budget.at(slant_range=slant_range, elevation=elevation)
     src = at["sources"]
-    numbers: dict[str, Any] = {
+    value = {n: v["bias_m" if v["kind"] == "model" else "sigma_m"] for n, v in src.items()}
+    others = {n: v for n, v in value.items() if n not in ("refraction ignored", "phase noise")}
+    largest_other = max(others, key=others.__getitem__)
+    random = {n: v for n, v in value.items() if n != "refraction ignored"}
+    return {
         "profile": budget.profile_name,
         "array_depth_m": budget.array_depth,
         "reference_slant_range_m": slant_range,
-        "reference_elevation_deg": math.degrees(elevation),
+        "reference_elevation_deg": round(math.degrees(elevation), 9),
         "reference_status": at["status"],
-        **{f"{name} [m]": round(v["bias_m" if v["kind"] == "model" else "sigma_m"], 4)
-           for name, v in src.items()},
-        "total [m]": round(at["totals"]["sigma_m"], 4),
-        "DRMS [m]": round(at["totals"]["drms_m"], 4),
-        "2DRMS [m]": round(at["totals"]["twice_drms_m"], 4),
+        **{f"{name} [m]": v for name, v in value.items()},
+        "total [m]": at["totals"]["sigma_m"],
+        "DRMS [m]": at["totals"]["drms_m"],
+        "2DRMS [m]": at["totals"]["twice_drms_m"],
+        "largest_random_source": max(random, key=random.__getitem__),
+        "largest_other_source": largest_other,
+        "refraction_over_largest_other": value["refraction ignored"] / value[largest_other],
+        "refraction_over_phase_noise": value["refraction ignored"] / value["phase noise"],
+        "refraction_percent_of_slant_range": 100.0 * value["refraction ignored"] / slant_range,
         "points by status": {
             name: int(np.count_nonzero(budget.status == k)) for k, name in enumerate(STATUS)
         },
         "monte_carlo_samples": budget.check.samples,
-    }  # fmt: skip
+        "noise": noise.display(),
+    }
+
+
+def _budget_caption(n: Mapping[str, Any]) -> str:
+    """The error-budget figure's caption, its noise levels from the stage's numbers."""
+    no = n["noise"]
+    return (
+        "Position error of a one-AUV USBL fix (phases + travel time, ray-traced) per source, "
+        f"as % of slant range: 1σ of phase noise ({fmt(no['phase_rad'])} rad, the paper's σ), "
+        f"timing ({fmt(no['timing_s'] * 1e3)} ms), heading ({fmt(no['heading_deg'])}°) and "
+        f"roll/pitch ({fmt(no['roll_pitch_deg'])}°) (noise: redrawn every ping), the "
+        f"misalignment residual ({fmt(no['misalignment_residual_deg'])}°) and a sound-speed "
+        f"offset ({fmt(no['sound_speed_error_m_s'])} m/s) (biases: fixed over a mission; "
+        "illustrative survey-grade values, not the paper's), and the bias of a straight-ray fix "
+        "that ignores refraction (dashed, exact). Each point is checked: where the first order "
+        "(the exact at-sea Jacobian) fails, the value is a Monte Carlo's "
+        f"({n['monte_carlo_samples']} draws; hollow markers) with its share of fixes without a "
+        f"solution. (a) vs slant range at {fmt(n['reference_elevation_deg'])}° elevation, (b) "
+        f"vs elevation at {fmt(n['reference_slant_range_m'])} m slant range, the total 3-D "
+        "(grey) and horizontal DRMS (dotted); (c) the total on the grid, hatched where there is "
+        "no fix (shadow, below the cast); (d) the mean of N fixes: the noise averages down, the "
+        "biases do not."
+    )
+
+
+def _budget_entry(
+    ctx: Context, budget: ErrorBudget, noise: SeaNoise, *, name: str, setup: Mapping[str, Any]
+) -> tuple[FigureEntry, dict[str, Any]]:
+    from usblkit.figures.error_budget import plot_error_budget
+
+    S, e_deg = setup["reference"]
+    elevation = math.radians(e_deg)
+    description = f"{setup['label']}, array at {fmt(setup['array_depth_m'])} m"
+    fig = plot_error_budget(
+        budget, elevation=elevation, slant_range=S, title=f"USBL error budget, {description}"
+    )
+    numbers = _budget_numbers(budget, noise, slant_range=S, elevation=elevation)
+    at = budget.at(slant_range=S, elevation=elevation)
     entry = FigureEntry(
-        key=key,
+        key=f"error-budget-{name}",
         title=f"Beyond the paper: error budget, {description}",
-        caption=(
-            "Position error of a one-AUV USBL fix (phases + travel time, ray-traced) per "
-            "source, as % of slant range: 1σ of phase noise (the paper's σ), timing, heading "
-            "and roll/pitch (noise: redrawn every ping), the misalignment residual and a "
-            "sound-speed offset (biases: fixed over a mission), and the bias of a straight-ray "
-            "fix that ignores refraction (dashed, exact). Each point is checked: where the "
-            "first order (the exact at-sea Jacobian) fails, the value is a Monte Carlo's "
-            f"({budget.check.samples} draws; hollow markers) with its share of fixes without "
-            "a solution. (a) vs slant range at one elevation, (b) vs elevation at one slant "
-            "range, the total 3-D (grey) and horizontal DRMS (dotted); (c) the total on the "
-            "grid, hatched where there is no fix (shadow, below the cast); (d) the mean of N "
-            "fixes: the noise averages down, the biases do not."
-        ),
-        files=files,
+        caption=_budget_caption(numbers),
+        files=save_stage_figure(ctx, fig, f"beyond_error_budget_{name}"),
         numbers=numbers,
         paper_claim="Not in the paper: straight rays, one sound speed, an array that never moves.",
-        finding="",
         verdict="new",
-        headline=f"error budget, {description}",
-        quantities=_budget_quantities(budget, at),
-        section="Beyond the paper",
+        headline=f"error budget, {description}",  # replaced with the finding's headline
+        quantities=_budget_quantities(at),
+        section=AT_SEA_SECTION,
+        results_key=f"error_budget.{name}",
     )
     return entry, numbers
 
 
-def _budget_quantities(budget: ErrorBudget, at: dict[str, Any]) -> tuple[Quantity, ...]:
+def _budget_quantities(at: dict[str, Any]) -> tuple[Quantity, ...]:
     """Each source's 1σ (or, for ignored refraction, its bias) and the totals at ``at``."""
-    where = f"at $S$ = {at['slant_range_m']:.4g} m, elevation {at['elevation_deg']:.3g}°"
+    where = f"at $S$ = {fmt(at['slant_range_m'])} m, elevation {fmt(at['elevation_deg'])}°"
     out = []
     for name, v in at["sources"].items():
         model = v["kind"] == "model"
@@ -199,70 +242,176 @@ def _budget_quantities(budget: ErrorBudget, at: dict[str, Any]) -> tuple[Quantit
     return tuple(out)
 
 
+#: Draws of the error budget's Monte Carlo where the first order fails, per run size: the share
+#: of fixes without a solution to ±5 % (1 SE at a share of 1/2) by default, ±2.9 % with
+#: ``--full`` (every draw is an at-sea fix through the first arrival, ~50-100 µs each).
+BUDGET_SAMPLES = {"quick": 100, "default": 100, "full": 300}
+
+
 def _stage_budget(
-    ctx: Context,
-    profile: SoundSpeedProfile,
-    noise: SeaNoise,
-    *,
-    slant_range: tuple[float, float, int],
-    array_depth: float,
+    ctx: Context, profile: SoundSpeedProfile, noise: SeaNoise, *, setup: Mapping[str, Any]
 ) -> ErrorBudget:
-    """The stage's error budget of ``profile``: a grid of slant ranges (first, last [m],
-    number) and 5-90° elevation, with a small Monte Carlo where the first order fails."""
-    first, last, n = slant_range
+    """The stage's error budget of ``profile``: slant ranges over the set-up's span (first,
+    last [m], number) and elevations 5-90°, each grid holding the reference point itself (the
+    numbers quoted are read there, not at the nearest node), with a small Monte Carlo where
+    the first order fails."""
+    S, e_deg = setup["reference"]
+    s0, s1, n = setup["slant_range_m"]
     return error_budget(
-        slant_range=np.linspace(first, last, 12 if ctx.quick else n),
-        elevation=np.radians(np.linspace(5.0, 90.0, 18 if not ctx.quick else 10)),
-        profile=profile, noise=noise, array_depth=array_depth, array=ctx.scenario.array(),
-        check=LinearityCheck(samples=200 if ctx.quick else 300, seed=ctx.seed),
+        slant_range=np.union1d(np.linspace(float(s0), float(s1), 12 if ctx.quick else n), [S]),
+        elevation=np.radians(np.union1d(np.linspace(5.0, 90.0, 10 if ctx.quick else 18), [e_deg])),
+        profile=profile, noise=noise, array_depth=setup["array_depth_m"],
+        array=ctx.scenario.array(),
+        check=LinearityCheck(samples=BUDGET_SAMPLES[ctx.mode], seed=ctx.seed),
     )  # fmt: skip
 
 
-@stage_figures(("beyond_error_budget_munk", "beyond_error_budget_baltic"))
+def _ray_entry(
+    ctx: Context, profile: SoundSpeedProfile, *, name: str, setup: Mapping[str, Any]
+) -> tuple[FigureEntry, dict[str, Any]]:
+    """The ray figure of one profile (:func:`usblkit.analysis.ray_picture`) and its numbers."""
+    from usblkit.analysis import ray_picture
+    from usblkit.figures.rays import plot_rays
+
+    za, z = setup["array_depth_m"], setup["auv_depth_m"]
+    pic = ray_picture(
+        profile, array_depth=za, auv_depth=z, horizontal_distance=setup["horizontal_distance_m"]
+    )
+    n = pic.summary()
+    a = n["auvs"]
+    fig = plot_rays(pic, title=f"Rays in the {setup['label']}: array at {za:g} m, AUVs at {z:g} m")
+    far = -1
+    finding = (
+        f"The sound speed falls from {fmt(n['surface_speed_m_s'], 5)} m/s at the surface to "
+        f"{fmt(n['min_speed_m_s'], 5)} m/s at {fmt(round(n['min_speed_depth_m'], 1))} m, so "
+        "every ray bends down, toward the slower water. To the AUV at "
+        f"{fmt(a['horizontal_distance_m'][far])} m the eigenray leaves the array "
+        f"{fmt(-a['angle_error_deg'][far], 3)}° flatter than the straight line and takes "
+        f"{fmt(a['travel_time_error_ms'][far], 3)} ms longer than the line's length over "
+        f"c(array) = {fmt(n['array_speed_m_s'], 6)} m/s; a straight-ray processor, which puts "
+        "the AUV at c(array)·T along the measured direction, is "
+        f"{fmt(a['straight_fix_offset_m'][far], 3)} m off (at "
+        f"{fmt(a['horizontal_distance_m'][0])} m: {fmt(a['straight_fix_offset_m'][0], 3)} m)."
+    )
+    entry = FigureEntry(
+        key=f"rays-{name}",
+        title=f"Beyond the paper: rays in the {setup['label']}",
+        caption=(
+            f"(a) The sound-speed profile (dashed: the array at {fmt(za)} m; dotted: the AUVs at "
+            f"{fmt(z)} m). (b) A fan of rays from the array (grazing angles "
+            f"{fmt(n['fan_launch_angle_deg'][0])}° to {fmt(n['fan_launch_angle_deg'][-1])}°) "
+            "and, per AUV (one colour and marker each), the eigenray (solid), the straight line "
+            "it replaces (dotted, the paper's ray) and the straight-ray fix (open marker). "
+            "(c) Travel time along the eigenray minus the straight line's length over c(array) "
+            "and (d) the eigenray's launch angle minus the line of sight's, against horizontal "
+            "distance at the AUVs' depth. Rays from usblkit's closed-form tracer."
+        ),
+        files=save_stage_figure(ctx, fig, f"beyond_rays_{name}"),
+        paper_claim="Not in the paper: rays are straight lines in water of one sound speed.",
+        finding=finding,
+        verdict="new",
+        headline=(
+            f"at {fmt(a['horizontal_distance_m'][far])} m the eigenray is "
+            f"{fmt(-a['angle_error_deg'][far], 3)}° flatter and "
+            f"{fmt(a['travel_time_error_ms'][far], 3)} ms longer than the straight line"
+        ),
+        quantities=tuple(
+            Quantity(
+                f"AUV at $x$ = {fmt(x)} m: launch angle, line of sight", (th, los), "°", "model"
+            )
+            for x, th, los in zip(
+                a["horizontal_distance_m"],
+                a["eigenray_launch_angle_deg"],
+                a["line_of_sight_angle_deg"],
+                strict=True,
+            )  # fmt: skip
+        ),
+        section=AT_SEA_SECTION,
+        results_key=f"rays.{name}",
+    )
+    return entry, n
+
+
+@stage_figures(
+    ("beyond_rays_munk", "beyond_rays_baltic", "beyond_error_budget_munk",
+     "beyond_error_budget_baltic")
+)  # fmt: skip
 def stage_error_budget(ctx: Context) -> StageResult:
-    """Error budget for the Munk profile and the shallow Baltic CTD cast."""
+    """At sea: the rays and the error budget of the Munk profile and the Baltic CTD cast."""
     sc = ctx.scenario
     noise = SeaNoise(phase=sc.usbl.phase_noise, **ILLUSTRATIVE_NOISE)
-    munk = SoundSpeedProfile.munk()
-    b_munk = _stage_budget(ctx, munk, noise, slant_range=(200.0, 3000.0, 15), array_depth=5.0)
-    e_munk, n_munk = _budget_entry(
-        ctx, b_munk, key="error-budget-munk", stem="beyond_error_budget_munk",
-        elevation=math.radians(30.0), slant_range=1000.0,
-        description="Munk profile, array at 5 m",
-    )  # fmt: skip
-    bias = refraction_bias(
-        munk, depth=800.0, horizontal_distance=[500.0, 1000.0, 2000.0, 3000.0],
-        array_depth=0.0, array=sc.array(),
-    )  # fmt: skip
-    n_munk["refraction_bias_at_800_m_depth"] = bias
-    h1, h3 = bias["horizontal_bias_m"][1], bias["horizontal_bias_m"][3]
-    t1, t3 = bias["bias_3d_m"][1], bias["bias_3d_m"][3]
-    e_munk = _with_finding(
-        e_munk,
-        f"Ignoring refraction (straight rays at c(array) = {munk.speed_at(0.0):.1f} m/s) misplaces "
-        f"an AUV at 800 m depth by {t1:.0f} m at 1 km horizontal distance and {t3:.0f} m at "
-        f"3 km (horizontal part {h1:.0f} m and {h3:.0f} m; the rest is depth): an order of "
-        "magnitude above the attitude and installation terms. With the paper's σ = "
-        f"{sc.usbl.phase_noise:g} rad the phase noise is still the largest random term. "
-        + _low_elevation_finding(b_munk, slant_range=2000.0),
+    entries: list[FigureEntry] = []
+    budgets: dict[str, Any] = {}
+    rays: dict[str, Any] = {}
+    for name, setup in AT_SEA.items():
+        profile = load_profile(setup["source"])
+        ray_entry, rays[name] = _ray_entry(ctx, profile, name=name, setup=setup)
+        budget = _stage_budget(ctx, profile, noise, setup=setup)
+        entry, n = _budget_entry(ctx, budget, noise, name=name, setup=setup)
+        if name == "munk":
+            n["refraction_bias_at_auv_depth"] = refraction_bias(
+                profile, depth=setup["auv_depth_m"],
+                horizontal_distance=list(setup["horizontal_distance_m"]),
+                array_depth=setup["array_depth_m"], array=sc.array(),
+            )  # fmt: skip
+        n["sound_speed"] = {
+            k: rays[name][k]
+            for k in ("surface_speed_m_s", "min_speed_m_s", "min_speed_depth_m", "array_speed_m_s")
+        }
+        n["water_depth_m"] = float(profile.depth[-1])
+        finding, headline = _budget_text(name, n, sc.usbl.phase_noise)
+        if name == "munk":
+            n["low_elevation"] = _low_elevation_numbers(budget, slant_range=2000.0)
+            finding += " " + _low_elevation_finding(n["low_elevation"])
+        entries += [ray_entry, replace(entry, finding=finding, headline=headline)]
+        budgets[name] = n
+    return StageResult(tuple(entries), {"error_budget": budgets, "rays": rays})
+
+
+def _budget_text(name: str, n: Mapping[str, Any], phase_noise: float) -> tuple[str, str]:
+    """(finding, headline) of an error-budget entry, from its numbers."""
+    c = n["sound_speed"]
+    S, e = n["reference_slant_range_m"], n["reference_elevation_deg"]
+    ref = (
+        f"At the reference point ($S$ = {fmt(S)} m, {fmt(e)}° below the horizontal) the "
+        f"straight-ray bias, {fmt(n['refraction ignored [m]'], 4)} m "
+        f"({fmt(n['refraction_percent_of_slant_range'], 2)} % of range), is "
+        f"{fmt(n['refraction_over_largest_other'], 2)} times the largest random term other than "
+        f"the phase noise ({n['largest_other_source']}, "
+        f"{fmt(n[n['largest_other_source'] + ' [m]'], 3)} m 1σ) and "
+        f"{fmt(n['refraction_over_phase_noise'], 2)} times the phase noise's 1σ "
+        f"({fmt(n['phase noise [m]'], 4)} m with the paper's σ = {fmt(phase_noise)} rad"
+        + (", the largest random term)." if n["largest_random_source"] == "phase noise" else ").")
     )
-    n_munk["low_elevation"] = _low_elevation_numbers(b_munk, slant_range=2000.0)
-    baltic = load_profile("baltic-ctd")
-    b_balt = _stage_budget(ctx, baltic, noise, slant_range=(20.0, 500.0, 25), array_depth=2.0)
-    e_balt, n_balt = _budget_entry(
-        ctx, b_balt, key="error-budget-baltic", stem="beyond_error_budget_baltic",
-        elevation=math.radians(10.0), slant_range=200.0,
-        description="Baltic CTD cast (59 N 20 E, 100 m water), array at 2 m",
-    )  # fmt: skip
-    r_b = n_balt["refraction ignored [m]"]
-    e_balt = _with_finding(
-        e_balt,
-        f"In the shallow thermocline (c from {baltic.speed[0]:.1f} to {baltic.speed.min():.1f} "
-        f"m/s in 50 m) a straight-ray fix is off by {r_b:.1f} m at 200 m slant range and 10° "
-        "elevation, a few % of range; steep sound-speed gradients make refraction the dominant "
-        "bias in shallow water even at short range.",
+    if name == "munk":
+        b = n["refraction_bias_at_auv_depth"]
+        X, z = b["horizontal_distance_m"], b["depth_m"]
+        i1, i3 = X.index(1000.0), X.index(3000.0)
+        lead = (
+            f"Ignoring refraction (straight rays at c(array) = {fmt(c['array_speed_m_s'], 6)} m/s, "
+            f"the speed at the array's {fmt(n['array_depth_m'])} m) misplaces an AUV at "
+            f"{fmt(z[i1])} m depth by {fmt(b['bias_3d_m'][i1], 3)} m at {fmt(X[i1] / 1e3)} km "
+            f"horizontal distance and {fmt(b['bias_3d_m'][i3], 3)} m at {fmt(X[i3] / 1e3)} km "
+            f"(horizontal part {fmt(b['horizontal_bias_m'][i1], 3)} m and "
+            f"{fmt(b['horizontal_bias_m'][i3], 3)} m; the rest is depth). "
+        )
+        headline = (
+            f"straight rays misplace an AUV at {fmt(z[i1])} m depth by "
+            f"{fmt(b['bias_3d_m'][i1], 3)} m at {fmt(X[i1] / 1e3)} km, "
+            f"{fmt(b['bias_3d_m'][i3], 3)} m at {fmt(X[i3] / 1e3)} km"
+        )
+        return lead + ref, headline
+    lead = (
+        f"In {fmt(n['water_depth_m'], 3)} m of water with a thermocline (c from "
+        f"{fmt(c['surface_speed_m_s'], 5)} m/s at the surface to {fmt(c['min_speed_m_s'], 5)} m/s "
+        f"at {fmt(round(c['min_speed_depth_m'], 1))} m), refraction matters even at short range. "
     )
-    return StageResult((e_munk, e_balt), {"error_budget": {"munk": n_munk, "baltic": n_balt}})
+    headline = (
+        f"straight-ray fix {fmt(n['refraction ignored [m]'], 4)} m off "
+        f"({fmt(n['refraction_percent_of_slant_range'], 2)} % of range) at $S$ = {fmt(S)} m, "
+        f"{fmt(e)}°"
+    )
+    return lead + ref, headline
 
 
 def _low_elevation_numbers(budget: ErrorBudget, *, slant_range: float) -> dict[str, Any]:
@@ -280,40 +429,39 @@ def _low_elevation_numbers(budget: ErrorBudget, *, slant_range: float) -> dict[s
         "phase_m": phase["sigma_m"],
         "phase_value_from": phase["value_from"],
         "phase_no_solution_share": phase["monte_carlo_no_solution_share"],
+        "phase_no_solution_percent": 100.0 * phase["monte_carlo_no_solution_share"],
         "first_order_holds_from_deg": float(np.degrees(budget.elevation[ok[0]]))
         if ok.size
         else math.nan,
     }
 
 
-def _low_elevation_finding(budget: ErrorBudget, *, slant_range: float) -> str:
-    n = _low_elevation_numbers(budget, slant_range=slant_range)
-    where = f"at {n['elevation_deg']:.3g}° and {n['slant_range_m']:.4g} m"
+def _low_elevation_finding(n: Mapping[str, Any]) -> str:
+    where = f"at {fmt(n['elevation_deg'], 3)}° and {fmt(n['slant_range_m'], 4)} m"
     if n["phase_value_from"] == "first order":
         return f"The first order holds {where}."
     return (
         f"The first order is wrong near the horizon: {where} it gives a phase term of "
-        f"{n['phase_first_order_m']:.3g} m, while a Monte Carlo finds "
-        f"{100 * n['phase_no_solution_share']:.2g} % of the fixes without a solution (the "
-        f"measured direction above the horizon) and {n['phase_m']:.3g} m RMS for the rest; "
-        f"it holds at every slant range from {n['first_order_holds_from_deg']:.3g}° up."
+        f"{fmt(n['phase_first_order_m'], 3)} m, while a Monte Carlo finds "
+        f"{fmt(n['phase_no_solution_percent'], 2)} % of the fixes without a solution (the "
+        f"measured direction above the horizon) and {fmt(n['phase_m'], 3)} m RMS for the rest; "
+        f"it holds at every slant range from {fmt(n['first_order_holds_from_deg'], 3)}° up."
     )
 
 
-def _with_finding(entry: FigureEntry, finding: str) -> FigureEntry:
-    from dataclasses import replace
-
-    return replace(entry, finding=finding)
-
-
 def calibration_pattern_table(bounds: list[PatternBound]) -> dict[str, dict[str, float | None]]:
-    """CRLB 1σ per pattern and parameter, display units (m, deg, ppm); None = unobservable."""
+    """CRLB 1σ per pattern and parameter, display units (m, deg, ppm); None = unobservable.
+
+    A rank-deficient pattern still bounds the parameters outside its unobservable
+    combinations (:attr:`usblkit.calibration.PatternBound.bounds`).
+    """
     factor = {"rad": 180.0 / math.pi, "1": 1e6}
+    units = dict(zip(PARAMETER_NAMES, PARAMETER_UNITS, strict=True))
     out: dict[str, dict[str, float | None]] = {}
     for b in bounds:
         row: dict[str, float | None] = {}
         for name, s in zip(b.names, b.sigma, strict=True):
-            unit = dict(zip(PARAMETER_NAMES, PARAMETER_UNITS, strict=True))[name]
+            unit = units[name]
             shown = {"rad": "deg", "1": "ppm"}.get(unit, unit)
             row[f"{name} [{shown}]"] = (
                 float(s * factor.get(unit, 1.0)) if math.isfinite(s) else None
@@ -326,14 +474,126 @@ def _v(x: float | None) -> str:
     return "unobservable" if x is None else f"{x:.3g}"
 
 
-def _pattern_table(table: dict[str, dict[str, float | None]]) -> Table:
-    """The CRLB 1σ of every parameter per pattern, formatted (3 significant figures)."""
+def _pattern_table(
+    table: dict[str, dict[str, float | None]], unseen: Mapping[str, Mapping[str, str]]
+) -> Table:
+    """The CRLB 1σ of every parameter per pattern, formatted (3 significant figures); a
+    parameter the pattern cannot observe names its combination."""
     params = tuple(next(iter(table.values())))
+    names = [k.split(" [")[0] for k in params]
     return Table(
-        caption="CRLB 1σ per parameter and pattern, for the same ship time",
-        header=("pattern", *params),
-        rows=tuple((name, *(_v(row[k]) for k in params)) for name, row in table.items()),
+        caption=(
+            "CRLB 1σ per parameter and pattern, for the same ship time; 'unobservable' names "
+            "the combination of parameters the pattern's Fisher information cannot see (its "
+            "null space)"
+        ),
+        header=("pattern", *(k.replace("sound_speed_scale", "sound-speed scale") for k in params)),
+        rows=tuple(
+            (
+                pattern,
+                *(
+                    f"unobservable ({unseen[pattern][n]})" if row[k] is None else f"{row[k]:.3g}"
+                    for n, k in zip(names, params, strict=True)
+                ),
+            )
+            for pattern, row in table.items()
+        ),
     )
+
+
+def _calibration_numbers(
+    bounds: list[PatternBound], motion: VesselMotion, noise: CalibrationNoise, **given: float
+) -> dict[str, Any]:
+    """The stage's numbers: bounds, ranks, unseen combinations, and the run's settings."""
+    table = calibration_pattern_table(bounds)
+    return {
+        **given,
+        "ship_time_h": given["ship_time_s"] / 3600.0,
+        "n_patterns": len(bounds),
+        "pings": {b.pattern: b.n_pings for b in bounds},
+        "crlb_sigma": table,
+        "rank": {b.pattern: b.observability.rank for b in bounds},
+        "n_unknowns": len(bounds[0].names),
+        "unobservable": {b.pattern: list(b.bounds.combinations) for b in bounds},
+        "condition": {b.pattern: b.observability.condition for b in bounds},
+        "motion": {
+            "speed_m_s": motion.speed,
+            "ping_interval_s": motion.ping_interval,
+            "roll_amplitude_deg": math.degrees(motion.roll_amplitude),
+            "pitch_amplitude_deg": math.degrees(motion.pitch_amplitude),
+        },  # fmt: skip
+        "noise": {
+            "phase_rad": noise.phase,
+            "travel_time_us": noise.travel_time * 1e6,
+            "roll_pitch_deg": math.degrees(noise.roll_pitch),
+            "heading_deg": math.degrees(noise.heading),
+            "gnss_horizontal_cm": noise.gnss_horizontal * 100.0,
+            "gnss_vertical_cm": noise.gnss_vertical * 100.0,
+        },  # fmt: skip
+    }
+
+
+def _calibration_caption(n: Mapping[str, Any]) -> str:
+    mo, no = n["motion"], n["noise"]
+    return (
+        "Cramér-Rao bound (1σ) of each calibration parameter (transponder east, north, depth; "
+        "misalignment roll, pitch, yaw; sound-speed scale) for every registered pattern "
+        f"({n['n_patterns']}: the vendors' cloverleaf, box with crossing lines and spin included) "
+        "sailed for the same ship time "
+        f"({fmt(n['ship_time_h'], 2)} h) by a USV (Dubins turns, "
+        f"{fmt(mo['speed_m_s'])} m/s, a ping every {fmt(mo['ping_interval_s'])} s, "
+        f"{fmt(mo['roll_amplitude_deg'])}°/{fmt(mo['pitch_amplitude_deg'])}° roll/pitch wave "
+        f"motion), transponder at {fmt(n['depth_m'])} m, R = {fmt(n['radius_m'])} m, ray-traced "
+        f"in the Munk profile with the at-sea measurement model; noise: phase "
+        f"{fmt(no['phase_rad'])} rad (the paper's σ), travel time {fmt(no['travel_time_us'])} µs, "
+        f"roll/pitch {fmt(no['roll_pitch_deg'])}°, heading {fmt(no['heading_deg'])}°, GNSS "
+        f"{fmt(no['gnss_horizontal_cm'])} cm horizontal and {fmt(no['gnss_vertical_cm'])} cm "
+        "vertical. A parameter a pattern cannot observe is marked with its combination; the "
+        "pattern still bounds the others."
+    )
+
+
+def _calibration_finding(n: Mapping[str, Any]) -> tuple[str, str]:
+    """(finding, headline) of the calibration stage, from its numbers."""
+    t = n["crlb_sigma"]
+    circ, box, star, line = (t[k] for k in ("circle-both-ways", "box-both-ways", "star",
+                                            "line-one-way"))  # fmt: skip
+    one = t["circle-one-way"]
+    combos = "; ".join(n["unobservable"]["circle-one-way"]) or "nothing"
+    seen = ", ".join(
+        f"{k.split(' [')[0]} {v:.3g} {k.split('[')[1][:-1]}"
+        for k, v in one.items()
+        if v is not None
+    )
+    finding = (
+        f"The circle sailed both ways gives the misalignment to {_v(circ['roll [deg]'])}/"
+        f"{_v(circ['pitch [deg]'])}/{_v(circ['yaw [deg]'])}° (roll/pitch/yaw) but depth only to "
+        f"{_v(circ['depth [m]'])} m: it sees the transponder at one elevation, so depth and "
+        f"sound-speed scale are told apart only weakly; the box (corners at other ranges) gives "
+        f"{_v(box['depth [m]'])} m and the star through the transponder {_v(star['depth [m]'])} m. "
+        f"Sailed one way the circle's Fisher information has rank "
+        f"{n['rank']['circle-one-way']} of {n['n_unknowns']}: its null space is {combos} (the "
+        "transponder stays on one side of the array, where a roll tilt, the depth and the scale "
+        f"all move only the elevation and the time); it still bounds {seen}. A straight line "
+        f"hardly separates roll from the across-track position (north to {_v(line['north [m]'])} "
+        "m): to first order a roll tilt moves the bearing as an across-track offset does."
+    )
+    if {"cloverleaf", "box-and-cross", "spin"} <= set(t):
+        clover, boxx = t["cloverleaf"], t["box-and-cross"]
+        spin = "; ".join(n["unobservable"]["spin"]) or "nothing"
+        finding += (
+            f" The vendors' cloverleaf and box with crossing lines give depth to "
+            f"{_v(clover['depth [m]'])} and {_v(boxx['depth [m]'])} m and yaw to "
+            f"{_v(clover['yaw [deg]'])} and {_v(boxx['yaw [deg]'])}°; a spin on the spot "
+            f"alone has rank {n['rank']['spin']} of {n['n_unknowns']} and cannot observe "
+            f"{spin}: seen from one place the range and the elevation never change, so a spin "
+            "checks the heading against a transponder already known."
+        )
+    headline = (
+        f"circle both ways: misalignment to {_v(circ['yaw [deg]'])}° (yaw), depth "
+        f"{_v(circ['depth [m]'])} m; one way: {combos} unobservable"
+    )
+    return finding, headline
 
 
 @stage_figures(("beyond_calibration_patterns",))
@@ -348,76 +608,52 @@ def stage_calibration_patterns(ctx: Context) -> StageResult:
     if ctx.quick:  # a 50 m table of the same profile (the ray tracer loops over layers)
         keep &= np.isclose(np.mod(munk.depth, 50.0), 0.0)
     water = SoundSpeedProfile(depth=munk.depth[keep], speed=munk.speed[keep], name="munk")
+    noise = CalibrationNoise(phase=sc.usbl.phase_noise)
     setup = RunSetup(
         frequency=sc.sonar.frequency, spacing=sc.usbl.spacing, profile=water,
-        lever_arm=(0.0, 0.0, -3.0), noise=CalibrationNoise(phase=sc.usbl.phase_noise),
-        transponder_depth=depth,
+        lever_arm=(0.0, 0.0, -3.0), noise=noise, transponder_depth=depth,
     )  # fmt: skip
     motion = VesselMotion(ping_interval=16.0 if ctx.quick else 2.0)
     truth = CalibrationState((0.0, 0.0, depth))
     unknowns = Unknowns(depth=True, sound_speed=True)
-    ship_time = pattern_track("circle", radius=radius).length / motion.speed
+    ship_time = pattern_track("circle-both-ways", radius=radius).length / motion.speed
     bounds = compare_patterns(
         tuple(PATTERNS), radius=radius, truth=truth, setup=setup, unknowns=unknowns,
         ship_time=ship_time, motion=motion,
     )  # fmt: skip
+    numbers = _calibration_numbers(
+        bounds, motion, noise, ship_time_s=ship_time, depth_m=depth, radius_m=radius
+    )
     fig = plot_pattern_comparison(
         bounds,
-        title=f"Calibration patterns, CRLB 1σ for the same ship time ({ship_time / 3600:.1f} h); "
-        f"transponder at {depth:g} m, R = {radius:g} m, Munk profile",
+        title=f"Calibration patterns, CRLB 1σ for the same ship time ({ship_time / 3600:.1f} h)"
+        f"\ntransponder at {depth:g} m, R = {radius:g} m, Munk profile",
     )
     files = save_stage_figure(ctx, fig, "beyond_calibration_patterns")
-    table = calibration_pattern_table(bounds)
-    circ, box, star, line = (table[k] for k in ("circle", "box", "star", "line"))
-    clover, boxx = table["cloverleaf"], table["box-and-cross"]
-    ccw = next(b for b in bounds if b.pattern == "circle-ccw").observability
-    spin = next(b for b in bounds if b.pattern == "spin").observability
-    numbers: dict[str, Any] = {
-        "ship_time_s": ship_time,
-        "depth_m": depth,
-        "radius_m": radius,
-        "pings": {b.pattern: b.n_pings for b in bounds},
-        "crlb_sigma": table,
-        "condition": {b.pattern: b.observability.condition for b in bounds},
+    unseen = {
+        b.pattern: {
+            n: words
+            for group, words in zip(
+                b.observability.unobservable, b.bounds.combinations, strict=True
+            )
+            for n in group
+        }  # fmt: skip
+        for b in bounds
     }
+    finding, headline = _calibration_finding(numbers)
     entry = FigureEntry(
         key="calibration-patterns",
         title="Beyond the paper: which calibration pattern calibrates what",
-        caption=(
-            "Cramér-Rao bound (1σ) of each calibration parameter (transponder east, north, "
-            "depth; misalignment roll, pitch, yaw; sound-speed scale) for every registered "
-            "pattern (the vendors' cloverleaf, box with crossing lines and spin included) sailed "
-            "for the same ship time by a USV (Dubins turns, 2 m/s, a ping every "
-            f"{motion.ping_interval:g} s, 2°/1° roll/pitch wave motion), ray-traced in the Munk "
-            "profile with the at-sea measurement model, phase σ of the paper, 20 µs travel "
-            "time, 0.02°/0.05° attitude and 2-4 cm GNSS noise."
-        ),
+        caption=_calibration_caption(numbers),
         files=files,
         numbers=numbers,
         verdict="new",
+        headline=headline,
         section="Beyond the paper",
-        tables=(_pattern_table(table),),
+        tables=(_pattern_table(numbers["crlb_sigma"], unseen),),
         paper_claim="Not in the paper (no installation errors).",
-        finding=(
-            f"The circle sailed both ways gives the misalignment to "
-            f"{_v(circ['roll [deg]'])}/{_v(circ['pitch [deg]'])}/{_v(circ['yaw [deg]'])}° "
-            f"(roll/pitch/yaw) but depth only to {_v(circ['depth [m]'])} m: it sees the "
-            "transponder at one elevation, so depth and sound-speed scale are told apart only "
-            f"weakly; the box (corners at other ranges) gives {_v(box['depth [m]'])} m and the "
-            f"star through the transponder {_v(star['depth [m]'])} m. Sailed in one direction "
-            f"the circle cannot observe {'; '.join(' + '.join(g) for g in ccw.unobservable)} "
-            f"(rank {ccw.rank} of {len(ccw.names)}): the transponder stays on one side of the "
-            "array. A straight line hardly separates roll from the across-track position "
-            f"(north to {_v(line['north [m]'])} m): to first order a roll tilt moves the "
-            "bearing as an across-track offset does. The vendors' cloverleaf and box with "
-            f"crossing lines give depth to {_v(clover['depth [m]'])} and "
-            f"{_v(boxx['depth [m]'])} m and yaw to {_v(clover['yaw [deg]'])} and "
-            f"{_v(boxx['yaw [deg]'])}°; a spin on the spot alone cannot observe "
-            f"{'; '.join(' + '.join(g) for g in spin.unobservable)} (rank {spin.rank} of "
-            f"{len(spin.names)}): seen from one place the range and the elevation never change "
-            "and the transponder's bearing moves with the yaw misalignment, so a spin checks "
-            "the heading against a transponder already known."
-        ),
+        finding=finding,
+        results_key="calibration_patterns",
     )
     return StageResult((entry,), {"calibration_patterns": numbers})
 
@@ -521,6 +757,21 @@ class GuidanceStudy:
                     continue
                 r, se = paired_ratio(self.sweep.select(g, f)[metric], base)
                 out[f"{g}/{f}"] = [1.0 - r, se]
+        return out
+
+    def rms_over_pcrlb(self) -> dict[str, list[float]]:
+        """Per policy pair, [R, SE]: R the RMS error over the missions over the PCRLB's, the
+        root of the mean square of ``error_rms_m`` over that of ``pcrlb_rms_m`` (the same
+        statistic: E|e|² >= trace PCRLB, so R >= 1 but for chance), SE by the delta method
+        (:func:`usblkit.sweep.missions.paired_ratio` of the squares, halved over R)."""
+        spec = self.sweep.spec
+        out = {}
+        for g in spec.guidances:
+            for f in spec.formation_policies:
+                c = self.sweep.select(g, f)
+                r2, se2 = paired_ratio(c["error_rms_m"] ** 2, c["pcrlb_rms_m"] ** 2)
+                r = math.sqrt(r2)
+                out[f"{g}/{f}"] = [r, se2 / (2.0 * r)]
         return out
 
     def comparisons(self) -> list[tuple[str, str]]:
@@ -688,43 +939,61 @@ def _mean_se(v: list[float], n_missions: int, *, scale: float = 1.0, digits: int
     return f"{v[0] * scale:.{digits}f} ± {v[1] * scale:.{digits}f}"
 
 
+def _margin_text(m: list[float] | None, n: int) -> str:
+    """The time-mean error against tour/fixed in words: "x % ± se lower/higher" when it is at
+    least 2 SE from zero, else "no significant difference (x % ± se)"; "—" for the baseline."""
+    if m is None:
+        return "—"
+    x, se = 100.0 * m[0], 100.0 * m[1]
+    if n < 2:
+        return (
+            f"{x:.1f} % lower (one mission: no SE)"
+            if x >= 0
+            else f"{-x:.1f} % higher (one mission: no SE)"
+        )
+    if abs(x) < 2.0 * se:
+        return f"no significant difference ({x:+.1f} % ± {se:.1f} %)"
+    return f"{x:.1f} % ± {se:.1f} % lower" if x > 0 else f"{-x:.1f} % ± {se:.1f} % higher"
+
+
 def guidance_table(study: GuidanceStudy) -> str:
-    """The Markdown table of mean ± SE per policy (docs/guidance.md); one mission: means only."""
+    """The Markdown table of mean ± SE per policy (docs/guidance.md); one mission: means only.
+
+    The RMS error and the PCRLB are the same statistic (an RMS over time and AUVs), so the
+    error cannot fall below the bound; the time-mean error is a mean (lower than its RMS).
+    """
     stats = study.stats()
     margin = study.margin()
     n = study.sweep.spec.n_missions
     head = (
-        "| guidance / formation | time-mean error [m] | p95 error [m] | PCRLB [m] | fix rate | "
-        "longest gap [s] | USV distance [km] | error vs tour/fixed |\n"
-        "|---|---|---|---|---|---|---|---|\n"
+        "| guidance / formation | time-mean error [m] | RMS error [m] | PCRLB (RMS) [m] | "
+        "p95 error [m] | fix rate | longest gap [s] | USV distance [km] | "
+        "time-mean error vs tour/fixed |\n"
+        "|---|---|---|---|---|---|---|---|---|\n"
     )
     rows = []
     for key, s in stats.items():
-        m = margin.get(key)
-        pm = f" ± {100 * m[1]:.1f} %" if m is not None and n > 1 else ""
-        vs = "—" if m is None else f"{100 * m[0]:.1f} %{pm} lower"
-        if m is not None and m[0] < 0:
-            vs = f"{-100 * m[0]:.1f} %{pm} higher"
         rows.append(
-            f"| {key} | {_mean_se(s['error_mean_m'], n)} | {_mean_se(s['error_p95_m'], n)} "
-            f"| {_mean_se(s['pcrlb_mean_m'], n)} | {_mean_se(s['fix_rate'], n)} "
-            f"| {_mean_se(s['longest_gap_s'], n, digits=0)} "
-            f"| {_mean_se(s['usv_distance_m'], n, scale=1e-3, digits=2)} | {vs} |"
+            f"| {key} | {_mean_se(s['error_mean_m'], n)} | {_mean_se(s['error_rms_m'], n)} "
+            f"| {_mean_se(s['pcrlb_rms_m'], n)} | {_mean_se(s['error_p95_m'], n)} "
+            f"| {_mean_se(s['fix_rate'], n)} | {_mean_se(s['longest_gap_s'], n, digits=0)} "
+            f"| {_mean_se(s['usv_distance_m'], n, scale=1e-3, digits=2)} "
+            f"| {_margin_text(margin.get(key), n)} |"
         )
     note = "" if n > 1 else "\n(one mission per policy: no standard errors)\n"
     return head + "\n".join(rows) + "\n" + note
 
 
 def _verdict_text(p: Mapping[str, Any]) -> str:
-    """A paired comparison of the time-mean error in words: gain/loss at ≥ 2 SE, else the
-    smallest difference this run could resolve."""
+    """A paired comparison of the time-mean error in words: a gain or a loss only at ≥ 2 SE,
+    else "no significant difference (d ± se)" with the smallest difference the run resolves."""
     if p["n_missions"] < 2:
         return "one mission: no standard error"
     d, se = p["mean_difference"], p["se_difference"]
     if p["verdict"] == "not resolved":
         return (
-            f"not resolved ({d:+.3f} ± {se:.3f} m; resolves ≥ {p['mdd']:.3f} m, "
-            f"{100 * p['mdd_fraction']:.1f} %)"
+            f"no significant difference ({d:+.3f} ± {se:.3f} m; this run resolves "
+            f"≥ {p['mdd']:.3f} m, {100 * p['mdd_fraction']:.1f} %)"
         )
     word = "gain" if p["verdict"] == "lower" else "loss"
     return f"{word}: {d:+.3f} ± {se:.3f} m (≥ {p['threshold_se']:g} SE)"
@@ -736,35 +1005,37 @@ def _guidance_report_table(
     """The report's table of mean ± SE per policy pair (the rows of :func:`guidance_table`)
     with the paired difference of the time-mean error to tour/fixed and its verdict."""
     stats, margin = study.stats(), study.margin()
+    ratio = study.rms_over_pcrlb()
     n = study.sweep.spec.n_missions
     rows = []
     for key, s in stats.items():
-        m = margin.get(key)
         p = power.get(f"{key} - tour/fixed")
         rows.append(
             (
                 key,
                 _mean_se(s["error_mean_m"], n),
-                _mean_se(s["error_p95_m"], n),
-                _mean_se(s["pcrlb_mean_m"], n),
+                _mean_se(s["error_rms_m"], n),
+                _mean_se(s["pcrlb_rms_m"], n),
+                _mean_se(ratio[key], n),
                 _mean_se(s["fix_rate"], n),
                 _mean_se(s["longest_gap_s"], n, digits=0),
-                "—"
-                if m is None
-                else f"{100 * m[0]:.1f} %" + (f" ± {100 * m[1]:.1f} %" if n > 1 else ""),
+                _margin_text(margin.get(key), n),
                 "—" if p is None else _verdict_text(p["error_mean_m"]),
             )
         )
     return Table(
         caption=(
-            f"Mean ± standard error over {n_missions} paired missions per policy pair; the "
-            "last column is the paired difference of the time-mean error to tour/fixed, a "
-            "gain or loss only at ≥ 2 SE"
+            f"Mean ± standard error over {n_missions} paired missions per policy pair. The RMS "
+            "error and the PCRLB are the same statistic (RMS over time and AUVs): their ratio "
+            "(RMS over the missions of each, ± SE) is 1 for an efficient estimator and not "
+            "below; the time-mean error is a mean and lower than its RMS. The last two columns "
+            "compare the "
+            "time-mean error with tour/fixed: a gain or loss only at ≥ 2 SE"
         ),
         header=(
-            "guidance / formation", "time-mean error [m]", "p95 error [m]", "PCRLB [m]",
-            "fix rate", "longest gap [s]", "error lower than tour/fixed",
-            "paired difference vs tour/fixed",
+            "guidance / formation", "time-mean error [m]", "RMS error [m]", "PCRLB (RMS) [m]",
+            "RMS error / PCRLB", "fix rate", "longest gap [s]",
+            "time-mean error vs tour/fixed", "paired difference vs tour/fixed",
         ),
         rows=tuple(rows),
     )  # fmt: skip
@@ -777,7 +1048,10 @@ def _power_finding(n: int, power: Mapping[str, Any]) -> str:
     for name, p in power.items():
         q = p["error_mean_m"]
         if q["verdict"] == "not resolved":
-            unres.append(f"{name} (resolves ≥ {q['mdd']:.3f} m, {100 * q['mdd_fraction']:.1f} %)")
+            unres.append(
+                f"{name} ({q['mean_difference']:+.3f} ± {q['se_difference']:.3f} m; resolves "
+                f"≥ {q['mdd']:.3f} m, {100 * q['mdd_fraction']:.1f} %)"
+            )
         else:
             word = "lower" if q["verdict"] == "lower" else "higher"
             res.append(f"{name} {q['mean_difference']:+.3f} ± {q['se_difference']:.3f} m ({word})")
@@ -786,7 +1060,7 @@ def _power_finding(n: int, power: Mapping[str, Any]) -> str:
     alarm = _false_alarm(n)
     return (
         f"With {n} paired missions, resolved at ≥ 2 SE of the paired differences: "
-        f"{'; '.join(res) or 'none'}. Not resolved: {'; '.join(unres) or 'none'}. "
+        f"{'; '.join(res) or 'none'}. No significant difference: {'; '.join(unres) or 'none'}. "
         f"At n = {n} the 2 SE rule calls a zero difference a gain or loss with probability "
         f"{alarm:.2f} (Student t, {n - 1} degrees of freedom)."
     )
@@ -844,44 +1118,78 @@ def _guidance_entry(
     fig = plot_guidance(study.sweep, study.tracks)
     files = save_stage_figure(ctx, fig, f"guidance_{name}")  # _guidance_stems
     stats, margin, power = study.stats(), study.margin(), study.power()
+    ratio = study.rms_over_pcrlb()
     numbers = {
         "n_missions": n_missions,
         "mode": mode,
         "stats": stats,
         "margin_vs_tour": margin,
         "power": power,
+        "rms_error_over_pcrlb": ratio,
+        "threshold_se": 2.0,
+        "full_missions": STUDY_MISSIONS["full"],
     }
-    info = margin.get("info/fixed", [float("nan"), float("nan")])
+    info = margin.get("info/fixed")
     p_info = power.get("info/fixed - tour/fixed", {}).get("error_mean_m")
     said = "" if p_info is None else f" ({_verdict_text(p_info)})"
-    more = "" if mode == "full" else " `reproduce --full` runs 20 missions per policy pair."
+    more = (
+        ""
+        if mode == "full"
+        else f" `reproduce --full` runs {STUDY_MISSIONS['full']} missions per policy pair."
+    )
+    lo, hi = min(r for r, _ in ratio.values()), max(r for r, _ in ratio.values())
+    below = [k for k, (r, se) in ratio.items() if n_missions > 1 and r + 2.0 * se < 1.0]
+    bound = (
+        f"The RMS error over time and AUVs is {lo:.3f}–{hi:.3f} times the PCRLB (the RMS of its "
+        "√trace, the same statistic) across the policy pairs: "
+        + (
+            "none is below the bound by 2 SE or more."
+            if not below
+            else f"below it by 2 SE or more for {', '.join(below)}: a lower bound cannot be "
+            "beaten, so on these missions the PCRLB as computed does not bound the filter's error "
+            "(an open question for the mission model, not settled here)."
+        )
+    )
+    if info is None:
+        compare = "No info/fixed pair in this run."
+        headline = f"'{name}': {n_missions} missions per policy pair"
+    else:
+        compare = (
+            "info/fixed against tour/fixed, time-mean error: "
+            f"{_margin_text(info, n_missions)}{said}."
+        )
+        headline = (
+            f"'{name}': info vs tour guidance, time-mean error: {_margin_text(info, n_missions)}"
+        )
     entry = FigureEntry(
         key=f"guidance_{name}",
         title=f"Beyond the paper: USV guidance on '{name}'",
         caption=(
-            f"Position error vs time (mean over {n_missions} missions ± 2 SE) for the "
-            "USV guidance policies tour (the paper's repeated tours), station (the "
-            "summed-FIM optimum carried with the formation) and info (receding-horizon "
-            "expected information), and one mission's tracks per policy."
+            f"Per USV guidance policy (columns): tour (a closed Dubins tour past every AUV, "
+            "re-planned and sailed again as the formation moves; the paper's USV passes each "
+            "AUV once), station (the summed-FIM optimum carried with the formation) and info "
+            "(receding-horizon expected information). Top: the RMS position error over "
+            f"{n_missions} missions and the AUVs against time ± its standard error, per "
+            "formation policy, and the PCRLB (RMS of √trace, dotted). Bottom: one mission's "
+            "tracks relative to the formation's centre, thinned."
         ),
         files=files,
         numbers={"margin_info_vs_tour": info, "n_missions": n_missions, "mode": mode},
         paper_claim="The USV follows a tour passing every AUV at its optimal distance.",
-        finding=(
-            f"info's time-mean error is {100 * info[0]:.1f} % ± {100 * info[1]:.1f} % "
-            f"lower than tour's (paired missions; negative: higher){said}. "
-            f"{_power_finding(n_missions, power)}{more}"
-        ),
+        finding=f"{compare} {bound} {_power_finding(n_missions, power)}{more}",
         verdict="new",
-        headline=(
-            f"'{name}': info guidance {100 * info[0]:.1f} % ± {100 * info[1]:.1f} % "
-            f"lower time-mean error than the tour{said}"
-        ),
+        headline=headline,
         quantities=tuple(
-            Quantity(f"time-mean error, {key}", s["error_mean_m"][0], "m", "measured")
+            q
             for key, s in stats.items()
+            for q in (
+                Quantity(f"time-mean error, {key}", s["error_mean_m"][0], "m", "measured"),
+                Quantity(f"RMS error, {key}", s["error_rms_m"][0], "m", "measured"),
+                Quantity(f"PCRLB (RMS), {key}", s["pcrlb_rms_m"][0], "m", "bound"),
+            )
         ),
         tables=(_guidance_report_table(study, n_missions, power),),
         section="Beyond the paper",
+        results_key=f"guidance.{name}",
     )
     return entry, numbers

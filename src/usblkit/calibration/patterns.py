@@ -5,13 +5,14 @@ pattern is one ``add`` call naming its legs function), each centred on the trans
 horizontal position, ``radius`` R, Dubins turns of radius rho <= R between the legs
 (:mod:`usblkit.dubins`):
 
-* ``circle``: the circle of radius R sailed counter-clockwise, then clockwise;
-* ``circle-ccw``: the counter-clockwise circle only (one direction);
-* ``box``: the square of side 2R (corners rounded by rho), counter-clockwise then clockwise;
+* ``circle-both-ways``: the circle of radius R sailed counter-clockwise, then clockwise;
+* ``circle-one-way``: the counter-clockwise circle only;
+* ``box-both-ways``: the square of side 2R (corners rounded by rho), counter-clockwise then
+  clockwise;
 * ``cross``: the two lines through the transponder along x and y, each sailed both ways
   (length 2R each);
 * ``star``: four lines at 45° steps, each sailed both ways;
-* ``line``: one pass through the transponder along x (length 2R), always in the same
+* ``line-one-way``: one pass through the transponder along x (length 2R), always in the same
   direction: repeated passes, the run back to the start neither logged nor counted;
 * ``cloverleaf``: four passes over the transponder heading north, west, south and east (2R
   each), joined by loops outside (the vendors' over-the-top lines);
@@ -20,6 +21,10 @@ horizontal position, ``radius`` R, Dubins turns of radius rho <= R between the l
 * ``spin``: the vessel holds station R east of the transponder (dynamic positioning) and turns
   a full circle counter-clockwise, then one clockwise, at the motion's yaw rate (the spin test
   of the heading and the yaw misalignment).
+
+The patterns are named by what they are; the first names (``circle``, ``circle-ccw``, ``box``,
+``line``) are accepted as aliases (:data:`PATTERN_ALIASES`, :func:`pattern_name`) and listed
+nowhere.
 
 A closed pattern is sailed repeatedly (or cut) to fill the ship time; pings every
 ``ping_interval`` seconds at constant speed (and yaw rate, on the spot). A calibration run is
@@ -47,17 +52,20 @@ from usblkit._types import ArrayLike, FloatArray
 from usblkit.calibration.model import (
     CalibrationState,
     Observability,
+    ObservableBounds,
     Unknowns,
     fisher_information,
     observability,
+    observable_bounds,
     transponder_named,
 )
 from usblkit.calibration.records import CalibrationRecords, RunSetup
 from usblkit.ocean import SoundSpeedProfile
-from usblkit.vocab import CALIBRATION_PATTERNS
+from usblkit.vocab import CALIBRATION_PATTERN_ALIASES, CALIBRATION_PATTERNS
 
 __all__ = [
     "PATTERNS",
+    "PATTERN_ALIASES",
     "CalibrationTruth",
     "PatternBound",
     "PatternTrack",
@@ -65,12 +73,22 @@ __all__ = [
     "VesselMotion",
     "compare_patterns",
     "pattern_bound",
+    "pattern_name",
     "pattern_track",
     "simulate_run",
 ]
 
 #: The names of :data:`usblkit.vocab.CALIBRATION_PATTERNS`, read live.
 PATTERNS = CALIBRATION_PATTERNS.view()
+#: The patterns' former names, still accepted (hidden: no list or help shows them).
+PATTERN_ALIASES = CALIBRATION_PATTERN_ALIASES
+
+
+def pattern_name(pattern: str) -> str:
+    """The pattern's registered name (a former name, :data:`PATTERN_ALIASES`, mapped)."""
+    name = PATTERN_ALIASES.get(pattern, pattern)
+    CALIBRATION_PATTERNS.get(name)  # an unknown name: the registry's one line, the choices
+    return name
 
 
 @dataclass(frozen=True)
@@ -312,7 +330,8 @@ def pattern_track(
         raise ValueError(f"radius must be in (0, inf) m; got {R:g}")
     if not (math.isfinite(rho) and 0.0 < rho <= R):
         raise ValueError(f"turning_radius must be in (0, radius = {R:g}] m; got {rho:g}")
-    legs = CALIBRATION_PATTERNS.get(pattern)(R, rho)  # an unknown name: one line, the choices
+    pattern = pattern_name(pattern)
+    legs = CALIBRATION_PATTERNS.get(pattern)(R, rho)
     cx, cy = (float(c) for c in center)
     moved = tuple(
         p.moved(cx, cy) if isinstance(p, Spin)
@@ -482,6 +501,8 @@ class PatternBound:
         One cycle of the pattern [m].
     farthest : float
         Largest horizontal distance of the GNSS antenna from the transponder [m].
+    information : ndarray, (p, p), optional
+        The Fisher information whose inverse is ``crlb``.
     """
 
     pattern: str
@@ -492,10 +513,22 @@ class PatternBound:
     ship_time: float
     track_length: float
     farthest: float
+    information: FloatArray | None = None
+
+    @property
+    def bounds(self) -> ObservableBounds:
+        """What the pattern bounds: each parameter's CRLB 1σ, rank-deficient or not, and the
+        unseen combinations in words (:func:`usblkit.calibration.model.observable_bounds`)."""
+        if self.information is None:
+            raise ValueError("this PatternBound carries no Fisher information")
+        return observable_bounds(self.information, self.names, rtol=self.observability.rtol)
 
     @property
     def sigma(self) -> FloatArray:
-        """CRLB 1σ per unknown (inf for a parameter in an unseen combination)."""
+        """CRLB 1σ per unknown; infinite for a parameter in an unseen combination (the others
+        keep their bound when the pattern is rank-deficient: :attr:`bounds`)."""
+        if self.information is not None:
+            return self.bounds.sigma
         s = np.sqrt(np.abs(np.diag(self.crlb)))
         if not self.observability.full_rank:
             seen = {n for g in self.observability.unobservable for n in g}
@@ -531,7 +564,7 @@ def pattern_bound(
     obs = observability(J, unknowns.names)
     crlb = np.asarray(np.linalg.inv(J) if obs.full_rank else np.full(J.shape, np.nan), dtype=float)
     return PatternBound(
-        pattern=pattern,
+        pattern=track.name,
         names=unknowns.names,
         crlb=crlb,
         observability=obs,
@@ -539,6 +572,7 @@ def pattern_bound(
         ship_time=float(rec.time[-1] + mo.ping_interval),
         track_length=track.length,
         farthest=float(np.max(np.hypot(*(rec.antenna[:, :2] - truth.transponder[:2]).T))),
+        information=np.asarray(J, dtype=float),
     )
 
 

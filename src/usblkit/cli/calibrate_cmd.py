@@ -17,7 +17,7 @@ import typer
 
 from usblkit.cli import _common as c
 from usblkit.cli._progress import working
-from usblkit.vocab import CALIBRATION_PATTERNS
+from usblkit.vocab import CALIBRATION_PATTERN_ALIASES, CALIBRATION_PATTERNS
 
 if TYPE_CHECKING:
     from usblkit.calibration import CalibrationNoise, Unknowns
@@ -28,6 +28,19 @@ CAL_FILES = ("calibration.json", "calibration_residuals.png", "calibration_quali
 #: ``--plan`` choices: the registered calibration patterns when the CLI is built
 #: (:data:`usblkit.vocab.CALIBRATION_PATTERNS`).
 Pattern = StrEnum("Pattern", {n: n for n in CALIBRATION_PATTERNS})  # type: ignore[misc]
+#: The patterns' former names, accepted and shown nowhere.
+PATTERN_ALIASES = CALIBRATION_PATTERN_ALIASES
+
+
+def _pattern(value: str | None) -> str | None:
+    """``--plan``'s value as a pattern's name: one of :data:`Pattern`, or a former name."""
+    if value is None:
+        return None
+    name = PATTERN_ALIASES.get(value, value)
+    if name not in {p.value for p in Pattern}:
+        choices = ", ".join(repr(p.value) for p in Pattern)
+        raise typer.BadParameter(f"{value!r} is not one of {choices}.")
+    return name
 
 
 class Loss(StrEnum):
@@ -193,18 +206,25 @@ def _run_plan(
         plan, radius=radius, truth=truth, setup=setup, unknowns=unk, motion=motion,
         ship_time=ship_time, turning_radius=turning_radius,
     )  # fmt: skip
-    if not b.observability.full_rank:
-        raise ValueError(f"--plan {plan}: {b.observability.message()}")
-    rows = [(n, f"CRLB 1σ {_shown(n, s)}") for n, s in zip(b.names, b.sigma, strict=True)]
+    bounds = b.bounds
+    unseen = {n: words for g, words in zip(b.observability.unobservable, bounds.combinations,
+                                           strict=True) for n in g}  # fmt: skip
+    rows = [
+        (n, f"unobservable (in {unseen[n]})" if n in unseen else f"CRLB 1σ {_shown(n, s)}")
+        for n, s in zip(b.names, bounds.sigma, strict=True)
+    ]
     rows += [("pings", str(b.n_pings)), ("ship time", f"{b.ship_time:.0f} s")]
+    rows.append(("rank of the information", f"{b.observability.rank} of {len(b.names)}"))
     rows.append(("condition of the scaled information", f"{b.observability.condition:.3g}"))
     data = {
         "pattern": plan, "radius_m": radius, "depth_m": depth, "profile": ssp.name,
         "lever_arm_m": list(lever), "noise": _noise_dict(noise),
         "n_pings": b.n_pings, "ship_time_s": b.ship_time, "track_length_m": b.track_length,
         "farthest_m": b.farthest,
-        "crlb_sigma": dict(zip(b.names, b.sigma.tolist(), strict=True)), "crlb": b.crlb,
-        "condition": b.observability.condition,
+        "crlb_sigma": {n: (None if n in unseen else float(v))
+                       for n, v in zip(b.names, bounds.sigma, strict=True)},
+        "rank": b.observability.rank, "unobservable": list(bounds.combinations),
+        "crlb": b.crlb, "condition": b.observability.condition,
         "warnings": list(site_warnings(farthest=b.farthest, depth=depth)),
     }  # fmt: skip
     return data, rows
@@ -247,10 +267,13 @@ def calibrate_cmd(
         Path | None, typer.Argument(help="Calibration records CSV (docs/calibration.md).")
     ] = None,
     plan: Annotated[
-        Pattern | None,
+        str | None,
         typer.Option(
             "--plan",
-            help=f"Print the bound this pattern would give: {CALIBRATION_PATTERNS.describe()}.",
+            callback=_pattern,
+            metavar="[" + "|".join(p.value for p in Pattern) + "]",
+            help=f"Print the bound this pattern would give: {CALIBRATION_PATTERNS.describe()}; "
+            "what it cannot observe is named as combinations.",
         ),
     ] = None,
     radius_m: Annotated[float | None, _num("--plan: pattern radius", 0, 1e5, "m", None)] = None,
@@ -354,7 +377,7 @@ def calibrate_cmd(
 
         motion = VesselMotion(speed=speed_m_s, ping_interval=ping_interval_s,
                               yaw_rate=math.radians(yaw_rate_deg_s))  # fmt: skip
-        pattern = plan.value if plan else ""
+        pattern = plan or ""
         with working(f"bound of the {pattern} pattern"):
             data, rows = _run_plan(pattern, radius_m, depth_m, unk, sound_speed_profile, sc,
                                    motion, ship_time_s, turning_radius_m, over)  # fmt: skip

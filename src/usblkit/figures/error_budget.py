@@ -18,7 +18,7 @@ from matplotlib.patches import Patch
 from matplotlib.ticker import FormatStrFormatter
 
 from usblkit.error_budget import STATUS, ErrorBudget
-from usblkit.figures._common import new_figure
+from usblkit.figures._common import new_figure, styled
 
 __all__ = ["SOURCE_STYLE", "plot_error_budget"]
 
@@ -34,7 +34,7 @@ SOURCE_STYLE = {
 }
 _TOTAL = "0.35"
 _NO_FIX = {  # status -> (face colour, hatch, label)
-    STATUS.index("shadow"): ("0.85", "////", "shadow: no direct ray"),
+    STATUS.index("shadow"): ("0.85", "////", "shadow: no ray arrives"),
     STATUS.index("out-of-cast"): ("0.55", "xxxx", "below the cast: not modelled"),
 }
 _FS = 7.0  # the smallest text [pt]
@@ -132,7 +132,7 @@ def _averaging(ax: Axes, budget: ErrorBudget, i: int, j: int) -> None:
         why = {
             "monte-carlo": "the first order fails here\n(values from the Monte Carlo):\n"
             "the mean of N fixes is not modelled",
-            "shadow": "no fix here:\nshadow (no direct ray)",
+            "shadow": "no fix here:\nshadow (no ray arrives)",
             "out-of-cast": "no fix here:\nbelow the cast",
         }[STATUS[int(budget.status[i, j])]]
         ax.text(0.5, 0.5, why, transform=ax.transAxes, ha="center", va="center",
@@ -150,6 +150,7 @@ def _averaging(ax: Axes, budget: ErrorBudget, i: int, j: int) -> None:
     ax.legend(fontsize=_FS, loc="lower left", frameon=False)
 
 
+@styled
 def plot_error_budget(
     budget: ErrorBudget, *, elevation: float, slant_range: float, title: str = ""
 ) -> Figure:
