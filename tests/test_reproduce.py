@@ -661,3 +661,13 @@ def test_claims_guidance(claims: tuple[dict, str]) -> None:
     assert "the paper's repeated tours" not in text
     assert "the paper's USV passes each AUV once" in text
     assert f"{n} missions" in text or f"{n} paired missions" in text
+
+
+def test_reproduce_writes_exactly_the_files_it_announces(reproduce_quick: Path) -> None:
+    # every stage declares its figures (reproduce.stage_figures), so that reproduce --out
+    # refuses a user's file of one of those names before the first stage, not after the run
+    from usblkit.reproduce import output_files
+    from usblkit.scenario import load_scenario
+
+    written = {p.name for p in reproduce_quick.iterdir() if not p.name.startswith(".")}
+    assert written == set(output_files(load_scenario("paper"), quick=True))
