@@ -1903,34 +1903,24 @@ class Eigenrays:
             pick = col(self.travel_time)
         found = np.isfinite(pick)
         la, ar = col(self.launch_angle), col(self.arrival_angle)
+        common: dict[str, Any] = {
+            "source_depth": self.source_depth,
+            "receiver_depth": self.receiver_depth,
+            "horizontal_distance": self.horizontal_distance,
+            "ray_parameter": col(self.ray_parameter),
+            "travel_time": pick,
+            "launch_angle": la,
+            "arrival_angle": ar,
+            "distance_slope": col(self.distance_slope),
+            "reference_speed": col(self.reference_speed),
+            "reference_sine": col(self.reference_sine),
+            "speed_offset": self.speed_offset,
+            "status": np.where(found, RayStatus.OK, RayStatus.SHADOW).astype(np.int8),
+        }
         if i < n and np.all(self.direct[..., i] | ~found):  # direct rays: eigenray's record
-            return Eigenray(
-                source_depth=self.source_depth,
-                receiver_depth=self.receiver_depth,
-                horizontal_distance=self.horizontal_distance,
-                ray_parameter=col(self.ray_parameter),
-                travel_time=pick,
-                launch_angle=la,
-                arrival_angle=ar,
-                distance_slope=col(self.distance_slope),
-                reference_speed=col(self.reference_speed),
-                reference_sine=col(self.reference_sine),
-                speed_offset=self.speed_offset,
-                status=np.where(found, RayStatus.OK, RayStatus.SHADOW).astype(np.int8),
-            )
+            return Eigenray(**common)
         return Eigenray(
-            source_depth=self.source_depth,
-            receiver_depth=self.receiver_depth,
-            horizontal_distance=self.horizontal_distance,
-            ray_parameter=col(self.ray_parameter),
-            travel_time=pick,
-            launch_angle=la,
-            arrival_angle=ar,
-            distance_slope=col(self.distance_slope),
-            reference_speed=col(self.reference_speed),
-            reference_sine=col(self.reference_sine),
-            speed_offset=self.speed_offset,
-            status=np.where(found, RayStatus.OK, RayStatus.SHADOW).astype(np.int8),
+            **common,
             launch_sign=np.where(la < 0.0, -1.0, 1.0),
             arrival_sign=np.where(ar < 0.0, -1.0, 1.0),
             distance_offset_slope=col(self.distance_offset_slope),
