@@ -14,7 +14,8 @@ one SIGINT after a random delay and requires, whatever the moment:
 
 Half the tries run with stderr on a pseudo-terminal (the Rich bar draws from its own thread,
 ``USBLKIT_PROGRESS_DELAY_S=0``), half with pipes. Delays are uniform in ``[0.05, window]``; a
-try whose process had already ended when the signal was due does not count and is drawn again
+try whose process had already ended when the signal was due (or whose program had: see
+:data:`RECORDER`) does not count and is drawn again
 with half the window. The random generator is seeded (the seed is in every failure message).
 :func:`run_tries` is the entry point; tests/test_cli_interrupts.py lists the commands.
 """
@@ -42,7 +43,12 @@ import numpy as np
 HANG_S = 45.0
 
 #: ``python -c RECORDER args...``: usblkit's entry point, with every import made by a thread
-#: other than the main one appended to the file named by $USBLKIT_TEST_IMPORT_LOG.
+#: other than the main one appended to the file named by $USBLKIT_TEST_IMPORT_LOG, and the
+#: instant (``time.monotonic``, one clock for every process) of the program's last step, its
+#: ``os._exit``, written to $USBLKIT_TEST_END_LOG: the kernel's tear-down after it takes
+#: 10-30 ms for a process with Matplotlib and Numba mapped, and a SIGINT sent then (the process
+#: not yet reaped, so "running") finds a program that has already ended; such a try did not
+#: reach the program and is drawn again.
 RECORDER = """
 import sys, threading
 class _Recorder:
@@ -53,9 +59,15 @@ class _Recorder:
             with open(_LOG, "a") as fh:
                 fh.write(t.name + " " + name + "\\n")
         return None
-import os
+import os, time
 _LOG = os.environ["USBLKIT_TEST_IMPORT_LOG"]
 sys.meta_path.insert(0, _Recorder)
+_real_exit = os._exit
+def _exit(code):
+    os.write(_END, repr(time.monotonic()).encode())
+    _real_exit(code)
+_END = os.open(os.environ["USBLKIT_TEST_END_LOG"], os.O_WRONLY | os.O_CREAT | os.O_TRUNC)
+os._exit = _exit
 from usblkit._entry import main
 main()
 """
@@ -125,7 +137,8 @@ def manifest_describes(out: Path) -> bool:
 def _env(tty: bool, log: Path) -> dict[str, str]:
     env = {k: v for k, v in os.environ.items() if k not in ("FORCE_COLOR", "NO_COLOR",
            "TTY_COMPATIBLE", "TTY_INTERACTIVE", "USBLKIT_DEBUG", "COLUMNS", "LINES")}  # fmt: skip
-    env.update(USBLKIT_TEST_IMPORT_LOG=str(log), TERM="xterm-256color", COLUMNS="120")
+    env.update(USBLKIT_TEST_IMPORT_LOG=str(log), USBLKIT_TEST_END_LOG=str(log.with_name(".end")),
+               TERM="xterm-256color", COLUMNS="120")  # fmt: skip
     if tty:
         env["USBLKIT_PROGRESS_DELAY_S"] = "0"
     return env
@@ -139,6 +152,7 @@ def interrupt_once(args: list[str], delay: float, cwd: Path, *, tty: bool) -> Ou
     """Start ``usblkit args`` in ``cwd``, send SIGINT after ``delay`` seconds, wait for it."""
     log = cwd / ".imports.log"
     log.unlink(missing_ok=True)
+    log.with_name(".end").unlink(missing_ok=True)
     cmd = [sys.executable, "-c", RECORDER, *args]
     env = _env(tty, log)
     master = slave = -1
@@ -157,6 +171,7 @@ def interrupt_once(args: list[str], delay: float, cwd: Path, *, tty: bool) -> Ou
     shown = bytearray()
     t0 = time.monotonic()
     delivered = False
+    sent = float("inf")
     try:
         if tty:
             due = t0 + delay
@@ -166,6 +181,7 @@ def interrupt_once(args: list[str], delay: float, cwd: Path, *, tty: bool) -> Ou
                 if not delivered and now >= due:
                     delivered = proc.poll() is None
                     if delivered:
+                        sent = time.monotonic()
                         proc.send_signal(signal.SIGINT)
                     else:
                         break
@@ -189,6 +205,7 @@ def interrupt_once(args: list[str], delay: float, cwd: Path, *, tty: bool) -> Ou
             time.sleep(delay)
             delivered = proc.poll() is None
             if delivered:
+                sent = time.monotonic()
                 proc.send_signal(signal.SIGINT)
             _out, err = proc.communicate(timeout=HANG_S)
             code = proc.returncode
@@ -200,6 +217,10 @@ def interrupt_once(args: list[str], delay: float, cwd: Path, *, tty: bool) -> Ou
         if tty:
             os.close(master)
     imports = log.read_text().splitlines() if log.exists() else []
+    end = log.with_name(".end")
+    ended = float(end.read_text() or "inf") if end.exists() else float("inf")
+    if delivered and ended < sent:  # the program had ended: only the kernel's tear-down was left
+        delivered = False
     return Outcome(delay, delivered, code, err, imports=imports)
 
 

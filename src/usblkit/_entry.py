@@ -89,15 +89,22 @@ def _report_late() -> None:
     command's status. Python's own finalization would reset usblkit's SIGINT handler to the
     default action, and a Ctrl-C during it (it takes a few hundred ms with Matplotlib loaded)
     would end the process by the signal without a word (seen: exit -2 after ``fim-map`` had
-    written); every exit function has run by now, and the streams are flushed here."""
+    written); every exit function has run by now, and the streams are flushed here. What is
+    left after the last check is the kernel's tear-down of the process after ``os._exit``
+    (~10-20 ms for a process with Matplotlib and Numba mapped): a signal then finds a process
+    that has already ended its program."""
     if not _CODE:  # main did not return normally (an internal error): Python exits as usual
         return
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    # blocked, not ignored: a Ctrl-C from here on stays pending and is seen below (ignoring it
+    # lost one that came during the flushes: exit 0 without a word, 10-20 ms before the end)
+    signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
     for stream in (sys.stdout, sys.stderr):
         try:
             stream.flush()
         except (OSError, ValueError):
             pass
+    if signal.SIGINT in signal.sigpending():
+        _LATE.append(signal.SIGINT)
     if _LATE and _CODE[0] == 0:
         os.write(2, b"usblkit: interrupted after the output was complete and in place\n")
         os._exit(EXIT_INTERRUPTED)
