@@ -9,10 +9,16 @@
 * a line, marker, patch or collection uses a colour outside the Okabe-Ito palette and the
   greys, or a colour map other than viridis or cividis;
 * two entries of one legend differ only by colour (same line style, width, marker, marker
-  fill and hatch).
+  fill and hatch);
+* a visible axes (its tick labels, axis labels, title and legend) or a figure legend reaches
+  beyond the canvas by more than :data:`EDGE_PX` (a layout squeezed by a legend too wide for
+  it: cut labels, a legend running off the page), or the constrained layout gave up (its
+  axes would have collapsed to zero).
 """
 
 from __future__ import annotations
+
+import warnings
 
 import matplotlib
 import matplotlib.colors as mcolors
@@ -29,6 +35,9 @@ from matplotlib.text import Text
 from usblkit.figures._common import DOUBLE_COLUMN, OKABE_ITO, SINGLE_COLUMN, STYLE
 
 MIN_FONT_PT = 7.0
+#: How far [px at the saved dpi] an axes' tight box or a legend may reach beyond the canvas
+#: (anti-aliasing of an edge; a cut letter is several px).
+EDGE_PX = 1.5
 _MAPS = ("viridis", "cividis")
 _PALETTE = np.array([mcolors.to_rgb(c) for c in OKABE_ITO.values()])
 # the colour maps' own colours (a colour bar's extension triangles are patches in them)
@@ -76,8 +85,14 @@ def print_problems(fig: Figure, *, name: str = "figure") -> list[str]:
     width = float(fig.get_size_inches()[0])
     if not any(abs(width - w) < 1e-9 for w in (DOUBLE_COLUMN, SINGLE_COLUMN)):
         problems.append(f"{name}: {width:g} in wide (allowed {DOUBLE_COLUMN}, {SINGLE_COLUMN})")
-    with matplotlib.style.context(STYLE):
+    with matplotlib.style.context(STYLE), warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
         FigureCanvasAgg(fig).draw()
+    for w in caught:  # "constrained_layout not applied because axes sizes collapsed to zero"
+        if "constrained_layout" in str(w.message):
+            problems.append(f"{name}: {w.message}")
+        else:
+            warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
     box = fig.bbox
     for t in fig.findobj(Text):
         if not t.get_visible() or not t.get_text().strip() or not _visible(t):
@@ -116,6 +131,16 @@ def print_problems(fig: Figure, *, name: str = "figure") -> list[str]:
             rgba = np.asarray(mcolors.to_rgba(c))
             if not _allowed(rgba):
                 problems.append(f"{name}: colour {mcolors.to_hex(rgba)} of {type(artist).__name__}")
+    renderer = fig.canvas.get_renderer()  # type: ignore[attr-defined]
+    boxes = [(f"axes {ax.get_title()[:30]!r}", ax.get_tightbbox(renderer)) for ax in fig.axes
+             if ax.get_visible()]  # fmt: skip
+    boxes += [("figure legend", lg.get_window_extent(renderer)) for lg in fig.legends]
+    for what, ext in boxes:
+        if ext is None:
+            continue
+        over = max(box.x0 - ext.x0, ext.x1 - box.x1, box.y0 - ext.y0, ext.y1 - box.y1)
+        if over > EDGE_PX:
+            problems.append(f"{name}: {what} reaches {over:.0f} px beyond the canvas")
     for legend in fig.findobj(Legend):
         handles = legend.legend_handles
         styles = [_legend_style(h) for h in handles]

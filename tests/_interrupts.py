@@ -14,8 +14,8 @@ one SIGINT after a random delay and requires, whatever the moment:
 
 Half the tries run with stderr on a pseudo-terminal (the Rich bar draws from its own thread,
 ``USBLKIT_PROGRESS_DELAY_S=0``), half with pipes. Delays are uniform in ``[0.05, window]``; a
-try whose process had already ended when the signal was due (or whose program had: see
-:data:`RECORDER`) does not count and is drawn again
+try whose process had already ended when the signal was due (or whose program had, or had not
+yet begun: see :data:`RECORDER`) does not count and is drawn again
 with half the window. The random generator is seeded (the seed is in every failure message).
 :func:`run_tries` is the entry point; tests/test_cli_interrupts.py lists the commands.
 """
@@ -48,7 +48,11 @@ HANG_S = 45.0
 #: ``os._exit``, written to $USBLKIT_TEST_END_LOG: the kernel's tear-down after it takes
 #: 10-30 ms for a process with Matplotlib and Numba mapped, and a SIGINT sent then (the process
 #: not yet reaped, so "running") finds a program that has already ended; such a try did not
-#: reach the program and is drawn again.
+#: reach the program and is drawn again. Likewise the instant just before ``usblkit`` is first
+#: imported goes to $USBLKIT_TEST_START_LOG: a SIGINT before it finds the interpreter (and this
+#: wrapper) still starting (20-100 ms, more under load), where Python's default handler raises
+#: KeyboardInterrupt in code that is not usblkit's; from that instant on, every moment is
+#: usblkit's (its package import, then :func:`usblkit._entry.main` installs its handler).
 RECORDER = """
 import sys, threading
 class _Recorder:
@@ -68,6 +72,8 @@ def _exit(code):
     _real_exit(code)
 _END = os.open(os.environ["USBLKIT_TEST_END_LOG"], os.O_WRONLY | os.O_CREAT | os.O_TRUNC)
 os._exit = _exit
+with open(os.environ["USBLKIT_TEST_START_LOG"], "w") as fh:
+    fh.write(repr(time.monotonic()))
 from usblkit._entry import main
 main()
 """
@@ -138,7 +144,8 @@ def _env(tty: bool, log: Path) -> dict[str, str]:
     env = {k: v for k, v in os.environ.items() if k not in ("FORCE_COLOR", "NO_COLOR",
            "TTY_COMPATIBLE", "TTY_INTERACTIVE", "USBLKIT_DEBUG", "COLUMNS", "LINES")}  # fmt: skip
     env.update(USBLKIT_TEST_IMPORT_LOG=str(log), USBLKIT_TEST_END_LOG=str(log.with_name(".end")),
-               TERM="xterm-256color", COLUMNS="120")  # fmt: skip
+               USBLKIT_TEST_START_LOG=str(log.with_name(".start")), TERM="xterm-256color",
+               COLUMNS="120")  # fmt: skip
     if tty:
         env["USBLKIT_PROGRESS_DELAY_S"] = "0"
     return env
@@ -153,6 +160,7 @@ def interrupt_once(args: list[str], delay: float, cwd: Path, *, tty: bool) -> Ou
     log = cwd / ".imports.log"
     log.unlink(missing_ok=True)
     log.with_name(".end").unlink(missing_ok=True)
+    log.with_name(".start").unlink(missing_ok=True)
     cmd = [sys.executable, "-c", RECORDER, *args]
     env = _env(tty, log)
     master = slave = -1
@@ -217,10 +225,11 @@ def interrupt_once(args: list[str], delay: float, cwd: Path, *, tty: bool) -> Ou
         if tty:
             os.close(master)
     imports = log.read_text().splitlines() if log.exists() else []
-    end = log.with_name(".end")
+    end, start = log.with_name(".end"), log.with_name(".start")
     ended = float(end.read_text() or "inf") if end.exists() else float("inf")
-    if delivered and ended < sent:  # the program had ended: only the kernel's tear-down was left
-        delivered = False
+    started = float(start.read_text() or "inf") if start.exists() else float("inf")
+    if delivered and not started < sent < ended:  # the interpreter still starting, or the
+        delivered = False  # program over (only the kernel's tear-down left): see RECORDER
     return Outcome(delay, delivered, code, err, imports=imports)
 
 

@@ -109,6 +109,18 @@ def _mission(_: dict) -> object:
     return plot_mission(mission.simulate_scenario(sc, seed=1), title="t")
 
 
+def _mission_stops(_: dict) -> object:
+    """The formation's path ends in the mission (a line and a fourth legend entry): the
+    legend that squeezed the lower panels off the canvas."""
+    from usblkit import mission
+    from usblkit.figures.mission import plot_mission
+    from usblkit.scenario import load_scenario
+
+    path = {"mission.waypoints_east_m": [0.0, 20.0], "mission.waypoints_north_m": [0.0, 0.0]}
+    sc = load_scenario("paper").with_overrides({"mission.duration_s": 90.0, **path})
+    return plot_mission(mission.simulate_scenario(sc, seed=1), title="t")
+
+
 def _formations(_: dict) -> object:
     from usblkit.figures.fim import plot_formations
 
@@ -122,6 +134,7 @@ OTHER_FIGURES = {
     "calibration Monte Carlo": _mc,
     "calibration residuals": _residuals,
     "mission": _mission,
+    "mission (the formation stops)": _mission_stops,
     "formations (defaults)": _formations,
 }
 
@@ -157,3 +170,18 @@ def test_the_checks_catch_a_figure_that_is_not_print_ready() -> None:
     assert any("6 pt text" in p for p in problems)
     assert any("colour #d62728" in p for p in problems)
     assert any("differ by colour only" in p for p in problems)
+
+
+def test_the_checks_catch_a_layout_squeezed_off_the_canvas(paper_array_sigma: dict) -> None:
+    """The mission figure as it was: the fix-rate legend inside the TDMA panel in one row of
+    four ~40-character entries, which the constrained layout made room for by pushing the
+    lower panels off the left edge of the page."""
+    fig = _mission_stops(dict(paper_array_sigma))
+    assert print_problems(fig, name="as now") == []
+    legend = fig.legends[0]
+    handles, labels = legend.legend_handles, [t.get_text() for t in legend.get_texts()]
+    legend.remove()
+    fig.axes[-1].legend(handles, labels, loc="upper left", ncols=4, markerscale=2)
+    problems = print_problems(fig, name="as it was")
+    squeezed = [p for p in problems if "TDMA" in p and "beyond the canvas" in p or "collapsed" in p]
+    assert squeezed, problems

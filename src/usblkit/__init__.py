@@ -7,12 +7,13 @@ departs from a printed equation the docstring carries a ``.. note:: Erratum``.
 
 from __future__ import annotations
 
-from typing import Any
-
 __all__ = ["__version__"]
 
+__version__: str  # set by __getattr__ on first use (no import here: the CLI's first moments are
+# before its Ctrl-C handler, and ``typing`` alone takes ~10 ms to import)
 
-def __getattr__(name: str) -> Any:
+
+def __getattr__(name: str) -> str:
     # the version is looked up on first use: importlib.metadata costs ~50 ms of CLI start-up
     if name == "__version__":
         from importlib.metadata import PackageNotFoundError, version

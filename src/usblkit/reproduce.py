@@ -456,15 +456,9 @@ def stage_fig3(ctx: Context) -> StageResult:
     from usblkit.figures.fim import plot_formations
 
     sc, f = ctx.scenario, ctx.scenario.formation
-    panels = [
-        ("(a) m = 2", formation.optimal_azimuths(2)),
-        ("(b) m = 3, first optimum", formation.azimuths_m3(math.radians(60.0))),
-        ("(c) m = 3, second optimum", formation.azimuths_m3(math.radians(120.0))),
-        ("(d) m = 4", formation.optimal_azimuths(4)),
-    ]
     n = _formation_numbers(sc)
     fig = plot_formations(
-        panels,
+        None,
         title="Fig. 3: optimal formations (horizontal projection)",
         horizontal_distance=f.horizontal_distance,
         depth=f.depth,

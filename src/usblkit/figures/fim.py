@@ -249,12 +249,13 @@ def plot_fim_maps(
 
 
 def default_formation_panels() -> list[tuple[str, np.ndarray]]:
-    """The four panels of Fig. 3 of [1]: m = 2, m = 3 (both optima), m = 4."""
+    """The four panels of Fig. 3 of [1]: m = 2, m = 3 (both optima), m = 4 (45° spacing; 90°
+    reaches the same F = 4, which the m = 4 panel's note says)."""
     return [
         ("(a) m = 2", formation.optimal_azimuths(2)),
-        ("(b) m = 3, first optimum (α = 60°)", formation.azimuths_m3(math.radians(60.0))),
-        ("(c) m = 3, second optimum (α = 120°)", formation.azimuths_m3(math.radians(120.0))),
-        ("(d) m = 4, α = 90° (F ≡ 4 for any α13)", formation.azimuths_m4(math.pi)),
+        ("(b) m = 3, first optimum", formation.azimuths_m3(math.radians(60.0))),
+        ("(c) m = 3, second optimum", formation.azimuths_m3(math.radians(120.0))),
+        ("(d) m = 4", formation.optimal_azimuths(4)),
     ]
 
 

@@ -200,7 +200,12 @@ def _gap_panel(ax: Axes, r: MissionResult, cols: list[str], stop: float | None) 
     ax.set_title(
         f"TDMA: time between fixes per AUV; faint lines: {len(r.replan_times)} route plans"
     )
-    ax.legend(loc="upper left", ncols=4, markerscale=2)
+    # below the panel, under the time axis: an AUV's entry is ~40 characters, and with the
+    # misses and the formation's stop they do not fit one row inside the panel
+    handles, labels = ax.get_legend_handles_labels()
+    assert ax.figure is not None
+    ax.figure.legend(handles, labels, loc="outside lower center", ncols=min(len(handles), 3),
+                     markerscale=2)  # fmt: skip
 
 
 def _gif_legend() -> list[Line2D]:
