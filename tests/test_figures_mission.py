@@ -60,7 +60,8 @@ def test_track_panel_is_fitted_to_the_data(result: mission.MissionResult) -> Non
     assert np.ptp(ax_zoom.get_xlim()) < 50.0
     gap = fig.axes[-1]
     assert "between fixes" in gap.get_title()
-    assert any("fixes (" in t.get_text() for t in gap.get_legend().get_texts())
+    # the fix rates: the figure's legend, under the gap panel
+    assert any("fixes (" in t.get_text() for t in fig.legends[0].get_texts())
 
 
 def test_gif_is_at_least_1280_wide(result: mission.MissionResult, tmp_path: Path) -> None:
