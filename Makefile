@@ -57,9 +57,13 @@ check: $(STAMP)
 	$(BIN)/mypy
 	$(BIN)/lint-imports
 
+# The suite on two worker processes (pytest-xdist), a test file per worker at a time (its
+# module fixtures made once); `$(BIN)/python -m pytest tests/test_x.py` runs serially.
+PYTEST_WORKERS ?= -n 2 --dist loadfile
+
 test: check
 	@tools/ensure-chromium
-	$(BIN)/python -m pytest
+	$(BIN)/python -m pytest $(PYTEST_WORKERS)
 	$(BIN)/python tools/test-emulated-cpu
 
 # The golden and bit-exactness tests again on an older CPU's code paths (NumPy's baseline SIMD,
@@ -68,7 +72,7 @@ test-emulated: $(STAMP)
 	$(BIN)/python tools/test-emulated-cpu
 
 test-slow: $(STAMP)
-	$(BIN)/python -m pytest -m slow
+	$(BIN)/python -m pytest -m slow $(PYTEST_WORKERS)
 
 # The docs pages, the figure gallery and the API reference (Sphinx), warnings as errors, into
 # $(OUT)/docs/index.html; tests/test_docs.py builds the same in the test tier.

@@ -1,5 +1,10 @@
 """Shared fixtures: the paper's array constants, the paper scenario, and a CLI runner.
 
+``make test`` runs the suite on two worker processes (pytest-xdist, ``--dist loadfile``): a
+session fixture (``reproduce_quick``) is made once per worker that needs it, and every test
+writes only under its own temporary folders, the session's state folder (one per worker) and
+ports the system chose.
+
 The constants are SPEC §2 / §4.1 of the paper: f = 10 kHz, d = 0.04 m, c = 1500 m/s and a
 phase-difference sigma of 0.01 rad. They are session-scoped (hypothesis tests may use them)
 and frozen (a UsblArray, a read-only mapping), so no test can change another's.
