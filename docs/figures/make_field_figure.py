@@ -18,8 +18,9 @@ from matplotlib.patches import Circle
 
 from usblkit import geodesy, mission, planning, tracking
 from usblkit.cli._field import LOG_START, log_rng
-from usblkit.figures._common import new_figure, save_figure
+from usblkit.figures._common import OKABE_ITO, new_figure, save_figure
 from usblkit.formats import fieldlog, mavlink, missionlog
+from usblkit.formats.logwriter import LogSettings
 from usblkit.formats.waypoints import route_waypoints
 from usblkit.scenario import load_scenario
 
@@ -64,8 +65,9 @@ def main() -> None:
     res = mission.simulate_scenario(sc, seed=seed)
     rng = log_rng(seed)
     fx = missionlog.mission_fixes(res, array=sc.array(), range_noise=None, rng=rng)
+    settings = LogSettings("nmea", LOG_START, corrupt_fraction=missionlog.CORRUPT_FRACTION)
     lines = missionlog.mission_log(
-        res, fx, fmt="nmea", origin=ORIGIN, start=LOG_START, usv_speed=sc.usv.speed, rng=rng
+        res, fx, settings=settings, origin=ORIGIN, usv_speed=sc.usv.speed, rng=rng
     )
     log = fieldlog.read_log(lines, fmt="nmea")
     series, _, _, usv = fieldlog.usbl_fixes(log, origin=ORIGIN)
@@ -82,10 +84,10 @@ def main() -> None:
     win = tt < 100.0  # the first 100 s
     g_win = log.gnss_time - LOG_START.timestamp() < 100.0
     ax_m.plot(*lonlat(usv[g_win]).T, color="0.65", lw=0.6, label="USV (GGA)")
-    ax_m.plot(*lonlat(tr.fixes[win]).T, ".", ms=4, color="tab:blue", label="$PSIMSSB fixes")
+    ax_m.plot(*lonlat(tr.fixes[win]).T, ".", ms=4, color=OKABE_ITO["blue"], label="$PSIMSSB fixes")
     ax_m.plot(*lonlat(truth[win]).T, color="k", lw=1.0, label="AUV 1 truth")
-    ax_m.plot(*lonlat(tr.filtered[win, :2]).T, color="tab:blue", lw=0.8, label="filtered")
-    ax_m.plot(*lonlat(tr.smoothed[win, :2]).T, color="tab:red", lw=1.4, label="smoothed")
+    ax_m.plot(*lonlat(tr.filtered[win, :2]).T, color=OKABE_ITO["blue"], lw=0.8, label="filtered")
+    ax_m.plot(*lonlat(tr.smoothed[win, :2]).T, color=OKABE_ITO["vermillion"], lw=1.4, label="smoothed")
     ax_m.set_xlabel("longitude [°]")
     ax_m.set_ylabel("latitude [°]")
     ax_m.set_aspect(1.0 / math.cos(ORIGIN.latitude))
@@ -97,14 +99,14 @@ def main() -> None:
     t_min = tt / 60.0
     for est, label, kw in (
         (tr.fixes, "fix", {"ls": "none", "marker": ".", "ms": 2.5, "color": "0.6"}),
-        (tr.filtered[:, :2], "filter", {"lw": 0.8, "color": "tab:blue"}),
-        (tr.smoothed[:, :2], "smoother", {"lw": 1.4, "color": "tab:red"}),
+        (tr.filtered[:, :2], "filter", {"lw": 0.8, "color": OKABE_ITO["blue"]}),
+        (tr.smoothed[:, :2], "smoother", {"lw": 1.4, "color": OKABE_ITO["vermillion"]}),
     ):
         err = np.hypot(*(est - truth).T)
         ax_e.plot(t_min, err, label=f"{label}: RMS {math.sqrt(np.mean(err**2)):.2f} m", **kw)
     for cov, color, label in (
-        (tr.filtered_covariance, "tab:blue", "filter"),
-        (tr.smoothed_covariance, "tab:red", "smoother"),
+        (tr.filtered_covariance, OKABE_ITO["blue"], "filter"),
+        (tr.smoothed_covariance, OKABE_ITO["vermillion"], "smoother"),
     ):
         rms_sigma = np.sqrt(np.trace(cov[:, :2, :2], axis1=1, axis2=2))
         ax_e.plot(t_min, 2 * rms_sigma, color=color, ls="--", lw=0.8, label=f"{label} 2√tr P")
