@@ -22,7 +22,6 @@ import json
 import math
 import os
 import sys
-import tempfile
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from enum import StrEnum
@@ -31,6 +30,7 @@ from typing import TYPE_CHECKING, Annotated, Any, ParamSpec, TypeVar
 
 import typer
 
+from usblkit._files import replacing
 from usblkit.cli import _output
 from usblkit.cli._output import (
     InterruptedAfterWrite,
@@ -38,7 +38,6 @@ from usblkit.cli._output import (
     PlotTarget,
     prepare_output,
     prepare_plot,
-    public_mode,
 )
 
 if TYPE_CHECKING:
@@ -291,15 +290,8 @@ def dumps(data: Any) -> str:
 def atomic_write_text(path: Path, text: str) -> Path:
     """Write ``text`` to ``path`` via a temporary file in the same folder and a rename."""
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(text)
-        os.chmod(tmp, public_mode())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    with replacing(path) as tmp:
+        Path(tmp).write_text(text, encoding="utf-8")
     return path
 
 

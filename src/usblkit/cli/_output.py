@@ -48,6 +48,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from usblkit._files import public_mode, replacing
+
 __all__ = [
     "MANIFEST",
     "InterruptedAfterWrite",
@@ -56,7 +58,6 @@ __all__ = [
     "defer_sigint",
     "prepare_output",
     "prepare_plot",
-    "public_mode",
     "state_dir",
     "written_by_usblkit",
 ]
@@ -122,13 +123,6 @@ def _not_interrupted() -> None:
     ``_SIGINTS``): nothing is committed after a Ctrl-C."""
     if _SIGINTS[0]:
         raise KeyboardInterrupt
-
-
-def public_mode(directory: bool = False) -> int:
-    """The permission bits a plain ``open``/``mkdir`` would give under the current umask."""
-    mask = os.umask(0)
-    os.umask(mask)
-    return (0o777 if directory else 0o666) & ~mask
 
 
 def _sha256(path: Path) -> str:
@@ -223,15 +217,8 @@ def _refuse_foreign_manifest(folder: Path, flag: str, shown: str) -> None:
 
 
 def _write_manifest(folder: Path, data: dict[str, Any]) -> None:
-    fd, tmp = tempfile.mkstemp(prefix=f"{MANIFEST}.", dir=folder)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(json.dumps(data, indent=2, sort_keys=True) + "\n")
-        os.chmod(tmp, public_mode())
-        os.replace(tmp, folder / MANIFEST)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    with replacing(folder / MANIFEST, prefix=f"{MANIFEST}.") as tmp:
+        Path(tmp).write_text(json.dumps(data, indent=2, sort_keys=True) + "\n", encoding="utf-8")
 
 
 def _new_manifest(created: bool) -> dict[str, Any]:
@@ -620,14 +607,9 @@ def _remember(path: Path, entry: dict[str, Any]) -> None:
             )[-_RECORD_MAX:]
             data = {"tool": "usblkit", "format": _FORMAT, "files": dict(kept)}
             folder = state_dir()
-            fd, tmp = tempfile.mkstemp(prefix=f"{_RECORD}.", dir=folder)
-            try:
-                with os.fdopen(fd, "w", encoding="utf-8") as fh:
-                    fh.write(json.dumps(data, indent=1, sort_keys=True) + "\n")
-                os.replace(tmp, folder / _RECORD)
-            except BaseException:
-                Path(tmp).unlink(missing_ok=True)
-                raise
+            with replacing(folder / _RECORD, prefix=f"{_RECORD}.", public=False) as tmp:
+                text = json.dumps(data, indent=1, sort_keys=True) + "\n"
+                Path(tmp).write_text(text, encoding="utf-8")
 
 
 def _matches(path: Path, entry: object) -> bool:

@@ -81,20 +81,11 @@ def write_outputs(result: SweepResult, out: Path, prov: dict[str, Any]) -> list[
     """results.csv, results.nc (with the xarray extra), provenance.json and the figures."""
     written = [c.atomic_write_text(out / "results.csv", result.to_csv_text())]
     if importlib.util.find_spec("xarray") is not None and importlib.util.find_spec("h5netcdf"):
-        import os
-        import tempfile
+        from usblkit._files import replacing
 
         ds = result.to_xarray(attrs={"title": f"usblkit sweep {result.spec.name}", **prov})
-        fd, tmp = tempfile.mkstemp(prefix=".results.nc.", dir=out)
-        os.close(fd)
-        try:
-            with _no_dask_client():
-                ds.to_netcdf(tmp, engine="h5netcdf")
-            os.chmod(tmp, c.public_mode())
-            os.replace(tmp, out / "results.nc")
-        except BaseException:
-            Path(tmp).unlink(missing_ok=True)
-            raise
+        with replacing(out / "results.nc") as tmp, _no_dask_client():
+            ds.to_netcdf(tmp, engine="h5netcdf")
         written.append(out / "results.nc")
     else:
         c.stderr.print("usblkit: note: xarray/h5netcdf not installed: no results.nc")

@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import functools
 import os
-import tempfile
 from collections.abc import Callable, Iterable
 from pathlib import Path
 from typing import ParamSpec, TypeVar
@@ -23,6 +22,8 @@ import matplotlib.style
 from matplotlib import rcParams
 from matplotlib.figure import Figure
 
+from usblkit._files import replacing
+
 __all__ = [
     "DOUBLE_COLUMN",
     "MARKERS",
@@ -30,7 +31,6 @@ __all__ = [
     "SINGLE_COLUMN",
     "STYLE",
     "new_figure",
-    "public_mode",
     "save_figure",
     "styled",
 ]
@@ -57,16 +57,6 @@ MARKERS = ("o", "s", "^", "D", "v", "P", "X")
 
 _P = ParamSpec("_P")
 _R = TypeVar("_R")
-
-
-def public_mode(directory: bool = False) -> int:
-    """The permission bits a normal ``open``/``mkdir`` would give under the current umask.
-
-    ``tempfile`` creates private files (0600) and folders (0700); outputs are meant to be shared.
-    """
-    mask = os.umask(0)
-    os.umask(mask)
-    return (0o777 if directory else 0o666) & ~mask
 
 
 def _freeze_ticks(fig: Figure) -> None:
@@ -142,15 +132,8 @@ def save_figure(
 def _save_atomic(fig: Figure, t: Path, *, relayout: bool) -> Path:
     """Save into a temporary file next to ``t``, then rename it into place."""
     t.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{t.name}.", suffix=t.suffix, dir=t.parent)
-    os.close(fd)
-    try:
+    with replacing(t, suffix=t.suffix) as tmp:
         _save_one(fig, tmp, t.suffix, relayout=relayout)
-        os.chmod(tmp, public_mode())
-        os.replace(tmp, t)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
     return t
 
 

@@ -10,14 +10,13 @@ from __future__ import annotations
 
 import io
 import json
-import os
-import tempfile
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from usblkit._files import replacing
 from usblkit.sweep.spec import SweepSpec
 
 __all__ = ["MANIFEST", "TaskStore", "open_store"]
@@ -25,24 +24,10 @@ __all__ = ["MANIFEST", "TaskStore", "open_store"]
 MANIFEST = "manifest.json"
 
 
-def _public_mode() -> int:
-    """0o666 less the umask (``tempfile`` makes private 0600 files; outputs are shared)."""
-    mask = os.umask(0)
-    os.umask(mask)
-    return 0o666 & ~mask
-
-
 def _write_atomic(folder: Path, name: str, payload: bytes) -> None:
     """Write ``folder/name`` atomically with the public file mode."""
-    fd, tmp = tempfile.mkstemp(prefix=f".{name}.", dir=folder)
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(payload)
-        os.chmod(tmp, _public_mode())
-        os.replace(tmp, folder / name)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    with replacing(folder / name) as tmp:
+        Path(tmp).write_bytes(payload)
 
 
 @dataclass(frozen=True)
