@@ -13,6 +13,7 @@ from typing import Annotated, Any
 import typer
 
 from usblkit.cli._common import PlotTarget, atomic_write_text
+from usblkit.cli._options import bounded
 from usblkit.vocab import (
     EXPORT_FORMATS,
     LOG_FORMATS,
@@ -66,51 +67,46 @@ OriginLonOpt = Annotated[
 
 #: The options of the field-log filter (``usblkit track`` and ``usblkit live``).
 SpeedSigmaOpt = Annotated[
-    float,
-    typer.Option(
-        "--speed-sigma-m-s",
-        min=0.0,
-        max=100.0,
-        show_default=True,
-        help="Prior σ of each velocity component [m/s], 0..100.",
-    ),
+    float, bounded("--speed-sigma-m-s", "Prior σ of each velocity component", 0, 100, "m/s")
 ]
 DefaultSigmaOpt = Annotated[
     float,
-    typer.Option(
-        "--default-sigma-m",
-        min=1e-6,
-        max=1e4,
-        show_default=True,
-        help="σ per axis of fixes without an accuracy field [m], 1e-06..10000.",
-    ),
+    bounded("--default-sigma-m", "σ per axis of fixes without an accuracy field", 1e-6, 1e4, "m"),
 ]
 ClockOffsetOpt = Annotated[
     float | None,
-    typer.Option(
+    bounded(
         "--clock-offset-s",
-        min=-1e10,
-        max=1e10,
-        help="Added to EvoLogics device times to get UTC seconds [s], -1e10..1e10. "
-        "Default: paired to the GNSS time automatically.",
+        "Added to EvoLogics device times to get UTC seconds",
+        -1e10,
+        1e10,
+        "s",
+        "default: paired to the GNSS time automatically",
+        show_default=False,
     ),
 ]
 LogOriginLatOpt = Annotated[
     float | None,
-    typer.Option(
+    bounded(
         "--origin-latitude-deg",
-        min=-90.0,
-        max=90.0,
-        help="Latitude of the local frame's origin [deg], -90..90. Default: the first GNSS fix.",
+        "Latitude of the local frame's origin",
+        -90,
+        90,
+        "deg",
+        "default: the first GNSS fix",
+        show_default=False,
     ),
 ]
 LogOriginLonOpt = Annotated[
     float | None,
-    typer.Option(
+    bounded(
         "--origin-longitude-deg",
-        min=-180.0,
-        max=180.0,
-        help="Longitude of the local frame's origin [deg], -180..180. Default: the first GNSS fix.",
+        "Longitude of the local frame's origin",
+        -180,
+        180,
+        "deg",
+        "default: the first GNSS fix",
+        show_default=False,
     ),
 ]
 
@@ -129,13 +125,12 @@ def log_origin(latitude_deg: float | None, longitude_deg: float | None) -> Any:
 
 ChordToleranceOpt = Annotated[
     float,
-    typer.Option(
+    bounded(
         "--chord-tolerance-m",
-        min=1e-6,
-        max=1e3,
-        show_default=True,
-        help="Largest cross-track deviation of the mission waypoints from the route [m], "
-        "1e-06..1000.",
+        "Largest cross-track deviation of the mission waypoints from the route",
+        1e-6,
+        1e3,
+        "m",
     ),
 ]
 

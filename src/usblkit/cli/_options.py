@@ -18,6 +18,7 @@ Standard library and Typer only: imported at start-up.
 from __future__ import annotations
 
 import dataclasses
+import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from enum import StrEnum
@@ -40,8 +41,11 @@ from usblkit.vocab import (
 __all__ = [
     "KNOBS",
     "Knob",
+    "bounded",
+    "check_number",
     "flag_for_key",
     "given",
+    "number",
     "overrides",
 ]
 
@@ -178,6 +182,44 @@ def overrides(values: Mapping[str, Any]) -> dict[str, Any]:
 
 # Annotated option types shared by the commands --------------------------------------------
 MOpt = Annotated[int | None, opt("--m", "formation.m")]
+
+
+def number(text: str, lo: float, hi: float, unit: str, default: float | str | None) -> Any:
+    """A command's own numeric option (not a scenario knob): the help states the unit, the
+    range ``lo..hi`` and the default (a number, a phrase, or ``None``); :func:`check_number`
+    checks the value against the same range."""
+    shown = "none" if default is None else default if isinstance(default, str) else f"{default:g}"
+    return typer.Option(help=f"{text} [{unit}], {lo:g}..{hi:g} (default {shown}).",
+                        show_default=False)  # fmt: skip
+
+
+def bounded(
+    flag: str, text: str, lo: float, hi: float, unit: str = "", note: str = "", **kw: Any
+) -> Any:
+    """A numeric option that Typer checks against ``[lo, hi]`` (``min``/``max``), with the same
+    range in its help: ``"{text} [{unit}], {lo}..{hi} ({note})."``; ``kw`` go to
+    ``typer.Option`` (``show_default`` is on unless given)."""
+    shown_unit = f" [{unit}]" if unit else ""
+    shown_note = f" ({note})" if note else ""
+    return typer.Option(
+        flag, min=float(lo), max=float(hi), help=f"{text}{shown_unit}, {lo:g}..{hi:g}{shown_note}.",
+        **{"show_default": True, **kw},
+    )  # fmt: skip
+
+
+def check_number(
+    flag: str, value: float | None, lo: float, hi: float, unit: str, *, lo_open: bool = False
+) -> None:
+    """Raise ``ValueError`` (one line: flag, range, unit, value) unless ``value`` is finite and
+    in ``[lo, hi]`` (``(lo, hi]`` with ``lo_open``); ``None`` (not given) passes."""
+    if value is None:
+        return
+    if not math.isfinite(value) or value > hi or (value <= lo if lo_open else value < lo):
+        left = "(" if lo_open else "["
+        unit = f" {unit}" if unit else ""
+        raise ValueError(f"{flag} must be in {left}{lo:g}, {hi:g}]{unit}; got {value:g}")
+
+
 PhaseNoiseOpt = Annotated[float | None, opt("--phase-noise-rad", "usbl.phase_noise_rad")]
 SpacingOpt = Annotated[float | None, opt("--spacing-m", "usbl.spacing_m")]
 ModeOpt = Annotated[PlannerMode | None, opt("--mode", "planner.mode")]

@@ -16,6 +16,7 @@ from typing import TYPE_CHECKING, Annotated, Any
 import typer
 
 from usblkit.cli import _common as c
+from usblkit.cli._options import check_number, number
 from usblkit.cli._progress import working
 from usblkit.vocab import CALIBRATION_PATTERN_ALIASES, CALIBRATION_PATTERNS
 
@@ -53,12 +54,6 @@ class Loss(StrEnum):
     arctan = "arctan"
 
 
-def _num(text: str, lo: float, hi: float, unit: str, default: float | None) -> Any:
-    shown = "none" if default is None else f"{default:g}"
-    return typer.Option(help=f"{text} [{unit}], {lo:g}..{hi:g} (default {shown}).",
-                        show_default=False)  # fmt: skip
-
-
 def _noise_opt(text: str, bounds: str, unit: str, default: str) -> Any:
     return typer.Option(
         help=f"{text} [{unit}], {bounds} (default {default}; records: overrides the file's).",
@@ -72,11 +67,6 @@ def _shown(name: str, value: float) -> str:
     if name == "sound_speed_scale":
         return f"{value:.7f}"
     return f"{value:.4f} m"
-
-
-def _check(flag: str, value: float | None, lo: float, hi: float, unit: str) -> None:
-    if value is not None and not (math.isfinite(value) and lo < value <= hi):
-        raise ValueError(f"{flag} must be in ({lo:g}, {hi:g}] {unit}; got {value:g}")
 
 
 def _lever_arm(text: str | None) -> tuple[float, float, float] | None:
@@ -276,9 +266,9 @@ def calibrate_cmd(
             "what it cannot observe is named as combinations.",
         ),
     ] = None,
-    radius_m: Annotated[float | None, _num("--plan: pattern radius", 0, 1e5, "m", None)] = None,
+    radius_m: Annotated[float | None, number("--plan: pattern radius", 0, 1e5, "m", None)] = None,
     depth_m: Annotated[
-        float | None, _num("Transponder depth (known unless solved)", 0, 12000, "m", None)
+        float | None, number("Transponder depth (known unless solved)", 0, 12000, "m", None)
     ] = None,
     solve_depth: Annotated[bool, typer.Option("--solve-depth", help="Estimate the depth.")] = False,
     solve_sound_speed: Annotated[
@@ -297,15 +287,17 @@ def calibrate_cmd(
     ] = None,  # fmt: skip
     loss: Annotated[Loss, typer.Option("--loss", help="Least-squares loss.")] = Loss.linear,
     ship_time_s: Annotated[
-        float | None, _num("--plan: ship time (default one cycle)", 0, 1e6, "s", None)
+        float | None, number("--plan: ship time (default one cycle)", 0, 1e6, "s", None)
     ] = None,
-    speed_m_s: Annotated[float, _num("--plan: USV speed", 0, 50, "m/s", 2.0)] = 2.0,
-    ping_interval_s: Annotated[float, _num("--plan: time between pings", 0, 3600, "s", 2.0)] = 2.0,
+    speed_m_s: Annotated[float, number("--plan: USV speed", 0, 50, "m/s", 2.0)] = 2.0,
+    ping_interval_s: Annotated[
+        float, number("--plan: time between pings", 0, 3600, "s", 2.0)
+    ] = 2.0,
     turning_radius_m: Annotated[
-        float, _num("--plan: USV turning radius", 0, 1e5, "m", 20.0)
+        float, number("--plan: USV turning radius", 0, 1e5, "m", 20.0)
     ] = 20.0,
     yaw_rate_deg_s: Annotated[
-        float, _num("--plan: rate of the turns on the spot (spin)", 0, 10, "deg/s", 1.0)
+        float, number("--plan: rate of the turns on the spot (spin)", 0, 10, "deg/s", 1.0)
     ] = 1.0,
     lever_arm_m: Annotated[
         str | None,
@@ -342,13 +334,13 @@ def calibrate_cmd(
     """Calibrate the array's installation from records, or print the bound a pattern gives."""
     if (records is None) == (plan is None):
         raise ValueError("give either RECORDS.csv or --plan PATTERN (exactly one)")
-    _check("--radius-m", radius_m, 0.0, 1e5, "m")
-    _check("--depth-m", depth_m, 0.0, 12000.0, "m")
-    _check("--ship-time-s", ship_time_s, 0.0, 1e6, "s")
-    _check("--speed-m-s", speed_m_s, 0.0, 50.0, "m/s")
-    _check("--ping-interval-s", ping_interval_s, 0.0, 3600.0, "s")
-    _check("--turning-radius-m", turning_radius_m, 0.0, 1e5, "m")
-    _check("--yaw-rate-deg-s", yaw_rate_deg_s, 0.0, 10.0, "deg/s")
+    check_number("--radius-m", radius_m, 0.0, 1e5, "m", lo_open=True)
+    check_number("--depth-m", depth_m, 0.0, 12000.0, "m", lo_open=True)
+    check_number("--ship-time-s", ship_time_s, 0.0, 1e6, "s", lo_open=True)
+    check_number("--speed-m-s", speed_m_s, 0.0, 50.0, "m/s", lo_open=True)
+    check_number("--ping-interval-s", ping_interval_s, 0.0, 3600.0, "s", lo_open=True)
+    check_number("--turning-radius-m", turning_radius_m, 0.0, 1e5, "m", lo_open=True)
+    check_number("--yaw-rate-deg-s", yaw_rate_deg_s, 0.0, 10.0, "deg/s", lo_open=True)
     over = _Overrides(
         noise={"--phase-noise-rad": phase_noise_rad, "--travel-time-noise-s": travel_time_noise_s,
                "--roll-pitch-noise-deg": roll_pitch_noise_deg,

@@ -11,7 +11,7 @@ from typing import TYPE_CHECKING, Annotated, Any
 import typer
 
 from usblkit.cli import _common as c
-from usblkit.cli._options import PhaseNoiseOpt, ProfileOpt, given, opt
+from usblkit.cli._options import PhaseNoiseOpt, ProfileOpt, check_number, given, number, opt
 from usblkit.cli._progress import working
 
 if TYPE_CHECKING:
@@ -20,25 +20,12 @@ if TYPE_CHECKING:
 EB_FILES = ("error_budget.png", "error_budget.svg", "error_budget.csv", "error_budget.json")
 
 
-def _number(text: str, lo: float, hi: float, unit: str, default: float) -> Any:
-    return typer.Option(help=f"{text} [{unit}], {lo:g}..{hi:g} (default {default:g}).",
-                        show_default=False)  # fmt: skip
-
-
-def _check(flag: str, value: float, lo: float, hi: float, unit: str, lo_open: bool = False) -> None:
-    bad = not math.isfinite(value) or value > hi or (value <= lo if lo_open else value < lo)
-    if bad:
-        left = "(" if lo_open else "["
-        unit = f" {unit}" if unit else ""
-        raise ValueError(f"{flag} must be in {left}{lo:g}, {hi:g}]{unit}; got {value:g}")
-
-
 def _noise(sc: Scenario) -> Any:
     from usblkit.error_budget import ILLUSTRATIVE_NOISE
-    from usblkit.fisher import SeaNoise
+    from usblkit.usbl import MeasurementNoise
 
-    sea = sc.sea_noise()
-    return SeaNoise(
+    sea = sc.noise()
+    return MeasurementNoise(
         phase=sea.phase, **{k: getattr(sea, k) or v for k, v in ILLUSTRATIVE_NOISE.items()}
     )
 
@@ -158,11 +145,7 @@ def error_budget_cmd(
     scenario: c.ScenarioOpt = "paper",
     profile: ProfileOpt = None,
     array_depth_m: Annotated[
-        float | None,
-        typer.Option(
-            help="Array depth [m], 0..1000 (default: from the scenario's lever arm).",
-            show_default=False,
-        ),
+        float | None, number("Array depth", 0, 1000, "m", "from the scenario's lever arm")
     ] = None,
     phase_noise_rad: PhaseNoiseOpt = None,
     timing_noise_s: Annotated[float | None, opt("--timing-noise-s", "usbl.timing_noise_s")] = None,
@@ -180,13 +163,13 @@ def error_budget_cmd(
         opt("--sound-speed-uncertainty-m-s", "environment.sound_speed_uncertainty_m_s"),
     ] = None,
     max_slant_range_m: Annotated[
-        float, _number("Largest slant range", 10.0, 20000.0, "m", 3000.0)
+        float, number("Largest slant range", 10.0, 20000.0, "m", 3000.0)
     ] = 3000.0,
     elevation_deg: Annotated[
-        float, _number("Elevation of panel (a) and the table", 0.0, 90.0, "deg", 30.0)
+        float, number("Elevation of panel (a) and the table", 0.0, 90.0, "deg", 30.0)
     ] = 30.0,
     slant_range_m: Annotated[
-        float, _number("Slant range of panel (b) and the table", 0.0, 20000.0, "m", 1000.0)
+        float, number("Slant range of panel (b) and the table", 0.0, 20000.0, "m", 1000.0)
     ] = 1000.0,
     mc_samples: Annotated[
         int,
@@ -198,7 +181,7 @@ def error_budget_cmd(
     ] = 500,
     linearity_tolerance: Annotated[
         float,
-        _number("Largest nonlinearity for the first-order value", 0.0, 1.0, "1", 0.07),
+        number("Largest nonlinearity for the first-order value", 0.0, 1.0, "1", 0.07),
     ] = 0.07,
     fmt: c.FormatOpt = c.OutputFormat.table,
     plot: Annotated[
@@ -217,13 +200,13 @@ def error_budget_cmd(
     sc = c.scenario_with(scenario, given(error_budget_cmd, locals()))
     if plot is not None and plot.suffix.lower() not in (".png", ".svg", ".pdf"):
         raise ValueError(f"--plot {str(plot)!r}: the file must end in .png, .svg or .pdf")
-    _check("--max-slant-range-m", max_slant_range_m, 10.0, 20000.0, "m")
-    _check("--elevation-deg", elevation_deg, 0.0, 90.0, "deg", lo_open=True)
-    _check("--slant-range-m", slant_range_m, 0.0, max_slant_range_m, "m", lo_open=True)
+    check_number("--max-slant-range-m", max_slant_range_m, 10.0, 20000.0, "m")
+    check_number("--elevation-deg", elevation_deg, 0.0, 90.0, "deg", lo_open=True)
+    check_number("--slant-range-m", slant_range_m, 0.0, max_slant_range_m, "m", lo_open=True)
     if array_depth_m is not None:
-        _check("--array-depth-m", array_depth_m, 0.0, 1000.0, "m")
-    _check("--mc-samples", mc_samples, 100, 20000, "draws")
-    _check("--linearity-tolerance", linearity_tolerance, 0.0, 1.0, "", lo_open=True)
+        check_number("--array-depth-m", array_depth_m, 0.0, 1000.0, "m")
+    check_number("--mc-samples", mc_samples, 100, 20000, "draws")
+    check_number("--linearity-tolerance", linearity_tolerance, 0.0, 1.0, "", lo_open=True)
     ssp = sc.sound_speed_profile()
     plot_target = c.prepare_plot(plot)
     run = c.Run.prepare("error-budget", out, force=force, files=EB_FILES)

@@ -27,6 +27,7 @@ import typer
 
 from usblkit.cli import _common as c
 from usblkit.cli import _field
+from usblkit.cli._options import bounded
 from usblkit.policy_registry import GUIDANCE_REGISTRY
 from usblkit.vocab import LOG_FORMATS, readable_log_formats, stream_log_formats
 
@@ -120,14 +121,13 @@ def live(
     force: c.ForceOpt = False,
     acceleration_psd: Annotated[
         float,
-        typer.Option(
+        bounded(
             "--acceleration-psd",
-            min=0.0,
-            max=100.0,
-            show_default=True,
-            help="Target acceleration spectral density q of the constant-velocity model "
-            "[m²/s³], 0..100 (a real-time filter takes it given: `usblkit track` estimates it "
-            "from a previous log).",
+            "Target acceleration spectral density q of the constant-velocity model",
+            0,
+            100,
+            "m²/s³",
+            "a real-time filter takes it given: `usblkit track` estimates it from a previous log",
         ),
     ] = 0.3,
     speed_sigma: _field.SpeedSigmaOpt = 2.0,
@@ -136,14 +136,7 @@ def live(
     origin_latitude: _field.LogOriginLatOpt = None,
     origin_longitude: _field.LogOriginLonOpt = None,
     lag: Annotated[
-        float,
-        typer.Option(
-            "--lag-s",
-            min=0.0,
-            max=3600.0,
-            show_default=True,
-            help="Fixed-lag smoother window [s], 0..3600 (0: the filter only).",
-        ),
+        float, bounded("--lag-s", "Fixed-lag smoother window", 0, 3600, "s", "0: the filter only")
     ] = 0.0,
     nmea_out: Annotated[
         str | None,
@@ -197,64 +190,41 @@ def live(
         bool, typer.Option("--dry-run", help="Log the MAVLink messages; send nothing.")
     ] = False,
     goal_rate: Annotated[
-        float,
-        typer.Option(
-            "--goal-rate-hz",
-            min=0.01,
-            max=50.0,
-            show_default=True,
-            help="Most goal messages per second, 0.01..50.",
-        ),
+        float, bounded("--goal-rate-hz", "Most goal messages per second", 0.01, 50)
     ] = 1.0,
     stale: Annotated[
         float,
-        typer.Option(
-            "--stale-s",
-            min=1.0,
-            max=86400.0,
-            show_default=True,
-            help="Hold position when no target has a fix younger than this [s], 1..86400.",
+        bounded(
+            "--stale-s", "Hold position when no target has a fix younger than this", 1, 86400, "s"
         ),
     ] = 60.0,
     stall: Annotated[
         float,
-        typer.Option(
-            "--stall-s",
-            min=0.1,
-            max=3600.0,
-            show_default=True,
-            help="Show an input stalled after this long without a line [s], 0.1..3600.",
+        bounded(
+            "--stall-s", "Show an input stalled after this long without a line", 0.1, 3600, "s"
         ),
     ] = 5.0,
     reconnect_max: Annotated[
         float,
-        typer.Option(
-            "--reconnect-max-s",
-            min=0.1,
-            max=600.0,
-            show_default=True,
-            help="Longest wait between two TCP connection attempts [s], 0.1..600.",
+        bounded(
+            "--reconnect-max-s", "Longest wait between two TCP connection attempts", 0.1, 600, "s"
         ),
     ] = 10.0,
     duration: Annotated[
         float | None,
-        typer.Option(
+        bounded(
             "--duration-s",
-            min=0.0,
-            max=1e7,
-            help="Stop after this long [s], 0..1e7 (default: when every input has ended, or "
-            "Ctrl-C).",
+            "Stop after this long",
+            0,
+            1e7,
+            "s",
+            "default: when every input has ended, or Ctrl-C",
+            show_default=False,
         ),
     ] = None,
     status_interval: Annotated[
         float,
-        typer.Option(
-            "--status-interval-s",
-            min=0.1,
-            max=3600.0,
-            show_default=True,
-            help="Time between two status blocks on stderr [s], 0.1..3600.",
-        ),
+        bounded("--status-interval-s", "Time between two status blocks on stderr", 0.1, 3600, "s"),
     ] = 1.0,
     fmt: Annotated[
         c.OutputFormat, typer.Option("--print", help="Print the summary as a table or JSON.")
@@ -465,12 +435,12 @@ def replay(
     ],
     rate: Annotated[
         float,
-        typer.Option(
+        bounded(
             "--rate",
-            min=0.0,
-            max=1e6,
-            show_default=True,
-            help="Speed-up over real time, by the times in the lines, 0..1e6 (0: at once).",
+            "Speed-up over real time, by the times in the lines",
+            0,
+            1e6,
+            note="0: at once",
         ),
     ] = 1.0,
     log_format: Annotated[
@@ -478,14 +448,7 @@ def replay(
         typer.Option("--format", help="The log's format (for its times)."),
     ] = REPLAY_DEFAULT,
     wait: Annotated[
-        float,
-        typer.Option(
-            "--wait-s",
-            min=0.0,
-            max=3600.0,
-            show_default=True,
-            help="tcp: how long to wait for a client [s], 0..3600.",
-        ),
+        float, bounded("--wait-s", "tcp: how long to wait for a client", 0, 3600, "s")
     ] = 60.0,
 ) -> None:
     """Send a log to UDP or TCP at R times real time (to drive usblkit live)."""

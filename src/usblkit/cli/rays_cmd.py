@@ -12,25 +12,13 @@ from typing import Annotated, Any
 import typer
 
 from usblkit.cli import _common as c
-from usblkit.cli._options import ProfileOpt, given
+from usblkit.cli._options import ProfileOpt, check_number, given, number
 from usblkit.cli._progress import working
 
 RAYS_FILES = ("rays.png", "rays.svg", "rays.json")
 
 #: The AUVs' horizontal distances when none is given [m] (the report's Munk AUVs).
 DEFAULT_DISTANCES_M = (500.0, 1000.0, 2000.0, 3000.0)
-
-
-def _number(text: str, lo: float, hi: float, unit: str, default: str) -> Any:
-    return typer.Option(help=f"{text} [{unit}], {lo:g}..{hi:g} (default {default}).",
-                        show_default=False)  # fmt: skip
-
-
-def _check(flag: str, value: float, lo: float, hi: float, unit: str, *, lo_open: bool) -> None:
-    bad = not math.isfinite(value) or value > hi or (value <= lo if lo_open else value < lo)
-    if bad:
-        left = "(" if lo_open else "["
-        raise ValueError(f"{flag} must be in {left}{lo:g}, {hi:g}] {unit}; got {value:g}")
 
 
 def _rows(data: dict[str, Any]) -> list[tuple[str, str]]:
@@ -60,14 +48,10 @@ def rays_cmd(
     scenario: c.ScenarioOpt = "paper",
     profile: ProfileOpt = None,
     array_depth_m: Annotated[
-        float | None,
-        typer.Option(
-            help="Array depth [m], 0..12000 (default: from the scenario's lever arm).",
-            show_default=False,
-        ),
+        float | None, number("Array depth", 0, 12000, "m", "from the scenario's lever arm")
     ] = None,
     depth_m: Annotated[
-        float | None, _number("AUV depth", 0.0, 12000.0, "m", "the scenario's [montecarlo] depth")
+        float | None, number("AUV depth", 0.0, 12000.0, "m", "the scenario's [montecarlo] depth")
     ] = None,
     horizontal_distance_m: Annotated[
         list[float] | None,
@@ -78,7 +62,7 @@ def rays_cmd(
         ),
     ] = None,
     max_range_m: Annotated[
-        float | None, _number("Largest horizontal distance drawn", 0.0, 1e6, "m", "1.15 x max x")
+        float | None, number("Largest horizontal distance drawn", 0.0, 1e6, "m", "1.15 x max x")
     ] = None,
     fmt: c.FormatOpt = c.OutputFormat.table,
     out: c.OutOpt = None,
@@ -94,13 +78,13 @@ def rays_cmd(
     bottom = float(ssp.depth[-1])
     distances = tuple(horizontal_distance_m or DEFAULT_DISTANCES_M)
     for x in distances:
-        _check("--horizontal-distance-m", x, 0.0, 1e5, "m", lo_open=False)
+        check_number("--horizontal-distance-m", x, 0.0, 1e5, "m", lo_open=False)
     if array_depth_m is not None:
-        _check("--array-depth-m", array_depth_m, 0.0, bottom, "m (the profile's depths)",
+        check_number("--array-depth-m", array_depth_m, 0.0, bottom, "m (the profile's depths)",
                lo_open=False)  # fmt: skip
     z = sc.montecarlo.depth if depth_m is None else depth_m
     if max_range_m is not None:
-        _check("--max-range-m", max_range_m, 0.0, 1e6, "m", lo_open=True)
+        check_number("--max-range-m", max_range_m, 0.0, 1e6, "m", lo_open=True)
 
     import numpy as np
 
@@ -110,7 +94,7 @@ def rays_cmd(
     za = array_depth_m
     if za is None:
         za = float(usbl.array_pose(np.zeros(3), installation=sc.installation()).position[2])
-    _check("--depth-m", z, za, bottom, f"m (below the array at {za:g} m, in the profile)",
+    check_number("--depth-m", z, za, bottom, f"m (below the array at {za:g} m, in the profile)",
            lo_open=True)  # fmt: skip
     run = c.Run.prepare("rays", out, force=force, files=RAYS_FILES)
     with working("tracing the rays"):
