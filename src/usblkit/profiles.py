@@ -93,24 +93,43 @@ def split_commented_csv(text: str) -> tuple[dict[str, str], list[str]]:
     return meta, body
 
 
-def _table(text: str, source: str) -> tuple[dict[str, str], dict[str, np.ndarray]]:
-    meta, body = split_commented_csv(text)
+def csv_columns(body: list[str], source: str, *, min_rows: int = 0) -> dict[str, list[str]]:
+    """The columns of a CSV table (the ``body`` of :func:`split_commented_csv`) by header name,
+    as stripped strings: one header row of distinct names, then data rows of as many fields.
+
+    ``ValueError`` names ``source`` and the row: no header, duplicate names, a row of the wrong
+    length, fewer than ``min_rows`` data rows.
+    """
     rows = list(csv.reader(io.StringIO("\n".join(body))))
-    if len(rows) < 3:
-        raise ValueError(f"{source}: needs a header row and at least 2 data rows")
+    if len(rows) - 1 < min_rows:
+        raise ValueError(f"{source}: needs a header row and at least {min_rows} data rows")
+    if not rows:
+        raise ValueError(f"{source}: no header row")
     header = [h.strip() for h in rows[0]]
-    columns: dict[str, list[float]] = {h: [] for h in header}
-    for n, row in enumerate(rows[1:], start=2):
+    if len(set(header)) != len(header):
+        raise ValueError(f"{source}: duplicate column names in {header}")
+    cols: dict[str, list[str]] = {h: [] for h in header}
+    for n, row in enumerate(rows[1:], start=1):
         if len(row) != len(header):
             raise ValueError(
-                f"{source}: data row {n - 1} has {len(row)} fields, expected {len(header)}"
+                f"{source}: data row {n} has {len(row)} fields, expected {len(header)}"
             )
         for h, v in zip(header, row, strict=True):
+            cols[h].append(v.strip())
+    return cols
+
+
+def _table(text: str, source: str) -> tuple[dict[str, str], dict[str, np.ndarray]]:
+    meta, body = split_commented_csv(text)
+    cols = csv_columns(body, source, min_rows=2)
+    columns: dict[str, list[float]] = {h: [] for h in cols}
+    for n, row in enumerate(zip(*cols.values(), strict=True), start=1):
+        for h, v in zip(cols, row, strict=True):
             try:
                 columns[h].append(float(v))
             except ValueError:
                 raise ValueError(
-                    f"{source}: column {h!r}, data row {n - 1}: {v!r} is not a number"
+                    f"{source}: column {h!r}, data row {n}: {v!r} is not a number"
                 ) from None
     return meta, {h: np.array(v) for h, v in columns.items()}
 

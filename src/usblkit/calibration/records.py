@@ -28,7 +28,7 @@ import numpy as np
 from usblkit._types import FloatArray
 from usblkit._validation import freeze_checked
 from usblkit.ocean import SoundSpeedProfile
-from usblkit.profiles import load_profile, split_commented_csv
+from usblkit.profiles import csv_columns, load_profile, split_commented_csv
 from usblkit.usbl import Attitude, Installation, UsblArray, array_pose
 
 __all__ = [
@@ -249,24 +249,10 @@ def _parse_time(values: list[str], source: str) -> FloatArray:
 
 
 def _columns(body: list[str], source: str) -> dict[str, list[str]]:
-    rows = list(csv.reader(io.StringIO("\n".join(body))))
-    if not rows:
-        raise ValueError(f"{source}: no header row")
-    header = [h.strip() for h in rows[0]]
-    if len(set(header)) != len(header):
-        raise ValueError(f"{source}: duplicate column names in {header}")
-    cols: dict[str, list[str]] = {h: [] for h in header}
-    for n, row in enumerate(rows[1:], start=1):
-        if len(row) != len(header):
-            raise ValueError(
-                f"{source}: data row {n} has {len(row)} fields, expected {len(header)}"
-            )
-        for h, v in zip(header, row, strict=True):
-            cols[h].append(v.strip())
-    if len(rows) - 1 < MIN_PINGS:
-        raise ValueError(
-            f"{source}: need at least {MIN_PINGS} pings (data rows); got {len(rows) - 1}"
-        )
+    cols = csv_columns(body, source)
+    rows = len(next(iter(cols.values()), []))
+    if rows < MIN_PINGS:
+        raise ValueError(f"{source}: need at least {MIN_PINGS} pings (data rows); got {rows}")
     return cols
 
 
