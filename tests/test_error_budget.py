@@ -29,10 +29,10 @@ SEA_ARRAY = UsblArray(sound_speed=1500.0, **ARRAY)  # its nominal c is not used 
 K = 2 * math.pi * 10e3 * 0.04 / 1500.0
 ISO = ocean.SoundSpeedProfile.isovelocity(1500.0)
 MUNK = ocean.SoundSpeedProfile.munk(max_depth=3000.0, spacing=20.0)
-NOISE = fisher.SeaNoise(
+NOISE = usbl.MeasurementNoise(
     phase=0.01, timing=1e-4, roll_pitch=1e-3, heading=2e-3, misalignment=1.5e-3, sound_speed=1.0
 )
-PHASE = fisher.SeaNoise(phase=0.01)
+PHASE = usbl.MeasurementNoise(phase=0.01)
 S = np.array([100.0, 700.0, 2500.0])
 E = np.radians([10.0, 40.0, 85.0])
 
@@ -93,7 +93,7 @@ def test_sound_speed_term_matches_the_nonlinear_fix() -> None:
         m.phase_differences, m.travel_time, antenna_xyz=[0, 0, 5.0], profile=MUNK, array=SEA_ARRAY
     )
     b = error_budget(
-        slant_range=[s], elevation=[e], profile=MUNK, noise=fisher.SeaNoise(sound_speed=1.0),
+        slant_range=[s], elevation=[e], profile=MUNK, noise=usbl.MeasurementNoise(sound_speed=1.0),
         array_depth=5.0, array=SEA_ARRAY,
     )  # fmt: skip
     k = SOURCES.index("sound-speed error")

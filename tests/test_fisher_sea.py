@@ -44,7 +44,7 @@ def test_nuisance_form_equals_schur_complement_of_augmented_information() -> Non
 def test_sea_fisher_reduces_to_the_papers_per_auv_information() -> None:
     auv = np.array([[300.0, 100.0, 800.0], [-50.0, 900.0, 500.0]])
     J = fisher.sea_per_auv_fisher_information(
-        [0.0, 0.0, 0.0], auv, profile=ISO, noise=fisher.SeaNoise(phase=0.01), depth="known",
+        [0.0, 0.0, 0.0], auv, profile=ISO, noise=usbl.MeasurementNoise(phase=0.01), depth="known",
         array=SEA_ARRAY,
     )  # fmt: skip
     ref = fisher.per_auv_fisher_information(
@@ -58,7 +58,7 @@ def test_sea_fisher_reduces_to_the_papers_per_auv_information() -> None:
     paper_case = {"attitude": usbl.Attitude(0.0, 0.0, 0.0), "installation": usbl.Installation()}
     for depth in ("known", "unknown"):
         J = fisher.sea_per_auv_fisher_information(
-            [0.0, 0.0, 0.0], auv, profile=ISO, noise=fisher.SeaNoise(phase=0.01, timing=2e-4),
+            [0.0, 0.0, 0.0], auv, profile=ISO, noise=usbl.MeasurementNoise(phase=0.01, timing=2e-4),
             depth=depth, **paper_case, array=SEA_ARRAY,
         )  # fmt: skip
         ref = fisher.per_auv_fisher_information(
@@ -68,16 +68,16 @@ def test_sea_fisher_reduces_to_the_papers_per_auv_information() -> None:
         assert_allclose(J, ref, rtol=1e-10)
     with pytest.raises(ValueError, match="noise.phase must be in"):
         fisher.sea_per_auv_fisher_information(
-            [0, 0, 0], auv, profile=ISO, noise=fisher.SeaNoise(), array=SEA_ARRAY
+            [0, 0, 0], auv, profile=ISO, noise=usbl.MeasurementNoise(), array=SEA_ARRAY
         )
     with pytest.raises(ValueError, match=r"noise.heading must be in \[0, inf\) rad"):
-        fisher.SeaNoise(heading=-1.0)
+        usbl.MeasurementNoise(heading=-1.0)
 
 
 def test_nuisance_only_adds_uncertainty() -> None:
     auv = np.array([[1500.0, 500.0, 800.0]])
-    base = fisher.SeaNoise(phase=0.01, timing=1e-4)
-    att = fisher.SeaNoise(phase=0.01, timing=1e-4, roll_pitch=0.002, heading=0.005,
+    base = usbl.MeasurementNoise(phase=0.01, timing=1e-4)
+    att = usbl.MeasurementNoise(phase=0.01, timing=1e-4, roll_pitch=0.002, heading=0.005,
                           misalignment=0.001, sound_speed=2.0)  # fmt: skip
     kw = {"profile": MUNK, "array": SEA_ARRAY}
     J0 = fisher.sea_per_auv_fisher_information([0, 0, 5.0], auv, noise=base, **kw)
@@ -101,7 +101,7 @@ def test_monte_carlo_of_the_sea_fix_meets_the_bound() -> None:
     ant = np.array([0.0, 0.0, -2.0])
     inst = usbl.Installation(lever_arm=(1.0, 0.5, -4.0))
     auv = np.array([[700.0, 300.0, 800.0]])
-    noise = fisher.SeaNoise(phase=2e-3, timing=2e-5, roll_pitch=1e-3, heading=2e-3)
+    noise = usbl.MeasurementNoise(phase=2e-3, timing=2e-5, roll_pitch=1e-3, heading=2e-3)
     kw = {"profile": MUNK, "installation": inst, "array": SEA_ARRAY}
     reported = (0.02, -0.01, 0.4)  # roll, pitch, heading [rad]
     att = {"attitude": usbl.Attitude(*reported)}

@@ -5,6 +5,8 @@ shows the cost of a straight-ray EKF (NEES and RMS) against the ray-traced one."
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 from numpy.testing import assert_allclose
@@ -34,8 +36,8 @@ def test_sea_sensor_model_is_the_papers_in_the_papers_water() -> None:
 
 def test_sea_sensor_jacobian_and_noise_free_fix() -> None:
     cond = SeaConditions(profile=MUNK, installation=usbl.Installation(lever_arm=(1.0, 0.5, -3.0),
-                         misalignment=(0.01, 0.0, -0.02)), roll_pitch_noise=1e-3)  # fmt: skip
-    sensor = SeaFixSensor(NOISE, True, 0.0, ARR, cond)
+                         misalignment=(0.01, 0.0, -0.02)))  # fmt: skip
+    sensor = SeaFixSensor(dataclasses.replace(NOISE, roll_pitch=1e-3), True, 0.0, ARR, cond)
     fix = SeaFix(z=np.zeros(3), usv_xy=np.array([0.0, 0.0]), heading=0.3, depth=800.0,
                  sigma=0.01, roll=0.02, pitch=-0.01)  # fmt: skip
     x = np.array([900.0, -400.0, 0.0, 0.0])

@@ -500,10 +500,13 @@ def test_bad_geometry_and_array(trials):
         usbl.UsblArray(10e3, 0.08, 1500.0)  # checked before any run
     geo = TrialGeometry.ring(500.0, 800.0)
     array = usbl.UsblArray(10e3, 0.04, 1500.0)
-    with pytest.raises(ValueError, match=r"the Monte Carlo models phase and timing noise only"):
+    no_bias = (
+        r"the Monte Carlo models no depth-sensor, GPS or sound-speed bias noise; got noise.gps"
+    )
+    with pytest.raises(ValueError, match=no_bias + " = 1"):
         run_trials(geo, array=array, noise=usbl.MeasurementNoise(phase=SIGMA, gps=1.0))
     with pytest.raises(ValueError, match=r"has no at-sea nuisances; got noise.heading"):
-        run_trials(geo, array=array, noise=fisher.SeaNoise(phase=SIGMA, heading=0.01))
+        run_trials(geo, array=array, noise=usbl.MeasurementNoise(phase=SIGMA, heading=0.01))
     with pytest.raises(ValueError, match=r"sea is for the 'sea-\*' models only"):
         run_trials(geo, array=array, noise=usbl.MeasurementNoise(phase=SIGMA), sea=SeaSetup())
     with pytest.raises(ValueError, match=r"auv_xyz excludes"):

@@ -15,13 +15,13 @@ from numpy.testing import assert_allclose
 
 from usblkit import ocean, usbl
 from usblkit.beyond import refraction_bias
-from usblkit.fisher import SeaNoise
 from usblkit.montecarlo import SeaSetup, TrialDesign, TrialGeometry, run_trials
+from usblkit.usbl import MeasurementNoise
 
 MUNK = ocean.SoundSpeedProfile.munk(max_depth=2000.0, spacing=25.0)
 ARRAY = usbl.UsblArray(10e3, 0.04, 1500.0)
 AUV = np.array([[[0.0, 0.0, 800.0]], [[1000.0, 300.0, 800.0]], [[2500.0, -500.0, 800.0]]])
-NOISE = SeaNoise(phase=2e-3, timing=2e-5, roll_pitch=1e-3, heading=2e-3, misalignment=1e-3,
+NOISE = MeasurementNoise(phase=2e-3, timing=2e-5, roll_pitch=1e-3, heading=2e-3, misalignment=1e-3,
                  sound_speed=0.5)  # fmt: skip
 INST = usbl.Installation(lever_arm=(1.0, 0.5, -3.0))
 
@@ -39,7 +39,7 @@ def test_ray_traced_fix_meets_the_bound_with_every_nuisance() -> None:
 
 
 def test_straight_ray_fix_is_biased_by_refraction() -> None:
-    small = SeaNoise(phase=1e-4, timing=1e-6)
+    small = MeasurementNoise(phase=1e-4, timing=1e-6)
     design = TrialDesign(n_samples=200, seed=2)
     r = run_trials(TrialGeometry.of(AUV[1:]), array=ARRAY, noise=small, estimator="sea-straight",
                    sea=SeaSetup(profile=MUNK), design=design)  # fmt: skip
@@ -79,7 +79,7 @@ def test_seed_and_block_size_define_the_draws() -> None:
     assert_allclose(a.covariance, b.covariance, rtol=0)
     assert not np.allclose(a.covariance, c.covariance)
     with pytest.raises(ValueError, match="noise.phase and noise.timing must be > 0"):
-        run_trials(geo, array=ARRAY, noise=SeaNoise(phase=0.01), estimator="sea-straight")
+        run_trials(geo, array=ARRAY, noise=MeasurementNoise(phase=0.01), estimator="sea-straight")
     bad = SeaSetup(attitude=usbl.Attitude(heading=[0.0, 0.1]))
     with pytest.raises(ValueError, match=r"sea.attitude.heading must be a scalar.*shape \(2,\)"):
         run_trials(geo, array=ARRAY, noise=NOISE, estimator="sea-straight", sea=bad)

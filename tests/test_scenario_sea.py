@@ -40,7 +40,7 @@ def test_values_convert_to_si(tmp_path: Path) -> None:
     assert_allclose(sc.sound_speed_profile().speed, [1510.0, 1490.0])
     assert_allclose(sc.installation().misalignment, [math.radians(1.0), 0.0, math.radians(-2.0)])
     assert sc.installation().lever_arm == (1.5, 0.0, -4.0)
-    n = sc.sea_noise()
+    n = sc.noise()
     assert_allclose([n.misalignment, n.roll_pitch, n.sound_speed],
                     [math.radians(0.1), math.radians(0.05), 0.5])  # fmt: skip
     assert_allclose(sc.usv.roll_amplitude, math.radians(5.0))

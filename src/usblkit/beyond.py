@@ -47,7 +47,6 @@ from usblkit.error_budget import (
     LinearityCheck,
     error_budget,
 )
-from usblkit.fisher import SeaNoise
 from usblkit.ocean import SoundSpeedProfile
 from usblkit.profiles import load_profile
 from usblkit.report import FigureEntry, Quantity, Table, fmt
@@ -63,7 +62,7 @@ from usblkit.sweep.missions import (
     submit_mission_sweep,
     summarize,
 )
-from usblkit.usbl import UsblArray
+from usblkit.usbl import MeasurementNoise, UsblArray
 from usblkit.vocab import FORMATION_POLICIES, GUIDANCES
 
 __all__ = [
@@ -138,7 +137,7 @@ AT_SEA_SECTION = "At sea: refraction and the error budget (beyond the paper)"
 
 
 def _budget_numbers(
-    budget: ErrorBudget, noise: SeaNoise, *, slant_range: float, elevation: float
+    budget: ErrorBudget, noise: MeasurementNoise, *, slant_range: float, elevation: float
 ) -> dict[str, Any]:
     """The error budget's numbers at its reference point (on the grid: see
     :func:`_stage_budget`), which sources are random and which the largest, and how each
@@ -195,7 +194,12 @@ def _budget_caption(n: Mapping[str, Any]) -> str:
 
 
 def _budget_entry(
-    ctx: Context, budget: ErrorBudget, noise: SeaNoise, *, name: str, setup: Mapping[str, Any]
+    ctx: Context,
+    budget: ErrorBudget,
+    noise: MeasurementNoise,
+    *,
+    name: str,
+    setup: Mapping[str, Any],
 ) -> tuple[FigureEntry, dict[str, Any]]:
     from usblkit.figures.error_budget import plot_error_budget
 
@@ -249,7 +253,7 @@ BUDGET_SAMPLES = {"quick": 100, "default": 100, "full": 300}
 
 
 def _stage_budget(
-    ctx: Context, profile: SoundSpeedProfile, noise: SeaNoise, *, setup: Mapping[str, Any]
+    ctx: Context, profile: SoundSpeedProfile, noise: MeasurementNoise, *, setup: Mapping[str, Any]
 ) -> ErrorBudget:
     """The stage's error budget of ``profile``: slant ranges over the set-up's span (first,
     last [m], number) and elevations 5-90°, each grid holding the reference point itself (the
@@ -339,7 +343,7 @@ def _ray_entry(
 def stage_error_budget(ctx: Context) -> StageResult:
     """At sea: the rays and the error budget of the Munk profile and the Baltic CTD cast."""
     sc = ctx.scenario
-    noise = SeaNoise(phase=sc.usbl.phase_noise, **ILLUSTRATIVE_NOISE)
+    noise = MeasurementNoise(phase=sc.usbl.phase_noise, **ILLUSTRATIVE_NOISE)
     entries: list[FigureEntry] = []
     budgets: dict[str, Any] = {}
     rays: dict[str, Any] = {}

@@ -65,8 +65,9 @@ import numpy as np
 from usblkit import ocean, usbl
 from usblkit._types import ArrayLike, FloatArray
 from usblkit._validation import check_range
-from usblkit.fisher import SeaNoise, sea_nuisance_jacobian
+from usblkit.fisher import sea_nuisance_jacobian
 from usblkit.montecarlo import sea as sea_mc
+from usblkit.usbl import MeasurementNoise
 
 __all__ = [
     "ILLUSTRATIVE_NOISE",
@@ -560,7 +561,7 @@ class _Geometry:
         """Points with a fix, (n_e, n_s)."""
         return np.asarray(self.status < _SHADOW)
 
-    def kernel_inputs(self, noise: SeaNoise, where: np.ndarray) -> sea_mc.SeaInputs:
+    def kernel_inputs(self, noise: MeasurementNoise, where: np.ndarray) -> sea_mc.SeaInputs:
         """The Monte Carlo kernel's inputs for the points ``where`` (flattened)."""
         auv = self.auv[where]
         return sea_mc.SeaInputs(
@@ -614,7 +615,7 @@ class _FirstOrder:
         )
 
 
-def _first_order(g: _Geometry, noise: SeaNoise) -> _FirstOrder:
+def _first_order(g: _Geometry, noise: MeasurementNoise) -> _FirstOrder:
     """D_s = H⁻¹ G_s L_s at every point (exact Jacobians of :func:`usblkit.usbl.sea_jacobian`)."""
     jac = usbl.sea_jacobian(
         g.antenna, g.auv, array=g.array, profile=g.profile, attitude=g.attitude,
@@ -698,7 +699,7 @@ class _Check:
 
 
 def _second_order(
-    g: _Geometry, noise: SeaNoise, first: _FirstOrder, check: LinearityCheck, tick: Any
+    g: _Geometry, noise: MeasurementNoise, first: _FirstOrder, check: LinearityCheck, tick: Any
 ) -> _Check:
     """The nonlinearity of every source and the probes (module docstring), vectorized."""
     on = [s for s, v in zip(_RANDOM, _sigmas(noise), strict=True) if v > 0.0]
@@ -746,7 +747,7 @@ def _scatter(values: np.ndarray, where: np.ndarray, fill: Any = np.nan) -> np.nd
 
 
 def _monte_carlo(
-    g: _Geometry, noise: SeaNoise, linear: np.ndarray, check: LinearityCheck, tick: Any
+    g: _Geometry, noise: MeasurementNoise, linear: np.ndarray, check: LinearityCheck, tick: Any
 ) -> MonteCarloCheck:
     """The Monte Carlo of each source that fails the check, and of all together, there.
 
@@ -804,7 +805,7 @@ def error_budget(
     slant_range: ArrayLike,
     elevation: ArrayLike,
     profile: ocean.SoundSpeedProfile,
-    noise: SeaNoise,
+    noise: MeasurementNoise,
     array: usbl.UsblArray,
     array_depth: float = 0.0,
     attitude: usbl.Attitude | None = None,
@@ -822,7 +823,7 @@ def error_budget(
         e [rad], in (0, pi/2].
     profile : usblkit.ocean.SoundSpeedProfile
         The water (truth, and the ray-traced processor's model).
-    noise : usblkit.fisher.SeaNoise
+    noise : usblkit.usbl.MeasurementNoise
         1σ of each random source (a 0 source is 0).
     array : usblkit.usbl.UsblArray
         f [Hz], d [m] (K from c at the array's depth in ``profile``).
@@ -893,7 +894,11 @@ class _Counter:
     """Progress in fixes: the check's count is known at once, the Monte Carlo's after it."""
 
     def __init__(
-        self, progress: Progress | None, g: _Geometry, noise: SeaNoise, check: LinearityCheck
+        self,
+        progress: Progress | None,
+        g: _Geometry,
+        noise: MeasurementNoise,
+        check: LinearityCheck,
     ) -> None:
         self.progress = progress
         n_probe = 1 + sum(
@@ -919,7 +924,7 @@ class _Counter:
             self.progress(self.done, self.total)
 
 
-def _sigmas(noise: SeaNoise) -> tuple[float, ...]:
+def _sigmas(noise: MeasurementNoise) -> tuple[float, ...]:
     """σ of each random source in :data:`SOURCES` order."""
     return (noise.phase, noise.timing, noise.heading, noise.roll_pitch, noise.misalignment,
             noise.sound_speed)  # fmt: skip

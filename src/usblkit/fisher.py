@@ -39,7 +39,6 @@ References
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -51,11 +50,11 @@ from usblkit._validation import (
     check_last_axis,
     check_positive,
     check_range,
-    freeze_nonnegative,
 )
 from usblkit.usbl import (
     Attitude,
     Installation,
+    MeasurementNoise,
     SeaJacobian,
     UsblArray,
     relative_geometry,
@@ -64,7 +63,6 @@ from usblkit.usbl import (
 from usblkit.vocab import DepthMode
 
 __all__ = [
-    "SeaNoise",
     "SnrPhaseNoise",
     "block_diagonal",
     "crlb",
@@ -1007,64 +1005,6 @@ def fisher_information_with_nuisance(
     return np.swapaxes(H, -1, -2) @ np.linalg.solve(R, H)
 
 
-@dataclass(frozen=True)
-class SeaNoise:
-    """Standard deviations of the at-sea error sources (each 0 = absent).
-
-    Attributes
-    ----------
-    phase : float
-        Each phase difference [rad] (the paper's sigma).
-    timing : float
-        Round-trip time [s] (one-way time sigma is timing / 2).
-    roll_pitch : float
-        Roll and pitch from the AHRS, each [rad], redrawn every ping.
-    heading : float
-        Heading [rad], redrawn every ping.
-    misalignment : float
-        Residual of the mounting misalignment after calibration, per axis [rad].
-    sound_speed : float
-        Uniform offset of the whole profile [m/s].
-    """
-
-    phase: float = 0.0
-    timing: float = 0.0
-    roll_pitch: float = 0.0
-    heading: float = 0.0
-    misalignment: float = 0.0
-    sound_speed: float = 0.0
-
-    def __post_init__(self) -> None:
-        units = {"phase": "rad", "timing": "s", "roll_pitch": "rad", "heading": "rad",
-                 "misalignment": "rad", "sound_speed": "m/s"}  # fmt: skip
-        freeze_nonnegative(self, units, prefix="noise.")
-
-    def display(self) -> dict[str, float]:
-        """The standard deviations for outputs, in the units people read: phase [rad], timing
-        [s], heading, roll/pitch and misalignment [deg], sound speed [m/s]."""
-        return {
-            "phase_rad": self.phase,
-            "timing_s": self.timing,
-            "heading_deg": math.degrees(self.heading),
-            "roll_pitch_deg": math.degrees(self.roll_pitch),
-            "misalignment_residual_deg": math.degrees(self.misalignment),
-            "sound_speed_error_m_s": self.sound_speed,
-        }
-
-    def measurement_covariance(self, *, with_time: bool) -> FloatArray:
-        """R of one AUV's (Delta phi_x, Delta phi_y[, T]) [rad², s²]."""
-        d = [self.phase**2, self.phase**2] + ([(0.5 * self.timing) ** 2] if with_time else [])
-        return np.diag(d)
-
-    def nuisance_covariance(self) -> FloatArray:
-        """Sigma of (roll, pitch, heading, mis roll, mis pitch, mis yaw, speed offset)."""
-        return np.diag(
-            [self.roll_pitch**2, self.roll_pitch**2, self.heading**2]
-            + [self.misalignment**2] * 3
-            + [self.sound_speed**2]
-        )
-
-
 def sea_nuisance_jacobian(jac: SeaJacobian) -> FloatArray:
     """G = dh/d(roll, pitch, heading, mis roll, mis pitch, mis yaw, c0), (..., m, 3, 7)."""
     return np.concatenate([jac.attitude, jac.misalignment, jac.speed_offset], axis=-1)
@@ -1076,7 +1016,7 @@ def sea_per_auv_fisher_information(
     *,
     array: UsblArray,
     profile: ocean.SoundSpeedProfile,
-    noise: SeaNoise,
+    noise: MeasurementNoise,
     depth: DepthMode = "unknown",
     attitude: Attitude | None = None,
     installation: Installation | None = None,
@@ -1099,7 +1039,7 @@ def sea_per_auv_fisher_information(
     array : UsblArray
         f [Hz], d [m] (K from c at the array's depth in ``profile``).
     profile : usblkit.ocean.SoundSpeedProfile
-    noise : SeaNoise
+    noise : usblkit.usbl.MeasurementNoise
         phase > 0 required.
     depth : {"unknown", "known"}
         Unknown: 3-D AUV position (east, north, depth); known: the horizontal position only.

@@ -427,7 +427,14 @@ def rotate_xy(xy: ArrayLike, angle: ArrayLike) -> FloatArray:
 
 @dataclass(frozen=True)
 class MeasurementNoise:
-    """Noise and bias of the simulated measurements (beyond the paper); each 0 = off.
+    """The noise of the measurements, paper and at sea: one object for every model; each 0 =
+    off (the paper: ``phase`` alone).
+
+    The simulator (:func:`simulate_measurements`, the missions) draws ``phase``, ``timing``,
+    ``depth``, ``gps``, ``heading`` and applies ``sound_speed_error``; the at-sea models
+    (:func:`usblkit.fisher.sea_per_auv_fisher_information`, the ``"sea-*"`` Monte Carlo, the
+    error budget) read ``phase``, ``timing`` and the nuisances ``roll_pitch``, ``heading``,
+    ``misalignment``, ``sound_speed`` (:meth:`nuisance_covariance`).
 
     Attributes
     ----------
@@ -435,16 +442,23 @@ class MeasurementNoise:
         Standard deviation of each phase difference [rad] (independent for X and Y and
         across AUVs). The paper's sigma.
     timing : float
-        Standard deviation of the round-trip time [s]; slant range sigma_S = c sigma_t / 2.
+        Standard deviation of the round-trip time [s]; slant range sigma_S = c sigma_t / 2
+        (one-way time sigma timing / 2).
     depth : float
         Standard deviation of each AUV's depth sensor [m].
     gps : float
         Standard deviation of each horizontal coordinate of the USV's GPS fix [m].
     heading : float
-        Standard deviation of the USV's reported heading [rad].
+        Standard deviation of the USV's reported heading [rad], redrawn every ping.
     sound_speed_error : float
         Deterministic bias delta c [m/s]: the true sound speed is c + delta c while the
         processor assumes c. abs(delta c) < c.
+    roll_pitch : float
+        Standard deviation of roll and pitch from the AHRS, each [rad], redrawn every ping.
+    misalignment : float
+        Residual of the mounting misalignment after calibration, per axis [rad].
+    sound_speed : float
+        Standard deviation of a uniform offset of the whole profile [m/s].
     """
 
     phase: float = 0.0
@@ -453,12 +467,41 @@ class MeasurementNoise:
     gps: float = 0.0
     heading: float = 0.0
     sound_speed_error: float = 0.0
+    roll_pitch: float = 0.0
+    misalignment: float = 0.0
+    sound_speed: float = 0.0
 
     def __post_init__(self) -> None:
-        units = {"phase": "rad", "timing": "s", "depth": "m", "gps": "m", "heading": "rad"}
+        units = {"phase": "rad", "timing": "s", "depth": "m", "gps": "m", "heading": "rad",
+                 "roll_pitch": "rad", "misalignment": "rad", "sound_speed": "m/s"}  # fmt: skip
         freeze_nonnegative(self, units, prefix="noise.")
         dc = float(as_float_array("noise.sound_speed_error", self.sound_speed_error))
         object.__setattr__(self, "sound_speed_error", dc)
+
+    def display(self) -> dict[str, float]:
+        """The at-sea standard deviations for outputs, in the units people read: phase [rad],
+        timing [s], heading, roll/pitch and misalignment [deg], sound speed [m/s]."""
+        return {
+            "phase_rad": self.phase,
+            "timing_s": self.timing,
+            "heading_deg": math.degrees(self.heading),
+            "roll_pitch_deg": math.degrees(self.roll_pitch),
+            "misalignment_residual_deg": math.degrees(self.misalignment),
+            "sound_speed_error_m_s": self.sound_speed,
+        }
+
+    def measurement_covariance(self, *, with_time: bool) -> FloatArray:
+        """R of one AUV's (Delta phi_x, Delta phi_y[, T]) [rad², s²] (T the one-way time)."""
+        d = [self.phase**2, self.phase**2] + ([(0.5 * self.timing) ** 2] if with_time else [])
+        return np.diag(d)
+
+    def nuisance_covariance(self) -> FloatArray:
+        """Sigma of (roll, pitch, heading, mis roll, mis pitch, mis yaw, speed offset)."""
+        return np.diag(
+            [self.roll_pitch**2, self.roll_pitch**2, self.heading**2]
+            + [self.misalignment**2] * 3
+            + [self.sound_speed**2]
+        )
 
 
 @dataclass(frozen=True)

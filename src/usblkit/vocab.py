@@ -87,7 +87,7 @@ class MonteCarloModel:
     at_sea : bool
         False: an estimator of phase (and timing) noise only, a choice of the scenario's
         ``[montecarlo] estimator`` and of ``--estimator`` (:data:`ESTIMATORS`). True: it also
-        reads the at-sea nuisances of a :class:`usblkit.fisher.SeaNoise` and a
+        reads the at-sea nuisances of a :class:`usblkit.usbl.MeasurementNoise` and a
         :class:`usblkit.montecarlo.SeaSetup` (a model of ``run_trials`` only).
     """
 

@@ -163,8 +163,6 @@ class SeaConditions:
         The true water (the truth is ray-traced through it).
     installation : usblkit.usbl.Installation
         Misalignment and lever arm (known to the processor).
-    roll_pitch_noise : float
-        1σ of the AHRS roll and pitch [rad] (the heading's is ``MeasurementNoise.heading``).
     roll_amplitude, pitch_amplitude : float
         Vessel motion [rad]: at each ping the true roll is A sin(U), U uniform in [0, 2 pi)
         (the phase of a periodic motion at a ping time that is not synchronised with it).
@@ -175,14 +173,13 @@ class SeaConditions:
 
     profile: ocean.SoundSpeedProfile
     installation: usbl.Installation = dataclasses.field(default_factory=usbl.Installation)
-    roll_pitch_noise: float = 0.0
     roll_amplitude: float = 0.0
     pitch_amplitude: float = 0.0
     ray_model: RayModel = "ray-traced"
 
     def __post_init__(self) -> None:
         check_choice("ray_model", self.ray_model, RAY_MODELS)
-        for name in ("roll_pitch_noise", "roll_amplitude", "pitch_amplitude"):
+        for name in ("roll_amplitude", "pitch_amplitude"):
             check_nonnegative(name, getattr(self, name), unit="rad")
 
     @classmethod
@@ -194,7 +191,6 @@ class SeaConditions:
         return cls(
             profile=scenario.sound_speed_profile(),
             installation=scenario.installation(),
-            roll_pitch_noise=v.roll_pitch_noise,
             roll_amplitude=v.roll_amplitude,
             pitch_amplitude=v.pitch_amplitude,
             ray_model=scenario.mission.ekf_ray_model,
@@ -288,14 +284,7 @@ class MissionSetup:
             usv=Vessel(start, v.turning_radius, v.speed, scenario.planner.mode),
             array=scenario.array(),
             link=scenario.link_budget(),
-            noise=usbl.MeasurementNoise(
-                phase=u.phase_noise,
-                timing=u.timing_noise,
-                depth=u.depth_noise,
-                gps=u.gps_noise,
-                heading=u.heading_noise,
-                sound_speed_error=u.sound_speed_error,
-            ),
+            noise=scenario.noise(),
             duration=scenario.mission.duration if duration is None else duration,
             fix=FixModel(u.sigma_model, u.snr_samples, u.turnaround_delay),
             sea=SeaConditions.from_scenario(scenario),

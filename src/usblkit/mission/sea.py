@@ -131,8 +131,8 @@ class SeaFixSensor:
             heading=float(usv_pose[2]) + nz.heading * std[6],
             depth=float(auv_xyz[2]) + nz.depth * std[3],
             sigma=sigma,
-            roll=roll + sea.roll_pitch_noise * std[7],
-            pitch=pitch + sea.roll_pitch_noise * std[8],
+            roll=roll + nz.roll_pitch * std[7],
+            pitch=pitch + nz.roll_pitch * std[8],
         )
 
     def model(self, x: FloatArray, fix: Fix) -> tuple[FloatArray, FloatArray, FloatArray]:
@@ -153,7 +153,8 @@ class SeaFixSensor:
         g_att = jac.attitude[0, :p, :] * scale  # roll, pitch, heading columns
         g_z = jac.auv_position[0, :p, 2] * scale[:, 0]
         diag = [fix.sigma**2, fix.sigma**2] + ([] if sigma_S is None else [sigma_S**2])
-        nz, rp = self.noise, self.sea.roll_pitch_noise
+        nz = self.noise
+        rp = nz.roll_pitch
         R = (
             np.diag(diag)
             + nz.gps**2 * (A @ A.T)
@@ -187,7 +188,8 @@ def sea_link_information(
     A = jac.antenna_position[..., :p, :2] * scale
     g = jac.attitude[..., :p, :] * scale
     gz = jac.auv_position[..., :p, 2:3] * scale
-    nz, rp = sensor.noise, sensor.sea.roll_pitch_noise
+    nz = sensor.noise
+    rp = nz.roll_pitch
     tr = np.swapaxes
     R = (
         nz.gps**2 * (A @ tr(A, -1, -2))

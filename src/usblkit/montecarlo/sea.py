@@ -2,7 +2,7 @@ r"""The at-sea models of the Monte Carlo: attitude, installation and refraction 
 
 Two entries of :data:`usblkit.montecarlo.ESTIMATOR_MODELS`, run by the one driver
 (:func:`usblkit.montecarlo.run_trials`, ``estimator="sea-ray-traced"`` or ``"sea-straight"``,
-with ``sea=SeaSetup(...)`` and a :class:`usblkit.fisher.SeaNoise`). Each sample of a point
+with ``sea=SeaSetup(...)`` and a :class:`usblkit.usbl.MeasurementNoise`). Each sample of a point
 draws, from its block's stream (:func:`usblkit.montecarlo.streams.block_generator`), first the
 paper's draws (phase noise (2, m, k, s), then the timing noise (m, k, s)), then the vessel's
 true attitude = reported + N(0, diag(sigma_r², sigma_r², sigma_psi²)) (the AHRS error), the true
@@ -33,7 +33,7 @@ import numpy as np
 
 from usblkit import _kernels, ocean, usbl
 from usblkit._types import FloatArray
-from usblkit.fisher import SeaNoise, sea_per_auv_fisher_information
+from usblkit.fisher import sea_per_auv_fisher_information
 from usblkit.montecarlo.setup import Estimates, Trial
 from usblkit.montecarlo.streams import Block
 
@@ -48,7 +48,7 @@ class SeaInputs:
     auv: FloatArray  #: (P, m, 3) true AUV positions [m]
     attitude: usbl.Attitude  #: reported roll, pitch, heading [rad] (scalars)
     installation: usbl.Installation  #: nominal misalignment and lever arm
-    noise: SeaNoise
+    noise: usbl.MeasurementNoise
     profile: ocean.SoundSpeedProfile  #: the nominal water
     array: usbl.UsblArray  #: f [Hz], d [m] (K from c at the array's depth)
     straight: bool  #: the processor's rays: straight (the paper's) or traced

@@ -8,13 +8,12 @@ read by the models' ``prepare`` functions (:mod:`usblkit.montecarlo.estimators`)
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field
 
 import numpy as np
 import numpy.typing as npt
 
 from usblkit._types import FloatArray
-from usblkit.fisher import SeaNoise
 from usblkit.montecarlo.geometry import TrialGeometry
 from usblkit.montecarlo.streams import TrialDesign
 from usblkit.ocean import SoundSpeedProfile
@@ -68,7 +67,7 @@ class Trial:
     model: TrialModel
     geometry: TrialGeometry
     array: UsblArray
-    noise: SeaNoise  #: phase and timing for every model; the nuisances for ``"sea-*"`` only
+    noise: MeasurementNoise  #: phase and timing for every model; the nuisances for ``"sea-*"`` only
     design: TrialDesign
     sea: SeaSetup  #: used by the ``"sea-*"`` models only
     profile: SoundSpeedProfile  #: ``sea.profile`` or the isovelocity water of the array
@@ -82,19 +81,16 @@ class Trial:
 _NUISANCES = ("roll_pitch", "heading", "misalignment", "sound_speed")
 
 
-def _as_sea_noise(noise: MeasurementNoise | SeaNoise) -> SeaNoise:
-    if isinstance(noise, SeaNoise):
-        return noise
+def _check_noise(noise: MeasurementNoise) -> MeasurementNoise:
     if not isinstance(noise, MeasurementNoise):
-        raise TypeError(f"noise must be a MeasurementNoise or a SeaNoise; got {noise!r}")
-    extra = [f.name for f in fields(noise) if f.name not in ("phase", "timing")]
-    used = [name for name in extra if getattr(noise, name) != 0.0]
+        raise TypeError(f"noise must be a MeasurementNoise; got {noise!r}")
+    used = [name for name in ("depth", "gps", "sound_speed_error") if getattr(noise, name) != 0.0]
     if used:
         raise ValueError(
-            f"the Monte Carlo models phase and timing noise only; got noise.{used[0]} = "
-            f"{getattr(noise, used[0]):g} (at sea: pass a SeaNoise)"
+            "the Monte Carlo models no depth-sensor, GPS or sound-speed bias noise; got "
+            f"noise.{used[0]} = {getattr(noise, used[0]):g}"
         )
-    return SeaNoise(phase=noise.phase, timing=noise.timing)
+    return noise
 
 
 def trial(
@@ -102,7 +98,7 @@ def trial(
     geometry: TrialGeometry,
     *,
     array: UsblArray,
-    noise: MeasurementNoise | SeaNoise,
+    noise: MeasurementNoise,
     design: TrialDesign,
     sea: SeaSetup | None,
 ) -> Trial:
@@ -110,7 +106,7 @@ def trial(
     check_choice("estimator", model, TRIAL_MODELS)
     if not isinstance(array, UsblArray):
         raise TypeError(f"array must be a UsblArray; got {array!r}")
-    sn = _as_sea_noise(noise)
+    sn = _check_noise(noise)
     if sn.phase <= 0.0:
         raise ValueError(f"noise.phase must be in (0, inf) rad; got {sn.phase:g}")
     if model in ESTIMATORS:

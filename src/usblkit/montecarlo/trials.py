@@ -21,7 +21,6 @@ import numpy as np
 
 from usblkit._types import ArrayLike, FloatArray
 from usblkit._validation import check_nonnegative
-from usblkit.fisher import SeaNoise
 from usblkit.montecarlo.estimators import EstimatorModel, estimator_model
 from usblkit.montecarlo.geometry import TrialGeometry, as_int
 from usblkit.montecarlo.result import TrialResult
@@ -48,7 +47,7 @@ def run_trials(
     geometry: TrialGeometry,
     *,
     array: UsblArray,
-    noise: MeasurementNoise | SeaNoise,
+    noise: MeasurementNoise,
     estimator: TrialModel = "known-depth",
     design: TrialDesign = _DESIGN,
     sea: SeaSetup | None = None,
@@ -69,10 +68,11 @@ def run_trials(
         z around the USV at the origin) or :meth:`TrialGeometry.of` (explicit positions).
     array : usblkit.usbl.UsblArray
         f, d, c (paper: 10 kHz, 0.04 m, 1500 m/s).
-    noise : usblkit.usbl.MeasurementNoise or usblkit.fisher.SeaNoise
+    noise : usblkit.usbl.MeasurementNoise
         ``phase`` sigma [rad] > 0 (SPEC default 0.01) and ``timing`` sigma_t [s] (used by
         ``"range"``, sigma_S = c sigma_t/2, and the ``"sea-*"`` models, where it must be
-        > 0); the at-sea nuisances of a ``SeaNoise`` for the ``"sea-*"`` models only.
+        > 0); the at-sea nuisances (``roll_pitch``, ``heading``, ``misalignment``,
+        ``sound_speed``) for the ``"sea-*"`` models only.
     estimator : str
         The model: ``"known-depth"``, ``"range"``, ``"shared-offset"`` (the paper's
         estimators), ``"sea-ray-traced"``, ``"sea-straight"`` (at sea) or any other name of

@@ -19,7 +19,6 @@ import numpy as np
 
 from usblkit._types import FloatArray
 from usblkit.acoustics import LinkBudget
-from usblkit.fisher import SeaNoise
 from usblkit.ocean import SoundSpeedProfile
 from usblkit.scenario.fields import (
     Alternative,
@@ -32,7 +31,7 @@ from usblkit.scenario.fields import (
     tables,
 )
 from usblkit.scenario.rules import REQUIRED, FieldRule, ScenarioError
-from usblkit.usbl import Installation, UsblArray
+from usblkit.usbl import Installation, MeasurementNoise, UsblArray
 from usblkit.vocab import (
     ARRIVALS,
     ESTIMATORS,
@@ -473,14 +472,20 @@ class Scenario:
         """The array's mounting: ``[usbl]`` misalignment and lever arm."""
         return Installation(misalignment=self.usbl.misalignment, lever_arm=self.usbl.lever_arm)
 
-    def sea_noise(self) -> SeaNoise:
-        """1σ of every at-sea error source (phase, timing, attitude, misalignment, profile)."""
-        return SeaNoise(
-            phase=self.usbl.phase_noise,
-            timing=self.usbl.timing_noise,
+    def noise(self) -> MeasurementNoise:
+        """The measurement noise, paper and at sea: ``[usbl]`` phase, timing, depth, GPS,
+        heading and sound-speed bias, ``[usv]`` roll/pitch, ``[usbl]`` misalignment residual and
+        ``[environment]`` profile offset σ."""
+        u = self.usbl
+        return MeasurementNoise(
+            phase=u.phase_noise,
+            timing=u.timing_noise,
+            depth=u.depth_noise,
+            gps=u.gps_noise,
+            heading=u.heading_noise,
+            sound_speed_error=u.sound_speed_error,
             roll_pitch=self.usv.roll_pitch_noise,
-            heading=self.usbl.heading_noise,
-            misalignment=self.usbl.misalignment_residual,
+            misalignment=u.misalignment_residual,
             sound_speed=self.environment.sound_speed_uncertainty,
         )
 
