@@ -142,14 +142,16 @@ def test_error_kernels_agree_with_their_sums():
     geo = _block_geometry(m, k)
     kw = {"sigma_a": 2e-3, "geometry": geo}
     for est in (_kernels.KNOWN_DEPTH, _kernels.RANGE):
-        ex, ey, valid = _kernels.per_auv_errors(W, None, estimator=est, sigma_S=0.0, **kw)
-        sums = _kernels.per_auv_sums(W, None, estimator=est, sigma_S=0.0, **kw)
+        block = _kernels.PerAuvBlock(W, None, estimator=est, sigma_S=0.0, **kw)
+        ex, ey, valid = _kernels.per_auv_errors(block)
+        sums = _kernels.per_auv_sums(block)
         assert_array_equal(sums[0], valid.sum(-1))
         assert_array_equal(sums[1], np.where(valid, ex, 0.0).sum(-1))
         r = ex * ex + ey * ey
         assert_array_equal(sums[8], (r * r).sum(-1))
-    dx, dy, ok = _kernels.shared_offset_errors(W, max_iter=50, **kw)
-    sums = _kernels.shared_offset_sums(W, max_iter=50, **kw)
+    shared = _kernels.SharedOffsetBlock(W, max_iter=50, **kw)
+    dx, dy, ok = _kernels.shared_offset_errors(shared)
+    sums = _kernels.shared_offset_sums(shared)
     assert ok.all()
     assert_array_equal(sums[0, 0], np.full(k, float(s)))
     assert_array_equal(sums[1, 0], dx.sum(-1))
@@ -157,7 +159,8 @@ def test_error_kernels_agree_with_their_sums():
     # the estimates are the known-depth inverse for the per-AUV kernel
     a = W * kw["sigma_a"] + np.stack([geo["gx"], geo["gy"]])[..., None]
     f = geo["z"][..., None] / np.sqrt(1.0 - (a[0] * a[0] + a[1] * a[1]))
-    ex, ey, _ = _kernels.per_auv_errors(W, None, estimator=_kernels.KNOWN_DEPTH, sigma_S=0.0, **kw)
+    kd = _kernels.PerAuvBlock(W, None, estimator=_kernels.KNOWN_DEPTH, sigma_S=0.0, **kw)
+    ex, ey, _ = _kernels.per_auv_errors(kd)
     assert_array_equal(ex, a[0] * f - geo["qx"][..., None])
     assert_array_equal(ey, a[1] * f - geo["qy"][..., None])
 
@@ -177,4 +180,6 @@ def test_pairwise_sums_are_numpys():
 def test_bad_noise_block_is_rejected():
     geo = _block_geometry(1, 1)
     with pytest.raises(ValueError, match="noise must be"):
-        _kernels.shared_offset_sums(np.zeros((2, 1, 1)), sigma_a=0.1, geometry=geo, max_iter=2)
+        _kernels.shared_offset_sums(
+            _kernels.SharedOffsetBlock(np.zeros((2, 1, 1)), sigma_a=0.1, geometry=geo, max_iter=2)
+        )

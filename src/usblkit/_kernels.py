@@ -49,6 +49,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable, Mapping
+from dataclasses import dataclass
 from types import ModuleType
 from typing import Any
 
@@ -86,42 +87,16 @@ def _block_shape(W: FloatArray) -> tuple[int, int, int]:
     return W.shape[1], W.shape[2], W.shape[3]
 
 
-def _per_auv_args(
-    noise: FloatArray,
-    range_noise: FloatArray | None,
-    estimator: int,
-    sigma_a: float,
-    sigma_S: float,
-    geometry: Mapping[str, FloatArray],
-    p0: int,
-) -> tuple[Any, ...]:
-    """The leading arguments of the compiled per-AUV kernels (all but the outputs)."""
-    g = geometry
-    ws = noise[0] if range_noise is None else range_noise
-    return (
-        noise, ws, range_noise is not None, estimator, sigma_a, sigma_S,
-        g["gx"], g["gy"], g["qx"], g["qy"], g["z"], g["S"], p0,
-    )  # fmt: skip
-
-
-def per_auv_sums(
-    noise: FloatArray,
-    range_noise: FloatArray | None,
-    *,
-    estimator: int,
-    sigma_a: float,
-    sigma_S: float,
-    geometry: Mapping[str, FloatArray],
-    p0: int = 0,
-) -> FloatArray:
-    r"""Power sums (9, m, k) of the per-AUV estimators over one block of draws.
+@dataclass(frozen=True)
+class PerAuvBlock:
+    r"""One block of draws of the per-AUV estimators and what they read.
 
     ``estimator`` ``KNOWN_DEPTH``: :math:`(x, y) = z(a, b)/\sqrt{1 - a^2 - b^2}` (SPEC §2), a
     sample with :math:`a^2 + b^2 \ge 1` invalid; ``RANGE``: :math:`x = \hat S a,\ y = \hat S b`
     (Eqs. (10)-(11) of [1]) with :math:`\hat S = S + \sigma_S w_S`. ``a = g_x + \sigma_a w``,
     :math:`\sigma_a = \sigma/K` [-].
 
-    Parameters
+    Attributes
     ----------
     noise : ndarray, shape (2, m, k, s)
         Standard normal phase draws.
@@ -135,6 +110,28 @@ def per_auv_sums(
         ``gx, gy, qx, qy, z, S`` (m, P), see the module docstring.
     p0 : int
         Index of the block's first point in the geometry arrays.
+    """
+
+    noise: FloatArray
+    range_noise: FloatArray | None
+    estimator: int
+    sigma_a: float
+    sigma_S: float
+    geometry: Mapping[str, FloatArray]
+    p0: int = 0
+
+    def args(self) -> tuple[Any, ...]:
+        """The leading arguments of the compiled per-AUV kernels (all but the outputs)."""
+        g, w = self.geometry, self.noise
+        ws = w[0] if self.range_noise is None else self.range_noise
+        return (
+            w, ws, self.range_noise is not None, self.estimator, self.sigma_a, self.sigma_S,
+            g["gx"], g["gy"], g["qx"], g["qy"], g["z"], g["S"], self.p0,
+        )  # fmt: skip
+
+
+def per_auv_sums(block: PerAuvBlock) -> FloatArray:
+    """Power sums (9, m, k) of the per-AUV estimators over one block of draws.
 
     Returns
     -------
@@ -142,60 +139,33 @@ def per_auv_sums(
         Per (AUV, point): count of valid samples, sum e_x, sum e_y, sum e_x², sum e_x e_y,
         sum e_y², sum r e_x, sum r e_y, sum r² (r = |e|², errors in m).
     """
-    m, k, _ = _block_shape(noise)
+    m, k, _ = _block_shape(block.noise)
     out = np.empty((9, m, k))
-    args = _per_auv_args(noise, range_noise, estimator, sigma_a, sigma_S, geometry, p0)
-    _jit().per_auv_sums(*args, out)
+    _jit().per_auv_sums(*block.args(), out)
     return out
 
 
-def per_auv_errors(
-    noise: FloatArray,
-    range_noise: FloatArray | None,
-    *,
-    estimator: int,
-    sigma_a: float,
-    sigma_S: float,
-    geometry: Mapping[str, FloatArray],
-    p0: int = 0,
-) -> tuple[FloatArray, FloatArray, np.ndarray]:
+def per_auv_errors(block: PerAuvBlock) -> tuple[FloatArray, FloatArray, np.ndarray]:
     """Errors e_x, e_y (m, k, s) [m] and validity (m, k, s) of the per-AUV estimators.
 
-    The same estimators and arguments as :func:`per_auv_sums`; invalid samples (known depth,
-    direction at or above the horizon) hold zero errors.
+    The same estimators as :func:`per_auv_sums`; invalid samples (known depth, direction at or
+    above the horizon) hold zero errors.
     """
-    m, k, s = _block_shape(noise)
+    m, k, s = _block_shape(block.noise)
     ex, ey = np.empty((m, k, s)), np.empty((m, k, s))
-    args = _per_auv_args(noise, range_noise, estimator, sigma_a, sigma_S, geometry, p0)
-    _jit().per_auv_errors(*args, ex, ey)
-    g = geometry
-    if estimator == KNOWN_DEPTH:
-        a = noise * sigma_a + np.stack([g["gx"], g["gy"]])[:, :, p0 : p0 + k, None]
+    _jit().per_auv_errors(*block.args(), ex, ey)
+    g, p0 = block.geometry, block.p0
+    if block.estimator == KNOWN_DEPTH:
+        a = block.noise * block.sigma_a + np.stack([g["gx"], g["gy"]])[:, :, p0 : p0 + k, None]
         valid = a[0] * a[0] + a[1] * a[1] < 1.0
     else:
         valid = np.ones((m, k, s), dtype=bool)
     return ex, ey, valid
 
 
-def _shared_args(
-    noise: FloatArray, geometry: Mapping[str, FloatArray], sigma_a: float, max_iter: int
-) -> tuple[Any, ...]:
-    g = geometry
-    return (
-        noise, float(sigma_a), g["gx"], g["gy"], g["qx"], g["qy"], g["z"], g["jxx"], g["jxy"],
-        g["jyy"], g["ixx"], g["ixy"], g["iyy"], g["tol2"], int(max_iter),
-    )  # fmt: skip
-
-
-def shared_offset_sums(
-    noise: FloatArray,
-    *,
-    sigma_a: float,
-    geometry: Mapping[str, FloatArray],
-    max_iter: int,
-    p0: int = 0,
-) -> FloatArray:
-    r"""Power sums (9, 1, k) of the shared-offset ML estimates over one block of draws.
+@dataclass(frozen=True)
+class SharedOffsetBlock:
+    r"""One block of draws of the shared-offset ML estimator and what it reads.
 
     Chord Gauss-Newton (Fisher scoring with the information fixed at the nominal geometry,
     :math:`\delta \leftarrow \delta + A_0^{-1}\sum_k H_k^T r_k`, :math:`H_k = (I - g g^T)/S`),
@@ -203,7 +173,7 @@ def shared_offset_sums(
     iterated until its step is within ``sqrt(tol2)`` (valid) or for ``max_iter`` steps
     (invalid); see :mod:`usblkit.montecarlo`.
 
-    Parameters
+    Attributes
     ----------
     noise : ndarray, shape (2, m, k, s)
         Standard normal phase draws.
@@ -215,34 +185,47 @@ def shared_offset_sums(
         Gauss-Newton iterations, >= 1.
     p0 : int
         Index of the block's first point in the geometry arrays.
+    """
+
+    noise: FloatArray
+    sigma_a: float
+    geometry: Mapping[str, FloatArray]
+    max_iter: int
+    p0: int = 0
+
+    def args(self) -> tuple[Any, ...]:
+        """The leading arguments of the compiled shared-offset kernels (all but the outputs)."""
+        g = self.geometry
+        return (
+            self.noise, float(self.sigma_a), g["gx"], g["gy"], g["qx"], g["qy"], g["z"],
+            g["jxx"], g["jxy"], g["jyy"], g["ixx"], g["ixy"], g["iyy"], g["tol2"],
+            int(self.max_iter), self.p0,
+        )  # fmt: skip
+
+
+def shared_offset_sums(block: SharedOffsetBlock) -> FloatArray:
+    """Power sums (9, 1, k) of the shared-offset ML estimates over one block of draws.
 
     Returns
     -------
     ndarray, shape (9, 1, k)
         The power sums of :func:`per_auv_sums` for the one estimate per sample.
     """
-    _, k, _ = _block_shape(noise)
+    _, k, _ = _block_shape(block.noise)
     out = np.empty((9, 1, k))
-    _jit().shared_offset_sums(*_shared_args(noise, geometry, sigma_a, max_iter), p0, out)
+    _jit().shared_offset_sums(*block.args(), out)
     return out
 
 
-def shared_offset_errors(
-    noise: FloatArray,
-    *,
-    sigma_a: float,
-    geometry: Mapping[str, FloatArray],
-    max_iter: int,
-    p0: int = 0,
-) -> tuple[FloatArray, FloatArray, np.ndarray]:
+def shared_offset_errors(block: SharedOffsetBlock) -> tuple[FloatArray, FloatArray, np.ndarray]:
     """Offsets e_x, e_y (k, s) [m] (the errors: the true offset is 0) and convergence (k, s).
 
-    Arguments as :func:`shared_offset_sums`; unconverged samples hold their last iterate.
+    The estimator of :func:`shared_offset_sums`; unconverged samples hold their last iterate.
     """
-    _, k, s = _block_shape(noise)
+    _, k, s = _block_shape(block.noise)
     dx, dy = np.empty((k, s)), np.empty((k, s))
     ok = np.empty((k, s), dtype=np.bool_)
-    _jit().shared_offset_block(*_shared_args(noise, geometry, sigma_a, max_iter), p0, dx, dy, ok)
+    _jit().shared_offset_block(*block.args(), dx, dy, ok)
     return dx, dy, ok
 
 
@@ -301,10 +284,12 @@ def _compile_each() -> None:
     geo: dict[str, FloatArray] = {key: one for key in names}
     geo |= {key: np.ones(P) for key in ("ixx", "ixy", "iyy", "tol2")}
     for est in (KNOWN_DEPTH, RANGE):
-        per_auv_sums(W, None, estimator=est, sigma_a=0.1, sigma_S=0.0, geometry=geo)
-        per_auv_errors(W, None, estimator=est, sigma_a=0.1, sigma_S=0.0, geometry=geo)
-    shared_offset_sums(W, sigma_a=0.1, geometry=geo, max_iter=2)
-    shared_offset_errors(W, sigma_a=0.1, geometry=geo, max_iter=2)
+        block = PerAuvBlock(W, None, estimator=est, sigma_a=0.1, sigma_S=0.0, geometry=geo)
+        per_auv_sums(block)
+        per_auv_errors(block)
+    shared = SharedOffsetBlock(W, sigma_a=0.1, geometry=geo, max_iter=2)
+    shared_offset_sums(shared)
+    shared_offset_errors(shared)
     error_sums(np.zeros((3, m, P, s)), np.ones((m, P, s), dtype=bool))
     ends = np.zeros((1, 3))
     turns = np.zeros((6, 3), dtype=np.int8)

@@ -111,40 +111,39 @@ def _estimates(ex: FloatArray, ey: FloatArray, valid: BoolArray) -> Estimates:
     return Estimates(ex, ey, None if valid.all() else valid)
 
 
+def _per_auv(inputs: KernelInputs, draws: Draws, p0: int, estimator: int) -> _kernels.PerAuvBlock:
+    """The block of a per-AUV estimator (``RANGE`` reads the range draws)."""
+    return _kernels.PerAuvBlock(
+        draws.phase, draws.range if estimator == _kernels.RANGE else None, estimator=estimator,
+        sigma_a=inputs.sigma_a, sigma_S=inputs.sigma_S, geometry=inputs.arrays, p0=p0,
+    )  # fmt: skip
+
+
+def _shared(inputs: KernelInputs, draws: Draws, p0: int) -> _kernels.SharedOffsetBlock:
+    """The block of the shared-offset estimator."""
+    return _kernels.SharedOffsetBlock(
+        draws.phase, inputs.sigma_a, inputs.arrays, max_iter=inputs.max_iter, p0=p0
+    )
+
+
 def known_depth_kernel(inputs: KernelInputs, draws: Draws, p0: int) -> Estimates:
     """(x, y) = z (a, b)/sqrt(1 - a² - b²) per AUV (SPEC §2); invalid where a² + b² >= 1."""
-    return _estimates(
-        *_kernels.per_auv_errors(
-            draws.phase, None, estimator=_kernels.KNOWN_DEPTH, sigma_a=inputs.sigma_a,
-            sigma_S=inputs.sigma_S, geometry=inputs.arrays, p0=p0,
-        )
-    )  # fmt: skip
+    return _estimates(*_kernels.per_auv_errors(_per_auv(inputs, draws, p0, _kernels.KNOWN_DEPTH)))
 
 
 def known_depth_sums(inputs: KernelInputs, draws: Draws, p0: int) -> FloatArray:
     """Power sums (9, m, k) of the known-depth estimator over one block."""
-    return _kernels.per_auv_sums(
-        draws.phase, None, estimator=_kernels.KNOWN_DEPTH, sigma_a=inputs.sigma_a,
-        sigma_S=inputs.sigma_S, geometry=inputs.arrays, p0=p0,
-    )  # fmt: skip
+    return _kernels.per_auv_sums(_per_auv(inputs, draws, p0, _kernels.KNOWN_DEPTH))
 
 
 def range_kernel(inputs: KernelInputs, draws: Draws, p0: int) -> Estimates:
     """x = S_hat a, y = S_hat b with S_hat = S + sigma_S w (Eqs 10-11); never invalid."""
-    return _estimates(
-        *_kernels.per_auv_errors(
-            draws.phase, draws.range, estimator=_kernels.RANGE, sigma_a=inputs.sigma_a,
-            sigma_S=inputs.sigma_S, geometry=inputs.arrays, p0=p0,
-        )
-    )  # fmt: skip
+    return _estimates(*_kernels.per_auv_errors(_per_auv(inputs, draws, p0, _kernels.RANGE)))
 
 
 def range_sums(inputs: KernelInputs, draws: Draws, p0: int) -> FloatArray:
     """Power sums (9, m, k) of the range estimator (Eqs 10-11) over one block."""
-    return _kernels.per_auv_sums(
-        draws.phase, draws.range, estimator=_kernels.RANGE, sigma_a=inputs.sigma_a,
-        sigma_S=inputs.sigma_S, geometry=inputs.arrays, p0=p0,
-    )  # fmt: skip
+    return _kernels.per_auv_sums(_per_auv(inputs, draws, p0, _kernels.RANGE))
 
 
 def shared_offset_kernel(inputs: KernelInputs, draws: Draws, p0: int) -> Estimates:
@@ -158,10 +157,7 @@ def shared_offset_kernel(inputs: KernelInputs, draws: Draws, p0: int) -> Estimat
     efficient), each sample iterated until its step is within ``sqrt(tol2)`` (valid) or for
     ``max_iter`` steps (invalid). Errors of invalid samples are zeroed.
     """
-    dx, dy, ok = _kernels.shared_offset_errors(
-        draws.phase, sigma_a=inputs.sigma_a, geometry=inputs.arrays,
-        max_iter=inputs.max_iter, p0=p0,
-    )  # fmt: skip
+    dx, dy, ok = _kernels.shared_offset_errors(_shared(inputs, draws, p0))
     dx[~ok] = 0.0
     dy[~ok] = 0.0
     return _estimates(dx[None], dy[None], ok[None])
@@ -169,10 +165,7 @@ def shared_offset_kernel(inputs: KernelInputs, draws: Draws, p0: int) -> Estimat
 
 def shared_offset_sums(inputs: KernelInputs, draws: Draws, p0: int) -> FloatArray:
     """Power sums (9, 1, k) of the shared-offset ML (chord Gauss-Newton) over one block."""
-    return _kernels.shared_offset_sums(
-        draws.phase, sigma_a=inputs.sigma_a, geometry=inputs.arrays,
-        max_iter=inputs.max_iter, p0=p0,
-    )  # fmt: skip
+    return _kernels.shared_offset_sums(_shared(inputs, draws, p0))
 
 
 def prepare(trial: Trial) -> KernelInputs:
