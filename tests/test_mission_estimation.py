@@ -17,15 +17,10 @@ from usblkit.mission.measurement import FixSensor
 def test_ekf_prediction_matches_monte_carlo_drift():
     n_auv, T, dt, q, sb, qb, s0 = 20000, 30, 1.0, 0.1, 0.05, 0.01, 2.0
     truth = np.zeros((T, n_auv, 2))
-    dr = mission.dead_reckoning(
-        truth,
-        time_step=dt,
-        random_walk=q,
-        bias=sb,
-        bias_walk=qb,
-        initial_sigma=s0,
-        rng=np.random.default_rng(7),
+    model = mission.DeadReckoningModel(
+        time_step=dt, random_walk=q, bias=sb, bias_walk=qb, initial_sigma=s0
     )
+    dr = mission.dead_reckoning(truth, model=model, rng=np.random.default_rng(7))
     x = np.zeros((n_auv, 4))
     x[:, :2] = dr.positions[0]
     P = np.diag([s0**2, s0**2, sb**2, sb**2])
@@ -61,13 +56,12 @@ ARR = usbl.UsblArray(frequency=10e3, spacing=0.04, sound_speed=1500.0)
 
 
 def _bank(sensor, p0, *, s0=5.0, sb=0.01):
+    model = mission.DeadReckoningModel(
+        time_step=1.0, random_walk=0.05, bias=sb, bias_walk=0.001, initial_sigma=s0
+    )
     return FilterBank(
         p0,
-        initial_position_sigma=s0,
-        initial_bias_sigma=sb,
-        time_step=1.0,
-        random_walk=0.05,
-        bias_walk=0.001,
+        model=model,
         sensor=sensor,
         wavenumber_spacing=ARR.wavenumber_spacing,
     )

@@ -51,15 +51,10 @@ def test_dead_reckoning_variance_matches_closed_form():
     # stationary truth, N independent AUVs: e_n = e_0 + sum_i (dt b_i + q sqrt(dt) xi_i)
     n_auv, T, dt = 20000, 41, 0.5
     q, sb, qb, s0 = 0.3, 0.2, 0.05, 1.5
-    dr = mission.dead_reckoning(
-        np.zeros((T, n_auv, 2)),
-        time_step=dt,
-        random_walk=q,
-        bias=sb,
-        bias_walk=qb,
-        initial_sigma=s0,
-        rng=np.random.default_rng(1),
+    model = mission.DeadReckoningModel(
+        time_step=dt, random_walk=q, bias=sb, bias_walk=qb, initial_sigma=s0
     )
+    dr = mission.dead_reckoning(np.zeros((T, n_auv, 2)), model=model, rng=np.random.default_rng(1))
     n = np.arange(T)
     # Var = s0^2 + q^2 dt n + dt^2 n^2 sb^2 + dt^3 qb^2 sum_{i,i'<n} min(i, i')
     var = (

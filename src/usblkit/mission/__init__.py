@@ -42,7 +42,14 @@ References
 from __future__ import annotations
 
 from usblkit import planning  # noqa: F401  (``mission.planning.plan_route`` is patched by tools)
-from usblkit.mission.config import FixModel, Fleet, MissionSetup, SeaConditions, Vessel
+from usblkit.mission.config import (
+    DeadReckoningModel,
+    FixModel,
+    Fleet,
+    MissionSetup,
+    SeaConditions,
+    Vessel,
+)
 from usblkit.mission.estimation import FilterBank, ekf_predict, ekf_update
 from usblkit.mission.guidance import Epoch, FormationPlan, Guidance, Leg, TourPlanner, Track
 from usblkit.mission.measurement import usbl_measurement_model
@@ -58,6 +65,7 @@ __all__ = [
     "SLOT_BUSY",
     "STATUS_NAMES",
     "DeadReckoning",
+    "DeadReckoningModel",
     "Epoch",
     "FilterBank",
     "FixModel",

@@ -33,7 +33,54 @@ from usblkit.vocab import (
     check_choice,
 )
 
-__all__ = ["FixModel", "Fleet", "MissionSetup", "SeaConditions", "Vessel"]
+__all__ = ["DeadReckoningModel", "FixModel", "Fleet", "MissionSetup", "SeaConditions", "Vessel"]
+
+
+@dataclass(frozen=True)
+class DeadReckoningModel:
+    """The AUVs' DVL/INS dead reckoning: the truth draws it, the filters assume it.
+
+    Attributes
+    ----------
+    time_step : float
+        Δt [s], > 0.
+    random_walk : float
+        q, position random-walk coefficient [m/√s], >= 0.
+    bias : float
+        σ_b, standard deviation of the initial velocity bias [m/s], >= 0 (the filters' prior
+        σ of the drift).
+    bias_walk : float
+        q_b, bias random-walk coefficient [m/s/√s], >= 0.
+    initial_sigma : float
+        σ_0, initial position error [m], >= 0 (the filters' prior σ of the position).
+    """
+
+    time_step: float
+    random_walk: float
+    bias: float
+    bias_walk: float
+    initial_sigma: float
+
+    def __post_init__(self) -> None:
+        checked = (
+            ("time_step", check_positive, "s"), ("random_walk", check_nonnegative, "m/sqrt(s)"),
+            ("bias", check_nonnegative, "m/s"), ("bias_walk", check_nonnegative, "m/s/sqrt(s)"),
+            ("initial_sigma", check_nonnegative, "m"),
+        )  # fmt: skip
+        for name, check, unit in checked:
+            object.__setattr__(self, name, float(check(name, getattr(self, name), unit=unit)))
+
+    @classmethod
+    def from_config(cls, cfg: Any) -> DeadReckoningModel:
+        """The model of a ``[mission]`` config: ``time_step``, ``dr_random_walk``, ``dvl_bias``,
+        ``dvl_bias_walk``, ``initial_position_sigma``."""
+        return cls(
+            time_step=cfg.time_step,
+            random_walk=cfg.dr_random_walk,
+            bias=cfg.dvl_bias,
+            bias_walk=cfg.dvl_bias_walk,
+            initial_sigma=cfg.initial_position_sigma,
+        )
 
 
 @dataclass(frozen=True)
@@ -289,6 +336,11 @@ class MissionSetup:
             fix=FixModel(u.sigma_model, u.snr_samples, u.turnaround_delay),
             sea=SeaConditions.from_scenario(scenario),
         )
+
+    @property
+    def dead_reckoning(self) -> DeadReckoningModel:
+        """The config's dead-reckoning model (the truth's and the filters')."""
+        return DeadReckoningModel.from_config(self.config)
 
     @property
     def times(self) -> FloatArray:

@@ -32,6 +32,7 @@ import numpy as np
 
 from usblkit import filtering
 from usblkit._types import ArrayLike, FloatArray
+from usblkit.mission.config import DeadReckoningModel
 from usblkit.mission.measurement import Fix, Sensor
 
 __all__ = [
@@ -134,10 +135,9 @@ class FilterBank:
     ----------
     initial_position : array_like, shape (m, 2)
         The AUVs' own dead-reckoned start positions [m] (the filters' prior means).
-    initial_position_sigma, initial_bias_sigma : float
-        Prior σ of position [m] and drift [m/s].
-    time_step, random_walk, bias_walk : float
-        Δt [s], q [m/√s], q_b [m/s/√s].
+    model : DeadReckoningModel
+        The dead reckoning the filters assume: Δt [s], q [m/√s], q_b [m/s/√s], and the prior σ
+        of position σ_0 [m] and of drift σ_b [m/s].
     sensor : Sensor
         Evaluates each fix's model (:func:`usblkit.mission.usbl_measurement_model`).
     wavenumber_spacing : float
@@ -148,11 +148,7 @@ class FilterBank:
         self,
         initial_position: ArrayLike,
         *,
-        initial_position_sigma: float,
-        initial_bias_sigma: float,
-        time_step: float,
-        random_walk: float,
-        bias_walk: float,
+        model: DeadReckoningModel,
         sensor: Sensor,
         wavenumber_spacing: float,
     ) -> None:
@@ -160,7 +156,8 @@ class FilterBank:
         m = p0.shape[0]
         self.x = np.zeros((m, 4))
         self.x[:, :2] = p0
-        P0 = np.diag([initial_position_sigma**2] * 2 + [initial_bias_sigma**2] * 2)
+        P0 = np.diag([model.initial_sigma**2] * 2 + [model.bias**2] * 2)
+        time_step, random_walk, bias_walk = model.time_step, model.random_walk, model.bias_walk
         self.P = np.broadcast_to(P0, (m, 4, 4)).copy()
         self.bound = self.P.copy()  # PCRLB recursion (covariance form)
         self.time_step, self.random_walk, self.bias_walk = time_step, random_walk, bias_walk

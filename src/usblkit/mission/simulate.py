@@ -251,7 +251,6 @@ def tdma(setup: MissionSetup, communication_range: float) -> Tdma:
 
 def filter_bank(setup: MissionSetup, truth: Truth) -> FilterBank:
     """One filter per AUV, started at the AUVs' own dead-reckoned positions."""
-    cfg = setup.config
     sensor: Sensor = (
         FixSensor(setup.noise, setup.range_noise, setup.fix.turnaround_delay, setup.array)
         if setup.sea is None
@@ -259,11 +258,7 @@ def filter_bank(setup: MissionSetup, truth: Truth) -> FilterBank:
     )
     return FilterBank(
         truth.dead_reckoning.positions[0],
-        initial_position_sigma=cfg.initial_position_sigma,
-        initial_bias_sigma=cfg.dvl_bias,
-        time_step=cfg.time_step,
-        random_walk=cfg.dr_random_walk,
-        bias_walk=cfg.dvl_bias_walk,
+        model=setup.dead_reckoning,
         sensor=sensor,
         wavenumber_spacing=setup.array.wavenumber_spacing,
     )

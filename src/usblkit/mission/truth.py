@@ -21,8 +21,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from usblkit._types import ArrayLike, FloatArray
-from usblkit._validation import as_float_array, check_last_axis, check_nonnegative, check_positive
-from usblkit.mission.config import MissionSetup
+from usblkit._validation import as_float_array, check_last_axis, check_nonnegative
+from usblkit.mission.config import DeadReckoningModel, MissionSetup
 
 __all__ = ["DeadReckoning", "Truth", "dead_reckoning", "formation_trajectory", "simulate_truth"]
 
@@ -124,14 +124,7 @@ class DeadReckoning:
 
 
 def dead_reckoning(
-    true_xy: ArrayLike,
-    *,
-    time_step: float,
-    random_walk: float,
-    bias: float,
-    bias_walk: float,
-    initial_sigma: float,
-    rng: np.random.Generator,
+    true_xy: ArrayLike, *, model: DeadReckoningModel, rng: np.random.Generator
 ) -> DeadReckoning:
     r"""Simulate DVL/INS dead reckoning along true horizontal tracks (vectorized over all steps).
 
@@ -146,16 +139,8 @@ def dead_reckoning(
     ----------
     true_xy : array_like, shape (T, m, 2)
         True horizontal positions at the steps [m].
-    time_step : float
-        Δt [s], > 0.
-    random_walk : float
-        q, position random-walk coefficient [m/√s], >= 0.
-    bias : float
-        σ_b, standard deviation of the initial velocity bias [m/s], >= 0.
-    bias_walk : float
-        q_b, bias random-walk coefficient [m/s/√s], >= 0.
-    initial_sigma : float
-        σ_0, initial position error [m], >= 0.
+    model : DeadReckoningModel
+        Δt [s], q [m/√s], σ_b [m/s], q_b [m/s/√s], σ_0 [m].
     rng : numpy.random.Generator
         Source of randomness.
 
@@ -166,11 +151,15 @@ def dead_reckoning(
     p = check_last_axis("true_xy", as_float_array("true_xy", true_xy), 2)
     if p.ndim != 3 or p.shape[0] < 1:
         raise ValueError(f"true_xy must have shape (T, m, 2) with T >= 1; got {p.shape}")
-    dt = float(check_positive("time_step", time_step, unit="s"))
-    q = float(check_nonnegative("random_walk", random_walk, unit="m/sqrt(s)"))
-    sb = float(check_nonnegative("bias", bias, unit="m/s"))
-    qb = float(check_nonnegative("bias_walk", bias_walk, unit="m/s/sqrt(s)"))
-    s0 = float(check_nonnegative("initial_sigma", initial_sigma, unit="m"))
+    if not isinstance(model, DeadReckoningModel):
+        raise ValueError(f"model must be a DeadReckoningModel; got {type(model).__name__}")
+    dt, q, sb, qb, s0 = (
+        model.time_step,
+        model.random_walk,
+        model.bias,
+        model.bias_walk,
+        model.initial_sigma,
+    )
     if not isinstance(rng, np.random.Generator):
         raise ValueError(f"rng must be a numpy.random.Generator; got {type(rng).__name__}")
     T, m = p.shape[0], p.shape[1]
@@ -217,13 +206,5 @@ def simulate_truth(setup: MissionSetup, times: FloatArray, rng: np.random.Genera
         circle_radius=cfg.circle_radius,
         circle_speed=cfg.circle_speed,
     )
-    dr = dead_reckoning(
-        pos[..., :2],
-        time_step=cfg.time_step,
-        random_walk=cfg.dr_random_walk,
-        bias=cfg.dvl_bias,
-        bias_walk=cfg.dvl_bias_walk,
-        initial_sigma=cfg.initial_position_sigma,
-        rng=rng,
-    )
+    dr = dead_reckoning(pos[..., :2], model=setup.dead_reckoning, rng=rng)
     return Truth(position=pos, task_point=task, dead_reckoning=dr)
