@@ -82,6 +82,18 @@ def _ticks_m_km() -> CustomJSTickFormatter:
     return CustomJSTickFormatter(code=_TICKS_JS)
 
 
+def _local_frame_figure(name: str, title: str, side: int, axes: str, tools: str) -> Any:
+    """A square view of the local frame (east, north) [m]: ``side`` px, m/km ticks, ranges set
+    by the caller's fit (equal aspect)."""
+    f = figure(
+        name=name, title=title, frame_width=side, frame_height=side, x_range=Range1d(0, 1),
+        y_range=Range1d(0, 1), x_axis_label=f"{axes}east", y_axis_label=f"{axes}north",
+        tools=tools,
+    )  # fmt: skip
+    f.xaxis.formatter = f.yaxis.formatter = _ticks_m_km()
+    return f
+
+
 #: Vehicle table columns: (header, scenario table and key of the rule, set_vehicle keyword).
 _CELLS = {
     "east": ("east [m]", "pose", "x_m", "east_m"),
@@ -246,18 +258,11 @@ class Explorer:
         self.command_src = ColumnDataSource(data={}, name="command_source")
         self.move_src.on_change("data", self._on_move)
         self.command_src.on_change("data", self._on_command)
-        f = figure(
-            name="plan",
-            title="Plan view: drag a vehicle (AUV dot, USV start/goal square); drag elsewhere pans",
-            frame_width=470,
-            frame_height=470,
-            x_range=Range1d(0, 1),
-            y_range=Range1d(0, 1),
-            x_axis_label="east",
-            y_axis_label="north",
-            tools="pan,wheel_zoom,reset,save",
-        )
-        f.xaxis.formatter = f.yaxis.formatter = _ticks_m_km()
+        f = _local_frame_figure(
+            "plan",
+            "Plan view: drag a vehicle (AUV dot, USV start/goal square); drag elsewhere pans",
+            470, "", "pan,wheel_zoom,reset,save",
+        )  # fmt: skip
         f.circle("x", "y", radius="r", source=self.circ_src, fill_alpha=0.12, line_width=1.5,
                  legend_label="AUV circle r_k")  # fmt: skip
         f.circle(
@@ -344,18 +349,10 @@ class Explorer:
         )
         self.map_usv = ColumnDataSource(data={"x": [], "y": []})
         self.mapper = LinearColorMapper(palette=Viridis256)
-        f = figure(
-            name="map",
-            title="Bound over USV positions, for the AUVs of the plan view",
-            frame_width=440,
-            frame_height=440,
-            x_range=Range1d(0, 1),
-            y_range=Range1d(0, 1),
-            x_axis_label="USV east",
-            y_axis_label="USV north",
-            tools="pan,wheel_zoom,reset,save,hover",
-        )
-        f.xaxis.formatter = f.yaxis.formatter = _ticks_m_km()
+        f = _local_frame_figure(
+            "map", "Bound over USV positions, for the AUVs of the plan view", 440, "USV ",
+            "pan,wheel_zoom,reset,save,hover",
+        )  # fmt: skip
         f.image(
             "image", x="x", y="y", dw="dw", dh="dh", source=self.map_src, color_mapper=self.mapper
         )
