@@ -648,6 +648,19 @@ def test_claims_guidance(claims: tuple[dict, str]) -> None:
             r, math.sqrt(s["error_rms_m"][0] ** 2 / s["pcrlb_rms_m"][0] ** 2), rtol=0.5
         )  # the mean of ratios is not the ratio of means: a sanity bound
         assert se >= 0
+    # the bound is called beaten only beyond Student's t_{0.975, n-1} (tables: 12.706, 3.182
+    # and 2.093 for 1, 3 and 19 degrees of freedom), and the few missions are said
+    t = {1: 12.706, 3: 3.182, 19: 2.093}[n - 1]
+    assert g["bound_threshold_se"] == pytest.approx(t, abs=1e-3)
+    beaten = sorted(k for k, (r, se) in g["rms_error_over_pcrlb"].items() if r + t * se < 1.0)
+    sentence = next(x for x in text.split("\n") if "times the PCRLB" in x)
+    if beaten:
+        assert f"one-sided) for {', '.join(beaten)}" in sentence or all(
+            k in sentence for k in beaten
+        ), sentence
+    else:
+        assert "none is below the bound by more than t =" in sentence, sentence
+    assert "weak evidence either way" in sentence  # n < 60 missions
     # a gain only at >= 2 SE; otherwise "no significant difference"
     for name, p in g["power"].items():
         q = p["error_mean_m"]

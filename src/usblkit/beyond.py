@@ -988,6 +988,13 @@ def guidance_table(study: GuidanceStudy) -> str:
     return head + "\n".join(rows) + "\n" + note
 
 
+def _bound_threshold(n_missions: int) -> float:
+    """t_{0.975, n-1}: how many SE below 1 the ratio RMS error / PCRLB of ``n_missions``
+    paired missions must lie to say the bound is beaten (one mission: no test is made, the
+    value is that of 1 degree of freedom)."""
+    return float(student_t.ppf(0.975, max(n_missions - 1, 1)))
+
+
 def _verdict_text(p: Mapping[str, Any]) -> str:
     """A paired comparison of the time-mean error in words: a gain or a loss only at ≥ 2 SE,
     else "no significant difference (d ± se)" with the smallest difference the run resolves."""
@@ -1131,6 +1138,7 @@ def _guidance_entry(
         "power": power,
         "rms_error_over_pcrlb": ratio,
         "threshold_se": 2.0,
+        "bound_threshold_se": _bound_threshold(n_missions),
         "full_missions": STUDY_MISSIONS["full"],
     }
     info = margin.get("info/fixed")
@@ -1142,17 +1150,26 @@ def _guidance_entry(
         else f" `reproduce --full` runs {STUDY_MISSIONS['full']} missions per policy pair."
     )
     lo, hi = min(r for r, _ in ratio.values()), max(r for r, _ in ratio.values())
-    below = [k for k, (r, se) in ratio.items() if n_missions > 1 and r + 2.0 * se < 1.0]
+    t_crit = numbers["bound_threshold_se"]
+    dof = f"{n_missions - 1} degree{'s' if n_missions != 2 else ''} of freedom"
+    below = [k for k, (r, se) in ratio.items() if n_missions > 1 and r + t_crit * se < 1.0]
+    skew = (
+        f" With {n_missions} missions this is weak evidence either way: a mission's mean square "
+        "error is right-skewed (a few missions have long excursions), so the mean of a few "
+        "missions usually lies below its expectation and its SE is underestimated; on 60 survey "
+        "missions the bound holds within its standard error (tests/test_mission_pcrlb.py)."
+    )
     bound = (
         f"The RMS error over time and AUVs is {lo:.3f}–{hi:.3f} times the PCRLB (the RMS of its "
         "√trace, the same statistic) across the policy pairs: "
         + (
-            "none is below the bound by 2 SE or more."
+            f"none is below the bound by more than t = {t_crit:.2f} SE (Student's t, {dof}, "
+            "2.5 % one-sided)."
             if not below
-            else f"below it by 2 SE or more for {', '.join(below)}: a lower bound cannot be "
-            "beaten, so on these missions the PCRLB as computed does not bound the filter's error "
-            "(an open question for the mission model, not settled here)."
+            else f"below it by more than t = {t_crit:.2f} SE (Student's t, {dof}, 2.5 % "
+            f"one-sided) for {', '.join(below)}."
         )
+        + (skew if n_missions < 60 else "")
     )
     if info is None:
         compare = "No info/fixed pair in this run."
