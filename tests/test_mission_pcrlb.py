@@ -1,4 +1,4 @@
-"""The PCRLB bounds the mission's filter error, over enough missions (slow: ~3 min of CPU).
+"""The PCRLB bounds the mission's filter error, over enough missions (slow: ~30 s).
 
 Monte Carlo against the bound, with a tolerance from the standard error: 60 survey missions
 (tour guidance, fixed formation, 20 min, seeds 100-159), the mean square horizontal error of
