@@ -660,7 +660,7 @@ def test_claims_guidance(claims: tuple[dict, str]) -> None:
         ), sentence
     else:
         assert "none is below the bound by more than t =" in sentence, sentence
-    assert "weak evidence either way" in sentence  # n < 60 missions
+    assert "weak evidence either way" in sentence  # few missions
     # a gain only at >= 2 SE; otherwise "no significant difference"
     for name, p in g["power"].items():
         q = p["error_mean_m"]

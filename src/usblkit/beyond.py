@@ -1139,6 +1139,8 @@ def _guidance_entry(
         "rms_error_over_pcrlb": ratio,
         "threshold_se": 2.0,
         "bound_threshold_se": _bound_threshold(n_missions),
+        "bound_dof": max(n_missions - 1, 1),
+        "bound_one_sided_pct": 2.5,
         "full_missions": STUDY_MISSIONS["full"],
     }
     info = margin.get("info/fixed")
@@ -1150,14 +1152,15 @@ def _guidance_entry(
         else f" `reproduce --full` runs {STUDY_MISSIONS['full']} missions per policy pair."
     )
     lo, hi = min(r for r, _ in ratio.values()), max(r for r, _ in ratio.values())
-    t_crit = numbers["bound_threshold_se"]
+    t_crit = _bound_threshold(n_missions)
     dof = f"{n_missions - 1} degree{'s' if n_missions != 2 else ''} of freedom"
     below = [k for k, (r, se) in ratio.items() if n_missions > 1 and r + t_crit * se < 1.0]
     skew = (
         f" With {n_missions} missions this is weak evidence either way: a mission's mean square "
         "error is right-skewed (a few missions have long excursions), so the mean of a few "
-        "missions usually lies below its expectation and its SE is underestimated; on 60 survey "
-        "missions the bound holds within its standard error (tests/test_mission_pcrlb.py)."
+        "missions usually lies below its expectation and its SE is underestimated; over many "
+        "more survey missions the bound holds within its standard error "
+        "(tests/test_mission_pcrlb.py)."
     )
     bound = (
         f"The RMS error over time and AUVs is {lo:.3f}–{hi:.3f} times the PCRLB (the RMS of its "
