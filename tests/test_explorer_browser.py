@@ -427,6 +427,12 @@ def test_an_auv_beyond_the_link_range_is_flagged(page: Any) -> None:
     # the plan view was framed to show it; the map shades where some AUV is out of range
     lo, hi = _model(page, "plan", "x_range.start"), _model(page, "plan", "x_range.end")
     assert lo < 6000.0 < hi
+    # r_c is drawn as the arcs of its circle around the USV start near the view (NaN between)
+    rc = st.detection_range(st.load_state("paper-realistic-sl"))
+    x, y = (np.array(c, dtype=float) for c in _source(page, "rc_source", "x", "y"))
+    ok = np.isfinite(x)
+    np.testing.assert_allclose(np.hypot(x[ok] - 20.0, y[ok] - 0.0), rc, rtol=1e-9)
+    assert np.any(ok & (x > lo) & (x < hi))  # the circle crosses the view: drawn there
     _wait(lambda: "grey: some AUV beyond r_c" in _text(page, "map_info"), what="the map shade")
 
 

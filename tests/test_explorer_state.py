@@ -211,3 +211,47 @@ def test_latest_wins_runs_the_newest_request_and_cancels_the_running_one() -> No
     release.set()
     assert finished.wait(5.0)
     assert done == [(0, True), (3, False)]  # 0 was told to stop; 1 and 2 never ran
+
+
+@pytest.mark.parametrize(
+    ("centre", "radius", "box"),
+    [
+        ((20.0, 0.0), 111_777.0, (-100.0, 150.0, -120.0, 130.0)),  # r_c far beyond the view
+        ((20.0, 0.0), 111_777.0, (111_700.0, 111_900.0, -80.0, 120.0)),  # panned to its edge
+        ((0.0, 0.0), 50.0, (-30.0, 80.0, -20.0, 90.0)),  # through the box, several arcs
+        ((0.0, 0.0), 5.0, (-30.0, 80.0, -20.0, 90.0)),  # wholly inside
+        ((500.0, 500.0), 5.0, (-30.0, 80.0, -20.0, 90.0)),  # wholly outside
+    ],
+)
+def test_circle_arcs_are_the_part_of_the_circle_in_the_box(
+    centre: tuple[float, float], radius: float, box: tuple[float, float, float, float]
+) -> None:
+    x, y = st.circle_arcs(centre, radius, box)
+    x0, x1, y0, y1 = box
+    tol = 1e-9 * max(radius, abs(x1 - x0))
+    ok = np.isfinite(x)
+    # every drawn point lies on the circle and in the box; arcs are split by NaN
+    np.testing.assert_allclose(np.hypot(x[ok] - centre[0], y[ok] - centre[1]), radius, rtol=1e-12)
+    px, py = x[ok], y[ok]
+    assert np.all((px >= x0 - tol) & (px <= x1 + tol) & (py >= y0 - tol) & (py <= y1 + tol))
+    # brute force: the circle densely sampled; what falls in the box is covered by the arcs
+    theta = np.linspace(0.0, 2.0 * np.pi, 4_000_001)
+    bx, by = centre[0] + radius * np.cos(theta), centre[1] + radius * np.sin(theta)
+    inside = (bx >= x0) & (bx <= x1) & (by >= y0) & (by <= y1)
+    if not inside.any():
+        assert not ok.any()
+        return
+    arcs = np.split(np.arange(x.size), np.flatnonzero(~ok))
+    ang = np.mod(np.arctan2(by[inside] - centre[1], bx[inside] - centre[0]), 2.0 * np.pi)
+    covered = np.zeros(ang.size, dtype=bool)
+    for idx in arcs:
+        idx = idx[ok[idx]]
+        a = np.unwrap(np.arctan2(y[idx] - centre[1], x[idx] - centre[0]))
+        lo, hi = min(a[0], a[-1]), max(a[0], a[-1])
+        for shift in (-2.0 * np.pi, 0.0, 2.0 * np.pi):
+            covered |= (ang + shift >= lo - 1e-9) & (ang + shift <= hi + 1e-9)
+        # consecutive points close enough that the chords stay within 1e-3 of the box's size
+        chord = np.hypot(np.diff(x[idx]), np.diff(y[idx]))
+        sagitta = radius - np.sqrt(np.maximum(radius**2 - (chord / 2) ** 2, 0.0))
+        assert np.all(sagitta <= 1e-3 * max(x1 - x0, y1 - y0))
+    assert covered.all()

@@ -36,6 +36,7 @@ from typing import Any
 
 import numpy as np
 from bokeh.document import Document
+from bokeh.events import RangesUpdate
 from bokeh.layouts import column, row
 from bokeh.models import (
     Button,
@@ -241,7 +242,11 @@ class Explorer:
         self.flag_src = ColumnDataSource(data={"x": [], "y": []}, name="flag_source")
         self.circ_src = ColumnDataSource(data={"x": [], "y": [], "r": []}, name="circle_source")
         self.route_src = ColumnDataSource(data={"x": [], "y": []}, name="route_source")
-        self.rc_src = ColumnDataSource(data={"x": [], "y": [], "r": []}, name="rc_source")
+        #: the route on the map: follows with the map (the route's frame repaints the plan only)
+        self.map_route_src = ColumnDataSource(data={"x": [], "y": []}, name="map_route_source")
+        # r_c as the arcs inside (a margin around) each view, not a circle glyph: see _draw_rc
+        self.rc_src = ColumnDataSource(data={"x": [], "y": []}, name="rc_source")
+        self.rc_map_src = ColumnDataSource(data={"x": [], "y": []}, name="rc_map_source")
         self.move_src = ColumnDataSource(data={}, name="move_source")
         self.command_src = ColumnDataSource(data={}, name="command_source")
         self.move_src.on_change("data", self._on_move)
@@ -260,9 +265,9 @@ class Explorer:
         f.xaxis.formatter = f.yaxis.formatter = _ticks_m_km()
         f.circle("x", "y", radius="r", source=self.circ_src, fill_alpha=0.12, line_width=1.5,
                  legend_label="AUV circle r_k")  # fmt: skip
-        f.circle(
-            "x", "y", radius="r", source=self.rc_src, fill_alpha=0.0,
-            line_dash="dashed", line_color="#c0392b", legend_label="link range r_c",
+        f.line(
+            "x", "y", source=self.rc_src, line_dash="dashed", line_color="#c0392b",
+            legend_label="link range r_c",
         )  # fmt: skip
         self.route_line = f.line(
             "x", "y", source=self.route_src, line_width=2.5, color="#e67e22", legend_label="route"
@@ -310,6 +315,7 @@ class Explorer:
             background_fill_alpha=0.75, name="route_label",
         )  # fmt: skip
         f.add_layout(self.route_label)
+        f.on_event(RangesUpdate, self._on_view)
         self.plan_fig = f
         self.route_info = Div(name="route_info", width=580, height=62)  # fixed: no re-layout
         self.fit_plan = Button(label="Fit plan", width=80, name="fit_plan")
@@ -360,7 +366,7 @@ class Explorer:
             "image", x="x", y="y", dw="dw", dh="dh", source=self.map_src, color_mapper=self.mapper
         )
         f.image_rgba("image", x="x", y="y", dw="dw", dh="dh", source=self.map_mask)
-        f.line("x", "y", source=self.route_src, line_width=1.5, color="#e67e22")
+        f.line("x", "y", source=self.map_route_src, line_width=1.5, color="#e67e22")
         f.scatter("x", "y", source=self.auv_src, size=8, color="white", line_color="black")
         f.scatter("x", "y", source=self.flag_src, marker="x", size=20, line_width=3,
                   color="#ff5252")  # fmt: skip
@@ -368,12 +374,12 @@ class Explorer:
             "x", "y", source=self.map_usv, marker="triangle", size=16, color="#e74c3c",
             line_color="white", legend_label="USV start",
         )  # fmt: skip
-        f.circle("x", "y", radius="r", source=self.rc_src, fill_alpha=0.0, line_dash="dashed",
-                 line_color="#e74c3c")  # fmt: skip
+        f.line("x", "y", source=self.rc_map_src, line_dash="dashed", line_color="#e74c3c")
         f.legend.location = "top_left"
         f.legend.background_fill_alpha = 0.6
         self.colorbar = ColorBar(color_mapper=self.mapper, title="lg det J_m [lg(1/m⁴)]", width=12)
         f.add_layout(self.colorbar, "right")
+        f.on_event(RangesUpdate, self._on_view)
         self.map_fig = f
         self.map_choice = RadioButtonGroup(labels=["lg det J_m", "ε_p [m]"], active=0)
         self.map_choice.on_change("active", lambda _a, _o, _n: self._draw_map())
@@ -872,11 +878,7 @@ class Explorer:
             self.circ_src.data = {"x": c.centres[:, 0], "y": c.centres[:, 1], "r": c.radii}
         except ValueError:
             self.circ_src.data = {"x": [], "y": [], "r": []}
-        rc = st.detection_range(sc)
-        s = sc.usv.start
-        self.rc_src.data = (
-            {"x": [s.x], "y": [s.y], "r": [rc]} if s is not None else {"x": [], "y": [], "r": []}
-        )
+        self._draw_rc()
         self._flags = st.range_flags(sc)
         self.flag_src.data = {
             "x": [sc.auvs[f.auv].x for f in self._flags],
@@ -957,12 +959,15 @@ class Explorer:
             self._errors.pop("map", None)
             self._map = umap
             self._draw_map()
+        if plan is not None:  # the map's copy of the route, drawn with the map's colours
+            route = (plan.route_x, plan.route_y) if isinstance(plan, st.PlanView) else ([], [])
+            self.map_route_src.data = {"x": route[0], "y": route[1]}
         if isinstance(plan, st.PlanView) and self._plan is not None and self._plan[1] is plan:
             self._draw_route_info(plan)  # one re-layout of the page, after the route is drawn
         self._render_status()
 
     def _plan_cancelled(self) -> None:
-        self.route_src.data = {"x": [], "y": []}
+        self.route_src.data = self.map_route_src.data = {"x": [], "y": []}
         self.route_label.text = "no route (cancelled)"
         self._plan = None
         self.route_info.text = "planning cancelled: no route drawn; edit to re-plan"
@@ -1083,6 +1088,31 @@ class Explorer:
         cx, cy = float(m.x.mean()), float(m.y.mean())
         for rng, c in ((self.map_fig.x_range, cx), (self.map_fig.y_range, cy)):
             rng.start, rng.end = rng.reset_start, rng.reset_end = c - half, c + half
+        self._draw_rc()
+
+    def _on_view(self, event: RangesUpdate) -> None:
+        """A pan or zoom ended in the browser: the r_c arcs follow that plot's view."""
+        fig = event.model
+        view = (event.x0, event.x1, event.y0, event.y1)
+        if all(v is not None and math.isfinite(v) for v in view):
+            self._draw_rc(views={id(fig): view})
+
+    def _draw_rc(self, views: dict[int, tuple[float, float, float, float]] | None = None) -> None:
+        """The link range r_c around the USV start on the plan and the map, as the arcs of the
+        circle within one view width around each plot's view (:func:`~usblkit.explorer.state.
+        circle_arcs`; re-drawn when a pan or zoom ends); sent only when they change."""
+        s = self.sc.usv.start
+        rc = st.detection_range(self.sc) if s is not None else 0.0
+        for fig, src in ((self.plan_fig, self.rc_src), (self.map_fig, self.rc_map_src)):
+            xr, yr = fig.x_range, fig.y_range
+            x0, x1, y0, y1 = (views or {}).get(id(fig), (xr.start, xr.end, yr.start, yr.end))
+            wx, wy = x1 - x0, y1 - y0
+            box = (x0 - wx, x1 + wx, y0 - wy, y1 + wy)
+            x, y = st.circle_arcs((s.x, s.y), rc, box) if s is not None else (np.empty(0),) * 2
+            old = src.data
+            if not (np.array_equal(old["x"], x, equal_nan=True)
+                    and np.array_equal(old["y"], y, equal_nan=True)):  # fmt: skip
+                src.data = {"x": x, "y": y}
 
     def _frame_plan(self, route: bool = False) -> None:
         """Equal-aspect plan ranges around the vehicles (and the route): "Fit plan"."""
@@ -1093,6 +1123,7 @@ class Explorer:
         cx, cy, half = st.plan_frame(self.sc, route_xy)
         for rng, c in ((self.plan_fig.x_range, cx), (self.plan_fig.y_range, cy)):
             rng.start, rng.end = rng.reset_start, rng.reset_end = c - half, c + half
+        self._draw_rc()
 
     def _draw_formation(self) -> None:
         try:

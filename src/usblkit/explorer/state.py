@@ -52,6 +52,7 @@ __all__ = [
     "UsvMap",
     "VehicleKey",
     "auv_label",
+    "circle_arcs",
     "circles_view",
     "crowding",
     "detection_range",
@@ -406,6 +407,59 @@ def detection_range(sc: Scenario) -> float:
             _RC_CACHE.clear()
         rc = _RC_CACHE[link] = float(link.detection_range())
     return rc
+
+
+def circle_arcs(
+    centre: tuple[float, float],
+    radius: float,
+    box: tuple[float, float, float, float],
+    *,
+    flatness: float = 1e-4,
+) -> tuple[FloatArray, FloatArray]:
+    """The part of a circle inside a box, as polyline arcs separated by NaN (x, y) [m].
+
+    ``box`` is (x0, x1, y0, y1) [m]. The circle crosses the box's edges at the angles where
+    (x - cx)² + (y - cy)² = r² meets x = x0, x1 or y = y0, y1; of the arcs between consecutive
+    crossings, those whose middle lies in the box are sampled, with steps Δθ small enough
+    that each chord departs from the circle by its sagitta r (1 - cos(Δθ/2)) ≈ r Δθ²/8 ≤
+    ``flatness`` × the box's size. Drawing r_c this way costs the browser the visible part
+    only: a canvas arc of r_c = 100 km at a 70 m wide view is ~10⁶ px long and took ~150 ms
+    per repaint. Empty arrays when no part of the circle is in the box.
+    """
+    cx, cy = float(centre[0]), float(centre[1])
+    r = float(radius)
+    x0, x1, y0, y1 = (float(v) for v in box)
+    empty = np.empty(0), np.empty(0)
+    if not (math.isfinite(r) and r > 0.0 and x1 > x0 and y1 > y0):
+        return empty
+    d = np.array([x0 - cx, x1 - cx, y0 - cy, y1 - cy])  # offsets of the four edge lines
+    h = np.sqrt(np.maximum(r * r - d * d, 0.0))
+    hit = np.abs(d) <= r
+    along = np.concatenate([h, -h])  # the other coordinate's offset at each crossing
+    across = np.concatenate([d, d])
+    vertical = np.tile([True, True, False, False], 2)
+    px = np.where(vertical, across, along) + cx
+    py = np.where(vertical, along, across) + cy
+    on_edge = np.tile(hit, 2) & (px >= x0) & (px <= x1) & (py >= y0) & (py <= y1)
+    angles = np.unique(np.mod(np.arctan2(py[on_edge] - cy, px[on_edge] - cx), 2.0 * np.pi))
+    if angles.size == 0:  # no crossing: the circle is wholly inside or wholly outside
+        if not (x0 <= cx + r <= x1 and y0 <= cy <= y1):
+            return empty
+        angles = np.array([0.0])
+    ends = np.append(angles[1:], angles[0] + 2.0 * np.pi)
+    mid = 0.5 * (angles + ends)
+    mx, my = cx + r * np.cos(mid), cy + r * np.sin(mid)
+    keep = (mx >= x0) & (mx <= x1) & (my >= y0) & (my <= y1)
+    step = math.sqrt(8.0 * flatness * max(x1 - x0, y1 - y0) / r)
+    xs: list[FloatArray] = []
+    ys: list[FloatArray] = []
+    for a, b in zip(angles[keep], ends[keep], strict=True):  # at most eight arcs
+        t = np.linspace(a, b, max(2, math.ceil((b - a) / step) + 1))
+        xs += [cx + r * np.cos(t), np.array([np.nan])]
+        ys += [cy + r * np.sin(t), np.array([np.nan])]
+    if not xs:
+        return empty
+    return np.concatenate(xs[:-1]), np.concatenate(ys[:-1])
 
 
 @dataclass(frozen=True)
