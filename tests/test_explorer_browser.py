@@ -434,6 +434,8 @@ def test_an_auv_beyond_the_link_range_is_flagged(page: Any) -> None:
     np.testing.assert_allclose(np.hypot(x[ok] - 20.0, y[ok] - 0.0), rc, rtol=1e-9)
     assert np.any(ok & (x > lo) & (x < hi))  # the circle crosses the view: drawn there
     _wait(lambda: "grey: some AUV beyond r_c" in _text(page, "map_info"), what="the map shade")
+    assert _source(page, "map_flag_source", "x") == [[6000.0]]  # drawn with the map
+    assert _source(page, "map_auv_source", "x")[0] == [25.0, 25.0, 6000.0]
 
 
 # -- files ------------------------------------------------------------------------------------

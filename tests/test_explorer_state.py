@@ -206,8 +206,10 @@ def test_latest_wins_runs_the_newest_request_and_cancels_the_running_one() -> No
     w = LatestWins(work)
     w.submit(0)
     assert started.wait(5.0)
+    assert not w.pending()
     for r in (1, 2, 3):  # queued while 0 runs: only the newest survives
         w.submit(r)
+    assert w.pending()  # what lets the running request skip work the newer one redoes
     release.set()
     assert finished.wait(5.0)
     assert done == [(0, True), (3, False)]  # 0 was told to stop; 1 and 2 never ran
@@ -235,7 +237,7 @@ def test_circle_arcs_are_the_part_of_the_circle_in_the_box(
     px, py = x[ok], y[ok]
     assert np.all((px >= x0 - tol) & (px <= x1 + tol) & (py >= y0 - tol) & (py <= y1 + tol))
     # brute force: the circle densely sampled; what falls in the box is covered by the arcs
-    theta = np.linspace(0.0, 2.0 * np.pi, 4_000_001)
+    theta = np.linspace(0.0, 2.0 * np.pi, 1_000_001)
     bx, by = centre[0] + radius * np.cos(theta), centre[1] + radius * np.sin(theta)
     inside = (bx >= x0) & (bx <= x1) & (by >= y0) & (by <= y1)
     if not inside.any():

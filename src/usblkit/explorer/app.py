@@ -66,7 +66,7 @@ from usblkit.scenario import Scenario
 from usblkit.vocab import EXPORT_FORMATS
 
 HEAVY_PLAN = 6  #: plan in a cancellable process from this many AUVs on
-MAP_AFTER_ROUTE_MS = 60  #: the map follows the route by this much [ms] (its budget: 500 ms)
+MAP_AFTER_ROUTE_MS = 60  #: the map is computed this long after the route [ms] (budget 500 ms)
 PLANNING_NOTE_MS = 250  #: show "planning…" only for re-plans slower than this [ms]
 _OK = "color:#1a5e20"
 _WARN = "color:#8a4b00;font-weight:bold"
@@ -132,6 +132,11 @@ class LatestWins:
                 return
             self._busy = True
         self._pool.submit(self._drain)
+
+    def pending(self) -> bool:
+        """A newer request waits (the running one is superseded)."""
+        with self._lock:
+            return self._pending is not None
 
     def close(self) -> None:
         """Cancel the running request, drop the queued one, let the thread end."""
@@ -349,6 +354,9 @@ class Explorer:
             data={"image": [], "x": [], "y": [], "dw": [], "dh": []}, name="map_mask"
         )
         self.map_usv = ColumnDataSource(data={"x": [], "y": []})
+        # the map's AUVs and flags are those of the state it was computed for (drawn with it)
+        self.map_auv_src = ColumnDataSource(data={"x": [], "y": []}, name="map_auv_source")
+        self.map_flag_src = ColumnDataSource(data={"x": [], "y": []}, name="map_flag_source")
         self.mapper = LinearColorMapper(palette=Viridis256)
         f = figure(
             name="map",
@@ -367,8 +375,8 @@ class Explorer:
         )
         f.image_rgba("image", x="x", y="y", dw="dw", dh="dh", source=self.map_mask)
         f.line("x", "y", source=self.map_route_src, line_width=1.5, color="#e67e22")
-        f.scatter("x", "y", source=self.auv_src, size=8, color="white", line_color="black")
-        f.scatter("x", "y", source=self.flag_src, marker="x", size=20, line_width=3,
+        f.scatter("x", "y", source=self.map_auv_src, size=8, color="white", line_color="black")
+        f.scatter("x", "y", source=self.map_flag_src, marker="x", size=20, line_width=3,
                   color="#ff5252")  # fmt: skip
         f.scatter(
             "x", "y", source=self.map_usv, marker="triangle", size=16, color="#e74c3c",
@@ -913,7 +921,9 @@ class Explorer:
             except (ValueError, RuntimeError) as exc:
                 plan = exc
             self.doc.add_next_tick_callback(partial(self._show_plan, sc, plan))
-            if cancel.is_set():  # a newer edit is waiting: its map supersedes this one
+            # the map after a pause: the CPU draws the route first; a newer edit's map
+            # supersedes this one (Cancel plan alone does not stop the map)
+            if cancel.wait(MAP_AFTER_ROUTE_MS / 1e3) and self.worker.pending():
                 return
         try:
             cx, cy, half = st.map_extent(sc, st.MAP_EXTENTS[self.extent_in.active])
@@ -922,9 +932,7 @@ class Explorer:
             )
         except ValueError as exc:
             umap = exc
-        # one frame after the route: the browser draws the route before it re-colours the map
-        later = partial(self.doc.add_timeout_callback, partial(self._show_map, sc, plan, umap))
-        self.doc.add_next_tick_callback(partial(later, 0 if map_only else MAP_AFTER_ROUTE_MS))
+        self.doc.add_next_tick_callback(partial(self._show_map, sc, plan, umap))
 
     def _show_plan(self, sc: Scenario, plan: st.PlanView | Exception) -> None:
         if sc is not self.sc:
@@ -959,7 +967,10 @@ class Explorer:
             self._errors.pop("map", None)
             self._map = umap
             self._draw_map()
-        if plan is not None:  # the map's copy of the route, drawn with the map's colours
+        # the map's copies of the vehicles, flags and route: those of the state it shows
+        self.map_auv_src.data = {"x": [a.x for a in sc.auvs], "y": [a.y for a in sc.auvs]}
+        self.map_flag_src.data = dict(self.flag_src.data)
+        if plan is not None:
             route = (plan.route_x, plan.route_y) if isinstance(plan, st.PlanView) else ([], [])
             self.map_route_src.data = {"x": route[0], "y": route[1]}
         if isinstance(plan, st.PlanView) and self._plan is not None and self._plan[1] is plan:
