@@ -109,6 +109,22 @@ def _same(a: Scenario, b: Scenario) -> bool:
     return a.to_dict() == b.to_dict()
 
 
+def _same_column(old: Any, new: Any) -> bool:
+    a, b = np.asarray(old), np.asarray(new)
+    if a.shape != b.shape:
+        return False
+    floats = a.dtype.kind in "fc" and b.dtype.kind in "fc"
+    return bool(np.array_equal(a, b, equal_nan=floats))
+
+
+def _set_data(src: ColumnDataSource, data: dict[str, Any]) -> None:
+    """``src.data = data`` unless the source holds exactly that already (Bokeh sends every
+    assignment, and each one costs the browser a repaint of the plots that draw it)."""
+    old = src.data
+    if old.keys() != data.keys() or not all(_same_column(old[k], v) for k, v in data.items()):
+        src.data = data
+
+
 class LatestWins:
     """Run ``work(request, cancel)`` in one worker thread, newest request first.
 
@@ -188,7 +204,6 @@ class Explorer:
         self._map_extent: tuple[float, float, float] | None = None
         self._origin_typed: dict[str, float | None] = {}
         self._flags: tuple[st.RangeFlag, ...] = ()
-        self._rev = 0
         self._build_plan()
         self._build_map()
         self._build_vehicles()
@@ -221,8 +236,8 @@ class Explorer:
             )
         )
         install_page_scripts(
-            doc, plan=self.plan_fig, auv=self.auv_src, usv=self.usv_src, move=self.move_src,
-            command=self.command_src,
+            doc, plan=self.plan_fig, auv=self.auv_src, usv=self.usv_src, circles=self.circ_src,
+            move=self.move_src, command=self.command_src,
         )  # fmt: skip
         doc.on_session_destroyed(lambda _ctx: self.close())
         self._frame_plan()
@@ -237,11 +252,11 @@ class Explorer:
     # -- layout -----------------------------------------------------------------------------
     def _build_plan(self) -> None:
         self.auv_src = ColumnDataSource(
-            data={"x": [], "y": [], "key": [], "label": [], "lx": [], "ly": [], "rev": []},
+            data={"x": [], "y": [], "key": [], "label": [], "lx": [], "ly": []},
             name="auv_source",
         )
         self.usv_src = ColumnDataSource(
-            data={"x": [], "y": [], "key": [], "label": [], "hx": [], "hy": [], "rev": []},
+            data={"x": [], "y": [], "key": [], "label": [], "hx": [], "hy": []},
             name="usv_source",
         )
         self.flag_src = ColumnDataSource(data={"x": [], "y": []}, name="flag_source")
@@ -740,7 +755,7 @@ class Explorer:
             moved = st.move_vehicle(sc, key, xy)
         except ValueError as exc:
             self.plan_msg.text = _span(_ERR, f"{label} not moved: {' '.join(str(exc).split())}")
-            self._sync_vehicles()  # back to where the state has it
+            self._draw_inputs()  # the vehicle and its circle back to where the state has them
             return
         self.plan_msg.text = (
             _span(
@@ -883,15 +898,19 @@ class Explorer:
         self._sync_vehicles()
         try:
             c = st.circles_view(sc)
-            self.circ_src.data = {"x": c.centres[:, 0], "y": c.centres[:, 1], "r": c.radii}
+            circles: dict[str, Any] = {"x": c.centres[:, 0], "y": c.centres[:, 1], "r": c.radii}
         except ValueError:
-            self.circ_src.data = {"x": [], "y": [], "r": []}
+            circles = {"x": [], "y": [], "r": []}
+        _set_data(self.circ_src, circles)
         self._draw_rc()
         self._flags = st.range_flags(sc)
-        self.flag_src.data = {
-            "x": [sc.auvs[f.auv].x for f in self._flags],
-            "y": [sc.auvs[f.auv].y for f in self._flags],
-        }
+        _set_data(
+            self.flag_src,
+            {
+                "x": [sc.auvs[f.auv].x for f in self._flags],
+                "y": [sc.auvs[f.auv].y for f in self._flags],
+            },
+        )
         self._sync_table()
         self._render_status()
 
@@ -968,8 +987,8 @@ class Explorer:
             self._map = umap
             self._draw_map()
         # the map's copies of the vehicles, flags and route: those of the state it shows
-        self.map_auv_src.data = {"x": [a.x for a in sc.auvs], "y": [a.y for a in sc.auvs]}
-        self.map_flag_src.data = dict(self.flag_src.data)
+        _set_data(self.map_auv_src, {"x": [a.x for a in sc.auvs], "y": [a.y for a in sc.auvs]})
+        _set_data(self.map_flag_src, dict(self.flag_src.data))
         if plan is not None:
             route = (plan.route_x, plan.route_y) if isinstance(plan, st.PlanView) else ([], [])
             self.map_route_src.data = {"x": route[0], "y": route[1]}
@@ -986,33 +1005,37 @@ class Explorer:
     def _sync_vehicles(self) -> None:
         """The AUV and USV points, heading ticks (1.5 r_s long) and labels from the state.
 
-        Sent even when unchanged (``rev``): a drag the state refused must snap back.
+        Sent where they differ from the sources as the browser drew them (a drag sends its
+        sources back on release): a drag the state refused or moved apart snaps to the state.
         """
         sc = self.sc
-        self._rev += 1
         poses = [(k, getattr(sc.usv, k)) for k in ("start", "goal") if getattr(sc.usv, k)]
         r = 1.5 * sc.usv.turning_radius
         labels = [
             f"{st.auv_label(sc, k)} · z {st.fmt_length(a.depth)}" for k, a in enumerate(sc.auvs)
         ]
-        self.auv_src.data = {
-            "x": [a.x for a in sc.auvs],
-            "y": [a.y for a in sc.auvs],
-            "key": [str(k) for k in range(len(sc.auvs))],
-            "label": labels,
-            "lx": [a.x for a in sc.auvs],
-            "ly": [a.y for a in sc.auvs],
-            "rev": [self._rev] * len(sc.auvs),
-        }
-        self.usv_src.data = {
-            "x": [p.x for _, p in poses],
-            "y": [p.y for _, p in poses],
-            "key": [k for k, _ in poses],
-            "label": [k for k, _ in poses],
-            "hx": [p.x + r * math.cos(p.heading) for _, p in poses],
-            "hy": [p.y + r * math.sin(p.heading) for _, p in poses],
-            "rev": [self._rev] * len(poses),
-        }
+        _set_data(
+            self.auv_src,
+            {
+                "x": [a.x for a in sc.auvs],
+                "y": [a.y for a in sc.auvs],
+                "key": [str(k) for k in range(len(sc.auvs))],
+                "label": labels,
+                "lx": [a.x for a in sc.auvs],
+                "ly": [a.y for a in sc.auvs],
+            },
+        )
+        _set_data(
+            self.usv_src,
+            {
+                "x": [p.x for _, p in poses],
+                "y": [p.y for _, p in poses],
+                "key": [k for k, _ in poses],
+                "label": [k for k, _ in poses],
+                "hx": [p.x + r * math.cos(p.heading) for _, p in poses],
+                "hy": [p.y + r * math.sin(p.heading) for _, p in poses],
+            },
+        )
 
     def _sync_widgets(self) -> None:
         """Put the state's values into the widgets (without re-triggering the edits)."""
@@ -1120,10 +1143,7 @@ class Explorer:
             wx, wy = x1 - x0, y1 - y0
             box = (x0 - wx, x1 + wx, y0 - wy, y1 + wy)
             x, y = st.circle_arcs((s.x, s.y), rc, box) if s is not None else (np.empty(0),) * 2
-            old = src.data
-            if not (np.array_equal(old["x"], x, equal_nan=True)
-                    and np.array_equal(old["y"], y, equal_nan=True)):  # fmt: skip
-                src.data = {"x": x, "y": y}
+            _set_data(src, {"x": x, "y": y})
 
     def _frame_plan(self, route: bool = False) -> None:
         """Equal-aspect plan ranges around the vehicles (and the route): "Fit plan"."""

@@ -7,8 +7,9 @@
   that vehicle alone (the nearest one), from the first pixel of movement on (Bokeh's gesture
   recogniser turns a press held still for 300 ms into a "press" and ignores the slow drag that
   follows; its point-draw tool drags every selected or overlapping point together); a press
-  anywhere else is left to Bokeh (pan). While dragging only the browser redraws; on release the
-  final position is sent to the server once, through a data source the server listens to.
+  anywhere else is left to Bokeh (pan). While dragging only the browser redraws (the vehicle,
+  its label and, for an AUV, its circle); on release the sources as drawn go to the server's
+  copies, and the final position to the server once, through a data source it listens to.
   Ctrl-Z / Ctrl-Shift-Z (or Ctrl-Y) send "undo" / "redo" the same way, except while a text
   field has the focus (where they edit the text).
 
@@ -117,6 +118,11 @@ function send(source, data) {
   data.seq = [seq];
   source.data = data;
 }
+// the browser's in-place edits of a source, sent to the server's copy (which then resends
+// only what differs from them)
+function sync(source) {
+  source.setv({data: Object.assign({}, source.data)}, {check_eq: false});
+}
 function install_drag() {
   const view = find_view(plan);
   if (view == null || view.canvas_view == null) { setTimeout(install_drag, 100); return; }
@@ -144,13 +150,18 @@ function install_drag() {
     const X = d.src.get_array('x'), Y = d.src.get_array('y');
     const ddx = x - X[d.i], ddy = y - Y[d.i];
     X[d.i] = x; Y[d.i] = y;
+    d.at = [x, y];
     if (d.src === usv) {
       const HX = usv.get_array('hx'), HY = usv.get_array('hy');
       HX[d.i] += ddx; HY[d.i] += ddy;
     }
     if (d.src === auv) {
       const LX = auv.get_array('lx'), LY = auv.get_array('ly');
-      LX[d.i] += ddx; LY[d.i] += ddy;
+      LX[d.i] = x; LY[d.i] = y;
+      if (circles.get_length() > d.i) {  // an AUV's circle is centred on it
+        circles.get_array('x')[d.i] = x; circles.get_array('y')[d.i] = y;
+        circles.change.emit();
+      }
     }
     d.src.change.emit();
   };
@@ -170,7 +181,7 @@ function install_drag() {
     el.setPointerCapture(ev.pointerId);
     const X = hit.src.get_array('x'), Y = hit.src.get_array('y');
     drag = Object.assign(hit, {id: ev.pointerId, x0: X[hit.i], y0: Y[hit.i], sx0: sx, sy0: sy,
-                               moved: false});
+                               moved: false, at: [X[hit.i], Y[hit.i]]});
   }, {capture: true});
   el.addEventListener('pointermove', (ev) => {
     if (drag == null || ev.pointerId !== drag.id) return;
@@ -187,7 +198,9 @@ function install_drag() {
     drag = null;
     const [x, y, moved] = target(d, ev);
     if (!keep || !(d.moved || moved)) { place(d, d.x0, d.y0); return; }
-    place(d, x, y);
+    if (x !== d.at[0] || y !== d.at[1]) place(d, x, y);  // else drawn by the last move
+    sync(d.src);
+    if (d.src === auv) sync(circles);
     const xs = view.frame.x_scale;
     const per_px = Math.abs(xs.invert(d.sx0 + 100) - xs.invert(d.sx0)) / 100;
     send(move, {key: [d.key], x: [x], y: [y], gap: [PICK * per_px]});
@@ -217,6 +230,7 @@ def install_page_scripts(
     plan: Any,
     auv: ColumnDataSource,
     usv: ColumnDataSource,
+    circles: ColumnDataSource,
     move: ColumnDataSource,
     command: ColumnDataSource,
 ) -> None:
@@ -224,13 +238,14 @@ def install_page_scripts(
 
     ``auv`` and ``usv`` carry columns ``x``, ``y`` and ``key`` (the vehicle's key as text;
     ``usv`` also the heading tick ends ``hx``, ``hy``, ``auv`` its label position ``lx``,
-    ``ly``); a release sets ``move.data`` to ``key, x, y, gap`` (gap: :data:`PICK_PX` in
+    ``ly``), ``circles`` the AUVs' circles (``x``, ``y``: one row per AUV, or none); a release
+    sets ``move.data`` to ``key, x, y, gap`` (gap: :data:`PICK_PX` in
     metres at the current zoom) and a key ``command.data`` to ``command``, each with a
     sequence number ``seq``.
     """
     code = CustomJS(
-        args={"plan": plan, "auv": auv, "usv": usv, "move": move, "command": command,
-              "pick_px": PICK_PX},
+        args={"plan": plan, "auv": auv, "usv": usv, "circles": circles, "move": move,
+              "command": command, "pick_px": PICK_PX},
         code=_PAGE_JS,
     )  # fmt: skip
     doc.js_on_event("document_ready", code)
