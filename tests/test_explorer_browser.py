@@ -294,6 +294,9 @@ def test_a_drag_moves_only_the_nearest_vehicle_and_replans(page: Any) -> None:
     np.testing.assert_array_equal(_usv(page), [[20.0, 0.0], [45.0, 20.0]])
     expected = st.plan_view(st.move_vehicles(st.load_state("paper"), auv_xy=moved)).length
     assert after == pytest.approx(expected, abs=1e-4)
+    # its circle moved with it (the server's circles of the new state: the same)
+    cx, cy = _source(page, "circle_source", "x", "y")
+    np.testing.assert_allclose(np.column_stack([cx, cy]), moved)
     # the table follows the drag
     assert float(_model(page, "cell-2-east", "value")) == pytest.approx(moved[2, 0], abs=1e-6)
     assert float(_model(page, "cell-2-north", "value")) == pytest.approx(moved[2, 1], abs=1e-6)
