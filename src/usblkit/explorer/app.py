@@ -1143,6 +1143,8 @@ class Explorer:
             wx, wy = x1 - x0, y1 - y0
             box = (x0 - wx, x1 + wx, y0 - wy, y1 + wy)
             x, y = st.circle_arcs((s.x, s.y), rc, box) if s is not None else (np.empty(0),) * 2
+            if not x.size:  # one NaN point: nothing drawn, the legend keeps its dashed swatch
+                x = y = np.array([np.nan])
             _set_data(src, {"x": x, "y": y})
 
     def _frame_plan(self, route: bool = False) -> None:
