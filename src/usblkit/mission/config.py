@@ -33,7 +33,54 @@ from usblkit.vocab import (
     check_choice,
 )
 
-__all__ = ["FixModel", "Fleet", "MissionSetup", "SeaConditions", "Vessel"]
+__all__ = ["DeadReckoningModel", "FixModel", "Fleet", "MissionSetup", "SeaConditions", "Vessel"]
+
+
+@dataclass(frozen=True)
+class DeadReckoningModel:
+    """The AUVs' DVL/INS dead reckoning: the truth draws it, the filters assume it.
+
+    Attributes
+    ----------
+    time_step : float
+        Δt [s], > 0.
+    random_walk : float
+        q, position random-walk coefficient [m/√s], >= 0.
+    bias : float
+        σ_b, standard deviation of the initial velocity bias [m/s], >= 0 (the filters' prior
+        σ of the drift).
+    bias_walk : float
+        q_b, bias random-walk coefficient [m/s/√s], >= 0.
+    initial_sigma : float
+        σ_0, initial position error [m], >= 0 (the filters' prior σ of the position).
+    """
+
+    time_step: float
+    random_walk: float
+    bias: float
+    bias_walk: float
+    initial_sigma: float
+
+    def __post_init__(self) -> None:
+        checked = (
+            ("time_step", check_positive, "s"), ("random_walk", check_nonnegative, "m/sqrt(s)"),
+            ("bias", check_nonnegative, "m/s"), ("bias_walk", check_nonnegative, "m/s/sqrt(s)"),
+            ("initial_sigma", check_nonnegative, "m"),
+        )  # fmt: skip
+        for name, check, unit in checked:
+            object.__setattr__(self, name, float(check(name, getattr(self, name), unit=unit)))
+
+    @classmethod
+    def from_config(cls, cfg: Any) -> DeadReckoningModel:
+        """The model of a ``[mission]`` config: ``time_step``, ``dr_random_walk``, ``dvl_bias``,
+        ``dvl_bias_walk``, ``initial_position_sigma``."""
+        return cls(
+            time_step=cfg.time_step,
+            random_walk=cfg.dr_random_walk,
+            bias=cfg.dvl_bias,
+            bias_walk=cfg.dvl_bias_walk,
+            initial_sigma=cfg.initial_position_sigma,
+        )
 
 
 @dataclass(frozen=True)
@@ -163,8 +210,6 @@ class SeaConditions:
         The true water (the truth is ray-traced through it).
     installation : usblkit.usbl.Installation
         Misalignment and lever arm (known to the processor).
-    roll_pitch_noise : float
-        1σ of the AHRS roll and pitch [rad] (the heading's is ``MeasurementNoise.heading``).
     roll_amplitude, pitch_amplitude : float
         Vessel motion [rad]: at each ping the true roll is A sin(U), U uniform in [0, 2 pi)
         (the phase of a periodic motion at a ping time that is not synchronised with it).
@@ -175,14 +220,13 @@ class SeaConditions:
 
     profile: ocean.SoundSpeedProfile
     installation: usbl.Installation = dataclasses.field(default_factory=usbl.Installation)
-    roll_pitch_noise: float = 0.0
     roll_amplitude: float = 0.0
     pitch_amplitude: float = 0.0
     ray_model: RayModel = "ray-traced"
 
     def __post_init__(self) -> None:
         check_choice("ray_model", self.ray_model, RAY_MODELS)
-        for name in ("roll_pitch_noise", "roll_amplitude", "pitch_amplitude"):
+        for name in ("roll_amplitude", "pitch_amplitude"):
             check_nonnegative(name, getattr(self, name), unit="rad")
 
     @classmethod
@@ -194,7 +238,6 @@ class SeaConditions:
         return cls(
             profile=scenario.sound_speed_profile(),
             installation=scenario.installation(),
-            roll_pitch_noise=v.roll_pitch_noise,
             roll_amplitude=v.roll_amplitude,
             pitch_amplitude=v.pitch_amplitude,
             ray_model=scenario.mission.ekf_ray_model,
@@ -288,18 +331,16 @@ class MissionSetup:
             usv=Vessel(start, v.turning_radius, v.speed, scenario.planner.mode),
             array=scenario.array(),
             link=scenario.link_budget(),
-            noise=usbl.MeasurementNoise(
-                phase=u.phase_noise,
-                timing=u.timing_noise,
-                depth=u.depth_noise,
-                gps=u.gps_noise,
-                heading=u.heading_noise,
-                sound_speed_error=u.sound_speed_error,
-            ),
+            noise=scenario.noise(),
             duration=scenario.mission.duration if duration is None else duration,
             fix=FixModel(u.sigma_model, u.snr_samples, u.turnaround_delay),
             sea=SeaConditions.from_scenario(scenario),
         )
+
+    @property
+    def dead_reckoning(self) -> DeadReckoningModel:
+        """The config's dead-reckoning model (the truth's and the filters')."""
+        return DeadReckoningModel.from_config(self.config)
 
     @property
     def times(self) -> FloatArray:
