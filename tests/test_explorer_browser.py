@@ -294,6 +294,9 @@ def test_a_drag_moves_only_the_nearest_vehicle_and_replans(page: Any) -> None:
     np.testing.assert_array_equal(_usv(page), [[20.0, 0.0], [45.0, 20.0]])
     expected = st.plan_view(st.move_vehicles(st.load_state("paper"), auv_xy=moved)).length
     assert after == pytest.approx(expected, abs=1e-4)
+    # its circle moved with it (the server's circles of the new state: the same)
+    cx, cy = _source(page, "circle_source", "x", "y")
+    np.testing.assert_allclose(np.column_stack([cx, cy]), moved)
     # the table follows the drag
     assert float(_model(page, "cell-2-east", "value")) == pytest.approx(moved[2, 0], abs=1e-6)
     assert float(_model(page, "cell-2-north", "value")) == pytest.approx(moved[2, 1], abs=1e-6)
@@ -427,7 +430,15 @@ def test_an_auv_beyond_the_link_range_is_flagged(page: Any) -> None:
     # the plan view was framed to show it; the map shades where some AUV is out of range
     lo, hi = _model(page, "plan", "x_range.start"), _model(page, "plan", "x_range.end")
     assert lo < 6000.0 < hi
+    # r_c is drawn as the arcs of its circle around the USV start near the view (NaN between)
+    rc = st.detection_range(st.load_state("paper-realistic-sl"))
+    x, y = (np.array(c, dtype=float) for c in _source(page, "rc_source", "x", "y"))
+    ok = np.isfinite(x)
+    np.testing.assert_allclose(np.hypot(x[ok] - 20.0, y[ok] - 0.0), rc, rtol=1e-9)
+    assert np.any(ok & (x > lo) & (x < hi))  # the circle crosses the view: drawn there
     _wait(lambda: "grey: some AUV beyond r_c" in _text(page, "map_info"), what="the map shade")
+    assert _source(page, "map_flag_source", "x") == [[6000.0]]  # drawn with the map
+    assert _source(page, "map_auv_source", "x")[0] == [25.0, 25.0, 6000.0]
 
 
 # -- files ------------------------------------------------------------------------------------

@@ -36,6 +36,7 @@ from typing import Any
 
 import numpy as np
 from bokeh.document import Document
+from bokeh.events import RangesUpdate
 from bokeh.layouts import column, row
 from bokeh.models import (
     Button,
@@ -65,7 +66,7 @@ from usblkit.scenario import Scenario
 from usblkit.vocab import EXPORT_FORMATS
 
 HEAVY_PLAN = 6  #: plan in a cancellable process from this many AUVs on
-MAP_AFTER_ROUTE_MS = 60  #: the map follows the route by this much [ms] (its budget: 500 ms)
+MAP_AFTER_ROUTE_MS = 60  #: the map is computed this long after the route [ms] (budget 500 ms)
 PLANNING_NOTE_MS = 250  #: show "planning…" only for re-plans slower than this [ms]
 _OK = "color:#1a5e20"
 _WARN = "color:#8a4b00;font-weight:bold"
@@ -120,6 +121,22 @@ def _same(a: Scenario, b: Scenario) -> bool:
     return a.to_dict() == b.to_dict()
 
 
+def _same_column(old: Any, new: Any) -> bool:
+    a, b = np.asarray(old), np.asarray(new)
+    if a.shape != b.shape:
+        return False
+    floats = a.dtype.kind in "fc" and b.dtype.kind in "fc"
+    return bool(np.array_equal(a, b, equal_nan=floats))
+
+
+def _set_data(src: ColumnDataSource, data: dict[str, Any]) -> None:
+    """``src.data = data`` unless the source holds exactly that already (Bokeh sends every
+    assignment, and each one costs the browser a repaint of the plots that draw it)."""
+    old = src.data
+    if old.keys() != data.keys() or not all(_same_column(old[k], v) for k, v in data.items()):
+        src.data = data
+
+
 class LatestWins:
     """Run ``work(request, cancel)`` in one worker thread, newest request first.
 
@@ -143,6 +160,11 @@ class LatestWins:
                 return
             self._busy = True
         self._pool.submit(self._drain)
+
+    def pending(self) -> bool:
+        """A newer request waits (the running one is superseded)."""
+        with self._lock:
+            return self._pending is not None
 
     def close(self) -> None:
         """Cancel the running request, drop the queued one, let the thread end."""
@@ -194,7 +216,6 @@ class Explorer:
         self._map_extent: tuple[float, float, float] | None = None
         self._origin_typed: dict[str, float | None] = {}
         self._flags: tuple[st.RangeFlag, ...] = ()
-        self._rev = 0
         self._build_plan()
         self._build_map()
         self._build_vehicles()
@@ -227,8 +248,8 @@ class Explorer:
             )
         )
         install_page_scripts(
-            doc, plan=self.plan_fig, auv=self.auv_src, usv=self.usv_src, move=self.move_src,
-            command=self.command_src,
+            doc, plan=self.plan_fig, auv=self.auv_src, usv=self.usv_src, circles=self.circ_src,
+            move=self.move_src, command=self.command_src,
         )  # fmt: skip
         doc.on_session_destroyed(lambda _ctx: self.close())
         self._frame_plan()
@@ -243,17 +264,21 @@ class Explorer:
     # -- layout -----------------------------------------------------------------------------
     def _build_plan(self) -> None:
         self.auv_src = ColumnDataSource(
-            data={"x": [], "y": [], "key": [], "label": [], "lx": [], "ly": [], "rev": []},
+            data={"x": [], "y": [], "key": [], "label": [], "lx": [], "ly": []},
             name="auv_source",
         )
         self.usv_src = ColumnDataSource(
-            data={"x": [], "y": [], "key": [], "label": [], "hx": [], "hy": [], "rev": []},
+            data={"x": [], "y": [], "key": [], "label": [], "hx": [], "hy": []},
             name="usv_source",
         )
         self.flag_src = ColumnDataSource(data={"x": [], "y": []}, name="flag_source")
         self.circ_src = ColumnDataSource(data={"x": [], "y": [], "r": []}, name="circle_source")
         self.route_src = ColumnDataSource(data={"x": [], "y": []}, name="route_source")
-        self.rc_src = ColumnDataSource(data={"x": [], "y": [], "r": []}, name="rc_source")
+        #: the route on the map: follows with the map (the route's frame repaints the plan only)
+        self.map_route_src = ColumnDataSource(data={"x": [], "y": []}, name="map_route_source")
+        # r_c as the arcs inside (a margin around) each view, not a circle glyph: see _draw_rc
+        self.rc_src = ColumnDataSource(data={"x": [], "y": []}, name="rc_source")
+        self.rc_map_src = ColumnDataSource(data={"x": [], "y": []}, name="rc_map_source")
         self.move_src = ColumnDataSource(data={}, name="move_source")
         self.command_src = ColumnDataSource(data={}, name="command_source")
         self.move_src.on_change("data", self._on_move)
@@ -265,9 +290,9 @@ class Explorer:
         )  # fmt: skip
         f.circle("x", "y", radius="r", source=self.circ_src, fill_alpha=0.12, line_width=1.5,
                  legend_label="AUV circle r_k")  # fmt: skip
-        f.circle(
-            "x", "y", radius="r", source=self.rc_src, fill_alpha=0.0,
-            line_dash="dashed", line_color="#c0392b", legend_label="link range r_c",
+        f.line(
+            "x", "y", source=self.rc_src, line_dash="dashed", line_color="#c0392b",
+            legend_label="link range r_c",
         )  # fmt: skip
         self.route_line = f.line(
             "x", "y", source=self.route_src, line_width=2.5, color="#e67e22", legend_label="route"
@@ -315,6 +340,7 @@ class Explorer:
             background_fill_alpha=0.75, name="route_label",
         )  # fmt: skip
         f.add_layout(self.route_label)
+        f.on_event(RangesUpdate, self._on_view)
         self.plan_fig = f
         self.route_info = Div(name="route_info", width=580, height=62)  # fixed: no re-layout
         self.fit_plan = Button(label="Fit plan", width=80, name="fit_plan")
@@ -348,6 +374,9 @@ class Explorer:
             data={"image": [], "x": [], "y": [], "dw": [], "dh": []}, name="map_mask"
         )
         self.map_usv = ColumnDataSource(data={"x": [], "y": []})
+        # the map's AUVs and flags are those of the state it was computed for (drawn with it)
+        self.map_auv_src = ColumnDataSource(data={"x": [], "y": []}, name="map_auv_source")
+        self.map_flag_src = ColumnDataSource(data={"x": [], "y": []}, name="map_flag_source")
         self.mapper = LinearColorMapper(palette=Viridis256)
         f = _local_frame_figure(
             "map", "Bound over USV positions, for the AUVs of the plan view", 440, "USV ",
@@ -357,20 +386,20 @@ class Explorer:
             "image", x="x", y="y", dw="dw", dh="dh", source=self.map_src, color_mapper=self.mapper
         )
         f.image_rgba("image", x="x", y="y", dw="dw", dh="dh", source=self.map_mask)
-        f.line("x", "y", source=self.route_src, line_width=1.5, color="#e67e22")
-        f.scatter("x", "y", source=self.auv_src, size=8, color="white", line_color="black")
-        f.scatter("x", "y", source=self.flag_src, marker="x", size=20, line_width=3,
+        f.line("x", "y", source=self.map_route_src, line_width=1.5, color="#e67e22")
+        f.scatter("x", "y", source=self.map_auv_src, size=8, color="white", line_color="black")
+        f.scatter("x", "y", source=self.map_flag_src, marker="x", size=20, line_width=3,
                   color="#ff5252")  # fmt: skip
         f.scatter(
             "x", "y", source=self.map_usv, marker="triangle", size=16, color="#e74c3c",
             line_color="white", legend_label="USV start",
         )  # fmt: skip
-        f.circle("x", "y", radius="r", source=self.rc_src, fill_alpha=0.0, line_dash="dashed",
-                 line_color="#e74c3c")  # fmt: skip
+        f.line("x", "y", source=self.rc_map_src, line_dash="dashed", line_color="#e74c3c")
         f.legend.location = "top_left"
         f.legend.background_fill_alpha = 0.6
         self.colorbar = ColorBar(color_mapper=self.mapper, title="lg det J_m [lg(1/m⁴)]", width=12)
         f.add_layout(self.colorbar, "right")
+        f.on_event(RangesUpdate, self._on_view)
         self.map_fig = f
         self.map_choice = RadioButtonGroup(labels=["lg det J_m", "ε_p [m]"], active=0)
         self.map_choice.on_change("active", lambda _a, _o, _n: self._draw_map())
@@ -723,7 +752,7 @@ class Explorer:
             moved = st.move_vehicle(sc, key, xy)
         except ValueError as exc:
             self.plan_msg.text = _span(_ERR, f"{label} not moved: {' '.join(str(exc).split())}")
-            self._sync_vehicles()  # back to where the state has it
+            self._draw_inputs()  # the vehicle and its circle back to where the state has them
             return
         self.plan_msg.text = (
             _span(
@@ -866,19 +895,19 @@ class Explorer:
         self._sync_vehicles()
         try:
             c = st.circles_view(sc)
-            self.circ_src.data = {"x": c.centres[:, 0], "y": c.centres[:, 1], "r": c.radii}
+            circles: dict[str, Any] = {"x": c.centres[:, 0], "y": c.centres[:, 1], "r": c.radii}
         except ValueError:
-            self.circ_src.data = {"x": [], "y": [], "r": []}
-        rc = st.detection_range(sc)
-        s = sc.usv.start
-        self.rc_src.data = (
-            {"x": [s.x], "y": [s.y], "r": [rc]} if s is not None else {"x": [], "y": [], "r": []}
-        )
+            circles = {"x": [], "y": [], "r": []}
+        _set_data(self.circ_src, circles)
+        self._draw_rc()
         self._flags = st.range_flags(sc)
-        self.flag_src.data = {
-            "x": [sc.auvs[f.auv].x for f in self._flags],
-            "y": [sc.auvs[f.auv].y for f in self._flags],
-        }
+        _set_data(
+            self.flag_src,
+            {
+                "x": [sc.auvs[f.auv].x for f in self._flags],
+                "y": [sc.auvs[f.auv].y for f in self._flags],
+            },
+        )
         self._sync_table()
         self._render_status()
 
@@ -908,7 +937,9 @@ class Explorer:
             except (ValueError, RuntimeError) as exc:
                 plan = exc
             self.doc.add_next_tick_callback(partial(self._show_plan, sc, plan))
-            if cancel.is_set():  # a newer edit is waiting: its map supersedes this one
+            # the map after a pause: the CPU draws the route first; a newer edit's map
+            # supersedes this one (Cancel plan alone does not stop the map)
+            if cancel.wait(MAP_AFTER_ROUTE_MS / 1e3) and self.worker.pending():
                 return
         try:
             cx, cy, half = st.map_extent(sc, st.MAP_EXTENTS[self.extent_in.active])
@@ -917,9 +948,7 @@ class Explorer:
             )
         except ValueError as exc:
             umap = exc
-        # one frame after the route: the browser draws the route before it re-colours the map
-        later = partial(self.doc.add_timeout_callback, partial(self._show_map, sc, plan, umap))
-        self.doc.add_next_tick_callback(partial(later, 0 if map_only else MAP_AFTER_ROUTE_MS))
+        self.doc.add_next_tick_callback(partial(self._show_map, sc, plan, umap))
 
     def _show_plan(self, sc: Scenario, plan: st.PlanView | Exception) -> None:
         if sc is not self.sc:
@@ -954,12 +983,18 @@ class Explorer:
             self._errors.pop("map", None)
             self._map = umap
             self._draw_map()
+        # the map's copies of the vehicles, flags and route: those of the state it shows
+        _set_data(self.map_auv_src, {"x": [a.x for a in sc.auvs], "y": [a.y for a in sc.auvs]})
+        _set_data(self.map_flag_src, dict(self.flag_src.data))
+        if plan is not None:
+            route = (plan.route_x, plan.route_y) if isinstance(plan, st.PlanView) else ([], [])
+            self.map_route_src.data = {"x": route[0], "y": route[1]}
         if isinstance(plan, st.PlanView) and self._plan is not None and self._plan[1] is plan:
             self._draw_route_info(plan)  # one re-layout of the page, after the route is drawn
         self._render_status()
 
     def _plan_cancelled(self) -> None:
-        self.route_src.data = {"x": [], "y": []}
+        self.route_src.data = self.map_route_src.data = {"x": [], "y": []}
         self.route_label.text = "no route (cancelled)"
         self._plan = None
         self.route_info.text = "planning cancelled: no route drawn; edit to re-plan"
@@ -967,33 +1002,37 @@ class Explorer:
     def _sync_vehicles(self) -> None:
         """The AUV and USV points, heading ticks (1.5 r_s long) and labels from the state.
 
-        Sent even when unchanged (``rev``): a drag the state refused must snap back.
+        Sent where they differ from the sources as the browser drew them (a drag sends its
+        sources back on release): a drag the state refused or moved apart snaps to the state.
         """
         sc = self.sc
-        self._rev += 1
         poses = [(k, getattr(sc.usv, k)) for k in ("start", "goal") if getattr(sc.usv, k)]
         r = 1.5 * sc.usv.turning_radius
         labels = [
             f"{st.auv_label(sc, k)} · z {st.fmt_length(a.depth)}" for k, a in enumerate(sc.auvs)
         ]
-        self.auv_src.data = {
-            "x": [a.x for a in sc.auvs],
-            "y": [a.y for a in sc.auvs],
-            "key": [str(k) for k in range(len(sc.auvs))],
-            "label": labels,
-            "lx": [a.x for a in sc.auvs],
-            "ly": [a.y for a in sc.auvs],
-            "rev": [self._rev] * len(sc.auvs),
-        }
-        self.usv_src.data = {
-            "x": [p.x for _, p in poses],
-            "y": [p.y for _, p in poses],
-            "key": [k for k, _ in poses],
-            "label": [k for k, _ in poses],
-            "hx": [p.x + r * math.cos(p.heading) for _, p in poses],
-            "hy": [p.y + r * math.sin(p.heading) for _, p in poses],
-            "rev": [self._rev] * len(poses),
-        }
+        _set_data(
+            self.auv_src,
+            {
+                "x": [a.x for a in sc.auvs],
+                "y": [a.y for a in sc.auvs],
+                "key": [str(k) for k in range(len(sc.auvs))],
+                "label": labels,
+                "lx": [a.x for a in sc.auvs],
+                "ly": [a.y for a in sc.auvs],
+            },
+        )
+        _set_data(
+            self.usv_src,
+            {
+                "x": [p.x for _, p in poses],
+                "y": [p.y for _, p in poses],
+                "key": [k for k, _ in poses],
+                "label": [k for k, _ in poses],
+                "hx": [p.x + r * math.cos(p.heading) for _, p in poses],
+                "hy": [p.y + r * math.sin(p.heading) for _, p in poses],
+            },
+        )
 
     def _sync_widgets(self) -> None:
         """Put the state's values into the widgets (without re-triggering the edits)."""
@@ -1080,6 +1119,30 @@ class Explorer:
         cx, cy = float(m.x.mean()), float(m.y.mean())
         for rng, c in ((self.map_fig.x_range, cx), (self.map_fig.y_range, cy)):
             rng.start, rng.end = rng.reset_start, rng.reset_end = c - half, c + half
+        self._draw_rc()
+
+    def _on_view(self, event: RangesUpdate) -> None:
+        """A pan or zoom ended in the browser: the r_c arcs follow that plot's view."""
+        fig = event.model
+        view = (event.x0, event.x1, event.y0, event.y1)
+        if all(v is not None and math.isfinite(v) for v in view):
+            self._draw_rc(views={id(fig): view})
+
+    def _draw_rc(self, views: dict[int, tuple[float, float, float, float]] | None = None) -> None:
+        """The link range r_c around the USV start on the plan and the map, as the arcs of the
+        circle within one view width around each plot's view (:func:`~usblkit.explorer.state.
+        circle_arcs`; re-drawn when a pan or zoom ends); sent only when they change."""
+        s = self.sc.usv.start
+        rc = st.detection_range(self.sc) if s is not None else 0.0
+        for fig, src in ((self.plan_fig, self.rc_src), (self.map_fig, self.rc_map_src)):
+            xr, yr = fig.x_range, fig.y_range
+            x0, x1, y0, y1 = (views or {}).get(id(fig), (xr.start, xr.end, yr.start, yr.end))
+            wx, wy = x1 - x0, y1 - y0
+            box = (x0 - wx, x1 + wx, y0 - wy, y1 + wy)
+            x, y = st.circle_arcs((s.x, s.y), rc, box) if s is not None else (np.empty(0),) * 2
+            if not x.size:  # one NaN point: nothing drawn, the legend keeps its dashed swatch
+                x = y = np.array([np.nan])
+            _set_data(src, {"x": x, "y": y})
 
     def _frame_plan(self, route: bool = False) -> None:
         """Equal-aspect plan ranges around the vehicles (and the route): "Fit plan"."""
@@ -1090,6 +1153,7 @@ class Explorer:
         cx, cy, half = st.plan_frame(self.sc, route_xy)
         for rng, c in ((self.plan_fig.x_range, cx), (self.plan_fig.y_range, cy)):
             rng.start, rng.end = rng.reset_start, rng.reset_end = c - half, c + half
+        self._draw_rc()
 
     def _draw_formation(self) -> None:
         try:
