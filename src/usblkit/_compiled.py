@@ -671,3 +671,180 @@ def shortest_clear_words(A, B, segs, totals, ctr, rad, turns, rho, tol, cost, wo
                 cost[i] = L
                 word[i] = w
                 break
+
+
+# ---------------------------------------------------------------------------------------------
+# Ocean: the path sums of rays in a piecewise-linear profile (``usblkit.ocean``)
+# ---------------------------------------------------------------------------------------------
+#: kinds of a ray's bound (``usblkit.ocean``): open, turning point, reflection
+_OPEN, _TURN, _REFLECT = 0, 1, 2
+
+
+@jit
+def _log1p_ratio(u):
+    """ln(1 + u)/u, 1 at u = 0."""
+    if u == 0.0:
+        return 1.0
+    return np.log1p(u) / u
+
+
+@jit
+def _layer_terms(ca, cb, sa, sb, dz, g, xi, full, acc):
+    """acc += (x, t, dx/dxi, dx/dc0, dt/dc0) of a pass from speed ca to cb over dz
+    (``usblkit.ocean``'s layer closed forms; t, dx/dc0 and dt/dc0 only if ``full``)."""
+    w = (ca + cb) * dz
+    q = sa + sb
+    acc[0] += xi * w / q
+    acc[2] += w / (q * sa * sb)
+    if full:
+        k = xi * xi * w / (q * (1.0 + sb))
+        acc[1] += dz / ca * _log1p_ratio(g * dz / ca) + k * _log1p_ratio(k * g)
+        acc[3] += xi * w / (sa * sb * (cb * sa + ca * sb))
+        acc[4] += (
+            -w * (1.0 - xi * xi * (ca * ca + cb * cb)) / ((ca * sa + cb * sb) * ca * sa * cb * sb)
+        )
+
+
+@jit
+def _turn_terms(ca, sa, cv, g_abs, xi, full, acc):
+    """acc += the terms from speed ca to the turning point (c = cv = 1/xi), gradient g_abs."""
+    acc[0] += sa / (g_abs * xi)
+    acc[2] += -1.0 / (g_abs * xi * xi * sa)
+    if full:
+        dcv = cv * cv * sa * sa / (cv + ca)
+        acc[1] += np.log1p((dcv + cv * sa) / ca) / g_abs
+        acc[3] += -xi * ca / (g_abs * sa)
+        acc[4] += -(xi * xi * ca / (sa * (1.0 + sa)) + 1.0 / ca) / g_abs
+
+
+@jit
+def _sine(c0, sin0, c):
+    """abs(sin theta) where the speed is c, of the ray (c0, sin0), without cancellation."""
+    return np.sqrt(max((c0 - c) * (c0 + c) + (c * sin0) ** 2, 0.0)) / c0
+
+
+@jit
+def _node_a(c0, sin0, c):
+    """(c0 s)² at speed c (<= 0: the ray cannot reach that speed)."""
+    return (c0 - c) * (c0 + c) + (c * sin0) ** 2
+
+
+@jit
+def _segment(z, c, g, c0, sin0, off, xi, za, zb, full, acc):
+    """acc += the sums over [za, zb] (no turning point inside): the partial layers at the
+    ends in closed form, the whole layers between them (those the ray reaches at both ends)."""
+    if not zb > za:
+        return
+    n = z.shape[0]
+    ia = min(max(np.searchsorted(z, za, side="right") - 1, 0), n - 2)
+    ib = min(max(np.searchsorted(z, zb, side="left") - 1, 0), n - 2)
+    ca = np.interp(za, z, c) + off
+    cb = np.interp(zb, z, c) + off
+    sa = _sine(c0, sin0, ca)
+    sb = _sine(c0, sin0, cb)
+    if ia >= ib:
+        _layer_terms(ca, cb, sa, sb, zb - za, g[ia], xi, full, acc)
+        return
+    cj = c[ia + 1] + off
+    aj = _node_a(c0, sin0, cj)
+    sj = np.sqrt(max(aj, 0.0)) / c0
+    _layer_terms(ca, cj, sa, sj, z[ia + 1] - za, g[ia], xi, full, acc)
+    for j in range(ia + 1, ib):
+        ck = c[j + 1] + off
+        ak = _node_a(c0, sin0, ck)
+        sk = np.sqrt(max(ak, 0.0)) / c0
+        if aj > 0.0 and ak > 0.0:
+            _layer_terms(cj, ck, sj, sk, z[j + 1] - z[j], g[j], xi, full, acc)
+        cj, aj, sj = ck, ak, sk
+    _layer_terms(cj, cb, sj, sb, zb - z[ib], g[ib], xi, full, acc)
+
+
+@jit
+def ray_segments(z, c, g, c0, cos0, sin0, off, za, zb, full, out):
+    """out[:, i] = the sums (x, t, dx/dxi, dx/dc0, dt/dc0) of ray i over [za[i], zb[i]]
+    (0 where zb <= za)."""
+    acc = np.empty(5)
+    for i in range(c0.shape[0]):
+        acc[:] = 0.0
+        _segment(z, c, g, c0[i], sin0[i], off[i], cos0[i] / c0[i], za[i], zb[i], full, acc)
+        for r in range(5):
+            out[r, i] = acc[r]
+
+
+@jit
+def ray_bounds(z, c, g, top, bottom, c0, cos0, sin0, off, z_lo, z_hi, full, P, Q, R, kinds,
+               depths):  # fmt: skip
+    """The path sums of rays i between z_lo[i] <= z_hi[i] and their two bounds.
+
+    P[:, i] over [upper bound, z_lo], Q over [z_lo, z_hi], R over [z_hi, lower bound] (rows x,
+    t, dx/dxi, dx/dc0, dt/dc0; NaN for an open side); kinds[0|1, i] the kind of the upper
+    (lower) bound (open, turning point, reflection at the table's first node if ``top``, at
+    its last if ``bottom``), depths[0|1, i] its depth (NaN if open). A bound is the turning
+    point in the layer above the first node beyond z_hi (above z_lo) that the ray cannot reach
+    (c0 s <= 0 there).
+    """
+    n = z.shape[0]
+    acc = np.empty(5)
+    for i in range(c0.shape[0]):
+        a0, s0, d0 = c0[i], sin0[i], off[i]
+        lo, hi = z_lo[i], z_hi[i]
+        xi = cos0[i] / a0
+        cv = a0 / cos0[i]
+        # lower bound: the first node below z_hi that the ray cannot reach
+        hit = -1
+        for j in range(np.searchsorted(z, hi, side="right"), n):
+            if _node_a(a0, s0, c[j] + d0) <= 0.0:
+                hit = j
+                break
+        acc[:] = 0.0
+        if hit >= 0:
+            j = max(hit - 1, 0)
+            zt0 = max(hi, z[j])
+            _segment(z, c, g, a0, s0, d0, xi, hi, zt0, full, acc)
+            ct = np.interp(zt0, z, c) + d0
+            st = _sine(a0, s0, ct)
+            gl = abs(g[j])
+            _turn_terms(ct, st, cv, gl, xi, full, acc)
+            kinds[1, i] = _TURN
+            depths[1, i] = zt0 + cv * cv * st * st / ((cv + ct) * gl)
+        elif bottom:
+            _segment(z, c, g, a0, s0, d0, xi, hi, z[n - 1], full, acc)
+            kinds[1, i] = _REFLECT
+            depths[1, i] = z[n - 1]
+        else:
+            acc[:] = np.nan
+            kinds[1, i] = _OPEN
+            depths[1, i] = np.nan
+        for r in range(5):
+            R[r, i] = acc[r]
+        # upper bound: the last node above z_lo that the ray cannot reach
+        hit = -1
+        for j in range(np.searchsorted(z, lo, side="left") - 1, -1, -1):
+            if _node_a(a0, s0, c[j] + d0) <= 0.0:
+                hit = j
+                break
+        acc[:] = 0.0
+        if hit >= 0:
+            k = min(hit, n - 2)
+            zt0 = min(lo, z[k + 1])
+            _segment(z, c, g, a0, s0, d0, xi, zt0, lo, full, acc)
+            ct = np.interp(zt0, z, c) + d0
+            st = _sine(a0, s0, ct)
+            gu = abs(g[k])
+            _turn_terms(ct, st, cv, gu, xi, full, acc)
+            kinds[0, i] = _TURN
+            depths[0, i] = zt0 - cv * cv * st * st / ((cv + ct) * gu)
+        elif top:
+            _segment(z, c, g, a0, s0, d0, xi, z[0], lo, full, acc)
+            kinds[0, i] = _REFLECT
+            depths[0, i] = z[0]
+        else:
+            acc[:] = np.nan
+            kinds[0, i] = _OPEN
+            depths[0, i] = np.nan
+        for r in range(5):
+            P[r, i] = acc[r]
+        acc[:] = 0.0
+        _segment(z, c, g, a0, s0, d0, xi, lo, hi, full, acc)
+        for r in range(5):
+            Q[r, i] = acc[r]

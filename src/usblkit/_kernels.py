@@ -313,6 +313,12 @@ def _compile_each() -> None:
         ends, ends + 1.0, np.ones((1, 6, 3)), np.ones((1, 6)), np.ones((1, 2)), np.ones(1),
         turns, rho=1.0, tolerance=0.0,
     )  # fmt: skip
+    z = np.array([0.0, 10.0, 20.0])
+    water = (z, np.array([1500.0, 1490.0, 1495.0]), np.array([-1.0, 0.5]), True, False)
+    ray = (np.full(1, 1500.0), np.full(1, 0.8), np.full(1, 0.6), np.zeros(1))
+    for full in (True, False):
+        ray_bounds(water, ray, np.full(1, 5.0), np.full(1, 15.0), full=full)
+        ray_segments(water, ray, np.full(1, 5.0), np.full(1, 15.0), full=full)
 
 
 def _floats(a: Any, *shape: int) -> FloatArray:
@@ -369,3 +375,51 @@ def shortest_clear_words(
         cost, word,
     )  # fmt: skip
     return cost, word
+
+
+def ray_bounds(
+    water: tuple[FloatArray, FloatArray, FloatArray, bool, bool],
+    rays: tuple[FloatArray, FloatArray, FloatArray, FloatArray],
+    z_lo: FloatArray,
+    z_hi: FloatArray,
+    *,
+    full: bool,
+) -> tuple[FloatArray, FloatArray, FloatArray, Any, FloatArray]:
+    """The path sums P, Q, R (5, M) of rays between z_lo <= z_hi and their bounds.
+
+    ``water`` (node depths [m], speeds [m/s], gradients [1/s], the top reflects, the bottom
+    reflects); ``rays`` (c0 [m/s], cos theta0, sin theta0, speed offset [m/s]), (M,) each.
+    Rows of P, Q, R: x [m], t [s], dx/dxi [m²/s], dx/dc0 [s], dt/dc0 [s²/m] (t and the offset
+    slopes only if ``full``, else 0). Returns P, Q, R, the kinds (2, M) int8 of the upper and
+    lower bound (0 open, 1 turning point, 2 reflection) and their depths (2, M) [m].
+    """
+    z, c, g, top, bottom = water
+    c0, cos0, sin0, off = (_floats(a, -1) for a in rays)
+    M = c0.shape[0]
+    P, Q, R = np.empty((5, M)), np.empty((5, M)), np.empty((5, M))
+    kinds = np.empty((2, M), dtype=np.int8)
+    depths = np.empty((2, M))
+    _jit().ray_bounds(
+        z, c, g, bool(top), bool(bottom), c0, cos0, sin0, off, _floats(z_lo, M), _floats(z_hi, M),
+        bool(full), P, Q, R, kinds, depths,
+    )  # fmt: skip
+    return P, Q, R, kinds, depths
+
+
+def ray_segments(
+    water: tuple[FloatArray, FloatArray, FloatArray, bool, bool],
+    rays: tuple[FloatArray, FloatArray, FloatArray, FloatArray],
+    za: FloatArray,
+    zb: FloatArray,
+    *,
+    full: bool,
+) -> FloatArray:
+    """The sums (5, M) of rays over [za, zb] (no turning point inside; 0 where zb <= za), the
+    rows and arguments of :func:`ray_bounds`."""
+    z, c, g, _, _ = water
+    c0, cos0, sin0, off = (_floats(a, -1) for a in rays)
+    M = c0.shape[0]
+    out = np.empty((5, M))
+    _jit().ray_segments(z, c, g, c0, cos0, sin0, off, _floats(za, M), _floats(zb, M),
+                        bool(full), out)  # fmt: skip
+    return out

@@ -55,6 +55,7 @@ from typing import Any
 
 import numpy as np
 
+from usblkit import _kernels
 from usblkit._types import ArrayLike, FloatArray
 from usblkit._validation import as_float_array, check_nonnegative, check_range
 from usblkit.registry import load
@@ -1318,8 +1319,6 @@ class RayTable:
 # extrema of x(phi) (its caustics) inserted, so that each cell is monotone, and refines each
 # cell that brackets X by a safeguarded Newton iteration, all cells of all rays at once.
 
-#: at most this many (ray, node) entries in one block of the layer arrays
-_BLOCK = 1 << 20
 #: the grid of phi in each family's table (plus breakpoints and extrema)
 _GRID = 64
 #: kinds of a ray's bound
@@ -1349,41 +1348,6 @@ def _water(profile: SoundSpeedProfile) -> _Water:
     )
 
 
-def _layer_terms(
-    ca: Any, cb: Any, sa: Any, sb: Any, dz: Any, g: Any, xi: Any, full: bool = True
-) -> FloatArray:
-    """(x, t, dx/dxi, dx/dc0, dt/dc0) of a pass through a layer part from speed ca to cb over dz
-    (s = abs(sin theta) at its ends; the module docstring's closed forms), stacked first; only
-    (x, dx/dxi) unless ``full``."""
-    w = (ca + cb) * dz
-    q = sa + sb
-    x = xi * w / q
-    if not full:
-        return np.stack(np.broadcast_arrays(x, w / (q * sa * sb)))
-    k = xi * xi * w / (q * (1.0 + sb))
-    t = dz / ca * _log1p_ratio(g * dz / ca) + k * _log1p_ratio(k * g)
-    dxi = w / (q * sa * sb)
-    dxc = xi * w / (sa * sb * (cb * sa + ca * sb))
-    dtc = -w * (1.0 - xi * xi * (ca * ca + cb * cb)) / ((ca * sa + cb * sb) * ca * sa * cb * sb)
-    return np.stack(np.broadcast_arrays(x, t, dxi, dxc, dtc))
-
-
-def _turn_terms(ca: Any, sa: Any, cv: Any, g_abs: Any, xi: Any, full: bool = True) -> FloatArray:
-    """(x, t, dx/dxi, dx/dc0, dt/dc0) from speed ca to the turning point (c = cv = 1/xi) in a
-    layer of gradient magnitude g_abs: x = s_a/(g xi), t = ln(c_v (1 + s_a)/c_a)/g [2, §3.3];
-    dx/dxi = -1/(g xi² s_a), dx/dc0 = -xi c_a/(g s_a), dt/dc0 = -(xi² c_a/(s_a (1 + s_a))
-    + 1/c_a)/g."""
-    x = sa / (g_abs * xi)
-    if not full:
-        return np.stack(np.broadcast_arrays(x, -1.0 / (g_abs * xi * xi * sa)))
-    dcv = cv * cv * sa * sa / (cv + ca)  # c_v - c_a without cancellation
-    t = np.log1p((dcv + cv * sa) / ca) / g_abs
-    dxi = -1.0 / (g_abs * xi * xi * sa)
-    dxc = -xi * ca / (g_abs * sa)
-    dtc = -(xi * xi * ca / (sa * (1.0 + sa)) + 1.0 / ca) / g_abs
-    return np.stack(np.broadcast_arrays(x, t, dxi, dxc, dtc))
-
-
 @dataclass(frozen=True)
 class _Bounds:
     """The path sums of rays (each array's last axis is the ray) and their two bounds."""
@@ -1398,54 +1362,23 @@ class _Bounds:
 
 
 class _Rays:
-    """Rays (c0, cos0, sin0) with per-ray speed offsets: the layer terms at every node."""
+    """Rays (c0, cos0, sin0) with per-ray speed offsets in the water ``w``: their path sums
+    between two depths (:func:`usblkit._kernels.ray_bounds`, a loop over each ray's nodes)."""
 
     def __init__(self, w: _Water, c0: FloatArray, cos0: FloatArray, sin0: FloatArray,
-                 off: FloatArray, full: bool = True,
-                 span: tuple[FloatArray, FloatArray] | None = None) -> None:  # fmt: skip
+                 off: FloatArray, full: bool = True) -> None:  # fmt: skip
+        c0, cos0, sin0, off = np.broadcast_arrays(*(np.asarray(a, dtype=float)
+                                                    for a in (c0, cos0, sin0, off)))  # fmt: skip
         self.w, self.c0, self.cos0, self.sin0, self.off = w, c0, cos0, sin0, off
         self.full = full
         with np.errstate(divide="ignore", invalid="ignore"):
             self.xi = cos0 / c0
             self.cv = c0 / cos0
-        C = w.c[None, :] + off[:, None]
-        A = (c0[:, None] - C) * (c0[:, None] + C) + (C * sin0[:, None]) ** 2
-        S = np.sqrt(np.maximum(A, 0.0)) / c0[:, None]
-        self.C, self.A, self.S = C, A, S
-        # the running sums are needed only over the nodes the rays can use (``span``: the
-        # rays' source-receiver interval, for :meth:`bounds` of that interval only)
-        a, b = (0, w.z.size - 1) if span is None else self._needed(*span)
-        self.col0 = a
-        sl = slice(a, b + 1)
-        ok = (A[:, sl][:, :-1] > 0.0) & (A[:, sl][:, 1:] > 0.0)
-        Cs, Ss = C[:, sl], S[:, sl]
-        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-            terms = _layer_terms(
-                Cs[:, :-1], Cs[:, 1:], Ss[:, :-1], Ss[:, 1:], np.diff(w.z[sl]), w.g[a:b],
-                self.xi[:, None], full,
-            )  # fmt: skip
-        terms = np.where(ok, terms, 0.0)
-        K = np.zeros((terms.shape[0], c0.size, b - a + 1))
-        np.cumsum(terms, axis=2, out=K[:, :, 1:])
-        self.K = K
 
-    def _needed(self, z_lo: FloatArray, z_hi: FloatArray) -> tuple[int, int]:
-        """First and last node any ray uses between its bounds (an open side: none beyond)."""
-        z, n, blocked = self.w.z, self.w.z.size, self.A <= 0.0
-        hit = (z[None, :] > z_hi[:, None]) & blocked
-        far = n - 1 if self.w.bottom_reflects else np.searchsorted(z, z_hi, side="left")
-        last = np.where(hit.any(axis=1), np.argmax(hit, axis=1), far)
-        hit = (z[None, :] < z_lo[:, None]) & blocked
-        near = 0 if self.w.top_reflects else np.searchsorted(z, z_lo, side="right") - 1
-        first = np.where(hit.any(axis=1), n - 1 - np.argmax(hit[:, ::-1], axis=1), near)
-        a = int(np.clip(np.min(first, initial=n - 2), 0, n - 2))
-        b = int(np.clip(np.max(last, initial=1), a + 1, n - 1))
-        return a, b
-
-    def _sums(self, rows: np.ndarray, node: np.ndarray) -> FloatArray:
-        """The running sums from the first used node to ``node`` (per ray), shape (n_t, M)."""
-        j = np.clip(node - self.col0, 0, self.K.shape[2] - 1)
-        return self.K[:, rows, j]
+    def _args(self) -> tuple[Any, Any]:
+        w = self.w
+        return (w.z, w.c, w.g, w.top_reflects, w.bottom_reflects), (
+            self.c0, self.cos0, self.sin0, self.off)  # fmt: skip
 
     def speed(self, z: FloatArray) -> FloatArray:
         return np.interp(z, self.w.z, self.w.c) + self.off
@@ -1455,65 +1388,20 @@ class _Rays:
         return np.sqrt(np.maximum((c0 - c) * (c0 + c) + (c * self.sin0) ** 2, 0.0)) / c0
 
     def segment(self, za: FloatArray, zb: FloatArray) -> FloatArray:
-        """Sums over [za, zb] (per ray, za <= zb, no turning point inside), shape (5, M)."""
-        z, n, rows = self.w.z, self.w.z.size, np.arange(za.size)
-        ia = np.clip(np.searchsorted(z, za, side="right") - 1, 0, n - 2)
-        ib = np.clip(np.searchsorted(z, zb, side="left") - 1, 0, n - 2)
-        ca, cb = self.speed(za), self.speed(zb)
-        sa, sb = self.s(ca), self.s(cb)
-        xi, g = self.xi, self.w.g
-        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-            f = self.full
-            one = _layer_terms(ca, cb, sa, sb, zb - za, g[ia], xi, f)
-            head = _layer_terms(ca, self.C[rows, ia + 1], sa, self.S[rows, ia + 1],
-                                z[ia + 1] - za, g[ia], xi, f)  # fmt: skip
-            tail = _layer_terms(self.C[rows, ib], cb, self.S[rows, ib], sb, zb - z[ib], g[ib], xi,
-                                f)  # fmt: skip
-            mid = self._sums(rows, ib) - self._sums(rows, ia + 1)
-            out = np.where(ia >= ib, one, head + mid + tail)
-        return np.where(zb > za, out, 0.0)
+        """Sums over [za, zb] (per ray, no turning point inside), shape (5, M)."""
+        water, rays = self._args()
+        za, zb = np.broadcast_to(za, self.c0.shape), np.broadcast_to(zb, self.c0.shape)
+        return _kernels.ray_segments(water, rays, za, zb, full=self.full)
 
     def bounds(self, z_lo: FloatArray, z_hi: FloatArray) -> _Bounds:
         """P, Q, R and the bounds of rays between z_lo <= z_hi (1/xi >= c on [z_lo, z_hi])."""
-        w, n = self.w, self.w.z.size
-        z = w.z
-        # lower bound: the first node below z_hi that the ray cannot reach
-        hit = (z[None, :] > z_hi[:, None]) & (self.A <= 0.0)
-        has = hit.any(axis=1)
-        j = np.maximum(np.argmax(hit, axis=1) - 1, 0)  # the turning layer
-        zt0 = np.maximum(z_hi, z[j])
-        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-            ct = self.speed(zt0)
-            st = self.s(ct)
-            gl = np.abs(w.g[j])
-            turn = self.segment(z_hi, zt0) + _turn_terms(ct, st, self.cv, gl, self.xi, self.full)
-            z_turn = zt0 + self.cv * self.cv * st * st / ((self.cv + ct) * gl)
-        if w.bottom_reflects:
-            floor, kind, depth = self.segment(z_hi, np.full(z_hi.shape, z[-1])), _REFLECT, z[-1]
-        else:
-            floor, kind, depth = np.full((self.K.shape[0], z_hi.size), np.nan), _OPEN, np.nan
-        R = np.where(has, turn, floor)
-        lower = np.where(has, _TURN, kind).astype(np.int8)
-        lower_depth = np.where(has, z_turn, np.full(z_hi.shape, depth))
-        # upper bound: the first node above z_lo that the ray cannot reach
-        hit = (z[None, :] < z_lo[:, None]) & (self.A <= 0.0)
-        has = hit.any(axis=1)
-        k = np.minimum(n - 1 - np.argmax(hit[:, ::-1], axis=1), n - 2)  # the turning layer
-        zt0 = np.minimum(z_lo, z[k + 1])
-        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-            ct = self.speed(zt0)
-            st = self.s(ct)
-            gu = np.abs(w.g[k])
-            turn = self.segment(zt0, z_lo) + _turn_terms(ct, st, self.cv, gu, self.xi, self.full)
-            z_turn = zt0 - self.cv * self.cv * st * st / ((self.cv + ct) * gu)
-        if w.top_reflects:
-            roof, kind, depth = self.segment(np.full(z_lo.shape, z[0]), z_lo), _REFLECT, z[0]
-        else:
-            roof, kind, depth = np.full((self.K.shape[0], z_lo.size), np.nan), _OPEN, np.nan
-        P = np.where(has, turn, roof)
-        upper = np.where(has, _TURN, kind).astype(np.int8)
-        upper_depth = np.where(has, z_turn, np.full(z_lo.shape, depth))
-        return _Bounds(P, self.segment(z_lo, z_hi), R, upper, lower, upper_depth, lower_depth)
+        water, rays = self._args()
+        shape = self.c0.shape
+        P, Q, R, kinds, depths = _kernels.ray_bounds(
+            water, rays, np.broadcast_to(z_lo, shape), np.broadcast_to(z_hi, shape),
+            full=self.full,
+        )  # fmt: skip
+        return _Bounds(P, Q, R, kinds[0], kinds[1], depths[0], depths[1])
 
 
 @dataclass(frozen=True)
@@ -1583,8 +1471,7 @@ class _Pairs:
 def _rays_at(
     w: _Water, pairs: _Pairs, idx: np.ndarray, phi: FloatArray, full: bool = True
 ) -> _Rays:
-    span = (pairs.z_lo[idx], pairs.z_hi[idx])
-    return _Rays(w, pairs.c_star[idx], np.cos(phi), np.sin(phi), pairs.off[idx], full, span)
+    return _Rays(w, pairs.c_star[idx], np.cos(phi), np.sin(phi), pairs.off[idx], full)
 
 
 def _evaluate(
@@ -1601,7 +1488,7 @@ def _evaluate(
     for f, fam in enumerate(fams):
         co = fam.coefficients(pairs.source_above[idx])
         x[f] = _combine(co, terms[:, 0])
-        dx[f] = _combine(co, terms[:, 1]) * dxi_dphi
+        dx[f] = _combine(co, terms[:, 2]) * dxi_dphi
         ok[f] = fam.valid(b) & np.isfinite(x[f])
     return x, dx, ok, b, rays
 
@@ -1614,19 +1501,11 @@ def _blocked(
     fams: tuple[_Family, ...],
     direct: FloatArray | None = None,
 ) -> tuple[FloatArray, FloatArray, np.ndarray]:
-    """:func:`_evaluate` (x, dx/dphi, valid) over blocks of rays (bounded memory); the direct
-    part's distance x_Q goes into ``direct`` if given."""
-    step = max(1, _BLOCK // w.z.size)
-    x = np.empty((len(fams), idx.size))
-    dx = np.empty_like(x)
-    ok = np.empty(x.shape, dtype=bool)
-    # blocks of similar rays (by grazing angle) use similar spans of nodes
-    order = np.argsort(phi, kind="stable")
-    for a in range(0, idx.size, step):
-        sl = order[a : a + step]
-        x[:, sl], dx[:, sl], ok[:, sl], b, _ = _evaluate(w, pairs, idx[sl], phi[sl], fams)
-        if direct is not None:
-            direct[sl] = b.Q[0]
+    """:func:`_evaluate` (x, dx/dphi, valid); the direct part's distance x_Q goes into
+    ``direct`` if given."""
+    x, dx, ok, b, _ = _evaluate(w, pairs, idx, phi, fams)
+    if direct is not None:
+        direct[:] = b.Q[0]
     return x, dx, ok
 
 
@@ -1825,7 +1704,9 @@ def _refine(
         good = np.isfinite(newton) & (newton > a_lo) & (newton < a_hi)
         good &= np.abs(step) <= 0.5 * (a_hi - a_lo)
         new = np.where(good, newton, 0.5 * (a_lo + a_hi))
-        phi[active] = np.where(done, phi[active], new)
+        # a converged ray takes its last Newton step too (inside the bracket): the residual
+        # falls from the tolerance to rounding, so the root does not depend on the path taken
+        phi[active] = np.where(done, np.where(good, newton, phi[active]), new)
         active = active[~done]
     return phi
 

@@ -1,0 +1,91 @@
+"""The compiled ray path sums against their NumPy oracle.
+
+``usblkit._kernels.ray_bounds`` and ``ray_segments`` (the only implementation behind
+``usblkit.ocean``'s turned and reflected eigenrays and ``ray_endpoint_at_time``) against
+``tests/oracles/ray_sums_numpy.py`` (the whole-array NumPy version the module ran before: running
+sums over every node, a segment as a difference of two of them). The kernel adds whole layers
+one by one, so the sums agree to rounding, not bit for bit; the bounds' kinds are equal and
+their depths agree to rounding. Both stand on the ray equations integrated by SciPy through
+the public functions (tests/test_ocean_arrivals.py).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose, assert_array_equal
+from tests.oracles.ray_sums_numpy import Rays
+
+from usblkit import ocean
+
+_MUNK_Z = np.linspace(0.0, 5000.0, 501)
+PROFILES = {
+    "munk-500-layers": ocean.SoundSpeedProfile(depth=_MUNK_Z, speed=ocean.munk_speed(_MUNK_Z)),
+    "munk-with-bottom": ocean.SoundSpeedProfile(
+        depth=_MUNK_Z, speed=ocean.munk_speed(_MUNK_Z), bottom_depth=3210.0
+    ),
+    "duct": ocean.SoundSpeedProfile(
+        depth=[0.0, 55.0, 60.0, 100.0, 300.0, 1000.0],
+        speed=[1541.34, 1542.24, 1538.0, 1533.0, 1510.0, 1482.0],
+    ),
+    "steep-no-surface": ocean.SoundSpeedProfile(
+        depth=[2.0, 100.0, 130.0, 1000.0], speed=[1500.0, 1500.2, 1540.0, 1541.0]
+    ),
+}
+
+
+def _rays(profile: ocean.SoundSpeedProfile, n: int, seed: int) -> tuple:
+    """Random depth pairs (some on nodes), offsets and grazing angles at the path's c_*."""
+    rng = np.random.default_rng(seed)
+    w = ocean._water(profile)
+    top, bottom = float(w.z[0]), float(w.z[-1])
+    a, b = rng.uniform(top, bottom, (2, n))
+    on_node = rng.random(n) < 0.2
+    a = np.where(on_node, w.z[rng.integers(0, w.z.size, n)], a)
+    z_lo, z_hi = np.minimum(a, b), np.maximum(a, b)
+    off = np.where(rng.random(n) < 0.5, 0.0, rng.normal(0.0, 2.0, n))
+    c_star = np.asarray(ocean._max_speed(profile, z_lo, z_hi, off))
+    phi = np.concatenate([rng.uniform(1e-9, 0.5 * np.pi - 1e-9, n - 3), [1e-9, 1e-4, 1.5]])
+    return w, (c_star, np.cos(phi), np.sin(phi), off), z_lo, z_hi
+
+
+def _close(got: np.ndarray, ref: np.ndarray) -> None:
+    """Equal to rounding: NaN where the oracle's is; else within 1e-11 relative, or 1e-12 of
+    the largest sum of the batch (the oracle's difference of two running sums loses digits)."""
+    assert_array_equal(np.isnan(got), np.isnan(ref))
+    ok = ~np.isnan(ref)
+    g, r = got[ok], ref[ok]
+    scale = np.max(np.abs(r), initial=0.0)
+    assert np.all(np.abs(g - r) <= 1e-11 * np.abs(r) + 1e-12 * scale), np.max(np.abs(g - r))
+
+
+@pytest.mark.parametrize("name", list(PROFILES))
+@pytest.mark.parametrize("full", [True, False])
+def test_bounds_are_the_numpy_bounds(name: str, full: bool) -> None:
+    w, rays, z_lo, z_hi = _rays(PROFILES[name], 400, seed=3)
+    got = ocean._Rays(w, *rays, full=full).bounds(z_lo, z_hi)
+    ref = Rays(w, *rays, full=full).bounds(z_lo, z_hi)
+    assert_array_equal(got.upper, ref.upper)
+    assert_array_equal(got.lower, ref.lower)
+    assert_allclose(got.upper_depth, ref.upper_depth, rtol=1e-13, atol=1e-9)
+    assert_allclose(got.lower_depth, ref.lower_depth, rtol=1e-13, atol=1e-9)
+    assert len(set(ref.lower.tolist()) | set(ref.upper.tolist())) >= 2  # turned and not
+    rows = [0, 1, 2, 3, 4] if full else [0, 2]
+    for part in ("P", "Q", "R"):
+        g, r = getattr(got, part), getattr(ref, part)
+        r = r if full else np.stack([r[0], np.zeros_like(r[0]), r[1]])  # the oracle's (x, dx/dxi)
+        for k in rows:
+            _close(g[k], r[k])
+
+
+@pytest.mark.parametrize("name", list(PROFILES))
+def test_segments_are_the_numpy_segments(name: str) -> None:
+    w, rays, z_lo, z_hi = _rays(PROFILES[name], 400, seed=5)
+    # segments between the source and the first bound hold no turning point
+    b = Rays(w, *rays).bounds(z_lo, z_hi)
+    stop = np.where(np.isnan(b.lower_depth), w.z[-1], np.minimum(b.lower_depth, w.z[-1]))
+    for za, zb in ((z_lo, z_hi), (z_hi, 0.5 * (z_hi + stop)), (z_hi, z_lo)):
+        got = ocean._Rays(w, *rays).segment(za, zb)
+        ref = Rays(w, *rays).segment(za, zb)
+        for k in range(5):
+            _close(got[k], ref[k])
