@@ -14,6 +14,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from numpy.testing import assert_allclose, assert_array_equal
+from tests.oracles import direct_sums_numpy as direct
 from tests.oracles.ray_sums_numpy import Rays
 
 from usblkit import ocean
@@ -89,3 +90,25 @@ def test_segments_are_the_numpy_segments(name: str) -> None:
         ref = Rays(w, *rays).segment(za, zb)
         for k in range(5):
             _close(got[k], ref[k])
+
+
+@pytest.mark.parametrize("name", list(PROFILES))
+def test_direct_sums_are_the_numpy_sums(name: str) -> None:
+    """x, dx/dxi, t, dx/dc0, dt/dc0 and c_* of direct rays, a depth pair per ray: the same
+    bits (same per-layer operations in the same order), up to a few ulps of the sums."""
+    profile = PROFILES[name]
+    w, (c_star, cos0, sin0, off), z_lo, z_hi = _rays(profile, 400, seed=11)
+    z_lo, z_hi = np.minimum(z_lo, profile.depth[-1]), np.minimum(z_hi, profile.depth[-1])
+    assert_array_equal(ocean._max_speed(profile, z_lo, z_hi, off),
+                       direct.max_speed(profile, z_lo, z_hi, off))  # fmt: skip
+    ray = ocean._Param(c_star, cos0, sin0)
+    pairs = (
+        (ocean._distance_and_slope, direct.distance_and_slope),
+        (ocean._offset_sensitivity, direct.offset_sensitivity),
+    )
+    for fn, ref in pairs:
+        for g, r in zip(fn(profile, ray, z_lo, z_hi, off), ref(profile, ray, z_lo, z_hi, off),
+                        strict=True):  # fmt: skip
+            assert_allclose(g, r, rtol=1e-14, atol=0)
+    t = ocean._travel_time(profile, ray, z_lo, z_hi, off)
+    assert_allclose(t, direct.travel_time(profile, ray, z_lo, z_hi, off), rtol=1e-14, atol=0)

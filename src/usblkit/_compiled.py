@@ -718,9 +718,15 @@ def _turn_terms(ca, sa, cv, g_abs, xi, full, acc):
 
 
 @jit
+def _clip0(v):
+    """``np.maximum(v, 0.0)`` of a float (NaN stays NaN)."""
+    return 0.0 if v < 0.0 else v
+
+
+@jit
 def _sine(c0, sin0, c):
     """abs(sin theta) where the speed is c, of the ray (c0, sin0), without cancellation."""
-    return np.sqrt(max((c0 - c) * (c0 + c) + (c * sin0) ** 2, 0.0)) / c0
+    return np.sqrt(_clip0((c0 - c) * (c0 + c) + (c * sin0) ** 2)) / c0
 
 
 @jit
@@ -747,12 +753,12 @@ def _segment(z, c, g, c0, sin0, off, xi, za, zb, full, acc):
         return
     cj = c[ia + 1] + off
     aj = _node_a(c0, sin0, cj)
-    sj = np.sqrt(max(aj, 0.0)) / c0
+    sj = np.sqrt(_clip0(aj)) / c0
     _layer_terms(ca, cj, sa, sj, z[ia + 1] - za, g[ia], xi, full, acc)
     for j in range(ia + 1, ib):
         ck = c[j + 1] + off
         ak = _node_a(c0, sin0, ck)
-        sk = np.sqrt(max(ak, 0.0)) / c0
+        sk = np.sqrt(_clip0(ak)) / c0
         if aj > 0.0 and ak > 0.0:
             _layer_terms(cj, ck, sj, sk, z[j + 1] - z[j], g[j], xi, full, acc)
         cj, aj, sj = ck, ak, sk
@@ -848,3 +854,61 @@ def ray_bounds(z, c, g, top, bottom, c0, cos0, sin0, off, z_lo, z_hi, full, P, Q
         _segment(z, c, g, a0, s0, d0, xi, lo, hi, full, acc)
         for r in range(5):
             Q[r, i] = acc[r]
+
+
+@jit
+def direct_sums(z, c, g, z_lo, z_hi, off, c0, cos0, sin0, which, out):
+    """Sums of the direct ray i over [z_lo[i], z_hi[i]], layer by layer (``usblkit.ocean``'s
+    closed forms, in the order of operations of its per-layer NumPy expressions).
+
+    ``which`` 0: out[0] = x [m], out[1] = dx/dxi [m²/s]; 1: out[0] = t [s]; 2: out[0] =
+    dx/dc0 [s], out[1] = dt/dc0 [s²/m]. The end speeds of a layer's overlap are c[j] + off +
+    g[j] (a - z[j]); layers without overlap add nothing.
+    """
+    n_layers = z.shape[0] - 1
+    for i in range(c0.shape[0]):
+        lo, hi, d0, a0, s0 = z_lo[i], z_hi[i], off[i], c0[i], sin0[i]
+        xi = cos0[i] / a0
+        first = max(np.searchsorted(z, lo, side="right") - 1, 0)
+        last = min(np.searchsorted(z, hi, side="left"), n_layers)
+        r0 = 0.0
+        r1 = 0.0
+        for j in range(first, last):
+            a = min(max(lo, z[j]), z[j + 1])
+            b = min(max(hi, z[j]), z[j + 1])
+            dz = b - a
+            if not dz > 0.0:
+                continue
+            ca = c[j] + d0 + g[j] * (a - z[j])
+            cb = c[j] + d0 + g[j] * (b - z[j])
+            sa = _sine(a0, s0, ca)
+            sb = _sine(a0, s0, cb)
+            if which == 0:
+                r0 += xi * (ca + cb) * dz / (sa + sb)
+                r1 += (ca + cb) * dz / ((sa + sb) * sa * sb)
+            elif which == 1:
+                gl = (cb - ca) / dz
+                k = xi * xi * (ca + cb) * dz / ((sa + sb) * (1.0 + sb))
+                r0 += dz / ca * _log1p_ratio(gl * dz / ca) + k * _log1p_ratio(k * gl)
+            else:
+                w = (ca + cb) * dz
+                r0 += xi * w / (sa * sb * (cb * sa + ca * sb))
+                num = -w * (1.0 - xi * xi * (ca * ca + cb * cb))
+                r1 += num / ((ca * sa + cb * sb) * ca * sa * cb * sb)
+        out[0, i] = r0
+        out[1, i] = r1
+
+
+@jit
+def max_speeds(z, c, z_lo, z_hi, off, out):
+    """out[i] = max c over [z_lo[i], z_hi[i]] (at an end or an interior node) + off[i]."""
+    n = z.shape[0]
+    for i in range(z_lo.shape[0]):
+        lo, hi = z_lo[i], z_hi[i]
+        m = max(np.interp(lo, z, c), np.interp(hi, z, c))
+        for j in range(np.searchsorted(z, lo, side="right"), n - 1):
+            if not z[j] < hi:
+                break
+            if z[j] > lo and c[j] > m:
+                m = c[j]
+        out[i] = m + off[i]

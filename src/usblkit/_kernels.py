@@ -319,6 +319,9 @@ def _compile_each() -> None:
     for full in (True, False):
         ray_bounds(water, ray, np.full(1, 5.0), np.full(1, 15.0), full=full)
         ray_segments(water, ray, np.full(1, 5.0), np.full(1, 15.0), full=full)
+    for which in (0, 1, 2):
+        direct_sums(water[:3], ray[:3], 5.0, 15.0, 0.0, which=which)
+    max_speeds(water[:2], 5.0, 15.0, 0.0)
 
 
 def _floats(a: Any, *shape: int) -> FloatArray:
@@ -377,6 +380,12 @@ def shortest_clear_words(
     return cost, word
 
 
+def _own(a: Any, *shape: int) -> FloatArray:
+    """A C-contiguous, writeable float64 copy (a broadcast view or a read-only array would be
+    another type to Numba: another compilation)."""
+    return np.array(a, dtype=np.float64, order="C").reshape(shape)
+
+
 def ray_bounds(
     water: tuple[FloatArray, FloatArray, FloatArray, bool, bool],
     rays: tuple[FloatArray, FloatArray, FloatArray, FloatArray],
@@ -393,14 +402,15 @@ def ray_bounds(
     slopes only if ``full``, else 0). Returns P, Q, R, the kinds (2, M) int8 of the upper and
     lower bound (0 open, 1 turning point, 2 reflection) and their depths (2, M) [m].
     """
-    z, c, g, top, bottom = water
-    c0, cos0, sin0, off = (_floats(a, -1) for a in rays)
+    z, c, g = (_own(a, -1) for a in water[:3])
+    top, bottom = water[3:]
+    c0, cos0, sin0, off = (_own(a, -1) for a in rays)
     M = c0.shape[0]
     P, Q, R = np.empty((5, M)), np.empty((5, M)), np.empty((5, M))
     kinds = np.empty((2, M), dtype=np.int8)
     depths = np.empty((2, M))
     _jit().ray_bounds(
-        z, c, g, bool(top), bool(bottom), c0, cos0, sin0, off, _floats(z_lo, M), _floats(z_hi, M),
+        z, c, g, bool(top), bool(bottom), c0, cos0, sin0, off, _own(z_lo, M), _own(z_hi, M),
         bool(full), P, Q, R, kinds, depths,
     )  # fmt: skip
     return P, Q, R, kinds, depths
@@ -416,10 +426,45 @@ def ray_segments(
 ) -> FloatArray:
     """The sums (5, M) of rays over [za, zb] (no turning point inside; 0 where zb <= za), the
     rows and arguments of :func:`ray_bounds`."""
-    z, c, g, _, _ = water
-    c0, cos0, sin0, off = (_floats(a, -1) for a in rays)
+    z, c, g = (_own(a, -1) for a in water[:3])
+    c0, cos0, sin0, off = (_own(a, -1) for a in rays)
     M = c0.shape[0]
     out = np.empty((5, M))
-    _jit().ray_segments(z, c, g, c0, cos0, sin0, off, _floats(za, M), _floats(zb, M),
+    _jit().ray_segments(z, c, g, c0, cos0, sin0, off, _own(za, M), _own(zb, M),
                         bool(full), out)  # fmt: skip
     return out
+
+
+def direct_sums(
+    profile: tuple[FloatArray, FloatArray, FloatArray],
+    ray: tuple[Any, Any, Any],
+    z_lo: Any,
+    z_hi: Any,
+    offset: Any,
+    *,
+    which: int,
+) -> tuple[FloatArray, FloatArray]:
+    """Layer sums of direct rays over [z_lo, z_hi], broadcast over every argument.
+
+    ``profile`` (node depths [m], speeds [m/s], gradients [1/s]); ``ray`` (c0 [m/s], cos
+    theta0, sin theta0); ``offset`` [m/s] added to the speeds. ``which`` 0: (x [m], dx/dxi
+    [m²/s]); 1: (t [s], 0); 2: (dx/dc0 [s], dt/dc0 [s²/m]).
+    """
+    z, c, g = (_own(a, -1) for a in profile)
+    args = np.broadcast_arrays(*(np.asarray(a, dtype=float) for a in (*ray, z_lo, z_hi, offset)))
+    shape = args[0].shape
+    c0, cos0, sin0, lo, hi, off = (_own(a, -1) for a in args)
+    out = np.empty((2, c0.size))
+    _jit().direct_sums(z, c, g, lo, hi, off, c0, cos0, sin0, int(which), out)
+    return out[0].reshape(shape), out[1].reshape(shape)
+
+
+def max_speeds(
+    profile: tuple[FloatArray, FloatArray], z_lo: Any, z_hi: Any, offset: Any
+) -> FloatArray:
+    """max c over [z_lo, z_hi] + offset [m/s] (profile: node depths [m], speeds [m/s])."""
+    args = np.broadcast_arrays(*(np.asarray(a, dtype=float) for a in (z_lo, z_hi, offset)))
+    lo, hi, off = (_own(a, -1) for a in args)
+    out = np.empty(lo.size)
+    _jit().max_speeds(_own(profile[0], -1), _own(profile[1], -1), lo, hi, off, out)
+    return out.reshape(args[0].shape)

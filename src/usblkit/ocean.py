@@ -48,7 +48,6 @@ References
 
 from __future__ import annotations
 
-from collections.abc import Iterator
 from dataclasses import dataclass, fields, replace
 from enum import IntEnum
 from typing import Any
@@ -379,30 +378,6 @@ def _log1p_ratio(u: Any) -> Any:
     return np.where(u == 0.0, 1.0, np.log1p(safe) / safe)
 
 
-def _layers(
-    profile: SoundSpeedProfile, z_lo: _Depth, z_hi: _Depth, offset: Any = 0.0
-) -> Iterator[tuple[Any, Any, Any]]:
-    """Yield (dz, c_a, c_b) of every layer's overlap with [z_lo, z_hi] that is non-empty."""
-    z, c, g = profile.depth, profile.speed, profile.gradient
-    # only the layers that overlap [min z_lo, max z_hi] can contribute
-    first = max(int(np.searchsorted(z, np.min(z_lo), side="right")) - 1, 0)
-    last = min(int(np.searchsorted(z, np.max(z_hi), side="left")), profile.n_layers)
-    scalar = np.ndim(z_lo) == 0 and np.ndim(z_hi) == 0
-    for i in range(first, last):
-        if scalar:
-            a, b = max(float(z_lo), z[i]), min(float(z_hi), z[i + 1])
-            if b <= a:
-                continue
-            dz = b - a
-        else:
-            a = np.clip(z_lo, z[i], z[i + 1])
-            b = np.clip(z_hi, z[i], z[i + 1])
-            dz = b - a
-            if not np.any(dz > 0.0):
-                continue
-        yield dz, c[i] + offset + g[i] * (a - z[i]), c[i] + offset + g[i] * (b - z[i])
-
-
 @dataclass(frozen=True)
 class _Param:
     """A ray's Snell invariant given as (c0, cos theta0, sin theta0) at a reference speed c0.
@@ -430,6 +405,16 @@ class _Param:
         return np.sqrt(np.clip((c0 - c) * (c0 + c) + (c * self.sin0) ** 2, 0.0, None)) / c0
 
 
+#: Rays of one depth pair from this many on take the NumPy path over the layers (one array
+#: operation per layer for all rays); fewer, the compiled loop (:func:`_direct`).
+_MANY_RAYS = 64
+
+
+def _one_pair_many_rays(ray: _Param, z_lo: _Depth, z_hi: _Depth, offset: Any) -> bool:
+    scalar = np.ndim(z_lo) == 0 and np.ndim(z_hi) == 0 and np.ndim(offset) == 0
+    return scalar and max(np.size(ray.cos0), np.size(ray.c0)) >= _MANY_RAYS
+
+
 def _distance_and_slope(
     profile: SoundSpeedProfile, ray: _Param, z_lo: _Depth, z_hi: _Depth, offset: Any = 0.0
 ) -> tuple[FloatArray, FloatArray]:
@@ -437,17 +422,21 @@ def _distance_and_slope(
 
     ``offset`` [m/s] is added to the profile's speeds (a scalar, or one per ray).
     """
-    if np.ndim(z_lo) == 0 and np.ndim(z_hi) == 0 and np.ndim(offset) == 0:
+    if _one_pair_many_rays(ray, z_lo, z_hi, offset):
         return _distance_and_slope_fixed_depths(profile, ray, float(z_lo), float(z_hi), offset)
-    xi = ray.xi
-    x = np.zeros(np.broadcast_shapes(np.shape(xi), np.shape(z_lo), np.shape(z_hi)))
-    dx = np.zeros_like(x)
+    return _direct(profile, ray, z_lo, z_hi, offset, which=0)
+
+
+def _direct(
+    profile: SoundSpeedProfile, ray: _Param, z_lo: _Depth, z_hi: _Depth, offset: Any, which: int
+) -> tuple[FloatArray, FloatArray]:
+    """The direct ray's layer sums for a depth pair per ray (:func:`usblkit._kernels.direct_sums`:
+    a compiled loop over the layers each ray crosses)."""
+    table = (profile.depth, profile.speed, profile.gradient)
     with np.errstate(divide="ignore", invalid="ignore"):
-        for dz, ca, cb in _layers(profile, z_lo, z_hi, offset):
-            sa, sb = ray.s(ca), ray.s(cb)
-            x += np.where(dz > 0.0, xi * (ca + cb) * dz / (sa + sb), 0.0)
-            dx += np.where(dz > 0.0, (ca + cb) * dz / ((sa + sb) * sa * sb), 0.0)
-    return x, dx
+        return _kernels.direct_sums(
+            table, (ray.c0, ray.cos0, ray.sin0), z_lo, z_hi, offset, which=which
+        )
 
 
 def _nodes(
@@ -498,19 +487,9 @@ def _travel_time(
     profile: SoundSpeedProfile, ray: _Param, z_lo: _Depth, z_hi: _Depth, offset: Any = 0.0
 ) -> FloatArray:
     """Travel time t(xi) [s] of the direct ray over [z_lo, z_hi] (layer closed form)."""
-    if np.ndim(z_lo) == 0 and np.ndim(z_hi) == 0 and np.ndim(offset) == 0:
+    if _one_pair_many_rays(ray, z_lo, z_hi, offset):
         return _travel_time_fixed_depths(profile, ray, float(z_lo), float(z_hi), offset)
-    xi = ray.xi
-    t = np.zeros(np.broadcast_shapes(np.shape(xi), np.shape(z_lo), np.shape(z_hi)))
-    xi2 = xi * xi
-    with np.errstate(divide="ignore", invalid="ignore"):
-        for dz, ca, cb in _layers(profile, z_lo, z_hi, offset):
-            sa, sb = ray.s(ca), ray.s(cb)
-            g = (cb - ca) / np.where(dz > 0.0, dz, 1.0)
-            k = xi2 * (ca + cb) * dz / ((sa + sb) * (1.0 + sb))
-            tl = dz / ca * _log1p_ratio(g * dz / ca) + k * _log1p_ratio(k * g)
-            t += np.where(dz > 0.0, tl, 0.0)
-    return t
+    return _direct(profile, ray, z_lo, z_hi, offset, which=1)[0]
 
 
 def _travel_time_fixed_depths(
@@ -547,33 +526,19 @@ def _offset_sensitivity(
     dt/dc0 = -(c_a + c_b) dz (1 - xi²(c_a² + c_b²)) / ((c_a s_a + c_b s_b) c_a s_a c_b s_b),
     the integrals of d/dc [xi c / s] and d/dc [1/(c s)] over the layer.
     """
-    xi = ray.xi
-    shape = np.broadcast_shapes(np.shape(xi), np.shape(z_lo), np.shape(z_hi))
-    dxc, dtc = np.zeros(shape), np.zeros(shape)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        for dz, ca, cb in _layers(profile, z_lo, z_hi, offset):
-            sa, sb = ray.s(ca), ray.s(cb)
-            w = (ca + cb) * dz
-            dxc += np.where(dz > 0.0, xi * w / (sa * sb * (cb * sa + ca * sb)), 0.0)
-            num = -w * (1.0 - xi * xi * (ca * ca + cb * cb))
-            dtc += np.where(dz > 0.0, num / ((ca * sa + cb * sb) * ca * sa * cb * sb), 0.0)
-    return dxc, dtc
+    return _direct(profile, ray, z_lo, z_hi, offset, which=2)
 
 
 def _max_speed(
     profile: SoundSpeedProfile, z_lo: _Depth, z_hi: _Depth, offset: Any = 0.0
 ) -> FloatArray:
     """max c(z) over [z_lo, z_hi] [m/s] (at an end or at an interior node)."""
-    cmax = np.maximum(
-        np.interp(z_lo, profile.depth, profile.speed), np.interp(z_hi, profile.depth, profile.speed)
-    )
     if np.ndim(z_lo) == 0 and np.ndim(z_hi) == 0:
+        cmax = max(np.interp(z_lo, profile.depth, profile.speed),
+                   np.interp(z_hi, profile.depth, profile.speed))  # fmt: skip
         inside = profile.speed[(profile.depth > z_lo) & (profile.depth < z_hi)]
         return (max(float(cmax), float(inside.max())) if inside.size else cmax) + offset
-    for zi, ci in zip(profile.depth[1:-1], profile.speed[1:-1], strict=True):
-        inside = (z_lo < zi) & (zi < z_hi)
-        cmax = np.where(inside, np.maximum(cmax, ci), cmax)
-    return cmax + offset
+    return _kernels.max_speeds((profile.depth, profile.speed), z_lo, z_hi, offset)
 
 
 def _first_turning_depth(
@@ -832,22 +797,10 @@ def eigenray(
     shadow = X >= x_max
     Xa = np.where(shadow, 0.0, X)
     u = _initial_cotangent(profile, Xa, z_lo, z_hi, c_ref, x_max, off)
-    scale = np.maximum(Xa, dz)
-    for _ in range(max_iter):
-        root = np.sqrt(1.0 + u * u)
-        ray = _Param(c_ref, u / root, 1.0 / root)
-        x, dxdxi = _distance_and_slope(profile, ray, z_lo, z_hi, off)
-        resid = x - Xa
-        if np.all(np.abs(resid) <= rtol * scale):
-            break
-        dxdu = dxdxi / (c_ref * root**3)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            step = np.where(np.abs(resid) <= rtol * scale, 0.0, resid / dxdu)
-        u = np.maximum(u - step, 0.0)
-    else:
-        raise RuntimeError("eigenray: Newton's method did not converge (please report)")
-
-    ray = _Param(c_ref, np.where(shadow, np.nan, ray.cos0), np.where(shadow, np.nan, ray.sin0))
+    u, dxdxi = _newton(profile, (Xa, np.maximum(Xa, dz), u), (z_lo, z_hi, off), c_ref, rtol,
+                       max_iter)  # fmt: skip
+    root = np.sqrt(1.0 + u * u)
+    ray = _Param(c_ref, np.where(shadow, np.nan, u / root), np.where(shadow, np.nan, 1.0 / root))
     t = _travel_time(profile, ray, z_lo, z_hi, off)
     zs, zr = np.broadcast_to(zs, shape), np.broadcast_to(zr, shape)
     sign = np.where(zr > zs, 1.0, -1.0)
@@ -868,6 +821,54 @@ def eigenray(
         speed_offset=np.broadcast_to(off, shape).copy(),
         status=status,
     )
+
+
+def _newton(
+    profile: SoundSpeedProfile,
+    target: tuple[FloatArray, FloatArray, FloatArray],
+    path: tuple[_Depth, _Depth, Any],
+    c_ref: Any,
+    rtol: float,
+    max_iter: int,
+) -> tuple[FloatArray, FloatArray]:
+    """Newton's method on x(u) = X for each ray (:func:`eigenray`): ``target`` (X, the scale of
+    the stopping rule, the starting u), ``path`` (z_lo, z_hi, offset: floats for all rays, or
+    arrays). A ray leaves the iteration once converged (its u and dx/dxi as last evaluated);
+    returns u and dx/dxi [m²/s], the shape of X."""
+    X, scale, u0 = target
+    shape = X.shape
+
+    def flat(a: Any) -> Any:
+        return a if np.ndim(a) == 0 else np.broadcast_to(a, shape).reshape(-1)
+
+    def take(a: Any, idx: np.ndarray) -> Any:
+        return a if np.ndim(a) == 0 else a[idx]
+
+    Xf, tol = np.reshape(X, -1), rtol * np.broadcast_to(scale, shape).reshape(-1)
+    cf = flat(c_ref)
+    lo, hi, off = (flat(a) for a in path)
+    u = np.array(np.broadcast_to(u0, shape), dtype=float).reshape(-1)
+    dxdxi = np.empty(u.shape)
+    active = np.arange(u.size)
+    for _ in range(max_iter):
+        ua, ca = u[active], take(cf, active)
+        root = np.sqrt(1.0 + ua * ua)
+        ray = _Param(ca, ua / root, 1.0 / root)
+        x, dx = _distance_and_slope(
+            profile, ray, take(lo, active), take(hi, active), take(off, active)
+        )
+        dxdxi[active] = dx
+        resid = x - Xf[active]
+        done = np.abs(resid) <= tol[active]
+        if np.all(done):
+            break
+        with np.errstate(divide="ignore", invalid="ignore"):
+            step = resid / (dx / (ca * root**3))
+        u[active] = np.where(done, ua, np.maximum(ua - step, 0.0))
+        active = active[~done]
+    else:
+        raise RuntimeError("eigenray: Newton's method did not converge (please report)")
+    return u.reshape(shape), dxdxi.reshape(shape)
 
 
 def _initial_cotangent(
