@@ -48,6 +48,7 @@ References
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, fields, replace
 from enum import IntEnum
 from typing import Any
@@ -1448,9 +1449,21 @@ class _Family:
 
 
 def _combine(co: FloatArray, terms: FloatArray) -> FloatArray:
-    """sum_j co_j terms_j over (P, Q, R), a part the ray never visits (co = 0) not counted
-    (it is NaN when that side of the table is open)."""
-    return np.sum(np.where(co == 0.0, 0.0, co * terms), axis=0)
+    """sum_j co_j terms_j over (P, Q, R) (co's axis -2, terms' axis 0), a part the ray never
+    visits (co = 0) not counted (it is NaN when that side of the table is open)."""
+    return np.sum(np.where(co == 0.0, 0.0, co * terms), axis=-2)
+
+
+@functools.cache
+def _family_table(fams: tuple[_Family, ...]) -> tuple[FloatArray, np.ndarray, np.ndarray]:
+    """Each family's (alpha, beta, gamma) for a source below / above the receiver, shape
+    (F, 3, 2), and its numbers of lower and upper bounds, (F,) each."""
+    sides = np.array([False, True])
+    out = (np.stack([f.coefficients(sides) for f in fams]),
+           np.array([f.n_lower for f in fams]), np.array([f.n_upper for f in fams]))  # fmt: skip
+    for a in out:
+        a.flags.writeable = False
+    return out
 
 
 def _families(max_events: int) -> tuple[_Family, ...]:
@@ -1482,15 +1495,15 @@ def _evaluate(
     rays = _rays_at(w, pairs, idx, phi, full=False)
     b = rays.bounds(pairs.z_lo[idx], pairs.z_hi[idx])
     dxi_dphi = -np.sin(phi) / pairs.c_star[idx]
-    x = np.empty((len(fams), idx.size))
-    dx = np.empty_like(x)
-    ok = np.empty(x.shape, dtype=bool)
-    terms = np.stack([b.P, b.Q, b.R])  # (3, 5, M)
-    for f, fam in enumerate(fams):
-        co = fam.coefficients(pairs.source_above[idx])
-        x[f] = _combine(co, terms[:, 0])
-        dx[f] = _combine(co, terms[:, 2]) * dxi_dphi
-        ok[f] = fam.valid(b) & np.isfinite(x[f])
+    co, n_lower, n_upper = _family_table(fams)
+    above = pairs.source_above[idx]
+    C = co[:, :, above.astype(np.intp)]  # (F, 3, M)
+    x = _combine(C, np.stack([b.P[0], b.Q[0], b.R[0]]))
+    dx = _combine(C, np.stack([b.P[2], b.Q[2], b.R[2]])) * dxi_dphi
+    ok = ((n_lower[:, None] == 0) | (b.lower != _OPEN)[None, :]) & (
+        (n_upper[:, None] == 0) | (b.upper != _OPEN)[None, :]
+    )
+    ok &= np.isfinite(x)
     return x, dx, ok, b, rays
 
 
