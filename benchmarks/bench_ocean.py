@@ -1,76 +1,124 @@
-"""Benchmark: eigenrays in a 50-layer profile (direct: goal >= 1e5 per second; every arrival
-as a ratio to the direct ray)."""
+"""Benchmark: eigenrays in a 500-layer profile, and ray-traced missions.
+
+Targets: ``ocean.eigenray`` >= 1e5 rays per second for random source/receiver pairs on a
+500-layer profile and <= 0.5 ms per single call; every arrival (``eigenrays`` /
+``first_arrival``, the search over turned and reflected families) within 3x of a direct ray;
+a ray-traced mission (``paper-at-sea``) >= 1000x real time. Anchors measured in the same run:
+a straight ray (hypot and a division, what isovelocity water costs) for the single call, the
+direct ray for the arrival search. CPU time (``time.process_time``), best of repeats.
+"""
 
 from __future__ import annotations
 
 import os
-import timeit
+import time
+from collections.abc import Callable
 
 import numpy as np
 
-from _report import write_section
-from usblkit import ocean
+from _report import status, write_section
+from usblkit import _kernels, mission, ocean
+from usblkit.scenario import load_scenario
+
+
+def best(fn: Callable[[], object], repeat: int) -> float:
+    """Smallest CPU time of ``repeat`` calls [s]."""
+    times = []
+    for _ in range(repeat):
+        t = time.process_time()
+        fn()
+        times.append(time.process_time() - t)
+    return min(times)
 
 
 def main() -> None:
-    z = np.linspace(0.0, 1000.0, 51)  # 50 linear layers of the Munk profile
+    _kernels.compile_all()
+    z = np.linspace(0.0, 5000.0, 501)  # the Munk profile as 500 linear layers
     prof = ocean.SoundSpeedProfile(depth=z, speed=ocean.munk_speed(z))
-    n = 100_000
-    X = np.random.default_rng(0).uniform(0.0, 3000.0, n)
+    rng = np.random.default_rng(0)
+    n, m = 10_000, 1_000
+    zs, zr = rng.uniform(0.0, 2000.0, (2, n))
+    zr = np.where(zr == zs, zr + 1.0, zr)
+    X = rng.uniform(0.0, 5000.0, n)
+    Xv = rng.uniform(0.0, 3000.0, 100_000)
 
-    def one_pair() -> ocean.Eigenray:
-        return ocean.eigenray(prof, source_depth=5.0, receiver_depth=800.0, horizontal_distance=X)
+    def direct_random() -> object:
+        return ocean.eigenray(prof, source_depth=zs, receiver_depth=zr, horizontal_distance=X)
 
-    depths = np.random.default_rng(1).uniform(100.0, 950.0, n // 10)
+    def direct_one_pair() -> object:
+        return ocean.eigenray(prof, source_depth=5.0, receiver_depth=800.0, horizontal_distance=Xv)
 
-    def per_ray_depths() -> ocean.Eigenray:
-        return ocean.eigenray(
-            prof, source_depth=5.0, receiver_depth=depths, horizontal_distance=X[: n // 10]
-        )
+    def direct_single() -> object:
+        return ocean.eigenray(prof, source_depth=5.0, receiver_depth=800.0,
+                              horizontal_distance=1000.0)  # fmt: skip
 
-    m1, m2 = n // 100, n // 1000
+    def straight_single() -> object:  # the anchor: a straight ray's range and time
+        r = np.hypot(1000.0, 795.0)
+        return r, r / 1500.0
 
-    def all_one_pair() -> ocean.Eigenrays:
-        return ocean.eigenrays(prof, source_depth=5.0, receiver_depth=800.0,
-                               horizontal_distance=X[:m1])  # fmt: skip
+    def first_random() -> object:
+        return ocean.first_arrival(prof, source_depth=zs[:m], receiver_depth=zr[:m],
+                                   horizontal_distance=X[:m])  # fmt: skip
 
-    def all_random_pairs() -> ocean.Eigenrays:
-        return ocean.eigenrays(prof, source_depth=5.0, receiver_depth=depths[:m2],
-                               horizontal_distance=X[:m2])  # fmt: skip
+    def first_one_pair() -> object:
+        return ocean.first_arrival(prof, source_depth=5.0, receiver_depth=800.0,
+                                   horizontal_distance=Xv[:m])  # fmt: skip
 
-    r = one_pair()
-    x = ocean.trace_ray(
-        prof, source_depth=5.0, launch_angle=r.launch_angle, receiver_depth=800.0
-    ).horizontal_distance
-    err = float(np.max(np.abs(x - X)))
-    t1 = min(timeit.repeat(one_pair, number=1, repeat=5))
-    t2 = min(timeit.repeat(per_ray_depths, number=1, repeat=3))
-    t3 = min(timeit.repeat(all_one_pair, number=1, repeat=3))
-    t4 = min(timeit.repeat(all_random_pairs, number=1, repeat=3))
-    md = f"""## Ocean: eigenrays in a 50-layer profile
+    load0 = os.getloadavg()[0]
+    t_rand = best(direct_random, 3)
+    t_pair = best(direct_one_pair, 3)
+    t_one = best(direct_single, 20)
+    t_line = best(lambda: [straight_single() for _ in range(1000)], 5) / 1000
+    t_first = best(first_random, 3)
+    t_first_pair = best(first_one_pair, 3)
+    r = ocean.eigenray(prof, source_depth=zs, receiver_depth=zr, horizontal_distance=X)
+    ok = r.status == ocean.RayStatus.OK
+    x = ocean.trace_ray(prof, source_depth=zs[ok], launch_angle=r.launch_angle[ok],
+                        receiver_depth=zr[ok]).horizontal_distance  # fmt: skip
+    err = float(np.max(np.abs(x - X[ok])))
 
-Direct eigenrays (launch angle, arrival angle, travel time) in the Munk profile sampled as 50
-linear layers (0-1000 m), array at 5 m, AUV at 800 m, horizontal distances uniform in
-[0, 3000] m; one core, best of repeats:
+    sc = load_scenario("paper-at-sea")
+    duration = 600.0
+    mission.simulate_scenario(sc, seed=0, duration=60.0)  # imports and first calls
+    t_mission = best(lambda: mission.simulate_scenario(sc, seed=0, duration=duration), 2)
+    load1 = os.getloadavg()[0]
 
-| case | rays | time | rays per second |
-|---|---:|---:|---:|
-| one depth pair, vector of distances | {n} | {t1 * 1e3:.0f} ms | {n / t1:.3g} |
-| a depth per ray (general path) | {n // 10} | {t2 * 1e3:.0f} ms | {n // 10 / t2:.3g} |
-| every arrival (`eigenrays`), one depth pair | {m1} | {t3 * 1e3:.0f} ms | {m1 / t3:.3g} |
-| every arrival, a depth per ray | {m2} | {t4 * 1e3:.0f} ms | {m2 / t4:.3g} |
+    rate_rand, per_first = n / t_rand, (t_first / m) / (t_rand / n)
+    per_first_pair = (t_first_pair / m) / (t_pair / Xv.size)
+    realtime = duration / t_mission
+    md = f"""## Ocean: eigenrays in a 500-layer profile, ray-traced missions
 
-Every arrival costs {(t3 / m1) / (t1 / n):.0f}x a direct ray for one depth pair and
-{(t4 / m2) / (t2 / (n // 10)):.0f}x for a depth per ray (the family tables are built per depth
-pair: ~70 grazing angles x the nodes, then the caustics and the roots).
+The Munk profile as 500 linear layers (0-5000 m). Random pairs: source and receiver depths
+uniform in [0, 2000] m, horizontal distances in [0, 5000] m (some in the shadow). One pair:
+array at 5 m, AUV at 800 m, distances in [0, 3000] m. CPU time, best of repeats, one
+process:
 
-Goal >= 1e5 eigenrays per second (load average while measuring: {os.getloadavg()[0]:.1f} on
-{os.cpu_count()} cores). Largest |x(launch angle) - X| on re-tracing the rays:
-{err:.1e} m. The one-pair path shares sin(theta) between adjacent layers and starts Newton
-from x(u) tabulated on 64 rays (3-4 iterations); the general path clips every layer per
-ray."""
+| case | rays | CPU time | rays per second | ratio |
+|---|---:|---:|---:|---:|
+| direct (`eigenray`), random pairs | {n} | {t_rand * 1e3:.0f} ms | {n / t_rand:.3g} | |
+| direct, one pair, vector of distances | {Xv.size} | {t_pair * 1e3:.0f} ms | {Xv.size / t_pair:.3g} | |
+| direct, one call | 1 | {t_one * 1e3:.2f} ms | | {t_one / t_line:.0f}× a straight ray ({t_line * 1e6:.1f} µs) |
+| first arrival (`first_arrival`), random pairs | {m} | {t_first * 1e3:.0f} ms | {m / t_first:.3g} | {per_first:.0f}× a direct ray |
+| first arrival, one pair | {m} | {t_first_pair * 1e3:.0f} ms | {m / t_first_pair:.3g} | {per_first_pair:.0f}× a direct ray |
+
+Mission `paper-at-sea` (every fix through the first arrival and its derivatives), {duration:.0f} s
+simulated: {t_mission:.2f} s CPU, **{realtime:.0f}× real time**.
+
+The path sums are compiled loops over each ray's layers (`usblkit._kernels.direct_sums`,
+`ray_bounds`; their NumPy versions are the test oracles); Newton iterates only the rays not yet
+converged. The first-arrival search still tabulates every family per depth pair (~70 grazing
+angles × the layers a ray crosses) and, in a mission, pays NumPy's per-call cost on batches of
+a few rays. Largest |x(launch angle) - X| on re-tracing the random-pair rays: {err:.1e} m.
+1-min load average {load0:.1f} before the timings, {load1:.1f} after."""
     write_section("ocean", md)
-    print(md)
+    status("ocean", "`eigenray`, random pairs, 500 layers (CPU)", f"{rate_rand:.3g} rays/s",
+           ">= 1e5 rays/s", rate_rand >= 1e5)  # fmt: skip
+    status("ocean", "`eigenray`, one call, 500 layers (CPU)", f"{t_one * 1e3:.2f} ms",
+           "<= 0.5 ms", t_one <= 5e-4)  # fmt: skip
+    status("ocean", "`first_arrival` / `eigenray`, random pairs (CPU per ray)",
+           f"{per_first:.0f}×", "<= 3×", per_first <= 3.0)  # fmt: skip
+    status("ocean", "mission `paper-at-sea` (CPU)", f"{realtime:.0f}× real time", ">= 1000×",
+           realtime >= 1000.0)  # fmt: skip
 
 
 if __name__ == "__main__":
