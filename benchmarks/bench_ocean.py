@@ -86,6 +86,18 @@ def main() -> None:
     rate_rand, per_first = n / t_rand, (t_first / m) / (t_rand / n)
     per_first_pair = (t_first_pair / m) / (t_pair / Xv.size)
     realtime = duration / t_mission
+    rows = [
+        ("direct (`eigenray`), random pairs", n, f"{t_rand * 1e3:.0f} ms", f"{n / t_rand:.3g}", ""),
+        ("direct, one pair, vector of distances", Xv.size, f"{t_pair * 1e3:.0f} ms",
+         f"{Xv.size / t_pair:.3g}", ""),
+        ("direct, one call", 1, f"{t_one * 1e3:.2f} ms", "",
+         f"{t_one / t_line:.0f}× a straight ray ({t_line * 1e6:.1f} µs)"),
+        ("first arrival (`first_arrival`), random pairs", m, f"{t_first * 1e3:.0f} ms",
+         f"{m / t_first:.3g}", f"{per_first:.0f}× a direct ray"),
+        ("first arrival, one pair", m, f"{t_first_pair * 1e3:.0f} ms", f"{m / t_first_pair:.3g}",
+         f"{per_first_pair:.0f}× a direct ray"),
+    ]  # fmt: skip
+    table = "\n".join("| " + " | ".join(str(v) for v in row) + " |" for row in rows)
     md = f"""## Ocean: eigenrays in a 500-layer profile, ray-traced missions
 
 The Munk profile as 500 linear layers (0-5000 m). Random pairs: source and receiver depths
@@ -95,14 +107,10 @@ process:
 
 | case | rays | CPU time | rays per second | ratio |
 |---|---:|---:|---:|---:|
-| direct (`eigenray`), random pairs | {n} | {t_rand * 1e3:.0f} ms | {n / t_rand:.3g} | |
-| direct, one pair, vector of distances | {Xv.size} | {t_pair * 1e3:.0f} ms | {Xv.size / t_pair:.3g} | |
-| direct, one call | 1 | {t_one * 1e3:.2f} ms | | {t_one / t_line:.0f}× a straight ray ({t_line * 1e6:.1f} µs) |
-| first arrival (`first_arrival`), random pairs | {m} | {t_first * 1e3:.0f} ms | {m / t_first:.3g} | {per_first:.0f}× a direct ray |
-| first arrival, one pair | {m} | {t_first_pair * 1e3:.0f} ms | {m / t_first_pair:.3g} | {per_first_pair:.0f}× a direct ray |
+{table}
 
-Mission `paper-at-sea` (every fix through the first arrival and its derivatives), {duration:.0f} s
-simulated: {t_mission:.2f} s CPU, **{realtime:.0f}× real time**.
+Mission `paper-at-sea` (every fix through the first arrival and its derivatives),
+{duration:.0f} s simulated: {t_mission:.2f} s CPU, **{realtime:.0f}× real time**.
 
 The path sums are compiled loops over each ray's layers (`usblkit._kernels.direct_sums`,
 `ray_bounds`; their NumPy versions are the test oracles); Newton iterates only the rays not yet

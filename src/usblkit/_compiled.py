@@ -778,6 +778,52 @@ def ray_segments(z, c, g, c0, cos0, sin0, off, za, zb, full, out):
 
 
 @jit
+def _bound(z, c, g, ray, zq, down, reflects, full, acc):
+    """acc = the sums from zq to the ray's bound below (``down``) or above it; returns the
+    bound's kind and depth. The bound is the turning point in the layer next to the first node
+    beyond zq that the ray cannot reach (c0 s <= 0 there), else the table's end if it
+    ``reflects``, else open (NaN sums)."""
+    a0, s0, d0, xi, cv = ray
+    n = z.shape[0]
+    hit = -1
+    if down:
+        for j in range(np.searchsorted(z, zq, side="right"), n):
+            if _node_a(a0, s0, c[j] + d0) <= 0.0:
+                hit = j
+                break
+    else:
+        for j in range(np.searchsorted(z, zq, side="left") - 1, -1, -1):
+            if _node_a(a0, s0, c[j] + d0) <= 0.0:
+                hit = j
+                break
+    acc[:] = 0.0
+    if hit >= 0:
+        if down:
+            j = max(hit - 1, 0)
+            zt0 = max(zq, z[j])
+            _segment(z, c, g, a0, s0, d0, xi, zq, zt0, full, acc)
+        else:
+            j = min(hit, n - 2)
+            zt0 = min(zq, z[j + 1])
+            _segment(z, c, g, a0, s0, d0, xi, zt0, zq, full, acc)
+        ct = np.interp(zt0, z, c) + d0
+        st = _sine(a0, s0, ct)
+        gj = abs(g[j])
+        _turn_terms(ct, st, cv, gj, xi, full, acc)
+        dzt = cv * cv * st * st / ((cv + ct) * gj)
+        return _TURN, zt0 + dzt if down else zt0 - dzt
+    if reflects:
+        end = z[n - 1] if down else z[0]
+        if down:
+            _segment(z, c, g, a0, s0, d0, xi, zq, end, full, acc)
+        else:
+            _segment(z, c, g, a0, s0, d0, xi, end, zq, full, acc)
+        return _REFLECT, end
+    acc[:] = np.nan
+    return _OPEN, np.nan
+
+
+@jit
 def ray_bounds(z, c, g, top, bottom, c0, cos0, sin0, off, z_lo, z_hi, full, P, Q, R, kinds,
                depths):  # fmt: skip
     """The path sums of rays i between z_lo[i] <= z_hi[i] and their two bounds.
@@ -785,75 +831,18 @@ def ray_bounds(z, c, g, top, bottom, c0, cos0, sin0, off, z_lo, z_hi, full, P, Q
     P[:, i] over [upper bound, z_lo], Q over [z_lo, z_hi], R over [z_hi, lower bound] (rows x,
     t, dx/dxi, dx/dc0, dt/dc0; NaN for an open side); kinds[0|1, i] the kind of the upper
     (lower) bound (open, turning point, reflection at the table's first node if ``top``, at
-    its last if ``bottom``), depths[0|1, i] its depth (NaN if open). A bound is the turning
-    point in the layer above the first node beyond z_hi (above z_lo) that the ray cannot reach
-    (c0 s <= 0 there).
+    its last if ``bottom``), depths[0|1, i] its depth (NaN if open) (:func:`_bound`).
     """
-    n = z.shape[0]
     acc = np.empty(5)
     for i in range(c0.shape[0]):
-        a0, s0, d0 = c0[i], sin0[i], off[i]
-        lo, hi = z_lo[i], z_hi[i]
-        xi = cos0[i] / a0
-        cv = a0 / cos0[i]
-        # lower bound: the first node below z_hi that the ray cannot reach
-        hit = -1
-        for j in range(np.searchsorted(z, hi, side="right"), n):
-            if _node_a(a0, s0, c[j] + d0) <= 0.0:
-                hit = j
-                break
+        ray = (c0[i], sin0[i], off[i], cos0[i] / c0[i], c0[i] / cos0[i])
+        kinds[1, i], depths[1, i] = _bound(z, c, g, ray, z_hi[i], True, bottom, full, acc)
+        R[:, i] = acc
+        kinds[0, i], depths[0, i] = _bound(z, c, g, ray, z_lo[i], False, top, full, acc)
+        P[:, i] = acc
         acc[:] = 0.0
-        if hit >= 0:
-            j = max(hit - 1, 0)
-            zt0 = max(hi, z[j])
-            _segment(z, c, g, a0, s0, d0, xi, hi, zt0, full, acc)
-            ct = np.interp(zt0, z, c) + d0
-            st = _sine(a0, s0, ct)
-            gl = abs(g[j])
-            _turn_terms(ct, st, cv, gl, xi, full, acc)
-            kinds[1, i] = _TURN
-            depths[1, i] = zt0 + cv * cv * st * st / ((cv + ct) * gl)
-        elif bottom:
-            _segment(z, c, g, a0, s0, d0, xi, hi, z[n - 1], full, acc)
-            kinds[1, i] = _REFLECT
-            depths[1, i] = z[n - 1]
-        else:
-            acc[:] = np.nan
-            kinds[1, i] = _OPEN
-            depths[1, i] = np.nan
-        for r in range(5):
-            R[r, i] = acc[r]
-        # upper bound: the last node above z_lo that the ray cannot reach
-        hit = -1
-        for j in range(np.searchsorted(z, lo, side="left") - 1, -1, -1):
-            if _node_a(a0, s0, c[j] + d0) <= 0.0:
-                hit = j
-                break
-        acc[:] = 0.0
-        if hit >= 0:
-            k = min(hit, n - 2)
-            zt0 = min(lo, z[k + 1])
-            _segment(z, c, g, a0, s0, d0, xi, zt0, lo, full, acc)
-            ct = np.interp(zt0, z, c) + d0
-            st = _sine(a0, s0, ct)
-            gu = abs(g[k])
-            _turn_terms(ct, st, cv, gu, xi, full, acc)
-            kinds[0, i] = _TURN
-            depths[0, i] = zt0 - cv * cv * st * st / ((cv + ct) * gu)
-        elif top:
-            _segment(z, c, g, a0, s0, d0, xi, z[0], lo, full, acc)
-            kinds[0, i] = _REFLECT
-            depths[0, i] = z[0]
-        else:
-            acc[:] = np.nan
-            kinds[0, i] = _OPEN
-            depths[0, i] = np.nan
-        for r in range(5):
-            P[r, i] = acc[r]
-        acc[:] = 0.0
-        _segment(z, c, g, a0, s0, d0, xi, lo, hi, full, acc)
-        for r in range(5):
-            Q[r, i] = acc[r]
+        _segment(z, c, g, ray[0], ray[1], ray[2], ray[3], z_lo[i], z_hi[i], full, acc)
+        Q[:, i] = acc
 
 
 @jit

@@ -85,12 +85,7 @@ def travel_time(
 def offset_sensitivity(
     profile: SoundSpeedProfile, ray: _Param, z_lo: _Depth, z_hi: _Depth, offset: Any = 0.0
 ) -> tuple[FloatArray, FloatArray]:
-    """dx/dc0 [s] and dt/dc0 [s²/m] at fixed xi for a uniform offset c0 of the profile.
-
-    Per layer: dx/dc0 = xi (c_a + c_b) dz / (s_a s_b (c_b s_a + c_a s_b)) and
-    dt/dc0 = -(c_a + c_b) dz (1 - xi²(c_a² + c_b²)) / ((c_a s_a + c_b s_b) c_a s_a c_b s_b),
-    the integrals of d/dc [xi c / s] and d/dc [1/(c s)] over the layer.
-    """
+    """dx/dc0 [s] and dt/dc0 [s²/m] at fixed xi (``usblkit.ocean._offset_sensitivity``)."""
     xi = ray.xi
     shape = np.broadcast_shapes(np.shape(xi), np.shape(z_lo), np.shape(z_hi))
     dxc, dtc = np.zeros(shape), np.zeros(shape)

@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 
 from usblkit._types import FloatArray
-from usblkit.ocean import _OPEN, _REFLECT, _TURN, _Bounds, _log1p_ratio, _Water
+from usblkit.ocean import _OPEN, _REFLECT, _TURN, _Bounds, _log1p_ratio, _Rays, _Water
 
 
 def _layer_terms(
@@ -55,8 +55,9 @@ def _turn_terms(ca: Any, sa: Any, cv: Any, g_abs: Any, xi: Any, full: bool = Tru
     return np.stack(np.broadcast_arrays(x, t, dxi, dxc, dtc))
 
 
-class Rays:
-    """Rays (c0, cos0, sin0) with per-ray speed offsets: the layer terms at every node."""
+class Rays(_Rays):
+    """Rays (c0, cos0, sin0) with per-ray speed offsets: the layer terms at every node
+    (``speed`` and ``s`` are :class:`usblkit.ocean._Rays`'s)."""
 
     def __init__(self, w: _Water, c0: FloatArray, cos0: FloatArray, sin0: FloatArray,
                  off: FloatArray, full: bool = True,
@@ -104,13 +105,6 @@ class Rays:
         """The running sums from the first used node to ``node`` (per ray), shape (n_t, M)."""
         j = np.clip(node - self.col0, 0, self.K.shape[2] - 1)
         return self.K[:, rows, j]
-
-    def speed(self, z: FloatArray) -> FloatArray:
-        return np.interp(z, self.w.z, self.w.c) + self.off
-
-    def s(self, c: FloatArray) -> FloatArray:
-        c0 = self.c0
-        return np.sqrt(np.maximum((c0 - c) * (c0 + c) + (c * self.sin0) ** 2, 0.0)) / c0
 
     def segment(self, za: FloatArray, zb: FloatArray) -> FloatArray:
         """Sums over [za, zb] (per ray, za <= zb, no turning point inside), shape (5, M)."""
