@@ -1150,7 +1150,7 @@ def _guidance_entry(
         else f" `reproduce --full` runs {STUDY_MISSIONS['full']} missions per policy pair."
     )
     lo, hi = min(r for r, _ in ratio.values()), max(r for r, _ in ratio.values())
-    t_crit = numbers["bound_threshold_se"]
+    t_crit = _bound_threshold(n_missions)
     dof = f"{n_missions - 1} degree{'s' if n_missions != 2 else ''} of freedom"
     below = [k for k, (r, se) in ratio.items() if n_missions > 1 and r + t_crit * se < 1.0]
     skew = (
