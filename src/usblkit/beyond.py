@@ -988,6 +988,10 @@ def guidance_table(study: GuidanceStudy) -> str:
     return head + "\n".join(rows) + "\n" + note
 
 
+#: Survey missions of the slow test that checks the PCRLB (tests/test_mission_pcrlb.py).
+PCRLB_TEST_MISSIONS = 60
+
+
 def _bound_threshold(n_missions: int) -> float:
     """t_{0.975, n-1}: how many SE below 1 the ratio RMS error / PCRLB of ``n_missions``
     paired missions must lie to say the bound is beaten (one mission: no test is made, the
@@ -1140,6 +1144,7 @@ def _guidance_entry(
         "threshold_se": 2.0,
         "bound_threshold_se": _bound_threshold(n_missions),
         "full_missions": STUDY_MISSIONS["full"],
+        "pcrlb_test_missions": PCRLB_TEST_MISSIONS,
     }
     info = margin.get("info/fixed")
     p_info = power.get("info/fixed - tour/fixed", {}).get("error_mean_m")
@@ -1156,7 +1161,8 @@ def _guidance_entry(
     skew = (
         f" With {n_missions} missions this is weak evidence either way: a mission's mean square "
         "error is right-skewed (a few missions have long excursions), so the mean of a few "
-        "missions usually lies below its expectation and its SE is underestimated; on 60 survey "
+        "missions usually lies below its expectation and its SE is underestimated; on "
+        f"{PCRLB_TEST_MISSIONS} survey "
         "missions the bound holds within its standard error (tests/test_mission_pcrlb.py)."
     )
     bound = (
