@@ -671,3 +671,233 @@ def shortest_clear_words(A, B, segs, totals, ctr, rad, turns, rho, tol, cost, wo
                 cost[i] = L
                 word[i] = w
                 break
+
+
+# ---------------------------------------------------------------------------------------------
+# Ocean: the path sums of rays in a piecewise-linear profile (``usblkit.ocean``)
+# ---------------------------------------------------------------------------------------------
+#: kinds of a ray's bound (``usblkit.ocean``): open, turning point, reflection
+_OPEN, _TURN, _REFLECT = 0, 1, 2
+
+
+@jit
+def _log1p_ratio(u):
+    """ln(1 + u)/u, 1 at u = 0."""
+    if u == 0.0:
+        return 1.0
+    return np.log1p(u) / u
+
+
+@jit
+def _layer_terms(ca, cb, sa, sb, dz, g, xi, full, acc):
+    """acc += (x, t, dx/dxi, dx/dc0, dt/dc0) of a pass from speed ca to cb over dz
+    (``usblkit.ocean``'s layer closed forms; t, dx/dc0 and dt/dc0 only if ``full``)."""
+    w = (ca + cb) * dz
+    q = sa + sb
+    acc[0] += xi * w / q
+    acc[2] += w / (q * sa * sb)
+    if full:
+        k = xi * xi * w / (q * (1.0 + sb))
+        acc[1] += dz / ca * _log1p_ratio(g * dz / ca) + k * _log1p_ratio(k * g)
+        acc[3] += xi * w / (sa * sb * (cb * sa + ca * sb))
+        acc[4] += (
+            -w * (1.0 - xi * xi * (ca * ca + cb * cb)) / ((ca * sa + cb * sb) * ca * sa * cb * sb)
+        )
+
+
+@jit
+def _turn_terms(ca, sa, cv, g_abs, xi, full, acc):
+    """acc += the terms from speed ca to the turning point (c = cv = 1/xi), gradient g_abs."""
+    acc[0] += sa / (g_abs * xi)
+    acc[2] += -1.0 / (g_abs * xi * xi * sa)
+    if full:
+        dcv = cv * cv * sa * sa / (cv + ca)
+        acc[1] += np.log1p((dcv + cv * sa) / ca) / g_abs
+        acc[3] += -xi * ca / (g_abs * sa)
+        acc[4] += -(xi * xi * ca / (sa * (1.0 + sa)) + 1.0 / ca) / g_abs
+
+
+@jit
+def _clip0(v):
+    """``np.maximum(v, 0.0)`` of a float (NaN stays NaN)."""
+    return 0.0 if v < 0.0 else v
+
+
+@jit
+def _sine(c0, sin0, c):
+    """abs(sin theta) where the speed is c, of the ray (c0, sin0), without cancellation."""
+    return np.sqrt(_clip0((c0 - c) * (c0 + c) + (c * sin0) ** 2)) / c0
+
+
+@jit
+def _node_a(c0, sin0, c):
+    """(c0 s)² at speed c (<= 0: the ray cannot reach that speed)."""
+    return (c0 - c) * (c0 + c) + (c * sin0) ** 2
+
+
+@jit
+def _segment(z, c, g, c0, sin0, off, xi, za, zb, full, acc):
+    """acc += the sums over [za, zb] (no turning point inside): the partial layers at the
+    ends in closed form, the whole layers between them (those the ray reaches at both ends)."""
+    if not zb > za:
+        return
+    n = z.shape[0]
+    ia = min(max(np.searchsorted(z, za, side="right") - 1, 0), n - 2)
+    ib = min(max(np.searchsorted(z, zb, side="left") - 1, 0), n - 2)
+    ca = np.interp(za, z, c) + off
+    cb = np.interp(zb, z, c) + off
+    sa = _sine(c0, sin0, ca)
+    sb = _sine(c0, sin0, cb)
+    if ia >= ib:
+        _layer_terms(ca, cb, sa, sb, zb - za, g[ia], xi, full, acc)
+        return
+    cj = c[ia + 1] + off
+    aj = _node_a(c0, sin0, cj)
+    sj = np.sqrt(_clip0(aj)) / c0
+    _layer_terms(ca, cj, sa, sj, z[ia + 1] - za, g[ia], xi, full, acc)
+    for j in range(ia + 1, ib):
+        ck = c[j + 1] + off
+        ak = _node_a(c0, sin0, ck)
+        sk = np.sqrt(_clip0(ak)) / c0
+        if aj > 0.0 and ak > 0.0:
+            _layer_terms(cj, ck, sj, sk, z[j + 1] - z[j], g[j], xi, full, acc)
+        cj, aj, sj = ck, ak, sk
+    _layer_terms(cj, cb, sj, sb, zb - z[ib], g[ib], xi, full, acc)
+
+
+@jit
+def ray_segments(z, c, g, c0, cos0, sin0, off, za, zb, full, out):
+    """out[:, i] = the sums (x, t, dx/dxi, dx/dc0, dt/dc0) of ray i over [za[i], zb[i]]
+    (0 where zb <= za)."""
+    acc = np.empty(5)
+    for i in range(c0.shape[0]):
+        acc[:] = 0.0
+        _segment(z, c, g, c0[i], sin0[i], off[i], cos0[i] / c0[i], za[i], zb[i], full, acc)
+        for r in range(5):
+            out[r, i] = acc[r]
+
+
+@jit
+def _bound(z, c, g, ray, zq, down, reflects, full, acc):
+    """acc = the sums from zq to the ray's bound below (``down``) or above it; returns the
+    bound's kind and depth. The bound is the turning point in the layer next to the first node
+    beyond zq that the ray cannot reach (c0 s <= 0 there), else the table's end if it
+    ``reflects``, else open (NaN sums)."""
+    a0, s0, d0, xi, cv = ray
+    n = z.shape[0]
+    hit = -1
+    if down:
+        for j in range(np.searchsorted(z, zq, side="right"), n):
+            if _node_a(a0, s0, c[j] + d0) <= 0.0:
+                hit = j
+                break
+    else:
+        for j in range(np.searchsorted(z, zq, side="left") - 1, -1, -1):
+            if _node_a(a0, s0, c[j] + d0) <= 0.0:
+                hit = j
+                break
+    acc[:] = 0.0
+    if hit >= 0:
+        if down:
+            j = max(hit - 1, 0)
+            zt0 = max(zq, z[j])
+            _segment(z, c, g, a0, s0, d0, xi, zq, zt0, full, acc)
+        else:
+            j = min(hit, n - 2)
+            zt0 = min(zq, z[j + 1])
+            _segment(z, c, g, a0, s0, d0, xi, zt0, zq, full, acc)
+        ct = np.interp(zt0, z, c) + d0
+        st = _sine(a0, s0, ct)
+        gj = abs(g[j])
+        _turn_terms(ct, st, cv, gj, xi, full, acc)
+        dzt = cv * cv * st * st / ((cv + ct) * gj)
+        return _TURN, zt0 + dzt if down else zt0 - dzt
+    if reflects:
+        end = z[n - 1] if down else z[0]
+        if down:
+            _segment(z, c, g, a0, s0, d0, xi, zq, end, full, acc)
+        else:
+            _segment(z, c, g, a0, s0, d0, xi, end, zq, full, acc)
+        return _REFLECT, end
+    acc[:] = np.nan
+    return _OPEN, np.nan
+
+
+@jit
+def ray_bounds(z, c, g, top, bottom, c0, cos0, sin0, off, z_lo, z_hi, full, P, Q, R, kinds,
+               depths):  # fmt: skip
+    """The path sums of rays i between z_lo[i] <= z_hi[i] and their two bounds.
+
+    P[:, i] over [upper bound, z_lo], Q over [z_lo, z_hi], R over [z_hi, lower bound] (rows x,
+    t, dx/dxi, dx/dc0, dt/dc0; NaN for an open side); kinds[0|1, i] the kind of the upper
+    (lower) bound (open, turning point, reflection at the table's first node if ``top``, at
+    its last if ``bottom``), depths[0|1, i] its depth (NaN if open) (:func:`_bound`).
+    """
+    acc = np.empty(5)
+    for i in range(c0.shape[0]):
+        ray = (c0[i], sin0[i], off[i], cos0[i] / c0[i], c0[i] / cos0[i])
+        kinds[1, i], depths[1, i] = _bound(z, c, g, ray, z_hi[i], True, bottom, full, acc)
+        R[:, i] = acc
+        kinds[0, i], depths[0, i] = _bound(z, c, g, ray, z_lo[i], False, top, full, acc)
+        P[:, i] = acc
+        acc[:] = 0.0
+        _segment(z, c, g, ray[0], ray[1], ray[2], ray[3], z_lo[i], z_hi[i], full, acc)
+        Q[:, i] = acc
+
+
+@jit
+def direct_sums(z, c, g, z_lo, z_hi, off, c0, cos0, sin0, which, out):
+    """Sums of the direct ray i over [z_lo[i], z_hi[i]], layer by layer (``usblkit.ocean``'s
+    closed forms, in the order of operations of its per-layer NumPy expressions).
+
+    ``which`` 0: out[0] = x [m], out[1] = dx/dxi [m²/s]; 1: out[0] = t [s]; 2: out[0] =
+    dx/dc0 [s], out[1] = dt/dc0 [s²/m]. The end speeds of a layer's overlap are c[j] + off +
+    g[j] (a - z[j]); layers without overlap add nothing.
+    """
+    n_layers = z.shape[0] - 1
+    for i in range(c0.shape[0]):
+        lo, hi, d0, a0, s0 = z_lo[i], z_hi[i], off[i], c0[i], sin0[i]
+        xi = cos0[i] / a0
+        first = max(np.searchsorted(z, lo, side="right") - 1, 0)
+        last = min(np.searchsorted(z, hi, side="left"), n_layers)
+        r0 = 0.0
+        r1 = 0.0
+        for j in range(first, last):
+            a = min(max(lo, z[j]), z[j + 1])
+            b = min(max(hi, z[j]), z[j + 1])
+            dz = b - a
+            if not dz > 0.0:
+                continue
+            ca = c[j] + d0 + g[j] * (a - z[j])
+            cb = c[j] + d0 + g[j] * (b - z[j])
+            sa = _sine(a0, s0, ca)
+            sb = _sine(a0, s0, cb)
+            if which == 0:
+                r0 += xi * (ca + cb) * dz / (sa + sb)
+                r1 += (ca + cb) * dz / ((sa + sb) * sa * sb)
+            elif which == 1:
+                gl = (cb - ca) / dz
+                k = xi * xi * (ca + cb) * dz / ((sa + sb) * (1.0 + sb))
+                r0 += dz / ca * _log1p_ratio(gl * dz / ca) + k * _log1p_ratio(k * gl)
+            else:
+                w = (ca + cb) * dz
+                r0 += xi * w / (sa * sb * (cb * sa + ca * sb))
+                num = -w * (1.0 - xi * xi * (ca * ca + cb * cb))
+                r1 += num / ((ca * sa + cb * sb) * ca * sa * cb * sb)
+        out[0, i] = r0
+        out[1, i] = r1
+
+
+@jit
+def max_speeds(z, c, z_lo, z_hi, off, out):
+    """out[i] = max c over [z_lo[i], z_hi[i]] (at an end or an interior node) + off[i]."""
+    n = z.shape[0]
+    for i in range(z_lo.shape[0]):
+        lo, hi = z_lo[i], z_hi[i]
+        m = max(np.interp(lo, z, c), np.interp(hi, z, c))
+        for j in range(np.searchsorted(z, lo, side="right"), n - 1):
+            if not z[j] < hi:
+                break
+            if z[j] > lo and c[j] > m:
+                m = c[j]
+        out[i] = m + off[i]

@@ -298,6 +298,15 @@ def _compile_each() -> None:
         ends, ends + 1.0, np.ones((1, 6, 3)), np.ones((1, 6)), np.ones((1, 2)), np.ones(1),
         turns, rho=1.0, tolerance=0.0,
     )  # fmt: skip
+    z = np.array([0.0, 10.0, 20.0])
+    water = (z, np.array([1500.0, 1490.0, 1495.0]), np.array([-1.0, 0.5]), True, False)
+    ray = (np.full(1, 1500.0), np.full(1, 0.8), np.full(1, 0.6), np.zeros(1))
+    for full in (True, False):
+        ray_bounds(water, ray, np.full(1, 5.0), np.full(1, 15.0), full=full)
+        ray_segments(water, ray, np.full(1, 5.0), np.full(1, 15.0), full=full)
+    for which in (0, 1, 2):
+        direct_sums(water[:3], ray[:3], 5.0, 15.0, 0.0, which=which)
+    max_speeds(water[:2], 5.0, 15.0, 0.0)
 
 
 def _floats(a: Any, *shape: int) -> FloatArray:
@@ -354,3 +363,93 @@ def shortest_clear_words(
         cost, word,
     )  # fmt: skip
     return cost, word
+
+
+def _own(a: Any, *shape: int) -> FloatArray:
+    """A C-contiguous, writeable float64 copy (a broadcast view or a read-only array would be
+    another type to Numba: another compilation)."""
+    return np.array(a, dtype=np.float64, order="C").reshape(shape)
+
+
+def ray_bounds(
+    water: tuple[FloatArray, FloatArray, FloatArray, bool, bool],
+    rays: tuple[FloatArray, FloatArray, FloatArray, FloatArray],
+    z_lo: FloatArray,
+    z_hi: FloatArray,
+    *,
+    full: bool,
+) -> tuple[FloatArray, FloatArray, FloatArray, Any, FloatArray]:
+    """The path sums P, Q, R (5, M) of rays between z_lo <= z_hi and their bounds.
+
+    ``water`` (node depths [m], speeds [m/s], gradients [1/s], the top reflects, the bottom
+    reflects); ``rays`` (c0 [m/s], cos theta0, sin theta0, speed offset [m/s]), (M,) each.
+    Rows of P, Q, R: x [m], t [s], dx/dxi [m²/s], dx/dc0 [s], dt/dc0 [s²/m] (t and the offset
+    slopes only if ``full``, else 0). Returns P, Q, R, the kinds (2, M) int8 of the upper and
+    lower bound (0 open, 1 turning point, 2 reflection) and their depths (2, M) [m].
+    """
+    z, c, g = (_own(a, -1) for a in water[:3])
+    top, bottom = water[3:]
+    c0, cos0, sin0, off = (_own(a, -1) for a in rays)
+    M = c0.shape[0]
+    P, Q, R = np.empty((5, M)), np.empty((5, M)), np.empty((5, M))
+    kinds = np.empty((2, M), dtype=np.int8)
+    depths = np.empty((2, M))
+    _jit().ray_bounds(
+        z, c, g, bool(top), bool(bottom), c0, cos0, sin0, off, _own(z_lo, M), _own(z_hi, M),
+        bool(full), P, Q, R, kinds, depths,
+    )  # fmt: skip
+    return P, Q, R, kinds, depths
+
+
+def ray_segments(
+    water: tuple[FloatArray, FloatArray, FloatArray, bool, bool],
+    rays: tuple[FloatArray, FloatArray, FloatArray, FloatArray],
+    za: FloatArray,
+    zb: FloatArray,
+    *,
+    full: bool,
+) -> FloatArray:
+    """The sums (5, M) of rays over [za, zb] (no turning point inside; 0 where zb <= za), the
+    rows and arguments of :func:`ray_bounds`."""
+    z, c, g = (_own(a, -1) for a in water[:3])
+    c0, cos0, sin0, off = (_own(a, -1) for a in rays)
+    M = c0.shape[0]
+    out = np.empty((5, M))
+    _jit().ray_segments(z, c, g, c0, cos0, sin0, off, _own(za, M), _own(zb, M),
+                        bool(full), out)  # fmt: skip
+    return out
+
+
+def direct_sums(
+    profile: tuple[FloatArray, FloatArray, FloatArray],
+    ray: tuple[Any, Any, Any],
+    z_lo: Any,
+    z_hi: Any,
+    offset: Any,
+    *,
+    which: int,
+) -> tuple[FloatArray, FloatArray]:
+    """Layer sums of direct rays over [z_lo, z_hi], broadcast over every argument.
+
+    ``profile`` (node depths [m], speeds [m/s], gradients [1/s]); ``ray`` (c0 [m/s], cos
+    theta0, sin theta0); ``offset`` [m/s] added to the speeds. ``which`` 0: (x [m], dx/dxi
+    [m²/s]); 1: (t [s], 0); 2: (dx/dc0 [s], dt/dc0 [s²/m]).
+    """
+    z, c, g = (_own(a, -1) for a in profile)
+    args = np.broadcast_arrays(*(np.asarray(a, dtype=float) for a in (*ray, z_lo, z_hi, offset)))
+    shape = args[0].shape
+    c0, cos0, sin0, lo, hi, off = (_own(a, -1) for a in args)
+    out = np.empty((2, c0.size))
+    _jit().direct_sums(z, c, g, lo, hi, off, c0, cos0, sin0, int(which), out)
+    return out[0].reshape(shape), out[1].reshape(shape)
+
+
+def max_speeds(
+    profile: tuple[FloatArray, FloatArray], z_lo: Any, z_hi: Any, offset: Any
+) -> FloatArray:
+    """max c over [z_lo, z_hi] + offset [m/s] (profile: node depths [m], speeds [m/s])."""
+    args = np.broadcast_arrays(*(np.asarray(a, dtype=float) for a in (z_lo, z_hi, offset)))
+    lo, hi, off = (_own(a, -1) for a in args)
+    out = np.empty(lo.size)
+    _jit().max_speeds(_own(profile[0], -1), _own(profile[1], -1), lo, hi, off, out)
+    return out.reshape(args[0].shape)

@@ -48,13 +48,14 @@ References
 
 from __future__ import annotations
 
-from collections.abc import Iterator
+import functools
 from dataclasses import dataclass, fields, replace
 from enum import IntEnum
 from typing import Any
 
 import numpy as np
 
+from usblkit import _kernels
 from usblkit._types import ArrayLike, FloatArray
 from usblkit._validation import as_float_array, check_nonnegative, check_range
 from usblkit.registry import load
@@ -378,30 +379,6 @@ def _log1p_ratio(u: Any) -> Any:
     return np.where(u == 0.0, 1.0, np.log1p(safe) / safe)
 
 
-def _layers(
-    profile: SoundSpeedProfile, z_lo: _Depth, z_hi: _Depth, offset: Any = 0.0
-) -> Iterator[tuple[Any, Any, Any]]:
-    """Yield (dz, c_a, c_b) of every layer's overlap with [z_lo, z_hi] that is non-empty."""
-    z, c, g = profile.depth, profile.speed, profile.gradient
-    # only the layers that overlap [min z_lo, max z_hi] can contribute
-    first = max(int(np.searchsorted(z, np.min(z_lo), side="right")) - 1, 0)
-    last = min(int(np.searchsorted(z, np.max(z_hi), side="left")), profile.n_layers)
-    scalar = np.ndim(z_lo) == 0 and np.ndim(z_hi) == 0
-    for i in range(first, last):
-        if scalar:
-            a, b = max(float(z_lo), z[i]), min(float(z_hi), z[i + 1])
-            if b <= a:
-                continue
-            dz = b - a
-        else:
-            a = np.clip(z_lo, z[i], z[i + 1])
-            b = np.clip(z_hi, z[i], z[i + 1])
-            dz = b - a
-            if not np.any(dz > 0.0):
-                continue
-        yield dz, c[i] + offset + g[i] * (a - z[i]), c[i] + offset + g[i] * (b - z[i])
-
-
 @dataclass(frozen=True)
 class _Param:
     """A ray's Snell invariant given as (c0, cos theta0, sin theta0) at a reference speed c0.
@@ -429,6 +406,16 @@ class _Param:
         return np.sqrt(np.clip((c0 - c) * (c0 + c) + (c * self.sin0) ** 2, 0.0, None)) / c0
 
 
+#: Rays of one depth pair from this many on take the NumPy path over the layers (one array
+#: operation per layer for all rays); fewer, the compiled loop (:func:`_direct`).
+_MANY_RAYS = 64
+
+
+def _one_pair_many_rays(ray: _Param, z_lo: _Depth, z_hi: _Depth, offset: Any) -> bool:
+    scalar = np.ndim(z_lo) == 0 and np.ndim(z_hi) == 0 and np.ndim(offset) == 0
+    return scalar and max(np.size(ray.cos0), np.size(ray.c0)) >= _MANY_RAYS
+
+
 def _distance_and_slope(
     profile: SoundSpeedProfile, ray: _Param, z_lo: _Depth, z_hi: _Depth, offset: Any = 0.0
 ) -> tuple[FloatArray, FloatArray]:
@@ -436,17 +423,21 @@ def _distance_and_slope(
 
     ``offset`` [m/s] is added to the profile's speeds (a scalar, or one per ray).
     """
-    if np.ndim(z_lo) == 0 and np.ndim(z_hi) == 0 and np.ndim(offset) == 0:
+    if _one_pair_many_rays(ray, z_lo, z_hi, offset):
         return _distance_and_slope_fixed_depths(profile, ray, float(z_lo), float(z_hi), offset)
-    xi = ray.xi
-    x = np.zeros(np.broadcast_shapes(np.shape(xi), np.shape(z_lo), np.shape(z_hi)))
-    dx = np.zeros_like(x)
+    return _direct(profile, ray, z_lo, z_hi, offset, which=0)
+
+
+def _direct(
+    profile: SoundSpeedProfile, ray: _Param, z_lo: _Depth, z_hi: _Depth, offset: Any, which: int
+) -> tuple[FloatArray, FloatArray]:
+    """The direct ray's layer sums for a depth pair per ray (:func:`usblkit._kernels.direct_sums`:
+    a compiled loop over the layers each ray crosses)."""
+    table = (profile.depth, profile.speed, profile.gradient)
     with np.errstate(divide="ignore", invalid="ignore"):
-        for dz, ca, cb in _layers(profile, z_lo, z_hi, offset):
-            sa, sb = ray.s(ca), ray.s(cb)
-            x += np.where(dz > 0.0, xi * (ca + cb) * dz / (sa + sb), 0.0)
-            dx += np.where(dz > 0.0, (ca + cb) * dz / ((sa + sb) * sa * sb), 0.0)
-    return x, dx
+        return _kernels.direct_sums(
+            table, (ray.c0, ray.cos0, ray.sin0), z_lo, z_hi, offset, which=which
+        )
 
 
 def _nodes(
@@ -497,19 +488,9 @@ def _travel_time(
     profile: SoundSpeedProfile, ray: _Param, z_lo: _Depth, z_hi: _Depth, offset: Any = 0.0
 ) -> FloatArray:
     """Travel time t(xi) [s] of the direct ray over [z_lo, z_hi] (layer closed form)."""
-    if np.ndim(z_lo) == 0 and np.ndim(z_hi) == 0 and np.ndim(offset) == 0:
+    if _one_pair_many_rays(ray, z_lo, z_hi, offset):
         return _travel_time_fixed_depths(profile, ray, float(z_lo), float(z_hi), offset)
-    xi = ray.xi
-    t = np.zeros(np.broadcast_shapes(np.shape(xi), np.shape(z_lo), np.shape(z_hi)))
-    xi2 = xi * xi
-    with np.errstate(divide="ignore", invalid="ignore"):
-        for dz, ca, cb in _layers(profile, z_lo, z_hi, offset):
-            sa, sb = ray.s(ca), ray.s(cb)
-            g = (cb - ca) / np.where(dz > 0.0, dz, 1.0)
-            k = xi2 * (ca + cb) * dz / ((sa + sb) * (1.0 + sb))
-            tl = dz / ca * _log1p_ratio(g * dz / ca) + k * _log1p_ratio(k * g)
-            t += np.where(dz > 0.0, tl, 0.0)
-    return t
+    return _direct(profile, ray, z_lo, z_hi, offset, which=1)[0]
 
 
 def _travel_time_fixed_depths(
@@ -546,33 +527,19 @@ def _offset_sensitivity(
     dt/dc0 = -(c_a + c_b) dz (1 - xi²(c_a² + c_b²)) / ((c_a s_a + c_b s_b) c_a s_a c_b s_b),
     the integrals of d/dc [xi c / s] and d/dc [1/(c s)] over the layer.
     """
-    xi = ray.xi
-    shape = np.broadcast_shapes(np.shape(xi), np.shape(z_lo), np.shape(z_hi))
-    dxc, dtc = np.zeros(shape), np.zeros(shape)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        for dz, ca, cb in _layers(profile, z_lo, z_hi, offset):
-            sa, sb = ray.s(ca), ray.s(cb)
-            w = (ca + cb) * dz
-            dxc += np.where(dz > 0.0, xi * w / (sa * sb * (cb * sa + ca * sb)), 0.0)
-            num = -w * (1.0 - xi * xi * (ca * ca + cb * cb))
-            dtc += np.where(dz > 0.0, num / ((ca * sa + cb * sb) * ca * sa * cb * sb), 0.0)
-    return dxc, dtc
+    return _direct(profile, ray, z_lo, z_hi, offset, which=2)
 
 
 def _max_speed(
     profile: SoundSpeedProfile, z_lo: _Depth, z_hi: _Depth, offset: Any = 0.0
 ) -> FloatArray:
     """max c(z) over [z_lo, z_hi] [m/s] (at an end or at an interior node)."""
-    cmax = np.maximum(
-        np.interp(z_lo, profile.depth, profile.speed), np.interp(z_hi, profile.depth, profile.speed)
-    )
     if np.ndim(z_lo) == 0 and np.ndim(z_hi) == 0:
+        cmax = max(np.interp(z_lo, profile.depth, profile.speed),
+                   np.interp(z_hi, profile.depth, profile.speed))  # fmt: skip
         inside = profile.speed[(profile.depth > z_lo) & (profile.depth < z_hi)]
         return (max(float(cmax), float(inside.max())) if inside.size else cmax) + offset
-    for zi, ci in zip(profile.depth[1:-1], profile.speed[1:-1], strict=True):
-        inside = (z_lo < zi) & (zi < z_hi)
-        cmax = np.where(inside, np.maximum(cmax, ci), cmax)
-    return cmax + offset
+    return _kernels.max_speeds((profile.depth, profile.speed), z_lo, z_hi, offset)
 
 
 def _first_turning_depth(
@@ -831,22 +798,10 @@ def eigenray(
     shadow = X >= x_max
     Xa = np.where(shadow, 0.0, X)
     u = _initial_cotangent(profile, Xa, z_lo, z_hi, c_ref, x_max, off)
-    scale = np.maximum(Xa, dz)
-    for _ in range(max_iter):
-        root = np.sqrt(1.0 + u * u)
-        ray = _Param(c_ref, u / root, 1.0 / root)
-        x, dxdxi = _distance_and_slope(profile, ray, z_lo, z_hi, off)
-        resid = x - Xa
-        if np.all(np.abs(resid) <= rtol * scale):
-            break
-        dxdu = dxdxi / (c_ref * root**3)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            step = np.where(np.abs(resid) <= rtol * scale, 0.0, resid / dxdu)
-        u = np.maximum(u - step, 0.0)
-    else:
-        raise RuntimeError("eigenray: Newton's method did not converge (please report)")
-
-    ray = _Param(c_ref, np.where(shadow, np.nan, ray.cos0), np.where(shadow, np.nan, ray.sin0))
+    u, dxdxi = _newton(profile, (Xa, np.maximum(Xa, dz), u), (z_lo, z_hi, off), c_ref, rtol,
+                       max_iter)  # fmt: skip
+    root = np.sqrt(1.0 + u * u)
+    ray = _Param(c_ref, np.where(shadow, np.nan, u / root), np.where(shadow, np.nan, 1.0 / root))
     t = _travel_time(profile, ray, z_lo, z_hi, off)
     zs, zr = np.broadcast_to(zs, shape), np.broadcast_to(zr, shape)
     sign = np.where(zr > zs, 1.0, -1.0)
@@ -867,6 +822,54 @@ def eigenray(
         speed_offset=np.broadcast_to(off, shape).copy(),
         status=status,
     )
+
+
+def _newton(
+    profile: SoundSpeedProfile,
+    target: tuple[FloatArray, FloatArray, FloatArray],
+    path: tuple[_Depth, _Depth, Any],
+    c_ref: Any,
+    rtol: float,
+    max_iter: int,
+) -> tuple[FloatArray, FloatArray]:
+    """Newton's method on x(u) = X for each ray (:func:`eigenray`): ``target`` (X, the scale of
+    the stopping rule, the starting u), ``path`` (z_lo, z_hi, offset: floats for all rays, or
+    arrays). A ray leaves the iteration once converged (its u and dx/dxi as last evaluated);
+    returns u and dx/dxi [m²/s], the shape of X."""
+    X, scale, u0 = target
+    shape = X.shape
+
+    def flat(a: Any) -> Any:
+        return a if np.ndim(a) == 0 else np.broadcast_to(a, shape).reshape(-1)
+
+    def take(a: Any, idx: np.ndarray) -> Any:
+        return a if np.ndim(a) == 0 else a[idx]
+
+    Xf, tol = np.reshape(X, -1), rtol * np.broadcast_to(scale, shape).reshape(-1)
+    cf = flat(c_ref)
+    lo, hi, off = (flat(a) for a in path)
+    u = np.array(np.broadcast_to(u0, shape), dtype=float).reshape(-1)
+    dxdxi = np.empty(u.shape)
+    active = np.arange(u.size)
+    for _ in range(max_iter):
+        ua, ca = u[active], take(cf, active)
+        root = np.sqrt(1.0 + ua * ua)
+        ray = _Param(ca, ua / root, 1.0 / root)
+        x, dx = _distance_and_slope(
+            profile, ray, take(lo, active), take(hi, active), take(off, active)
+        )
+        dxdxi[active] = dx
+        resid = x - Xf[active]
+        done = np.abs(resid) <= tol[active]
+        if np.all(done):
+            break
+        with np.errstate(divide="ignore", invalid="ignore"):
+            step = resid / (dx / (ca * root**3))
+        u[active] = np.where(done, ua, np.maximum(ua - step, 0.0))
+        active = active[~done]
+    else:
+        raise RuntimeError("eigenray: Newton's method did not converge (please report)")
+    return u.reshape(shape), dxdxi.reshape(shape)
 
 
 def _initial_cotangent(
@@ -1318,8 +1321,6 @@ class RayTable:
 # extrema of x(phi) (its caustics) inserted, so that each cell is monotone, and refines each
 # cell that brackets X by a safeguarded Newton iteration, all cells of all rays at once.
 
-#: at most this many (ray, node) entries in one block of the layer arrays
-_BLOCK = 1 << 20
 #: the grid of phi in each family's table (plus breakpoints and extrema)
 _GRID = 64
 #: kinds of a ray's bound
@@ -1349,41 +1350,6 @@ def _water(profile: SoundSpeedProfile) -> _Water:
     )
 
 
-def _layer_terms(
-    ca: Any, cb: Any, sa: Any, sb: Any, dz: Any, g: Any, xi: Any, full: bool = True
-) -> FloatArray:
-    """(x, t, dx/dxi, dx/dc0, dt/dc0) of a pass through a layer part from speed ca to cb over dz
-    (s = abs(sin theta) at its ends; the module docstring's closed forms), stacked first; only
-    (x, dx/dxi) unless ``full``."""
-    w = (ca + cb) * dz
-    q = sa + sb
-    x = xi * w / q
-    if not full:
-        return np.stack(np.broadcast_arrays(x, w / (q * sa * sb)))
-    k = xi * xi * w / (q * (1.0 + sb))
-    t = dz / ca * _log1p_ratio(g * dz / ca) + k * _log1p_ratio(k * g)
-    dxi = w / (q * sa * sb)
-    dxc = xi * w / (sa * sb * (cb * sa + ca * sb))
-    dtc = -w * (1.0 - xi * xi * (ca * ca + cb * cb)) / ((ca * sa + cb * sb) * ca * sa * cb * sb)
-    return np.stack(np.broadcast_arrays(x, t, dxi, dxc, dtc))
-
-
-def _turn_terms(ca: Any, sa: Any, cv: Any, g_abs: Any, xi: Any, full: bool = True) -> FloatArray:
-    """(x, t, dx/dxi, dx/dc0, dt/dc0) from speed ca to the turning point (c = cv = 1/xi) in a
-    layer of gradient magnitude g_abs: x = s_a/(g xi), t = ln(c_v (1 + s_a)/c_a)/g [2, §3.3];
-    dx/dxi = -1/(g xi² s_a), dx/dc0 = -xi c_a/(g s_a), dt/dc0 = -(xi² c_a/(s_a (1 + s_a))
-    + 1/c_a)/g."""
-    x = sa / (g_abs * xi)
-    if not full:
-        return np.stack(np.broadcast_arrays(x, -1.0 / (g_abs * xi * xi * sa)))
-    dcv = cv * cv * sa * sa / (cv + ca)  # c_v - c_a without cancellation
-    t = np.log1p((dcv + cv * sa) / ca) / g_abs
-    dxi = -1.0 / (g_abs * xi * xi * sa)
-    dxc = -xi * ca / (g_abs * sa)
-    dtc = -(xi * xi * ca / (sa * (1.0 + sa)) + 1.0 / ca) / g_abs
-    return np.stack(np.broadcast_arrays(x, t, dxi, dxc, dtc))
-
-
 @dataclass(frozen=True)
 class _Bounds:
     """The path sums of rays (each array's last axis is the ray) and their two bounds."""
@@ -1398,54 +1364,23 @@ class _Bounds:
 
 
 class _Rays:
-    """Rays (c0, cos0, sin0) with per-ray speed offsets: the layer terms at every node."""
+    """Rays (c0, cos0, sin0) with per-ray speed offsets in the water ``w``: their path sums
+    between two depths (:func:`usblkit._kernels.ray_bounds`, a loop over each ray's nodes)."""
 
     def __init__(self, w: _Water, c0: FloatArray, cos0: FloatArray, sin0: FloatArray,
-                 off: FloatArray, full: bool = True,
-                 span: tuple[FloatArray, FloatArray] | None = None) -> None:  # fmt: skip
+                 off: FloatArray, full: bool = True) -> None:  # fmt: skip
+        c0, cos0, sin0, off = np.broadcast_arrays(*(np.asarray(a, dtype=float)
+                                                    for a in (c0, cos0, sin0, off)))  # fmt: skip
         self.w, self.c0, self.cos0, self.sin0, self.off = w, c0, cos0, sin0, off
         self.full = full
         with np.errstate(divide="ignore", invalid="ignore"):
             self.xi = cos0 / c0
             self.cv = c0 / cos0
-        C = w.c[None, :] + off[:, None]
-        A = (c0[:, None] - C) * (c0[:, None] + C) + (C * sin0[:, None]) ** 2
-        S = np.sqrt(np.maximum(A, 0.0)) / c0[:, None]
-        self.C, self.A, self.S = C, A, S
-        # the running sums are needed only over the nodes the rays can use (``span``: the
-        # rays' source-receiver interval, for :meth:`bounds` of that interval only)
-        a, b = (0, w.z.size - 1) if span is None else self._needed(*span)
-        self.col0 = a
-        sl = slice(a, b + 1)
-        ok = (A[:, sl][:, :-1] > 0.0) & (A[:, sl][:, 1:] > 0.0)
-        Cs, Ss = C[:, sl], S[:, sl]
-        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-            terms = _layer_terms(
-                Cs[:, :-1], Cs[:, 1:], Ss[:, :-1], Ss[:, 1:], np.diff(w.z[sl]), w.g[a:b],
-                self.xi[:, None], full,
-            )  # fmt: skip
-        terms = np.where(ok, terms, 0.0)
-        K = np.zeros((terms.shape[0], c0.size, b - a + 1))
-        np.cumsum(terms, axis=2, out=K[:, :, 1:])
-        self.K = K
 
-    def _needed(self, z_lo: FloatArray, z_hi: FloatArray) -> tuple[int, int]:
-        """First and last node any ray uses between its bounds (an open side: none beyond)."""
-        z, n, blocked = self.w.z, self.w.z.size, self.A <= 0.0
-        hit = (z[None, :] > z_hi[:, None]) & blocked
-        far = n - 1 if self.w.bottom_reflects else np.searchsorted(z, z_hi, side="left")
-        last = np.where(hit.any(axis=1), np.argmax(hit, axis=1), far)
-        hit = (z[None, :] < z_lo[:, None]) & blocked
-        near = 0 if self.w.top_reflects else np.searchsorted(z, z_lo, side="right") - 1
-        first = np.where(hit.any(axis=1), n - 1 - np.argmax(hit[:, ::-1], axis=1), near)
-        a = int(np.clip(np.min(first, initial=n - 2), 0, n - 2))
-        b = int(np.clip(np.max(last, initial=1), a + 1, n - 1))
-        return a, b
-
-    def _sums(self, rows: np.ndarray, node: np.ndarray) -> FloatArray:
-        """The running sums from the first used node to ``node`` (per ray), shape (n_t, M)."""
-        j = np.clip(node - self.col0, 0, self.K.shape[2] - 1)
-        return self.K[:, rows, j]
+    def _args(self) -> tuple[Any, Any]:
+        w = self.w
+        return (w.z, w.c, w.g, w.top_reflects, w.bottom_reflects), (
+            self.c0, self.cos0, self.sin0, self.off)  # fmt: skip
 
     def speed(self, z: FloatArray) -> FloatArray:
         return np.interp(z, self.w.z, self.w.c) + self.off
@@ -1455,65 +1390,20 @@ class _Rays:
         return np.sqrt(np.maximum((c0 - c) * (c0 + c) + (c * self.sin0) ** 2, 0.0)) / c0
 
     def segment(self, za: FloatArray, zb: FloatArray) -> FloatArray:
-        """Sums over [za, zb] (per ray, za <= zb, no turning point inside), shape (5, M)."""
-        z, n, rows = self.w.z, self.w.z.size, np.arange(za.size)
-        ia = np.clip(np.searchsorted(z, za, side="right") - 1, 0, n - 2)
-        ib = np.clip(np.searchsorted(z, zb, side="left") - 1, 0, n - 2)
-        ca, cb = self.speed(za), self.speed(zb)
-        sa, sb = self.s(ca), self.s(cb)
-        xi, g = self.xi, self.w.g
-        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-            f = self.full
-            one = _layer_terms(ca, cb, sa, sb, zb - za, g[ia], xi, f)
-            head = _layer_terms(ca, self.C[rows, ia + 1], sa, self.S[rows, ia + 1],
-                                z[ia + 1] - za, g[ia], xi, f)  # fmt: skip
-            tail = _layer_terms(self.C[rows, ib], cb, self.S[rows, ib], sb, zb - z[ib], g[ib], xi,
-                                f)  # fmt: skip
-            mid = self._sums(rows, ib) - self._sums(rows, ia + 1)
-            out = np.where(ia >= ib, one, head + mid + tail)
-        return np.where(zb > za, out, 0.0)
+        """Sums over [za, zb] (per ray, no turning point inside), shape (5, M)."""
+        water, rays = self._args()
+        za, zb = np.broadcast_to(za, self.c0.shape), np.broadcast_to(zb, self.c0.shape)
+        return _kernels.ray_segments(water, rays, za, zb, full=self.full)
 
     def bounds(self, z_lo: FloatArray, z_hi: FloatArray) -> _Bounds:
         """P, Q, R and the bounds of rays between z_lo <= z_hi (1/xi >= c on [z_lo, z_hi])."""
-        w, n = self.w, self.w.z.size
-        z = w.z
-        # lower bound: the first node below z_hi that the ray cannot reach
-        hit = (z[None, :] > z_hi[:, None]) & (self.A <= 0.0)
-        has = hit.any(axis=1)
-        j = np.maximum(np.argmax(hit, axis=1) - 1, 0)  # the turning layer
-        zt0 = np.maximum(z_hi, z[j])
-        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-            ct = self.speed(zt0)
-            st = self.s(ct)
-            gl = np.abs(w.g[j])
-            turn = self.segment(z_hi, zt0) + _turn_terms(ct, st, self.cv, gl, self.xi, self.full)
-            z_turn = zt0 + self.cv * self.cv * st * st / ((self.cv + ct) * gl)
-        if w.bottom_reflects:
-            floor, kind, depth = self.segment(z_hi, np.full(z_hi.shape, z[-1])), _REFLECT, z[-1]
-        else:
-            floor, kind, depth = np.full((self.K.shape[0], z_hi.size), np.nan), _OPEN, np.nan
-        R = np.where(has, turn, floor)
-        lower = np.where(has, _TURN, kind).astype(np.int8)
-        lower_depth = np.where(has, z_turn, np.full(z_hi.shape, depth))
-        # upper bound: the first node above z_lo that the ray cannot reach
-        hit = (z[None, :] < z_lo[:, None]) & (self.A <= 0.0)
-        has = hit.any(axis=1)
-        k = np.minimum(n - 1 - np.argmax(hit[:, ::-1], axis=1), n - 2)  # the turning layer
-        zt0 = np.minimum(z_lo, z[k + 1])
-        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-            ct = self.speed(zt0)
-            st = self.s(ct)
-            gu = np.abs(w.g[k])
-            turn = self.segment(zt0, z_lo) + _turn_terms(ct, st, self.cv, gu, self.xi, self.full)
-            z_turn = zt0 - self.cv * self.cv * st * st / ((self.cv + ct) * gu)
-        if w.top_reflects:
-            roof, kind, depth = self.segment(np.full(z_lo.shape, z[0]), z_lo), _REFLECT, z[0]
-        else:
-            roof, kind, depth = np.full((self.K.shape[0], z_lo.size), np.nan), _OPEN, np.nan
-        P = np.where(has, turn, roof)
-        upper = np.where(has, _TURN, kind).astype(np.int8)
-        upper_depth = np.where(has, z_turn, np.full(z_lo.shape, depth))
-        return _Bounds(P, self.segment(z_lo, z_hi), R, upper, lower, upper_depth, lower_depth)
+        water, rays = self._args()
+        shape = self.c0.shape
+        P, Q, R, kinds, depths = _kernels.ray_bounds(
+            water, rays, np.broadcast_to(z_lo, shape), np.broadcast_to(z_hi, shape),
+            full=self.full,
+        )  # fmt: skip
+        return _Bounds(P, Q, R, kinds[0], kinds[1], depths[0], depths[1])
 
 
 @dataclass(frozen=True)
@@ -1559,9 +1449,21 @@ class _Family:
 
 
 def _combine(co: FloatArray, terms: FloatArray) -> FloatArray:
-    """sum_j co_j terms_j over (P, Q, R), a part the ray never visits (co = 0) not counted
-    (it is NaN when that side of the table is open)."""
-    return np.sum(np.where(co == 0.0, 0.0, co * terms), axis=0)
+    """sum_j co_j terms_j over (P, Q, R) (co's axis -2, terms' axis 0), a part the ray never
+    visits (co = 0) not counted (it is NaN when that side of the table is open)."""
+    return np.sum(np.where(co == 0.0, 0.0, co * terms), axis=-2)
+
+
+@functools.cache
+def _family_table(fams: tuple[_Family, ...]) -> tuple[FloatArray, np.ndarray, np.ndarray]:
+    """Each family's (alpha, beta, gamma) for a source below / above the receiver, shape
+    (F, 3, 2), and its numbers of lower and upper bounds, (F,) each."""
+    sides = np.array([False, True])
+    out = (np.stack([f.coefficients(sides) for f in fams]),
+           np.array([f.n_lower for f in fams]), np.array([f.n_upper for f in fams]))  # fmt: skip
+    for a in out:
+        a.flags.writeable = False
+    return out
 
 
 def _families(max_events: int) -> tuple[_Family, ...]:
@@ -1583,8 +1485,7 @@ class _Pairs:
 def _rays_at(
     w: _Water, pairs: _Pairs, idx: np.ndarray, phi: FloatArray, full: bool = True
 ) -> _Rays:
-    span = (pairs.z_lo[idx], pairs.z_hi[idx])
-    return _Rays(w, pairs.c_star[idx], np.cos(phi), np.sin(phi), pairs.off[idx], full, span)
+    return _Rays(w, pairs.c_star[idx], np.cos(phi), np.sin(phi), pairs.off[idx], full)
 
 
 def _evaluate(
@@ -1594,15 +1495,15 @@ def _evaluate(
     rays = _rays_at(w, pairs, idx, phi, full=False)
     b = rays.bounds(pairs.z_lo[idx], pairs.z_hi[idx])
     dxi_dphi = -np.sin(phi) / pairs.c_star[idx]
-    x = np.empty((len(fams), idx.size))
-    dx = np.empty_like(x)
-    ok = np.empty(x.shape, dtype=bool)
-    terms = np.stack([b.P, b.Q, b.R])  # (3, 5, M)
-    for f, fam in enumerate(fams):
-        co = fam.coefficients(pairs.source_above[idx])
-        x[f] = _combine(co, terms[:, 0])
-        dx[f] = _combine(co, terms[:, 1]) * dxi_dphi
-        ok[f] = fam.valid(b) & np.isfinite(x[f])
+    co, n_lower, n_upper = _family_table(fams)
+    above = pairs.source_above[idx]
+    C = co[:, :, above.astype(np.intp)]  # (F, 3, M)
+    x = _combine(C, np.stack([b.P[0], b.Q[0], b.R[0]]))
+    dx = _combine(C, np.stack([b.P[2], b.Q[2], b.R[2]])) * dxi_dphi
+    ok = ((n_lower[:, None] == 0) | (b.lower != _OPEN)[None, :]) & (
+        (n_upper[:, None] == 0) | (b.upper != _OPEN)[None, :]
+    )
+    ok &= np.isfinite(x)
     return x, dx, ok, b, rays
 
 
@@ -1614,19 +1515,11 @@ def _blocked(
     fams: tuple[_Family, ...],
     direct: FloatArray | None = None,
 ) -> tuple[FloatArray, FloatArray, np.ndarray]:
-    """:func:`_evaluate` (x, dx/dphi, valid) over blocks of rays (bounded memory); the direct
-    part's distance x_Q goes into ``direct`` if given."""
-    step = max(1, _BLOCK // w.z.size)
-    x = np.empty((len(fams), idx.size))
-    dx = np.empty_like(x)
-    ok = np.empty(x.shape, dtype=bool)
-    # blocks of similar rays (by grazing angle) use similar spans of nodes
-    order = np.argsort(phi, kind="stable")
-    for a in range(0, idx.size, step):
-        sl = order[a : a + step]
-        x[:, sl], dx[:, sl], ok[:, sl], b, _ = _evaluate(w, pairs, idx[sl], phi[sl], fams)
-        if direct is not None:
-            direct[sl] = b.Q[0]
+    """:func:`_evaluate` (x, dx/dphi, valid); the direct part's distance x_Q goes into
+    ``direct`` if given."""
+    x, dx, ok, b, _ = _evaluate(w, pairs, idx, phi, fams)
+    if direct is not None:
+        direct[:] = b.Q[0]
     return x, dx, ok
 
 
@@ -1825,7 +1718,9 @@ def _refine(
         good = np.isfinite(newton) & (newton > a_lo) & (newton < a_hi)
         good &= np.abs(step) <= 0.5 * (a_hi - a_lo)
         new = np.where(good, newton, 0.5 * (a_lo + a_hi))
-        phi[active] = np.where(done, phi[active], new)
+        # a converged ray takes its last Newton step too (inside the bracket): the residual
+        # falls from the tolerance to rounding, so the root does not depend on the path taken
+        phi[active] = np.where(done, np.where(good, newton, phi[active]), new)
         active = active[~done]
     return phi
 
