@@ -171,12 +171,18 @@ def test_the_cli_does_not_import_bokeh_until_explore_runs() -> None:
     assert out.stdout.split() == ["False", "False"]
 
 
-@pytest.mark.slow
 def test_plan_in_process_is_plan_view_and_cancels(paper: st.Scenario) -> None:
+    # in the default tier (~2 s): in the slow tier alone it let the heavy plans (m >= 6) break
+    # unnoticed when the plan view began to carry its Route (whose read-only info could not be
+    # pickled back from the child)
     import time
 
     v = st.plan_in_process(paper, threading.Event())  # first call starts the forkserver (~5 s)
-    assert v.length == pytest.approx(st.plan_view(paper).length, rel=1e-12)
+    here = st.plan_view(paper)
+    assert v.length == pytest.approx(here.length, rel=1e-12)
+    assert v.route is not None  # the exports' route came back
+    assert here.route is not None
+    assert v.route.to_dict() == here.route.to_dict()
     with pytest.raises(ValueError, match="start .* lies inside circle 0"):
         st.plan_in_process(st.move_vehicles(paper, start_xy=(25.0, 11.0)), threading.Event())
     stop = threading.Event()

@@ -109,3 +109,21 @@ def test_build_route_from_a_plan(paper_routes):
     again = build_route(sp, plan, {"x": 1})
     assert again.to_dict() == r.to_dict()
     assert dict(again.info) == {"x": 1}
+
+
+def test_a_route_pickles_with_its_read_only_info() -> None:
+    """A Route crosses a process boundary (the explorer plans heavy cases in a child process
+    and sends the route back through a pipe): pickled and back, it is the same route, and its
+    ``info`` is still read-only."""
+    import pickle
+    from types import MappingProxyType
+
+    from usblkit import planning
+
+    route = planning.paper_example().plan()
+    back = pickle.loads(pickle.dumps(route))
+    assert back.to_dict() == route.to_dict()
+    assert isinstance(back.info, MappingProxyType)
+    assert dict(back.info) == dict(route.info)
+    with pytest.raises(TypeError):
+        back.info["method"] = "x"  # type: ignore[index]

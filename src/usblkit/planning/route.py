@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from types import MappingProxyType
 from typing import Any
 
@@ -75,6 +75,14 @@ class Route:
     min_clearance: FloatArray
     info: Mapping[str, Any] = field(default_factory=dict, compare=False)
 
+    def __reduce__(self) -> tuple[Any, ...]:
+        # ``info`` is a read-only view (MappingProxyType), which pickle cannot store: a route
+        # crossing a process boundary (the explorer's planning child) is rebuilt from its
+        # fields, ``info`` sent as a plain dict and made read-only again
+        values = {f.name: getattr(self, f.name) for f in fields(self)}
+        values["info"] = dict(self.info)
+        return (_rebuild_route, (values,))
+
     @property
     def length(self) -> float:
         """Total route length [m]."""
@@ -112,6 +120,11 @@ class Route:
                 for leg in self.legs
             ],
         }
+
+
+def _rebuild_route(values: dict[str, Any]) -> Route:
+    """The route of :meth:`Route.__reduce__`'s fields, ``info`` read-only again."""
+    return Route(**{**values, "info": MappingProxyType(dict(values["info"]))})
 
 
 @dataclass(frozen=True, eq=False)
