@@ -49,6 +49,7 @@ References
 from __future__ import annotations
 
 import functools
+from collections.abc import Callable
 from dataclasses import dataclass, fields, replace
 from enum import IntEnum
 from typing import Any
@@ -1023,6 +1024,44 @@ class RayEndpoint:
     status: np.ndarray
 
 
+def _depth_at_time(
+    time_to: Callable[[FloatArray], FloatArray],
+    target: FloatArray,
+    scale: FloatArray,
+    z: FloatArray,
+    bracket: tuple[FloatArray, FloatArray],
+    speed: Callable[[FloatArray], FloatArray],
+    abs_sine: Callable[[FloatArray], FloatArray],
+    sgn: FloatArray,
+    frozen: np.ndarray,
+    *,
+    rtol: float,
+    max_iter: int,
+) -> FloatArray:
+    """The depth [m] along a ray leg where ``time_to`` reaches ``target`` [s]: safeguarded
+    Newton on the travel time, dt/dz = 1 / (c |sin θ|), inside the bracket (the two ends of the
+    leg, narrowed at every step; a step leaving it is a bisection). Rays with ``frozen`` set, or
+    within ``rtol`` · ``scale`` of the target, keep their depth. ``sgn`` is +1 where the leg
+    goes down; ``speed(z)`` is c at depth z and ``abs_sine(c)`` the ray's |sin θ| there (Snell's
+    law). Shared by the direct ray of :func:`ray_endpoint_at_time` and the turned or reflected
+    leg that :func:`_follow` solves."""
+    lo, hi = bracket[0].copy(), bracket[1].copy()
+    for _ in range(max_iter):
+        f = time_to(z) - target
+        done = np.abs(f) <= rtol * np.maximum(scale, 1e-300)
+        if np.all(done | frozen):
+            break
+        before = f < 0.0  # not yet far enough along the ray
+        lo = np.where(before, z, lo)
+        hi = np.where(before, hi, z)
+        c = speed(z)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            znew = z - sgn * f * c * abs_sine(c)
+        inside = (znew - lo) * (znew - hi) < 0.0
+        z = np.where(done, z, np.where(inside, znew, 0.5 * (lo + hi)))
+    return z
+
+
 def ray_endpoint_at_time(
     profile: SoundSpeedProfile,
     *,
@@ -1091,19 +1130,10 @@ def ray_endpoint_at_time(
     lo, hi = zs.copy(), z_end.copy()  # bracket in depth along the ray
     sgn = np.where(down, 1.0, -1.0)
     z = np.clip(zs + sgn * Tg * cs * ray.s(cs), np.minimum(lo, hi), np.maximum(lo, hi))
-    for _ in range(max_iter):
-        f = time_to(z) - Tg
-        done = np.abs(f) <= rtol * np.maximum(Tg, 1e-300)
-        if np.all(done | (status != 0)):
-            break
-        before = f < 0.0  # not yet far enough along the ray
-        lo = np.where(before, z, lo)
-        hi = np.where(before, hi, z)
-        c = np.interp(z, profile.depth, profile.speed) + off
-        with np.errstate(divide="ignore", invalid="ignore"):
-            znew = z - sgn * f * c * ray.s(c)
-        inside = (znew - lo) * (znew - hi) < 0.0
-        z = np.where(done, z, np.where(inside, znew, 0.5 * (lo + hi)))
+    z = _depth_at_time(
+        time_to, Tg, Tg, z, (lo, hi), lambda zz: np.interp(zz, profile.depth, profile.speed) + off,
+        ray.s, sgn, status != 0, rtol=rtol, max_iter=max_iter,
+    )  # fmt: skip
     ok = status == 0
     x, _ = _distance_and_slope(profile, ray, np.minimum(zs, z), np.maximum(zs, z), off)
     if follow_turns is None:
@@ -1181,20 +1211,10 @@ def _follow(
     outside |= tau > t_leg * (1.0 + 1e-12) + 1e-15
     z = np.clip(start + np.where(leg_down, 1.0, -1.0) * tau * cs * 0.5, lo, hi)
     sgn = np.where(leg_down, 1.0, -1.0)
-    a, bnd = start.copy(), stop.copy()  # bracket along the leg
-    for _ in range(max_iter):
-        f = time_to(z) - tau
-        done = np.abs(f) <= rtol * np.maximum(T, 1e-300)
-        if np.all(done | outside):
-            break
-        before = f < 0.0
-        a = np.where(before, z, a)
-        bnd = np.where(before, bnd, z)
-        c = np.interp(z, w.z, w.c) + off
-        with np.errstate(divide="ignore", invalid="ignore"):
-            znew = z - sgn * f * c * rays.s(c)
-        inside = (znew - a) * (znew - bnd) < 0.0
-        z = np.where(done, z, np.where(inside, znew, 0.5 * (a + bnd)))
+    z = _depth_at_time(
+        time_to, tau, T, z, (start, stop), lambda zz: np.interp(zz, w.z, w.c) + off, rays.s, sgn,
+        outside, rtol=rtol, max_iter=max_iter,
+    )  # fmt: skip
     x_leg = along(z)[0]
     x = np.where(past, first[0] + np.where(closed, m * W[0], 0.0), 0.0) + x_leg
     status = np.where(outside, RayStatus.OUTSIDE, RayStatus.OK).astype(np.int8)
