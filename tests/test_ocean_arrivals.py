@@ -255,3 +255,58 @@ def test_a_registered_arrival_reaches_the_scenario_and_the_usbl_model() -> None:
         assert_allclose(m.travel_time[0], late.travel_time[int(late.count) - 1], rtol=1e-12)
     with pytest.raises(ValueError, match=r"\[environment\].arrival = 'latest' is invalid"):
         load_scenario("paper").with_overrides({"environment.arrival": "latest"})
+
+
+_MUNK_Z = np.linspace(0.0, 5000.0, 501)
+_MUNK = SoundSpeedProfile(depth=_MUNK_Z, speed=ocean.munk_speed(_MUNK_Z))
+
+
+def _same_record(got: ocean.Eigenray, ref: ocean.Eigenray) -> None:
+    """Every field of two Eigenray records: floats to 1e-12 (a batch against single calls,
+    :func:`ocean.arrival`), integers and the record's kind (direct or not) equal."""
+    for f in ("source_depth", "receiver_depth", "horizontal_distance", "ray_parameter",
+              "travel_time", "launch_angle", "arrival_angle", "distance_slope",
+              "reference_speed", "reference_sine", "speed_offset", "distance_offset_slope",
+              "time_offset_slope"):  # fmt: skip
+        a, b = getattr(got, f), getattr(ref, f)
+        assert (a is None) == (b is None), f
+        if a is not None:
+            assert_allclose(a, b, rtol=1e-12, atol=1e-300, err_msg=f)
+    for f in ("status", "launch_sign", "arrival_sign", "turning_points", "reflections"):
+        a, b = getattr(got, f), getattr(ref, f)
+        assert (a is None) == (b is None), f
+        if a is not None:
+            np.testing.assert_array_equal(a, b, err_msg=f)
+
+
+@pytest.mark.parametrize(
+    ("profile", "mixed"),
+    [(_MUNK, True), (_MUNK.with_bottom(3210.0), True), (DUCT, True),
+     (DUCT.with_bottom(200.0), False), (STEEP, True)],
+    ids=["munk-500", "munk-bottom", "duct", "duct-bottom", "steep"],
+)  # fmt: skip
+def test_first_arrival_is_the_earliest_of_every_eigenray(
+    profile: SoundSpeedProfile, mixed: bool
+) -> None:
+    """first_arrival against the whole search's earliest ray (eigenrays(...).arrival(0)) on
+    random geometry with and without speed offsets, where the direct ray is first, where a
+    turned or reflected one is, and in the direct ray's shadow; and single calls."""
+    rng = np.random.default_rng(7)
+    top = float(profile.depth[0])
+    bottom = float(profile.bottom_depth or profile.depth[-1])
+    n = 120
+    zs = rng.uniform(top, min(bottom, top + 0.4 * (bottom - top)), n)
+    zr = rng.uniform(top, bottom, n)
+    zr = np.where(zr == zs, zr + 1.0, zr)
+    X = rng.uniform(0.0, 2.5 * (bottom - top), n) * rng.choice([0.05, 1.0], n)
+    off = np.where(rng.random(n) < 0.5, 0.0, rng.normal(0.0, 1.5, n))
+    args = {"source_depth": zs, "receiver_depth": zr, "horizontal_distance": X,
+            "speed_offset": off}  # fmt: skip
+    ref = ocean.eigenrays(profile, **args).arrival(0)
+    got = ocean.first_arrival(profile, **args)
+    _same_record(got, ref)
+    # the batch holds earliest rays that turned or reflected (a record with their counts)
+    assert (ref.turning_points is not None) == mixed
+    for k in range(0, n, 17):
+        one = {key: v[k] for key, v in args.items()}
+        _same_record(ocean.first_arrival(profile, **one), ocean.eigenrays(profile, **one).arrival(0))

@@ -1889,6 +1889,23 @@ def eigenrays(
     Eigenrays
         Sorted by travel time; ``eigenrays(...).arrival(0)`` is :func:`first_arrival`.
     """
+    return _search(profile, (source_depth, receiver_depth, horizontal_distance, speed_offset),
+                   max_events, rtol, first_only=False)  # fmt: skip
+
+
+def _search(
+    profile: SoundSpeedProfile,
+    inputs: tuple[ArrayLike, ArrayLike, ArrayLike, ArrayLike],
+    max_events: int,
+    rtol: float,
+    *,
+    first_only: bool,
+) -> Eigenrays:
+    """:func:`eigenrays` of (source depth, receiver depth, distance, offset); with
+    ``first_only`` the turned and reflected families are searched only where they might
+    arrive first (:func:`_direct_is_first`): the earliest ray is the same, the others may be
+    missing."""
+    source_depth, receiver_depth, horizontal_distance, speed_offset = inputs
     zs = profile.check_depth("source_depth", source_depth)
     zr = profile.check_depth("receiver_depth", receiver_depth)
     X = check_nonnegative("horizontal_distance", horizontal_distance, unit="m")
@@ -1937,9 +1954,45 @@ def eigenrays(
         }
     ]
     fams = _families(n_ev)
-    if fams and Q:
-        rows.extend(_other_families(w, profile, fams, zs_f, zr_f, X_f, off_f, rtol))
+    search = np.arange(Q)
+    if first_only and fams and Q:
+        search = search[~_direct_is_first(w, direct, z_lo, z_hi, X_f)]
+    if fams and search.size:
+        found = _other_families(w, profile, fams, zs_f[search], zr_f[search], X_f[search],
+                                off_f[search], rtol)  # fmt: skip
+        rows.extend({**r, "q": search[r["q"]]} for r in found)
     return _collect(rows, shape, zs_f, zr_f, X_f, off_f)
+
+
+def _direct_is_first(
+    w: _Water, direct: Eigenray, z_lo: FloatArray, z_hi: FloatArray, X: FloatArray
+) -> np.ndarray:
+    """True where no turned or reflected ray can arrive before the direct ray (flat inputs).
+
+    With tau = t - xi x the vertical delay of a path part (the integral of
+    sqrt(1/c² - xi²) dz, >= 0) and P, Q, R the parts above, between and below the two depths
+    (module comment above :class:`_Water`): a family's x = alpha x_P + beta x_Q + gamma x_R
+    with beta >= 1, so its root xi_f has x_Q(xi_f) <= X = x_Q(xi_d) and xi_f <= xi_d (x_Q
+    increases with xi); every family has alpha >= 2 or gamma >= 2 on a side that is not open.
+    Each tau grows as xi falls (a larger integrand, and a turning point farther out), so
+    T_f = xi_f X + tau_f(xi_f) >= tau_Q(xi_d) + 2 min(tau_P, tau_R)(xi_d), and the direct
+    ray (T_d = xi_d X + tau_Q(xi_d)) is first wherever 2 min(tau_P, tau_R)(xi_d) > xi_d X,
+    with a margin far above the solvers' tolerances. One path-sum evaluation per ray.
+    """
+    ok = direct.status.reshape(-1) == RayStatus.OK
+    out = np.zeros(ok.shape, dtype=bool)
+    if not np.any(ok):
+        return out
+    xi = direct.ray_parameter.reshape(-1)[ok]
+    c_ref = direct.reference_speed.reshape(-1)[ok]
+    rays = _Rays(w, c_ref, xi * c_ref, direct.reference_sine.reshape(-1)[ok],
+                 direct.speed_offset.reshape(-1)[ok])  # fmt: skip
+    b = rays.bounds(z_lo[ok], z_hi[ok])
+    with np.errstate(invalid="ignore"):
+        tau = np.fmin(b.P[1] - xi * b.P[0], b.R[1] - xi * b.R[0])
+        lead = 2.0 * np.where(np.isnan(tau), np.inf, tau) - xi * X[ok]
+    out[ok] = lead > 1e-9 * direct.travel_time.reshape(-1)[ok] + 1e-12
+    return out
 
 
 def _other_families(
@@ -2121,15 +2174,8 @@ def first_arrival(
             horizontal_distance=horizontal_distance,
             speed_offset=speed_offset,
         )
-    rays = eigenrays(
-        profile,
-        source_depth=source_depth,
-        receiver_depth=receiver_depth,
-        horizontal_distance=horizontal_distance,
-        speed_offset=speed_offset,
-        max_events=max_events,
-    )
-    return rays.arrival(0)
+    inputs = (source_depth, receiver_depth, horizontal_distance, speed_offset)
+    return _search(profile, inputs, max_events, 1e-12, first_only=True).arrival(0)
 
 
 def arrival(
