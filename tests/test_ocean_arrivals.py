@@ -309,4 +309,5 @@ def test_first_arrival_is_the_earliest_of_every_eigenray(
     assert (ref.turning_points is not None) == mixed
     for k in range(0, n, 17):
         one = {key: v[k] for key, v in args.items()}
-        _same_record(ocean.first_arrival(profile, **one), ocean.eigenrays(profile, **one).arrival(0))
+        ref_one = ocean.eigenrays(profile, **one).arrival(0)
+        _same_record(ocean.first_arrival(profile, **one), ref_one)
