@@ -112,3 +112,52 @@ def test_direct_sums_are_the_numpy_sums(name: str) -> None:
             assert_allclose(g, r, rtol=1e-14, atol=0)
     t = ocean._travel_time(profile, ray, z_lo, z_hi, off)
     assert_allclose(t, direct.travel_time(profile, ray, z_lo, z_hi, off), rtol=1e-14, atol=0)
+
+
+@pytest.mark.parametrize("name", list(PROFILES))
+@pytest.mark.parametrize("offset", [0.0, -1.7])
+def test_grid_tables_are_the_numpy_bounds(name: str, offset: float) -> None:
+    """``usblkit._kernels.grid_tables`` (a table of rays on a grid of turning speeds shared by
+    every depth pair: the whole layers from running sums over the grid rays,
+    ``ray_grid``) against the NumPy oracle's bounds of the same rays, one by one: entry 0 the
+    pair's grazing ray, entries 1.. the grid rays faster than the pair's c_*."""
+    from usblkit import _kernels
+
+    profile = PROFILES[name]
+    w, (c_star, _, _, _), z_lo, z_hi = _rays(profile, 60, seed=17)
+    c_star = np.asarray(ocean._max_speed(profile, z_lo, z_hi, offset))
+    speeds = w.c + offset
+    cv = np.sort(np.r_[np.linspace(speeds.min(), speeds.max(), 40), speeds.max() * 1.3,
+                       speeds[1:-1] * (1.0 + 1e-12)])  # fmt: skip
+    grid = _kernels.ray_grid((w.z, w.c, w.g), offset, cv)
+    k0 = np.searchsorted(cv, c_star, side="right")
+    width = 1 + int(np.max(cv.size - k0))
+    water = (w.z, w.c, w.g, w.top_reflects, w.bottom_reflects)
+    X3, D3, kinds = _kernels.grid_tables(water, offset, grid, (z_lo, z_hi, c_star), k0, 1e-9,
+                                         width)  # fmt: skip
+    for e in range(width):
+        k = k0 + e - 1
+        has = (k < cv.size) if e else np.ones(k.shape, bool)
+        if not np.any(has):
+            continue
+        if e == 0:
+            rays = (c_star, np.full(c_star.shape, np.cos(1e-9)), np.full(c_star.shape, 1e-9))
+        else:
+            cvk = cv[np.minimum(k, cv.size - 1)]
+            rays = (cvk, np.ones(cvk.shape), np.zeros(cvk.shape))
+        rays = tuple(a[has] for a in rays)
+        ref = Rays(w, *rays, np.full(int(has.sum()), offset), full=False).bounds(
+            z_lo[has], z_hi[has]
+        )
+        assert_array_equal(kinds[0, has, e], ref.upper)
+        assert_array_equal(kinds[1, has, e], ref.lower)
+        for part, r in enumerate((ref.P, ref.Q, ref.R)):
+            _close(X3[part, has, e], r[0])
+            _close(D3[part, has, e], r[1])
+        assert np.all(np.isnan(X3[:, ~has, e]))
+        # the travel times of the same entries (``grid_times``, the running sums of t)
+        full = Rays(w, *rays, np.full(int(has.sum()), offset)).bounds(z_lo[has], z_hi[has])
+        T3 = _kernels.grid_times(water, offset, grid, (z_lo[has], z_hi[has], c_star[has]),
+                                 k[has] if e else np.full(int(has.sum()), -1), 1e-9)  # fmt: skip
+        for part, r in enumerate((full.P, full.Q, full.R)):
+            _close(T3[part], r[1])

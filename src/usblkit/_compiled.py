@@ -901,3 +901,313 @@ def max_speeds(z, c, z_lo, z_hi, off, out):
             if z[j] > lo and c[j] > m:
                 m = c[j]
         out[i] = m + off[i]
+
+
+@jit
+def grid_nodes(z, c, g, off, cv, S, cum, nd, nu):
+    """Per ray k of a grid (c0 = cv[k], horizontal where the speed is cv[k], xi = 1/cv[k]) at
+    every node j of the table (speeds c + off): S[j, k] = abs(sin theta) there; cum[:, j, k]
+    the sums (x, dx/dxi, t) of the whole layers before node j that the ray crosses (both ends
+    reachable, as :func:`_segment` counts them), so that layers ia..ib-1 sum to
+    cum[:, ib, k] - cum[:, ia, k]; nd[j, k] the first node >= j the ray cannot reach (n if
+    none, nd has n + 1 rows) and nu[j, k] the last node <= j it cannot reach (-1 if none)."""
+    n = z.shape[0]
+    acc = np.empty(5)
+    for k in range(cv.shape[0]):
+        c0 = cv[k]
+        xi = 1.0 / c0
+        for j in range(n):
+            S[j, k] = np.sqrt(_clip0(_node_a(c0, 0.0, c[j] + off))) / c0
+        cum[0, 0, k] = 0.0
+        cum[1, 0, k] = 0.0
+        cum[2, 0, k] = 0.0
+        for j in range(n - 1):
+            acc[:] = 0.0
+            if _node_a(c0, 0.0, c[j] + off) > 0.0 and _node_a(c0, 0.0, c[j + 1] + off) > 0.0:
+                _layer_terms(c[j] + off, c[j + 1] + off, S[j, k], S[j + 1, k], z[j + 1] - z[j],
+                             g[j], xi, True, acc)  # fmt: skip
+            cum[0, j + 1, k] = cum[0, j, k] + acc[0]
+            cum[1, j + 1, k] = cum[1, j, k] + acc[2]
+            cum[2, j + 1, k] = cum[2, j, k] + acc[1]
+        nxt = n
+        nd[n, k] = n
+        for j in range(n - 1, -1, -1):
+            if _node_a(c0, 0.0, c[j] + off) <= 0.0:
+                nxt = j
+            nd[j, k] = nxt
+        prv = -1
+        for j in range(n):
+            if _node_a(c0, 0.0, c[j] + off) <= 0.0:
+                prv = j
+            nu[j, k] = prv
+
+
+@jit
+def _grid_segment(z, c, g, off, S, cum, k, xi, za, zb, ia, ib, ca, cb, sa, sb, full, acc):
+    """acc += the sums (x, dx/dxi, and t if ``full``) over [za, zb] of grid ray k
+    (:func:`_segment` with the whole layers from the running sums); ia, ib the layers of za
+    and zb as there."""
+    if not zb > za:
+        return
+    if ia >= ib:
+        _layer_terms(ca, cb, sa, sb, zb - za, g[ia], xi, full, acc)
+        return
+    _layer_terms(ca, c[ia + 1] + off, sa, S[ia + 1, k], z[ia + 1] - za, g[ia], xi, full, acc)
+    acc[0] += cum[0, ib, k] - cum[0, ia + 1, k]
+    acc[2] += cum[1, ib, k] - cum[1, ia + 1, k]
+    if full:
+        acc[1] += cum[2, ib, k] - cum[2, ia + 1, k]
+    _layer_terms(c[ib] + off, cb, S[ib, k], sb, zb - z[ib], g[ib], xi, full, acc)
+
+
+@jit
+def _grid_side(z, c, g, off, S, cum, nd, nu, k, c0, zq, cq, sq, j0, down, reflects, full, acc):
+    """acc = the sums (x, dx/dxi) from zq (speed cq, sine sq) to grid ray k's bound below
+    (``down``) or above; returns its kind (:func:`_bound`, the whole layers from the running
+    sums). j0: the first node below zq (``down``), else the last node above it (-1: none)."""
+    n = z.shape[0]
+    xi = 1.0 / c0
+    acc[:] = 0.0
+    if down:
+        ia = min(max(j0 - 1, 0), n - 2)
+        hit = nd[j0, k]
+        if hit < n:
+            j = max(hit - 1, 0)
+            if z[j] > zq:
+                ib = min(max(j - 1, 0), n - 2)
+                ct = c[j] + off
+                st = S[j, k]
+                _grid_segment(z, c, g, off, S, cum, k, xi, zq, z[j], ia, ib, cq, ct, sq, st, full,
+                              acc)  # fmt: skip
+            else:
+                ct, st = cq, sq
+            _turn_terms(ct, st, c0, abs(g[j]), xi, full, acc)
+            return _TURN
+        if reflects:
+            ct = c[n - 1] + off
+            _grid_segment(z, c, g, off, S, cum, k, xi, zq, z[n - 1], ia, n - 2, cq, ct, sq,
+                          S[n - 1, k], full, acc)  # fmt: skip
+            return _REFLECT
+    else:
+        ib = min(max(j0, 0), n - 2)
+        hit = nu[j0, k] if j0 >= 0 else -1
+        if hit >= 0:
+            j = min(hit, n - 2)
+            if z[j + 1] < zq:
+                ia = min(max(j + 1, 0), n - 2)
+                ct = c[j + 1] + off
+                st = S[j + 1, k]
+                _grid_segment(z, c, g, off, S, cum, k, xi, z[j + 1], zq, ia, ib, ct, cq, st, sq,
+                              full, acc)  # fmt: skip
+            else:
+                ct, st = cq, sq
+            _turn_terms(ct, st, c0, abs(g[j]), xi, full, acc)
+            return _TURN
+        if reflects:
+            ct = c[0] + off
+            _grid_segment(z, c, g, off, S, cum, k, xi, z[0], zq, 0, ib, ct, cq, S[0, k], sq,
+                          full, acc)  # fmt: skip
+            return _REFLECT
+    acc[:] = np.nan
+    return _OPEN
+
+
+@jit
+def grid_tables(z, c, g, top, bottom, off, cv, S, cum, nd, nu, z_lo, z_hi, c_star, k0, edge,
+                X3, D3, kinds):  # fmt: skip
+    """x and dx/dxi of P, Q, R (X3, D3 (3, M, G)) and the bounds' kinds (2, M, G) of each
+    pair i (z_lo[i] <= z_hi[i], speed offset ``off``) on its table: entry 0 the ray of grazing
+    angle ``edge`` at c_star[i] (exact, :func:`_bound`), entries 1.. the grid rays
+    k0[i], k0[i] + 1, ... (cv > c_star[i]) from the running sums of :func:`grid_nodes`;
+    entries past the grid are NaN."""
+    n = z.shape[0]
+    K = cv.shape[0]
+    G = X3.shape[2]
+    acc = np.empty(5)
+    for i in range(z_lo.shape[0]):
+        lo, hi, cs = z_lo[i], z_hi[i], c_star[i]
+        # entry 0: exact sums of the grazing ray (as ray_bounds)
+        ray = (cs, np.sin(edge), off, np.cos(edge) / cs, cs / np.cos(edge))
+        kinds[1, i, 0], _ = _bound(z, c, g, ray, hi, True, bottom, False, acc)
+        X3[2, i, 0], D3[2, i, 0] = acc[0], acc[2]
+        kinds[0, i, 0], _ = _bound(z, c, g, ray, lo, False, top, False, acc)
+        X3[0, i, 0], D3[0, i, 0] = acc[0], acc[2]
+        acc[:] = 0.0
+        _segment(z, c, g, ray[0], ray[1], ray[2], ray[3], lo, hi, False, acc)
+        X3[1, i, 0], D3[1, i, 0] = acc[0], acc[2]
+        c_lo = np.interp(lo, z, c) + off
+        c_hi = np.interp(hi, z, c) + off
+        ia = min(max(np.searchsorted(z, lo, side="right") - 1, 0), n - 2)
+        ib = min(max(np.searchsorted(z, hi, side="left") - 1, 0), n - 2)
+        j_dn = np.searchsorted(z, hi, side="right")
+        j_up = np.searchsorted(z, lo, side="left") - 1
+        for e in range(1, G):
+            k = k0[i] + e - 1
+            if k >= K:
+                for r in range(3):
+                    X3[r, i, e] = np.nan
+                    D3[r, i, e] = np.nan
+                kinds[0, i, e] = _OPEN
+                kinds[1, i, e] = _OPEN
+                continue
+            c0 = cv[k]
+            xi = 1.0 / c0
+            s_lo = _sine(c0, 0.0, c_lo)
+            s_hi = _sine(c0, 0.0, c_hi)
+            acc[0] = 0.0
+            acc[2] = 0.0
+            _grid_segment(z, c, g, off, S, cum, k, xi, lo, hi, ia, ib, c_lo, c_hi, s_lo, s_hi,
+                          False, acc)  # fmt: skip
+            X3[1, i, e], D3[1, i, e] = acc[0], acc[2]
+            kinds[1, i, e] = _grid_side(z, c, g, off, S, cum, nd, nu, k, c0, hi, c_hi, s_hi,
+                                        j_dn, True, bottom, False, acc)  # fmt: skip
+            X3[2, i, e], D3[2, i, e] = acc[0], acc[2]
+            kinds[0, i, e] = _grid_side(z, c, g, off, S, cum, nd, nu, k, c0, lo, c_lo, s_lo,
+                                        j_up, False, top, False, acc)  # fmt: skip
+            X3[0, i, e], D3[0, i, e] = acc[0], acc[2]
+
+
+@jit
+def _entry_times(z, c, g, top, bottom, off, cv, S, cum, nd, nu, lo, hi, cs, km, edge, acc, T):
+    """T[0..2] = the travel times over P, Q, R of one table entry of the pair (lo, hi, cs):
+    grid ray km from the running sums, or where km < 0 the grazing ray at ``edge``."""
+    n = z.shape[0]
+    if km < 0:
+        ray = (cs, np.sin(edge), off, np.cos(edge) / cs, cs / np.cos(edge))
+        _bound(z, c, g, ray, hi, True, bottom, True, acc)
+        T[2] = acc[1]
+        _bound(z, c, g, ray, lo, False, top, True, acc)
+        T[0] = acc[1]
+        acc[:] = 0.0
+        _segment(z, c, g, ray[0], ray[1], ray[2], ray[3], lo, hi, True, acc)
+        T[1] = acc[1]
+        return
+    c0 = cv[km]
+    xi = 1.0 / c0
+    c_lo = np.interp(lo, z, c) + off
+    c_hi = np.interp(hi, z, c) + off
+    s_lo = _sine(c0, 0.0, c_lo)
+    s_hi = _sine(c0, 0.0, c_hi)
+    ia = min(max(np.searchsorted(z, lo, side="right") - 1, 0), n - 2)
+    ib = min(max(np.searchsorted(z, hi, side="left") - 1, 0), n - 2)
+    acc[:] = 0.0
+    _grid_segment(z, c, g, off, S, cum, km, xi, lo, hi, ia, ib, c_lo, c_hi, s_lo, s_hi, True,
+                  acc)  # fmt: skip
+    T[1] = acc[1]
+    _grid_side(z, c, g, off, S, cum, nd, nu, km, c0, hi, c_hi, s_hi,
+               np.searchsorted(z, hi, side="right"), True, bottom, True, acc)  # fmt: skip
+    T[2] = acc[1]
+    _grid_side(z, c, g, off, S, cum, nd, nu, km, c0, lo, c_lo, s_lo,
+               np.searchsorted(z, lo, side="left") - 1, False, top, True, acc)  # fmt: skip
+    T[0] = acc[1]
+
+
+@jit
+def grid_times(z, c, g, top, bottom, off, cv, S, cum, nd, nu, z_lo, z_hi, c_star, k, edge, T3):
+    """T3[:, m]: the travel times over P, Q, R of table entry k[m] of pair m (a grid ray from
+    the running sums, or the grazing ray at ``edge`` of :func:`grid_tables` where k[m] < 0)."""
+    acc = np.empty(5)
+    T = np.empty(3)
+    for m in range(z_lo.shape[0]):
+        _entry_times(z, c, g, top, bottom, off, cv, S, cum, nd, nu, z_lo[m], z_hi[m],
+                     c_star[m], k[m], edge, acc, T)  # fmt: skip
+        for r in range(3):
+            T3[r, m] = T[r]
+
+
+@jit
+def _family_sum(co, v0, v1, v2):
+    """sum co_j v_j over (P, Q, R), a part with co = 0 not counted (``ocean._combine``)."""
+    s = 0.0
+    if co[0] != 0.0:
+        s += co[0] * v0
+    if co[1] != 0.0:
+        s += co[1] * v1
+    if co[2] != 0.0:
+        s += co[2] * v2
+    return s
+
+
+@jit
+def may_lead(z, c, g, top, bottom, off, cv, S, cum, nd, nu, z_lo, z_hi, c_star, k0, edge,
+             X3, D3, kinds, phi, cut, co, n_lower, n_upper, above, pair, X, T_first,
+             out):  # fmt: skip
+    """out[q]: whether a turned or reflected eigenray of query q (distance X[q], pair pair[q]
+    of the tables X3, D3, kinds, phi, cut of :func:`grid_tables`) may arrive before T_first[q].
+
+    In each table cell of each family (co (F, 3, 2) on P, Q, R for a source below / above,
+    n_lower, n_upper bounds) that can hold a root for X (a sign change of x - X, or a caustic
+    with X beyond both ends: dx changes sign), a root reached from an end e (x_e, T_e) along a
+    monotone branch has T = T_e + integral of xi dx, so T >= T_e + min(xi_a d, xi_b d) with
+    d = X - x_e and xi_a, xi_b the ends' ray parameters; the cell is kept if the smaller bound
+    of its two ends (the larger, in a cell without a caustic: its one root is reached from
+    both) is within 1e-9 relative of T_first. The ends' times come from
+    :func:`_entry_times`, only for those cells. A cell whose right end's x_Q exceeds X holds
+    no root (x >= x_Q, which falls as phi grows).
+    """
+    G = X3.shape[2]
+    F = co.shape[0]
+    acc = np.empty(5)
+    Tm = np.empty((G, 3))
+    done = np.empty(G, dtype=np.int64)
+    done[:] = -1
+    for q in range(X.shape[0]):
+        p = pair[q]
+        side = 1 if above[p] else 0
+        Xq = X[q]
+        limit = T_first[q] * (1.0 + 1e-9) + 1e-12
+        lo, hi, cs = z_lo[p], z_hi[p], c_star[p]
+        lead = False
+        for j in range(G - 1):
+            if lead:
+                break
+            if cut[p, j] or phi[p, j + 1] != phi[p, j + 1]:
+                continue
+            # every family crosses [z_lo, z_hi] at least once and x_Q falls as phi grows: a
+            # cell whose right end's x_Q is beyond X holds no root
+            if X3[1, p, j + 1] > Xq:
+                continue
+            for f in range(F):
+                cf = co[f, :, side]
+                bad = False
+                for e in (j, j + 1):
+                    if n_lower[f] > 0 and kinds[1, p, e] == _OPEN:
+                        bad = True
+                    if n_upper[f] > 0 and kinds[0, p, e] == _OPEN:
+                        bad = True
+                if bad:
+                    continue
+                xa = _family_sum(cf, X3[0, p, j], X3[1, p, j], X3[2, p, j])
+                xb = _family_sum(cf, X3[0, p, j + 1], X3[1, p, j + 1], X3[2, p, j + 1])
+                if not (np.isfinite(xa) and np.isfinite(xb)):
+                    continue
+                da = _family_sum(cf, D3[0, p, j], D3[1, p, j], D3[2, p, j])
+                db = _family_sum(cf, D3[0, p, j + 1], D3[1, p, j + 1], D3[2, p, j + 1])
+                cand = (xa < Xq) != (xb < Xq)
+                caustic = da * db < 0.0
+                if not cand and caustic:  # dx/dxi changes sign: a caustic in the cell
+                    if da > 0.0:  # x rises with xi at the left end, falls with phi: a minimum
+                        cand = Xq < min(xa, xb)
+                    else:
+                        cand = Xq > max(xa, xb)
+                if not cand:
+                    continue
+                for e in (j, j + 1):  # the entries' times, once per query
+                    if done[e] != q:
+                        _entry_times(z, c, g, top, bottom, off, cv, S, cum, nd, nu, lo, hi, cs,
+                                     -1 if e == 0 else k0[p] + e - 1, edge, acc, Tm[e])  # fmt: skip
+                        done[e] = q
+                ta = _family_sum(cf, Tm[j, 0], Tm[j, 1], Tm[j, 2])
+                tb = _family_sum(cf, Tm[j + 1, 0], Tm[j + 1, 1], Tm[j + 1, 2])
+                xi_a = np.cos(phi[p, j]) / cs
+                xi_b = np.cos(phi[p, j + 1]) / cs
+                d_a = Xq - xa
+                d_b = Xq - xb
+                lb_a = ta + min(xi_a * d_a, xi_b * d_a)
+                lb_b = tb + min(xi_a * d_b, xi_b * d_b)
+                # a monotone cell's root is reached from both ends, a caustic's from one
+                lb = min(lb_a, lb_b) if caustic else max(lb_a, lb_b)
+                if not (lb > limit):  # NaN keeps the query
+                    lead = True
+                    break
+        out[q] = lead

@@ -307,6 +307,16 @@ def _compile_each() -> None:
     for which in (0, 1, 2):
         direct_sums(water[:3], ray[:3], 5.0, 15.0, 0.0, which=which)
     max_speeds(water[:2], 5.0, 15.0, 0.0)
+    grid = ray_grid(water[:3], 0.0, np.array([1500.5, 1520.0, 1600.0]))
+    pair = (np.full(2, 5.0), np.full(2, 15.0), np.full(2, 1500.0))
+    grid_tables(water, 0.0, grid, pair, np.zeros(2, dtype=np.int64), 1e-9, 4)
+    grid_times(water, 0.0, grid, pair, np.array([-1, 1]), 1e-9)
+    tables = grid_tables(water, 0.0, grid, pair, np.zeros(2, dtype=np.int64), 1e-9, 4)
+    fam = (np.ones((2, 3, 2)), np.ones(2, dtype=np.int64), np.ones(2, dtype=np.int64))
+    may_lead(water, 0.0, grid, (*pair, np.zeros(2, dtype=np.int64)), 1e-9,
+             (*tables, np.full((2, 4), 0.5), np.zeros((2, 4), dtype=bool)), fam,
+             np.ones(2, dtype=bool), np.zeros(2, dtype=np.int64), np.ones(2),
+             np.ones(2))  # fmt: skip
 
 
 def _floats(a: Any, *shape: int) -> FloatArray:
@@ -453,3 +463,113 @@ def max_speeds(
     out = np.empty(lo.size)
     _jit().max_speeds(_own(profile[0], -1), _own(profile[1], -1), lo, hi, off, out)
     return out.reshape(args[0].shape)
+
+
+def ray_grid(
+    water: tuple[FloatArray, FloatArray, FloatArray], offset: float, cv: FloatArray
+) -> tuple[Any, ...]:
+    """Running sums of the grid rays ``cv`` (the speeds [m/s] where they are horizontal,
+    ascending) over the nodes of ``water`` (depths [m], speeds [m/s], gradients [1/s]) with
+    ``offset`` [m/s] added to the speeds: (cv, S (n, K), cum (3, n, K) of x [m], dx/dxi
+    [m²/s] and t [s], nd (n + 1, K), nu (n, K)), the arguments of :func:`grid_tables`
+    (``usblkit._compiled.grid_nodes``)."""
+    z, c, g = (_own(a, -1) for a in water)
+    cv = _own(cv, -1)
+    n, K = z.shape[0], cv.shape[0]
+    S, cum = np.empty((n, K)), np.empty((3, n, K))
+    nd, nu = np.empty((n + 1, K), dtype=np.int64), np.empty((n, K), dtype=np.int64)
+    _jit().grid_nodes(z, c, g, float(offset), cv, S, cum, nd, nu)
+    return cv, S, cum, nd, nu
+
+
+def grid_tables(
+    water: tuple[FloatArray, FloatArray, FloatArray, bool, bool],
+    offset: float,
+    grid: tuple[Any, ...],
+    pairs: tuple[FloatArray, FloatArray, FloatArray],
+    k0: Any,
+    edge: float,
+    width: int,
+) -> tuple[FloatArray, FloatArray, Any]:
+    """x [m] and dx/dxi [m²/s] of P, Q, R, (3, M, width) each, and the bounds' kinds (2, M,
+    width) int8 of the depth pairs (z_lo, z_hi, c_star) (M,) on their tables: entry 0 the
+    ray of grazing angle ``edge`` [rad] where the speed is c_star (exact), entries 1.. the
+    rays of ``grid`` (:func:`ray_grid`) from index k0[i] on (their speeds above c_star);
+    NaN past the grid."""
+    z, c, g = (_own(a, -1) for a in water[:3])
+    top, bottom = water[3:]
+    z_lo, z_hi, c_star = (_own(a, -1) for a in pairs)
+    M = z_lo.shape[0]
+    X3, D3 = np.empty((3, M, width)), np.empty((3, M, width))
+    kinds = np.empty((2, M, width), dtype=np.int8)
+    cv, S, cum, nd, nu = grid
+    _jit().grid_tables(
+        z, c, g, bool(top), bool(bottom), float(offset), cv, S, cum, nd, nu, z_lo, z_hi,
+        c_star, np.ascontiguousarray(k0, dtype=np.int64).reshape(M), float(edge), X3, D3,
+        kinds,
+    )  # fmt: skip
+    return X3, D3, kinds
+
+
+def grid_times(
+    water: tuple[FloatArray, FloatArray, FloatArray, bool, bool],
+    offset: float,
+    grid: tuple[Any, ...],
+    pairs: tuple[FloatArray, FloatArray, FloatArray],
+    k: Any,
+    edge: float,
+) -> FloatArray:
+    """Travel times [s] over P, Q, R, (3, M), of one table entry per depth pair (z_lo, z_hi,
+    c_star) (M,): the grid ray k[i] of ``grid``, or where k[i] < 0 the grazing ray at
+    ``edge`` [rad] of :func:`grid_tables`."""
+    z, c, g = (_own(a, -1) for a in water[:3])
+    top, bottom = water[3:]
+    z_lo, z_hi, c_star = (_own(a, -1) for a in pairs)
+    M = z_lo.shape[0]
+    T3 = np.empty((3, M))
+    cv, S, cum, nd, nu = grid
+    _jit().grid_times(
+        z, c, g, bool(top), bool(bottom), float(offset), cv, S, cum, nd, nu, z_lo, z_hi,
+        c_star, np.ascontiguousarray(k, dtype=np.int64).reshape(M), float(edge), T3,
+    )  # fmt: skip
+    return T3
+
+
+def may_lead(
+    water: tuple[FloatArray, FloatArray, FloatArray, bool, bool],
+    offset: float,
+    grid: tuple[Any, ...],
+    pairs: tuple[FloatArray, FloatArray, FloatArray, Any],
+    edge: float,
+    tables: tuple[FloatArray, FloatArray, Any, FloatArray, Any],
+    families: tuple[FloatArray, Any, Any],
+    above: Any,
+    pair: Any,
+    X: FloatArray,
+    T_first: FloatArray,
+) -> Any:
+    """Per query (its pair index ``pair``, distance X [m]): whether a turned or reflected ray
+    might arrive before T_first [s] (``usblkit._compiled.may_lead``). ``pairs`` (z_lo, z_hi,
+    c_star, k0) and ``tables`` (X3, D3, kinds, phi, cut) as :func:`grid_tables` makes them;
+    ``families`` (coefficients (F, 3, 2), numbers of lower and upper bounds (F,)); ``above``
+    per pair: the source is above the receiver."""
+    z, c, g = (_own(a, -1) for a in water[:3])
+    top, bottom = water[3:]
+    z_lo, z_hi, c_star = (_own(a, -1) for a in pairs[:3])
+    M = z_lo.shape[0]
+    X3, D3, kinds, phi, cut = tables
+    co, n_lower, n_upper = families
+    Q = np.shape(X)[0]
+    out = np.empty(Q, dtype=np.bool_)
+    cv, S, cum, nd, nu = grid
+    _jit().may_lead(
+        z, c, g, bool(top), bool(bottom), float(offset), cv, S, cum, nd, nu, z_lo, z_hi,
+        c_star, np.ascontiguousarray(pairs[3], dtype=np.int64).reshape(M), float(edge), X3,
+        D3, np.ascontiguousarray(kinds, dtype=np.int8), _own(phi, *phi.shape),
+        np.ascontiguousarray(cut, dtype=np.bool_), _own(co, *co.shape),
+        np.ascontiguousarray(n_lower, dtype=np.int64),
+        np.ascontiguousarray(n_upper, dtype=np.int64),
+        np.ascontiguousarray(above, dtype=np.bool_), np.ascontiguousarray(pair, dtype=np.int64),
+        _own(X, Q), _own(T_first, Q), out,
+    )  # fmt: skip
+    return out

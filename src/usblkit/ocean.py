@@ -300,6 +300,12 @@ class SoundSpeedProfile:
         """Layer gradients g_i = (c_{i+1} - c_i)/(z_{i+1} - z_i), shape (n - 1,) [1/s]."""
         return np.diff(self.speed) / np.diff(self.depth)
 
+    @functools.cached_property
+    def _ray_grids(self) -> dict[float, Any]:
+        """The eigenray search's shared grids of rays by speed offset (``_Grid``; the profile
+        is frozen, so they are made once)."""
+        return {}
+
     @property
     def n_layers(self) -> int:
         """Number of linear layers."""
@@ -1528,24 +1534,75 @@ def _evaluate(
 
 
 def _blocked(
-    w: _Water,
-    pairs: _Pairs,
-    idx: np.ndarray,
-    phi: FloatArray,
-    fams: tuple[_Family, ...],
-    direct: FloatArray | None = None,
+    w: _Water, pairs: _Pairs, idx: np.ndarray, phi: FloatArray, fams: tuple[_Family, ...]
 ) -> tuple[FloatArray, FloatArray, np.ndarray]:
-    """:func:`_evaluate` (x, dx/dphi, valid); the direct part's distance x_Q goes into
-    ``direct`` if given."""
-    x, dx, ok, b, _ = _evaluate(w, pairs, idx, phi, fams)
-    if direct is not None:
-        direct[:] = b.Q[0]
+    """:func:`_evaluate`'s x, dx/dphi and validity."""
+    x, dx, ok, _, _ = _evaluate(w, pairs, idx, phi, fams)
     return x, dx, ok
 
 
-def _breakpoints(w: _Water, pairs: _Pairs) -> FloatArray:
-    """phi of each pair's breakpoints (running maxima of c below z_hi and above z_lo that are
-    local maxima), shape (Mp, B) padded with NaN, sorted."""
+def _phi_of_speed(cv: FloatArray, c_star: FloatArray) -> FloatArray:
+    return np.arctan2(np.sqrt(np.maximum((cv - c_star) * (cv + c_star), 0.0)), c_star)
+
+
+#: the grid's largest step in grazing angle [rad], at any pair's c_* (the former 64 cells)
+_STEP = 0.5 * np.pi / _GRID
+#: grazing angle [rad] of the first entry of each pair's table (at c_*)
+_EDGE = 1e-9
+#: relative offset of a breakpoint's two entries from its speed
+_BREAK = 1e-12
+#: grids of rays kept per profile (one per speed offset)
+_GRIDS_KEPT = 8
+
+
+@dataclass(frozen=True)
+class _Grid:
+    """Rays shared by every depth pair of a profile and speed offset: ray k is horizontal
+    where the speed is cv[k] (ascending), and ``sums`` holds its running sums over the nodes
+    (:func:`usblkit._kernels.ray_grid`). For any c_* the grazing angles arccos(c_*/cv) of the
+    rays faster than c_* are at most :data:`_STEP` apart: cv grows by the factor 1/cos(_STEP)
+    from the slowest node to the fastest, then as c_max/cos(psi) with psi in steps of _STEP
+    to the vertical. Each local maximum C_j of the speeds (a possible breakpoint) adds the
+    rays C_j (1 -+ _BREAK); ``left`` is j at the first of the two, -1 elsewhere."""
+
+    cv: FloatArray
+    left: np.ndarray
+    sums: tuple[Any, ...]
+
+
+def _grid(w: _Water, off: float) -> _Grid:
+    c = w.c + off
+    lo, hi = float(c.min()), float(c.max())
+    ratio = 1.0 / np.cos(_STEP)
+    n_turn = int(np.floor(np.log(hi / lo) / np.log(ratio))) + 1
+    turning = lo * ratio ** np.arange(n_turn)
+    steep = hi / np.cos(np.r_[_STEP * np.arange(_GRID), 0.5 * np.pi - _EDGE])
+    prev = np.r_[-np.inf, c[:-1]]
+    nxt = np.r_[c[1:], -np.inf]
+    peak = np.flatnonzero((c >= prev) & (c >= nxt) & ((c > prev) | (c > nxt)))
+    cv = np.concatenate([turning[turning < hi], steep, c[peak] * (1.0 - _BREAK),
+                         c[peak] * (1.0 + _BREAK)])  # fmt: skip
+    left = np.concatenate([np.full(cv.size - 2 * peak.size, -1), peak,
+                           np.full(peak.size, -1)])  # fmt: skip
+    order = np.argsort(cv, kind="stable")
+    cv, left = cv[order], left[order]
+    sums = _kernels.ray_grid((w.z, w.c, w.g), off, cv)
+    return _Grid(cv, left, sums)
+
+
+def _grid_of(profile_grids: dict[float, _Grid], w: _Water, off: float) -> _Grid:
+    """The grid of ``w`` at offset ``off``, made once per profile (the profile is frozen)."""
+    grid = profile_grids.get(off)
+    if grid is None:
+        while len(profile_grids) >= _GRIDS_KEPT:
+            profile_grids.pop(next(iter(profile_grids)))
+        grid = profile_grids[off] = _grid(w, off)
+    return grid
+
+
+def _breakpoint_nodes(w: _Water, pairs: _Pairs) -> np.ndarray:
+    """(Mp, n) True at each pair's breakpoints: nodes below z_hi (above z_lo) whose speed is a
+    running maximum beyond c_* from the pair and a local maximum."""
     C = w.c[None, :] + pairs.off[:, None]
     cs = pairs.c_star[:, None]
     below = w.z[None, :] > pairs.z_hi[:, None]
@@ -1558,14 +1615,113 @@ def _breakpoints(w: _Water, pairs: _Pairs) -> FloatArray:
     prev_up = np.concatenate([run_up[:, 1:], np.full((C.shape[0], 1), -np.inf)], axis=1)
     prv = np.concatenate([np.full((C.shape[0], 1), -np.inf), C[:, :-1]], axis=1)
     rec_up = above & (C > np.maximum(prev_up, cs)) & (prv <= C)
-    rec = rec_dn | rec_up
-    width = max(int(rec.sum(axis=1).max(initial=0)), 1)
-    phi = np.where(rec, np.arctan2(np.sqrt(np.maximum((C - cs) * (C + cs), 0.0)), cs), np.nan)
-    return np.sort(phi, axis=1)[:, :width]
+    return np.asarray(rec_dn | rec_up)
 
 
-def _phi_of_speed(cv: FloatArray, c_star: FloatArray) -> FloatArray:
-    return np.arctan2(np.sqrt(np.maximum((cv - c_star) * (cv + c_star), 0.0)), c_star)
+@dataclass(frozen=True)
+class _Entries:
+    """The pairs' tables on the shared grid (:func:`_grid_entries`): phi (Mp, G), the sums
+    x and dx/dxi of P, Q, R (3, Mp, G), the bounds' kinds (2, Mp, G), cut (Mp, G) and each
+    pair's first grid ray k0 (Mp,); ``grids`` by speed offset."""
+
+    phi: FloatArray
+    X3: FloatArray
+    D3: FloatArray
+    kinds: np.ndarray
+    cut: np.ndarray
+    k0: np.ndarray
+    grids: dict[float, _Grid]
+
+
+def _grid_entries(profile: SoundSpeedProfile, w: _Water, pairs: _Pairs) -> _Entries:
+    """Each pair's table entries: the grazing ray at c_* (exact), then the grid's rays
+    faster than c_* (:func:`usblkit._kernels.grid_tables`)."""
+    Mp = pairs.z_lo.size
+    groups = np.unique(pairs.off)
+    grids = {float(o): _grid_of(profile._ray_grids, w, float(o)) for o in groups}
+    k0 = np.empty(Mp, dtype=np.int64)
+    for o, grid in grids.items():
+        m = pairs.off == o
+        k0[m] = np.searchsorted(grid.cv, pairs.c_star[m], side="right")
+    G = 1 + int(max(int(np.max(grids[float(o)].cv.size - k0[pairs.off == o])) for o in groups))
+    X3, D3 = np.empty((3, Mp, G)), np.empty((3, Mp, G))
+    kinds = np.empty((2, Mp, G), dtype=np.int8)
+    phi = np.full((Mp, G), np.nan)
+    cut = np.zeros((Mp, G), dtype=bool)
+    rec = _breakpoint_nodes(w, pairs)
+    water = (w.z, w.c, w.g, w.top_reflects, w.bottom_reflects)
+    for o, grid in grids.items():
+        m = np.flatnonzero(pairs.off == o)
+        x3, d3, kd = _kernels.grid_tables(water, o, grid.sums, (pairs.z_lo[m], pairs.z_hi[m],
+                                          pairs.c_star[m]), k0[m], _EDGE, G)  # fmt: skip
+        X3[:, m], D3[:, m], kinds[:, m] = x3, d3, kd
+        e = np.arange(1, G)
+        k = k0[m][:, None] + e[None, :] - 1
+        inside = k < grid.cv.size
+        kk = np.minimum(k, grid.cv.size - 1)
+        cs = pairs.c_star[m][:, None]
+        phi[m, 0] = _EDGE
+        phi[m, 1:] = np.where(inside, _phi_of_speed(grid.cv[kk], cs), np.nan)
+        node = grid.left[kk]
+        cut[m, 1:] = inside & (node >= 0) & rec[m[:, None], np.maximum(node, 0)]
+    return _Entries(phi, X3, D3, kinds, cut, k0, grids)
+
+
+def _may_lead(
+    profile: SoundSpeedProfile,
+    w: _Water,
+    fams: tuple[_Family, ...],
+    pairs: _Pairs,
+    which: tuple[np.ndarray, FloatArray, FloatArray],
+) -> np.ndarray:
+    """Per query (its pair's index, distance X [m], the direct ray's time [s], +inf where it
+    is shadowed): whether a turned or reflected ray of ``fams`` might arrive first, from the
+    tables and a lower bound of the time of any root in each cell
+    (:func:`usblkit._kernels.may_lead`): False only where none can."""
+    inverse, X, t_first = which
+    ent = _grid_entries(profile, w, pairs)
+    co, n_lower, n_upper = _family_table(fams)
+    water = (w.z, w.c, w.g, w.top_reflects, w.bottom_reflects)
+    out = np.ones(X.size, dtype=bool)
+    for o, grid in ent.grids.items():
+        m = np.flatnonzero(pairs.off == o)
+        local = np.full(pairs.off.size, -1)
+        local[m] = np.arange(m.size)
+        q = np.flatnonzero(local[inverse] >= 0)
+        out[q] = _kernels.may_lead(
+            water, o, grid.sums, (pairs.z_lo[m], pairs.z_hi[m], pairs.c_star[m], ent.k0[m]),
+            _EDGE, (ent.X3[:, m], ent.D3[:, m], ent.kinds[:, m], ent.phi[m], ent.cut[m]),
+            (co, n_lower, n_upper), pairs.source_above[m], local[inverse[q]], X[q],
+            t_first[q],
+        )  # fmt: skip
+    return out
+
+
+def _grid_tables(
+    profile: SoundSpeedProfile, w: _Water, pairs: _Pairs, fams: tuple[_Family, ...]
+) -> tuple[FloatArray, FloatArray, FloatArray, np.ndarray, FloatArray]:
+    """Each pair's table on the shared grid (:class:`_Grid`): phi (Mp, G), the families' x
+    and dx/dphi (F, Mp, G) (NaN where invalid), cut (Mp, G) and the direct part's x_Q."""
+    Mp = pairs.z_lo.size
+    ent = _grid_entries(profile, w, pairs)
+    phi, X3, D3, kinds, cut = ent.phi, ent.X3, ent.D3, ent.kinds, ent.cut
+    G = phi.shape[1]
+    flat = np.nan_to_num(phi.reshape(-1), nan=0.25 * np.pi)
+    idx = np.repeat(np.arange(Mp), G)
+    co, n_lower, n_upper = _family_table(fams)
+    C = co[:, :, pairs.source_above[idx].astype(np.intp)]  # (F, 3, M)
+    parts = X3.reshape(3, -1), D3.reshape(3, -1)
+    x = _combine(C, parts[0])
+    dx = _combine(C, parts[1]) * (-np.sin(flat) / pairs.c_star[idx])
+    upper, lower = kinds[0].reshape(-1), kinds[1].reshape(-1)
+    ok = ((n_lower[:, None] == 0) | (lower != _OPEN)[None, :]) & (
+        (n_upper[:, None] == 0) | (upper != _OPEN)[None, :]
+    )
+    ok &= np.isfinite(x) & ~np.isnan(phi.reshape(-1))
+    F = len(fams)
+    x = np.where(ok, x, np.nan).reshape(F, Mp, G)
+    dx = np.where(ok, dx, np.nan).reshape(F, Mp, G)
+    return phi, x, dx, cut, X3[1, :, :]
 
 
 def _tables(
@@ -1573,6 +1729,7 @@ def _tables(
     pairs: _Pairs,
     fams: tuple[_Family, ...],
     reach: tuple[FloatArray, FloatArray] | None = None,
+    profile: SoundSpeedProfile | None = None,
 ) -> tuple[FloatArray, FloatArray, np.ndarray]:
     """Each family's table of x over phi for each pair, monotone between consecutive entries
     wherever a distance of the pair's queries can be.
@@ -1584,31 +1741,13 @@ def _tables(
     Returns phi and x, shape (F, Mp, G), sorted by phi (NaN padding last), and ``cut`` (F, Mp,
     G): True where the cell from this entry to the next is not continuous (a breakpoint).
     """
+    assert profile is not None
     Mp = pairs.z_lo.size
-    eps = 1e-12
-    base = np.concatenate([[1e-9], 0.5 * np.pi * np.arange(1, _GRID) / _GRID, [0.5 * np.pi - 1e-9]])
-    bp = _breakpoints(w, pairs)  # (Mp, B)
-    cb = pairs.c_star[:, None] / np.cos(bp)
-    with np.errstate(invalid="ignore"):
-        left = _phi_of_speed(cb * (1.0 - eps), pairs.c_star[:, None])
-        right = _phi_of_speed(cb * (1.0 + eps), pairs.c_star[:, None])
-    left, right = np.where(np.isnan(bp), np.nan, left), np.where(np.isnan(bp), np.nan, right)
-    phi = np.concatenate([np.broadcast_to(base, (Mp, base.size)), left, right], axis=1)
-    cut = np.concatenate([np.zeros((Mp, base.size), bool), ~np.isnan(bp), np.zeros(bp.shape, bool)],
-                         axis=1)  # fmt: skip
-    order = np.argsort(phi, axis=1)  # NaN last
-    phi = np.take_along_axis(phi, order, axis=1)
-    cut = np.take_along_axis(cut, order, axis=1)
-    G = phi.shape[1]
-    idx = np.repeat(np.arange(Mp), G)
-    flat = np.nan_to_num(phi.reshape(-1), nan=0.25 * np.pi)
-    x_q = np.empty(flat.size)
-    x, dx, ok = _blocked(w, pairs, idx, flat, fams, direct=x_q)
     F = len(fams)
-    x = np.where(ok & ~np.isnan(phi.reshape(-1)), x, np.nan).reshape(F, Mp, G)
-    dx = np.where(ok, dx, np.nan).reshape(F, Mp, G)
-    phi = np.broadcast_to(phi, (F, Mp, G))
-    cut = np.broadcast_to(cut, (F, Mp, G))
+    phi2, x, dx, cut2, x_q = _grid_tables(profile, w, pairs, fams)
+    G = phi2.shape[1]
+    phi = np.broadcast_to(phi2, (F, Mp, G))
+    cut = np.broadcast_to(cut2, (F, Mp, G))
     # the extrema of x(phi) (caustics): a sign change of dx/dphi in a continuous cell
     ext = ~cut[..., :-1] & (dx[..., :-1] * dx[..., 1:] < 0.0)
     if reach is not None:
@@ -1889,8 +2028,10 @@ def eigenrays(
     Eigenrays
         Sorted by travel time; ``eigenrays(...).arrival(0)`` is :func:`first_arrival`.
     """
-    return _search(profile, (source_depth, receiver_depth, horizontal_distance, speed_offset),
+    rays = _search(profile, (source_depth, receiver_depth, horizontal_distance, speed_offset),
                    max_events, rtol, first_only=False)  # fmt: skip
+    assert isinstance(rays, Eigenrays)
+    return rays
 
 
 def _search(
@@ -1900,11 +2041,12 @@ def _search(
     rtol: float,
     *,
     first_only: bool,
-) -> Eigenrays:
+) -> Eigenrays | Eigenray:
     """:func:`eigenrays` of (source depth, receiver depth, distance, offset); with
     ``first_only`` the turned and reflected families are searched only where they might
     arrive first (:func:`_direct_is_first`): the earliest ray is the same, the others may be
-    missing."""
+    missing, and where the direct ray is first everywhere it is returned as it is (what
+    ``.arrival(0)`` of the search gives then)."""
     source_depth, receiver_depth, horizontal_distance, speed_offset = inputs
     zs = profile.check_depth("source_depth", source_depth)
     zr = profile.check_depth("receiver_depth", receiver_depth)
@@ -1925,6 +2067,17 @@ def _search(
     Q = X_f.size
     w = _water(profile)
     z_lo, z_hi = np.minimum(zs_f, zr_f), np.maximum(zs_f, zr_f)
+    fams = _families(n_ev)
+    search = np.arange(Q)
+    if first_only and fams and Q:
+        search = search[~_direct_is_first(w, direct, z_lo, z_hi, X_f)]
+        if search.size:
+            pairs, inverse = _pairs_of(profile, zs_f[search], zr_f[search], off_f[search])
+            t_d = direct.travel_time.reshape(-1)[search]
+            t_first = np.where(np.isnan(t_d), np.inf, t_d)
+            search = search[_may_lead(profile, w, fams, pairs, (inverse, X_f[search], t_first))]
+        if search.size == 0:
+            return direct
 
     # the direct ray and its offset sensitivities
     ok_d = direct.status.reshape(-1) == RayStatus.OK
@@ -1953,14 +2106,10 @@ def _search(
             "dtc": d_dtc[ok_d],
         }
     ]
-    fams = _families(n_ev)
-    search = np.arange(Q)
-    if first_only and fams and Q:
-        search = search[~_direct_is_first(w, direct, z_lo, z_hi, X_f)]
     if fams and search.size:
         found = _other_families(w, profile, fams, zs_f[search], zr_f[search], X_f[search],
                                 off_f[search], rtol)  # fmt: skip
-        rows.extend({**r, "q": search[r["q"]]} for r in found)
+        rows.extend({**r, "q": search[r["q"].astype(np.intp)].astype(float)} for r in found)
     return _collect(rows, shape, zs_f, zr_f, X_f, off_f)
 
 
@@ -1995,6 +2144,18 @@ def _direct_is_first(
     return out
 
 
+def _pairs_of(
+    profile: SoundSpeedProfile, zs: FloatArray, zr: FloatArray, off: FloatArray
+) -> tuple[_Pairs, np.ndarray]:
+    """The distinct depth pairs (with offset and side) of flat inputs, and each input's."""
+    z_lo, z_hi = np.minimum(zs, zr), np.maximum(zs, zr)
+    key = np.stack([z_lo, z_hi, off, (zs <= zr).astype(float)], axis=1)
+    uniq, inverse = np.unique(key, axis=0, return_inverse=True)
+    c_star = _max_speed(profile, uniq[:, 0], uniq[:, 1], uniq[:, 2])
+    pairs = _Pairs(uniq[:, 0], uniq[:, 1], uniq[:, 2], np.asarray(c_star), uniq[:, 3] > 0.5)
+    return pairs, inverse.reshape(-1)
+
+
 def _other_families(
     w: _Water,
     profile: SoundSpeedProfile,
@@ -2007,15 +2168,11 @@ def _other_families(
 ) -> list[dict[str, FloatArray]]:
     """The turned and reflected eigenrays of flat inputs, as rows for :func:`_collect`."""
     z_lo, z_hi = np.minimum(zs, zr), np.maximum(zs, zr)
-    key = np.stack([z_lo, z_hi, off, (zs <= zr).astype(float)], axis=1)
-    uniq, inverse = np.unique(key, axis=0, return_inverse=True)
-    inverse = inverse.reshape(-1)
-    c_star = _max_speed(profile, uniq[:, 0], uniq[:, 1], uniq[:, 2])
-    pairs = _Pairs(uniq[:, 0], uniq[:, 1], uniq[:, 2], np.asarray(c_star), uniq[:, 3] > 0.5)
-    reach = (np.full(uniq.shape[0], np.inf), np.full(uniq.shape[0], -np.inf))
+    pairs, inverse = _pairs_of(profile, zs, zr, off)
+    reach = (np.full(pairs.z_lo.size, np.inf), np.full(pairs.z_lo.size, -np.inf))
     np.minimum.at(reach[0], inverse, X)
     np.maximum.at(reach[1], inverse, X)
-    phi_t, x_t, cut_t = _tables(w, pairs, fams, reach)
+    phi_t, x_t, cut_t = _tables(w, pairs, fams, reach, profile)
     tol = rtol * np.maximum(X, z_hi - z_lo)
     out: list[dict[str, FloatArray]] = []
     G = phi_t.shape[2]
@@ -2175,7 +2332,8 @@ def first_arrival(
             speed_offset=speed_offset,
         )
     inputs = (source_depth, receiver_depth, horizontal_distance, speed_offset)
-    return _search(profile, inputs, max_events, 1e-12, first_only=True).arrival(0)
+    rays = _search(profile, inputs, max_events, 1e-12, first_only=True)
+    return rays if isinstance(rays, Eigenray) else rays.arrival(0)
 
 
 def arrival(
