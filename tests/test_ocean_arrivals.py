@@ -311,3 +311,16 @@ def test_first_arrival_is_the_earliest_of_every_eigenray(
         one = {key: v[k] for key, v in args.items()}
         ref_one = ocean.eigenrays(profile, **one).arrival(0)
         _same_record(ocean.first_arrival(profile, **one), ref_one)
+
+
+def test_first_arrival_where_a_turned_ray_overtakes_the_direct_one() -> None:
+    """Across the range where the steep gradient's turned ray overtakes the direct ray
+    (leads from zero to microseconds and to milliseconds): the earliest ray of the whole
+    search, so a bound that dropped a turned ray leading by a hair would fail here."""
+    X = np.r_[np.linspace(1445.7, 1445.9, 41), np.linspace(1440.0, 1600.0, 33)]
+    args = {"source_depth": 10.0, "receiver_depth": 60.0, "horizontal_distance": X}
+    ref = ocean.eigenrays(STEEP, **args)
+    assert 0 < np.sum(~ref.direct[:, 0]) < X.size
+    lead = np.nanmin(np.where(ref.direct, ref.travel_time, np.nan), axis=-1) - ref.travel_time[:, 0]
+    assert np.min(lead[lead > 0.0]) < 1e-7  # a turned ray first by less than 0.1 µs
+    _same_record(ocean.first_arrival(STEEP, **args), ref.arrival(0))
