@@ -904,13 +904,18 @@ def max_speeds(z, c, z_lo, z_hi, off, out):
 
 
 @jit
-def grid_nodes(z, c, g, off, cv, S, cum, nd, nu):
+def grid_nodes(z, c, g, off, cv, S, cum, nd, nu, TD, TU):
     """Per ray k of a grid (c0 = cv[k], horizontal where the speed is cv[k], xi = 1/cv[k]) at
     every node j of the table (speeds c + off): S[j, k] = abs(sin theta) there; cum[:, j, k]
     the sums (x, dx/dxi, t) of the whole layers before node j that the ray crosses (both ends
     reachable, as :func:`_segment` counts them), so that layers ia..ib-1 sum to
     cum[:, ib, k] - cum[:, ia, k]; nd[j, k] the first node >= j the ray cannot reach (n if
-    none, nd has n + 1 rows) and nu[j, k] the last node <= j it cannot reach (-1 if none)."""
+    none, nd has n + 1 rows) and nu[j, k] the last node <= j it cannot reach (-1 if none).
+
+    TD[:, j, k] (x, dx/dxi, t) from node j down to the ray's bound: the whole layers to the
+    last node it reaches and the turning arc in the next layer (:func:`_bound`'s terms), or
+    the layers to the last node if it reaches every one (a reflection there); NaN if it cannot
+    reach node j. TU[:, j, k] the same from node j up."""
     n = z.shape[0]
     acc = np.empty(5)
     for k in range(cv.shape[0]):
@@ -940,6 +945,32 @@ def grid_nodes(z, c, g, off, cv, S, cum, nd, nu):
             if _node_a(c0, 0.0, c[j] + off) <= 0.0:
                 prv = j
             nu[j, k] = prv
+        for j in range(n):
+            hit = nd[j, k]
+            for r in range(3):
+                TD[r, j, k] = np.nan
+                TU[r, j, k] = np.nan
+            if hit > j:
+                jt = hit - 1 if hit < n else n - 1
+                for r in range(3):
+                    TD[r, j, k] = cum[r, jt, k] - cum[r, j, k]
+                if hit < n:
+                    acc[:] = 0.0
+                    _turn_terms(c[jt] + off, S[jt, k], c0, abs(g[jt]), xi, True, acc)
+                    TD[0, j, k] += acc[0]
+                    TD[1, j, k] += acc[2]
+                    TD[2, j, k] += acc[1]
+            hit = nu[j, k]
+            if hit < j:
+                jt = hit + 1
+                for r in range(3):
+                    TU[r, j, k] = cum[r, j, k] - cum[r, jt, k]
+                if hit >= 0:
+                    acc[:] = 0.0
+                    _turn_terms(c[jt] + off, S[jt, k], c0, abs(g[hit]), xi, True, acc)
+                    TU[0, j, k] += acc[0]
+                    TU[1, j, k] += acc[2]
+                    TU[2, j, k] += acc[1]
 
 
 @jit
@@ -961,60 +992,58 @@ def _grid_segment(z, c, g, off, S, cum, k, xi, za, zb, ia, ib, ca, cb, sa, sb, f
 
 
 @jit
-def _grid_side(z, c, g, off, S, cum, nd, nu, k, c0, zq, cq, sq, j0, down, reflects, full, acc):
-    """acc = the sums (x, dx/dxi) from zq (speed cq, sine sq) to grid ray k's bound below
-    (``down``) or above; returns its kind (:func:`_bound`, the whole layers from the running
-    sums). j0: the first node below zq (``down``), else the last node above it (-1: none)."""
+def _grid_side(z, c, g, off, S, cum, nd, nu, TD, TU, k, c0, zq, cq, sq, j0, down, reflects,
+               full, acc):  # fmt: skip
+    """acc = the sums (x, dx/dxi, and t if ``full``) from zq (speed cq, sine sq) to grid ray
+    k's bound below (``down``) or above; returns its kind (:func:`_bound`: the partial layer
+    at zq, then TD or TU of :func:`grid_nodes` from the node next to it). j0: the first node
+    below zq (``down``), else the last node above it (-1: none)."""
     n = z.shape[0]
     xi = 1.0 / c0
     acc[:] = 0.0
     if down:
-        ia = min(max(j0 - 1, 0), n - 2)
+        if j0 >= n:  # zq at the last node
+            if reflects:
+                return _REFLECT
+            acc[:] = np.nan
+            return _OPEN
         hit = nd[j0, k]
-        if hit < n:
-            j = max(hit - 1, 0)
-            if z[j] > zq:
-                ib = min(max(j - 1, 0), n - 2)
-                ct = c[j] + off
-                st = S[j, k]
-                _grid_segment(z, c, g, off, S, cum, k, xi, zq, z[j], ia, ib, cq, ct, sq, st, full,
-                              acc)  # fmt: skip
-            else:
-                ct, st = cq, sq
-            _turn_terms(ct, st, c0, abs(g[j]), xi, full, acc)
+        if hit == j0:  # the ray turns in zq's own layer
+            _turn_terms(cq, sq, c0, abs(g[max(j0 - 1, 0)]), xi, full, acc)
             return _TURN
-        if reflects:
-            ct = c[n - 1] + off
-            _grid_segment(z, c, g, off, S, cum, k, xi, zq, z[n - 1], ia, n - 2, cq, ct, sq,
-                          S[n - 1, k], full, acc)  # fmt: skip
-            return _REFLECT
+        if hit < n or reflects:
+            _layer_terms(cq, c[j0] + off, sq, S[j0, k], z[j0] - zq, g[max(j0 - 1, 0)], xi, full,
+                         acc)  # fmt: skip
+            acc[0] += TD[0, j0, k]
+            acc[2] += TD[1, j0, k]
+            if full:
+                acc[1] += TD[2, j0, k]
+            return _TURN if hit < n else _REFLECT
     else:
-        ib = min(max(j0, 0), n - 2)
-        hit = nu[j0, k] if j0 >= 0 else -1
-        if hit >= 0:
-            j = min(hit, n - 2)
-            if z[j + 1] < zq:
-                ia = min(max(j + 1, 0), n - 2)
-                ct = c[j + 1] + off
-                st = S[j + 1, k]
-                _grid_segment(z, c, g, off, S, cum, k, xi, z[j + 1], zq, ia, ib, ct, cq, st, sq,
-                              full, acc)  # fmt: skip
-            else:
-                ct, st = cq, sq
-            _turn_terms(ct, st, c0, abs(g[j]), xi, full, acc)
+        if j0 < 0:  # zq at the first node
+            if reflects:
+                return _REFLECT
+            acc[:] = np.nan
+            return _OPEN
+        hit = nu[j0, k]
+        if hit == j0:
+            _turn_terms(cq, sq, c0, abs(g[min(j0, n - 2)]), xi, full, acc)
             return _TURN
-        if reflects:
-            ct = c[0] + off
-            _grid_segment(z, c, g, off, S, cum, k, xi, z[0], zq, 0, ib, ct, cq, S[0, k], sq,
-                          full, acc)  # fmt: skip
-            return _REFLECT
+        if hit >= 0 or reflects:
+            _layer_terms(c[j0] + off, cq, S[j0, k], sq, zq - z[j0], g[min(j0, n - 2)], xi, full,
+                         acc)  # fmt: skip
+            acc[0] += TU[0, j0, k]
+            acc[2] += TU[1, j0, k]
+            if full:
+                acc[1] += TU[2, j0, k]
+            return _TURN if hit >= 0 else _REFLECT
     acc[:] = np.nan
     return _OPEN
 
 
 @jit
-def grid_tables(z, c, g, top, bottom, off, cv, S, cum, nd, nu, z_lo, z_hi, c_star, k0, edge,
-                X3, D3, kinds):  # fmt: skip
+def grid_tables(z, c, g, top, bottom, off, cv, S, cum, nd, nu, TD, TU, z_lo, z_hi, c_star, k0,
+                edge, X3, D3, kinds):  # fmt: skip
     """x and dx/dxi of P, Q, R (X3, D3 (3, M, G)) and the bounds' kinds (2, M, G) of each
     pair i (z_lo[i] <= z_hi[i], speed offset ``off``) on its table: entry 0 the ray of grazing
     angle ``edge`` at c_star[i] (exact, :func:`_bound`), entries 1.. the grid rays
@@ -1059,16 +1088,17 @@ def grid_tables(z, c, g, top, bottom, off, cv, S, cum, nd, nu, z_lo, z_hi, c_sta
             _grid_segment(z, c, g, off, S, cum, k, xi, lo, hi, ia, ib, c_lo, c_hi, s_lo, s_hi,
                           False, acc)  # fmt: skip
             X3[1, i, e], D3[1, i, e] = acc[0], acc[2]
-            kinds[1, i, e] = _grid_side(z, c, g, off, S, cum, nd, nu, k, c0, hi, c_hi, s_hi,
+            kinds[1, i, e] = _grid_side(z, c, g, off, S, cum, nd, nu, TD, TU, k, c0, hi, c_hi, s_hi,
                                         j_dn, True, bottom, False, acc)  # fmt: skip
             X3[2, i, e], D3[2, i, e] = acc[0], acc[2]
-            kinds[0, i, e] = _grid_side(z, c, g, off, S, cum, nd, nu, k, c0, lo, c_lo, s_lo,
+            kinds[0, i, e] = _grid_side(z, c, g, off, S, cum, nd, nu, TD, TU, k, c0, lo, c_lo, s_lo,
                                         j_up, False, top, False, acc)  # fmt: skip
             X3[0, i, e], D3[0, i, e] = acc[0], acc[2]
 
 
 @jit
-def _entry_times(z, c, g, top, bottom, off, cv, S, cum, nd, nu, lo, hi, cs, km, edge, acc, T):
+def _entry_times(z, c, g, top, bottom, off, cv, S, cum, nd, nu, TD, TU, lo, hi, cs, km, edge,
+                 acc, T):  # fmt: skip
     """T[0..2] = the travel times over P, Q, R of one table entry of the pair (lo, hi, cs):
     grid ray km from the running sums, or where km < 0 the grazing ray at ``edge``."""
     n = z.shape[0]
@@ -1094,22 +1124,23 @@ def _entry_times(z, c, g, top, bottom, off, cv, S, cum, nd, nu, lo, hi, cs, km, 
     _grid_segment(z, c, g, off, S, cum, km, xi, lo, hi, ia, ib, c_lo, c_hi, s_lo, s_hi, True,
                   acc)  # fmt: skip
     T[1] = acc[1]
-    _grid_side(z, c, g, off, S, cum, nd, nu, km, c0, hi, c_hi, s_hi,
+    _grid_side(z, c, g, off, S, cum, nd, nu, TD, TU, km, c0, hi, c_hi, s_hi,
                np.searchsorted(z, hi, side="right"), True, bottom, True, acc)  # fmt: skip
     T[2] = acc[1]
-    _grid_side(z, c, g, off, S, cum, nd, nu, km, c0, lo, c_lo, s_lo,
+    _grid_side(z, c, g, off, S, cum, nd, nu, TD, TU, km, c0, lo, c_lo, s_lo,
                np.searchsorted(z, lo, side="left") - 1, False, top, True, acc)  # fmt: skip
     T[0] = acc[1]
 
 
 @jit
-def grid_times(z, c, g, top, bottom, off, cv, S, cum, nd, nu, z_lo, z_hi, c_star, k, edge, T3):
+def grid_times(z, c, g, top, bottom, off, cv, S, cum, nd, nu, TD, TU, z_lo, z_hi, c_star, k, edge,
+               T3):  # fmt: skip
     """T3[:, m]: the travel times over P, Q, R of table entry k[m] of pair m (a grid ray from
     the running sums, or the grazing ray at ``edge`` of :func:`grid_tables` where k[m] < 0)."""
     acc = np.empty(5)
     T = np.empty(3)
     for m in range(z_lo.shape[0]):
-        _entry_times(z, c, g, top, bottom, off, cv, S, cum, nd, nu, z_lo[m], z_hi[m],
+        _entry_times(z, c, g, top, bottom, off, cv, S, cum, nd, nu, TD, TU, z_lo[m], z_hi[m],
                      c_star[m], k[m], edge, acc, T)  # fmt: skip
         for r in range(3):
             T3[r, m] = T[r]
@@ -1129,8 +1160,8 @@ def _family_sum(co, v0, v1, v2):
 
 
 @jit
-def may_lead(z, c, g, top, bottom, off, cv, S, cum, nd, nu, z_lo, z_hi, c_star, k0, edge,
-             X3, D3, kinds, phi, cut, co, n_lower, n_upper, above, pair, X, T_first,
+def may_lead(z, c, g, top, bottom, off, cv, S, cum, nd, nu, TD, TU, z_lo, z_hi, c_star, k0,
+             edge, X3, D3, kinds, phi, cut, co, n_lower, n_upper, above, pair, X, T_first,
              out):  # fmt: skip
     """out[q]: whether a turned or reflected eigenray of query q (distance X[q], pair pair[q]
     of the tables X3, D3, kinds, phi, cut of :func:`grid_tables`) may arrive before T_first[q].
@@ -1194,8 +1225,9 @@ def may_lead(z, c, g, top, bottom, off, cv, S, cum, nd, nu, z_lo, z_hi, c_star, 
                     continue
                 for e in (j, j + 1):  # the entries' times, once per query
                     if done[e] != q:
-                        _entry_times(z, c, g, top, bottom, off, cv, S, cum, nd, nu, lo, hi, cs,
-                                     -1 if e == 0 else k0[p] + e - 1, edge, acc, Tm[e])  # fmt: skip
+                        _entry_times(z, c, g, top, bottom, off, cv, S, cum, nd, nu, TD, TU, lo,
+                                     hi, cs, -1 if e == 0 else k0[p] + e - 1, edge, acc,
+                                     Tm[e])  # fmt: skip
                         done[e] = q
                 ta = _family_sum(cf, Tm[j, 0], Tm[j, 1], Tm[j, 2])
                 tb = _family_sum(cf, Tm[j + 1, 0], Tm[j + 1, 1], Tm[j + 1, 2])

@@ -471,15 +471,17 @@ def ray_grid(
     """Running sums of the grid rays ``cv`` (the speeds [m/s] where they are horizontal,
     ascending) over the nodes of ``water`` (depths [m], speeds [m/s], gradients [1/s]) with
     ``offset`` [m/s] added to the speeds: (cv, S (n, K), cum (3, n, K) of x [m], dx/dxi
-    [m²/s] and t [s], nd (n + 1, K), nu (n, K)), the arguments of :func:`grid_tables`
+    [m²/s] and t [s], nd (n + 1, K), nu (n, K), TD and TU (3, n, K): the sums from each
+    node down and up to the ray's bound), the arguments of :func:`grid_tables`
     (``usblkit._compiled.grid_nodes``)."""
     z, c, g = (_own(a, -1) for a in water)
     cv = _own(cv, -1)
     n, K = z.shape[0], cv.shape[0]
     S, cum = np.empty((n, K)), np.empty((3, n, K))
     nd, nu = np.empty((n + 1, K), dtype=np.int64), np.empty((n, K), dtype=np.int64)
-    _jit().grid_nodes(z, c, g, float(offset), cv, S, cum, nd, nu)
-    return cv, S, cum, nd, nu
+    TD, TU = np.empty((3, n, K)), np.empty((3, n, K))
+    _jit().grid_nodes(z, c, g, float(offset), cv, S, cum, nd, nu, TD, TU)
+    return cv, S, cum, nd, nu, TD, TU
 
 
 def grid_tables(
@@ -502,9 +504,9 @@ def grid_tables(
     M = z_lo.shape[0]
     X3, D3 = np.empty((3, M, width)), np.empty((3, M, width))
     kinds = np.empty((2, M, width), dtype=np.int8)
-    cv, S, cum, nd, nu = grid
+    cv, S, cum, nd, nu, TD, TU = grid
     _jit().grid_tables(
-        z, c, g, bool(top), bool(bottom), float(offset), cv, S, cum, nd, nu, z_lo, z_hi,
+        z, c, g, bool(top), bool(bottom), float(offset), cv, S, cum, nd, nu, TD, TU, z_lo, z_hi,
         c_star, np.ascontiguousarray(k0, dtype=np.int64).reshape(M), float(edge), X3, D3,
         kinds,
     )  # fmt: skip
@@ -527,9 +529,9 @@ def grid_times(
     z_lo, z_hi, c_star = (_own(a, -1) for a in pairs)
     M = z_lo.shape[0]
     T3 = np.empty((3, M))
-    cv, S, cum, nd, nu = grid
+    cv, S, cum, nd, nu, TD, TU = grid
     _jit().grid_times(
-        z, c, g, bool(top), bool(bottom), float(offset), cv, S, cum, nd, nu, z_lo, z_hi,
+        z, c, g, bool(top), bool(bottom), float(offset), cv, S, cum, nd, nu, TD, TU, z_lo, z_hi,
         c_star, np.ascontiguousarray(k, dtype=np.int64).reshape(M), float(edge), T3,
     )  # fmt: skip
     return T3
@@ -561,9 +563,9 @@ def may_lead(
     co, n_lower, n_upper = families
     Q = np.shape(X)[0]
     out = np.empty(Q, dtype=np.bool_)
-    cv, S, cum, nd, nu = grid
+    cv, S, cum, nd, nu, TD, TU = grid
     _jit().may_lead(
-        z, c, g, bool(top), bool(bottom), float(offset), cv, S, cum, nd, nu, z_lo, z_hi,
+        z, c, g, bool(top), bool(bottom), float(offset), cv, S, cum, nd, nu, TD, TU, z_lo, z_hi,
         c_star, np.ascontiguousarray(pairs[3], dtype=np.int64).reshape(M), float(edge), X3,
         D3, np.ascontiguousarray(kinds, dtype=np.int8), _own(phi, *phi.shape),
         np.ascontiguousarray(cut, dtype=np.bool_), _own(co, *co.shape),
