@@ -1600,22 +1600,24 @@ def _grid_of(profile_grids: dict[float, _Grid], w: _Water, off: float) -> _Grid:
     return grid
 
 
-def _breakpoint_nodes(w: _Water, pairs: _Pairs) -> np.ndarray:
-    """(Mp, n) True at each pair's breakpoints: nodes below z_hi (above z_lo) whose speed is a
-    running maximum beyond c_* from the pair and a local maximum."""
-    C = w.c[None, :] + pairs.off[:, None]
-    cs = pairs.c_star[:, None]
-    below = w.z[None, :] > pairs.z_hi[:, None]
-    above = w.z[None, :] < pairs.z_lo[:, None]
-    run_dn = np.maximum.accumulate(np.where(below, C, -np.inf), axis=1)
-    prev_dn = np.concatenate([np.full((C.shape[0], 1), -np.inf), run_dn[:, :-1]], axis=1)
-    nxt = np.concatenate([C[:, 1:], np.full((C.shape[0], 1), -np.inf)], axis=1)
-    rec_dn = below & (C > np.maximum(prev_dn, cs)) & (nxt <= C)
-    run_up = np.maximum.accumulate(np.where(above, C, -np.inf)[:, ::-1], axis=1)[:, ::-1]
-    prev_up = np.concatenate([run_up[:, 1:], np.full((C.shape[0], 1), -np.inf)], axis=1)
-    prv = np.concatenate([np.full((C.shape[0], 1), -np.inf), C[:, :-1]], axis=1)
-    rec_up = above & (C > np.maximum(prev_up, cs)) & (prv <= C)
-    return np.asarray(rec_dn | rec_up)
+def _breakpoint_nodes(w: _Water, pairs: _Pairs, nodes: np.ndarray) -> np.ndarray:
+    """(Mp, len(nodes)): whether each of ``nodes`` (local maxima of the speeds) is a
+    breakpoint of each pair: below z_hi (above z_lo), faster than c_* and than every node
+    between it and the pair (a running maximum from the pair that is a local maximum)."""
+    C = w.c + pairs.off[:, None]  # (Mp, n)
+    out = np.zeros((pairs.z_lo.size, nodes.size), dtype=bool)
+    first_below = np.searchsorted(w.z, pairs.z_hi, side="right")  # first node below z_hi
+    last_above = np.searchsorted(w.z, pairs.z_lo, side="left") - 1  # last node above z_lo
+    rows = np.arange(pairs.z_lo.size)
+    for i, j in enumerate(nodes):
+        # the fastest node strictly between the pair and node j (-inf if none)
+        head = np.r_[np.maximum.accumulate(w.c[:j][::-1])[::-1], -np.inf]  # max c[m:j]
+        tail = np.r_[-np.inf, np.maximum.accumulate(w.c[j + 1:])]  # max c[j+1:m+1]
+        below = (first_below <= j) & (w.c[j] > head[np.minimum(first_below, j)])
+        above = (last_above >= j) & (w.c[j] > tail[np.maximum(last_above - j, 0)])
+        faster = C[rows, j] > pairs.c_star
+        out[:, i] = faster & (below | above)
+    return out
 
 
 @dataclass(frozen=True)
@@ -1648,7 +1650,9 @@ def _grid_entries(profile: SoundSpeedProfile, w: _Water, pairs: _Pairs) -> _Entr
     kinds = np.empty((2, Mp, G), dtype=np.int8)
     phi = np.full((Mp, G), np.nan)
     cut = np.zeros((Mp, G), dtype=bool)
-    rec = _breakpoint_nodes(w, pairs)
+    peaks = np.unique(np.concatenate([g.left[g.left >= 0] for g in grids.values()]))
+    rec = np.zeros((Mp, w.z.size), dtype=bool)
+    rec[:, peaks] = _breakpoint_nodes(w, pairs, peaks)
     water = (w.z, w.c, w.g, w.top_reflects, w.bottom_reflects)
     for o, grid in grids.items():
         m = np.flatnonzero(pairs.off == o)
