@@ -1612,7 +1612,7 @@ def _breakpoint_nodes(w: _Water, pairs: _Pairs, nodes: np.ndarray) -> np.ndarray
     for i, j in enumerate(nodes):
         # the fastest node strictly between the pair and node j (-inf if none)
         head = np.r_[np.maximum.accumulate(w.c[:j][::-1])[::-1], -np.inf]  # max c[m:j]
-        tail = np.r_[-np.inf, np.maximum.accumulate(w.c[j + 1:])]  # max c[j+1:m+1]
+        tail = np.r_[-np.inf, np.maximum.accumulate(w.c[j + 1 :])]  # max c[j+1:m+1]
         below = (first_below <= j) & (w.c[j] > head[np.minimum(first_below, j)])
         above = (last_above >= j) & (w.c[j] > tail[np.maximum(last_above - j, 0)])
         faster = C[rows, j] > pairs.c_star
