@@ -114,10 +114,14 @@ Mission `paper-at-sea` (every fix through the first arrival and its derivatives)
 
 The path sums are compiled loops over each ray's layers (`usblkit._kernels.direct_sums`,
 `ray_bounds`; their NumPy versions are the test oracles); Newton iterates only the rays not yet
-converged. The first-arrival search still tabulates every family per depth pair (~70 grazing
-angles × the layers a ray crosses) and, in a mission, pays NumPy's per-call cost on batches of
-a few rays. Largest |x(launch angle) - X| on re-tracing the random-pair rays: {err:.1e} m.
-1-min load average {load0:.1f} before the timings, {load1:.1f} after."""
+converged. The first-arrival search skips the turned and reflected families where a lower
+bound from the direct ray's vertical delays shows that none can come first (one path-sum
+evaluation per ray: every fix of the mission), else tabulates each depth pair on one grid of
+rays per profile (running sums over the nodes: a table entry is the partial layers at the two
+depths plus look-ups) and keeps only the queries where a table cell's lower bound on the
+time is within reach of the direct ray; those (here mostly the direct ray's shadow zone) run
+the whole search. Largest |x(launch angle) - X| on re-tracing the random-pair rays:
+{err:.1e} m. 1-min load average {load0:.1f} before the timings, {load1:.1f} after."""
     write_section("ocean", md)
     status("ocean", "`eigenray`, random pairs, 500 layers (CPU)", f"{rate_rand:.3g} rays/s",
            ">= 1e5 rays/s", rate_rand >= 1e5)  # fmt: skip

@@ -1043,24 +1043,21 @@ def _grid_side(z, c, g, off, S, cum, nd, nu, TD, TU, k, c0, zq, cq, sq, j0, down
 
 @jit
 def grid_tables(z, c, g, top, bottom, off, cv, S, cum, nd, nu, TD, TU, z_lo, z_hi, c_star, k0,
-                edge, X3, D3, kinds):  # fmt: skip
+                edge, reach, X3, D3, kinds):  # fmt: skip
     """x and dx/dxi of P, Q, R (X3, D3 (3, M, G)) and the bounds' kinds (2, M, G) of each
     pair i (z_lo[i] <= z_hi[i], speed offset ``off``) on its table: entry 0 the ray of grazing
     angle ``edge`` at c_star[i] (exact, :func:`_bound`), entries 1.. the grid rays
     k0[i], k0[i] + 1, ... (cv > c_star[i]) from the running sums of :func:`grid_nodes`;
-    entries past the grid are NaN."""
+    entries past the grid are NaN. x_Q falls along the table and every family's x is at least
+    x_Q, so P and R are evaluated only from the entry before the first with x_Q <= reach[i]
+    (the pair's largest distance); before it they are NaN and the bounds open."""
     n = z.shape[0]
     K = cv.shape[0]
     G = X3.shape[2]
     acc = np.empty(5)
     for i in range(z_lo.shape[0]):
         lo, hi, cs = z_lo[i], z_hi[i], c_star[i]
-        # entry 0: exact sums of the grazing ray (as ray_bounds)
         ray = (cs, np.sin(edge), off, np.cos(edge) / cs, cs / np.cos(edge))
-        kinds[1, i, 0], _ = _bound(z, c, g, ray, hi, True, bottom, False, acc)
-        X3[2, i, 0], D3[2, i, 0] = acc[0], acc[2]
-        kinds[0, i, 0], _ = _bound(z, c, g, ray, lo, False, top, False, acc)
-        X3[0, i, 0], D3[0, i, 0] = acc[0], acc[2]
         acc[:] = 0.0
         _segment(z, c, g, ray[0], ray[1], ray[2], ray[3], lo, hi, False, acc)
         X3[1, i, 0], D3[1, i, 0] = acc[0], acc[2]
@@ -1070,29 +1067,47 @@ def grid_tables(z, c, g, top, bottom, off, cv, S, cum, nd, nu, TD, TU, z_lo, z_h
         ib = min(max(np.searchsorted(z, hi, side="left") - 1, 0), n - 2)
         j_dn = np.searchsorted(z, hi, side="right")
         j_up = np.searchsorted(z, lo, side="left") - 1
+        first = G  # the first entry with x_Q <= reach
+        if X3[1, i, 0] <= reach[i]:
+            first = 0
         for e in range(1, G):
             k = k0[i] + e - 1
             if k >= K:
-                for r in range(3):
+                X3[1, i, e] = np.nan
+                D3[1, i, e] = np.nan
+                continue
+            c0 = cv[k]
+            acc[0] = 0.0
+            acc[2] = 0.0
+            _grid_segment(z, c, g, off, S, cum, k, 1.0 / c0, lo, hi, ia, ib, c_lo, c_hi,
+                          _sine(c0, 0.0, c_lo), _sine(c0, 0.0, c_hi), False, acc)  # fmt: skip
+            X3[1, i, e], D3[1, i, e] = acc[0], acc[2]
+            if first == G and acc[0] <= reach[i]:
+                first = e
+        start = max(first - 1, 0)
+        for e in range(G):
+            k = k0[i] + e - 1
+            if e < start or k >= K:
+                for r in (0, 2):
                     X3[r, i, e] = np.nan
                     D3[r, i, e] = np.nan
                 kinds[0, i, e] = _OPEN
                 kinds[1, i, e] = _OPEN
                 continue
+            if e == 0:  # exact sums of the grazing ray (as ray_bounds)
+                kinds[1, i, 0], _ = _bound(z, c, g, ray, hi, True, bottom, False, acc)
+                X3[2, i, 0], D3[2, i, 0] = acc[0], acc[2]
+                kinds[0, i, 0], _ = _bound(z, c, g, ray, lo, False, top, False, acc)
+                X3[0, i, 0], D3[0, i, 0] = acc[0], acc[2]
+                continue
             c0 = cv[k]
-            xi = 1.0 / c0
-            s_lo = _sine(c0, 0.0, c_lo)
-            s_hi = _sine(c0, 0.0, c_hi)
-            acc[0] = 0.0
-            acc[2] = 0.0
-            _grid_segment(z, c, g, off, S, cum, k, xi, lo, hi, ia, ib, c_lo, c_hi, s_lo, s_hi,
-                          False, acc)  # fmt: skip
-            X3[1, i, e], D3[1, i, e] = acc[0], acc[2]
-            kinds[1, i, e] = _grid_side(z, c, g, off, S, cum, nd, nu, TD, TU, k, c0, hi, c_hi, s_hi,
-                                        j_dn, True, bottom, False, acc)  # fmt: skip
+            kinds[1, i, e] = _grid_side(z, c, g, off, S, cum, nd, nu, TD, TU, k, c0, hi, c_hi,
+                                        _sine(c0, 0.0, c_hi), j_dn, True, bottom, False,
+                                        acc)  # fmt: skip
             X3[2, i, e], D3[2, i, e] = acc[0], acc[2]
-            kinds[0, i, e] = _grid_side(z, c, g, off, S, cum, nd, nu, TD, TU, k, c0, lo, c_lo, s_lo,
-                                        j_up, False, top, False, acc)  # fmt: skip
+            kinds[0, i, e] = _grid_side(z, c, g, off, S, cum, nd, nu, TD, TU, k, c0, lo, c_lo,
+                                        _sine(c0, 0.0, c_lo), j_up, False, top, False,
+                                        acc)  # fmt: skip
             X3[0, i, e], D3[0, i, e] = acc[0], acc[2]
 
 

@@ -492,12 +492,14 @@ def grid_tables(
     k0: Any,
     edge: float,
     width: int,
+    reach: Any = None,
 ) -> tuple[FloatArray, FloatArray, Any]:
     """x [m] and dx/dxi [m²/s] of P, Q, R, (3, M, width) each, and the bounds' kinds (2, M,
     width) int8 of the depth pairs (z_lo, z_hi, c_star) (M,) on their tables: entry 0 the
     ray of grazing angle ``edge`` [rad] where the speed is c_star (exact), entries 1.. the
     rays of ``grid`` (:func:`ray_grid`) from index k0[i] on (their speeds above c_star);
-    NaN past the grid."""
+    NaN past the grid. ``reach`` (M,): each pair's largest distance [m] (None: no limit); P
+    and R are NaN (bounds open) on the entries before the last whose x_Q exceeds it."""
     z, c, g = (_own(a, -1) for a in water[:3])
     top, bottom = water[3:]
     z_lo, z_hi, c_star = (_own(a, -1) for a in pairs)
@@ -507,8 +509,8 @@ def grid_tables(
     cv, S, cum, nd, nu, TD, TU = grid
     _jit().grid_tables(
         z, c, g, bool(top), bool(bottom), float(offset), cv, S, cum, nd, nu, TD, TU, z_lo, z_hi,
-        c_star, np.ascontiguousarray(k0, dtype=np.int64).reshape(M), float(edge), X3, D3,
-        kinds,
+        c_star, np.ascontiguousarray(k0, dtype=np.int64).reshape(M), float(edge),
+        np.full(M, np.inf) if reach is None else _own(reach, M), X3, D3, kinds,
     )  # fmt: skip
     return X3, D3, kinds
 

@@ -1635,9 +1635,12 @@ class _Entries:
     grids: dict[float, _Grid]
 
 
-def _grid_entries(profile: SoundSpeedProfile, w: _Water, pairs: _Pairs) -> _Entries:
+def _grid_entries(
+    profile: SoundSpeedProfile, w: _Water, pairs: _Pairs, reach: FloatArray
+) -> _Entries:
     """Each pair's table entries: the grazing ray at c_* (exact), then the grid's rays
-    faster than c_* (:func:`usblkit._kernels.grid_tables`)."""
+    faster than c_* (:func:`usblkit._kernels.grid_tables`); only x_Q before the last entry
+    whose x_Q exceeds the pair's largest distance ``reach`` [m] (no root lies there)."""
     Mp = pairs.z_lo.size
     groups = np.unique(pairs.off)
     grids = {float(o): _grid_of(profile._ray_grids, w, float(o)) for o in groups}
@@ -1657,7 +1660,8 @@ def _grid_entries(profile: SoundSpeedProfile, w: _Water, pairs: _Pairs) -> _Entr
     for o, grid in grids.items():
         m = np.flatnonzero(pairs.off == o)
         x3, d3, kd = _kernels.grid_tables(water, o, grid.sums, (pairs.z_lo[m], pairs.z_hi[m],
-                                          pairs.c_star[m]), k0[m], _EDGE, G)  # fmt: skip
+                                          pairs.c_star[m]), k0[m], _EDGE, G,
+                                          reach[m])  # fmt: skip
         X3[:, m], D3[:, m], kinds[:, m] = x3, d3, kd
         e = np.arange(1, G)
         k = k0[m][:, None] + e[None, :] - 1
@@ -1683,7 +1687,9 @@ def _may_lead(
     tables and a lower bound of the time of any root in each cell
     (:func:`usblkit._kernels.may_lead`): False only where none can."""
     inverse, X, t_first = which
-    ent = _grid_entries(profile, w, pairs)
+    reach = np.full(pairs.z_lo.size, -np.inf)
+    np.maximum.at(reach, inverse, X)
+    ent = _grid_entries(profile, w, pairs, reach)
     co, n_lower, n_upper = _family_table(fams)
     water = (w.z, w.c, w.g, w.top_reflects, w.bottom_reflects)
     out = np.ones(X.size, dtype=bool)
@@ -1702,12 +1708,17 @@ def _may_lead(
 
 
 def _grid_tables(
-    profile: SoundSpeedProfile, w: _Water, pairs: _Pairs, fams: tuple[_Family, ...]
+    profile: SoundSpeedProfile,
+    w: _Water,
+    pairs: _Pairs,
+    fams: tuple[_Family, ...],
+    reach: FloatArray,
 ) -> tuple[FloatArray, FloatArray, FloatArray, np.ndarray, FloatArray]:
     """Each pair's table on the shared grid (:class:`_Grid`): phi (Mp, G), the families' x
-    and dx/dphi (F, Mp, G) (NaN where invalid), cut (Mp, G) and the direct part's x_Q."""
+    and dx/dphi (F, Mp, G) (NaN where invalid or beyond ``reach``, :func:`_grid_entries`),
+    cut (Mp, G) and the direct part's x_Q."""
     Mp = pairs.z_lo.size
-    ent = _grid_entries(profile, w, pairs)
+    ent = _grid_entries(profile, w, pairs, reach)
     phi, X3, D3, kinds, cut = ent.phi, ent.X3, ent.D3, ent.kinds, ent.cut
     G = phi.shape[1]
     flat = np.nan_to_num(phi.reshape(-1), nan=0.25 * np.pi)
@@ -1748,7 +1759,8 @@ def _tables(
     assert profile is not None
     Mp = pairs.z_lo.size
     F = len(fams)
-    phi2, x, dx, cut2, x_q = _grid_tables(profile, w, pairs, fams)
+    far = np.full(Mp, np.inf) if reach is None else reach[1]
+    phi2, x, dx, cut2, x_q = _grid_tables(profile, w, pairs, fams, far)
     G = phi2.shape[1]
     phi = np.broadcast_to(phi2, (F, Mp, G))
     cut = np.broadcast_to(cut2, (F, Mp, G))
