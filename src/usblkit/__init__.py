@@ -1,8 +1,12 @@
 """usblkit: cooperative USBL positioning of AUV formations by a surface vehicle.
 
-Reference [1]: "Fisher-Information-Matrix-Based USBL Cooperative Location in USV-AUV Networks"
-(the paper in ``shared/seed``). Equation numbers in docstrings are that paper's; where the code
-departs from a printed equation the docstring carries a ``.. note:: Erratum``.
+Every docstring of usblkit cites one paper as [1] (the reference below, given here only): its
+equation, section and figure numbers are that paper's; where the code departs from a printed
+equation the docstring carries a ``.. note:: Erratum`` (all of them: docs/errata.md).
+
+References
+----------
+[1] Fisher-Information-Matrix-Based USBL Cooperative Location in USV-AUV Networks (shared/seed).
 """
 
 from __future__ import annotations

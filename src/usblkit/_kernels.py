@@ -39,10 +39,6 @@ Geometry arrays are ``(m, P)`` float64, C-contiguous, indexed at points ``p0 .. 
 USV [m]; ``z`` depths [m]; ``S`` slant ranges [m]; ``jxx, jxy, jyy`` per-AUV Fisher
 information in units of K²/sigma² [1/m²]; ``ixx, ixy, iyy`` (P,) the inverse of their sum
 [m²]; ``tol2`` (P,) the squared Gauss-Newton step tolerance [m²].
-
-References
-----------
-[1] Fisher-Information-Matrix-Based USBL Cooperative Location in USV-AUV Networks (shared/seed).
 """
 
 from __future__ import annotations

@@ -13,7 +13,7 @@ All functions broadcast over array arguments.
 
 References
 ----------
-[1] Fisher-Information-Matrix-Based USBL Cooperative Location in USV-AUV Networks (shared/seed).
+[1] The paper of :mod:`usblkit` (its reference is there).
 
 [2] M. Stojanovic, "On the relationship between capacity and distance in an underwater acoustic
     communication channel", ACM SIGMOBILE MC2R 11(4), 2007. doi:10.1145/1347364.1347373

@@ -31,7 +31,7 @@ grid's shape, and determinants and inverses are the explicit 2×2 / 3×3 formula
 
 References
 ----------
-[1] Fisher-Information-Matrix-Based USBL Cooperative Location in USV-AUV Networks (shared/seed).
+[1] The paper of :mod:`usblkit` (its reference is there).
 
 [2] S. M. Kay, Fundamentals of Statistical Signal Processing: Estimation Theory, Prentice Hall,
     1993, §3.9 (Fisher information of a Gaussian model with parameter-free covariance).

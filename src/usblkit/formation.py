@@ -14,10 +14,6 @@ the paper's m = 4 family with alpha12 = alpha34 = 90°, which has F = 4 for ever
 The unequal-range optimum (:func:`optimize_formation`) is a small smooth problem solved with
 SciPy (BFGS from deterministic Halton multi-starts, analytic gradient); the rest are closed
 forms and :func:`scipy.optimize.brentq`.
-
-References
-----------
-[1] Fisher-Information-Matrix-Based USBL Cooperative Location in USV-AUV Networks (shared/seed).
 """
 
 from __future__ import annotations

@@ -18,10 +18,6 @@ The array is body-fixed; with the USV heading psi (radians CCW from +x, SPEC §0
 measured in the array frame, i.e. of the direction rotated by -psi. All functions here except
 :func:`simulate_measurements` take the array axes aligned with x and y (psi = 0), as the paper
 does. No phase unwrapping is modelled: with d < lambda/2, abs(K u/S) <= K < pi (validated).
-
-References
-----------
-[1] Fisher-Information-Matrix-Based USBL Cooperative Location in USV-AUV Networks (shared/seed).
 """
 
 from __future__ import annotations

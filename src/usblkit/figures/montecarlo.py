@@ -5,10 +5,6 @@ epsilon_p and lg det J_m against the horizontal distance p between the AUVs and 
 Monte Carlo points (500 samples). Here panel (a) shows epsilon_p: the bound sqrt(trace J^-1)
 as curves and the Monte Carlo epsilon_p with error bars of +-2 standard errors; panel (b)
 shows lg det J: the bound's as curves and the empirical -lg det(sample covariance) as points.
-
-References
-----------
-[1] Fisher-Information-Matrix-Based USBL Cooperative Location in USV-AUV Networks (shared/seed).
 """
 
 from __future__ import annotations

@@ -32,7 +32,7 @@ textbook one (:mod:`usblkit.filtering`).
 
 References
 ----------
-[1] Fisher-Information-Matrix-Based USBL Cooperative Location in USV-AUV Networks (shared/seed).
+[1] The paper of :mod:`usblkit` (its reference is there).
 
 [2] P. Tichavský, C. H. Muravchik, A. Nehorai, "Posterior Cramér-Rao bounds for discrete-time
     nonlinear filtering", IEEE Trans. Signal Process. 46(5), 1386-1396, 1998.

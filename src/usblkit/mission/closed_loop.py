@@ -18,10 +18,6 @@ that maximises log det Σ_k J̄_k at the USV's position (the expected summed FIM
 at most ``rate`` [rad/s]. A rigid rotation keeps every pairwise distance of the formation
 (its survey spacing) exactly. The AUVs report the new arrangement: the formation plan ahead
 holds the current rotation.
-
-References
-----------
-[1] Fisher-Information-Matrix-Based USBL Cooperative Location in USV-AUV Networks (shared/seed).
 """
 
 from __future__ import annotations

@@ -8,10 +8,6 @@ r"""USBL measurements of a mission: the link budget grid, the simulated fix and 
 * :func:`usbl_measurement_model`: the predicted measurement h(p), its Jacobian and effective
   noise covariance, Eqs. (13)-(15) of [1] rotated by the USV heading. The filter of
   :mod:`usblkit.mission.estimation` calls this public function for every fix.
-
-References
-----------
-[1] Fisher-Information-Matrix-Based USBL Cooperative Location in USV-AUV Networks (shared/seed).
 """
 
 from __future__ import annotations

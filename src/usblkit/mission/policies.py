@@ -37,10 +37,6 @@ TDMA link (:class:`usblkit.mission.tdma.Tdma`), Φ the standard normal CDF.
 Why hand-written: no library plans for a USBL surface node; the objective is the textbook
 expected-information criterion (Fallon, Papadopoulos, Leonard, IJRR 2010; Bahr, Leonard,
 Martinoli, IROS 2012) on this package's own models.
-
-References
-----------
-[1] Fisher-Information-Matrix-Based USBL Cooperative Location in USV-AUV Networks (shared/seed).
 """
 
 from __future__ import annotations

@@ -6,10 +6,6 @@ only within the communication range r_c and when its echo margin (Eq. 1 of [1], 
 log-normal fading draw) is positive. :class:`Tdma` holds the timing and the link decision,
 :class:`Channel` the round-robin state, :class:`Slot` one slot's record and
 :class:`SlotTable` the log as arrays.
-
-References
-----------
-[1] Fisher-Information-Matrix-Based USBL Cooperative Location in USV-AUV Networks (shared/seed).
 """
 
 from __future__ import annotations

@@ -7,10 +7,6 @@ r"""Truth of a mission: the formation's motion and the AUVs' own dead reckoning.
   random walk and a velocity bias that itself drifts as a random walk.
 
 Both are vectorized over all time steps (no loop over steps).
-
-References
-----------
-[1] Fisher-Information-Matrix-Based USBL Cooperative Location in USV-AUV Networks (shared/seed).
 """
 
 from __future__ import annotations

@@ -64,10 +64,6 @@ one SeedSequence stream per block: the draws, hence the result, are bitwise iden
 (the registry name -> draws, compiled kernels, bound, with the paper's estimators and the
 at-sea ones) · ``statistics`` (named power sums, merged in block order, and the moments from
 them) · ``result`` (:class:`TrialResult`) · ``trials`` (:func:`run_trials`, the one driver).
-
-References
-----------
-[1] Fisher-Information-Matrix-Based USBL Cooperative Location in USV-AUV Networks (shared/seed).
 """
 
 from __future__ import annotations

@@ -74,7 +74,7 @@ path through given contact poses is a chain of shortest Dubins legs.
 
 References
 ----------
-[1] Fisher-Information-Matrix-Based USBL Cooperative Location in USV-AUV Networks (shared/seed).
+[1] The paper of :mod:`usblkit` (its reference is there).
 
 [2] L. E. Dubins, "On curves of minimal length with a constraint on average curvature...",
     Amer. J. Math. 79(3), 1957. doi:10.2307/2372560

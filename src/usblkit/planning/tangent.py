@@ -1,9 +1,4 @@
-r"""The paper's closed-form tangent path of Fig. 4 of [1] (Eqs. 34-37), corrected.
-
-References
-----------
-[1] Fisher-Information-Matrix-Based USBL Cooperative Location in USV-AUV Networks (shared/seed).
-"""
+r"""The paper's closed-form tangent path of Fig. 4 of [1] (Eqs. 34-37), corrected."""
 
 from __future__ import annotations
 
