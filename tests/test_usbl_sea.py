@@ -46,6 +46,14 @@ def test_rotation_convention() -> None:
     assert_allclose(usbl.rotation_matrix(roll=0, pitch=0, yaw=half)[:, 0], [0, 1, 0], atol=1e-15)
 
 
+def test_nominal_array_depth_is_minus_the_up_lever_arm() -> None:
+    # level vessel, antenna at the surface: the array sits -up below it whatever the
+    # misalignment and the horizontal lever arm (depth positive down)
+    assert INST.nominal_array_depth == 3.0
+    assert usbl.Installation().nominal_array_depth == 0.0
+    assert usbl.Installation(lever_arm=(0.0, 0.0, 0.5)).nominal_array_depth == -0.5
+
+
 def test_installation_validation() -> None:
     with pytest.raises(ValueError, match="misalignment must have 3 components"):
         usbl.Installation(misalignment=(0.0, 0.0))  # type: ignore[arg-type]

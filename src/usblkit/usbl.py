@@ -854,6 +854,12 @@ class Installation:
                 f"{self.misalignment}"
             )
 
+    @property
+    def nominal_array_depth(self) -> float:
+        """Depth of the array with the vessel level and the GNSS antenna at the surface [m]
+        (:func:`array_pose` of antenna (0, 0, 0), zero attitude)."""
+        return float(array_pose(np.zeros(3), installation=self).position[2])
+
 
 @dataclass(frozen=True, eq=False)
 class Attitude:

@@ -213,12 +213,11 @@ def error_budget_cmd(
 
     import numpy as np
 
-    from usblkit import usbl
     from usblkit.error_budget import LinearityCheck, MonteCarloTooLarge, error_budget
 
     noise, inst = _noise(sc), sc.installation()
     if array_depth_m is None:
-        array_depth_m = float(usbl.array_pose(np.zeros(3), installation=inst).position[2])
+        array_depth_m = inst.nominal_array_depth
     slant = np.linspace(max_slant_range_m / 30.0, max_slant_range_m, 30)
     elev = np.radians(np.arange(5.0, 90.1, 5.0))
     ref = {"slant_range_m": slant_range_m, "elevation_deg": elevation_deg}

@@ -86,14 +86,11 @@ def rays_cmd(
     if max_range_m is not None:
         check_number("--max-range-m", max_range_m, 0.0, 1e6, "m", lo_open=True)
 
-    import numpy as np
-
-    from usblkit import usbl
     from usblkit.analysis import ray_picture
 
     za = array_depth_m
     if za is None:
-        za = float(usbl.array_pose(np.zeros(3), installation=sc.installation()).position[2])
+        za = sc.installation().nominal_array_depth
     check_number("--depth-m", z, za, bottom, f"m (below the array at {za:g} m, in the profile)",
            lo_open=True)  # fmt: skip
     run = c.Run.prepare("rays", out, force=force, files=RAYS_FILES)

@@ -77,8 +77,7 @@ class SeaFixSensor:
     @property
     def nominal_array_depth(self) -> float:
         """Array depth with zero attitude, antenna at the surface [m]."""
-        pose = usbl.array_pose(np.zeros(3), installation=self.sea.installation)
-        return float(pose.position[2])
+        return self.sea.installation.nominal_array_depth
 
     @property
     def model_profile(self) -> ocean.SoundSpeedProfile:
