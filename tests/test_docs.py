@@ -105,3 +105,17 @@ def test_the_version_is_defined_once_and_has_a_changelog_entry() -> None:
     changelog = (ROOT / "CHANGELOG.md").read_text()
     assert f"\n## [{version}] - " in changelog
     assert "\n## [Unreleased]" in changelog
+
+
+def test_the_paper_is_cited_in_full_once_in_the_package_docstring() -> None:
+    import usblkit
+
+    src = ROOT / "src" / "usblkit"
+    title = "Fisher-Information-Matrix-Based USBL Cooperative Location"
+    assert f"[1] {title}" in (usblkit.__doc__ or "")
+    for path in sorted(src.rglob("*.py")):
+        if path == src / "__init__.py":
+            continue
+        for line in path.read_text(encoding="utf-8").splitlines():
+            if line.startswith("[1] "):  # a module's [1]: a pointer to usblkit or another work
+                assert title not in line, f"{path.relative_to(src)}: {line}"

@@ -1,8 +1,8 @@
 """usblkit: cooperative USBL positioning of AUV formations by a surface vehicle.
 
-Every docstring of usblkit cites one paper as [1] (the reference below, given here only): its
-equation, section and figure numbers are that paper's; where the code departs from a printed
-equation the docstring carries a ``.. note:: Erratum`` (all of them: docs/errata.md).
+A docstring's [1] is the paper below (its reference is given here, not in each module) unless
+the module's own References name another [1]. Equation numbers in docstrings are that paper's;
+where the code departs from a printed equation the docstring carries a ``.. note:: Erratum``.
 
 References
 ----------
