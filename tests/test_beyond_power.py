@@ -84,3 +84,22 @@ def test_quick_results_carry_the_mode_and_the_power(reproduce_quick: Path) -> No
     assert p["mdd"] == pytest.approx(2.0 * p["se_difference"], rel=1e-12)
     report = (reproduce_quick / "report.md").read_text()
     assert "paired difference vs tour/fixed" in report
+
+
+@pytest.mark.parametrize(
+    ("margin", "text"),
+    [
+        # margin = 1 - mean(policy) / mean(tour): positive when the policy's error is lower
+        ((0.294, 0.037), "29.4 % ± 3.7 % lower"),
+        ((-0.294, 0.037), "29.4 % ± 3.7 % higher"),
+        # unresolved: the signed change of the error, so a lower error reads as a minus
+        ((0.021, 0.035), "no significant difference (error -2.1 % ± 3.5 %)"),
+        ((-0.021, 0.035), "no significant difference (error +2.1 % ± 3.5 %)"),
+    ],
+)
+def test_margin_text_gives_the_sign_of_the_error_change(
+    margin: tuple[float, float], text: str
+) -> None:
+    from usblkit.beyond import _margin_text
+
+    assert _margin_text(list(margin), 20) == text

@@ -945,7 +945,8 @@ def _mean_se(v: list[float], n_missions: int, *, scale: float = 1.0, digits: int
 
 def _margin_text(m: list[float] | None, n: int) -> str:
     """The time-mean error against tour/fixed in words: "x % ± se lower/higher" when it is at
-    least 2 SE from zero, else "no significant difference (x % ± se)"; "—" for the baseline."""
+    least 2 SE from zero, else "no significant difference (error ±x % ± se)" with the signed
+    change of the error (minus: lower than the baseline); "—" for the baseline."""
     if m is None:
         return "—"
     x, se = 100.0 * m[0], 100.0 * m[1]
@@ -956,7 +957,7 @@ def _margin_text(m: list[float] | None, n: int) -> str:
             else f"{-x:.1f} % higher (one mission: no SE)"
         )
     if abs(x) < 2.0 * se:
-        return f"no significant difference ({x:+.1f} % ± {se:.1f} %)"
+        return f"no significant difference (error {-x:+.1f} % ± {se:.1f} %)"
     return f"{x:.1f} % ± {se:.1f} % lower" if x > 0 else f"{-x:.1f} % ± {se:.1f} % higher"
 
 
