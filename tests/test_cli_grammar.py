@@ -212,3 +212,48 @@ def test_start_up_is_far_inside_the_budget() -> None:
         subprocess.run([*cmd, "--help"], check=True, capture_output=True)
         best = min(best, time.perf_counter() - t0)
     assert best < 3.0, f"usblkit --help took {best:.2f} s"
+
+
+_STATED = re.compile(r"(-?[\d.e+]+)\.\.(-?[\d.e+]+)(?![\d^])(, (-?[\d.e+]+) excluded)?")
+
+
+def _stated_ranges() -> list[tuple[str, str, float, float, bool]]:
+    """(command, flag, lo, hi, lo excluded) of every command's own numeric option, read off
+    its ``--help`` text (``lo..hi``, ``lo excluded``)."""
+    out = []
+    for name, cmd in _commands().items():
+        for p in cmd.params:  # type: ignore[attr-defined]
+            if p.param_type_name != "option" or p.is_flag or p.multiple:
+                continue
+            if p.type_descriptor.annotation not in (int, float):
+                continue
+            m = _STATED.search(p.help or "")
+            if m is None or "Default: the scenario's" in (p.help or ""):
+                continue
+            flag = max(p.opts, key=len)
+            out.append((name, flag, float(m.group(1)), float(m.group(2)), bool(m.group(3))))
+    return out
+
+
+STATED = _stated_ranges()
+
+
+def test_the_stated_ranges_were_found() -> None:
+    flags = {(c, f) for c, f, *_ in STATED}
+    for expected in [("calibrate", "--speed-m-s"), ("error-budget", "--mc-samples"),
+                     ("rays", "--max-range-m"), ("track", "--speed-sigma-m-s")]:  # fmt: skip
+        assert expected in flags, sorted(flags)
+
+
+@pytest.mark.parametrize(("command", "flag", "lo", "hi", "lo_open"), STATED,
+                         ids=[f"{c}{f}" for c, f, *_ in STATED])  # fmt: skip
+def test_a_value_outside_the_stated_range_is_refused_before_any_work(
+    command: str, flag: str, lo: float, hi: float, lo_open: bool
+) -> None:
+    """The range the help states is the range the option checks (one source): just above
+    ``hi`` and at or below ``lo`` give exit 2 and one line naming the flag, at parse time."""
+    below = lo if lo_open else lo - max(1.0, abs(lo))
+    for value in (hi + max(1.0, abs(hi)), below):
+        res = runner.invoke(app, [*command.split(), flag, f"{value:g}"])
+        assert res.exit_code == 2, (command, flag, value, res.output)
+        assert flag in res.output, (command, flag, value, res.output)

@@ -184,13 +184,30 @@ def overrides(values: Mapping[str, Any]) -> dict[str, Any]:
 MOpt = Annotated[int | None, opt("--m", "formation.m")]
 
 
-def number(text: str, lo: float, hi: float, unit: str, default: float | str | None) -> Any:
-    """A command's own numeric option (not a scenario knob): the help states the unit, the
-    range ``lo..hi`` and the default (a number, a phrase, or ``None``); :func:`check_number`
-    checks the value against the same range."""
+def number(
+    text: str,
+    lo: float,
+    hi: float,
+    unit: str,
+    default: float | str | None,
+    *,
+    lo_open: bool = False,
+) -> Any:
+    """A command's own numeric option (not a scenario knob), its range stated once: the help
+    shows the unit, the range ``lo..hi`` (``lo`` excluded with ``lo_open``) and the default (a
+    number, a phrase, or ``None``), and the option's callback checks the value against the same
+    range (:func:`check_number`: one line naming the flag, the range and the value)."""
     shown = "none" if default is None else default if isinstance(default, str) else f"{default:g}"
-    return typer.Option(help=f"{text} [{unit}], {lo:g}..{hi:g} (default {shown}).",
-                        show_default=False)  # fmt: skip
+    excluded = f", {lo:g} excluded" if lo_open else ""
+
+    def check(ctx: Any, param: Any, value: float | None) -> float | None:
+        error = None if value is None else _range_error(value, lo, hi, unit, lo_open)
+        if error is not None:  # shown as "Invalid value for '--flag': must be in ...; got ..."
+            raise typer.BadParameter(error)
+        return value
+
+    return typer.Option(help=f"{text} [{unit}], {lo:g}..{hi:g}{excluded} (default {shown}).",
+                        show_default=False, callback=check)  # fmt: skip
 
 
 def bounded(
@@ -207,17 +224,23 @@ def bounded(
     )  # fmt: skip
 
 
+def _range_error(value: float, lo: float, hi: float, unit: str, lo_open: bool) -> str | None:
+    """ "must be in (lo, hi] unit; got value" unless ``value`` is finite and in the range."""
+    if math.isfinite(value) and value <= hi and (value > lo if lo_open else value >= lo):
+        return None
+    left = "(" if lo_open else "["
+    unit = f" {unit}" if unit and unit != "1" else ""
+    return f"must be in {left}{lo:g}, {hi:g}]{unit}; got {value:g}"
+
+
 def check_number(
     flag: str, value: float | None, lo: float, hi: float, unit: str, *, lo_open: bool = False
 ) -> None:
     """Raise ``ValueError`` (one line: flag, range, unit, value) unless ``value`` is finite and
     in ``[lo, hi]`` (``(lo, hi]`` with ``lo_open``); ``None`` (not given) passes."""
-    if value is None:
-        return
-    if not math.isfinite(value) or value > hi or (value <= lo if lo_open else value < lo):
-        left = "(" if lo_open else "["
-        unit = f" {unit}" if unit else ""
-        raise ValueError(f"{flag} must be in {left}{lo:g}, {hi:g}]{unit}; got {value:g}")
+    error = None if value is None else _range_error(value, lo, hi, unit, lo_open)
+    if error is not None:
+        raise ValueError(f"{flag} {error}")
 
 
 PhaseNoiseOpt = Annotated[float | None, opt("--phase-noise-rad", "usbl.phase_noise_rad")]

@@ -16,7 +16,7 @@ from typing import TYPE_CHECKING, Annotated, Any
 import typer
 
 from usblkit.cli import _common as c
-from usblkit.cli._options import check_number, number
+from usblkit.cli._options import number
 from usblkit.cli._progress import working
 from usblkit.vocab import CALIBRATION_PATTERN_ALIASES, CALIBRATION_PATTERNS
 
@@ -54,11 +54,11 @@ class Loss(StrEnum):
     arctan = "arctan"
 
 
-def _noise_opt(text: str, bounds: str, unit: str, default: str) -> Any:
-    return typer.Option(
-        help=f"{text} [{unit}], {bounds} (default {default}; records: overrides the file's).",
-        show_default=False,
-    )
+def _noise_opt(flag: str, text: str, default: str) -> Any:
+    """The option of a noise flag, its range from :data:`_NOISE_FLAGS` (stated and checked)."""
+    _, _, lo, hi, unit, lo_open = _NOISE_FLAGS[flag]
+    return number(f"{text} (records: overrides the file's)", lo, hi, unit, default,
+                  lo_open=lo_open)  # fmt: skip
 
 
 def _shown(name: str, value: float) -> str:
@@ -86,32 +86,27 @@ def _lever_arm(text: str | None) -> tuple[float, float, float] | None:
 
 
 #: the noise flags: flag -> (CalibrationNoise field, factor to SI, allowed range in the flag's
-#: unit, unit)
+#: unit (lo, hi, unit, lo excluded)); the options state and check these ranges
 _NOISE_FLAGS = {
-    "--phase-noise-rad": ("phase", 1.0, (0.0, math.pi), "rad"),
-    "--travel-time-noise-s": ("travel_time", 1.0, (0.0, 1.0), "s"),
-    "--roll-pitch-noise-deg": ("roll_pitch", math.pi / 180.0, (0.0, 10.0), "deg"),
-    "--heading-noise-deg": ("heading", math.pi / 180.0, (0.0, 10.0), "deg"),
-    "--gnss-horizontal-noise-m": ("gnss_horizontal", 1.0, (0.0, 100.0), "m"),
-    "--gnss-vertical-noise-m": ("gnss_vertical", 1.0, (0.0, 100.0), "m"),
+    "--phase-noise-rad": ("phase", 1.0, 0.0, math.pi, "rad", True),
+    "--travel-time-noise-s": ("travel_time", 1.0, 0.0, 1.0, "s", True),
+    "--roll-pitch-noise-deg": ("roll_pitch", math.pi / 180.0, 0.0, 10.0, "deg", False),
+    "--heading-noise-deg": ("heading", math.pi / 180.0, 0.0, 10.0, "deg", False),
+    "--gnss-horizontal-noise-m": ("gnss_horizontal", 1.0, 0.0, 100.0, "m", False),
+    "--gnss-vertical-noise-m": ("gnss_vertical", 1.0, 0.0, 100.0, "m", False),
 }
 
 
 def _noise(base: CalibrationNoise, given: dict[str, float | None]) -> CalibrationNoise:
-    """``base`` with the noise flags that were given (in the flags' units) replaced."""
+    """``base`` with the noise flags that were given (in the flags' units, checked by their
+    options) replaced."""
     from dataclasses import replace
 
-    kw = {}
-    for flag, value in given.items():
-        if value is None:
-            continue
-        field, factor, (lo, hi), unit = _NOISE_FLAGS[flag]
-        positive = field in ("phase", "travel_time")
-        bad = not math.isfinite(value) or value > hi or (value <= lo if positive else value < lo)
-        if bad:
-            left = "(" if positive else "["
-            raise ValueError(f"{flag} must be in {left}{lo:g}, {hi:g}] {unit}; got {value:g}")
-        kw[field] = value * factor
+    kw = {
+        _NOISE_FLAGS[flag][0]: value * _NOISE_FLAGS[flag][1]
+        for flag, value in given.items()
+        if value is not None
+    }
     return replace(base, **kw)
 
 
@@ -266,9 +261,12 @@ def calibrate_cmd(
             "what it cannot observe is named as combinations.",
         ),
     ] = None,
-    radius_m: Annotated[float | None, number("--plan: pattern radius", 0, 1e5, "m", None)] = None,
+    radius_m: Annotated[
+        float | None, number("--plan: pattern radius", 0, 1e5, "m", None, lo_open=True)
+    ] = None,
     depth_m: Annotated[
-        float | None, number("Transponder depth (known unless solved)", 0, 12000, "m", None)
+        float | None,
+        number("Transponder depth (known unless solved)", 0, 12000, "m", None, lo_open=True),
     ] = None,
     solve_depth: Annotated[bool, typer.Option("--solve-depth", help="Estimate the depth.")] = False,
     solve_sound_speed: Annotated[
@@ -287,17 +285,19 @@ def calibrate_cmd(
     ] = None,  # fmt: skip
     loss: Annotated[Loss, typer.Option("--loss", help="Least-squares loss.")] = Loss.linear,
     ship_time_s: Annotated[
-        float | None, number("--plan: ship time (default one cycle)", 0, 1e6, "s", None)
+        float | None,
+        number("--plan: ship time (default one cycle)", 0, 1e6, "s", None, lo_open=True),
     ] = None,
-    speed_m_s: Annotated[float, number("--plan: USV speed", 0, 50, "m/s", 2.0)] = 2.0,
+    speed_m_s: Annotated[float, number("--plan: USV speed", 0, 50, "m/s", 2.0, lo_open=True)] = 2.0,
     ping_interval_s: Annotated[
-        float, number("--plan: time between pings", 0, 3600, "s", 2.0)
+        float, number("--plan: time between pings", 0, 3600, "s", 2.0, lo_open=True)
     ] = 2.0,
     turning_radius_m: Annotated[
-        float, number("--plan: USV turning radius", 0, 1e5, "m", 20.0)
+        float, number("--plan: USV turning radius", 0, 1e5, "m", 20.0, lo_open=True)
     ] = 20.0,
     yaw_rate_deg_s: Annotated[
-        float, number("--plan: rate of the turns on the spot (spin)", 0, 10, "deg/s", 1.0)
+        float,
+        number("--plan: rate of the turns on the spot (spin)", 0, 10, "deg/s", 1.0, lo_open=True),
     ] = 1.0,
     lever_arm_m: Annotated[
         str | None,
@@ -309,22 +309,22 @@ def calibrate_cmd(
         ),
     ] = None,
     phase_noise_rad: Annotated[
-        float | None, _noise_opt("Phase σ", "0..3.14159", "rad", "the scenario's")
+        float | None, _noise_opt("--phase-noise-rad", "Phase σ", "the scenario's")
     ] = None,
     travel_time_noise_s: Annotated[
-        float | None, _noise_opt("One-way travel-time σ", "0..1", "s", "2e-05")
+        float | None, _noise_opt("--travel-time-noise-s", "One-way travel-time σ", "2e-05")
     ] = None,
     roll_pitch_noise_deg: Annotated[
-        float | None, _noise_opt("Roll and pitch σ of the AHRS", "0..10", "deg", "0.02")
+        float | None, _noise_opt("--roll-pitch-noise-deg", "Roll and pitch σ of the AHRS", "0.02")
     ] = None,
     heading_noise_deg: Annotated[
-        float | None, _noise_opt("Heading σ", "0..10", "deg", "0.05")
+        float | None, _noise_opt("--heading-noise-deg", "Heading σ", "0.05")
     ] = None,
     gnss_horizontal_noise_m: Annotated[
-        float | None, _noise_opt("GNSS σ per horizontal axis", "0..100", "m", "0.02")
+        float | None, _noise_opt("--gnss-horizontal-noise-m", "GNSS σ per horizontal axis", "0.02")
     ] = None,
     gnss_vertical_noise_m: Annotated[
-        float | None, _noise_opt("GNSS vertical σ", "0..100", "m", "0.04")
+        float | None, _noise_opt("--gnss-vertical-noise-m", "GNSS vertical σ", "0.04")
     ] = None,
     scenario: c.ScenarioOpt = "paper",
     fmt: c.FormatOpt = c.OutputFormat.table,
@@ -334,13 +334,6 @@ def calibrate_cmd(
     """Calibrate the array's installation from records, or print the bound a pattern gives."""
     if (records is None) == (plan is None):
         raise ValueError("give either RECORDS.csv or --plan PATTERN (exactly one)")
-    check_number("--radius-m", radius_m, 0.0, 1e5, "m", lo_open=True)
-    check_number("--depth-m", depth_m, 0.0, 12000.0, "m", lo_open=True)
-    check_number("--ship-time-s", ship_time_s, 0.0, 1e6, "s", lo_open=True)
-    check_number("--speed-m-s", speed_m_s, 0.0, 50.0, "m/s", lo_open=True)
-    check_number("--ping-interval-s", ping_interval_s, 0.0, 3600.0, "s", lo_open=True)
-    check_number("--turning-radius-m", turning_radius_m, 0.0, 1e5, "m", lo_open=True)
-    check_number("--yaw-rate-deg-s", yaw_rate_deg_s, 0.0, 10.0, "deg/s", lo_open=True)
     over = _Overrides(
         noise={"--phase-noise-rad": phase_noise_rad, "--travel-time-noise-s": travel_time_noise_s,
                "--roll-pitch-noise-deg": roll_pitch_noise_deg,
@@ -349,9 +342,6 @@ def calibrate_cmd(
                "--gnss-vertical-noise-m": gnss_vertical_noise_m},
         lever_arm=_lever_arm(lever_arm_m),
     )  # fmt: skip
-    from usblkit.calibration import CalibrationNoise
-
-    _noise(CalibrationNoise(), over.noise)  # every flag checked before any work
     sc = c.scenario_with(scenario)
     if records is not None and not records.is_file():
         raise ValueError(f"RECORDS {str(records)!r}: no such file")

@@ -166,22 +166,24 @@ def error_budget_cmd(
         float, number("Largest slant range", 10.0, 20000.0, "m", 3000.0)
     ] = 3000.0,
     elevation_deg: Annotated[
-        float, number("Elevation of panel (a) and the table", 0.0, 90.0, "deg", 30.0)
+        float, number("Elevation of panel (a) and the table", 0.0, 90.0, "deg", 30.0, lo_open=True)
     ] = 30.0,
     slant_range_m: Annotated[
         float, number("Slant range of panel (b) and the table", 0.0, 20000.0, "m", 1000.0)
     ] = 1000.0,
     mc_samples: Annotated[
         int,
-        typer.Option(
-            help="Monte Carlo draws per source at each grid point where the linearisation "
-            "fails, 100..20000 (default 500).",
-            show_default=False,
+        number(
+            "Monte Carlo draws per source at each grid point where the linearisation fails",
+            100,
+            20000,
+            "draws",
+            500,
         ),
     ] = 500,
     linearity_tolerance: Annotated[
         float,
-        number("Largest nonlinearity for the first-order value", 0.0, 1.0, "1", 0.07),
+        number("Largest nonlinearity for the first-order value", 0.0, 1.0, "1", 0.07, lo_open=True),
     ] = 0.07,
     fmt: c.FormatOpt = c.OutputFormat.table,
     plot: Annotated[
@@ -200,13 +202,7 @@ def error_budget_cmd(
     sc = c.scenario_with(scenario, given(error_budget_cmd, locals()))
     if plot is not None and plot.suffix.lower() not in (".png", ".svg", ".pdf"):
         raise ValueError(f"--plot {str(plot)!r}: the file must end in .png, .svg or .pdf")
-    check_number("--max-slant-range-m", max_slant_range_m, 10.0, 20000.0, "m")
-    check_number("--elevation-deg", elevation_deg, 0.0, 90.0, "deg", lo_open=True)
     check_number("--slant-range-m", slant_range_m, 0.0, max_slant_range_m, "m", lo_open=True)
-    if array_depth_m is not None:
-        check_number("--array-depth-m", array_depth_m, 0.0, 1000.0, "m")
-    check_number("--mc-samples", mc_samples, 100, 20000, "draws")
-    check_number("--linearity-tolerance", linearity_tolerance, 0.0, 1.0, "", lo_open=True)
     ssp = sc.sound_speed_profile()
     plot_target = c.prepare_plot(plot)
     run = c.Run.prepare("error-budget", out, force=force, files=EB_FILES)

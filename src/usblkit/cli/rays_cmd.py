@@ -62,7 +62,8 @@ def rays_cmd(
         ),
     ] = None,
     max_range_m: Annotated[
-        float | None, number("Largest horizontal distance drawn", 0.0, 1e6, "m", "1.15 x max x")
+        float | None,
+        number("Largest horizontal distance drawn", 0.0, 1e6, "m", "1.15 x max x", lo_open=True),
     ] = None,
     fmt: c.FormatOpt = c.OutputFormat.table,
     out: c.OutOpt = None,
@@ -83,8 +84,6 @@ def rays_cmd(
         check_number("--array-depth-m", array_depth_m, 0.0, bottom, "m (the profile's depths)",
                lo_open=False)  # fmt: skip
     z = sc.montecarlo.depth if depth_m is None else depth_m
-    if max_range_m is not None:
-        check_number("--max-range-m", max_range_m, 0.0, 1e6, "m", lo_open=True)
 
     from usblkit.analysis import ray_picture
 
