@@ -292,3 +292,32 @@ def test_the_workspace_writes_only_inside_its_folder(tmp_path: Path) -> None:
         ws.write(refused, "y = 2\n")
     assert not (root / "new").exists()
     assert sorted(os.listdir(outside)) == []
+
+
+def test_every_legend_entry_has_a_swatch_before_its_data_exists(paper: st.Scenario) -> None:
+    """Bokeh draws a legend entry's swatch from its renderer's first row, so an entry whose
+    source is empty (no route yet, no AUV beyond r_c, no Monte Carlo run) shows a bare label
+    (seen in a screenshot). Every entry's renderers must hold a row from the start."""
+    from bokeh.document import Document
+    from bokeh.models import Legend
+
+    from usblkit.explorer.app import Explorer
+
+    doc = Document()
+    ex = Explorer(doc, paper, map_points=11)
+    try:
+        legends = [m for m in doc.select({"type": Legend})]
+        assert len(legends) >= 3  # the plan, the map, the Monte Carlo plot
+        labels = []
+        for legend in legends:
+            for item in legend.items:
+                label = item.label["value"]
+                labels.append(label)
+                rows = [len(next(iter(r.data_source.data.values()))) for r in item.renderers]
+                assert rows, label
+                assert min(rows) >= 1, (label, rows)
+        for expected in ("route", "beyond r_c", "bound √tr J⁻¹", "ε̂_p"):
+            assert expected in labels, labels
+    finally:
+        ex.cancel.set()
+        ex.mc_pool.shutdown(wait=False)

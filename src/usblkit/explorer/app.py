@@ -61,7 +61,7 @@ from bokeh.plotting import figure
 from usblkit.explorer import state as st
 from usblkit.explorer.files import Workspace
 from usblkit.explorer.history import History, Step
-from usblkit.explorer.widgets import PICK_PX, NumberField, install_page_scripts
+from usblkit.explorer.widgets import PICK_PX, NumberField, install_page_scripts, legend_swatch
 from usblkit.scenario import Scenario
 from usblkit.vocab import EXPORT_FORMATS
 
@@ -288,15 +288,14 @@ class Explorer:
             "Plan view: drag a vehicle (AUV dot, USV start/goal square); drag elsewhere pans",
             470, "", "pan,wheel_zoom,reset,save",
         )  # fmt: skip
-        f.circle("x", "y", radius="r", source=self.circ_src, fill_alpha=0.12, line_width=1.5,
-                 legend_label="AUV circle r_k")  # fmt: skip
+        f.circle("x", "y", radius="r", source=self.circ_src, fill_alpha=0.12, line_width=1.5)
+        legend_swatch(f, "circle", "AUV circle r_k", radius=1.0, fill_alpha=0.12, line_width=1.5)
         f.line(
             "x", "y", source=self.rc_src, line_dash="dashed", line_color="#c0392b",
             legend_label="link range r_c",
         )  # fmt: skip
-        self.route_line = f.line(
-            "x", "y", source=self.route_src, line_width=2.5, color="#e67e22", legend_label="route"
-        )
+        self.route_line = f.line("x", "y", source=self.route_src, line_width=2.5, color="#e67e22")
+        legend_swatch(f, "line", "route", line_width=2.5, color="#e67e22")
         f.scatter("x", "y", source=self.auv_src, size=12, color="#1f77b4", legend_label="AUV")
         f.add_layout(
             LabelSet(
@@ -310,14 +309,12 @@ class Explorer:
                 text_color="#1f4e79",
             )  # fmt: skip
         )
-        f.scatter(
-            "x", "y", source=self.flag_src, marker="x", size=24, line_width=3,
-            color="#b00020", legend_label="beyond r_c",
-        )  # fmt: skip
-        f.scatter(
-            "x", "y", source=self.usv_src, marker="square", size=12, color="#2c3e50",
-            legend_label="USV start / goal",
-        )  # fmt: skip
+        flag = {"marker": "x", "size": 24, "line_width": 3, "color": "#b00020"}
+        f.scatter("x", "y", source=self.flag_src, **flag)
+        legend_swatch(f, "scatter", "beyond r_c", **flag)
+        usv = {"marker": "square", "size": 12, "color": "#2c3e50"}
+        f.scatter("x", "y", source=self.usv_src, **usv)
+        legend_swatch(f, "scatter", "USV start / goal", **usv)
         f.segment("x", "y", "hx", "hy", source=self.usv_src, line_width=3, color="#2c3e50")
         f.add_layout(
             LabelSet(
@@ -390,10 +387,9 @@ class Explorer:
         f.scatter("x", "y", source=self.map_auv_src, size=8, color="white", line_color="black")
         f.scatter("x", "y", source=self.map_flag_src, marker="x", size=20, line_width=3,
                   color="#ff5252")  # fmt: skip
-        f.scatter(
-            "x", "y", source=self.map_usv, marker="triangle", size=16, color="#e74c3c",
-            line_color="white", legend_label="USV start",
-        )  # fmt: skip
+        usv = {"marker": "triangle", "size": 16, "color": "#e74c3c", "line_color": "white"}
+        f.scatter("x", "y", source=self.map_usv, **usv)
+        legend_swatch(f, "scatter", "USV start", **usv)
         f.line("x", "y", source=self.rc_map_src, line_dash="dashed", line_color="#e74c3c")
         f.legend.location = "top_left"
         f.legend.background_fill_alpha = 0.6
@@ -507,8 +503,10 @@ class Explorer:
             tools="pan,wheel_zoom,reset,save",
         )
         f.xaxis.formatter = _ticks_m_km()
-        f.line("p", "bound", source=self.mc_src, color="black", legend_label="bound √tr J⁻¹")
-        f.scatter("p", "eps", source=self.mc_src, size=7, color="#d35400", legend_label="ε̂_p")
+        f.line("p", "bound", source=self.mc_src, color="black")
+        legend_swatch(f, "line", "bound √tr J⁻¹", color="black")
+        f.scatter("p", "eps", source=self.mc_src, size=7, color="#d35400")
+        legend_swatch(f, "scatter", "ε̂_p", size=7, color="#d35400")
         f.add_layout(Whisker(source=self.mc_src, base="p", lower="lo", upper="hi"))
         f.legend.location = "top_left"
         self.mc_fig = f

@@ -106,6 +106,8 @@ class LiveView:
         from bokeh.models import ColumnDataSource, Div
         from bokeh.plotting import figure
 
+        from usblkit.explorer.widgets import legend_swatch
+
         self.path = Path(path)
         self.origin: tuple[float, float] | None = None
         self.sources = {
@@ -126,10 +128,12 @@ class LiveView:
                      line_alpha=0.7, legend_label="track (filtered)")  # fmt: skip
         p.scatter("x", "y", source=s["targets"], color="color", size=10, legend_label="AUV")
         p.text("x", "y", text="name", source=s["targets"], x_offset=6, y_offset=-6)
-        p.scatter("x", "y", source=s["usv"], marker="triangle", size=12, color="black",
-                  legend_label="USV")  # fmt: skip
-        p.scatter("x", "y", source=s["goal"], marker="x", size=14, line_width=3, color="red",
-                  legend_label="guidance goal")  # fmt: skip
+        for key, label, style in (
+            ("usv", "USV", {"marker": "triangle", "size": 12, "color": "black"}),
+            ("goal", "guidance goal", {"marker": "x", "size": 14, "line_width": 3, "color": "red"}),
+        ):  # no USV fix or no goal yet (or ever): the legend keeps their swatches
+            p.scatter("x", "y", source=s[key], **style)
+            legend_swatch(p, "scatter", label, **style)
         p.legend.location = "top_left"
         self.figure = p
         self.status = Div(text="", name="live_status")

@@ -25,7 +25,7 @@ from typing import Any
 from bokeh.document import Document
 from bokeh.models import ColumnDataSource, CustomJS, InlineStyleSheet, TextInput
 
-__all__ = ["PICK_PX", "NumberField", "install_page_scripts", "number_text"]
+__all__ = ["PICK_PX", "NumberField", "install_page_scripts", "legend_swatch", "number_text"]
 
 #: A press within this many pixels of a vehicle grabs it; vehicles closer than this on the
 #: screen would hide each other, so a drop that close is moved apart (or a typed one refused).
@@ -249,3 +249,12 @@ def install_page_scripts(
         code=_PAGE_JS,
     )  # fmt: skip
     doc.js_on_event("document_ready", code)
+
+
+def legend_swatch(fig: Any, glyph: str, label: str, **style: Any) -> None:
+    """A legend entry ``label`` drawn like ``glyph`` with ``style``, for a renderer whose source
+    may be empty: Bokeh draws an entry's swatch from its renderer's first row, so an empty
+    source (no route yet, no AUV beyond r_c, no Monte Carlo run, no goal on the live page)
+    would show a bare label. The entry's own renderer holds one NaN point, which draws nothing
+    in the plot."""
+    getattr(fig, glyph)(x=[math.nan], y=[math.nan], legend_label=label, **style)
