@@ -55,12 +55,13 @@ CASES = [("known-depth", 1), ("known-depth", 4), ("range", 1), ("range", 4)]
 CASES += [("shared-offset", 2), ("shared-offset", 4)]
 
 
-def best(fn, repeat: int = 3) -> float:
+def best(fn, repeat: int = 3, clock=time.perf_counter) -> float:
+    """Best of ``repeat`` runs of ``fn`` by ``clock`` (wall by default) [s]."""
     times = []
     for _ in range(repeat):
-        t0 = time.perf_counter()
+        t0 = clock()
         fn()
-        times.append(time.perf_counter() - t0)
+        times.append(clock() - t0)
     return min(times)
 
 
@@ -127,14 +128,14 @@ def floor_fn(m: int):
 
 
 def interleaved(estimator: str, m: int, repeat: int = 5) -> tuple[float, float, float]:
-    """Best-of-``repeat`` times of the NumPy run, the compiled run and their floor,
-    measured alternately (so a change of machine load hits all three alike)."""
+    """Best-of-``repeat`` CPU times of the NumPy run, the compiled run and their floor, one
+    thread each, measured alternately (so a change of machine load hits all three alike)."""
     draw = floor_fn(m)
     t_np, t_c, t_floor = [], [], []
     for _ in range(repeat):
-        t_floor.append(best(draw, 1))
-        t_np.append(best(lambda: run(estimator, m), 1))
-        t_c.append(best(lambda: run(estimator, m, engine="compiled"), 1))
+        t_floor.append(best(draw, 1, time.process_time))
+        t_np.append(best(lambda: run(estimator, m), 1, time.process_time))
+        t_c.append(best(lambda: run(estimator, m, engine="compiled"), 1, time.process_time))
     return min(t_np), min(t_c), min(t_floor)
 
 
@@ -217,8 +218,10 @@ def main() -> None:
         run(estimator, m, engine="compiled")
         t_np, t_c, fl = interleaved(estimator, m)
         draw, kern = split(estimator, m)
+        # the thread speed-up is a wall-clock ratio: one thread against two, best of 3 each
+        t1 = best(lambda estimator=estimator, m=m: run(estimator, m, 1, "compiled"))
         t2 = best(lambda estimator=estimator, m=m: run(estimator, m, 2, "compiled"))
-        rows.append((estimator, m, t_np, t_c, fl, draw, kern, t2))
+        rows.append((estimator, m, t_np, t_c, fl, draw, kern, (t1, t2)))
     loops = {
         "known-depth": loop_per_auv("known-depth", 20) * (N_POINTS / 20),
         "range": loop_per_auv("range", 20) * (N_POINTS / 20),
@@ -237,7 +240,9 @@ def main() -> None:
         f"(p in [0, 3000] m, z = {DEPTH:g} m, paper settings, sigma = {SIGMA} rad), one "
         "core unless noted. **Floor**: drawing the same 2m normals per sample alone (one "
         "Generator, block-sized reused buffer). The floor, the NumPy run and the compiled run "
-        "are timed alternately, best of 5. Split: cProfile of the compiled run's blocks. "
+        "are timed alternately, best of 5, in CPU time (`time.process_time`: the wall clock "
+        "would time the machine's other jobs); the two-thread column is wall time, one thread "
+        "against two, best of 3. Split: cProfile of the compiled run's blocks. "
         f"Load average (1 min; a shared 2-core machine): {load0:.1f} before, "
         f"{os.getloadavg()[0]:.1f} after.",
         "",
@@ -245,11 +250,11 @@ def main() -> None:
         "| M samples/s | floor | draw + overhead / kernel + stats | compiled, 2 threads |",
         "|---|---:|---:|---:|---:|---:|---:|---:|---|---:|",
     ]
-    for estimator, m, t_np, t_c, fl, draw, kern, t2 in rows:
+    for estimator, m, t_np, t_c, fl, draw, kern, (t1, t2) in rows:
         lines.append(
             f"| {estimator} | {m} | {t_np / fl:.2f}x | **{t_c / fl:.2f}x** | "
             f"<= {target[estimator]}x | {t_c:.3f} s | {TOTAL / t_c / 1e6:.1f} | {fl:.3f} s | "
-            f"{draw:.0%} / {kern:.0%} | {t2:.3f} s ({t_c / t2:.2f}x) |"
+            f"{draw:.0%} / {kern:.0%} | {t2:.3f} s ({t1 / t2:.2f}x) |"
         )
     lines += [
         "",
