@@ -550,7 +550,7 @@ MESSAGE_CASES: dict[str, tuple[list[str], tuple[str, ...], tuple[str, ...]]] = {
         ("--turning-radius-m 20 m is larger than --radius-m 0.5 m",), ("turning_radius must",)),
     # was: array_depth must be in [0, 12000] m; got -1
     "error-budget --array-depth-m -1 names the flag": (
-        ["error-budget", "--array-depth-m", "-1"], ("--array-depth-m", "[0, 1000] m"),
+        ["error-budget", "--array-depth-m", "-1"], ("--array-depth-m", "[0, 12000] m"),
         ("array_depth must",)),
     # was: depth must be in [0, 100.031] m; got -1.48424 (a roll of 100 deg in the records)
     "calibrate records with a roll of 100 deg": (

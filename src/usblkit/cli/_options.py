@@ -40,6 +40,7 @@ from usblkit.vocab import (
 
 __all__ = [
     "KNOBS",
+    "ArrayDepthOpt",
     "Knob",
     "bounded",
     "check_number",
@@ -244,6 +245,11 @@ def check_number(
 
 
 PhaseNoiseOpt = Annotated[float | None, opt("--phase-noise-rad", "usbl.phase_noise_rad")]
+#: the array's depth in the at-sea commands (rays, error-budget); each also checks it against
+#: its profile's depths
+ArrayDepthOpt = Annotated[
+    float | None, number("Array depth", 0, 12000, "m", "from the scenario's lever arm")
+]
 SpacingOpt = Annotated[float | None, opt("--spacing-m", "usbl.spacing_m")]
 ModeOpt = Annotated[PlannerMode | None, opt("--mode", "planner.mode")]
 RmPolicyOpt = Annotated[RmPolicy | None, opt("--r-m-policy", "planner.r_m_policy")]

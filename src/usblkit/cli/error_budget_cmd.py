@@ -11,7 +11,15 @@ from typing import TYPE_CHECKING, Annotated, Any
 import typer
 
 from usblkit.cli import _common as c
-from usblkit.cli._options import PhaseNoiseOpt, ProfileOpt, check_number, given, number, opt
+from usblkit.cli._options import (
+    ArrayDepthOpt,
+    PhaseNoiseOpt,
+    ProfileOpt,
+    check_number,
+    given,
+    number,
+    opt,
+)
 from usblkit.cli._progress import working
 
 if TYPE_CHECKING:
@@ -144,9 +152,7 @@ def _check_reference(ssp: Any, depth: float, ref: dict[str, float], za: float) -
 def error_budget_cmd(
     scenario: c.ScenarioOpt = "paper",
     profile: ProfileOpt = None,
-    array_depth_m: Annotated[
-        float | None, number("Array depth", 0, 1000, "m", "from the scenario's lever arm")
-    ] = None,
+    array_depth_m: ArrayDepthOpt = None,
     phase_noise_rad: PhaseNoiseOpt = None,
     timing_noise_s: Annotated[float | None, opt("--timing-noise-s", "usbl.timing_noise_s")] = None,
     heading_noise_deg: Annotated[
@@ -204,6 +210,9 @@ def error_budget_cmd(
         raise ValueError(f"--plot {str(plot)!r}: the file must end in .png, .svg or .pdf")
     check_number("--slant-range-m", slant_range_m, 0.0, max_slant_range_m, "m", lo_open=True)
     ssp = sc.sound_speed_profile()
+    if array_depth_m is not None:
+        check_number("--array-depth-m", array_depth_m, 0.0, float(ssp.depth[-1]),
+                     "m (the profile's depths)")  # fmt: skip
     plot_target = c.prepare_plot(plot)
     run = c.Run.prepare("error-budget", out, force=force, files=EB_FILES)
 

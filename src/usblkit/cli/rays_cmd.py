@@ -12,7 +12,7 @@ from typing import Annotated, Any
 import typer
 
 from usblkit.cli import _common as c
-from usblkit.cli._options import ProfileOpt, check_number, given, number
+from usblkit.cli._options import ArrayDepthOpt, ProfileOpt, check_number, given, number
 from usblkit.cli._progress import working
 
 RAYS_FILES = ("rays.png", "rays.svg", "rays.json")
@@ -47,9 +47,7 @@ def _rows(data: dict[str, Any]) -> list[tuple[str, str]]:
 def rays_cmd(
     scenario: c.ScenarioOpt = "paper",
     profile: ProfileOpt = None,
-    array_depth_m: Annotated[
-        float | None, number("Array depth", 0, 12000, "m", "from the scenario's lever arm")
-    ] = None,
+    array_depth_m: ArrayDepthOpt = None,
     depth_m: Annotated[
         float | None, number("AUV depth", 0.0, 12000.0, "m", "the scenario's [montecarlo] depth")
     ] = None,
