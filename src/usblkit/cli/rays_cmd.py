@@ -12,7 +12,7 @@ from typing import Annotated, Any
 import typer
 
 from usblkit.cli import _common as c
-from usblkit.cli._options import ProfileOpt, check_number, given, number
+from usblkit.cli._options import ArrayDepthOpt, ProfileOpt, check_number, given, number
 from usblkit.cli._progress import working
 
 RAYS_FILES = ("rays.png", "rays.svg", "rays.json")
@@ -47,9 +47,7 @@ def _rows(data: dict[str, Any]) -> list[tuple[str, str]]:
 def rays_cmd(
     scenario: c.ScenarioOpt = "paper",
     profile: ProfileOpt = None,
-    array_depth_m: Annotated[
-        float | None, number("Array depth", 0, 12000, "m", "from the scenario's lever arm")
-    ] = None,
+    array_depth_m: ArrayDepthOpt = None,
     depth_m: Annotated[
         float | None, number("AUV depth", 0.0, 12000.0, "m", "the scenario's [montecarlo] depth")
     ] = None,
@@ -62,7 +60,8 @@ def rays_cmd(
         ),
     ] = None,
     max_range_m: Annotated[
-        float | None, number("Largest horizontal distance drawn", 0.0, 1e6, "m", "1.15 x max x")
+        float | None,
+        number("Largest horizontal distance drawn", 0.0, 1e6, "m", "1.15 x max x", lo_open=True),
     ] = None,
     fmt: c.FormatOpt = c.OutputFormat.table,
     out: c.OutOpt = None,
@@ -83,17 +82,12 @@ def rays_cmd(
         check_number("--array-depth-m", array_depth_m, 0.0, bottom, "m (the profile's depths)",
                lo_open=False)  # fmt: skip
     z = sc.montecarlo.depth if depth_m is None else depth_m
-    if max_range_m is not None:
-        check_number("--max-range-m", max_range_m, 0.0, 1e6, "m", lo_open=True)
 
-    import numpy as np
-
-    from usblkit import usbl
     from usblkit.analysis import ray_picture
 
     za = array_depth_m
     if za is None:
-        za = float(usbl.array_pose(np.zeros(3), installation=sc.installation()).position[2])
+        za = sc.installation().nominal_array_depth
     check_number("--depth-m", z, za, bottom, f"m (below the array at {za:g} m, in the profile)",
            lo_open=True)  # fmt: skip
     run = c.Run.prepare("rays", out, force=force, files=RAYS_FILES)
