@@ -480,6 +480,19 @@ def ray_grid(
     return cv, S, cum, nd, nu, TD, TU
 
 
+def _grid_args(
+    water: tuple[FloatArray, FloatArray, FloatArray, bool, bool],
+    offset: float,
+    grid: tuple[Any, ...],
+    pairs: tuple[Any, ...],
+) -> tuple[Any, ...]:
+    """The leading arguments of the compiled grid kernels: the water, the offset, the grid's
+    arrays and the pairs' z_lo, z_hi, c_star (M,)."""
+    z, c, g = (_own(a, -1) for a in water[:3])
+    z_lo, z_hi, c_star = (_own(a, -1) for a in pairs[:3])
+    return (z, c, g, bool(water[3]), bool(water[4]), float(offset), *grid, z_lo, z_hi, c_star)
+
+
 def grid_tables(
     water: tuple[FloatArray, FloatArray, FloatArray, bool, bool],
     offset: float,
@@ -496,16 +509,12 @@ def grid_tables(
     rays of ``grid`` (:func:`ray_grid`) from index k0[i] on (their speeds above c_star);
     NaN past the grid. ``reach`` (M,): each pair's largest distance [m] (None: no limit); P
     and R are NaN (bounds open) on the entries before the last whose x_Q exceeds it."""
-    z, c, g = (_own(a, -1) for a in water[:3])
-    top, bottom = water[3:]
-    z_lo, z_hi, c_star = (_own(a, -1) for a in pairs)
-    M = z_lo.shape[0]
+    M = np.shape(pairs[0])[0]
     X3, D3 = np.empty((3, M, width)), np.empty((3, M, width))
     kinds = np.empty((2, M, width), dtype=np.int8)
-    cv, S, cum, nd, nu, TD, TU = grid
     _jit().grid_tables(
-        z, c, g, bool(top), bool(bottom), float(offset), cv, S, cum, nd, nu, TD, TU, z_lo, z_hi,
-        c_star, np.ascontiguousarray(k0, dtype=np.int64).reshape(M), float(edge),
+        *_grid_args(water, offset, grid, pairs),
+        np.ascontiguousarray(k0, dtype=np.int64).reshape(M), float(edge),
         np.full(M, np.inf) if reach is None else _own(reach, M), X3, D3, kinds,
     )  # fmt: skip
     return X3, D3, kinds
@@ -522,15 +531,11 @@ def grid_times(
     """Travel times [s] over P, Q, R, (3, M), of one table entry per depth pair (z_lo, z_hi,
     c_star) (M,): the grid ray k[i] of ``grid``, or where k[i] < 0 the grazing ray at
     ``edge`` [rad] of :func:`grid_tables`."""
-    z, c, g = (_own(a, -1) for a in water[:3])
-    top, bottom = water[3:]
-    z_lo, z_hi, c_star = (_own(a, -1) for a in pairs)
-    M = z_lo.shape[0]
+    M = np.shape(pairs[0])[0]
     T3 = np.empty((3, M))
-    cv, S, cum, nd, nu, TD, TU = grid
     _jit().grid_times(
-        z, c, g, bool(top), bool(bottom), float(offset), cv, S, cum, nd, nu, TD, TU, z_lo, z_hi,
-        c_star, np.ascontiguousarray(k, dtype=np.int64).reshape(M), float(edge), T3,
+        *_grid_args(water, offset, grid, pairs),
+        np.ascontiguousarray(k, dtype=np.int64).reshape(M), float(edge), T3,
     )  # fmt: skip
     return T3
 
@@ -553,18 +558,14 @@ def may_lead(
     c_star, k0) and ``tables`` (X3, D3, kinds, phi, cut) as :func:`grid_tables` makes them;
     ``families`` (coefficients (F, 3, 2), numbers of lower and upper bounds (F,)); ``above``
     per pair: the source is above the receiver."""
-    z, c, g = (_own(a, -1) for a in water[:3])
-    top, bottom = water[3:]
-    z_lo, z_hi, c_star = (_own(a, -1) for a in pairs[:3])
-    M = z_lo.shape[0]
+    M = np.shape(pairs[0])[0]
     X3, D3, kinds, phi, cut = tables
     co, n_lower, n_upper = families
     Q = np.shape(X)[0]
     out = np.empty(Q, dtype=np.bool_)
-    cv, S, cum, nd, nu, TD, TU = grid
     _jit().may_lead(
-        z, c, g, bool(top), bool(bottom), float(offset), cv, S, cum, nd, nu, TD, TU, z_lo, z_hi,
-        c_star, np.ascontiguousarray(pairs[3], dtype=np.int64).reshape(M), float(edge), X3,
+        *_grid_args(water, offset, grid, pairs),
+        np.ascontiguousarray(pairs[3], dtype=np.int64).reshape(M), float(edge), X3,
         D3, np.ascontiguousarray(kinds, dtype=np.int8), _own(phi, *phi.shape),
         np.ascontiguousarray(cut, dtype=np.bool_), _own(co, *co.shape),
         np.ascontiguousarray(n_lower, dtype=np.int64),
