@@ -161,3 +161,30 @@ def test_grid_tables_are_the_numpy_bounds(name: str, offset: float) -> None:
                                  k[has] if e else np.full(int(has.sum()), -1), 1e-9)  # fmt: skip
         for part, r in enumerate((full.P, full.Q, full.R)):
             _close(T3[part], r[1])
+
+
+@pytest.mark.parametrize("name", list(PROFILES))
+def test_tables_without_running_sums_are_the_same_tables(name: str) -> None:
+    """A speed offset shared by few depth pairs gets no running sums: its tables come from the
+    exact path sums of the same grid rays (``ocean._exact_tables``), equal to rounding."""
+    profile = PROFILES[name]
+    w, (_, _, _, off), z_lo, z_hi = _rays(profile, 40, seed=23)
+    off = np.full(z_lo.size, 0.8)
+    c_star = np.asarray(ocean._max_speed(profile, z_lo, z_hi, off))
+    pairs = ocean._Pairs(z_lo, z_hi, off, c_star, np.arange(z_lo.size) % 2 == 0)
+    far = np.full(z_lo.size, np.inf)
+    fresh = ocean.SoundSpeedProfile(depth=profile.depth, speed=profile.speed,
+                                    bottom_depth=profile.bottom_depth)  # fmt: skip
+    grid = ocean._grid_entries(fresh, w, pairs, far)  # 40 pairs: running sums
+    assert next(iter(grid.grids.values())).sums
+    exact = ocean._grid_entries(ocean.SoundSpeedProfile(
+        depth=profile.depth, speed=profile.speed, bottom_depth=profile.bottom_depth),
+        w, ocean._Pairs(z_lo[:5], z_hi[:5], off[:5], c_star[:5], pairs.source_above[:5]),
+        far[:5])  # fmt: skip
+    assert not next(iter(exact.grids.values())).sums
+    G = exact.phi.shape[1]
+    assert_array_equal(exact.kinds, grid.kinds[:, :5, :G])
+    assert_array_equal(exact.cut, grid.cut[:5, :G])
+    for part in range(3):
+        for a, b in ((exact.X3, grid.X3), (exact.D3, grid.D3)):
+            _close(a[part].reshape(-1), b[part, :5, :G].reshape(-1))

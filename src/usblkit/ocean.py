@@ -1553,24 +1553,31 @@ _EDGE = 1e-9
 _BREAK = 1e-12
 #: grids of rays kept per profile (one per speed offset)
 _GRIDS_KEPT = 8
+#: a grid's running sums are made for a speed offset shared by at least this many depth pairs
+#: (or already made), and only while nodes x rays stays below _GRID_MAX_ENTRIES (~12 floats
+#: each); other pairs' tables are evaluated on the same rays by the exact path sums
+_GRID_MIN_PAIRS = 8
+_GRID_MAX_ENTRIES = 400_000
 
 
 @dataclass(frozen=True)
 class _Grid:
     """Rays shared by every depth pair of a profile and speed offset: ray k is horizontal
     where the speed is cv[k] (ascending), and ``sums`` holds its running sums over the nodes
-    (:func:`usblkit._kernels.ray_grid`). For any c_* the grazing angles arccos(c_*/cv) of the
-    rays faster than c_* are at most :data:`_STEP` apart: cv grows by the factor 1/cos(_STEP)
-    from the slowest node to the fastest, then as c_max/cos(psi) with psi in steps of _STEP
-    to the vertical. Each local maximum C_j of the speeds (a possible breakpoint) adds the
-    rays C_j (1 -+ _BREAK); ``left`` is j at the first of the two, -1 elsewhere."""
+    (:func:`usblkit._kernels.ray_grid`; empty where they are not made, :func:`_grid_of`).
+    For any c_* the grazing angles arccos(c_*/cv) of the rays faster than c_* are at most
+    :data:`_STEP` apart: cv grows by the factor 1/cos(_STEP) from the slowest node to the
+    fastest, then as c_max/cos(psi) with psi in steps of _STEP to the vertical. Each local
+    maximum C_j of the speeds (a possible breakpoint) adds the rays C_j (1 -+ _BREAK);
+    ``left`` is j at the first of the two, -1 elsewhere."""
 
     cv: FloatArray
     left: np.ndarray
     sums: tuple[Any, ...]
 
 
-def _grid(w: _Water, off: float) -> _Grid:
+def _grid_speeds(w: _Water, off: float) -> tuple[FloatArray, np.ndarray]:
+    """The grid's cv and left (:class:`_Grid`) of ``w`` with speed offset ``off``."""
     c = w.c + off
     lo, hi = float(c.min()), float(c.max())
     ratio = 1.0 / np.cos(_STEP)
@@ -1585,19 +1592,47 @@ def _grid(w: _Water, off: float) -> _Grid:
     left = np.concatenate([np.full(cv.size - 2 * peak.size, -1), peak,
                            np.full(peak.size, -1)])  # fmt: skip
     order = np.argsort(cv, kind="stable")
-    cv, left = cv[order], left[order]
-    sums = _kernels.ray_grid((w.z, w.c, w.g), off, cv)
-    return _Grid(cv, left, sums)
+    return cv[order], left[order]
 
 
-def _grid_of(profile_grids: dict[float, _Grid], w: _Water, off: float) -> _Grid:
-    """The grid of ``w`` at offset ``off``, made once per profile (the profile is frozen)."""
+def _grid_of(profile_grids: dict[float, _Grid], w: _Water, off: float, n_pairs: int) -> _Grid:
+    """The grid of ``w`` at offset ``off``: with its running sums if they are kept for the
+    profile (made once: the profile is frozen) or worth making for ``n_pairs`` pairs
+    (:data:`_GRID_MIN_PAIRS`, :data:`_GRID_MAX_ENTRIES`), else without (``sums`` empty)."""
     grid = profile_grids.get(off)
-    if grid is None:
-        while len(profile_grids) >= _GRIDS_KEPT:
-            profile_grids.pop(next(iter(profile_grids)))
-        grid = profile_grids[off] = _grid(w, off)
+    if grid is not None:
+        return grid
+    cv, left = _grid_speeds(w, off)
+    if n_pairs < _GRID_MIN_PAIRS or w.z.size * cv.size > _GRID_MAX_ENTRIES:
+        return _Grid(cv, left, ())
+    while len(profile_grids) >= _GRIDS_KEPT:
+        profile_grids.pop(next(iter(profile_grids)))
+    grid = profile_grids[off] = _Grid(cv, left, _kernels.ray_grid((w.z, w.c, w.g), off, cv))
     return grid
+
+
+def _exact_tables(
+    w: _Water, pairs: _Pairs, m: np.ndarray, grid: _Grid, k0: np.ndarray, G: int
+) -> tuple[FloatArray, FloatArray, np.ndarray]:
+    """What :func:`usblkit._kernels.grid_tables` gives for pairs ``m`` (without ``reach``),
+    from the exact path sums of the same rays (:func:`usblkit._kernels.ray_bounds`)."""
+    M, K = m.size, grid.cv.size
+    k = k0[m][:, None] + np.arange(G)[None, :] - 1  # (M, G), entry 0: the grazing ray
+    edge = np.arange(G)[None, :] == 0
+    inside = (k < K) & ~edge
+    cs = np.broadcast_to(pairs.c_star[m][:, None], (M, G))
+    c0 = np.where(inside, grid.cv[np.clip(k, 0, K - 1)], cs)
+    cos0 = np.where(edge, np.cos(_EDGE), 1.0)
+    sin0 = np.where(edge, np.sin(_EDGE), 0.0)
+    offs = np.broadcast_to(pairs.off[m][:, None], (M, G))
+    rays = _Rays(w, *(np.broadcast_to(a, (M, G)).reshape(-1) for a in (c0, cos0, sin0, offs)),
+                 full=False)  # fmt: skip
+    b = rays.bounds(np.repeat(pairs.z_lo[m], G), np.repeat(pairs.z_hi[m], G))
+    valid = (inside | edge).reshape(-1)
+    X3 = np.where(valid, np.stack([b.P[0], b.Q[0], b.R[0]]), np.nan).reshape(3, M, G)
+    D3 = np.where(valid, np.stack([b.P[2], b.Q[2], b.R[2]]), np.nan).reshape(3, M, G)
+    kinds = np.where(valid, np.stack([b.upper, b.lower]), _OPEN).astype(np.int8)
+    return X3, D3, kinds.reshape(2, M, G)
 
 
 def _breakpoint_nodes(w: _Water, pairs: _Pairs, nodes: np.ndarray) -> np.ndarray:
@@ -1642,8 +1677,9 @@ def _grid_entries(
     faster than c_* (:func:`usblkit._kernels.grid_tables`); only x_Q before the last entry
     whose x_Q exceeds the pair's largest distance ``reach`` [m] (no root lies there)."""
     Mp = pairs.z_lo.size
-    groups = np.unique(pairs.off)
-    grids = {float(o): _grid_of(profile._ray_grids, w, float(o)) for o in groups}
+    groups, sizes = np.unique(pairs.off, return_counts=True)
+    grids = {float(o): _grid_of(profile._ray_grids, w, float(o), int(n))
+             for o, n in zip(groups, sizes, strict=True)}  # fmt: skip
     k0 = np.empty(Mp, dtype=np.int64)
     for o, grid in grids.items():
         m = pairs.off == o
@@ -1659,9 +1695,12 @@ def _grid_entries(
     water = (w.z, w.c, w.g, w.top_reflects, w.bottom_reflects)
     for o, grid in grids.items():
         m = np.flatnonzero(pairs.off == o)
-        x3, d3, kd = _kernels.grid_tables(water, o, grid.sums, (pairs.z_lo[m], pairs.z_hi[m],
-                                          pairs.c_star[m]), k0[m], _EDGE, G,
-                                          reach[m])  # fmt: skip
+        if grid.sums:
+            x3, d3, kd = _kernels.grid_tables(water, o, grid.sums, (pairs.z_lo[m],
+                                              pairs.z_hi[m], pairs.c_star[m]), k0[m], _EDGE, G,
+                                              reach[m])  # fmt: skip
+        else:
+            x3, d3, kd = _exact_tables(w, pairs, m, grid, k0, G)
         X3[:, m], D3[:, m], kinds[:, m] = x3, d3, kd
         e = np.arange(1, G)
         k = k0[m][:, None] + e[None, :] - 1
@@ -1694,6 +1733,8 @@ def _may_lead(
     water = (w.z, w.c, w.g, w.top_reflects, w.bottom_reflects)
     out = np.ones(X.size, dtype=bool)
     for o, grid in ent.grids.items():
+        if not grid.sums:  # no times on this grid: its queries are searched
+            continue
         m = np.flatnonzero(pairs.off == o)
         local = np.full(pairs.off.size, -1)
         local[m] = np.arange(m.size)
