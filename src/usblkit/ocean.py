@@ -1625,8 +1625,8 @@ def _exact_tables(
     cos0 = np.where(edge, np.cos(_EDGE), 1.0)
     sin0 = np.where(edge, np.sin(_EDGE), 0.0)
     offs = np.broadcast_to(pairs.off[m][:, None], (M, G))
-    rays = _Rays(w, *(np.broadcast_to(a, (M, G)).reshape(-1) for a in (c0, cos0, sin0, offs)),
-                 full=False)  # fmt: skip
+    c0_, cos_, sin_, off_ = (np.broadcast_to(a, (M, G)).reshape(-1) for a in (c0, cos0, sin0, offs))
+    rays = _Rays(w, c0_, cos_, sin_, off_, full=False)
     b = rays.bounds(np.repeat(pairs.z_lo[m], G), np.repeat(pairs.z_hi[m], G))
     valid = (inside | edge).reshape(-1)
     X3 = np.where(valid, np.stack([b.P[0], b.Q[0], b.R[0]]), np.nan).reshape(3, M, G)
