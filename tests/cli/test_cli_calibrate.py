@@ -222,9 +222,12 @@ def test_records_report_quality_by_heading_cluster(run_cli, records_csv, tmp_pat
     ("flag", "value", "needle"),
     [("--lever-arm-m", "1,2", "--lever-arm-m must be three numbers forward,port,up [m]"),
      ("--lever-arm-m", "0,0,-99", "each in [-50, 50]"),
-     ("--heading-noise-deg", "-1", "--heading-noise-deg must be in [0, 10] deg; got -1"),
-     ("--phase-noise-rad", "0", "--phase-noise-rad must be in (0, 3.14159] rad; got 0"),
-     ("--yaw-rate-deg-s", "0", "--yaw-rate-deg-s must be in (0, 10] deg/s; got 0")],
+     ("--heading-noise-deg", "-1",
+      "Invalid value for '--heading-noise-deg': must be in [0, 10] deg; got -1"),
+     ("--phase-noise-rad", "0",
+      "Invalid value for '--phase-noise-rad': must be in (0, 3.14159] rad; got 0"),
+     ("--yaw-rate-deg-s", "0",
+      "Invalid value for '--yaw-rate-deg-s': must be in (0, 10] deg/s; got 0")],
 )  # fmt: skip
 def test_plan_flags_one_line_exit_2(run_cli, tmp_path, flag, value, needle) -> None:
     out = tmp_path / "o"

@@ -96,12 +96,24 @@ def test_cli_error_budget_reads_the_scenarios_at_sea_keys(tmp_path: Path) -> Non
             ["--heading-noise-deg", "-1"],
             "[usbl].heading_noise_deg = -1.0 is invalid: expected a number in [0, 180] deg",
         ),
-        (["--array-depth-m", "-3"], "--array-depth-m must be in [0, 1000] m; got -3"),
+        (
+            ["--array-depth-m", "-3"],
+            "Invalid value for '--array-depth-m': must be in [0, 12000] m; got -3",
+        ),
         (["--sound-speed-profile", "nowhere"], "not a named profile"),
-        (["--elevation-deg", "95"], "--elevation-deg must be in (0, 90] deg; got 95"),
+        (
+            ["--elevation-deg", "95"],
+            "Invalid value for '--elevation-deg': must be in (0, 90] deg; got 95",
+        ),
         (["--plot", "x.txt"], "must end in .png"),
-        (["--mc-samples", "10"], "--mc-samples must be in [100, 20000] draws; got 10"),
-        (["--linearity-tolerance", "0"], "--linearity-tolerance must be in (0, 1]; got 0"),
+        (
+            ["--mc-samples", "10"],
+            "Invalid value for '--mc-samples': must be in [100, 20000] draws; got 10",
+        ),
+        (
+            ["--linearity-tolerance", "0"],
+            "Invalid value for '--linearity-tolerance': must be in (0, 1]; got 0",
+        ),
     ],
 )
 def test_cli_error_budget_bad_input(args: list[str], message: str, tmp_path: Path) -> None:
