@@ -181,3 +181,41 @@ def test_nothing_is_written_when_the_frames_fail(tmp_path):
     except RuntimeError:
         pass
     assert not path.exists()
+
+
+def test_a_moving_axis_is_drawn_again_only_when_its_limits_change(tmp_path):
+    # the left axes follow the point in x only, then in y too: the y axis is drawn on the
+    # first frame, rendered once as a layer on the second, reused while its limits hold, and
+    # drawn anew when they change; every frame is the full draw to rounding
+    fig, ax, a = scene()
+    t = np.linspace(0.0, 10.0, 200)
+    moving = [ax.xaxis, ax.yaxis, a["dot"], a["sweep"], a["curve"], a["dashed"], a["title"]]
+    drawn = {"x": 0, "y": 0}
+    original = type(ax.yaxis).draw, type(ax.xaxis).draw
+
+    def counting(axis_draw):
+        def draw(self, renderer):
+            if self.axes is ax:
+                drawn[self.axis_name] += 1
+            return axis_draw(self, renderer)
+
+        return draw
+
+    type(ax.yaxis).draw, type(ax.xaxis).draw = counting(original[0]), counting(original[1])
+    try:
+        with BlitGifWriter(fig, tmp_path / "y.gif", fps=5, dpi=60, moving=moving) as writer:
+            for i, n in enumerate((10, 40, 80, 120, 150, 199)):
+                update(ax, a, t, n)
+                if i >= 4:  # the y limits change: the y axis' ticks and labels with them
+                    ax.set_ylim(-2.0 + i, 2.0 + i)
+                writer.grab_frame()
+                counts = dict(drawn)
+                full = full_draw(writer)
+                drawn.update(counts)  # the oracle's draws are not the writer's
+                assert np.abs(np.asarray(writer.frames[-1]).astype(int) - full).max() <= 2
+    finally:
+        type(ax.yaxis).draw, type(ax.xaxis).draw = original
+    # once each in the layout pass; x: new limits every frame, drawn each time; y: frame 1
+    # drawn, frame 2 rendered as the layer (its limits held), frames 3-4 reused, frames 5 and
+    # 6 new limits (drawn)
+    assert drawn == {"x": 1 + 6, "y": 1 + 4}

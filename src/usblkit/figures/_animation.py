@@ -44,8 +44,9 @@ from types import TracebackType
 import numpy as np
 from matplotlib.artist import Artist
 from matplotlib.axes import Axes
+from matplotlib.axis import Axis
 from matplotlib.backend_bases import RendererBase
-from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.backends.backend_agg import FigureCanvasAgg, RendererAgg
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.transforms import Bbox, BboxBase, TransformedPath
@@ -217,6 +218,10 @@ class BlitGifWriter:
         # each frame after the background, in drawing order
         self._steps: list[tuple[Axes, list[Artist | _Layer]]] = []
         self._animated: list[Artist] = []  # set animated here, reset on exit
+        # per moving Axis: the view and axes box it was last drawn for, and its rendering on a
+        # transparent canvas (made on the second frame with the same view, then reused)
+        self._axes_drawn: dict[int, tuple[tuple[float, ...], _Layer | None]] = {}
+        self._scratch: RendererAgg | None = None  # the transparent canvas for those
 
     def __enter__(self) -> BlitGifWriter:
         return self
@@ -309,11 +314,35 @@ class BlitGifWriter:
             for s in steps:
                 if isinstance(s, _Layer):
                     s.composite(buffer)
+                elif isinstance(s, Axis):
+                    self._draw_axis(s, renderer, buffer)
                 else:
                     s.draw(renderer)
         h, w = buffer.shape[:2]
         frame = Image.frombuffer("RGBA", (w, h), buffer, "raw", "RGBA", 0, 1).convert("RGB")
         self.frames.append(frame)
+
+    def _draw_axis(self, axis: Axis, renderer: RendererBase, buffer: np.ndarray) -> None:
+        """Draw a moving ``Axis``, or composite its last rendering if its view limits and its
+        axes' box are those it was drawn for (its ticks, tick labels and label are then the
+        same: they follow from the limits, the box and the fixed layout)."""
+        assert axis.axes is not None
+        key = (*axis.get_view_interval(), *axis.axes.bbox.bounds)
+        last = self._axes_drawn.get(id(axis))
+        if last is None or last[0] != key:
+            axis.draw(renderer)  # a new view: drawn as Axes.draw would
+            self._axes_drawn[id(axis)] = (key, None)
+            return
+        layer = last[1]
+        if layer is None:  # the same view a second time: render it once, reuse it from now on
+            h, w = buffer.shape[:2]
+            if self._scratch is None:
+                self._scratch = RendererAgg(w, h, self.fig.dpi)
+            self._scratch.clear()
+            axis.draw(self._scratch)
+            layer = _Layer.of(np.asarray(self._scratch.buffer_rgba()))
+            self._axes_drawn[id(axis)] = (key, layer)
+        layer.composite(buffer)
 
     def __exit__(
         self,
