@@ -117,8 +117,9 @@ def grown_and_full(tmp_path, *, simplify: bool):
 
 def test_growing_lines_draw_their_new_points_only(tmp_path):
     blitted, full, drawn = grown_and_full(tmp_path, simplify=False)
-    # the layout draw (whole), then each frame from the last drawn point on, then the oracle
-    assert drawn == [101, 101, 601, 601, 700, 2000]
+    # each frame from the last drawn point on (the layout is computed without drawing), then
+    # the oracle
+    assert drawn == [101, 601, 601, 700, 2000]
     d = np.abs(blitted - full).max(-1)
     half = d.shape[1] // 2
     assert d[:, :half].max() <= 2  # the left panel as before
@@ -215,7 +216,6 @@ def test_a_moving_axis_is_drawn_again_only_when_its_limits_change(tmp_path):
                 assert np.abs(np.asarray(writer.frames[-1]).astype(int) - full).max() <= 2
     finally:
         type(ax.yaxis).draw, type(ax.xaxis).draw = original
-    # once each in the layout pass; x: new limits every frame, drawn each time; y: frame 1
-    # drawn, frame 2 rendered as the layer (its limits held), frames 3-4 reused, frames 5 and
-    # 6 new limits (drawn)
-    assert drawn == {"x": 1 + 6, "y": 1 + 4}
+    # x: new limits every frame, drawn each time; y: frame 1 drawn, frame 2 rendered as the
+    # layer (its limits held), frames 3-4 reused, frames 5 and 6 new limits (drawn)
+    assert drawn == {"x": 6, "y": 4}

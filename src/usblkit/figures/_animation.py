@@ -4,8 +4,8 @@ Matplotlib's ``PillowWriter`` saves every frame with ``savefig``: with a constra
 that is two full draws per frame (one to lay out, one to render) plus the layout solve, ~90 %
 of a mission GIF's time. :class:`BlitGifWriter` instead
 
-1. draws the figure once with its layout engine and then freezes the layout (the axes keep
-   the positions of that draw; no re-layout, no jitter between frames);
+1. runs the figure's layout engine once and then freezes the layout (the axes keep the
+   positions of the first frame; no re-layout, no jitter between frames);
 2. walks each axes' artists in the order ``Axes.draw`` draws them (by zorder, the axes patch
    first) and sorts them into three kinds. *Moving* artists (lines, patches, texts, and the
    ``Axis`` objects of axes whose limits change: their ticks move) are drawn every frame.
@@ -17,7 +17,10 @@ of a mission GIF's time. :class:`BlitGifWriter` instead
    would draw it (only its non-transparent pixels, "over" with its alpha as Agg blends, to
    one level of 255);
 3. per frame restores the background, adds the growing lines' new points (and keeps them in
-   the background), draws the moving artists and composites the layers in drawing order, and
+   the background), draws the moving artists and composites the layers in drawing order (a
+   moving ``Axis`` whose view limits and axes box are those of its last draw is composited
+   from a rendering of that draw instead: its ticks, tick labels and label follow from those
+   and the frozen layout; a panel that follows the formation along x keeps its y axis), and
    copies the Agg buffer into a Pillow image: no ``savefig``, no second draw, no legend or
    static text laid out again, no curve drawn again;
 4. writes the GIF with Pillow as ``PillowWriter`` does (``save_all``, ``duration = 1000 /
@@ -179,7 +182,9 @@ class BlitGifWriter:
     moving : sequence of Artist
         Artists of axes of ``fig`` that change between frames: lines, collections, patches,
         texts (a title), and ``ax.xaxis`` / ``ax.yaxis`` of axes whose limits change (their
-        ticks do).
+        ticks do). Such an ``Axis`` is drawn anew when its view limits or its axes' box
+        changed since its last draw, else composited from a rendering of that draw (change
+        its tick parameters or label only together with its limits).
     growing : sequence of Line2D
         Solid lines without markers whose data only gets longer between frames, in axes whose
         limits do not change, drawn below every moving artist and overlay of their axes: each
@@ -263,9 +268,13 @@ class BlitGifWriter:
 
     def _prepare(self) -> None:
         """Lay out once (with the first frame's content), freeze, render background and layers."""
-        self.fig.draw_without_rendering()  # the layout engine runs here, once (no pixels)
-        self.fig.set_layout_engine("none")
         renderer = self.canvas.get_renderer()
+        engine = self.fig.get_layout_engine()
+        if engine is not None:
+            # once, as Figure.draw would run it (draw_without_rendering would also walk every
+            # artist with drawing disabled: a third of its time, for nothing here)
+            engine.execute(self.fig)
+        self.fig.set_layout_engine("none")
         plan = self._plan(renderer)
         drawn = [a for _, steps in plan for s in steps for a in (s if isinstance(s, list) else [s])]
         self._animated = [a for a in drawn if not a.get_animated()]
