@@ -155,7 +155,8 @@ def test_growing_lines_may_only_get_longer(tmp_path):
     with pytest.raises(ValueError, match="only get longer"):
         shrinking()
     assert not (tmp_path / "s.gif").exists()
-    with pytest.raises(ValueError, match="solid"):
+    a["dashed"].set_marker("o")
+    with pytest.raises(ValueError, match="without markers"):
         BlitGifWriter(fig, tmp_path / "d.gif", fps=5, dpi=50, growing=[a["dashed"]])
     with pytest.raises(ValueError, match="belong to an axes"):
         BlitGifWriter(fig, tmp_path / "f.gif", fps=5, dpi=50, moving=[fig.suptitle("x")])
@@ -219,3 +220,58 @@ def test_a_moving_axis_is_drawn_again_only_when_its_limits_change(tmp_path):
     # x: new limits every frame, drawn each time; y: frame 1 drawn, frame 2 rendered as the
     # layer (its limits held), frames 3-4 reused, frames 5 and 6 new limits (drawn)
     assert drawn == {"x": 6, "y": 4}
+
+
+def dashed_grown_and_full(tmp_path, *, simplify: bool):
+    """A dashed curve grown over 5 frames, through a NaN gap and an excursion far off the
+    canvas (Agg restarts the dash pattern after each): the last frame, the full draw, and
+    the joints' columns [px]."""
+    with mpl.rc_context({"path.simplify": simplify}):
+        fig = new_figure(width=6.0, height=3.0)
+        ax = fig.subplots()
+        (dashed,) = ax.plot([], [], color="C3", ls="--", lw=1.5)
+        ax.set_xlim(0.0, 10.0)
+        ax.set_ylim(-1.5, 1.5)
+        t = np.linspace(0.0, 10.0, 2000)
+        y = 0.5 * np.cos(3 * t) + 0.3 * np.sin(17 * t)
+        y[(t > 4.0) & (t < 4.5)] = 1e3  # off the canvas and back, inside the 4th piece
+        y[(t > 6.0) & (t < 6.3)] = np.nan  # a gap, inside the 4th piece
+        joints = []
+        with BlitGifWriter(fig, tmp_path / "d.gif", fps=5, dpi=80, growing=[dashed]) as writer:
+            for n in (100, 700, 1000, 1300, 1999):
+                dashed.set_data(t[: n + 1], y[: n + 1])
+                writer.grab_frame()
+                joints.append(ax.transData.transform((t[n], 0.0))[0])
+            blitted = np.asarray(writer.frames[-1]).astype(int)
+            full = full_draw(writer)
+            dashed.set_linestyle("-")
+            solid = full_draw(writer)
+            dashed.set_visible(False)
+            bare = full_draw(writer)
+    ink = [int((np.any(im < 128, axis=-1) & ~np.any(bare < 250, axis=-1)).sum())
+           for im in (blitted, solid)]  # fmt: skip
+    return blitted, full, ink, np.array(joints[:-1])
+
+
+def test_a_dashed_growing_line_continues_its_pattern(tmp_path):
+    blitted, full, ink, joints = dashed_grown_and_full(tmp_path, simplify=False)
+    d = np.abs(blitted - full).max(-1)
+    # the dashes where the whole line has them (restarted after the gap and the excursion as
+    # Agg restarts them): the pixels differ only at the joints (blended twice there)
+    cols = np.nonzero(d > 2)[1]
+    assert np.all(np.min(np.abs(cols[:, None] - joints[None, :]), axis=1) <= 2.5)
+    assert cols.size <= 4 * 8
+    # and they are dashes: Matplotlib's "--" is 3.7 on, 1.6 off (x the line width), 70 % of
+    # the line's length inked (its strong pixels, against the same line drawn solid)
+    assert 0.6 < ink[0] / ink[1] < 0.8
+
+
+def test_a_dashed_growing_line_simplified_differs_below_a_pixel(tmp_path):
+    blitted, full, _, _ = dashed_grown_and_full(tmp_path, simplify=True)
+    d = np.abs(blitted - full).max(-1)
+    ink = np.any(full < 250, axis=-1) | np.any(blitted < 250, axis=-1)
+    near = ink.copy()
+    for axis in (0, 1):  # within one pixel of the drawn curve
+        near |= np.roll(ink, 1, axis) | np.roll(ink, -1, axis)
+    assert not np.any((d > 2) & ~near)
+    assert d.max() <= 128

@@ -37,6 +37,7 @@ its artists over a static background only (a legend over moving data would be co
 
 from __future__ import annotations
 
+import itertools
 import os
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -52,6 +53,7 @@ from matplotlib.backend_bases import RendererBase
 from matplotlib.backends.backend_agg import FigureCanvasAgg, RendererAgg
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
+from matplotlib.path import Path as MplPath
 from matplotlib.transforms import Bbox, BboxBase, TransformedPath
 from PIL import Image
 
@@ -87,20 +89,27 @@ class _Layer:
 
 
 class _Growing:
-    """A line whose data only gets longer: draws the points added since the last frame."""
+    """A line whose data only gets longer: draws the points added since the last frame.
+
+    A dashed line's pattern continues across the pieces: each piece starts its dashes at the
+    phase where the previous piece's ended, measured along the path Agg strokes (the piece
+    in pixels, NaNs removed, clipped to the canvas, simplified as Matplotlib simplifies it:
+    ``Path.cleaned`` runs the same converters); Agg restarts the pattern after a NaN gap or
+    where the path re-enters the canvas, and so does the phase.
+    """
 
     def __init__(self, line: Line2D) -> None:
-        if line.get_linestyle() not in ("-", "solid") or line.get_marker() not in (
-            "None",
-            "none",
-            "",
-            " ",
-            None,
-        ):
-            raise ValueError("a growing line must be solid and without markers")
+        if line.get_marker() not in ("None", "none", "", " ", None):
+            raise ValueError("a growing line must be without markers")
+        if line.get_path_effects() or line.get_sketch_params() is not None:
+            raise ValueError("a growing line must be without path effects or sketch")
         self.line = line
         self.drawn = 0  # points drawn so far
         self.last: tuple[float, float] | None = None
+        # (offset [pt], on-off sequence [pt]) as Line2D.draw passes it to the renderer, the
+        # sequence None for a solid line; Matplotlib keeps it in a private attribute only
+        self.dashes: tuple[float, Sequence[float] | None] = line._dash_pattern  # type: ignore[attr-defined]
+        self.phase = 0.0  # [px] along the stroked path since its last (re)start, at `last`
 
     def draw_new(self, renderer: RendererBase) -> None:
         """Draw from the last drawn point to the end (the segment joining them included)."""
@@ -112,11 +121,103 @@ class _Growing:
             raise ValueError("a growing line may only get longer (its drawn points changed)")
         start = max(self.drawn - 1, 0)
         if n - start >= 2:
-            self.line.set_data(x[start:], y[start:])
-            self.line.draw(renderer)
-            self.line.set_data(x, y)
+            # the pieces simplified (or not) as Agg would simplify the whole line
+            simplify = self.line.get_path().should_simplify
+            try:
+                if self.dashes[1] is None:
+                    self._set_piece(x[start:], y[start:], simplify)
+                    self.line.draw(renderer)
+                else:
+                    self._draw_dashed(x[start:], y[start:], renderer, simplify)
+            finally:
+                self.line._dash_pattern = self.dashes  # type: ignore[attr-defined]
+                self.line.set_data(x, y)
         if n:
             self.drawn, self.last = n, (float(x[-1]), float(y[-1]))
+
+    def _set_piece(self, x: np.ndarray, y: np.ndarray, simplify: bool) -> None:
+        self.line.set_data(x, y)
+        self.line.get_path().should_simplify = simplify  # get_path makes the piece's path
+
+    def _draw_dashed(
+        self, x: np.ndarray, y: np.ndarray, renderer: RendererBase, simplify: bool
+    ) -> None:
+        """Draw the piece ``x, y`` of a dashed line, its pattern continued from ``phase``.
+
+        Agg starts the pattern at the given offset on every subpath (after a NaN gap, where the
+        path re-enters the canvas): the piece is drawn in parts split there, the first from
+        ``phase`` (from the line's own offset if the piece begins off the canvas), the others
+        from the line's offset, as the whole line is.
+        """
+        offset, seq = self.dashes
+        assert seq is not None
+        px = self.line.get_transform().transform(np.column_stack([x, y]))
+        w, h = renderer.get_canvas_width_height()
+        splits = _restarts(px, (-1.0, -1.0, w + 1.0, h + 1.0))  # as PathClipper pads
+        bounds = [0, *splits.tolist(), px.shape[0]]
+        px_per_pt = float(renderer.points_to_pixels(1.0))  # type: ignore[arg-type]
+        period = float(np.sum(seq))
+        phase = self.phase if _inside(px[:1], w, h)[0] else 0.0
+        for i, (lo, hi) in enumerate(itertools.pairwise(bounds)):
+            if i:
+                phase = 0.0  # a subpath begins: the pattern restarts at the line's offset
+            # to the next part's first point: off the canvas (the segment entering it) or NaN
+            end = hi + 1 if hi < px.shape[0] and np.all(np.isfinite(px[hi - 1])) else hi
+            if end - lo < 2:
+                continue
+            self._set_piece(x[lo:end], y[lo:end], simplify)
+            self.line._dash_pattern = ((offset + phase / px_per_pt) % period, seq)  # type: ignore[attr-defined]
+            self.line.draw(renderer)
+            phase = _stroked(px[lo:end], phase, w, h, simplify=simplify)
+        self.phase = phase
+
+
+def _inside(px: np.ndarray, w: float, h: float) -> np.ndarray:
+    """Which pixel points are finite and within PathClipper's rectangle (the canvas + 1 px)."""
+    with np.errstate(invalid="ignore"):
+        x, y = px[:, 0], px[:, 1]
+        return np.isfinite(x) & np.isfinite(y) & (x >= -1) & (x <= w + 1) & (y >= -1) & (y <= h + 1)
+
+
+def _restarts(px: np.ndarray, rect: tuple[float, float, float, float]) -> np.ndarray:
+    """Indices into the pixel polyline ``px`` (K, 2) where Agg begins a new subpath after the
+    first: a finite point after a non-finite one, or the (outside) start of a segment that
+    enters the clip rectangle ``rect`` (x0, y0, x1, y1) (Liang-Barsky, as Agg clips)."""
+    x0, y0, x1, y1 = rect
+    finite = np.all(np.isfinite(px), axis=1)
+    inside = _inside(px, x1 - 1.0, y1 - 1.0)
+    after_gap = np.flatnonzero(finite[1:] & ~finite[:-1]) + 1
+    a, b = px[:-1], px[1:]
+    d = b - a
+    with np.errstate(divide="ignore", invalid="ignore"):
+        # parametric interval [t0, t1] of each segment inside the rectangle
+        p = np.stack([-d[:, 0], d[:, 0], -d[:, 1], d[:, 1]], axis=1)
+        q = np.stack([a[:, 0] - x0, x1 - a[:, 0], a[:, 1] - y0, y1 - a[:, 1]], axis=1)
+        r = q / p
+        t0 = np.max(np.where(p < 0, r, 0.0), axis=1, initial=0.0)
+        t1 = np.min(np.where(p > 0, r, 1.0), axis=1, initial=1.0)
+        parallel_out = np.any((p == 0) & (q < 0), axis=1)
+    enters = finite[:-1] & finite[1:] & ~inside[:-1] & (t0 <= t1) & ~parallel_out
+    return np.union1d(after_gap, np.flatnonzero(enters))
+
+
+def _stroked(px: np.ndarray, phase: float, w: float, h: float, *, simplify: bool) -> float:
+    """The pattern's phase [px] at the end of the pixel polyline ``px`` drawn from ``phase``:
+    the length Agg strokes (``Path.cleaned`` runs its converters: NaNs removed, clipped to
+    the canvas, simplified if ``simplify``) since the last subpath's start, plus ``phase``
+    if the polyline is one subpath from its first point."""
+    path = MplPath(px)
+    clean = path.cleaned(remove_nans=True, clip=(0.0, 0.0, w, h), simplify=simplify)
+    codes = np.asarray(clean.codes)
+    keep = codes != MplPath.STOP
+    v, codes = np.asarray(clean.vertices)[keep], codes[keep]
+    if v.shape[0] == 0:
+        return phase
+    moves = np.flatnonzero(codes == MplPath.MOVETO)
+    first = int(moves[-1]) if moves.size else 0
+    length = float(np.sum(np.hypot(*np.diff(v[first:], axis=0).T)))
+    continued = first == 0 and np.array_equal(v[0], px[0])
+    return length + (phase if continued else 0.0)
 
 
 def _draw_order(ax: Axes) -> list[Artist]:
@@ -186,9 +287,10 @@ class BlitGifWriter:
         changed since its last draw, else composited from a rendering of that draw (change
         its tick parameters or label only together with its limits).
     growing : sequence of Line2D
-        Solid lines without markers whose data only gets longer between frames, in axes whose
+        Lines without markers whose data only gets longer between frames, in axes whose
         limits do not change, drawn below every moving artist and overlay of their axes: each
-        frame draws only their new points.
+        frame draws only their new points (a dashed line's pattern continued from the last
+        frame's end).
 
     Everything else is drawn once (the static artists over moving ones, such as a legend over
     moving data, as overlay layers composited each frame). Use as a context manager: update

@@ -302,12 +302,11 @@ def animate_mission(
     out = Path(path)
     out.parent.mkdir(parents=True, exist_ok=True)
     # the left panel follows the formation (its ticks move with its data); on the right the
-    # error curves grow (only their new points are drawn) and the dashed 2σ curves are redrawn;
-    # legends, labels, the scale bar and the right panel's axes are drawn once
-    moving = [
-        ax.xaxis, ax.yaxis, usv_trail, usv_dot, truth, est_pts, *rings, *tasks, title, *bands,
-    ]  # fmt: skip
-    with BlitGifWriter(fig, out, fps=fps, dpi=dpi, moving=moving, growing=lines) as writer:
+    # error and 2σ curves grow (only their new points are drawn); legends, labels, the scale
+    # bar and the right panel's axes are drawn once
+    moving = [ax.xaxis, ax.yaxis, usv_trail, usv_dot, truth, est_pts, *rings, *tasks, title]
+    growing = [*lines, *bands]
+    with BlitGifWriter(fig, out, fps=fps, dpi=dpi, moving=moving, growing=growing) as writer:
         for n in idx:
             cx, cy = centre[n]
             ax.set_xlim(cx - window, cx + window)
