@@ -129,6 +129,24 @@ def output_stages(repeat: int = 2) -> dict[str, float]:
     return {k: min(v) for k, v in out.items()}
 
 
+def matplotlib_import() -> float:
+    """CPU seconds [s] of importing the figure modules in a fresh process (usblkit's models
+    imported first, as ``simulate`` has them)."""
+    code = (
+        "import time; import usblkit.mission; t = time.process_time(); "
+        "import usblkit.figures.mission; print(time.process_time() - t)"
+    )
+    runs = [
+        float(
+            subprocess.run(
+                [sys.executable, "-c", code], check=True, capture_output=True, text=True
+            ).stdout
+        )  # fmt: skip
+        for _ in range(3)
+    ]
+    return min(runs)
+
+
 def children_cpu() -> float:
     """CPU time [s] (user + sys) of every finished child process so far."""
     r = resource.getrusage(resource.RUSAGE_CHILDREN)
@@ -162,6 +180,7 @@ def main() -> None:
     load0 = os.getloadavg()[0]
     cli = cli_simulate()
     st = output_stages()
+    mpl_import = matplotlib_import()
     load1 = os.getloadavg()[0]
     rows = []
     for model in ("constant", "snr"):
@@ -188,6 +207,7 @@ def main() -> None:
     (pw, pc), (ow, oc) = cli["plain"], cli["out"]
     ratio_cpu, ratio_wall = oc / pc, ow / pw
     outputs = st["csv"] + st["png"] + st["gif"]
+    fixed = mpl_import + st["csv"] + st["png"]
     status("mission", "mission API, 2 h, 4 AUVs (`constant`)", f"{rows[0][3]:.0f}× real time (CPU)",
            ">= 1000×", rows[0][3] >= 1000.0)  # fmt: skip
     status("mission", "`simulate --out` / `simulate` (fresh processes, CPU)",
@@ -212,16 +232,21 @@ table only), alternated, best of 3: **{oc:.2f} s CPU with the outputs against {p
 without, {ratio_cpu:.2f}×** (wall {ow:.2f} s / {pw:.2f} s, {ratio_wall:.2f}×; target ≤ 1.5×).
 
 In this process (CPU, best of 2): simulation {st["sim"]:.2f} s; outputs {outputs:.2f} s:
-CSVs {st["csv"]:.2f} s (formatted column-wise), PNG {st["png"]:.2f} s, GIF **{st["gif"]:.2f} s**
-(`figures._animation.BlitGifWriter`: layout once; legends, labels, scale bar and the right
-panel's axes drawn once, as background or as overlay layers blended over the moving data; the
-error curves grow, only their new points drawn; frames copied from the Agg buffer; one palette)
-against **{st["gif_pillow"]:.2f} s** with `PillowWriter` (two full draws with constrained
-layout per frame): {st["gif_pillow"] / st["gif"]:.1f}× less. What is left of a GIF frame is
-what moves: the left panel follows the formation, so its ticks, tick labels, title and data are
-drawn anew each frame (Matplotlib's `Axis.draw`, about half of the GIF). Matplotlib's import
-is part of the fresh-process difference. Load average (1 min, 2 cores) {load0:.1f} before,
-{load1:.1f} after these runs.
+CSVs {st["csv"]:.2f} s (formatted column-wise), PNG {st["png"]:.2f} s (300 dpi: the layout
+in a draw without rendering, a draw, PNG encoding), GIF **{st["gif"]:.2f} s**
+(`figures._animation.BlitGifWriter`: layout
+once; legends, labels, scale bar and the right panel's axes drawn once, as background or as
+overlay layers blended over the moving data; the error and 2σ curves grow, only their new
+points drawn, the dashes continued; the left panel's x or y axis composited from its last
+rendering while its limits hold; frames copied from the Agg buffer; one palette) against
+**{st["gif_pillow"]:.2f} s** with `PillowWriter` (two full draws with constrained layout per
+frame): {st["gif_pillow"] / st["gif"]:.1f}× less. What is left of a GIF frame is what moves:
+the left panel follows the formation, so its ticks and tick labels are drawn anew when its
+limits change (Matplotlib's `Axis.draw`: text layout and glyphs), its title and data every
+frame; then the GIF encoding (Pillow: palette, frame differences, LZW). The target leaves
+{0.5 * pc:.2f} s for every output together; Matplotlib's import ({mpl_import:.2f} s in a fresh
+process), the CSVs and the PNG are {fixed:.2f} s of that before the GIF. Load average (1 min,
+2 cores) {load0:.1f} before, {load1:.1f} after these runs.
 
 The per-step work is the batched EKF/PCRLB prediction and {slots_per_step:.2f} TDMA slots per
 step (one `usbl.simulate_measurements` call and two Kalman updates per fix); the geometry,
