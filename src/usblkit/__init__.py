@@ -1,8 +1,12 @@
 """usblkit: cooperative USBL positioning of AUV formations by a surface vehicle.
 
-Reference [1]: "Fisher-Information-Matrix-Based USBL Cooperative Location in USV-AUV Networks"
-(the paper in ``shared/seed``). Equation numbers in docstrings are that paper's; where the code
-departs from a printed equation the docstring carries a ``.. note:: Erratum``.
+A docstring's [1] is the paper below (its reference is given here, not in each module) unless
+the module's own References name another [1]. Equation numbers in docstrings are that paper's;
+where the code departs from a printed equation the docstring carries a ``.. note:: Erratum``.
+
+References
+----------
+[1] Fisher-Information-Matrix-Based USBL Cooperative Location in USV-AUV Networks (shared/seed).
 """
 
 from __future__ import annotations
