@@ -155,6 +155,9 @@ def test_growing_lines_may_only_get_longer(tmp_path):
     with pytest.raises(ValueError, match="only get longer"):
         shrinking()
     assert not (tmp_path / "s.gif").exists()
+    a["dashed"].set_drawstyle("steps-post")
+    with pytest.raises(ValueError, match="default drawstyle"):
+        BlitGifWriter(fig, tmp_path / "d.gif", fps=5, dpi=50, growing=[a["dashed"]])
     a["dashed"].set_marker("o")
     with pytest.raises(ValueError, match="without markers"):
         BlitGifWriter(fig, tmp_path / "d.gif", fps=5, dpi=50, growing=[a["dashed"]])

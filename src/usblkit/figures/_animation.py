@@ -10,7 +10,9 @@ of a mission GIF's time. :class:`BlitGifWriter` instead
    first) and sorts them into three kinds. *Moving* artists (lines, patches, texts, and the
    ``Axis`` objects of axes whose limits change: their ticks move) are drawn every frame.
    *Growing* lines (a curve whose data only gets longer, in fixed limits) draw only their new
-   points each frame, onto the background, which keeps them. *Static* artists are drawn once:
+   points each frame, onto the background, which keeps them (simplified as the whole line
+   would be; a dashed line's pattern continued from where the last piece ended, measured
+   along the path Agg strokes). *Static* artists are drawn once:
    into the background if nothing drawn before them can reach them, else (a legend or a scale
    bar over moving data, the spines over clipped lines) into a transparent *overlay layer*,
    one per run of consecutive static artists, composited each frame where ``Axes.draw``
@@ -28,8 +30,9 @@ of a mission GIF's time. :class:`BlitGifWriter` instead
    frame instead of an adaptive palette per frame (~20x faster; no colour flicker).
 
 A frame is the full draw of the same state to rounding (the growing lines' joints between
-frames are blended twice: a slightly darker edge pixel); tests/test_figures_animation.py
-compares them. Axes must not overlap (each axes' artists are ordered within it). Hand-written
+frames are blended twice: a slightly darker edge pixel; with path simplification, the pieces
+are simplified from other starting points than the whole, below a pixel);
+tests/test_figures_animation.py compares them. Axes must not overlap (each axes' artists are ordered within it). Hand-written
 because Matplotlib's own blitting lives in ``FuncAnimation`` (``blit=True``), which still
 saves each frame through the writer's ``savefig`` (per-frame layout, double draw) and redraws
 its artists over a static background only (a legend over moving data would be covered).
@@ -101,14 +104,16 @@ class _Growing:
     def __init__(self, line: Line2D) -> None:
         if line.get_marker() not in ("None", "none", "", " ", None):
             raise ValueError("a growing line must be without markers")
-        if line.get_path_effects() or line.get_sketch_params() is not None:
-            raise ValueError("a growing line must be without path effects or sketch")
-        self.line = line
-        self.drawn = 0  # points drawn so far
-        self.last: tuple[float, float] | None = None
         # (offset [pt], on-off sequence [pt]) as Line2D.draw passes it to the renderer, the
         # sequence None for a solid line; Matplotlib keeps it in a private attribute only
         self.dashes: tuple[float, Sequence[float] | None] = line._dash_pattern  # type: ignore[attr-defined]
+        if self.dashes[1] is not None and (
+            line.get_drawstyle() != "default" or line.get_sketch_params() is not None
+        ):  # the stroked path is then not the data's polyline: the phase would be wrong
+            raise ValueError("a dashed growing line must have the default drawstyle, no sketch")
+        self.line = line
+        self.drawn = 0  # points drawn so far
+        self.last: tuple[float, float] | None = None
         self.phase = 0.0  # [px] along the stroked path since its last (re)start, at `last`
 
     def draw_new(self, renderer: RendererBase) -> None:
