@@ -32,8 +32,9 @@ of a mission GIF's time. :class:`BlitGifWriter` instead
 A frame is the full draw of the same state to rounding (the growing lines' joints between
 frames are blended twice: a slightly darker edge pixel; with path simplification, the pieces
 are simplified from other starting points than the whole, below a pixel);
-tests/test_figures_animation.py compares them. Axes must not overlap (each axes' artists are ordered within it). Hand-written
-because Matplotlib's own blitting lives in ``FuncAnimation`` (``blit=True``), which still
+tests/test_figures_animation.py compares them. Axes must not overlap (each axes' artists are
+ordered within it). Hand-written because Matplotlib's own blitting lives in ``FuncAnimation``
+(``blit=True``), which still
 saves each frame through the writer's ``savefig`` (per-frame layout, double draw) and redraws
 its artists over a static background only (a legend over moving data would be covered).
 """
