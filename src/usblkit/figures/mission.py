@@ -17,6 +17,7 @@ from matplotlib.lines import Line2D
 from matplotlib.patches import Circle
 from mpl_toolkits.axes_grid1.anchored_artists import AnchoredSizeBar
 
+from usblkit._types import FloatArray
 from usblkit.figures._animation import BlitGifWriter
 from usblkit.figures._common import DOUBLE_COLUMN, OKABE_ITO, new_figure, styled
 from usblkit.mission import FIX, NEGATIVE_MARGIN, OUT_OF_RANGE, MissionResult
@@ -225,6 +226,28 @@ def _scale_bar_length(window: float) -> float:
     return float(max(v * exp for v in (1.0, 2.0, 5.0) if v * exp <= target))
 
 
+def _widest_labels(ax: Axes, centres: FloatArray, window: float) -> int:
+    """The index of the view (``centres`` ± ``window``) whose north tick labels are the
+    widest on the canvas (the y axis' locator and formatter at each view, each label's width
+    from the renderer's text metrics: no drawing)."""
+    axis = ax.yaxis
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    renderer = FigureCanvasAgg(ax.get_figure(root=True)).get_renderer()
+    font = axis.get_major_ticks()[0].label1.get_fontproperties()
+    best, widest = 0, -1.0
+    for i, cy in enumerate(centres[:, 1]):
+        lo, hi = cy - window, cy + window
+        ax.set_ylim(lo, hi)
+        ticks = [t for t in axis.get_major_locator()() if lo <= t <= hi]  # the drawn ones
+        labels = axis.get_major_formatter().format_ticks(ticks)
+        w = max((renderer.get_text_width_height_descent(t, font, ismath=False)[0]
+                 for t in labels), default=0.0)  # fmt: skip
+        if w > widest:
+            best, widest = i, w
+    return best
+
+
 def animate_mission(
     result: MissionResult,
     path: str | os.PathLike[str],
@@ -306,6 +329,16 @@ def animate_mission(
     # bar and the right panel's axes are drawn once
     moving = [ax.xaxis, ax.yaxis, usv_trail, usv_dot, truth, est_pts, *rings, *tasks, title]
     growing = [*lines, *bands]
+    # the layout is solved once and frozen: solve it for the view with the widest north tick
+    # labels of the mission (laid out on the first frame's two-digit labels, a later frame's
+    # three-digit ones pushed the axis label off the canvas)
+    cx, cy = centre[idx[_widest_labels(ax, centre[idx], window)]]
+    ax.set_xlim(cx - window, cx + window)
+    ax.set_ylim(cy - window, cy + window)
+    engine = fig.get_layout_engine()
+    if engine is not None:
+        engine.execute(fig)
+        fig.set_layout_engine("none")
     with BlitGifWriter(fig, out, fps=fps, dpi=dpi, moving=moving, growing=growing) as writer:
         for n in idx:
             cx, cy = centre[n]
