@@ -187,8 +187,8 @@ def main() -> None:
         sc = scenario(model)
         mission.simulate_scenario(sc, seed=0, duration=60.0)  # warm up
         runs = [timed_run(sc, seed) for seed in range(3)]
-        best = min(runs, key=lambda r: r[0])
-        cpu, plan, res = best
+        cpu, plan, _ = min(runs, key=lambda r: r[0])  # the speed: the fastest of the runs
+        res = runs[0][2]  # the accuracy and counts: seed 0's mission, whichever ran fastest
         s = res.summary()
         slots_per_step = s["slots"] / res.times.size
         rows.append((model, cpu, plan, 7200.0 / cpu, s["replans"], s["fixes"], s["rms_error_m"],
@@ -218,8 +218,9 @@ def main() -> None:
 
 `usblkit.mission.simulate_scenario`: 4 AUVs (the `paper-realistic-sl` preset plus a fourth AUV),
 a 2-hour mission at 1 s steps (7201 steps), GPS 0.5 m, heading 0.1°, depth 0.2 m noise; CPU time
-of this process (the compiled kernels loaded), best of 3 seeds (median also shown). Target:
-≥ 1000 simulated seconds per CPU second.
+of this process (the compiled kernels loaded), best of 3 seeds (median also shown); plans,
+fixes and errors are seed 0's mission (the same numbers in every run). Target: ≥ 1000
+simulated seconds per CPU second.
 
 {header}
 {table}
