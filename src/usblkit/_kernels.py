@@ -441,13 +441,32 @@ def direct_sums(
     theta0, sin theta0); ``offset`` [m/s] added to the speeds. ``which`` 0: (x [m], dx/dxi
     [m²/s]); 1: (t [s], 0); 2: (dx/dc0 [s], dt/dc0 [s²/m]).
     """
-    z, c, g = (_own(a, -1) for a in profile)
-    args = np.broadcast_arrays(*(np.asarray(a, dtype=float) for a in (*ray, z_lo, z_hi, offset)))
-    shape = args[0].shape
-    c0, cos0, sin0, lo, hi, off = (_own(a, -1) for a in args)
-    out = np.empty((2, c0.size))
+    z, c, g = (_table(a) for a in profile)
+    vals = [np.asarray(a, dtype=np.float64) for a in (*ray, z_lo, z_hi, offset)]
+    shape = np.broadcast_shapes(*(v.shape for v in vals))
+    n = int(np.prod(shape))
+    c0, cos0, sin0, lo, hi, off = (_flat(v, shape, n) for v in vals)
+    out = np.empty((2, n))
     _jit().direct_sums(z, c, g, lo, hi, off, c0, cos0, sin0, int(which), out)
     return out[0].reshape(shape), out[1].reshape(shape)
+
+
+def _table(a: Any) -> FloatArray:
+    """A profile's table array as the kernels take it: ``a`` itself if it is a 1-d float64
+    array of its own (not a view) that may be written, else a copy (:func:`_own`)."""
+    if type(a) is np.ndarray and a.base is None and a.dtype == np.float64 and a.ndim == 1:
+        if a.flags.writeable:
+            return a
+    return _own(a, -1)
+
+
+def _flat(v: np.ndarray, shape: tuple[int, ...], n: int) -> FloatArray:
+    """``v`` broadcast to ``shape`` as a new flat C-contiguous float64 array of n entries."""
+    if v.ndim == 0:
+        return np.full(n, float(v))
+    if v.shape == shape:
+        return np.array(v, dtype=np.float64, order="C").reshape(n)
+    return np.array(np.broadcast_to(v, shape), dtype=np.float64, order="C").reshape(n)
 
 
 def max_speeds(

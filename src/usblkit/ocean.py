@@ -306,6 +306,12 @@ class SoundSpeedProfile:
         is frozen, so they are made once)."""
         return {}
 
+    @functools.cached_property
+    def _layers(self) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """Depths, speeds and gradients as private arrays for the compiled layer sums, made
+        once (the profile is frozen)."""
+        return self.depth.copy(), self.speed.copy(), self.gradient
+
     @property
     def n_layers(self) -> int:
         """Number of linear layers."""
@@ -440,7 +446,7 @@ def _direct(
 ) -> tuple[FloatArray, FloatArray]:
     """The direct ray's layer sums for a depth pair per ray (:func:`usblkit._kernels.direct_sums`:
     a compiled loop over the layers each ray crosses)."""
-    table = (profile.depth, profile.speed, profile.gradient)
+    table = profile._layers
     with np.errstate(divide="ignore", invalid="ignore"):
         return _kernels.direct_sums(
             table, (ray.c0, ray.cos0, ray.sin0), z_lo, z_hi, offset, which=which
@@ -785,6 +791,22 @@ def eigenray(
     zr = profile.check_depth("receiver_depth", receiver_depth)
     X = check_nonnegative("horizontal_distance", horizontal_distance, unit="m")
     off = _check_offset(profile, speed_offset)
+    return _direct_ray(profile, (zs, zr, X, off), rtol, max_iter)
+
+
+#: :func:`eigenray`'s default stopping rule and iteration limit (what the search uses)
+_RTOL: float = (eigenray.__kwdefaults__ or {})["rtol"]
+_MAX_ITER: int = (eigenray.__kwdefaults__ or {})["max_iter"]
+
+
+def _direct_ray(
+    profile: SoundSpeedProfile,
+    inputs: tuple[FloatArray, FloatArray, FloatArray, Any],
+    rtol: float,
+    max_iter: int,
+) -> Eigenray:
+    """:func:`eigenray` of checked inputs (source and receiver depth, distance, offset)."""
+    zs, zr, X, off = inputs
     if np.any(zs == zr):
         raise ValueError("receiver_depth must differ from source_depth (no direct ray at dz = 0)")
     shape = np.broadcast_shapes(zs.shape, zr.shape, X.shape, np.shape(off))
@@ -2113,9 +2135,7 @@ def _search(
     if profile.bottom_depth is not None:
         for name, v in (("source_depth", zs), ("receiver_depth", zr)):
             check_range(name, v, lo=float(profile.depth[0]), hi=profile.bottom_depth, unit="m")
-    direct = eigenray(
-        profile, source_depth=zs, receiver_depth=zr, horizontal_distance=X, speed_offset=off
-    )
+    direct = _direct_ray(profile, (zs, zr, X, off), _RTOL, _MAX_ITER)
     shape = direct.travel_time.shape
     zs_f = np.broadcast_to(zs, shape).reshape(-1)
     zr_f = np.broadcast_to(zr, shape).reshape(-1)
