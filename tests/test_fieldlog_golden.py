@@ -1,0 +1,51 @@
+"""The field-log reader returns the records it returned before it was made faster.
+
+``tests/golden/fieldlog_records.json`` (captured by ``tests/golden/capture_fieldlog.py`` from the
+reader before the change) holds the shipped example logs, the vendors' printed test vectors and
+seeded mutations of them, with each line's ``parse_line`` result and each whole log's
+``read_log`` and live ``LineReader`` results. Compared exactly: record types, strings, skip
+reasons and details, counts, and every float bit for bit (``float.hex``).
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+HERE = Path(__file__).resolve().parent / "golden"
+_spec = importlib.util.spec_from_file_location("capture_fieldlog", HERE / "capture_fieldlog.py")
+assert _spec is not None and _spec.loader is not None
+capture = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(capture)
+
+
+@pytest.fixture(scope="module")
+def golden() -> dict[str, Any]:
+    data: dict[str, Any] = json.loads((HERE / "fieldlog_records.json").read_text())
+    return data
+
+
+def test_every_line_gives_the_same_record_or_skip(golden: dict[str, Any]) -> None:
+    wrong = [
+        (line, want, got)
+        for line, want in golden["lines"]
+        if (got := capture.record(line)) != want
+    ]
+    assert not wrong, f"{len(wrong)} of {len(golden['lines'])} lines differ; first: {wrong[0]}"
+
+
+@pytest.mark.parametrize("k", range(4))
+def test_whole_logs_give_the_same_field_log(golden: dict[str, Any], k: int) -> None:
+    from usblkit.formats import fieldlog
+
+    log = golden["logs"][k]
+    got = capture.read_whole(log["lines"])
+    for key in ("read_log", "line_keys", "line_reader"):
+        assert got[key] == log[key], key
+    text = "\n".join(log["lines"])
+    for whole in (text, text.encode()):  # the whole text or bytes, not its lines
+        assert capture.field_log(fieldlog.read_log(whole, fmt="nmea")) == log["read_log"]
