@@ -2,15 +2,18 @@
 
 The log is the shipped NMEA example (3 AUVs, GNSS + heading, 5 min) repeated 96 times with its
 times shifted by 5 min each time and the checksums recomputed (``bench_live.day_log``): 8 hours,
-~108 k lines. Measured in one process, best of 3 each:
+~108 k lines. Measured in one process, CPU time of the process (``time.process_time``: a shared
+machine's load stretches wall clock, not this), the floor and the reader alternating, best of 5
+each:
 
 * the floor: ``pynmea2.parse`` on every line, in a Python loop (what any reader built on
   pynmea2 pays per line before it does anything with the sentence; a sentence type pynmea2
   does not know is counted and skipped);
 * ``fieldlog.read_log(text, fmt="nmea")``: usblkit's reader, the whole log (parse, checksum,
   prefix and skip bookkeeping, duplicate and jump checks, the arrays of the log);
-* for the record, ``track``'s remaining work on the same log: ``usbl_fixes`` and
-  ``track_series`` (filter + smoother).
+* for the record: ``fieldlog.LineReader`` fed the same lines one at a time (what ``usblkit
+  live`` and a recording's reader do, each line parsed on its own), and ``track``'s remaining work
+  on the same log, ``usbl_fixes`` and ``track_series`` (filter + smoother).
 
 Target: the reader ≤ 1.5× the floor per line.
 
@@ -24,7 +27,6 @@ import tempfile
 import time
 from pathlib import Path
 
-import numpy as np
 import pynmea2
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -35,31 +37,37 @@ from usblkit.formats import fieldlog  # noqa: E402
 
 HOURS = 8.0
 TARGET = 1.5
+REPEATS = 5
+
+
+def cpu(fn) -> float:  # type: ignore[no-untyped-def]
+    """CPU seconds of one call of ``fn``."""
+    t0 = time.process_time()
+    fn()
+    return time.process_time() - t0
 
 
 def best_of(n: int, fn) -> float:  # type: ignore[no-untyped-def]
-    best = np.inf
-    for _ in range(n):
-        t0 = time.perf_counter()
-        fn()
-        best = min(best, time.perf_counter() - t0)
-    return float(best)
+    return float(min(cpu(fn) for _ in range(n)))
 
 
-def floor(lines: list[str]) -> tuple[float, int]:
-    """Seconds for ``pynmea2.parse`` over every line, and the lines it could not parse."""
+def floor_run(lines: list[str]) -> int:
+    """``pynmea2.parse`` over every line; the lines it could not parse."""
     failed = 0
+    for line in lines:
+        try:
+            pynmea2.parse(line)
+        except pynmea2.ParseError:
+            failed += 1
+    return failed
 
-    def run() -> None:
-        nonlocal failed
-        failed = 0
-        for line in lines:
-            try:
-                pynmea2.parse(line)
-            except pynmea2.ParseError:
-                failed += 1
 
-    return best_of(3, run), failed
+def fed(lines: list[str]) -> None:
+    """The live reader fed every line, then the log of what it read."""
+    reader = fieldlog.LineReader(keep=True)
+    for line in lines:
+        reader.feed(line)
+    reader.finish()
 
 
 def main() -> None:
@@ -68,8 +76,14 @@ def main() -> None:
         n = day_log(path, HOURS)
         text = path.read_text()
     lines = text.splitlines()
-    t_floor, failed = floor(lines)
-    t_read = best_of(3, lambda: fieldlog.read_log(text, fmt="nmea"))
+    failed = floor_run(lines)
+    floors, reads = [], []
+    for _ in range(REPEATS):  # alternating: a change of the load touches both alike
+        floors.append(cpu(lambda: floor_run(lines)))
+        reads.append(cpu(lambda: fieldlog.read_log(text, fmt="nmea")))
+    t_floor, t_read = min(floors), min(reads)
+    pairs = sorted(r / f for r, f in zip(reads, floors, strict=True))
+    t_live = best_of(3, lambda: fed(lines))
     log = fieldlog.read_log(text, fmt="nmea")
     series, _, _, _ = fieldlog.usbl_fixes(log)
     fixes = sum(len(s.time) for s in series)
@@ -85,18 +99,25 @@ def main() -> None:
         f"""## Reading a field log (`bench_fieldlog.py`)
 
 An {HOURS:g} h NMEA log ({n:,} lines, {fixes:,} USBL fixes of 3 AUVs; the shipped example
-repeated with shifted times), best of 3, one process:
+repeated with shifted times), one process, CPU time, best of {REPEATS} (the floor and the reader
+alternating; the live reader and the tracking best of 3):
 
 | step | total [s] | per line [µs] |
 |---|---:|---:|
 | `pynmea2.parse` on every line (the floor; {failed:,} unparsed) \
 | {t_floor:.2f} | {t_floor * us:.1f} |
 | `fieldlog.read_log` (usblkit's reader) | {t_read:.2f} | {t_read * us:.1f} |
+| `fieldlog.LineReader.feed` line by line (the live reader) \
+| {t_live:.2f} | {t_live * us:.1f} |
 | `fieldlog.usbl_fixes` (placement) | {t_place:.2f} | {t_place * us:.1f} |
 | `tracking.track_series` (filter + smoother) | {t_track:.2f} | {t_track * us:.1f} |
 
 The reader is **{ratio:.2f}×** the `pynmea2.parse` floor per line (target ≤ {TARGET}×:
-{"meets" if met else "misses"}).""",
+{"meets" if met else "misses"}); the {REPEATS} alternating pairs gave \
+{pairs[0]:.2f}–{pairs[-1]:.2f}×.
+`read_log` reads the lines {fieldlog._BATCH:,} at a time: their checksums in one NumPy pass
+(an XOR prefix over the batch's characters), then each line's fields by the line reader of its
+sentence.""",
     )
 
 

@@ -18,7 +18,8 @@ import pytest
 
 HERE = Path(__file__).resolve().parent / "golden"
 _spec = importlib.util.spec_from_file_location("capture_fieldlog", HERE / "capture_fieldlog.py")
-assert _spec is not None and _spec.loader is not None
+assert _spec is not None
+assert _spec.loader is not None
 capture = importlib.util.module_from_spec(_spec)
 _spec.loader.exec_module(capture)
 
@@ -31,9 +32,7 @@ def golden() -> dict[str, Any]:
 
 def test_every_line_gives_the_same_record_or_skip(golden: dict[str, Any]) -> None:
     wrong = [
-        (line, want, got)
-        for line, want in golden["lines"]
-        if (got := capture.record(line)) != want
+        (line, want, got) for line, want in golden["lines"] if (got := capture.record(line)) != want
     ]
     assert not wrong, f"{len(wrong)} of {len(golden['lines'])} lines differ; first: {wrong[0]}"
 

@@ -228,7 +228,7 @@ def capture() -> dict[str, Any]:
 def main() -> None:
     sys.path.insert(0, str(ROOT / "src"))
     OUT.write_text(json.dumps(capture(), ensure_ascii=True, separators=(",", ":")) + "\n")
-    print(f"wrote {OUT} ({OUT.stat().st_size / 1e6:.1f} MB)")
+    sys.stdout.write(f"wrote {OUT} ({OUT.stat().st_size / 1e6:.1f} MB)\n")
 
 
 if __name__ == "__main__":

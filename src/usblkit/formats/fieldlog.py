@@ -58,6 +58,7 @@ import os
 from collections import Counter
 from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass, field
+from itertools import islice
 from typing import Any
 
 import numpy as np
@@ -104,6 +105,17 @@ class _Fix:
     accuracy: float
     measured: bool = True
     device_xy: tuple[float, float] | None = None  # EvoLogics X forward, Y port [m]
+
+
+#: A USBL fix as read: time, absolute (else a time of day), target, frame, a, b, depth, accuracy,
+#: measured (:class:`_Fix`).
+_FixRow = tuple[float, bool, str, str, float, float, float, float, bool]
+
+
+def _fix_of(row: _FixRow, time: float) -> _Fix:
+    """The :class:`_Fix` of a row, at ``time``."""
+    _, _, target, frame, a, b, depth, accuracy, measured = row
+    return _Fix(time, target, frame, a, b, depth, accuracy, measured)
 
 
 @dataclass(frozen=True)
@@ -231,13 +243,18 @@ class _Reader:
         self.last: tuple[float, bool] | None = None  # (time, absolute)
         self.gnss: list[tuple[float, bool, float, float]] = []
         self.heading: list[tuple[float, bool, float]] = []
-        self.fixes: list[tuple[float, bool, _Fix]] = []
+        # (time, absolute, then the _Fix fields after time): rows of plain values, which the
+        # garbage collector does not track (a fix object a row would make every collection
+        # during a long log slower)
+        self.fixes: list[_FixRow] = []
         self.device: list[
             tuple[_Fix, float, int, float | None]
         ] = []  # fix, current, gnss index, prefix
         self.angles = 0
         self.seen: set[tuple[Any, ...]] = set()
         self.key: str | None = None  # the count key of the last line read
+        # the handler of each record type (bound: a subclass's handler too)
+        self._handlers = {kind: getattr(self, name) for kind, name in _HANDLERS.items()}
 
     # time of a record -------------------------------------------------------------------
     def _time(self, rec: Any, prefix: float | None) -> tuple[float, bool]:
@@ -260,10 +277,12 @@ class _Reader:
         return self.last
 
     def _new(self, key: tuple[Any, ...], line: int) -> bool:
-        if key in self.seen:
+        seen = self.seen
+        n = len(seen)
+        seen.add(key)
+        if len(seen) == n:  # it was there already (one hash of the key, not two)
             self.skip("duplicate", f"line {line}: the same {key[0]} as an earlier line")
             return False
-        self.seen.add(key)
         return True
 
     def skip(self, reason: str, example: str) -> None:
@@ -272,14 +291,19 @@ class _Reader:
         self.examples.setdefault(reason, example)
 
     def used(self, source: str) -> None:
-        self.key = f"used:{source}"
-        self.counts[self.key] += 1
+        self.key = key = _USED.get(source) or _USED.setdefault(source, f"used:{source}")
+        self.counts[key] += 1
 
     def read_line(self, raw: str | bytes, i: int) -> str | None:
         """Read line ``i``; its count key (``used:<type>``, ``skipped:<reason>``; None: empty)."""
         text = raw.decode("utf-8", "replace") if isinstance(raw, bytes) else raw
         prefix, rec = sn.parse_line(text)
-        if type(rec) is sn.Skip:
+        return self.read_record(prefix, rec, i)
+
+    def read_record(self, prefix: float | None, rec: sn.Record | sn.Skip, i: int) -> str | None:
+        """Take line ``i``'s record (:func:`usblkit.formats.sentences.parse_line`); its count
+        key, as :meth:`read_line`."""
+        if type(rec) is _Skip:
             if rec.reason == "empty":
                 return None
             self.counts["lines"] += 1
@@ -287,7 +311,7 @@ class _Reader:
             return self.key
         self.counts["lines"] += 1
         self.key = None
-        getattr(self, _HANDLERS[type(rec)])(rec, prefix, i)  # a subclass's handler too
+        self._handlers[type(rec)](rec, prefix, i)
         return self.key
 
     def _note_abs(self, t: float, absolute: bool) -> None:
@@ -323,8 +347,9 @@ class _Reader:
         if not self._new(("fix", rec.target, t, a, rec.frame, rec.a, rec.b), line):
             return
         self._note_abs(t, a)
-        f = _Fix(t, rec.target, rec.frame, rec.a, rec.b, rec.depth, rec.accuracy, rec.measured)
-        self.fixes.append((t, a, f))
+        self.fixes.append(
+            (t, a, rec.target, rec.frame, rec.a, rec.b, rec.depth, rec.accuracy, rec.measured)
+        )
         self.used(rec.source)
 
     def device_fix(self, rec: sn.DeviceFix, prefix: float | None, line: int) -> None:
@@ -340,6 +365,9 @@ class _Reader:
         self.used("USBLANGLES")
 
 
+_Skip = sn.Skip
+#: The count key of each record source (``used:GGA`` ...), made once.
+_USED: dict[str, str] = {}
 #: The handler (a method of :class:`_Reader`) of each record type, by name.
 _HANDLERS: dict[type, str] = {
     sn.Position: "position",
@@ -441,14 +469,24 @@ def _spikes(
     return bad
 
 
+#: Lines read at a time by :func:`read_log` (their checksums in one NumPy call).
+_BATCH = 4096
+
+
 def _read_lines(
     lines: Iterable[str | bytes], *, clock_offset: float | None, heading: str = "device"
 ) -> FieldLog:
-    """Every line through :func:`usblkit.formats.sentences.parse_line` (module docstring)."""
+    """Every line through :func:`usblkit.formats.sentences.parse_lines`, :data:`_BATCH` at a
+    time (module docstring)."""
     st = _Reader()
-    read = st.read_line
-    for i, raw in enumerate(lines, 1):
-        read(raw, i)
+    read = st.read_record
+    it = iter(lines)
+    i = 1
+    while batch := list(islice(it, _BATCH)):
+        texts = [r.decode("utf-8", "replace") if isinstance(r, bytes) else r for r in batch]
+        for prefix, rec in sn.parse_lines(texts):
+            read(prefix, rec, i)
+            i += 1
     return _finish(st, clock_offset=clock_offset)
 
 
@@ -469,8 +507,8 @@ def _finish(st: _Reader, *, clock_offset: float | None) -> FieldLog:
     def resolve(t: float, absolute: bool) -> float:
         return t if absolute else t + shift
 
-    g = np.array([(resolve(t, a), la, lo) for t, a, la, lo in st.gnss], dtype=float).reshape(-1, 3)
-    h = np.array([(resolve(t, a), v) for t, a, v in st.heading], dtype=float).reshape(-1, 2)
+    g = _resolved(st.gnss, 4, shift)
+    h = _resolved(st.heading, 3, shift)
     log = FieldLog(
         gnss_time=g[:, 0],
         gnss_latlon=g[:, 1:],
@@ -499,10 +537,7 @@ def _finish(st: _Reader, *, clock_offset: float | None) -> FieldLog:
             keep = np.ones(g.shape[0], dtype=bool)
             keep[order[bad]] = False
             log.gnss_time, log.gnss_latlon = log.gnss_time[keep], log.gnss_latlon[keep]
-    fixes = [
-        _Fix(resolve(t, a), f.target, f.frame, f.a, f.b, f.depth, f.accuracy, f.measured)
-        for t, a, f in st.fixes
-    ]
+    fixes = [_fix_of(row, resolve(row[0], row[1])) for row in st.fixes]
     if st.device:
         log.clock = _device_clock(st, g[:, 0], clock_offset)
         for f, *_ in st.device:
@@ -522,6 +557,16 @@ def _finish(st: _Reader, *, clock_offset: float | None) -> FieldLog:
         fixes = [f for f in fixes if f.measured or f.target not in measured]
     log.fixes = fixes
     return log
+
+
+def _resolved(rows: list[tuple[Any, ...]], width: int, shift: float) -> FloatArray:
+    """Rows ``(time, absolute, values...)`` -> an array ``(time since the epoch, values...)``:
+    a time of day (not absolute) plus ``shift``, the epoch of midnight of day 0."""
+    a = np.array(rows, dtype=float).reshape(-1, width)
+    t = a[:, 0]
+    out = np.delete(a, 1, axis=1)
+    out[:, 0] = np.where(a[:, 1] != 0.0, t, t + shift)
+    return out
 
 
 def _device_clock(st: _Reader, gnss_time: FloatArray, clock_offset: float | None) -> ClockPairing:
@@ -801,7 +846,8 @@ class LineReader(_Reader):
         super().fix(rec, prefix, line)
         if len(self.fixes) > n:
             self.line_time = (t, a)
-            self._pending.append(self.fixes.pop())
+            row = self.fixes.pop()
+            self._pending.append((row[0], row[1], _fix_of(row, row[0])))
             self._release()
 
     def device_fix(self, rec: sn.DeviceFix, prefix: float | None, line: int) -> None:

@@ -39,8 +39,9 @@ import calendar
 import datetime as dt
 import math
 import re
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
+from itertools import accumulate
 from typing import Any, NamedTuple
 
 from usblkit.formats import evologics
@@ -59,6 +60,7 @@ __all__ = [
     "hdt",
     "line_readers",
     "parse_line",
+    "parse_lines",
     "psimssb",
     "psonlld",
     "ptsag",
@@ -77,6 +79,9 @@ MAX_OFFSET_M = 20000.0
 DEPTH_RANGE_M = (-100.0, 12000.0)
 #: Largest expected accuracy read [m].
 MAX_ACCURACY_M = 10000.0
+
+_isfinite = math.isfinite
+_radians = math.radians
 
 
 class Skip(NamedTuple):
@@ -190,7 +195,7 @@ def _float(text: str, what: str, unit: str = "") -> float:
         v = float(text)
     except ValueError:
         raise _Bad("malformed", f"{what} {text[:20]!r} is not a number") from None
-    if not math.isfinite(v):
+    if not _isfinite(v):
         raise _Bad("non-finite", f"{what} is {text[:20]}{unit}")
     return v
 
@@ -206,33 +211,58 @@ def _time_of_day(text: str) -> float:
     if len(text) < 6 or not text[:6].isdigit():
         raise _Bad("malformed", f"time {text[:20]!r} is not hhmmss.ss")
     h, m = int(text[0:2]), int(text[2:4])
-    s = _float(text[4:], "time seconds")
+    try:
+        s = float(text[4:])
+    except ValueError:
+        raise _Bad("malformed", f"time seconds {text[4:24]!r} is not a number") from None
     if h > 23 or m > 59 or not 0.0 <= s < 61.0:
+        _float(text[4:], "time seconds")  # a non-finite second is named as such
         raise _Bad("out of range", f"time {text} is not a time of day (hh < 24, mm < 60, ss < 61)")
     return h * 3600.0 + m * 60.0 + s
 
 
+#: Per axis: the positive and negative hemisphere letters and the largest value [deg].
+_AXES = {"latitude": ("N", "S", 90), "longitude": ("E", "W", 180)}
+
+
 def _angle_dm(text: str, hemi: str, degrees: int, axis: str) -> float:
     """NMEA ``(d)ddmm.mmmm`` + hemisphere -> radians, minutes < 60, within the axis's range."""
-    pos, neg = ("N", "S") if axis == "latitude" else ("E", "W")
-    if hemi not in (pos, neg):
+    pos, neg, limit = _AXES[axis]
+    if hemi != pos and hemi != neg:
         raise _Bad("malformed", f"{axis} hemisphere {hemi[:5]!r} is not {pos} or {neg}")
     if len(text) < degrees + 2 or not text[:degrees].isdigit():
         raise _Bad("malformed", f"{axis} {text[:20]!r} is not {'d' * degrees}mm.mmmm")
     d = int(text[:degrees])
-    m = _float(text[degrees:], f"{axis} minutes")
-    limit = 90 if axis == "latitude" else 180
-    shown = f"{d}°{text[degrees:]}' {hemi}"
+    minutes = text[degrees:]
+    try:
+        m = float(minutes)
+    except ValueError:
+        raise _Bad("malformed", f"{axis} minutes {minutes[:20]!r} is not a number") from None
     if not 0.0 <= m < 60.0:
-        raise _Bad("out of range", f"{axis} {shown}: minutes {text[degrees:]} are not below 60")
+        _float(minutes, f"{axis} minutes")  # a non-finite value is named as such
+        raise _Bad(
+            "out of range",
+            f"{axis} {d}°{minutes}' {hemi}: minutes {minutes} are not below 60",
+        )
     value = d + m / 60.0
     if value > limit:
-        raise _Bad("out of range", f"{axis} {shown} is outside 0..{limit}°")
-    return math.radians(-value if hemi == neg else value)
+        raise _Bad("out of range", f"{axis} {d}°{minutes}' {hemi} is outside 0..{limit}°")
+    return _radians(-value if hemi == neg else value)
 
 
 def _degrees(text: str, lo: float, hi: float, what: str) -> float:
     return math.radians(_in_range(_float(text, what, "°"), lo, hi, what, "°", text))
+
+
+def _heading(text: str) -> float:
+    """A true heading [deg] in 0..360 -> radians (:func:`_degrees`, its happy path first)."""
+    try:
+        v = float(text)
+    except ValueError:
+        v = math.nan  # _degrees names the problem
+    if 0.0 <= v <= 360.0:
+        return _radians(v)
+    return _degrees(text, 0.0, 360.0, "heading")
 
 
 def _depth(text: str) -> float:
@@ -263,6 +293,24 @@ def _epoch(year: int, month: int, day: int) -> float:
     return float(calendar.timegm((year, month, day, 0, 0, 0)))
 
 
+#: Midnight [s since the epoch] of the ``RMC`` dates read (a log has few; bounded).
+_RMC_DAYS: dict[str, float] = {}
+
+
+def _rmc_day(d: str) -> float:
+    """``RMC`` date ``ddmmyy`` -> its midnight [s since the epoch] (:func:`rmc`)."""
+    day0 = _RMC_DAYS.get(d)
+    if day0 is None:
+        if len(d) != 6 or not d.isdigit():
+            raise _Bad("malformed", f"RMC date {d[:10]!r} is not ddmmyy")
+        yy = int(d[4:6])
+        day0 = _epoch(yy + (2000 if yy < 69 else 1900), int(d[2:4]), int(d[0:2]))
+        if len(_RMC_DAYS) >= 4096:
+            _RMC_DAYS.clear()
+        _RMC_DAYS[d] = day0
+    return day0
+
+
 # ------------------------------------------------------------------------------ line readers
 # Each takes the sentence's fields after the address (a list of str) and the source label, and
 # returns a record, or raises _Bad.
@@ -270,7 +318,8 @@ def _epoch(year: int, month: int, day: int) -> float:
 
 def gga(f: list[str], src: str) -> Record:
     """``$--GGA``: time, latitude, N/S, longitude, E/W, quality (0 = no fix), ... (NMEA 0183)."""
-    _need(f, 6, "GGA")
+    if len(f) < 6:
+        _need(f, 6, "GGA")
     if not f[5] or f[5] == "0":
         raise _Bad("invalid", "GGA fix quality 0 (no fix)")
     if not (f[0] and f[1] and f[3]):
@@ -284,33 +333,31 @@ def rmc(f: list[str], src: str) -> Record:
     """``$--RMC``: time, status A/V, latitude, N/S, longitude, E/W, speed [kn], course, date
     ``ddmmyy`` (NMEA 0183; a two-digit year 69-99 is 1969-1999, 00-68 is 2000-2068, the POSIX
     ``%y`` rule)."""
-    _need(f, 9, "RMC")
+    if len(f) < 9:
+        _need(f, 9, "RMC")
     if f[1] != "A":
         raise _Bad("invalid", f"RMC status {f[1][:3]!r} (not A, valid)")
     t = _time_of_day(f[0])
-    d = f[8]
-    if len(d) != 6 or not d.isdigit():
-        raise _Bad("malformed", f"RMC date {d[:10]!r} is not ddmmyy")
-    yy = int(d[4:6])
-    day0 = _epoch(yy + (2000 if yy < 69 else 1900), int(d[2:4]), int(d[0:2]))
+    day0 = _rmc_day(f[8])
     return Position(day0 + t, "utc", _angle_dm(f[2], f[3], 2, "latitude"),
                     _angle_dm(f[4], f[5], 3, "longitude"), src)  # fmt: skip
 
 
 def hdt(f: list[str], src: str) -> Record:
     """``$--HDT``: true heading [deg], ``T``."""
-    _need(f, 1, "HDT")
-    if not f[0]:
+    if not f or not f[0]:
+        _need(f, 1, "HDT")
         raise _Bad("invalid", "HDT without a heading")
-    return Heading(math.nan, "none", _degrees(f[0], 0.0, 360.0, "heading"), src)
+    return Heading(math.nan, "none", _heading(f[0]), src)
 
 
 def ths(f: list[str], src: str) -> Record:
     """``$--THS``: true heading [deg] and mode A/E/M/S/V (V: not valid; NMEA 0183 v3.0)."""
-    _need(f, 2, "THS")
+    if len(f) < 2:
+        _need(f, 2, "THS")
     if f[1] == "V" or not f[0]:
         raise _Bad("invalid", "THS mode V (not valid)")
-    return Heading(math.nan, "none", _degrees(f[0], 0.0, 360.0, "heading"), src)
+    return Heading(math.nan, "none", _heading(f[0]), src)
 
 
 def vtg(f: list[str], src: str) -> Record:
@@ -333,6 +380,7 @@ _SSB_FRAMES = {
     ("U", "E"): "UTM_EN", ("U", "N"): "UTM_NE",
     ("P", "N"): "POLAR_N", ("P", "H"): "POLAR_H",
 }  # fmt: skip
+_CARTESIAN = ("NE", "EN", "SF")
 
 
 def psimssb(f: list[str], src: str) -> Record:
@@ -347,7 +395,8 @@ def psimssb(f: list[str], src: str) -> Record:
     Filter ``M`` is a measurement, ``F`` the system's filtered position (read, flagged not
     measured), ``P`` a prediction (skipped, ``not measured``).
     """
-    _need(f, 11, "PSIMSSB")
+    if len(f) < 11:
+        _need(f, 11, "PSIMSSB")
     if f[2] != "A":
         raise _Bad("invalid", f"PSIMSSB status {f[2][:3]!r} (not A){' ' + f[3] if f[3] else ''}")
     if f[6] == "P":
@@ -361,16 +410,17 @@ def psimssb(f: list[str], src: str) -> Record:
         raise _Bad("invalid", "PSIMSSB without coordinates")
     t = _time_of_day(f[0])
     x, y = _float(f[7], "X", " m"), _float(f[8], "Y", " m")
-    if frame.startswith("UTM"):
+    if frame in _CARTESIAN:
+        if not (-MAX_OFFSET_M <= x <= MAX_OFFSET_M and -MAX_OFFSET_M <= y <= MAX_OFFSET_M):
+            _in_range(x, -MAX_OFFSET_M, MAX_OFFSET_M, "X", " m", f[7])
+            _in_range(y, -MAX_OFFSET_M, MAX_OFFSET_M, "Y", " m", f[8])
+    elif frame.startswith("UTM"):
         e, n = (x, y) if frame == "UTM_EN" else (y, x)
         _in_range(e, 100000.0, 900000.0, "UTM easting", " m", f"{e:.2f}")
         _in_range(n, 0.0, 10000000.0, "UTM northing", " m", f"{n:.2f}")
-    elif frame.startswith("POLAR"):
+    else:  # polar
         x = math.radians(_in_range(x, -360.0, 360.0, "bearing", "°", f[7]))
         _in_range(y, 0.0, MAX_OFFSET_M, "horizontal range", " m", f[8])
-    else:
-        _in_range(x, -MAX_OFFSET_M, MAX_OFFSET_M, "X", " m", f[7])
-        _in_range(y, -MAX_OFFSET_M, MAX_OFFSET_M, "Y", " m", f[8])
     return Fix(t, "day", f[1], frame, x, y, _depth(f[9]), _accuracy(f[10]), f[6] != "F", src)
 
 
@@ -527,14 +577,61 @@ def split_prefix(text: str) -> tuple[float | None, str]:
     return None, text
 
 
-def _checksum_ok(data: str, given: str) -> bool:
+#: The checksum field as written for each value (upper-case hex, the form NMEA 0183 gives).
+_HEX2 = tuple(f"{v:02X}" for v in range(256))
+
+
+def _checksum(data: str) -> int:
+    """The NMEA 0183 checksum of ``data``: the XOR of its characters' codes (Latin-1)."""
     c = 0
     for ch in data.encode("latin-1", "replace"):
         c ^= ch
+    return c
+
+
+def _checksum_matches(c: int, given: str) -> bool:
+    """Whether the checksum field ``given`` is two hex digits of the value ``c``."""
+    if given == _HEX2[c]:
+        return True
     try:
         return int(given, 16) == c and len(given) == 2
     except ValueError:
         return False
+
+
+def _xor_prefix(texts: list[str]) -> tuple[bytes, list[int]] | None:
+    """The XOR of the characters of ``"\\n".join(texts)`` up to each position, and where each
+    text starts in it (``prefix[a] ^ prefix[b]`` is the XOR of characters a..b-1): the checksums
+    of a batch of lines in one NumPy call. None when the Latin-1 form is not one byte a
+    character (then each line's checksum is computed on its own)."""
+    import numpy as np
+
+    joined = "\n".join(texts).encode("latin-1", "replace")
+    codes = np.frombuffer(joined, dtype=np.uint8)
+    if codes.size != sum(map(len, texts)) + max(len(texts) - 1, 0):
+        return None
+    prefix = np.zeros(codes.size + 1, dtype=np.uint8)
+    np.bitwise_xor.accumulate(codes, out=prefix[1:])
+    return prefix.tobytes(), list(accumulate((len(t) + 1 for t in texts), initial=0))
+
+
+def parse_lines(lines: list[str]) -> Iterator[tuple[float | None, Record | Skip]]:
+    """:func:`parse_line` of each of ``lines`` in turn, the checksums of all computed at once.
+
+    What a reader of a whole log calls (the same records and skips as :func:`parse_line`, line
+    by line; the XOR of the characters is one NumPy accumulation over the batch). Each record
+    is made when it is asked for (a batch of records kept alive at once would cost the garbage
+    collector more than the records themselves).
+    """
+    texts = [line.strip() for line in lines]
+    batch = _xor_prefix(texts)
+    if batch is None:
+        for text in texts:
+            yield _parse(text, None, 0)
+        return
+    prefix, starts = batch
+    for text, start in zip(texts, starts, strict=False):
+        yield _parse(text, prefix, start)
 
 
 def parse_line(line: str) -> tuple[float | None, Record | Skip]:
@@ -544,41 +641,64 @@ def parse_line(line: str) -> tuple[float | None, Record | Skip]:
     ``malformed``, ``non-finite``, ``out of range``, ``invalid``, ``not measured``,
     ``unsupported``, ``unused``, ``unknown``, ``length``, ``empty``).
     """
-    table = _TABLE or line_readers()
-    text = line.strip()
+    return _parse(line.strip(), None, 0)
+
+
+_EMPTY = Skip("empty", "empty line")
+
+
+def _parse(text: str, xor: bytes | None, start: int) -> tuple[float | None, Record | Skip]:
+    """:func:`parse_line` of a stripped line; ``xor`` and ``start``: the XOR prefix of the
+    batch it is in and its place there (:func:`_xor_prefix`), or None."""
     if not text:
-        return None, Skip("empty", "empty line")
-    prefix, body = split_prefix(text)
+        return None, _EMPTY
+    if text[0] == "$":
+        prefix, body = None, text
+    else:
+        prefix, body = split_prefix(text)
     try:
-        if body.startswith("$"):
-            star = body.rfind("*")
-            data = body[1:star] if star >= 0 else body[1:]
-            fields = data.split(",")
-            address = fields[0]
-            key = address if address[:1] == "P" else address[2:]
-            entry = table.nmea.get(key)
-            given = body[star + 1 :].strip() if star >= 0 else ""
-            if given:
-                if not _checksum_ok(data, given):
-                    return prefix, Skip(
-                        "checksum", f"{address[:10]}: checksum {given[:4]!r} is wrong"
-                    )
-            elif entry is None or not entry[1]:
-                return prefix, Skip("checksum", f"{address[:10]}: no checksum")
-            if entry is None:
-                ok = len(address) == 5 and address.isalnum()
-                return prefix, Skip("unused" if ok else "unknown", f"sentence {address[:10]!r}")
-            return prefix, entry[0](fields[1:], key)
-        head = body[6:] if body.startswith("+++AT:") else body
-        word = head[head.find(":") + 1 :] if body.startswith("+++AT:") else head
-        word = word.split(",", 1)[0]
-        reader = table.device.get(word)
-        if reader is not None:
-            return prefix, reader(body, word)
-        if body.startswith(_UNUSED_DEVICE):
-            return prefix, Skip("unused", f"device output {body[:12]!r}")
-        return prefix, Skip("malformed", f"not a sentence: {body[:20]!r}")
+        if body[:1] == "$":
+            return prefix, _sentence(body, text, xor, start)
+        return prefix, _device(body)
     except _Bad as exc:
         return prefix, Skip(exc.reason, exc.detail)
     except (ValueError, IndexError) as exc:  # a field reader's own slip: the line is malformed
         return prefix, Skip("malformed", f"{type(exc).__name__}: {str(exc)[:60]}")
+
+
+def _sentence(body: str, text: str, xor: bytes | None, start: int) -> Record | Skip:
+    """An NMEA sentence ``body`` (``$...``, the end of the line ``text``): its record."""
+    star = body.rfind("*")
+    data = body[1:star] if star >= 0 else body[1:]
+    fields = data.split(",")
+    address = fields[0]
+    key = address if address[:1] == "P" else address[2:]
+    entry = (_TABLE or line_readers()).nmea.get(key)
+    given = body[star + 1 :].strip() if star >= 0 else ""
+    if given:
+        if xor is None:
+            c = _checksum(data)
+        else:  # data starts one character after the "$" of the body
+            a = start + len(text) - len(body) + 1
+            c = xor[a] ^ xor[a + len(data)]
+        if given != _HEX2[c] and not _checksum_matches(c, given):
+            return Skip("checksum", f"{address[:10]}: checksum {given[:4]!r} is wrong")
+    elif entry is None or not entry[1]:
+        return Skip("checksum", f"{address[:10]}: no checksum")
+    if entry is None:
+        ok = len(address) == 5 and address.isalnum()
+        return Skip("unused" if ok else "unknown", f"sentence {address[:10]!r}")
+    return entry[0](fields[1:], key)
+
+
+def _device(body: str) -> Record | Skip:
+    """A device's own line (not ``$``): its record, or why not."""
+    head = body[6:] if body.startswith("+++AT:") else body
+    word = head[head.find(":") + 1 :] if body.startswith("+++AT:") else head
+    word = word.split(",", 1)[0]
+    reader = (_TABLE or line_readers()).device.get(word)
+    if reader is not None:
+        return reader(body, word)
+    if body.startswith(_UNUSED_DEVICE):
+        return Skip("unused", f"device output {body[:12]!r}")
+    return Skip("malformed", f"not a sentence: {body[:20]!r}")
