@@ -12,7 +12,8 @@ The lines: the two shipped example logs, the vendors' and the standards' printed
 replaced by an empty, non-numeric, non-finite or out-of-range value, a field dropped or doubled,
 a character deleted or inserted, a logger prefix added; the checksum recomputed for most, so the
 line reaches its reader). The mutated lines are stored with their records (the corpus does not
-depend on this script staying the same).
+depend on this script staying the same). To capture from another version of the reader, put its
+sources first: ``PYTHONPATH=<that checkout>/src python tests/golden/capture_fieldlog.py``.
 """
 
 from __future__ import annotations
@@ -78,6 +79,12 @@ BODIES = (
     "GPGGA,0600,4306.000100,N",
     "GPXXX,1,2,3",
     "GPGGAX,1,2,3",
+    "GPGGA,²10000.00,4306.0,N,00524.0,E,1,08,0.9,0,M,,M,,",
+    "GPGGA,٠٦٠٠٠١.00,4306.0,N,00524.0,E,1,08,0.9,0,M,,M,,",
+    "GPGGA,060001.00,٤٣06.0,N,00524.0,E,1,08,0.9,0,M,,M,,",
+    "GPGGA,060001.00,4306.0,N,00524.0,E,1,08,0.9,0,M,,M,,é€",
+    "GPGGA,12e999,4306.0,N,00524.0,E,1,08,0.9,0,M,,M,,",
+    "GPGGA,060001.00,43e999,N,00524.0,E,1,08,0.9,0,M,,M,,",
 )
 PREFIXES = (
     "0000863 ",
@@ -90,12 +97,14 @@ PREFIXES = (
 )
 VALUES = ("", "nan", "inf", "-inf", "1e300", "-0", "abc", "99999999", "0", "-1", "60.0",
           "9100.0", "18100.0", "A", "V", "N", "S", "E", "W", "M", "F", "P", "C", "U", "H",
-          "246060.00", "235960.00", "000000", "1a2b", " 1.5", "+3", "0x10", "1_0")  # fmt: skip
+          "246060.00", "235960.00", "000000", "1a2b", " 1.5", "+3", "0x10", "1_0", "12e999",
+          "4306.0e999", "²1", "٠٦٠٠٠١.00", "06٠٠٠١.00", "é")  # fmt: skip
 
 
 def ck(body: str) -> str:
-    """``$body*hh`` with the NMEA 0183 checksum (XOR of the characters between $ and *)."""
-    return f"${body}*{reduce(lambda a, c: a ^ ord(c), body, 0):02X}"
+    """``$body*hh`` with the NMEA 0183 checksum (XOR of the characters between $ and *; a
+    character outside Latin-1 counts as ``?``, as the reader counts it)."""
+    return f"${body}*{reduce(lambda a, c: a ^ c, body.encode('latin-1', 'replace'), 0):02X}"
 
 
 def _body(line: str) -> str | None:
@@ -226,7 +235,6 @@ def capture() -> dict[str, Any]:
 
 
 def main() -> None:
-    sys.path.insert(0, str(ROOT / "src"))
     OUT.write_text(json.dumps(capture(), ensure_ascii=True, separators=(",", ":")) + "\n")
     sys.stdout.write(f"wrote {OUT} ({OUT.stat().st_size / 1e6:.1f} MB)\n")
 
