@@ -48,3 +48,24 @@ def test_whole_logs_give_the_same_field_log(golden: dict[str, Any], k: int) -> N
     text = "\n".join(log["lines"])
     for whole in (text, text.encode()):  # the whole text or bytes, not its lines
         assert capture.field_log(fieldlog.read_log(whole, fmt="nmea")) == log["read_log"]
+
+
+@pytest.mark.parametrize("name", ["Position", "Heading", "Course", "Fix"])
+def test_records_stay_frozen_dataclasses(name: str) -> None:
+    import dataclasses
+
+    from usblkit.formats import sentences as sn
+
+    cls = getattr(sn, name)
+    fields = [f.name for f in dataclasses.fields(cls)]
+    values = [
+        float(k) if f.type == "float" else f"v{k}" for k, f in enumerate(dataclasses.fields(cls))
+    ]
+    rec = cls(*values)
+    assert dataclasses.astuple(rec) == tuple(values)
+    assert cls(**dict(zip(fields, values, strict=True))) == rec
+    assert hash(rec) == hash(cls(*values))
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        rec.time = 0.0
+    with pytest.raises(TypeError):
+        cls(*values[:-1])

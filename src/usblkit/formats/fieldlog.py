@@ -214,17 +214,12 @@ class FieldLog:
 
 
 class _Clock:
-    """NMEA time of day -> seconds since midnight of the first day, with day roll-over."""
+    """NMEA time of day -> seconds since midnight of the first day, with day roll-over: the
+    state (:meth:`_Reader._time` advances it)."""
 
     def __init__(self) -> None:
         self.day = 0
         self.last: float | None = None
-
-    def __call__(self, sod: float) -> float:
-        if self.last is not None and sod < self.last - 0.5 * _DAY:
-            self.day += 1
-        self.last = sod
-        return self.day * _DAY + sod
 
 
 def _midnight(t: float) -> float:
@@ -259,17 +254,20 @@ class _Reader:
     # time of a record -------------------------------------------------------------------
     def _time(self, rec: Any, prefix: float | None) -> tuple[float, bool]:
         clock = rec.clock
-        if clock == "day":
-            rel = self.clock(rec.time)
+        if clock == "day" or clock == "utc":  # a time of day: the day clock rolls over
+            t = rec.time
+            sod = t if clock == "day" else t - _midnight(t)
+            ck = self.clock
+            if ck.last is not None and sod < ck.last - 0.5 * _DAY:
+                ck.day += 1
+            ck.last = sod
+            if clock == "utc":
+                if self.base is None:
+                    self.base = _midnight(t) - ck.day * _DAY
+                return t, True
             if prefix is not None:  # the prefix's date, the day nearest the prefix time
-                return _midnight(prefix - rec.time + 0.5 * _DAY) + rec.time, True
-            return rel, False
-        if clock == "utc":
-            sod = rec.time - _midnight(rec.time)
-            self.clock(sod)
-            if self.base is None:
-                self.base = _midnight(rec.time) - self.clock.day * _DAY
-            return rec.time, True
+                return _midnight(prefix - t + 0.5 * _DAY) + t, True
+            return ck.day * _DAY + sod, False
         if prefix is not None:
             return prefix, True
         if self.last is None:
@@ -324,7 +322,9 @@ class _Reader:
         t, a = self._time(rec, prefix)
         if not self._new(("GNSS position", t, a, rec.latitude, rec.longitude), line):
             return
-        self._note_abs(t, a)
+        if a and self.first_abs is None:  # (_note_abs, inline: one call a line less)
+            self.first_abs = t
+        self.last = (t, a)
         self.gnss.append((t, a, rec.latitude, rec.longitude))
         self.used(rec.source)
 
@@ -509,6 +509,8 @@ def _finish(st: _Reader, *, clock_offset: float | None) -> FieldLog:
 
     g = _resolved(st.gnss, 4, shift)
     h = _resolved(st.heading, 3, shift)
+    # arrays now: a garbage collection while the fixes are made need not walk them again
+    st.gnss, st.heading, st.seen = [], [], set()
     log = FieldLog(
         gnss_time=g[:, 0],
         gnss_latlon=g[:, 1:],

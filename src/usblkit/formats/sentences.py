@@ -36,13 +36,14 @@ carry no time. A prefix without a time stamp (a counter) is dropped.
 from __future__ import annotations
 
 import calendar
+import dataclasses
 import datetime as dt
 import math
 import re
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from itertools import accumulate
-from typing import Any, NamedTuple
+from typing import Any, NamedTuple, TypeVar
 
 from usblkit.formats import evologics
 from usblkit.formats.nmea import SentenceError
@@ -81,7 +82,24 @@ DEPTH_RANGE_M = (-100.0, 12000.0)
 MAX_ACCURACY_M = 10000.0
 
 _isfinite = math.isfinite
+_T = TypeVar("_T")
 _radians = math.radians
+
+
+def _quick_init(cls: type[_T]) -> type[_T]:
+    """Give a frozen slots dataclass (fields without defaults) an ``__init__`` that sets each
+    slot through its descriptor: the object and its fields as the dataclass's own ``__init__``
+    makes them (which goes through ``object.__setattr__`` and looks each name up again), in
+    about half the time (a log makes one record a line). The class stays frozen."""
+    names = [f.name for f in dataclasses.fields(cls)]  # type: ignore[arg-type]
+    scope = {f"_set_{name}": getattr(cls, name).__set__ for name in names}
+    body = "".join(f"    _set_{name}(self, {name})\n" for name in names)
+    exec(f"def __init__(self, {', '.join(names)}):\n{body}", scope)  # our field names only
+    init = scope["__init__"]
+    init.__qualname__ = f"{cls.__qualname__}.__init__"
+    init.__doc__ = cls.__init__.__doc__
+    setattr(cls, "__init__", init)  # noqa: B010 - a method replaced, not an attribute set
+    return cls
 
 
 class Skip(NamedTuple):
@@ -91,6 +109,7 @@ class Skip(NamedTuple):
     detail: str
 
 
+@_quick_init
 @dataclass(frozen=True, slots=True)
 class Position:
     """A GNSS position of the USV: latitude, longitude [rad]."""
@@ -102,6 +121,7 @@ class Position:
     source: str
 
 
+@_quick_init
 @dataclass(frozen=True, slots=True)
 class Heading:
     """A true heading of the USV [rad], clockwise from true north."""
@@ -112,6 +132,7 @@ class Heading:
     source: str
 
 
+@_quick_init
 @dataclass(frozen=True, slots=True)
 class Course:
     """Course [rad, true] and speed [m/s] over ground of the USV (``VTG``)."""
@@ -123,6 +144,7 @@ class Course:
     source: str
 
 
+@_quick_init
 @dataclass(frozen=True, slots=True)
 class Fix:
     """A USBL fix of one transponder.
@@ -657,38 +679,33 @@ def _parse(text: str, xor: bytes | None, start: int) -> tuple[float | None, Reco
     else:
         prefix, body = split_prefix(text)
     try:
-        if body[:1] == "$":
-            return prefix, _sentence(body, text, xor, start)
-        return prefix, _device(body)
+        if body[:1] != "$":
+            return prefix, _device(body)
+        star = body.rfind("*")
+        data = body[1:star] if star >= 0 else body[1:]
+        fields = data.split(",")
+        address = fields[0]
+        key = address if address[:1] == "P" else address[2:]
+        entry = (_TABLE or line_readers()).nmea.get(key)
+        given = body[star + 1 :].strip() if star >= 0 else ""
+        if given:
+            if xor is None:
+                c = _checksum(data)
+            else:  # data starts one character after the "$" of the body
+                a = start + len(text) - len(body) + 1
+                c = xor[a] ^ xor[a + len(data)]
+            if given != _HEX2[c] and not _checksum_matches(c, given):
+                return prefix, Skip("checksum", f"{address[:10]}: checksum {given[:4]!r} is wrong")
+        elif entry is None or not entry[1]:
+            return prefix, Skip("checksum", f"{address[:10]}: no checksum")
+        if entry is None:
+            ok = len(address) == 5 and address.isalnum()
+            return prefix, Skip("unused" if ok else "unknown", f"sentence {address[:10]!r}")
+        return prefix, entry[0](fields[1:], key)
     except _Bad as exc:
         return prefix, Skip(exc.reason, exc.detail)
     except (ValueError, IndexError) as exc:  # a field reader's own slip: the line is malformed
         return prefix, Skip("malformed", f"{type(exc).__name__}: {str(exc)[:60]}")
-
-
-def _sentence(body: str, text: str, xor: bytes | None, start: int) -> Record | Skip:
-    """An NMEA sentence ``body`` (``$...``, the end of the line ``text``): its record."""
-    star = body.rfind("*")
-    data = body[1:star] if star >= 0 else body[1:]
-    fields = data.split(",")
-    address = fields[0]
-    key = address if address[:1] == "P" else address[2:]
-    entry = (_TABLE or line_readers()).nmea.get(key)
-    given = body[star + 1 :].strip() if star >= 0 else ""
-    if given:
-        if xor is None:
-            c = _checksum(data)
-        else:  # data starts one character after the "$" of the body
-            a = start + len(text) - len(body) + 1
-            c = xor[a] ^ xor[a + len(data)]
-        if given != _HEX2[c] and not _checksum_matches(c, given):
-            return Skip("checksum", f"{address[:10]}: checksum {given[:4]!r} is wrong")
-    elif entry is None or not entry[1]:
-        return Skip("checksum", f"{address[:10]}: no checksum")
-    if entry is None:
-        ok = len(address) == 5 and address.isalnum()
-        return Skip("unused" if ok else "unknown", f"sentence {address[:10]!r}")
-    return entry[0](fields[1:], key)
 
 
 def _device(body: str) -> Record | Skip:
