@@ -1,7 +1,8 @@
 r"""One log line -> one record or one skip reason: the line readers of every log format.
 
-:func:`parse_line` is the whole per-line API (the post-processing reader
-:mod:`usblkit.formats.fieldlog` and a live reader call it line by line): it strips an optional
+:func:`parse_line` is the whole per-line API (a live reader calls it line by line; the
+post-processing reader :mod:`usblkit.formats.fieldlog` calls :func:`parse_lines`, the same on a
+batch of lines with their checksums computed in one NumPy pass): it strips an optional
 logger prefix (:func:`split_prefix`), checks the NMEA checksum by the sentence's rule, looks the
 sentence up in the table of line readers registered in :data:`usblkit.vocab.LOG_FORMATS`
 (entries with a ``line`` reader, keyed by ``sentence``: ``GGA`` from any talker,
@@ -11,8 +12,9 @@ reason and a one-line detail in the units of the input (``latitude 91°00.0000' 
 pynmea2 1.19's field access has a bare ``except:`` that swallows ``KeyboardInterrupt``
 (a Ctrl-C during a large log was lost in about a quarter of the tries) and because the
 range checks (minutes below 60, latitudes within ±90°, finite accuracies) have to be made on the
-fields as written anyway; it is also about three times faster per line than
-``pynmea2.parse`` (benchmarks/).
+fields as written anyway. Per line it costs about what ``pynmea2.parse`` alone costs, and
+:func:`parse_lines` less (``benchmarks/bench_fieldlog.py``): each reader checks its fields on
+the way that a good line takes and builds the message of a bad one only when the line is bad.
 
 Records (SI: radians, metres, seconds); ``clock`` says what ``time`` is:
 ``"day"`` seconds of the UTC day (a sentence with only a time of day), ``"utc"`` seconds since
