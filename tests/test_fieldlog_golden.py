@@ -9,19 +9,15 @@ reasons and details, counts, and every float bit for bit (``float.hex``).
 
 from __future__ import annotations
 
-import importlib.util
 import json
 from pathlib import Path
 from typing import Any
 
 import pytest
 
+from golden import capture_fieldlog as capture  # tests/ is on the path, as for oracles/
+
 HERE = Path(__file__).resolve().parent / "golden"
-_spec = importlib.util.spec_from_file_location("capture_fieldlog", HERE / "capture_fieldlog.py")
-assert _spec is not None
-assert _spec.loader is not None
-capture = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(capture)
 
 
 @pytest.fixture(scope="module")
