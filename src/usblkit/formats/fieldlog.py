@@ -58,7 +58,7 @@ import os
 from collections import Counter
 from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass, field
-from itertools import islice
+from itertools import chain, islice
 from typing import Any
 
 import numpy as np
@@ -564,7 +564,8 @@ def _finish(st: _Reader, *, clock_offset: float | None) -> FieldLog:
 def _resolved(rows: list[tuple[Any, ...]], width: int, shift: float) -> FloatArray:
     """Rows ``(time, absolute, values...)`` -> an array ``(time since the epoch, values...)``:
     a time of day (not absolute) plus ``shift``, the epoch of midnight of day 0."""
-    a = np.array(rows, dtype=float).reshape(-1, width)
+    a = np.fromiter(chain.from_iterable(rows), dtype=float, count=len(rows) * width)
+    a = a.reshape(-1, width)
     t = a[:, 0]
     out = np.delete(a, 1, axis=1)
     out[:, 0] = np.where(a[:, 1] != 0.0, t, t + shift)

@@ -254,9 +254,10 @@ def _angle_dm(text: str, hemi: str, degrees: int, axis: str) -> float:
     pos, neg, limit = _AXES[axis]
     if hemi != pos and hemi != neg:
         raise _Bad("malformed", f"{axis} hemisphere {hemi[:5]!r} is not {pos} or {neg}")
-    if len(text) < degrees + 2 or not text[:degrees].isdigit():
+    head = text[:degrees]
+    if len(text) < degrees + 2 or not head.isdigit():
         raise _Bad("malformed", f"{axis} {text[:20]!r} is not {'d' * degrees}mm.mmmm")
-    d = int(text[:degrees])
+    d = int(head)
     minutes = text[degrees:]
     try:
         m = float(minutes)
