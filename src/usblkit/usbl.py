@@ -18,10 +18,6 @@ The array is body-fixed; with the USV heading psi (radians CCW from +x, SPEC §0
 measured in the array frame, i.e. of the direction rotated by -psi. All functions here except
 :func:`simulate_measurements` take the array axes aligned with x and y (psi = 0), as the paper
 does. No phase unwrapping is modelled: with d < lambda/2, abs(K u/S) <= K < pi (validated).
-
-References
-----------
-[1] Fisher-Information-Matrix-Based USBL Cooperative Location in USV-AUV Networks (shared/seed).
 """
 
 from __future__ import annotations
@@ -857,6 +853,12 @@ class Installation:
                 f"misalignment must be in [-0.785398, 0.785398] rad per axis; got "
                 f"{self.misalignment}"
             )
+
+    @property
+    def nominal_array_depth(self) -> float:
+        """Depth of the array with the vessel level and the GNSS antenna at the surface [m]
+        (:func:`array_pose` of antenna (0, 0, 0), zero attitude)."""
+        return float(array_pose(np.zeros(3), installation=self).position[2])
 
 
 @dataclass(frozen=True, eq=False)
