@@ -65,3 +65,17 @@ def test_records_stay_frozen_dataclasses(name: str) -> None:
         rec.time = 0.0
     with pytest.raises(TypeError):
         cls(*values[:-1])
+
+
+def test_the_fixes_of_a_log_are_a_sequence_of_fix_records(golden: dict[str, Any]) -> None:
+    from usblkit.formats import fieldlog
+
+    log = fieldlog.read_log(golden["logs"][0]["lines"], fmt="nmea")
+    fixes = list(log.fixes)
+    assert len(log.fixes) == len(fixes) == 234
+    assert log.fixes[0] == fixes[0]
+    assert log.fixes[-1] == fixes[-1]
+    assert log.fixes[3:7] == fixes[3:7]
+    assert all(type(f) is fieldlog._Fix for f in log.fixes)
+    assert bool(log.fixes)
+    assert not fieldlog.read_log(golden["logs"][0]["lines"][:3], fmt="nmea").fixes

@@ -53,13 +53,14 @@ The CSV form has a header ``time_s,target,east_m,north_m,depth_m,sigma_m`` (loca
 from __future__ import annotations
 
 import csv
+import dataclasses
 import math
 import os
 from collections import Counter
-from collections.abc import Callable, Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass, field
 from itertools import chain, islice
-from typing import Any
+from typing import Any, overload
 
 import numpy as np
 
@@ -118,6 +119,56 @@ def _fix_of(row: _FixRow, time: float) -> _Fix:
     return _Fix(time, target, frame, a, b, depth, accuracy, measured)
 
 
+#: The fields of a :class:`_Fix` in order, as plain values.
+_FixValues = tuple[float, str, str, float, float, float, float, bool, tuple[float, float] | None]
+
+
+class _FixRows(Sequence[_Fix]):
+    """The USBL fixes of a log kept as rows of plain values (the :class:`_Fix` fields in
+    order), each made a :class:`_Fix` when it is asked for. A tuple of plain values is not
+    tracked by the garbage collector: a log's tens of thousands of fixes as objects made every
+    collection of the process walk them (a full collection while an 8 h log was read cost
+    about as much as reading a tenth of it)."""
+
+    __slots__ = ("rows",)
+
+    def __init__(self, rows: list[_FixValues]) -> None:
+        self.rows = rows
+
+    def __len__(self) -> int:
+        return len(self.rows)
+
+    @overload
+    def __getitem__(self, i: int) -> _Fix: ...
+
+    @overload
+    def __getitem__(self, i: slice) -> list[_Fix]: ...
+
+    def __getitem__(self, i: int | slice) -> _Fix | list[_Fix]:
+        if isinstance(i, slice):
+            return [_Fix(*row) for row in self.rows[i]]
+        return _Fix(*self.rows[i])
+
+    def __iter__(self) -> Iterator[_Fix]:
+        return (_Fix(*row) for row in self.rows)
+
+    def __repr__(self) -> str:
+        return f"_FixRows({len(self.rows)} fixes)"
+
+
+def _fix_columns(fixes: Sequence[_Fix]) -> list[tuple[Any, ...]]:
+    """The :class:`_Fix` fields of ``fixes`` as columns (one tuple per field, in order)."""
+    if isinstance(fixes, _FixRows):
+        rows: Iterable[tuple[Any, ...]] = fixes.rows
+    else:
+        rows = (
+            (f.time, f.target, f.frame, f.a, f.b, f.depth, f.accuracy, f.measured, f.device_xy)
+            for f in fixes
+        )
+    cols = list(zip(*rows, strict=True))
+    return cols if cols else [()] * len(dataclasses.fields(_Fix))
+
+
 @dataclass(frozen=True)
 class ClockPairing:
     """The offset from a device clock to UTC, ``utc = device + offset`` [s].
@@ -157,7 +208,7 @@ class FieldLog:
         USV GNSS fixes (latitude, longitude [rad]).
     heading_time, heading : (M,)
         True heading [rad].
-    fixes : list
+    fixes : sequence
         USBL fixes (internal records; see :func:`usbl_fixes`).
     counts : Counter
         ``lines``, ``used:<type>`` and ``skipped:<reason>``.
@@ -177,7 +228,7 @@ class FieldLog:
     gnss_latlon: FloatArray
     heading_time: FloatArray
     heading: FloatArray
-    fixes: list[_Fix]
+    fixes: Sequence[_Fix]
     counts: Counter[str] = field(default_factory=Counter)
     date_known: bool = False
     angles: int = 0
@@ -504,9 +555,6 @@ def _finish(st: _Reader, *, clock_offset: float | None) -> FieldLog:
         base = _midnight(min(dev_times) + clock_offset)
     shift = float(base) if base is not None else 0.0
 
-    def resolve(t: float, absolute: bool) -> float:
-        return t if absolute else t + shift
-
     g = _resolved(st.gnss, 4, shift)
     h = _resolved(st.heading, 3, shift)
     # arrays now: a garbage collection while the fixes are made need not walk them again
@@ -539,25 +587,32 @@ def _finish(st: _Reader, *, clock_offset: float | None) -> FieldLog:
             keep = np.ones(g.shape[0], dtype=bool)
             keep[order[bad]] = False
             log.gnss_time, log.gnss_latlon = log.gnss_time[keep], log.gnss_latlon[keep]
-    fixes = [_fix_of(row, resolve(row[0], row[1])) for row in st.fixes]
+    rows: list[_FixValues] = [
+        (t if a else t + shift, target, frame, x, y, depth, acc, measured, None)
+        for t, a, target, frame, x, y, depth, acc, measured in st.fixes
+    ]
     if st.device:
         log.clock = _device_clock(st, g[:, 0], clock_offset)
-        for f, *_ in st.device:
-            f.time += log.clock.offset
-            fixes.append(f)
-        if base is None and min(f.time for f, *_ in st.device) > 1e8:
+        offset = log.clock.offset
+        device: list[_FixValues] = [
+            (f.time + offset, f.target, f.frame, f.a, f.b, f.depth, f.accuracy, f.measured,
+             f.device_xy)
+            for f, *_ in st.device
+        ]  # fmt: skip
+        rows.extend(device)
+        if base is None and min(r[0] for r in device) > 1e8:
             log.date_known = True
     # filtered fixes of targets that have measured ones
-    measured = {f.target for f in fixes if f.measured}
-    dropped = [f for f in fixes if not f.measured and f.target in measured]
+    measured_targets = {r[1] for r in rows if r[7]}
+    dropped = [r for r in rows if not r[7] and r[1] in measured_targets]
     if dropped:
         log.skip(
             "filtered (measured present)",
             len(dropped),
-            f"target {dropped[0].target}: its measured fixes are used",
+            f"target {dropped[0][1]}: its measured fixes are used",
         )
-        fixes = [f for f in fixes if f.measured or f.target not in measured]
-    log.fixes = fixes
+        rows = [r for r in rows if r[7] or r[1] not in measured_targets]
+    log.fixes = _FixRows(rows)
     return log
 
 
@@ -1107,14 +1162,14 @@ def usbl_fixes(
         usv = geodesy.local_from_geodetic(
             log.gnss_latlon[:, 0], log.gnss_latlon[:, 1], origin=origin
         )
-    fx = log.fixes
-    t = np.array([f.time for f in fx], dtype=float)
-    frame = np.array([f.frame for f in fx], dtype=object)
-    ab = np.array([[f.a, f.b] for f in fx], dtype=float).reshape(-1, 2)
+    c_time, c_target, c_frame, c_a, c_b, c_depth, c_acc, _, c_xy = _fix_columns(log.fixes)
+    t = np.array(c_time, dtype=float)
+    frame = np.array(c_frame, dtype=object)
+    ab = np.array([c_a, c_b], dtype=float).reshape(2, -1).T
     en = np.full_like(ab, np.nan)
     if heading == "ship":
-        dev = np.array([f.device_xy is not None for f in fx], dtype=bool)
-        xy = np.array([f.device_xy or (math.nan, math.nan) for f in fx], dtype=float).reshape(-1, 2)
+        dev = np.array([v is not None for v in c_xy], dtype=bool)
+        xy = np.array([v or (math.nan, math.nan) for v in c_xy], dtype=float).reshape(-1, 2)
         frame = np.where(dev, "XY_DEVICE", frame)
         ab = np.where(dev[:, None], xy, ab)
     relative = np.isin(frame, [*_RELATIVE, "XY_DEVICE"])
@@ -1167,10 +1222,10 @@ def usbl_fixes(
     geo = frame == "LATLON"
     if np.any(geo):
         en[geo] = geodesy.local_from_geodetic(ab[geo, 0], ab[geo, 1], origin=origin)
-    acc = np.array([f.accuracy for f in fx], dtype=float)
+    acc = np.array(c_acc, dtype=float)
     sigma = np.where(np.isfinite(acc) & (acc > 0), acc, default_sigma)
-    depth = np.array([f.depth for f in fx], dtype=float)
-    target = np.array([f.target for f in fx], dtype=object)
+    depth = np.array(c_depth, dtype=float)
+    target = np.array(c_target, dtype=object)
     placed = np.all(np.isfinite(en), axis=-1)
     series = []
     for name in sorted({str(v) for v in target[placed]}):  # a short loop over the targets
