@@ -1,8 +1,8 @@
 """The field-log reader returns the records it returned before it was made faster.
 
-``tests/golden/fieldlog_records.json`` (captured by ``tests/golden/capture_fieldlog.py`` from the
-reader before the change) holds the shipped example logs, the vendors' printed test vectors and
-seeded mutations of them, with each line's ``parse_line`` result and each whole log's
+``tests/oracles/fieldlog_records.json`` (captured by ``tests/oracles/fieldlog_records.py`` from
+the reader before the change) holds the shipped example logs, the vendors' printed test vectors
+and seeded mutations of them, with each line's ``parse_line`` result and each whole log's
 ``read_log`` and live ``LineReader`` results. Compared exactly: record types, strings, skip
 reasons and details, counts, and every float bit for bit (``float.hex``).
 """
@@ -14,10 +14,9 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+from tests.oracles import fieldlog_records as capture
 
-from golden import capture_fieldlog as capture  # tests/ is on the path, as for oracles/
-
-HERE = Path(__file__).resolve().parent / "golden"
+HERE = Path(__file__).resolve().parent / "oracles"
 
 
 @pytest.fixture(scope="module")

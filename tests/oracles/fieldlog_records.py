@@ -1,6 +1,7 @@
-"""Capture the field-log reader's records, pinned by ``tests/test_fieldlog_golden.py``.
+"""The field-log reader's records as it returned them before it was made faster (the oracle of
+``tests/test_fieldlog_golden.py``), and the script that captured them.
 
-Run ``python tests/golden/capture_fieldlog.py`` only when a change of the records is intended and
+Run ``python tests/oracles/fieldlog_records.py`` only when a change of the records is intended and
 explained in the commit message: the file pins what the line readers returned *before* the
 reader was made faster, so that the faster reader is checked to return the same records, field
 for field and bit for bit (every float as ``float.hex``), the same skip reasons and details, and
@@ -13,7 +14,7 @@ replaced by an empty, non-numeric, non-finite or out-of-range value, a field dro
 a character deleted or inserted, a logger prefix added; the checksum recomputed for most, so the
 line reaches its reader). The mutated lines are stored with their records (the corpus does not
 depend on this script staying the same). To capture from another version of the reader, put its
-sources first: ``PYTHONPATH=<that checkout>/src python tests/golden/capture_fieldlog.py``.
+sources first: ``PYTHONPATH=<that checkout>/src python tests/oracles/fieldlog_records.py``.
 """
 
 from __future__ import annotations
