@@ -325,12 +325,15 @@ class _Reader:
             return math.nan, False
         return self.last
 
-    def _new(self, key: tuple[Any, ...], line: int) -> bool:
+    def _new(self, key: tuple[Any, ...], line: int, what: str) -> bool:
+        """Whether ``key`` (a record's kind-specific values) is new; else a ``duplicate``. The
+        keys of the kinds differ in length or first item: the GNSS rows (time, absolute,
+        latitude, longitude) and heading rows (time, absolute, heading) are their own keys."""
         seen = self.seen
         n = len(seen)
         seen.add(key)
         if len(seen) == n:  # it was there already (one hash of the key, not two)
-            self.skip("duplicate", f"line {line}: the same {key[0]} as an earlier line")
+            self.skip("duplicate", f"line {line}: the same {what} as an earlier line")
             return False
         return True
 
@@ -371,12 +374,13 @@ class _Reader:
     # record handlers ----------------------------------------------------------------------
     def position(self, rec: sn.Position, prefix: float | None, line: int) -> None:
         t, a = self._time(rec, prefix)
-        if not self._new(("GNSS position", t, a, rec.latitude, rec.longitude), line):
+        row = (t, a, rec.latitude, rec.longitude)
+        if not self._new(row, line, "GNSS position"):
             return
         if a and self.first_abs is None:  # (_note_abs, inline: one call a line less)
             self.first_abs = t
         self.last = (t, a)
-        self.gnss.append((t, a, rec.latitude, rec.longitude))
+        self.gnss.append(row)
         self.used(rec.source)
 
     def heading_(self, rec: sn.Heading, prefix: float | None, line: int) -> None:
@@ -384,9 +388,10 @@ class _Reader:
         if math.isnan(t):  # a heading before any time stamp cannot be placed
             self.skip("untimed", f"line {line}: {rec.source} before any time")
             return
-        if not self._new(("heading", t, a, rec.heading), line):
+        row = (t, a, rec.heading)
+        if not self._new(row, line, "heading"):
             return
-        self.heading.append((t, a, rec.heading))
+        self.heading.append(row)
         self.used(rec.source)
 
     def course(self, rec: sn.Course, prefix: float | None, line: int) -> None:
@@ -395,7 +400,7 @@ class _Reader:
 
     def fix(self, rec: sn.Fix, prefix: float | None, line: int) -> None:
         t, a = self._time(rec, prefix)
-        if not self._new(("fix", rec.target, t, a, rec.frame, rec.a, rec.b), line):
+        if not self._new(("fix", rec.target, t, a, rec.frame, rec.a, rec.b), line, "fix"):
             return
         self._note_abs(t, a)
         self.fixes.append(
@@ -404,7 +409,7 @@ class _Reader:
         self.used(rec.source)
 
     def device_fix(self, rec: sn.DeviceFix, prefix: float | None, line: int) -> None:
-        if not self._new(("fix", rec.target, rec.time, rec.current_time, rec.enu), line):
+        if not self._new(("fix", rec.target, rec.time, rec.current_time, rec.enu), line, "fix"):
             return
         e, n, u = rec.enu
         f = _Fix(rec.time, rec.target, "EN", e, n, -u, rec.accuracy, True, rec.xyz[:2])
@@ -909,7 +914,7 @@ class LineReader(_Reader):
             self._release()
 
     def device_fix(self, rec: sn.DeviceFix, prefix: float | None, line: int) -> None:
-        if not self._new(("fix", rec.target, rec.time, rec.current_time, rec.enu), line):
+        if not self._new(("fix", rec.target, rec.time, rec.current_time, rec.enu), line, "fix"):
             return
         e, n, u = rec.enu
         f = _Fix(rec.time, rec.target, "EN", e, n, -u, rec.accuracy, True, rec.xyz[:2])
@@ -1036,10 +1041,10 @@ class LineReader(_Reader):
         return out
 
     def _recent(self, key: tuple[Any, ...], now: float) -> bool:
-        t = next((v for v in key[1:] if isinstance(v, float)), None)
+        t = next((v for v in key if isinstance(v, float)), None)  # the first float is its time
         if t is None:
             return True
-        absolute = next((v for v in key[1:] if isinstance(v, bool)), True)
+        absolute = next((v for v in key if isinstance(v, bool)), True)
         rt = self.resolve(t, absolute)
         return rt is None or rt >= now - 2.0 * LATE_S
 
