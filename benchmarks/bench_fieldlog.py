@@ -114,7 +114,7 @@ alternating; the live reader and the tracking best of 3):
 
 The reader is **{ratio:.2f}×** the `pynmea2.parse` floor per line (target ≤ {TARGET}×:
 {"meets" if met else "misses"}); the {REPEATS} alternating pairs gave \
-{pairs[0]:.2f}–{pairs[-1]:.2f}×, median {pairs[len(pairs) // 2]:.2f}× (the spread is the load's).
+{pairs[0]:.2f}–{pairs[-1]:.2f}×, median {pairs[len(pairs) // 2]:.2f}×.
 `read_log` reads the lines {fieldlog._BATCH:,} at a time: their checksums in one NumPy pass
 (an XOR prefix over the batch's characters), then each line's fields by the line reader of its
 sentence.""",
