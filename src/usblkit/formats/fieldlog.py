@@ -53,12 +53,14 @@ The CSV form has a header ``time_s,target,east_m,north_m,depth_m,sigma_m`` (loca
 from __future__ import annotations
 
 import csv
+import dataclasses
 import math
 import os
 from collections import Counter
-from collections.abc import Callable, Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from itertools import chain, islice
+from typing import Any, overload
 
 import numpy as np
 
@@ -106,6 +108,67 @@ class _Fix:
     device_xy: tuple[float, float] | None = None  # EvoLogics X forward, Y port [m]
 
 
+#: A USBL fix as read: time, absolute (else a time of day), target, frame, a, b, depth, accuracy,
+#: measured (:class:`_Fix`).
+_FixRow = tuple[float, bool, str, str, float, float, float, float, bool]
+
+
+def _fix_of(row: _FixRow, time: float) -> _Fix:
+    """The :class:`_Fix` of a row, at ``time``."""
+    _, _, target, frame, a, b, depth, accuracy, measured = row
+    return _Fix(time, target, frame, a, b, depth, accuracy, measured)
+
+
+#: The fields of a :class:`_Fix` in order, as plain values.
+_FixValues = tuple[float, str, str, float, float, float, float, bool, tuple[float, float] | None]
+
+
+class _FixRows(Sequence[_Fix]):
+    """The USBL fixes of a log kept as rows of plain values (the :class:`_Fix` fields in
+    order), each made a :class:`_Fix` when it is asked for. A tuple of plain values is not
+    tracked by the garbage collector: a log's tens of thousands of fixes as objects made every
+    collection of the process walk them (a full collection while an 8 h log was read cost
+    about as much as reading a tenth of it)."""
+
+    __slots__ = ("rows",)
+
+    def __init__(self, rows: list[_FixValues]) -> None:
+        self.rows = rows
+
+    def __len__(self) -> int:
+        return len(self.rows)
+
+    @overload
+    def __getitem__(self, i: int) -> _Fix: ...
+
+    @overload
+    def __getitem__(self, i: slice) -> list[_Fix]: ...
+
+    def __getitem__(self, i: int | slice) -> _Fix | list[_Fix]:
+        if isinstance(i, slice):
+            return [_Fix(*row) for row in self.rows[i]]
+        return _Fix(*self.rows[i])
+
+    def __iter__(self) -> Iterator[_Fix]:
+        return (_Fix(*row) for row in self.rows)
+
+    def __repr__(self) -> str:
+        return f"_FixRows({len(self.rows)} fixes)"
+
+
+def _fix_columns(fixes: Sequence[_Fix]) -> list[tuple[Any, ...]]:
+    """The :class:`_Fix` fields of ``fixes`` as columns (one tuple per field, in order)."""
+    if isinstance(fixes, _FixRows):
+        rows: Iterable[tuple[Any, ...]] = fixes.rows
+    else:
+        rows = (
+            (f.time, f.target, f.frame, f.a, f.b, f.depth, f.accuracy, f.measured, f.device_xy)
+            for f in fixes
+        )
+    cols = list(zip(*rows, strict=True))
+    return cols if cols else [()] * len(dataclasses.fields(_Fix))
+
+
 @dataclass(frozen=True)
 class ClockPairing:
     """The offset from a device clock to UTC, ``utc = device + offset`` [s].
@@ -145,7 +208,7 @@ class FieldLog:
         USV GNSS fixes (latitude, longitude [rad]).
     heading_time, heading : (M,)
         True heading [rad].
-    fixes : list
+    fixes : sequence
         USBL fixes (internal records; see :func:`usbl_fixes`).
     counts : Counter
         ``lines``, ``used:<type>`` and ``skipped:<reason>``.
@@ -165,7 +228,7 @@ class FieldLog:
     gnss_latlon: FloatArray
     heading_time: FloatArray
     heading: FloatArray
-    fixes: list[_Fix]
+    fixes: Sequence[_Fix]
     counts: Counter[str] = field(default_factory=Counter)
     date_known: bool = False
     angles: int = 0
@@ -202,17 +265,12 @@ class FieldLog:
 
 
 class _Clock:
-    """NMEA time of day -> seconds since midnight of the first day, with day roll-over."""
+    """NMEA time of day -> seconds since midnight of the first day, with day roll-over: the
+    state (:meth:`_Reader._time` advances it)."""
 
     def __init__(self) -> None:
         self.day = 0
         self.last: float | None = None
-
-    def __call__(self, sod: float) -> float:
-        if self.last is not None and sod < self.last - 0.5 * _DAY:
-            self.day += 1
-        self.last = sod
-        return self.day * _DAY + sod
 
 
 def _midnight(t: float) -> float:
@@ -231,39 +289,52 @@ class _Reader:
         self.last: tuple[float, bool] | None = None  # (time, absolute)
         self.gnss: list[tuple[float, bool, float, float]] = []
         self.heading: list[tuple[float, bool, float]] = []
-        self.fixes: list[tuple[float, bool, _Fix]] = []
+        # (time, absolute, then the _Fix fields after time): rows of plain values, which the
+        # garbage collector does not track (a fix object a row would make every collection
+        # during a long log slower)
+        self.fixes: list[_FixRow] = []
         self.device: list[
             tuple[_Fix, float, int, float | None]
         ] = []  # fix, current, gnss index, prefix
         self.angles = 0
         self.seen: set[tuple[Any, ...]] = set()
         self.key: str | None = None  # the count key of the last line read
+        # the handler of each record type (bound: a subclass's handler too)
+        self._handlers = {kind: getattr(self, name) for kind, name in _HANDLERS.items()}
 
     # time of a record -------------------------------------------------------------------
     def _time(self, rec: Any, prefix: float | None) -> tuple[float, bool]:
         clock = rec.clock
-        if clock == "day":
-            rel = self.clock(rec.time)
+        if clock == "day" or clock == "utc":  # a time of day: the day clock rolls over
+            t = rec.time
+            sod = t if clock == "day" else t - _midnight(t)
+            ck = self.clock
+            if ck.last is not None and sod < ck.last - 0.5 * _DAY:
+                ck.day += 1
+            ck.last = sod
+            if clock == "utc":
+                if self.base is None:
+                    self.base = _midnight(t) - ck.day * _DAY
+                return t, True
             if prefix is not None:  # the prefix's date, the day nearest the prefix time
-                return _midnight(prefix - rec.time + 0.5 * _DAY) + rec.time, True
-            return rel, False
-        if clock == "utc":
-            sod = rec.time - _midnight(rec.time)
-            self.clock(sod)
-            if self.base is None:
-                self.base = _midnight(rec.time) - self.clock.day * _DAY
-            return rec.time, True
+                return _midnight(prefix - t + 0.5 * _DAY) + t, True
+            return ck.day * _DAY + sod, False
         if prefix is not None:
             return prefix, True
         if self.last is None:
             return math.nan, False
         return self.last
 
-    def _new(self, key: tuple[Any, ...], line: int) -> bool:
-        if key in self.seen:
-            self.skip("duplicate", f"line {line}: the same {key[0]} as an earlier line")
+    def _new(self, key: tuple[Any, ...], line: int, what: str) -> bool:
+        """Whether ``key`` (a record's kind-specific values) is new; else a ``duplicate``. The
+        keys of the kinds differ in length or first item: the GNSS rows (time, absolute,
+        latitude, longitude) and heading rows (time, absolute, heading) are their own keys."""
+        seen = self.seen
+        n = len(seen)
+        seen.add(key)
+        if len(seen) == n:  # it was there already (one hash of the key, not two)
+            self.skip("duplicate", f"line {line}: the same {what} as an earlier line")
             return False
-        self.seen.add(key)
         return True
 
     def skip(self, reason: str, example: str) -> None:
@@ -272,14 +343,19 @@ class _Reader:
         self.examples.setdefault(reason, example)
 
     def used(self, source: str) -> None:
-        self.key = f"used:{source}"
-        self.counts[self.key] += 1
+        self.key = key = _USED.get(source) or _USED.setdefault(source, f"used:{source}")
+        self.counts[key] += 1
 
     def read_line(self, raw: str | bytes, i: int) -> str | None:
         """Read line ``i``; its count key (``used:<type>``, ``skipped:<reason>``; None: empty)."""
         text = raw.decode("utf-8", "replace") if isinstance(raw, bytes) else raw
         prefix, rec = sn.parse_line(text)
-        if type(rec) is sn.Skip:
+        return self.read_record(prefix, rec, i)
+
+    def read_record(self, prefix: float | None, rec: sn.Record | sn.Skip, i: int) -> str | None:
+        """Take line ``i``'s record (:func:`usblkit.formats.sentences.parse_line`); its count
+        key, as :meth:`read_line`."""
+        if type(rec) is _Skip:
             if rec.reason == "empty":
                 return None
             self.counts["lines"] += 1
@@ -287,7 +363,7 @@ class _Reader:
             return self.key
         self.counts["lines"] += 1
         self.key = None
-        getattr(self, _HANDLERS[type(rec)])(rec, prefix, i)  # a subclass's handler too
+        self._handlers[type(rec)](rec, prefix, i)
         return self.key
 
     def _note_abs(self, t: float, absolute: bool) -> None:
@@ -298,10 +374,13 @@ class _Reader:
     # record handlers ----------------------------------------------------------------------
     def position(self, rec: sn.Position, prefix: float | None, line: int) -> None:
         t, a = self._time(rec, prefix)
-        if not self._new(("GNSS position", t, a, rec.latitude, rec.longitude), line):
+        row = (t, a, rec.latitude, rec.longitude)
+        if not self._new(row, line, "GNSS position"):
             return
-        self._note_abs(t, a)
-        self.gnss.append((t, a, rec.latitude, rec.longitude))
+        if a and self.first_abs is None:  # (_note_abs, inline: one call a line less)
+            self.first_abs = t
+        self.last = (t, a)
+        self.gnss.append(row)
         self.used(rec.source)
 
     def heading_(self, rec: sn.Heading, prefix: float | None, line: int) -> None:
@@ -309,9 +388,10 @@ class _Reader:
         if math.isnan(t):  # a heading before any time stamp cannot be placed
             self.skip("untimed", f"line {line}: {rec.source} before any time")
             return
-        if not self._new(("heading", t, a, rec.heading), line):
+        row = (t, a, rec.heading)
+        if not self._new(row, line, "heading"):
             return
-        self.heading.append((t, a, rec.heading))
+        self.heading.append(row)
         self.used(rec.source)
 
     def course(self, rec: sn.Course, prefix: float | None, line: int) -> None:
@@ -320,15 +400,16 @@ class _Reader:
 
     def fix(self, rec: sn.Fix, prefix: float | None, line: int) -> None:
         t, a = self._time(rec, prefix)
-        if not self._new(("fix", rec.target, t, a, rec.frame, rec.a, rec.b), line):
+        if not self._new(("fix", rec.target, t, a, rec.frame, rec.a, rec.b), line, "fix"):
             return
         self._note_abs(t, a)
-        f = _Fix(t, rec.target, rec.frame, rec.a, rec.b, rec.depth, rec.accuracy, rec.measured)
-        self.fixes.append((t, a, f))
+        self.fixes.append(
+            (t, a, rec.target, rec.frame, rec.a, rec.b, rec.depth, rec.accuracy, rec.measured)
+        )
         self.used(rec.source)
 
     def device_fix(self, rec: sn.DeviceFix, prefix: float | None, line: int) -> None:
-        if not self._new(("fix", rec.target, rec.time, rec.current_time, rec.enu), line):
+        if not self._new(("fix", rec.target, rec.time, rec.current_time, rec.enu), line, "fix"):
             return
         e, n, u = rec.enu
         f = _Fix(rec.time, rec.target, "EN", e, n, -u, rec.accuracy, True, rec.xyz[:2])
@@ -340,6 +421,9 @@ class _Reader:
         self.used("USBLANGLES")
 
 
+_Skip = sn.Skip
+#: The count key of each record source (``used:GGA`` ...), made once.
+_USED: dict[str, str] = {}
 #: The handler (a method of :class:`_Reader`) of each record type, by name.
 _HANDLERS: dict[type, str] = {
     sn.Position: "position",
@@ -441,14 +525,24 @@ def _spikes(
     return bad
 
 
+#: Lines read at a time by :func:`read_log` (their checksums in one NumPy call).
+_BATCH = 4096
+
+
 def _read_lines(
     lines: Iterable[str | bytes], *, clock_offset: float | None, heading: str = "device"
 ) -> FieldLog:
-    """Every line through :func:`usblkit.formats.sentences.parse_line` (module docstring)."""
+    """Every line through :func:`usblkit.formats.sentences.parse_lines`, :data:`_BATCH` at a
+    time (module docstring)."""
     st = _Reader()
-    read = st.read_line
-    for i, raw in enumerate(lines, 1):
-        read(raw, i)
+    read = st.read_record
+    it = iter(lines)
+    i = 1
+    while batch := list(islice(it, _BATCH)):
+        texts = [r.decode("utf-8", "replace") if isinstance(r, bytes) else r for r in batch]
+        for prefix, rec in sn.parse_lines(texts):
+            read(prefix, rec, i)
+            i += 1
     return _finish(st, clock_offset=clock_offset)
 
 
@@ -466,11 +560,10 @@ def _finish(st: _Reader, *, clock_offset: float | None) -> FieldLog:
         base = _midnight(min(dev_times) + clock_offset)
     shift = float(base) if base is not None else 0.0
 
-    def resolve(t: float, absolute: bool) -> float:
-        return t if absolute else t + shift
-
-    g = np.array([(resolve(t, a), la, lo) for t, a, la, lo in st.gnss], dtype=float).reshape(-1, 3)
-    h = np.array([(resolve(t, a), v) for t, a, v in st.heading], dtype=float).reshape(-1, 2)
+    g = _resolved(st.gnss, 4, shift)
+    h = _resolved(st.heading, 3, shift)
+    # arrays now: a garbage collection while the fixes are made need not walk them again
+    st.gnss, st.heading, st.seen = [], [], set()
     log = FieldLog(
         gnss_time=g[:, 0],
         gnss_latlon=g[:, 1:],
@@ -499,29 +592,44 @@ def _finish(st: _Reader, *, clock_offset: float | None) -> FieldLog:
             keep = np.ones(g.shape[0], dtype=bool)
             keep[order[bad]] = False
             log.gnss_time, log.gnss_latlon = log.gnss_time[keep], log.gnss_latlon[keep]
-    fixes = [
-        _Fix(resolve(t, a), f.target, f.frame, f.a, f.b, f.depth, f.accuracy, f.measured)
-        for t, a, f in st.fixes
+    rows: list[_FixValues] = [
+        (t if a else t + shift, target, frame, x, y, depth, acc, measured, None)
+        for t, a, target, frame, x, y, depth, acc, measured in st.fixes
     ]
     if st.device:
         log.clock = _device_clock(st, g[:, 0], clock_offset)
-        for f, *_ in st.device:
-            f.time += log.clock.offset
-            fixes.append(f)
-        if base is None and min(f.time for f, *_ in st.device) > 1e8:
+        offset = log.clock.offset
+        device: list[_FixValues] = [
+            (f.time + offset, f.target, f.frame, f.a, f.b, f.depth, f.accuracy, f.measured,
+             f.device_xy)
+            for f, *_ in st.device
+        ]  # fmt: skip
+        rows.extend(device)
+        if base is None and min(r[0] for r in device) > 1e8:
             log.date_known = True
     # filtered fixes of targets that have measured ones
-    measured = {f.target for f in fixes if f.measured}
-    dropped = [f for f in fixes if not f.measured and f.target in measured]
+    measured_targets = {r[1] for r in rows if r[7]}
+    dropped = [r for r in rows if not r[7] and r[1] in measured_targets]
     if dropped:
         log.skip(
             "filtered (measured present)",
             len(dropped),
-            f"target {dropped[0].target}: its measured fixes are used",
+            f"target {dropped[0][1]}: its measured fixes are used",
         )
-        fixes = [f for f in fixes if f.measured or f.target not in measured]
-    log.fixes = fixes
+        rows = [r for r in rows if r[7] or r[1] not in measured_targets]
+    log.fixes = _FixRows(rows)
     return log
+
+
+def _resolved(rows: list[tuple[Any, ...]], width: int, shift: float) -> FloatArray:
+    """Rows ``(time, absolute, values...)`` -> an array ``(time since the epoch, values...)``:
+    a time of day (not absolute) plus ``shift``, the epoch of midnight of day 0."""
+    a = np.fromiter(chain.from_iterable(rows), dtype=float, count=len(rows) * width)
+    a = a.reshape(-1, width)
+    t = a[:, 0]
+    out = np.delete(a, 1, axis=1)
+    out[:, 0] = np.where(a[:, 1] != 0.0, t, t + shift)
+    return out
 
 
 def _device_clock(st: _Reader, gnss_time: FloatArray, clock_offset: float | None) -> ClockPairing:
@@ -801,11 +909,12 @@ class LineReader(_Reader):
         super().fix(rec, prefix, line)
         if len(self.fixes) > n:
             self.line_time = (t, a)
-            self._pending.append(self.fixes.pop())
+            row = self.fixes.pop()
+            self._pending.append((row[0], row[1], _fix_of(row, row[0])))
             self._release()
 
     def device_fix(self, rec: sn.DeviceFix, prefix: float | None, line: int) -> None:
-        if not self._new(("fix", rec.target, rec.time, rec.current_time, rec.enu), line):
+        if not self._new(("fix", rec.target, rec.time, rec.current_time, rec.enu), line, "fix"):
             return
         e, n, u = rec.enu
         f = _Fix(rec.time, rec.target, "EN", e, n, -u, rec.accuracy, True, rec.xyz[:2])
@@ -932,10 +1041,10 @@ class LineReader(_Reader):
         return out
 
     def _recent(self, key: tuple[Any, ...], now: float) -> bool:
-        t = next((v for v in key[1:] if isinstance(v, float)), None)
+        t = next((v for v in key if isinstance(v, float)), None)  # the first float is its time
         if t is None:
             return True
-        absolute = next((v for v in key[1:] if isinstance(v, bool)), True)
+        absolute = next((v for v in key if isinstance(v, bool)), True)
         rt = self.resolve(t, absolute)
         return rt is None or rt >= now - 2.0 * LATE_S
 
@@ -1058,14 +1167,14 @@ def usbl_fixes(
         usv = geodesy.local_from_geodetic(
             log.gnss_latlon[:, 0], log.gnss_latlon[:, 1], origin=origin
         )
-    fx = log.fixes
-    t = np.array([f.time for f in fx], dtype=float)
-    frame = np.array([f.frame for f in fx], dtype=object)
-    ab = np.array([[f.a, f.b] for f in fx], dtype=float).reshape(-1, 2)
+    c_time, c_target, c_frame, c_a, c_b, c_depth, c_acc, _, c_xy = _fix_columns(log.fixes)
+    t = np.array(c_time, dtype=float)
+    frame = np.array(c_frame, dtype=object)
+    ab = np.array([c_a, c_b], dtype=float).reshape(2, -1).T
     en = np.full_like(ab, np.nan)
     if heading == "ship":
-        dev = np.array([f.device_xy is not None for f in fx], dtype=bool)
-        xy = np.array([f.device_xy or (math.nan, math.nan) for f in fx], dtype=float).reshape(-1, 2)
+        dev = np.array([v is not None for v in c_xy], dtype=bool)
+        xy = np.array([v or (math.nan, math.nan) for v in c_xy], dtype=float).reshape(-1, 2)
         frame = np.where(dev, "XY_DEVICE", frame)
         ab = np.where(dev[:, None], xy, ab)
     relative = np.isin(frame, [*_RELATIVE, "XY_DEVICE"])
@@ -1118,10 +1227,10 @@ def usbl_fixes(
     geo = frame == "LATLON"
     if np.any(geo):
         en[geo] = geodesy.local_from_geodetic(ab[geo, 0], ab[geo, 1], origin=origin)
-    acc = np.array([f.accuracy for f in fx], dtype=float)
+    acc = np.array(c_acc, dtype=float)
     sigma = np.where(np.isfinite(acc) & (acc > 0), acc, default_sigma)
-    depth = np.array([f.depth for f in fx], dtype=float)
-    target = np.array([f.target for f in fx], dtype=object)
+    depth = np.array(c_depth, dtype=float)
+    target = np.array(c_target, dtype=object)
     placed = np.all(np.isfinite(en), axis=-1)
     series = []
     for name in sorted({str(v) for v in target[placed]}):  # a short loop over the targets
