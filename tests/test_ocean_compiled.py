@@ -188,3 +188,28 @@ def test_tables_without_running_sums_are_the_same_tables(name: str) -> None:
     for part in range(3):
         for a, b in ((exact.X3, grid.X3), (exact.D3, grid.D3)):
             _close(a[part].reshape(-1), b[part, :5, :G].reshape(-1))
+
+
+def test_may_lead_keeps_every_query_whose_earliest_ray_is_not_direct() -> None:
+    """``usblkit._kernels.may_lead`` (behind first_arrival) against the whole search: every
+    query whose earliest eigenray turned or reflected is kept (the steep gradient across the
+    range where its turned ray overtakes the direct one; random pairs on Munk), and on Munk
+    most of those whose earliest is the direct ray are settled."""
+    steep = ocean.SoundSpeedProfile(depth=[2.0, 100.0, 130.0, 1000.0],
+                                    speed=[1500.0, 1500.2, 1540.0, 1541.0])  # fmt: skip
+    rng = np.random.default_rng(29)
+    X = np.r_[np.linspace(1445.7, 1445.9, 21), np.linspace(1000.0, 1600.0, 41)]
+    cases = [(steep, np.full(X.size, 10.0), np.full(X.size, 60.0), X),
+             (PROFILES["munk-500-layers"], *rng.uniform(0.0, 2000.0, (2, 150)),
+              rng.uniform(0.0, 5000.0, 150))]  # fmt: skip
+    for profile, zs, zr, X in cases:
+        rays = ocean.eigenrays(profile, source_depth=zs, receiver_depth=zr, horizontal_distance=X)
+        direct = ocean.eigenray(profile, source_depth=zs, receiver_depth=zr, horizontal_distance=X)
+        pairs, inverse = ocean._pairs_of(profile, zs, zr, np.zeros(X.size))
+        t_first = np.where(np.isnan(direct.travel_time), np.inf, direct.travel_time)
+        keep = ocean._may_lead(profile, ocean._water(profile), ocean._families(4), pairs,
+                               (inverse, X, t_first))  # fmt: skip
+        later = rays.direct[:, 0]  # the direct ray is the earliest
+        assert np.sum(~later) >= 5
+        assert np.all(keep[~later])
+    assert np.sum(~keep[later]) >= 0.5 * np.sum(later)  # Munk: most are settled
