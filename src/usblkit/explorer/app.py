@@ -971,6 +971,14 @@ class Explorer:
     ) -> None:
         if sc is not self.sc:
             return
+        # the map's copies of the vehicles, flags and route first (those of the state it
+        # shows): the browser gets each change as it is made, and the map's text below says
+        # what is drawn
+        _set_data(self.map_auv_src, {"x": [a.x for a in sc.auvs], "y": [a.y for a in sc.auvs]})
+        _set_data(self.map_flag_src, dict(self.flag_src.data))
+        if plan is not None:
+            route = (plan.route_x, plan.route_y) if isinstance(plan, st.PlanView) else ([], [])
+            self.map_route_src.data = {"x": route[0], "y": route[1]}
         if isinstance(umap, Exception):
             self._map = None
             self._errors["map"] = "usblkit: error: the bound map: " + " ".join(str(umap).split())
@@ -981,12 +989,6 @@ class Explorer:
             self._errors.pop("map", None)
             self._map = umap
             self._draw_map()
-        # the map's copies of the vehicles, flags and route: those of the state it shows
-        _set_data(self.map_auv_src, {"x": [a.x for a in sc.auvs], "y": [a.y for a in sc.auvs]})
-        _set_data(self.map_flag_src, dict(self.flag_src.data))
-        if plan is not None:
-            route = (plan.route_x, plan.route_y) if isinstance(plan, st.PlanView) else ([], [])
-            self.map_route_src.data = {"x": route[0], "y": route[1]}
         if isinstance(plan, st.PlanView) and self._plan is not None and self._plan[1] is plan:
             self._draw_route_info(plan)  # one re-layout of the page, after the route is drawn
         self._render_status()
