@@ -445,7 +445,10 @@ def direct_sums(
     vals = [np.asarray(a, dtype=np.float64) for a in (*ray, z_lo, z_hi, offset)]
     shape = np.broadcast_shapes(*(v.shape for v in vals))
     n = int(np.prod(shape))
-    c0, cos0, sin0, lo, hi, off = (_flat(v, shape, n) for v in vals)
+    if n == 1:  # one ray (a mission's fix): its six inputs as rows of one new array
+        c0, cos0, sin0, lo, hi, off = np.array([v.reshape(-1) for v in vals])
+    else:
+        c0, cos0, sin0, lo, hi, off = (_flat(v, shape, n) for v in vals)
     out = np.empty((2, n))
     _jit().direct_sums(z, c, g, lo, hi, off, c0, cos0, sin0, int(which), out)
     return out[0].reshape(shape), out[1].reshape(shape)

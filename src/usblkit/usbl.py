@@ -787,6 +787,12 @@ def rotation_matrix(*, roll: ArrayLike, pitch: ArrayLike, yaw: ArrayLike) -> Flo
     r = as_float_array("roll", roll)
     p = as_float_array("pitch", pitch)
     y = as_float_array("yaw", yaw)
+    return _rotation(r, p, y)
+
+
+def _rotation(r: ArrayLike, p: ArrayLike, y: ArrayLike) -> FloatArray:
+    """:func:`rotation_matrix` of finite float arrays (checked by the caller: the validated
+    fields of :class:`Attitude` and :class:`Installation`)."""
     r, p, y = np.broadcast_arrays(r, p, y)
     cr, sr = np.cos(r), np.sin(r)
     cp, sp = np.cos(p), np.sin(p)
@@ -816,9 +822,9 @@ _FLIP = np.array([1.0, 1.0, -1.0])  # END <-> ENU
 def _rotation_derivatives(roll: FloatArray, pitch: FloatArray, yaw: FloatArray) -> FloatArray:
     """dR/d(roll, pitch, yaw) of :func:`rotation_matrix`, shape (..., 3, 3, 3) (last = angle)."""
     zero = np.zeros_like(roll)
-    Rz = rotation_matrix(roll=zero, pitch=zero, yaw=yaw)
-    Ry = rotation_matrix(roll=zero, pitch=pitch, yaw=zero)
-    Rx = rotation_matrix(roll=roll, pitch=zero, yaw=zero)
+    Rz = _rotation(zero, zero, yaw)
+    Ry = _rotation(zero, pitch, zero)
+    Rx = _rotation(roll, zero, zero)
     G = _GENERATORS
     d_roll = Rz @ Ry @ Rx @ G["x"]
     d_pitch = Rz @ Ry @ (-G["y"]) @ Rx  # d/dp Ry(-p) = -Ry(-p) Gy (Gy commutes with Ry)
@@ -854,10 +860,25 @@ class Installation:
                 f"{self.misalignment}"
             )
 
-    @property
+    @functools.cached_property
+    def misalignment_rotation(self) -> FloatArray:
+        """R_ba of the misalignment (roll, pitch, yaw), (3, 3), read-only (computed once)."""
+        R = _rotation(*(np.asarray(a) for a in self.misalignment))
+        R.flags.writeable = False
+        return R
+
+    @functools.cached_property
+    def misalignment_derivatives(self) -> FloatArray:
+        """dR_ba/d(roll, pitch, yaw) of the misalignment, (3, 3, 3), read-only (once)."""
+        dR = _rotation_derivatives(*(np.asarray(a) for a in self.misalignment))
+        dR.flags.writeable = False
+        return dR
+
+    @functools.cached_property
     def nominal_array_depth(self) -> float:
         """Depth of the array with the vessel level and the GNSS antenna at the surface [m]
-        (:func:`array_pose` of antenna (0, 0, 0), zero attitude)."""
+        (:func:`array_pose` of antenna (0, 0, 0), zero attitude; computed once: the
+        installation is frozen)."""
         return float(array_pose(np.zeros(3), installation=self).position[2])
 
 
@@ -921,12 +942,9 @@ def array_pose(
     att = attitude or Attitude()
     inst = installation or Installation()
     ant = check_last_axis("antenna_xyz", as_float_array("antenna_xyz", antenna_xyz), 3)
-    R_wb = rotation_matrix(roll=att.roll, pitch=att.pitch, yaw=att.heading)
-    R_ba = rotation_matrix(
-        roll=inst.misalignment[0], pitch=inst.misalignment[1], yaw=inst.misalignment[2]
-    )
+    R_wb = _rotation(att.roll, att.pitch, att.heading)
     offset = _FLIP * (R_wb @ np.asarray(inst.lever_arm))
-    return ArrayPose(position=ant + offset, rotation=R_wb @ R_ba)
+    return ArrayPose(position=ant + offset, rotation=R_wb @ inst.misalignment_rotation)
 
 
 class SeaGeometryError(ValueError):
@@ -1223,9 +1241,7 @@ def sea_jacobian(
     # attitude: rotation of the array frame and the lever arm's motion of the array
     r, pt, hd = att.roll, att.pitch, att.heading
     dR_wb = _rotation_derivatives(*np.broadcast_arrays(r, pt, hd))  # (..., 3, 3, 3)
-    R_ba = rotation_matrix(
-        roll=inst.misalignment[0], pitch=inst.misalignment[1], yaw=inst.misalignment[2]
-    )
+    R_ba = inst.misalignment_rotation
     lever = np.asarray(inst.lever_arm)
     H_att = np.empty(H_auv.shape)
     for k in range(3):
@@ -1234,9 +1250,9 @@ def sea_jacobian(
         d_pos = _FLIP * (dR_wb[..., k] @ lever)  # (..., 3) motion of the array
         move = np.einsum("...mij,...j->...mi", H_ant, d_pos)
         H_att[..., k] = move + np.concatenate([rot, np.zeros((*rot.shape[:-1], 1))], axis=-1)
-    R_wb = rotation_matrix(roll=r, pitch=pt, yaw=hd)
+    R_wb = _rotation(r, pt, hd)
     H_lever = H_ant @ (_FLIP[:, None] * R_wb)[..., None, :, :]  # d(array position)/dl = F R_wb
-    dR_ba = _rotation_derivatives(*(np.asarray(a) for a in inst.misalignment))
+    dR_ba = inst.misalignment_derivatives
     H_mis = np.zeros(H_auv.shape)
     for k in range(3):
         dRwa = R_wb @ dR_ba[..., k]

@@ -79,17 +79,18 @@ class SeaFixSensor:
         """Array depth with zero attitude, antenna at the surface [m]."""
         return self.sea.installation.nominal_array_depth
 
-    @property
+    @functools.cached_property
     def model_profile(self) -> ocean.SoundSpeedProfile:
-        """The filter's water: the true profile, or isovelocity at c(array) (straight rays)."""
+        """The filter's water: the true profile, or isovelocity at c(array) (straight rays);
+        made once per sensor (frozen)."""
         if self.sea.ray_model == "ray-traced":
             return self.sea.profile
         c = float(self.sea.profile.speed_at(self.nominal_array_depth))
         return ocean.SoundSpeedProfile.isovelocity(c)
 
-    @property
+    @functools.cached_property
     def range_speed(self) -> float:
-        """c_r: the model's sound speed at the nominal array depth [m/s]."""
+        """c_r: the model's sound speed at the nominal array depth [m/s] (once per sensor)."""
         return float(self.model_profile.speed_at(self.nominal_array_depth))
 
     @property
