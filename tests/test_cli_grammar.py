@@ -247,11 +247,11 @@ def test_the_stated_ranges_were_found() -> None:
 
 @pytest.mark.parametrize(("command", "flag", "lo", "hi", "lo_open"), STATED,
                          ids=[f"{c}{f}" for c, f, *_ in STATED])  # fmt: skip
-def test_a_value_outside_the_stated_range_is_refused_before_any_work(
+def test_a_value_outside_the_stated_range_is_refused(
     command: str, flag: str, lo: float, hi: float, lo_open: bool
 ) -> None:
     """The range the help states is the range the option checks (one source): just above
-    ``hi`` and at or below ``lo`` give exit 2 and one line naming the flag, at parse time."""
+    ``hi`` and at or below ``lo`` give exit 2 and a message naming the flag."""
     below = lo if lo_open else lo - max(1.0, abs(lo))
     for value in (hi + max(1.0, abs(hi)), below):
         res = runner.invoke(app, [*command.split(), flag, f"{value:g}"])

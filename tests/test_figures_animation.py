@@ -280,12 +280,11 @@ def test_a_dashed_growing_line_simplified_differs_below_a_pixel(tmp_path):
     assert d.max() <= 128
 
 
-def test_the_frozen_layout_fits_the_widest_north_labels_of_the_mission():
-    """The mission GIF solves its layout once: for the view whose north tick labels are the
-    widest, so the axis label stays on the canvas in every frame (laid out on the first
-    frame's two-digit labels, the three-digit ones of a later frame pushed it off)."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-
+def test_the_frozen_layout_fits_the_widest_north_labels_of_the_mission(tmp_path):
+    """The mission GIF lays out once (:meth:`BlitGifWriter.lay_out`), for the view whose north
+    tick labels are the widest, so the axis label stays on the canvas in every frame (laid
+    out on the first frame's two-digit labels, the three-digit ones of a later frame pushed it
+    off: x0 = -4.8 px)."""
     from usblkit.figures.mission import _widest_labels
 
     centres = np.array([[0.0, 24.0], [0.0, 60.0], [0.0, 430.0], [0.0, 40.0]])
@@ -295,13 +294,17 @@ def test_the_frozen_layout_fits_the_widest_north_labels_of_the_mission():
     ax.set_aspect("equal")
     ax.set_ylabel("north y [m]")
     ax.set_xlim(-window, window)
-    i = _widest_labels(ax, centres, window)
-    assert i == 2  # three-digit labels: wider than the two-digit ones of the other views
-    ax.set_ylim(centres[i, 1] - window, centres[i, 1] + window)
-    fig.get_layout_engine().execute(fig)
-    fig.set_layout_engine("none")
-    canvas = FigureCanvasAgg(fig)
-    for cy in centres[:, 1]:
-        ax.set_ylim(cy - window, cy + window)
-        canvas.draw()
-        assert ax.yaxis.label.get_window_extent().x0 >= 0.0, cy
+    (dot,) = ax.plot([0.0], [0.0], "o")
+    writer = BlitGifWriter(fig, tmp_path / "a.gif", fps=4, dpi=100, moving=[ax.yaxis, dot])
+    with writer:
+        i = _widest_labels(ax, centres, window, writer.canvas.get_renderer())
+        assert i == 2  # three-digit labels: wider than the two-digit ones of the other views
+        ax.set_ylim(centres[i, 1] - window, centres[i, 1] + window)
+        writer.lay_out()
+        for cy in centres[:, 1]:
+            ax.set_ylim(cy - window, cy + window)
+            dot.set_data([0.0], [cy])
+            writer.grab_frame()
+            assert ax.yaxis.label.get_window_extent().x0 >= 0.0, cy
+        with pytest.raises(RuntimeError, match="before the first frame"):
+            writer.lay_out()

@@ -5,7 +5,8 @@ that is two full draws per frame (one to lay out, one to render) plus the layout
 of a mission GIF's time. :class:`BlitGifWriter` instead
 
 1. runs the figure's layout engine once and then freezes the layout (the axes keep the
-   positions of the first frame; no re-layout, no jitter between frames);
+   positions of the first frame, or of the state :meth:`BlitGifWriter.lay_out` was called in;
+   no re-layout, no jitter between frames);
 2. walks each axes' artists in the order ``Axes.draw`` draws them (by zorder, the axes patch
    first) and sorts them into three kinds. *Moving* artists (lines, patches, texts, and the
    ``Axis`` objects of axes whose limits change: their ticks move) are drawn every frame.
@@ -374,15 +375,24 @@ class BlitGifWriter:
             plan.append((ax, steps))
         return plan
 
-    def _prepare(self) -> None:
-        """Lay out once (with the first frame's content), freeze, render background and layers."""
-        renderer = self.canvas.get_renderer()
+    def lay_out(self) -> None:
+        """Run the figure's layout engine now, for the figure's current state, and freeze the
+        layout (before the first frame; without this call the first frame's content is laid
+        out). For a state the frames pass through that needs the most room, such as the
+        widest tick labels of an axis that follows the data."""
+        if self._background is not None:
+            raise RuntimeError("lay_out() must come before the first frame")
         engine = self.fig.get_layout_engine()
         if engine is not None:
             # once, as Figure.draw would run it (draw_without_rendering would also walk every
             # artist with drawing disabled: a third of its time, for nothing here)
             engine.execute(self.fig)
         self.fig.set_layout_engine("none")
+
+    def _prepare(self) -> None:
+        """Lay out once (unless :meth:`lay_out` did), freeze, render background and layers."""
+        renderer = self.canvas.get_renderer()
+        self.lay_out()
         plan = self._plan(renderer)
         drawn = [a for _, steps in plan for s in steps for a in (s if isinstance(s, list) else [s])]
         self._animated = [a for a in drawn if not a.get_animated()]

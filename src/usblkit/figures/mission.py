@@ -226,14 +226,11 @@ def _scale_bar_length(window: float) -> float:
     return float(max(v * exp for v in (1.0, 2.0, 5.0) if v * exp <= target))
 
 
-def _widest_labels(ax: Axes, centres: FloatArray, window: float) -> int:
+def _widest_labels(ax: Axes, centres: FloatArray, window: float, renderer: Any) -> int:
     """The index of the view (``centres`` ± ``window``) whose north tick labels are the
-    widest on the canvas (the y axis' locator and formatter at each view, each label's width
-    from the renderer's text metrics: no drawing)."""
+    widest on ``renderer``'s canvas (the y axis' locator and formatter at each view, each
+    label's width from the renderer's text metrics: no drawing)."""
     axis = ax.yaxis
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-
-    renderer = FigureCanvasAgg(ax.get_figure(root=True)).get_renderer()
     font = axis.get_major_ticks()[0].label1.get_fontproperties()
     best, widest = 0, -1.0
     for i, cy in enumerate(centres[:, 1]):
@@ -329,17 +326,15 @@ def animate_mission(
     # bar and the right panel's axes are drawn once
     moving = [ax.xaxis, ax.yaxis, usv_trail, usv_dot, truth, est_pts, *rings, *tasks, title]
     growing = [*lines, *bands]
-    # the layout is solved once and frozen: solve it for the view with the widest north tick
-    # labels of the mission (laid out on the first frame's two-digit labels, a later frame's
-    # three-digit ones pushed the axis label off the canvas)
-    cx, cy = centre[idx[_widest_labels(ax, centre[idx], window)]]
-    ax.set_xlim(cx - window, cx + window)
-    ax.set_ylim(cy - window, cy + window)
-    engine = fig.get_layout_engine()
-    if engine is not None:
-        engine.execute(fig)
-        fig.set_layout_engine("none")
     with BlitGifWriter(fig, out, fps=fps, dpi=dpi, moving=moving, growing=growing) as writer:
+        # laid out once, for the view with the widest north tick labels of the mission (on
+        # the first frame's two-digit labels, a later frame's three-digit ones pushed the
+        # axis label off the canvas)
+        k = _widest_labels(ax, centre[idx], window, writer.canvas.get_renderer())
+        cx, cy = centre[idx[k]]
+        ax.set_xlim(cx - window, cx + window)
+        ax.set_ylim(cy - window, cy + window)
+        writer.lay_out()
         for n in idx:
             cx, cy = centre[n]
             ax.set_xlim(cx - window, cx + window)
