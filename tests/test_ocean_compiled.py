@@ -181,13 +181,46 @@ def test_tables_without_running_sums_are_the_same_tables(name: str) -> None:
         depth=profile.depth, speed=profile.speed, bottom_depth=profile.bottom_depth),
         w, ocean._Pairs(z_lo[:5], z_hi[:5], off[:5], c_star[:5], pairs.source_above[:5]),
         far[:5])  # fmt: skip
-    assert not next(iter(exact.grids.values())).sums
+    assert not exact.grids  # no running sums for 5 pairs
     G = exact.phi.shape[1]
     assert_array_equal(exact.kinds, grid.kinds[:, :5, :G])
     assert_array_equal(exact.cut, grid.cut[:5, :G])
     for part in range(3):
         for a, b in ((exact.X3, grid.X3), (exact.D3, grid.D3)):
             _close(a[part].reshape(-1), b[part, :5, :G].reshape(-1))
+
+
+@pytest.mark.parametrize("name", list(PROFILES))
+def test_pairs_with_their_own_offsets_are_tabulated_together(
+    name: str, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A Monte Carlo draws a speed offset per fix: 30 pairs with 30 offsets get the tables each
+    would get alone (its own grid of rays, exact sums), in one evaluation of the path sums
+    (a loop over the offsets took 3/4 of a ray-traced error budget)."""
+    profile = PROFILES[name]
+    w, _, z_lo, z_hi = _rays(profile, 30, seed=31)
+    off = np.random.default_rng(31).normal(0.0, 2.0, z_lo.size)
+    c_star = np.asarray(ocean._max_speed(profile, z_lo, z_hi, off))
+    pairs = ocean._Pairs(z_lo, z_hi, off, c_star, np.arange(z_lo.size) % 3 == 0)
+    far = np.full(z_lo.size, np.inf)
+    calls = []
+    bounds = ocean._kernels.ray_bounds
+    monkeypatch.setattr(ocean._kernels, "ray_bounds",
+                        lambda *a, **k: calls.append(1) or bounds(*a, **k))  # fmt: skip
+    together = ocean._grid_entries(profile, w, pairs, far)
+    assert len(calls) == 1
+    monkeypatch.setattr(ocean._kernels, "ray_bounds", bounds)
+    for i in range(z_lo.size):
+        one = ocean._Pairs(z_lo[i : i + 1], z_hi[i : i + 1], off[i : i + 1], c_star[i : i + 1],
+                           pairs.source_above[i : i + 1])  # fmt: skip
+        alone = ocean._grid_entries(profile, w, one, far[:1])
+        G = alone.phi.shape[1]
+        assert np.all(np.isnan(together.phi[i, G:]))
+        assert_array_equal(together.phi[i, :G], alone.phi[0])
+        assert_array_equal(together.cut[i, :G], alone.cut[0])
+        assert_array_equal(together.kinds[:, i, :G], alone.kinds[:, 0])
+        assert_array_equal(together.X3[:, i, :G], alone.X3[:, 0])
+        assert_array_equal(together.D3[:, i, :G], alone.D3[:, 0])
 
 
 def test_may_lead_keeps_every_query_whose_earliest_ray_is_not_direct() -> None:

@@ -1598,23 +1598,33 @@ class _Grid:
     sums: tuple[Any, ...]
 
 
-def _grid_speeds(w: _Water, off: float) -> tuple[FloatArray, np.ndarray]:
-    """The grid's cv and left (:class:`_Grid`) of ``w`` with speed offset ``off``."""
-    c = w.c + off
-    lo, hi = float(c.min()), float(c.max())
-    ratio = 1.0 / np.cos(_STEP)
-    n_turn = int(np.floor(np.log(hi / lo) / np.log(ratio))) + 1
-    turning = lo * ratio ** np.arange(n_turn)
-    steep = hi / np.cos(np.r_[_STEP * np.arange(_GRID), 0.5 * np.pi - _EDGE])
+def _speed_peaks(c: FloatArray) -> np.ndarray:
+    """The nodes where the speeds ``c`` have a local maximum (possible breakpoints); a
+    speed offset adds the same to every node and keeps them."""
     prev = np.r_[-np.inf, c[:-1]]
     nxt = np.r_[c[1:], -np.inf]
-    peak = np.flatnonzero((c >= prev) & (c >= nxt) & ((c > prev) | (c > nxt)))
-    cv = np.concatenate([turning[turning < hi], steep, c[peak] * (1.0 - _BREAK),
-                         c[peak] * (1.0 + _BREAK)])  # fmt: skip
-    left = np.concatenate([np.full(cv.size - 2 * peak.size, -1), peak,
+    return np.flatnonzero((c >= prev) & (c >= nxt) & ((c > prev) | (c > nxt)))
+
+
+def _grid_speeds(w: _Water, off: FloatArray) -> tuple[FloatArray, np.ndarray]:
+    """The grids' cv and left (:class:`_Grid`) of ``w`` at the speed offsets ``off`` (M,):
+    shape (M, K), each row ascending, padded with +inf (left -1) to the longest row."""
+    off = np.asarray(off, dtype=float).reshape(-1)
+    lo, hi = float(w.c.min()) + off, float(w.c.max()) + off  # the extremes of w.c + off
+    ratio = 1.0 / np.cos(_STEP)
+    n_turn = np.floor(np.log(hi / lo) / np.log(ratio)).astype(np.int64) + 1
+    j = np.arange(int(n_turn.max()))
+    turning = lo[:, None] * ratio ** j[None, :]
+    turning = np.where((j < n_turn[:, None]) & (turning < hi[:, None]), turning, np.inf)
+    steep = hi[:, None] / np.cos(np.r_[_STEP * np.arange(_GRID), 0.5 * np.pi - _EDGE])
+    peak = _speed_peaks(w.c)
+    c_peak = w.c[peak][None, :] + off[:, None]
+    cv = np.concatenate([turning, steep, c_peak * (1.0 - _BREAK), c_peak * (1.0 + _BREAK)],
+                        axis=1)  # fmt: skip
+    left = np.concatenate([np.full(turning.shape[1] + steep.shape[1], -1), peak,
                            np.full(peak.size, -1)])  # fmt: skip
-    order = np.argsort(cv, kind="stable")
-    return cv[order], left[order]
+    order = np.argsort(cv, axis=1, kind="stable")
+    return np.take_along_axis(cv, order, axis=1), left[order]
 
 
 def _grid_of(profile_grids: dict[float, _Grid], w: _Water, off: float, n_pairs: int) -> _Grid:
@@ -1624,7 +1634,9 @@ def _grid_of(profile_grids: dict[float, _Grid], w: _Water, off: float, n_pairs: 
     grid = profile_grids.get(off)
     if grid is not None:
         return grid
-    cv, left = _grid_speeds(w, off)
+    cv2, left2 = _grid_speeds(w, np.array([off]))
+    keep = np.isfinite(cv2[0])
+    cv, left = cv2[0][keep], left2[0][keep]
     if n_pairs < _GRID_MIN_PAIRS or w.z.size * cv.size > _GRID_MAX_ENTRIES:
         return _Grid(cv, left, ())
     while len(profile_grids) >= _GRIDS_KEPT:
@@ -1634,16 +1646,24 @@ def _grid_of(profile_grids: dict[float, _Grid], w: _Water, off: float, n_pairs: 
 
 
 def _exact_tables(
-    w: _Water, pairs: _Pairs, m: np.ndarray, grid: _Grid, k0: np.ndarray, G: int
+    w: _Water,
+    pairs: _Pairs,
+    m: np.ndarray,
+    speeds: tuple[FloatArray, np.ndarray],
+    k0: np.ndarray,
+    G: int,
 ) -> tuple[FloatArray, FloatArray, np.ndarray]:
     """What :func:`usblkit._kernels.grid_tables` gives for pairs ``m`` (without ``reach``),
-    from the exact path sums of the same rays (:func:`usblkit._kernels.ray_bounds`)."""
-    M, K = m.size, grid.cv.size
+    from the exact path sums of the same rays (:func:`usblkit._kernels.ray_bounds`), all
+    pairs at once; ``speeds``: each pair's grid cv (M, K), +inf padded, and its length."""
+    cv, K = speeds
+    M = m.size
     k = k0[m][:, None] + np.arange(G)[None, :] - 1  # (M, G), entry 0: the grazing ray
     edge = np.arange(G)[None, :] == 0
-    inside = (k < K) & ~edge
+    inside = (k < K[:, None]) & ~edge
     cs = np.broadcast_to(pairs.c_star[m][:, None], (M, G))
-    c0 = np.where(inside, grid.cv[np.clip(k, 0, K - 1)], cs)
+    kk = np.clip(k, 0, K[:, None] - 1)
+    c0 = np.where(inside, cv[np.arange(M)[:, None], kk], cs)
     cos0 = np.where(edge, np.cos(_EDGE), 1.0)
     sin0 = np.where(edge, np.sin(_EDGE), 0.0)
     offs = np.broadcast_to(pairs.off[m][:, None], (M, G))
@@ -1661,18 +1681,16 @@ def _breakpoint_nodes(w: _Water, pairs: _Pairs, nodes: np.ndarray) -> np.ndarray
     """(Mp, len(nodes)): whether each of ``nodes`` (local maxima of the speeds) is a
     breakpoint of each pair: below z_hi (above z_lo), faster than c_* and than every node
     between it and the pair (a running maximum from the pair that is a local maximum)."""
-    C = w.c + pairs.off[:, None]  # (Mp, n)
     out = np.zeros((pairs.z_lo.size, nodes.size), dtype=bool)
     first_below = np.searchsorted(w.z, pairs.z_hi, side="right")  # first node below z_hi
     last_above = np.searchsorted(w.z, pairs.z_lo, side="left") - 1  # last node above z_lo
-    rows = np.arange(pairs.z_lo.size)
     for i, j in enumerate(nodes):
         # the fastest node strictly between the pair and node j (-inf if none)
         head = np.r_[np.maximum.accumulate(w.c[:j][::-1])[::-1], -np.inf]  # max c[m:j]
         tail = np.r_[-np.inf, np.maximum.accumulate(w.c[j + 1 :])]  # max c[j+1:m+1]
         below = (first_below <= j) & (w.c[j] > head[np.minimum(first_below, j)])
         above = (last_above >= j) & (w.c[j] > tail[np.maximum(last_above - j, 0)])
-        faster = C[rows, j] > pairs.c_star
+        faster = w.c[j] + pairs.off > pairs.c_star
         out[:, i] = faster & (below | above)
     return out
 
@@ -1681,7 +1699,8 @@ def _breakpoint_nodes(w: _Water, pairs: _Pairs, nodes: np.ndarray) -> np.ndarray
 class _Entries:
     """The pairs' tables on the shared grid (:func:`_grid_entries`): phi (Mp, G), the sums
     x and dx/dxi of P, Q, R (3, Mp, G), the bounds' kinds (2, Mp, G), cut (Mp, G) and each
-    pair's first grid ray k0 (Mp,); ``grids`` by speed offset."""
+    pair's first grid ray k0 (Mp,); ``grids``: the grids with running sums, by speed offset
+    (the other pairs' entries come from the exact sums of their grids' rays)."""
 
     phi: FloatArray
     X3: FloatArray
@@ -1693,46 +1712,73 @@ class _Entries:
 
 
 def _grid_entries(
-    profile: SoundSpeedProfile, w: _Water, pairs: _Pairs, reach: FloatArray
+    profile: SoundSpeedProfile,
+    w: _Water,
+    pairs: _Pairs,
+    reach: FloatArray,
+    *,
+    exact: bool = True,
 ) -> _Entries:
     """Each pair's table entries: the grazing ray at c_* (exact), then the grid's rays
     faster than c_* (:func:`usblkit._kernels.grid_tables`); only x_Q before the last entry
-    whose x_Q exceeds the pair's largest distance ``reach`` [m] (no root lies there)."""
+    whose x_Q exceeds the pair's largest distance ``reach`` [m] (no root lies there). Pairs
+    whose speed offset gets no running sums (:func:`_grid_of`) are evaluated together, each
+    on its own grid's rays (:func:`_exact_tables`); without ``exact`` their entries are left
+    NaN (what :func:`_may_lead` needs: it searches those pairs' queries anyway)."""
     Mp = pairs.z_lo.size
-    groups, sizes = np.unique(pairs.off, return_counts=True)
-    grids = {float(o): _grid_of(profile._ray_grids, w, float(o), int(n))
-             for o, n in zip(groups, sizes, strict=True)}  # fmt: skip
+    groups, inv, sizes = np.unique(pairs.off, return_inverse=True, return_counts=True)
+    kept = profile._ray_grids
+    known = np.isin(groups, np.fromiter(kept, dtype=float, count=len(kept)))
+    grids: dict[float, _Grid] = {}
+    rows: list[np.ndarray] = []
+    for g in np.flatnonzero((sizes >= _GRID_MIN_PAIRS) | known):
+        grid = _grid_of(kept, w, float(groups[g]), int(sizes[g]))
+        if grid.sums:
+            grids[float(groups[g])] = grid
+            rows.append(np.flatnonzero(inv == g))
+    rest = np.full(Mp, exact)
+    for m in rows:
+        rest[m] = False
+    # each block of pairs: its rows, their grid speeds (1 or M, K), left, lengths (M,)
+    blocks: list[tuple[np.ndarray, FloatArray, np.ndarray, np.ndarray, _Grid | None]] = [
+        (m, g.cv[None, :], g.left[None, :], np.full(m.size, g.cv.size), g)
+        for m, g in zip(rows, grids.values(), strict=True)
+    ]
+    if np.any(rest):
+        m = np.flatnonzero(rest)
+        cv, left = _grid_speeds(w, pairs.off[m])
+        blocks.append((m, cv, left, np.isfinite(cv).sum(axis=1), None))
     k0 = np.empty(Mp, dtype=np.int64)
-    for o, grid in grids.items():
-        m = pairs.off == o
-        k0[m] = np.searchsorted(grid.cv, pairs.c_star[m], side="right")
-    G = 1 + int(max(int(np.max(grids[float(o)].cv.size - k0[pairs.off == o])) for o in groups))
-    X3, D3 = np.empty((3, Mp, G)), np.empty((3, Mp, G))
-    kinds = np.empty((2, Mp, G), dtype=np.int8)
+    for m, cv, _, _, _ in blocks:  # the first grid ray faster than c_*
+        k0[m] = np.sum(cv <= pairs.c_star[m][:, None], axis=1)
+    G = 1 + max((int(np.max(K - k0[m])) for m, _, _, K, _ in blocks), default=0)
+    X3, D3 = np.full((3, Mp, G), np.nan), np.full((3, Mp, G), np.nan)
+    kinds = np.full((2, Mp, G), _OPEN, dtype=np.int8)
     phi = np.full((Mp, G), np.nan)
     cut = np.zeros((Mp, G), dtype=bool)
-    peaks = np.unique(np.concatenate([g.left[g.left >= 0] for g in grids.values()]))
-    rec = np.zeros((Mp, w.z.size), dtype=bool)
-    rec[:, peaks] = _breakpoint_nodes(w, pairs, peaks)
+    peaks = _speed_peaks(w.c)
+    column = np.full(w.z.size, peaks.size)  # node -> column of rec (the last: no peak)
+    column[peaks] = np.arange(peaks.size)
+    rec = np.zeros((Mp, peaks.size + 1), dtype=bool)
+    rec[:, :-1] = _breakpoint_nodes(w, pairs, peaks)
     water = (w.z, w.c, w.g, w.top_reflects, w.bottom_reflects)
-    for o, grid in grids.items():
-        m = np.flatnonzero(pairs.off == o)
-        if grid.sums:
-            x3, d3, kd = _kernels.grid_tables(water, o, grid.sums, (pairs.z_lo[m],
-                                              pairs.z_hi[m], pairs.c_star[m]), k0[m], _EDGE, G,
-                                              reach[m])  # fmt: skip
+    for m, cv, left, K, on in blocks:
+        if on is not None:
+            x3, d3, kd = _kernels.grid_tables(water, float(pairs.off[m[0]]), on.sums,
+                                              (pairs.z_lo[m], pairs.z_hi[m], pairs.c_star[m]),
+                                              k0[m], _EDGE, G, reach[m])  # fmt: skip
         else:
-            x3, d3, kd = _exact_tables(w, pairs, m, grid, k0, G)
+            x3, d3, kd = _exact_tables(w, pairs, m, (cv, K), k0, G)
         X3[:, m], D3[:, m], kinds[:, m] = x3, d3, kd
         e = np.arange(1, G)
         k = k0[m][:, None] + e[None, :] - 1
-        inside = k < grid.cv.size
-        kk = np.minimum(k, grid.cv.size - 1)
-        cs = pairs.c_star[m][:, None]
+        inside = k < K[:, None]
+        kk = np.minimum(k, K[:, None] - 1)
+        r = np.arange(m.size)[:, None] if cv.shape[0] > 1 else 0
         phi[m, 0] = _EDGE
-        phi[m, 1:] = np.where(inside, _phi_of_speed(grid.cv[kk], cs), np.nan)
-        node = grid.left[kk]
-        cut[m, 1:] = inside & (node >= 0) & rec[m[:, None], np.maximum(node, 0)]
+        phi[m, 1:] = np.where(inside, _phi_of_speed(cv[r, kk], pairs.c_star[m][:, None]), np.nan)
+        node = left[r, kk]
+        cut[m, 1:] = inside & (node >= 0) & rec[m[:, None], column[np.maximum(node, 0)]]
     return _Entries(phi, X3, D3, kinds, cut, k0, grids)
 
 
@@ -1750,13 +1796,11 @@ def _may_lead(
     inverse, X, t_first = which
     reach = np.full(pairs.z_lo.size, -np.inf)
     np.maximum.at(reach, inverse, X)
-    ent = _grid_entries(profile, w, pairs, reach)
+    ent = _grid_entries(profile, w, pairs, reach, exact=False)
     co, n_lower, n_upper = _family_table(fams)
     water = (w.z, w.c, w.g, w.top_reflects, w.bottom_reflects)
     out = np.ones(X.size, dtype=bool)
-    for o, grid in ent.grids.items():
-        if not grid.sums:  # no times on this grid: its queries are searched
-            continue
+    for o, grid in ent.grids.items():  # the pairs on other grids (no times) are searched
         m = np.flatnonzero(pairs.off == o)
         local = np.full(pairs.off.size, -1)
         local[m] = np.arange(m.size)

@@ -159,7 +159,8 @@ def test_cli_error_budget_refuses_a_profile_that_misses_the_reference(tmp_path: 
 def test_cli_error_budget_labels_the_points_below_a_short_cast(tmp_path: Path) -> None:
     res = runner.invoke(app, ["error-budget", "--sound-speed-profile", str(_short_cast(tmp_path)),
                               "--array-depth-m", "5", "--slant-range-m", "300", "--elevation-deg",
-                              "10", "--max-slant-range-m", "600", "--format", "json"])  # fmt: skip
+                              "10", "--max-slant-range-m", "600", "--mc-samples", "100",
+                              "--format", "json"])  # fmt: skip
     assert res.exit_code == 0, res.output
     data = json.loads(res.stdout)
     status = [s for row in data["budget"]["status"] for s in row]
