@@ -13,6 +13,7 @@ and frozen (a UsblArray, a read-only mapping), so no test can change another's.
 from __future__ import annotations
 
 import os
+import signal
 import tempfile
 from collections.abc import Callable, Mapping, Sequence
 from types import MappingProxyType
@@ -28,6 +29,10 @@ from usblkit.usbl import UsblArray
 # Tests count the lines on stderr (one per error or Ctrl-C); the plain progress lines a long run
 # prints there when stderr is not a terminal have their own tests, which set their interval.
 os.environ.setdefault("USBLKIT_PROGRESS_INTERVAL_S", "3600")
+# A job a shell started in the background (`make test &`) inherits SIGINT ignored: the Ctrl-C
+# tests (and the CLI runs they start) need Python's own handler, as in a terminal.
+if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+    signal.signal(signal.SIGINT, signal.default_int_handler)
 # usblkit's record of the single files it wrote (--plot, --export; usblkit.cli._output): the
 # session's own, never the user's (subprocesses inherit it).
 if not os.environ.get("USBLKIT_STATE_DIR"):
