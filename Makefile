@@ -64,12 +64,12 @@ PYTEST_WORKERS ?= -n 2 --dist loadfile
 test: check
 	@tools/ensure-chromium
 	$(BIN)/python -m pytest $(PYTEST_WORKERS)
-	$(BIN)/python tools/test-emulated-cpu
+	$(BIN)/python tools/test-emulated-cpu $(PYTEST_WORKERS)
 
 # The golden and bit-exactness tests again on an older CPU's code paths (NumPy's baseline SIMD,
-# OpenBLAS Nehalem kernels, Numba for a generic x86-64): see tools/test-emulated-cpu.
+# OpenBLAS Nehalem kernels, Numba for a generic x86-64): see tools/test-emulated-cpu, on the same two workers.
 test-emulated: $(STAMP)
-	$(BIN)/python tools/test-emulated-cpu
+	$(BIN)/python tools/test-emulated-cpu $(PYTEST_WORKERS)
 
 test-slow: $(STAMP)
 	$(BIN)/python -m pytest -m slow $(PYTEST_WORKERS)
