@@ -5,6 +5,7 @@ from __future__ import annotations
 import io
 import re
 import sys
+import threading
 import time
 from pathlib import Path
 from typing import Any
@@ -17,6 +18,10 @@ from usblkit.cli import _progress
 from usblkit.cli._progress import Working, progress_bar, progress_columns, working
 
 SRC = Path(_progress.__file__).resolve().parents[1]
+
+
+#: what the end of a transient bar leaves: show the cursor, up one line, erase it
+_ERASED = "\x1b[?25h\r\x1b[1A\x1b[2K"
 
 
 def _console() -> Console:
@@ -142,6 +147,33 @@ def test_close_twice_and_before_the_bar(terminal: Console, monkeypatch: pytest.M
     assert w._bar is None
     assert not w._thread.is_alive()
     assert terminal.file.getvalue() == ""  # type: ignore[attr-defined]
+
+
+def test_a_ctrl_c_while_the_display_starts_leaves_no_bar(
+    terminal: Console, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A Ctrl-C can land in ``Thread.start`` (it waits for the new thread): the display thread
+    runs, and the bar it draws must still be erased before the one "interrupted" line (a bar
+    left on the terminal put that line at its end)."""
+    start = threading.Thread.start
+
+    def start_then_interrupt(self: threading.Thread) -> None:
+        start(self)
+        if self.name == "usblkit-progress":
+            time.sleep(0.3)  # the display thread draws its bar meanwhile
+            raise KeyboardInterrupt
+
+    monkeypatch.setattr(threading.Thread, "start", start_then_interrupt)
+    with pytest.raises(KeyboardInterrupt), working("lg det map", unit="rows"):
+        pass  # pragma: no cover (the interrupt comes first)
+    monkeypatch.setattr(threading.Thread, "start", start)
+    bars = [t for t in threading.enumerate() if t.name == "usblkit-progress"]
+    for t in bars:
+        t.join(timeout=2.0)
+    assert not any(t.is_alive() for t in bars)
+    out = terminal.file.getvalue()  # type: ignore[attr-defined]
+    assert "lg det map" in out  # it was drawn ...
+    assert out.endswith(_ERASED), repr(out[-80:])  # ... and erased
 
 
 # --------------------------------------------------------------------------------------------

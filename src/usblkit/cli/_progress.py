@@ -342,8 +342,8 @@ class Working:
 def working(label: str, unit: str = "", *, stages: int | None = None) -> Iterator[Working]:
     """Show the progress of the block on stderr (see the module docstring)."""
     w = Working(label, unit, stages=stages)
-    w.start()
     try:
+        w.start()  # inside: a Ctrl-C can land in Thread.start, after the thread runs
         yield w
     finally:
         w.close()
