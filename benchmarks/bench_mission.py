@@ -5,7 +5,9 @@ the route planner (the re-plans) and the rest, and the accuracy headline; and ``
 simulate --out`` on the 2-hour ``paper`` preset: as a user runs it (fresh processes, with and
 without the outputs, alternated: target <= 1.5x), and split into simulation / CSVs / PNG / GIF
 in this process, with the GIF also written the previous way (matplotlib's ``PillowWriter``, a
-``savefig`` per frame) as the anchor.
+``savefig`` per frame) as the anchor; and the floor of the outputs, what writing them costs
+with no drawing at all (Matplotlib's import, the CSVs, PNG-encoding the figure's pixels,
+mapping the GIF's frames onto one palette and encoding them).
 """
 
 from __future__ import annotations
@@ -21,6 +23,8 @@ from pathlib import Path
 
 import numpy as np
 from matplotlib.animation import PillowWriter
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from PIL import Image
 
 from _report import status, write_section
 from usblkit import mission, planning
@@ -73,18 +77,26 @@ def timed_run(sc, seed: int) -> tuple[float, float, mission.MissionResult]:
 
 
 class PillowShim:
-    """The previous GIF writer behind BlitGifWriter's interface: ``savefig`` per frame."""
+    """The previous GIF writer behind BlitGifWriter's interface: ``savefig`` per frame (its
+    layout engine runs on every frame, so :meth:`lay_out` has nothing to do)."""
 
     def __init__(self, fig, path, *, fps, dpi, moving=(), growing=()):  # type: ignore[no-untyped-def]
+        self.canvas = FigureCanvasAgg(fig)
         self.writer = PillowWriter(fps=fps)
         self.ctx = self.writer.saving(fig, str(path), dpi)
 
     def __enter__(self):  # type: ignore[no-untyped-def]
         self.ctx.__enter__()
-        return self.writer
+        return self
 
     def __exit__(self, *exc):  # type: ignore[no-untyped-def]
         return self.ctx.__exit__(*exc)
+
+    def lay_out(self) -> None:
+        pass
+
+    def grab_frame(self) -> None:
+        self.writer.grab_frame()
 
 
 def cpu_of(fn, *args, **kwargs) -> tuple[float, object]:  # type: ignore[no-untyped-def]
@@ -113,10 +125,36 @@ def _png(r: mission.MissionResult, path: Path) -> None:
     save_figure(mission_fig.plot_mission(r, title="bench"), path)
 
 
+def _pixels(png: Path, gif: Path) -> tuple[np.ndarray, list[np.ndarray]]:
+    """The written PNG's pixels and the GIF's frames (RGB)."""
+    with Image.open(png) as im:
+        rgba = np.asarray(im.convert("RGBA"))
+    frames = []
+    with Image.open(gif) as im:
+        for i in range(im.n_frames):
+            im.seek(i)
+            frames.append(np.asarray(im.convert("RGB")))
+    return rgba, frames
+
+
+def _encode_png(rgba: np.ndarray, path: Path) -> None:
+    Image.fromarray(rgba).save(path, format="png")
+
+
+def _encode_gif(frames: list[np.ndarray], path: Path) -> None:
+    """The frames onto one palette (of the first, no dithering) and into a GIF."""
+    first = Image.fromarray(frames[0]).quantize(colors=255, dither=Image.Dither.NONE)
+    rest = [Image.fromarray(f).quantize(palette=first, dither=Image.Dither.NONE)
+            for f in frames[1:]]  # fmt: skip
+    first.save(path, format="GIF", save_all=True, append_images=rest, duration=100, loop=0)
+
+
 def output_stages(repeat: int = 2) -> dict[str, float]:
-    """CPU seconds (best of ``repeat``) of simulate / CSVs / PNG / GIF (and with PillowWriter)."""
+    """CPU seconds (best of ``repeat``) of simulate / CSVs / PNG / GIF (and with PillowWriter),
+    and of encoding the PNG's and the GIF's pixels alone (the floor)."""
     sc = load_scenario("paper")
-    out: dict[str, list[float]] = {k: [] for k in ("sim", "csv", "png", "gif", "gif_pillow")}
+    keys = ("sim", "csv", "png", "gif", "gif_pillow", "png_encode", "gif_encode", "png_w", "png_h")
+    out: dict[str, list[float]] = {k: [] for k in keys}
     with tempfile.TemporaryDirectory() as tmp:
         for _ in range(repeat):
             t, r = cpu_of(mission.simulate_scenario, sc, seed=0)
@@ -126,6 +164,11 @@ def output_stages(repeat: int = 2) -> dict[str, float]:
             gif = cpu_of(mission_fig.animate_mission, r, Path(tmp, "m.gif"), frames=60)[0]
             out["gif"].append(gif)
             out["gif_pillow"].append(cpu_of(_pillow_gif, r, Path(tmp, "p.gif"))[0])
+            png, frames = _pixels(Path(tmp, "m.png"), Path(tmp, "m.gif"))
+            out["png_h"].append(png.shape[0])
+            out["png_w"].append(png.shape[1])
+            out["png_encode"].append(cpu_of(_encode_png, png, Path(tmp, "e.png"))[0])
+            out["gif_encode"].append(cpu_of(_encode_gif, frames, Path(tmp, "e.gif"))[0])
     return {k: min(v) for k, v in out.items()}
 
 
@@ -208,10 +251,14 @@ def main() -> None:
     ratio_cpu, ratio_wall = oc / pc, ow / pw
     outputs = st["csv"] + st["png"] + st["gif"]
     fixed = mpl_import + st["csv"] + st["png"]
+    floor = mpl_import + st["csv"] + st["png_encode"] + st["gif_encode"]
+    png_px = f"{st['png_w']:.0f} × {st['png_h']:.0f}"
     status("mission", "mission API, 2 h, 4 AUVs (`constant`)", f"{rows[0][3]:.0f}× real time (CPU)",
            ">= 1000×", rows[0][3] >= 1000.0)  # fmt: skip
     status("mission", "`simulate --out` / `simulate` (fresh processes, CPU)",
            f"{ratio_cpu:.2f}× (wall {ratio_wall:.2f}×)", "<= 1.5×", ratio_cpu <= 1.5)  # fmt: skip
+    status("mission", "`simulate --out`: the outputs' floor (no drawing) / what the target leaves",
+           f"{floor:.2f} s / {0.5 * pc:.2f} s")  # fmt: skip
     status("mission", "GIF, 60 frames: `BlitGifWriter` vs `PillowWriter` (CPU)",
            f"{st['gif_pillow'] / st['gif']:.1f}× less ({st['gif']:.2f} s)")  # fmt: skip
     md = f"""## Mission simulation
@@ -246,8 +293,12 @@ the left panel follows the formation, so its ticks and tick labels are drawn ane
 limits change (Matplotlib's `Axis.draw`: text layout and glyphs), its title and data every
 frame; then the GIF encoding (Pillow: palette, frame differences, LZW). The target leaves
 {0.5 * pc:.2f} s for every output together; Matplotlib's import ({mpl_import:.2f} s in a fresh
-process), the CSVs and the PNG are {fixed:.2f} s of that before the GIF. Load average (1 min,
-2 cores) {load0:.1f} before, {load1:.1f} after these runs.
+process), the CSVs and the PNG are {fixed:.2f} s of that before the GIF. **The floor**, what
+the same files cost with nothing drawn at all: Matplotlib's import, the CSVs, PNG-encoding
+the figure's {png_px} pixels ({st["png_encode"]:.2f} s) and mapping the GIF's 60 frames
+onto one palette and encoding them ({st["gif_encode"]:.2f} s): **{floor:.2f} s**, against the
+{0.5 * pc:.2f} s the target leaves. Load average (1 min, 2 cores) {load0:.1f} before,
+{load1:.1f} after these runs.
 
 The per-step work is the batched EKF/PCRLB prediction and {slots_per_step:.2f} TDMA slots per
 step (one `usbl.simulate_measurements` call and two Kalman updates per fix); the geometry,
