@@ -106,11 +106,11 @@ def cpu_of(fn, *args, **kwargs) -> tuple[float, object]:  # type: ignore[no-unty
     return time.process_time() - t0, out
 
 
-def _pillow_gif(r: mission.MissionResult, path: Path) -> None:
+def _pillow_gif(r: mission.MissionResult, path: Path, frames: int = 60) -> None:
     blit = mission_fig.BlitGifWriter
     mission_fig.BlitGifWriter = PillowShim  # type: ignore[misc,assignment]
     try:
-        mission_fig.animate_mission(r, path, frames=60)
+        mission_fig.animate_mission(r, path, frames=frames)
     finally:
         mission_fig.BlitGifWriter = blit  # type: ignore[misc]
 
