@@ -7,6 +7,7 @@ import json
 import math
 import os
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -320,4 +321,34 @@ def test_every_legend_entry_has_a_swatch_before_its_data_exists(paper: st.Scenar
             assert expected in labels, labels
     finally:
         ex.cancel.set()
+        ex.mc_pool.shutdown(wait=False)
+
+
+@pytest.mark.parametrize("order", ["route first", "map first"])
+def test_the_route_details_show_whichever_result_runs_first(paper: st.Scenario, order: str) -> None:
+    """The worker's two results (the route, then its map) reach the page as Bokeh callbacks;
+    those queued before the browser's session exists are kept in a set and may run in either
+    order (the page showed a route with no length, for good, when the map's ran first)."""
+    import time
+
+    from bokeh.document import Document
+
+    from usblkit.explorer.app import Explorer
+
+    doc = Document()
+    queued: list[Any] = []
+    doc.add_next_tick_callback = queued.append  # type: ignore[method-assign,assignment]
+    ex = Explorer(doc, paper, map_points=11)
+    try:
+        end = time.monotonic() + 60.0
+        while len(queued) < 2 and time.monotonic() < end:
+            time.sleep(0.01)
+        assert len(queued) == 2, queued
+        for callback in queued if order == "route first" else queued[::-1]:
+            callback()
+        assert "id='route-length'>" in ex.route_info.text, ex.route_info.text
+        assert len(ex.route_src.data["x"]) > 1, "no route drawn"
+        np.testing.assert_array_equal(ex.map_route_src.data["x"], ex.route_src.data["x"])
+    finally:
+        ex.close()
         ex.mc_pool.shutdown(wait=False)

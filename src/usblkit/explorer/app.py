@@ -211,6 +211,7 @@ class Explorer:
         self._plan_token = 0  #: counts re-plans; the "planning…" note is for the newest only
         self._shown_token = -1  #: the re-plan whose route is on the page
         self._plan: tuple[Scenario, st.PlanView] | None = None  #: the route on the page
+        self._shown_plan: st.PlanView | Exception | None = None  #: the last plan result shown
         self._errors: dict[str, str] = {}  #: "plan" / "map": the message of a failed view
         self._pending_write: tuple[Path, str, str] | None = None  #: awaiting "Replace"
         self._map_extent: tuple[float, float, float] | None = None
@@ -951,6 +952,9 @@ class Explorer:
     def _show_plan(self, sc: Scenario, plan: st.PlanView | Exception) -> None:
         if sc is not self.sc:
             return  # superseded by a newer edit; its own result follows
+        if plan is self._shown_plan:
+            return  # shown already, by its map (see _show_map)
+        self._shown_plan = plan
         self._shown_token = self._plan_token
         self.route_line.glyph.line_dash = "solid"
         self.route_line.glyph.line_alpha = 1.0
@@ -971,6 +975,10 @@ class Explorer:
     ) -> None:
         if sc is not self.sc:
             return
+        # the route before its map: results queued before the browser's session exists are
+        # run in any order (Bokeh keeps them in a set), so the map's may come first
+        if plan is not None and plan is not self._shown_plan:
+            self._show_plan(sc, plan)
         # the map's copies of the vehicles, flags and route first (those of the state it
         # shows): the browser gets each change as it is made, and the map's text below says
         # what is drawn
@@ -996,7 +1004,7 @@ class Explorer:
     def _plan_cancelled(self) -> None:
         self.route_src.data = self.map_route_src.data = {"x": [], "y": []}
         self.route_label.text = "no route (cancelled)"
-        self._plan = None
+        self._plan = self._shown_plan = None
         self.route_info.text = "planning cancelled: no route drawn; edit to re-plan"
 
     def _sync_vehicles(self) -> None:
