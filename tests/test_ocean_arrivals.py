@@ -324,3 +324,86 @@ def test_first_arrival_where_a_turned_ray_overtakes_the_direct_one() -> None:
     lead = np.nanmin(np.where(ref.direct, ref.travel_time, np.nan), axis=-1) - ref.travel_time[:, 0]
     assert np.min(lead[lead > 0.0]) < 1e-7  # a turned ray first by less than 0.1 µs
     _same_record(ocean.first_arrival(STEEP, **args), ref.arrival(0))
+
+
+def _fan_times(profile: SoundSpeedProfile, zs: float, zr: float, X: float, off: float) -> np.ndarray:
+    """Travel times [s] of the turned and reflected eigenrays (up to 4 events) of one query by
+    brute force: a dense fan of 1500 grazing angles at the path's fastest speed, every family's
+    x and t from the path sums (x = alpha x_P + beta x_Q + gamma x_R), each sign change of
+    x - X bisected 60 times on the fan function and kept only where x meets X (a jump at a
+    breakpoint does not); the time taken as xi X + tau there (stationary at the root)."""
+    w = ocean._water(profile)
+    z_lo, z_hi = min(zs, zr), max(zs, zr)
+    cs = float(ocean._max_speed(profile, z_lo, z_hi, off))
+    co, n_lower, n_upper = ocean._family_table(ocean._families(4))
+    C = co[:, :, int(zs <= zr)]  # (F, 3)
+
+    def at(phi: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        n = phi.size
+        rays = ocean._Rays(w, np.full(n, cs), np.cos(phi), np.sin(phi), np.full(n, off))
+        b = rays.bounds(np.full(n, z_lo), np.full(n, z_hi))
+        parts = np.stack([b.P, b.Q, b.R])  # (3, 5, n)
+        x = sum(np.where(C[:, j, None] == 0, 0.0, C[:, j, None] * parts[j, 0]) for j in range(3))
+        t = sum(np.where(C[:, j, None] == 0, 0.0, C[:, j, None] * parts[j, 1]) for j in range(3))
+        ok = ((n_lower[:, None] == 0) | (b.lower != ocean._OPEN)[None]) & (
+            (n_upper[:, None] == 0) | (b.upper != ocean._OPEN)[None]) & np.isfinite(x)
+        xi = np.cos(phi) / cs
+        return x, t + xi[None] * (X - x), ok  # (F, n): x and the fan function xi X + tau
+
+    phi = np.r_[np.geomspace(1e-10, 0.02, 600), np.linspace(0.02, 0.5 * np.pi - 1e-6, 901)[1:]]
+    x, _, ok = at(phi)
+    f = x - X
+    f_i, j_i = np.nonzero(ok[:, :-1] & ok[:, 1:] & ((f[:, :-1] < 0.0) != (f[:, 1:] < 0.0)))
+    lo, hi, f_lo = phi[j_i], phi[j_i + 1], f[f_i, j_i]
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        xm, _, _ = at(mid)
+        right = (xm[f_i, np.arange(mid.size)] - X < 0.0) == (f_lo < 0.0)
+        lo, hi = np.where(right, mid, lo), np.where(right, hi, mid)
+    xm, Fm, okm = at(0.5 * (lo + hi))
+    k = np.arange(lo.size)
+    root = okm[f_i, k] & (np.abs(xm[f_i, k] - X) <= 1e-6 * max(X, 1.0))
+    return Fm[f_i, k][root]
+
+
+@pytest.mark.parametrize(
+    "profile", [_MUNK, _MUNK.with_bottom(3210.0), DUCT, DUCT.with_bottom(200.0), STEEP],
+    ids=["munk-500", "munk-bottom", "duct", "duct-bottom", "steep"],
+)  # fmt: skip
+def test_the_direct_rays_bound_on_the_other_rays_holds_on_a_dense_fan(
+    profile: SoundSpeedProfile,
+) -> None:
+    """``ocean._other_bound`` (the lower bound on every turned or reflected ray's time that
+    lets first_arrival skip their search) against brute-force eigenrays of a dense fan on
+    random geometry and, in the steep gradient, where its turned ray overtakes the direct one
+    (a bound that took the direct ray's own vertical delays, the concave-branch bound, where a
+    part can turn fails there); the bound settles most random Munk pairs."""
+    rng = np.random.default_rng(11)
+    top = float(profile.depth[0])
+    bottom = float(profile.bottom_depth or profile.depth[-1])
+    n = 24
+    zs = rng.uniform(top, min(bottom, top + 0.4 * (bottom - top)), n)
+    zr = rng.uniform(top, bottom, n)
+    X = rng.uniform(0.0, 2.5 * (bottom - top), n) * rng.choice([0.05, 1.0], n)
+    off = np.where(rng.random(n) < 0.5, 0.0, rng.normal(0.0, 1.5, n))
+    if profile is STEEP:  # across the overtaking range
+        k = np.arange(n) % 2 == 0
+        zs, zr, off = np.where(k, 10.0, zs), np.where(k, 60.0, zr), np.where(k, 0.0, off)
+        X = np.where(k, np.linspace(1440.0, 1600.0, n), X)
+    direct = ocean.eigenray(profile, source_depth=zs, receiver_depth=zr, horizontal_distance=X,
+                            speed_offset=off)  # fmt: skip
+    bound = ocean._other_bound(ocean._water(profile), direct, np.minimum(zs, zr),
+                               np.maximum(zs, zr), X)  # fmt: skip
+    ok = direct.status == RayStatus.OK
+    assert np.all(np.isnan(bound[~ok]))
+    tight = 0
+    for q in np.flatnonzero(ok):
+        t = _fan_times(profile, float(zs[q]), float(zr[q]), float(X[q]), float(off[q]))
+        if t.size:
+            assert np.min(t) >= bound[q] - 1e-12 * np.min(t), (q, np.min(t), bound[q])
+            tight += np.min(t) < direct.travel_time[q]
+    if profile is STEEP:
+        assert tight >= 3  # turned rays first: the bound must stay below them
+    if profile is _MUNK:
+        settled = bound[ok] > direct.travel_time[ok] * (1.0 + 1e-9) + 1e-12
+        assert np.mean(settled) >= 0.6

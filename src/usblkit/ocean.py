@@ -2193,31 +2193,62 @@ def _search(
 def _direct_is_first(
     w: _Water, direct: Eigenray, z_lo: FloatArray, z_hi: FloatArray, X: FloatArray
 ) -> np.ndarray:
-    """True where no turned or reflected ray can arrive before the direct ray (flat inputs).
+    """True where no turned or reflected ray can arrive before the direct ray (flat inputs):
+    :func:`_other_bound` above the direct ray's time, with a margin far above the solvers'
+    tolerances."""
+    T_d = direct.travel_time.reshape(-1)
+    with np.errstate(invalid="ignore"):
+        return _other_bound(w, direct, z_lo, z_hi, X) > T_d * (1.0 + 1e-9) + 1e-12
+
+
+def _other_bound(
+    w: _Water, direct: Eigenray, z_lo: FloatArray, z_hi: FloatArray, X: FloatArray
+) -> FloatArray:
+    """A lower bound [s] on the travel time of every turned or reflected eigenray of flat
+    queries that have a direct ray (NaN elsewhere).
 
     With tau = t - xi x the vertical delay of a path part (the integral of
-    sqrt(1/c² - xi²) dz, >= 0) and P, Q, R the parts above, between and below the two depths
-    (module comment above :class:`_Water`): a family's x = alpha x_P + beta x_Q + gamma x_R
-    with beta >= 1, so its root xi_f has x_Q(xi_f) <= X = x_Q(xi_d) and xi_f <= xi_d (x_Q
-    increases with xi); every family has alpha >= 2 or gamma >= 2 on a side that is not open.
-    Each tau grows as xi falls (a larger integrand, and a turning point farther out), so
-    T_f = xi_f X + tau_f(xi_f) >= tau_Q(xi_d) + 2 min(tau_P, tau_R)(xi_d), and the direct
-    ray (T_d = xi_d X + tau_Q(xi_d)) is first wherever 2 min(tau_P, tau_R)(xi_d) > xi_d X,
-    with a margin far above the solvers' tolerances. One path-sum evaluation per ray.
+    sqrt(1/c² - xi²) dz, >= 0, non-increasing in xi: d tau/d xi = -x) and P, Q, R the parts
+    above, between and below the two depths (module comment above :class:`_Water`): a
+    family's x_f = alpha x_P + beta x_Q + gamma x_R with beta >= 1, so its root xi_f has
+    x_Q(xi_f) <= X = x_Q(xi_d) and xi_f <= xi_d (x_Q increases with xi); every family has
+    alpha >= 2 or gamma >= 2 on a side that is not open, so tau_f >= tau_Q + 2 m with
+    m = min(tau_P, tau_R) (an open side: +inf). A root's time is F_f(xi_f), with
+    F_f(xi) = xi X + tau_f(xi) and F_f' = X - x_f, F_f'' = -dx_f/dxi.
+
+    Rays with 1/xi above c_t, the fastest speed above z_lo and below z_hi, turn nowhere: on
+    [0, 1/c_t) every part is over a fixed interval, x_f increases with xi, F_f is concave and a
+    root is its maximum there. Where xi_d < 1/c_t (no ray of the search can turn) that gives
+    T_f >= F_f(xi_d) >= T_d + 2 m(xi_d). Elsewhere, with s = 1/(c_t (1 + 1e-9)): a root in
+    [0, s] has T_f >= F_f(s) >= F_Q(s) + 2 m(s), and on [s, xi_d] F_f >= F_Q(s) + 2 m(xi_d)
+    (F_Q = xi X + tau_Q increases up to xi_d, m falls), so T_f >= F_Q(s) + 2 m(xi_d): one
+    path-sum evaluation at the direct ray and, where a part can turn, one of Q at s.
     """
     ok = direct.status.reshape(-1) == RayStatus.OK
-    out = np.zeros(ok.shape, dtype=bool)
+    out = np.full(ok.shape, np.nan)
     if not np.any(ok):
         return out
     xi = direct.ray_parameter.reshape(-1)[ok]
     c_ref = direct.reference_speed.reshape(-1)[ok]
-    rays = _Rays(w, c_ref, xi * c_ref, direct.reference_sine.reshape(-1)[ok],
-                 direct.speed_offset.reshape(-1)[ok])  # fmt: skip
-    b = rays.bounds(z_lo[ok], z_hi[ok])
+    off = direct.speed_offset.reshape(-1)[ok]
+    lo, hi, Xo = z_lo[ok], z_hi[ok], X[ok]
+    rays = _Rays(w, c_ref, xi * c_ref, direct.reference_sine.reshape(-1)[ok], off)
+    b = rays.bounds(lo, hi)
     with np.errstate(invalid="ignore"):
-        tau = np.fmin(b.P[1] - xi * b.P[0], b.R[1] - xi * b.R[0])
-        lead = 2.0 * np.where(np.isnan(tau), np.inf, tau) - xi * X[ok]
-    out[ok] = lead > 1e-9 * direct.travel_time.reshape(-1)[ok] + 1e-12
+        m = np.fmin(b.P[1] - xi * b.P[0], b.R[1] - xi * b.R[0])
+    m = np.where(np.isnan(m), np.inf, m)
+    nodes = (w.z, w.c)
+    c_t = np.maximum(_kernels.max_speeds(nodes, np.full(lo.shape, w.z[0]), lo, off),
+                     _kernels.max_speeds(nodes, hi, np.full(hi.shape, w.z[-1]), off))  # fmt: skip
+    base = direct.travel_time.reshape(-1)[ok].copy()
+    turn = np.flatnonzero(xi * c_t >= 1.0)
+    if turn.size:
+        cv = c_t[turn] * (1.0 + 1e-9)
+        one = np.ones(turn.size)
+        q = _Rays(w, cv, one, np.zeros(turn.size), off[turn]).segment(lo[turn], hi[turn])
+        s = 1.0 / cv
+        base[turn] = s * Xo[turn] + (q[1] - s * q[0])
+    out[ok] = base + 2.0 * m
     return out
 
 
