@@ -14,7 +14,7 @@ import math
 import numpy as np
 import pytest
 from numpy.testing import assert_allclose
-from tests.oracles import rays_ode
+from tests.oracles import ray_fan, rays_ode
 
 from usblkit import ocean
 from usblkit.ocean import RayStatus, SoundSpeedProfile
@@ -326,46 +326,6 @@ def test_first_arrival_where_a_turned_ray_overtakes_the_direct_one() -> None:
     _same_record(ocean.first_arrival(STEEP, **args), ref.arrival(0))
 
 
-def _fan_times(profile: SoundSpeedProfile, zs: float, zr: float, X: float, off: float) -> np.ndarray:
-    """Travel times [s] of the turned and reflected eigenrays (up to 4 events) of one query by
-    brute force: a dense fan of 1500 grazing angles at the path's fastest speed, every family's
-    x and t from the path sums (x = alpha x_P + beta x_Q + gamma x_R), each sign change of
-    x - X bisected 60 times on the fan function and kept only where x meets X (a jump at a
-    breakpoint does not); the time taken as xi X + tau there (stationary at the root)."""
-    w = ocean._water(profile)
-    z_lo, z_hi = min(zs, zr), max(zs, zr)
-    cs = float(ocean._max_speed(profile, z_lo, z_hi, off))
-    co, n_lower, n_upper = ocean._family_table(ocean._families(4))
-    C = co[:, :, int(zs <= zr)]  # (F, 3)
-
-    def at(phi: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        n = phi.size
-        rays = ocean._Rays(w, np.full(n, cs), np.cos(phi), np.sin(phi), np.full(n, off))
-        b = rays.bounds(np.full(n, z_lo), np.full(n, z_hi))
-        parts = np.stack([b.P, b.Q, b.R])  # (3, 5, n)
-        x = sum(np.where(C[:, j, None] == 0, 0.0, C[:, j, None] * parts[j, 0]) for j in range(3))
-        t = sum(np.where(C[:, j, None] == 0, 0.0, C[:, j, None] * parts[j, 1]) for j in range(3))
-        ok = ((n_lower[:, None] == 0) | (b.lower != ocean._OPEN)[None]) & (
-            (n_upper[:, None] == 0) | (b.upper != ocean._OPEN)[None]) & np.isfinite(x)
-        xi = np.cos(phi) / cs
-        return x, t + xi[None] * (X - x), ok  # (F, n): x and the fan function xi X + tau
-
-    phi = np.r_[np.geomspace(1e-10, 0.02, 600), np.linspace(0.02, 0.5 * np.pi - 1e-6, 901)[1:]]
-    x, _, ok = at(phi)
-    f = x - X
-    f_i, j_i = np.nonzero(ok[:, :-1] & ok[:, 1:] & ((f[:, :-1] < 0.0) != (f[:, 1:] < 0.0)))
-    lo, hi, f_lo = phi[j_i], phi[j_i + 1], f[f_i, j_i]
-    for _ in range(60):
-        mid = 0.5 * (lo + hi)
-        xm, _, _ = at(mid)
-        right = (xm[f_i, np.arange(mid.size)] - X < 0.0) == (f_lo < 0.0)
-        lo, hi = np.where(right, mid, lo), np.where(right, hi, mid)
-    xm, Fm, okm = at(0.5 * (lo + hi))
-    k = np.arange(lo.size)
-    root = okm[f_i, k] & (np.abs(xm[f_i, k] - X) <= 1e-6 * max(X, 1.0))
-    return Fm[f_i, k][root]
-
-
 @pytest.mark.parametrize(
     "profile", [_MUNK, _MUNK.with_bottom(3210.0), DUCT, DUCT.with_bottom(200.0), STEEP],
     ids=["munk-500", "munk-bottom", "duct", "duct-bottom", "steep"],
@@ -374,10 +334,10 @@ def test_the_direct_rays_bound_on_the_other_rays_holds_on_a_dense_fan(
     profile: SoundSpeedProfile,
 ) -> None:
     """``ocean._other_bound`` (the lower bound on every turned or reflected ray's time that
-    lets first_arrival skip their search) against brute-force eigenrays of a dense fan on
-    random geometry and, in the steep gradient, where its turned ray overtakes the direct one
-    (a bound that took the direct ray's own vertical delays, the concave-branch bound, where a
-    part can turn fails there); the bound settles most random Munk pairs."""
+    lets first_arrival skip their search) against brute-force eigenrays of a dense fan
+    (tests/oracles/ray_fan.py) on random geometry and, in the steep gradient, where its turned
+    ray overtakes the direct one (the concave-branch bound taken where a part can turn fails
+    there); the bound settles most random Munk pairs."""
     rng = np.random.default_rng(11)
     top = float(profile.depth[0])
     bottom = float(profile.bottom_depth or profile.depth[-1])
@@ -398,7 +358,7 @@ def test_the_direct_rays_bound_on_the_other_rays_holds_on_a_dense_fan(
     assert np.all(np.isnan(bound[~ok]))
     tight = 0
     for q in np.flatnonzero(ok):
-        t = _fan_times(profile, float(zs[q]), float(zr[q]), float(X[q]), float(off[q]))
+        t = ray_fan.fan_rays(profile, float(zs[q]), float(zr[q]), float(X[q]), float(off[q])).time
         if t.size:
             assert np.min(t) >= bound[q] - 1e-12 * np.min(t), (q, np.min(t), bound[q])
             tight += np.min(t) < direct.travel_time[q]
