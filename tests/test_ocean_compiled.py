@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose, assert_array_equal
 from tests.oracles import direct_sums_numpy as direct
+from tests.oracles import ray_fan
 from tests.oracles.ray_sums_numpy import Rays
 
 from usblkit import ocean
@@ -191,7 +192,7 @@ def test_tables_without_running_sums_are_the_same_tables(name: str) -> None:
 
 
 def test_may_lead_keeps_every_query_whose_earliest_ray_is_not_direct() -> None:
-    """``usblkit._kernels.may_lead`` (behind first_arrival) against the whole search: every
+    """``usblkit._kernels.lead_cells`` (behind first_arrival) against the whole search: every
     query whose earliest eigenray turned or reflected is kept (the steep gradient across the
     range where its turned ray overtakes the direct one; random pairs on Munk), and on Munk
     most of those whose earliest is the direct ray are settled."""
@@ -207,9 +208,55 @@ def test_may_lead_keeps_every_query_whose_earliest_ray_is_not_direct() -> None:
         direct = ocean.eigenray(profile, source_depth=zs, receiver_depth=zr, horizontal_distance=X)
         pairs, inverse = ocean._pairs_of(profile, zs, zr, np.zeros(X.size))
         t_first = np.where(np.isnan(direct.travel_time), np.inf, direct.travel_time)
-        keep = ocean._may_lead(profile, ocean._water(profile), ocean._families(4), pairs,
-                               (inverse, X, t_first))  # fmt: skip
+        keep, whole, _, _ = ocean._may_lead(profile, ocean._water(profile), ocean._families(4),
+                                            pairs, (inverse, X, t_first))  # fmt: skip
         later = rays.direct[:, 0]  # the direct ray is the earliest
         assert np.sum(~later) >= 5
-        assert np.all(keep[~later])
+        assert np.all(keep[~later] | whole[~later])
     assert np.sum(~keep[later]) >= 0.5 * np.sum(later)  # Munk: most are settled
+
+
+@pytest.mark.parametrize("name", ["steep-no-surface", "duct", "munk-500-layers"])
+def test_lead_cells_hold_the_first_arrival_of_a_dense_fan(name: str) -> None:
+    """The cells ``usblkit._kernels.lead_cells`` keeps (bounds of the time of a root in each
+    table cell, from its ends' times and ray parameters; the smallest upper bound of a
+    bracketed root caps them) against brute-force eigenrays of a dense fan
+    (tests/oracles/ray_fan.py): where a turned or reflected ray of the fan comes before the
+    direct one (or the direct ray is shadowed), the table cell holding the earliest is kept;
+    where the query is not kept no ray of the fan comes first. An upper bound taken from the
+    wrong end, or the concave and convex cases swapped, drops the first arrival here."""
+    profile = PROFILES[name]
+    w = ocean._water(profile)
+    rng = np.random.default_rng(5)
+    top, bottom = float(w.z[0]), float(w.z[-1])
+    n = 36
+    zs = rng.uniform(top, top + 0.4 * (bottom - top), n)
+    zr = rng.uniform(top, bottom, n)
+    X = rng.uniform(0.0, 2.5 * (bottom - top), n)
+    if name == "steep-no-surface":  # across the range where the turned ray overtakes
+        zs[::2], zr[::2], X[::2] = 10.0, 60.0, np.linspace(1440.0, 1600.0, n // 2)
+    if name == "duct":  # the direct ray's shadow beyond ~2568 m, a duct's turned rays
+        zs[::2], zr[::2], X[::2] = 5.0, 40.0, np.linspace(2000.0, 4000.0, n // 2)
+    direct = ocean.eigenray(profile, source_depth=zs, receiver_depth=zr, horizontal_distance=X)
+    pairs, inverse = ocean._pairs_of(profile, zs, zr, np.zeros(n))
+    t_first = np.where(np.isnan(direct.travel_time), np.inf, direct.travel_time)
+    profile._ray_grids.clear()
+    grid = ocean._grid_of(profile._ray_grids, w, 0.0, ocean._GRID_MIN_PAIRS)  # running sums
+    assert grid.sums
+    keep, whole, cells, ent = ocean._may_lead(profile, w, ocean._families(4), pairs,
+                                              (inverse, X, t_first))  # fmt: skip
+    assert not np.any(whole)
+    first = 0
+    for q in range(n):
+        fan = ray_fan.fan_rays(profile, float(zs[q]), float(zr[q]), float(X[q]))
+        if fan.time.size == 0 or np.min(fan.time) >= t_first[q] * (1.0 - 1e-12):
+            continue
+        first += 1
+        assert keep[q], q
+        k = int(np.argmin(fan.time))
+        p = inverse[q]
+        phi = ent.phi[p]
+        j = int(np.searchsorted(phi[np.isfinite(phi)], fan.phi[k], side="right")) - 1
+        mine = cells[:, cells[0] == q]
+        assert np.any((mine[1] == fan.family[k]) & (mine[2] == j)), (q, fan.family[k], j, mine)
+    assert first >= 4

@@ -1175,38 +1175,52 @@ def _family_sum(co, v0, v1, v2):
 
 
 @jit
-def may_lead(z, c, g, top, bottom, off, cv, S, cum, nd, nu, TD, TU, z_lo, z_hi, c_star, k0,
-             edge, X3, D3, kinds, phi, cut, co, n_lower, n_upper, above, pair, X, T_first,
-             out):  # fmt: skip
-    """out[q]: whether a turned or reflected eigenray of query q (distance X[q], pair pair[q]
-    of the tables X3, D3, kinds, phi, cut of :func:`grid_tables`) may arrive before T_first[q].
+def lead_cells(z, c, g, top, bottom, off, cv, S, cum, nd, nu, TD, TU, z_lo, z_hi, c_star, k0,
+               edge, X3, D3, kinds, phi, cut, co, n_lower, n_upper, above, pair, X, T_first,
+               out, cells):  # fmt: skip
+    """The table cells where a turned or reflected eigenray of query q (distance X[q], pair
+    pair[q] of the tables X3, D3, kinds, phi, cut of :func:`grid_tables`) may arrive first:
+    (q, family, cell) in cells[:, :n] (n returned; only the first cells.shape[1] are written),
+    out[q] whether q has one.
 
-    In each table cell of each family (co (F, 3, 2) on P, Q, R for a source below / above,
-    n_lower, n_upper bounds) that can hold a root for X (a sign change of x - X, or a caustic
-    with X beyond both ends: dx changes sign), a root reached from an end e (x_e, T_e) along a
-    monotone branch has T = T_e + integral of xi dx, so T >= T_e + min(xi_a d, xi_b d) with
-    d = X - x_e and xi_a, xi_b the ends' ray parameters; the cell is kept if the smaller bound
-    of its two ends (the larger, in a cell without a caustic: its one root is reached from
-    both) is within 1e-9 relative of T_first. The ends' times come from
-    :func:`_entry_times`, only for those cells. A cell whose right end's x_Q exceeds X holds
-    no root (x >= x_Q, which falls as phi grows).
+    In each cell (entries a, b) of each family (co (F, 3, 2) on P, Q, R for a source below /
+    above, n_lower, n_upper bounds) that can hold a root for X (a sign change of x - X, or a
+    caustic with X beyond both ends: dx changes sign), with F(xi) = xi X + tau(xi) the
+    family's time function (F' = X - x, F'' = -dx/dxi) and F_e = T_e + xi_e d_e, d_e = X - x_e:
+    a root reached from an end e along a monotone branch has T = T_e + integral of xi dx, so
+    T_e + min(xi_a d_e, xi_b d_e) <= T <= T_e + max(xi_a d_e, xi_b d_e). A cell with a caustic
+    takes the smaller lower bound of its two ends (its roots are reached from one). A
+    monotone cell brackets exactly one root, reached from both ends: the larger lower bound
+    and the smaller upper bound; where x rises with xi, F is concave and the root its maximum
+    (T >= F_a, F_b), where x falls, F is convex and the root its minimum (T <= F_a, F_b); a
+    cell whose lower bound exceeds its upper one is not continuous (a jump the table does not
+    mark): it is kept and bounds nothing. U,
+    the smallest upper bound over the query's monotone brackets (a root the whole search
+    solves), and T_first bound the first arrival: a cell is kept if its lower bound is within
+    1e-9 relative of min(U, T_first). The ends' times come from :func:`_entry_times`, only
+    for candidate cells, once per pair while consecutive queries share it. A cell whose right
+    end's x_Q exceeds X holds no root (x >= x_Q, which falls as phi grows). As the search, a
+    cell whose dx has the same sign at both ends is taken as monotone.
     """
     G = X3.shape[2]
     F = co.shape[0]
+    cap = cells.shape[1]
     acc = np.empty(5)
     Tm = np.empty((G, 3))
     done = np.empty(G, dtype=np.int64)
     done[:] = -1
+    cand_f = np.empty(F * G, dtype=np.int64)
+    cand_j = np.empty(F * G, dtype=np.int64)
+    cand_lb = np.empty(F * G)
+    n_out = 0
     for q in range(X.shape[0]):
         p = pair[q]
         side = 1 if above[p] else 0
         Xq = X[q]
-        limit = T_first[q] * (1.0 + 1e-9) + 1e-12
         lo, hi, cs = z_lo[p], z_hi[p], c_star[p]
-        lead = False
+        nc = 0
+        U = np.inf
         for j in range(G - 1):
-            if lead:
-                break
             if cut[p, j] or phi[p, j + 1] != phi[p, j + 1]:
                 continue
             # every family crosses [z_lo, z_hi] at least once and x_Q falls as phi grows: a
@@ -1238,12 +1252,12 @@ def may_lead(z, c, g, top, bottom, off, cv, S, cum, nd, nu, TD, TU, z_lo, z_hi, 
                         cand = Xq > max(xa, xb)
                 if not cand:
                     continue
-                for e in (j, j + 1):  # the entries' times, once per query
-                    if done[e] != q:
+                for e in (j, j + 1):  # the entries' times, once per pair
+                    if done[e] != p:
                         _entry_times(z, c, g, top, bottom, off, cv, S, cum, nd, nu, TD, TU, lo,
                                      hi, cs, -1 if e == 0 else k0[p] + e - 1, edge, acc,
                                      Tm[e])  # fmt: skip
-                        done[e] = q
+                        done[e] = p
                 ta = _family_sum(cf, Tm[j, 0], Tm[j, 1], Tm[j, 2])
                 tb = _family_sum(cf, Tm[j + 1, 0], Tm[j + 1, 1], Tm[j + 1, 2])
                 xi_a = np.cos(phi[p, j]) / cs
@@ -1252,9 +1266,34 @@ def may_lead(z, c, g, top, bottom, off, cv, S, cum, nd, nu, TD, TU, z_lo, z_hi, 
                 d_b = Xq - xb
                 lb_a = ta + min(xi_a * d_a, xi_b * d_a)
                 lb_b = tb + min(xi_a * d_b, xi_b * d_b)
-                # a monotone cell's root is reached from both ends, a caustic's from one
-                lb = min(lb_a, lb_b) if caustic else max(lb_a, lb_b)
-                if not (lb > limit):  # NaN keeps the query
-                    lead = True
-                    break
-        out[q] = lead
+                if caustic:
+                    lb = min(lb_a, lb_b)
+                else:
+                    lb = max(lb_a, lb_b)
+                    ub = min(ta + max(xi_a * d_a, xi_b * d_a), tb + max(xi_a * d_b, xi_b * d_b))
+                    F_a = ta + xi_a * d_a
+                    F_b = tb + xi_b * d_b
+                    if (da > 0.0 and db >= 0.0) or (da >= 0.0 and db > 0.0):  # F concave
+                        lb = max(lb, max(F_a, F_b))
+                    elif (da < 0.0 and db <= 0.0) or (da <= 0.0 and db < 0.0):  # F convex
+                        ub = min(ub, min(F_a, F_b))
+                    if lb > ub + 1e-9 * abs(ub):  # bounds that disagree: not continuous
+                        lb = -np.inf
+                    elif ub < U:  # NaN never
+                        U = ub
+                cand_f[nc] = f
+                cand_j[nc] = j
+                cand_lb[nc] = lb
+                nc += 1
+        limit = min(T_first[q], U) * (1.0 + 1e-9) + 1e-12
+        kept = False
+        for k in range(nc):
+            if not (cand_lb[k] > limit):  # NaN keeps the cell
+                if n_out < cap:
+                    cells[0, n_out] = q
+                    cells[1, n_out] = cand_f[k]
+                    cells[2, n_out] = cand_j[k]
+                n_out += 1
+                kept = True
+        out[q] = kept
+    return n_out

@@ -309,10 +309,10 @@ def _compile_each() -> None:
     grid_times(water, 0.0, grid, pair, np.array([-1, 1]), 1e-9)
     tables = grid_tables(water, 0.0, grid, pair, np.zeros(2, dtype=np.int64), 1e-9, 4)
     fam = (np.ones((2, 3, 2)), np.ones(2, dtype=np.int64), np.ones(2, dtype=np.int64))
-    may_lead(water, 0.0, grid, (*pair, np.zeros(2, dtype=np.int64)), 1e-9,
-             (*tables, np.full((2, 4), 0.5), np.zeros((2, 4), dtype=bool)), fam,
-             np.ones(2, dtype=bool), np.zeros(2, dtype=np.int64), np.ones(2),
-             np.ones(2))  # fmt: skip
+    lead_cells(water, 0.0, grid, (*pair, np.zeros(2, dtype=np.int64)), 1e-9,
+               (*tables, np.full((2, 4), 0.5), np.zeros((2, 4), dtype=bool)), fam,
+               np.ones(2, dtype=bool), np.zeros(2, dtype=np.int64), np.ones(2),
+               np.ones(2))  # fmt: skip
 
 
 def _floats(a: Any, *shape: int) -> FloatArray:
@@ -562,7 +562,7 @@ def grid_times(
     return T3
 
 
-def may_lead(
+def lead_cells(
     water: tuple[FloatArray, FloatArray, FloatArray, bool, bool],
     offset: float,
     grid: tuple[Any, ...],
@@ -574,18 +574,19 @@ def may_lead(
     pair: Any,
     X: FloatArray,
     T_first: FloatArray,
-) -> Any:
+) -> tuple[Any, Any]:
     """Per query (its pair index ``pair``, distance X [m]): whether a turned or reflected ray
-    might arrive before T_first [s] (``usblkit._compiled.may_lead``). ``pairs`` (z_lo, z_hi,
-    c_star, k0) and ``tables`` (X3, D3, kinds, phi, cut) as :func:`grid_tables` makes them;
-    ``families`` (coefficients (F, 3, 2), numbers of lower and upper bounds (F,)); ``above``
-    per pair: the source is above the receiver."""
+    might arrive before T_first [s] and before every other such ray, and the table cells
+    where it might, (3, n) int64 rows (query, family, cell) (``usblkit._compiled.lead_cells``).
+    ``pairs`` (z_lo, z_hi, c_star, k0) and ``tables`` (X3, D3, kinds, phi, cut) as
+    :func:`grid_tables` makes them; ``families`` (coefficients (F, 3, 2), numbers of lower and
+    upper bounds (F,)); ``above`` per pair: the source is above the receiver."""
     M = np.shape(pairs[0])[0]
     X3, D3, kinds, phi, cut = tables
     co, n_lower, n_upper = families
     Q = np.shape(X)[0]
     out = np.empty(Q, dtype=np.bool_)
-    _jit().may_lead(
+    args = (
         *_grid_args(water, offset, grid, pairs),
         np.ascontiguousarray(pairs[3], dtype=np.int64).reshape(M), float(edge), X3,
         D3, np.ascontiguousarray(kinds, dtype=np.int8), _own(phi, *phi.shape),
@@ -595,4 +596,9 @@ def may_lead(
         np.ascontiguousarray(above, dtype=np.bool_), np.ascontiguousarray(pair, dtype=np.int64),
         _own(X, Q), _own(T_first, Q), out,
     )  # fmt: skip
-    return out
+    cells = np.empty((3, 4 * Q + 64), dtype=np.int64)
+    n = int(_jit().lead_cells(*args, cells))
+    if n > cells.shape[1]:  # more cells than the first guess: again, with room for all
+        cells = np.empty((3, n), dtype=np.int64)
+        n = int(_jit().lead_cells(*args, cells))
+    return out, cells[:, :n]

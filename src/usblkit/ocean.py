@@ -1609,6 +1609,9 @@ def _grid_speeds(w: _Water, off: float) -> tuple[FloatArray, np.ndarray]:
     prev = np.r_[-np.inf, c[:-1]]
     nxt = np.r_[c[1:], -np.inf]
     peak = np.flatnonzero((c >= prev) & (c >= nxt) & ((c > prev) | (c > nxt)))
+    # the ray horizontal exactly at a local maximum grazes it (x jumps on its far side): not
+    # an entry, the breakpoint's two rays bracket it
+    steep = steep[~np.isin(steep, c[peak])]
     cv = np.concatenate([turning[turning < hi], steep, c[peak] * (1.0 - _BREAK),
                          c[peak] * (1.0 + _BREAK)])  # fmt: skip
     left = np.concatenate([np.full(cv.size - 2 * peak.size, -1), peak,
@@ -1742,11 +1745,13 @@ def _may_lead(
     fams: tuple[_Family, ...],
     pairs: _Pairs,
     which: tuple[np.ndarray, FloatArray, FloatArray],
-) -> np.ndarray:
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, _Entries]:
     """Per query (its pair's index, distance X [m], the direct ray's time [s], +inf where it
     is shadowed): whether a turned or reflected ray of ``fams`` might arrive first, from the
-    tables and a lower bound of the time of any root in each cell
-    (:func:`usblkit._kernels.may_lead`): False only where none can."""
+    tables and bounds of the time of any root in each cell
+    (:func:`usblkit._kernels.lead_cells`): False only where none can. Also which queries the
+    bounds could not look at (their offset's grid has no running sums: the whole search), the
+    cells (3, n) (query, family, cell) where the first arrival may be, and the tables."""
     inverse, X, t_first = which
     reach = np.full(pairs.z_lo.size, -np.inf)
     np.maximum.at(reach, inverse, X)
@@ -1754,6 +1759,8 @@ def _may_lead(
     co, n_lower, n_upper = _family_table(fams)
     water = (w.z, w.c, w.g, w.top_reflects, w.bottom_reflects)
     out = np.ones(X.size, dtype=bool)
+    whole = np.ones(X.size, dtype=bool)
+    found = [np.empty((3, 0), dtype=np.int64)]
     for o, grid in ent.grids.items():
         if not grid.sums:  # no times on this grid: its queries are searched
             continue
@@ -1761,13 +1768,74 @@ def _may_lead(
         local = np.full(pairs.off.size, -1)
         local[m] = np.arange(m.size)
         q = np.flatnonzero(local[inverse] >= 0)
-        out[q] = _kernels.may_lead(
+        whole[q] = False
+        out[q], cells = _kernels.lead_cells(
             water, o, grid.sums, (pairs.z_lo[m], pairs.z_hi[m], pairs.c_star[m], ent.k0[m]),
             _EDGE, (ent.X3[:, m], ent.D3[:, m], ent.kinds[:, m], ent.phi[m], ent.cut[m]),
             (co, n_lower, n_upper), pairs.source_above[m], local[inverse[q]], X[q],
             t_first[q],
         )  # fmt: skip
-    return out
+        cells[0] = q[cells[0]]
+        found.append(cells)
+    return out, whole, np.concatenate(found, axis=1), ent
+
+
+def _cell_rays(
+    w: _Water,
+    fams: tuple[_Family, ...],
+    pairs: _Pairs,
+    ent: _Entries,
+    cells: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
+    X: FloatArray,
+    tol: FloatArray,
+    reach: tuple[FloatArray, FloatArray],
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, FloatArray]:
+    """The roots in given table cells (query q, its pair p, family f, cell j between entries
+    j and j + 1 of :func:`_grid_entries`) as :func:`_tables` and :func:`_other_families` find
+    them for the pairs' smallest and largest distances ``reach`` [m], solved only there: a
+    cell whose dx/dphi changes sign is split at its extremum where :func:`_tables` splits it
+    (:func:`_extrema`, once per pair, family and cell), and each part that brackets X (a sign
+    change of x - X) is refined (:func:`_refine`) from the same bracket as the whole search
+    (the same root to the last bit). Returns (q, p, f, phi) per root."""
+    q_i, p_i, f_i, j_i = cells
+    co, _, _ = _family_table(fams)
+    C = np.moveaxis(co[f_i, :, pairs.source_above[p_i].astype(np.intp)], -1, 0)  # (3, n)
+    ends = (j_i, j_i + 1)
+    x = [_combine(C, ent.X3[:, p_i, e]) for e in ends]
+    phi = [ent.phi[p_i, e] for e in ends]
+    dx = [_combine(C, ent.D3[:, p_i, e]) * (-np.sin(ph) / pairs.c_star[p_i])
+          for e, ph in zip(ends, phi, strict=True)]  # fmt: skip
+    # the extrema :func:`_tables` inserts: a maximum only if a distance of the pair lies
+    # beyond both ends, a minimum only if one lies below both, none beyond every distance
+    caustic = dx[0] * dx[1] < 0.0
+    caustic &= np.where(dx[0] > 0.0, reach[1][p_i] > np.fmax(x[0], x[1]),
+                        reach[0][p_i] < np.fmin(x[0], x[1]))  # fmt: skip
+    caustic &= C[1] * ent.X3[1, p_i, j_i + 1] <= reach[1][p_i]
+    pe, xe = np.full(q_i.size, np.nan), np.full(q_i.size, np.nan)
+    if np.any(caustic):
+        key = np.stack([p_i, f_i, j_i])[:, caustic]
+        uniq, back = np.unique(key, axis=1, return_inverse=True)
+        first = np.zeros(uniq.shape[1], dtype=np.intp)
+        first[back.reshape(-1)] = np.flatnonzero(caustic)
+        p_u, f_u = uniq[0], uniq[1]
+        e_phi = _extrema(w, pairs, fams, p_u, f_u, phi[0][first], phi[1][first], dx[0][first],
+                         dx[1][first])  # fmt: skip
+        e_x, _, e_ok = _blocked_one(w, pairs, p_u, e_phi, fams, f_u)
+        pe[caustic] = e_phi[back.reshape(-1)]
+        xe[caustic] = np.where(e_ok, e_x, np.nan)[back.reshape(-1)]
+    split = caustic & np.isfinite(xe)
+    # the brackets: a whole monotone cell, or the two parts of a split one
+    lo = np.concatenate([phi[0], np.where(split, pe, np.nan)])
+    hi = np.concatenate([np.where(split, pe, phi[1]), phi[1]])
+    f_lo = np.concatenate([x[0], np.where(split, xe, np.nan)])
+    f_hi = np.concatenate([np.where(split, xe, x[1]), x[1]])
+    k = np.r_[np.arange(q_i.size), np.arange(q_i.size)]
+    f_lo, f_hi = f_lo - X[q_i[k]], f_hi - X[q_i[k]]
+    b = np.flatnonzero(((f_lo < 0.0) != (f_hi < 0.0)) & np.isfinite(f_lo) & np.isfinite(f_hi))
+    k = k[b]
+    root = _refine(w, pairs, fams, (p_i[k], f_i[k], lo[b], hi[b], f_lo[b], f_hi[b]),
+                   X[q_i[k]], tol[q_i[k]])  # fmt: skip
+    return q_i[k], p_i[k], f_i[k], root
 
 
 def _grid_tables(
@@ -2146,14 +2214,13 @@ def _search(
     z_lo, z_hi = np.minimum(zs_f, zr_f), np.maximum(zs_f, zr_f)
     fams = _families(n_ev)
     search = np.arange(Q)
+    first_rows: list[dict[str, FloatArray]] = []
     if first_only and fams and Q:
         search = search[~_direct_is_first(w, direct, z_lo, z_hi, X_f)]
         if search.size:
-            pairs, inverse = _pairs_of(profile, zs_f[search], zr_f[search], off_f[search])
-            t_d = direct.travel_time.reshape(-1)[search]
-            t_first = np.where(np.isnan(t_d), np.inf, t_d)
-            search = search[_may_lead(profile, w, fams, pairs, (inverse, X_f[search], t_first))]
-        if search.size == 0:
+            first_rows, search = _first_others(profile, w, fams, direct, search,
+                                               (zs_f, zr_f, X_f, off_f), rtol)  # fmt: skip
+        if search.size == 0 and not first_rows:
             return direct
 
     # the direct ray and its offset sensitivities
@@ -2183,11 +2250,42 @@ def _search(
             "dtc": d_dtc[ok_d],
         }
     ]
+    rows.extend(first_rows)
     if fams and search.size:
         found = _other_families(w, profile, fams, zs_f[search], zr_f[search], X_f[search],
                                 off_f[search], rtol)  # fmt: skip
         rows.extend({**r, "q": search[r["q"].astype(np.intp)].astype(float)} for r in found)
     return _collect(rows, shape, zs_f, zr_f, X_f, off_f)
+
+
+def _first_others(
+    profile: SoundSpeedProfile,
+    w: _Water,
+    fams: tuple[_Family, ...],
+    direct: Eigenray,
+    search: np.ndarray,
+    flat: tuple[FloatArray, FloatArray, FloatArray, FloatArray],
+    rtol: float,
+) -> tuple[list[dict[str, FloatArray]], np.ndarray]:
+    """The turned and reflected rays that may come first of the queries ``search`` (indices
+    into the flat inputs, the direct ray not certified first), as rows for :func:`_collect`:
+    the roots of the table cells :func:`_may_lead` keeps (:func:`_cell_rays`); and the
+    queries its bounds could not look at (the whole search, :func:`_other_families`)."""
+    zs, zr, X, off = (a[search] for a in flat)
+    pairs, inverse = _pairs_of(profile, zs, zr, off)
+    t_d = direct.travel_time.reshape(-1)[search]
+    t_first = np.where(np.isnan(t_d), np.inf, t_d)
+    keep, whole, cells, ent = _may_lead(profile, w, fams, pairs, (inverse, X, t_first))
+    rows = []
+    if cells.shape[1]:
+        tol = rtol * np.maximum(X, np.abs(zr - zs))
+        q, p, f, phi = _cell_rays(w, fams, pairs, ent, (cells[0], inverse[cells[0]], cells[1],
+                                                        cells[2]), X, tol,
+                                  _batch_reach(flat, search, inverse))  # fmt: skip
+        if q.size:
+            r = _describe(w, pairs, fams, p, f, phi, q, zs[q], zr[q])
+            rows.append({**r, "q": search[q].astype(float)})
+    return rows, search[keep & whole]
 
 
 def _direct_is_first(
@@ -2309,6 +2407,26 @@ def _other_families(
         phi = _refine(w, pairs, fams, cells, X[qq], tol[qq])
         out.append(_describe(w, pairs, fams, p_i, f_i, phi, qq, zs[qq], zr[qq]))
     return out
+
+
+def _batch_reach(
+    flat: tuple[FloatArray, FloatArray, FloatArray, FloatArray],
+    search: np.ndarray,
+    inverse: np.ndarray,
+) -> tuple[FloatArray, FloatArray]:
+    """The smallest and largest distance [m] of each depth pair of the queries ``search``
+    (their pair ``inverse``) over the whole batch of flat inputs (zs, zr, X, offset): what
+    :func:`_other_families` takes for the batch."""
+    zs, zr, X, off = flat
+    key = np.stack([np.minimum(zs, zr), np.maximum(zs, zr), off, (zs <= zr).astype(float)], 1)
+    _, group = np.unique(key, axis=0, return_inverse=True)
+    group = group.reshape(-1)
+    lo, hi = np.full(X.size, np.inf), np.full(X.size, -np.inf)
+    np.minimum.at(lo, group, X)
+    np.maximum.at(hi, group, X)
+    rep = np.empty(int(inverse.max()) + 1, dtype=np.intp)
+    rep[inverse] = group[search]
+    return lo[rep], hi[rep]
 
 
 def _describe(
