@@ -1162,15 +1162,15 @@ def grid_times(z, c, g, top, bottom, off, cv, S, cum, nd, nu, TD, TU, z_lo, z_hi
 
 
 @jit
-def _family_sum(co, v0, v1, v2):
-    """sum co_j v_j over (P, Q, R), a part with co = 0 not counted (``ocean._combine``)."""
+def _fsum3(c0, c1, c2, v0, v1, v2):
+    """c0 v0 + c1 v1 + c2 v2, a part with c = 0 not counted (``ocean._combine``)."""
     s = 0.0
-    if co[0] != 0.0:
-        s += co[0] * v0
-    if co[1] != 0.0:
-        s += co[1] * v1
-    if co[2] != 0.0:
-        s += co[2] * v2
+    if c0 != 0.0:
+        s += c0 * v0
+    if c1 != 0.0:
+        s += c1 * v1
+    if c2 != 0.0:
+        s += c2 * v2
     return s
 
 
@@ -1199,8 +1199,8 @@ def lead_cells(z, c, g, top, bottom, off, cv, S, cum, nd, nu, TD, TU, z_lo, z_hi
     solves), and T_first bound the first arrival: a cell is kept if its lower bound is within
     1e-9 relative of min(U, T_first). The ends' times come from :func:`_entry_times`, only
     for candidate cells, once per pair while consecutive queries share it. A cell whose right
-    end's x_Q exceeds X holds no root (x >= x_Q, which falls as phi grows). As the search, a
-    cell whose dx has the same sign at both ends is taken as monotone.
+    end's beta x_Q exceeds X holds no root (x >= beta x_Q, and x_Q falls as phi grows). As
+    the search, a cell whose dx has the same sign at both ends is taken as monotone.
     """
     G = X3.shape[2]
     F = co.shape[0]
@@ -1212,6 +1212,11 @@ def lead_cells(z, c, g, top, bottom, off, cv, S, cum, nd, nu, TD, TU, z_lo, z_hi
     cand_f = np.empty(F * G, dtype=np.int64)
     cand_j = np.empty(F * G, dtype=np.int64)
     cand_lb = np.empty(F * G)
+    cof = np.empty((2, F, 3))
+    for sd in range(2):
+        for f in range(F):
+            for r in range(3):
+                cof[sd, f, r] = co[f, r, sd]
     n_out = 0
     for q in range(X.shape[0]):
         p = pair[q]
@@ -1223,26 +1228,27 @@ def lead_cells(z, c, g, top, bottom, off, cv, S, cum, nd, nu, TD, TU, z_lo, z_hi
         for j in range(G - 1):
             if cut[p, j] or phi[p, j + 1] != phi[p, j + 1]:
                 continue
-            # every family crosses [z_lo, z_hi] at least once and x_Q falls as phi grows: a
-            # cell whose right end's x_Q is beyond X holds no root
-            if X3[1, p, j + 1] > Xq:
+            # every family crosses [z_lo, z_hi] beta >= 1 times and x_Q falls as phi grows: a
+            # cell whose right end's beta x_Q is beyond X holds no root of the family
+            q_b = X3[1, p, j + 1]
+            if q_b > Xq:
                 continue
+            up_ok = kinds[0, p, j] != _OPEN and kinds[0, p, j + 1] != _OPEN
+            low_ok = kinds[1, p, j] != _OPEN and kinds[1, p, j + 1] != _OPEN
+            Pa, Qa, Ra = X3[0, p, j], X3[1, p, j], X3[2, p, j]
+            Pb, Rb = X3[0, p, j + 1], X3[2, p, j + 1]
             for f in range(F):
-                cf = co[f, :, side]
-                bad = False
-                for e in (j, j + 1):
-                    if n_lower[f] > 0 and kinds[1, p, e] == _OPEN:
-                        bad = True
-                    if n_upper[f] > 0 and kinds[0, p, e] == _OPEN:
-                        bad = True
-                if bad:
+                if (n_lower[f] > 0 and not low_ok) or (n_upper[f] > 0 and not up_ok):
                     continue
-                xa = _family_sum(cf, X3[0, p, j], X3[1, p, j], X3[2, p, j])
-                xb = _family_sum(cf, X3[0, p, j + 1], X3[1, p, j + 1], X3[2, p, j + 1])
+                c0, c1, c2 = cof[side, f, 0], cof[side, f, 1], cof[side, f, 2]
+                if c1 * q_b > Xq:
+                    continue
+                xa = _fsum3(c0, c1, c2, Pa, Qa, Ra)
+                xb = _fsum3(c0, c1, c2, Pb, q_b, Rb)
                 if not (np.isfinite(xa) and np.isfinite(xb)):
                     continue
-                da = _family_sum(cf, D3[0, p, j], D3[1, p, j], D3[2, p, j])
-                db = _family_sum(cf, D3[0, p, j + 1], D3[1, p, j + 1], D3[2, p, j + 1])
+                da = _fsum3(c0, c1, c2, D3[0, p, j], D3[1, p, j], D3[2, p, j])
+                db = _fsum3(c0, c1, c2, D3[0, p, j + 1], D3[1, p, j + 1], D3[2, p, j + 1])
                 cand = (xa < Xq) != (xb < Xq)
                 caustic = da * db < 0.0
                 if not cand and caustic:  # dx/dxi changes sign: a caustic in the cell
@@ -1258,8 +1264,8 @@ def lead_cells(z, c, g, top, bottom, off, cv, S, cum, nd, nu, TD, TU, z_lo, z_hi
                                      hi, cs, -1 if e == 0 else k0[p] + e - 1, edge, acc,
                                      Tm[e])  # fmt: skip
                         done[e] = p
-                ta = _family_sum(cf, Tm[j, 0], Tm[j, 1], Tm[j, 2])
-                tb = _family_sum(cf, Tm[j + 1, 0], Tm[j + 1, 1], Tm[j + 1, 2])
+                ta = _fsum3(c0, c1, c2, Tm[j, 0], Tm[j, 1], Tm[j, 2])
+                tb = _fsum3(c0, c1, c2, Tm[j + 1, 0], Tm[j + 1, 1], Tm[j + 1, 2])
                 xi_a = np.cos(phi[p, j]) / cs
                 xi_b = np.cos(phi[p, j + 1]) / cs
                 d_a = Xq - xa
