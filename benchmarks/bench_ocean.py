@@ -2,10 +2,12 @@
 
 Targets: ``ocean.eigenray`` >= 1e5 rays per second for random source/receiver pairs on a
 500-layer profile and <= 0.5 ms per single call; every arrival (``eigenrays`` /
-``first_arrival``, the search over turned and reflected families) within 3x of a direct ray;
-a ray-traced mission (``paper-at-sea``) >= 1000x real time. Anchors measured in the same run:
-a straight ray (hypot and a division, what isovelocity water costs) for the single call, the
-direct ray for the arrival search. CPU time (``time.process_time``), best of repeats.
+``first_arrival``, the search over turned and reflected families) within 3x of a direct ray
+(the headline), and read against the absolute budget: >= 3.3e4 queries per second and <= 1.5
+ms per call (3x the direct ray's 1e5 rays/s and 0.5 ms); a ray-traced mission
+(``paper-at-sea``) >= 1000x real time. Anchors measured in the same run: a straight ray (hypot
+and a division, what isovelocity water costs) for the single call, the direct ray for the
+arrival search. CPU time (``time.process_time``), best of repeats.
 """
 
 from __future__ import annotations
@@ -60,6 +62,10 @@ def main() -> None:
         return ocean.first_arrival(prof, source_depth=zs[:m], receiver_depth=zr[:m],
                                    horizontal_distance=X[:m])  # fmt: skip
 
+    def first_single() -> object:
+        return ocean.first_arrival(prof, source_depth=5.0, receiver_depth=800.0,
+                                   horizontal_distance=1000.0)  # fmt: skip
+
     def first_one_pair() -> object:
         return ocean.first_arrival(prof, source_depth=5.0, receiver_depth=800.0,
                                    horizontal_distance=Xv[:m])  # fmt: skip
@@ -71,6 +77,7 @@ def main() -> None:
     t_line = best(lambda: [straight_single() for _ in range(1000)], 5) / 1000
     t_first = best(first_random, 3)
     t_first_pair = best(first_one_pair, 3)
+    t_first_one = best(first_single, 20)
     r = ocean.eigenray(prof, source_depth=zs, receiver_depth=zr, horizontal_distance=X)
     ok = r.status == ocean.RayStatus.OK
     x = ocean.trace_ray(prof, source_depth=zs[ok], launch_angle=r.launch_angle[ok],
@@ -84,6 +91,10 @@ def main() -> None:
     load1 = os.getloadavg()[0]
 
     rate_rand, per_first = n / t_rand, (t_first / m) / (t_rand / n)
+    r_first = ocean.eigenray(prof, source_depth=zs[:m], receiver_depth=zr[:m],
+                             horizontal_distance=X[:m])  # fmt: skip
+    z_lo, z_hi = np.minimum(zs[:m], zr[:m]), np.maximum(zs[:m], zr[:m])
+    settled = int(np.sum(ocean._direct_is_first(ocean._water(prof), r_first, z_lo, z_hi, X[:m])))
     per_first_pair = (t_first_pair / m) / (t_pair / Xv.size)
     realtime = duration / t_mission
     rows = [
@@ -96,6 +107,8 @@ def main() -> None:
          f"{m / t_first:.3g}", f"{per_first:.0f}× a direct ray"),
         ("first arrival, one pair", m, f"{t_first_pair * 1e3:.0f} ms", f"{m / t_first_pair:.3g}",
          f"{per_first_pair:.0f}× a direct ray"),
+        ("first arrival, one call", 1, f"{t_first_one * 1e3:.2f} ms", "",
+         f"{t_first_one / t_one:.1f}× a direct ray's call"),
     ]  # fmt: skip
     table = "\n".join("| " + " | ".join(str(v) for v in row) + " |" for row in rows)
     md = f"""## Ocean: eigenrays in a 500-layer profile, ray-traced missions
@@ -115,12 +128,14 @@ Mission `paper-at-sea` (every fix through the first arrival and its derivatives)
 The path sums are compiled loops over each ray's layers (`usblkit._kernels.direct_sums`,
 `ray_bounds`; their NumPy versions are the test oracles); Newton iterates only the rays not yet
 converged. The first-arrival search skips the turned and reflected families where a lower
-bound from the direct ray's vertical delays shows that none can come first (one path-sum
-evaluation per ray: every fix of the mission), else tabulates each depth pair on one grid of
-rays per profile (running sums over the nodes: a table entry is the partial layers at the two
-depths plus look-ups) and keeps only the queries where a table cell's lower bound on the
-time is within reach of the direct ray; those (here mostly the direct ray's shadow zone) run
-the whole search. Largest |x(launch angle) - X| on re-tracing the random-pair rays:
+bound on their times from the direct ray shows that none can come first (one path-sum
+evaluation per ray, and one of the part between the depths where a ray of the search can
+turn: here {settled} of the {m} random pairs, every fix of the mission), else tabulates each
+depth pair on one grid of rays per profile (running sums over the nodes: a table entry is the
+partial layers at the two depths plus look-ups), bounds the time of a root in every table
+cell from below and above, and solves caustics and roots only in the cells whose lower bound
+is within reach of the direct ray and of every bracketed root's upper bound (here mostly the
+direct ray's shadow zone). Largest |x(launch angle) - X| on re-tracing the random-pair rays:
 {err:.1e} m. 1-min load average {load0:.1f} before the timings, {load1:.1f} after."""
     write_section("ocean", md)
     status("ocean", "`eigenray`, random pairs, 500 layers (CPU)", f"{rate_rand:.3g} rays/s",
@@ -129,6 +144,11 @@ the whole search. Largest |x(launch angle) - X| on re-tracing the random-pair ra
            "<= 0.5 ms", t_one <= 5e-4)  # fmt: skip
     status("ocean", "`first_arrival` / `eigenray`, random pairs (CPU per ray)",
            f"{per_first:.0f}×", "<= 3×", per_first <= 3.0)  # fmt: skip
+    status("ocean", "`first_arrival`, random pairs, 500 layers (CPU)",
+           f"{m / t_first:.3g} queries/s", ">= 3.3e4 queries/s (3× the ray budget)",
+           m / t_first >= 3.3e4)  # fmt: skip
+    status("ocean", "`first_arrival`, one call, 500 layers (CPU)", f"{t_first_one * 1e3:.2f} ms",
+           "<= 1.5 ms (3× the call budget)", t_first_one <= 1.5e-3)  # fmt: skip
     status("ocean", "mission `paper-at-sea` (CPU)", f"{realtime:.0f}× real time", ">= 1000×",
            realtime >= 1000.0)  # fmt: skip
 

@@ -367,3 +367,19 @@ def test_the_direct_rays_bound_on_the_other_rays_holds_on_a_dense_fan(
     if profile is _MUNK:
         settled = bound[ok] > direct.travel_time[ok] * (1.0 + 1e-9) + 1e-12
         assert np.mean(settled) >= 0.6
+
+
+def test_no_eigenray_grazes_a_local_maximum_of_the_speed() -> None:
+    """In the duct (fastest node at 55 m, inside the water) a ray horizontal exactly at that
+    speed grazes the maximum and x jumps beside it: the search once solved a spurious
+    eigenray at the jump, 87 ms before the true first arrival (the ODE oracle and the fan
+    find three rays here: two turned below 55 m, one surface-reflected)."""
+    zs, zr, X, off = 125.81085068954336, 239.0701945341359, 2443.9721033556257, 0.028386263209758282
+    rays = ocean.eigenrays(DUCT, source_depth=zs, receiver_depth=zr, horizontal_distance=X,
+                           speed_offset=off)  # fmt: skip
+    fan = np.sort(ray_fan.fan_rays(DUCT, zs, zr, X, off).time)
+    assert int(rays.count) == fan.size == 3
+    assert_allclose(rays.travel_time, fan, atol=T_TOL, rtol=0)
+    first = ocean.first_arrival(DUCT, source_depth=zs, receiver_depth=zr, horizontal_distance=X,
+                                speed_offset=off)  # fmt: skip
+    assert_allclose(first.travel_time, fan[0], atol=T_TOL, rtol=0)
