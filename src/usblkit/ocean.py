@@ -2320,7 +2320,9 @@ def _other_bound(
     T_f >= F_f(xi_d) >= T_d + 2 m(xi_d). Elsewhere, with s = 1/(c_t (1 + 1e-9)): a root in
     [0, s] has T_f >= F_f(s) >= F_Q(s) + 2 m(s), and on [s, xi_d] F_f >= F_Q(s) + 2 m(xi_d)
     (F_Q = xi X + tau_Q increases up to xi_d, m falls), so T_f >= F_Q(s) + 2 m(xi_d): one
-    path-sum evaluation at the direct ray and, where a part can turn, one of Q at s.
+    path-sum evaluation at the direct ray and, where a part can turn, one of Q at s. Where
+    that does not settle the query, [s, xi_d] is cut at s = p_0 < p_1 < ... < p_K = xi_d and
+    on each part F_f >= F_Q(p_k) + 2 m(p_{k+1}) (K - 1 more evaluations).
     """
     ok = direct.status.reshape(-1) == RayStatus.OK
     out = np.full(ok.shape, np.nan)
@@ -2338,7 +2340,8 @@ def _other_bound(
     nodes = (w.z, w.c)
     c_t = np.maximum(_kernels.max_speeds(nodes, np.full(lo.shape, w.z[0]), lo, off),
                      _kernels.max_speeds(nodes, hi, np.full(hi.shape, w.z[-1]), off))  # fmt: skip
-    base = direct.travel_time.reshape(-1)[ok].copy()
+    T_d = direct.travel_time.reshape(-1)[ok]
+    base = T_d.copy()
     turn = np.flatnonzero(xi * c_t >= 1.0)
     if turn.size:
         cv = c_t[turn] * (1.0 + 1e-9)
@@ -2346,8 +2349,29 @@ def _other_bound(
         q = _Rays(w, cv, one, np.zeros(turn.size), off[turn]).segment(lo[turn], hi[turn])
         s = 1.0 / cv
         base[turn] = s * Xo[turn] + (q[1] - s * q[0])
-    out[ok] = base + 2.0 * m
+    lb = base + 2.0 * m
+    # where that does not settle the query: [s, xi_d] in _SPLITS parts
+    again = turn[~(lb[turn] > T_d[turn] * (1.0 + 1e-9) + 1e-12)]
+    if again.size:
+        s_a = 1.0 / (c_t[again] * (1.0 + 1e-9))
+        u = 1.0 - (1.0 - np.arange(1, _SPLITS) / _SPLITS) ** 2  # denser toward xi_d
+        p = (s_a[None, :] + (xi[again] - s_a)[None, :] * u[:, None]).reshape(-1)
+        k = np.tile(again, u.size)
+        bk = _Rays(w, 1.0 / p, np.ones(p.size), np.zeros(p.size), off[k]).bounds(lo[k], hi[k])
+        with np.errstate(invalid="ignore"):
+            mk = np.fmin(bk.P[1] - p * bk.P[0], bk.R[1] - p * bk.R[0])
+        mk = np.where(np.isnan(mk), np.inf, mk).reshape(u.size, again.size)
+        FQ = (p * Xo[k] + (bk.Q[1] - p * bk.Q[0])).reshape(u.size, again.size)
+        # F_Q at p_0 = s, ..., p_{K-1}; m at p_1, ..., p_K = xi_d
+        FQ = np.concatenate([base[again][None, :], FQ])
+        M = np.concatenate([mk, m[again][None, :]])
+        lb[again] = np.min(FQ + 2.0 * M, axis=0)
+    out[ok] = lb
     return out
+
+
+#: parts of [s, xi_d] in :func:`_other_bound` where one does not settle the direct ray
+_SPLITS = 4
 
 
 def _pairs_of(
