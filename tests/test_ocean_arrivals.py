@@ -279,6 +279,20 @@ def _same_record(got: ocean.Eigenray, ref: ocean.Eigenray) -> None:
             np.testing.assert_array_equal(a, b, err_msg=f)
 
 
+def _random_queries(profile: SoundSpeedProfile, n: int, seed: int) -> tuple[np.ndarray, ...]:
+    """Source depths in the upper 40 % of the water, receiver depths anywhere, distances up
+    to 2.5 depths (a twentieth of that for some), speed offsets on half: zs, zr, X, offset."""
+    rng = np.random.default_rng(seed)
+    top = float(profile.depth[0])
+    bottom = float(profile.bottom_depth or profile.depth[-1])
+    zs = rng.uniform(top, min(bottom, top + 0.4 * (bottom - top)), n)
+    zr = rng.uniform(top, bottom, n)
+    zr = np.where(zr == zs, zr + 1.0, zr)
+    X = rng.uniform(0.0, 2.5 * (bottom - top), n) * rng.choice([0.05, 1.0], n)
+    off = np.where(rng.random(n) < 0.5, 0.0, rng.normal(0.0, 1.5, n))
+    return zs, zr, X, off
+
+
 @pytest.mark.parametrize(
     ("profile", "mixed"),
     [(_MUNK, True), (_MUNK.with_bottom(3210.0), True), (DUCT, True),
@@ -291,15 +305,8 @@ def test_first_arrival_is_the_earliest_of_every_eigenray(
     """first_arrival against the whole search's earliest ray (eigenrays(...).arrival(0)) on
     random geometry with and without speed offsets, where the direct ray is first, where a
     turned or reflected one is, and in the direct ray's shadow; and single calls."""
-    rng = np.random.default_rng(7)
-    top = float(profile.depth[0])
-    bottom = float(profile.bottom_depth or profile.depth[-1])
     n = 120
-    zs = rng.uniform(top, min(bottom, top + 0.4 * (bottom - top)), n)
-    zr = rng.uniform(top, bottom, n)
-    zr = np.where(zr == zs, zr + 1.0, zr)
-    X = rng.uniform(0.0, 2.5 * (bottom - top), n) * rng.choice([0.05, 1.0], n)
-    off = np.where(rng.random(n) < 0.5, 0.0, rng.normal(0.0, 1.5, n))
+    zs, zr, X, off = _random_queries(profile, n, 7)
     args = {"source_depth": zs, "receiver_depth": zr, "horizontal_distance": X,
             "speed_offset": off}  # fmt: skip
     ref = ocean.eigenrays(profile, **args).arrival(0)
@@ -338,14 +345,8 @@ def test_the_direct_rays_bound_on_the_other_rays_holds_on_a_dense_fan(
     (tests/oracles/ray_fan.py) on random geometry and, in the steep gradient, where its turned
     ray overtakes the direct one (the concave-branch bound taken where a part can turn fails
     there); the bound settles most random Munk pairs."""
-    rng = np.random.default_rng(11)
-    top = float(profile.depth[0])
-    bottom = float(profile.bottom_depth or profile.depth[-1])
     n = 24
-    zs = rng.uniform(top, min(bottom, top + 0.4 * (bottom - top)), n)
-    zr = rng.uniform(top, bottom, n)
-    X = rng.uniform(0.0, 2.5 * (bottom - top), n) * rng.choice([0.05, 1.0], n)
-    off = np.where(rng.random(n) < 0.5, 0.0, rng.normal(0.0, 1.5, n))
+    zs, zr, X, off = _random_queries(profile, n, 11)
     if profile is STEEP:  # across the overtaking range
         k = np.arange(n) % 2 == 0
         zs, zr, off = np.where(k, 10.0, zs), np.where(k, 60.0, zr), np.where(k, 0.0, off)
