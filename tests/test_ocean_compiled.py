@@ -18,7 +18,7 @@ from tests.oracles import direct_sums_numpy as direct
 from tests.oracles import ray_fan
 from tests.oracles.ray_sums_numpy import Rays
 
-from usblkit import ocean
+from usblkit import _kernels, ocean
 
 _MUNK_Z = np.linspace(0.0, 5000.0, 501)
 PROFILES = {
@@ -78,6 +78,31 @@ def test_bounds_are_the_numpy_bounds(name: str, full: bool) -> None:
         r = r if full else np.stack([r[0], np.zeros_like(r[0]), r[1]])  # the oracle's (x, dx/dxi)
         for k in rows:
             _close(g[k], r[k])
+
+
+@pytest.mark.parametrize("name", list(PROFILES))
+def test_delays_are_the_numpy_bounds_delays(name: str) -> None:
+    """``usblkit._kernels.ray_delays`` (the vertical delays tau = t - xi x above z_lo and
+    below z_hi, summed layer by layer until they reach ``need``): with no limit, the NumPy
+    oracle's t - xi x of P and R (+inf where a side is open); with one, a lower bound that
+    reaches the limit or is the whole delay."""
+    w, rays, z_lo, z_hi = _rays(PROFILES[name], 400, seed=9)
+    ref = Rays(w, *rays).bounds(z_lo, z_hi)
+    xi = rays[1] / rays[0]
+    water = (w.z, w.c, w.g, w.top_reflects, w.bottom_reflects)
+    tau = np.stack([ref.P[1] - xi * ref.P[0], ref.R[1] - xi * ref.R[0]])
+    tau = np.where(np.isnan(tau), np.inf, tau)
+    got = _kernels.ray_delays(water, rays, z_lo, z_hi, np.full(z_lo.size, np.inf))
+    assert_array_equal(np.isinf(got), np.isinf(tau))
+    fin = np.isfinite(tau)
+    scale = np.stack([ref.P[1], ref.R[1]])[fin]
+    assert np.all(np.abs(got[fin] - tau[fin]) <= 1e-12 * scale + 1e-15)
+    need = np.random.default_rng(2).uniform(0.0, 1.0, z_lo.size) * np.nanmax(
+        np.where(fin, tau, np.nan), axis=0, initial=0.0)  # fmt: skip
+    part = _kernels.ray_delays(water, rays, z_lo, z_hi, need)
+    assert np.all(part <= got + 1e-12 * np.abs(np.where(np.isfinite(got), got, 0.0)))
+    assert np.all((part >= need[None, :]) | np.isclose(part, got, rtol=0, atol=1e-12 * scale.max()))
+    assert np.sum(part < got) >= 50  # stopped early
 
 
 @pytest.mark.parametrize("name", list(PROFILES))

@@ -846,6 +846,69 @@ def ray_bounds(z, c, g, top, bottom, c0, cos0, sin0, off, z_lo, z_hi, full, P, Q
 
 
 @jit
+def _side_delay(z, c, g, ray, zq, down, reflects, need, acc):
+    """A lower bound [s] of the vertical delay tau = t - xi x from zq to the ray's bound below
+    (``down``) or above it (:func:`_bound`): the layers' own tau added outward from zq, stopped
+    as soon as the sum reaches ``need``; +inf where the side is open (the ray leaves the
+    table), the whole sum at a reflection or a turning point."""
+    a0, s0, d0, xi, cv = ray
+    n = z.shape[0]
+    tau = 0.0
+    zp = zq
+    cp = np.interp(zq, z, c) + d0
+    sp = _sine(a0, s0, cp)
+    if down:
+        j = np.searchsorted(z, zq, side="right")  # the first node below zq
+        while True:
+            if tau >= need:
+                return tau
+            if j >= n:
+                return tau if reflects else np.inf
+            cj = c[j] + d0
+            aj = _node_a(a0, s0, cj)
+            acc[:] = 0.0
+            if aj <= 0.0:  # the ray turns in this layer
+                _turn_terms(cp, sp, cv, abs(g[j - 1]), xi, True, acc)
+                return tau + (acc[1] - xi * acc[0])
+            sj = np.sqrt(aj) / a0
+            if z[j] > zp:
+                _layer_terms(cp, cj, sp, sj, z[j] - zp, g[j - 1], xi, True, acc)
+                tau += acc[1] - xi * acc[0]
+            zp, cp, sp = z[j], cj, sj
+            j += 1
+    j = np.searchsorted(z, zq, side="left") - 1  # the last node above zq
+    while True:
+        if tau >= need:
+            return tau
+        if j < 0:
+            return tau if reflects else np.inf
+        cj = c[j] + d0
+        aj = _node_a(a0, s0, cj)
+        acc[:] = 0.0
+        if aj <= 0.0:
+            _turn_terms(cp, sp, cv, abs(g[j]), xi, True, acc)
+            return tau + (acc[1] - xi * acc[0])
+        sj = np.sqrt(aj) / a0
+        if zp > z[j]:
+            _layer_terms(cj, cp, sj, sp, zp - z[j], g[j], xi, True, acc)
+            tau += acc[1] - xi * acc[0]
+        zp, cp, sp = z[j], cj, sj
+        j -= 1
+
+
+@jit
+def ray_delays(z, c, g, top, bottom, c0, cos0, sin0, off, z_lo, z_hi, need, out):
+    """out[0|1, i]: lower bounds [s] of the vertical delays of ray i above z_lo[i] (to its
+    upper bound) and below z_hi[i] (to its lower bound), each summed only until it reaches
+    need[i] (:func:`_side_delay`; +inf on an open side)."""
+    acc = np.empty(5)
+    for i in range(c0.shape[0]):
+        ray = (c0[i], sin0[i], off[i], cos0[i] / c0[i], c0[i] / cos0[i])
+        out[0, i] = _side_delay(z, c, g, ray, z_lo[i], False, top, need[i], acc)
+        out[1, i] = _side_delay(z, c, g, ray, z_hi[i], True, bottom, need[i], acc)
+
+
+@jit
 def direct_sums(z, c, g, z_lo, z_hi, off, c0, cos0, sin0, which, out):
     """Sums of the direct ray i over [z_lo[i], z_hi[i]], layer by layer (``usblkit.ocean``'s
     closed forms, in the order of operations of its per-layer NumPy expressions).

@@ -297,6 +297,7 @@ def _compile_each() -> None:
     z = np.array([0.0, 10.0, 20.0])
     water = (z, np.array([1500.0, 1490.0, 1495.0]), np.array([-1.0, 0.5]), True, False)
     ray = (np.full(1, 1500.0), np.full(1, 0.8), np.full(1, 0.6), np.zeros(1))
+    ray_delays(water, ray, np.full(1, 5.0), np.full(1, 15.0), np.full(1, np.inf))
     for full in (True, False):
         ray_bounds(water, ray, np.full(1, 5.0), np.full(1, 15.0), full=full)
         ray_segments(water, ray, np.full(1, 5.0), np.full(1, 15.0), full=full)
@@ -375,6 +376,26 @@ def _own(a: Any, *shape: int) -> FloatArray:
     """A C-contiguous, writeable float64 copy (a broadcast view or a read-only array would be
     another type to Numba: another compilation)."""
     return np.array(a, dtype=np.float64, order="C").reshape(shape)
+
+
+def ray_delays(
+    water: tuple[FloatArray, FloatArray, FloatArray, bool, bool],
+    rays: tuple[FloatArray, FloatArray, FloatArray, FloatArray],
+    z_lo: FloatArray,
+    z_hi: FloatArray,
+    need: FloatArray,
+) -> FloatArray:
+    """Lower bounds [s] of the vertical delays tau = t - xi x of rays (c0, cos0, sin0,
+    offset) (M,) above z_lo and below z_hi (M,) to their bounds, (2, M): each summed layer by
+    layer only until it reaches need [s] (+inf where that side is open)
+    (``usblkit._compiled.ray_delays``)."""
+    z, c, g = (_own(a, -1) for a in water[:3])
+    c0, cos0, sin0, off = (_own(a, -1) for a in rays)
+    M = c0.shape[0]
+    out = np.empty((2, M))
+    _jit().ray_delays(z, c, g, bool(water[3]), bool(water[4]), c0, cos0, sin0, off,
+                      _own(z_lo, M), _own(z_hi, M), _own(need, M), out)  # fmt: skip
+    return out
 
 
 def ray_bounds(

@@ -2365,9 +2365,11 @@ def _other_bound(
     T_f >= F_f(xi_d) >= T_d + 2 m(xi_d). Elsewhere, with s = 1/(c_t (1 + 1e-9)): a root in
     [0, s] has T_f >= F_f(s) >= F_Q(s) + 2 m(s), and on [s, xi_d] F_f >= F_Q(s) + 2 m(xi_d)
     (F_Q = xi X + tau_Q increases up to xi_d, m falls), so T_f >= F_Q(s) + 2 m(xi_d): one
-    path-sum evaluation at the direct ray and, where a part can turn, one of Q at s. Where
-    that does not settle the query, [s, xi_d] is cut at s = p_0 < p_1 < ... < p_K = xi_d and
-    on each part F_f >= F_Q(p_k) + 2 m(p_{k+1}) (K - 1 more evaluations).
+    evaluation of the delays at the direct ray (:func:`usblkit._kernels.ray_delays`: summed
+    outward from the depths only until they settle the query, a lower bound) and, where a
+    part can turn, one path sum of Q at s. Where that does not settle the query, [s, xi_d]
+    is cut at s = p_0 < p_1 < ... < p_K = xi_d and on each part F_f >= F_Q(p_k) + 2 m(p_{k+1})
+    (K - 1 more evaluations of each).
     """
     ok = direct.status.reshape(-1) == RayStatus.OK
     out = np.full(ok.shape, np.nan)
@@ -2377,15 +2379,11 @@ def _other_bound(
     c_ref = direct.reference_speed.reshape(-1)[ok]
     off = direct.speed_offset.reshape(-1)[ok]
     lo, hi, Xo = z_lo[ok], z_hi[ok], X[ok]
-    rays = _Rays(w, c_ref, xi * c_ref, direct.reference_sine.reshape(-1)[ok], off)
-    b = rays.bounds(lo, hi)
-    with np.errstate(invalid="ignore"):
-        m = np.fmin(b.P[1] - xi * b.P[0], b.R[1] - xi * b.R[0])
-    m = np.where(np.isnan(m), np.inf, m)
+    T_d = direct.travel_time.reshape(-1)[ok]
+    limit = T_d * (1.0 + 1e-9) + 1e-12  # what settles the direct ray (_direct_is_first)
     nodes = (w.z, w.c)
     c_t = np.maximum(_kernels.max_speeds(nodes, np.full(lo.shape, w.z[0]), lo, off),
                      _kernels.max_speeds(nodes, hi, np.full(hi.shape, w.z[-1]), off))  # fmt: skip
-    T_d = direct.travel_time.reshape(-1)[ok]
     base = T_d.copy()
     turn = np.flatnonzero(xi * c_t >= 1.0)
     if turn.size:
@@ -2394,22 +2392,27 @@ def _other_bound(
         q = _Rays(w, cv, one, np.zeros(turn.size), off[turn]).segment(lo[turn], hi[turn])
         s = 1.0 / cv
         base[turn] = s * Xo[turn] + (q[1] - s * q[0])
+    # m at xi_d, each delay summed only as far as settling the query needs (a lower bound)
+    water = (w.z, w.c, w.g, w.top_reflects, w.bottom_reflects)
+    rays = (c_ref, xi * c_ref, direct.reference_sine.reshape(-1)[ok], off)
+    m = np.min(_kernels.ray_delays(water, rays, lo, hi, 0.5 * (limit - base) + 1e-12), axis=0)
     lb = base + 2.0 * m
     # where that does not settle the query: [s, xi_d] in _SPLITS parts
-    again = turn[~(lb[turn] > T_d[turn] * (1.0 + 1e-9) + 1e-12)]
+    again = turn[~(lb[turn] > limit[turn])]
     if again.size:
         s_a = 1.0 / (c_t[again] * (1.0 + 1e-9))
         u = 1.0 - (1.0 - np.arange(1, _SPLITS) / _SPLITS) ** 2  # denser toward xi_d
         p = (s_a[None, :] + (xi[again] - s_a)[None, :] * u[:, None]).reshape(-1)
         k = np.tile(again, u.size)
-        bk = _Rays(w, 1.0 / p, np.ones(p.size), np.zeros(p.size), off[k]).bounds(lo[k], hi[k])
-        with np.errstate(invalid="ignore"):
-            mk = np.fmin(bk.P[1] - p * bk.P[0], bk.R[1] - p * bk.R[0])
-        mk = np.where(np.isnan(mk), np.inf, mk).reshape(u.size, again.size)
-        FQ = (p * Xo[k] + (bk.Q[1] - p * bk.Q[0])).reshape(u.size, again.size)
+        ones = np.ones(p.size)
+        qk = _Rays(w, 1.0 / p, ones, np.zeros(p.size), off[k]).segment(lo[k], hi[k])
         # F_Q at p_0 = s, ..., p_{K-1}; m at p_1, ..., p_K = xi_d
-        FQ = np.concatenate([base[again][None, :], FQ])
-        M = np.concatenate([mk, m[again][None, :]])
+        FQ = np.concatenate([base[again][None, :],
+                             (p * Xo[k] + (qk[1] - p * qk[0])).reshape(u.size, again.size)])
+        need = 0.5 * (limit[again][None, :] - FQ[:-1]) + 1e-12
+        dk = _kernels.ray_delays(water, (1.0 / p, ones, np.zeros(p.size), off[k]), lo[k], hi[k],
+                                 need.reshape(-1))  # fmt: skip
+        M = np.concatenate([np.min(dk, axis=0).reshape(u.size, again.size), m[again][None, :]])
         lb[again] = np.min(FQ + 2.0 * M, axis=0)
     out[ok] = lb
     return out
