@@ -2407,8 +2407,8 @@ def _other_bound(
         ones = np.ones(p.size)
         qk = _Rays(w, 1.0 / p, ones, np.zeros(p.size), off[k]).segment(lo[k], hi[k])
         # F_Q at p_0 = s, ..., p_{K-1}; m at p_1, ..., p_K = xi_d
-        FQ = np.concatenate([base[again][None, :],
-                             (p * Xo[k] + (qk[1] - p * qk[0])).reshape(u.size, again.size)])
+        FQk = (p * Xo[k] + (qk[1] - p * qk[0])).reshape(u.size, again.size)
+        FQ = np.concatenate([base[again][None, :], FQk])
         need = 0.5 * (limit[again][None, :] - FQ[:-1]) + 1e-12
         dk = _kernels.ray_delays(water, (1.0 / p, ones, np.zeros(p.size), off[k]), lo[k], hi[k],
                                  need.reshape(-1))  # fmt: skip
