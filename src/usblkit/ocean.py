@@ -2381,9 +2381,11 @@ def _other_bound(
     lo, hi, Xo = z_lo[ok], z_hi[ok], X[ok]
     T_d = direct.travel_time.reshape(-1)[ok]
     limit = T_d * (1.0 + 1e-9) + 1e-12  # what settles the direct ray (_direct_is_first)
-    nodes = (w.z, w.c)
-    c_t = np.maximum(_kernels.max_speeds(nodes, np.full(lo.shape, w.z[0]), lo, off),
-                     _kernels.max_speeds(nodes, hi, np.full(hi.shape, w.z[-1]), off))  # fmt: skip
+    # c_t: the nodes' running maxima from the top down to z_lo and from the bottom up to z_hi
+    above = np.maximum.accumulate(w.c)[np.searchsorted(w.z, lo, side="right") - 1]
+    below = np.maximum.accumulate(w.c[::-1])[::-1][np.searchsorted(w.z, hi, side="left")]
+    c_t = np.maximum(np.maximum(above, np.interp(lo, w.z, w.c)),
+                     np.maximum(below, np.interp(hi, w.z, w.c))) + off  # fmt: skip
     base = T_d.copy()
     turn = np.flatnonzero(xi * c_t >= 1.0)
     if turn.size:
