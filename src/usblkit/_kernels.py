@@ -378,6 +378,17 @@ def _own(a: Any, *shape: int) -> FloatArray:
     return np.array(a, dtype=np.float64, order="C").reshape(shape)
 
 
+def _ray_args(
+    water: tuple[FloatArray, FloatArray, FloatArray, bool, bool],
+    rays: tuple[FloatArray, FloatArray, FloatArray, FloatArray],
+) -> tuple[tuple[Any, ...], tuple[Any, ...], int]:
+    """The node arrays (z, c, g), the rays' arrays (c0, cos0, sin0, offset) as the compiled
+    ray kernels take them, and the number of rays."""
+    z, c, g = (_own(a, -1) for a in water[:3])
+    c0, cos0, sin0, off = (_own(a, -1) for a in rays)
+    return (z, c, g), (c0, cos0, sin0, off), c0.shape[0]
+
+
 def ray_delays(
     water: tuple[FloatArray, FloatArray, FloatArray, bool, bool],
     rays: tuple[FloatArray, FloatArray, FloatArray, FloatArray],
@@ -389,12 +400,10 @@ def ray_delays(
     offset) (M,) above z_lo and below z_hi (M,) to their bounds, (2, M): each summed layer by
     layer only until it reaches need [s] (+inf where that side is open)
     (``usblkit._compiled.ray_delays``)."""
-    z, c, g = (_own(a, -1) for a in water[:3])
-    c0, cos0, sin0, off = (_own(a, -1) for a in rays)
-    M = c0.shape[0]
+    nodes, ray, M = _ray_args(water, rays)
     out = np.empty((2, M))
-    _jit().ray_delays(z, c, g, bool(water[3]), bool(water[4]), c0, cos0, sin0, off,
-                      _own(z_lo, M), _own(z_hi, M), _own(need, M), out)  # fmt: skip
+    _jit().ray_delays(*nodes, bool(water[3]), bool(water[4]), *ray, _own(z_lo, M),
+                      _own(z_hi, M), _own(need, M), out)  # fmt: skip
     return out
 
 
@@ -414,15 +423,12 @@ def ray_bounds(
     slopes only if ``full``, else 0). Returns P, Q, R, the kinds (2, M) int8 of the upper and
     lower bound (0 open, 1 turning point, 2 reflection) and their depths (2, M) [m].
     """
-    z, c, g = (_own(a, -1) for a in water[:3])
-    top, bottom = water[3:]
-    c0, cos0, sin0, off = (_own(a, -1) for a in rays)
-    M = c0.shape[0]
+    nodes, ray, M = _ray_args(water, rays)
     P, Q, R = np.empty((5, M)), np.empty((5, M)), np.empty((5, M))
     kinds = np.empty((2, M), dtype=np.int8)
     depths = np.empty((2, M))
     _jit().ray_bounds(
-        z, c, g, bool(top), bool(bottom), c0, cos0, sin0, off, _own(z_lo, M), _own(z_hi, M),
+        *nodes, bool(water[3]), bool(water[4]), *ray, _own(z_lo, M), _own(z_hi, M),
         bool(full), P, Q, R, kinds, depths,
     )  # fmt: skip
     return P, Q, R, kinds, depths
@@ -438,12 +444,9 @@ def ray_segments(
 ) -> FloatArray:
     """The sums (5, M) of rays over [za, zb] (no turning point inside; 0 where zb <= za), the
     rows and arguments of :func:`ray_bounds`."""
-    z, c, g = (_own(a, -1) for a in water[:3])
-    c0, cos0, sin0, off = (_own(a, -1) for a in rays)
-    M = c0.shape[0]
+    nodes, ray, M = _ray_args(water, rays)
     out = np.empty((5, M))
-    _jit().ray_segments(z, c, g, c0, cos0, sin0, off, _own(za, M), _own(zb, M),
-                        bool(full), out)  # fmt: skip
+    _jit().ray_segments(*nodes, *ray, _own(za, M), _own(zb, M), bool(full), out)
     return out
 
 
