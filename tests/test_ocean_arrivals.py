@@ -14,7 +14,7 @@ import math
 import numpy as np
 import pytest
 from numpy.testing import assert_allclose
-from tests.oracles import rays_ode
+from tests.oracles import ray_fan, rays_ode
 
 from usblkit import ocean
 from usblkit.ocean import RayStatus, SoundSpeedProfile
@@ -279,6 +279,20 @@ def _same_record(got: ocean.Eigenray, ref: ocean.Eigenray) -> None:
             np.testing.assert_array_equal(a, b, err_msg=f)
 
 
+def _random_queries(profile: SoundSpeedProfile, n: int, seed: int) -> tuple[np.ndarray, ...]:
+    """Source depths in the upper 40 % of the water, receiver depths anywhere, distances up
+    to 2.5 depths (a twentieth of that for some), speed offsets on half: zs, zr, X, offset."""
+    rng = np.random.default_rng(seed)
+    top = float(profile.depth[0])
+    bottom = float(profile.bottom_depth or profile.depth[-1])
+    zs = rng.uniform(top, min(bottom, top + 0.4 * (bottom - top)), n)
+    zr = rng.uniform(top, bottom, n)
+    zr = np.where(zr == zs, zr + 1.0, zr)
+    X = rng.uniform(0.0, 2.5 * (bottom - top), n) * rng.choice([0.05, 1.0], n)
+    off = np.where(rng.random(n) < 0.5, 0.0, rng.normal(0.0, 1.5, n))
+    return zs, zr, X, off
+
+
 @pytest.mark.parametrize(
     ("profile", "mixed"),
     [(_MUNK, True), (_MUNK.with_bottom(3210.0), True), (DUCT, True),
@@ -291,15 +305,8 @@ def test_first_arrival_is_the_earliest_of_every_eigenray(
     """first_arrival against the whole search's earliest ray (eigenrays(...).arrival(0)) on
     random geometry with and without speed offsets, where the direct ray is first, where a
     turned or reflected one is, and in the direct ray's shadow; and single calls."""
-    rng = np.random.default_rng(7)
-    top = float(profile.depth[0])
-    bottom = float(profile.bottom_depth or profile.depth[-1])
     n = 120
-    zs = rng.uniform(top, min(bottom, top + 0.4 * (bottom - top)), n)
-    zr = rng.uniform(top, bottom, n)
-    zr = np.where(zr == zs, zr + 1.0, zr)
-    X = rng.uniform(0.0, 2.5 * (bottom - top), n) * rng.choice([0.05, 1.0], n)
-    off = np.where(rng.random(n) < 0.5, 0.0, rng.normal(0.0, 1.5, n))
+    zs, zr, X, off = _random_queries(profile, n, 7)
     args = {"source_depth": zs, "receiver_depth": zr, "horizontal_distance": X,
             "speed_offset": off}  # fmt: skip
     ref = ocean.eigenrays(profile, **args).arrival(0)
@@ -324,3 +331,56 @@ def test_first_arrival_where_a_turned_ray_overtakes_the_direct_one() -> None:
     lead = np.nanmin(np.where(ref.direct, ref.travel_time, np.nan), axis=-1) - ref.travel_time[:, 0]
     assert np.min(lead[lead > 0.0]) < 1e-7  # a turned ray first by less than 0.1 µs
     _same_record(ocean.first_arrival(STEEP, **args), ref.arrival(0))
+
+
+@pytest.mark.parametrize(
+    "profile", [_MUNK, _MUNK.with_bottom(3210.0), DUCT, DUCT.with_bottom(200.0), STEEP],
+    ids=["munk-500", "munk-bottom", "duct", "duct-bottom", "steep"],
+)  # fmt: skip
+def test_the_direct_rays_bound_on_the_other_rays_holds_on_a_dense_fan(
+    profile: SoundSpeedProfile,
+) -> None:
+    """``ocean._other_bound`` (the lower bound on every turned or reflected ray's time that
+    lets first_arrival skip their search) against brute-force eigenrays of a dense fan
+    (tests/oracles/ray_fan.py) on random geometry and, in the steep gradient, where its turned
+    ray overtakes the direct one (the concave-branch bound taken where a part can turn fails
+    there); the bound settles most random Munk pairs."""
+    n = 24
+    zs, zr, X, off = _random_queries(profile, n, 11)
+    if profile is STEEP:  # across the overtaking range
+        k = np.arange(n) % 2 == 0
+        zs, zr, off = np.where(k, 10.0, zs), np.where(k, 60.0, zr), np.where(k, 0.0, off)
+        X = np.where(k, np.linspace(1440.0, 1600.0, n), X)
+    direct = ocean.eigenray(profile, source_depth=zs, receiver_depth=zr, horizontal_distance=X,
+                            speed_offset=off)  # fmt: skip
+    bound = ocean._other_bound(ocean._water(profile), direct, np.minimum(zs, zr),
+                               np.maximum(zs, zr), X)  # fmt: skip
+    ok = direct.status == RayStatus.OK
+    assert np.all(np.isnan(bound[~ok]))
+    tight = 0
+    for q in np.flatnonzero(ok):
+        t = ray_fan.fan_rays(profile, float(zs[q]), float(zr[q]), float(X[q]), float(off[q])).time
+        if t.size:
+            assert np.min(t) >= bound[q] - 1e-12 * np.min(t), (q, np.min(t), bound[q])
+            tight += np.min(t) < direct.travel_time[q]
+    if profile is STEEP:
+        assert tight >= 3  # turned rays first: the bound must stay below them
+    if profile is _MUNK:
+        settled = bound[ok] > direct.travel_time[ok] * (1.0 + 1e-9) + 1e-12
+        assert np.mean(settled) >= 0.6
+
+
+def test_no_eigenray_grazes_a_local_maximum_of_the_speed() -> None:
+    """In the duct (fastest node at 55 m, inside the water) a ray horizontal exactly at that
+    speed grazes the maximum and x jumps beside it: the search once solved a spurious
+    eigenray at the jump, 87 ms before the true first arrival (the ODE oracle and the fan
+    find three rays here: two turned below 55 m, one surface-reflected)."""
+    zs, zr, X, off = 125.81085068954336, 239.0701945341359, 2443.9721033556257, 0.028386263209758282
+    rays = ocean.eigenrays(DUCT, source_depth=zs, receiver_depth=zr, horizontal_distance=X,
+                           speed_offset=off)  # fmt: skip
+    fan = np.sort(ray_fan.fan_rays(DUCT, zs, zr, X, off).time)
+    assert int(rays.count) == fan.size == 3
+    assert_allclose(rays.travel_time, fan, atol=T_TOL, rtol=0)
+    first = ocean.first_arrival(DUCT, source_depth=zs, receiver_depth=zr, horizontal_distance=X,
+                                speed_offset=off)  # fmt: skip
+    assert_allclose(first.travel_time, fan[0], atol=T_TOL, rtol=0)

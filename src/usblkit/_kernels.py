@@ -297,6 +297,7 @@ def _compile_each() -> None:
     z = np.array([0.0, 10.0, 20.0])
     water = (z, np.array([1500.0, 1490.0, 1495.0]), np.array([-1.0, 0.5]), True, False)
     ray = (np.full(1, 1500.0), np.full(1, 0.8), np.full(1, 0.6), np.zeros(1))
+    ray_delays(water, ray, np.full(1, 5.0), np.full(1, 15.0), np.full(1, np.inf))
     for full in (True, False):
         ray_bounds(water, ray, np.full(1, 5.0), np.full(1, 15.0), full=full)
         ray_segments(water, ray, np.full(1, 5.0), np.full(1, 15.0), full=full)
@@ -309,10 +310,10 @@ def _compile_each() -> None:
     grid_times(water, 0.0, grid, pair, np.array([-1, 1]), 1e-9)
     tables = grid_tables(water, 0.0, grid, pair, np.zeros(2, dtype=np.int64), 1e-9, 4)
     fam = (np.ones((2, 3, 2)), np.ones(2, dtype=np.int64), np.ones(2, dtype=np.int64))
-    may_lead(water, 0.0, grid, (*pair, np.zeros(2, dtype=np.int64)), 1e-9,
-             (*tables, np.full((2, 4), 0.5), np.zeros((2, 4), dtype=bool)), fam,
-             np.ones(2, dtype=bool), np.zeros(2, dtype=np.int64), np.ones(2),
-             np.ones(2))  # fmt: skip
+    lead_cells(water, 0.0, grid, (*pair, np.zeros(2, dtype=np.int64)), 1e-9,
+               (*tables, np.full((2, 4), 0.5), np.zeros((2, 4), dtype=bool)), fam,
+               np.ones(2, dtype=bool), np.zeros(2, dtype=np.int64), np.ones(2),
+               np.ones(2))  # fmt: skip
 
 
 def _floats(a: Any, *shape: int) -> FloatArray:
@@ -377,6 +378,35 @@ def _own(a: Any, *shape: int) -> FloatArray:
     return np.array(a, dtype=np.float64, order="C").reshape(shape)
 
 
+def _ray_args(
+    water: tuple[FloatArray, FloatArray, FloatArray, bool, bool],
+    rays: tuple[FloatArray, FloatArray, FloatArray, FloatArray],
+) -> tuple[tuple[Any, ...], tuple[Any, ...], int]:
+    """The node arrays (z, c, g), the rays' arrays (c0, cos0, sin0, offset) as the compiled
+    ray kernels take them, and the number of rays."""
+    z, c, g = (_own(a, -1) for a in water[:3])
+    c0, cos0, sin0, off = (_own(a, -1) for a in rays)
+    return (z, c, g), (c0, cos0, sin0, off), c0.shape[0]
+
+
+def ray_delays(
+    water: tuple[FloatArray, FloatArray, FloatArray, bool, bool],
+    rays: tuple[FloatArray, FloatArray, FloatArray, FloatArray],
+    z_lo: FloatArray,
+    z_hi: FloatArray,
+    need: FloatArray,
+) -> FloatArray:
+    """Lower bounds [s] of the vertical delays tau = t - xi x of rays (c0, cos0, sin0,
+    offset) (M,) above z_lo and below z_hi (M,) to their bounds, (2, M): each summed layer by
+    layer only until it reaches need [s] (+inf where that side is open)
+    (``usblkit._compiled.ray_delays``)."""
+    nodes, ray, M = _ray_args(water, rays)
+    out = np.empty((2, M))
+    _jit().ray_delays(*nodes, bool(water[3]), bool(water[4]), *ray, _own(z_lo, M),
+                      _own(z_hi, M), _own(need, M), out)  # fmt: skip
+    return out
+
+
 def ray_bounds(
     water: tuple[FloatArray, FloatArray, FloatArray, bool, bool],
     rays: tuple[FloatArray, FloatArray, FloatArray, FloatArray],
@@ -393,15 +423,12 @@ def ray_bounds(
     slopes only if ``full``, else 0). Returns P, Q, R, the kinds (2, M) int8 of the upper and
     lower bound (0 open, 1 turning point, 2 reflection) and their depths (2, M) [m].
     """
-    z, c, g = (_own(a, -1) for a in water[:3])
-    top, bottom = water[3:]
-    c0, cos0, sin0, off = (_own(a, -1) for a in rays)
-    M = c0.shape[0]
+    nodes, ray, M = _ray_args(water, rays)
     P, Q, R = np.empty((5, M)), np.empty((5, M)), np.empty((5, M))
     kinds = np.empty((2, M), dtype=np.int8)
     depths = np.empty((2, M))
     _jit().ray_bounds(
-        z, c, g, bool(top), bool(bottom), c0, cos0, sin0, off, _own(z_lo, M), _own(z_hi, M),
+        *nodes, bool(water[3]), bool(water[4]), *ray, _own(z_lo, M), _own(z_hi, M),
         bool(full), P, Q, R, kinds, depths,
     )  # fmt: skip
     return P, Q, R, kinds, depths
@@ -417,12 +444,9 @@ def ray_segments(
 ) -> FloatArray:
     """The sums (5, M) of rays over [za, zb] (no turning point inside; 0 where zb <= za), the
     rows and arguments of :func:`ray_bounds`."""
-    z, c, g = (_own(a, -1) for a in water[:3])
-    c0, cos0, sin0, off = (_own(a, -1) for a in rays)
-    M = c0.shape[0]
+    nodes, ray, M = _ray_args(water, rays)
     out = np.empty((5, M))
-    _jit().ray_segments(z, c, g, c0, cos0, sin0, off, _own(za, M), _own(zb, M),
-                        bool(full), out)  # fmt: skip
+    _jit().ray_segments(*nodes, *ray, _own(za, M), _own(zb, M), bool(full), out)
     return out
 
 
@@ -562,7 +586,7 @@ def grid_times(
     return T3
 
 
-def may_lead(
+def lead_cells(
     water: tuple[FloatArray, FloatArray, FloatArray, bool, bool],
     offset: float,
     grid: tuple[Any, ...],
@@ -574,18 +598,19 @@ def may_lead(
     pair: Any,
     X: FloatArray,
     T_first: FloatArray,
-) -> Any:
+) -> tuple[Any, Any]:
     """Per query (its pair index ``pair``, distance X [m]): whether a turned or reflected ray
-    might arrive before T_first [s] (``usblkit._compiled.may_lead``). ``pairs`` (z_lo, z_hi,
-    c_star, k0) and ``tables`` (X3, D3, kinds, phi, cut) as :func:`grid_tables` makes them;
-    ``families`` (coefficients (F, 3, 2), numbers of lower and upper bounds (F,)); ``above``
-    per pair: the source is above the receiver."""
+    might arrive before T_first [s] and before every other such ray, and the table cells
+    where it might, (3, n) int64 rows (query, family, cell) (``usblkit._compiled.lead_cells``).
+    ``pairs`` (z_lo, z_hi, c_star, k0) and ``tables`` (X3, D3, kinds, phi, cut) as
+    :func:`grid_tables` makes them; ``families`` (coefficients (F, 3, 2), numbers of lower and
+    upper bounds (F,)); ``above`` per pair: the source is above the receiver."""
     M = np.shape(pairs[0])[0]
     X3, D3, kinds, phi, cut = tables
     co, n_lower, n_upper = families
     Q = np.shape(X)[0]
     out = np.empty(Q, dtype=np.bool_)
-    _jit().may_lead(
+    args = (
         *_grid_args(water, offset, grid, pairs),
         np.ascontiguousarray(pairs[3], dtype=np.int64).reshape(M), float(edge), X3,
         D3, np.ascontiguousarray(kinds, dtype=np.int8), _own(phi, *phi.shape),
@@ -595,4 +620,9 @@ def may_lead(
         np.ascontiguousarray(above, dtype=np.bool_), np.ascontiguousarray(pair, dtype=np.int64),
         _own(X, Q), _own(T_first, Q), out,
     )  # fmt: skip
-    return out
+    cells = np.empty((3, 4 * Q + 64), dtype=np.int64)
+    n = int(_jit().lead_cells(*args, cells))
+    if n > cells.shape[1]:  # more cells than the first guess: again, with room for all
+        cells = np.empty((3, n), dtype=np.int64)
+        n = int(_jit().lead_cells(*args, cells))
+    return out, cells[:, :n]

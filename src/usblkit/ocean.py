@@ -1619,6 +1619,10 @@ def _grid_speeds(w: _Water, off: FloatArray) -> tuple[FloatArray, np.ndarray]:
     steep = hi[:, None] / np.cos(np.r_[_STEP * np.arange(_GRID), 0.5 * np.pi - _EDGE])
     peak = _speed_peaks(w.c)
     c_peak = w.c[peak][None, :] + off[:, None]
+    # the ray horizontal exactly at a local maximum grazes it (x jumps on its far side): not
+    # an entry, the breakpoint's two rays bracket it
+    at_peak = np.any(steep[:, :, None] == c_peak[:, None, :], axis=2)
+    steep = np.where(at_peak, np.inf, steep)
     cv = np.concatenate([turning, steep, c_peak * (1.0 - _BREAK), c_peak * (1.0 + _BREAK)],
                         axis=1)  # fmt: skip
     left = np.concatenate([np.full(turning.shape[1] + steep.shape[1], -1), peak,
@@ -1788,11 +1792,13 @@ def _may_lead(
     fams: tuple[_Family, ...],
     pairs: _Pairs,
     which: tuple[np.ndarray, FloatArray, FloatArray],
-) -> np.ndarray:
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, _Entries]:
     """Per query (its pair's index, distance X [m], the direct ray's time [s], +inf where it
     is shadowed): whether a turned or reflected ray of ``fams`` might arrive first, from the
-    tables and a lower bound of the time of any root in each cell
-    (:func:`usblkit._kernels.may_lead`): False only where none can."""
+    tables and bounds of the time of any root in each cell
+    (:func:`usblkit._kernels.lead_cells`): False only where none can. Also which queries the
+    bounds could not look at (their offset's grid has no running sums: the whole search), the
+    cells (3, n) (query, family, cell) where the first arrival may be, and the tables."""
     inverse, X, t_first = which
     reach = np.full(pairs.z_lo.size, -np.inf)
     np.maximum.at(reach, inverse, X)
@@ -1800,18 +1806,81 @@ def _may_lead(
     co, n_lower, n_upper = _family_table(fams)
     water = (w.z, w.c, w.g, w.top_reflects, w.bottom_reflects)
     out = np.ones(X.size, dtype=bool)
+    whole = np.ones(X.size, dtype=bool)
+    found = [np.empty((3, 0), dtype=np.int64)]
     for o, grid in ent.grids.items():  # the pairs on other grids (no times) are searched
         m = np.flatnonzero(pairs.off == o)
         local = np.full(pairs.off.size, -1)
         local[m] = np.arange(m.size)
         q = np.flatnonzero(local[inverse] >= 0)
-        out[q] = _kernels.may_lead(
+        whole[q] = False
+        out[q], cells = _kernels.lead_cells(
             water, o, grid.sums, (pairs.z_lo[m], pairs.z_hi[m], pairs.c_star[m], ent.k0[m]),
             _EDGE, (ent.X3[:, m], ent.D3[:, m], ent.kinds[:, m], ent.phi[m], ent.cut[m]),
             (co, n_lower, n_upper), pairs.source_above[m], local[inverse[q]], X[q],
             t_first[q],
         )  # fmt: skip
-    return out
+        cells[0] = q[cells[0]]
+        found.append(cells)
+    return out, whole, np.concatenate(found, axis=1), ent
+
+
+def _cell_rays(
+    w: _Water,
+    fams: tuple[_Family, ...],
+    pairs: _Pairs,
+    ent: _Entries,
+    cells: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
+    X: FloatArray,
+    tol: FloatArray,
+    reach: tuple[FloatArray, FloatArray],
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, FloatArray]:
+    """The roots in given table cells (query q, its pair p, family f, cell j between entries
+    j and j + 1 of :func:`_grid_entries`) as :func:`_tables` and :func:`_other_families` find
+    them for the pairs' smallest and largest distances ``reach`` [m], solved only there: a
+    cell whose dx/dphi changes sign is split at its extremum where :func:`_tables` splits it
+    (:func:`_extrema`, once per pair, family and cell), and each part that brackets X (a sign
+    change of x - X) is refined (:func:`_refine`) from the same bracket as the whole search
+    (the same root to the last bit). Returns (q, p, f, phi) per root."""
+    q_i, p_i, f_i, j_i = cells
+    co, _, _ = _family_table(fams)
+    C = np.moveaxis(co[f_i, :, pairs.source_above[p_i].astype(np.intp)], -1, 0)  # (3, n)
+    ends = (j_i, j_i + 1)
+    x = [_combine(C, ent.X3[:, p_i, e]) for e in ends]
+    phi = [ent.phi[p_i, e] for e in ends]
+    dx = [_combine(C, ent.D3[:, p_i, e]) * (-np.sin(ph) / pairs.c_star[p_i])
+          for e, ph in zip(ends, phi, strict=True)]  # fmt: skip
+    # the extrema :func:`_tables` inserts: a maximum only if a distance of the pair lies
+    # beyond both ends, a minimum only if one lies below both, none beyond every distance
+    caustic = dx[0] * dx[1] < 0.0
+    caustic &= np.where(dx[0] > 0.0, reach[1][p_i] > np.fmax(x[0], x[1]),
+                        reach[0][p_i] < np.fmin(x[0], x[1]))  # fmt: skip
+    caustic &= C[1] * ent.X3[1, p_i, j_i + 1] <= reach[1][p_i]
+    pe, xe = np.full(q_i.size, np.nan), np.full(q_i.size, np.nan)
+    if np.any(caustic):
+        key = np.stack([p_i, f_i, j_i])[:, caustic]
+        uniq, back = np.unique(key, axis=1, return_inverse=True)
+        first = np.zeros(uniq.shape[1], dtype=np.intp)
+        first[back.reshape(-1)] = np.flatnonzero(caustic)
+        p_u, f_u = uniq[0], uniq[1]
+        e_phi = _extrema(w, pairs, fams, p_u, f_u, phi[0][first], phi[1][first], dx[0][first],
+                         dx[1][first])  # fmt: skip
+        e_x, _, e_ok = _blocked_one(w, pairs, p_u, e_phi, fams, f_u)
+        pe[caustic] = e_phi[back.reshape(-1)]
+        xe[caustic] = np.where(e_ok, e_x, np.nan)[back.reshape(-1)]
+    split = caustic & np.isfinite(xe)
+    # the brackets: a whole monotone cell, or the two parts of a split one
+    lo = np.concatenate([phi[0], np.where(split, pe, np.nan)])
+    hi = np.concatenate([np.where(split, pe, phi[1]), phi[1]])
+    f_lo = np.concatenate([x[0], np.where(split, xe, np.nan)])
+    f_hi = np.concatenate([np.where(split, xe, x[1]), x[1]])
+    k = np.r_[np.arange(q_i.size), np.arange(q_i.size)]
+    f_lo, f_hi = f_lo - X[q_i[k]], f_hi - X[q_i[k]]
+    b = np.flatnonzero(((f_lo < 0.0) != (f_hi < 0.0)) & np.isfinite(f_lo) & np.isfinite(f_hi))
+    k = k[b]
+    root = _refine(w, pairs, fams, (p_i[k], f_i[k], lo[b], hi[b], f_lo[b], f_hi[b]),
+                   X[q_i[k]], tol[q_i[k]])  # fmt: skip
+    return q_i[k], p_i[k], f_i[k], root
 
 
 def _grid_tables(
@@ -2190,14 +2259,13 @@ def _search(
     z_lo, z_hi = np.minimum(zs_f, zr_f), np.maximum(zs_f, zr_f)
     fams = _families(n_ev)
     search = np.arange(Q)
+    first_rows: list[dict[str, FloatArray]] = []
     if first_only and fams and Q:
         search = search[~_direct_is_first(w, direct, z_lo, z_hi, X_f)]
         if search.size:
-            pairs, inverse = _pairs_of(profile, zs_f[search], zr_f[search], off_f[search])
-            t_d = direct.travel_time.reshape(-1)[search]
-            t_first = np.where(np.isnan(t_d), np.inf, t_d)
-            search = search[_may_lead(profile, w, fams, pairs, (inverse, X_f[search], t_first))]
-        if search.size == 0:
+            first_rows, search = _first_others(profile, w, fams, direct, search,
+                                               (zs_f, zr_f, X_f, off_f), rtol)  # fmt: skip
+        if search.size == 0 and not first_rows:
             return direct
 
     # the direct ray and its offset sensitivities
@@ -2227,6 +2295,7 @@ def _search(
             "dtc": d_dtc[ok_d],
         }
     ]
+    rows.extend(first_rows)
     if fams and search.size:
         found = _other_families(w, profile, fams, zs_f[search], zr_f[search], X_f[search],
                                 off_f[search], rtol)  # fmt: skip
@@ -2234,35 +2303,125 @@ def _search(
     return _collect(rows, shape, zs_f, zr_f, X_f, off_f)
 
 
+def _first_others(
+    profile: SoundSpeedProfile,
+    w: _Water,
+    fams: tuple[_Family, ...],
+    direct: Eigenray,
+    search: np.ndarray,
+    flat: tuple[FloatArray, FloatArray, FloatArray, FloatArray],
+    rtol: float,
+) -> tuple[list[dict[str, FloatArray]], np.ndarray]:
+    """The turned and reflected rays that may come first of the queries ``search`` (indices
+    into the flat inputs, the direct ray not certified first), as rows for :func:`_collect`:
+    the roots of the table cells :func:`_may_lead` keeps (:func:`_cell_rays`); and the
+    queries its bounds could not look at (the whole search, :func:`_other_families`)."""
+    zs, zr, X, off = (a[search] for a in flat)
+    pairs, inverse = _pairs_of(profile, zs, zr, off)
+    t_d = direct.travel_time.reshape(-1)[search]
+    t_first = np.where(np.isnan(t_d), np.inf, t_d)
+    keep, whole, cells, ent = _may_lead(profile, w, fams, pairs, (inverse, X, t_first))
+    rows = []
+    if cells.shape[1]:
+        tol = rtol * np.maximum(X, np.abs(zr - zs))
+        q, p, f, phi = _cell_rays(w, fams, pairs, ent, (cells[0], inverse[cells[0]], cells[1],
+                                                        cells[2]), X, tol,
+                                  _batch_reach(flat, search, inverse))  # fmt: skip
+        if q.size:
+            r = _describe(w, pairs, fams, p, f, phi, q, zs[q], zr[q])
+            rows.append({**r, "q": search[q].astype(float)})
+    return rows, search[keep & whole]
+
+
 def _direct_is_first(
     w: _Water, direct: Eigenray, z_lo: FloatArray, z_hi: FloatArray, X: FloatArray
 ) -> np.ndarray:
-    """True where no turned or reflected ray can arrive before the direct ray (flat inputs).
+    """True where no turned or reflected ray can arrive before the direct ray (flat inputs):
+    :func:`_other_bound` above the direct ray's time, with a margin far above the solvers'
+    tolerances."""
+    T_d = direct.travel_time.reshape(-1)
+    with np.errstate(invalid="ignore"):
+        return _other_bound(w, direct, z_lo, z_hi, X) > T_d * (1.0 + 1e-9) + 1e-12
+
+
+def _other_bound(
+    w: _Water, direct: Eigenray, z_lo: FloatArray, z_hi: FloatArray, X: FloatArray
+) -> FloatArray:
+    """A lower bound [s] on the travel time of every turned or reflected eigenray of flat
+    queries that have a direct ray (NaN elsewhere).
 
     With tau = t - xi x the vertical delay of a path part (the integral of
-    sqrt(1/c² - xi²) dz, >= 0) and P, Q, R the parts above, between and below the two depths
-    (module comment above :class:`_Water`): a family's x = alpha x_P + beta x_Q + gamma x_R
-    with beta >= 1, so its root xi_f has x_Q(xi_f) <= X = x_Q(xi_d) and xi_f <= xi_d (x_Q
-    increases with xi); every family has alpha >= 2 or gamma >= 2 on a side that is not open.
-    Each tau grows as xi falls (a larger integrand, and a turning point farther out), so
-    T_f = xi_f X + tau_f(xi_f) >= tau_Q(xi_d) + 2 min(tau_P, tau_R)(xi_d), and the direct
-    ray (T_d = xi_d X + tau_Q(xi_d)) is first wherever 2 min(tau_P, tau_R)(xi_d) > xi_d X,
-    with a margin far above the solvers' tolerances. One path-sum evaluation per ray.
+    sqrt(1/c² - xi²) dz, >= 0, non-increasing in xi: d tau/d xi = -x) and P, Q, R the parts
+    above, between and below the two depths (module comment above :class:`_Water`): a
+    family's x_f = alpha x_P + beta x_Q + gamma x_R with beta >= 1, so its root xi_f has
+    x_Q(xi_f) <= X = x_Q(xi_d) and xi_f <= xi_d (x_Q increases with xi); every family has
+    alpha >= 2 or gamma >= 2 on a side that is not open, so tau_f >= tau_Q + 2 m with
+    m = min(tau_P, tau_R) (an open side: +inf). A root's time is F_f(xi_f), with
+    F_f(xi) = xi X + tau_f(xi) and F_f' = X - x_f, F_f'' = -dx_f/dxi.
+
+    Rays with 1/xi above c_t, the fastest speed above z_lo and below z_hi, turn nowhere: on
+    [0, 1/c_t) every part is over a fixed interval, x_f increases with xi, F_f is concave and a
+    root is its maximum there. Where xi_d < 1/c_t (no ray of the search can turn) that gives
+    T_f >= F_f(xi_d) >= T_d + 2 m(xi_d). Elsewhere, with s = 1/(c_t (1 + 1e-9)): a root in
+    [0, s] has T_f >= F_f(s) >= F_Q(s) + 2 m(s), and on [s, xi_d] F_f >= F_Q(s) + 2 m(xi_d)
+    (F_Q = xi X + tau_Q increases up to xi_d, m falls), so T_f >= F_Q(s) + 2 m(xi_d): one
+    evaluation of the delays at the direct ray (:func:`usblkit._kernels.ray_delays`: summed
+    outward from the depths only until they settle the query, a lower bound) and, where a
+    part can turn, one path sum of Q at s. Where that does not settle the query, [s, xi_d]
+    is cut at s = p_0 < p_1 < ... < p_K = xi_d and on each part F_f >= F_Q(p_k) + 2 m(p_{k+1})
+    (K - 1 more evaluations of each).
     """
     ok = direct.status.reshape(-1) == RayStatus.OK
-    out = np.zeros(ok.shape, dtype=bool)
+    out = np.full(ok.shape, np.nan)
     if not np.any(ok):
         return out
     xi = direct.ray_parameter.reshape(-1)[ok]
     c_ref = direct.reference_speed.reshape(-1)[ok]
-    rays = _Rays(w, c_ref, xi * c_ref, direct.reference_sine.reshape(-1)[ok],
-                 direct.speed_offset.reshape(-1)[ok])  # fmt: skip
-    b = rays.bounds(z_lo[ok], z_hi[ok])
-    with np.errstate(invalid="ignore"):
-        tau = np.fmin(b.P[1] - xi * b.P[0], b.R[1] - xi * b.R[0])
-        lead = 2.0 * np.where(np.isnan(tau), np.inf, tau) - xi * X[ok]
-    out[ok] = lead > 1e-9 * direct.travel_time.reshape(-1)[ok] + 1e-12
+    off = direct.speed_offset.reshape(-1)[ok]
+    lo, hi, Xo = z_lo[ok], z_hi[ok], X[ok]
+    T_d = direct.travel_time.reshape(-1)[ok]
+    limit = T_d * (1.0 + 1e-9) + 1e-12  # what settles the direct ray (_direct_is_first)
+    # c_t: the nodes' running maxima from the top down to z_lo and from the bottom up to z_hi
+    above = np.maximum.accumulate(w.c)[np.searchsorted(w.z, lo, side="right") - 1]
+    below = np.maximum.accumulate(w.c[::-1])[::-1][np.searchsorted(w.z, hi, side="left")]
+    c_t = np.maximum(np.maximum(above, np.interp(lo, w.z, w.c)),
+                     np.maximum(below, np.interp(hi, w.z, w.c))) + off  # fmt: skip
+    base = T_d.copy()
+    turn = np.flatnonzero(xi * c_t >= 1.0)
+    if turn.size:
+        cv = c_t[turn] * (1.0 + 1e-9)
+        one = np.ones(turn.size)
+        q = _Rays(w, cv, one, np.zeros(turn.size), off[turn]).segment(lo[turn], hi[turn])
+        s = 1.0 / cv
+        base[turn] = s * Xo[turn] + (q[1] - s * q[0])
+    # m at xi_d, each delay summed only as far as settling the query needs (a lower bound)
+    water = (w.z, w.c, w.g, w.top_reflects, w.bottom_reflects)
+    rays = (c_ref, xi * c_ref, direct.reference_sine.reshape(-1)[ok], off)
+    m = np.min(_kernels.ray_delays(water, rays, lo, hi, 0.5 * (limit - base) + 1e-12), axis=0)
+    lb = base + 2.0 * m
+    # where that does not settle the query: [s, xi_d] in _SPLITS parts
+    again = turn[~(lb[turn] > limit[turn])]
+    if again.size:
+        s_a = 1.0 / (c_t[again] * (1.0 + 1e-9))
+        u = 1.0 - (1.0 - np.arange(1, _SPLITS) / _SPLITS) ** 2  # denser toward xi_d
+        p = (s_a[None, :] + (xi[again] - s_a)[None, :] * u[:, None]).reshape(-1)
+        k = np.tile(again, u.size)
+        ones = np.ones(p.size)
+        qk = _Rays(w, 1.0 / p, ones, np.zeros(p.size), off[k]).segment(lo[k], hi[k])
+        # F_Q at p_0 = s, ..., p_{K-1}; m at p_1, ..., p_K = xi_d
+        FQk = (p * Xo[k] + (qk[1] - p * qk[0])).reshape(u.size, again.size)
+        FQ = np.concatenate([base[again][None, :], FQk])
+        need = 0.5 * (limit[again][None, :] - FQ[:-1]) + 1e-12
+        dk = _kernels.ray_delays(water, (1.0 / p, ones, np.zeros(p.size), off[k]), lo[k], hi[k],
+                                 need.reshape(-1))  # fmt: skip
+        M = np.concatenate([np.min(dk, axis=0).reshape(u.size, again.size), m[again][None, :]])
+        lb[again] = np.min(FQ + 2.0 * M, axis=0)
+    out[ok] = lb
     return out
+
+
+#: parts of [s, xi_d] in :func:`_other_bound` where one does not settle the direct ray
+_SPLITS = 4
 
 
 def _pairs_of(
@@ -2322,6 +2481,26 @@ def _other_families(
         phi = _refine(w, pairs, fams, cells, X[qq], tol[qq])
         out.append(_describe(w, pairs, fams, p_i, f_i, phi, qq, zs[qq], zr[qq]))
     return out
+
+
+def _batch_reach(
+    flat: tuple[FloatArray, FloatArray, FloatArray, FloatArray],
+    search: np.ndarray,
+    inverse: np.ndarray,
+) -> tuple[FloatArray, FloatArray]:
+    """The smallest and largest distance [m] of each depth pair of the queries ``search``
+    (their pair ``inverse``) over the whole batch of flat inputs (zs, zr, X, offset): what
+    :func:`_other_families` takes for the batch."""
+    zs, zr, X, off = flat
+    key = np.stack([np.minimum(zs, zr), np.maximum(zs, zr), off, (zs <= zr).astype(float)], 1)
+    _, group = np.unique(key, axis=0, return_inverse=True)
+    group = group.reshape(-1)
+    lo, hi = np.full(X.size, np.inf), np.full(X.size, -np.inf)
+    np.minimum.at(lo, group, X)
+    np.maximum.at(hi, group, X)
+    rep = np.empty(int(inverse.max()) + 1, dtype=np.intp)
+    rep[inverse] = group[search]
+    return lo[rep], hi[rep]
 
 
 def _describe(
