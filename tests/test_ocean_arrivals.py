@@ -344,7 +344,10 @@ def test_the_direct_rays_bound_on_the_other_rays_holds_on_a_dense_fan(
     lets first_arrival skip their search) against brute-force eigenrays of a dense fan
     (tests/oracles/ray_fan.py) on random geometry and, in the steep gradient, where its turned
     ray overtakes the direct one (the concave-branch bound taken where a part can turn fails
-    there); the bound settles most random Munk pairs."""
+    there); the bound settles most random Munk pairs. Where it does not, every ray of the fan
+    earlier than the direct one (by the certificate's margin) has its ray parameter inside the
+    window ``ocean._direct_window`` gives (the tables are made only there): a window that
+    dropped the last unsettled part of [s, xi_d] misses the steep gradient's turned ray."""
     n = 24
     zs, zr, X, off = _random_queries(profile, n, 11)
     if profile is STEEP:  # across the overtaking range
@@ -355,16 +358,28 @@ def test_the_direct_rays_bound_on_the_other_rays_holds_on_a_dense_fan(
                             speed_offset=off)  # fmt: skip
     bound = ocean._other_bound(ocean._water(profile), direct, np.minimum(zs, zr),
                                np.maximum(zs, zr), X)  # fmt: skip
+    settled, xi_lo, xi_hi = ocean._direct_window(
+        ocean._water(profile), direct, np.minimum(zs, zr), np.maximum(zs, zr), X
+    )
     ok = direct.status == RayStatus.OK
     assert np.all(np.isnan(bound[~ok]))
-    tight = 0
+    assert np.all((xi_lo[~ok] == -np.inf) & (xi_hi[~ok] == np.inf))
+    tight = inside = 0
     for q in np.flatnonzero(ok):
-        t = ray_fan.fan_rays(profile, float(zs[q]), float(zr[q]), float(X[q]), float(off[q])).time
+        fan = ray_fan.fan_rays(profile, float(zs[q]), float(zr[q]), float(X[q]), float(off[q]))
+        t = fan.time
         if t.size:
             assert np.min(t) >= bound[q] - 1e-12 * np.min(t), (q, np.min(t), bound[q])
             tight += np.min(t) < direct.travel_time[q]
+            early = t <= direct.travel_time[q] * (1.0 + 1e-9) + 1e-12
+            assert not (settled[q] and np.any(early)), q
+            xi = np.cos(fan.phi[early]) / fan.c_star
+            assert np.all((xi >= xi_lo[q]) & (xi <= xi_hi[q])), (q, xi, xi_lo[q], xi_hi[q])
+            narrowed = np.isfinite(xi_lo[q]) or xi_hi[q] < direct.ray_parameter[q]
+            inside += int(np.sum(early)) * narrowed
     if profile is STEEP:
         assert tight >= 3  # turned rays first: the bound must stay below them
+        assert inside >= 3  # ... and inside windows that the parts narrowed
     if profile is _MUNK:
         settled = bound[ok] > direct.travel_time[ok] * (1.0 + 1e-9) + 1e-12
         assert np.mean(settled) >= 0.6

@@ -190,6 +190,54 @@ def test_grid_tables_are_the_numpy_bounds(name: str, offset: float) -> None:
 
 
 @pytest.mark.parametrize("name", list(PROFILES))
+def test_grid_tables_in_a_window_are_the_whole_tables_there(name: str) -> None:
+    """``grid_tables`` with a window of ray parameters per pair: the entries of every cell
+    whose ray parameters (entry 0 cos(edge)/c_*, entry e the grid ray's 1/cv) meet the
+    window, from the first such cell to the last, are the whole table's bit for bit (also
+    with a finite reach); every other entry is NaN and open; a window of the whole line is
+    the whole table."""
+    from usblkit import _kernels
+
+    profile = PROFILES[name]
+    w, _, z_lo, z_hi = _rays(profile, 60, seed=31)
+    c_star = np.asarray(ocean._max_speed(profile, z_lo, z_hi, 0.0))
+    cv = np.sort(np.r_[np.linspace(w.c.min(), w.c.max(), 40), w.c.max() * 1.3])
+    grid = _kernels.ray_grid((w.z, w.c, w.g), 0.0, cv)
+    k0 = np.searchsorted(cv, c_star, side="right")
+    G = 1 + int(np.max(cv.size - k0))
+    water = (w.z, w.c, w.g, w.top_reflects, w.bottom_reflects)
+    # the entries' ray parameters, NaN past the grid
+    k = k0[:, None] + np.arange(G)[None, :] - 1
+    xi = np.where(k < cv.size, 1.0 / cv[np.minimum(k, cv.size - 1)], np.nan)
+    xi[:, 0] = np.cos(1e-9) / c_star
+    rng = np.random.default_rng(2)
+    a, b = np.sort(rng.uniform(0.3 / w.c.max(), 1.0 / c_star, (2, c_star.size)), axis=0)
+    a[::7], b[::7] = -np.inf, np.inf  # the whole line
+    a[3::7], b[3::7] = 0.0, 0.1 / w.c.max()  # steeper than every entry: none
+    reach = rng.uniform(0.0, 3.0 * (w.z[-1] - w.z[0]), c_star.size)
+    for r in (None, reach):
+        whole = _kernels.grid_tables(water, 0.0, grid, (z_lo, z_hi, c_star), k0, 1e-9, G, r)
+        part = _kernels.grid_tables(water, 0.0, grid, (z_lo, z_hi, c_star), k0, 1e-9, G, r,
+                                    (a, b))  # fmt: skip
+        meets = (np.fmin(xi[:, :-1], xi[:, 1:]) <= b[:, None]) & (
+            np.fmax(xi[:, :-1], xi[:, 1:]) >= a[:, None]
+        )
+        for i in range(c_star.size):
+            j = np.flatnonzero(meets[i])
+            span = np.zeros(G, dtype=bool)
+            if np.isinf(a[i]) and np.isinf(b[i]):
+                span[:] = True
+            elif j.size:
+                span[j[0] : j[-1] + 2] = True
+            for got, ref in zip(part, whole, strict=True):
+                assert_array_equal(got[:, i, span], ref[:, i, span])
+            assert np.all(np.isnan(part[0][:, i, ~span]) & np.isnan(part[1][:, i, ~span]))
+            assert np.all(part[2][:, i, ~span] == ocean._OPEN)
+        assert np.sum(meets.any(axis=1)) >= 20
+        assert np.sum(~meets.any(axis=1)) >= 5
+
+
+@pytest.mark.parametrize("name", list(PROFILES))
 def test_tables_without_running_sums_are_the_same_tables(name: str) -> None:
     """A speed offset shared by few depth pairs gets no running sums: its tables come from the
     exact path sums of the same grid rays (``ocean._exact_tables``), equal to rounding."""
@@ -266,8 +314,9 @@ def test_may_lead_keeps_every_query_whose_earliest_ray_is_not_direct() -> None:
         direct = ocean.eigenray(profile, source_depth=zs, receiver_depth=zr, horizontal_distance=X)
         pairs, inverse = ocean._pairs_of(profile, zs, zr, np.zeros(X.size))
         t_first = np.where(np.isnan(direct.travel_time), np.inf, direct.travel_time)
+        whole_line = (np.full(X.size, -np.inf), np.full(X.size, np.inf))
         keep, whole, _, _ = ocean._may_lead(profile, ocean._water(profile), ocean._families(4),
-                                            pairs, (inverse, X, t_first))  # fmt: skip
+                                            pairs, (inverse, X, t_first, *whole_line))  # fmt: skip
         later = rays.direct[:, 0]  # the direct ray is the earliest
         assert np.sum(~later) >= 5
         assert np.all(keep[~later] | whole[~later])
@@ -281,8 +330,10 @@ def test_lead_cells_hold_the_first_arrival_of_a_dense_fan(name: str) -> None:
     bracketed root caps them) against brute-force eigenrays of a dense fan
     (tests/oracles/ray_fan.py): where a turned or reflected ray of the fan comes before the
     direct one (or the direct ray is shadowed), the table cell holding the earliest is kept;
-    where the query is not kept no ray of the fan comes first. An upper bound taken from the
-    wrong end, or the concave and convex cases swapped, drops the first arrival here."""
+    where the query is not kept no ray of the fan comes first; the same with the tables made
+    only in the windows of ray parameters ``ocean._direct_window`` leaves. An upper bound
+    taken from the wrong end, or the concave and convex cases swapped, drops the first
+    arrival here."""
     profile = PROFILES[name]
     w = ocean._water(profile)
     rng = np.random.default_rng(5)
@@ -301,12 +352,29 @@ def test_lead_cells_hold_the_first_arrival_of_a_dense_fan(name: str) -> None:
     profile._ray_grids.clear()
     grid = ocean._grid_of(profile._ray_grids, w, 0.0, ocean._GRID_MIN_PAIRS)  # running sums
     assert grid.sums
-    keep, whole, cells, ent = ocean._may_lead(profile, w, ocean._families(4), pairs,
-                                              (inverse, X, t_first))  # fmt: skip
+    _, xi_lo, xi_hi = ocean._direct_window(w, direct, np.minimum(zs, zr), np.maximum(zs, zr), X)
+    whole_line = (np.full(n, -np.inf), np.full(n, np.inf))
+    fans = [ray_fan.fan_rays(profile, float(zs[q]), float(zr[q]), float(X[q])) for q in range(n)]
+    for window in (whole_line, (xi_lo, xi_hi)):
+        _check_lead_cells(profile, fans, (X, t_first, *window), pairs, inverse)
+
+
+def _check_lead_cells(
+    profile: ocean.SoundSpeedProfile,
+    fans: list[ray_fan.FanRays],
+    queries: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
+    pairs: ocean._Pairs,
+    inverse: np.ndarray,
+) -> None:
+    """The cells ``ocean._may_lead`` keeps (queries: X, t_first, window) hold the dense fan's
+    first arrival."""
+    X, t_first, xi_lo, xi_hi = queries
+    which = (inverse, X, t_first, xi_lo, xi_hi)
+    keep, whole, cells, ent = ocean._may_lead(profile, ocean._water(profile), ocean._families(4),
+                                              pairs, which)  # fmt: skip
     assert not np.any(whole)
     first = 0
-    for q in range(n):
-        fan = ray_fan.fan_rays(profile, float(zs[q]), float(zr[q]), float(X[q]))
+    for q, fan in enumerate(fans):
         if fan.time.size == 0 or np.min(fan.time) >= t_first[q] * (1.0 - 1e-12):
             continue
         first += 1

@@ -1105,15 +1105,42 @@ def _grid_side(z, c, g, off, S, cum, nd, nu, TD, TU, k, c0, zq, cq, sq, j0, down
 
 
 @jit
+def _window_entries(cv, k0, xi_edge, xi_lo, xi_hi, G):
+    """The first and last entry (e_a, e_b) of the table cells of :func:`grid_tables` (entry 0
+    at ray parameter xi_edge, entry e >= 1 at 1/cv[k0 + e - 1], none past the grid) whose
+    ray parameters meet [xi_lo, xi_hi] (e_a > e_b where none does); every entry where the
+    window is the whole line."""
+    if xi_lo == -np.inf and xi_hi == np.inf:
+        return 0, G - 1
+    K = cv.shape[0]
+    e_a, e_b = G, -1
+    xa = xi_edge
+    for j in range(G - 1):
+        k = k0 + j
+        if k >= K:
+            break
+        xb = 1.0 / cv[k]
+        if min(xa, xb) <= xi_hi and max(xa, xb) >= xi_lo:
+            if j < e_a:
+                e_a = j
+            e_b = j + 1
+        xa = xb
+    return e_a, e_b
+
+
+@jit
 def grid_tables(z, c, g, top, bottom, off, cv, S, cum, nd, nu, TD, TU, z_lo, z_hi, c_star, k0,
-                edge, reach, X3, D3, kinds):  # fmt: skip
+                edge, reach, xi_lo, xi_hi, X3, D3, kinds):  # fmt: skip
     """x and dx/dxi of P, Q, R (X3, D3 (3, M, G)) and the bounds' kinds (2, M, G) of each
     pair i (z_lo[i] <= z_hi[i], speed offset ``off``) on its table: entry 0 the ray of grazing
     angle ``edge`` at c_star[i] (exact, :func:`_bound`), entries 1.. the grid rays
     k0[i], k0[i] + 1, ... (cv > c_star[i]) from the running sums of :func:`grid_nodes`;
     entries past the grid are NaN. x_Q falls along the table and every family's x is at least
     x_Q, so P and R are evaluated only from the entry before the first with x_Q <= reach[i]
-    (the pair's largest distance); before it they are NaN and the bounds open."""
+    (the pair's largest distance); before it they are NaN and the bounds open. Only the
+    entries of the cells whose ray parameters (1/cv, cos(edge)/c_star at entry 0) meet
+    [xi_lo[i], xi_hi[i]] are evaluated (the span from the first such cell to the last); the
+    others are NaN and open too."""
     n = z.shape[0]
     K = cv.shape[0]
     G = X3.shape[2]
@@ -1121,21 +1148,24 @@ def grid_tables(z, c, g, top, bottom, off, cv, S, cum, nd, nu, TD, TU, z_lo, z_h
     for i in range(z_lo.shape[0]):
         lo, hi, cs = z_lo[i], z_hi[i], c_star[i]
         ray = (cs, np.sin(edge), off, np.cos(edge) / cs, cs / np.cos(edge))
-        acc[:] = 0.0
-        _segment(z, c, g, ray[0], ray[1], ray[2], ray[3], lo, hi, False, acc)
-        X3[1, i, 0], D3[1, i, 0] = acc[0], acc[2]
+        e_a, e_b = _window_entries(cv, k0[i], np.cos(edge) / cs, xi_lo[i], xi_hi[i], G)
+        first = G  # the first entry (of the window) with x_Q <= reach
+        X3[1, i, 0], D3[1, i, 0] = np.nan, np.nan
+        if e_a == 0:
+            acc[:] = 0.0
+            _segment(z, c, g, ray[0], ray[1], ray[2], ray[3], lo, hi, False, acc)
+            X3[1, i, 0], D3[1, i, 0] = acc[0], acc[2]
+            if X3[1, i, 0] <= reach[i]:
+                first = 0
         c_lo = np.interp(lo, z, c) + off
         c_hi = np.interp(hi, z, c) + off
         ia = min(max(np.searchsorted(z, lo, side="right") - 1, 0), n - 2)
         ib = min(max(np.searchsorted(z, hi, side="left") - 1, 0), n - 2)
         j_dn = np.searchsorted(z, hi, side="right")
         j_up = np.searchsorted(z, lo, side="left") - 1
-        first = G  # the first entry with x_Q <= reach
-        if X3[1, i, 0] <= reach[i]:
-            first = 0
         for e in range(1, G):
             k = k0[i] + e - 1
-            if k >= K:
+            if k >= K or e < e_a or e > e_b:
                 X3[1, i, e] = np.nan
                 D3[1, i, e] = np.nan
                 continue
@@ -1150,7 +1180,7 @@ def grid_tables(z, c, g, top, bottom, off, cv, S, cum, nd, nu, TD, TU, z_lo, z_h
         start = max(first - 1, 0)
         for e in range(G):
             k = k0[i] + e - 1
-            if e < start or k >= K:
+            if e < start or k >= K or e < e_a or e > e_b:
                 for r in (0, 2):
                     X3[r, i, e] = np.nan
                     D3[r, i, e] = np.nan

@@ -548,20 +548,25 @@ def grid_tables(
     edge: float,
     width: int,
     reach: Any = None,
+    window: tuple[Any, Any] | None = None,
 ) -> tuple[FloatArray, FloatArray, Any]:
     """x [m] and dx/dxi [m²/s] of P, Q, R, (3, M, width) each, and the bounds' kinds (2, M,
     width) int8 of the depth pairs (z_lo, z_hi, c_star) (M,) on their tables: entry 0 the
     ray of grazing angle ``edge`` [rad] where the speed is c_star (exact), entries 1.. the
     rays of ``grid`` (:func:`ray_grid`) from index k0[i] on (their speeds above c_star);
     NaN past the grid. ``reach`` (M,): each pair's largest distance [m] (None: no limit); P
-    and R are NaN (bounds open) on the entries before the last whose x_Q exceeds it."""
+    and R are NaN (bounds open) on the entries before the last whose x_Q exceeds it.
+    ``window`` (xi_lo, xi_hi) (M,) [s/m] (None: every entry): only the cells whose ray
+    parameters meet [xi_lo, xi_hi] are evaluated, every other entry is NaN (bounds open)."""
     M = np.shape(pairs[0])[0]
+    lo, hi = (np.full(M, -np.inf), np.full(M, np.inf)) if window is None else window
     X3, D3 = np.empty((3, M, width)), np.empty((3, M, width))
     kinds = np.empty((2, M, width), dtype=np.int8)
     _jit().grid_tables(
         *_grid_args(water, offset, grid, pairs),
         np.ascontiguousarray(k0, dtype=np.int64).reshape(M), float(edge),
-        np.full(M, np.inf) if reach is None else _own(reach, M), X3, D3, kinds,
+        np.full(M, np.inf) if reach is None else _own(reach, M), _own(lo, M), _own(hi, M),
+        X3, D3, kinds,
     )  # fmt: skip
     return X3, D3, kinds
 

@@ -1722,13 +1722,16 @@ def _grid_entries(
     reach: FloatArray,
     *,
     exact: bool = True,
+    window: tuple[FloatArray, FloatArray] | None = None,
 ) -> _Entries:
     """Each pair's table entries: the grazing ray at c_* (exact), then the grid's rays
     faster than c_* (:func:`usblkit._kernels.grid_tables`); only x_Q before the last entry
     whose x_Q exceeds the pair's largest distance ``reach`` [m] (no root lies there). Pairs
     whose speed offset gets no running sums (:func:`_grid_of`) are evaluated together, each
     on its own grid's rays (:func:`_exact_tables`); without ``exact`` their entries are left
-    NaN (what :func:`_may_lead` needs: it searches those pairs' queries anyway)."""
+    NaN (what :func:`_may_lead` needs: it searches those pairs' queries anyway). ``window``
+    (xi_lo, xi_hi) (Mp,) [s/m]: on the running sums, only the cells whose ray parameters meet
+    [xi_lo, xi_hi] (the others NaN: no root there is wanted)."""
     Mp = pairs.z_lo.size
     groups, inv, sizes = np.unique(pairs.off, return_inverse=True, return_counts=True)
     kept = profile._ray_grids
@@ -1770,7 +1773,9 @@ def _grid_entries(
         if on is not None:
             x3, d3, kd = _kernels.grid_tables(water, float(pairs.off[m[0]]), on.sums,
                                               (pairs.z_lo[m], pairs.z_hi[m], pairs.c_star[m]),
-                                              k0[m], _EDGE, G, reach[m])  # fmt: skip
+                                              k0[m], _EDGE, G, reach[m],
+                                              None if window is None
+                                              else (window[0][m], window[1][m]))  # fmt: skip
         else:
             x3, d3, kd = _exact_tables(w, pairs, m, (cv, K), k0, G)
         X3[:, m], D3[:, m], kinds[:, m] = x3, d3, kd
@@ -1791,18 +1796,23 @@ def _may_lead(
     w: _Water,
     fams: tuple[_Family, ...],
     pairs: _Pairs,
-    which: tuple[np.ndarray, FloatArray, FloatArray],
+    which: tuple[np.ndarray, FloatArray, FloatArray, FloatArray, FloatArray],
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, _Entries]:
     """Per query (its pair's index, distance X [m], the direct ray's time [s], +inf where it
-    is shadowed): whether a turned or reflected ray of ``fams`` might arrive first, from the
-    tables and bounds of the time of any root in each cell
+    is shadowed, and the ray parameters [s/m] xi_lo, xi_hi outside which none of its roots
+    can: :func:`_direct_window`): whether a turned or reflected ray of ``fams`` might arrive
+    first, from the tables (only the cells that meet a window of the pair's queries) and
+    bounds of the time of any root in each cell
     (:func:`usblkit._kernels.lead_cells`): False only where none can. Also which queries the
     bounds could not look at (their offset's grid has no running sums: the whole search), the
     cells (3, n) (query, family, cell) where the first arrival may be, and the tables."""
-    inverse, X, t_first = which
+    inverse, X, t_first, xi_lo, xi_hi = which
     reach = np.full(pairs.z_lo.size, -np.inf)
     np.maximum.at(reach, inverse, X)
-    ent = _grid_entries(profile, w, pairs, reach, exact=False)
+    window = (np.full(pairs.z_lo.size, np.inf), np.full(pairs.z_lo.size, -np.inf))
+    np.minimum.at(window[0], inverse, xi_lo)
+    np.maximum.at(window[1], inverse, xi_hi)
+    ent = _grid_entries(profile, w, pairs, reach, exact=False, window=window)
     co, n_lower, n_upper = _family_table(fams)
     water = (w.z, w.c, w.g, w.top_reflects, w.bottom_reflects)
     out = np.ones(X.size, dtype=bool)
@@ -2236,7 +2246,7 @@ def _search(
 ) -> Eigenrays | Eigenray:
     """:func:`eigenrays` of (source depth, receiver depth, distance, offset); with
     ``first_only`` the turned and reflected families are searched only where they might
-    arrive first (:func:`_direct_is_first`): the earliest ray is the same, the others may be
+    arrive first (:func:`_direct_window`): the earliest ray is the same, the others may be
     missing, and where the direct ray is first everywhere it is returned as it is (what
     ``.arrival(0)`` of the search gives then)."""
     source_depth, receiver_depth, horizontal_distance, speed_offset = inputs
@@ -2261,10 +2271,12 @@ def _search(
     search = np.arange(Q)
     first_rows: list[dict[str, FloatArray]] = []
     if first_only and fams and Q:
-        search = search[~_direct_is_first(w, direct, z_lo, z_hi, X_f)]
+        settled, xi_lo, xi_hi = _direct_window(w, direct, z_lo, z_hi, X_f)
+        search = search[~settled]
         if search.size:
             first_rows, search = _first_others(profile, w, fams, direct, search,
-                                               (zs_f, zr_f, X_f, off_f), rtol)  # fmt: skip
+                                               (zs_f, zr_f, X_f, off_f), rtol,
+                                               (xi_lo[search], xi_hi[search]))  # fmt: skip
         if search.size == 0 and not first_rows:
             return direct
 
@@ -2311,16 +2323,18 @@ def _first_others(
     search: np.ndarray,
     flat: tuple[FloatArray, FloatArray, FloatArray, FloatArray],
     rtol: float,
+    window: tuple[FloatArray, FloatArray],
 ) -> tuple[list[dict[str, FloatArray]], np.ndarray]:
     """The turned and reflected rays that may come first of the queries ``search`` (indices
-    into the flat inputs, the direct ray not certified first), as rows for :func:`_collect`:
-    the roots of the table cells :func:`_may_lead` keeps (:func:`_cell_rays`); and the
-    queries its bounds could not look at (the whole search, :func:`_other_families`)."""
+    into the flat inputs, the direct ray not certified first; ``window``: theirs of
+    :func:`_direct_window`), as rows for :func:`_collect`: the roots of the table cells
+    :func:`_may_lead` keeps (:func:`_cell_rays`); and the queries its bounds could not look
+    at (the whole search, :func:`_other_families`)."""
     zs, zr, X, off = (a[search] for a in flat)
     pairs, inverse = _pairs_of(profile, zs, zr, off)
     t_d = direct.travel_time.reshape(-1)[search]
     t_first = np.where(np.isnan(t_d), np.inf, t_d)
-    keep, whole, cells, ent = _may_lead(profile, w, fams, pairs, (inverse, X, t_first))
+    keep, whole, cells, ent = _may_lead(profile, w, fams, pairs, (inverse, X, t_first, *window))
     rows = []
     if cells.shape[1]:
         tol = rtol * np.maximum(X, np.abs(zr - zs))
@@ -2333,22 +2347,34 @@ def _first_others(
     return rows, search[keep & whole]
 
 
-def _direct_is_first(
+def _direct_window(
     w: _Water, direct: Eigenray, z_lo: FloatArray, z_hi: FloatArray, X: FloatArray
-) -> np.ndarray:
+) -> tuple[np.ndarray, FloatArray, FloatArray]:
     """True where no turned or reflected ray can arrive before the direct ray (flat inputs):
     :func:`_other_bound` above the direct ray's time, with a margin far above the solvers'
-    tolerances."""
+    tolerances; and elsewhere the ray parameters xi_lo, xi_hi [s/m] outside which no root
+    can (:func:`_bound_window`; -inf, +inf where the bounds do not say)."""
     T_d = direct.travel_time.reshape(-1)
+    lb, xi_lo, xi_hi = _bound_window(w, direct, z_lo, z_hi, X)
     with np.errstate(invalid="ignore"):
-        return _other_bound(w, direct, z_lo, z_hi, X) > T_d * (1.0 + 1e-9) + 1e-12
+        return lb > T_d * (1.0 + 1e-9) + 1e-12, xi_lo, xi_hi
 
 
 def _other_bound(
     w: _Water, direct: Eigenray, z_lo: FloatArray, z_hi: FloatArray, X: FloatArray
 ) -> FloatArray:
     """A lower bound [s] on the travel time of every turned or reflected eigenray of flat
-    queries that have a direct ray (NaN elsewhere).
+    queries that have a direct ray (NaN elsewhere): :func:`_bound_window`'s."""
+    return _bound_window(w, direct, z_lo, z_hi, X)[0]
+
+
+def _bound_window(
+    w: _Water, direct: Eigenray, z_lo: FloatArray, z_hi: FloatArray, X: FloatArray
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """A lower bound [s] on the travel time of every turned or reflected eigenray of flat
+    queries that have a direct ray (NaN elsewhere), and the ray parameters xi_lo, xi_hi
+    [s/m] outside which every such root is later than the direct ray by the margin of
+    :func:`_direct_window` (-inf, +inf where the bounds do not narrow it).
 
     With tau = t - xi x the vertical delay of a path part (the integral of
     sqrt(1/c² - xi²) dz, >= 0, non-increasing in xi: d tau/d xi = -x) and P, Q, R the parts
@@ -2369,18 +2395,22 @@ def _other_bound(
     outward from the depths only until they settle the query, a lower bound) and, where a
     part can turn, one path sum of Q at s. Where that does not settle the query, [s, xi_d]
     is cut at s = p_0 < p_1 < ... < p_K = xi_d and on each part F_f >= F_Q(p_k) + 2 m(p_{k+1})
-    (K - 1 more evaluations of each).
+    (K - 1 more evaluations of each). A root in [0, s] has T_f >= F_f(s) >= F_Q(s) + 2 m(p_1),
+    the first part's bound; so a root earlier than the margin lies in a part whose bound is
+    not above it: [xi_lo, xi_hi] spans those parts (from 0 where the first is one), widened
+    by 1e-9 relative.
     """
     ok = direct.status.reshape(-1) == RayStatus.OK
     out = np.full(ok.shape, np.nan)
+    xi_lo, xi_hi = np.full(ok.shape, -np.inf), np.full(ok.shape, np.inf)
     if not np.any(ok):
-        return out
+        return out, xi_lo, xi_hi
     xi = direct.ray_parameter.reshape(-1)[ok]
     c_ref = direct.reference_speed.reshape(-1)[ok]
     off = direct.speed_offset.reshape(-1)[ok]
     lo, hi, Xo = z_lo[ok], z_hi[ok], X[ok]
     T_d = direct.travel_time.reshape(-1)[ok]
-    limit = T_d * (1.0 + 1e-9) + 1e-12  # what settles the direct ray (_direct_is_first)
+    limit = T_d * (1.0 + 1e-9) + 1e-12  # what settles the direct ray (_direct_window)
     # c_t: the nodes' running maxima from the top down to z_lo and from the bottom up to z_hi
     above = np.maximum.accumulate(w.c)[np.searchsorted(w.z, lo, side="right") - 1]
     below = np.maximum.accumulate(w.c[::-1])[::-1][np.searchsorted(w.z, hi, side="left")]
@@ -2415,9 +2445,22 @@ def _other_bound(
         dk = _kernels.ray_delays(water, (1.0 / p, ones, np.zeros(p.size), off[k]), lo[k], hi[k],
                                  need.reshape(-1))  # fmt: skip
         M = np.concatenate([np.min(dk, axis=0).reshape(u.size, again.size), m[again][None, :]])
-        lb[again] = np.min(FQ + 2.0 * M, axis=0)
+        B = FQ + 2.0 * M  # (K, n): each part's bound
+        lb[again] = np.min(B, axis=0)
+        # the parts whose bound does not settle the query, p_k to p_{k+1} (p_0 from 0)
+        ends = np.concatenate([np.full((1, again.size), -np.inf),
+                               p.reshape(u.size, again.size), xi[again][None, :]])  # fmt: skip
+        low = ~(B > limit[again][None, :])
+        k_a = np.argmax(low, axis=0)
+        k_b = B.shape[0] - 1 - np.argmax(low[::-1], axis=0)
+        cols = np.arange(again.size)
+        lo_a, hi_a = np.full(lb.size, -np.inf), np.full(lb.size, np.inf)
+        lo_a[again] = ends[k_a, cols] * (1.0 - 1e-9)
+        hi_a[again] = ends[k_b + 1, cols] * (1.0 + 1e-9)
+        xi_lo[np.flatnonzero(ok)] = lo_a
+        xi_hi[np.flatnonzero(ok)] = hi_a
     out[ok] = lb
-    return out
+    return out, xi_lo, xi_hi
 
 
 #: parts of [s, xi_d] in :func:`_other_bound` where one does not settle the direct ray
