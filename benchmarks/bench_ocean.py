@@ -104,9 +104,9 @@ def main() -> None:
         ("direct, one call", 1, f"{t_one * 1e3:.2f} ms", "",
          f"{t_one / t_line:.0f}× a straight ray ({t_line * 1e6:.1f} µs)"),
         ("first arrival (`first_arrival`), random pairs", m, f"{t_first * 1e3:.0f} ms",
-         f"{m / t_first:.3g}", f"{per_first:.0f}× a direct ray"),
+         f"{m / t_first:.3g}", f"{per_first:.1f}× a direct ray"),
         ("first arrival, one pair", m, f"{t_first_pair * 1e3:.0f} ms", f"{m / t_first_pair:.3g}",
-         f"{per_first_pair:.0f}× a direct ray"),
+         f"{per_first_pair:.1f}× a direct ray"),
         ("first arrival, one call", 1, f"{t_first_one * 1e3:.2f} ms", "",
          f"{t_first_one / t_one:.1f}× a direct ray's call"),
     ]  # fmt: skip
@@ -143,7 +143,7 @@ direct ray's shadow zone). Largest |x(launch angle) - X| on re-tracing the rando
     status("ocean", "`eigenray`, one call, 500 layers (CPU)", f"{t_one * 1e3:.2f} ms",
            "<= 0.5 ms", t_one <= 5e-4)  # fmt: skip
     status("ocean", "`first_arrival` / `eigenray`, random pairs (CPU per ray)",
-           f"{per_first:.0f}×", "<= 3×", per_first <= 3.0)  # fmt: skip
+           f"{per_first:.1f}×", "<= 3×", per_first <= 3.0)  # fmt: skip
     status("ocean", "`first_arrival`, random pairs, 500 layers (CPU)",
            f"{m / t_first:.3g} queries/s", ">= 3.3e4 queries/s (3× the ray budget)",
            m / t_first >= 3.3e4)  # fmt: skip
