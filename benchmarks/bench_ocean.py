@@ -94,7 +94,8 @@ def main() -> None:
     r_first = ocean.eigenray(prof, source_depth=zs[:m], receiver_depth=zr[:m],
                              horizontal_distance=X[:m])  # fmt: skip
     z_lo, z_hi = np.minimum(zs[:m], zr[:m]), np.maximum(zs[:m], zr[:m])
-    settled = int(np.sum(ocean._direct_is_first(ocean._water(prof), r_first, z_lo, z_hi, X[:m])))
+    first_ok, _, _ = ocean._direct_window(ocean._water(prof), r_first, z_lo, z_hi, X[:m])
+    settled = int(np.sum(first_ok))
     per_first_pair = (t_first_pair / m) / (t_pair / Xv.size)
     realtime = duration / t_mission
     rows = [
