@@ -5,6 +5,7 @@ PY      ?= python3
 VENV    := .venv
 BIN     := $(VENV)/bin
 STAMP   := $(VENV)/.installed
+KERNELS := $(VENV)/.kernels
 OUT     ?= out
 LOCK    := requirements/lock.txt
 EXTRAS  := dev,dask,xarray,explore,live,docs
@@ -28,8 +29,12 @@ $(STAMP): pyproject.toml $(LOCK)
 	  $(BIN)/python -m pip install --quiet --upgrade pip || exit 1; \
 	  $(BIN)/python -m pip install --quiet -e ".[$(EXTRAS)]" || exit 1; \
 	fi
-	$(BIN)/python -c "from usblkit import _kernels; print(f'usblkit: compiled kernels ready ({_kernels.compile_all():.0f} s)')"
 	touch $(STAMP)
+
+# The compiled kernels into Numba's cache (once after an install or a change of the kernels).
+$(KERNELS): $(STAMP) src/usblkit/_compiled.py src/usblkit/_kernels.py
+	$(BIN)/python -c "from usblkit import _kernels; print(f'usblkit: compiled kernels ready ({_kernels.compile_all():.0f} s)')"
+	touch $(KERNELS)
 
 # Re-resolve requirements/lock.txt from pyproject.toml's ranges with uv (installed into .venv):
 # pins (and their hashes) that still satisfy the ranges are kept; `make lock UPGRADE=1` takes the
@@ -46,7 +51,7 @@ lock:
 	@if cmp -s $(LOCK).tmp $(LOCK); then rm $(LOCK).tmp; echo "usblkit: $(LOCK) unchanged"; \
 	else mv $(LOCK).tmp $(LOCK); echo "usblkit: wrote $(LOCK) ($$(grep -c '^[A-Za-z0-9]' $(LOCK)) packages); commit it with pyproject.toml"; fi
 
-demo: $(STAMP)
+demo: $(KERNELS)
 	$(BIN)/usblkit reproduce --out $(OUT)
 	@echo "Report: $(OUT)/report.html (also $(OUT)/report.md, results.json, provenance.json)"
 	@echo "Run usblkit yourself: $(BIN)/usblkit --help (or: source $(BIN)/activate, then usblkit --help)"
@@ -58,20 +63,24 @@ check: $(STAMP)
 	$(BIN)/lint-imports
 
 # The suite on two worker processes (pytest-xdist), a test file per worker at a time (its
-# module fixtures made once); `$(BIN)/python -m pytest tests/test_x.py` runs serially.
-PYTEST_WORKERS ?= -n 2 --dist loadfile
+# module fixtures made once), the longest files first (tests/conftest.py: LONGEST_FIRST);
+# `$(BIN)/python -m pytest tests/test_x.py` runs serially.
+PYTEST_WORKERS ?= -n 2 --dist loadfile --no-loadscope-reorder
 
-test: check
+# The lint and type checks and the kernels' compilation side by side (one core each), then
+# the suite.
+test: $(STAMP)
+	@$(MAKE) --no-print-directory -j2 check $(KERNELS)
 	@tools/ensure-chromium
 	$(BIN)/python -m pytest $(PYTEST_WORKERS)
 	$(BIN)/python tools/test-emulated-cpu $(PYTEST_WORKERS)
 
 # The golden and bit-exactness tests again on an older CPU's code paths (NumPy's baseline SIMD,
 # OpenBLAS Nehalem kernels, Numba for a generic x86-64): see tools/test-emulated-cpu, on the same two workers.
-test-emulated: $(STAMP)
+test-emulated: $(KERNELS)
 	$(BIN)/python tools/test-emulated-cpu $(PYTEST_WORKERS)
 
-test-slow: $(STAMP)
+test-slow: $(KERNELS)
 	$(BIN)/python -m pytest -m slow $(PYTEST_WORKERS)
 
 # The docs pages, the figure gallery and the API reference (Sphinx), warnings as errors, into
@@ -84,7 +93,7 @@ format: $(STAMP)
 	$(BIN)/ruff format src tests benchmarks
 	$(BIN)/ruff check --fix src tests benchmarks
 
-bench: $(STAMP)
+bench: $(KERNELS)
 	$(BIN)/python benchmarks/run_all.py
 
 clean:

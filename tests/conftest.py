@@ -39,6 +39,34 @@ if not os.environ.get("USBLKIT_STATE_DIR"):
     _STATE = tempfile.TemporaryDirectory(prefix="usblkit-test-state-")
     os.environ["USBLKIT_STATE_DIR"] = _STATE.name
 
+#: The test files that take a worker longest (seconds summed over their tests with
+#: ``--durations=0``, 2026-12-24: 61, 51, 46, 27, 26, 23, 20, 18, 16, 13, 12, 10 s), longest first.
+#: ``make test`` hands whole files to its two workers in collection order as each frees up
+#: (``--dist loadfile --no-loadscope-reorder``); collected first, the long files no longer
+#: start last while the other worker has finished (longest-first: the workers end within a
+#: file of each other). The rest keep their order. A stale entry only orders, never skips.
+LONGEST_FIRST = (
+    "tests/test_cli_interrupts.py",
+    "tests/test_explorer_browser.py",
+    "tests/test_live.py",
+    "tests/test_cli_safety.py",
+    "tests/test_docs.py",
+    "tests/test_reproduce.py",
+    "tests/cli/test_cli_pty.py",
+    "tests/test_figures_print.py",
+    "tests/test_cli_fuzz.py",
+    "tests/test_docs_run.py",
+    "tests/test_cluster_loopback.py",
+    "tests/test_guidance.py",
+)
+
+
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    """The files of :data:`LONGEST_FIRST` first, in that order (a stable sort)."""
+    rank = {name: k for k, name in enumerate(LONGEST_FIRST)}
+    items.sort(key=lambda item: rank.get(item.nodeid.split("::", 1)[0], len(rank)))
+
+
 _ARRAY = UsblArray(frequency=10e3, spacing=0.04, sound_speed=1500.0)
 _PHASE_NOISE = 0.01
 
