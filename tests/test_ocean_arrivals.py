@@ -340,7 +340,7 @@ def test_first_arrival_where_a_turned_ray_overtakes_the_direct_one() -> None:
 def test_the_direct_rays_bound_on_the_other_rays_holds_on_a_dense_fan(
     profile: SoundSpeedProfile,
 ) -> None:
-    """``ocean._other_bound`` (the lower bound on every turned or reflected ray's time that
+    """``ocean._bound_window``'s lower bound (the bound on every turned or reflected ray's time that
     lets first_arrival skip their search) against brute-force eigenrays of a dense fan
     (tests/oracles/ray_fan.py) on random geometry and, in the steep gradient, where its turned
     ray overtakes the direct one (the concave-branch bound taken where a part can turn fails
@@ -356,8 +356,8 @@ def test_the_direct_rays_bound_on_the_other_rays_holds_on_a_dense_fan(
         X = np.where(k, np.linspace(1440.0, 1600.0, n), X)
     direct = ocean.eigenray(profile, source_depth=zs, receiver_depth=zr, horizontal_distance=X,
                             speed_offset=off)  # fmt: skip
-    bound = ocean._other_bound(ocean._water(profile), direct, np.minimum(zs, zr),
-                               np.maximum(zs, zr), X)  # fmt: skip
+    bound = ocean._bound_window(ocean._water(profile), direct, np.minimum(zs, zr),
+                                np.maximum(zs, zr), X)[0]  # fmt: skip
     settled, xi_lo, xi_hi = ocean._direct_window(
         ocean._water(profile), direct, np.minimum(zs, zr), np.maximum(zs, zr), X
     )

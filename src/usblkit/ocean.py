@@ -1929,11 +1929,11 @@ def _tables(
     w: _Water,
     pairs: _Pairs,
     fams: tuple[_Family, ...],
-    reach: tuple[FloatArray, FloatArray] | None = None,
-    profile: SoundSpeedProfile | None = None,
+    reach: tuple[FloatArray, FloatArray] | None,
+    profile: SoundSpeedProfile,
 ) -> tuple[FloatArray, FloatArray, np.ndarray]:
     """Each family's table of x over phi for each pair, monotone between consecutive entries
-    wherever a distance of the pair's queries can be.
+    wherever a distance of the pair's queries can be (on ``profile``'s grids of rays).
 
     ``reach``: the smallest and largest query distance of each pair [m]. A maximum of x in a
     cell is located only if a query lies beyond both ends' x (else no root is near it), a
@@ -1942,7 +1942,6 @@ def _tables(
     Returns phi and x, shape (F, Mp, G), sorted by phi (NaN padding last), and ``cut`` (F, Mp,
     G): True where the cell from this entry to the next is not continuous (a breakpoint).
     """
-    assert profile is not None
     Mp = pairs.z_lo.size
     F = len(fams)
     far = np.full(Mp, np.inf) if reach is None else reach[1]
@@ -2236,6 +2235,10 @@ def eigenrays(
     return rays
 
 
+#: :func:`eigenrays`' default stopping rule (what :func:`first_arrival`'s search uses)
+_SEARCH_RTOL: float = (eigenrays.__kwdefaults__ or {})["rtol"]
+
+
 def _search(
     profile: SoundSpeedProfile,
     inputs: tuple[ArrayLike, ArrayLike, ArrayLike, ArrayLike],
@@ -2351,21 +2354,13 @@ def _direct_window(
     w: _Water, direct: Eigenray, z_lo: FloatArray, z_hi: FloatArray, X: FloatArray
 ) -> tuple[np.ndarray, FloatArray, FloatArray]:
     """True where no turned or reflected ray can arrive before the direct ray (flat inputs):
-    :func:`_other_bound` above the direct ray's time, with a margin far above the solvers'
-    tolerances; and elsewhere the ray parameters xi_lo, xi_hi [s/m] outside which no root
-    can (:func:`_bound_window`; -inf, +inf where the bounds do not say)."""
+    :func:`_bound_window`'s lower bound above the direct ray's time, with a margin far above
+    the solvers' tolerances; and elsewhere the ray parameters xi_lo, xi_hi [s/m] outside which
+    no root can (-inf, +inf where the bounds do not say)."""
     T_d = direct.travel_time.reshape(-1)
     lb, xi_lo, xi_hi = _bound_window(w, direct, z_lo, z_hi, X)
     with np.errstate(invalid="ignore"):
         return lb > T_d * (1.0 + 1e-9) + 1e-12, xi_lo, xi_hi
-
-
-def _other_bound(
-    w: _Water, direct: Eigenray, z_lo: FloatArray, z_hi: FloatArray, X: FloatArray
-) -> FloatArray:
-    """A lower bound [s] on the travel time of every turned or reflected eigenray of flat
-    queries that have a direct ray (NaN elsewhere): :func:`_bound_window`'s."""
-    return _bound_window(w, direct, z_lo, z_hi, X)[0]
 
 
 def _bound_window(
@@ -2463,20 +2458,26 @@ def _bound_window(
     return out, xi_lo, xi_hi
 
 
-#: parts of [s, xi_d] in :func:`_other_bound` where one does not settle the direct ray
+#: parts of [s, xi_d] in :func:`_bound_window` where one does not settle the direct ray
 _SPLITS = 4
+
+
+def _pair_groups(zs: FloatArray, zr: FloatArray, off: FloatArray) -> tuple[FloatArray, np.ndarray]:
+    """The distinct (z_lo, z_hi, offset, source above) of flat inputs (rows) and each input's
+    row."""
+    key = np.stack([np.minimum(zs, zr), np.maximum(zs, zr), off, (zs <= zr).astype(float)], 1)
+    uniq, inverse = np.unique(key, axis=0, return_inverse=True)
+    return uniq, inverse.reshape(-1)
 
 
 def _pairs_of(
     profile: SoundSpeedProfile, zs: FloatArray, zr: FloatArray, off: FloatArray
 ) -> tuple[_Pairs, np.ndarray]:
     """The distinct depth pairs (with offset and side) of flat inputs, and each input's."""
-    z_lo, z_hi = np.minimum(zs, zr), np.maximum(zs, zr)
-    key = np.stack([z_lo, z_hi, off, (zs <= zr).astype(float)], axis=1)
-    uniq, inverse = np.unique(key, axis=0, return_inverse=True)
+    uniq, inverse = _pair_groups(zs, zr, off)
     c_star = _max_speed(profile, uniq[:, 0], uniq[:, 1], uniq[:, 2])
     pairs = _Pairs(uniq[:, 0], uniq[:, 1], uniq[:, 2], np.asarray(c_star), uniq[:, 3] > 0.5)
-    return pairs, inverse.reshape(-1)
+    return pairs, inverse
 
 
 def _other_families(
@@ -2535,9 +2536,7 @@ def _batch_reach(
     (their pair ``inverse``) over the whole batch of flat inputs (zs, zr, X, offset): what
     :func:`_other_families` takes for the batch."""
     zs, zr, X, off = flat
-    key = np.stack([np.minimum(zs, zr), np.maximum(zs, zr), off, (zs <= zr).astype(float)], 1)
-    _, group = np.unique(key, axis=0, return_inverse=True)
-    group = group.reshape(-1)
+    _, group = _pair_groups(zs, zr, off)
     lo, hi = np.full(X.size, np.inf), np.full(X.size, -np.inf)
     np.minimum.at(lo, group, X)
     np.maximum.at(hi, group, X)
@@ -2675,7 +2674,7 @@ def first_arrival(
             speed_offset=speed_offset,
         )
     inputs = (source_depth, receiver_depth, horizontal_distance, speed_offset)
-    rays = _search(profile, inputs, max_events, 1e-12, first_only=True)
+    rays = _search(profile, inputs, max_events, _SEARCH_RTOL, first_only=True)
     return rays if isinstance(rays, Eigenray) else rays.arrival(0)
 
 
